@@ -1,0 +1,1 @@
+"""liftnav services: one package per process."""

@@ -1,0 +1,1 @@
+"""liftnav's common library: messages, codec, keys, bus, clock, building files, logs, health."""

@@ -1,0 +1,354 @@
+"""Building files (ARCHITECTURE section 4).
+
+``load_building(path)`` parses and validates ``building.yaml`` and raises ``BuildingError``
+listing every problem, each naming the file, the field and a fix; ``check_building(path)``
+returns them all (for ``liftnav building check``), including checks that need the maps.
+Map io lives in ``shared.rosmap`` and is re-exported here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from shared.geometry import SE2, fit_rigid_2d
+from shared.rosmap import BuildingError, FloorMap, Problem, load_ros_map, save_ros_map
+
+__all__ = [
+    "Building", "BuildingError", "Door", "Elevator", "Floor", "FloorMap", "Problem",
+    "check_building", "load_building", "load_ros_map", "save_ros_map",
+]
+
+ALIGN_TOLERANCE_M = 0.5  # features that disagree by more than this after alignment are reported
+
+
+@dataclass(frozen=True)
+class Door:
+    """Door line of one elevator stop: corners left and right as seen from the hallway."""
+
+    left: tuple[float, float]
+    right: tuple[float, float]
+
+    @property
+    def width_m(self) -> float:
+        return math.dist(self.left, self.right)
+
+    @property
+    def center(self) -> tuple[float, float]:
+        return ((self.left[0] + self.right[0]) / 2, (self.left[1] + self.right[1]) / 2)
+
+    @property
+    def inward_normal(self) -> tuple[float, float]:
+        """Unit normal pointing into the car: (right - left) turned 90 deg counter-clockwise."""
+        dx, dy = self.right[0] - self.left[0], self.right[1] - self.left[1]
+        n = math.hypot(dx, dy)
+        return (-dy / n, dx / n)
+
+    @property
+    def along(self) -> tuple[float, float]:
+        """Unit vector from left to right corner."""
+        dx, dy = self.right[0] - self.left[0], self.right[1] - self.left[1]
+        n = math.hypot(dx, dy)
+        return (dx / n, dy / n)
+
+    def car_polygon(self, width_m: float, depth_m: float) -> np.ndarray:
+        """(4, 2) corners of the car interior: width centred on the door, depth beyond the line."""
+        cx, cy = self.center
+        ax, ay = self.along
+        nx, ny = self.inward_normal
+        h = width_m / 2
+        return np.array([
+            [cx - ax * h, cy - ay * h],
+            [cx + ax * h, cy + ay * h],
+            [cx + ax * h + nx * depth_m, cy + ay * h + ny * depth_m],
+            [cx - ax * h + nx * depth_m, cy - ay * h + ny * depth_m],
+        ])
+
+
+@dataclass(frozen=True)
+class Elevator:
+    id: str
+    car_width_m: float
+    car_depth_m: float
+    stops: dict[str, Door]
+
+    def serves(self, floor_id: str) -> bool:
+        return floor_id in self.stops
+
+
+@dataclass
+class Floor:
+    id: str
+    level: int
+    map_path: Path
+    height_m: float
+    features: dict[str, tuple[float, float]] = field(default_factory=dict)
+    locations: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    to_reference: SE2 | None = None
+
+
+@dataclass
+class Building:
+    name: str
+    path: Path
+    floor_height_m: float
+    pressure_per_floor_pa: float | None
+    reference_floor: str
+    floors: dict[str, Floor]
+    elevators: dict[str, Elevator]
+    _maps: dict[str, FloorMap] = field(default_factory=dict, repr=False)
+
+    def floor(self, floor_id: str) -> Floor:
+        try:
+            return self.floors[floor_id]
+        except KeyError:
+            raise KeyError(f"unknown floor {floor_id!r} in building {self.name!r}; floors: {', '.join(self.floors)}") from None
+
+    def floor_ids_by_level(self) -> list[str]:
+        return sorted(self.floors, key=lambda f: self.floors[f].level)
+
+    def load_map(self, floor_id: str) -> FloorMap:
+        """The floor's map (loaded once, then cached)."""
+        if floor_id not in self._maps:
+            self._maps[floor_id] = load_ros_map(self.floor(floor_id).map_path)
+        return self._maps[floor_id]
+
+    def features(self, floor_id: str) -> dict[str, tuple[float, float]]:
+        """Named alignment points of a floor, elevator door corners included."""
+        out = dict(self.floor(floor_id).features)
+        for e in self.elevators.values():
+            door = e.stops.get(floor_id)
+            if door is not None:
+                out[f"elevator:{e.id}:left"] = door.left
+                out[f"elevator:{e.id}:right"] = door.right
+        return out
+
+    def height_of(self, floor_id: str) -> float:
+        """Barometric height [m] of a floor above the lowest level (storey heights summed)."""
+        f = self.floor(floor_id)
+        below = [g for g in self.floors.values() if g.level < f.level]
+        lowest = min(g.level for g in self.floors.values())
+        # Storeys between the lowest listed floor and this one, each of its own height where known.
+        levels = {g.level: g.height_m for g in self.floors.values()}
+        return sum(levels.get(lv, self.floor_height_m) for lv in range(lowest, f.level)) if below else 0.0
+
+    def elevators_serving(self, *floor_ids: str) -> list[Elevator]:
+        return [e for e in self.elevators.values() if all(e.serves(f) for f in floor_ids)]
+
+    def common_features(self, a: str, b: str) -> tuple[list[str], np.ndarray, np.ndarray]:
+        fa, fb = self.features(a), self.features(b)
+        names = sorted(set(fa) & set(fb))
+        return names, np.array([fa[n] for n in names]).reshape(-1, 2), np.array([fb[n] for n in names]).reshape(-1, 2)
+
+    def transform_to_reference(self, floor_id: str) -> SE2:
+        """Known transform floor -> reference frame: ``to_reference`` if given, else the closed-form
+        fit of the common features (identity for the reference floor itself)."""
+        f = self.floor(floor_id)
+        if floor_id == self.reference_floor:
+            return SE2()
+        if f.to_reference is not None:
+            return f.to_reference
+        names, src, dst = self.common_features(floor_id, self.reference_floor)
+        if len(names) < 2:
+            raise BuildingError([Problem(str(self.path), f"floors.{floor_id}", f"fewer than 2 features shared with reference floor {self.reference_floor!r}", "add named features on both floors or give to_reference")])
+        return fit_rigid_2d(src, dst)
+
+
+# ---------------------------------------------------------------------------------------------
+def _num(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(float(v))
+
+
+def _point(v: object, n: int) -> bool:
+    return isinstance(v, (list, tuple)) and len(v) == n and all(_num(x) for x in v)
+
+
+def _parse(path: Path) -> tuple[Building | None, list[Problem]]:
+    P = lambda fld, msg, fix: Problem(str(path), fld, msg, fix)  # noqa: E731
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        return None, [P("-", "building file not found", "give the path to a building.yaml")]
+    except yaml.YAMLError as exc:
+        return None, [P("-", f"not valid YAML: {str(exc).splitlines()[0]}", "fix the YAML syntax")]
+    if not isinstance(raw, dict):
+        return None, [P("-", "top level is not a mapping", "see ARCHITECTURE section 4 for the format")]
+    problems: list[Problem] = []
+    name = raw.get("name")
+    if not isinstance(name, str) or not name or any(ch in name for ch in "/*$#?@ "):
+        problems.append(P("name", f"missing or invalid building id {name!r}", "give `name:` letters, digits, '_' or '-'"))
+        name = str(name or "building")
+    fh = raw.get("floor_height_m", 4.0)
+    if not _num(fh) or fh <= 0:
+        problems.append(P("floor_height_m", f"must be a positive number, got {fh!r}", "e.g. floor_height_m: 4.0"))
+        fh = 4.0
+    ppf = raw.get("pressure_per_floor_pa")
+    if ppf is not None and (not _num(ppf) or ppf <= 0):
+        problems.append(P("pressure_per_floor_pa", f"must be a positive number, got {ppf!r}", "about 48 for a 4 m storey, or leave it out"))
+        ppf = None
+    floors: dict[str, Floor] = {}
+    raw_floors = raw.get("floors")
+    if not isinstance(raw_floors, list) or not raw_floors:
+        problems.append(P("floors", "missing or empty", "list every floor with id, level and map"))
+        raw_floors = []
+    levels: dict[int, str] = {}
+    for i, rf in enumerate(raw_floors):
+        where = f"floors[{i}]"
+        if not isinstance(rf, dict):
+            problems.append(P(where, "not a mapping", "give id, level and map"))
+            continue
+        fid = rf.get("id")
+        if isinstance(fid, int) and not isinstance(fid, bool):
+            fid = str(fid)
+        if not isinstance(fid, str) or not fid or any(ch in fid for ch in "/*$#?@ "):
+            problems.append(P(f"{where}.id", f"missing or invalid floor id {fid!r}", "use a quoted string such as '3'"))
+            continue
+        where = f"floors[{fid}]"
+        if fid in floors:
+            problems.append(P(f"{where}.id", "duplicate floor id", "give every floor its own id"))
+            continue
+        level = rf.get("level")
+        if not isinstance(level, int) or isinstance(level, bool):
+            problems.append(P(f"{where}.level", f"must be an integer storey index, got {level!r}", "e.g. level: 3"))
+            level = 0
+        elif level in levels:
+            problems.append(P(f"{where}.level", f"level {level} already used by floor {levels[level]!r}", "give each floor its own level"))
+        levels[level] = fid
+        m = rf.get("map")
+        if not isinstance(m, str) or not m:
+            problems.append(P(f"{where}.map", "missing", "give the path of the floor's map_server yaml, relative to the building file"))
+            m = ""
+        feats: dict[str, tuple[float, float]] = {}
+        for k, v in (rf.get("features") or {}).items():
+            if not _point(v, 2):
+                problems.append(P(f"{where}.features.{k}", f"must be [x, y], got {v!r}", "give two numbers in metres"))
+            else:
+                feats[str(k)] = (float(v[0]), float(v[1]))
+        locs: dict[str, tuple[float, float, float]] = {}
+        for k, v in (rf.get("locations") or {}).items():
+            if not _point(v, 3):
+                problems.append(P(f"{where}.locations.{k}", f"must be [x, y, yaw], got {v!r}", "give x, y in metres and yaw in radians"))
+            else:
+                locs[str(k)] = (float(v[0]), float(v[1]), float(v[2]))
+        tr = rf.get("to_reference")
+        to_ref = None
+        if tr is not None:
+            if not isinstance(tr, dict) or not all(_num(tr.get(k)) for k in ("x", "y", "yaw")):
+                problems.append(P(f"{where}.to_reference", f"must be {{x, y, yaw}}, got {tr!r}", "e.g. {x: 1.0, y: -2.0, yaw: 0.05} or leave it out"))
+            else:
+                to_ref = SE2(float(tr["x"]), float(tr["y"]), float(tr["yaw"]))
+        h = rf.get("height_m", fh)
+        if not _num(h) or h <= 0:
+            problems.append(P(f"{where}.height_m", f"must be positive, got {h!r}", "leave it out to use floor_height_m"))
+            h = fh
+        floors[fid] = Floor(fid, int(level), (path.parent / m) if m else Path(), float(h), feats, locs, to_ref)
+    ref = raw.get("reference_floor")
+    if ref is None:
+        ref = next(iter(floors), "")
+    ref = str(ref)
+    if floors and ref not in floors:
+        problems.append(P("reference_floor", f"unknown floor {ref!r}", f"use one of: {', '.join(floors)}"))
+        ref = next(iter(floors))
+    elevators: dict[str, Elevator] = {}
+    for i, re_ in enumerate(raw.get("elevators") or []):
+        where = f"elevators[{i}]"
+        if not isinstance(re_, dict) or not isinstance(re_.get("id"), str):
+            problems.append(P(f"{where}.id", "missing elevator id", "give `id:` e.g. east"))
+            continue
+        eid = re_["id"]
+        where = f"elevators[{eid}]"
+        if eid in elevators:
+            problems.append(P(f"{where}.id", "duplicate elevator id", "give every elevator its own id"))
+            continue
+        w, d = re_.get("car_width_m", 2.0), re_.get("car_depth_m", 2.0)
+        if not (_num(w) and _num(d) and w > 0 and d > 0):
+            problems.append(P(f"{where}.car_width_m/car_depth_m", f"must be positive numbers, got {w!r}, {d!r}", "measure the car inside, in metres"))
+            w, d = 2.0, 2.0
+        stops: dict[str, Door] = {}
+        raw_stops = re_.get("stops")
+        if not isinstance(raw_stops, dict) or not raw_stops:
+            problems.append(P(f"{where}.stops", "missing or empty", "list each served floor with its door corners"))
+            raw_stops = {}
+        for sf, stop in raw_stops.items():
+            sf = str(sf)
+            sw = f"{where}.stops.{sf}"
+            if sf not in floors:
+                problems.append(P(sw, f"unknown floor {sf!r}", f"use one of: {', '.join(floors) or '(no floors)'}"))
+                continue
+            door = stop.get("door") if isinstance(stop, dict) else None
+            if not (isinstance(door, list) and len(door) == 2 and all(_point(c, 2) for c in door)):
+                problems.append(P(f"{sw}.door", f"must be [[x, y], [x, y]] (left, right), got {door!r}", "give the two door corners seen from the hallway"))
+                continue
+            dd = Door((float(door[0][0]), float(door[0][1])), (float(door[1][0]), float(door[1][1])))
+            if dd.width_m < 0.5 or dd.width_m > 5.0:
+                problems.append(P(f"{sw}.door", f"door width {dd.width_m:.2f} m is implausible", "check the corner coordinates (metres, floor frame)"))
+                continue
+            stops[sf] = dd
+        elevators[eid] = Elevator(eid, float(w), float(d), stops)
+    b = Building(name, path, float(fh), None if ppf is None else float(ppf), ref, floors, elevators)
+    return b, problems
+
+
+def load_building(path: str | Path) -> Building:
+    """Parse and validate a building file (not its maps, which load lazily). Raises BuildingError."""
+    b, problems = _parse(Path(path))
+    if problems or b is None:
+        raise BuildingError(problems)
+    return b
+
+
+def check_building(path: str | Path, align_tolerance_m: float = ALIGN_TOLERANCE_M) -> list[Problem]:
+    """Every problem of a building file, including its maps, door sides and feature alignment."""
+    path = Path(path)
+    b, problems = _parse(path)
+    if b is None:
+        return problems
+    P = lambda fld, msg, fix: Problem(str(path), fld, msg, fix)  # noqa: E731
+    maps: dict[str, FloorMap] = {}
+    for fid, f in b.floors.items():
+        if not str(f.map_path) or str(f.map_path) == ".":
+            continue
+        try:
+            maps[fid] = b.load_map(fid)
+        except BuildingError as exc:
+            for p in exc.problems:
+                problems.append(P(f"floors[{fid}].map", f"{p.file}: {p.field}: {p.message}", p.fix))
+    for fid, f in b.floors.items():
+        m = maps.get(fid)
+        if m is None:
+            continue
+        for name, (x, y, _) in f.locations.items():
+            v = m.value_at(x, y)
+            if v >= 65:
+                problems.append(P(f"floors[{fid}].locations.{name}", f"({x:.2f}, {y:.2f}) is an occupied cell of the map", "move the location into free space"))
+            elif v != 0:
+                problems.append(Problem(str(path), f"floors[{fid}].locations.{name}", f"({x:.2f}, {y:.2f}) is in unknown space of the map (a room not mapped?)", "move it into mapped free space if robots must reach it", "warning"))
+    for e in b.elevators.values():
+        for fid, door in e.stops.items():
+            m = maps.get(fid)
+            if m is None:
+                continue
+            nx, ny = door.inward_normal
+            ax, ay = door.along
+            cx, cy = door.center
+            samples = [(cx - nx * dist + ax * off, cy - ny * dist + ay * off) for dist in (0.5, 0.7) for off in (-0.3, 0.0, 0.3)]
+            free = sum(m.value_at(x, y) == 0 for x, y in samples)
+            if free < len(samples) - 1:
+                problems.append(P(f"elevators[{e.id}].stops.{fid}.door", f"hallway side of the door (0.5-0.7 m from the line, facing the car) is not free ({free}/{len(samples)} free)", "check the corners' order (left, right seen from the hallway) and coordinates"))
+    for fid in b.floors:
+        if fid == b.reference_floor or b.floors[fid].to_reference is not None:
+            continue
+        names, src, dst = b.common_features(fid, b.reference_floor)
+        if len(names) < 2:
+            problems.append(P(f"floors[{fid}]", f"shares {len(names)} features with reference floor {b.reference_floor!r}; need >= 2 to align", "add features on both floors, an elevator stop on both, or to_reference"))
+            continue
+        t = fit_rigid_2d(src, dst)
+        resid = np.linalg.norm(t.apply(src) - dst, axis=1)
+        for n, r in zip(names, resid, strict=True):
+            if r > align_tolerance_m:
+                problems.append(P(f"floors[{fid}].features.{n}", f"disagrees by {r:.2f} m with floor {b.reference_floor!r} after alignment", "check the point on both floors (mislabelled or misplaced?)"))
+    return problems

@@ -1,0 +1,39 @@
+"""Core commands: ``router`` and ``building check``."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import threading
+
+from shared.bus import DEFAULT_ENDPOINT, run_router
+
+
+def register(cli) -> None:
+    p = cli.command("router", "run the zenoh router (router mode) until interrupted", _router)
+    p.add_argument("--endpoint", default=DEFAULT_ENDPOINT, help=f"listen endpoint (default {DEFAULT_ENDPOINT})")
+    p.add_argument("--config", help="a zenoh JSON5 config file instead of --endpoint (see deploy/zenoh/)")
+    p = cli.group_command("building", "check", "validate a building file and its maps; print every problem", _check, "building files: check, generate")
+    p.add_argument("file", help="path to building.yaml")
+
+
+def _router(args: argparse.Namespace) -> int:
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    run_router(args.endpoint, stop, args.config)
+    return 0
+
+
+def _check(args: argparse.Namespace) -> int:
+    from shared.building import check_building
+
+    problems = check_building(args.file)
+    errors = [p for p in problems if p.severity == "error"]
+    for p in problems:
+        print(p)
+    if errors:
+        print(f"{len(errors)} error(s), {len(problems) - len(errors)} warning(s) in {args.file}")
+        return 1
+    print(f"ok: {args.file} ({len(problems)} warning(s))")
+    return 0

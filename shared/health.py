@@ -1,0 +1,79 @@
+"""Per-node counters and the Health message every service publishes once a second."""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from collections import defaultdict
+from dataclasses import dataclass, field
+
+from shared.msgs import Header, Health
+
+log = logging.getLogger("liftnav.health")
+
+
+@dataclass
+class HealthStats:
+    """Counters a node keeps; ``report()`` turns them into a Health message."""
+
+    service: str
+    instance: str
+    msgs_in: dict[str, int] = field(default_factory=lambda: defaultdict(int))
+    msgs_out: dict[str, int] = field(default_factory=lambda: defaultdict(int))
+    decode_errors: dict[str, int] = field(default_factory=lambda: defaultdict(int))
+    dropped: dict[str, int] = field(default_factory=lambda: defaultdict(int))
+    loop_overruns: int = 0
+    status: str = "ok"
+    detail: str = ""
+    _started: float = field(default_factory=time.monotonic)
+    _last_cpu: float = field(default_factory=lambda: _cpu_s())
+    _last_wall: float = field(default_factory=time.monotonic)
+    _last_error_log: dict[str, float] = field(default_factory=dict)
+
+    def decode_error(self, key: str, error: Exception) -> None:
+        """Count a DecodeError and log it at most once per key per second."""
+        self.decode_errors[key] += 1
+        now = time.monotonic()
+        if now - self._last_error_log.get(key, -1e9) >= 1.0:
+            self._last_error_log[key] = now
+            log.warning("%s/%s: %s (%d so far)", self.service, self.instance, error, self.decode_errors[key])
+
+    def set_status(self, status: str, detail: str = "") -> None:
+        if (status, detail) != (self.status, self.detail) and status != "ok":
+            log.warning("%s/%s: %s: %s", self.service, self.instance, status, detail)
+        self.status, self.detail = status, detail
+
+    def report(self, stamp_ns: int, robot: str = "") -> Health:
+        wall = time.monotonic()
+        cpu = _cpu_s()
+        frac = (cpu - self._last_cpu) / max(wall - self._last_wall, 1e-6)
+        self._last_cpu, self._last_wall = cpu, wall
+        return Health(
+            header=Header(stamp_ns=stamp_ns, frame="", robot=robot),
+            service=self.service,
+            instance=self.instance,
+            status=self.status,  # type: ignore[arg-type]
+            detail=self.detail,
+            uptime_s=wall - self._started,
+            cpu_fraction=frac,
+            rss_mb=_rss_mb(),
+            msgs_in=dict(self.msgs_in),
+            msgs_out=dict(self.msgs_out),
+            decode_errors=dict(self.decode_errors),
+            dropped=dict(self.dropped),
+            loop_overruns=self.loop_overruns,
+        )
+
+
+def _cpu_s() -> float:
+    t = os.times()
+    return t.user + t.system
+
+
+def _rss_mb() -> float:
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
+    except (OSError, ValueError, IndexError):
+        return 0.0

@@ -1,0 +1,177 @@
+"""Every zenoh key expression of ARCHITECTURE section 2. No key literal appears anywhere else.
+
+Robot, building, floor and service ids must be non-empty and free of key-expression syntax
+(``/ * $ # ? @`` and whitespace); ``validate_id`` enforces it with an error naming the id.
+"""
+
+from __future__ import annotations
+
+import re
+
+ROOT = "liftnav"
+ALL = f"{ROOT}/**"
+_ID = re.compile(r"^[A-Za-z0-9_.:\-]+$")
+
+
+class KeyError_(ValueError):
+    """An id that cannot be part of a key expression."""
+
+
+def validate_id(kind: str, value: str) -> str:
+    if not isinstance(value, str) or not _ID.match(value):
+        raise KeyError_(f"invalid {kind} id {value!r}: use letters, digits, '_', '-', '.', ':' only")
+    return value
+
+
+def _robot(robot: str, *parts: str) -> str:
+    return "/".join((ROOT, validate_id("robot", robot), *parts))
+
+
+# --- per-robot sensor and command streams ---------------------------------------------------
+def scan(robot: str) -> str:
+    return _robot(robot, "sensor", "scan")
+
+
+def odom(robot: str) -> str:
+    return _robot(robot, "sensor", "odom")
+
+
+def pressure(robot: str) -> str:
+    return _robot(robot, "sensor", "pressure")
+
+
+def rgbd(robot: str) -> str:
+    return _robot(robot, "sensor", "rgbd")
+
+
+def cmd_vel(robot: str) -> str:
+    return _robot(robot, "cmd", "vel")
+
+
+# --- elevator monitor -------------------------------------------------------------------------
+def elevator_door(robot: str) -> str:
+    return _robot(robot, "elevator", "door")
+
+
+def elevator_floor(robot: str) -> str:
+    return _robot(robot, "elevator", "floor")
+
+
+# --- maps, people, nav, task ------------------------------------------------------------------
+def robot_map(robot: str) -> str:
+    return _robot(robot, "map")
+
+
+def people(robot: str) -> str:
+    return _robot(robot, "people")
+
+
+def nav_pose(robot: str) -> str:
+    return _robot(robot, "nav", "pose")
+
+
+def nav_path(robot: str) -> str:
+    return _robot(robot, "nav", "path")
+
+
+def nav_status(robot: str) -> str:
+    return _robot(robot, "nav", "status")
+
+
+def nav_goal(robot: str) -> str:
+    return _robot(robot, "nav", "goal")
+
+
+def nav_initial_pose(robot: str) -> str:
+    """Set the localisation pose (PoseEstimate), as RViz's '2D Pose Estimate'."""
+    return _robot(robot, "nav", "initial_pose")
+
+
+def task_status(robot: str) -> str:
+    return _robot(robot, "task", "status")
+
+
+def task_goal(robot: str) -> str:
+    return _robot(robot, "task", "goal")
+
+
+def task_cancel(robot: str) -> str:
+    return _robot(robot, "task", "cancel")
+
+
+def hri_request(robot: str) -> str:
+    return _robot(robot, "hri", "request")
+
+
+# --- building-wide (map_mux, fleet arbitration) -----------------------------------------------
+def _building(building: str, *parts: str) -> str:
+    return "/".join((ROOT, "building", validate_id("building", building), *parts))
+
+
+def building_map(building: str, floor: str) -> str:
+    return _building(building, "map", validate_id("floor", floor))
+
+
+def building_maps(building: str) -> str:
+    return _building(building, "map", "*")
+
+
+def building_transform(building: str, floor: str) -> str:
+    return _building(building, "transform", validate_id("floor", floor))
+
+
+def elevator_claim(building: str, elevator: str) -> str:
+    return _building(building, "elevator", validate_id("elevator", elevator), "claim")
+
+
+def elevator_call(building: str, elevator: str) -> str:
+    return _building(building, "elevator", validate_id("elevator", elevator), "call")
+
+
+# --- simulation -------------------------------------------------------------------------------
+SIM_CLOCK = f"{ROOT}/sim/clock"
+SIM_TRUTH_ALL = f"{ROOT}/sim/truth/**"
+
+
+def sim_clock() -> str:
+    return SIM_CLOCK
+
+
+def truth_robot(robot: str) -> str:
+    return "/".join((ROOT, "sim", "truth", validate_id("robot", robot)))
+
+
+def truth_people() -> str:
+    return f"{ROOT}/sim/truth/people"
+
+
+def truth_elevator(elevator: str) -> str:
+    return "/".join((ROOT, "sim", "truth", "elevator", validate_id("elevator", elevator)))
+
+
+# --- health -----------------------------------------------------------------------------------
+def health(service: str, instance: str) -> str:
+    return "/".join((ROOT, "health", validate_id("service", service), validate_id("instance", instance)))
+
+
+def health_all() -> str:
+    return f"{ROOT}/health/**"
+
+
+def alive(service: str, instance: str) -> str:
+    return "/".join((ROOT, "alive", validate_id("service", service), validate_id("instance", instance)))
+
+
+def alive_all() -> str:
+    return f"{ROOT}/alive/**"
+
+
+def all_keys() -> str:
+    return ALL
+
+
+def remap(key: str, prefix_from: str, prefix_to: str) -> str:
+    """Replace a leading key prefix (used by log replay's remapping)."""
+    if key == prefix_from or key.startswith(prefix_from.rstrip("/") + "/"):
+        return prefix_to.rstrip("/") + key[len(prefix_from.rstrip("/")):]
+    return key

@@ -1,0 +1,129 @@
+"""Message base types: the header, 2D poses, and how numpy arrays travel.
+
+Every message is a frozen msgspec Struct encoded as a msgpack map. Its ``type`` field carries
+``"<TypeName>/<schema version>"``, so a payload of the wrong type or an old version is rejected
+by the decoder instead of being misread. Arrays travel as raw little-endian bytes with their
+dtype and shape (``{"dtype": "<f4", "shape": [1081], "data": b"..."}``); large byte grids are
+zlib-compressed on the wire (``"codec": "zlib"``), transparently.
+"""
+
+from __future__ import annotations
+
+import math
+
+import msgspec
+import numpy as np
+
+# Arrays at least this large (bytes) with a 1-byte dtype are compressed on the wire.
+COMPRESS_MIN_BYTES = 256 * 1024
+
+
+class Header(msgspec.Struct, frozen=True):
+    """Stamp (integer ns of the deployment's clock), coordinate frame and robot id."""
+
+    stamp_ns: int = 0
+    frame: str = ""
+    robot: str = ""
+
+
+class Pose2D(msgspec.Struct, frozen=True):
+    """A planar pose: x, y [m] and yaw [rad] in some frame."""
+
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+
+    def as_tuple(self) -> tuple[float, float, float]:
+        return (self.x, self.y, self.yaw)
+
+
+class Message(msgspec.Struct, frozen=True, kw_only=True, tag_field="type"):
+    """Base of every bus message. Subclasses declare ``tag="Name/version"``."""
+
+    header: Header = Header()
+
+    @classmethod
+    def type_name(cls) -> str:
+        return cls.__struct_config__.tag.split("/")[0]
+
+    @classmethod
+    def schema_version(cls) -> int:
+        return int(cls.__struct_config__.tag.split("/")[1])
+
+    def __eq__(self, other: object) -> bool:  # numpy-aware equality
+        if type(self) is not type(other):
+            return NotImplemented
+        return all(values_equal(getattr(self, f), getattr(other, f)) for f in self.__struct_fields__)
+
+    def __hash__(self) -> int:
+        return id(self)
+
+
+def values_equal(a: object, b: object) -> bool:
+    """Equality that understands numpy arrays, NaN floats and nested structs/lists."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        if not (isinstance(a, np.ndarray) and isinstance(b, np.ndarray)):
+            return False
+        return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b, equal_nan=a.dtype.kind in "fc")
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or (math.isnan(a) and math.isnan(b))
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(values_equal(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(values_equal(a[k], b[k]) for k in a)
+    if isinstance(a, msgspec.Struct) and isinstance(b, msgspec.Struct):
+        if type(a) is not type(b):
+            return False
+        return all(values_equal(getattr(a, f), getattr(b, f)) for f in a.__struct_fields__)
+    return a == b
+
+
+def encode_array(arr: np.ndarray) -> dict:
+    """numpy array -> wire dict (little-endian raw bytes + dtype + shape)."""
+    a = np.ascontiguousarray(arr)
+    if a.dtype.byteorder == ">" or (a.dtype.byteorder == "=" and np.little_endian is False):
+        a = a.astype(a.dtype.newbyteorder("<"))
+    data = a.tobytes()
+    out = {"dtype": a.dtype.str, "shape": list(a.shape), "data": data}
+    if a.dtype.itemsize == 1 and len(data) >= COMPRESS_MIN_BYTES:
+        import zlib
+
+        out["data"] = zlib.compress(data, 1)
+        out["codec"] = "zlib"
+    return out
+
+
+_ALLOWED_KINDS = "biuf"
+
+
+def decode_array(obj: object) -> np.ndarray:
+    """Wire dict -> numpy array; raises ValueError/TypeError on anything malformed."""
+    if not isinstance(obj, dict):
+        raise TypeError(f"expected an array map, got {type(obj).__name__}")
+    try:
+        dtype = np.dtype(obj["dtype"])
+        shape = tuple(int(s) for s in obj["shape"])
+        data = obj["data"]
+    except KeyError as exc:
+        raise ValueError(f"array map lacks {exc}") from None
+    except TypeError as exc:
+        raise TypeError(f"bad array map: {exc}") from None
+    if dtype.kind not in _ALLOWED_KINDS or not isinstance(data, (bytes, bytearray, memoryview)):
+        raise TypeError(f"unsupported array dtype {dtype.str!r} or data type")
+    if any(s < 0 for s in shape):
+        raise ValueError(f"negative array shape {shape}")
+    codec = obj.get("codec", "")
+    if codec == "zlib":
+        import zlib
+
+        try:
+            data = zlib.decompress(data)
+        except zlib.error as exc:
+            raise ValueError(f"corrupt zlib array data: {exc}") from None
+    elif codec:
+        raise ValueError(f"unknown array codec {codec!r}")
+    n = math.prod(shape)
+    if n * dtype.itemsize != len(data):
+        raise ValueError(f"array data has {len(data)} bytes, shape {shape} of {dtype.str} needs {n * dtype.itemsize}")
+    arr = np.frombuffer(data, dtype=dtype).reshape(shape)
+    return arr.astype(dtype.newbyteorder("="), copy=False)

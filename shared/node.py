@@ -1,0 +1,127 @@
+"""The thin-node toolkit every service uses: typed subscribe / publish / serve over a ``Bus``,
+decode-error counting (a bad payload is counted and logged once per key per second, never
+reaches the core, never crashes the node), Health once a second and a liveliness token.
+
+A node's ``node.py`` builds one ``Node`` and wires its core::
+
+    node = Node(bus, "elevator_monitor", robot, clock)
+    node.subscribe(keys.scan(robot), LaserScan, on_scan)
+    node.start()                     # liveliness token
+    while not stop.is_set():
+        node.tick()                  # publishes Health when due
+        stop.wait(0.05)
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+from shared import keys
+from shared.bus import Bus
+from shared.clock import Clock, WallClock
+from shared.codec import DecodeError, decode
+from shared.health import HealthStats
+from shared.msgs import Message
+
+log = logging.getLogger("liftnav.node")
+M = TypeVar("M", bound=Message)
+
+
+class Node:
+    def __init__(self, bus: Bus, service: str, instance: str, clock: Clock | None = None, robot: str = "") -> None:
+        self.bus = bus
+        self.service = service
+        self.instance = instance
+        self.robot = robot or instance
+        self.clock = clock or WallClock()
+        self.stats = HealthStats(service, instance)
+        self._handles: list[Any] = []
+        self._token = None
+        self._next_health = 0.0
+        self._lock = threading.Lock()
+
+    # -- wiring -------------------------------------------------------------------------------------
+    def subscribe(self, key_expr: str, typ: type[M], callback: Callable[[str, M], None]) -> None:
+        """Deliver decoded ``typ`` messages to ``callback(key, msg)``; count and drop bad payloads."""
+
+        def on_payload(key: str, payload: bytes) -> None:
+            try:
+                msg = decode(payload, typ, key)
+            except DecodeError as exc:
+                self.stats.decode_error(key, exc)
+                return
+            self.stats.msgs_in[key] += 1
+            callback(key, msg)
+
+        self._handles.append(self.bus.subscribe(key_expr, on_payload))
+
+    def publish(self, key: str, msg: Message, *, drop_ok: bool = False) -> None:
+        self.bus.publish(key, msg, drop_ok=drop_ok)
+        self.stats.msgs_out[key] += 1
+
+    def serve(self, key_expr: str, request_type: type[M] | None, handler: Callable[[str, M | None], Any]) -> None:
+        """Serve a queryable. A request payload that fails to decode is answered with nothing and counted."""
+
+        def on_query(key: str, payload: bytes | None):
+            req = None
+            if request_type is not None and payload:
+                try:
+                    req = decode(payload, request_type, key)
+                except DecodeError as exc:
+                    self.stats.decode_error(key, exc)
+                    return None
+            self.stats.msgs_in[key] += 1
+            return handler(key, req)
+
+        self._handles.append(self.bus.serve(key_expr, on_query))
+
+    def query_one(self, selector: str, typ: type[M], payload: Message | None = None, timeout_s: float = 2.0) -> M | None:
+        """First reply of a query decoded as ``typ``, or None (no reply, or undecodable)."""
+        for key, data in self.bus.query(selector, payload, timeout_s):
+            try:
+                return decode(data, typ, key)
+            except DecodeError as exc:
+                self.stats.decode_error(key, exc)
+        return None
+
+    # -- lifecycle ----------------------------------------------------------------------------------
+    def start(self) -> None:
+        self._token = self.bus.declare_alive(keys.alive(self.service, self.instance))
+
+    def tick(self, force: bool = False) -> None:
+        """Publish Health when one second has passed since the last one."""
+        now = time.monotonic()
+        if force or now >= self._next_health:
+            self._next_health = now + 1.0
+            report = self.stats.report(self.clock.now_ns(), self.robot)
+            self.bus.publish(keys.health(self.service, self.instance), report)
+
+    def close(self) -> None:
+        for h in self._handles:
+            try:
+                h.close()
+            except Exception as exc:  # noqa: BLE001
+                log.debug("closing a handle failed: %s", exc)
+        self._handles.clear()
+        if self._token is not None:
+            self._token.close()
+            self._token = None
+
+
+def run_periodic(period_s: float, step: Callable[[], None], stop: threading.Event, stats: HealthStats | None = None) -> None:
+    """Call ``step`` every ``period_s`` (wall time) until ``stop``; count overruns instead of drifting."""
+    nxt = time.monotonic()
+    while not stop.is_set():
+        step()
+        nxt += period_s
+        delay = nxt - time.monotonic()
+        if delay < 0:
+            if stats is not None:
+                stats.loop_overruns += 1
+            nxt = time.monotonic()
+            delay = 0
+        stop.wait(delay)
