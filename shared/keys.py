@@ -57,9 +57,25 @@ def elevator_floor(robot: str) -> str:
     return _robot(robot, "elevator", "floor")
 
 
+def elevator_floor_all() -> str:
+    """Every robot's FloorState (map_mux subscribes to this)."""
+    return f"{ROOT}/*/elevator/floor"
+
+
 # --- maps, people, nav, task ------------------------------------------------------------------
 def robot_map(robot: str) -> str:
     return _robot(robot, "map")
+
+
+def robot_map_all() -> str:
+    """Every robot's map (map_mux serves this queryable)."""
+    return f"{ROOT}/*/map"
+
+
+def robot_from_key(key: str) -> str:
+    """The robot id of a per-robot key (``liftnav/<robot>/...``); "" when it is not one."""
+    parts = key.split("/")
+    return parts[1] if len(parts) >= 3 and parts[0] == ROOT and _ID.match(parts[1]) else ""
 
 
 def people(robot: str) -> str:
@@ -118,6 +134,10 @@ def building_maps(building: str) -> str:
 
 def building_transform(building: str, floor: str) -> str:
     return _building(building, "transform", validate_id("floor", floor))
+
+
+def building_transforms(building: str) -> str:
+    return _building(building, "transform", "*")
 
 
 def elevator_claim(building: str, elevator: str) -> str:
