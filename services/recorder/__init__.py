@@ -1,0 +1,1 @@
+"""recorder: subscribes ``liftnav/**`` and writes every sample to rotating MCAP files."""

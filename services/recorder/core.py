@@ -1,0 +1,57 @@
+"""Pure parts of the recorder: classify a payload (type tag, header stamp, decodable?) and decide
+when to rotate. No clock, no zenoh, no files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import msgspec
+
+from shared.codec import TYPES_BY_NAME, DecodeError, decode
+from shared.msgs import Header
+
+
+class _Peek(msgspec.Struct):
+    """Just the type tag and header of a message map; other fields are skipped unparsed."""
+
+    type: str = ""
+    header: Header = Header()
+
+
+_peek = msgspec.msgpack.Decoder(_Peek)
+
+
+@dataclass(frozen=True)
+class Classified:
+    tag: str  # "LaserScan/1"; "" when the payload is not a valid message
+    stamp_ns: int  # header stamp; 0 when unknown
+    error: str = ""
+
+
+def classify(payload: bytes, key: str = "", validate: bool = True) -> Classified:
+    """Type tag and header stamp of a payload. With ``validate`` the whole message is decoded, so a
+    payload whose tag is right but whose fields are not is reported as undecodable."""
+    try:
+        head = _peek.decode(payload)
+    except (msgspec.DecodeError, msgspec.ValidationError) as exc:
+        return Classified("", 0, str(exc).splitlines()[0][:200])
+    typ = TYPES_BY_NAME.get(head.type.split("/")[0])
+    if typ is None or head.type != typ.__struct_config__.tag:
+        return Classified("", head.header.stamp_ns, f"unknown message type {head.type!r}")
+    if validate:
+        try:
+            decode(payload, typ, key)
+        except DecodeError as exc:
+            return Classified("", head.header.stamp_ns, exc.reason)
+    return Classified(head.type, head.header.stamp_ns)
+
+
+@dataclass(frozen=True)
+class RotationPolicy:
+    max_bytes: int
+    max_duration_ns: int
+
+    def due(self, size_bytes: int, opened_ns: int, now_ns: int) -> bool:
+        """Whether the current file is full (size) or old (duration)."""
+        return size_bytes >= self.max_bytes or now_ns - opened_ns >= self.max_duration_ns
