@@ -1,0 +1,1 @@
+"""Navigation: AMCL localization, costmaps, global and local planners, floor switching."""
