@@ -1,0 +1,1 @@
+"""task_planner: the hierarchical elevator-riding state machine (paper section III.A)."""

@@ -1,0 +1,65 @@
+"""task_planner configuration: a frozen dataclass loaded from YAML and validated."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Literal
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A config file or field that cannot be used."""
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    robot_width_m: float = 0.6
+    robot_length_m: float = 0.6
+    boarding_policy: Literal["empty_only", "room_for_robot"] = "room_for_robot"
+    room_margin: float = 1.5  # free car area needed: margin x robot footprint
+    front_distance_m: float = 1.1  # where to wait, in front of the door line, if no named location
+    car_target_depth: float = 0.55  # share of the car depth where the robot stops inside
+    call_timeout_s: float = 60.0  # no door opening this long after a call: call again
+    max_recalls: int = 6
+    let_out_s: float = 2.0  # after the door opens, give people this long to come out first
+    let_out_max_s: float = 15.0
+    ride_timeout_s: float = 90.0  # no arrival this long: ask again to press the floor
+    exit_wait_max_s: float = 20.0  # waiting for a clear doorway before trying anyway
+    relocalize_timeout_s: float = 8.0
+    nav_retries: int = 2
+    nav_lost_s: float = 3.0  # nav reports no/other goal this long: resend ours (nav restarted)
+    door_closing_gamma_drop: float = 0.35  # gamma below (1 - this) x its peak: the door is closing
+    status_period_s: float = 0.5
+    goal_tolerance_m: float = 0.25
+    claim_ttl_s: float = 180.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name.endswith(("_m", "_s")) and not (isinstance(v, (int, float)) and v > 0):
+                raise ConfigError(f"task_planner config: {f.name} must be a positive number, got {v!r}")
+        if self.boarding_policy not in ("empty_only", "room_for_robot"):
+            raise ConfigError(f"task_planner config: boarding_policy must be empty_only or room_for_robot, got {self.boarding_policy!r}")
+        if not 0.1 <= self.car_target_depth <= 0.9:
+            raise ConfigError(f"task_planner config: car_target_depth must be in [0.1, 0.9], got {self.car_target_depth}")
+
+    @staticmethod
+    def load(path: str | Path | None) -> PlannerConfig:
+        if path is None:
+            return PlannerConfig()
+        try:
+            raw = yaml.safe_load(Path(path).read_text()) or {}
+        except (OSError, yaml.YAMLError) as exc:
+            raise ConfigError(f"cannot read task_planner config {path}: {exc}") from None
+        if not isinstance(raw, dict):
+            raise ConfigError(f"task_planner config {path}: top level must be a mapping")
+        known = {f.name for f in fields(PlannerConfig)}
+        unknown = sorted(set(raw) - known)
+        if unknown:
+            raise ConfigError(f"task_planner config {path}: unknown field(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+        try:
+            return PlannerConfig(**raw)
+        except TypeError as exc:
+            raise ConfigError(f"task_planner config {path}: {exc}") from None

@@ -1,0 +1,128 @@
+"""The mission statechart: the paper's five phases (section III.A, Figure 2) as compound states.
+
+    idle
+    go_to_elevator  { choose -> navigate_front }
+    wait_car        { call -> wait_door -> let_out -> check_room ; wait_next }
+    enter           { entering ; backing_out }
+    ride            { request_floor -> riding }
+    go_to_destination { wait_clear -> exiting -> relocalize -> navigate }
+    safe_stop       (cancel while on the door line: finish the move off it first)
+    done | failed | canceled   (final)
+
+States and transitions are declared here and nothing else: the chart has no I/O and no
+clock. Entering a state calls ``ctx.enter_<state>()`` on the planner (which queues actions).
+Events are sent by the planner's ``tick`` from what it observes (nav status, door, floor,
+people, time); retry and recall budgets are the planner's, which sends ``give_up`` when one
+runs out.
+"""
+
+from __future__ import annotations
+
+from statemachine import State, StateChart
+
+PHASES = ("go_to_elevator", "wait_car", "enter", "ride", "go_to_destination")
+
+
+class MissionChart(StateChart):
+    idle = State(initial=True)
+
+    class go_to_elevator(State.Compound):
+        choose = State(initial=True)
+        navigate_front = State()
+        chosen = choose.to(navigate_front)
+        nav_failed = navigate_front.to.itself()
+
+    class wait_car(State.Compound):
+        call = State(initial=True)
+        wait_door = State()
+        let_out = State()
+        check_room = State()
+        wait_next = State()
+        called = call.to(wait_door)
+        timeout = wait_door.to(call) | wait_next.to(call)
+        door_opened = wait_door.to(let_out)
+        exit_clear = let_out.to(check_room)
+        door_closed = let_out.to(call) | check_room.to(call) | wait_next.to(call)
+        no_room = check_room.to(wait_next)
+
+    class enter(State.Compound):
+        entering = State(initial=True)
+        backing_out = State()
+        door_closing = entering.to(backing_out)
+        nav_failed = entering.to(backing_out)
+
+    class ride(State.Compound):
+        request_floor = State(initial=True)
+        riding = State()
+        requested = request_floor.to(riding)
+        timeout = riding.to(request_floor)
+        wrong_floor = riding.to.itself()
+
+    class go_to_destination(State.Compound):
+        wait_clear = State(initial=True)
+        exiting = State()
+        relocalize = State()
+        navigate = State()
+        clear = wait_clear.to(exiting)
+        localized = relocalize.to(navigate)
+        timeout = relocalize.to(navigate)
+        nav_failed = navigate.to.itself()
+
+    safe_stop = State()
+    done = State(final=True)
+    failed = State(final=True)
+    canceled = State(final=True)
+
+    # -- between phases --------------------------------------------------------------------------
+    start_ride = idle.to(go_to_elevator)
+    start_local = idle.to(go_to_destination.navigate)
+    no_elevator = go_to_elevator.choose.to(failed)
+    nav_ok = (
+        go_to_elevator.navigate_front.to(wait_car)
+        | enter.entering.to(ride)
+        | enter.backing_out.to(wait_car)
+        | go_to_destination.exiting.to(go_to_destination.relocalize)
+        | go_to_destination.navigate.to(done)
+        | safe_stop.to(canceled)
+    )
+    room = wait_car.check_room.to(enter)
+    give_up = (
+        go_to_elevator.to(failed) | wait_car.to(failed) | enter.to(failed) | ride.to(failed) | go_to_destination.to(failed)
+    )
+    at_target = ride.riding.to(go_to_destination)
+    exit_failed = go_to_destination.exiting.to(ride.request_floor)
+    door_closed = go_to_destination.wait_clear.to(ride.request_floor)
+    nav_lost = safe_stop.to(canceled)
+    cancel = (
+        enter.entering.to(safe_stop)
+        | enter.backing_out.to(safe_stop)
+        | go_to_destination.exiting.to(safe_stop)
+        | idle.to(canceled)
+        | go_to_elevator.to(canceled)
+        | wait_car.to(canceled)
+        | ride.to(canceled)
+        | go_to_destination.to(canceled)
+    )
+
+    def __init__(self, ctx) -> None:
+        self.ctx = ctx
+        super().__init__()
+
+    def on_enter_state(self, state: State) -> None:
+        self.ctx.enter_state_common()
+        hook = getattr(self.ctx, f"enter_{state.id}", None)
+        if hook is not None:
+            hook()
+
+    def path(self) -> list[str]:
+        """Active states, outermost first, e.g. ['wait_car', 'wait_door']."""
+        return [s.id for s in self.configuration_path()]
+
+    def configuration_path(self) -> list[State]:
+        active = list(self.configuration)
+        leaf = next((s for s in active if s.is_atomic), active[-1] if active else None)
+        chain: list[State] = []
+        while leaf is not None:
+            chain.append(leaf)
+            leaf = leaf.parent
+        return list(reversed(chain))

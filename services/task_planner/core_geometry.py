@@ -1,0 +1,54 @@
+"""Where the robot waits, stands in the car and leaves it, from the building's door lines."""
+
+from __future__ import annotations
+
+import math
+
+from shared.building import Building, Door, Elevator
+
+
+def front_pose(building: Building, elevator: Elevator, floor_id: str, distance_m: float) -> tuple[float, float, float]:
+    """Waiting pose in the hallway facing the door: the floor's ``elevator_<id>_front`` location
+    if the building names one, else ``distance_m`` in front of the door centre."""
+    locs = building.floor(floor_id).locations
+    for name in (f"elevator_{elevator.id}_front", f"elevator:{elevator.id}:front"):
+        if name in locs:
+            return locs[name]
+    door = elevator.stops[floor_id]
+    nx, ny = door.inward_normal
+    cx, cy = door.center
+    return (cx - nx * distance_m, cy - ny * distance_m, math.atan2(ny, nx))
+
+
+def car_pose(elevator: Elevator, floor_id: str, depth_share: float) -> tuple[float, float, float]:
+    """Riding pose inside the car, facing the door (so the robot can leave forwards)."""
+    door = elevator.stops[floor_id]
+    nx, ny = door.inward_normal
+    cx, cy = door.center
+    d = elevator.car_depth_m * depth_share
+    return (cx + nx * d, cy + ny * d, math.atan2(-ny, -nx))
+
+
+def signed_door_distance(door: Door, x: float, y: float) -> float:
+    """Distance of a point beyond the door line (into the car) [m]; negative on the hallway side."""
+    nx, ny = door.inward_normal
+    return (x - door.center[0]) * nx + (y - door.center[1]) * ny
+
+
+def on_door_line(door: Door, x: float, y: float, half_length_m: float) -> bool:
+    """Whether a robot of half length ``half_length_m`` centred at (x, y) straddles the door line."""
+    ax, ay = door.along
+    along = (x - door.center[0]) * ax + (y - door.center[1]) * ay
+    return abs(signed_door_distance(door, x, y)) < half_length_m and abs(along) < door.width_m / 2 + half_length_m
+
+
+def choose_elevator(building: Building, from_floor: str, to_floor: str, x: float, y: float, claimed: set[str] = frozenset()) -> Elevator | None:
+    """Nearest elevator (straight line to its door on this floor) serving both floors;
+    cars claimed by other robots count as 15 m farther, so a fleet spreads over the cars."""
+    best, best_d = None, math.inf
+    for e in building.elevators_serving(from_floor, to_floor):
+        cx, cy = e.stops[from_floor].center
+        d = math.hypot(cx - x, cy - y) + (15.0 if e.id in claimed else 0.0)
+        if d < best_d:
+            best, best_d = e, d
+    return best

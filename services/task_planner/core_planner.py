@@ -1,0 +1,525 @@
+"""The task planner core: runs the mission statechart from observations, emits actions.
+
+Pure: no bus, no clock. The node feeds the latest messages (``observe``), calls ``tick(now_ns)``
+at a few Hz and executes the returned actions (send a nav goal, cancel nav, ask a person for
+help, claim or release a car). Mission phases follow the paper (section III.A): go to the
+elevator front, wait for the car, enter, ride to the target floor, go to the destination;
+every failure path (timeouts with re-calls, full car, door closing mid-entry, wrong floor,
+nav failure, a restarted nav, cancel) is handled here and tested with scripted inputs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from shared.building import Building, Elevator
+from shared.msgs import (
+    DoorState,
+    ElevatorClaim,
+    FloorState,
+    Header,
+    HelpRequest,
+    NavGoal,
+    NavGoalReply,
+    NavStatus,
+    PeopleTracks,
+    PoseEstimate,
+    TaskGoal,
+    TaskGoalReply,
+    TaskStatus,
+)
+from services.task_planner.config import PlannerConfig
+from services.task_planner.core_chart import PHASES, MissionChart
+from services.task_planner.core_geometry import car_pose, choose_elevator, front_pose, on_door_line
+
+
+# -- actions the node executes --------------------------------------------------------------------
+@dataclass(frozen=True)
+class SendNavGoal:
+    goal: NavGoal
+
+
+@dataclass(frozen=True)
+class CancelNav:
+    reason: str
+
+
+@dataclass(frozen=True)
+class AskHelp:
+    request: HelpRequest
+
+
+@dataclass(frozen=True)
+class PublishClaim:
+    claim: ElevatorClaim
+
+
+Action = SendNavGoal | CancelNav | AskHelp | PublishClaim
+
+
+@dataclass
+class Observations:
+    pose: PoseEstimate | None = None
+    nav: NavStatus | None = None
+    door: DoorState | None = None
+    floor: FloorState | None = None
+    people: PeopleTracks | None = None
+    other_claims: dict[str, ElevatorClaim] = field(default_factory=dict)  # claimant -> claim
+
+
+@dataclass
+class Mission:
+    goal: TaskGoal
+    target_floor: str
+    target_pose: tuple[float, float, float]
+    start_floor: str
+    accepted_ns: int
+    elevator: Elevator | None = None
+    recalls: int = 0
+    rides: int = 0
+    wrong_floor_stops: int = 0
+    nav_failures: int = 0
+    phase_ns: dict[str, int] = field(default_factory=dict)  # time spent per phase
+    ended_ns: int = 0
+
+
+class TaskPlanner:
+    def __init__(self, building: Building, config: PlannerConfig, robot: str) -> None:
+        self.building = building
+        self.config = config
+        self.robot = robot
+        self.obs = Observations()
+        self.mission: Mission | None = None
+        self.last_error = ""
+        self.outcome = "idle"
+        self._actions: list[Action] = []
+        self._now_ns = 0
+        self._state_entered_ns = 0
+        self._phase = "idle"
+        self._phase_entered_ns = 0
+        self._nav_goal: NavGoal | None = None
+        self._nav_sent_ns = 0
+        self._nav_seq = 0
+        self._nav_mismatch_since: int | None = None
+        self._gamma_peak = 0.0
+        self._help_seq = 0
+        self._cancel_pending = False
+        self.chart = MissionChart(self)
+
+    # -- inputs ---------------------------------------------------------------------------------------
+    def observe(self, msg: object) -> None:
+        """Take the latest message of any input type."""
+        if isinstance(msg, PoseEstimate):
+            self.obs.pose = msg
+        elif isinstance(msg, NavStatus):
+            self.obs.nav = msg
+        elif isinstance(msg, DoorState):
+            self.obs.door = msg
+        elif isinstance(msg, FloorState):
+            self.obs.floor = msg
+        elif isinstance(msg, PeopleTracks):
+            self.obs.people = msg
+        elif isinstance(msg, ElevatorClaim):
+            if msg.claimant != self.robot:
+                if msg.action == "release":
+                    self.obs.other_claims.pop(msg.claimant, None)
+                else:
+                    self.obs.other_claims[msg.claimant] = msg
+        elif isinstance(msg, NavGoalReply):
+            self.on_nav_reply(msg)
+
+    def current_floor(self) -> str:
+        """Best belief of the robot's floor: the floor monitor's confirmed floor, else the pose's."""
+        if self.obs.floor is not None and self.obs.floor.floor_id:
+            return self.obs.floor.floor_id
+        if self.obs.pose is not None and self.obs.pose.floor_id:
+            return self.obs.pose.floor_id
+        return ""
+
+    # -- the API ---------------------------------------------------------------------------------------
+    def submit(self, goal: TaskGoal, now_ns: int) -> TaskGoalReply:
+        """Accept or reject a mission. Rejections name the problem and change nothing."""
+        self._now_ns = now_ns
+
+        def reject(reason: str) -> TaskGoalReply:
+            return TaskGoalReply(header=self._header(), goal_id=goal.goal_id, accepted=False, reason=reason)
+
+        if self.mission is not None and self.outcome == "running":
+            return reject(f"mission {self.mission.goal.goal_id!r} is running; cancel it first")
+        if goal.floor_id not in self.building.floors:
+            return reject(f"unknown floor {goal.floor_id!r}; floors: {', '.join(self.building.floor_ids_by_level())}")
+        floor = self.building.floors[goal.floor_id]
+        if goal.location:
+            if goal.location not in floor.locations:
+                return reject(f"unknown location {goal.location!r} on floor {goal.floor_id!r}; known: {', '.join(sorted(floor.locations)) or '(none)'}")
+            target = floor.locations[goal.location]
+        elif goal.pose is not None:
+            target = goal.pose.as_tuple()
+        else:
+            return reject("goal needs a location name or a pose")
+        start = self.current_floor()
+        if not start:
+            return reject("the robot's floor is not known yet (no floor state and no pose); wait for localisation")
+        if start != goal.floor_id and not self.building.elevators_serving(start, goal.floor_id):
+            return reject(f"no elevator serves both floor {start!r} and floor {goal.floor_id!r}")
+        self.mission = Mission(goal, goal.floor_id, target, start, now_ns)
+        self.outcome = "running"
+        self.last_error = ""
+        self.chart = MissionChart(self)
+        self._phase, self._phase_entered_ns = "idle", now_ns
+        self.chart.send("start_local" if start == goal.floor_id else "start_ride")
+        return TaskGoalReply(header=self._header(), goal_id=goal.goal_id, accepted=True, reason="")
+
+    def cancel(self, now_ns: int) -> TaskGoalReply:
+        self._now_ns = now_ns
+        gid = self.mission.goal.goal_id if self.mission else ""
+        if self.mission is None or self.outcome != "running":
+            return TaskGoalReply(header=self._header(), goal_id=gid, accepted=False, reason="no mission is running")
+        self.chart.send("cancel")
+        return TaskGoalReply(header=self._header(), goal_id=gid, accepted=True, reason="canceling" if self.chart.safe_stop.is_active else "canceled")
+
+    def on_nav_reply(self, reply: NavGoalReply) -> None:
+        if self._nav_goal is None or reply.goal_id != self._nav_goal.goal_id or reply.accepted:
+            return
+        self._nav_event_failed(f"nav rejected goal: {reply.reason}")
+
+    # -- the tick ----------------------------------------------------------------------------------
+    def tick(self, now_ns: int) -> list[Action]:
+        """Turn observations and time into statechart events; return the actions to execute."""
+        self._now_ns = now_ns
+        if self.mission is not None and self.outcome == "running":
+            self._check_nav()
+            self._check_state()
+            if self.outcome == "running":
+                self._account_phase()
+        actions, self._actions = self._actions, []
+        return actions
+
+    def _check_nav(self) -> None:
+        goal, nav = self._nav_goal, self.obs.nav
+        if goal is None:
+            return
+        if nav is not None and nav.goal_id == goal.goal_id:
+            self._nav_mismatch_since = None
+            if nav.state == "succeeded":
+                self._nav_goal = None
+                self.chart.send("nav_ok")
+            elif nav.state in ("failed", "canceled"):
+                self._nav_event_failed(f"navigation {nav.state}: {nav.reason}")
+            return
+        # nav reports nothing about our goal (restarted, or a lost reply): resend it after a while
+        if self._nav_mismatch_since is None:
+            self._nav_mismatch_since = self._now_ns
+        elif self._elapsed(self._nav_mismatch_since) > self.config.nav_lost_s:
+            self._nav_mismatch_since = None
+            self._emit(SendNavGoal(goal))
+
+    def _nav_event_failed(self, reason: str) -> None:
+        assert self.mission is not None
+        self._nav_goal = None
+        self.mission.nav_failures += 1
+        self.last_error = reason
+        if self.chart.safe_stop.is_active:
+            self.chart.send("nav_lost")
+        elif self.chart.enter.entering.is_active:
+            self.chart.send("nav_failed")  # back out
+        elif self.chart.go_to_destination.exiting.is_active:
+            self.chart.send("exit_failed")  # still in the car: ride on and try again
+        elif self.mission.nav_failures <= self.config.nav_retries:
+            self.chart.send("nav_failed")
+        else:
+            self._give_up(f"{reason} (after {self.mission.nav_failures} tries)")
+
+    def _check_state(self) -> None:  # noqa: C901 - one branch per waiting state, kept flat on purpose
+        m, c, cfg = self.mission, self.chart, self.config
+        assert m is not None
+        in_state = self._elapsed(self._state_entered_ns)
+        door = self._our_door()
+        if c.wait_car.wait_door.is_active:
+            if door == "open" and not self._door_closing():
+                c.send("door_opened")
+            elif in_state > cfg.call_timeout_s:
+                self._recall_or_give_up("no car came")
+        elif c.wait_car.let_out.is_active:
+            if door == "closed":
+                c.send("door_closed")
+            elif in_state >= cfg.let_out_s and not self._someone_exiting():
+                c.send("exit_clear")
+            elif in_state > cfg.let_out_max_s:
+                c.send("exit_clear")
+        elif c.wait_car.check_room.is_active:
+            if door == "closed":
+                c.send("door_closed")
+            elif self._car_has_room():
+                c.send("room")
+            else:
+                c.send("no_room")
+        elif c.wait_car.wait_next.is_active:
+            if door == "closed" or in_state > cfg.call_timeout_s:
+                c.send("door_closed")
+        elif c.enter.entering.is_active:
+            if self._door_closing():
+                self.last_error = "door started closing while entering: backing out"
+                self._emit(CancelNav("door closing"))
+                self._nav_goal = None
+                c.send("door_closing")
+        elif c.ride.riding.is_active:
+            self._check_ride(in_state)
+        elif c.go_to_destination.wait_clear.is_active:
+            if door == "closed":
+                self.last_error = "door closed before the doorway cleared: asking for the floor again"
+                c.send("door_closed")
+            elif not self._doorway_blocked() or in_state > cfg.exit_wait_max_s:
+                c.send("clear")
+        elif c.go_to_destination.relocalize.is_active:
+            p = self.obs.pose
+            if p is not None and p.floor_id == m.target_floor and p.converged:
+                c.send("localized")
+            elif in_state > cfg.relocalize_timeout_s:
+                c.send("timeout")
+
+    def _check_ride(self, in_state: float) -> None:
+        m, fs = self.mission, self.obs.floor
+        assert m is not None
+        if fs is not None and fs.confirmed and fs.floor_id and self._our_door() == "open" and not fs.moving:
+            if fs.floor_id == m.target_floor:
+                m.rides += 1
+                self.chart.send("at_target")
+                return
+            if fs.floor_id != self._last_stop_floor:
+                m.wrong_floor_stops += 1
+                self._last_stop_floor = fs.floor_id
+                self.last_error = f"car stopped at floor {fs.floor_id}, not {m.target_floor}: staying in"
+        if in_state > self.config.ride_timeout_s:
+            self._recall_or_give_up(f"floor {m.target_floor} not reached")
+
+    def _recall_or_give_up(self, reason: str) -> None:
+        assert self.mission is not None
+        if self.mission.recalls >= self.config.max_recalls:
+            self._give_up(f"{reason} after {self.mission.recalls} re-calls (no help coming?)")
+            return
+        self.mission.recalls += 1
+        self.last_error = f"{reason}: asking again ({self.mission.recalls}/{self.config.max_recalls})"
+        self.chart.send("timeout")
+
+    def _give_up(self, reason: str) -> None:
+        self.last_error = reason
+        self.chart.send("give_up")
+
+    # -- perception helpers ---------------------------------------------------------------------------
+    def _our_door(self) -> str:
+        m, d = self.mission, self.obs.door
+        if m is None or m.elevator is None or d is None or d.elevator_id != m.elevator.id:
+            return "unknown"
+        if d.state == "open":
+            self._gamma_peak = max(self._gamma_peak, d.gamma)
+        elif d.state == "closed":
+            self._gamma_peak = 0.0
+        return d.state
+
+    def _door_closing(self) -> bool:
+        d = self.obs.door
+        state = self._our_door()
+        if state == "closed":
+            return True
+        if d is None or state != "open" or self._gamma_peak <= 0:
+            return False
+        return d.gamma < (1.0 - self.config.door_closing_gamma_drop) * self._gamma_peak
+
+    def _car(self):
+        p, m = self.obs.people, self.mission
+        if p is None or p.car is None or m is None or m.elevator is None:
+            return None
+        if not p.car.observed or p.car.elevator_id != m.elevator.id:
+            return None
+        return p.car
+
+    def _someone_exiting(self) -> bool:
+        car = self._car()
+        return bool(car is not None and (car.someone_exiting or car.doorway_blocked))
+
+    def _doorway_blocked(self) -> bool:
+        car = self._car()
+        return bool(car is not None and car.doorway_blocked)
+
+    def _car_has_room(self) -> bool:
+        """Boarding policy: ``empty_only`` as the paper's experiment, or ``room_for_robot``."""
+        car = self._car()
+        if car is None:
+            return False  # cannot see into the car: do not board blind
+        if car.doorway_blocked:
+            return False
+        if self.config.boarding_policy == "empty_only":
+            return car.people_in_car == 0
+        need = self.config.room_margin * self.config.robot_width_m * self.config.robot_length_m
+        return car.free_area_m2 >= need
+
+    # -- state entry actions (called by the chart) -------------------------------------------------------
+    def enter_state_common(self) -> None:
+        """Every state's entry: restart the state timer."""
+        self._state_entered_ns = self._now_ns
+
+    def enter_choose(self) -> None:
+        m = self.mission
+        assert m is not None
+        pose = self.obs.pose.pose if self.obs.pose is not None else None
+        x, y = (pose.x, pose.y) if pose is not None else (0.0, 0.0)
+        claimed = {c.elevator_id for c in self.obs.other_claims.values() if c.expires_ns > self._now_ns}
+        m.elevator = choose_elevator(self.building, m.start_floor, m.target_floor, x, y, claimed)
+        if m.elevator is None:
+            self.last_error = f"no elevator serves floors {m.start_floor} and {m.target_floor}"
+            self.chart.send("no_elevator")
+            return
+        self._emit(PublishClaim(self._claim("claim")))
+        self.chart.send("chosen")
+
+    def enter_navigate_front(self) -> None:
+        m = self.mission
+        assert m is not None and m.elevator is not None
+        self._navigate(m.start_floor, front_pose(self.building, m.elevator, m.start_floor, self.config.front_distance_m), "normal")
+
+    def enter_call(self) -> None:
+        m = self.mission
+        assert m is not None and m.elevator is not None
+        up = self.building.floors[m.target_floor].level > self.building.floors[m.start_floor].level
+        self._ask("call", m.start_floor, "up" if up else "down", "", f"Could you please call the elevator? I am going {'up' if up else 'down'} to floor {m.target_floor}.")
+        self.chart.send("called")
+
+    def enter_entering(self) -> None:
+        m = self.mission
+        assert m is not None and m.elevator is not None
+        self._navigate(m.start_floor, car_pose(m.elevator, m.start_floor, self.config.car_target_depth), "enter_elevator")
+
+    def enter_backing_out(self) -> None:
+        m = self.mission
+        assert m is not None and m.elevator is not None
+        self._navigate(m.start_floor, front_pose(self.building, m.elevator, m.start_floor, self.config.front_distance_m), "exit_elevator")
+
+    def enter_request_floor(self) -> None:
+        m = self.mission
+        assert m is not None and m.elevator is not None
+        self._last_stop_floor = m.start_floor
+        self._ask("press", m.start_floor, "", m.target_floor, f"Could you please press {m.target_floor} for me?")
+        self.chart.send("requested")
+
+    def enter_exiting(self) -> None:
+        m = self.mission
+        assert m is not None and m.elevator is not None
+        self._navigate(m.target_floor, front_pose(self.building, m.elevator, m.target_floor, self.config.front_distance_m), "exit_elevator")
+
+    def enter_navigate(self) -> None:
+        m = self.mission
+        assert m is not None
+        self._navigate(m.target_floor, m.target_pose, "normal")
+
+    def enter_safe_stop(self) -> None:
+        m = self.mission
+        assert m is not None and m.elevator is not None
+        g = self._nav_goal
+        # leaving the car (exiting, backing out): finish leaving; entering: back out to the hallway
+        floor = g.floor_id if g is not None and g.mode == "exit_elevator" else m.start_floor
+        self.last_error = "cancel requested on the door line: moving off it first"
+        self._navigate(floor, front_pose(self.building, m.elevator, floor, self.config.front_distance_m), "exit_elevator")
+
+    def enter_done(self) -> None:
+        self._finish("succeeded")
+
+    def enter_failed(self) -> None:
+        self._emit(CancelNav(self.last_error or "mission failed"))
+        self._finish("failed")
+
+    def enter_canceled(self) -> None:
+        if self._nav_goal is not None:
+            self._emit(CancelNav("mission canceled"))
+        self._finish("canceled")
+
+    # -- status ---------------------------------------------------------------------------------------
+    def status(self, now_ns: int) -> TaskStatus:
+        m = self.mission
+        end = m.ended_ns if m is not None and m.ended_ns else now_ns
+        return TaskStatus(
+            header=self._header(now_ns),
+            goal_id=m.goal.goal_id if m else "",
+            state_path=self.chart.path(),
+            phase=self._phase if self.outcome == "running" else ("done" if self.outcome != "idle" else "idle"),
+            elapsed_s=(end - m.accepted_ns) / 1e9 if m else 0.0,
+            last_error=self.last_error,
+            outcome=self.outcome,  # type: ignore[arg-type]
+            floor_id=self.current_floor(),
+            elevator_id=m.elevator.id if m and m.elevator else "",
+            recalls=m.recalls if m else 0,
+            rides=m.rides if m else 0,
+        )
+
+    def phase_durations_s(self) -> dict[str, float]:
+        m = self.mission
+        return {p: (m.phase_ns.get(p, 0) / 1e9 if m else 0.0) for p in PHASES}
+
+    # -- internals ------------------------------------------------------------------------------------
+    def _account_phase(self) -> None:
+        path = self.chart.path()
+        phase = path[0] if path else "idle"
+        if phase == "safe_stop":
+            phase = self._phase
+        if self.mission is not None and self._phase in PHASES:
+            self.mission.phase_ns[self._phase] = self.mission.phase_ns.get(self._phase, 0) + (self._now_ns - self._phase_entered_ns)
+        self._phase, self._phase_entered_ns = phase, self._now_ns
+
+    def _finish(self, outcome: str) -> None:
+        self._account_phase()
+        if self.mission is not None:
+            self.mission.ended_ns = self._now_ns
+            if self.mission.elevator is not None:
+                self._emit(PublishClaim(self._claim("release")))
+        self._nav_goal = None
+        self.outcome = outcome
+
+    def _navigate(self, floor: str, pose: tuple[float, float, float], mode: str) -> None:
+        m = self.mission
+        assert m is not None
+        self._nav_seq += 1
+        goal = NavGoal(
+            header=self._header(), goal_id=f"{m.goal.goal_id}/{self._nav_seq}", floor_id=floor,
+            x=float(pose[0]), y=float(pose[1]), yaw=float(pose[2]),
+            tolerance_m=self.config.goal_tolerance_m, mode=mode,  # type: ignore[arg-type]
+            elevator_id=m.elevator.id if m.elevator else "",
+        )
+        self._nav_goal = goal
+        self._nav_sent_ns = self._now_ns
+        self._nav_mismatch_since = None
+        self._emit(SendNavGoal(goal))
+
+    def _ask(self, action: str, floor: str, direction: str, target: str, text: str) -> None:
+        m = self.mission
+        assert m is not None and m.elevator is not None
+        self._help_seq += 1
+        self._emit(AskHelp(HelpRequest(
+            header=self._header(), request_id=f"{m.goal.goal_id}/help{self._help_seq}", elevator_id=m.elevator.id,
+            floor_id=floor, action=action, direction=direction, target_floor=target, text=text,  # type: ignore[arg-type]
+        )))
+
+    def _claim(self, action: str) -> ElevatorClaim:
+        m = self.mission
+        assert m is not None and m.elevator is not None
+        return ElevatorClaim(
+            header=self._header(), elevator_id=m.elevator.id, claimant=self.robot, from_floor=m.start_floor,
+            to_floor=m.target_floor, action=action,  # type: ignore[arg-type]
+            expires_ns=self._now_ns + int(self.config.claim_ttl_s * 1e9),
+        )
+
+    def _emit(self, action: Action) -> None:
+        self._actions.append(action)
+
+    def _elapsed(self, since_ns: int) -> float:
+        return (self._now_ns - since_ns) / 1e9
+
+    def _header(self, now_ns: int | None = None) -> Header:
+        return Header(stamp_ns=self._now_ns if now_ns is None else now_ns, frame="", robot=self.robot)
+
+    def robot_on_door_line(self) -> bool:
+        m, p = self.mission, self.obs.pose
+        if m is None or m.elevator is None or p is None or p.floor_id not in m.elevator.stops:
+            return False
+        return on_door_line(m.elevator.stops[p.floor_id], p.pose.x, p.pose.y, self.config.robot_length_m / 2)
+
+    _last_stop_floor = ""

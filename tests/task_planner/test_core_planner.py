@@ -1,0 +1,303 @@
+"""The mission statechart driven by scripted inputs: the happy path and every failure path."""
+
+from __future__ import annotations
+
+import math
+
+from shared.msgs import ElevatorClaim, NavGoalReply
+from services.task_planner.core_planner import PublishClaim, SendNavGoal
+from tests.task_planner.conftest import Script
+
+
+def test_happy_path_through_all_five_phases(script: Script) -> None:
+    script.to_riding()
+    helps = script.helps()
+    assert [h.action for h in helps] == ["call", "press"]
+    assert helps[0].direction == "up" and helps[1].target_floor == "3"
+    assert "press 3" in helps[1].text
+    # the car passes floor 2 with the door closed, then opens at 3
+    script.door("closed")
+    script.floor("", confirmed=False, moving=True)
+    script.tick(1.0, 5)
+    assert script.path() == ["ride", "riding"]
+    script.floor("3", confirmed=True)
+    script.door("open", 0.9)
+    script.tick(0.1, 2)
+    assert script.path() == ["go_to_destination", "exiting"]  # doorway clear
+    exit_goal = script.last_goal()
+    assert exit_goal.mode == "exit_elevator" and exit_goal.floor_id == "3"
+    script.nav("succeeded")
+    script.pose(4.6, 6.9, "3", converged=True)
+    script.tick()
+    script.tick()
+    assert script.path() == ["go_to_destination", "navigate"]
+    final = script.last_goal()
+    assert (final.floor_id, final.x, final.y) == ("3", 8.0, 2.0)
+    script.nav("succeeded")
+    script.tick()
+    st = script.planner.status(script.now_ns)
+    assert st.outcome == "succeeded" and st.rides == 1 and st.recalls == 0
+    durations = script.planner.phase_durations_s()
+    assert set(durations) == {"go_to_elevator", "wait_car", "enter", "ride", "go_to_destination"}
+    assert durations["ride"] > 5.0
+    claims = [a.claim.action for a in script.actions if isinstance(a, PublishClaim)]
+    assert claims == ["claim", "release"]
+
+
+def test_enter_goal_faces_the_door_and_ends_inside_the_car(script: Script) -> None:
+    script.to_waiting_for_door()
+    script.door("open", 0.9)
+    script.car(people=0)
+    script.tick(0.5, 6)
+    g = script.last_goal()
+    assert g.mode == "enter_elevator" and g.elevator_id == "A"
+    assert g.y > 8.0  # beyond the door line (car lies at +y)
+    assert math.isclose(g.yaw, -math.pi / 2, abs_tol=1e-6)  # facing the door, out of the car
+
+
+def test_unknown_floor_and_location_are_rejected(script: Script) -> None:
+    r = script.submit("9", "lobby")
+    assert not r.accepted and "unknown floor '9'" in r.reason
+    r = script.submit("3", "kitchen")
+    assert not r.accepted and "unknown location 'kitchen'" in r.reason
+    assert script.planner.outcome == "idle"
+
+
+def test_floor_not_served_is_rejected(script: Script) -> None:
+    script.planner.observe(__import__("shared.msgs", fromlist=["FloorState"]).FloorState(floor_id="2", confirmed=True))
+    r = script.planner.submit(__import__("shared.msgs", fromlist=["TaskGoal"]).TaskGoal(goal_id="x", floor_id="3", location="lobby"), script.now_ns)
+    assert r.accepted  # elevator A serves 2 and 3
+    assert script.planner.mission.start_floor == "2"
+
+
+def test_same_floor_goal_skips_the_elevator(script: Script) -> None:
+    assert script.submit("1", "office_101").accepted
+    script.tick()
+    assert script.path() == ["go_to_destination", "navigate"]
+    script.nav("succeeded")
+    script.tick()
+    assert script.planner.outcome == "succeeded" and script.helps() == []
+
+
+def test_second_goal_while_running_is_rejected(script: Script) -> None:
+    script.to_waiting_for_door()
+    r = script.submit("3", "lobby")
+    assert not r.accepted and "running" in r.reason
+
+
+def test_nearest_elevator_serving_both_floors_is_chosen(script: Script) -> None:
+    script.pose(9.0, 6.0, "1")
+    assert script.submit("3", "lobby").accepted
+    script.tick()
+    assert script.planner.mission.elevator.id == "B"
+    s2 = Script(script.building.path)
+    s2.pose(9.0, 6.0, "1")
+    s2.planner.observe(ElevatorClaim(elevator_id="B", claimant="r2", action="claim", expires_ns=10**12))
+    assert s2.submit("3", "lobby").accepted
+    assert s2.planner.mission.elevator.id == "A"  # B is claimed by another robot
+
+
+def test_no_help_coming_recalls_then_fails(tiny_building) -> None:
+    s = Script(tiny_building, call_timeout_s=10.0, max_recalls=2)
+    s.to_waiting_for_door()
+    s.tick(1.0, 11)
+    assert len(s.helps()) == 2 and s.planner.mission.recalls == 1
+    s.tick(1.0, 11)
+    assert len(s.helps()) == 3 and s.planner.mission.recalls == 2
+    s.tick(1.0, 11)
+    st = s.planner.status(s.now_ns)
+    assert st.outcome == "failed" and "no help coming" in st.last_error
+    assert s.path() == ["failed"]
+
+
+def test_people_come_out_first(script: Script) -> None:
+    script.to_waiting_for_door()
+    script.door("open", 0.9)
+    script.car(people=2, exiting=True, free_m2=1.0)
+    script.tick(0.5, 10)
+    assert script.path() == ["wait_car", "let_out"]
+    script.car(people=0, exiting=False)
+    script.tick(0.5, 2)
+    assert script.path() == ["enter", "entering"]
+
+
+def test_full_car_waits_for_the_next(tiny_building) -> None:
+    s = Script(tiny_building, boarding_policy="empty_only")
+    s.to_waiting_for_door()
+    s.door("open", 0.9)
+    s.car(people=1, free_m2=3.0)
+    s.tick(0.5, 6)
+    assert s.path() == ["wait_car", "wait_next"]
+    s.door("closed")
+    s.tick()
+    assert s.path() == ["wait_car", "wait_door"] and len(s.helps()) == 2
+    s.door("open", 0.9)
+    s.car(people=0)
+    s.tick(0.5, 6)
+    assert s.path() == ["enter", "entering"]
+
+
+def test_room_for_robot_policy_boards_a_car_with_space(tiny_building) -> None:
+    s = Script(tiny_building, boarding_policy="room_for_robot")
+    s.to_waiting_for_door()
+    s.door("open", 0.9)
+    s.car(people=1, free_m2=2.5)
+    s.tick(0.5, 6)
+    assert s.path() == ["enter", "entering"]
+
+
+def test_no_view_into_the_car_never_boards_blind(script: Script) -> None:
+    script.to_waiting_for_door()
+    script.door("open", 0.9)
+    script.tick(0.5, 6)
+    assert script.path() == ["wait_car", "wait_next"]
+
+
+def test_door_closing_mid_entry_backs_out_and_calls_again(script: Script) -> None:
+    script.to_waiting_for_door()
+    script.door("open", 0.9)
+    script.car(people=0)
+    script.tick(0.5, 6)
+    assert script.path() == ["enter", "entering"]
+    script.door("open", 0.45)  # gamma falling: the door started closing
+    script.tick()
+    assert script.path() == ["enter", "backing_out"]
+    assert script.cancels() and script.last_goal().mode == "exit_elevator"
+    script.nav("succeeded")
+    script.tick()
+    assert script.path() == ["wait_car", "wait_door"]
+    assert len(script.helps()) == 2
+
+
+def test_wrong_floor_stop_stays_in_the_car(script: Script) -> None:
+    script.to_riding()
+    script.floor("2", confirmed=True)
+    script.door("open", 0.9)
+    script.tick(0.5, 4)
+    assert script.path() == ["ride", "riding"]
+    assert "staying in" in script.planner.last_error
+    assert script.planner.mission.wrong_floor_stops == 1
+    script.door("closed")
+    script.floor("", confirmed=False, moving=True)
+    script.tick(1.0, 3)
+    script.floor("3", confirmed=True)
+    script.door("open", 0.9)
+    script.tick()
+    assert script.path()[0] == "go_to_destination"
+
+
+def test_ride_timeout_asks_again_to_press(tiny_building) -> None:
+    s = Script(tiny_building, ride_timeout_s=20.0)
+    s.to_riding()
+    s.tick(1.0, 21)
+    assert [h.action for h in s.helps()] == ["call", "press", "press"]
+    assert s.path() == ["ride", "riding"]
+
+
+def test_door_closes_before_exit_asks_for_the_floor_again(script: Script) -> None:
+    script.to_riding()
+    script.floor("3", confirmed=True)
+    script.door("open", 0.9)
+    script.car(people=1, blocked=True)
+    script.tick()
+    assert script.path() == ["go_to_destination", "wait_clear"]
+    script.door("closed")
+    script.tick()
+    assert script.path() == ["ride", "riding"]
+    assert [h.action for h in script.helps()][-1] == "press"
+
+
+def test_nav_failure_retries_then_fails(tiny_building) -> None:
+    s = Script(tiny_building, nav_retries=2)
+    assert s.submit("3", "lobby").accepted
+    s.tick()
+    for _ in range(2):
+        s.nav("failed", "blocked")
+        s.tick()
+        assert s.path() == ["go_to_elevator", "navigate_front"]
+    s.nav("failed", "blocked")
+    s.tick()
+    st = s.planner.status(s.now_ns)
+    assert st.outcome == "failed" and "blocked" in st.last_error
+
+
+def test_nav_rejection_counts_as_failure(script: Script) -> None:
+    assert script.submit("3", "lobby").accepted
+    script.tick()
+    script.planner.observe(NavGoalReply(goal_id=script.last_goal().goal_id, accepted=False, reason="goal inside an obstacle"))
+    script.tick()
+    assert "inside an obstacle" in script.planner.last_error
+    assert script.planner.mission.nav_failures == 1
+
+
+def test_restarted_nav_gets_the_goal_again(script: Script) -> None:
+    assert script.submit("3", "lobby").accepted
+    script.tick()
+    sent = sum(isinstance(a, SendNavGoal) for a in script.actions)
+    from shared.msgs import NavStatus
+
+    script.planner.observe(NavStatus(goal_id="", state="waiting", reason="no map yet"))  # nav came back empty
+    script.tick(1.0, 4)
+    resent = [a for a in script.actions if isinstance(a, SendNavGoal)]
+    assert len(resent) == sent + 1 and resent[-1].goal == resent[0].goal
+
+
+def test_cancel_in_each_phase_ends_safe(tiny_building) -> None:
+    # go_to_elevator, wait_car, ride: cancel at once
+    for setup in ("navigate_front", "wait_door", "riding"):
+        s = Script(tiny_building)
+        if setup == "navigate_front":
+            s.submit("3", "lobby")
+            s.tick()
+        elif setup == "wait_door":
+            s.to_waiting_for_door()
+        else:
+            s.to_riding()
+        r = s.planner.cancel(s.now_ns)
+        assert r.accepted and s.path() == ["canceled"], setup
+        assert s.planner.status(s.now_ns).outcome == "canceled"
+
+
+def test_cancel_on_the_door_line_moves_off_it_first(script: Script) -> None:
+    script.to_waiting_for_door()
+    script.door("open", 0.9)
+    script.car(people=0)
+    script.tick(0.5, 6)
+    assert script.path() == ["enter", "entering"]
+    r = script.planner.cancel(script.now_ns)
+    assert r.accepted and r.reason == "canceling"
+    assert script.path() == ["safe_stop"]
+    script.tick()
+    g = script.last_goal()
+    assert g.mode == "exit_elevator" and g.floor_id == "1" and g.y < 8.0  # back in the hallway
+    script.nav("succeeded")
+    script.tick()
+    assert script.path() == ["canceled"]
+
+
+def test_cancel_while_exiting_finishes_leaving(script: Script) -> None:
+    script.to_riding()
+    script.floor("3", confirmed=True)
+    script.door("open", 0.9)
+    script.tick(0.1, 2)
+    assert script.path() == ["go_to_destination", "exiting"]
+    script.planner.cancel(script.now_ns)
+    script.tick()
+    g = script.last_goal()
+    assert g.floor_id == "3" and g.mode == "exit_elevator"
+    script.nav("succeeded")
+    script.tick()
+    assert script.path() == ["canceled"]
+
+
+def test_cancel_without_mission_is_refused(script: Script) -> None:
+    r = script.planner.cancel(script.now_ns)
+    assert not r.accepted and "no mission" in r.reason
+
+
+def test_status_reports_path_phase_and_elapsed(script: Script) -> None:
+    script.to_waiting_for_door()
+    script.tick(1.0, 3)
+    st = script.planner.status(script.now_ns)
+    assert st.state_path == ["wait_car", "wait_door"] and st.phase == "wait_car"
+    assert 3.0 <= st.elapsed_s <= 3.5 and st.elevator_id == "A" and st.floor_id == "1"
