@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q torch==2.13.0
 	$(BIN)/python -m pip install -q -e '.[dev]'
-	$(BIN)/python -m services.people_tracker.weights --ensure || true
+	$(BIN)/python -m services.people_tracker.weights --ensure
 	touch $(STAMP)
 
 test: $(STAMP)
@@ -25,7 +25,7 @@ test-all: $(STAMP)
 	$(BIN)/python -m pytest
 
 demo: $(STAMP)
-	$(BIN)/liftnav demo
+	$(BIN)/liftnav demo-traffic
 
 lint: $(STAMP)
 	$(BIN)/ruff check shared services tests
