@@ -33,7 +33,7 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 Payload = Union[bytes, Message]
 SubCallback = Callable[[str, bytes], None]
 Reply = tuple[str, bytes]
-QueryHandler = Callable[[str, Union[bytes, None]], Union[Payload, Iterable[tuple[str, Payload]], None]]
+QueryHandler = Callable[[str, bytes | None], Payload | Iterable[tuple[str, Payload]] | None]
 
 
 class BusError(RuntimeError):
@@ -413,10 +413,13 @@ def run_router(endpoint: str = DEFAULT_ENDPOINT, stop: threading.Event | None = 
 
     if config_file:
         conf = zenoh.Config.from_file(config_file)
+        conf.insert_json5("mode", '"router"')
+        if endpoint:
+            conf.insert_json5("listen/endpoints", json.dumps([endpoint]))
     else:
         conf = zenoh_config(mode="router", connect=[], listen=[endpoint])
     session = zenoh.open(conf)
-    log.info("zenoh router listening on %s", endpoint)
+    log.info("zenoh router listening on %s", endpoint or f"the endpoints of {config_file}")
     stop = stop or threading.Event()
     try:
         while not stop.wait(0.5):

@@ -18,6 +18,8 @@ from collections.abc import Callable
 
 COMMAND_MODULES = [
     "shared.cli_core",
+    "shared.cli_log",
+    "shared.cli_deploy",
     "services.recorder.cli",
     "services.hw_bridge.cli",
     "services.elevator_monitor.cli",
@@ -29,6 +31,7 @@ COMMAND_MODULES = [
 
 BENCH_PARTS = {
     "bus": "shared.bench_bus",
+    "recorder": "services.recorder.bench",
     "sim": "services.hw_bridge.bench",
     "elevator": "services.elevator_monitor.bench",
     "align": "services.map_mux.bench",

@@ -5,14 +5,15 @@ from __future__ import annotations
 import argparse
 import signal
 import threading
+from pathlib import Path
 
 from shared.bus import DEFAULT_ENDPOINT, run_router
 
 
 def register(cli) -> None:
     p = cli.command("router", "run the zenoh router (router mode) until interrupted", _router)
-    p.add_argument("--endpoint", default=DEFAULT_ENDPOINT, help=f"listen endpoint (default {DEFAULT_ENDPOINT})")
-    p.add_argument("--config", help="a zenoh JSON5 config file instead of --endpoint (see deploy/zenoh/)")
+    p.add_argument("--endpoint", help=f"listen endpoint (default {DEFAULT_ENDPOINT}; with --config it replaces the file's listen endpoints)")
+    p.add_argument("--config", help="a zenoh JSON5 router config file (see deploy/zenoh/router.json5)")
     p = cli.group_command("building", "check", "validate a building file and its maps; print every problem", _check, "building files: check, generate")
     p.add_argument("file", help="path to building.yaml")
 
@@ -21,7 +22,11 @@ def _router(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    run_router(args.endpoint, stop, args.config)
+    if args.config and not Path(args.config).is_file():
+        from shared.cli import CliError
+
+        raise CliError(f"--config {args.config}: no such file (see deploy/zenoh/router.json5)")
+    run_router(args.endpoint or ("" if args.config else DEFAULT_ENDPOINT), stop, args.config)
     return 0
 
 

@@ -4,12 +4,11 @@ grid follows the ROS OccupancyGrid convention (row 0 at the bottom, -1 unknown, 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import yaml
-
 
 
 class BuildingError(ValueError):

@@ -10,7 +10,7 @@ import threading
 import time
 from collections import defaultdict, deque
 from collections.abc import Callable
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 from services.recorder.config import RecorderConfig
@@ -86,7 +86,7 @@ class RecorderWriter:
     # -- files ------------------------------------------------------------------------------------
     def _open(self) -> McapLogWriter:
         self._seq += 1
-        stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         path = self.out_dir / f"{self.cfg.prefix}_{stamp}_{self._seq:04d}.mcap"
         self._writer = McapLogWriter(path, chunk_size=self.cfg.chunk_size_bytes, compression=self.cfg.compression)
         self._opened_ns = self.wall_ns()

@@ -1,0 +1,159 @@
+"""``liftnav log info|cat|replay|diff|export`` over recorder MCAP files (a file or a folder of
+rotated files)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+
+from shared import keys
+from shared.bus import DEFAULT_ENDPOINT, ZenohBus
+from shared.mcaplog import LogError, read_log
+
+
+def register(cli) -> None:
+    g = "log"
+    gh = "recorded logs (MCAP): info, cat, replay, diff, export"
+
+    def filters(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--keys", nargs="+", metavar="EXPR", help="only keys matching these key expressions (liftnav/r1/sensor/*)")
+        p.add_argument("--exclude", nargs="+", metavar="EXPR", help="leave out keys matching these key expressions")
+
+    p = cli.group_command(g, "info", "channels, counts, rates and duration of a log", _info, gh)
+    p.add_argument("log", nargs="+", help="MCAP file(s) or folder(s) of rotated files")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    filters(p)
+    p = cli.group_command(g, "cat", "print decoded messages as JSON lines", _cat, gh)
+    p.add_argument("log", nargs="+")
+    p.add_argument("--limit", type=int, default=0, help="stop after N messages")
+    filters(p)
+    p = cli.group_command(g, "replay", "republish a log with its original timing", _replay, gh)
+    p.add_argument("log", nargs="+")
+    p.add_argument("--endpoint", default=DEFAULT_ENDPOINT, help=f"router endpoint (default {DEFAULT_ENDPOINT})")
+    p.add_argument("--speed", type=float, default=1.0, help="time scale (2 = twice as fast; 0 = as fast as possible)")
+    p.add_argument("--remap", nargs="+", default=[], metavar="FROM=TO", help="key prefix remaps, e.g. liftnav/r1=liftnav/r2")
+    p.add_argument("--clock", choices=["auto", "on", "off"], default="auto", help="publish the log's clock on liftnav/sim/clock (auto: unless the log has one)")
+    p.add_argument("--clock-hz", type=float, default=50.0, help="rate of the published clock")
+    p.add_argument("--wait-subscribers-s", type=float, default=1.0, help="pause after connecting so subscribers are matched")
+    filters(p)
+    p = cli.group_command(g, "diff", "compare two logs per key: counts and the first differing message", _diff, gh)
+    p.add_argument("a")
+    p.add_argument("b")
+    p.add_argument("--ignore-header", action="store_true", help="compare messages without their header (stamps)")
+    p.add_argument("--json", action="store_true")
+    filters(p)
+    p = cli.group_command(g, "export", "write one JSON-lines or CSV file per key into a folder", _export, gh)
+    p.add_argument("log", nargs="+")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--format", choices=["jsonl", "csv"], default="jsonl")
+    filters(p)
+
+
+def _guard(func):
+    def run(args: argparse.Namespace) -> int:
+        from shared.cli import CliError
+
+        try:
+            return func(args)
+        except LogError as exc:
+            raise CliError(str(exc)) from None
+        except BrokenPipeError:  # `liftnav log cat ... | head`
+            sys.stderr.close()
+            return 0
+
+    return run
+
+
+@_guard
+def _info(args: argparse.Namespace) -> int:
+    from shared.logtools import format_summary, summarize
+
+    info = summarize(args.log, args.keys, args.exclude)
+    print(json.dumps(info) if args.json else format_summary(info))
+    return 0
+
+
+@_guard
+def _cat(args: argparse.Namespace) -> int:
+    from shared.logtools import cat_lines
+
+    for n, line in enumerate(cat_lines(args.log, args.keys, args.exclude), 1):
+        sys.stdout.write(json.dumps(line) + "\n")
+        if args.limit and n >= args.limit:
+            break
+    return 0
+
+
+@_guard
+def _diff(args: argparse.Namespace) -> int:
+    from shared.logtools import diff_logs
+
+    d = diff_logs(args.a, args.b, args.keys, args.exclude, args.ignore_header)
+    if args.json:
+        print(json.dumps(d))
+    else:
+        for e in d["keys"]:
+            mark = "same" if e["first_diff"] is None else f"differs at #{e['first_diff']['index']}"
+            print(f"{e['key']}: {e['count_a']} vs {e['count_b']}: {mark}")
+            if e["first_diff"] is not None:
+                for side in ("a", "b"):
+                    if side in e["first_diff"]:
+                        print(f"  {side}: {json.dumps(e['first_diff'][side])[:400]}")
+        print("logs are the same" if d["same"] else "logs differ")
+    return 0 if d["same"] else 1
+
+
+@_guard
+def _export(args: argparse.Namespace) -> int:
+    from shared.logtools import export
+
+    counts = export(args.log, args.out, args.format, args.keys, args.exclude)
+    for k, n in sorted(counts.items()):
+        print(f"{k}: {n}")
+    print(f"{sum(counts.values())} messages in {len(counts)} files under {args.out}")
+    return 0
+
+
+@_guard
+def _replay(args: argparse.Namespace) -> int:
+    from shared.cli import CliError
+    from shared.logtools import replay
+
+    remaps = []
+    for r in args.remap:
+        src, sep, dst = r.partition("=")
+        if not sep or not src or not dst:
+            raise CliError(f"--remap {r!r}: write FROM=TO, e.g. liftnav/r1=liftnav/r2")
+        remaps.append((src, dst))
+    has_clock = False
+    if args.clock == "auto":
+        has_clock = next(iter(read_log(args.log, keys=[keys.sim_clock()], exclude=args.exclude)), None) is not None
+    bus = ZenohBus.connect(args.endpoint, wait_s=10)
+    stopping = {"now": False}
+
+    def on_signal(*_):
+        stopping["now"] = True
+
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        import time
+
+        time.sleep(max(args.wait_subscribers_s, 0.0))
+
+        def messages():
+            for m in read_log(args.log, keys=args.keys, exclude=args.exclude):
+                if stopping["now"]:
+                    return
+                yield m
+
+        stats = replay(messages(), lambda k, d: bus.publish(k, d), speed=args.speed, remaps=remaps, clock=args.clock,
+                       clock_hz=args.clock_hz, has_own_clock=has_clock,
+                       progress=lambda n: print(f"replayed {n} messages", file=sys.stderr) if n else None)
+    finally:
+        bus.close()
+    total = sum(stats.published.values())
+    print(f"replayed {total} messages on {len(stats.published)} keys in {stats.duration_s:.2f} s "
+          f"({stats.clock_msgs} clock messages, worst lateness {stats.late_s_max * 1e3:.1f} ms)")
+    return 0
