@@ -186,6 +186,11 @@ def alive_all() -> str:
     return f"{ROOT}/alive/**"
 
 
+def bench(name: str) -> str:
+    """Keys of the bus and recorder benchmarks (``liftnav/bench/<name>``)."""
+    return "/".join((ROOT, "bench", validate_id("bench", name)))
+
+
 def all_keys() -> str:
     return ALL
 

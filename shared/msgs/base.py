@@ -80,11 +80,13 @@ def values_equal(a: object, b: object) -> bool:
 
 def encode_array(arr: np.ndarray) -> dict:
     """numpy array -> wire dict (little-endian raw bytes + dtype + shape)."""
-    a = np.ascontiguousarray(arr)
-    if a.dtype.byteorder == ">" or (a.dtype.byteorder == "=" and np.little_endian is False):
-        a = a.astype(a.dtype.newbyteorder("<"))
+    a = arr if arr.flags.c_contiguous else np.ascontiguousarray(arr)
+    dt = a.dtype
+    if dt.byteorder == ">" or (dt.byteorder == "=" and not np.little_endian):
+        a = a.astype(dt.newbyteorder("<"))
+        dt = a.dtype
     data = a.tobytes()
-    out = {"dtype": a.dtype.str, "shape": list(a.shape), "data": data}
+    out = {"dtype": dt.str, "shape": list(a.shape), "data": data}
     if a.dtype.itemsize == 1 and len(data) >= COMPRESS_MIN_BYTES:
         import zlib
 
@@ -94,25 +96,40 @@ def encode_array(arr: np.ndarray) -> dict:
 
 
 _ALLOWED_KINDS = "biuf"
+_DTYPES: dict[str, np.dtype] = {}  # parsed dtype strings (decode is on every sensor message's path)
+
+
+def _dtype(spec: object) -> np.dtype:
+    dt = _DTYPES.get(spec) if isinstance(spec, str) else None
+    if dt is None:
+        dt = np.dtype(spec)  # type: ignore[call-overload]
+        if dt.kind not in _ALLOWED_KINDS:
+            raise TypeError(f"unsupported array dtype {dt.str!r}")
+        if isinstance(spec, str) and len(_DTYPES) < 256:
+            _DTYPES[spec] = dt
+    return dt
 
 
 def decode_array(obj: object) -> np.ndarray:
-    """Wire dict -> numpy array; raises ValueError/TypeError on anything malformed."""
+    """Wire dict -> numpy array (read-only view of the payload); raises ValueError/TypeError on anything malformed."""
     if not isinstance(obj, dict):
         raise TypeError(f"expected an array map, got {type(obj).__name__}")
     try:
-        dtype = np.dtype(obj["dtype"])
-        shape = tuple(int(s) for s in obj["shape"])
+        dtype = _dtype(obj["dtype"])
+        shape = obj["shape"]
         data = obj["data"]
     except KeyError as exc:
         raise ValueError(f"array map lacks {exc}") from None
-    except TypeError as exc:
-        raise TypeError(f"bad array map: {exc}") from None
-    if dtype.kind not in _ALLOWED_KINDS or not isinstance(data, (bytes, bytearray, memoryview)):
-        raise TypeError(f"unsupported array dtype {dtype.str!r} or data type")
-    if any(s < 0 for s in shape):
-        raise ValueError(f"negative array shape {shape}")
-    codec = obj.get("codec", "")
+    if type(shape) is not list:
+        raise TypeError(f"bad array shape {shape!r}")
+    n = 1
+    for s in shape:
+        if type(s) is not int or s < 0:
+            raise ValueError(f"bad array shape {shape!r}: need non-negative integers")
+        n *= s
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise TypeError(f"array data must be bytes, got {type(data).__name__}")
+    codec = obj.get("codec") if len(obj) > 3 else None
     if codec == "zlib":
         import zlib
 
@@ -122,8 +139,7 @@ def decode_array(obj: object) -> np.ndarray:
             raise ValueError(f"corrupt zlib array data: {exc}") from None
     elif codec:
         raise ValueError(f"unknown array codec {codec!r}")
-    n = math.prod(shape)
     if n * dtype.itemsize != len(data):
-        raise ValueError(f"array data has {len(data)} bytes, shape {shape} of {dtype.str} needs {n * dtype.itemsize}")
+        raise ValueError(f"array data has {len(data)} bytes, shape {tuple(shape)} of {dtype.str} needs {n * dtype.itemsize}")
     arr = np.frombuffer(data, dtype=dtype).reshape(shape)
-    return arr.astype(dtype.newbyteorder("="), copy=False)
+    return arr if dtype.isnative else arr.astype(dtype.newbyteorder("="))
