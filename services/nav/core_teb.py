@@ -1,0 +1,306 @@
+"""Local planner: a timed elastic band (Rösmann, Feiten, Wösch, Hoffmann, Bertram, "Trajectory
+modification considering dynamic constraints of autonomous robots", ROBOTIK 2012; and
+"Efficient trajectory optimization using a sparse model", ECMR 2013).
+
+The band is a sequence of n poses s_i = (x, y, theta) and n - 1 time intervals dT_i. The first
+pose is the robot, the last the local goal (a point of the global path); the poses between and
+every dT are optimised together as a sparse nonlinear least-squares problem (scipy
+``least_squares``, ``jac_sparsity`` = the hyper-graph of TEB's edges, bounds keep dT > 0),
+warm-started from the previous cycle's band. The edges (residuals, each weighted):
+
+- time optimality:       dT_i
+- velocity limits:        v_i = +-|s_{i+1} - s_i| / dT_i in [-v_back, v_max], |w_i| <= w_max
+- acceleration limits:    (v_{i+1} - v_i) / ((dT_i + dT_{i+1}) / 2), from the robot's velocity
+- non-holonomic kinematics: (cos th_i + cos th_{i+1}) dy - (sin th_i + sin th_{i+1}) dx = 0
+- forward drive preference
+- obstacles:              distance from the local costmap's lethal cells >= min_obstacle_dist
+- people:                 distance from each person's constant-velocity prediction at the pose's
+                          time >= min_people_dist (TEB's dynamic obstacles)
+- path following:         distance to the global path (TEB's via-points)
+
+After each optimisation the band is resized (a pose inserted where dT > dt_ref + hysteresis,
+removed where dT < dt_ref - hysteresis). The command is the first segment's (v, w).
+Pure: no clock, no bus.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy import ndimage, sparse
+from scipy.optimize import least_squares
+
+from shared.geometry import wrap_angle
+
+
+@dataclass(frozen=True)
+class TebConfig:
+    v_max_mps: float = 0.6
+    v_back_max_mps: float = 0.15
+    w_max_rps: float = 1.0
+    acc_lim_mps2: float = 0.5
+    acc_lim_w_rps2: float = 1.5
+    dt_ref_s: float = 0.3
+    dt_hysteresis_s: float = 0.1
+    min_poses: int = 5
+    max_poses: int = 25
+    min_obstacle_dist_m: float = 0.35
+    inflation_dist_m: float = 0.6
+    min_people_dist_m: float = 0.9
+    max_iterations: int = 6
+    lsmr_maxiter: int = 40
+    w_time: float = 1.0
+    w_velocity: float = 10.0
+    w_acceleration: float = 2.0
+    w_kinematics: float = 100.0
+    w_forward: float = 3.0
+    w_obstacle: float = 50.0
+    w_inflation: float = 3.0
+    w_people: float = 30.0
+    w_path: float = 3.0
+    max_people: int = 6
+
+
+@dataclass(frozen=True)
+class DistanceField:
+    """Distance [m] from each cell centre to the nearest obstacle cell, on a grid (row 0 at the bottom)."""
+
+    dist_m: np.ndarray
+    resolution_m: float
+    origin_xy: tuple[float, float]
+
+    @staticmethod
+    def from_mask(obstacle: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], cap_m: float = 5.0) -> DistanceField:
+        if obstacle.any():
+            d = ndimage.distance_transform_edt(~obstacle) * resolution_m
+        else:
+            d = np.full(obstacle.shape, cap_m)
+        return DistanceField(np.minimum(d, cap_m).astype(np.float64), resolution_m, origin_xy)
+
+    def at(self, xy: np.ndarray) -> np.ndarray:
+        """Bilinear distance at (N, 2) points (the border value outside)."""
+        c = (xy[:, 0] - self.origin_xy[0]) / self.resolution_m - 0.5
+        r = (xy[:, 1] - self.origin_xy[1]) / self.resolution_m - 0.5
+        return ndimage.map_coordinates(self.dist_m, [r, c], order=1, mode="nearest")
+
+
+@dataclass(frozen=True)
+class TebResult:
+    v_mps: float
+    w_rps: float
+    poses: np.ndarray  # (n, 3)
+    dts: np.ndarray  # (n - 1,)
+    feasible: bool  # no pose of the first ``check_horizon`` closer than the robot radius to an obstacle
+    min_obstacle_m: float
+    cost: float
+    nfev: int
+
+
+def _penalty(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    return np.maximum(x - hi, 0.0) + np.maximum(lo - x, 0.0)
+
+
+def _segment_distance(p: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """Distance from each point of (N, 2) ``p`` to the polyline (M, 2) ``path``."""
+    if len(path) == 1:
+        return np.hypot(*(p - path[0]).T)
+    a = path[:-1][None, :, :]
+    ab = (path[1:] - path[:-1])[None, :, :]
+    ap = p[:, None, :] - a
+    t = np.clip(np.sum(ap * ab, axis=2) / np.maximum(np.sum(ab * ab, axis=2), 1e-12), 0.0, 1.0)
+    d = ap - t[..., None] * ab
+    return np.sqrt(np.min(np.sum(d * d, axis=2), axis=1))
+
+
+class TimedElasticBand:
+    def __init__(self, cfg: TebConfig) -> None:
+        self.cfg = cfg
+        self.poses: np.ndarray | None = None
+        self.dts: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self.poses = None
+        self.dts = None
+
+    # -- band initialisation and warm start ------------------------------------------------------
+    def _init_band(self, start: np.ndarray, goal: np.ndarray, path_xy: np.ndarray, v_max: float) -> None:
+        k = int(np.argmin(np.hypot(*(path_xy - start[:2]).T)))  # follow the path from its point nearest the robot
+        pts = np.vstack([start[:2], path_xy[k + 1:], goal[:2]])
+        seg = np.hypot(*np.diff(pts, axis=0).T)
+        along = np.concatenate([[0.0], np.cumsum(seg)])
+        total = along[-1]
+        step = max(v_max * self.cfg.dt_ref_s, 0.05)
+        n = int(np.clip(math.ceil(total / step) + 1, self.cfg.min_poses, self.cfg.max_poses))
+        s = np.linspace(0.0, total, n)
+        x = np.interp(s, along, pts[:, 0])
+        y = np.interp(s, along, pts[:, 1])
+        yaw = np.empty(n)
+        d = np.diff(np.column_stack([x, y]), axis=0)
+        yaw[:-1] = np.arctan2(d[:, 1], d[:, 0])
+        yaw[0], yaw[-1] = start[2], goal[2]
+        self.poses = np.column_stack([x, y, yaw])
+        self.dts = np.full(n - 1, max(total / max(n - 1, 1) / max(v_max, 1e-3), 0.05))
+
+    def _warm_start(self, start: np.ndarray, goal: np.ndarray, path_xy: np.ndarray, v_max: float) -> None:
+        P, dts = self.poses, self.dts
+        if P is None or dts is None or np.hypot(*(P[-1, :2] - goal[:2])) > 1.0 or np.min(np.hypot(*(P[:, :2] - start[:2]).T)) > 0.5:
+            self._init_band(start, goal, path_xy, v_max)
+            return
+        k = int(np.argmin(np.hypot(*(P[:-1, :2] - start[:2]).T)))
+        P = P[k:].copy()
+        dts = dts[k:].copy()
+        P[0] = start
+        P[-1] = goal
+        if len(P) < self.cfg.min_poses:
+            self._init_band(start, goal, path_xy, v_max)
+            return
+        self.poses, self.dts = P, dts
+
+    def _resize(self) -> None:
+        """TEB's autoResize: split intervals above dt_ref + hysteresis, merge those below dt_ref - hysteresis."""
+        c = self.cfg
+        P = [p.copy() for p in self.poses]
+        T = list(self.dts)
+        i = 0
+        while i < len(T):
+            if T[i] > c.dt_ref_s + c.dt_hysteresis_s and len(P) < c.max_poses:
+                mid = P[i].copy()
+                mid[:2] = (P[i][:2] + P[i + 1][:2]) / 2
+                mid[2] = P[i][2] + float(wrap_angle(P[i + 1][2] - P[i][2])) / 2
+                P.insert(i + 1, mid)
+                T[i: i + 1] = [T[i] / 2, T[i] / 2]
+                i += 2
+            elif T[i] < c.dt_ref_s - c.dt_hysteresis_s and len(P) > c.min_poses and i < len(T) - 1:
+                del P[i + 1]
+                T[i: i + 2] = [T[i] + T[i + 1]]
+            else:
+                i += 1
+        self.poses, self.dts = np.array(P), np.maximum(np.array(T), 0.02)
+
+    # -- the optimisation ------------------------------------------------------------------------
+    def _sparsity(self, n: int, n_people: int) -> sparse.csr_matrix:
+        m_int = n - 2
+        cols_pose = lambda i: [] if i <= 0 or i >= n - 1 else [3 * (i - 1), 3 * (i - 1) + 1, 3 * (i - 1) + 2]  # noqa: E731
+        col_dt = lambda j: 3 * m_int + j  # noqa: E731
+        rows: list[list[int]] = []
+        for j in range(n - 1):  # time
+            rows.append([col_dt(j)])
+        for j in range(n - 1):  # v, w
+            rows.append(cols_pose(j) + cols_pose(j + 1) + [col_dt(j)])
+            rows.append(cols_pose(j) + cols_pose(j + 1) + [col_dt(j)])
+        for j in range(n - 1):  # acceleration (linear, angular)
+            c = cols_pose(j) + cols_pose(j + 1) + [col_dt(j)]
+            if j > 0:
+                c += cols_pose(j - 1) + [col_dt(j - 1)]
+            rows.append(c)
+            rows.append(c)
+        for j in range(n - 1):  # kinematics, forward
+            rows.append(cols_pose(j) + cols_pose(j + 1))
+            rows.append(cols_pose(j) + cols_pose(j + 1))
+        for i in range(1, n - 1):  # obstacle, inflation, path
+            rows += [cols_pose(i)] * 3
+        for _ in range(n_people):
+            for i in range(1, n - 1):
+                rows.append(cols_pose(i))
+        r = [k for k, cs in enumerate(rows) for _ in cs]
+        c = [x for cs in rows for x in cs]
+        return sparse.csr_matrix((np.ones(len(r)), (r, c)), shape=(len(rows), 3 * m_int + n - 1))
+
+    def step(self, start_xyyaw, start_vel, goal_xyyaw, path_xy: np.ndarray, field: DistanceField, people: np.ndarray,
+             v_max: float | None = None, robot_radius_m: float = 0.25, check_horizon: int = 6) -> TebResult:
+        """One planning cycle from the robot pose and velocity (v, w) to the local goal along ``path_xy``."""
+        c = self.cfg
+        vmax = c.v_max_mps if v_max is None else max(min(v_max, c.v_max_mps), 0.05)
+        start = np.asarray(start_xyyaw, float)
+        goal = np.asarray(goal_xyyaw, float)
+        path_xy = np.asarray(path_xy, float).reshape(-1, 2)
+        if len(path_xy) == 0:
+            path_xy = goal[None, :2]
+        self._warm_start(start, goal, path_xy, vmax)
+        P, dts = self.poses, self.dts
+        n = len(P)
+        ppl = np.asarray(people, float).reshape(-1, 4)
+        if len(ppl) > c.max_people:
+            order = np.argsort(np.hypot(*(ppl[:, :2] - start[:2]).T))
+            ppl = ppl[order[: c.max_people]]
+        t_fixed = np.concatenate([[0.0], np.cumsum(dts)])[1:-1]  # pose times for the people prediction
+        v0, w0 = float(start_vel[0]), float(start_vel[1])
+        sw = {k: math.sqrt(getattr(c, k)) for k in ("w_time", "w_velocity", "w_acceleration", "w_kinematics", "w_forward", "w_obstacle", "w_inflation", "w_people", "w_path")}
+        m = n - 2
+
+        def unpack(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            Q = np.empty((n, 3))
+            Q[0], Q[-1] = start, goal
+            Q[1:-1] = z[: 3 * m].reshape(m, 3)
+            return Q, z[3 * m:]
+
+        def residuals(z: np.ndarray) -> np.ndarray:
+            Q, T = unpack(z)
+            d = np.diff(Q[:, :2], axis=0)
+            dist = np.hypot(d[:, 0], d[:, 1])
+            cth, sth = np.cos(Q[:, 2]), np.sin(Q[:, 2])
+            proj = cth[:-1] * d[:, 0] + sth[:-1] * d[:, 1]
+            v = np.where(proj >= 0, dist, -dist) / T
+            w = wrap_angle(np.diff(Q[:, 2])) / T
+            vv = np.concatenate([[v0], v])
+            ww = np.concatenate([[w0], w])
+            tt = np.concatenate([[T[0]], T])
+            half = 0.5 * (tt[:-1] + tt[1:])
+            acc = np.diff(vv) / half
+            accw = np.diff(ww) / half
+            kin = (cth[:-1] + cth[1:]) * d[:, 1] - (sth[:-1] + sth[1:]) * d[:, 0]
+            inner = Q[1:-1, :2]
+            dobs = field.at(inner)
+            parts = [
+                sw["w_time"] * T,
+                np.ravel(np.column_stack([sw["w_velocity"] * _penalty(v, -c.v_back_max_mps, vmax), sw["w_velocity"] * _penalty(w, -c.w_max_rps, c.w_max_rps)])),
+                np.ravel(np.column_stack([sw["w_acceleration"] * _penalty(acc, -c.acc_lim_mps2, c.acc_lim_mps2), sw["w_acceleration"] * _penalty(accw, -c.acc_lim_w_rps2, c.acc_lim_w_rps2)])),
+                np.ravel(np.column_stack([sw["w_kinematics"] * kin, sw["w_forward"] * np.maximum(-proj, 0.0)])),
+                np.ravel(np.column_stack([sw["w_obstacle"] * np.maximum(c.min_obstacle_dist_m - dobs, 0.0), sw["w_inflation"] * np.maximum(c.inflation_dist_m - dobs, 0.0),
+                                          sw["w_path"] * _segment_distance(inner, path_xy)])),
+            ]
+            for px, py, pvx, pvy in ppl:
+                qx, qy = px + pvx * t_fixed, py + pvy * t_fixed
+                dp = np.hypot(inner[:, 0] - qx, inner[:, 1] - qy)
+                parts.append(sw["w_people"] * np.maximum(c.min_people_dist_m - dp, 0.0))
+            return np.concatenate(parts)
+
+        z0 = np.concatenate([P[1:-1].ravel(), dts])
+        lo = np.concatenate([np.full(3 * m, -np.inf), np.full(n - 1, 0.02)])
+        hi = np.concatenate([np.full(3 * m, np.inf), np.full(n - 1, 2.0)])
+        z0 = np.clip(z0, lo + 1e-9, hi - 1e-9)
+        sol = least_squares(residuals, z0, jac_sparsity=self._sparsity(n, len(ppl)), bounds=(lo, hi), method="trf",
+                            max_nfev=c.max_iterations, x_scale=1.0, xtol=1e-4, ftol=1e-4, tr_options={"maxiter": self.cfg.lsmr_maxiter})
+        Q, T = unpack(sol.x)
+        Q[:, 2] = wrap_angle(Q[:, 2])
+        self.poses, self.dts = Q, T.copy()
+        k = 2 if n > 3 else 1  # the command averages the first two intervals (less jitter than one)
+        d = np.diff(Q[: k + 1, :2], axis=0)
+        proj = np.cos(Q[:k, 2]) * d[:, 0] + np.sin(Q[:k, 2]) * d[:, 1]
+        v = float(np.sum(np.where(proj >= 0, 1.0, -1.0) * np.hypot(d[:, 0], d[:, 1])) / np.sum(T[:k]))
+        w = float(np.sum(wrap_angle(np.diff(Q[: k + 1, 2]))) / np.sum(T[:k]))
+        v = float(np.clip(v, -c.v_back_max_mps, vmax))
+        w = float(np.clip(w, -c.w_max_rps, c.w_max_rps))
+        dobs = field.at(Q[: min(check_horizon, n), :2])
+        min_obs = float(dobs.min())
+        result = TebResult(v, w, Q.copy(), T.copy(), min_obs >= robot_radius_m, min_obs, float(sol.cost), int(sol.nfev))
+        self._resize()
+        return result
+
+
+def limit_command(v: float, w: float, v_prev: float, w_prev: float, cfg: TebConfig, period_s: float, v_max: float | None = None) -> tuple[float, float]:
+    """Clip (v, w) to the velocity limits and to what the acceleration limits allow in one period."""
+    vmax = cfg.v_max_mps if v_max is None else min(v_max, cfg.v_max_mps)
+    v = float(np.clip(v, -cfg.v_back_max_mps, vmax))
+    w = float(np.clip(w, -cfg.w_max_rps, cfg.w_max_rps))
+    dv = cfg.acc_lim_mps2 * period_s
+    dw = cfg.acc_lim_w_rps2 * period_s
+    return float(np.clip(v, v_prev - dv, v_prev + dv)), float(np.clip(w, w_prev - dw, w_prev + dw))
+
+
+def scaled(cfg: TebConfig, factor: float) -> TebConfig:
+    """The same limits with velocities scaled (near people, in the elevator zone)."""
+    f = float(np.clip(factor, 0.05, 1.0))
+    return replace(cfg, v_max_mps=cfg.v_max_mps * f, v_back_max_mps=cfg.v_back_max_mps * f)
