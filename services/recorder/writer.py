@@ -5,6 +5,7 @@ it into rotating MCAP files, flushing a chunk at least every ``flush_interval_s`
 
 from __future__ import annotations
 
+import json
 import logging
 import threading
 import time
@@ -108,6 +109,8 @@ class RecorderWriter:
             "dropped": str(self.queue.total_dropped()),
             "undecodable": str(sum(self.undecodable.values())),
             "files": str(len(self.files)),
+            "dropped_by_key": json.dumps(dict(self.queue.dropped)),
+            "queue_high_water": str(self.queue.high_water),
         }
 
     @property

@@ -1,0 +1,150 @@
+"""Recorder benchmark: sustained 1 kHz mixed traffic (target: zero drops) and a burst of 100 k
+scan-sized messages (target: all kept, or exactly what was dropped counted).
+
+Real processes: a router, the recorder (``python -m services.recorder``) and this publisher
+(BLOCK congestion control, as for every state stream). After the runs the recorder is stopped
+with SIGTERM and its MCAP files are read back; per phase: published, recorded, dropped (from the
+recorder's own counters in the file) and whether published == recorded + dropped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from collections import Counter
+
+import numpy as np
+
+from shared import keys
+from shared.bus import ZenohBus
+from shared.codec import encode
+from shared.mcaplog import RECORDER_METADATA, LogContents, read_log
+from shared.sample_traffic import mixed_traffic, scan
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--sustained-s", type=float, default=10.0, help="seconds of 1 kHz mixed traffic")
+    p.add_argument("--rate-hz", type=float, default=1000.0)
+    p.add_argument("--burst-n", type=int, default=100_000, help="scan-sized messages in the burst")
+    p.add_argument("--keep", action="store_true", help="keep the recorded files (default: deleted)")
+    p.add_argument("--queue-max-msgs", type=int, help="override the recorder's queue bound (to provoke drops)")
+
+
+def _log(msg: str) -> None:
+    print(f"bench recorder: {msg}", file=sys.stderr, flush=True)
+
+
+def _free_endpoint() -> str:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+def _wait_recorder(bus: ZenohBus, timeout_s: float = 30.0) -> None:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if bus.alive(keys.alive("recorder", "bench"), 0.5):
+            time.sleep(0.5)  # its subscription has reached the router by now
+            return
+        time.sleep(0.2)
+    raise RuntimeError("the recorder did not come up")
+
+
+def sustained(bus: ZenohBus, seconds: float, rate_hz: float) -> tuple[int, float]:
+    """Publish mixed traffic at ``rate_hz``; returns (count, worst lag behind schedule [s])."""
+    period, n, lag = 1.0 / rate_hz, 0, 0.0
+    traffic = mixed_traffic("r1", np.random.default_rng(2))
+    start = time.perf_counter()
+    total = int(seconds * rate_hz)
+    for key, msg in itertools.islice(traffic, total):
+        target = start + n * period
+        now = time.perf_counter()
+        if target > now:
+            time.sleep(target - now)
+        else:
+            lag = max(lag, now - target)
+        bus.publish(key, msg)
+        n += 1
+    return n, lag
+
+
+def run(args: argparse.Namespace) -> dict:
+    repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    endpoint = _free_endpoint()
+    out_dir = tempfile.mkdtemp(prefix="liftnav-bench-rec-")
+    cfg = os.path.join(out_dir, "recorder.yaml")
+    with open(cfg, "w") as f:
+        f.write(f"output_dir: {out_dir}\n")
+        if args.queue_max_msgs:
+            f.write(f"queue_max_msgs: {args.queue_max_msgs}\n")
+    router = subprocess.Popen([sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint], cwd=repo, stderr=subprocess.DEVNULL)
+    rec = subprocess.Popen([sys.executable, "-m", "services.recorder", "--config", cfg, "--robot", "bench", "--endpoint", endpoint], cwd=repo)
+    try:
+        bus = ZenohBus.connect(endpoint, wait_s=20)
+        try:
+            _wait_recorder(bus)
+            _log(f"sustained {args.rate_hz:.0f} Hz mixed traffic for {args.sustained_s:.0f} s")
+            n_sus, lag = sustained(bus, args.sustained_s, args.rate_hz)
+            _log(f"burst of {args.burst_n} scans")
+            rng = np.random.default_rng(3)
+            payloads = [encode(scan(rng, i, "burst")) for i in range(64)]
+            burst_key = keys.scan("burst")
+            t0 = time.perf_counter()
+            for i in range(args.burst_n):
+                bus.publish(burst_key, payloads[i % 64])
+            burst_pub_s = time.perf_counter() - t0
+        finally:
+            bus.close()
+        time.sleep(0.5)
+        t_stop = time.perf_counter()
+        rec.send_signal(signal.SIGTERM)
+        rec.wait(120)
+        drain_s = time.perf_counter() - t_stop
+    finally:
+        for p in (rec, router):
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    contents = LogContents()
+    per_key: Counter[str] = Counter()
+    for m in read_log(out_dir, contents=contents):
+        per_key[m.key] += 1
+    meta = next((md for name, md in contents.metadata if name == RECORDER_METADATA), {})
+    dropped = json.loads(meta.get("dropped_by_key", "{}"))
+    burst_key = keys.scan("burst")
+    rec_burst = per_key[burst_key]
+    rec_sus = sum(per_key.values()) - rec_burst - per_key[keys.health("recorder", "bench")]
+    drop_burst = int(dropped.get(burst_key, 0))
+    drop_sus = sum(int(v) for k, v in dropped.items() if k != burst_key)
+    mcap_mb = round(sum(os.path.getsize(f) for f in contents.files) / 1e6, 1)
+    if not args.keep:
+        shutil.rmtree(out_dir, ignore_errors=True)
+    return {
+        "sustained_rate_hz": args.rate_hz,
+        "sustained_published": n_sus,
+        "sustained_recorded": rec_sus,
+        "sustained_dropped": drop_sus,
+        "sustained_publisher_max_lag_ms": round(lag * 1e3, 2),
+        "burst_published": args.burst_n,
+        "burst_recorded": rec_burst,
+        "burst_dropped": drop_burst,
+        "burst_accounted": rec_burst + drop_burst == args.burst_n,
+        "burst_publish_msgs_per_s": round(args.burst_n / burst_pub_s),
+        "burst_bytes_per_msg": len(payloads[0]),
+        "recorder_drain_after_stop_s": round(drain_s, 2),
+        "recorder_queue_high_water": int(meta.get("queue_high_water", 0)),
+        "mcap_files": len(contents.files),
+        "mcap_mb": mcap_mb,
+        "mcap_dir": out_dir if args.keep else "",
+        "targets": {"sustained_zero_drops": drop_sus == 0 and rec_sus == n_sus,
+                    "burst_all_kept_or_counted": rec_burst + drop_burst == args.burst_n},
+    }
