@@ -146,7 +146,7 @@ def align_pso(names: list[str], src: np.ndarray, dst: np.ndarray, rng: np.random
 
     Global-best PSO: v <- w v + c1 r1 (p_best - x) + c2 r2 (g_best - x); x <- x + v, with alpha
     wrapped into [alpha_min, alpha_max) when the full circle is allowed (constraint (9) is a
-    circle) and clipped otherwise; translations are clipped to the box (10)-(11). Velocities are
+    circle; attractions then take the shorter way round) and clipped otherwise; translations are clipped to the box (10)-(11). Velocities are
     limited to half the box. Stops after ``max_iterations`` or when the best J stalls.
     """
     p = params
@@ -167,7 +167,11 @@ def align_pso(names: list[str], src: np.ndarray, dst: np.ndarray, rng: np.random
     for it in range(1, p.max_iterations + 1):
         r1 = rng.random((p.n_particles, 3))
         r2 = rng.random((p.n_particles, 3))
-        v = p.inertia * v + p.c_personal * r1 * (pbest - x) + p.c_global * r2 * (gbest - x)
+        to_p, to_g = pbest - x, gbest - x
+        if full_circle:  # the shorter way round the circle of constraint (9)
+            to_p[:, 0] = wrap_angle(to_p[:, 0])
+            to_g[:, 0] = wrap_angle(to_g[:, 0])
+        v = p.inertia * v + p.c_personal * r1 * to_p + p.c_global * r2 * to_g
         np.clip(v, -vmax, vmax, out=v)
         x = x + v
         if full_circle:
@@ -204,12 +208,13 @@ def _pair_hypotheses(src: np.ndarray, dst: np.ndarray, pairs: np.ndarray) -> tup
 
 
 def align_ransac(names: list[str], src: np.ndarray, dst: np.ndarray, rng: np.random.Generator, params: RansacParams = RansacParams()) -> AlignResult:
-    """RANSAC over 2-point hypotheses, MSAC score, then closed-form re-fits on the consensus set.
+    """RANSAC over 2-point hypotheses, MSAC score, closed-form re-fits of every consensus set.
 
     Every pair is tried when there are few (deterministic); otherwise ``max_hypotheses`` random
     pairs from ``rng``. Pairs whose two distances disagree by more than 2 inlier thresholds, or
     whose points nearly coincide, are skipped. With fewer than 3 features no outlier can be
-    told apart, and the result is the closed form.
+    told apart, and the result is the closed form. The largest re-fitted consensus set wins
+    (ties: the lower MSAC cost).
     """
     n = len(src)
     if n < 3:
@@ -231,14 +236,25 @@ def align_ransac(names: list[str], src: np.ndarray, dst: np.ndarray, rng: np.ran
     e2 = px**2 + py**2  # (H, N)
     thr2 = params.inlier_m**2
     score = np.minimum(e2, thr2).sum(axis=1)  # MSAC: truncated quadratic loss
-    best = int(np.argmin(score))
-    inl = e2[best] < thr2
-    t = SE2(float(tx[best]), float(ty[best]), float(wrap_angle(yaw[best])))
-    for _ in range(params.refit_rounds):
-        if inl.sum() >= 2:
-            t = fit_rigid_2d(src[inl], dst[inl])
-        new = np.linalg.norm(t.apply(src) - dst, axis=1) < params.inlier_m
-        if new.sum() < 2 or np.array_equal(new, inl):
-            break
-        inl = new
+    # Local optimisation (Chum et al. 2003): re-fit every distinct consensus set in closed form
+    # and re-score, so a good pair with slightly noisy partners still wins over a tight cluster.
+    best_key: tuple[int, float] | None = None
+    t, inl = SE2(), np.ones(n, bool)
+    seen: set[bytes] = set()
+    for h in np.argsort(score):
+        cand = e2[h] < thr2
+        if cand.sum() < 2 or cand.tobytes() in seen:
+            continue
+        seen.add(cand.tobytes())
+        th = SE2(float(tx[h]), float(ty[h]), float(wrap_angle(yaw[h])))
+        for _ in range(params.refit_rounds):
+            th = fit_rigid_2d(src[cand], dst[cand])
+            new = np.sum((th.apply(src) - dst) ** 2, axis=1) < thr2
+            if new.sum() < 2 or np.array_equal(new, cand):
+                break
+            cand = new
+        r2 = np.sum((th.apply(src) - dst) ** 2, axis=1)
+        key = (-int(cand.sum()), float(np.minimum(r2, thr2).sum()))
+        if best_key is None or key < best_key:
+            best_key, t, inl = key, th, cand
     return _result(t, "ransac", names, src, dst, inliers=inl, iterations=len(pairs), detail={"hypotheses": int(len(pairs))})

@@ -1,0 +1,179 @@
+"""Switch latency of map_mux over real processes: FloorState published by a robot -> that robot
+has received and decoded its new floor's map.
+
+A router process and a map_mux process (``python -m services.map_mux``) serve a building of
+``n_floors`` floors of 1400 x 1800 cells; ``n_robots`` robots, each its own zenoh session in
+this process, publish FloorState at ``floor_rate_hz`` (as their elevator monitors would) and
+subscribe to their maps. Each switch changes one robot's floor and times the map's arrival.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from services.map_mux.synth import make_tall_building
+from shared import keys
+from shared.bus import ZenohBus
+from shared.codec import DecodeError, decode
+from shared.msgs import FloorState, Header, OccupancyGrid
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_port(port: int, timeout_s: float) -> None:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.05)
+    raise RuntimeError(f"nothing listens on 127.0.0.1:{port} after {timeout_s} s")
+
+
+def start_router(port: int) -> subprocess.Popen:
+    p = subprocess.Popen([sys.executable, "-m", "shared.cli", "router", "--endpoint", f"tcp/127.0.0.1:{port}"], cwd=REPO, stderr=subprocess.DEVNULL)
+    wait_port(port, 15)
+    return p
+
+
+def start_map_mux(building: Path, endpoint: str, log_path: Path | None = None) -> subprocess.Popen:
+    err = open(log_path, "ab") if log_path else subprocess.DEVNULL  # noqa: SIM115 - handed to the child
+    return subprocess.Popen(
+        [sys.executable, "-m", "services.map_mux", "--config", str(REPO / "deploy/params/map_mux.yaml"), "--building", str(building), "--endpoint", endpoint],
+        cwd=REPO, stderr=err, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+
+
+def stop(p: subprocess.Popen) -> None:
+    p.terminate()
+    try:
+        p.wait(5)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait(5)
+
+
+class Robot:
+    """One robot's zenoh session: publishes FloorState, receives (and decodes) its map."""
+
+    def __init__(self, name: str, endpoint: str, floor: str) -> None:
+        self.name, self.floor = name, floor
+        self.bus = ZenohBus.connect(endpoint, wait_s=10)
+        self.maps: list[tuple[float, str, int]] = []  # (monotonic arrival after decode, floor, version)
+        self.cv = threading.Condition()
+        self.bus.subscribe(keys.robot_map(name), self._on_map)
+
+    def _on_map(self, key: str, payload: bytes) -> None:
+        try:
+            m = decode(payload, OccupancyGrid, key)
+        except DecodeError:
+            return
+        with self.cv:
+            self.maps.append((time.monotonic(), m.floor_id, m.version))
+            self.cv.notify_all()
+
+    def publish_floor(self) -> None:
+        self.bus.publish(keys.elevator_floor(self.name), FloorState(header=Header(robot=self.name), floor_id=self.floor, confirmed=True))
+
+    def wait_map(self, floor: str, after: float, timeout_s: float) -> float | None:
+        end = time.monotonic() + timeout_s
+        with self.cv:
+            while True:
+                for t, f, _ in self.maps:
+                    if f == floor and t >= after:
+                        return t
+                left = end - time.monotonic()
+                if left <= 0:
+                    return None
+                self.cv.wait(left)
+
+
+def run_switch_bench(gdc_building: Path, n_robots: int = 10, n_floors: int = 10, switches: int = 200, floor_rate_hz: float = 10.0, seed: int = 0, progress=print) -> dict:
+    rng = np.random.default_rng(seed)
+    with tempfile.TemporaryDirectory(prefix="map_mux_bench_") as tmp:
+        building = make_tall_building(gdc_building, Path(tmp) / "tall", n_floors, (1400, 1800), seed)
+        port = free_port()
+        endpoint = f"tcp/127.0.0.1:{port}"
+        router = start_router(port)
+        mux = start_map_mux(building, endpoint, Path(tmp) / "map_mux.log")
+        robots: list[Robot] = []
+        stop_evt = threading.Event()
+        try:
+            probe = ZenohBus.connect(endpoint, wait_s=10)
+            t0 = time.monotonic()
+            while not probe.query(keys.building_map("tall", "1"), timeout_s=1.0):
+                if time.monotonic() - t0 > 60 or mux.poll() is not None:
+                    raise RuntimeError(f"map_mux did not serve within 60 s (exit {mux.poll()}); see its log")
+                time.sleep(0.2)
+            ready_s = time.monotonic() - t0
+            probe.close()
+            progress(f"map_mux ready with {n_floors} floors in {ready_s:.1f} s")
+            floors = [str(i + 1) for i in range(n_floors)]
+            robots = [Robot(f"r{i}", endpoint, floors[i % n_floors]) for i in range(n_robots)]
+
+            def heartbeat() -> None:
+                while not stop_evt.wait(1.0 / floor_rate_hz):
+                    for r in robots:
+                        r.publish_floor()
+
+            hb = threading.Thread(target=heartbeat, daemon=True)
+            hb.start()
+            for r in robots:  # first map of each robot
+                if r.wait_map(r.floor, 0.0, 10.0) is None:
+                    raise RuntimeError(f"robot {r.name} got no first map")
+            lat_ms, lost = [], 0
+            for k in range(switches):
+                r = robots[int(rng.integers(n_robots))]
+                r.floor = str(rng.choice([f for f in floors if f != r.floor]))
+                t_send = time.monotonic()
+                r.publish_floor()
+                t = r.wait_map(r.floor, t_send, 2.0)
+                if t is None:
+                    lost += 1
+                else:
+                    lat_ms.append((t - t_send) * 1e3)
+                if (k + 1) % 50 == 0:
+                    progress(f"{k + 1}/{switches} switches, median {np.median(lat_ms):.1f} ms")
+                time.sleep(float(rng.uniform(0.01, 0.05)))
+            # A burst: every robot switches at once.
+            burst_ms = []
+            t_send = time.monotonic()
+            for r in robots:
+                r.floor = str(rng.choice([f for f in floors if f != r.floor]))
+                r.publish_floor()
+            for r in robots:
+                t = r.wait_map(r.floor, t_send, 3.0)
+                burst_ms.append(float("inf") if t is None else (t - t_send) * 1e3)
+        finally:
+            stop_evt.set()
+            for r in robots:
+                r.bus.close()
+            stop(mux)
+            stop(router)
+    lat = np.array(lat_ms) if lat_ms else np.array([float("inf")])
+    return {
+        "switch_p50_ms": float(np.percentile(lat, 50)),
+        "switch_p99_ms": float(np.percentile(lat, 99)),
+        "switch_max_ms": float(lat.max()),
+        "switch_lost": lost,
+        "switch_count": len(lat_ms),
+        "switch_burst_max_ms": float(max(burst_ms)),
+        "map_mux_ready_s": ready_s,
+        "robots": n_robots,
+        "floors": n_floors,
+    }
