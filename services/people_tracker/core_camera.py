@@ -182,8 +182,12 @@ def box_depth_m(depth_mm: np.ndarray, box: Box, core_fraction: float = 0.4, band
 
 
 def box_to_point(box: Box, depth_mm: np.ndarray, fx: float, fy: float, cx: float, cy: float,
-                 mount: tuple[float, float, float], mount_height_m: float, core_fraction: float = 0.4) -> PersonPoint | None:
+                 mount: tuple[float, float, float], mount_height_m: float, core_fraction: float = 0.4,
+                 body_offset_m: float = 0.12) -> PersonPoint | None:
     """Back-project a person box to the base frame. Depth is along the optical axis (z-depth).
+
+    The depth is of the body's visible surface; the person's centre lies ``body_offset_m``
+    (about half a torso depth) farther along the viewing ray.
 
     Optical frame: z forward, x right, y down; the mount's +x is the optical axis, so the point
     is (z, -x) in the camera's planar frame, then rotated and shifted by ``mount`` (x, y, yaw).
@@ -198,4 +202,6 @@ def box_to_point(box: Box, depth_mm: np.ndarray, fx: float, fy: float, cx: float
     mx, my, myaw = mount
     c, s = math.cos(myaw), math.sin(myaw)
     fwd, left = z, -xo
+    ray = math.hypot(fwd, left)
+    fwd, left = fwd * (1 + body_offset_m / ray), left * (1 + body_offset_m / ray)
     return PersonPoint(mx + c * fwd - s * left, my + s * fwd + c * left, z, height, box.score, box)

@@ -73,11 +73,12 @@ def segment_scan(ranges: np.ndarray, angles: np.ndarray, p: LegParams, range_min
     r = np.asarray(ranges, dtype=np.float64)
     a = np.asarray(angles, dtype=np.float64)
     valid = np.isfinite(r) & (r > max(range_min_m, 1e-3)) & (r <= p.max_range_m)
+    r = np.where(valid, r, 0.0)
     xy = np.stack([r * np.cos(a), r * np.sin(a)], 1)
     dtheta = abs(float(a[1] - a[0])) if len(a) > 1 else 0.0
     gap = np.full(len(r), np.inf)
     gap[1:] = np.hypot(*(xy[1:] - xy[:-1]).T)
-    thr = np.maximum(p.jump_m, 3.0 * np.nan_to_num(r, posinf=0.0) * dtheta)
+    thr = np.maximum(p.jump_m, 3.0 * r * dtheta)
     starts = valid & (~np.roll(valid, 1) | (gap > thr))
     starts[0] = valid[0]
     segs: list[tuple[int, int]] = []
