@@ -39,7 +39,7 @@ class MapMuxNode:
         self.config = config or MapMuxConfig()
         self.clock = clock or WallClock()
         self.node = Node(bus, "map_mux", instance or self.building.name, self.clock)
-        self.mux = MapMux(self.building.name, require_confirmed=config.require_confirmed)
+        self.mux = MapMux(self.building.name, require_confirmed=self.config.require_confirmed)
         self._lock = threading.Lock()
 
     # -- loading ------------------------------------------------------------------------------
