@@ -1,0 +1,81 @@
+"""The RGBD camera of the simulated robot: people as ``HumanFigure``s, doors as segments, the
+camera engineer's ``render_rgbd`` for the image, JPEG compression (OpenCV) for the message.
+
+``services.hw_bridge.camera`` is imported lazily: where it is missing, ``render_frame`` returns
+None and the node publishes no rgbd (saying so once).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from shared.msgs import RGBDFrame
+from shared.msgs.base import Pose2D
+
+if TYPE_CHECKING:
+    from services.hw_bridge.core_world import World
+
+
+class _CameraState:
+    def __init__(self, world: World) -> None:
+        from services.hw_bridge import camera as cam_mod
+
+        c = world.cfg.camera
+        self.mod = cam_mod
+        self.model = cam_mod.CameraModel(c.width, c.height, c.hfov_deg, c.min_depth_m, c.max_depth_m, c.mount_height_m)
+        self.scenes: dict[str, object] = {}
+
+    def scene(self, world: World, fid: str):
+        s = self.scenes.get(fid)
+        if s is None:
+            f = world.floors[fid]
+            s = self.mod.CameraScene(f.blocked, f.resolution_m, f.origin_xy, car_mask=f.car_mask)
+            self.scenes[fid] = s
+        return s
+
+
+def camera_available() -> bool:
+    try:
+        from services.hw_bridge import camera  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def figures(world: World, floor_id: str) -> list:
+    from services.hw_bridge.camera import HumanFigure
+
+    return [HumanFigure(p.id, x, y, p.yaw, p.height_m, p.shirt_rgb, p.pants_rgb, p.skin_rgb, p.gait_phase)
+            for p, x, y in world.visible_people(floor_id)]
+
+
+def render_frame(world: World, robot: str) -> RGBDFrame | None:
+    if not world.cfg.camera.enabled or not camera_available():
+        return None
+    if world._camera is None:
+        world._camera = _CameraState(world)
+    cs: _CameraState = world._camera
+    st = world.robot_state(robot)
+    c = world.cfg.camera
+    mx, my, myaw = c.mount
+    cy_, sy_ = math.cos(st.yaw), math.sin(st.yaw)
+    pose = (st.x + cy_ * mx - sy_ * my, st.y + sy_ * mx + cy_ * my, st.yaw + myaw)
+    rgb, depth = cs.mod.render_rgbd(cs.scene(world, st.floor_id), pose, figures(world, st.floor_id),
+                                    world.door_segments(st.floor_id), cs.model, world.rng)
+    jpeg = encode_jpeg(rgb, c.jpeg_quality)
+    fx, fy, cx, cy = cs.model.intrinsics()
+    return RGBDFrame(header=world._header(robot, "camera"), width=c.width, height=c.height, rgb_jpeg=jpeg,
+                     depth_mm=np.ascontiguousarray(depth, dtype=np.uint16), fx=fx, fy=fy, cx=cx, cy=cy,
+                     mount=Pose2D(mx, my, myaw), mount_height_m=c.mount_height_m)
+
+
+def encode_jpeg(rgb: np.ndarray, quality: int) -> bytes:
+    import cv2
+
+    ok, buf = cv2.imencode(".jpg", np.ascontiguousarray(rgb[..., ::-1]), [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:
+        raise RuntimeError("JPEG encoding failed")
+    return buf.tobytes()

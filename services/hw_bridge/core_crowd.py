@@ -1,0 +1,185 @@
+"""The people of the whole building and their errands (see ``core_people`` for the models).
+
+A person's errand is a small explicit state machine, one transition table per tick:
+``pause -> walk -> pause`` on its floor, or ``pause -> to_elevator -> wait_car -> board -> ride
+-> exit -> walk`` to another floor.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from services.hw_bridge.core_elevator import Car
+from services.hw_bridge.core_floor import FloorSim
+from services.hw_bridge.core_people import CAR_CAPACITY, Person, RoutePlanner, social_step
+from services.hw_bridge.sim_config import PeopleSim
+
+_SHIRTS = [(180, 40, 40), (40, 70, 160), (40, 130, 60), (200, 170, 40), (90, 90, 90), (230, 230, 230), (120, 50, 140), (220, 110, 30)]
+_PANTS = [(30, 30, 40), (60, 60, 70), (40, 50, 90), (110, 90, 60), (20, 20, 20)]
+_SKIN = [(241, 194, 125), (224, 172, 105), (198, 134, 66), (141, 85, 36), (255, 219, 172)]
+WAIT_GIVE_UP_S = 240.0
+
+
+class Crowd:
+    def __init__(self, floors: dict[str, FloorSim], cars: dict[str, Car], cfg: PeopleSim) -> None:
+        self.floors, self.cars, self.cfg = floors, cars, cfg
+        self.planners = {fid: RoutePlanner(f, cfg.radius_m) for fid, f in floors.items()}
+        self.people: list[Person] = []
+
+    def spawn(self, counts: dict[str, int], rng: np.random.Generator) -> None:
+        for fid, n in counts.items():
+            pl = self.planners[fid]
+            if pl.nodes.size == 0:
+                continue
+            for _ in range(n):
+                x, y = pl.xy_of(int(rng.integers(pl.nodes.size)))
+                c = self.cfg
+                self.people.append(Person(
+                    len(self.people) + 1, fid, x, y, float(rng.uniform(*c.speed_mps)), float(rng.uniform(*c.height_m)),
+                    _SHIRTS[int(rng.integers(len(_SHIRTS)))], _PANTS[int(rng.integers(len(_PANTS)))], _SKIN[int(rng.integers(len(_SKIN)))],
+                    yaw=float(rng.uniform(-math.pi, math.pi)), gait_phase=float(rng.uniform(0, 2 * math.pi)),
+                    timer_s=float(rng.uniform(0, self.cfg.pause_s[1]))))
+
+    # -- queries ------------------------------------------------------------------------------------
+    def riders(self, eid: str) -> list[Person]:
+        return [p for p in self.people if p.state == "ride" and p.elevator == eid]
+
+    def on_floor(self, fid: str) -> list[Person]:
+        return [p for p in self.people if p.floor_id == fid and p.state != "ride"]
+
+    def holds_door(self, eid: str, fid: str) -> bool:
+        """Someone is boarding, leaving, or about to board this car at this floor."""
+        car = self.cars[eid]
+        for p in self.people:
+            if p.elevator != eid:
+                continue
+            if p.state in ("board", "exit") and p.floor_id == fid:
+                return True
+            if p.state == "ride" and p.dest_floor == fid:
+                return True
+            if p.state == "wait_car" and p.floor_id == fid and self._wants(p, car) and len(self.riders(eid)) < CAR_CAPACITY:
+                return True
+        return False
+
+    def rider_xy(self, p: Person, fid: str) -> tuple[float, float]:
+        """A rider's position in floor ``fid``'s frame (through that floor's car frame)."""
+        f = self.floors[fid].cars[p.elevator].frame
+        pt = f.apply(np.array(p.car_xy))
+        return float(pt[0]), float(pt[1])
+
+    def _wants(self, p: Person, car: Car) -> bool:
+        need = 1 if car.heights[p.dest_floor] > car.heights[p.floor_id] else -1
+        return car.direction in (0, need)
+
+    # -- errands ------------------------------------------------------------------------------------
+    def _new_errand(self, p: Person, rng: np.random.Generator) -> None:
+        fl = self.floors[p.floor_id]
+        choices = [e for e in fl.cars if len(self.cars[e].stops) > 1]
+        if choices and rng.random() < self.cfg.elevator_fraction:
+            eid = choices[int(rng.integers(len(choices)))]
+            car = self.cars[eid]
+            dests = [f for f in car.stops if f != p.floor_id]
+            p.elevator, p.dest_floor = eid, dests[int(rng.integers(len(dests)))]
+            stop = fl.cars[eid]
+            goal = stop.hall_point(float(rng.uniform(1.0, 2.0)), float(rng.uniform(-1.0, 1.0)))
+            route = self.planners[p.floor_id].route((p.x, p.y), goal)
+            if route:
+                p.route, p.route_i, p.state = route, 0, "to_elevator"
+                return
+        self._walk_somewhere(p, rng)
+
+    def _walk_somewhere(self, p: Person, rng: np.random.Generator) -> None:
+        pl = self.planners[p.floor_id]
+        locs = [v for v in self.floors[p.floor_id].locations.values()]
+        goal = None
+        if locs and rng.random() < 0.5:
+            lx, ly, _ = locs[int(rng.integers(len(locs)))]
+            goal = (lx + float(rng.uniform(-0.5, 0.5)), ly + float(rng.uniform(-0.5, 0.5)))
+        route = pl.route((p.x, p.y), goal) if goal else None
+        if not route:
+            goal = pl.reachable_sample((p.x, p.y), rng)
+            route = pl.route((p.x, p.y), goal) if goal else None
+        p.elevator = p.dest_floor = ""
+        if route:
+            p.route, p.route_i, p.state = route, 0, "walk"
+        else:
+            p.state, p.timer_s = "pause", float(rng.uniform(*self.cfg.pause_s))
+
+    def _steer(self, p: Person) -> tuple[float, float]:
+        """Steering point: a target, or the route point about 1 m ahead."""
+        if p.target is not None:
+            return p.target
+        while p.route_i < len(p.route) - 1 and math.dist((p.x, p.y), p.route[p.route_i]) < 1.0:
+            p.route_i += 1
+        return p.route[p.route_i] if p.route else (p.x, p.y)
+
+    def step(self, dt_s: float, robots: dict[str, list[tuple[float, float]]], rng: np.random.Generator) -> None:
+        """Advance every person by ``dt_s``; ``robots``: robot positions per floor."""
+        for p in self.people:
+            self._transition(p, dt_s, rng)
+        for fid, fl in self.floors.items():
+            walkers = [p for p in self.people if p.floor_id == fid and p.state != "ride"]
+            if not walkers:
+                continue
+            goals = np.array([self._steer(p) if p.state not in ("pause", "wait_car") else (p.x, p.y) for p in walkers])
+            social_step(fl, walkers, goals, np.array(robots.get(fid, []), float).reshape(-1, 2), self.cfg.radius_m, dt_s)
+
+    def _transition(self, p: Person, dt_s: float, rng: np.random.Generator) -> None:
+        s = p.state
+        if s == "pause":
+            p.timer_s -= dt_s
+            if p.timer_s <= 0:
+                self._new_errand(p, rng)
+        elif s in ("walk", "to_elevator"):
+            if p.route and math.dist((p.x, p.y), p.route[-1]) < 0.35:
+                if s == "walk":
+                    p.state, p.timer_s = "pause", float(rng.uniform(*self.cfg.pause_s))
+                else:
+                    self._press_hall(p)
+                    p.state, p.timer_s = "wait_car", 0.0
+        elif s == "wait_car":
+            car = self.cars[p.elevator]
+            p.timer_s += dt_s
+            if car.at_floor == p.floor_id and car.phase == "open" and self._wants(p, car):
+                leaving = [q for q in self.riders(p.elevator) if q.dest_floor == p.floor_id]
+                leaving += [q for q in self.people if q.state == "exit" and q.elevator == p.elevator and q.floor_id == p.floor_id
+                            and self.floors[p.floor_id].cars[p.elevator].contains(q.x, q.y, -0.2)]
+                if not leaving and len(self.riders(p.elevator)) < CAR_CAPACITY:
+                    stop = self.floors[p.floor_id].cars[p.elevator]
+                    p.target = stop.interior_point(float(rng.uniform(0.3, 1.0)), float(rng.uniform(0, 1)))
+                    p.state = "board"
+            elif car.at_floor != p.floor_id or car.phase == "closed":
+                self._press_hall(p)  # the car left without us (or never came): call again
+            if p.timer_s > WAIT_GIVE_UP_S and p.state == "wait_car":
+                self._walk_somewhere(p, rng)
+        elif s == "board":
+            car = self.cars[p.elevator]
+            stop = self.floors[p.floor_id].cars[p.elevator]
+            if stop.contains(p.x, p.y, 0.25) or (p.target and math.dist((p.x, p.y), p.target) < 0.3):
+                p.car_xy = stop.to_car(p.x, p.y)
+                p.state, p.target, p.vx, p.vy = "ride", None, 0.0, 0.0
+                car.press_car(p.dest_floor)
+            elif car.at_floor != p.floor_id or car.phase == "closing" and not stop.contains(p.x, p.y):
+                p.target, p.state = None, "wait_car"  # missed it
+        elif s == "ride":
+            car = self.cars[p.elevator]
+            if car.at_floor == p.dest_floor and car.phase == "open":
+                p.floor_id = p.dest_floor
+                p.x, p.y = self.rider_xy(p, p.dest_floor)
+                stop = self.floors[p.floor_id].cars[p.elevator]
+                p.target = stop.hall_point(float(rng.uniform(1.2, 2.0)), float(rng.uniform(-0.8, 0.8)))
+                p.state = "exit"
+            elif car.phase == "closed" and p.dest_floor not in car.car_calls and car.at_floor != p.dest_floor:
+                car.press_car(p.dest_floor)
+        elif s == "exit":
+            if p.target is None or math.dist((p.x, p.y), p.target) < 0.4:
+                p.target = None
+                self._walk_somewhere(p, rng)
+
+    def _press_hall(self, p: Person) -> None:
+        car = self.cars[p.elevator]
+        d = 1 if car.heights[p.dest_floor] > car.heights[p.floor_id] else -1
+        if (p.floor_id, d) not in car.hall_calls:
+            car.press_hall(p.floor_id, d)

@@ -1,0 +1,210 @@
+"""Simulated pedestrians: route planning, social-force walking, elevator rides, legs with a gait.
+
+- Routes: Dijkstra on an 8-connected 0.25 m grid of the cells at least a body radius from any
+  wall (scipy.sparse.csgraph), cars excluded; a walker steers at the route point ~1 m ahead.
+- Walking: the social force model (Helbing & Molnar 1995, "Social force model for pedestrian
+  dynamics"): relaxation to the desired velocity plus exponential repulsion from other people,
+  the robot and walls (wall distance from the floor's ray-casting clearance field); a step into
+  a wall is refused.
+- Rides: walk to the hall in front of a door, press the hall button, wait; board when the door
+  is open, the car goes the right way, has room and its leaving passengers are out; press the
+  car button; ride (held in the car's frame); exit at the destination and walk on.
+- Legs (for the lidar): two 6 cm circles 0.2 m apart swinging +-0.25 m along the heading with a
+  phase advancing 2 pi per 1.3 m walked.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from services.hw_bridge.core_floor import FloorSim
+
+ROUTE_CELL_M = 0.25
+STRIDE_M = 1.3
+CAR_CAPACITY = 6
+_A_PEOPLE, _B_PEOPLE = 2.0, 0.3  # social force strength [m/s^2] and range [m]
+_A_WALL, _B_WALL = 3.0, 0.15
+_TAU_S = 0.5
+
+
+@dataclass
+class Person:
+    id: int
+    floor_id: str
+    x: float
+    y: float
+    speed_mps: float
+    height_m: float
+    shirt_rgb: tuple[int, int, int]
+    pants_rgb: tuple[int, int, int]
+    skin_rgb: tuple[int, int, int]
+    vx: float = 0.0
+    vy: float = 0.0
+    yaw: float = 0.0
+    gait_phase: float = 0.0
+    state: str = "pause"  # pause, walk, to_elevator, wait_car, board, ride, exit
+    timer_s: float = 0.0
+    route: list[tuple[float, float]] = field(default_factory=list)
+    route_i: int = 0
+    target: tuple[float, float] | None = None  # straight-line target (board, exit)
+    elevator: str = ""
+    dest_floor: str = ""
+    car_xy: tuple[float, float] = (0.0, 0.0)  # position in the car frame while riding
+
+
+class RoutePlanner:
+    """Shortest walkable routes on one floor."""
+
+    def __init__(self, floor: FloorSim, radius_m: float) -> None:
+        res = floor.resolution_m
+        k = max(1, int(round(ROUTE_CELL_M / res)))
+        h, w = floor.blocked.shape
+        hc, wc = h // k, w // k
+        clear_cells = floor.caster.step_cells.reshape(floor.caster.padded_shape)
+        b = (clear_cells.shape[0] - h) // 2
+        clear = clear_cells[b:b + h, b:b + w]
+        # centre sample of each coarse block: walkable if clearance (EDT - 1.5 cells) exceeds the radius
+        rows = np.arange(hc) * k + k // 2
+        cols = np.arange(wc) * k + k // 2
+        sub = clear[np.ix_(rows, cols)]
+        carm = floor.car_mask[np.ix_(rows, cols)]
+        self.walk = (sub * res >= radius_m) & ~carm
+        self.k, self.res, self.origin = k, res, floor.origin_xy
+        self.shape = (hc, wc)
+        idx = -np.ones(self.shape, np.int64)
+        nodes = np.flatnonzero(self.walk.ravel())
+        idx.ravel()[nodes] = np.arange(nodes.size)
+        self.idx, self.nodes = idx, nodes
+        src, dst, wt = [], [], []
+        for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):  # each undirected edge once
+            c0, c1 = max(0, -dc), wc - max(0, dc)
+            a = self.walk[0:hc - dr, c0:c1] & self.walk[dr:hc, c0 + dc:c1 + dc]
+            ra, ca = np.nonzero(a)
+            ca = ca + c0
+            src.append(idx[ra, ca])
+            dst.append(idx[ra + dr, ca + dc])
+            wt.append(np.full(ra.size, math.hypot(dr, dc)))
+        s, d, ww = np.concatenate(src), np.concatenate(dst), np.concatenate(wt)
+        n = nodes.size
+        self.graph = coo_matrix((np.concatenate([ww, ww]), (np.concatenate([s, d]), np.concatenate([d, s]))), shape=(n, n)).tocsr()
+
+    def cell_of(self, x: float, y: float) -> int:
+        c = int((x - self.origin[0]) / (self.res * self.k))
+        r = int((y - self.origin[1]) / (self.res * self.k))
+        if not (0 <= r < self.shape[0] and 0 <= c < self.shape[1]):
+            return -1
+        if self.idx[r, c] >= 0:
+            return int(self.idx[r, c])
+        # nearest walkable within 1 m
+        rad = int(math.ceil(1.0 / ROUTE_CELL_M))
+        r0, r1 = max(0, r - rad), min(self.shape[0], r + rad + 1)
+        c0, c1 = max(0, c - rad), min(self.shape[1], c + rad + 1)
+        rr, cc = np.nonzero(self.idx[r0:r1, c0:c1] >= 0)
+        if rr.size == 0:
+            return -1
+        j = int(np.argmin((rr + r0 - r) ** 2 + (cc + c0 - c) ** 2))
+        return int(self.idx[rr[j] + r0, cc[j] + c0])
+
+    def xy_of(self, node: int) -> tuple[float, float]:
+        flat = self.nodes[node]
+        r, c = divmod(int(flat), self.shape[1])
+        s = self.res * self.k
+        return (self.origin[0] + (c + 0.5) * s, self.origin[1] + (r + 0.5) * s)
+
+    def route(self, start: tuple[float, float], goal: tuple[float, float]) -> list[tuple[float, float]] | None:
+        a, b = self.cell_of(*start), self.cell_of(*goal)
+        if a < 0 or b < 0:
+            return None
+        dist, pred = dijkstra(self.graph, indices=a, return_predecessors=True)
+        if not np.isfinite(dist[b]):
+            return None
+        out = [goal]
+        n = b
+        while n != a and n >= 0:
+            out.append(self.xy_of(n))
+            n = int(pred[n])
+        return out[::-1]
+
+    def reachable_sample(self, start: tuple[float, float], rng: np.random.Generator) -> tuple[float, float] | None:
+        a = self.cell_of(*start)
+        if a < 0:
+            return None
+        dist = dijkstra(self.graph, indices=a, limit=200.0)
+        ok = np.flatnonzero(np.isfinite(dist) & (dist > 8))
+        if ok.size == 0:
+            return None
+        return self.xy_of(int(rng.choice(ok)))
+
+
+def legs(p: Person, leg_sep_m: float = 0.2) -> np.ndarray:
+    """(2, 2) leg centres of a person: lateral separation plus the gait swing."""
+    c, s = math.cos(p.yaw), math.sin(p.yaw)
+    speed = math.hypot(p.vx, p.vy)
+    amp = 0.25 * min(speed / 1.2, 1.0)
+    swing = amp * math.sin(p.gait_phase)
+    half = leg_sep_m / 2
+    return np.array([[p.x - s * half + c * swing, p.y + c * half + s * swing],
+                     [p.x + s * half - c * swing, p.y - c * half - s * swing]])
+
+
+def social_step(floor: FloorSim, people: list[Person], goals: np.ndarray, robots: np.ndarray, radius_m: float, dt_s: float) -> None:
+    """One social-force step for the walking people of one floor (in place). ``goals``: (N, 2)
+    steering points; ``robots``: (R, 2) robot positions to avoid."""
+    n = len(people)
+    if n == 0:
+        return
+    pos = np.array([[p.x, p.y] for p in people])
+    vel = np.array([[p.vx, p.vy] for p in people])
+    v0 = np.array([p.speed_mps for p in people])
+    to_goal = goals - pos
+    dist_goal = np.linalg.norm(to_goal, axis=1)
+    desired = np.where(dist_goal[:, None] > 1e-6, to_goal / np.maximum(dist_goal, 1e-6)[:, None], 0.0)
+    speed_des = np.minimum(v0, dist_goal / 0.6)  # slow down on arrival
+    force = (desired * speed_des[:, None] - vel) / _TAU_S
+    others = np.vstack([pos, robots.reshape(-1, 2)])
+    d = pos[:, None, :] - others[None, :, :]
+    dn = np.linalg.norm(d, axis=2)
+    np.fill_diagonal(dn[:, :n], np.inf)
+    radii = np.concatenate([np.full(n, radius_m), np.full(len(robots), 0.45)])
+    strength = np.concatenate([np.full(n, _A_PEOPLE), np.full(len(robots), 2.5 * _A_PEOPLE)])
+    mag = strength[None, :] * np.exp((radius_m + radii[None, :] - dn) / _B_PEOPLE)
+    force += np.sum(mag[:, :, None] * d / np.maximum(dn, 1e-6)[:, :, None], axis=1)
+    # walls: clearance and its gradient from the caster's step field
+    h = 0.1
+    clear = floor_clearance(floor, pos)
+    gx = (floor_clearance(floor, pos + [h, 0]) - floor_clearance(floor, pos - [h, 0])) / (2 * h)
+    gy = (floor_clearance(floor, pos + [0, h]) - floor_clearance(floor, pos - [0, h])) / (2 * h)
+    g = np.stack([gx, gy], axis=1)
+    gnorm = np.maximum(np.linalg.norm(g, axis=1), 1e-6)
+    force += (_A_WALL * np.exp((radius_m - clear) / _B_WALL))[:, None] * g / gnorm[:, None]
+    vel = vel + force * dt_s
+    sp = np.linalg.norm(vel, axis=1)
+    vmax = 1.3 * v0
+    vel = np.where((sp > vmax)[:, None], vel * (vmax / np.maximum(sp, 1e-9))[:, None], vel)
+    new = pos + vel * dt_s
+    bad = floor.is_blocked(new) | (floor_clearance(floor, new) < 0.5 * radius_m)
+    new[bad] = pos[bad]
+    vel[bad] *= 0.0
+    for i, p in enumerate(people):
+        p.x, p.y = float(new[i, 0]), float(new[i, 1])
+        p.vx, p.vy = float(vel[i, 0]), float(vel[i, 1])
+        s = math.hypot(p.vx, p.vy)
+        if s > 0.05:
+            p.yaw = math.atan2(p.vy, p.vx)
+        p.gait_phase = (p.gait_phase + 2 * math.pi * s * dt_s / STRIDE_M) % (2 * math.pi)
+
+
+def floor_clearance(floor: FloorSim, xy: np.ndarray) -> np.ndarray:
+    """Approximate distance [m] to the nearest wall (0 in walls, ~0.1 m resolution near them)."""
+    xy = np.asarray(xy, float)
+    cs = floor.caster
+    b = (cs.padded_shape[0] - floor.blocked.shape[0]) // 2
+    c = np.clip(((xy[..., 0] - floor.origin_xy[0]) / floor.resolution_m).astype(np.int64) + b, 0, cs.padded_shape[1] - 1)
+    r = np.clip(((xy[..., 1] - floor.origin_xy[1]) / floor.resolution_m).astype(np.int64) + b, 0, cs.padded_shape[0] - 1)
+    s = cs.step_cells[r * cs.padded_shape[1] + c]
+    return np.where(s > 0, (s + 1.5) * floor.resolution_m, 0.0)

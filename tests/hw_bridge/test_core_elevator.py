@@ -1,0 +1,105 @@
+"""Elevator car: motion limits, doors, and selective collective control."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from services.hw_bridge.core_elevator import Car
+
+DT = 0.02
+
+
+def make_car(n_floors: int = 10, storey_m: float = 4.0) -> Car:
+    heights = {str(i): i * storey_m for i in range(n_floors)}
+    return Car.create("east", heights, speed_mps=1.5, accel_mps2=1.0, door_time_s=2.5, dwell_s=3.0, start_floor="0")
+
+
+def run(car: Car, seconds: float, t0: float = 0.0, check=None) -> float:
+    t = t0
+    prev_v = car.v
+    for _ in range(int(seconds / DT)):
+        car.step(DT, t)
+        t += DT
+        assert not (car.moving and car.door > 0), "car moved with its door open"
+        assert abs(car.v) <= car.speed_mps + 1e-9
+        levelled = not car.moving and car.v == 0.0  # the final levelling snap is at most 0.1 m/s
+        assert abs(car.v - prev_v) <= (0.1 if levelled else car.accel_mps2 * DT + 1e-9)
+        prev_v = car.v
+        if check:
+            check(car, t)
+    return t
+
+
+def test_single_ride_speed_profile_and_door_timing():
+    car = make_car()
+    car.press_car("5")
+    log = []
+    run(car, 40.0, check=lambda c, t: log.append((t, c.z, c.v, c.door, c.phase)))
+    zs = np.array([r[1] for r in log])
+    vs = np.array([r[2] for r in log])
+    assert zs[-1] == pytest.approx(20.0)
+    assert vs.max() == pytest.approx(1.5, abs=0.02)  # reaches rated speed on a 20 m run
+    t_arrive = next(t for t, z, v, d, p in log if p == "opening")
+    # 20 m at 1.5 m/s with 1 m/s^2 ramps: 20/1.5 + 1.5 = 14.8 s
+    assert t_arrive == pytest.approx(14.83, abs=0.2)
+    t_open = next(t for t, z, v, d, p in log if p == "open")
+    assert t_open - t_arrive == pytest.approx(2.5, abs=0.05)
+    assert car.phase == "closed" and not car.has_calls()
+
+
+def test_collective_control_serves_in_floor_order():
+    car = make_car()
+    car.press_car("7")
+    t = run(car, 3.0)  # moving up now, at about 3.4 m (below floor 1 at 4 m)
+    car.press_hall("4", +1)  # up call ahead: answered on the way
+    car.press_hall("2", -1)  # down call behind: answered after reversing
+    car.press_car("3")
+    stops = []
+    last = [None]
+
+    def rec(c, tt):
+        if c.phase == "opening" and last[0] != c.at_floor:
+            stops.append(c.at_floor)
+        last[0] = c.at_floor if c.phase != "closed" else None
+
+    run(car, 120.0, t, check=rec)
+    assert stops == ["3", "4", "7", "2"]  # up through 3 (car), 4 (up hall), 7; then down to 2
+    assert not car.has_calls()
+
+
+def test_every_random_call_served_and_door_never_open_while_moving():
+    rng = np.random.default_rng(3)
+    car = make_car()
+    t = 0.0
+    issued = 0
+    for _ in range(40):
+        f = str(rng.integers(0, 10))
+        if rng.random() < 0.5:
+            car.press_car(f)
+        else:
+            car.press_hall(f, int(rng.choice([-1, 1])))
+        issued += 1
+        t = run(car, float(rng.uniform(0.5, 8.0)), t)
+    t = run(car, 600.0, t)
+    assert not car.has_calls(), car.pending()
+    assert car.served >= 10
+
+
+def test_light_curtain_reopens_a_closing_door():
+    car = make_car()
+    car.press_hall("0", +1)
+    t = 0.0
+    while car.phase != "closing":
+        car.step(DT, t)
+        t += DT
+    car.step(DT, t, doorway_blocked=True)
+    assert car.phase == "opening"
+
+
+def test_bad_calls_raise():
+    car = make_car(3)
+    with pytest.raises(ValueError, match="does not stop"):
+        car.press_car("9")
+    with pytest.raises(ValueError, match="direction"):
+        car.press_hall("1", 0)
