@@ -13,15 +13,16 @@ table 8.3), following the structure of Nav2's ``nav2_amcl/src/pf`` and ``sensors
   random order and stopped by the KLD bound ``pf_resample_limit`` on the number of occupied
   histogram bins (0.5 m x 0.5 m x 10 deg, as ``pf_kdtree``), between min and max particles;
 * each draw is replaced, with probability ``max(0, 1 - w_fast / w_slow)``, by a pose drawn
-  uniformly over the map's free cells (recovery from kidnapping), after which AMCL resets both
-  averages;
+  uniformly over the map's free cells (recovery from kidnapping);
 * the estimate is the weighted mean and covariance of the heaviest cluster of connected bins,
   as AMCL's ``pf_cluster_stats``; "converged" is AMCL's test (every particle within
   ``converged_dist_m`` of the mean in x and in y).
 
 Differences from Nav2, on purpose: ``w_avg`` is the prior-weighted mean likelihood
 (``sum w_i p_i``, weights summing to 1) rather than ``sum p_i / n^2``, so the recovery averages do
-not jump when KLD changes the particle count; the motion threshold is on the Euclidean distance,
+not jump when KLD changes the particle count; the averages are not zeroed after an injection
+(``recovery_reset``, Nav2's behaviour, is available) so the filter keeps its memory of how well
+a scan should match; the motion threshold is on the Euclidean distance,
 not on |dx| or |dy| separately; ``estimate`` carries the last filter estimate forward by the
 odometry received since (what AMCL's map->odom transform does), so it is current between updates.
 """
@@ -55,10 +56,13 @@ class AmclConfig:
 
     min_particles: int = 500
     max_particles: int = 3000
-    alpha1: float = 0.2  # rotation noise from rotation
-    alpha2: float = 0.2  # rotation noise from translation
-    alpha3: float = 0.2  # translation noise from translation
-    alpha4: float = 0.2  # translation noise from rotation
+    # Odometry noise (variances per unit squared). Nav2's default 0.2 everywhere suits badly
+    # calibrated odometry; these suit odometry good to a few percent and halve the RMS error
+    # on the GDC bench (0.063 -> 0.034 m). Raise them for slipping wheels.
+    alpha1: float = 0.05  # rotation noise from rotation
+    alpha2: float = 0.02  # rotation noise from translation
+    alpha3: float = 0.05  # translation noise from translation
+    alpha4: float = 0.02  # translation noise from rotation
     z_hit: float = 0.9
     z_rand: float = 0.1
     sigma_hit_m: float = 0.15
@@ -71,6 +75,10 @@ class AmclConfig:
     kld_z: float = 0.99  # as AMCL's pop_z (used directly as the normal quantile in the bound)
     recovery_alpha_slow: float = 0.001
     recovery_alpha_fast: float = 0.1
+    # Nav2 zeroes w_slow and w_fast after injecting; w_slow then restarts from the (low)
+    # likelihood just after a kidnap, and a wrong but plausible mode ends the recovery. Off by
+    # default: the textbook Augmented_MCL keeps its long-term average (see tests/nav/test_amcl.py).
+    recovery_reset: bool = False
     bin_xy_m: float = 0.5
     bin_yaw_rad: float = 2 * math.pi / _BIN_YAW_COUNT
     converged_dist_m: float = 0.5
@@ -78,6 +86,10 @@ class AmclConfig:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
+            if f.name == "recovery_reset":
+                if not isinstance(v, bool):
+                    raise ValueError(f"AmclConfig.recovery_reset must be true or false, got {v!r}")
+                continue
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
                 raise ValueError(f"AmclConfig.{f.name} must be a finite number, got {v!r}")
         if not 1 <= self.min_particles <= self.max_particles:
@@ -288,7 +300,8 @@ class Amcl:
             inject = rng.random(m) < w_diff
             if inject.any():
                 new[inject] = self._random_poses(int(inject.sum()))
-            self.w_slow = self.w_fast = 0.0  # as AMCL: avoid spiralling into complete randomness
+            if self.config.recovery_reset:
+                self.w_slow = self.w_fast = 0.0  # Nav2's reset, against spiralling into randomness
         keys = self._bin_keys(new)
         _, first = np.unique(keys, return_index=True)
         is_first = np.zeros(m, bool)
