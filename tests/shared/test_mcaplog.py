@@ -1,0 +1,98 @@
+"""MCAP logs: write then read back; a file cut anywhere (SIGKILL) reads back its complete chunks."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from shared.codec import decode, encode
+from shared.mcaplog import LogContents, LogError, McapLogWriter, read_log
+from shared.msgs import ALL_MESSAGE_TYPES, LaserScan
+from shared.sample_traffic import key_for, sample_message
+
+
+def _write(path, n=200, flush_every=20, chunk=4096):
+    w = McapLogWriter(path, chunk_size=chunk)
+    rng = np.random.default_rng(0)
+    msgs = []
+    for i in range(n):
+        typ = ALL_MESSAGE_TYPES[i % len(ALL_MESSAGE_TYPES)]
+        m = sample_message(typ, rng, i, stamp_ns=1_000_000 * i + 5)
+        key = key_for(typ)
+        w.write(key, encode(m), log_time_ns=1_000_000_000 + 1_000_000 * i, publish_time_ns=m.header.stamp_ns, tag=typ.__struct_config__.tag)
+        msgs.append((key, m))
+        if flush_every and i % flush_every == flush_every - 1:
+            w.flush()
+    return w, msgs
+
+
+def test_round_trip_with_schemas_channels_and_times(tmp_path):
+    w, msgs = _write(tmp_path / "a.mcap")
+    w.write("liftnav/r1/sensor/scan", b"\xc1garbage", 2_000_000_000, 0, "")
+    w.close()
+    out = list(read_log(tmp_path / "a.mcap"))
+    assert len(out) == len(msgs) + 1
+    for (key, m), rec in zip(msgs, out, strict=False):
+        assert rec.key == key and rec.tag == m.__struct_config__.tag
+        assert decode(rec.data, type(m)) == m
+        assert rec.publish_time_ns == m.header.stamp_ns
+    assert out[-1].tag == "" and out[-1].data == b"\xc1garbage" and out[-1].publish_time_ns == 2_000_000_000
+    # The standard reader sees one schema per type (jsonschema) and msgpack channels.
+    with open(tmp_path / "a.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    schemas = {s.name: s for s in summary.schemas.values()}
+    assert set(schemas) == {t.__struct_config__.tag for t in ALL_MESSAGE_TYPES}
+    assert schemas["LaserScan/1"].encoding == "jsonschema"
+    assert "ranges" in json.dumps(json.loads(schemas["LaserScan/1"].data))
+    assert {c.message_encoding for c in summary.channels.values()} == {"msgpack"}
+    bad = [c for c in summary.channels.values() if c.schema_id == 0]
+    assert len(bad) == 1 and bad[0].topic == "liftnav/r1/sensor/scan" and bad[0].metadata["liftnav.undecodable"] == "true"
+
+
+def test_key_filters(tmp_path):
+    w, msgs = _write(tmp_path / "a.mcap")
+    w.close()
+    scans = list(read_log(tmp_path / "a.mcap", keys=["liftnav/*/sensor/scan"]))
+    assert scans and all(r.key == "liftnav/r1/sensor/scan" for r in scans)
+    rest = list(read_log(tmp_path / "a.mcap", exclude=["liftnav/r1/**"]))
+    assert rest and not any(r.key.startswith("liftnav/r1/") for r in rest)
+    assert len(scans) + len(rest) <= len(msgs)
+
+
+def test_every_truncation_point_reads_back_a_prefix(tmp_path):
+    w, msgs = _write(tmp_path / "full.mcap", n=120, flush_every=10, chunk=1 << 20)
+    w.flush()
+    flushed_size = w.size_bytes
+    data = (tmp_path / "full.mcap").read_bytes()[:flushed_size]  # what a SIGKILL leaves: no footer
+    prev = -1
+    for cut in range(8, len(data) + 1, max(1, len(data) // 150)):
+        (tmp_path / "cut.mcap").write_bytes(data[:cut])
+        contents = LogContents()
+        got = list(read_log(tmp_path / "cut.mcap", contents=contents))
+        assert [r.key for r in got] == [k for k, _ in msgs[: len(got)]]  # a prefix, in order
+        assert len(got) % 10 == 0  # whole flushed chunks only
+        assert len(got) >= prev
+        prev = len(got)
+    assert prev == 120  # the whole flushed data is read back even without a footer
+
+
+def test_not_mcap_is_a_clear_error(tmp_path):
+    (tmp_path / "x.mcap").write_bytes(b"hello world")
+    with pytest.raises(LogError, match="not an MCAP"):
+        list(read_log(tmp_path / "x.mcap"))
+    with pytest.raises(LogError, match="no such"):
+        list(read_log(tmp_path / "none.mcap"))
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(LogError, match="no .mcap"):
+        list(read_log(tmp_path / "empty"))
+
+
+def test_folder_of_rotated_files_reads_in_order(tmp_path):
+    for i in range(3):
+        w = McapLogWriter(tmp_path / f"liftnav_{i}.mcap")
+        w.write("liftnav/r1/sensor/scan", encode(LaserScan()), 10 + i, 0, "LaserScan/1")
+        w.close()
+    assert [r.log_time_ns for r in read_log(tmp_path)] == [10, 11, 12]
