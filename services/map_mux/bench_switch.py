@@ -4,7 +4,8 @@ has received and decoded its new floor's map.
 A router process and a map_mux process (``python -m services.map_mux``) serve a building of
 ``n_floors`` floors of 1400 x 1800 cells; ``n_robots`` robots, each its own zenoh session in
 this process, publish FloorState at ``floor_rate_hz`` (as their elevator monitors would) and
-subscribe to their maps. Each switch changes one robot's floor and times the map's arrival.
+subscribe to their maps. Each switch changes one robot's floor and times the map's arrival (decoded: switch_*; bytes
+only: switch_bytes_p99_ms).
 """
 
 from __future__ import annotations
@@ -75,16 +76,20 @@ class Robot:
         self.name, self.floor = name, floor
         self.bus = ZenohBus.connect(endpoint, wait_s=10)
         self.maps: list[tuple[float, str, int]] = []  # (monotonic arrival after decode, floor, version)
+        self.recv: dict[float, float] = {}  # arrival after decode -> arrival of the bytes
         self.cv = threading.Condition()
         self.bus.subscribe(keys.robot_map(name), self._on_map)
 
     def _on_map(self, key: str, payload: bytes) -> None:
+        t_recv = time.monotonic()
         try:
             m = decode(payload, OccupancyGrid, key)
         except DecodeError:
             return
         with self.cv:
-            self.maps.append((time.monotonic(), m.floor_id, m.version))
+            t = time.monotonic()
+            self.maps.append((t, m.floor_id, m.version))
+            self.recv[t] = t_recv
             self.cv.notify_all()
 
     def publish_floor(self) -> None:
@@ -136,7 +141,7 @@ def run_switch_bench(gdc_building: Path, n_robots: int = 10, n_floors: int = 10,
             for r in robots:  # first map of each robot
                 if r.wait_map(r.floor, 0.0, 10.0) is None:
                     raise RuntimeError(f"robot {r.name} got no first map")
-            lat_ms, lost = [], 0
+            lat_ms, recv_ms, lost = [], [], 0
             for k in range(switches):
                 r = robots[int(rng.integers(n_robots))]
                 r.floor = str(rng.choice([f for f in floors if f != r.floor]))
@@ -147,6 +152,7 @@ def run_switch_bench(gdc_building: Path, n_robots: int = 10, n_floors: int = 10,
                     lost += 1
                 else:
                     lat_ms.append((t - t_send) * 1e3)
+                    recv_ms.append((r.recv[t] - t_send) * 1e3)
                 if (k + 1) % 50 == 0:
                     progress(f"{k + 1}/{switches} switches, median {np.median(lat_ms):.1f} ms")
                 time.sleep(float(rng.uniform(0.01, 0.05)))
@@ -170,6 +176,7 @@ def run_switch_bench(gdc_building: Path, n_robots: int = 10, n_floors: int = 10,
         "switch_p50_ms": float(np.percentile(lat, 50)),
         "switch_p99_ms": float(np.percentile(lat, 99)),
         "switch_max_ms": float(lat.max()),
+        "switch_bytes_p99_ms": float(np.percentile(recv_ms, 99)) if recv_ms else float("inf"),  # bytes in, before decode
         "switch_lost": lost,
         "switch_count": len(lat_ms),
         "switch_burst_max_ms": float(max(burst_ms)),
