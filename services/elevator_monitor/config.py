@@ -29,6 +29,7 @@ class MonitorConfig:
     door_thickness_m: float = 0.15
     debounce_scans: int = 2
     short_margin_m: float = 0.25
+    panel_tolerance_m: float = 0.05
     edge_margin_m: float = 0.05
     max_door_range_m: float = 6.0
     max_incidence_deg: float = 70.0
@@ -105,7 +106,7 @@ class MonitorConfig:
     def door_params(self) -> DoorParams:
         return DoorParams(
             robot_width_m=self.robot_width_m, door_thickness_m=self.door_thickness_m,
-            short_margin_m=self.short_margin_m, edge_margin_m=self.edge_margin_m,
+            short_margin_m=self.short_margin_m, panel_tolerance_m=self.panel_tolerance_m, edge_margin_m=self.edge_margin_m,
             max_range_m=self.max_door_range_m, max_incidence_rad=math.radians(self.max_incidence_deg),
             min_rays=self.min_door_rays, min_valid_fraction=self.min_valid_fraction,
             max_occluded_fraction=self.max_occluded_fraction, gamma_weighting=self.gamma_weighting,

@@ -39,6 +39,7 @@ from shared.building import Door
 
 DOOR_THICKNESS_M = 0.15  # subtracted in eq. (4): door panel thickness and range noise [m]
 TWO_PI = 2.0 * math.pi
+MIN_GAP_RUN = 3  # consecutive rays beyond the line that make a gap (not range noise)
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,7 @@ class DoorParams:
     robot_width_m: float = 0.5  # w_r of eq. (5) [m]
     door_thickness_m: float = DOOR_THICKNESS_M  # eq. (4) [m]
     short_margin_m: float = 0.25  # a ray ending this much before the door line is an occluder [m]
+    panel_tolerance_m: float = 0.05  # returns farther than this off the panels' line: not a panel [m]
     edge_margin_m: float = 0.05  # rays this close to a corner (along the door) are not used [m]
     max_range_m: float = 6.0  # doors farther than this are "not in view" [m]
     max_incidence_rad: float = math.radians(70.0)  # door seen more edge-on than this: not in view
@@ -181,11 +183,19 @@ def read_door(
     beyond = valid & (proj - geo.v_m - params.door_thickness_m > 0.0)  # eq. (4)
     short = valid & (proj < geo.v_m - params.short_margin_m)
     at_door = valid & ~beyond & ~short
+    if at_door.any():  # a panel is flat: returns off the panels' line are something else
+        line = float(np.median(proj[at_door]))
+        at_door &= np.abs(proj - line) <= params.panel_tolerance_m
+        short |= valid & ~beyond & ~at_door
     nb = np.flatnonzero(beyond)
     floating = np.zeros_like(at_door)
-    if len(nb) >= 2:  # returns on the line between rays that pass it: not a panel
-        floating[nb[0] + 1: nb[-1]] = True
-        floating &= at_door
+    if len(nb) >= 2 * MIN_GAP_RUN:  # returns on the line between the gap's runs: not a panel
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], beyond.view(np.int8), [0]))))
+        starts, ends = edges[0::2], edges[1::2]  # runs of beyond rays [start, end)
+        long_runs = np.flatnonzero(ends - starts >= MIN_GAP_RUN)
+        if len(long_runs) >= 2:
+            floating[ends[long_runs[0]]: starts[long_runs[-1]]] = True
+            floating &= at_door
     occluded = short | floating
     if params.gamma_weighting == "width":
         w = 1.0 / np.maximum(cos_n * cos_n, 1e-6)
