@@ -9,7 +9,14 @@ import numpy as np
 import pytest
 import yaml
 
-from services.map_mux.alignment import BuildingFrames, FloorLink, align_all, align_floors, load_alignment, save_alignment
+from services.map_mux.alignment import (
+    BuildingFrames,
+    FloorLink,
+    align_all,
+    align_floors,
+    load_alignment,
+    save_alignment,
+)
 from services.map_mux.config import ConfigError, MapMuxConfig
 from services.map_mux.core_align import AlignmentError
 from shared.building import load_building

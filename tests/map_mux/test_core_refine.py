@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from services.map_mux.core_align import align_closed, align_ransac
-from services.map_mux.core_refine import RefineParams, WallModel, move_map, occupied_points, refine_icp, refine_maps
+from services.map_mux.core_refine import (
+    RefineParams,
+    WallModel,
+    move_map,
+    occupied_points,
+    refine_icp,
+    refine_maps,
+)
 from shared.building import FloorMap, load_building
 from shared.geometry import SE2, wrap_angle
 
