@@ -89,8 +89,12 @@ def decode_heads(net: Darknet, heads: list[tuple[int, torch.Tensor]]) -> np.ndar
     return torch.cat(rows).numpy()
 
 
-def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float) -> list[int]:
-    """Greedy non-maximum suppression; ``boxes`` (N, 4) as x0, y0, x1, y1. Returns kept indices."""
+def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, containment: float = 0.8) -> list[int]:
+    """Greedy non-maximum suppression; ``boxes`` (N, 4) as x0, y0, x1, y1. Returns kept indices.
+
+    Besides IoU, a box lying mostly (``containment`` of its area) inside a better one is
+    suppressed: YOLO often adds a torso-only box inside a whole-person box.
+    """
     order = np.argsort(-scores)
     keep: list[int] = []
     area = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
@@ -104,7 +108,8 @@ def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float) -> list[int
         iy1 = np.minimum(boxes[i, 3], boxes[rest, 3])
         inter = np.clip(ix1 - ix0, 0, None) * np.clip(iy1 - iy0, 0, None)
         iou = inter / (area[i] + area[rest] - inter + 1e-9)
-        order = rest[iou <= iou_threshold]
+        inside = inter / (np.minimum(area[i], area[rest]) + 1e-9)
+        order = rest[(iou <= iou_threshold) & (inside <= containment)]
     return keep
 
 

@@ -1,0 +1,240 @@
+"""The people pipeline without any transport: detections from both sensors into the floor's map
+frame, fusion, tracking, static-map filtering and the car summary (Linder et al. 2016's
+detection -> fusion -> tracking -> filtering chain).
+
+Messages go in (PoseEstimate, LaserScan, camera person points, OccupancyGrid, DoorState) with
+their stamps; ``on_scan`` returns the tracks to publish. The camera's neural network runs
+elsewhere (the node's worker thread, or the bench): this core only receives its person points
+in the base frame, with the stamp of their frame.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.people_tracker.config import PeopleTrackerConfig
+from services.people_tracker.core_camera import PersonPoint
+from services.people_tracker.core_car import car_in_view, car_occupancy
+from services.people_tracker.core_legs import detect_people
+from services.people_tracker.core_tracker import Detection, PeopleTracker, camera_noise, fuse_detections, legs_noise
+from shared.building import Building
+from shared.geometry import SE2
+from shared.msgs import CarOccupancy, DoorState, LaserScan, OccupancyGrid, PoseEstimate, Track
+
+
+@dataclass(frozen=True)
+class CameraView:
+    """Where the camera looked for a batch of points: for the tracker's coverage test."""
+
+    stamp_ns: int
+    pose: SE2  # camera pose in the map frame
+    half_fov_rad: float
+    max_range_m: float
+
+
+def grid_wall_test(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], threshold: int) -> Callable[[np.ndarray], np.ndarray]:
+    """``in_wall(xy) -> bool``: True on occupied cells; outside the grid counts as not a wall."""
+    walls = np.asarray(grid) >= threshold
+    h, w = walls.shape
+    ox, oy = origin_xy
+
+    def in_wall(xy: np.ndarray) -> np.ndarray:
+        c = np.floor((xy[:, 0] - ox) / resolution_m).astype(np.int64)
+        r = np.floor((xy[:, 1] - oy) / resolution_m).astype(np.int64)
+        ok = (c >= 0) & (c < w) & (r >= 0) & (r < h)
+        out = np.zeros(len(xy), bool)
+        out[ok] = walls[r[ok], c[ok]]
+        return out
+
+    return in_wall
+
+
+class PoseBuffer:
+    """Recent robot poses (map frame) by stamp; linear interpolation between neighbours."""
+
+    def __init__(self, max_len: int = 200) -> None:
+        self.stamps: list[int] = []
+        self.poses: list[SE2] = []
+        self.max_len = max_len
+
+    def add(self, stamp_ns: int, pose: SE2) -> None:
+        if self.stamps and stamp_ns < self.stamps[-1]:
+            self.clear()  # time went backwards (sim restart, replay): start over
+        self.stamps.append(stamp_ns)
+        self.poses.append(pose)
+        if len(self.stamps) > self.max_len:
+            del self.stamps[0], self.poses[0]
+
+    def clear(self) -> None:
+        self.stamps.clear()
+        self.poses.clear()
+
+    def at(self, stamp_ns: int, max_age_s: float) -> SE2 | None:
+        if not self.stamps:
+            return None
+        i = bisect.bisect_left(self.stamps, stamp_ns)
+        if 0 < i < len(self.stamps):
+            t0, t1 = self.stamps[i - 1], self.stamps[i]
+            a, b = self.poses[i - 1], self.poses[i]
+            f = (stamp_ns - t0) / max(t1 - t0, 1)
+            dyaw = math.remainder(b.yaw - a.yaw, 2 * math.pi)
+            return SE2(a.x + f * (b.x - a.x), a.y + f * (b.y - a.y), a.yaw + f * dyaw)
+        j = 0 if i == 0 else len(self.stamps) - 1
+        if abs(self.stamps[j] - stamp_ns) * 1e-9 > max_age_s:
+            return None
+        return self.poses[j]
+
+
+class PeoplePipeline:
+    def __init__(self, cfg: PeopleTrackerConfig, building: Building | None = None) -> None:
+        self.cfg = cfg
+        self.building = building
+        self.tracker = PeopleTracker(cfg.tracker_params())
+        self.legs = cfg.leg_params()
+        self.car_params = cfg.car_params()
+        self.poses = PoseBuffer()
+        self.floor_id = ""
+        self.map_source = ""  # "robot_map" | "building" | ""
+        self.door: DoorState | None = None
+        self._grid: OccupancyGrid | None = None
+        self.pending_camera: tuple[list[Detection], CameraView] | None = None
+        self.last_camera_view: CameraView | None = None
+        self.last_scan_points: np.ndarray = np.zeros((0, 2))
+        self.no_pose_drops = 0
+
+    # -- inputs ----------------------------------------------------------------------------------------
+    def on_pose(self, msg: PoseEstimate) -> None:
+        if msg.floor_id and msg.floor_id != self.floor_id:
+            self.floor_id = msg.floor_id
+            self.tracker.reset()
+            self.poses.clear()
+            self.pending_camera = None
+            self.map_source = ""
+            self.tracker.set_static_map(None)
+            grid = self._grid
+            if grid is not None and grid.floor_id in ("", self.floor_id):
+                self.on_map(grid)
+            else:
+                self._building_map()
+        self.poses.add(msg.header.stamp_ns, SE2(*msg.pose.as_tuple()))
+
+    def on_map(self, msg: OccupancyGrid) -> None:
+        """The robot's current map (map_mux): its occupied cells are walls for the detection filter."""
+        if not self.cfg.wall_filter or msg.data.size == 0:
+            return
+        self._grid = msg
+        if msg.floor_id and self.floor_id and msg.floor_id != self.floor_id:
+            return
+        self.tracker.set_static_map(grid_wall_test(msg.data, msg.resolution_m, (msg.origin.x, msg.origin.y), self.cfg.wall_occupied_threshold))
+        self.map_source = "robot_map"
+
+    def _building_map(self) -> None:
+        if not self.cfg.wall_filter or self.building is None or self.floor_id not in self.building.floors:
+            return
+        m = self.building.load_map(self.floor_id)
+        self.tracker.set_static_map(grid_wall_test(m.grid, m.resolution_m, (m.origin[0], m.origin[1]), self.cfg.wall_occupied_threshold))
+        self.map_source = "building"
+
+    def on_door(self, msg: DoorState) -> None:
+        self.door = msg
+
+    def on_camera(self, stamp_ns: int, points: list[PersonPoint], mount: SE2, half_fov_rad: float) -> bool:
+        """Queue the camera's person points (base frame) of a frame; False if no pose for its stamp."""
+        pose = self.poses.at(stamp_ns, self.cfg.pose_max_age_s)
+        if pose is None:
+            self.no_pose_drops += 1
+            return False
+        cam = pose @ mount
+        dets = []
+        for p in points:
+            if p.depth_m > self.cfg.camera_max_range_m:
+                continue
+            mx, my = pose.apply(np.array([p.x, p.y]))
+            rng_m = math.hypot(mx - cam.x, my - cam.y)
+            bearing = math.atan2(my - cam.y, mx - cam.x)
+            cov = camera_noise(rng_m, bearing, self.cfg.camera_base_std_m, self.cfg.camera_quad_coeff)
+            dets.append(Detection(float(mx), float(my), cov, ("camera",), p.score, stamp_ns))
+        view = CameraView(stamp_ns, cam, half_fov_rad, self.cfg.camera_max_range_m)
+        self.pending_camera = (dets, view)
+        return True
+
+    def on_scan(self, scan: LaserScan) -> list[Track] | None:
+        """Detect legs, fuse with pending camera points, update the tracker; None without a pose."""
+        stamp = scan.header.stamp_ns
+        pose = self.poses.at(stamp, self.cfg.pose_max_age_s)
+        if pose is None:
+            self.no_pose_drops += 1
+            return None
+        leg_dets: list[Detection] = []
+        mount = scan.mount.as_tuple()
+        if self.cfg.legs_enabled and len(scan.ranges):
+            people = detect_people(scan.ranges, scan.angles(), mount, self.legs, scan.range_min)
+            for p in people:
+                mx, my = pose.apply(np.array([p.x, p.y]))
+                cov = legs_noise(0.0, 0.0, p.n_legs, self.cfg.legs_pair_std_m, self.cfg.legs_lone_std_m)
+                leg_dets.append(Detection(float(mx), float(my), cov, ("legs",), p.confidence, stamp))
+        self._keep_scan_points(scan, pose)
+        batches: list[tuple[list[Detection], int]] = []
+        if self.pending_camera is not None:
+            cam_dets, view = self.pending_camera
+            self.pending_camera = None
+            self.last_camera_view = view
+            if abs(view.stamp_ns - stamp) * 1e-9 <= self.cfg.fuse_window_s:
+                leg_dets = fuse_detections(cam_dets, leg_dets, self.cfg.fuse_gate_chi2)
+            else:
+                batches.append((cam_dets, view.stamp_ns))
+        batches.append((leg_dets, stamp))
+        lidar_range = min(self.cfg.legs_max_range_m, float(scan.range_max) if scan.range_max > 0 else 1e9)
+        for dets, t in sorted(batches, key=lambda b: b[1]):
+            self.tracker.update(dets, t, self._coverage(pose, lidar_range))
+        return [to_track(t) for t in self.tracker.confirmed()]
+
+    # -- outputs ---------------------------------------------------------------------------------------
+    def car(self, tracks: list[Track]) -> CarOccupancy | None:
+        """The car summary when the robot looks into an open car of this floor; else None."""
+        d = self.door
+        if d is None or d.state != "open" or self.building is None:
+            return None
+        e = self.building.elevators.get(d.elevator_id)
+        if e is None or self.floor_id not in e.stops:
+            return None
+        door = e.stops[self.floor_id]
+        pose = self.poses.poses[-1] if self.poses.poses else None
+        if pose is None or not car_in_view(pose.as_tuple(), door.center, self.car_params):
+            return CarOccupancy(elevator_id=e.id, observed=False)
+        poly = door.car_polygon(e.car_width_m, e.car_depth_m)
+        return car_occupancy(e.id, tracks, poly, door.left, door.right, self.car_params, self.last_scan_points)
+
+    # -- internals -------------------------------------------------------------------------------------
+    def _keep_scan_points(self, scan: LaserScan, pose: SE2) -> None:
+        r = np.asarray(scan.ranges, np.float64)
+        ok = np.isfinite(r) & (r > 0)
+        a = scan.angles()[ok]
+        pts = np.stack([r[ok] * np.cos(a), r[ok] * np.sin(a)], 1)
+        self.last_scan_points = (pose @ SE2(*scan.mount.as_tuple())).apply(pts) if len(pts) else np.zeros((0, 2))
+
+    def _coverage(self, pose: SE2, lidar_range_m: float) -> Callable[[np.ndarray], np.ndarray]:
+        view = self.last_camera_view
+
+        def covered(xy: np.ndarray) -> np.ndarray:
+            d = np.hypot(xy[:, 0] - pose.x, xy[:, 1] - pose.y)
+            vis = d <= lidar_range_m if self.cfg.legs_enabled else np.zeros(len(xy), bool)
+            if view is not None:
+                dc = np.hypot(xy[:, 0] - view.pose.x, xy[:, 1] - view.pose.y)
+                b = np.arctan2(xy[:, 1] - view.pose.y, xy[:, 0] - view.pose.x) - view.pose.yaw
+                b = (b + np.pi) % (2 * np.pi) - np.pi
+                vis |= (dc <= view.max_range_m) & (np.abs(b) <= view.half_fov_rad)
+            return vis
+
+        return covered
+
+
+def to_track(t) -> Track:
+    return Track(id=t.id, x=float(t.kf.x[0]), y=float(t.kf.x[1]), vx=float(t.kf.x[2]), vy=float(t.kf.x[3]),
+                 covariance=[float(v) for v in t.kf.P.ravel()], confidence=round(float(t.confidence), 4),
+                 sensors=sorted(t.sensors_seen))

@@ -1,0 +1,155 @@
+"""people_tracker node: wires the bus to ``PeoplePipeline`` (keys and types in README.md).
+
+Scans drive the output: each LaserScan runs the leg detector and the tracker and publishes
+PeopleTracks at scan rate. Camera frames never queue: the subscriber keeps only the latest
+frame and a worker thread runs YOLOv3-tiny on whatever is latest when it becomes free; frames
+replaced before the worker took them are counted as skipped.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+
+import cv2
+import numpy as np
+
+from services.people_tracker.config import PeopleTrackerConfig
+from services.people_tracker.core_camera import YoloDetector, box_to_point
+from services.people_tracker.core_pipeline import PeoplePipeline
+from services.people_tracker.weights import WeightsError
+from shared import keys
+from shared.building import Building
+from shared.bus import Bus
+from shared.clock import Clock, WallClock
+from shared.geometry import SE2
+from shared.msgs import DoorState, Header, LaserScan, OccupancyGrid, PeopleTracks, PoseEstimate, RGBDFrame
+from shared.node import Node
+
+log = logging.getLogger("liftnav.people_tracker")
+
+
+class PeopleTrackerNode:
+    def __init__(self, bus: Bus, robot: str, config: PeopleTrackerConfig, building: Building | None = None,
+                 clock: Clock | None = None, detector: YoloDetector | None = None, camera_thread: bool = True) -> None:
+        self.robot = robot
+        self.cfg = config
+        self.node = Node(bus, "people_tracker", robot, clock or WallClock(), robot)
+        self.pipe = PeoplePipeline(config, building)
+        self._lock = threading.Lock()
+        self._frame: RGBDFrame | None = None
+        self._frame_ready = threading.Event()
+        self._stop = threading.Event()
+        self._worker: threading.Thread | None = None
+        self.detector = detector
+        if config.camera_enabled and detector is None:
+            try:
+                self.detector = YoloDetector(config.model_path(), config.yolo_input_size, config.yolo_score_threshold,
+                                             config.yolo_nms_iou, config.torch_threads)
+            except WeightsError as exc:
+                raise WeightsError(f"people_tracker: {exc}") from None
+        self._camera_thread = camera_thread and self.detector is not None
+        self.frames_done = 0
+
+    # -- wiring ---------------------------------------------------------------------------------------
+    def start(self) -> None:
+        n, r = self.node, self.robot
+        n.subscribe(keys.nav_pose(r), PoseEstimate, self._on_pose)
+        n.subscribe(keys.scan(r), LaserScan, self._on_scan)
+        n.subscribe(keys.elevator_door(r), DoorState, self._on_door)
+        n.subscribe(keys.robot_map(r), OccupancyGrid, self._on_map)
+        if self.detector is not None:
+            n.subscribe(keys.rgbd(r), RGBDFrame, self._on_rgbd)
+        if self._camera_thread:
+            self._worker = threading.Thread(target=self._camera_loop, name="people-camera", daemon=True)
+            self._worker.start()
+        n.start()
+        grid = n.query_one(keys.robot_map(r), OccupancyGrid, timeout_s=1.0)  # latched map for a late joiner
+        if grid is not None:
+            self._on_map(keys.robot_map(r), grid)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._frame_ready.set()
+        if self._worker is not None:
+            self._worker.join(5.0)
+        self.node.close()
+
+    # -- callbacks ------------------------------------------------------------------------------------
+    def _on_pose(self, key: str, msg: PoseEstimate) -> None:
+        with self._lock:
+            self.pipe.on_pose(msg)
+
+    def _on_map(self, key: str, msg: OccupancyGrid) -> None:
+        with self._lock:
+            self.pipe.on_map(msg)
+
+    def _on_door(self, key: str, msg: DoorState) -> None:
+        with self._lock:
+            self.pipe.on_door(msg)
+
+    def _on_rgbd(self, key: str, msg: RGBDFrame) -> None:
+        with self._lock:
+            if self._frame is not None:
+                self.node.stats.dropped[key] += 1  # replaced before the detector took it
+            self._frame = msg
+        self._frame_ready.set()
+
+    def _on_scan(self, key: str, msg: LaserScan) -> None:
+        with self._lock:
+            tracks = self.pipe.on_scan(msg)
+            if tracks is None:
+                self.node.stats.set_status("degraded", "no robot pose (liftnav/<robot>/nav/pose) for the scan's stamp")
+                return
+            car = self.pipe.car(tracks)
+            floor = self.pipe.floor_id
+            self.node.stats.set_status("ok" if self.pipe.map_source or not self.cfg.wall_filter else "degraded",
+                                       "" if self.pipe.map_source or not self.cfg.wall_filter else "no static map yet: wall filter off")
+        out = PeopleTracks(header=Header(msg.header.stamp_ns, f"{floor}/map", self.robot), floor_id=floor, tracks=tracks, car=car)
+        self.node.publish(keys.people(self.robot), out)
+        self.node.tick()
+
+    # -- camera ---------------------------------------------------------------------------------------
+    def process_latest_frame(self) -> bool:
+        """Run the detector on the latest frame, if any (the worker's step; tests call it directly)."""
+        with self._lock:
+            frame, self._frame = self._frame, None
+            self._frame_ready.clear()
+        if frame is None or self.detector is None:
+            return False
+        try:
+            points, half_fov = self.detect_frame(frame)
+        except ValueError as exc:
+            self.node.stats.decode_error(keys.rgbd(self.robot), exc)
+            return False
+        with self._lock:
+            self.pipe.on_camera(frame.header.stamp_ns, points, SE2(*frame.mount.as_tuple()), half_fov)
+        self.frames_done += 1
+        return True
+
+    def detect_frame(self, frame: RGBDFrame):
+        bgr = cv2.imdecode(np.frombuffer(frame.rgb_jpeg, np.uint8), cv2.IMREAD_COLOR) if frame.rgb_jpeg else None
+        if bgr is None:
+            raise ValueError("RGBDFrame: rgb_jpeg is not a decodable JPEG")
+        depth = np.asarray(frame.depth_mm)
+        if depth.shape != bgr.shape[:2]:
+            raise ValueError(f"RGBDFrame: depth {depth.shape} and colour {bgr.shape[:2]} differ in size")
+        if not (frame.fx > 0 and frame.fy > 0):
+            raise ValueError("RGBDFrame: intrinsics fx, fy must be positive")
+        boxes = self.detector.detect(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+        mount = frame.mount.as_tuple()  # points come out in the robot base frame
+        pts = [p for b in boxes if (p := box_to_point(b, depth, frame.fx, frame.fy, frame.cx, frame.cy, mount, frame.mount_height_m,
+                                                      self.cfg.camera_core_fraction, self.cfg.camera_body_offset_m)) is not None]
+        half_fov = math.atan2(max(frame.cx, frame.width - frame.cx), frame.fx)
+        return pts, half_fov
+
+    def _camera_loop(self) -> None:
+        while not self._stop.is_set():
+            self._frame_ready.wait(0.5)
+            if self._stop.is_set():
+                break
+            try:
+                self.process_latest_frame()
+            except Exception:  # the worker must survive a bad frame; the error is logged with its trace
+                log.exception("camera frame failed")

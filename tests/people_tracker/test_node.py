@@ -1,0 +1,131 @@
+"""people_tracker node over InMemoryBus: scans in, PeopleTracks out; camera worker; car summary; bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from services.people_tracker.config import PeopleTrackerConfig
+from services.people_tracker.node import PeopleTrackerNode
+from services.people_tracker.weights import DEFAULT_DIR, WeightsError, check
+from shared import keys
+from shared.building import load_building
+from shared.bus import InMemoryBus
+from shared.codec import decode
+from shared.msgs import DoorState, Header, OccupancyGrid, PeopleTracks, Pose2D
+from tests.people_tracker.helpers import pose_msg, rgbd_msg, scan_msg
+
+DT = 100_000_000
+R = "r1"
+
+
+def make(building=None, **cfg):
+    net = InMemoryBus.Network()
+    bus, probe = InMemoryBus(net), InMemoryBus(net)
+    out: list[PeopleTracks] = []
+    probe.subscribe(keys.people(R), lambda k, b: out.append(decode(b, PeopleTracks, k)))
+    node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(**{"camera_enabled": False, **cfg}), building, camera_thread=False)
+    node.start()
+    return node, probe, out
+
+
+def drive(probe, steps, people_fn, pose=(0.0, 0.0, 0.0), floor="2", t0=0):
+    rng = np.random.default_rng(0)
+    for k in range(steps):
+        t = t0 + k * DT
+        probe.publish(keys.nav_pose(R), pose_msg(R, t, floor, pose))
+        probe.publish(keys.scan(R), scan_msg(R, t, pose, people_fn(k * 0.1), rng))
+
+
+def test_tracks_people_from_legs_in_map_frame():
+    node, probe, out = make()
+    pose = (10.0, 5.0, math.pi / 2)  # facing +y in the map
+    drive(probe, 15, lambda t: [(10.0 + 0.5 * t, 8.0), (8.0, 7.0)], pose)
+    last = out[-1]
+    assert last.floor_id == "2" and last.header.frame == "2/map" and last.header.robot == R
+    xy = sorted((round(t.x, 1), round(t.y, 1)) for t in last.tracks)
+    assert len(xy) == 2
+    assert math.dist(xy[0], (8.0, 7.0)) < 0.2 and math.dist(xy[1], (10.0 + 0.5 * 1.4, 8.0)) < 0.25
+    mover = max(last.tracks, key=lambda t: t.x)
+    assert abs(mover.vx - 0.5) < 0.25 and mover.sensors == ["legs"] and len(mover.covariance) == 16
+    assert len(out) == 15  # one PeopleTracks per scan
+    node.close()
+
+
+def test_no_pose_means_no_output_and_degraded_health():
+    node, probe, out = make()
+    probe.publish(keys.scan(R), scan_msg(R, 0, (0, 0, 0), [(2.0, 0.0)]))
+    assert out == [] and node.node.stats.status == "degraded"
+    node.close()
+
+
+def test_bad_payload_counted_not_crashing():
+    node, probe, out = make()
+    probe.publish(keys.scan(R), b"\x00garbage")
+    probe.publish(keys.rgbd(R), b"\x93")
+    assert node.node.stats.decode_errors[keys.scan(R)] == 1
+    drive(probe, 3, lambda t: [(2.0, 0.0)])
+    assert len(out) == 3
+    node.close()
+
+
+def test_static_map_drops_people_inside_walls():
+    node, probe, out = make()
+    grid = np.zeros((100, 100), np.int8)
+    grid[:, 40:44] = 100  # a wall at x in [2.0, 2.2) with origin 0
+    probe.publish(keys.robot_map(R), OccupancyGrid(header=Header(0, "2/map", R), floor_id="2", resolution_m=0.05,
+                                                   origin=Pose2D(0.0, 0.0, 0.0), data=grid))
+    drive(probe, 10, lambda t: [(2.1, 2.5), (1.0, 3.5)], pose=(1.0, 1.0, math.pi / 2))
+    xs = [round(t.x, 1) for t in out[-1].tracks]
+    assert xs == [1.0] and node.pipe.tracker.dropped_in_wall >= 10
+    node.close()
+
+
+def test_car_summary_when_looking_into_open_car(gdc_building):
+    b = load_building(gdc_building)
+    node, probe, out = make(building=b, wall_filter=False)
+    door = b.elevators["east"].stops["2"]  # car at y > -3.45 between x -5.45 .. -4.15
+    probe.publish(keys.elevator_door(R), DoorState(header=Header(0, "", R), elevator_id="east", floor_id="2", state="open"))
+    drive(probe, 10, lambda t: [(-4.4, -2.3), (-5.3, -1.9)], pose=(door.center[0], door.center[1] - 2.0, math.pi / 2))
+    car = out[-1].car
+    assert car is not None and car.observed and car.elevator_id == "east"
+    assert car.people_in_car == 2 and not car.doorway_blocked and not car.someone_exiting
+    assert 2.9 < car.free_area_m2 < 3.7
+    probe.publish(keys.elevator_door(R), DoorState(header=Header(0, "", R), elevator_id="east", floor_id="2", state="closed"))
+    drive(probe, 1, lambda t: [], pose=(door.center[0], door.center[1] - 2.0, math.pi / 2), t0=10 * DT)
+    assert out[-1].car is None
+    node.close()
+
+
+def test_camera_worker_feeds_tracker():
+    try:
+        check(DEFAULT_DIR)
+    except WeightsError as exc:
+        pytest.skip(str(exc))
+    camera = pytest.importorskip("services.hw_bridge.camera")
+    g = np.zeros((300, 300), bool)
+    g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = True
+    scene = camera.CameraScene(g, 0.05, (-5.0, -7.5))
+    cam = camera.CameraModel()
+    net = InMemoryBus.Network()
+    bus, probe = InMemoryBus(net), InMemoryBus(net)
+    out: list[PeopleTracks] = []
+    probe.subscribe(keys.people(R), lambda k, b: out.append(decode(b, PeopleTracks, k)))
+    node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(legs_enabled=False, yolo_input_size=320), camera_thread=False)
+    node.start()
+    rng = np.random.default_rng(0)
+    person = camera.HumanFigure(1, 4.0, 0.5, 2.0, 1.75, (200, 40, 40), (40, 40, 90), (220, 180, 150), 0.3)
+    for k in range(4):
+        t = k * DT
+        probe.publish(keys.nav_pose(R), pose_msg(R, t, "2", (0.0, 0.0, 0.0)))
+        rgb, depth = camera.render_rgbd(scene, (0.0, 0.0, 0.0), [person], None, cam, rng)
+        probe.publish(keys.rgbd(R), rgbd_msg(R, t, rgb, depth, cam.intrinsics()))
+        probe.publish(keys.rgbd(R), rgbd_msg(R, t, rgb, depth, cam.intrinsics()))  # a second one replaces it
+        assert node.process_latest_frame()
+        probe.publish(keys.scan(R), scan_msg(R, t, (0.0, 0.0, 0.0), []))
+    assert node.node.stats.dropped[keys.rgbd(R)] == 4 and node.frames_done == 4
+    (tr,) = out[-1].tracks
+    assert math.hypot(tr.x - 4.0, tr.y - 0.5) < 0.25 and tr.sensors == ["camera"]
+    node.close()
