@@ -176,3 +176,21 @@ def drive_route(route: np.ndarray, start_yaw: float, speed_mps: float = 0.5, dt_
         yaw = float(angle_diff(yaw + w * dt_s, 0.0))
         out.append((x, y, yaw))
     return np.array(out)
+
+
+def room_grid() -> np.ndarray:
+    """A 12 x 8 m room at 5 cm, origin (0, 0), walls and asymmetric furniture (rows bottom-first):
+    a small world for localization tests (kidnap, global localisation)."""
+    g = np.zeros((160, 240), np.int8)
+    g[:2, :] = g[-2:, :] = 100
+    g[:, :2] = g[:, -2:] = 100
+
+    def box(x0: float, y0: float, x1: float, y1: float) -> None:
+        g[int(y0 / 0.05): int(y1 / 0.05), int(x0 / 0.05): int(x1 / 0.05)] = 100
+
+    box(2.0, 2.0, 3.0, 3.0)
+    box(7.0, 5.0, 7.3, 8.0)  # a partition from the top wall
+    box(9.0, 1.5, 10.5, 2.0)
+    box(4.5, 5.5, 4.8, 5.8)  # a pillar
+    box(0.0, 4.0, 1.2, 4.2)  # a shelf on the left wall
+    return g

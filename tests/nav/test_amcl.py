@@ -15,27 +15,11 @@ from services.nav.core_localization_sim import (
     ScanSimulator,
     drive_route,
     plan_route,
+    room_grid,
 )
 from shared.building import load_building
 
 RES = 0.05
-
-
-def room_grid() -> np.ndarray:
-    """12 x 8 m room at 5 cm with walls and asymmetric furniture (rows bottom-first)."""
-    g = np.zeros((160, 240), np.int8)
-    g[:2, :] = g[-2:, :] = 100
-    g[:, :2] = g[:, -2:] = 100
-
-    def box(x0: float, y0: float, x1: float, y1: float) -> None:
-        g[int(y0 / RES): int(y1 / RES), int(x0 / RES): int(x1 / RES)] = 100
-
-    box(2.0, 2.0, 3.0, 3.0)
-    box(7.0, 5.0, 7.3, 8.0)  # a partition from the top wall
-    box(9.0, 1.5, 10.5, 2.0)
-    box(4.5, 5.5, 4.8, 5.8)  # a pillar
-    box(0.0, 4.0, 1.2, 4.2)  # a shelf on the left wall
-    return g
 
 
 def drive(amcl: Amcl, sim: ScanSimulator, truth: np.ndarray, rng: np.random.Generator, odom: DriftingOdometry | None = None):

@@ -25,6 +25,7 @@ from services.nav.core_localization_sim import (
     ScanSimulator,
     drive_route,
     plan_route,
+    room_grid,
 )
 from shared.building import Door, load_building
 from shared.geometry import SE2
@@ -164,8 +165,6 @@ def _drive_errors(amcl: Amcl, grid: np.ndarray, truth: np.ndarray, rng: np.rando
 def test_carrying_is_what_relocalises_in_a_rotated_frame(carried: bool) -> None:
     """Floor B's map is floor A's room turned by -90 deg (its own SLAM frame): B = T_BA . A with
     T_BA = (0, 12 m, -90 deg). The door-carried pose relocalises within 2 m; the raw one does not."""
-    from tests.nav.test_amcl import room_grid
-
     grid_a = room_grid()
     grid_b = np.rot90(grid_a, 1).copy()  # out[i, j] = a[j, W - 1 - i]: (x, y) -> (y, 12 - x)
     t_ba = SE2(0.0, 12.0, -math.pi / 2)
