@@ -44,10 +44,11 @@ class MonitorConfig:
     calibration_file: str = ""
     spread_pa: float = 2.0
     noise_pa: float = 3.0
-    slope_window_s: float = 1.5
-    moving_rate_pa_s: float = 4.0
-    stable_rate_pa_s: float = 2.0
-    stable_s: float = 1.0
+    slope_window_s: float = 2.5
+    mean_window_s: float = 1.0
+    moving_rate_pa_s: float = 5.0
+    stable_rate_pa_s: float = 2.5
+    stable_s: float = 0.5
     max_residual_floors: float = 0.35
     max_gap_s: float = 30.0
     door_max_age_s: float = 1.5
@@ -55,7 +56,7 @@ class MonitorConfig:
     planner_max_age_s: float = 5.0
     untrusted_phases: tuple[str, ...] = ("ride",)
     # -- node --
-    startup_wait_s: float = 0.5
+    startup_wait_s: float = 1.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -121,7 +122,7 @@ class MonitorConfig:
         ppf = ppf or building_prior_pa or DEFAULT_PRESSURE_PER_FLOOR_PA
         return FloorParams(
             pressure_per_floor_pa=float(ppf), spread_pa=float(spread), noise_pa=self.noise_pa,
-            slope_window_s=self.slope_window_s, moving_rate_pa_s=self.moving_rate_pa_s,
+            slope_window_s=self.slope_window_s, mean_window_s=self.mean_window_s, moving_rate_pa_s=self.moving_rate_pa_s,
             stable_rate_pa_s=self.stable_rate_pa_s, stable_s=self.stable_s,
             max_residual_floors=self.max_residual_floors, max_gap_s=self.max_gap_s,
             door_max_age_s=self.door_max_age_s, track_tau_s=self.track_tau_s,

@@ -51,11 +51,12 @@ class FloorParams:
     pressure_per_floor_pa: float = 48.0  # calibrated pressure drop per storey [Pa]
     spread_pa: float = 2.0  # 1-sigma spread of that per storey, from calibration [Pa]
     noise_pa: float = 3.0  # 1-sigma barometer noise per sample [Pa]
-    slope_window_s: float = 1.5  # least-squares slope over this window [s]
+    slope_window_s: float = 2.5  # least-squares slope over this window [s]
+    mean_window_s: float = 1.0  # the pressure estimate averages this much of the window [s]
     min_samples: int = 4  # fewer samples in the window: slope unknown
-    moving_rate_pa_s: float = 4.0  # |slope| above: moving [Pa/s]
-    stable_rate_pa_s: float = 2.0  # |slope| below (for stable_s): stable [Pa/s]
-    stable_s: float = 1.0  # [s]
+    moving_rate_pa_s: float = 5.0  # |slope| above: moving [Pa/s]
+    stable_rate_pa_s: float = 2.5  # |slope| below (for stable_s): stable [Pa/s]
+    stable_s: float = 0.5  # [s]
     max_residual_floors: float = 0.35  # |dp/ppf - round| above: between floors, no confirmation
     max_gap_s: float = 30.0  # a longer gap between samples: the reference may be stale [s]
     door_max_age_s: float = 1.5  # a door "open" older than this does not confirm [s]
@@ -97,8 +98,15 @@ class _Window:
         self.t.clear()
         self.p.clear()
 
-    def mean(self) -> float:
-        return sum(self.p) / len(self.p)
+    def mean(self, last_s: float | None = None) -> float:
+        if last_s is None:
+            return sum(self.p) / len(self.p)
+        t_end, acc, n = self.t[-1] - last_s, 0.0, 0
+        for t, p in zip(reversed(self.t), reversed(self.p), strict=True):
+            if t < t_end:
+                break
+            acc, n = acc + p, n + 1
+        return acc / n
 
     def slope(self, min_samples: int) -> float | None:
         n = len(self.t)
@@ -132,7 +140,8 @@ class FloorMonitor:
         self._win = _Window(params.slope_window_s)
         self._last_t: float | None = None
         self._moving = False
-        self._still_since: float | None = None
+        self._still_since: float | None = None  # |slope| below the stable rate since
+        self._calm_since: float | None = None  # |slope| below the moving rate since
         self._door_open_t: float | None = None
         self._door_elevator = ""
         self._planner_floor = ""
@@ -187,22 +196,29 @@ class FloorMonitor:
             return self.estimate()
         if self._last_t is not None and t - self._last_t > p.slope_window_s:
             self._win.clear()
-            self._still_since = None
             if t - self._last_t > p.max_gap_s:
                 self._after_gap(pressure_pa)
         self._last_t = t
         self._win.add(t, pressure_pa)
         slope = self._win.slope(p.min_samples)
-        if slope is not None:
-            if abs(slope) > p.moving_rate_pa_s:
-                self._moving, self._still_since = True, None
-            elif abs(slope) < p.stable_rate_pa_s:
-                self._moving = False
-                self._still_since = t if self._still_since is None else self._still_since
-            else:
+        if slope is None:
+            self._still_since = self._calm_since = None
+        else:
+            self._moving = abs(slope) > p.moving_rate_pa_s
+            if self._moving:
+                self._calm_since = None
+            elif self._calm_since is None:
+                self._calm_since = t
+            if abs(slope) >= p.stable_rate_pa_s:
                 self._still_since = None
-        stable = slope is not None and not self._moving and self._still_since is not None and t - self._still_since >= p.stable_s
-        self._step(t, self._win.mean(), stable)
+            elif self._still_since is None:
+                self._still_since = t
+        stable = self._still_since is not None and t - self._still_since >= p.stable_s
+        # State correlation: a car does not move with its door open, so while the door is open
+        # "not moving" (|slope| below the moving rate) is enough; HVAC drafts cannot block it.
+        if not stable and self._door_fresh(t):
+            stable = self._calm_since is not None and t - self._calm_since >= p.stable_s
+        self._step(t, self._win.mean(p.mean_window_s), stable)
         return self.estimate()
 
     # -- the chart ------------------------------------------------------------------------------
@@ -235,7 +251,7 @@ class FloorMonitor:
             if n == 0 and abs(resid) <= p.max_residual_floors:
                 self._confirm(self.f0, p_hat, conf, "back at the floor it left")
                 return
-            if self._door_open_t is None or t - self._door_open_t > p.door_max_age_s:
+            if not self._door_fresh(t):
                 self.reason = "stopped: waiting for the door to open"
                 return
             level = self.level_of[self.f0] + n
@@ -249,6 +265,9 @@ class FloorMonitor:
                 self.reason = f"elevator {eid!r} does not serve floor {floor!r} (level {level})"
             else:
                 self._confirm(floor, p_hat, conf, f"door opened at level {level}")
+
+    def _door_fresh(self, t: float) -> bool:
+        return self._door_open_t is not None and t - self._door_open_t <= self.params.door_max_age_s
 
     def _level(self, p_hat: float) -> tuple[int, float, float]:
         """(floors from f0, residual in floors, confidence) for the current pressure."""
@@ -290,11 +309,12 @@ class FloorMonitor:
     # -- output ---------------------------------------------------------------------------------
     def estimate(self) -> FloorEstimate:
         ref = self.p0
-        dp = (self._win.mean() - ref) if (ref is not None and self._win.p) else 0.0
+        p_hat = self._win.mean(self.params.mean_window_s) if self._win.p else 0.0
+        dp = (p_hat - ref) if (ref is not None and self._win.p) else 0.0
         common = dict(moving=self._moving, reference_pa=ref, delta_pa=dp, elevator_id=self.elevator_id, state=self.state.value, reason=self.reason)
         if self.state == S.AT_FLOOR:
             return FloorEstimate(self.f0, self.level_of[self.f0], confirmed=True, confidence=self.confidence, **common)
         if self.state in (S.RIDING, S.STOPPED) and ref is not None and self._win.p:
-            n, _, conf = self._level(self._win.mean())
+            n, _, conf = self._level(p_hat)
             return FloorEstimate("", self.level_of[self.f0] + n, confirmed=False, confidence=conf, **common)
         return FloorEstimate("", None, **common)
