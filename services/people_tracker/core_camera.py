@@ -210,3 +210,30 @@ def box_to_point(box: Box, depth_mm: np.ndarray, fx: float, fy: float, cx: float
     ray = math.hypot(fwd, left)
     fwd, left = fwd * (1 + body_offset_m / ray), left * (1 + body_offset_m / ray)
     return PersonPoint(mx + c * fwd - s * left, my + s * fwd + c * left, z, height, box.score, box)
+
+
+def frame_points(detector: YoloDetector, frame, core_fraction: float = 0.4, body_offset_m: float = 0.12) -> tuple[list[PersonPoint], float]:
+    """People (base frame) in an ``RGBDFrame`` and the camera's half horizontal field of view [rad].
+
+    Raises ValueError naming the problem for a frame that cannot be used (bad JPEG, size mismatch,
+    bad intrinsics).
+    """
+    import cv2
+
+    bgr = cv2.imdecode(np.frombuffer(frame.rgb_jpeg, np.uint8), cv2.IMREAD_COLOR) if frame.rgb_jpeg else None
+    if bgr is None:
+        raise ValueError("RGBDFrame: rgb_jpeg is not a decodable JPEG")
+    depth = np.asarray(frame.depth_mm)
+    if depth.shape != bgr.shape[:2]:
+        raise ValueError(f"RGBDFrame: depth {depth.shape} and colour {bgr.shape[:2]} differ in size")
+    if not (frame.fx > 0 and frame.fy > 0):
+        raise ValueError("RGBDFrame: intrinsics fx, fy must be positive")
+    boxes = detector.detect(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+    mount = frame.mount.as_tuple()
+    pts = []
+    for b in boxes:
+        p = box_to_point(b, depth, frame.fx, frame.fy, frame.cx, frame.cy, mount, frame.mount_height_m, core_fraction, body_offset_m)
+        if p is not None:
+            pts.append(p)
+    half_fov = math.atan2(max(frame.cx, frame.width - frame.cx), frame.fx)
+    return pts, half_fov

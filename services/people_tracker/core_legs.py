@@ -93,7 +93,7 @@ def segment_scan(ranges: np.ndarray, angles: np.ndarray, p: LegParams, range_min
         segs.append((i, j - 1))
         i = j
     out = []
-    for k, (s, e) in enumerate(segs):
+    for s, e in segs:
         if e - s + 1 < p.min_points:
             continue
         prev_r = r[s - 1] if s > 0 and valid[s - 1] else math.inf
@@ -181,7 +181,7 @@ def classify(seg: Segment, p: LegParams) -> Leg | None:
     if straight or convex == 0.0:
         return None
     single = _band(f["radius_m"], *p.leg_radius_m, 0.04) * _band(f["width_m"], *p.leg_width_m, 0.06)
-    merged = _band(f["width_m"], *p.merged_width_m, 0.08) * _band(f["radius_m"], 0.08, 0.35, 0.08)
+    merged = _band(f["width_m"], *p.merged_width_m, 0.08) * _band(f["radius_m"], 0.08, 0.25, 0.05)
     is_merged = merged > single
     score = stand_out * roundness * max(single, merged)
     if score < p.min_leg_score:
@@ -212,11 +212,11 @@ def detect_legs(ranges: np.ndarray, angles: np.ndarray, mount: tuple[float, floa
 
 def pair_legs(legs: list[Leg], p: LegParams) -> list[LegPerson]:
     """People from legs: closest-pair-first pairing of single legs closer than ``max_pair_m``; merged and lone legs alone."""
-    people = [LegPerson(l.x, l.y, l.score, 2) for l in legs if l.merged]
-    single = [l for l in legs if not l.merged]
+    people = [LegPerson(g.x, g.y, g.score, 2) for g in legs if g.merged]
+    single = [g for g in legs if not g.merged]
     used: set[int] = set()
     if len(single) >= 2:
-        xy = np.array([[l.x, l.y] for l in single])
+        xy = np.array([[g.x, g.y] for g in single])
         d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
         iu, ju = np.triu_indices(len(single), 1)
         order = np.argsort(d[iu, ju])
@@ -229,9 +229,9 @@ def pair_legs(legs: list[Leg], p: LegParams) -> list[LegPerson]:
             used |= {i, j}
             a, b = single[i], single[j]
             people.append(LegPerson((a.x + b.x) / 2, (a.y + b.y) / 2, min(1.0, (a.score + b.score) / 2), 2))
-    for k, l in enumerate(single):
+    for k, g in enumerate(single):
         if k not in used:
-            people.append(LegPerson(l.x, l.y, l.score * p.lone_leg_confidence, 1))
+            people.append(LegPerson(g.x, g.y, g.score * p.lone_leg_confidence, 1))
     return people
 
 

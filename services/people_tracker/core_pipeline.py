@@ -21,7 +21,13 @@ from services.people_tracker.config import PeopleTrackerConfig
 from services.people_tracker.core_camera import PersonPoint
 from services.people_tracker.core_car import car_in_view, car_occupancy
 from services.people_tracker.core_legs import detect_people
-from services.people_tracker.core_tracker import Detection, PeopleTracker, camera_noise, fuse_detections, legs_noise
+from services.people_tracker.core_tracker import (
+    Detection,
+    PeopleTracker,
+    camera_noise,
+    fuse_detections,
+    legs_noise,
+)
 from shared.building import Building
 from shared.geometry import SE2
 from shared.msgs import CarOccupancy, DoorState, LaserScan, OccupancyGrid, PoseEstimate, Track

@@ -110,11 +110,11 @@ class Darknet(nn.Module):
             elif s.kind == "upsample":
                 pass
             elif s.kind == "route":
-                layers = [l if l >= 0 else i + l for l in s.ints("layers")]
-                if any(l < 0 or l >= i for l in layers):
+                layers = [v if v >= 0 else i + v for v in s.ints("layers")]
+                if any(v < 0 or v >= i for v in layers):
                     raise DarknetError(f"[route] at line {s.line}: layers {s.options['layers']} out of range")
                 s.options["_abs"] = ",".join(map(str, layers))
-                ch = sum(out_ch[l] for l in layers)
+                ch = sum(out_ch[v] for v in layers)
             elif s.kind == "shortcut":
                 pass
             elif s.kind == "yolo":

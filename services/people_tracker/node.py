@@ -9,14 +9,10 @@ replaced before the worker took them are counted as skipped.
 from __future__ import annotations
 
 import logging
-import math
 import threading
 
-import cv2
-import numpy as np
-
 from services.people_tracker.config import PeopleTrackerConfig
-from services.people_tracker.core_camera import YoloDetector, box_to_point
+from services.people_tracker.core_camera import YoloDetector, frame_points
 from services.people_tracker.core_pipeline import PeoplePipeline
 from services.people_tracker.weights import WeightsError
 from shared import keys
@@ -24,7 +20,15 @@ from shared.building import Building
 from shared.bus import Bus
 from shared.clock import Clock, WallClock
 from shared.geometry import SE2
-from shared.msgs import DoorState, Header, LaserScan, OccupancyGrid, PeopleTracks, PoseEstimate, RGBDFrame
+from shared.msgs import (
+    DoorState,
+    Header,
+    LaserScan,
+    OccupancyGrid,
+    PeopleTracks,
+    PoseEstimate,
+    RGBDFrame,
+)
 from shared.node import Node
 
 log = logging.getLogger("liftnav.people_tracker")
@@ -119,7 +123,7 @@ class PeopleTrackerNode:
         if frame is None or self.detector is None:
             return False
         try:
-            points, half_fov = self.detect_frame(frame)
+            points, half_fov = frame_points(self.detector, frame, self.cfg.camera_core_fraction, self.cfg.camera_body_offset_m)
         except ValueError as exc:
             self.node.stats.decode_error(keys.rgbd(self.robot), exc)
             return False
@@ -127,22 +131,6 @@ class PeopleTrackerNode:
             self.pipe.on_camera(frame.header.stamp_ns, points, SE2(*frame.mount.as_tuple()), half_fov)
         self.frames_done += 1
         return True
-
-    def detect_frame(self, frame: RGBDFrame):
-        bgr = cv2.imdecode(np.frombuffer(frame.rgb_jpeg, np.uint8), cv2.IMREAD_COLOR) if frame.rgb_jpeg else None
-        if bgr is None:
-            raise ValueError("RGBDFrame: rgb_jpeg is not a decodable JPEG")
-        depth = np.asarray(frame.depth_mm)
-        if depth.shape != bgr.shape[:2]:
-            raise ValueError(f"RGBDFrame: depth {depth.shape} and colour {bgr.shape[:2]} differ in size")
-        if not (frame.fx > 0 and frame.fy > 0):
-            raise ValueError("RGBDFrame: intrinsics fx, fy must be positive")
-        boxes = self.detector.detect(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
-        mount = frame.mount.as_tuple()  # points come out in the robot base frame
-        pts = [p for b in boxes if (p := box_to_point(b, depth, frame.fx, frame.fy, frame.cx, frame.cy, mount, frame.mount_height_m,
-                                                      self.cfg.camera_core_fraction, self.cfg.camera_body_offset_m)) is not None]
-        half_fov = math.atan2(max(frame.cx, frame.width - frame.cx), frame.fx)
-        return pts, half_fov
 
     def _camera_loop(self) -> None:
         while not self._stop.is_set():

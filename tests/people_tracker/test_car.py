@@ -6,7 +6,12 @@ import math
 
 import numpy as np
 
-from services.people_tracker.core_car import CarParams, car_in_view, car_occupancy, points_in_polygon
+from services.people_tracker.core_car import (
+    CarParams,
+    car_in_view,
+    car_occupancy,
+    points_in_polygon,
+)
 from shared.building import Door
 from shared.msgs import Track
 

@@ -7,7 +7,13 @@ import math
 import numpy as np
 
 from services.hw_bridge.raycast import cast_circles, cast_segments
-from services.people_tracker.core_legs import LegParams, detect_legs, detect_people, fit_circle, segment_scan
+from services.people_tracker.core_legs import (
+    LegParams,
+    detect_legs,
+    detect_people,
+    fit_circle,
+    segment_scan,
+)
 
 ANGLES = np.linspace(-0.75 * math.pi, 0.75 * math.pi, 1081)  # 270 deg, 0.25 deg steps
 LEG_R = 0.06
