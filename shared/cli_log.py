@@ -36,6 +36,7 @@ def register(cli) -> None:
     p.add_argument("--remap", nargs="+", default=[], metavar="FROM=TO", help="key prefix remaps, e.g. liftnav/r1=liftnav/r2")
     p.add_argument("--clock", choices=["auto", "on", "off"], default="auto", help="publish the log's clock on liftnav/sim/clock (auto: unless the log has one)")
     p.add_argument("--clock-hz", type=float, default=50.0, help="rate of the published clock")
+    p.add_argument("--realtime", action="store_true", help="ask for real-time scheduling (SCHED_FIFO, else nice -10) for steadier timing on a busy machine; needs the privilege")
     p.add_argument("--wait-subscribers-s", type=float, default=1.0, help="pause after connecting so subscribers are matched")
     filters(p)
     p = cli.group_command(g, "diff", "compare two logs per key: counts and the first differing message", _diff, gh)
@@ -130,6 +131,8 @@ def _replay(args: argparse.Namespace) -> int:
     has_clock = False
     if args.clock == "auto":
         has_clock = next(iter(read_log(args.log, keys=[keys.sim_clock()], exclude=args.exclude)), None) is not None
+    if args.realtime:
+        _realtime()
     bus = ZenohBus.connect(args.endpoint, wait_s=10)
     stopping = {"now": False}
 
@@ -157,3 +160,18 @@ def _replay(args: argparse.Namespace) -> int:
     print(f"replayed {total} messages on {len(stats.published)} keys in {stats.duration_s:.2f} s "
           f"({stats.clock_msgs} clock messages, worst lateness {stats.late_s_max * 1e3:.1f} ms)")
     return 0
+
+
+def _realtime() -> None:
+    """SCHED_FIFO priority 10 for this process, else nice -10; say so when neither is allowed."""
+    import os
+
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+        return
+    except (AttributeError, PermissionError, OSError):
+        pass
+    try:
+        os.nice(-10)
+    except (PermissionError, OSError):
+        print("liftnav log replay: no privilege for real-time scheduling; timing may jitter on a busy machine", file=sys.stderr)
