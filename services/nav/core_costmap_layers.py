@@ -172,11 +172,27 @@ class StaticLayer:
         self._full = True
 
 
+def speckles(ranges: np.ndarray, angles: np.ndarray, gap_m: float) -> np.ndarray:
+    """Returns with no neighbouring beam's endpoint within max(gap_m, 3 r dtheta): isolated points
+    (ROS laser_filters' speckle filter), e.g. dust or a spurious short reading."""
+    r = np.where(np.isfinite(ranges), ranges, np.nan)
+    x, y = r * np.cos(angles), r * np.sin(angles)
+    dtheta = np.abs(np.diff(angles)).mean() if len(angles) > 1 else 0.0
+    gap = np.maximum(gap_m, 3.0 * np.nan_to_num(r) * dtheta)
+    d = np.hypot(np.diff(x), np.diff(y))
+    d = np.nan_to_num(d, nan=np.inf)
+    near_prev = np.concatenate([[False], d <= gap[1:]])
+    near_next = np.concatenate([d <= gap[:-1], [False]])
+    return np.isfinite(r) & ~near_prev & ~near_next
+
+
 class ObstacleLayer:
     """Lidar marking and ray-traced clearing into the layer's own grid."""
 
-    def __init__(self, name: str = "obstacle", obstacle_max_range_m: float = 5.0, raytrace_max_range_m: float = 6.0, step_fraction: float = 0.7) -> None:
+    def __init__(self, name: str = "obstacle", obstacle_max_range_m: float = 5.0, raytrace_max_range_m: float = 6.0, step_fraction: float = 0.7,
+                 speckle_gap_m: float = 0.15) -> None:
         self.name = name
+        self.speckle_gap_m = speckle_gap_m  # a return with no neighbour within this gap is a speckle (0: keep all)
         self.obstacle_max_range_m = obstacle_max_range_m
         self.raytrace_max_range_m = raytrace_max_range_m
         self.step_fraction = step_fraction
@@ -189,6 +205,8 @@ class ObstacleLayer:
         r = np.asarray(ranges, float)
         a = np.asarray(angles, float) + sensor_xyyaw[2]
         hit = np.isfinite(r) & (r > 0) & (r <= self.obstacle_max_range_m)
+        if self.speckle_gap_m > 0 and len(r) > 2:
+            hit &= ~speckles(r, a, self.speckle_gap_m)
         reach = np.where(np.isfinite(r) & (r > 0), np.minimum(r, self.raytrace_max_range_m), self.raytrace_max_range_m)
         ends = np.stack([sensor_xyyaw[0] + reach * np.cos(a), sensor_xyyaw[1] + reach * np.sin(a)], axis=-1)
         self._pending.append((np.array(sensor_xyyaw[:2], float), ends, hit))

@@ -1,0 +1,193 @@
+"""Configuration of the nav service: one frozen dataclass per part, loaded from YAML and validated
+(an unknown or mistyped field raises ``ConfigError`` naming the field and the fix).
+
+The costmaps' ``layers`` lists pick which layers run and in what order, as Nav2's ``plugins``:
+each entry is ``{name, type, ...params}`` with type ``static``, ``obstacle``, ``inflation`` or
+``people``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from services.nav.core_amcl import AmclConfig
+from services.nav.core_planner import PlannerConfig
+from services.nav.core_recovery import RecoveryConfig
+from services.nav.core_teb import TebConfig
+
+LAYER_TYPES = ("static", "obstacle", "inflation", "people")
+
+
+class ConfigError(ValueError):
+    """A nav config that cannot be used; the message names the file, field and fix."""
+
+
+@dataclass(frozen=True)
+class LayerSpec:
+    name: str
+    type: str
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+def _default_global_layers() -> tuple[LayerSpec, ...]:
+    return (LayerSpec("static", "static"), LayerSpec("obstacle", "obstacle", {"obstacle_max_range_m": 4.0, "raytrace_max_range_m": 5.0}),
+            LayerSpec("inflation", "inflation", {"inflation_radius_m": 0.9, "cost_scaling_factor": 4.0}))
+
+
+def _default_local_layers() -> tuple[LayerSpec, ...]:
+    return (LayerSpec("static", "static"), LayerSpec("obstacle", "obstacle"), LayerSpec("people", "people"),
+            LayerSpec("inflation", "inflation", {"inflation_radius_m": 0.7, "cost_scaling_factor": 5.0}))
+
+
+@dataclass(frozen=True)
+class CostmapConfig:
+    layers: tuple[LayerSpec, ...] = ()
+    width_m: float = 6.0  # rolling window only
+    height_m: float = 6.0
+    update_period_s: float = 0.2  # global costmap obstacle/people refresh
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    control_rate_hz: float = 10.0
+    replan_period_s: float = 1.0
+    local_goal_distance_m: float = 2.2  # the TEB's goal: this far along the global path
+    rotate_in_place_rad: float = 1.1  # heading error to the path above which the robot turns first
+    rotate_gain: float = 1.5
+    final_approach_m: float = 0.45  # inside it a proportional pose controller replaces the band
+    people_slow_radius_m: float = 1.8
+    people_speed_factor: float = 0.5
+    elevator_speed_factor: float = 0.4
+    precise_speed_factor: float = 0.5
+    elevator_zone_margin_m: float = 1.0  # the elevator zone: car polygon grown by this much
+    teb_fail_limit: int = 5  # infeasible bands in a row before stopping and replanning
+    pose_publish_period_s: float = 0.1
+    status_publish_period_s: float = 0.5
+
+
+@dataclass(frozen=True)
+class NavConfig:
+    robot_radius_m: float = 0.25
+    amcl: AmclConfig = AmclConfig()
+    global_costmap: CostmapConfig = CostmapConfig(layers=_default_global_layers())
+    local_costmap: CostmapConfig = CostmapConfig(layers=_default_local_layers())
+    planner: PlannerConfig = PlannerConfig()
+    teb: TebConfig = TebConfig()
+    recovery: RecoveryConfig = RecoveryConfig()
+    controller: ControllerConfig = ControllerConfig()
+    initial_floor: str = ""
+    initial_location: str = ""  # a location name of the building file (its floor: initial_floor)
+    initial_sigma_xy_m: float = 0.2
+    initial_sigma_yaw_rad: float = 0.1
+    seed: int = 0
+
+
+def _coerce(value: Any, target: Any, where: str) -> Any:
+    if dataclasses.is_dataclass(target):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: must be a mapping, got {value!r}")
+        return _build(type(target), value, where, target)
+    if isinstance(target, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: must be true or false, got {value!r}")
+        return value
+    if isinstance(target, (int, float)) and not isinstance(target, bool):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
+            raise ConfigError(f"{where}: must be a finite number, got {value!r}")
+        if isinstance(target, int) and not isinstance(value, int):
+            raise ConfigError(f"{where}: must be an integer, got {value!r}")
+        return type(target)(value)
+    if isinstance(target, str):
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return str(value)
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: must be a string, got {value!r}")
+        return value
+    if isinstance(target, tuple):
+        if not isinstance(value, list):
+            raise ConfigError(f"{where}: must be a list, got {value!r}")
+        return tuple(value)
+    return value
+
+
+def _layers(value: Any, where: str) -> tuple[LayerSpec, ...]:
+    if not isinstance(value, list) or not value:
+        raise ConfigError(f"{where}: must be a non-empty list of {{name, type, ...params}}")
+    out = []
+    for i, item in enumerate(value):
+        w = f"{where}[{i}]"
+        if not isinstance(item, dict) or item.get("type") not in LAYER_TYPES:
+            raise ConfigError(f"{w}.type: must be one of {', '.join(LAYER_TYPES)}, got {item!r}")
+        params = {k: v for k, v in item.items() if k not in ("name", "type")}
+        out.append(LayerSpec(str(item.get("name", item["type"])), item["type"], params))
+    names = [s.name for s in out]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"{where}: layer names must be unique, got {names}")
+    return tuple(out)
+
+
+def _build(cls: type, raw: dict, where: str, default: Any = None) -> Any:
+    base = default if default is not None else cls()
+    known = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for k, v in raw.items():
+        w = f"{where}.{k}" if where else k
+        if k not in known:
+            raise ConfigError(f"{w}: unknown field (known: {', '.join(known)})")
+        if k == "layers":
+            kwargs[k] = _layers(v, w)
+        else:
+            kwargs[k] = _coerce(v, getattr(base, k), w)
+    try:
+        return dataclasses.replace(base, **kwargs)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"{where or 'config'}: {exc}") from None
+
+
+def load_config(path: str | Path | None) -> NavConfig:
+    """NavConfig from a YAML file (None: the defaults)."""
+    if path is None:
+        return NavConfig()
+    p = Path(path)
+    try:
+        raw = yaml.safe_load(p.read_text()) or {}
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: config file not found (give --config deploy/params/nav.yaml)") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{p}: not valid YAML: {str(exc).splitlines()[0]}") from None
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{p}: top level must be a mapping")
+    try:
+        cfg = _build(NavConfig, raw, "")
+    except ConfigError as exc:
+        raise ConfigError(f"{p}: {exc}") from None
+    validate(cfg, str(p))
+    return cfg
+
+
+def validate(cfg: NavConfig, where: str = "config") -> None:
+    problems = []
+    if not cfg.robot_radius_m > 0:
+        problems.append("robot_radius_m: must be > 0")
+    if cfg.controller.control_rate_hz < 10:
+        problems.append("controller.control_rate_hz: must be >= 10 (cmd_vel at 10 Hz or more)")
+    if not cfg.local_costmap.width_m > 1 or not cfg.local_costmap.height_m > 1:
+        problems.append("local_costmap.width_m/height_m: must exceed 1 m")
+    if cfg.planner.algorithm not in ("dijkstra", "astar"):
+        problems.append(f"planner.algorithm: use dijkstra or astar, not {cfg.planner.algorithm!r}")
+    for name in cfg.recovery.behaviors:
+        if name not in ("clear_costmaps", "rotate", "back_up"):
+            problems.append(f"recovery.behaviors: unknown behavior {name!r} (use clear_costmaps, rotate, back_up)")
+    if cfg.teb.min_poses < 3 or cfg.teb.max_poses < cfg.teb.min_poses:
+        problems.append("teb.min_poses/max_poses: need 3 <= min_poses <= max_poses")
+    for cm_name in ("global_costmap", "local_costmap"):
+        if not any(s.type == "static" for s in getattr(cfg, cm_name).layers):
+            problems.append(f"{cm_name}.layers: needs a static layer")
+    if problems:
+        raise ConfigError(f"{where}: " + "; ".join(problems))

@@ -1,0 +1,118 @@
+"""Turns the global path into (v, w) each control cycle: the timed elastic band on the way,
+rotation in place when the path lies behind, a proportional pose controller for the last
+``final_approach_m``, rotation to the goal's yaw at the end, and a safety stop when the
+command's 0.3 s prediction would put the robot's disc in a lethal cell. Pure.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.nav.config import NavConfig
+from services.nav.core_teb import DistanceField, TimedElasticBand, limit_command
+from shared.geometry import wrap_angle
+
+
+@dataclass(frozen=True)
+class DriveCommand:
+    v_mps: float
+    w_rps: float
+    phase: str  # "teb", "rotate", "approach", "align", "done", "blocked"
+    done: bool = False
+    teb_ms: float = 0.0
+    teb_feasible: bool = True
+
+
+def along_path(poses: np.ndarray) -> np.ndarray:
+    if len(poses) < 2:
+        return np.zeros(len(poses))
+    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poses[:, :2], axis=0).T))])
+
+
+def nearest_index(poses: np.ndarray, xy, start: int = 0, window_m: float = 3.0) -> int:
+    """Index of the path point nearest ``xy``, searching forward from ``start`` within ``window_m`` of path."""
+    if len(poses) == 0:
+        return 0
+    s = along_path(poses)
+    hi = int(np.searchsorted(s, s[min(start, len(s) - 1)] + window_m, side="right"))
+    seg = poses[start:max(hi, start + 1), :2]
+    return start + int(np.argmin(np.hypot(*(seg - np.asarray(xy[:2])).T)))
+
+
+class Driver:
+    def __init__(self, cfg: NavConfig) -> None:
+        self.cfg = cfg
+        self.teb = TimedElasticBand(cfg.teb)
+        self.infeasible = 0
+
+    def reset(self) -> None:
+        self.teb.reset()
+        self.infeasible = 0
+
+    def command(self, pose, vel, path: np.ndarray, idx: int, goal, tolerance_m: float, yaw_tolerance_rad: float, field: DistanceField,
+                people: np.ndarray, speed_factor: float, period_s: float) -> DriveCommand:
+        c = self.cfg.controller
+        t = self.cfg.teb
+        r = self.cfg.robot_radius_m
+        vmax = t.v_max_mps * speed_factor
+        wmax = t.w_max_rps * max(speed_factor, 0.5)
+        x, y, yaw = pose
+        d_goal = math.hypot(goal[0] - x, goal[1] - y)
+        teb_ms, feasible = 0.0, True
+        if d_goal <= tolerance_m:
+            err = float(wrap_angle(goal[2] - yaw))
+            if abs(err) <= yaw_tolerance_rad:
+                return DriveCommand(0.0, 0.0, "done", done=True)
+            w = math.copysign(min(max(c.rotate_gain * abs(err), 0.15), wmax), err)
+            v, phase = 0.0, "align"
+        elif d_goal <= c.final_approach_m:
+            alpha = float(wrap_angle(math.atan2(goal[1] - y, goal[0] - x) - yaw))
+            if abs(alpha) > 0.6:
+                v, w, phase = 0.0, math.copysign(min(max(c.rotate_gain * abs(alpha), 0.2), wmax), alpha), "rotate"
+            else:
+                v = min(vmax, 0.8 * d_goal + 0.05) * math.cos(alpha)
+                w = float(np.clip(c.rotate_gain * alpha, -wmax, wmax))
+                phase = "approach"
+            self.teb.reset()
+        else:
+            s = along_path(path)
+            ahead = int(np.searchsorted(s, s[idx] + 0.5)) if len(s) else 0
+            ahead = min(ahead, len(path) - 1)
+            alpha = float(wrap_angle(math.atan2(path[ahead, 1] - y, path[ahead, 0] - x) - yaw))
+            if abs(alpha) > c.rotate_in_place_rad:
+                v, w, phase = 0.0, math.copysign(min(max(c.rotate_gain * abs(alpha), 0.3), wmax), alpha), "rotate"
+                self.teb.reset()
+            else:
+                gi = int(np.searchsorted(s, s[idx] + c.local_goal_distance_m))
+                if gi >= len(path) - 1:
+                    gi = len(path) - 1
+                    gyaw = math.atan2(path[gi, 1] - path[max(gi - 1, 0), 1], path[gi, 0] - path[max(gi - 1, 0), 0]) if gi > 0 else goal[2]
+                else:
+                    gyaw = float(path[gi, 2])
+                lg = (float(path[gi, 0]), float(path[gi, 1]), gyaw)
+                t0 = time.perf_counter()
+                res = self.teb.step(pose, vel, lg, path[idx:gi + 1, :2], field, people, v_max=vmax, robot_radius_m=r, check_horizon=4)
+                teb_ms = (time.perf_counter() - t0) * 1e3
+                feasible = res.feasible
+                self.infeasible = 0 if feasible else self.infeasible + 1
+                v, w, phase = res.v_mps, res.w_rps, "teb"
+                if not feasible:  # stop and keep optimising the band (warm start); re-seed it every third try
+                    v, w, phase = 0.0, 0.0, "blocked"
+                    if self.infeasible % 3 == 0:
+                        self.teb.reset()
+        v, w = limit_command(v, w, vel[0], vel[1], t, period_s, v_max=vmax)
+        w = float(np.clip(w, -wmax, wmax))
+        # Safety stop: the disc 0.3 s ahead must stay out of lethal cells.
+        if v != 0.0:
+            h = 0.3
+            px = x + v * h * math.cos(yaw + w * h / 2)
+            py = y + v * h * math.sin(yaw + w * h / 2)
+            now_d = float(field.at(np.array([[x, y]]))[0])
+            pred_d = float(field.at(np.array([[px, py]]))[0])
+            if pred_d < r + 0.03 and pred_d <= now_d:
+                v, phase = 0.0, "blocked"
+        return DriveCommand(v, w, phase, teb_ms=teb_ms, teb_feasible=feasible)
