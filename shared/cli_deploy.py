@@ -93,7 +93,7 @@ def _status(args: argparse.Namespace) -> int:
     if args.no_bus:
         return 0
     try:
-        bus = ZenohBus.connect(d.endpoint, wait_s=2.0)
+        bus = ZenohBus.connect(d.endpoint, wait_s=5.0)
     except BusError as exc:
         print(f"live services: none ({exc})")
         return 1

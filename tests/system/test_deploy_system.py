@@ -1,0 +1,54 @@
+"""A real supervisord: `liftnav up` brings router + recorder up, a SIGKILLed program comes back,
+`liftnav status` shows both supervisord's view and the live services' Health, `liftnav down` stops."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import pytest
+import yaml
+
+from shared.cli import main as liftnav
+from shared.deploy import load_deployment, program_states
+from tests.conftest import REPO, free_port
+
+pytestmark = pytest.mark.system
+
+
+def test_up_restart_status_down(tmp_path, capsys):
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    spec = yaml.safe_load((REPO / "deploy" / "sim.yaml").read_text())
+    spec.update(name="systest", root=str(REPO), endpoint=endpoint)
+    path = tmp_path / "systest.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    run_dir = tmp_path / "run"
+    d = load_deployment(path, run_dir=run_dir)
+    try:
+        assert liftnav(["up", str(path), "--run-dir", str(run_dir)]) == 0
+        states = program_states(d)
+        assert set(states) == {"router", "recorder"} and all(s == "RUNNING" for s, _ in states.values())
+        old_pid = states["recorder"][1]
+        os.kill(old_pid, signal.SIGKILL)  # a crash
+        end = time.monotonic() + 30
+        while time.monotonic() < end:
+            st = program_states(d)["recorder"]
+            if st[0] == "RUNNING" and st[1] not in (0, old_pid):
+                break
+            time.sleep(0.3)
+        assert st[0] == "RUNNING" and st[1] != old_pid, f"recorder not restarted: {st}"
+        capsys.readouterr()
+        time.sleep(2.0)  # the restarted recorder connects and sends Health
+        rc = liftnav(["status", str(path), "--run-dir", str(run_dir), "--wait-s", "1.5"])
+        out = capsys.readouterr().out
+        assert rc == 0, out + (run_dir / "logs" / "router.log").read_text()[-2000:]
+        assert "router" in out and "RUNNING" in out
+        row = next(line for line in out.splitlines() if line.startswith("recorder"))
+        assert row.split()[:3] == ["recorder", "r1", "yes"]
+        assert liftnav(["up", str(path), "--run-dir", str(run_dir)]) == 2  # already up: one-line error
+    finally:
+        liftnav(["down", str(path), "--run-dir", str(run_dir)])
+    assert program_states(d) is None
+    assert list((run_dir / "recordings").glob("*.mcap"))  # both recorder runs wrote files
+    assert (run_dir / "logs" / "recorder.log").exists()
