@@ -30,7 +30,7 @@ log = logging.getLogger("liftnav.bus")
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
-Payload = Union[bytes, Message]
+Payload = bytes | Message
 SubCallback = Callable[[str, bytes], None]
 Reply = tuple[str, bytes]
 QueryHandler = Callable[[str, bytes | None], Payload | Iterable[tuple[str, Payload]] | None]

@@ -9,7 +9,15 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from shared.codec import DecodeError, decode, decode_any, encode, json_schema, peek_type, to_builtins
+from shared.codec import (
+    DecodeError,
+    decode,
+    decode_any,
+    encode,
+    json_schema,
+    peek_type,
+    to_builtins,
+)
 from shared.msgs import ALL_MESSAGE_TYPES, LaserScan, Odometry
 from shared.sample_traffic import sample_message
 from tests.shared.strategies import struct

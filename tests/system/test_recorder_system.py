@@ -19,7 +19,7 @@ from shared import keys
 from shared.bus import ZenohBus
 from shared.codec import decode, encode
 from shared.mcaplog import RECORDER_METADATA, LogContents, McapLogWriter, read_log
-from shared.msgs import Header, Health, LaserScan, Odometry, Pose2D
+from shared.msgs import Header, Health, Odometry, Pose2D
 from shared.sample_traffic import mixed_traffic, scan
 from tests.conftest import REPO
 
