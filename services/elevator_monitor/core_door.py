@@ -39,6 +39,7 @@ from shared.building import Door
 
 DOOR_THICKNESS_M = 0.15  # subtracted in eq. (4): door panel thickness and range noise [m]
 TWO_PI = 2.0 * math.pi
+OPENING_RISE = 0.05  # gamma rising this much per scan, twice: the door is sliding open
 MIN_GAP_RUN = 3  # consecutive rays beyond the line that make a gap (not range noise)
 
 
@@ -82,6 +83,7 @@ class DoorReading:
     valid: int = 0  # of which returned something
     beyond: int = 0  # passed beyond the door line
     occluded: int = 0  # stopped short of the line, or floated in the gap
+    gamma_visible: float = 0.0  # gamma among the rays not occluded
     geometry: DoorGeometry | None = None
 
 
@@ -205,8 +207,10 @@ def read_door(
     else:
         gamma = len(nb) / n_valid
         occ = float(occluded.sum()) / n_valid
-    counts = dict(rays=len(idx), valid=n_valid, beyond=len(nb), occluded=int(occluded.sum()), geometry=geo)
-    if gamma > sigma:
+    # gamma over the rays that can see the door (a person in front hides some of the gap).
+    gamma_visible = gamma / (1.0 - occ) if occ < 1.0 else 0.0
+    counts = dict(rays=len(idx), valid=n_valid, beyond=len(nb), occluded=int(occluded.sum()), geometry=geo, gamma_visible=gamma_visible)
+    if gamma > sigma or (occ <= params.max_occluded_fraction and gamma_visible > sigma):
         return DoorReading("open", gamma, sigma, **counts)
     if occ > params.max_occluded_fraction:
         return DoorReading("unknown", gamma, sigma, f"door {occ:.0%} occluded", **counts)
@@ -224,8 +228,11 @@ class Debouncer:
         self._candidate = ""
         self._count = 0
 
-    def update(self, raw: str) -> str:
-        if raw == self.state:
+    def update(self, raw: str, force: bool = False) -> str:
+        """``force``: take ``raw`` at once (evidence stronger than k agreeing scans)."""
+        if force:
+            self.state, self._candidate, self._count = raw, "", 0
+        elif raw == self.state:
             self._candidate, self._count = "", 0
         elif raw == self._candidate:
             self._count += 1
@@ -265,6 +272,7 @@ class DoorMonitor:
         self.params = params
         self.k = debounce_scans
         self._debouncers: dict[tuple[str, str], Debouncer] = {}
+        self._trend: dict[tuple[str, str], list[float]] = {}  # last two gamma_visible
 
     def choose(self, floor_id: str, laser_xy: tuple[float, float], hint: str = "") -> str:
         if hint and floor_id in self.stops.get(hint, {}):
@@ -307,7 +315,13 @@ class DoorMonitor:
         deb = self._debouncers.get((eid, floor_id))
         if deb is None:
             deb = self._debouncers[(eid, floor_id)] = Debouncer(self.k)
-        state = deb.update(reading.state)
+            self._trend[(eid, floor_id)] = [0.0, 0.0]
+        # A door seen sliding open (gamma rising scan after scan) needs no further scans to agree.
+        g2, g1 = self._trend[(eid, floor_id)]
+        g0 = reading.gamma_visible if reading.state != "unknown" else 0.0
+        opening = reading.state == "open" and g0 - g1 >= OPENING_RISE and g1 - g2 >= OPENING_RISE
+        self._trend[(eid, floor_id)] = [g1, g0]
+        state = deb.update(reading.state, force=opening)
         reason = reading.reason if state == "unknown" else ""
         if state == "unknown" and not reason:
             reason = f"settling ({reading.state} for < {self.k} scans)"

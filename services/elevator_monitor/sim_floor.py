@@ -199,6 +199,7 @@ def run_floor(cfg: MonitorConfig, days: int, seed: int) -> dict:
     for _ in range(days):
         for k, v in simulate_day(rng, cfg).items():
             tot[k] = tot.get(k, 0) + int(v)
+    tot = {k: tot.get(k, 0) for k in ("rides", "right", "fixed_right", "unconfirmed", "restart_rides", "restart_guesses")}
     rides = max(1, tot["rides"])
     return {
         "floor_accuracy": round(tot["right"] / rides, 5),

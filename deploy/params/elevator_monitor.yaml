@@ -1,0 +1,21 @@
+# elevator_monitor defaults (see services/elevator_monitor/README.md for every field)
+# -- door state from the lidar (paper eqs. 1-5) --
+robot_width_m: 0.5          # w_r of sigma = 1.2 w_r / w_d
+door_thickness_m: 0.15      # eq. (4)
+debounce_scans: 2           # k scans must agree before the state changes
+max_door_range_m: 6.0       # doors farther than this are not in view
+max_occluded_fraction: 0.3  # more of the door hidden (and gamma <= sigma): unknown
+gamma_weighting: rays       # rays (the paper) or width
+max_pose_age_s: 1.0
+# -- floor state from the barometer --
+initial_floor: ""           # the floor the robot starts on ("" = unknown until the planner says)
+pressure_per_floor_pa: null # null: calibration_file, else the building's prior, else 48
+calibration_file: ""        # written by `liftnav elevator calibrate LOG.mcap --write FILE`
+noise_pa: 3.0
+slope_window_s: 2.5
+moving_rate_pa_s: 5.0
+stable_rate_pa_s: 2.5
+stable_s: 0.5
+max_residual_floors: 0.35
+untrusted_phases: [ride]    # task phases whose floor_id is not an anchor
+startup_wait_s: 1.0
