@@ -1,0 +1,69 @@
+"""The synthetic building generator: valid files, truth transforms consistent with the maps."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from services.hw_bridge.generator import generate_building, load_truth
+from shared.building import check_building, load_building
+
+
+@pytest.fixture(scope="module")
+def building(tmp_path_factory):
+    out = tmp_path_factory.mktemp("office")
+    return generate_building(out, floors=4, seed=5)
+
+
+def test_generated_building_passes_check(building) -> None:
+    assert [p for p in check_building(building) if p.severity == "error"] == []
+    b = load_building(building)
+    assert list(b.floors) == ["1", "2", "3", "4"] and [f.level for f in b.floors.values()] == [1, 2, 3, 4]
+    assert set(b.elevators) == {"A", "B"} and all(set(e.stops) == set(b.floors) for e in b.elevators.values())
+    assert b.floor_height_m == 4.0
+    raw = yaml.safe_load(building.read_text())
+    assert all("to_reference" not in f for f in raw["floors"])  # the robot is not told the truth
+    for fid, f in b.floors.items():
+        assert "elevator_A_front" in f.locations and f"office_{fid}01" in f.locations
+        assert sum(k.startswith(f"office_{fid}") for k in f.locations) >= 10
+        assert len(f.features) >= 4
+
+
+def test_truth_maps_door_corners_and_features_of_every_floor_onto_each_other(building) -> None:
+    b = load_building(building)
+    truth = load_truth(building.parent / "sim_truth.yaml")
+    assert truth["1"].x == 0 and truth["1"].y == 0 and truth["1"].yaw == 0
+    yaws = [t.yaw for t in truth.values()]
+    assert max(abs(y) for y in yaws) > math.radians(2)  # the frames really differ
+    ref = b.features("1")
+    for fid in b.floors:
+        feats = b.features(fid)
+        for name, p in feats.items():
+            q = truth[fid].apply(np.array(p))
+            assert np.linalg.norm(q - np.array(ref[name])) < 1e-3, (fid, name)
+
+
+def test_locations_are_free_and_the_shaft_is_occupied_behind_the_door(building) -> None:
+    b = load_building(building)
+    for fid, f in b.floors.items():
+        m = b.load_map(fid)
+        for name, (x, y, _) in f.locations.items():
+            assert m.value_at(x, y) == 0, (fid, name)
+        for e in b.elevators.values():
+            d = e.stops[fid]
+            nx, ny = d.inward_normal
+            cx, cy = d.center
+            assert m.value_at(cx + 0.5 * nx, cy + 0.5 * ny) == 100  # shaft, as mapped with the door closed
+            assert m.value_at(cx - 0.6 * nx, cy - 0.6 * ny) == 0  # hallway side
+
+
+def test_same_seed_same_building(tmp_path) -> None:
+    a = generate_building(tmp_path / "a", floors=2, seed=9)
+    c = generate_building(tmp_path / "c", floors=2, seed=9)
+    assert a.read_text() == c.read_text()
+    assert (a.parent / "maps/2/2.pgm").read_bytes() == (c.parent / "maps/2/2.pgm").read_bytes()
+    with pytest.raises(ValueError, match="floors"):
+        generate_building(tmp_path / "x", floors=0)
