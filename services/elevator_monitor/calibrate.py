@@ -80,7 +80,9 @@ def rides_from_series(
         dp = float(p[after].mean() - p[before].mean())
         floors, source = None, ""
         if label_level_at is not None:
-            lv0, lv1 = label_level_at(int(t_ns[a]), False), label_level_at(int(t_ns[b - 1]), True)
+            t_before = int(t_ns[0]) + int((t_s[a] - settle_s) * 1e9)
+            t_after = int(t_ns[0]) + int((t_s[b - 1] + settle_s) * 1e9)
+            lv0, lv1 = label_level_at(t_before, False), label_level_at(t_after, True)
             if lv0 is not None and lv1 is not None:
                 floors, source = lv1 - lv0, "log"
         if floors is None and prior_pa:

@@ -61,6 +61,7 @@ class FloorParams:
     max_gap_s: float = 30.0  # a longer gap between samples: the reference may be stale [s]
     door_max_age_s: float = 1.5  # a door "open" older than this does not confirm [s]
     track_tau_s: float = 20.0  # time constant of p0 following drift at a confirmed floor [s]
+    startup_grace_s: float = 2.0  # a planner "riding" this soon after start revokes the initial floor [s]
     planner_max_age_s: float = 5.0  # a task status older than this is no anchor [s]
     untrusted_phases: tuple[str, ...] = ("ride",)  # task phases whose floor_id is not an anchor
 
@@ -147,10 +148,12 @@ class FloorMonitor:
         self._planner_floor = ""
         self._planner_t: float | None = None
         self._track_t = 0.0
+        self._first_t: float | None = None  # first pressure sample
 
     # -- events -------------------------------------------------------------------------------
     def start(self, initial_floor: str) -> None:
-        """Anchor on the configured floor (provisional: a planner saying "riding" revokes it)."""
+        """Anchor on the configured floor (provisional: a planner saying "riding" within
+        ``startup_grace_s`` of the first pressure sample revokes it: restarted mid-ride)."""
         if initial_floor:
             if initial_floor not in self.level_of:
                 raise ValueError(f"initial_floor {initial_floor!r} is not a floor of the building ({', '.join(self.level_of)})")
@@ -165,7 +168,8 @@ class FloorMonitor:
             self.elevator_id = elevator_id
         if phase in self.params.untrusted_phases:
             self._planner_floor = ""
-            if self.provisional and self.state == S.AT_FLOOR:
+            just_started = self._first_t is None or t - self._first_t <= self.params.startup_grace_s
+            if self.provisional and self.state == S.AT_FLOOR and just_started:
                 self._fire("lose", "restarted while the task planner is riding: waiting for a known floor")
             return
         if floor_id not in self.level_of:
@@ -199,6 +203,7 @@ class FloorMonitor:
             if t - self._last_t > p.max_gap_s:
                 self._after_gap(pressure_pa)
         self._last_t = t
+        self._first_t = t if self._first_t is None else self._first_t
         self._win.add(t, pressure_pa)
         slope = self._win.slope(p.min_samples)
         if slope is None:

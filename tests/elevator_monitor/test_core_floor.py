@@ -1,0 +1,172 @@
+"""Floor core: rides, drift, HVAC transients, a wrong-floor stop, unserved levels, restarts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from services.elevator_monitor.core_floor import TRANSITIONS, FloorMonitor, FloorParams, S
+
+DT = 0.1
+PPF = 48.0
+LEVELS = {str(i): i for i in range(1, 11)}
+SERVED = {"A": frozenset(LEVELS) - {"5"}}  # car A skips level 5
+
+
+class Rig:
+    """Feeds a monitor a scripted ride: pressure = base + drift - PPF * height + noise."""
+
+    def __init__(self, start="3", seed=0, drift_pa_s=0.0, noise_pa=2.0, base=101000.0):
+        self.mon = FloorMonitor(LEVELS, SERVED, FloorParams(pressure_per_floor_pa=PPF))
+        self.mon.start(start)
+        self.t = 0.0
+        self.z = float(LEVELS[start])  # car height in floors
+        self.rng = np.random.default_rng(seed)
+        self.drift, self.noise, self.base = drift_pa_s, noise_pa, base
+        self.extra = lambda t: 0.0  # HVAC etc.
+        self.door = "closed"
+        self.out = []
+
+    def step(self, n=1, task=None):
+        for _ in range(n):
+            self.t += DT
+            ns = int(self.t * 1e9)
+            if task is not None and round(self.t / DT) % 5 == 0:
+                self.mon.on_task(ns, *task)
+            self.mon.on_door(ns, self.door, "A")
+            p = self.base + self.drift * self.t + self.extra(self.t) - PPF * self.z + self.rng.normal(0, self.noise)
+            self.out.append(self.mon.on_pressure(ns, p))
+        return self.out[-1]
+
+    def ride(self, to_level, speed_floors_s=0.35, task=("ride", "", "A")):
+        while abs(self.z - to_level) > 1e-9:
+            self.z += float(np.clip(to_level - self.z, -speed_floors_s * DT, speed_floors_s * DT))
+            self.step(task=task)
+
+    def stop_and_open(self, wait_s=1.0, open_s=4.0, task=("ride", "", "A")):
+        self.step(int(wait_s / DT), task)
+        self.door = "open"
+        est = self.step(int(open_s / DT), task)
+        self.door = "closed"
+        return est
+
+
+def test_transitions_are_declared_and_others_refused():
+    assert (S.UNKNOWN, "depart") not in TRANSITIONS
+    m = FloorMonitor(LEVELS, SERVED, FloorParams())
+    with pytest.raises(RuntimeError):
+        m._fire("depart", "")
+
+
+def test_initial_floor_is_confirmed_at_start():
+    r = Rig("3")
+    est = r.step(30)
+    assert est.confirmed and est.floor_id == "3" and est.level == 3 and not est.moving
+    assert est.reference_pa == pytest.approx(101000 - 3 * PPF, abs=3)
+
+
+def test_ride_up_four_floors_confirms_on_door_open():
+    r = Rig("3")
+    r.step(30)
+    r.ride(7)
+    mid = r.out[-20]
+    assert mid.moving and not mid.confirmed and mid.floor_id == ""
+    before_door = r.step(15, ("ride", "", "A"))
+    assert not before_door.confirmed  # stopped, but no door yet
+    est = r.stop_and_open()
+    assert est.confirmed and est.floor_id == "7" and est.level == 7
+    assert est.confidence > 0.99
+    assert est.reference_pa == pytest.approx(101000 - 7 * PPF, abs=3)  # re-anchored at the stop
+
+
+def test_wrong_floor_stop_is_confirmed_as_the_floor_it_is():
+    r = Rig("2")
+    r.step(30)
+    r.ride(4)
+    assert r.stop_and_open().floor_id == "4"  # somebody else's stop
+    r.ride(9)
+    assert r.stop_and_open().floor_id == "9"
+
+
+def test_level_the_elevator_does_not_serve_is_rejected():
+    r = Rig("3")
+    r.step(30)
+    r.ride(5)
+    est = r.stop_and_open()
+    assert not est.confirmed and est.floor_id == ""
+    assert "does not serve" in r.mon.reason
+
+
+def test_between_floors_is_not_confirmed():
+    r = Rig("3")
+    r.step(30)
+    r.ride(4.5)  # the car (or a wrong calibration) puts dp half-way
+    est = r.stop_and_open()
+    assert not est.confirmed and "whole floor" in r.mon.reason
+
+
+def test_drift_of_500_pa_per_day_over_a_day_of_rides():
+    r = Rig("1", drift_pa_s=500 / 86400 * 30)  # thirty times the worst daily drift
+    r.step(30)
+    rng = np.random.default_rng(1)
+    level = 1
+    for _ in range(12):
+        r.step(int(120 / DT), ("wait_car", str(level), "A"))  # waiting two minutes: ~21 Pa of drift
+        target = int(rng.choice([lv for lv in range(1, 11) if lv not in (level, 5)]))
+        r.ride(target)
+        est = r.stop_and_open()
+        assert est.confirmed and est.floor_id == str(target)
+        level = target
+    # a reference taken once at the start would now be off by many pascals
+    assert abs(r.drift * r.t) > 0.5 * PPF
+
+
+def test_hvac_transients_do_not_move_the_floor():
+    r = Rig("6")
+    r.extra = lambda t: 14.0 * (10 < t < 25) + 9.0 * (40 < t < 41)  # a step up and a short draft
+    est = r.step(int(60 / DT), ("wait_car", "6", "A"))
+    assert any(e.moving for e in r.out)  # the fast edges look like motion
+    confirmed = [e.floor_id for e in r.out[50:] if e.confirmed]
+    assert set(confirmed) == {"6"} and est.confirmed
+    # and a ride that ends during a transient still confirms the right floor
+    r.extra = lambda t: 12.0 * (t > r.t + 6)
+    r.ride(2)
+    assert r.stop_and_open(wait_s=2.0).floor_id == "2"
+
+
+def test_restart_mid_ride_says_unknown_until_it_can_reanchor():
+    r = Rig("3")
+    r.step(30)
+    r.z = 4.2  # the car is moving up past level 4 when the monitor restarts
+    fresh = FloorMonitor(LEVELS, SERVED, FloorParams(pressure_per_floor_pa=PPF))
+    fresh.start("3")  # the config still names the start floor
+    r.mon = fresh
+    r.mon.on_task(int(r.t * 1e9), "ride", "3", "A")  # the planner says: riding
+    assert r.mon.state == S.UNKNOWN
+    r.ride(8)
+    est = r.stop_and_open()
+    assert all(e.floor_id == "" and not e.confirmed and e.level is None for e in r.out[-80:])
+    assert est.floor_id == "" and est.level is None
+    # out of the car, the planner knows the floor again: the monitor re-anchors there
+    est = r.step(30, ("go_to_destination", "8", "A"))
+    assert est.confirmed and est.floor_id == "8"
+    r.ride(10)
+    assert r.stop_and_open().floor_id == "10"
+
+
+def test_restart_without_planner_while_moving_says_unknown():
+    m = FloorMonitor(LEVELS, SERVED, FloorParams(pressure_per_floor_pa=PPF))
+    m.start("3")
+    for i in range(60):  # pressure falling 15 Pa/s from the first sample: the car is moving
+        est = m.on_pressure(int(i * DT * 1e9), 100800 - 15.0 * i * DT)
+    assert m.state == S.UNKNOWN and est.floor_id == "" and not est.confirmed
+
+
+def test_bad_inputs():
+    with pytest.raises(ValueError, match="initial_floor"):
+        FloorMonitor(LEVELS, SERVED, FloorParams()).start("99")
+    with pytest.raises(ValueError):
+        FloorMonitor(LEVELS, SERVED, FloorParams(pressure_per_floor_pa=0))
+    m = FloorMonitor(LEVELS, SERVED, FloorParams())
+    m.start("3")
+    assert m.on_pressure(0, float("nan")).floor_id == "3"  # ignored, not a crash
