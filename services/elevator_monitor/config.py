@@ -54,6 +54,7 @@ class MonitorConfig:
     door_max_age_s: float = 1.5
     track_tau_s: float = 20.0
     planner_max_age_s: float = 5.0
+    startup_grace_s: float = 2.0
     untrusted_phases: tuple[str, ...] = ("ride",)
     # -- node --
     startup_wait_s: float = 1.0
@@ -126,7 +127,7 @@ class MonitorConfig:
             stable_rate_pa_s=self.stable_rate_pa_s, stable_s=self.stable_s,
             max_residual_floors=self.max_residual_floors, max_gap_s=self.max_gap_s,
             door_max_age_s=self.door_max_age_s, track_tau_s=self.track_tau_s,
-            planner_max_age_s=self.planner_max_age_s, untrusted_phases=self.untrusted_phases,
+            planner_max_age_s=self.planner_max_age_s, startup_grace_s=self.startup_grace_s, untrusted_phases=self.untrusted_phases,
         )
 
 
