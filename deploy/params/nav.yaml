@@ -1,0 +1,77 @@
+# nav service parameters (services/nav/config.py documents every field).
+# The simulated robot (deploy/sim/default.yaml) is a 0.6 m x 0.6 m square: circumscribed 0.42 m.
+robot_radius_m: 0.42            # disc used for collision checks (the footprint's circumscribed radius)
+seed: 0
+initial_floor: ""               # with initial_location: where AMCL starts (else nav/initial_pose)
+initial_location: ""
+initial_sigma_xy_m: 0.2
+initial_sigma_yaw_rad: 0.1
+
+amcl:
+  min_particles: 500
+  max_particles: 3000
+  alpha1: 0.2
+  alpha2: 0.2
+  alpha3: 0.2
+  alpha4: 0.2
+  laser_max_beams: 60
+  sigma_hit_m: 0.15
+  update_min_d_m: 0.2
+  update_min_a_rad: 0.2
+  # Augmented-MCL random injection off by default, as Nav2 (recovery_alpha_* = 0): with people
+  # occluding beams the fast/slow likelihood ratio drops and injected particles pulled the estimate
+  # across the floor in the GDC sim. Set e.g. 0.001 / 0.1 to recover from kidnapping.
+  recovery_alpha_slow: 0.0
+  recovery_alpha_fast: 0.0
+
+global_costmap:                 # the whole floor; the planner's grid
+  update_period_s: 0.2
+  layers:                       # run in this order (Nav2 plugins)
+    - {name: static, type: static, lethal_threshold: 65}
+    - {name: obstacle, type: obstacle, obstacle_max_range_m: 4.0, raytrace_max_range_m: 5.0}
+    - {name: inflation, type: inflation, inscribed_radius_m: 0.32, circumscribed_radius_m: 0.42, inflation_radius_m: 1.0, cost_scaling_factor: 4.0}
+
+local_costmap:                  # rolling window around the robot; the TEB's obstacles
+  width_m: 6.0
+  height_m: 6.0
+  layers:
+    - {name: static, type: static}
+    - {name: obstacle, type: obstacle, obstacle_max_range_m: 3.5, raytrace_max_range_m: 4.0}
+    - {name: people, type: people, amplitude: 200.0, sigma_m: 0.45, sigma_side_m: 0.4, velocity_factor: 1.0, person_radius_m: 0.25}
+    - {name: inflation, type: inflation, inscribed_radius_m: 0.32, circumscribed_radius_m: 0.42, inflation_radius_m: 0.8, cost_scaling_factor: 5.0}
+
+planner:
+  algorithm: dijkstra           # dijkstra (the paper's) | astar
+  downsample: 2                 # plan on 10 cm cells (max-pooled costs)
+  cost_factor: 3.0
+  allow_unknown: false
+  snap_radius_m: 0.5
+
+teb:
+  v_max_mps: 0.6
+  v_back_max_mps: 0.15
+  w_max_rps: 1.0
+  acc_lim_mps2: 0.5
+  acc_lim_w_rps2: 1.5
+  dt_ref_s: 0.3
+  min_poses: 5
+  max_poses: 20
+  min_obstacle_dist_m: 0.5
+  inflation_dist_m: 0.8
+  min_people_dist_m: 1.0
+  max_iterations: 6
+
+recovery:
+  stuck_timeout_s: 8.0
+  stuck_distance_m: 0.15
+  behaviors: [clear_costmaps, rotate, back_up]
+  max_rounds: 2
+
+controller:
+  control_rate_hz: 10.0
+  replan_period_s: 1.0
+  local_goal_distance_m: 2.2
+  people_slow_radius_m: 1.8
+  people_speed_factor: 0.5
+  elevator_speed_factor: 0.4
+  precise_speed_factor: 0.5

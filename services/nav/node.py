@@ -1,0 +1,160 @@
+"""nav node: the thin bus adapter around ``NavController`` (keys in README.md).
+
+Callbacks only store the latest scan and map (and apply small messages under a lock); the
+control loop (``step``, at ``control_rate_hz``) localizes on the newest scan, loads a new map,
+updates the costmaps, drives and publishes ``cmd/vel``, ``nav/pose``, ``nav/status`` and
+``nav/path``. Goals are answered by the ``nav/goal`` queryable.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+
+import numpy as np
+
+from services.nav.config import NavConfig
+from services.nav.controller import NavController
+from shared import keys
+from shared.building import Building
+from shared.bus import Bus
+from shared.clock import Clock, WallClock
+from shared.msgs import (
+    DoorState,
+    FloorTransform,
+    LaserScan,
+    NavGoal,
+    NavGoalReply,
+    OccupancyGrid,
+    Odometry,
+    Path,
+    PeopleTracks,
+    PoseEstimate,
+    Twist,
+)
+from shared.msgs.base import Header
+from shared.node import Node
+
+log = logging.getLogger("liftnav.nav")
+
+
+class NavNode:
+    def __init__(self, bus: Bus, cfg: NavConfig, robot: str, building: Building | None = None, clock: Clock | None = None) -> None:
+        self.cfg, self.robot, self.building = cfg, robot, building
+        self.clock = clock or WallClock()
+        self.node = Node(bus, "nav", robot, self.clock, robot)
+        self.ctrl = NavController(cfg, building, np.random.default_rng(cfg.seed))
+        self._lock = threading.Lock()
+        self._scan: LaserScan | None = None
+        self._map: OccupancyGrid | None = None
+        self._last = {"pose": -1e18, "status": -1e18, "idle_cmd": -1e18}
+        self._last_state = ""
+        n = self.node
+        n.subscribe(keys.scan(robot), LaserScan, lambda k, m: self._store("_scan", m))
+        n.subscribe(keys.robot_map(robot), OccupancyGrid, lambda k, m: self._store("_map", m))
+        n.subscribe(keys.odom(robot), Odometry, lambda k, m: self._locked(self.ctrl.on_odom, m))
+        n.subscribe(keys.elevator_door(robot), DoorState, lambda k, m: self._locked(self.ctrl.on_door, m))
+        n.subscribe(keys.people(robot), PeopleTracks, lambda k, m: self._locked(self.ctrl.on_people, m))
+        n.subscribe(keys.nav_initial_pose(robot), PoseEstimate, lambda k, m: self._locked(self.ctrl.on_initial_pose, m))
+        n.serve(keys.nav_goal(robot), NavGoal, self._on_goal)
+
+    def _store(self, attr: str, msg) -> None:
+        with self._lock:
+            if attr == "_scan" and self._scan is not None:
+                self.node.stats.dropped += 1  # an unprocessed scan replaced by a newer one
+            setattr(self, attr, msg)
+
+    def _locked(self, fn, msg) -> None:
+        with self._lock:
+            fn(msg)
+
+    def _on_goal(self, key: str, goal: NavGoal | None) -> NavGoalReply:
+        if goal is None:
+            return NavGoalReply(accepted=False, reason="empty or undecodable goal")
+        with self._lock:
+            reply = self.ctrl.handle_goal(goal, self.clock.now_ns())
+            log.info("goal %s (%s %.2f, %.2f on %s): %s %s", goal.goal_id, goal.mode, goal.x, goal.y, goal.floor_id,
+                     "accepted" if reply.accepted else "rejected", reply.reason)
+            if reply.accepted:
+                self._publish_path()
+            self._publish_status()
+        return reply
+
+    # -- lifecycle --------------------------------------------------------------------------------
+    def start(self) -> None:
+        self.node.start()
+        m = self.node.query_one(keys.robot_map(self.robot), OccupancyGrid, timeout_s=2.0)
+        if m is not None:
+            self._store("_map", m)
+        else:
+            log.info("no map yet: waiting for %s", keys.robot_map(self.robot))
+
+    def close(self) -> None:
+        self.node.publish(keys.cmd_vel(self.robot), Twist(header=self._header("base")))
+        self.node.close()
+
+    def _header(self, frame: str) -> Header:
+        return Header(self.clock.now_ns(), frame, self.robot)
+
+    def _transforms(self, grid: OccupancyGrid) -> dict:
+        name = grid.building or (self.building.name if self.building else "")
+        out = {}
+        if name and self.ctrl.floor_id and grid.floor_id != self.ctrl.floor_id:
+            for fid in (self.ctrl.floor_id, grid.floor_id):
+                t = self.node.query_one(keys.building_transform(name, fid), FloorTransform, timeout_s=1.0)
+                if t is not None:
+                    out[fid] = t
+        return out
+
+    # -- the control loop -------------------------------------------------------------------------
+    def tick(self) -> None:
+        self.step()
+        self.node.tick()
+
+    def step(self) -> None:
+        with self._lock:
+            grid, self._map = self._map, None
+            scan, self._scan = self._scan, None
+        if grid is not None:
+            transforms = self._transforms(grid)
+            with self._lock:
+                try:
+                    self.ctrl.set_transforms(transforms)
+                    log.info("map of floor %s v%d: %s", grid.floor_id, grid.version, self.ctrl.on_map(grid))
+                except ValueError as exc:
+                    log.warning("map not used: %s", exc)
+                    self.node.stats.set_status("degraded", f"map not used: {exc}")
+        with self._lock:
+            if scan is not None:
+                self.ctrl.on_scan(scan)
+            now = self.clock.now_ns()
+            res = self.ctrl.step(now)
+            active = self.ctrl.state in ("active", "recovering")
+            if active or (now - self._last["idle_cmd"]) / 1e9 >= 0.5:
+                self.node.publish(keys.cmd_vel(self.robot), Twist(header=self._header("base"), linear_mps=res.v_mps, angular_rps=res.w_rps))
+                self._last["idle_cmd"] = now
+            if res.path_changed:
+                self._publish_path()
+            c = self.cfg.controller
+            if (now - self._last["pose"]) / 1e9 >= c.pose_publish_period_s:
+                est = self.ctrl.pose_estimate()
+                if est is not None:
+                    self.node.publish(keys.nav_pose(self.robot), PoseEstimate(header=self._header(f"{est.floor_id}/map"), floor_id=est.floor_id,
+                                                                              pose=est.pose, covariance=est.covariance, particles=est.particles, converged=est.converged))
+                self._last["pose"] = now
+            if self.ctrl.state != self._last_state or (now - self._last["status"]) / 1e9 >= c.status_publish_period_s:
+                self._publish_status()
+
+    def _publish_status(self) -> None:
+        st = self.ctrl.status()
+        self.node.publish(keys.nav_status(self.robot), st.__class__(header=self._header(""), goal_id=st.goal_id, state=st.state, reason=st.reason,
+                                                                     progress=st.progress, distance_remaining_m=st.distance_remaining_m, recovery=st.recovery))
+        self._last["status"] = self.clock.now_ns()
+        self._last_state = self.ctrl.state
+        self.node.stats.set_status("ok" if self.ctrl.state != "waiting" else "degraded", st.reason)
+
+    def _publish_path(self) -> None:
+        p = self.ctrl.plan
+        if p is not None:
+            self.node.publish(keys.nav_path(self.robot), Path(header=self._header(f"{self.ctrl.floor_id}/map"), floor_id=self.ctrl.floor_id,
+                                                              goal_id=self.ctrl.goal.goal_id if self.ctrl.goal else "", poses=p.poses))
