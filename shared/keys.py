@@ -144,6 +144,11 @@ def elevator_claim(building: str, elevator: str) -> str:
     return _building(building, "elevator", validate_id("elevator", elevator), "claim")
 
 
+def elevator_claims(building: str) -> str:
+    """Every elevator's claim key in a building (fleet arbitration)."""
+    return _building(building, "elevator", "*", "claim")
+
+
 def elevator_call(building: str, elevator: str) -> str:
     return _building(building, "elevator", validate_id("elevator", elevator), "call")
 

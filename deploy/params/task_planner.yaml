@@ -1,0 +1,9 @@
+# task_planner parameters (services/task_planner/config.py documents every field)
+boarding_policy: room_for_robot   # or empty_only, as the paper's experiment
+robot_width_m: 0.6
+robot_length_m: 0.6
+call_timeout_s: 60.0
+max_recalls: 6
+ride_timeout_s: 90.0
+let_out_s: 2.0
+nav_retries: 2

@@ -1,0 +1,139 @@
+"""task_planner node: feeds the planner core from the bus, executes its actions.
+
+Reads  nav/pose, nav/status, elevator/door, elevator/floor, people, building elevator claims.
+Serves task/goal (TaskGoal -> TaskGoalReply), task/cancel (TaskCancel -> TaskGoalReply).
+Writes task/status (TaskStatus, on change and every status_period_s), hri/request
+(HelpRequest), building/<b>/elevator/<id>/claim (ElevatorClaim); sends nav goals by querying
+nav/goal (NavGoal -> NavGoalReply) from a worker thread so a tick never blocks.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+
+from shared import keys
+from shared.building import Building
+from shared.bus import Bus
+from shared.clock import Clock
+from shared.msgs import (
+    DoorState,
+    ElevatorClaim,
+    FloorState,
+    Header,
+    NavGoal,
+    NavGoalReply,
+    NavStatus,
+    PeopleTracks,
+    PoseEstimate,
+    TaskCancel,
+    TaskGoal,
+)
+from shared.node import Node
+from services.task_planner.config import PlannerConfig
+from services.task_planner.core_planner import AskHelp, CancelNav, PublishClaim, SendNavGoal, TaskPlanner
+
+log = logging.getLogger("liftnav.task_planner")
+
+
+class TaskPlannerNode:
+    def __init__(self, bus: Bus, building: Building, config: PlannerConfig, robot: str, clock: Clock) -> None:
+        self.node = Node(bus, "task_planner", robot, clock, robot)
+        self.robot = robot
+        self.building = building
+        self.config = config
+        self.planner = TaskPlanner(building, config, robot)
+        self._lock = threading.Lock()
+        self._nav_queue: queue.Queue[NavGoal | None] = queue.Queue()
+        self._last_status = None
+        self._next_status_ns = 0
+        self._worker = threading.Thread(target=self._nav_worker, name="task_planner-nav", daemon=True)
+
+    def start(self) -> None:
+        n, r = self.node, self.robot
+        for key, typ in (
+            (keys.nav_pose(r), PoseEstimate), (keys.nav_status(r), NavStatus), (keys.elevator_door(r), DoorState),
+            (keys.elevator_floor(r), FloorState), (keys.people(r), PeopleTracks),
+            (keys.elevator_claims(self.building.name), ElevatorClaim),
+        ):
+            n.subscribe(key, typ, self._observe)
+        n.serve(keys.task_goal(r), TaskGoal, self._on_goal)
+        n.serve(keys.task_cancel(r), TaskCancel, self._on_cancel)
+        self._worker.start()
+        n.start()
+
+    def _observe(self, key: str, msg) -> None:
+        with self._lock:
+            self.planner.observe(msg)
+
+    def _on_goal(self, key: str, goal: TaskGoal | None):
+        if goal is None:
+            return None
+        with self._lock:
+            reply = self.planner.submit(goal, self.node.clock.now_ns())
+            actions = self.planner.tick(self.node.clock.now_ns())
+        self._execute(actions)
+        log.info("goal %s to %s:%s %s%s", goal.goal_id, goal.floor_id, goal.location or goal.pose, "accepted" if reply.accepted else "rejected: ", reply.reason)
+        self._publish_status(force=True)
+        return reply
+
+    def _on_cancel(self, key: str, req: TaskCancel | None):
+        with self._lock:
+            reply = self.planner.cancel(self.node.clock.now_ns())
+            actions = self.planner.tick(self.node.clock.now_ns())
+        self._execute(actions)
+        self._publish_status(force=True)
+        return reply
+
+    def tick(self) -> None:
+        now = self.node.clock.now_ns()
+        with self._lock:
+            actions = self.planner.tick(now)
+        self._execute(actions)
+        self._publish_status()
+        self.node.tick()
+
+    def _execute(self, actions) -> None:
+        """Carry out the core's actions; never called with the lock held (the bus may call back)."""
+        for a in actions:
+            if isinstance(a, SendNavGoal):
+                self._nav_queue.put(a.goal)
+            elif isinstance(a, CancelNav):
+                self._nav_queue.put(NavGoal(header=Header(stamp_ns=self.node.clock.now_ns(), robot=self.robot), cancel=True))
+            elif isinstance(a, AskHelp):
+                log.info("asking for help: %s", a.request.text)
+                self.node.publish(keys.hri_request(self.robot), a.request)
+            elif isinstance(a, PublishClaim):
+                self.node.publish(keys.elevator_claim(self.building.name, a.claim.elevator_id), a.claim)
+
+    def _nav_worker(self) -> None:
+        while True:
+            goal = self._nav_queue.get()
+            if goal is None:
+                return
+            reply = self.node.query_one(keys.nav_goal(self.robot), NavGoalReply, goal, timeout_s=2.0)
+            if reply is None:
+                if not goal.cancel:
+                    log.warning("nav did not answer goal %s; will resend when nav reports back", goal.goal_id)
+                continue
+            with self._lock:
+                self.planner.observe(reply)
+
+    def _publish_status(self, force: bool = False) -> None:
+        now = self.node.clock.now_ns()
+        with self._lock:
+            st = self.planner.status(now)
+        changed = self._last_status is None or (st.state_path, st.outcome, st.last_error) != (
+            self._last_status.state_path, self._last_status.outcome, self._last_status.last_error)
+        if force or changed or now >= self._next_status_ns:
+            if changed and st.state_path:
+                log.info("state %s (%s)%s", "/".join(st.state_path), st.outcome, f": {st.last_error}" if st.last_error else "")
+            self.node.publish(keys.task_status(self.robot), st)
+            self._last_status = st
+            self._next_status_ns = now + int(self.config.status_period_s * 1e9)
+
+    def close(self) -> None:
+        self._nav_queue.put(None)
+        self.node.close()
+

@@ -1,0 +1,60 @@
+"""The task_planner node over InMemoryBus with a scripted nav: goals, status, help, bad input."""
+
+from __future__ import annotations
+
+import time
+
+from shared import codec, keys
+from shared.bus import InMemoryBus
+from shared.clock import ManualClock
+from shared.msgs import FloorState, HelpRequest, NavGoal, NavGoalReply, NavStatus, Pose2D, PoseEstimate, TaskCancel, TaskGoal, TaskGoalReply, TaskStatus
+from services.task_planner.config import PlannerConfig
+from services.task_planner.node import TaskPlannerNode
+from shared.building import load_building
+
+
+def _wait(pred, timeout_s=2.0):
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.01)
+    return False
+
+
+def test_node_runs_a_goal_through_a_scripted_nav(tiny_building) -> None:
+    net = InMemoryBus.Network()
+    bus, peer = InMemoryBus(net), InMemoryBus(net)
+    clock = ManualClock(10**9)
+    node = TaskPlannerNode(bus, load_building(tiny_building), PlannerConfig(), "r1", clock)
+    goals: list[NavGoal] = []
+    peer.serve(keys.nav_goal("r1"), lambda k, p: (goals.append(codec.decode(p, NavGoal)), NavGoalReply(goal_id=goals[-1].goal_id, accepted=True))[1])
+    statuses: list[TaskStatus] = []
+    helps: list[HelpRequest] = []
+    peer.subscribe(keys.task_status("r1"), lambda k, p: statuses.append(codec.decode(p, TaskStatus)))
+    peer.subscribe(keys.hri_request("r1"), lambda k, p: helps.append(codec.decode(p, HelpRequest)))
+    node.start()
+    try:
+        peer.publish(keys.nav_pose("r1"), PoseEstimate(floor_id="1", pose=Pose2D(2, 2, 0), converged=True))
+        peer.publish(keys.elevator_floor("r1"), FloorState(floor_id="1", confirmed=True))
+        # bad goals: unknown floor is rejected with its reason; garbage is counted, not fatal
+        (k, data), = peer.query(keys.task_goal("r1"), TaskGoal(goal_id="bad", floor_id="99", location="lobby"))
+        r = codec.decode(data, TaskGoalReply)
+        assert not r.accepted and "unknown floor" in r.reason
+        assert peer.query(keys.task_goal("r1"), b"\x00garbage") == []
+        assert node.node.stats.decode_errors[keys.task_goal("r1")] == 1
+        (k, data), = peer.query(keys.task_goal("r1"), TaskGoal(goal_id="g1", floor_id="3", location="lobby"))
+        assert codec.decode(data, TaskGoalReply).accepted
+        assert _wait(lambda: len(goals) == 1)
+        assert goals[0].floor_id == "1" and goals[0].mode == "normal"
+        peer.publish(keys.nav_status("r1"), NavStatus(goal_id=goals[0].goal_id, state="succeeded"))
+        clock.advance(0.1)
+        node.tick()
+        assert helps and helps[0].action == "call"
+        assert statuses[-1].state_path == ["wait_car", "wait_door"] and statuses[-1].outcome == "running"
+        (k, data), = peer.query(keys.task_cancel("r1"), TaskCancel(goal_id="g1"))
+        assert codec.decode(data, TaskGoalReply).accepted
+        assert statuses[-1].outcome == "canceled"
+        assert not any(g.cancel for g in goals)  # nav had no goal of ours to cancel
+    finally:
+        node.close()
