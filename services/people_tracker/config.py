@@ -52,8 +52,12 @@ class PeopleTrackerConfig:
     max_coast_s: float = 2.5
     max_position_std_m: float = 1.2
     birth_min_confidence: float = 0.3
+    publish_min_confidence: float = 0.35  # confirmed tracks below this are kept but not published
+    miss_decay_per_s: float = 0.6  # track confidence *= this per second unseen where a sensor looks
     wall_filter: bool = True
     wall_occupied_threshold: int = 65  # grid cells >= this are walls
+    wall_margin_m: float = 0.15  # detections closer than this to a wall cell are dropped
+    wall_unknown_is_wall: bool = True  # unknown map cells (-1) filter like walls
     pose_max_age_s: float = 0.5  # a detection is placed only with a pose this close in time
     # car occupancy
     car_person_radius_m: float = 0.3
@@ -81,6 +85,7 @@ class PeopleTrackerConfig:
         need(0 < self.legs_min_score <= 1, "legs_min_score", "use 0 .. 1")
         need(self.confirm_hits >= 1, "confirm_hits", "use at least 1")
         need(0 <= self.wall_occupied_threshold <= 100, "wall_occupied_threshold", "use 0 .. 100")
+        need(0 <= self.wall_margin_m < 1, "wall_margin_m", "use 0 .. 1 m, e.g. 0.15")
         need(0 <= self.fuse_window_s < 1, "fuse_window_s", "use 0 .. 1 s")
         for n in ("camera_max_range_m", "camera_base_std_m", "legs_jump_m", "legs_max_range_m", "legs_max_pair_m",
                   "legs_pair_std_m", "legs_lone_std_m", "fuse_gate_chi2", "accel_noise_mps2", "gate_chi2",
@@ -90,6 +95,8 @@ class PeopleTrackerConfig:
             pos(n)
         need(self.camera_quad_coeff >= 0, "camera_quad_coeff", "use a non-negative number")
         need(0 <= self.birth_min_confidence <= 1, "birth_min_confidence", "use 0 .. 1")
+        need(0 <= self.publish_min_confidence <= 1, "publish_min_confidence", "use 0 .. 1")
+        need(0 < self.miss_decay_per_s <= 1, "miss_decay_per_s", "use 0 .. 1 (1 = never decay)")
 
     # -- views for the cores ---------------------------------------------------------------------------
     def model_path(self) -> Path:
@@ -104,7 +111,7 @@ class PeopleTrackerConfig:
         return TrackerParams(accel_noise_mps2=self.accel_noise_mps2, gate_chi2=self.gate_chi2, confirm_hits=self.confirm_hits,
                              tentative_timeout_s=self.tentative_timeout_s, max_coast_s=self.max_coast_s,
                              max_position_std_m=self.max_position_std_m, birth_min_confidence=self.birth_min_confidence,
-                             fuse_gate_chi2=self.fuse_gate_chi2)
+                             fuse_gate_chi2=self.fuse_gate_chi2, miss_decay_per_s=self.miss_decay_per_s)
 
     def car_params(self) -> CarParams:
         return CarParams(person_radius_m=self.car_person_radius_m, doorway_depth_m=self.car_doorway_depth_m,

@@ -43,9 +43,19 @@ class CameraView:
     max_range_m: float
 
 
-def grid_wall_test(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], threshold: int) -> Callable[[np.ndarray], np.ndarray]:
-    """``in_wall(xy) -> bool``: True on occupied cells; outside the grid counts as not a wall."""
-    walls = np.asarray(grid) >= threshold
+def grid_wall_test(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], threshold: int,
+                   margin_m: float = 0.0, unknown_is_wall: bool = False) -> Callable[[np.ndarray], np.ndarray]:
+    """``in_wall(xy) -> bool``: True on occupied cells and within ``margin_m`` of one (a person's
+    centre cannot be that close to a wall: what the detector saw there is the wall itself, a
+    pillar or a table leg of the static map). With ``unknown_is_wall``, unknown cells (-1) count
+    as walls: space the map never saw is not where the robot meets people. Outside the grid
+    counts as not a wall."""
+    g = np.asarray(grid)
+    walls = (g >= threshold) | ((g < 0) if unknown_is_wall else False)
+    if margin_m > 0 and walls.any():
+        from scipy import ndimage
+
+        walls = ndimage.distance_transform_edt(~walls) * resolution_m < margin_m
     h, w = walls.shape
     ox, oy = origin_xy
 
@@ -112,6 +122,7 @@ class PeoplePipeline:
         self.last_camera_view: CameraView | None = None
         self.last_scan_points: np.ndarray = np.zeros((0, 2))
         self.no_pose_drops = 0
+        self.last_leg_dets: list[Detection] = []
 
     # -- inputs ----------------------------------------------------------------------------------------
     def on_pose(self, msg: PoseEstimate) -> None:
@@ -136,14 +147,14 @@ class PeoplePipeline:
         self._grid = msg
         if msg.floor_id and self.floor_id and msg.floor_id != self.floor_id:
             return
-        self.tracker.set_static_map(grid_wall_test(msg.data, msg.resolution_m, (msg.origin.x, msg.origin.y), self.cfg.wall_occupied_threshold))
+        self.tracker.set_static_map(grid_wall_test(msg.data, msg.resolution_m, (msg.origin.x, msg.origin.y), self.cfg.wall_occupied_threshold, self.cfg.wall_margin_m, self.cfg.wall_unknown_is_wall))
         self.map_source = "robot_map"
 
     def _building_map(self) -> None:
         if not self.cfg.wall_filter or self.building is None or self.floor_id not in self.building.floors:
             return
         m = self.building.load_map(self.floor_id)
-        self.tracker.set_static_map(grid_wall_test(m.grid, m.resolution_m, (m.origin[0], m.origin[1]), self.cfg.wall_occupied_threshold))
+        self.tracker.set_static_map(grid_wall_test(m.grid, m.resolution_m, (m.origin[0], m.origin[1]), self.cfg.wall_occupied_threshold, self.cfg.wall_margin_m, self.cfg.wall_unknown_is_wall))
         self.map_source = "building"
 
     def on_door(self, msg: DoorState) -> None:
@@ -184,6 +195,7 @@ class PeoplePipeline:
                 mx, my = pose.apply(np.array([p.x, p.y]))
                 cov = legs_noise(0.0, 0.0, p.n_legs, self.cfg.legs_pair_std_m, self.cfg.legs_lone_std_m)
                 leg_dets.append(Detection(float(mx), float(my), cov, ("legs",), p.confidence, stamp))
+        self.last_leg_dets = leg_dets
         self._keep_scan_points(scan, pose)
         batches: list[tuple[list[Detection], int]] = []
         if self.pending_camera is not None:
@@ -198,7 +210,7 @@ class PeoplePipeline:
         lidar_range = min(self.cfg.legs_max_range_m, float(scan.range_max) if scan.range_max > 0 else 1e9)
         for dets, t in sorted(batches, key=lambda b: b[1]):
             self.tracker.update(dets, t, self._coverage(pose, lidar_range))
-        return [to_track(t) for t in self.tracker.confirmed()]
+        return [to_track(t) for t in self.tracker.confirmed() if t.confidence >= self.cfg.publish_min_confidence]
 
     # -- outputs ---------------------------------------------------------------------------------------
     def car(self, tracks: list[Track]) -> CarOccupancy | None:

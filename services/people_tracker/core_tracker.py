@@ -55,7 +55,7 @@ class TrackerParams:
     fuse_gate_chi2: float = 9.2
     max_speed_mps: float = 2.5  # velocities are clipped to this (people walk)
     hit_gain: float = 0.5  # confidence += gain * det_conf * (1 - confidence) on a hit
-    miss_decay: float = 0.9  # confidence *= decay on a miss inside sensor coverage
+    miss_decay_per_s: float = 0.6  # confidence *= this ** (seconds unseen inside sensor coverage)
 
 
 @dataclass
@@ -118,6 +118,7 @@ class PeopleTracker:
         self.in_wall = in_wall
         self.tracks: list[TrackState] = []
         self.t_ns: int | None = None
+        self._last_update_ns: int | None = None
         self._next_id = 1
         self.dropped_in_wall = 0
         self.late_updates = 0
@@ -130,6 +131,7 @@ class PeopleTracker:
         """Forget every track (e.g. the robot changed floors)."""
         self.tracks.clear()
         self.t_ns = None
+        self._last_update_ns = None
 
     # -- one cycle ------------------------------------------------------------------------------------
     def filter_static(self, dets: list[Detection]) -> list[Detection]:
@@ -162,6 +164,8 @@ class PeopleTracker:
             self.late_updates += 1
         self.predict(stamp_ns)
         now = self.t_ns if self.t_ns is not None else stamp_ns
+        step_s = 0.0 if self._last_update_ns is None else max(0.0, (now - self._last_update_ns) * 1e-9)
+        self._last_update_ns = now
         matched_t, matched_d = self._associate(dets, lag_s)
         for ti, di in zip(matched_t, matched_d, strict=True):
             self._hit(self.tracks[ti], dets[di], lag_s)
@@ -171,7 +175,7 @@ class PeopleTracker:
             vis = coverage(np.array([t.kf.x[:2] for t in unmatched]))
             for t, v in zip(unmatched, vis, strict=True):
                 if v:
-                    t.confidence *= self.p.miss_decay
+                    t.confidence *= self.p.miss_decay_per_s ** step_s
         used = set(matched_d)
         for k, d in enumerate(dets):
             if k not in used and d.confidence >= self.p.birth_min_confidence and lag_s == 0.0:

@@ -146,10 +146,7 @@ class Darknet(nn.Module):
                     x = F.leaky_relu(x, 0.1)
             elif s.kind == "maxpool":
                 size, stride = s.int("size"), s.int("stride", 1)
-                padding = s.int("padding", size - 1)
-                left = padding // 2
-                x = F.pad(x, (left, padding - left, left, padding - left), value=float("-inf"))
-                x = F.max_pool2d(x, size, stride)
+                x = _darknet_maxpool(x, size, stride, s.int("padding", size - 1))
             elif s.kind == "upsample":
                 x = F.interpolate(x, scale_factor=s.int("stride", 2), mode="nearest")
             elif s.kind == "route":
@@ -209,6 +206,20 @@ class Darknet(nn.Module):
             conv = self.convs[str(i)]
             n += conv.weight.numel() + conv.out_channels * (4 if self.bn[i] else 1)
         return n
+
+
+def _darknet_maxpool(x: torch.Tensor, size: int, stride: int, padding: int) -> torch.Tensor:
+    """darknet's maxpool: out = (w + padding - size) // stride + 1, window offset -padding // 2,
+    cells outside the input ignored. Pads (with -inf) only what the last window really reaches,
+    so the usual even-sized stride-2 pool needs no copy."""
+    left = padding // 2
+    h, w = x.shape[-2:]
+    oh, ow = (h + padding - size) // stride + 1, (w + padding - size) // stride + 1
+    right_w = max(0, (ow - 1) * stride + size - w - left)
+    right_h = max(0, (oh - 1) * stride + size - h - left)
+    if left or right_w or right_h:
+        x = F.pad(x, (left, right_w, left, right_h), value=float("-inf"))
+    return F.max_pool2d(x, size, stride)
 
 
 def write_weights(path: str | Path, net: Darknet, rng: np.random.Generator, header: tuple[int, int, int, int] = (0, 2, 0, 32013312)) -> dict[int, dict[str, np.ndarray]]:

@@ -1,0 +1,41 @@
+# people_tracker defaults (fields: services/people_tracker/README.md, validated by config.py)
+camera_enabled: true
+model_dir: models/yolov3-tiny        # fetched by `make setup`; relative to the repository root
+yolo_input_size: 416                 # 320 is faster, 416 sees farther
+yolo_score_threshold: 0.3
+yolo_nms_iou: 0.45
+torch_threads: 2
+camera_core_fraction: 0.4
+camera_body_offset_m: 0.12
+camera_max_range_m: 8.0
+camera_base_std_m: 0.08
+camera_quad_coeff: 0.01
+legs_enabled: true
+legs_jump_m: 0.13
+legs_min_points: 3
+legs_max_range_m: 10.0
+legs_max_pair_m: 0.55
+legs_min_score: 0.5
+legs_pair_std_m: 0.08
+legs_lone_std_m: 0.15
+fuse_window_s: 0.12
+fuse_gate_chi2: 9.2
+accel_noise_mps2: 1.5
+gate_chi2: 11.8
+confirm_hits: 3
+tentative_timeout_s: 0.6
+max_coast_s: 2.5
+max_position_std_m: 1.2
+birth_min_confidence: 0.3
+publish_min_confidence: 0.35
+miss_decay_per_s: 0.6
+wall_filter: true
+wall_occupied_threshold: 65
+wall_margin_m: 0.15                  # a person centre is never this close to a wall cell
+wall_unknown_is_wall: true           # unknown map cells filter like walls
+pose_max_age_s: 0.5
+car_person_radius_m: 0.3
+car_doorway_depth_m: 0.35
+car_exit_speed_mps: 0.25
+car_max_view_m: 6.0
+car_view_half_angle_rad: 1.0

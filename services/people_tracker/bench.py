@@ -1,0 +1,252 @@
+"""people tracking against the simulator's truth: CLEAR-MOT, recalls, tracker and YOLO timings.
+
+Runs the hw_bridge World in-process (GDC floor, ``--people`` pedestrians placed within
+``--spawn-radius-m`` of the robot, which stands at a different place each run and turns slowly
+so the camera sweeps). Every scan goes through the same ``PeoplePipeline`` as the node, every
+camera frame through YOLOv3-tiny; the robot pose given to the pipeline is the true one (this
+bench measures tracking, not localization). Evaluated at scan rate:
+
+- ``mota``, ``motp_m``, ``id_switches``, ``recall_5m``, ``precision``: CLEAR-MOT on the people
+  within 5 m of the robot that a sensor could see (line of sight through the map and doors),
+  match threshold 0.5 m; tracks on people that are not required (farther, behind walls) are
+  not false positives.
+- ``camera_recall_6m``: raw camera detections vs people within 6 m in the camera's view.
+- ``legs_recall_8m``: raw leg detections vs people within 8 m in the lidar's view.
+- ``tracker_ms``: median of one tracker update with 20 tracks and 20 detections.
+- ``yolo_ms_320``, ``yolo_ms_416``: median time of one detection (letterbox, network, decoding,
+  NMS) on a simulator frame with ``torch.set_num_threads(2)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from services.people_tracker.config import PeopleTrackerConfig
+from services.people_tracker.core_metrics import ClearMot, Recall
+from services.people_tracker.core_pipeline import PeoplePipeline
+from services.people_tracker.core_tracker import Detection, PeopleTracker, TrackerParams
+from shared.geometry import SE2
+from shared.msgs import Header, Pose2D, PoseEstimate
+
+REPO = Path(__file__).resolve().parents[2]
+DEFAULT_BUILDING = REPO.parent / "shared" / "data" / "gdc" / "building.yaml"
+ROBOT = "r1"
+SPOTS = ("elevator_east_front", "200", "302", "elevator_south_front", "100", "300")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--building", default=str(DEFAULT_BUILDING), help="building.yaml (default: the GDC data)")
+    p.add_argument("--floor", default="2", help="floor to run on")
+    p.add_argument("--people", type=int, default=10, help="people on the floor")
+    p.add_argument("--spawn-radius-m", type=float, default=8.0, help="people start within this of the robot")
+    p.add_argument("--runs", type=int, default=3, help="simulated runs (robot at a different place each)")
+    p.add_argument("--duration-s", type=float, default=20.0, help="simulated seconds per run")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--camera-hz", type=float, default=5.0, help="frames run through YOLO per second (the node skips the rest)")
+    p.add_argument("--turn-rps", type=float, default=0.25, help="robot turn rate while standing")
+    p.add_argument("--config", help="people_tracker params YAML (default: deploy/params/people_tracker.yaml)")
+    p.add_argument("--no-camera", action="store_true", help="legs only")
+    p.add_argument("--timing-reps", type=int, default=20, help="repetitions of each timing")
+
+
+def _log(msg: str) -> None:
+    print(f"[bench people] {msg}", file=sys.stderr, flush=True)
+
+
+def _cfg(args) -> PeopleTrackerConfig:
+    path = args.config or (REPO / "deploy" / "params" / "people_tracker.yaml")
+    cfg = PeopleTrackerConfig.load(path if Path(path).exists() else None)
+    return replace(cfg, camera_enabled=False) if args.no_camera else cfg
+
+
+def _visible(world, floor_id: str, origin: tuple[float, float], pts: np.ndarray) -> np.ndarray:
+    """Line of sight from ``origin`` to each point through the map and the doors."""
+    from services.hw_bridge.raycast import cast_segments
+
+    if len(pts) == 0:
+        return np.zeros(0, bool)
+    d = np.hypot(pts[:, 0] - origin[0], pts[:, 1] - origin[1])
+    ang = np.arctan2(pts[:, 1] - origin[1], pts[:, 0] - origin[0])
+    f = world.floors[floor_id]
+    r = f.caster.cast(origin[0], origin[1], ang, 40.0)
+    segs = world.door_segments(floor_id)
+    if len(segs):
+        r = np.minimum(r, cast_segments(segs, origin[0], origin[1], ang, 40.0))
+    return r >= d - 0.3  # the person's front surface is nearer than the centre
+
+
+def _place_people(world, floor_id: str, center: tuple[float, float], radius_m: float, rng: np.random.Generator) -> None:
+    pl = world.crowd.planners[floor_id]
+    xy = np.array([pl.xy_of(i) for i in range(pl.nodes.size)])
+    d = np.hypot(xy[:, 0] - center[0], xy[:, 1] - center[1])
+    near = np.flatnonzero((d <= radius_m) & (d >= 1.0))
+    if near.size == 0:
+        return
+    people = [p for p in world.crowd.people if p.floor_id == floor_id]
+    picks = rng.choice(near, size=min(len(people), near.size), replace=False)
+    for p, k in zip(people, picks, strict=False):
+        p.x, p.y = float(xy[k, 0]), float(xy[k, 1])
+
+
+def _world(args, run: int):
+    from services.hw_bridge.core_world import World
+    from services.hw_bridge.sim_config import SimConfig
+    from shared.building import load_building
+
+    b = load_building(args.building)
+    base = SimConfig()
+    cfg = replace(base, seed=args.seed + run, people=replace(base.people, elevator_fraction=0.0, pause_s=(1.0, 6.0)),
+                  camera=replace(base.camera, enabled=not args.no_camera))
+    rng = np.random.default_rng(args.seed + run)
+    world = World(b, cfg, rng)
+    locs = b.floor(args.floor).locations
+    spots = [s for s in SPOTS if s in locs] or list(locs)
+    x, y, yaw = locs[spots[run % len(spots)]]
+    world.add_robot(ROBOT, pose=(args.floor, x, y, yaw))
+    world.spawn_people({args.floor: args.people})
+    _place_people(world, args.floor, (x, y), args.spawn_radius_m, rng)
+    return world, b
+
+
+def simulate(args, cfg: PeopleTrackerConfig, detector) -> dict:
+    from services.people_tracker.core_camera import frame_points
+
+    mot = ClearMot(0.5)
+    cam_rec, leg_rec = Recall(0.5), Recall(0.5)
+    for run in range(args.runs):
+        world, building = _world(args, run)
+        pipe = PeoplePipeline(cfg, building)
+        lc, cc = world.cfg.lidar, world.cfg.camera
+        scan_dt, cam_dt = 1.0 / lc.rate_hz, 1.0 / min(cc.rate_hz, args.camera_hz)
+        world.set_cmd_vel(ROBOT, 0.0, args.turn_rps)
+        t_end = world.t_s + args.duration_s
+        next_cam_t = world.t_s
+        wall0 = time.perf_counter()
+        while world.t_s < t_end:
+            world.step(scan_dt / 2)
+            world.step(scan_dt / 2)
+            st = world.robot_state(ROBOT)
+            fid = st.floor_id
+            pose = PoseEstimate(header=Header(world.stamp_ns, f"{fid}/map", ROBOT), floor_id=fid, pose=Pose2D(st.x, st.y, st.yaw), converged=True)
+            pipe.on_pose(pose)
+            truth = [(p.id, p.x, p.y) for p in world.crowd.on_floor(fid)]
+            txy = np.array([[x, y] for _, x, y in truth]).reshape(-1, 2)
+            cam_batch = None
+            if detector is not None and world.t_s >= next_cam_t - 1e-9:
+                next_cam_t += cam_dt
+                frame = world.rgbd(ROBOT)
+                if frame is not None:
+                    pts, half_fov = frame_points(detector, frame, cfg.camera_core_fraction, cfg.camera_body_offset_m)
+                    pipe.on_camera(frame.header.stamp_ns, pts, SE2(*frame.mount.as_tuple()), half_fov)
+                    cam_batch = (pipe.pending_camera[0] if pipe.pending_camera else [], half_fov, frame)
+            scan = world.scan(ROBOT)
+            tracks = pipe.on_scan(scan)
+            if tracks is None:
+                continue
+            # -- evaluation ------------------------------------------------------------------------
+            c, s = math.cos(st.yaw), math.sin(st.yaw)
+            lx, ly = st.x + c * lc.mount[0] - s * lc.mount[1], st.y + s * lc.mount[0] + c * lc.mount[1]
+            vis = _visible(world, fid, (lx, ly), txy)
+            d_robot = np.hypot(txy[:, 0] - st.x, txy[:, 1] - st.y) if len(txy) else np.zeros(0)
+            need = {pid: (x, y) for (pid, x, y), v, d in zip(truth, vis, d_robot, strict=True) if v and d <= 5.0}
+            care = [(x, y) for (pid, x, y) in truth if pid not in need]
+            hyps = {t.id: (t.x, t.y) for t in tracks if math.hypot(t.x - st.x, t.y - st.y) <= 5.5}
+            mot.frame(need, hyps, care)
+            d_laser = np.hypot(txy[:, 0] - lx, txy[:, 1] - ly) if len(txy) else np.zeros(0)
+            leg_truth = [(x, y, d) for (_, x, y), v, d in zip(truth, vis, d_laser, strict=True) if v and d <= 8.0]
+            leg_rec.frame(leg_truth, [(dd.x, dd.y) for dd in pipe.last_leg_dets])
+            if cam_batch is not None:
+                dets, half_fov, frame = cam_batch
+                cm = frame.mount
+                cx_, cy_ = st.x + c * cm.x - s * cm.y, st.y + s * cm.x + c * cm.y
+                cyaw = st.yaw + cm.yaw
+                cvis = _visible(world, fid, (cx_, cy_), txy)
+                ct = []
+                for (_, x, y), v in zip(truth, cvis, strict=True):
+                    dx, dy = x - cx_, y - cy_
+                    z = dx * math.cos(cyaw) + dy * math.sin(cyaw)  # optical depth
+                    b = math.atan2(dy, dx) - cyaw
+                    b = (b + math.pi) % (2 * math.pi) - math.pi
+                    if v and 0.3 < z and math.hypot(dx, dy) <= 8.0 and abs(b) <= half_fov - 0.03:
+                        ct.append((x, y, math.hypot(dx, dy)))
+                cam_rec.frame(ct, [(dd.x, dd.y) for dd in dets])
+        _log(f"run {run + 1}/{args.runs}: {args.duration_s:.0f} s simulated in {time.perf_counter() - wall0:.1f} s; "
+             f"so far mota {mot.summary()['mota']:.3f}, gt {mot.gt}")
+    m = mot.summary()
+    return {
+        "mota": m["mota"], "motp_m": m["motp_m"], "id_switches": m["id_switches"], "recall_5m": m["recall"],
+        "precision": m["precision"], "camera_recall_6m": cam_rec.recall(6.0), "legs_recall_8m": leg_rec.recall(8.0),
+        "gt_5m": m["gt"], "misses_5m": m["misses"], "false_positives_5m": m["false_positives"],
+        "camera_recall_by_distance": cam_rec.by_distance(), "legs_recall_by_distance": leg_rec.by_distance(),
+    }
+
+
+def tracker_ms(reps: int) -> float:
+    """Median ms of one update with 20 confirmed tracks and 20 detections."""
+    rng = np.random.default_rng(0)
+    tr = PeopleTracker(TrackerParams())
+    xy = np.stack(np.meshgrid(np.arange(5) * 1.5, np.arange(4) * 1.5), -1).reshape(-1, 2)
+    cov = np.eye(2) * 0.08 ** 2
+    times = []
+    for k in range(30 + reps * 10):
+        t = k * 50_000_000
+        dets = [Detection(float(x + rng.normal(0, 0.03)), float(y + rng.normal(0, 0.03)), cov, ("legs",), 0.9, t) for x, y in xy]
+        t0 = time.perf_counter()
+        tr.update(dets, t)
+        if k >= 30:
+            times.append((time.perf_counter() - t0) * 1e3)
+    assert len(tr.confirmed()) == 20
+    return round(float(np.median(times)), 3)
+
+
+def yolo_ms(detector, image: np.ndarray, size: int, reps: int) -> float:
+    detector.net.width = detector.net.height = detector.input_size = size
+    for _ in range(3):
+        detector.detect(image)
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        detector.detect(image)
+        times.append((time.perf_counter() - t0) * 1e3)
+    return round(float(np.median(times)), 2)
+
+
+def run(args: argparse.Namespace) -> dict:
+    import cv2
+
+    from services.people_tracker.core_camera import YoloDetector
+    from services.people_tracker.weights import WeightsError
+
+    cfg = _cfg(args)
+    detector = None
+    if cfg.camera_enabled:
+        try:
+            detector = YoloDetector(cfg.model_path(), cfg.yolo_input_size, cfg.yolo_score_threshold, cfg.yolo_nms_iou, cfg.torch_threads)
+        except WeightsError as exc:
+            from shared.cli import CliError
+
+            raise CliError(str(exc)) from None
+    out: dict = {"people": args.people, "runs": args.runs, "duration_s": args.duration_s, "yolo_input_size": cfg.yolo_input_size}
+    _log("timing the tracker")
+    out["tracker_ms"] = tracker_ms(max(args.timing_reps, 5))
+    _log(f"simulating {args.runs} runs of {args.duration_s:.0f} s with {args.people} people")
+    out.update(simulate(args, cfg, detector))
+    if detector is not None:
+        world, _ = _world(args, 0)
+        frame = world.rgbd(ROBOT)
+        img = cv2.cvtColor(cv2.imdecode(np.frombuffer(frame.rgb_jpeg, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+        _log("timing YOLOv3-tiny at 320 and 416 (2 threads)")
+        out["yolo_ms_320"] = yolo_ms(detector, img, 320, args.timing_reps)
+        out["yolo_ms_416"] = yolo_ms(detector, img, 416, args.timing_reps)
+    out["targets"] = {
+        "mota>=0.8": out["mota"] >= 0.8, "recall_5m>=0.9": out["recall_5m"] >= 0.9, "tracker_ms<=3": out["tracker_ms"] <= 3.0,
+        "yolo_ms_416<=120": out.get("yolo_ms_416", float("inf")) <= 120.0,
+    }
+    return out
