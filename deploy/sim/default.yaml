@@ -1,0 +1,60 @@
+# Default simulation (see services/hw_bridge/sim_config.py for every field).
+seed: 7
+start_time_s: 28800.0           # 08:00 of day 0
+physics_dt_s: 0.02
+robot:
+  start: ""                     # floor:location or floor:x,y,yaw; "" = first location of the reference floor
+  width_m: 0.6
+  length_m: 0.6
+  max_linear_mps: 1.0
+  max_angular_rps: 1.5
+  max_linear_accel_mps2: 1.0
+  max_angular_accel_rps2: 3.0
+people:
+  per_floor: 4
+  on_robot_floor: -1            # >= 0 overrides per_floor on the robot's floor
+  speed_mps: [0.8, 1.4]
+  pause_s: [3.0, 20.0]
+  elevator_fraction: 0.25
+  radius_m: 0.25
+elevators:
+  speed_mps: 1.5
+  accel_mps2: 1.0
+  door_time_s: [2.0, 3.0]
+  dwell_s: 4.0
+  direct_api: false
+helper:
+  enabled: true
+  delay_s: [2.0, 8.0]
+  near_m: 6.0
+  always_present: true
+lidar:
+  fov_deg: 270.0
+  beams: 1081
+  rate_hz: 20.0
+  min_range_m: 0.05
+  max_range_m: 30.0
+  noise_m: 0.01
+  dropout: 0.005
+  mount: [0.2, 0.0, 0.0]
+odometry:
+  rate_hz: 50.0
+  slip_linear: 0.02
+  slip_angular: 0.03
+  drift_rps: 0.002
+barometer:
+  rate_hz: 20.0
+  noise_pa: 4.0
+  p0_pa: 101325.0
+  walk_pa_per_sqrt_s: 0.7
+  daily_amplitude_pa: 120.0
+  door_transient_pa: 6.0
+  door_transient_s: 1.0
+  temperature_c: 21.0
+camera:
+  enabled: true
+  rate_hz: 10.0
+  width: 320
+  height: 240
+  hfov_deg: 60.0
+  jpeg_quality: 80

@@ -1,0 +1,44 @@
+"""hw_bridge parameters (``deploy/params/hw_bridge.yaml``), validated on load."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from services.hw_bridge.sim_config import SimConfigError, from_mapping
+
+
+@dataclass(frozen=True)
+class HwBridgeConfig:
+    cmd_timeout_s: float = 0.5  # watchdog: no velocity command for this long stops the base
+    real_time_factor: float = 1.0  # sim speed; 0 = as fast as the machine can
+    clock_rate_hz: float = 50.0  # liftnav/sim/clock
+    truth_rate_hz: float = 10.0  # liftnav/sim/truth/**
+    max_step_lag_s: float = 0.5  # sim falls behind wall time by at most this much, then runs slower
+    publish_rgbd: bool = True
+    publish_truth: bool = True
+
+    def __post_init__(self) -> None:
+        for ok, name, fix in [
+            (0.05 <= self.cmd_timeout_s <= 10, "cmd_timeout_s", "use 0.05 .. 10 s"),
+            (0 <= self.real_time_factor <= 100, "real_time_factor", "use 0 (as fast as possible) .. 100"),
+            (0 < self.clock_rate_hz <= 1000, "clock_rate_hz", "use 1 .. 1000 Hz"),
+            (0 < self.truth_rate_hz <= 100, "truth_rate_hz", "use 1 .. 100 Hz"),
+            (self.max_step_lag_s > 0, "max_step_lag_s", "use a positive time"),
+        ]:
+            if not ok:
+                raise SimConfigError(f"hw_bridge config: {name} = {getattr(self, name)!r} is invalid ({fix})")
+
+    @classmethod
+    def load(cls, path: str | Path | None) -> HwBridgeConfig:
+        if not path:
+            return cls()
+        try:
+            raw = yaml.safe_load(Path(path).read_text()) or {}
+        except FileNotFoundError:
+            raise SimConfigError(f"{path}: hw_bridge config not found (fix: give --config deploy/params/hw_bridge.yaml)") from None
+        except yaml.YAMLError as exc:
+            raise SimConfigError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
+        return from_mapping(cls, raw, str(path))
