@@ -28,7 +28,14 @@ import numpy as np
 
 from services.elevator_monitor.config import MonitorConfig
 from services.elevator_monitor.core_door import DoorMonitor
-from services.elevator_monitor.sim_door import ANGLE_INC, ANGLE_MIN, MOUNT, RANGE_MAX, RANGE_MIN, episodes
+from services.elevator_monitor.sim_door import (
+    ANGLE_INC,
+    ANGLE_MIN,
+    MOUNT,
+    RANGE_MAX,
+    RANGE_MIN,
+    episodes,
+)
 
 OCCLUDED_TRUTH = 0.25  # a person hiding at least this share of the door rays: unknown is right
 

@@ -19,7 +19,11 @@ def register(cli) -> None:
 
 
 def _calibrate(args: argparse.Namespace) -> int:
-    from services.elevator_monitor.calibrate import CalibrationError, calibrate_logs, write_calibration
+    from services.elevator_monitor.calibrate import (
+        CalibrationError,
+        calibrate_logs,
+        write_calibration,
+    )
     from shared.building import BuildingError, load_building
     from shared.cli import CliError
     from shared.mcaplog import LogError

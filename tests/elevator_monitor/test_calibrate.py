@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import yaml
-
 import numpy as np
 import pytest
+import yaml
 
 from services.elevator_monitor.calibrate import CalibrationError, Ride, fit, rides_from_series
 from services.elevator_monitor.config import MonitorConfig

@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from services.elevator_monitor.core_door import (
-    Debouncer, DoorMonitor, DoorParams, door_geometry, door_in_laser, laser_pose_in_map, read_door, sigma_threshold,
+    Debouncer,
+    DoorMonitor,
+    DoorParams,
+    door_geometry,
+    door_in_laser,
+    laser_pose_in_map,
+    read_door,
+    sigma_threshold,
 )
 from services.hw_bridge.raycast import cast_circles, cast_segments
 from shared.building import Door
@@ -54,8 +61,8 @@ def test_eq1_to_3_facing_the_door_squarely():
 def test_eq2_eq3_oblique_by_hand():
     # corners (3, 1) and (3, 2) in the laser frame: the door line is x = 3, so theta3 = 0, v = 3
     g = door_geometry((3.0, 1.0), (3.0, 2.0))
-    l, d1, d2 = 1.0, math.hypot(3, 2), math.hypot(3, 1)
-    expect3 = math.atan2(1, 3) + (math.pi / 2 - math.acos((l * l + d2 * d2 - d1 * d1) / (2 * l * d2)))
+    w, d1, d2 = 1.0, math.hypot(3, 2), math.hypot(3, 1)
+    expect3 = math.atan2(1, 3) + (math.pi / 2 - math.acos((w * w + d2 * d2 - d1 * d1) / (2 * w * d2)))
     assert g.theta2 == pytest.approx(math.atan2(1, 3)) and g.theta1 == pytest.approx(math.atan2(2, 3))
     assert g.theta3 == pytest.approx(expect3) and g.theta3 == pytest.approx(0.0, abs=1e-9)
     assert g.v_m == pytest.approx(abs(d2 * math.cos(g.theta2 - g.theta3))) and g.v_m == pytest.approx(3.0)

@@ -13,7 +13,16 @@ from shared.building import load_building
 from shared.bus import InMemoryBus
 from shared.clock import ManualClock
 from shared.codec import decode
-from shared.msgs import DoorState, FloorState, Header, LaserScan, Pose2D, PoseEstimate, Pressure, TaskStatus
+from shared.msgs import (
+    DoorState,
+    FloorState,
+    Header,
+    LaserScan,
+    Pose2D,
+    PoseEstimate,
+    Pressure,
+    TaskStatus,
+)
 
 N = 1081
 AMIN = -0.75 * math.pi

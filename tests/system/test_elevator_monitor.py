@@ -16,7 +16,16 @@ from shared import keys
 from shared.building import load_building
 from shared.bus import ZenohBus
 from shared.codec import decode
-from shared.msgs import DoorState, FloorState, Header, LaserScan, Pose2D, PoseEstimate, Pressure, TaskStatus
+from shared.msgs import (
+    DoorState,
+    FloorState,
+    Header,
+    LaserScan,
+    Pose2D,
+    PoseEstimate,
+    Pressure,
+    TaskStatus,
+)
 from tests.conftest import REPO
 
 pytestmark = pytest.mark.system
