@@ -46,7 +46,8 @@ barometer:
   rate_hz: 20.0
   noise_pa: 4.0
   p0_pa: 101325.0
-  walk_pa_per_sqrt_s: 0.7
+  weather_rate_std_pa_per_h: 16.0   # pressure tendency, Gauss-Markov: ~200 Pa drift per day
+  weather_rate_tau_h: 3.0
   daily_amplitude_pa: 120.0
   door_transient_pa: 6.0
   door_transient_s: 1.0

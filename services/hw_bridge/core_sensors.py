@@ -6,7 +6,8 @@
   first-order Gauss-Markov wander) and a heading drift, integrated in the ``odom`` frame
   (Thrun, Burgard, Fox, "Probabilistic Robotics", ch. 5.4: odometry as a noisy measurement).
 - Barometer: P = P0(t) - rho g h + transient + noise, with rho = P0 / (R_d T) (ideal gas, dry air),
-  P0(t) = p0 + A sin(2 pi t / 1 day + phase) + W(t), W a random walk (weather); a door opening or
+  P0(t) = p0 + A sin(2 pi t / 1 day + phase) + W(t), W the integral of a Gauss-Markov pressure
+  tendency (smooth over minutes, a random walk of ~200 Pa over a day: weather); a door opening or
   closing nearby adds a pulse of random sign decaying with ``door_transient_s`` (the pressure
   step of a closing shaft door, cf. the paper's barometer discussion).
 """
@@ -91,18 +92,23 @@ class OdometryModel:
 
 @dataclass
 class Weather:
-    """Outdoor (reference) pressure P0(t): daily cycle plus a random walk."""
+    """Outdoor (reference) pressure P0(t): daily cycle plus the integral of a Gauss-Markov tendency."""
 
     cfg: BarometerSim
     rng: np.random.Generator
     walk_pa: float = 0.0
+    rate_pa_s: float = 0.0
     phase: float = 0.0
 
     def __post_init__(self) -> None:
         self.phase = float(self.rng.uniform(0, 2 * math.pi))
+        self.rate_pa_s = float(self.rng.normal(0.0, self.cfg.weather_rate_std_pa_per_h / 3600.0))
 
     def step(self, dt_s: float) -> None:
-        self.walk_pa += float(self.rng.normal(0.0, self.cfg.walk_pa_per_sqrt_s * math.sqrt(dt_s)))
+        sigma = self.cfg.weather_rate_std_pa_per_h / 3600.0
+        k = math.exp(-dt_s / (self.cfg.weather_rate_tau_h * 3600.0))
+        self.rate_pa_s = k * self.rate_pa_s + math.sqrt(1 - k * k) * float(self.rng.normal(0.0, sigma))
+        self.walk_pa += self.rate_pa_s * dt_s
 
     def p0(self, t_s: float) -> float:
         return self.cfg.p0_pa + self.cfg.daily_amplitude_pa * math.sin(2 * math.pi * t_s / DAY_S + self.phase) + self.walk_pa

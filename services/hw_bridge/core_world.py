@@ -206,11 +206,11 @@ class World:
             blocked = hold = False
             if fid is not None and car.phase != "closed":
                 stop = self.floors[fid].cars[eid]
-                bodies = [(p.x, p.y) for p in self.crowd.on_floor(fid)]
-                bodies += [(r.state.x, r.state.y) for r in self.robots.values() if r.state.floor_id == fid]
-                for x, y in bodies:
+                bodies = [(p.x, p.y, 0.3) for p in self.crowd.on_floor(fid)]
+                bodies += [(r.state.x, r.state.y, r.state.footprint_radius() + 0.05) for r in self.robots.values() if r.state.floor_id == fid]
+                for x, y, reach in bodies:  # the light curtain on the door line
                     d, lat = stop.to_car(x, y)
-                    if -0.35 < d < 0.35 and abs(lat) < stop.door.width_m / 2 + 0.1:
+                    if -reach < d < reach and abs(lat) < stop.door.width_m / 2 + 0.1:
                         blocked = True
                 hold = self.crowd.holds_door(eid, fid)
             car.step(dt_s, self.t_s, blocked, hold)

@@ -84,7 +84,8 @@ class BarometerSim:
     rate_hz: float = 20.0
     noise_pa: float = 4.0
     p0_pa: float = 101325.0
-    walk_pa_per_sqrt_s: float = 0.7  # weather random walk: ~200 Pa std over a day
+    weather_rate_std_pa_per_h: float = 16.0  # weather tendency (std); ~200 Pa std drift over a day
+    weather_rate_tau_h: float = 3.0  # correlation time of the tendency
     daily_amplitude_pa: float = 120.0  # daily cycle
     door_transient_pa: float = 6.0  # pressure pulse when a nearby door opens or closes
     door_transient_s: float = 1.0  # its decay time constant

@@ -1,0 +1,128 @@
+"""World: kinematics, collisions, doors seen by the lidar, riding the car to another floor, truth."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from services.hw_bridge.core_robot import integrate_unicycle, limit
+from services.hw_bridge.core_world import World
+from services.hw_bridge.sim_config import SimConfigError
+
+DT = 0.02
+
+
+def test_unicycle_straight_and_full_circle():
+    assert integrate_unicycle(0, 0, 0, 1.0, 0.0, 2.0) == pytest.approx((2.0, 0.0, 0.0))
+    x, y, yaw = 0.0, 0.0, 0.0
+    for _ in range(1000):  # one full circle of radius 0.5 m in 1000 steps
+        x, y, yaw = integrate_unicycle(x, y, yaw, 0.5 * 2 * math.pi / 10, 2 * math.pi / 10, 0.01)
+    assert (x, y) == pytest.approx((0.0, 0.0), abs=1e-9)
+    x, y, yaw = integrate_unicycle(0, 0, 0, math.pi / 2, math.pi / 2, 1.0)  # quarter circle, r = 1
+    assert (x, y, yaw) == pytest.approx((1.0, 1.0, math.pi / 2))
+
+
+def test_velocity_and_acceleration_limits():
+    assert limit(5.0, 0.0, 1.0, 1.0, 0.02) == pytest.approx(0.02)
+    v = 0.0
+    for _ in range(200):
+        v = limit(5.0, v, 1.0, 1.0, 0.02)
+    assert v == pytest.approx(1.0)
+
+
+def test_robot_accelerates_moves_and_stops_at_a_wall(tiny_building):
+    b, s = tiny_building
+    w = World.from_files(b, s)
+    st = w.robot_state("r1")
+    st.x, st.y, st.yaw = 3.0, 3.0, math.pi  # facing the west wall at x = 0.5
+    w.set_cmd_vel("r1", 0.5, 0.0)
+    w.step(DT)
+    assert st.v == pytest.approx(0.02)  # 1 m/s^2 limit
+    for _ in range(600):
+        w.step(DT)
+    truth = w.truth_robot("r1")
+    assert truth.collision_count == 1 and truth.collisions[0].what == "wall"
+    assert st.v == 0.0
+    assert 0.5 + 0.3 - 0.03 < st.x < 0.5 + 0.3 + 0.03  # footprint half-length 0.3 m from the wall
+    odom = w.odometry("r1")
+    assert odom.pose.x == pytest.approx(3.0 - st.x, rel=0.1)  # odom frame: start pose, forward = +x, a few % slip
+    w.set_cmd_vel("r1", -0.3, 0.0)  # backing away is allowed
+    for _ in range(50):
+        w.step(DT)
+    assert st.x > 0.85 and w.truth_robot("r1").collision_count == 1
+
+
+def test_lidar_sees_closed_door_as_wall_and_open_door_as_gap(tiny_building):
+    b, s = tiny_building
+    w = World.from_files(b, s)
+    st = w.robot_state("r1")  # at 1:hall (9.1, 8.0) facing +y, the door line at y = 9.9
+    centre = len(w.lidar.rel_angles) // 2
+    lidar_y = st.y + 0.2  # laser mounted 0.2 m ahead
+    r_closed = w.scan("r1").ranges[centre]
+    assert r_closed == pytest.approx(9.9 - lidar_y, abs=0.01)
+    w.press_hall("lift", "1", +1)
+    for _ in range(int(4.0 / DT)):
+        w.step(DT)
+    assert w.truth_elevator("lift").door_opening == 1.0
+    r_open = w.scan("r1").ranges[centre]
+    assert r_open == pytest.approx(9.9 + 1.8 - lidar_y, abs=0.03)  # through the door to the car's back wall
+    assert len(w.door_segments("1")) == 0 and len(w.door_segments("2")) == 2  # floor 2's door stays shut
+
+
+def test_robot_rides_the_car_to_another_floor(tiny_building):
+    b, s = tiny_building
+    w = World.from_files(b, s)
+    st = w.robot_state("r1")
+    w.press_hall("lift", "1", +1)
+    for _ in range(int(4.0 / DT)):
+        w.step(DT)
+    # drive in: about 2.9 m forward, into the middle of the car
+    w.set_cmd_vel("r1", 0.4, 0.0)
+    for _ in range(int(7.5 / DT)):
+        w.step(DT)
+    w.set_cmd_vel("r1", 0.0, 0.0)
+    for _ in range(50):  # brake to a stop
+        w.step(DT)
+    assert st.in_elevator == "lift", (st.x, st.y)
+    depth_before = st.y - 9.9
+    p_before = np.mean([w.pressure("r1").pressure_pa for _ in range(40)])
+    w.press_car("lift", "2")
+    saw_riding = False
+    for _ in range(int(40 / DT)):
+        w.step(DT)
+        saw_riding |= w.truth_robot("r1").floor_id == ""
+    t = w.truth_robot("r1")
+    assert saw_riding and t.floor_id == "2" and t.in_elevator == "lift", (t, w.truth_elevator("lift"))
+    # same pose relative to the car: floor 2's door is 1 m further -x in its own frame
+    assert st.x == pytest.approx(9.1 - 1.0, abs=0.05) and st.y - 9.9 == pytest.approx(depth_before, abs=1e-6)
+    for _ in range(int(8 / DT)):  # let the door's pressure pulse decay
+        w.step(DT)
+    p_after = np.mean([w.pressure("r1").pressure_pa for _ in range(40)])
+    assert p_before - p_after == pytest.approx(47.1, abs=4.0)
+
+
+def test_bad_start_is_a_clear_error(tiny_building):
+    b, s = tiny_building
+    w = World.from_files(b, s)
+    with pytest.raises(SimConfigError, match="unknown floor"):
+        w.add_robot("r2", "9:hall")
+    with pytest.raises(SimConfigError, match="neither a location"):
+        w.add_robot("r2", "1:nowhere")
+    with pytest.raises(KeyError, match="no robot"):
+        w.scan("nobody")
+
+
+def test_gdc_world_scan_and_people(gdc_building):
+    w = World.from_files(gdc_building, None, seed=2)
+    assert set(w.floors) == {"2", "3"} and set(w.cars) == {"east", "south", "west"}
+    assert len(w.door_segments("3")) == 6  # three closed doors of two panels
+    for _ in range(200):
+        w.step(DT)
+    scan = w.scan("r1")
+    assert scan.ranges.shape == (1081,) and np.isfinite(scan.ranges).mean() > 0.8
+    people = w.truth_people().people
+    assert len(people) == 8 and all(p.floor_id in ("2", "3", "") for p in people)
+    moved = [p for p in people if math.hypot(p.vx, p.vy) > 0.1]
+    assert moved, "nobody walks"
