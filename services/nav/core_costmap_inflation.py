@@ -22,7 +22,7 @@ from services.nav.core_costmap import INSCRIBED, LETHAL, NO_INFORMATION, Bounds,
 
 def inflation_cost(distance_m: np.ndarray, inscribed_radius_m: float, inflation_radius_m: float, cost_scaling_factor: float) -> np.ndarray:
     """Nav2's ``computeCost``: uint8 cost of a cell ``distance_m`` from the nearest lethal cell."""
-    d = np.asarray(distance_m, float)
+    d = np.asarray(distance_m, float) - 1e-9  # cell distances are multiples of the resolution: 3 * 0.1 must count as 0.3
     cost = np.where(d <= inflation_radius_m, 252.0 * np.exp(-cost_scaling_factor * (d - inscribed_radius_m)), 0.0)
     cost = np.where(d <= inscribed_radius_m, INSCRIBED, cost)
     cost = np.where(d <= 0.0, LETHAL, cost)

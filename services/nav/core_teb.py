@@ -119,6 +119,7 @@ class TimedElasticBand:
         self.cfg = cfg
         self.poses: np.ndarray | None = None
         self.dts: np.ndarray | None = None
+        self.last_problem = None
 
     def reset(self) -> None:
         self.poses = None
@@ -271,7 +272,9 @@ class TimedElasticBand:
         lo = np.concatenate([np.full(3 * m, -np.inf), np.full(n - 1, 0.02)])
         hi = np.concatenate([np.full(3 * m, np.inf), np.full(n - 1, 2.0)])
         z0 = np.clip(z0, lo + 1e-9, hi - 1e-9)
-        sol = least_squares(residuals, z0, jac_sparsity=self._sparsity(n, len(ppl)), bounds=(lo, hi), method="trf",
+        sparsity = self._sparsity(n, len(ppl))
+        self.last_problem = (residuals, z0, sparsity)  # for inspection (tests check the sparsity against the true Jacobian)
+        sol = least_squares(residuals, z0, jac_sparsity=sparsity, bounds=(lo, hi), method="trf",
                             max_nfev=c.max_iterations, x_scale=1.0, xtol=1e-4, ftol=1e-4, tr_options={"maxiter": self.cfg.lsmr_maxiter})
         Q, T = unpack(sol.x)
         Q[:, 2] = wrap_angle(Q[:, 2])

@@ -49,6 +49,7 @@ class NavNode:
         self._map: OccupancyGrid | None = None
         self._last = {"pose": -1e18, "status": -1e18, "idle_cmd": -1e18}
         self._last_state = ""
+        self._was_active = False
         n = self.node
         n.subscribe(keys.scan(robot), LaserScan, lambda k, m: self._store("_scan", m))
         n.subscribe(keys.robot_map(robot), OccupancyGrid, lambda k, m: self._store("_map", m))
@@ -130,7 +131,9 @@ class NavNode:
             now = self.clock.now_ns()
             res = self.ctrl.step(now)
             active = self.ctrl.state in ("active", "recovering")
-            if active or (now - self._last["idle_cmd"]) / 1e9 >= 0.5:
+            stopped = self._was_active and not active  # the goal just ended: stop at once
+            self._was_active = active
+            if active or stopped or (now - self._last["idle_cmd"]) / 1e9 >= 0.5:
                 self.node.publish(keys.cmd_vel(self.robot), Twist(header=self._header("base"), linear_mps=res.v_mps, angular_rps=res.w_rps))
                 self._last["idle_cmd"] = now
             if res.path_changed:

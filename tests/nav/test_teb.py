@@ -1,0 +1,107 @@
+"""Timed elastic band: the declared sparsity holds every non-zero of the true Jacobian; in closed
+loop the commands respect the velocity and acceleration limits, the robot keeps its distance from
+obstacles and more from people, and reaches the local goal."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from services.nav.core_teb import DistanceField, TebConfig, TimedElasticBand, limit_command, scaled
+
+RES = 0.05
+ORIGIN = (-1.0, -3.0)
+
+
+def field_with(points_xy=()) -> DistanceField:
+    obs = np.zeros((120, 160), bool)
+    for x, y in points_xy:
+        obs[int((y - ORIGIN[1]) / RES), int((x - ORIGIN[0]) / RES)] = True
+    return DistanceField.from_mask(obs, RES, ORIGIN)
+
+
+def drive(cfg: TebConfig, field: DistanceField, people=np.zeros((0, 4)), steps: int = 70, dt: float = 0.1, goal=(4.0, 0.0, 0.0)):
+    teb = TimedElasticBand(cfg)
+    path = np.column_stack([np.linspace(0, goal[0], 41), np.zeros(41)])
+    pose = np.array([0.0, 0.0, 0.0])
+    v = w = 0.0
+    log = []
+    ppl = np.array(people, float).reshape(-1, 4)
+    for k in range(steps):
+        now_people = ppl.copy()
+        now_people[:, :2] += ppl[:, 2:] * k * dt
+        r = teb.step(pose, (v, w), goal, path, field, now_people)
+        v_new, w_new = limit_command(r.v_mps, r.w_rps, v, w, cfg, dt)
+        log.append((pose.copy(), v_new, w_new, r))
+        v, w = v_new, w_new
+        pose = pose + np.array([v * math.cos(pose[2] + w * dt / 2) * dt, v * math.sin(pose[2] + w * dt / 2) * dt, w * dt])
+        if math.hypot(pose[0] - goal[0], pose[1] - goal[1]) < 0.3:
+            break
+    return log, pose
+
+
+def test_sparsity_covers_the_true_jacobian():
+    teb = TimedElasticBand(TebConfig())
+    teb.step((0.0, 0.0, 0.1), (0.2, 0.0), (2.5, 0.3, 0.0), np.array([[0.0, 0.0], [1.2, 0.1], [2.5, 0.3]]),
+             field_with([(1.2, 0.4), (1.3, 0.4)]), np.array([[1.5, -0.6, 0.0, 0.3], [2.0, 1.0, -0.2, 0.0]]))
+    fun, z0, sparsity = teb.last_problem
+    z = z0 + np.random.default_rng(0).normal(0, 0.05, z0.size)
+    z[-(len(teb.dts)):] = np.abs(z[-(len(teb.dts)):]) + 0.1
+    f0 = fun(z)
+    pattern = sparsity.toarray() > 0
+    assert pattern.shape == (f0.size, z.size)
+    for j in range(z.size):
+        dz = np.zeros_like(z)
+        dz[j] = 1e-6
+        col = np.abs(fun(z + dz) - f0) > 1e-12
+        assert not (col & ~pattern[:, j]).any(), f"variable {j} changes residuals outside the declared sparsity"
+    assert pattern.mean() < 0.2  # and it is sparse
+
+
+def test_free_space_commands_within_limits_and_goal_reached():
+    cfg = TebConfig(v_max_mps=0.5, w_max_rps=0.8, acc_lim_mps2=0.5, acc_lim_w_rps2=1.5)
+    log, pose = drive(cfg, field_with(), steps=130)
+    vs = np.array([e[1] for e in log])
+    ws = np.array([e[2] for e in log])
+    assert math.hypot(pose[0] - 4.0, pose[1]) < 0.35
+    assert vs.max() <= 0.5 + 1e-9 and vs.min() >= -cfg.v_back_max_mps - 1e-9 and np.abs(ws).max() <= 0.8 + 1e-9
+    assert np.abs(np.diff(np.concatenate([[0.0], vs]))).max() <= 0.5 * 0.1 + 1e-9
+    assert np.abs(np.diff(np.concatenate([[0.0], ws]))).max() <= 1.5 * 0.1 + 1e-9
+    assert vs.max() > 0.4  # and it does drive at speed
+    band = log[5][3]
+    assert (band.dts > 0).all() and len(band.poses) == len(band.dts) + 1
+
+
+def test_keeps_distance_from_an_obstacle_beside_the_path():
+    cfg = TebConfig(min_obstacle_dist_m=0.45, inflation_dist_m=0.6)
+    pillar = [(2.0 + dx, 0.25 + dy) for dx in (0.0, 0.05) for dy in (0.0, 0.05)]
+    log, pose = drive(cfg, field_with(pillar), steps=130)
+    d = min(math.hypot(p[0] - 2.02, p[1] - 0.27) for p, *_ in log)
+    assert d >= 0.35  # robot radius 0.25 plus margin; the straight path passes 0.25 m from it
+    assert pose[0] > 3.5
+
+
+def test_keeps_more_distance_from_a_person_than_from_an_obstacle():
+    cfg = TebConfig(min_obstacle_dist_m=0.45, min_people_dist_m=1.0, w_people=60.0)
+    log_p, _ = drive(cfg, field_with(), people=[[2.0, 0.3, 0.0, 0.0]], steps=130)
+    log_o, _ = drive(cfg, field_with([(2.0, 0.3)]), steps=130)
+    d_person = min(math.hypot(p[0] - 2.0, p[1] - 0.3) for p, *_ in log_p)
+    d_obstacle = min(math.hypot(p[0] - 2.0, p[1] - 0.3) for p, *_ in log_o)
+    assert d_person > d_obstacle + 0.15
+    assert d_person >= 0.75
+
+
+def test_infeasible_when_the_band_runs_into_a_wall():
+    wall = [(0.45, y) for y in np.arange(-2.9, 2.9, 0.05)]  # within the checked first poses
+    teb = TimedElasticBand(TebConfig())
+    r = teb.step((0.0, 0.0, 0.0), (0.0, 0.0), (2.0, 0.0, 0.0), np.array([[0.0, 0.0], [2.0, 0.0]]), field_with(wall), np.zeros((0, 4)), robot_radius_m=0.25)
+    assert not r.feasible and r.min_obstacle_m < 0.25
+
+
+def test_limit_command_and_scaling():
+    cfg = TebConfig(v_max_mps=0.6, acc_lim_mps2=0.5)
+    assert limit_command(1.0, 0.0, 0.0, 0.0, cfg, 0.1) == pytest.approx((0.05, 0.0))
+    assert limit_command(1.0, 0.0, 0.58, 0.0, cfg, 0.1)[0] == pytest.approx(0.6)
+    assert scaled(cfg, 0.5).v_max_mps == pytest.approx(0.3)
