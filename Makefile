@@ -25,7 +25,7 @@ test-all: $(STAMP)
 	$(BIN)/python -m pytest
 
 demo: $(STAMP)
-	$(BIN)/liftnav demo-traffic
+	$(BIN)/liftnav demo
 
 lint: $(STAMP)
 	$(BIN)/ruff check shared services tests

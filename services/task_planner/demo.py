@@ -1,0 +1,203 @@
+"""``liftnav demo``: the whole system on a simulated building, one mission, one report.
+
+Generates the default 10-floor office building (or takes ``--building``), writes a sim file
+and a deployment, starts router, recorder, hw_bridge sim, map_mux, elevator_monitor,
+people_tracker, nav and task_planner under supervisord, waits until every service is live
+and the robot is localised, sends the mission (default 3:office_301 -> 9:office_905, as the
+paper's experiment from floor 3 to 9), follows it, writes the MCAP log and one PNG per visited
+floor, prints the report and shuts everything down.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import socket
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+from shared import keys
+from shared.building import BuildingError, load_building
+from shared.bus import BusError, ZenohBus
+from shared.cli import CliError
+from shared.codec import DecodeError, decode
+from shared.msgs import PoseEstimate
+
+REPO = Path(__file__).resolve().parents[2]
+SERVICES = ("recorder", "hw_bridge", "map_mux", "elevator_monitor", "people_tracker", "nav", "task_planner")
+DEFAULT_START, DEFAULT_TO = "3:office_301", "9:office_905"
+
+
+def register(cli) -> None:
+    p = cli.command("demo", "run the whole system on a simulated building: one elevator mission, a JSON report", _demo)
+    p.add_argument("--building", help="building.yaml (default: generate the 10-floor office building)")
+    p.add_argument("--start", help=f"robot start FLOOR:LOCATION (default {DEFAULT_START} on the generated building)")
+    p.add_argument("--to", help=f"mission target FLOOR:LOCATION (default {DEFAULT_TO} on the generated building)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the building generator and the simulator (default 1)")
+    p.add_argument("--people", type=int, default=4, help="people per floor (default 4)")
+    p.add_argument("--out", default="runs/demo", help="output folder: log, PNGs, report.json (default runs/demo)")
+    p.add_argument("--timeout-s", type=float, default=420.0, help="cancel the mission after this long (default 420)")
+    p.add_argument("--no-camera", action="store_true", help="people tracking from the lidar only (saves CPU)")
+    p.add_argument("--json", action="store_true", help="print the report as one JSON line")
+
+
+def _say(msg: str) -> None:
+    print(f"[demo] {msg}", file=sys.stderr, flush=True)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def prepare(args: argparse.Namespace, out: Path) -> tuple[Path, str, str]:
+    """Building file, start and target of the run (generating the building if none is given)."""
+    if args.building:
+        if not (args.start and args.to):
+            raise CliError("with --building, give --start FLOOR:LOCATION and --to FLOOR:LOCATION")
+        path = Path(args.building).resolve()
+    else:
+        from services.hw_bridge.generator import generate_building
+
+        _say(f"generating the 10-floor office building (seed {args.seed}) in {out / 'building'}")
+        path = generate_building(out / "building", floors=10, seed=args.seed)
+    try:
+        b = load_building(path)
+    except BuildingError as exc:
+        raise CliError(f"bad building file {path}: {str(exc).splitlines()[0]}") from None
+    start, to = args.start or DEFAULT_START, args.to or DEFAULT_TO
+    for what, spec in (("--start", start), ("--to", to)):
+        floor, _, loc = spec.partition(":")
+        if floor not in b.floors:
+            raise CliError(f"{what} {spec}: unknown floor {floor!r}; floors: {', '.join(b.floor_ids_by_level())}")
+        if loc not in b.floors[floor].locations:
+            raise CliError(f"{what} {spec}: unknown location {loc!r} on floor {floor}")
+    return path, start, to
+
+
+def write_deployment(out: Path, building: Path, start: str, seed: int, people: int, camera: bool) -> Path:
+    sim = yaml.safe_load((REPO / "deploy" / "sim" / "default.yaml").read_text())
+    sim["seed"] = seed
+    sim["robot"]["start"] = start
+    sim["people"]["per_floor"] = people
+    sim["camera"]["enabled"] = camera
+    (out / "sim.yaml").write_text(yaml.safe_dump(sim, sort_keys=False))
+    start_floor = start.split(":")[0]
+    programs = [
+        {"name": "router", "command": "{liftnav} router --config deploy/zenoh/router.json5 --endpoint {endpoint}", "priority": 10},
+        {"service": "recorder", "per_robot": False, "args": ["--output-dir", str(out / "log")], "priority": 20},
+        {"service": "hw_bridge", "needs_building": True, "args": ["--sim", str(out / "sim.yaml"), "--seed", str(seed)], "priority": 30},
+        {"service": "map_mux", "needs_building": True, "per_robot": False, "priority": 40},
+        {"service": "elevator_monitor", "needs_building": True, "args": ["--initial-floor", start_floor], "priority": 50},
+        {"service": "people_tracker", "needs_building": True, "args": [] if camera else ["--no-camera"], "priority": 50},
+        {"service": "nav", "needs_building": True, "args": ["--initial-pose", start], "priority": 60},
+        {"service": "task_planner", "needs_building": True, "priority": 70},
+    ]
+    dep = {"name": "demo", "root": str(REPO), "endpoint": f"tcp/127.0.0.1:{_free_port()}", "building": str(building),
+           "robots": ["r1"], "use_sim_time": True, "programs": programs}
+    path = out / "deployment.yaml"
+    path.write_text(yaml.safe_dump(dep, sort_keys=False))
+    return path
+
+
+def wait_ready(bus: ZenohBus, robot: str, timeout_s: float) -> None:
+    """Every service holds its liveliness token and nav publishes a pose estimate."""
+    poses: list[PoseEstimate] = []
+
+    def on_pose(key: str, payload: bytes) -> None:
+        try:
+            poses.append(decode(payload, PoseEstimate, key))
+        except DecodeError:
+            pass
+
+    sub = bus.subscribe(keys.nav_pose(robot), on_pose)
+    end, said = time.monotonic() + timeout_s, ""
+    try:
+        while time.monotonic() < end:
+            alive = {k.split("/")[2] for k in bus.alive(keys.alive_all())}
+            missing = [s for s in SERVICES if s not in alive]
+            msg = f"waiting for {', '.join(missing)}" if missing else ("waiting for a pose estimate" if not poses else "")
+            if not msg:
+                return
+            if msg != said:
+                _say(msg)
+                said = msg
+            time.sleep(0.5)
+    finally:
+        sub.close()
+    raise CliError(f"services not ready after {timeout_s:.0f} s ({said}); see the logs under the run folder")
+
+
+def _demo(args: argparse.Namespace) -> int:
+    report = run_demo(args)
+    print(json.dumps(report) if args.json else json.dumps(report, indent=2))
+    return 0 if report.get("success") else 1
+
+
+def run_demo(args: argparse.Namespace) -> dict:
+    from shared.deploy import DeployError, down, load_deployment, program_states, up
+    from services.task_planner.demo_report import TruthCollector, draw_floors
+    from services.task_planner.mission import MissionError, run_mission
+
+    t0 = time.monotonic()
+    out = Path(args.out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    building_path, start, to = prepare(args, out)
+    building = load_building(building_path)
+    dep_path = write_deployment(out, building_path, start, args.seed, args.people, not args.no_camera)
+    try:
+        d = load_deployment(dep_path, run_dir=out / "run")
+    except DeployError as exc:
+        raise CliError(str(exc)) from None
+    if program_states(d) is not None:
+        down(d)
+    _say(f"starting {len(d.programs)} programs under supervisord (router {d.endpoint}); logs in {d.run_dir / 'logs'}")
+    states = up(d, wait_s=60)
+    not_running = [n for n, (s, _) in states.items() if s != "RUNNING"]
+    report: dict = {"success": False, "building": str(building_path), "start": start, "to": to, "seed": args.seed}
+    try:
+        if not_running:
+            raise CliError(f"programs not running: {', '.join(not_running)}; see {d.run_dir / 'logs'}")
+        try:
+            bus = ZenohBus.connect(d.endpoint, wait_s=30, name="demo")
+        except BusError as exc:
+            raise CliError(str(exc)) from None
+        collector = TruthCollector(bus, "r1")
+        collector.start()
+        try:
+            wait_ready(bus, "r1", timeout_s=120)
+            _say(f"all services up after {time.monotonic() - t0:.0f} s; mission {start} -> {to}")
+            collector.measuring = True
+            try:
+                mission = run_mission(bus, "r1", to, args.timeout_s, goal_id=f"demo-{args.seed}")
+            except MissionError as exc:
+                raise CliError(str(exc)) from None
+            time.sleep(1.0)  # last truth and health samples
+            collector.measuring = False
+            floor, _, loc = to.partition(":")
+            report.update(mission)
+            report.update({
+                "min_person_distance_m": round(collector.min_dist_outside_car, 3) if collector.min_dist_outside_car < 1e9 else None,
+                "min_person_distance_any_m": round(collector.min_dist_any, 3) if collector.min_dist_any < 1e9 else None,
+                "collisions": collector.collisions,
+                "collision_with": collector.collision_what,
+                "final_error_m": collector.final_error_m(building, floor, loc),
+                "cpu_by_service": collector.cpu_by_service(),
+            })
+            report["cpu_total"] = round(sum(report["cpu_by_service"].values()), 3)
+            report["success"] = bool(mission["success"]) and report["collisions"] == 0
+            report["pngs"] = draw_floors(building, collector, out / "floors", f"{building.name} {start} -> {to}")
+        finally:
+            collector.close()
+            bus.close()
+    finally:
+        _say("shutting down")
+        down(d)
+    report["log"] = [str(p) for p in sorted((out / "log").glob("*.mcap"))]
+    report["wall_s"] = round(time.monotonic() - t0, 1)
+    (out / "report.json").write_text(json.dumps(report, indent=2))
+    return report
