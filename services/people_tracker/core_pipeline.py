@@ -70,6 +70,22 @@ def grid_wall_test(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float
     return in_wall
 
 
+def door_zone_test(doors: list[tuple[tuple[float, float], tuple[float, float]]], margin_m: float) -> Callable[[np.ndarray], np.ndarray]:
+    """True within ``margin_m`` of any door line segment (left corner to right corner, jambs included)."""
+    segs = np.array(doors, float).reshape(-1, 2, 2)
+
+    def near(xy: np.ndarray) -> np.ndarray:
+        if len(segs) == 0:
+            return np.zeros(len(xy), bool)
+        a, b = segs[:, 0][None], segs[:, 1][None]
+        ab = b - a
+        t = np.clip(np.sum((xy[:, None] - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-12), 0, 1)
+        proj = a + t[..., None] * ab
+        return np.min(np.hypot(*(xy[:, None] - proj).transpose(2, 0, 1)), axis=1) < margin_m
+
+    return near
+
+
 class PoseBuffer:
     """Recent robot poses (map frame) by stamp; linear interpolation between neighbours."""
 
@@ -138,6 +154,7 @@ class PeoplePipeline:
                 self.on_map(grid)
             else:
                 self._building_map()
+            self._door_zones()
         self.poses.add(msg.header.stamp_ns, SE2(*msg.pose.as_tuple()))
 
     def on_map(self, msg: OccupancyGrid) -> None:
@@ -156,6 +173,14 @@ class PeoplePipeline:
         m = self.building.load_map(self.floor_id)
         self.tracker.set_static_map(grid_wall_test(m.grid, m.resolution_m, (m.origin[0], m.origin[1]), self.cfg.wall_occupied_threshold, self.cfg.wall_margin_m, self.cfg.wall_unknown_is_wall))
         self.map_source = "building"
+
+    def _door_zones(self) -> None:
+        b = self.building
+        if b is None or self.cfg.door_no_birth_m <= 0:
+            self.tracker.set_no_birth(None)
+            return
+        doors = [(e.stops[self.floor_id].left, e.stops[self.floor_id].right) for e in b.elevators.values() if self.floor_id in e.stops]
+        self.tracker.set_no_birth(door_zone_test(doors, self.cfg.door_no_birth_m) if doors else None)
 
     def on_door(self, msg: DoorState) -> None:
         self.door = msg

@@ -12,6 +12,8 @@ environments": detection, fusion, tracking, filtering).
   Mahalanobis distance against a chi-square bound, GNN assignment
   (``scipy.optimize.linear_sum_assignment``) on the negative log-likelihood, tentative tracks
   confirmed after ``confirm_hits`` hits, deleted when unseen for too long or too uncertain.
+  No track is born within ``birth_exclusion_m`` of another, and of two tracks that stay closer
+  than ``merge_m`` (two detections of one person: a lone leg and a leg pair) the younger goes.
   A measurement older than the filter (camera frames come late) is applied with the track's
   motion over the lag compensated and its noise inflated accordingly.
 """
@@ -55,6 +57,9 @@ class TrackerParams:
     fuse_gate_chi2: float = 9.2
     max_speed_mps: float = 2.5  # velocities are clipped to this (people walk)
     hit_gain: float = 0.5  # confidence += gain * det_conf * (1 - confidence) on a hit
+    birth_exclusion_m: float = 0.45  # no new track this close to an existing one (bodies do not overlap)
+    merge_m: float = 0.3  # two tracks closer than this for merge_s are one person: the younger goes
+    merge_s: float = 0.5
     miss_decay_per_s: float = 0.6  # confidence *= this ** (seconds unseen inside sensor coverage)
 
 
@@ -68,6 +73,7 @@ class TrackState:
     confirmed: bool = False
     confidence: float = 0.0
     sensors_seen: dict[str, int] = field(default_factory=dict)  # sensor -> last stamp
+    close_since_ns: int | None = None  # since when another track is within merge_m
 
 
 def cv_matrices(dt_s: float, accel_noise_mps2: float) -> tuple[np.ndarray, np.ndarray]:
@@ -116,6 +122,7 @@ class PeopleTracker:
                  in_wall: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self.p = params or TrackerParams()
         self.in_wall = in_wall
+        self.no_birth: Callable[[np.ndarray], np.ndarray] | None = None
         self.tracks: list[TrackState] = []
         self.t_ns: int | None = None
         self._last_update_ns: int | None = None
@@ -126,6 +133,12 @@ class PeopleTracker:
     def set_static_map(self, in_wall: Callable[[np.ndarray], np.ndarray] | None) -> None:
         """``in_wall(xy (N, 2)) -> bool (N,)``: True where a point is inside a wall."""
         self.in_wall = in_wall
+
+    def set_no_birth(self, no_birth: Callable[[np.ndarray], np.ndarray] | None) -> None:
+        """``no_birth(xy (N, 2)) -> bool (N,)``: where detections may feed tracks but never start one
+        (elevator door lines: panel edges and jambs look like legs; people crossing there are
+        already tracked from either side)."""
+        self.no_birth = no_birth
 
     def reset(self) -> None:
         """Forget every track (e.g. the robot changed floors)."""
@@ -177,9 +190,14 @@ class PeopleTracker:
                 if v:
                     t.confidence *= self.p.miss_decay_per_s ** step_s
         used = set(matched_d)
-        for k, d in enumerate(dets):
-            if k not in used and d.confidence >= self.p.birth_min_confidence and lag_s == 0.0:
+        cand = [d for k, d in enumerate(dets) if k not in used and d.confidence >= self.p.birth_min_confidence and lag_s == 0.0]
+        if cand and self.no_birth is not None:
+            banned = self.no_birth(np.array([[d.x, d.y] for d in cand]))
+            cand = [d for d, b in zip(cand, banned, strict=True) if not b]
+        for d in cand:
+            if not self._near_track(d):
                 self._birth(d, now)
+        self._merge(now)
         self._prune(now)
         return self.confirmed()
 
@@ -241,6 +259,35 @@ class PeopleTracker:
                        self.p.hit_gain * d.confidence, {s: d.stamp_ns for s in d.sensors})
         self._next_id += 1
         self.tracks.append(t)
+
+    def _near_track(self, d: Detection) -> bool:
+        return any(math.hypot(t.kf.x[0] - d.x, t.kf.x[1] - d.y) < self.p.birth_exclusion_m for t in self.tracks)
+
+    def _merge(self, now_ns: int) -> None:
+        """Delete the younger of two tracks that have stayed within ``merge_m`` for ``merge_s``."""
+        n = len(self.tracks)
+        if n < 2:
+            return
+        xy = np.array([t.kf.x[:2] for t in self.tracks])
+        d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+        drop: set[int] = set()
+        for i in range(n):
+            ti = self.tracks[i]
+            close = False
+            for j in range(n):
+                if j != i and d[i, j] < self.p.merge_m:
+                    close = True
+                    tj = self.tracks[j]
+                    if j not in drop and (tj.born_ns, -tj.hits) < (ti.born_ns, -ti.hits):  # tj older: ti is the duplicate
+                        if ti.close_since_ns is not None and (now_ns - ti.close_since_ns) * 1e-9 >= self.p.merge_s:
+                            drop.add(i)
+            if close:
+                if ti.close_since_ns is None:
+                    ti.close_since_ns = now_ns
+            else:
+                ti.close_since_ns = None
+        if drop:
+            self.tracks = [t for k, t in enumerate(self.tracks) if k not in drop]
 
     def _prune(self, now_ns: int) -> None:
         keep = []

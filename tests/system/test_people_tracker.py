@@ -1,0 +1,76 @@
+"""people_tracker as a real process over a real router: scans and poses in, PeopleTracks out,
+Health and liveliness, a clean SIGTERM, and one-line errors for a bad config or missing model."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from shared import keys
+from shared.bus import ZenohBus
+from shared.codec import decode
+from shared.msgs import Health, PeopleTracks
+from tests.people_tracker.helpers import pose_msg, scan_msg
+
+pytestmark = pytest.mark.system
+REPO = Path(__file__).resolve().parents[2]
+PARAMS = REPO / "deploy" / "params" / "people_tracker.yaml"
+
+
+def _start(router: str, *extra: str, log: Path) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "services.people_tracker", "--config", str(PARAMS), "--robot", "r1", "--endpoint", router, *extra]
+    return subprocess.Popen(cmd, cwd=REPO, stdout=open(log, "w"), stderr=subprocess.STDOUT, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+
+
+def test_tracks_over_zenoh_and_stops_on_sigterm(router, gdc_building, tmp_path):
+    proc = _start(router, "--no-camera", "--building", str(gdc_building), log=tmp_path / "pt.log")
+    bus = ZenohBus.connect(router, wait_s=10)
+    got: list[PeopleTracks] = []
+    health: list[Health] = []
+    bus.subscribe(keys.people("r1"), lambda k, p: got.append(decode(p, PeopleTracks, k)))
+    bus.subscribe(keys.health("people_tracker", "r1"), lambda k, p: health.append(decode(p, Health, k)))
+    try:
+        end = time.monotonic() + 30
+        while not bus.alive(keys.alive("people_tracker", "r1")):
+            assert proc.poll() is None, (tmp_path / "pt.log").read_text()
+            assert time.monotonic() < end, "no liveliness token"
+            time.sleep(0.2)
+        pose = (0.0, 0.0, 0.0)  # an open spot of GDC floor 2 is not needed: people are 2 m away in free space
+        t0 = time.time_ns()
+        for k in range(30):  # 3 s at 10 Hz: a person walking along +y at 0.5 m/s
+            t = t0 + k * 100_000_000
+            bus.publish(keys.nav_pose("r1"), pose_msg("r1", t, "2", pose))
+            bus.publish(keys.scan("r1"), scan_msg("r1", t, pose, [(2.0, -0.5 + 0.05 * k)]))
+            time.sleep(0.1)
+        time.sleep(0.5)
+        assert len(got) >= 25
+        last = got[-1]
+        assert last.floor_id == "2" and last.header.frame == "2/map"
+        assert any(math.hypot(t.x - 2.0, t.y - 0.95) < 0.3 and t.sensors == ["legs"] for t in last.tracks), last.tracks
+        assert health and health[-1].service == "people_tracker"
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(10) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        bus.close()
+
+
+def test_bad_config_and_missing_model_exit_with_one_line(router, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("gate_chi2: -1\n")
+    r = subprocess.run([sys.executable, "-m", "services.people_tracker", "--config", str(bad), "--robot", "r1", "--endpoint", router],
+                       cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "gate_chi2" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    cfg = tmp_path / "nomodel.yaml"
+    cfg.write_text(f"model_dir: {tmp_path / 'nothing'}\n")
+    r = subprocess.run([sys.executable, "-m", "services.people_tracker", "--config", str(cfg), "--robot", "r1", "--endpoint", router],
+                       cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "make setup" in r.stderr, r.stderr
