@@ -134,3 +134,39 @@ def test_cv_model_matches_constant_velocity():
     np.testing.assert_allclose(Fm @ [1, 2, 3, 4], [2.5, 4.0, 3, 4])
     assert Q.shape == (4, 4) and np.all(np.linalg.eigvalsh(Q) >= -1e-12)
     assert np.isclose(Q[0, 0], 0.5 ** 4 / 4)
+
+
+def test_second_detection_of_same_person_does_not_make_a_second_track():
+    tr = PeopleTracker()
+    for k in range(20):  # a leg pair and a lone leg 0.15 m apart, both every scan
+        t = k * DT_NS
+        tr.update([det(1.0, 1.0, t=t), det(1.15, 1.0, std=0.15, t=t)], t)
+    assert len(tr.tracks) == 1
+
+
+def test_duplicate_tracks_merge_keeping_the_older():
+    tr = PeopleTracker(TrackerParams(birth_exclusion_m=0.0))
+    for k in range(10):
+        tr.update([det(1.0, 1.0, t=k * DT_NS)], k * DT_NS)
+    first = tr.tracks[0].id
+    for k in range(10, 25):  # a second detection 0.2 m away appears every scan for 1.5 s
+        t = k * DT_NS
+        tr.update([det(1.0, 1.0, t=t), det(1.2, 1.0, t=t)], t)
+        assert first in [t.id for t in tr.tracks]
+        assert len(tr.confirmed()) <= 2
+    for k in range(25, 33):  # it stops; the duplicate does not coast on beside the person
+        tr.update([det(1.0, 1.0, t=k * DT_NS)], k * DT_NS)
+    assert [t.id for t in tr.tracks] == [first]
+
+
+def test_no_birth_zone_feeds_but_never_starts_tracks():
+    tr = PeopleTracker()
+    tr.set_no_birth(lambda xy: np.abs(xy[:, 1]) < 0.15)  # a door line along y = 0
+    for k in range(10):
+        tr.update([det(0.0, 0.0, t=k * DT_NS)], k * DT_NS)
+    assert tr.tracks == []
+    for k in range(10, 30):  # someone walks across the line: born before it, tracked across it
+        y = -1.0 + 0.1 * (k - 10)
+        tr.update([det(0.0, y, t=k * DT_NS)], k * DT_NS)
+    (t,) = tr.confirmed()
+    assert abs(t.kf.x[1] - 0.9) < 0.2
