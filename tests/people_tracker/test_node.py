@@ -129,3 +129,35 @@ def test_camera_worker_feeds_tracker():
     (tr,) = out[-1].tracks
     assert math.hypot(tr.x - 4.0, tr.y - 0.5) < 0.25 and tr.sensors == ["camera"]
     node.close()
+
+
+def test_camera_thread_skips_frames_instead_of_queueing():
+    try:
+        check(DEFAULT_DIR)
+    except WeightsError as exc:
+        pytest.skip(str(exc))
+    camera = pytest.importorskip("services.hw_bridge.camera")
+    import time
+
+    g = np.zeros((100, 100), bool)
+    g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = True
+    cam = camera.CameraModel()
+    rgb, depth = camera.render_rgbd(camera.CameraScene(g, 0.05, (-2.5, -2.5)), (0.0, 0.0, 0.0), [], None, cam, np.random.default_rng(0))
+    net = InMemoryBus.Network()
+    bus, probe = InMemoryBus(net), InMemoryBus(net)
+    node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(legs_enabled=False), camera_thread=True)
+    node.start()
+    try:
+        probe.publish(keys.nav_pose(R), pose_msg(R, 0, "2", (0.0, 0.0, 0.0)))
+        n = 30
+        for k in range(n):  # a burst far faster than the detector
+            probe.publish(keys.rgbd(R), rgbd_msg(R, k, rgb, depth, cam.intrinsics()))
+        end = time.monotonic() + 30
+        while node._frame is not None and time.monotonic() < end:
+            time.sleep(0.05)
+        time.sleep(0.5)
+        skipped = node.node.stats.dropped[keys.rgbd(R)]
+        assert node.frames_done >= 1 and skipped >= n // 2
+        assert node.frames_done + skipped == n  # each frame either run or replaced: nothing queued
+    finally:
+        node.close()
