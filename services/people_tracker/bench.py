@@ -7,14 +7,17 @@ camera frame through YOLOv3-tiny; the robot pose given to the pipeline is the tr
 bench measures tracking, not localization). Evaluated at scan rate:
 
 - ``mota``, ``motp_m``, ``id_switches``, ``recall_5m``, ``precision``: CLEAR-MOT on the people
-  within 5 m of the robot that a sensor could see (line of sight through the map and doors),
-  match threshold 0.5 m; tracks on people that are not required (farther, behind walls) are
-  not false positives.
-- ``camera_recall_6m``: raw camera detections vs people within 6 m in the camera's view.
+  within 5 m of the robot in the lidar's view (at least 3 beams reach one of their legs before
+  a wall, door or another person), match threshold 0.5 m; tracks on people that are not
+  required (farther, hidden) are not false positives, and are not required either.
+- ``camera_recall_6m``: raw camera detections vs people within 6 m in the camera's view (3+ of
+  200 column rays reach their body, radius 0.25 m, first).
 - ``legs_recall_8m``: raw leg detections vs people within 8 m in the lidar's view.
 - ``tracker_ms``: median of one tracker update with 20 tracks and 20 detections.
-- ``yolo_ms_320``, ``yolo_ms_416``: median time of one detection (letterbox, network, decoding,
-  NMS) on a simulator frame with ``torch.set_num_threads(2)``.
+- ``yolo_ms_320``, ``yolo_ms_416``: median wall time of one detection (letterbox, network,
+  decoding, NMS) on a simulator frame with ``torch.set_num_threads(2)``; ``yolo_cpu_ms_*`` the
+  CPU time of both threads and ``load_avg_1m`` the machine's load meanwhile (on a shared
+  machine the wall time says more about the neighbours than about the network).
 """
 
 from __future__ import annotations
@@ -66,20 +69,44 @@ def _cfg(args) -> PeopleTrackerConfig:
     return replace(cfg, camera_enabled=False) if args.no_camera else cfg
 
 
-def _visible(world, floor_id: str, origin: tuple[float, float], pts: np.ndarray) -> np.ndarray:
-    """Line of sight from ``origin`` to each point through the map and the doors."""
-    from services.hw_bridge.raycast import cast_segments
+def _first_hits(world, floor_id: str, origin: tuple[float, float], angles: np.ndarray, centers: np.ndarray,
+                radii: np.ndarray, owner: np.ndarray, n_people: int, max_m: float) -> np.ndarray:
+    """Beams (from ``origin`` at ``angles``) whose first hit is each person's circles: counts (n_people,)."""
+    from services.hw_bridge.raycast import cast_circles, cast_segments
 
-    if len(pts) == 0:
-        return np.zeros(0, bool)
-    d = np.hypot(pts[:, 0] - origin[0], pts[:, 1] - origin[1])
-    ang = np.arctan2(pts[:, 1] - origin[1], pts[:, 0] - origin[0])
+    if n_people == 0:
+        return np.zeros(0, np.int64)
     f = world.floors[floor_id]
-    r = f.caster.cast(origin[0], origin[1], ang, 40.0)
+    r_wall = f.caster.cast(origin[0], origin[1], angles, max_m)
     segs = world.door_segments(floor_id)
     if len(segs):
-        r = np.minimum(r, cast_segments(segs, origin[0], origin[1], ang, 40.0))
-    return r >= d - 0.3  # the person's front surface is nearer than the centre
+        r_wall = np.minimum(r_wall, cast_segments(segs, origin[0], origin[1], angles, max_m))
+    r_c, idx = cast_circles(centers, radii, origin[0], origin[1], angles, max_m)
+    hit = (idx >= 0) & (r_c < r_wall)
+    return np.bincount(owner[idx[hit]], minlength=n_people)
+
+
+def _in_view_lidar(world, floor_id: str, origin: tuple[float, float, float], scan, people: list) -> np.ndarray:
+    """A person is in the lidar's view when at least 3 beams reach one of their legs first."""
+    from services.hw_bridge.core_people import legs
+
+    if not people:
+        return np.zeros(0, bool)
+    c = np.vstack([legs(p) for p in people])
+    owner = np.repeat(np.arange(len(people)), 2)
+    rad = np.full(len(c), world.cfg.people.leg_radius_m)
+    angles = scan.angles() + origin[2]
+    return _first_hits(world, floor_id, origin[:2], angles, c, rad, owner, len(people), 12.0) >= 3
+
+
+def _in_view_camera(world, floor_id: str, origin: tuple[float, float, float], half_fov: float, people: list) -> np.ndarray:
+    """A person is in the camera's view when 3+ of 200 column rays reach their body (0.25 m) first."""
+    if not people:
+        return np.zeros(0, bool)
+    c = np.array([[p.x, p.y] for p in people])
+    angles = origin[2] + np.linspace(-half_fov, half_fov, 200)
+    n = _first_hits(world, floor_id, origin[:2], angles, c, np.full(len(c), 0.25), np.arange(len(c)), len(c), 12.0)
+    return n >= 3
 
 
 def _place_people(world, floor_id: str, center: tuple[float, float], radius_m: float, rng: np.random.Generator) -> None:
@@ -136,7 +163,8 @@ def simulate(args, cfg: PeopleTrackerConfig, detector) -> dict:
             fid = st.floor_id
             pose = PoseEstimate(header=Header(world.stamp_ns, f"{fid}/map", ROBOT), floor_id=fid, pose=Pose2D(st.x, st.y, st.yaw), converged=True)
             pipe.on_pose(pose)
-            truth = [(p.id, p.x, p.y) for p in world.crowd.on_floor(fid)]
+            walkers = world.crowd.on_floor(fid)
+            truth = [(p.id, p.x, p.y) for p in walkers]
             txy = np.array([[x, y] for _, x, y in truth]).reshape(-1, 2)
             cam_batch = None
             if detector is not None and world.t_s >= next_cam_t - 1e-9:
@@ -153,7 +181,7 @@ def simulate(args, cfg: PeopleTrackerConfig, detector) -> dict:
             # -- evaluation ------------------------------------------------------------------------
             c, s = math.cos(st.yaw), math.sin(st.yaw)
             lx, ly = st.x + c * lc.mount[0] - s * lc.mount[1], st.y + s * lc.mount[0] + c * lc.mount[1]
-            vis = _visible(world, fid, (lx, ly), txy)
+            vis = _in_view_lidar(world, fid, (lx, ly, st.yaw + lc.mount[2]), scan, walkers)
             d_robot = np.hypot(txy[:, 0] - st.x, txy[:, 1] - st.y) if len(txy) else np.zeros(0)
             need = {pid: (x, y) for (pid, x, y), v, d in zip(truth, vis, d_robot, strict=True) if v and d <= 5.0}
             care = [(x, y) for (pid, x, y) in truth if pid not in need]
@@ -167,7 +195,7 @@ def simulate(args, cfg: PeopleTrackerConfig, detector) -> dict:
                 cm = frame.mount
                 cx_, cy_ = st.x + c * cm.x - s * cm.y, st.y + s * cm.x + c * cm.y
                 cyaw = st.yaw + cm.yaw
-                cvis = _visible(world, fid, (cx_, cy_), txy)
+                cvis = _in_view_camera(world, fid, (cx_, cy_, cyaw), half_fov, walkers)
                 ct = []
                 for (_, x, y), v in zip(truth, cvis, strict=True):
                     dx, dy = x - cx_, y - cy_
@@ -206,16 +234,18 @@ def tracker_ms(reps: int) -> float:
     return round(float(np.median(times)), 3)
 
 
-def yolo_ms(detector, image: np.ndarray, size: int, reps: int) -> float:
+def yolo_ms(detector, image: np.ndarray, size: int, reps: int) -> tuple[float, float]:
+    """Median wall ms and median process CPU ms (both threads) of one detection at ``size``."""
     detector.net.width = detector.net.height = detector.input_size = size
     for _ in range(3):
         detector.detect(image)
-    times = []
+    wall, cpu = [], []
     for _ in range(reps):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         detector.detect(image)
-        times.append((time.perf_counter() - t0) * 1e3)
-    return round(float(np.median(times)), 2)
+        wall.append((time.perf_counter() - t0) * 1e3)
+        cpu.append((time.process_time() - c0) * 1e3)
+    return round(float(np.median(wall)), 2), round(float(np.median(cpu)), 2)
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -243,8 +273,12 @@ def run(args: argparse.Namespace) -> dict:
         frame = world.rgbd(ROBOT)
         img = cv2.cvtColor(cv2.imdecode(np.frombuffer(frame.rgb_jpeg, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
         _log("timing YOLOv3-tiny at 320 and 416 (2 threads)")
-        out["yolo_ms_320"] = yolo_ms(detector, img, 320, args.timing_reps)
-        out["yolo_ms_416"] = yolo_ms(detector, img, 416, args.timing_reps)
+        import os
+
+        load0 = os.getloadavg()[0]
+        out["yolo_ms_320"], out["yolo_cpu_ms_320"] = yolo_ms(detector, img, 320, args.timing_reps)
+        out["yolo_ms_416"], out["yolo_cpu_ms_416"] = yolo_ms(detector, img, 416, args.timing_reps)
+        out["load_avg_1m"] = round((load0 + os.getloadavg()[0]) / 2, 2)  # the machine is shared: context for the timings
     out["targets"] = {
         "mota>=0.8": out["mota"] >= 0.8, "recall_5m>=0.9": out["recall_5m"] >= 0.9, "tracker_ms<=3": out["tracker_ms"] <= 3.0,
         "yolo_ms_416<=120": out.get("yolo_ms_416", float("inf")) <= 120.0,

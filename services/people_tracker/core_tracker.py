@@ -14,6 +14,7 @@ environments": detection, fusion, tracking, filtering).
   confirmed after ``confirm_hits`` hits, deleted when unseen for too long or too uncertain.
   No track is born within ``birth_exclusion_m`` of another, and of two tracks that stay closer
   than ``merge_m`` (two detections of one person: a lone leg and a leg pair) the younger goes.
+  While a track coasts unseen its velocity decays (people stop; a track must not run away).
   A measurement older than the filter (camera frames come late) is applied with the track's
   motion over the lag compensated and its noise inflated accordingly.
 """
@@ -58,8 +59,10 @@ class TrackerParams:
     max_speed_mps: float = 2.5  # velocities are clipped to this (people walk)
     hit_gain: float = 0.5  # confidence += gain * det_conf * (1 - confidence) on a hit
     birth_exclusion_m: float = 0.45  # no new track this close to an existing one (bodies do not overlap)
-    merge_m: float = 0.3  # two tracks closer than this for merge_s are one person: the younger goes
-    merge_s: float = 0.5
+    merge_m: float = 0.4  # two tracks closer than this for merge_s are one person: the younger goes
+    merge_s: float = 1.0
+    coast_damp_after_s: float = 0.4  # unseen this long, the velocity decays ...
+    coast_velocity_tau_s: float = 1.0  # ... with this time constant
     miss_decay_per_s: float = 0.6  # confidence *= this ** (seconds unseen inside sensor coverage)
 
 
@@ -157,9 +160,13 @@ class PeopleTracker:
     def predict(self, stamp_ns: int) -> None:
         """Advance every filter to ``stamp_ns`` (no-op for a stamp in the past)."""
         if self.t_ns is not None and stamp_ns > self.t_ns:
-            Fm, Q = cv_matrices((stamp_ns - self.t_ns) * 1e-9, self.p.accel_noise_mps2)
+            dt = (stamp_ns - self.t_ns) * 1e-9
+            Fm, Q = cv_matrices(dt, self.p.accel_noise_mps2)
+            damp = math.exp(-dt / self.p.coast_velocity_tau_s)
             for t in self.tracks:
                 t.kf.predict(F=Fm, Q=Q)
+                if (stamp_ns - t.last_hit_ns) * 1e-9 > self.p.coast_damp_after_s:
+                    t.kf.x[2:] *= damp  # an unseen person more likely stopped than walked on
         if self.t_ns is None or stamp_ns > self.t_ns:
             self.t_ns = stamp_ns
 
