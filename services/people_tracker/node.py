@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 
 from services.people_tracker.config import PeopleTrackerConfig
 from services.people_tracker.core_camera import YoloDetector, frame_points
@@ -55,6 +56,8 @@ class PeopleTrackerNode:
                 raise WeightsError(f"people_tracker: {exc}") from None
         self._camera_thread = camera_thread and self.detector is not None
         self.frames_done = 0
+        self.camera_ms = 0.0  # moving average of one detection (decode, YOLO, depth)
+        self.scan_ms = 0.0  # moving average of one scan (legs, fusion, tracking, car)
 
     # -- wiring ---------------------------------------------------------------------------------------
     def start(self) -> None:
@@ -101,6 +104,7 @@ class PeopleTrackerNode:
         self._frame_ready.set()
 
     def _on_scan(self, key: str, msg: LaserScan) -> None:
+        t0 = time.perf_counter()
         with self._lock:
             tracks = self.pipe.on_scan(msg)
             if tracks is None:
@@ -108,8 +112,12 @@ class PeopleTrackerNode:
                 return
             car = self.pipe.car(tracks)
             floor = self.pipe.floor_id
-            self.node.stats.set_status("ok" if self.pipe.map_source or not self.cfg.wall_filter else "degraded",
-                                       "" if self.pipe.map_source or not self.cfg.wall_filter else "no static map yet: wall filter off")
+            self.scan_ms = 0.9 * self.scan_ms + 0.1 * (time.perf_counter() - t0) * 1e3 if self.scan_ms else (time.perf_counter() - t0) * 1e3
+            if self.pipe.map_source or not self.cfg.wall_filter:
+                cam = f"camera {self.camera_ms:.0f} ms/frame at {self.cfg.yolo_input_size}, " if self.detector is not None else ""
+                self.node.stats.set_status("ok", f"{cam}{self.scan_ms:.1f} ms/scan, {len(tracks)} tracks")
+            else:
+                self.node.stats.set_status("degraded", "no static map yet: wall filter off")
         out = PeopleTracks(header=Header(msg.header.stamp_ns, f"{floor}/map", self.robot), floor_id=floor, tracks=tracks, car=car)
         self.node.publish(keys.people(self.robot), out)
         self.node.tick()
@@ -122,6 +130,7 @@ class PeopleTrackerNode:
             self._frame_ready.clear()
         if frame is None or self.detector is None:
             return False
+        t0 = time.perf_counter()
         try:
             points, half_fov = frame_points(self.detector, frame, self.cfg.camera_core_fraction, self.cfg.camera_body_offset_m)
         except ValueError as exc:
@@ -129,6 +138,8 @@ class PeopleTrackerNode:
             return False
         with self._lock:
             self.pipe.on_camera(frame.header.stamp_ns, points, SE2(*frame.mount.as_tuple()), half_fov)
+        ms = (time.perf_counter() - t0) * 1e3
+        self.camera_ms = 0.8 * self.camera_ms + 0.2 * ms if self.camera_ms else ms
         self.frames_done += 1
         return True
 

@@ -11,13 +11,14 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from shared import keys
 from shared.bus import ZenohBus
 from shared.codec import decode
 from shared.msgs import Health, PeopleTracks
-from tests.people_tracker.helpers import pose_msg, scan_msg
+from tests.people_tracker.helpers import pose_msg, rgbd_msg, scan_msg
 
 pytestmark = pytest.mark.system
 REPO = Path(__file__).resolve().parents[2]
@@ -30,7 +31,7 @@ def _start(router: str, *extra: str, log: Path) -> subprocess.Popen:
 
 
 def test_tracks_over_zenoh_and_stops_on_sigterm(router, gdc_building, tmp_path):
-    proc = _start(router, "--no-camera", "--building", str(gdc_building), log=tmp_path / "pt.log")
+    proc = _start(router, "--building", str(gdc_building), log=tmp_path / "pt.log")
     bus = ZenohBus.connect(router, wait_s=10)
     got: list[PeopleTracks] = []
     health: list[Health] = []
@@ -44,10 +45,12 @@ def test_tracks_over_zenoh_and_stops_on_sigterm(router, gdc_building, tmp_path):
             time.sleep(0.2)
         pose = (0.0, 0.0, 0.0)  # an open spot of GDC floor 2 is not needed: people are 2 m away in free space
         t0 = time.time_ns()
-        for k in range(30):  # 3 s at 10 Hz: a person walking along +y at 0.5 m/s
+        grey = np.full((240, 320, 3), 128, np.uint8)
+        for k in range(30):  # 3 s at 10 Hz: a person walking along +y at 0.5 m/s; camera frames too
             t = t0 + k * 100_000_000
             bus.publish(keys.nav_pose("r1"), pose_msg("r1", t, "2", pose))
             bus.publish(keys.scan("r1"), scan_msg("r1", t, pose, [(2.0, -0.5 + 0.05 * k)]))
+            bus.publish(keys.rgbd("r1"), rgbd_msg("r1", t, grey, np.zeros((240, 320), np.uint16), (277.0, 277.0, 159.5, 119.5)), drop_ok=True)
             time.sleep(0.1)
         time.sleep(0.5)
         assert len(got) >= 25
@@ -55,6 +58,7 @@ def test_tracks_over_zenoh_and_stops_on_sigterm(router, gdc_building, tmp_path):
         assert last.floor_id == "2" and last.header.frame == "2/map"
         assert any(math.hypot(t.x - 2.0, t.y - 0.95) < 0.3 and t.sensors == ["legs"] for t in last.tracks), last.tracks
         assert health and health[-1].service == "people_tracker"
+        assert "ms/frame" in health[-1].detail and health[-1].msgs_in.get(keys.rgbd("r1"), 0) >= 10, health[-1]
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(10) == 0
     finally:
