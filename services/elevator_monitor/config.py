@@ -42,14 +42,21 @@ class MonitorConfig:
     initial_floor: str = ""
     pressure_per_floor_pa: float | None = None
     calibration_file: str = ""
-    spread_pa: float = 2.0
+    spread_pa: float = 0.6
     noise_pa: float = 3.0
     slope_window_s: float = 2.5
     mean_window_s: float = 1.0
     moving_rate_pa_s: float = 5.0
     stable_rate_pa_s: float = 2.5
     stable_s: float = 0.5
-    max_residual_floors: float = 0.35
+    max_residual_floors: float = 0.5
+    transient_pa: float = 12.0
+    min_posterior: float = 0.999
+    door_settle_s: float = 1.0
+    min_evidence_s: float = 0.5
+    reference_s: float = 3.0
+    baseline_window_s: float = 240.0
+    drift_rate_pa_s: float = 0.03
     max_gap_s: float = 30.0
     door_max_age_s: float = 1.5
     track_tau_s: float = 20.0
@@ -71,7 +78,7 @@ class MonitorConfig:
                 raise ConfigError(f"elevator_monitor config: {name} must be an integer >= 1, got {v!r}")
         if self.gamma_weighting not in ("rays", "width"):
             raise ConfigError(f"elevator_monitor config: gamma_weighting must be 'rays' or 'width', got {self.gamma_weighting!r}")
-        for name in ("min_valid_fraction", "max_occluded_fraction", "max_residual_floors"):
+        for name in ("min_valid_fraction", "max_occluded_fraction", "max_residual_floors", "min_posterior"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not 0 <= v <= 1:
                 raise ConfigError(f"elevator_monitor config: {name} must be in [0, 1], got {v!r}")
@@ -114,18 +121,21 @@ class MonitorConfig:
             max_occluded_fraction=self.max_occluded_fraction, gamma_weighting=self.gamma_weighting,
         )
 
-    def floor_params(self, building_prior_pa: float | None = None) -> FloorParams:
-        """Floor parameters; Pa per floor from the calibration file, this config, the building prior."""
+    def floor_params(self, building_prior_pa: float | None = None, storey_m: float = 4.0) -> FloorParams:
+        """Floor parameters; Pa per floor from the calibration file, this config, the building prior
+        (``storey_m``: the building's nominal storey, which Pa per floor refers to)."""
         ppf, spread = self.pressure_per_floor_pa, self.spread_pa
         if self.calibration_file:
             cal = load_calibration(self.calibration_file)
             ppf, spread = cal["pressure_per_floor_pa"], cal.get("spread_pa", spread)
         ppf = ppf or building_prior_pa or DEFAULT_PRESSURE_PER_FLOOR_PA
         return FloorParams(
-            pressure_per_floor_pa=float(ppf), spread_pa=float(spread), noise_pa=self.noise_pa,
+            pressure_per_floor_pa=float(ppf), storey_m=float(storey_m), spread_pa=float(spread), noise_pa=self.noise_pa,
             slope_window_s=self.slope_window_s, mean_window_s=self.mean_window_s, moving_rate_pa_s=self.moving_rate_pa_s,
             stable_rate_pa_s=self.stable_rate_pa_s, stable_s=self.stable_s,
             max_residual_floors=self.max_residual_floors, max_gap_s=self.max_gap_s,
+            transient_pa=self.transient_pa, min_posterior=self.min_posterior, min_evidence_s=self.min_evidence_s, door_settle_s=self.door_settle_s,
+            reference_s=self.reference_s, baseline_window_s=self.baseline_window_s, drift_rate_pa_s=self.drift_rate_pa_s,
             door_max_age_s=self.door_max_age_s, track_tau_s=self.track_tau_s,
             planner_max_age_s=self.planner_max_age_s, startup_grace_s=self.startup_grace_s, untrusted_phases=self.untrusted_phases,
         )

@@ -4,18 +4,21 @@ Method: a barometer cannot tell the floor from absolute pressure (the day's weat
 hundreds of pascals, about ten floors), but the pressure *difference* over a ride is stable
 (about 48 Pa per 4 m storey, Fig. 8). So the monitor
 
-1. takes a reference pressure p0 where the floor f0 is known: the configured initial floor at
-   start, the task planner's floor (outside a ride), and every stop it confirms itself;
-2. tracks dp = p - p0 while riding and estimates  level = f0 + round(-dp / pressure_per_floor);
-3. confirms a new floor only when the car has stopped (pressure slope below a threshold for a
-   while) *and* the elevator door opens, and only if the level is a floor the elevator serves and
-   dp is close to a whole number of floors;
-4. re-anchors p0 at every confirmed stop, and lets p0 follow slow drift while standing at a
-   confirmed floor, so the day's drift (+-500 Pa/day) never accumulates.
+1. takes a reference where the floor f0 is known: the configured initial floor at start, the
+   task planner's floor (outside a ride), and every stop it confirms itself; at departure the
+   reference is the median of the last seconds before the car moved, and the day's baseline is
+   a robust line through the minutes spent at known floors (``core_floor_evidence``);
+2. while riding, reports level = the most likely served floor for dp = p - p_ref;
+3. at a stop (pressure stable, or the car's door open: a car never moves with its door open)
+   collects the stop's samples and, once the door has been open ``min_evidence_s``, weighs every
+   floor the elevator serves by the likelihood of the stop's median level (expected dp from the
+   building file's own storey heights, HVAC and door transients as hypotheses) and confirms the
+   best one as soon as its posterior reaches ``min_posterior``; while the door stays open it
+   keeps weighing; a door that closes first leaves the stop *refused* (ambiguous), never guessed;
+4. re-anchors at every confirmed stop, so the day's drift (+-500 Pa/day) never accumulates.
 
 A monitor that starts without a trustworthy anchor (restarted in mid-ride) says ``unknown``
-until it can re-anchor; it never guesses. States and transitions are declared in
-``TRANSITIONS``; ``_fire`` refuses any other.
+until it can re-anchor. States and transitions are declared in ``core_floor_chart``.
 """
 
 from __future__ import annotations
@@ -25,45 +28,67 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
+import numpy as np
+
+from services.elevator_monitor.core_floor_chart import FloorChart
+from services.elevator_monitor.core_floor_evidence import (
+    Baseline,
+    Candidate,
+    Level,
+    TransientModel,
+    fit_baseline,
+    floor_posterior,
+    robust_level,
+)
+
 
 class S(enum.Enum):
-    UNKNOWN = "unknown"  # no usable reference pressure
-    AT_FLOOR = "at_floor"  # confirmed at f0; p0 follows slow drift
-    RIDING = "riding"  # pressure changing: the car (or the air) is moving
-    STOPPED = "stopped"  # pressure stable again, waiting for the door to confirm the level
+    """Top-level view of the chart (``FloorMonitor.stage`` gives the innermost state)."""
+
+    UNKNOWN = "unknown"
+    AT_FLOOR = "at_floor"
+    RIDING = "riding"
+    STOPPED = "stopped"
 
 
-TRANSITIONS: dict[tuple[S, str], S] = {
-    (S.UNKNOWN, "anchor"): S.AT_FLOOR,
-    (S.AT_FLOOR, "anchor"): S.AT_FLOOR,
-    (S.AT_FLOOR, "depart"): S.RIDING,
-    (S.AT_FLOOR, "lose"): S.UNKNOWN,
-    (S.RIDING, "halt"): S.STOPPED,
-    (S.RIDING, "lose"): S.UNKNOWN,
-    (S.STOPPED, "depart"): S.RIDING,
-    (S.STOPPED, "confirm"): S.AT_FLOOR,
-    (S.STOPPED, "lose"): S.UNKNOWN,
-}
+_STAGE_TO_S = {"unknown": S.UNKNOWN, "at_floor": S.AT_FLOOR, "riding": S.RIDING,
+               "waiting_door": S.STOPPED, "weighing": S.STOPPED, "refused": S.STOPPED}
 
 
 @dataclass(frozen=True)
 class FloorParams:
-    pressure_per_floor_pa: float = 48.0  # calibrated pressure drop per storey [Pa]
-    spread_pa: float = 2.0  # 1-sigma spread of that per storey, from calibration [Pa]
-    noise_pa: float = 3.0  # 1-sigma barometer noise per sample [Pa]
+    pressure_per_floor_pa: float = 48.0  # calibrated pressure drop per nominal storey [Pa]
+    storey_m: float = 4.0  # the nominal storey that Pa-per-floor refers to [m]
+    spread_pa: float = 0.6  # 1-sigma uncertainty of pressure_per_floor_pa, per storey [Pa]
+    noise_pa: float = 3.0  # 1-sigma barometer noise per sample (lower bound of the MAD) [Pa]
     slope_window_s: float = 2.5  # least-squares slope over this window [s]
-    mean_window_s: float = 1.0  # the pressure estimate averages this much of the window [s]
+    mean_window_s: float = 1.0  # the running estimate averages this much [s]
     min_samples: int = 4  # fewer samples in the window: slope unknown
     moving_rate_pa_s: float = 5.0  # |slope| above: moving [Pa/s]
     stable_rate_pa_s: float = 2.5  # |slope| below (for stable_s): stable [Pa/s]
     stable_s: float = 0.5  # [s]
-    max_residual_floors: float = 0.35  # |dp/ppf - round| above: between floors, no confirmation
+    transient_pa: float = 12.0  # largest single pressure transient (HVAC, doors) [Pa]
+    min_posterior: float = 0.999  # confirm a floor only at this posterior
+    door_settle_s: float = 1.0  # samples this soon after the door opened are not evidence (door pulse) [s]
+    min_evidence_s: float = 0.5  # evidence this long (after the settle) before deciding [s]
+    reference_s: float = 3.0  # the reference is the median of this long before departure [s]
+    baseline_window_s: float = 600.0  # the baseline fits this much time at known floors [s]
+    drift_rate_pa_s: float = 0.03  # fastest weather + tide drift [Pa/s]
+    max_residual_floors: float = 0.5  # hard cap: never confirm dp this far from the floor's [floors]
     max_gap_s: float = 30.0  # a longer gap between samples: the reference may be stale [s]
-    door_max_age_s: float = 1.5  # a door "open" older than this does not confirm [s]
-    track_tau_s: float = 20.0  # time constant of p0 following drift at a confirmed floor [s]
+    door_max_age_s: float = 1.5  # a door "open" older than this is not open [s]
+    track_tau_s: float = 20.0  # time constant of the reported reference following drift [s]
     startup_grace_s: float = 2.0  # a planner "riding" this soon after start revokes the initial floor [s]
     planner_max_age_s: float = 5.0  # a task status older than this is no anchor [s]
     untrusted_phases: tuple[str, ...] = ("ride",)  # task phases whose floor_id is not an anchor
+
+    @property
+    def pa_per_m(self) -> float:
+        return self.pressure_per_floor_pa / self.storey_m
+
+    @property
+    def pa_per_m_sd(self) -> float:
+        return self.spread_pa / self.storey_m
 
 
 @dataclass(frozen=True)
@@ -99,9 +124,7 @@ class _Window:
         self.t.clear()
         self.p.clear()
 
-    def mean(self, last_s: float | None = None) -> float:
-        if last_s is None:
-            return sum(self.p) / len(self.p)
+    def mean(self, last_s: float) -> float:
         t_end, acc, n = self.t[-1] - last_s, 0.0, 0
         for t, p in zip(reversed(self.t), reversed(self.p), strict=True):
             if t < t_end:
@@ -123,32 +146,51 @@ class _Window:
 class FloorMonitor:
     """State-correlated barometric floor monitor. Feed it pressure, door and task events."""
 
-    def __init__(self, levels: dict[str, int], served: dict[str, frozenset[str]], params: FloorParams) -> None:
-        if params.pressure_per_floor_pa <= 0:
-            raise ValueError(f"pressure_per_floor_pa must be positive, got {params.pressure_per_floor_pa}")
+    def __init__(self, levels: dict[str, int], served: dict[str, frozenset[str]], params: FloorParams,
+                 heights_m: dict[str, float] | None = None) -> None:
+        if params.pressure_per_floor_pa <= 0 or params.storey_m <= 0:
+            raise ValueError(f"pressure_per_floor_pa and storey_m must be positive, got {params.pressure_per_floor_pa}, {params.storey_m}")
         self.params = params
         self.level_of = dict(levels)  # floor id -> level
         self.floor_at = {lv: f for f, lv in levels.items()}  # level -> floor id
+        lowest = min(levels.values()) if levels else 0
+        self.height_of = {f: (heights_m[f] if heights_m and f in heights_m else (lv - lowest) * params.storey_m) for f, lv in levels.items()}
         self.served = served  # elevator id -> floor ids it stops at
-        self.state = S.UNKNOWN
+        self.model = TransientModel(transient_pa=params.transient_pa)
+        # Pa per metre, refined online from confirmed rides (scalar Kalman filter, the calibration as prior)
+        self.k_pa_m, self.k_sd = params.pa_per_m, params.pa_per_m_sd
+        self.chart = FloorChart()
+        self.stage = self.chart.leaf()
         self.f0 = ""  # anchor floor
-        self.p0: float | None = None  # reference pressure [Pa]
+        self.p0: float | None = None  # reported reference pressure [Pa]
         self.provisional = False  # anchored on the configured initial floor only
         self.elevator_id = ""
         self.reason = "no reference pressure yet"
         self.confidence = 0.0
         self.disagreements = 0  # planner floor != confirmed floor (kept ours)
+        self.best: list[Candidate] = []  # the last posterior, best first
         self._win = _Window(params.slope_window_s)
+        self._recent = deque()  # (t, p) of the last seconds at a confirmed floor, not moving
+        self._bins = deque()  # (t mean, p mean, n, H(f0)): 1 s bins of the same, for the baseline
+        self._bin = [0.0, 0.0, 0, 0.0, 0.0]  # sum t, sum p, n, bin start, height
+        self._stop_t: list[float] = []  # the stop's stationary samples
+        self._stop_p: list[float] = []
+        self._ref: Level | None = None  # reference level at departure
+        self._base: Baseline | None = None
+        self._door_since: float | None = None
         self._last_t: float | None = None
         self._moving = False
-        self._still_since: float | None = None  # |slope| below the stable rate since
-        self._calm_since: float | None = None  # |slope| below the moving rate since
+        self._still_since: float | None = None
         self._door_open_t: float | None = None
         self._door_elevator = ""
         self._planner_floor = ""
         self._planner_t: float | None = None
         self._track_t = 0.0
-        self._first_t: float | None = None  # first pressure sample
+        self._first_t: float | None = None
+
+    @property
+    def state(self) -> S:
+        return _STAGE_TO_S[self.stage]
 
     # -- events -------------------------------------------------------------------------------
     def start(self, initial_floor: str) -> None:
@@ -169,13 +211,13 @@ class FloorMonitor:
         if phase in self.params.untrusted_phases:
             self._planner_floor = ""
             just_started = self._first_t is None or t - self._first_t <= self.params.startup_grace_s
-            if self.provisional and self.state == S.AT_FLOOR and just_started:
+            if self.provisional and self.stage == "at_floor" and just_started:
                 self._fire("lose", "restarted while the task planner is riding: waiting for a known floor")
             return
         if floor_id not in self.level_of:
             return
         self._planner_floor, self._planner_t = floor_id, t
-        if self.state == S.AT_FLOOR:
+        if self.stage == "at_floor":
             if floor_id == self.f0:
                 self.provisional = False
             elif self.provisional:
@@ -207,119 +249,240 @@ class FloorMonitor:
         self._win.add(t, pressure_pa)
         slope = self._win.slope(p.min_samples)
         if slope is None:
-            self._still_since = self._calm_since = None
+            self._still_since = None
         else:
             self._moving = abs(slope) > p.moving_rate_pa_s
-            if self._moving:
-                self._calm_since = None
-            elif self._calm_since is None:
-                self._calm_since = t
             if abs(slope) >= p.stable_rate_pa_s:
                 self._still_since = None
             elif self._still_since is None:
                 self._still_since = t
         stable = self._still_since is not None and t - self._still_since >= p.stable_s
-        # State correlation: a car does not move with its door open, so while the door is open
-        # "not moving" (|slope| below the moving rate) is enough; HVAC drafts cannot block it.
-        if not stable and self._door_fresh(t):
-            stable = self._calm_since is not None and t - self._calm_since >= p.stable_s
-        self._step(t, self._win.mean(p.mean_window_s), stable)
+        self._step(t, pressure_pa, stable)
         return self.estimate()
 
-    # -- the chart ------------------------------------------------------------------------------
-    def _step(self, t: float, p_hat: float, stable: bool) -> None:
+    # -- the chart's actions ----------------------------------------------------------------------
+    def _step(self, t: float, p_now: float, stable: bool) -> None:
         p = self.params
-        if self.state == S.UNKNOWN:
+        door = self._door_fresh(t)
+        stage = self.stage
+        if stage == "unknown":
             if stable and self._planner_floor and self._planner_t is not None and t - self._planner_t < p.planner_max_age_s:
                 self._fire("anchor", "task planner's floor")
-                self._anchor(self._planner_floor, p_hat)
-        elif self.state == S.AT_FLOOR:
+                self._anchor(self._planner_floor, self._win.mean(p.mean_window_s))
+        elif stage == "at_floor":
             if self.p0 is None:
                 if self._moving:
                     self._fire("lose", "pressure changing before a reference was taken: restarted mid-ride?")
                 elif stable:
-                    self.p0 = p_hat
-            elif self._moving:
-                self._fire("depart", "")
-            elif stable:
-                self.p0 += (p_hat - self.p0) * min(1.0, (t - self._track_t) / p.track_tau_s)
-            self._track_t = t
-        elif self.state == S.RIDING:
-            if stable:
-                self._fire("halt", "")
-        elif self.state == S.STOPPED:
-            if self._moving:
-                self._fire("depart", "")
-                return
-            n, resid, conf = self._level(p_hat)
-            self.confidence = conf
-            if n == 0 and abs(resid) <= p.max_residual_floors:
-                self._confirm(self.f0, p_hat, conf, "back at the floor it left")
-                return
-            if not self._door_fresh(t):
-                self.reason = "stopped: waiting for the door to open"
-                return
-            level = self.level_of[self.f0] + n
-            floor = self.floor_at.get(level, "")
-            eid = self._door_elevator or self.elevator_id
-            if abs(resid) > p.max_residual_floors:
-                self.reason = f"dp is {resid:+.2f} floors from a whole floor: not confirming"
-            elif not floor:
-                self.reason = f"no floor at level {level}"
-            elif eid in self.served and floor not in self.served[eid]:
-                self.reason = f"elevator {eid!r} does not serve floor {floor!r} (level {level})"
+                    self.p0 = self._win.mean(p.mean_window_s)
+            elif self._moving and not door:
+                self._depart(t)
             else:
-                self._confirm(floor, p_hat, conf, f"door opened at level {level}")
+                if stable:
+                    self.p0 += (self._win.mean(p.mean_window_s) - self.p0) * min(1.0, (t - self._track_t) / p.track_tau_s)
+                if not self._moving:
+                    self._remember(t, p_now, self.height_of[self.f0])
+            self._track_t = t
+        elif stage == "riding":
+            if door or stable:  # a car with its door open has stopped (state correlation)
+                self._fire("halt", "stopped: waiting for the door to open")
+                self._stop_t, self._stop_p = [], []
+                self._collect(t, p_now)
+                if door:
+                    self._open_door(t)
+        else:  # stopped: waiting_door | weighing | refused
+            if self._moving and not door:
+                self._fire("depart", "")
+                return
+            self._collect(t, p_now)
+            if door and stage in ("waiting_door", "refused"):
+                self._open_door(t)
+            elif not door and stage == "weighing":
+                self._fire("door_closed", f"refused: the door closed before the evidence was decisive ({self._summary()})")
+                return
+            self._decide(t)
+
+    def _remember(self, t: float, p_now: float, h_m: float) -> None:
+        """Keep the raw recent samples (reference) and 1 s bins (baseline) at height h_m."""
+        p = self.params
+        self._recent.append((t, p_now))
+        while t - self._recent[0][0] > p.reference_s + p.slope_window_s + 1.0:
+            self._recent.popleft()
+        acc = self._bin
+        if acc[2] and (t - acc[3] >= 1.0 or h_m != acc[4]):
+            self._bins.append((acc[0] / acc[2], acc[1] / acc[2], acc[2], acc[4]))
+            acc[:] = [0.0, 0.0, 0, t, h_m]
+        if not acc[2]:
+            acc[3], acc[4] = t, h_m
+        acc[0], acc[1], acc[2] = acc[0] + t, acc[1] + p_now, acc[2] + 1
+        while self._bins and t - self._bins[0][0] > p.baseline_window_s:
+            self._bins.popleft()
+
+    def _forget(self) -> None:
+        self._recent.clear()
+        self._bins.clear()
+        self._bin = [0.0, 0.0, 0, 0.0, 0.0]
+
+    def _collect(self, t: float, p_now: float) -> None:
+        self._stop_t.append(t)
+        self._stop_p.append(p_now)
+
+    def _open_door(self, t: float) -> None:
+        self._fire("door_open", "door open: weighing the floors")
+        self._door_since = t
+
+    def _depart(self, t: float) -> None:
+        """Reference and baseline from the samples before the motion began (the slope window)."""
+        p = self.params
+        if self._recent:
+            arr = np.array(self._recent)
+            cut = arr[:, 0] < t - p.slope_window_s
+            before = arr[cut] if np.count_nonzero(cut) >= p.min_samples else arr
+            recent = before[before[:, 0] >= before[-1, 0] - p.reference_s]
+            self._ref = robust_level(recent[:, 0], recent[:, 1], p.noise_pa)
+            bins = np.array(self._bins) if self._bins else np.zeros((0, 4))
+            bins = bins[bins[:, 0] < t - p.slope_window_s]
+            b = bins[:, 1] + self.k_pa_m * bins[:, 3]  # referred to height 0 with today's Pa/m
+            self._base = fit_baseline(bins[:, 0], b, bins[:, 2], p.noise_pa)
+        else:
+            self._ref = Level(float(self.p0), p.noise_pa, 1, t)
+            self._base = None
+        self._fire("depart", "")
+
+    def _decide(self, t: float) -> None:
+        p = self.params
+        if len(self._stop_p) < p.min_samples or self._ref is None:
+            return
+        ts, ps = np.asarray(self._stop_t), np.asarray(self._stop_p)
+        if self.stage == "weighing" and self._door_since is not None:
+            keep = ts >= self._door_since + p.door_settle_s  # after the door's own pressure pulse
+            if np.count_nonzero(keep) < p.min_samples or t - self._door_since < p.door_settle_s + p.min_evidence_s:
+                return
+            ts, ps = ts[keep], ps[keep]
+        stop = robust_level(ts, ps, p.noise_pa)
+        eid = self._door_elevator or self.elevator_id
+        served = self.served.get(eid, frozenset(self.level_of))
+        cands = self._posterior(stop, t, [f for f in self.level_of if f in served])
+        self.best = cands
+        if not cands:
+            return
+        top = cands[0]
+        self.confidence = top.posterior
+        cap_pa = p.max_residual_floors * p.pressure_per_floor_pa
+        if self.stage == "waiting_door":
+            # coming back to the floor it left needs no door (an HVAC edge looked like a departure)
+            if top.floor_id == self.f0 and top.posterior >= p.min_posterior and abs(top.residual_pa) <= cap_pa and t - self._stop_t[0] >= p.min_evidence_s:
+                self._confirm(top.floor_id, stop, "back at the floor it left")
+            return
+        if self.stage != "weighing":
+            return
+        # Floors the car does not serve stay in the denominator: a stop that one of them explains
+        # as well (a wrong served list, a model failure) is not confirmed.
+        every = self._posterior(stop, t, list(self.level_of))
+        if every and every[0].floor_id not in served and every[0].posterior > 0.5:
+            lv = self.level_of[every[0].floor_id]
+            self.reason = f"elevator {eid!r} does not serve floor {every[0].floor_id!r} (level {lv}): not confirming"
+        elif every and every[0].floor_id != top.floor_id:
+            self.reason = f"weighing: floor {every[0].floor_id!r}, not served, explains it as well ({self._summary()})"
+        elif abs(top.residual_pa) > cap_pa:
+            self.reason = f"dp is {top.residual_pa / p.pressure_per_floor_pa:+.2f} floors from floor {top.floor_id!r}: not confirming"
+        elif min(top.posterior, every[0].posterior) < p.min_posterior:
+            self.reason = f"weighing: {self._summary()}"
+        else:
+            self._confirm(top.floor_id, stop, f"door opened at level {self.level_of[top.floor_id]} ({self._summary()})")
+
+    def _posterior(self, stop: Level, t: float, floors: list[str]) -> list[Candidate]:
+        p, ref = self.params, self._ref
+        k = self.k_pa_m
+        h0 = self.height_of[self.f0]
+        dh = np.array([self.height_of[f] - h0 for f in floors])
+        calib = self.k_sd * np.abs(dh)
+        drift = p.drift_rate_pa_s * max(0.0, t - ref.t_mid_s)
+        sd_rel = np.sqrt(stop.sd_pa**2 + ref.sd_pa**2 + calib**2 + drift**2)
+        base, ref_tr, sd_abs = self._base, None, sd_rel
+        if base is not None:
+            ref_tr = ref.value_pa + k * h0 - base.at(ref.t_mid_s)
+            drift_b = 0.5 * p.drift_rate_pa_s * max(0.0, t - base.t0_s)
+            sd_abs = np.sqrt(stop.sd_pa**2 + base.sd_pa**2 + calib**2 + drift_b**2)
+        expected = {f: -k * float(d) for f, d in zip(floors, dh, strict=True)}
+        return floor_posterior(stop.value_pa - ref.value_pa, expected, sd_rel, ref_tr, sd_abs, self.model)
+
+    def _summary(self) -> str:
+        if not self.best:
+            return "no candidate floor"
+        parts = [f"{c.floor_id} p={c.posterior:.3g} ({c.residual_pa:+.1f} Pa)" for c in self.best[:2]]
+        return ", ".join(parts)
 
     def _door_fresh(self, t: float) -> bool:
         return self._door_open_t is not None and t - self._door_open_t <= self.params.door_max_age_s
 
-    def _level(self, p_hat: float) -> tuple[int, float, float]:
-        """(floors from f0, residual in floors, confidence) for the current pressure."""
-        p = self.params
-        x = -(p_hat - self.p0) / p.pressure_per_floor_pa
-        n = round(x)
-        resid = x - n
-        sigma_pa = math.sqrt(p.noise_pa**2 / max(1, len(self._win.p)) + (p.spread_pa * abs(n)) ** 2 + 1.0)
-        z = p.pressure_per_floor_pa / sigma_pa
-        conf = 0.5 * (math.erf((0.5 - resid) * z / math.sqrt(2)) - math.erf((-0.5 - resid) * z / math.sqrt(2)))
-        return n, resid, max(0.0, min(1.0, conf))
-
     def _anchor(self, floor_id: str, p0: float | None) -> None:
         self.f0, self.p0, self.provisional, self.confidence = floor_id, p0, False, 1.0
         self._track_t = self._last_t or 0.0
+        self._forget()
 
-    def _confirm(self, floor_id: str, p_hat: float, conf: float, why: str) -> None:
+    def _confirm(self, floor_id: str, stop: Level, why: str) -> None:
         self._fire("confirm", why)
-        self.f0, self.p0, self.provisional, self.confidence = floor_id, p_hat, False, conf
+        moved = floor_id != self.f0
+        if moved and self._ref is not None:
+            self._refine_k(stop.value_pa - self._ref.value_pa, self.height_of[floor_id] - self.height_of[self.f0])
+        self.f0, self.p0, self.provisional = floor_id, stop.value_pa, False
         self._track_t = self._last_t or 0.0
+        if moved:  # keep the baseline history: b = p + k H(f) does not depend on the floor
+            h = self.height_of[floor_id]
+            self._recent.clear()
+            for ts, ps in zip(self._stop_t, self._stop_p, strict=True):
+                self._remember(ts, ps, h)
         if self._planner_floor and self._planner_floor != floor_id:
             self._planner_floor = ""  # the planner's floor is stale now
 
-    def _after_gap(self, pressure_pa: float) -> None:
-        if self.state == S.AT_FLOOR and self.p0 is not None and abs(pressure_pa - self.p0) < self.params.max_residual_floors * self.params.pressure_per_floor_pa:
+    def _refine_k(self, dp_pa: float, dh_m: float) -> None:
+        """One confirmed ride measures Pa per metre: -dp / dh, with the transients' spread
+        (sd of a uniform +-transient_pa) as its error; gated at 3 sigma (scalar Kalman update)."""
+        if abs(dh_m) < 1.5 * self.params.storey_m:
             return
-        if self.state != S.UNKNOWN:
+        k_obs = -dp_pa / dh_m
+        var_obs = (self.params.transient_pa / math.sqrt(3.0) / dh_m) ** 2
+        var = self.k_sd**2
+        if (k_obs - self.k_pa_m) ** 2 > 9.0 * (var + var_obs):
+            return
+        gain = var / (var + var_obs)
+        self.k_pa_m += gain * (k_obs - self.k_pa_m)
+        self.k_sd = math.sqrt((1 - gain) * var)
+
+    def _after_gap(self, pressure_pa: float) -> None:
+        if self.stage == "at_floor" and self.p0 is not None and abs(pressure_pa - self.p0) < 0.35 * self.params.pressure_per_floor_pa:
+            return
+        if self.stage != "unknown":
             self._fire("lose", "long gap in the pressure stream: reference may be stale")
 
     def _fire(self, event: str, reason: str) -> None:
-        nxt = TRANSITIONS.get((self.state, event))
-        if nxt is None:
-            raise RuntimeError(f"floor monitor: no transition {event!r} from {self.state.value}")
-        self.state = nxt
+        self.chart.send(event)
+        self.stage = self.chart.leaf()
         self.reason = reason
-        if nxt == S.UNKNOWN:
+        if self.stage == "unknown":
             self.f0, self.p0, self.provisional, self.confidence = "", None, False, 0.0
+            self._forget()
+            self._ref = self._base = None
 
     # -- output ---------------------------------------------------------------------------------
     def estimate(self) -> FloorEstimate:
         ref = self.p0
         p_hat = self._win.mean(self.params.mean_window_s) if self._win.p else 0.0
         dp = (p_hat - ref) if (ref is not None and self._win.p) else 0.0
-        common = dict(moving=self._moving, reference_pa=ref, delta_pa=dp, elevator_id=self.elevator_id, state=self.state.value, reason=self.reason)
-        if self.state == S.AT_FLOOR:
+        common = dict(moving=self._moving, reference_pa=ref, delta_pa=dp, elevator_id=self.elevator_id, state=self.stage, reason=self.reason)
+        if self.stage == "at_floor":
             return FloorEstimate(self.f0, self.level_of[self.f0], confirmed=True, confidence=self.confidence, **common)
-        if self.state in (S.RIDING, S.STOPPED) and ref is not None and self._win.p:
-            n, _, conf = self._level(p_hat)
-            return FloorEstimate("", self.level_of[self.f0] + n, confirmed=False, confidence=conf, **common)
+        if self.state in (S.RIDING, S.STOPPED) and self._ref is not None and self._win.p:
+            floor, conf = self._running(p_hat)
+            return FloorEstimate("", self.level_of[floor], confirmed=False, confidence=conf, **common)
         return FloorEstimate("", None, **common)
+
+    def _running(self, p_hat: float) -> tuple[str, float]:
+        """The nearest floor to the running pressure, and how far inside its half-storey it is."""
+        k, h0 = self.k_pa_m, self.height_of[self.f0]
+        h = h0 - (p_hat - self._ref.value_pa) / k
+        floor = min(self.height_of, key=lambda f: abs(self.height_of[f] - h))
+        if self.best and self.state == S.STOPPED:
+            return self.best[0].floor_id, self.best[0].posterior
+        return floor, max(0.0, 1.0 - 2.0 * abs(self.height_of[floor] - h) / self.params.storey_m)

@@ -44,7 +44,8 @@ class ElevatorMonitorNode:
         self.door = DoorMonitor(stops, config.door_params(), config.debounce_scans)
         levels = {fid: f.level for fid, f in building.floors.items()}
         served = {eid: frozenset(e.stops) for eid, e in building.elevators.items()}
-        self.floor = FloorMonitor(levels, served, config.floor_params(building.pressure_per_floor_pa))
+        heights = {fid: building.height_of(fid) for fid in building.floors}  # storeys of their own heights
+        self.floor = FloorMonitor(levels, served, config.floor_params(building.pressure_per_floor_pa, building.floor_height_m), heights)
         if config.initial_floor and config.initial_floor not in levels:
             raise ValueError(f"initial_floor {config.initial_floor!r} is not a floor of building {building.name!r} ({', '.join(levels)})")
         self.floor.start(config.initial_floor)

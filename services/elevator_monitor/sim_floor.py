@@ -1,11 +1,14 @@
 """Simulated days of elevator rides for the floor monitor: bench and tests.
 
-Each day: a building of 10 floors (storey height 3.6-4.4 m, so 42-52 Pa per floor), a monitor
-calibrated to within about 1 %, a barometer with 1.5-3.5 Pa of noise at 10 Hz, the day's
-pressure (base 101325 +- 1500 Pa, a linear drift of up to +-500 Pa/day, a barometric tide),
-HVAC transients (+-12 Pa pulses, 0.3-5 s edges, 3-60 s long), and about 20 rides of 1-9 floors
-with trapezoidal car motion (1-2.5 m/s, 0.6-1.2 m/s^2). A quarter of the rides stop on the way
-at a floor nobody asked for (a wrong-floor stop); 6 % of rides restart the monitor in mid-ride.
+Each day: a building of 10 floors with storeys of their own heights (a 4.5-6 m lobby storey,
+3.4-4.4 m above: 40-71 Pa per storey), listed in the building file to within 3 cm; a monitor
+calibrated to within about 1 % of the nominal storey's Pa; a barometer with 1.5-4 Pa of noise
+at 10 Hz; the day's pressure (base 101325 +- 1500 Pa, a linear drift of up to +-500 Pa/day, a
+barometric tide); HVAC transients (+-12 Pa pulses, 0.3-5 s edges, 3-60 s long, about one every
+two minutes, overlapping at random); a pulse at every door opening and closing (3-6 Pa of random
+sign decaying in 1 s, as the hw_bridge barometer model); and about 20 rides of 1-9 floors with
+trapezoidal car motion (1-2.5 m/s, 0.6-1.2 m/s^2). A quarter of the rides stop on the way at a
+floor nobody asked for (a wrong-floor stop); 6 % of rides restart the monitor in mid-ride.
 
 The task planner is played as the real one behaves: it reports the floor the monitor last
 confirmed (so a wrong confirmation would propagate), its phase (``wait_car``, ``enter``,
@@ -15,16 +18,20 @@ monitor's debounce).
 
 Scoring, at the end of every stop's door dwell: ``floor_accuracy`` = share of stops (rides
 without a restart; a wrong-floor stop counts as a ride of its own) where the monitor reports
-the true floor, confirmed; ``floor_accuracy_fixed_reference`` = the same estimate with the
-reference pressure taken once at the start of the day (what drift does without re-anchoring);
-``restart_guesses`` = outputs of a floor (confirmed or estimated) after a mid-ride restart
-before the monitor could re-anchor (must be 0).
+the true floor, confirmed; ``floor_wrong`` = stops confirmed as another floor (must be 0);
+``floor_unconfirmed_stops`` = stops still weighing or refused when the door closed;
+``floor_confirm_s`` = time from the door starting to open to the confirmation (median, p95);
+``floor_accuracy_fixed_reference`` = the floor from a reference pressure taken once at the
+start of the day (what drift does without re-anchoring); ``restart_guesses`` = outputs of a
+floor (confirmed or estimated) after a mid-ride restart before the monitor could re-anchor
+(must be 0); ``floor_us_per_sample`` = median time of one FloorMonitor.on_pressure.
 """
 
 from __future__ import annotations
 
 import math
 import sys
+import time
 
 import numpy as np
 
@@ -35,15 +42,23 @@ DT_S = 0.1
 N_FLOORS = 10
 RHO_G = 11.8  # air density x gravity near sea level [Pa/m]
 DOOR_DELAY_S = 0.3
+DOOR_PULSE_PA = (3.0, 6.0)  # hw_bridge BarometerSim.door_transient_pa x U(0.5, 1)
+DOOR_PULSE_S = 1.0  # its decay time constant
 DEBUG = False  # print each missed stop to stderr
+
+
+def storey_heights(rng: np.random.Generator, n_floors: int = N_FLOORS) -> np.ndarray:
+    """Height [m] of each level 1..n above level 1: a tall lobby storey, then 3.4-4.4 m each."""
+    storeys = np.concatenate(([rng.uniform(4.5, 6.0)], rng.uniform(3.4, 4.4, n_floors - 2)))
+    return np.concatenate(([0.0], np.cumsum(storeys)))
 
 
 class _Day:
     """Builds one day's timeline as per-sample arrays."""
 
-    def __init__(self, rng: np.random.Generator, storey_m: float) -> None:
+    def __init__(self, rng: np.random.Generator, heights_m: np.ndarray) -> None:
         self.rng = rng
-        self.h = storey_m
+        self.H = heights_m  # H[level - 1]
         self.z: list[float] = []
         self.door: list[bool] = []
         self.phase: list[str] = []
@@ -52,7 +67,7 @@ class _Day:
 
     def hold(self, seconds: float, level: int, door: bool, phase: str) -> None:
         n = max(1, int(seconds / DT_S))
-        self.z += [level * self.h] * n
+        self.z += [float(self.H[level - 1])] * n
         self.door += [door] * n
         self.phase += [phase] * n
         self.stop_floor += [0] * n
@@ -61,7 +76,8 @@ class _Day:
     def move(self, a: int, b: int) -> None:
         rng = self.rng
         vmax, acc = float(rng.uniform(1.0, 2.5)), float(rng.uniform(0.6, 1.2))
-        dist = abs(b - a) * self.h
+        za, zb = float(self.H[a - 1]), float(self.H[b - 1])
+        dist = abs(zb - za)
         t_acc = min(vmax / acc, math.sqrt(dist / acc))
         v = acc * t_acc
         t_cruise = max(0.0, (dist - acc * t_acc**2) / v)
@@ -75,7 +91,7 @@ class _Day:
             else:
                 td = total - t
                 s = dist - 0.5 * acc * td * td
-            self.z.append(a * self.h + sign * s)
+            self.z.append(za + sign * s)
             self.door.append(False)
             self.phase.append("ride")
             self.stop_floor.append(0)
@@ -87,6 +103,9 @@ class _Day:
         self.hold(float(rng.uniform(3.0, 8.0)), level, True, phase)
         if scored:
             self.stop_floor[-1] = level
+
+    def level_at(self, i: int) -> int:
+        return int(np.argmin(np.abs(self.H - self.z[i]))) + 1
 
 
 def _hvac(rng: np.random.Generator, t: np.ndarray) -> np.ndarray:
@@ -100,14 +119,22 @@ def _hvac(rng: np.random.Generator, t: np.ndarray) -> np.ndarray:
     return out
 
 
+def _door_pulses(rng: np.random.Generator, t: np.ndarray, door: np.ndarray) -> np.ndarray:
+    out = np.zeros_like(t)
+    for i in np.flatnonzero(np.diff(door.astype(np.int8))) + 1:
+        amp = float(rng.uniform(*DOOR_PULSE_PA)) * float(rng.choice([-1.0, 1.0]))
+        seg = slice(i, min(len(t), i + int(8 * DOOR_PULSE_S / DT_S)))
+        out[seg] += amp * np.exp(-(t[seg] - t[i]) / DOOR_PULSE_S)
+    return out
+
+
 def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, restart_p: float = 0.06, wrong_stop_p: float = 0.25) -> dict:
     """One day; returns counts for the scores in the module docstring."""
-    storey = float(rng.uniform(3.6, 4.4))
-    ppf_true = RHO_G * storey
-    day = _Day(rng, storey)
+    H = storey_heights(rng)
+    storey_nominal = float(H[-1] / (N_FLOORS - 1))  # the building file's floor_height_m
+    day = _Day(rng, H)
     level = int(rng.integers(1, N_FLOORS + 1))
     start_level = level
-    restarts: list[int] = []
     for _ in range(rides):
         day.hold(float(rng.uniform(10.0, 180.0)), level, False, "wait_car")
         day.stop(level, "enter", scored=False)
@@ -124,34 +151,39 @@ def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, 
             day.stop(leg, "ride")
             level = leg
         if rng.random() < restart_p:
-            i = int(rng.integers(ride_start, len(day.z) - 40))
-            day.restart[i] = True
-            restarts.append(i)
+            day.restart[int(rng.integers(ride_start, len(day.z) - 40))] = True
         day.hold(2.0, level, False, "go_to_destination")
     n = len(day.z)
     t = np.arange(n) * DT_S
+    door = np.array(day.door)
     base = 101325.0 + rng.uniform(-1500, 1500)
     drift = rng.uniform(-500, 500) / 86400.0 * t + rng.uniform(0, 150) * np.sin(2 * np.pi * t / 43200.0 + rng.uniform(0, 6.3))
-    noise = rng.uniform(1.5, 3.5)
-    p = base + drift + _hvac(rng, t) - RHO_G * np.array(day.z) + rng.normal(0, noise, n)
-    ppf_cal = ppf_true * (1.0 + rng.normal(0, 0.01))
-    params = MonitorConfig(**{**cfg.__dict__, "pressure_per_floor_pa": ppf_cal, "calibration_file": ""}).floor_params()
+    noise = rng.uniform(1.5, 4.0)
+    transient = _hvac(rng, t) + _door_pulses(rng, t, door)
+    p = base + drift + transient - RHO_G * np.array(day.z) + rng.normal(0, noise, n)
+    ppf_cal = RHO_G * storey_nominal * (1.0 + rng.normal(0, 0.01))
+    params = MonitorConfig(**{**cfg.__dict__, "pressure_per_floor_pa": ppf_cal, "calibration_file": ""}).floor_params(storey_m=storey_nominal)
     levels = {str(lv): lv for lv in range(1, N_FLOORS + 1)}
+    heights_file = {str(lv): float(H[lv - 1] + (rng.normal(0, 0.03) if lv > 1 else 0.0)) for lv in levels.values()}
     served = {"A": frozenset(levels)}
 
     def fresh() -> FloorMonitor:
-        m = FloorMonitor(levels, served, params)
+        m = FloorMonitor(levels, served, params, heights_file)
         m.start(str(start_level))
         return m
 
     mon = fresh()
-    out = dict(rides=0, right=0, fixed_right=0, restart_rides=0, restart_guesses=0, unconfirmed=0)
+    out: dict = dict(rides=0, right=0, wrong=0, fixed_right=0, restart_rides=0, restart_guesses=0, unconfirmed=0, refused=0,
+                     confirm_s=[], us=[])
     planner_floor = str(start_level)
-    p_fixed = None
+    p_fixed = float(np.mean(p[:10]))
     door_prev = door_seen = False
     door_events: list[tuple[float, bool]] = []
     muted_until = -1.0
     restarted = False  # since a restart, until re-anchored by the operator
+    opened_at = 0.0
+    confirmed_at: float | None = None
+    was_confirmed = True
     for i in range(n):
         ti = float(t[i])
         if day.restart[i]:
@@ -159,17 +191,21 @@ def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, 
         if day.door[i] != door_prev:
             door_events.append((ti + DOOR_DELAY_S, day.door[i]))
             door_prev = day.door[i]
+            opened_at = ti if day.door[i] else opened_at
         while door_events and door_events[0][0] <= ti:
             door_seen = door_events.pop(0)[1]
         mon.on_door(int(ti * 1e9), "open" if door_seen else "closed", "A")  # at scan rate
         phase = day.phase[i]
         if i % 5 == 0:
             if phase == "go_to_destination" and restarted and mon.state.value == "unknown":
-                planner_floor, restarted = str(level_at(day, i)), False  # an operator tells the floor
+                planner_floor, restarted = str(day.level_at(i)), False  # an operator tells the floor
             mon.on_task(int(ti * 1e9), phase, planner_floor, "A")
+        t0 = time.perf_counter()
         est = mon.on_pressure(int(ti * 1e9), float(p[i]))
-        if p_fixed is None and i >= 10:
-            p_fixed = float(np.mean(p[:10]))
+        out["us"].append((time.perf_counter() - t0) * 1e6)
+        if est.confirmed and not was_confirmed:
+            confirmed_at = ti
+        was_confirmed = est.confirmed
         if restarted and ti >= muted_until and (est.confirmed or est.floor_id):
             out["restart_guesses"] += 1
         if phase == "go_to_destination" and est.confirmed and not restarted:
@@ -180,33 +216,45 @@ def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, 
                 out["restart_rides"] += 1
                 continue
             out["rides"] += 1
-            out["right"] += est.confirmed and est.floor_id == str(lv)
+            ok = est.confirmed and est.floor_id == str(lv)
+            out["right"] += ok
+            out["wrong"] += est.confirmed and est.floor_id != str(lv)
             out["unconfirmed"] += not est.confirmed
-            if DEBUG and not (est.confirmed and est.floor_id == str(lv)):
-                print("miss", lv, est, mon.state, file=sys.stderr)
+            out["refused"] += mon.stage in ("weighing", "refused")  # declined to guess
+            if ok and confirmed_at is not None and confirmed_at >= opened_at:
+                out["confirm_s"].append(confirmed_at - opened_at)
+            if DEBUG and not ok:
+                ref, bl = mon._ref, mon._base
+                j = int(ref.t_mid_s / DT_S)
+                k0 = int(opened_at / DT_S)
+                print(f"miss {lv} {mon.reason} | c_ref {transient[j]:+.1f} c_stop {np.median(transient[k0:i]):+.1f} "
+                      f"ref_tr_est {ref.value_pa + mon.params.pa_per_m * mon.height_of[mon.f0] - bl.at(ref.t_mid_s) if bl else None} "
+                      f"B_err {bl.at(ref.t_mid_s) - base - drift[j] if bl else None} ref_sd {ref.sd_pa:.2f} n {ref.n} ppf_err {ppf_cal / (RHO_G * storey_nominal) - 1:+.3f}", file=sys.stderr)
             fixed = start_level + round(-(float(np.mean(p[i - 10:i])) - p_fixed) / ppf_cal)
             out["fixed_right"] += fixed == lv
     return out
 
 
-def level_at(day: _Day, i: int) -> int:
-    return round(day.z[i] / day.h)
-
-
 def run_floor(cfg: MonitorConfig, days: int, seed: int) -> dict:
     rng = np.random.default_rng(seed + 1000)
-    tot: dict[str, int] = {}
+    tot: dict = {}
     for _ in range(days):
         for k, v in simulate_day(rng, cfg).items():
-            tot[k] = tot.get(k, 0) + int(v)
-    tot = {k: tot.get(k, 0) for k in ("rides", "right", "fixed_right", "unconfirmed", "restart_rides", "restart_guesses")}
+            tot[k] = tot.get(k, [] if isinstance(v, list) else 0) + v
     rides = max(1, tot["rides"])
+    cs = np.array(tot["confirm_s"]) if tot["confirm_s"] else np.zeros(1)
     return {
         "floor_accuracy": round(tot["right"] / rides, 5),
         "rides": tot["rides"],
+        "floor_wrong": int(tot["wrong"]),
+        "floor_unconfirmed_stops": int(tot["unconfirmed"]),
+        "floor_refused_stops": int(tot["refused"]),
+        "floor_confirm_s_median": round(float(np.median(cs)), 2),
+        "floor_confirm_s_p95": round(float(np.percentile(cs, 95)), 2),
         "floor_accuracy_fixed_reference": round(tot["fixed_right"] / rides, 5),
-        "floor_unconfirmed_stops": tot["unconfirmed"],
-        "restart_rides": tot["restart_rides"],
-        "restart_guesses": tot["restart_guesses"],
+        "restart_rides": int(tot["restart_rides"]),
+        "restart_guesses": int(tot["restart_guesses"]),
+        "floor_us_per_sample": round(float(np.median(tot["us"])), 1),
+        "floor_us_per_sample_p95": round(float(np.percentile(tot["us"], 95)), 1),
         "floor_days": days,
     }

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.elevator_monitor.core_floor import TRANSITIONS, FloorMonitor, FloorParams, S
+from services.elevator_monitor.core_floor import FloorMonitor, FloorParams, S
+from services.elevator_monitor.core_floor_chart import FloorChart, TransitionNotAllowed
 
 DT = 0.1
 PPF = 48.0
@@ -52,10 +53,17 @@ class Rig:
 
 
 def test_transitions_are_declared_and_others_refused():
-    assert (S.UNKNOWN, "depart") not in TRANSITIONS
+    c = FloorChart()
+    assert c.leaf() == "unknown"
+    with pytest.raises(TransitionNotAllowed):
+        c.send("depart")  # no reference: cannot travel
+    for event, leaf in [("anchor", "at_floor"), ("depart", "riding"), ("halt", "waiting_door"), ("door_open", "weighing"),
+                        ("door_closed", "refused"), ("door_open", "weighing"), ("confirm", "at_floor"), ("lose", "unknown")]:
+        c.send(event)
+        assert c.leaf() == leaf, event
     m = FloorMonitor(LEVELS, SERVED, FloorParams())
-    with pytest.raises(RuntimeError):
-        m._fire("depart", "")
+    with pytest.raises(TransitionNotAllowed):
+        m._fire("confirm", "")
 
 
 def test_initial_floor_is_confirmed_at_start():
@@ -102,7 +110,9 @@ def test_between_floors_is_not_confirmed():
     r.step(30)
     r.ride(4.5)  # the car (or a wrong calibration) puts dp half-way
     est = r.stop_and_open()
-    assert not est.confirmed and "whole floor" in r.mon.reason
+    assert not est.confirmed and est.floor_id == "" and "weighing" in r.mon.reason  # 4 or unserved 5: not decisive
+    est = r.step(20)  # the door closed undecided: refused, never guessed
+    assert not est.confirmed and r.mon.stage == "refused" and "refused" in r.mon.reason
 
 
 def test_drift_of_500_pa_per_day_over_a_day_of_rides():
