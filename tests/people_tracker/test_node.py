@@ -161,3 +161,37 @@ def test_camera_thread_skips_frames_instead_of_queueing():
         assert node.frames_done + skipped == n  # each frame either run or replaced: nothing queued
     finally:
         node.close()
+
+
+class _NoDetector:
+    """Stands in for YOLO at the seam: frames must be rejected before it is called."""
+
+    def detect(self, rgb):
+        raise AssertionError("a bad frame reached the detector")
+
+
+def test_bad_camera_frames_and_odd_scans_are_counted_not_fatal():
+    net = InMemoryBus.Network()
+    bus, probe = InMemoryBus(net), InMemoryBus(net)
+    node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(), detector=_NoDetector(), camera_thread=False)
+    node.start()
+    out: list[PeopleTracks] = []
+    probe.subscribe(keys.people(R), lambda k, b: out.append(decode(b, PeopleTracks, k)))
+    probe.publish(keys.nav_pose(R), pose_msg(R, 0, "2", (0.0, 0.0, 0.0)))
+    good = rgbd_msg(R, 0, np.zeros((24, 32, 3), np.uint8), np.zeros((24, 32), np.uint16), (30.0, 30.0, 16.0, 12.0))
+    for frame in (msgspec_replace(good, rgb_jpeg=b"not a jpeg"), msgspec_replace(good, depth_mm=np.zeros((5, 5), np.uint16)),
+                  msgspec_replace(good, fx=0.0)):
+        probe.publish(keys.rgbd(R), frame)
+        assert node.process_latest_frame() is False
+    assert node.node.stats.decode_errors[keys.rgbd(R)] == 3
+    scan = scan_msg(R, 0, (0.0, 0.0, 0.0), [(2.0, 0.0)])
+    for ranges in (np.zeros(0, np.float32), np.full(1081, np.nan, np.float32), np.array([1.0], np.float32)):
+        probe.publish(keys.scan(R), msgspec_replace(scan, ranges=ranges))
+    assert len(out) == 3 and all(o.tracks == [] for o in out)
+    node.close()
+
+
+def msgspec_replace(msg, **changes):
+    import msgspec
+
+    return msgspec.structs.replace(msg, **changes)
