@@ -36,6 +36,7 @@ def register(cli) -> None:
     p.add_argument("--building", help="building.yaml (default: generate the 10-floor office building)")
     p.add_argument("--start", help=f"robot start FLOOR:LOCATION (default {DEFAULT_START} on the generated building)")
     p.add_argument("--to", help=f"mission target FLOOR:LOCATION (default {DEFAULT_TO} on the generated building)")
+    p.add_argument("--floors", type=int, default=10, help="floors of the generated building (default 10)")
     p.add_argument("--seed", type=int, default=1, help="seed of the building generator and the simulator (default 1)")
     p.add_argument("--people", type=int, default=4, help="people per floor (default 4)")
     p.add_argument("--out", default="runs/demo", help="output folder: log, PNGs, report.json (default runs/demo)")
@@ -63,8 +64,8 @@ def prepare(args: argparse.Namespace, out: Path) -> tuple[Path, str, str]:
     else:
         from services.hw_bridge.generator import generate_building
 
-        _say(f"generating the 10-floor office building (seed {args.seed}) in {out / 'building'}")
-        path = generate_building(out / "building", floors=10, seed=args.seed)
+        _say(f"generating the {args.floors}-floor office building (seed {args.seed}) in {out / 'building'}")
+        path = generate_building(out / "building", floors=args.floors, seed=args.seed)
     try:
         b = load_building(path)
     except BuildingError as exc:
