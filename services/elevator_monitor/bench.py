@@ -16,6 +16,10 @@ the car, lidar noise and dropouts. Scored per scan outside door transitions:
 
 Floor: simulated days (``sim_floor``) of rides of 1-9 floors with drift, HVAC transients,
 intermediate (wrong-floor) stops and restarts in mid-ride; see ``sim_floor`` for the scoring.
+
+World: both monitors against the hw_bridge in-process World (``sim_world``) on the real GDC
+building and a generated 10-floor one: ``world_door_accuracy``, ``world_false_open``,
+``world_door_latency_scans``, ``world_floor_accuracy`` over ``world_rides`` (and per building).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -37,7 +42,8 @@ from services.elevator_monitor.sim_door import (
     episodes,
 )
 
-OCCLUDED_TRUTH = 0.25  # a person hiding at least this share of the door rays: unknown is right
+OCCLUDED_TRUTH = 0.25
+GDC_BUILDING = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "gdc" / "building.yaml"  # a person hiding at least this share of the door rays: unknown is right
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -46,6 +52,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=7)
     p.add_argument("--config", help="elevator_monitor config YAML (default: built-in defaults)")
     p.add_argument("--gamma-weighting", choices=("rays", "width"), help="override the config's gamma weighting")
+    p.add_argument("--world-s", type=float, default=240.0, help="simulated seconds per building of the hw_bridge World set (default 240; 0: skip)")
+    p.add_argument("--world-building", default=str(GDC_BUILDING), help="real building for the World set (default: the GDC building)")
 
 
 def run_door(cfg: MonitorConfig, n_episodes: int, seed: int) -> dict:
@@ -117,4 +125,8 @@ def run(args: argparse.Namespace) -> dict:
         return out
     print(f"floor: {args.floor_days} days ...", file=sys.stderr)
     out.update(run_floor(cfg, args.floor_days, args.seed))
+    if args.world_s > 0:
+        from services.elevator_monitor.sim_world import run_world_set
+
+        out.update(run_world_set(cfg, args.seed, args.world_building, args.world_s))
     return out

@@ -54,6 +54,7 @@ class MonitorConfig:
     min_posterior: float = 0.999
     door_settle_s: float = 1.0
     min_evidence_s: float = 0.5
+    door_free_s: float = 6.0
     reference_s: float = 3.0
     baseline_window_s: float = 240.0
     drift_rate_pa_s: float = 0.03
@@ -135,6 +136,7 @@ class MonitorConfig:
             stable_rate_pa_s=self.stable_rate_pa_s, stable_s=self.stable_s,
             max_residual_floors=self.max_residual_floors, max_gap_s=self.max_gap_s,
             transient_pa=self.transient_pa, min_posterior=self.min_posterior, min_evidence_s=self.min_evidence_s, door_settle_s=self.door_settle_s,
+            door_free_s=self.door_free_s,
             reference_s=self.reference_s, baseline_window_s=self.baseline_window_s, drift_rate_pa_s=self.drift_rate_pa_s,
             door_max_age_s=self.door_max_age_s, track_tau_s=self.track_tau_s,
             planner_max_age_s=self.planner_max_age_s, startup_grace_s=self.startup_grace_s, untrusted_phases=self.untrusted_phases,

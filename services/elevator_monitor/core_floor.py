@@ -71,6 +71,7 @@ class FloorParams:
     min_posterior: float = 0.999  # confirm a floor only at this posterior
     door_settle_s: float = 1.0  # samples this soon after the door opened are not evidence (door pulse) [s]
     min_evidence_s: float = 0.5  # evidence this long (after the settle) before deciding [s]
+    door_free_s: float = 6.0  # stopped this long with the door unseen (people in front): decide anyway [s]
     reference_s: float = 3.0  # the reference is the median of this long before departure [s]
     baseline_window_s: float = 600.0  # the baseline fits this much time at known floors [s]
     drift_rate_pa_s: float = 0.03  # fastest weather + tide drift [Pa/s]
@@ -370,9 +371,14 @@ class FloorMonitor:
         self.confidence = top.posterior
         cap_pa = p.max_residual_floors * p.pressure_per_floor_pa
         if self.stage == "waiting_door":
-            # coming back to the floor it left needs no door (an HVAC edge looked like a departure)
-            if top.floor_id == self.f0 and top.posterior >= p.min_posterior and abs(top.residual_pa) <= cap_pa and t - self._stop_t[0] >= p.min_evidence_s:
-                self._confirm(top.floor_id, stop, "back at the floor it left")
+            # coming back to the floor it left needs no door (an HVAC edge looked like a departure);
+            # a car standing still for door_free_s is at a floor even when people hide its door
+            still_s = t - self._stop_t[0]
+            back = top.floor_id == self.f0 and still_s >= p.min_evidence_s
+            if (back or still_s >= p.door_free_s) and top.posterior >= p.min_posterior and abs(top.residual_pa) <= cap_pa:
+                every = self._posterior(stop, t, list(self.level_of))
+                if every and every[0].floor_id == top.floor_id and every[0].posterior >= p.min_posterior:
+                    self._confirm(top.floor_id, stop, "back at the floor it left" if back else f"stopped {still_s:.0f} s at level {self.level_of[top.floor_id]}, door not seen")
             return
         if self.stage != "weighing":
             return
