@@ -17,8 +17,9 @@ SERVED = {"A": frozenset(LEVELS) - {"5"}}  # car A skips level 5
 class Rig:
     """Feeds a monitor a scripted ride: pressure = base + drift - PPF * height + noise."""
 
-    def __init__(self, start="3", seed=0, drift_pa_s=0.0, noise_pa=2.0, base=101000.0):
-        self.mon = FloorMonitor(LEVELS, SERVED, FloorParams(pressure_per_floor_pa=PPF))
+    def __init__(self, start="3", seed=0, drift_pa_s=0.0, noise_pa=2.0, base=101000.0, heights=None, params=None):
+        self.heights = heights  # floor id -> height [m] (None: 4 m storeys)
+        self.mon = FloorMonitor(LEVELS, SERVED, params or FloorParams(pressure_per_floor_pa=PPF), heights)
         self.mon.start(start)
         self.t = 0.0
         self.z = float(LEVELS[start])  # car height in floors
@@ -35,9 +36,15 @@ class Rig:
             if task is not None and round(self.t / DT) % 5 == 0:
                 self.mon.on_task(ns, *task)
             self.mon.on_door(ns, self.door, "A")
-            p = self.base + self.drift * self.t + self.extra(self.t) - PPF * self.z + self.rng.normal(0, self.noise)
+            p = self.base + self.drift * self.t + self.extra(self.t) - PPF / 4.0 * self.height_m() + self.rng.normal(0, self.noise)
             self.out.append(self.mon.on_pressure(ns, p))
         return self.out[-1]
+
+    def height_m(self) -> float:
+        if self.heights is None:
+            return 4.0 * (self.z - 1)
+        lv = sorted(LEVELS.values())
+        return float(np.interp(self.z, lv, [self.heights[str(v)] for v in lv]))
 
     def ride(self, to_level, speed_floors_s=0.35, task=("ride", "", "A")):
         while abs(self.z - to_level) > 1e-9:
@@ -70,7 +77,7 @@ def test_initial_floor_is_confirmed_at_start():
     r = Rig("3")
     est = r.step(30)
     assert est.confirmed and est.floor_id == "3" and est.level == 3 and not est.moving
-    assert est.reference_pa == pytest.approx(101000 - 3 * PPF, abs=3)
+    assert est.reference_pa == pytest.approx(101000 - 2 * PPF, abs=3)
 
 
 def test_ride_up_four_floors_confirms_on_door_open():
@@ -84,7 +91,7 @@ def test_ride_up_four_floors_confirms_on_door_open():
     est = r.stop_and_open()
     assert est.confirmed and est.floor_id == "7" and est.level == 7
     assert est.confidence > 0.99
-    assert est.reference_pa == pytest.approx(101000 - 7 * PPF, abs=3)  # re-anchored at the stop
+    assert est.reference_pa == pytest.approx(101000 - 6 * PPF, abs=3)  # re-anchored at the stop
 
 
 def test_wrong_floor_stop_is_confirmed_as_the_floor_it_is():
@@ -180,3 +187,90 @@ def test_bad_inputs():
     m = FloorMonitor(LEVELS, SERVED, FloorParams())
     m.start("3")
     assert m.on_pressure(0, float("nan")).floor_id == "3"  # ignored, not a crash
+
+
+def test_hvac_pulse_at_the_stop_is_confirmed_as_the_right_floor():
+    r = Rig("2", seed=3)
+    r.step(int(60 / DT), ("wait_car", "2", "A"))
+    t_pulse = r.t + 8.0  # an 11 Pa HVAC pulse begins near the end of the ride and lasts the whole stop
+    r.extra = lambda t: 11.0 * (t > t_pulse)
+    r.ride(6)
+    est = r.stop_and_open(open_s=4.0)
+    assert est.confirmed and est.floor_id == "6"
+    # a pulse edge *inside* the door-open interval (the car cannot move with its door open)
+    t_off = r.t + 20.0
+    r.extra = lambda t: 11.0 * (t_pulse < t < t_off)  # the pulse ends while the robot waits at floor 6
+    r.step(int(90 / DT), ("wait_car", "6", "A"))
+    r.extra = lambda t: 0.0
+    r.ride(8)
+    t_edge = r.t + 2.2
+    r.extra = lambda t: -12.0 * (t > t_edge)
+    est = r.stop_and_open(open_s=5.0)
+    assert est.confirmed and est.floor_id == "8"
+    assert all(e.state != "riding" for e in r.out[-45:])  # the edge with the door open is no departure
+
+
+def test_pulse_on_at_departure_that_ends_in_the_ride_is_explained_by_the_baseline():
+    r = Rig("3", seed=4)
+    r.step(int(120 / DT), ("wait_car", "3", "A"))  # two minutes of baseline
+    t_on = r.t
+    r.extra = lambda t: 12.0 * (t_on < t < t_on + 15.0)  # on for the last seconds at floor 3, ends mid-ride
+    r.step(int(8 / DT), ("wait_car", "3", "A"))
+    r.ride(4)
+    est = r.stop_and_open(open_s=4.0)
+    assert est.confirmed and est.floor_id == "4"
+    assert r.mon.best[0].floor_id == "4" and r.mon.best[0].posterior > 0.999
+
+
+def test_ambiguous_stop_is_refused_and_the_next_one_still_confirms():
+    r = Rig("2", seed=5)
+    r.step(int(30 / DT), ("wait_car", "2", "A"))
+    r.ride(3.5)  # half-way (a stuck car, or a model failure): two floors explain it equally
+    est = r.stop_and_open(open_s=6.0)
+    assert not est.confirmed and est.floor_id == "" and r.mon.best[0].posterior < 0.9
+    r.step(10)
+    assert r.mon.stage == "refused" and "refused" in r.mon.reason
+    r.ride(7)  # the reference is still the one from floor 2
+    est = r.stop_and_open()
+    assert est.confirmed and est.floor_id == "7"
+
+
+def test_storeys_of_their_own_heights_from_the_building_file():
+    heights = {"1": 0.0, "2": 6.0, "3": 9.5, "4": 13.0, "5": 16.5, "6": 20.0, "7": 23.5, "8": 27.0, "9": 30.5, "10": 34.0}
+    r = Rig("1", seed=6, heights=heights)
+    r.step(int(30 / DT), ("wait_car", "1", "A"))
+    r.ride(2)  # a 6 m lobby storey: 72 Pa, 1.5 "uniform" floors
+    est = r.stop_and_open()
+    assert est.confirmed and est.floor_id == "2"
+    r.ride(9)
+    assert r.stop_and_open().floor_id == "9"
+    # without the heights the same lobby ride is not a whole number of 4 m storeys: refused
+    u = Rig("1", seed=6, heights=None)
+    u.heights = heights  # the car moves by the true heights; the monitor assumes 4 m storeys
+    u.step(int(30 / DT), ("wait_car", "1", "A"))
+    u.ride(2)
+    assert not u.stop_and_open().confirmed
+
+
+def test_pa_per_metre_is_refined_from_confirmed_rides():
+    params = FloorParams(pressure_per_floor_pa=PPF * 1.03)  # calibrated 3 % high
+    r = Rig("1", seed=7, params=params)
+    r.step(int(30 / DT), ("wait_car", "1", "A"))
+    k0 = r.mon.k_pa_m
+    for target in (4, 1, 6, 2, 9, 3, 10, 1):
+        r.step(int(20 / DT), ("wait_car", str(int(round(r.z))), "A"))
+        r.ride(target)
+        est = r.stop_and_open()
+        assert est.confirmed and est.floor_id == str(target)
+    assert abs(r.mon.k_pa_m - PPF / 4) < 0.4 * abs(k0 - PPF / 4)
+    assert r.mon.k_sd < params.pa_per_m_sd
+
+
+def test_a_long_still_stop_with_the_door_hidden_is_confirmed():
+    r = Rig("3", seed=8)
+    r.step(int(30 / DT), ("wait_car", "3", "A"))
+    r.ride(6)
+    r.step(int(3 / DT), ("ride", "", "A"))
+    assert not r.out[-1].confirmed  # the door never seen open (people in front of it) ...
+    est = r.step(int(6 / DT), ("ride", "", "A"))
+    assert est.confirmed and est.floor_id == "6" and "door not seen" in r.mon.reason  # ... but still for long
