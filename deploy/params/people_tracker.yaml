@@ -33,6 +33,8 @@ wall_filter: true
 wall_occupied_threshold: 65
 wall_margin_m: 0.15                  # a person centre is never this close to a wall cell
 wall_unknown_is_wall: true           # unknown map cells filter like walls
+small_blob_cells: 20                 # occupied blobs this small (chair legs, posts) ...
+small_blob_margin_m: 0.35            # ... drop detections within this of them
 door_no_birth_m: 0.15                # no track starts on an elevator door line (panel edges, jambs)
 pose_max_age_s: 0.5
 car_person_radius_m: 0.3

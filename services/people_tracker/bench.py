@@ -9,7 +9,8 @@ bench measures tracking, not localization). Evaluated at scan rate:
 - ``mota``, ``motp_m``, ``id_switches``, ``recall_5m``, ``precision``: CLEAR-MOT on the people
   within 5 m of the robot in the lidar's view (at least 3 beams reach one of their legs before
   a wall, door or another person), match threshold 0.5 m; tracks on people that are not
-  required (farther, hidden) are not false positives, and are not required either.
+  required (farther, hidden) are not false positives, and tracks outside the lidar's field of
+  view or behind walls (coasting on someone the robot cannot see) are not evaluated.
 - ``camera_recall_6m``: raw camera detections vs people within 6 m in the camera's view (3+ of
   200 column rays reach their body, radius 0.25 m, first).
 - ``legs_recall_8m``: raw leg detections vs people within 8 m in the lidar's view.
@@ -56,6 +57,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--turn-rps", type=float, default=0.25, help="robot turn rate while standing")
     p.add_argument("--config", help="people_tracker params YAML (default: deploy/params/people_tracker.yaml)")
     p.add_argument("--no-camera", action="store_true", help="legs only")
+    p.add_argument("--yolo-input-size", type=int, choices=(320, 416), help="detector input for the runs (default: the config's)")
     p.add_argument("--timing-reps", type=int, default=20, help="repetitions of each timing")
 
 
@@ -66,6 +68,8 @@ def _log(msg: str) -> None:
 def _cfg(args) -> PeopleTrackerConfig:
     path = args.config or (REPO / "deploy" / "params" / "people_tracker.yaml")
     cfg = PeopleTrackerConfig.load(path if Path(path).exists() else None)
+    if getattr(args, "yolo_input_size", None):
+        cfg = replace(cfg, yolo_input_size=args.yolo_input_size)
     return replace(cfg, camera_enabled=False) if args.no_camera else cfg
 
 
@@ -97,6 +101,23 @@ def _in_view_lidar(world, floor_id: str, origin: tuple[float, float, float], sca
     rad = np.full(len(c), world.cfg.people.leg_radius_m)
     angles = scan.angles() + origin[2]
     return _first_hits(world, floor_id, origin[:2], angles, c, rad, owner, len(people), 12.0) >= 3
+
+
+def _in_lidar_fov(world, floor_id: str, origin: tuple[float, float, float], scan, xy: np.ndarray) -> np.ndarray:
+    """Points inside the scan's angular field of view with a clear line of sight (walls, doors)."""
+    from services.hw_bridge.raycast import cast_segments
+
+    if len(xy) == 0:
+        return np.zeros(0, bool)
+    d = np.hypot(xy[:, 0] - origin[0], xy[:, 1] - origin[1])
+    ang = np.arctan2(xy[:, 1] - origin[1], xy[:, 0] - origin[0])
+    rel = (ang - origin[2] + np.pi) % (2 * np.pi) - np.pi
+    lo, hi = scan.angle_min, scan.angle_min + scan.angle_increment * (len(scan.ranges) - 1)
+    r = world.floors[floor_id].caster.cast(origin[0], origin[1], ang, 40.0)
+    segs = world.door_segments(floor_id)
+    if len(segs):
+        r = np.minimum(r, cast_segments(segs, origin[0], origin[1], ang, 40.0))
+    return (rel >= lo) & (rel <= hi) & (r >= d - 0.3)
 
 
 def _in_view_camera(world, floor_id: str, origin: tuple[float, float, float], half_fov: float, people: list) -> np.ndarray:
@@ -185,7 +206,9 @@ def simulate(args, cfg: PeopleTrackerConfig, detector) -> dict:
             d_robot = np.hypot(txy[:, 0] - st.x, txy[:, 1] - st.y) if len(txy) else np.zeros(0)
             need = {pid: (x, y) for (pid, x, y), v, d in zip(truth, vis, d_robot, strict=True) if v and d <= 5.0}
             care = [(x, y) for (pid, x, y) in truth if pid not in need]
-            hyps = {t.id: (t.x, t.y) for t in tracks if math.hypot(t.x - st.x, t.y - st.y) <= 5.5}
+            near = [t for t in tracks if math.hypot(t.x - st.x, t.y - st.y) <= 5.5]
+            seen = _in_lidar_fov(world, fid, (lx, ly, st.yaw + lc.mount[2]), scan, np.array([[t.x, t.y] for t in near]).reshape(-1, 2))
+            hyps = {t.id: (t.x, t.y) for t, v in zip(near, seen, strict=True) if v}
             mot.frame(need, hyps, care)
             d_laser = np.hypot(txy[:, 0] - lx, txy[:, 1] - ly) if len(txy) else np.zeros(0)
             leg_truth = [(x, y, d) for (_, x, y), v, d in zip(truth, vis, d_laser, strict=True) if v and d <= 8.0]

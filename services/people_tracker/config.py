@@ -58,6 +58,8 @@ class PeopleTrackerConfig:
     wall_occupied_threshold: int = 65  # grid cells >= this are walls
     wall_margin_m: float = 0.15  # detections closer than this to a wall cell are dropped
     wall_unknown_is_wall: bool = True  # unknown map cells (-1) filter like walls
+    small_blob_cells: int = 20  # occupied blobs this small (chair legs, posts) ...
+    small_blob_margin_m: float = 0.35  # ... drop detections within this of them
     door_no_birth_m: float = 0.15  # no track starts this close to an elevator door line (0 = off)
     pose_max_age_s: float = 0.5  # a detection is placed only with a pose this close in time
     # car occupancy
@@ -87,6 +89,8 @@ class PeopleTrackerConfig:
         need(self.confirm_hits >= 1, "confirm_hits", "use at least 1")
         need(0 <= self.wall_occupied_threshold <= 100, "wall_occupied_threshold", "use 0 .. 100")
         need(0 <= self.door_no_birth_m < 1, "door_no_birth_m", "use 0 .. 1 m (0 = off)")
+        need(self.small_blob_cells >= 0, "small_blob_cells", "use 0 (off) or a cell count, e.g. 20")
+        need(0 <= self.small_blob_margin_m < 1, "small_blob_margin_m", "use 0 .. 1 m, e.g. 0.35")
         need(0 <= self.wall_margin_m < 1, "wall_margin_m", "use 0 .. 1 m, e.g. 0.15")
         need(0 <= self.fuse_window_s < 1, "fuse_window_s", "use 0 .. 1 s")
         for n in ("camera_max_range_m", "camera_base_std_m", "legs_jump_m", "legs_max_range_m", "legs_max_pair_m",

@@ -44,18 +44,30 @@ class CameraView:
 
 
 def grid_wall_test(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], threshold: int,
-                   margin_m: float = 0.0, unknown_is_wall: bool = False) -> Callable[[np.ndarray], np.ndarray]:
+                   margin_m: float = 0.0, unknown_is_wall: bool = False, small_blob_cells: int = 0,
+                   small_blob_margin_m: float = 0.0) -> Callable[[np.ndarray], np.ndarray]:
     """``in_wall(xy) -> bool``: True on occupied cells and within ``margin_m`` of one (a person's
     centre cannot be that close to a wall: what the detector saw there is the wall itself, a
     pillar or a table leg of the static map). With ``unknown_is_wall``, unknown cells (-1) count
     as walls: space the map never saw is not where the robot meets people. Outside the grid
-    counts as not a wall."""
-    g = np.asarray(grid)
-    walls = (g >= threshold) | ((g < 0) if unknown_is_wall else False)
-    if margin_m > 0 and walls.any():
-        from scipy import ndimage
+    counts as not a wall. Small occupied blobs (at most ``small_blob_cells`` cells: chair and
+    table legs, posts, the leg detector's classic false positives) get the wider
+    ``small_blob_margin_m``."""
+    from scipy import ndimage
 
+    g = np.asarray(grid)
+    occ = g >= threshold
+    walls = occ | ((g < 0) if unknown_is_wall else False)
+    small = np.zeros_like(occ)
+    if small_blob_cells > 0 and small_blob_margin_m > margin_m and occ.any():
+        lab, n = ndimage.label(occ, structure=np.ones((3, 3)))
+        sizes = np.bincount(lab.ravel(), minlength=n + 1)
+        small_ids = np.flatnonzero(sizes <= small_blob_cells)
+        small = np.isin(lab, small_ids[small_ids > 0])
+    if margin_m > 0 and walls.any():
         walls = ndimage.distance_transform_edt(~walls) * resolution_m < margin_m
+    if small.any():
+        walls |= ndimage.distance_transform_edt(~small) * resolution_m < small_blob_margin_m
     h, w = walls.shape
     ox, oy = origin_xy
 
@@ -164,14 +176,16 @@ class PeoplePipeline:
         self._grid = msg
         if msg.floor_id and self.floor_id and msg.floor_id != self.floor_id:
             return
-        self.tracker.set_static_map(grid_wall_test(msg.data, msg.resolution_m, (msg.origin.x, msg.origin.y), self.cfg.wall_occupied_threshold, self.cfg.wall_margin_m, self.cfg.wall_unknown_is_wall))
+        self.tracker.set_static_map(grid_wall_test(msg.data, msg.resolution_m, (msg.origin.x, msg.origin.y), self.cfg.wall_occupied_threshold, self.cfg.wall_margin_m, self.cfg.wall_unknown_is_wall,
+                                                    self.cfg.small_blob_cells, self.cfg.small_blob_margin_m))
         self.map_source = "robot_map"
 
     def _building_map(self) -> None:
         if not self.cfg.wall_filter or self.building is None or self.floor_id not in self.building.floors:
             return
         m = self.building.load_map(self.floor_id)
-        self.tracker.set_static_map(grid_wall_test(m.grid, m.resolution_m, (m.origin[0], m.origin[1]), self.cfg.wall_occupied_threshold, self.cfg.wall_margin_m, self.cfg.wall_unknown_is_wall))
+        self.tracker.set_static_map(grid_wall_test(m.grid, m.resolution_m, (m.origin[0], m.origin[1]), self.cfg.wall_occupied_threshold, self.cfg.wall_margin_m, self.cfg.wall_unknown_is_wall,
+                                                    self.cfg.small_blob_cells, self.cfg.small_blob_margin_m))
         self.map_source = "building"
 
     def _door_zones(self) -> None:
