@@ -16,6 +16,14 @@ slope_window_s: 2.5
 moving_rate_pa_s: 5.0
 stable_rate_pa_s: 2.5
 stable_s: 0.5
-max_residual_floors: 0.35
+spread_pa: 0.6              # 1-sigma uncertainty of Pa per storey (refined online from confirmed rides)
+calibration_pressure_pa: 101325.0  # absolute pressure of the calibration (air density ~ p)
+transient_pa: 12.0          # largest single HVAC / door pressure transient
+min_posterior: 0.999        # confirm a floor only at this posterior; else keep weighing, then refuse
+door_settle_s: 1.0          # the door's own pressure pulse: not evidence
+min_evidence_s: 0.5
+door_free_s: 6.0            # still this long with the door hidden by people: decide without it
+baseline_window_s: 600.0
+max_residual_floors: 0.5    # hard cap, whatever the posterior
 untrusted_phases: [ride]    # task phases whose floor_id is not an anchor
 startup_wait_s: 1.0

@@ -142,6 +142,7 @@ def calibrate_logs(paths: list[str], robot: str = "*", prior_pa: float | None = 
     if not series:
         raise CalibrationError(f"no Pressure messages on {pk} in {', '.join(map(str, paths))}")
     rides: list[Ride] = []
+    medians = []
     for key, samples in series.items():
         samples.sort()
         t = np.array([s[0] for s in samples], np.int64)
@@ -149,7 +150,10 @@ def calibrate_logs(paths: list[str], robot: str = "*", prior_pa: float | None = 
         lab = sorted(labels.get(key, []))
         level_at = _label_lookup(lab) if lab else None
         rides += rides_from_series(t, p, level_at, prior_pa)
+        medians.append(float(np.median(p)))
     result = fit(rides)
+    # air density (so Pa per floor) is proportional to pressure: the monitor scales by p / this
+    result["calibration_pressure_pa"] = round(float(np.median(medians)), 1)
     result["logs"] = [str(Path(x)) for x in paths]
     result["method"] = "least squares of -dp over floors, rides cut where |dp/dt| > 5 Pa/s"
     return result

@@ -41,6 +41,7 @@ class MonitorConfig:
     # -- floor (barometer) --
     initial_floor: str = ""
     pressure_per_floor_pa: float | None = None
+    calibration_pressure_pa: float = 101325.0
     calibration_file: str = ""
     spread_pa: float = 0.6
     noise_pa: float = 3.0
@@ -83,6 +84,8 @@ class MonitorConfig:
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not 0 <= v <= 1:
                 raise ConfigError(f"elevator_monitor config: {name} must be in [0, 1], got {v!r}")
+        if not 30_000.0 < self.calibration_pressure_pa < 120_000.0:
+            raise ConfigError(f"elevator_monitor config: calibration_pressure_pa must be an absolute pressure in (30000, 120000) Pa, got {self.calibration_pressure_pa!r}")
         if self.robot_width_m <= 0:
             raise ConfigError("elevator_monitor config: robot_width_m must be positive")
         if self.pressure_per_floor_pa is not None and self.pressure_per_floor_pa <= 0:
@@ -125,13 +128,14 @@ class MonitorConfig:
     def floor_params(self, building_prior_pa: float | None = None, storey_m: float = 4.0) -> FloorParams:
         """Floor parameters; Pa per floor from the calibration file, this config, the building prior
         (``storey_m``: the building's nominal storey, which Pa per floor refers to)."""
-        ppf, spread = self.pressure_per_floor_pa, self.spread_pa
+        ppf, spread, p_cal = self.pressure_per_floor_pa, self.spread_pa, self.calibration_pressure_pa
         if self.calibration_file:
             cal = load_calibration(self.calibration_file)
             ppf, spread = cal["pressure_per_floor_pa"], cal.get("spread_pa", spread)
+            p_cal = float(cal.get("calibration_pressure_pa", p_cal))
         ppf = ppf or building_prior_pa or DEFAULT_PRESSURE_PER_FLOOR_PA
         return FloorParams(
-            pressure_per_floor_pa=float(ppf), storey_m=float(storey_m), spread_pa=float(spread), noise_pa=self.noise_pa,
+            pressure_per_floor_pa=float(ppf), calibration_pressure_pa=p_cal, storey_m=float(storey_m), spread_pa=float(spread), noise_pa=self.noise_pa,
             slope_window_s=self.slope_window_s, mean_window_s=self.mean_window_s, moving_rate_pa_s=self.moving_rate_pa_s,
             stable_rate_pa_s=self.stable_rate_pa_s, stable_s=self.stable_s,
             max_residual_floors=self.max_residual_floors, max_gap_s=self.max_gap_s,

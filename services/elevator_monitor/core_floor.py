@@ -58,6 +58,7 @@ _STAGE_TO_S = {"unknown": S.UNKNOWN, "at_floor": S.AT_FLOOR, "riding": S.RIDING,
 @dataclass(frozen=True)
 class FloorParams:
     pressure_per_floor_pa: float = 48.0  # calibrated pressure drop per nominal storey [Pa]
+    calibration_pressure_pa: float = 101325.0  # absolute pressure it was calibrated at (rho ~ p) [Pa]
     storey_m: float = 4.0  # the nominal storey that Pa-per-floor refers to [m]
     spread_pa: float = 0.6  # 1-sigma uncertainty of pressure_per_floor_pa, per storey [Pa]
     noise_pa: float = 3.0  # 1-sigma barometer noise per sample (lower bound of the MAD) [Pa]
@@ -159,6 +160,7 @@ class FloorMonitor:
         self.served = served  # elevator id -> floor ids it stops at
         self.model = TransientModel(transient_pa=params.transient_pa)
         # Pa per metre, refined online from confirmed rides (scalar Kalman filter, the calibration as prior)
+        # air density is proportional to pressure (ideal gas): k = k_cal p / p_cal, k_cal refined
         self.k_pa_m, self.k_sd = params.pa_per_m, params.pa_per_m_sd
         self.chart = FloorChart()
         self.stage = self.chart.leaf()
@@ -343,7 +345,7 @@ class FloorMonitor:
             self._ref = robust_level(recent[:, 0], recent[:, 1], p.noise_pa)
             bins = np.array(self._bins) if self._bins else np.zeros((0, 4))
             bins = bins[bins[:, 0] < t - p.slope_window_s]
-            b = bins[:, 1] + self.k_pa_m * bins[:, 3]  # referred to height 0 with today's Pa/m
+            b = bins[:, 1] + self._k_at(bins[:, 1]) * bins[:, 3]  # referred to height 0 with today's Pa/m
             self._base = fit_baseline(bins[:, 0], b, bins[:, 2], p.noise_pa)
         else:
             self._ref = Level(float(self.p0), p.noise_pa, 1, t)
@@ -399,7 +401,7 @@ class FloorMonitor:
 
     def _posterior(self, stop: Level, t: float, floors: list[str]) -> list[Candidate]:
         p, ref = self.params, self._ref
-        k = self.k_pa_m
+        k = self._k_at(ref.value_pa)
         h0 = self.height_of[self.f0]
         dh = np.array([self.height_of[f] - h0 for f in floors])
         calib = self.k_sd * np.abs(dh)
@@ -442,12 +444,16 @@ class FloorMonitor:
         if self._planner_floor and self._planner_floor != floor_id:
             self._planner_floor = ""  # the planner's floor is stale now
 
+    def _k_at(self, p_pa):
+        """Pa per metre at absolute pressure p (rho = p / (R T): proportional to p)."""
+        return self.k_pa_m * p_pa / self.params.calibration_pressure_pa
+
     def _refine_k(self, dp_pa: float, dh_m: float) -> None:
         """One confirmed ride measures Pa per metre: -dp / dh, with the transients' spread
         (sd of a uniform +-transient_pa) as its error; gated at 3 sigma (scalar Kalman update)."""
         if abs(dh_m) < 1.5 * self.params.storey_m:
             return
-        k_obs = -dp_pa / dh_m
+        k_obs = -dp_pa / dh_m / self._k_at(self._ref.value_pa) * self.k_pa_m  # back to p_cal
         var_obs = (self.params.transient_pa / math.sqrt(3.0) / dh_m) ** 2
         var = self.k_sd**2
         if (k_obs - self.k_pa_m) ** 2 > 9.0 * (var + var_obs):
@@ -486,7 +492,7 @@ class FloorMonitor:
 
     def _running(self, p_hat: float) -> tuple[str, float]:
         """The nearest floor to the running pressure, and how far inside its half-storey it is."""
-        k, h0 = self.k_pa_m, self.height_of[self.f0]
+        k, h0 = self._k_at(self._ref.value_pa), self.height_of[self.f0]
         h = h0 - (p_hat - self._ref.value_pa) / k
         floor = min(self.height_of, key=lambda f: abs(self.height_of[f] - h))
         if self.best and self.state == S.STOPPED:

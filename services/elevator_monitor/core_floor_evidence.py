@@ -17,8 +17,8 @@ file (storeys of their own heights), c a transient (HVAC pulses, shaft doors: a 
   rejected, the tide's slope is followed.
 - Transients as hypotheses about the stop (a mixture likelihood): the transient that was on
   at departure (p_ref - B) *persists*, or it has *ended* (c = 0 at the stop), or a *new* one of
-  at most ``transient_pa`` began (uniform, convolved with the Gaussian errors), or two overlap
-  (their sum: triangular over twice that). Each candidate floor's likelihood sums the hypotheses; the
+  at most ``transient_pa`` began (uniform, convolved with the Gaussian errors), or a new one
+  adds to the persisting one, or two new ones overlap (their sum: triangular over twice that). Each candidate floor's likelihood sums the hypotheses; the
   posterior over served floors (uniform prior) decides. A floor is confirmed only when its
   posterior is decisive, so two floors that explain the data about equally well are refused,
   never guessed.
@@ -129,9 +129,10 @@ def _triangular(r: np.ndarray, half_pa: float, s: np.ndarray) -> np.ndarray:
 class TransientModel:
     transient_pa: float = 12.0  # the largest single transient [Pa]
     w_persist: float = 0.35  # the transient on at departure persists at the stop
-    w_ended: float = 0.35  # no transient at the stop
-    w_new: float = 0.25  # a new one, |c| <= transient_pa
-    w_double: float = 0.05  # two overlapping: the sum of two such (triangular on +-2 transient_pa)
+    w_ended: float = 0.3  # no transient at the stop
+    w_new: float = 0.2  # a new one, |c| <= transient_pa
+    w_added: float = 0.1  # the one at departure persists and a new one adds to it
+    w_double: float = 0.05  # two new ones overlapping: their sum (triangular on +-2 transient_pa)
 
 
 def floor_posterior(
@@ -163,7 +164,8 @@ def floor_posterior(
         s_abs = np.broadcast_to(np.asarray(sd_abs_pa, float), r_rel.shape)
     t = model.transient_pa
     like = (model.w_persist * _gauss(r_rel, s_rel) + model.w_ended * _gauss(r_abs, s_abs)
-            + model.w_new * _uniform(r_abs, t, s_abs) + model.w_double * _triangular(r_abs, t, s_abs))
+            + model.w_new * _uniform(r_abs, t, s_abs) + model.w_added * _uniform(r_rel, t, s_rel)
+            + model.w_double * _triangular(r_abs, t, s_abs))
     total = float(like.sum())
     post = like / total if total > 0 else np.full(len(floors), 1.0 / len(floors))
     order = np.argsort(-post)

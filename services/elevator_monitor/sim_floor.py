@@ -1,10 +1,10 @@
 """Simulated days of elevator rides for the floor monitor: bench and tests.
 
 Each day: a building of 10 floors with storeys of their own heights (a 4.5-6 m lobby storey,
-3.4-4.4 m above: 40-71 Pa per storey), listed in the building file to within 3 cm; a monitor
-calibrated to within about 1 % of the nominal storey's Pa; a barometer with 1.5-4 Pa of noise
+3.4-4.4 m above: 40-71 Pa per storey), listed in the building file to within 3 cm; a barometer with 1.5-4 Pa of noise
 at 10 Hz; the day's pressure (base 101325 +- 1500 Pa, a linear drift of up to +-500 Pa/day, a
-barometric tide); HVAC transients (+-12 Pa pulses, 0.3-5 s edges, 3-60 s long, about one every
+barometric tide) and air temperature (19-25 C), air density from both (ideal gas, as the
+hw_bridge barometer) while the monitor was calibrated to 0.5 % at 101325 Pa and 21 C; HVAC transients (+-12 Pa pulses, 0.3-5 s edges, 3-60 s long, about one every
 two minutes, overlapping at random); a pulse at every door opening and closing (3-6 Pa of random
 sign decaying in 1 s, as the hw_bridge barometer model); and about 20 rides of 1-9 floors with
 trapezoidal car motion (1-2.5 m/s, 0.6-1.2 m/s^2). A quarter of the rides stop on the way at a
@@ -40,7 +40,9 @@ from services.elevator_monitor.core_floor import FloorMonitor
 
 DT_S = 0.1
 N_FLOORS = 10
-RHO_G = 11.8  # air density x gravity near sea level [Pa/m]
+G_MPS2 = 9.80665
+R_DRY = 287.05  # J / (kg K), as hw_bridge core_sensors
+CAL_PRESSURE_PA, CAL_TEMPERATURE_C = 101325.0, 21.0  # the day the monitor was calibrated
 DOOR_DELAY_S = 0.3
 DOOR_PULSE_PA = (3.0, 6.0)  # hw_bridge BarometerSim.door_transient_pa x U(0.5, 1)
 DOOR_PULSE_S = 1.0  # its decay time constant
@@ -160,9 +162,13 @@ def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, 
     drift = rng.uniform(-500, 500) / 86400.0 * t + rng.uniform(0, 150) * np.sin(2 * np.pi * t / 43200.0 + rng.uniform(0, 6.3))
     noise = rng.uniform(1.5, 4.0)
     transient = _hvac(rng, t) + _door_pulses(rng, t, door)
-    p = base + drift + transient - RHO_G * np.array(day.z) + rng.normal(0, noise, n)
-    ppf_cal = RHO_G * storey_nominal * (1.0 + rng.normal(0, 0.01))
-    params = MonitorConfig(**{**cfg.__dict__, "pressure_per_floor_pa": ppf_cal, "calibration_file": ""}).floor_params(storey_m=storey_nominal)
+    temperature_c = rng.uniform(19.0, 25.0)  # the building's air today
+    rho_g = (base + drift) / (R_DRY * (temperature_c + 273.15)) * G_MPS2  # ideal gas, as hw_bridge [Pa/m]
+    p = base + drift + transient - rho_g * np.array(day.z) + rng.normal(0, noise, n)
+    k_cal = CAL_PRESSURE_PA / (R_DRY * (CAL_TEMPERATURE_C + 273.15)) * G_MPS2
+    ppf_cal = k_cal * storey_nominal * (1.0 + rng.normal(0, 0.005))  # calibrated to 0.5 % on another day
+    params = MonitorConfig(**{**cfg.__dict__, "pressure_per_floor_pa": ppf_cal, "calibration_pressure_pa": CAL_PRESSURE_PA,
+                              "calibration_file": ""}).floor_params(storey_m=storey_nominal)
     levels = {str(lv): lv for lv in range(1, N_FLOORS + 1)}
     heights_file = {str(lv): float(H[lv - 1] + (rng.normal(0, 0.03) if lv > 1 else 0.0)) for lv in levels.values()}
     served = {"A": frozenset(levels)}
@@ -229,7 +235,8 @@ def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, 
                 k0 = int(opened_at / DT_S)
                 print(f"miss {lv} {mon.reason} | c_ref {transient[j]:+.1f} c_stop {np.median(transient[k0:i]):+.1f} "
                       f"ref_tr_est {ref.value_pa + mon.params.pa_per_m * mon.height_of[mon.f0] - bl.at(ref.t_mid_s) if bl else None} "
-                      f"B_err {bl.at(ref.t_mid_s) - base - drift[j] if bl else None} ref_sd {ref.sd_pa:.2f} n {ref.n} ppf_err {ppf_cal / (RHO_G * storey_nominal) - 1:+.3f}", file=sys.stderr)
+                      f"B_err {bl.at(ref.t_mid_s) - base - drift[j] if bl else None} ref_sd {ref.sd_pa:.2f} n {ref.n} "
+                      f"k_err {mon._k_at(ref.value_pa) / rho_g[j] - 1:+.4f}", file=sys.stderr)
             fixed = start_level + round(-(float(np.mean(p[i - 10:i])) - p_fixed) / ppf_cal)
             out["fixed_right"] += fixed == lv
     return out
