@@ -2,9 +2,10 @@
 
 Runs the hw_bridge World in-process (GDC floor, ``--people`` pedestrians placed within
 ``--spawn-radius-m`` of the robot, which stands at a different place each run and turns slowly
-so the camera sweeps). Every scan goes through the same ``PeoplePipeline`` as the node, every
-camera frame through YOLOv3-tiny; the robot pose given to the pipeline is the true one (this
-bench measures tracking, not localization). Evaluated at scan rate:
+so the camera sweeps). Every scan goes through the same ``PeoplePipeline`` as the node, and
+``--camera-hz`` frames a second (5 of the simulator's 10 by default: the node, too, skips what
+its detector cannot keep up with) through YOLOv3-tiny; the robot pose given to the pipeline
+is the true one (this bench measures tracking, not localization). Evaluated at scan rate:
 
 - ``mota``, ``motp_m``, ``id_switches``, ``recall_5m``, ``precision``: CLEAR-MOT on the people
   within 5 m of the robot in the lidar's view (at least 3 beams reach one of their legs before
