@@ -68,3 +68,21 @@ def test_config_errors_name_the_field(tmp_path):
     with pytest.raises(ConfigError, match="not found"):
         PeopleTrackerConfig.load(tmp_path / "missing.yaml")
     assert PeopleTrackerConfig.load("deploy/params/people_tracker.yaml") == PeopleTrackerConfig()
+
+
+def test_pipeline_fuses_camera_and_legs_into_one_track():
+    from services.people_tracker.core_camera import Box, PersonPoint
+    from services.people_tracker.core_pipeline import PeoplePipeline
+    from tests.people_tracker.helpers import pose_msg, scan_msg
+
+    pipe = PeoplePipeline(PeopleTrackerConfig(camera_enabled=False))
+    box = Box(0, 0, 10, 30, 0.9, 0)
+    for k in range(6):
+        t = k * 100_000_000
+        pipe.on_pose(pose_msg("r1", t, "2", (1.0, 2.0, np.pi / 2)))  # facing +y
+        # The camera saw the person 3 m ahead (base frame x = 3), 5 cm off the legs.
+        assert pipe.on_camera(t, [PersonPoint(3.05, 0.0, 2.9, 1.7, 0.9, box)], SE2(0.1, 0.0, 0.0), 0.5)
+        tracks = pipe.on_scan(scan_msg("r1", t, (1.0, 2.0, np.pi / 2), [(1.0, 5.0)]))
+    (tr,) = tracks
+    assert tr.sensors == ["camera", "legs"]
+    assert abs(tr.x - 1.0) < 0.06 and abs(tr.y - 5.0) < 0.06
