@@ -1,19 +1,23 @@
 # nav service parameters (services/nav/config.py documents every field).
 # The simulated robot (deploy/sim/default.yaml) is a 0.6 m x 0.6 m square: circumscribed 0.42 m.
-robot_radius_m: 0.42            # disc used for collision checks (the footprint's circumscribed radius)
+robot_radius_m: 0.42            # disc of the recoveries' clearance probes (the footprint's circumscribed radius)
+robot_length_m: 0.6             # footprint for the local planner's and the safety stop's collision checks
+robot_width_m: 0.6
+footprint_margin_m: 0.05        # the local plan's first poses keep this from obstacle cell centres (5 cm cells)
+safety_margin_m: 0.03           # the safety stop: the footprint 0.3 s ahead keeps this
 seed: 0
 initial_floor: ""               # with initial_location: where AMCL starts (else nav/initial_pose)
 initial_location: ""
 initial_sigma_xy_m: 0.2
 initial_sigma_yaw_rad: 0.1
 
-amcl:
+amcl:                           # odometry noise alphas fit the sim's 2-3 % slip (0.2 let the cloud drift 0.15 m)
   min_particles: 500
   max_particles: 3000
-  alpha1: 0.2
-  alpha2: 0.2
-  alpha3: 0.2
-  alpha4: 0.2
+  alpha1: 0.05
+  alpha2: 0.05
+  alpha3: 0.05
+  alpha4: 0.05
   laser_max_beams: 60
   sigma_hit_m: 0.15
   update_min_d_m: 0.2
@@ -27,16 +31,17 @@ amcl:
 global_costmap:                 # the whole floor; the planner's grid
   update_period_s: 0.2
   layers:                       # run in this order (Nav2 plugins)
-    - {name: static, type: static, lethal_threshold: 65}
-    - {name: obstacle, type: obstacle, obstacle_max_range_m: 4.0, raytrace_max_range_m: 5.0}
+    # unknown cells cost as walls (254): they are inflated, so paths keep clear of unmapped clutter
+    - {name: static, type: static, lethal_threshold: 65, unknown_cost: 254}
+    - {name: obstacle, type: obstacle, obstacle_max_range_m: 4.0, raytrace_max_range_m: 5.0, wall_tolerance_m: 0.15}
     - {name: inflation, type: inflation, inscribed_radius_m: 0.32, circumscribed_radius_m: 0.42, inflation_radius_m: 1.0, cost_scaling_factor: 4.0}
 
 local_costmap:                  # rolling window around the robot; the TEB's obstacles
   width_m: 6.0
   height_m: 6.0
   layers:
-    - {name: static, type: static}
-    - {name: obstacle, type: obstacle, obstacle_max_range_m: 3.5, raytrace_max_range_m: 4.0}
+    - {name: static, type: static, unknown_cost: 254}
+    - {name: obstacle, type: obstacle, obstacle_max_range_m: 3.5, raytrace_max_range_m: 4.0, wall_tolerance_m: 0.15}
     - {name: people, type: people, amplitude: 200.0, sigma_m: 0.45, sigma_side_m: 0.4, velocity_factor: 1.0, person_radius_m: 0.25}
     - {name: inflation, type: inflation, inscribed_radius_m: 0.32, circumscribed_radius_m: 0.42, inflation_radius_m: 0.8, cost_scaling_factor: 5.0}
 
@@ -56,8 +61,10 @@ teb:
   dt_ref_s: 0.3
   min_poses: 5
   max_poses: 20
-  min_obstacle_dist_m: 0.5
-  inflation_dist_m: 0.8
+  circle_offsets_m: [0.15, -0.15]  # the 0.6 m square as two circles (TEB's footprint model)
+  circle_radius_m: 0.34
+  min_obstacle_dist_m: 0.05     # clearance of the circles' rims from obstacle cell centres (doors leave ~0.1)
+  inflation_dist_m: 0.25
   min_people_dist_m: 1.0
   max_iterations: 6
 

@@ -36,12 +36,12 @@ class LayerSpec:
 
 
 def _default_global_layers() -> tuple[LayerSpec, ...]:
-    return (LayerSpec("static", "static"), LayerSpec("obstacle", "obstacle", {"obstacle_max_range_m": 4.0, "raytrace_max_range_m": 5.0}),
+    return (LayerSpec("static", "static", {"unknown_cost": 254}), LayerSpec("obstacle", "obstacle", {"obstacle_max_range_m": 4.0, "raytrace_max_range_m": 5.0, "wall_tolerance_m": 0.15}),
             LayerSpec("inflation", "inflation", {"inflation_radius_m": 0.9, "cost_scaling_factor": 4.0}))
 
 
 def _default_local_layers() -> tuple[LayerSpec, ...]:
-    return (LayerSpec("static", "static"), LayerSpec("obstacle", "obstacle"), LayerSpec("people", "people"),
+    return (LayerSpec("static", "static", {"unknown_cost": 254}), LayerSpec("obstacle", "obstacle", {"wall_tolerance_m": 0.15}), LayerSpec("people", "people"),
             LayerSpec("inflation", "inflation", {"inflation_radius_m": 0.7, "cost_scaling_factor": 5.0}))
 
 
@@ -57,6 +57,7 @@ class CostmapConfig:
 class ControllerConfig:
     control_rate_hz: float = 10.0
     replan_period_s: float = 1.0
+    replan_switch_ratio: float = 0.9  # a periodic replan is taken only if this much shorter than the rest of the route
     local_goal_distance_m: float = 2.2  # the TEB's goal: this far along the global path
     rotate_in_place_rad: float = 1.1  # heading error to the path above which the robot turns first
     rotate_gain: float = 1.5
@@ -66,14 +67,18 @@ class ControllerConfig:
     elevator_speed_factor: float = 0.4
     precise_speed_factor: float = 0.5
     elevator_zone_margin_m: float = 1.0  # the elevator zone: car polygon grown by this much
-    teb_fail_limit: int = 5  # infeasible bands in a row before stopping and replanning
+    teb_fail_limit: int = 5  # infeasible bands in a row before a forced replan and a fresh band
     pose_publish_period_s: float = 0.1
     status_publish_period_s: float = 0.5
 
 
 @dataclass(frozen=True)
 class NavConfig:
-    robot_radius_m: float = 0.25
+    robot_radius_m: float = 0.42  # disc for the recoveries' clearance probes (the footprint's circumscribed radius)
+    robot_length_m: float = 0.6  # rectangular footprint for collision checks
+    robot_width_m: float = 0.6
+    footprint_margin_m: float = 0.05  # the local plan's first poses keep this from obstacle cell centres
+    safety_margin_m: float = 0.03  # the safety stop: the footprint 0.3 s ahead keeps this
     amcl: AmclConfig = AmclConfig()
     global_costmap: CostmapConfig = CostmapConfig(layers=_default_global_layers())
     local_costmap: CostmapConfig = CostmapConfig(layers=_default_local_layers())

@@ -310,8 +310,11 @@ class NavController:
             return StepResult(phase="succeeded", path_changed=changed)
         if cmd.phase in ("align", "rotate"):
             self.progress.reset(now_ns, pose[:2])
-        if self.progress.stuck(now_ns, pose[:2]) or self.driver.infeasible >= self.cfg.controller.teb_fail_limit:
-            return self._begin_recovery(now_ns, pose, "no progress" if self.driver.infeasible == 0 else "local planner blocked")
+        if self.driver.infeasible >= self.cfg.controller.teb_fail_limit:
+            self.driver.reset()  # the band stays blocked: plan a new route now, and re-seed the band on it
+            self._last_plan_ns = 0
+        if self.progress.stuck(now_ns, pose[:2]):
+            return self._begin_recovery(now_ns, pose, f"no progress for {self.cfg.recovery.stuck_timeout_s:.0f} s ({cmd.phase})")
         return StepResult(cmd.v_mps, cmd.w_rps, cmd.phase, changed, cmd.teb_ms)
 
     def _maybe_replan(self, now_ns: int, pose) -> bool:
@@ -320,9 +323,12 @@ class NavController:
         if not (due or blocked):
             return False
         try:
-            self.plan = self._plan_to(self.goal, now_ns)
-            self.path_index = 0
+            new = self._plan_to(self.goal, now_ns)
             self._plan_failures = 0
+            if not blocked and not self._better(new):
+                return False  # hysteresis: keep the current route unless the new one is clearly shorter
+            self.plan = new
+            self.path_index = 0
             return True
         except PlanningError as exc:
             self._plan_failures += 1
@@ -330,6 +336,14 @@ class NavController:
             if self._plan_failures >= 3:
                 self._begin_recovery(now_ns, pose, f"no path: {exc}")
             return False
+
+    def _better(self, new: Plan) -> bool:
+        """A periodic replan replaces the route only when it is shorter than what is left of the
+        current one by ``replan_switch_ratio`` (two near-equal routes around a block would otherwise
+        alternate every second and the robot would turn back and forth)."""
+        s = along_path(self.plan.poses)
+        left = float(s[-1] - s[min(self.path_index, len(s) - 1)]) + math.dist(self.pose()[:2], self.plan.poses[min(self.path_index, len(s) - 1), :2])
+        return new.length_m < self.cfg.controller.replan_switch_ratio * left
 
     def _begin_recovery(self, now_ns: int, pose, why: str) -> StepResult:
         self.driver.reset()

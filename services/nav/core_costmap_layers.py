@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from services.nav.core_costmap import FREE, LETHAL, NO_INFORMATION, Bounds, Costmap2D, shift_grid
 
@@ -76,6 +77,7 @@ class StaticLayer:
         self.unknown_cost = unknown_cost
         self.car_free_when_open = car_free_when_open
         self.base: np.ndarray | None = None  # uint8 costs of the map alone
+        self.grid: np.ndarray | None = None
         self.costs: np.ndarray | None = None  # base with the doors applied
         self.resolution_m = 0.0
         self.origin_xy = (0.0, 0.0)
@@ -92,6 +94,7 @@ class StaticLayer:
         base[g >= self.lethal_threshold] = LETHAL
         base[g < 0] = self.unknown_cost
         self.base = base
+        self.grid = g  # the map as given (goal checks tell unknown from occupied)
         self.resolution_m = float(resolution_m)
         self.origin_xy = (float(origin_xy[0]), float(origin_xy[1]))
         self._apply_doors()
@@ -190,8 +193,12 @@ class ObstacleLayer:
     """Lidar marking and ray-traced clearing into the layer's own grid."""
 
     def __init__(self, name: str = "obstacle", obstacle_max_range_m: float = 5.0, raytrace_max_range_m: float = 6.0, step_fraction: float = 0.7,
-                 speckle_gap_m: float = 0.15) -> None:
+                 speckle_gap_m: float = 0.15, wall_tolerance_m: float = 0.0) -> None:
         self.name = name
+        # A return within this distance of a lethal cell already in the master (a mapped wall) is
+        # that wall seen through a few cm of localization error: it is not marked again, so walls
+        # do not thicken and narrow doors do not close in the planner's grid (0: mark everything).
+        self.wall_tolerance_m = wall_tolerance_m
         self.speckle_gap_m = speckle_gap_m  # a return with no neighbour within this gap is a speckle (0: keep all)
         self.obstacle_max_range_m = obstacle_max_range_m
         self.raytrace_max_range_m = raytrace_max_range_m
@@ -255,6 +262,10 @@ class ObstacleLayer:
         layer = self.grid[sl]
         old = master.data[sl]
         take = (layer != NO_INFORMATION) & ((old == NO_INFORMATION) | (old < layer))
+        k = int(round(self.wall_tolerance_m / master.resolution_m))
+        if k > 0 and take.any():
+            walls = ndimage.binary_dilation(old == LETHAL, structure=np.ones((3, 3), bool), iterations=k)
+            take &= ~(walls & (layer == LETHAL))
         old[take] = layer[take]
 
     def reset(self) -> None:

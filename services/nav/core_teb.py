@@ -61,6 +61,10 @@ class TebConfig:
     w_people: float = 30.0
     w_path: float = 3.0
     max_people: int = 6
+    # Footprint for the obstacle edges as TEB's circles model: circles of ``circle_radius_m`` at these
+    # offsets along the heading; the distances above are then clearances of the circles' rims.
+    circle_offsets_m: tuple[float, ...] = (0.0,)
+    circle_radius_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -92,10 +96,28 @@ class TebResult:
     w_rps: float
     poses: np.ndarray  # (n, 3)
     dts: np.ndarray  # (n - 1,)
-    feasible: bool  # no pose of the first ``check_horizon`` closer than the robot radius to an obstacle
-    min_obstacle_m: float
+    feasible: bool  # the first ``check_horizon`` poses are collision free
+    min_obstacle_m: float  # their clearance (footprint points, or centre when no footprint is given)
     cost: float
     nfev: int
+
+
+def footprint_points(length_m: float, width_m: float, step_m: float = 0.1) -> np.ndarray:
+    """(K, 2) points along the edges of a rectangular footprint centred on the base."""
+    hl, hw = length_m / 2, width_m / 2
+    xs = np.linspace(-hl, hl, max(int(round(length_m / step_m)) + 1, 2))
+    ys = np.linspace(-hw, hw, max(int(round(width_m / step_m)) + 1, 2))
+    return np.vstack([np.column_stack([xs, np.full_like(xs, -hw)]), np.column_stack([xs, np.full_like(xs, hw)]),
+                      np.column_stack([np.full_like(ys, -hl), ys]), np.column_stack([np.full_like(ys, hl), ys])])
+
+
+def footprint_clearance(field: DistanceField, poses: np.ndarray, footprint: np.ndarray) -> float:
+    """Smallest obstacle distance of any footprint point over the (N, 3) poses."""
+    P = np.asarray(poses, float).reshape(-1, 3)
+    c, s = np.cos(P[:, 2]), np.sin(P[:, 2])
+    x = P[:, None, 0] + c[:, None] * footprint[None, :, 0] - s[:, None] * footprint[None, :, 1]
+    y = P[:, None, 1] + s[:, None] * footprint[None, :, 0] + c[:, None] * footprint[None, :, 1]
+    return float(field.at(np.column_stack([x.ravel(), y.ravel()])).min())
 
 
 def _penalty(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -200,8 +222,8 @@ class TimedElasticBand:
         for j in range(n - 1):  # kinematics, forward
             rows.append(cols_pose(j) + cols_pose(j + 1))
             rows.append(cols_pose(j) + cols_pose(j + 1))
-        for i in range(1, n - 1):  # obstacle, inflation, path
-            rows += [cols_pose(i)] * 3
+        for i in range(1, n - 1):  # obstacle and inflation per footprint circle, path
+            rows += [cols_pose(i)] * (2 * len(self.cfg.circle_offsets_m) + 1)
         for _ in range(n_people):
             for i in range(1, n - 1):
                 rows.append(cols_pose(i))
@@ -210,8 +232,13 @@ class TimedElasticBand:
         return sparse.csr_matrix((np.ones(len(r)), (r, c)), shape=(len(rows), 3 * m_int + n - 1))
 
     def step(self, start_xyyaw, start_vel, goal_xyyaw, path_xy: np.ndarray, field: DistanceField, people: np.ndarray,
-             v_max: float | None = None, robot_radius_m: float = 0.25, check_horizon: int = 6) -> TebResult:
-        """One planning cycle from the robot pose and velocity (v, w) to the local goal along ``path_xy``."""
+             v_max: float | None = None, robot_radius_m: float = 0.25, check_horizon: int = 6,
+             footprint: np.ndarray | None = None, footprint_margin_m: float = 0.02) -> TebResult:
+        """One planning cycle from the robot pose and velocity (v, w) to the local goal along ``path_xy``.
+
+        Feasibility looks at the first ``check_horizon`` poses: with ``footprint`` ((K, 2) outline
+        points in the base frame) every point must keep ``footprint_margin_m`` from obstacle cells,
+        else the centre must keep ``robot_radius_m``."""
         c = self.cfg
         vmax = c.v_max_mps if v_max is None else max(min(v_max, c.v_max_mps), 0.05)
         start = np.asarray(start_xyyaw, float)
@@ -230,6 +257,7 @@ class TimedElasticBand:
         v0, w0 = float(start_vel[0]), float(start_vel[1])
         sw = {k: math.sqrt(getattr(c, k)) for k in ("w_time", "w_velocity", "w_acceleration", "w_kinematics", "w_forward", "w_obstacle", "w_inflation", "w_people", "w_path")}
         m = n - 2
+        offsets = tuple(c.circle_offsets_m) or (0.0,)
 
         def unpack(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             Q = np.empty((n, 3))
@@ -253,14 +281,15 @@ class TimedElasticBand:
             accw = np.diff(ww) / half
             kin = (cth[:-1] + cth[1:]) * d[:, 1] - (sth[:-1] + sth[1:]) * d[:, 0]
             inner = Q[1:-1, :2]
-            dobs = field.at(inner)
+            ci, si = np.cos(Q[1:-1, 2]), np.sin(Q[1:-1, 2])
+            dobs = np.column_stack([field.at(np.column_stack([inner[:, 0] + o * ci, inner[:, 1] + o * si])) for o in offsets]) - c.circle_radius_m
             parts = [
                 sw["w_time"] * T,
                 np.ravel(np.column_stack([sw["w_velocity"] * _penalty(v, -c.v_back_max_mps, vmax), sw["w_velocity"] * _penalty(w, -c.w_max_rps, c.w_max_rps)])),
                 np.ravel(np.column_stack([sw["w_acceleration"] * _penalty(acc, -c.acc_lim_mps2, c.acc_lim_mps2), sw["w_acceleration"] * _penalty(accw, -c.acc_lim_w_rps2, c.acc_lim_w_rps2)])),
                 np.ravel(np.column_stack([sw["w_kinematics"] * kin, sw["w_forward"] * np.maximum(-proj, 0.0)])),
                 np.ravel(np.column_stack([sw["w_obstacle"] * np.maximum(c.min_obstacle_dist_m - dobs, 0.0), sw["w_inflation"] * np.maximum(c.inflation_dist_m - dobs, 0.0),
-                                          sw["w_path"] * _segment_distance(inner, path_xy)])),
+                                          sw["w_path"] * _segment_distance(inner, path_xy)[:, None]])),
             ]
             for px, py, pvx, pvy in ppl:
                 qx, qy = px + pvx * t_fixed, py + pvy * t_fixed
@@ -286,9 +315,14 @@ class TimedElasticBand:
         w = float(np.sum(wrap_angle(np.diff(Q[: k + 1, 2]))) / np.sum(T[:k]))
         v = float(np.clip(v, -c.v_back_max_mps, vmax))
         w = float(np.clip(w, -c.w_max_rps, c.w_max_rps))
-        dobs = field.at(Q[: min(check_horizon, n), :2])
-        min_obs = float(dobs.min())
-        result = TebResult(v, w, Q.copy(), T.copy(), min_obs >= robot_radius_m, min_obs, float(sol.cost), int(sol.nfev))
+        head = Q[: min(check_horizon, n)]
+        if footprint is None:
+            min_obs = float(field.at(head[:, :2]).min())
+            feasible = min_obs >= robot_radius_m
+        else:  # TEB's isTrajectoryFeasible with the polygon footprint: every outline point clear
+            min_obs = footprint_clearance(field, head, footprint)
+            feasible = min_obs >= footprint_margin_m
+        result = TebResult(v, w, Q.copy(), T.copy(), feasible, min_obs, float(sol.cost), int(sol.nfev))
         self._resize()
         return result
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from services.nav.config import NavConfig
-from services.nav.core_teb import DistanceField, TimedElasticBand, limit_command
+from services.nav.core_teb import DistanceField, TimedElasticBand, footprint_clearance, footprint_points, limit_command
 from shared.geometry import wrap_angle
 
 
@@ -47,6 +47,7 @@ class Driver:
     def __init__(self, cfg: NavConfig) -> None:
         self.cfg = cfg
         self.teb = TimedElasticBand(cfg.teb)
+        self.footprint = footprint_points(cfg.robot_length_m, cfg.robot_width_m)
         self.infeasible = 0
 
     def reset(self) -> None:
@@ -57,7 +58,6 @@ class Driver:
                 people: np.ndarray, speed_factor: float, period_s: float) -> DriveCommand:
         c = self.cfg.controller
         t = self.cfg.teb
-        r = self.cfg.robot_radius_m
         vmax = t.v_max_mps * speed_factor
         wmax = t.w_max_rps * max(speed_factor, 0.5)
         x, y, yaw = pose
@@ -95,7 +95,8 @@ class Driver:
                     gyaw = float(path[gi, 2])
                 lg = (float(path[gi, 0]), float(path[gi, 1]), gyaw)
                 t0 = time.perf_counter()
-                res = self.teb.step(pose, vel, lg, path[idx:gi + 1, :2], field, people, v_max=vmax, robot_radius_m=r, check_horizon=4)
+                res = self.teb.step(pose, vel, lg, path[idx:gi + 1, :2], field, people, v_max=vmax, check_horizon=4,
+                                     footprint=self.footprint, footprint_margin_m=self.cfg.footprint_margin_m)
                 teb_ms = (time.perf_counter() - t0) * 1e3
                 feasible = res.feasible
                 self.infeasible = 0 if feasible else self.infeasible + 1
@@ -106,13 +107,13 @@ class Driver:
                         self.teb.reset()
         v, w = limit_command(v, w, vel[0], vel[1], t, period_s, v_max=vmax)
         w = float(np.clip(w, -wmax, wmax))
-        # Safety stop: the disc 0.3 s ahead must stay out of lethal cells.
-        if v != 0.0:
+        # Safety stop: the footprint 0.3 s ahead must keep its margin from lethal cells (unless the
+        # command moves it away from them).
+        if v != 0.0 or w != 0.0:
             h = 0.3
-            px = x + v * h * math.cos(yaw + w * h / 2)
-            py = y + v * h * math.sin(yaw + w * h / 2)
-            now_d = float(field.at(np.array([[x, y]]))[0])
-            pred_d = float(field.at(np.array([[px, py]]))[0])
-            if pred_d < r + 0.03 and pred_d <= now_d:
-                v, phase = 0.0, "blocked"
+            pred = np.array([[x + v * h * math.cos(yaw + w * h / 2), y + v * h * math.sin(yaw + w * h / 2), yaw + w * h]])
+            now_d = footprint_clearance(field, np.array([pose]), self.footprint)
+            pred_d = footprint_clearance(field, pred, self.footprint)
+            if pred_d < self.cfg.safety_margin_m and pred_d <= now_d:
+                v, w, phase = 0.0, 0.0, "blocked"
         return DriveCommand(v, w, phase, teb_ms=teb_ms, teb_feasible=feasible)

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import msgspec
 import numpy as np
 
-from services.nav.core_costmap import LETHAL, NO_INFORMATION
+from services.nav.core_costmap import LETHAL
 from services.nav.core_costmap_layers import StaticLayer
 from services.nav.costmaps import grow, point_in_convex
 
@@ -31,6 +31,14 @@ def _static_cost(ctrl: NavController, x: float, y: float) -> int | None:
     if not (0 <= r < st.costs.shape[0] and 0 <= c < st.costs.shape[1]):
         return None
     return int(st.costs[r, c])
+
+
+def _raw_value(ctrl: NavController, x: float, y: float) -> int:
+    """The map's own value (-1 unknown, 0..100) at a point."""
+    st = next(layer for layer in ctrl.maps.global_cm.layers if isinstance(layer, StaticLayer))
+    c = int(math.floor((x - st.origin_xy[0]) / st.resolution_m))
+    r = int(math.floor((y - st.origin_xy[1]) / st.resolution_m))
+    return int(st.grid[r, c])
 
 
 def elevator_for(ctrl: NavController, g: NavGoal) -> str | None:
@@ -67,9 +75,9 @@ def check_goal(ctrl: NavController, g: NavGoal) -> str:
             if not point_in_convex(z.car_polygon, (g.x, g.y)):
                 return f"enter_elevator: goal ({g.x:.2f}, {g.y:.2f}) is not inside the car of elevator {eid!r}"
         cost = _static_cost(ctrl, g.x, g.y)
-    if cost == NO_INFORMATION:
-        return f"goal ({g.x:.2f}, {g.y:.2f}) is in unmapped space of floor {ctrl.floor_id!r}"
     if cost >= LETHAL:
+        if _raw_value(ctrl, g.x, g.y) < 0:
+            return f"goal ({g.x:.2f}, {g.y:.2f}) is in unmapped space of floor {ctrl.floor_id!r}"
         return f"goal ({g.x:.2f}, {g.y:.2f}) is inside an obstacle of the map of floor {ctrl.floor_id!r}"
     return ""
 

@@ -42,8 +42,9 @@ def drive(cfg: TebConfig, field: DistanceField, people=np.zeros((0, 4)), steps: 
     return log, pose
 
 
-def test_sparsity_covers_the_true_jacobian():
-    teb = TimedElasticBand(TebConfig())
+@pytest.mark.parametrize("cfg", [TebConfig(), TebConfig(circle_offsets_m=(0.15, -0.15), circle_radius_m=0.34, min_obstacle_dist_m=0.1)])
+def test_sparsity_covers_the_true_jacobian(cfg):
+    teb = TimedElasticBand(cfg)
     teb.step((0.0, 0.0, 0.1), (0.2, 0.0), (2.5, 0.3, 0.0), np.array([[0.0, 0.0], [1.2, 0.1], [2.5, 0.3]]),
              field_with([(1.2, 0.4), (1.3, 0.4)]), np.array([[1.5, -0.6, 0.0, 0.3], [2.0, 1.0, -0.2, 0.0]]))
     fun, z0, sparsity = teb.last_problem
