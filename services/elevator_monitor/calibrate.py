@@ -26,6 +26,8 @@ from shared.codec import DecodeError, decode
 from shared.mcaplog import read_log
 from shared.msgs import FloorState, Pressure, RobotTruth
 
+DAY_TO_DAY_DENSITY = 0.01  # air density between days at one pressure and sensor temperature (~3 K)
+
 
 class CalibrationError(ValueError):
     """Logs that do not hold enough rides to calibrate."""
@@ -103,9 +105,13 @@ def fit(rides: list[Ride]) -> dict:
     dp = np.array([r.delta_pa for r in rides], float)
     ppf = float((-dp * n).sum() / (n * n).sum())
     per_floor = -dp / n
+    resid = -dp - ppf * n
+    se = math.sqrt(float((resid**2).sum()) / (len(rides) - 1) / float((n * n).sum()))
     return {
         "pressure_per_floor_pa": round(ppf, 3),
         "spread_pa": round(float(np.std(per_floor, ddof=1)), 3),
+        # what the monitor needs: the fit's standard error and 1 % of day-to-day air density
+        "pressure_per_floor_sd_pa": round(math.hypot(se, DAY_TO_DAY_DENSITY * ppf), 3),
         "rides": len(rides),
         "floors_ridden": int(np.abs(n).sum()),
         "per_floor_min_pa": round(float(per_floor.min()), 3),
@@ -122,12 +128,14 @@ def calibrate_logs(paths: list[str], robot: str = "*", prior_pa: float | None = 
     fk = keys.elevator_floor(robot) if robot != "*" else "liftnav/*/elevator/floor"
     series: dict[tuple[str, str], list[tuple[int, float]]] = {}
     labels: dict[tuple[str, str], list[tuple[int, int]]] = {}
+    temps: list[float] = []
     for m in read_log(paths, keys=[pk, fk, "liftnav/sim/truth/*"]):
         rb = m.key.split("/")[1]
         try:
             if m.key.endswith("/sensor/pressure"):
                 msg = decode(m.data, Pressure, m.key)
                 series.setdefault((m.file, rb), []).append((msg.header.stamp_ns or m.log_time_ns, msg.pressure_pa))
+                temps.append(msg.temperature_c)
             elif m.key.endswith("/elevator/floor"):
                 fs = decode(m.data, FloorState, m.key)
                 if fs.confirmed and fs.level is not None:
@@ -154,6 +162,7 @@ def calibrate_logs(paths: list[str], robot: str = "*", prior_pa: float | None = 
     result = fit(rides)
     # air density (so Pa per floor) is proportional to pressure: the monitor scales by p / this
     result["calibration_pressure_pa"] = round(float(np.median(medians)), 1)
+    result["calibration_temperature_c"] = round(float(np.median(temps)), 2)
     result["logs"] = [str(Path(x)) for x in paths]
     result["method"] = "least squares of -dp over floors, rides cut where |dp/dt| > 5 Pa/s"
     return result

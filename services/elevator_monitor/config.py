@@ -42,6 +42,8 @@ class MonitorConfig:
     initial_floor: str = ""
     pressure_per_floor_pa: float | None = None
     calibration_pressure_pa: float = 101325.0
+    calibration_temperature_c: float = 21.0
+    temperature_compensation: bool = True
     calibration_file: str = ""
     spread_pa: float = 0.6
     noise_pa: float = 3.0
@@ -84,6 +86,10 @@ class MonitorConfig:
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not 0 <= v <= 1:
                 raise ConfigError(f"elevator_monitor config: {name} must be in [0, 1], got {v!r}")
+        if isinstance(self.calibration_temperature_c, bool) or not isinstance(self.calibration_temperature_c, (int, float)) or not -40 < self.calibration_temperature_c < 70:
+            raise ConfigError(f"elevator_monitor config: calibration_temperature_c must be in (-40, 70) C, got {self.calibration_temperature_c!r}")
+        if not isinstance(self.temperature_compensation, bool):
+            raise ConfigError(f"elevator_monitor config: temperature_compensation must be true or false, got {self.temperature_compensation!r}")
         if not 30_000.0 < self.calibration_pressure_pa < 120_000.0:
             raise ConfigError(f"elevator_monitor config: calibration_pressure_pa must be an absolute pressure in (30000, 120000) Pa, got {self.calibration_pressure_pa!r}")
         if self.robot_width_m <= 0:
@@ -128,14 +134,17 @@ class MonitorConfig:
     def floor_params(self, building_prior_pa: float | None = None, storey_m: float = 4.0) -> FloorParams:
         """Floor parameters; Pa per floor from the calibration file, this config, the building prior
         (``storey_m``: the building's nominal storey, which Pa per floor refers to)."""
-        ppf, spread, p_cal = self.pressure_per_floor_pa, self.spread_pa, self.calibration_pressure_pa
+        ppf, spread, p_cal, t_cal = self.pressure_per_floor_pa, self.spread_pa, self.calibration_pressure_pa, self.calibration_temperature_c
         if self.calibration_file:
             cal = load_calibration(self.calibration_file)
             ppf, spread = cal["pressure_per_floor_pa"], cal.get("spread_pa", spread)
             p_cal = float(cal.get("calibration_pressure_pa", p_cal))
+            t_cal = float(cal.get("calibration_temperature_c", t_cal))
+            spread = cal.get("pressure_per_floor_sd_pa", spread)  # the fit's own uncertainty, when written
         ppf = ppf or building_prior_pa or DEFAULT_PRESSURE_PER_FLOOR_PA
         return FloorParams(
-            pressure_per_floor_pa=float(ppf), calibration_pressure_pa=p_cal, storey_m=float(storey_m), spread_pa=float(spread), noise_pa=self.noise_pa,
+            pressure_per_floor_pa=float(ppf), calibration_pressure_pa=p_cal, calibration_temperature_c=t_cal,
+            temperature_compensation=self.temperature_compensation, storey_m=float(storey_m), spread_pa=float(spread), noise_pa=self.noise_pa,
             slope_window_s=self.slope_window_s, mean_window_s=self.mean_window_s, moving_rate_pa_s=self.moving_rate_pa_s,
             stable_rate_pa_s=self.stable_rate_pa_s, stable_s=self.stable_s,
             max_residual_floors=self.max_residual_floors, max_gap_s=self.max_gap_s,

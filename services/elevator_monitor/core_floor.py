@@ -59,6 +59,8 @@ _STAGE_TO_S = {"unknown": S.UNKNOWN, "at_floor": S.AT_FLOOR, "riding": S.RIDING,
 class FloorParams:
     pressure_per_floor_pa: float = 48.0  # calibrated pressure drop per nominal storey [Pa]
     calibration_pressure_pa: float = 101325.0  # absolute pressure it was calibrated at (rho ~ p) [Pa]
+    calibration_temperature_c: float = 21.0  # sensor temperature it was calibrated at (rho ~ 1/T) [C]
+    temperature_compensation: bool = True  # scale Pa/m by T_cal / T from Pressure.temperature_c
     storey_m: float = 4.0  # the nominal storey that Pa-per-floor refers to [m]
     spread_pa: float = 0.6  # 1-sigma uncertainty of pressure_per_floor_pa, per storey [Pa]
     noise_pa: float = 3.0  # 1-sigma barometer noise per sample (lower bound of the MAD) [Pa]
@@ -190,6 +192,7 @@ class FloorMonitor:
         self._planner_t: float | None = None
         self._track_t = 0.0
         self._first_t: float | None = None
+        self._temp_k: float | None = None  # sensor temperature [K], when compensating
 
     @property
     def state(self) -> S:
@@ -237,12 +240,15 @@ class FloorMonitor:
         elif state == "closed":
             self._door_open_t = None
 
-    def on_pressure(self, now_ns: int, pressure_pa: float) -> FloorEstimate:
-        """One barometer sample; returns the estimate to publish."""
+    def on_pressure(self, now_ns: int, pressure_pa: float, temperature_c: float | None = None) -> FloorEstimate:
+        """One barometer sample (and the sensor's temperature); returns the estimate to publish."""
         p = self.params
         t = now_ns * 1e-9
         if not math.isfinite(pressure_pa):
             return self.estimate()
+        if p.temperature_compensation and temperature_c is not None and -40.0 < temperature_c < 70.0:
+            tk = temperature_c + 273.15  # slow: air temperature, smoothed over about a minute
+            self._temp_k = tk if self._temp_k is None else self._temp_k + (tk - self._temp_k) * 0.002
         if self._last_t is not None and t - self._last_t > p.slope_window_s:
             self._win.clear()
             if t - self._last_t > p.max_gap_s:
@@ -346,7 +352,7 @@ class FloorMonitor:
             bins = np.array(self._bins) if self._bins else np.zeros((0, 4))
             bins = bins[bins[:, 0] < t - p.slope_window_s]
             b = bins[:, 1] + self._k_at(bins[:, 1]) * bins[:, 3]  # referred to height 0 with today's Pa/m
-            self._base = fit_baseline(bins[:, 0], b, bins[:, 2], p.noise_pa)
+            self._base = fit_baseline(bins[:, 0], b, bins[:, 2], p.noise_pa, p.drift_rate_pa_s)
         else:
             self._ref = Level(float(self.p0), p.noise_pa, 1, t)
             self._base = None
@@ -412,6 +418,8 @@ class FloorMonitor:
             ref_tr = ref.value_pa + k * h0 - base.at(ref.t_mid_s)
             drift_b = 0.5 * p.drift_rate_pa_s * max(0.0, t - base.t0_s)
             sd_abs = np.sqrt(stop.sd_pa**2 + base.sd_pa**2 + calib**2 + drift_b**2)
+            if abs(ref_tr) > 2 * p.transient_pa:  # no transient is that large: the baseline is not credible
+                ref_tr, sd_abs = None, sd_rel
         expected = {f: -k * float(d) for f, d in zip(floors, dh, strict=True)}
         return floor_posterior(stop.value_pa - ref.value_pa, expected, sd_rel, ref_tr, sd_abs, self.model)
 
@@ -445,8 +453,11 @@ class FloorMonitor:
             self._planner_floor = ""  # the planner's floor is stale now
 
     def _k_at(self, p_pa):
-        """Pa per metre at absolute pressure p (rho = p / (R T): proportional to p)."""
-        return self.k_pa_m * p_pa / self.params.calibration_pressure_pa
+        """Pa per metre at absolute pressure p and the sensor's temperature (rho = p / (R T))."""
+        k = self.k_pa_m * p_pa / self.params.calibration_pressure_pa
+        if self._temp_k is not None:
+            k = k * (self.params.calibration_temperature_c + 273.15) / self._temp_k
+        return k
 
     def _refine_k(self, dp_pa: float, dh_m: float) -> None:
         """One confirmed ride measures Pa per metre: -dp / dh, with the transients' spread

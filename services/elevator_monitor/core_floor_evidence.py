@@ -77,9 +77,11 @@ def robust_level(t_s: np.ndarray, p_pa: np.ndarray, noise_pa: float) -> Level | 
     return Level(med, MEDIAN_EFFICIENCY * sigma / math.sqrt(n), n, float(0.5 * (t_s[0] + t_s[-1])))
 
 
-def fit_baseline(t_s: np.ndarray, b_pa: np.ndarray, n: np.ndarray, noise_pa: float, min_span_s: float = 20.0) -> Baseline | None:
+def fit_baseline(t_s: np.ndarray, b_pa: np.ndarray, n: np.ndarray, noise_pa: float, max_slope_pa_s: float = 0.03,
+                 min_span_s: float = 60.0) -> Baseline | None:
     """Robust line through 1 s bin means of reference-floor pressure b (Tukey biweight, IRLS);
-    ``n`` samples per bin."""
+    ``n`` samples per bin. The weather cannot drift faster than ``max_slope_pa_s``: the slope is
+    clamped to it (a pulse edge near the end of a short window would otherwise tilt the line)."""
     if len(t_s) < 10 or t_s[-1] - t_s[0] < min_span_s:
         return None
     sig_bin = noise_pa / np.sqrt(np.maximum(n, 1))
@@ -92,6 +94,9 @@ def fit_baseline(t_s: np.ndarray, b_pa: np.ndarray, n: np.ndarray, noise_pa: flo
             break
         sw = np.sqrt(w)
         coef, *_ = np.linalg.lstsq(np.stack([sw, x * sw], axis=1), b_pa * sw, rcond=None)
+        if abs(coef[1]) > max_slope_pa_s:
+            slope = math.copysign(max_slope_pa_s, coef[1])
+            coef = np.array([float(np.sum(w * (b_pa - slope * x)) / np.sum(w)), slope])
         u = (b_pa - coef[0] - coef[1] * x) / (4.685 * np.maximum(sig_bin, 0.5))
         w = np.where(np.abs(u) < 1, (1 - u * u) ** 2, 0.0)
     good = w > 0.5

@@ -106,7 +106,7 @@ class ElevatorMonitorNode:
             self.node.stats.set_status("degraded", f"implausible pressure {msg.pressure_pa!r} Pa")
             return
         with self._lock:
-            est = self.floor.on_pressure(msg.header.stamp_ns, msg.pressure_pa)
+            est = self.floor.on_pressure(msg.header.stamp_ns, msg.pressure_pa, msg.temperature_c)
             self._last_floor, self._last_stamp_ns = est, msg.header.stamp_ns
             live = self._floor_live
         if live:

@@ -4,7 +4,8 @@ Each day: a building of 10 floors with storeys of their own heights (a 4.5-6 m l
 3.4-4.4 m above: 40-71 Pa per storey), listed in the building file to within 3 cm; a barometer with 1.5-4 Pa of noise
 at 10 Hz; the day's pressure (base 101325 +- 1500 Pa, a linear drift of up to +-500 Pa/day, a
 barometric tide) and air temperature (19-25 C), air density from both (ideal gas, as the
-hw_bridge barometer) while the monitor was calibrated to 0.5 % at 101325 Pa and 21 C; HVAC transients (+-12 Pa pulses, 0.3-5 s edges, 3-60 s long, about one every
+hw_bridge barometer) while the monitor was calibrated to 0.5 % at 101325 Pa and 21 C and
+reads the barometer's temperature (3 C self-heating, +-0.5 C from day to day); HVAC transients (+-12 Pa pulses, 0.3-5 s edges, 3-60 s long, about one every
 two minutes, overlapping at random); a pulse at every door opening and closing (3-6 Pa of random
 sign decaying in 1 s, as the hw_bridge barometer model); and about 20 rides of 1-9 floors with
 trapezoidal car motion (1-2.5 m/s, 0.6-1.2 m/s^2). A quarter of the rides stop on the way at a
@@ -43,6 +44,7 @@ N_FLOORS = 10
 G_MPS2 = 9.80665
 R_DRY = 287.05  # J / (kg K), as hw_bridge core_sensors
 CAL_PRESSURE_PA, CAL_TEMPERATURE_C = 101325.0, 21.0  # the day the monitor was calibrated
+SENSOR_BIAS_C = 3.0  # the barometer chip reads warmer than the air (self-heating)
 DOOR_DELAY_S = 0.3
 DOOR_PULSE_PA = (3.0, 6.0)  # hw_bridge BarometerSim.door_transient_pa x U(0.5, 1)
 DOOR_PULSE_S = 1.0  # its decay time constant
@@ -167,7 +169,10 @@ def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, 
     p = base + drift + transient - rho_g * np.array(day.z) + rng.normal(0, noise, n)
     k_cal = CAL_PRESSURE_PA / (R_DRY * (CAL_TEMPERATURE_C + 273.15)) * G_MPS2
     ppf_cal = k_cal * storey_nominal * (1.0 + rng.normal(0, 0.005))  # calibrated to 0.5 % on another day
+    # the barometer's own temperature: the air's plus a self-heating bias (the same at calibration) and a day's wander
+    sensor_temp_c = temperature_c + SENSOR_BIAS_C + rng.normal(0, 0.5) + rng.normal(0, 0.05, n)
     params = MonitorConfig(**{**cfg.__dict__, "pressure_per_floor_pa": ppf_cal, "calibration_pressure_pa": CAL_PRESSURE_PA,
+                              "calibration_temperature_c": CAL_TEMPERATURE_C + SENSOR_BIAS_C,
                               "calibration_file": ""}).floor_params(storey_m=storey_nominal)
     levels = {str(lv): lv for lv in range(1, N_FLOORS + 1)}
     heights_file = {str(lv): float(H[lv - 1] + (rng.normal(0, 0.03) if lv > 1 else 0.0)) for lv in levels.values()}
@@ -207,7 +212,7 @@ def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, 
                 planner_floor, restarted = str(day.level_at(i)), False  # an operator tells the floor
             mon.on_task(int(ti * 1e9), phase, planner_floor, "A")
         t0 = time.perf_counter()
-        est = mon.on_pressure(int(ti * 1e9), float(p[i]))
+        est = mon.on_pressure(int(ti * 1e9), float(p[i]), float(sensor_temp_c[i]))
         out["us"].append((time.perf_counter() - t0) * 1e6)
         if est.confirmed and not was_confirmed:
             confirmed_at = ti

@@ -74,7 +74,13 @@ def test_cli_calibrates_rides_of_different_days_and_the_monitor_reads_it(tmp_pat
     assert {r["source"] for r in doc["rides_detail"]} == {"log"}
     cfg = tmp_path / "em.yaml"
     cfg.write_text(f"calibration_file: {out.name}\n")
-    assert MonitorConfig.load(cfg).floor_params().pressure_per_floor_pa == pytest.approx(doc["pressure_per_floor_pa"])
+    fp = MonitorConfig.load(cfg).floor_params()
+    assert fp.pressure_per_floor_pa == pytest.approx(doc["pressure_per_floor_pa"])
+    # the monitor takes the fit's uncertainty (not the per-ride scatter) and the log's pressure and temperature
+    assert 0.01 * PPF <= doc["pressure_per_floor_sd_pa"] < doc["spread_pa"] + 0.01 * PPF
+    assert fp.spread_pa == pytest.approx(doc["pressure_per_floor_sd_pa"])
+    assert fp.calibration_pressure_pa == pytest.approx(doc["calibration_pressure_pa"]) and 99_000 < fp.calibration_pressure_pa < 102_000
+    assert fp.calibration_temperature_c == pytest.approx(20.0)  # Pressure's default temperature
 
 
 def test_cli_bad_input_is_one_line(tmp_path, capsys):

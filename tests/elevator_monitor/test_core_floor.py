@@ -17,7 +17,8 @@ SERVED = {"A": frozenset(LEVELS) - {"5"}}  # car A skips level 5
 class Rig:
     """Feeds a monitor a scripted ride: pressure = base + drift - PPF * height + noise."""
 
-    def __init__(self, start="3", seed=0, drift_pa_s=0.0, noise_pa=2.0, base=101000.0, heights=None, params=None):
+    def __init__(self, start="3", seed=0, drift_pa_s=0.0, noise_pa=2.0, base=101000.0, heights=None, params=None, ppf_true=PPF, temp_c=None):
+        self.ppf_true, self.temp_c = ppf_true, temp_c
         self.heights = heights  # floor id -> height [m] (None: 4 m storeys)
         self.mon = FloorMonitor(LEVELS, SERVED, params or FloorParams(pressure_per_floor_pa=PPF), heights)
         self.mon.start(start)
@@ -36,8 +37,8 @@ class Rig:
             if task is not None and round(self.t / DT) % 5 == 0:
                 self.mon.on_task(ns, *task)
             self.mon.on_door(ns, self.door, "A")
-            p = self.base + self.drift * self.t + self.extra(self.t) - PPF / 4.0 * self.height_m() + self.rng.normal(0, self.noise)
-            self.out.append(self.mon.on_pressure(ns, p))
+            p = self.base + self.drift * self.t + self.extra(self.t) - self.ppf_true / 4.0 * self.height_m() + self.rng.normal(0, self.noise)
+            self.out.append(self.mon.on_pressure(ns, p, self.temp_c))
         return self.out[-1]
 
     def height_m(self) -> float:
@@ -274,3 +275,24 @@ def test_a_long_still_stop_with_the_door_hidden_is_confirmed():
     assert not r.out[-1].confirmed  # the door never seen open (people in front of it) ...
     est = r.step(int(6 / DT), ("ride", "", "A"))
     assert est.confirmed and est.floor_id == "6" and "door not seen" in r.mon.reason  # ... but still for long
+
+
+def test_pa_per_metre_follows_the_air_density_of_pressure_and_temperature():
+    # a building at 85 kPa (1500 m up): the air is 16 % thinner than where the monitor was calibrated
+    thin = PPF * 85000.0 / 101325.0
+    r = Rig("1", seed=9, base=85000.0, ppf_true=thin)
+    r.step(int(30 / DT), ("wait_car", "1", "A"))
+    r.ride(9)  # 8 storeys: 54 Pa (more than a floor) less than at sea level
+    est = r.stop_and_open()
+    assert est.confirmed and est.floor_id == "9"
+    # the sea-level Pa taken as if it held at 85 kPa (no scaling): off by more than a storey, never confirmed as 9
+    fixed = Rig("1", seed=9, base=85000.0, ppf_true=thin, params=FloorParams(pressure_per_floor_pa=PPF, calibration_pressure_pa=85000.0))
+    fixed.step(int(30 / DT), ("wait_car", "1", "A"))
+    fixed.ride(9)
+    assert fixed.stop_and_open().floor_id != "9"
+    # warm air (the sensor reads 36 C, calibrated at 21 C): 5 % thinner; compensated from Pressure.temperature_c
+    warm = PPF * 101000.0 / 101325.0 * (21 + 273.15) / (36 + 273.15)
+    w = Rig("1", seed=10, ppf_true=warm, temp_c=36.0)
+    w.step(int(30 / DT), ("wait_car", "1", "A"))
+    w.ride(10)
+    assert w.stop_and_open().floor_id == "10"

@@ -32,7 +32,7 @@ def test_baseline_fit_follows_the_tide_and_rejects_a_long_pulse():
     t = np.arange(0.0, 400.0, 1.0)  # 1 s bins
     b = 101000.0 + 0.02 * t + rng.normal(0, 0.8, t.size)
     b[100:160] += 11.0  # a 60 s pulse
-    fit = fit_baseline(t, b, np.full(t.size, 10), noise_pa=3.0)
+    fit = fit_baseline(t, b, np.full(t.size, 10), noise_pa=3.0, max_slope_pa_s=0.03)
     assert fit is not None
     assert fit.at(399.0) == pytest.approx(101000.0 + 0.02 * 399.0, abs=0.5)
     assert fit.slope_pa_s == pytest.approx(0.02, abs=0.003)
