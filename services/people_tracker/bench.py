@@ -19,7 +19,8 @@ is the true one (this bench measures tracking, not localization). Evaluated at s
 - ``yolo_ms_320``, ``yolo_ms_416``: median wall time of one detection (letterbox, network,
   decoding, NMS) on a simulator frame with ``torch.set_num_threads(2)``; ``yolo_cpu_ms_*`` the
   CPU time of both threads and ``load_avg_1m`` the machine's load meanwhile (on a shared
-  machine the wall time says more about the neighbours than about the network).
+  machine the wall time says more about the neighbours than about the network);
+  ``yolo_ms_416_1thread`` the same with one thread, for comparison.
 """
 
 from __future__ import annotations
@@ -302,6 +303,11 @@ def run(args: argparse.Namespace) -> dict:
         load0 = os.getloadavg()[0]
         out["yolo_ms_320"], out["yolo_cpu_ms_320"] = yolo_ms(detector, img, 320, args.timing_reps)
         out["yolo_ms_416"], out["yolo_cpu_ms_416"] = yolo_ms(detector, img, 416, args.timing_reps)
+        import torch
+
+        torch.set_num_threads(1)  # for comparison: one thread never waits for a descheduled partner
+        out["yolo_ms_416_1thread"], _ = yolo_ms(detector, img, 416, args.timing_reps)
+        torch.set_num_threads(cfg.torch_threads)
         out["load_avg_1m"] = round((load0 + os.getloadavg()[0]) / 2, 2)  # the machine is shared: context for the timings
     out["targets"] = {
         "mota>=0.8": out["mota"] >= 0.8, "recall_5m>=0.9": out["recall_5m"] >= 0.9, "tracker_ms<=3": out["tracker_ms"] <= 3.0,

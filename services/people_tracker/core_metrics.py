@@ -104,10 +104,11 @@ class Recall:
                 return f"{lo:g}-{hi:g}m"
         return f">{self.bins_m[-1]:g}m"
 
-    def recall(self, max_m: float) -> float:
+    def recall(self, max_m: float) -> float | None:
+        """Recall over the bins up to ``max_m``; None with no truth there (JSON null, not NaN)."""
         keys = [k for k in self.total if not k.startswith(">") and float(k.split("-")[1][:-1]) <= max_m]
         n = sum(self.total[k] for k in keys)
-        return round(sum(self.hits[k] for k in keys) / n, 4) if n else float("nan")
+        return round(sum(self.hits[k] for k in keys) / n, 4) if n else None
 
     def by_distance(self) -> dict[str, float]:
         return {k: round(self.hits[k] / self.total[k], 3) for k in sorted(self.total, key=lambda s: (s.startswith(">"), s))}
