@@ -43,20 +43,25 @@ def test_tracks_over_zenoh_and_stops_on_sigterm(router, gdc_building, tmp_path):
             assert proc.poll() is None, (tmp_path / "pt.log").read_text()
             assert time.monotonic() < end, "no liveliness token"
             time.sleep(0.2)
-        pose = (0.0, 0.0, 0.0)  # an open spot of GDC floor 2 is not needed: people are 2 m away in free space
+        pose = (4.05, -5.15, 3.017)  # GDC floor 2, location "200": free space 2 m ahead
+
+        def ahead(fwd: float, left: float) -> tuple[float, float]:
+            c, s = math.cos(pose[2]), math.sin(pose[2])
+            return (pose[0] + c * fwd - s * left, pose[1] + s * fwd + c * left)
+
         t0 = time.time_ns()
         grey = np.full((240, 320, 3), 128, np.uint8)
         for k in range(30):  # 3 s at 10 Hz: a person walking along +y at 0.5 m/s; camera frames too
             t = t0 + k * 100_000_000
             bus.publish(keys.nav_pose("r1"), pose_msg("r1", t, "2", pose))
-            bus.publish(keys.scan("r1"), scan_msg("r1", t, pose, [(2.0, -0.5 + 0.05 * k)]))
+            bus.publish(keys.scan("r1"), scan_msg("r1", t, pose, [ahead(2.0, -0.5 + 0.05 * k)]))
             bus.publish(keys.rgbd("r1"), rgbd_msg("r1", t, grey, np.zeros((240, 320), np.uint16), (277.0, 277.0, 159.5, 119.5)), drop_ok=True)
             time.sleep(0.1)
         time.sleep(0.5)
         assert len(got) >= 25
         last = got[-1]
         assert last.floor_id == "2" and last.header.frame == "2/map"
-        assert any(math.hypot(t.x - 2.0, t.y - 0.95) < 0.3 and t.sensors == ["legs"] for t in last.tracks), last.tracks
+        assert any(math.dist((t.x, t.y), ahead(2.0, 0.95)) < 0.3 and t.sensors == ["legs"] for t in last.tracks), last.tracks
         assert health and health[-1].service == "people_tracker"
         assert "ms/frame" in health[-1].detail and health[-1].msgs_in.get(keys.rgbd("r1"), 0) >= 10, health[-1]
         proc.send_signal(signal.SIGTERM)
