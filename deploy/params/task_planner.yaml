@@ -5,5 +5,5 @@ robot_length_m: 0.6
 call_timeout_s: 60.0
 max_recalls: 6
 ride_timeout_s: 90.0
-let_out_s: 2.0
+let_out_s: 1.0
 nav_retries: 2

@@ -21,7 +21,7 @@ elevators:
   speed_mps: 1.5
   accel_mps2: 1.0
   door_time_s: [2.0, 3.0]
-  dwell_s: 4.0
+  dwell_s: 6.0                 # held open after the last passer-by (hall-call dwell of 4-6 s is common)
   direct_api: false
 helper:
   enabled: true

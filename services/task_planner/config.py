@@ -23,7 +23,7 @@ class PlannerConfig:
     car_target_depth: float = 0.55  # share of the car depth where the robot stops inside
     call_timeout_s: float = 60.0  # no door opening this long after a call: call again
     max_recalls: int = 6
-    let_out_s: float = 2.0  # after the door opens, give people this long to come out first
+    let_out_s: float = 1.0  # after the door opens, give people this long to come out first
     let_out_max_s: float = 15.0
     ride_timeout_s: float = 90.0  # no arrival this long: ask again to press the floor
     exit_wait_max_s: float = 20.0  # waiting for a clear doorway before trying anyway

@@ -30,7 +30,7 @@ from shared.msgs import (
 )
 from services.task_planner.config import PlannerConfig
 from services.task_planner.core_chart import PHASES, MissionChart
-from services.task_planner.core_geometry import car_pose, choose_elevator, front_pose, on_door_line
+from services.task_planner.core_geometry import car_pose, choose_elevator, front_pose, on_door_line, signed_door_distance
 
 
 # -- actions the node executes --------------------------------------------------------------------
@@ -221,6 +221,9 @@ class TaskPlanner:
         self.last_error = reason
         if self.chart.safe_stop.is_active:
             self.chart.send("nav_lost")
+        elif self.chart.enter.backing_out.is_active:
+            # nav cannot back out (the door closed): if we are in the car we ride, else we call again
+            self.chart.send("boarded" if self._robot_inside_car() else "backout_failed")
         elif self.chart.enter.entering.is_active:
             self.chart.send("nav_failed")  # back out
         elif self.chart.go_to_destination.exiting.is_active:
@@ -258,7 +261,8 @@ class TaskPlanner:
             if door == "closed" or in_state > cfg.call_timeout_s:
                 c.send("door_closed")
         elif c.enter.entering.is_active:
-            if self._door_closing():
+            # once past the door line the light curtain holds the door: keep going in
+            if self._door_closing() and not self._robot_past_door_line():
                 self.last_error = "door started closing while entering: backing out"
                 self._emit(CancelNav("door closing"))
                 self._nav_goal = None
@@ -393,7 +397,9 @@ class TaskPlanner:
     def enter_backing_out(self) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
-        self._navigate(m.start_floor, front_pose(self.building, m.elevator, m.start_floor, self.config.front_distance_m), "exit_elevator")
+        # still in the hallway: an ordinary move back; on the door line: an exit through the door
+        mode = "exit_elevator" if self._robot_past_door_line(margin_m=-self.config.robot_length_m / 2) else "normal"
+        self._navigate(m.start_floor, front_pose(self.building, m.elevator, m.start_floor, self.config.front_distance_m), mode)
 
     def enter_request_floor(self) -> None:
         m = self.mission
@@ -515,6 +521,20 @@ class TaskPlanner:
 
     def _header(self, now_ns: int | None = None) -> Header:
         return Header(stamp_ns=self._now_ns if now_ns is None else now_ns, frame="", robot=self.robot)
+
+    def _door_depth(self) -> float | None:
+        """How far the robot's centre is beyond its elevator's door line [m] (None: unknown)."""
+        m, p = self.mission, self.obs.pose
+        if m is None or m.elevator is None or p is None or p.floor_id not in m.elevator.stops:
+            return None
+        return signed_door_distance(m.elevator.stops[p.floor_id], p.pose.x, p.pose.y)
+
+    def _robot_past_door_line(self, margin_m: float = 0.0) -> bool:
+        d = self._door_depth()
+        return d is not None and d > margin_m
+
+    def _robot_inside_car(self) -> bool:
+        return self._robot_past_door_line(self.config.robot_length_m / 2)
 
     def robot_on_door_line(self) -> bool:
         m, p = self.mission, self.obs.pose

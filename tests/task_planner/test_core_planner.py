@@ -159,6 +159,7 @@ def test_door_closing_mid_entry_backs_out_and_calls_again(script: Script) -> Non
     script.car(people=0)
     script.tick(0.5, 6)
     assert script.path() == ["enter", "entering"]
+    script.pose(4.6, 7.85, "1")  # front edge in the doorway, centre still in the hallway
     script.door("open", 0.45)  # gamma falling: the door started closing
     script.tick()
     assert script.path() == ["enter", "backing_out"]
@@ -301,3 +302,42 @@ def test_status_reports_path_phase_and_elapsed(script: Script) -> None:
     st = script.planner.status(script.now_ns)
     assert st.state_path == ["wait_car", "wait_door"] and st.phase == "wait_car"
     assert 3.0 <= st.elapsed_s <= 3.5 and st.elevator_id == "A" and st.floor_id == "1"
+
+
+def test_door_closing_after_the_robot_passed_the_line_keeps_entering(script: Script) -> None:
+    script.to_waiting_for_door()
+    script.door("open", 0.9)
+    script.car(people=0)
+    script.tick(0.5, 6)
+    script.pose(4.6, 8.2, "1")  # centre 0.2 m beyond the door line: the curtain holds the door
+    script.door("open", 0.3)
+    script.tick()
+    assert script.path() == ["enter", "entering"]
+
+
+def test_backing_out_blocked_by_a_closed_door_inside_the_car_rides(script: Script) -> None:
+    script.to_waiting_for_door()
+    script.door("open", 0.9)
+    script.car(people=0)
+    script.tick(0.5, 6)
+    script.door("closed")
+    script.tick()
+    assert script.path() == ["enter", "backing_out"]
+    script.pose(4.6, 9.0, "1")  # well inside the car when nav gives up on backing out
+    script.nav("failed", "exit_elevator: the door is not open")
+    script.tick()
+    assert script.path() == ["ride", "riding"]
+    assert script.helps()[-1].action == "press"
+
+
+def test_backing_out_blocked_in_the_hallway_calls_again(script: Script) -> None:
+    script.to_waiting_for_door()
+    script.door("open", 0.9)
+    script.car(people=0)
+    script.tick(0.5, 6)
+    script.door("closed")
+    script.tick()
+    assert script.last_goal().mode == "normal"  # still in the hallway: an ordinary move back
+    script.nav("failed", "blocked")
+    script.tick()
+    assert script.path() == ["wait_car", "wait_door"]
