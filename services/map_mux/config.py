@@ -3,18 +3,13 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
-
-import yaml
 
 from services.map_mux.alignment import AlignSettings
 from services.map_mux.core_align import METHODS, PsoParams, RansacParams
 from services.map_mux.core_refine import RefineParams
-
-
-class ConfigError(ValueError):
-    """A parameter file that cannot be used; the message names the file, the field and a fix."""
+from shared.config import ConfigError, load_config
 
 
 @dataclass(frozen=True)
@@ -54,28 +49,5 @@ class MapMuxConfig:
 
     @classmethod
     def load(cls, path: str | Path | None) -> MapMuxConfig:
-        data: dict = {}
-        if path:
-            try:
-                data = yaml.safe_load(Path(path).read_text()) or {}
-            except FileNotFoundError:
-                raise ConfigError(f"{path}: map_mux config not found (fix: give --config deploy/params/map_mux.yaml)") from None
-            except yaml.YAMLError as exc:
-                raise ConfigError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
-            if not isinstance(data, dict):
-                raise ConfigError(f"{path}: top level must be a mapping of map_mux fields")
-        defaults = cls()
-        known = {f.name for f in fields(cls)}
-        typed = {}
-        for k, v in data.items():
-            if k not in known:
-                raise ConfigError(f"{path}: unknown field {k!r} (fix: use one of {', '.join(sorted(known))})")
-            want = type(getattr(defaults, k))
-            if want is bool and not isinstance(v, bool):
-                raise ConfigError(f"{path}: {k} must be true or false, got {v!r}")
-            if want is float and isinstance(v, int) and not isinstance(v, bool):
-                v = float(v)
-            if not isinstance(v, want) or (want is int and isinstance(v, bool)):
-                raise ConfigError(f"{path}: {k} must be a {want.__name__}, got {v!r}")
-            typed[k] = v
-        return cls(**typed)
+        """Read a params YAML (None: the defaults); every problem is a ConfigError naming the field."""
+        return load_config(cls, path, "map_mux")

@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
-
-import yaml
 
 from services.people_tracker.core_car import CarParams
 from services.people_tracker.core_legs import LegParams
@@ -14,9 +12,7 @@ from services.people_tracker.core_tracker import TrackerParams
 
 REPO = Path(__file__).resolve().parents[2]
 
-
-class ConfigError(ValueError):
-    """A parameter file that cannot be used; the message names the file, the field and a fix."""
+from shared.config import ConfigError, load_config
 
 
 @dataclass(frozen=True)
@@ -126,29 +122,5 @@ class PeopleTrackerConfig:
 
     @classmethod
     def load(cls, path: str | Path | None, **overrides: object) -> PeopleTrackerConfig:
-        data: dict = {}
-        if path:
-            try:
-                data = yaml.safe_load(Path(path).read_text()) or {}
-            except FileNotFoundError:
-                raise ConfigError(f"{path}: people_tracker config not found (fix: give --config deploy/params/people_tracker.yaml)") from None
-            except yaml.YAMLError as exc:
-                raise ConfigError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
-            if not isinstance(data, dict):
-                raise ConfigError(f"{path}: top level must be a mapping of people_tracker fields")
-        data = {**data, **overrides}
-        defaults = cls()
-        known = {f.name for f in fields(cls)}
-        typed = {}
-        for k, v in data.items():
-            if k not in known:
-                raise ConfigError(f"{path}: unknown field {k!r} (fix: use one of {', '.join(sorted(known))})")
-            want = type(getattr(defaults, k))
-            if want is bool and not isinstance(v, bool):
-                raise ConfigError(f"{path}: {k} must be true or false, got {v!r}")
-            if want is float and isinstance(v, int) and not isinstance(v, bool):
-                v = float(v)
-            if not isinstance(v, want) or (want is int and isinstance(v, bool)):
-                raise ConfigError(f"{path}: {k} must be a {want.__name__}, got {v!r}")
-            typed[k] = v
-        return cls(**typed)
+        """Read a params YAML (None: the defaults); every problem is a ConfigError naming the field."""
+        return load_config(cls, path, "people_tracker", **{k: v for k, v in overrides.items() if v is not None})

@@ -2,16 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
 from shared import keys
-
-
-class ConfigError(ValueError):
-    """A parameter file that cannot be used; the message names the file, the field and a fix."""
+from shared.config import ConfigError, load_config
 
 
 @dataclass(frozen=True)
@@ -44,26 +39,5 @@ class RecorderConfig:
 
     @classmethod
     def load(cls, path: str | Path | None, **overrides: object) -> RecorderConfig:
-        data: dict = {}
-        if path:
-            try:
-                data = yaml.safe_load(Path(path).read_text()) or {}
-            except FileNotFoundError:
-                raise ConfigError(f"{path}: recorder config not found (fix: give --config deploy/params/recorder.yaml)") from None
-            except yaml.YAMLError as exc:
-                raise ConfigError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
-            if not isinstance(data, dict):
-                raise ConfigError(f"{path}: top level must be a mapping of recorder fields")
-        known = {f.name: f for f in fields(cls)}
-        for k in data:
-            if k not in known:
-                raise ConfigError(f"{path}: unknown field {k!r} (fix: use one of {', '.join(known)})")
-        data.update({k: v for k, v in overrides.items() if v is not None})
-        typed = {}
-        for k, v in data.items():
-            want = type(getattr(cls(), k))
-            try:
-                typed[k] = want(v) if not isinstance(v, want) else v
-            except (TypeError, ValueError):
-                raise ConfigError(f"{path}: {k} must be a {want.__name__}, got {v!r}") from None
-        return cls(**typed)
+        """Read a params YAML (None: the defaults); every problem is a ConfigError naming the field."""
+        return load_config(cls, path, "recorder", **{k: v for k, v in overrides.items() if v is not None})

@@ -6,11 +6,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Literal
 
-import yaml
-
-
-class ConfigError(ValueError):
-    """A config file or field that cannot be used."""
+from shared.config import ConfigError, load_config
 
 
 @dataclass(frozen=True)
@@ -45,21 +41,7 @@ class PlannerConfig:
         if not 0.1 <= self.car_target_depth <= 0.9:
             raise ConfigError(f"task_planner config: car_target_depth must be in [0.1, 0.9], got {self.car_target_depth}")
 
-    @staticmethod
-    def load(path: str | Path | None) -> PlannerConfig:
-        if path is None:
-            return PlannerConfig()
-        try:
-            raw = yaml.safe_load(Path(path).read_text()) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise ConfigError(f"cannot read task_planner config {path}: {exc}") from None
-        if not isinstance(raw, dict):
-            raise ConfigError(f"task_planner config {path}: top level must be a mapping")
-        known = {f.name for f in fields(PlannerConfig)}
-        unknown = sorted(set(raw) - known)
-        if unknown:
-            raise ConfigError(f"task_planner config {path}: unknown field(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
-        try:
-            return PlannerConfig(**raw)
-        except TypeError as exc:
-            raise ConfigError(f"task_planner config {path}: {exc}") from None
+    @classmethod
+    def load(cls, path: str | Path | None) -> PlannerConfig:
+        """Read a params YAML (None: the defaults); every problem is a ConfigError naming the field."""
+        return load_config(cls, path, "task_planner")

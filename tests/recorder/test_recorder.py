@@ -130,7 +130,7 @@ def test_node_counts_drops_when_the_writer_falls_behind(tmp_path):
     rec.tick()
     st = rec.node.stats
     rec.close()
-    dropped = sum(rec.queue.dropped.values())
+    dropped = rec.queue.dropped[keys.odom("r1")]  # the recorder's own Health may be dropped too
     recorded = sum(1 for r in read_log(tmp_path) if r.key == keys.odom("r1"))
     assert dropped > 0 and recorded + dropped == 500
     assert st.dropped[keys.odom("r1")] == dropped and st.status == "degraded"
