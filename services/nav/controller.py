@@ -291,6 +291,8 @@ class NavController:
         field = distance_field(self.maps.local_cm.master)
         if self.state == "recovering":
             v, w, done = self.recovery.step(now_ns, pose, clearance(field, pose, self.cfg.robot_radius_m))
+            if not done and not self.driver.safe(pose, v, w, field):
+                self.recovery.current, done = None, True  # the footprint would hit something: end this behaviour
             if not done:
                 return StepResult(v, w, f"recovery:{self.recovery_name}")
             self.chart.resume()

@@ -321,7 +321,10 @@ class TimedElasticBand:
             feasible = min_obs >= robot_radius_m
         else:  # TEB's isTrajectoryFeasible with the polygon footprint: every outline point clear
             min_obs = footprint_clearance(field, head, footprint)
-            feasible = min_obs >= footprint_margin_m
+            # In a tight spot (a door barely wider than the robot) a plan that does not bring the
+            # footprint closer than it already is stays allowed, so the robot can drive out of it.
+            now_obs = footprint_clearance(field, head[:1], footprint)
+            feasible = min_obs >= min(footprint_margin_m, now_obs - 0.005)
         result = TebResult(v, w, Q.copy(), T.copy(), feasible, min_obs, float(sol.cost), int(sol.nfev))
         self._resize()
         return result

@@ -107,13 +107,17 @@ class Driver:
                         self.teb.reset()
         v, w = limit_command(v, w, vel[0], vel[1], t, period_s, v_max=vmax)
         w = float(np.clip(w, -wmax, wmax))
-        # Safety stop: the footprint 0.3 s ahead must keep its margin from lethal cells (unless the
-        # command moves it away from them).
-        if v != 0.0 or w != 0.0:
-            h = 0.3
-            pred = np.array([[x + v * h * math.cos(yaw + w * h / 2), y + v * h * math.sin(yaw + w * h / 2), yaw + w * h]])
-            now_d = footprint_clearance(field, np.array([pose]), self.footprint)
-            pred_d = footprint_clearance(field, pred, self.footprint)
-            if pred_d < self.cfg.safety_margin_m and pred_d <= now_d:
-                v, w, phase = 0.0, 0.0, "blocked"
+        if not self.safe(pose, v, w, field):
+            v, w, phase = 0.0, 0.0, "blocked"
         return DriveCommand(v, w, phase, teb_ms=teb_ms, teb_feasible=feasible)
+
+    def safe(self, pose, v: float, w: float, field: DistanceField, horizon_s: float = 0.3) -> bool:
+        """The safety stop: the footprint ``horizon_s`` ahead (and half-way) keeps ``safety_margin_m``
+        from lethal cells, or at least does not get closer to them than it is now."""
+        if v == 0.0 and w == 0.0:
+            return True
+        x, y, yaw = pose
+        preds = np.array([[x + v * h * math.cos(yaw + w * h / 2), y + v * h * math.sin(yaw + w * h / 2), yaw + w * h] for h in (horizon_s / 2, horizon_s)])
+        now_d = footprint_clearance(field, np.array([pose]), self.footprint)
+        pred_d = footprint_clearance(field, preds, self.footprint)
+        return pred_d >= self.cfg.safety_margin_m or pred_d > now_d

@@ -102,7 +102,6 @@ class NavSim:
                     self.stats.yaw_err_rad.append(abs(float(wrap_angle(est[2] - truth[2]))))
             if until_done and not active:
                 break
-        w.set_cmd_vel(self.robot, 0.0, 0.0)
         return self.ctrl.state
 
     def goto(self, x: float, y: float, yaw: float, timeout_s: float, goal_id: str = "g", mode: str = "normal", tolerance_m: float = 0.25):
@@ -111,6 +110,7 @@ class NavSim:
         if not reply.accepted:
             return reply, "rejected", reply.reason
         state = self.run_for(timeout_s)
+        self.world.set_cmd_vel(self.robot, 0.0, 0.0)
         if state in ("active", "recovering"):
             self.ctrl.handle_goal(NavGoal(goal_id=goal_id, cancel=True), self.world.stamp_ns)
             return reply, "timeout", f"not reached within {timeout_s:.0f} s"
