@@ -51,6 +51,7 @@ class S(enum.Enum):
     STOPPED = "stopped"
 
 
+MAX_EVIDENCE_S = 30.0  # a stop's evidence is its latest samples up to this long [s]
 _STAGE_TO_S = {"unknown": S.UNKNOWN, "at_floor": S.AT_FLOOR, "riding": S.RIDING,
                "waiting_door": S.STOPPED, "weighing": S.STOPPED, "refused": S.STOPPED}
 
@@ -178,8 +179,8 @@ class FloorMonitor:
         self._recent = deque()  # (t, p) of the last seconds at a confirmed floor, not moving
         self._bins = deque()  # (t mean, p mean, n, H(f0)): 1 s bins of the same, for the baseline
         self._bin = [0.0, 0.0, 0, 0.0, 0.0]  # sum t, sum p, n, bin start, height
-        self._stop_t: list[float] = []  # the stop's stationary samples
-        self._stop_p: list[float] = []
+        self._stop_t: deque = deque()  # the stop's stationary samples
+        self._stop_p: deque = deque()
         self._ref: Level | None = None  # reference level at departure
         self._base: Baseline | None = None
         self._door_since: float | None = None
@@ -295,7 +296,7 @@ class FloorMonitor:
         elif stage == "riding":
             if door or stable:  # a car with its door open has stopped (state correlation)
                 self._fire("halt", "stopped: waiting for the door to open")
-                self._stop_t, self._stop_p = [], []
+                self._stop_t, self._stop_p = deque(), deque()
                 self._collect(t, p_now)
                 if door:
                     self._open_door(t)
@@ -309,7 +310,8 @@ class FloorMonitor:
             elif not door and stage == "weighing":
                 self._fire("door_closed", f"refused: the door closed before the evidence was decisive ({self._summary()})")
                 return
-            self._decide(t)
+            if self.stage != "refused":  # refused waits for the door to open again (or a departure)
+                self._decide(t)
 
     def _remember(self, t: float, p_now: float, h_m: float) -> None:
         """Keep the raw recent samples (reference) and 1 s bins (baseline) at height h_m."""
@@ -335,6 +337,9 @@ class FloorMonitor:
     def _collect(self, t: float, p_now: float) -> None:
         self._stop_t.append(t)
         self._stop_p.append(p_now)
+        while t - self._stop_t[0] > MAX_EVIDENCE_S:  # a car standing for minutes: the latest half minute
+            self._stop_t.popleft()
+            self._stop_p.popleft()
 
     def _open_door(self, t: float) -> None:
         self._fire("door_open", "door open: weighing the floors")

@@ -231,6 +231,8 @@ def test_ambiguous_stop_is_refused_and_the_next_one_still_confirms():
     assert not est.confirmed and est.floor_id == "" and r.mon.best[0].posterior < 0.9
     r.step(10)
     assert r.mon.stage == "refused" and "refused" in r.mon.reason
+    r.step(int(60 / DT))  # standing a minute: still refused, and the evidence kept is bounded
+    assert r.mon.stage == "refused" and not r.out[-1].confirmed and len(r.mon._stop_p) <= 31 / DT
     r.ride(7)  # the reference is still the one from floor 2
     est = r.stop_and_open()
     assert est.confirmed and est.floor_id == "7"
