@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -131,6 +132,8 @@ def run_bench(building: Path, sim: Path, config: Path, goals: int, seed: int, pe
         "driven_sim_s": round(s.driven_sim_s, 1),
         "people": len(world.crowd.people),
         "bench_wall_s": round(time.perf_counter() - wall0, 1),
+        "load_avg_1m": round(os.getloadavg()[0], 2),  # timings are only comparable at similar load
+        "cpu_count": os.cpu_count(),
     }
     return out
 

@@ -26,7 +26,17 @@ from services.nav.core_recovery import ProgressMonitor, RecoveryRunner
 from services.nav.costmaps import FloorCostmaps, build_floor_costmaps, clearance, distance_field
 from services.nav.drive import Driver, along_path, nearest_index
 from shared.building import Building
-from shared.msgs import DoorState, LaserScan, NavGoal, NavGoalReply, NavStatus, OccupancyGrid, Odometry, PeopleTracks, PoseEstimate
+from shared.msgs import (
+    DoorState,
+    LaserScan,
+    NavGoal,
+    NavGoalReply,
+    NavStatus,
+    OccupancyGrid,
+    Odometry,
+    PeopleTracks,
+    PoseEstimate,
+)
 
 log = logging.getLogger("liftnav.nav")
 

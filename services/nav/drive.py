@@ -13,7 +13,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from services.nav.config import NavConfig
-from services.nav.core_teb import DistanceField, TimedElasticBand, footprint_clearance, footprint_points, limit_command
+from services.nav.core_teb import (
+    DistanceField,
+    TimedElasticBand,
+    footprint_clearance,
+    footprint_points,
+    limit_command,
+)
 from shared.geometry import wrap_angle
 
 

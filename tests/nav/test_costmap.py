@@ -8,7 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from services.nav.core_costmap import FREE, INSCRIBED, LETHAL, NO_INFORMATION, Bounds, Costmap2D, LayeredCostmap, shift_grid
+from services.nav.core_costmap import (
+    FREE,
+    INSCRIBED,
+    LETHAL,
+    NO_INFORMATION,
+    Bounds,
+    Costmap2D,
+    LayeredCostmap,
+    shift_grid,
+)
 from services.nav.core_costmap_inflation import InflationLayer, PeopleLayer, inflation_cost
 from services.nav.core_costmap_layers import ObstacleLayer, StaticLayer, door_zone, speckles
 from shared.building import Door

@@ -14,7 +14,17 @@ from shared.building import load_building
 from shared.bus import InMemoryBus
 from shared.clock import ManualClock
 from shared.codec import decode
-from shared.msgs import DoorState, NavGoal, NavGoalReply, NavStatus, OccupancyGrid, Odometry, Path, PoseEstimate, Twist
+from shared.msgs import (
+    DoorState,
+    NavGoal,
+    NavGoalReply,
+    NavStatus,
+    OccupancyGrid,
+    Odometry,
+    Path,
+    PoseEstimate,
+    Twist,
+)
 from shared.msgs.base import Pose2D
 
 R = "r1"

@@ -11,7 +11,14 @@ from scipy.sparse import lil_matrix
 from scipy.sparse.csgraph import shortest_path
 
 from services.nav.core_costmap import INSCRIBED, LETHAL, Costmap2D
-from services.nav.core_planner import PlannerConfig, PlanningError, build_graph, path_blocked, plan, pool_max
+from services.nav.core_planner import (
+    PlannerConfig,
+    PlanningError,
+    build_graph,
+    path_blocked,
+    plan,
+    pool_max,
+)
 
 RES = 0.1
 

@@ -7,7 +7,14 @@ import math
 import pytest
 
 from services.nav.config import ConfigError, load_config
-from services.nav.core_recovery import BackUp, Clearance, ProgressMonitor, RecoveryConfig, RecoveryRunner, Rotate
+from services.nav.core_recovery import (
+    BackUp,
+    Clearance,
+    ProgressMonitor,
+    RecoveryConfig,
+    RecoveryRunner,
+    Rotate,
+)
 from tests.conftest import REPO
 
 S = 1_000_000_000

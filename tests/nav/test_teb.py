@@ -22,7 +22,7 @@ def field_with(points_xy=()) -> DistanceField:
     return DistanceField.from_mask(obs, RES, ORIGIN)
 
 
-def drive(cfg: TebConfig, field: DistanceField, people=np.zeros((0, 4)), steps: int = 70, dt: float = 0.1, goal=(4.0, 0.0, 0.0)):
+def drive(cfg: TebConfig, field: DistanceField, people=(), steps: int = 70, dt: float = 0.1, goal=(4.0, 0.0, 0.0)):
     teb = TimedElasticBand(cfg)
     path = np.column_stack([np.linspace(0, goal[0], 41), np.zeros(41)])
     pose = np.array([0.0, 0.0, 0.0])
