@@ -1,0 +1,55 @@
+"""Floor switch in the controller: a new floor's map after a ride re-initialises AMCL at the pose
+carried through the car door, rebuilds the costmaps for that floor, and fails the old floor's goal."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from services.nav.config import NavConfig
+from services.nav.controller import NavController
+from services.nav.core_floor_switch import carry_pose
+from shared.building import load_building
+from shared.msgs import DoorState, NavGoal, OccupancyGrid, Odometry, PoseEstimate
+from shared.msgs.base import Pose2D
+
+
+def grid_of(b, floor: str, version: int = 1) -> OccupancyGrid:
+    m = b.load_map(floor)
+    return OccupancyGrid(building=b.name, floor_id=floor, resolution_m=m.resolution_m, origin=Pose2D(*m.origin), data=m.grid, version=version)
+
+
+def test_ride_switches_floor_through_the_car_door(gdc_building):
+    b = load_building(gdc_building)
+    ctrl = NavController(NavConfig(), b, np.random.default_rng(0))
+    ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
+    in_car = (-4.775, -2.15, -math.pi / 2)
+    ctrl.on_initial_pose(PoseEstimate(floor_id="3", pose=Pose2D(*in_car), covariance=list(np.diag([1e-4, 1e-4, 1e-5]).ravel())))
+    assert ctrl.on_map(grid_of(b, "3")) == "loaded" and ctrl.localized
+    ctrl.on_door(DoorState(elevator_id="east", floor_id="3", state="open"))
+    rep = ctrl.handle_goal(NavGoal(goal_id="out", floor_id="3", x=-4.8, y=-4.6, mode="exit_elevator"), 0)
+    assert rep.accepted, rep.reason
+    est_before = ctrl.amcl.estimate()
+    what = ctrl.on_map(grid_of(b, "2"))
+    assert what == "switched floor 3 -> 2 by elevator east"
+    assert ctrl.floor_id == "2" and ctrl.maps.floor_id == "2"
+    assert ctrl.state == "failed" and "floor changed" in ctrl.reason
+    expected, _ = carry_pose(est_before[0], est_before[1], "3", "2", b, "east")
+    (x, y, yaw), cov, _, _ = ctrl.amcl.estimate()
+    assert math.hypot(x - expected[0], y - expected[1]) < 0.08 and abs(math.remainder(yaw - expected[2], 2 * math.pi)) < 0.05
+    assert math.hypot(x + 4.8, y + 2.45) < 0.15  # 1 m inside the floor-2 door of the east car
+    assert ctrl.maps.global_cm.master.data.shape == b.load_map("2").grid.shape
+    assert ctrl.pose_estimate().floor_id == "2"
+
+
+def test_same_floor_new_version_keeps_the_pose(gdc_building):
+    b = load_building(gdc_building)
+    ctrl = NavController(NavConfig(initial_floor="3", initial_location="200"), b, np.random.default_rng(1))
+    ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
+    assert ctrl.on_map(grid_of(b, "3", 1)) == "loaded"
+    p0 = ctrl.pose()
+    assert ctrl.on_map(grid_of(b, "3", 1)) == "unchanged"
+    assert ctrl.on_map(grid_of(b, "3", 2)) == "updated"
+    assert ctrl.pose() == pytest.approx(p0, abs=0.05)
