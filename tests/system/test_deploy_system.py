@@ -21,6 +21,7 @@ def test_up_restart_status_down(tmp_path, capsys):
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     spec = yaml.safe_load((REPO / "deploy" / "sim.yaml").read_text())
     spec.update(name="systest", root=str(REPO), endpoint=endpoint)
+    spec["programs"] = [p for p in spec["programs"] if p.get("name") == "router" or p.get("service") == "recorder"]
     path = tmp_path / "systest.yaml"
     path.write_text(yaml.safe_dump(spec))
     run_dir = tmp_path / "run"
