@@ -188,6 +188,7 @@ class FloorMonitor:
         self._moving = False
         self._still_since: float | None = None
         self._door_open_t: float | None = None
+        self._door_closed_t: float | None = None  # the door last seen *closed* (not hidden)
         self._door_elevator = ""
         self._planner_floor = ""
         self._planner_t: float | None = None
@@ -240,6 +241,7 @@ class FloorMonitor:
             self._door_elevator = elevator_id
         elif state == "closed":
             self._door_open_t = None
+            self._door_closed_t = now_ns * 1e-9
 
     def on_pressure(self, now_ns: int, pressure_pa: float, temperature_c: float | None = None) -> FloorEstimate:
         """One barometer sample (and the sensor's temperature); returns the estimate to publish."""
@@ -385,10 +387,14 @@ class FloorMonitor:
         cap_pa = p.max_residual_floors * p.pressure_per_floor_pa
         if self.stage == "waiting_door":
             # coming back to the floor it left needs no door (an HVAC edge looked like a departure);
-            # a car standing still for door_free_s is at a floor even when people hide its door
+            # a car standing still for door_free_s with its door *hidden* (people in front of the
+            # lidar; never when the door is seen closed) is at a floor: decided at a stricter posterior
             still_s = t - self._stop_t[0]
             back = top.floor_id == self.f0 and still_s >= p.min_evidence_s
-            if (back or still_s >= p.door_free_s) and top.posterior >= p.min_posterior and abs(top.residual_pa) <= cap_pa:
+            hidden = self._door_closed_t is None or t - self._door_closed_t > p.door_free_s
+            strict = 1.0 - 0.1 * (1.0 - p.min_posterior)
+            free = still_s >= p.door_free_s and hidden and top.posterior >= strict
+            if (back or free) and top.posterior >= p.min_posterior and abs(top.residual_pa) <= cap_pa:
                 every = self._posterior(stop, t, list(self.level_of))
                 if every and every[0].floor_id == top.floor_id and every[0].posterior >= p.min_posterior:
                     self._confirm(top.floor_id, stop, "back at the floor it left" if back else f"stopped {still_s:.0f} s at level {self.level_of[top.floor_id]}, door not seen")

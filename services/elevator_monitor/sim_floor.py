@@ -19,7 +19,8 @@ monitor's debounce).
 
 Scoring, at the end of every stop's door dwell: ``floor_accuracy`` = share of stops (rides
 without a restart; a wrong-floor stop counts as a ride of its own) where the monitor reports
-the true floor, confirmed; ``floor_wrong`` = stops confirmed as another floor (must be 0);
+the true floor, confirmed; ``floor_wrong`` = confirmations of another floor than the car's, at
+any time, scored stop or not (must be 0);
 ``floor_unconfirmed_stops`` = stops still weighing or refused when the door closed;
 ``floor_confirm_s`` = time from the door starting to open to the confirmation (median, p95);
 ``floor_accuracy_fixed_reference`` = the floor from a reference pressure taken once at the
@@ -216,6 +217,11 @@ def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, 
         out["us"].append((time.perf_counter() - t0) * 1e6)
         if est.confirmed and not was_confirmed:
             confirmed_at = ti
+            # any confirmation, scored stop or not, must be the floor the car stands at
+            if not restarted and est.floor_id != str(day.level_at(i)):
+                out["wrong"] += 1
+                if DEBUG:
+                    print(f"WRONG confirmation {est.floor_id} at level {day.level_at(i)}: {mon.reason}", file=sys.stderr)
         was_confirmed = est.confirmed
         if restarted and ti >= muted_until and (est.confirmed or est.floor_id):
             out["restart_guesses"] += 1
@@ -229,7 +235,6 @@ def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, 
             out["rides"] += 1
             ok = est.confirmed and est.floor_id == str(lv)
             out["right"] += ok
-            out["wrong"] += est.confirmed and est.floor_id != str(lv)
             out["unconfirmed"] += not est.confirmed
             out["refused"] += mon.stage in ("weighing", "refused")  # declined to guess
             if ok and confirmed_at is not None and confirmed_at >= opened_at:

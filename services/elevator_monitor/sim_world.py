@@ -14,7 +14,8 @@ Both get the true pose (``truth_robot``) as their ``nav/pose``. Door truth is
 ``Car.door_opening_at(floor)`` (0 closed, 1 open, between: a transition, not scored); an
 ``unknown`` is right where people hide >= 25 % of the door's angular width from the laser
 (legs near the line of sight, within 0.6 m beyond the door line). Floor truth is the car's floor
-at the end of every door dwell after the car moved (``world_rides``), scored as in ``sim_floor``.
+at the end of every door dwell after the car moved (``world_rides``), scored as in ``sim_floor``;
+``world_floor_wrong`` counts every confirmation of a floor the car is not at, at any time.
 """
 
 from __future__ import annotations
@@ -152,6 +153,7 @@ def run_world(building_path: str | Path, cfg: MonitorConfig, seed: int, sim_s: f
     rides = right = wrong = refused = 0
     last_scored_z: float | None = car.z
     phase_prev = car.phase
+    was_confirmed = True
     n_steps = int(sim_s / dt)
     for k in range(n_steps):
         if k * dt > WARMUP_S and car.phase == "closed" and car.at_floor is not None and not car.has_calls() and rng.random() < 0.05:
@@ -161,12 +163,16 @@ def run_world(building_path: str | Path, cfg: MonitorConfig, seed: int, sim_s: f
             continue
         rider.scan()
         watcher.scan()
-        est = fm.on_pressure(world.stamp_ns, world.pressure("rider").pressure_pa)
+        pr = world.pressure("rider")
+        est = fm.on_pressure(world.stamp_ns, pr.pressure_pa, pr.temperature_c)
+        if est.confirmed and not was_confirmed and est.floor_id != car.at_floor:  # any confirmation, not only at dwell ends
+            wrong += 1
+            print(f"world {label}: WRONG confirmation {est.floor_id} (car at {car.at_floor}): {fm.reason}", file=sys.stderr)
+        was_confirmed = est.confirmed
         if phase_prev == "open" and car.phase == "closing" and car.at_floor is not None:
             if last_scored_z is None or abs(car.z - last_scored_z) > 0.5:
                 rides += 1
                 right += est.confirmed and est.floor_id == car.at_floor
-                wrong += est.confirmed and est.floor_id != car.at_floor
                 refused += not est.confirmed
                 if not (est.confirmed and est.floor_id == car.at_floor):
                     print(f"world {label}: stop at {car.at_floor}: {est.floor_id or '-'} {fm.stage} {fm.reason}", file=sys.stderr)

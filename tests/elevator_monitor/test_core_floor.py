@@ -273,10 +273,16 @@ def test_a_long_still_stop_with_the_door_hidden_is_confirmed():
     r = Rig("3", seed=8)
     r.step(int(30 / DT), ("wait_car", "3", "A"))
     r.ride(6)
+    r.door = "unknown"  # riders stand between the lidar and the door: never seen open
     r.step(int(3 / DT), ("ride", "", "A"))
-    assert not r.out[-1].confirmed  # the door never seen open (people in front of it) ...
+    assert not r.out[-1].confirmed
     est = r.step(int(6 / DT), ("ride", "", "A"))
     assert est.confirmed and est.floor_id == "6" and "door not seen" in r.mon.reason  # ... but still for long
+    # a door seen *closed* is no stop: a car (or a robot that walked out) standing still is not confirmed
+    c = Rig("3", seed=8)
+    c.step(int(30 / DT), ("wait_car", "3", "A"))
+    c.ride(6)
+    assert not c.step(int(20 / DT), ("ride", "", "A")).confirmed and c.mon.stage == "waiting_door"
 
 
 def test_pa_per_metre_follows_the_air_density_of_pressure_and_temperature():
