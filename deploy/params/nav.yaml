@@ -41,7 +41,9 @@ local_costmap:                  # rolling window around the robot; the TEB's obs
   height_m: 6.0
   layers:
     - {name: static, type: static, unknown_cost: 254}
-    - {name: obstacle, type: obstacle, obstacle_max_range_m: 3.5, raytrace_max_range_m: 4.0, wall_tolerance_m: 0.15}
+    # every return is marked here (no wall tolerance): lidar hits are placed relative to the robot,
+    # so near walls they show where the wall really is when the pose estimate is a few cm off
+    - {name: obstacle, type: obstacle, obstacle_max_range_m: 3.5, raytrace_max_range_m: 4.0, wall_tolerance_m: 0.0}
     - {name: people, type: people, amplitude: 200.0, sigma_m: 0.45, sigma_side_m: 0.4, velocity_factor: 1.0, person_radius_m: 0.25}
     - {name: inflation, type: inflation, inscribed_radius_m: 0.32, circumscribed_radius_m: 0.42, inflation_radius_m: 0.8, cost_scaling_factor: 5.0}
 

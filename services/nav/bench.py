@@ -108,6 +108,9 @@ def run_bench(building: Path, sim: Path, config: Path, goals: int, seed: int, pe
         reply, state, reason = ns.goto(float(x), float(y), float(yaw), timeout, goal_id=f"g{tried}")
         ok = state == "succeeded"
         results.append(ok)
+        for c in world.truth_robot("r1").collisions:
+            if c.stamp_ns >= int(t0 * 1e9):
+                _log(f"    collision with {c.what} at ({c.x:.2f}, {c.y:.2f}), t = {c.stamp_ns / 1e9 - t0:.1f} s into the goal")
         _log(f"  goal {len(results)}/{goals}: ({x:.1f}, {y:.1f}) {p.length_m:.1f} m: {state} in {world.t_s - t0:.0f} s sim"
              f" {'' if ok else '(' + reason + ')'}; collisions so far {ns.collisions()}")
         if not ok:

@@ -41,7 +41,7 @@ def _default_global_layers() -> tuple[LayerSpec, ...]:
 
 
 def _default_local_layers() -> tuple[LayerSpec, ...]:
-    return (LayerSpec("static", "static", {"unknown_cost": 254}), LayerSpec("obstacle", "obstacle", {"wall_tolerance_m": 0.15}), LayerSpec("people", "people"),
+    return (LayerSpec("static", "static", {"unknown_cost": 254}), LayerSpec("obstacle", "obstacle"), LayerSpec("people", "people"),
             LayerSpec("inflation", "inflation", {"inflation_radius_m": 0.7, "cost_scaling_factor": 5.0}))
 
 
