@@ -219,6 +219,10 @@ class NavController:
     def on_door(self, msg: DoorState) -> None:
         if msg.floor_id and self.floor_id and msg.floor_id != self.floor_id:
             return
+        if msg.state == "unknown" or not msg.elevator_id:
+            # not in view, occluded, or the laser on the door line (mid-entry): keep what was last
+            # seen; the lidar's obstacle layer still marks a door panel that closes meanwhile
+            return
         is_open = msg.state == "open"
         self.door_open[msg.elevator_id] = is_open
         if self.maps is not None and self.maps.set_door_open(msg.elevator_id, is_open):
