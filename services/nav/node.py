@@ -62,7 +62,7 @@ class NavNode:
     def _store(self, attr: str, msg) -> None:
         with self._lock:
             if attr == "_scan" and self._scan is not None:
-                self.node.stats.dropped += 1  # an unprocessed scan replaced by a newer one
+                self.node.stats.dropped["scan_replaced"] += 1  # an unprocessed scan replaced by a newer one
             setattr(self, attr, msg)
 
     def _locked(self, fn, msg) -> None:
