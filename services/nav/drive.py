@@ -114,8 +114,25 @@ class Driver:
         v, w = limit_command(v, w, vel[0], vel[1], t, period_s, v_max=vmax)
         w = float(np.clip(w, -wmax, wmax))
         if not self.safe(pose, v, w, field):
-            v, w, phase = 0.0, 0.0, "blocked"
+            v, w, phase = *self.escape(pose, field), "blocked"
         return DriveCommand(v, w, phase, teb_ms=teb_ms, teb_feasible=feasible)
+
+    def escape(self, pose, field: DistanceField) -> tuple[float, float]:
+        """Wedged (every wanted motion closes in on an obstacle): the small creep among a few
+        (v, w) that opens the footprint's clearance most, or standing still if none does."""
+        now_d = footprint_clearance(field, np.array([pose]), self.footprint)
+        best, best_d = (0.0, 0.0), now_d + 0.005
+        x, y, yaw = pose
+        for v in (-0.08, 0.0, 0.08):
+            for w in (-0.3, 0.0, 0.3):
+                if v == 0.0 and w == 0.0:
+                    continue
+                h = 0.3
+                pred = np.array([[x + v * h * math.cos(yaw + w * h / 2), y + v * h * math.sin(yaw + w * h / 2), yaw + w * h]])
+                d = footprint_clearance(field, pred, self.footprint)
+                if d > best_d:
+                    best, best_d = (v, w), d
+        return best
 
     def safe(self, pose, v: float, w: float, field: DistanceField, horizon_s: float = 0.3) -> bool:
         """The safety stop: the footprint ``horizon_s`` ahead (and half-way) keeps ``safety_margin_m``
