@@ -48,11 +48,12 @@ SPOTS = ("elevator_east_front", "200", "302", "elevator_south_front", "100", "30
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--building", default=str(DEFAULT_BUILDING), help="building.yaml (default: the GDC data)")
+    p.add_argument("--building", default=str(DEFAULT_BUILDING),
+                   help="building.yaml (default: the GDC data), or 'generated': the corridor run on a generated office building (bench_office.py)")
     p.add_argument("--floor", default="2", help="floor to run on")
     p.add_argument("--people", type=int, default=10, help="people on the floor")
     p.add_argument("--spawn-radius-m", type=float, default=8.0, help="people start within this of the robot")
-    p.add_argument("--runs", type=int, default=3, help="simulated runs (robot at a different place each)")
+    p.add_argument("--runs", type=int, help="simulated runs (robot at a different place each; default 3, generated: 1 per crowd size)")
     p.add_argument("--duration-s", type=float, default=20.0, help="simulated seconds per run")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--camera-hz", type=float, default=5.0, help="frames run through YOLO per second (the node skips the rest)")
@@ -60,6 +61,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", help="people_tracker params YAML (default: deploy/params/people_tracker.yaml)")
     p.add_argument("--no-camera", action="store_true", help="legs only")
     p.add_argument("--yolo-input-size", type=int, choices=(320, 416), help="detector input for the runs (default: the config's)")
+    p.add_argument("--office-people", type=lambda v: [int(x) for x in v.split(",")], default=[2, 10],
+                   help="generated building: people on the floor, one run set per count (default 2,10)")
+    p.add_argument("--office-seed", type=int, default=1, help="generated building: generator seed (liftnav demo's default 1)")
+    p.add_argument("--pose-noise-m", type=float, default=0.05, help="generated building: localizer position error std [m]")
+    p.add_argument("--pose-noise-rad", type=float, default=0.015, help="generated building: localizer heading error std [rad]")
+    p.add_argument("--stop-s", type=float, default=6.0, help="generated building: seconds standing in front of each elevator")
     p.add_argument("--timing-reps", type=int, default=20, help="repetitions of each timing")
 
 
@@ -288,6 +295,9 @@ def run(args: argparse.Namespace) -> dict:
             from shared.cli import CliError
 
             raise CliError(str(exc)) from None
+    if args.building == "generated":
+        return _run_generated(args, cfg, detector)
+    args.runs = args.runs or 3
     out: dict = {"people": args.people, "runs": args.runs, "duration_s": args.duration_s, "yolo_input_size": cfg.yolo_input_size}
     _log("timing the tracker")
     out["tracker_ms"] = tracker_ms(max(args.timing_reps, 5))
@@ -313,4 +323,25 @@ def run(args: argparse.Namespace) -> dict:
         "mota>=0.8": out["mota"] >= 0.8, "recall_5m>=0.9": out["recall_5m"] >= 0.9, "tracker_ms<=3": out["tracker_ms"] <= 3.0,
         "yolo_ms_416<=120": out.get("yolo_ms_416", float("inf")) <= 120.0,
     }
+    return out
+
+
+def _run_generated(args: argparse.Namespace, cfg: PeopleTrackerConfig, detector) -> dict:
+    """The corridor runs on a generated office building (``bench_office``); YOLO is timed by the GDC bench."""
+    from services.people_tracker.bench_office import run_office
+
+    args.runs = args.runs or 1
+    out: dict = {"runs": args.runs, "camera": detector is not None, "yolo_input_size": cfg.yolo_input_size}
+    _log("timing the tracker")
+    out["tracker_ms"] = tracker_ms(max(args.timing_reps, 5))
+    out.update(run_office(args, cfg, detector, _log))
+    targets: dict[str, bool] = {"tracker_ms<=3": out["tracker_ms"] <= 3.0}
+    for n in args.office_people:
+        r = out[f"people_{n}"]
+        targets[f"people_{n}.precision>=0.9"] = r["precision"] >= 0.9
+        targets[f"people_{n}.false_tracks_per_min<=1"] = r["false_tracks_per_min"] <= 1.0
+        if n >= 10:
+            targets[f"people_{n}.mota>=0.8"] = r["mota"] >= 0.8
+            targets[f"people_{n}.recall_5m>=0.9"] = r["recall_5m"] >= 0.9
+    out["targets"] = targets
     return out

@@ -6,13 +6,14 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from services.people_tracker.core_align import AlignParams
 from services.people_tracker.core_car import CarParams
 from services.people_tracker.core_legs import LegParams
 from services.people_tracker.core_tracker import TrackerParams
+from shared.config import ConfigError, load_config
 
 REPO = Path(__file__).resolve().parents[2]
 
-from shared.config import ConfigError, load_config
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,10 @@ class PeopleTrackerConfig:
     wall_occupied_threshold: int = 65  # grid cells >= this are walls
     wall_margin_m: float = 0.15  # detections closer than this to a wall cell are dropped
     wall_unknown_is_wall: bool = True  # unknown map cells (-1) filter like walls
+    carve_cars: bool = True  # the elevator cars are free space for the wall filter (maps show closed doors)
+    wall_align: bool = True  # align each scan to the static map before the wall filter (core_align)
+    align_prior_xy_m: float = 0.15  # the localizer's typical error: prior of the alignment
+    align_prior_yaw_rad: float = 0.04
     small_blob_cells: int = 20  # occupied blobs this small (chair legs, posts) ...
     small_blob_margin_m: float = 0.35  # ... drop detections within this of them
     door_no_birth_m: float = 0.15  # no track starts this close to an elevator door line (0 = off)
@@ -93,7 +98,7 @@ class PeopleTrackerConfig:
                   "legs_pair_std_m", "legs_lone_std_m", "fuse_gate_chi2", "accel_noise_mps2", "gate_chi2",
                   "tentative_timeout_s", "max_coast_s", "max_position_std_m", "pose_max_age_s",
                   "car_person_radius_m", "car_doorway_depth_m", "car_exit_speed_mps", "car_max_view_m",
-                  "car_view_half_angle_rad"):
+                  "car_view_half_angle_rad", "align_prior_xy_m", "align_prior_yaw_rad"):
             pos(n)
         need(self.camera_quad_coeff >= 0, "camera_quad_coeff", "use a non-negative number")
         need(0 <= self.birth_min_confidence <= 1, "birth_min_confidence", "use 0 .. 1")
@@ -114,6 +119,9 @@ class PeopleTrackerConfig:
                              tentative_timeout_s=self.tentative_timeout_s, max_coast_s=self.max_coast_s,
                              max_position_std_m=self.max_position_std_m, birth_min_confidence=self.birth_min_confidence,
                              fuse_gate_chi2=self.fuse_gate_chi2, miss_decay_per_s=self.miss_decay_per_s)
+
+    def align_params(self) -> AlignParams:
+        return AlignParams(prior_xy_m=self.align_prior_xy_m, prior_yaw_rad=self.align_prior_yaw_rad)
 
     def car_params(self) -> CarParams:
         return CarParams(person_radius_m=self.car_person_radius_m, doorway_depth_m=self.car_doorway_depth_m,

@@ -18,9 +18,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from services.people_tracker.config import PeopleTrackerConfig
+from services.people_tracker.core_align import DistanceField, align_scan
 from services.people_tracker.core_camera import PersonPoint
 from services.people_tracker.core_car import car_in_view, car_occupancy
 from services.people_tracker.core_legs import detect_people
+from services.people_tracker.core_static import (
+    car_geometry,
+    carve_cars,
+    door_zone_test,
+    grid_wall_test,
+)
 from services.people_tracker.core_tracker import (
     Detection,
     PeopleTracker,
@@ -41,61 +48,6 @@ class CameraView:
     pose: SE2  # camera pose in the map frame
     half_fov_rad: float
     max_range_m: float
-
-
-def grid_wall_test(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], threshold: int,
-                   margin_m: float = 0.0, unknown_is_wall: bool = False, small_blob_cells: int = 0,
-                   small_blob_margin_m: float = 0.0) -> Callable[[np.ndarray], np.ndarray]:
-    """``in_wall(xy) -> bool``: True on occupied cells and within ``margin_m`` of one (a person's
-    centre cannot be that close to a wall: what the detector saw there is the wall itself, a
-    pillar or a table leg of the static map). With ``unknown_is_wall``, unknown cells (-1) count
-    as walls: space the map never saw is not where the robot meets people. Outside the grid
-    counts as not a wall. Small occupied blobs (at most ``small_blob_cells`` cells: chair and
-    table legs, posts, the leg detector's classic false positives) get the wider
-    ``small_blob_margin_m``."""
-    from scipy import ndimage
-
-    g = np.asarray(grid)
-    occ = g >= threshold
-    walls = occ | ((g < 0) if unknown_is_wall else False)
-    small = np.zeros_like(occ)
-    if small_blob_cells > 0 and small_blob_margin_m > margin_m and occ.any():
-        lab, n = ndimage.label(occ, structure=np.ones((3, 3)))
-        sizes = np.bincount(lab.ravel(), minlength=n + 1)
-        small_ids = np.flatnonzero(sizes <= small_blob_cells)
-        small = np.isin(lab, small_ids[small_ids > 0])
-    if margin_m > 0 and walls.any():
-        walls = ndimage.distance_transform_edt(~walls) * resolution_m < margin_m
-    if small.any():
-        walls |= ndimage.distance_transform_edt(~small) * resolution_m < small_blob_margin_m
-    h, w = walls.shape
-    ox, oy = origin_xy
-
-    def in_wall(xy: np.ndarray) -> np.ndarray:
-        c = np.floor((xy[:, 0] - ox) / resolution_m).astype(np.int64)
-        r = np.floor((xy[:, 1] - oy) / resolution_m).astype(np.int64)
-        ok = (c >= 0) & (c < w) & (r >= 0) & (r < h)
-        out = np.zeros(len(xy), bool)
-        out[ok] = walls[r[ok], c[ok]]
-        return out
-
-    return in_wall
-
-
-def door_zone_test(doors: list[tuple[tuple[float, float], tuple[float, float]]], margin_m: float) -> Callable[[np.ndarray], np.ndarray]:
-    """True within ``margin_m`` of any door line segment (left corner to right corner, jambs included)."""
-    segs = np.array(doors, float).reshape(-1, 2, 2)
-
-    def near(xy: np.ndarray) -> np.ndarray:
-        if len(segs) == 0:
-            return np.zeros(len(xy), bool)
-        a, b = segs[:, 0][None], segs[:, 1][None]
-        ab = b - a
-        t = np.clip(np.sum((xy[:, None] - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-12), 0, 1)
-        proj = a + t[..., None] * ab
-        return np.min(np.hypot(*(xy[:, None] - proj).transpose(2, 0, 1)), axis=1) < margin_m
-
-    return near
 
 
 class PoseBuffer:
@@ -151,6 +103,9 @@ class PeoplePipeline:
         self.last_scan_points: np.ndarray = np.zeros((0, 2))
         self.no_pose_drops = 0
         self.last_leg_dets: list[Detection] = []
+        self.field: DistanceField | None = None  # distance to the static map's walls, for the alignment
+        self.map_correction = SE2(0.0, 0.0, 0.0)  # scan-to-map correction of the localizer's pose (map -> map)
+        self.align_inliers = 0
 
     # -- inputs ----------------------------------------------------------------------------------------
     def on_pose(self, msg: PoseEstimate) -> None:
@@ -161,6 +116,7 @@ class PeoplePipeline:
             self.pending_camera = None
             self.map_source = ""
             self.tracker.set_static_map(None)
+            self.field = None
             grid = self._grid
             if grid is not None and grid.floor_id in ("", self.floor_id):
                 self.on_map(grid)
@@ -176,17 +132,28 @@ class PeoplePipeline:
         self._grid = msg
         if msg.floor_id and self.floor_id and msg.floor_id != self.floor_id:
             return
-        self.tracker.set_static_map(grid_wall_test(msg.data, msg.resolution_m, (msg.origin.x, msg.origin.y), self.cfg.wall_occupied_threshold, self.cfg.wall_margin_m, self.cfg.wall_unknown_is_wall,
-                                                    self.cfg.small_blob_cells, self.cfg.small_blob_margin_m))
+        self._set_map(msg.data, msg.resolution_m, (msg.origin.x, msg.origin.y))
         self.map_source = "robot_map"
 
     def _building_map(self) -> None:
         if not self.cfg.wall_filter or self.building is None or self.floor_id not in self.building.floors:
             return
         m = self.building.load_map(self.floor_id)
-        self.tracker.set_static_map(grid_wall_test(m.grid, m.resolution_m, (m.origin[0], m.origin[1]), self.cfg.wall_occupied_threshold, self.cfg.wall_margin_m, self.cfg.wall_unknown_is_wall,
-                                                    self.cfg.small_blob_cells, self.cfg.small_blob_margin_m))
+        self._set_map(m.grid, m.resolution_m, (m.origin[0], m.origin[1]))
         self.map_source = "building"
+
+    def _set_map(self, grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float]) -> None:
+        """The wall filter and the alignment's distance field from a floor map (the map as SLAM made it)."""
+        c = self.cfg
+        g = np.asarray(grid)
+        # The alignment matches the map as recorded (closed doors on the door line); the filter sees the cars free.
+        self.field = DistanceField((g >= c.wall_occupied_threshold) | (g < 0), resolution_m, origin_xy) if c.wall_align else None
+        if c.carve_cars and self.building is not None and self.floor_id in self.building.floors:
+            g = carve_cars(g, resolution_m, origin_xy, car_geometry(self.building, self.floor_id))
+        test = grid_wall_test(g, resolution_m, origin_xy, c.wall_occupied_threshold, c.wall_margin_m, c.wall_unknown_is_wall,
+                              c.small_blob_cells, c.small_blob_margin_m)
+        self.map_correction = SE2(0.0, 0.0, 0.0)
+        self.tracker.set_static_map(lambda xy: test(self.map_correction.apply(xy)))
 
     def _door_zones(self) -> None:
         b = self.building
@@ -236,6 +203,7 @@ class PeoplePipeline:
                 leg_dets.append(Detection(float(mx), float(my), cov, ("legs",), p.confidence, stamp))
         self.last_leg_dets = leg_dets
         self._keep_scan_points(scan, pose)
+        self._align(pose @ SE2(*mount))
         batches: list[tuple[list[Detection], int]] = []
         if self.pending_camera is not None:
             cam_dets, view = self.pending_camera
@@ -274,6 +242,12 @@ class PeoplePipeline:
         a = scan.angles()[ok]
         pts = np.stack([r[ok] * np.cos(a), r[ok] * np.sin(a)], 1)
         self.last_scan_points = (pose @ SE2(*scan.mount.as_tuple())).apply(pts) if len(pts) else np.zeros((0, 2))
+
+    def _align(self, laser: SE2) -> None:
+        """Re-estimate the scan-to-map correction (identity when the scan does not support one)."""
+        if self.field is None:
+            return
+        self.map_correction, self.align_inliers = align_scan(self.field, self.last_scan_points, (laser.x, laser.y), self.cfg.align_params())
 
     def _coverage(self, pose: SE2, lidar_range_m: float) -> Callable[[np.ndarray], np.ndarray]:
         view = self.last_camera_view

@@ -1,0 +1,127 @@
+"""Scan-to-map alignment for the static-map filter: the small rigid correction that puts the
+current scan's wall returns onto the walls of the static map.
+
+Why: the wall filter drops detections within ``wall_margin_m`` of a mapped wall, but the scan is
+placed with the localizer's pose, and a localizer (AMCL) is a few centimetres and about a degree
+off. One degree moves a wall 9 cm at 5 m: the corner of a desk, a door jamb, a wall seen at a
+grazing angle come out *beside* their mapped cells, past the margin, and become people. The
+correction is estimated from the scan itself, every scan.
+
+Method: point-to-distance-field registration (as the likelihood-field model of Thrun et al.,
+*Probabilistic Robotics* 6.4, minimised by Gauss-Newton as in Kohlbrecher et al.'s Hector SLAM
+scan matcher). ``D`` is the Euclidean distance to the nearest wall cell (scipy's exact EDT),
+bilinearly interpolated with its gradient. The residual of a return is ``D(delta(p))``; only
+returns near a wall take part (trimmed at ``inlier_m``, shrinking over the iterations: people,
+carts and unmapped clutter are outliers), weighted by Huber, and a Gaussian prior on the
+correction (``prior_xy_m``, ``prior_yaw_rad``: the localizer's typical error) keeps directions
+the walls do not constrain (along a corridor) at zero. The correction is refused (identity) when
+too few returns support it or it would not lower the trimmed cost.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from shared.geometry import SE2
+
+
+@dataclass(frozen=True)
+class AlignParams:
+    max_points: int = 360  # returns used (evenly subsampled)
+    iterations: int = 8
+    inlier_m: tuple[float, float] = (0.35, 0.12)  # trimming distance, first -> last iteration
+    huber_m: float = 0.05
+    prior_xy_m: float = 0.15
+    prior_yaw_rad: float = 0.04
+    max_xy_m: float = 0.4  # larger corrections are refused: the localizer is lost, not a bit off
+    max_yaw_rad: float = 0.08
+    min_inliers: int = 30
+
+
+class DistanceField:
+    """Distance [m] to the nearest wall cell of an occupancy raster, with bilinear lookups."""
+
+    def __init__(self, walls: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], cap_m: float = 1.0) -> None:
+        from scipy import ndimage
+
+        w = np.asarray(walls, bool)
+        d = ndimage.distance_transform_edt(~w) * resolution_m if w.any() else np.full(w.shape, cap_m)
+        self.d = np.minimum(d, cap_m).astype(np.float64)
+        self.res = resolution_m
+        self.ox, self.oy = origin_xy
+        self.cap_m = cap_m
+
+    def at(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Distances (N,) and gradients (N, 2) at map points (cap outside the raster)."""
+        h, w = self.d.shape
+        u = (xy[:, 0] - self.ox) / self.res - 0.5  # cell-centre coordinates
+        v = (xy[:, 1] - self.oy) / self.res - 0.5
+        c0, r0 = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
+        fu, fv = u - c0, v - r0
+        ok = (c0 >= 0) & (c0 < w - 1) & (r0 >= 0) & (r0 < h - 1)
+        dist = np.full(len(xy), self.cap_m)
+        grad = np.zeros((len(xy), 2))
+        if ok.any():
+            c, r, a, b = c0[ok], r0[ok], fu[ok], fv[ok]
+            d00, d10 = self.d[r, c], self.d[r, c + 1]
+            d01, d11 = self.d[r + 1, c], self.d[r + 1, c + 1]
+            dist[ok] = (1 - b) * ((1 - a) * d00 + a * d10) + b * ((1 - a) * d01 + a * d11)
+            grad[ok, 0] = ((1 - b) * (d10 - d00) + b * (d11 - d01)) / self.res
+            grad[ok, 1] = ((1 - a) * (d01 - d00) + a * (d11 - d10)) / self.res
+        return dist, grad
+
+
+def align_scan(field: DistanceField, points: np.ndarray, sensor_xy: tuple[float, float],
+               p: AlignParams | None = None) -> tuple[SE2, int]:
+    """Correction ``delta`` (map -> map) with ``delta.apply(points)`` on the walls; and its inlier count.
+
+    ``points`` are the scan's returns (N, 2) in the map frame as placed with the localizer's pose;
+    the rotation is about ``sensor_xy``. Identity and 0 when the scan does not support a correction."""
+    p = p or AlignParams()
+    pts = np.asarray(points, np.float64).reshape(-1, 2)
+    if len(pts) > p.max_points:
+        pts = pts[np.linspace(0, len(pts) - 1, p.max_points).astype(np.int64)]
+    if len(pts) < p.min_inliers:
+        return SE2(0.0, 0.0, 0.0), 0
+    o = np.asarray(sensor_xy, np.float64)
+    rel = pts - o
+    x = np.zeros(3)  # tx, ty, yaw about the sensor
+    prior = np.diag([1 / p.prior_xy_m ** 2, 1 / p.prior_xy_m ** 2, 1 / p.prior_yaw_rad ** 2])
+    d0, _ = field.at(pts)
+    base_in = d0 < p.inlier_m[-1]
+    cost0 = float(np.sum(np.minimum(d0, p.inlier_m[-1]) ** 2))
+    n_in = 0
+    for it in range(p.iterations):
+        f = it / max(p.iterations - 1, 1)
+        trim = p.inlier_m[0] + f * (p.inlier_m[1] - p.inlier_m[0])
+        c, s = math.cos(x[2]), math.sin(x[2])
+        q = o + rel @ np.array([[c, s], [-s, c]]) + x[:2]
+        d, g = field.at(q)
+        inl = d < trim
+        n_in = int(np.count_nonzero(inl))
+        if n_in < p.min_inliers:
+            return SE2(0.0, 0.0, 0.0), 0
+        dq = q[inl] - o - x[:2]  # rotated relative vectors
+        J = np.column_stack([g[inl, 0], g[inl, 1], -g[inl, 0] * dq[:, 1] + g[inl, 1] * dq[:, 0]])
+        r = d[inl]
+        wgt = np.where(r <= p.huber_m, 1.0, p.huber_m / np.maximum(r, 1e-9))
+        sigma2 = (0.03) ** 2  # scan noise + raster
+        H = (J * wgt[:, None]).T @ J / sigma2 + prior
+        b = (J * wgt[:, None]).T @ r / sigma2 + prior @ x
+        step = np.linalg.solve(H, -b)
+        x = x + step
+        if np.max(np.abs(step)) < 1e-4:
+            break
+    if abs(x[2]) > p.max_yaw_rad or math.hypot(x[0], x[1]) > p.max_xy_m:
+        return SE2(0.0, 0.0, 0.0), 0
+    c, s = math.cos(x[2]), math.sin(x[2])
+    q = o + rel @ np.array([[c, s], [-s, c]]) + x[:2]
+    d1, _ = field.at(q)
+    if float(np.sum(np.minimum(d1, p.inlier_m[-1]) ** 2)) > cost0 or np.count_nonzero(d1 < p.inlier_m[-1]) < np.count_nonzero(base_in):
+        return SE2(0.0, 0.0, 0.0), 0
+    # As an SE2 on map points: q = R (p - o) + o + t  ->  translation o + t - R o.
+    t = o + x[:2] - np.array([c * o[0] - s * o[1], s * o[0] + c * o[1]])
+    return SE2(float(t[0]), float(t[1]), float(x[2])), n_in
