@@ -8,15 +8,18 @@ from shared.building import Building, Door, Elevator
 
 
 def front_pose(building: Building, elevator: Elevator, floor_id: str, distance_m: float) -> tuple[float, float, float]:
-    """Waiting pose in the hallway facing the door: the floor's ``elevator_<id>_front`` location
-    if the building names one, else ``distance_m`` in front of the door centre."""
-    locs = building.floor(floor_id).locations
-    for name in (f"elevator_{elevator.id}_front", f"elevator:{elevator.id}:front"):
-        if name in locs:
-            return locs[name]
+    """Waiting pose in the hallway facing the door: the position of the floor's
+    ``elevator_<id>_front`` location if the building names one, else ``distance_m`` in front of
+    the door centre. The heading always faces the door, whatever the location's yaw says: the
+    door monitor needs the door in the lidar's view."""
     door = elevator.stops[floor_id]
     nx, ny = door.inward_normal
     cx, cy = door.center
+    locs = building.floor(floor_id).locations
+    for name in (f"elevator_{elevator.id}_front", f"elevator:{elevator.id}:front"):
+        if name in locs:
+            x, y, _ = locs[name]
+            return (x, y, math.atan2(cy - y, cx - x))
     return (cx - nx * distance_m, cy - ny * distance_m, math.atan2(ny, nx))
 
 

@@ -341,3 +341,13 @@ def test_backing_out_blocked_in_the_hallway_calls_again(script: Script) -> None:
     script.nav("failed", "blocked")
     script.tick()
     assert script.path() == ["wait_car", "wait_door"]
+
+
+def test_waiting_pose_faces_the_door_even_if_the_named_location_does_not(tiny_building) -> None:
+    from services.task_planner.core_geometry import front_pose
+
+    s = Script(tiny_building)
+    e = s.building.elevators["A"]
+    s.building.floors["1"].locations["elevator_A_front"] = (4.6, 6.8, -1.57)  # facing away
+    x, y, yaw = front_pose(s.building, e, "1", 1.0)
+    assert (x, y) == (4.6, 6.8) and math.isclose(yaw, math.pi / 2, abs_tol=1e-6)
