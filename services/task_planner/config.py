@@ -26,7 +26,6 @@ class PlannerConfig:
     relocalize_timeout_s: float = 8.0
     nav_retries: int = 2
     nav_lost_s: float = 3.0  # nav reports no/other goal this long: resend ours (nav restarted)
-    door_closing_gamma_drop: float = 0.35  # gamma below (1 - this) x its peak: the door is closing
     status_period_s: float = 0.5
     goal_tolerance_m: float = 0.25
     claim_ttl_s: float = 180.0

@@ -101,7 +101,6 @@ class TaskPlanner:
         self._nav_sent_ns = 0
         self._nav_seq = 0
         self._nav_mismatch_since: int | None = None
-        self._gamma_peak = 0.0
         self._help_seq = 0
         self._cancel_pending = False
         self.chart = MissionChart(self)
@@ -315,20 +314,12 @@ class TaskPlanner:
         m, d = self.mission, self.obs.door
         if m is None or m.elevator is None or d is None or d.elevator_id != m.elevator.id:
             return "unknown"
-        if d.state == "open":
-            self._gamma_peak = max(self._gamma_peak, d.gamma)
-        elif d.state == "closed":
-            self._gamma_peak = 0.0
         return d.state
 
     def _door_closing(self) -> bool:
-        d = self.obs.door
-        state = self._our_door()
-        if state == "closed":
-            return True
-        if d is None or state != "open" or self._gamma_peak <= 0:
-            return False
-        return d.gamma < (1.0 - self.config.door_closing_gamma_drop) * self._gamma_peak
+        """The monitor's debounced ``closed`` only: its gamma collapses for a scan whenever the
+        door leaves the lidar's view (the robot turning in the doorway), which is no closing."""
+        return self._our_door() == "closed"
 
     def _car(self):
         p, m = self.obs.people, self.mission

@@ -160,7 +160,7 @@ def test_door_closing_mid_entry_backs_out_and_calls_again(script: Script) -> Non
     script.tick(0.5, 6)
     assert script.path() == ["enter", "entering"]
     script.pose(4.6, 7.85, "1")  # front edge in the doorway, centre still in the hallway
-    script.door("open", 0.45)  # gamma falling: the door started closing
+    script.door("closed")  # the door started closing
     script.tick()
     assert script.path() == ["enter", "backing_out"]
     assert script.cancels() and script.last_goal().mode == "exit_elevator"
@@ -310,7 +310,7 @@ def test_door_closing_after_the_robot_passed_the_line_keeps_entering(script: Scr
     script.car(people=0)
     script.tick(0.5, 6)
     script.pose(4.6, 8.2, "1")  # centre 0.2 m beyond the door line: the curtain holds the door
-    script.door("open", 0.3)
+    script.door("closed")
     script.tick()
     assert script.path() == ["enter", "entering"]
 
