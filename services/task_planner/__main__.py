@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import sys
 
-from shared.service import ServiceContext, run_service
 from services.task_planner.config import PlannerConfig
 from services.task_planner.node import TaskPlannerNode
+from shared.service import ServiceContext, run_service
 
 
 def build(ctx: ServiceContext) -> TaskPlannerNode:

@@ -12,6 +12,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from services.task_planner.config import PlannerConfig
+from services.task_planner.core_chart import PHASES, MissionChart
+from services.task_planner.core_geometry import (
+    car_pose,
+    choose_elevator,
+    front_pose,
+    on_door_line,
+    signed_door_distance,
+)
 from shared.building import Building, Elevator
 from shared.msgs import (
     DoorState,
@@ -28,9 +37,6 @@ from shared.msgs import (
     TaskGoalReply,
     TaskStatus,
 )
-from services.task_planner.config import PlannerConfig
-from services.task_planner.core_chart import PHASES, MissionChart
-from services.task_planner.core_geometry import car_pose, choose_elevator, front_pose, on_door_line, signed_door_distance
 
 
 # -- actions the node executes --------------------------------------------------------------------

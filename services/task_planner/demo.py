@@ -140,9 +140,9 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def run_demo(args: argparse.Namespace) -> dict:
-    from shared.deploy import DeployError, down, load_deployment, program_states, up
     from services.task_planner.demo_report import TruthCollector, draw_floors
     from services.task_planner.mission import MissionError, run_mission
+    from shared.deploy import DeployError, down, load_deployment, program_states, up
 
     t0 = time.monotonic()
     out = Path(args.out).resolve()

@@ -9,11 +9,11 @@ import time
 import uuid
 from dataclasses import dataclass, field
 
+from services.task_planner.core_chart import PHASES
 from shared import keys
 from shared.bus import Bus
 from shared.codec import DecodeError, decode
 from shared.msgs import Pose2D, TaskCancel, TaskGoal, TaskGoalReply, TaskStatus
-from services.task_planner.core_chart import PHASES
 
 
 class MissionError(ValueError):

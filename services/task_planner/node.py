@@ -13,6 +13,14 @@ import logging
 import queue
 import threading
 
+from services.task_planner.config import PlannerConfig
+from services.task_planner.core_planner import (
+    AskHelp,
+    CancelNav,
+    PublishClaim,
+    SendNavGoal,
+    TaskPlanner,
+)
 from shared import keys
 from shared.building import Building
 from shared.bus import Bus
@@ -31,8 +39,6 @@ from shared.msgs import (
     TaskGoal,
 )
 from shared.node import Node
-from services.task_planner.config import PlannerConfig
-from services.task_planner.core_planner import AskHelp, CancelNav, PublishClaim, SendNavGoal, TaskPlanner
 
 log = logging.getLogger("liftnav.task_planner")
 

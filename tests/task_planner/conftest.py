@@ -8,10 +8,19 @@ import numpy as np
 import pytest
 import yaml
 
-from shared.building import FloorMap, load_building, save_ros_map
-from shared.msgs import CarOccupancy, DoorState, FloorState, NavStatus, PeopleTracks, Pose2D, PoseEstimate, TaskGoal
 from services.task_planner.config import PlannerConfig
 from services.task_planner.core_planner import AskHelp, CancelNav, SendNavGoal, TaskPlanner
+from shared.building import FloorMap, load_building, save_ros_map
+from shared.msgs import (
+    CarOccupancy,
+    DoorState,
+    FloorState,
+    NavStatus,
+    PeopleTracks,
+    Pose2D,
+    PoseEstimate,
+    TaskGoal,
+)
 
 
 def write_building(root: Path) -> Path:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from shared.msgs import ElevatorClaim, NavGoalReply
 from services.task_planner.core_planner import PublishClaim, SendNavGoal
+from shared.msgs import ElevatorClaim, NavGoalReply
 from tests.task_planner.conftest import Script
 
 

@@ -4,13 +4,25 @@ from __future__ import annotations
 
 import time
 
-from shared import codec, keys
-from shared.bus import InMemoryBus
-from shared.clock import ManualClock
-from shared.msgs import FloorState, HelpRequest, NavGoal, NavGoalReply, NavStatus, Pose2D, PoseEstimate, TaskCancel, TaskGoal, TaskGoalReply, TaskStatus
 from services.task_planner.config import PlannerConfig
 from services.task_planner.node import TaskPlannerNode
+from shared import codec, keys
 from shared.building import load_building
+from shared.bus import InMemoryBus
+from shared.clock import ManualClock
+from shared.msgs import (
+    FloorState,
+    HelpRequest,
+    NavGoal,
+    NavGoalReply,
+    NavStatus,
+    Pose2D,
+    PoseEstimate,
+    TaskCancel,
+    TaskGoal,
+    TaskGoalReply,
+    TaskStatus,
+)
 
 
 def _wait(pred, timeout_s=2.0):
