@@ -6,7 +6,7 @@ A deployment file::
     name: sim                                  # run state goes to runs/<name>/ (gitignored)
     root: ..                                   # programs run here (relative to this file)
     endpoint: tcp/127.0.0.1:7447               # the router every service connects to
-    building: ../shared/data/gdc/building.yaml # relative to root; passed as --building where needed
+    building: data/gdc/building.yaml           # relative to root; passed as --building where needed
     robots: [r1]
     use_sim_time: false                        # adds --use-sim-time to every service
     programs:

@@ -43,7 +43,7 @@ from services.elevator_monitor.sim_door import (
 )
 
 OCCLUDED_TRUTH = 0.25
-GDC_BUILDING = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "gdc" / "building.yaml"  # a person hiding at least this share of the door rays: unknown is right
+GDC_BUILDING = Path(__file__).resolve().parents[2] / "data" / "gdc" / "building.yaml"  # a person hiding at least this share of the door rays: unknown is right
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -39,7 +39,7 @@ from services.nav.core_planner import PlanningError, plan
 from services.nav.sim_harness import NavSim
 
 REPO = Path(__file__).resolve().parents[2]
-DEFAULT_BUILDING = REPO.parent / "shared" / "data" / "gdc" / "building.yaml"
+DEFAULT_BUILDING = REPO / "data" / "gdc" / "building.yaml"
 DEFAULT_SIM = REPO / "deploy" / "sim" / "default.yaml"
 DEFAULT_CONFIG = REPO / "deploy" / "params" / "nav.yaml"
 
