@@ -23,6 +23,8 @@ fuse_gate_chi2: 9.2
 accel_noise_mps2: 1.5
 gate_chi2: 11.8
 confirm_hits: 3
+confirm_hits_near_structure: 6       # lidar-only tracks born near mapped structure need more hits (a camera hit: confirm_hits)
+structure_near_m: 0.4
 tentative_timeout_s: 0.6
 max_coast_s: 2.5
 max_position_std_m: 1.2
@@ -33,6 +35,11 @@ wall_filter: true
 wall_occupied_threshold: 65
 wall_margin_m: 0.15                  # a person centre is never this close to a wall cell
 wall_unknown_is_wall: true           # unknown map cells filter like walls
+carve_cars: true                     # elevator cars are free space for the filter (maps are made with closed doors)
+structure_point_m: 0.07              # a leg segment whose returns lie this close to the map (walls, furniture, door lines) is structure
+wall_align: true                     # align each scan to the map before the filter (the localizer is a few cm / ~1 deg off)
+align_prior_xy_m: 0.15
+align_prior_yaw_rad: 0.04
 small_blob_cells: 20                 # occupied blobs this small (chair legs, posts) ...
 small_blob_margin_m: 0.35            # ... drop detections within this of them
 door_no_birth_m: 0.15                # no track starts on an elevator door line (panel edges, jambs)

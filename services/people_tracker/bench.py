@@ -66,6 +66,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--office-seed", type=int, default=1, help="generated building: generator seed (liftnav demo's default 1)")
     p.add_argument("--pose-noise-m", type=float, default=0.05, help="generated building: localizer position error std [m]")
     p.add_argument("--pose-noise-rad", type=float, default=0.015, help="generated building: localizer heading error std [rad]")
+    p.add_argument("--office-duration-s", type=float, help="generated building: cut each run after this many simulated seconds (default: the whole corridor, ~74 s)")
     p.add_argument("--stop-s", type=float, default=6.0, help="generated building: seconds standing in front of each elevator")
     p.add_argument("--timing-reps", type=int, default=20, help="repetitions of each timing")
 

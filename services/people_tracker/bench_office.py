@@ -140,7 +140,10 @@ def record(args, building_path: str | Path, people: int, run: int, detector, cfg
     rec = Recording(b, fid, world.floors[fid].caster)
     next_cam_t = world.t_s
     t0 = world.t_s
+    max_s = getattr(args, "office_duration_s", None) or math.inf
     for k, (x, y, yaw) in enumerate(_poses(wps, args.stop_s, scan_dt)):
+        if world.t_s - t0 >= max_s:
+            break
         if k % int(10 / scan_dt) == 0:
             for eid, car in world.cars.items():  # keep the cars coming: doors open and close near the robot
                 if fid in car.heights:

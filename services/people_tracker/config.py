@@ -45,6 +45,8 @@ class PeopleTrackerConfig:
     accel_noise_mps2: float = 1.5
     gate_chi2: float = 11.8
     confirm_hits: int = 3
+    confirm_hits_near_structure: int = 6  # ... for a lidar-only track born within structure_near_m of mapped structure
+    structure_near_m: float = 0.4
     tentative_timeout_s: float = 0.6
     max_coast_s: float = 2.5
     max_position_std_m: float = 1.2
@@ -56,6 +58,7 @@ class PeopleTrackerConfig:
     wall_margin_m: float = 0.15  # detections closer than this to a wall cell are dropped
     wall_unknown_is_wall: bool = True  # unknown map cells (-1) filter like walls
     carve_cars: bool = True  # the elevator cars are free space for the wall filter (maps show closed doors)
+    structure_point_m: float = 0.07  # a scan return this close to a mapped wall cell / door line is structure (0 = off)
     wall_align: bool = True  # align each scan to the static map before the wall filter (core_align)
     align_prior_xy_m: float = 0.15  # the localizer's typical error: prior of the alignment
     align_prior_yaw_rad: float = 0.04
@@ -88,10 +91,13 @@ class PeopleTrackerConfig:
         need(self.legs_min_points >= 2, "legs_min_points", "use at least 2")
         need(0 < self.legs_min_score <= 1, "legs_min_score", "use 0 .. 1")
         need(self.confirm_hits >= 1, "confirm_hits", "use at least 1")
+        need(self.confirm_hits_near_structure >= 1, "confirm_hits_near_structure", "use at least 1 (= confirm_hits: no extra)")
+        need(0 <= self.structure_near_m < 2, "structure_near_m", "use 0 (off) .. 2 m, e.g. 0.4")
         need(0 <= self.wall_occupied_threshold <= 100, "wall_occupied_threshold", "use 0 .. 100")
         need(0 <= self.door_no_birth_m < 1, "door_no_birth_m", "use 0 .. 1 m (0 = off)")
         need(self.small_blob_cells >= 0, "small_blob_cells", "use 0 (off) or a cell count, e.g. 20")
         need(0 <= self.small_blob_margin_m < 1, "small_blob_margin_m", "use 0 .. 1 m, e.g. 0.35")
+        need(0 <= self.structure_point_m < 0.5, "structure_point_m", "use 0 (off) .. 0.5 m, e.g. 0.07")
         need(0 <= self.wall_margin_m < 1, "wall_margin_m", "use 0 .. 1 m, e.g. 0.15")
         need(0 <= self.fuse_window_s < 1, "fuse_window_s", "use 0 .. 1 s")
         for n in ("camera_max_range_m", "camera_base_std_m", "legs_jump_m", "legs_max_range_m", "legs_max_pair_m",
@@ -116,6 +122,7 @@ class PeopleTrackerConfig:
 
     def tracker_params(self) -> TrackerParams:
         return TrackerParams(accel_noise_mps2=self.accel_noise_mps2, gate_chi2=self.gate_chi2, confirm_hits=self.confirm_hits,
+                             confirm_hits_near_structure=self.confirm_hits_near_structure,
                              tentative_timeout_s=self.tentative_timeout_s, max_coast_s=self.max_coast_s,
                              max_position_std_m=self.max_position_std_m, birth_min_confidence=self.birth_min_confidence,
                              fuse_gate_chi2=self.fuse_gate_chi2, miss_decay_per_s=self.miss_decay_per_s)

@@ -36,8 +36,8 @@ class AlignParams:
     huber_m: float = 0.05
     prior_xy_m: float = 0.15
     prior_yaw_rad: float = 0.04
-    max_xy_m: float = 0.4  # larger corrections are refused: the localizer is lost, not a bit off
-    max_yaw_rad: float = 0.08
+    max_xy_m: float = 0.5  # larger corrections are refused: the localizer is lost, not a bit off
+    max_yaw_rad: float = 0.12
     min_inliers: int = 30
 
 
@@ -75,11 +75,13 @@ class DistanceField:
 
 
 def align_scan(field: DistanceField, points: np.ndarray, sensor_xy: tuple[float, float],
-               p: AlignParams | None = None) -> tuple[SE2, int]:
+               p: AlignParams | None = None, init: SE2 | None = None) -> tuple[SE2, int]:
     """Correction ``delta`` (map -> map) with ``delta.apply(points)`` on the walls; and its inlier count.
 
     ``points`` are the scan's returns (N, 2) in the map frame as placed with the localizer's pose;
-    the rotation is about ``sensor_xy``. Identity and 0 when the scan does not support a correction."""
+    the rotation is about ``sensor_xy``. ``init``: the previous scan's correction (a localizer's
+    error changes slowly), the start of the search and the centre of the prior. Identity and 0
+    when the scan does not support a correction."""
     p = p or AlignParams()
     pts = np.asarray(points, np.float64).reshape(-1, 2)
     if len(pts) > p.max_points:
@@ -88,7 +90,11 @@ def align_scan(field: DistanceField, points: np.ndarray, sensor_xy: tuple[float,
         return SE2(0.0, 0.0, 0.0), 0
     o = np.asarray(sensor_xy, np.float64)
     rel = pts - o
-    x = np.zeros(3)  # tx, ty, yaw about the sensor
+    x = np.zeros(3)  # tx, ty, yaw about the sensor: q = R(yaw) (p - o) + o + t
+    if init is not None:  # delta(p) = R p + T  ->  t = R o + T - o
+        ci, si = math.cos(init.yaw), math.sin(init.yaw)
+        x = np.array([ci * o[0] - si * o[1] + init.x - o[0], si * o[0] + ci * o[1] + init.y - o[1], init.yaw])
+    x_prior = x.copy()
     prior = np.diag([1 / p.prior_xy_m ** 2, 1 / p.prior_xy_m ** 2, 1 / p.prior_yaw_rad ** 2])
     d0, _ = field.at(pts)
     base_in = d0 < p.inlier_m[-1]
@@ -110,18 +116,17 @@ def align_scan(field: DistanceField, points: np.ndarray, sensor_xy: tuple[float,
         wgt = np.where(r <= p.huber_m, 1.0, p.huber_m / np.maximum(r, 1e-9))
         sigma2 = (0.03) ** 2  # scan noise + raster
         H = (J * wgt[:, None]).T @ J / sigma2 + prior
-        b = (J * wgt[:, None]).T @ r / sigma2 + prior @ x
+        b = (J * wgt[:, None]).T @ r / sigma2 + prior @ (x - x_prior)
         step = np.linalg.solve(H, -b)
         x = x + step
         if np.max(np.abs(step)) < 1e-4:
             break
-    if abs(x[2]) > p.max_yaw_rad or math.hypot(x[0], x[1]) > p.max_xy_m:
-        return SE2(0.0, 0.0, 0.0), 0
     c, s = math.cos(x[2]), math.sin(x[2])
+    t = o + x[:2] - np.array([c * o[0] - s * o[1], s * o[0] + c * o[1]])
+    if abs(x[2]) > p.max_yaw_rad or math.hypot(x[0], x[1]) > p.max_xy_m:  # sensor shift
+        return SE2(0.0, 0.0, 0.0), 0
     q = o + rel @ np.array([[c, s], [-s, c]]) + x[:2]
     d1, _ = field.at(q)
     if float(np.sum(np.minimum(d1, p.inlier_m[-1]) ** 2)) > cost0 or np.count_nonzero(d1 < p.inlier_m[-1]) < np.count_nonzero(base_in):
         return SE2(0.0, 0.0, 0.0), 0
-    # As an SE2 on map points: q = R (p - o) + o + t  ->  translation o + t - R o.
-    t = o + x[:2] - np.array([c * o[0] - s * o[1], s * o[0] + c * o[1]])
     return SE2(float(t[0]), float(t[1]), float(x[2])), n_in

@@ -12,6 +12,10 @@ for the detection of people in 2D range data") and leg_tracker (Leigh et al. 201
    classifier is a product of soft gates on the discriminative features (radius, width,
    circularity vs linearity, standing out from the background), each documented below.
    A wide, round segment is two legs seen as one (legs together).
+   A segment whose returns lie on mapped structure (``on_structure``: the static map's walls and
+   furniture, the elevator door lines, after the scan-to-map alignment) is structure whatever
+   its shape: a desk corner, a door jamb or the edge of a sliding door panel can be as round and
+   as small as a leg, but a leg is never drawn in the map.
 4. Pairing: legs are paired into people closest pair first (greedy nearest neighbour, as
    leg_tracker's pairing) among pairs closer than ``max_pair_m``; a lone leg (the other
    occluded) is a person with lower confidence.
@@ -20,6 +24,7 @@ for the detection of people in 2D range data") and leg_tracker (Leigh et al. 201
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +42,7 @@ class LegParams:
     max_pair_m: float = 0.55  # farthest apart two legs of one person are
     min_leg_score: float = 0.5
     lone_leg_confidence: float = 0.5  # person confidence from a single unpaired leg
+    structure_fraction: float = 0.6  # a segment with this share of its returns on mapped structure is structure
 
 
 @dataclass(frozen=True)
@@ -198,15 +204,26 @@ def classify(seg: Segment, p: LegParams) -> Leg | None:
 
 
 def detect_legs(ranges: np.ndarray, angles: np.ndarray, mount: tuple[float, float, float], p: LegParams,
-                range_min_m: float = 0.0) -> list[Leg]:
-    """Legs in the robot base frame (the scan's ``mount`` is the laser pose in the base)."""
+                range_min_m: float = 0.0, on_structure: Callable[[np.ndarray], np.ndarray] | None = None,
+                rejected: list[Leg] | None = None) -> list[Leg]:
+    """Legs in the robot base frame (the scan's ``mount`` is the laser pose in the base).
+
+    ``on_structure(points (N, 2), base frame) -> bool (N,)``: which returns lie on mapped structure;
+    leg-shaped segments dropped for it are appended to ``rejected`` (base frame) when given."""
     mx, my, myaw = mount
     cs, sn = math.cos(myaw), math.sin(myaw)
+    rot = np.array([[cs, sn], [-sn, cs]])
     legs = []
     for seg in segment_scan(ranges, angles, p, range_min_m):
         leg = classify(seg, p)
-        if leg is not None:
-            legs.append(Leg(mx + cs * leg.x - sn * leg.y, my + sn * leg.x + cs * leg.y, leg.radius_m, leg.score, leg.merged))
+        if leg is None:
+            continue
+        base = Leg(mx + cs * leg.x - sn * leg.y, my + sn * leg.x + cs * leg.y, leg.radius_m, leg.score, leg.merged)
+        if on_structure is not None and float(np.mean(on_structure(seg.points @ rot + np.array([mx, my])))) >= p.structure_fraction:
+            if rejected is not None:
+                rejected.append(base)
+            continue
+        legs.append(base)
     return legs
 
 
@@ -236,6 +253,7 @@ def pair_legs(legs: list[Leg], p: LegParams) -> list[LegPerson]:
 
 
 def detect_people(ranges: np.ndarray, angles: np.ndarray, mount: tuple[float, float, float], p: LegParams,
-                  range_min_m: float = 0.0) -> list[LegPerson]:
-    """Segment, classify and pair: people in the base frame."""
-    return pair_legs(detect_legs(ranges, angles, mount, p, range_min_m), p)
+                  range_min_m: float = 0.0, on_structure: Callable[[np.ndarray], np.ndarray] | None = None,
+                  rejected: list[Leg] | None = None) -> list[LegPerson]:
+    """Segment, classify (dropping segments on mapped structure) and pair: people in the base frame."""
+    return pair_legs(detect_legs(ranges, angles, mount, p, range_min_m, on_structure, rejected), p)

@@ -103,9 +103,11 @@ class PeoplePipeline:
         self.last_scan_points: np.ndarray = np.zeros((0, 2))
         self.no_pose_drops = 0
         self.last_leg_dets: list[Detection] = []
-        self.field: DistanceField | None = None  # distance to the static map's walls, for the alignment
+        self.field: DistanceField | None = None  # distance to the static map's walls (alignment, structure test)
+        self._door_lines: Callable[[np.ndarray], np.ndarray] | None = None
         self.map_correction = SE2(0.0, 0.0, 0.0)  # scan-to-map correction of the localizer's pose (map -> map)
         self.align_inliers = 0
+        self.structure_rejects = 0  # leg-shaped scan segments dropped for lying on mapped structure
 
     # -- inputs ----------------------------------------------------------------------------------------
     def on_pose(self, msg: PoseEstimate) -> None:
@@ -116,6 +118,7 @@ class PeoplePipeline:
             self.pending_camera = None
             self.map_source = ""
             self.tracker.set_static_map(None)
+            self.tracker.set_near_structure(None)
             self.field = None
             grid = self._grid
             if grid is not None and grid.floor_id in ("", self.floor_id):
@@ -143,17 +146,31 @@ class PeoplePipeline:
         self.map_source = "building"
 
     def _set_map(self, grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float]) -> None:
-        """The wall filter and the alignment's distance field from a floor map (the map as SLAM made it)."""
+        """The wall filter, the alignment's distance field and the leg detector's structure test from a floor map."""
         c = self.cfg
         g = np.asarray(grid)
-        # The alignment matches the map as recorded (closed doors on the door line); the filter sees the cars free.
-        self.field = DistanceField((g >= c.wall_occupied_threshold) | (g < 0), resolution_m, origin_xy) if c.wall_align else None
-        if c.carve_cars and self.building is not None and self.floor_id in self.building.floors:
-            g = carve_cars(g, resolution_m, origin_xy, car_geometry(self.building, self.floor_id))
+        doors: list = []
+        if self.building is not None and self.floor_id in self.building.floors:
+            if c.carve_cars:
+                g = carve_cars(g, resolution_m, origin_xy, car_geometry(self.building, self.floor_id))
+            doors = [(e.stops[self.floor_id].left, e.stops[self.floor_id].right) for e in self.building.elevators.values()
+                     if self.floor_id in e.stops]
         test = grid_wall_test(g, resolution_m, origin_xy, c.wall_occupied_threshold, c.wall_margin_m, c.wall_unknown_is_wall,
                               c.small_blob_cells, c.small_blob_margin_m)
+        self.field = DistanceField((g >= c.wall_occupied_threshold) | (g < 0), resolution_m, origin_xy)
+        self._door_lines = door_zone_test(doors, c.structure_point_m) if doors else None
         self.map_correction = SE2(0.0, 0.0, 0.0)
         self.tracker.set_static_map(lambda xy: test(self.map_correction.apply(xy)))
+        if c.structure_near_m > 0:
+            self.tracker.set_near_structure(lambda xy: self.field.at(self.map_correction.apply(xy))[0] < c.structure_near_m)
+
+    def _on_structure(self, base_pts: np.ndarray, pose: SE2) -> np.ndarray:
+        """Which returns (base frame) lie on mapped structure: walls, furniture, car walls, door lines."""
+        xy = self.map_correction.apply(pose.apply(base_pts))
+        on = self.field.at(xy)[0] < self.cfg.structure_point_m
+        if self._door_lines is not None:
+            on |= self._door_lines(xy)
+        return on
 
     def _door_zones(self) -> None:
         b = self.building
@@ -195,15 +212,21 @@ class PeoplePipeline:
             return None
         leg_dets: list[Detection] = []
         mount = scan.mount.as_tuple()
+        self._keep_scan_points(scan, pose)
+        self._align(pose @ SE2(*mount))
         if self.cfg.legs_enabled and len(scan.ranges):
-            people = detect_people(scan.ranges, scan.angles(), mount, self.legs, scan.range_min)
+            on_structure = None
+            if self.field is not None and self.cfg.structure_point_m > 0:
+                def on_structure(pts: np.ndarray, pose: SE2 = pose) -> np.ndarray:
+                    return self._on_structure(pts, pose)
+            rejected: list = []
+            people = detect_people(scan.ranges, scan.angles(), mount, self.legs, scan.range_min, on_structure, rejected)
+            self.structure_rejects += len(rejected)
             for p in people:
                 mx, my = pose.apply(np.array([p.x, p.y]))
                 cov = legs_noise(0.0, 0.0, p.n_legs, self.cfg.legs_pair_std_m, self.cfg.legs_lone_std_m)
                 leg_dets.append(Detection(float(mx), float(my), cov, ("legs",), p.confidence, stamp))
         self.last_leg_dets = leg_dets
-        self._keep_scan_points(scan, pose)
-        self._align(pose @ SE2(*mount))
         batches: list[tuple[list[Detection], int]] = []
         if self.pending_camera is not None:
             cam_dets, view = self.pending_camera
@@ -245,9 +268,10 @@ class PeoplePipeline:
 
     def _align(self, laser: SE2) -> None:
         """Re-estimate the scan-to-map correction (identity when the scan does not support one)."""
-        if self.field is None:
+        if self.field is None or not self.cfg.wall_align:
             return
-        self.map_correction, self.align_inliers = align_scan(self.field, self.last_scan_points, (laser.x, laser.y), self.cfg.align_params())
+        self.map_correction, self.align_inliers = align_scan(self.field, self.last_scan_points, (laser.x, laser.y), self.cfg.align_params(),
+                                                             self.map_correction)
 
     def _coverage(self, pose: SE2, lidar_range_m: float) -> Callable[[np.ndarray], np.ndarray]:
         view = self.last_camera_view

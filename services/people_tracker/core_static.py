@@ -9,8 +9,6 @@
   ``hw_bridge.core_floor.carve_car``: ``car_width_m`` x ``car_depth_m`` beyond the door line
   plus the doorway through the wall, car walls 10 cm thick.
 - ``door_zone_test``: near a door line (panel edges, jambs).
-- ``structure_test``: within a distance of any wall cell (lidar-only tracks there need more
-  evidence to be confirmed: see ``core_tracker``).
 """
 
 from __future__ import annotations
@@ -58,28 +56,6 @@ def car_geometry(building, floor_id: str) -> list[tuple]:
         if d is not None:
             out.append((d.center, d.inward_normal, d.along, d.width_m, max(e.car_width_m, d.width_m + 0.1), e.car_depth_m))
     return out
-
-
-def structure_test(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], threshold: int,
-                   near_m: float, unknown_is_wall: bool = True) -> Callable[[np.ndarray], np.ndarray]:
-    """``near(xy) -> bool``: within ``near_m`` of a wall (or unknown) cell; outside the grid counts as near."""
-    from scipy import ndimage
-
-    g = np.asarray(grid)
-    walls = (g >= threshold) | ((g < 0) if unknown_is_wall else False)
-    near = ndimage.distance_transform_edt(~walls) * resolution_m < near_m if walls.any() else np.zeros(g.shape, bool)
-    h, w = near.shape
-    ox, oy = origin_xy
-
-    def test(xy: np.ndarray) -> np.ndarray:
-        c = np.floor((xy[:, 0] - ox) / resolution_m).astype(np.int64)
-        r = np.floor((xy[:, 1] - oy) / resolution_m).astype(np.int64)
-        ok = (c >= 0) & (c < w) & (r >= 0) & (r < h)
-        out = np.ones(len(xy), bool)
-        out[ok] = near[r[ok], c[ok]]
-        return out
-
-    return test
 
 
 def grid_wall_test(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], threshold: int,

@@ -11,7 +11,8 @@ environments": detection, fusion, tracking, filtering).
   noise from a white-noise acceleration, ``Q_discrete_white_noise``), gating by the squared
   Mahalanobis distance against a chi-square bound, GNN assignment
   (``scipy.optimize.linear_sum_assignment``) on the negative log-likelihood, tentative tracks
-  confirmed after ``confirm_hits`` hits, deleted when unseen for too long or too uncertain.
+  confirmed after ``confirm_hits`` hits (``confirm_hits_near_structure`` for a lidar-only track
+  born near mapped structure, until a camera hit), deleted when unseen for too long or too uncertain.
   No track is born within ``birth_exclusion_m`` of another, and of two tracks that stay closer
   than ``merge_m`` (two detections of one person: a lone leg and a leg pair) the younger goes.
   While a track coasts unseen its velocity decays (people stop; a track must not run away).
@@ -51,6 +52,7 @@ class TrackerParams:
     gate_chi2: float = 11.8  # 2 dof, 99.7 %
     init_velocity_std_mps: float = 1.0
     confirm_hits: int = 3
+    confirm_hits_near_structure: int = 6  # lidar-only tracks born near mapped structure need this many hits
     tentative_timeout_s: float = 0.6
     max_coast_s: float = 2.5  # confirmed track kept this long without a detection
     max_position_std_m: float = 1.2
@@ -77,6 +79,7 @@ class TrackState:
     confidence: float = 0.0
     sensors_seen: dict[str, int] = field(default_factory=dict)  # sensor -> last stamp
     close_since_ns: int | None = None  # since when another track is within merge_m
+    near_structure: bool = False  # born near mapped structure: lidar alone must see it longer
 
 
 def cv_matrices(dt_s: float, accel_noise_mps2: float) -> tuple[np.ndarray, np.ndarray]:
@@ -126,6 +129,7 @@ class PeopleTracker:
         self.p = params or TrackerParams()
         self.in_wall = in_wall
         self.no_birth: Callable[[np.ndarray], np.ndarray] | None = None
+        self.near_structure: Callable[[np.ndarray], np.ndarray] | None = None
         self.tracks: list[TrackState] = []
         self.t_ns: int | None = None
         self._last_update_ns: int | None = None
@@ -142,6 +146,12 @@ class PeopleTracker:
         (elevator door lines: panel edges and jambs look like legs; people crossing there are
         already tracked from either side)."""
         self.no_birth = no_birth
+
+    def set_near_structure(self, near: Callable[[np.ndarray], np.ndarray] | None) -> None:
+        """``near(xy (N, 2)) -> bool (N,)``: close to mapped structure (walls, furniture, doors). A track
+        born there from the lidar alone needs ``confirm_hits_near_structure`` hits (corners, jambs and
+        panel edges are the leg detector's false positives; a camera hit is independent evidence)."""
+        self.near_structure = near
 
     def reset(self) -> None:
         """Forget every track (e.g. the robot changed floors)."""
@@ -201,9 +211,10 @@ class PeopleTracker:
         if cand and self.no_birth is not None:
             banned = self.no_birth(np.array([[d.x, d.y] for d in cand]))
             cand = [d for d, b in zip(cand, banned, strict=True) if not b]
-        for d in cand:
+        near = self.near_structure(np.array([[d.x, d.y] for d in cand])) if cand and self.near_structure is not None else None
+        for k, d in enumerate(cand):
             if not self._near_track(d):
-                self._birth(d, now)
+                self._birth(d, now, bool(near[k]) if near is not None else False)
         self._merge(now)
         self._prune(now)
         return self.confirmed()
@@ -252,18 +263,23 @@ class PeopleTracker:
         t.confidence += self.p.hit_gain * d.confidence * (1 - t.confidence)
         for s in d.sensors:
             t.sensors_seen[s] = max(t.sensors_seen.get(s, 0), d.stamp_ns)
-        if t.hits >= self.p.confirm_hits:
+        need = self.p.confirm_hits
+        if t.near_structure and "camera" not in t.sensors_seen:
+            need = max(need, self.p.confirm_hits_near_structure)
+        if t.hits >= need:
             t.confirmed = True
 
-    def _birth(self, d: Detection, now_ns: int) -> None:
+    def _birth(self, d: Detection, now_ns: int, near_structure: bool = False) -> None:
         kf = KalmanFilter(dim_x=4, dim_z=2)
         kf.x = np.array([d.x, d.y, 0.0, 0.0])
         kf.P = np.zeros((4, 4))
         kf.P[:2, :2] = d.cov
         kf.P[2, 2] = kf.P[3, 3] = self.p.init_velocity_std_mps ** 2
         kf.H = np.eye(2, 4)
-        t = TrackState(self._next_id, kf, now_ns, d.stamp_ns, 1, self.p.confirm_hits <= 1,
-                       self.p.hit_gain * d.confidence, {s: d.stamp_ns for s in d.sensors})
+        t = TrackState(self._next_id, kf, now_ns, d.stamp_ns, 1, False,
+                       self.p.hit_gain * d.confidence, {s: d.stamp_ns for s in d.sensors}, near_structure=near_structure)
+        lidar_only = "camera" not in t.sensors_seen
+        t.confirmed = 1 >= (max(self.p.confirm_hits, self.p.confirm_hits_near_structure) if near_structure and lidar_only else self.p.confirm_hits)
         self._next_id += 1
         self.tracks.append(t)
 

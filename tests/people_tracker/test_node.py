@@ -79,7 +79,8 @@ def test_static_map_drops_people_inside_walls():
                                                    origin=Pose2D(0.0, 0.0, 0.0), data=grid))
     drive(probe, 10, lambda t: [(2.1, 2.5), (1.0, 3.5)], pose=(1.0, 1.0, math.pi / 2))
     xs = [round(t.x, 1) for t in out[-1].tracks]
-    assert xs == [1.0] and node.pipe.tracker.dropped_in_wall >= 10
+    # The legs in the wall go before pairing (their returns are on the map) or as a person centre in the wall.
+    assert xs == [1.0] and node.pipe.tracker.dropped_in_wall + node.pipe.structure_rejects >= 10
     node.close()
 
 
