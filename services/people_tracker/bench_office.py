@@ -103,11 +103,11 @@ def _poses(wps: list[tuple[float, float, float, float]], stop_s: float, dt_s: fl
             yaw = tyaw
 
 
-def generated_building(seed: int) -> Path:
+def generated_building(out_dir: str | Path, seed: int) -> Path:
+    """The 2-floor office building ``liftnav demo`` uses, written under ``out_dir``."""
     from services.hw_bridge.generator import generate_building
 
-    out = Path(tempfile.mkdtemp(prefix="liftnav-bench-people-"))
-    return generate_building(out / "building", floors=2, seed=seed)
+    return generate_building(Path(out_dir) / "building", floors=2, seed=seed)
 
 
 def record(args, building_path: str | Path, people: int, run: int, detector, cfg, log) -> Recording:
@@ -246,9 +246,14 @@ def evaluate(recs: list[Recording], cfg) -> dict:
 
 
 def run_office(args, cfg, detector, log) -> dict:
-    """Both crowd sizes on a freshly generated building: one result block per size."""
-    path = generated_building(args.office_seed)
-    log(f"generated the 2-floor office building (seed {args.office_seed}) in {path.parent}")
+    """Both crowd sizes on a freshly generated building (in a temporary directory): one result block per size."""
+    with tempfile.TemporaryDirectory(prefix="liftnav-bench-people-") as tmp:
+        path = generated_building(tmp, args.office_seed)
+        log(f"generated the 2-floor office building (seed {args.office_seed}) in {path.parent}")
+        return _run_office(args, cfg, detector, log, path)
+
+
+def _run_office(args, cfg, detector, log, path: Path) -> dict:
     out: dict = {"building": "generated", "building_seed": args.office_seed, "floor": args.floor,
                  "pose_noise": {"xy_m": args.pose_noise_m, "yaw_rad": args.pose_noise_rad}}
     for n in args.office_people:
