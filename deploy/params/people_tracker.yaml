@@ -26,6 +26,8 @@ confirm_hits: 3
 confirm_hits_near_structure: 6       # lidar-only tracks born near mapped structure need more hits (a camera hit: confirm_hits)
 structure_near_m: 0.4
 tentative_timeout_s: 0.6
+merge_m: 0.4                         # two tracks this close for merge_s are one person (a lone leg and a pair, a camera offset)
+merge_s: 0.3                         # 1.0 left duplicates on 10-people crowds: precision 0.91 -> 0.96 (GDC legs), 0.91 -> 0.98 (office)
 max_coast_s: 2.5
 max_position_std_m: 1.2
 birth_min_confidence: 0.3

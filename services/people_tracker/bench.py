@@ -1,5 +1,8 @@
 """people tracking against the simulator's truth: CLEAR-MOT, recalls, tracker and YOLO timings.
 
+``--building generated`` runs the corridor drive on a generated office building instead, with 2
+and 10 people and a localizer's pose error, and adds false tracks per minute (``bench_office.py``).
+
 Runs the hw_bridge World in-process (GDC floor, ``--people`` pedestrians placed within
 ``--spawn-radius-m`` of the robot, which stands at a different place each run and turns slowly
 so the camera sweeps). Every scan goes through the same ``PeoplePipeline`` as the node, and

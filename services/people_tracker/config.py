@@ -48,6 +48,8 @@ class PeopleTrackerConfig:
     confirm_hits_near_structure: int = 6  # ... for a lidar-only track born within structure_near_m of mapped structure
     structure_near_m: float = 0.4
     tentative_timeout_s: float = 0.6
+    merge_m: float = 0.4  # two tracks closer than this for merge_s are one person: the younger goes
+    merge_s: float = 0.3
     max_coast_s: float = 2.5
     max_position_std_m: float = 1.2
     birth_min_confidence: float = 0.3
@@ -102,7 +104,7 @@ class PeopleTrackerConfig:
         need(0 <= self.fuse_window_s < 1, "fuse_window_s", "use 0 .. 1 s")
         for n in ("camera_max_range_m", "camera_base_std_m", "legs_jump_m", "legs_max_range_m", "legs_max_pair_m",
                   "legs_pair_std_m", "legs_lone_std_m", "fuse_gate_chi2", "accel_noise_mps2", "gate_chi2",
-                  "tentative_timeout_s", "max_coast_s", "max_position_std_m", "pose_max_age_s",
+                  "tentative_timeout_s", "merge_m", "merge_s", "max_coast_s", "max_position_std_m", "pose_max_age_s",
                   "car_person_radius_m", "car_doorway_depth_m", "car_exit_speed_mps", "car_max_view_m",
                   "car_view_half_angle_rad", "align_prior_xy_m", "align_prior_yaw_rad"):
             pos(n)
@@ -123,7 +125,7 @@ class PeopleTrackerConfig:
     def tracker_params(self) -> TrackerParams:
         return TrackerParams(accel_noise_mps2=self.accel_noise_mps2, gate_chi2=self.gate_chi2, confirm_hits=self.confirm_hits,
                              confirm_hits_near_structure=self.confirm_hits_near_structure,
-                             tentative_timeout_s=self.tentative_timeout_s, max_coast_s=self.max_coast_s,
+                             tentative_timeout_s=self.tentative_timeout_s, merge_m=self.merge_m, merge_s=self.merge_s, max_coast_s=self.max_coast_s,
                              max_position_std_m=self.max_position_std_m, birth_min_confidence=self.birth_min_confidence,
                              fuse_gate_chi2=self.fuse_gate_chi2, miss_decay_per_s=self.miss_decay_per_s)
 

@@ -62,7 +62,7 @@ class TrackerParams:
     hit_gain: float = 0.5  # confidence += gain * det_conf * (1 - confidence) on a hit
     birth_exclusion_m: float = 0.45  # no new track this close to an existing one (bodies do not overlap)
     merge_m: float = 0.4  # two tracks closer than this for merge_s are one person: the younger goes
-    merge_s: float = 1.0
+    merge_s: float = 0.3
     coast_damp_after_s: float = 0.4  # unseen this long, the velocity decays ...
     coast_velocity_tau_s: float = 1.0  # ... with this time constant
     miss_decay_per_s: float = 0.6  # confidence *= this ** (seconds unseen inside sensor coverage)
