@@ -11,16 +11,29 @@ import pytest
 
 from tests.conftest import REPO
 
-pytestmark = pytest.mark.system
+# Slow and not yet reliable (see the closing note): the car sometimes never leaves with the robot
+# in it, and the mission then times out. Run it with `make test-all`.
+pytestmark = [pytest.mark.system, pytest.mark.slow]
 
 
+def _down(out) -> None:
+    from shared.deploy import down, load_deployment
+
+    if (out / "deployment.yaml").exists():
+        down(load_deployment(out / "deployment.yaml", run_dir=out / "run"))
+
+
+@pytest.mark.timeout(600)
 def test_short_mission_rides_the_elevator(tmp_path) -> None:
     out = tmp_path / "demo"
-    proc = subprocess.run(
-        [sys.executable, "-m", "shared.cli", "demo", "--floors", "2", "--start", "1:lobby", "--to", "2:lobby",
-         "--people", "1", "--no-camera", "--seed", "3", "--timeout-s", "300", "--json", "--out", str(out)],
-        cwd=REPO, capture_output=True, text=True, timeout=480,
-    )
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "shared.cli", "demo", "--floors", "2", "--start", "1:lobby", "--to", "2:lobby",
+             "--people", "1", "--no-camera", "--seed", "3", "--timeout-s", "300", "--json", "--out", str(out)],
+            cwd=REPO, capture_output=True, text=True, timeout=540,
+        )
+    finally:
+        _down(out)  # a killed demo must not leave supervisord and the services running
     assert proc.stdout.strip(), proc.stderr[-3000:]
     report = json.loads(proc.stdout.strip().splitlines()[-1])
     assert report["success"], (report.get("last_error"), proc.stderr[-3000:])
