@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import socket
 import sys
 import time
@@ -145,6 +146,8 @@ def run_demo(args: argparse.Namespace) -> dict:
     from shared.deploy import DeployError, down, load_deployment, program_states, up
 
     t0 = time.monotonic()
+    # SIGTERM (a supervisor, a CI timeout) must still bring the deployment down: make it unwind
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     building_path, start, to = prepare(args, out)
