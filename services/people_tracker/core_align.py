@@ -9,7 +9,7 @@ correction is estimated from the scan itself, every scan.
 
 Method: point-to-distance-field registration (as the likelihood-field model of Thrun et al.,
 *Probabilistic Robotics* 6.4, minimised by Gauss-Newton as in Kohlbrecher et al.'s Hector SLAM
-scan matcher). ``D`` is the Euclidean distance to the nearest wall cell (scipy's exact EDT),
+scan matcher), started from the previous scan's correction. ``D`` is the Euclidean distance to the nearest wall cell (scipy's exact EDT),
 bilinearly interpolated with its gradient. The residual of a return is ``D(delta(p))``; only
 returns near a wall take part (trimmed at ``inlier_m``, shrinking over the iterations: people,
 carts and unmapped clutter are outliers), weighted by Huber, and a Gaussian prior on the
@@ -80,7 +80,8 @@ def align_scan(field: DistanceField, points: np.ndarray, sensor_xy: tuple[float,
 
     ``points`` are the scan's returns (N, 2) in the map frame as placed with the localizer's pose;
     the rotation is about ``sensor_xy``. ``init``: the previous scan's correction (a localizer's
-    error changes slowly), the start of the search and the centre of the prior. Identity and 0
+    error changes slowly), the start of the search; the prior stays centred on no correction, so
+    what the walls do not constrain (along a corridor) decays back to zero. Identity and 0
     when the scan does not support a correction."""
     p = p or AlignParams()
     pts = np.asarray(points, np.float64).reshape(-1, 2)
@@ -94,7 +95,7 @@ def align_scan(field: DistanceField, points: np.ndarray, sensor_xy: tuple[float,
     if init is not None:  # delta(p) = R p + T  ->  t = R o + T - o
         ci, si = math.cos(init.yaw), math.sin(init.yaw)
         x = np.array([ci * o[0] - si * o[1] + init.x - o[0], si * o[0] + ci * o[1] + init.y - o[1], init.yaw])
-    x_prior = x.copy()
+    x_prior = np.zeros(3)  # the prior stays at no correction: directions the walls leave free must not drift
     prior = np.diag([1 / p.prior_xy_m ** 2, 1 / p.prior_xy_m ** 2, 1 / p.prior_yaw_rad ** 2])
     d0, _ = field.at(pts)
     base_in = d0 < p.inlier_m[-1]

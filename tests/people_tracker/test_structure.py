@@ -72,13 +72,15 @@ def test_alignment_refuses_without_walls_and_starts_from_the_last_correction():
     g = office_grid()
     true = (5.0, 3.0, 0.0)
     r = room_scan(g, true)
-    est = (5.0, 3.0, math.radians(6.0))  # beyond the prior's reach from zero ...
+    est = (5.0, 3.0, math.radians(4.0))
     pts = to_map(r, est)
-    p = AlignParams(prior_yaw_rad=0.01)
+    p = AlignParams(iterations=1)  # one Gauss-Newton step: how far the search gets depends on where it starts
     cold, _ = align_scan(field, pts, est[:2], p)
-    warm, _ = align_scan(field, pts, est[:2], p, init=SE2(*_rot_about(est[:2], -math.radians(5.5))))
-    assert abs(warm.yaw + math.radians(6.0)) < math.radians(0.3)  # ... but not from the last scan's
-    assert abs(cold.yaw + math.radians(6.0)) > abs(warm.yaw + math.radians(6.0))
+    warm, _ = align_scan(field, pts, est[:2], p, init=SE2(*_rot_about(est[:2], -math.radians(3.8))))
+    assert abs(warm.yaw + math.radians(4.0)) < math.radians(0.3)
+    assert abs(cold.yaw + math.radians(4.0)) > abs(warm.yaw + math.radians(4.0))
+    full, n = align_scan(field, pts, est[:2])  # the full search from zero gets there too
+    assert n > 100 and abs(full.yaw + math.radians(4.0)) < math.radians(0.3)
 
 
 def _rot_about(o, yaw):
