@@ -9,7 +9,7 @@ correction is estimated from the scan itself, every scan.
 
 Method: point-to-distance-field registration (as the likelihood-field model of Thrun et al.,
 *Probabilistic Robotics* 6.4, minimised by Gauss-Newton as in Kohlbrecher et al.'s Hector SLAM
-scan matcher), started from the previous scan's correction. ``D`` is the Euclidean distance to the nearest wall cell (scipy's exact EDT),
+scan matcher). ``D`` is the Euclidean distance to the nearest wall cell (scipy's exact EDT),
 bilinearly interpolated with its gradient. The residual of a return is ``D(delta(p))``; only
 returns near a wall take part (trimmed at ``inlier_m``, shrinking over the iterations: people,
 carts and unmapped clutter are outliers), weighted by Huber, and a Gaussian prior on the
@@ -36,8 +36,8 @@ class AlignParams:
     huber_m: float = 0.05
     prior_xy_m: float = 0.15
     prior_yaw_rad: float = 0.04
-    max_xy_m: float = 0.5  # larger corrections are refused: the localizer is lost, not a bit off
-    max_yaw_rad: float = 0.12
+    max_xy_m: float = 0.4  # larger corrections are refused: the localizer is lost, not a bit off
+    max_yaw_rad: float = 0.08
     min_inliers: int = 30
 
 

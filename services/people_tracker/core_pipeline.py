@@ -270,8 +270,7 @@ class PeoplePipeline:
         """Re-estimate the scan-to-map correction (identity when the scan does not support one)."""
         if self.field is None or not self.cfg.wall_align:
             return
-        self.map_correction, self.align_inliers = align_scan(self.field, self.last_scan_points, (laser.x, laser.y), self.cfg.align_params(),
-                                                             self.map_correction)
+        self.map_correction, self.align_inliers = align_scan(self.field, self.last_scan_points, (laser.x, laser.y), self.cfg.align_params())
 
     def _coverage(self, pose: SE2, lidar_range_m: float) -> Callable[[np.ndarray], np.ndarray]:
         view = self.last_camera_view
