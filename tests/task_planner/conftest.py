@@ -109,6 +109,13 @@ class Script:
         self.tick()
         assert self.path() == ["wait_car", "wait_door"]
 
+    def to_entering(self) -> None:
+        """Waiting at the door, which opens onto an empty car: the robot starts entering."""
+        self.to_waiting_for_door()
+        self.door("open", 0.9)
+        self.car(people=0)
+        self.tick(0.5, 6)
+
     def to_riding(self) -> None:
         self.to_waiting_for_door()
         self.door("open", 0.9)

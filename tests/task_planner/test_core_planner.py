@@ -45,10 +45,7 @@ def test_happy_path_through_all_five_phases(script: Script) -> None:
 
 
 def test_enter_goal_faces_the_door_and_ends_inside_the_car(script: Script) -> None:
-    script.to_waiting_for_door()
-    script.door("open", 0.9)
-    script.car(people=0)
-    script.tick(0.5, 6)
+    script.to_entering()
     g = script.last_goal()
     assert g.mode == "enter_elevator" and g.elevator_id == "A"
     assert g.y > 8.0  # beyond the door line (car lies at +y)
@@ -154,10 +151,7 @@ def test_no_view_into_the_car_never_boards_blind(script: Script) -> None:
 
 
 def test_door_closing_mid_entry_backs_out_and_calls_again(script: Script) -> None:
-    script.to_waiting_for_door()
-    script.door("open", 0.9)
-    script.car(people=0)
-    script.tick(0.5, 6)
+    script.to_entering()
     assert script.path() == ["enter", "entering"]
     script.pose(4.6, 7.85, "1")  # front edge in the doorway, centre still in the hallway
     script.door("closed")  # the door started closing
@@ -260,10 +254,7 @@ def test_cancel_in_each_phase_ends_safe(tiny_building) -> None:
 
 
 def test_cancel_on_the_door_line_moves_off_it_first(script: Script) -> None:
-    script.to_waiting_for_door()
-    script.door("open", 0.9)
-    script.car(people=0)
-    script.tick(0.5, 6)
+    script.to_entering()
     assert script.path() == ["enter", "entering"]
     r = script.planner.cancel(script.now_ns)
     assert r.accepted and r.reason == "canceling"
@@ -305,10 +296,7 @@ def test_status_reports_path_phase_and_elapsed(script: Script) -> None:
 
 
 def test_door_closing_after_the_robot_passed_the_line_keeps_entering(script: Script) -> None:
-    script.to_waiting_for_door()
-    script.door("open", 0.9)
-    script.car(people=0)
-    script.tick(0.5, 6)
+    script.to_entering()
     script.pose(4.6, 8.2, "1")  # centre 0.2 m beyond the door line: the curtain holds the door
     script.door("closed")
     script.tick()
@@ -316,10 +304,7 @@ def test_door_closing_after_the_robot_passed_the_line_keeps_entering(script: Scr
 
 
 def test_backing_out_blocked_by_a_closed_door_inside_the_car_rides(script: Script) -> None:
-    script.to_waiting_for_door()
-    script.door("open", 0.9)
-    script.car(people=0)
-    script.tick(0.5, 6)
+    script.to_entering()
     script.door("closed")
     script.tick()
     assert script.path() == ["enter", "backing_out"]
@@ -331,10 +316,7 @@ def test_backing_out_blocked_by_a_closed_door_inside_the_car_rides(script: Scrip
 
 
 def test_backing_out_blocked_in_the_hallway_calls_again(script: Script) -> None:
-    script.to_waiting_for_door()
-    script.door("open", 0.9)
-    script.car(people=0)
-    script.tick(0.5, 6)
+    script.to_entering()
     script.door("closed")
     script.tick()
     assert script.last_goal().mode == "normal"  # still in the hallway: an ordinary move back
