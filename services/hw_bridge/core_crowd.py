@@ -20,6 +20,8 @@ _SHIRTS = [(180, 40, 40), (40, 70, 160), (40, 130, 60), (200, 170, 40), (90, 90,
 _PANTS = [(30, 30, 40), (60, 60, 70), (40, 50, 90), (110, 90, 60), (20, 20, 20)]
 _SKIN = [(241, 194, 125), (224, 172, 105), (198, 134, 66), (141, 85, 36), (255, 219, 172)]
 WAIT_GIVE_UP_S = 240.0
+BOARD_MIN_DEPTH_M = 0.5  # riders stand at least this far past the door line (clear of the doorway)
+BOARD_CROWDED_S = 8.0  # ... unless the car is too full to get there this long after stepping in
 
 
 class Crowd:
@@ -149,7 +151,7 @@ class Crowd:
                 if not leaving and len(self.riders(p.elevator)) < CAR_CAPACITY:
                     stop = self.floors[p.floor_id].cars[p.elevator]
                     p.target = stop.interior_point(float(rng.uniform(0.3, 1.0)), float(rng.uniform(0, 1)))
-                    p.state = "board"
+                    p.state, p.timer_s = "board", 0.0
             elif car.at_floor != p.floor_id or car.phase == "closed":
                 self._press_hall(p)  # the car left without us (or never came): call again
             if p.timer_s > WAIT_GIVE_UP_S and p.state == "wait_car":
@@ -157,7 +159,12 @@ class Crowd:
         elif s == "board":
             car = self.cars[p.elevator]
             stop = self.floors[p.floor_id].cars[p.elevator]
-            if stop.contains(p.x, p.y, 0.25) or (p.target and math.dist((p.x, p.y), p.target) < 0.3):
+            # ride from the chosen spot past the doorway, or wherever one got to in a crowded car
+            inside = stop.contains(p.x, p.y, 0.25)
+            p.timer_s += dt_s if inside else 0.0
+            reached = p.target is not None and math.dist((p.x, p.y), p.target) < 0.3
+            deep = stop.to_car(p.x, p.y)[0] > BOARD_MIN_DEPTH_M
+            if inside and (deep and reached or p.timer_s >= BOARD_CROWDED_S):
                 p.car_xy = stop.to_car(p.x, p.y)
                 p.state, p.target, p.vx, p.vy = "ride", None, 0.0, 0.0
                 car.press_car(p.dest_floor)

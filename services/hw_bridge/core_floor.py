@@ -3,7 +3,8 @@ its true placement in the building, and the prepared ray caster.
 
 Cars: each car an elevator has at this floor is carved into the grid as a free box of
 ``max(car_width_m, door width + 0.1)`` x ``car_depth_m`` beyond the door line, with 10 cm car
-walls on its sides and back and front walls beside the door opening; a strip on the hallway side
+walls on its sides and back and a front wall (the first 10 cm beyond the line) beside the door
+opening; a strip on the hallway side
 of the door line is cleared (SLAM maps record the closed door as a wall). The door itself is
 not in the grid: it is a dynamic segment (see ``door_segments``).
 
@@ -125,10 +126,12 @@ def carve_car(blocked: np.ndarray, car_mask: np.ndarray, fmap: FloorMap, stop: C
     half_w = stop.width_m / 2
     half_door = stop.door.width_m / 2
     t = CAR_WALL_M
-    interior = (d > 0) & (d < stop.depth_m) & (np.abs(lat) < half_w)
-    shell = (d > -t) & (d < stop.depth_m + t) & (np.abs(lat) < half_w + t)
-    walls = shell & ~interior & ~((d <= 0) & (np.abs(lat) < half_door))
-    doorway = (d > -DOORWAY_CLEAR_M) & (d <= 0) & (np.abs(lat) < half_door)
+    # The car's front wall is the band [0, t] behind the door line (inside the map's wall, not
+    # proud of it in the hallway, where it would stand where the map says there is nothing).
+    interior = (d > t) & (d < stop.depth_m) & (np.abs(lat) < half_w)
+    shell = (d > 0) & (d < stop.depth_m + t) & (np.abs(lat) < half_w + t)
+    doorway = (d > -DOORWAY_CLEAR_M) & (d <= t) & (np.abs(lat) < half_door)
+    walls = shell & ~interior & ~doorway
     sub = blocked[r0:r1, c0:c1]
     sub[interior | doorway] = False
     sub[walls] = True

@@ -133,7 +133,11 @@ def _plan_floor(rng: np.random.Generator) -> _Plan:
     r.rect(LOBBY_X_M[0] - ROOM_WALL_M, OUTER_WALL_M, LOBBY_X_M[0], 5.0, 100)
     r.rect(LOBBY_X_M[1], OUTER_WALL_M, LOBBY_X_M[1] + ROOM_WALL_M, 5.0, 100)
     r.rect(LOBBY_X_M[0] - ROOM_WALL_M, 5.0 - ROOM_WALL_M, LOBBY_X_M[1] + ROOM_WALL_M, 5.0, 100)
-    r.rect(CORE_X_M[0], yc1, CORE_X_M[1], H - OUTER_WALL_M, 100)  # shafts + stair core, solid in the map
+    # Shafts + stair core: walls only, unknown inside, as a SLAM map records a wall it never saw
+    # behind (a solid block would be a sink for AMCL's likelihood field: scan points pushed into
+    # it still score as hits, so nothing holds the pose off the elevator wall).
+    r.rect(CORE_X_M[0], yc1, CORE_X_M[1], H - OUTER_WALL_M, 100)
+    r.rect(CORE_X_M[0] + CORRIDOR_WALL_M, yc1 + CORRIDOR_WALL_M, CORE_X_M[1] - CORRIDOR_WALL_M, H - OUTER_WALL_M - CORRIDOR_WALL_M, -1)
     rooms: list[tuple[float, float, float]] = []
     south = [(OUTER_WALL_M, LOBBY_X_M[0] - ROOM_WALL_M), (LOBBY_X_M[1] + ROOM_WALL_M, W - OUTER_WALL_M)]
     north = [(OUTER_WALL_M, CORE_X_M[0]), (CORE_X_M[1], W - OUTER_WALL_M)]

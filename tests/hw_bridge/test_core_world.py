@@ -126,3 +126,33 @@ def test_gdc_world_scan_and_people(gdc_building):
     assert len(people) == 8 and all(p.floor_id in ("2", "3", "") for p in people)
     moved = [p for p in people if math.hypot(p.vx, p.vy) > 0.1]
     assert moved, "nobody walks"
+
+
+def test_car_front_wall_lies_behind_the_door_line_not_in_the_hallway(tiny_building):
+    b, s = tiny_building
+    w = World.from_files(b, s)
+    f = w.floors["1"]
+    stop = f.cars["lift"]
+
+    def blocked(depth_m: float, lateral_m: float) -> bool:
+        return bool(f.is_blocked(stop.frame.apply(np.array([depth_m, lateral_m]))))
+
+    side = stop.door.width_m / 2 + 0.15  # beside the door opening, within the car's width
+    assert not blocked(-0.05, side)  # hallway in front of the wall: free, as the map says
+    assert blocked(0.05, side)  # the car's front wall, behind the door line
+    assert not blocked(0.05, 0.0) and not blocked(0.6, side)  # the doorway and the car interior
+
+
+def test_riders_stand_clear_of_the_doorway(tiny_building, tmp_path):
+    b, _ = tiny_building
+    sim = tmp_path / "crowd.yaml"
+    sim.write_text("seed: 3\npeople: {per_floor: 3, elevator_fraction: 1.0, pause_s: [0.5, 1.0]}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
+    w = World.from_files(b, sim)
+    depths = {}
+    for _ in range(int(150 / DT)):
+        w.step(DT)
+        for p in w.crowd.people:
+            if p.state == "ride" and p.id not in depths:
+                depths[p.id] = p.car_xy[0]  # depth past the door line where the rider stopped
+    assert len(depths) >= 3
+    assert min(depths.values()) >= 0.5, depths

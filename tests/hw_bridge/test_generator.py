@@ -46,7 +46,7 @@ def test_truth_maps_door_corners_and_features_of_every_floor_onto_each_other(bui
             assert np.linalg.norm(q - np.array(ref[name])) < 1e-3, (fid, name)
 
 
-def test_locations_are_free_and_the_shaft_is_occupied_behind_the_door(building) -> None:
+def test_locations_are_free_and_the_shaft_is_walled_and_unknown_behind_the_door(building) -> None:
     b = load_building(building)
     for fid, f in b.floors.items():
         m = b.load_map(fid)
@@ -56,7 +56,8 @@ def test_locations_are_free_and_the_shaft_is_occupied_behind_the_door(building) 
             d = e.stops[fid]
             nx, ny = d.inward_normal
             cx, cy = d.center
-            assert m.value_at(cx + 0.5 * nx, cy + 0.5 * ny) == 100  # shaft, as mapped with the door closed
+            assert m.value_at(cx + 0.05 * nx, cy + 0.05 * ny) == 100  # the door line is a wall (mapped closed)
+            assert m.value_at(cx + 0.5 * nx, cy + 0.5 * ny) == -1  # the shaft behind it was never seen
             assert m.value_at(cx - 0.6 * nx, cy - 0.6 * ny) == 0  # hallway side
 
 
