@@ -17,6 +17,9 @@ class PlannerConfig:
     room_margin: float = 1.5  # free car area needed: margin x robot footprint
     front_distance_m: float = 1.1  # where to wait, in front of the door line, if no named location
     car_target_depth: float = 0.55  # share of the car depth where the robot stops inside
+    enter_tolerance_m: float = 0.12  # position tolerance of the enter_elevator goal
+    min_car_depth_m: float = 0.5  # the robot's centre this far past the door line before riding (off the light curtain)
+    max_entry_attempts: int = 4  # boarding tries (entered, then backed out or refused) before giving up
     call_timeout_s: float = 60.0  # no door opening this long after a call: call again
     max_recalls: int = 6
     let_out_s: float = 1.0  # after the door opens, give people this long to come out first
@@ -37,6 +40,8 @@ class PlannerConfig:
                 raise ConfigError(f"task_planner config: {f.name} must be a positive number, got {v!r}")
         if self.boarding_policy not in ("empty_only", "room_for_robot"):
             raise ConfigError(f"task_planner config: boarding_policy must be empty_only or room_for_robot, got {self.boarding_policy!r}")
+        if self.max_entry_attempts < 1:
+            raise ConfigError(f"task_planner config: max_entry_attempts must be at least 1, got {self.max_entry_attempts}")
         if not 0.1 <= self.car_target_depth <= 0.9:
             raise ConfigError(f"task_planner config: car_target_depth must be in [0.1, 0.9], got {self.car_target_depth}")
 

@@ -85,6 +85,8 @@ class Mission:
     rides: int = 0
     wrong_floor_stops: int = 0
     nav_failures: int = 0
+    entries: int = 0  # enter_elevator goals sent (each boarding try, each nudge deeper)
+    boardings: int = 0  # boarding tries
     phase_ns: dict[str, int] = field(default_factory=dict)  # time spent per phase
     ended_ns: int = 0
 
@@ -208,6 +210,11 @@ class TaskPlanner:
             self._nav_mismatch_since = None
             if nav.state == "succeeded":
                 self._nav_goal = None
+                if self.chart.enter.entering.is_active and not self._robot_past_door_line(self.config.min_car_depth_m) and self.mission.entries < 3 * self.config.max_entry_attempts:
+                    # stopped within tolerance but still in the light curtain: the door would never close
+                    self.last_error = f"stopped {self._door_depth() or 0.0:.2f} m past the door line: moving deeper"
+                    self._navigate_into_car()
+                    return
                 self.chart.send("nav_ok")
             elif nav.state in ("failed", "canceled"):
                 self._nav_event_failed(f"navigation {nav.state}: {nav.reason}")
@@ -259,7 +266,10 @@ class TaskPlanner:
             if door == "closed":
                 c.send("door_closed")
             elif self._car_has_room():
-                c.send("room")
+                if m.boardings >= cfg.max_entry_attempts:
+                    self._give_up(f"could not board elevator {m.elevator.id} in {m.boardings} tries: {self.last_error}")
+                else:
+                    c.send("room")
             else:
                 c.send("no_room")
         elif c.wait_car.wait_next.is_active:
@@ -387,8 +397,14 @@ class TaskPlanner:
         self.chart.send("called")
 
     def enter_entering(self) -> None:
+        assert self.mission is not None
+        self.mission.boardings += 1
+        self._navigate_into_car()
+
+    def _navigate_into_car(self) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
+        m.entries += 1
         self._navigate(m.start_floor, car_pose(m.elevator, m.start_floor, self.config.car_target_depth), "enter_elevator")
 
     def enter_backing_out(self) -> None:
@@ -484,7 +500,8 @@ class TaskPlanner:
         goal = NavGoal(
             header=self._header(), goal_id=f"{m.goal.goal_id}/{self._nav_seq}", floor_id=floor,
             x=float(pose[0]), y=float(pose[1]), yaw=float(pose[2]),
-            tolerance_m=self.config.goal_tolerance_m, mode=mode,  # type: ignore[arg-type]
+            tolerance_m=self.config.enter_tolerance_m if mode == "enter_elevator" else self.config.goal_tolerance_m,
+            mode=mode,  # type: ignore[arg-type]
             elevator_id=m.elevator.id if m.elevator else "",
         )
         self._nav_goal = goal

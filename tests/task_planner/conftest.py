@@ -123,6 +123,7 @@ class Script:
         self.car(people=0)
         self.tick(0.5, 6)
         assert self.path() == ["enter", "entering"], self.path()
+        self.pose(4.6, 9.0, "1")  # at the car pose, 1 m past the door line
         self.nav("succeeded")
         self.tick()
         assert self.path() == ["ride", "riding"]

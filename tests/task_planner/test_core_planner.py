@@ -164,6 +164,41 @@ def test_door_closing_mid_entry_backs_out_and_calls_again(script: Script) -> Non
     assert len(script.helps()) == 2
 
 
+def test_refused_entries_give_up_after_the_boarding_budget(tiny_building) -> None:
+    """nav refusing the car goal again and again (the door open, the path blocked) ends the
+    mission after max_entry_attempts boardings instead of cycling until the mission timeout."""
+    s = Script(tiny_building, max_entry_attempts=3)
+    s.to_entering()
+    for attempt in range(1, 4):
+        assert s.path() == ["enter", "entering"] and s.planner.mission.boardings == attempt
+        s.planner.observe(NavGoalReply(goal_id=s.last_goal().goal_id, accepted=False, reason="no path"))
+        s.tick()
+        assert s.path() == ["enter", "backing_out"]
+        s.nav("succeeded")  # back at the front; the door is still open onto an empty car
+        s.tick(0.5, 6)
+    st = s.planner.status(s.now_ns)
+    assert st.outcome == "failed" and "could not board elevator A in 3 tries" in st.last_error
+    assert "no path" in st.last_error
+
+
+def test_stopping_short_in_the_light_curtain_moves_deeper_before_riding(script: Script) -> None:
+    script.to_entering()
+    first = script.last_goal()
+    assert first.tolerance_m == script.planner.config.enter_tolerance_m
+    script.pose(4.6, 8.3, "1")  # nav says reached, but the centre is only 0.3 m past the door line
+    script.nav("succeeded")
+    script.tick()
+    assert script.path() == ["enter", "entering"]
+    second = script.last_goal()
+    assert second.goal_id != first.goal_id and (second.x, second.y) == (first.x, first.y)
+    assert "moving deeper" in script.planner.last_error
+    script.pose(4.6, 8.9, "1")
+    script.nav("succeeded")
+    script.tick()
+    assert script.path() == ["ride", "request_floor"] or script.path() == ["ride", "riding"]
+    assert script.planner.mission.boardings == 1
+
+
 def test_wrong_floor_stop_stays_in_the_car(script: Script) -> None:
     script.to_riding()
     script.floor("2", confirmed=True)
