@@ -25,6 +25,7 @@ class PeopleTrackerConfig:
     yolo_score_threshold: float = 0.3
     yolo_nms_iou: float = 0.45
     torch_threads: int = 2
+    camera_max_rate_hz: float = 4.0  # run the detector at most this often (0: every frame); bounds its CPU share
     camera_core_fraction: float = 0.4  # share of the box (w and h) whose depths are used
     camera_body_offset_m: float = 0.12  # body centre behind the visible surface
     camera_max_range_m: float = 8.0
@@ -87,6 +88,7 @@ class PeopleTrackerConfig:
         need(self.yolo_input_size >= 64 and self.yolo_input_size % 32 == 0, "yolo_input_size", "a multiple of 32, e.g. 320 or 416")
         need(0 < self.yolo_score_threshold < 1, "yolo_score_threshold", "use 0 .. 1, e.g. 0.3")
         need(0 < self.yolo_nms_iou < 1, "yolo_nms_iou", "use 0 .. 1, e.g. 0.45")
+        need(self.camera_max_rate_hz >= 0, "camera_max_rate_hz", "use 0 (every frame) or a rate in Hz, e.g. 4")
         need(1 <= self.torch_threads <= 64, "torch_threads", "use 1 .. 64 (2 on the robot)")
         need(0 < self.camera_core_fraction <= 1, "camera_core_fraction", "use 0 .. 1, e.g. 0.4")
         need(0 <= self.camera_body_offset_m < 0.5, "camera_body_offset_m", "use 0 .. 0.5 m")

@@ -99,7 +99,7 @@ class PeopleTrackerNode:
     def _on_rgbd(self, key: str, msg: RGBDFrame) -> None:
         with self._lock:
             if self._frame is not None:
-                self.node.stats.dropped[key] += 1  # replaced before the detector took it
+                self.node.stats.dropped[key] += 1  # replaced before the detector took it (or rate-limited)
             self._frame = msg
         self._frame_ready.set()
 
@@ -148,7 +148,10 @@ class PeopleTrackerNode:
             self._frame_ready.wait(0.5)
             if self._stop.is_set():
                 break
+            t0 = time.monotonic()
             try:
                 self.process_latest_frame()
             except Exception:  # the worker must survive a bad frame; the error is logged with its trace
                 log.exception("camera frame failed")
+            if self.cfg.camera_max_rate_hz:  # frames arriving meanwhile replace each other
+                self._stop.wait(max(0.0, 1.0 / self.cfg.camera_max_rate_hz - (time.monotonic() - t0)))
