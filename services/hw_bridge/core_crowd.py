@@ -21,6 +21,8 @@ _PANTS = [(30, 30, 40), (60, 60, 70), (40, 50, 90), (110, 90, 60), (20, 20, 20)]
 _SKIN = [(241, 194, 125), (224, 172, 105), (198, 134, 66), (141, 85, 36), (255, 219, 172)]
 WAIT_GIVE_UP_S = 240.0
 BOARD_MIN_DEPTH_M = 0.5  # riders stand at least this far past the door line (clear of the doorway)
+YIELD_LATERAL_M = 0.9  # where a boarding person steps aside to, off the door's axis
+ROBOT_DOORWAY_M = 0.6  # a robot centre this close to the door line is passing through it
 BOARD_CROWDED_S = 8.0  # ... unless the car is too full to get there this long after stepping in
 
 
@@ -29,6 +31,7 @@ class Crowd:
         self.floors, self.cars, self.cfg = floors, cars, cfg
         self.planners = {fid: RoutePlanner(f, cfg.radius_m) for fid, f in floors.items()}
         self.people: list[Person] = []
+        self._robots: dict[str, list[tuple[float, float]]] = {}  # robot positions per floor, this step
 
     def spawn(self, counts: dict[str, int], rng: np.random.Generator) -> None:
         for fid, n in counts.items():
@@ -119,6 +122,7 @@ class Crowd:
 
     def step(self, dt_s: float, robots: dict[str, list[tuple[float, float]]], rng: np.random.Generator) -> None:
         """Advance every person by ``dt_s``; ``robots``: robot positions per floor."""
+        self._robots = robots
         for p in self.people:
             self._transition(p, dt_s, rng)
         for fid, fl in self.floors.items():
@@ -148,8 +152,8 @@ class Crowd:
                 leaving = [q for q in self.riders(p.elevator) if q.dest_floor == p.floor_id]
                 leaving += [q for q in self.people if q.state == "exit" and q.elevator == p.elevator and q.floor_id == p.floor_id
                             and self.floors[p.floor_id].cars[p.elevator].contains(q.x, q.y, -0.2)]
-                if not leaving and len(self.riders(p.elevator)) < CAR_CAPACITY:
-                    stop = self.floors[p.floor_id].cars[p.elevator]
+                stop = self.floors[p.floor_id].cars[p.elevator]
+                if not leaving and len(self.riders(p.elevator)) < CAR_CAPACITY and not self._robot_in_doorway(p.floor_id, stop):
                     p.target = stop.interior_point(float(rng.uniform(0.3, 1.0)), float(rng.uniform(0, 1)))
                     p.state, p.timer_s = "board", 0.0
             elif car.at_floor != p.floor_id or car.phase == "closed":
@@ -160,16 +164,22 @@ class Crowd:
             car = self.cars[p.elevator]
             stop = self.floors[p.floor_id].cars[p.elevator]
             # ride from the chosen spot past the doorway, or wherever one got to in a crowded car
+            depth, lat = stop.to_car(p.x, p.y)
+            if self._robot_in_doorway(p.floor_id, stop) and depth < 0.1:  # let the robot through: step aside
+                if not p.yielding:
+                    p.target, p.yielding = stop.hall_point(1.0, YIELD_LATERAL_M if lat >= 0 else -YIELD_LATERAL_M), True
+            elif p.yielding:
+                p.target, p.yielding = stop.interior_point(float(rng.uniform(0.3, 1.0)), float(rng.uniform(0, 1))), False
             inside = stop.contains(p.x, p.y, 0.25)
             p.timer_s += dt_s if inside else 0.0
             reached = p.target is not None and math.dist((p.x, p.y), p.target) < 0.3
-            deep = stop.to_car(p.x, p.y)[0] > BOARD_MIN_DEPTH_M
+            deep = depth > BOARD_MIN_DEPTH_M
             if inside and (deep and reached or p.timer_s >= BOARD_CROWDED_S):
                 p.car_xy = stop.to_car(p.x, p.y)
                 p.state, p.target, p.vx, p.vy = "ride", None, 0.0, 0.0
                 car.press_car(p.dest_floor)
             elif car.at_floor != p.floor_id or car.phase == "closing" and not stop.contains(p.x, p.y):
-                p.target, p.state = None, "wait_car"  # missed it
+                p.target, p.state, p.yielding = None, "wait_car", False  # missed it
         elif s == "ride":
             car = self.cars[p.elevator]
             if car.at_floor == p.dest_floor and car.phase == "open":
@@ -184,6 +194,14 @@ class Crowd:
             if p.target is None or math.dist((p.x, p.y), p.target) < 0.4:
                 p.target = None
                 self._walk_somewhere(p, rng)
+
+    def _robot_in_doorway(self, fid: str, stop) -> bool:
+        """A robot on the door line of this car stop (entering or leaving): people wait for it."""
+        for x, y in self._robots.get(fid, []):
+            d, lat = stop.to_car(x, y)
+            if abs(d) < ROBOT_DOORWAY_M and abs(lat) < stop.width_m / 2:
+                return True
+        return False
 
     def _press_hall(self, p: Person) -> None:
         car = self.cars[p.elevator]

@@ -55,6 +55,7 @@ class Person:
     elevator: str = ""
     dest_floor: str = ""
     car_xy: tuple[float, float] = (0.0, 0.0)  # position in the car frame while riding
+    yielding: bool = False  # boarding, stepped aside for a robot in the doorway
 
 
 class RoutePlanner:

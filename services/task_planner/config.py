@@ -17,6 +17,8 @@ class PlannerConfig:
     room_margin: float = 1.5  # free car area needed: margin x robot footprint
     front_distance_m: float = 1.1  # where to wait, in front of the door line, if no named location
     car_target_depth: float = 0.55  # share of the car depth where the robot stops inside
+    spot_clearance_m: float = 0.75  # room_for_robot: the chosen riding spot this far from everyone in the car
+    enter_timeout_s: float = 25.0  # not in the car this long after starting to enter: back out
     enter_tolerance_m: float = 0.12  # position tolerance of the enter_elevator goal
     min_car_depth_m: float = 0.5  # the robot's centre this far past the door line before riding (off the light curtain)
     max_entry_attempts: int = 4  # boarding tries (entered, then backed out or refused) before giving up

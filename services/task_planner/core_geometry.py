@@ -32,10 +32,42 @@ def car_pose(elevator: Elevator, floor_id: str, depth_share: float) -> tuple[flo
     return (cx + nx * d, cy + ny * d, math.atan2(-ny, -nx))
 
 
+def car_spots(elevator: Elevator, floor_id: str, depth_share: float, robot_width_m: float, margin_m: float = 0.05) -> list[tuple[float, float, float]]:
+    """Riding poses to choose from: the car's centre line first, then its left and right sides
+    (as far over as the robot's width allows), all at ``depth_share`` and facing the door."""
+    door = elevator.stops[floor_id]
+    x, y, yaw = car_pose(elevator, floor_id, depth_share)
+    ax, ay = door.along
+    side = max(elevator.car_width_m / 2 - robot_width_m / 2 - margin_m, 0.0)
+    spots = [(x, y, yaw)]
+    if side > 0.05:
+        spots += [(x + ax * side, y + ay * side, yaw), (x - ax * side, y - ay * side, yaw)]
+    return spots
+
+
+def best_spot(spots: list[tuple[float, float, float]], people_xy: list[tuple[float, float]]) -> tuple[tuple[float, float, float], float]:
+    """The spot farthest from the nearest person, and that distance (inf with nobody there);
+    ties keep the earlier spot (the centre line)."""
+    best, best_d = spots[0], -1.0
+    for s in spots:
+        d = min((math.hypot(s[0] - px, s[1] - py) for px, py in people_xy), default=math.inf)
+        if d > best_d + 1e-6:
+            best, best_d = s, d
+    return best, best_d
+
+
 def signed_door_distance(door: Door, x: float, y: float) -> float:
     """Distance of a point beyond the door line (into the car) [m]; negative on the hallway side."""
     nx, ny = door.inward_normal
     return (x - door.center[0]) * nx + (y - door.center[1]) * ny
+
+
+def in_car(elevator: Elevator, floor_id: str, x: float, y: float) -> bool:
+    """Whether a point lies inside the car (past the door line, within its width and depth)."""
+    door = elevator.stops[floor_id]
+    ax, ay = door.along
+    along = (x - door.center[0]) * ax + (y - door.center[1]) * ay
+    return 0.0 < signed_door_distance(door, x, y) < elevator.car_depth_m and abs(along) < elevator.car_width_m / 2
 
 
 def on_door_line(door: Door, x: float, y: float, half_length_m: float) -> bool:

@@ -15,9 +15,12 @@ from dataclasses import dataclass, field
 from services.task_planner.config import PlannerConfig
 from services.task_planner.core_chart import PHASES, MissionChart
 from services.task_planner.core_geometry import (
+    best_spot,
     car_pose,
+    car_spots,
     choose_elevator,
     front_pose,
+    in_car,
     on_door_line,
     signed_door_distance,
 )
@@ -85,6 +88,7 @@ class Mission:
     rides: int = 0
     wrong_floor_stops: int = 0
     nav_failures: int = 0
+    car_spot: tuple[float, float, float] | None = None  # where in the car to ride (chosen at boarding)
     entries: int = 0  # enter_elevator goals sent (each boarding try, each nudge deeper)
     boardings: int = 0  # boarding tries
     phase_ns: dict[str, int] = field(default_factory=dict)  # time spent per phase
@@ -282,6 +286,11 @@ class TaskPlanner:
                 self._emit(CancelNav("door closing"))
                 self._nav_goal = None
                 c.send("door_closing")
+            elif in_state > cfg.enter_timeout_s:  # blocked in the doorway: do not stand on the door line
+                self.last_error = f"not in the car after {cfg.enter_timeout_s:g} s: backing out"
+                self._emit(CancelNav("entering took too long"))
+                self._nav_goal = None
+                c.send("nav_failed")
         elif c.ride.riding.is_active:
             self._check_ride(in_state)
         elif c.go_to_destination.wait_clear.is_active:
@@ -360,10 +369,15 @@ class TaskPlanner:
             return False  # cannot see into the car: do not board blind
         if car.doorway_blocked:
             return False
+        m = self.mission
+        spots = car_spots(m.elevator, m.start_floor, self.config.car_target_depth, self.config.robot_width_m)
         if self.config.boarding_policy == "empty_only":
+            m.car_spot = spots[0]
             return car.people_in_car == 0
         need = self.config.room_margin * self.config.robot_width_m * self.config.robot_length_m
-        return car.free_area_m2 >= need
+        riders = [(t.x, t.y) for t in self.obs.people.tracks if in_car(m.elevator, m.start_floor, t.x, t.y)]
+        m.car_spot, clearance = best_spot(spots, riders)
+        return car.free_area_m2 >= need and clearance >= self.config.spot_clearance_m
 
     # -- state entry actions (called by the chart) -------------------------------------------------------
     def enter_state_common(self) -> None:
@@ -405,7 +419,8 @@ class TaskPlanner:
         m = self.mission
         assert m is not None and m.elevator is not None
         m.entries += 1
-        self._navigate(m.start_floor, car_pose(m.elevator, m.start_floor, self.config.car_target_depth), "enter_elevator")
+        spot = m.car_spot or car_pose(m.elevator, m.start_floor, self.config.car_target_depth)
+        self._navigate(m.start_floor, spot, "enter_elevator")
 
     def enter_backing_out(self) -> None:
         m = self.mission

@@ -156,3 +156,29 @@ def test_riders_stand_clear_of_the_doorway(tiny_building, tmp_path):
                 depths[p.id] = p.car_xy[0]  # depth past the door line where the rider stopped
     assert len(depths) >= 3
     assert min(depths.values()) >= 0.5, depths
+
+
+def test_people_wait_for_a_robot_in_the_doorway(tiny_building, tmp_path):
+    b, _ = tiny_building
+    sim = tmp_path / "crowd.yaml"
+    sim.write_text("seed: 3\npeople: {per_floor: 3, elevator_fraction: 1.0, pause_s: [0.5, 1.0]}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
+    w = World.from_files(b, sim)
+    stop = w.floors["1"].cars["lift"]
+    st = w.robot_state("r1")
+    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.0, 0.0])))  # parked on floor 1's door line
+    state = {p.id: p.state for p in w.crowd.people}
+    waiting = boarded = in_the_way = 0
+    for _ in range(int(120 / DT)):
+        w.step(DT)
+        for p in w.crowd.people:
+            if p.floor_id != "1":
+                continue
+            if state[p.id] != "ride" and p.state == "ride":
+                boarded += 1
+            d, lat = stop.to_car(p.x, p.y)
+            in_the_way += -1.0 < d < -0.2 and abs(lat) < 0.5  # where the robot has to back out to
+            waiting += p.state in ("wait_car", "board")
+            state[p.id] = p.state
+    assert waiting > 0  # people did come to ride from floor 1 ...
+    assert boarded == 0  # ... none squeezed past the robot on the door line ...
+    assert in_the_way < 2 / DT  # ... and they stood aside, not in front of it

@@ -20,6 +20,7 @@ from shared.msgs import (
     Pose2D,
     PoseEstimate,
     TaskGoal,
+    Track,
 )
 
 
@@ -67,9 +68,11 @@ class Script:
     def floor(self, fid: str, confirmed: bool = True, moving: bool = False) -> None:
         self.planner.observe(FloorState(floor_id=fid, confirmed=confirmed, moving=moving, level=int(fid) if fid else None))
 
-    def car(self, people: int = 0, free_m2: float = 3.6, blocked: bool = False, exiting: bool = False, elevator: str | None = None) -> None:
+    def car(self, people: int = 0, free_m2: float = 3.6, blocked: bool = False, exiting: bool = False, elevator: str | None = None,
+            riders_xy: tuple = ()) -> None:
         eid = elevator or self.planner.mission.elevator.id
-        self.planner.observe(PeopleTracks(car=CarOccupancy(elevator_id=eid, people_in_car=people, free_area_m2=free_m2, doorway_blocked=blocked, someone_exiting=exiting, observed=True)))
+        tracks = [Track(id=i, x=x, y=y, confidence=1.0) for i, (x, y) in enumerate(riders_xy)]
+        self.planner.observe(PeopleTracks(tracks=tracks, car=CarOccupancy(elevator_id=eid, people_in_car=people, free_area_m2=free_m2, doorway_blocked=blocked, someone_exiting=exiting, observed=True)))
 
     def nav(self, state: str, reason: str = "") -> None:
         goal = self.last_goal()

@@ -143,6 +143,28 @@ def test_room_for_robot_policy_boards_a_car_with_space(tiny_building) -> None:
     assert s.path() == ["enter", "entering"]
 
 
+def test_room_for_robot_rides_beside_a_rider_not_onto_them(tiny_building) -> None:
+    # car A on floor 1: door (4.0, 8.0)-(5.2, 8.0), 2.0 m wide, 1.8 m deep at +y; centre spot (4.6, 8.99)
+    s = Script(tiny_building, boarding_policy="room_for_robot")
+    s.to_waiting_for_door()
+    s.door("open", 0.9)
+    s.car(people=1, free_m2=2.5, riders_xy=[(4.5, 9.1)])  # someone on the centre line
+    s.tick(0.5, 6)
+    assert s.path() == ["enter", "entering"]
+    g = s.last_goal()
+    assert math.isclose(g.y, 8.99, abs_tol=0.01) and abs(g.x - 4.6) > 0.6  # a side spot, facing the door
+    assert math.hypot(g.x - 4.5, g.y - 9.1) >= s.planner.config.spot_clearance_m
+
+
+def test_room_for_robot_does_not_board_when_every_spot_is_taken(tiny_building) -> None:
+    s = Script(tiny_building, boarding_policy="room_for_robot")
+    s.to_waiting_for_door()
+    s.door("open", 0.9)
+    s.car(people=2, free_m2=2.0, riders_xy=[(4.0, 9.0), (5.2, 9.0)])  # one on each side
+    s.tick(0.5, 6)
+    assert s.path() == ["wait_car", "wait_next"]  # free area alone would have said yes
+
+
 def test_no_view_into_the_car_never_boards_blind(script: Script) -> None:
     script.to_waiting_for_door()
     script.door("open", 0.9)
@@ -197,6 +219,19 @@ def test_stopping_short_in_the_light_curtain_moves_deeper_before_riding(script: 
     script.tick()
     assert script.path() == ["ride", "request_floor"] or script.path() == ["ride", "riding"]
     assert script.planner.mission.boardings == 1
+
+
+def test_entering_that_takes_too_long_backs_out(tiny_building) -> None:
+    s = Script(tiny_building, enter_timeout_s=20.0)
+    s.to_entering()
+    s.pose(4.6, 8.0, "1")  # stuck on the door line, nav still trying
+    s.nav("active")
+    s.tick(1.0, 19)
+    assert s.path() == ["enter", "entering"]
+    s.tick(1.0, 2)
+    assert s.path() == ["enter", "backing_out"] and s.cancels()
+    assert "not in the car after 20 s" in s.planner.last_error
+    assert s.last_goal().mode == "exit_elevator"  # on the door line: leaves through the door
 
 
 def test_wrong_floor_stop_stays_in_the_car(script: Script) -> None:
