@@ -23,7 +23,13 @@ from services.nav.core_costmap import LETHAL
 from services.nav.core_floor_switch import FloorSwitchError, carry_pose
 from services.nav.core_planner import Plan, PlanningError, path_blocked, plan
 from services.nav.core_recovery import ProgressMonitor, RecoveryRunner
-from services.nav.costmaps import FloorCostmaps, build_floor_costmaps, clearance, distance_field
+from services.nav.costmaps import (
+    FloorCostmaps,
+    build_floor_costmaps,
+    clearance,
+    distance_field,
+    map_with_cars,
+)
 from services.nav.drive import Driver, along_path, nearest_index
 from shared.building import Building
 from shared.msgs import (
@@ -128,7 +134,7 @@ class NavController:
             return "unchanged"
         origin = (msg.origin.x, msg.origin.y)
         prev_floor, est = self.floor_id, (self.amcl.estimate() if self.localized else None)
-        self.amcl.set_map(grid, msg.resolution_m, origin, msg.floor_id)
+        self.amcl.set_map(map_with_cars(grid, msg.resolution_m, origin, self.building, msg.floor_id), msg.resolution_m, origin, msg.floor_id)
         self.maps = build_floor_costmaps(self.cfg, msg.floor_id, grid, msg.resolution_m, origin, self.building)
         for eid, is_open in self.door_open.items():
             self.maps.set_door_open(eid, is_open)

@@ -28,6 +28,40 @@ def door_zones(building: Building | None, floor_id: str) -> list[DoorZone]:
     return [door_zone(e.id, e.stops[floor_id], e.car_width_m, e.car_depth_m) for e in building.elevators.values() if floor_id in e.stops]
 
 
+def map_with_cars(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], building: Building | None,
+                  floor_id: str, wall_m: float = 0.1) -> np.ndarray:
+    """The floor map with each car stopping here drawn in, for AMCL's likelihood field: interior
+    free, walls (``wall_m``) occupied; the door line keeps the map's value. A SLAM map made with
+    the doors closed has no car (unknown or solid behind the door), so in the car every beam
+    would miss the map and the pose would drift; the building file knows the car's box."""
+    if building is None:
+        return grid
+    out = np.array(grid, copy=True)
+    h, w = out.shape
+    cols, rows = np.meshgrid(np.arange(w), np.arange(h))
+    for e in building.elevators.values():
+        door = e.stops.get(floor_id)
+        if door is None:
+            continue
+        (cx, cy), (ax, ay), (nx, ny) = door.center, door.along, door.inward_normal
+        reach = math.hypot(e.car_width_m / 2 + wall_m, e.car_depth_m + wall_m) + resolution_m
+        c0, c1 = max(int((cx - reach - origin_xy[0]) / resolution_m), 0), min(int((cx + reach - origin_xy[0]) / resolution_m) + 1, w)
+        r0, r1 = max(int((cy - reach - origin_xy[1]) / resolution_m), 0), min(int((cy + reach - origin_xy[1]) / resolution_m) + 1, h)
+        if c0 >= c1 or r0 >= r1:
+            continue
+        px = origin_xy[0] + (cols[r0:r1, c0:c1] + 0.5) * resolution_m - cx
+        py = origin_xy[1] + (rows[r0:r1, c0:c1] + 0.5) * resolution_m - cy
+        d, lat = px * nx + py * ny, np.abs(px * ax + py * ay)
+        half = max(e.car_width_m, door.width_m + 0.1) / 2
+        interior = (d > wall_m) & (d < e.car_depth_m) & (lat < half)
+        shell = (d > 0) & (d < e.car_depth_m + wall_m) & (lat < half + wall_m)
+        doorway = (d <= wall_m) & (lat < door.width_m / 2)
+        sub = out[r0:r1, c0:c1]
+        sub[shell & ~interior & ~doorway] = 100
+        sub[interior] = 0
+    return out
+
+
 def make_layer(spec: LayerSpec, cfg: NavConfig):
     kw = dict(spec.params)
     try:

@@ -4,6 +4,7 @@ carried through the car door, rebuilds the costmaps for that floor, and fails th
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -53,3 +54,28 @@ def test_same_floor_new_version_keeps_the_pose(gdc_building):
     assert ctrl.on_map(grid_of(b, "3", 1)) == "unchanged"
     assert ctrl.on_map(grid_of(b, "3", 2)) == "updated"
     assert ctrl.pose() == pytest.approx(p0, abs=0.05)
+
+
+def test_amcl_map_has_the_car_box_behind_the_door():
+    """map_with_cars: walls occupied, interior free, the door line as mapped, elsewhere untouched."""
+    from services.nav.costmaps import map_with_cars
+    from shared.building import Building, Door, Elevator, Floor
+
+    grid = np.zeros((80, 80), np.int8)
+    grid[40:43, :] = 100  # the wall holding the door, y in [2.0, 2.15)
+    grid[43:, :] = -1  # the shaft behind it was never seen
+    door = Door((1.5, 2.0), (2.5, 2.0))  # inward normal +y
+    b = Building(name="t", path=Path("."), floor_height_m=4.0, pressure_per_floor_pa=None, reference_floor="1",
+                 floors={"1": Floor(id="1", level=1, map_path=Path("."), height_m=0.0)},
+                 elevators={"A": Elevator(id="A", car_width_m=1.6, car_depth_m=1.5, stops={"1": door})})
+    assert door.inward_normal == pytest.approx((0.0, 1.0))
+    out = map_with_cars(grid, 0.05, (0.0, 0.0), b, "1")
+
+    def at(x: float, y: float) -> int:
+        return int(out[int(y / 0.05), int(x / 0.05)])
+
+    assert at(2.0, 2.8) == 0 and at(1.4, 3.3) == 0  # the car's interior
+    assert at(2.0, 3.55) == 100 and at(1.15, 2.8) == 100 and at(2.85, 2.8) == 100  # back and side walls
+    assert at(2.0, 2.02) == 100  # the door line keeps the map's value (mapped closed)
+    assert at(3.5, 3.0) == -1 and at(2.0, 1.0) == 0  # beyond the car and the hallway: as mapped
+    assert grid[56, 40] == -1  # the input is not modified
