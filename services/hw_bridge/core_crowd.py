@@ -21,6 +21,8 @@ _PANTS = [(30, 30, 40), (60, 60, 70), (40, 50, 90), (110, 90, 60), (20, 20, 20)]
 _SKIN = [(241, 194, 125), (224, 172, 105), (198, 134, 66), (141, 85, 36), (255, 219, 172)]
 WAIT_GIVE_UP_S = 240.0
 BOARD_MIN_DEPTH_M = 0.5  # riders stand at least this far past the door line (clear of the doorway)
+STALL_SPEED_MPS, STALL_S = 0.05, 3.0  # a walker this slow this long near its goal stops there
+DOORWAY_MARGIN_M = 0.25  # walkers pass the door line at least this far from a jamb
 YIELD_LATERAL_M = 0.9  # where a boarding person steps aside to, off the door's axis
 ROBOT_DOORWAY_M = 0.6  # a robot centre this close to the door line is passing through it
 BOARD_CROWDED_S = 8.0  # ... unless the car is too full to get there this long after stepping in
@@ -115,6 +117,8 @@ class Crowd:
     def _steer(self, p: Person) -> tuple[float, float]:
         """Steering point: a target, or the route point about 1 m ahead."""
         if p.target is not None:
+            if p.state in ("board", "exit") and p.elevator:
+                return _via_doorway(self.floors[p.floor_id].cars[p.elevator], (p.x, p.y), p.target)
             return p.target
         while p.route_i < len(p.route) - 1 and math.dist((p.x, p.y), p.route[p.route_i]) < 1.0:
             p.route_i += 1
@@ -139,7 +143,9 @@ class Crowd:
             if p.timer_s <= 0:
                 self._new_errand(p, rng)
         elif s in ("walk", "to_elevator"):
-            if p.route and math.dist((p.x, p.y), p.route[-1]) < 0.35:
+            p.stall_s = p.stall_s + dt_s if math.hypot(p.vx, p.vy) < STALL_SPEED_MPS else 0.0
+            near_car = s == "to_elevator" and math.dist((p.x, p.y), self.floors[p.floor_id].cars[p.elevator].frame.as_tuple()[:2]) < 2.5
+            if p.route and (math.dist((p.x, p.y), p.route[-1]) < 0.35 or near_car and p.stall_s > STALL_S):  # (its spot taken)
                 if s == "walk":
                     p.state, p.timer_s = "pause", float(rng.uniform(*self.cfg.pause_s))
                 else:
@@ -186,7 +192,11 @@ class Crowd:
                 p.floor_id = p.dest_floor
                 p.x, p.y = self.rider_xy(p, p.dest_floor)
                 stop = self.floors[p.floor_id].cars[p.elevator]
-                p.target = stop.hall_point(float(rng.uniform(1.2, 2.0)), float(rng.uniform(-0.8, 0.8)))
+                lat = float(rng.uniform(-0.8, 0.8))
+                robot_lat = self._robot_in_front(p.floor_id, stop)
+                if robot_lat is not None:  # a robot waits in front of the door: walk out past its side
+                    lat = -math.copysign(float(rng.uniform(0.9, 1.3)), robot_lat if robot_lat else lat)
+                p.target = stop.hall_point(float(rng.uniform(1.2, 2.0)), lat)
                 p.state = "exit"
             elif car.phase == "closed" and p.dest_floor not in car.car_calls and car.at_floor != p.dest_floor:
                 car.press_car(p.dest_floor)
@@ -203,8 +213,36 @@ class Crowd:
                 return True
         return False
 
+    def _robot_in_front(self, fid: str, stop) -> float | None:
+        """Lateral offset of a robot standing within 2.5 m in front of the door, else None."""
+        for x, y in self._robots.get(fid, []):
+            d, lat = stop.to_car(x, y)
+            if -2.5 < d < 0 and abs(lat) < stop.width_m:
+                return lat
+        return None
+
     def _press_hall(self, p: Person) -> None:
         car = self.cars[p.elevator]
         d = 1 if car.heights[p.dest_floor] > car.heights[p.floor_id] else -1
         if (p.floor_id, d) not in car.hall_calls:
             car.press_hall(p.floor_id, d)
+
+
+def _via_doorway(stop, xy: tuple[float, float], target: tuple[float, float]) -> tuple[float, float]:
+    """Where to steer for ``target`` on the other side of the door line: straight there if that
+    line passes through the doorway, else first to a point in front of the opening on this side
+    (a straight line from beside the door runs into the wall and the walker stalls at the jamb)."""
+    d0, lat0 = stop.to_car(*xy)
+    d1, lat1 = stop.to_car(*target)
+    if (d0 > 0) == (d1 > 0):
+        return target
+    lat_cross = lat0 + d0 / (d0 - d1) * (lat1 - lat0)
+    half = max(stop.door.width_m / 2 - DOORWAY_MARGIN_M, 0.0)
+    if abs(lat_cross) <= half:
+        return target
+    if abs(lat0) > half + 0.05:  # beside the opening: line up with it on this side first
+        p = stop.frame.apply(np.array([0.3 if d0 > 0 else -0.4, max(-half, min(half, lat0))]))
+    else:  # in line with the opening: straight through it
+        p = stop.frame.apply(np.array([-0.4 if d0 > 0 else 0.3, lat0]))
+    return float(p[0]), float(p[1])
+

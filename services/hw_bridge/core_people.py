@@ -56,6 +56,7 @@ class Person:
     dest_floor: str = ""
     car_xy: tuple[float, float] = (0.0, 0.0)  # position in the car frame while riding
     yielding: bool = False  # boarding, stepped aside for a robot in the doorway
+    stall_s: float = 0.0  # how long it has hardly moved while walking
 
 
 class RoutePlanner:

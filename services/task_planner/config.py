@@ -16,6 +16,7 @@ class PlannerConfig:
     boarding_policy: Literal["empty_only", "room_for_robot"] = "room_for_robot"
     room_margin: float = 1.5  # free car area needed: margin x robot footprint
     front_distance_m: float = 1.1  # where to wait, in front of the door line, if no named location
+    wait_side_m: float = 0.8  # wait this far beside the door's axis (people come out straight); 0: on the axis
     car_target_depth: float = 0.55  # share of the car depth where the robot stops inside
     spot_clearance_m: float = 0.75  # room_for_robot: the chosen riding spot this far from everyone in the car
     enter_timeout_s: float = 25.0  # not in the car this long after starting to enter: back out
@@ -38,7 +39,7 @@ class PlannerConfig:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name.endswith(("_m", "_s")) and not (isinstance(v, (int, float)) and v > 0):
+            if f.name.endswith(("_m", "_s")) and not (isinstance(v, (int, float)) and (v > 0 or f.name == "wait_side_m" and v == 0)):
                 raise ConfigError(f"task_planner config: {f.name} must be a positive number, got {v!r}")
         if self.boarding_policy not in ("empty_only", "room_for_robot"):
             raise ConfigError(f"task_planner config: boarding_policy must be empty_only or room_for_robot, got {self.boarding_policy!r}")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from shared.building import Building, Door, Elevator
 
 
@@ -21,6 +23,28 @@ def front_pose(building: Building, elevator: Elevator, floor_id: str, distance_m
             x, y, _ = locs[name]
             return (x, y, math.atan2(cy - y, cx - x))
     return (cx - nx * distance_m, cy - ny * distance_m, math.atan2(ny, nx))
+
+
+def waiting_pose(building: Building, elevator: Elevator, floor_id: str, distance_m: float, side_m: float,
+                 clearance_m: float = 0.5) -> tuple[float, float, float]:
+    """Where to wait for the car: the front pose moved ``side_m`` along the door, off the path of
+    people walking out of the car, on a side where the map leaves the robot room (the side
+    farther from the floor's other elevator doors first), facing the door centre; the front pose
+    itself if neither side has room or ``side_m`` is 0."""
+    x, y, yaw = front_pose(building, elevator, floor_id, distance_m)
+    if side_m <= 0:
+        return (x, y, yaw)
+    door = elevator.stops[floor_id]
+    (ax, ay), (cx, cy) = door.along, door.center
+    others = [e.stops[floor_id].center for e in building.elevators.values() if e.id != elevator.id and floor_id in e.stops]
+    sides = sorted((side_m, -side_m), key=lambda s: -min((math.hypot(x + ax * s - ox, y + ay * s - oy) for ox, oy in others), default=0.0))
+    fmap = building.load_map(floor_id)
+    for s in sides:
+        px, py = x + ax * s, y + ay * s
+        if all(0 <= fmap.value_at(px + r * math.cos(a), py + r * math.sin(a)) < 50
+               for r in (0.0, clearance_m / 2, clearance_m) for a in np.linspace(0, 2 * math.pi, 12, endpoint=False)):
+            return (px, py, math.atan2(cy - py, cx - px))
+    return (x, y, yaw)
 
 
 def car_pose(elevator: Elevator, floor_id: str, depth_share: float) -> tuple[float, float, float]:

@@ -23,6 +23,7 @@ from services.task_planner.core_geometry import (
     in_car,
     on_door_line,
     signed_door_distance,
+    waiting_pose,
 )
 from shared.building import Building, Elevator
 from shared.msgs import (
@@ -401,7 +402,12 @@ class TaskPlanner:
     def enter_navigate_front(self) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
-        self._navigate(m.start_floor, front_pose(self.building, m.elevator, m.start_floor, self.config.front_distance_m), "normal")
+        self._navigate(m.start_floor, self._waiting_pose(), "normal")
+
+    def _waiting_pose(self) -> tuple[float, float, float]:
+        m = self.mission
+        assert m is not None and m.elevator is not None
+        return waiting_pose(self.building, m.elevator, m.start_floor, self.config.front_distance_m, self.config.wait_side_m)
 
     def enter_call(self) -> None:
         m = self.mission
@@ -427,7 +433,7 @@ class TaskPlanner:
         assert m is not None and m.elevator is not None
         # still in the hallway: an ordinary move back; on the door line: an exit through the door
         mode = "exit_elevator" if self._robot_past_door_line(margin_m=-self.config.robot_length_m / 2) else "normal"
-        self._navigate(m.start_floor, front_pose(self.building, m.elevator, m.start_floor, self.config.front_distance_m), mode)
+        self._navigate(m.start_floor, self._waiting_pose(), mode)
 
     def enter_request_floor(self) -> None:
         m = self.mission

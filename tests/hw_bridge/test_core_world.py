@@ -182,3 +182,28 @@ def test_people_wait_for_a_robot_in_the_doorway(tiny_building, tmp_path):
     assert waiting > 0  # people did come to ride from floor 1 ...
     assert boarded == 0  # ... none squeezed past the robot on the door line ...
     assert in_the_way < 2 / DT  # ... and they stood aside, not in front of it
+
+
+def test_people_leaving_the_car_walk_past_a_robot_waiting_beside_the_door(tiny_building, tmp_path):
+    b, _ = tiny_building
+    sim = tmp_path / "crowd.yaml"
+    sim.write_text("seed: 4\npeople: {per_floor: 3, elevator_fraction: 1.0, pause_s: [0.5, 1.0]}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
+    w = World.from_files(b, sim)
+    stop = w.floors["1"].cars["lift"]
+    st = w.robot_state("r1")
+    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([-1.1, 0.8])))  # where task_planner waits
+    exits, on_line_s, worst_s = 0, {}, 0.0
+    for _ in range(int(150 / DT)):
+        w.step(DT)
+        for p in w.crowd.people:
+            if p.floor_id != "1" or p.state != "exit":
+                on_line_s.pop(p.id, None)
+                continue
+            if p.id not in on_line_s:
+                exits += 1
+                on_line_s[p.id] = 0.0
+            if abs(stop.to_car(p.x, p.y)[0]) < 0.3:
+                on_line_s[p.id] += DT
+                worst_s = max(worst_s, on_line_s[p.id])
+    assert exits >= 2
+    assert worst_s < 5.0  # nobody stuck in the doorway (holding the door open) by the waiting robot

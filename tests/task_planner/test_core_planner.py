@@ -403,3 +403,26 @@ def test_waiting_pose_faces_the_door_even_if_the_named_location_does_not(tiny_bu
     s.building.floors["1"].locations["elevator_A_front"] = (4.6, 6.8, -1.57)  # facing away
     x, y, yaw = front_pose(s.building, e, "1", 1.0)
     assert (x, y) == (4.6, 6.8) and math.isclose(yaw, math.pi / 2, abs_tol=1e-6)
+
+
+def test_robot_waits_beside_the_door_not_in_the_way_out(tiny_building) -> None:
+    s = Script(tiny_building)  # wait_side_m 0.8; door A on floor 1: (4.0, 8.0)-(5.2, 8.0)
+    assert s.submit("3", "lobby").accepted
+    s.tick()
+    g = s.last_goal()
+    assert math.isclose(g.y, 8.0 - 1.1, abs_tol=1e-6) and math.isclose(abs(g.x - 4.6), 0.8, abs_tol=1e-6)
+    assert g.x < 4.6  # the side away from elevator B's door at x 8.6
+    assert math.isclose(g.yaw, math.atan2(8.0 - g.y, 4.6 - g.x), abs_tol=1e-6)  # facing the door centre
+
+
+def test_waiting_side_with_no_room_is_skipped_and_zero_means_on_the_axis(tiny_building) -> None:
+    from services.task_planner.core_geometry import waiting_pose
+
+    s = Script(tiny_building)
+    e = s.building.elevators["A"]
+    grid = s.building.load_map("1").grid
+    grid[int(6.9 / 0.05), int(3.8 / 0.05)] = 100  # a bin on the preferred (west) side
+    x, _, _ = waiting_pose(s.building, e, "1", 1.1, 0.8)
+    assert math.isclose(x, 4.6 + 0.8, abs_tol=1e-6)
+    x, y, yaw = waiting_pose(s.building, e, "1", 1.1, 0.0)
+    assert (x, y) == (4.6, 6.9) and math.isclose(yaw, math.pi / 2, abs_tol=1e-6)
