@@ -10,6 +10,7 @@ initial_floor: ""               # with initial_location: where AMCL starts (else
 initial_location: ""
 initial_sigma_xy_m: 0.2
 initial_sigma_yaw_rad: 0.1
+floor_switch_updates: 8          # AMCL updates without motion after a floor switch (ROS AMCL's nomotion update)
 
 amcl:                           # odometry noise alphas fit the sim's 2-3 % slip (0.2 let the cloud drift 0.15 m)
   min_particles: 500

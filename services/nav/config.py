@@ -90,6 +90,7 @@ class NavConfig:
     initial_location: str = ""  # a location name of the building file (its floor: initial_floor)
     initial_sigma_xy_m: float = 0.2
     initial_sigma_yaw_rad: float = 0.1
+    floor_switch_updates: int = 8  # AMCL updates without motion after a floor switch (the robot stands at the car)
     seed: int = 0
 
 
@@ -178,6 +179,8 @@ def load_config(path: str | Path | None) -> NavConfig:
 
 def validate(cfg: NavConfig, where: str = "config") -> None:
     problems = []
+    if cfg.floor_switch_updates < 0:
+        problems.append("floor_switch_updates: must be >= 0")
     if not cfg.robot_radius_m > 0:
         problems.append("robot_radius_m: must be > 0")
     if cfg.controller.control_rate_hz < 10:

@@ -172,6 +172,7 @@ class NavController:
             self.amcl.initialize_global()
             return "switched floor (global localization)"
         self.amcl.initialize(new_pose, new_cov)
+        self.amcl.request_nomotion_update(self.cfg.floor_switch_updates)
         return f"switched floor {prev_floor} -> {self.floor_id}" + (f" by elevator {elevator}" if elevator else "")
 
     def _initial_pose_for(self, floor_id: str) -> None:

@@ -183,6 +183,7 @@ class Amcl:
         self._odom_ref = None
         self._odom_last = None
         self._estimate_cache = None
+        self.nomotion_updates = 0
 
     def initialize(self, pose_xyyaw: tuple[float, float, float], cov3x3: np.ndarray) -> None:
         """Particles drawn from N(pose, cov) (AMCL's initial pose), max_particles of them."""
@@ -204,6 +205,12 @@ class Amcl:
         self._clear()
         self.poses = poses
         self.weights = np.full(n, 1.0 / n)
+
+    def request_nomotion_update(self, count: int = 1) -> None:
+        """Run the next ``count`` scans' updates even without motion (ROS AMCL's
+        ``request_nomotion_update``): a robot standing still after a re-initialisation (a floor
+        switch) lets its cloud settle on what the laser sees instead of waiting to move."""
+        self.nomotion_updates = max(int(count), 0)
 
     def initialize_global(self) -> None:
         """max_particles poses uniform over the map's free cells, yaw uniform (AMCL's global localization)."""
@@ -251,7 +258,9 @@ class Amcl:
             dd = math.hypot(odom[0] - self._odom_ref[0], odom[1] - self._odom_ref[1])
             da = abs(float(angle_diff(odom[2], self._odom_ref[2])))
             if dd < cfg.update_min_d_m and da < cfg.update_min_a_rad:
-                return False
+                if self.nomotion_updates <= 0:
+                    return False
+                self.nomotion_updates -= 1
             sample_motion_odometry(self.poses, self._odom_ref, odom, (cfg.alpha1, cfg.alpha2, cfg.alpha3, cfg.alpha4), self._rng)
         self._odom_ref = odom
         self._sensor_update(r, a, laser_mount_xyyaw, range_max_m)

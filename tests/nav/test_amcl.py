@@ -102,6 +102,31 @@ def test_updates_run_on_motion_thresholds_and_estimate_follows_odometry() -> Non
     assert a.updates == 3
 
 
+def test_nomotion_updates_settle_a_wide_cloud_without_moving() -> None:
+    rng = np.random.default_rng(4)
+    g = room_grid()
+    sim = ScanSimulator(g, RES, (0.0, 0.0))
+    a = Amcl(AmclConfig(), rng)
+    a.set_map(g, RES, (0.0, 0.0), "1")
+    a.initialize((6.1, 3.9, 0.05), np.diag([0.3 ** 2, 0.3 ** 2, 0.1 ** 2]))  # as after a floor switch
+    mount, rmax = sim.lidar.mount_xyyaw, sim.lidar.range_max_m
+    spread = []
+    for k in range(9):  # standing still at (6, 4, 0): one forced first update, then none ...
+        r, ang = sim.scan((6.0, 4.0, 0.0), rng)
+        a.update((0.0, 0.0, 0.0), r, ang, mount, rmax)
+        if k == 0:
+            spread.append(float(np.sqrt(np.trace(a.estimate()[1][:2, :2]))))
+    assert a.updates == 1
+    a.request_nomotion_update(8)  # ... unless asked for updates without motion
+    for _ in range(10):
+        r, ang = sim.scan((6.0, 4.0, 0.0), rng)
+        a.update((0.0, 0.0, 0.0), r, ang, mount, rmax)
+    assert a.updates == 9 and a.nomotion_updates == 0
+    (x, y, _), cov, _, converged = a.estimate()
+    assert float(np.sqrt(np.trace(cov[:2, :2]))) < spread[0] / 2
+    assert math.hypot(x - 6.0, y - 4.0) < 0.1 and converged
+
+
 def test_same_seed_same_result() -> None:
     def run() -> tuple:
         rng = np.random.default_rng(11)

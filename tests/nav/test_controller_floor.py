@@ -35,6 +35,7 @@ def test_ride_switches_floor_through_the_car_door(gdc_building):
     est_before = ctrl.amcl.estimate()
     what = ctrl.on_map(grid_of(b, "2"))
     assert what == "switched floor 3 -> 2 by elevator east"
+    assert ctrl.amcl.nomotion_updates == NavConfig().floor_switch_updates  # settles while standing at the car
     assert ctrl.floor_id == "2" and ctrl.maps.floor_id == "2"
     assert ctrl.state == "failed" and "floor changed" in ctrl.reason
     expected, _ = carry_pose(est_before[0], est_before[1], "3", "2", b, "east")
