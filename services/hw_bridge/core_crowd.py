@@ -25,6 +25,8 @@ STALL_SPEED_MPS, STALL_S = 0.05, 3.0  # a walker this slow this long near its go
 DOORWAY_MARGIN_M = 0.25  # walkers pass the door line at least this far from a jamb
 YIELD_LATERAL_M = 0.9  # where a boarding person steps aside to, off the door's axis
 ROBOT_DOORWAY_M = 0.6  # a robot centre this close to the door line is passing through it
+ROBOT_HALF_WIDTH_M = 0.35  # of a robot, for the room it leaves in a car
+BOARD_STALL_S = 4.0  # a boarder stuck outside the car this long gives up on this car
 BOARD_CROWDED_S = 8.0  # ... unless the car is too full to get there this long after stepping in
 
 
@@ -133,7 +135,7 @@ class Crowd:
             walkers = [p for p in self.people if p.floor_id == fid and p.state != "ride"]
             if not walkers:
                 continue
-            goals = np.array([self._steer(p) if p.state not in ("pause", "wait_car") else (p.x, p.y) for p in walkers])
+            goals = np.array([self._steer(p) if p.state != "pause" and (p.state != "wait_car" or p.target) else (p.x, p.y) for p in walkers])
             social_step(fl, walkers, goals, np.array(robots.get(fid, []), float).reshape(-1, 2), self.cfg.radius_m, dt_s)
 
     def _transition(self, p: Person, dt_s: float, rng: np.random.Generator) -> None:
@@ -144,7 +146,7 @@ class Crowd:
                 self._new_errand(p, rng)
         elif s in ("walk", "to_elevator"):
             p.stall_s = p.stall_s + dt_s if math.hypot(p.vx, p.vy) < STALL_SPEED_MPS else 0.0
-            near_car = s == "to_elevator" and math.dist((p.x, p.y), self.floors[p.floor_id].cars[p.elevator].frame.as_tuple()[:2]) < 2.5
+            near_car = s == "to_elevator" and -2.5 < self.floors[p.floor_id].cars[p.elevator].to_car(p.x, p.y)[0] < -0.6
             if p.route and (math.dist((p.x, p.y), p.route[-1]) < 0.35 or near_car and p.stall_s > STALL_S):  # (its spot taken)
                 if s == "walk":
                     p.state, p.timer_s = "pause", float(rng.uniform(*self.cfg.pause_s))
@@ -159,11 +161,15 @@ class Crowd:
                 leaving += [q for q in self.people if q.state == "exit" and q.elevator == p.elevator and q.floor_id == p.floor_id
                             and self.floors[p.floor_id].cars[p.elevator].contains(q.x, q.y, -0.2)]
                 stop = self.floors[p.floor_id].cars[p.elevator]
-                if not leaving and len(self.riders(p.elevator)) < CAR_CAPACITY and not self._robot_in_doorway(p.floor_id, stop):
+                if (not leaving and len(self.riders(p.elevator)) < CAR_CAPACITY and not p.gave_up_car
+                        and not self._robot_in_doorway(p.floor_id, stop) and not self._robot_fills_car(p.floor_id, stop)):
                     p.target = stop.interior_point(float(rng.uniform(0.3, 1.0)), float(rng.uniform(0, 1)))
-                    p.state, p.timer_s = "board", 0.0
+                    p.state, p.timer_s, p.stall_s, p.best_to_go_m = "board", 0.0, 0.0, math.inf
             elif car.at_floor != p.floor_id or car.phase == "closed":
+                p.gave_up_car = False
                 self._press_hall(p)  # the car left without us (or never came): call again
+            if p.target is not None and math.dist((p.x, p.y), p.target) < 0.3:
+                p.target = None  # stepped back to wait
             if p.timer_s > WAIT_GIVE_UP_S and p.state == "wait_car":
                 self._walk_somewhere(p, rng)
         elif s == "board":
@@ -178,6 +184,11 @@ class Crowd:
                 p.target, p.yielding = stop.interior_point(float(rng.uniform(0.3, 1.0)), float(rng.uniform(0, 1))), False
             inside = stop.contains(p.x, p.y, 0.25)
             p.timer_s += dt_s if inside else 0.0
+            to_go = math.dist((p.x, p.y), p.target) if p.target else 0.0
+            if inside or p.yielding or to_go < p.best_to_go_m - 0.1:  # progress (or no need to): restart the clock
+                p.stall_s, p.best_to_go_m = 0.0, to_go
+            else:
+                p.stall_s += dt_s
             reached = p.target is not None and math.dist((p.x, p.y), p.target) < 0.3
             deep = depth > BOARD_MIN_DEPTH_M
             if inside and (deep and reached or p.timer_s >= BOARD_CROWDED_S):
@@ -186,6 +197,9 @@ class Crowd:
                 car.press_car(p.dest_floor)
             elif car.at_floor != p.floor_id or car.phase == "closing" and not stop.contains(p.x, p.y):
                 p.target, p.state, p.yielding = None, "wait_car", False  # missed it
+            elif p.stall_s > BOARD_STALL_S:  # no way in (the car is fuller than it looked): step back, take the next
+                p.state, p.yielding, p.stall_s, p.gave_up_car = "wait_car", False, 0.0, True
+                p.target = stop.hall_point(1.3, YIELD_LATERAL_M if lat >= 0 else -YIELD_LATERAL_M)
         elif s == "ride":
             car = self.cars[p.elevator]
             if car.at_floor == p.dest_floor and car.phase == "open":
@@ -210,6 +224,14 @@ class Crowd:
         for x, y in self._robots.get(fid, []):
             d, lat = stop.to_car(x, y)
             if abs(d) < ROBOT_DOORWAY_M and abs(lat) < stop.width_m / 2:
+                return True
+        return False
+
+    def _robot_fills_car(self, fid: str, stop) -> bool:
+        """A robot in the car leaves less than a person's width beside it."""
+        for x, y in self._robots.get(fid, []):
+            d, lat = stop.to_car(x, y)
+            if 0 < d < stop.depth_m and stop.width_m / 2 - abs(lat) - ROBOT_HALF_WIDTH_M < 2 * self.cfg.radius_m + 0.1:
                 return True
         return False
 

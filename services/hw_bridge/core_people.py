@@ -57,6 +57,8 @@ class Person:
     car_xy: tuple[float, float] = (0.0, 0.0)  # position in the car frame while riding
     yielding: bool = False  # boarding, stepped aside for a robot in the doorway
     stall_s: float = 0.0  # how long it has hardly moved while walking
+    best_to_go_m: float = 0.0  # boarding: the closest it got to its spot so far
+    gave_up_car: bool = False  # could not get into the car at the door: waits for the next one
 
 
 class RoutePlanner:

@@ -207,3 +207,30 @@ def test_people_leaving_the_car_walk_past_a_robot_waiting_beside_the_door(tiny_b
                 worst_s = max(worst_s, on_line_s[p.id])
     assert exits >= 2
     assert worst_s < 5.0  # nobody stuck in the doorway (holding the door open) by the waiting robot
+
+
+@pytest.mark.parametrize("car_width_m", [2.0, 1.6])  # room beside the robot / none
+def test_nobody_blocks_the_door_of_a_car_with_a_robot_in_it(tiny_building, tmp_path, car_width_m):
+    import yaml
+
+    b, _ = tiny_building
+    doc = yaml.safe_load(b.read_text())
+    doc["elevators"][0]["car_width_m"] = car_width_m
+    b.write_text(yaml.safe_dump(doc))
+    sim = tmp_path / "crowd.yaml"
+    sim.write_text("seed: 5\npeople: {per_floor: 3, elevator_fraction: 1.0, pause_s: [0.5, 1.0]}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
+    w = World.from_files(b, sim)
+    stop = w.floors["1"].cars["lift"]
+    st = w.robot_state("r1")
+    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.75, 0.0])))  # riding in the car's middle
+    in_curtain, worst = {}, 0.0
+    for _ in range(int(120 / DT)):
+        w.step(DT)
+        for p in w.crowd.people:
+            d, lat = stop.to_car(p.x, p.y)
+            if p.floor_id == "1" and p.state != "ride" and abs(d) < 0.3 and abs(lat) < stop.door.width_m / 2 + 0.1:
+                in_curtain[p.id] = in_curtain.get(p.id, 0.0) + DT
+                worst = max(worst, in_curtain[p.id])
+            else:
+                in_curtain.pop(p.id, None)
+    assert worst < 6.0  # the door can always close again
