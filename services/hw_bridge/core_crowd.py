@@ -68,8 +68,9 @@ class Crowd:
                 return True
             if p.state == "ride" and p.dest_floor == fid:
                 return True
-            if p.state == "wait_car" and p.floor_id == fid and self._wants(p, car) and len(self.riders(eid)) < CAR_CAPACITY:
-                return True
+            if (p.state == "wait_car" and p.floor_id == fid and self._wants(p, car) and len(self.riders(eid)) < CAR_CAPACITY
+                    and not p.gave_up_car and not self._robot_fills_car(fid, self.floors[fid].cars[eid])):
+                return True  # about to board (not one who gave this car up, nor beside a robot filling it)
         return False
 
     def rider_xy(self, p: Person, fid: str) -> tuple[float, float]:
@@ -165,9 +166,11 @@ class Crowd:
                         and not self._robot_in_doorway(p.floor_id, stop) and not self._robot_fills_car(p.floor_id, stop)):
                     p.target = stop.interior_point(float(rng.uniform(0.3, 1.0)), float(rng.uniform(0, 1)))
                     p.state, p.timer_s, p.stall_s, p.best_to_go_m = "board", 0.0, 0.0, math.inf
-            elif car.at_floor != p.floor_id or car.phase == "closed":
+            elif car.at_floor != p.floor_id and abs(car.z - car.heights[p.floor_id]) > 1.0:
                 p.gave_up_car = False
                 self._press_hall(p)  # the car left without us (or never came): call again
+            elif car.phase == "closed" and not p.gave_up_car and not self._robot_fills_car(p.floor_id, self.floors[p.floor_id].cars[p.elevator]):
+                self._press_hall(p)  # closed here before we got in: open it again
             if p.target is not None and math.dist((p.x, p.y), p.target) < 0.3:
                 p.target = None  # stepped back to wait
             if p.timer_s > WAIT_GIVE_UP_S and p.state == "wait_car":

@@ -223,9 +223,10 @@ def test_nobody_blocks_the_door_of_a_car_with_a_robot_in_it(tiny_building, tmp_p
     stop = w.floors["1"].cars["lift"]
     st = w.robot_state("r1")
     st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.75, 0.0])))  # riding in the car's middle
-    in_curtain, worst = {}, 0.0
+    in_curtain, worst, closed_s = {}, 0.0, 0.0
     for _ in range(int(120 / DT)):
         w.step(DT)
+        closed_s += DT * (w.truth_elevator("lift").door_opening == 0.0)
         for p in w.crowd.people:
             d, lat = stop.to_car(p.x, p.y)
             if p.floor_id == "1" and p.state != "ride" and abs(d) < 0.3 and abs(lat) < stop.door.width_m / 2 + 0.1:
@@ -233,4 +234,5 @@ def test_nobody_blocks_the_door_of_a_car_with_a_robot_in_it(tiny_building, tmp_p
                 worst = max(worst, in_curtain[p.id])
             else:
                 in_curtain.pop(p.id, None)
-    assert worst < 6.0  # the door can always close again
+    assert worst < 6.0  # nobody stands in the light curtain for long ...
+    assert closed_s > 5.0  # ... nor holds the door open: the car leaves again
