@@ -7,7 +7,7 @@ doorways and furniture) around the same core, as real office floors differ above
 
 Each floor's occupancy grid is then resampled into its own map frame, offset by a random rigid
 transform, as separate SLAM runs leave them; maps look like a SLAM map made with the elevator
-doors closed: the door line is a wall and the shaft behind it is occupied (the simulator carves
+doors closed: the door line is a wall and the shaft behind it unknown, never seen (the simulator carves
 the car itself). ``building.yaml`` carries door corners, features and locations in each floor's
 own frame but no ``to_reference``; the true floor -> reference-floor transforms go to
 ``sim_truth.yaml`` (``floors: {<id>: {x, y, yaw}}``) for the simulator and for tests.
