@@ -11,9 +11,8 @@ import pytest
 
 from tests.conftest import REPO
 
-# Slow and not yet reliable (see the closing note): the car sometimes never leaves with the robot
-# in it, and the mission then times out. Run it with `make test-all`.
-pytestmark = [pytest.mark.system, pytest.mark.slow]
+# About 90 s on the 2-core machine; CI runs it (issue 8 asks for a short mission in CI).
+pytestmark = [pytest.mark.system]
 
 
 def _down(out) -> None:
