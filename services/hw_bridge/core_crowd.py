@@ -155,54 +155,9 @@ class Crowd:
                     self._press_hall(p)
                     p.state, p.timer_s = "wait_car", 0.0
         elif s == "wait_car":
-            car = self.cars[p.elevator]
-            p.timer_s += dt_s
-            if car.at_floor == p.floor_id and car.phase == "open" and self._wants(p, car):
-                leaving = [q for q in self.riders(p.elevator) if q.dest_floor == p.floor_id]
-                leaving += [q for q in self.people if q.state == "exit" and q.elevator == p.elevator and q.floor_id == p.floor_id
-                            and self.floors[p.floor_id].cars[p.elevator].contains(q.x, q.y, -0.2)]
-                stop = self.floors[p.floor_id].cars[p.elevator]
-                if (not leaving and len(self.riders(p.elevator)) < CAR_CAPACITY and not p.gave_up_car
-                        and not self._robot_in_doorway(p.floor_id, stop) and not self._robot_fills_car(p.floor_id, stop)):
-                    p.target = stop.interior_point(float(rng.uniform(0.3, 1.0)), float(rng.uniform(0, 1)))
-                    p.state, p.timer_s, p.stall_s, p.best_to_go_m = "board", 0.0, 0.0, math.inf
-            elif car.at_floor != p.floor_id and abs(car.z - car.heights[p.floor_id]) > 1.0:
-                p.gave_up_car = False
-                self._press_hall(p)  # the car left without us (or never came): call again
-            elif car.phase == "closed" and not p.gave_up_car and not self._robot_fills_car(p.floor_id, self.floors[p.floor_id].cars[p.elevator]):
-                self._press_hall(p)  # closed here before we got in: open it again
-            if p.target is not None and math.dist((p.x, p.y), p.target) < 0.3:
-                p.target = None  # stepped back to wait
-            if p.timer_s > WAIT_GIVE_UP_S and p.state == "wait_car":
-                self._walk_somewhere(p, rng)
+            self._step_waiting(p, dt_s, rng)
         elif s == "board":
-            car = self.cars[p.elevator]
-            stop = self.floors[p.floor_id].cars[p.elevator]
-            # ride from the chosen spot past the doorway, or wherever one got to in a crowded car
-            depth, lat = stop.to_car(p.x, p.y)
-            if self._robot_in_doorway(p.floor_id, stop) and depth < 0.1:  # let the robot through: step aside
-                if not p.yielding:
-                    p.target, p.yielding = stop.hall_point(1.0, YIELD_LATERAL_M if lat >= 0 else -YIELD_LATERAL_M), True
-            elif p.yielding:
-                p.target, p.yielding = stop.interior_point(float(rng.uniform(0.3, 1.0)), float(rng.uniform(0, 1))), False
-            inside = stop.contains(p.x, p.y, 0.25)
-            p.timer_s += dt_s if inside else 0.0
-            to_go = math.dist((p.x, p.y), p.target) if p.target else 0.0
-            if inside or p.yielding or to_go < p.best_to_go_m - 0.1:  # progress (or no need to): restart the clock
-                p.stall_s, p.best_to_go_m = 0.0, to_go
-            else:
-                p.stall_s += dt_s
-            reached = p.target is not None and math.dist((p.x, p.y), p.target) < 0.3
-            deep = depth > BOARD_MIN_DEPTH_M
-            if inside and (deep and reached or p.timer_s >= BOARD_CROWDED_S):
-                p.car_xy = stop.to_car(p.x, p.y)
-                p.state, p.target, p.vx, p.vy = "ride", None, 0.0, 0.0
-                car.press_car(p.dest_floor)
-            elif car.at_floor != p.floor_id or car.phase == "closing" and not stop.contains(p.x, p.y):
-                p.target, p.state, p.yielding = None, "wait_car", False  # missed it
-            elif p.stall_s > BOARD_STALL_S:  # no way in (the car is fuller than it looked): step back, take the next
-                p.state, p.yielding, p.stall_s, p.gave_up_car = "wait_car", False, 0.0, True
-                p.target = stop.hall_point(1.3, YIELD_LATERAL_M if lat >= 0 else -YIELD_LATERAL_M)
+            self._step_boarding(p, dt_s, rng)
         elif s == "ride":
             car = self.cars[p.elevator]
             if car.at_floor == p.dest_floor and car.phase == "open":
@@ -221,6 +176,58 @@ class Crowd:
             if p.target is None or math.dist((p.x, p.y), p.target) < 0.4:
                 p.target = None
                 self._walk_somewhere(p, rng)
+
+    def _step_waiting(self, p: Person, dt_s: float, rng: np.random.Generator) -> None:
+        """At the hall: board when the car is here, open, going our way, with room and no robot in the way."""
+        car = self.cars[p.elevator]
+        p.timer_s += dt_s
+        if car.at_floor == p.floor_id and car.phase == "open" and self._wants(p, car):
+            leaving = [q for q in self.riders(p.elevator) if q.dest_floor == p.floor_id]
+            leaving += [q for q in self.people if q.state == "exit" and q.elevator == p.elevator and q.floor_id == p.floor_id
+                        and self.floors[p.floor_id].cars[p.elevator].contains(q.x, q.y, -0.2)]
+            stop = self.floors[p.floor_id].cars[p.elevator]
+            if (not leaving and len(self.riders(p.elevator)) < CAR_CAPACITY and not p.gave_up_car
+                    and not self._robot_in_doorway(p.floor_id, stop) and not self._robot_fills_car(p.floor_id, stop)):
+                p.target = stop.interior_point(float(rng.uniform(0.3, 1.0)), float(rng.uniform(0, 1)))
+                p.state, p.timer_s, p.stall_s, p.best_to_go_m = "board", 0.0, 0.0, math.inf
+        elif car.at_floor != p.floor_id and abs(car.z - car.heights[p.floor_id]) > 1.0:
+            p.gave_up_car = False
+            self._press_hall(p)  # the car left without us (or never came): call again
+        elif car.phase == "closed" and not p.gave_up_car and not self._robot_fills_car(p.floor_id, self.floors[p.floor_id].cars[p.elevator]):
+            self._press_hall(p)  # closed here before we got in: open it again
+        if p.target is not None and math.dist((p.x, p.y), p.target) < 0.3:
+            p.target = None  # stepped back to wait
+        if p.timer_s > WAIT_GIVE_UP_S and p.state == "wait_car":
+            self._walk_somewhere(p, rng)
+
+    def _step_boarding(self, p: Person, dt_s: float, rng: np.random.Generator) -> None:
+        """Walking into the car: step aside for a robot in the doorway, give up when stuck outside."""
+        car = self.cars[p.elevator]
+        stop = self.floors[p.floor_id].cars[p.elevator]
+        depth, lat = stop.to_car(p.x, p.y)
+        if self._robot_in_doorway(p.floor_id, stop) and depth < 0.1:  # let the robot through: step aside
+            if not p.yielding:
+                p.target, p.yielding = stop.hall_point(1.0, YIELD_LATERAL_M if lat >= 0 else -YIELD_LATERAL_M), True
+        elif p.yielding:
+            p.target, p.yielding = stop.interior_point(float(rng.uniform(0.3, 1.0)), float(rng.uniform(0, 1))), False
+        inside = stop.contains(p.x, p.y, 0.25)
+        p.timer_s += dt_s if inside else 0.0
+        to_go = math.dist((p.x, p.y), p.target) if p.target else 0.0
+        if inside or p.yielding or to_go < p.best_to_go_m - 0.1:  # progress (or no need to): restart the clock
+            p.stall_s, p.best_to_go_m = 0.0, to_go
+        else:
+            p.stall_s += dt_s
+        reached = p.target is not None and math.dist((p.x, p.y), p.target) < 0.3
+        deep = depth > BOARD_MIN_DEPTH_M
+        if inside and (deep and reached or p.timer_s >= BOARD_CROWDED_S):  # at the spot, or as far as a full car lets
+            p.car_xy = stop.to_car(p.x, p.y)
+            p.state, p.target, p.vx, p.vy = "ride", None, 0.0, 0.0
+            car.press_car(p.dest_floor)
+        elif car.at_floor != p.floor_id or car.phase == "closing" and not stop.contains(p.x, p.y):
+            p.target, p.state, p.yielding = None, "wait_car", False  # missed it
+        elif p.stall_s > BOARD_STALL_S:  # no way in (the car is fuller than it looked): step back, take the next
+            p.state, p.yielding, p.stall_s, p.gave_up_car = "wait_car", False, 0.0, True
+            p.target = stop.hall_point(1.3, YIELD_LATERAL_M if lat >= 0 else -YIELD_LATERAL_M)
 
     def _robot_in_doorway(self, fid: str, stop) -> bool:
         """A robot on the door line of this car stop (entering or leaving): people wait for it."""
