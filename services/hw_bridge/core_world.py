@@ -36,6 +36,7 @@ from shared.msgs import (
 from shared.msgs.base import Header, Pose2D
 
 DOOR_EVENT_NEAR_M = 10.0  # a robot this close to a door feels its pressure pulse
+APPROACH_HOLD_M = 1.5  # door approach sensor: a moving robot this close in front holds the door open
 
 
 @dataclass
@@ -212,7 +213,7 @@ class World:
                     d, lat = stop.to_car(x, y)
                     if -reach < d < reach and abs(lat) < stop.door.width_m / 2 + 0.1:
                         blocked = True
-                hold = self.crowd.holds_door(eid, fid)
+                hold = self.crowd.holds_door(eid, fid) or self._robot_approaching(stop, fid)
             car.step(dt_s, self.t_s, blocked, hold)
             for ev in car.events:
                 for r in self.robots.values():
@@ -257,6 +258,17 @@ class World:
                 names.append(f"robot:{o.state.id}")
                 rad.append(o.state.footprint_radius())
         return np.array(pts, float).reshape(-1, 2), np.array(rad, float), names
+
+    def _robot_approaching(self, stop, fid: str) -> bool:
+        """A robot close in front of the door and moving: the door's approach sensor keeps it open
+        (as it does for a person walking up to it)."""
+        for r in self.robots.values():
+            st = r.state
+            if st.floor_id == fid and abs(st.v) > 0.02:
+                d, lat = stop.to_car(st.x, st.y)
+                if -APPROACH_HOLD_M < d < 0.5 and abs(lat) < stop.door.width_m / 2 + 0.5:
+                    return True
+        return False
 
     # -- geometry shared by the sensors -------------------------------------------------------------
     def door_segments(self, floor_id: str) -> np.ndarray:

@@ -236,3 +236,23 @@ def test_nobody_blocks_the_door_of_a_car_with_a_robot_in_it(tiny_building, tmp_p
                 in_curtain.pop(p.id, None)
     assert worst < 6.0  # nobody stands in the light curtain for long ...
     assert closed_s > 5.0  # ... nor holds the door open: the car leaves again
+
+
+def test_door_stays_open_while_a_robot_drives_up_to_it(tiny_building):
+    b, s = tiny_building
+    w = World.from_files(b, s)
+    stop = w.floors["1"].cars["lift"]
+    st = w.robot_state("r1")
+    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([-1.4, 0.8])))
+    w.press_hall("lift", "1", +1)
+    for _ in range(int(4.0 / DT)):
+        w.step(DT)
+    assert w.truth_elevator("lift").door_opening == 1.0
+    w.set_cmd_vel("r1", 0.03, 0.0)  # creeping towards the door (0.6 m in 20 s: still in front of it)
+    for _ in range(int(20 / DT)):  # far longer than the dwell
+        w.step(DT)
+    assert w.truth_elevator("lift").door_opening == 1.0
+    w.set_cmd_vel("r1", 0.0, 0.0)  # standing still: the door closes after its dwell
+    for _ in range(int(15 / DT)):
+        w.step(DT)
+    assert w.truth_elevator("lift").door_opening < 1.0
