@@ -36,7 +36,7 @@ CORE_X_M = (18.6, 24.6)  # north of the corridor: shafts and stairs
 SHAFTS = {"A": 19.0, "B": 22.0}  # shaft west edge [m]; shafts are 2.2 m wide and 2.2 m deep
 SHAFT_W_M = 2.2
 DOOR_W_M = 1.0
-CAR_W_M, CAR_D_M = 1.6, 1.5
+CAR_W_M, CAR_D_M = 2.0, 1.6  # a 1275-1600 kg office car (ISO 4190: 2.0 x 1.4 .. 2.1 x 1.6)
 DOOR_Y_M = CORRIDOR_Y_M[1]  # door line = the corridor's north face
 FEATURES_B = {  # fixed structure seen on every floor [m], building frame
     "core_sw": (CORE_X_M[0], DOOR_Y_M), "core_se": (CORE_X_M[1], DOOR_Y_M),

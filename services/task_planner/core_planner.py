@@ -371,7 +371,8 @@ class TaskPlanner:
         if car.doorway_blocked:
             return False
         m = self.mission
-        spots = car_spots(m.elevator, m.start_floor, self.config.car_target_depth, self.config.robot_width_m)
+        spots = car_spots(m.elevator, m.start_floor, self.config.car_target_depth, self.config.robot_width_m, self.config.robot_length_m,
+                          min_depth_m=self.config.min_car_depth_m)
         if self.config.boarding_policy == "empty_only":
             m.car_spot = spots[0]
             return car.people_in_car == 0

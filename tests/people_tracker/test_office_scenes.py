@@ -63,10 +63,10 @@ def test_person_in_open_car_is_not_in_a_wall(office):
     pipe.on_pose(pose_msg("r1", 1, "2", (0.0, 0.0, 0.0)))
     door = b.elevators["A"].stops["2"]
     n, c = np.array(door.inward_normal), np.array(door.center)
-    inside = c + 0.7 * n  # the middle of the car (the map shows a solid shaft there)
+    inside = c + 0.7 * n  # the middle of the car (the map shows the shaft there: never-seen space)
     shaft = c + 0.7 * n + 1.6 * np.array(door.along)  # beside the car: still a wall
     m = b.load_map("2")
-    assert m.value_at(*inside) == 100
+    assert m.value_at(*inside) == -1  # unknown counts as wall (wall_unknown_is_wall)
     assert pipe.tracker.in_wall(np.array([inside, shaft])).tolist() == [False, True]
     naive = PeoplePipeline(replace(_cfg(), carve_cars=False), b)
     naive.on_pose(pose_msg("r1", 1, "2", (0.0, 0.0, 0.0)))

@@ -144,23 +144,24 @@ def test_room_for_robot_policy_boards_a_car_with_space(tiny_building) -> None:
 
 
 def test_room_for_robot_rides_beside_a_rider_not_onto_them(tiny_building) -> None:
-    # car A on floor 1: door (4.0, 8.0)-(5.2, 8.0), 2.0 m wide, 1.8 m deep at +y; centre spot (4.6, 8.99)
+    # car A on floor 1: door (4.0, 8.0)-(5.2, 8.0), 2.0 m wide, 1.8 m deep at +y; car pose (4.6, 8.99)
     s = Script(tiny_building, boarding_policy="room_for_robot")
     s.to_waiting_for_door()
     s.door("open", 0.9)
-    s.car(people=1, free_m2=2.5, riders_xy=[(4.5, 9.1)])  # someone on the centre line
+    s.car(people=1, free_m2=2.5, riders_xy=[(4.5, 9.1)])  # someone in the middle, by the car pose
     s.tick(0.5, 6)
     assert s.path() == ["enter", "entering"]
     g = s.last_goal()
-    assert math.isclose(g.y, 8.99, abs_tol=0.01) and abs(g.x - 4.6) > 0.6  # a side spot, facing the door
-    assert math.hypot(g.x - 4.5, g.y - 9.1) >= s.planner.config.spot_clearance_m
+    assert math.hypot(g.x - 4.5, g.y - 9.1) >= s.planner.config.spot_clearance_m  # a spot clear of them ...
+    assert 8.5 - 1e-6 <= g.y <= 8.0 + 1.8 - 0.42 and abs(g.x - 4.6) <= 1.0 - 0.42  # ... where the robot can turn
+    assert math.isclose(g.yaw, -math.pi / 2, abs_tol=1e-6)  # facing the door
 
 
 def test_room_for_robot_does_not_board_when_every_spot_is_taken(tiny_building) -> None:
     s = Script(tiny_building, boarding_policy="room_for_robot")
     s.to_waiting_for_door()
     s.door("open", 0.9)
-    s.car(people=2, free_m2=2.0, riders_xy=[(4.0, 9.0), (5.2, 9.0)])  # one on each side
+    s.car(people=3, free_m2=2.0, riders_xy=[(4.1, 8.7), (5.1, 8.7), (4.6, 9.4)])  # front corners and the back
     s.tick(0.5, 6)
     assert s.path() == ["wait_car", "wait_next"]  # free area alone would have said yes
 
