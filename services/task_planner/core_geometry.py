@@ -76,15 +76,17 @@ def car_spots(elevator: Elevator, floor_id: str, depth_share: float, robot_width
     return spots
 
 
-def best_spot(spots: list[tuple[float, float, float]], people_xy: list[tuple[float, float]]) -> tuple[tuple[float, float, float], float]:
-    """The spot farthest from the nearest person, and that distance (inf with nobody there);
-    ties keep the earlier spot (the centre line)."""
-    best, best_d = spots[0], -1.0
-    for s in spots:
-        d = min((math.hypot(s[0] - px, s[1] - py) for px, py in people_xy), default=math.inf)
-        if d > best_d + 1e-6:
-            best, best_d = s, d
-    return best, best_d
+def choose_spot(spots: list[tuple[float, float, float]], people_xy: list[tuple[float, float]], clearance_m: float,
+                exclude: list[tuple[float, float, float]] = ()) -> tuple[float, float, float] | None:
+    """The spot nearest the first one (the usual car pose) that is at least ``clearance_m`` from
+    every person and not excluded (nav found no way to it); None if there is none."""
+    home = spots[0]
+    for s in sorted(spots, key=lambda s: math.hypot(s[0] - home[0], s[1] - home[1])):
+        if s in exclude:
+            continue
+        if all(math.hypot(s[0] - px, s[1] - py) >= clearance_m for px, py in people_xy):
+            return s
+    return None
 
 
 def signed_door_distance(door: Door, x: float, y: float) -> float:

@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 from services.task_planner.config import PlannerConfig
 from services.task_planner.core_chart import PHASES, MissionChart
 from services.task_planner.core_geometry import (
-    best_spot,
     car_pose,
     car_spots,
     choose_elevator,
+    choose_spot,
     front_pose,
     in_car,
     on_door_line,
@@ -41,6 +41,8 @@ from shared.msgs import (
     TaskGoalReply,
     TaskStatus,
 )
+
+MAX_SPOT_TRIES = 3  # riding spots tried per boarding when nav finds no way to one
 
 
 # -- actions the node executes --------------------------------------------------------------------
@@ -89,7 +91,8 @@ class Mission:
     rides: int = 0
     wrong_floor_stops: int = 0
     nav_failures: int = 0
-    car_spot: tuple[float, float, float] | None = None  # where in the car to ride (chosen at boarding)
+    car_spot: tuple[float, float, float] | None = None  # where in the car to ride (chosen at boarding; None: the car pose)
+    bad_spots: list = field(default_factory=list)  # spots nav found no way to, this boarding
     entries: int = 0  # enter_elevator goals sent (each boarding try, each nudge deeper)
     boardings: int = 0  # boarding tries
     phase_ns: dict[str, int] = field(default_factory=dict)  # time spent per phase
@@ -242,6 +245,12 @@ class TaskPlanner:
             # nav cannot back out (the door closed): if we are in the car we ride, else we call again
             self.chart.send("boarded" if self._robot_inside_car() else "backout_failed")
         elif self.chart.enter.entering.is_active:
+            if "no path" in reason and len(self.mission.bad_spots) < MAX_SPOT_TRIES - 1:
+                self.mission.bad_spots.append(self.mission.car_spot or self._car_pose())  # cut off (by a rider): try another
+                self.mission.car_spot = self._free_spot()
+                if self.mission.car_spot is not None:
+                    self._navigate_into_car()
+                    return
             self.chart.send("nav_failed")  # back out
         elif self.chart.go_to_destination.exiting.is_active:
             self.chart.send("exit_failed")  # still in the car: ride on and try again
@@ -371,15 +380,21 @@ class TaskPlanner:
         if car.doorway_blocked:
             return False
         m = self.mission
-        spots = car_spots(m.elevator, m.start_floor, self.config.car_target_depth, self.config.robot_width_m, self.config.robot_length_m,
-                          min_depth_m=self.config.min_car_depth_m)
+        m.bad_spots = []
         if self.config.boarding_policy == "empty_only":
-            m.car_spot = spots[0]
+            m.car_spot = None  # the car pose
             return car.people_in_car == 0
         need = self.config.room_margin * self.config.robot_width_m * self.config.robot_length_m
-        riders = [(t.x, t.y) for t in self.obs.people.tracks if in_car(m.elevator, m.start_floor, t.x, t.y)]
-        m.car_spot, clearance = best_spot(spots, riders)
-        return car.free_area_m2 >= need and clearance >= self.config.spot_clearance_m
+        m.car_spot = self._free_spot()
+        return car.free_area_m2 >= need and m.car_spot is not None
+
+    def _free_spot(self) -> tuple[float, float, float] | None:
+        """Where to ride: the car pose, else the nearest turning spot clear of everyone in the car."""
+        m, cfg = self.mission, self.config
+        spots = car_spots(m.elevator, m.start_floor, cfg.car_target_depth, cfg.robot_width_m, cfg.robot_length_m, min_depth_m=cfg.min_car_depth_m)
+        tracks = self.obs.people.tracks if self.obs.people is not None else []
+        riders = [(t.x, t.y) for t in tracks if in_car(m.elevator, m.start_floor, t.x, t.y)]
+        return choose_spot(spots, riders, cfg.spot_clearance_m, exclude=m.bad_spots)
 
     # -- state entry actions (called by the chart) -------------------------------------------------------
     def enter_state_common(self) -> None:
@@ -426,8 +441,11 @@ class TaskPlanner:
         m = self.mission
         assert m is not None and m.elevator is not None
         m.entries += 1
-        spot = m.car_spot or car_pose(m.elevator, m.start_floor, self.config.car_target_depth)
-        self._navigate(m.start_floor, spot, "enter_elevator")
+        self._navigate(m.start_floor, m.car_spot or self._car_pose(), "enter_elevator")
+
+    def _car_pose(self) -> tuple[float, float, float]:
+        m = self.mission
+        return car_pose(m.elevator, m.start_floor, self.config.car_target_depth)
 
     def enter_backing_out(self) -> None:
         m = self.mission

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from services.task_planner.core_planner import PublishClaim, SendNavGoal
 from shared.msgs import ElevatorClaim, NavGoalReply
 from tests.task_planner.conftest import Script
@@ -157,6 +159,22 @@ def test_room_for_robot_rides_beside_a_rider_not_onto_them(tiny_building) -> Non
     assert math.isclose(g.yaw, -math.pi / 2, abs_tol=1e-6)  # facing the door
 
 
+def test_a_spot_nav_cannot_reach_is_swapped_for_the_next_clear_one(tiny_building) -> None:
+    s = Script(tiny_building, boarding_policy="room_for_robot")
+    s.to_waiting_for_door()
+    s.door("open", 0.9)
+    s.car(people=1, free_m2=2.5, riders_xy=[(4.6, 9.6)])  # someone at the back, on the centre line
+    s.tick(0.5, 6)
+    first = s.last_goal()
+    assert (first.x, first.y) == pytest.approx((4.6, 8.5))  # the car pose (4.6, 8.99) is 0.61 m from them: the front
+    s.planner.observe(NavGoalReply(goal_id=first.goal_id, accepted=False, reason="no path: the goal is not connected"))
+    s.tick()
+    assert s.path() == ["enter", "entering"]  # not backing out: another spot
+    second = s.last_goal()
+    assert (second.x, second.y) != (first.x, first.y)
+    assert math.hypot(second.x - 4.6, second.y - 9.6) >= s.planner.config.spot_clearance_m
+
+
 def test_room_for_robot_does_not_board_when_every_spot_is_taken(tiny_building) -> None:
     s = Script(tiny_building, boarding_policy="room_for_robot")
     s.to_waiting_for_door()
@@ -194,8 +212,9 @@ def test_refused_entries_give_up_after_the_boarding_budget(tiny_building) -> Non
     s.to_entering()
     for attempt in range(1, 4):
         assert s.path() == ["enter", "entering"] and s.planner.mission.boardings == attempt
-        s.planner.observe(NavGoalReply(goal_id=s.last_goal().goal_id, accepted=False, reason="no path"))
-        s.tick()
+        for _ in range(3):  # the car pose, then two other spots: no way to any of them
+            s.planner.observe(NavGoalReply(goal_id=s.last_goal().goal_id, accepted=False, reason="no path"))
+            s.tick()
         assert s.path() == ["enter", "backing_out"]
         s.nav("succeeded")  # back at the front; the door is still open onto an empty car
         s.tick(0.5, 6)
