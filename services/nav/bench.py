@@ -53,7 +53,8 @@ def longest_plan_ms(ns: NavSim, repeats: int = 3) -> tuple[float, float, tuple[s
     locs = ns.world.building.floor(ns.ctrl.floor_id).locations
     names = list(locs)
     pairs = sorted(((math.dist(locs[a][:2], locs[b][:2]), a, b) for i, a in enumerate(names) for b in names[i + 1:]), reverse=True)
-    cm = ns.ctrl.maps.global_cm.master
+    ns.ctrl.maps.global_cm.update(ns.ctrl.pose())  # the costmap nav plans on (before its first update the
+    cm = ns.ctrl.maps.global_cm.master             # master is all free, and a plan crossed unknown space)
     for _, a, b in pairs:
         try:
             times = []
