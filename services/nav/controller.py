@@ -28,7 +28,9 @@ from services.nav.costmaps import (
     build_floor_costmaps,
     clearance,
     distance_field,
+    grow,
     map_with_cars,
+    point_in_convex,
 )
 from services.nav.drive import Driver, along_path, nearest_index
 from shared.building import Building
@@ -238,7 +240,15 @@ class NavController:
     def on_people(self, msg: PeopleTracks) -> None:
         if msg.floor_id and msg.floor_id != self.floor_id:
             return
-        self.people = np.array([[t.x, t.y, t.vx, t.vy] for t in msg.tracks], float).reshape(-1, 4)
+        people = np.array([[t.x, t.y, t.vx, t.vy] for t in msg.tracks], float).reshape(-1, 4)
+        g = self.goal if self.state in ("active", "recovering") else None
+        if g is not None and g.mode == "enter_elevator" and self.maps is not None:
+            # riders standing in the car being entered: the goal spot was chosen clear of them, and
+            # their proxemic cost would keep the robot out of the car; the lidar still marks their legs
+            z = next((z for z in self.maps.zones if z.elevator_id == g.elevator_id), None)
+            if z is not None:
+                people = people[[not point_in_convex(grow(z.car_polygon, 0.1), p[:2]) for p in people]].reshape(-1, 4)
+        self.people = people
         if self.maps is not None:
             self.maps.set_people(self.people)
 

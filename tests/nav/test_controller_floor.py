@@ -80,3 +80,22 @@ def test_amcl_map_has_the_car_box_behind_the_door():
     assert at(2.0, 2.02) == 100  # the door line keeps the map's value (mapped closed)
     assert at(3.5, 3.0) == -1 and at(2.0, 1.0) == 0  # beyond the car and the hallway: as mapped
     assert grid[56, 40] == -1  # the input is not modified
+
+
+def test_riders_in_the_car_being_entered_do_not_keep_the_robot_out(gdc_building):
+    from shared.msgs import PeopleTracks, Track
+
+    b = load_building(gdc_building)
+    ctrl = NavController(NavConfig(), b, np.random.default_rng(0))
+    ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
+    front = (-4.85, -3.85, math.pi / 2)
+    ctrl.on_initial_pose(PoseEstimate(floor_id="3", pose=Pose2D(*front), covariance=list(np.diag([1e-4, 1e-4, 1e-5]).ravel())))
+    ctrl.on_map(grid_of(b, "3"))
+    ctrl.on_door(DoorState(elevator_id="east", floor_id="3", state="open"))
+    tracks = PeopleTracks(floor_id="3", tracks=[Track(id=1, x=-4.3, y=-1.5, confidence=1.0), Track(id=2, x=-3.0, y=-4.5, confidence=1.0)])
+    ctrl.on_people(tracks)
+    assert len(ctrl.people) == 2  # no goal: everyone counts
+    rep = ctrl.handle_goal(NavGoal(goal_id="in", floor_id="3", x=-4.775, y=-2.15, mode="enter_elevator", elevator_id="east"), 0)
+    assert rep.accepted, rep.reason
+    ctrl.on_people(tracks)
+    assert ctrl.people[:, :2].tolist() == [[-3.0, -4.5]]  # the rider in the east car is left to the lidar
