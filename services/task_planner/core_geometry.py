@@ -57,17 +57,18 @@ def car_pose(elevator: Elevator, floor_id: str, depth_share: float) -> tuple[flo
 
 
 def car_spots(elevator: Elevator, floor_id: str, depth_share: float, robot_width_m: float, robot_length_m: float | None = None,
-              margin_m: float = 0.05, min_depth_m: float = 0.5) -> list[tuple[float, float, float]]:
+              margin_m: float = 0.05, min_depth_m: float = 0.5, front_wall_m: float = 0.15) -> list[tuple[float, float, float]]:
     """Riding poses to choose from, all facing the door: the car pose (``depth_share`` of the
     depth, on the centre line) first, then the centre line and both sides at the front, middle
     and back of the car, as far over as the robot can still turn in place there (its
-    circumscribed radius clear of the walls) and at least ``min_depth_m`` past the door line."""
+    circumscribed radius clear of the walls, the car's front wall ``front_wall_m`` deep beside the
+    door included) and at least ``min_depth_m`` past the door line."""
     door = elevator.stops[floor_id]
     x0, y0, yaw = car_pose(elevator, floor_id, depth_share)
     (ax, ay), (nx, ny), (cx, cy) = door.along, door.inward_normal, door.center
     turn_r = math.hypot(robot_width_m, robot_length_m if robot_length_m is not None else robot_width_m) / 2 + margin_m
     side = max(elevator.car_width_m / 2 - turn_r, 0.0)
-    lo, hi = max(min_depth_m, turn_r), elevator.car_depth_m - turn_r
+    lo, hi = max(min_depth_m, turn_r + front_wall_m), elevator.car_depth_m - turn_r
     depths = sorted({round(v, 3) for v in (lo, (lo + hi) / 2, hi)}) if hi > lo else [elevator.car_depth_m * depth_share]
     spots = [(x0, y0, yaw)]
     for d in depths:

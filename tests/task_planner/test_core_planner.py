@@ -155,7 +155,7 @@ def test_room_for_robot_rides_beside_a_rider_not_onto_them(tiny_building) -> Non
     assert s.path() == ["enter", "entering"]
     g = s.last_goal()
     assert math.hypot(g.x - 4.5, g.y - 9.1) >= s.planner.config.spot_clearance_m  # a spot clear of them ...
-    assert 8.5 - 1e-6 <= g.y <= 8.0 + 1.8 - 0.42 and abs(g.x - 4.6) <= 1.0 - 0.42  # ... where the robot can turn
+    assert 8.0 + 0.42 + 0.15 <= g.y <= 8.0 + 1.8 - 0.42 and abs(g.x - 4.6) <= 1.0 - 0.42  # ... where the robot can turn
     assert math.isclose(g.yaw, -math.pi / 2, abs_tol=1e-6)  # facing the door
 
 
@@ -166,7 +166,7 @@ def test_a_spot_nav_cannot_reach_is_swapped_for_the_next_clear_one(tiny_building
     s.car(people=1, free_m2=2.5, riders_xy=[(4.6, 9.6)])  # someone at the back, on the centre line
     s.tick(0.5, 6)
     first = s.last_goal()
-    assert (first.x, first.y) == pytest.approx((4.6, 8.5))  # the car pose (4.6, 8.99) is 0.61 m from them: the front
+    assert (first.x, first.y) == pytest.approx((4.6, 8.624))  # the car pose (4.6, 8.99) is 0.61 m from them: the front row
     s.planner.observe(NavGoalReply(goal_id=first.goal_id, accepted=False, reason="no path: the goal is not connected"))
     s.tick()
     assert s.path() == ["enter", "entering"]  # not backing out: another spot
