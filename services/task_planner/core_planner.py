@@ -93,6 +93,7 @@ class Mission:
     nav_failures: int = 0
     car_spot: tuple[float, float, float] | None = None  # where in the car to ride (chosen at boarding; None: the car pose)
     bad_spots: list = field(default_factory=list)  # spots nav found no way to, this boarding
+    car_blocked: bool = False  # no way into the car at this stop: let it go and take the next
     entries: int = 0  # enter_elevator goals sent (each boarding try, each nudge deeper)
     boardings: int = 0  # boarding tries
     phase_ns: dict[str, int] = field(default_factory=dict)  # time spent per phase
@@ -251,6 +252,8 @@ class TaskPlanner:
                 if self.mission.car_spot is not None:
                     self._navigate_into_car()
                     return
+            if "no path" in reason:
+                self.mission.car_blocked = True  # no way to any spot (a rider in the way): wait for the next car
             self.chart.send("nav_failed")  # back out
         elif self.chart.go_to_destination.exiting.is_active:
             self.chart.send("exit_failed")  # still in the car: ride on and try again
@@ -279,7 +282,7 @@ class TaskPlanner:
         elif c.wait_car.check_room.is_active:
             if door == "closed":
                 c.send("door_closed")
-            elif self._car_has_room():
+            elif not m.car_blocked and self._car_has_room():
                 if m.boardings >= cfg.max_entry_attempts:
                     self._give_up(f"could not board elevator {m.elevator.id} in {m.boardings} tries: {self.last_error}")
                 else:
@@ -288,6 +291,7 @@ class TaskPlanner:
                 c.send("no_room")
         elif c.wait_car.wait_next.is_active:
             if door == "closed" or in_state > cfg.call_timeout_s:
+                m.car_blocked = False  # a new visit of the car: look again
                 c.send("door_closed")
         elif c.enter.entering.is_active:
             # once past the door line the light curtain holds the door: keep going in
@@ -394,6 +398,12 @@ class TaskPlanner:
         spots = car_spots(m.elevator, m.start_floor, cfg.car_target_depth, cfg.robot_width_m, cfg.robot_length_m, min_depth_m=cfg.min_car_depth_m)
         tracks = self.obs.people.tracks if self.obs.people is not None else []
         riders = [(t.x, t.y) for t in tracks if in_car(m.elevator, m.start_floor, t.x, t.y)]
+        door = m.elevator.stops[m.start_floor]
+        ax, ay = door.along
+        for x, y in riders:  # someone just inside the door blocks the way in, whatever spot is free
+            lat = abs((x - door.center[0]) * ax + (y - door.center[1]) * ay)
+            if signed_door_distance(door, x, y) < cfg.min_car_depth_m + 0.2 and lat < door.width_m / 2 + cfg.robot_width_m / 2:
+                return None
         return choose_spot(spots, riders, cfg.spot_clearance_m, exclude=m.bad_spots)
 
     # -- state entry actions (called by the chart) -------------------------------------------------------

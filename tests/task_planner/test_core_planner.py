@@ -175,6 +175,15 @@ def test_a_spot_nav_cannot_reach_is_swapped_for_the_next_clear_one(tiny_building
     assert math.hypot(second.x - 4.6, second.y - 9.6) >= s.planner.config.spot_clearance_m
 
 
+def test_a_rider_just_inside_the_door_means_no_room(tiny_building) -> None:
+    s = Script(tiny_building, boarding_policy="room_for_robot")
+    s.to_waiting_for_door()
+    s.door("open", 0.9)
+    s.car(people=1, free_m2=3.0, riders_xy=[(4.7, 8.5)])  # 0.5 m in, in front of the opening
+    s.tick(0.5, 6)
+    assert s.path() == ["wait_car", "wait_next"]
+
+
 def test_room_for_robot_does_not_board_when_every_spot_is_taken(tiny_building) -> None:
     s = Script(tiny_building, boarding_policy="room_for_robot")
     s.to_waiting_for_door()
@@ -206,21 +215,39 @@ def test_door_closing_mid_entry_backs_out_and_calls_again(script: Script) -> Non
 
 
 def test_refused_entries_give_up_after_the_boarding_budget(tiny_building) -> None:
-    """nav refusing the car goal again and again (the door open, the path blocked) ends the
-    mission after max_entry_attempts boardings instead of cycling until the mission timeout."""
+    """nav refusing the car goal again and again (the door open) ends the mission after
+    max_entry_attempts boardings instead of cycling until the mission timeout."""
     s = Script(tiny_building, max_entry_attempts=3)
     s.to_entering()
     for attempt in range(1, 4):
         assert s.path() == ["enter", "entering"] and s.planner.mission.boardings == attempt
-        for _ in range(3):  # the car pose, then two other spots: no way to any of them
-            s.planner.observe(NavGoalReply(goal_id=s.last_goal().goal_id, accepted=False, reason="no path"))
-            s.tick()
+        s.planner.observe(NavGoalReply(goal_id=s.last_goal().goal_id, accepted=False, reason="goal inside an obstacle"))
+        s.tick()
         assert s.path() == ["enter", "backing_out"]
         s.nav("succeeded")  # back at the front; the door is still open onto an empty car
         s.tick(0.5, 6)
     st = s.planner.status(s.now_ns)
     assert st.outcome == "failed" and "could not board elevator A in 3 tries" in st.last_error
-    assert "no path" in st.last_error
+    assert "inside an obstacle" in st.last_error
+
+
+def test_no_way_into_the_car_lets_it_go_and_takes_the_next(tiny_building) -> None:
+    s = Script(tiny_building, max_entry_attempts=2)
+    s.to_entering()
+    for _ in range(3):  # the car pose and two other spots: someone stands in the way
+        s.planner.observe(NavGoalReply(goal_id=s.last_goal().goal_id, accepted=False, reason="no path: not connected"))
+        s.tick()
+    assert s.path() == ["enter", "backing_out"]
+    s.nav("succeeded")
+    s.tick(0.5, 6)
+    assert s.path() == ["wait_car", "wait_next"]  # not another try at this stop
+    s.door("closed")
+    s.tick()
+    assert s.path() == ["wait_car", "wait_door"]  # calls again
+    s.door("open", 0.9)
+    s.car(people=0)
+    s.tick(0.5, 6)
+    assert s.path() == ["enter", "entering"] and s.planner.outcome == "running"  # the next car: boarding 2 of 2
 
 
 def test_stopping_short_in_the_light_curtain_moves_deeper_before_riding(script: Script) -> None:
