@@ -143,11 +143,17 @@ def test_car_front_wall_lies_behind_the_door_line_not_in_the_hallway(tiny_buildi
     assert not blocked(0.05, 0.0) and not blocked(0.6, side)  # the doorway and the car interior
 
 
+def _crowd_world(building, tmp_path, seed: int) -> World:
+    """The tiny building with 3 people a floor who all ride the elevator, often; the robot far away."""
+    sim = tmp_path / "crowd.yaml"
+    sim.write_text(f"seed: {seed}\npeople: {{per_floor: 3, elevator_fraction: 1.0, pause_s: [0.5, 1.0]}}\n"
+                   "robot: {start: '1:far'}\ncamera: {enabled: false}\n")
+    return World.from_files(building, sim)
+
+
 def test_riders_stand_clear_of_the_doorway(tiny_building, tmp_path):
     b, _ = tiny_building
-    sim = tmp_path / "crowd.yaml"
-    sim.write_text("seed: 3\npeople: {per_floor: 3, elevator_fraction: 1.0, pause_s: [0.5, 1.0]}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
-    w = World.from_files(b, sim)
+    w = _crowd_world(b, tmp_path, seed=3)
     depths = {}
     for _ in range(int(150 / DT)):
         w.step(DT)
@@ -160,9 +166,7 @@ def test_riders_stand_clear_of_the_doorway(tiny_building, tmp_path):
 
 def test_people_wait_for_a_robot_in_the_doorway(tiny_building, tmp_path):
     b, _ = tiny_building
-    sim = tmp_path / "crowd.yaml"
-    sim.write_text("seed: 3\npeople: {per_floor: 3, elevator_fraction: 1.0, pause_s: [0.5, 1.0]}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
-    w = World.from_files(b, sim)
+    w = _crowd_world(b, tmp_path, seed=3)
     stop = w.floors["1"].cars["lift"]
     st = w.robot_state("r1")
     st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.0, 0.0])))  # parked on floor 1's door line
@@ -186,9 +190,7 @@ def test_people_wait_for_a_robot_in_the_doorway(tiny_building, tmp_path):
 
 def test_people_leaving_the_car_walk_past_a_robot_waiting_beside_the_door(tiny_building, tmp_path):
     b, _ = tiny_building
-    sim = tmp_path / "crowd.yaml"
-    sim.write_text("seed: 4\npeople: {per_floor: 3, elevator_fraction: 1.0, pause_s: [0.5, 1.0]}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
-    w = World.from_files(b, sim)
+    w = _crowd_world(b, tmp_path, seed=4)
     stop = w.floors["1"].cars["lift"]
     st = w.robot_state("r1")
     st.x, st.y = (float(v) for v in stop.frame.apply(np.array([-1.1, 0.8])))  # where task_planner waits
@@ -217,9 +219,7 @@ def test_nobody_blocks_the_door_of_a_car_with_a_robot_in_it(tiny_building, tmp_p
     doc = yaml.safe_load(b.read_text())
     doc["elevators"][0]["car_width_m"] = car_width_m
     b.write_text(yaml.safe_dump(doc))
-    sim = tmp_path / "crowd.yaml"
-    sim.write_text("seed: 5\npeople: {per_floor: 3, elevator_fraction: 1.0, pause_s: [0.5, 1.0]}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
-    w = World.from_files(b, sim)
+    w = _crowd_world(b, tmp_path, seed=5)
     stop = w.floors["1"].cars["lift"]
     st = w.robot_state("r1")
     st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.75, 0.0])))  # riding in the car's middle

@@ -1,0 +1,74 @@
+"""What the planner core works with: the actions it asks the node to execute, what it has
+observed, and the state of one mission."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from shared.building import Elevator
+from shared.msgs import (
+    DoorState,
+    ElevatorClaim,
+    FloorState,
+    HelpRequest,
+    NavGoal,
+    NavStatus,
+    PeopleTracks,
+    PoseEstimate,
+    TaskGoal,
+)
+
+
+# -- actions the node executes --------------------------------------------------------------------
+@dataclass(frozen=True)
+class SendNavGoal:
+    goal: NavGoal
+
+
+@dataclass(frozen=True)
+class CancelNav:
+    reason: str
+
+
+@dataclass(frozen=True)
+class AskHelp:
+    request: HelpRequest
+
+
+@dataclass(frozen=True)
+class PublishClaim:
+    claim: ElevatorClaim
+
+
+Action = SendNavGoal | CancelNav | AskHelp | PublishClaim
+
+
+@dataclass
+class Observations:
+    pose: PoseEstimate | None = None
+    nav: NavStatus | None = None
+    door: DoorState | None = None
+    floor: FloorState | None = None
+    people: PeopleTracks | None = None
+    other_claims: dict[str, ElevatorClaim] = field(default_factory=dict)  # claimant -> claim
+
+
+@dataclass
+class Mission:
+    goal: TaskGoal
+    target_floor: str
+    target_pose: tuple[float, float, float]
+    start_floor: str
+    accepted_ns: int
+    elevator: Elevator | None = None
+    recalls: int = 0
+    rides: int = 0
+    wrong_floor_stops: int = 0
+    nav_failures: int = 0
+    car_spot: tuple[float, float, float] | None = None  # where in the car to ride (chosen at boarding; None: the car pose)
+    bad_spots: list = field(default_factory=list)  # spots nav found no way to, this boarding
+    car_blocked: bool = False  # no way into the car at this stop: let it go and take the next
+    entries: int = 0  # enter_elevator goals sent (each boarding try, each nudge deeper)
+    boardings: int = 0  # boarding tries
+    phase_ns: dict[str, int] = field(default_factory=dict)  # time spent per phase
+    ended_ns: int = 0
