@@ -132,18 +132,24 @@ def test_camera_worker_feeds_tracker():
     node.close()
 
 
-def test_camera_thread_skips_frames_instead_of_queueing():
+def _empty_room_frame():
+    """(rgb, depth, intrinsics) of an empty walled room, or skip without the YOLO weights."""
     try:
         check(DEFAULT_DIR)
     except WeightsError as exc:
         pytest.skip(str(exc))
     camera = pytest.importorskip("services.hw_bridge.camera")
-    import time
-
     g = np.zeros((100, 100), bool)
     g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = True
     cam = camera.CameraModel()
     rgb, depth = camera.render_rgbd(camera.CameraScene(g, 0.05, (-2.5, -2.5)), (0.0, 0.0, 0.0), [], None, cam, np.random.default_rng(0))
+    return rgb, depth, cam.intrinsics()
+
+
+def test_camera_thread_skips_frames_instead_of_queueing():
+    import time
+
+    rgb, depth, intr = _empty_room_frame()
     net = InMemoryBus.Network()
     bus, probe = InMemoryBus(net), InMemoryBus(net)
     node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(legs_enabled=False), camera_thread=True)
@@ -152,7 +158,7 @@ def test_camera_thread_skips_frames_instead_of_queueing():
         probe.publish(keys.nav_pose(R), pose_msg(R, 0, "2", (0.0, 0.0, 0.0)))
         n = 30
         for k in range(n):  # a burst far faster than the detector
-            probe.publish(keys.rgbd(R), rgbd_msg(R, k, rgb, depth, cam.intrinsics()))
+            probe.publish(keys.rgbd(R), rgbd_msg(R, k, rgb, depth, intr))
         end = time.monotonic() + 30
         while node._frame is not None and time.monotonic() < end:
             time.sleep(0.05)
@@ -165,17 +171,9 @@ def test_camera_thread_skips_frames_instead_of_queueing():
 
 
 def test_camera_rate_cap_bounds_detector_runs():
-    try:
-        check(DEFAULT_DIR)
-    except WeightsError as exc:
-        pytest.skip(str(exc))
-    camera = pytest.importorskip("services.hw_bridge.camera")
     import time
 
-    g = np.zeros((100, 100), bool)
-    g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = True
-    cam = camera.CameraModel()
-    rgb, depth = camera.render_rgbd(camera.CameraScene(g, 0.05, (-2.5, -2.5)), (0.0, 0.0, 0.0), [], None, cam, np.random.default_rng(0))
+    rgb, depth, intr = _empty_room_frame()
     net = InMemoryBus.Network()
     bus, probe = InMemoryBus(net), InMemoryBus(net)
     node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(legs_enabled=False, yolo_input_size=320, camera_max_rate_hz=2.0), camera_thread=True)
@@ -185,7 +183,7 @@ def test_camera_rate_cap_bounds_detector_runs():
         t_end = time.monotonic() + 2.0
         k = 0
         while time.monotonic() < t_end:  # 20 Hz of frames for 2 s
-            probe.publish(keys.rgbd(R), rgbd_msg(R, k, rgb, depth, cam.intrinsics()))
+            probe.publish(keys.rgbd(R), rgbd_msg(R, k, rgb, depth, intr))
             k += 1
             time.sleep(0.05)
         assert 1 <= node.frames_done <= 5  # at most 2 Hz (+1 for the first), not 20
