@@ -96,19 +96,21 @@ def signed_door_distance(door: Door, x: float, y: float) -> float:
     return (x - door.center[0]) * nx + (y - door.center[1]) * ny
 
 
+def along_door(door: Door, x: float, y: float) -> float:
+    """Offset of a point along the door line from its centre [m] (left negative)."""
+    ax, ay = door.along
+    return (x - door.center[0]) * ax + (y - door.center[1]) * ay
+
+
 def in_car(elevator: Elevator, floor_id: str, x: float, y: float) -> bool:
     """Whether a point lies inside the car (past the door line, within its width and depth)."""
     door = elevator.stops[floor_id]
-    ax, ay = door.along
-    along = (x - door.center[0]) * ax + (y - door.center[1]) * ay
-    return 0.0 < signed_door_distance(door, x, y) < elevator.car_depth_m and abs(along) < elevator.car_width_m / 2
+    return 0.0 < signed_door_distance(door, x, y) < elevator.car_depth_m and abs(along_door(door, x, y)) < elevator.car_width_m / 2
 
 
 def on_door_line(door: Door, x: float, y: float, half_length_m: float) -> bool:
     """Whether a robot of half length ``half_length_m`` centred at (x, y) straddles the door line."""
-    ax, ay = door.along
-    along = (x - door.center[0]) * ax + (y - door.center[1]) * ay
-    return abs(signed_door_distance(door, x, y)) < half_length_m and abs(along) < door.width_m / 2 + half_length_m
+    return abs(signed_door_distance(door, x, y)) < half_length_m and abs(along_door(door, x, y)) < door.width_m / 2 + half_length_m
 
 
 def choose_elevator(building: Building, from_floor: str, to_floor: str, x: float, y: float, claimed: set[str] = frozenset()) -> Elevator | None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 from services.task_planner.config import PlannerConfig
 from services.task_planner.core_chart import PHASES, MissionChart
 from services.task_planner.core_geometry import (
+    along_door,
     car_pose,
     car_spots,
     choose_elevator,
@@ -351,10 +352,8 @@ class TaskPlanner:
         tracks = self.obs.people.tracks if self.obs.people is not None else []
         riders = [(t.x, t.y) for t in tracks if in_car(m.elevator, m.start_floor, t.x, t.y)]
         door = m.elevator.stops[m.start_floor]
-        ax, ay = door.along
         for x, y in riders:  # someone just inside the door blocks the way in, whatever spot is free
-            lat = abs((x - door.center[0]) * ax + (y - door.center[1]) * ay)
-            if signed_door_distance(door, x, y) < cfg.min_car_depth_m + 0.2 and lat < door.width_m / 2 + cfg.robot_width_m / 2:
+            if signed_door_distance(door, x, y) < cfg.min_car_depth_m + 0.2 and abs(along_door(door, x, y)) < door.width_m / 2 + cfg.robot_width_m / 2:
                 return None
         return choose_spot(spots, riders, cfg.spot_clearance_m, exclude=m.bad_spots)
 
