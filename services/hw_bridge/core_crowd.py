@@ -28,6 +28,8 @@ ROBOT_DOORWAY_M = 0.6  # a robot centre this close to the door line is passing t
 ROBOT_HALF_WIDTH_M = 0.35  # of a robot, for the room it leaves in a car
 BOARD_STALL_S = 4.0  # a boarder stuck outside the car this long gives up on this car
 BOARD_CROWDED_S = 8.0  # ... unless the car is too full to get there this long after stepping in
+ROBOT_EXIT_GRACE_S = 8.0  # people waiting give a robot in the open car this long to come out first
+EXIT_LANE_M = 0.45  # waiting people keep this far beside the opening while someone comes out
 
 
 class Crowd:
@@ -178,27 +180,45 @@ class Crowd:
                 self._walk_somewhere(p, rng)
 
     def _step_waiting(self, p: Person, dt_s: float, rng: np.random.Generator) -> None:
-        """At the hall: board when the car is here, open, going our way, with room and no robot in the way."""
+        """At the hall: let everyone out (stepping out of their way), then board when the car is
+        here, open, going our way, with room and no robot in the way."""
         car = self.cars[p.elevator]
+        stop = self.floors[p.floor_id].cars[p.elevator]
         p.timer_s += dt_s
-        if car.at_floor == p.floor_id and car.phase == "open" and self._wants(p, car):
-            leaving = [q for q in self.riders(p.elevator) if q.dest_floor == p.floor_id]
-            leaving += [q for q in self.people if q.state == "exit" and q.elevator == p.elevator and q.floor_id == p.floor_id
-                        and self.floors[p.floor_id].cars[p.elevator].contains(q.x, q.y, -0.2)]
-            stop = self.floors[p.floor_id].cars[p.elevator]
-            if (not leaving and len(self.riders(p.elevator)) < CAR_CAPACITY and not p.gave_up_car
-                    and not self._robot_in_doorway(p.floor_id, stop) and not self._robot_fills_car(p.floor_id, stop)):
+        here_open = car.at_floor == p.floor_id and car.phase == "open"
+        robot_inside = here_open and self._robot_in_car(p.floor_id, stop)
+        p.let_out_s = p.let_out_s + dt_s if robot_inside else 0.0
+        if here_open and (self._someone_leaving(p.floor_id, p.elevator) or robot_inside and p.let_out_s < ROBOT_EXIT_GRACE_S
+                          or self._robot_in_doorway(p.floor_id, stop)):
+            self._clear_exit_lane(p, stop)
+        elif here_open and self._wants(p, car):
+            if len(self.riders(p.elevator)) < CAR_CAPACITY and not p.gave_up_car and not self._robot_fills_car(p.floor_id, stop):
                 p.target = stop.interior_point(float(rng.uniform(0.3, 1.0)), float(rng.uniform(0, 1)))
                 p.state, p.timer_s, p.stall_s, p.best_to_go_m = "board", 0.0, 0.0, math.inf
         elif car.at_floor != p.floor_id and abs(car.z - car.heights[p.floor_id]) > 1.0:
             p.gave_up_car = False
             self._press_hall(p)  # the car left without us (or never came): call again
-        elif car.phase == "closed" and not p.gave_up_car and not self._robot_fills_car(p.floor_id, self.floors[p.floor_id].cars[p.elevator]):
+        elif car.phase == "closed" and not p.gave_up_car and not self._robot_fills_car(p.floor_id, stop):
             self._press_hall(p)  # closed here before we got in: open it again
-        if p.target is not None and math.dist((p.x, p.y), p.target) < 0.3:
+        if p.state == "wait_car" and p.target is not None and math.dist((p.x, p.y), p.target) < 0.3:
             p.target = None  # stepped back to wait
         if p.timer_s > WAIT_GIVE_UP_S and p.state == "wait_car":
             self._walk_somewhere(p, rng)
+
+    def _someone_leaving(self, fid: str, eid: str) -> bool:
+        """A rider of this car gets off here, or is still on its way out through the doorway."""
+        stop = self.floors[fid].cars[eid]
+        return any(q.state == "ride" and q.elevator == eid and q.dest_floor == fid
+                   or q.state == "exit" and q.elevator == eid and q.floor_id == fid and stop.contains(q.x, q.y, -0.2)
+                   for q in self.people)
+
+    def _clear_exit_lane(self, p: Person, stop) -> None:
+        """Step beside the opening (staying as near the door) if standing in the way out."""
+        d, lat = stop.to_car(p.x, p.y)
+        lane = stop.door.width_m / 2 + EXIT_LANE_M
+        if -2.5 < d < 0.1 and abs(lat) < lane:
+            side = lane + self.cfg.radius_m + 0.1
+            p.target = stop.hall_point(min(max(-d, 0.6), 1.6), side if lat >= 0 else -side)
 
     def _step_boarding(self, p: Person, dt_s: float, rng: np.random.Generator) -> None:
         """Walking into the car: step aside for a robot in the doorway, give up when stuck outside."""
@@ -234,6 +254,12 @@ class Crowd:
         for x, y in self._robots.get(fid, []):
             d, lat = stop.to_car(x, y)
             if abs(d) < ROBOT_DOORWAY_M and abs(lat) < stop.width_m / 2:
+                return True
+        return False
+
+    def _robot_in_car(self, fid: str, stop) -> bool:
+        for x, y in self._robots.get(fid, []):
+            if stop.contains(x, y):
                 return True
         return False
 

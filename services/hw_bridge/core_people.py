@@ -59,6 +59,7 @@ class Person:
     stall_s: float = 0.0  # how long it has hardly moved while walking
     best_to_go_m: float = 0.0  # boarding: the closest it got to its spot so far
     gave_up_car: bool = False  # could not get into the car at the door: waits for the next one
+    let_out_s: float = 0.0  # waiting: how long the open car has held a robot that may come out
 
 
 class RoutePlanner:

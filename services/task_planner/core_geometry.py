@@ -41,10 +41,32 @@ def waiting_pose(building: Building, elevator: Elevator, floor_id: str, distance
     fmap = building.load_map(floor_id)
     for s in sides:
         px, py = x + ax * s, y + ay * s
-        if all(0 <= fmap.value_at(px + r * math.cos(a), py + r * math.sin(a)) < 50
-               for r in (0.0, clearance_m / 2, clearance_m) for a in np.linspace(0, 2 * math.pi, 12, endpoint=False)):
+        if _room_at(fmap, px, py, clearance_m):
             return (px, py, math.atan2(cy - py, cx - px))
     return (x, y, yaw)
+
+
+def exit_poses(building: Building, elevator: Elevator, floor_id: str, distance_m: float, side_m: float,
+               clearance_m: float = 0.5) -> list[tuple[float, float, float]]:
+    """Where to drive out of the car to, in order of preference: the front pose, then ``side_m``
+    along the door on each side where the map leaves room (people waiting for the car may stand
+    in front of the door). Each faces the door, like the front pose."""
+    x, y, yaw = front_pose(building, elevator, floor_id, distance_m)
+    door = elevator.stops[floor_id]
+    (ax, ay), (cx, cy) = door.along, door.center
+    fmap = building.load_map(floor_id)
+    poses = [(x, y, yaw)]
+    for s in (side_m, -side_m):
+        px, py = x + ax * s, y + ay * s
+        if side_m > 0 and _room_at(fmap, px, py, clearance_m):
+            poses.append((px, py, math.atan2(cy - py, cx - px)))
+    return poses
+
+
+def _room_at(fmap, x: float, y: float, clearance_m: float) -> bool:
+    """The map is known and free within ``clearance_m`` of (x, y)."""
+    return all(0 <= fmap.value_at(x + r * math.cos(a), y + r * math.sin(a)) < 50
+               for r in (0.0, clearance_m / 2, clearance_m) for a in np.linspace(0, 2 * math.pi, 12, endpoint=False))
 
 
 def car_pose(elevator: Elevator, floor_id: str, depth_share: float) -> tuple[float, float, float]:

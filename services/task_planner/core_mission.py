@@ -70,5 +70,6 @@ class Mission:
     car_blocked: bool = False  # no way into the car at this stop: let it go and take the next
     entries: int = 0  # enter_elevator goals sent (each boarding try, each nudge deeper)
     boardings: int = 0  # boarding tries
+    exit_tries: int = 0  # ways out tried at this stop (nav found no path past people in front)
     phase_ns: dict[str, int] = field(default_factory=dict)  # time spent per phase
     ended_ns: int = 0

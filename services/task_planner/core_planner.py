@@ -18,6 +18,7 @@ from services.task_planner.core_geometry import (
     car_spots,
     choose_elevator,
     choose_spot,
+    exit_poses,
     front_pose,
     in_car,
     on_door_line,
@@ -51,6 +52,7 @@ from shared.msgs import (
 )
 
 MAX_SPOT_TRIES = 3  # riding spots tried per boarding when nav finds no way to one
+EXIT_RETRY_S = 1.5  # pause before trying another way out of the car (people waiting there move aside)
 
 
 class TaskPlanner:
@@ -71,6 +73,7 @@ class TaskPlanner:
         self._nav_sent_ns = 0
         self._nav_seq = 0
         self._nav_mismatch_since: int | None = None
+        self._exit_retry_ns: int | None = None
         self._help_seq = 0
         self._cancel_pending = False
         self.chart = MissionChart(self)
@@ -209,6 +212,10 @@ class TaskPlanner:
                 self.mission.car_blocked = True  # no way to any spot (a rider in the way): wait for the next car
             self.chart.send("nav_failed")  # back out
         elif self.chart.go_to_destination.exiting.is_active:
+            if self.mission.exit_tries < len(self._exit_poses()) - 1 and self._our_door() == "open":
+                self.mission.exit_tries += 1  # people in front of the door: try beside it in a moment
+                self._exit_retry_ns = self._now_ns + int(EXIT_RETRY_S * 1e9)
+                return
             self.chart.send("exit_failed")  # still in the car: ride on and try again
         elif self.mission.nav_failures <= self.config.nav_retries:
             self.chart.send("nav_failed")
@@ -260,6 +267,14 @@ class TaskPlanner:
                 c.send("nav_failed")
         elif c.ride.riding.is_active:
             self._check_ride(in_state)
+        elif c.go_to_destination.exiting.is_active:
+            if self._nav_goal is None and self._exit_retry_ns is not None and self._now_ns >= self._exit_retry_ns:
+                self._exit_retry_ns = None
+                if self._our_door() == "open":
+                    self._navigate(m.target_floor, self._exit_poses()[m.exit_tries], "exit_elevator")
+                else:
+                    self.last_error = "door closed before a way out was found: riding on"
+                    c.send("exit_failed")
         elif c.go_to_destination.wait_clear.is_active:
             if door == "closed":
                 self.last_error = "door closed before the doorway cleared: asking for the floor again"
@@ -425,7 +440,13 @@ class TaskPlanner:
     def enter_exiting(self) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
-        self._navigate(m.target_floor, front_pose(self.building, m.elevator, m.target_floor, self.config.front_distance_m), "exit_elevator")
+        m.exit_tries, self._exit_retry_ns = 0, None
+        self._navigate(m.target_floor, self._exit_poses()[0], "exit_elevator")
+
+    def _exit_poses(self) -> list[tuple[float, float, float]]:
+        m = self.mission
+        assert m is not None and m.elevator is not None
+        return exit_poses(self.building, m.elevator, m.target_floor, self.config.front_distance_m, self.config.wait_side_m)
 
     def enter_navigate(self) -> None:
         m = self.mission

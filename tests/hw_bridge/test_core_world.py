@@ -238,6 +238,28 @@ def test_nobody_blocks_the_door_of_a_car_with_a_robot_in_it(tiny_building, tmp_p
     assert closed_s > 5.0  # ... nor holds the door open: the car leaves again
 
 
+def test_people_waiting_clear_the_way_out_for_a_robot_in_the_car(tiny_building, tmp_path):
+    b, _ = tiny_building
+    w = _crowd_world(b, tmp_path, seed=6)
+    stop = w.floors["1"].cars["lift"]
+    st = w.robot_state("r1")
+    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.9, 0.0])))  # in the car, about to come out
+    open_s, watched, in_lane = 0.0, 0, 0
+    for _ in range(int(150 / DT)):
+        w.step(DT)
+        car = w.truth_elevator("lift")
+        open_s = open_s + DT if car.door_opening == 1.0 and car.floor_id == "1" else 0.0
+        if not 3.0 < open_s < 7.0:  # people had 3 s to step aside; the robot's grace is 8 s
+            continue
+        for p in w.crowd.people:
+            if p.floor_id == "1" and p.state in ("wait_car", "board"):
+                watched += 1
+                d, lat = stop.to_car(p.x, p.y)
+                in_lane += p.state == "board" or -1.5 < d < 0.1 and abs(lat) < stop.door.width_m / 2 + 0.2
+    assert watched > 2 / DT  # people waited at floor 1 while the car stood open there ...
+    assert in_lane == 0  # ... beside the opening, none boarding before the robot had its chance
+
+
 def test_door_stays_open_while_a_robot_drives_up_to_it(tiny_building):
     b, s = tiny_building
     w = World.from_files(b, s)

@@ -319,6 +319,42 @@ def test_door_closes_before_exit_asks_for_the_floor_again(script: Script) -> Non
     assert [h.action for h in script.helps()][-1] == "press"
 
 
+def test_no_way_out_in_front_of_the_door_tries_beside_it_before_riding_on(script: Script) -> None:
+    script.to_riding()
+    script.floor("3", confirmed=True)
+    script.door("open", 0.9)
+    script.tick(0.1, 2)
+    front = script.last_goal()
+    tried = [(front.x, front.y)]
+    for _ in range(2):  # people waiting stand in front of the door: nav finds no path there
+        script.nav("failed", "no path: the goal is not connected to the start through free space")
+        script.tick(0.1, 3)
+        assert script.path() == ["go_to_destination", "exiting"] and script.last_goal().goal_id != "", "retry waits a moment"
+        script.tick(0.5, 3)
+        g = script.last_goal()
+        assert g.mode == "exit_elevator" and g.floor_id == "3"
+        tried.append((g.x, g.y))
+    assert len(set(tried)) == 3  # the front pose, then beside the door on either side
+    assert all(abs(math.dist(t, tried[0]) - 0.8) < 1e-6 for t in tried[1:])
+    presses = [h.action for h in script.helps()].count("press")
+    script.nav("failed", "no path")
+    script.tick()
+    assert [h.action for h in script.helps()].count("press") == presses + 1  # no way out: back to riding
+
+
+def test_door_closing_while_looking_for_a_way_out_rides_on(script: Script) -> None:
+    script.to_riding()
+    script.floor("3", confirmed=True)
+    script.door("open", 0.9)
+    script.tick(0.1, 2)
+    script.nav("failed", "no path")
+    script.tick()
+    script.door("closed")
+    script.tick(0.5, 4)
+    assert script.path() == ["ride", "riding"]
+    assert "door closed" in script.planner.status(script.now_ns).last_error
+
+
 def test_nav_failure_retries_then_fails(tiny_building) -> None:
     s = Script(tiny_building, nav_retries=2)
     assert s.submit("3", "lobby").accepted
