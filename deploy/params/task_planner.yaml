@@ -7,3 +7,4 @@ max_recalls: 6
 ride_timeout_s: 90.0
 let_out_s: 1.0
 nav_retries: 2
+call_all_cars: true               # call every car of the lobby; wait at another when ours is late or full

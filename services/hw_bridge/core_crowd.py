@@ -29,6 +29,8 @@ ROBOT_HALF_WIDTH_M = 0.35  # of a robot, for the room it leaves in a car
 BOARD_STALL_S = 4.0  # a boarder stuck outside the car this long gives up on this car
 BOARD_CROWDED_S = 8.0  # ... unless the car is too full to get there this long after stepping in
 ROBOT_EXIT_GRACE_S = 8.0  # people waiting give a robot in the open car this long to come out first
+RIDER_AT_SPOT_M = 0.2  # a boarder this close to its spot stops there
+RIDER_GAP_M = 0.65  # a boarder's spot at least this far from a robot in the car (centre to centre)
 EXIT_LANE_M = 0.45  # waiting people keep this far beside the opening while someone comes out
 
 
@@ -193,7 +195,7 @@ class Crowd:
             self._clear_exit_lane(p, stop)
         elif here_open and self._wants(p, car):
             if len(self.riders(p.elevator)) < CAR_CAPACITY and not p.gave_up_car and not self._robot_fills_car(p.floor_id, stop):
-                p.target = stop.interior_point(float(rng.uniform(0.3, 1.0)), float(rng.uniform(0, 1)))
+                p.target = self._rider_spot(p, stop, rng)
                 p.state, p.timer_s, p.stall_s, p.best_to_go_m = "board", 0.0, 0.0, math.inf
         elif car.at_floor != p.floor_id and abs(car.z - car.heights[p.floor_id]) > 1.0:
             p.gave_up_car = False
@@ -229,7 +231,7 @@ class Crowd:
             if not p.yielding:
                 p.target, p.yielding = stop.hall_point(1.0, YIELD_LATERAL_M if lat >= 0 else -YIELD_LATERAL_M), True
         elif p.yielding:
-            p.target, p.yielding = stop.interior_point(float(rng.uniform(0.3, 1.0)), float(rng.uniform(0, 1))), False
+            p.target, p.yielding = self._rider_spot(p, stop, rng), False
         inside = stop.contains(p.x, p.y, 0.25)
         p.timer_s += dt_s if inside else 0.0
         to_go = math.dist((p.x, p.y), p.target) if p.target else 0.0
@@ -237,7 +239,7 @@ class Crowd:
             p.stall_s, p.best_to_go_m = 0.0, to_go
         else:
             p.stall_s += dt_s
-        reached = p.target is not None and math.dist((p.x, p.y), p.target) < 0.3
+        reached = p.target is not None and math.dist((p.x, p.y), p.target) < RIDER_AT_SPOT_M
         deep = depth > BOARD_MIN_DEPTH_M
         if inside and (deep and reached or p.timer_s >= BOARD_CROWDED_S):  # at the spot, or as far as a full car lets
             p.car_xy = stop.to_car(p.x, p.y)
@@ -248,6 +250,30 @@ class Crowd:
         elif p.stall_s > BOARD_STALL_S:  # no way in (the car is fuller than it looked): step back, take the next
             p.state, p.yielding, p.stall_s, p.gave_up_car = "wait_car", False, 0.0, True
             p.target = stop.hall_point(1.3, YIELD_LATERAL_M if lat >= 0 else -YIELD_LATERAL_M)
+
+    def _rider_spot(self, p: Person, stop, rng: np.random.Generator) -> tuple[float, float]:
+        """Where a boarder stands: along the walls (back corners, back, sides), at the place
+        farthest from everyone already in or getting in, as people spread out in a car; beside a
+        robot in the car rather than squeezing past it to the back."""
+        half, back = stop.width_m / 2 - 0.3, stop.depth_m - 0.25
+        mid = max(BOARD_MIN_DEPTH_M + 0.15, stop.depth_m / 2)
+        spots = [(back, half), (back, -half), (back, 0.0), (mid, half), (mid, -half)]
+        bonus = {(back, half): 0.4, (back, -half): 0.4, (back, 0.0): 0.2}  # the back first, the front last
+        others = [q.car_xy for q in self.riders(p.elevator)]
+        others += [stop.to_car(*q.target) for q in self.people
+                   if q is not p and q.state == "board" and q.elevator == p.elevator and q.target is not None]
+        robots = [stop.to_car(x, y) for x, y in self._robots.get(p.floor_id, []) if stop.contains(x, y)]
+
+        def room(s: tuple[float, float]) -> float:
+            return min([math.dist(s, o) for o in others + robots] + [2.0])
+
+        beside = [s for s in spots if robots and room(s) >= RIDER_GAP_M]
+        if beside:
+            d, lat = min(beside)  # the spot nearest the door
+        else:
+            d, lat = max(spots, key=lambda s: room(s) + bonus.get(s, 0.0) + float(rng.uniform(0.0, 0.15)))
+        pt = stop.frame.apply(np.array([d, lat]))
+        return float(pt[0]), float(pt[1])
 
     def _robot_in_doorway(self, fid: str, stop) -> bool:
         """A robot on the door line of this car stop (entering or leaving): people wait for it."""

@@ -24,6 +24,8 @@ class PlannerConfig:
     min_car_depth_m: float = 0.5  # the robot's centre this far past the door line before riding (off the light curtain)
     max_entry_attempts: int = 4  # boarding tries (entered, then backed out or refused) before giving up
     call_timeout_s: float = 60.0  # no door opening this long after a call: call again
+    call_all_cars: bool = False  # also call every other car in the lobby serving both floors; switch to one
+    lobby_radius_m: float = 8.0  # ... whose door is this close to the chosen car's (when ours is late or full)
     max_recalls: int = 6
     let_out_s: float = 1.0  # after the door opens, give people this long to come out first
     let_out_max_s: float = 15.0

@@ -89,6 +89,7 @@ class MissionChart(StateChart):
     give_up = (
         go_to_elevator.to(failed) | wait_car.to(failed) | enter.to(failed) | ride.to(failed) | go_to_destination.to(failed)
     )
+    switch_car = wait_car.to(go_to_elevator.navigate_front)  # ours is late or full: wait at another lobby car
     at_target = ride.riding.to(go_to_destination)
     backout_failed = enter.backing_out.to(wait_car)  # nav could not back out: we are in the hallway
     boarded = enter.backing_out.to(ride)  # the door closed with the robot inside: it is riding

@@ -135,6 +135,14 @@ def on_door_line(door: Door, x: float, y: float, half_length_m: float) -> bool:
     return abs(signed_door_distance(door, x, y)) < half_length_m and abs(along_door(door, x, y)) < door.width_m / 2 + half_length_m
 
 
+def lobby_cars(building: Building, elevator: Elevator, from_floor: str, to_floor: str, radius_m: float) -> list[Elevator]:
+    """The cars serving both floors whose door on ``from_floor`` is within ``radius_m`` of
+    ``elevator``'s (itself included), in id order: the cars a person in that lobby could take."""
+    cx, cy = elevator.stops[from_floor].center
+    return sorted((e for e in building.elevators_serving(from_floor, to_floor)
+                   if math.dist(e.stops[from_floor].center, (cx, cy)) <= radius_m), key=lambda e: e.id)
+
+
 def choose_elevator(building: Building, from_floor: str, to_floor: str, x: float, y: float, claimed: set[str] = frozenset()) -> Elevator | None:
     """Nearest elevator (straight line to its door on this floor) serving both floors;
     cars claimed by other robots count as 15 m farther, so a fleet spreads over the cars."""

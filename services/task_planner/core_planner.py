@@ -21,6 +21,7 @@ from services.task_planner.core_geometry import (
     exit_poses,
     front_pose,
     in_car,
+    lobby_cars,
     on_door_line,
     signed_door_distance,
     waiting_pose,
@@ -231,7 +232,7 @@ class TaskPlanner:
             if door == "open" and not self._door_closing():
                 c.send("door_opened")
             elif in_state > cfg.call_timeout_s:
-                self._recall_or_give_up("no car came")
+                self._recall_or_give_up("no car came", switch=True)
         elif c.wait_car.let_out.is_active:
             if door == "closed":
                 c.send("door_closed")
@@ -252,7 +253,8 @@ class TaskPlanner:
         elif c.wait_car.wait_next.is_active:
             if door == "closed" or in_state > cfg.call_timeout_s:
                 m.car_blocked = False  # a new visit of the car: look again
-                c.send("door_closed")
+                if not self._switch_car(f"elevator {m.elevator.id} had no room"):
+                    c.send("door_closed")
         elif c.enter.entering.is_active:
             # once past the door line the light curtain holds the door: keep going in
             if self._door_closing() and not self._robot_past_door_line():
@@ -303,14 +305,37 @@ class TaskPlanner:
         if in_state > self.config.ride_timeout_s:
             self._recall_or_give_up(f"floor {m.target_floor} not reached")
 
-    def _recall_or_give_up(self, reason: str) -> None:
+    def _recall_or_give_up(self, reason: str, switch: bool = False) -> None:
         assert self.mission is not None
         if self.mission.recalls >= self.config.max_recalls:
             self._give_up(f"{reason} after {self.mission.recalls} re-calls (no help coming?)")
             return
         self.mission.recalls += 1
+        if switch and self._switch_car(f"{reason} ({self.mission.recalls}/{self.config.max_recalls})"):
+            return
         self.last_error = f"{reason}: asking again ({self.mission.recalls}/{self.config.max_recalls})"
         self.chart.send("timeout")
+
+    def _lobby_cars(self) -> list:
+        m = self.mission
+        assert m is not None and m.elevator is not None
+        if not self.config.call_all_cars:
+            return [m.elevator]
+        return lobby_cars(self.building, m.elevator, m.start_floor, m.target_floor, self.config.lobby_radius_m)
+
+    def _switch_car(self, reason: str) -> bool:
+        """Wait at the next car of the lobby instead (all were called): False if there is none."""
+        m = self.mission
+        assert m is not None and m.elevator is not None
+        cars = self._lobby_cars()
+        if len(cars) < 2:
+            return False
+        self._emit(PublishClaim(self._claim("release")))
+        m.elevator = cars[(cars.index(m.elevator) + 1) % len(cars)]
+        self._emit(PublishClaim(self._claim("claim")))
+        self.last_error = f"{reason}: waiting at elevator {m.elevator.id} instead"
+        self.chart.send("switch_car")
+        return True
 
     def _give_up(self, reason: str) -> None:
         self.last_error = reason
@@ -405,7 +430,11 @@ class TaskPlanner:
         m = self.mission
         assert m is not None and m.elevator is not None
         up = self.building.floors[m.target_floor].level > self.building.floors[m.start_floor].level
-        self._ask("call", m.start_floor, "up" if up else "down", "", f"Could you please call the elevator? I am going {'up' if up else 'down'} to floor {m.target_floor}.")
+        way = "up" if up else "down"
+        self._ask("call", m.start_floor, way, "", f"Could you please call the elevator? I am going {way} to floor {m.target_floor}.")
+        for e in self._lobby_cars():  # the others too: the robot moves to one of them if ours is late or full
+            if e.id != m.elevator.id:
+                self._ask("call", m.start_floor, way, "", f"Could you please call elevator {e.id} too?", elevator_id=e.id)
         self.chart.send("called")
 
     def enter_entering(self) -> None:
@@ -531,12 +560,12 @@ class TaskPlanner:
         self._nav_mismatch_since = None
         self._emit(SendNavGoal(goal))
 
-    def _ask(self, action: str, floor: str, direction: str, target: str, text: str) -> None:
+    def _ask(self, action: str, floor: str, direction: str, target: str, text: str, elevator_id: str = "") -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
         self._help_seq += 1
         self._emit(AskHelp(HelpRequest(
-            header=self._header(), request_id=f"{m.goal.goal_id}/help{self._help_seq}", elevator_id=m.elevator.id,
+            header=self._header(), request_id=f"{m.goal.goal_id}/help{self._help_seq}", elevator_id=elevator_id or m.elevator.id,
             floor_id=floor, action=action, direction=direction, target_floor=target, text=text,  # type: ignore[arg-type]
         )))
 

@@ -164,6 +164,22 @@ def test_riders_stand_clear_of_the_doorway(tiny_building, tmp_path):
     assert min(depths.values()) >= 0.5, depths
 
 
+def test_riders_spread_to_the_back_leaving_room_at_the_front(tiny_building, tmp_path):
+    b, _ = tiny_building
+    w = _crowd_world(b, tmp_path, seed=3)
+    middle = (0.65, 0.0)  # a robot's riding place at the front of the car's middle
+    pairs, middle_free = [], 0
+    for i in range(int(200 / DT)):
+        w.step(DT)
+        riders = [p.car_xy for p in w.crowd.riders("lift")]
+        if len(riders) == 2 and i % 10 == 0:
+            pairs.append(math.dist(*riders))
+            middle_free += all(math.dist(middle, r) >= 0.7 for r in riders)
+    assert len(pairs) >= 20
+    assert float(np.median(pairs)) >= 1.0  # two riders keep apart ...
+    assert middle_free >= 0.8 * len(pairs)  # ... and leave room at the front to a newcomer
+
+
 def test_people_wait_for_a_robot_in_the_doorway(tiny_building, tmp_path):
     b, _ = tiny_building
     w = _crowd_world(b, tmp_path, seed=3)

@@ -136,6 +136,45 @@ def test_full_car_waits_for_the_next(tiny_building) -> None:
     assert s.path() == ["enter", "entering"]
 
 
+def test_all_lobby_cars_are_called_and_a_late_one_is_swapped_for_the_next(tiny_building) -> None:
+    s = Script(tiny_building, call_all_cars=True, call_timeout_s=10.0)
+    s.to_waiting_for_door()
+    assert [(h.action, h.elevator_id) for h in s.helps()] == [("call", "A"), ("call", "B")]
+    s.tick(1.0, 11)  # A does not come
+    assert s.path() == ["go_to_elevator", "navigate_front"] and s.planner.mission.elevator.id == "B"
+    g = s.last_goal()
+    assert abs(g.y - (8.0 - 1.1)) < 1e-6 and abs(g.x - 8.6) < 1.0  # B's waiting pose, beside its door
+    claims = [(a.claim.elevator_id, a.claim.action) for a in s.actions if isinstance(a, PublishClaim)]
+    assert claims[-2:] == [("A", "release"), ("B", "claim")]
+    s.nav("succeeded")
+    s.tick()
+    assert s.path() == ["wait_car", "wait_door"] and s.planner.mission.recalls == 1
+    s.door("open", 0.9, elevator="B")
+    s.car(people=0, elevator="B")
+    s.tick(0.5, 6)
+    assert s.path() == ["enter", "entering"] and s.last_goal().elevator_id == "B"
+
+
+def test_a_full_car_let_go_sends_the_robot_to_the_other_lobby_car(tiny_building) -> None:
+    s = Script(tiny_building, boarding_policy="empty_only", call_all_cars=True)
+    s.to_waiting_for_door()
+    s.door("open", 0.9)
+    s.car(people=1, free_m2=3.0)
+    s.tick(0.5, 6)
+    assert s.path() == ["wait_car", "wait_next"]
+    s.door("closed")
+    s.tick()
+    assert s.path() == ["go_to_elevator", "navigate_front"] and s.planner.mission.elevator.id == "B"
+    assert s.planner.mission.recalls == 0  # no timeout: the car came, full
+
+
+def test_one_car_lobby_is_called_once_and_waited_for(tiny_building) -> None:
+    s = Script(tiny_building, call_all_cars=True, call_timeout_s=10.0)
+    s.to_waiting_for_door(floor="2", location="lobby")  # only A serves floor 2
+    s.tick(1.0, 11)
+    assert [h.elevator_id for h in s.helps()] == ["A", "A"] and s.path() == ["wait_car", "wait_door"]
+
+
 def test_room_for_robot_policy_boards_a_car_with_space(tiny_building) -> None:
     s = Script(tiny_building, boarding_policy="room_for_robot")
     s.to_waiting_for_door()
