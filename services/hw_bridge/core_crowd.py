@@ -141,7 +141,8 @@ class Crowd:
             if not walkers:
                 continue
             goals = np.array([self._steer(p) if p.state != "pause" and (p.state != "wait_car" or p.target) else (p.x, p.y) for p in walkers])
-            social_step(fl, walkers, goals, np.array(robots.get(fid, []), float).reshape(-1, 2), self.cfg.radius_m, dt_s)
+            squeeze = np.array([p.state in ("board", "exit") and bool(p.elevator) and fl.cars[p.elevator].contains(p.x, p.y, -0.5) for p in walkers])
+            social_step(fl, walkers, goals, np.array(robots.get(fid, []), float).reshape(-1, 2), self.cfg.radius_m, dt_s, squeeze)
 
     def _transition(self, p: Person, dt_s: float, rng: np.random.Generator) -> None:
         s = p.state
@@ -293,7 +294,7 @@ class Crowd:
         """A robot in the car leaves less than a person's width beside it."""
         for x, y in self._robots.get(fid, []):
             d, lat = stop.to_car(x, y)
-            if 0 < d < stop.depth_m and stop.width_m / 2 - abs(lat) - ROBOT_HALF_WIDTH_M < 2 * self.cfg.radius_m + 0.1:
+            if 0 < d < stop.depth_m and stop.width_m / 2 + abs(lat) - ROBOT_HALF_WIDTH_M < 2 * self.cfg.radius_m + 0.1:  # (the wider side)
                 return True
         return False
 

@@ -30,6 +30,8 @@ CAR_CAPACITY = 6
 _A_PEOPLE, _B_PEOPLE = 2.0, 0.3  # social force strength [m/s^2] and range [m]
 _A_WALL, _B_WALL = 3.0, 0.15
 _TAU_S = 0.5
+ROBOT_SOCIAL_RADIUS_M = 0.45  # people keep clear of a robot's circumscribed circle ...
+ROBOT_HALF_WIDTH_M = 0.3  # ... but squeeze past its side in a car doorway
 
 
 @dataclass
@@ -157,9 +159,11 @@ def legs(p: Person, leg_sep_m: float = 0.2) -> np.ndarray:
                      [p.x + s * half - c * swing, p.y - c * half - s * swing]])
 
 
-def social_step(floor: FloorSim, people: list[Person], goals: np.ndarray, robots: np.ndarray, radius_m: float, dt_s: float) -> None:
+def social_step(floor: FloorSim, people: list[Person], goals: np.ndarray, robots: np.ndarray, radius_m: float, dt_s: float,
+                squeeze: np.ndarray | None = None) -> None:
     """One social-force step for the walking people of one floor (in place). ``goals``: (N, 2)
-    steering points; ``robots``: (R, 2) robot positions to avoid."""
+    steering points; ``robots``: (R, 2) robot positions to avoid; ``squeeze``: (N,) people in a
+    tight place (getting into or out of a car) who pass a robot as close as its body allows."""
     n = len(people)
     if n == 0:
         return
@@ -175,9 +179,11 @@ def social_step(floor: FloorSim, people: list[Person], goals: np.ndarray, robots
     d = pos[:, None, :] - others[None, :, :]
     dn = np.linalg.norm(d, axis=2)
     np.fill_diagonal(dn[:, :n], np.inf)
-    radii = np.concatenate([np.full(n, radius_m), np.full(len(robots), 0.45)])
-    strength = np.concatenate([np.full(n, _A_PEOPLE), np.full(len(robots), 2.5 * _A_PEOPLE)])
-    mag = strength[None, :] * np.exp((radius_m + radii[None, :] - dn) / _B_PEOPLE)
+    radii = np.broadcast_to(np.concatenate([np.full(n, radius_m), np.full(len(robots), ROBOT_SOCIAL_RADIUS_M)]), (n, n + len(robots))).copy()
+    strength = np.broadcast_to(np.concatenate([np.full(n, _A_PEOPLE), np.full(len(robots), 2.5 * _A_PEOPLE)]), radii.shape).copy()
+    if squeeze is not None and len(robots):
+        radii[squeeze, n:], strength[squeeze, n:] = ROBOT_HALF_WIDTH_M, _A_PEOPLE
+    mag = strength * np.exp((radius_m + radii - dn) / _B_PEOPLE)
     force += np.sum(mag[:, :, None] * d / np.maximum(dn, 1e-6)[:, :, None], axis=1)
     # walls: clearance and its gradient from the caster's step field
     h = 0.1

@@ -276,6 +276,34 @@ def test_people_waiting_clear_the_way_out_for_a_robot_in_the_car(tiny_building, 
     assert in_lane == 0  # ... beside the opening, none boarding before the robot had its chance
 
 
+def test_a_rider_at_the_back_gets_out_past_a_robot_riding_near_the_door(tiny_building, tmp_path):
+    import yaml
+
+    from services.hw_bridge.core_people import Person
+
+    b, _ = tiny_building
+    doc = yaml.safe_load(b.read_text())
+    doc["elevators"][0].update(car_depth_m=1.6, stops={"1": {"door": [[8.6, 9.9], [9.6, 9.9]]}, "2": {"door": [[7.6, 9.9], [8.6, 9.9]]}})
+    b.write_text(yaml.safe_dump(doc))  # the generated building's car: 2.0 x 1.6 behind a 1.0 m door
+    sim = tmp_path / "alone.yaml"
+    sim.write_text("people: {per_floor: 0}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
+    w = World.from_files(b, sim)
+    stop = w.floors["1"].cars["lift"]
+    st = w.robot_state("r1")
+    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.77, 0.17])))  # riding off-centre near the front
+    x, y = stop.frame.apply(np.array([1.35, -0.5]))
+    w.crowd.people.append(Person(1, "1", float(x), float(y), 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), state="ride",
+                                 elevator="lift", dest_floor="2", car_xy=(1.35, -0.5)))  # in the back corner
+    out_s = None
+    for i in range(int(60 / DT)):
+        w.step(DT)
+        if out_s is None and w.crowd.people[0].state == "walk":
+            out_s = i * DT
+    assert w.robot_state("r1").floor_id == "2"  # the car took both to floor 2 ...
+    assert out_s is not None and out_s < 30.0  # ... where the rider got out past the robot
+    assert w.truth_elevator("lift").door_opening < 1.0  # and nobody holds the door after
+
+
 def test_door_stays_open_while_a_robot_drives_up_to_it(tiny_building):
     b, s = tiny_building
     w = World.from_files(b, s)
