@@ -273,6 +273,7 @@ class DoorMonitor:
         self.k = debounce_scans
         self._debouncers: dict[tuple[str, str], Debouncer] = {}
         self._trend: dict[tuple[str, str], list[float]] = {}  # last two gamma_visible
+        self._watching: tuple[str, str] = ("", "")
 
     def choose(self, floor_id: str, laser_xy: tuple[float, float], hint: str = "") -> str:
         if hint and floor_id in self.stops.get(hint, {}):
@@ -312,6 +313,9 @@ class DoorMonitor:
         return self._report(eid, floor_id, reading)
 
     def _report(self, eid: str, floor_id: str, reading: DoorReading) -> DoorReport:
+        if (eid, floor_id) != self._watching:  # a door watched again: what we knew of it is stale
+            self._debouncers.pop((eid, floor_id), None)
+            self._watching = (eid, floor_id)
         deb = self._debouncers.get((eid, floor_id))
         if deb is None:
             deb = self._debouncers[(eid, floor_id)] = Debouncer(self.k)

@@ -31,6 +31,7 @@ BOARD_CROWDED_S = 8.0  # ... unless the car is too full to get there this long a
 ROBOT_EXIT_GRACE_S = 8.0  # people waiting give a robot in the open car this long to come out first
 RIDER_AT_SPOT_M = 0.2  # a boarder this close to its spot stops there
 RIDER_GAP_M = 0.65  # a boarder's spot at least this far from a robot in the car (centre to centre)
+EXIT_CLEAR_M = 0.8  # a rider this far out in front of the door line has left the car (stops holding it)
 EXIT_LANE_M = 0.45  # waiting people keep this far beside the opening while someone comes out
 
 
@@ -125,11 +126,38 @@ class Crowd:
         """Steering point: a target, or the route point about 1 m ahead."""
         if p.target is not None:
             if p.state in ("board", "exit") and p.elevator:
-                return _via_doorway(self.floors[p.floor_id].cars[p.elevator], (p.x, p.y), p.target)
+                stop = self.floors[p.floor_id].cars[p.elevator]
+                if self._doorway_turn_of_another(p, stop):
+                    return (p.x, p.y)  # "after you": one at a time through the door
+                return _via_doorway(stop, (p.x, p.y), p.target)
             return p.target
         while p.route_i < len(p.route) - 1 and math.dist((p.x, p.y), p.route[p.route_i]) < 1.0:
             p.route_i += 1
         return p.route[p.route_i] if p.route else (p.x, p.y)
+
+    def _doorway_turn_of_another(self, p: Person, stop) -> bool:
+        """Someone else of this car, nearer the door line on the same side and close by, goes
+        through first (people leaving before people boarding)."""
+        def to_pass(q: Person) -> float:  # how far q still is from the door line, on its way through
+            d = stop.to_car(q.x, q.y)[0]
+            return d if q.state == "exit" else -d
+
+        mine = to_pass(p)
+        if mine < 0:  # already through
+            return False
+        for q in self.people:
+            if q is p or q.elevator != p.elevator or q.floor_id != p.floor_id or q.state not in ("board", "exit"):
+                continue
+            theirs = to_pass(q)
+            if theirs < 0 or math.dist((p.x, p.y), (q.x, q.y)) > 1.2:
+                continue
+            if (q.state == "exit") != (p.state == "exit"):
+                if q.state == "exit":
+                    return True  # let them out first
+                continue
+            if (theirs, q.id) < (mine, p.id):
+                return True
+        return False
 
     def step(self, dt_s: float, robots: dict[str, list[tuple[float, float]]], rng: np.random.Generator) -> None:
         """Advance every person by ``dt_s``; ``robots``: robot positions per floor."""
@@ -177,8 +205,8 @@ class Crowd:
                 p.state = "exit"
             elif car.phase == "closed" and p.dest_floor not in car.car_calls and car.at_floor != p.dest_floor:
                 car.press_car(p.dest_floor)
-        elif s == "exit":
-            if p.target is None or math.dist((p.x, p.y), p.target) < 0.4:
+        elif s == "exit":  # out once clear of the doorway (someone may stand on the spot it headed for)
+            if p.target is None or math.dist((p.x, p.y), p.target) < 0.4 or self.floors[p.floor_id].cars[p.elevator].to_car(p.x, p.y)[0] < -EXIT_CLEAR_M:
                 p.target = None
                 self._walk_somewhere(p, rng)
 
@@ -197,7 +225,7 @@ class Crowd:
         elif here_open and self._wants(p, car):
             if len(self.riders(p.elevator)) < CAR_CAPACITY and not p.gave_up_car and not self._robot_fills_car(p.floor_id, stop):
                 p.target = self._rider_spot(p, stop, rng)
-                p.state, p.timer_s, p.stall_s, p.best_to_go_m = "board", 0.0, 0.0, math.inf
+                p.state, p.timer_s, p.stall_s, p.best_to_go_m, p.let_out_s = "board", 0.0, 0.0, math.inf, 0.0
         elif car.at_floor != p.floor_id and abs(car.z - car.heights[p.floor_id]) > 1.0:
             p.gave_up_car = False
             self._press_hall(p)  # the car left without us (or never came): call again

@@ -170,5 +170,16 @@ def test_monitor_picks_planner_elevator_else_nearest_and_handles_no_pose():
     assert rep.state == "unknown" and rep.elevator_id == ""
 
 
+def test_a_door_watched_again_starts_from_unknown_not_its_stale_state():
+    other = Door((4.5, 2.0), (5.5, 2.0))
+    mon = DoorMonitor({"A": {"F": DOOR}, "B": {"F": other}}, P, 2)
+    laser = (0.0, 0.0, math.pi / 2)
+    upd = lambda ranges, hint: mon.update(ranges, AMIN, INC, 0.05, 30.0, (0.0, 0.0, 0.0), laser, "F", hint).state  # noqa: E731
+    open_a = scene(laser, opening=1.0)
+    assert [upd(open_a, "A") for _ in range(3)][-1] == "open"
+    upd(open_a, "B")  # the planner watches B for a while; A's door closes meanwhile
+    assert upd(scene(laser, opening=0.0), "A") == "unknown"  # not A's old "open"
+
+
 def test_laser_mount_is_composed_with_the_pose():
     assert laser_pose_in_map((1.0, 2.0, math.pi / 2), (0.2, 0.0, 0.0)) == pytest.approx((1.0, 2.2, math.pi / 2))

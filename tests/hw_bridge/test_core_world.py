@@ -263,12 +263,12 @@ def test_people_waiting_clear_the_way_out_for_a_robot_in_the_car(tiny_building, 
     open_s, watched, in_lane = 0.0, 0, 0
     for _ in range(int(150 / DT)):
         w.step(DT)
-        car = w.truth_elevator("lift")
-        open_s = open_s + DT if car.door_opening == 1.0 and car.floor_id == "1" else 0.0
+        car = w.cars["lift"]
+        open_s = open_s + DT if car.phase == "open" and car.at_floor == "1" else 0.0
         if not 3.0 < open_s < 7.0:  # people had 3 s to step aside; the robot's grace is 8 s
             continue
         for p in w.crowd.people:
-            if p.floor_id == "1" and p.state in ("wait_car", "board"):
+            if p.floor_id == "1" and (p.state == "board" or p.state == "wait_car" and p.timer_s > 2.0):  # (newcomers: 2 s to step aside)
                 watched += 1
                 d, lat = stop.to_car(p.x, p.y)
                 in_lane += p.state == "board" or -1.5 < d < 0.1 and abs(lat) < stop.door.width_m / 2 + 0.2
@@ -302,6 +302,50 @@ def test_a_rider_at_the_back_gets_out_past_a_robot_riding_near_the_door(tiny_bui
     assert w.robot_state("r1").floor_id == "2"  # the car took both to floor 2 ...
     assert out_s is not None and out_s < 30.0  # ... where the rider got out past the robot
     assert w.truth_elevator("lift").door_opening < 1.0  # and nobody holds the door after
+
+
+def test_someone_standing_where_a_rider_walks_out_to_does_not_hold_the_door(tiny_building, tmp_path):
+    from services.hw_bridge.core_people import Person
+
+    b, _ = tiny_building
+    sim = tmp_path / "alone.yaml"
+    sim.write_text("people: {per_floor: 0}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
+    w = World.from_files(b, sim)
+    rider = Person(1, "1", 0.0, 0.0, 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), state="ride", elevator="lift", dest_floor="2", car_xy=(1.2, 0.0))
+    w.crowd.people.append(rider)
+    stander = None
+    for _ in range(int(60 / DT)):
+        w.step(DT)
+        if rider.state == "exit" and stander is None:  # people stop around the spot the rider heads for
+            tx, ty = rider.target
+            for i, dx in enumerate((-0.45, 0.0, 0.45)):
+                for j, dy in enumerate((-0.45, 0.0, 0.45)):
+                    stander = Person(2 + 3 * i + j, "2", tx + dx, ty + dy, 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), state="pause", timer_s=1e9)
+                    w.crowd.people.append(stander)
+    assert stander is not None and rider.state != "exit"  # the rider got out ...
+    assert w.truth_elevator("lift").door_opening < 1.0  # ... and the door closed behind it
+
+
+@pytest.mark.parametrize("corners", [((1.35, -0.5), (1.35, 0.5)), ((0.9, -0.55), (0.9, 0.55), (1.35, 0.0))])
+def test_riders_in_the_corners_all_get_out_through_a_narrow_door(tiny_building, tmp_path, corners):
+    import yaml
+
+    from services.hw_bridge.core_people import Person
+
+    b, _ = tiny_building
+    doc = yaml.safe_load(b.read_text())
+    doc["elevators"][0].update(car_depth_m=1.6, stops={"1": {"door": [[8.6, 9.9], [9.6, 9.9]]}, "2": {"door": [[7.6, 9.9], [8.6, 9.9]]}})
+    b.write_text(yaml.safe_dump(doc))  # a 1.0 m door: the generated building's
+    sim = tmp_path / "alone.yaml"
+    sim.write_text("people: {per_floor: 0, elevator_fraction: 0.0}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
+    w = World.from_files(b, sim)
+    for i, xy in enumerate(corners):
+        w.crowd.people.append(Person(i + 1, "1", 0.0, 0.0, 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), state="ride",
+                                     elevator="lift", dest_floor="2", car_xy=xy))
+    for _ in range(int(60 / DT)):
+        w.step(DT)
+    assert [p.state for p in w.crowd.people if p.state in ("ride", "exit")] == []  # everyone got out ...
+    assert w.truth_elevator("lift").door_opening < 1.0  # ... and the door closed behind them
 
 
 def test_door_stays_open_while_a_robot_drives_up_to_it(tiny_building):
