@@ -15,7 +15,8 @@ people:
   on_robot_floor: -1            # >= 0 overrides per_floor on the robot's floor
   speed_mps: [0.8, 1.4]
   pause_s: [3.0, 20.0]
-  elevator_fraction: 0.1         # share of errands by elevator (0.25 kept both cars stopping at every floor)
+  elevator_fraction: 0.03        # share of errands by elevator: 23 % of the people ride per 5 min (an office
+                                # up-peak is 12-15 %); 0.1 (70 %) kept both cars stopping at every floor
   radius_m: 0.25
 elevators:
   speed_mps: 1.5
