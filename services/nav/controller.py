@@ -351,6 +351,10 @@ class NavController:
         return StepResult(cmd.v_mps, cmd.w_rps, cmd.phase, changed, cmd.teb_ms)
 
     def _maybe_replan(self, now_ns: int, pose) -> bool:
+        g = self.goal
+        if math.hypot(g.x - pose[0], g.y - pose[1]) <= self.cfg.controller.final_approach_m:
+            return False  # the last stretch is driven straight at the goal, without the route (and a
+            # robot turning among riders in a car has no free cell to plan from: that is no failure)
         due = (now_ns - self._last_plan_ns) / 1e9 >= self.cfg.controller.replan_period_s
         blocked = path_blocked(self.maps.global_cm.master, self.plan.poses, self.path_index)
         if not (due or blocked):

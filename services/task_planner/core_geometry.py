@@ -48,13 +48,18 @@ def waiting_pose(building: Building, elevator: Elevator, floor_id: str, distance
 
 def exit_poses(building: Building, elevator: Elevator, floor_id: str, distance_m: float, side_m: float,
                clearance_m: float = 0.5) -> list[tuple[float, float, float]]:
-    """Where to drive out of the car to, in order of preference: the front pose, then ``side_m``
-    along the door on each side where the map leaves room (people waiting for the car may stand
-    in front of the door). Each faces the door, like the front pose."""
+    """Where to drive out of the car to, in order of preference: the front pose (at least
+    ``distance_m`` out, where the robot can turn round even with the door shut behind it: a named
+    front location may lie closer), then ``side_m`` along the door on each side where the map
+    leaves room (people waiting for the car may stand in front of the door). Each faces the door."""
     x, y, yaw = front_pose(building, elevator, floor_id, distance_m)
     door = elevator.stops[floor_id]
-    (ax, ay), (cx, cy) = door.along, door.center
+    (ax, ay), (nx, ny), (cx, cy) = door.along, door.inward_normal, door.center
     fmap = building.load_map(floor_id)
+    short = distance_m + signed_door_distance(door, x, y)  # (negative: in front of the door line)
+    if short > 0 and _room_at(fmap, x - nx * short, y - ny * short, clearance_m):
+        x, y = x - nx * short, y - ny * short
+        yaw = math.atan2(cy - y, cx - x)
     poses = [(x, y, yaw)]
     for s in (side_m, -side_m):
         px, py = x + ax * s, y + ay * s

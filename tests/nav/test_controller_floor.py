@@ -99,3 +99,23 @@ def test_riders_in_the_car_being_entered_do_not_keep_the_robot_out(gdc_building)
     assert rep.accepted, rep.reason
     ctrl.on_people(tracks)
     assert ctrl.people[:, :2].tolist() == [[-3.0, -4.5]]  # the rider in the east car is left to the lidar
+
+
+def test_no_replanning_on_the_final_approach(gdc_building, monkeypatch):
+    from services.nav.core_planner import PlanningError
+
+    b = load_building(gdc_building)
+    ctrl = NavController(NavConfig(), b, np.random.default_rng(0))
+    ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
+    ctrl.on_initial_pose(PoseEstimate(floor_id="3", pose=Pose2D(-4.775, -2.15, 0.0), covariance=list(np.diag([1e-4, 1e-4, 1e-5]).ravel())))
+    ctrl.on_map(grid_of(b, "3"))
+    ctrl.on_door(DoorState(elevator_id="east", floor_id="3", state="open"))
+    rep = ctrl.handle_goal(NavGoal(goal_id="face", floor_id="3", x=-4.775, y=-2.15, yaw=-math.pi / 2, mode="enter_elevator", tolerance_m=0.3), 0)
+    assert rep.accepted, rep.reason
+
+    def no_path(*_a, **_k):
+        raise PlanningError("start is in an obstacle (riders all round)")
+
+    monkeypatch.setattr(ctrl, "_plan_to", no_path)
+    phases = {ctrl.step(i * 100_000_000).phase for i in range(1, 60)}  # 6 s: the route would be replanned 5 times
+    assert ctrl.state == "active" and phases == {"align"}  # turning to face the door: no recovery

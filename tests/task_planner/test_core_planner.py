@@ -381,6 +381,22 @@ def test_no_way_out_in_front_of_the_door_tries_beside_it_before_riding_on(script
     assert [h.action for h in script.helps()].count("press") == presses + 1  # no way out: back to riding
 
 
+def test_a_named_front_location_too_close_to_turn_at_is_moved_out_for_the_exit(tiny_building) -> None:
+    import yaml
+
+    from services.task_planner.core_geometry import exit_poses, signed_door_distance
+    from shared.building import load_building
+
+    doc = yaml.safe_load(tiny_building.read_text())
+    doc["floors"][2]["locations"]["elevator_A_front"] = [4.6, 7.5, 0.0]  # 0.5 m in front of A's door
+    tiny_building.write_text(yaml.safe_dump(doc, sort_keys=False))
+    b = load_building(tiny_building)
+    e = b.elevators["A"]
+    first = exit_poses(b, e, "3", 1.1, 0.8)[0]
+    assert signed_door_distance(e.stops["3"], first[0], first[1]) == pytest.approx(-1.1)
+    assert first[0] == pytest.approx(4.6) and first[2] == pytest.approx(math.pi / 2)  # facing the door
+
+
 def test_door_closing_while_looking_for_a_way_out_rides_on(script: Script) -> None:
     script.to_riding()
     script.floor("3", confirmed=True)
