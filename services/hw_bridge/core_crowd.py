@@ -31,6 +31,7 @@ BOARD_CROWDED_S = 8.0  # ... unless the car is too full to get there this long a
 ROBOT_EXIT_GRACE_S = 8.0  # people waiting give a robot in the open car this long to come out first
 RIDER_AT_SPOT_M = 0.2  # a boarder this close to its spot stops there
 RIDER_GAP_M = 0.65  # a boarder's spot at least this far from a robot in the car (centre to centre)
+EXIT_STALL_S = 6.0  # a rider stuck this long on its way out of the car stays on (and holds the door no more)
 EXIT_CLEAR_M = 0.8  # a rider this far out in front of the door line has left the car (stops holding it)
 EXIT_LANE_M = 0.45  # waiting people keep this far beside the opening while someone comes out
 
@@ -71,7 +72,7 @@ class Crowd:
                 continue
             if p.state in ("board", "exit") and p.floor_id == fid:
                 return True
-            if p.state == "ride" and p.dest_floor == fid:
+            if p.state == "ride" and p.dest_floor == fid and not p.gave_up_car:
                 return True
             if (p.state == "wait_car" and p.floor_id == fid and self._wants(p, car) and len(self.riders(eid)) < CAR_CAPACITY
                     and not p.gave_up_car and not self._robot_fills_car(fid, self.floors[fid].cars[eid])):
@@ -193,7 +194,9 @@ class Crowd:
             self._step_boarding(p, dt_s, rng)
         elif s == "ride":
             car = self.cars[p.elevator]
-            if car.at_floor == p.dest_floor and car.phase == "open":
+            if car.at_floor != p.dest_floor:
+                p.gave_up_car = False  # (a rider who could not get out tries again at the next stop there)
+            if car.at_floor == p.dest_floor and car.phase == "open" and not p.gave_up_car:
                 p.floor_id = p.dest_floor
                 p.x, p.y = self.rider_xy(p, p.dest_floor)
                 stop = self.floors[p.floor_id].cars[p.elevator]
@@ -202,13 +205,18 @@ class Crowd:
                 if robot_lat is not None:  # a robot waits in front of the door: walk out past its side
                     lat = -math.copysign(float(rng.uniform(0.9, 1.3)), robot_lat if robot_lat else lat)
                 p.target = stop.hall_point(float(rng.uniform(1.2, 2.0)), lat)
-                p.state = "exit"
+                p.state, p.stall_s = "exit", 0.0
             elif car.phase == "closed" and p.dest_floor not in car.car_calls and car.at_floor != p.dest_floor:
                 car.press_car(p.dest_floor)
         elif s == "exit":  # out once clear of the doorway (someone may stand on the spot it headed for)
-            if p.target is None or math.dist((p.x, p.y), p.target) < 0.4 or self.floors[p.floor_id].cars[p.elevator].to_car(p.x, p.y)[0] < -EXIT_CLEAR_M:
+            stop = self.floors[p.floor_id].cars[p.elevator]
+            p.stall_s = p.stall_s + dt_s if math.hypot(p.vx, p.vy) < STALL_SPEED_MPS else 0.0
+            if p.target is None or math.dist((p.x, p.y), p.target) < 0.4 or stop.to_car(p.x, p.y)[0] < -EXIT_CLEAR_M:
                 p.target = None
                 self._walk_somewhere(p, rng)
+            elif p.stall_s > EXIT_STALL_S and stop.contains(p.x, p.y):  # no way out (a robot between it and the door)
+                p.state, p.target, p.car_xy, p.gave_up_car, p.stall_s = "ride", None, stop.to_car(p.x, p.y), True, 0.0
+                p.vx = p.vy = 0.0
 
     def _step_waiting(self, p: Person, dt_s: float, rng: np.random.Generator) -> None:
         """At the hall: let everyone out (stepping out of their way), then board when the car is
@@ -239,7 +247,7 @@ class Crowd:
     def _someone_leaving(self, fid: str, eid: str) -> bool:
         """A rider of this car gets off here, or is still on its way out through the doorway."""
         stop = self.floors[fid].cars[eid]
-        return any(q.state == "ride" and q.elevator == eid and q.dest_floor == fid
+        return any(q.state == "ride" and q.elevator == eid and q.dest_floor == fid and not q.gave_up_car
                    or q.state == "exit" and q.elevator == eid and q.floor_id == fid and stop.contains(q.x, q.y, -0.2)
                    for q in self.people)
 

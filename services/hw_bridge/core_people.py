@@ -60,7 +60,7 @@ class Person:
     yielding: bool = False  # boarding, stepped aside for a robot in the doorway
     stall_s: float = 0.0  # how long it has hardly moved while walking
     best_to_go_m: float = 0.0  # boarding: the closest it got to its spot so far
-    gave_up_car: bool = False  # could not get into the car at the door: waits for the next one
+    gave_up_car: bool = False  # could not get into the car (waits for the next) or out of it (rides on)
     let_out_s: float = 0.0  # waiting: how long the open car has held a robot that may come out
 
 

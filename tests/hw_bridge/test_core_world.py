@@ -348,6 +348,36 @@ def test_riders_in_the_corners_all_get_out_through_a_narrow_door(tiny_building, 
     assert w.truth_elevator("lift").door_opening < 1.0  # ... and the door closed behind them
 
 
+def test_a_rider_a_robot_shuts_in_rides_on_instead_of_holding_the_door(tiny_building, tmp_path):
+    import yaml
+
+    from services.hw_bridge.core_people import Person
+
+    b, _ = tiny_building
+    doc = yaml.safe_load(b.read_text())
+    doc["elevators"][0].update(car_depth_m=1.6, stops={"1": {"door": [[8.6, 9.9], [9.6, 9.9]]}, "2": {"door": [[7.6, 9.9], [8.6, 9.9]]}})
+    b.write_text(yaml.safe_dump(doc))
+    sim = tmp_path / "alone.yaml"
+    sim.write_text("people: {per_floor: 0, elevator_fraction: 0.0}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
+    w = World.from_files(b, sim)
+    stop = w.floors["1"].cars["lift"]
+    st = w.robot_state("r1")
+    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.79, 0.04])))  # in front of the door: no way past
+    st.yaw = stop.frame.yaw + math.pi
+    rider = Person(1, "1", 0.0, 0.0, 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), state="ride", elevator="lift", dest_floor="2", car_xy=(1.3, 0.6))
+    w.crowd.people.append(rider)
+    opened_at = closed_after = None
+    for i in range(int(60 / DT)):
+        w.step(DT)
+        car = w.cars["lift"]
+        if opened_at is None and car.at_floor == "2" and car.phase == "open":
+            opened_at = i * DT
+        if opened_at is not None and closed_after is None and car.phase == "closed":
+            closed_after = i * DT - opened_at
+    assert opened_at is not None and closed_after is not None and closed_after < 25.0  # the door did close ...
+    assert rider.state == "ride" and w.robot_state("r1").in_elevator == "lift"  # ... with the rider still in
+
+
 def test_door_stays_open_while_a_robot_drives_up_to_it(tiny_building):
     b, s = tiny_building
     w = World.from_files(b, s)
