@@ -179,6 +179,8 @@ class Crowd:
             p.timer_s -= dt_s
             if p.timer_s <= 0:
                 self._new_errand(p, rng)
+            else:
+                self._step_aside_for_a_robot_coming_out(p)
         elif s in ("walk", "to_elevator"):
             p.stall_s = p.stall_s + dt_s if math.hypot(p.vx, p.vy) < STALL_SPEED_MPS else 0.0
             near_car = s == "to_elevator" and -2.5 < self.floors[p.floor_id].cars[p.elevator].to_car(p.x, p.y)[0] < -0.6
@@ -243,6 +245,19 @@ class Crowd:
             p.target = None  # stepped back to wait
         if p.timer_s > WAIT_GIVE_UP_S and p.state == "wait_car":
             self._walk_somewhere(p, rng)
+
+    def _step_aside_for_a_robot_coming_out(self, p: Person) -> None:
+        """Someone standing about in front of an open car a robot is in (or leaving) steps out of its way."""
+        for eid, stop in self.floors[p.floor_id].cars.items():
+            car = self.cars[eid]
+            if car.at_floor != p.floor_id or car.phase != "open":
+                continue
+            if self._robot_in_car(p.floor_id, stop) or self._robot_in_doorway(p.floor_id, stop):
+                self._clear_exit_lane(p, stop)
+                side, p.target = p.target, None
+                if side is not None and not self.floors[p.floor_id].is_blocked(np.array([side])).any():
+                    p.route, p.route_i, p.state = [side], 0, "walk"  # a few steps aside, then stand again
+                return
 
     def _someone_leaving(self, fid: str, eid: str) -> bool:
         """A rider of this car gets off here, or is still on its way out through the doorway."""

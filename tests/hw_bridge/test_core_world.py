@@ -378,6 +378,26 @@ def test_a_rider_a_robot_shuts_in_rides_on_instead_of_holding_the_door(tiny_buil
     assert rider.state == "ride" and w.robot_state("r1").in_elevator == "lift"  # ... with the rider still in
 
 
+def test_someone_standing_in_front_of_the_door_steps_aside_for_a_robot_coming_out(tiny_building, tmp_path):
+    from services.hw_bridge.core_people import Person
+
+    b, _ = tiny_building
+    sim = tmp_path / "alone.yaml"
+    sim.write_text("people: {per_floor: 0, elevator_fraction: 0.0}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
+    w = World.from_files(b, sim)
+    stop = w.floors["1"].cars["lift"]
+    st = w.robot_state("r1")
+    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.3, 0.0])))  # on its way out of the car
+    x, y = stop.hall_point(0.75, -0.3)
+    w.crowd.people.append(Person(1, "1", x, y, 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), state="pause", timer_s=1e9))
+    w.press_hall("lift", "1", 1)
+    for _ in range(int(8 / DT)):  # the door opens after ~3 s
+        w.step(DT)
+    assert w.cars["lift"].phase == "open"
+    d, lat = stop.to_car(w.crowd.people[0].x, w.crowd.people[0].y)
+    assert abs(lat) > stop.door.width_m / 2 + 0.4  # beside the way out, not in it
+
+
 def test_door_stays_open_while_a_robot_drives_up_to_it(tiny_building):
     b, s = tiny_building
     w = World.from_files(b, s)
