@@ -52,6 +52,26 @@ class Observations:
     people: PeopleTracks | None = None
     other_claims: dict[str, ElevatorClaim] = field(default_factory=dict)  # claimant -> claim
 
+    def door_state(self, elevator_id: str) -> str:
+        """The monitor's debounced state of this elevator's door ("unknown" if it watches another)."""
+        d = self.door
+        return d.state if d is not None and elevator_id and d.elevator_id == elevator_id else "unknown"
+
+    def car_view(self, elevator_id: str):
+        """people_tracker's occupancy of this elevator's car, if it sees into it."""
+        p = self.people
+        if p is None or p.car is None or not elevator_id or not p.car.observed or p.car.elevator_id != elevator_id:
+            return None
+        return p.car
+
+    def someone_exiting(self, elevator_id: str) -> bool:
+        car = self.car_view(elevator_id)
+        return bool(car is not None and (car.someone_exiting or car.doorway_blocked))
+
+    def doorway_blocked(self, elevator_id: str) -> bool:
+        car = self.car_view(elevator_id)
+        return bool(car is not None and car.doorway_blocked)
+
 
 @dataclass
 class Mission:

@@ -236,7 +236,7 @@ class TaskPlanner:
         elif c.wait_car.let_out.is_active:
             if door == "closed":
                 c.send("door_closed")
-            elif in_state >= cfg.let_out_s and not self._someone_exiting():
+            elif in_state >= cfg.let_out_s and not self.obs.someone_exiting(self._eid()):
                 c.send("exit_clear")
             elif in_state > cfg.let_out_max_s:
                 c.send("exit_clear")
@@ -281,7 +281,7 @@ class TaskPlanner:
             if door == "closed":
                 self.last_error = "door closed before the doorway cleared: asking for the floor again"
                 c.send("door_closed")
-            elif not self._doorway_blocked() or in_state > cfg.exit_wait_max_s:
+            elif not self.obs.doorway_blocked(self._eid()) or in_state > cfg.exit_wait_max_s:
                 c.send("clear")
         elif c.go_to_destination.relocalize.is_active:
             p = self.obs.pose
@@ -342,36 +342,21 @@ class TaskPlanner:
         self.chart.send("give_up")
 
     # -- perception helpers ---------------------------------------------------------------------------
+    def _eid(self) -> str:
+        m = self.mission
+        return m.elevator.id if m is not None and m.elevator is not None else ""
+
     def _our_door(self) -> str:
-        m, d = self.mission, self.obs.door
-        if m is None or m.elevator is None or d is None or d.elevator_id != m.elevator.id:
-            return "unknown"
-        return d.state
+        return self.obs.door_state(self._eid())
 
     def _door_closing(self) -> bool:
         """The monitor's debounced ``closed`` only: its gamma collapses for a scan whenever the
         door leaves the lidar's view (the robot turning in the doorway), which is no closing."""
         return self._our_door() == "closed"
 
-    def _car(self):
-        p, m = self.obs.people, self.mission
-        if p is None or p.car is None or m is None or m.elevator is None:
-            return None
-        if not p.car.observed or p.car.elevator_id != m.elevator.id:
-            return None
-        return p.car
-
-    def _someone_exiting(self) -> bool:
-        car = self._car()
-        return bool(car is not None and (car.someone_exiting or car.doorway_blocked))
-
-    def _doorway_blocked(self) -> bool:
-        car = self._car()
-        return bool(car is not None and car.doorway_blocked)
-
     def _car_has_room(self) -> bool:
         """Boarding policy: ``empty_only`` as the paper's experiment, or ``room_for_robot``."""
-        car = self._car()
+        car = self.obs.car_view(self._eid())
         if car is None:
             return False  # cannot see into the car: do not board blind
         if car.doorway_blocked:
