@@ -164,6 +164,20 @@ def test_riders_stand_clear_of_the_doorway(tiny_building, tmp_path):
     assert min(depths.values()) >= 0.5, depths
 
 
+def _empty_world(building, tmp_path, narrow_door: bool = False) -> World:
+    """The tiny building with nobody in it (people are added by the test, and never ride on their
+    own); ``narrow_door``: the generated building's car, 2.0 x 1.6 m behind a 1.0 m door."""
+    if narrow_door:
+        import yaml
+
+        doc = yaml.safe_load(building.read_text())
+        doc["elevators"][0].update(car_depth_m=1.6, stops={"1": {"door": [[8.6, 9.9], [9.6, 9.9]]}, "2": {"door": [[7.6, 9.9], [8.6, 9.9]]}})
+        building.write_text(yaml.safe_dump(doc))
+    sim = tmp_path / "alone.yaml"
+    sim.write_text("people: {per_floor: 0, elevator_fraction: 0.0}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
+    return World.from_files(building, sim)
+
+
 def test_riders_spread_to_the_back_leaving_room_at_the_front(tiny_building, tmp_path):
     b, _ = tiny_building
     w = _crowd_world(b, tmp_path, seed=3)
@@ -277,17 +291,9 @@ def test_people_waiting_clear_the_way_out_for_a_robot_in_the_car(tiny_building, 
 
 
 def test_a_rider_at_the_back_gets_out_past_a_robot_riding_near_the_door(tiny_building, tmp_path):
-    import yaml
-
     from services.hw_bridge.core_people import Person
 
-    b, _ = tiny_building
-    doc = yaml.safe_load(b.read_text())
-    doc["elevators"][0].update(car_depth_m=1.6, stops={"1": {"door": [[8.6, 9.9], [9.6, 9.9]]}, "2": {"door": [[7.6, 9.9], [8.6, 9.9]]}})
-    b.write_text(yaml.safe_dump(doc))  # the generated building's car: 2.0 x 1.6 behind a 1.0 m door
-    sim = tmp_path / "alone.yaml"
-    sim.write_text("people: {per_floor: 0}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
-    w = World.from_files(b, sim)
+    w = _empty_world(tiny_building[0], tmp_path, narrow_door=True)
     stop = w.floors["1"].cars["lift"]
     st = w.robot_state("r1")
     st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.77, 0.17])))  # riding off-centre near the front
@@ -307,10 +313,7 @@ def test_a_rider_at_the_back_gets_out_past_a_robot_riding_near_the_door(tiny_bui
 def test_someone_standing_where_a_rider_walks_out_to_does_not_hold_the_door(tiny_building, tmp_path):
     from services.hw_bridge.core_people import Person
 
-    b, _ = tiny_building
-    sim = tmp_path / "alone.yaml"
-    sim.write_text("people: {per_floor: 0}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
-    w = World.from_files(b, sim)
+    w = _empty_world(tiny_building[0], tmp_path)
     rider = Person(1, "1", 0.0, 0.0, 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), state="ride", elevator="lift", dest_floor="2", car_xy=(1.2, 0.0))
     w.crowd.people.append(rider)
     stander = None
@@ -328,17 +331,9 @@ def test_someone_standing_where_a_rider_walks_out_to_does_not_hold_the_door(tiny
 
 @pytest.mark.parametrize("corners", [((1.35, -0.5), (1.35, 0.5)), ((0.9, -0.55), (0.9, 0.55), (1.35, 0.0))])
 def test_riders_in_the_corners_all_get_out_through_a_narrow_door(tiny_building, tmp_path, corners):
-    import yaml
-
     from services.hw_bridge.core_people import Person
 
-    b, _ = tiny_building
-    doc = yaml.safe_load(b.read_text())
-    doc["elevators"][0].update(car_depth_m=1.6, stops={"1": {"door": [[8.6, 9.9], [9.6, 9.9]]}, "2": {"door": [[7.6, 9.9], [8.6, 9.9]]}})
-    b.write_text(yaml.safe_dump(doc))  # a 1.0 m door: the generated building's
-    sim = tmp_path / "alone.yaml"
-    sim.write_text("people: {per_floor: 0, elevator_fraction: 0.0}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
-    w = World.from_files(b, sim)
+    w = _empty_world(tiny_building[0], tmp_path, narrow_door=True)
     for i, xy in enumerate(corners):
         w.crowd.people.append(Person(i + 1, "1", 0.0, 0.0, 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), state="ride",
                                      elevator="lift", dest_floor="2", car_xy=xy))
@@ -349,17 +344,9 @@ def test_riders_in_the_corners_all_get_out_through_a_narrow_door(tiny_building, 
 
 
 def test_a_rider_a_robot_shuts_in_rides_on_instead_of_holding_the_door(tiny_building, tmp_path):
-    import yaml
-
     from services.hw_bridge.core_people import Person
 
-    b, _ = tiny_building
-    doc = yaml.safe_load(b.read_text())
-    doc["elevators"][0].update(car_depth_m=1.6, stops={"1": {"door": [[8.6, 9.9], [9.6, 9.9]]}, "2": {"door": [[7.6, 9.9], [8.6, 9.9]]}})
-    b.write_text(yaml.safe_dump(doc))
-    sim = tmp_path / "alone.yaml"
-    sim.write_text("people: {per_floor: 0, elevator_fraction: 0.0}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
-    w = World.from_files(b, sim)
+    w = _empty_world(tiny_building[0], tmp_path, narrow_door=True)
     stop = w.floors["1"].cars["lift"]
     st = w.robot_state("r1")
     st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.79, 0.04])))  # in front of the door: no way past
@@ -381,10 +368,7 @@ def test_a_rider_a_robot_shuts_in_rides_on_instead_of_holding_the_door(tiny_buil
 def test_someone_standing_in_front_of_the_door_steps_aside_for_a_robot_coming_out(tiny_building, tmp_path):
     from services.hw_bridge.core_people import Person
 
-    b, _ = tiny_building
-    sim = tmp_path / "alone.yaml"
-    sim.write_text("people: {per_floor: 0, elevator_fraction: 0.0}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
-    w = World.from_files(b, sim)
+    w = _empty_world(tiny_building[0], tmp_path)
     stop = w.floors["1"].cars["lift"]
     st = w.robot_state("r1")
     st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.3, 0.0])))  # on its way out of the car

@@ -112,6 +112,14 @@ class Script:
         self.tick()
         assert self.path() == ["wait_car", "wait_door"]
 
+    def to_letting_a_full_car_go(self) -> None:
+        """Waiting at the door, which opens onto a car with someone in it (``empty_only``)."""
+        self.to_waiting_for_door()
+        self.door("open", 0.9)
+        self.car(people=1, free_m2=3.0)
+        self.tick(0.5, 6)
+        assert self.path() == ["wait_car", "wait_next"]
+
     def to_entering(self) -> None:
         """Waiting at the door, which opens onto an empty car: the robot starts entering."""
         self.to_waiting_for_door()

@@ -122,11 +122,7 @@ def test_people_come_out_first(script: Script) -> None:
 
 def test_full_car_waits_for_the_next(tiny_building) -> None:
     s = Script(tiny_building, boarding_policy="empty_only")
-    s.to_waiting_for_door()
-    s.door("open", 0.9)
-    s.car(people=1, free_m2=3.0)
-    s.tick(0.5, 6)
-    assert s.path() == ["wait_car", "wait_next"]
+    s.to_letting_a_full_car_go()
     s.door("closed")
     s.tick()
     assert s.path() == ["wait_car", "wait_door"] and len(s.helps()) == 2
@@ -157,11 +153,7 @@ def test_all_lobby_cars_are_called_and_a_late_one_is_swapped_for_the_next(tiny_b
 
 def test_a_full_car_let_go_sends_the_robot_to_the_other_lobby_car(tiny_building) -> None:
     s = Script(tiny_building, boarding_policy="empty_only", call_all_cars=True)
-    s.to_waiting_for_door()
-    s.door("open", 0.9)
-    s.car(people=1, free_m2=3.0)
-    s.tick(0.5, 6)
-    assert s.path() == ["wait_car", "wait_next"]
+    s.to_letting_a_full_car_go()
     s.door("closed")
     s.tick()
     assert s.path() == ["go_to_elevator", "navigate_front"] and s.planner.mission.elevator.id == "B"
