@@ -33,7 +33,7 @@ class PlannerConfig:
     ride_timeout_s: float = 90.0  # no arrival this long: ask again to press the floor
     exit_wait_max_s: float = 20.0  # waiting for a clear doorway before trying anyway
     relocalize_timeout_s: float = 8.0
-    nav_retries: int = 2
+    nav_retries: int = 4  # an ordinary leg is sent again this often, 2 s x its failures later each time
     nav_lost_s: float = 3.0  # nav reports no/other goal this long: resend ours (nav restarted)
     status_period_s: float = 0.5
     goal_tolerance_m: float = 0.25

@@ -84,7 +84,8 @@ class Mission:
     recalls: int = 0
     rides: int = 0
     wrong_floor_stops: int = 0
-    nav_failures: int = 0
+    nav_failures: int = 0  # all nav failures and rejections of the mission
+    leg_failures: int = 0  # failures of the current ordinary leg (to the elevator front, to the destination)
     car_spot: tuple[float, float, float] | None = None  # where in the car to ride (chosen at boarding; None: the car pose)
     bad_spots: list = field(default_factory=list)  # spots nav found no way to, this boarding
     car_blocked: bool = False  # no way into the car at this stop: let it go and take the next

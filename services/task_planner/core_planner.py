@@ -54,6 +54,7 @@ from shared.msgs import (
 
 MAX_SPOT_TRIES = 3  # riding spots tried per boarding when nav finds no way to one
 EXIT_RETRY_S = 1.5  # pause before trying another way out of the car (people waiting there move aside)
+NAV_RETRY_S = 2.0  # pause before resending a failed leg, times the leg's failures (people in a corridor walk on)
 
 
 class TaskPlanner:
@@ -75,6 +76,7 @@ class TaskPlanner:
         self._nav_seq = 0
         self._nav_mismatch_since: int | None = None
         self._exit_retry_ns: int | None = None
+        self._nav_retry_ns: int | None = None
         self._help_seq = 0
         self._cancel_pending = False
         self.chart = MissionChart(self)
@@ -136,6 +138,7 @@ class TaskPlanner:
         if start != goal.floor_id and not self.building.elevators_serving(start, goal.floor_id):
             return reject(f"no elevator serves both floor {start!r} and floor {goal.floor_id!r}")
         self.mission = Mission(goal, goal.floor_id, target, start, now_ns)
+        self._nav_retry_ns = None
         self.outcome = "running"
         self.last_error = ""
         self.chart = MissionChart(self)
@@ -181,6 +184,7 @@ class TaskPlanner:
                     self.last_error = f"stopped {self._door_depth() or 0.0:.2f} m past the door line: moving deeper"
                     self._navigate_into_car()
                     return
+                self.mission.leg_failures = 0
                 self.chart.send("nav_ok")
             elif nav.state in ("failed", "canceled"):
                 self._nav_event_failed(f"navigation {nav.state}: {nav.reason}")
@@ -218,16 +222,23 @@ class TaskPlanner:
                 self._exit_retry_ns = self._now_ns + int(EXIT_RETRY_S * 1e9)
                 return
             self.chart.send("exit_failed")  # still in the car: ride on and try again
-        elif self.mission.nav_failures <= self.config.nav_retries:
-            self.chart.send("nav_failed")
-        else:
-            self._give_up(f"{reason} (after {self.mission.nav_failures} tries)")
+        else:  # an ordinary leg: try again in a moment (a rejection within a second of the last one is likely)
+            self.mission.leg_failures += 1
+            if self.mission.leg_failures > self.config.nav_retries:
+                self._give_up(f"{reason} (after {self.mission.leg_failures} tries)")
+                return
+            self._nav_retry_ns = self._now_ns + int(NAV_RETRY_S * self.mission.leg_failures * 1e9)
 
     def _check_state(self) -> None:  # noqa: C901 - one branch per waiting state, kept flat on purpose
         m, c, cfg = self.mission, self.chart, self.config
         assert m is not None
         in_state = self._elapsed(self._state_entered_ns)
         door = self._our_door()
+        if self._nav_retry_ns is not None:
+            if self._now_ns >= self._nav_retry_ns:
+                self._nav_retry_ns = None
+                c.send("nav_failed")  # the leg again
+            return
         if c.wait_car.wait_door.is_active:
             if door == "open" and not self._door_closing():
                 c.send("door_opened")

@@ -402,18 +402,32 @@ def test_door_closing_while_looking_for_a_way_out_rides_on(script: Script) -> No
     assert "door closed" in script.planner.status(script.now_ns).last_error
 
 
-def test_nav_failure_retries_then_fails(tiny_building) -> None:
+def test_nav_failure_retries_later_then_fails(tiny_building) -> None:
     s = Script(tiny_building, nav_retries=2)
     assert s.submit("3", "lobby").accepted
     s.tick()
-    for _ in range(2):
+    for k in (1, 2):  # the leg again 2 s x failures later, not at once (nav rejects again within a second)
+        first = s.last_goal()
         s.nav("failed", "blocked")
-        s.tick()
-        assert s.path() == ["go_to_elevator", "navigate_front"]
+        s.tick(0.1, int(20 * k) - 2)
+        assert s.last_goal() == first and s.path() == ["go_to_elevator", "navigate_front"]
+        s.tick(0.1, 3)
+        assert s.last_goal() != first and s.last_goal().mode == "normal"
     s.nav("failed", "blocked")
     s.tick()
     st = s.planner.status(s.now_ns)
-    assert st.outcome == "failed" and "blocked" in st.last_error
+    assert st.outcome == "failed" and "blocked" in st.last_error and "3 tries" in st.last_error
+
+
+def test_nav_retries_count_per_leg(tiny_building) -> None:
+    s = Script(tiny_building, nav_retries=1)
+    assert s.submit("3", "lobby").accepted
+    s.tick()
+    s.nav("failed", "blocked")
+    s.tick(0.1, 25)
+    s.nav("succeeded")  # the front reached on the second try: the next leg starts with a fresh budget
+    s.tick()
+    assert s.path()[0] == "wait_car" and s.planner.mission.leg_failures == 0
 
 
 def test_nav_rejection_counts_as_failure(script: Script) -> None:
