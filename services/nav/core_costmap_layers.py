@@ -83,6 +83,7 @@ class StaticLayer:
         self.origin_xy = (0.0, 0.0)
         self.zones: dict[str, DoorZone] = {}
         self.door_open: dict[str, bool] = {}
+        self.robot_car = ""  # the car the robot stands in: free whatever its door does (it turns in there)
         self._dirty_world: list[tuple[float, float, float, float]] = []
         self._full = False
 
@@ -117,6 +118,19 @@ class StaticLayer:
         self._dirty_world.append((pts[:, 0].min(), pts[:, 1].min(), pts[:, 0].max(), pts[:, 1].max()))
         return True
 
+    def set_robot_car(self, elevator_id: str) -> bool:
+        """The robot is in this car ("" none): a closed door no longer makes the car lethal
+        (the robot would be wedged in a lethal cell and stop turning); True when costs changed."""
+        if elevator_id == self.robot_car:
+            return False
+        for eid in (self.robot_car, elevator_id):
+            if eid in self.zones:
+                z = self.zones[eid]
+                self._dirty_world.append((z.car_polygon[:, 0].min(), z.car_polygon[:, 1].min(), z.car_polygon[:, 0].max(), z.car_polygon[:, 1].max()))
+        self.robot_car = elevator_id
+        self._apply_doors()
+        return True
+
     def _apply_doors(self) -> None:
         if self.base is None:
             return
@@ -131,7 +145,7 @@ class StaticLayer:
                 if not bd.is_empty():
                     costs[bd.slices()][md] = FREE
             else:
-                if not bc.is_empty():
+                if not bc.is_empty() and eid != self.robot_car:
                     costs[bc.slices()][mc] = LETHAL
                 if not bd.is_empty():
                     costs[bd.slices()][md] = LETHAL

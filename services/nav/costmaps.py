@@ -96,6 +96,12 @@ class FloorCostmaps:
             changed |= layer.set_door_open(elevator_id, is_open)
         return changed
 
+    def set_robot_car(self, elevator_id: str) -> bool:
+        changed = False
+        for layer in self.layers_of(StaticLayer):
+            changed |= layer.set_robot_car(elevator_id)
+        return changed
+
     def add_scan(self, sensor_xyyaw, ranges: np.ndarray, angles: np.ndarray) -> None:
         for layer in self.layers_of(ObstacleLayer):
             layer.add_scan(sensor_xyyaw, ranges, angles)

@@ -119,3 +119,20 @@ def test_no_replanning_on_the_final_approach(gdc_building, monkeypatch):
     monkeypatch.setattr(ctrl, "_plan_to", no_path)
     phases = {ctrl.step(i * 100_000_000).phase for i in range(1, 60)}  # 6 s: the route would be replanned 5 times
     assert ctrl.state == "active" and phases == {"align"}  # turning to face the door: no recovery
+
+
+def test_the_door_closing_while_the_robot_turns_in_the_car_does_not_stop_it(gdc_building):
+    """GDC bench: the west car's door closed while the robot turned to face it; the closed car
+    turned lethal around the robot, the safety stop froze it for 20 s and it backed out."""
+    b = load_building(gdc_building)
+    ctrl = NavController(NavConfig(), b, np.random.default_rng(0))
+    ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
+    ctrl.on_initial_pose(PoseEstimate(floor_id="2", pose=Pose2D(-1.09, -1.98, math.radians(100)), covariance=list(np.diag([1e-4, 1e-4, 1e-5]).ravel())))
+    ctrl.on_map(grid_of(b, "2"))
+    ctrl.on_door(DoorState(elevator_id="west", floor_id="2", state="open"))
+    rep = ctrl.handle_goal(NavGoal(goal_id="face", floor_id="2", x=-1.1, y=-1.85, yaw=-math.pi / 2, mode="enter_elevator", elevator_id="west", tolerance_m=0.3), 0)
+    assert rep.accepted, rep.reason
+    ctrl.step(100_000_000)
+    ctrl.on_door(DoorState(elevator_id="west", floor_id="2", state="closed"))
+    res = [ctrl.step(i * 100_000_000) for i in range(2, 12)]
+    assert all(r.phase == "align" and abs(r.w_rps) > 0.1 for r in res), [(r.phase, r.w_rps) for r in res]

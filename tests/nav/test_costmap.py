@@ -88,6 +88,25 @@ def test_door_zone_lethal_while_closed_free_while_open():
     assert d[door_cell] == LETHAL
 
 
+def test_the_car_the_robot_stands_in_stays_free_when_its_door_closes():
+    g = room()
+    g[30, :] = 100
+    door = Door(left=(2.0, 3.0), right=(3.2, 3.0))
+    st = StaticLayer()
+    st.set_map(g, RES, (0.0, 0.0))
+    st.set_doors([door_zone("east", door, 1.6, 0.6)])
+    cm = LayeredCostmap(master_for(g), [st])
+    cm.update((1.0, 1.0, 0.0))
+    d = cm.master.data
+    door_cell, car_cell = (30, 26), (35, 26)
+    assert st.set_robot_car("east") and not st.set_robot_car("east")
+    cm.update((2.6, 3.5, 0.0))
+    assert d[car_cell] == FREE and d[door_cell] == LETHAL  # the closed door still walls it in
+    assert st.set_robot_car("")
+    cm.update((2.6, 2.0, 0.0))
+    assert d[car_cell] == LETHAL
+
+
 def test_obstacle_layer_marks_and_clears_along_rays():
     g = np.zeros((40, 60), np.int8)
     ob = ObstacleLayer(obstacle_max_range_m=5.0, raytrace_max_range_m=5.0, speckle_gap_m=0.0)
