@@ -74,7 +74,7 @@ teb:
 recovery:
   stuck_timeout_s: 8.0
   stuck_distance_m: 0.15
-  behaviors: [clear_costmaps, rotate, back_up]
+  behaviors: [relocalize, clear_costmaps, rotate, back_up]   # relocalize: AMCL re-spread and settled standing still
   max_rounds: 2
 
 controller:

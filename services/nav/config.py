@@ -189,9 +189,11 @@ def validate(cfg: NavConfig, where: str = "config") -> None:
         problems.append("local_costmap.width_m/height_m: must exceed 1 m")
     if cfg.planner.algorithm not in ("dijkstra", "astar"):
         problems.append(f"planner.algorithm: use dijkstra or astar, not {cfg.planner.algorithm!r}")
+    if cfg.recovery.relocalize_updates < 1:
+        problems.append("recovery.relocalize_updates: must be at least 1")
     for name in cfg.recovery.behaviors:
-        if name not in ("clear_costmaps", "rotate", "back_up"):
-            problems.append(f"recovery.behaviors: unknown behavior {name!r} (use clear_costmaps, rotate, back_up)")
+        if name not in ("relocalize", "clear_costmaps", "rotate", "back_up"):
+            problems.append(f"recovery.behaviors: unknown behavior {name!r} (use relocalize, clear_costmaps, rotate, back_up)")
     if cfg.teb.min_poses < 3 or cfg.teb.max_poses < cfg.teb.min_poses:
         problems.append("teb.min_poses/max_poses: need 3 <= min_poses <= max_poses")
     for cm_name in ("global_costmap", "local_costmap"):

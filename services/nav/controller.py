@@ -328,6 +328,8 @@ class NavController:
                 self.recovery.current, done = None, True  # the footprint would hit something: end this behaviour
             if not done:
                 return StepResult(v, w, f"recovery:{self.recovery_name}")
+            if self.recovery_name == "relocalize":
+                self.maps.clear()  # what the lidar marked from the wrong pose is in the wrong place
             self.chart.resume()
             self.recovery_name = ""
             self.progress.reset(now_ns, pose[:2])
@@ -351,6 +353,13 @@ class NavController:
         if self.progress.stuck(now_ns, pose[:2]):
             return self._begin_recovery(now_ns, pose, f"no progress for {self.cfg.recovery.stuck_timeout_s:.0f} s ({cmd.phase})")
         return StepResult(cmd.v_mps, cmd.w_rps, cmd.phase, changed, cmd.teb_ms)
+
+    def _relocalize(self) -> None:
+        """Re-spread the particles about the estimate and let the scans settle them standing still."""
+        r = self.cfg.recovery
+        (x, y, yaw), _, _, _ = self.amcl.estimate()
+        self.amcl.initialize((x, y, yaw), np.diag([r.relocalize_sigma_m**2, r.relocalize_sigma_m**2, r.relocalize_sigma_yaw_rad**2]))
+        self.amcl.request_nomotion_update(r.relocalize_updates)
 
     def _maybe_replan(self, now_ns: int, pose) -> bool:
         g = self.goal
@@ -392,6 +401,8 @@ class NavController:
         name = self.recovery.begin(now_ns, pose)
         if name == "clear_costmaps":
             self.maps.clear()
+        elif name == "relocalize":
+            self._relocalize()
         if self.state == "active":
             self.chart.stuck()
         self.recovery_name = name

@@ -1,4 +1,5 @@
-"""Recoveries when the robot is stuck (Nav2's recovery behaviours: clear costmaps, spin, back up).
+"""Recoveries when the robot is stuck (Nav2's recovery behaviours: clear costmaps, spin, back up;
+and relocalise in place, ours).
 
 ``ProgressMonitor`` declares the robot stuck when it has not moved ``stuck_distance_m`` in
 ``stuck_timeout_s`` while a goal is active (Nav2's progress checker). ``RecoveryRunner`` then
@@ -20,13 +21,16 @@ from shared.geometry import wrap_angle
 class RecoveryConfig:
     stuck_timeout_s: float = 8.0
     stuck_distance_m: float = 0.15
-    behaviors: tuple[str, ...] = ("clear_costmaps", "rotate", "back_up")
+    behaviors: tuple[str, ...] = ("relocalize", "clear_costmaps", "rotate", "back_up")
     max_rounds: int = 2
     rotate_angle_rad: float = math.pi / 2
     rotate_speed_rps: float = 0.6
     back_up_distance_m: float = 0.3
     back_up_speed_mps: float = 0.1
     behavior_timeout_s: float = 10.0
+    relocalize_sigma_m: float = 0.15  # relocalize: particles re-spread this much about the estimate ...
+    relocalize_sigma_yaw_rad: float = 0.05
+    relocalize_updates: int = 30  # ... and this many AMCL updates standing still (3 s of scans)
 
 
 @dataclass(frozen=True)
@@ -67,6 +71,24 @@ class ClearCostmaps:
 
     def step(self, now_ns: int, pose, clearance: Clearance) -> tuple[float, float, bool]:
         return 0.0, 0.0, True
+
+
+class Relocalize:
+    """Stand still while AMCL re-converges (the caller re-spreads its particles and requests
+    no-motion updates on ``start``): a pose estimate 0.2 m along a corridor put the map's wall
+    inside the footprint, the safety stop froze the robot, and a frozen robot never updates AMCL."""
+
+    name = "relocalize"
+
+    def __init__(self, duration_s: float) -> None:
+        self.duration_s = duration_s
+        self._t0 = 0
+
+    def start(self, now_ns: int, pose) -> None:
+        self._t0 = now_ns
+
+    def step(self, now_ns: int, pose, clearance: Clearance) -> tuple[float, float, bool]:
+        return 0.0, 0.0, (now_ns - self._t0) / 1e9 >= self.duration_s
 
 
 class Rotate:
@@ -114,11 +136,13 @@ class BackUp:
 def make_behavior(name: str, cfg: RecoveryConfig):
     if name == "clear_costmaps":
         return ClearCostmaps()
+    if name == "relocalize":
+        return Relocalize(cfg.relocalize_updates / 10.0 + 0.5)  # scans come at 10 Hz
     if name == "rotate":
         return Rotate(cfg.rotate_angle_rad, cfg.rotate_speed_rps, cfg.behavior_timeout_s)
     if name == "back_up":
         return BackUp(cfg.back_up_distance_m, cfg.back_up_speed_mps, cfg.behavior_timeout_s)
-    raise ValueError(f"unknown recovery behavior {name!r}: use clear_costmaps, rotate or back_up")
+    raise ValueError(f"unknown recovery behavior {name!r}: use relocalize, clear_costmaps, rotate or back_up")
 
 
 class RecoveryRunner:

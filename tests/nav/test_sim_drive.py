@@ -10,6 +10,7 @@ import pytest
 from services.hw_bridge.core_world import World
 from services.nav.config import load_config
 from services.nav.sim_harness import NavSim
+from shared.msgs import NavGoal
 from tests.conftest import REPO
 
 CONFIG = REPO / "deploy" / "params" / "nav.yaml"
@@ -53,3 +54,23 @@ def test_enter_elevator_through_the_open_door_and_face_it(gdc_building, tmp_path
     assert t.in_elevator == "east"
     assert abs(math.remainder(t.pose.yaw + math.pi / 2, 2 * math.pi)) < 0.4  # facing the door (-y)
     assert t.collision_count == 0
+
+
+def test_relocalize_recovery_pulls_a_pose_off_along_the_corridor_back(gdc_building, tmp_path):
+    """GDC bench: AMCL 0.2 m off along a floor-3 corridor put the map's wall inside the footprint;
+    the safety stop froze the robot, and a robot standing still never updates AMCL. The first
+    recovery re-spreads the particles and settles them on the scans without moving."""
+    import numpy as np
+
+    ns = make(gdc_building, tmp_path, "3:-6.51,-4.78,-2.93")  # where it froze (a door frame in view)
+    ns.run_for(1.0, until_done=False, measure=False)
+    _, (x, y, yaw) = ns.truth()
+    ns.ctrl.amcl.initialize((x - 0.2, y + 0.09, yaw - 0.08), np.diag([0.02**2, 0.02**2, 0.01**2]))  # confidently wrong
+    reply = ns.ctrl.handle_goal(NavGoal(goal_id="g", floor_id="3", x=x - 6.0, y=y, yaw=math.pi, mode="normal"), ns.world.stamp_ns)
+    assert reply.accepted, reply.reason
+    assert ns.ctrl._begin_recovery(ns.world.stamp_ns, ns.ctrl.pose(), "test").phase == "recovery:relocalize"
+    ns.run_for(3.0, until_done=False, measure=False)
+    _, (tx, ty, _) = ns.truth()
+    assert math.hypot(tx - x, ty - y) < 0.02  # it stood still meanwhile
+    ex, ey, _ = ns.ctrl.pose()
+    assert math.hypot(ex - x, ey - y) < 0.08
