@@ -81,6 +81,7 @@ controller:
   control_rate_hz: 10.0
   replan_period_s: 1.0
   local_goal_distance_m: 2.2
+  goal_latch_m: 0.1             # within tolerance once: keep turning to the goal yaw unless 0.1 m farther
   people_slow_radius_m: 1.8
   people_speed_factor: 0.5
   elevator_speed_factor: 0.4

@@ -62,6 +62,9 @@ class ControllerConfig:
     rotate_in_place_rad: float = 1.1  # heading error to the path above which the robot turns first
     rotate_gain: float = 1.5
     final_approach_m: float = 0.45  # inside it a proportional pose controller replaces the band
+    goal_latch_m: float = 0.1  # once within tolerance, turning to the goal's yaw goes on unless the
+    # pose estimate moves this much farther (Nav2's stateful goal checker): AMCL's jitter while
+    # turning in a car flipped the robot between facing the door and facing the spot, 17 s round
     people_slow_radius_m: float = 1.8
     people_speed_factor: float = 0.5
     elevator_speed_factor: float = 0.4

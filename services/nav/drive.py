@@ -55,6 +55,7 @@ class Driver:
         self.teb = TimedElasticBand(cfg.teb)
         self.footprint = footprint_points(cfg.robot_length_m, cfg.robot_width_m)
         self.infeasible = 0
+        self._reached: tuple | None = None  # the goal whose position was reached (kept across resets)
 
     def reset(self) -> None:
         self.teb.reset()
@@ -69,7 +70,9 @@ class Driver:
         x, y, yaw = pose
         d_goal = math.hypot(goal[0] - x, goal[1] - y)
         teb_ms, feasible = 0.0, True
-        if d_goal <= tolerance_m:
+        latched = self._reached == tuple(goal) and d_goal <= tolerance_m + c.goal_latch_m
+        if d_goal <= tolerance_m or latched:
+            self._reached = tuple(goal)
             err = float(wrap_angle(goal[2] - yaw))
             if abs(err) <= yaw_tolerance_rad:
                 return DriveCommand(0.0, 0.0, "done", done=True)

@@ -106,3 +106,22 @@ def test_limit_command_and_scaling():
     assert limit_command(1.0, 0.0, 0.0, 0.0, cfg, 0.1) == pytest.approx((0.05, 0.0))
     assert limit_command(1.0, 0.0, 0.58, 0.0, cfg, 0.1)[0] == pytest.approx(0.6)
     assert scaled(cfg, 0.5).v_max_mps == pytest.approx(0.3)
+
+
+def test_turning_to_the_goal_yaw_goes_on_when_the_estimate_jitters_past_the_tolerance():
+    """GDC bench: 0.10 m from the spot, turning to face the door, AMCL's estimate moved to 0.13 m
+    (tolerance 0.12): the robot turned to face the spot instead, then back, for 17 s."""
+    from services.nav.config import NavConfig
+    from services.nav.drive import Driver
+
+    drv, field = Driver(NavConfig()), field_with()
+    goal, path = (0.0, 0.0, -math.pi / 2), np.array([[0.0, -1.0, math.pi / 2], [0.0, 0.0, -math.pi / 2]])
+
+    def cmd(x: float, y: float, yaw: float):
+        return drv.command((x, y, yaw), (0.0, 0.0), path, 1, goal, 0.12, 0.1, field, np.zeros((0, 4)), 1.0, 0.1)
+
+    assert cmd(0.0, -0.10, math.pi / 2 - 0.3).phase == "align"
+    turning = cmd(-0.08, -0.10, 0.0)  # 0.13 m off now, half-way round
+    assert turning.phase == "align" and turning.w_rps < 0 and turning.v_mps == 0.0  # still turning to -pi/2
+    assert cmd(0.0, -0.30, 0.0).phase != "align"  # really pushed away: drive back to the spot
+    assert Driver(NavConfig()).command((-0.08, -0.10, 0.0), (0.0, 0.0), path, 1, goal, 0.12, 0.1, field, np.zeros((0, 4)), 1.0, 0.1).phase == "rotate"
