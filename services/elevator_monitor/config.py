@@ -32,6 +32,7 @@ class MonitorConfig:
     panel_tolerance_m: float = 0.05
     edge_margin_m: float = 0.05
     max_door_range_m: float = 6.0
+    watch_other_doors: bool = True  # also publish every other door of the floor within range
     max_incidence_deg: float = 70.0
     min_door_rays: int = 5
     min_valid_fraction: float = 0.5
@@ -88,6 +89,8 @@ class MonitorConfig:
                 raise ConfigError(f"elevator_monitor config: {name} must be in [0, 1], got {v!r}")
         if isinstance(self.calibration_temperature_c, bool) or not isinstance(self.calibration_temperature_c, (int, float)) or not -40 < self.calibration_temperature_c < 70:
             raise ConfigError(f"elevator_monitor config: calibration_temperature_c must be in (-40, 70) C, got {self.calibration_temperature_c!r}")
+        if not isinstance(self.watch_other_doors, bool):
+            raise ConfigError(f"elevator_monitor config: watch_other_doors must be true or false, got {self.watch_other_doors!r}")
         if not isinstance(self.temperature_compensation, bool):
             raise ConfigError(f"elevator_monitor config: temperature_compensation must be true or false, got {self.temperature_compensation!r}")
         if not 30_000.0 < self.calibration_pressure_pa < 120_000.0:

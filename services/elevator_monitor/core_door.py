@@ -264,7 +264,9 @@ class DoorMonitor:
     """Picks the elevator to watch and debounces its door state, one report per scan.
 
     The elevator is the one the task planner names if it stops on the robot's floor, else the
-    nearest stop on that floor within ``params.max_range_m`` of the laser.
+    nearest stop on that floor within ``params.max_range_m`` of the laser. ``update_others``
+    then reads every other door of the floor in range from the same scan (a robot waiting in a
+    lobby sees which car came first). A door not reported in the previous scan starts afresh.
     """
 
     def __init__(self, stops: dict[str, dict[str, Door]], params: DoorParams, debounce_scans: int) -> None:
@@ -273,7 +275,8 @@ class DoorMonitor:
         self.k = debounce_scans
         self._debouncers: dict[tuple[str, str], Debouncer] = {}
         self._trend: dict[tuple[str, str], list[float]] = {}  # last two gamma_visible
-        self._watching: tuple[str, str] = ("", "")
+        self._reported: set[tuple[str, str]] = set()  # doors reported for the current scan
+        self._reported_before: set[tuple[str, str]] = set()  # ... and for the scan before
 
     def choose(self, floor_id: str, laser_xy: tuple[float, float], hint: str = "") -> str:
         if hint and floor_id in self.stops.get(hint, {}):
@@ -301,6 +304,7 @@ class DoorMonitor:
         pose_problem: str = "",
     ) -> DoorReport:
         """One scan. ``pose`` is the robot pose in ``floor_id``'s map (None: not localised)."""
+        self._reported_before, self._reported = self._reported, set()
         if pose is None or pose_problem:
             eid = hint if hint in self.stops else ""
             return self._report(eid, floor_id, DoorReading("unknown", 0.0, 0.0, pose_problem or "no robot pose"))
@@ -312,10 +316,37 @@ class DoorMonitor:
         reading = read_door(ranges, angle_min, angle_increment, range_min, range_max, door, laser, self.params)
         return self._report(eid, floor_id, reading)
 
+    def update_others(
+        self,
+        ranges: np.ndarray,
+        angle_min: float,
+        angle_increment: float,
+        range_min: float,
+        range_max: float,
+        mount: tuple[float, float, float],
+        pose: tuple[float, float, float] | None,
+        floor_id: str,
+        watched: str,
+    ) -> list[DoorReport]:
+        """The same scan read against every other door of ``floor_id`` within range of the laser
+        (call after ``update``; ``watched`` is the elevator it reported)."""
+        if pose is None:
+            return []
+        laser = laser_pose_in_map(pose, mount)
+        out = []
+        for eid in sorted(self.stops):
+            door = self.stops[eid].get(floor_id)
+            if eid == watched or door is None or math.dist(door.center, laser[:2]) > self.params.max_range_m:
+                continue
+            reading = read_door(ranges, angle_min, angle_increment, range_min, range_max, door, laser, self.params)
+            out.append(self._report(eid, floor_id, reading))
+        return out
+
     def _report(self, eid: str, floor_id: str, reading: DoorReading) -> DoorReport:
-        if (eid, floor_id) != self._watching:  # a door watched again: what we knew of it is stale
-            self._debouncers.pop((eid, floor_id), None)
-            self._watching = (eid, floor_id)
+        key = (eid, floor_id)
+        if key not in self._reported_before:  # a door watched again: what we knew of it is stale
+            self._debouncers.pop(key, None)
+        self._reported.add(key)
         deb = self._debouncers.get((eid, floor_id))
         if deb is None:
             deb = self._debouncers[(eid, floor_id)] = Debouncer(self.k)

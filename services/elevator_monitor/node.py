@@ -4,7 +4,7 @@ Reads   ``liftnav/<robot>/sensor/scan``      LaserScan      (door monitor, one D
         ``liftnav/<robot>/sensor/pressure``  Pressure       (floor monitor, one FloorState each)
         ``liftnav/<robot>/nav/pose``         PoseEstimate   (robot pose in its floor's map)
         ``liftnav/<robot>/task/status``      TaskStatus     (elevator to watch, known floor, phase)
-Writes  ``liftnav/<robot>/elevator/door``    DoorState
+Writes  ``liftnav/<robot>/elevator/door``    DoorState      (the watched door's, then each other door in range)
         ``liftnav/<robot>/elevator/floor``   FloorState     (floor_id set only when confirmed)
 
 The node decodes, calls the two cores (``core_door``, ``core_floor``) and publishes; the door
@@ -93,12 +93,18 @@ class ElevatorMonitorNode:
                 task.elevator_id if task is not None else "", pose_problem,
             )
             self.floor.on_door(msg.header.stamp_ns, rep.state, rep.elevator_id)
-        out = DoorState(
-            header=Header(msg.header.stamp_ns, f"{floor_id}/map" if floor_id else "", self.robot),
-            elevator_id=rep.elevator_id, floor_id=rep.floor_id, state=rep.state,  # type: ignore[arg-type]
-            gamma=float(rep.gamma), sigma=float(rep.sigma), reason=rep.reason,
-        )
-        self.node.publish(keys.elevator_door(self.robot), out, drop_ok=False)
+            others = []
+            if self.config.watch_other_doors and not pose_problem and pose is not None:
+                others = self.door.update_others(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max,
+                                                 msg.mount.as_tuple(), pose.pose.as_tuple(), floor_id, rep.elevator_id)
+        frame = f"{floor_id}/map" if floor_id else ""
+        for r in [rep, *others]:  # the watched door first: a reader that takes one per scan gets it
+            out = DoorState(
+                header=Header(msg.header.stamp_ns, frame, self.robot),
+                elevator_id=r.elevator_id, floor_id=r.floor_id, state=r.state,  # type: ignore[arg-type]
+                gamma=float(r.gamma), sigma=float(r.sigma), reason=r.reason,
+            )
+            self.node.publish(keys.elevator_door(self.robot), out, drop_ok=False)
 
     def _on_pressure(self, key: str, msg: Pressure) -> None:
         if not math.isfinite(msg.pressure_pa) or not 30_000.0 < msg.pressure_pa < 120_000.0:

@@ -39,6 +39,8 @@ from shared.building import Building
 from shared.geometry import SE2
 from shared.msgs import CarOccupancy, DoorState, LaserScan, OccupancyGrid, PoseEstimate, Track
 
+DOOR_STALE_NS = 500_000_000  # a door not reported for this long (out of range) no longer counts
+
 
 @dataclass(frozen=True)
 class CameraView:
@@ -96,7 +98,7 @@ class PeoplePipeline:
         self.poses = PoseBuffer()
         self.floor_id = ""
         self.map_source = ""  # "robot_map" | "building" | ""
-        self.door: DoorState | None = None
+        self.doors: dict[str, DoorState] = {}  # latest DoorState per elevator (the monitor reports each in range)
         self._grid: OccupancyGrid | None = None
         self.pending_camera: tuple[list[Detection], CameraView] | None = None
         self.last_camera_view: CameraView | None = None
@@ -181,7 +183,25 @@ class PeoplePipeline:
         self.tracker.set_no_birth(door_zone_test(doors, self.cfg.door_no_birth_m) if doors else None)
 
     def on_door(self, msg: DoorState) -> None:
-        self.door = msg
+        if msg.elevator_id:
+            self.doors[msg.elevator_id] = msg
+
+    def open_door(self) -> DoorState | None:
+        """The open door of this floor nearest the robot, among those reported with the latest scan."""
+        if not self.doors or self.building is None:
+            return None
+        newest = max(d.header.stamp_ns for d in self.doors.values())
+        pose = self.poses.poses[-1] if self.poses.poses else None
+        best, best_d = None, math.inf
+        for d in self.doors.values():
+            e = self.building.elevators.get(d.elevator_id)
+            stale = d.header.stamp_ns < newest - DOOR_STALE_NS or (d.floor_id and d.floor_id != self.floor_id)
+            if d.state != "open" or e is None or self.floor_id not in e.stops or stale:
+                continue
+            dist = math.dist(e.stops[self.floor_id].center, (pose.x, pose.y)) if pose is not None else 0.0
+            if dist < best_d:
+                best, best_d = d, dist
+        return best
 
     def on_camera(self, stamp_ns: int, points: list[PersonPoint], mount: SE2, half_fov_rad: float) -> bool:
         """Queue the camera's person points (base frame) of a frame; False if no pose for its stamp."""
@@ -245,12 +265,10 @@ class PeoplePipeline:
     # -- outputs ---------------------------------------------------------------------------------------
     def car(self, tracks: list[Track]) -> CarOccupancy | None:
         """The car summary when the robot looks into an open car of this floor; else None."""
-        d = self.door
-        if d is None or d.state != "open" or self.building is None:
+        d = self.open_door()
+        if d is None:
             return None
-        e = self.building.elevators.get(d.elevator_id)
-        if e is None or self.floor_id not in e.stops:
-            return None
+        e = self.building.elevators[d.elevator_id]
         door = e.stops[self.floor_id]
         pose = self.poses.poses[-1] if self.poses.poses else None
         if pose is None or not car_in_view(pose.as_tuple(), door.center, self.car_params):

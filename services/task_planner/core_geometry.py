@@ -26,18 +26,20 @@ def front_pose(building: Building, elevator: Elevator, floor_id: str, distance_m
 
 
 def waiting_pose(building: Building, elevator: Elevator, floor_id: str, distance_m: float, side_m: float,
-                 clearance_m: float = 0.5) -> tuple[float, float, float]:
+                 clearance_m: float = 0.5, toward_others: bool = False) -> tuple[float, float, float]:
     """Where to wait for the car: the front pose moved ``side_m`` along the door, off the path of
     people walking out of the car, on a side where the map leaves the robot room (the side
-    farther from the floor's other elevator doors first), facing the door centre; the front pose
-    itself if neither side has room or ``side_m`` is 0."""
+    farther from the floor's other elevator doors first; nearer them with ``toward_others``, where
+    the lidar sees their doors too), facing the door centre; the front pose itself if neither
+    side has room or ``side_m`` is 0."""
     x, y, yaw = front_pose(building, elevator, floor_id, distance_m)
     if side_m <= 0:
         return (x, y, yaw)
     door = elevator.stops[floor_id]
     (ax, ay), (cx, cy) = door.along, door.center
     others = [e.stops[floor_id].center for e in building.elevators.values() if e.id != elevator.id and floor_id in e.stops]
-    sides = sorted((side_m, -side_m), key=lambda s: -min((math.hypot(x + ax * s - ox, y + ay * s - oy) for ox, oy in others), default=0.0))
+    sign = 1.0 if toward_others else -1.0
+    sides = sorted((side_m, -side_m), key=lambda s: sign * min((math.hypot(x + ax * s - ox, y + ay * s - oy) for ox, oy in others), default=0.0))
     fmap = building.load_map(floor_id)
     for s in sides:
         px, py = x + ax * s, y + ay * s

@@ -18,6 +18,8 @@ from shared.msgs import (
     TaskGoal,
 )
 
+DOOR_STALE_NS = 500_000_000  # a door not reported for this long (out of the lidar's range) is unknown
+
 
 # -- actions the node executes --------------------------------------------------------------------
 @dataclass(frozen=True)
@@ -47,15 +49,23 @@ Action = SendNavGoal | CancelNav | AskHelp | PublishClaim
 class Observations:
     pose: PoseEstimate | None = None
     nav: NavStatus | None = None
-    door: DoorState | None = None
+    doors: dict[str, DoorState] = field(default_factory=dict)  # latest per elevator (the monitor reports each in range)
     floor: FloorState | None = None
     people: PeopleTracks | None = None
     other_claims: dict[str, ElevatorClaim] = field(default_factory=dict)  # claimant -> claim
 
+    def on_door(self, msg: DoorState) -> None:
+        if msg.elevator_id:
+            self.doors[msg.elevator_id] = msg
+
     def door_state(self, elevator_id: str) -> str:
-        """The monitor's debounced state of this elevator's door ("unknown" if it watches another)."""
-        d = self.door
-        return d.state if d is not None and elevator_id and d.elevator_id == elevator_id else "unknown"
+        """The monitor's debounced state of this elevator's door ("unknown" if it is not in view:
+        not reported with the latest scan)."""
+        d = self.doors.get(elevator_id) if elevator_id else None
+        if d is None:
+            return "unknown"
+        newest = max(x.header.stamp_ns for x in self.doors.values())
+        return d.state if d.header.stamp_ns >= newest - DOOR_STALE_NS else "unknown"
 
     def car_view(self, elevator_id: str):
         """people_tracker's occupancy of this elevator's car, if it sees into it."""

@@ -10,6 +10,8 @@ nav failure, a restarted nav, cancel) is handled here and tested with scripted i
 
 from __future__ import annotations
 
+import math
+
 from services.task_planner.config import PlannerConfig
 from services.task_planner.core_chart import PHASES, MissionChart
 from services.task_planner.core_geometry import (
@@ -53,6 +55,7 @@ from shared.msgs import (
 )
 
 MAX_SPOT_TRIES = 3  # riding spots tried per boarding when nav finds no way to one
+FACE_DOOR_TOLERANCE_RAD = 0.5  # riding facing farther from the door than this: turn (the lidar must see it)
 EXIT_RETRY_S = 1.5  # pause before trying another way out of the car (people waiting there move aside)
 NAV_RETRY_S = 2.0  # pause before resending a failed leg, times the leg's failures (people in a corridor walk on)
 
@@ -89,7 +92,7 @@ class TaskPlanner:
         elif isinstance(msg, NavStatus):
             self.obs.nav = msg
         elif isinstance(msg, DoorState):
-            self.obs.door = msg
+            self.obs.on_door(msg)
         elif isinstance(msg, FloorState):
             self.obs.floor = msg
         elif isinstance(msg, PeopleTracks):
@@ -185,7 +188,8 @@ class TaskPlanner:
                     self._navigate_into_car()
                     return
                 self.mission.leg_failures = 0
-                self.chart.send("nav_ok")
+                if not self.chart.ride.is_active:  # riding: the turn to face the door is done
+                    self.chart.send("nav_ok")
             elif nav.state in ("failed", "canceled"):
                 self._nav_event_failed(f"navigation {nav.state}: {nav.reason}")
             return
@@ -201,6 +205,8 @@ class TaskPlanner:
         self._nav_goal = None
         self.mission.nav_failures += 1
         self.last_error = reason
+        if self.chart.ride.is_active:
+            return  # the turn to face the door (the car moved off, the floor changed): the monitor decides
         if self.chart.safe_stop.is_active:
             self.chart.send("nav_lost")
         elif self.chart.enter.backing_out.is_active:
@@ -240,8 +246,11 @@ class TaskPlanner:
                 c.send("nav_failed")  # the leg again
             return
         if c.wait_car.wait_door.is_active:
+            other = self._other_open_car()
             if door == "open" and not self._door_closing():
                 c.send("door_opened")
+            elif other is not None:
+                self._switch_car(f"elevator {other.id} opened first", to=other)
             elif in_state > cfg.call_timeout_s:
                 self._recall_or_give_up("no car came", switch=True)
         elif c.wait_car.let_out.is_active:
@@ -262,7 +271,11 @@ class TaskPlanner:
             else:
                 c.send("no_room")
         elif c.wait_car.wait_next.is_active:
-            if door == "closed" or in_state > cfg.call_timeout_s:
+            other = self._other_open_car()
+            if other is not None:
+                m.car_blocked = False
+                self._switch_car(f"elevator {m.elevator.id} had no room and {other.id} is open", to=other)
+            elif door == "closed" or in_state > cfg.call_timeout_s:
                 m.car_blocked = False  # a new visit of the car: look again
                 if not self._switch_car(f"elevator {m.elevator.id} had no room"):
                     c.send("door_closed")
@@ -334,15 +347,22 @@ class TaskPlanner:
             return [m.elevator]
         return lobby_cars(self.building, m.elevator, m.start_floor, m.target_floor, self.config.lobby_radius_m)
 
-    def _switch_car(self, reason: str) -> bool:
-        """Wait at the next car of the lobby instead (all were called): False if there is none."""
+    def _other_open_car(self):
+        """Another car of the lobby (all were called) whose door the monitor sees open, if any."""
+        m = self.mission
+        assert m is not None and m.elevator is not None
+        claimed = {c.elevator_id for c in self.obs.other_claims.values() if c.expires_ns > self._now_ns}  # another robot's
+        return next((e for e in self._lobby_cars() if e.id not in (m.elevator.id, *claimed) and self.obs.door_state(e.id) == "open"), None)
+
+    def _switch_car(self, reason: str, to=None) -> bool:
+        """Wait at ``to`` (default: the next car of the lobby) instead: False if there is none."""
         m = self.mission
         assert m is not None and m.elevator is not None
         cars = self._lobby_cars()
         if len(cars) < 2:
             return False
         self._emit(PublishClaim(self._claim("release")))
-        m.elevator = cars[(cars.index(m.elevator) + 1) % len(cars)]
+        m.elevator = to or cars[(cars.index(m.elevator) + 1) % len(cars)]
         self._emit(PublishClaim(self._claim("claim")))
         self.last_error = f"{reason}: waiting at elevator {m.elevator.id} instead"
         self.chart.send("switch_car")
@@ -420,7 +440,8 @@ class TaskPlanner:
     def _waiting_pose(self) -> tuple[float, float, float]:
         m = self.mission
         assert m is not None and m.elevator is not None
-        return waiting_pose(self.building, m.elevator, m.start_floor, self.config.front_distance_m, self.config.wait_side_m)
+        return waiting_pose(self.building, m.elevator, m.start_floor, self.config.front_distance_m, self.config.wait_side_m,
+                            toward_others=len(self._lobby_cars()) > 1)  # between the called cars: the lidar sees their doors
 
     def enter_call(self) -> None:
         m = self.mission
@@ -460,7 +481,20 @@ class TaskPlanner:
         assert m is not None and m.elevator is not None
         self._last_stop_floor = m.start_floor
         self._ask("press", m.start_floor, "", m.target_floor, f"Could you please press {m.target_floor} for me?")
+        self._face_door()
         self.chart.send("requested")
+
+    def _face_door(self) -> None:
+        """In the car facing away from the door (the door shut while it turned, or it backed
+        out into the car): turn in place, or the lidar never sees the door open at the target."""
+        m, p = self.mission, self.obs.pose
+        if p is None or p.floor_id not in m.elevator.stops or self._nav_goal is not None:
+            return
+        cx, cy = m.elevator.stops[p.floor_id].center
+        yaw = math.atan2(cy - p.pose.y, cx - p.pose.x)
+        if abs(math.remainder(yaw - p.pose.yaw, 2 * math.pi)) > FACE_DOOR_TOLERANCE_RAD:
+            self.last_error = "riding facing away from the door: turning to face it"
+            self._navigate(p.floor_id, (p.pose.x, p.pose.y, yaw), "normal")
 
     def enter_exiting(self) -> None:
         m = self.mission

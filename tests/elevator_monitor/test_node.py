@@ -55,11 +55,33 @@ def test_door_state_per_scan_with_pose_and_planner_elevator(gdc_building):
     probe.publish(keys.nav_pose("r1"), PoseEstimate(header=Header(clock.now_ns(), "2/map", "r1"), floor_id="2", pose=Pose2D(door.center[0], door.center[1] - 1.0, math.pi / 2)))
     for i in range(3):
         probe.publish(keys.scan("r1"), flat_wall_scan(clock.now_ns() + i, 1.0))  # closed door 1 m ahead
-    assert [d.state for d in got["door"]] == ["unknown", "closed", "closed"]
-    assert got["door"][-1].elevator_id == "east" and got["door"][-1].sigma > 0
+    east = [d for d in got["door"] if d.elevator_id == "east"]
+    assert [d.state for d in east] == ["unknown", "closed", "closed"] and east[-1].sigma > 0
+    assert got["door"][0].elevator_id == "east"  # the planner's door first in each scan's batch
     for i in range(3):
         probe.publish(keys.scan("r1"), flat_wall_scan(clock.now_ns() + 10 + i, 3.0))  # nothing at the line: open
-    assert got["door"][-1].state == "open" and got["door"][-1].gamma == 1.0
+    east = [d for d in got["door"] if d.elevator_id == "east"]
+    assert east[-1].state == "open" and east[-1].gamma == 1.0
+
+
+def test_every_door_of_the_floor_in_range_is_reported_per_scan(gdc_building):
+    """A robot waiting at the east car also sees the west car 3.7 m away (a lobby of cars: take
+    the first that comes)."""
+    node, probe, got, clock, b = rig(gdc_building)
+    door = b.elevators["east"].stops["2"]
+    probe.publish(keys.task_status("r1"), TaskStatus(header=Header(clock.now_ns(), "", "r1"), phase="wait_car", floor_id="2", elevator_id="east"))
+    probe.publish(keys.nav_pose("r1"), PoseEstimate(header=Header(clock.now_ns(), "2/map", "r1"), floor_id="2", pose=Pose2D(door.center[0], door.center[1] - 1.0, math.pi / 2)))
+    for i in range(3):
+        probe.publish(keys.scan("r1"), flat_wall_scan(clock.now_ns() + i, 1.0))
+    per_scan = {}
+    for d in got["door"]:
+        per_scan.setdefault(d.header.stamp_ns, []).append(d.elevator_id)
+    in_range = sorted(e.id for e in b.elevators.values() if "2" in e.stops and math.dist(e.stops["2"].center, (door.center[0], door.center[1] - 1.0)) <= 6.0)
+    assert len(in_range) >= 2 and all(ids[0] == "east" and sorted(ids) == in_range for ids in per_scan.values())
+    node.config = MonitorConfig(initial_floor="2", watch_other_doors=False)
+    n = len(got["door"])
+    probe.publish(keys.scan("r1"), flat_wall_scan(clock.now_ns() + 5, 1.0))
+    assert [d.elevator_id for d in got["door"][n:]] == ["east"]
 
 
 def test_scan_without_pose_is_unknown_and_bad_scan_is_dropped(gdc_building):

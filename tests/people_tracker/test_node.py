@@ -100,6 +100,23 @@ def test_car_summary_when_looking_into_open_car(gdc_building):
     node.close()
 
 
+def test_car_summary_of_the_open_door_in_view_among_several(gdc_building):
+    """The monitor reports every door in range: the summary is of the open one, and a door no
+    longer reported (out of range) stops counting."""
+    b = load_building(gdc_building)
+    node, probe, out = make(building=b, wall_filter=False)
+    door = b.elevators["east"].stops["2"]
+    pose = (door.center[0], door.center[1] - 2.0, math.pi / 2)
+    for eid, state in (("east", "open"), ("west", "closed")):
+        probe.publish(keys.elevator_door(R), DoorState(header=Header(0, "", R), elevator_id=eid, floor_id="2", state=state))
+    drive(probe, 5, lambda t: [(-4.4, -2.3)], pose=pose)
+    assert out[-1].car is not None and out[-1].car.elevator_id == "east" and out[-1].car.people_in_car == 1
+    probe.publish(keys.elevator_door(R), DoorState(header=Header(10**9, "", R), elevator_id="west", floor_id="2", state="closed"))
+    drive(probe, 1, lambda t: [(-4.4, -2.3)], pose=pose, t0=5 * DT)
+    assert out[-1].car is None  # east's "open" is a second old
+    node.close()
+
+
 def test_camera_worker_feeds_tracker():
     try:
         check(DEFAULT_DIR)

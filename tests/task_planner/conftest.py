@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -58,8 +59,8 @@ class Script:
         self.planner.observe(FloorState(floor_id="1", level=1, confirmed=True))
 
     # inputs
-    def pose(self, x: float, y: float, floor: str, converged: bool = True) -> None:
-        self.planner.observe(PoseEstimate(floor_id=floor, pose=Pose2D(x, y, 0.0), converged=converged))
+    def pose(self, x: float, y: float, floor: str, converged: bool = True, yaw: float = 0.0) -> None:
+        self.planner.observe(PoseEstimate(floor_id=floor, pose=Pose2D(x, y, yaw), converged=converged))
 
     def door(self, state: str, gamma: float = 0.0, elevator: str | None = None) -> None:
         eid = elevator or (self.planner.mission.elevator.id if self.planner.mission and self.planner.mission.elevator else "A")
@@ -134,7 +135,7 @@ class Script:
         self.car(people=0)
         self.tick(0.5, 6)
         assert self.path() == ["enter", "entering"], self.path()
-        self.pose(4.6, 9.0, "1")  # at the car pose, 1 m past the door line
+        self.pose(4.6, 9.0, "1", yaw=-math.pi / 2)  # at the car pose, 1 m past the door line, facing the door
         self.nav("succeeded")
         self.tick()
         assert self.path() == ["ride", "riding"]

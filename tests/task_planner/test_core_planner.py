@@ -160,6 +160,37 @@ def test_a_full_car_let_go_sends_the_robot_to_the_other_lobby_car(tiny_building)
     assert s.planner.mission.recalls == 0  # no timeout: the car came, full
 
 
+def test_the_lobby_car_that_opens_first_is_taken(tiny_building) -> None:
+    """Seed 108 of the default bench: the robot waited 60 s at car A, then walked to B as A
+    arrived. The monitor reports every door in range: the robot goes to the first one open."""
+    s = Script(tiny_building, call_all_cars=True)
+    s.to_waiting_for_door()
+    s.door("closed", elevator="A")
+    s.door("open", 0.9, elevator="B")
+    s.tick()
+    assert s.path() == ["go_to_elevator", "navigate_front"] and s.planner.mission.elevator.id == "B"
+    assert s.planner.mission.recalls == 0 and "B opened first" in s.planner.last_error
+    s.nav("succeeded")
+    s.tick()
+    s.car(people=0, elevator="B")
+    s.tick(0.5, 6)
+    assert s.path() == ["enter", "entering"] and s.last_goal().elevator_id == "B"
+
+
+def test_waiting_between_the_called_cars_and_not_for_one_another_robot_claimed(tiny_building) -> None:
+    from shared.msgs import ElevatorClaim
+
+    s = Script(tiny_building, call_all_cars=True)
+    s.planner.observe(ElevatorClaim(elevator_id="B", claimant="r2", action="claim", expires_ns=10**15))
+    s.to_waiting_for_door()
+    a, b = (s.building.elevators[e].stops["1"].center for e in ("A", "B"))
+    wait = s.planner._waiting_pose()
+    assert math.dist(wait[:2], b) < math.dist((a[0], a[1] - 1.1), b)  # on A's side toward B: both doors in view
+    s.door("open", 0.9, elevator="B")
+    s.tick(0.5, 4)
+    assert s.path() == ["wait_car", "wait_door"] and s.planner.mission.elevator.id == "A"
+
+
 def test_one_car_lobby_is_called_once_and_waited_for(tiny_building) -> None:
     s = Script(tiny_building, call_all_cars=True, call_timeout_s=10.0)
     s.to_waiting_for_door(floor="2", location="lobby")  # only A serves floor 2
@@ -522,11 +553,21 @@ def test_backing_out_blocked_by_a_closed_door_inside_the_car_rides(script: Scrip
     script.door("closed")
     script.tick()
     assert script.path() == ["enter", "backing_out"]
-    script.pose(4.6, 9.0, "1")  # well inside the car when nav gives up on backing out
+    script.pose(4.6, 9.0, "1", yaw=1.2)  # well inside the car, facing its back, when nav gives up on backing out
     script.nav("failed", "exit_elevator: the door is not open")
     script.tick()
     assert script.path() == ["ride", "riding"]
     assert script.helps()[-1].action == "press"
+    turn = script.last_goal()  # GDC bench: riding facing the back wall, the lidar never saw the door open
+    assert turn.mode == "normal" and (turn.x, turn.y) == (4.6, 9.0) and math.isclose(turn.yaw, -math.pi / 2, abs_tol=0.05)
+    script.nav("succeeded")
+    script.tick()
+    assert script.path() == ["ride", "riding"]  # turned: still riding
+    script.floor("3")
+    script.pose(4.6, 9.0, "3", yaw=-math.pi / 2)
+    script.door("open", 0.9)
+    script.tick(0.5, 2)
+    assert script.path()[0] == "go_to_destination"
 
 
 def test_backing_out_blocked_in_the_hallway_calls_again(script: Script) -> None:
