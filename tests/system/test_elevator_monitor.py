@@ -83,7 +83,8 @@ def test_monitor_process_door_floor_ride_and_sigterm(router, gdc_building, tmp_p
 
         feed(40, TaskStatus(phase="wait_car", floor_id="2"))
         _wait(lambda: bool(floors) and floors[-1].confirmed, 10, "the initial FloorState")
-        assert floors[-1].floor_id == "2" and doors[-1].state == "closed" and doors[-1].elevator_id == "east"
+        east = [d for d in doors if d.elevator_id == "east"]  # the west door is in range too: reported after it
+        assert floors[-1].floor_id == "2" and east[-1].state == "closed"
         ride = TaskStatus(phase="ride", floor_id="2")
         for _ in range(40):  # up one floor (48 Pa) in 4 s
             state["p"] -= 1.2
@@ -93,7 +94,7 @@ def test_monitor_process_door_floor_ride_and_sigterm(router, gdc_building, tmp_p
         state["door_m"] = 3.0  # the door opens: the first second is the door's own pressure pulse, then 0.5 s of evidence
         feed(25, ride)
         _wait(lambda: floors[-1].confirmed, 5, "the confirmed stop")
-        assert floors[-1].floor_id == "3" and doors[-1].state == "open"
+        assert floors[-1].floor_id == "3" and [d for d in doors if d.elevator_id == "east"][-1].state == "open"
     finally:
         proc.terminate()
         rc = proc.wait(15)
