@@ -274,7 +274,7 @@ class NavController:
         self.goal_length_m = max(p.length_m, 1e-6)
         self.reason, self.recovery_name = "", ""
         self.recovery.reset()
-        self.driver.reset()
+        self.driver.reset(new_goal=True)
         self.progress.reset(now_ns, self.pose()[:2])
         self.chart.start()
         return NavGoalReply(goal_id=g.goal_id, accepted=True, reason=f"path {p.length_m:.1f} m")

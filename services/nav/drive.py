@@ -55,11 +55,13 @@ class Driver:
         self.teb = TimedElasticBand(cfg.teb)
         self.footprint = footprint_points(cfg.robot_length_m, cfg.robot_width_m)
         self.infeasible = 0
-        self._reached: tuple | None = None  # the goal whose position was reached (kept across resets)
+        self._reached: tuple | None = None  # the goal whose position was reached (kept across band resets)
 
-    def reset(self) -> None:
+    def reset(self, new_goal: bool = False) -> None:
         self.teb.reset()
         self.infeasible = 0
+        if new_goal:  # the same spot sent again (the planner's "move deeper") is driven to again
+            self._reached = None
 
     def command(self, pose, vel, path: np.ndarray, idx: int, goal, tolerance_m: float, yaw_tolerance_rad: float, field: DistanceField,
                 people: np.ndarray, speed_factor: float, period_s: float) -> DriveCommand:

@@ -123,5 +123,10 @@ def test_turning_to_the_goal_yaw_goes_on_when_the_estimate_jitters_past_the_tole
     assert cmd(0.0, -0.10, math.pi / 2 - 0.3).phase == "align"
     turning = cmd(-0.08, -0.10, 0.0)  # 0.13 m off now, half-way round
     assert turning.phase == "align" and turning.w_rps < 0 and turning.v_mps == 0.0  # still turning to -pi/2
+    drv.reset()
+    assert cmd(-0.08, -0.10, 0.0).phase == "align"  # a fresh band keeps the latch ...
+    drv.reset(new_goal=True)
+    assert cmd(-0.08, -0.10, 0.0).phase == "rotate"  # ... a new goal (the same spot sent again) does not
+    cmd(0.0, -0.10, 0.0)
     assert cmd(0.0, -0.30, 0.0).phase != "align"  # really pushed away: drive back to the spot
     assert Driver(NavConfig()).command((-0.08, -0.10, 0.0), (0.0, 0.0), path, 1, goal, 0.12, 0.1, field, np.zeros((0, 4)), 1.0, 0.1).phase == "rotate"
