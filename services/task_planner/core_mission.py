@@ -93,6 +93,7 @@ class Mission:
     elevator: Elevator | None = None
     recalls: int = 0
     rides: int = 0
+    arrived_at: str = ""  # the floor of the last counted arrival, until the car moves again
     wrong_floor_stops: int = 0
     nav_failures: int = 0  # all nav failures and rejections of the mission
     leg_failures: int = 0  # failures of the current ordinary leg (to the elevator front, to the destination)

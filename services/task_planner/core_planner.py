@@ -317,9 +317,12 @@ class TaskPlanner:
     def _check_ride(self, in_state: float) -> None:
         m, fs = self.mission, self.obs.floor
         assert m is not None
+        if fs is not None and fs.moving:
+            m.arrived_at = ""  # the car moves: the next arrival is a ride
         if fs is not None and fs.confirmed and fs.floor_id and self._our_door() == "open" and not fs.moving:
             if fs.floor_id == m.target_floor:
-                m.rides += 1
+                if m.arrived_at != fs.floor_id:  # not a second try to get out at the same stop
+                    m.rides, m.arrived_at = m.rides + 1, fs.floor_id
                 self.chart.send("at_target")
                 return
             if fs.floor_id != self._last_stop_floor:

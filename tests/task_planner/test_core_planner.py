@@ -431,6 +431,9 @@ def test_door_closing_while_looking_for_a_way_out_rides_on(script: Script) -> No
     script.tick(0.5, 4)
     assert script.path() == ["ride", "riding"]
     assert "door closed" in script.planner.status(script.now_ns).last_error
+    script.door("open", 0.9)  # the door opens again at the same stop: a second way out, not a second ride
+    script.tick(0.5, 2)
+    assert script.path()[0] == "go_to_destination" and script.planner.status(script.now_ns).rides == 1
 
 
 def test_nav_failure_retries_later_then_fails(tiny_building) -> None:
