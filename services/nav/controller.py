@@ -89,6 +89,7 @@ class NavController:
         self.odom: tuple[float, float, float] | None = None
         self.vel = (0.0, 0.0)
         self.people = np.zeros((0, 4))
+        self.bodies = np.zeros((0, 2))
         self.door_open: dict[str, bool] = {}
         self.pending_initial: PoseEstimate | None = None
         self.transforms: dict = {}
@@ -142,6 +143,7 @@ class NavController:
             self.maps.set_door_open(eid, is_open)
         self.floor_id, self.map_version = msg.floor_id, msg.version
         self.people = np.zeros((0, 4))
+        self.bodies = np.zeros((0, 2))
         what = "loaded"
         if est is not None and prev_floor == msg.floor_id:
             self.amcl.initialize(est[0], est[1] + np.diag([1e-4, 1e-4, 1e-5]))
@@ -241,6 +243,7 @@ class NavController:
         if msg.floor_id and msg.floor_id != self.floor_id:
             return
         people = np.array([[t.x, t.y, t.vx, t.vy] for t in msg.tracks], float).reshape(-1, 4)
+        self.bodies = people[:, :2].copy()  # everyone, riders included: the safety stop keeps off them
         g = self.goal if self.state in ("active", "recovering") else None
         if g is not None and g.mode == "enter_elevator" and self.maps is not None:
             # riders standing in the car being entered: the goal spot was chosen clear of them, and
@@ -324,7 +327,7 @@ class NavController:
         field = distance_field(self.maps.local_cm.master)
         if self.state == "recovering":
             v, w, done = self.recovery.step(now_ns, pose, clearance(field, pose, self.cfg.robot_radius_m))
-            if not done and not self.driver.safe(pose, v, w, field):
+            if not done and not self.driver.safe(pose, v, w, field, bodies=self.bodies):
                 self.recovery.current, done = None, True  # the footprint would hit something: end this behaviour
             if not done:
                 return StepResult(v, w, f"recovery:{self.recovery_name}")
@@ -341,7 +344,7 @@ class NavController:
         self.path_index = nearest_index(poses, pose, self.path_index)
         g = self.goal
         cmd = self.driver.command(pose, self.vel, poses, self.path_index, (g.x, g.y, g.yaw), g.tolerance_m, g.yaw_tolerance_rad, field,
-                                  self.people, goals.speed_factor(self, pose), period_s)
+                                  self.people, goals.speed_factor(self, pose), period_s, bodies=self.bodies)
         if cmd.done:
             self._finish("succeed", "goal reached")
             return StepResult(phase="succeeded", path_changed=changed)

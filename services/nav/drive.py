@@ -49,6 +49,16 @@ def nearest_index(poses: np.ndarray, xy, start: int = 0, window_m: float = 3.0) 
     return start + int(np.argmin(np.hypot(*(seg - np.asarray(xy[:2])).T)))
 
 
+def footprint_body_distance(poses: np.ndarray, bodies: np.ndarray, half_length_m: float, half_width_m: float) -> float:
+    """Smallest distance from the rectangular footprint at any of the (N, 3) poses to any of the
+    (M, 2) points (0 for a point inside it)."""
+    P, B = np.asarray(poses, float).reshape(-1, 3), np.asarray(bodies, float).reshape(-1, 2)
+    dx, dy = B[None, :, 0] - P[:, None, 0], B[None, :, 1] - P[:, None, 1]
+    c, s = np.cos(P[:, 2])[:, None], np.sin(P[:, 2])[:, None]
+    bx, by = np.abs(c * dx + s * dy) - half_length_m, np.abs(-s * dx + c * dy) - half_width_m
+    return float(np.hypot(np.maximum(bx, 0.0), np.maximum(by, 0.0)).min())
+
+
 class Driver:
     def __init__(self, cfg: NavConfig) -> None:
         self.cfg = cfg
@@ -64,7 +74,7 @@ class Driver:
             self._reached = None
 
     def command(self, pose, vel, path: np.ndarray, idx: int, goal, tolerance_m: float, yaw_tolerance_rad: float, field: DistanceField,
-                people: np.ndarray, speed_factor: float, period_s: float) -> DriveCommand:
+                people: np.ndarray, speed_factor: float, period_s: float, bodies: np.ndarray | None = None) -> DriveCommand:
         c = self.cfg.controller
         t = self.cfg.teb
         vmax = t.v_max_mps * speed_factor
@@ -118,8 +128,10 @@ class Driver:
                         self.teb.reset()
         v, w = limit_command(v, w, vel[0], vel[1], t, period_s, v_max=vmax)
         w = float(np.clip(w, -wmax, wmax))
-        if not self.safe(pose, v, w, field):
+        if not self.safe(pose, v, w, field, bodies=bodies):
             v, w, phase = *self.escape(pose, field), "blocked"
+            if not self.safe(pose, v, w, field, bodies=bodies):
+                v, w = 0.0, 0.0
         return DriveCommand(v, w, phase, teb_ms=teb_ms, teb_feasible=feasible)
 
     def escape(self, pose, field: DistanceField) -> tuple[float, float]:
@@ -139,13 +151,20 @@ class Driver:
                     best, best_d = (v, w), d
         return best
 
-    def safe(self, pose, v: float, w: float, field: DistanceField, horizon_s: float = 0.3) -> bool:
+    def safe(self, pose, v: float, w: float, field: DistanceField, horizon_s: float = 0.3, bodies: np.ndarray | None = None) -> bool:
         """The safety stop: the footprint ``horizon_s`` ahead (and half-way) keeps ``safety_margin_m``
-        from lethal cells, or at least does not get closer to them than it is now."""
+        from lethal cells and ``person_clearance_m`` from every tracked person's centre (``bodies``,
+        (N, 2): the lidar marks legs, a body is wider), or at least gets no closer than it is now."""
         if v == 0.0 and w == 0.0:
             return True
         x, y, yaw = pose
         preds = np.array([[x + v * h * math.cos(yaw + w * h / 2), y + v * h * math.sin(yaw + w * h / 2), yaw + w * h] for h in (horizon_s / 2, horizon_s)])
         now_d = footprint_clearance(field, np.array([pose]), self.footprint)
         pred_d = footprint_clearance(field, preds, self.footprint)
-        return pred_d >= self.cfg.safety_margin_m or pred_d > now_d
+        if not (pred_d >= self.cfg.safety_margin_m or pred_d > now_d):
+            return False
+        if bodies is None or len(bodies) == 0:
+            return True
+        hl, hw = self.cfg.robot_length_m / 2, self.cfg.robot_width_m / 2
+        now_b, pred_b = footprint_body_distance(np.array([pose]), bodies, hl, hw), footprint_body_distance(preds, bodies, hl, hw)
+        return pred_b >= self.cfg.person_clearance_m or pred_b > now_b

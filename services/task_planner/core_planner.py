@@ -55,6 +55,7 @@ from shared.msgs import (
 )
 
 MAX_SPOT_TRIES = 3  # riding spots tried per boarding when nav finds no way to one
+SHALLOW_RIDE_M = 0.25  # riding this much shallower than the car pose: move to it (people by the door get out)
 FACE_DOOR_TOLERANCE_RAD = 0.5  # riding facing farther from the door than this: turn (the lidar must see it)
 EXIT_RETRY_S = 1.5  # pause before trying another way out of the car (people waiting there move aside)
 NAV_RETRY_S = 2.0  # pause before resending a failed leg, times the leg's failures (people in a corridor walk on)
@@ -279,6 +280,11 @@ class TaskPlanner:
                 m.car_blocked = False  # a new visit of the car: look again
                 if not self._switch_car(f"elevator {m.elevator.id} had no room"):
                     c.send("door_closed")
+        elif c.enter.is_active and self.obs.floor is not None and self.obs.floor.moving and self._robot_past_door_line():
+            self.last_error = "the car left with the robot in it: riding"  # never back out at another floor
+            self._emit(CancelNav("the car is moving"))
+            self._nav_goal = None
+            c.send("boarded")
         elif c.enter.entering.is_active:
             # once past the door line the light curtain holds the door: keep going in
             if self._door_closing() and not self._robot_past_door_line():
@@ -488,12 +494,20 @@ class TaskPlanner:
         self.chart.send("requested")
 
     def _face_door(self) -> None:
-        """In the car facing away from the door (the door shut while it turned, or it backed
-        out into the car): turn in place, or the lidar never sees the door open at the target."""
+        """Riding where the car pose is not (the door shut while it turned, a back-out or an entry
+        cut short by the car leaving): shallower than the car pose, drive to it; facing away from
+        the door, turn to face it. A robot by the door shuts riders in; one facing the back wall
+        never sees the door open at the target (its lidar does not look behind)."""
         m, p = self.mission, self.obs.pose
         if p is None or p.floor_id not in m.elevator.stops or self._nav_goal is not None:
             return
-        cx, cy = m.elevator.stops[p.floor_id].center
+        door = m.elevator.stops[p.floor_id]
+        target = car_pose(m.elevator, p.floor_id, self.config.car_target_depth)
+        if signed_door_distance(door, p.pose.x, p.pose.y) < signed_door_distance(door, target[0], target[1]) - SHALLOW_RIDE_M:
+            self.last_error = "riding by the door: moving to the car pose"
+            self._navigate(p.floor_id, target, "normal")
+            return
+        cx, cy = door.center
         yaw = math.atan2(cy - p.pose.y, cx - p.pose.x)
         if abs(math.remainder(yaw - p.pose.yaw, 2 * math.pi)) > FACE_DOOR_TOLERANCE_RAD:
             self.last_error = "riding facing away from the door: turning to face it"

@@ -130,3 +130,19 @@ def test_turning_to_the_goal_yaw_goes_on_when_the_estimate_jitters_past_the_tole
     cmd(0.0, -0.10, 0.0)
     assert cmd(0.0, -0.30, 0.0).phase != "align"  # really pushed away: drive back to the spot
     assert Driver(NavConfig()).command((-0.08, -0.10, 0.0), (0.0, 0.0), path, 1, goal, 0.12, 0.1, field, np.zeros((0, 4)), 1.0, 0.1).phase == "rotate"
+
+
+def test_the_safety_stop_keeps_off_tracked_people_riders_included():
+    """Default bench: driving to its spot in a car the robot pushed into a rider standing at
+    the back (riders get no proxemic cost while entering; the lidar marks only their legs)."""
+    from services.nav.config import NavConfig
+    from services.nav.drive import Driver, footprint_body_distance
+
+    assert footprint_body_distance(np.array([[0.0, 0.0, 0.0]]), np.array([[0.8, 0.0], [0.0, 0.5]]), 0.3, 0.3) == pytest.approx(0.2)
+    assert footprint_body_distance(np.array([[0.0, 0.0, math.pi / 4]]), np.array([[0.0, 0.0]]), 0.3, 0.3) == 0.0
+    drv, field = Driver(NavConfig()), field_with()
+    rider = np.array([[0.62, 0.0]])  # 0.32 m ahead of the front edge
+    assert drv.safe((0.0, 0.0, 0.0), 0.05, 0.0, field)  # no bodies: the costmap alone lets it go
+    assert not drv.safe((0.0, 0.0, 0.0), 0.2, 0.0, field, bodies=rider)  # 0.26 m in 0.3 s: too close
+    assert drv.safe((0.0, 0.0, 0.0), -0.1, 0.0, field, bodies=rider)  # backing away is fine
+    assert drv.safe((0.0, 0.0, 0.0), 0.2, 0.0, field, bodies=np.array([[0.0, 1.5]]))
