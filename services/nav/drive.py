@@ -163,7 +163,7 @@ class Driver:
         pred_d = footprint_clearance(field, preds, self.footprint)
         if not (pred_d >= self.cfg.safety_margin_m or pred_d > now_d):
             return False
-        if bodies is None or len(bodies) == 0:
+        if bodies is None or len(bodies) == 0 or self.cfg.person_clearance_m <= 0:
             return True
         hl, hw = self.cfg.robot_length_m / 2, self.cfg.robot_width_m / 2
         now_b, pred_b = footprint_body_distance(np.array([pose]), bodies, hl, hw), footprint_body_distance(preds, bodies, hl, hw)

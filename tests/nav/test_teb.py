@@ -140,9 +140,10 @@ def test_the_safety_stop_keeps_off_tracked_people_riders_included():
 
     assert footprint_body_distance(np.array([[0.0, 0.0, 0.0]]), np.array([[0.8, 0.0], [0.0, 0.5]]), 0.3, 0.3) == pytest.approx(0.2)
     assert footprint_body_distance(np.array([[0.0, 0.0, math.pi / 4]]), np.array([[0.0, 0.0]]), 0.3, 0.3) == 0.0
-    drv, field = Driver(NavConfig()), field_with()
+    drv, field = Driver(NavConfig(person_clearance_m=0.3)), field_with()
     rider = np.array([[0.62, 0.0]])  # 0.32 m ahead of the front edge
     assert drv.safe((0.0, 0.0, 0.0), 0.05, 0.0, field)  # no bodies: the costmap alone lets it go
     assert not drv.safe((0.0, 0.0, 0.0), 0.2, 0.0, field, bodies=rider)  # 0.26 m in 0.3 s: too close
     assert drv.safe((0.0, 0.0, 0.0), -0.1, 0.0, field, bodies=rider)  # backing away is fine
     assert drv.safe((0.0, 0.0, 0.0), 0.2, 0.0, field, bodies=np.array([[0.0, 1.5]]))
+    assert Driver(NavConfig()).safe((0.0, 0.0, 0.0), 0.2, 0.0, field, bodies=rider)  # off by default
