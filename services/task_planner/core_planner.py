@@ -10,23 +10,12 @@ nav failure, a restarted nav, cancel) is handled here and tested with scripted i
 
 from __future__ import annotations
 
-import math
-
 from services.task_planner.config import PlannerConfig
+from services.task_planner.core_car import CarMixin
 from services.task_planner.core_chart import PHASES, MissionChart
 from services.task_planner.core_geometry import (
-    along_door,
-    car_pose,
-    car_spots,
     choose_elevator,
-    choose_spot,
-    exit_poses,
     front_pose,
-    in_car,
-    lobby_cars,
-    on_door_line,
-    signed_door_distance,
-    waiting_pose,
 )
 from services.task_planner.core_mission import (
     Action,
@@ -55,13 +44,11 @@ from shared.msgs import (
 )
 
 MAX_SPOT_TRIES = 3  # riding spots tried per boarding when nav finds no way to one
-SHALLOW_RIDE_M = 0.25  # riding this much shallower than the car pose: move to it (people by the door get out)
-FACE_DOOR_TOLERANCE_RAD = 0.5  # riding facing farther from the door than this: turn (the lidar must see it)
 EXIT_RETRY_S = 1.5  # pause before trying another way out of the car (people waiting there move aside)
 NAV_RETRY_S = 2.0  # pause before resending a failed leg, times the leg's failures (people in a corridor walk on)
 
 
-class TaskPlanner:
+class TaskPlanner(CarMixin):
     def __init__(self, building: Building, config: PlannerConfig, robot: str) -> None:
         self.building = building
         self.config = config
@@ -349,20 +336,6 @@ class TaskPlanner:
         self.last_error = f"{reason}: asking again ({self.mission.recalls}/{self.config.max_recalls})"
         self.chart.send("timeout")
 
-    def _lobby_cars(self) -> list:
-        m = self.mission
-        assert m is not None and m.elevator is not None
-        if not self.config.call_all_cars:
-            return [m.elevator]
-        return lobby_cars(self.building, m.elevator, m.start_floor, m.target_floor, self.config.lobby_radius_m)
-
-    def _other_open_car(self):
-        """Another car of the lobby (all were called) whose door the monitor sees open, if any."""
-        m = self.mission
-        assert m is not None and m.elevator is not None
-        claimed = {c.elevator_id for c in self.obs.other_claims.values() if c.expires_ns > self._now_ns}  # another robot's
-        return next((e for e in self._lobby_cars() if e.id not in (m.elevator.id, *claimed) and self.obs.door_state(e.id) == "open"), None)
-
     def _switch_car(self, reason: str, to=None) -> bool:
         """Wait at ``to`` (default: the next car of the lobby) instead: False if there is none."""
         m = self.mission
@@ -380,47 +353,6 @@ class TaskPlanner:
     def _give_up(self, reason: str) -> None:
         self.last_error = reason
         self.chart.send("give_up")
-
-    # -- perception helpers ---------------------------------------------------------------------------
-    def _eid(self) -> str:
-        m = self.mission
-        return m.elevator.id if m is not None and m.elevator is not None else ""
-
-    def _our_door(self) -> str:
-        return self.obs.door_state(self._eid())
-
-    def _door_closing(self) -> bool:
-        """The monitor's debounced ``closed`` only: its gamma collapses for a scan whenever the
-        door leaves the lidar's view (the robot turning in the doorway), which is no closing."""
-        return self._our_door() == "closed"
-
-    def _car_has_room(self) -> bool:
-        """Boarding policy: ``empty_only`` as the paper's experiment, or ``room_for_robot``."""
-        car = self.obs.car_view(self._eid())
-        if car is None:
-            return False  # cannot see into the car: do not board blind
-        if car.doorway_blocked:
-            return False
-        m = self.mission
-        m.bad_spots = []
-        if self.config.boarding_policy == "empty_only":
-            m.car_spot = None  # the car pose
-            return car.people_in_car == 0
-        need = self.config.room_margin * self.config.robot_width_m * self.config.robot_length_m
-        m.car_spot = self._free_spot()
-        return car.free_area_m2 >= need and m.car_spot is not None
-
-    def _free_spot(self) -> tuple[float, float, float] | None:
-        """Where to ride: the car pose, else the nearest turning spot clear of everyone in the car."""
-        m, cfg = self.mission, self.config
-        spots = car_spots(m.elevator, m.start_floor, cfg.car_target_depth, cfg.robot_width_m, cfg.robot_length_m, min_depth_m=cfg.min_car_depth_m)
-        tracks = self.obs.people.tracks if self.obs.people is not None else []
-        riders = [(t.x, t.y) for t in tracks if in_car(m.elevator, m.start_floor, t.x, t.y)]
-        door = m.elevator.stops[m.start_floor]
-        for x, y in riders:  # someone just inside the door blocks the way in, whatever spot is free
-            if signed_door_distance(door, x, y) < cfg.min_car_depth_m + 0.2 and abs(along_door(door, x, y)) < door.width_m / 2 + cfg.robot_width_m / 2:
-                return None
-        return choose_spot(spots, riders, cfg.spot_clearance_m, exclude=m.bad_spots)
 
     # -- state entry actions (called by the chart) -------------------------------------------------------
     def enter_state_common(self) -> None:
@@ -446,12 +378,6 @@ class TaskPlanner:
         assert m is not None and m.elevator is not None
         self._navigate(m.start_floor, self._waiting_pose(), "normal")
 
-    def _waiting_pose(self) -> tuple[float, float, float]:
-        m = self.mission
-        assert m is not None and m.elevator is not None
-        return waiting_pose(self.building, m.elevator, m.start_floor, self.config.front_distance_m, self.config.wait_side_m,
-                            toward_others=len(self._lobby_cars()) > 1)  # between the called cars: the lidar sees their doors
-
     def enter_call(self) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
@@ -474,10 +400,6 @@ class TaskPlanner:
         m.entries += 1
         self._navigate(m.start_floor, m.car_spot or self._car_pose(), "enter_elevator")
 
-    def _car_pose(self) -> tuple[float, float, float]:
-        m = self.mission
-        return car_pose(m.elevator, m.start_floor, self.config.car_target_depth)
-
     def enter_backing_out(self) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
@@ -493,36 +415,11 @@ class TaskPlanner:
         self._face_door()
         self.chart.send("requested")
 
-    def _face_door(self) -> None:
-        """Riding where the car pose is not (the door shut while it turned, a back-out or an entry
-        cut short by the car leaving): shallower than the car pose, drive to it; facing away from
-        the door, turn to face it. A robot by the door shuts riders in; one facing the back wall
-        never sees the door open at the target (its lidar does not look behind)."""
-        m, p = self.mission, self.obs.pose
-        if p is None or p.floor_id not in m.elevator.stops or self._nav_goal is not None:
-            return
-        door = m.elevator.stops[p.floor_id]
-        target = car_pose(m.elevator, p.floor_id, self.config.car_target_depth)
-        if signed_door_distance(door, p.pose.x, p.pose.y) < signed_door_distance(door, target[0], target[1]) - SHALLOW_RIDE_M:
-            self.last_error = "riding by the door: moving to the car pose"
-            self._navigate(p.floor_id, target, "normal")
-            return
-        cx, cy = door.center
-        yaw = math.atan2(cy - p.pose.y, cx - p.pose.x)
-        if abs(math.remainder(yaw - p.pose.yaw, 2 * math.pi)) > FACE_DOOR_TOLERANCE_RAD:
-            self.last_error = "riding facing away from the door: turning to face it"
-            self._navigate(p.floor_id, (p.pose.x, p.pose.y, yaw), "normal")
-
     def enter_exiting(self) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
         m.exit_tries, self._exit_retry_ns = 0, None
         self._navigate(m.target_floor, self._exit_poses()[0], "exit_elevator")
-
-    def _exit_poses(self) -> list[tuple[float, float, float]]:
-        m = self.mission
-        assert m is not None and m.elevator is not None
-        return exit_poses(self.building, m.elevator, m.target_floor, self.config.front_distance_m, self.config.wait_side_m)
 
     def enter_navigate(self) -> None:
         m = self.mission
@@ -633,25 +530,5 @@ class TaskPlanner:
 
     def _header(self, now_ns: int | None = None) -> Header:
         return Header(stamp_ns=self._now_ns if now_ns is None else now_ns, frame="", robot=self.robot)
-
-    def _door_depth(self) -> float | None:
-        """How far the robot's centre is beyond its elevator's door line [m] (None: unknown)."""
-        m, p = self.mission, self.obs.pose
-        if m is None or m.elevator is None or p is None or p.floor_id not in m.elevator.stops:
-            return None
-        return signed_door_distance(m.elevator.stops[p.floor_id], p.pose.x, p.pose.y)
-
-    def _robot_past_door_line(self, margin_m: float = 0.0) -> bool:
-        d = self._door_depth()
-        return d is not None and d > margin_m
-
-    def _robot_inside_car(self) -> bool:
-        return self._robot_past_door_line(self.config.robot_length_m / 2)
-
-    def robot_on_door_line(self) -> bool:
-        m, p = self.mission, self.obs.pose
-        if m is None or m.elevator is None or p is None or p.floor_id not in m.elevator.stops:
-            return False
-        return on_door_line(m.elevator.stops[p.floor_id], p.pose.x, p.pose.y, self.config.robot_length_m / 2)
 
     _last_stop_floor = ""
