@@ -64,15 +64,21 @@ def test_static_layer_maps_occupied_unknown_free():
     assert d[10, 10] == FREE
 
 
-def test_door_zone_lethal_while_closed_free_while_open():
+def door_room():
+    """A room with a wall across it at y = 3.0 and the car of elevator "east" beyond its door."""
     g = room()
-    g[30, :] = 100  # a wall across the room at y = 3.0 with the "car" beyond it
+    g[30, :] = 100
     door = Door(left=(2.0, 3.0), right=(3.2, 3.0))  # inward normal +y: the car lies above the wall
     st = StaticLayer()
     st.set_map(g, RES, (0.0, 0.0))
     st.set_doors([door_zone("east", door, 1.6, 0.6)])
     cm = LayeredCostmap(master_for(g), [st])
     cm.update((1.0, 1.0, 0.0))
+    return g, st, cm
+
+
+def test_door_zone_lethal_while_closed_free_while_open():
+    g, st, cm = door_room()
     d = cm.master.data
     door_cell = (30, 26)  # on the door line, mid door
     car_cell = (35, 26)  # inside the car
@@ -89,14 +95,7 @@ def test_door_zone_lethal_while_closed_free_while_open():
 
 
 def test_the_car_the_robot_stands_in_stays_free_when_its_door_closes():
-    g = room()
-    g[30, :] = 100
-    door = Door(left=(2.0, 3.0), right=(3.2, 3.0))
-    st = StaticLayer()
-    st.set_map(g, RES, (0.0, 0.0))
-    st.set_doors([door_zone("east", door, 1.6, 0.6)])
-    cm = LayeredCostmap(master_for(g), [st])
-    cm.update((1.0, 1.0, 0.0))
+    _, st, cm = door_room()
     d = cm.master.data
     door_cell, car_cell = (30, 26), (35, 26)
     assert st.set_robot_car("east") and not st.set_robot_car("east")
