@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from scipy import ndimage
 
 from shared.building import FloorMap, save_ros_map
 from shared.geometry import SE2
@@ -38,6 +39,9 @@ SHAFT_W_M = 2.2
 DOOR_W_M = 1.0
 CAR_W_M, CAR_D_M = 2.0, 1.6  # a 1275-1600 kg office car (ISO 4190: 2.0 x 1.4 .. 2.1 x 1.6)
 DOOR_Y_M = CORRIDOR_Y_M[1]  # door line = the corridor's north face
+REACH_CLEARANCE_M = 0.37  # an office is named only if its pose joins the lobby, in the floor's map, through
+# cells this far from anything not free (the robot's inscribed 0.32 m and the planner's coarser cells): a
+# desk across a room left office_505 of seed 106 unreachable. Conservative: a few reachable offices go too
 FEATURES_B = {  # fixed structure seen on every floor [m], building frame
     "core_sw": (CORE_X_M[0], DOOR_Y_M), "core_se": (CORE_X_M[1], DOOR_Y_M),
     "lobby_sw": (LOBBY_X_M[0], 5.0), "lobby_se": (LOBBY_X_M[1], 5.0),
@@ -197,6 +201,20 @@ def _resample(grid_b: np.ndarray, t_fb: SE2) -> FloorMap:
     return FloorMap(grid=grid, resolution_m=RES_M, origin=(float(ox), float(oy), 0.0))
 
 
+def _reach_labels(fmap: FloorMap):
+    """(x, y) in the floor frame -> the label of its region of cells ``REACH_CLEARANCE_M`` clear of
+    everything not free (0 for none): two places with one label are joined for the robot."""
+    k = int(math.ceil(REACH_CLEARANCE_M / fmap.resolution_m))
+    yy, xx = np.mgrid[-k:k + 1, -k:k + 1]
+    labels, _ = ndimage.label(~ndimage.binary_dilation(fmap.grid != 0, structure=xx**2 + yy**2 <= k * k))
+
+    def at(x: float, y: float) -> int:
+        r, c = int((y - fmap.origin[1]) / fmap.resolution_m), int((x - fmap.origin[0]) / fmap.resolution_m)
+        return int(labels[r, c]) if 0 <= r < labels.shape[0] and 0 <= c < labels.shape[1] else 0
+
+    return at
+
+
 def generate_building(out_dir: str | Path, floors: int = 10, seed: int = 0, name: str = "office",
                       max_yaw_deg: float = 30.0, max_shift_m: float = 12.0) -> Path:
     """Write ``out_dir/building.yaml``, ``maps/<id>/<id>.{yaml,pgm}`` and ``sim_truth.yaml``; return the building path."""
@@ -226,7 +244,10 @@ def generate_building(out_dir: str | Path, floors: int = 10, seed: int = 0, name
             x, y, yaw = inv.apply_pose(*p)
             return [round(x, 4), round(y, 4), round(yaw, 4)]
 
-        locations = {f"office_{fid}{k + 1:02d}": pose(p) for k, p in enumerate(plan.rooms)}
+        reach = _reach_labels(fmap)
+        lobby = reach(*pose(((LOBBY_X_M[0] + LOBBY_X_M[1]) / 2, sum(CORRIDOR_Y_M) / 2, 0.0))[:2])
+        offices = {f"office_{fid}{k + 1:02d}": pose(p) for k, p in enumerate(plan.rooms)}  # numbered before the check
+        locations = {n: p for n, p in offices.items() if lobby and reach(p[0], p[1]) == lobby}
         for eid, (left, right) in doors_b().items():
             stops[eid][fid] = {"door": [pt(left), pt(right)]}
             c = ((left[0] + right[0]) / 2, (left[1] + right[1]) / 2)

@@ -10,6 +10,7 @@ import yaml
 
 from services.hw_bridge.generator import generate_building, load_truth
 from shared.building import check_building, load_building
+from tests.conftest import REPO
 
 
 @pytest.fixture(scope="module")
@@ -68,3 +69,25 @@ def test_same_seed_same_building(tmp_path) -> None:
     assert (a.parent / "maps/2/2.pgm").read_bytes() == (c.parent / "maps/2/2.pgm").read_bytes()
     with pytest.raises(ValueError, match="floors"):
         generate_building(tmp_path / "x", floors=0)
+
+
+def test_offices_the_robot_cannot_reach_are_not_named(tmp_path) -> None:
+    """Default bench seed 106: a desk across the room left office_505 unreachable from the lobby
+    (nav: "the goal is not connected to the start through free space"): it is not named, the
+    other offices keep their numbers, and nav finds a path to every office still named."""
+    from services.nav.config import load_config
+    from services.nav.controller import NavController
+    from shared.msgs import NavGoal, OccupancyGrid, Odometry, PoseEstimate
+    from shared.msgs.base import Pose2D
+
+    b = load_building(generate_building(tmp_path / "b", floors=5, seed=106))
+    f = b.floors["5"]
+    assert "office_505" not in f.locations and {"office_504", "office_506"} <= set(f.locations)
+    m = b.load_map("5")
+    ctrl = NavController(load_config(REPO / "deploy" / "params" / "nav.yaml"), b, np.random.default_rng(0))
+    ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
+    ctrl.on_initial_pose(PoseEstimate(floor_id="5", pose=Pose2D(*f.locations["lobby"]), covariance=list(np.diag([1e-4, 1e-4, 1e-5]).ravel())))
+    ctrl.on_map(OccupancyGrid(building=b.name, floor_id="5", resolution_m=m.resolution_m, origin=Pose2D(*m.origin), data=m.grid, version=1))
+    for name, (x, y, yaw) in f.locations.items():
+        reply = ctrl.handle_goal(NavGoal(goal_id=name, floor_id="5", x=x, y=y, yaw=yaw), 0)
+        assert reply.accepted, f"{name}: {reply.reason}"
