@@ -145,8 +145,8 @@ class StaticLayer:
                 if not bd.is_empty():
                     costs[bd.slices()][md] = FREE
             else:
-                if not bc.is_empty() and eid != self.robot_car:
-                    costs[bc.slices()][mc] = LETHAL
+                if not bc.is_empty():  # the car the robot is in stays free (a shaft mapped unknown is lethal)
+                    costs[bc.slices()][mc] = FREE if eid == self.robot_car and self.car_free_when_open else LETHAL
                 if not bd.is_empty():
                     costs[bd.slices()][md] = LETHAL
         self.costs = costs

@@ -95,7 +95,10 @@ def test_door_zone_lethal_while_closed_free_while_open():
 
 
 def test_the_car_the_robot_stands_in_stays_free_when_its_door_closes():
-    _, st, cm = door_room()
+    g, st, cm = door_room()
+    g[31:, :] = -1  # the shaft behind the wall never seen: unknown in the map (a generated building)
+    st.set_map(g, RES, (0.0, 0.0))
+    cm.update((1.0, 1.0, 0.0))
     d = cm.master.data
     door_cell, car_cell = (30, 26), (35, 26)
     assert st.set_robot_car("east") and not st.set_robot_car("east")
