@@ -98,12 +98,14 @@ class CarMixin:
             return
         door = m.elevator.stops[p.floor_id]
         target = car_pose(m.elevator, p.floor_id, self.config.car_target_depth)
+        if m.car_spot is not None and p.floor_id == m.start_floor:
+            target = m.car_spot  # the spot chosen clear of the riders at boarding
         if signed_door_distance(door, p.pose.x, p.pose.y) < signed_door_distance(door, target[0], target[1]) - SHALLOW_RIDE_M:
-            self.last_error = "riding by the door: moving to the car pose"
+            self.last_error = "riding by the door: moving to the riding spot"
             self._navigate(p.floor_id, target, "normal")
             return
-        cx, cy = door.center
-        yaw = math.atan2(cy - p.pose.y, cx - p.pose.x)
+        nx, ny = door.inward_normal
+        yaw = math.atan2(-ny, -nx)  # facing the door as nav's enter goal does: out along the car's axis
         if abs(math.remainder(yaw - p.pose.yaw, 2 * math.pi)) > FACE_DOOR_TOLERANCE_RAD:
             self.last_error = "riding facing away from the door: turning to face it"
             self._navigate(p.floor_id, (p.pose.x, p.pose.y, yaw), "normal")

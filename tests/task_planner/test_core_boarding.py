@@ -110,6 +110,10 @@ def test_room_for_robot_rides_beside_a_rider_not_onto_them(tiny_building) -> Non
     assert math.hypot(g.x - 4.5, g.y - 9.1) >= s.planner.config.spot_clearance_m  # a spot clear of them ...
     assert 8.0 + 0.42 + 0.15 <= g.y <= 8.0 + 1.8 - 0.42 and abs(g.x - 4.6) <= 1.0 - 0.42  # ... where the robot can turn
     assert math.isclose(g.yaw, -math.pi / 2, abs_tol=1e-6)  # facing the door
+    s.pose(g.x, g.y, "1", yaw=g.yaw)
+    s.nav("succeeded")
+    s.tick()
+    assert s.path() == ["ride", "riding"] and s.last_goal() == g  # rides there: not pushed to the car pose
 
 
 def test_a_spot_nav_cannot_reach_is_swapped_for_the_next_clear_one(tiny_building) -> None:

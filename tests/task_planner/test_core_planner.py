@@ -423,7 +423,7 @@ def test_the_car_leaving_mid_entry_means_riding_and_a_shallow_rider_moves_deeper
     assert script.path() == ["ride", "riding"] and script.cancels()[-1].reason == "the car is moving"
     deeper = script.last_goal()
     assert deeper.mode == "normal" and deeper.y > 8.5 + 0.5  # to the car pose, not back out
-    assert "moving to the car pose" in script.planner.last_error
+    assert "moving to the riding spot" in script.planner.last_error
 
 
 def test_backing_out_blocked_in_the_hallway_calls_again(script: Script) -> None:
