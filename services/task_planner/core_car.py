@@ -19,7 +19,6 @@ from services.task_planner.core_geometry import (
     waiting_pose,
 )
 
-SHALLOW_RIDE_M = 0.25  # riding this much shallower than the car pose: move to it (people by the door get out)
 FACE_DOOR_TOLERANCE_RAD = 0.5  # riding facing farther from the door than this: turn (the lidar must see it)
 
 
@@ -89,21 +88,13 @@ class CarMixin:
         return car_pose(m.elevator, m.start_floor, self.config.car_target_depth)
 
     def _face_door(self) -> None:
-        """Riding where the car pose is not (the door shut while it turned, a back-out or an entry
-        cut short by the car leaving): shallower than the car pose, drive to it; facing away from
-        the door, turn to face it. A robot by the door shuts riders in; one facing the back wall
-        never sees the door open at the target (its lidar does not look behind)."""
+        """Riding facing away from the door (it shut while the robot turned, or a back-out ended
+        in the car): turn in place to face it, or the lidar (which does not look behind) never
+        sees it open at the target floor."""
         m, p = self.mission, self.obs.pose
         if p is None or p.floor_id not in m.elevator.stops or self._nav_goal is not None:
             return
         door = m.elevator.stops[p.floor_id]
-        target = car_pose(m.elevator, p.floor_id, self.config.car_target_depth)
-        if m.car_spot is not None and p.floor_id == m.start_floor:
-            target = m.car_spot  # the spot chosen clear of the riders at boarding
-        if signed_door_distance(door, p.pose.x, p.pose.y) < signed_door_distance(door, target[0], target[1]) - SHALLOW_RIDE_M:
-            self.last_error = "riding by the door: moving to the riding spot"
-            self._navigate(p.floor_id, target, "normal")
-            return
         nx, ny = door.inward_normal
         yaw = math.atan2(-ny, -nx)  # facing the door as nav's enter goal does: out along the car's axis
         if abs(math.remainder(yaw - p.pose.yaw, 2 * math.pi)) > FACE_DOOR_TOLERANCE_RAD:

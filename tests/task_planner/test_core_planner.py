@@ -412,18 +412,15 @@ def test_backing_out_blocked_by_a_closed_door_inside_the_car_rides(script: Scrip
     assert script.path()[0] == "go_to_destination"
 
 
-def test_the_car_leaving_mid_entry_means_riding_and_a_shallow_rider_moves_deeper(script: Script) -> None:
+def test_the_car_leaving_mid_entry_means_riding(script: Script) -> None:
     """Default bench: the door shut and the car left while the robot was still entering 0.7 m
-    deep; it backed out at floor 5 (with floor 3's goal), then rode by the door, where a rider
-    wanting out at floor 8 could not pass it."""
+    deep; it backed out at floor 5 (with floor 3's goal)."""
     script.to_entering()
     script.pose(4.6, 8.5, "1", yaw=math.pi / 2)  # 0.5 m past the door line
     script.floor("", confirmed=False, moving=True)
     script.tick()
     assert script.path() == ["ride", "riding"] and script.cancels()[-1].reason == "the car is moving"
-    deeper = script.last_goal()
-    assert deeper.mode == "normal" and deeper.y > 8.5 + 0.5  # to the car pose, not back out
-    assert "moving to the riding spot" in script.planner.last_error
+    assert script.last_goal().mode == "enter_elevator"  # no back-out goal at another floor
 
 
 def test_backing_out_blocked_in_the_hallway_calls_again(script: Script) -> None:
