@@ -420,7 +420,8 @@ def test_the_car_leaving_mid_entry_means_riding(script: Script) -> None:
     script.floor("", confirmed=False, moving=True)
     script.tick()
     assert script.path() == ["ride", "riding"] and script.cancels()[-1].reason == "the car is moving"
-    assert script.last_goal().mode == "enter_elevator"  # no back-out goal at another floor
+    turn = script.last_goal()  # no back-out goal at another floor: it turns where it is to face the door
+    assert turn.mode == "normal" and (turn.x, turn.y) == (4.6, 8.5) and math.isclose(turn.yaw, -math.pi / 2, abs_tol=0.05)
 
 
 def test_backing_out_blocked_in_the_hallway_calls_again(script: Script) -> None:
