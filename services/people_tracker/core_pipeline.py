@@ -36,10 +36,9 @@ from services.people_tracker.core_tracker import (
     legs_noise,
 )
 from shared.building import Building
+from shared.doors import fresh_doors
 from shared.geometry import SE2
 from shared.msgs import CarOccupancy, DoorState, LaserScan, OccupancyGrid, PoseEstimate, Track
-
-DOOR_STALE_NS = 500_000_000  # a door not reported for this long (out of range) no longer counts
 
 
 @dataclass(frozen=True)
@@ -190,13 +189,12 @@ class PeoplePipeline:
         """The open door of this floor nearest the robot, among those reported with the latest scan."""
         if not self.doors or self.building is None:
             return None
-        newest = max(d.header.stamp_ns for d in self.doors.values())
         pose = self.poses.poses[-1] if self.poses.poses else None
         best, best_d = None, math.inf
-        for d in self.doors.values():
+        for d in fresh_doors(self.doors).values():
             e = self.building.elevators.get(d.elevator_id)
-            stale = d.header.stamp_ns < newest - DOOR_STALE_NS or (d.floor_id and d.floor_id != self.floor_id)
-            if d.state != "open" or e is None or self.floor_id not in e.stops or stale:
+            other_floor = d.floor_id and d.floor_id != self.floor_id
+            if d.state != "open" or e is None or self.floor_id not in e.stops or other_floor:
                 continue
             dist = math.dist(e.stops[self.floor_id].center, (pose.x, pose.y)) if pose is not None else 0.0
             if dist < best_d:

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from shared.building import Elevator
+from shared.doors import fresh_doors
 from shared.msgs import (
     DoorState,
     ElevatorClaim,
@@ -17,8 +18,6 @@ from shared.msgs import (
     PoseEstimate,
     TaskGoal,
 )
-
-DOOR_STALE_NS = 500_000_000  # a door not reported for this long (out of the lidar's range) is unknown
 
 
 # -- actions the node executes --------------------------------------------------------------------
@@ -61,11 +60,8 @@ class Observations:
     def door_state(self, elevator_id: str) -> str:
         """The monitor's debounced state of this elevator's door ("unknown" if it is not in view:
         not reported with the latest scan)."""
-        d = self.doors.get(elevator_id) if elevator_id else None
-        if d is None:
-            return "unknown"
-        newest = max(x.header.stamp_ns for x in self.doors.values())
-        return d.state if d.header.stamp_ns >= newest - DOOR_STALE_NS else "unknown"
+        d = fresh_doors(self.doors).get(elevator_id) if elevator_id else None
+        return d.state if d is not None else "unknown"
 
     def car_view(self, elevator_id: str):
         """people_tracker's occupancy of this elevator's car, if it sees into it."""
