@@ -5,7 +5,6 @@ door_thickness_m: 0.15      # eq. (4)
 debounce_scans: 2           # k scans must agree before the state changes
 max_door_range_m: 6.0       # doors farther than this are not in view
 watch_other_doors: true     # one DoorState per door in range per scan (the watched one first)
-other_door_margin_m: 0.2    # another door (far, seen obliquely): its gap must be this much deeper
 max_occluded_fraction: 0.3  # more of the door hidden (and gamma <= sigma): unknown
 gamma_weighting: rays       # rays (the paper) or width
 max_pose_age_s: 1.0

@@ -33,7 +33,6 @@ class MonitorConfig:
     edge_margin_m: float = 0.05
     max_door_range_m: float = 6.0
     watch_other_doors: bool = True  # also publish every other door of the floor within range
-    other_door_margin_m: float = 0.2  # ... whose gap must reach this much beyond eq. (4)'s threshold
     max_incidence_deg: float = 70.0
     min_door_rays: int = 5
     min_valid_fraction: float = 0.5

@@ -31,7 +31,7 @@ Generalisations (all reduce to the paper's formulas when the robot faces the doo
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -327,23 +327,18 @@ class DoorMonitor:
         pose: tuple[float, float, float] | None,
         floor_id: str,
         watched: str,
-        margin_m: float = 0.0,
     ) -> list[DoorReport]:
         """The same scan read against every other door of ``floor_id`` within range of the laser
-        (call after ``update``; ``watched`` is the elevator it reported). ``margin_m`` deepens
-        eq. (4)'s threshold for them: such a door is far and seen obliquely, where a degree of yaw
-        error moves the panels' returns past the door line (an open car shows its back wall,
-        a metre and more beyond)."""
+        (call after ``update``; ``watched`` is the elevator it reported)."""
         if pose is None:
             return []
         laser = laser_pose_in_map(pose, mount)
-        params = replace(self.params, door_thickness_m=self.params.door_thickness_m + margin_m)
         out = []
         for eid in sorted(self.stops):
             door = self.stops[eid].get(floor_id)
             if eid == watched or door is None or math.dist(door.center, laser[:2]) > self.params.max_range_m:
                 continue
-            reading = read_door(ranges, angle_min, angle_increment, range_min, range_max, door, laser, params)
+            reading = read_door(ranges, angle_min, angle_increment, range_min, range_max, door, laser, self.params)
             out.append(self._report(eid, floor_id, reading))
         return out
 

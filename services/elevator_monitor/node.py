@@ -3,7 +3,6 @@
 Reads   ``liftnav/<robot>/sensor/scan``      LaserScan      (door monitor, one DoorState each)
         ``liftnav/<robot>/sensor/pressure``  Pressure       (floor monitor, one FloorState each)
         ``liftnav/<robot>/nav/pose``         PoseEstimate   (robot pose in its floor's map)
-        ``liftnav/<robot>/sensor/odom``      Odometry       (carries that pose to each scan's stamp)
         ``liftnav/<robot>/task/status``      TaskStatus     (elevator to watch, known floor, phase)
 Writes  ``liftnav/<robot>/elevator/door``    DoorState      (the watched door's, then each other door in range)
         ``liftnav/<robot>/elevator/floor``   FloorState     (floor_id set only when confirmed)
@@ -25,21 +24,11 @@ import numpy as np
 from services.elevator_monitor.config import MonitorConfig
 from services.elevator_monitor.core_door import DoorMonitor
 from services.elevator_monitor.core_floor import FloorEstimate, FloorMonitor
-from services.elevator_monitor.core_pose_sync import OdomHistory, pose_at
 from shared import keys
 from shared.building import Building
 from shared.bus import Bus
 from shared.clock import Clock
-from shared.msgs import (
-    DoorState,
-    FloorState,
-    Header,
-    LaserScan,
-    Odometry,
-    PoseEstimate,
-    Pressure,
-    TaskStatus,
-)
+from shared.msgs import DoorState, FloorState, Header, LaserScan, PoseEstimate, Pressure, TaskStatus
 from shared.node import Node
 
 log = logging.getLogger("liftnav.elevator_monitor")
@@ -63,7 +52,6 @@ class ElevatorMonitorNode:
         self._lock = threading.Lock()
         self._pose: PoseEstimate | None = None
         self._task: TaskStatus | None = None
-        self._odom = OdomHistory()
         self._start_ns = clock.now_ns()
         self._floor_live = False  # FloorState publishing has begun
         self._last_floor: FloorEstimate | None = None
@@ -72,16 +60,11 @@ class ElevatorMonitorNode:
         self.node.subscribe(keys.task_status(robot), TaskStatus, self._on_task)
         self.node.subscribe(keys.scan(robot), LaserScan, self._on_scan)
         self.node.subscribe(keys.pressure(robot), Pressure, self._on_pressure)
-        self.node.subscribe(keys.odom(robot), Odometry, self._on_odom)
 
     # -- inputs ----------------------------------------------------------------------------------
     def _on_pose(self, key: str, msg: PoseEstimate) -> None:
         with self._lock:
             self._pose = msg
-
-    def _on_odom(self, key: str, msg: Odometry) -> None:
-        with self._lock:
-            self._odom.add(msg.header.stamp_ns, msg.pose.as_tuple())
 
     def _on_task(self, key: str, msg: TaskStatus) -> None:
         with self._lock:
@@ -104,16 +87,16 @@ class ElevatorMonitorNode:
             elif pose.header.stamp_ns and msg.header.stamp_ns and abs(msg.header.stamp_ns - pose.header.stamp_ns) > self.config.max_pose_age_s * 1e9:
                 pose_problem = f"robot pose older than {self.config.max_pose_age_s:g} s"
             floor_id = pose.floor_id if pose is not None else ""
-            xyt = pose_at(pose.pose.as_tuple(), pose.header.stamp_ns, msg.header.stamp_ns, self._odom) if pose is not None else None
             rep = self.door.update(
                 msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max,
-                msg.mount.as_tuple(), xyt, floor_id, task.elevator_id if task is not None else "", pose_problem,
+                msg.mount.as_tuple(), pose.pose.as_tuple() if pose is not None else None, floor_id,
+                task.elevator_id if task is not None else "", pose_problem,
             )
             self.floor.on_door(msg.header.stamp_ns, rep.state, rep.elevator_id)
             others = []
             if self.config.watch_other_doors and not pose_problem and pose is not None:
                 others = self.door.update_others(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max,
-                                                 msg.mount.as_tuple(), xyt, floor_id, rep.elevator_id, self.config.other_door_margin_m)
+                                                 msg.mount.as_tuple(), pose.pose.as_tuple(), floor_id, rep.elevator_id)
         frame = f"{floor_id}/map" if floor_id else ""
         for r in [rep, *others]:  # the watched door first: a reader that takes one per scan gets it
             out = DoorState(

@@ -245,10 +245,9 @@ class NavController:
         people = np.array([[t.x, t.y, t.vx, t.vy] for t in msg.tracks], float).reshape(-1, 4)
         self.bodies = people[:, :2].copy()  # everyone, riders included: the safety stop keeps off them
         g = self.goal if self.state in ("active", "recovering") else None
-        if g is not None and g.mode in goals.ELEVATOR_MODES and self.maps is not None:
-            # riders in the car being entered or left: the goal spot was chosen clear of them, and
-            # their proxemic cost (and the distance the band keeps from people) would keep the robot
-            # out of the car, or crawling in it until the door closes; the lidar still marks their legs
+        if g is not None and g.mode == "enter_elevator" and self.maps is not None:
+            # riders standing in the car being entered: the goal spot was chosen clear of them, and
+            # their proxemic cost would keep the robot out of the car; the lidar still marks their legs
             z = next((z for z in self.maps.zones if z.elevator_id == g.elevator_id), None)
             if z is not None:
                 people = people[[not point_in_convex(grow(z.car_polygon, 0.1), p[:2]) for p in people]].reshape(-1, 4)

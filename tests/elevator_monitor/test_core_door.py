@@ -183,22 +183,3 @@ def test_a_door_watched_again_starts_from_unknown_not_its_stale_state():
 
 def test_laser_mount_is_composed_with_the_pose():
     assert laser_pose_in_map((1.0, 2.0, math.pi / 2), (0.2, 0.0, 0.0)) == pytest.approx((1.0, 2.2, math.pi / 2))
-
-
-def test_other_doors_need_a_deeper_gap_than_the_watched_one():
-    """Another door is read from afar and obliquely, where a little pose error puts the closed
-    panels' returns past the door line: modelled here by annotating B's line 0.28 m short of them."""
-    short = Door((-0.5, 1.75), (0.5, 1.75))
-    mon = DoorMonitor({"A": {"F": DOOR}, "B": {"F": short}}, P, 1)
-    laser = (0.0, 0.0, math.pi / 2)
-
-    def other(opening: float, margin_m: float) -> str:
-        ranges = scene(laser, opening=opening)
-        mon.update(ranges, AMIN, INC, 0.05, 30.0, (0.0, 0.0, 0.0), laser, "F", "A")
-        (rep,) = mon.update_others(ranges, AMIN, INC, 0.05, 30.0, (0.0, 0.0, 0.0), laser, "F", "A", margin_m)
-        assert rep.elevator_id == "B"
-        return rep.state
-
-    assert other(0.0, 0.0) == "open"  # eq. (4) alone: the misplaced closed door reads open
-    assert other(0.0, 0.2) == "closed"
-    assert other(1.0, 0.2) == "open"  # an open car shows its back wall, far beyond any margin

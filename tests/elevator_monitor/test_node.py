@@ -18,7 +18,6 @@ from shared.msgs import (
     FloorState,
     Header,
     LaserScan,
-    Odometry,
     Pose2D,
     PoseEstimate,
     Pressure,
@@ -63,24 +62,6 @@ def test_door_state_per_scan_with_pose_and_planner_elevator(gdc_building):
         probe.publish(keys.scan("r1"), flat_wall_scan(clock.now_ns() + 10 + i, 3.0))  # nothing at the line: open
     east = [d for d in got["door"] if d.elevator_id == "east"]
     assert east[-1].state == "open" and east[-1].gamma == 1.0
-
-
-def test_the_pose_is_carried_to_the_scan_stamp_by_odometry(gdc_building):
-    """nav's pose comes a few times a second: a robot that backed 0.3 m since its last pose sees
-    the closed door 2.3 m away, not 2.0 m, and without odometry reads it "open"."""
-    for with_odom, expected in ((False, "open"), (True, "closed")):
-        node, probe, got, clock, b = rig(gdc_building)
-        door = b.elevators["east"].stops["2"]
-        t0 = clock.now_ns()
-        probe.publish(keys.task_status("r1"), TaskStatus(header=Header(t0, "", "r1"), phase="wait_car", floor_id="2", elevator_id="east"))
-        probe.publish(keys.nav_pose("r1"), PoseEstimate(header=Header(t0, "2/map", "r1"), floor_id="2", pose=Pose2D(door.center[0], door.center[1] - 2.0, math.pi / 2)))
-        if with_odom:
-            for i in range(11):  # backing at 3 m/s for 0.1 s, in the odom frame
-                probe.publish(keys.odom("r1"), Odometry(header=Header(t0 + i * 10_000_000, "odom", "r1"), pose=Pose2D(5.0 - 0.03 * i, 1.0, 0.0)))
-        for i in range(3):
-            probe.publish(keys.scan("r1"), flat_wall_scan(t0 + 100_000_000 + i, 2.3))
-        east = [d for d in got["door"] if d.elevator_id == "east"]
-        assert east[-1].state == expected, (with_odom, east[-1])
 
 
 def test_every_door_of_the_floor_in_range_is_reported_per_scan(gdc_building):

@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from services.nav import goals
 from services.nav.config import NavConfig
 from services.nav.controller import NavController
 from services.nav.core_floor_switch import carry_pose
@@ -100,24 +99,6 @@ def test_riders_in_the_car_being_entered_do_not_keep_the_robot_out(gdc_building)
     assert rep.accepted, rep.reason
     ctrl.on_people(tracks)
     assert ctrl.people[:, :2].tolist() == [[-3.0, -4.5]]  # the rider in the east car is left to the lidar
-
-
-def test_riders_in_the_car_being_left_do_not_keep_the_robot_in(gdc_building):
-    """Run 107 of the bench: riders' proxemic cost and the band's distance from people held the robot
-    crawling in the car until the door closed; on the way out they are left to the lidar too."""
-    from shared.msgs import PeopleTracks, Track
-
-    b = load_building(gdc_building)
-    ctrl = NavController(NavConfig(), b, np.random.default_rng(0))
-    ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
-    ctrl.on_initial_pose(PoseEstimate(floor_id="3", pose=Pose2D(-4.775, -2.15, -math.pi / 2), covariance=list(np.diag([1e-4, 1e-4, 1e-5]).ravel())))
-    ctrl.on_map(grid_of(b, "3"))
-    ctrl.on_door(DoorState(elevator_id="east", floor_id="3", state="open"))
-    rep = ctrl.handle_goal(NavGoal(goal_id="out", floor_id="3", x=-4.85, y=-3.85, mode="exit_elevator", elevator_id="east"), 0)
-    assert rep.accepted, rep.reason
-    ctrl.on_people(PeopleTracks(floor_id="3", tracks=[Track(id=1, x=-4.3, y=-1.5, confidence=1.0), Track(id=2, x=-3.0, y=-4.5, confidence=1.0)]))
-    assert ctrl.people[:, :2].tolist() == [[-3.0, -4.5]]  # the person in the hall still counts
-    assert goals.speed_factor(ctrl, ctrl.pose()) == pytest.approx(min(1.0, ctrl.cfg.controller.elevator_speed_factor))
 
 
 def test_no_replanning_on_the_final_approach(gdc_building, monkeypatch):
