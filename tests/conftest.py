@@ -1,4 +1,4 @@
-"""Shared test fixtures: paths to the handbook's real data, free loopback ports, a real router."""
+"""Shared test fixtures: the repository's real data (data/gdc), free loopback ports, a real router."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-GDC = REPO.parent / "shared" / "data" / "gdc"
+GDC = REPO / "data" / "gdc"
 GDC_BUILDING = GDC / "building.yaml"
 
 
@@ -24,8 +24,6 @@ def free_port() -> int:
 
 @pytest.fixture
 def gdc_building() -> Path:
-    if not GDC_BUILDING.exists():
-        pytest.skip("the GDC data of ../shared/data/gdc is not present")
     return GDC_BUILDING
 
 

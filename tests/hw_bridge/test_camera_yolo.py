@@ -1,5 +1,5 @@
 """The camera's people must read as people to an off-the-shelf detector: YOLOv3-tiny with the
-official COCO weights (``models/yolov3-tiny``; skipped where they have not been fetched)."""
+official COCO weights (``models/yolov3-tiny``, fetched by ``make setup``)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import pytest
 
 from services.hw_bridge.camera import CameraModel, CameraScene, HumanFigure, render_rgbd
 from services.hw_bridge.camera_figures import random_appearance
@@ -19,8 +18,7 @@ RES = 0.05
 
 def _net():
     cfg, weights = MODELS / "yolov3-tiny.cfg", MODELS / "yolov3-tiny.weights"
-    if not (cfg.exists() and weights.exists()):
-        pytest.skip("YOLOv3-tiny weights not fetched (models/yolov3-tiny)")
+    assert cfg.exists() and weights.exists(), "YOLOv3-tiny weights missing: run `make setup`"
     return cv2.dnn.readNetFromDarknet(str(cfg), str(weights))
 
 

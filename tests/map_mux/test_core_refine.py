@@ -24,8 +24,6 @@ from shared.geometry import SE2, wrap_angle
 def floor2():
     from tests.conftest import GDC_BUILDING
 
-    if not GDC_BUILDING.exists():
-        pytest.skip("GDC data missing")
     b = load_building(GDC_BUILDING)
     return b, b.load_map("2")
 

@@ -34,8 +34,6 @@ R = "r1"
 def gdc():
     from tests.conftest import GDC_BUILDING
 
-    if not GDC_BUILDING.exists():
-        pytest.skip("GDC data not present")
     b = load_building(GDC_BUILDING)
     m = b.load_map("3")
     grid = OccupancyGrid(building=b.name, floor_id="3", resolution_m=m.resolution_m, origin=Pose2D(*m.origin), data=m.grid, version=1)

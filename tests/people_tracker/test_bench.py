@@ -4,13 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-import pytest
-
 from services.people_tracker import bench
 
 
 def test_bench_short_run_reports_all_metrics(gdc_building):
-    pytest.importorskip("services.hw_bridge.core_world")
     p = argparse.ArgumentParser()
     bench.add_arguments(p)
     args = p.parse_args(["--building", str(gdc_building), "--runs", "1", "--duration-s", "4", "--no-camera", "--timing-reps", "5"])
@@ -23,7 +20,6 @@ def test_bench_short_run_reports_all_metrics(gdc_building):
 
 
 def test_bench_generated_building_reports_each_crowd_and_false_tracks():
-    pytest.importorskip("services.hw_bridge.core_world")
     p = argparse.ArgumentParser()
     bench.add_arguments(p)
     args = p.parse_args(["--building", "generated", "--office-people", "0,2", "--office-duration-s", "4", "--no-camera",

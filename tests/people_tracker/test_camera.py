@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from services.hw_bridge import camera  # noqa: E402
 from services.people_tracker.core_camera import (
     Box,
     YoloDetector,
@@ -15,17 +16,12 @@ from services.people_tracker.core_camera import (
     letterbox,
     nms,
 )
-from services.people_tracker.weights import DEFAULT_DIR, WeightsError, check
-
-camera = pytest.importorskip("services.hw_bridge.camera")
+from services.people_tracker.weights import DEFAULT_DIR, check
 
 
 @pytest.fixture(scope="module")
 def detector():
-    try:
-        check(DEFAULT_DIR)
-    except WeightsError as exc:
-        pytest.skip(str(exc))
+    check(DEFAULT_DIR)  # `make setup` fetches the weights: missing ones fail, never skip
     return YoloDetector(DEFAULT_DIR, 416)
 
 

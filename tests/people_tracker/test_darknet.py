@@ -151,7 +151,8 @@ def test_small_random_net_matches_opencv(tmp_path):
 
 def sim_image() -> np.ndarray:
     """A rendered corridor with two humanoid figures (the simulator's camera)."""
-    camera = pytest.importorskip("services.hw_bridge.camera")
+    from services.hw_bridge import camera
+
     g = np.zeros((300, 300), bool)
     g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = True
     scene = camera.CameraScene(g, 0.05, (-5.0, -7.5))
@@ -163,10 +164,7 @@ def sim_image() -> np.ndarray:
 
 @pytest.mark.parametrize("size", [320, 416])
 def test_yolov3_tiny_matches_opencv_dnn(size):
-    try:
-        check(DEFAULT_DIR)
-    except WeightsError as exc:
-        pytest.skip(str(exc))
+    check(DEFAULT_DIR)
     det = YoloDetector(DEFAULT_DIR, size)
     blob, _, _, _ = letterbox(sim_image(), size)
     ours = det.raw(blob)

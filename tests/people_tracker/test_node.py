@@ -5,11 +5,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
+from services.hw_bridge import camera
 from services.people_tracker.config import PeopleTrackerConfig
 from services.people_tracker.node import PeopleTrackerNode
-from services.people_tracker.weights import DEFAULT_DIR, WeightsError, check
+from services.people_tracker.weights import DEFAULT_DIR, check
 from shared import keys
 from shared.building import load_building
 from shared.bus import InMemoryBus
@@ -118,11 +118,7 @@ def test_car_summary_of_the_open_door_in_view_among_several(gdc_building):
 
 
 def test_camera_worker_feeds_tracker():
-    try:
-        check(DEFAULT_DIR)
-    except WeightsError as exc:
-        pytest.skip(str(exc))
-    camera = pytest.importorskip("services.hw_bridge.camera")
+    check(DEFAULT_DIR)  # `make setup` fetches the weights: missing ones fail, never skip
     g = np.zeros((300, 300), bool)
     g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = True
     scene = camera.CameraScene(g, 0.05, (-5.0, -7.5))
@@ -150,12 +146,8 @@ def test_camera_worker_feeds_tracker():
 
 
 def _empty_room_frame():
-    """(rgb, depth, intrinsics) of an empty walled room, or skip without the YOLO weights."""
-    try:
-        check(DEFAULT_DIR)
-    except WeightsError as exc:
-        pytest.skip(str(exc))
-    camera = pytest.importorskip("services.hw_bridge.camera")
+    """(rgb, depth, intrinsics) of an empty walled room."""
+    check(DEFAULT_DIR)
     g = np.zeros((100, 100), bool)
     g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = True
     cam = camera.CameraModel()

@@ -16,8 +16,6 @@ from services.people_tracker.core_pipeline import PeoplePipeline
 from shared.building import load_building
 from tests.people_tracker.helpers import pose_msg
 
-pytest.importorskip("services.hw_bridge.core_world")
-
 
 @pytest.fixture(scope="module")
 def office(tmp_path_factory):

@@ -29,7 +29,7 @@ def test_sim_deployment_runs_router_then_recorder():
 
 
 def _write(tmp_path, **over):
-    raw = {"name": "t", "root": str(REPO), "endpoint": "tcp/127.0.0.1:7999", "building": "../shared/data/gdc/building.yaml",
+    raw = {"name": "t", "root": str(REPO), "endpoint": "tcp/127.0.0.1:7999", "building": "data/gdc/building.yaml",
            "robots": ["r1", "r2"], "use_sim_time": True,
            "programs": [{"name": "router", "command": "{liftnav} router --endpoint {endpoint}"},
                         {"service": "recorder", "needs_building": True, "args": ["--output-dir", "{run_dir}/rec-{robot}"]}]}
