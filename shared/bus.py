@@ -40,6 +40,18 @@ class BusError(RuntimeError):
     """The bus could not do what was asked (no router, closed session, bad key)."""
 
 
+_ENDPOINT = re.compile(r"^(tcp|udp|tls|quic)/(\[[0-9a-fA-F:]+\]|[A-Za-z0-9_.\-]+):(\d{1,5})$|^unixsock-stream/.+$")
+
+
+def check_endpoint(endpoint: str) -> str:
+    """``endpoint`` if it is a zenoh locator this project uses, else ValueError naming the fix."""
+    m = _ENDPOINT.match(endpoint or "")
+    if not m or (m.group(3) and not 0 < int(m.group(3)) < 65536):
+        raise ValueError(f"invalid zenoh endpoint {endpoint!r} (fix: write PROTOCOL/HOST:PORT, "
+                         "e.g. tcp/127.0.0.1:7447)")
+    return endpoint
+
+
 class Closeable(Protocol):
     def close(self) -> None: ...
 
@@ -98,6 +110,12 @@ def _expr_regex(expr: str) -> re.Pattern[str]:
     pattern = "/".join(parts)
     pattern = pattern.replace("/(?:.*)", "(?:/.*)?").replace("(?:.*)/", "(?:.*/)?")
     return re.compile(f"^{pattern}$")
+
+
+def key_matches(pattern: str, key_expr: str) -> bool:
+    """Whether ``pattern`` includes ``key_expr`` (a key, or a wildcard expression read literally:
+    ``liftnav/*/map`` includes ``liftnav/*/map`` and ``liftnav/r1/map``, ``liftnav/**`` both)."""
+    return pattern == key_expr or bool(_expr_regex(pattern).match(key_expr))
 
 
 def intersects(a: str, b: str) -> bool:
@@ -234,6 +252,12 @@ class InMemoryBus:
     def close(self) -> None:
         self._closed = True
 
+    def __enter__(self) -> InMemoryBus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
 
 # ----------------------------------------------------------------------------------------------
 def zenoh_config(
@@ -278,14 +302,16 @@ class ZenohBus:
         name: str = "",
         mode: str = "client",
         listen: Iterable[str] = (),
+        stop: threading.Event | None = None,
     ) -> ZenohBus:
         """Open a client session to the router at ``endpoint``.
 
         While the router is not up, retry with exponential backoff (0.1 s .. 2 s), logging
-        once; give up with BusError after ``wait_s`` seconds (``None``: wait forever).
+        once; give up with BusError after ``wait_s`` seconds (``None``: wait until ``stop``).
         """
         import zenoh
 
+        check_endpoint(endpoint)
         start = time.monotonic()
         delay = 0.1
         said = False
@@ -295,13 +321,25 @@ class ZenohBus:
                 return cls(zenoh.open(conf))
             except zenoh.ZError as exc:
                 waited = time.monotonic() - start
-                if wait_s is not None and waited >= wait_s:
-                    raise BusError(f"no zenoh router at {endpoint} after {waited:.1f} s ({exc}); start one with `liftnav router`") from None
+                if (wait_s is not None and waited >= wait_s) or (stop is not None and stop.is_set()):
+                    raise BusError(f"no zenoh router at {endpoint} after {waited:.1f} s ({exc}); "
+                                   "start one with `liftnav router`") from None
                 if not said:
-                    log.warning("%swaiting for zenoh router at %s (%s); retrying with backoff", f"{name}: " if name else "", endpoint, exc)
+                    log.warning("%swaiting for zenoh router at %s (%s); retrying with backoff",
+                                f"{name}: " if name else "", endpoint, exc)
                     said = True
-                time.sleep(delay)
+                if stop is not None:
+                    stop.wait(delay)
+                else:
+                    time.sleep(delay)
                 delay = min(delay * 2, 2.0)
+
+    def router_connected(self) -> bool:
+        """Whether this client session has a router (the link state in every service's Health)."""
+        try:
+            return bool(list(self.session.info.routers_zid()))
+        except Exception:  # noqa: BLE001 - a closed session has no link
+            return False
 
     @classmethod
     def peer(cls, listen: Iterable[str] = (), connect: Iterable[str] = ()) -> ZenohBus:

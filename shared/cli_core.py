@@ -11,10 +11,10 @@ from shared.bus import DEFAULT_ENDPOINT, run_router
 
 
 def register(cli) -> None:
-    p = cli.command("router", "run the zenoh router (router mode) until interrupted", _router)
+    p = cli.command("router", _router)
     p.add_argument("--endpoint", help=f"listen endpoint (default {DEFAULT_ENDPOINT}; with --config it replaces the file's listen endpoints)")
     p.add_argument("--config", help="a zenoh JSON5 router config file (see deploy/zenoh/router.json5)")
-    p = cli.group_command("building", "check", "validate a building file and its maps; print every problem", _check, "building files: check, generate")
+    p = cli.group_command("building", "check", _check)
     p.add_argument("file", help="path to building.yaml")
 
 

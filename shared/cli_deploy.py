@@ -24,13 +24,15 @@ def register(cli) -> None:
         p.add_argument("deployment", nargs="?", default="sim", help="deployment name under deploy/ or a YAML path (default: sim)")
         p.add_argument("--run-dir", help="run state folder (default: runs/<name>/ beside deploy/)")
 
-    p = cli.command("up", "start a deployment under supervisord (router, recorder, services)", _up)
+    p = cli.command("up", _up)
     common(p)
     p.add_argument("--endpoint", help="override the deployment's router endpoint")
     p.add_argument("--wait-s", type=float, default=30.0, help="how long to wait for every program to be RUNNING")
-    p = cli.command("down", "stop a deployment and its supervisord", _down)
+    p.add_argument("--var", action="append", default=[], metavar="NAME=VALUE",
+                   help="set one of the deployment's vars (e.g. start=3:414a), repeatable")
+    p = cli.command("down", _down)
     common(p)
-    p = cli.command("status", "programs of a deployment (supervisord) and every live service with its latest Health", _status)
+    p = cli.command("status", _status)
     common(p)
     p.add_argument("--endpoint", help="router to ask (default: the running deployment's)")
     p.add_argument("--wait-s", type=float, default=1.5, help="how long to collect Health messages")
@@ -40,8 +42,14 @@ def register(cli) -> None:
 def _load(args: argparse.Namespace, endpoint: str | None = None) -> Deployment:
     from shared.cli import CliError
 
+    variables = {}
+    for item in getattr(args, "var", []):
+        name, eq, value = item.partition("=")
+        if not eq or not name:
+            raise CliError(f"--var {item!r}: write NAME=VALUE, e.g. --var start=3:414a")
+        variables[name] = value
     try:
-        d = load_deployment(resolve(args.deployment), endpoint=endpoint, run_dir=args.run_dir)
+        d = load_deployment(resolve(args.deployment), endpoint=endpoint, run_dir=args.run_dir, variables=variables)
         if endpoint is None:  # a running deployment remembers the endpoint it was started with
             d = running_deployment(d.run_dir) or d
         return d

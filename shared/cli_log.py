@@ -15,21 +15,20 @@ from shared.mcaplog import LogError, read_log
 
 def register(cli) -> None:
     g = "log"
-    gh = "recorded logs (MCAP): info, cat, replay, diff, export"
 
     def filters(p: argparse.ArgumentParser) -> None:
         p.add_argument("--keys", nargs="+", metavar="EXPR", help="only keys matching these key expressions (liftnav/r1/sensor/*)")
         p.add_argument("--exclude", nargs="+", metavar="EXPR", help="leave out keys matching these key expressions")
 
-    p = cli.group_command(g, "info", "channels, counts, rates and duration of a log", _info, gh)
+    p = cli.group_command(g, "info", _info)
     p.add_argument("log", nargs="+", help="MCAP file(s) or folder(s) of rotated files")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     filters(p)
-    p = cli.group_command(g, "cat", "print decoded messages as JSON lines", _cat, gh)
+    p = cli.group_command(g, "cat", _cat)
     p.add_argument("log", nargs="+")
     p.add_argument("--limit", type=int, default=0, help="stop after N messages")
     filters(p)
-    p = cli.group_command(g, "replay", "republish a log with its original timing", _replay, gh)
+    p = cli.group_command(g, "replay", _replay)
     p.add_argument("log", nargs="+")
     p.add_argument("--endpoint", default=DEFAULT_ENDPOINT, help=f"router endpoint (default {DEFAULT_ENDPOINT})")
     p.add_argument("--speed", type=float, default=1.0, help="time scale (2 = twice as fast; 0 = as fast as possible)")
@@ -39,13 +38,13 @@ def register(cli) -> None:
     p.add_argument("--realtime", action="store_true", help="ask for real-time scheduling (SCHED_FIFO, else nice -10) for steadier timing on a busy machine; needs the privilege")
     p.add_argument("--wait-subscribers-s", type=float, default=1.0, help="pause after connecting so subscribers are matched")
     filters(p)
-    p = cli.group_command(g, "diff", "compare two logs per key: counts and the first differing message", _diff, gh)
+    p = cli.group_command(g, "diff", _diff)
     p.add_argument("a")
     p.add_argument("b")
     p.add_argument("--ignore-header", action="store_true", help="compare messages without their header (stamps)")
     p.add_argument("--json", action="store_true")
     filters(p)
-    p = cli.group_command(g, "export", "write one JSON-lines or CSV file per key into a folder", _export, gh)
+    p = cli.group_command(g, "export", _export)
     p.add_argument("log", nargs="+")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--format", choices=["jsonl", "csv"], default="jsonl")

@@ -17,10 +17,13 @@ A deployment file::
         args: [--output-dir, "{run_dir}/recordings"]
 
 A ``service:`` entry becomes ``{python} -m services.<service> --config deploy/params/<service>.yaml
---robot <robot> --endpoint <endpoint>`` (+ ``--building`` when ``needs_building: true``), one
-program per robot unless ``per_robot: false``. A ``command:`` entry is run as written. Both take
+--endpoint <endpoint>``, plus what the service's spec (``services/<service>/spec.py``) asks for:
+``--robot <robot>`` for a per-robot service, ``--building`` when it reads the building,
+``--use-sim-time`` when the deployment says so; one program per robot unless the spec or the
+entry says ``per_robot: false``. A ``command:`` entry is run as written. Both take
 ``autorestart`` (default true), ``args``, ``environment``, ``priority`` and ``startsecs``.
-Placeholders: {python} {liftnav} {endpoint} {building} {robot} {run_dir} {root} {name}.
+Placeholders: {python} {liftnav} {endpoint} {building} {robot} {run_dir} {root} {name}, and the
+names under ``vars:`` (defaults that ``liftnav up --var NAME=VALUE`` and the demo override).
 """
 
 from __future__ import annotations
@@ -53,6 +56,7 @@ class Program:
     priority: int = 100
     startsecs: int = 1
     environment: dict[str, str] = field(default_factory=dict)
+    service: str = ""  # the service it runs ("" for a command)
 
 
 @dataclass(frozen=True)
@@ -66,6 +70,12 @@ class Deployment:
     use_sim_time: bool
     programs: tuple[Program, ...]
     run_dir: Path
+    variables: dict[str, str] = field(default_factory=dict)  # the vars given, beyond the file's
+
+    @property
+    def services(self) -> list[str]:
+        """The services this deployment runs (each once, in program order)."""
+        return list(dict.fromkeys(p.service for p in self.programs if p.service))
 
     @property
     def conf_path(self) -> Path:
@@ -89,7 +99,10 @@ def resolve(spec: str, root: Path | None = None) -> Path:
     return root / "deploy" / f"{spec}.yaml"
 
 
-def load_deployment(path: str | Path, *, endpoint: str | None = None, run_dir: str | Path | None = None) -> Deployment:
+def load_deployment(path: str | Path, *, endpoint: str | None = None, run_dir: str | Path | None = None,
+                    variables: dict[str, str] | None = None, building: str | Path | None = None) -> Deployment:
+    """A deployment file; ``variables`` override its ``vars:`` (the values of ``{placeholders}``),
+    ``endpoint``, ``run_dir`` and ``building`` its own."""
     path = Path(path)
 
     def bad(fld: str, msg: str, fix: str) -> DeployError:
@@ -110,7 +123,7 @@ def load_deployment(path: str | Path, *, endpoint: str | None = None, run_dir: s
     ep = endpoint or raw.get("endpoint", DEFAULT_ENDPOINT)
     if not isinstance(ep, str) or not ep.startswith(("tcp/", "udp/", "unixsock-stream/")):
         raise bad("endpoint", f"invalid zenoh endpoint {ep!r}", "e.g. tcp/127.0.0.1:7447")
-    building = raw.get("building", "") or ""
+    building = str(building) if building else (raw.get("building", "") or "")
     if building and not (root / building).exists():
         raise bad("building", f"{root / building} does not exist", "give the building.yaml path relative to root")
     robots = raw.get("robots", ["r1"])
@@ -121,6 +134,15 @@ def load_deployment(path: str | Path, *, endpoint: str | None = None, run_dir: s
     rd = rd.resolve()
     subst = {"python": sys.executable, "liftnav": f"{sys.executable} -m shared.cli", "endpoint": ep,
              "building": str(root / building) if building else "", "run_dir": str(rd), "root": str(root), "name": name}
+    declared = raw.get("vars") or {}
+    if not isinstance(declared, dict):
+        raise bad("vars", "must be a mapping of names to values", "e.g. vars: {start: '2:200'}")
+    unknown = sorted(set(variables or {}) - set(declared))
+    if unknown:
+        raise bad("vars", f"no variable {', '.join(unknown)} in this deployment",
+                  f"use one of {', '.join(sorted(declared)) or '(none declared)'}")
+    for k, v in {**declared, **(variables or {})}.items():
+        subst[str(k)] = str(v).format(**subst) if isinstance(v, str) else str(v).lower() if isinstance(v, bool) else str(v)
     programs: list[Program] = []
     entries = raw.get("programs")
     if not isinstance(entries, list) or not entries:
@@ -129,48 +151,80 @@ def load_deployment(path: str | Path, *, endpoint: str | None = None, run_dir: s
         where = f"programs[{i}]"
         if not isinstance(e, dict) or ("service" in e) == ("command" in e):
             raise bad(where, "needs exactly one of `service:` or `command:`", "e.g. {service: recorder} or {name: router, command: ...}")
+        extra = sorted(set(e) - _ENTRY_KEYS)
+        if extra:
+            raise bad(where, f"unknown field(s) {', '.join(extra)}", f"use {', '.join(sorted(_ENTRY_KEYS))}")
         args = e.get("args", [])
         if not isinstance(args, list):
             raise bad(f"{where}.args", "must be a list", "e.g. args: [--output-dir, '{run_dir}/recordings']")
         env = {str(k): str(v) for k, v in (e.get("environment") or {}).items()}
         common = {"autorestart": bool(e.get("autorestart", True)), "priority": int(e.get("priority", 100)),
                   "startsecs": int(e.get("startsecs", 1)), "environment": env}
-        if "service" in e:
-            svc = str(e["service"])
-            if not (root / "services" / svc).is_dir():
-                raise bad(f"{where}.service", f"no package services/{svc} under {root}", "name a folder of services/")
-            params = e.get("config", f"deploy/params/{svc}.yaml")
-            targets = robots if e.get("per_robot", True) else robots[:1]
-            for robot in targets:
-                cmd = [sys.executable, "-m", f"services.{svc}", "--config", str(params), "--robot", robot, "--endpoint", ep]
-                if e.get("needs_building", False):
-                    if not building:
-                        raise bad(f"{where}.needs_building", "the deployment has no building", "add `building:` at the top")
-                    cmd += ["--building", subst["building"]]
-                if sim_time:
-                    cmd.append("--use-sim-time")
-                cmd += [str(a).format(robot=robot, **subst) for a in args]
-                pname = str(e.get("name", svc)) + (f"_{robot}" if e.get("per_robot", True) else "")
-                programs.append(Program(pname, shlex.join(cmd), **common))
-        else:
-            pname = e.get("name")
-            if not isinstance(pname, str) or not pname:
-                raise bad(f"{where}.name", "a `command:` entry needs a name", "e.g. name: router")
-            try:
-                cmd = str(e["command"]).format(robot=robots[0], **subst)
-            except (KeyError, IndexError) as exc:
-                raise bad(f"{where}.command", f"unknown placeholder {exc}", "use {python} {liftnav} {endpoint} {building} {robot} {run_dir} {root} {name}") from None
-            cmd += "".join(" " + shlex.quote(str(a).format(robot=robots[0], **subst)) for a in args)
-            programs.append(Program(pname, cmd, **common))
+        try:
+            if "service" in e:
+                programs += _service_programs(e, where, root, ep, building, robots, sim_time, subst, common)
+            else:
+                programs.append(_command_program(e, where, robots, subst, common))
+        except DeployError as exc:
+            raise DeployError(f"{path}: {exc}") from None
+        except (KeyError, IndexError) as exc:
+            raise bad(f"{where}.{'args' if 'service' in e else 'command'}", f"unknown placeholder {exc}",
+                      "use {python} {liftnav} {endpoint} {building} {robot} {run_dir} {root} {name} "
+                      "or a name under `vars:`") from None
     names = [p.name for p in programs]
     dup = {n for n in names if names.count(n) > 1}
     if dup:
         raise bad("programs", f"duplicate program names {sorted(dup)}", "give each entry its own name")
-    return Deployment(name, path, root, ep, building, tuple(robots), sim_time, tuple(programs), rd)
+    return Deployment(name, path, root, ep, building, tuple(robots), sim_time, tuple(programs), rd,
+                      dict(variables or {}))
+
+
+_ENTRY_KEYS = {"service", "command", "name", "config", "per_robot", "args", "environment", "priority",
+               "startsecs", "autorestart"}
+
+
+def _service_programs(e: dict, where: str, root: Path, ep: str, building: str, robots: list[str], sim_time: bool,
+                      subst: dict, common: dict) -> list[Program]:
+    """The programs of a ``service:`` entry: what to pass comes from the service's spec."""
+    from shared.service import load_object
+
+    svc = str(e["service"])
+    if not (root / "services" / svc / "spec.py").is_file():
+        raise DeployError(f"{where}.service: no service services/{svc} (with a spec.py) under {root} "
+                          "(fix: name a folder of services/)")
+    spec = load_object(f"services.{svc}.spec:SPEC")
+    params = e.get("config", f"deploy/params/{svc}.yaml")
+    per_robot = bool(e.get("per_robot", spec.per_robot))
+    if spec.building == "required" and not building:
+        raise DeployError(f"{where}: {svc} needs a building (fix: add `building:` at the top)")
+    out = []
+    for robot in robots if per_robot else robots[:1]:
+        cmd = [sys.executable, "-m", f"services.{svc}", "--config", str(params), "--endpoint", ep]
+        if spec.per_robot:
+            cmd += ["--robot", robot]
+        if building and spec.building != "none":
+            cmd += ["--building", subst["building"]]
+        if sim_time:
+            cmd.append("--use-sim-time")
+        cmd += [str(a).format(robot=robot, **subst) for a in e.get("args", [])]
+        name = str(e.get("name", svc)) + (f"_{robot}" if per_robot else "")
+        out.append(Program(name, shlex.join(cmd), service=svc, **common))
+    return out
+
+
+def _command_program(e: dict, where: str, robots: list[str], subst: dict, common: dict) -> Program:
+    name = e.get("name")
+    if not isinstance(name, str) or not name:
+        raise DeployError(f"{where}.name: a `command:` entry needs a name (fix: e.g. name: router)")
+    cmd = str(e["command"]).format(robot=robots[0], **subst)
+    cmd += "".join(" " + shlex.quote(str(a).format(robot=robots[0], **subst)) for a in e.get("args", []))
+    return Program(name, cmd, **common)
 
 
 def supervisord_conf(d: Deployment) -> str:
-    """The supervisord config of a deployment (written to runs/<name>/supervisord.conf)."""
+    """The supervisord config of a deployment (written to runs/<name>/supervisord.conf). Exit
+    status 0 (stopped) and 2 (bad config, building or flags: a restart cannot help) are
+    expected; any other exit is restarted."""
     logs = d.run_dir / "logs"
     lines = [
         "; generated by `liftnav up` from " + str(d.file) + " -- edit that file, not this one",
@@ -184,7 +238,8 @@ def supervisord_conf(d: Deployment) -> str:
         env = {"PYTHONUNBUFFERED": "1", **p.environment}
         lines += [
             f"[program:{p.name}]", f"command={p.command}", f"directory={d.root}", "autostart=true",
-            f"autorestart={'true' if p.autorestart else 'false'}", f"startsecs={p.startsecs}", "startretries=1000",
+            f"autorestart={'unexpected' if p.autorestart else 'false'}", "exitcodes=0,2",
+            f"startsecs={p.startsecs}", "startretries=1000",
             f"priority={p.priority}", "stopsignal=TERM", "stopwaitsecs=10", "stopasgroup=true", "killasgroup=true",
             "redirect_stderr=true", f"stdout_logfile={logs / (p.name + '.log')}", "stdout_logfile_maxbytes=10MB",
             "stdout_logfile_backups=2",
@@ -226,7 +281,8 @@ def up(d: Deployment, wait_s: float = 30.0) -> dict[str, tuple[str, int]]:
         raise DeployError(f"deployment {d.name!r} is already up (run dir {d.run_dir}); `liftnav down {d.name}` first")
     (d.run_dir / "logs").mkdir(parents=True, exist_ok=True)
     d.conf_path.write_text(supervisord_conf(d))
-    (d.run_dir / "deployment.json").write_text(json.dumps({"file": str(d.file), "endpoint": d.endpoint, "run_dir": str(d.run_dir)}))
+    (d.run_dir / "deployment.json").write_text(json.dumps({"file": str(d.file), "endpoint": d.endpoint, "run_dir": str(d.run_dir),
+                                                               "building": d.building, "variables": d.variables}))
     r = subprocess.run([sys.executable, "-m", "supervisor.supervisord", "-c", str(d.conf_path)], capture_output=True, text=True, cwd=d.root, timeout=30)
     if r.returncode != 0:
         raise DeployError(f"supervisord did not start: {(r.stderr or r.stdout).strip().splitlines()[-1:]}")
@@ -263,4 +319,5 @@ def running_deployment(run_dir: Path) -> Deployment | None:
     if not meta.exists():
         return None
     info = json.loads(meta.read_text())
-    return load_deployment(info["file"], endpoint=info["endpoint"], run_dir=info["run_dir"])
+    return load_deployment(info["file"], endpoint=info["endpoint"], run_dir=info["run_dir"],
+                           variables=info.get("variables"), building=info.get("building") or None)

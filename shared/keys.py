@@ -153,6 +153,11 @@ def elevator_call(building: str, elevator: str) -> str:
     return _building(building, "elevator", validate_id("elevator", elevator), "call")
 
 
+def elevator_calls(building: str) -> str:
+    """Every elevator's call key in a building (the simulator's lift API)."""
+    return _building(building, "elevator", "*", "call")
+
+
 # --- simulation -------------------------------------------------------------------------------
 SIM_CLOCK = f"{ROOT}/sim/clock"
 SIM_TRUTH_ALL = f"{ROOT}/sim/truth/**"
@@ -168,6 +173,10 @@ def truth_robot(robot: str) -> str:
 
 def truth_people() -> str:
     return f"{ROOT}/sim/truth/people"
+
+
+def truth_all() -> str:
+    return SIM_TRUTH_ALL
 
 
 def truth_elevator(elevator: str) -> str:

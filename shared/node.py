@@ -1,15 +1,19 @@
 """The thin-node toolkit every service uses: typed subscribe / publish / serve over a ``Bus``,
 decode-error counting (a bad payload is counted and logged once per key per second, never
-reaches the core, never crashes the node), Health once a second and a liveliness token.
+reaches the core, never crashes the node), callback-error counting (an exception in a callback
+is counted per key and logged once, then summarised), Health once a second and a liveliness
+token.
 
-A node's ``node.py`` builds one ``Node`` and wires its core::
+A node's ``node.py`` gets its ``Node`` from the runner's context (``ctx.node()``) and wires its
+core::
 
-    node = Node(bus, "elevator_monitor", robot, clock)
+    node = ctx.node()
     node.subscribe(keys.scan(robot), LaserScan, on_scan)
-    node.start()                     # liveliness token
-    while not stop.is_set():
-        node.tick()                  # publishes Health when due
-        stop.wait(0.05)
+    node.activate()                  # liveliness token
+    ...                              # the runner calls node.tick(): Health when due
+
+With ``ports`` (the service's declared keys, ``shared.ports``) every subscribe, publish, serve
+and query outside the declaration raises ``UndeclaredKey``.
 """
 
 from __future__ import annotations
@@ -24,16 +28,19 @@ from shared import keys
 from shared.bus import Bus
 from shared.clock import Clock, WallClock
 from shared.codec import DecodeError, decode
-from shared.health import HealthStats
+from shared.health import ErrorLog, HealthStats
 from shared.msgs import Message
+from shared.ports import ResolvedPorts, resolve
 
 log = logging.getLogger("liftnav.node")
 M = TypeVar("M", bound=Message)
 
 
 class Node:
-    def __init__(self, bus: Bus, service: str, instance: str, clock: Clock | None = None, robot: str = "") -> None:
+    def __init__(self, bus: Bus, service: str, instance: str, clock: Clock | None = None, robot: str = "",
+                 ports: ResolvedPorts | None = None) -> None:
         self.bus = bus
+        self.ports = ports
         self.service = service
         self.instance = instance
         self.robot = robot or instance
@@ -43,10 +50,33 @@ class Node:
         self._token = None
         self._next_health = 0.0
         self._lock = threading.Lock()
+        self._errors: ErrorLog | None = None
+        self._checked: set[tuple[str, str]] = set()
+
+    def _declared(self, kind: str, key_expr: str) -> None:
+        if self.ports is not None and (kind, key_expr) not in self._checked:
+            self.ports.check(kind, key_expr, self.service)
+            self._checked.add((kind, key_expr))
+
+    def callback_error(self, key: str, exc: Exception) -> None:
+        """Count an exception a callback raised for ``key``; log the first, then summaries."""
+        self.stats.callback_errors[key] += 1
+        if self._errors is None:
+            self._errors = ErrorLog(log)
+        self._errors.error(f"{self.service}/{self.instance} callback for {key}", self.stats.callback_errors[key], exc)
+
+    @classmethod
+    def for_spec(cls, spec: Any, bus: Bus, robot: str = "", clock: Clock | None = None, building: str = "") -> Node:
+        """The Node of a service (``shared.service.ServiceSpec``) with its declared ports: instance
+        id the robot, else the building, else the service's name."""
+        instance = robot or building or spec.name
+        return cls(bus, spec.name, instance, clock, robot, ports=resolve(spec.ports, spec.name, instance, robot, building))
 
     # -- wiring -------------------------------------------------------------------------------------
     def subscribe(self, key_expr: str, typ: type[M], callback: Callable[[str, M], None]) -> None:
-        """Deliver decoded ``typ`` messages to ``callback(key, msg)``; count and drop bad payloads."""
+        """Deliver decoded ``typ`` messages to ``callback(key, msg)``; count and drop bad payloads,
+        count the callback's exceptions."""
+        self._declared("subscribes", key_expr)
 
         def on_payload(key: str, payload: bytes) -> None:
             try:
@@ -55,16 +85,26 @@ class Node:
                 self.stats.decode_error(key, exc)
                 return
             self.stats.msgs_in[key] += 1
-            callback(key, msg)
+            try:
+                callback(key, msg)
+            except Exception as exc:  # noqa: BLE001 - counted in Health; the service goes on
+                self.callback_error(key, exc)
 
         self._handles.append(self.bus.subscribe(key_expr, on_payload))
 
+    def subscribe_raw(self, key_expr: str, callback: Callable[[str, bytes], None]) -> None:
+        """Undecoded payloads to ``callback(key, payload)`` (the recorder keeps them as they came)."""
+        self._declared("subscribes", key_expr)
+        self._handles.append(self.bus.subscribe(key_expr, callback))
+
     def publish(self, key: str, msg: Message, *, drop_ok: bool = False) -> None:
+        self._declared("publishes", key)
         self.bus.publish(key, msg, drop_ok=drop_ok)
         self.stats.msgs_out[key] += 1
 
     def serve(self, key_expr: str, request_type: type[M] | None, handler: Callable[[str, M | None], Any]) -> None:
         """Serve a queryable. A request payload that fails to decode is answered with nothing and counted."""
+        self._declared("serves", key_expr)
 
         def on_query(key: str, payload: bytes | None):
             req = None
@@ -81,6 +121,7 @@ class Node:
 
     def query_one(self, selector: str, typ: type[M], payload: Message | None = None, timeout_s: float = 2.0) -> M | None:
         """First reply of a query decoded as ``typ``, or None (no reply, or undecodable)."""
+        self._declared("queries", selector)
         for key, data in self.bus.query(selector, payload, timeout_s):
             try:
                 return decode(data, typ, key)
@@ -89,7 +130,7 @@ class Node:
         return None
 
     # -- lifecycle ----------------------------------------------------------------------------------
-    def start(self) -> None:
+    def activate(self) -> None:
         self._token = self.bus.declare_alive(keys.alive(self.service, self.instance))
 
     def tick(self, force: bool = False) -> None:

@@ -7,10 +7,7 @@ import json
 
 
 def register(cli) -> None:
-    p = cli.group_command(
-        "elevator", "calibrate", "estimate the pressure per floor and its spread from recorded rides (MCAP logs)", _calibrate,
-        "elevator monitor tools: calibrate",
-    )
+    p = cli.group_command("elevator", "calibrate", _calibrate)
     p.add_argument("logs", nargs="+", help="MCAP log files or folders (rides on different days)")
     p.add_argument("--robot", default="*", help="robot id whose sensor/pressure to use (default: every robot)")
     p.add_argument("--building", help="building.yaml: floor levels for simulator truth labels, and the prior Pa/floor")

@@ -8,22 +8,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import ClassVar
 from pathlib import Path
 
 import yaml
 
 from services.elevator_monitor.core_door import DoorParams
 from services.elevator_monitor.core_floor import FloorParams
+from shared.config import ConfigError
 
 DEFAULT_PRESSURE_PER_FLOOR_PA = 48.0  # the paper's value (Sec. IV)
 
 
-class ConfigError(ValueError):
-    """A config file or field that cannot be used."""
-
-
 @dataclass(frozen=True)
 class MonitorConfig:
+    PATHS_RELATIVE_TO_FILE: ClassVar[tuple[str, ...]] = ("calibration_file",)
     # -- door (eqs. 1-5) --
     robot_width_m: float = 0.5
     door_thickness_m: float = 0.15
@@ -102,28 +101,6 @@ class MonitorConfig:
         if not isinstance(self.initial_floor, str):
             object.__setattr__(self, "initial_floor", str(self.initial_floor))
         object.__setattr__(self, "untrusted_phases", tuple(self.untrusted_phases))
-
-    @staticmethod
-    def load(path: str | Path | None) -> MonitorConfig:
-        if path is None:
-            return MonitorConfig()
-        try:
-            raw = yaml.safe_load(Path(path).read_text()) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise ConfigError(f"cannot read elevator_monitor config {path}: {str(exc).splitlines()[0]}") from None
-        if not isinstance(raw, dict):
-            raise ConfigError(f"elevator_monitor config {path}: top level must be a mapping")
-        known = {f.name for f in fields(MonitorConfig)}
-        unknown = sorted(set(raw) - known)
-        if unknown:
-            raise ConfigError(f"elevator_monitor config {path}: unknown field(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
-        cal = raw.get("calibration_file")
-        if cal and not Path(cal).is_absolute():
-            raw["calibration_file"] = str((Path(path).parent / cal).resolve())
-        try:
-            return MonitorConfig(**raw)
-        except TypeError as exc:
-            raise ConfigError(f"elevator_monitor config {path}: {exc}") from None
 
     def door_params(self) -> DoorParams:
         return DoorParams(

@@ -24,22 +24,27 @@ import numpy as np
 from services.elevator_monitor.config import MonitorConfig
 from services.elevator_monitor.core_door import DoorMonitor
 from services.elevator_monitor.core_floor import FloorEstimate, FloorMonitor
+from services.elevator_monitor.spec import SPEC
 from shared import keys
 from shared.building import Building
 from shared.bus import Bus
 from shared.clock import Clock
 from shared.msgs import DoorState, FloorState, Header, LaserScan, PoseEstimate, Pressure, TaskStatus
 from shared.node import Node
+from shared.service import ServiceContext
 
 log = logging.getLogger("liftnav.elevator_monitor")
-SERVICE = "elevator_monitor"
+
+
+def build(ctx: ServiceContext) -> ElevatorMonitorNode:
+    return ElevatorMonitorNode(ctx.bus, ctx.robot, ctx.building, ctx.config, ctx.clock)
 
 
 class ElevatorMonitorNode:
     def __init__(self, bus: Bus, robot: str, building: Building, config: MonitorConfig, clock: Clock) -> None:
         self.robot = robot
         self.config = config
-        self.node = Node(bus, SERVICE, robot, clock, robot)
+        self.node = Node.for_spec(SPEC, bus, robot, clock, building.name)
         stops = {eid: dict(e.stops) for eid, e in building.elevators.items()}
         self.door = DoorMonitor(stops, config.door_params(), config.debounce_scans)
         levels = {fid: f.level for fid, f in building.floors.items()}
@@ -139,8 +144,10 @@ class ElevatorMonitorNode:
             self._publish_floor(est, self._last_stamp_ns or now)
         self.node.tick()
 
-    def start(self) -> None:
-        self.node.start()
+    def activate(self) -> None:
+        self.node.activate()
+        log.info("%d elevators, initial floor %r, %.1f Pa/floor", len(self.door.stops),
+                 self.config.initial_floor, self.floor.params.pressure_per_floor_pa)
 
     def close(self) -> None:
         self.node.close()
@@ -155,16 +162,3 @@ def _scan_problem(msg: LaserScan) -> str:
     if not (math.isfinite(msg.range_max) and msg.range_max > 0):
         return f"range_max {msg.range_max!r} must be positive"
     return ""
-
-
-def run(bus: Bus, robot: str, building: Building, config: MonitorConfig, clock: Clock, stop: threading.Event) -> None:
-    """Run until ``stop`` is set."""
-    mon = ElevatorMonitorNode(bus, robot, building, config, clock)
-    mon.start()
-    log.info("elevator_monitor %s: %d elevators, initial floor %r, %.1f Pa/floor", robot, len(building.elevators), config.initial_floor, mon.floor.params.pressure_per_floor_pa)
-    try:
-        while not stop.is_set():
-            mon.tick()
-            stop.wait(0.05)
-    finally:
-        mon.close()

@@ -9,15 +9,13 @@ from pathlib import Path
 
 
 def register(cli) -> None:
-    p = cli.group_command("building", "generate", "write a synthetic office building (maps, elevators, locations) and its sim truth",
-                          _generate, "building files: check, generate")
+    p = cli.group_command("building", "generate", _generate)
     p.add_argument("--floors", type=int, default=10, help="number of floors, ids '1'..'N' (default 10)")
     p.add_argument("--out", required=True, help="output directory (building.yaml, maps/, sim_truth.yaml)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--name", default="office", help="building id (default office)")
     p.add_argument("--max-yaw-deg", type=float, default=30.0, help="largest random rotation of a floor's map frame (default 30)")
-    p = cli.group_command("sim", "snapshot", "run the simulator a few seconds and draw one floor top-down as a PNG", _snapshot,
-                          "simulator tools: snapshot")
+    p = cli.group_command("sim", "snapshot", _snapshot)
     p.add_argument("--building", required=True, help="building.yaml")
     p.add_argument("--floor", required=True, help="floor id to draw")
     p.add_argument("--out", required=True, help="output PNG")

@@ -3,11 +3,8 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
-import yaml
-
-from services.hw_bridge.sim_config import SimConfigError, from_mapping
+from shared.config import need
 
 
 @dataclass(frozen=True)
@@ -28,17 +25,4 @@ class HwBridgeConfig:
             (0 < self.truth_rate_hz <= 100, "truth_rate_hz", "use 1 .. 100 Hz"),
             (self.max_step_lag_s > 0, "max_step_lag_s", "use a positive time"),
         ]:
-            if not ok:
-                raise SimConfigError(f"hw_bridge config: {name} = {getattr(self, name)!r} is invalid ({fix})")
-
-    @classmethod
-    def load(cls, path: str | Path | None) -> HwBridgeConfig:
-        if not path:
-            return cls()
-        try:
-            raw = yaml.safe_load(Path(path).read_text()) or {}
-        except FileNotFoundError:
-            raise SimConfigError(f"{path}: hw_bridge config not found (fix: give --config deploy/params/hw_bridge.yaml)") from None
-        except yaml.YAMLError as exc:
-            raise SimConfigError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
-        return from_mapping(cls, raw, str(path))
+            need(ok, "hw_bridge", name, getattr(self, name), fix)

@@ -19,8 +19,9 @@ from services.hw_bridge.core_floor import FloorSim, build_floors
 from services.hw_bridge.core_people import Person, legs
 from services.hw_bridge.core_robot import RobotState, step_robot
 from services.hw_bridge.core_sensors import BarometerModel, LidarModel, OdometryModel, Weather
-from services.hw_bridge.sim_config import SimConfig, SimConfigError
+from services.hw_bridge.sim_config import SimConfig, load_sim_config
 from shared.building import Building, load_building
+from shared.config import ConfigError
 from shared.msgs import (
     ElevatorCall,
     ElevatorTruth,
@@ -88,7 +89,7 @@ class World:
     def from_files(cls, building_path: str | Path, sim_path: str | Path | None = None, seed: int | None = None,
                    robot: str | None = "r1") -> World:
         """Load a building and a sim file; add ``robot`` at the sim file's start (None: no robot)."""
-        cfg = SimConfig.load(sim_path)
+        cfg = load_sim_config(sim_path)
         w = cls(load_building(building_path), cfg, np.random.default_rng(cfg.seed if seed is None else seed))
         if robot:
             w.add_robot(robot, cfg.robot.start)
@@ -101,23 +102,23 @@ class World:
         if not start:
             f = b.floor(b.reference_floor)
             if not f.locations:
-                raise SimConfigError(f"robot.start is empty and floor {f.id!r} has no locations: give robot.start as floor:x,y,yaw")
+                raise ConfigError(f"robot.start is empty and floor {f.id!r} has no locations: give robot.start as floor:x,y,yaw")
             return (f.id, *next(iter(f.locations.values())))
         fid, _, rest = start.partition(":")
         if fid not in b.floors:
-            raise SimConfigError(f"robot.start {start!r}: unknown floor {fid!r} (floors: {', '.join(b.floors)})")
+            raise ConfigError(f"robot.start {start!r}: unknown floor {fid!r} (floors: {', '.join(b.floors)})")
         if rest in b.floors[fid].locations:
             return (fid, *b.floors[fid].locations[rest])
         try:
             x, y, yaw = (float(v) for v in rest.split(","))
         except ValueError:
-            raise SimConfigError(f"robot.start {start!r}: {rest!r} is neither a location of floor {fid} nor x,y,yaw") from None
+            raise ConfigError(f"robot.start {start!r}: {rest!r} is neither a location of floor {fid} nor x,y,yaw") from None
         return fid, x, y, yaw
 
     def add_robot(self, robot_id: str, start: str = "", pose: tuple[str, float, float, float] | None = None) -> None:
         fid, x, y, yaw = pose if pose is not None else self.parse_start(start)
         if fid not in self.floors:
-            raise SimConfigError(f"add_robot {robot_id!r}: unknown floor {fid!r}")
+            raise ConfigError(f"add_robot {robot_id!r}: unknown floor {fid!r}")
         st = RobotState(robot_id, self.cfg.robot, fid, x, y, yaw)
         self.robots[robot_id] = _RobotSim(st, OdometryModel(self.cfg.odometry, self.rng), BarometerModel(self.cfg.barometer))
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 from services.hw_bridge.config import HwBridgeConfig
 from services.hw_bridge.devices import Barometer, Base, Camera, Lidar
+from services.hw_bridge.spec import SPEC
 from shared import keys
 from shared.bus import Bus
 from shared.clock import Clock
@@ -34,8 +35,8 @@ class _Stream:
 class BridgeNode:
     def __init__(self, bus: Bus, robot: str, clock: Clock, cfg: HwBridgeConfig, base: Base, lidar: Lidar | None = None,
                  camera: Camera | None = None, barometer: Barometer | None = None, lock: threading.Lock | None = None,
-                 instance: str | None = None) -> None:
-        self.node = Node(bus, "hw_bridge", instance or robot, clock, robot)
+                 building: str = "") -> None:
+        self.node = Node.for_spec(SPEC, bus, robot, clock, building)
         self.robot, self.cfg, self.base, self.clock = robot, cfg, base, clock
         self.lock = lock or threading.Lock()
         self.streams: list[_Stream] = []
@@ -48,8 +49,8 @@ class BridgeNode:
         self.watchdog_stops = 0
         self.node.subscribe(keys.cmd_vel(robot), Twist, self._on_cmd)
 
-    def start(self) -> None:
-        self.node.start()
+    def activate(self) -> None:
+        self.node.activate()
         self.node.stats.set_status("ok")
 
     def _on_cmd(self, key: str, msg: Twist) -> None:

@@ -1,21 +1,14 @@
 """The simulation file (``deploy/sim/*.yaml``): people, elevator dynamics, sensor noise, pressure
 weather, seed and the robot's start. Frozen dataclasses, validated on load; every error names
-the file and the field (``SimConfigError``).
+the file and the field (``ConfigError``).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import types
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
-
-class SimConfigError(ValueError):
-    """A sim or params file that cannot be used; the message names the file, the field and a fix."""
+from shared.config import ConfigError, load_config
 
 
 @dataclass(frozen=True)
@@ -140,65 +133,9 @@ class SimConfig:
         ]
         for ok, name, fix in checks:
             if not ok:
-                raise SimConfigError(f"sim config: {name} is invalid ({fix})")
-
-    @classmethod
-    def load(cls, path: str | Path | None) -> SimConfig:
-        if not path:
-            return cls()
-        try:
-            raw = yaml.safe_load(Path(path).read_text()) or {}
-        except FileNotFoundError:
-            raise SimConfigError(f"{path}: sim file not found (fix: give --sim deploy/sim/default.yaml)") from None
-        except yaml.YAMLError as exc:
-            raise SimConfigError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
-        try:
-            return from_mapping(cls, raw, str(path))
-        except SimConfigError:
-            raise
-        except (TypeError, ValueError) as exc:
-            raise SimConfigError(f"{path}: {exc}") from None
+                raise ConfigError(f"sim config: {name} is invalid ({fix})")
 
 
-def from_mapping(cls: type, raw: object, where: str):
-    """Build a (nested) frozen dataclass from a mapping, checking names and types."""
-    if not isinstance(raw, dict):
-        raise SimConfigError(f"{where}: must be a mapping, got {type(raw).__name__}")
-    hints = typing.get_type_hints(cls)
-    known = {f.name for f in dataclasses.fields(cls)}
-    out = {}
-    for k, v in raw.items():
-        if k not in known:
-            raise SimConfigError(f"{where}: unknown field {k!r} (fix: use one of {', '.join(sorted(known))})")
-        out[k] = _coerce(hints[k], v, f"{where}.{k}")
-    return cls(**out)
-
-
-def _coerce(typ: object, v: object, where: str):
-    if dataclasses.is_dataclass(typ):
-        return from_mapping(typ, v, where)  # type: ignore[arg-type]
-    origin = typing.get_origin(typ)
-    if origin is tuple:
-        args = typing.get_args(typ)
-        if not isinstance(v, (list, tuple)) or len(v) != len(args):
-            raise SimConfigError(f"{where}: must be a list of {len(args)} values, got {v!r}")
-        return tuple(_coerce(a, x, where) for a, x in zip(args, v, strict=True))
-    if origin in (typing.Union, types.UnionType):
-        raise SimConfigError(f"{where}: unsupported union field")
-    if typ is bool:
-        if not isinstance(v, bool):
-            raise SimConfigError(f"{where}: must be true or false, got {v!r}")
-        return v
-    if typ is float:
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise SimConfigError(f"{where}: must be a number, got {v!r}")
-        return float(v)
-    if typ is int:
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise SimConfigError(f"{where}: must be an integer, got {v!r}")
-        return v
-    if typ is str:
-        if not isinstance(v, (str, int, float)) or isinstance(v, bool):
-            raise SimConfigError(f"{where}: must be a string, got {v!r}")
-        return str(v)
-    raise SimConfigError(f"{where}: unsupported type {typ!r}")
+def load_sim_config(path: str | Path | None, overrides: dict | None = None) -> SimConfig:
+    """A sim file (None: the defaults) through the one config loader."""
+    return load_config(SimConfig, path, overrides, "sim", "give --sim deploy/sim/default.yaml")

@@ -19,9 +19,11 @@ from services.hw_bridge.devices import SimBarometer, SimBase, SimCamera, SimLida
 from services.hw_bridge.node import BridgeNode
 from shared import keys
 from shared.bus import Bus
+from shared.config import ConfigError
 from shared.msgs import Clock as ClockMsg
 from shared.msgs import ElevatorCall, HelpRequest
 from shared.msgs.base import Header
+from shared.service import ServiceContext
 
 log = logging.getLogger("liftnav.hw_bridge")
 
@@ -34,14 +36,26 @@ class WorldClock:
         return self.world.stamp_ns
 
 
+def build(ctx: ServiceContext) -> SimNode:
+    try:
+        world = World.from_files(ctx.args.building, ctx.args.sim, ctx.args.seed, robot=ctx.robot)
+    except KeyError as exc:
+        raise ConfigError(f"{ctx.args.sim}: {exc}") from None
+    log.info("simulating %s (%d floors, %d elevators, %d people) for robot %s at RTF %.2f",
+             world.building.name, len(world.floors), len(world.cars), len(world.crowd.people),
+             ctx.robot, ctx.config.real_time_factor)
+    return SimNode(ctx.bus, world, ctx.robot, ctx.config)
+
+
 class SimNode:
     def __init__(self, bus: Bus, world: World, robot: str, cfg: HwBridgeConfig) -> None:
         self.world, self.robot, self.cfg, self.bus = world, robot, cfg, bus
         self.lock = threading.Lock()
         self.clock = WorldClock(world)
         self.bridge = BridgeNode(bus, robot, self.clock, cfg, SimBase(world, robot), SimLidar(world, robot),
-                                 SimCamera(world, robot) if cfg.publish_rgbd else None, SimBarometer(world, robot), lock=self.lock)
-        node = self.bridge.node
+                                 SimCamera(world, robot) if cfg.publish_rgbd else None, SimBarometer(world, robot),
+                                 lock=self.lock, building=world.building.name)
+        self.node = node = self.bridge.node
         node.subscribe(keys.hri_request(robot), HelpRequest, self._on_help)
         if world.cfg.elevators.direct_api:
             for eid in world.cars:
@@ -72,38 +86,42 @@ class SimNode:
             self.bridge.poll(now)
             if now >= self._next_clock:
                 self._next_clock = now + int(1e9 / self.cfg.clock_rate_hz)
-                self.bus.publish(keys.sim_clock(), ClockMsg(header=Header(now, "sim", ""), real_time_factor=self.rtf or self.cfg.real_time_factor or 1.0))
+                self.node.publish(keys.sim_clock(), ClockMsg(header=Header(now, "sim", ""), real_time_factor=self.rtf or self.cfg.real_time_factor or 1.0))
             if self.cfg.publish_truth and now >= self._next_truth:
                 self._next_truth = now + int(1e9 / self.cfg.truth_rate_hz)
-                self.bus.publish(keys.truth_robot(self.robot), w.truth_robot(self.robot))
-                self.bus.publish(keys.truth_people(), w.truth_people())
+                self.node.publish(keys.truth_robot(self.robot), w.truth_robot(self.robot))
+                self.node.publish(keys.truth_people(), w.truth_people())
                 for eid in w.cars:
-                    self.bus.publish(keys.truth_elevator(eid), w.truth_elevator(eid))
+                    self.node.publish(keys.truth_elevator(eid), w.truth_elevator(eid))
             for line in w.log:
                 log.info("%s", line)
             w.log.clear()
 
-    def run(self, stop: threading.Event) -> None:
-        """Step until ``stop``, paced at the real-time factor (0: as fast as possible)."""
-        self.bridge.start()
-        dt = self.world.cfg.physics_dt_s
-        rtf = self.cfg.real_time_factor
-        wall0, sim0 = time.monotonic(), self.world.t_s
-        win_wall, win_sim = wall0, sim0
-        while not stop.is_set():
+    def activate(self) -> None:
+        self.bridge.activate()
+        self._wall0 = self._win_wall = time.monotonic()
+        self._sim0 = self._win_sim = self.world.t_s
+
+    def tick(self) -> None:
+        """Step the world to the sim time that is due now at the real-time factor (0: a batch of
+        steps, as fast as possible); behind by more than ``max_step_lag_s``, run slower instead
+        of catching up (physics is never skipped)."""
+        dt, rtf = self.world.cfg.physics_dt_s, self.cfg.real_time_factor
+        now = time.monotonic()
+        if rtf <= 0:
+            steps = 10
+        else:
+            due_s = self._sim0 + (now - self._wall0) * rtf
+            if due_s - self.world.t_s > self.cfg.max_step_lag_s * rtf:
+                self._wall0, self._sim0 = now - dt / rtf, self.world.t_s
+                self.node.stats.loop_overruns += 1
+                due_s = self.world.t_s + dt
+            steps = int((due_s - self.world.t_s) / dt + 0.5)
+        for _ in range(steps):
             self.step_once()
-            now = time.monotonic()
-            if now - win_wall >= 1.0:
-                self.rtf = (self.world.t_s - win_sim) / (now - win_wall)
-                win_wall, win_sim = now, self.world.t_s
-            if rtf <= 0:
-                continue
-            due = wall0 + (self.world.t_s - sim0) / rtf  # wall time this sim time is due
-            if due > now:
-                stop.wait(due - now)
-            elif now - due > self.cfg.max_step_lag_s:
-                wall0, sim0 = now - dt / rtf, self.world.t_s  # behind: run slower instead of catching up
-                self.bridge.node.stats.loop_overruns += 1
+        if now - self._win_wall >= 1.0:
+            self.rtf = (self.world.t_s - self._win_sim) / (now - self._win_wall)
+            self._win_wall, self._win_sim = now, self.world.t_s
 
     def close(self) -> None:
         self.bridge.close()

@@ -162,12 +162,12 @@ def snapshot(building_path: str | Path, floor_id: str, sim_path: str | Path | No
 
 def _make_world(building_path: str | Path, floor_id: str, sim_path: str | Path | None, seed: int | None, robot: str):
     from services.hw_bridge.core_world import World
-    from services.hw_bridge.sim_config import SimConfig
+    from services.hw_bridge.sim_config import load_sim_config
     from shared.building import load_building
 
     b = load_building(building_path)
     b.floor(floor_id)  # KeyError naming the floors if unknown
-    cfg = SimConfig.load(sim_path)
+    cfg = load_sim_config(sim_path)
     world = World(b, cfg, np.random.default_rng(cfg.seed if seed is None else seed))
     start = world.parse_start(cfg.robot.start)
     if start[0] != floor_id:

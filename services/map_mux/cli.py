@@ -12,16 +12,17 @@ from pathlib import Path
 import numpy as np
 
 from services.map_mux.alignment import align_all, align_floors, save_alignment, sidecar_path
-from services.map_mux.config import ConfigError, MapMuxConfig
+from services.map_mux.config import MapMuxConfig
 from services.map_mux.core_align import METHODS, AlignmentError, AlignResult
 from shared.building import Building, BuildingError, load_building
 from shared.cli import CliError
+from shared.config import ConfigError, load_config
 
 CONVENTION = "p_to = R(yaw_rad) p_from + (x_m, y_m)"
 
 
 def register(cli) -> None:
-    p = cli.command("align", "align floor maps from their common features (PSO as the paper, closed form, RANSAC, ICP refine)", _align)
+    p = cli.command("align", _align)
     p.add_argument("building", help="building.yaml")
     p.add_argument("--floor", help="the floor to move (F)")
     p.add_argument("--to", help="the floor whose frame to move into (G); default: the reference floor")
@@ -53,7 +54,7 @@ def result_json(r: AlignResult, floor_from: str, floor_to: str, elapsed_ms: floa
 def _load(args: argparse.Namespace) -> tuple[Building, MapMuxConfig]:
     try:
         b = load_building(args.building)
-        cfg = MapMuxConfig.load(args.config)
+        cfg = load_config(MapMuxConfig, args.config)
     except BuildingError as exc:
         raise CliError(f"{args.building}: {len(exc.problems)} problem(s), first: {exc.problems[0] if exc.problems else exc}") from None
     except ConfigError as exc:

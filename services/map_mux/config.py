@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 from services.map_mux.alignment import AlignSettings
 from services.map_mux.core_align import METHODS, PsoParams, RansacParams
 from services.map_mux.core_refine import RefineParams
-from shared.config import ConfigError, load_config
+from shared.config import ConfigError
 
 
 @dataclass(frozen=True)
@@ -46,8 +45,3 @@ class MapMuxConfig:
             ransac=RansacParams(inlier_m=self.ransac_inlier_m),
             refine=RefineParams(max_correspondence_m=self.refine_max_correspondence_m, min_correspondence_m=self.refine_min_correspondence_m, max_shift_m=self.refine_max_shift_m),
         )
-
-    @classmethod
-    def load(cls, path: str | Path | None) -> MapMuxConfig:
-        """Read a params YAML (None: the defaults); every problem is a ConfigError naming the field."""
-        return load_config(cls, path, "map_mux")

@@ -21,6 +21,7 @@ from services.map_mux.alignment import BuildingFrames, align_floors, load_alignm
 from services.map_mux.config import MapMuxConfig
 from services.map_mux.core_align import AlignmentError
 from services.map_mux.core_mux import MapMux, transform_message
+from services.map_mux.spec import SPEC
 from shared import keys
 from shared.building import Building, BuildingError, load_building
 from shared.bus import Bus
@@ -28,17 +29,23 @@ from shared.clock import Clock, WallClock
 from shared.codec import encode
 from shared.msgs import FloorState
 from shared.node import Node
+from shared.service import ServiceContext
 
 log = logging.getLogger("liftnav.map_mux")
 
 
+def build(ctx: ServiceContext) -> MapMuxNode:
+    return MapMuxNode(ctx.bus, ctx.args.building, ctx.config, ctx.clock)
+
+
 class MapMuxNode:
-    def __init__(self, bus: Bus, building_path: str | Path, config: MapMuxConfig | None = None, clock: Clock | None = None, instance: str = "") -> None:
+    def __init__(self, bus: Bus, building_path: str | Path, config: MapMuxConfig | None = None,
+                 clock: Clock | None = None) -> None:
         self.building: Building = load_building(building_path)
         self.building_path = Path(building_path)
         self.config = config or MapMuxConfig()
         self.clock = clock or WallClock()
-        self.node = Node(bus, "map_mux", instance or self.building.name, self.clock)
+        self.node = Node.for_spec(SPEC, bus, clock=self.clock, building=self.building.name)
         self.mux = MapMux(self.building.name, require_confirmed=self.config.require_confirmed)
         self._lock = threading.Lock()
 
@@ -84,14 +91,14 @@ class MapMuxNode:
             return BuildingFrames(self.building.reference_floor)
 
     # -- wiring -------------------------------------------------------------------------------
-    def start(self) -> None:
+    def activate(self) -> None:
         self.load()
         b = self.building.name
         self.node.serve(keys.robot_map_all(), None, self._serve_robot_map)
         self.node.serve(keys.building_maps(b), None, lambda k, _: self._serve_table(k, self.mux.maps, lambda f: keys.building_map(b, f)))
         self.node.serve(keys.building_transforms(b), None, lambda k, _: self._serve_table(k, self.mux.transforms, lambda f: keys.building_transform(b, f)))
         self.node.subscribe(keys.elevator_floor_all(), FloorState, self._on_floor)
-        self.node.start()
+        self.node.activate()
         self._update_health()
         self.node.tick(force=True)
 
@@ -130,15 +137,3 @@ class MapMuxNode:
 
     def close(self) -> None:
         self.node.close()
-
-
-def run(bus: Bus, building_path: str | Path, config: MapMuxConfig, stop: threading.Event, clock: Clock | None = None) -> None:
-    """Serve until ``stop`` is set."""
-    mm = MapMuxNode(bus, building_path, config, clock)
-    mm.start()
-    try:
-        while not stop.is_set():
-            mm.tick()
-            stop.wait(0.2)
-    finally:
-        mm.close()

@@ -1,4 +1,4 @@
-"""Configuration of the nav service: one frozen dataclass per part, loaded from YAML and validated
+"""Configuration of the nav service: one frozen dataclass per part, loaded by ``shared.config``
 (an unknown or mistyped field raises ``ConfigError`` naming the field and the fix).
 
 The costmaps' ``layers`` lists pick which layers run and in what order, as Nav2's ``plugins``:
@@ -8,24 +8,16 @@ each entry is ``{name, type, ...params}`` with type ``static``, ``obstacle``, ``
 
 from __future__ import annotations
 
-import dataclasses
-import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
-
-import yaml
 
 from services.nav.core_amcl import AmclConfig
 from services.nav.core_planner import PlannerConfig
 from services.nav.core_recovery import RecoveryConfig
 from services.nav.core_teb import TebConfig
+from shared.config import ConfigError
 
 LAYER_TYPES = ("static", "obstacle", "inflation", "people")
-
-
-class ConfigError(ValueError):
-    """A nav config that cannot be used; the message names the file, field and fix."""
 
 
 @dataclass(frozen=True)
@@ -33,6 +25,14 @@ class LayerSpec:
     name: str
     type: str
     params: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_config(cls, item: Any, where: str) -> LayerSpec:
+        """``{name, type, ...params}`` of a costmap's ``layers`` list."""
+        if not isinstance(item, dict) or item.get("type") not in LAYER_TYPES:
+            raise ConfigError(f"{where}.type: must be one of {', '.join(LAYER_TYPES)}, got {item!r}")
+        params = {k: v for k, v in item.items() if k not in ("name", "type")}
+        return cls(str(item.get("name", item["type"])), item["type"], params)
 
 
 def _default_global_layers() -> tuple[LayerSpec, ...]:
@@ -51,6 +51,11 @@ class CostmapConfig:
     width_m: float = 6.0  # rolling window only
     height_m: float = 6.0
     update_period_s: float = 0.2  # global costmap obstacle/people refresh
+
+    def __post_init__(self) -> None:
+        names = [s.name for s in self.layers]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"layers: layer names must be unique, got {names}")
 
 
 @dataclass(frozen=True)
@@ -98,91 +103,12 @@ class NavConfig:
     floor_switch_updates: int = 8  # AMCL updates without motion after a floor switch (the robot stands at the car)
     seed: int = 0
 
-
-def _coerce(value: Any, target: Any, where: str) -> Any:
-    if dataclasses.is_dataclass(target):
-        if not isinstance(value, dict):
-            raise ConfigError(f"{where}: must be a mapping, got {value!r}")
-        return _build(type(target), value, where, target)
-    if isinstance(target, bool):
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where}: must be true or false, got {value!r}")
-        return value
-    if isinstance(target, (int, float)) and not isinstance(target, bool):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
-            raise ConfigError(f"{where}: must be a finite number, got {value!r}")
-        if isinstance(target, int) and not isinstance(value, int):
-            raise ConfigError(f"{where}: must be an integer, got {value!r}")
-        return type(target)(value)
-    if isinstance(target, str):
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return str(value)
-        if not isinstance(value, str):
-            raise ConfigError(f"{where}: must be a string, got {value!r}")
-        return value
-    if isinstance(target, tuple):
-        if not isinstance(value, list):
-            raise ConfigError(f"{where}: must be a list, got {value!r}")
-        return tuple(value)
-    return value
+    def __post_init__(self) -> None:
+        validate(self)
 
 
-def _layers(value: Any, where: str) -> tuple[LayerSpec, ...]:
-    if not isinstance(value, list) or not value:
-        raise ConfigError(f"{where}: must be a non-empty list of {{name, type, ...params}}")
-    out = []
-    for i, item in enumerate(value):
-        w = f"{where}[{i}]"
-        if not isinstance(item, dict) or item.get("type") not in LAYER_TYPES:
-            raise ConfigError(f"{w}.type: must be one of {', '.join(LAYER_TYPES)}, got {item!r}")
-        params = {k: v for k, v in item.items() if k not in ("name", "type")}
-        out.append(LayerSpec(str(item.get("name", item["type"])), item["type"], params))
-    names = [s.name for s in out]
-    if len(set(names)) != len(names):
-        raise ConfigError(f"{where}: layer names must be unique, got {names}")
-    return tuple(out)
-
-
-def _build(cls: type, raw: dict, where: str, default: Any = None) -> Any:
-    base = default if default is not None else cls()
-    known = {f.name: f for f in dataclasses.fields(cls)}
-    kwargs = {}
-    for k, v in raw.items():
-        w = f"{where}.{k}" if where else k
-        if k not in known:
-            raise ConfigError(f"{w}: unknown field (known: {', '.join(known)})")
-        if k == "layers":
-            kwargs[k] = _layers(v, w)
-        else:
-            kwargs[k] = _coerce(v, getattr(base, k), w)
-    try:
-        return dataclasses.replace(base, **kwargs)
-    except (ValueError, TypeError) as exc:
-        raise ConfigError(f"{where or 'config'}: {exc}") from None
-
-
-def load_config(path: str | Path | None) -> NavConfig:
-    """NavConfig from a YAML file (None: the defaults)."""
-    if path is None:
-        return NavConfig()
-    p = Path(path)
-    try:
-        raw = yaml.safe_load(p.read_text()) or {}
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: config file not found (give --config deploy/params/nav.yaml)") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{p}: not valid YAML: {str(exc).splitlines()[0]}") from None
-    if not isinstance(raw, dict):
-        raise ConfigError(f"{p}: top level must be a mapping")
-    try:
-        cfg = _build(NavConfig, raw, "")
-    except ConfigError as exc:
-        raise ConfigError(f"{p}: {exc}") from None
-    validate(cfg, str(p))
-    return cfg
-
-
-def validate(cfg: NavConfig, where: str = "config") -> None:
+def validate(cfg: NavConfig) -> None:
+    """The checks across fields and sections (``NavConfig.__post_init__``)."""
     problems = []
     if cfg.floor_switch_updates < 0:
         problems.append("floor_switch_updates: must be >= 0")
@@ -205,4 +131,4 @@ def validate(cfg: NavConfig, where: str = "config") -> None:
         if not any(s.type == "static" for s in getattr(cfg, cm_name).layers):
             problems.append(f"{cm_name}.layers: needs a static layer")
     if problems:
-        raise ConfigError(f"{where}: " + "; ".join(problems))
+        raise ConfigError("; ".join(problems))

@@ -15,10 +15,12 @@ import numpy as np
 
 from services.nav.config import NavConfig
 from services.nav.controller import NavController
+from services.nav.spec import SPEC
 from shared import keys
 from shared.building import Building
 from shared.bus import Bus
 from shared.clock import Clock, WallClock
+from shared.config import ConfigError
 from shared.msgs import (
     DoorState,
     FloorTransform,
@@ -34,15 +36,25 @@ from shared.msgs import (
 )
 from shared.msgs.base import Header
 from shared.node import Node
+from shared.service import ServiceContext
 
 log = logging.getLogger("liftnav.nav")
+
+
+def build(ctx: ServiceContext) -> NavNode:
+    cfg, building = ctx.config, ctx.building
+    if building is not None and cfg.initial_location:
+        if cfg.initial_location not in building.floor(cfg.initial_floor).locations:
+            raise ConfigError(f"initial pose {cfg.initial_floor}:{cfg.initial_location}: "
+                              f"no such location in {ctx.args.building}")
+    return NavNode(ctx.bus, cfg, ctx.robot, building, ctx.clock)
 
 
 class NavNode:
     def __init__(self, bus: Bus, cfg: NavConfig, robot: str, building: Building | None = None, clock: Clock | None = None) -> None:
         self.cfg, self.robot, self.building = cfg, robot, building
         self.clock = clock or WallClock()
-        self.node = Node(bus, "nav", robot, self.clock, robot)
+        self.node = Node.for_spec(SPEC, bus, robot, self.clock, building.name if building else "")
         self.ctrl = NavController(cfg, building, np.random.default_rng(cfg.seed))
         self._lock = threading.Lock()
         self._scan: LaserScan | None = None
@@ -82,8 +94,8 @@ class NavNode:
         return reply
 
     # -- lifecycle --------------------------------------------------------------------------------
-    def start(self) -> None:
-        self.node.start()
+    def activate(self) -> None:
+        self.node.activate()
         m = self.node.query_one(keys.robot_map(self.robot), OccupancyGrid, timeout_s=2.0)
         if m is not None:
             self._store("_map", m)

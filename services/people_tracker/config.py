@@ -10,7 +10,7 @@ from services.people_tracker.core_align import AlignParams
 from services.people_tracker.core_car import CarParams
 from services.people_tracker.core_legs import LegParams
 from services.people_tracker.core_tracker import TrackerParams
-from shared.config import ConfigError, load_config
+from shared.config import ConfigError
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -138,8 +138,3 @@ class PeopleTrackerConfig:
         return CarParams(person_radius_m=self.car_person_radius_m, doorway_depth_m=self.car_doorway_depth_m,
                          exit_speed_mps=self.car_exit_speed_mps, max_view_m=self.car_max_view_m,
                          view_half_angle_rad=self.car_view_half_angle_rad)
-
-    @classmethod
-    def load(cls, path: str | Path | None, **overrides: object) -> PeopleTrackerConfig:
-        """Read a params YAML (None: the defaults); every problem is a ConfigError naming the field."""
-        return load_config(cls, path, "people_tracker", **{k: v for k, v in overrides.items() if v is not None})

@@ -15,11 +15,13 @@ import time
 from services.people_tracker.config import PeopleTrackerConfig
 from services.people_tracker.core_camera import YoloDetector, frame_points
 from services.people_tracker.core_pipeline import PeoplePipeline
+from services.people_tracker.spec import SPEC
 from services.people_tracker.weights import WeightsError
 from shared import keys
 from shared.building import Building
 from shared.bus import Bus
 from shared.clock import Clock, WallClock
+from shared.config import ConfigError
 from shared.geometry import SE2
 from shared.msgs import (
     DoorState,
@@ -31,8 +33,16 @@ from shared.msgs import (
     RGBDFrame,
 )
 from shared.node import Node
+from shared.service import ServiceContext
 
 log = logging.getLogger("liftnav.people_tracker")
+
+
+def build(ctx: ServiceContext) -> PeopleTrackerNode:
+    try:
+        return PeopleTrackerNode(ctx.bus, ctx.robot, ctx.config, ctx.building, ctx.clock)
+    except WeightsError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 class PeopleTrackerNode:
@@ -40,7 +50,7 @@ class PeopleTrackerNode:
                  clock: Clock | None = None, detector: YoloDetector | None = None, camera_thread: bool = True) -> None:
         self.robot = robot
         self.cfg = config
-        self.node = Node(bus, "people_tracker", robot, clock or WallClock(), robot)
+        self.node = Node.for_spec(SPEC, bus, robot, clock or WallClock(), building.name if building else "")
         self.pipe = PeoplePipeline(config, building)
         self._lock = threading.Lock()
         self._frame: RGBDFrame | None = None
@@ -60,7 +70,7 @@ class PeopleTrackerNode:
         self.scan_ms = 0.0  # moving average of one scan (legs, fusion, tracking, car)
 
     # -- wiring ---------------------------------------------------------------------------------------
-    def start(self) -> None:
+    def activate(self) -> None:
         n, r = self.node, self.robot
         n.subscribe(keys.nav_pose(r), PoseEstimate, self._on_pose)
         n.subscribe(keys.scan(r), LaserScan, self._on_scan)
@@ -71,10 +81,13 @@ class PeopleTrackerNode:
         if self._camera_thread:
             self._worker = threading.Thread(target=self._camera_loop, name="people-camera", daemon=True)
             self._worker.start()
-        n.start()
+        n.activate()
         grid = n.query_one(keys.robot_map(r), OccupancyGrid, timeout_s=1.0)  # latched map for a late joiner
         if grid is not None:
             self._on_map(keys.robot_map(r), grid)
+
+    def tick(self) -> None:
+        self.node.tick()
 
     def close(self) -> None:
         self._stop.set()

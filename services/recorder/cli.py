@@ -13,7 +13,7 @@ from pathlib import Path
 
 
 def register(cli) -> None:
-    p = cli.command("demo-traffic", "router + recorder + sample traffic for ~10 s, then `log info` of the recording", _demo)
+    p = cli.command("demo-traffic", _demo)
     p.add_argument("deployment", nargs="?", default="traffic", help="deployment to bring up (default: traffic, router + recorder)")
     p.add_argument("--duration-s", type=float, default=10.0)
     p.add_argument("--rate-hz", type=float, default=200.0, help="sample messages per second")

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 from shared import keys
-from shared.config import ConfigError, load_config
+from shared.config import need as _need
 
 
 @dataclass(frozen=True)
@@ -24,8 +23,7 @@ class RecorderConfig:
 
     def __post_init__(self) -> None:
         def need(ok: bool, name: str, fix: str) -> None:
-            if not ok:
-                raise ConfigError(f"recorder config: {name} = {getattr(self, name)!r} is invalid ({fix})")
+            _need(ok, "recorder", name, getattr(self, name), fix)
 
         need(bool(self.output_dir), "output_dir", "give a folder")
         need(self.compression in ("lz4", "zstd", "none"), "compression", "use lz4, zstd or none")
@@ -36,8 +34,3 @@ class RecorderConfig:
         need(self.queue_max_msgs >= 1, "queue_max_msgs", "use a positive count")
         need(self.queue_max_mb > 0, "queue_max_mb", "use a positive size in MB")
         need(self.key_expr.startswith(keys.ROOT), "key_expr", f"record under {keys.ROOT}/")
-
-    @classmethod
-    def load(cls, path: str | Path | None, **overrides: object) -> RecorderConfig:
-        """Read a params YAML (None: the defaults); every problem is a ConfigError naming the field."""
-        return load_config(cls, path, "recorder", **{k: v for k, v in overrides.items() if v is not None})

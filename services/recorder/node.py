@@ -5,28 +5,34 @@ it in MCAP. Health carries per-key received / written counts, drops and undecoda
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 
 from services.recorder.config import RecorderConfig
+from services.recorder.spec import SPEC
 from services.recorder.writer import RecorderWriter, SampleQueue
 from shared.bus import Bus
 from shared.clock import Clock
 from shared.node import Node
+from shared.service import ServiceContext
 
-SERVICE = "recorder"
+log = logging.getLogger("liftnav.recorder")
+
+
+def build(ctx: ServiceContext) -> RecorderNode:
+    return RecorderNode(ctx.bus, ctx.config, ctx.instance, ctx.clock)
 
 
 class RecorderNode:
     def __init__(self, bus: Bus, cfg: RecorderConfig, instance: str, clock: Clock | None = None) -> None:
         self.cfg = cfg
-        self.node = Node(bus, SERVICE, instance, clock)
+        self.node = Node.for_spec(SPEC, bus, instance, clock)
         self.queue = SampleQueue(cfg.queue_max_msgs, int(cfg.queue_max_mb * 1e6))
         self.writer = RecorderWriter(cfg, self.queue)
         self.writer.on_undecodable = self._undecodable
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self.writer.run, args=(self._stop,), name="recorder-writer", daemon=True)
-        self._sub = None
 
     def _on_sample(self, key: str, payload: bytes) -> None:
         self.queue.offer(key, payload, time.time_ns())
@@ -35,10 +41,10 @@ class RecorderNode:
         # Counted as a decode error in Health (rate-limited log); the payload is still recorded.
         self.node.stats.decode_error(key, ValueError(f"recorded raw, undecodable: {reason}"))
 
-    def start(self) -> None:
+    def activate(self) -> None:
         self._thread.start()
-        self._sub = self.node.bus.subscribe(self.cfg.key_expr, self._on_sample)
-        self.node.start()
+        self.node.subscribe_raw(self.cfg.key_expr, self._on_sample)
+        self.node.activate()
 
     def tick(self) -> None:
         """Copy the counters into Health and publish it when due."""
@@ -57,10 +63,9 @@ class RecorderNode:
 
     def close(self) -> None:
         """Stop subscribing, drain the queue into the file, close it (with the counters)."""
-        if self._sub is not None:
-            self._sub.close()
-            self._sub = None
+        self.node.close()
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join()
-        self.node.close()
+        c = self.writer.counters()
+        log.info("stopped: %s", ", ".join(f"{k} {v}" for k, v in c.items()))

@@ -1,25 +1,20 @@
-"""Commands: ``liftnav mission`` (and ``liftnav demo``, see services/task_planner/demo.py)."""
+"""``liftnav mission``: send a goal to a robot's task_planner and follow it."""
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 
 from shared.bus import DEFAULT_ENDPOINT, BusError, ZenohBus
 from shared.cli import CliError
 
 
 def register(cli) -> None:
-    p = cli.command("mission", "send a task goal to a robot, follow it with progress, print a JSON report", _mission)
+    p = cli.command("mission", _mission)
     p.add_argument("--to", required=True, metavar="FLOOR:LOC", help="target: FLOOR:LOCATION (9:office_905) or FLOOR:X,Y[,YAW]")
     p.add_argument("--robot", default="r1", help="robot id (default r1)")
     p.add_argument("--endpoint", default=DEFAULT_ENDPOINT, help=f"zenoh router (default {DEFAULT_ENDPOINT})")
     p.add_argument("--timeout-s", type=float, default=900.0, help="cancel the mission after this long (default 900)")
     p.add_argument("--json", action="store_true", help="print the report as one JSON line")
-    if importlib.util.find_spec("services.task_planner.demo") is not None:
-        from services.task_planner import demo
-
-        demo.register(cli)
 
 
 def _mission(args: argparse.Namespace) -> int:

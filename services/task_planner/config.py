@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from pathlib import Path
 from typing import Literal
 
-from shared.config import ConfigError, load_config
+from shared.config import ConfigError
 
 
 @dataclass(frozen=True)
@@ -50,8 +49,3 @@ class PlannerConfig:
             raise ConfigError(f"task_planner config: max_entry_attempts must be at least 1, got {self.max_entry_attempts}")
         if not 0.1 <= self.car_target_depth <= 0.9:
             raise ConfigError(f"task_planner config: car_target_depth must be in [0.1, 0.9], got {self.car_target_depth}")
-
-    @classmethod
-    def load(cls, path: str | Path | None) -> PlannerConfig:
-        """Read a params YAML (None: the defaults); every problem is a ConfigError naming the field."""
-        return load_config(cls, path, "task_planner")

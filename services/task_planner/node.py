@@ -21,6 +21,7 @@ from services.task_planner.core_planner import (
     SendNavGoal,
     TaskPlanner,
 )
+from services.task_planner.spec import SPEC
 from shared import keys
 from shared.building import Building
 from shared.bus import Bus
@@ -39,13 +40,18 @@ from shared.msgs import (
     TaskGoal,
 )
 from shared.node import Node
+from shared.service import ServiceContext
 
 log = logging.getLogger("liftnav.task_planner")
 
 
+def build(ctx: ServiceContext) -> TaskPlannerNode:
+    return TaskPlannerNode(ctx.bus, ctx.building, ctx.config, ctx.robot, ctx.clock)
+
+
 class TaskPlannerNode:
     def __init__(self, bus: Bus, building: Building, config: PlannerConfig, robot: str, clock: Clock) -> None:
-        self.node = Node(bus, "task_planner", robot, clock, robot)
+        self.node = Node.for_spec(SPEC, bus, robot, clock, building.name)
         self.robot = robot
         self.building = building
         self.config = config
@@ -56,7 +62,7 @@ class TaskPlannerNode:
         self._next_status_ns = 0
         self._worker = threading.Thread(target=self._nav_worker, name="task_planner-nav", daemon=True)
 
-    def start(self) -> None:
+    def activate(self) -> None:
         n, r = self.node, self.robot
         for key, typ in (
             (keys.nav_pose(r), PoseEstimate), (keys.nav_status(r), NavStatus), (keys.elevator_door(r), DoorState),
@@ -67,7 +73,7 @@ class TaskPlannerNode:
         n.serve(keys.task_goal(r), TaskGoal, self._on_goal)
         n.serve(keys.task_cancel(r), TaskCancel, self._on_cancel)
         self._worker.start()
-        n.start()
+        n.activate()
 
     def _observe(self, key: str, msg) -> None:
         with self._lock:

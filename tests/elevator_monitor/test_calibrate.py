@@ -11,6 +11,7 @@ from services.elevator_monitor.config import MonitorConfig
 from shared import keys
 from shared.cli import main as liftnav
 from shared.codec import encode
+from shared.config import load_config
 from shared.mcaplog import McapLogWriter
 from shared.msgs import FloorState, Header, Pressure
 
@@ -74,7 +75,7 @@ def test_cli_calibrates_rides_of_different_days_and_the_monitor_reads_it(tmp_pat
     assert {r["source"] for r in doc["rides_detail"]} == {"log"}
     cfg = tmp_path / "em.yaml"
     cfg.write_text(f"calibration_file: {out.name}\n")
-    fp = MonitorConfig.load(cfg).floor_params()
+    fp = load_config(MonitorConfig, cfg).floor_params()
     assert fp.pressure_per_floor_pa == pytest.approx(doc["pressure_per_floor_pa"])
     # the monitor takes the fit's uncertainty (not the per-ride scatter) and the log's pressure and temperature
     assert 0.01 * PPF <= doc["pressure_per_floor_sd_pa"] < doc["spread_pa"] + 0.01 * PPF

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from services.elevator_monitor.bench.floor_days import simulate_day, storey_heights
+from services.elevator_monitor.bench.world_runs import run_world
 from services.elevator_monitor.config import MonitorConfig
-from services.elevator_monitor.sim_floor import simulate_day, storey_heights
-from services.elevator_monitor.sim_world import run_world
 
 
 def test_storeys_are_of_their_own_heights():

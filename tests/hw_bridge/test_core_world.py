@@ -9,7 +9,7 @@ import pytest
 
 from services.hw_bridge.core_robot import integrate_unicycle, limit
 from services.hw_bridge.core_world import World
-from services.hw_bridge.sim_config import SimConfigError
+from shared.config import ConfigError
 
 DT = 0.02
 
@@ -106,9 +106,9 @@ def test_robot_rides_the_car_to_another_floor(tiny_building):
 def test_bad_start_is_a_clear_error(tiny_building):
     b, s = tiny_building
     w = World.from_files(b, s)
-    with pytest.raises(SimConfigError, match="unknown floor"):
+    with pytest.raises(ConfigError, match="unknown floor"):
         w.add_robot("r2", "9:hall")
-    with pytest.raises(SimConfigError, match="neither a location"):
+    with pytest.raises(ConfigError, match="neither a location"):
         w.add_robot("r2", "1:nowhere")
     with pytest.raises(KeyError, match="no robot"):
         w.scan("nobody")

@@ -17,10 +17,11 @@ from services.map_mux.alignment import (
     load_alignment,
     save_alignment,
 )
-from services.map_mux.config import ConfigError, MapMuxConfig
+from services.map_mux.config import MapMuxConfig
 from services.map_mux.core_align import AlignmentError
 from shared.building import load_building
 from shared.cli import main
+from shared.config import ConfigError, load_config
 from shared.geometry import SE2
 from tests.map_mux.helpers import gdc_copy
 
@@ -69,11 +70,11 @@ def test_align_all_chains_through_an_aligned_floor(tmp_path):
 
 
 def test_config_validation(tmp_path):
-    assert MapMuxConfig.load("deploy/params/map_mux.yaml") == MapMuxConfig()
-    for text, match in [("startup_align_method: magic\n", "startup_align_method"), ("ransac_inlier_m: -1\n", "ransac_inlier_m"), ("pso_particles: many\n", "pso_particles must be a int"), ("colour: red\n", "unknown field 'colour'"), ("require_confirmed: 1\n", "true or false")]:
+    assert load_config(MapMuxConfig, "deploy/params/map_mux.yaml") == MapMuxConfig()
+    for text, match in [("startup_align_method: magic\n", "startup_align_method"), ("ransac_inlier_m: -1\n", "ransac_inlier_m"), ("pso_particles: many\n", "pso_particles: must be a finite number"), ("colour: red\n", "colour: unknown field"), ("require_confirmed: 1\n", "true or false")]:
         (tmp_path / "c.yaml").write_text(text)
         with pytest.raises(ConfigError, match=match):
-            MapMuxConfig.load(tmp_path / "c.yaml")
+            load_config(MapMuxConfig, tmp_path / "c.yaml")
 
 
 @pytest.mark.parametrize("method", ["closed", "pso", "ransac", "refine"])

@@ -24,7 +24,7 @@ class Fleet:
         self.robot_bus.subscribe(keys.robot_map_all(), lambda k, p: self.got.setdefault(keys.robot_from_key(k), []).append(decode(p, OccupancyGrid, k)))
         self.robot_bus.subscribe(keys.health_all(), lambda k, p: self.health.append(decode(p, Health, k)))
         self.mux = MapMuxNode(InMemoryBus(self.net), building, config)
-        self.mux.start()
+        self.mux.activate()
 
     def floor(self, robot, floor_id, **kw):
         self.robot_bus.publish(keys.elevator_floor(robot), FloorState(floor_id=floor_id, **kw))

@@ -8,15 +8,15 @@ import math
 import numpy as np
 import pytest
 
-from services.nav.core_amcl import Amcl, AmclConfig, AmclError, kld_limit
-from services.nav.core_floor_switch import pose_error
-from services.nav.core_localization_sim import (
+from services.nav.bench.localization_sim import (
     DriftingOdometry,
     ScanSimulator,
     drive_route,
     plan_route,
     room_grid,
 )
+from services.nav.core_amcl import Amcl, AmclConfig, AmclError, kld_limit
+from services.nav.core_floor_switch import pose_error
 from shared.building import load_building
 
 RES = 0.05

@@ -8,6 +8,13 @@ import math
 import numpy as np
 import pytest
 
+from services.nav.bench.localization_sim import (
+    DriftingOdometry,
+    ScanSimulator,
+    drive_route,
+    plan_route,
+    room_grid,
+)
 from services.nav.core_amcl import Amcl, AmclConfig
 from services.nav.core_floor_switch import (
     FloorSwitchConfig,
@@ -19,13 +26,6 @@ from services.nav.core_floor_switch import (
     door_frame,
     pose_error,
     relocalize,
-)
-from services.nav.core_localization_sim import (
-    DriftingOdometry,
-    ScanSimulator,
-    drive_route,
-    plan_route,
-    room_grid,
 )
 from shared.building import Door, load_building
 from shared.geometry import SE2

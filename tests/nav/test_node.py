@@ -46,7 +46,7 @@ def make(gdc, with_map=True, located=True):
     bus, peer = InMemoryBus(net), InMemoryBus(net)
     clock = ManualClock(1_000_000_000)
     node = NavNode(bus, NavConfig(), R, b, clock)
-    node.start()
+    node.activate()
     peer.publish(keys.odom(R), Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
     if located:
         x, y, yaw = b.floor("3").locations["200"]
@@ -84,7 +84,7 @@ def test_map_found_by_query_at_start(gdc):
     bus, mux = InMemoryBus(net), InMemoryBus(net)
     mux.serve(keys.robot_map(R), lambda k, p: grid)
     node = NavNode(bus, NavConfig(initial_floor="3", initial_location="200"), R, b, ManualClock(1))
-    node.start()
+    node.activate()
     node.step()
     assert node.ctrl.floor_id == "3" and node.ctrl.localized
     est = last(bus, keys.nav_pose(R), PoseEstimate)

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from services.nav.config import ConfigError, load_config
+from services.nav.config import NavConfig
 from services.nav.core_recovery import (
     BackUp,
     Clearance,
@@ -15,6 +15,7 @@ from services.nav.core_recovery import (
     RecoveryRunner,
     Rotate,
 )
+from shared.config import ConfigError, load_config
 from tests.conftest import REPO
 
 S = 1_000_000_000
@@ -61,7 +62,7 @@ def test_back_up_stops_at_distance_or_when_blocked_behind():
 
 
 def test_deploy_params_load():
-    cfg = load_config(REPO / "deploy" / "params" / "nav.yaml")
+    cfg = load_config(NavConfig, REPO / "deploy" / "params" / "nav.yaml")
     assert [s.type for s in cfg.local_costmap.layers] == ["static", "obstacle", "people", "inflation"]
     assert cfg.controller.control_rate_hz >= 10 and cfg.planner.algorithm == "dijkstra"
 
@@ -77,4 +78,4 @@ def test_bad_config_names_the_field(tmp_path, text, field):
     p = tmp_path / "nav.yaml"
     p.write_text(text)
     with pytest.raises(ConfigError, match=field.replace("[", r"\[").replace("]", r"\]")):
-        load_config(p)
+        load_config(NavConfig, p)

@@ -8,8 +8,9 @@ import math
 import pytest
 
 from services.hw_bridge.core_world import World
-from services.nav.config import load_config
-from services.nav.sim_harness import NavSim
+from services.nav.bench.harness import NavSim
+from services.nav.config import NavConfig
+from shared.config import load_config
 from shared.msgs import NavGoal
 from tests.conftest import REPO
 
@@ -20,7 +21,7 @@ def make(gdc_building, tmp_path, start: str) -> NavSim:
     sim = tmp_path / "sim.yaml"
     sim.write_text(f"seed: 2\npeople: {{per_floor: 0}}\nelevators: {{dwell_s: 120.0, start_floor: '3'}}\nrobot: {{start: '{start}'}}\n")
     world = World.from_files(gdc_building, sim, robot="r1")
-    ns = NavSim(world, load_config(CONFIG))
+    ns = NavSim(world, load_config(NavConfig, CONFIG))
     ns.start()
     return ns
 

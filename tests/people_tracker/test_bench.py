@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from services.people_tracker import bench
+from services.people_tracker.bench import run as bench
 
 
 def test_bench_short_run_reports_all_metrics(gdc_building):

@@ -27,7 +27,7 @@ def make(building=None, **cfg):
     out: list[PeopleTracks] = []
     probe.subscribe(keys.people(R), lambda k, b: out.append(decode(b, PeopleTracks, k)))
     node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(**{"camera_enabled": False, **cfg}), building, camera_thread=False)
-    node.start()
+    node.activate()
     return node, probe, out
 
 
@@ -128,7 +128,7 @@ def test_camera_worker_feeds_tracker():
     out: list[PeopleTracks] = []
     probe.subscribe(keys.people(R), lambda k, b: out.append(decode(b, PeopleTracks, k)))
     node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(legs_enabled=False, yolo_input_size=320), camera_thread=False)
-    node.start()
+    node.activate()
     rng = np.random.default_rng(0)
     person = camera.HumanFigure(1, 4.0, 0.5, 2.0, 1.75, (200, 40, 40), (40, 40, 90), (220, 180, 150), 0.3)
     for k in range(4):
@@ -162,7 +162,7 @@ def test_camera_thread_skips_frames_instead_of_queueing():
     net = InMemoryBus.Network()
     bus, probe = InMemoryBus(net), InMemoryBus(net)
     node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(legs_enabled=False), camera_thread=True)
-    node.start()
+    node.activate()
     try:
         probe.publish(keys.nav_pose(R), pose_msg(R, 0, "2", (0.0, 0.0, 0.0)))
         n = 30
@@ -186,7 +186,7 @@ def test_camera_rate_cap_bounds_detector_runs():
     net = InMemoryBus.Network()
     bus, probe = InMemoryBus(net), InMemoryBus(net)
     node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(legs_enabled=False, yolo_input_size=320, camera_max_rate_hz=2.0), camera_thread=True)
-    node.start()
+    node.activate()
     try:
         probe.publish(keys.nav_pose(R), pose_msg(R, 0, "2", (0.0, 0.0, 0.0)))
         t_end = time.monotonic() + 2.0
@@ -211,7 +211,7 @@ def test_bad_camera_frames_and_odd_scans_are_counted_not_fatal():
     net = InMemoryBus.Network()
     bus, probe = InMemoryBus(net), InMemoryBus(net)
     node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(), detector=_NoDetector(), camera_thread=False)
-    node.start()
+    node.activate()
     out: list[PeopleTracks] = []
     probe.subscribe(keys.people(R), lambda k, b: out.append(decode(b, PeopleTracks, k)))
     probe.publish(keys.nav_pose(R), pose_msg(R, 0, "2", (0.0, 0.0, 0.0)))

@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from services.people_tracker import bench_office
+from services.people_tracker.bench import office as bench_office
 from services.people_tracker.config import PeopleTrackerConfig
 from services.people_tracker.core_pipeline import PeoplePipeline
 from shared.building import load_building

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.people_tracker.config import ConfigError, PeopleTrackerConfig
-from services.people_tracker.core_metrics import ClearMot, Recall
+from services.people_tracker.bench.metrics import ClearMot, Recall
+from services.people_tracker.config import PeopleTrackerConfig
 from services.people_tracker.core_pipeline import PoseBuffer, door_zone_test, grid_wall_test
+from shared.config import ConfigError, load_config
 from shared.geometry import SE2
 
 
@@ -58,16 +59,16 @@ def test_config_errors_name_the_field(tmp_path):
     p = tmp_path / "c.yaml"
     p.write_text("gate_chi2: -3\n")
     with pytest.raises(ConfigError, match="gate_chi2"):
-        PeopleTrackerConfig.load(p)
+        load_config(PeopleTrackerConfig, p)
     p.write_text("no_such: 1\n")
     with pytest.raises(ConfigError, match="unknown field 'no_such'"):
-        PeopleTrackerConfig.load(p)
+        load_config(PeopleTrackerConfig, p)
     p.write_text("yolo_input_size: 300\n")
     with pytest.raises(ConfigError, match="multiple of 32"):
-        PeopleTrackerConfig.load(p)
+        load_config(PeopleTrackerConfig, p)
     with pytest.raises(ConfigError, match="not found"):
-        PeopleTrackerConfig.load(tmp_path / "missing.yaml")
-    assert PeopleTrackerConfig.load("deploy/params/people_tracker.yaml") == PeopleTrackerConfig()
+        load_config(PeopleTrackerConfig, tmp_path / "missing.yaml")
+    assert load_config(PeopleTrackerConfig, "deploy/params/people_tracker.yaml") == PeopleTrackerConfig()
 
 
 def test_pipeline_fuses_camera_and_legs_into_one_track():

@@ -8,13 +8,14 @@ import time
 import numpy as np
 import pytest
 
-from services.recorder.config import ConfigError, RecorderConfig
+from services.recorder.config import RecorderConfig
 from services.recorder.core import RotationPolicy, classify
 from services.recorder.node import RecorderNode
 from services.recorder.writer import RecorderWriter, SampleQueue
 from shared import keys
 from shared.bus import InMemoryBus
 from shared.codec import decode, encode
+from shared.config import ConfigError, load_config
 from shared.mcaplog import RECORDER_METADATA, LogContents, read_log
 from shared.msgs import Header, Health, LaserScan, Odometry
 from shared.sample_traffic import mixed_traffic
@@ -78,12 +79,13 @@ def test_config_errors_name_the_field(tmp_path):
         RecorderConfig(compression="gzip")
     p = tmp_path / "r.yaml"
     p.write_text("output_dir: x\nrotate_size: 5\n")
-    with pytest.raises(ConfigError, match="unknown field 'rotate_size'"):
-        RecorderConfig.load(p)
+    with pytest.raises(ConfigError, match="r.yaml: rotate_size: unknown field .fix: use one of"):
+        load_config(RecorderConfig, p)
     p.write_text("flush_interval_s: soon\n")
-    with pytest.raises(ConfigError, match="flush_interval_s"):
-        RecorderConfig.load(p)
-    assert RecorderConfig.load("deploy/params/recorder.yaml", output_dir=str(tmp_path)).output_dir == str(tmp_path)
+    with pytest.raises(ConfigError, match="flush_interval_s: must be a finite number, got 'soon'"):
+        load_config(RecorderConfig, p)
+    cfg = load_config(RecorderConfig, "deploy/params/recorder.yaml", {"output_dir": str(tmp_path)})
+    assert cfg.output_dir == str(tmp_path)
 
 
 def test_node_records_everything_and_reports_health(tmp_path):
@@ -92,7 +94,7 @@ def test_node_records_everything_and_reports_health(tmp_path):
     healths = []
     pub.subscribe(keys.health("recorder", "r1"), lambda k, p: healths.append(decode(p, Health, k)))
     rec = RecorderNode(bus, _cfg(tmp_path, flush_interval_s=0.05), "r1")
-    rec.start()
+    rec.activate()
     assert pub.alive(keys.alive_all()) == ["liftnav/alive/recorder/r1"]
     sent = []
     for key, msg in __import__("itertools").islice(mixed_traffic("r1"), 300):
@@ -123,7 +125,7 @@ def test_node_counts_drops_when_the_writer_falls_behind(tmp_path):
     gate = threading.Event()
     real = rec.writer.write_batch
     rec.writer.write_batch = lambda b: (gate.wait(), real(b))  # a stalled disk
-    rec.start()
+    rec.activate()
     for i in range(500):
         bus.publish(keys.odom("r1"), Odometry(header=Header(stamp_ns=i)))
     gate.set()

@@ -12,7 +12,7 @@ def test_rows_join_liveliness_and_health():
     net = InMemoryBus.Network()
     col = StatusCollector(InMemoryBus(net))
     nav = Node(InMemoryBus(net), "nav", "r1", ManualClock(5))
-    nav.start()
+    nav.activate()
     nav.stats.msgs_in["liftnav/r1/sensor/scan"] += 40
     nav.stats.msgs_out["liftnav/r1/cmd/vel"] += 20
     nav.stats.decode_errors["liftnav/r1/sensor/scan"] += 2
@@ -20,7 +20,7 @@ def test_rows_join_liveliness_and_health():
     nav.stats.set_status("degraded", "no map yet")
     nav.tick(force=True)
     rec = Node(InMemoryBus(net), "recorder", "r1")
-    rec.start()  # alive, no Health yet
+    rec.activate()  # alive, no Health yet
     ghost = Node(InMemoryBus(net), "ghost", "r9")
     ghost.tick(force=True)  # Health but no token
     rows = {(r.service, r.instance): r for r in col.rows()}

@@ -38,7 +38,7 @@ def main(endpoint: str, ident: str) -> None:
         bus.publish(keys.remap(key, keys.ROOT, ECHO), encode(msg))
 
     bus.subscribe(keys.ALL, on)
-    node.start()
+    node.activate()
     while not stop.wait(0.2):
         node.tick()
     node.close()

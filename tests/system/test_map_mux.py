@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from services.map_mux.bench_switch import Robot, start_map_mux, stop
+from services.map_mux.bench.switch import Robot, start_map_mux, stop
 from shared import keys
 from shared.bus import ZenohBus
 from shared.codec import decode

@@ -45,7 +45,7 @@ def test_node_runs_a_goal_through_a_scripted_nav(tiny_building) -> None:
     helps: list[HelpRequest] = []
     peer.subscribe(keys.task_status("r1"), lambda k, p: statuses.append(codec.decode(p, TaskStatus)))
     peer.subscribe(keys.hri_request("r1"), lambda k, p: helps.append(codec.decode(p, HelpRequest)))
-    node.start()
+    node.activate()
     try:
         peer.publish(keys.nav_pose("r1"), PoseEstimate(floor_id="1", pose=Pose2D(2, 2, 0), converged=True))
         peer.publish(keys.elevator_floor("r1"), FloorState(floor_id="1", confirmed=True))

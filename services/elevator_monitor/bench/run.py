@@ -31,9 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from services.elevator_monitor.config import MonitorConfig
-from services.elevator_monitor.core_door import DoorMonitor
-from services.elevator_monitor.sim_door import (
+from services.elevator_monitor.bench.door_scenes import (
     ANGLE_INC,
     ANGLE_MIN,
     MOUNT,
@@ -41,6 +39,9 @@ from services.elevator_monitor.sim_door import (
     RANGE_MIN,
     episodes,
 )
+from services.elevator_monitor.config import MonitorConfig
+from services.elevator_monitor.core_door import DoorMonitor
+from shared.config import load_config
 
 OCCLUDED_TRUTH = 0.25
 GDC_BUILDING = Path(__file__).resolve().parents[2] / "data" / "gdc" / "building.yaml"  # a person hiding at least this share of the door rays: unknown is right
@@ -113,20 +114,20 @@ def run_door(cfg: MonitorConfig, n_episodes: int, seed: int) -> dict:
 
 
 def run(args: argparse.Namespace) -> dict:
-    cfg = MonitorConfig.load(args.config)
+    cfg = load_config(MonitorConfig, args.config)
     if args.gamma_weighting:
         cfg = MonitorConfig(**{**cfg.__dict__, "gamma_weighting": args.gamma_weighting})
     print(f"door: {args.door_episodes} episodes ...", file=sys.stderr)
     out = {"gamma_weighting": cfg.gamma_weighting, "debounce_scans": cfg.debounce_scans}
     out.update(run_door(cfg, args.door_episodes, args.seed))
     try:
-        from services.elevator_monitor.sim_floor import run_floor
+        from services.elevator_monitor.bench.floor_days import run_floor
     except ImportError:
         return out
     print(f"floor: {args.floor_days} days ...", file=sys.stderr)
     out.update(run_floor(cfg, args.floor_days, args.seed))
     if args.world_s > 0:
-        from services.elevator_monitor.sim_world import run_world_set
+        from services.elevator_monitor.bench.world_runs import run_world_set
 
         out.update(run_world_set(cfg, args.seed, args.world_building, args.world_s))
     return out

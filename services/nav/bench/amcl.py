@@ -16,7 +16,7 @@ driving, and relocalisation after a floor switch.
 The world is ``core_localization_sim`` (scans ray cast on the floor map with noise, clutter and
 drop-outs, drifting odometry); truth on the new floor is the pose relative to the car preserved,
 perturbed by a door-annotation error of 5 cm / 0.02 rad. Run alone:
-``python -m services.nav.bench_amcl [--building FILE] [--seed N] [--quick]`` prints JSON.
+``python -m services.nav.bench.amcl [--building FILE] [--seed N] [--quick]`` prints JSON.
 """
 
 from __future__ import annotations
@@ -30,6 +30,12 @@ from pathlib import Path
 
 import numpy as np
 
+from services.nav.bench.localization_sim import (
+    DriftingOdometry,
+    ScanSimulator,
+    drive_route,
+    plan_route,
+)
 from services.nav.core_amcl import Amcl, AmclConfig
 from services.nav.core_floor_switch import (
     CarriedPose,
@@ -37,12 +43,6 @@ from services.nav.core_floor_switch import (
     carry_pose_detailed,
     pose_error,
     relocalize,
-)
-from services.nav.core_localization_sim import (
-    DriftingOdometry,
-    ScanSimulator,
-    drive_route,
-    plan_route,
 )
 from shared.building import Building, load_building
 
@@ -220,7 +220,7 @@ def run(args: argparse.Namespace) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m services.nav.bench_amcl", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m services.nav.bench.amcl", description=__doc__.splitlines()[0])
     add_arguments(parser)
     parser.add_argument("--json", action="store_true", help="(always JSON; accepted for symmetry with liftnav bench)")
     args = parser.parse_args(argv)

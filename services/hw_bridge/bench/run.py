@@ -92,6 +92,7 @@ def _cpu_fraction(args, SimConfig) -> dict:
     from services.hw_bridge.core_world import World
     from services.hw_bridge.sim_node import SimNode
     from shared.bus import InMemoryBus
+    from shared.node import run_periodic
 
     cfg = SimConfig()
     cfg = replace(cfg, people=replace(cfg.people, per_floor=2, on_robot_floor=10),
@@ -111,7 +112,8 @@ def _cpu_fraction(args, SimConfig) -> dict:
     print(f"running the simulator at RTF 1.0 for {args.cpu_seconds} s", file=sys.stderr)
     c0, w0, s0 = time.process_time(), time.monotonic(), world.t_s
     timer.start()
-    node.run(stop)
+    node.activate()
+    run_periodic(0.01, node.tick, stop)
     c1, w1, s1 = time.process_time(), time.monotonic(), world.t_s
     node.close()
     on_floor = sum(1 for p in world.crowd.people if p.floor_id == world.robot_state("r1").floor_id)

@@ -25,15 +25,16 @@ from shared.building import BuildingError, load_building
 from shared.bus import BusError, ZenohBus
 from shared.cli import CliError
 from shared.codec import DecodeError, decode
+from shared.deploy import DeployError, Deployment, load_deployment
 from shared.msgs import PoseEstimate
 
-REPO = Path(__file__).resolve().parents[2]
-SERVICES = ("recorder", "hw_bridge", "map_mux", "elevator_monitor", "people_tracker", "nav", "task_planner")
+REPO = Path(__file__).resolve().parents[1]
+DEPLOYMENT = REPO / "deploy" / "sim.yaml"
 DEFAULT_START, DEFAULT_TO = "3:office_301", "9:office_905"
 
 
 def register(cli) -> None:
-    p = cli.command("demo", "run the whole system on a simulated building: one elevator mission, a JSON report", _demo)
+    p = cli.command("demo", _demo)
     p.add_argument("--building", help="building.yaml (default: generate the 10-floor office building)")
     p.add_argument("--start", help=f"robot start FLOOR:LOCATION (default {DEFAULT_START} on the generated building)")
     p.add_argument("--to", help=f"mission target FLOOR:LOCATION (default {DEFAULT_TO} on the generated building)")
@@ -81,32 +82,32 @@ def prepare(args: argparse.Namespace, out: Path) -> tuple[Path, str, str]:
     return path, start, to
 
 
-def write_deployment(out: Path, building: Path, start: str, seed: int, people: int, camera: bool) -> Path:
+def write_sim_file(out: Path, start: str, seed: int, people: int, camera: bool) -> Path:
+    """The demo's sim file: the default one with this run's seed, start, crowd and camera."""
     sim = yaml.safe_load((REPO / "deploy" / "sim" / "default.yaml").read_text())
     sim["seed"] = seed
     sim["robot"]["start"] = start
     sim["people"]["per_floor"] = people
     sim["camera"]["enabled"] = camera
-    (out / "sim.yaml").write_text(yaml.safe_dump(sim, sort_keys=False))
-    start_floor = start.split(":")[0]
-    programs = [
-        {"name": "router", "command": "{liftnav} router --config deploy/zenoh/router.json5 --endpoint {endpoint}", "priority": 10},
-        {"service": "recorder", "per_robot": False, "args": ["--output-dir", str(out / "log")], "priority": 20},
-        {"service": "hw_bridge", "needs_building": True, "args": ["--sim", str(out / "sim.yaml"), "--seed", str(seed)], "priority": 30},
-        {"service": "map_mux", "needs_building": True, "per_robot": False, "priority": 40},
-        {"service": "elevator_monitor", "needs_building": True, "args": ["--initial-floor", start_floor], "priority": 50},
-        {"service": "people_tracker", "needs_building": True, "args": [] if camera else ["--no-camera"], "priority": 50},
-        {"service": "nav", "needs_building": True, "args": ["--initial-pose", start], "priority": 60},
-        {"service": "task_planner", "needs_building": True, "priority": 70},
-    ]
-    dep = {"name": "demo", "root": str(REPO), "endpoint": f"tcp/127.0.0.1:{_free_port()}", "building": str(building),
-           "robots": ["r1"], "use_sim_time": True, "programs": programs}
-    path = out / "deployment.yaml"
-    path.write_text(yaml.safe_dump(dep, sort_keys=False))
+    path = out / "sim.yaml"
+    path.write_text(yaml.safe_dump(sim, sort_keys=False))
     return path
 
 
-def wait_ready(bus: ZenohBus, robot: str, timeout_s: float) -> None:
+def deployment(out: Path, building: Path, start: str, sim: Path, camera: bool,
+               file: Path = DEPLOYMENT) -> Deployment:
+    """``deploy/sim.yaml`` (the process graph of every simulated run) for this run: its own
+    router port, run folder, building, sim file, start and camera."""
+    variables = {"sim": str(sim), "start": start, "start_floor": start.split(":")[0],
+                 "camera": "true" if camera else "false", "recordings": str(out / "log")}
+    try:
+        return load_deployment(file, endpoint=f"tcp/127.0.0.1:{_free_port()}", run_dir=out / "run",
+                               variables=variables, building=building)
+    except DeployError as exc:
+        raise CliError(str(exc)) from None
+
+
+def wait_ready(bus: ZenohBus, robot: str, services: list[str], timeout_s: float) -> None:
     """Every service holds its liveliness token and nav publishes a pose estimate."""
     poses: list[PoseEstimate] = []
 
@@ -121,7 +122,7 @@ def wait_ready(bus: ZenohBus, robot: str, timeout_s: float) -> None:
     try:
         while time.monotonic() < end:
             alive = {k.split("/")[2] for k in bus.alive(keys.alive_all())}
-            missing = [s for s in SERVICES if s not in alive]
+            missing = [s for s in services if s not in alive]
             msg = f"waiting for {', '.join(missing)}" if missing else ("waiting for a pose estimate" if not poses else "")
             if not msg:
                 return
@@ -141,9 +142,9 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def run_demo(args: argparse.Namespace) -> dict:
-    from services.task_planner.demo_report import TruthCollector, draw_floors
+    from missions.report import TruthCollector, draw_floors
     from services.task_planner.mission import MissionError, run_mission
-    from shared.deploy import DeployError, down, load_deployment, program_states, up
+    from shared.deploy import down, program_states, up
 
     t0 = time.monotonic()
     # SIGTERM (a supervisor, a CI timeout) must still bring the deployment down: make it unwind
@@ -152,11 +153,8 @@ def run_demo(args: argparse.Namespace) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     building_path, start, to = prepare(args, out)
     building = load_building(building_path)
-    dep_path = write_deployment(out, building_path, start, args.seed, args.people, not args.no_camera)
-    try:
-        d = load_deployment(dep_path, run_dir=out / "run")
-    except DeployError as exc:
-        raise CliError(str(exc)) from None
+    sim = write_sim_file(out, start, args.seed, args.people, not args.no_camera)
+    d = deployment(out, building_path, start, sim, not args.no_camera)
     if program_states(d) is not None:
         down(d)
     _say(f"starting {len(d.programs)} programs under supervisord (router {d.endpoint}); logs in {d.run_dir / 'logs'}")
@@ -173,7 +171,7 @@ def run_demo(args: argparse.Namespace) -> dict:
         collector = TruthCollector(bus, "r1")
         collector.start()
         try:
-            wait_ready(bus, "r1", timeout_s=120)
+            wait_ready(bus, "r1", d.services, timeout_s=120)
             _say(f"all services up after {time.monotonic() - t0:.0f} s; mission {start} -> {to}")
             collector.measuring = True
             try:

@@ -2,7 +2,7 @@
 goal success, collisions and CPU.
 
 The nav controller and the in-process simulator (``services.hw_bridge.core_world.World``) run in
-one process on a simulated clock (``services.nav.sim_harness``), so no processes are needed:
+one process on a simulated clock (``services.nav.bench.harness``), so no processes are needed:
 
 * ``goal_success``: share of ``--goals`` random reachable goals (free cells with 0.7 m of map
   clearance, 4-15 m of path away, random yaw) reached within 30 s + 4x the path length at v_max;
@@ -16,7 +16,7 @@ one process on a simulated clock (``services.nav.sim_harness``), so no processes
   cycle (localization, costmaps, planning when due, TEB).
 * ``cpu_fraction``: nav's CPU time (process time inside its calls) per second of driving, i.e.
   its share of one core at real time.
-* ``amcl_update_ms`` and the floor-switch numbers come from ``services.nav.bench_amcl``
+* ``amcl_update_ms`` and the floor-switch numbers come from ``services.nav.bench.amcl``
   (1000 particles, 60 beams); its own route RMS is ``amcl_route_rms_m``.
 """
 
@@ -33,10 +33,11 @@ import numpy as np
 from scipy import ndimage
 
 from services.hw_bridge.core_world import World
-from services.nav import bench_amcl
-from services.nav.config import load_config
+from services.nav.bench import amcl as bench_amcl
+from services.nav.bench.harness import NavSim
+from services.nav.config import NavConfig
 from services.nav.core_planner import PlanningError, plan
-from services.nav.sim_harness import NavSim
+from shared.config import load_config
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_BUILDING = REPO / "data" / "gdc" / "building.yaml"
@@ -80,7 +81,7 @@ def random_goals(ns: NavSim, n: int, rng: np.random.Generator, clearance_m: floa
 
 
 def run_bench(building: Path, sim: Path, config: Path, goals: int, seed: int, people: int, min_m: float = 4.0, max_m: float = 15.0) -> dict:
-    cfg = load_config(config)
+    cfg = load_config(NavConfig, config)
     world = World.from_files(building, sim, seed=seed, robot=None)
     world.add_robot("r1", "3:200")
     world.crowd.people.clear()
@@ -162,7 +163,7 @@ def run(args: argparse.Namespace) -> dict:
     goals = 5 if args.quick else args.goals
     out = run_bench(Path(args.building), Path(args.sim), Path(args.config), goals, args.seed, args.people)
     if not args.skip_amcl:
-        _log("localization bench (services.nav.bench_amcl)")
+        _log("localization bench (services.nav.bench.amcl)")
         amcl = bench_amcl.run_all(args.building, args.seed, quick=args.quick)
         amcl["amcl_route_rms_m"] = amcl.pop("amcl_rms_m")
         amcl["amcl_route_yaw_rms_deg"] = amcl.pop("amcl_yaw_rms_deg")

@@ -177,7 +177,7 @@ def run(args) -> dict:
     out.update(bench_features(b, rng, args.pso_runs, args.ransac_trials))
     out.update(bench_refine(b, rng, args.trials))
     if not args.no_switch:
-        from services.map_mux.bench_switch import run_switch_bench
+        from services.map_mux.bench.switch import run_switch_bench
 
         out.update(run_switch_bench(Path(args.building), args.robots, args.floors, args.switches, seed=args.seed, progress=_say))
     out["targets"] = {

@@ -1,6 +1,6 @@
 """Bus benchmark: round trips, throughput and codec cost over a real router between two processes.
 
-Starts a router and an echo process (``python -m shared.bench_bus --serve ENDPOINT``), both
+Starts a router and an echo process (``python -m shared.bench.bus --serve ENDPOINT``), both
 zenoh clients of the router like every service, then measures from this process:
 ``rtt_64b_p50_us`` / ``rtt_64b_p99_us`` / ``rtt_64k_p50_us`` (publish on ping, the echo publishes
 it back on pong), ``msgs_per_s_64b`` and ``scan_msgs_per_s`` (BLOCK publishers, counted by the
@@ -150,7 +150,7 @@ def run(args: argparse.Namespace) -> dict:
                 s.bind(("127.0.0.1", 0))
                 endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
             procs.append(subprocess.Popen([sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint], cwd=repo, stderr=subprocess.DEVNULL))
-        procs.append(subprocess.Popen([sys.executable, "-m", "shared.bench_bus", "--serve", endpoint], cwd=repo))
+        procs.append(subprocess.Popen([sys.executable, "-m", "shared.bench.bus", "--serve", endpoint], cwd=repo))
         _log(f"router and echo process on {endpoint}")
         bus = ZenohBus.connect(endpoint, wait_s=20)
         try:
@@ -204,4 +204,4 @@ if __name__ == "__main__":
     if len(sys.argv) == 3 and sys.argv[1] == "--serve":
         serve(sys.argv[2])
     else:
-        sys.exit("usage: python -m shared.bench_bus --serve ENDPOINT   (the benchmark itself: liftnav bench bus --json)")
+        sys.exit("usage: python -m shared.bench.bus --serve ENDPOINT   (the benchmark itself: liftnav bench bus --json)")

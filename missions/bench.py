@@ -39,8 +39,8 @@ def _random_mission(building_path, rng: np.random.Generator) -> tuple[str, str]:
 
 
 def run(args: argparse.Namespace) -> dict:
+    from missions.demo import run_demo
     from services.hw_bridge.generator import generate_building
-    from services.task_planner.demo import run_demo
 
     results = []
     for i in range(args.runs):

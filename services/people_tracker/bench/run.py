@@ -37,10 +37,11 @@ from pathlib import Path
 
 import numpy as np
 
+from services.people_tracker.bench.metrics import ClearMot, Recall
 from services.people_tracker.config import PeopleTrackerConfig
-from services.people_tracker.core_metrics import ClearMot, Recall
 from services.people_tracker.core_pipeline import PeoplePipeline
 from services.people_tracker.core_tracker import Detection, PeopleTracker, TrackerParams
+from shared.config import load_config
 from shared.geometry import SE2
 from shared.msgs import Header, Pose2D, PoseEstimate
 
@@ -80,7 +81,7 @@ def _log(msg: str) -> None:
 
 def _cfg(args) -> PeopleTrackerConfig:
     path = args.config or (REPO / "deploy" / "params" / "people_tracker.yaml")
-    cfg = PeopleTrackerConfig.load(path if Path(path).exists() else None)
+    cfg = load_config(PeopleTrackerConfig, path if Path(path).exists() else None)
     if getattr(args, "yolo_input_size", None):
         cfg = replace(cfg, yolo_input_size=args.yolo_input_size)
     return replace(cfg, camera_enabled=False) if args.no_camera else cfg
@@ -332,7 +333,7 @@ def run(args: argparse.Namespace) -> dict:
 
 def _run_generated(args: argparse.Namespace, cfg: PeopleTrackerConfig, detector) -> dict:
     """The corridor runs on a generated office building (``bench_office``); YOLO is timed by the GDC bench."""
-    from services.people_tracker.bench_office import run_office
+    from services.people_tracker.bench.office import run_office
 
     args.runs = args.runs or 1
     out: dict = {"runs": args.runs, "camera": detector is not None, "yolo_input_size": cfg.yolo_input_size}

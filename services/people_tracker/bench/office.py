@@ -114,7 +114,7 @@ def record(args, building_path: str | Path, people: int, run: int, detector, cfg
     """Simulate one corridor run and keep everything the pipeline and the evaluation need."""
     from services.hw_bridge.core_world import World
     from services.hw_bridge.sim_config import SimConfig
-    from services.people_tracker.bench import _in_view_lidar, _place_people
+    from services.people_tracker.bench.run import _in_view_lidar, _place_people
     from services.people_tracker.core_camera import frame_points
     from shared.building import load_building
 
@@ -192,7 +192,7 @@ def _in_fov(rec: Recording, fr: Frame, xy: np.ndarray) -> np.ndarray:
 
 def evaluate(recs: list[Recording], cfg) -> dict:
     """Replay recordings through a fresh ``PeoplePipeline`` each; CLEAR-MOT and false tracks."""
-    from services.people_tracker.core_metrics import ClearMot
+    from services.people_tracker.bench.metrics import ClearMot
     from services.people_tracker.core_pipeline import PeoplePipeline
     from shared.msgs import Header, Pose2D, PoseEstimate
 

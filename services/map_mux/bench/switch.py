@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from services.map_mux.synth import make_tall_building
+from services.map_mux.bench.tall_building import make_tall_building
 from shared import keys
 from shared.bus import ZenohBus
 from shared.codec import DecodeError, decode

@@ -1,0 +1,2 @@
+"""Evaluation of elevator_monitor: its `liftnav bench` part (run.py) and scripted scenarios. Runtime
+modules never import this package."""

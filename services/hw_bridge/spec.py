@@ -1,0 +1,23 @@
+"""hw_bridge's service spec: the devices (the building simulator when there is no hardware)."""
+
+from __future__ import annotations
+
+from shared import keys
+from shared.ports import Ports
+from shared.service import Flag, ServiceSpec
+
+SPEC = ServiceSpec(
+    name="hw_bridge",
+    summary="hw_bridge: the building simulator and device bridge",
+    config="services.hw_bridge.config:HwBridgeConfig",
+    build="services.hw_bridge.sim_node:build",
+    ports=Ports(subscribes=(keys.cmd_vel, keys.hri_request, keys.elevator_calls),
+                publishes=(keys.scan, keys.odom, keys.pressure, keys.rgbd, keys.sim_clock,
+                           keys.truth_all)),
+    building="required",
+    flags=(Flag("--sim", "simulation file", default="deploy/sim/default.yaml"),
+           Flag("--seed", "override the sim file's seed", kind="int"),
+           Flag("--real-time-factor", "sim speed (0: as fast as the machine can)", field="real_time_factor",
+                kind="float")),
+    period_s=lambda cfg: 0.0 if cfg.real_time_factor <= 0 else 0.01,
+)

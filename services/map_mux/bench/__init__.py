@@ -1,0 +1,2 @@
+"""Evaluation of map_mux: its `liftnav bench` part (run.py) and scripted scenarios. Runtime
+modules never import this package."""

@@ -1,0 +1,21 @@
+"""task_planner's service spec: the mission statechart."""
+
+from __future__ import annotations
+
+from shared import keys
+from shared.ports import Ports
+from shared.service import ServiceSpec
+
+SPEC = ServiceSpec(
+    name="task_planner",
+    summary="the mission: go to the elevator, wait, enter, ride, go to the destination",
+    config="services.task_planner.config:PlannerConfig",
+    build="services.task_planner.node:build",
+    ports=Ports(subscribes=(keys.nav_pose, keys.nav_status, keys.elevator_door, keys.elevator_floor,
+                            keys.people, keys.elevator_claims),
+                publishes=(keys.task_status, keys.hri_request, keys.elevator_claims),
+                serves=(keys.task_goal, keys.task_cancel),
+                queries=(keys.nav_goal,)),
+    building="required",
+    period_s=0.1,
+)

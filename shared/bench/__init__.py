@@ -1,0 +1,1 @@
+"""Benchmarks of the shared library (`liftnav bench bus`, `liftnav bench cli`)."""
