@@ -41,6 +41,19 @@ def need(ok: bool, service: str, name: str, value: object, fix: str) -> None:
         raise bad(f"{service} config: {name}", f"{value!r} is invalid", fix)
 
 
+UNIT_SUFFIXES = ("_m", "_s", "_pa", "_pa_s", "_hz", "_mps", "_m2")  # angles may be negative
+
+
+def check_units(obj: Any, service: str) -> None:
+    """Every field with a unit suffix (``_m``, ``_s``, ``_pa``...) is a finite number >= 0 (or None)."""
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if f.name.endswith(UNIT_SUFFIXES) and v is not None:
+            values = v if isinstance(v, tuple) else (v,)  # a [min, max] range: each end
+            ok = all(not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in values)
+            need(ok, service, f.name, v, "use a non-negative number")
+
+
 def read_yaml_mapping(path: str | Path, service: str, hint: str = "") -> dict[str, Any]:
     try:
         data = yaml.safe_load(Path(path).read_text()) or {}

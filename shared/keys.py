@@ -13,13 +13,13 @@ ALL = f"{ROOT}/**"
 _ID = re.compile(r"^[A-Za-z0-9_.:\-]+$")
 
 
-class KeyError_(ValueError):
+class InvalidId(ValueError):
     """An id that cannot be part of a key expression."""
 
 
 def validate_id(kind: str, value: str) -> str:
     if not isinstance(value, str) or not _ID.match(value):
-        raise KeyError_(f"invalid {kind} id {value!r}: use letters, digits, '_', '-', '.', ':' only")
+        raise InvalidId(f"invalid {kind} id {value!r}: use letters, digits, '_', '-', '.', ':' only")
     return value
 
 

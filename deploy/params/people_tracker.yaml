@@ -12,28 +12,11 @@ camera_max_range_m: 8.0
 camera_base_std_m: 0.08
 camera_quad_coeff: 0.01
 legs_enabled: true
-legs_jump_m: 0.13
-legs_min_points: 3
-legs_max_range_m: 10.0
-legs_max_pair_m: 0.55
-legs_min_score: 0.5
 legs_pair_std_m: 0.08
 legs_lone_std_m: 0.15
 fuse_window_s: 0.12
-fuse_gate_chi2: 9.2
-accel_noise_mps2: 1.5
-gate_chi2: 11.8
-confirm_hits: 3
-confirm_hits_near_structure: 6       # lidar-only tracks born near mapped structure need more hits (a camera hit: confirm_hits)
 structure_near_m: 0.4
-tentative_timeout_s: 0.6
-merge_m: 0.4                         # two tracks this close for merge_s are one person (a lone leg and a pair, a camera offset)
-merge_s: 0.3                         # 1.0 left duplicates on 10-people crowds: precision 0.91 -> 0.96 (GDC legs), 0.91 -> 0.98 (office)
-max_coast_s: 2.5
-max_position_std_m: 1.2
-birth_min_confidence: 0.3
 publish_min_confidence: 0.35
-miss_decay_per_s: 0.6
 wall_filter: true
 wall_occupied_threshold: 65
 wall_margin_m: 0.15                  # a person centre is never this close to a wall cell
@@ -41,14 +24,35 @@ wall_unknown_is_wall: true           # unknown map cells filter like walls
 carve_cars: true                     # elevator cars are free space for the filter (maps are made with closed doors)
 structure_point_m: 0.07              # a leg segment whose returns lie this close to the map (walls, furniture, door lines) is structure
 wall_align: true                     # align each scan to the map before the filter (the localizer is a few cm / ~1 deg off)
-align_prior_xy_m: 0.15
-align_prior_yaw_rad: 0.04
 small_blob_cells: 20                 # occupied blobs this small (chair legs, posts) ...
 small_blob_margin_m: 0.35            # ... drop detections within this of them
 door_no_birth_m: 0.15                # no track starts on an elevator door line (panel edges, jambs)
 pose_max_age_s: 0.5
-car_person_radius_m: 0.3
-car_doorway_depth_m: 0.35
-car_exit_speed_mps: 0.25
-car_max_view_m: 6.0
-car_view_half_angle_rad: 1.0
+legs:                                # core_legs.LegParams
+  jump_m: 0.13
+  min_points: 3
+  max_range_m: 10.0
+  max_pair_m: 0.55
+  min_leg_score: 0.5
+tracker:                             # core_tracker.TrackerParams
+  fuse_gate_chi2: 9.2
+  accel_noise_mps2: 1.5
+  gate_chi2: 11.8
+  confirm_hits: 3
+  confirm_hits_near_structure: 6       # lidar-only tracks born near mapped structure need more hits (a camera hit: confirm_hits)
+  tentative_timeout_s: 0.6
+  merge_m: 0.4                         # two tracks this close for merge_s are one person (a lone leg and a pair, a camera offset)
+  merge_s: 0.3                         # 1.0 left duplicates on 10-people crowds: precision 0.91 -> 0.96 (GDC legs), 0.91 -> 0.98 (office)
+  max_coast_s: 2.5
+  max_position_std_m: 1.2
+  birth_min_confidence: 0.3
+  miss_decay_per_s: 0.6
+align:                               # core_scan_align.AlignParams
+  prior_xy_m: 0.15
+  prior_yaw_rad: 0.04
+car:                                 # core_car_occupancy.CarParams
+  person_radius_m: 0.3
+  doorway_depth_m: 0.35
+  exit_speed_mps: 0.25
+  max_view_m: 6.0
+  view_half_angle_rad: 1.0

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shared.building import Door
+from shared.config import check_units, need
 
 DOOR_THICKNESS_M = 0.15  # subtracted in eq. (4): door panel thickness and range noise [m]
 TWO_PI = 2.0 * math.pi
@@ -51,11 +52,21 @@ class DoorParams:
     panel_tolerance_m: float = 0.05  # returns farther than this off the panels' line: not a panel [m]
     edge_margin_m: float = 0.05  # rays this close to a corner (along the door) are not used [m]
     max_range_m: float = 6.0  # doors farther than this are "not in view" [m]
-    max_incidence_rad: float = math.radians(70.0)  # door seen more edge-on than this: not in view
+    max_incidence_deg: float = 70.0  # door seen more edge-on than this: not in view
     min_rays: int = 5  # fewer rays on the door: not in view
     min_valid_fraction: float = 0.5  # share of door rays that must return something
     max_occluded_fraction: float = 0.3  # more hidden than this (and gamma <= sigma): unknown
     gamma_weighting: str = "rays"  # "rays" (the paper) or "width" (footprint-weighted)
+
+    def __post_init__(self) -> None:
+        check_units(self, "elevator_monitor door")
+        need(self.robot_width_m > 0, "elevator_monitor door", "robot_width_m", self.robot_width_m, "use a positive width")
+        need(self.min_rays >= 1, "elevator_monitor door", "min_rays", self.min_rays, "use 1 or more")
+        need(self.gamma_weighting in ("rays", "width"), "elevator_monitor door", "gamma_weighting",
+             self.gamma_weighting, "use rays or width")
+        for name in ("min_valid_fraction", "max_occluded_fraction"):
+            v = getattr(self, name)
+            need(0 <= v <= 1, "elevator_monitor door", name, v, "use a share in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -152,7 +163,7 @@ def read_door(
     if dist > params.max_range_m:
         return unknown(f"door {dist:.1f} m away (> {params.max_range_m:g} m)")
     incidence = abs(_wrap(math.atan2(centre[1], centre[0]) - geo.theta3))
-    if incidence > params.max_incidence_rad:
+    if incidence > math.radians(params.max_incidence_deg):
         return unknown(f"door seen edge-on ({math.degrees(incidence):.0f} deg)")
     # The rays used: between the corners moved in by edge_margin_m (door jambs excluded).
     q_left, q_right = door_in_laser(door, laser_pose, params.edge_margin_m)

@@ -40,9 +40,10 @@ from services.elevator_monitor.core_floor_evidence import (
     floor_posterior,
     robust_level,
 )
+from shared.config import check_units, need
 
 
-class S(enum.Enum):
+class RideStage(enum.Enum):
     """Top-level view of the chart (``FloorMonitor.stage`` gives the innermost state)."""
 
     UNKNOWN = "unknown"
@@ -52,8 +53,8 @@ class S(enum.Enum):
 
 
 MAX_EVIDENCE_S = 30.0  # a stop's evidence is its latest samples up to this long [s]
-_STAGE_TO_S = {"unknown": S.UNKNOWN, "at_floor": S.AT_FLOOR, "riding": S.RIDING,
-               "waiting_door": S.STOPPED, "weighing": S.STOPPED, "refused": S.STOPPED}
+_STAGE_TO_RIDE = {"unknown": RideStage.UNKNOWN, "at_floor": RideStage.AT_FLOOR, "riding": RideStage.RIDING,
+               "waiting_door": RideStage.STOPPED, "weighing": RideStage.STOPPED, "refused": RideStage.STOPPED}
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,17 @@ class FloorParams:
     planner_max_age_s: float = 5.0  # a task status older than this is no anchor [s]
     untrusted_phases: tuple[str, ...] = ("ride",)  # task phases whose floor_id is not an anchor
 
+    def __post_init__(self) -> None:
+        where = "elevator_monitor floor"
+        check_units(self, where)
+        need(self.pressure_per_floor_pa > 0, where, "pressure_per_floor_pa", self.pressure_per_floor_pa, "use a positive number")
+        need(30_000.0 < self.calibration_pressure_pa < 120_000.0, where, "calibration_pressure_pa",
+             self.calibration_pressure_pa, "an absolute pressure in (30000, 120000) Pa")
+        need(-40 < self.calibration_temperature_c < 70, where, "calibration_temperature_c",
+             self.calibration_temperature_c, "use (-40, 70) C")
+        for name in ("max_residual_floors", "min_posterior"):
+            need(0 <= getattr(self, name) <= 1, where, name, getattr(self, name), "use [0, 1]")
+
     @property
     def pa_per_m(self) -> float:
         return self.pressure_per_floor_pa / self.storey_m
@@ -108,7 +120,7 @@ class FloorEstimate:
     reference_pa: float | None = None
     delta_pa: float = 0.0
     elevator_id: str = ""
-    state: str = S.UNKNOWN.value
+    state: str = RideStage.UNKNOWN.value
     reason: str = ""
 
 
@@ -197,8 +209,8 @@ class FloorMonitor:
         self._temp_k: float | None = None  # sensor temperature [K], when compensating
 
     @property
-    def state(self) -> S:
-        return _STAGE_TO_S[self.stage]
+    def state(self) -> RideStage:
+        return _STAGE_TO_RIDE[self.stage]
 
     # -- events -------------------------------------------------------------------------------
     def start(self, initial_floor: str) -> None:
@@ -507,7 +519,7 @@ class FloorMonitor:
         common = dict(moving=self._moving, reference_pa=ref, delta_pa=dp, elevator_id=self.elevator_id, state=self.stage, reason=self.reason)
         if self.stage == "at_floor":
             return FloorEstimate(self.f0, self.level_of[self.f0], confirmed=True, confidence=self.confidence, **common)
-        if self.state in (S.RIDING, S.STOPPED) and self._ref is not None and self._win.p:
+        if self.state in (RideStage.RIDING, RideStage.STOPPED) and self._ref is not None and self._win.p:
             floor, conf = self._running(p_hat)
             return FloorEstimate("", self.level_of[floor], confirmed=False, confidence=conf, **common)
         return FloorEstimate("", None, **common)
@@ -517,6 +529,6 @@ class FloorMonitor:
         k, h0 = self._k_at(self._ref.value_pa), self.height_of[self.f0]
         h = h0 - (p_hat - self._ref.value_pa) / k
         floor = min(self.height_of, key=lambda f: abs(self.height_of[f] - h))
-        if self.best and self.state == S.STOPPED:
+        if self.best and self.state == RideStage.STOPPED:
             return self.best[0].floor_id, self.best[0].posterior
         return floor, max(0.0, 1.0 - 2.0 * abs(self.height_of[floor] - h) / self.params.storey_m)

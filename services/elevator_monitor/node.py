@@ -46,7 +46,7 @@ class ElevatorMonitorNode:
         self.config = config
         self.node = Node.for_spec(SPEC, bus, robot, clock, building.name)
         stops = {eid: dict(e.stops) for eid, e in building.elevators.items()}
-        self.door = DoorMonitor(stops, config.door_params(), config.debounce_scans)
+        self.door = DoorMonitor(stops, config.door, config.debounce_scans)
         levels = {fid: f.level for fid, f in building.floors.items()}
         served = {eid: frozenset(e.stops) for eid, e in building.elevators.items()}
         heights = {fid: building.height_of(fid) for fid in building.floors}  # storeys of their own heights

@@ -12,8 +12,8 @@ import math
 import numpy as np
 
 from services.hw_bridge.core_elevator import Car
-from services.hw_bridge.core_floor import FloorSim
 from services.hw_bridge.core_people import CAR_CAPACITY, Person, RoutePlanner, social_step
+from services.hw_bridge.core_sim_floor import FloorSim
 from services.hw_bridge.sim_config import PeopleSim
 
 _SHIRTS = [(180, 40, 40), (40, 70, 160), (40, 130, 60), (200, 170, 40), (90, 90, 90), (230, 230, 230), (120, 50, 140), (220, 110, 30)]

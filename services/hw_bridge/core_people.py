@@ -22,7 +22,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from services.hw_bridge.core_floor import FloorSim
+from services.hw_bridge.core_sim_floor import FloorSim
 
 ROUTE_CELL_M = 0.25
 STRIDE_M = 1.3

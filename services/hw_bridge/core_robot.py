@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from services.hw_bridge.core_floor import FloorSim
+from services.hw_bridge.core_sim_floor import FloorSim
 from services.hw_bridge.sim_config import RobotSim
 from shared.msgs.sim import Collision
 

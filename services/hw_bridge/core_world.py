@@ -15,10 +15,10 @@ import numpy as np
 
 from services.hw_bridge.core_crowd import Crowd
 from services.hw_bridge.core_elevator import Car
-from services.hw_bridge.core_floor import FloorSim, build_floors
 from services.hw_bridge.core_people import Person, legs
 from services.hw_bridge.core_robot import RobotState, step_robot
 from services.hw_bridge.core_sensors import BarometerModel, LidarModel, OdometryModel, Weather
+from services.hw_bridge.core_sim_floor import FloorSim, build_floors
 from services.hw_bridge.sim_config import SimConfig, load_sim_config
 from shared.building import Building, load_building
 from shared.config import ConfigError
@@ -335,7 +335,7 @@ class World:
 
     def rgbd(self, robot: str) -> RGBDFrame | None:
         """A camera frame, or None when the camera renderer (services.hw_bridge.camera) is absent."""
-        from services.hw_bridge.core_camera import render_frame
+        from services.hw_bridge.core_sim_camera import render_frame
 
         return render_frame(self, robot)
 

@@ -65,7 +65,7 @@ def _load(args: argparse.Namespace) -> tuple[Building, MapMuxConfig]:
 def _align(args: argparse.Namespace) -> int:
     b, cfg = _load(args)
     rng = np.random.default_rng(args.seed)
-    settings = cfg.align_settings()
+    settings = cfg.align
     if args.all:
         return _align_all(args, b, rng, settings)
     if args.write:

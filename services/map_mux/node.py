@@ -70,7 +70,7 @@ class MapMuxNode:
                 t, rms, method = b.floors[fid].to_reference.as_tuple(), 0.0, "building_file"
             else:
                 try:
-                    r = align_floors(b, fid, b.reference_floor, self.config.startup_align_method, rng, self.config.align_settings())
+                    r = align_floors(b, fid, b.reference_floor, self.config.startup_align_method, rng, self.config.align)
                 except (AlignmentError, BuildingError, OSError, ValueError) as exc:
                     self.mux.transform_errors[fid] = str(exc).splitlines()[0]
                     continue

@@ -11,13 +11,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from services.nav.core_amcl import AmclConfig
-from services.nav.core_planner import PlannerConfig
-from services.nav.core_recovery import RecoveryConfig
-from services.nav.core_teb import TebConfig
+from services.nav.core_amcl import AmclParams
+from services.nav.core_global_planner import GlobalPlannerParams
+from services.nav.core_recovery import RecoveryParams
+from services.nav.core_teb import TebParams
 from shared.config import ConfigError
 
 LAYER_TYPES = ("static", "obstacle", "inflation", "people")
+CONTROLLER_PLUGINS = ("teb",)  # the rows of services/nav/plugins.py CONTROLLERS
 
 
 @dataclass(frozen=True)
@@ -46,7 +47,7 @@ def _default_local_layers() -> tuple[LayerSpec, ...]:
 
 
 @dataclass(frozen=True)
-class CostmapConfig:
+class CostmapParams:
     layers: tuple[LayerSpec, ...] = ()
     width_m: float = 6.0  # rolling window only
     height_m: float = 6.0
@@ -59,7 +60,8 @@ class CostmapConfig:
 
 
 @dataclass(frozen=True)
-class ControllerConfig:
+class ControllerParams:
+    plugin: str = "teb"  # the local controller (services/nav/plugins.py CONTROLLERS)
     control_rate_hz: float = 10.0
     replan_period_s: float = 1.0
     replan_switch_ratio: float = 0.9  # a periodic replan is taken only if this much shorter than the rest of the route
@@ -89,13 +91,13 @@ class NavConfig:
     safety_margin_m: float = 0.03  # the safety stop: the footprint 0.3 s ahead keeps this
     person_clearance_m: float = 0.0  # ... and this from every tracked person's centre, riders included (0: off;
     # at 0.3 a phantom track on a door jamb froze the default bench's robot on the door line for 25 s)
-    amcl: AmclConfig = AmclConfig()
-    global_costmap: CostmapConfig = CostmapConfig(layers=_default_global_layers())
-    local_costmap: CostmapConfig = CostmapConfig(layers=_default_local_layers())
-    planner: PlannerConfig = PlannerConfig()
-    teb: TebConfig = TebConfig()
-    recovery: RecoveryConfig = RecoveryConfig()
-    controller: ControllerConfig = ControllerConfig()
+    amcl: AmclParams = AmclParams()
+    global_costmap: CostmapParams = CostmapParams(layers=_default_global_layers())
+    local_costmap: CostmapParams = CostmapParams(layers=_default_local_layers())
+    planner: GlobalPlannerParams = GlobalPlannerParams()
+    teb: TebParams = TebParams()
+    recovery: RecoveryParams = RecoveryParams()
+    controller: ControllerParams = ControllerParams()
     initial_floor: str = ""
     initial_location: str = ""  # a location name of the building file (its floor: initial_floor)
     initial_sigma_xy_m: float = 0.2
@@ -118,6 +120,8 @@ def validate(cfg: NavConfig) -> None:
         problems.append("controller.control_rate_hz: must be >= 10 (cmd_vel at 10 Hz or more)")
     if not cfg.local_costmap.width_m > 1 or not cfg.local_costmap.height_m > 1:
         problems.append("local_costmap.width_m/height_m: must exceed 1 m")
+    if cfg.controller.plugin not in CONTROLLER_PLUGINS:
+        problems.append(f"controller.plugin: use one of {', '.join(CONTROLLER_PLUGINS)}, not {cfg.controller.plugin!r}")
     if cfg.planner.algorithm not in ("dijkstra", "astar"):
         problems.append(f"planner.algorithm: use dijkstra or astar, not {cfg.planner.algorithm!r}")
     if cfg.recovery.relocalize_updates < 1:

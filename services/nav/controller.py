@@ -1,448 +1,170 @@
-"""The nav service's logic without the bus: localization, costmaps, goals, planning and driving.
-
-``NavController`` takes decoded messages and ``now_ns`` and returns what to publish; the node
-(``node.py``) only wires it to the bus, and the bench drives it against the in-process
-simulator. The goal lifecycle is a statechart (``GoalChart``): idle, waiting (no map or no
-pose), active, recovering, succeeded, failed, canceled.
+"""Turns the global path into (v, w) each control cycle: the timed elastic band on the way,
+rotation in place when the path lies behind, a proportional pose controller for the last
+``final_approach_m``, rotation to the goal's yaw at the end, and a safety stop when the
+command's 0.3 s prediction would put the robot's disc in a lethal cell. Pure.
 """
 
 from __future__ import annotations
 
-import logging
 import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
-from statemachine import State, StateMachine
 
-from services.nav import goals
 from services.nav.config import NavConfig
-from services.nav.core_amcl import Amcl, AmclError
-from services.nav.core_costmap import LETHAL
-from services.nav.core_floor_switch import FloorSwitchError, carry_pose
-from services.nav.core_planner import Plan, PlanningError, path_blocked, plan
-from services.nav.core_recovery import ProgressMonitor, RecoveryRunner
-from services.nav.costmaps import (
-    FloorCostmaps,
-    build_floor_costmaps,
-    clearance,
-    distance_field,
-    grow,
-    map_with_cars,
-    point_in_convex,
+from services.nav.core_teb import (
+    TimedElasticBand,
+    footprint_clearance,
+    footprint_points,
+    limit_command,
 )
-from services.nav.drive import Driver, along_path, nearest_index
-from shared.building import Building
-from shared.msgs import (
-    DoorState,
-    LaserScan,
-    NavGoal,
-    NavGoalReply,
-    NavStatus,
-    OccupancyGrid,
-    Odometry,
-    PeopleTracks,
-    PoseEstimate,
-)
-
-log = logging.getLogger("liftnav.nav")
+from shared.distance_field import DistanceField
+from shared.geometry import wrap_angle
 
 
-class GoalChart(StateMachine):
-    idle = State(initial=True)
-    waiting = State()
-    active = State()
-    recovering = State()
-    succeeded = State()
-    failed = State()
-    canceled = State()
-
-    wait = idle.to(waiting) | succeeded.to(waiting) | failed.to(waiting) | canceled.to(waiting) | waiting.to.itself()
-    ready = waiting.to(idle)
-    start = idle.to(active) | succeeded.to(active) | failed.to(active) | canceled.to(active) | active.to.itself() | recovering.to(active)
-    stuck = active.to(recovering)
-    resume = recovering.to(active)
-    succeed = active.to(succeeded) | recovering.to(succeeded)
-    fail = active.to(failed) | recovering.to(failed) | waiting.to(failed)
-    cancel = active.to(canceled) | recovering.to(canceled)
-
-
-@dataclass
-class StepResult:
-    v_mps: float = 0.0
-    w_rps: float = 0.0
-    phase: str = "idle"
-    path_changed: bool = False
+@dataclass(frozen=True)
+class DriveCommand:
+    v_mps: float
+    w_rps: float
+    phase: str  # "teb", "rotate", "approach", "align", "done", "blocked"
+    done: bool = False
     teb_ms: float = 0.0
+    teb_feasible: bool = True
 
 
-class NavController:
-    def __init__(self, cfg: NavConfig, building: Building | None, rng: np.random.Generator) -> None:
+def along_path(poses: np.ndarray) -> np.ndarray:
+    if len(poses) < 2:
+        return np.zeros(len(poses))
+    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poses[:, :2], axis=0).T))])
+
+
+def nearest_index(poses: np.ndarray, xy, start: int = 0, window_m: float = 3.0) -> int:
+    """Index of the path point nearest ``xy``, searching forward from ``start`` within ``window_m`` of path."""
+    if len(poses) == 0:
+        return 0
+    s = along_path(poses)
+    hi = int(np.searchsorted(s, s[min(start, len(s) - 1)] + window_m, side="right"))
+    seg = poses[start:max(hi, start + 1), :2]
+    return start + int(np.argmin(np.hypot(*(seg - np.asarray(xy[:2])).T)))
+
+
+def footprint_body_distance(poses: np.ndarray, bodies: np.ndarray, half_length_m: float, half_width_m: float) -> float:
+    """Smallest distance from the rectangular footprint at any of the (N, 3) poses to any of the
+    (M, 2) points (0 for a point inside it)."""
+    P, B = np.asarray(poses, float).reshape(-1, 3), np.asarray(bodies, float).reshape(-1, 2)
+    dx, dy = B[None, :, 0] - P[:, None, 0], B[None, :, 1] - P[:, None, 1]
+    c, s = np.cos(P[:, 2])[:, None], np.sin(P[:, 2])[:, None]
+    bx, by = np.abs(c * dx + s * dy) - half_length_m, np.abs(-s * dx + c * dy) - half_width_m
+    return float(np.hypot(np.maximum(bx, 0.0), np.maximum(by, 0.0)).min())
+
+
+class TebController:
+    def __init__(self, cfg: NavConfig) -> None:
         self.cfg = cfg
-        self.building = building
-        self.amcl = Amcl(cfg.amcl, rng)
-        self.chart = GoalChart()
-        self.maps: FloorCostmaps | None = None
-        self.floor_id = ""
-        self.map_version = -1
-        self.odom: tuple[float, float, float] | None = None
-        self.vel = (0.0, 0.0)
-        self.people = np.zeros((0, 4))
-        self.bodies = np.zeros((0, 2))
-        self.door_open: dict[str, bool] = {}
-        self.pending_initial: PoseEstimate | None = None
-        self.transforms: dict = {}
-        self.goal: NavGoal | None = None
-        self.plan: Plan | None = None
-        self.path_index = 0
-        self.goal_length_m = 1.0
-        self.reason = "no map yet"
-        self.recovery_name = ""
-        self.driver = Driver(cfg)
-        self.progress = ProgressMonitor(cfg.recovery)
-        self.recovery = RecoveryRunner(cfg.recovery)
-        self._last_plan_ns = 0
-        self._last_global_ns = 0
-        self._last_step_ns = 0
-        self._plan_failures = 0
-        self.plan_ms: list[float] = []
-        self.chart.wait()
+        self.teb = TimedElasticBand(cfg.teb)
+        self.footprint = footprint_points(cfg.robot_length_m, cfg.robot_width_m)
+        self.infeasible = 0
+        self._reached: tuple | None = None  # the goal whose position was reached (kept across band resets)
 
-    # -- state ------------------------------------------------------------------------------------
-    @property
-    def state(self) -> str:
-        return str(self.chart.current_state_value)
+    def reset(self, new_goal: bool = False) -> None:
+        self.teb.reset()
+        self.infeasible = 0
+        if new_goal:  # the same spot sent again (the planner's "move deeper") is driven to again
+            self._reached = None
 
-    @property
-    def localized(self) -> bool:
-        return self.amcl.initialized and self.amcl.has_map
-
-    def pose(self) -> tuple[float, float, float] | None:
-        if not self.localized:
-            return None
-        return self.amcl.estimate()[0]
-
-    # -- inputs -----------------------------------------------------------------------------------
-    def on_odom(self, msg: Odometry) -> None:
-        self.odom = msg.pose.as_tuple()
-        self.vel = (msg.linear_mps, msg.angular_rps)
-
-    def on_map(self, msg: OccupancyGrid) -> str:
-        """A map from map_mux: first map, a new version of this floor's, or a new floor after a ride."""
-        grid = np.asarray(msg.data)
-        if grid.ndim != 2 or grid.size == 0 or not msg.floor_id:
-            raise ValueError(f"unusable map: floor {msg.floor_id!r}, shape {grid.shape}")
-        if msg.floor_id == self.floor_id and msg.version == self.map_version:
-            return "unchanged"
-        origin = (msg.origin.x, msg.origin.y)
-        prev_floor, est = self.floor_id, (self.amcl.estimate() if self.localized else None)
-        self.amcl.set_map(map_with_cars(grid, msg.resolution_m, origin, self.building, msg.floor_id), msg.resolution_m, origin, msg.floor_id)
-        self.maps = build_floor_costmaps(self.cfg, msg.floor_id, grid, msg.resolution_m, origin, self.building)
-        for eid, is_open in self.door_open.items():
-            self.maps.set_door_open(eid, is_open)
-        self.floor_id, self.map_version = msg.floor_id, msg.version
-        self.people = np.zeros((0, 4))
-        self.bodies = np.zeros((0, 2))
-        what = "loaded"
-        if est is not None and prev_floor == msg.floor_id:
-            self.amcl.initialize(est[0], est[1] + np.diag([1e-4, 1e-4, 1e-5]))
-            what = "updated"
-        elif est is not None and prev_floor:
-            what = self._switch_floor(prev_floor, est)
+    def command(self, pose, vel, path: np.ndarray, idx: int, goal, tolerance_m: float, yaw_tolerance_rad: float, field: DistanceField,
+                people: np.ndarray, speed_factor: float, period_s: float, bodies: np.ndarray | None = None) -> DriveCommand:
+        c = self.cfg.controller
+        t = self.cfg.teb
+        vmax = t.v_max_mps * speed_factor
+        wmax = t.w_max_rps * max(speed_factor, 0.5)
+        x, y, yaw = pose
+        d_goal = math.hypot(goal[0] - x, goal[1] - y)
+        teb_ms, feasible = 0.0, True
+        latched = self._reached == tuple(goal) and d_goal <= tolerance_m + c.goal_latch_m
+        if d_goal <= tolerance_m or latched:
+            self._reached = tuple(goal)
+            err = float(wrap_angle(goal[2] - yaw))
+            if abs(err) <= yaw_tolerance_rad:
+                return DriveCommand(0.0, 0.0, "done", done=True)
+            w = math.copysign(min(max(c.rotate_gain * abs(err), 0.15), wmax), err)
+            v, phase = 0.0, "align"
+        elif d_goal <= c.final_approach_m:
+            alpha = float(wrap_angle(math.atan2(goal[1] - y, goal[0] - x) - yaw))
+            if abs(alpha) > 0.6:
+                v, w, phase = 0.0, math.copysign(min(max(c.rotate_gain * abs(alpha), 0.2), wmax), alpha), "rotate"
+            else:
+                v = min(vmax, 0.8 * d_goal + 0.05) * math.cos(alpha)
+                w = float(np.clip(c.rotate_gain * alpha, -wmax, wmax))
+                phase = "approach"
+            self.teb.reset()
         else:
-            self._initial_pose_for(msg.floor_id)
-        if self.goal is not None and self.goal.floor_id != msg.floor_id and self.state in ("active", "recovering"):
-            self._finish("fail", f"floor changed to {msg.floor_id!r} during the goal")
-        self.plan = None
-        self.driver.reset()
-        self._refresh_waiting()
-        return what
+            s = along_path(path)
+            ahead = int(np.searchsorted(s, s[idx] + 0.5)) if len(s) else 0
+            ahead = min(ahead, len(path) - 1)
+            alpha = float(wrap_angle(math.atan2(path[ahead, 1] - y, path[ahead, 0] - x) - yaw))
+            if abs(alpha) > c.rotate_in_place_rad:
+                v, w, phase = 0.0, math.copysign(min(max(c.rotate_gain * abs(alpha), 0.3), wmax), alpha), "rotate"
+                self.teb.reset()
+            else:
+                gi = int(np.searchsorted(s, s[idx] + c.local_goal_distance_m))
+                if gi >= len(path) - 1:
+                    gi = len(path) - 1
+                    gyaw = math.atan2(path[gi, 1] - path[max(gi - 1, 0), 1], path[gi, 0] - path[max(gi - 1, 0), 0]) if gi > 0 else goal[2]
+                else:
+                    gyaw = float(path[gi, 2])
+                lg = (float(path[gi, 0]), float(path[gi, 1]), gyaw)
+                t0 = time.perf_counter()
+                res = self.teb.step(pose, vel, lg, path[idx:gi + 1, :2], field, people, v_max=vmax, check_horizon=4,
+                                     footprint=self.footprint, footprint_margin_m=self.cfg.footprint_margin_m)
+                teb_ms = (time.perf_counter() - t0) * 1e3
+                feasible = res.feasible
+                self.infeasible = 0 if feasible else self.infeasible + 1
+                v, w, phase = res.v_mps, res.w_rps, "teb"
+                if not feasible:  # stop and keep optimising the band (warm start); re-seed it every third try
+                    v, w, phase = 0.0, 0.0, "blocked"
+                    if self.infeasible % 3 == 0:
+                        self.teb.reset()
+        v, w = limit_command(v, w, vel[0], vel[1], t, period_s, v_max=vmax)
+        w = float(np.clip(w, -wmax, wmax))
+        if not self.safe(pose, v, w, field, bodies=bodies):
+            v, w, phase = *self.escape(pose, field), "blocked"
+            if not self.safe(pose, v, w, field, bodies=bodies):
+                v, w = 0.0, 0.0
+        return DriveCommand(v, w, phase, teb_ms=teb_ms, teb_feasible=feasible)
 
-    def _switch_floor(self, prev_floor: str, est) -> str:
-        pose, cov = est[0], est[1]
-        elevator = None
-        if self.building is not None:
-            for e in self.building.elevators.values():
-                door = e.stops.get(prev_floor)
-                if door is not None and _in_car(door, e.car_width_m, e.car_depth_m, pose, margin_m=0.5):
-                    elevator = e.id
-        try:
-            if self.building is None:
-                raise FloorSwitchError("no building file: cannot carry the pose to another floor")
-            new_pose, new_cov = carry_pose(pose, cov, prev_floor, self.floor_id, self.building, elevator, self.transforms or None)
-        except FloorSwitchError as exc:
-            log.warning("floor switch %s -> %s: %s; global localization", prev_floor, self.floor_id, exc)
-            self.amcl.initialize_global()
-            return "switched floor (global localization)"
-        self.amcl.initialize(new_pose, new_cov)
-        self.amcl.request_nomotion_update(self.cfg.floor_switch_updates)
-        return f"switched floor {prev_floor} -> {self.floor_id}" + (f" by elevator {elevator}" if elevator else "")
+    def escape(self, pose, field: DistanceField) -> tuple[float, float]:
+        """Wedged (every wanted motion closes in on an obstacle): the small creep among a few
+        (v, w) that opens the footprint's clearance most, or standing still if none does."""
+        now_d = footprint_clearance(field, np.array([pose]), self.footprint)
+        best, best_d = (0.0, 0.0), now_d + 0.005
+        x, y, yaw = pose
+        for v in (-0.08, 0.0, 0.08):
+            for w in (-0.3, 0.0, 0.3):
+                if v == 0.0 and w == 0.0:
+                    continue
+                h = 0.3
+                pred = np.array([[x + v * h * math.cos(yaw + w * h / 2), y + v * h * math.sin(yaw + w * h / 2), yaw + w * h]])
+                d = footprint_clearance(field, pred, self.footprint)
+                if d > best_d:
+                    best, best_d = (v, w), d
+        return best
 
-    def _initial_pose_for(self, floor_id: str) -> None:
-        p = self.pending_initial
-        if p is not None and p.floor_id in ("", floor_id):
-            self._init_amcl(p)
-            self.pending_initial = None
-            return
-        cfg = self.cfg
-        if cfg.initial_location and cfg.initial_floor == floor_id and self.building is not None:
-            locs = self.building.floor(floor_id).locations
-            if cfg.initial_location not in locs:
-                raise ValueError(f"initial_location {cfg.initial_location!r} is not a location of floor {floor_id!r}")
-            x, y, yaw = locs[cfg.initial_location]
-            self.amcl.initialize((x, y, yaw), np.diag([cfg.initial_sigma_xy_m ** 2] * 2 + [cfg.initial_sigma_yaw_rad ** 2]))
-
-    def _init_amcl(self, p: PoseEstimate) -> None:
-        cov = np.asarray(p.covariance, float).reshape(3, 3)
-        if not np.any(cov):
-            cov = np.diag([self.cfg.initial_sigma_xy_m ** 2] * 2 + [self.cfg.initial_sigma_yaw_rad ** 2])
-        self.amcl.initialize(p.pose.as_tuple(), cov)
-
-    def on_initial_pose(self, msg: PoseEstimate) -> str:
-        if self.amcl.has_map and msg.floor_id in ("", self.floor_id):
-            self._init_amcl(msg)
-            self.driver.reset()
-            self._refresh_waiting()
-            return "initialized"
-        self.pending_initial = msg
-        return "pending (no map of that floor yet)"
-
-    def on_scan(self, msg: LaserScan) -> bool:
-        """Localize on the scan and feed the obstacle layers; True when AMCL updated."""
-        if not self.localized or self.odom is None or len(msg.ranges) == 0:
-            return False
-        ranges = np.asarray(msg.ranges, float)
-        angles = msg.angles()
-        mount = msg.mount.as_tuple()
-        try:
-            updated = self.amcl.update(self.odom, ranges, angles, mount, msg.range_max or 30.0)
-        except AmclError as exc:
-            log.warning("scan not used: %s", exc)
-            return False
-        x, y, yaw = self.amcl.estimate()[0]
-        c, s = math.cos(yaw), math.sin(yaw)
-        sensor = (x + c * mount[0] - s * mount[1], y + s * mount[0] + c * mount[1], yaw + mount[2])
-        rr = np.where(ranges < max(msg.range_min, 0.01), np.nan, ranges)
-        self.maps.add_scan(sensor, rr, angles)
-        return updated
-
-    def on_door(self, msg: DoorState) -> None:
-        if msg.floor_id and self.floor_id and msg.floor_id != self.floor_id:
-            return
-        if msg.state == "unknown" or not msg.elevator_id:
-            # not in view, occluded, or the laser on the door line (mid-entry): keep what was last
-            # seen; the lidar's obstacle layer still marks a door panel that closes meanwhile
-            return
-        is_open = msg.state == "open"
-        self.door_open[msg.elevator_id] = is_open
-        if self.maps is not None and self.maps.set_door_open(msg.elevator_id, is_open):
-            self._last_plan_ns = 0  # replan through (or around) the door now
-
-    def on_people(self, msg: PeopleTracks) -> None:
-        if msg.floor_id and msg.floor_id != self.floor_id:
-            return
-        people = np.array([[t.x, t.y, t.vx, t.vy] for t in msg.tracks], float).reshape(-1, 4)
-        self.bodies = people[:, :2].copy()  # everyone, riders included: the safety stop keeps off them
-        g = self.goal if self.state in ("active", "recovering") else None
-        if g is not None and g.mode == "enter_elevator" and self.maps is not None:
-            # riders standing in the car being entered: the goal spot was chosen clear of them, and
-            # their proxemic cost would keep the robot out of the car; the lidar still marks their legs
-            z = next((z for z in self.maps.zones if z.elevator_id == g.elevator_id), None)
-            if z is not None:
-                people = people[[not point_in_convex(grow(z.car_polygon, 0.1), p[:2]) for p in people]].reshape(-1, 4)
-        self.people = people
-        if self.maps is not None:
-            self.maps.set_people(self.people)
-
-    def set_transforms(self, transforms: dict) -> None:
-        self.transforms = dict(transforms)
-
-    # -- goals ------------------------------------------------------------------------------------
-    def handle_goal(self, g: NavGoal, now_ns: int) -> NavGoalReply:
-        if g.cancel:
-            if self.state in ("active", "recovering") and (not g.goal_id or self.goal is None or g.goal_id == self.goal.goal_id):
-                self._finish("cancel", "canceled on request")
-                return NavGoalReply(goal_id=g.goal_id, accepted=True, reason="canceled")
-            return NavGoalReply(goal_id=g.goal_id, accepted=False, reason="no such active goal to cancel")
-        reason = goals.check_goal(self, g)
-        if reason:
-            return NavGoalReply(goal_id=g.goal_id, accepted=False, reason=reason)
-        g = goals.normalise_goal(self, g)
-        try:
-            p = self._plan_to(g, now_ns)
-        except PlanningError as exc:
-            return NavGoalReply(goal_id=g.goal_id, accepted=False, reason=str(exc))
-        self.goal, self.plan, self.path_index = g, p, 0
-        self.goal_length_m = max(p.length_m, 1e-6)
-        self.reason, self.recovery_name = "", ""
-        self.recovery.reset()
-        self.driver.reset(new_goal=True)
-        self.progress.reset(now_ns, self.pose()[:2])
-        self.chart.start()
-        return NavGoalReply(goal_id=g.goal_id, accepted=True, reason=f"path {p.length_m:.1f} m")
-
-    def _plan_to(self, g: NavGoal, now_ns: int) -> Plan:
-        self._update_global(now_ns, force=True)
-        t0 = time.perf_counter()
-        p = plan(self.maps.global_cm.master, self.pose()[:2], (g.x, g.y, g.yaw), self.cfg.planner)
-        self.plan_ms.append((time.perf_counter() - t0) * 1e3)
-        self._last_plan_ns = now_ns
-        return p
-
-    def _finish(self, event: str, reason: str) -> None:
-        self.chart.send(event)
-        self.reason = reason
-        self.recovery_name = ""
-        self.driver.reset()
-
-    def _refresh_waiting(self) -> None:
-        if self.maps is None or not self.localized:
-            self.reason = "no map yet (waiting for the robot's map)" if self.maps is None else "map loaded, waiting for an initial pose"
-            if self.state in ("idle", "succeeded", "failed", "canceled", "waiting"):
-                self.chart.wait()
-        elif self.state == "waiting":
-            self.chart.ready()
-            self.reason = ""
-
-    # -- the control cycle ------------------------------------------------------------------------
-    def _update_global(self, now_ns: int, force: bool = False) -> None:
-        if force or (now_ns - self._last_global_ns) / 1e9 >= self.cfg.global_costmap.update_period_s:
-            self.maps.global_cm.update(self.pose())
-            self._last_global_ns = now_ns
-
-    def step(self, now_ns: int) -> StepResult:
-        period_s = 1.0 / self.cfg.controller.control_rate_hz
-        self._last_step_ns = now_ns
-        if self.maps is None or not self.localized:
-            self._refresh_waiting()
-            return StepResult(phase="waiting")
-        pose = self.pose()
-        z = self.maps.zone_of(pose[:2])
-        self.maps.set_robot_car(z.elevator_id if z is not None else "")
-        self.maps.local_cm.update(pose)
-        self._update_global(now_ns)
-        if self.state not in ("active", "recovering") or self.goal is None or self.plan is None:
-            return StepResult(phase=self.state)
-        field = distance_field(self.maps.local_cm.master)
-        if self.state == "recovering":
-            v, w, done = self.recovery.step(now_ns, pose, clearance(field, pose, self.cfg.robot_radius_m))
-            if not done and not self.driver.safe(pose, v, w, field, bodies=self.bodies):
-                self.recovery.current, done = None, True  # the footprint would hit something: end this behaviour
-            if not done:
-                return StepResult(v, w, f"recovery:{self.recovery_name}")
-            if self.recovery_name == "relocalize":
-                self.maps.clear()  # what the lidar marked from the wrong pose is in the wrong place
-            self.chart.resume()
-            self.recovery_name = ""
-            self.progress.reset(now_ns, pose[:2])
-            self._last_plan_ns = 0
-        changed = self._maybe_replan(now_ns, pose)
-        if self.state != "active":
-            return StepResult(phase=self.state)
-        poses = self.plan.poses
-        self.path_index = nearest_index(poses, pose, self.path_index)
-        g = self.goal
-        cmd = self.driver.command(pose, self.vel, poses, self.path_index, (g.x, g.y, g.yaw), g.tolerance_m, g.yaw_tolerance_rad, field,
-                                  self.people, goals.speed_factor(self, pose), period_s, bodies=self.bodies)
-        if cmd.done:
-            self._finish("succeed", "goal reached")
-            return StepResult(phase="succeeded", path_changed=changed)
-        if cmd.phase in ("align", "rotate"):
-            self.progress.reset(now_ns, pose[:2])
-        if self.driver.infeasible >= self.cfg.controller.teb_fail_limit:
-            self.driver.reset()  # the band stays blocked: plan a new route now, and re-seed the band on it
-            self._last_plan_ns = 0
-        if self.progress.stuck(now_ns, pose[:2]):
-            return self._begin_recovery(now_ns, pose, f"no progress for {self.cfg.recovery.stuck_timeout_s:.0f} s ({cmd.phase})")
-        return StepResult(cmd.v_mps, cmd.w_rps, cmd.phase, changed, cmd.teb_ms)
-
-    def _relocalize(self) -> None:
-        """Re-spread the particles about the estimate and let the scans settle them standing still."""
-        r = self.cfg.recovery
-        (x, y, yaw), _, _, _ = self.amcl.estimate()
-        self.amcl.initialize((x, y, yaw), np.diag([r.relocalize_sigma_m**2, r.relocalize_sigma_m**2, r.relocalize_sigma_yaw_rad**2]))
-        self.amcl.request_nomotion_update(r.relocalize_updates)
-
-    def _maybe_replan(self, now_ns: int, pose) -> bool:
-        g = self.goal
-        if math.hypot(g.x - pose[0], g.y - pose[1]) <= self.cfg.controller.final_approach_m:
-            return False  # the last stretch is driven straight at the goal, without the route (and a
-            # robot turning among riders in a car has no free cell to plan from: that is no failure)
-        due = (now_ns - self._last_plan_ns) / 1e9 >= self.cfg.controller.replan_period_s
-        blocked = path_blocked(self.maps.global_cm.master, self.plan.poses, self.path_index)
-        if not (due or blocked):
-            return False
-        try:
-            new = self._plan_to(self.goal, now_ns)
-            self._plan_failures = 0
-            if not blocked and not self._better(new):
-                return False  # hysteresis: keep the current route unless the new one is clearly shorter
-            self.plan = new
-            self.path_index = 0
+    def safe(self, pose, v: float, w: float, field: DistanceField, horizon_s: float = 0.3, bodies: np.ndarray | None = None) -> bool:
+        """The safety stop: the footprint ``horizon_s`` ahead (and half-way) keeps ``safety_margin_m``
+        from lethal cells and ``person_clearance_m`` from every tracked person's centre (``bodies``,
+        (N, 2): the lidar marks legs, a body is wider), or at least gets no closer than it is now."""
+        if v == 0.0 and w == 0.0:
             return True
-        except PlanningError as exc:
-            self._plan_failures += 1
-            self._last_plan_ns = now_ns
-            if self._plan_failures >= 3:
-                self._begin_recovery(now_ns, pose, f"no path: {exc}")
+        x, y, yaw = pose
+        preds = np.array([[x + v * h * math.cos(yaw + w * h / 2), y + v * h * math.sin(yaw + w * h / 2), yaw + w * h] for h in (horizon_s / 2, horizon_s)])
+        now_d = footprint_clearance(field, np.array([pose]), self.footprint)
+        pred_d = footprint_clearance(field, preds, self.footprint)
+        if not (pred_d >= self.cfg.safety_margin_m or pred_d > now_d):
             return False
-
-    def _better(self, new: Plan) -> bool:
-        """A periodic replan replaces the route only when it is shorter than what is left of the
-        current one by ``replan_switch_ratio`` (two near-equal routes around a block would otherwise
-        alternate every second and the robot would turn back and forth)."""
-        s = along_path(self.plan.poses)
-        left = float(s[-1] - s[min(self.path_index, len(s) - 1)]) + math.dist(self.pose()[:2], self.plan.poses[min(self.path_index, len(s) - 1), :2])
-        return new.length_m < self.cfg.controller.replan_switch_ratio * left
-
-    def _begin_recovery(self, now_ns: int, pose, why: str) -> StepResult:
-        self.driver.reset()
-        if self.recovery.exhausted:
-            self._finish("fail", f"stuck after every recovery ({why})")
-            return StepResult(phase="failed")
-        name = self.recovery.begin(now_ns, pose)
-        if name == "clear_costmaps":
-            self.maps.clear()
-        elif name == "relocalize":
-            self._relocalize()
-        if self.state == "active":
-            self.chart.stuck()
-        self.recovery_name = name
-        self.progress.reset(now_ns, pose[:2])
-        self._plan_failures = 0
-        log.info("recovery %s (%s)", name, why)
-        return StepResult(phase=f"recovery:{name}")
-
-    # -- outputs ----------------------------------------------------------------------------------
-    def status(self) -> NavStatus:
-        g = self.goal
-        progress, remaining = 0.0, 0.0
-        if self.plan is not None and len(self.plan.poses) > 1:
-            s = along_path(self.plan.poses)
-            remaining = float(s[-1] - s[min(self.path_index, len(s) - 1)])
-            progress = float(np.clip(1.0 - remaining / self.goal_length_m, 0.0, 1.0))
-        if self.state == "succeeded":
-            progress, remaining = 1.0, 0.0
-        return NavStatus(goal_id=g.goal_id if g else "", state=self.state if self.state != "recovering" else "active", reason=self.reason,
-                         progress=progress, distance_remaining_m=remaining, recovery=self.recovery_name)
-
-    def pose_estimate(self) -> PoseEstimate | None:
-        if not self.localized:
-            return None
-        (x, y, yaw), cov, n, conv = self.amcl.estimate()
-        from shared.msgs.base import Pose2D
-
-        return PoseEstimate(floor_id=self.floor_id, pose=Pose2D(x, y, yaw), covariance=[float(v) for v in np.ravel(cov)], particles=n, converged=conv)
-
-    def cost_at(self, xy) -> int:
-        return int(self.maps.global_cm.master.cost_at(np.asarray(xy, float)))
-
-    def lethal_at(self, xy) -> bool:
-        return self.cost_at(xy) >= LETHAL
-
-
-def _in_car(door, width_m: float, depth_m: float, pose, margin_m: float = 0.0) -> bool:
-    from services.nav.costmaps import grow, point_in_convex
-
-    return point_in_convex(grow(door.car_polygon(width_m, depth_m), margin_m), pose[:2])
+        if bodies is None or len(bodies) == 0 or self.cfg.person_clearance_m <= 0:
+            return True
+        hl, hw = self.cfg.robot_length_m / 2, self.cfg.robot_width_m / 2
+        now_b, pred_b = footprint_body_distance(np.array([pose]), bodies, hl, hw), footprint_body_distance(preds, bodies, hl, hw)
+        return pred_b >= self.cfg.person_clearance_m or pred_b > now_b

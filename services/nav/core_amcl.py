@@ -51,7 +51,7 @@ class AmclError(RuntimeError):
 
 
 @dataclass(frozen=True)
-class AmclConfig:
+class AmclParams:
     """AMCL parameters (names follow Nav2's amcl parameters, with units)."""
 
     min_particles: int = 500
@@ -88,26 +88,26 @@ class AmclConfig:
             v = getattr(self, f.name)
             if f.name == "recovery_reset":
                 if not isinstance(v, bool):
-                    raise ValueError(f"AmclConfig.recovery_reset must be true or false, got {v!r}")
+                    raise ValueError(f"AmclParams.recovery_reset must be true or false, got {v!r}")
                 continue
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
-                raise ValueError(f"AmclConfig.{f.name} must be a finite number, got {v!r}")
+                raise ValueError(f"AmclParams.{f.name} must be a finite number, got {v!r}")
         if not 1 <= self.min_particles <= self.max_particles:
-            raise ValueError(f"AmclConfig needs 1 <= min_particles <= max_particles, got {self.min_particles}, {self.max_particles}")
+            raise ValueError(f"AmclParams needs 1 <= min_particles <= max_particles, got {self.min_particles}, {self.max_particles}")
         if min(self.alpha1, self.alpha2, self.alpha3, self.alpha4) < 0:
-            raise ValueError("AmclConfig.alpha1..alpha4 must be >= 0")
+            raise ValueError("AmclParams.alpha1..alpha4 must be >= 0")
         if self.z_hit < 0 or self.z_rand < 0 or self.z_hit + self.z_rand <= 0:
-            raise ValueError(f"AmclConfig z_hit and z_rand must be >= 0 with a positive sum, got {self.z_hit}, {self.z_rand}")
+            raise ValueError(f"AmclParams z_hit and z_rand must be >= 0 with a positive sum, got {self.z_hit}, {self.z_rand}")
         for name in ("sigma_hit_m", "likelihood_max_dist_m", "kld_err", "bin_xy_m", "bin_yaw_rad", "converged_dist_m"):
             if getattr(self, name) <= 0:
-                raise ValueError(f"AmclConfig.{name} must be positive, got {getattr(self, name)}")
+                raise ValueError(f"AmclParams.{name} must be positive, got {getattr(self, name)}")
         if self.laser_max_beams < 2 or self.resample_interval < 1:
-            raise ValueError("AmclConfig needs laser_max_beams >= 2 and resample_interval >= 1")
+            raise ValueError("AmclParams needs laser_max_beams >= 2 and resample_interval >= 1")
         if not (0 <= self.recovery_alpha_slow <= 1 and 0 <= self.recovery_alpha_fast <= 1):
-            raise ValueError("AmclConfig recovery alphas must lie in [0, 1] (0 disables recovery)")
+            raise ValueError("AmclParams recovery alphas must lie in [0, 1] (0 disables recovery)")
 
 
-def kld_limit(k: np.ndarray | int, cfg: AmclConfig) -> np.ndarray:
+def kld_limit(k: np.ndarray | int, cfg: AmclParams) -> np.ndarray:
     """AMCL's ``pf_resample_limit``: particles needed for ``k`` occupied bins (vectorised)."""
     k = np.asarray(k, dtype=np.float64)
     km1 = np.maximum(k - 1.0, 1.0)
@@ -131,7 +131,7 @@ def _inverse(a: tuple[float, float, float]) -> tuple[float, float, float]:
 class Amcl:
     """The particle filter. Not thread-safe; one instance per robot."""
 
-    def __init__(self, config: AmclConfig, rng: np.random.Generator) -> None:
+    def __init__(self, config: AmclParams, rng: np.random.Generator) -> None:
         self.config = config
         self._rng = rng
         self._field: LikelihoodField | None = None

@@ -18,7 +18,7 @@ from shared.geometry import wrap_angle
 
 
 @dataclass(frozen=True)
-class RecoveryConfig:
+class RecoveryParams:
     stuck_timeout_s: float = 8.0
     stuck_distance_m: float = 0.15
     behaviors: tuple[str, ...] = ("relocalize", "clear_costmaps", "rotate", "back_up")
@@ -42,7 +42,7 @@ class Clearance:
 
 
 class ProgressMonitor:
-    def __init__(self, cfg: RecoveryConfig) -> None:
+    def __init__(self, cfg: RecoveryParams) -> None:
         self.cfg = cfg
         self._anchor: tuple[float, float] | None = None
         self._anchor_ns = 0
@@ -133,7 +133,7 @@ class BackUp:
         return -self.speed_mps, 0.0, False
 
 
-def make_behavior(name: str, cfg: RecoveryConfig):
+def make_behavior(name: str, cfg: RecoveryParams):
     if name == "clear_costmaps":
         return ClearCostmaps()
     if name == "relocalize":
@@ -148,7 +148,7 @@ def make_behavior(name: str, cfg: RecoveryConfig):
 class RecoveryRunner:
     """Runs behaviours in order; ``exhausted`` once all rounds are spent."""
 
-    def __init__(self, cfg: RecoveryConfig) -> None:
+    def __init__(self, cfg: RecoveryParams) -> None:
         self.cfg = cfg
         self.behaviors = [make_behavior(n, cfg) for n in cfg.behaviors]
         self.current = None

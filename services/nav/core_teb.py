@@ -29,14 +29,15 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy import ndimage, sparse
+from scipy import sparse
 from scipy.optimize import least_squares
 
+from shared.distance_field import DistanceField
 from shared.geometry import wrap_angle
 
 
 @dataclass(frozen=True)
-class TebConfig:
+class TebParams:
     v_max_mps: float = 0.6
     v_back_max_mps: float = 0.15
     w_max_rps: float = 1.0
@@ -65,29 +66,6 @@ class TebConfig:
     # offsets along the heading; the distances above are then clearances of the circles' rims.
     circle_offsets_m: tuple[float, ...] = (0.0,)
     circle_radius_m: float = 0.0
-
-
-@dataclass(frozen=True)
-class DistanceField:
-    """Distance [m] from each cell centre to the nearest obstacle cell, on a grid (row 0 at the bottom)."""
-
-    dist_m: np.ndarray
-    resolution_m: float
-    origin_xy: tuple[float, float]
-
-    @staticmethod
-    def from_mask(obstacle: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], cap_m: float = 5.0) -> DistanceField:
-        if obstacle.any():
-            d = ndimage.distance_transform_edt(~obstacle) * resolution_m
-        else:
-            d = np.full(obstacle.shape, cap_m)
-        return DistanceField(np.minimum(d, cap_m).astype(np.float64), resolution_m, origin_xy)
-
-    def at(self, xy: np.ndarray) -> np.ndarray:
-        """Bilinear distance at (N, 2) points (the border value outside)."""
-        c = (xy[:, 0] - self.origin_xy[0]) / self.resolution_m - 0.5
-        r = (xy[:, 1] - self.origin_xy[1]) / self.resolution_m - 0.5
-        return ndimage.map_coordinates(self.dist_m, [r, c], order=1, mode="nearest")
 
 
 @dataclass(frozen=True)
@@ -137,7 +115,7 @@ def _segment_distance(p: np.ndarray, path: np.ndarray) -> np.ndarray:
 
 
 class TimedElasticBand:
-    def __init__(self, cfg: TebConfig) -> None:
+    def __init__(self, cfg: TebParams) -> None:
         self.cfg = cfg
         self.poses: np.ndarray | None = None
         self.dts: np.ndarray | None = None
@@ -330,7 +308,7 @@ class TimedElasticBand:
         return result
 
 
-def limit_command(v: float, w: float, v_prev: float, w_prev: float, cfg: TebConfig, period_s: float, v_max: float | None = None) -> tuple[float, float]:
+def limit_command(v: float, w: float, v_prev: float, w_prev: float, cfg: TebParams, period_s: float, v_max: float | None = None) -> tuple[float, float]:
     """Clip (v, w) to the velocity limits and to what the acceleration limits allow in one period."""
     vmax = cfg.v_max_mps if v_max is None else min(v_max, cfg.v_max_mps)
     v = float(np.clip(v, -cfg.v_back_max_mps, vmax))
@@ -340,7 +318,7 @@ def limit_command(v: float, w: float, v_prev: float, w_prev: float, cfg: TebConf
     return float(np.clip(v, v_prev - dv, v_prev + dv)), float(np.clip(w, w_prev - dw, w_prev + dw))
 
 
-def scaled(cfg: TebConfig, factor: float) -> TebConfig:
+def scaled(cfg: TebParams, factor: float) -> TebParams:
     """The same limits with velocities scaled (near people, in the elevator zone)."""
     f = float(np.clip(factor, 0.05, 1.0))
     return replace(cfg, v_max_mps=cfg.v_max_mps * f, v_back_max_mps=cfg.v_back_max_mps * f)

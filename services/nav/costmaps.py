@@ -9,13 +9,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.nav.config import CostmapConfig, LayerSpec, NavConfig
+from services.nav.config import CostmapParams, LayerSpec, NavConfig
 from services.nav.core_costmap import LETHAL, Costmap2D, LayeredCostmap
 from services.nav.core_costmap_inflation import InflationLayer, PeopleLayer
 from services.nav.core_costmap_layers import DoorZone, ObstacleLayer, StaticLayer, door_zone
 from services.nav.core_recovery import Clearance
-from services.nav.core_teb import DistanceField
 from shared.building import Building
+from shared.distance_field import DistanceField
 
 
 class CostmapConfigError(ValueError):
@@ -129,7 +129,7 @@ class FloorCostmaps:
         return None
 
 
-def _costmap(spec: CostmapConfig, cfg: NavConfig, grid: np.ndarray, res: float, origin_xy, zones, rolling: bool) -> LayeredCostmap:
+def _costmap(spec: CostmapParams, cfg: NavConfig, grid: np.ndarray, res: float, origin_xy, zones, rolling: bool) -> LayeredCostmap:
     if rolling:
         h = int(round(spec.height_m / res))
         w = int(round(spec.width_m / res))

@@ -15,13 +15,13 @@ from services.nav.core_costmap_layers import StaticLayer
 from services.nav.costmaps import grow, point_in_convex
 
 if TYPE_CHECKING:
-    from services.nav.controller import NavController
+    from services.nav.navigator import Navigator
     from shared.msgs import NavGoal
 
 ELEVATOR_MODES = ("enter_elevator", "exit_elevator")
 
 
-def _static_cost(ctrl: NavController, x: float, y: float) -> int | None:
+def _static_cost(ctrl: Navigator, x: float, y: float) -> int | None:
     """Cost of the static layer (map + door zones) at a point; None off the map."""
     st = next((layer for layer in ctrl.maps.global_cm.layers if isinstance(layer, StaticLayer)), None)
     if st is None or st.costs is None:
@@ -33,7 +33,7 @@ def _static_cost(ctrl: NavController, x: float, y: float) -> int | None:
     return int(st.costs[r, c])
 
 
-def _raw_value(ctrl: NavController, x: float, y: float) -> int:
+def _raw_value(ctrl: Navigator, x: float, y: float) -> int:
     """The map's own value (-1 unknown, 0..100) at a point."""
     st = next(layer for layer in ctrl.maps.global_cm.layers if isinstance(layer, StaticLayer))
     c = int(math.floor((x - st.origin_xy[0]) / st.resolution_m))
@@ -41,7 +41,7 @@ def _raw_value(ctrl: NavController, x: float, y: float) -> int:
     return int(st.grid[r, c])
 
 
-def elevator_for(ctrl: NavController, g: NavGoal) -> str | None:
+def elevator_for(ctrl: Navigator, g: NavGoal) -> str | None:
     """The elevator a mode refers to: the named one, else the car holding the goal (enter) or the robot (exit)."""
     if g.elevator_id:
         return g.elevator_id if any(z.elevator_id == g.elevator_id for z in ctrl.maps.zones) else None
@@ -50,7 +50,7 @@ def elevator_for(ctrl: NavController, g: NavGoal) -> str | None:
     return z.elevator_id if z else None
 
 
-def check_goal(ctrl: NavController, g: NavGoal) -> str:
+def check_goal(ctrl: Navigator, g: NavGoal) -> str:
     """Empty when the goal can be tried, else the reason it is rejected."""
     if ctrl.maps is None:
         return "no map yet: waiting for the robot's map from map_mux"
@@ -82,7 +82,7 @@ def check_goal(ctrl: NavController, g: NavGoal) -> str:
     return ""
 
 
-def normalise_goal(ctrl: NavController, g: NavGoal) -> NavGoal:
+def normalise_goal(ctrl: Navigator, g: NavGoal) -> NavGoal:
     """Fill in what a mode implies: the elevator, and for enter_elevator the yaw facing the door."""
     if g.mode not in ELEVATOR_MODES:
         return g if g.floor_id else msgspec.structs.replace(g, floor_id=ctrl.floor_id)
@@ -96,7 +96,7 @@ def normalise_goal(ctrl: NavController, g: NavGoal) -> NavGoal:
     return msgspec.structs.replace(g, floor_id=ctrl.floor_id, elevator_id=eid, yaw=yaw)
 
 
-def speed_factor(ctrl: NavController, pose) -> float:
+def speed_factor(ctrl: Navigator, pose) -> float:
     c = ctrl.cfg.controller
     f = 1.0
     if len(ctrl.people):

@@ -1,4 +1,4 @@
-"""nav node: the thin bus adapter around ``NavController`` (keys in README.md).
+"""nav node: the thin bus adapter around ``Navigator`` (keys in README.md).
 
 Callbacks only store the latest scan and map (and apply small messages under a lock); the
 control loop (``step``, at ``control_rate_hz``) localizes on the newest scan, loads a new map,
@@ -14,7 +14,7 @@ import threading
 import numpy as np
 
 from services.nav.config import NavConfig
-from services.nav.controller import NavController
+from services.nav.navigator import Navigator
 from services.nav.spec import SPEC
 from shared import keys
 from shared.building import Building
@@ -55,7 +55,7 @@ class NavNode:
         self.cfg, self.robot, self.building = cfg, robot, building
         self.clock = clock or WallClock()
         self.node = Node.for_spec(SPEC, bus, robot, self.clock, building.name if building else "")
-        self.ctrl = NavController(cfg, building, np.random.default_rng(cfg.seed))
+        self.ctrl = Navigator(cfg, building, np.random.default_rng(cfg.seed))
         self._lock = threading.Lock()
         self._scan: LaserScan | None = None
         self._map: OccupancyGrid | None = None

@@ -18,10 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from services.people_tracker.config import PeopleTrackerConfig
-from services.people_tracker.core_align import DistanceField, align_scan
-from services.people_tracker.core_camera import PersonPoint
-from services.people_tracker.core_car import car_in_view, car_occupancy
+from services.people_tracker.core_car_occupancy import car_in_view, car_occupancy
 from services.people_tracker.core_legs import detect_people
+from services.people_tracker.core_scan_align import align_scan
 from services.people_tracker.core_static import (
     car_geometry,
     carve_cars,
@@ -35,7 +34,9 @@ from services.people_tracker.core_tracker import (
     fuse_detections,
     legs_noise,
 )
+from services.people_tracker.core_yolo import PersonPoint
 from shared.building import Building
+from shared.distance_field import DistanceField
 from shared.doors import fresh_doors
 from shared.geometry import SE2
 from shared.msgs import CarOccupancy, DoorState, LaserScan, OccupancyGrid, PoseEstimate, Track
@@ -91,9 +92,9 @@ class PeoplePipeline:
     def __init__(self, cfg: PeopleTrackerConfig, building: Building | None = None) -> None:
         self.cfg = cfg
         self.building = building
-        self.tracker = PeopleTracker(cfg.tracker_params())
-        self.legs = cfg.leg_params()
-        self.car_params = cfg.car_params()
+        self.tracker = PeopleTracker(cfg.tracker)
+        self.legs = cfg.legs
+        self.car_params = cfg.car
         self.poses = PoseBuffer()
         self.floor_id = ""
         self.map_source = ""  # "robot_map" | "building" | ""
@@ -158,17 +159,18 @@ class PeoplePipeline:
                      if self.floor_id in e.stops]
         test = grid_wall_test(g, resolution_m, origin_xy, c.wall_occupied_threshold, c.wall_margin_m, c.wall_unknown_is_wall,
                               c.small_blob_cells, c.small_blob_margin_m)
-        self.field = DistanceField((g >= c.wall_occupied_threshold) | (g < 0), resolution_m, origin_xy)
+        self.field = DistanceField.from_mask((g >= c.wall_occupied_threshold) | (g < 0), resolution_m, origin_xy,
+                                             cap_m=1.0, outside="cap")
         self._door_lines = door_zone_test(doors, c.structure_point_m) if doors else None
         self.map_correction = SE2(0.0, 0.0, 0.0)
         self.tracker.set_static_map(lambda xy: test(self.map_correction.apply(xy)))
         if c.structure_near_m > 0:
-            self.tracker.set_near_structure(lambda xy: self.field.at(self.map_correction.apply(xy))[0] < c.structure_near_m)
+            self.tracker.set_near_structure(lambda xy: self.field.at(self.map_correction.apply(xy)) < c.structure_near_m)
 
     def _on_structure(self, base_pts: np.ndarray, pose: SE2) -> np.ndarray:
         """Which returns (base frame) lie on mapped structure: walls, furniture, car walls, door lines."""
         xy = self.map_correction.apply(pose.apply(base_pts))
-        on = self.field.at(xy)[0] < self.cfg.structure_point_m
+        on = self.field.at(xy) < self.cfg.structure_point_m
         if self._door_lines is not None:
             on |= self._door_lines(xy)
         return on
@@ -251,11 +253,11 @@ class PeoplePipeline:
             self.pending_camera = None
             self.last_camera_view = view
             if abs(view.stamp_ns - stamp) * 1e-9 <= self.cfg.fuse_window_s:
-                leg_dets = fuse_detections(cam_dets, leg_dets, self.cfg.fuse_gate_chi2)
+                leg_dets = fuse_detections(cam_dets, leg_dets, self.cfg.tracker.fuse_gate_chi2)
             else:
                 batches.append((cam_dets, view.stamp_ns))
         batches.append((leg_dets, stamp))
-        lidar_range = min(self.cfg.legs_max_range_m, float(scan.range_max) if scan.range_max > 0 else 1e9)
+        lidar_range = min(self.cfg.legs.max_range_m, float(scan.range_max) if scan.range_max > 0 else 1e9)
         for dets, t in sorted(batches, key=lambda b: b[1]):
             self.tracker.update(dets, t, self._coverage(pose, lidar_range))
         return [to_track(t) for t in self.tracker.confirmed() if t.confidence >= self.cfg.publish_min_confidence]
@@ -286,7 +288,7 @@ class PeoplePipeline:
         """Re-estimate the scan-to-map correction (identity when the scan does not support one)."""
         if self.field is None or not self.cfg.wall_align:
             return
-        self.map_correction, self.align_inliers = align_scan(self.field, self.last_scan_points, (laser.x, laser.y), self.cfg.align_params())
+        self.map_correction, self.align_inliers = align_scan(self.field, self.last_scan_points, (laser.x, laser.y), self.cfg.align)
 
     def _coverage(self, pose: SE2, lidar_range_m: float) -> Callable[[np.ndarray], np.ndarray]:
         view = self.last_camera_view

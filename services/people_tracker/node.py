@@ -13,8 +13,8 @@ import threading
 import time
 
 from services.people_tracker.config import PeopleTrackerConfig
-from services.people_tracker.core_camera import YoloDetector, frame_points
 from services.people_tracker.core_pipeline import PeoplePipeline
+from services.people_tracker.core_yolo import YoloDetector, frame_points
 from services.people_tracker.spec import SPEC
 from services.people_tracker.weights import WeightsError
 from shared import keys

@@ -9,7 +9,7 @@ from shared.config import ConfigError
 
 
 @dataclass(frozen=True)
-class PlannerConfig:
+class TaskPlannerConfig:
     robot_width_m: float = 0.6
     robot_length_m: float = 0.6
     boarding_policy: Literal["empty_only", "room_for_robot"] = "room_for_robot"

@@ -10,8 +10,8 @@ nav failure, a restarted nav, cancel) is handled here and tested with scripted i
 
 from __future__ import annotations
 
-from services.task_planner.config import PlannerConfig
-from services.task_planner.core_car import CarMixin
+from services.task_planner.config import TaskPlannerConfig
+from services.task_planner.core_car_view import CarView, elevator_id
 from services.task_planner.core_chart import PHASES, MissionChart
 from services.task_planner.core_geometry import (
     choose_elevator,
@@ -48,12 +48,13 @@ EXIT_RETRY_S = 1.5  # pause before trying another way out of the car (people wai
 NAV_RETRY_S = 2.0  # pause before resending a failed leg, times the leg's failures (people in a corridor walk on)
 
 
-class TaskPlanner(CarMixin):
-    def __init__(self, building: Building, config: PlannerConfig, robot: str) -> None:
+class TaskPlanner:
+    def __init__(self, building: Building, config: TaskPlannerConfig, robot: str) -> None:
         self.building = building
         self.config = config
         self.robot = robot
         self.obs = Observations()
+        self.car = CarView(building, config, self.obs)
         self.mission: Mission | None = None
         self.last_error = ""
         self.outcome = "idle"
@@ -170,9 +171,9 @@ class TaskPlanner(CarMixin):
             self._nav_mismatch_since = None
             if nav.state == "succeeded":
                 self._nav_goal = None
-                if self.chart.enter.entering.is_active and not self._robot_past_door_line(self.config.min_car_depth_m) and self.mission.entries < 3 * self.config.max_entry_attempts:
+                if self.chart.enter.entering.is_active and not self.car.past_door_line(self.mission, self.config.min_car_depth_m) and self.mission.entries < 3 * self.config.max_entry_attempts:
                     # stopped within tolerance but still in the light curtain: the door would never close
-                    self.last_error = f"stopped {self._door_depth() or 0.0:.2f} m past the door line: moving deeper"
+                    self.last_error = f"stopped {self.car.door_depth(self.mission) or 0.0:.2f} m past the door line: moving deeper"
                     self._navigate_into_car()
                     return
                 self.mission.leg_failures = 0
@@ -199,11 +200,11 @@ class TaskPlanner(CarMixin):
             self.chart.send("nav_lost")
         elif self.chart.enter.backing_out.is_active:
             # nav cannot back out (the door closed): if we are in the car we ride, else we call again
-            self.chart.send("boarded" if self._robot_inside_car() else "backout_failed")
+            self.chart.send("boarded" if self.car.inside_car(self.mission) else "backout_failed")
         elif self.chart.enter.entering.is_active:
             if "no path" in reason and len(self.mission.bad_spots) < MAX_SPOT_TRIES - 1:
-                self.mission.bad_spots.append(self.mission.car_spot or self._car_pose())  # cut off (by a rider): try another
-                self.mission.car_spot = self._free_spot()
+                self.mission.bad_spots.append(self.mission.car_spot or self.car.car_pose(self.mission))  # cut off (by a rider): try another
+                self.mission.car_spot = self.car.free_spot(self.mission)
                 if self.mission.car_spot is not None:
                     self._navigate_into_car()
                     return
@@ -211,7 +212,7 @@ class TaskPlanner(CarMixin):
                 self.mission.car_blocked = True  # no way to any spot (a rider in the way): wait for the next car
             self.chart.send("nav_failed")  # back out
         elif self.chart.go_to_destination.exiting.is_active:
-            if self.mission.exit_tries < len(self._exit_poses()) - 1 and self._our_door() == "open":
+            if self.mission.exit_tries < len(self.car.exit_poses(self.mission)) - 1 and self.car.door(self.mission) == "open":
                 self.mission.exit_tries += 1  # people in front of the door: try beside it in a moment
                 self._exit_retry_ns = self._now_ns + int(EXIT_RETRY_S * 1e9)
                 return
@@ -223,96 +224,143 @@ class TaskPlanner(CarMixin):
                 return
             self._nav_retry_ns = self._now_ns + int(NAV_RETRY_S * self.mission.leg_failures * 1e9)
 
-    def _check_state(self) -> None:  # noqa: C901 - one branch per waiting state, kept flat on purpose
-        m, c, cfg = self.mission, self.chart, self.config
-        assert m is not None
-        in_state = self._elapsed(self._state_entered_ns)
-        door = self._our_door()
+    def _check_state(self) -> None:
+        """The guards of the active states, outermost first: ``while_<state>(in_state)`` (as
+        entry actions are ``enter_<state>``) sends the event its observations call for and
+        returns True when it did."""
         if self._nav_retry_ns is not None:
             if self._now_ns >= self._nav_retry_ns:
                 self._nav_retry_ns = None
-                c.send("nav_failed")  # the leg again
+                self.chart.send("nav_failed")  # the leg again
             return
-        if c.wait_car.wait_door.is_active:
-            other = self._other_open_car()
-            if door == "open" and not self._door_closing():
-                c.send("door_opened")
-            elif other is not None:
-                self._switch_car(f"elevator {other.id} opened first", to=other)
-            elif in_state > cfg.call_timeout_s:
-                self._recall_or_give_up("no car came", switch=True)
-        elif c.wait_car.let_out.is_active:
-            if door == "closed":
-                c.send("door_closed")
-            elif in_state >= cfg.let_out_s and not self.obs.someone_exiting(self._eid()):
-                c.send("exit_clear")
-            elif in_state > cfg.let_out_max_s:
-                c.send("exit_clear")
-        elif c.wait_car.check_room.is_active:
-            if door == "closed":
-                c.send("door_closed")
-            elif not m.car_blocked and self._car_has_room():
-                if m.boardings >= cfg.max_entry_attempts:
-                    self._give_up(f"could not board elevator {m.elevator.id} in {m.boardings} tries: {self.last_error}")
-                else:
-                    c.send("room")
+        in_state = self._elapsed(self._state_entered_ns)
+        for state in self.chart.path():
+            guard = getattr(self, f"while_{state}", None)
+            if guard is not None and guard(in_state):
+                return
+
+    # -- guards (called by _check_state for the active states) -------------------------------------------
+    def while_wait_door(self, in_state: float) -> bool:
+        m = self.mission
+        other = self.car.other_open_car(m, self._now_ns)
+        if self.car.door(m) == "open" and not self.car.door_closing(m):
+            self.chart.send("door_opened")
+        elif other is not None:
+            self._switch_car(f"elevator {other.id} opened first", to=other)
+        elif in_state > self.config.call_timeout_s:
+            self._recall_or_give_up("no car came", switch=True)
+        else:
+            return False
+        return True
+
+    def while_let_out(self, in_state: float) -> bool:
+        if self.car.door(self.mission) == "closed":
+            self.chart.send("door_closed")
+        elif in_state >= self.config.let_out_s and not self.obs.someone_exiting(elevator_id(self.mission)):
+            self.chart.send("exit_clear")
+        elif in_state > self.config.let_out_max_s:
+            self.chart.send("exit_clear")
+        else:
+            return False
+        return True
+
+    def while_check_room(self, in_state: float) -> bool:
+        m, cfg = self.mission, self.config
+        if self.car.door(m) == "closed":
+            self.chart.send("door_closed")
+        elif not m.car_blocked and self.car.has_room(m):
+            if m.boardings >= cfg.max_entry_attempts:
+                self._give_up(f"could not board elevator {m.elevator.id} in {m.boardings} tries: {self.last_error}")
             else:
-                c.send("no_room")
-        elif c.wait_car.wait_next.is_active:
-            other = self._other_open_car()
-            if other is not None:
-                m.car_blocked = False
-                self._switch_car(f"elevator {m.elevator.id} had no room and {other.id} is open", to=other)
-            elif door == "closed" or in_state > cfg.call_timeout_s:
-                m.car_blocked = False  # a new visit of the car: look again
-                if not self._switch_car(f"elevator {m.elevator.id} had no room"):
-                    c.send("door_closed")
-        elif c.enter.is_active and self.obs.floor is not None and self.obs.floor.moving and self._robot_past_door_line():
-            self.last_error = "the car left with the robot in it: riding"  # never back out at another floor
-            self._emit(CancelNav("the car is moving"))
+                self.chart.send("room")
+        else:
+            self.chart.send("no_room")
+        return True
+
+    def while_wait_next(self, in_state: float) -> bool:
+        m = self.mission
+        other = self.car.other_open_car(m, self._now_ns)
+        if other is not None:
+            m.car_blocked = False
+            self._switch_car(f"elevator {m.elevator.id} had no room and {other.id} is open", to=other)
+        elif self.car.door(m) == "closed" or in_state > self.config.call_timeout_s:
+            m.car_blocked = False  # a new visit of the car: look again
+            if not self._switch_car(f"elevator {m.elevator.id} had no room"):
+                self.chart.send("door_closed")
+        else:
+            return False
+        return True
+
+    def while_enter(self, in_state: float) -> bool:
+        """Entering or backing out, the car leaves with the robot past the door line: it rides
+        (never back out at another floor)."""
+        if self.obs.floor is None or not self.obs.floor.moving or not self.car.past_door_line(self.mission):
+            return False
+        self.last_error = "the car left with the robot in it: riding"
+        self._emit(CancelNav("the car is moving"))
+        self._nav_goal = None
+        self.chart.send("boarded")
+        return True
+
+    def while_entering(self, in_state: float) -> bool:
+        # once past the door line the light curtain holds the door: keep going in
+        m, cfg = self.mission, self.config
+        if self.car.door_closing(m) and not self.car.past_door_line(m):
+            self.last_error = "door started closing while entering: backing out"
+            self._emit(CancelNav("door closing"))
             self._nav_goal = None
-            c.send("boarded")
-        elif c.enter.entering.is_active:
-            # once past the door line the light curtain holds the door: keep going in
-            if self._door_closing() and not self._robot_past_door_line():
-                self.last_error = "door started closing while entering: backing out"
-                self._emit(CancelNav("door closing"))
-                self._nav_goal = None
-                c.send("door_closing")
-            elif in_state > cfg.enter_timeout_s:  # blocked in the doorway: do not stand on the door line
-                self.last_error = f"not in the car after {cfg.enter_timeout_s:g} s: backing out"
-                self._emit(CancelNav("entering took too long"))
-                self._nav_goal = None
-                c.send("nav_failed")
-        elif c.ride.riding.is_active:
-            self._check_ride(in_state)
-        elif c.go_to_destination.exiting.is_active:
-            if self._nav_goal is None and self._exit_retry_ns is not None and self._now_ns >= self._exit_retry_ns:
-                self._exit_retry_ns = None
-                if self._our_door() == "open":
-                    self._navigate(m.target_floor, self._exit_poses()[m.exit_tries], "exit_elevator")
-                else:
-                    self.last_error = "door closed before a way out was found: riding on"
-                    c.send("exit_failed")
-        elif c.go_to_destination.wait_clear.is_active:
-            if door == "closed":
-                self.last_error = "door closed before the doorway cleared: asking for the floor again"
-                c.send("door_closed")
-            elif not self.obs.doorway_blocked(self._eid()) or in_state > cfg.exit_wait_max_s:
-                c.send("clear")
-        elif c.go_to_destination.relocalize.is_active:
-            p = self.obs.pose
-            if p is not None and p.floor_id == m.target_floor and p.converged:
-                c.send("localized")
-            elif in_state > cfg.relocalize_timeout_s:
-                c.send("timeout")
+            self.chart.send("door_closing")
+        elif in_state > cfg.enter_timeout_s:  # blocked in the doorway: do not stand on the door line
+            self.last_error = f"not in the car after {cfg.enter_timeout_s:g} s: backing out"
+            self._emit(CancelNav("entering took too long"))
+            self._nav_goal = None
+            self.chart.send("nav_failed")
+        else:
+            return False
+        return True
+
+    def while_riding(self, in_state: float) -> bool:
+        self._check_ride(in_state)
+        return True
+
+    def while_exiting(self, in_state: float) -> bool:
+        m = self.mission
+        if self._nav_goal is not None or self._exit_retry_ns is None or self._now_ns < self._exit_retry_ns:
+            return False
+        self._exit_retry_ns = None
+        if self.car.door(m) == "open":
+            self._navigate(m.target_floor, self.car.exit_poses(m)[m.exit_tries], "exit_elevator")
+        else:
+            self.last_error = "door closed before a way out was found: riding on"
+            self.chart.send("exit_failed")
+        return True
+
+    def while_wait_clear(self, in_state: float) -> bool:
+        if self.car.door(self.mission) == "closed":
+            self.last_error = "door closed before the doorway cleared: asking for the floor again"
+            self.chart.send("door_closed")
+        elif not self.obs.doorway_blocked(elevator_id(self.mission)) or in_state > self.config.exit_wait_max_s:
+            self.chart.send("clear")
+        else:
+            return False
+        return True
+
+    def while_relocalize(self, in_state: float) -> bool:
+        p = self.obs.pose
+        if p is not None and p.floor_id == self.mission.target_floor and p.converged:
+            self.chart.send("localized")
+        elif in_state > self.config.relocalize_timeout_s:
+            self.chart.send("timeout")
+        else:
+            return False
+        return True
 
     def _check_ride(self, in_state: float) -> None:
         m, fs = self.mission, self.obs.floor
         assert m is not None
         if fs is not None and fs.moving:
             m.arrived_at = ""  # the car moves: the next arrival is a ride
-        if fs is not None and fs.confirmed and fs.floor_id and self._our_door() == "open" and not fs.moving:
+        if fs is not None and fs.confirmed and fs.floor_id and self.car.door(self.mission) == "open" and not fs.moving:
             if fs.floor_id == m.target_floor:
                 if m.arrived_at != fs.floor_id:  # not a second try to get out at the same stop
                     m.rides, m.arrived_at = m.rides + 1, fs.floor_id
@@ -340,7 +388,7 @@ class TaskPlanner(CarMixin):
         """Wait at ``to`` (default: the next car of the lobby) instead: False if there is none."""
         m = self.mission
         assert m is not None and m.elevator is not None
-        cars = self._lobby_cars()
+        cars = self.car.lobby_cars(self.mission)
         if len(cars) < 2:
             return False
         self._emit(PublishClaim(self._claim("release")))
@@ -376,7 +424,7 @@ class TaskPlanner(CarMixin):
     def enter_navigate_front(self) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
-        self._navigate(m.start_floor, self._waiting_pose(), "normal")
+        self._navigate(m.start_floor, self.car.waiting_pose(self.mission), "normal")
 
     def enter_call(self) -> None:
         m = self.mission
@@ -384,7 +432,7 @@ class TaskPlanner(CarMixin):
         up = self.building.floors[m.target_floor].level > self.building.floors[m.start_floor].level
         way = "up" if up else "down"
         self._ask("call", m.start_floor, way, "", f"Could you please call the elevator? I am going {way} to floor {m.target_floor}.")
-        for e in self._lobby_cars():  # the others too: the robot moves to one of them if ours is late or full
+        for e in self.car.lobby_cars(self.mission):  # the others too: the robot moves to one of them if ours is late or full
             if e.id != m.elevator.id:
                 self._ask("call", m.start_floor, way, "", f"Could you please call elevator {e.id} too?", elevator_id=e.id)
         self.chart.send("called")
@@ -398,14 +446,14 @@ class TaskPlanner(CarMixin):
         m = self.mission
         assert m is not None and m.elevator is not None
         m.entries += 1
-        self._navigate(m.start_floor, m.car_spot or self._car_pose(), "enter_elevator")
+        self._navigate(m.start_floor, m.car_spot or self.car.car_pose(self.mission), "enter_elevator")
 
     def enter_backing_out(self) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
         # still in the hallway: an ordinary move back; on the door line: an exit through the door
-        mode = "exit_elevator" if self._robot_past_door_line(margin_m=-self.config.robot_length_m / 2) else "normal"
-        self._navigate(m.start_floor, self._waiting_pose(), mode)
+        mode = "exit_elevator" if self.car.past_door_line(self.mission, margin_m=-self.config.robot_length_m / 2) else "normal"
+        self._navigate(m.start_floor, self.car.waiting_pose(self.mission), mode)
 
     def enter_request_floor(self) -> None:
         m = self.mission
@@ -415,11 +463,17 @@ class TaskPlanner(CarMixin):
         self._face_door()
         self.chart.send("requested")
 
+    def _face_door(self) -> None:
+        turn = self.car.turn_to_face_door(self.mission) if self._nav_goal is None else None
+        if turn is not None:
+            self.last_error = "riding facing away from the door: turning to face it"
+            self._navigate(*turn, "normal")
+
     def enter_exiting(self) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
         m.exit_tries, self._exit_retry_ns = 0, None
-        self._navigate(m.target_floor, self._exit_poses()[0], "exit_elevator")
+        self._navigate(m.target_floor, self.car.exit_poses(self.mission)[0], "exit_elevator")
 
     def enter_navigate(self) -> None:
         m = self.mission

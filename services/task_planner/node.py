@@ -13,7 +13,7 @@ import logging
 import queue
 import threading
 
-from services.task_planner.config import PlannerConfig
+from services.task_planner.config import TaskPlannerConfig
 from services.task_planner.core_planner import (
     AskHelp,
     CancelNav,
@@ -50,7 +50,7 @@ def build(ctx: ServiceContext) -> TaskPlannerNode:
 
 
 class TaskPlannerNode:
-    def __init__(self, bus: Bus, building: Building, config: PlannerConfig, robot: str, clock: Clock) -> None:
+    def __init__(self, bus: Bus, building: Building, config: TaskPlannerConfig, robot: str, clock: Clock) -> None:
         self.node = Node.for_spec(SPEC, bus, robot, clock, building.name)
         self.robot = robot
         self.building = building

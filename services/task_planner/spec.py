@@ -9,7 +9,7 @@ from shared.service import ServiceSpec
 SPEC = ServiceSpec(
     name="task_planner",
     summary="the mission: go to the elevator, wait, enter, ride, go to the destination",
-    config="services.task_planner.config:PlannerConfig",
+    config="services.task_planner.config:TaskPlannerConfig",
     build="services.task_planner.node:build",
     ports=Ports(subscribes=(keys.nav_pose, keys.nav_status, keys.elevator_door, keys.elevator_floor,
                             keys.people, keys.elevator_claims),

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.elevator_monitor.core_floor import FloorMonitor, FloorParams, S
+from services.elevator_monitor.core_floor import FloorMonitor, FloorParams, RideStage
 from services.elevator_monitor.core_floor_chart import FloorChart, TransitionNotAllowed
 
 DT = 0.1
@@ -160,7 +160,7 @@ def test_restart_mid_ride_says_unknown_until_it_can_reanchor():
     fresh.start("3")  # the config still names the start floor
     r.mon = fresh
     r.mon.on_task(int(r.t * 1e9), "ride", "3", "A")  # the planner says: riding
-    assert r.mon.state == S.UNKNOWN
+    assert r.mon.state == RideStage.UNKNOWN
     r.ride(8)
     est = r.stop_and_open()
     assert all(e.floor_id == "" and not e.confirmed and e.level is None for e in r.out[-80:])
@@ -177,7 +177,7 @@ def test_restart_without_planner_while_moving_says_unknown():
     m.start("3")
     for i in range(60):  # pressure falling 15 Pa/s from the first sample: the car is moving
         est = m.on_pressure(int(i * DT * 1e9), 100800 - 15.0 * i * DT)
-    assert m.state == S.UNKNOWN and est.floor_id == "" and not est.confirmed
+    assert m.state == RideStage.UNKNOWN and est.floor_id == "" and not est.confirmed
 
 
 def test_bad_inputs():

@@ -71,7 +71,7 @@ def test_align_all_chains_through_an_aligned_floor(tmp_path):
 
 def test_config_validation(tmp_path):
     assert load_config(MapMuxConfig, "deploy/params/map_mux.yaml") == MapMuxConfig()
-    for text, match in [("startup_align_method: magic\n", "startup_align_method"), ("ransac_inlier_m: -1\n", "ransac_inlier_m"), ("pso_particles: many\n", "pso_particles: must be a finite number"), ("colour: red\n", "colour: unknown field"), ("require_confirmed: 1\n", "true or false")]:
+    for text, match in [("startup_align_method: magic\n", "startup_align_method"), ("align: {ransac: {inlier_m: -1}}\n", "inlier_m"), ("align: {pso: {n_particles: many}}\n", "align.pso.n_particles: must be a finite number"), ("colour: red\n", "colour: unknown field"), ("require_confirmed: 1\n", "true or false")]:
         (tmp_path / "c.yaml").write_text(text)
         with pytest.raises(ConfigError, match=match):
             load_config(MapMuxConfig, tmp_path / "c.yaml")

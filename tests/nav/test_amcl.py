@@ -15,7 +15,7 @@ from services.nav.bench.localization_sim import (
     plan_route,
     room_grid,
 )
-from services.nav.core_amcl import Amcl, AmclConfig, AmclError, kld_limit
+from services.nav.core_amcl import Amcl, AmclError, AmclParams, kld_limit
 from services.nav.core_floor_switch import pose_error
 from shared.building import load_building
 
@@ -44,24 +44,24 @@ def room_loop(start: tuple[float, float], laps: int = 1) -> np.ndarray:
 
 
 def test_kld_limit_hand_computed() -> None:
-    cfg = AmclConfig(min_particles=1, max_particles=100000)  # kld_err 0.05, kld_z 0.99
+    cfg = AmclParams(min_particles=1, max_particles=100000)  # kld_err 0.05, kld_z 0.99
     # k = 11: b = 2/90, x = 1 - b + sqrt(b) * 0.99 = 1.125358, n = ceil(10 / 0.1 * x^3) = ceil(142.52) = 143
     np.testing.assert_array_equal(kld_limit([1, 2, 11, 101], cfg), [100000, 20, 143, 1140])
-    clamped = AmclConfig(min_particles=500, max_particles=1000)
+    clamped = AmclParams(min_particles=500, max_particles=1000)
     np.testing.assert_array_equal(kld_limit([2, 11, 101, 1000], clamped), [500, 500, 1000, 1000])
 
 
 def test_config_is_validated() -> None:
     with pytest.raises(ValueError, match="min_particles"):
-        AmclConfig(min_particles=10, max_particles=5)
+        AmclParams(min_particles=10, max_particles=5)
     with pytest.raises(ValueError, match="sigma_hit_m"):
-        AmclConfig(sigma_hit_m=0.0)
+        AmclParams(sigma_hit_m=0.0)
     with pytest.raises(ValueError, match="alpha3"):
-        AmclConfig(alpha3=float("nan"))
+        AmclParams(alpha3=float("nan"))
 
 
 def test_errors_name_the_problem() -> None:
-    a = Amcl(AmclConfig(), np.random.default_rng(0))
+    a = Amcl(AmclParams(), np.random.default_rng(0))
     with pytest.raises(AmclError, match="set_map"):
         a.initialize((0, 0, 0), np.eye(3))
     with pytest.raises(AmclError, match="2-D"):
@@ -84,7 +84,7 @@ def test_updates_run_on_motion_thresholds_and_estimate_follows_odometry() -> Non
     rng = np.random.default_rng(3)
     g = room_grid()
     sim = ScanSimulator(g, RES, (0.0, 0.0))
-    a = Amcl(AmclConfig(), rng)
+    a = Amcl(AmclParams(), rng)
     a.set_map(g, RES, (0.0, 0.0), "1")
     a.initialize((6.0, 4.0, 0.0), np.diag([0.05 ** 2, 0.05 ** 2, 0.02 ** 2]))
     r, ang = sim.scan((6.0, 4.0, 0.0), rng)
@@ -106,7 +106,7 @@ def test_nomotion_updates_settle_a_wide_cloud_without_moving() -> None:
     rng = np.random.default_rng(4)
     g = room_grid()
     sim = ScanSimulator(g, RES, (0.0, 0.0))
-    a = Amcl(AmclConfig(), rng)
+    a = Amcl(AmclParams(), rng)
     a.set_map(g, RES, (0.0, 0.0), "1")
     a.initialize((6.1, 3.9, 0.05), np.diag([0.3 ** 2, 0.3 ** 2, 0.1 ** 2]))  # as after a floor switch
     mount, rmax = sim.lidar.mount_xyyaw, sim.lidar.range_max_m
@@ -132,7 +132,7 @@ def test_same_seed_same_result() -> None:
         rng = np.random.default_rng(11)
         g = room_grid()
         sim = ScanSimulator(g, RES, (0.0, 0.0))
-        a = Amcl(AmclConfig(), rng)
+        a = Amcl(AmclParams(), rng)
         a.set_map(g, RES, (0.0, 0.0), "1")
         truth = room_loop((1.0, 1.0))[:60]
         a.initialize(tuple(truth[0]), np.diag([0.1, 0.1, 0.05]))
@@ -149,7 +149,7 @@ def test_converges_from_a_wrong_initial_pose_on_gdc(gdc_building) -> None:
     rng = np.random.default_rng(5)
     route = plan_route(m.grid, m.resolution_m, m.origin[:2], [locs["200"][:2], locs["500"][:2]], clearance_m=0.3)
     truth = drive_route(route, locs["200"][2])[:250]  # about 12 m
-    a = Amcl(AmclConfig(), rng)
+    a = Amcl(AmclParams(), rng)
     a.set_map(m.grid, m.resolution_m, m.origin[:2], "3")
     x, y, yaw = truth[0]
     a.initialize((x + 0.5, y - 0.4, yaw + 0.15), np.diag([0.5 ** 2, 0.5 ** 2, 0.25 ** 2]))
@@ -161,7 +161,7 @@ def test_converges_from_a_wrong_initial_pose_on_gdc(gdc_building) -> None:
     assert a.estimate()[3]  # converged
 
 
-def _kidnap(config: AmclConfig) -> np.ndarray:
+def _kidnap(config: AmclParams) -> np.ndarray:
     """Errors per step after carrying the converged robot 10 m away."""
     rng = np.random.default_rng(2)
     g = room_grid()
@@ -179,14 +179,14 @@ def _kidnap(config: AmclConfig) -> np.ndarray:
 
 
 def test_recovers_from_a_kidnap_with_augmented_mcl() -> None:
-    e = _kidnap(AmclConfig())
+    e = _kidnap(AmclParams())
     ok = np.flatnonzero((e[:, 0] < 0.15) & (e[:, 1] < 0.1))
     assert len(ok) and e[ok[0]:, 0].max() < 0.3, "did not relocalise after the kidnap"
     assert e[-50:, 0].max() < 0.15
 
 
 def test_without_recovery_the_kidnapped_filter_stays_lost() -> None:
-    e = _kidnap(AmclConfig(recovery_alpha_slow=0.0, recovery_alpha_fast=0.0))
+    e = _kidnap(AmclParams(recovery_alpha_slow=0.0, recovery_alpha_fast=0.0))
     assert e[-50:, 0].min() > 1.0
 
 
@@ -194,7 +194,7 @@ def test_global_localisation_in_a_room() -> None:
     rng = np.random.default_rng(4)
     g = room_grid()
     sim = ScanSimulator(g, RES, (0.0, 0.0))
-    a = Amcl(AmclConfig(), rng)
+    a = Amcl(AmclParams(), rng)
     a.set_map(g, RES, (0.0, 0.0), "1")
     a.initialize_global()
     assert len(a.poses) == 3000

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from services.nav.config import NavConfig
-from services.nav.controller import NavController
 from services.nav.core_floor_switch import carry_pose
+from services.nav.navigator import Navigator
 from shared.building import load_building
 from shared.msgs import DoorState, NavGoal, OccupancyGrid, Odometry, PoseEstimate
 from shared.msgs.base import Pose2D
@@ -24,7 +24,7 @@ def grid_of(b, floor: str, version: int = 1) -> OccupancyGrid:
 
 def test_ride_switches_floor_through_the_car_door(gdc_building):
     b = load_building(gdc_building)
-    ctrl = NavController(NavConfig(), b, np.random.default_rng(0))
+    ctrl = Navigator(NavConfig(), b, np.random.default_rng(0))
     ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
     in_car = (-4.775, -2.15, -math.pi / 2)
     ctrl.on_initial_pose(PoseEstimate(floor_id="3", pose=Pose2D(*in_car), covariance=list(np.diag([1e-4, 1e-4, 1e-5]).ravel())))
@@ -48,7 +48,7 @@ def test_ride_switches_floor_through_the_car_door(gdc_building):
 
 def test_same_floor_new_version_keeps_the_pose(gdc_building):
     b = load_building(gdc_building)
-    ctrl = NavController(NavConfig(initial_floor="3", initial_location="200"), b, np.random.default_rng(1))
+    ctrl = Navigator(NavConfig(initial_floor="3", initial_location="200"), b, np.random.default_rng(1))
     ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
     assert ctrl.on_map(grid_of(b, "3", 1)) == "loaded"
     p0 = ctrl.pose()
@@ -86,7 +86,7 @@ def test_riders_in_the_car_being_entered_do_not_keep_the_robot_out(gdc_building)
     from shared.msgs import PeopleTracks, Track
 
     b = load_building(gdc_building)
-    ctrl = NavController(NavConfig(), b, np.random.default_rng(0))
+    ctrl = Navigator(NavConfig(), b, np.random.default_rng(0))
     ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
     front = (-4.85, -3.85, math.pi / 2)
     ctrl.on_initial_pose(PoseEstimate(floor_id="3", pose=Pose2D(*front), covariance=list(np.diag([1e-4, 1e-4, 1e-5]).ravel())))
@@ -102,10 +102,10 @@ def test_riders_in_the_car_being_entered_do_not_keep_the_robot_out(gdc_building)
 
 
 def test_no_replanning_on_the_final_approach(gdc_building, monkeypatch):
-    from services.nav.core_planner import PlanningError
+    from services.nav.core_global_planner import PlanningError
 
     b = load_building(gdc_building)
-    ctrl = NavController(NavConfig(), b, np.random.default_rng(0))
+    ctrl = Navigator(NavConfig(), b, np.random.default_rng(0))
     ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
     ctrl.on_initial_pose(PoseEstimate(floor_id="3", pose=Pose2D(-4.775, -2.15, 0.0), covariance=list(np.diag([1e-4, 1e-4, 1e-5]).ravel())))
     ctrl.on_map(grid_of(b, "3"))
@@ -125,7 +125,7 @@ def test_the_door_closing_while_the_robot_turns_in_the_car_does_not_stop_it(gdc_
     """GDC bench: the west car's door closed while the robot turned to face it; the closed car
     turned lethal around the robot, the safety stop froze it for 20 s and it backed out."""
     b = load_building(gdc_building)
-    ctrl = NavController(NavConfig(), b, np.random.default_rng(0))
+    ctrl = Navigator(NavConfig(), b, np.random.default_rng(0))
     ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
     ctrl.on_initial_pose(PoseEstimate(floor_id="2", pose=Pose2D(-1.09, -1.98, math.radians(100)), covariance=list(np.diag([1e-4, 1e-4, 1e-5]).ravel())))
     ctrl.on_map(grid_of(b, "2"))

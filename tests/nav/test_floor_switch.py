@@ -15,7 +15,7 @@ from services.nav.bench.localization_sim import (
     plan_route,
     room_grid,
 )
-from services.nav.core_amcl import Amcl, AmclConfig
+from services.nav.core_amcl import Amcl, AmclParams
 from services.nav.core_floor_switch import (
     FloorSwitchConfig,
     FloorSwitchError,
@@ -117,7 +117,7 @@ def test_relocalises_within_2_m_after_a_ride_on_gdc(gdc_building, method: str) -
     carried = carry_pose_detailed(est2, cov2, "2", "3", b, "east" if method == "door" else None)
     assert carried.method == method
     m = b.load_map("3")
-    amcl = Amcl(AmclConfig(), rng)
+    amcl = Amcl(AmclParams(), rng)
     relocalize(amcl, m.grid, m.resolution_m, m.origin[:2], carried)
     assert amcl.floor_id == "3"
     n3x, n3y = d3.inward_normal
@@ -175,7 +175,7 @@ def test_carrying_is_what_relocalises_in_a_rotated_frame(carried: bool) -> None:
     truth_b = t_ba.apply_pose(*truth_a)
     assert pose_error(pose_b, truth_b)[0] < 1e-9 and pose_error(pose_b, truth_b)[1] < 1e-9
     rng = np.random.default_rng(9)
-    amcl = Amcl(AmclConfig(), rng)
+    amcl = Amcl(AmclParams(), rng)
     amcl.set_map(grid_b, 0.05, (0.0, 0.0), "B")
     amcl.initialize(pose_b if carried else truth_a, cov_b)
     goal = t_ba.apply(np.array([9.5, 3.5]))

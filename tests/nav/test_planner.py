@@ -11,8 +11,8 @@ from scipy.sparse import lil_matrix
 from scipy.sparse.csgraph import shortest_path
 
 from services.nav.core_costmap import INSCRIBED, LETHAL, Costmap2D
-from services.nav.core_planner import (
-    PlannerConfig,
+from services.nav.core_global_planner import (
+    GlobalPlannerParams,
     PlanningError,
     build_graph,
     path_blocked,
@@ -33,7 +33,7 @@ def random_costmap(seed: int, h: int = 30, w: int = 40) -> Costmap2D:
     return cm
 
 
-def reference_cost(cm: Costmap2D, cfg: PlannerConfig, start_rc, goal_rc) -> float:
+def reference_cost(cm: Costmap2D, cfg: GlobalPlannerParams, start_rc, goal_rc) -> float:
     """The planner's graph, written the slow way: 8-neighbours, no corner cutting."""
     h, w = cm.data.shape
     c = cm.data.astype(float)
@@ -59,7 +59,7 @@ def reference_cost(cm: Costmap2D, cfg: PlannerConfig, start_rc, goal_rc) -> floa
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_dijkstra_cost_equals_scipy_shortest_path(seed):
     cm = random_costmap(seed)
-    cfg = PlannerConfig(downsample=1, smooth_iterations=0)
+    cfg = GlobalPlannerParams(downsample=1, smooth_iterations=0)
     start, goal = (1, 1), (28, 38)
     expected = reference_cost(cm, cfg, start, goal)
     if not math.isfinite(expected):
@@ -72,8 +72,8 @@ def test_dijkstra_cost_equals_scipy_shortest_path(seed):
 
 def test_astar_matches_dijkstra_cost():
     cm = random_costmap(4)
-    d = plan(cm, (0.15, 0.15), (3.85, 2.85, 0.0), PlannerConfig(downsample=1))
-    a = plan(cm, (0.15, 0.15), (3.85, 2.85, 0.0), PlannerConfig(downsample=1, algorithm="astar"))
+    d = plan(cm, (0.15, 0.15), (3.85, 2.85, 0.0), GlobalPlannerParams(downsample=1))
+    a = plan(cm, (0.15, 0.15), (3.85, 2.85, 0.0), GlobalPlannerParams(downsample=1, algorithm="astar"))
     assert a.cost == pytest.approx(d.cost, rel=1e-9)
 
 
@@ -82,7 +82,7 @@ def test_path_goes_around_a_wall_and_stays_out_of_inscribed_cost():
     cm.data[20, 0:32] = LETHAL  # a wall with a gap on the right
     cm.data[19, 0:32] = INSCRIBED
     cm.data[21, 0:32] = INSCRIBED
-    p = plan(cm, (0.5, 0.5), (0.5, 3.5, math.pi / 2), PlannerConfig(downsample=1))
+    p = plan(cm, (0.5, 0.5), (0.5, 3.5, math.pi / 2), GlobalPlannerParams(downsample=1))
     assert (cm.cost_at(p.poses[:, :2]) < INSCRIBED).all()
     assert p.poses[:, 0].max() > 3.2  # went through the gap
     assert p.length_m > 6.0  # not through the wall (straight line: 3 m)
@@ -94,12 +94,12 @@ def test_goal_in_obstacle_and_unreachable_goal_are_explained():
     cm = Costmap2D(20, 20, RES, (0.0, 0.0))
     cm.data[:, 10] = LETHAL
     with pytest.raises(PlanningError, match="no path"):
-        plan(cm, (0.5, 0.5), (1.5, 0.5, 0.0), PlannerConfig(downsample=1))
+        plan(cm, (0.5, 0.5), (1.5, 0.5, 0.0), GlobalPlannerParams(downsample=1))
     cm.data[5:15, 2:8] = LETHAL
     with pytest.raises(PlanningError, match="in an obstacle"):
-        plan(cm, (0.05, 0.05), (0.5, 1.0, 0.0), PlannerConfig(downsample=1, snap_radius_m=0.1))
+        plan(cm, (0.05, 0.05), (0.5, 1.0, 0.0), GlobalPlannerParams(downsample=1, snap_radius_m=0.1))
     with pytest.raises(PlanningError, match="outside the costmap"):
-        plan(cm, (0.5, 0.5), (5.0, 0.5, 0.0), PlannerConfig(downsample=1))
+        plan(cm, (0.5, 0.5), (5.0, 0.5, 0.0), GlobalPlannerParams(downsample=1))
 
 
 def test_downsampling_is_conservative():
@@ -110,13 +110,13 @@ def test_downsampling_is_conservative():
     assert p.shape == (3, 3) and p[2, 2] == LETHAL and p[0, 0] == 100
     cm = Costmap2D(5, 5, RES, (0.0, 0.0))
     cm.data[...] = d
-    g = build_graph(cm, PlannerConfig(downsample=2))
+    g = build_graph(cm, GlobalPlannerParams(downsample=2))
     assert g.index[2, 2] == -1 and g.resolution_m == pytest.approx(0.2)
 
 
 def test_path_blocked_sees_a_new_obstacle_ahead():
     cm = Costmap2D(40, 40, RES, (0.0, 0.0))
-    p = plan(cm, (0.5, 0.5), (3.5, 0.5, 0.0), PlannerConfig(downsample=1))
+    p = plan(cm, (0.5, 0.5), (3.5, 0.5, 0.0), GlobalPlannerParams(downsample=1))
     assert not path_blocked(cm, p.poses)
     cm.data[4:7, 20:23] = LETHAL
     assert path_blocked(cm, p.poses)

@@ -11,7 +11,7 @@ from services.nav.core_recovery import (
     BackUp,
     Clearance,
     ProgressMonitor,
-    RecoveryConfig,
+    RecoveryParams,
     RecoveryRunner,
     Rotate,
 )
@@ -22,7 +22,7 @@ S = 1_000_000_000
 
 
 def test_progress_monitor_declares_stuck_after_timeout_without_motion():
-    m = ProgressMonitor(RecoveryConfig(stuck_timeout_s=5.0, stuck_distance_m=0.2))
+    m = ProgressMonitor(RecoveryParams(stuck_timeout_s=5.0, stuck_distance_m=0.2))
     assert not m.stuck(0, (0.0, 0.0))
     assert not m.stuck(4 * S, (0.1, 0.0))
     assert m.stuck(5 * S, (0.1, 0.0))
@@ -31,7 +31,7 @@ def test_progress_monitor_declares_stuck_after_timeout_without_motion():
 
 
 def test_runner_tries_behaviours_in_order_then_is_exhausted():
-    r = RecoveryRunner(RecoveryConfig(behaviors=("clear_costmaps", "rotate", "back_up"), max_rounds=1))
+    r = RecoveryRunner(RecoveryParams(behaviors=("clear_costmaps", "rotate", "back_up"), max_rounds=1))
     names = [r.begin(0, (0.0, 0.0, 0.0)) for _ in range(3)]
     assert names == ["clear_costmaps", "rotate", "back_up"] and r.exhausted
     r.reset()

@@ -9,7 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from services.nav.core_teb import DistanceField, TebConfig, TimedElasticBand, limit_command, scaled
+from services.nav.core_teb import TebParams, TimedElasticBand, limit_command, scaled
+from shared.distance_field import DistanceField
 
 RES = 0.05
 ORIGIN = (-1.0, -3.0)
@@ -22,7 +23,7 @@ def field_with(points_xy=()) -> DistanceField:
     return DistanceField.from_mask(obs, RES, ORIGIN)
 
 
-def drive(cfg: TebConfig, field: DistanceField, people=(), steps: int = 70, dt: float = 0.1, goal=(4.0, 0.0, 0.0)):
+def drive(cfg: TebParams, field: DistanceField, people=(), steps: int = 70, dt: float = 0.1, goal=(4.0, 0.0, 0.0)):
     teb = TimedElasticBand(cfg)
     path = np.column_stack([np.linspace(0, goal[0], 41), np.zeros(41)])
     pose = np.array([0.0, 0.0, 0.0])
@@ -42,7 +43,7 @@ def drive(cfg: TebConfig, field: DistanceField, people=(), steps: int = 70, dt: 
     return log, pose
 
 
-@pytest.mark.parametrize("cfg", [TebConfig(), TebConfig(circle_offsets_m=(0.15, -0.15), circle_radius_m=0.34, min_obstacle_dist_m=0.1)])
+@pytest.mark.parametrize("cfg", [TebParams(), TebParams(circle_offsets_m=(0.15, -0.15), circle_radius_m=0.34, min_obstacle_dist_m=0.1)])
 def test_sparsity_covers_the_true_jacobian(cfg):
     teb = TimedElasticBand(cfg)
     teb.step((0.0, 0.0, 0.1), (0.2, 0.0), (2.5, 0.3, 0.0), np.array([[0.0, 0.0], [1.2, 0.1], [2.5, 0.3]]),
@@ -62,7 +63,7 @@ def test_sparsity_covers_the_true_jacobian(cfg):
 
 
 def test_free_space_commands_within_limits_and_goal_reached():
-    cfg = TebConfig(v_max_mps=0.5, w_max_rps=0.8, acc_lim_mps2=0.5, acc_lim_w_rps2=1.5)
+    cfg = TebParams(v_max_mps=0.5, w_max_rps=0.8, acc_lim_mps2=0.5, acc_lim_w_rps2=1.5)
     log, pose = drive(cfg, field_with(), steps=130)
     vs = np.array([e[1] for e in log])
     ws = np.array([e[2] for e in log])
@@ -76,7 +77,7 @@ def test_free_space_commands_within_limits_and_goal_reached():
 
 
 def test_keeps_distance_from_an_obstacle_beside_the_path():
-    cfg = TebConfig(min_obstacle_dist_m=0.45, inflation_dist_m=0.6)
+    cfg = TebParams(min_obstacle_dist_m=0.45, inflation_dist_m=0.6)
     pillar = [(2.0 + dx, 0.25 + dy) for dx in (0.0, 0.05) for dy in (0.0, 0.05)]
     log, pose = drive(cfg, field_with(pillar), steps=130)
     d = min(math.hypot(p[0] - 2.02, p[1] - 0.27) for p, *_ in log)
@@ -85,7 +86,7 @@ def test_keeps_distance_from_an_obstacle_beside_the_path():
 
 
 def test_keeps_more_distance_from_a_person_than_from_an_obstacle():
-    cfg = TebConfig(min_obstacle_dist_m=0.45, min_people_dist_m=1.0, w_people=60.0)
+    cfg = TebParams(min_obstacle_dist_m=0.45, min_people_dist_m=1.0, w_people=60.0)
     log_p, _ = drive(cfg, field_with(), people=[[2.0, 0.3, 0.0, 0.0]], steps=130)
     log_o, _ = drive(cfg, field_with([(2.0, 0.3)]), steps=130)
     d_person = min(math.hypot(p[0] - 2.0, p[1] - 0.3) for p, *_ in log_p)
@@ -96,13 +97,13 @@ def test_keeps_more_distance_from_a_person_than_from_an_obstacle():
 
 def test_infeasible_when_the_band_runs_into_a_wall():
     wall = [(0.45, y) for y in np.arange(-2.9, 2.9, 0.05)]  # within the checked first poses
-    teb = TimedElasticBand(TebConfig())
+    teb = TimedElasticBand(TebParams())
     r = teb.step((0.0, 0.0, 0.0), (0.0, 0.0), (2.0, 0.0, 0.0), np.array([[0.0, 0.0], [2.0, 0.0]]), field_with(wall), np.zeros((0, 4)), robot_radius_m=0.25)
     assert not r.feasible and r.min_obstacle_m < 0.25
 
 
 def test_limit_command_and_scaling():
-    cfg = TebConfig(v_max_mps=0.6, acc_lim_mps2=0.5)
+    cfg = TebParams(v_max_mps=0.6, acc_lim_mps2=0.5)
     assert limit_command(1.0, 0.0, 0.0, 0.0, cfg, 0.1) == pytest.approx((0.05, 0.0))
     assert limit_command(1.0, 0.0, 0.58, 0.0, cfg, 0.1)[0] == pytest.approx(0.6)
     assert scaled(cfg, 0.5).v_max_mps == pytest.approx(0.3)
@@ -112,9 +113,9 @@ def test_turning_to_the_goal_yaw_goes_on_when_the_estimate_jitters_past_the_tole
     """GDC bench: 0.10 m from the spot, turning to face the door, AMCL's estimate moved to 0.13 m
     (tolerance 0.12): the robot turned to face the spot instead, then back, for 17 s."""
     from services.nav.config import NavConfig
-    from services.nav.drive import Driver
+    from services.nav.controller import TebController
 
-    drv, field = Driver(NavConfig()), field_with()
+    drv, field = TebController(NavConfig()), field_with()
     goal, path = (0.0, 0.0, -math.pi / 2), np.array([[0.0, -1.0, math.pi / 2], [0.0, 0.0, -math.pi / 2]])
 
     def cmd(x: float, y: float, yaw: float):
@@ -129,21 +130,21 @@ def test_turning_to_the_goal_yaw_goes_on_when_the_estimate_jitters_past_the_tole
     assert cmd(-0.08, -0.10, 0.0).phase == "rotate"  # ... a new goal (the same spot sent again) does not
     cmd(0.0, -0.10, 0.0)
     assert cmd(0.0, -0.30, 0.0).phase != "align"  # really pushed away: drive back to the spot
-    assert Driver(NavConfig()).command((-0.08, -0.10, 0.0), (0.0, 0.0), path, 1, goal, 0.12, 0.1, field, np.zeros((0, 4)), 1.0, 0.1).phase == "rotate"
+    assert TebController(NavConfig()).command((-0.08, -0.10, 0.0), (0.0, 0.0), path, 1, goal, 0.12, 0.1, field, np.zeros((0, 4)), 1.0, 0.1).phase == "rotate"
 
 
 def test_the_safety_stop_keeps_off_tracked_people_riders_included():
     """Default bench: driving to its spot in a car the robot pushed into a rider standing at
     the back (riders get no proxemic cost while entering; the lidar marks only their legs)."""
     from services.nav.config import NavConfig
-    from services.nav.drive import Driver, footprint_body_distance
+    from services.nav.controller import TebController, footprint_body_distance
 
     assert footprint_body_distance(np.array([[0.0, 0.0, 0.0]]), np.array([[0.8, 0.0], [0.0, 0.5]]), 0.3, 0.3) == pytest.approx(0.2)
     assert footprint_body_distance(np.array([[0.0, 0.0, math.pi / 4]]), np.array([[0.0, 0.0]]), 0.3, 0.3) == 0.0
-    drv, field = Driver(NavConfig(person_clearance_m=0.3)), field_with()
+    drv, field = TebController(NavConfig(person_clearance_m=0.3)), field_with()
     rider = np.array([[0.62, 0.0]])  # 0.32 m ahead of the front edge
     assert drv.safe((0.0, 0.0, 0.0), 0.05, 0.0, field)  # no bodies: the costmap alone lets it go
     assert not drv.safe((0.0, 0.0, 0.0), 0.2, 0.0, field, bodies=rider)  # 0.26 m in 0.3 s: too close
     assert drv.safe((0.0, 0.0, 0.0), -0.1, 0.0, field, bodies=rider)  # backing away is fine
     assert drv.safe((0.0, 0.0, 0.0), 0.2, 0.0, field, bodies=np.array([[0.0, 1.5]]))
-    assert Driver(NavConfig()).safe((0.0, 0.0, 0.0), 0.2, 0.0, field, bodies=rider)  # off by default
+    assert TebController(NavConfig()).safe((0.0, 0.0, 0.0), 0.2, 0.0, field, bodies=rider)  # off by default

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from services.hw_bridge import camera  # noqa: E402
-from services.people_tracker.core_camera import (
+from services.people_tracker.core_yolo import (
     Box,
     YoloDetector,
     box_depth_m,

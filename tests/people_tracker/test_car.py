@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from services.people_tracker.core_car import (
+from services.people_tracker.core_car_occupancy import (
     CarParams,
     car_in_view,
     car_occupancy,

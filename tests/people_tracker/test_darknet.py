@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from services.people_tracker.core_camera import YoloDetector, decode_heads, letterbox
+from services.people_tracker.core_yolo import YoloDetector, decode_heads, letterbox
 from services.people_tracker.darknet import BN_EPS, Darknet, DarknetError, parse_cfg, write_weights
 from services.people_tracker.weights import DEFAULT_DIR, WeightsError, check
 

@@ -57,11 +57,11 @@ def test_recall_by_distance():
 
 def test_config_errors_name_the_field(tmp_path):
     p = tmp_path / "c.yaml"
-    p.write_text("gate_chi2: -3\n")
-    with pytest.raises(ConfigError, match="gate_chi2"):
+    p.write_text("tracker: {gate_chi2: -3}\n")
+    with pytest.raises(ConfigError, match="c.yaml: .*gate_chi2: -3.0 is invalid"):
         load_config(PeopleTrackerConfig, p)
-    p.write_text("no_such: 1\n")
-    with pytest.raises(ConfigError, match="unknown field 'no_such'"):
+    p.write_text("tracker: {no_such: 1}\n")
+    with pytest.raises(ConfigError, match=r"tracker.no_such: unknown field \(fix: use one of"):
         load_config(PeopleTrackerConfig, p)
     p.write_text("yolo_input_size: 300\n")
     with pytest.raises(ConfigError, match="multiple of 32"):
@@ -72,8 +72,8 @@ def test_config_errors_name_the_field(tmp_path):
 
 
 def test_pipeline_fuses_camera_and_legs_into_one_track():
-    from services.people_tracker.core_camera import Box, PersonPoint
     from services.people_tracker.core_pipeline import PeoplePipeline
+    from services.people_tracker.core_yolo import Box, PersonPoint
     from tests.people_tracker.helpers import pose_msg, scan_msg
 
     pipe = PeoplePipeline(PeopleTrackerConfig(camera_enabled=False))

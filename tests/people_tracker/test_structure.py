@@ -8,10 +8,11 @@ import math
 import numpy as np
 
 from services.hw_bridge.raycast import GridCaster, cast_circles
-from services.people_tracker.core_align import AlignParams, DistanceField, align_scan
 from services.people_tracker.core_legs import LegParams, detect_legs
+from services.people_tracker.core_scan_align import AlignParams, align_scan
 from services.people_tracker.core_static import carve_cars
 from services.people_tracker.core_tracker import Detection, PeopleTracker, TrackerParams
+from shared.distance_field import DistanceField
 from shared.geometry import SE2
 
 RES = 0.05
@@ -51,7 +52,7 @@ def to_map(r, pose):
 
 def test_alignment_recovers_a_localizer_error():
     g = office_grid()
-    field = DistanceField(g >= 65, RES, (0.0, 0.0))
+    field = DistanceField.from_mask(g >= 65, RES, (0.0, 0.0), cap_m=1.0, outside="cap")
     true = (5.0, 3.0, 0.3)
     r = room_scan(g, true, legs=[(7.0, 3.0), (7.2, 3.1)])  # a person in view: an outlier
     est = (5.06, 2.95, 0.3 + math.radians(1.5))
@@ -66,7 +67,7 @@ def test_alignment_recovers_a_localizer_error():
 
 
 def test_alignment_refuses_without_walls_and_starts_from_the_last_correction():
-    field = DistanceField(office_grid() >= 65, RES, (0.0, 0.0))
+    field = DistanceField.from_mask(office_grid() >= 65, RES, (0.0, 0.0), cap_m=1.0, outside="cap")
     delta, n = align_scan(field, np.array([[5.0, 3.0], [5.1, 3.0]]), (4.0, 3.0))
     assert n == 0 and delta.as_tuple() == (0.0, 0.0, 0.0)
     g = office_grid()
@@ -107,12 +108,12 @@ def test_carve_cars_frees_the_car_and_keeps_its_walls():
 def test_leg_candidate_on_mapped_furniture_is_dropped_a_leg_beside_it_is_not():
     g = office_grid()
     pose = (5.0, 3.0, 0.0)
-    field = DistanceField(g >= 65, RES, (0.0, 0.0))
+    field = DistanceField.from_mask(g >= 65, RES, (0.0, 0.0), cap_m=1.0, outside="cap")
     r = room_scan(g, pose, legs=[(5.4, 4.45), (5.62, 4.47)])  # a person 0.5 m beside the pillar
     p = LegParams()
 
     def on_structure(base_pts):
-        return field.at(SE2(*pose).apply(base_pts))[0] < 0.07
+        return field.at(SE2(*pose).apply(base_pts)) < 0.07
 
     plain = detect_legs(r, ANGLES, (0.0, 0.0, 0.0), p)
     kept = detect_legs(r, ANGLES, (0.0, 0.0, 0.0), p, on_structure=on_structure)
@@ -125,7 +126,7 @@ def test_leg_candidate_on_mapped_furniture_is_dropped_a_leg_beside_it_is_not():
     assert near(kept_map, 5.4, 4.45, 0.1) and near(kept_map, 5.62, 4.47, 0.1)  # the legs
     assert near(plain_map, 6.1, 4.1, 0.1)  # the pillar's corner is as round and small as a leg ...
     assert not near(kept_map, 6.1, 4.1, 0.3)  # ... but its returns are on the map
-    assert not any(field.at(np.array([q]))[0][0] < 0.12 for q in kept_map)  # nothing kept on the furniture
+    assert not any(field.at(np.array([q]))[0] < 0.12 for q in kept_map)  # nothing kept on the furniture
 
 
 def _det(x, y, sensors=("legs",), t=0):

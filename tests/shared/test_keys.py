@@ -30,7 +30,7 @@ def test_wildcard_builders_match_their_concrete_keys():
 
 @pytest.mark.parametrize("bad", ["", "a/b", "r*", "r 1", "x$", "q?", "#", "@x", 3, None])
 def test_ids_with_key_syntax_are_rejected_naming_the_id(bad):
-    with pytest.raises(keys.KeyError_) as e:
+    with pytest.raises(keys.InvalidId) as e:
         keys.scan(bad)
     assert "robot" in str(e.value)
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from services.task_planner.config import PlannerConfig
+from services.task_planner.config import TaskPlannerConfig
 from services.task_planner.core_planner import AskHelp, CancelNav, SendNavGoal, TaskPlanner
 from shared.building import FloorMap, load_building, save_ros_map
 from shared.msgs import (
@@ -52,7 +52,7 @@ class Script:
 
     def __init__(self, building_path: Path, **config) -> None:
         self.building = load_building(building_path)
-        self.planner = TaskPlanner(self.building, PlannerConfig(**config), "r1")
+        self.planner = TaskPlanner(self.building, TaskPlannerConfig(**config), "r1")
         self.now_ns = 1_000_000_000
         self.actions: list = []
         self.pose(2.0, 2.0, "1")

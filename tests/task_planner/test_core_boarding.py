@@ -75,7 +75,7 @@ def test_waiting_between_the_called_cars_and_not_for_one_another_robot_claimed(t
     s.planner.observe(ElevatorClaim(elevator_id="B", claimant="r2", action="claim", expires_ns=10**15))
     s.to_waiting_for_door()
     a, b = (s.building.elevators[e].stops["1"].center for e in ("A", "B"))
-    wait = s.planner._waiting_pose()
+    wait = s.planner.car.waiting_pose(s.planner.mission)
     assert math.dist(wait[:2], b) < math.dist((a[0], a[1] - 1.1), b)  # on A's side toward B: both doors in view
     s.door("open", 0.9, elevator="B")
     s.tick(0.5, 4)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from services.task_planner.config import PlannerConfig
+from services.task_planner.config import TaskPlannerConfig
 from services.task_planner.node import TaskPlannerNode
 from shared import codec, keys
 from shared.building import load_building
@@ -38,7 +38,7 @@ def test_node_runs_a_goal_through_a_scripted_nav(tiny_building) -> None:
     net = InMemoryBus.Network()
     bus, peer = InMemoryBus(net), InMemoryBus(net)
     clock = ManualClock(10**9)
-    node = TaskPlannerNode(bus, load_building(tiny_building), PlannerConfig(), "r1", clock)
+    node = TaskPlannerNode(bus, load_building(tiny_building), TaskPlannerConfig(), "r1", clock)
     goals: list[NavGoal] = []
     peer.serve(keys.nav_goal("r1"), lambda k, p: (goals.append(codec.decode(p, NavGoal)), NavGoalReply(goal_id=goals[-1].goal_id, accepted=True))[1])
     statuses: list[TaskStatus] = []

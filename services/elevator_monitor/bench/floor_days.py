@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -172,9 +173,9 @@ def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, 
     ppf_cal = k_cal * storey_nominal * (1.0 + rng.normal(0, 0.005))  # calibrated to 0.5 % on another day
     # the barometer's own temperature: the air's plus a self-heating bias (the same at calibration) and a day's wander
     sensor_temp_c = temperature_c + SENSOR_BIAS_C + rng.normal(0, 0.5) + rng.normal(0, 0.05, n)
-    params = MonitorConfig(**{**cfg.__dict__, "pressure_per_floor_pa": ppf_cal, "calibration_pressure_pa": CAL_PRESSURE_PA,
-                              "calibration_temperature_c": CAL_TEMPERATURE_C + SENSOR_BIAS_C,
-                              "calibration_file": ""}).floor_params(storey_m=storey_nominal)
+    floor = replace(cfg.floor, calibration_pressure_pa=CAL_PRESSURE_PA,
+                    calibration_temperature_c=CAL_TEMPERATURE_C + SENSOR_BIAS_C)
+    params = replace(cfg, floor=floor, pressure_per_floor_pa=ppf_cal, calibration_file="").floor_params(storey_m=storey_nominal)
     levels = {str(lv): lv for lv in range(1, N_FLOORS + 1)}
     heights_file = {str(lv): float(H[lv - 1] + (rng.normal(0, 0.03) if lv > 1 else 0.0)) for lv in levels.values()}
     served = {"A": frozenset(levels)}

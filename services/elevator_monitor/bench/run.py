@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +66,7 @@ def run_door(cfg: MonitorConfig, n_episodes: int, seed: int) -> dict:
     times: list[float] = []
     per_scenario: dict[str, list[int]] = {}
     for ep in eps:
-        mon = DoorMonitor({"E": {"F": ep.door}}, cfg.door_params(), cfg.debounce_scans)
+        mon = DoorMonitor({"E": {"F": ep.door}}, cfg.door, cfg.debounce_scans)
         half_at: int | None = None
         opened_at: int | None = None
         hidden_opening = False
@@ -116,9 +117,9 @@ def run_door(cfg: MonitorConfig, n_episodes: int, seed: int) -> dict:
 def run(args: argparse.Namespace) -> dict:
     cfg = load_config(MonitorConfig, args.config)
     if args.gamma_weighting:
-        cfg = MonitorConfig(**{**cfg.__dict__, "gamma_weighting": args.gamma_weighting})
+        cfg = replace(cfg, door=replace(cfg.door, gamma_weighting=args.gamma_weighting))
     print(f"door: {args.door_episodes} episodes ...", file=sys.stderr)
-    out = {"gamma_weighting": cfg.gamma_weighting, "debounce_scans": cfg.debounce_scans}
+    out = {"gamma_weighting": cfg.door.gamma_weighting, "debounce_scans": cfg.debounce_scans}
     out.update(run_door(cfg, args.door_episodes, args.seed))
     try:
         from services.elevator_monitor.bench.floor_days import run_floor

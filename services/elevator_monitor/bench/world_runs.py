@@ -71,7 +71,7 @@ class _Watch:
     def __init__(self, world, robot: str, eid: str, cfg: MonitorConfig, floor: FloorMonitor | None) -> None:
         b = world.building
         self.world, self.robot, self.eid, self.cfg = world, robot, eid, cfg
-        self.door = DoorMonitor({e.id: dict(e.stops) for e in b.elevators.values()}, cfg.door_params(), cfg.debounce_scans)
+        self.door = DoorMonitor({e.id: dict(e.stops) for e in b.elevators.values()}, cfg.door, cfg.debounce_scans)
         self.floor = floor
         self.scored = self.right = self.false_open = self.unknown = 0
         self.latencies: list[int] = []

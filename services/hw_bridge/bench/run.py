@@ -27,7 +27,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> dict:
-    from services.hw_bridge.core_camera import camera_available, render_frame
+    from services.hw_bridge.core_sim_camera import camera_available, render_frame
     from services.hw_bridge.core_world import World
     from services.hw_bridge.sim_config import SimConfig
 
@@ -50,7 +50,7 @@ def run(args) -> dict:
 
     if camera_available():
         from services.hw_bridge import camera as cam
-        from services.hw_bridge.core_camera import figures
+        from services.hw_bridge.core_sim_camera import figures
 
         loc = next(iter(world.building.floor(args.floor).locations.values()))
         world.add_robot("bench", pose=(args.floor, *loc))

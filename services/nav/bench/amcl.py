@@ -36,7 +36,7 @@ from services.nav.bench.localization_sim import (
     drive_route,
     plan_route,
 )
-from services.nav.core_amcl import Amcl, AmclConfig
+from services.nav.core_amcl import Amcl, AmclParams
 from services.nav.core_floor_switch import (
     CarriedPose,
     carry_by_door,
@@ -79,10 +79,10 @@ def _sim_drive(amcl: Amcl, sim: ScanSimulator, truth: np.ndarray, rng: np.random
         yield driven, amcl.estimate()[0], p, updated, dt
 
 
-def bench_tracking(building: Building, floor_id: str = "3", seed: int = 0, config: AmclConfig | None = None,
+def bench_tracking(building: Building, floor_id: str = "3", seed: int = 0, config: AmclParams | None = None,
                    warmup_m: float = 2.0, max_route_m: float | None = None) -> dict:
     """Tracking accuracy and update time along ``TRACK_ROUTE`` on one floor."""
-    config = config or AmclConfig()
+    config = config or AmclParams()
     fmap = building.load_map(floor_id)
     locs = building.floor(floor_id).locations
     rng = np.random.default_rng(seed)
@@ -127,7 +127,7 @@ def _car_pose(door, depth_in_m: float, yaw_offset: float) -> tuple[float, float,
 
 
 def _reloc_distance(building: Building, carried: CarriedPose, truth_start, door_to, rng: np.random.Generator,
-                    config: AmclConfig) -> tuple[float, float]:
+                    config: AmclParams) -> tuple[float, float]:
     """Drive out of the car on the new floor; (distance until relocalised for good, initial error)."""
     fmap = building.load_map(carried.to_floor)
     nx, ny = door_to.inward_normal
@@ -153,9 +153,9 @@ def _reloc_distance(building: Building, carried: CarriedPose, truth_start, door_
 
 
 def bench_floor_switch(building: Building, floors: tuple[str, str] = ("2", "3"), seed: int = 0, trials: int = 2,
-                       config: AmclConfig | None = None) -> dict:
+                       config: AmclParams | None = None) -> dict:
     """Relocalisation after rides between two floors in every elevator serving both."""
-    config = config or AmclConfig()
+    config = config or AmclParams()
     rng = np.random.default_rng(seed)
     res: dict[str, list[float]] = {"door": [], "transform": []}
     init: dict[str, list[float]] = {"door": [], "transform": []}
@@ -186,11 +186,11 @@ def run_all(building_path: str | Path = DEFAULT_BUILDING, seed: int = 0, quick: 
     """Every localization number, as merged into ``liftnav bench nav --json``."""
     building = load_building(building_path)
     _log("timing: 1000 particles, 60 beams, GDC floor 3")
-    fixed = AmclConfig(min_particles=1000, max_particles=1000)
+    fixed = AmclParams(min_particles=1000, max_particles=1000)
     timing = bench_tracking(building, "3", seed, fixed, max_route_m=30.0 if quick else 60.0)
     _log(f"  median {timing['update_ms_median']:.2f} ms over {timing['updates']} updates")
     _log("tracking: default config along the floor 3 route")
-    track = bench_tracking(building, "3", seed + 1, AmclConfig(), max_route_m=40.0 if quick else None)
+    track = bench_tracking(building, "3", seed + 1, AmclParams(), max_route_m=40.0 if quick else None)
     _log(f"  rms {track['rms_m']:.3f} m, yaw {track['yaw_rms_deg']:.2f} deg over {track['route_m']} m")
     _log("floor switch between floors 2 and 3")
     fs = bench_floor_switch(building, ("2", "3"), seed + 2, trials=1 if quick else 2)

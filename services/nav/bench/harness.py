@@ -17,7 +17,7 @@ import numpy as np
 
 from services.hw_bridge.core_world import World
 from services.nav.config import NavConfig
-from services.nav.controller import NavController
+from services.nav.navigator import Navigator
 from shared.geometry import wrap_angle
 from shared.msgs import DoorState, NavGoal, OccupancyGrid, PeopleTracks, PoseEstimate, Track
 from shared.msgs.base import Pose2D
@@ -43,7 +43,7 @@ class NavSim:
 
     def __init__(self, world: World, cfg: NavConfig, robot: str = "r1", seed: int = 0, people_range_m: float = 8.0) -> None:
         self.world, self.cfg, self.robot = world, cfg, robot
-        self.ctrl = NavController(cfg, world.building, np.random.default_rng(seed))
+        self.ctrl = Navigator(cfg, world.building, np.random.default_rng(seed))
         self.people_range_m = people_range_m
         self.stats = DriveStats()
         self._floor = ""

@@ -36,7 +36,7 @@ from services.hw_bridge.core_world import World
 from services.nav.bench import amcl as bench_amcl
 from services.nav.bench.harness import NavSim
 from services.nav.config import NavConfig
-from services.nav.core_planner import PlanningError, plan
+from services.nav.core_global_planner import PlanningError, plan
 from shared.config import load_config
 
 REPO = Path(__file__).resolve().parents[2]

@@ -115,7 +115,7 @@ def record(args, building_path: str | Path, people: int, run: int, detector, cfg
     from services.hw_bridge.core_world import World
     from services.hw_bridge.sim_config import SimConfig
     from services.people_tracker.bench.run import _in_view_lidar, _place_people
-    from services.people_tracker.core_camera import frame_points
+    from services.people_tracker.core_yolo import frame_points
     from shared.building import load_building
 
     b = load_building(building_path)

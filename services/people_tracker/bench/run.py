@@ -178,7 +178,7 @@ def _world(args, run: int):
 
 
 def simulate(args, cfg: PeopleTrackerConfig, detector) -> dict:
-    from services.people_tracker.core_camera import frame_points
+    from services.people_tracker.core_yolo import frame_points
 
     mot = ClearMot(0.5)
     cam_rec, leg_rec = Recall(0.5), Recall(0.5)
@@ -288,7 +288,7 @@ def yolo_ms(detector, image: np.ndarray, size: int, reps: int) -> tuple[float, f
 def run(args: argparse.Namespace) -> dict:
     import cv2
 
-    from services.people_tracker.core_camera import YoloDetector
+    from services.people_tracker.core_yolo import YoloDetector
     from services.people_tracker.weights import WeightsError
 
     cfg = _cfg(args)

@@ -31,7 +31,7 @@ class PlanningError(ValueError):
 
 
 @dataclass(frozen=True)
-class PlannerConfig:
+class GlobalPlannerParams:
     algorithm: str = "dijkstra"  # dijkstra | astar
     downsample: int = 2  # planning cell = downsample x costmap cell
     cost_factor: float = 3.0
@@ -73,7 +73,7 @@ def pool_max(data: np.ndarray, k: int) -> np.ndarray:
     return padded.reshape(H // k, k, W // k, k).max(axis=(1, 3))
 
 
-def build_graph(cm: Costmap2D, cfg: PlannerConfig) -> PlanningGraph:
+def build_graph(cm: Costmap2D, cfg: GlobalPlannerParams) -> PlanningGraph:
     k = max(int(cfg.downsample), 1)
     costs = pool_max(cm.data, k).astype(np.int32)
     if cfg.allow_unknown:
@@ -173,7 +173,7 @@ def astar_path(g: PlanningGraph, s: int, t: int) -> tuple[list[int], float]:
     raise PlanningError("no path: the goal is not connected to the start through free space")
 
 
-def smooth_path(xy: np.ndarray, cm: Costmap2D, cfg: PlannerConfig) -> np.ndarray:
+def smooth_path(xy: np.ndarray, cm: Costmap2D, cfg: GlobalPlannerParams) -> np.ndarray:
     """Gradient smoothing with fixed end points; a point that would enter inscribed cost keeps its old place."""
     if len(xy) < 3:
         return xy.copy()
@@ -197,7 +197,7 @@ def with_headings(xy: np.ndarray, goal_yaw: float) -> np.ndarray:
     return np.column_stack([xy, yaw])
 
 
-def plan(cm: Costmap2D, start_xy: tuple[float, float], goal_xyyaw: tuple[float, float, float], cfg: PlannerConfig, graph: PlanningGraph | None = None) -> Plan:
+def plan(cm: Costmap2D, start_xy: tuple[float, float], goal_xyyaw: tuple[float, float, float], cfg: GlobalPlannerParams, graph: PlanningGraph | None = None) -> Plan:
     """Plan from ``start_xy`` to ``goal_xyyaw`` on ``cm`` (pass ``graph`` to reuse one built for it)."""
     g = graph or build_graph(cm, cfg)
     s = _node_at(g, start_xy, cfg.snap_radius_m, "start")

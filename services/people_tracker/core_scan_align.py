@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shared.distance_field import DistanceField
 from shared.geometry import SE2
 
 
@@ -39,39 +40,6 @@ class AlignParams:
     max_xy_m: float = 0.4  # larger corrections are refused: the localizer is lost, not a bit off
     max_yaw_rad: float = 0.08
     min_inliers: int = 30
-
-
-class DistanceField:
-    """Distance [m] to the nearest wall cell of an occupancy raster, with bilinear lookups."""
-
-    def __init__(self, walls: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], cap_m: float = 1.0) -> None:
-        from scipy import ndimage
-
-        w = np.asarray(walls, bool)
-        d = ndimage.distance_transform_edt(~w) * resolution_m if w.any() else np.full(w.shape, cap_m)
-        self.d = np.minimum(d, cap_m).astype(np.float64)
-        self.res = resolution_m
-        self.ox, self.oy = origin_xy
-        self.cap_m = cap_m
-
-    def at(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Distances (N,) and gradients (N, 2) at map points (cap outside the raster)."""
-        h, w = self.d.shape
-        u = (xy[:, 0] - self.ox) / self.res - 0.5  # cell-centre coordinates
-        v = (xy[:, 1] - self.oy) / self.res - 0.5
-        c0, r0 = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
-        fu, fv = u - c0, v - r0
-        ok = (c0 >= 0) & (c0 < w - 1) & (r0 >= 0) & (r0 < h - 1)
-        dist = np.full(len(xy), self.cap_m)
-        grad = np.zeros((len(xy), 2))
-        if ok.any():
-            c, r, a, b = c0[ok], r0[ok], fu[ok], fv[ok]
-            d00, d10 = self.d[r, c], self.d[r, c + 1]
-            d01, d11 = self.d[r + 1, c], self.d[r + 1, c + 1]
-            dist[ok] = (1 - b) * ((1 - a) * d00 + a * d10) + b * ((1 - a) * d01 + a * d11)
-            grad[ok, 0] = ((1 - b) * (d10 - d00) + b * (d11 - d01)) / self.res
-            grad[ok, 1] = ((1 - a) * (d01 - d00) + a * (d11 - d10)) / self.res
-        return dist, grad
 
 
 def align_scan(field: DistanceField, points: np.ndarray, sensor_xy: tuple[float, float],
@@ -97,7 +65,7 @@ def align_scan(field: DistanceField, points: np.ndarray, sensor_xy: tuple[float,
         x = np.array([ci * o[0] - si * o[1] + init.x - o[0], si * o[0] + ci * o[1] + init.y - o[1], init.yaw])
     x_prior = np.zeros(3)  # the prior stays at no correction: directions the walls leave free must not drift
     prior = np.diag([1 / p.prior_xy_m ** 2, 1 / p.prior_xy_m ** 2, 1 / p.prior_yaw_rad ** 2])
-    d0, _ = field.at(pts)
+    d0, _ = field.at_with_gradient(pts)
     base_in = d0 < p.inlier_m[-1]
     cost0 = float(np.sum(np.minimum(d0, p.inlier_m[-1]) ** 2))
     n_in = 0
@@ -106,7 +74,7 @@ def align_scan(field: DistanceField, points: np.ndarray, sensor_xy: tuple[float,
         trim = p.inlier_m[0] + f * (p.inlier_m[1] - p.inlier_m[0])
         c, s = math.cos(x[2]), math.sin(x[2])
         q = o + rel @ np.array([[c, s], [-s, c]]) + x[:2]
-        d, g = field.at(q)
+        d, g = field.at_with_gradient(q)
         inl = d < trim
         n_in = int(np.count_nonzero(inl))
         if n_in < p.min_inliers:
@@ -127,7 +95,7 @@ def align_scan(field: DistanceField, points: np.ndarray, sensor_xy: tuple[float,
     if abs(x[2]) > p.max_yaw_rad or math.hypot(x[0], x[1]) > p.max_xy_m:  # sensor shift
         return SE2(0.0, 0.0, 0.0), 0
     q = o + rel @ np.array([[c, s], [-s, c]]) + x[:2]
-    d1, _ = field.at(q)
+    d1, _ = field.at_with_gradient(q)
     if float(np.sum(np.minimum(d1, p.inlier_m[-1]) ** 2)) > cost0 or np.count_nonzero(d1 < p.inlier_m[-1]) < np.count_nonzero(base_in):
         return SE2(0.0, 0.0, 0.0), 0
     return SE2(float(t[0]), float(t[1]), float(x[2])), n_in
