@@ -43,8 +43,9 @@ programs:
   - service: people_tracker
     args: [--set, "camera_enabled={camera}"]
     priority: 50
-  - service: nav
-    args: [--initial-pose, "{start}"]
+  - service: nav                            # --state-dir: a restarted nav goes on from its last pose
+    args: [--initial-pose, "{start}", --state-dir, "{run_dir}/state"]
     priority: 60
   - service: task_planner                   # then: liftnav mission --to 3:414a
+    args: [--state-dir, "{run_dir}/state"]  # a restarted planner resumes its mission
     priority: 70

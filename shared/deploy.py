@@ -32,6 +32,7 @@ import hashlib
 import json
 import os
 import shlex
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -280,6 +281,7 @@ def up(d: Deployment, wait_s: float = 30.0) -> dict[str, tuple[str, int]]:
     if program_states(d) is not None:
         raise DeployError(f"deployment {d.name!r} is already up (run dir {d.run_dir}); `liftnav down {d.name}` first")
     (d.run_dir / "logs").mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(d.run_dir / "state", ignore_errors=True)  # a new deployment resumes no old mission
     d.conf_path.write_text(supervisord_conf(d))
     (d.run_dir / "deployment.json").write_text(json.dumps({"file": str(d.file), "endpoint": d.endpoint, "run_dir": str(d.run_dir),
                                                                "building": d.building, "variables": d.variables}))

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from services.nav.core_amcl import AmclParams
+from services.nav.core_freshness import FreshnessParams
 from services.nav.core_global_planner import GlobalPlannerParams
 from services.nav.core_recovery import RecoveryParams
 from services.nav.core_teb import TebParams
@@ -98,6 +99,7 @@ class NavConfig:
     teb: TebParams = TebParams()
     recovery: RecoveryParams = RecoveryParams()
     controller: ControllerParams = ControllerParams()
+    freshness: FreshnessParams = FreshnessParams()  # speed limit by the age of scans, odometry, people
     initial_floor: str = ""
     initial_location: str = ""  # a location name of the building file (its floor: initial_floor)
     initial_sigma_xy_m: float = 0.2

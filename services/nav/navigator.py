@@ -22,6 +22,7 @@ from services.nav.controller import along_path, nearest_index
 from services.nav.core_amcl import Amcl, AmclError
 from services.nav.core_costmap import LETHAL
 from services.nav.core_floor_switch import FloorSwitchError, carry_pose
+from services.nav.core_freshness import SpeedLimit, speed_limit
 from services.nav.core_global_planner import Plan, PlanningError, path_blocked
 from services.nav.core_recovery import ProgressMonitor, RecoveryRunner
 from services.nav.costmaps import (
@@ -45,6 +46,7 @@ from shared.msgs import (
     Odometry,
     PeopleTracks,
     PoseEstimate,
+    TaskStatus,
 )
 
 log = logging.getLogger("liftnav.nav")
@@ -109,6 +111,9 @@ class Navigator:
         self._last_step_ns = 0
         self._plan_failures = 0
         self.plan_ms: list[float] = []
+        self.stamps: dict[str, int | None] = {"scan": None, "odom": None, "people": None}  # latest input stamps
+        self.limit = SpeedLimit(1.0, "")
+        self.lease_renewed_ns = 0  # the last TaskStatus naming the goal (goals with a lease)
         self.chart.wait()
 
     # -- state ------------------------------------------------------------------------------------
@@ -127,6 +132,7 @@ class Navigator:
 
     # -- inputs -----------------------------------------------------------------------------------
     def on_odom(self, msg: Odometry) -> None:
+        self.stamps["odom"] = msg.header.stamp_ns
         self.odom = msg.pose.as_tuple()
         self.vel = (msg.linear_mps, msg.angular_rps)
 
@@ -212,6 +218,7 @@ class Navigator:
 
     def on_scan(self, msg: LaserScan) -> bool:
         """Localize on the scan and feed the obstacle layers; True when AMCL updated."""
+        self.stamps["scan"] = msg.header.stamp_ns
         if not self.localized or self.odom is None or len(msg.ranges) == 0:
             return False
         ranges = np.asarray(msg.ranges, float)
@@ -242,6 +249,7 @@ class Navigator:
             self._last_plan_ns = 0  # replan through (or around) the door now
 
     def on_people(self, msg: PeopleTracks) -> None:
+        self.stamps["people"] = msg.header.stamp_ns
         if msg.floor_id and msg.floor_id != self.floor_id:
             return
         people = np.array([[t.x, t.y, t.vx, t.vy] for t in msg.tracks], float).reshape(-1, 4)
@@ -281,6 +289,7 @@ class Navigator:
         self.recovery.reset()
         self.driver.reset(new_goal=True)
         self.progress.reset(now_ns, self.pose()[:2])
+        self.lease_renewed_ns = now_ns
         self.chart.start()
         return NavGoalReply(goal_id=g.goal_id, accepted=True, reason=f"path {p.length_m:.1f} m")
 
@@ -313,9 +322,26 @@ class Navigator:
             self.maps.global_cm.update(self.pose())
             self._last_global_ns = now_ns
 
+    def on_task_status(self, msg: TaskStatus, now_ns: int) -> None:
+        """The planner's status names the nav goal it has out: that renews the goal's lease."""
+        if self.goal is not None and msg.nav_goal_id == self.goal.goal_id:
+            self.lease_renewed_ns = now_ns
+
+    def _input_ages(self, now_ns: int) -> tuple[float | None, ...]:
+        """Age [s] of the latest scan, odometry and people tracks (unstamped inputs count as fresh)."""
+        return tuple(None if t is None else (max(0.0, (now_ns - t) / 1e9) if t else 0.0)
+                     for t in (self.stamps["scan"], self.stamps["odom"], self.stamps["people"]))
+
     def step(self, now_ns: int) -> StepResult:
         period_s = 1.0 / self.cfg.controller.control_rate_hz
         self._last_step_ns = now_ns
+        self.limit = speed_limit(*self._input_ages(now_ns), self.cfg.freshness)
+        g = self.goal
+        if (g is not None and g.lease_s > 0 and self.state in ("active", "recovering")
+                and (now_ns - self.lease_renewed_ns) / 1e9 > g.lease_s):
+            self._finish("cancel", f"goal lease expired: no word of goal {g.goal_id} from the task planner "
+                                   f"for {g.lease_s:g} s")
+            return StepResult(phase="canceled")
         if self.maps is None or not self.localized:
             self._refresh_waiting()
             return StepResult(phase="waiting")
@@ -327,8 +353,12 @@ class Navigator:
         if self.state not in ("active", "recovering") or self.goal is None or self.plan is None:
             return StepResult(phase=self.state)
         field = distance_field(self.maps.local_cm.master)
+        if self.limit.factor <= 0.0:  # driving blind: stand still, keep the goal, do not count it as stuck
+            self.progress.reset(now_ns, pose[:2])
+            return StepResult(phase="stale")
         if self.state == "recovering":
             v, w, done = self.recovery.step(now_ns, pose, clearance(field, pose, self.cfg.robot_radius_m))
+            v, w = v * self.limit.factor, w * self.limit.factor
             if not done and not self.driver.safe(pose, v, w, field, bodies=self.bodies):
                 self.recovery.current, done = None, True  # the footprint would hit something: end this behaviour
             if not done:
@@ -346,7 +376,8 @@ class Navigator:
         self.path_index = nearest_index(poses, pose, self.path_index)
         g = self.goal
         cmd = self.driver.command(pose, self.vel, poses, self.path_index, (g.x, g.y, g.yaw), g.tolerance_m, g.yaw_tolerance_rad, field,
-                                  self.people, goals.speed_factor(self, pose), period_s, bodies=self.bodies)
+                                  self.people, goals.speed_factor(self, pose) * self.limit.factor, period_s,
+                                  bodies=self.bodies)
         if cmd.done:
             self._finish("succeed", "goal reached")
             return StepResult(phase="succeeded", path_changed=changed)

@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
+from pathlib import Path as PathLib
 
 import numpy as np
 
 from services.nav.config import NavConfig
 from services.nav.navigator import Navigator
+from services.nav.pose_file import MAX_POSE_FILE_AGE_S, load_pose, save_pose
 from services.nav.spec import SPEC
 from shared import keys
 from shared.building import Building
@@ -32,6 +35,7 @@ from shared.msgs import (
     Path,
     PeopleTracks,
     PoseEstimate,
+    TaskStatus,
     Twist,
 )
 from shared.msgs.base import Header
@@ -47,12 +51,16 @@ def build(ctx: ServiceContext) -> NavNode:
         if cfg.initial_location not in building.floor(cfg.initial_floor).locations:
             raise ConfigError(f"initial pose {cfg.initial_floor}:{cfg.initial_location}: "
                               f"no such location in {ctx.args.building}")
-    return NavNode(ctx.bus, cfg, ctx.robot, building, ctx.clock)
+    state = Path(ctx.args.state_dir) / f"nav_{ctx.robot}.json" if ctx.args.state_dir else None
+    return NavNode(ctx.bus, cfg, ctx.robot, building, ctx.clock, state)
 
 
 class NavNode:
-    def __init__(self, bus: Bus, cfg: NavConfig, robot: str, building: Building | None = None, clock: Clock | None = None) -> None:
+    def __init__(self, bus: Bus, cfg: NavConfig, robot: str, building: Building | None = None, clock: Clock | None = None,
+                 pose_file: PathLib | None = None) -> None:
         self.cfg, self.robot, self.building = cfg, robot, building
+        self.pose_file = pose_file
+        self._pose_saved = 0.0
         self.clock = clock or WallClock()
         self.node = Node.for_spec(SPEC, bus, robot, self.clock, building.name if building else "")
         self.ctrl = Navigator(cfg, building, np.random.default_rng(cfg.seed))
@@ -69,6 +77,8 @@ class NavNode:
         n.subscribe(keys.elevator_door(robot), DoorState, lambda k, m: self._locked(self.ctrl.on_door, m))
         n.subscribe(keys.people(robot), PeopleTracks, lambda k, m: self._locked(self.ctrl.on_people, m))
         n.subscribe(keys.nav_initial_pose(robot), PoseEstimate, lambda k, m: self._locked(self.ctrl.on_initial_pose, m))
+        n.subscribe(keys.task_status(robot), TaskStatus,
+                    lambda k, m: self._locked(lambda s: self.ctrl.on_task_status(s, self.clock.now_ns()), m))
         n.serve(keys.nav_goal(robot), NavGoal, self._on_goal)
 
     def _store(self, attr: str, msg) -> None:
@@ -96,11 +106,23 @@ class NavNode:
     # -- lifecycle --------------------------------------------------------------------------------
     def activate(self) -> None:
         self.node.activate()
+        saved = load_pose(self.pose_file, MAX_POSE_FILE_AGE_S) if self.pose_file is not None else None
+        if saved is not None:  # a restart: go on from where nav last was, not from the start pose
+            log.info("starting from the pose saved in %s: floor %s (%.2f, %.2f)", self.pose_file, saved.floor_id,
+                     saved.pose.x, saved.pose.y)
+            self._locked(self.ctrl.on_initial_pose, saved)
         m = self.node.query_one(keys.robot_map(self.robot), OccupancyGrid, timeout_s=2.0)
         if m is not None:
             self._store("_map", m)
         else:
             log.info("no map yet: waiting for %s", keys.robot_map(self.robot))
+
+    def on_reconnect(self) -> None:
+        """After a router outage: the map map_mux pushed meanwhile was lost; ask for it again
+        (the same version is ignored, a new floor's brings its transforms)."""
+        m = self.node.query_one(keys.robot_map(self.robot), OccupancyGrid, timeout_s=2.0)
+        if m is not None:
+            self._store("_map", m)
 
     def close(self) -> None:
         self.node.publish(keys.cmd_vel(self.robot), Twist(header=self._header("base")))
@@ -153,6 +175,9 @@ class NavNode:
             c = self.cfg.controller
             if (now - self._last["pose"]) / 1e9 >= c.pose_publish_period_s:
                 est = self.ctrl.pose_estimate()
+                if est is not None and self.pose_file is not None and time.monotonic() - self._pose_saved >= 1.0:
+                    self._pose_saved = time.monotonic()
+                    save_pose(self.pose_file, est)
                 if est is not None:
                     self.node.publish(keys.nav_pose(self.robot), PoseEstimate(header=self._header(f"{est.floor_id}/map"), floor_id=est.floor_id,
                                                                               pose=est.pose, covariance=est.covariance, particles=est.particles, converged=est.converged))
@@ -166,7 +191,9 @@ class NavNode:
                                                                      progress=st.progress, distance_remaining_m=st.distance_remaining_m, recovery=st.recovery))
         self._last["status"] = self.clock.now_ns()
         self._last_state = self.ctrl.state
-        self.node.stats.set_status("ok" if self.ctrl.state != "waiting" else "degraded", st.reason)
+        limit = self.ctrl.limit
+        degraded = self.ctrl.state == "waiting" or limit.factor < 1.0
+        self.node.stats.set_status("degraded" if degraded else "ok", "; ".join(r for r in (st.reason, limit.reason) if r))
 
     def _publish_path(self) -> None:
         p = self.ctrl.plan

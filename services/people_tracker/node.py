@@ -89,6 +89,12 @@ class PeopleTrackerNode:
     def tick(self) -> None:
         self.node.tick()
 
+    def on_reconnect(self) -> None:
+        """After a router outage: the latched map again (a push during the outage was lost)."""
+        grid = self.node.query_one(keys.robot_map(self.robot), OccupancyGrid, timeout_s=1.0)
+        if grid is not None:
+            self._on_map(keys.robot_map(self.robot), grid)
+
     def close(self) -> None:
         self._stop.set()
         self._frame_ready.set()

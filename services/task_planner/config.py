@@ -37,6 +37,7 @@ class TaskPlannerConfig:
     status_period_s: float = 0.5
     goal_tolerance_m: float = 0.25
     claim_ttl_s: float = 180.0
+    goal_lease_s: float = 3.0  # nav stops a goal of ours it hears nothing about for this long (a planner restart)
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -13,7 +13,7 @@ States and transitions are declared here and nothing else: the chart has no I/O 
 clock. Entering a state calls ``ctx.enter_<state>()`` on the planner (which queues actions).
 Events are sent by the planner's ``tick`` from what it observes (nav status, door, floor,
 people, time); retry and recall budgets are the planner's, which sends ``give_up`` when one
-runs out.
+runs out. The ``resume_*`` events take a restarted planner from idle back into its mission.
 """
 
 from __future__ import annotations
@@ -96,6 +96,14 @@ class MissionChart(StateChart):
     exit_failed = go_to_destination.exiting.to(ride.request_floor)
     door_closed = go_to_destination.wait_clear.to(ride.request_floor)
     nav_lost = safe_stop.to(canceled)
+    # a restarted planner re-enters its mission where the robot is (core_resume)
+    resume_front = idle.to(go_to_elevator.navigate_front)
+    resume_call = idle.to(wait_car)
+    resume_entering = idle.to(enter.entering)
+    resume_riding = idle.to(ride.riding)
+    resume_exiting = idle.to(go_to_destination.exiting)
+    resume_navigate = idle.to(go_to_destination.navigate)
+    resume_canceled = idle.to(canceled)
     cancel = (
         enter.entering.to(safe_stop)
         | enter.backing_out.to(safe_stop)

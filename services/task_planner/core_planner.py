@@ -26,6 +26,7 @@ from services.task_planner.core_mission import (
     PublishClaim,
     SendNavGoal,
 )
+from services.task_planner.core_resume import ResumeError, restore_mission, resume_event, snapshot
 from shared.building import Building
 from shared.msgs import (
     DoorState,
@@ -43,6 +44,7 @@ from shared.msgs import (
     TaskStatus,
 )
 
+RESUME_WAIT_S = 15.0  # a restarted planner waits this long for the robot's pose and floor
 MAX_SPOT_TRIES = 3  # riding spots tried per boarding when nav finds no way to one
 EXIT_RETRY_S = 1.5  # pause before trying another way out of the car (people waiting there move aside)
 NAV_RETRY_S = 2.0  # pause before resending a failed leg, times the leg's failures (people in a corridor walk on)
@@ -71,6 +73,8 @@ class TaskPlanner:
         self._nav_retry_ns: int | None = None
         self._help_seq = 0
         self._cancel_pending = False
+        self._resume_path: list[str] | None = None  # a restored mission waiting to re-enter its state
+        self._resume_since_ns = 0
         self.chart = MissionChart(self)
 
     # -- inputs ---------------------------------------------------------------------------------------
@@ -138,13 +142,53 @@ class TaskPlanner:
         self.chart.send("start_local" if start == goal.floor_id else "start_ride")
         return TaskGoalReply(header=self._header(), goal_id=goal.goal_id, accepted=True, reason="")
 
-    def cancel(self, now_ns: int) -> TaskGoalReply:
+    def cancel(self, now_ns: int, goal_id: str = "") -> TaskGoalReply:
+        """Cancel the running mission (``goal_id``: only if it is that one; "": whichever runs)."""
         self._now_ns = now_ns
         gid = self.mission.goal.goal_id if self.mission else ""
         if self.mission is None or self.outcome != "running":
             return TaskGoalReply(header=self._header(), goal_id=gid, accepted=False, reason="no mission is running")
+        if goal_id and goal_id != gid:
+            return TaskGoalReply(header=self._header(), goal_id=goal_id, accepted=False,
+                                 reason=f"mission {goal_id!r} is not running (running: {gid!r})")
         self.chart.send("cancel")
         return TaskGoalReply(header=self._header(), goal_id=gid, accepted=True, reason="canceling" if self.chart.safe_stop.is_active else "canceled")
+
+    def resume(self, data: dict, now_ns: int) -> None:
+        """Take up a running mission from a snapshot (``core_resume``): it re-enters its state in
+        ``tick`` once the robot's pose and floor are observed. ResumeError when it cannot."""
+        if data.get("outcome") != "running":
+            raise ResumeError(f"the snapshot's mission is {data.get('outcome')!r}, not running")
+        self.mission = restore_mission(data, self.building, self.robot)
+        self.outcome, self.last_error = "running", str(data.get("last_error", ""))
+        self._nav_seq, self._help_seq = int(data.get("nav_seq", 0)), int(data.get("help_seq", 0))
+        self._phase, self._phase_entered_ns = str(data.get("phase", "idle")), now_ns
+        self._resume_path, self._resume_since_ns = list(data.get("state_path") or ["idle"]), now_ns
+        self.chart = MissionChart(self)
+
+    def _try_resume(self) -> None:
+        m, path = self.mission, self._resume_path
+        assert m is not None and path is not None
+        seen = self.obs.pose is not None and self.obs.floor is not None
+        if not seen and self._elapsed(self._resume_since_ns) < RESUME_WAIT_S:
+            return
+        self._resume_path = None
+        event, why = resume_event(path, m, self.obs, self.car)
+        if not event:
+            self.last_error = why
+            self._emit(CancelNav(why))
+            self._finish("failed")
+            return
+        if m.elevator is not None:
+            self._emit(PublishClaim(self._claim("claim")))  # renew the car's claim
+        self.last_error = f"resumed after a planner restart in {'/'.join(path)}"
+        self.chart.send(event)
+
+    def snapshot(self) -> dict | None:
+        """The running mission as JSON (``core_resume``), None when there is none to resume."""
+        if self.mission is None or self.outcome != "running" or self._resume_path is not None:
+            return None
+        return snapshot(self)
 
     def on_nav_reply(self, reply: NavGoalReply) -> None:
         if self._nav_goal is None or reply.goal_id != self._nav_goal.goal_id or reply.accepted:
@@ -155,7 +199,9 @@ class TaskPlanner:
     def tick(self, now_ns: int) -> list[Action]:
         """Turn observations and time into statechart events; return the actions to execute."""
         self._now_ns = now_ns
-        if self.mission is not None and self.outcome == "running":
+        if self._resume_path is not None:
+            self._try_resume()
+        elif self.mission is not None and self.outcome == "running":
             self._check_nav()
             self._check_state()
             if self.outcome == "running":
@@ -517,6 +563,7 @@ class TaskPlanner:
             elevator_id=m.elevator.id if m and m.elevator else "",
             recalls=m.recalls if m else 0,
             rides=m.rides if m else 0,
+            nav_goal_id=self._nav_goal.goal_id if self._nav_goal is not None else "",
         )
 
     def phase_durations_s(self) -> dict[str, float]:
@@ -552,6 +599,7 @@ class TaskPlanner:
             tolerance_m=self.config.enter_tolerance_m if mode == "enter_elevator" else self.config.goal_tolerance_m,
             mode=mode,  # type: ignore[arg-type]
             elevator_id=m.elevator.id if m.elevator else "",
+            lease_s=self.config.goal_lease_s,
         )
         self._nav_goal = goal
         self._nav_sent_ns = self._now_ns

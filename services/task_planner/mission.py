@@ -93,6 +93,31 @@ def send_goal(bus: Bus, robot: str, floor: str, location: str, pose: Pose2D | No
         time.sleep(0.5)
 
 
+class PlannerWatch:
+    """The planner's liveliness token, looked at every ``period_s``: a token that goes away and
+    comes back is a restarted planner, which resumes the mission (its status goes on)."""
+
+    def __init__(self, bus: Bus, robot: str, progress, period_s: float = 2.0) -> None:
+        self.bus, self.key, self.progress, self.period_s = bus, keys.alive("task_planner", robot), progress, period_s
+        self.restarts, self._up, self._next = 0, True, 0.0
+
+    def check(self) -> None:
+        now = time.monotonic()
+        if now < self._next:
+            return
+        self._next = now + self.period_s
+        up = bool(self.bus.alive(self.key, timeout_s=1.0))
+        if up == self._up:
+            return
+        self._up = up
+        if not up:
+            self.restarts += 1
+            print("task_planner went away: waiting for it to come back and resume the mission",
+                  file=self.progress or sys.stderr, flush=True)
+        else:
+            print("task_planner is back: following the resumed mission", file=self.progress or sys.stderr, flush=True)
+
+
 def run_mission(bus: Bus, robot: str, target: str, timeout_s: float, progress=sys.stderr, goal_id: str = "") -> dict:
     """Send the goal, follow it to its end (or the timeout: then cancel), return the report."""
     floor, location, pose = parse_target(target)
@@ -112,7 +137,9 @@ def run_mission(bus: Bus, robot: str, target: str, timeout_s: float, progress=sy
             raise MissionError(f"goal rejected: {reply.reason}")
         start = time.monotonic()
         last_line = ""
+        watch = PlannerWatch(bus, robot, progress)
         while not trace.done.wait(0.5):
+            watch.check()
             if trace.statuses:
                 st = trace.statuses[-1]
                 line = f"[{st.elapsed_s:6.1f} s] {st.phase:<18} {'/'.join(st.state_path):<36} floor {st.floor_id or '?'}"
@@ -125,8 +152,11 @@ def run_mission(bus: Bus, robot: str, target: str, timeout_s: float, progress=sy
                 rep = trace.report()
                 rep["success"] = False
                 rep["last_error"] = f"mission timed out after {timeout_s:.0f} s (canceled); {rep['last_error']}"
+                rep["planner_restarts"] = watch.restarts
                 return rep
-        return trace.report()
+        rep = trace.report()
+        rep["planner_restarts"] = watch.restarts
+        return rep
     finally:
         sub.close()
 

@@ -9,9 +9,12 @@ nav/goal (NavGoal -> NavGoalReply) from a worker thread so a tick never blocks.
 
 from __future__ import annotations
 
+import json
 import logging
+import os
 import queue
 import threading
+from pathlib import Path
 
 from services.task_planner.config import TaskPlannerConfig
 from services.task_planner.core_planner import (
@@ -46,12 +49,15 @@ log = logging.getLogger("liftnav.task_planner")
 
 
 def build(ctx: ServiceContext) -> TaskPlannerNode:
-    return TaskPlannerNode(ctx.bus, ctx.building, ctx.config, ctx.robot, ctx.clock)
+    state = Path(ctx.args.state_dir) / f"task_planner_{ctx.robot}.json" if ctx.args.state_dir else None
+    return TaskPlannerNode(ctx.bus, ctx.building, ctx.config, ctx.robot, ctx.clock, state)
 
 
 class TaskPlannerNode:
-    def __init__(self, bus: Bus, building: Building, config: TaskPlannerConfig, robot: str, clock: Clock) -> None:
+    def __init__(self, bus: Bus, building: Building, config: TaskPlannerConfig, robot: str, clock: Clock,
+                 state_file: Path | None = None) -> None:
         self.node = Node.for_spec(SPEC, bus, robot, clock, building.name)
+        self.state_file = state_file
         self.robot = robot
         self.building = building
         self.config = config
@@ -74,6 +80,40 @@ class TaskPlannerNode:
         n.serve(keys.task_cancel(r), TaskCancel, self._on_cancel)
         self._worker.start()
         n.activate()
+        self._resume()
+
+    def _resume(self) -> None:
+        """A mission snapshot left by the planner before this one: take the mission up again."""
+        if self.state_file is None or not self.state_file.exists():
+            return
+        try:
+            data = json.loads(self.state_file.read_text())
+            with self._lock:
+                self.planner.resume(data, self.node.clock.now_ns())
+            log.info("resuming mission %s from %s (was in %s)", self.planner.mission.goal.goal_id, self.state_file,
+                     "/".join(data.get("state_path", [])))
+        except (OSError, ValueError, AttributeError) as exc:  # ResumeError, bad JSON: start without it
+            log.warning("mission snapshot %s not resumed: %s", self.state_file, exc)
+            self.node.stats.set_status("degraded", f"mission snapshot not resumed: {exc}")
+            self.state_file.unlink(missing_ok=True)
+
+    def _save(self) -> None:
+        """The running mission to the state file (written aside, then renamed: never half-written)."""
+        if self.state_file is None:
+            return
+        with self._lock:
+            snap = self.planner.snapshot()
+        try:
+            if snap is None:
+                self.state_file.unlink(missing_ok=True)
+                return
+            self.state_file.parent.mkdir(parents=True, exist_ok=True)
+            tmp = self.state_file.with_suffix(".tmp")
+            tmp.write_text(json.dumps(snap))
+            os.replace(tmp, self.state_file)
+        except OSError as exc:
+            self.node.stats.dropped["state_file"] += 1
+            self.node.stats.set_status("degraded", f"cannot write the mission snapshot {self.state_file}: {exc}")
 
     def _observe(self, key: str, msg) -> None:
         with self._lock:
@@ -92,7 +132,7 @@ class TaskPlannerNode:
 
     def _on_cancel(self, key: str, req: TaskCancel | None):
         with self._lock:
-            reply = self.planner.cancel(self.node.clock.now_ns())
+            reply = self.planner.cancel(self.node.clock.now_ns(), req.goal_id if req is not None else "")
             actions = self.planner.tick(self.node.clock.now_ns())
         self._execute(actions)
         self._publish_status(force=True)
@@ -142,6 +182,8 @@ class TaskPlannerNode:
             if changed and st.state_path:
                 log.info("state %s (%s)%s", "/".join(st.state_path), st.outcome, f": {st.last_error}" if st.last_error else "")
             self.node.publish(keys.task_status(self.robot), st)
+            if changed:
+                self._save()
             self._last_status = st
             self._next_status_ns = now + int(self.config.status_period_s * 1e9)
 

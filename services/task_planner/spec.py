@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from shared import keys
 from shared.ports import Ports
-from shared.service import ServiceSpec
+from shared.service import Flag, ServiceSpec
 
 SPEC = ServiceSpec(
     name="task_planner",
@@ -17,5 +17,6 @@ SPEC = ServiceSpec(
                 serves=(keys.task_goal, keys.task_cancel),
                 queries=(keys.nav_goal,)),
     building="required",
+    flags=(Flag("--state-dir", "folder of the mission snapshot: a restarted planner resumes its mission"),),
     period_s=0.1,
 )

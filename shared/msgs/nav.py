@@ -43,6 +43,7 @@ class NavGoal(Message, frozen=True, tag="NavGoal/1"):
     mode: NavMode = "normal"
     elevator_id: str = ""
     cancel: bool = False
+    lease_s: float = 0.0  # > 0: nav stops the goal when no TaskStatus names it for this long (0: no lease)
 
 
 class NavGoalReply(Message, frozen=True, tag="NavGoalReply/1"):

@@ -37,6 +37,7 @@ class TaskStatus(Message, frozen=True, tag="TaskStatus/1"):
     elevator_id: str = ""
     recalls: int = 0
     rides: int = 0
+    nav_goal_id: str = ""  # the nav goal the planner has out: renews its lease in nav
 
 
 class HelpRequest(Message, frozen=True, tag="HelpRequest/1"):

@@ -432,3 +432,10 @@ def test_backing_out_blocked_in_the_hallway_calls_again(script: Script) -> None:
     script.nav("failed", "blocked")
     script.tick()
     assert script.path() == ["wait_car", "wait_door"]
+
+
+def test_cancel_names_the_mission_it_cancels(script) -> None:
+    script.to_waiting_for_door()
+    r = script.planner.cancel(script.now_ns, "someone-elses")
+    assert not r.accepted and "'someone-elses' is not running" in r.reason and script.planner.outcome == "running"
+    assert script.planner.cancel(script.now_ns, "g1").accepted

@@ -70,3 +70,49 @@ def test_node_runs_a_goal_through_a_scripted_nav(tiny_building) -> None:
         assert not any(g.cancel for g in goals)  # nav had no goal of ours to cancel
     finally:
         node.close()
+
+
+def test_a_restarted_node_resumes_the_mission_from_its_state_file(tiny_building, tmp_path) -> None:
+    b = load_building(tiny_building)
+    state = tmp_path / "state" / "task_planner_r1.json"
+    net = InMemoryBus.Network()
+    peer = InMemoryBus(net)
+    goals: list[NavGoal] = []
+    peer.serve(keys.nav_goal("r1"), lambda k, p: (goals.append(codec.decode(p, NavGoal)), NavGoalReply(goal_id=goals[-1].goal_id, accepted=True))[1])
+    clock = ManualClock(10**9)
+    first = TaskPlannerNode(InMemoryBus(net), b, TaskPlannerConfig(), "r1", clock, state_file=state)
+    first.activate()
+    peer.publish(keys.nav_pose("r1"), PoseEstimate(floor_id="1", pose=Pose2D(2, 2, 0), converged=True))
+    peer.publish(keys.elevator_floor("r1"), FloorState(floor_id="1", confirmed=True))
+    (k, data), = peer.query(keys.task_goal("r1"), TaskGoal(goal_id="g1", floor_id="3", location="lobby"))
+    assert codec.decode(data, TaskGoalReply).accepted
+    assert _wait(lambda: len(goals) == 1) and state.exists()
+    first.close()  # as if killed: the file stays
+    clock.advance(2.0)
+    second = TaskPlannerNode(InMemoryBus(net), b, TaskPlannerConfig(), "r1", clock, state_file=state)
+    statuses: list[TaskStatus] = []
+    peer.subscribe(keys.task_status("r1"), lambda k, p: statuses.append(codec.decode(p, TaskStatus)))
+    second.activate()
+    try:
+        peer.publish(keys.nav_pose("r1"), PoseEstimate(floor_id="1", pose=Pose2D(2, 2, 0), converged=True))
+        peer.publish(keys.elevator_floor("r1"), FloorState(floor_id="1", confirmed=True))
+        clock.advance(0.1)
+        second.tick()
+        assert statuses[-1].goal_id == "g1" and statuses[-1].state_path == ["go_to_elevator", "navigate_front"]
+        assert _wait(lambda: len(goals) == 2) and goals[1].goal_id != goals[0].goal_id  # sent again, a new id
+        (k, data), = peer.query(keys.task_cancel("r1"), TaskCancel(goal_id="g1"))
+        assert codec.decode(data, TaskGoalReply).accepted and not state.exists()  # ended: nothing to resume
+    finally:
+        second.close()
+
+
+def test_a_broken_state_file_is_reported_and_put_aside(tiny_building, tmp_path) -> None:
+    state = tmp_path / "task_planner_r1.json"
+    state.write_text("{half a file")
+    node = TaskPlannerNode(InMemoryBus(), load_building(tiny_building), TaskPlannerConfig(), "r1", ManualClock(1), state_file=state)
+    node.activate()
+    try:
+        assert node.node.stats.status == "degraded" and "not resumed" in node.node.stats.detail
+        assert not state.exists() and node.planner.mission is None
+    finally:
+        node.close()
