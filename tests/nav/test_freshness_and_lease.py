@@ -13,7 +13,16 @@ from services.nav.pose_file import load_pose, save_pose
 from shared import keys
 from shared.bus import InMemoryBus
 from shared.clock import ManualClock
-from shared.msgs import Header, LaserScan, NavGoal, Odometry, PeopleTracks, Pose2D, PoseEstimate, TaskStatus
+from shared.msgs import (
+    Header,
+    LaserScan,
+    NavGoal,
+    Odometry,
+    PeopleTracks,
+    Pose2D,
+    PoseEstimate,
+    TaskStatus,
+)
 from tests.nav.test_node import R, ask, gdc, last  # noqa: F401 - gdc is a fixture
 
 P = FreshnessParams()
