@@ -23,7 +23,7 @@ from shared.msgs import (
     PoseEstimate,
     TaskStatus,
 )
-from tests.nav.test_node import R, ask, gdc, last  # noqa: F401 - gdc is a fixture
+from tests.nav.test_node import R, ask
 
 P = FreshnessParams()
 

@@ -10,7 +10,6 @@ import pytest
 from services.nav.config import NavConfig
 from services.nav.node import NavNode
 from shared import keys
-from shared.building import load_building
 from shared.bus import InMemoryBus
 from shared.clock import ManualClock
 from shared.codec import decode
@@ -19,7 +18,6 @@ from shared.msgs import (
     NavGoal,
     NavGoalReply,
     NavStatus,
-    OccupancyGrid,
     Odometry,
     Path,
     PoseEstimate,
@@ -28,16 +26,6 @@ from shared.msgs import (
 from shared.msgs.base import Pose2D
 
 R = "r1"
-
-
-@pytest.fixture(scope="module")
-def gdc():
-    from tests.conftest import GDC_BUILDING
-
-    b = load_building(GDC_BUILDING)
-    m = b.load_map("3")
-    grid = OccupancyGrid(building=b.name, floor_id="3", resolution_m=m.resolution_m, origin=Pose2D(*m.origin), data=m.grid, version=1)
-    return b, grid
 
 
 def make(gdc, with_map=True, located=True):
