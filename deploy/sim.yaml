@@ -33,7 +33,7 @@ programs:
     args: [--output-dir, "{recordings}"]
     priority: 20
   - service: hw_bridge                      # the simulator (no hardware): sensors, truth, clock
-    args: [--sim, "{sim}"]
+    args: [--sim, "{sim}", --state-dir, "{run_dir}/state"]  # a restart keeps the world
     priority: 30
   - service: map_mux                        # one per building, serves every robot
     priority: 40

@@ -26,6 +26,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-camera", action="store_true", help="lidar-only people tracking")
     p.add_argument("--timeout-s", type=float, default=420.0, help="per-mission timeout (default 420)")
     p.add_argument("--out-dir", default="runs/bench_mission", help="where each run's log, PNGs and report go")
+    p.add_argument("--stress", type=int, default=0, metavar="N",
+                   help="N busy-loop processes beside the system for every run (1 = one core taken)")
 
 
 def _random_mission(building_path, rng: np.random.Generator) -> tuple[str, str]:
@@ -55,17 +57,27 @@ def run(args: argparse.Namespace) -> dict:
             rs, rt = _random_mission(building, rng)
             start, to = start or rs, to or rt
         demo_args = argparse.Namespace(building=building, start=start, to=to, seed=seed, floors=10, people=args.people,
-                                       out=out, timeout_s=args.timeout_s, no_camera=args.no_camera)
+                                       out=out, timeout_s=args.timeout_s, no_camera=args.no_camera, stress=args.stress)
         print(f"[bench mission] run {i + 1}/{args.runs}: seed {seed} {start} -> {to}", file=sys.stderr, flush=True)
         try:
             rep = run_demo(demo_args)
         except Exception as exc:  # noqa: BLE001 - one broken run is a failed mission, not a dead bench
             rep = {"success": False, "last_error": f"{type(exc).__name__}: {exc}"}
-        print(f"[bench mission]   -> {'ok' if rep.get('success') else 'FAILED'} in {rep.get('duration_s', 0)} s"
-              f"{'' if rep.get('success') else ': ' + str(rep.get('last_error', ''))}", file=sys.stderr, flush=True)
-        results.append({"seed": seed, "start": start, "to": to, **{k: rep.get(k) for k in (
-            "success", "outcome", "duration_s", "rides", "recalls", "collisions", "min_person_distance_m",
-            "final_error_m", "cpu_total", "wall_s", "last_error")}})
+        stuck = rep.get("stuck_in") or {}
+        cause = "" if rep.get("success") else f": {rep.get('last_error', '')} (in {stuck.get('state')} for {stuck.get('for_s')} s)"
+        print(f"[bench mission]   -> {'ok' if rep.get('success') else 'FAILED'} in {rep.get('duration_s', 0)} s{cause}",
+              file=sys.stderr, flush=True)
+        results.append({"seed": seed, "start": start, "to": to, "log_dir": out, **{k: rep.get(k) for k in RUN_FIELDS}})
+    return summary(results, args.stress)
+
+
+RUN_FIELDS = ("success", "outcome", "duration_s", "phase_durations_s", "rides", "recalls", "collisions",
+              "min_person_distance_m", "final_error_m", "cpu_total", "cpu_by_service", "wall_s", "stress",
+              "last_error", "stuck_in")
+
+
+def summary(results: list[dict], stress: int) -> dict:
+    """Overall figures of a list of runs (each a RUN_FIELDS dict)."""
     ok = [r for r in results if r["success"]]
     dists = [r["min_person_distance_m"] for r in results if r["min_person_distance_m"] is not None]
     cpus = [r["cpu_total"] for r in results if r["cpu_total"] is not None]
@@ -78,5 +90,16 @@ def run(args: argparse.Namespace) -> dict:
         "collisions": sum(r["collisions"] or 0 for r in results),
         "min_person_distance_m": min(dists) if dists else None,
         "cpu_total_median": round(statistics.median(cpus), 3) if cpus else None,
+        "cpu_total_max": round(max(cpus), 3) if cpus else None,
+        "cpu_by_service_median": _median_by_key([r["cpu_by_service"] for r in results if r.get("cpu_by_service")]),
+        "phase_durations_s_median": _median_by_key([r["phase_durations_s"] for r in ok if r.get("phase_durations_s")]),
+        "stress": stress,
+        "failures": [{"seed": r["seed"], "cause": r["last_error"], "stuck_in": r["stuck_in"], "log_dir": r["log_dir"]}
+                     for r in results if not r["success"]],
         "runs": results,
     }
+
+
+def _median_by_key(rows: list[dict]) -> dict:
+    keys_ = sorted({k for r in rows for k in r})
+    return {k: round(statistics.median(r[k] for r in rows if k in r), 3) for k in keys_}

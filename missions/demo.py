@@ -16,6 +16,7 @@ import signal
 import socket
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import yaml
@@ -141,8 +142,12 @@ def _demo(args: argparse.Namespace) -> int:
     return 0 if report.get("success") else 1
 
 
-def run_demo(args: argparse.Namespace) -> dict:
+def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
+    """One mission with every service a process; ``during(bus, deployment, status)`` runs twice
+    a second while it goes (the faults bench's killer). ``args.stress`` busy processes compete
+    for the CPU from start to end."""
     from missions.report import TruthCollector, draw_floors
+    from missions.stress import Stress
     from services.task_planner.mission import MissionError, run_mission
     from shared.deploy import down, program_states, up
 
@@ -157,10 +162,14 @@ def run_demo(args: argparse.Namespace) -> dict:
     d = deployment(out, building_path, start, sim, not args.no_camera)
     if program_states(d) is not None:
         down(d)
-    _say(f"starting {len(d.programs)} programs under supervisord (router {d.endpoint}); logs in {d.run_dir / 'logs'}")
+    stress = Stress(getattr(args, "stress", 0))
+    _say(f"starting {len(d.programs)} programs under supervisord (router {d.endpoint}); logs in {d.run_dir / 'logs'}"
+         + (f"; {stress.n} busy-loop processes beside them" if stress.n else ""))
+    stress.start()
     states = up(d, wait_s=60)
     not_running = [n for n, (s, _) in states.items() if s != "RUNNING"]
-    report: dict = {"success": False, "building": str(building_path), "start": start, "to": to, "seed": args.seed}
+    report: dict = {"success": False, "building": str(building_path), "start": start, "to": to, "seed": args.seed,
+                    "stress": stress.n}
     try:
         if not_running:
             raise CliError(f"programs not running: {', '.join(not_running)}; see {d.run_dir / 'logs'}")
@@ -175,7 +184,8 @@ def run_demo(args: argparse.Namespace) -> dict:
             _say(f"all services up after {time.monotonic() - t0:.0f} s; mission {start} -> {to}")
             collector.measuring = True
             try:
-                mission = run_mission(bus, "r1", to, args.timeout_s, goal_id=f"demo-{args.seed}")
+                hook = (lambda st: during(bus, d, st)) if during is not None else None
+                mission = run_mission(bus, "r1", to, args.timeout_s, goal_id=f"demo-{args.seed}", on_status=hook)
             except MissionError as exc:
                 raise CliError(str(exc)) from None
             time.sleep(1.0)  # last truth and health samples
@@ -198,6 +208,7 @@ def run_demo(args: argparse.Namespace) -> dict:
             bus.close()
     finally:
         _say("shutting down")
+        stress.stop()
         down(d)
     report["log"] = [str(p) for p in sorted((out / "log").glob("*.mcap"))]
     report["wall_s"] = round(time.monotonic() - t0, 1)

@@ -52,6 +52,7 @@ BENCH_PARTS: dict[str, tuple[str, str]] = {
     "people": ("services.people_tracker.bench.run", "people tracker: detection and tracking (CLEAR MOT) in the simulator"),
     "nav": ("services.nav.bench.run", "navigation: localisation, planning and driving in the simulator"),
     "mission": ("missions.bench", "whole-system missions on a generated building: success, phases, CPU"),
+    "faults": ("missions.faults", "missions with one service or the router killed (SIGKILL) in a random phase"),
 }
 
 

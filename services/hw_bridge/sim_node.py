@@ -12,7 +12,9 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from pathlib import Path
 
+from services.hw_bridge import checkpoint
 from services.hw_bridge.config import HwBridgeConfig
 from services.hw_bridge.core_world import World
 from services.hw_bridge.devices import SimBarometer, SimBase, SimCamera, SimLidar
@@ -41,15 +43,20 @@ def build(ctx: ServiceContext) -> SimNode:
         world = World.from_files(ctx.args.building, ctx.args.sim, ctx.args.seed, robot=ctx.robot)
     except KeyError as exc:
         raise ConfigError(f"{ctx.args.sim}: {exc}") from None
+    state = Path(ctx.args.state_dir) / "world.pickle" if ctx.args.state_dir else None
+    if state is not None and checkpoint.load(world, state):
+        log.info("went on from the world checkpoint %s at sim time %.1f s", state, world.t_s)
     log.info("simulating %s (%d floors, %d elevators, %d people) for robot %s at RTF %.2f",
              world.building.name, len(world.floors), len(world.cars), len(world.crowd.people),
              ctx.robot, ctx.config.real_time_factor)
-    return SimNode(ctx.bus, world, ctx.robot, ctx.config)
+    return SimNode(ctx.bus, world, ctx.robot, ctx.config, state)
 
 
 class SimNode:
-    def __init__(self, bus: Bus, world: World, robot: str, cfg: HwBridgeConfig) -> None:
+    def __init__(self, bus: Bus, world: World, robot: str, cfg: HwBridgeConfig, checkpoint_file: Path | None = None) -> None:
         self.world, self.robot, self.cfg, self.bus = world, robot, cfg, bus
+        self.checkpoint_file = checkpoint_file
+        self._next_checkpoint = 0.0
         self.lock = threading.Lock()
         self.clock = WorldClock(world)
         self.bridge = BridgeNode(bus, robot, self.clock, cfg, SimBase(world, robot), SimLidar(world, robot),
@@ -122,6 +129,10 @@ class SimNode:
         if now - self._win_wall >= 1.0:
             self.rtf = (self.world.t_s - self._win_sim) / (now - self._win_wall)
             self._win_wall, self._win_sim = now, self.world.t_s
+        if self.checkpoint_file is not None and now >= self._next_checkpoint:
+            self._next_checkpoint = now + 1.0
+            with self.lock:
+                checkpoint.save(self.world, self.checkpoint_file)
 
     def close(self) -> None:
         self.bridge.close()

@@ -18,6 +18,7 @@ SPEC = ServiceSpec(
     flags=(Flag("--sim", "simulation file", default="deploy/sim/default.yaml"),
            Flag("--seed", "override the sim file's seed", kind="int"),
            Flag("--real-time-factor", "sim speed (0: as fast as the machine can)", field="real_time_factor",
-                kind="float")),
+                kind="float"),
+           Flag("--state-dir", "folder of the world checkpoint: a restarted simulator goes on from it")),
     period_s=lambda cfg: 0.0 if cfg.real_time_factor <= 0 else 0.01,
 )

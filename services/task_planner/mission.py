@@ -7,6 +7,7 @@ import sys
 import threading
 import time
 import uuid
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from services.task_planner.core_chart import PHASES
@@ -64,8 +65,10 @@ class MissionTrace:
             if path != prev:
                 transitions.append({"t_s": round(st.elapsed_s, 2), "state": path})
                 prev = path
+        stuck = {"state": transitions[-1]["state"], "for_s": round(last.elapsed_s - transitions[-1]["t_s"], 1)} if transitions else None
         return {
             "goal_id": self.goal_id,
+            "stuck_in": stuck,  # the last state and how long the mission was in it
             "success": bool(last and last.outcome == "succeeded"),
             "outcome": last.outcome if last else "no status",
             "duration_s": round(last.elapsed_s, 2) if last else 0.0,
@@ -118,8 +121,10 @@ class PlannerWatch:
             print("task_planner is back: following the resumed mission", file=self.progress or sys.stderr, flush=True)
 
 
-def run_mission(bus: Bus, robot: str, target: str, timeout_s: float, progress=sys.stderr, goal_id: str = "") -> dict:
-    """Send the goal, follow it to its end (or the timeout: then cancel), return the report."""
+def run_mission(bus: Bus, robot: str, target: str, timeout_s: float, progress=sys.stderr, goal_id: str = "",
+                on_status: Callable[[TaskStatus], None] | None = None) -> dict:
+    """Send the goal, follow it to its end (or the timeout: then cancel), return the report;
+    ``on_status`` sees the latest status twice a second (the faults bench kills from there)."""
     floor, location, pose = parse_target(target)
     goal_id = goal_id or f"mission-{uuid.uuid4().hex[:8]}"
     trace = MissionTrace(goal_id)
@@ -140,6 +145,8 @@ def run_mission(bus: Bus, robot: str, target: str, timeout_s: float, progress=sy
         watch = PlannerWatch(bus, robot, progress)
         while not trace.done.wait(0.5):
             watch.check()
+            if trace.statuses and on_status is not None:
+                on_status(trace.statuses[-1])
             if trace.statuses:
                 st = trace.statuses[-1]
                 line = f"[{st.elapsed_s:6.1f} s] {st.phase:<18} {'/'.join(st.state_path):<36} floor {st.floor_id or '?'}"

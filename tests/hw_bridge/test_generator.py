@@ -72,10 +72,10 @@ def test_same_seed_same_building(tmp_path) -> None:
 
 
 def test_offices_the_robot_cannot_reach_are_not_named(tmp_path) -> None:
-    """Default bench seed 106: a desk across the room left office_505 unreachable from the lobby
-    (nav: "the goal is not connected to the start through free space"): it is not named, the
-    other offices keep their numbers, and nav finds a path to every office still named."""
-    from services.nav.config import load_config
+    """A desk across the room of seed 106's floor 5 cuts office_505 off from the lobby: it is not
+    named, the other offices keep their numbers, and nav finds a path to every office still named."""
+    from services.nav.config import NavConfig
+    from shared.config import load_config
     from services.nav.navigator import Navigator
     from shared.msgs import NavGoal, OccupancyGrid, Odometry, PoseEstimate
     from shared.msgs.base import Pose2D
@@ -84,7 +84,7 @@ def test_offices_the_robot_cannot_reach_are_not_named(tmp_path) -> None:
     f = b.floors["5"]
     assert "office_505" not in f.locations and {"office_504", "office_506"} <= set(f.locations)
     m = b.load_map("5")
-    ctrl = Navigator(load_config(REPO / "deploy" / "params" / "nav.yaml"), b, np.random.default_rng(0))
+    ctrl = Navigator(load_config(NavConfig, REPO / "deploy" / "params" / "nav.yaml"), b, np.random.default_rng(0))
     ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
     ctrl.on_initial_pose(PoseEstimate(floor_id="5", pose=Pose2D(*f.locations["lobby"]), covariance=list(np.diag([1e-4, 1e-4, 1e-5]).ravel())))
     ctrl.on_map(OccupancyGrid(building=b.name, floor_id="5", resolution_m=m.resolution_m, origin=Pose2D(*m.origin), data=m.grid, version=1))
