@@ -41,7 +41,7 @@ CAR_W_M, CAR_D_M = 2.0, 1.6  # a 1275-1600 kg office car (ISO 4190: 2.0 x 1.4 ..
 DOOR_Y_M = CORRIDOR_Y_M[1]  # door line = the corridor's north face
 REACH_CLEARANCE_M = 0.37  # an office is named only if its pose joins the lobby, in the floor's map, through
 # cells this far from anything not free (the robot's inscribed 0.32 m and the planner's coarser cells): a
-# desk across a room left office_505 of seed 106 unreachable. Conservative: a few reachable offices go too
+# desk placed across a room can cut an office off. Conservative: a few reachable offices go too
 FEATURES_B = {  # fixed structure seen on every floor [m], building frame
     "core_sw": (CORE_X_M[0], DOOR_Y_M), "core_se": (CORE_X_M[1], DOOR_Y_M),
     "lobby_sw": (LOBBY_X_M[0], 5.0), "lobby_se": (LOBBY_X_M[1], 5.0),

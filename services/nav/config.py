@@ -90,8 +90,8 @@ class NavConfig:
     robot_width_m: float = 0.6
     footprint_margin_m: float = 0.05  # the local plan's first poses keep this from obstacle cell centres
     safety_margin_m: float = 0.03  # the safety stop: the footprint 0.3 s ahead keeps this
-    person_clearance_m: float = 0.0  # ... and this from every tracked person's centre, riders included (0: off;
-    # at 0.3 a phantom track on a door jamb froze the default bench's robot on the door line for 25 s)
+    person_clearance_m: float = 0.0  # ... and this from every tracked person's centre, riders included (0: off:
+    # a phantom track, on a door jamb say, would hold the robot on the door line)
     amcl: AmclParams = AmclParams()
     global_costmap: CostmapParams = CostmapParams(layers=_default_global_layers())
     local_costmap: CostmapParams = CostmapParams(layers=_default_local_layers())

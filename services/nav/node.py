@@ -51,7 +51,7 @@ def build(ctx: ServiceContext) -> NavNode:
         if cfg.initial_location not in building.floor(cfg.initial_floor).locations:
             raise ConfigError(f"initial pose {cfg.initial_floor}:{cfg.initial_location}: "
                               f"no such location in {ctx.args.building}")
-    state = Path(ctx.args.state_dir) / f"nav_{ctx.robot}.json" if ctx.args.state_dir else None
+    state = PathLib(ctx.args.state_dir) / f"nav_{ctx.robot}.json" if ctx.args.state_dir else None
     return NavNode(ctx.bus, cfg, ctx.robot, building, ctx.clock, state)
 
 

@@ -17,7 +17,7 @@ class TaskPlannerConfig:
     front_distance_m: float = 1.1  # where to wait, in front of the door line, if no named location
     wait_side_m: float = 0.8  # wait this far beside the door's axis (people come out straight); 0: on the axis
     car_target_depth: float = 0.65  # share of the car depth where the robot rides: deep enough (1.04 m in a
-    # 1.6 m car) that a person standing beside it can pass in front of it to the door (at 0.55 it shut riders in)
+    # 1.6 m car) that a person standing beside it can pass in front of it to the door
     spot_clearance_m: float = 0.75  # room_for_robot: the chosen riding spot this far from everyone in the car
     enter_timeout_s: float = 25.0  # not in the car this long after starting to enter: back out
     enter_tolerance_m: float = 0.12  # position tolerance of the enter_elevator goal
