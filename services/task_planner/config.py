@@ -30,6 +30,8 @@ class TaskPlannerConfig:
     let_out_s: float = 1.0  # after the door opens, give people this long to come out first
     let_out_max_s: float = 15.0
     ride_timeout_s: float = 90.0  # no arrival this long: ask again to press the floor
+    make_room_after_s: float = 4.0  # a stop's door open this long with riders behind the robot: move aside
+    stuck_in_car_s: float = 20.0  # a stop's door (not our floor, not where we boarded) open this long: step out
     exit_wait_max_s: float = 20.0  # waiting for a clear doorway before trying anyway
     relocalize_timeout_s: float = 8.0
     nav_retries: int = 4  # an ordinary leg is sent again this often, 2 s x its failures later each time

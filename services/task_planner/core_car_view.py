@@ -16,6 +16,7 @@ from services.task_planner.core_geometry import (
     exit_poses,
     in_car,
     lobby_cars,
+    room_spot,
     signed_door_distance,
     waiting_pose,
 )
@@ -100,9 +101,26 @@ class CarView:
             return None
         return p.floor_id, (p.pose.x, p.pose.y, yaw)
 
-    def exit_poses(self, m: Mission) -> list[tuple[float, float, float]]:
+    def exit_poses(self, m: Mission, floor: str = "") -> list[tuple[float, float, float]]:
+        """Ways out of the car at ``floor`` (default: the target floor)."""
         assert m.elevator is not None
-        return exit_poses(self.building, m.elevator, m.target_floor, self.config.front_distance_m, self.config.wait_side_m)
+        return exit_poses(self.building, m.elevator, floor or m.target_floor, self.config.front_distance_m,
+                          self.config.wait_side_m)
+
+    def spot_making_room(self, m: Mission, floor: str) -> tuple[float, float, float] | None:
+        """A riding spot out of the way of the riders behind the robot (deeper in the car than
+        it), if one does better than where it stands; None when nobody is behind it."""
+        p, door = self.obs.pose, m.elevator.stops.get(floor) if m.elevator else None
+        if p is None or door is None or p.floor_id != floor:
+            return None
+        cfg = self.config
+        riders = [(t.x, t.y) for t in (self.obs.people.tracks if self.obs.people is not None else [])
+                  if in_car(m.elevator, floor, t.x, t.y)]
+        depth = signed_door_distance(door, p.pose.x, p.pose.y)
+        behind = [r for r in riders if signed_door_distance(door, *r) > depth + 0.1]
+        spots = car_spots(m.elevator, floor, cfg.car_target_depth, cfg.robot_width_m, cfg.robot_length_m,
+                          min_depth_m=cfg.min_car_depth_m)
+        return room_spot(spots, (p.pose.x, p.pose.y), door, behind, riders, cfg.spot_clearance_m)
 
     def door_depth(self, m: Mission | None) -> float | None:
         """How far the robot's centre is beyond its elevator's door line [m] (None: unknown)."""

@@ -4,7 +4,7 @@
     go_to_elevator  { choose -> navigate_front }
     wait_car        { call -> wait_door -> let_out -> check_room ; wait_next }
     enter           { entering ; backing_out }
-    ride            { request_floor -> riding }
+    ride            { request_floor -> riding ; making_room ; stepping_out }
     go_to_destination { wait_clear -> exiting -> relocalize -> navigate }
     safe_stop       (cancel while on the door line: finish the move off it first)
     done | failed | canceled   (final)
@@ -54,9 +54,15 @@ class MissionChart(StateChart):
     class ride(State.Compound):
         request_floor = State(initial=True)
         riding = State()
+        making_room = State()  # a rider behind the robot wants out: move out of their way
+        stepping_out = State()  # held at a stop with the door open: get out and call again
         requested = request_floor.to(riding)
         timeout = riding.to(request_floor)
         wrong_floor = riding.to.itself()
+        make_room = riding.to(making_room)
+        room_made = making_room.to(riding)
+        step_out = riding.to(stepping_out) | making_room.to(stepping_out)
+        step_out_failed = stepping_out.to(riding)
 
     class go_to_destination(State.Compound):
         wait_clear = State(initial=True)
@@ -81,6 +87,8 @@ class MissionChart(StateChart):
         go_to_elevator.navigate_front.to(wait_car)
         | enter.entering.to(ride)
         | enter.backing_out.to(wait_car)
+        | ride.making_room.to(ride.riding)
+        | ride.stepping_out.to(wait_car)
         | go_to_destination.exiting.to(go_to_destination.relocalize)
         | go_to_destination.navigate.to(done)
         | safe_stop.to(canceled)

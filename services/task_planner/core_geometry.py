@@ -119,6 +119,36 @@ def choose_spot(spots: list[tuple[float, float, float]], people_xy: list[tuple[f
     return None
 
 
+def _segment_distance(p: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
+    (px, py), (ax, ay), (bx, by) = p, a, b
+    dx, dy = bx - ax, by - ay
+    t = max(0.0, min(1.0, ((px - ax) * dx + (py - ay) * dy) / max(dx * dx + dy * dy, 1e-12)))
+    return math.hypot(px - (ax + t * dx), py - (ay + t * dy))
+
+
+def room_spot(spots: list[tuple[float, float, float]], robot_xy: tuple[float, float], door: Door,
+              behind_xy: list[tuple[float, float]], riders_xy: list[tuple[float, float]], clearance_m: float,
+              gain_m: float = 0.2) -> tuple[float, float, float] | None:
+    """Where to stand so that the riders behind the robot can walk out: the spot farthest from
+    their straight ways to the door centre, ``clearance_m`` from every rider, and ``gain_m``
+    farther from those ways than the robot is now; None when no spot does better."""
+    if not behind_xy:
+        return None
+
+    def lane_clearance(x: float, y: float) -> float:
+        return min(_segment_distance((x, y), b, door.center) for b in behind_xy)
+
+    now = lane_clearance(*robot_xy)
+    best, best_score = None, now + gain_m
+    for s in spots:
+        if not all(math.hypot(s[0] - px, s[1] - py) >= clearance_m for px, py in riders_xy):
+            continue
+        score = lane_clearance(s[0], s[1])
+        if score > best_score:
+            best, best_score = s, score
+    return best
+
+
 def signed_door_distance(door: Door, x: float, y: float) -> float:
     """Distance of a point beyond the door line (into the car) [m]; negative on the hallway side."""
     nx, ny = door.inward_normal

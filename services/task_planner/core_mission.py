@@ -100,4 +100,8 @@ class Mission:
     boardings: int = 0  # boarding tries
     exit_tries: int = 0  # ways out tried at this stop (nav found no path past people in front)
     phase_ns: dict[str, int] = field(default_factory=dict)  # time spent per phase
+    stop_open_since_ns: int | None = None  # riding: when the door opened at this stop (None: moving, closed)
+    made_room: bool = False  # riding: the robot moved aside at this stop already
+    room_spot: tuple[float, float, float] | None = None  # where making room goes
+    boarded_at: str = ""  # the floor the robot boarded this car at
     ended_ns: int = 0

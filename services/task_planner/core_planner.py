@@ -223,7 +223,7 @@ class TaskPlanner:
                     self._navigate_into_car()
                     return
                 self.mission.leg_failures = 0
-                if not self.chart.ride.is_active:  # riding: the turn to face the door is done
+                if not self.chart.ride.riding.is_active:  # riding: the turn to face the door is done
                     self.chart.send("nav_ok")
             elif nav.state in ("failed", "canceled"):
                 self._nav_event_failed(f"navigation {nav.state}: {nav.reason}")
@@ -240,6 +240,12 @@ class TaskPlanner:
         self._nav_goal = None
         self.mission.nav_failures += 1
         self.last_error = reason
+        if self.chart.ride.making_room.is_active:
+            self.chart.send("room_made")  # no way there: ride where it is, stepping out later if need be
+            return
+        if self.chart.ride.stepping_out.is_active:
+            self.chart.send("step_out_failed")  # people in front of the door: ride on
+            return
         if self.chart.ride.is_active:
             return  # the turn to face the door (the car moved off, the floor changed): the monitor decides
         if self.chart.safe_stop.is_active:
@@ -406,6 +412,8 @@ class TaskPlanner:
         assert m is not None
         if fs is not None and fs.moving:
             m.arrived_at = ""  # the car moves: the next arrival is a ride
+        if self._held_at_stop(fs):
+            return
         if fs is not None and fs.confirmed and fs.floor_id and self.car.door(self.mission) == "open" and not fs.moving:
             if fs.floor_id == m.target_floor:
                 if m.arrived_at != fs.floor_id:  # not a second try to get out at the same stop
@@ -418,6 +426,32 @@ class TaskPlanner:
                 self.last_error = f"car stopped at floor {fs.floor_id}, not {m.target_floor}: staying in"
         if in_state > self.config.ride_timeout_s:
             self._recall_or_give_up(f"floor {m.target_floor} not reached")
+
+    def _held_at_stop(self, fs: FloorState | None) -> bool:
+        """Riding, the car stands at a floor that is not ours with its door open: after
+        ``make_room_after_s`` with riders behind the robot it moves out of their way; after
+        ``stuck_in_car_s`` (not where it boarded) it gets out and calls a car again."""
+        m, cfg = self.mission, self.config
+        stopped = fs is not None and not fs.moving and fs.confirmed and bool(fs.floor_id) and fs.floor_id != m.target_floor
+        if not stopped or self.car.door(m) != "open":
+            if fs is None or fs.moving:
+                m.stop_open_since_ns, m.made_room = None, False
+            return False
+        if m.stop_open_since_ns is None:
+            m.stop_open_since_ns = self._now_ns
+        held_s = self._elapsed(m.stop_open_since_ns)
+        if held_s > cfg.stuck_in_car_s and fs.floor_id != m.boarded_at and self._nav_goal is None:
+            self.last_error = f"held {held_s:.0f} s at floor {fs.floor_id} with the door open: stepping out to call again"
+            self.chart.send("step_out")
+            return True
+        if held_s > cfg.make_room_after_s and not m.made_room and self._nav_goal is None:
+            m.made_room = True
+            m.room_spot = self.car.spot_making_room(m, fs.floor_id)
+            if m.room_spot is not None:
+                self.last_error = f"a rider behind the robot at floor {fs.floor_id}: making room"
+                self.chart.send("make_room")
+                return True
+        return False
 
     def _recall_or_give_up(self, reason: str, switch: bool = False) -> None:
         assert self.mission is not None
@@ -486,6 +520,7 @@ class TaskPlanner:
     def enter_entering(self) -> None:
         assert self.mission is not None
         self.mission.boardings += 1
+        self.mission.boarded_at = self.mission.start_floor
         self._navigate_into_car()
 
     def _navigate_into_car(self) -> None:
@@ -514,6 +549,17 @@ class TaskPlanner:
         if turn is not None:
             self.last_error = "riding facing away from the door: turning to face it"
             self._navigate(*turn, "normal")
+
+    def enter_making_room(self) -> None:
+        m = self.mission
+        floor = self.obs.floor.floor_id if self.obs.floor is not None else m.start_floor
+        self._navigate(floor, m.room_spot, "enter_elevator")  # within the car: riders get no proxemic cost
+
+    def enter_stepping_out(self) -> None:
+        m = self.mission
+        floor = self.obs.floor.floor_id
+        m.start_floor, m.car_spot, m.stop_open_since_ns = floor, None, None  # from here: a new boarding
+        self._navigate(floor, self.car.exit_poses(m, floor)[0], "exit_elevator")
 
     def enter_exiting(self) -> None:
         m = self.mission

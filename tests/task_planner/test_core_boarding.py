@@ -207,3 +207,61 @@ def test_waiting_side_with_no_room_is_skipped_and_zero_means_on_the_axis(tiny_bu
     assert math.isclose(x, 4.6 + 0.8, abs_tol=1e-6)
     x, y, yaw = waiting_pose(s.building, e, "1", 1.1, 0.0)
     assert (x, y) == (4.6, 6.9) and math.isclose(yaw, math.pi / 2, abs_tol=1e-6)
+
+
+def _stop_at(s, floor: str) -> None:
+    """Riding: the car stops at ``floor`` and opens there."""
+    s.floor("", confirmed=False, moving=True)
+    s.tick()
+    s.floor(floor)
+    s.door("open", 0.9)
+    s.pose(4.6, 9.0, floor, yaw=-math.pi / 2)
+
+
+def test_a_rider_behind_the_robot_gets_room_to_walk_out(tiny_building) -> None:
+    s = Script(tiny_building)
+    s.to_riding()
+    _stop_at(s, "2")
+    s.car(people=1, riders_xy=((4.5, 9.6),))  # behind the robot, by the back wall: this is their floor
+    s.tick(0.5, 4)
+    assert s.path() == ["ride", "riding"]  # people get out on their own first
+    s.tick(0.5, 6)
+    assert s.path() == ["ride", "making_room"], s.planner.last_error
+    g = s.last_goal()
+    assert g.mode == "enter_elevator" and g.floor_id == "2"
+    door_x = 4.6
+    assert abs(g.x - door_x) > 0.4  # aside, out of the straight way from the back to the door
+    s.pose(g.x, g.y, "2", yaw=g.yaw)
+    s.nav("succeeded")
+    s.tick()
+    assert s.path() == ["ride", "riding"]
+    s.tick(0.5, 8)
+    assert s.path() == ["ride", "riding"]  # once per stop
+
+
+def test_held_at_a_stop_for_long_the_robot_steps_out_and_calls_again(tiny_building) -> None:
+    s = Script(tiny_building)
+    s.to_riding()
+    _stop_at(s, "2")
+    s.car(people=2, riders_xy=((4.0, 9.5), (5.2, 9.5)))  # riders on both sides: nowhere better to stand
+    s.tick(1.0, 19)
+    assert s.path() == ["ride", "riding"]
+    s.tick(1.0, 3)
+    assert s.path() == ["ride", "stepping_out"], s.planner.last_error
+    g = s.last_goal()
+    assert g.mode == "exit_elevator" and g.floor_id == "2" and g.y < 8.0  # out into floor 2's hallway
+    s.pose(g.x, g.y, "2")
+    s.nav("succeeded")
+    s.door("closed")
+    s.tick()
+    assert s.path()[0] == "wait_car" and s.planner.mission.start_floor == "2"
+    call = s.helps()[-1]
+    assert call.action == "call" and call.floor_id == "2" and call.direction == "up"
+
+
+def test_the_robot_does_not_step_out_where_it_boarded(tiny_building) -> None:
+    s = Script(tiny_building)
+    s.to_riding()  # boarded at floor 1; the door stays open there (people boarding after it)
+    s.door("open", 0.9)
+    s.tick(1.0, 30)
+    assert s.path()[0] == "ride" and s.path()[1] != "stepping_out"
