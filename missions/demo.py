@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import signal
-import socket
 import sys
 import time
 from collections.abc import Callable
@@ -28,6 +27,7 @@ from shared.cli import CliError
 from shared.codec import DecodeError, decode
 from shared.deploy import DeployError, Deployment, load_deployment
 from shared.msgs import PoseEstimate
+from shared.net import free_port
 
 REPO = Path(__file__).resolve().parents[1]
 DEPLOYMENT = REPO / "deploy" / "sim.yaml"
@@ -52,10 +52,6 @@ def _say(msg: str) -> None:
     print(f"[demo] {msg}", file=sys.stderr, flush=True)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def prepare(args: argparse.Namespace, out: Path) -> tuple[Path, str, str]:
@@ -102,7 +98,7 @@ def deployment(out: Path, building: Path, start: str, sim: Path, camera: bool,
     variables = {"sim": str(sim), "start": start, "start_floor": start.split(":")[0],
                  "camera": "true" if camera else "false", "recordings": str(out / "log")}
     try:
-        return load_deployment(file, endpoint=f"tcp/127.0.0.1:{_free_port()}", run_dir=out / "run",
+        return load_deployment(file, endpoint=f"tcp/127.0.0.1:{free_port()}", run_dir=out / "run",
                                variables=variables, building=building)
     except DeployError as exc:
         raise CliError(str(exc)) from None

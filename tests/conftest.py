@@ -3,23 +3,19 @@
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+
+from shared.net import free_port, wait_port
 
 REPO = Path(__file__).resolve().parents[1]
 GDC = REPO / "data" / "gdc"
 GDC_BUILDING = GDC / "building.yaml"
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture
@@ -27,14 +23,6 @@ def gdc_building() -> Path:
     return GDC_BUILDING
 
 
-def _wait_port(port: int, timeout_s: float) -> None:
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
-        time.sleep(0.05)
-    raise RuntimeError(f"router did not listen on 127.0.0.1:{port} within {timeout_s} s")
 
 
 @pytest.fixture
@@ -44,7 +32,7 @@ def router():
     endpoint = f"tcp/127.0.0.1:{port}"
     proc = subprocess.Popen([sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint], cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     try:
-        _wait_port(port, 15)
+        wait_port(port, 15)
         yield endpoint
     finally:
         proc.terminate()

@@ -11,6 +11,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from shared.net import free_endpoint
+
 
 def register(cli) -> None:
     p = cli.command("demo-traffic", _demo)
@@ -21,12 +23,6 @@ def register(cli) -> None:
     p.add_argument("--run-dir", help="run folder (default: runs/demo-traffic/)")
 
 
-def _free_endpoint() -> str:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def publish_traffic(bus, duration_s: float, rate_hz: float, robot: str = "r1") -> int:
@@ -57,7 +53,7 @@ def _demo(args: argparse.Namespace) -> int:
 
     run_dir = Path(args.run_dir) if args.run_dir else Path.cwd() / "runs" / "demo-traffic"
     try:
-        d = load_deployment(resolve(args.deployment), endpoint=args.endpoint or _free_endpoint(), run_dir=run_dir)
+        d = load_deployment(resolve(args.deployment), endpoint=args.endpoint or free_endpoint(), run_dir=run_dir)
     except DeployError as exc:
         raise CliError(str(exc)) from None
     rec_dir = d.run_dir / "recordings"

@@ -18,6 +18,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -25,6 +26,7 @@ from shared import keys
 from shared.bus import ZenohBus
 from shared.codec import decode, encode
 from shared.msgs import LaserScan
+from shared.net import free_endpoint
 from shared.sample_traffic import scan
 
 PING, PONG, CTL, READY, SINK, DONE = (keys.bench(n) for n in ("ping", "pong", "ctl", "ready", "sink", "done"))
@@ -141,14 +143,10 @@ def run(args: argparse.Namespace) -> dict:
 
     procs: list[subprocess.Popen] = []
     endpoint = args.endpoint
-    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    repo = str(Path(__file__).resolve().parents[2])
     try:
         if not endpoint:
-            import socket
-
-            with socket.socket() as s:
-                s.bind(("127.0.0.1", 0))
-                endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+            endpoint = free_endpoint()
             procs.append(subprocess.Popen([sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint], cwd=repo, stderr=subprocess.DEVNULL))
         procs.append(subprocess.Popen([sys.executable, "-m", "shared.bench.bus", "--serve", endpoint], cwd=repo))
         _log(f"router and echo process on {endpoint}")

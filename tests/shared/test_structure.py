@@ -94,3 +94,11 @@ def test_no_service_imports_another_service():
             if parts[0] == "services" and len(parts) > 1 and parts[1] != rel[1]:
                 offenders.append(f"{path.relative_to(REPO)} imports {mod}")
     assert offenders == []
+
+
+@pytest.mark.parametrize("part", sorted(BENCH_PARTS))
+def test_every_path_a_bench_module_names_exists(part):
+    """Benches find their data from their own location: a move must not leave them pointing nowhere."""
+    m = importlib.import_module(BENCH_PARTS[part][0])
+    paths = {name: v for name, v in vars(m).items() if isinstance(v, Path)}
+    assert all(p.exists() for p in paths.values()), paths

@@ -16,6 +16,7 @@ from shared import keys
 from shared.bus import ZenohBus
 from shared.codec import decode, decode_any
 from shared.msgs import ALL_MESSAGE_TYPES, Health
+from shared.net import wait_until
 from shared.sample_traffic import key_for, sample_message
 from tests.conftest import REPO
 from tests.system.echo_peer import ECHO
@@ -23,13 +24,6 @@ from tests.system.echo_peer import ECHO
 pytestmark = pytest.mark.system
 
 
-def _wait(pred, timeout_s):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.05)
-    return False
 
 
 @pytest.fixture
@@ -37,7 +31,7 @@ def peer(router):
     proc = subprocess.Popen([sys.executable, "-m", "tests.system.echo_peer", router, "p1"], cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     bus = ZenohBus.connect(router, wait_s=10)
     try:
-        assert _wait(lambda: bus.alive(keys.alive("echo_peer", "p1"), 0.5), 30), "echo peer did not come up"
+        assert wait_until(lambda: bus.alive(keys.alive("echo_peer", "p1"), 0.5), 30), "echo peer did not come up"
         time.sleep(0.3)
         yield bus, proc
     finally:
@@ -63,7 +57,7 @@ def test_every_message_type_crosses_real_zenoh_and_comes_back_equal(peer):
         key = f"{key_for(typ, 'r1')}/t{i}"  # one key per type (some types share a key)
         sent[keys.remap(key, keys.ROOT, ECHO)] = msg = sample_message(typ, rng, i)
         bus.publish(key, msg)
-    assert _wait(lambda: len(got) == len(sent), 20), f"missing echoes: {sorted(set(sent) - set(got))}"
+    assert wait_until(lambda: len(got) == len(sent), 20), f"missing echoes: {sorted(set(sent) - set(got))}"
     for key, msg in sent.items():
         assert decode(got[key], type(msg), key) == msg
     assert proc.poll() is None
@@ -85,8 +79,8 @@ def test_malformed_payloads_do_not_crash_a_subscriber(peer):
     for payload in bad:
         bus.publish(keys.scan("r1"), payload)
     bus.publish(keys.scan("r1"), good)
-    assert _wait(lambda: len(echoes) == 1, 10)
+    assert wait_until(lambda: len(echoes) == 1, 10)
     assert echoes[0] == good
-    assert _wait(lambda: healths and sum(healths[-1].decode_errors.values()) == len(bad), 10)
+    assert wait_until(lambda: healths and sum(healths[-1].decode_errors.values()) == len(bad), 10)
     assert healths[-1].decode_errors == {keys.scan("r1"): len(bad)}
     assert proc.poll() is None

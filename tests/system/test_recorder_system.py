@@ -20,6 +20,7 @@ from shared.bus import ZenohBus
 from shared.codec import decode, encode
 from shared.mcaplog import RECORDER_METADATA, LogContents, McapLogWriter, read_log
 from shared.msgs import Header, Health, Odometry, Pose2D
+from shared.net import wait_until
 from shared.sample_traffic import mixed_traffic, scan
 from tests.conftest import REPO
 
@@ -27,13 +28,6 @@ pytestmark = pytest.mark.system
 OWN = keys.health("recorder", "r1")
 
 
-def _wait(pred, timeout_s):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.05)
-    return False
 
 
 def _start_recorder(router, out_dir, **cfg):
@@ -42,7 +36,7 @@ def _start_recorder(router, out_dir, **cfg):
     proc = subprocess.Popen([sys.executable, "-m", "services.recorder", "--config", str(conf), "--robot", "r1", "--endpoint", router],
                             cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     bus = ZenohBus.connect(router, wait_s=10)
-    assert _wait(lambda: bus.alive(keys.alive("recorder", "r1"), 0.5), 30), "recorder did not come up"
+    assert wait_until(lambda: bus.alive(keys.alive("recorder", "r1"), 0.5), 30), "recorder did not come up"
     time.sleep(0.3)
     return proc, bus
 
@@ -117,7 +111,7 @@ def test_malformed_payloads_are_recorded_raw_and_counted(router, tmp_path):
         for p in bad:
             bus.publish(keys.scan("r1"), p)
         bus.publish(keys.scan("r1"), valid)
-        assert _wait(lambda: healths and sum(healths[-1].decode_errors.values()) == len(bad), 10)
+        assert wait_until(lambda: healths and sum(healths[-1].decode_errors.values()) == len(bad), 10)
         assert proc.poll() is None
     finally:
         bus.close()
@@ -165,7 +159,7 @@ def _replay_timing_errors_ms(router, tmp_path) -> tuple[np.ndarray, str]:
         r = subprocess.run([sys.executable, "-m", "shared.cli", "log", "replay", str(tmp_path / "in.mcap"), "--endpoint", router,
                             "--remap", "liftnav/r1=liftnav/r2", "--realtime"], cwd=REPO, capture_output=True, text=True, timeout=60)
         assert r.returncode == 0, r.stderr
-        assert _wait(lambda: len(arrivals) == len(log_ns), 5)
+        assert wait_until(lambda: len(arrivals) == len(log_ns), 5)
     finally:
         bus.close()
     assert [x for _, x in arrivals] == [float(i) for i in range(len(log_ns))]

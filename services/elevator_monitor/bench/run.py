@@ -45,7 +45,7 @@ from services.elevator_monitor.core_door import DoorMonitor
 from shared.config import load_config
 
 OCCLUDED_TRUTH = 0.25
-GDC_BUILDING = Path(__file__).resolve().parents[2] / "data" / "gdc" / "building.yaml"  # a person hiding at least this share of the door rays: unknown is right
+GDC_BUILDING = Path(__file__).resolve().parents[3] / "data" / "gdc" / "building.yaml"  # a person hiding at least this share of the door rays: unknown is right
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-GDC = Path(__file__).resolve().parents[2] / "data" / "gdc" / "building.yaml"
+GDC = Path(__file__).resolve().parents[3] / "data" / "gdc" / "building.yaml"
 
 
 def add_arguments(parser) -> None:

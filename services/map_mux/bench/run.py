@@ -34,7 +34,7 @@ from services.map_mux.core_refine import WallModel, move_map, occupied_points, r
 from shared.building import load_building
 from shared.geometry import SE2, wrap_angle
 
-DEFAULT_BUILDING = Path(__file__).resolve().parents[2] / "data" / "gdc" / "building.yaml"
+DEFAULT_BUILDING = Path(__file__).resolve().parents[3] / "data" / "gdc" / "building.yaml"
 
 
 def add_arguments(p) -> None:

@@ -11,7 +11,6 @@ only: switch_bytes_p99_ms).
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import tempfile
@@ -26,24 +25,13 @@ from shared import keys
 from shared.bus import ZenohBus
 from shared.codec import DecodeError, decode
 from shared.msgs import FloorState, Header, OccupancyGrid
+from shared.net import free_port, wait_port
 
-REPO = Path(__file__).resolve().parents[2]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+REPO = Path(__file__).resolve().parents[3]
 
 
-def wait_port(port: int, timeout_s: float) -> None:
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
-        time.sleep(0.05)
-    raise RuntimeError(f"nothing listens on 127.0.0.1:{port} after {timeout_s} s")
+
+
 
 
 def start_router(port: int) -> subprocess.Popen:

@@ -46,7 +46,7 @@ from services.nav.core_floor_switch import (
 )
 from shared.building import Building, load_building
 
-DEFAULT_BUILDING = Path(__file__).resolve().parents[2] / "data" / "gdc" / "building.yaml"
+DEFAULT_BUILDING = Path(__file__).resolve().parents[3] / "data" / "gdc" / "building.yaml"
 TRACK_ROUTE = ("200", "500", "414b", "436", "418", "300")  # floor 3 locations
 RELOC_POS_M = 0.10
 RELOC_YAW_RAD = math.radians(3.0)

@@ -39,7 +39,7 @@ from services.nav.config import NavConfig
 from services.nav.core_global_planner import PlanningError, plan
 from shared.config import load_config
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 DEFAULT_BUILDING = REPO / "data" / "gdc" / "building.yaml"
 DEFAULT_SIM = REPO / "deploy" / "sim" / "default.yaml"
 DEFAULT_CONFIG = REPO / "deploy" / "params" / "nav.yaml"

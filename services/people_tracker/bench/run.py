@@ -45,7 +45,7 @@ from shared.config import load_config
 from shared.geometry import SE2
 from shared.msgs import Header, Pose2D, PoseEstimate
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 DEFAULT_BUILDING = REPO / "data" / "gdc" / "building.yaml"
 ROBOT = "r1"
 SPOTS = ("elevator_east_front", "200", "302", "elevator_south_front", "100", "300")

@@ -15,12 +15,12 @@ import json
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
 import time
 from collections import Counter
+from pathlib import Path
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from shared import keys
 from shared.bus import ZenohBus
 from shared.codec import encode
 from shared.mcaplog import RECORDER_METADATA, LogContents, read_log
+from shared.net import free_endpoint
 from shared.sample_traffic import mixed_traffic, scan
 
 
@@ -43,10 +44,6 @@ def _log(msg: str) -> None:
     print(f"bench recorder: {msg}", file=sys.stderr, flush=True)
 
 
-def _free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def _wait_recorder(bus: ZenohBus, timeout_s: float = 30.0) -> None:
@@ -78,8 +75,8 @@ def sustained(bus: ZenohBus, seconds: float, rate_hz: float) -> tuple[int, float
 
 
 def run(args: argparse.Namespace) -> dict:
-    repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    endpoint = _free_endpoint()
+    repo = str(Path(__file__).resolve().parents[3])
+    endpoint = free_endpoint()
     out_dir = tempfile.mkdtemp(prefix="liftnav-bench-rec-")
     cfg = os.path.join(out_dir, "recorder.yaml")
     with open(cfg, "w") as f:
