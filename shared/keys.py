@@ -57,6 +57,11 @@ def elevator_floor(robot: str) -> str:
     return _robot(robot, "elevator", "floor")
 
 
+def elevator_lantern(robot: str) -> str:
+    """HallLantern: the direction lit above the car doors in the robot's camera."""
+    return _robot(robot, "elevator", "lantern")
+
+
 def elevator_floor_all() -> str:
     """Every robot's FloorState (map_mux subscribes to this)."""
     return f"{ROOT}/*/elevator/floor"

@@ -28,6 +28,7 @@ class TaskPlannerConfig:
     lobby_radius_m: float = 8.0  # ... whose door is this close to the chosen car's (when ours is late or full)
     max_recalls: int = 6
     let_out_s: float = 1.0  # after the door opens, give people this long to come out first
+    lantern_max_age_s: float = 3.0  # a hall-lantern reading older than this is not trusted (not in view)
     let_out_max_s: float = 15.0
     ride_timeout_s: float = 90.0  # no arrival this long: ask again to press the floor
     make_room_after_s: float = 4.0  # a stop's door open this long with riders behind the robot: move aside

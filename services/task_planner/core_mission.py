@@ -11,6 +11,7 @@ from shared.msgs import (
     DoorState,
     ElevatorClaim,
     FloorState,
+    HallLantern,
     HelpRequest,
     NavGoal,
     NavStatus,
@@ -52,6 +53,15 @@ class Observations:
     floor: FloorState | None = None
     people: PeopleTracks | None = None
     other_claims: dict[str, ElevatorClaim] = field(default_factory=dict)  # claimant -> claim
+    lanterns: dict[str, HallLantern] = field(default_factory=dict)  # latest per elevator
+
+    def lantern(self, elevator_id: str, now_ns: int, max_age_s: float) -> str:
+        """The direction the car's hall lantern shows ("up", "down", "none"), or "unknown" when
+        none was read in the last ``max_age_s``."""
+        lt = self.lanterns.get(elevator_id)
+        if lt is None or (lt.header.stamp_ns and now_ns - lt.header.stamp_ns > max_age_s * 1e9):
+            return "unknown"
+        return lt.direction
 
     def on_door(self, msg: DoorState) -> None:
         if msg.elevator_id:
@@ -99,6 +109,7 @@ class Mission:
     entries: int = 0  # enter_elevator goals sent (each boarding try, each nudge deeper)
     boardings: int = 0  # boarding tries
     exit_tries: int = 0  # ways out tried at this stop (nav found no path past people in front)
+    wrong_way_cars: int = 0  # cars let go because their lantern showed the other direction
     phase_ns: dict[str, int] = field(default_factory=dict)  # time spent per phase
     stop_open_since_ns: int | None = None  # riding: when the door opened at this stop (None: moving, closed)
     made_room: bool = False  # riding: the robot moved aside at this stop already

@@ -32,6 +32,7 @@ from shared.msgs import (
     DoorState,
     ElevatorClaim,
     FloorState,
+    HallLantern,
     Header,
     HelpRequest,
     NavGoal,
@@ -96,6 +97,9 @@ class TaskPlanner:
                     self.obs.other_claims.pop(msg.claimant, None)
                 else:
                     self.obs.other_claims[msg.claimant] = msg
+        elif isinstance(msg, HallLantern):
+            if msg.elevator_id and msg.direction != "unknown":
+                self.obs.lanterns[msg.elevator_id] = msg
         elif isinstance(msg, NavGoalReply):
             self.on_nav_reply(msg)
 
@@ -318,8 +322,13 @@ class TaskPlanner:
 
     def while_check_room(self, in_state: float) -> bool:
         m, cfg = self.mission, self.config
+        shown = self.obs.lantern(m.elevator.id, self._now_ns, cfg.lantern_max_age_s)
         if self.car.door(m) == "closed":
             self.chart.send("door_closed")
+        elif shown in ("up", "down") and shown != self._way():
+            m.wrong_way_cars += 1
+            self.last_error = f"elevator {m.elevator.id} is going {shown}, not {self._way()}: letting it go"
+            self.chart.send("no_room")
         elif not m.car_blocked and self.car.has_room(m):
             if m.boardings >= cfg.max_entry_attempts:
                 self._give_up(f"could not board elevator {m.elevator.id} in {m.boardings} tries: {self.last_error}")
@@ -506,11 +515,15 @@ class TaskPlanner:
         assert m is not None and m.elevator is not None
         self._navigate(m.start_floor, self.car.waiting_pose(self.mission), "normal")
 
+    def _way(self) -> str:
+        """The direction the mission rides: "up" or "down"."""
+        m = self.mission
+        return "up" if self.building.floors[m.target_floor].level > self.building.floors[m.start_floor].level else "down"
+
     def enter_call(self) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
-        up = self.building.floors[m.target_floor].level > self.building.floors[m.start_floor].level
-        way = "up" if up else "down"
+        way = self._way()
         self._ask("call", m.start_floor, way, "", f"Could you please call the elevator? I am going {way} to floor {m.target_floor}.")
         for e in self.car.lobby_cars(self.mission):  # the others too: the robot moves to one of them if ours is late or full
             if e.id != m.elevator.id:

@@ -35,7 +35,7 @@ from shared.msgs import TaskGoal
 
 VERSION = 1
 _COUNTERS = ("recalls", "rides", "arrived_at", "wrong_floor_stops", "nav_failures", "leg_failures", "car_blocked",
-             "entries", "boardings", "exit_tries", "phase_ns", "ended_ns")
+             "entries", "boardings", "exit_tries", "phase_ns", "ended_ns", "wrong_way_cars", "boarded_at")
 
 
 def snapshot(planner: Any) -> dict:

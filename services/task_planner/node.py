@@ -33,6 +33,7 @@ from shared.msgs import (
     DoorState,
     ElevatorClaim,
     FloorState,
+    HallLantern,
     Header,
     NavGoal,
     NavGoalReply,
@@ -73,7 +74,7 @@ class TaskPlannerNode:
         for key, typ in (
             (keys.nav_pose(r), PoseEstimate), (keys.nav_status(r), NavStatus), (keys.elevator_door(r), DoorState),
             (keys.elevator_floor(r), FloorState), (keys.people(r), PeopleTracks),
-            (keys.elevator_claims(self.building.name), ElevatorClaim),
+            (keys.elevator_claims(self.building.name), ElevatorClaim), (keys.elevator_lantern(r), HallLantern),
         ):
             n.subscribe(key, typ, self._observe)
         n.serve(keys.task_goal(r), TaskGoal, self._on_goal)

@@ -2,7 +2,7 @@
 
 from shared.msgs.base import Header, Message, Pose2D, values_equal
 from shared.msgs.control import Twist
-from shared.msgs.elevator import DoorState, ElevatorCall, ElevatorClaim, FloorState
+from shared.msgs.elevator import DoorState, ElevatorCall, ElevatorClaim, FloorState, HallLantern
 from shared.msgs.health import Health
 from shared.msgs.maps import FloorTransform, OccupancyGrid
 from shared.msgs.nav import NavGoal, NavGoalReply, NavStatus, Path, PoseEstimate
@@ -12,7 +12,7 @@ from shared.msgs.sim import Clock, Collision, ElevatorTruth, PeopleTruth, Person
 from shared.msgs.task import HelpRequest, TaskCancel, TaskGoal, TaskGoalReply, TaskStatus
 
 ALL_MESSAGE_TYPES: tuple[type[Message], ...] = (
-    LaserScan, Odometry, Pressure, RGBDFrame, Twist, DoorState, FloorState, ElevatorClaim,
+    LaserScan, Odometry, Pressure, RGBDFrame, Twist, DoorState, HallLantern, FloorState, ElevatorClaim,
     ElevatorCall, OccupancyGrid, FloorTransform, PoseEstimate, Path, NavGoal, NavGoalReply,
     NavStatus, PeopleTracks, TaskGoal, TaskGoalReply, TaskCancel, TaskStatus, HelpRequest,
     Clock, RobotTruth, PeopleTruth, ElevatorTruth, Health,
@@ -20,7 +20,7 @@ ALL_MESSAGE_TYPES: tuple[type[Message], ...] = (
 
 __all__ = [
     "ALL_MESSAGE_TYPES", "CarOccupancy", "Clock", "Collision", "DoorState", "ElevatorCall",
-    "ElevatorClaim", "ElevatorTruth", "FloorState", "FloorTransform", "Header", "Health",
+    "ElevatorClaim", "ElevatorTruth", "FloorState", "FloorTransform", "HallLantern", "Header", "Health",
     "HelpRequest", "LaserScan", "Message", "NavGoal", "NavGoalReply", "NavStatus",
     "OccupancyGrid", "Odometry", "Path", "PeopleTracks", "PeopleTruth", "PersonTruth", "Pose2D",
     "PoseEstimate", "Pressure", "RGBDFrame", "RobotTruth", "TaskCancel", "TaskGoal",

@@ -20,6 +20,17 @@ class DoorState(Message, frozen=True, tag="DoorState/1"):
     reason: str = ""  # why "unknown" (not in view, occluded, no pose)
 
 
+class HallLantern(Message, frozen=True, tag="HallLantern/1"):
+    """The direction the hall lantern above a car's door shows, read from the camera: where the
+    car goes next (a car stopped on its way down shows "down"); "none" when no arrow is lit,
+    "unknown" when the lantern is not in view."""
+
+    elevator_id: str = ""
+    floor_id: str = ""
+    direction: Literal["up", "down", "none", "unknown"] = "unknown"
+    confidence: float = 0.0  # [0, 1]
+
+
 class FloorState(Message, frozen=True, tag="FloorState/1"):
     """Barometric floor estimate. ``floor_id`` is empty while unknown."""
 

@@ -8,7 +8,7 @@ import math
 import pytest
 
 from services.task_planner.core_planner import PublishClaim
-from shared.msgs import ElevatorClaim, NavGoalReply
+from shared.msgs import ElevatorClaim, HallLantern, Header, NavGoalReply
 from tests.task_planner.conftest import Script
 
 
@@ -265,3 +265,28 @@ def test_the_robot_does_not_step_out_where_it_boarded(tiny_building) -> None:
     s.door("open", 0.9)
     s.tick(1.0, 30)
     assert s.path()[0] == "ride" and s.path()[1] != "stepping_out"
+
+
+@pytest.mark.parametrize("shown, boards", [("down", False), ("up", True), ("none", True), ("unknown", True)])
+def test_the_robot_boards_only_a_car_going_its_way(tiny_building, shown, boards) -> None:
+    s = Script(tiny_building)  # the mission goes up: floor 1 -> 3
+    s.to_waiting_for_door()
+    s.planner.observe(HallLantern(header=Header(stamp_ns=s.now_ns), elevator_id="A", floor_id="1", direction=shown))
+    s.door("open", 0.9)
+    s.car(people=0)
+    s.tick(0.5, 6)
+    assert (s.path() == ["enter", "entering"]) == boards, (shown, s.path(), s.planner.last_error)
+    if not boards:
+        assert s.path() == ["wait_car", "wait_next"] and "going down, not up" in s.planner.last_error
+        assert s.planner.mission.wrong_way_cars == 1
+
+
+def test_a_stale_lantern_reading_is_not_trusted(tiny_building) -> None:
+    s = Script(tiny_building)
+    s.to_waiting_for_door()
+    s.planner.observe(HallLantern(header=Header(stamp_ns=s.now_ns), elevator_id="A", floor_id="1", direction="down"))
+    s.tick(1.0, 5)  # 5 s later the car has left and come back: the reading is old
+    s.door("open", 0.9)
+    s.car(people=0)
+    s.tick(0.5, 6)
+    assert s.path() == ["enter", "entering"]
