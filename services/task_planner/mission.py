@@ -129,13 +129,13 @@ def run_mission(bus: Bus, robot: str, target: str, timeout_s: float, progress=sy
     goal_id = goal_id or f"mission-{uuid.uuid4().hex[:8]}"
     trace = MissionTrace(goal_id)
 
-    def on_status(key: str, payload: bytes) -> None:
+    def on_status_payload(key: str, payload: bytes) -> None:
         try:
             trace.add(decode(payload, TaskStatus, key))
         except DecodeError:
             pass  # the planner's health counts its own; a bad status must not stop the follower
 
-    sub = bus.subscribe(keys.task_status(robot), on_status)
+    sub = bus.subscribe(keys.task_status(robot), on_status_payload)
     try:
         reply = send_goal(bus, robot, floor, location, pose, goal_id)
         if not reply.accepted:
