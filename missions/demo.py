@@ -162,7 +162,7 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
     _say(f"starting {len(d.programs)} programs under supervisord (router {d.endpoint}); logs in {d.run_dir / 'logs'}"
          + (f"; {stress.n} busy-loop processes beside them" if stress.n else ""))
     stress.start()
-    states = up(d, wait_s=60)
+    states = up(d, wait_s=120)
     not_running = [n for n, (s, _) in states.items() if s != "RUNNING"]
     report: dict = {"success": False, "building": str(building_path), "start": start, "to": to, "seed": args.seed,
                     "stress": stress.n}
@@ -170,13 +170,13 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
         if not_running:
             raise CliError(f"programs not running: {', '.join(not_running)}; see {d.run_dir / 'logs'}")
         try:
-            bus = ZenohBus.connect(d.endpoint, wait_s=30, name="demo")
+            bus = ZenohBus.connect(d.endpoint, wait_s=120, name="demo")
         except BusError as exc:
             raise CliError(str(exc)) from None
         collector = TruthCollector(bus, "r1")
         collector.start()
         try:
-            wait_ready(bus, "r1", d.services, timeout_s=120)
+            wait_ready(bus, "r1", d.services, timeout_s=300)  # a busy machine starts them slowly
             _say(f"all services up after {time.monotonic() - t0:.0f} s; mission {start} -> {to}")
             collector.measuring = True
             try:
