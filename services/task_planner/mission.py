@@ -149,9 +149,10 @@ def run_mission(bus: Bus, robot: str, target: str, timeout_s: float, progress=sy
                 on_status(trace.statuses[-1])
             if trace.statuses:
                 st = trace.statuses[-1]
-                line = f"[{st.elapsed_s:6.1f} s] {st.phase:<18} {'/'.join(st.state_path):<36} floor {st.floor_id or '?'}"
-                if line != last_line and progress is not None:
-                    print(line + (f"  ({st.last_error})" if st.last_error else ""), file=progress, flush=True)
+                line = f"{st.phase:<18} {'/'.join(st.state_path):<36} floor {st.floor_id or '?'}"
+                if line != last_line and progress is not None:  # a line per change of state
+                    print(f"[{st.elapsed_s:6.1f} s] {line}" + (f"  ({st.last_error})" if st.last_error else ""),
+                          file=progress, flush=True)
                     last_line = line
             if time.monotonic() - start > timeout_s:
                 bus.query(keys.task_cancel(robot), TaskCancel(goal_id=goal_id), timeout_s=2.0)
