@@ -56,16 +56,14 @@ class ResolvedPorts:
 
 
 def resolve_key(fn: KeyFn, robot: str = "", building: str = "") -> str:
-    """``fn`` called with the ids its parameters name; a robot key without a robot is ``*``."""
+    """``fn`` called with the ids its parameters name; without a robot or a building that part is ``*``."""
     params = inspect.signature(fn).parameters
     args = []
     for name in params:
         if name == "robot":
             args.append(robot or _ANY)
         elif name == "building":
-            if not building:
-                raise ValueError(f"{fn.__name__} needs a building; the service has none")
-            args.append(building)
+            args.append(building or _ANY)
         else:
             raise ValueError(f"key function {fn.__name__}({name}) cannot be declared: "
                              f"declare its wildcard form (e.g. building_maps for building_map)")

@@ -2,9 +2,10 @@
 and people tracks arrive late, and a robot driving at full speed on a pose or a crowd from a
 second ago is driving blind. Each input's age maps to a speed factor: 1 while fresh, falling
 linearly to ``min_factor`` at its stop age, 0 beyond it (the robot stops, the goal stays). The
-slowest input decides. Scans and odometry are needed from the start; people tracks only once
-they have arrived (a deployment without a tracker drives at ``min_factor`` near nobody it
-cannot see: slowly). Pure: ages in, factor and the reason out.
+slowest input decides. An input is watched from its first message on (a lidar that stops, a
+people tracker that hangs); one never heard does not limit the speed (nav cannot localise
+without scans anyway, and a deployment may run without a people tracker). Pure: ages in,
+factor and the reason out.
 """
 
 from __future__ import annotations
@@ -14,12 +15,12 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class FreshnessParams:
-    scan_fresh_s: float = 0.3  # a scan is 50 ms apart at 20 Hz
-    scan_stop_s: float = 1.0
-    odom_fresh_s: float = 0.2
-    odom_stop_s: float = 0.6
-    people_fresh_s: float = 0.5
-    people_stop_s: float = 2.0
+    scan_fresh_s: float = 0.4  # scans are 50 ms apart at 20 Hz
+    scan_stop_s: float = 1.5
+    odom_fresh_s: float = 0.3
+    odom_stop_s: float = 1.0
+    people_fresh_s: float = 1.0  # the tracker's output lags its scan by its processing time
+    people_stop_s: float = 4.0
     min_factor: float = 0.3  # the speed factor at the stop age, before stopping
 
 
@@ -41,16 +42,15 @@ def speed_limit(scan_age_s: float | None, odom_age_s: float | None, people_age_s
                 p: FreshnessParams) -> SpeedLimit:
     """The speed factor for inputs this old (None: never received)."""
     worst, reason = 1.0, ""
-    for name, age, fresh, stop, needed in (
-        ("scan", scan_age_s, p.scan_fresh_s, p.scan_stop_s, True),
-        ("odometry", odom_age_s, p.odom_fresh_s, p.odom_stop_s, True),
-        ("people tracks", people_age_s, p.people_fresh_s, p.people_stop_s, False),
+    for name, age, fresh, stop in (
+        ("scan", scan_age_s, p.scan_fresh_s, p.scan_stop_s),
+        ("odometry", odom_age_s, p.odom_fresh_s, p.odom_stop_s),
+        ("people tracks", people_age_s, p.people_fresh_s, p.people_stop_s),
     ):
         if age is None:
-            f, why = (0.0, f"no {name} yet") if needed else (p.min_factor, f"no {name} yet: slow")
-        else:
-            f = _factor(age, fresh, stop, p.min_factor)
-            why = f"{name} {age:.2f} s old" + (": stopped" if f == 0.0 else ": slowed")
+            continue
+        f = _factor(age, fresh, stop, p.min_factor)
+        why = f"{name} {age:.2f} s old" + (": stopped" if f == 0.0 else ": slowed")
         if f < worst:
             worst, reason = f, why
     return SpeedLimit(worst, reason)

@@ -35,9 +35,7 @@ def test_speed_limit_falls_with_the_stalest_input_and_stops_beyond_its_stop_age(
     assert lim.factor == pytest.approx(1 - (1 - P.min_factor) / 2) and "scan" in lim.reason
     assert speed_limit(P.scan_stop_s + 0.1, 0.02, 0.1, P).factor == 0.0
     assert speed_limit(0.05, P.odom_stop_s + 0.1, 0.1, P).reason.startswith("odometry")
-    assert speed_limit(None, 0.02, 0.1, P).factor == 0.0  # no scan yet: no driving
-    never = speed_limit(0.05, 0.02, None, P)  # no people tracker heard yet: slow, not stopped
-    assert never.factor == P.min_factor and "people" in never.reason
+    assert speed_limit(None, 0.02, None, P).factor == 1.0  # inputs never heard are not watched
     assert speed_limit(0.05, 0.02, P.people_stop_s + 1, P).factor == 0.0  # a tracker that went quiet: stop
 
 
@@ -81,7 +79,7 @@ def test_stale_scans_stop_the_robot_keep_the_goal_and_say_so_in_health(gdc):
         _feed(peer, clock)
         node.step()
     assert node.ctrl.limit.factor == 1.0 and node.ctrl.state == "active"
-    clock.advance(1.5)  # nothing for 1.5 s: the lidar driver hangs, or the machine is starved
+    clock.advance(2.0)  # nothing for 2 s: the drivers hang, or the machine is starved
     node.step()
     node.tick()
     assert node.ctrl.limit.factor == 0.0 and node.ctrl.state == "active"
@@ -91,7 +89,7 @@ def test_stale_scans_stop_the_robot_keep_the_goal_and_say_so_in_health(gdc):
 
     assert decode(tw[-1], Twist).linear_mps == 0.0
     node.node.tick(force=True)
-    assert node.node.stats.status == "degraded" and "scan" in node.node.stats.detail
+    assert node.node.stats.status == "degraded" and "s old: stopped" in node.node.stats.detail
 
 
 def test_a_goal_whose_lease_is_not_renewed_is_canceled_with_the_reason(gdc):
