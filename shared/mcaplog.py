@@ -12,20 +12,27 @@ Layout of a liftnav log (the foxglove/mcap conventions):
   (the log time when there is none);
 - a metadata record ``liftnav.recorder`` written on a clean close with the recorder's counters.
 
-The reader walks the file record by record (``mcap.stream_reader``), so it needs neither the
-summary nor the footer: after a SIGKILL the file reads back up to its last complete chunk.
+The reader walks the file record by record (chunks opened in place, indexes skipped), so it needs
+neither the summary nor the footer: after a SIGKILL the file reads back up to its last complete
+chunk.
 """
 
 from __future__ import annotations
 
 import json
 import logging
+import struct
+import zlib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
+from io import BytesIO
 from pathlib import Path
 
-from mcap.records import Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import UnsupportedCompressionError
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.stream_reader import CRCValidationError
 from mcap.writer import CompressionType, Writer
 
 from shared.bus import intersects
@@ -185,7 +192,7 @@ def _read_one(path: Path, keys: list[str] | None, exclude: list[str] | None, con
         if f.read(8)[:5] != b"\x89MCAP":
             raise LogError(f"{path}: not an MCAP file")
         f.seek(0)
-        records = StreamReader(f, validate_crcs=True).records
+        records = _file_records(f)
         while True:
             try:
                 rec = next(records)
@@ -195,7 +202,13 @@ def _read_one(path: Path, keys: list[str] | None, exclude: list[str] | None, con
                 log.debug("%s: stops at a torn record (%s: %s)", path, type(exc).__name__, exc)
                 contents.truncated.append(str(path))
                 return
-            if isinstance(rec, Message):
+            if isinstance(rec, tuple):  # a message record of a chunk
+                ch = channels.get(rec[0])
+                if ch is None or not _select(ch.topic, keys, exclude):
+                    continue
+                tag = schemas[ch.schema_id].name if ch.schema_id in schemas else ""
+                yield LogMessage(ch.topic, rec[2], rec[3], tag, rec[4], rec[1], str(path))
+            elif isinstance(rec, Message):
                 ch = channels.get(rec.channel_id)
                 if ch is None or not _select(ch.topic, keys, exclude):
                     continue
@@ -207,3 +220,78 @@ def _read_one(path: Path, keys: list[str] | None, exclude: list[str] | None, con
                 schemas[rec.id] = rec
             elif isinstance(rec, Metadata):
                 contents.metadata.append((rec.name, dict(rec.metadata)))
+
+
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish time
+_RECORD_LIMIT = 1 << 32  # a record claiming more is a torn or corrupt length
+_PARSED = {Opcode.CHANNEL: Channel, Opcode.SCHEMA: Schema, Opcode.METADATA: Metadata}
+
+
+class TornRecord(ValueError):
+    """A record cut short by the end of the file."""
+
+
+def _file_records(f) -> Iterator:
+    """The records of an open MCAP file after its magic, chunks opened in place; indexes and the
+    summary are skipped (read_log needs neither). A chunk's messages come out as tuples
+    (channel id, sequence, log time, publish time, data): one struct per message is several times
+    faster than mcap's record classes, which stay for channels, schemas, metadata and chunks."""
+    f.seek(8)
+    while True:
+        head = f.read(9)
+        if not head:
+            return
+        if len(head) < 9:
+            raise TornRecord("record header cut short")
+        opcode, length = head[0], int.from_bytes(head[1:], "little")
+        if length > _RECORD_LIMIT:
+            raise TornRecord(f"record length {length}")
+        if opcode == Opcode.FOOTER:
+            return
+        if opcode not in (Opcode.CHUNK, Opcode.MESSAGE) and opcode not in _PARSED:
+            f.seek(length, 1)  # message indexes, statistics, the summary: not needed here
+            continue
+        body = f.read(length)
+        if len(body) < length:
+            raise TornRecord(f"record of {length} bytes cut short at {len(body)}")
+        stream = ReadDataStream(BytesIO(body))
+        if opcode == Opcode.CHUNK:
+            yield from _chunk_records(Chunk.read(stream))
+        elif opcode == Opcode.MESSAGE:
+            yield Message.read(stream, length)
+        else:
+            yield _PARSED[opcode].read(stream)
+
+
+def _chunk_records(chunk: Chunk) -> Iterator:
+    data = _chunk_data(chunk)
+    view = memoryview(data)
+    pos, end, head = 0, len(data), _MESSAGE_HEAD.size
+    while pos < end:
+        opcode, length = data[pos], int.from_bytes(view[pos + 1:pos + 9], "little")
+        body = pos + 9
+        if opcode == Opcode.MESSAGE:
+            _, _, cid, seq, log_ns, pub_ns = _MESSAGE_HEAD.unpack_from(data, pos)
+            yield (cid, seq, log_ns, pub_ns, bytes(view[pos + head:body + length]))
+        elif opcode in (Opcode.CHANNEL, Opcode.SCHEMA):
+            stream = ReadDataStream(BytesIO(view[body:body + length]))
+            yield (Channel if opcode == Opcode.CHANNEL else Schema).read(stream)
+        pos = body + length
+
+
+def _chunk_data(chunk: Chunk) -> bytes:
+    if chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.decompress(chunk.data)
+    elif chunk.compression == "zstd":
+        import zstandard
+
+        data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+    elif chunk.compression:
+        raise UnsupportedCompressionError(chunk.compression)
+    else:
+        data = bytes(chunk.data)
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise CRCValidationError(expected=chunk.uncompressed_crc, actual=zlib.crc32(data), record=chunk)
+    return data

@@ -96,3 +96,32 @@ def test_folder_of_rotated_files_reads_in_order(tmp_path):
         w.write("liftnav/r1/sensor/scan", encode(LaserScan()), 10 + i, 0, "LaserScan/1")
         w.close()
     assert [r.log_time_ns for r in read_log(tmp_path)] == [10, 11, 12]
+
+
+@pytest.mark.parametrize("compression", ["lz4", "zstd", "none"])
+def test_every_chunk_compression_reads_back_with_sequences(tmp_path, compression):
+    w = McapLogWriter(tmp_path / "a.mcap", chunk_size=2048, compression=compression)
+    payloads = [encode(LaserScan(ranges=np.full(50, i, np.float32))) for i in range(60)]
+    for i, p in enumerate(payloads):
+        w.write("liftnav/r1/sensor/scan", p, 10 + i, 5 + i, "LaserScan/1")
+    w.close()
+    out = list(read_log(tmp_path / "a.mcap"))
+    assert [r.data for r in out] == payloads
+    assert [r.sequence for r in out] == list(range(1, 61))
+    assert [(r.log_time_ns, r.publish_time_ns) for r in out] == [(10 + i, 5 + i) for i in range(60)]
+
+
+def test_a_corrupt_chunk_ends_the_readable_part(tmp_path):
+    w = McapLogWriter(tmp_path / "a.mcap", chunk_size=1024, compression="none")
+    for i in range(40):
+        w.write("liftnav/r1/sensor/scan", encode(LaserScan(ranges=np.full(40, i, np.float32))), i, i, "LaserScan/1")
+        if i == 19:
+            w.flush()
+    w.close()
+    data = bytearray((tmp_path / "a.mcap").read_bytes())
+    i = data.rfind(encode(LaserScan(ranges=np.full(40, 30, np.float32))))
+    data[i + 40] ^= 0xFF  # a flipped bit inside a later chunk: its CRC no longer matches
+    (tmp_path / "b.mcap").write_bytes(bytes(data))
+    contents = LogContents()
+    out = list(read_log(tmp_path / "b.mcap", contents=contents))
+    assert 20 <= len(out) < 40 and contents.truncated == [str(tmp_path / "b.mcap")]
