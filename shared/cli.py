@@ -34,7 +34,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "log cat": ("shared.cli_log", "print decoded messages as JSON lines"),
     "log replay": ("shared.cli_log", "republish a log with its original timing"),
     "log diff": ("shared.cli_log", "compare two logs per key: counts and the first differing message"),
-    "log export": ("shared.cli_log", "write one JSON-lines or CSV file per key into a folder"),
+    "log export": ("shared.cli_log", "one JSON-lines or CSV file per key into a folder, or a Foxglove-ready MCAP"),
 }
 GROUPS: dict[str, str] = {
     "building": "building files: check, generate",

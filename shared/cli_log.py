@@ -46,8 +46,11 @@ def register(cli) -> None:
     filters(p)
     p = cli.group_command(g, "export", _export)
     p.add_argument("log", nargs="+")
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--format", choices=["jsonl", "csv"], default="jsonl")
+    p.add_argument("--out", required=True, help="output folder (jsonl, csv) or .mcap file (foxglove)")
+    p.add_argument("--format", choices=["jsonl", "csv", "foxglove"], default="jsonl",
+                   help="foxglove: every key as json plus Foxglove's scan, map, transform, pose, scene, image and log channels")
+    p.add_argument("--building", help="building.yaml for the elevator cars and doors (foxglove; default: the run folder's deployment.yaml)")
+    p.add_argument("--no-json", action="store_true", help="foxglove: only the derived channels, not every key as json")
     filters(p)
 
 
@@ -107,12 +110,34 @@ def _diff(args: argparse.Namespace) -> int:
 
 @_guard
 def _export(args: argparse.Namespace) -> int:
+    if args.format == "foxglove":
+        return _export_foxglove(args)
     from shared.logtools import export
 
     counts = export(args.log, args.out, args.format, args.keys, args.exclude)
     for k, n in sorted(counts.items()):
         print(f"{k}: {n}")
     print(f"{sum(counts.values())} messages in {len(counts)} files under {args.out}")
+    return 0
+
+
+def _export_foxglove(args: argparse.Namespace) -> int:
+    from shared.cli import CliError
+    from shared.foxglove.export import ExportError, export_foxglove
+
+    if not str(args.out).endswith(".mcap"):
+        raise CliError(f"--out {args.out}: name the .mcap file to write, e.g. --out runs/demo/foxglove.mcap")
+    try:
+        res = export_foxglove(args.log, args.out, building=args.building, keys_=args.keys, exclude=args.exclude,
+                              mirror=not args.no_json,
+                              progress=lambda n: print(f"exported {n} messages", file=sys.stderr, flush=True))
+    except ExportError as exc:
+        raise CliError(str(exc)) from None
+    for topic, n in res["topics"].items():
+        print(f"{topic}: {n}")
+    print(f"{res['messages']} messages in, {sum(res['topics'].values())} out on {len(res['topics'])} channels, "
+          f"{res['bytes'] / 1e6:.1f} MB in {res['seconds']:.1f} s -> {res['out']}"
+          + ("" if res["building"] else " (no building file: no elevator scene; pass --building)"))
     return 0
 
 
