@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "down": ("shared.cli_deploy", "stop a deployment and its supervisord"),
     "status": ("shared.cli_deploy", "programs of a deployment (supervisord) and every live service with its latest Health"),
     "mission": ("services.task_planner.cli", "send a task goal to a robot, follow it with progress, print a JSON report"),
+    "view": ("shared.cli_view", "serve a running deployment live to Foxglove (WebSocket, loopback); goals from Foxglove go to task/goal"),
     "demo": ("missions.demo", "run the whole system on a simulated building: one elevator mission, a JSON report"),
     "demo-traffic": ("services.recorder.cli", "router + recorder + sample traffic for ~10 s, then `log info` of the recording"),
     "align": ("services.map_mux.cli", "align floor maps from their common features (PSO as the paper, closed form, RANSAC, ICP refine)"),

@@ -268,6 +268,7 @@ class Pipeline:
     undecodable: int = 0
 
     def feed(self, key: str, tag: str, payload: bytes, t_ns: int) -> Message | None:
+        """A recorded sample: its type tag and payload bytes."""
         typ = TYPES_BY_NAME.get(tag.split("/")[0]) if tag else None
         if typ is None or typ.__struct_config__.tag != tag:
             self.undecodable += 1
@@ -277,7 +278,12 @@ class Pipeline:
         except DecodeError:
             self.undecodable += 1
             return None
+        self.feed_msg(key, msg, t_ns)
+        return msg
+
+    def feed_msg(self, key: str, msg: Message, t_ns: int) -> None:
+        """A decoded message."""
+        tag = msg.__struct_config__.tag
         if self.mirror and self.sink.wanted_json(key, tag):
             self.sink.log_json(key, tag, to_json(msg), t_ns)
         self.converter.feed(key, msg, t_ns)
-        return msg
