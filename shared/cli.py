@@ -36,12 +36,13 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "log replay": ("shared.cli_log", "republish a log with its original timing"),
     "log diff": ("shared.cli_log", "compare two logs per key: counts and the first differing message"),
     "log export": ("shared.cli_log", "one JSON-lines or CSV file per key into a folder, or a Foxglove-ready MCAP"),
+    "log plot": ("shared.cli_log", "the mission at a glance: phases, floor, doors, speed, nearest person, CPU by service (PNG)"),
 }
 GROUPS: dict[str, str] = {
     "building": "building files: check, generate",
     "sim": "simulator tools: snapshot",
     "elevator": "elevator monitor tools: calibrate",
-    "log": "recorded logs (MCAP): info, cat, replay, diff, export",
+    "log": "recorded logs (MCAP): info, cat, replay, diff, export, plot",
 }
 BENCH_PARTS: dict[str, tuple[str, str]] = {
     "bus": ("shared.bench.bus", "zenoh bus: round trip and throughput between processes"),
@@ -54,6 +55,7 @@ BENCH_PARTS: dict[str, tuple[str, str]] = {
     "nav": ("services.nav.bench.run", "navigation: localisation, planning and driving in the simulator"),
     "mission": ("missions.bench", "whole-system missions on a generated building: success, phases, CPU"),
     "faults": ("missions.faults", "missions with one service or the router killed (SIGKILL) in a random phase"),
+    "view": ("shared.bench.view", "liftnav view: CPU while serving the full robot to a Foxglove client"),
 }
 
 

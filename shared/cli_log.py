@@ -44,6 +44,10 @@ def register(cli) -> None:
     p.add_argument("--ignore-header", action="store_true", help="compare messages without their header (stamps)")
     p.add_argument("--json", action="store_true")
     filters(p)
+    p = cli.group_command(g, "plot", _plot)
+    p.add_argument("log", nargs="+")
+    p.add_argument("--out", required=True, help="the PNG to write, e.g. timeline.png")
+    p.add_argument("--robot", default="r1", help="robot id (default r1)")
     p = cli.group_command(g, "export", _export)
     p.add_argument("log", nargs="+")
     p.add_argument("--out", required=True, help="output folder (jsonl, csv) or .mcap file (foxglove)")
@@ -51,6 +55,7 @@ def register(cli) -> None:
                    help="foxglove: every key as json plus Foxglove's scan, map, transform, pose, scene, image and log channels")
     p.add_argument("--building", help="building.yaml for the elevator cars and doors (foxglove; default: the run folder's deployment.yaml)")
     p.add_argument("--no-json", action="store_true", help="foxglove: only the derived channels, not every key as json")
+    p.add_argument("--depth", action="store_true", help="foxglove: also the camera's depth as /<robot>/camera/depth (foxglove.RawImage)")
     filters(p)
 
 
@@ -121,6 +126,21 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
+@_guard
+def _plot(args: argparse.Namespace) -> int:
+    from shared.cli import CliError
+    from shared.logplot import collect, draw
+
+    if not str(args.out).lower().endswith(".png"):
+        raise CliError(f"--out {args.out}: name the .png file to write, e.g. --out timeline.png")
+    tl = collect(args.log, args.robot)
+    if not (tl.phases or tl.speed[0] or tl.floor_est[0]):
+        raise CliError(f"no data of robot {args.robot} in {' '.join(args.log)} (task status, odometry, floor); try --robot")
+    draw(tl, args.out, title=" ".join(args.log)[-80:])
+    print(f"wrote {args.out}: {len(tl.phases)} phase changes, {tl.end_s:.0f} s")
+    return 0
+
+
 def _export_foxglove(args: argparse.Namespace) -> int:
     from shared.cli import CliError
     from shared.foxglove.export import ExportError, export_foxglove
@@ -129,7 +149,7 @@ def _export_foxglove(args: argparse.Namespace) -> int:
         raise CliError(f"--out {args.out}: name the .mcap file to write, e.g. --out runs/demo/foxglove.mcap")
     try:
         res = export_foxglove(args.log, args.out, building=args.building, keys_=args.keys, exclude=args.exclude,
-                              mirror=not args.no_json,
+                              mirror=not args.no_json, depth=args.depth,
                               progress=lambda n: print(f"exported {n} messages", file=sys.stderr, flush=True))
     except ExportError as exc:
         raise CliError(str(exc)) from None

@@ -14,6 +14,7 @@ derived channels, in Foxglove's well-known schemas, start with ``/``:
 | ``/robots`` | foxglove.SceneUpdate | every robot's body and name |
 | ``/sim/people`` | foxglove.SceneUpdate | the simulator's people (truth), faint |
 | ``/<robot>/camera/image`` · ``/calibration`` | foxglove.CompressedImage · CameraCalibration | sensor/rgbd |
+| ``/<robot>/camera/depth`` | foxglove.RawImage (16UC1, mm) | sensor/rgbd (export: ``--depth``) |
 | ``/<robot>/log`` | foxglove.Log | mission transitions, errors, help requests, nav failures |
 
 Frames: each floor's map is ``<floor>/map`` (as in the message headers); under it, per robot,
@@ -53,7 +54,7 @@ def map_topic(floor: str) -> str:
 
 def robot_topic(robot: str, what: str) -> str:
     """``/r1/scan``, ``/r1/pose``, ``/r1/path``, ``/r1/people``, ``/r1/elevators``, ``/r1/log``,
-    ``/r1/camera/image``, ``/r1/camera/calibration``, ``/r1/goal``."""
+    ``/r1/camera/image``, ``/r1/camera/calibration``, ``/r1/camera/depth``, ``/r1/goal``."""
     return f"/{robot}/{what}"
 
 

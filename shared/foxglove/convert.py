@@ -50,8 +50,9 @@ from shared.msgs import (
 )
 
 SCENE_PERIOD_NS = 200_000_000  # robots, sim people: at most 5 updates a second
-ELEVATOR_REFRESH_NS = 1_000_000_000  # the elevator scene is redrawn at least this often
+ELEVATOR_REFRESH_NS = 2_000_000_000  # the elevator scene is redrawn at least this often
 MOUNT_PERIOD_NS = 1_000_000_000  # sensor mounts are re-sent this often (late joiners, seeks)
+ODOM_TF_PERIOD_NS = 40_000_000  # odom -> base_link at most 25 times a second (Foxglove interpolates)
 ODOM_BUFFER = 256  # odometry poses kept (at least) to match nav's pose stamps: 5 s at 50 Hz
 
 
@@ -74,15 +75,17 @@ class _Robot:
     mission: scene.MissionLog = field(default_factory=scene.MissionLog)
     doors: dict[tuple[str, str], DoorState] = field(default_factory=dict)
     elev_ns: int = -ELEVATOR_REFRESH_NS
-    elev_sig: tuple = ()
+    elev_dirty: bool = True
+    odom_tf_ns: int = -(1 << 62)
 
 
 class Converter:
     """Derived Foxglove messages from decoded liftnav messages (see ``channels`` for the topics)."""
 
-    def __init__(self, sink: Sink, building: Building | None = None) -> None:
+    def __init__(self, sink: Sink, building: Building | None = None, depth: bool = True) -> None:
         self.sink = sink
         self.building = building
+        self.depth = depth  # build /<robot>/camera/depth (an export leaves it out unless asked)
         self.robots: dict[str, _Robot] = {}
         self.poses: dict[str, PoseEstimate] = {}
         self.truths: dict[str, ElevatorTruth] = {}
@@ -110,6 +113,10 @@ class Converter:
             m = self.building.load_map(fid)
             self._emit_map(fid, -1, lambda m=m, fid=fid: derive.grid(fid, m.grid, m.resolution_m, m.origin, t_ns), t_ns)
 
+    def uses(self, typ: type) -> bool:
+        """Whether messages of ``typ`` feed a derived channel or the converter's state."""
+        return typ in self._handlers
+
     def feed(self, key: str, msg: Message, t_ns: int) -> None:
         h = self._handlers.get(type(msg))
         if h is not None:
@@ -119,15 +126,17 @@ class Converter:
         if self.sink.wanted(topic, schema):
             self.sink.log(topic, build(), t_ns)
 
-    def _tf(self, transforms: list[fm.FrameTransform], t_ns: int) -> None:
-        if transforms and self.sink.wanted(TF, "FrameTransforms"):
-            self.sink.log(TF, fm.FrameTransforms(transforms=transforms), t_ns)
+    def _tf(self, build: Callable[[], list[fm.FrameTransform]], t_ns: int) -> None:
+        if self.sink.wanted(TF, "FrameTransforms"):
+            transforms = build()
+            if transforms:
+                self.sink.log(TF, fm.FrameTransforms(transforms=transforms), t_ns)
 
     # -- sensors and localisation ---------------------------------------------------------------
     def _scan(self, robot: str, msg: LaserScan, t_ns: int) -> None:
         self._out(robot_topic(robot, "scan"), "LaserScan", lambda: derive.laser_scan(msg, robot), t_ns)
         if self._due(robot, "laser", msg.header.stamp_ns):
-            self._tf(derive.mount_transforms(robot, msg.header.stamp_ns, scan=msg), t_ns)
+            self._tf(lambda: derive.mount_transforms(robot, msg.header.stamp_ns, scan=msg), t_ns)
 
     def _odom(self, robot: str, msg: Odometry, t_ns: int) -> None:
         r = self.robot(robot)
@@ -140,7 +149,9 @@ class Converter:
         r.odom.append(p)
         if len(r.odom_ns) > 2 * ODOM_BUFFER:
             del r.odom_ns[:ODOM_BUFFER], r.odom[:ODOM_BUFFER]
-        self._tf([derive.transform(robot_frame(robot, "odom"), robot_frame(robot, "base_link"), p, stamp)], t_ns)
+        if stamp - r.odom_tf_ns >= ODOM_TF_PERIOD_NS or stamp < r.odom_tf_ns:
+            r.odom_tf_ns = stamp
+            self._tf(lambda: [derive.transform(robot_frame(robot, "odom"), robot_frame(robot, "base_link"), p, stamp)], t_ns)
 
     def _odom_at(self, r: _Robot, stamp_ns: int) -> SE2 | None:
         """The odometry pose nearest ``stamp_ns`` (the latest one not after it when there is one)."""
@@ -157,8 +168,8 @@ class Converter:
         odom = self._odom_at(r, msg.header.stamp_ns)
         if odom is not None:
             m = derive.map_to_odom(SE2(msg.pose.x, msg.pose.y, msg.pose.yaw), odom)
-            self._tf([derive.transform(floor_frame(msg.floor_id), robot_frame(robot, "odom"), m,
-                                       msg.header.stamp_ns)], t_ns)
+            self._tf(lambda: [derive.transform(floor_frame(msg.floor_id), robot_frame(robot, "odom"), m,
+                                               msg.header.stamp_ns)], t_ns)
         r.floor = msg.floor_id
         self._out(robot_topic(robot, "pose"), "PoseInFrame", lambda: derive.pose_in_frame(msg), t_ns)
         if self._scene_due(ROBOTS, t_ns):
@@ -172,10 +183,12 @@ class Converter:
         if msg.rgb_jpeg:
             self._out(robot_topic(robot, "camera/image"), "CompressedImage",
                       lambda: derive.compressed_image(msg, robot), t_ns)
+        if self.depth and msg.depth_mm.size:
+            self._out(robot_topic(robot, "camera/depth"), "RawImage", lambda: derive.depth_image(msg, robot), t_ns)
         if self._due(robot, "camera", msg.header.stamp_ns):
             self._out(robot_topic(robot, "camera/calibration"), "CameraCalibration",
                       lambda: derive.camera_calibration(msg, robot), t_ns)
-            self._tf(derive.mount_transforms(robot, msg.header.stamp_ns, frame=msg), t_ns)
+            self._tf(lambda: derive.mount_transforms(robot, msg.header.stamp_ns, frame=msg), t_ns)
 
     def _due(self, robot: str, what: str, stamp_ns: int) -> bool:
         r = self.robot(robot)
@@ -221,27 +234,36 @@ class Converter:
 
     def _door(self, robot: str, msg: DoorState, t_ns: int) -> None:
         if msg.elevator_id and msg.floor_id:
-            self.robot(robot).doors[(msg.elevator_id, msg.floor_id)] = msg
+            r = self.robot(robot)
+            prev = r.doors.get((msg.elevator_id, msg.floor_id))
+            r.doors[(msg.elevator_id, msg.floor_id)] = msg
+            r.elev_dirty |= prev is None or prev.state != msg.state
             self._elevators(robot, msg.header.stamp_ns, t_ns)
 
     def _elevator_truth(self, robot: str, msg: ElevatorTruth, t_ns: int) -> None:
+        prev = self.truths.get(msg.elevator_id)
         self.truths[msg.elevator_id] = msg
+        changed = prev is None or (prev.floor_id, prev.moving, round(prev.door_opening, 1)) != (
+            msg.floor_id, msg.moving, round(msg.door_opening, 1))
         for name in list(self.robots):
+            self.robots[name].elev_dirty |= changed
             self._elevators(name, msg.header.stamp_ns, t_ns)
 
     def _elevators(self, robot: str, stamp_ns: int, t_ns: int) -> None:
-        """Redraw a robot's elevator scene when a door state or a car changes, else once a second."""
+        """Redraw a robot's elevator scene soon after a door state or a car changes (at most every
+        ``SCENE_PERIOD_NS``), else every ``ELEVATOR_REFRESH_NS``."""
+        topic = robot_topic(robot, "elevators")
         if self.building is None:
             return
         r = self.robot(robot)
-        sig = (tuple(sorted((k, d.state) for k, d in r.doors.items())),
-               tuple(sorted((e, t.floor_id, t.moving, round(t.door_opening, 1)) for e, t in self.truths.items())))
-        if sig == r.elev_sig and 0 <= t_ns - r.elev_ns < ELEVATOR_REFRESH_NS:
+        age = t_ns - r.elev_ns
+        if 0 <= age < (SCENE_PERIOD_NS if r.elev_dirty else ELEVATOR_REFRESH_NS):
             return
-        r.elev_sig, r.elev_ns = sig, t_ns
+        if not self.sink.wanted(topic, "SceneUpdate"):
+            return
+        r.elev_dirty, r.elev_ns = False, t_ns
         views = scene.door_views(r.doors, self.truths)
-        self._out(robot_topic(robot, "elevators"), "SceneUpdate",
-                  lambda: scene.elevator_scene(self.building, views, stamp_ns), t_ns)
+        self.sink.log(topic, scene.elevator_scene(self.building, views, stamp_ns), t_ns)
 
     # -- the mission ----------------------------------------------------------------------------
     def _lines(self, robot: str, lines: list[fm.Log], t_ns: int) -> None:

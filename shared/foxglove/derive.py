@@ -139,6 +139,14 @@ def compressed_image(frame: RGBDFrame, robot: str) -> fm.CompressedImage:
                               format="jpeg")
 
 
+def depth_image(frame: RGBDFrame, robot: str) -> fm.RawImage:
+    """The depth frame as a 16UC1 image [mm] (0 = no depth), little-endian rows."""
+    d = np.ascontiguousarray(frame.depth_mm, dtype="<u2")
+    h, w = d.shape if d.ndim == 2 else (0, 0)
+    return fm.RawImage(timestamp=timestamp(frame.header.stamp_ns), frame_id=robot_frame(robot, "camera_optical"),
+                       width=w, height=h, encoding="16UC1", step=2 * w, data=d.tobytes())
+
+
 def camera_calibration(frame: RGBDFrame, robot: str) -> fm.CameraCalibration:
     """Pinhole intrinsics of the colour image, no distortion."""
     fx, fy, cx, cy = frame.fx, frame.fy, frame.cx, frame.cy

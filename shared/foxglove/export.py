@@ -63,7 +63,8 @@ def _load(path: str | Path | None) -> Building | None:
 
 def export_foxglove(paths, out: str | Path, *, building: str | Path | None = None,
                     keys_: list[str] | None = None, exclude: list[str] | None = None,
-                    mirror: bool = True, progress: Callable[[int], None] | None = None) -> dict:
+                    mirror: bool = True, depth: bool = False,
+                    progress: Callable[[int], None] | None = None) -> dict:
     """Write the Foxglove MCAP; returns what was written (counts per topic, seconds, bytes)."""
     import foxglove
     from foxglove.mcap import MCAPCompression, MCAPWriteOptions
@@ -82,7 +83,7 @@ def export_foxglove(paths, out: str | Path, *, building: str | Path | None = Non
     chans = Channels(ctx)
     contents = LogContents()
     with foxglove.open_mcap(out, allow_overwrite=True, context=ctx, writer_options=opts) as writer:
-        conv = Converter(chans, b)
+        conv = Converter(chans, b, depth=depth)
         pipe = Pipeline(chans, conv, mirror=mirror)
         n = _run(read_log(paths, keys=keys_, exclude=exclude, contents=contents), pipe, progress)
         writer.write_metadata("liftnav.export", {

@@ -16,7 +16,10 @@ same msgspec type information, so they cannot drift apart, and they keep to that
   ``Path.poses`` as
   an array of ``{x, y, yaw}`` objects, and the big ones (``OccupancyGrid.data``,
   ``RGBDFrame.depth_mm``, any array not listed) as ``{dtype, shape, data}`` with the raw
-  little-endian bytes base64-encoded, as on the wire but never compressed.
+  little-endian bytes base64-encoded, as on the wire but never compressed;
+- the camera's pixels (``RGBDFrame.rgb_jpeg`` and ``depth_mm``) are left out of the mirror
+  (``ELIDED``): the image is on the derived ``/<robot>/camera/image`` (and the depth on
+  ``/<robot>/camera/depth`` when asked for), and base64 copies of them would triple the export.
 """
 
 from __future__ import annotations
@@ -45,6 +48,11 @@ ARRAY_LAYOUT: dict[tuple[str, str], str | tuple[str, ...]] = {
 }
 
 LIST_DECIMALS = 4  # number arrays (scan ranges [m]) are rounded to 0.1 mm: float32 noise, half the text
+# Fields the JSON mirror leaves out (the schema still names them, not required), with where to look.
+ELIDED: dict[tuple[str, str], str] = {
+    ("RGBDFrame", "rgb_jpeg"): "left out of the JSON mirror: the image is on /<robot>/camera/image",
+    ("RGBDFrame", "depth_mm"): "left out of the JSON mirror: the depth is on /<robot>/camera/depth",
+}
 _OMIT = object()  # an encoder's "leave this key out"
 
 Encoder = Callable[[Any], Any]
@@ -91,6 +99,9 @@ def _ordered(fields: tuple[mi.Field, ...]) -> list[mi.Field]:
 
 def _field_schema(t: mi.Type, owner: str, name: str) -> tuple[dict, bool]:
     """(schema, always written) of one field."""
+    if (owner, name) in ELIDED:
+        sch, _ = _field_schema(t, "", name)
+        return {**sch, "description": ELIDED[(owner, name)]}, False
     if isinstance(t, mi.UnionType):
         inner = [u for u in t.types if not isinstance(u, mi.NoneType)]
         if len(inner) != 1:
@@ -181,6 +192,8 @@ def _fast_encoder(cls: type) -> Callable[[Any], bytes] | None:
     arrays = [f for f in info.fields if isinstance(f.type, mi.CustomType) and f.type.cls is np.ndarray]
     if len(arrays) > 1 or not all(_plain(f.type) or f in arrays for f in info.fields):
         return None
+    if any((cls.type_name(), f.name) in ELIDED for f in info.fields):
+        return None
     layout = ARRAY_LAYOUT.get((cls.type_name(), arrays[0].name), "packed") if arrays else "packed"
     array = _array_encoder(layout)
 
@@ -214,7 +227,8 @@ def _struct_encoder(cls: type) -> Encoder:
     info = mi.type_info(cls)
     owner = cls.type_name() if issubclass(cls, Message) else cls.__name__
     tag = (info.tag_field, info.tag) if info.tag_field else None
-    fields = [(f.name, f.encode_name, _encoder(f.type, owner, f.name)) for f in _ordered(info.fields)]
+    fields = [(f.name, f.encode_name, _encoder(f.type, owner, f.name)) for f in _ordered(info.fields)
+              if (owner, f.name) not in ELIDED]
 
     def encode(obj: Any) -> dict:
         out: dict[str, Any] = {tag[0]: tag[1]} if tag else {}

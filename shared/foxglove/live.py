@@ -5,8 +5,10 @@ the derived foxglove.* channels) through foxglove-sdk's WebSocket server, on loo
 otherwise. Time is the deployment's clock: ``liftnav/sim/clock`` (the simulator, or a log being
 replayed) once one arrives, else the wall clock; it stamps every message's log time and is
 broadcast to clients (the ``time`` capability). Nothing is built for a channel no client
-subscribes to. Zenoh callbacks only enqueue (bounded; a full queue drops and counts); one worker
-thread converts. Maps are latched: a client that subscribes to a map later gets it at once.
+subscribes to, and a message that feeds neither a watched json channel nor a derived channel is
+not even decoded. Zenoh callbacks only append to a bounded queue (a full queue drops the oldest,
+counted); one worker drains it every 20 ms. Maps are latched: a client that subscribes to a map
+later gets it at once.
 
 A client may publish (``clientPublish``) JSON on ``/<robot>/goal``: it is read by ``goal`` and
 sent to the robot's task planner as ``liftnav mission`` sends it; the answer comes back as a
@@ -19,6 +21,7 @@ import logging
 import queue
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -38,7 +41,8 @@ from shared.foxglove.goal import GoalError, GoalSender, check_floor, parse_goal
 
 log = logging.getLogger("liftnav.view")
 
-QUEUE_SIZE = 4096
+QUEUE_SIZE = 4096  # samples waiting for the worker; beyond, the oldest are dropped and counted
+POLL_S = 0.02  # the worker drains the queue this often (no wake-up per sample)
 TIME_PERIOD_S = 0.1
 
 
@@ -100,7 +104,9 @@ class LiveView:
         self.channels = Channels(self.context)
         self.converter = Converter(self.channels, building)
         self.pipeline = Pipeline(self.channels, self.converter)
-        self.work: queue.Queue = queue.Queue(QUEUE_SIZE)
+        self.samples: deque = deque(maxlen=QUEUE_SIZE)
+        self.work: queue.Queue = queue.Queue()  # resends and the start's maps
+        self._key_types: dict[str, type] = {}
         self.goals: queue.Queue = queue.Queue(16)
         self.send_goal = send_goal
         self.stats = ViewStats()
@@ -127,33 +133,40 @@ class LiveView:
         return self
 
     def _on_sample(self, key: str, payload: bytes) -> None:
-        try:
-            self.work.put_nowait(("sample", key, payload))
-        except queue.Full:
+        if len(self.samples) == QUEUE_SIZE:
             self.stats.dropped += 1
+        self.samples.append((key, payload))
 
     def _convert_loop(self) -> None:
-        while not self._stop.is_set():
-            try:
-                what, key, payload = self.work.get(timeout=0.2)
-            except queue.Empty:
-                continue
-            now = self.clock.now_ns()
-            if what == "sample":
-                self._convert(key, payload, now)
-            elif what == "resend":
-                self.converter.resend_latched(key, now)
-            elif what == "maps":
-                self.converter.building_maps(now)
+        while not self._stop.wait(POLL_S):
+            while True:
+                try:
+                    what, key, _ = self.work.get_nowait()
+                except queue.Empty:
+                    break
+                if what == "resend":
+                    self.converter.resend_latched(key, self.clock.now_ns())
+                elif what == "maps":
+                    self.converter.building_maps(self.clock.now_ns())
+            while self.samples:
+                key, payload = self.samples.popleft()
+                self._convert(key, payload, self.clock.now_ns())
 
     def _convert(self, key: str, payload: bytes, now: int) -> None:
         self.stats.received += 1
+        typ = self._key_types.get(key)
+        if typ is not None and not self.converter.uses(typ) and not self._json_wanted(key, typ):
+            return  # a key's type does not change: nobody needs this one
         try:
             msg = decode_any(payload, key)
         except DecodeError:
             self.stats.undecodable += 1
             return
+        self._key_types[key] = type(msg)
         self.pipeline.feed_msg(key, msg, now)
+
+    def _json_wanted(self, key: str, typ: type) -> bool:
+        return self.channels.wanted_json(key, typ.__struct_config__.tag)
 
     def _time_loop(self) -> None:
         while not self._stop.wait(TIME_PERIOD_S):

@@ -42,6 +42,7 @@ def exported(tmp_path_factory):
 
 def test_every_derived_channel_has_foxglove_schema_exactly(exported):
     _, _, dec = exported
+    assert "/r1/camera/depth" not in dec.schema  # only with depth=True
     for topic, name in DERIVED.items():
         assert dec.schema[topic] == f"foxglove.{name}", topic
         assert dec.schema_encoding[topic] == "protobuf" and dec.encoding[topic] == "protobuf"
@@ -175,6 +176,16 @@ def test_bad_output_path_is_one_line_error(tmp_path, capsys):
     assert cli_main(["log", "export", str(tmp_path / "in.mcap"), "--format", "foxglove", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "name the .mcap file" in err and "Traceback" not in err
+
+
+def test_depth_is_a_raw_image_when_asked_for(tmp_path):
+    synth.write_synth_log(tmp_path / "in.mcap", duration_s=1.0)
+    export_foxglove(tmp_path / "in.mcap", tmp_path / "out.mcap", depth=True)
+    dec = decode_mcap(tmp_path / "out.mcap")
+    assert dec.schema["/r1/camera/depth"] == "foxglove.RawImage"
+    img = dec.messages["/r1/camera/depth"][0]
+    assert (img.width, img.height, img.encoding, img.step) == (32, 24, "16UC1", 64)
+    assert np.all(np.frombuffer(img.data, "<u2") == 1500)
 
 
 def test_no_json_writes_only_derived_channels(tmp_path):

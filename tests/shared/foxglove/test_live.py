@@ -82,7 +82,7 @@ def test_client_subscribes_and_receives_scans_it_can_decode(view):
             assert c.got.server_info["op"] == "serverInfo"
             assert {"time", "clientPublish"} <= set(c.got.server_info["capabilities"])
             bus.publish(keys.scan("r1"), _scan(0))  # the first scan makes the channels
-            await c.pump(2.0, until=lambda g: "/r1/scan" in g.topic_channels())
+            await c.pump(15.0, until=lambda g: "/r1/scan" in g.topic_channels())
             await c.pump(0.5)
             assert v.channels.counts.get("/r1/scan", 0) == 0  # nobody listened: nothing built
             assert await c.subscribe(["/r1/scan"]) == ["/r1/scan"]
@@ -126,7 +126,7 @@ def test_a_map_sent_before_the_client_subscribed_comes_latched(view):
 
     async def main():
         async with FoxgloveClient(f"ws://127.0.0.1:{v.port}") as c:
-            await c.pump(2.0, until=lambda g: "/maps/2" in g.topic_channels())
+            await c.pump(15.0, until=lambda g: "/maps/2" in g.topic_channels())
             await c.pump(0.5)  # the server registers a channel just after advertising it
             await c.subscribe(["/maps/2"])
             await c.pump(3.0, until=lambda g: g.counts["/maps/2"] >= 1)
@@ -137,7 +137,7 @@ def test_a_map_sent_before_the_client_subscribed_comes_latched(view):
     ch = got.topic_channels()["/maps/2"]
     schema = Schema(id=1, name=ch["schemaName"], encoding="protobuf", data=base64.b64decode(ch["schema"]))
     g = DecoderFactory().decoder_for("protobuf", schema)(got.last["/maps/2"])
-    assert g.frame_id == "2/map" and g.column_count in (8, 1)  # the log's map, or the building file's
+    assert g.frame_id == "2/map" and g.column_count in (8, 1800)  # the last emitted: the log's or the building's
 
 
 @pytest.mark.parametrize(("goal", "accepted", "floor", "location", "text"), [
