@@ -45,6 +45,7 @@ def register(cli) -> None:
     p.add_argument("--out", default="runs/demo", help="output folder: log, PNGs, report.json (default runs/demo)")
     p.add_argument("--timeout-s", type=float, default=420.0, help="cancel the mission after this long (default 420)")
     p.add_argument("--no-camera", action="store_true", help="people tracking from the lidar only (saves CPU)")
+    p.add_argument("--track-ids", action="store_true", help="label the people tracks with their ids in the floor pictures")
     p.add_argument("--json", action="store_true", help="print the report as one JSON line")
 
 
@@ -198,7 +199,14 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
             })
             report["cpu_total"] = round(sum(report["cpu_by_service"].values()), 3)
             report["success"] = bool(mission["success"]) and report["collisions"] == 0
-            report["pngs"] = draw_floors(building, collector, out / "floors", f"{building.name} {start} -> {to}")
+            outcome = mission["outcome"]
+            if mission["outcome"] == "succeeded" and report["collisions"]:
+                outcome = f"reached the goal with {report['collisions']} collision(s)"
+            title = f"{building.name}: {start} -> {to}, {outcome} in {mission['duration_s']:.0f} s"
+            if mission.get("elevator"):
+                title += f", elevator {mission['elevator']}"
+            report["pngs"] = draw_floors(building, collector, out / "floors", title, start=start, goal=to,
+                                         track_ids=getattr(args, "track_ids", False))
         finally:
             collector.close()
             bus.close()

@@ -1,5 +1,6 @@
 """What the demo measures while a mission runs: sim truth, tracks and Health, then the report
-numbers (distances to people, collisions, final error, CPU by service) and one PNG per floor.
+numbers (distances to people, collisions, final error, CPU by service) and one PNG per floor
+(drawn by ``floor_pictures``).
 """
 
 from __future__ import annotations
@@ -25,7 +26,10 @@ class TruthCollector:
 
     bus: Bus
     robot: str
-    trajectory: dict[str, list[tuple[float, float, float]]] = field(default_factory=lambda: defaultdict(list))
+    # floor -> (x, y, yaw, t [s] since the first measured pose), the robot's true path
+    trajectory: dict[str, list[tuple[float, float, float, float]]] = field(default_factory=lambda: defaultdict(list))
+    rode: set[str] = field(default_factory=set)  # elevators the robot was inside
+    t0_ns: int | None = None
     people_seen: dict[str, list[tuple[float, float]]] = field(default_factory=lambda: defaultdict(list))
     tracks: dict[str, dict[int, list[tuple[float, float]]]] = field(default_factory=lambda: defaultdict(lambda: defaultdict(list)))
     elevators: dict[str, ElevatorTruth] = field(default_factory=dict)
@@ -65,10 +69,14 @@ class TruthCollector:
         self.last_truth = t
         if not self.measuring:
             return
+        if self.t0_ns is None:
+            self.t0_ns = t.header.stamp_ns
+        if t.in_elevator:
+            self.rode.add(t.in_elevator)
         if t.floor_id:
             traj = self.trajectory[t.floor_id]
             if not traj or math.dist(traj[-1][:2], (t.pose.x, t.pose.y)) > 0.05:
-                traj.append((t.pose.x, t.pose.y, t.pose.yaw))
+                traj.append((t.pose.x, t.pose.y, t.pose.yaw, (t.header.stamp_ns - self.t0_ns) / 1e9))
         self.collisions = max(self.collisions, t.collision_count)
         for c in t.collisions:
             if c.what not in self.collision_what:
@@ -122,27 +130,30 @@ class TruthCollector:
         return round(math.hypot(t.pose.x - x, t.pose.y - y), 3)
 
 
-def draw_floors(building: Building, collector: TruthCollector, out_dir: Path, title: str) -> list[str]:
-    """One PNG per visited floor: map, trajectory, people seen, people tracks, elevator doors."""
-    from services.hw_bridge.snapshot import ElevatorView, draw_floor
+def draw_floors(building: Building, collector: TruthCollector, out_dir: Path, title: str,
+                start: str = "", goal: str = "", track_ids: bool = False) -> list[str]:
+    """One PNG per floor the robot drove on (``floor_pictures``): start and goal are FLOOR:LOCATION."""
+    from services.task_planner.floor_pictures import CarView, FloorPicture, draw, time_mark_step_s
 
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
+    marks = {}
+    for what, spec in (("start", start), ("goal", goal)):
+        floor, _, loc = spec.partition(":")
+        if floor in building.floors and loc in building.floors[floor].locations:
+            marks[what] = (floor, building.floors[floor].locations[loc])
+    times = [q[3] for traj in collector.trajectory.values() for q in traj]
+    step = time_mark_step_s(max(times) - min(times)) if times else 0.0
     for floor_id, traj in sorted(collector.trajectory.items()):
-        fmap = building.load_map(floor_id)
-        elevators = []
-        for e in building.elevators.values():
-            door = e.stops.get(floor_id)
-            if door is None:
-                continue
-            t = collector.elevators.get(e.id)
-            here = t is not None and t.floor_id == floor_id and not t.moving
-            elevators.append(ElevatorView(e.id, door.left, door.right, door.car_polygon(e.car_width_m, e.car_depth_m),
-                                          t.door_opening if (t and here) else 0.0, here, e.id))
-        people = collector.people_seen.get(floor_id, [])[-400:]
+        cars = [CarView(e.id, e.stops[floor_id].car_polygon(e.car_width_m, e.car_depth_m), e.stops[floor_id].left,
+                        e.stops[floor_id].right, e.id in collector.rode)
+                for e in building.elevators.values() if floor_id in e.stops]
         tracks = {tid: np.asarray(pts) for tid, pts in collector.tracks.get(floor_id, {}).items() if len(pts) > 1}
-        img = draw_floor(fmap, traj, people[::4], None, elevators, tracks=tracks, title=f"{title}: floor {floor_id}")
+        pic = FloorPicture(floor_id, building.load_map(floor_id), list(traj), tracks, cars,
+                           start=marks["start"][1] if marks.get("start", ("",))[0] == floor_id else None,
+                           goal=marks["goal"][1] if marks.get("goal", ("",))[0] == floor_id else None,
+                           title=f"{title} - floor {floor_id}", mark_step_s=step)
         path = out_dir / f"floor_{floor_id}.png"
-        img.save(path)
+        draw(pic, path, track_ids=track_ids)
         written.append(str(path))
     return written
