@@ -194,3 +194,13 @@ def test_no_json_writes_only_derived_channels(tmp_path):
     assert all(t.startswith("/") for t in res["topics"])
     meta = json.dumps(res)
     assert "liftnav/r1/sensor/scan" not in meta
+
+
+def test_the_repository_layout_is_current_and_shows_exported_topics(exported):
+    from shared.foxglove.layout import LAYOUT_FILE, layout_json, topics
+
+    assert LAYOUT_FILE.read_text() == layout_json(), "run python -m shared.foxglove.layout"
+    _, _, dec = exported
+    shown = {t for t in topics() if not t.startswith("/maps/")} - {"/r1/goal"}  # goal: published by Foxglove
+    assert shown <= set(dec.schema), shown - set(dec.schema)
+    assert {"/maps/2", "/maps/3"} <= topics()
