@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from services.task_planner.demo_report import TruthCollector, draw_floors
-from services.task_planner.floor_pictures import arrow_points, time_mark_step_s, time_marks
+from missions.floor_pictures import arrow_points, time_mark_step_s, time_marks
+from missions.report import TruthCollector, draw_floors
 from shared import keys
 from shared.building import load_building
 from shared.bus import InMemoryBus
