@@ -133,7 +133,7 @@ class TruthCollector:
 def draw_floors(building: Building, collector: TruthCollector, out_dir: Path, title: str,
                 start: str = "", goal: str = "", track_ids: bool = False) -> list[str]:
     """One PNG per floor the robot drove on (``floor_pictures``): start and goal are FLOOR:LOCATION."""
-    from services.task_planner.floor_pictures import CarView, FloorPicture, draw, time_mark_step_s
+    from missions.floor_pictures import CarView, FloorPicture, draw, time_mark_step_s
 
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []

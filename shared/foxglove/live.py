@@ -190,7 +190,7 @@ class LiveView:
             what = f"{floor}:{location}" if location else f"{floor}:{pose.x:.2f},{pose.y:.2f},{pose.yaw:.2f}"
             keys.validate_id("robot", robot)
             accepted, reason = self.send_goal(robot, floor, location, pose) if self.send_goal else (False, "no sender")
-        except (GoalError, keys.KeyError_) as exc:
+        except (GoalError, keys.InvalidId) as exc:
             accepted, reason, what = False, str(exc), "goal"
         text = f"goal {what} for {robot}: " + ("accepted" if accepted else f"rejected: {reason}")
         self.stats.goals.append(text)
