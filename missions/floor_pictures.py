@@ -28,7 +28,7 @@ CONTEXT_M = 6.0  # map shown around what the mission touched
 
 @dataclass(frozen=True)
 class CarView:
-    """One elevator stop on this floor: its car polygon (4, 2), door corners, whether it was ridden."""
+    """One elevator stop on this floor: car polygon (4, 2), door corners, whether it was ridden."""
 
     elevator_id: str
     car_polygon: np.ndarray
@@ -73,7 +73,9 @@ def time_marks(path: Sequence[Sequence[float]], step_s: float) -> list[tuple[flo
     return out
 
 
-def arrow_points(path: Sequence[Sequence[float]], every_m: float = ARROW_EVERY_M) -> list[tuple[float, float, float]]:
+def arrow_points(
+    path: Sequence[Sequence[float]], every_m: float = ARROW_EVERY_M
+) -> list[tuple[float, float, float]]:
     """(x, y, heading) every ``every_m`` of path length, heading along the path."""
     pts = np.asarray([(p[0], p[1]) for p in path], float)
     if len(pts) < 2:
@@ -116,7 +118,12 @@ def _extent(pic: FloorPicture) -> tuple[float, float, float, float]:
     xs, ys = [p[0] for p in pts], [p[1] for p in pts]
     gx = max(CONTEXT_M, 0.25 * (max(xs) - min(xs)))
     gy = max(CONTEXT_M, 0.25 * (max(ys) - min(ys)))
-    return (max(mx0, min(xs) - gx), min(mx1, max(xs) + gx), max(my0, min(ys) - gy), min(my1, max(ys) + gy))
+    return (
+        max(mx0, min(xs) - gx),
+        min(mx1, max(xs) + gx),
+        max(my0, min(ys) - gy),
+        min(my1, max(ys) + gy),
+    )
 
 
 def draw(pic: FloorPicture, out: str | Path, track_ids: bool = False) -> list[str]:
@@ -132,8 +139,12 @@ def draw(pic: FloorPicture, out: str | Path, track_ids: bool = False) -> list[st
     x0, x1, y0, y1 = _extent(pic)
     aspect = (y1 - y0) / max(x1 - x0, 1e-6)
     fig, ax = plt.subplots(figsize=(12, max(4.0, min(12.0, 12 * aspect)) + 0.8))
-    ax.imshow(_map_rgb(f), origin="lower", interpolation="nearest",
-              extent=(ox, ox + f.width * f.resolution_m, oy, oy + f.height * f.resolution_m))
+    ax.imshow(
+        _map_rgb(f),
+        origin="lower",
+        interpolation="nearest",
+        extent=(ox, ox + f.width * f.resolution_m, oy, oy + f.height * f.resolution_m),
+    )
     for tid, pts in sorted(pic.tracks.items()):
         pts = np.asarray(pts, float).reshape(-1, 2)
         ax.plot(pts[:, 0], pts[:, 1], color=TRACK_COLOUR, lw=0.8, alpha=0.25, zorder=2)
@@ -141,25 +152,67 @@ def draw(pic: FloorPicture, out: str | Path, track_ids: bool = False) -> list[st
             ax.annotate(str(tid), pts[-1], fontsize=6, color=TRACK_COLOUR, alpha=0.7, zorder=2)
     for car in pic.cars:
         poly = np.asarray(car.car_polygon, float)
-        ax.fill(poly[:, 0], poly[:, 1], color=CAR_COLOUR, alpha=0.45 if car.used else 0.15, lw=0, zorder=3)
-        ax.plot(*np.vstack([poly, poly[:1]]).T, color=CAR_COLOUR, lw=2.5 if car.used else 0.8, zorder=3)
-        ax.plot([car.door_left[0], car.door_right[0]], [car.door_left[1], car.door_right[1]], color=DOOR_COLOUR, lw=3, zorder=4)
+        ax.fill(
+            poly[:, 0],
+            poly[:, 1],
+            color=CAR_COLOUR,
+            alpha=0.45 if car.used else 0.15,
+            lw=0,
+            zorder=3,
+        )
+        ax.plot(
+            *np.vstack([poly, poly[:1]]).T, color=CAR_COLOUR, lw=2.5 if car.used else 0.8, zorder=3
+        )
+        ax.plot(
+            [car.door_left[0], car.door_right[0]],
+            [car.door_left[1], car.door_right[1]],
+            color=DOOR_COLOUR,
+            lw=3,
+            zorder=4,
+        )
         c = poly.mean(axis=0)
-        ax.annotate(car.elevator_id + (" (ridden)" if car.used else ""), c, ha="center", va="center", fontsize=8,
-                    color="#0a2a80", fontweight="bold" if car.used else "normal", zorder=6,
-                    bbox={"boxstyle": "round,pad=0.2", "fc": "white", "alpha": 0.7, "lw": 0})
+        ax.annotate(
+            car.elevator_id + (" (ridden)" if car.used else ""),
+            c,
+            ha="center",
+            va="center",
+            fontsize=8,
+            color="#0a2a80",
+            fontweight="bold" if car.used else "normal",
+            zorder=6,
+            bbox={"boxstyle": "round,pad=0.2", "fc": "white", "alpha": 0.7, "lw": 0},
+        )
     _path(ax, pic)
     if pic.start:
-        ax.plot(pic.start[0], pic.start[1], marker="o", ms=13, mfc="#2a9d3a", mec="black", zorder=8, ls="")
+        ax.plot(
+            pic.start[0],
+            pic.start[1],
+            marker="o",
+            ms=13,
+            mfc="#2a9d3a",
+            mec="black",
+            zorder=8,
+            ls="",
+        )
     if pic.goal:
-        ax.plot(pic.goal[0], pic.goal[1], marker="*", ms=20, mfc="#e63946", mec="black", zorder=8, ls="")
-    handles = [Line2D([], [], color=PATH_COLOUR, lw=3.5, label="robot path (arrows: direction)"),
-               Line2D([], [], color=PATH_COLOUR, marker="o", mfc="white", ls="", label="mission time mark"),
-               Line2D([], [], color=TRACK_COLOUR, lw=1, alpha=0.4, label="people tracks")]
+        ax.plot(
+            pic.goal[0], pic.goal[1], marker="*", ms=20, mfc="#e63946", mec="black", zorder=8, ls=""
+        )
+    handles = [
+        Line2D([], [], color=PATH_COLOUR, lw=3.5, label="robot path (arrows: direction)"),
+        Line2D(
+            [], [], color=PATH_COLOUR, marker="o", mfc="white", ls="", label="mission time mark"
+        ),
+        Line2D([], [], color=TRACK_COLOUR, lw=1, alpha=0.4, label="people tracks"),
+    ]
     if pic.start:
-        handles.append(Line2D([], [], marker="o", ms=10, mfc="#2a9d3a", mec="black", ls="", label="start"))
+        handles.append(
+            Line2D([], [], marker="o", ms=10, mfc="#2a9d3a", mec="black", ls="", label="start")
+        )
     if pic.goal:
-        handles.append(Line2D([], [], marker="*", ms=14, mfc="#e63946", mec="black", ls="", label="goal"))
+        handles.append(
+            Line2D([], [], marker="*", ms=14, mfc="#e63946", mec="black", ls="", label="goal")
+        )
     if pic.cars:
         handles.append(Line2D([], [], color=CAR_COLOUR, lw=2.5, label="elevator car (door orange)"))
     ax.legend(handles=handles, loc="upper left", fontsize=8, framealpha=0.85).set_zorder(10)
@@ -182,11 +235,28 @@ def _path(ax, pic: FloorPicture) -> None:
     ax.plot(p[:, 0], p[:, 1], color="white", lw=6, solid_capstyle="round", zorder=5)
     ax.plot(p[:, 0], p[:, 1], color=PATH_COLOUR, lw=3.5, solid_capstyle="round", zorder=6)
     for x, y, h in arrow_points(pic.path):  # a triangle marker at angle 0 points up (+y)
-        ax.plot(x, y, marker=(3, 0, math.degrees(h) - 90.0), ms=10, mfc="#062a66", mec="white", mew=0.8,
-                zorder=7, ls="")
+        ax.plot(
+            x,
+            y,
+            marker=(3, 0, math.degrees(h) - 90.0),
+            ms=10,
+            mfc="#062a66",
+            mec="white",
+            mew=0.8,
+            zorder=7,
+            ls="",
+        )
     ts = [q[3] for q in pic.path]
     step = pic.mark_step_s or time_mark_step_s(max(ts) - min(ts) if ts else 0.0)
     for x, y, t in time_marks(pic.path, step):
         ax.plot(x, y, marker="o", ms=7, mfc="white", mec=PATH_COLOUR, mew=2, zorder=7)
-        ax.annotate(f"{t:.0f} s", (x, y), xytext=(6, 6), textcoords="offset points", fontsize=8, color="#062a66",
-                    zorder=9, bbox={"boxstyle": "round,pad=0.15", "fc": "white", "alpha": 0.8, "lw": 0})
+        ax.annotate(
+            f"{t:.0f} s",
+            (x, y),
+            xytext=(6, 6),
+            textcoords="offset points",
+            fontsize=8,
+            color="#062a66",
+            zorder=9,
+            bbox={"boxstyle": "round,pad=0.15", "fc": "white", "alpha": 0.8, "lw": 0},
+        )

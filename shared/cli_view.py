@@ -1,4 +1,5 @@
-"""``liftnav view``: a live Foxglove WebSocket server over a running deployment (shared/foxglove/live.py)."""
+"""``liftnav view``: a live Foxglove WebSocket server over a running deployment (see
+shared/foxglove/live.py)."""
 
 from __future__ import annotations
 
@@ -14,12 +15,34 @@ DEFAULT_PORT = 8765
 
 def register(cli) -> None:
     p = cli.command("view", _view)
-    p.add_argument("--endpoint", default=DEFAULT_ENDPOINT, help=f"zenoh router (default {DEFAULT_ENDPOINT})")
-    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
-    p.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"WebSocket port (default {DEFAULT_PORT}; 0 picks a free one)")
-    p.add_argument("--building", help="building.yaml: every floor's map and the elevator cars and doors")
-    p.add_argument("--no-goals", action="store_true", help="do not accept goals from Foxglove (no client publish)")
-    p.add_argument("--seconds", type=float, default=0.0, help="stop after this long (default: run until Ctrl-C)")
+    p.add_argument(
+        "--endpoint", default=DEFAULT_ENDPOINT, help=f"zenoh router (default {DEFAULT_ENDPOINT})"
+    )
+    p.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to listen on (default 127.0.0.1: this machine only)",
+    )
+    p.add_argument(
+        "--port",
+        type=int,
+        default=DEFAULT_PORT,
+        help=f"WebSocket port (default {DEFAULT_PORT}; 0 picks a free one)",
+    )
+    p.add_argument(
+        "--building", help="building.yaml: every floor's map and the elevator cars and doors"
+    )
+    p.add_argument(
+        "--no-goals",
+        action="store_true",
+        help="do not accept goals from Foxglove (no client publish)",
+    )
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=0.0,
+        help="stop after this long (default: run until Ctrl-C)",
+    )
 
 
 def _view(args: argparse.Namespace) -> int:
@@ -44,20 +67,32 @@ def _view(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     try:
         try:
-            view = LiveView(bus, building=building, host=args.host, port=args.port,
-                            send_goal=None if args.no_goals else _goal_sender(bus))
+            view = LiveView(
+                bus,
+                building=building,
+                host=args.host,
+                port=args.port,
+                send_goal=None if args.no_goals else _goal_sender(bus),
+            )
         except RuntimeError as exc:  # foxglove-sdk: the port is taken, the host cannot be bound
             raise CliError(f"cannot serve on {args.host}:{args.port}: {exc}") from None
         with view:
-            print(f"liftnav view: ws://{args.host}:{view.port} (Foxglove: Open connection -> Foxglove WebSocket); "
-                  f"layout: deploy/foxglove/liftnav.json", file=sys.stderr, flush=True)
+            print(
+                f"liftnav view: ws://{args.host}:{view.port} (Foxglove: Open connection -> Foxglove WebSocket); "
+                f"layout: deploy/foxglove/liftnav.json",
+                file=sys.stderr,
+                flush=True,
+            )
             try:
                 stop.wait(args.seconds if args.seconds > 0 else None)
             except KeyboardInterrupt:
                 pass
             s = view.stats
-            print(f"liftnav view: {s.received} samples, {s.dropped} dropped, {s.undecodable} undecodable, "
-                  f"{len(s.goals)} goals", file=sys.stderr)
+            print(
+                f"liftnav view: {s.received} samples, {s.dropped} dropped, {s.undecodable} undecodable, "
+                f"{len(s.goals)} goals",
+                file=sys.stderr,
+            )
     finally:
         bus.close()
     return 0
@@ -71,7 +106,9 @@ def _goal_sender(bus):
 
     def send(robot: str, floor: str, location: str, pose) -> tuple[bool, str]:
         try:
-            reply = send_goal(bus, robot, floor, location, pose, f"view-{uuid.uuid4().hex[:8]}", timeout_s=5.0)
+            reply = send_goal(
+                bus, robot, floor, location, pose, f"view-{uuid.uuid4().hex[:8]}", timeout_s=5.0
+            )
         except MissionError as exc:
             return False, str(exc)
         return reply.accepted, reply.reason

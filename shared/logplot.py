@@ -41,10 +41,28 @@ from shared.msgs import (
     TaskStatus,
 )
 
-PANELS = ("mission phase", "floor", "doors", "robot speed [m/s]", "nearest person [m]", "CPU by service [cores]")
+PANELS = (
+    "mission phase",
+    "floor",
+    "doors",
+    "robot speed [m/s]",
+    "nearest person [m]",
+    "CPU by service [cores]",
+)
 DOOR_CODE = {"closed": 0.0, "unknown": 0.5, "open": 1.0}
-_TYPES = (Clock, TaskStatus, FloorState, RobotTruth, DoorState, ElevatorTruth, Odometry, PoseEstimate,
-          PeopleTracks, PeopleTruth, Health)
+_TYPES = (
+    Clock,
+    TaskStatus,
+    FloorState,
+    RobotTruth,
+    DoorState,
+    ElevatorTruth,
+    Odometry,
+    PoseEstimate,
+    PeopleTracks,
+    PeopleTruth,
+    Health,
+)
 Series = tuple[list[float], list[float]]
 
 
@@ -61,8 +79,12 @@ class Timeline:
     goal_id: str = ""
     floor_est: Series = field(default_factory=_series)  # level, NaN while moving / unknown
     floor_truth: Series = field(default_factory=_series)
-    doors: dict[str, Series] = field(default_factory=lambda: defaultdict(_series))  # elevator -> DOOR_CODE
-    door_truth: dict[str, Series] = field(default_factory=lambda: defaultdict(_series))  # opening 0..1
+    doors: dict[str, Series] = field(
+        default_factory=lambda: defaultdict(_series)
+    )  # elevator -> DOOR_CODE
+    door_truth: dict[str, Series] = field(
+        default_factory=lambda: defaultdict(_series)
+    )  # opening 0..1
     speed: Series = field(default_factory=_series)
     speed_truth: Series = field(default_factory=_series)
     nearest_track: Series = field(default_factory=_series)
@@ -114,7 +136,11 @@ class _Collector:
         elif isinstance(msg, FloorState):
             if msg.floor_id and msg.level is not None:
                 self.levels[msg.floor_id] = msg.level
-            _add(tl.floor_est, t, float(msg.level) if (msg.level is not None and not msg.moving) else math.nan)
+            _add(
+                tl.floor_est,
+                t,
+                float(msg.level) if (msg.level is not None and not msg.moving) else math.nan,
+            )
         elif isinstance(msg, RobotTruth):
             self.truth = msg
             _add(tl.floor_truth, t, self.level(msg.floor_id) if msg.floor_id else math.nan)
@@ -125,7 +151,11 @@ class _Collector:
             _add(tl.speed, t, abs(msg.linear_mps))
         elif isinstance(msg, PoseEstimate):
             self.pose = msg
-        elif isinstance(msg, PeopleTracks) and self.pose is not None and self.pose.floor_id == msg.floor_id:
+        elif (
+            isinstance(msg, PeopleTracks)
+            and self.pose is not None
+            and self.pose.floor_id == msg.floor_id
+        ):
             p = self.pose.pose
             d = min((math.hypot(tr.x - p.x, tr.y - p.y) for tr in msg.tracks), default=math.nan)
             _add(tl.nearest_track, t, d)
@@ -134,8 +164,14 @@ class _Collector:
         r = self.truth
         if r is None or not r.floor_id:
             return
-        d = min((math.hypot(p.x - r.pose.x, p.y - r.pose.y) for p in msg.people if p.floor_id == r.floor_id),
-                default=math.nan)
+        d = min(
+            (
+                math.hypot(p.x - r.pose.x, p.y - r.pose.y)
+                for p in msg.people
+                if p.floor_id == r.floor_id
+            ),
+            default=math.nan,
+        )
         _add(self.tl.nearest_truth, t, d)
 
 
@@ -178,13 +214,24 @@ def draw(tl: Timeline, out: str | Path, title: str = "") -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(len(PANELS), 1, figsize=(13, 15), sharex=True,
-                             gridspec_kw={"height_ratios": [0.7, 1, 1, 1, 1, 1.2]})
+    fig, axes = plt.subplots(
+        len(PANELS),
+        1,
+        figsize=(13, 15),
+        sharex=True,
+        gridspec_kw={"height_ratios": [0.7, 1, 1, 1, 1, 1.2]},
+    )
     _phases(axes[0], tl)
     _floor(axes[1], tl)
     _doors(axes[2], tl)
     _lines(axes[3], [(tl.speed, "odometry", "tab:blue"), (tl.speed_truth, "truth", "tab:gray")])
-    _lines(axes[4], [(tl.nearest_track, "tracked person", "tab:red"), (tl.nearest_truth, "true person", "tab:gray")])
+    _lines(
+        axes[4],
+        [
+            (tl.nearest_track, "tracked person", "tab:red"),
+            (tl.nearest_truth, "true person", "tab:gray"),
+        ],
+    )
     for svc, s in sorted(tl.cpu.items()):
         axes[5].plot(s[0], s[1], label=svc, lw=1.2)
     for ax, name in zip(axes, PANELS, strict=True):
@@ -202,8 +249,16 @@ def draw(tl: Timeline, out: str | Path, title: str = "") -> list[str]:
     return [ax.get_title(loc="left") for ax in axes]
 
 
-_PHASE_COLOURS = {"idle": "#dddddd", "go_to_elevator": "#8ecae6", "wait_car": "#ffb703", "enter": "#fb8500",
-                  "ride": "#d62828", "exit": "#e76f51", "go_to_destination": "#219ebc", "done": "#90be6d"}
+_PHASE_COLOURS = {
+    "idle": "#dddddd",
+    "go_to_elevator": "#8ecae6",
+    "wait_car": "#ffb703",
+    "enter": "#fb8500",
+    "ride": "#d62828",
+    "exit": "#e76f51",
+    "go_to_destination": "#219ebc",
+    "done": "#90be6d",
+}
 
 
 def _phases(ax, tl: Timeline) -> None:
@@ -233,11 +288,20 @@ def _doors(ax, tl: Timeline) -> None:
         ax.step(ts, [i + 0.8 * v for v in vs], where="post", lw=2, label=f"{eid}: monitor")
         tt, tv = tl.door_truth.get(eid, ([], []))
         if tt:
-            ax.plot(tt, [i + 0.8 * v for v in tv], lw=0.8, color="black", alpha=0.6,
-                    label="truth opening" if i == 0 else None)
+            ax.plot(
+                tt,
+                [i + 0.8 * v for v in tv],
+                lw=0.8,
+                color="black",
+                alpha=0.6,
+                label="truth opening" if i == 0 else None,
+            )
     n = max(1, len(set(tl.doors) | set(tl.door_truth)))
-    ax.set_yticks([i + f for i in range(n) for f in (0.0, 0.4, 0.8)],
-                  ["closed", "unknown", "open"] * n, fontsize=7)
+    ax.set_yticks(
+        [i + f for i in range(n) for f in (0.0, 0.4, 0.8)],
+        ["closed", "unknown", "open"] * n,
+        fontsize=7,
+    )
 
 
 def _lines(ax, series) -> None:

@@ -1,4 +1,4 @@
-"""Foxglove views of liftnav data: logs exported to Foxglove-ready MCAP, and a live WebSocket server.
+"""Foxglove views of liftnav data: logs exported to Foxglove-ready MCAP, a live WebSocket server.
 
 - ``jsonmirror``: every liftnav message as JSON with a JSON schema Foxglove's parser accepts.
 - ``timebase``: the deployment's clock (sim or wall) for a log's receive times.

@@ -99,11 +99,18 @@ class Channels:
 
             typ = TYPES_BY_NAME[tag.split("/")[0]]
             topic = key if not any(k == key for k, _ in self._json) else f"{key}:{tag}"
-            schema = self._fg.Schema(name=schema_name(typ), encoding="jsonschema",
-                                     data=json.dumps(json_schema(typ)).encode())
+            schema = self._fg.Schema(
+                name=schema_name(typ),
+                encoding="jsonschema",
+                data=json.dumps(json_schema(typ)).encode(),
+            )
             ch = self._json[(key, tag)] = self._fg.Channel(
-                topic, schema=schema, message_encoding="json", context=self.context,
-                metadata={"liftnav.type": tag})
+                topic,
+                schema=schema,
+                message_encoding="json",
+                context=self.context,
+                metadata={"liftnav.type": tag},
+            )
         return ch
 
     def wanted_json(self, key: str, tag: str) -> bool:

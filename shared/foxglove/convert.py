@@ -52,7 +52,9 @@ from shared.msgs import (
 SCENE_PERIOD_NS = 200_000_000  # robots, sim people: at most 5 updates a second
 ELEVATOR_REFRESH_NS = 2_000_000_000  # the elevator scene is redrawn at least this often
 MOUNT_PERIOD_NS = 1_000_000_000  # sensor mounts are re-sent this often (late joiners, seeks)
-ODOM_TF_PERIOD_NS = 40_000_000  # odom -> base_link at most 25 times a second (Foxglove interpolates)
+ODOM_TF_PERIOD_NS = (
+    40_000_000  # odom -> base_link at most 25 times a second (Foxglove interpolates)
+)
 ODOM_BUFFER = 256  # odometry poses kept (at least) to match nav's pose stamps: 5 s at 50 Hz
 
 
@@ -93,10 +95,19 @@ class Converter:
         self._maps: set[tuple[str, int]] = set()
         self._scene_ns: dict[str, int] = {}
         self._handlers: dict[type, Callable[[str, Any, int], None]] = {
-            LaserScan: self._scan, Odometry: self._odom, PoseEstimate: self._pose, Path: self._path,
-            PeopleTracks: self._people, OccupancyGrid: self._grid, DoorState: self._door,
-            ElevatorTruth: self._elevator_truth, PeopleTruth: self._truth_people,
-            RGBDFrame: self._rgbd, TaskStatus: self._task, HelpRequest: self._help, NavStatus: self._nav,
+            LaserScan: self._scan,
+            Odometry: self._odom,
+            PoseEstimate: self._pose,
+            Path: self._path,
+            PeopleTracks: self._people,
+            OccupancyGrid: self._grid,
+            DoorState: self._door,
+            ElevatorTruth: self._elevator_truth,
+            PeopleTruth: self._truth_people,
+            RGBDFrame: self._rgbd,
+            TaskStatus: self._task,
+            HelpRequest: self._help,
+            NavStatus: self._nav,
         }
 
     def robot(self, name: str) -> _Robot:
@@ -111,7 +122,12 @@ class Converter:
             return
         for fid in self.building.floor_ids_by_level():
             m = self.building.load_map(fid)
-            self._emit_map(fid, -1, lambda m=m, fid=fid: derive.grid(fid, m.grid, m.resolution_m, m.origin, t_ns), t_ns)
+            self._emit_map(
+                fid,
+                -1,
+                lambda m=m, fid=fid: derive.grid(fid, m.grid, m.resolution_m, m.origin, t_ns),
+                t_ns,
+            )
 
     def uses(self, typ: type) -> bool:
         """Whether messages of ``typ`` feed a derived channel or the converter's state."""
@@ -134,7 +150,9 @@ class Converter:
 
     # -- sensors and localisation ---------------------------------------------------------------
     def _scan(self, robot: str, msg: LaserScan, t_ns: int) -> None:
-        self._out(robot_topic(robot, "scan"), "LaserScan", lambda: derive.laser_scan(msg, robot), t_ns)
+        self._out(
+            robot_topic(robot, "scan"), "LaserScan", lambda: derive.laser_scan(msg, robot), t_ns
+        )
         if self._due(robot, "laser", msg.header.stamp_ns):
             self._tf(lambda: derive.mount_transforms(robot, msg.header.stamp_ns, scan=msg), t_ns)
 
@@ -151,10 +169,17 @@ class Converter:
             del r.odom_ns[:ODOM_BUFFER], r.odom[:ODOM_BUFFER]
         if stamp - r.odom_tf_ns >= ODOM_TF_PERIOD_NS or stamp < r.odom_tf_ns:
             r.odom_tf_ns = stamp
-            self._tf(lambda: [derive.transform(robot_frame(robot, "odom"), robot_frame(robot, "base_link"), p, stamp)], t_ns)
+            self._tf(
+                lambda: [
+                    derive.transform(
+                        robot_frame(robot, "odom"), robot_frame(robot, "base_link"), p, stamp
+                    )
+                ],
+                t_ns,
+            )
 
     def _odom_at(self, r: _Robot, stamp_ns: int) -> SE2 | None:
-        """The odometry pose nearest ``stamp_ns`` (the latest one not after it when there is one)."""
+        """The odometry pose at ``stamp_ns``: the latest not after it (else the first one)."""
         if not r.odom:
             return None
         i = bisect.bisect_right(r.odom_ns, stamp_ns)
@@ -168,26 +193,57 @@ class Converter:
         odom = self._odom_at(r, msg.header.stamp_ns)
         if odom is not None:
             m = derive.map_to_odom(SE2(msg.pose.x, msg.pose.y, msg.pose.yaw), odom)
-            self._tf(lambda: [derive.transform(floor_frame(msg.floor_id), robot_frame(robot, "odom"), m,
-                                               msg.header.stamp_ns)], t_ns)
+            self._tf(
+                lambda: [
+                    derive.transform(
+                        floor_frame(msg.floor_id),
+                        robot_frame(robot, "odom"),
+                        m,
+                        msg.header.stamp_ns,
+                    )
+                ],
+                t_ns,
+            )
         r.floor = msg.floor_id
-        self._out(robot_topic(robot, "pose"), "PoseInFrame", lambda: derive.pose_in_frame(msg), t_ns)
+        self._out(
+            robot_topic(robot, "pose"), "PoseInFrame", lambda: derive.pose_in_frame(msg), t_ns
+        )
         if self._scene_due(ROBOTS, t_ns):
-            self._out(ROBOTS, "SceneUpdate", lambda: scene.robots_scene(self.poses, msg.header.stamp_ns), t_ns)
+            self._out(
+                ROBOTS,
+                "SceneUpdate",
+                lambda: scene.robots_scene(self.poses, msg.header.stamp_ns),
+                t_ns,
+            )
 
     def _path(self, robot: str, msg: Path, t_ns: int) -> None:
         if msg.floor_id:
-            self._out(robot_topic(robot, "path"), "PosesInFrame", lambda: derive.poses_in_frame(msg), t_ns)
+            self._out(
+                robot_topic(robot, "path"), "PosesInFrame", lambda: derive.poses_in_frame(msg), t_ns
+            )
 
     def _rgbd(self, robot: str, msg: RGBDFrame, t_ns: int) -> None:
         if msg.rgb_jpeg:
-            self._out(robot_topic(robot, "camera/image"), "CompressedImage",
-                      lambda: derive.compressed_image(msg, robot), t_ns)
+            self._out(
+                robot_topic(robot, "camera/image"),
+                "CompressedImage",
+                lambda: derive.compressed_image(msg, robot),
+                t_ns,
+            )
         if self.depth and msg.depth_mm.size:
-            self._out(robot_topic(robot, "camera/depth"), "RawImage", lambda: derive.depth_image(msg, robot), t_ns)
+            self._out(
+                robot_topic(robot, "camera/depth"),
+                "RawImage",
+                lambda: derive.depth_image(msg, robot),
+                t_ns,
+            )
         if self._due(robot, "camera", msg.header.stamp_ns):
-            self._out(robot_topic(robot, "camera/calibration"), "CameraCalibration",
-                      lambda: derive.camera_calibration(msg, robot), t_ns)
+            self._out(
+                robot_topic(robot, "camera/calibration"),
+                "CameraCalibration",
+                lambda: derive.camera_calibration(msg, robot),
+                t_ns,
+            )
             self._tf(lambda: derive.mount_transforms(robot, msg.header.stamp_ns, frame=msg), t_ns)
 
     def _due(self, robot: str, what: str, stamp_ns: int) -> bool:
@@ -226,7 +282,9 @@ class Converter:
 
     def _people(self, robot: str, msg: PeopleTracks, t_ns: int) -> None:
         if msg.floor_id:
-            self._out(robot_topic(robot, "people"), "SceneUpdate", lambda: scene.people_scene(msg), t_ns)
+            self._out(
+                robot_topic(robot, "people"), "SceneUpdate", lambda: scene.people_scene(msg), t_ns
+            )
 
     def _truth_people(self, robot: str, msg: PeopleTruth, t_ns: int) -> None:
         if self._scene_due(SIM_PEOPLE, t_ns):
@@ -244,7 +302,10 @@ class Converter:
         prev = self.truths.get(msg.elevator_id)
         self.truths[msg.elevator_id] = msg
         changed = prev is None or (prev.floor_id, prev.moving, round(prev.door_opening, 1)) != (
-            msg.floor_id, msg.moving, round(msg.door_opening, 1))
+            msg.floor_id,
+            msg.moving,
+            round(msg.door_opening, 1),
+        )
         for name in list(self.robots):
             self.robots[name].elev_dirty |= changed
             self._elevators(name, msg.header.stamp_ns, t_ns)

@@ -61,10 +61,17 @@ def _load(path: str | Path | None) -> Building | None:
         raise ExportError(f"building file {path}: {str(exc).splitlines()[0]}") from None
 
 
-def export_foxglove(paths, out: str | Path, *, building: str | Path | None = None,
-                    keys_: list[str] | None = None, exclude: list[str] | None = None,
-                    mirror: bool = True, depth: bool = False,
-                    progress: Callable[[int], None] | None = None) -> dict:
+def export_foxglove(
+    paths,
+    out: str | Path,
+    *,
+    building: str | Path | None = None,
+    keys_: list[str] | None = None,
+    exclude: list[str] | None = None,
+    mirror: bool = True,
+    depth: bool = False,
+    progress: Callable[[int], None] | None = None,
+) -> dict:
     """Write the Foxglove MCAP; returns what was written (counts per topic, seconds, bytes)."""
     import foxglove
     from foxglove.mcap import MCAPCompression, MCAPWriteOptions
@@ -78,26 +85,39 @@ def export_foxglove(paths, out: str | Path, *, building: str | Path | None = Non
         raise ExportError(f"--out {out} is a folder: name the .mcap file to write")
     out.parent.mkdir(parents=True, exist_ok=True)
     ctx = foxglove.Context()
-    opts = MCAPWriteOptions(compression=MCAPCompression.Lz4, chunk_size=4 * 1024 * 1024,
-                            profile="", compression_level=0)
+    opts = MCAPWriteOptions(
+        compression=MCAPCompression.Lz4, chunk_size=4 * 1024 * 1024, profile="", compression_level=0
+    )
     chans = Channels(ctx)
     contents = LogContents()
     with foxglove.open_mcap(out, allow_overwrite=True, context=ctx, writer_options=opts) as writer:
         conv = Converter(chans, b, depth=depth)
         pipe = Pipeline(chans, conv, mirror=mirror)
         n = _run(read_log(paths, keys=keys_, exclude=exclude, contents=contents), pipe, progress)
-        writer.write_metadata("liftnav.export", {
-            "source_files": ",".join(contents.files), "building": str(bpath or ""),
-            "messages": str(n), "undecodable": str(pipe.undecodable)})
+        writer.write_metadata(
+            "liftnav.export",
+            {
+                "source_files": ",".join(contents.files),
+                "building": str(bpath or ""),
+                "messages": str(n),
+                "undecodable": str(pipe.undecodable),
+            },
+        )
     return {
-        "out": str(out), "messages": n, "undecodable": pipe.undecodable,
-        "truncated_files": contents.truncated, "building": str(bpath) if bpath else None,
-        "topics": dict(sorted(chans.counts.items())), "seconds": round(time.perf_counter() - t0, 2),
+        "out": str(out),
+        "messages": n,
+        "undecodable": pipe.undecodable,
+        "truncated_files": contents.truncated,
+        "building": str(bpath) if bpath else None,
+        "topics": dict(sorted(chans.counts.items())),
+        "seconds": round(time.perf_counter() - t0, 2),
         "bytes": out.stat().st_size,
     }
 
 
-def _run(messages: Iterable[LogMessage], pipe: Pipeline, progress: Callable[[int], None] | None) -> int:
+def _run(
+    messages: Iterable[LogMessage], pipe: Pipeline, progress: Callable[[int], None] | None
+) -> int:
     """Feed every record through the pipeline on the deployment's clock; returns the count."""
     clock = ClockMap()
     held: list[LogMessage] = []

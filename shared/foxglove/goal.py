@@ -4,7 +4,8 @@ Accepted JSON messages, any schema name:
 
 - ``{"target": "9:office_905"}`` or ``{"target": "3:1.5,2.0,0.0"}``: the ``liftnav mission --to``
   syntax, FLOOR:LOCATION or FLOOR:X,Y[,YAW];
-- ``{"floor_id": "9", "location": "office_905"}`` or ``{"floor_id": "3", "x": 1.5, "y": 2.0, "yaw": 0.0}``;
+- ``{"floor_id": "9", "location": "office_905"}`` or
+  ``{"floor_id": "3", "x": 1.5, "y": 2.0, "yaw": 0.0}``;
 - a pose in a floor's map frame, as Foxglove's 3D panel publishes a clicked pose:
   ``{"header": {"frame_id": "3/map"}, "pose": {"position": {...}, "orientation": {...}}}``
   (geometry_msgs/PoseStamped) or ``{"frame_id": "3/map", "pose": {...}}`` (foxglove.PoseInFrame).
@@ -30,10 +31,12 @@ Target = tuple[str, str, Pose2D | None]
 
 
 def parse_target(text: str) -> Target:
-    """'9:office_905' -> ('9', 'office_905', None); '3:1.5,2.0' -> ('3', '', Pose2D(1.5, 2.0, 0))."""
+    """'9:office_905' -> ('9', 'office_905', None); '3:1.5,2.0' -> ('3', '', Pose2D(1.5, 2, 0))."""
     floor, sep, rest = text.partition(":")
     if not sep or not floor or not rest:
-        raise GoalError(f"target {text!r}: write FLOOR:LOCATION or FLOOR:X,Y[,YAW], e.g. 9:office_905")
+        raise GoalError(
+            f"target {text!r}: write FLOOR:LOCATION or FLOOR:X,Y[,YAW], e.g. 9:office_905"
+        )
     parts = rest.split(",")
     if len(parts) in (2, 3):
         try:
@@ -63,11 +66,21 @@ def _yaw(q: object) -> float:
 def _from_pose(frame: object, pose: object) -> Target:
     floor = floor_of_frame(frame) if isinstance(frame, str) else ""
     if not floor:
-        raise GoalError(f"goal frame {frame!r}: publish the pose in a floor's map frame, e.g. '3/map'")
+        raise GoalError(
+            f"goal frame {frame!r}: publish the pose in a floor's map frame, e.g. '3/map'"
+        )
     if not isinstance(pose, dict) or not isinstance(pose.get("position"), dict):
         raise GoalError("goal field pose.position: missing (need {x, y})")
     p = pose["position"]
-    return floor, "", Pose2D(_num(p, "x", "pose.position."), _num(p, "y", "pose.position."), _yaw(pose.get("orientation")))
+    return (
+        floor,
+        "",
+        Pose2D(
+            _num(p, "x", "pose.position."),
+            _num(p, "y", "pose.position."),
+            _yaw(pose.get("orientation")),
+        ),
+    )
 
 
 def parse_goal(data: bytes | str) -> Target:
@@ -76,7 +89,7 @@ def parse_goal(data: bytes | str) -> Target:
     except (ValueError, UnicodeDecodeError) as exc:
         raise GoalError(f"goal message is not JSON ({exc})") from None
     if not isinstance(obj, dict):
-        raise GoalError("goal message must be a JSON object, e.g. {\"target\": \"9:office_905\"}")
+        raise GoalError('goal message must be a JSON object, e.g. {"target": "9:office_905"}')
     if isinstance(obj.get("target"), str):
         return parse_target(obj["target"])
     if isinstance(obj.get("header"), dict) and "pose" in obj:
@@ -88,16 +101,25 @@ def parse_goal(data: bytes | str) -> Target:
         if isinstance(obj.get("location"), str) and obj["location"]:
             return floor, obj["location"], None
         if "x" in obj or "y" in obj:
-            return floor, "", Pose2D(_num(obj, "x", ""), _num(obj, "y", ""), _num(obj, "yaw", "", 0.0))
+            return (
+                floor,
+                "",
+                Pose2D(_num(obj, "x", ""), _num(obj, "y", ""), _num(obj, "yaw", "", 0.0)),
+            )
         raise GoalError("goal: with floor_id, give location or x and y")
-    raise GoalError("goal: give target (\"9:office_905\"), floor_id with location or x/y, or a pose in '<floor>/map'")
+    raise GoalError(
+        'goal: give target ("9:office_905"), floor_id with location or x/y,'
+        " or a pose in '<floor>/map'"
+    )
 
 
 def check_floor(target: Target, floors: Iterable[str]) -> None:
     """Reject a floor the building does not have before asking the planner (as `liftnav demo`)."""
     known = list(floors)
     if known and target[0] not in known:
-        raise GoalError(f"goal floor {target[0]!r} is not in the building; floors: {', '.join(known)}")
+        raise GoalError(
+            f"goal floor {target[0]!r} is not in the building; floors: {', '.join(known)}"
+        )
 
 
 # (robot, floor, location, pose) -> (accepted, reason): sends the task goal, returns the reply

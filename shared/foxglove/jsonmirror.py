@@ -47,7 +47,9 @@ ARRAY_LAYOUT: dict[tuple[str, str], str | tuple[str, ...]] = {
     ("RGBDFrame", "depth_mm"): "packed",
 }
 
-LIST_DECIMALS = 4  # number arrays (scan ranges [m]) are rounded to 0.1 mm: float32 noise, half the text
+LIST_DECIMALS = (
+    4  # number arrays (scan ranges [m]) are rounded to 0.1 mm: float32 noise, half the text
+)
 # Fields the JSON mirror leaves out (the schema still names them, not required), with where to look.
 ELIDED: dict[tuple[str, str], str] = {
     ("RGBDFrame", "rgb_jpeg"): "left out of the JSON mirror: the image is on /<robot>/camera/image",
@@ -141,18 +143,28 @@ def _value_schema(t: mi.Type, owner: str, name: str) -> dict:
             item = {"type": "number", "description": "non-finite values are written as 0"}
         return {"type": "array", "items": item}
     if isinstance(t, mi.DictType):
-        return {"type": "object", "properties": {},
-                "additionalProperties": _value_schema(t.value_type, owner, name)}
+        return {
+            "type": "object",
+            "properties": {},
+            "additionalProperties": _value_schema(t.value_type, owner, name),
+        }
     raise TypeError(f"{owner}.{name}: no JSON form for {type(t).__name__}")
 
 
 def _array_schema(layout: str | tuple[str, ...]) -> dict:
     if layout == "list":
-        return {"type": "array", "items": {"type": "number"},
-                "description": f"rounded to {LIST_DECIMALS} decimals; non-finite values (no return) are written as 0"}
+        return {
+            "type": "array",
+            "items": {"type": "number"},
+            "description": f"rounded to {LIST_DECIMALS} decimals; "
+            "non-finite values (no return) are written as 0",
+        }
     if isinstance(layout, tuple):
         cols = {c: {"type": "number"} for c in layout}
-        return {"type": "array", "items": {"type": "object", "properties": cols, "required": list(layout)}}
+        return {
+            "type": "array",
+            "items": {"type": "object", "properties": cols, "required": list(layout)},
+        }
     return {
         "type": "object",
         "description": "numpy array: raw little-endian bytes (base64) with dtype and shape",
@@ -189,7 +201,9 @@ def _fast_encoder(cls: type) -> Callable[[Any], bytes] | None:
     None for a type with more than one array. msgspec writes an unset optional, NaN and infinity
     as ``null``: the caller then falls back to the exact encoder."""
     info = mi.type_info(cls)
-    arrays = [f for f in info.fields if isinstance(f.type, mi.CustomType) and f.type.cls is np.ndarray]
+    arrays = [
+        f for f in info.fields if isinstance(f.type, mi.CustomType) and f.type.cls is np.ndarray
+    ]
     if len(arrays) > 1 or not all(_plain(f.type) or f in arrays for f in info.fields):
         return None
     if any((cls.type_name(), f.name) in ELIDED for f in info.fields):
@@ -227,8 +241,11 @@ def _struct_encoder(cls: type) -> Encoder:
     info = mi.type_info(cls)
     owner = cls.type_name() if issubclass(cls, Message) else cls.__name__
     tag = (info.tag_field, info.tag) if info.tag_field else None
-    fields = [(f.name, f.encode_name, _encoder(f.type, owner, f.name)) for f in _ordered(info.fields)
-              if (owner, f.name) not in ELIDED]
+    fields = [
+        (f.name, f.encode_name, _encoder(f.type, owner, f.name))
+        for f in _ordered(info.fields)
+        if (owner, f.name) not in ELIDED
+    ]
 
     def encode(obj: Any) -> dict:
         out: dict[str, Any] = {tag[0]: tag[1]} if tag else {}
@@ -260,7 +277,9 @@ def _encoder(t: mi.Type, owner: str, name: str) -> Encoder:
         return lambda v: [item(x) for x in v]
     if isinstance(t, mi.DictType):
         val = _encoder(t.value_type, owner, name)
-        return lambda v: {k: x for k, x in ((str(k), val(y)) for k, y in v.items()) if x is not _OMIT}
+        return lambda v: {
+            k: x for k, x in ((str(k), val(y)) for k, y in v.items()) if x is not _OMIT
+        }
     if isinstance(t, mi.CustomType) and t.cls is np.ndarray:
         return _array_encoder(ARRAY_LAYOUT.get((owner, name), "packed"))
     return lambda v: v
@@ -268,17 +287,22 @@ def _encoder(t: mi.Type, owner: str, name: str) -> Encoder:
 
 def _array_encoder(layout: str | tuple[str, ...]) -> Encoder:
     if layout == "list":
+
         def as_list(a: np.ndarray) -> list:
             a = np.asarray(a, float).ravel()
             return np.round(np.where(np.isfinite(a), a, 0.0), LIST_DECIMALS).tolist()
 
         return as_list
     if isinstance(layout, tuple):
+
         def as_rows(a: np.ndarray) -> list[dict]:
             k = len(layout)
             a = np.asarray(a, float).ravel()
             a = a[: a.size // k * k].reshape(-1, k)  # a malformed shape keeps its whole rows
-            return [dict(zip(layout, row, strict=True)) for row in np.where(np.isfinite(a), a, 0.0).tolist()]
+            return [
+                dict(zip(layout, row, strict=True))
+                for row in np.where(np.isfinite(a), a, 0.0).tolist()
+            ]
 
         return as_rows
 
@@ -287,6 +311,10 @@ def _array_encoder(layout: str | tuple[str, ...]) -> Encoder:
         if a.dtype.byteorder == ">":
             a = a.astype(a.dtype.newbyteorder("<"))
         dt = a.dtype.str.replace("=", "<" if np.little_endian else ">")
-        return {"dtype": dt, "shape": list(a.shape), "data": base64.b64encode(a.tobytes()).decode("ascii")}
+        return {
+            "dtype": dt,
+            "shape": list(a.shape),
+            "data": base64.b64encode(a.tobytes()).decode("ascii"),
+        }
 
     return packed

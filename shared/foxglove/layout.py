@@ -28,36 +28,84 @@ def _path(key: str, field: str) -> str:
 def build(robot: str = "r1"):
     import foxglove.layouts as fl
 
-    three_d_topics = {map_topic(f): fl.BaseRendererGridTopicSettings(visible=True, color_mode="rgba-fields",
-                                                                      frame_locked=True)
-                      for f in FLOORS}
-    three_d_topics.update({
-        robot_topic(robot, "scan"): fl.BaseRendererLaserScanTopicSettings(
-            visible=True, point_size=4.0, color_mode="flat", flat_color="#00b050"),
-        robot_topic(robot, "people"): fl.BaseRendererSceneUpdateTopicSettings(visible=True),
-        robot_topic(robot, "elevators"): fl.BaseRendererSceneUpdateTopicSettings(visible=True),
-        ROBOTS: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
-        SIM_PEOPLE: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
-        robot_topic(robot, "pose"): fl.BaseRendererPoseTopicSettings(visible=True, type="arrow", color="#0b5cd5"),
-        robot_topic(robot, "path"): fl.BaseRendererPosesTopicSettings(visible=True),
-    })
-    three_d = fl.ThreeDeePanel(title="map, scan, people, doors", config=fl.ThreeDeeConfig(
-        follow_tf=robot_frame(robot, "base_link"), follow_mode="follow-position", topics=three_d_topics,
-        publish=fl.ThreeDeePublishSettings(type="pose", pose_topic=robot_topic(robot, "goal"))))
-    camera = fl.ImagePanel(title="camera", config=fl.ImageConfig(image_mode=fl.ImageModeConfig(
-        image_topic=robot_topic(robot, "camera/image"), calibration_topic=robot_topic(robot, "camera/calibration"))))
-    state = fl.StateTransitionsPanel(title="mission state", config=fl.StateTransitionsConfig(paths=[
-        fl.StateTransitionsSeries(value=_path(keys.task_status(robot), "phase"), label="phase"),
-        fl.StateTransitionsSeries(value=_path(keys.task_status(robot), "outcome"), label="outcome"),
-        fl.StateTransitionsSeries(value=_path(keys.elevator_door(robot), "state"), label="door (monitor)"),
-        fl.StateTransitionsSeries(value=_path(keys.elevator_floor(robot), "floor_id"), label="floor (barometer)"),
-    ]))
-    mission_log = fl.LogPanel(title="mission log", config=fl.LogConfig(topic_to_render=robot_topic(robot, "log")))
-    right = fl.SplitContainer(direction="column", items=[
-        fl.SplitItem(proportion=1.2, content=camera), fl.SplitItem(proportion=1, content=state),
-        fl.SplitItem(proportion=1, content=mission_log)])
-    return fl.Layout(content=fl.SplitContainer(direction="row", items=[
-        fl.SplitItem(proportion=2, content=three_d), fl.SplitItem(proportion=1, content=right)]))
+    three_d_topics = {
+        map_topic(f): fl.BaseRendererGridTopicSettings(
+            visible=True, color_mode="rgba-fields", frame_locked=True
+        )
+        for f in FLOORS
+    }
+    three_d_topics.update(
+        {
+            robot_topic(robot, "scan"): fl.BaseRendererLaserScanTopicSettings(
+                visible=True, point_size=4.0, color_mode="flat", flat_color="#00b050"
+            ),
+            robot_topic(robot, "people"): fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+            robot_topic(robot, "elevators"): fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+            ROBOTS: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+            SIM_PEOPLE: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+            robot_topic(robot, "pose"): fl.BaseRendererPoseTopicSettings(
+                visible=True, type="arrow", color="#0b5cd5"
+            ),
+            robot_topic(robot, "path"): fl.BaseRendererPosesTopicSettings(visible=True),
+        }
+    )
+    three_d = fl.ThreeDeePanel(
+        title="map, scan, people, doors",
+        config=fl.ThreeDeeConfig(
+            follow_tf=robot_frame(robot, "base_link"),
+            follow_mode="follow-position",
+            topics=three_d_topics,
+            publish=fl.ThreeDeePublishSettings(type="pose", pose_topic=robot_topic(robot, "goal")),
+        ),
+    )
+    camera = fl.ImagePanel(
+        title="camera",
+        config=fl.ImageConfig(
+            image_mode=fl.ImageModeConfig(
+                image_topic=robot_topic(robot, "camera/image"),
+                calibration_topic=robot_topic(robot, "camera/calibration"),
+            )
+        ),
+    )
+    state = fl.StateTransitionsPanel(
+        title="mission state",
+        config=fl.StateTransitionsConfig(
+            paths=[
+                fl.StateTransitionsSeries(
+                    value=_path(keys.task_status(robot), "phase"), label="phase"
+                ),
+                fl.StateTransitionsSeries(
+                    value=_path(keys.task_status(robot), "outcome"), label="outcome"
+                ),
+                fl.StateTransitionsSeries(
+                    value=_path(keys.elevator_door(robot), "state"), label="door (monitor)"
+                ),
+                fl.StateTransitionsSeries(
+                    value=_path(keys.elevator_floor(robot), "floor_id"), label="floor (barometer)"
+                ),
+            ]
+        ),
+    )
+    mission_log = fl.LogPanel(
+        title="mission log", config=fl.LogConfig(topic_to_render=robot_topic(robot, "log"))
+    )
+    right = fl.SplitContainer(
+        direction="column",
+        items=[
+            fl.SplitItem(proportion=1.2, content=camera),
+            fl.SplitItem(proportion=1, content=state),
+            fl.SplitItem(proportion=1, content=mission_log),
+        ],
+    )
+    return fl.Layout(
+        content=fl.SplitContainer(
+            direction="row",
+            items=[
+                fl.SplitItem(proportion=2, content=three_d),
+                fl.SplitItem(proportion=1, content=right),
+            ],
+        )
+    )
 
 
 def layout_json(robot: str = "r1") -> str:
@@ -73,7 +121,12 @@ def topics(robot: str = "r1") -> set[str]:
             for k, v in obj.items():
                 if k == "topics" and isinstance(v, dict):
                     found.update(v)
-                elif isinstance(v, str) and k in ("imageTopic", "calibrationTopic", "topicToRender", "poseTopic"):
+                elif isinstance(v, str) and k in (
+                    "imageTopic",
+                    "calibrationTopic",
+                    "topicToRender",
+                    "poseTopic",
+                ):
                     found.add(v)
                 elif k == "value" and isinstance(v, str) and v.startswith('"'):
                     found.add(v.split('"')[1])

@@ -95,8 +95,16 @@ class _Listener:
 class LiveView:
     """The server, the bus subscription, the conversion worker and the goal worker."""
 
-    def __init__(self, bus: Bus, *, building: Building | None = None, host: str = "127.0.0.1",
-                 port: int = 8765, send_goal: GoalSender | None = None, clock=None) -> None:
+    def __init__(
+        self,
+        bus: Bus,
+        *,
+        building: Building | None = None,
+        host: str = "127.0.0.1",
+        port: int = 8765,
+        send_goal: GoalSender | None = None,
+        clock=None,
+    ) -> None:
         self.bus = bus
         self.building = building
         self.clock = clock or DeploymentClock(bus)
@@ -113,10 +121,22 @@ class LiveView:
         self._stop = threading.Event()
         caps = [Capability.Time] + ([Capability.ClientPublish] if send_goal else [])
         self.server = foxglove.start_server(
-            name="liftnav", host=host, port=port, capabilities=caps, server_listener=_Listener(self),
-            supported_encodings=["json"], context=self.context)
-        self._threads = [threading.Thread(target=f, name=n, daemon=True) for f, n in (
-            (self._convert_loop, "view-convert"), (self._goal_loop, "view-goals"), (self._time_loop, "view-time"))]
+            name="liftnav",
+            host=host,
+            port=port,
+            capabilities=caps,
+            server_listener=_Listener(self),
+            supported_encodings=["json"],
+            context=self.context,
+        )
+        self._threads = [
+            threading.Thread(target=f, name=n, daemon=True)
+            for f, n in (
+                (self._convert_loop, "view-convert"),
+                (self._goal_loop, "view-goals"),
+                (self._time_loop, "view-time"),
+            )
+        ]
         self._sub = None
 
     @property
@@ -187,9 +207,17 @@ class LiveView:
             if self.building is not None:
                 check_floor(target, self.building.floors)
             floor, location, pose = target
-            what = f"{floor}:{location}" if location else f"{floor}:{pose.x:.2f},{pose.y:.2f},{pose.yaw:.2f}"
+            what = (
+                f"{floor}:{location}"
+                if location
+                else f"{floor}:{pose.x:.2f},{pose.y:.2f},{pose.yaw:.2f}"
+            )
             keys.validate_id("robot", robot)
-            accepted, reason = self.send_goal(robot, floor, location, pose) if self.send_goal else (False, "no sender")
+            accepted, reason = (
+                self.send_goal(robot, floor, location, pose)
+                if self.send_goal
+                else (False, "no sender")
+            )
         except (GoalError, keys.InvalidId) as exc:
             accepted, reason, what = False, str(exc), "goal"
         text = f"goal {what} for {robot}: " + ("accepted" if accepted else f"rejected: {reason}")
@@ -197,7 +225,9 @@ class LiveView:
         log.info("%s", text)
         self.server.publish_status(text, StatusLevel.Info if accepted else StatusLevel.Error)
         level = fm.LogLevel.Info if accepted else fm.LogLevel.Error
-        line = fm.Log(timestamp=timestamp(self.clock.now_ns()), level=level, message=text, name="liftnav view")
+        line = fm.Log(
+            timestamp=timestamp(self.clock.now_ns()), level=level, message=text, name="liftnav view"
+        )
         self.channels.log(robot_topic(robot, "log"), line, self.clock.now_ns())
 
     def close(self) -> None:

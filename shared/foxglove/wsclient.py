@@ -63,7 +63,9 @@ class FoxgloveClient:
         end = time.monotonic() + seconds
         while time.monotonic() < end and not (until and until(self.got)):
             try:
-                frame = await asyncio.wait_for(self.ws.recv(), timeout=max(0.01, end - time.monotonic()))
+                frame = await asyncio.wait_for(
+                    self.ws.recv(), timeout=max(0.01, end - time.monotonic())
+                )
             except TimeoutError:
                 break
             self._handle(frame)
@@ -93,7 +95,7 @@ class FoxgloveClient:
             self.got.times.append(struct.unpack_from("<Q", frame, 1)[0])
 
     async def subscribe(self, topics: list[str] | None = None) -> list[str]:
-        """Subscribe to these topics (all advertised ones when None); returns what was subscribed."""
+        """Subscribe to these topics (all advertised ones when None); returns the new ones."""
         subs = []
         for cid, ch in self.got.channels.items():
             if (topics is None or ch["topic"] in topics) and ch["topic"] not in self._subs.values():
@@ -105,11 +107,21 @@ class FoxgloveClient:
             await self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
         return [self._subs[s["id"]] for s in subs]
 
-    async def advertise(self, topic: str, schema_name: str = "liftnav.Goal", encoding: str = "json") -> int:
+    async def advertise(
+        self, topic: str, schema_name: str = "liftnav.Goal", encoding: str = "json"
+    ) -> int:
         cid = self._next_chan
         self._next_chan += 1
-        await self.ws.send(json.dumps({"op": "advertise", "channels": [
-            {"id": cid, "topic": topic, "encoding": encoding, "schemaName": schema_name}]}))
+        await self.ws.send(
+            json.dumps(
+                {
+                    "op": "advertise",
+                    "channels": [
+                        {"id": cid, "topic": topic, "encoding": encoding, "schemaName": schema_name}
+                    ],
+                }
+            )
+        )
         return cid
 
     async def publish(self, channel_id: int, payload: bytes) -> None:

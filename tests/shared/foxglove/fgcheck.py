@@ -101,6 +101,8 @@ def decode_mcap(path: Path) -> Decoded:
                 v.validate(obj)
                 out.messages[topic].append(obj)
             else:
-                raise AssertionError(f"{topic}: message encoding {channel.message_encoding!r} Foxglove cannot read")
+                raise AssertionError(
+                    f"{topic}: message encoding {channel.message_encoding!r} Foxglove cannot read"
+                )
             out.log_times[topic].append(message.log_time)
     return out

@@ -95,8 +95,15 @@ def _grid(floor: str, t_ns: int) -> OccupancyGrid:
     data[0, :] = data[-1, :] = 100
     data[:, 0] = data[:, -1] = 100
     data[10:12, 10:20] = -1
-    return OccupancyGrid(header=Header(t_ns, f"{floor}/map", ""), building="gdc", floor_id=floor,
-                         resolution_m=0.5, origin=Pose2D(-10.0, -7.5, 0.0), data=data, version=1)
+    return OccupancyGrid(
+        header=Header(t_ns, f"{floor}/map", ""),
+        building="gdc",
+        floor_id=floor,
+        resolution_m=0.5,
+        origin=Pose2D(-10.0, -7.5, 0.0),
+        data=data,
+        version=1,
+    )
 
 
 def _messages(t: float, i: int, jpeg: bytes) -> list[tuple[str, object]]:
@@ -104,57 +111,192 @@ def _messages(t: float, i: int, jpeg: bytes) -> list[tuple[str, object]]:
     ns = SIM_T0_NS + int(round(t * 1e9))
     out: list[tuple[str, object]] = [(keys.sim_clock(), Clock(header=Header(ns, "sim", "")))]
     x, y, yaw = odom_pose(t)
-    out.append((keys.odom(R), Odometry(header=Header(ns, "odom", R), pose=Pose2D(x, y, yaw), linear_mps=0.5)))
+    out.append(
+        (
+            keys.odom(R),
+            Odometry(header=Header(ns, "odom", R), pose=Pose2D(x, y, yaw), linear_mps=0.5),
+        )
+    )
     fl = floor_at(t)
     if i % 5 == 0:  # 10 Hz
         ranges = np.full(SCAN_BEAMS, 4.0, np.float32)
         ranges[::10] = np.inf
-        out.append((keys.scan(R), LaserScan(header=Header(ns, "laser", R), angle_min=-math.pi / 2,
-                                            angle_increment=math.pi / (SCAN_BEAMS - 1), range_min=0.05,
-                                            range_max=10.0, ranges=ranges, mount=Pose2D(0.2, 0.0, 0.0))))
+        out.append(
+            (
+                keys.scan(R),
+                LaserScan(
+                    header=Header(ns, "laser", R),
+                    angle_min=-math.pi / 2,
+                    angle_increment=math.pi / (SCAN_BEAMS - 1),
+                    range_min=0.05,
+                    range_max=10.0,
+                    ranges=ranges,
+                    mount=Pose2D(0.2, 0.0, 0.0),
+                ),
+            )
+        )
         mx, my, myaw = map_pose(t)
-        out.append((keys.nav_pose(R), PoseEstimate(header=Header(ns, f"{fl}/map", R), floor_id=fl,
-                                                   pose=Pose2D(mx, my, myaw), converged=True)))
-        tracks = [Track(id=7, x=mx + 2.0, y=my + 1.0, vx=0.3, confidence=0.9, sensors=["legs"]),
-                  Track(id=12, x=mx - 1.0, y=my - 2.0, confidence=0.8, sensors=["camera"])]
-        out.append((keys.people(R), PeopleTracks(header=Header(ns, f"{fl}/map", R), floor_id=fl, tracks=tracks,
-                                                 car=CarOccupancy(elevator_id="east", observed=False))))
+        out.append(
+            (
+                keys.nav_pose(R),
+                PoseEstimate(
+                    header=Header(ns, f"{fl}/map", R),
+                    floor_id=fl,
+                    pose=Pose2D(mx, my, myaw),
+                    converged=True,
+                ),
+            )
+        )
+        tracks = [
+            Track(id=7, x=mx + 2.0, y=my + 1.0, vx=0.3, confidence=0.9, sensors=["legs"]),
+            Track(id=12, x=mx - 1.0, y=my - 2.0, confidence=0.8, sensors=["camera"]),
+        ]
+        out.append(
+            (
+                keys.people(R),
+                PeopleTracks(
+                    header=Header(ns, f"{fl}/map", R),
+                    floor_id=fl,
+                    tracks=tracks,
+                    car=CarOccupancy(elevator_id="east", observed=False),
+                ),
+            )
+        )
         dfloor, dstate = door_state(t)
-        out.append((keys.elevator_door(R), DoorState(header=Header(ns, f"{dfloor}/map", R), elevator_id="east",
-                                                     floor_id=dfloor, state=dstate, gamma=0.7 if dstate == "open" else 0.1,
-                                                     sigma=0.4)))
+        out.append(
+            (
+                keys.elevator_door(R),
+                DoorState(
+                    header=Header(ns, f"{dfloor}/map", R),
+                    elevator_id="east",
+                    floor_id=dfloor,
+                    state=dstate,
+                    gamma=0.7 if dstate == "open" else 0.1,
+                    sigma=0.4,
+                ),
+            )
+        )
         riding = RIDE_START_S <= t < RIDE_END_S
-        out.append((keys.truth_elevator("east"), ElevatorTruth(
-            header=Header(ns, "sim", ""), elevator_id="east", floor_id="2" if t < 15.0 else "3", moving=riding,
-            direction=1 if riding else 0, door_opening=1.0 if dstate == "open" else 0.0)))
-        out.append((keys.truth_people(), PeopleTruth(header=Header(ns, "sim", ""), people=[
-            PersonTruth(id=1, floor_id=fl, x=mx + 2.1, y=my + 1.0)])))
-        out.append((keys.elevator_floor(R), FloorState(header=Header(ns, "base", R), floor_id="" if riding else fl,
-                                                       level=None if riding else int(fl), moving=riding,
-                                                       confirmed=not riding, reference_pa=None)))
+        out.append(
+            (
+                keys.truth_elevator("east"),
+                ElevatorTruth(
+                    header=Header(ns, "sim", ""),
+                    elevator_id="east",
+                    floor_id="2" if t < 15.0 else "3",
+                    moving=riding,
+                    direction=1 if riding else 0,
+                    door_opening=1.0 if dstate == "open" else 0.0,
+                ),
+            )
+        )
+        out.append(
+            (
+                keys.truth_people(),
+                PeopleTruth(
+                    header=Header(ns, "sim", ""),
+                    people=[PersonTruth(id=1, floor_id=fl, x=mx + 2.1, y=my + 1.0)],
+                ),
+            )
+        )
+        out.append(
+            (
+                keys.elevator_floor(R),
+                FloorState(
+                    header=Header(ns, "base", R),
+                    floor_id="" if riding else fl,
+                    level=None if riding else int(fl),
+                    moving=riding,
+                    confirmed=not riding,
+                    reference_pa=None,
+                ),
+            )
+        )
     if i % 10 == 0:  # 5 Hz
-        out.append((keys.rgbd(R), RGBDFrame(header=Header(ns, "camera", R), width=32, height=24, rgb_jpeg=jpeg,
-                                            depth_mm=np.full((24, 32), 1500, np.uint16), fx=30.0, fy=30.0,
-                                            cx=16.0, cy=12.0, mount=Pose2D(0.1, 0.0, 0.0), mount_height_m=1.2)))
+        out.append(
+            (
+                keys.rgbd(R),
+                RGBDFrame(
+                    header=Header(ns, "camera", R),
+                    width=32,
+                    height=24,
+                    rgb_jpeg=jpeg,
+                    depth_mm=np.full((24, 32), 1500, np.uint16),
+                    fx=30.0,
+                    fy=30.0,
+                    cx=16.0,
+                    cy=12.0,
+                    mount=Pose2D(0.1, 0.0, 0.0),
+                    mount_height_m=1.2,
+                ),
+            )
+        )
     if i % 25 == 0:  # 2 Hz
         phase, path = _phase(t)
-        out.append((keys.task_status(R), TaskStatus(header=Header(ns, "", R), goal_id="g1", state_path=path, phase=phase,
-                                                    elapsed_s=t, outcome="succeeded" if t >= 28.0 else "running",
-                                                    floor_id=fl, elevator_id="east", rides=int(t >= RIDE_END_S))))
-        out.append((keys.nav_status(R), NavStatus(header=Header(ns, "", R), goal_id="n1",
-                                                  state="failed" if 20.0 <= t < 21.0 else "active")))
+        out.append(
+            (
+                keys.task_status(R),
+                TaskStatus(
+                    header=Header(ns, "", R),
+                    goal_id="g1",
+                    state_path=path,
+                    phase=phase,
+                    elapsed_s=t,
+                    outcome="succeeded" if t >= 28.0 else "running",
+                    floor_id=fl,
+                    elevator_id="east",
+                    rides=int(t >= RIDE_END_S),
+                ),
+            )
+        )
+        out.append(
+            (
+                keys.nav_status(R),
+                NavStatus(
+                    header=Header(ns, "", R),
+                    goal_id="n1",
+                    state="failed" if 20.0 <= t < 21.0 else "active",
+                ),
+            )
+        )
         px, py, _ = map_pose(t)
         poses = np.array([[px + k * 0.5, py, 0.0] for k in range(5)])
-        out.append((keys.nav_path(R), NavPath(header=Header(ns, f"{fl}/map", R), floor_id=fl, goal_id="n1", poses=poses)))
+        out.append(
+            (
+                keys.nav_path(R),
+                NavPath(header=Header(ns, f"{fl}/map", R), floor_id=fl, goal_id="n1", poses=poses),
+            )
+        )
     if i % 50 == 0:  # 1 Hz
-        out.append((keys.health("nav", R), Health(header=Header(ns, "", R), service="nav", instance=R,
-                                                  cpu_fraction=0.2 + 0.01 * t, msgs_in={"scan": i})))
+        out.append(
+            (
+                keys.health("nav", R),
+                Health(
+                    header=Header(ns, "", R),
+                    service="nav",
+                    instance=R,
+                    cpu_fraction=0.2 + 0.01 * t,
+                    msgs_in={"scan": i},
+                ),
+            )
+        )
     if i == 5 or i == int(RIDE_END_S * 50) + 5:
         out.append((keys.robot_map(R), _grid(fl, ns)))
     if i == 450:
-        out.append((keys.hri_request(R), HelpRequest(header=Header(ns, "", R), request_id="h1", elevator_id="east",
-                                                     floor_id="2", action="press", target_floor="3",
-                                                     text="please press 3")))
+        out.append(
+            (
+                keys.hri_request(R),
+                HelpRequest(
+                    header=Header(ns, "", R),
+                    request_id="h1",
+                    elevator_id="east",
+                    floor_id="2",
+                    action="press",
+                    target_floor="3",
+                    text="please press 3",
+                ),
+            )
+        )
     return out
 
 
@@ -179,7 +321,13 @@ def write_synth_log(path: Path, duration_s: float = 30.0) -> SynthLog:
         t = i * 0.02
         for key, msg in _messages(t, i, jpeg):
             ns = msg.header.stamp_ns
-            w.write(key, encode(msg), ns - SIM_T0_NS + WALL_T0_NS + RECEIVE_DELAY_NS, ns, msg.__struct_config__.tag)
+            w.write(
+                key,
+                encode(msg),
+                ns - SIM_T0_NS + WALL_T0_NS + RECEIVE_DELAY_NS,
+                ns,
+                msg.__struct_config__.tag,
+            )
             counts[key] = counts.get(key, 0) + 1
     w.close()
     return SynthLog(path, counts, duration_s)

@@ -20,10 +20,18 @@ from tests.shared.foxglove.fgcheck import decode_mcap
 from tests.shared.foxglove.tftree import TfTree, planar
 
 DERIVED = {
-    "/tf": "FrameTransforms", "/r1/scan": "LaserScan", "/maps/2": "Grid", "/maps/3": "Grid",
-    "/r1/pose": "PoseInFrame", "/r1/path": "PosesInFrame", "/r1/people": "SceneUpdate",
-    "/r1/elevators": "SceneUpdate", "/robots": "SceneUpdate", "/sim/people": "SceneUpdate",
-    "/r1/camera/image": "CompressedImage", "/r1/camera/calibration": "CameraCalibration",
+    "/tf": "FrameTransforms",
+    "/r1/scan": "LaserScan",
+    "/maps/2": "Grid",
+    "/maps/3": "Grid",
+    "/r1/pose": "PoseInFrame",
+    "/r1/path": "PosesInFrame",
+    "/r1/people": "SceneUpdate",
+    "/r1/elevators": "SceneUpdate",
+    "/robots": "SceneUpdate",
+    "/sim/people": "SceneUpdate",
+    "/r1/camera/image": "CompressedImage",
+    "/r1/camera/calibration": "CameraCalibration",
     "/r1/log": "Log",
 }
 
@@ -89,7 +97,9 @@ def test_transform_tree_is_connected_on_the_floor_the_robot_is_on(exported, t_s)
     assert (x, y) == pytest.approx((ex, ey), abs=1e-6)
     assert math.remainder(yaw - eyaw, 2 * math.pi) == pytest.approx(0.0, abs=1e-6)
     _, laser = tree.root_and_pose("r1/laser", _ns(t_s))
-    assert planar(laser)[:2] == pytest.approx((ex + 0.2 * math.cos(eyaw), ey + 0.2 * math.sin(eyaw)), abs=1e-6)
+    assert planar(laser)[:2] == pytest.approx(
+        (ex + 0.2 * math.cos(eyaw), ey + 0.2 * math.sin(eyaw)), abs=1e-6
+    )
 
 
 def test_camera_optical_frame_looks_along_the_mount(exported):
@@ -99,7 +109,9 @@ def test_camera_optical_frame_looks_along_the_mount(exported):
     assert cam[:3, 2] == pytest.approx(base[:3, 0], abs=1e-9)  # optical z = robot forward
     assert cam[2, 3] == pytest.approx(1.2)  # mount height
     img = dec.messages["/r1/camera/image"][0]
-    assert img.format == "jpeg" and img.frame_id == "r1/camera_optical" and img.data[:2] == b"\xff\xd8"
+    assert (
+        img.format == "jpeg" and img.frame_id == "r1/camera_optical" and img.data[:2] == b"\xff\xd8"
+    )
 
 
 def test_maps_are_grids_with_colours_and_occupancy(exported):
@@ -164,8 +176,20 @@ def test_building_is_found_from_the_run_folders_deployment(tmp_path):
 
 def test_without_building_there_is_no_elevator_scene_and_the_cli_says_so(tmp_path, capsys):
     synth.write_synth_log(tmp_path / "in.mcap", duration_s=2.0)
-    assert cli_main(["log", "export", str(tmp_path / "in.mcap"), "--format", "foxglove",
-                     "--out", str(tmp_path / "out.mcap")]) == 0
+    assert (
+        cli_main(
+            [
+                "log",
+                "export",
+                str(tmp_path / "in.mcap"),
+                "--format",
+                "foxglove",
+                "--out",
+                str(tmp_path / "out.mcap"),
+            ]
+        )
+        == 0
+    )
     assert "pass --building" in capsys.readouterr().out
     dec = decode_mcap(tmp_path / "out.mcap")
     assert "/r1/elevators" not in dec.schema and "/r1/scan" in dec.schema
@@ -173,7 +197,20 @@ def test_without_building_there_is_no_elevator_scene_and_the_cli_says_so(tmp_pat
 
 def test_bad_output_path_is_one_line_error(tmp_path, capsys):
     synth.write_synth_log(tmp_path / "in.mcap", duration_s=1.0)
-    assert cli_main(["log", "export", str(tmp_path / "in.mcap"), "--format", "foxglove", "--out", str(tmp_path)]) == 2
+    assert (
+        cli_main(
+            [
+                "log",
+                "export",
+                str(tmp_path / "in.mcap"),
+                "--format",
+                "foxglove",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert "name the .mcap file" in err and "Traceback" not in err
 
@@ -190,7 +227,9 @@ def test_depth_is_a_raw_image_when_asked_for(tmp_path):
 
 def test_no_json_writes_only_derived_channels(tmp_path):
     synth.write_synth_log(tmp_path / "in.mcap", duration_s=2.0)
-    res = export_foxglove(tmp_path / "in.mcap", tmp_path / "out.mcap", building=GDC_BUILDING, mirror=False)
+    res = export_foxglove(
+        tmp_path / "in.mcap", tmp_path / "out.mcap", building=GDC_BUILDING, mirror=False
+    )
     assert all(t.startswith("/") for t in res["topics"])
     meta = json.dumps(res)
     assert "liftnav/r1/sensor/scan" not in meta
@@ -201,6 +240,8 @@ def test_the_repository_layout_is_current_and_shows_exported_topics(exported):
 
     assert LAYOUT_FILE.read_text() == layout_json(), "run python -m shared.foxglove.layout"
     _, _, dec = exported
-    shown = {t for t in topics() if not t.startswith("/maps/")} - {"/r1/goal"}  # goal: published by Foxglove
+    shown = {t for t in topics() if not t.startswith("/maps/")} - {
+        "/r1/goal"
+    }  # goal: published by Foxglove
     assert shown <= set(dec.schema), shown - set(dec.schema)
     assert {"/maps/2", "/maps/3"} <= topics()

@@ -1,5 +1,5 @@
 """The JSON mirror of every message type: a schema Foxglove's parser accepts, and JSON that the
-schema validates, for any message (hypothesis), with unset optionals, NaN and arrays as documented."""
+schema validates, for any message (hypothesis): unset optionals, NaN and arrays as documented."""
 
 from __future__ import annotations
 
@@ -48,7 +48,11 @@ def test_any_message_validates_against_its_schema(data):
 
 
 def test_unset_optionals_and_non_finite_floats_are_left_out():
-    obj = json.loads(to_json(FloorState(level=None, reference_pa=float("nan"), confidence=float("inf"), delta_pa=1.5)))
+    obj = json.loads(
+        to_json(
+            FloorState(level=None, reference_pa=float("nan"), confidence=float("inf"), delta_pa=1.5)
+        )
+    )
     assert "level" not in obj and "reference_pa" not in obj and "confidence" not in obj
     assert obj["delta_pa"] == 1.5
     obj = json.loads(to_json(FloorState(level=4, reference_pa=101325.0)))
@@ -63,19 +67,30 @@ def test_scan_ranges_are_numbers_with_no_return_as_zero():
 
 
 def test_path_poses_are_objects_and_big_arrays_are_packed_bytes():
-    obj = json.loads(to_json(Path(floor_id="3", poses=np.array([[1.0, 2.0, 0.5], [3.0, 4.0, -0.5]]))))
+    obj = json.loads(
+        to_json(Path(floor_id="3", poses=np.array([[1.0, 2.0, 0.5], [3.0, 4.0, -0.5]])))
+    )
     assert obj["poses"] == [{"x": 1.0, "y": 2.0, "yaw": 0.5}, {"x": 3.0, "y": 4.0, "yaw": -0.5}]
     depth = (np.arange(12, dtype=np.uint16) * 1000).reshape(3, 4)
-    obj = json.loads(to_json(RGBDFrame(width=4, height=3, rgb_jpeg=b"\xff\xd8jpeg", depth_mm=depth, fx=2.0)))
-    assert "rgb_jpeg" not in obj and "depth_mm" not in obj and obj["width"] == 4 and obj["fx"] == 2.0
+    obj = json.loads(
+        to_json(RGBDFrame(width=4, height=3, rgb_jpeg=b"\xff\xd8jpeg", depth_mm=depth, fx=2.0))
+    )
+    assert (
+        "rgb_jpeg" not in obj and "depth_mm" not in obj and obj["width"] == 4 and obj["fx"] == 2.0
+    )
     props = json_schema(RGBDFrame)["properties"]
-    assert "camera/image" in props["rgb_jpeg"]["description"] and "rgb_jpeg" not in json_schema(RGBDFrame)["required"]
+    assert (
+        "camera/image" in props["rgb_jpeg"]["description"]
+        and "rgb_jpeg" not in json_schema(RGBDFrame)["required"]
+    )
     d = json.loads(to_json(OccupancyGrid(data=depth.astype(np.int8))))["data"]
     back = np.frombuffer(base64.b64decode(d["data"]), np.dtype(d["dtype"])).reshape(d["shape"])
     assert np.array_equal(back, depth.astype(np.int8)) and d["dtype"] == "|i1"
     grid = np.full((300, 400), 100, np.int8)  # big enough to be zlib-compressed on the wire
     d = json.loads(to_json(OccupancyGrid(data=grid)))["data"]
-    assert d["dtype"] == "|i1" and np.array_equal(np.frombuffer(base64.b64decode(d["data"]), np.int8).reshape(300, 400), grid)
+    assert d["dtype"] == "|i1" and np.array_equal(
+        np.frombuffer(base64.b64decode(d["data"]), np.int8).reshape(300, 400), grid
+    )
 
 
 def test_schema_documents_the_layouts():

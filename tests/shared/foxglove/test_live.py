@@ -29,8 +29,16 @@ T0 = 28_800 * 10**9
 def _scan(i: int) -> bytes:
     r = np.full(90, 2.5, np.float32)
     r[0] = np.inf
-    return encode(LaserScan(header=Header(T0 + i * 50_000_000, "laser", "r1"), angle_min=-1.0,
-                            angle_increment=2.0 / 89, range_min=0.1, range_max=8.0, ranges=r))
+    return encode(
+        LaserScan(
+            header=Header(T0 + i * 50_000_000, "laser", "r1"),
+            angle_min=-1.0,
+            angle_increment=2.0 / 89,
+            range_min=0.1,
+            range_max=8.0,
+            ranges=r,
+        )
+    )
 
 
 class Planner:
@@ -45,12 +53,17 @@ class Planner:
         g = decode(payload, TaskGoal, key)
         self.goals.append(g)
         self.got.set()
-        return TaskGoalReply(goal_id=g.goal_id, accepted=g.location != "nowhere", reason="unknown location nowhere")
+        return TaskGoalReply(
+            goal_id=g.goal_id, accepted=g.location != "nowhere", reason="unknown location nowhere"
+        )
 
 
 def _sender(bus: InMemoryBus):
     def send(robot, floor, location, pose):
-        replies = bus.query(keys.task_goal(robot), TaskGoal(goal_id="g", floor_id=floor, location=location, pose=pose))
+        replies = bus.query(
+            keys.task_goal(robot),
+            TaskGoal(goal_id="g", floor_id=floor, location=location, pose=pose),
+        )
         if not replies:
             return False, "no planner"
         r = decode(replies[0][1], TaskGoalReply)
@@ -96,7 +109,9 @@ def test_client_subscribes_and_receives_scans_it_can_decode(view):
     assert got.counts["/r1/scan"] == 10
     ch = got.topic_channels()["/r1/scan"]
     assert ch["schemaName"] == "foxglove.LaserScan" and ch["encoding"] == "protobuf"
-    schema = Schema(id=1, name=ch["schemaName"], encoding="protobuf", data=base64.b64decode(ch["schema"]))
+    schema = Schema(
+        id=1, name=ch["schemaName"], encoding="protobuf", data=base64.b64decode(ch["schema"])
+    )
     scan = DecoderFactory().decoder_for("protobuf", schema)(got.last["/r1/scan"])
     assert scan.frame_id == "r1/laser" and len(scan.ranges) == 90
     assert np.isnan(scan.ranges[0]) and scan.ranges[1] == pytest.approx(2.5)
@@ -115,13 +130,21 @@ def test_time_follows_the_sim_clock(view):
             return c.got.times
 
     times = _run(main())
-    assert times and T0 <= times[-1] <= T0 + 80_000_000 + 100_000_000  # the last clock + at most 0.1 s
+    assert (
+        times and T0 <= times[-1] <= T0 + 80_000_000 + 100_000_000
+    )  # the last clock + at most 0.1 s
 
 
 def test_a_map_sent_before_the_client_subscribed_comes_latched(view):
     bus, v = view
-    grid = OccupancyGrid(header=Header(T0, "2/map", ""), floor_id="2", resolution_m=0.5, origin=Pose2D(1.0, 2.0, 0.0),
-                         data=np.zeros((6, 8), np.int8), version=3)
+    grid = OccupancyGrid(
+        header=Header(T0, "2/map", ""),
+        floor_id="2",
+        resolution_m=0.5,
+        origin=Pose2D(1.0, 2.0, 0.0),
+        data=np.zeros((6, 8), np.int8),
+        version=3,
+    )
     bus.publish(keys.robot_map("r1"), grid)
 
     async def main():
@@ -135,21 +158,41 @@ def test_a_map_sent_before_the_client_subscribed_comes_latched(view):
     got = _run(main())
     assert got.counts["/maps/2"] >= 1
     ch = got.topic_channels()["/maps/2"]
-    schema = Schema(id=1, name=ch["schemaName"], encoding="protobuf", data=base64.b64decode(ch["schema"]))
+    schema = Schema(
+        id=1, name=ch["schemaName"], encoding="protobuf", data=base64.b64decode(ch["schema"])
+    )
     g = DecoderFactory().decoder_for("protobuf", schema)(got.last["/maps/2"])
-    assert g.frame_id == "2/map" and g.column_count in (8, 1800)  # the last emitted: the log's or the building's
+    assert g.frame_id == "2/map" and g.column_count in (
+        8,
+        1800,
+    )  # the last emitted: the log's or the building's
 
 
-@pytest.mark.parametrize(("goal", "accepted", "floor", "location", "text"), [
-    ({"target": "3:414a"}, True, "3", "414a", "accepted"),
-    ({"header": {"frame_id": "2/map"}, "pose": {"position": {"x": 1.5, "y": -2.0, "z": 0.0},
-                                                 "orientation": {"x": 0, "y": 0, "z": 0.7071068, "w": 0.7071068}}},
-     True, "2", "", "accepted"),
-    ({"target": "3:nowhere"}, False, "3", "nowhere", "rejected: unknown location nowhere"),
-    ({"target": "9:414a"}, False, None, None, "floor '9' is not in the building"),
-    ({"target": "414a"}, False, None, None, "write FLOOR:LOCATION"),
-])
-def test_goal_published_from_foxglove_reaches_the_planner(view, goal, accepted, floor, location, text):
+@pytest.mark.parametrize(
+    ("goal", "accepted", "floor", "location", "text"),
+    [
+        ({"target": "3:414a"}, True, "3", "414a", "accepted"),
+        (
+            {
+                "header": {"frame_id": "2/map"},
+                "pose": {
+                    "position": {"x": 1.5, "y": -2.0, "z": 0.0},
+                    "orientation": {"x": 0, "y": 0, "z": 0.7071068, "w": 0.7071068},
+                },
+            },
+            True,
+            "2",
+            "",
+            "accepted",
+        ),
+        ({"target": "3:nowhere"}, False, "3", "nowhere", "rejected: unknown location nowhere"),
+        ({"target": "9:414a"}, False, None, None, "floor '9' is not in the building"),
+        ({"target": "414a"}, False, None, None, "write FLOOR:LOCATION"),
+    ],
+)
+def test_goal_published_from_foxglove_reaches_the_planner(
+    view, goal, accepted, floor, location, text
+):
     bus, v = view
     planner = Planner(bus)
 
@@ -171,4 +214,6 @@ def test_goal_published_from_foxglove_reaches_the_planner(view, goal, accepted, 
     g = planner.goals[-1]
     assert (g.floor_id, g.location) == (floor, location)
     if not location:
-        assert (g.pose.x, g.pose.y) == (1.5, -2.0) and g.pose.yaw == pytest.approx(np.pi / 2, abs=1e-6)
+        assert (g.pose.x, g.pose.y) == (1.5, -2.0) and g.pose.yaw == pytest.approx(
+            np.pi / 2, abs=1e-6
+        )
