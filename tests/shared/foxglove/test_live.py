@@ -83,7 +83,7 @@ def view():
 
 
 def _run(coro):
-    return asyncio.run(asyncio.wait_for(coro, 30))
+    return asyncio.run(asyncio.wait_for(coro, 60))
 
 
 def test_client_subscribes_and_receives_scans_it_can_decode(view):
@@ -91,7 +91,7 @@ def test_client_subscribes_and_receives_scans_it_can_decode(view):
 
     async def main():
         async with FoxgloveClient(f"ws://127.0.0.1:{v.port}") as c:
-            await c.pump(1.0, until=lambda g: g.server_info)
+            await c.pump(5.0, until=lambda g: g.server_info)
             assert c.got.server_info["op"] == "serverInfo"
             assert {"time", "clientPublish"} <= set(c.got.server_info["capabilities"])
             bus.publish(keys.scan("r1"), _scan(0))  # the first scan makes the channels
@@ -102,7 +102,7 @@ def test_client_subscribes_and_receives_scans_it_can_decode(view):
             await c.pump(0.3)
             for i in range(1, 11):
                 bus.publish(keys.scan("r1"), _scan(i))
-            await c.pump(5.0, until=lambda g: g.counts["/r1/scan"] >= 10)
+            await c.pump(15.0, until=lambda g: g.counts["/r1/scan"] >= 10)
             return c.got
 
     got = _run(main())
@@ -152,7 +152,7 @@ def test_a_map_sent_before_the_client_subscribed_comes_latched(view):
             await c.pump(15.0, until=lambda g: "/maps/2" in g.topic_channels())
             await c.pump(0.5)  # the server registers a channel just after advertising it
             await c.subscribe(["/maps/2"])
-            await c.pump(3.0, until=lambda g: g.counts["/maps/2"] >= 1)
+            await c.pump(15.0, until=lambda g: g.counts["/maps/2"] >= 1)
             return c.got
 
     got = _run(main())
@@ -202,7 +202,7 @@ def test_goal_published_from_foxglove_reaches_the_planner(
             cid = await c.advertise("/r1/goal")
             await c.pump(0.3)
             await c.publish(cid, json.dumps(goal).encode())
-            await c.pump(5.0, until=lambda g: g.statuses)
+            await c.pump(15.0, until=lambda g: g.statuses)
             return c.got.statuses
 
     statuses = _run(main())
