@@ -23,6 +23,7 @@ from shared.msgs import (
     ElevatorTruth,
     FloorState,
     FloorTransform,
+    HallLantern,
     Header,
     Health,
     HelpRequest,
@@ -57,7 +58,7 @@ _KEYS = {
     LaserScan: lambda r: keys.scan(r), Odometry: lambda r: keys.odom(r),
     Pressure: lambda r: keys.pressure(r), RGBDFrame: lambda r: keys.rgbd(r),
     Twist: lambda r: keys.cmd_vel(r), DoorState: lambda r: keys.elevator_door(r),
-    FloorState: lambda r: keys.elevator_floor(r),
+    FloorState: lambda r: keys.elevator_floor(r), HallLantern: lambda r: keys.elevator_lantern(r),
     ElevatorClaim: lambda r: keys.elevator_claim(BUILDING, "east"),
     ElevatorCall: lambda r: keys.elevator_call(BUILDING, "east"),
     OccupancyGrid: lambda r: keys.robot_map(r),
@@ -108,6 +109,8 @@ def sample_message(typ: type[Message], rng: np.random.Generator, i: int = 0, rob
         return DoorState(header=h, elevator_id="east", floor_id="3", state=("open", "closed", "unknown")[i % 3], gamma=u(), sigma=0.9)
     if typ is FloorState:
         return FloorState(header=h, floor_id="3", level=3, moving=bool(i % 2), confirmed=True, confidence=u(), reference_pa=101325.0, delta_pa=u(-50, 50))
+    if typ is HallLantern:
+        return HallLantern(header=h, elevator_id="east", floor_id="3", direction=("up", "down", "none")[i % 3], confidence=u())
     if typ is ElevatorClaim:
         return ElevatorClaim(header=h, elevator_id="east", claimant=robot, from_floor="2", to_floor="3", expires_ns=t + 60_000_000_000)
     if typ is ElevatorCall:
