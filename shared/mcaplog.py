@@ -240,7 +240,7 @@ def _file_records(f) -> Iterator:
     while True:
         head = f.read(9)
         if not head:
-            return
+            raise TornRecord("the file ends without its footer")  # the writer never finished it
         if len(head) < 9:
             raise TornRecord("record header cut short")
         opcode, length = head[0], int.from_bytes(head[1:], "little")

@@ -125,3 +125,16 @@ def test_a_corrupt_chunk_ends_the_readable_part(tmp_path):
     contents = LogContents()
     out = list(read_log(tmp_path / "b.mcap", contents=contents))
     assert 20 <= len(out) < 40 and contents.truncated == [str(tmp_path / "b.mcap")]
+
+
+def test_a_file_the_writer_never_finished_is_reported_truncated(tmp_path):
+    w = McapLogWriter(tmp_path / "a.mcap", chunk_size=1024)
+    for i in range(30):
+        w.write("liftnav/r1/sensor/scan", encode(LaserScan(ranges=np.full(40, i, np.float32))), i, i, "LaserScan/1")
+    w.flush()  # every chunk complete on disk, but no summary and no footer yet (as after a SIGKILL)
+    (tmp_path / "killed.mcap").write_bytes((tmp_path / "a.mcap").read_bytes())
+    w.close()
+    for name, torn in (("killed.mcap", True), ("a.mcap", False)):
+        contents = LogContents()
+        assert len(list(read_log(tmp_path / name, contents=contents))) == 30
+        assert contents.truncated == ([str(tmp_path / name)] if torn else [])
