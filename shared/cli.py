@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "down": ("shared.cli_deploy", "stop a deployment and its supervisord"),
     "status": ("shared.cli_deploy", "programs of a deployment (supervisord) and every live service with its latest Health"),
     "mission": ("services.task_planner.cli", "send a task goal to a robot, follow it with progress, print a JSON report"),
+    "view": ("shared.cli_view", "serve a running deployment live to Foxglove (WebSocket, loopback); goals from Foxglove go to task/goal"),
     "demo": ("missions.demo", "run the whole system on a simulated building: one elevator mission, a JSON report"),
     "demo-traffic": ("services.recorder.cli", "router + recorder + sample traffic for ~10 s, then `log info` of the recording"),
     "align": ("services.map_mux.cli", "align floor maps from their common features (PSO as the paper, closed form, RANSAC, ICP refine)"),
@@ -34,13 +35,14 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "log cat": ("shared.cli_log", "print decoded messages as JSON lines"),
     "log replay": ("shared.cli_log", "republish a log with its original timing"),
     "log diff": ("shared.cli_log", "compare two logs per key: counts and the first differing message"),
-    "log export": ("shared.cli_log", "write one JSON-lines or CSV file per key into a folder"),
+    "log export": ("shared.cli_log", "one JSON-lines or CSV file per key into a folder, or a Foxglove-ready MCAP"),
+    "log plot": ("shared.cli_log", "the mission at a glance: phases, floor, doors, speed, nearest person, CPU by service (PNG)"),
 }
 GROUPS: dict[str, str] = {
     "building": "building files: check, generate",
     "sim": "simulator tools: snapshot",
     "elevator": "elevator monitor tools: calibrate",
-    "log": "recorded logs (MCAP): info, cat, replay, diff, export",
+    "log": "recorded logs (MCAP): info, cat, replay, diff, export, plot",
 }
 BENCH_PARTS: dict[str, tuple[str, str]] = {
     "bus": ("shared.bench.bus", "zenoh bus: round trip and throughput between processes"),
@@ -53,6 +55,7 @@ BENCH_PARTS: dict[str, tuple[str, str]] = {
     "nav": ("services.nav.bench.run", "navigation: localisation, planning and driving in the simulator"),
     "mission": ("missions.bench", "whole-system missions on a generated building: success, phases, CPU"),
     "faults": ("missions.faults", "missions with one service or the router killed (SIGKILL) in a random phase"),
+    "view": ("shared.bench.view", "liftnav view: CPU while serving the full robot to a Foxglove client"),
 }
 
 
