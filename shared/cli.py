@@ -30,6 +30,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "building check": ("shared.cli_core", "validate a building file and its maps; print every problem"),
     "building generate": ("services.hw_bridge.cli", "write a synthetic office building (maps, elevators, locations) and its sim truth"),
     "sim snapshot": ("services.hw_bridge.cli", "run the simulator a few seconds and draw one floor top-down as a PNG"),
+    "sim unplug": ("services.hw_bridge.cli", "unplug an emulated device of a running simulated robot (its driver reports it and reconnects)"),
+    "sim plug": ("services.hw_bridge.cli", "plug an emulated device of a running simulated robot back in"),
     "elevator calibrate": ("services.elevator_monitor.cli", "estimate the pressure per floor and its spread from recorded rides (MCAP logs)"),
     "log info": ("shared.cli_log", "channels, counts, rates and duration of a log"),
     "log cat": ("shared.cli_log", "print decoded messages as JSON lines"),
@@ -40,7 +42,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 GROUPS: dict[str, str] = {
     "building": "building files: check, generate",
-    "sim": "simulator tools: snapshot",
+    "sim": "simulator tools: snapshot, unplug, plug",
     "elevator": "elevator monitor tools: calibrate",
     "log": "recorded logs (MCAP): info, cat, replay, diff, export, plot",
 }
@@ -49,6 +51,7 @@ BENCH_PARTS: dict[str, tuple[str, str]] = {
     "cli": ("shared.bench.cli_startup", "start-up time of liftnav commands (wall and -X importtime), medians"),
     "recorder": ("services.recorder.bench.run", "recorder: sustained rate and a burst, every message accounted for"),
     "sim": ("services.hw_bridge.bench.run", "simulator: CPU and real-time factor of one robot's sensors"),
+    "drivers": ("services.hw_bridge.bench.drivers", "device drivers: CPU against their emulators, Health latency of a fault"),
     "elevator": ("services.elevator_monitor.bench.run", "elevator monitor: door state accuracy and floor detection"),
     "align": ("services.map_mux.bench.run", "map alignment methods and map switch latency"),
     "people": ("services.people_tracker.bench.run", "people tracker: detection and tracking (CLEAR MOT) in the simulator"),

@@ -50,6 +50,7 @@ class HealthStats:
     link_up: bool | None = None  # router link (None: not known yet)
     link_outages: int = 0
     _link_since: float = field(default_factory=time.monotonic)
+    devices: dict = field(default_factory=dict)  # role -> DeviceHealth (hw_bridge drivers)
     status: str = "ok"
     detail: str = ""
     _started: float = field(default_factory=time.monotonic)
@@ -100,6 +101,7 @@ class HealthStats:
             link="unknown" if self.link_up is None else ("up" if self.link_up else "down"),
             link_since_s=wall - self._link_since,
             link_outages=self.link_outages,
+            devices=dict(self.devices),
         )
 
 

@@ -188,6 +188,11 @@ def truth_elevator(elevator: str) -> str:
     return "/".join((ROOT, "sim", "truth", "elevator", validate_id("elevator", elevator)))
 
 
+def sim_device_plug(robot: str) -> str:
+    """DevicePlug: unplug / plug back one of a simulated robot's emulated devices."""
+    return "/".join((ROOT, "sim", "device", validate_id("robot", robot)))
+
+
 # --- health -----------------------------------------------------------------------------------
 def health(service: str, instance: str) -> str:
     return "/".join((ROOT, "health", validate_id("service", service), validate_id("instance", instance)))

@@ -17,6 +17,8 @@ from shared.msgs import (
     ALL_MESSAGE_TYPES,
     CarOccupancy,
     Clock,
+    DeviceHealth,
+    DevicePlug,
     DoorState,
     ElevatorCall,
     ElevatorClaim,
@@ -71,7 +73,7 @@ _KEYS = {
     HelpRequest: lambda r: keys.hri_request(r), Clock: lambda r: keys.sim_clock(),
     RobotTruth: lambda r: keys.truth_robot(r), PeopleTruth: lambda r: keys.truth_people(),
     ElevatorTruth: lambda r: keys.truth_elevator("east"),
-    Health: lambda r: keys.health("sample", r),
+    Health: lambda r: keys.health("sample", r), DevicePlug: lambda r: keys.sim_device_plug(r),
 }
 assert set(_KEYS) == set(ALL_MESSAGE_TYPES), "every message type needs a sample key"
 
@@ -153,7 +155,10 @@ def sample_message(typ: type[Message], rng: np.random.Generator, i: int = 0, rob
     if typ is ElevatorTruth:
         return ElevatorTruth(header=h, elevator_id="east", car_height_m=u(0, 8), floor_id="2", moving=True, direction=1, pending_calls=["3"], passengers=[1])
     if typ is Health:
-        return Health(header=h, service="sample", instance=robot, uptime_s=float(i), cpu_fraction=u(), msgs_in={"a": i}, msgs_out={"b": 2 * i})
+        return Health(header=h, service="sample", instance=robot, uptime_s=float(i), cpu_fraction=u(), msgs_in={"a": i}, msgs_out={"b": 2 * i},
+                      devices={"lidar": DeviceHealth(driver="hokuyo_scip", endpoint="127.0.0.1:10940", state="connected", connects=1, readings=i)})
+    if typ is DevicePlug:
+        return DevicePlug(header=h, device="lidar", plugged=bool(i % 2))
     raise KeyError(f"no sample for {typ.__name__}")
 
 

@@ -39,13 +39,14 @@ class LidarModel:
         self.rel_angles = self.angle_min + self.angle_increment * np.arange(self.cfg.beams)
 
     def ranges(self, caster, pose: tuple[float, float, float], segments: np.ndarray, circles: np.ndarray,
-               radii: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Noisy ranges (float32) from the base pose (the mount is applied here)."""
+               radii: np.ndarray, rng: np.random.Generator, rel_angles: np.ndarray | None = None) -> np.ndarray:
+        """Noisy ranges (float32) from the base pose (the mount is applied here), along the
+        model's beams or ``rel_angles`` (laser frame [rad], for other lidar geometries)."""
         x, y, yaw = pose
         mx, my, myaw = self.cfg.mount
         c, s = math.cos(yaw), math.sin(yaw)
         lx, ly = x + c * mx - s * my, y + s * mx + c * my
-        ang = self.rel_angles + (yaw + myaw)
+        ang = (self.rel_angles if rel_angles is None else rel_angles) + (yaw + myaw)
         r = caster.cast(lx, ly, ang, self.cfg.max_range_m)
         if len(segments):
             r = np.minimum(r, cast_segments(segments, lx, ly, ang, self.cfg.max_range_m))

@@ -52,24 +52,30 @@ def figures(world: World, floor_id: str) -> list:
             for p, x, y in world.visible_people(floor_id)]
 
 
-def render_frame(world: World, robot: str) -> RGBDFrame | None:
+def render_raw(world: World, robot: str) -> tuple[np.ndarray, np.ndarray, tuple[float, float, float, float]] | None:
+    """(rgb uint8 HxWx3, depth [mm] uint16 HxW, (fx, fy, cx, cy)) of the robot's camera, or None."""
     if not world.cfg.camera.enabled or not camera_available():
         return None
     if world._camera is None:
         world._camera = _CameraState(world)
     cs: _CameraState = world._camera
     st = world.robot_state(robot)
-    c = world.cfg.camera
-    mx, my, myaw = c.mount
+    mx, my, myaw = world.cfg.camera.mount
     cy_, sy_ = math.cos(st.yaw), math.sin(st.yaw)
     pose = (st.x + cy_ * mx - sy_ * my, st.y + sy_ * mx + cy_ * my, st.yaw + myaw)
     rgb, depth = cs.mod.render_rgbd(cs.scene(world, st.floor_id), pose, figures(world, st.floor_id),
                                     world.door_segments(st.floor_id), cs.model, world.rng)
-    jpeg = encode_jpeg(rgb, c.jpeg_quality)
-    fx, fy, cx, cy = cs.model.intrinsics()
-    return RGBDFrame(header=world._header(robot, "camera"), width=c.width, height=c.height, rgb_jpeg=jpeg,
-                     depth_mm=np.ascontiguousarray(depth, dtype=np.uint16), fx=fx, fy=fy, cx=cx, cy=cy,
-                     mount=Pose2D(mx, my, myaw), mount_height_m=c.mount_height_m)
+    return rgb, np.ascontiguousarray(depth, dtype=np.uint16), cs.model.intrinsics()
+
+
+def render_frame(world: World, robot: str) -> RGBDFrame | None:
+    raw = render_raw(world, robot)
+    if raw is None:
+        return None
+    rgb, depth, (fx, fy, cx, cy) = raw
+    c = world.cfg.camera
+    return RGBDFrame(header=world._header(robot, "camera"), width=c.width, height=c.height, rgb_jpeg=encode_jpeg(rgb, c.jpeg_quality),
+                     depth_mm=depth, fx=fx, fy=fy, cx=cx, cy=cy, mount=Pose2D(*c.mount), mount_height_m=c.mount_height_m)
 
 
 def encode_jpeg(rgb: np.ndarray, quality: int) -> bytes:

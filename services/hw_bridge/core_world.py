@@ -317,6 +317,14 @@ class World:
         return LaserScan(header=self._header(robot, "laser"), angle_min=self.lidar.angle_min, angle_increment=self.lidar.angle_increment,
                          range_min=lc.min_range_m, range_max=lc.max_range_m, ranges=r, mount=Pose2D(*lc.mount))
 
+    def ranges_at(self, robot: str, rel_angles: np.ndarray) -> np.ndarray:
+        """The lidar's noisy ranges along other beam angles (laser frame [rad]): emulated lidars
+        of another geometry (a 360 deg RPLIDAR) measure the world through this."""
+        st = self._robot(robot).state
+        circles, radii = self._leg_circles(st)
+        return self.lidar.ranges(self.floors[st.floor_id].caster, (st.x, st.y, st.yaw), self.door_segments(st.floor_id), circles,
+                                 radii, self.rng, rel_angles=np.asarray(rel_angles, float))
+
     def odometry(self, robot: str) -> Odometry:
         o = self._robot(robot).odom
         return Odometry(header=self._header(robot, "odom"), pose=Pose2D(o.x, o.y, o.yaw), linear_mps=o.v, angular_rps=o.w)

@@ -4,7 +4,24 @@ from __future__ import annotations
 
 from typing import Literal
 
+import msgspec
+
 from shared.msgs.base import Message
+
+
+class DeviceHealth(msgspec.Struct, frozen=True):
+    """One device behind hw_bridge: its driver's link state and counters (empty for sim devices)."""
+
+    driver: str = ""  # e.g. hokuyo_scip, rplidar, bmp280, kobuki, realsense
+    endpoint: str = ""  # 192.168.0.10:10940, /dev/ttyUSB0, i2c-1@0x76
+    state: Literal["connecting", "connected", "stale", "disconnected"] = "connecting"
+    connects: int = 0  # successful connections (reconnects = connects - 1)
+    readings: int = 0
+    malformed: int = 0  # packets that failed their checksum or framing
+    timeouts: int = 0  # connections given up for silence
+    last_error: str = ""
+    age_s: float = -1.0  # since the newest reading (-1: none yet)
+    info: str = ""  # model / firmware as the device reports them
 
 
 class Health(Message, frozen=True, tag="Health/1"):
@@ -25,3 +42,4 @@ class Health(Message, frozen=True, tag="Health/1"):
     link: Literal["up", "down", "unknown"] = "unknown"  # the session's link to its router
     link_since_s: float = 0.0  # how long the link has been in that state
     link_outages: int = 0
+    devices: dict[str, DeviceHealth] = {}  # hw_bridge: per device role (lidar, base, ...)

@@ -54,3 +54,10 @@ class ElevatorTruth(Message, frozen=True, tag="ElevatorTruth/1"):
     door_opening: float = 0.0  # 0 closed .. 1 open
     pending_calls: list[str] = []
     passengers: list[int] = []
+
+
+class DevicePlug(Message, frozen=True, tag="DevicePlug/1"):
+    """Unplug or plug back an emulated device of the simulated robot (``liftnav sim unplug``)."""
+
+    device: str = ""  # lidar, camera, barometer, base
+    plugged: bool = False
