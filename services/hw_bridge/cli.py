@@ -1,4 +1,5 @@
-"""hw_bridge commands: ``liftnav building generate`` and ``liftnav sim snapshot``."""
+"""hw_bridge commands: ``liftnav building generate``, ``liftnav sim snapshot`` and
+``liftnav sim unplug`` / ``plug`` (pull an emulated device of a running simulated robot)."""
 
 from __future__ import annotations
 
@@ -22,6 +23,37 @@ def register(cli) -> None:
     p.add_argument("--sim", default="deploy/sim/default.yaml", help="sim file (default deploy/sim/default.yaml)")
     p.add_argument("--seconds", type=float, default=5.0, help="simulated seconds before drawing (default 5)")
     p.add_argument("--seed", type=int, default=None, help="override the sim file's seed")
+    for name in ("unplug", "plug"):
+        p = cli.group_command("sim", name, _plug)
+        p.add_argument("--device", required=True, choices=("lidar", "camera", "barometer", "base"))
+        p.add_argument("--robot", default="r1")
+        p.add_argument("--endpoint", default="tcp/127.0.0.1:7447", help="the deployment's router")
+        if name == "unplug":
+            p.add_argument("--for-s", type=float, default=0.0, help="plug it back after this long (default: leave it out)")
+
+
+def _plug(args: argparse.Namespace) -> int:
+    from shared import keys
+    from shared.bus import BusError, ZenohBus
+    from shared.cli import CliError
+    from shared.msgs import DevicePlug
+
+    unplug = args.sim_command == "unplug"
+    try:
+        bus = ZenohBus.connect(args.endpoint, wait_s=10, name="sim-plug")
+    except BusError as exc:
+        raise CliError(str(exc)) from None
+    try:
+        bus.publish(keys.sim_device_plug(args.robot), DevicePlug(device=args.device, plugged=not unplug))
+        print(f"{args.device} of {args.robot} {'unplugged' if unplug else 'plugged in'}")
+        if unplug and args.for_s > 0:
+            time.sleep(args.for_s)
+            bus.publish(keys.sim_device_plug(args.robot), DevicePlug(device=args.device, plugged=True))
+            print(f"{args.device} of {args.robot} plugged in after {args.for_s:.1f} s")
+        time.sleep(0.2)  # let the last sample leave
+    finally:
+        bus.close()
+    return 0
 
 
 def _generate(args: argparse.Namespace) -> int:

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+from services.hw_bridge.drivers.driver_config import DevicesConfig
 from shared.config import need
 
 
@@ -16,6 +17,7 @@ class HwBridgeConfig:
     max_step_lag_s: float = 0.5  # sim falls behind wall time by at most this much, then runs slower
     publish_rgbd: bool = True
     publish_truth: bool = True
+    devices: DevicesConfig = field(default_factory=DevicesConfig)  # the driver of each device (drivers/driver_config.py)
 
     def __post_init__(self) -> None:
         for ok, name, fix in [

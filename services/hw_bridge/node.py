@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from services.hw_bridge.config import HwBridgeConfig
 from services.hw_bridge.devices import Barometer, Base, Camera, Lidar
-from services.hw_bridge.spec import SPEC
+from services.hw_bridge.spec import ROBOT_SPEC, SPEC
 from shared import keys
 from shared.bus import Bus
 from shared.clock import Clock
@@ -35,8 +35,8 @@ class _Stream:
 class BridgeNode:
     def __init__(self, bus: Bus, robot: str, clock: Clock, cfg: HwBridgeConfig, base: Base, lidar: Lidar | None = None,
                  camera: Camera | None = None, barometer: Barometer | None = None, lock: threading.Lock | None = None,
-                 building: str = "") -> None:
-        self.node = Node.for_spec(SPEC, bus, robot, clock, building)
+                 building: str = "", device_health=None) -> None:
+        self.node = Node.for_spec(SPEC if building else ROBOT_SPEC, bus, robot, clock, building)
         self.robot, self.cfg, self.base, self.clock = robot, cfg, base, clock
         self.lock = lock or threading.Lock()
         self.streams: list[_Stream] = []
@@ -47,6 +47,8 @@ class BridgeNode:
         self.last_cmd_ns: int | None = None
         self.stopped_by_watchdog = False
         self.watchdog_stops = 0
+        self.device_health = device_health  # device_factory.DeviceSet: the drivers' link states into Health
+        self._next_devices_ns = 0
         self.node.subscribe(keys.cmd_vel(robot), Twist, self._on_cmd)
 
     def activate(self) -> None:
@@ -76,7 +78,11 @@ class BridgeNode:
             if msg is not None:
                 self.node.publish(s.key, msg, drop_ok=s.drop_ok)
                 n += 1
-        self.node.tick()
+        force = False
+        if self.device_health is not None and now_ns >= self._next_devices_ns:
+            self._next_devices_ns = now_ns + 20_000_000
+            force = self.device_health.report(self.node.stats)  # a device lost or back: say so now
+        self.node.tick(force=force)
         return n
 
     def close(self) -> None:

@@ -17,13 +17,13 @@ from pathlib import Path
 from services.hw_bridge import checkpoint
 from services.hw_bridge.config import HwBridgeConfig
 from services.hw_bridge.core_world import World
-from services.hw_bridge.devices import SimBarometer, SimBase, SimCamera, SimLidar
+from services.hw_bridge.device_factory import make_devices
 from services.hw_bridge.node import BridgeNode
 from shared import keys
 from shared.bus import Bus
 from shared.config import ConfigError
 from shared.msgs import Clock as ClockMsg
-from shared.msgs import ElevatorCall, HelpRequest
+from shared.msgs import DevicePlug, ElevatorCall, HelpRequest
 from shared.msgs.base import Header
 from shared.service import ServiceContext
 
@@ -38,7 +38,12 @@ class WorldClock:
         return self.world.stamp_ns
 
 
-def build(ctx: ServiceContext) -> SimNode:
+def build(ctx: ServiceContext):
+    """The simulator, or without ``--building`` the bridge of a real robot (robot_node)."""
+    if not ctx.args.building:
+        from services.hw_bridge.robot_node import RobotBridge
+
+        return RobotBridge(ctx.bus, ctx.robot, ctx.config, ctx.clock)
     try:
         world = World.from_files(ctx.args.building, ctx.args.sim, ctx.args.seed, robot=ctx.robot)
     except KeyError as exc:
@@ -59,11 +64,12 @@ class SimNode:
         self._next_checkpoint = 0.0
         self.lock = threading.Lock()
         self.clock = WorldClock(world)
-        self.bridge = BridgeNode(bus, robot, self.clock, cfg, SimBase(world, robot), SimLidar(world, robot),
-                                 SimCamera(world, robot) if cfg.publish_rgbd else None, SimBarometer(world, robot),
-                                 lock=self.lock, building=world.building.name)
+        self.devices = d = make_devices(cfg.devices, world, robot, self.clock, camera_enabled=cfg.publish_rgbd)
+        self.bridge = BridgeNode(bus, robot, self.clock, cfg, d.base, d.lidar, d.camera, d.barometer, lock=self.lock,
+                                 building=world.building.name, device_health=d)
         self.node = node = self.bridge.node
         node.subscribe(keys.hri_request(robot), HelpRequest, self._on_help)
+        node.subscribe(keys.sim_device_plug(robot), DevicePlug, self._on_plug)
         if world.cfg.elevators.direct_api:
             for eid in world.cars:
                 node.subscribe(keys.elevator_call(world.building.name, eid), ElevatorCall, self._on_call)
@@ -77,6 +83,12 @@ class SimNode:
         log.info("help request %r (%s %s): %s", req.request_id, req.action, req.target_floor or req.floor_id,
                  "a person will press the button" if ok else "nobody helps")
 
+    def _on_plug(self, key: str, msg: DevicePlug) -> None:
+        with self.lock:
+            ok = self.devices.set_plugged(msg.device, msg.plugged)
+        if not ok:
+            log.warning("%s %s: not an emulated device of this robot", "plug" if msg.plugged else "unplug", msg.device)
+
     def _on_call(self, key: str, call: ElevatorCall) -> None:
         with self.lock:
             try:
@@ -89,6 +101,7 @@ class SimNode:
         w = self.world
         with self.lock:
             w.step(w.cfg.physics_dt_s)
+            self.devices.step()
             now = w.stamp_ns
             self.bridge.poll(now)
             if now >= self._next_clock:
@@ -105,6 +118,7 @@ class SimNode:
             w.log.clear()
 
     def activate(self) -> None:
+        self.devices.start()
         self.bridge.activate()
         self._wall0 = self._win_wall = time.monotonic()
         self._sim0 = self._win_sim = self.world.t_s
@@ -136,3 +150,4 @@ class SimNode:
 
     def close(self) -> None:
         self.bridge.close()
+        self.devices.close()

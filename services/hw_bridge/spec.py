@@ -1,6 +1,9 @@
-"""hw_bridge's service spec: the devices (the building simulator when there is no hardware)."""
+"""hw_bridge's service spec: the devices (the building simulator when there is no hardware; with
+no ``--building``, the real drivers the params' ``devices`` section names)."""
 
 from __future__ import annotations
+
+import dataclasses
 
 from shared import keys
 from shared.ports import Ports
@@ -11,10 +14,10 @@ SPEC = ServiceSpec(
     summary="hw_bridge: the building simulator and device bridge",
     config="services.hw_bridge.config:HwBridgeConfig",
     build="services.hw_bridge.sim_node:build",
-    ports=Ports(subscribes=(keys.cmd_vel, keys.hri_request, keys.elevator_calls),
+    ports=Ports(subscribes=(keys.cmd_vel, keys.hri_request, keys.elevator_calls, keys.sim_device_plug),
                 publishes=(keys.scan, keys.odom, keys.pressure, keys.rgbd, keys.sim_clock,
                            keys.truth_all)),
-    building="required",
+    building="optional",  # none: a real robot, every device a real driver (robot_node)
     flags=(Flag("--sim", "simulation file", default="deploy/sim/default.yaml"),
            Flag("--seed", "override the sim file's seed", kind="int"),
            Flag("--real-time-factor", "sim speed (0: as fast as the machine can)", field="real_time_factor",
@@ -22,3 +25,7 @@ SPEC = ServiceSpec(
            Flag("--state-dir", "folder of the world checkpoint: a restarted simulator goes on from it")),
     period_s=lambda cfg: 0.0 if cfg.real_time_factor <= 0 else 0.01,
 )
+
+# A real robot's bridge (no building, no simulator): the device streams and cmd/vel only.
+ROBOT_SPEC = dataclasses.replace(SPEC, ports=Ports(subscribes=(keys.cmd_vel,),
+                                                  publishes=(keys.scan, keys.odom, keys.pressure, keys.rgbd)))
