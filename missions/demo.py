@@ -31,6 +31,7 @@ from shared.net import free_port
 
 REPO = Path(__file__).resolve().parents[1]
 DEPLOYMENT = REPO / "deploy" / "sim.yaml"
+DEPLOYMENTS = {"sim": DEPLOYMENT, "emulated": REPO / "deploy" / "emulated.yaml"}  # --devices
 DEFAULT_START, DEFAULT_TO = "3:office_301", "9:office_905"
 
 
@@ -47,6 +48,10 @@ def register(cli) -> None:
     p.add_argument("--no-camera", action="store_true", help="people tracking from the lidar only (saves CPU)")
     p.add_argument("--track-ids", action="store_true", help="label the people tracks with their ids in the floor pictures")
     p.add_argument("--json", action="store_true", help="print the report as one JSON line")
+    p.add_argument("--devices", choices=tuple(DEPLOYMENTS), default="sim",
+                   help="sim: the simulator's devices; emulated: the real drivers talking to emulators of each device (default sim)")
+    p.add_argument("--unplug", action="append", default=[], metavar="DEVICE@AT_S+FOR_S",
+                   help="with --devices emulated: unplug a device AT_S s into the mission for FOR_S s (e.g. lidar@60+5; repeatable)")
 
 
 def _say(msg: str) -> None:
@@ -142,7 +147,9 @@ def _demo(args: argparse.Namespace) -> int:
 def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
     """One mission with every service a process; ``during(bus, deployment, status)`` runs twice
     a second while it goes (the faults bench's killer). ``args.stress`` busy processes compete
-    for the CPU from start to end."""
+    for the CPU from start to end. ``args.devices`` picks the deployment (``emulated``: the real
+    drivers on emulated devices), ``args.unplug`` the devices pulled mid-mission."""
+    from missions.device_faults import FaultScript, parse_fault
     from missions.report import TruthCollector, draw_floors
     from missions.stress import Stress
     from services.task_planner.mission import MissionError, run_mission
@@ -151,12 +158,19 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
     t0 = time.monotonic()
     # SIGTERM (a supervisor, a CI timeout) must still bring the deployment down: make it unwind
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    try:
+        faults = [parse_fault(spec) for spec in getattr(args, "unplug", [])]
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    devices = getattr(args, "devices", "sim")  # the faults bench passes its own arguments
+    if faults and devices != "emulated":
+        raise CliError("--unplug needs --devices emulated (simulated devices cannot be unplugged)")
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     building_path, start, to = prepare(args, out)
     building = load_building(building_path)
     sim = write_sim_file(out, start, args.seed, args.people, not args.no_camera)
-    d = deployment(out, building_path, start, sim, not args.no_camera)
+    d = deployment(out, building_path, start, sim, not args.no_camera, DEPLOYMENTS[devices])
     if program_states(d) is not None:
         down(d)
     stress = Stress(getattr(args, "stress", 0))
@@ -166,7 +180,7 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
     states = up(d, wait_s=120)
     not_running = [n for n, (s, _) in states.items() if s != "RUNNING"]
     report: dict = {"success": False, "building": str(building_path), "start": start, "to": to, "seed": args.seed,
-                    "stress": stress.n}
+                    "stress": stress.n, "devices": devices}
     try:
         if not_running:
             raise CliError(f"programs not running: {', '.join(not_running)}; see {d.run_dir / 'logs'}")
@@ -180,11 +194,16 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
             wait_ready(bus, "r1", d.services, timeout_s=300)  # a busy machine starts them slowly
             _say(f"all services up after {time.monotonic() - t0:.0f} s; mission {start} -> {to}")
             collector.measuring = True
+            script = FaultScript(bus, "r1", faults)
+            script.start()
             try:
                 hook = (lambda st: during(bus, d, st)) if during is not None else None
                 mission = run_mission(bus, "r1", to, args.timeout_s, goal_id=f"demo-{args.seed}", on_status=hook)
             except MissionError as exc:
                 raise CliError(str(exc)) from None
+            finally:
+                if faults:
+                    report["device_faults"] = script.close()
             time.sleep(1.0)  # last truth and health samples
             collector.measuring = False
             floor, _, loc = to.partition(":")
