@@ -74,7 +74,6 @@ _KEYS = {
     RobotTruth: lambda r: keys.truth_robot(r), PeopleTruth: lambda r: keys.truth_people(),
     ElevatorTruth: lambda r: keys.truth_elevator("east"),
     Health: lambda r: keys.health("sample", r), DevicePlug: lambda r: keys.sim_device_plug(r),
-    HallLantern: lambda r: keys.elevator_lantern(r),
 }
 assert set(_KEYS) == set(ALL_MESSAGE_TYPES), "every message type needs a sample key"
 
@@ -158,8 +157,6 @@ def sample_message(typ: type[Message], rng: np.random.Generator, i: int = 0, rob
     if typ is Health:
         return Health(header=h, service="sample", instance=robot, uptime_s=float(i), cpu_fraction=u(), msgs_in={"a": i}, msgs_out={"b": 2 * i},
                       devices={"lidar": DeviceHealth(driver="hokuyo_scip", endpoint="127.0.0.1:10940", state="connected", connects=1, readings=i)})
-    if typ is HallLantern:
-        return HallLantern(header=h, elevator_id="east", floor_id="2", direction=("up", "down", "none", "unknown")[i % 4], confidence=u())
     if typ is DevicePlug:
         return DevicePlug(header=h, device="lidar", plugged=bool(i % 2))
     raise KeyError(f"no sample for {typ.__name__}")
