@@ -120,8 +120,9 @@ class SimNode:
     def activate(self) -> None:
         self.devices.start()
         self.bridge.activate()
-        self._wall0 = self._win_wall = time.monotonic()
-        self._sim0 = self._win_sim = self.world.t_s
+        self._wall0, self._sim0 = time.monotonic(), self.world.t_s
+        self._win_wall: float | None = None  # the RTF window starts after the first tick (its lazy loads)
+        self._win_sim = self.world.t_s
 
     def tick(self) -> None:
         """Step the world to the sim time that is due now at the real-time factor (0: a batch of
@@ -140,7 +141,9 @@ class SimNode:
             steps = int((due_s - self.world.t_s) / dt + 0.5)
         for _ in range(steps):
             self.step_once()
-        if now - self._win_wall >= 1.0:
+        if self._win_wall is None:
+            self._win_wall, self._win_sim = time.monotonic(), self.world.t_s
+        elif now - self._win_wall >= 1.0:
             self.rtf = (self.world.t_s - self._win_sim) / (now - self._win_wall)
             self._win_wall, self._win_sim = now, self.world.t_s
         if self.checkpoint_file is not None and now >= self._next_checkpoint:
