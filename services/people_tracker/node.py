@@ -40,14 +40,15 @@ log = logging.getLogger("liftnav.people_tracker")
 
 def build(ctx: ServiceContext) -> PeopleTrackerNode:
     try:
-        return PeopleTrackerNode(ctx.bus, ctx.robot, ctx.config, ctx.building, ctx.clock)
+        return PeopleTrackerNode(ctx.bus, ctx.robot, ctx.config, ctx.building, ctx.clock, scan_thread=True)
     except WeightsError as exc:
         raise ConfigError(str(exc)) from None
 
 
 class PeopleTrackerNode:
     def __init__(self, bus: Bus, robot: str, config: PeopleTrackerConfig, building: Building | None = None,
-                 clock: Clock | None = None, detector: YoloDetector | None = None, camera_thread: bool = True) -> None:
+                 clock: Clock | None = None, detector: YoloDetector | None = None, camera_thread: bool = True,
+                 scan_thread: bool = False) -> None:
         self.robot = robot
         self.cfg = config
         self.node = Node.for_spec(SPEC, bus, robot, clock or WallClock(), building.name if building else "")
@@ -65,6 +66,10 @@ class PeopleTrackerNode:
             except WeightsError as exc:
                 raise WeightsError(f"people_tracker: {exc}") from None
         self._camera_thread = camera_thread and self.detector is not None
+        self._scan_thread = scan_thread  # scans processed by a worker, the newest first (else in the callback)
+        self._scan: LaserScan | None = None
+        self._scan_ready = threading.Event()
+        self._scan_worker: threading.Thread | None = None
         self.frames_done = 0
         self.camera_ms = 0.0  # moving average of one detection (decode, YOLO, depth)
         self.scan_ms = 0.0  # moving average of one scan (legs, fusion, tracking, car)
@@ -81,6 +86,9 @@ class PeopleTrackerNode:
         if self._camera_thread:
             self._worker = threading.Thread(target=self._camera_loop, name="people-camera", daemon=True)
             self._worker.start()
+        if self._scan_thread:
+            self._scan_worker = threading.Thread(target=self._scan_loop, name="people-scans", daemon=True)
+            self._scan_worker.start()
         n.activate()
         grid = n.query_one(keys.robot_map(r), OccupancyGrid, timeout_s=1.0)  # latched map for a late joiner
         if grid is not None:
@@ -98,8 +106,10 @@ class PeopleTrackerNode:
     def close(self) -> None:
         self._stop.set()
         self._frame_ready.set()
-        if self._worker is not None:
-            self._worker.join(5.0)
+        self._scan_ready.set()
+        for worker in (self._worker, self._scan_worker):
+            if worker is not None:
+                worker.join(5.0)
         self.node.close()
 
     # -- callbacks ------------------------------------------------------------------------------------
@@ -123,6 +133,31 @@ class PeopleTrackerNode:
         self._frame_ready.set()
 
     def _on_scan(self, key: str, msg: LaserScan) -> None:
+        if not self._scan_thread:
+            self._process_scan(msg)
+            return
+        with self._lock:
+            if self._scan is not None:
+                self.node.stats.dropped[key] += 1  # a newer scan came before the last was processed
+            self._scan = msg
+        self._scan_ready.set()
+
+    def _scan_loop(self) -> None:
+        """Always the newest scan: a tracker that falls behind skips scans instead of publishing
+        ever older people (nav slows, then stops, on old tracks)."""
+        while not self._stop.is_set():
+            self._scan_ready.wait(0.5)
+            with self._lock:
+                msg, self._scan = self._scan, None
+                self._scan_ready.clear()
+            if msg is None:
+                continue
+            try:
+                self._process_scan(msg)
+            except Exception as exc:  # noqa: BLE001 - counted like a callback's; the worker goes on
+                self.node.callback_error(keys.scan(self.robot), exc)
+
+    def _process_scan(self, msg: LaserScan) -> None:
         t0 = time.perf_counter()
         with self._lock:
             tracks = self.pipe.on_scan(msg)

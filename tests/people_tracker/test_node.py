@@ -15,6 +15,7 @@ from shared.building import load_building
 from shared.bus import InMemoryBus
 from shared.codec import decode
 from shared.msgs import DoorState, Header, OccupancyGrid, PeopleTracks, Pose2D
+from shared.net import wait_until
 from tests.people_tracker.helpers import pose_msg, rgbd_msg, scan_msg
 
 DT = 100_000_000
@@ -156,7 +157,6 @@ def _empty_room_frame():
 
 
 def test_camera_thread_skips_frames_instead_of_queueing():
-    import time
 
     rgb, depth, intr = _empty_room_frame()
     net = InMemoryBus.Network()
@@ -168,11 +168,9 @@ def test_camera_thread_skips_frames_instead_of_queueing():
         n = 30
         for k in range(n):  # a burst far faster than the detector
             probe.publish(keys.rgbd(R), rgbd_msg(R, k, rgb, depth, intr))
-        end = time.monotonic() + 30
-        while node._frame is not None and time.monotonic() < end:
-            time.sleep(0.05)
-        time.sleep(0.5)
+        done = wait_until(lambda: node.frames_done + node.node.stats.dropped[keys.rgbd(R)] == n, 60)
         skipped = node.node.stats.dropped[keys.rgbd(R)]
+        assert done, (node.frames_done, skipped)
         assert node.frames_done >= 1 and skipped >= n // 2
         assert node.frames_done + skipped == n  # each frame either run or replaced: nothing queued
     finally:
@@ -232,3 +230,25 @@ def msgspec_replace(msg, **changes):
     import msgspec
 
     return msgspec.structs.replace(msg, **changes)
+
+
+def test_scan_worker_takes_the_newest_scan_and_counts_the_ones_it_skips(gdc_building):
+    net = InMemoryBus.Network()
+    bus, probe = InMemoryBus(net), InMemoryBus(net)
+    out: list[PeopleTracks] = []
+    probe.subscribe(keys.people(R), lambda k, p: out.append(decode(p, PeopleTracks)))
+    node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(camera_enabled=False), load_building(gdc_building),
+                             camera_thread=False, scan_thread=True)
+    node.activate()
+    try:
+        pose = (4.05, -5.15, 3.017)
+        n = 40
+        for k in range(n):  # far faster than the tracker: it must not queue them up
+            t = (k + 1) * 50_000_000
+            probe.publish(keys.nav_pose(R), pose_msg(R, t, "2", pose))
+            probe.publish(keys.scan(R), scan_msg(R, t, pose, []))
+        assert wait_until(lambda: out and out[-1].header.stamp_ns == n * 50_000_000, 30)
+        skipped = node.node.stats.dropped[keys.scan(R)]
+        assert skipped > 0 and len(out) + skipped == n
+    finally:
+        node.close()
