@@ -18,11 +18,14 @@ people:
   elevator_fraction: 0.03        # share of errands by elevator: 23 % of the people ride per 5 min (an office
                                 # up-peak is 12-15 %); 0.1 (70 %) kept both cars stopping at every floor
   radius_m: 0.25
+  stall_s: 5.0                 # no progress towards its current target this long: a person re-plans
 elevators:
   speed_mps: 1.5
   accel_mps2: 1.0
   door_time_s: [2.0, 3.0]
   dwell_s: 6.0                 # held open after the last passer-by (hall-call dwell of 4-6 s is common)
+  nudge_after_s: 25.0          # held open this long: the door closes slowly with a buzzer (nudging, 20-30 s typical)
+  nudge_door_time_s: 7.0       # how long a nudging door takes to close
   direct_api: false
 helper:
   enabled: true

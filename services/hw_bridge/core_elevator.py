@@ -4,7 +4,14 @@ Motion: the car follows a velocity profile limited by ``speed_mps`` and ``accel_
 brakes at ``sqrt(2 a d)`` towards its target stop and snaps onto it on arrival.
 Doors: closed -> opening (``door_time_s``) -> open (dwell, restarted while the doorway is
 occupied) -> closing -> closed; a closing door reopens when the doorway is blocked (a light
-curtain). The car never moves unless its door is fully closed.
+curtain). A door held away from closed for ``nudge_after_s`` is nudged, as real controllers do
+(ASME A17.1 2.13.5; "nudging" in Strakosch & Caporale ch. 9): it closes at reduced speed
+(``nudge_door_time_s``) with the buzzer on, the light curtain and the hold ignored; only a body
+in the panels' way stops it (reduced force, no reopening). The car never moves unless its door
+is fully closed.
+Hall lantern: from the moment the car stops at a floor until its door has closed, the lantern of
+that floor shows the direction the car will leave in (``lantern()``: +1 up, -1 down, 0 unlit when
+the car has nowhere to go next), as the arrival lanterns above real hall doors do.
 Control: selective collective control (Strakosch & Caporale, "The Vertical Transportation
 Handbook", ch. 9): the car keeps its travel direction while there are car calls or same-direction
 hall calls ahead, answering them in floor order, then answers the farthest opposite call and
@@ -48,13 +55,20 @@ class Car:
     car_calls: set[str] = field(default_factory=set)
     events: list[DoorEvent] = field(default_factory=list)  # appended; the world drains it
     served: int = 0  # stops made
+    nudge_after_s: float = 25.0  # a door held away from closed this long is nudged shut
+    nudge_door_time_s: float = 7.0  # how long a nudging door takes to close (slowly)
+    held_s: float = 0.0  # how long the door has been away from closed at this stop
+    nudging: bool = False  # closing slowly with the buzzer on
+    departures: int = 0  # times the car left a floor (a stop ends when it does)
+    leaving: str | None = None  # the floor the car has just left (a call there waits for the next pass)
 
     @classmethod
     def create(cls, eid: str, heights: dict[str, float], speed_mps: float, accel_mps2: float, door_time_s: float,
-               dwell_s: float, start_floor: str | None = None) -> Car:
+               dwell_s: float, start_floor: str | None = None, nudge_after_s: float = 25.0, nudge_door_time_s: float = 7.0) -> Car:
         stops = sorted(heights, key=lambda f: heights[f])
         start = start_floor if start_floor in heights else stops[0]
-        return cls(eid, stops, dict(heights), speed_mps, accel_mps2, door_time_s, dwell_s, z=heights[start], at_floor=start)
+        return cls(eid, stops, dict(heights), speed_mps, accel_mps2, door_time_s, dwell_s, z=heights[start], at_floor=start,
+                   nudge_after_s=nudge_after_s, nudge_door_time_s=nudge_door_time_s)
 
     # -- calls --------------------------------------------------------------------------------------
     def press_hall(self, floor_id: str, direction: int) -> None:
@@ -93,8 +107,13 @@ class Car:
         return self.door if self.at_floor == floor_id else 0.0
 
     def leaving_direction(self) -> int:
-        """Direction the car will leave the current stop in (what its lanterns show)."""
+        """Direction the car will leave the current stop in."""
         return self.direction
+
+    def lantern(self) -> int:
+        """What the hall lantern of ``at_floor`` shows: +1 up, -1 down, 0 unlit (also while the
+        door is closed or the car travels)."""
+        return self.direction if self.at_floor is not None and self.phase != "closed" else 0
 
     # -- control ------------------------------------------------------------------------------------
     def _requests(self, sign: int, from_z: float, strict: bool = True) -> list[str]:
@@ -120,7 +139,11 @@ class Car:
         ahead = sorted((f for f in self.stops if sign * (self.heights[f] - self.z) > -ARRIVE_TOL_M),
                        key=lambda f: sign * (self.heights[f] - self.z))
         further = self._requests(sign, self.z)
+        if self.leaving is not None and abs(self.heights[self.leaving] - self.z) > 0.1:
+            self.leaving = None
         for f in ahead:
+            if f == self.leaving:
+                continue  # started away from it: no stopping there again at once
             dist = sign * (self.heights[f] - self.z)
             if dist + 1e-6 < brake and abs(self.v) > 0.05 and f != self.target:
                 continue  # too late to stop there (a committed target is kept)
@@ -155,11 +178,12 @@ class Car:
         self.phase = "opening"
         self.events.append(DoorEvent(t_s, self.at_floor or "", "opening"))
 
-    def step(self, dt_s: float, t_s: float, doorway_blocked: bool = False, hold: bool = False) -> None:
-        """Advance ``dt_s``. ``doorway_blocked``: someone stands in the door line (the door will not
-        close on them); ``hold``: people are still boarding or leaving (dwell restarts)."""
+    def step(self, dt_s: float, t_s: float, doorway_blocked: bool = False, hold: bool = False, obstruction: float = 0.0) -> None:
+        """Advance ``dt_s``. ``doorway_blocked``: someone stands in the door line (the light curtain
+        keeps the door from closing on them); ``hold``: people are still boarding or leaving (dwell
+        restarts); ``obstruction``: the opening (0..1) bodies standing in the panels' way keep."""
         if self.phase != "closed":
-            self._step_door(dt_s, t_s, doorway_blocked, hold)
+            self._step_door(dt_s, t_s, doorway_blocked, hold, obstruction)
             return
         if self.at_floor is not None:
             if self.has_calls() and self._clear_calls_here(self.at_floor):
@@ -170,11 +194,16 @@ class Car:
             self.direction = d
             if d == 0:
                 return
-            self.at_floor = None  # departs
+            self.leaving, self.at_floor = self.at_floor, None  # departs
+            self.departures += 1
         self._travel(dt_s, t_s)
 
-    def _step_door(self, dt_s: float, t_s: float, doorway_blocked: bool, hold: bool) -> None:
+    def _step_door(self, dt_s: float, t_s: float, doorway_blocked: bool, hold: bool, obstruction: float) -> None:
         rate = dt_s / self.door_time_s
+        self.held_s += dt_s
+        if self.phase in ("opening", "open") and self.held_s >= self.nudge_after_s:
+            self.phase, self.nudging = "closing", True  # held too long: nudge it shut
+            self.events.append(DoorEvent(t_s, self.at_floor or "", "closing"))
         if self.phase == "opening":
             self.door = min(1.0, self.door + rate)
             if self.door >= 1.0:
@@ -184,17 +213,21 @@ class Car:
             if self.at_floor in self.car_calls or (self.at_floor, self.direction) in self.hall_calls:
                 self._clear_calls_here(self.at_floor or "")
                 self.dwell_left_s = self.dwell_s
+            if self.direction == 0 and self.has_calls():
+                self.direction = self._choose_direction()  # a call made while open: the lantern lights
             self.dwell_left_s = self.dwell_s if (doorway_blocked or hold) else self.dwell_left_s - dt_s
             if self.dwell_left_s <= 0:
                 self.phase = "closing"
                 self.events.append(DoorEvent(t_s, self.at_floor or "", "closing"))
         elif self.phase == "closing":
-            if doorway_blocked:
+            if doorway_blocked and not self.nudging:
                 self._open(t_s)  # light curtain: reopen
                 return
-            self.door = max(0.0, self.door - rate)
+            if self.nudging:
+                rate = dt_s / self.nudge_door_time_s
+            self.door = max(0.0, min(self.door, max(obstruction, self.door - rate)))  # (a body in the way stops the panels)
             if self.door <= 0.0:
-                self.phase = "closed"
+                self.phase, self.nudging, self.held_s = "closed", False, 0.0
                 if self.direction != 0 and not self._requests(self.direction, self.z):
                     self.direction = 0 if not self.has_calls() else self.direction
 

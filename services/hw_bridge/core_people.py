@@ -5,7 +5,7 @@
 - Walking: the social force model (Helbing & Molnar 1995, "Social force model for pedestrian
   dynamics"): relaxation to the desired velocity plus exponential repulsion from other people,
   the robot and walls (wall distance from the floor's ray-casting clearance field); a step into
-  a wall is refused.
+  a wall, or through a closed door's panels, is refused. One vectorised step for all floors.
 - Rides: walk to the hall in front of a door, press the hall button, wait; board when the door
   is open, the car goes the right way, has room and its leaving passengers are out; press the
   car button; ride (held in the car's frame); exit at the destination and walk on.
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -32,6 +33,16 @@ _A_WALL, _B_WALL = 3.0, 0.15
 _TAU_S = 0.5
 ROBOT_SOCIAL_RADIUS_M = 0.45  # people keep clear of a robot's circumscribed circle ...
 ROBOT_HALF_WIDTH_M = 0.3  # ... but squeeze past its side in a car doorway
+
+
+class RobotBody(NamedTuple):
+    """A robot as the crowd sees it: pose in its floor's frame and the footprint's half sizes."""
+
+    x: float
+    y: float
+    yaw: float
+    half_length_m: float = 0.3
+    half_width_m: float = 0.3
 
 
 @dataclass
@@ -58,10 +69,17 @@ class Person:
     dest_floor: str = ""
     car_xy: tuple[float, float] = (0.0, 0.0)  # position in the car frame while riding
     yielding: bool = False  # boarding, stepped aside for a robot in the doorway
-    stall_s: float = 0.0  # how long it has hardly moved while walking
-    best_to_go_m: float = 0.0  # boarding: the closest it got to its spot so far
-    gave_up_car: bool = False  # could not get into the car (waits for the next) or out of it (rides on)
+    after_you: bool = False  # waits for someone else to pass the doorway first
+    stall_s: float = 0.0  # how long the distance to its current target has not shrunk
+    best_to_go_m: float = math.inf  # the closest it got to its current target so far
+    replans: int = 0  # re-plans since it last reached something (escalates what it does next)
+    route_rest_m: list[float] = field(default_factory=list)  # route length left after each route point
+    gave_up_stop: tuple[str, int] = ("", -1)  # (car, its departure count): the stop it could not get in or out at
+    left_stop: tuple[str, int] = ("", -1)  # the stop it got out at (it never boards that car there again)
+    exit_any: bool = False  # riding: could not get out at its floor, gets out at the next stop it can
+    errand_s: float = 0.0  # time spent on the current elevator errand
     let_out_s: float = 0.0  # waiting: how long the open car has held a robot that may come out
+    shut_s: float = 0.0  # waiting: how long the car it gave up has stood shut at its floor
 
 
 class RoutePlanner:
@@ -159,48 +177,128 @@ def legs(p: Person, leg_sep_m: float = 0.2) -> np.ndarray:
                      [p.x + s * half - c * swing, p.y - c * half - s * swing]])
 
 
-def social_step(floor: FloorSim, people: list[Person], goals: np.ndarray, robots: np.ndarray, radius_m: float, dt_s: float,
-                squeeze: np.ndarray | None = None) -> None:
-    """One social-force step for the walking people of one floor (in place). ``goals``: (N, 2)
-    steering points; ``robots``: (R, 2) robot positions to avoid; ``squeeze``: (N,) people in a
-    tight place (getting into or out of a car) who pass a robot as close as its body allows."""
+class BuildingGrids:
+    """Every floor's wall clearance field and occupancy grid concatenated, so one vectorised
+    social-force step serves the people of all floors at once (one step per floor cost ten
+    times the numpy call overhead of the arithmetic)."""
+
+    def __init__(self, floors: dict[str, FloorSim]) -> None:
+        self.index = {fid: i for i, fid in enumerate(floors)}
+        fl = list(floors.values())
+        self.clear_cells = np.concatenate([f.caster.step_cells for f in fl])
+        self.clear_off = np.cumsum([0] + [f.caster.step_cells.size for f in fl])[:-1]
+        self.clear_w = np.array([f.caster.padded_shape[1] for f in fl])
+        self.clear_h = np.array([f.caster.padded_shape[0] for f in fl])
+        self.border = np.array([(f.caster.padded_shape[0] - f.blocked.shape[0]) // 2 for f in fl])
+        self.blocked = np.concatenate([f.blocked.ravel() for f in fl])
+        self.car = np.concatenate([f.car_mask.ravel() for f in fl])
+        self.blocked_off = np.cumsum([0] + [f.blocked.size for f in fl])[:-1]
+        self.h = np.array([f.blocked.shape[0] for f in fl])
+        self.w = np.array([f.blocked.shape[1] for f in fl])
+        self.origin = np.array([f.origin_xy for f in fl], float)
+        self.res = np.array([f.resolution_m for f in fl], float)
+
+    def clearance(self, fi: np.ndarray, xy: np.ndarray) -> np.ndarray:
+        """Distance [m] to the nearest wall of points ``xy`` (N, 2) on floors ``fi`` (N,)."""
+        res, b = self.res[fi], self.border[fi]
+        c = np.minimum(np.maximum(((xy[:, 0] - self.origin[fi, 0]) / res).astype(np.int64) + b, 0), self.clear_w[fi] - 1)
+        r = np.minimum(np.maximum(((xy[:, 1] - self.origin[fi, 1]) / res).astype(np.int64) + b, 0), self.clear_h[fi] - 1)
+        s = self.clear_cells[self.clear_off[fi] + r * self.clear_w[fi] + c]
+        return np.where(s > 0, (s + 1.5) * res, 0.0)
+
+    def is_blocked(self, fi: np.ndarray, xy: np.ndarray, cars: np.ndarray | None = None) -> np.ndarray:
+        """Points in walls or outside the grid; where ``cars`` (N,) is True, car cells count as walls too."""
+        res = self.res[fi]
+        c = np.floor((xy[:, 0] - self.origin[fi, 0]) / res).astype(np.int64)
+        r = np.floor((xy[:, 1] - self.origin[fi, 1]) / res).astype(np.int64)
+        ok = (c >= 0) & (c < self.w[fi]) & (r >= 0) & (r < self.h[fi])
+        out = np.ones(len(fi), bool)
+        cell = self.blocked_off[fi[ok]] + r[ok] * self.w[fi[ok]] + c[ok]
+        out[ok] = self.blocked[cell] | (self.car[cell] & cars[ok]) if cars is not None else self.blocked[cell]
+        return out
+
+
+def _crosses(a: np.ndarray, b: np.ndarray, fa: np.ndarray, segs: np.ndarray, fs: np.ndarray) -> np.ndarray:
+    """(N,) moves a -> b (on floors ``fa``) that cross any of ``segs`` (M, 2, 2) on floors ``fs``
+    (rows of NaN never cross: a door standing open)."""
+    out = np.zeros(len(a), bool)
+    if len(segs) == 0 or len(a) == 0:
+        return out
+    mid = segs.mean(axis=1)
+    near = (fa[:, None] == fs[None, :]) & (np.hypot(a[:, None, 0] - mid[None, :, 0], a[:, None, 1] - mid[None, :, 1]) < 1.5)
+    rows = np.flatnonzero(near.any(axis=1))  # (only people close to a door: a step is a few cm)
+    if rows.size == 0:
+        return out
+    out[rows] = _crossing(a[rows], b[rows], fa[rows], segs, fs)
+    return out
+
+
+def _crossing(a: np.ndarray, b: np.ndarray, fa: np.ndarray, segs: np.ndarray, fs: np.ndarray) -> np.ndarray:
+    p, r = a[:, None, :], (b - a)[:, None, :]
+    q, s = segs[None, :, 0, :], (segs[:, 1] - segs[:, 0])[None, :, :]
+    den = r[..., 0] * s[..., 1] - r[..., 1] * s[..., 0]
+    qp = q - p
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (qp[..., 0] * s[..., 1] - qp[..., 1] * s[..., 0]) / den
+        u = (qp[..., 0] * r[..., 1] - qp[..., 1] * r[..., 0]) / den
+    hit = (np.abs(den) > 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1) & (fa[:, None] == fs[None, :])
+    return hit.any(axis=1)
+
+
+def social_step_building(grids: BuildingGrids, people: list[Person], goals: np.ndarray, robots: dict[str, list[RobotBody]],
+                         radius_m: float, dt_s: float, squeeze: np.ndarray | None = None,
+                         walls: tuple[np.ndarray, np.ndarray] | None = None, keep_out: np.ndarray | None = None) -> None:
+    """One social-force step for the walking people of every floor (in place). ``goals``: (N, 2)
+    steering points; ``robots``: robot bodies per floor to avoid; ``squeeze``: (N,) people in a
+    tight place (getting into or out of a car) who pass a robot as close as its body allows;
+    ``walls``: (segments (M, 2, 2), their floors' indices (M,)) a step may not cross (closed
+    door panels); ``keep_out``: (N,) people a step may not take into a car (all but those
+    boarding or getting out). People interact only with people and robots of their own floor."""
     n = len(people)
     if n == 0:
         return
+    fi = np.array([grids.index[p.floor_id] for p in people])
     pos = np.array([[p.x, p.y] for p in people])
     vel = np.array([[p.vx, p.vy] for p in people])
     v0 = np.array([p.speed_mps for p in people])
+    rob = [(grids.index[f], r.x, r.y) for f, rs in robots.items() for r in rs if f in grids.index]
+    nr = len(rob)
     to_goal = goals - pos
     dist_goal = np.linalg.norm(to_goal, axis=1)
     desired = np.where(dist_goal[:, None] > 1e-6, to_goal / np.maximum(dist_goal, 1e-6)[:, None], 0.0)
     speed_des = np.minimum(v0, dist_goal / 0.6)  # slow down on arrival
     force = (desired * speed_des[:, None] - vel) / _TAU_S
-    others = np.vstack([pos, robots.reshape(-1, 2)])
+    others = np.vstack([pos, np.array([r[1:] for r in rob], float).reshape(-1, 2)])
+    f_others = np.concatenate([fi, np.array([r[0] for r in rob], int)])
     d = pos[:, None, :] - others[None, :, :]
-    dn = np.linalg.norm(d, axis=2)
+    dn = np.sqrt(np.einsum("ijk,ijk->ij", d, d))
+    dn[fi[:, None] != f_others[None, :]] = np.inf
     np.fill_diagonal(dn[:, :n], np.inf)
-    radii = np.broadcast_to(np.concatenate([np.full(n, radius_m), np.full(len(robots), ROBOT_SOCIAL_RADIUS_M)]), (n, n + len(robots))).copy()
-    strength = np.broadcast_to(np.concatenate([np.full(n, _A_PEOPLE), np.full(len(robots), 2.5 * _A_PEOPLE)]), radii.shape).copy()
-    if squeeze is not None and len(robots):
+    radii = np.empty((n, n + nr))
+    radii[:, :n], radii[:, n:] = radius_m, ROBOT_SOCIAL_RADIUS_M
+    strength = np.empty_like(radii)
+    strength[:, :n], strength[:, n:] = _A_PEOPLE, 2.5 * _A_PEOPLE
+    if squeeze is not None and nr:
         radii[squeeze, n:], strength[squeeze, n:] = ROBOT_HALF_WIDTH_M, _A_PEOPLE
     mag = strength * np.exp((radius_m + radii - dn) / _B_PEOPLE)
-    force += np.sum(mag[:, :, None] * d / np.maximum(dn, 1e-6)[:, :, None], axis=1)
-    # walls: clearance and its gradient from the caster's step field
+    force += np.einsum("ij,ijk->ik", mag / np.maximum(dn, 1e-6), d)
+    # walls: clearance and its gradient from the casters' step fields
     h = 0.1
-    clear = floor_clearance(floor, pos)
-    gx = (floor_clearance(floor, pos + [h, 0]) - floor_clearance(floor, pos - [h, 0])) / (2 * h)
-    gy = (floor_clearance(floor, pos + [0, h]) - floor_clearance(floor, pos - [0, h])) / (2 * h)
-    g = np.stack([gx, gy], axis=1)
+    probe = np.concatenate([pos, pos + [h, 0], pos - [h, 0], pos + [0, h], pos - [0, h]])
+    c = grids.clearance(np.tile(fi, 5), probe).reshape(5, n)
+    g = np.stack([(c[1] - c[2]) / (2 * h), (c[3] - c[4]) / (2 * h)], axis=1)
     gnorm = np.maximum(np.linalg.norm(g, axis=1), 1e-6)
-    force += (_A_WALL * np.exp((radius_m - clear) / _B_WALL))[:, None] * g / gnorm[:, None]
+    force += (_A_WALL * np.exp((radius_m - c[0]) / _B_WALL))[:, None] * g / gnorm[:, None]
     vel = vel + force * dt_s
     sp = np.linalg.norm(vel, axis=1)
     vmax = 1.3 * v0
     vel = np.where((sp > vmax)[:, None], vel * (vmax / np.maximum(sp, 1e-9))[:, None], vel)
     new = pos + vel * dt_s
-    bad = floor.is_blocked(new) | (floor_clearance(floor, new) < 0.5 * radius_m)
+    bad = grids.is_blocked(fi, new, keep_out) | (grids.clearance(fi, new) < 0.5 * radius_m)
+    if walls is not None:
+        bad |= _crosses(pos, new, fi, walls[0], walls[1])
     new[bad] = pos[bad]
-    vel[bad] *= 0.0
+    vel[bad] = 0.0
     for i, p in enumerate(people):
         p.x, p.y = float(new[i, 0]), float(new[i, 1])
         p.vx, p.vy = float(vel[i, 0]), float(vel[i, 1])

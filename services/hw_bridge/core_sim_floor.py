@@ -44,8 +44,14 @@ class CarStop:
 
     def to_car(self, x: float, y: float) -> tuple[float, float]:
         """Floor point -> (depth beyond the door line, lateral offset) in the car frame."""
-        p = self.frame.inverse().apply(np.array([x, y]))
-        return float(p[0]), float(p[1])
+        c, s = math.cos(self.frame.yaw), math.sin(self.frame.yaw)  # (plain floats: called for every person, every tick)
+        dx, dy = x - self.frame.x, y - self.frame.y
+        return c * dx + s * dy, -s * dx + c * dy
+
+    def from_car(self, d: float, lat: float) -> tuple[float, float]:
+        """(depth, lateral) in the car frame -> floor point."""
+        c, s = math.cos(self.frame.yaw), math.sin(self.frame.yaw)
+        return self.frame.x + c * d - s * lat, self.frame.y + s * d + c * lat
 
     def contains(self, x: float, y: float, margin_m: float = 0.0) -> bool:
         """Inside the car interior (shrunk by ``margin_m``)."""
@@ -61,8 +67,7 @@ class CarStop:
 
     def hall_point(self, dist_m: float, lat_m: float = 0.0) -> tuple[float, float]:
         """A point on the hallway side, ``dist_m`` in front of the door line."""
-        p = self.frame.apply(np.array([-dist_m, lat_m]))
-        return float(p[0]), float(p[1])
+        return self.from_car(-dist_m, lat_m)
 
 
 @dataclass

@@ -15,7 +15,7 @@ import numpy as np
 
 from services.hw_bridge.core_crowd import Crowd
 from services.hw_bridge.core_elevator import Car
-from services.hw_bridge.core_people import Person, legs
+from services.hw_bridge.core_people import Person, RobotBody, legs
 from services.hw_bridge.core_robot import RobotState, step_robot
 from services.hw_bridge.core_sensors import BarometerModel, LidarModel, OdometryModel, Weather
 from services.hw_bridge.core_sim_floor import FloorSim, build_floors
@@ -38,6 +38,7 @@ from shared.msgs.base import Header, Pose2D
 
 DOOR_EVENT_NEAR_M = 10.0  # a robot this close to a door feels its pressure pulse
 APPROACH_HOLD_M = 1.5  # door approach sensor: a moving robot this close in front holds the door open
+CURTAIN_M = 0.05  # the light curtain's beams: this far either side of the door line
 
 
 @dataclass
@@ -73,7 +74,7 @@ class World:
         for e in self.building.elevators.values():
             heights = {f: self.floors[f].elevation_m for f in e.stops}
             self.cars[e.id] = Car.create(e.id, heights, ec.speed_mps, ec.accel_mps2, float(self.rng.uniform(*ec.door_time_s)),
-                                         ec.dwell_s, ec.start_floor or None)
+                                         ec.dwell_s, ec.start_floor or None, ec.nudge_after_s, ec.nudge_door_time_s)
         self.crowd = Crowd(self.floors, self.cars, self.cfg.people)
         self.t_s = self.cfg.start_time_s
         self.weather = Weather(self.cfg.barometer, self.rng)
@@ -194,11 +195,12 @@ class World:
                 self.cars[p.elevator_id].press_hall(p.floor_id, p.direction)
             self.log.append(f"helper pressed {p.action} {p.elevator_id} {p.floor_id}")
         self._step_elevators(dt_s)
-        robots_xy: dict[str, list[tuple[float, float]]] = {}
-        for r in self.robots.values():
-            robots_xy.setdefault(r.state.floor_id, []).append((r.state.x, r.state.y))
         if self._step_i % 2 == 0:  # people at half the physics rate
-            self.crowd.step(2 * dt_s, robots_xy, self.rng)
+            robots: dict[str, list[RobotBody]] = {}
+            for r in self.robots.values():
+                st = r.state
+                robots.setdefault(st.floor_id, []).append(RobotBody(st.x, st.y, st.yaw, st.params.length_m / 2, st.params.width_m / 2))
+            self.crowd.step(2 * dt_s, robots, self.rng)
         for r in self.robots.values():
             self._step_robot(r, dt_s)
 
@@ -206,16 +208,12 @@ class World:
         for eid, car in self.cars.items():
             fid = car.at_floor
             blocked = hold = False
+            obstruction = 0.0
             if fid is not None and car.phase != "closed":
                 stop = self.floors[fid].cars[eid]
-                bodies = [(p.x, p.y, 0.3) for p in self.crowd.on_floor(fid)]
-                bodies += [(r.state.x, r.state.y, r.state.footprint_radius() + 0.05) for r in self.robots.values() if r.state.floor_id == fid]
-                for x, y, reach in bodies:  # the light curtain on the door line
-                    d, lat = stop.to_car(x, y)
-                    if -reach < d < reach and abs(lat) < stop.door.width_m / 2 + 0.1:
-                        blocked = True
+                blocked, obstruction = self._doorway_bodies(stop, fid)
                 hold = self.crowd.holds_door(eid, fid) or self._robot_approaching(stop, fid)
-            car.step(dt_s, self.t_s, blocked, hold)
+            car.step(dt_s, self.t_s, blocked, hold, obstruction)
             for ev in car.events:
                 for r in self.robots.values():
                     st = r.state
@@ -225,6 +223,33 @@ class World:
                         r.baro.door_event(ev.t_s, self.rng)
             car.events.clear()
 
+    def _doorway_bodies(self, stop, fid: str) -> tuple[bool, float]:
+        """(light curtain broken, opening the bodies in the panels' way keep) at this door."""
+        half = stop.door.width_m / 2
+        r = self.cfg.people.radius_m
+        blocked, keep = False, 0.0
+        for p in self.crowd.on_floor(fid):
+            d, lat = stop.to_car(p.x, p.y)
+            if abs(d) < r + CURTAIN_M and abs(lat) < half + 0.1:
+                blocked = True
+            if abs(d) < r and abs(lat) - r < half:
+                keep = max(keep, (abs(lat) + r) / half)
+        for o in self.robots.values():
+            st = o.state
+            if st.floor_id != fid:
+                continue
+            d, lat = stop.to_car(st.x, st.y)
+            rel = st.yaw - stop.frame.yaw
+            hl, hw = st.params.length_m / 2, st.params.width_m / 2
+            ext_d = hl * abs(math.cos(rel)) + hw * abs(math.sin(rel))  # the footprint's box in the car frame
+            ext_l = hl * abs(math.sin(rel)) + hw * abs(math.cos(rel))
+            lo, hi = lat - ext_l, lat + ext_l
+            if abs(d) < ext_d + CURTAIN_M and lo < half + 0.1 and hi > -half - 0.1:
+                blocked = True
+            if abs(d) < ext_d and lo < half and hi > -half:
+                keep = max(keep, max(abs(lo), abs(hi)) / half)
+        return blocked, min(keep, 1.0)
+
     def _step_robot(self, r: _RobotSim, dt_s: float) -> None:
         st = r.state
         if st.in_elevator:
@@ -233,9 +258,12 @@ class World:
                 self._transfer(st, car.at_floor)  # arrived elsewhere: same pose relative to the car
             st.riding = car.at_floor != st.floor_id
         fl = self.floors[st.floor_id]
-        segs = self.door_segments(st.floor_id)
-        bodies, radii, names = self._bodies(st)
-        step_robot(st, fl, segs, bodies, radii, names, dt_s, int(round(self.t_s * 1e9)))
+        if st.cmd_v or st.cmd_w or st.v or st.w:  # (a robot standing still touches nothing new)
+            segs = self.door_segments(st.floor_id)
+            bodies, radii, names = self._bodies(st)
+            step_robot(st, fl, segs, bodies, radii, names, dt_s, int(round(self.t_s * 1e9)))
+        else:
+            st.contact = ""
         r.odom.step(st.v, st.w, dt_s)
         inside = [eid for eid, stop in fl.cars.items() if stop.contains(st.x, st.y)]
         st.in_elevator = inside[0] if inside else ""
@@ -368,9 +396,11 @@ class World:
     def truth_elevator(self, elevator_id: str) -> ElevatorTruth:
         car = self._car(elevator_id)
         passengers = [p.id for p in self.crowd.riders(elevator_id)]
+        lantern = car.lantern()
         return ElevatorTruth(header=self._header("", "building"), elevator_id=elevator_id, car_height_m=car.z,
                              floor_id=car.nearest_floor(), moving=car.moving, direction=int(np.sign(car.v)) if car.moving else car.direction,
-                             door_opening=car.door, pending_calls=car.pending(), passengers=passengers)
+                             door_opening=car.door, pending_calls=car.pending(), passengers=passengers, nudging=car.nudging,
+                             door_held_s=car.held_s, lantern=lantern, lantern_floor_id=(car.at_floor or "") if lantern else "")
 
     # -- helpers ------------------------------------------------------------------------------------
     def _robot(self, robot: str) -> _RobotSim:

@@ -32,6 +32,7 @@ class PeopleSim:
     radius_m: float = 0.25  # body radius for avoidance and collisions
     leg_radius_m: float = 0.06
     height_m: tuple[float, float] = (1.55, 1.90)
+    stall_s: float = 5.0  # no progress towards its current target this long: the person re-plans
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,8 @@ class ElevatorSim:
     accel_mps2: float = 1.0
     door_time_s: tuple[float, float] = (2.0, 3.0)  # time to open or close, drawn per car
     dwell_s: float = 4.0  # door held open after the last person passes
+    nudge_after_s: float = 25.0  # a door held open this long closes slowly with a buzzer (nudging)
+    nudge_door_time_s: float = 7.0  # how long a nudging door takes to close
     direct_api: bool = False  # accept ElevatorCall on liftnav/building/<b>/elevator/<id>/call
     start_floor: str = ""  # every car starts here (empty: its lowest stop)
 
@@ -124,6 +127,10 @@ class SimConfig:
             (0 < self.people.speed_mps[0] <= self.people.speed_mps[1], "people.speed_mps", "give [min, max] with 0 < min <= max"),
             (self.elevators.speed_mps > 0 and self.elevators.accel_mps2 > 0, "elevators.speed_mps", "use positive speed and acceleration"),
             (0 < self.elevators.door_time_s[0] <= self.elevators.door_time_s[1], "elevators.door_time_s", "give [min, max] seconds, e.g. [2, 3]"),
+            (self.elevators.nudge_after_s > self.elevators.dwell_s, "elevators.nudge_after_s", "use more than dwell_s, typically 20-30 s"),
+            (self.elevators.nudge_door_time_s >= self.elevators.door_time_s[1], "elevators.nudge_door_time_s",
+             "use at least door_time_s (nudging closes slowly), e.g. 7"),
+            (self.people.stall_s > 0, "people.stall_s", "use a positive number of seconds, e.g. 5"),
             (self.lidar.beams >= 2 and 0 < self.lidar.fov_deg <= 360, "lidar.beams", "use >= 2 beams over 0 < fov <= 360 deg"),
             (0 < self.lidar.min_range_m < self.lidar.max_range_m, "lidar.max_range_m", "need 0 < min_range_m < max_range_m"),
             (0 <= self.lidar.dropout < 1, "lidar.dropout", "use a share in [0, 1)"),

@@ -54,6 +54,10 @@ class ElevatorTruth(Message, frozen=True, tag="ElevatorTruth/1"):
     door_opening: float = 0.0  # 0 closed .. 1 open
     pending_calls: list[str] = []
     passengers: list[int] = []
+    nudging: bool = False  # the door closes slowly with the buzzer on (held open too long)
+    door_held_s: float = 0.0  # how long the door has been away from closed at this stop
+    lantern: int = 0  # the hall lantern at lantern_floor_id: +1 up, -1 down, 0 unlit
+    lantern_floor_id: str = ""  # the floor whose lantern is lit ("" when none is)
 
 
 class DevicePlug(Message, frozen=True, tag="DevicePlug/1"):

@@ -143,10 +143,10 @@ def test_car_front_wall_lies_behind_the_door_line_not_in_the_hallway(tiny_buildi
     assert not blocked(0.05, 0.0) and not blocked(0.6, side)  # the doorway and the car interior
 
 
-def _crowd_world(building, tmp_path, seed: int) -> World:
+def _crowd_world(building, tmp_path, seed: int, per_floor: int = 3) -> World:
     """The tiny building with 3 people a floor who all ride the elevator, often; the robot far away."""
     sim = tmp_path / "crowd.yaml"
-    sim.write_text(f"seed: {seed}\npeople: {{per_floor: 3, elevator_fraction: 1.0, pause_s: [0.5, 1.0]}}\n"
+    sim.write_text(f"seed: {seed}\npeople: {{per_floor: {per_floor}, elevator_fraction: 1.0, pause_s: [0.5, 1.0]}}\n"
                    "robot: {start: '1:far'}\ncamera: {enabled: false}\n")
     return World.from_files(building, sim)
 
@@ -180,13 +180,14 @@ def _empty_world(building, tmp_path, narrow_door: bool = False) -> World:
 
 def test_riders_spread_to_the_back_leaving_room_at_the_front(tiny_building, tmp_path):
     b, _ = tiny_building
-    w = _crowd_world(b, tmp_path, seed=3)
+    w = _crowd_world(b, tmp_path, seed=3, per_floor=2)
     middle = (0.65, 0.0)  # a robot's riding place at the front of the car's middle
     pairs, middle_free = [], 0
     for i in range(int(200 / DT)):
         w.step(DT)
         riders = [p.car_xy for p in w.crowd.riders("lift")]
-        if len(riders) == 2 and i % 10 == 0:
+        boarding = any(p.state == "board" for p in w.crowd.people)  # (a third on its way to the spot left for it)
+        if len(riders) == 2 and not boarding and i % 10 == 0:
             pairs.append(math.dist(*riders))
             middle_free += all(math.dist(middle, r) >= 0.7 for r in riders)
     assert len(pairs) >= 20
@@ -349,7 +350,7 @@ def test_a_rider_a_robot_shuts_in_rides_on_instead_of_holding_the_door(tiny_buil
     w = _empty_world(tiny_building[0], tmp_path, narrow_door=True)
     stop = w.floors["1"].cars["lift"]
     st = w.robot_state("r1")
-    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.79, 0.04])))  # in front of the door: no way past
+    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.70, 0.04])))  # in front of the door: no way past
     st.yaw = stop.frame.yaw + math.pi
     rider = Person(1, "1", 0.0, 0.0, 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), state="ride", elevator="lift", dest_floor="2", car_xy=(1.3, 0.6))
     w.crowd.people.append(rider)
