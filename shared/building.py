@@ -4,6 +4,17 @@
 listing every problem, each naming the file, the field and a fix; ``check_building(path)``
 returns them all (for ``liftnav building check``), including checks that need the maps.
 Map io lives in ``shared.rosmap`` and is re-exported here.
+
+The format (ARCHITECTURE section 4), per elevator stop::
+
+    stops:
+      "3": {door: [[-5.35, -3.15], [-4.20, -3.15]],   # left, right corner seen from the hallway
+            lantern: [-4.78, -3.18, 2.25]}            # optional hall lantern [x, y, z], floor frame
+
+``lantern`` is the centre of the hall lantern that shows the car's direction at that door, in
+the floor's frame, z in metres above the floor; it must lie within 3 m of the door's centre and
+0.5-4 m up. Left out, the lantern is centred above the door on the hallway face of the wall,
+2.25 m up (``Door.lantern_xyz``), where most office buildings mount it over each entrance.
 """
 
 from __future__ import annotations
@@ -26,12 +37,28 @@ __all__ = [
 ALIGN_TOLERANCE_M = 0.5  # features that disagree by more than this after alignment are reported
 
 
+LANTERN_HEIGHT_M = 2.25  # default hall lantern: centred above the door (door 2.1 m high), on the wall
+LANTERN_PROUD_M = 0.03  # ... standing this far proud of the wall, into the hallway
+LANTERN_MAX_OFFSET_M = 3.0  # a lantern farther than this from its door centre is a mistake
+
+
 @dataclass(frozen=True)
 class Door:
-    """Door line of one elevator stop: corners left and right as seen from the hallway."""
+    """Door line of one elevator stop: corners left and right as seen from the hallway, and the
+    hall lantern above it (``lantern``: [x, y, z] in the floor's frame, z above the floor; None:
+    the default, centred above the door)."""
 
     left: tuple[float, float]
     right: tuple[float, float]
+    lantern: tuple[float, float, float] | None = None
+
+    @property
+    def lantern_xyz(self) -> tuple[float, float, float]:
+        """The hall lantern's centre: as given, else centred above the door on the hallway side."""
+        if self.lantern is not None:
+            return self.lantern
+        (cx, cy), (nx, ny) = self.center, self.inward_normal
+        return (cx - nx * LANTERN_PROUD_M, cy - ny * LANTERN_PROUD_M, LANTERN_HEIGHT_M)
 
     @property
     def width_m(self) -> float:
@@ -287,10 +314,28 @@ def _parse(path: Path) -> tuple[Building | None, list[Problem]]:
             if dd.width_m < 0.5 or dd.width_m > 5.0:
                 problems.append(P(f"{sw}.door", f"door width {dd.width_m:.2f} m is implausible", "check the corner coordinates (metres, floor frame)"))
                 continue
-            stops[sf] = dd
+            lantern, problem = _lantern(stop.get("lantern"), dd)
+            if problem:
+                problems.append(P(f"{sw}.lantern", problem, "give [x, y, z]: floor-frame metres, z above the floor (or leave it out: above the door)"))
+            stops[sf] = Door(dd.left, dd.right, lantern)
         elevators[eid] = Elevator(eid, float(w), float(d), stops)
     b = Building(name, path, float(fh), None if ppf is None else float(ppf), ref, floors, elevators)
     return b, problems
+
+
+def _lantern(v: object, door: Door) -> tuple[tuple[float, float, float] | None, str]:
+    """A stop's ``lantern`` field: (position or None, problem or "")."""
+    if v is None:
+        return None, ""
+    if not _point(v, 3):
+        return None, f"must be [x, y, z], got {v!r}"
+    x, y, z = (float(c) for c in v)  # type: ignore[union-attr]
+    if not 0.5 <= z <= 4.0:
+        return None, f"height z = {z:.2f} m is implausible (hall lanterns hang 1.8-2.6 m up)"
+    off = math.dist((x, y), door.center)
+    if off > LANTERN_MAX_OFFSET_M:
+        return None, f"{off:.1f} m from its door's centre (more than {LANTERN_MAX_OFFSET_M} m)"
+    return (x, y, z), ""
 
 
 def load_building(path: str | Path) -> Building:

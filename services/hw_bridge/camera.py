@@ -28,9 +28,10 @@ import cv2
 import numpy as np
 
 from services.hw_bridge.camera_figures import HumanFigure, draw_figures
+from services.hw_bridge.camera_lantern import LanternBox, draw_lanterns
 from services.hw_bridge.raycast import GridCaster, cast_segments
 
-__all__ = ["CameraModel", "CameraScene", "HumanFigure", "render_rgbd"]
+__all__ = ["CameraModel", "CameraScene", "LanternBox", "HumanFigure", "render_rgbd"]
 
 CEILING_HEIGHT_M = 2.7
 DOOR_HEIGHT_M = 2.1
@@ -205,9 +206,12 @@ def _column_normals(hx: np.ndarray, hy: np.ndarray, rng_m: np.ndarray, dx: np.nd
 
 
 def render_rgbd(scene: CameraScene, pose_xyyaw: Sequence[float], people: Sequence[HumanFigure],
-                segments: np.ndarray | None, camera: CameraModel, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Render one frame from the camera at ``pose_xyyaw`` (floor frame). Returns (rgb uint8 (H, W, 3),
-    depth_mm uint16 (H, W), 0 = no depth)."""
+                segments: np.ndarray | None, camera: CameraModel, rng: np.random.Generator,
+                lanterns: Sequence[LanternBox] = (), door_lines: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Render one frame from the camera at ``pose_xyyaw`` (floor frame). ``segments``: door panels
+    (walls where closed); ``door_lines``: (M, 2, 2) every car door's line, open or not (the wall
+    above an open door, up to the ceiling, is the lintel); ``lanterns``: hall lanterns. Returns
+    (rgb uint8 (H, W, 3), depth_mm uint16 (H, W), 0 = no depth)."""
     tb = _tables(camera)
     fx, fy, cx, cy = camera.intrinsics()
     x, y, yaw = (float(v) for v in pose_xyyaw)
@@ -256,6 +260,9 @@ def render_rgbd(scene: CameraScene, pose_xyyaw: Sequence[float], people: Sequenc
     if door.any():
         v_lintel = np.where(door, cy - (DOOR_HEIGHT_M - camera.mount_height_m) * fy / z_col, -np.inf)
         np.copyto(img, lintel_rgb[None], where=(wall & (v < v_lintel[None, :]))[..., None])
+    above_open, z_line = _lintel_over_open_doors(door_lines, x, y, angles, r, door, tb, camera)
+    if above_open is not None:
+        np.copyto(img, lintel_rgb[None], where=above_open[..., None])
     noise = scene.noise_field(camera, rng)
     img *= tb.vignette[..., None]
     img += noise[..., None] * 2.5
@@ -265,9 +272,30 @@ def render_rgbd(scene: CameraScene, pose_xyyaw: Sequence[float], people: Sequenc
     depth = np.where(wall, z_col[None, :], tb.z_plane[:, None]).astype(np.float32)
     if nohit.any():
         depth[wall & nohit[None, :]] = np.inf
+    if above_open is not None:
+        np.copyto(depth, np.broadcast_to(z_line[None, :], depth.shape), where=above_open)
+    draw_lanterns(rgb, depth, lanterns, (x, y, yaw), camera)
     draw_figures(rgb, depth, people, (x, y, yaw), camera)
     rgb = cv2.GaussianBlur(rgb, (3, 3), 0.8)  # lens blur: no pixel-sharp edges
     return rgb, _depth_mm(depth, z_col, facing, wall, camera, scene, rng)
+
+
+def _lintel_over_open_doors(door_lines: np.ndarray | None, x: float, y: float, angles: np.ndarray, r: np.ndarray, door: np.ndarray,
+                            tb: _Tables, camera: CameraModel) -> tuple[np.ndarray | None, np.ndarray]:
+    """(H, W) pixels showing the wall above an open (or opening) car door, and each column's
+    optical depth of that door line: a column looking through a doorway sees the lintel above
+    the door's height up to the ceiling, not the car's back wall."""
+    if door_lines is None or len(door_lines) == 0:
+        return None, np.zeros(0)
+    r_line = cast_segments(np.asarray(door_lines, float).reshape(-1, 2, 2), x, y, angles, RENDER_RANGE_M)
+    thru = (r_line < r - 0.02) & ~door
+    if not thru.any():
+        return None, np.zeros(0)
+    fx, fy, cx, cy = camera.intrinsics()
+    z_line = np.where(thru, r_line * tb.cos_u, np.inf).astype(np.float32)
+    v_top = cy - (DOOR_HEIGHT_M - camera.mount_height_m) * fy / z_line
+    mask = thru[None, :] & (tb.v_rows[:, None] < v_top[None, :]) & (z_line[None, :] < tb.z_plane[:, None])
+    return (mask if mask.any() else None), z_line
 
 
 def _planes(img: np.ndarray, scene: CameraScene, tb: _Tables, x: float, y: float, dxu: np.ndarray, dyu: np.ndarray) -> None:

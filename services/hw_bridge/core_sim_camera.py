@@ -52,6 +52,26 @@ def figures(world: World, floor_id: str) -> list:
             for p, x, y in world.visible_people(floor_id)]
 
 
+def lanterns(world: World, floor_id: str) -> list:
+    """The hall lantern of every car stop on the floor, lit where the car stands with its door
+    not closed (``Car.lantern``)."""
+    from services.hw_bridge.camera import LanternBox
+
+    out = []
+    for eid, stop in world.floors[floor_id].cars.items():
+        car = world.cars[eid]
+        x, y, z = stop.door.lantern_xyz
+        nx, ny = stop.door.inward_normal
+        out.append(LanternBox(x, y, z, stop.door.along, (-nx, -ny), car.lantern() if car.at_floor == floor_id else 0))
+    return out
+
+
+def door_lines(world: World, floor_id: str) -> np.ndarray:
+    """(M, 2, 2) the door line of every car stop on the floor."""
+    stops = world.floors[floor_id].cars.values()
+    return np.array([[s.door.left, s.door.right] for s in stops], float).reshape(-1, 2, 2)
+
+
 def render_raw(world: World, robot: str) -> tuple[np.ndarray, np.ndarray, tuple[float, float, float, float]] | None:
     """(rgb uint8 HxWx3, depth [mm] uint16 HxW, (fx, fy, cx, cy)) of the robot's camera, or None."""
     if not world.cfg.camera.enabled or not camera_available():
@@ -64,7 +84,8 @@ def render_raw(world: World, robot: str) -> tuple[np.ndarray, np.ndarray, tuple[
     cy_, sy_ = math.cos(st.yaw), math.sin(st.yaw)
     pose = (st.x + cy_ * mx - sy_ * my, st.y + sy_ * mx + cy_ * my, st.yaw + myaw)
     rgb, depth = cs.mod.render_rgbd(cs.scene(world, st.floor_id), pose, figures(world, st.floor_id),
-                                    world.door_segments(st.floor_id), cs.model, world.rng)
+                                    world.door_segments(st.floor_id), cs.model, world.rng,
+                                    lanterns=lanterns(world, st.floor_id), door_lines=door_lines(world, st.floor_id))
     return rgb, np.ascontiguousarray(depth, dtype=np.uint16), cs.model.intrinsics()
 
 

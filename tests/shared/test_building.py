@@ -119,3 +119,21 @@ def test_cli_building_check_ok(gdc_building, capsys):
 
 
 
+
+
+def test_a_stop_without_a_lantern_has_one_centred_above_its_door(gdc_building):
+    door = load_building(gdc_building).elevators["east"].stops["2"]
+    assert door.lantern is None
+    x, y, z = door.lantern_xyz
+    (cx, cy), (nx, ny) = door.center, door.inward_normal
+    assert z == pytest.approx(2.25)  # above the 2.1 m door
+    assert (x - cx, y - cy) == pytest.approx((-0.03 * nx, -0.03 * ny))  # on the wall's hallway face
+
+
+def test_a_given_lantern_is_kept_and_a_bad_one_named(copy):
+    _edit(copy, lambda r: r["elevators"][0]["stops"]["2"].update({"lantern": [-4.0, -3.2, 1.9]}))
+    assert load_building(copy).elevators["east"].stops["2"].lantern_xyz == (-4.0, -3.2, 1.9)
+    for bad, words in (([1.0, 2.0], "[x, y, z]"), ([-4.0, -3.2, 7.0], "height"), ([20.0, 20.0, 2.2], "from its door")):
+        _edit(copy, lambda r, v=bad: r["elevators"][0]["stops"]["2"].update({"lantern": v}))
+        p = _one(check_building(copy), "elevators[east].stops.2.lantern")
+        assert words in p.message and "[x, y, z]" in p.fix
