@@ -51,6 +51,7 @@ BENCH_PARTS: dict[str, tuple[str, str]] = {
     "cli": ("shared.bench.cli_startup", "start-up time of liftnav commands (wall and -X importtime), medians"),
     "recorder": ("services.recorder.bench.run", "recorder: sustained rate and a burst, every message accounted for"),
     "sim": ("services.hw_bridge.bench.run", "simulator: CPU and real-time factor of one robot's sensors"),
+    "crowd": ("services.hw_bridge.bench.crowd", "simulated crowd alone with a parked robot: door holds, stalled people, livelocks"),
     "drivers": ("services.hw_bridge.bench.drivers", "device drivers: CPU against their emulators, Health latency of a fault"),
     "elevator": ("services.elevator_monitor.bench.run", "elevator monitor: door state accuracy and floor detection"),
     "align": ("services.map_mux.bench.run", "map alignment methods and map switch latency"),
