@@ -158,12 +158,17 @@ class Car:
         answered = floor_id in self.car_calls
         self.car_calls.discard(floor_id)
         d = self.direction
-        if d == 0 or not self._requests(d, self.heights[floor_id]):
-            # nothing further ahead: the car will turn (or idle) here
-            if (floor_id, d) not in self.hall_calls and (floor_id, -d) in self.hall_calls:
-                d = -d
-            elif d == 0:
+        h = self.heights[floor_id]
+        if d == 0 or not self._requests(d, h):
+            # nothing further ahead: the car turns (or idles) here, and its lantern says so
+            if d == 0:
                 d = next((dd for ff, dd in self.hall_calls if ff == floor_id), 0)
+            elif (floor_id, d) in self.hall_calls:
+                pass  # someone here goes on the way the car came
+            elif (floor_id, -d) in self.hall_calls or self._requests(-d, h):
+                d = -d
+            else:
+                d = 0
         if (floor_id, d) in self.hall_calls:
             self.hall_calls.discard((floor_id, d))
             answered = True

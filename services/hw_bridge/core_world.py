@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from services.hw_bridge.core_crowd import Crowd
+from services.hw_bridge.core_door_sensors import doorway_bodies, robot_approaching
 from services.hw_bridge.core_elevator import Car
 from services.hw_bridge.core_people import Person, RobotBody, legs
 from services.hw_bridge.core_robot import RobotState, step_robot
@@ -37,8 +38,6 @@ from shared.msgs import (
 from shared.msgs.base import Header, Pose2D
 
 DOOR_EVENT_NEAR_M = 10.0  # a robot this close to a door feels its pressure pulse
-APPROACH_HOLD_M = 1.5  # door approach sensor: a moving robot this close in front holds the door open
-CURTAIN_M = 0.05  # the light curtain's beams: this far either side of the door line
 
 
 @dataclass
@@ -211,8 +210,9 @@ class World:
             obstruction = 0.0
             if fid is not None and car.phase != "closed":
                 stop = self.floors[fid].cars[eid]
-                blocked, obstruction = self._doorway_bodies(stop, fid)
-                hold = self.crowd.holds_door(eid, fid) or self._robot_approaching(stop, fid)
+                states = [r.state for r in self.robots.values() if r.state.floor_id == fid]
+                blocked, obstruction = doorway_bodies(stop, self.crowd.on_floor(fid), states, self.cfg.people.radius_m)
+                hold = self.crowd.holds_door(eid, fid) or robot_approaching(stop, states)
             car.step(dt_s, self.t_s, blocked, hold, obstruction)
             for ev in car.events:
                 for r in self.robots.values():
@@ -222,33 +222,6 @@ class World:
                     if near:
                         r.baro.door_event(ev.t_s, self.rng)
             car.events.clear()
-
-    def _doorway_bodies(self, stop, fid: str) -> tuple[bool, float]:
-        """(light curtain broken, opening the bodies in the panels' way keep) at this door."""
-        half = stop.door.width_m / 2
-        r = self.cfg.people.radius_m
-        blocked, keep = False, 0.0
-        for p in self.crowd.on_floor(fid):
-            d, lat = stop.to_car(p.x, p.y)
-            if abs(d) < r + CURTAIN_M and abs(lat) < half + 0.1:
-                blocked = True
-            if abs(d) < r and abs(lat) - r < half:
-                keep = max(keep, (abs(lat) + r) / half)
-        for o in self.robots.values():
-            st = o.state
-            if st.floor_id != fid:
-                continue
-            d, lat = stop.to_car(st.x, st.y)
-            rel = st.yaw - stop.frame.yaw
-            hl, hw = st.params.length_m / 2, st.params.width_m / 2
-            ext_d = hl * abs(math.cos(rel)) + hw * abs(math.sin(rel))  # the footprint's box in the car frame
-            ext_l = hl * abs(math.sin(rel)) + hw * abs(math.cos(rel))
-            lo, hi = lat - ext_l, lat + ext_l
-            if abs(d) < ext_d + CURTAIN_M and lo < half + 0.1 and hi > -half - 0.1:
-                blocked = True
-            if abs(d) < ext_d and lo < half and hi > -half:
-                keep = max(keep, max(abs(lo), abs(hi)) / half)
-        return blocked, min(keep, 1.0)
 
     def _step_robot(self, r: _RobotSim, dt_s: float) -> None:
         st = r.state
@@ -287,17 +260,6 @@ class World:
                 names.append(f"robot:{o.state.id}")
                 rad.append(o.state.footprint_radius())
         return np.array(pts, float).reshape(-1, 2), np.array(rad, float), names
-
-    def _robot_approaching(self, stop, fid: str) -> bool:
-        """A robot close in front of the door and moving: the door's approach sensor keeps it open
-        (as it does for a person walking up to it)."""
-        for r in self.robots.values():
-            st = r.state
-            if st.floor_id == fid and abs(st.v) > 0.02:
-                d, lat = stop.to_car(st.x, st.y)
-                if -APPROACH_HOLD_M < d < 0.5 and abs(lat) < stop.door.width_m / 2 + 0.5:
-                    return True
-        return False
 
     # -- geometry shared by the sensors -------------------------------------------------------------
     def door_segments(self, floor_id: str) -> np.ndarray:

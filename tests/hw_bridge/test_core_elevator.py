@@ -103,3 +103,65 @@ def test_bad_calls_raise():
         car.press_car("9")
     with pytest.raises(ValueError, match="direction"):
         car.press_hall("1", 0)
+
+
+def _until(car: Car, cond, t: float = 0.0, limit_s: float = 120.0, **step) -> float:
+    end = t + limit_s
+    while not cond(car) and t < end:
+        car.step(DT, t, **step)
+        t += DT
+    assert cond(car), (car.phase, car.at_floor, car.pending())
+    return t
+
+
+def test_a_door_held_for_ever_is_nudged_shut_slowly_and_a_body_in_its_way_stops_it():
+    car = make_car()
+    car.press_hall("0", +1)
+    t = _until(car, lambda c: c.phase == "open", doorway_blocked=True, hold=True)
+    t_nudge = _until(car, lambda c: c.nudging, t, doorway_blocked=True, hold=True)
+    assert car.held_s == pytest.approx(car.nudge_after_s, abs=DT)  # curtain and hold ignored from now on
+    t_shut = _until(car, lambda c: c.phase == "closed", t_nudge, doorway_blocked=True, hold=True)
+    assert t_shut - t_nudge == pytest.approx(car.nudge_door_time_s, abs=0.05)  # slowly: not the 2.5 s door time
+    assert not car.nudging and car.held_s == 0.0
+    car.press_hall("0", -1)  # again, now with someone standing in the panels' way
+    t = _until(car, lambda c: c.nudging, t_shut, hold=True)
+    for _ in range(int(20 / DT)):
+        car.step(DT, t, hold=True, obstruction=0.4)
+        t += DT
+    assert car.door == pytest.approx(0.4) and car.phase == "closing" and not car.moving
+
+
+def test_the_hall_lantern_shows_the_direction_the_car_leaves_in():
+    car = make_car()
+    car.press_car("3")
+    car.press_car("7")
+    _until(car, lambda c: c.at_floor == "3" and c.phase == "open")
+    assert car.lantern() == +1  # stopped at 3 on the way up to 7
+    _until(car, lambda c: c.moving)
+    assert car.lantern() == 0  # travelling: no lantern
+    car.press_hall("5", -1)  # behind it: answered on the way down
+    _until(car, lambda c: c.at_floor == "7" and c.phase == "open")
+    assert car.lantern() == -1  # nothing further up: it turns here, down to the hall call at 5
+    _until(car, lambda c: c.at_floor == "5" and c.phase == "open")
+    assert car.lantern() == -1  # the down call it answers
+    _until(car, lambda c: c.phase == "closed" and not c.has_calls())
+    assert car.lantern() == 0
+    car.press_hall("5", +1)  # idle car, its door opens here for an up call
+    _until(car, lambda c: c.phase == "open")
+    assert car.lantern() == +1
+
+
+def test_a_call_for_the_floor_the_car_has_just_left_waits_for_the_next_pass():
+    car = make_car()
+    car.press_car("2")
+    car.press_car("4")
+    t = _until(car, lambda c: c.at_floor == "2" and c.phase == "open")
+    t = _until(car, lambda c: c.moving, t)
+    car.press_car("2")  # pressed as the car starts away from 2 (it used to stop there again at once)
+    opened = []
+    for _ in range(int(60 / DT)):
+        car.step(DT, t)
+        t += DT
+        if car.phase == "opening" and (not opened or opened[-1] != car.at_floor):
+            opened.append(car.at_floor)
+    assert opened == ["4", "2"]
