@@ -232,6 +232,8 @@ class Crowd(CarRules):
 
     def _transition(self, p: Person, dt_s: float, rng: np.random.Generator) -> None:
         s = p.state
+        if s != "ride" and self._shut_in_a_car(p):
+            return
         if s == "pause":
             p.timer_s -= dt_s
             if p.timer_s <= 0:
@@ -248,6 +250,22 @@ class Crowd(CarRules):
             self._step_riding(p, rng)
         elif s == "exit":
             self._step_exiting(p, dt_s, rng)
+
+    def _shut_in_a_car(self, p: Person) -> bool:
+        """Someone still inside a car whose door has shut rides with it (out at the next stop it
+        can, when it is not its own car going its way)."""
+        for eid, stop in self.floors[p.floor_id].cars.items():
+            if abs(p.x - stop.frame.x) > 2.5 or abs(p.y - stop.frame.y) > 2.5:
+                continue
+            if stop.contains(p.x, p.y) and self.cars[eid].door_opening_at(p.floor_id) == 0.0:
+                own = p.elevator == eid and bool(p.dest_floor)
+                if not own:
+                    dest = p.dest_floor if p.dest_floor in self.cars[eid].heights else p.floor_id
+                    p.elevator, p.dest_floor, p.exit_any = eid, dest, True
+                self._start_riding(p, stop, press=own)
+                self.counts["shut_in_a_car"] += 1
+                return True
+        return False
 
     def _step_walking(self, p: Person, dt_s: float, rng: np.random.Generator) -> None:
         """Along the route; at its end pause (walk) or call the car and wait (to_elevator). No

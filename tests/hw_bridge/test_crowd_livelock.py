@@ -164,3 +164,14 @@ def test_nudging_closes_a_door_held_open_for_ever(tiny_building, tmp_path):
     closing_s = len(nudging) * DT  # closes slowly: the nudging door's time, not the normal 2-3 s
     assert closing_s == pytest.approx(w.cfg.elevators.nudge_door_time_s, abs=0.2)
     assert truth[-1].door_opening == 0.0 and not truth[-1].nudging
+
+
+def test_nudging_and_stall_settings_are_checked(tmp_path):
+    from services.hw_bridge.sim_config import SimConfig, SimConfigError
+
+    for text, field in (("elevators: {nudge_after_s: 3.0}", "nudge_after_s"), ("elevators: {nudge_door_time_s: 1.0}", "nudge_door_time_s"),
+                        ("people: {stall_s: 0}", "stall_s")):
+        path = tmp_path / "sim.yaml"
+        path.write_text(text + "\n")
+        with pytest.raises(SimConfigError, match=field):
+            SimConfig.load(path)
