@@ -29,6 +29,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "align": ("services.map_mux.cli", "align floor maps from their common features (PSO as the paper, closed form, RANSAC, ICP refine)"),
     "building check": ("shared.cli_core", "validate a building file and its maps; print every problem"),
     "building generate": ("services.hw_bridge.cli", "write a synthetic office building (maps, elevators, locations) and its sim truth"),
+    "building import-rmf": ("shared.rmf.cli", "convert an Open-RMF traffic-editor building.yaml into a liftnav building (maps, lifts, alignment)"),
+    "building export-rmf": ("shared.rmf.cli", "write a liftnav building as an Open-RMF traffic-editor building.yaml (one drawing per floor)"),
     "sim snapshot": ("services.hw_bridge.cli", "run the simulator a few seconds and draw one floor top-down as a PNG"),
     "sim unplug": ("services.hw_bridge.cli", "unplug an emulated device of a running simulated robot (its driver reports it and reconnects)"),
     "sim plug": ("services.hw_bridge.cli", "plug an emulated device of a running simulated robot back in"),
@@ -41,7 +43,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "log plot": ("shared.cli_log", "the mission at a glance: phases, floor, doors, speed, nearest person, CPU by service (PNG)"),
 }
 GROUPS: dict[str, str] = {
-    "building": "building files: check, generate",
+    "building": "building files: check, generate, import-rmf, export-rmf",
     "sim": "simulator tools: snapshot, unplug, plug",
     "elevator": "elevator monitor tools: calibrate",
     "log": "recorded logs (MCAP): info, cat, replay, diff, export, plot",
@@ -59,6 +61,7 @@ BENCH_PARTS: dict[str, tuple[str, str]] = {
     "mission": ("missions.bench", "whole-system missions on a generated building: success, phases, CPU"),
     "faults": ("missions.faults", "missions with one service or the router killed (SIGKILL) in a random phase"),
     "view": ("shared.bench.view", "liftnav view: CPU while serving the full robot to a Foxglove client"),
+    "rmf": ("shared.bench.rmf", "Open-RMF import/export: lift doors, level alignment and the round trip"),
 }
 
 
