@@ -87,24 +87,25 @@ def _centres(fmap: FloorMap) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fill_polygon(fmap: FloorMap, poly: np.ndarray, value: int) -> None:
-    """Cells whose centre lies inside ``poly`` get ``value``."""
-    from matplotlib.path import Path as MplPath
-
-    poly = np.asarray(poly, float)
+    """Cells whose centre lies inside ``poly`` get ``value`` (scanlines, even-odd rule)."""
+    a = np.asarray(poly, float)
+    b = np.roll(a, -1, axis=0)
     res, (ox, oy) = fmap.resolution_m, fmap.origin[:2]
-    c0 = max(int((poly[:, 0].min() - ox) / res) - 1, 0)
-    c1 = min(int((poly[:, 0].max() - ox) / res) + 2, fmap.width)
-    r0 = max(int((poly[:, 1].min() - oy) / res) - 1, 0)
-    r1 = min(int((poly[:, 1].max() - oy) / res) + 2, fmap.height)
-    if c0 >= c1 or r0 >= r1:
+    r0 = max(int((a[:, 1].min() - oy) / res) - 1, 0)
+    r1 = min(int((a[:, 1].max() - oy) / res) + 2, fmap.height)
+    if r0 >= r1:
         return
-    xs = ox + (np.arange(c0, c1) + 0.5) * res
     ys = oy + (np.arange(r0, r1) + 0.5) * res
-    px, py = np.meshgrid(xs, ys)
-    inside = (
-        MplPath(poly).contains_points(np.column_stack([px.ravel(), py.ravel()])).reshape(px.shape)
-    )
-    fmap.grid[r0:r1, c0:c1][inside] = value
+    cross = (a[None, :, 1] <= ys[:, None]) != (b[None, :, 1] <= ys[:, None])  # (rows, edges)
+    dy = np.where(b[:, 1] != a[:, 1], b[:, 1] - a[:, 1], 1.0)
+    xs = a[:, 0] + (ys[:, None] - a[:, 1]) / dy * (b[:, 0] - a[:, 0])
+    xs = np.sort(np.where(cross, xs, np.inf), axis=1)
+    for i, n in enumerate(cross.sum(axis=1)):
+        for xa, xb in zip(xs[i, 0:n:2], xs[i, 1:n:2], strict=True):
+            c0 = max(int(math.ceil((xa - ox) / res - 0.5)), 0)
+            c1 = min(int(math.floor((xb - ox) / res - 0.5)), fmap.width - 1)
+            if c0 <= c1:
+                fmap.grid[r0 + i, c0:c1 + 1] = value
 
 
 def draw_segment(
