@@ -108,6 +108,11 @@ class RmfBuilding:
         return -1.0 if self.coordinate_system == "reference_image" else 1.0
 
 
+def read_yaml(text: str) -> object:
+    """YAML through libyaml where PyYAML has it (a 270 kB traffic-editor file: 1.4 s, not 11 s)."""
+    return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+
+
 def param(params: dict[str, object], name: str, default: object = None) -> object:
     """The value of a ``[type, value]`` parameter (or a bare value), ``default`` if absent."""
     v = params.get(name, default)
@@ -315,7 +320,7 @@ def load_rmf(path: str | Path) -> RmfBuilding:
     path = Path(path)
     r = _Reader(path)
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = read_yaml(path.read_text())
     except FileNotFoundError:
         raise r.fail(
             "-", "file not found", "give the path of a traffic-editor .building.yaml"
