@@ -1,5 +1,5 @@
 """``liftnav building import-rmf`` and ``liftnav building export-rmf``: Open-RMF traffic-editor
-buildings in and out. The converters load inside the commands (numpy, scipy, matplotlib)."""
+buildings in and out. The converters load inside the commands (numpy, scipy, PIL)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import argparse
 import json
 import sys
 import time
+
 
 def register(cli) -> None:
     p = cli.group_command("building", "import-rmf", _import)
