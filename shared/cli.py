@@ -39,12 +39,13 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "log diff": ("shared.cli_log", "compare two logs per key: counts and the first differing message"),
     "log export": ("shared.cli_log", "one JSON-lines or CSV file per key into a folder, or a Foxglove-ready MCAP"),
     "log plot": ("shared.cli_log", "the mission at a glance: phases, floor, doors, speed, nearest person, CPU by service (PNG)"),
+    "log rerun": ("shared.cli_rerun", "run one service again over its inputs in a log; where its outputs part from the recorded ones"),
 }
 GROUPS: dict[str, str] = {
     "building": "building files: check, generate",
     "sim": "simulator tools: snapshot, unplug, plug",
     "elevator": "elevator monitor tools: calibrate",
-    "log": "recorded logs (MCAP): info, cat, replay, diff, export, plot",
+    "log": "recorded logs (MCAP): info, cat, replay, diff, export, plot, rerun",
 }
 BENCH_PARTS: dict[str, tuple[str, str]] = {
     "bus": ("shared.bench.bus", "zenoh bus: round trip and throughput between processes"),

@@ -174,9 +174,7 @@ def run_service(spec: ServiceSpec, argv: list[str] | None = None,
         return 1
     with bus:
         clock = SimClock(bus) if args.use_sim_time else WallClock()
-        instance = robot or (building.name if building is not None else spec.name)
-        ports = resolve(spec.ports, spec.name, instance, robot, building.name if building is not None else "")
-        ctx = ServiceContext(spec, args, cfg, bus, clock, building, stop, robot, instance, ports)
+        ctx = make_context(spec, args, cfg, building, bus, clock, stop)
         try:
             service = load_object(spec.build)(ctx)
         except (ValueError, OSError) as exc:
@@ -184,7 +182,7 @@ def run_service(spec: ServiceSpec, argv: list[str] | None = None,
             return 2
         try:
             service.activate()
-            log.info("%s up (%s, router %s%s)", spec.name, instance, args.endpoint,
+            log.info("%s up (%s, router %s%s)", spec.name, ctx.instance, args.endpoint,
                      ", sim time" if args.use_sim_time else "")
             from shared.guard import run_guarded
 
@@ -193,6 +191,23 @@ def run_service(spec: ServiceSpec, argv: list[str] | None = None,
             service.close()
     log.info("%s stopped", spec.name)
     return rc
+
+
+def configure(spec: ServiceSpec, argv: list[str]) -> tuple[argparse.Namespace, Any, Any]:
+    """The flags, config and building ``run_service`` would start ``spec`` with (ValueError or
+    OSError naming what is wrong; argparse exits on an unknown flag). ``liftnav log rerun --step``
+    builds a service from these in its own process."""
+    args = parser_for(spec).parse_args(argv)
+    cfg, building = _configure(spec, args)
+    return args, cfg, building
+
+
+def make_context(spec: ServiceSpec, args: argparse.Namespace, cfg: Any, building: Any, bus: Any, clock: Any,
+                 stop: threading.Event) -> ServiceContext:
+    robot = getattr(args, "robot", "") or ""
+    instance = robot or (building.name if building is not None else spec.name)
+    ports = resolve(spec.ports, spec.name, instance, robot, building.name if building is not None else "")
+    return ServiceContext(spec, args, cfg, bus, clock, building, stop, robot, instance, ports)
 
 
 def _zenoh(endpoint: str, name: str, stop: threading.Event) -> Any:

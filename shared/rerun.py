@@ -1,0 +1,336 @@
+"""``liftnav log rerun``: what to rerun and what to feed it, read from the service's declaration
+and the log.
+
+A ``RerunPlan`` says, for one service of one robot: the command line it runs with (the one its
+run's ``supervisord.conf`` recorded, else the defaults of a deployment; ``--state-dir`` and
+``--endpoint`` dropped, ``--set`` overrides added), the keys replayed into it (its declared
+``subscribes`` and ``liftnav/sim/clock``), the keys compared (its ``publishes``), the keys it
+queries that the harness answers from the log (the latest recorded message on the key), and the
+building services started beside it for queries no log can answer (map_mux's floor transforms,
+which are only ever served). ``LogFeed`` makes one pass over the log: the inputs from the moment
+the recorded service started (its first Health less its uptime), the recorded outputs, and the
+latched state of the queried keys as of the message being replayed.
+"""
+
+from __future__ import annotations
+
+import configparser
+import importlib
+import shlex
+from collections import defaultdict
+from collections.abc import Iterator
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from shared import keys
+from shared.bus import intersects
+from shared.codec import DecodeError, decode
+from shared.logtools import decode_logged
+from shared.mcaplog import LogMessage, log_files, read_log
+from shared.msgs import Clock, Health
+from shared.ports import Ports, resolve
+from shared.rerun_compare import Sample
+
+SERVICES = ("elevator_monitor", "map_mux", "nav", "people_tracker", "recorder", "task_planner")
+DROPPED_FLAGS = ("--endpoint", "--state-dir")  # a rerun neither resumes from nor overwrites the run's state
+SYNTH_CLOCK_PERIOD_NS = 20_000_000  # 50 Hz, as `log replay`, for a log with no clock of its own
+START_WAIT_NS = 30_000_000_000  # inputs held this long at most while looking for the service's first Health
+
+
+class RerunError(ValueError):
+    """A rerun that cannot be set up: names the input and the fix."""
+
+
+def load_spec(service: str):
+    if service == "hw_bridge":
+        raise RerunError("hw_bridge cannot be rerun: it is the source of the log's sensors and clock "
+                         "(replay them with `liftnav log replay`)")
+    if service not in SERVICES:
+        raise RerunError(f"unknown service {service!r}: use one of {', '.join(SERVICES)}")
+    return importlib.import_module(f"services.{service}.spec").SPEC
+
+
+@dataclass(frozen=True)
+class RerunPlan:
+    service: str
+    robot: str
+    instance: str
+    argv: tuple[str, ...]  # the service's flags, without --endpoint and --use-sim-time
+    inputs: tuple[str, ...]  # key expressions replayed into it (the clock included)
+    outputs: tuple[str, ...]  # key expressions compared
+    queries: tuple[str, ...]  # answered from the log's latest message on the key
+    providers: tuple[tuple[str, tuple[str, ...]], ...] = ()  # (service, argv) started beside it
+    unanswered: tuple[str, ...] = ()  # queries nothing here can answer (a per-robot service's)
+    command_from: str = "defaults"
+
+    @property
+    def health_key(self) -> str:
+        return keys.health(self.service, self.instance)
+
+
+def make_plan(service: str, logs: list[str], robot: str = "r1", building: str | None = None,
+              config: str | None = None, sets: list[str] = ()) -> RerunPlan:  # type: ignore[assignment]
+    spec = load_spec(service)
+    log_files(logs)  # a missing log fails first, with its name
+    recorded, source = recorded_args(logs, service, robot if spec.per_robot else "")
+    argv = _strip(recorded) if recorded is not None else _default_args(spec, robot)
+    argv = _set_flag(argv, "--config", config)
+    argv = _set_flag(argv, "--building", building)
+    if spec.per_robot:
+        argv = _set_flag(argv, "--robot", robot)
+    building_path = _flag(argv, "--building")
+    if spec.building == "required" and not building_path:
+        raise RerunError(f"{service} needs a building: give --building FILE (the run's supervisord.conf was not found)")
+    for item in sets:
+        argv += ("--set", item)
+    bname = _building_name(building_path) if building_path else ""
+    r = resolve(spec.ports, spec.name, robot if spec.per_robot else bname, robot if spec.per_robot else "", bname)
+    providers, unanswered = [], []
+    for q in r.queries:
+        if _published_by_someone(q, robot, bname):
+            continue
+        server = _server_of(q, robot, bname)
+        if server is not None and not server.per_robot and server.name != service:
+            args, _ = recorded_args(logs, server.name, "")
+            argv_p = _strip(args) if args is not None else _default_args(server, robot)
+            providers.append((server.name, _set_flag(argv_p, "--building", building_path)))
+        else:
+            unanswered.append(q)
+    return RerunPlan(service, robot, robot if spec.per_robot else bname or service, argv,
+                     (*r.subscribes, keys.sim_clock()), r.publishes, r.queries,
+                     tuple(dict.fromkeys(providers)), tuple(unanswered), source)
+
+
+def check_flags(service: str, argv: tuple[str, ...]) -> None:
+    """The service's flags, config and building load as the service would load them (else one
+    RerunError naming the problem), before anything is started."""
+    from shared.service import configure
+
+    try:
+        configure(load_spec(service), list(argv))
+    except SystemExit:
+        raise RerunError(f"{service}: bad flags {' '.join(argv)} (see the message above)") from None
+    except (ValueError, OSError) as exc:
+        raise RerunError(f"{service}: {str(exc).splitlines()[0]}") from None
+
+
+# -- the recorded command line -------------------------------------------------------------------
+def recorded_args(logs: list[str], service: str, robot: str) -> tuple[tuple[str, ...] | None, str]:
+    """The service's flags as the run's supervisord.conf started it (beside the log folder, or in
+    its ``run/``), and where they came from."""
+    for conf in _conf_candidates(logs):
+        parser = configparser.RawConfigParser(strict=False, interpolation=None)
+        try:
+            parser.read(conf)
+        except configparser.Error:
+            continue
+        for section in parser.sections():
+            words = shlex.split(parser.get(section, "command", fallback=""))
+            if f"services.{service}" not in words:
+                continue
+            args = tuple(words[words.index(f"services.{service}") + 1:])
+            if robot and _flag(args, "--robot") not in (robot, None):
+                continue
+            return args, str(conf)
+    return None, "defaults"
+
+
+def _conf_candidates(logs: list[str]) -> Iterator[Path]:
+    seen: set[Path] = set()
+    for p in map(Path, logs):
+        folder = (p if p.is_dir() else p.parent).resolve()
+        for d in (folder, folder.parent, folder.parent / "run", folder / "run"):
+            conf = d / "supervisord.conf"
+            if conf.is_file() and conf not in seen:
+                seen.add(conf)
+                yield conf
+
+
+def _default_args(spec, robot: str) -> tuple[str, ...]:
+    out: tuple[str, ...] = ("--config", f"deploy/params/{spec.name}.yaml")
+    return (*out, "--robot", robot) if spec.per_robot else out
+
+
+def _strip(args: tuple[str, ...]) -> tuple[str, ...]:
+    out: list[str] = []
+    skip = False
+    for a in args:
+        if skip:
+            skip = False
+        elif a in DROPPED_FLAGS:
+            skip = True
+        elif a != "--use-sim-time":
+            out.append(a)
+    return tuple(out)
+
+
+def _flag(args: tuple[str, ...], name: str) -> str | None:
+    for i, a in enumerate(args[:-1]):
+        if a == name:
+            return args[i + 1]
+    return None
+
+
+def _set_flag(args: tuple[str, ...], name: str, value: str | None) -> tuple[str, ...]:
+    if value is None:
+        return args
+    out = list(args)
+    for i, a in enumerate(out[:-1]):
+        if a == name:
+            out[i + 1] = value
+            return tuple(out)
+    return (*out, name, value)
+
+
+def _building_name(path: str) -> str:
+    from shared.building import BuildingError, load_building
+
+    try:
+        return load_building(path).name
+    except (BuildingError, OSError) as exc:
+        raise RerunError(f"--building {path}: {str(exc).splitlines()[0]}") from None
+
+
+def _specs():
+    return [importlib.import_module(f"services.{s}.spec").SPEC for s in (*SERVICES, "hw_bridge")]
+
+
+def _published_by_someone(expr: str, robot: str, building: str) -> bool:
+    """Whether a service publishes keys of ``expr`` (so a log can hold them)."""
+    return any(intersects(expr, k) for s in _specs() for k in _ports(s, robot, building).publishes)
+
+
+def _server_of(expr: str, robot: str, building: str):
+    return next((s for s in _specs() if any(intersects(expr, k) for k in _ports(s, robot, building).serves)), None)
+
+
+def _ports(spec, robot: str, building: str):
+    try:
+        return resolve(spec.ports, spec.name, robot or spec.name, robot, building)
+    except ValueError:  # a building key of a run without a building: that service is not in it
+        return resolve(Ports(), spec.name, spec.name)
+
+
+# -- the log, in one pass ------------------------------------------------------------------------
+@dataclass
+class LogFeed:
+    """The plan's inputs from the log (``events()``), the recorded outputs and latched state."""
+
+    plan: RerunPlan
+    logs: list[str]
+    recorded: dict[str, list[Sample]] = field(default_factory=lambda: defaultdict(list))
+    latched: dict[str, bytes] = field(default_factory=dict)
+    first_ns: int = 0  # the log's first message
+    start_ns: int = 0  # the recorded service's start (its first Health less its uptime)
+    last_ns: int = 0
+    has_clock: bool = False
+    inputs: int = 0
+    skipped_before_start: int = 0
+
+    def __post_init__(self) -> None:
+        log_files(self.logs)  # a missing file or folder fails now, with its name
+        clocks = read_log(self.logs, keys=[keys.sim_clock()])
+        try:
+            self.has_clock = next(clocks, None) is not None
+        finally:
+            clocks.close()
+
+    def _kind(self, key: str) -> tuple[bool, bool, bool]:
+        p = self.plan
+        return (any(intersects(key, k) for k in p.inputs), any(intersects(key, k) for k in p.outputs),
+                any(intersects(key, k) for k in p.queries))
+
+    def events(self) -> Iterator[LogMessage]:
+        """Input messages (the log's clock among them; a synthetic one at 50 Hz when the log has
+        none) in log order, from the recorded service's start on."""
+        wanted = [*self.plan.inputs, *self.plan.outputs, *self.plan.queries, self.plan.health_key]
+        held: list[LogMessage] = []
+        next_clock = 0
+        for m in read_log(self.logs, keys=wanted):
+            if m.log_time_ns < self.last_ns:  # receive times of two recorder threads, a hair apart
+                m = replace(m, log_time_ns=self.last_ns)
+            t = m.log_time_ns
+            self.first_ns = self.first_ns or t
+            if not self.start_ns and held and t - self.first_ns > START_WAIT_NS:
+                self.start_ns = self.first_ns  # no Health of the service: it was up before the log
+            self.last_ns = t
+            if m.key == self.plan.health_key:
+                self._on_health(m)
+                if self.start_ns:
+                    yield from self._release(held)
+                    held = []
+                continue
+            is_input, is_output, is_query = self._kind(m.key)
+            if is_output:
+                self._record(m)
+            if is_query:
+                self.latched[m.key] = m.data
+            if not is_input:
+                continue
+            if not self.has_clock:
+                next_clock = next_clock or t
+                while next_clock <= t:
+                    held.append(_clock_message(next_clock))
+                    next_clock += SYNTH_CLOCK_PERIOD_NS
+            held.append(m)
+            if self.start_ns:
+                yield from self._release(held)
+                held = []
+        self.start_ns = self.start_ns or self.first_ns
+        yield from self._release(held)
+
+    def _release(self, held: list[LogMessage]) -> Iterator[LogMessage]:
+        for m in held:
+            if m.log_time_ns < self.start_ns:
+                self.skipped_before_start += 1
+                continue
+            if m.key != keys.sim_clock():
+                self.inputs += 1
+            yield m
+
+    def _on_health(self, m: LogMessage) -> None:
+        if self.start_ns:
+            return
+        try:
+            h = decode(m.data, Health, m.key)
+        except DecodeError:
+            return
+        self.start_ns = max(self.first_ns, m.log_time_ns - int(h.uptime_s * 1e9))
+
+    def _record(self, m: LogMessage) -> None:
+        msg = decode_logged(m)
+        stamp = msg.header.stamp_ns if msg is not None else 0
+        self.recorded[m.key].append(Sample(m.log_time_ns, stamp, msg if msg is not None else m.data))
+
+
+def _clock_message(t_ns: int) -> LogMessage:
+    from shared.codec import encode
+    from shared.msgs import Header
+
+    return LogMessage(keys.sim_clock(), t_ns, t_ns, "Clock/1", encode(Clock(header=Header(stamp_ns=t_ns))))
+
+
+class SimTime:
+    """The log's clock as a service with ``--use-sim-time`` reads it (``shared.clock.SimClock``):
+    the last Clock message, advanced at its real-time factor for at most 0.1 s; 0 before one."""
+
+    def __init__(self, max_extrapolation_s: float = 0.1) -> None:
+        self.last_ns = 0
+        self.at_log_ns = 0
+        self.rtf = 1.0
+        self.max_ns = int(max_extrapolation_s * 1e9)
+
+    def on_clock(self, m: LogMessage) -> None:
+        try:
+            c = decode(m.data, Clock, m.key)
+        except DecodeError:
+            return
+        stamp = c.header.stamp_ns
+        if stamp < self.last_ns - 1_000_000_000:
+            self.last_ns = stamp  # the log's clock went back (a restarted simulator): follow it
+        self.last_ns, self.at_log_ns, self.rtf = max(self.last_ns, stamp), m.log_time_ns, c.real_time_factor
+
+    def at(self, log_ns: int) -> int:
+        if not self.last_ns:
+            return 0
+        return self.last_ns + min(int((log_ns - self.at_log_ns) * self.rtf), self.max_ns)
