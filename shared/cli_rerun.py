@@ -55,16 +55,17 @@ def _tolerance(args: argparse.Namespace):
 
 def run_rerun(args: argparse.Namespace, say=lambda msg: None) -> dict:
     """The rerun and its comparison as one report (JSON-friendly)."""
-    from shared.rerun import LogFeed, check_flags, make_plan
+    from shared.rerun import LogFeed, check_flags, make_plan, read_recording, recording_into
     from shared.rerun_compare import compare
     from shared.rerun_drive import run_process, run_step
 
     tol = _tolerance(args)
     plan = make_plan(args.service, args.log, args.robot, args.building, args.config, args.set)
-    for name, argv in ((plan.service, plan.argv), *plan.providers):
-        check_flags(name, argv)
     out_dir = Path(args.out or f"runs/rerun/{args.service}")
     out_dir.mkdir(parents=True, exist_ok=True)
+    plan = recording_into(plan, out_dir / "recordings")
+    for name, argv in ((plan.service, plan.argv), *plan.providers):
+        check_flags(name, argv)
     feed = LogFeed(plan, args.log)
     say(f"rerun {plan.service} ({'step' if args.step else 'recorded timing'}): "
         f"python -m services.{plan.service} {' '.join(plan.argv)}")
@@ -73,7 +74,11 @@ def run_rerun(args: argparse.Namespace, say=lambda msg: None) -> dict:
         say(f"  {done_ns / 1e9:7.1f} s of log, {n} inputs")
 
     outputs = run_step(plan, feed, progress) if args.step else run_process(plan, feed, out_dir, progress)
-    outputs.write_mcap(out_dir / "rerun.mcap")
+    if plan.records:  # what it wrote, less its own Health (the original's is among its inputs)
+        outputs.samples = read_recording(out_dir / "recordings", [plan.health_key])
+        feed.recorded.pop(plan.health_key, None)
+    else:
+        outputs.write_mcap(out_dir / "rerun.mcap")
     window = int(args.window_s * 1e9) if args.window_s else None
     cmp = compare(dict(feed.recorded), dict(outputs.samples), tol, t0_ns=feed.first_ns, window_ns=window)
     report = {
@@ -81,7 +86,8 @@ def run_rerun(args: argparse.Namespace, say=lambda msg: None) -> dict:
         "command": ["python", "-m", f"services.{plan.service}", *plan.argv], "command_from": plan.command_from,
         "inputs": feed.inputs, "input_keys": list(plan.inputs), "output_keys": list(plan.outputs),
         "queries_from_log": list(plan.queries), "providers": [name for name, _ in plan.providers],
-        "unanswered_queries": list(plan.unanswered),
+        "commands_sent": [req for req, _ in plan.commands], "replies_from_log": list(plan.replies),
+        "unanswered_commands": len(feed.unanswered),
         "service_start_s": round((feed.start_ns - feed.first_ns) / 1e9, 3),
         "inputs_before_start": feed.skipped_before_start,
         "wall_s": round(outputs.wall_s, 2), "tick_errors": outputs.tick_errors,
@@ -89,7 +95,7 @@ def run_rerun(args: argparse.Namespace, say=lambda msg: None) -> dict:
         "agreement": cmp["agreement"], "recorded": cmp["recorded"], "reproduced": cmp["reproduced"],
         "first_difference": cmp["first_difference"],
         "keys": {k: {f: v for f, v in e.items() if f != "difference_times_ns"} for k, e in cmp["keys"].items()},
-        "rerun_log": str(out_dir / "rerun.mcap"),
+        "rerun_log": str(out_dir / ("recordings" if plan.records else "rerun.mcap")),
     }
     if outputs.service_log:
         report["service_log"] = outputs.service_log

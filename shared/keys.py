@@ -215,6 +215,17 @@ def bench(name: str) -> str:
     return "/".join((ROOT, "bench", validate_id("bench", name)))
 
 
+def served_request(key: str) -> str:
+    """Where a node republishes each command its queryable ``key`` answers (a NavGoal, TaskGoal,
+    TaskCancel): queries are not pub/sub, and the recorder (and ``log rerun``) would not see them."""
+    return f"{key}/request"
+
+
+def served_reply(key: str) -> str:
+    """Where a node republishes its reply to a command on ``key`` (NavGoalReply, TaskGoalReply)."""
+    return f"{key}/reply"
+
+
 def all_keys() -> str:
     return ALL
 

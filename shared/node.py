@@ -103,7 +103,9 @@ class Node:
         self.stats.msgs_out[key] += 1
 
     def serve(self, key_expr: str, request_type: type[M] | None, handler: Callable[[str, M | None], Any]) -> None:
-        """Serve a queryable. A request payload that fails to decode is answered with nothing and counted."""
+        """Serve a queryable. A request payload that fails to decode is answered with nothing and
+        counted. A command (a decoded request) and its reply are also published on
+        ``keys.served_request(key)`` / ``served_reply(key)``, so that logs hold them."""
         self._declared("serves", key_expr)
 
         def on_query(key: str, payload: bytes | None):
@@ -115,9 +117,25 @@ class Node:
                     self.stats.decode_error(key, exc)
                     return None
             self.stats.msgs_in[key] += 1
-            return handler(key, req)
+            reply = handler(key, req)
+            if req is not None:
+                self._publish_served(key, payload, reply)
+            return reply
 
         self._handles.append(self.bus.serve(key_expr, on_query))
+        declare = getattr(self.bus, "publish_declare", None)  # a put on a publisher just declared can be lost
+        if request_type is not None and "*" not in key_expr and callable(declare):
+            declare(keys.served_request(key_expr))
+            declare(keys.served_reply(key_expr))
+
+    def _publish_served(self, key: str, request: bytes | None, reply: Any) -> None:
+        try:
+            self.bus.publish(keys.served_request(key), request or b"")
+            if isinstance(reply, (bytes, Message)):
+                self.bus.publish(keys.served_reply(key), reply)
+        except Exception as exc:  # noqa: BLE001 - the reply still goes out; the record is counted lost
+            self.stats.dropped[keys.served_request(key)] += 1
+            log.debug("could not publish the record of a command on %s: %s", key, exc)
 
     def query_one(self, selector: str, typ: type[M], payload: Message | None = None, timeout_s: float = 2.0) -> M | None:
         """First reply of a query decoded as ``typ``, or None (no reply, or undecodable)."""

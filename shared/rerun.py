@@ -56,12 +56,18 @@ class RerunPlan:
     robot: str
     instance: str
     argv: tuple[str, ...]  # the service's flags, without --endpoint and --use-sim-time
-    inputs: tuple[str, ...]  # key expressions replayed into it (the clock included)
-    outputs: tuple[str, ...]  # key expressions compared
-    queries: tuple[str, ...]  # answered from the log's latest message on the key
+    inputs: tuple[str, ...]  # key expressions replayed into it (the clock and its commands included)
+    outputs: tuple[str, ...]  # key expressions compared (its replies to commands included)
+    queries: tuple[str, ...]  # answered from the log: latched state, or the recorded reply to a command
     providers: tuple[tuple[str, tuple[str, ...]], ...] = ()  # (service, argv) started beside it
-    unanswered: tuple[str, ...] = ()  # queries nothing here can answer (a per-robot service's)
+    commands: tuple[tuple[str, str], ...] = ()  # (recorded request key, the key it queries in the service)
+    replies: tuple[str, ...] = ()  # recorded replies of another service's commands that it sends
     command_from: str = "defaults"
+    records: bool = False  # the recorder: its output is a log, compared with the log it reran over
+
+    def served_key(self, request_key: str) -> str:
+        """The queryable a recorded command is sent to ("" when the key is not a command)."""
+        return next((served for req, served in self.commands if req == request_key), "")
 
     @property
     def health_key(self) -> str:
@@ -85,7 +91,7 @@ def make_plan(service: str, logs: list[str], robot: str = "r1", building: str | 
         argv += ("--set", item)
     bname = _building_name(building_path) if building_path else ""
     r = resolve(spec.ports, spec.name, robot if spec.per_robot else bname, robot if spec.per_robot else "", bname)
-    providers, unanswered = [], []
+    providers, replies = [], []
     for q in r.queries:
         if _published_by_someone(q, robot, bname):
             continue
@@ -94,11 +100,30 @@ def make_plan(service: str, logs: list[str], robot: str = "r1", building: str | 
             args, _ = recorded_args(logs, server.name, "")
             argv_p = _strip(args) if args is not None else _default_args(server, robot)
             providers.append((server.name, _set_flag(argv_p, "--building", building_path)))
-        else:
-            unanswered.append(q)
+        elif "*" not in q:
+            replies.append(keys.served_reply(q))  # a command to a robot's service: its recorded replies
+    served = [k for k in r.serves if "*" not in k]
+    commands = tuple((keys.served_request(k), k) for k in served)
+    records = service == "recorder"
     return RerunPlan(service, robot, robot if spec.per_robot else bname or service, argv,
-                     (*r.subscribes, keys.sim_clock()), r.publishes, r.queries,
-                     tuple(dict.fromkeys(providers)), tuple(unanswered), source)
+                     (*r.subscribes, *(req for req, _ in commands), keys.sim_clock()),
+                     (*r.publishes, *(keys.served_reply(k) for k in served)), r.queries,
+                     tuple(dict.fromkeys(providers)), commands, tuple(replies), source, records)
+
+
+def recording_into(plan: RerunPlan, folder: Path) -> RerunPlan:
+    """The recorder's plan writing into ``folder`` (never into the log it reruns over)."""
+    return replace(plan, argv=_set_flag(plan.argv, "--output-dir", str(folder))) if plan.records else plan
+
+
+def read_recording(folder: Path, exclude: list[str]) -> dict[str, list[Sample]]:
+    """A rerun recorder's log as samples per key (its own Health left out)."""
+    out: dict[str, list[Sample]] = defaultdict(list)
+    for m in read_log(folder, exclude=exclude):
+        msg = decode_logged(m)
+        out[m.key].append(Sample(m.log_time_ns, msg.header.stamp_ns if msg is not None else 0,
+                                 msg if msg is not None else m.data))
+    return out
 
 
 def check_flags(service: str, argv: tuple[str, ...]) -> None:
@@ -226,6 +251,9 @@ class LogFeed:
     has_clock: bool = False
     inputs: int = 0
     skipped_before_start: int = 0
+    replies: dict[str, list[bytes]] = field(default_factory=lambda: defaultdict(list))  # recorded, per command key
+    replies_used: dict[str, set[int]] = field(default_factory=lambda: defaultdict(set))
+    unanswered: list[str] = field(default_factory=list)  # commands the service sent that the log has no reply to
 
     def __post_init__(self) -> None:
         log_files(self.logs)  # a missing file or folder fails now, with its name
@@ -234,6 +262,22 @@ class LogFeed:
             self.has_clock = next(clocks, None) is not None
         finally:
             clocks.close()
+        if self.plan.replies:  # a few dozen goals at most, read ahead: a reply follows its request
+            for m in read_log(self.logs, keys=list(self.plan.replies)):
+                self.replies[m.key].append(m.data)
+
+    def reply_for(self, key: str, request: bytes) -> bytes | None:
+        """The recorded reply to a command on ``key``: the first unused one for the same goal id,
+        else the next unused one; None (and counted) when the log holds none."""
+        recorded, used = self.replies.get(keys.served_reply(key), []), self.replies_used[key]
+        goal = _goal_id(request)
+        free = [i for i in range(len(recorded)) if i not in used]
+        pick = next((i for i in free if _goal_id(recorded[i]) == goal), free[0] if free else None)
+        if pick is None:
+            self.unanswered.append(key)
+            return None
+        used.add(pick)
+        return recorded[pick]
 
     def _kind(self, key: str) -> tuple[bool, bool, bool]:
         p = self.plan
@@ -261,7 +305,7 @@ class LogFeed:
                     held = []
                 continue
             is_input, is_output, is_query = self._kind(m.key)
-            if is_output:
+            if is_output or (self.plan.records and is_input):
                 self._record(m)
             if is_query:
                 self.latched[m.key] = m.data
@@ -301,6 +345,15 @@ class LogFeed:
         msg = decode_logged(m)
         stamp = msg.header.stamp_ns if msg is not None else 0
         self.recorded[m.key].append(Sample(m.log_time_ns, stamp, msg if msg is not None else m.data))
+
+
+def _goal_id(payload: bytes) -> str:
+    from shared.codec import decode_any
+
+    try:
+        return str(getattr(decode_any(payload), "goal_id", ""))
+    except DecodeError:
+        return ""
 
 
 def _clock_message(t_ns: int) -> LogMessage:

@@ -74,6 +74,23 @@ class RerunOutputs:
 
 
 Progress = Callable[[int, int], None]  # (log ns done, inputs so far)
+PROGRESS_NS = 10_000_000_000  # a progress line every 10 s of log
+
+
+def _every(period_ns: int, feed: LogFeed, progress: Progress | None) -> Callable[[int], None]:
+    """``report(log ns)``: calls ``progress`` once per ``period_ns`` of log replayed."""
+    due = {"next": 0}
+
+    def report(t_ns: int) -> None:
+        if progress is None:
+            return
+        if not due["next"]:
+            due["next"] = t_ns + period_ns
+        elif t_ns >= due["next"]:
+            due["next"] += period_ns
+            progress(t_ns - feed.start_ns, feed.inputs)
+
+    return report
 
 
 # -- deterministic, in this process ---------------------------------------------------------------
@@ -124,12 +141,13 @@ def run_step(plan: RerunPlan, feed: LogFeed, progress: Progress | None = None) -
         if any(intersects(key, k) for k in plan.outputs):
             out.add(key, data, now["log"])
 
-    _serve_latched(harness, plan, feed)
+    _serve_from_log(harness, plan, feed)
     started = [(_build(name, argv, InMemoryBus(net), clock, stop)[0]) for name, argv in plan.providers]
     for p in started:
         p.activate()
     service, period_ns, next_tick = None, 0, 0
     t_wall = time.perf_counter()
+    report = _every(PROGRESS_NS, feed, progress)
 
     def tick_until(t_ns: int) -> None:
         nonlocal next_tick
@@ -155,12 +173,14 @@ def run_step(plan: RerunPlan, feed: LogFeed, progress: Progress | None = None) -
             tick_until(t)
             now["log"] = t
             if m.key == keys.sim_clock():
-                sim.on_clock(m)
-                continue
+                sim.on_clock(m)  # the service's clock; also delivered, for a service that records it
             clock.set(sim.at(t))
-            harness.publish(m.key, m.data)
-            if progress is not None and feed.inputs % 500 == 0:
-                progress(t - feed.start_ns, feed.inputs)
+            served = plan.served_key(m.key)
+            if served:
+                harness.query(served, m.data)  # a recorded command: the service's reply is an output
+            else:
+                harness.publish(m.key, m.data)
+            report(t)
         if service is not None:
             tick_until(feed.last_ns + int(DRAIN_S * 1e9))
     finally:
@@ -174,10 +194,13 @@ def run_step(plan: RerunPlan, feed: LogFeed, progress: Progress | None = None) -
     return out
 
 
-def _serve_latched(bus, plan: RerunPlan, feed: LogFeed):
-    """Each declared query answered with the log's latest message on the key (none before one)."""
+def _serve_from_log(bus, plan: RerunPlan, feed: LogFeed):
+    """Each declared query answered from the log: a command (a query with a payload) with its
+    recorded reply, a read with the latest message recorded on the key (none before one)."""
 
-    def handler(key: str, _payload: bytes | None):
+    def handler(key: str, payload: bytes | None):
+        if payload:
+            return feed.reply_for(key, payload)
         if "*" not in key:
             return feed.latched.get(key)
         return [(k, v) for k, v in feed.latched.items() if intersects(k, key)]
@@ -206,13 +229,13 @@ def run_process(plan: RerunPlan, feed: LogFeed, out_dir: Path, progress: Progres
 
     try:
         subs = [bus.session.declare_subscriber(k, on_sample, allowed_origin=zenoh.Locality.REMOTE) for k in plan.outputs]
-        _serve_latched(bus, plan, feed)
+        _serve_from_log(bus, plan, feed)
         for name, argv in plan.providers:
             procs.append(_start(name, (*argv, "--endpoint", endpoint, "--use-sim-time"), out_dir))
             _wait_alive(bus, name, None, procs[-1], startup_timeout_s, out_dir)
         procs.append(_start(plan.service, (*plan.argv, "--endpoint", endpoint, "--use-sim-time"), out_dir))
         _wait_alive(bus, plan.service, plan.instance, procs[-1], startup_timeout_s, out_dir)
-        _declare_inputs(bus, plan.inputs)
+        _declare_inputs(bus, [k for k in plan.inputs if not plan.served_key(k)])
         wall0, t0 = _replay(bus, feed, progress)
         time.sleep(DRAIN_S)
         out.exit_code = _stop(procs[-1])
@@ -229,7 +252,7 @@ def run_process(plan: RerunPlan, feed: LogFeed, out_dir: Path, progress: Progres
     return out
 
 
-def _declare_inputs(bus, inputs: tuple[str, ...], timeout_s: float = 3.0) -> None:
+def _declare_inputs(bus, inputs: list[str], timeout_s: float = 3.0) -> None:
     """Publishers of the input keys, declared and matched before the replay: a put on a publisher
     that does not know its subscriber yet is lost. (A key the service does not subscribe, such as
     the camera of a lidar-only tracker, never matches: the wait ends at ``timeout_s``.)"""
@@ -237,23 +260,31 @@ def _declare_inputs(bus, inputs: tuple[str, ...], timeout_s: float = 3.0) -> Non
     end = time.monotonic() + timeout_s
     while concrete and time.monotonic() < end:
         concrete = [k for k in concrete if not bus.matching(k)]
-        time.sleep(0.05)
-    time.sleep(0.1)
+        if concrete:
+            time.sleep(0.02)
 
 
 def _replay(bus, feed: LogFeed, progress: Progress | None) -> tuple[float, int]:
     """Publish the feed at its recorded spacing; the wall time and log time it began at."""
     wall0, t0, lateness = 0.0, 0, 0.0
+    matched: set[str] = set()
+    report = _every(PROGRESS_NS, feed, progress)
     for m in feed.events():
+        served = feed.plan.served_key(m.key)
+        if m.key not in matched and not served:  # a key of a wildcard input, first seen: match it first
+            matched.add(m.key)
+            _declare_inputs(bus, [m.key], timeout_s=1.0)
         if not wall0:
             wall0, t0 = time.perf_counter(), m.log_time_ns
         target = wall0 + (m.log_time_ns - t0) / 1e9
         while (left := target - time.perf_counter()) > 0:
             time.sleep(left - 0.001 if left > 0.0015 else 0)
         lateness = max(lateness, time.perf_counter() - target)
-        bus.publish(m.key, m.data)
-        if progress is not None and feed.inputs % 500 == 0 and m.key != keys.sim_clock():
-            progress(m.log_time_ns - t0, feed.inputs)
+        if served:  # a command answered while the replay goes on; the service records its reply
+            threading.Thread(target=bus.query, args=(served, m.data, 10.0), daemon=True).start()
+        else:
+            bus.publish(m.key, m.data)
+        report(m.log_time_ns)
     if lateness > 0.05:
         log.warning("the replay fell up to %.0f ms behind the recorded timing (a busy machine)", lateness * 1e3)
     return wall0 or time.perf_counter(), t0 or feed.start_ns

@@ -11,7 +11,7 @@ import pytest
 
 from shared import keys
 from shared.cli import main
-from shared.mcaplog import read_log
+from shared.mcaplog import McapLogWriter, read_log
 from shared.rerun import LogFeed, RerunError, make_plan, recorded_args
 from shared.rerun_compare import compare
 from shared.rerun_drive import run_step
@@ -43,12 +43,20 @@ def test_plan_reads_the_run_command_line_and_the_declared_keys(monitor_log):
     assert plan.outputs == (DOOR, FLOOR) and plan.queries == () and plan.providers == ()
 
 
+def _empty_log(folder):
+    McapLogWriter(folder / "empty.mcap").close()
+    return str(folder)
+
+
 def test_plan_answers_queries_from_the_log_or_a_building_service(tmp_path):
-    nav = make_plan("nav", [str(tmp_path)], building=str(GDC_BUILDING))
+    nav = make_plan("nav", [_empty_log(tmp_path)], building=str(GDC_BUILDING))
     assert nav.queries == (keys.robot_map("r1"), keys.building_transforms("gdc"))
     assert [name for name, _ in nav.providers] == ["map_mux"]  # transforms are only ever served
-    planner = make_plan("task_planner", [str(tmp_path)], building=str(GDC_BUILDING))
-    assert planner.unanswered == (keys.nav_goal("r1"),)  # nav's, per robot: not started beside it
+    planner = make_plan("task_planner", [_empty_log(tmp_path)], building=str(GDC_BUILDING))
+    goal = keys.task_goal("r1")  # the mission arrives as a recorded command, nav answers from its recorded replies
+    assert (keys.served_request(goal), goal) in planner.commands and keys.served_request(goal) in planner.inputs
+    assert keys.served_reply(goal) in planner.outputs
+    assert planner.replies == (keys.served_reply(keys.nav_goal("r1")),)
 
 
 def test_state_dir_and_endpoint_of_the_recorded_command_are_dropped(tmp_path):
@@ -57,9 +65,10 @@ def test_state_dir_and_endpoint_of_the_recorded_command_are_dropped(tmp_path):
     conf.write_text("[program:nav_r1]\ncommand=/x/python -m services.nav --config deploy/params/nav.yaml "
                     "--robot r1 --endpoint tcp/127.0.0.1:7 --building b.yaml --use-sim-time --initial-pose 1:lobby "
                     "--state-dir /x/state\n")
-    args, source = recorded_args([str(tmp_path / "log")], "nav", "r1")
+    log = _empty_log(tmp_path / "log")
+    args, source = recorded_args([log], "nav", "r1")
     assert source == str(conf) and args is not None
-    plan = make_plan("nav", [str(tmp_path / "log")], building=str(GDC_BUILDING))
+    plan = make_plan("nav", [log], building=str(GDC_BUILDING))
     assert plan.argv == ("--config", "deploy/params/nav.yaml", "--robot", "r1", "--building", str(GDC_BUILDING),
                          "--initial-pose", "1:lobby")
 
@@ -67,7 +76,7 @@ def test_state_dir_and_endpoint_of_the_recorded_command_are_dropped(tmp_path):
 @pytest.mark.parametrize("service", ["hw_bridge", "camera"])
 def test_hw_bridge_and_unknown_services_are_refused(service, tmp_path):
     with pytest.raises(RerunError, match="hw_bridge cannot be rerun|unknown service"):
-        make_plan(service, [str(tmp_path)])
+        make_plan(service, [_empty_log(tmp_path)])
 
 
 def test_step_rerun_reproduces_every_recorded_output(monitor_log):
