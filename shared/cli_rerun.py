@@ -94,7 +94,7 @@ def run_rerun(args: argparse.Namespace, say=lambda msg: None) -> dict:
         "callback_errors": outputs.callback_errors,
         "agreement": cmp["agreement"], "recorded": cmp["recorded"], "reproduced": cmp["reproduced"],
         "first_difference": cmp["first_difference"],
-        "keys": {k: {f: v for f, v in e.items() if f != "difference_times_ns"} for k, e in cmp["keys"].items()},
+        "keys": {k: {f: v for f, v in e.items() if f != "differing_samples"} for k, e in cmp["keys"].items()},
         "rerun_log": str(out_dir / ("recordings" if plan.records else "rerun.mcap")),
     }
     if outputs.service_log:

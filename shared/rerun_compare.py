@@ -209,7 +209,7 @@ def compare_key(rec: list[Sample], rerun: list[Sample], tol: Tolerance = Toleran
     pairs = pair_by_stamp(rec, rerun, tol) if mode == "stamp" else pair_nearest(rec, rerun, window)
     compared: Counter[str] = Counter()
     differing: Counter[str] = Counter()
-    reproduced, first, diff_times = 0, None, []
+    reproduced, first, differing_samples = 0, None, []
     for i, (r, j) in enumerate(zip(rec, pairs, strict=True)):
         if j is None:
             diff = ("(no rerun message)", _plain(r.msg), None)
@@ -223,7 +223,7 @@ def compare_key(rec: list[Sample], rerun: list[Sample], tol: Tolerance = Toleran
         if diff is None:
             reproduced += 1
             continue
-        diff_times.append(r.t_ns)
+        differing_samples.append(r)
         if first is None or r.t_ns < first["t_ns"]:
             first = {"index": i, "t_ns": r.t_ns, "t_s": round((r.t_ns - t0_ns) / 1e9, 3), "stamp_ns": r.stamp_ns,
                      "field": diff[0], "recorded": _plain(diff[1]), "rerun": _plain(diff[2])}
@@ -238,7 +238,7 @@ def compare_key(rec: list[Sample], rerun: list[Sample], tol: Tolerance = Toleran
         "field_agreement": {n: round(1 - differing[n] / c, 6) for n, c in sorted(compared.items())
                             if differing[n]},
         "first_difference": first,
-        "difference_times_ns": diff_times,
+        "differing_samples": differing_samples,  # the recorded samples not reproduced (for the timeline)
     }
 
 

@@ -8,7 +8,8 @@ state, nav state, mission phase, floor), else a number; ``len:tracks`` is a list
 
 from __future__ import annotations
 
-from collections import defaultdict
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 from pathlib import Path
 from typing import Any
 
@@ -52,22 +53,42 @@ def _plot_field(samples: list[Sample]) -> tuple[str, str]:
     return "", ""
 
 
-def panels(recorded: dict[str, list[Sample]], rerun: dict[str, list[Sample]]) -> list[tuple[str, str, list, list]]:
-    """(title, field, recorded points, rerun points) per panel; a point is (log ns, value)."""
+@dataclass
+class Panel:
+    title: str
+    key: str
+    field: str
+    recorded: list = dc_field(default_factory=list)  # (log ns, value)
+    rerun: list = dc_field(default_factory=list)
+    differ_ns: list = dc_field(default_factory=list)  # recorded messages not reproduced
+    first_ns: int | None = None
+
+
+def panels(recorded: dict[str, list[Sample]], rerun: dict[str, list[Sample]], comparison: dict) -> list[Panel]:
+    """One panel per key (per elevator for door states), with its own differences."""
     out = []
     for key in sorted(set(recorded) | set(rerun)):
         rec, new = recorded.get(key, []), rerun.get(key, [])
         fld, split = _plot_field(rec or new)
         if not fld:
             continue
-        groups: dict[str, tuple[list, list]] = defaultdict(lambda: ([], []))
-        for side, samples in ((0, rec), (1, new)):
-            for s in samples:
-                group = str(value_of(s.msg, split)) if split else ""
-                groups[group][side].append((s.t_ns, value_of(s.msg, fld)))
-        for group in sorted(groups):
+        groups: dict[str, Panel] = {}
+
+        def panel(s: Sample, key=key, fld=fld, split=split, groups=groups) -> Panel:
+            group = str(value_of(s.msg, split)) if split else ""
             title = key + (f"  {split}={group}" if split else "")
-            out.append((title, fld, *groups[group]))
+            return groups.setdefault(group, Panel(title, key, fld))
+
+        for s in rec:
+            panel(s).recorded.append((s.t_ns, value_of(s.msg, fld)))
+        for s in new:
+            panel(s).rerun.append((s.t_ns, value_of(s.msg, fld)))
+        info = comparison["keys"].get(key, {})
+        for s in info.get("differing_samples", []):
+            p = panel(s)
+            p.differ_ns.append(s.t_ns)
+            p.first_ns = s.t_ns if p.first_ns is None else min(p.first_ns, s.t_ns)
+        out.extend(groups[g] for g in sorted(groups))
     return out
 
 
@@ -78,22 +99,19 @@ def draw_timeline(recorded: dict[str, list[Sample]], rerun: dict[str, list[Sampl
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = panels(recorded, rerun)
+    rows = panels(recorded, rerun, comparison)
     fig, axes = plt.subplots(max(len(rows), 1), 1, figsize=(12, 1.9 * max(len(rows), 1) + 0.8), sharex=True,
                              squeeze=False)
-    for ax, (name, fld, rec, new) in zip(axes[:, 0], rows, strict=False):
-        key = name.split("  ")[0]
-        _draw_panel(ax, fld, rec, new, t0_ns)
-        ax.set_title(name, fontsize=9, loc="left")
-        info = comparison["keys"].get(key, {})
-        for t in info.get("difference_times_ns", []):
+    for ax, p in zip(axes[:, 0], rows, strict=False):
+        _draw_panel(ax, p.field, p.recorded, p.rerun, t0_ns)
+        ax.set_title(p.title, fontsize=9, loc="left")
+        for t in p.differ_ns:
             ax.axvline((t - t0_ns) / 1e9, ymin=0, ymax=0.06, color="crimson", lw=0.6)
-        first = info.get("first_difference")
-        if first is not None:
-            ax.axvline(first["t_s"], color="crimson", lw=1.2, ls=":")
-        if info.get("agreement") is not None:
-            ax.text(1.0, 1.02, f"agreement {100 * info['agreement']:.2f} %", transform=ax.transAxes, ha="right",
-                    va="bottom", fontsize=8)
+        if p.first_ns is not None:
+            ax.axvline((p.first_ns - t0_ns) / 1e9, color="crimson", lw=1.2, ls=":")
+        n = len(p.recorded)
+        ax.text(1.0, 1.02, f"{n - len(p.differ_ns)}/{n} recorded reproduced", transform=ax.transAxes, ha="right",
+                va="bottom", fontsize=8)
     axes[0, 0].legend(loc="upper left", fontsize=8, ncols=3)
     axes[-1, 0].set_xlabel("log time [s]")
     fig.suptitle(title, fontsize=11)

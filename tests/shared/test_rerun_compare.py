@@ -78,7 +78,7 @@ def test_compare_key_agreement_and_first_difference_time_field_values():
     assert k["first_difference"] == {"index": 5, "t_s": 0.5, "stamp_ns": t0 + 500_000_000, "field": "state",
                                      "recorded": "open", "rerun": "closed"}
     assert k["field_agreement"] == {"state": 0.8}
-    assert len(k["difference_times_ns"]) == 2
+    assert [d.stamp_ns for d in k["differing_samples"]] == [t0 + 500_000_000, t0 + 600_000_000]
 
 
 def test_compare_counts_missing_messages_as_not_reproduced():
