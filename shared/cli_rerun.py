@@ -25,6 +25,7 @@ def register(cli) -> None:
                    help="per output key where rerun and recording first part (time, field, both values) "
                         "and a PNG timeline of both; exit status 1 when they part")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--until-s", type=float, help="rerun only the first this many seconds of the log")
     p.add_argument("--out", help="folder for the rerun's outputs (rerun.mcap), timeline.png, report.json "
                                  "and the service's log (default runs/rerun/SERVICE)")
     p.add_argument("--ignore", action="append", default=[], metavar="FIELD",
@@ -66,21 +67,22 @@ def run_rerun(args: argparse.Namespace, say=lambda msg: None) -> dict:
     plan = recording_into(plan, out_dir / "recordings")
     for name, argv in ((plan.service, plan.argv), *plan.providers):
         check_flags(name, argv)
-    feed = LogFeed(plan, args.log)
+    feed = LogFeed(plan, args.log, args.until_s)
     say(f"rerun {plan.service} ({'step' if args.step else 'recorded timing'}): "
         f"python -m services.{plan.service} {' '.join(plan.argv)}")
 
     def progress(done_ns: int, n: int) -> None:
         say(f"  {done_ns / 1e9:7.1f} s of log, {n} inputs")
 
-    outputs = run_step(plan, feed, progress) if args.step else run_process(plan, feed, out_dir, progress)
+    outputs = run_step(plan, feed, out_dir, progress) if args.step else run_process(plan, feed, out_dir, progress)
     if plan.records:  # what it wrote, less its own Health (the original's is among its inputs)
         outputs.samples = read_recording(out_dir / "recordings", [plan.health_key])
         feed.recorded.pop(plan.health_key, None)
     else:
         outputs.write_mcap(out_dir / "rerun.mcap")
+    after_end = _drop_after(outputs.samples, feed.end_ns)
     window = int(args.window_s * 1e9) if args.window_s else None
-    cmp = compare(dict(feed.recorded), dict(outputs.samples), tol, t0_ns=feed.first_ns, window_ns=window)
+    cmp = compare(dict(feed.recorded), dict(outputs.samples), tol, t0_ns=feed.log_start_ns, window_ns=window)
     report = {
         "service": plan.service, "robot": plan.robot, "mode": outputs.mode, "log": [str(p) for p in args.log],
         "command": ["python", "-m", f"services.{plan.service}", *plan.argv], "command_from": plan.command_from,
@@ -88,26 +90,40 @@ def run_rerun(args: argparse.Namespace, say=lambda msg: None) -> dict:
         "queries_from_log": list(plan.queries), "providers": [name for name, _ in plan.providers],
         "commands_sent": [req for req, _ in plan.commands], "replies_from_log": list(plan.replies),
         "unanswered_commands": len(feed.unanswered),
-        "service_start_s": round((feed.start_ns - feed.first_ns) / 1e9, 3),
-        "inputs_before_start": feed.skipped_before_start,
-        "wall_s": round(outputs.wall_s, 2), "tick_errors": outputs.tick_errors,
+        "service_start_s": round((feed.start_ns - feed.log_start_ns) / 1e9, 3),
+        "service_end_s": round((feed.end_ns - feed.log_start_ns) / 1e9, 3) if feed.end_ns else None,
+        "inputs_before_start": feed.skipped_before_start, "outputs_after_end": after_end,
+        "wall_s": round(outputs.wall_s, 2), "replay_late_ms_max": round(outputs.late_s_max * 1e3, 1),
+        "tick_errors": outputs.tick_errors,
         "callback_errors": outputs.callback_errors,
         "agreement": cmp["agreement"], "recorded": cmp["recorded"], "reproduced": cmp["reproduced"],
         "first_difference": cmp["first_difference"],
         "keys": {k: {f: v for f, v in e.items() if f != "differing_samples"} for k, e in cmp["keys"].items()},
         "rerun_log": str(out_dir / ("recordings" if plan.records else "rerun.mcap")),
     }
-    if outputs.service_log:
-        report["service_log"] = outputs.service_log
+    report["service_log"] = outputs.service_log
     if args.diff:
         from shared.rerun_plot import draw_timeline
 
         sets = f" with {' '.join(args.set)}" if args.set else ""
-        png = draw_timeline(dict(feed.recorded), dict(outputs.samples), cmp, feed.first_ns, out_dir / "timeline.png",
+        png = draw_timeline(dict(feed.recorded), dict(outputs.samples), cmp, feed.log_start_ns, out_dir / "timeline.png",
                             f"{plan.service} rerun ({outputs.mode}){sets} vs recorded: {_pct(cmp['agreement'])}")
         report["timeline_png"] = str(png)
     (out_dir / "report.json").write_text(json.dumps(report, indent=2))
     return report
+
+
+def _drop_after(samples: dict, end_ns: int | None) -> int:
+    """Leave out rerun outputs from after the recorded service stopped (the log goes on while a
+    deployment shuts down; nothing recorded can match them); how many."""
+    if end_ns is None:
+        return 0
+    n = 0
+    for key, seq in samples.items():
+        kept = [s for s in seq if s.t_ns <= end_ns]
+        n += len(seq) - len(kept)
+        samples[key] = kept
+    return n
 
 
 def _pct(x: float | None) -> str:

@@ -34,6 +34,7 @@ from shared.rerun_compare import Sample
 SERVICES = ("elevator_monitor", "map_mux", "nav", "people_tracker", "recorder", "task_planner")
 DROPPED_FLAGS = ("--endpoint", "--state-dir")  # a rerun neither resumes from nor overwrites the run's state
 SYNTH_CLOCK_PERIOD_NS = 20_000_000  # 50 Hz, as `log replay`, for a log with no clock of its own
+HEALTH_PERIOD_NS = 1_500_000_000  # Health comes once a second; half a second more for a busy machine
 START_WAIT_NS = 30_000_000_000  # inputs held this long at most while looking for the service's first Health
 
 
@@ -243,11 +244,14 @@ class LogFeed:
 
     plan: RerunPlan
     logs: list[str]
+    until_s: float | None = None  # only this much of the log (from its start)
     recorded: dict[str, list[Sample]] = field(default_factory=lambda: defaultdict(list))
     latched: dict[str, bytes] = field(default_factory=dict)
-    first_ns: int = 0  # the log's first message
+    log_start_ns: int = 0  # the log's first message (times in reports count from it)
+    first_ns: int = 0  # the first message replayed or compared
     start_ns: int = 0  # the recorded service's start (its first Health less its uptime)
     last_ns: int = 0
+    last_health_ns: int = 0  # the recorded service's last Health: it stopped within a second of it
     has_clock: bool = False
     inputs: int = 0
     skipped_before_start: int = 0
@@ -257,11 +261,8 @@ class LogFeed:
 
     def __post_init__(self) -> None:
         log_files(self.logs)  # a missing file or folder fails now, with its name
-        clocks = read_log(self.logs, keys=[keys.sim_clock()])
-        try:
-            self.has_clock = next(clocks, None) is not None
-        finally:
-            clocks.close()
+        self.log_start_ns = getattr(_first(self.logs, None), "log_time_ns", 0)
+        self.has_clock = _first(self.logs, [keys.sim_clock()]) is not None
         if self.plan.replies:  # a few dozen goals at most, read ahead: a reply follows its request
             for m in read_log(self.logs, keys=list(self.plan.replies)):
                 self.replies[m.key].append(m.data)
@@ -294,6 +295,8 @@ class LogFeed:
             if m.log_time_ns < self.last_ns:  # receive times of two recorder threads, a hair apart
                 m = replace(m, log_time_ns=self.last_ns)
             t = m.log_time_ns
+            if self.until_s is not None and t > self.log_start_ns + self.until_s * 1e9:
+                break
             self.first_ns = self.first_ns or t
             if not self.start_ns and held and t - self.first_ns > START_WAIT_NS:
                 self.start_ns = self.first_ns  # no Health of the service: it was up before the log
@@ -332,7 +335,13 @@ class LogFeed:
                 self.inputs += 1
             yield m
 
+    @property
+    def end_ns(self) -> int | None:
+        """When the recorded service stopped (its last Health and one period), if the log says."""
+        return self.last_health_ns + HEALTH_PERIOD_NS if self.last_health_ns else None
+
     def _on_health(self, m: LogMessage) -> None:
+        self.last_health_ns = m.log_time_ns
         if self.start_ns:
             return
         try:
@@ -345,6 +354,14 @@ class LogFeed:
         msg = decode_logged(m)
         stamp = msg.header.stamp_ns if msg is not None else 0
         self.recorded[m.key].append(Sample(m.log_time_ns, stamp, msg if msg is not None else m.data))
+
+
+def _first(logs: list[str], keys_: list[str] | None) -> LogMessage | None:
+    messages = read_log(logs, keys=keys_)
+    try:
+        return next(messages, None)
+    finally:
+        messages.close()
 
 
 def _goal_id(payload: bytes) -> str:

@@ -48,6 +48,7 @@ class RerunOutputs:
     wall_s: float = 0.0
     tick_errors: int = 0
     callback_errors: int = 0
+    late_s_max: float = 0.0  # how far the replay fell behind the recorded timing (process mode)
     service_log: str = ""
     exit_code: int | None = None
 
@@ -126,7 +127,28 @@ def _build(service: str, argv: tuple[str, ...], bus, clock, stop: threading.Even
     return svc, int(spec.tick_period_s(cfg) * 1e9)
 
 
-def run_step(plan: RerunPlan, feed: LogFeed, progress: Progress | None = None) -> RerunOutputs:
+def run_step(plan: RerunPlan, feed: LogFeed, out_dir: Path, progress: Progress | None = None) -> RerunOutputs:
+    """The service in this process; its log lines go to ``out_dir/<service>.log``, as a process's."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{plan.service}.log"
+    handler = logging.FileHandler(path, mode="w")
+    handler.setFormatter(logging.Formatter(f"%(asctime)s {plan.service} %(levelname)s %(message)s"))
+    root = logging.getLogger("liftnav")
+    propagate, level = root.propagate, root.level
+    root.addHandler(handler)
+    root.propagate = False
+    root.setLevel(logging.INFO)
+    try:
+        out = _run_step(plan, feed, progress)
+    finally:
+        root.removeHandler(handler)
+        root.propagate, root.level = propagate, level
+        handler.close()
+    out.service_log = str(path)
+    return out
+
+
+def _run_step(plan: RerunPlan, feed: LogFeed, progress: Progress | None) -> RerunOutputs:
     from shared.clock import ManualClock
 
     out = RerunOutputs("step")
@@ -159,7 +181,7 @@ def run_step(plan: RerunPlan, feed: LogFeed, progress: Progress | None = None) -
             except Exception as exc:  # noqa: BLE001 - counted, as the runner's tick guard does
                 out.tick_errors += 1
                 if out.tick_errors == 1:
-                    log.warning("%s tick failed: %s: %s", plan.service, type(exc).__name__, exc)
+                    log.warning("tick failed: %s: %s", type(exc).__name__, exc)
             next_tick += period_ns
 
     try:
@@ -236,7 +258,7 @@ def run_process(plan: RerunPlan, feed: LogFeed, out_dir: Path, progress: Progres
         procs.append(_start(plan.service, (*plan.argv, "--endpoint", endpoint, "--use-sim-time"), out_dir))
         _wait_alive(bus, plan.service, plan.instance, procs[-1], startup_timeout_s, out_dir)
         _declare_inputs(bus, [k for k in plan.inputs if not plan.served_key(k)])
-        wall0, t0 = _replay(bus, feed, progress)
+        wall0, t0, out.late_s_max = _replay(bus, feed, progress)
         time.sleep(DRAIN_S)
         out.exit_code = _stop(procs[-1])
         for s in subs:
@@ -264,8 +286,9 @@ def _declare_inputs(bus, inputs: list[str], timeout_s: float = 3.0) -> None:
             time.sleep(0.02)
 
 
-def _replay(bus, feed: LogFeed, progress: Progress | None) -> tuple[float, int]:
-    """Publish the feed at its recorded spacing; the wall time and log time it began at."""
+def _replay(bus, feed: LogFeed, progress: Progress | None) -> tuple[float, int, float]:
+    """Publish the feed at its recorded spacing; the wall time and log time it began at, and how
+    far it fell behind that spacing at worst [s]."""
     wall0, t0, lateness = 0.0, 0, 0.0
     matched: set[str] = set()
     report = _every(PROGRESS_NS, feed, progress)
@@ -285,9 +308,7 @@ def _replay(bus, feed: LogFeed, progress: Progress | None) -> tuple[float, int]:
         else:
             bus.publish(m.key, m.data)
         report(m.log_time_ns)
-    if lateness > 0.05:
-        log.warning("the replay fell up to %.0f ms behind the recorded timing (a busy machine)", lateness * 1e3)
-    return wall0 or time.perf_counter(), t0 or feed.start_ns
+    return wall0 or time.perf_counter(), t0 or feed.start_ns, lateness
 
 
 def _start(service: str, argv: tuple[str, ...], out_dir: Path) -> subprocess.Popen:

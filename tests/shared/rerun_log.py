@@ -110,6 +110,8 @@ def record_monitor_log(out: Path) -> Path:
         source.publish(keys.pressure("r1"), Pressure(header=Header(stamp, "", "r1"),
                                                      pressure_pa=100500.0 + float(rng.normal(0, 1.0))))
         node.tick()
+        if k % 10 == 9:
+            node.node.tick(force=True)  # Health once a second of the scene, as a live service sends it
     node.close()
     writer.close()
     return out / "log"

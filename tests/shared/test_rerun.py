@@ -29,7 +29,7 @@ def monitor_log(tmp_path_factory):
 def _rerun(log_dir, sets=()):
     plan = make_plan("elevator_monitor", [str(log_dir)], sets=list(sets))
     feed = LogFeed(plan, [str(log_dir)])
-    out = run_step(plan, feed)
+    out = run_step(plan, feed, log_dir.parent / "step")
     return plan, feed, out, compare(dict(feed.recorded), dict(out.samples), t0_ns=feed.first_ns)
 
 

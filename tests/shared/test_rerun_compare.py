@@ -6,7 +6,16 @@ from __future__ import annotations
 import numpy as np
 from msgspec.structs import replace
 
-from shared.msgs import DoorState, Header, LaserScan, NavStatus, PeopleTracks, Pose2D, PoseEstimate, Track
+from shared.msgs import (
+    DoorState,
+    Header,
+    LaserScan,
+    NavStatus,
+    PeopleTracks,
+    Pose2D,
+    PoseEstimate,
+    Track,
+)
 from shared.rerun_compare import (
     Sample,
     Tolerance,
