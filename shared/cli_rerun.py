@@ -12,30 +12,67 @@ from pathlib import Path
 
 def register(cli) -> None:
     p = cli.group_command("log", "rerun", _rerun)
-    p.add_argument("service", help="elevator_monitor, map_mux, nav, people_tracker, recorder or task_planner")
+    p.add_argument(
+        "service", help="elevator_monitor, map_mux, nav, people_tracker, recorder or task_planner"
+    )
     p.add_argument("log", nargs="+", help="MCAP file(s) or folder(s) of rotated files")
     p.add_argument("--robot", default="r1", help="the robot whose service to rerun (default r1)")
-    p.add_argument("--building", help="building.yaml (default: the one in the run's supervisord.conf)")
-    p.add_argument("--config", help="params YAML (default: the run's, else deploy/params/SERVICE.yaml)")
-    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                   help="override a config field of the service, as its own --set (repeatable)")
-    p.add_argument("--step", action="store_true",
-                   help="deterministic: the service in this process, one input at a time, as fast as it goes")
-    p.add_argument("--diff", action="store_true",
-                   help="per output key where rerun and recording first part (time, field, both values) "
-                        "and a PNG timeline of both; exit status 1 when they part")
+    p.add_argument(
+        "--building", help="building.yaml (default: the one in the run's supervisord.conf)"
+    )
+    p.add_argument(
+        "--config", help="params YAML (default: the run's, else deploy/params/SERVICE.yaml)"
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override a config field of the service, as its own --set (repeatable)",
+    )
+    p.add_argument(
+        "--step",
+        action="store_true",
+        help="deterministic: the service in this process, one input at a time, as fast as it goes",
+    )
+    p.add_argument(
+        "--diff",
+        action="store_true",
+        help="per output key where rerun and recording first part (time, field, both values) "
+        "and a PNG timeline of both; exit status 1 when they part",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--until-s", type=float, help="rerun only the first this many seconds of the log")
-    p.add_argument("--out", help="folder for the rerun's outputs (rerun.mcap), timeline.png, report.json "
-                                 "and the service's log (default runs/rerun/SERVICE)")
-    p.add_argument("--ignore", action="append", default=[], metavar="FIELD",
-                   help="leave a field out of the comparison (dotted, e.g. particles, pose.yaw; repeatable)")
-    p.add_argument("--tol", action="append", default=[], metavar="FIELD=ABS",
-                   help="absolute tolerance of a numeric field (e.g. pose=0.05; repeatable)")
-    p.add_argument("--abs-tol", type=float, default=1e-9, help="absolute tolerance of every other number")
+    p.add_argument(
+        "--until-s", type=float, help="rerun only the first this many seconds of the log"
+    )
+    p.add_argument(
+        "--out",
+        help="folder for the rerun's outputs (rerun.mcap), timeline.png, report.json "
+        "and the service's log (default runs/rerun/SERVICE)",
+    )
+    p.add_argument(
+        "--ignore",
+        action="append",
+        default=[],
+        metavar="FIELD",
+        help="leave a field out of the comparison (dotted, e.g. particles, pose.yaw; repeatable)",
+    )
+    p.add_argument(
+        "--tol",
+        action="append",
+        default=[],
+        metavar="FIELD=ABS",
+        help="absolute tolerance of a numeric field (e.g. pose=0.05; repeatable)",
+    )
+    p.add_argument(
+        "--abs-tol", type=float, default=1e-9, help="absolute tolerance of every other number"
+    )
     p.add_argument("--rel-tol", type=float, default=1e-9, help="relative tolerance of every number")
-    p.add_argument("--window-s", type=float,
-                   help="pairing window of outputs stamped by the clock (default: half their recorded period)")
+    p.add_argument(
+        "--window-s",
+        type=float,
+        help="pairing window of outputs stamped by the clock (default: half their recorded period)",
+    )
 
 
 def _tolerance(args: argparse.Namespace):
@@ -68,13 +105,19 @@ def run_rerun(args: argparse.Namespace, say=lambda msg: None) -> dict:
     for name, argv in ((plan.service, plan.argv), *plan.providers):
         check_flags(name, argv)
     feed = LogFeed(plan, args.log, args.until_s)
-    say(f"rerun {plan.service} ({'step' if args.step else 'recorded timing'}): "
-        f"python -m services.{plan.service} {' '.join(plan.argv)}")
+    say(
+        f"rerun {plan.service} ({'step' if args.step else 'recorded timing'}): "
+        f"python -m services.{plan.service} {' '.join(plan.argv)}"
+    )
 
     def progress(done_ns: int, n: int) -> None:
         say(f"  {done_ns / 1e9:7.1f} s of log, {n} inputs")
 
-    outputs = run_step(plan, feed, out_dir, progress) if args.step else run_process(plan, feed, out_dir, progress)
+    outputs = (
+        run_step(plan, feed, out_dir, progress)
+        if args.step
+        else run_process(plan, feed, out_dir, progress)
+    )
     if plan.records:  # what it wrote, less its own Health (the original's is among its inputs)
         outputs.samples = read_recording(out_dir / "recordings", [plan.health_key])
         feed.recorded.pop(plan.health_key, None)
@@ -82,23 +125,40 @@ def run_rerun(args: argparse.Namespace, say=lambda msg: None) -> dict:
         outputs.write_mcap(out_dir / "rerun.mcap")
     after_end = _drop_after(outputs.samples, feed.end_ns)
     window = int(args.window_s * 1e9) if args.window_s else None
-    cmp = compare(dict(feed.recorded), dict(outputs.samples), tol, t0_ns=feed.log_start_ns, window_ns=window)
+    cmp = compare(
+        dict(feed.recorded), dict(outputs.samples), tol, t0_ns=feed.log_start_ns, window_ns=window
+    )
     report = {
-        "service": plan.service, "robot": plan.robot, "mode": outputs.mode, "log": [str(p) for p in args.log],
-        "command": ["python", "-m", f"services.{plan.service}", *plan.argv], "command_from": plan.command_from,
-        "inputs": feed.inputs, "input_keys": list(plan.inputs), "output_keys": list(plan.outputs),
-        "queries_from_log": list(plan.queries), "providers": [name for name, _ in plan.providers],
-        "commands_sent": [req for req, _ in plan.commands], "replies_from_log": list(plan.replies),
+        "service": plan.service,
+        "robot": plan.robot,
+        "mode": outputs.mode,
+        "log": [str(p) for p in args.log],
+        "command": ["python", "-m", f"services.{plan.service}", *plan.argv],
+        "command_from": plan.command_from,
+        "inputs": feed.inputs,
+        "input_keys": list(plan.inputs),
+        "output_keys": list(plan.outputs),
+        "queries_from_log": list(plan.queries),
+        "providers": [name for name, _ in plan.providers],
+        "commands_sent": [req for req, _ in plan.commands],
+        "replies_from_log": list(plan.replies),
         "unanswered_commands": len(feed.unanswered),
         "service_start_s": round((feed.start_ns - feed.log_start_ns) / 1e9, 3),
         "service_end_s": round((feed.end_ns - feed.log_start_ns) / 1e9, 3) if feed.end_ns else None,
-        "inputs_before_start": feed.skipped_before_start, "outputs_after_end": after_end,
-        "wall_s": round(outputs.wall_s, 2), "replay_late_ms_max": round(outputs.late_s_max * 1e3, 1),
+        "inputs_before_start": feed.skipped_before_start,
+        "outputs_after_end": after_end,
+        "wall_s": round(outputs.wall_s, 2),
+        "replay_late_ms_max": round(outputs.late_s_max * 1e3, 1),
         "tick_errors": outputs.tick_errors,
         "callback_errors": outputs.callback_errors,
-        "agreement": cmp["agreement"], "recorded": cmp["recorded"], "reproduced": cmp["reproduced"],
+        "agreement": cmp["agreement"],
+        "recorded": cmp["recorded"],
+        "reproduced": cmp["reproduced"],
         "first_difference": cmp["first_difference"],
-        "keys": {k: {f: v for f, v in e.items() if f != "differing_samples"} for k, e in cmp["keys"].items()},
+        "keys": {
+            k: {f: v for f, v in e.items() if f != "differing_samples"}
+            for k, e in cmp["keys"].items()
+        },
         "rerun_log": str(out_dir / ("recordings" if plan.records else "rerun.mcap")),
     }
     report["service_log"] = outputs.service_log
@@ -106,8 +166,14 @@ def run_rerun(args: argparse.Namespace, say=lambda msg: None) -> dict:
         from shared.rerun_plot import draw_timeline
 
         sets = f" with {' '.join(args.set)}" if args.set else ""
-        png = draw_timeline(dict(feed.recorded), dict(outputs.samples), cmp, feed.log_start_ns, out_dir / "timeline.png",
-                            f"{plan.service} rerun ({outputs.mode}){sets} vs recorded: {_pct(cmp['agreement'])}")
+        png = draw_timeline(
+            dict(feed.recorded),
+            dict(outputs.samples),
+            cmp,
+            feed.log_start_ns,
+            out_dir / "timeline.png",
+            f"{plan.service} rerun ({outputs.mode}){sets} vs recorded: {_pct(cmp['agreement'])}",
+        )
         report["timeline_png"] = str(png)
     (out_dir / "report.json").write_text(json.dumps(report, indent=2))
     return report
@@ -131,15 +197,22 @@ def _pct(x: float | None) -> str:
 
 
 def format_report(r: dict, diff: bool) -> str:
-    lines = [f"{r['service']} rerun ({r['mode']}) over {r['inputs']} inputs in {r['wall_s']:.1f} s: "
-             f"{r['reproduced']}/{r['recorded']} recorded outputs reproduced ({_pct(r['agreement'])})"]
+    lines = [
+        f"{r['service']} rerun ({r['mode']}) over {r['inputs']} inputs in {r['wall_s']:.1f} s: "
+        f"{r['reproduced']}/{r['recorded']} recorded outputs reproduced ({_pct(r['agreement'])})"
+    ]
     for key, e in r["keys"].items():
-        lines.append(f"  {key}: recorded {e['recorded']}, rerun {e['rerun']}, {_pct(e['agreement'])} "
-                     f"(paired by {e['pairing']}, {e['missing']} missing, {e['extra']} extra)")
+        lines.append(
+            f"  {key}: recorded {e['recorded']}, rerun {e['rerun']}, {_pct(e['agreement'])} "
+            f"(paired by {e['pairing']}, {e['missing']} missing, {e['extra']} extra)"
+        )
         fd = e["first_difference"]
         if diff and fd is not None:
-            lines.append(f"    first difference at {fd['t_s']:.3f} s (stamp {fd['stamp_ns']}): {fd['field']}: "
-                         f"recorded {json.dumps(fd['recorded'])[:120]}, rerun {json.dumps(fd['rerun'])[:120]}")
+            lines.append(
+                f"    first difference at {fd['t_s']:.3f} s (stamp {fd['stamp_ns']}): "
+                f"{fd['field']}: recorded {json.dumps(fd['recorded'])[:120]}, "
+                f"rerun {json.dumps(fd['rerun'])[:120]}"
+            )
             parted = ", ".join(f"{n} {100 * a:.1f} %" for n, a in e["field_agreement"].items())
             if parted:
                 lines.append(f"    fields that part (share agreeing): {parted}")

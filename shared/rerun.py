@@ -32,10 +32,15 @@ from shared.ports import Ports, resolve
 from shared.rerun_compare import Sample
 
 SERVICES = ("elevator_monitor", "map_mux", "nav", "people_tracker", "recorder", "task_planner")
-DROPPED_FLAGS = ("--endpoint", "--state-dir")  # a rerun neither resumes from nor overwrites the run's state
+# a rerun neither resumes from nor overwrites the run's state
+DROPPED_FLAGS = ("--endpoint", "--state-dir")
 SYNTH_CLOCK_PERIOD_NS = 20_000_000  # 50 Hz, as `log replay`, for a log with no clock of its own
-HEALTH_PERIOD_NS = 1_500_000_000  # Health comes once a second; half a second more for a busy machine
-START_WAIT_NS = 30_000_000_000  # inputs held this long at most while looking for the service's first Health
+HEALTH_PERIOD_NS = (
+    1_500_000_000  # Health comes once a second; half a second more for a busy machine
+)
+START_WAIT_NS = (
+    30_000_000_000  # inputs held this long at most while looking for the service's first Health
+)
 
 
 class RerunError(ValueError):
@@ -44,8 +49,10 @@ class RerunError(ValueError):
 
 def load_spec(service: str):
     if service == "hw_bridge":
-        raise RerunError("hw_bridge cannot be rerun: it is the source of the log's sensors and clock "
-                         "(replay them with `liftnav log replay`)")
+        raise RerunError(
+            "hw_bridge cannot be rerun: it is the source of the log's sensors and clock "
+            "(replay them with `liftnav log replay`)"
+        )
     if service not in SERVICES:
         raise RerunError(f"unknown service {service!r}: use one of {', '.join(SERVICES)}")
     return importlib.import_module(f"services.{service}.spec").SPEC
@@ -57,11 +64,14 @@ class RerunPlan:
     robot: str
     instance: str
     argv: tuple[str, ...]  # the service's flags, without --endpoint and --use-sim-time
-    inputs: tuple[str, ...]  # key expressions replayed into it (the clock and its commands included)
+    # key expressions replayed into it (the clock and its commands included)
+    inputs: tuple[str, ...]
     outputs: tuple[str, ...]  # key expressions compared (its replies to commands included)
-    queries: tuple[str, ...]  # answered from the log: latched state, or the recorded reply to a command
+    # answered from the log: latched state, or the recorded reply to a command
+    queries: tuple[str, ...]
     providers: tuple[tuple[str, tuple[str, ...]], ...] = ()  # (service, argv) started beside it
-    commands: tuple[tuple[str, str], ...] = ()  # (recorded request key, the key it queries in the service)
+    # (recorded request key, the key it queries in the service)
+    commands: tuple[tuple[str, str], ...] = ()
     replies: tuple[str, ...] = ()  # recorded replies of another service's commands that it sends
     command_from: str = "defaults"
     records: bool = False  # the recorder: its output is a log, compared with the log it reran over
@@ -75,8 +85,14 @@ class RerunPlan:
         return keys.health(self.service, self.instance)
 
 
-def make_plan(service: str, logs: list[str], robot: str = "r1", building: str | None = None,
-              config: str | None = None, sets: list[str] = ()) -> RerunPlan:  # type: ignore[assignment]
+def make_plan(
+    service: str,
+    logs: list[str],
+    robot: str = "r1",
+    building: str | None = None,
+    config: str | None = None,
+    sets: list[str] = (),
+) -> RerunPlan:  # type: ignore[assignment]
     spec = load_spec(service)
     log_files(logs)  # a missing log fails first, with its name
     recorded, source = recorded_args(logs, service, robot if spec.per_robot else "")
@@ -87,11 +103,20 @@ def make_plan(service: str, logs: list[str], robot: str = "r1", building: str | 
         argv = _set_flag(argv, "--robot", robot)
     building_path = _flag(argv, "--building")
     if spec.building == "required" and not building_path:
-        raise RerunError(f"{service} needs a building: give --building FILE (the run's supervisord.conf was not found)")
+        raise RerunError(
+            f"{service} needs a building: give --building FILE "
+            "(the run's supervisord.conf was not found)"
+        )
     for item in sets:
         argv += ("--set", item)
     bname = _building_name(building_path) if building_path else ""
-    r = resolve(spec.ports, spec.name, robot if spec.per_robot else bname, robot if spec.per_robot else "", bname)
+    r = resolve(
+        spec.ports,
+        spec.name,
+        robot if spec.per_robot else bname,
+        robot if spec.per_robot else "",
+        bname,
+    )
     providers, replies = [], []
     for q in r.queries:
         if _published_by_someone(q, robot, bname):
@@ -101,20 +126,34 @@ def make_plan(service: str, logs: list[str], robot: str = "r1", building: str | 
             args, _ = recorded_args(logs, server.name, "")
             argv_p = _strip(args) if args is not None else _default_args(server, robot)
             providers.append((server.name, _set_flag(argv_p, "--building", building_path)))
-        elif "*" not in q:
-            replies.append(keys.served_reply(q))  # a command to a robot's service: its recorded replies
+        elif "*" not in q:  # a command to a robot's service: answered with its recorded replies
+            replies.append(keys.served_reply(q))
     served = [k for k in r.serves if "*" not in k]
     commands = tuple((keys.served_request(k), k) for k in served)
     records = service == "recorder"
-    return RerunPlan(service, robot, robot if spec.per_robot else bname or service, argv,
-                     (*r.subscribes, *(req for req, _ in commands), keys.sim_clock()),
-                     (*r.publishes, *(keys.served_reply(k) for k in served)), r.queries,
-                     tuple(dict.fromkeys(providers)), commands, tuple(replies), source, records)
+    return RerunPlan(
+        service,
+        robot,
+        robot if spec.per_robot else bname or service,
+        argv,
+        (*r.subscribes, *(req for req, _ in commands), keys.sim_clock()),
+        (*r.publishes, *(keys.served_reply(k) for k in served)),
+        r.queries,
+        tuple(dict.fromkeys(providers)),
+        commands,
+        tuple(replies),
+        source,
+        records,
+    )
 
 
 def recording_into(plan: RerunPlan, folder: Path) -> RerunPlan:
     """The recorder's plan writing into ``folder`` (never into the log it reruns over)."""
-    return replace(plan, argv=_set_flag(plan.argv, "--output-dir", str(folder))) if plan.records else plan
+    return (
+        replace(plan, argv=_set_flag(plan.argv, "--output-dir", str(folder)))
+        if plan.records
+        else plan
+    )
 
 
 def read_recording(folder: Path, exclude: list[str]) -> dict[str, list[Sample]]:
@@ -122,8 +161,13 @@ def read_recording(folder: Path, exclude: list[str]) -> dict[str, list[Sample]]:
     out: dict[str, list[Sample]] = defaultdict(list)
     for m in read_log(folder, exclude=exclude):
         msg = decode_logged(m)
-        out[m.key].append(Sample(m.log_time_ns, msg.header.stamp_ns if msg is not None else 0,
-                                 msg if msg is not None else m.data))
+        out[m.key].append(
+            Sample(
+                m.log_time_ns,
+                msg.header.stamp_ns if msg is not None else 0,
+                msg if msg is not None else m.data,
+            )
+        )
     return out
 
 
@@ -154,7 +198,7 @@ def recorded_args(logs: list[str], service: str, robot: str) -> tuple[tuple[str,
             words = shlex.split(parser.get(section, "command", fallback=""))
             if f"services.{service}" not in words:
                 continue
-            args = tuple(words[words.index(f"services.{service}") + 1:])
+            args = tuple(words[words.index(f"services.{service}") + 1 :])
             if robot and _flag(args, "--robot") not in (robot, None):
                 continue
             return args, str(conf)
@@ -227,7 +271,14 @@ def _published_by_someone(expr: str, robot: str, building: str) -> bool:
 
 
 def _server_of(expr: str, robot: str, building: str):
-    return next((s for s in _specs() if any(intersects(expr, k) for k in _ports(s, robot, building).serves)), None)
+    return next(
+        (
+            s
+            for s in _specs()
+            if any(intersects(expr, k) for k in _ports(s, robot, building).serves)
+        ),
+        None,
+    )
 
 
 def _ports(spec, robot: str, building: str):
@@ -255,9 +306,11 @@ class LogFeed:
     has_clock: bool = False
     inputs: int = 0
     skipped_before_start: int = 0
-    replies: dict[str, list[bytes]] = field(default_factory=lambda: defaultdict(list))  # recorded, per command key
+    # the recorded replies, per command key
+    replies: dict[str, list[bytes]] = field(default_factory=lambda: defaultdict(list))
     replies_used: dict[str, set[int]] = field(default_factory=lambda: defaultdict(set))
-    unanswered: list[str] = field(default_factory=list)  # commands the service sent that the log has no reply to
+    # commands the service sent that the log has no reply to
+    unanswered: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         log_files(self.logs)  # a missing file or folder fails now, with its name
@@ -282,8 +335,11 @@ class LogFeed:
 
     def _kind(self, key: str) -> tuple[bool, bool, bool]:
         p = self.plan
-        return (any(intersects(key, k) for k in p.inputs), any(intersects(key, k) for k in p.outputs),
-                any(intersects(key, k) for k in p.queries))
+        return (
+            any(intersects(key, k) for k in p.inputs),
+            any(intersects(key, k) for k in p.outputs),
+            any(intersects(key, k) for k in p.queries),
+        )
 
     def events(self) -> Iterator[LogMessage]:
         """Input messages (the log's clock among them; a synthetic one at 50 Hz when the log has
@@ -353,7 +409,9 @@ class LogFeed:
     def _record(self, m: LogMessage) -> None:
         msg = decode_logged(m)
         stamp = msg.header.stamp_ns if msg is not None else 0
-        self.recorded[m.key].append(Sample(m.log_time_ns, stamp, msg if msg is not None else m.data))
+        self.recorded[m.key].append(
+            Sample(m.log_time_ns, stamp, msg if msg is not None else m.data)
+        )
 
 
 def _first(logs: list[str], keys_: list[str] | None) -> LogMessage | None:
@@ -377,7 +435,9 @@ def _clock_message(t_ns: int) -> LogMessage:
     from shared.codec import encode
     from shared.msgs import Header
 
-    return LogMessage(keys.sim_clock(), t_ns, t_ns, "Clock/1", encode(Clock(header=Header(stamp_ns=t_ns))))
+    return LogMessage(
+        keys.sim_clock(), t_ns, t_ns, "Clock/1", encode(Clock(header=Header(stamp_ns=t_ns)))
+    )
 
 
 class SimTime:
@@ -398,7 +458,11 @@ class SimTime:
         stamp = c.header.stamp_ns
         if stamp < self.last_ns - 1_000_000_000:
             self.last_ns = stamp  # the log's clock went back (a restarted simulator): follow it
-        self.last_ns, self.at_log_ns, self.rtf = max(self.last_ns, stamp), m.log_time_ns, c.real_time_factor
+        self.last_ns, self.at_log_ns, self.rtf = (
+            max(self.last_ns, stamp),
+            m.log_time_ns,
+            c.real_time_factor,
+        )
 
     def at(self, log_ns: int) -> int:
         if not self.last_ns:

@@ -44,7 +44,8 @@ class Sample:
 class Tolerance:
     abs_tol: float = 1e-9
     rel_tol: float = 1e-9
-    per_field: dict[str, float] = field(default_factory=dict)  # field name prefix -> absolute tolerance
+    # field name prefix -> absolute tolerance
+    per_field: dict[str, float] = field(default_factory=dict)
     ignore: tuple[str, ...] = ()  # field name prefixes left out of the comparison
 
     def ignored(self, name: str) -> bool:
@@ -198,8 +199,15 @@ def default_window_ns(rec: list[Sample]) -> int:
 
 
 # -- one key ------------------------------------------------------------------------------------
-def compare_key(rec: list[Sample], rerun: list[Sample], tol: Tolerance = Tolerance(), *,
-                t0_ns: int = 0, pairing: str = "auto", window_ns: int | None = None) -> dict:
+def compare_key(
+    rec: list[Sample],
+    rerun: list[Sample],
+    tol: Tolerance = Tolerance(),
+    *,
+    t0_ns: int = 0,
+    pairing: str = "auto",
+    window_ns: int | None = None,
+) -> dict:
     """Agreement of one key: how many recorded messages the rerun reproduced, per field, and the
     first recorded message it did not (time since ``t0_ns``, field, both values)."""
     rec = sorted(rec, key=lambda s: (s.stamp_ns, s.t_ns))
@@ -225,20 +233,33 @@ def compare_key(rec: list[Sample], rerun: list[Sample], tol: Tolerance = Toleran
             continue
         differing_samples.append(r)
         if first is None or r.t_ns < first["t_ns"]:
-            first = {"index": i, "t_ns": r.t_ns, "t_s": round((r.t_ns - t0_ns) / 1e9, 3), "stamp_ns": r.stamp_ns,
-                     "field": diff[0], "recorded": _plain(diff[1]), "rerun": _plain(diff[2])}
+            first = {
+                "index": i,
+                "t_ns": r.t_ns,
+                "t_s": round((r.t_ns - t0_ns) / 1e9, 3),
+                "stamp_ns": r.stamp_ns,
+                "field": diff[0],
+                "recorded": _plain(diff[1]),
+                "rerun": _plain(diff[2]),
+            }
     if first is not None:
         first.pop("t_ns")
     paired = sum(j is not None for j in pairs)
     return {
-        "pairing": mode, "window_s": round(window / 1e9, 4) if mode == "nearest" else None,
-        "recorded": len(rec), "rerun": len(rerun), "paired": paired, "reproduced": reproduced,
+        "pairing": mode,
+        "window_s": round(window / 1e9, 4) if mode == "nearest" else None,
+        "recorded": len(rec),
+        "rerun": len(rerun),
+        "paired": paired,
+        "reproduced": reproduced,
         "agreement": round(reproduced / len(rec), 6) if rec else None,
-        "missing": len(rec) - paired, "extra": len(rerun) - paired,
-        "field_agreement": {n: round(1 - differing[n] / c, 6) for n, c in sorted(compared.items())
-                            if differing[n]},
+        "missing": len(rec) - paired,
+        "extra": len(rerun) - paired,
+        "field_agreement": {
+            n: round(1 - differing[n] / c, 6) for n, c in sorted(compared.items()) if differing[n]
+        },
         "first_difference": first,
-        "differing_samples": differing_samples,  # the recorded samples not reproduced (for the timeline)
+        "differing_samples": differing_samples,  # recorded samples not reproduced (the timeline)
     }
 
 
@@ -259,12 +280,27 @@ def _leaf_names(msg: Any, tol: Tolerance, prefix: str = "") -> Iterator[str]:
         yield prefix or "message"
 
 
-def compare(recorded: dict[str, list[Sample]], rerun: dict[str, list[Sample]], tol: Tolerance = Tolerance(),
-            *, t0_ns: int = 0, window_ns: int | None = None) -> dict:
+def compare(
+    recorded: dict[str, list[Sample]],
+    rerun: dict[str, list[Sample]],
+    tol: Tolerance = Tolerance(),
+    *,
+    t0_ns: int = 0,
+    window_ns: int | None = None,
+) -> dict:
     """Every output key: ``agreement`` overall (reproduced / recorded messages) and per key."""
-    per = {key: compare_key(recorded.get(key, []), rerun.get(key, []), tol, t0_ns=t0_ns, window_ns=window_ns)
-           for key in sorted(set(recorded) | set(rerun))}
+    per = {
+        key: compare_key(
+            recorded.get(key, []), rerun.get(key, []), tol, t0_ns=t0_ns, window_ns=window_ns
+        )
+        for key in sorted(set(recorded) | set(rerun))
+    }
     n_rec = sum(k["recorded"] for k in per.values())
     n_ok = sum(k["reproduced"] for k in per.values())
-    return {"agreement": round(n_ok / n_rec, 6) if n_rec else None, "recorded": n_rec, "reproduced": n_ok,
-            "keys": per, "first_difference": {k: v["first_difference"] for k, v in per.items()}}
+    return {
+        "agreement": round(n_ok / n_rec, 6) if n_rec else None,
+        "recorded": n_rec,
+        "reproduced": n_ok,
+        "keys": per,
+        "first_difference": {k: v["first_difference"] for k, v in per.items()},
+    }

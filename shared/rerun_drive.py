@@ -44,7 +44,8 @@ class RerunOutputs:
 
     mode: str
     samples: dict[str, list[Sample]] = field(default_factory=lambda: defaultdict(list))
-    raw: list[tuple[str, int, int, str, bytes]] = field(default_factory=list)  # key, log ns, stamp, tag, payload
+    # key, log ns, stamp, tag, payload
+    raw: list[tuple[str, int, int, str, bytes]] = field(default_factory=list)
     wall_s: float = 0.0
     tick_errors: int = 0
     callback_errors: int = 0
@@ -63,7 +64,7 @@ class RerunOutputs:
         self.raw.append((key, t_ns, msg.header.stamp_ns, msg.__struct_config__.tag, payload))
 
     def write_mcap(self, path: Path) -> None:
-        """The rerun's outputs as a liftnav log (``liftnav log diff`` reads it beside the original)."""
+        """The rerun's outputs as a liftnav log (``liftnav log diff`` compares it with another)."""
         from shared.mcaplog import McapLogWriter
 
         w = McapLogWriter(path)
@@ -104,7 +105,8 @@ class _TapBus(InMemoryBus):
         self.tap = tap
 
     def publish(self, key: str, payload, *, drop_ok: bool = False) -> None:
-        data = payload if isinstance(payload, bytes) else encode(payload)  # map_mux sends pre-encoded maps
+        # map_mux sends pre-encoded maps
+        data = payload if isinstance(payload, bytes) else encode(payload)
         self.tap(key, data)
         super().publish(key, data, drop_ok=drop_ok)
 
@@ -127,8 +129,10 @@ def _build(service: str, argv: tuple[str, ...], bus, clock, stop: threading.Even
     return svc, int(spec.tick_period_s(cfg) * 1e9)
 
 
-def run_step(plan: RerunPlan, feed: LogFeed, out_dir: Path, progress: Progress | None = None) -> RerunOutputs:
-    """The service in this process; its log lines go to ``out_dir/<service>.log``, as a process's."""
+def run_step(
+    plan: RerunPlan, feed: LogFeed, out_dir: Path, progress: Progress | None = None
+) -> RerunOutputs:
+    """The service in this process; its log lines go to ``out_dir/<service>.log``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{plan.service}.log"
     handler = logging.FileHandler(path, mode="w")
@@ -164,7 +168,9 @@ def _run_step(plan: RerunPlan, feed: LogFeed, progress: Progress | None) -> Reru
             out.add(key, data, now["log"])
 
     _serve_from_log(harness, plan, feed)
-    started = [(_build(name, argv, InMemoryBus(net), clock, stop)[0]) for name, argv in plan.providers]
+    started = [
+        (_build(name, argv, InMemoryBus(net), clock, stop)[0]) for name, argv in plan.providers
+    ]
     for p in started:
         p.activate()
     service, period_ns, next_tick = None, 0, 0
@@ -194,12 +200,12 @@ def _run_step(plan: RerunPlan, feed: LogFeed, progress: Progress | None) -> Reru
                 next_tick = t
             tick_until(t)
             now["log"] = t
-            if m.key == keys.sim_clock():
-                sim.on_clock(m)  # the service's clock; also delivered, for a service that records it
+            if m.key == keys.sim_clock():  # the service's clock; also delivered (the recorder's)
+                sim.on_clock(m)
             clock.set(sim.at(t))
             served = plan.served_key(m.key)
-            if served:
-                harness.query(served, m.data)  # a recorded command: the service's reply is an output
+            if served:  # a recorded command: the service's reply is an output
+                harness.query(served, m.data)
             else:
                 harness.publish(m.key, m.data)
             report(t)
@@ -230,9 +236,14 @@ def _serve_from_log(bus, plan: RerunPlan, feed: LogFeed):
     return [bus.serve(q, handler) for q in plan.queries]
 
 
-# -- real timing, as a process on its own router ----------------------------------------------------
-def run_process(plan: RerunPlan, feed: LogFeed, out_dir: Path, progress: Progress | None = None,
-                startup_timeout_s: float = 120.0) -> RerunOutputs:
+# -- real timing, as a process on its own router ------------------------------------------------
+def run_process(
+    plan: RerunPlan,
+    feed: LogFeed,
+    out_dir: Path,
+    progress: Progress | None = None,
+    startup_timeout_s: float = 120.0,
+) -> RerunOutputs:
     import zenoh
 
     from shared.bus import ZenohBus, zenoh_config
@@ -250,12 +261,17 @@ def run_process(plan: RerunPlan, feed: LogFeed, out_dir: Path, progress: Progres
             got.append((str(sample.key_expr), sample.payload.to_bytes(), time.perf_counter()))
 
     try:
-        subs = [bus.session.declare_subscriber(k, on_sample, allowed_origin=zenoh.Locality.REMOTE) for k in plan.outputs]
+        subs = [
+            bus.session.declare_subscriber(k, on_sample, allowed_origin=zenoh.Locality.REMOTE)
+            for k in plan.outputs
+        ]
         _serve_from_log(bus, plan, feed)
         for name, argv in plan.providers:
             procs.append(_start(name, (*argv, "--endpoint", endpoint, "--use-sim-time"), out_dir))
             _wait_alive(bus, name, None, procs[-1], startup_timeout_s, out_dir)
-        procs.append(_start(plan.service, (*plan.argv, "--endpoint", endpoint, "--use-sim-time"), out_dir))
+        procs.append(
+            _start(plan.service, (*plan.argv, "--endpoint", endpoint, "--use-sim-time"), out_dir)
+        )
         _wait_alive(bus, plan.service, plan.instance, procs[-1], startup_timeout_s, out_dir)
         _declare_inputs(bus, [k for k in plan.inputs if not plan.served_key(k)])
         wall0, t0, out.late_s_max = _replay(bus, feed, progress)
@@ -294,7 +310,9 @@ def _replay(bus, feed: LogFeed, progress: Progress | None) -> tuple[float, int, 
     report = _every(PROGRESS_NS, feed, progress)
     for m in feed.events():
         served = feed.plan.served_key(m.key)
-        if m.key not in matched and not served:  # a key of a wildcard input, first seen: match it first
+        if (
+            m.key not in matched and not served
+        ):  # a key of a wildcard input, first seen: match it first
             matched.add(m.key)
             _declare_inputs(bus, [m.key], timeout_s=1.0)
         if not wall0:
@@ -314,19 +332,29 @@ def _replay(bus, feed: LogFeed, progress: Progress | None) -> tuple[float, int, 
 def _start(service: str, argv: tuple[str, ...], out_dir: Path) -> subprocess.Popen:
     out_dir.mkdir(parents=True, exist_ok=True)
     with open(out_dir / f"{service}.log", "w") as f:
-        return subprocess.Popen([sys.executable, "-m", f"services.{service}", *argv], cwd=REPO, stdout=f,
-                                stderr=subprocess.STDOUT, env={**os.environ, "PYTHONUNBUFFERED": "1"},
-                                start_new_session=True)
+        return subprocess.Popen(
+            [sys.executable, "-m", f"services.{service}", *argv],
+            cwd=REPO,
+            stdout=f,
+            stderr=subprocess.STDOUT,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            start_new_session=True,
+        )
 
 
-def _wait_alive(bus, service: str, instance: str | None, proc: subprocess.Popen, timeout_s: float,
-                out_dir: Path) -> None:
+def _wait_alive(
+    bus, service: str, instance: str | None, proc: subprocess.Popen, timeout_s: float, out_dir: Path
+) -> None:
     pattern = keys.alive(service, instance) if instance else f"{keys.ROOT}/alive/{service}/*"
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         if proc.poll() is not None:
-            tail = (out_dir / f"{service}.log").read_text().strip().splitlines()[-1:] or ["(no output)"]
-            raise RerunError(f"{service} exited with status {proc.returncode} before it was up: {tail[0]}")
+            tail = (out_dir / f"{service}.log").read_text().strip().splitlines()[-1:] or [
+                "(no output)"
+            ]
+            raise RerunError(
+                f"{service} exited with status {proc.returncode} before it was up: {tail[0]}"
+            )
         if bus.alive(pattern, timeout_s=0.5):
             return
         time.sleep(0.1)

@@ -32,7 +32,7 @@ PLOT_FIELDS: dict[str, tuple[str, str]] = {
 
 
 def value_of(msg: Any, path: str) -> Any:
-    """A message's field by dotted path (``len:NAME``: the length of a list field); None if absent."""
+    """A message's field by dotted path (``len:NAME``: a list field's length); None if absent."""
     length = path.startswith("len:")
     obj = msg
     for part in path.removeprefix("len:").split("."):
@@ -48,7 +48,9 @@ def _plot_field(samples: list[Sample]) -> tuple[str, str]:
         if name in PLOT_FIELDS:
             return PLOT_FIELDS[name]
         fields = getattr(s.msg, "__struct_fields__", ())
-        num = next((f for f in fields if isinstance(getattr(s.msg, f), (int, float)) and f != "header"), "")
+        num = next(
+            (f for f in fields if isinstance(getattr(s.msg, f), (int, float)) and f != "header"), ""
+        )
         return num, ""
     return "", ""
 
@@ -64,7 +66,9 @@ class Panel:
     first_ns: int | None = None
 
 
-def panels(recorded: dict[str, list[Sample]], rerun: dict[str, list[Sample]], comparison: dict) -> list[Panel]:
+def panels(
+    recorded: dict[str, list[Sample]], rerun: dict[str, list[Sample]], comparison: dict
+) -> list[Panel]:
     """One panel per key (per elevator for door states), with its own differences."""
     out = []
     for key in sorted(set(recorded) | set(rerun)):
@@ -92,16 +96,27 @@ def panels(recorded: dict[str, list[Sample]], rerun: dict[str, list[Sample]], co
     return out
 
 
-def draw_timeline(recorded: dict[str, list[Sample]], rerun: dict[str, list[Sample]], comparison: dict,
-                  t0_ns: int, path: str | Path, title: str) -> Path:
+def draw_timeline(
+    recorded: dict[str, list[Sample]],
+    rerun: dict[str, list[Sample]],
+    comparison: dict,
+    t0_ns: int,
+    path: str | Path,
+    title: str,
+) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     rows = panels(recorded, rerun, comparison)
-    fig, axes = plt.subplots(max(len(rows), 1), 1, figsize=(12, 1.9 * max(len(rows), 1) + 0.8), sharex=True,
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        max(len(rows), 1),
+        1,
+        figsize=(12, 1.9 * max(len(rows), 1) + 0.8),
+        sharex=True,
+        squeeze=False,
+    )
     for ax, p in zip(axes[:, 0], rows, strict=False):
         _draw_panel(ax, p.field, p.recorded, p.rerun, t0_ns)
         ax.set_title(p.title, fontsize=9, loc="left")
@@ -110,8 +125,15 @@ def draw_timeline(recorded: dict[str, list[Sample]], rerun: dict[str, list[Sampl
         if p.first_ns is not None:
             ax.axvline((p.first_ns - t0_ns) / 1e9, color="crimson", lw=1.2, ls=":")
         n = len(p.recorded)
-        ax.text(1.0, 1.02, f"{n - len(p.differ_ns)}/{n} recorded reproduced", transform=ax.transAxes, ha="right",
-                va="bottom", fontsize=8)
+        ax.text(
+            1.0,
+            1.02,
+            f"{n - len(p.differ_ns)}/{n} recorded reproduced",
+            transform=ax.transAxes,
+            ha="right",
+            va="bottom",
+            fontsize=8,
+        )
     axes[0, 0].legend(loc="upper left", fontsize=8, ncols=3)
     axes[-1, 0].set_xlabel("log time [s]")
     fig.suptitle(title, fontsize=11)

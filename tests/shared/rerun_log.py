@@ -50,21 +50,37 @@ def scan(stamp_ns: int, t_s: float, half_door_m: float) -> LaserScan:
     elif t_s >= OCCLUDED_FROM_S:
         person = on_door & (lateral < -half_door_m + 0.8 * half_door_m)
         r = np.where(person, 0.6 / np.maximum(np.cos(a), 1e-3), r)
-    return LaserScan(header=Header(stamp_ns, "laser", "r1"), angle_min=AMIN, angle_increment=INC, range_min=0.05,
-                     range_max=30.0, ranges=r.astype(np.float32))
+    return LaserScan(
+        header=Header(stamp_ns, "laser", "r1"),
+        angle_min=AMIN,
+        angle_increment=INC,
+        range_min=0.05,
+        range_max=30.0,
+        ranges=r.astype(np.float32),
+    )
 
 
 def monitor_argv(building: Path = GDC_BUILDING) -> list[str]:
-    return ["--config", "deploy/params/elevator_monitor.yaml", "--robot", "r1", "--building", str(building),
-            "--initial-floor", "2"]
+    return [
+        "--config",
+        "deploy/params/elevator_monitor.yaml",
+        "--robot",
+        "r1",
+        "--building",
+        str(building),
+        "--initial-floor",
+        "2",
+    ]
 
 
 def write_supervisord_conf(run_dir: Path, argv: list[str]) -> Path:
     run_dir.mkdir(parents=True, exist_ok=True)
     conf = run_dir / "supervisord.conf"
-    conf.write_text("[program:elevator_monitor_r1]\n"
-                    f"command=python -m services.elevator_monitor {' '.join(argv)} --endpoint tcp/127.0.0.1:9 "
-                    "--use-sim-time\ndirectory=.\n")
+    conf.write_text(
+        "[program:elevator_monitor_r1]\n"
+        f"command=python -m services.elevator_monitor {' '.join(argv)} --endpoint tcp/127.0.0.1:9 "
+        "--use-sim-time\ndirectory=.\n"
+    )
     return conf
 
 
@@ -93,7 +109,9 @@ def record_monitor_log(out: Path) -> Path:
 
     recorder.subscribe(keys.all_keys(), record)
     args, cfg, building = configure(SPEC, argv)
-    node = load_object(SPEC.build)(make_context(SPEC, args, cfg, building, InMemoryBus(net), clock, threading.Event()))
+    node = load_object(SPEC.build)(
+        make_context(SPEC, args, cfg, building, InMemoryBus(net), clock, threading.Event())
+    )
     node.activate()
     pose = Pose2D(door.center[0], door.center[1] - 1.0, math.pi / 2)
     rng = np.random.default_rng(3)
@@ -103,15 +121,29 @@ def record_monitor_log(out: Path) -> Path:
         clock.set(stamp)
         source.publish(keys.sim_clock(), Clock(header=Header(stamp)))
         if k % 10 == 0:
-            source.publish(keys.task_status("r1"), TaskStatus(header=Header(stamp, "", "r1"), phase="wait_car",
-                                                              floor_id="2", elevator_id="east"))
-        source.publish(keys.nav_pose("r1"), PoseEstimate(header=Header(stamp, "2/map", "r1"), floor_id="2", pose=pose))
+            source.publish(
+                keys.task_status("r1"),
+                TaskStatus(
+                    header=Header(stamp, "", "r1"),
+                    phase="wait_car",
+                    floor_id="2",
+                    elevator_id="east",
+                ),
+            )
+        source.publish(
+            keys.nav_pose("r1"),
+            PoseEstimate(header=Header(stamp, "2/map", "r1"), floor_id="2", pose=pose),
+        )
         source.publish(keys.scan("r1"), scan(stamp, t_s, half))
-        source.publish(keys.pressure("r1"), Pressure(header=Header(stamp, "", "r1"),
-                                                     pressure_pa=100500.0 + float(rng.normal(0, 1.0))))
+        source.publish(
+            keys.pressure("r1"),
+            Pressure(
+                header=Header(stamp, "", "r1"), pressure_pa=100500.0 + float(rng.normal(0, 1.0))
+            ),
+        )
         node.tick()
         if k % 10 == 9:
-            node.node.tick(force=True)  # Health once a second of the scene, as a live service sends it
+            node.node.tick(force=True)  # Health once a second of the scene, as a live service
     node.close()
     writer.close()
     return out / "log"

@@ -38,8 +38,13 @@ def test_plan_reads_the_run_command_line_and_the_declared_keys(monitor_log):
     assert plan.command_from.endswith("run/supervisord.conf")
     assert "--endpoint" not in plan.argv and "--use-sim-time" not in plan.argv
     assert plan.argv[-4:] == ("--initial-floor", "2", "--set", "debounce_scans=3")
-    assert plan.inputs == (keys.scan("r1"), keys.pressure("r1"), keys.nav_pose("r1"), keys.task_status("r1"),
-                           keys.sim_clock())
+    assert plan.inputs == (
+        keys.scan("r1"),
+        keys.pressure("r1"),
+        keys.nav_pose("r1"),
+        keys.task_status("r1"),
+        keys.sim_clock(),
+    )
     assert plan.outputs == (DOOR, FLOOR) and plan.queries == () and plan.providers == ()
 
 
@@ -53,8 +58,11 @@ def test_plan_answers_queries_from_the_log_or_a_building_service(tmp_path):
     assert nav.queries == (keys.robot_map("r1"), keys.building_transforms("gdc"))
     assert [name for name, _ in nav.providers] == ["map_mux"]  # transforms are only ever served
     planner = make_plan("task_planner", [_empty_log(tmp_path)], building=str(GDC_BUILDING))
-    goal = keys.task_goal("r1")  # the mission arrives as a recorded command, nav answers from its recorded replies
-    assert (keys.served_request(goal), goal) in planner.commands and keys.served_request(goal) in planner.inputs
+    # the mission arrives as a recorded command; nav answers from its recorded replies
+    goal = keys.task_goal("r1")
+    assert (keys.served_request(goal), goal) in planner.commands and keys.served_request(
+        goal
+    ) in planner.inputs
     assert keys.served_reply(goal) in planner.outputs
     assert planner.replies == (keys.served_reply(keys.nav_goal("r1")),)
 
@@ -62,15 +70,26 @@ def test_plan_answers_queries_from_the_log_or_a_building_service(tmp_path):
 def test_state_dir_and_endpoint_of_the_recorded_command_are_dropped(tmp_path):
     conf = tmp_path / "run" / "supervisord.conf"
     conf.parent.mkdir()
-    conf.write_text("[program:nav_r1]\ncommand=/x/python -m services.nav --config deploy/params/nav.yaml "
-                    "--robot r1 --endpoint tcp/127.0.0.1:7 --building b.yaml --use-sim-time --initial-pose 1:lobby "
-                    "--state-dir /x/state\n")
+    conf.write_text(
+        "[program:nav_r1]\ncommand=/x/python -m services.nav --config deploy/params/nav.yaml "
+        "--robot r1 --endpoint tcp/127.0.0.1:7 --building b.yaml --use-sim-time "
+        "--initial-pose 1:lobby "
+        "--state-dir /x/state\n"
+    )
     log = _empty_log(tmp_path / "log")
     args, source = recorded_args([log], "nav", "r1")
     assert source == str(conf) and args is not None
     plan = make_plan("nav", [log], building=str(GDC_BUILDING))
-    assert plan.argv == ("--config", "deploy/params/nav.yaml", "--robot", "r1", "--building", str(GDC_BUILDING),
-                         "--initial-pose", "1:lobby")
+    assert plan.argv == (
+        "--config",
+        "deploy/params/nav.yaml",
+        "--robot",
+        "r1",
+        "--building",
+        str(GDC_BUILDING),
+        "--initial-pose",
+        "1:lobby",
+    )
 
 
 @pytest.mark.parametrize("service", ["hw_bridge", "camera"])
@@ -83,12 +102,16 @@ def test_step_rerun_reproduces_every_recorded_output(monitor_log):
     _, feed, out, c = _rerun(monitor_log)
     assert feed.inputs > 0 and out.tick_errors == 0
     assert c["agreement"] == 1.0 and c["recorded"] == c["reproduced"] > 150
-    assert c["keys"][DOOR]["pairing"] == "stamp" and c["first_difference"] == {DOOR: None, FLOOR: None}
+    assert c["keys"][DOOR]["pairing"] == "stamp" and c["first_difference"] == {
+        DOOR: None,
+        FLOOR: None,
+    }
 
 
 def test_step_rerun_is_deterministic(monitor_log):
     runs = [_rerun(monitor_log)[2] for _ in range(2)]
-    assert [r[0::3] for r in runs[0].raw] == [r[0::3] for r in runs[1].raw]  # keys and payloads, bit for bit
+    keys_and_payloads = [[r[0::4] for r in run.raw] for run in runs]
+    assert keys_and_payloads[0] == keys_and_payloads[1]  # bit for bit
 
 
 def test_changed_parameter_parts_at_the_right_time(monitor_log):
@@ -98,7 +121,11 @@ def test_changed_parameter_parts_at_the_right_time(monitor_log):
     first = c["first_difference"][DOOR]
     expected_stamp = SIM_T0_NS + int(OCCLUDED_FROM_S * 1e9) + STEP_NS
     assert (first["stamp_ns"], first["field"], first["recorded"], first["rerun"]) == (
-        expected_stamp, "state", "unknown", "closed")
+        expected_stamp,
+        "state",
+        "unknown",
+        "closed",
+    )
     assert first["t_s"] == pytest.approx(OCCLUDED_FROM_S + STEP_NS / 1e9, abs=1e-3)
     assert c["first_difference"][FLOOR] is None  # the floor monitor does not use that parameter
     assert 0.7 < c["keys"][DOOR]["agreement"] < 1.0
@@ -106,8 +133,21 @@ def test_changed_parameter_parts_at_the_right_time(monitor_log):
 
 def test_command_writes_report_timeline_and_rerun_log(monitor_log, tmp_path, capsys):
     out = tmp_path / "out"
-    rc = main(["log", "rerun", "elevator_monitor", str(monitor_log), "--step", "--diff", "--json",
-               "--set", "door.max_occluded_fraction=0.5", "--out", str(out)])
+    rc = main(
+        [
+            "log",
+            "rerun",
+            "elevator_monitor",
+            str(monitor_log),
+            "--step",
+            "--diff",
+            "--json",
+            "--set",
+            "door.max_occluded_fraction=0.5",
+            "--out",
+            str(out),
+        ]
+    )
     report = json.loads(capsys.readouterr().out)
     assert rc == 1 and report["mode"] == "step" and 0.7 < report["agreement"] < 1.0
     assert report["first_difference"][DOOR]["field"] == "state"
@@ -119,7 +159,12 @@ def test_command_writes_report_timeline_and_rerun_log(monitor_log, tmp_path, cap
 def test_command_errors_are_one_line(monitor_log, capsys):
     assert main(["log", "rerun", "hw_bridge", str(monitor_log)]) == 2
     assert main(["log", "rerun", "elevator_monitor", "/no/such/log"]) == 2
-    assert main(["log", "rerun", "elevator_monitor", str(monitor_log), "--step", "--set", "door.nope=1"]) == 2
+    assert (
+        main(
+            ["log", "rerun", "elevator_monitor", str(monitor_log), "--step", "--set", "door.nope=1"]
+        )
+        == 2
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(line.startswith("liftnav: error:") for line in err)
     assert "door.nope" in err[2] or "nope" in err[2]

@@ -17,7 +17,11 @@ def test_commands_and_replies_are_republished_reads_are_not():
     seen: list[tuple[str, bytes]] = []
     client.subscribe("liftnav/**", lambda k, p: seen.append((k, p)))
     goal_key = keys.nav_goal("r1")
-    node.serve(goal_key, NavGoal, lambda k, g: NavGoalReply(goal_id=g.goal_id, accepted=True) if g else None)
+    node.serve(
+        goal_key,
+        NavGoal,
+        lambda k, g: NavGoalReply(goal_id=g.goal_id, accepted=True) if g else None,
+    )
     node.serve(keys.robot_map("r1"), None, lambda k, _: b"map")
     goal = NavGoal(goal_id="g1", floor_id="2", x=1.0)
     replies = client.query(goal_key, goal)

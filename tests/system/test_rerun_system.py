@@ -21,16 +21,36 @@ def test_rerun_process_parts_where_the_changed_parameter_acts(tmp_path):
     log = record_monitor_log(tmp_path)
     out = tmp_path / "out"
     proc = subprocess.run(
-        [sys.executable, "-m", "shared.cli", "log", "rerun", "elevator_monitor", str(log), "--diff", "--json",
-         "--set", "door.max_occluded_fraction=0.5", "--out", str(out)],
-        cwd=REPO, capture_output=True, text=True, timeout=240,
+        [
+            sys.executable,
+            "-m",
+            "shared.cli",
+            "log",
+            "rerun",
+            "elevator_monitor",
+            str(log),
+            "--diff",
+            "--json",
+            "--set",
+            "door.max_occluded_fraction=0.5",
+            "--out",
+            str(out),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=240,
     )
     assert proc.returncode == 1, proc.stderr[-2000:]  # 1: the outputs part
     report = json.loads(proc.stdout)
     assert report["mode"] == "process" and report["inputs"] > 150
     door = report["first_difference"][keys.elevator_door("r1")]
     assert (door["stamp_ns"], door["field"], door["recorded"], door["rerun"]) == (
-        SIM_T0_NS + int(OCCLUDED_FROM_S * 1e9) + STEP_NS, "state", "unknown", "closed")
+        SIM_T0_NS + int(OCCLUDED_FROM_S * 1e9) + STEP_NS,
+        "state",
+        "unknown",
+        "closed",
+    )
     assert report["keys"][keys.elevator_floor("r1")]["agreement"] == 1.0
     assert (out / "timeline.png").exists() and (out / "elevator_monitor.log").exists()
     assert "elevator_monitor up" in (out / "elevator_monitor.log").read_text()
