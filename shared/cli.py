@@ -39,7 +39,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "log diff": ("shared.cli_log", "compare two logs per key: counts and the first differing message"),
     "log export": ("shared.cli_log", "one JSON-lines or CSV file per key into a folder, or a Foxglove-ready MCAP"),
     "log plot": ("shared.cli_log", "the mission at a glance: phases, floor, doors, speed, nearest person, CPU by service (PNG)"),
-    "log rerun": ("shared.cli_rerun", "run one service again over its inputs in a log; where its outputs part from the recorded ones"),
+    "log rerun": ("shared.cli_rerun", "run one service again over a log; where its outputs part from it"),
 }
 GROUPS: dict[str, str] = {
     "building": "building files: check, generate",

@@ -216,8 +216,8 @@ def bench(name: str) -> str:
 
 
 def served_request(key: str) -> str:
-    """Where a node republishes each command its queryable ``key`` answers (a NavGoal, TaskGoal,
-    TaskCancel): queries are not pub/sub, and the recorder (and ``log rerun``) would not see them."""
+    """Where a node republishes each command its queryable ``key`` answers (a NavGoal,
+    TaskGoal, TaskCancel): queries are not pub/sub, so the recorder would not see them."""
     return f"{key}/request"
 
 

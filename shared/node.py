@@ -123,7 +123,8 @@ class Node:
             return reply
 
         self._handles.append(self.bus.serve(key_expr, on_query))
-        declare = getattr(self.bus, "publish_declare", None)  # a put on a publisher just declared can be lost
+        # a put on a publisher declared a moment before can be lost: declare these now
+        declare = getattr(self.bus, "publish_declare", None)
         if request_type is not None and "*" not in key_expr and callable(declare):
             declare(keys.served_request(key_expr))
             declare(keys.served_reply(key_expr))
@@ -133,7 +134,7 @@ class Node:
             self.bus.publish(keys.served_request(key), request or b"")
             if isinstance(reply, (bytes, Message)):
                 self.bus.publish(keys.served_reply(key), reply)
-        except Exception as exc:  # noqa: BLE001 - the reply still goes out; the record is counted lost
+        except Exception as exc:  # noqa: BLE001 - the reply still goes out; the loss is counted
             self.stats.dropped[keys.served_request(key)] += 1
             log.debug("could not publish the record of a command on %s: %s", key, exc)
 

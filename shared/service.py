@@ -202,11 +202,12 @@ def configure(spec: ServiceSpec, argv: list[str]) -> tuple[argparse.Namespace, A
     return args, cfg, building
 
 
-def make_context(spec: ServiceSpec, args: argparse.Namespace, cfg: Any, building: Any, bus: Any, clock: Any,
-                 stop: threading.Event) -> ServiceContext:
+def make_context(spec: ServiceSpec, args: argparse.Namespace, cfg: Any, building: Any, bus: Any,
+                 clock: Any, stop: threading.Event) -> ServiceContext:
     robot = getattr(args, "robot", "") or ""
-    instance = robot or (building.name if building is not None else spec.name)
-    ports = resolve(spec.ports, spec.name, instance, robot, building.name if building is not None else "")
+    bname = building.name if building is not None else ""
+    instance = robot or bname or spec.name
+    ports = resolve(spec.ports, spec.name, instance, robot, bname)
     return ServiceContext(spec, args, cfg, bus, clock, building, stop, robot, instance, ports)
 
 
