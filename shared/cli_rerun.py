@@ -62,7 +62,8 @@ def register(cli) -> None:
         action="append",
         default=[],
         metavar="FIELD=ABS",
-        help="absolute tolerance of a numeric field (e.g. pose=0.05; repeatable)",
+        help="absolute tolerance of a numeric field (e.g. pose=0.05; repeatable); clock readings "
+        "agree within a quarter second unless given (elapsed_s=0.25, expires_ns=250000000)",
     )
     p.add_argument(
         "--abs-tol", type=float, default=1e-9, help="absolute tolerance of every other number"
@@ -77,9 +78,9 @@ def register(cli) -> None:
 
 def _tolerance(args: argparse.Namespace):
     from shared.cli import CliError
-    from shared.rerun_compare import Tolerance
+    from shared.rerun_compare import CLOCK_FIELDS, Tolerance
 
-    per: dict[str, float] = {}
+    per: dict[str, float] = dict(CLOCK_FIELDS)
     for item in args.tol:
         name, eq, value = item.partition("=")
         try:
@@ -136,6 +137,7 @@ def run_rerun(args: argparse.Namespace, say=lambda msg: None) -> dict:
         "command": ["python", "-m", f"services.{plan.service}", *plan.argv],
         "command_from": plan.command_from,
         "inputs": feed.inputs,
+        "inputs_by_key": feed.heard(),
         "input_keys": list(plan.inputs),
         "output_keys": list(plan.outputs),
         "queries_from_log": list(plan.queries),

@@ -17,7 +17,7 @@ from __future__ import annotations
 import configparser
 import importlib
 import shlex
-from collections import defaultdict
+from collections import Counter, defaultdict
 from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -311,6 +311,8 @@ class LogFeed:
     replies_used: dict[str, set[int]] = field(default_factory=lambda: defaultdict(set))
     # commands the service sent that the log has no reply to
     unanswered: list[str] = field(default_factory=list)
+    inputs_by_key: Counter[str] = field(default_factory=Counter)
+    last_health: Health | None = None
 
     def __post_init__(self) -> None:
         log_files(self.logs)  # a missing file or folder fails now, with its name
@@ -389,6 +391,7 @@ class LogFeed:
                 continue
             if m.key != keys.sim_clock():
                 self.inputs += 1
+                self.inputs_by_key[m.key] += 1
             yield m
 
     @property
@@ -397,14 +400,22 @@ class LogFeed:
         return self.last_health_ns + HEALTH_PERIOD_NS if self.last_health_ns else None
 
     def _on_health(self, m: LogMessage) -> None:
-        self.last_health_ns = m.log_time_ns
-        if self.start_ns:
-            return
         try:
             h = decode(m.data, Health, m.key)
         except DecodeError:
             return
-        self.start_ns = max(self.first_ns, m.log_time_ns - int(h.uptime_s * 1e9))
+        self.last_health_ns, self.last_health = m.log_time_ns, h
+        if not self.start_ns:
+            self.start_ns = max(self.first_ns, m.log_time_ns - int(h.uptime_s * 1e9))
+
+    def heard(self) -> dict[str, dict[str, int | None]]:
+        """Per input key: messages replayed, and how many the recorded service said it got (its
+        last Health): fewer means it missed some (a slow subscriber's dropped samples)."""
+        got = self.last_health.msgs_in if self.last_health is not None else {}
+        return {
+            k: {"replayed": n, "recorded_service_got": got.get(k)}
+            for k, n in sorted(self.inputs_by_key.items())
+        }
 
     def _record(self, m: LogMessage) -> None:
         msg = decode_logged(m)

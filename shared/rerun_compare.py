@@ -30,6 +30,9 @@ import msgspec
 import numpy as np
 
 ALWAYS_IGNORED = ("header.stamp_ns",)
+# Clock readings in message bodies: they depend on the instant a tick ran, which a rerun cannot
+# place exactly (ticks come at the service's period, not at the recorded instants).
+CLOCK_FIELDS = {"elapsed_s": 0.25, "expires_ns": 250_000_000}
 _INDEX = re.compile(r"\[\d+\]")
 
 
