@@ -8,8 +8,8 @@ run's ``supervisord.conf`` recorded, else the defaults of a deployment; ``--stat
 queries that the harness answers from the log (the latest recorded message on the key), and the
 building services started beside it for queries no log can answer (map_mux's floor transforms,
 which are only ever served). ``LogFeed`` makes one pass over the log: the inputs from the moment
-the recorded service started (its first Health less its uptime), the recorded outputs, and the
-latched state of the queried keys as of the message being replayed.
+the recorded service began to hear them (its first Health and the inputs it says it got), the
+recorded outputs, and the latched state of the queried keys as of the message being replayed.
 """
 
 from __future__ import annotations
@@ -300,7 +300,7 @@ class LogFeed:
     latched: dict[str, bytes] = field(default_factory=dict)
     log_start_ns: int = 0  # the log's first message (times in reports count from it)
     first_ns: int = 0  # the first message replayed or compared
-    start_ns: int = 0  # the recorded service's start (its first Health less its uptime)
+    start_ns: int = 0  # when the recorded service began to hear its inputs (listening_since)
     last_ns: int = 0
     last_health_ns: int = 0  # the recorded service's last Health: it stopped within a second of it
     has_clock: bool = False
@@ -360,7 +360,7 @@ class LogFeed:
                 self.start_ns = self.first_ns  # no Health of the service: it was up before the log
             self.last_ns = t
             if m.key == self.plan.health_key:
-                self._on_health(m)
+                self._on_health(m, held)
                 if self.start_ns:
                     yield from self._release(held)
                     held = []
@@ -399,14 +399,15 @@ class LogFeed:
         """When the recorded service stopped (its last Health and one period), if the log says."""
         return self.last_health_ns + HEALTH_PERIOD_NS if self.last_health_ns else None
 
-    def _on_health(self, m: LogMessage) -> None:
+    def _on_health(self, m: LogMessage, held: list[LogMessage]) -> None:
         try:
             h = decode(m.data, Health, m.key)
         except DecodeError:
             return
         self.last_health_ns, self.last_health = m.log_time_ns, h
         if not self.start_ns:
-            self.start_ns = max(self.first_ns, m.log_time_ns - int(h.uptime_s * 1e9))
+            inputs = {k for k in h.msgs_in if self._kind(k)[0] and not self.plan.served_key(k)}
+            self.start_ns = listening_since(h, m.log_time_ns, held, self.first_ns, inputs)
 
     def heard(self) -> dict[str, dict[str, int | None]]:
         """Per input key: messages replayed, and how many the recorded service said it got (its
@@ -423,6 +424,25 @@ class LogFeed:
         self.recorded[m.key].append(
             Sample(m.log_time_ns, stamp, msg if msg is not None else m.data)
         )
+
+
+def listening_since(
+    health: Health, health_ns: int, before: list[LogMessage], first_ns: int, inputs: set[str]
+) -> int:
+    """When a service began to hear its inputs, from its first Health (``health_ns``) and the
+    inputs logged before it: it had got ``msgs_in[key]`` of them, so it heard that key from the
+    n-th last one on (a service subscribes in its build or at activation, maybe long after its
+    process started: its uptime says less). The earliest over its keys, none heard: from its
+    first Health; the log's start when it had got more than the log holds (up before the log)."""
+    start = health_ns
+    for key in inputs:
+        n = health.msgs_in[key]
+        times = [m.log_time_ns for m in before if m.key == key]
+        if n > len(times):
+            return first_ns
+        if n:
+            start = min(start, times[-n])
+    return max(first_ns, start)
 
 
 def _first(logs: list[str], keys_: list[str] | None) -> LogMessage | None:
