@@ -55,7 +55,7 @@ def register(cli) -> None:
         action="append",
         default=[],
         metavar="FIELD",
-        help="leave a field out of the comparison (dotted, e.g. particles, pose.yaw; repeatable)",
+        help="leave a field out of the comparison (dotted, e.g. covariance, pose.yaw; repeatable)",
     )
     p.add_argument(
         "--tol",

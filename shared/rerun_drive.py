@@ -126,7 +126,7 @@ def _build(service: str, argv: tuple[str, ...], bus, clock, stop: threading.Even
         svc = load_object(spec.build)(ctx)
     except (ValueError, OSError) as exc:
         raise RerunError(f"{service}: {str(exc).splitlines()[0]}") from None
-    return svc, int(spec.tick_period_s(cfg) * 1e9)
+    return svc, max(int(spec.tick_period_s(cfg) * 1e9), 1_000_000)  # hw_bridge ticks at 0
 
 
 def run_step(
@@ -310,9 +310,7 @@ def _replay(bus, feed: LogFeed, progress: Progress | None) -> tuple[float, int, 
     report = _every(PROGRESS_NS, feed, progress)
     for m in feed.events():
         served = feed.plan.served_key(m.key)
-        if (
-            m.key not in matched and not served
-        ):  # a key of a wildcard input, first seen: match it first
+        if m.key not in matched and not served:  # a key first seen (of a wildcard): match it
             matched.add(m.key)
             _declare_inputs(bus, [m.key], timeout_s=1.0)
         if not wall0:

@@ -168,3 +168,18 @@ def test_command_errors_are_one_line(monitor_log, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(line.startswith("liftnav: error:") for line in err)
     assert "door.nope" in err[2] or "nope" in err[2]
+
+
+def test_a_service_hears_from_where_its_first_health_counts():
+    """Four scans logged before its first Health, of which it says it got two: it heard from
+    the third on; one that got more than the log holds was up before the recorder."""
+    from shared.mcaplog import LogMessage
+    from shared.msgs import Health
+    from shared.rerun import listening_since
+
+    scan = keys.scan("r1")
+    before = [LogMessage(scan, t, t, "LaserScan/1", b"") for t in (10, 20, 30, 40)]
+    h = Health(msgs_in={scan: 2, keys.nav_goal("r1"): 1})
+    assert listening_since(h, 45, before, 5, {scan}) == 30
+    assert listening_since(Health(msgs_in={scan: 9}), 45, before, 5, {scan}) == 5
+    assert listening_since(Health(), 45, before, 5, set()) == 45
