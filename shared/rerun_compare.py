@@ -192,13 +192,17 @@ def choose_pairing(rec: list[Sample], rerun: list[Sample]) -> str:
     return "stamp" if sum(st in theirs for st in stamps) >= 0.5 * len(stamps) else "nearest"
 
 
+SPARSE_WINDOW_NS = 2_000_000_000  # outputs of events (a path per goal): a busy service's delay
+
+
 def default_window_ns(rec: list[Sample]) -> int:
-    """Half the median period of the recorded stamps (at least 1 ms, at most 1 s)."""
+    """Half the median period of the recorded stamps (at least 1 ms), at most 2 s: the window
+    of outputs that come once in a while (a path per goal), which a rerun may send later."""
     st = sorted({s.stamp_ns for s in rec})
     if len(st) < 2:
-        return 500_000_000
+        return SPARSE_WINDOW_NS
     gaps = np.diff(np.array(st, dtype=np.int64))
-    return int(min(max(np.median(gaps) / 2, 1e6), 1e9))
+    return int(min(max(np.median(gaps) / 2, 1e6), SPARSE_WINDOW_NS))
 
 
 # -- one key ------------------------------------------------------------------------------------

@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import itertools
 import logging
 import os
 import signal
@@ -23,13 +24,14 @@ import sys
 import threading
 import time
 from collections import defaultdict
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from shared import keys
 from shared.bus import InMemoryBus, intersects
 from shared.codec import DecodeError, decode_any, encode
+from shared.mcaplog import LogMessage
 from shared.rerun import LogFeed, RerunError, RerunPlan, SimTime, load_spec
 from shared.rerun_compare import Sample
 
@@ -266,6 +268,8 @@ def run_process(
             for k in plan.outputs
         ]
         _serve_from_log(bus, plan, feed)
+        events = feed.events()
+        first = next(events, None)  # the log read up to the service's start: its latched state then
         for name, argv in plan.providers:
             procs.append(_start(name, (*argv, "--endpoint", endpoint, "--use-sim-time"), out_dir))
             _wait_alive(bus, name, None, procs[-1], startup_timeout_s, out_dir)
@@ -274,7 +278,8 @@ def run_process(
         )
         _wait_alive(bus, plan.service, plan.instance, procs[-1], startup_timeout_s, out_dir)
         _declare_inputs(bus, [k for k in plan.inputs if not plan.served_key(k)])
-        wall0, t0, out.late_s_max = _replay(bus, feed, progress)
+        replay = itertools.chain([first], events) if first is not None else iter(())
+        wall0, t0, out.late_s_max = _replay(bus, feed, replay, progress)
         time.sleep(DRAIN_S)
         out.exit_code = _stop(procs[-1])
         for s in subs:
@@ -302,13 +307,15 @@ def _declare_inputs(bus, inputs: list[str], timeout_s: float = 3.0) -> None:
             time.sleep(0.02)
 
 
-def _replay(bus, feed: LogFeed, progress: Progress | None) -> tuple[float, int, float]:
+def _replay(
+    bus, feed: LogFeed, events: Iterator[LogMessage], progress: Progress | None
+) -> tuple[float, int, float]:
     """Publish the feed at its recorded spacing; the wall time and log time it began at, and how
     far it fell behind that spacing at worst [s]."""
     wall0, t0, lateness = 0.0, 0, 0.0
     matched: set[str] = set()
     report = _every(PROGRESS_NS, feed, progress)
-    for m in feed.events():
+    for m in events:
         served = feed.plan.served_key(m.key)
         if m.key not in matched and not served:  # a key first seen (of a wildcard): match it
             matched.add(m.key)
