@@ -11,6 +11,7 @@ import pytest
 
 from shared import keys
 from shared.cli import main
+from shared.codec import decode
 from shared.mcaplog import McapLogWriter, read_log
 from shared.rerun import LogFeed, RerunError, make_plan, recorded_args
 from shared.rerun_compare import compare
@@ -183,3 +184,23 @@ def test_a_service_hears_from_where_its_first_health_counts():
     assert listening_since(h, 45, before, 5, {scan}) == 30
     assert listening_since(Health(msgs_in={scan: 9}), 45, before, 5, {scan}) == 5
     assert listening_since(Health(), 45, before, 5, set()) == 45
+
+
+def test_commands_the_service_sends_get_the_recorded_reply_of_their_goal(tmp_path):
+    """The planner's nav goals are answered with nav's recorded replies: the one for the same
+    goal id first, then the next unused; none left: unanswered, and counted."""
+    from shared.codec import encode
+    from shared.msgs import NavGoal, NavGoalReply
+
+    goal_key = keys.nav_goal("r1")
+    w = McapLogWriter(tmp_path / "log" / "nav.mcap")
+    for i, gid in enumerate(("g1", "g2")):
+        reply = encode(NavGoalReply(goal_id=gid, accepted=gid == "g2"))
+        w.write(keys.served_reply(goal_key), reply, 1000 + i, 0, "NavGoalReply/1")
+    w.close()
+    plan = make_plan("task_planner", [str(tmp_path / "log")], building=str(GDC_BUILDING))
+    feed = LogFeed(plan, [str(tmp_path / "log")])
+    ask = lambda gid: feed.reply_for(goal_key, encode(NavGoal(goal_id=gid)))  # noqa: E731
+    assert decode(ask("g2"), NavGoalReply).accepted  # g2's reply, though g1's came first
+    assert decode(ask("g7"), NavGoalReply).goal_id == "g1"  # no reply for g7: the next unused
+    assert ask("g1") is None and feed.unanswered == [goal_key]
