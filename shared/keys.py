@@ -91,6 +91,11 @@ def nav_pose(robot: str) -> str:
     return _robot(robot, "nav", "pose")
 
 
+def nav_pose_all() -> str:
+    """Every robot's pose estimate (robots of a fleet see each other by the poses they share)."""
+    return f"{ROOT}/*/nav/pose"
+
+
 def nav_path(robot: str) -> str:
     return _robot(robot, "nav", "path")
 

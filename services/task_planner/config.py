@@ -39,7 +39,11 @@ class TaskPlannerConfig:
     nav_lost_s: float = 3.0  # nav reports no/other goal this long: resend ours (nav restarted)
     status_period_s: float = 0.5
     goal_tolerance_m: float = 0.25
-    claim_ttl_s: float = 180.0
+    claim_ttl_s: float = 20.0  # a car's claim not renewed this long is dead (its robot crashed)
+    claim_renew_s: float = 2.0  # the claim is renewed this often while the robot needs the car
+    claim_settle_s: float = 3.0  # a new claim waits this long before boarding (others' claims heard)
+    car_footprint_m2: float = 1.2  # one robot's room in a car (its size and clearance): capacity unit
+    max_robots_per_car: int = 2
     goal_lease_s: float = 3.0  # nav stops a goal of ours it hears nothing about for this long (a planner restart)
 
     def __post_init__(self) -> None:
@@ -49,6 +53,11 @@ class TaskPlannerConfig:
                 raise ConfigError(f"task_planner config: {f.name} must be a positive number, got {v!r}")
         if self.boarding_policy not in ("empty_only", "room_for_robot"):
             raise ConfigError(f"task_planner config: boarding_policy must be empty_only or room_for_robot, got {self.boarding_policy!r}")
+        if self.claim_renew_s * 2 > self.claim_ttl_s:
+            raise ConfigError(f"task_planner config: claim_renew_s ({self.claim_renew_s}) must be at most half of "
+                              f"claim_ttl_s ({self.claim_ttl_s}), or one lost renewal ends a live claim")
+        if self.max_robots_per_car < 1:
+            raise ConfigError(f"task_planner config: max_robots_per_car must be at least 1, got {self.max_robots_per_car}")
         if self.max_entry_attempts < 1:
             raise ConfigError(f"task_planner config: max_entry_attempts must be at least 1, got {self.max_entry_attempts}")
         if not 0.1 <= self.car_target_depth <= 0.9:

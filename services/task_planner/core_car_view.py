@@ -73,6 +73,8 @@ class CarView:
         spots = car_spots(m.elevator, m.start_floor, cfg.car_target_depth, cfg.robot_width_m, cfg.robot_length_m, min_depth_m=cfg.min_car_depth_m)
         tracks = self.obs.people.tracks if self.obs.people is not None else []
         riders = [(t.x, t.y) for t in tracks if in_car(m.elevator, m.start_floor, t.x, t.y)]
+        riders += [(p.pose.x, p.pose.y) for p in self.obs.robots.values()  # other robots riding (shared poses)
+                   if p.floor_id == m.start_floor and in_car(m.elevator, m.start_floor, p.pose.x, p.pose.y)]
         door = m.elevator.stops[m.start_floor]
         for x, y in riders:  # someone just inside the door blocks the way in, whatever spot is free
             if signed_door_distance(door, x, y) < cfg.min_car_depth_m + 0.2 and abs(along_door(door, x, y)) < door.width_m / 2 + cfg.robot_width_m / 2:

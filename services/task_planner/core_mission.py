@@ -53,6 +53,7 @@ class Observations:
     floor: FloorState | None = None
     people: PeopleTracks | None = None
     other_claims: dict[str, ElevatorClaim] = field(default_factory=dict)  # claimant -> claim
+    robots: dict[str, PoseEstimate] = field(default_factory=dict)  # other robots' shared poses
     lanterns: dict[str, HallLantern] = field(default_factory=dict)  # latest per elevator
 
     def lantern(self, elevator_id: str, now_ns: int, max_age_s: float) -> str:

@@ -13,6 +13,7 @@ from __future__ import annotations
 from services.task_planner.config import TaskPlannerConfig
 from services.task_planner.core_car_view import CarView, elevator_id
 from services.task_planner.core_chart import PHASES, MissionChart
+from services.task_planner.core_fleet import FleetView, claim_stage
 from services.task_planner.core_geometry import (
     choose_elevator,
     front_pose,
@@ -58,6 +59,7 @@ class TaskPlanner:
         self.robot = robot
         self.obs = Observations()
         self.car = CarView(building, config, self.obs)
+        self.fleet = FleetView(robot, config, self.obs)  # claims heard, other robots' poses
         self.mission: Mission | None = None
         self.last_error = ""
         self.outcome = "idle"
@@ -92,6 +94,7 @@ class TaskPlanner:
         elif isinstance(msg, PeopleTracks):
             self.obs.people = msg
         elif isinstance(msg, ElevatorClaim):
+            self.fleet.book.hear(msg, self._now_ns or msg.header.stamp_ns)
             if msg.claimant != self.robot:
                 if msg.action == "release":
                     self.obs.other_claims.pop(msg.claimant, None)
@@ -210,6 +213,7 @@ class TaskPlanner:
             self._check_state()
             if self.outcome == "running":
                 self._account_phase()
+                self._renew_claim()
         actions, self._actions = self._actions, []
         return actions
 
@@ -330,6 +334,10 @@ class TaskPlanner:
             self.last_error = f"elevator {m.elevator.id} is going {shown}, not {self._way()}: letting it go"
             self.chart.send("no_room")
         elif not m.car_blocked and self.car.has_room(m):
+            turn = self.fleet.turn(m, self._now_ns)
+            if not turn.board:  # another robot's turn (core_arbitration): wait here, out of the doorway
+                self.last_error = f"elevator {m.elevator.id}: {turn.reason}"
+                return False
             if m.boardings >= cfg.max_entry_attempts:
                 self._give_up(f"could not board elevator {m.elevator.id} in {m.boardings} tries: {self.last_error}")
             else:
@@ -482,6 +490,7 @@ class TaskPlanner:
             return False
         self._emit(PublishClaim(self._claim("release")))
         m.elevator = to or cars[(cars.index(m.elevator) + 1) % len(cars)]
+        self.fleet.new_car(self._now_ns)
         self._emit(PublishClaim(self._claim("claim")))
         self.last_error = f"{reason}: waiting at elevator {m.elevator.id} instead"
         self.chart.send("switch_car")
@@ -501,8 +510,9 @@ class TaskPlanner:
         assert m is not None
         pose = self.obs.pose.pose if self.obs.pose is not None else None
         x, y = (pose.x, pose.y) if pose is not None else (0.0, 0.0)
-        claimed = {c.elevator_id for c in self.obs.other_claims.values() if c.expires_ns > self._now_ns}
-        m.elevator = choose_elevator(self.building, m.start_floor, m.target_floor, x, y, claimed)
+        m.elevator = choose_elevator(self.building, m.start_floor, m.target_floor, x, y,
+                                     self.fleet.book.claimed_cars(self._now_ns))
+        self.fleet.new_car(self._now_ns)
         if m.elevator is None:
             self.last_error = f"no elevator serves floors {m.start_floor} and {m.target_floor}"
             self.chart.send("no_elevator")
@@ -580,6 +590,10 @@ class TaskPlanner:
         m.exit_tries, self._exit_retry_ns = 0, None
         self._navigate(m.target_floor, self.car.exit_poses(self.mission)[0], "exit_elevator")
 
+    def enter_relocalize(self) -> None:
+        """Out of the car: its claim is released, the robots waiting for it may board."""
+        self._emit(PublishClaim(self._claim("release")))
+
     def enter_navigate(self) -> None:
         m = self.mission
         assert m is not None
@@ -643,7 +657,7 @@ class TaskPlanner:
         self._account_phase()
         if self.mission is not None:
             self.mission.ended_ns = self._now_ns
-            if self.mission.elevator is not None:
+            if self.mission.elevator is not None and self.fleet.holding:
                 self._emit(PublishClaim(self._claim("release")))
         self._nav_goal = None
         self.outcome = outcome
@@ -677,11 +691,13 @@ class TaskPlanner:
     def _claim(self, action: str) -> ElevatorClaim:
         m = self.mission
         assert m is not None and m.elevator is not None
-        return ElevatorClaim(
-            header=self._header(), elevator_id=m.elevator.id, claimant=self.robot, from_floor=m.start_floor,
-            to_floor=m.target_floor, action=action,  # type: ignore[arg-type]
-            expires_ns=self._now_ns + int(self.config.claim_ttl_s * 1e9),
-        )
+        return self.fleet.claim(m, action, claim_stage(self.chart.path()), self._now_ns)
+
+    def _renew_claim(self) -> None:
+        """The car's claim is a lease: renewed while the robot waits for, boards, rides or leaves it."""
+        m = self.mission
+        if m is not None and m.elevator is not None and claim_stage(self.chart.path()) and self.fleet.renew_due(self._now_ns):
+            self._emit(PublishClaim(self._claim("claim")))
 
     def _emit(self, action: Action) -> None:
         self._actions.append(action)

@@ -1,6 +1,6 @@
 """task_planner node: feeds the planner core from the bus, executes its actions.
 
-Reads  nav/pose, nav/status, elevator/door, elevator/floor, people, building elevator claims.
+Reads  nav/pose (its own and every other robot's), nav/status, elevator/door, elevator/floor, people, building elevator claims.
 Serves task/goal (TaskGoal -> TaskGoalReply), task/cancel (TaskCancel -> TaskGoalReply).
 Writes task/status (TaskStatus, on change and every status_period_s), hri/request
 (HelpRequest), building/<b>/elevator/<id>/claim (ElevatorClaim); sends nav goals by querying
@@ -72,11 +72,12 @@ class TaskPlannerNode:
     def activate(self) -> None:
         n, r = self.node, self.robot
         for key, typ in (
-            (keys.nav_pose(r), PoseEstimate), (keys.nav_status(r), NavStatus), (keys.elevator_door(r), DoorState),
+            (keys.nav_status(r), NavStatus), (keys.elevator_door(r), DoorState),
             (keys.elevator_floor(r), FloorState), (keys.people(r), PeopleTracks),
             (keys.elevator_claims(self.building.name), ElevatorClaim), (keys.elevator_lantern(r), HallLantern),
         ):
             n.subscribe(key, typ, self._observe)
+        n.subscribe(keys.nav_pose_all(), PoseEstimate, self._on_pose)  # its own and the fleet's
         n.serve(keys.task_goal(r), TaskGoal, self._on_goal)
         n.serve(keys.task_cancel(r), TaskCancel, self._on_cancel)
         self._worker.start()
@@ -119,6 +120,14 @@ class TaskPlannerNode:
     def _observe(self, key: str, msg) -> None:
         with self._lock:
             self.planner.observe(msg)
+
+    def _on_pose(self, key: str, msg: PoseEstimate) -> None:
+        robot = keys.robot_from_key(key)
+        with self._lock:
+            if robot == self.robot:
+                self.planner.observe(msg)
+            else:
+                self.planner.fleet.on_pose(robot, msg)
 
     def _on_goal(self, key: str, goal: TaskGoal | None):
         if goal is None:

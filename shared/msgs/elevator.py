@@ -44,8 +44,12 @@ class FloorState(Message, frozen=True, tag="FloorState/1"):
     elevator_id: str = ""
 
 
+ClaimStage = Literal["waiting", "boarding", "riding", "exiting"]
+
+
 class ElevatorClaim(Message, frozen=True, tag="ElevatorClaim/1"):
-    """A robot claims (or releases) a car for a ride, so a fleet does not crowd one car."""
+    """A robot claims (or releases) a car for a ride, so a fleet does not crowd one car: a lease
+    renewed while the robot needs the car, dead at ``expires_ns`` (task_planner core_arbitration)."""
 
     elevator_id: str = ""
     claimant: str = ""
@@ -53,6 +57,9 @@ class ElevatorClaim(Message, frozen=True, tag="ElevatorClaim/1"):
     to_floor: str = ""
     action: Literal["claim", "release"] = "claim"
     expires_ns: int = 0
+    stage: ClaimStage = "waiting"  # where the claimant is in its ride
+    since_ns: int = 0  # when it began waiting for this car: the queue order (fairness)
+    footprints: int = 1  # room it takes in the car, in robot footprints
 
 
 class ElevatorCall(Message, frozen=True, tag="ElevatorCall/1"):

@@ -43,7 +43,8 @@ def test_happy_path_through_all_five_phases(script: Script) -> None:
     assert set(durations) == {"go_to_elevator", "wait_car", "enter", "ride", "go_to_destination"}
     assert durations["ride"] > 5.0
     claims = [a.claim.action for a in script.actions if isinstance(a, PublishClaim)]
-    assert claims == ["claim", "release"]
+    assert claims[0] == "claim" and claims[-1] == "release" and claims.count("release") == 1
+    assert len(claims) > 3  # renewed while it waited and rode: a lease
 
 
 def test_enter_goal_faces_the_door_and_ends_inside_the_car(script: Script) -> None:
