@@ -52,6 +52,7 @@ class FleetView:
     since_ns: int = 0  # when this robot began waiting for its current car
     last_sent_ns: int | None = None
     holding: bool = False  # its last word on its car was a claim, not a release
+    last_stage: str = ""
 
     def __post_init__(self) -> None:
         self.params = arbitration_params(self.config)
@@ -72,7 +73,7 @@ class FleetView:
     def claim(self, m: Mission, action: str, stage: str, now_ns: int) -> ElevatorClaim:
         assert m.elevator is not None
         if action == "claim":
-            self.last_sent_ns = now_ns
+            self.last_sent_ns, self.last_stage = now_ns, stage
         self.holding = action == "claim"
         return ElevatorClaim(
             header=Header(stamp_ns=now_ns, frame="", robot=self.robot), elevator_id=m.elevator.id, claimant=self.robot,
@@ -81,8 +82,9 @@ class FleetView:
             since_ns=self.since_ns or now_ns, footprints=1,
         )
 
-    def renew_due(self, now_ns: int) -> bool:
-        return renew_due(self.last_sent_ns, now_ns, self.params)
+    def renew_due(self, now_ns: int, stage: str) -> bool:
+        """Time to renew, or the robot moved on in its ride (the others hear it at once)."""
+        return stage != self.last_stage or renew_due(self.last_sent_ns, now_ns, self.params)
 
     def robots_at(self, m: Mission, floor: str, now_ns: int) -> list[OtherRobot]:
         """Other robots whose fresh shared pose puts them in the car or its doorway at ``floor``."""

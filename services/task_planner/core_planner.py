@@ -696,7 +696,8 @@ class TaskPlanner:
     def _renew_claim(self) -> None:
         """The car's claim is a lease: renewed while the robot waits for, boards, rides or leaves it."""
         m = self.mission
-        if m is not None and m.elevator is not None and claim_stage(self.chart.path()) and self.fleet.renew_due(self._now_ns):
+        stage = claim_stage(self.chart.path())
+        if m is not None and m.elevator is not None and stage and self.fleet.renew_due(self._now_ns, stage):
             self._emit(PublishClaim(self._claim("claim")))
 
     def _emit(self, action: Action) -> None:
