@@ -5,6 +5,10 @@
   between two clock messages advances at the last real-time factor, never more than
   ``max_extrapolation_s`` beyond the last message.
 - ``ManualClock``: set by hand, for tests.
+
+``real_time_factor()`` says how fast the clock runs against the wall: the runner's tick loop
+paces a service's period in the clock's seconds with it (``shared.node.run_periodic``), so on
+sim time a 10 Hz tick is 10 ticks per *simulated* second, whatever speed the simulator runs at.
 """
 
 from __future__ import annotations
@@ -25,6 +29,9 @@ class Clock(Protocol):
 class WallClock:
     def now_ns(self) -> int:
         return time.time_ns()
+
+    def real_time_factor(self) -> float:
+        return 1.0
 
 
 class ManualClock:
@@ -72,6 +79,11 @@ class SimClock:
                 return 0
             ahead = int((time.monotonic() - self._last_wall) * 1e9 * self._rtf)
             return self._last_ns + min(ahead, self._max_ns)
+
+    def real_time_factor(self) -> float:
+        """Sim seconds per wall second, as the last Clock message said (1.0 before any)."""
+        with self._lock:
+            return self._rtf if self._rtf > 0 else 1.0
 
     def wait(self, timeout_s: float) -> bool:
         return self.received.wait(timeout_s)

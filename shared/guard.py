@@ -49,8 +49,10 @@ class LinkWatch:
 
 
 def run_guarded(service: Any, bus: Any, period_s: float, stop: threading.Event, max_failed: int,
-                log: logging.Logger) -> int:
-    """Tick ``service`` until ``stop``; 0 on a clean stop, 1 after ``max_failed`` bad ticks in a row."""
+                log: logging.Logger, clock: Any = None) -> int:
+    """Tick ``service`` every ``period_s`` of ``clock`` time (sim seconds on sim time; wall
+    seconds without a clock) until ``stop``; 0 on a clean stop, 1 after ``max_failed`` bad ticks
+    in a row."""
     stats = service.node.stats
     errors = ErrorLog(log)
     link = LinkWatch(bus, stats, log)
@@ -74,5 +76,5 @@ def run_guarded(service: Any, bus: Any, period_s: float, stop: threading.Event, 
                 result = 1
                 stop.set()
 
-    run_periodic(period_s, step, stop, stats)
+    run_periodic(period_s, step, stop, stats, clock)
     return result

@@ -153,12 +153,20 @@ class Node:
             self._token = None
 
 
-def run_periodic(period_s: float, step: Callable[[], None], stop: threading.Event, stats: HealthStats | None = None) -> None:
-    """Call ``step`` every ``period_s`` (wall time) until ``stop``; count overruns instead of drifting."""
+MIN_RTF, MAX_RTF = 0.01, 100.0  # the range a clock's real-time factor is taken in for pacing
+
+
+def run_periodic(period_s: float, step: Callable[[], None], stop: threading.Event, stats: HealthStats | None = None,
+                 clock: Clock | None = None) -> None:
+    """Call ``step`` every ``period_s`` of ``clock`` time (wall time without one: a clock's
+    ``real_time_factor()`` stretches the wall period, so on sim time at RTF 0.5 a 0.1 s period is
+    0.2 s of wall time) until ``stop``; count overruns instead of drifting."""
+    rtf = getattr(clock, "real_time_factor", None)
     nxt = time.monotonic()
     while not stop.is_set():
         step()
-        nxt += period_s
+        factor = min(max(float(rtf()), MIN_RTF), MAX_RTF) if callable(rtf) else 1.0
+        nxt += period_s / factor
         delay = nxt - time.monotonic()
         if delay < 0:
             if stats is not None:

@@ -63,6 +63,7 @@ class ServiceSpec:
     flags: tuple[Flag, ...] = ()
     period_s: float | Callable[[Any], float] = 0.1  # tick period, or a function of the config
     max_failed_ticks: int = 50  # ticks failing in a row before the service exits for a restart
+    tick_clock: Literal["service", "wall"] = "service"  # "wall": the simulator, which makes sim time
 
     def tick_period_s(self, cfg: Any) -> float:
         return float(self.period_s(cfg) if callable(self.period_s) else self.period_s)
@@ -188,7 +189,8 @@ def run_service(spec: ServiceSpec, argv: list[str] | None = None,
                      ", sim time" if args.use_sim_time else "")
             from shared.guard import run_guarded
 
-            rc = run_guarded(service, bus, spec.tick_period_s(cfg), stop, spec.max_failed_ticks, log)
+            pace = clock if spec.tick_clock == "service" else None  # the period in the service's seconds
+            rc = run_guarded(service, bus, spec.tick_period_s(cfg), stop, spec.max_failed_ticks, log, pace)
         finally:
             service.close()
     log.info("%s stopped", spec.name)

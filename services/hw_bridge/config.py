@@ -18,6 +18,8 @@ class HwBridgeConfig:
     publish_rgbd: bool = True
     publish_truth: bool = True
     devices: DevicesConfig = field(default_factory=DevicesConfig)  # the driver of each device (drivers/driver_config.py)
+    auto_rtf: bool = False  # real_time_factor is where to start; then the largest the machine sustains
+    auto_rtf_max: float = 1.0  # auto mode never runs faster than this
 
     def __post_init__(self) -> None:
         for ok, name, fix in [
@@ -26,5 +28,6 @@ class HwBridgeConfig:
             (0 < self.clock_rate_hz <= 1000, "clock_rate_hz", "use 1 .. 1000 Hz"),
             (0 < self.truth_rate_hz <= 100, "truth_rate_hz", "use 1 .. 100 Hz"),
             (self.max_step_lag_s > 0, "max_step_lag_s", "use a positive time"),
+            (0.02 <= self.auto_rtf_max <= 100, "auto_rtf_max", "use 0.02 .. 100"),
         ]:
             need(ok, "hw_bridge", name, getattr(self, name), fix)

@@ -39,11 +39,16 @@ class WorldClock:
 
 
 def build(ctx: ServiceContext):
-    """The simulator, or without ``--building`` the bridge of a real robot (robot_node)."""
+    """The simulator, or without ``--building`` the bridge of a real robot (robot_node); with
+    ``--robots`` the simulator of a fleet in one building (fleet_node)."""
     if not ctx.args.building:
         from services.hw_bridge.robot_node import RobotBridge
 
         return RobotBridge(ctx.bus, ctx.robot, ctx.config, ctx.clock)
+    if ctx.args.robots:  # a fleet in one building: services.hw_bridge.fleet_node
+        from services.hw_bridge.fleet_node import build as build_fleet
+
+        return build_fleet(ctx)
     try:
         world = World.from_files(ctx.args.building, ctx.args.sim, ctx.args.seed, robot=ctx.robot)
     except KeyError as exc:
@@ -74,6 +79,7 @@ class SimNode:
             for eid in world.cars:
                 node.subscribe(keys.elevator_call(world.building.name, eid), ElevatorCall, self._on_call)
         self.rtf = 0.0
+        self.target_rtf = cfg.real_time_factor  # what tick paces to (fleet_node's auto mode moves it)
         self._next_clock = 0
         self._next_truth = 0
 
@@ -127,7 +133,7 @@ class SimNode:
         """Step the world to the sim time that is due now at the real-time factor (0: a batch of
         steps, as fast as possible); behind by more than ``max_step_lag_s``, run slower instead
         of catching up (physics is never skipped)."""
-        dt, rtf = self.world.cfg.physics_dt_s, self.cfg.real_time_factor
+        dt, rtf = self.world.cfg.physics_dt_s, self.target_rtf
         now = time.monotonic()
         if rtf <= 0:
             steps = 10

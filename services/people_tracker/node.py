@@ -173,4 +173,6 @@ class PeopleTrackerNode:
             except Exception:  # the worker must survive a bad frame; the error is logged with its trace
                 log.exception("camera frame failed")
             if self.cfg.camera_max_rate_hz:  # frames arriving meanwhile replace each other
-                self._stop.wait(max(0.0, 1.0 / self.cfg.camera_max_rate_hz - (time.monotonic() - t0)))
+                rtf = getattr(self.node.clock, "real_time_factor", lambda: 1.0)()  # the rate in the clock's time
+                period_s = 1.0 / (self.cfg.camera_max_rate_hz * min(max(rtf, 0.01), 100.0))
+                self._stop.wait(max(0.0, period_s - (time.monotonic() - t0)))
