@@ -52,6 +52,11 @@ def register(cli) -> None:
                    help="sim: the simulator's devices; emulated: the real drivers talking to emulators of each device (default sim)")
     p.add_argument("--unplug", action="append", default=[], metavar="DEVICE@AT_S+FOR_S",
                    help="with --devices emulated: unplug a device AT_S s into the mission for FOR_S s (e.g. lidar@60+5; repeatable)")
+    p.add_argument("--robots", type=int, default=1,
+                   help="a fleet of N robots, each its own host (deploy/fleet.yaml; missions.fleet)")
+    p.add_argument("--missions", type=int, default=1, help="missions per robot, between random floors (fleet runs)")
+    p.add_argument("--rtf", default="auto", help="fleet runs: the simulator's real-time factor or auto (default)")
+    p.add_argument("--camera", action="store_true", help="fleet runs: YOLO on every robot's camera (off by default)")
 
 
 def _say(msg: str) -> None:
@@ -139,6 +144,18 @@ def wait_ready(bus: ZenohBus, robot: str, services: list[str], timeout_s: float)
 
 
 def _demo(args: argparse.Namespace) -> int:
+    if args.robots < 1 or args.missions < 1:
+        raise CliError("--robots and --missions must be at least 1")
+    if args.robots > 1 or args.missions > 1:
+        from missions.fleet import run_fleet_demo
+
+        if args.start or args.to:
+            raise CliError("a fleet run draws its starts and missions from --seed: leave out --start and --to")
+        if args.timeout_s == 420.0:
+            args.timeout_s = 600.0  # per mission, sim seconds: robots may wait for each other's cars
+        report = run_fleet_demo(args)
+        print(json.dumps(report) if args.json else json.dumps(report, indent=2))
+        return 0 if report.get("success_rate", 0) >= 0.95 else 1
     report = run_demo(args)
     print(json.dumps(report) if args.json else json.dumps(report, indent=2))
     return 0 if report.get("success") else 1

@@ -445,8 +445,11 @@ class ZenohBus:
         self.close()
 
 
-def run_router(endpoint: str = DEFAULT_ENDPOINT, stop: threading.Event | None = None, config_file: str | None = None) -> None:
-    """Run a zenoh router (router mode) listening on ``endpoint`` until ``stop`` is set."""
+def run_router(endpoint: str = DEFAULT_ENDPOINT, stop: threading.Event | None = None, config_file: str | None = None,
+               connect: Iterable[str] = ()) -> None:
+    """Run a zenoh router (router mode) listening on ``endpoint`` until ``stop`` is set;
+    ``connect``: other routers to link to (a robot's router to its building's), retried for as
+    long as the router runs, so a link that drops comes back by itself."""
     import zenoh
 
     if config_file:
@@ -456,6 +459,12 @@ def run_router(endpoint: str = DEFAULT_ENDPOINT, stop: threading.Event | None = 
             conf.insert_json5("listen/endpoints", json.dumps([endpoint]))
     else:
         conf = zenoh_config(mode="router", connect=[], listen=[endpoint])
+    if connect:
+        conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+        conf.insert_json5("connect/timeout_ms", "-1")  # keep trying: the other router may come later
+        conf.insert_json5("connect/exit_on_failure", "false")
+        conf.insert_json5("connect/retry", json.dumps({"period_init_ms": 250, "period_max_ms": 2000,
+                                                        "period_increase_factor": 2}))
     session = zenoh.open(conf)
     log.info("zenoh router listening on %s", endpoint or f"the endpoints of {config_file}")
     stop = stop or threading.Event()

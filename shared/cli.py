@@ -59,6 +59,7 @@ BENCH_PARTS: dict[str, tuple[str, str]] = {
     "mission": ("missions.bench", "whole-system missions on a generated building: success, phases, CPU"),
     "faults": ("missions.faults", "missions with one service or the router killed (SIGKILL) in a random phase"),
     "view": ("shared.bench.view", "liftnav view: CPU while serving the full robot to a Foxglove client"),
+    "fleet": ("missions.fleet_bench", "fleets of 1..N robots on the same missions: mission time and elevator wait against N"),
 }
 
 

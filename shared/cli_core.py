@@ -14,6 +14,8 @@ def register(cli) -> None:
     p = cli.command("router", _router)
     p.add_argument("--endpoint", help=f"listen endpoint (default {DEFAULT_ENDPOINT}; with --config it replaces the file's listen endpoints)")
     p.add_argument("--config", help="a zenoh JSON5 router config file (see deploy/zenoh/router.json5)")
+    p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                   help="link to another router (a robot's router to its building's: deploy/fleet.yaml), repeatable")
     p = cli.group_command("building", "check", _check)
     p.add_argument("file", help="path to building.yaml")
 
@@ -26,7 +28,16 @@ def _router(args: argparse.Namespace) -> int:
         from shared.cli import CliError
 
         raise CliError(f"--config {args.config}: no such file (see deploy/zenoh/router.json5)")
-    run_router(args.endpoint or ("" if args.config else DEFAULT_ENDPOINT), stop, args.config)
+    from shared.bus import BusError, check_endpoint
+
+    for ep in args.connect:
+        try:
+            check_endpoint(ep)
+        except (BusError, ValueError) as exc:
+            from shared.cli import CliError
+
+            raise CliError(f"--connect {ep}: {exc}") from None
+    run_router(args.endpoint or ("" if args.config else DEFAULT_ENDPOINT), stop, args.config, args.connect)
     return 0
 
 

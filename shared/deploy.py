@@ -58,6 +58,8 @@ class Program:
     startsecs: int = 1
     environment: dict[str, str] = field(default_factory=dict)
     service: str = ""  # the service it runs ("" for a command)
+    host: str = ""  # a fleet's host (shared.fleet_deploy): a supervisord group
+    process: str = ""  # its name within the host
 
 
 @dataclass(frozen=True)
@@ -128,7 +130,7 @@ def load_deployment(path: str | Path, *, endpoint: str | None = None, run_dir: s
     if building and not (root / building).exists():
         raise bad("building", f"{root / building} does not exist", "give the building.yaml path relative to root")
     robots = raw.get("robots", ["r1"])
-    if not isinstance(robots, list) or not robots or not all(isinstance(r, str) and r for r in robots):
+    if "hosts" not in raw and (not isinstance(robots, list) or not robots or not all(isinstance(r, str) and r for r in robots)):
         raise bad("robots", f"must be a non-empty list of robot ids, got {robots!r}", "e.g. robots: [r1]")
     sim_time = bool(raw.get("use_sim_time", False))
     rd = Path(run_dir) if run_dir else root / "runs" / name
@@ -144,6 +146,11 @@ def load_deployment(path: str | Path, *, endpoint: str | None = None, run_dir: s
                   f"use one of {', '.join(sorted(declared)) or '(none declared)'}")
     for k, v in {**declared, **(variables or {})}.items():
         subst[str(k)] = str(v).format(**subst) if isinstance(v, str) else str(v).lower() if isinstance(v, bool) else str(v)
+    if "hosts" in raw:  # a fleet: a building host and one host per robot
+        from shared.fleet_deploy import load_fleet
+
+        port = int(endpoint.rsplit(":", 1)[1]) if endpoint else None
+        return load_fleet(path, raw, root, building, sim_time, subst, variables or {}, rd, port)
     programs: list[Program] = []
     entries = raw.get("programs")
     if not isinstance(entries, list) or not entries:
@@ -244,9 +251,12 @@ def supervisord_conf(d: Deployment) -> str:
             f"priority={p.priority}", "stopsignal=TERM", "stopwaitsecs=10", "stopasgroup=true", "killasgroup=true",
             "redirect_stderr=true", f"stdout_logfile={logs / (p.name + '.log')}", "stdout_logfile_maxbytes=10MB",
             "stdout_logfile_backups=2",
-            "environment=" + ",".join(f'{k}="{v}"' for k, v in env.items()), "",
+            "environment=" + ",".join(f'{k}="{v}"' for k, v in env.items()),
+            *([f"process_name={p.process}"] if p.host else []), "",
         ]
-    return "\n".join(lines)
+    from shared.fleet_deploy import group_lines
+
+    return "\n".join(lines + group_lines(d.programs))
 
 
 # ----------------------------------------------------------------------------------------------
