@@ -24,7 +24,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "status": ("shared.cli_deploy", "programs of a deployment (supervisord) and every live service with its latest Health"),
     "mission": ("services.task_planner.cli", "send a task goal to a robot, follow it with progress, print a JSON report"),
     "view": ("shared.cli_view", "serve a running deployment live to Foxglove (WebSocket, loopback); goals from Foxglove go to task/goal"),
-    "demo": ("missions.demo", "run the whole system on a simulated building: one elevator mission, a JSON report"),
+    "demo": ("missions.demo", "run the whole system on a simulated building: one elevator mission (or a fleet: --robots N), a JSON report"),
     "demo-traffic": ("services.recorder.cli", "router + recorder + sample traffic for ~10 s, then `log info` of the recording"),
     "align": ("services.map_mux.cli", "align floor maps from their common features (PSO as the paper, closed form, RANSAC, ICP refine)"),
     "building check": ("shared.cli_core", "validate a building file and its maps; print every problem"),
@@ -59,6 +59,7 @@ BENCH_PARTS: dict[str, tuple[str, str]] = {
     "mission": ("missions.bench", "whole-system missions on a generated building: success, phases, CPU"),
     "faults": ("missions.faults", "missions with one service or the router killed (SIGKILL) in a random phase"),
     "view": ("shared.bench.view", "liftnav view: CPU while serving the full robot to a Foxglove client"),
+    "map_fleet": ("services.map_mux.bench.fleet", "map_mux serving a fleet: switch latency, 50 robots changing floors over 20 floors"),
     "fleet": ("missions.fleet_bench", "fleets of 1..N robots on the same missions: mission time and elevator wait against N"),
 }
 
