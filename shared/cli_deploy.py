@@ -62,8 +62,14 @@ def _print_states(d: Deployment, states: dict[str, tuple[str, int]] | None) -> N
         print(f"deployment {d.name}: not running")
         return
     print(f"deployment {d.name}: supervisord in {d.run_dir} (router {d.endpoint})")
+    host = ""
     for name, (state, pid) in states.items():
-        print(f"  {name:<24} {state:<10} pid {pid}")
+        if ":" in name and name.split(":", 1)[0] != host:  # a fleet: each host is a group
+            host = name.split(":", 1)[0]
+            addr = next((p.command.split("--endpoint ", 1)[1].split()[0] for p in d.programs
+                         if p.host == host and "--endpoint " in p.command), "")
+            print(f"  host {host}{f' ({addr})' if addr else ''}")
+        print(f"  {'  ' if host else ''}{name:<24} {state:<10} pid {pid}")
 
 
 def _up(args: argparse.Namespace) -> int:
