@@ -57,6 +57,8 @@ def register(cli) -> None:
     p.add_argument("--missions", type=int, default=1, help="missions per robot, between random floors (fleet runs)")
     p.add_argument("--rtf", default="auto", help="fleet runs: the simulator's real-time factor or auto (default)")
     p.add_argument("--camera", action="store_true", help="fleet runs: YOLO on every robot's camera (off by default)")
+    p.add_argument("--kill-in-car", default="", metavar="ROBOT",
+                   help="fleet runs: SIGKILL this robot's host in its first ride; the others carry on")
 
 
 def _say(msg: str) -> None:

@@ -159,6 +159,60 @@ def _robot_missions(bus, robot: str, missions: list[str], timeout_s: float, wall
              f"in {rep.get('duration_s', 0):.0f} s sim{'' if rep['success'] else ': ' + str(rep.get('last_error'))}")
 
 
+class CarKiller:
+    """``--kill-in-car ROBOT``: SIGKILL every program of that robot's host once its mission is in
+    the ride phase (a robot dying in a car), keep supervisord from restarting them, and time how
+    long its last claim stays alive (the others' books drop it at its ``expires_ns``)."""
+
+    def __init__(self, bus, d, robot: str, building: str) -> None:
+        from shared.codec import DecodeError, decode
+        from shared.msgs import ElevatorClaim, TaskStatus
+
+        self.d, self.robot, self.killed_ns, self.killed_sim_ns = d, robot, 0, 0
+        self.last_claim: ElevatorClaim | None = None
+        self.claims_after_kill = 0
+
+        def on_status(key: str, payload: bytes) -> None:
+            try:
+                st = decode(payload, TaskStatus, key)
+            except DecodeError:
+                return
+            if st.phase == "ride" and not self.killed_ns:
+                self.kill(st.header.stamp_ns)
+
+        def on_claim(key: str, payload: bytes) -> None:
+            try:
+                c = decode(payload, ElevatorClaim, key)
+            except DecodeError:
+                return
+            if c.claimant == robot:
+                self.last_claim = c
+                self.claims_after_kill += bool(self.killed_ns)
+
+        self._subs = [bus.subscribe(keys.task_status(robot), on_status),
+                      bus.subscribe(keys.elevator_claims(building), on_claim)]
+
+    def kill(self, sim_ns: int) -> None:
+        from shared.deploy import ctl
+
+        self.killed_ns, self.killed_sim_ns = time.monotonic_ns(), sim_ns
+        ctl(self.d, "signal", "KILL", f"{self.robot}:*")
+        ctl(self.d, "stop", f"{self.robot}:*")  # no restart: the robot is gone
+        _say(f"{self.robot} killed in its car (every program of its host, SIGKILL)")
+
+    def report(self) -> dict:
+        c = self.last_claim
+        out = {"robot": self.robot, "killed": bool(self.killed_ns), "claims_after_kill": self.claims_after_kill}
+        if c is not None and self.killed_sim_ns:
+            out["claim_left_alive_s"] = round((c.expires_ns - self.killed_sim_ns) / 1e9, 1)  # <= claim_ttl_s
+            out["elevator"] = c.elevator_id
+        return out
+
+    def close(self) -> None:
+        for s in self._subs:
+            s.close()
+
+
 def run_fleet_demo(args) -> dict:
     """The fleet run of ``liftnav demo --robots N``; its report (also written to out/report.json)."""
     from missions.fleet_report import FleetCollector, draw_fleet_floors
@@ -203,15 +257,22 @@ def run_fleet_demo(args) -> dict:
             time.sleep(3.0)
             rtf = statistics.median(collector.rtf) if collector.rtf else 0.3
             results: list[dict] = []
+            killer = CarKiller(bus, d, args.kill_in_car, building.name) if getattr(args, "kill_in_car", "") else None
             threads = [threading.Thread(target=_robot_missions, args=(bus, r, ms, args.timeout_s, 1.5 / max(rtf, 0.02),
                                                                       results), daemon=True)
                        for r, (_, ms) in zip(robots, plans, strict=True)]
             for th in threads:
                 th.start()
-            for th in threads:
-                th.join()
+            for r, th in zip(robots, threads, strict=True):
+                while th.is_alive() and not (killer is not None and killer.killed_ns and r == killer.robot):
+                    th.join(1.0)  # a killed robot's mission follower is left behind (it would only time out)
             collector.measuring = False
-            report.update(summarise(results, collector.results()))
+            report.update(summarise([r for r in results if killer is None or r["robot"] != killer.robot]
+                                    if killer is not None and killer.killed_ns else results, collector.results()))
+            if killer is not None:
+                killer.close()
+                report["killed_in_car"] = killer.report()
+                report["killed_missions"] = [r for r in results if r["robot"] == killer.robot]
             report["pngs"] = draw_fleet_floors(building, collector, out / "floors", building.name)
         finally:
             collector.close()
