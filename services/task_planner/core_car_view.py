@@ -81,10 +81,16 @@ class CarView:
                 return None
         return choose_spot(spots, riders, cfg.spot_clearance_m, exclude=m.bad_spots)
 
-    def waiting_pose(self, m: Mission) -> tuple[float, float, float]:
+    def waiting_pose(self, m: Mission, slot: int = 0) -> tuple[float, float, float]:
+        """Where to wait; ``slot`` > 0 when other robots wait for the same car (their queue places
+        ahead of this one): slot 1 the other side of the door, 2 and 3 a robot's length farther back."""
         assert m.elevator is not None
-        return waiting_pose(self.building, m.elevator, m.start_floor, self.config.front_distance_m, self.config.wait_side_m,
-                            toward_others=len(self.lobby_cars(m)) > 1)  # between the called cars: the lidar sees their doors
+        toward = len(self.lobby_cars(m)) > 1  # between the called cars: the lidar sees their doors
+        x, y, yaw = waiting_pose(self.building, m.elevator, m.start_floor, self.config.front_distance_m,
+                                 self.config.wait_side_m, toward_others=toward != bool(slot % 2))
+        back = (slot // 2) * (self.config.robot_length_m + 0.4)
+        nx, ny = m.elevator.stops[m.start_floor].inward_normal
+        return (x - nx * back, y - ny * back, yaw)
 
     def car_pose(self, m: Mission) -> tuple[float, float, float]:
         return car_pose(m.elevator, m.start_floor, self.config.car_target_depth)

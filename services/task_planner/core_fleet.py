@@ -107,6 +107,13 @@ class FleetView:
                 if p.floor_id == floor and (now_ns - p.header.stamp_ns) / 1e9 <= POSE_FRESH_S
                 and floor in m.elevator.stops and in_car(m.elevator, floor, p.pose.x, p.pose.y)]
 
+    def queue_slot(self, m: Mission, now_ns: int) -> int:
+        """How many other robots wait for this car at this floor ahead of this one (where it waits)."""
+        assert m.elevator is not None
+        mine = (self.since_ns or now_ns, self.robot)
+        return sum(1 for o in self.book.on_car(m.elevator.id, now_ns)
+                   if o.stage == "waiting" and o.from_floor == m.start_floor and o.queue_key() < mine)
+
     def turn(self, m: Mission, now_ns: int) -> Turn:
         """May this robot board its car at its start floor now?"""
         assert m.elevator is not None

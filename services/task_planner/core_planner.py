@@ -523,7 +523,7 @@ class TaskPlanner:
     def enter_navigate_front(self) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
-        self._navigate(m.start_floor, self.car.waiting_pose(self.mission), "normal")
+        self._navigate(m.start_floor, self.car.waiting_pose(m, self.fleet.queue_slot(m, self._now_ns)), "normal")
 
     def _way(self) -> str:
         """The direction the mission rides: "up" or "down"."""
@@ -557,7 +557,7 @@ class TaskPlanner:
         assert m is not None and m.elevator is not None
         # still in the hallway: an ordinary move back; on the door line: an exit through the door
         mode = "exit_elevator" if self.car.past_door_line(self.mission, margin_m=-self.config.robot_length_m / 2) else "normal"
-        self._navigate(m.start_floor, self.car.waiting_pose(self.mission), mode)
+        self._navigate(m.start_floor, self.car.waiting_pose(m, self.fleet.queue_slot(m, self._now_ns)), mode)
 
     def enter_request_floor(self) -> None:
         m = self.mission

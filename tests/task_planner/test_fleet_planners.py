@@ -138,3 +138,18 @@ def test_a_robot_coming_out_has_the_doorway_before_one_goes_in(tiny_building) ->
     b.car(people=0, elevator="A")
     b.tick(0.5, 2)
     assert b.path() == ["enter", "entering"]
+
+
+def test_a_robot_queued_behind_another_waits_on_the_other_side_of_the_door(tiny_building) -> None:
+    a, b = robot(tiny_building, "r1"), robot(tiny_building, "r2")
+    assert a.submit("2", "office_201").accepted  # only car A serves floor 2
+    a.tick()
+    b.now_ns = a.now_ns + int(1e9)
+    for act in a.actions:
+        if isinstance(act, PublishClaim):
+            b.planner.observe(act.claim)
+    assert b.submit("2", "office_201").accepted
+    b.tick()
+    ga, gb = a.last_goal(), b.last_goal()
+    assert (ga.x, ga.y) != (gb.x, gb.y) and math.hypot(ga.x - gb.x, ga.y - gb.y) > 1.2  # not on one spot
+    assert gb.y < 8.0 and ga.y < 8.0  # both in the hallway, in front of the door line (y = 8)
