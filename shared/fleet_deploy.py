@@ -96,7 +96,8 @@ def load_fleet(path: Path, raw: dict, root: Path, building: str, sim_time: bool,
     starts = [x.strip() for x in subst.get("starts", "").split(",") if x.strip()]
     if starts and len(starts) != len(robots):
         raise bad("vars.starts", f"{len(starts)} starts for {len(robots)} robots", "give one FLOOR:LOCATION per robot")
-    layout = [("building", b_addr, b_ep, robots, "")] + [(r, a, e, [r], r) for r, a, e in zip(robots, r_addrs, r_eps, strict=True)]
+    # a per-robot service on the building host (its recorder) is that host's own: instance "building"
+    layout = [("building", b_addr, b_ep, ["building"], "")] + [(r, a, e, [r], r) for r, a, e in zip(robots, r_addrs, r_eps, strict=True)]
     for host, addr, ep, host_robots, robot in layout:
         hs = {**common_subst, "endpoint": ep, "host": host, "address": addr,
               "link_endpoint": f"tcp/{addr}:{port + 1}"}

@@ -33,6 +33,7 @@ def test_the_fleet_file_lays_out_a_building_host_and_one_host_per_robot(tmp_path
     sim = by[("building", "hw_bridge")].command
     assert "--robots r1,r2,r3" in sim and "--robot-endpoints tcp/127.0.0.3:7450,tcp/127.0.0.4:7450,tcp/127.0.0.5:7450" in sim
     assert "--endpoint tcp/127.0.0.2:7450" in sim and "--use-sim-time" in sim
+    assert "--robot building" in by[("building", "recorder")].command  # not r1's: its own Health
     assert "liftnav/r3/**" in by[("r3", "recorder")].command and "liftnav/building/**" in by[("building", "recorder")].command
     conf = supervisord_conf(d)
     assert "[group:r2]" in conf and "programs=r2_link,r2_router,r2_recorder" in conf
