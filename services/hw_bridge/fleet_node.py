@@ -27,12 +27,13 @@ from services.hw_bridge.spec import SPEC
 from shared import keys
 from shared.config import ConfigError
 from shared.msgs import Clock as ClockMsg
-from shared.msgs import HelpRequest
+from shared.msgs import Health, HelpRequest
 from shared.msgs.base import Header
 from shared.node import Node
 from shared.service import ServiceContext
 
 log = logging.getLogger("liftnav.hw_bridge")
+LAG_OVERRUNS = 3  # a service overrunning this many ticks between two of its Health reports lags
 
 
 def fleet_layout(args) -> tuple[list[str], list[str], list[str]]:
@@ -101,6 +102,19 @@ class FleetSimNode(SimNode):
             b.node.subscribe(keys.hri_request(r), HelpRequest, self._helper_for(r))
             self.bridges[r] = b
         self._busy_s = 0.0
+        self._overruns: dict[tuple[str, str], int] = {}  # (service, instance) -> its loop_overruns
+        self._lagging: set[tuple[str, str]] = set()
+        if self.auto is not None:  # the services' tick overruns say when the machine is full
+            self.node.subscribe(keys.health_all(), Health, self._on_health)
+
+    def _on_health(self, key: str, h: Health) -> None:
+        if h.service == "hw_bridge":
+            return
+        k = (h.service, h.instance)
+        before = self._overruns.get(k, h.loop_overruns)
+        self._overruns[k] = h.loop_overruns
+        if h.loop_overruns - before >= LAG_OVERRUNS:
+            self._lagging.add(k)
 
     def _helper_for(self, robot: str):
         def on_help(key: str, req: HelpRequest) -> None:
@@ -148,7 +162,8 @@ class FleetSimNode(SimNode):
         super().tick()
         if self.auto is not None and self._win_wall != win_wall:  # a 1 s window closed: adjust
             busy = self._busy_s / max(self._win_wall - win_wall, 1e-3)
-            self.target_rtf = self.auto.update(busy, self.rtf)
+            lagging, self._lagging = len(self._lagging), set()
+            self.target_rtf = self.auto.update(busy, self.rtf, lagging)
         if self._win_wall != win_wall:
             self._busy_s = 0.0
         self.node.tick()

@@ -25,7 +25,8 @@ SPEC = ServiceSpec(
     summary="hw_bridge: the building simulator and device bridge",
     config="services.hw_bridge.config:HwBridgeConfig",
     build="services.hw_bridge.sim_node:build",
-    ports=Ports(subscribes=(keys.cmd_vel, keys.hri_request, keys.elevator_calls, keys.sim_device_plug),
+    ports=Ports(subscribes=(keys.cmd_vel, keys.hri_request, keys.elevator_calls, keys.sim_device_plug,
+                            keys.health_all),
                 publishes=(keys.scan, keys.odom, keys.pressure, keys.rgbd, keys.sim_clock,
                            keys.truth_all)),
     building="optional",  # none: a real robot, every device a real driver (robot_node)

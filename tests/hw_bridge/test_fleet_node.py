@@ -88,6 +88,8 @@ def test_auto_rtf_settles_where_the_sim_takes_its_share_and_drops_when_starved()
     for _ in range(40):
         a.update(busy=0.01, achieved=a.target)  # an idle machine: up to the ceiling, 25 % a step
     assert a.target == 2.0
+    a.update(busy=0.01, achieved=2.0, lagging=2)  # two services overran their ticks: slower
+    assert a.target == pytest.approx(1.6)
 
 
 class Driver:
