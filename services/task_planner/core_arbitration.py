@@ -13,9 +13,11 @@ keep a car for ever:
    getting out here, or shows (by the pose it shares) in the car or its doorway at this floor.
 2. Room: a car's capacity is counted in robot footprints, less the people tracked in it; the
    robots riding on (or boarding) take theirs; the rest is the room left.
-3. Queue: the robots waiting for this car at this floor board in order of ``since_ns`` (when
-   each began waiting), as many as there is room for. A robot keeps its ``since_ns`` when the
-   car leaves without it, so it is first next time: nobody waits for ever (fairness).
+3. Queue: the robots waiting at the door of this car at this floor board in order of
+   ``since_ns`` (when each began waiting), as many as there is room for, one through the door
+   at a time (the next goes once the one before it is seen in the car). A robot still on its
+   way to the door holds no place. A robot keeps its ``since_ns`` when the car leaves without
+   it, so it is first next time: nobody waits for ever (fairness).
 4. Settling: a claim younger than ``settle_s`` does not board, so that the claims of robots
    that called the same car at the same moment have been heard (several renewals may be lost).
 
@@ -142,6 +144,10 @@ def boarding_turn(me: Lease, others: list[Lease], floor: str, capacity: int, now
     coming_out += [s.robot for s in seen if s.in_doorway and s.robot not in coming_out]
     if coming_out:
         return Turn(False, f"{', '.join(sorted(coming_out))} coming out first")
+    in_car = {s.robot for s in seen if s.in_car}
+    going_in = [o.claimant for o in live if o.stage == "boarding" and o.from_floor == floor and o.claimant not in in_car]
+    if going_in:
+        return Turn(False, f"{', '.join(sorted(going_in))} going in first")
     claimed_inside = {o.claimant for o in live if o.stage in RIDING_STAGES}
     inside = sum(o.footprints for o in live if o.stage in RIDING_STAGES)
     inside += sum(1 for s in seen if s.in_car and s.robot not in claimed_inside)  # seen there, no claim heard
@@ -151,9 +157,10 @@ def boarding_turn(me: Lease, others: list[Lease], floor: str, capacity: int, now
     queue = sorted([o for o in live if o.stage == "waiting" and o.from_floor == floor] + [me], key=Lease.queue_key)
     pos = queue.index(me)
     ahead = sum(o.footprints for o in queue[:pos])
-    if ahead + me.footprints > room:
+    if pos > 0 or ahead + me.footprints > room:  # the ones ahead go first, one at a time
         first = ", ".join(o.claimant for o in queue[:pos])
-        return Turn(False, f"{first} first (room for {room}, place {pos + 1} in the queue)", pos, room)
+        why = f"{first} first" if pos else "no room"
+        return Turn(False, f"{why} (room for {room}, place {pos + 1} in the queue)", pos, room)
     if (now_ns - me.since_ns) / 1e9 < params.settle_s:
         return Turn(False, "claim too new: hearing the other robots first", pos, room)
     return Turn(True, f"place {pos + 1} in the queue, room for {room}", pos, room)

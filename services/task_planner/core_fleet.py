@@ -26,7 +26,7 @@ from shared.msgs import ElevatorClaim, Header, PoseEstimate
 POSE_FRESH_S = 3.0  # a shared pose older than this says nothing about where that robot is now
 DOORWAY_DEPTH_M = 0.8  # in front of the door line this deep (and the door's width) is its doorway
 
-STAGES = {"go_to_elevator": "waiting", "wait_car": "waiting", "enter": "boarding", "ride": "riding",
+STAGES = {"go_to_elevator": "approaching", "wait_car": "waiting", "enter": "boarding", "ride": "riding",
           "wait_clear": "exiting", "exiting": "exiting"}
 
 
@@ -112,7 +112,7 @@ class FleetView:
         assert m.elevator is not None
         mine = (self.since_ns or now_ns, self.robot)
         return sum(1 for o in self.book.on_car(m.elevator.id, now_ns)
-                   if o.stage == "waiting" and o.from_floor == m.start_floor and o.queue_key() < mine)
+                   if o.stage in ("approaching", "waiting") and o.from_floor == m.start_floor and o.queue_key() < mine)
 
     def turn(self, m: Mission, now_ns: int) -> Turn:
         """May this robot board its car at its start floor now?"""

@@ -491,9 +491,9 @@ class TaskPlanner:
         self._emit(PublishClaim(self._claim("release")))
         m.elevator = to or cars[(cars.index(m.elevator) + 1) % len(cars)]
         self.fleet.new_car(self._now_ns)
-        self._emit(PublishClaim(self._claim("claim")))
         self.last_error = f"{reason}: waiting at elevator {m.elevator.id} instead"
         self.chart.send("switch_car")
+        self._emit(PublishClaim(self._claim("claim")))  # with its new stage (on its way to that car)
         return True
 
     def _give_up(self, reason: str) -> None:

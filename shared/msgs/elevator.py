@@ -44,7 +44,7 @@ class FloorState(Message, frozen=True, tag="FloorState/1"):
     elevator_id: str = ""
 
 
-ClaimStage = Literal["waiting", "boarding", "riding", "exiting"]
+ClaimStage = Literal["approaching", "waiting", "boarding", "riding", "exiting"]
 
 
 class ElevatorClaim(Message, frozen=True, tag="ElevatorClaim/1"):

@@ -75,8 +75,15 @@ def test_two_robots_calling_the_same_one_robot_car_agree_on_who_boards() -> None
     t1 = boarding_turn(r1, [r2], "1", one, int(now * S), P)
     t2 = boarding_turn(r2, [r1], "1", one, int(now * S), P)
     assert (t1.board, t2.board) == (True, False) and "r1 first" in t2.reason
-    both = [boarding_turn(r, [o], "1", cap, int(now * S), P).board for r, o in ((r1, r2), (r2, r1))]
-    assert both == [True, True]  # room for two: both board
+    # room for two: both board, one through the door at a time
+    assert boarding_turn(r1, [r2], "1", cap, int(now * S), P).board
+    r1_boarding = lease("r1", 5.0, now, stage="boarding")
+    t = boarding_turn(r2, [r1_boarding], "1", cap, int(now * S), P)
+    assert not t.board and "r1 going in first" in t.reason
+    r1_in = [OtherRobot("r1", in_car=True, in_doorway=False)]  # its shared pose: in the car
+    assert boarding_turn(r2, [r1_boarding], "1", cap, int(now * S), P, r1_in).board
+    approaching = lease("r3", 1.0, now, stage="approaching")  # first to claim, still on its way
+    assert boarding_turn(r2, [approaching], "1", 1, int(now * S), P).board  # holds no place
 
 
 def test_a_robot_boarding_or_riding_on_takes_its_room_and_one_never_boards_a_car_with_room_for_one() -> None:

@@ -63,18 +63,31 @@ def test_two_robots_calling_a_car_with_room_for_one_never_board_it_together(tiny
     both_at_the_open_door(a, b, ch, people=4)  # four people: room for one robot (3.6 m2 car)
     assert a.path() == ["enter", "entering"]
     assert b.path() == ["wait_car", "check_room"]
-    assert "r1 first" in b.planner.last_error or "1 robot(s) in the car" in b.planner.last_error
+    assert "r1 first" in b.planner.last_error or "r1 going in first" in b.planner.last_error
     tick_both(a, b, ch, 0.5, 10)  # r1 boarding: r2 still waits, out of the doorway
-    assert b.path() == ["wait_car", "check_room"] and "no room" in b.planner.last_error
+    assert b.path() == ["wait_car", "check_room"]
+    b.planner.fleet.on_pose("r1", PoseEstimate(header=Header(stamp_ns=b.now_ns, robot="r1"), floor_id="1",
+                                               pose=Pose2D(4.6, 9.0, -math.pi / 2), converged=True))
+    tick_both(a, b, ch, 0.5, 2)  # r1 in the car (its shared pose): no room and no spot left, r2 lets it go
+    assert b.path() == ["wait_car", "wait_next"]
     b.door("closed", elevator="A")
     tick_both(a, b, ch)
     assert b.path()[0] == "wait_car" and b.path() != ["enter", "entering"]
 
 
-def test_room_for_two_lets_both_board(tiny_building) -> None:
+def test_room_for_two_lets_both_board_one_through_the_door_at_a_time(tiny_building) -> None:
     a, b = robot(tiny_building, "r1"), robot(tiny_building, "r2")
-    both_at_the_open_door(a, b, Channel(), people=0)
-    assert a.path() == ["enter", "entering"] and b.path() == ["enter", "entering"]
+    ch = Channel()
+    both_at_the_open_door(a, b, ch, people=0)
+    assert a.path() == ["enter", "entering"] and b.path() == ["wait_car", "check_room"]
+    assert "r1 going in first" in b.planner.last_error
+    b.planner.fleet.on_pose("r1", PoseEstimate(header=Header(stamp_ns=b.now_ns, robot="r1"), floor_id="1",
+                                               pose=Pose2D(3.95, 9.3, -math.pi / 2), converged=True))
+    b.car(people=0, elevator="A", riders_xy=())  # r1 rides at the car's left: room at its right
+    tick_both(a, b, ch, 0.5, 2)
+    assert b.path() == ["enter", "entering"]
+    spot = b.last_goal()
+    assert math.hypot(spot.x - 3.95, spot.y - 9.3) > 0.75  # its riding spot keeps clear of r1
 
 
 def test_a_robot_killed_mid_ride_frees_its_car_within_the_claim_ttl(tiny_building) -> None:
