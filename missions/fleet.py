@@ -86,6 +86,7 @@ def fleet_deployment(out: Path, building: Path, sim: Path, starts: list[str], rt
     raw = yaml.safe_load(FLEET.read_text())
     raw["root"] = str(REPO)
     raw["robots"] = {"count": len(starts)}
+    raw["vars"]["starts"] = ",".join(starts)  # the file alone describes the run (liftnav status)
     path = out / "fleet.yaml"
     path.write_text(yaml.safe_dump(raw, sort_keys=False))
     b_addr = raw["hosts"]["building"]["address"]
@@ -222,6 +223,9 @@ def run_fleet_demo(args) -> dict:
     from shared.bus import BusError, ZenohBus
     from shared.deploy import down, program_states, up
 
+    import signal
+
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # a timeout still brings the fleet down
     t0 = time.monotonic()
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)

@@ -49,6 +49,10 @@ def _load(args: argparse.Namespace, endpoint: str | None = None) -> Deployment:
             raise CliError(f"--var {item!r}: write NAME=VALUE, e.g. --var start=3:414a")
         variables[name] = value
     try:
+        if args.run_dir and endpoint is None and not variables:  # the one started there, with its vars
+            started = running_deployment(Path(args.run_dir).resolve())
+            if started is not None:
+                return started
         d = load_deployment(resolve(args.deployment), endpoint=endpoint, run_dir=args.run_dir, variables=variables)
         if endpoint is None:  # a running deployment remembers the endpoint it was started with
             d = running_deployment(d.run_dir) or d

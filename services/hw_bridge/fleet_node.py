@@ -133,7 +133,7 @@ class FleetSimNode(SimNode):
         self._sim0 = self._win_sim = self.world.t_s
 
     def step_once(self) -> None:
-        t0 = time.perf_counter()
+        t0 = time.thread_time()  # CPU time: a busy machine's preemption is not the sim's own cost
         w = self.world
         with self.lock:
             w.step(w.cfg.physics_dt_s)
@@ -155,7 +155,7 @@ class FleetSimNode(SimNode):
             for line in w.log:
                 log.info("%s", line)
             w.log.clear()
-        self._busy_s += time.perf_counter() - t0
+        self._busy_s += time.thread_time() - t0
 
     def tick(self) -> None:
         win_wall = self._win_wall
