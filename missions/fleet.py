@@ -216,14 +216,14 @@ class CarKiller:
 
 def run_fleet_demo(args) -> dict:
     """The fleet run of ``liftnav demo --robots N``; its report (also written to out/report.json)."""
+    import signal
+
     from missions.fleet_report import FleetCollector, draw_fleet_floors
     from services.hw_bridge.generator import generate_building
     from services.task_planner.config import TaskPlannerConfig
     from services.task_planner.core_fleet import arbitration_params
     from shared.bus import BusError, ZenohBus
     from shared.deploy import down, program_states, up
-
-    import signal
 
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # a timeout still brings the fleet down
     t0 = time.monotonic()
