@@ -24,12 +24,13 @@ class AutoRtf:
     max_up: float = 1.25
     lag_step: float = 0.8
 
-    def update(self, busy: float, achieved: float, lagging: int = 0) -> float:
+    def update(self, busy: float, achieved: float, lagging: int = 0, quantum: float = 0.0) -> float:
         """The next target from the sim's busy share of a core, the factor achieved, and how
-        many services overran their ticks in the last window."""
+        many services overran their ticks in the last window; ``quantum``: the resolution of
+        ``achieved`` (one physics step over the window), within which it is no shortfall."""
         want = self.target * (self.busy_share / busy if busy > 1e-3 else self.max_up)
         want = min(want, self.target * (self.lag_step if lagging else self.max_up))
-        if achieved < 0.9 * self.target:  # asked for more than the machine gave
+        if achieved + quantum < 0.9 * self.target:  # asked for more than the machine gave
             want = min(want, achieved)
         self.target = min(max(want, self.lo), self.hi)
         return self.target

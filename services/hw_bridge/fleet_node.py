@@ -33,6 +33,7 @@ from shared.node import Node
 from shared.service import ServiceContext
 
 log = logging.getLogger("liftnav.hw_bridge")
+WARM_UP_S = 5.0  # auto RTF leaves the factor alone this long after the start
 LAG_OVERRUNS = 3  # a service overrunning this many ticks between two of its Health reports lags
 
 
@@ -129,7 +130,7 @@ class FleetSimNode(SimNode):
             b.activate()
         self.node.activate()
         self.node.stats.set_status("ok")
-        self._wall0 = self._win_wall = time.monotonic()
+        self._wall0 = self._win_wall = self._started = time.monotonic()
         self._sim0 = self._win_sim = self.world.t_s
 
     def step_once(self) -> None:
@@ -160,10 +161,17 @@ class FleetSimNode(SimNode):
     def tick(self) -> None:
         win_wall = self._win_wall
         super().tick()
-        if self.auto is not None and self._win_wall != win_wall:  # a 1 s window closed: adjust
-            busy = self._busy_s / max(self._win_wall - win_wall, 1e-3)
+        warm = self._win_wall - self._started >= WARM_UP_S  # the first windows measure the start-up
+        if self.auto is not None and self._win_wall != win_wall and warm:  # a 1 s window closed: adjust
+            window_s = max(self._win_wall - win_wall, 1e-3)
+            busy = self._busy_s / window_s
             lagging, self._lagging = len(self._lagging), set()
-            self.target_rtf = self.auto.update(busy, self.rtf, lagging)
+            before = self.target_rtf
+            self.target_rtf = self.auto.update(busy, self.rtf, lagging, self.world.cfg.physics_dt_s / window_s)
+            if abs(self.target_rtf - before) > 0.1 * before:
+                log.info("RTF %.3f -> %.3f (sim busy %.2f of a core, achieved %.3f, %d services lagging)",
+                         before, self.target_rtf, busy, self.rtf, lagging)
+            self._wall0, self._sim0 = time.monotonic(), self.world.t_s  # pace the new factor from here
         if self._win_wall != win_wall:
             self._busy_s = 0.0
         self.node.tick()

@@ -90,6 +90,9 @@ def test_auto_rtf_settles_where_the_sim_takes_its_share_and_drops_when_starved()
     assert a.target == 2.0
     a.update(busy=0.01, achieved=2.0, lagging=2)  # two services overran their ticks: slower
     assert a.target == pytest.approx(1.6)
+    low = AutoRtf(target=0.025, busy_share=0.35)
+    low.update(busy=0.01, achieved=0.02, quantum=0.02)  # one physics step short in a 1 s window: no shortfall
+    assert low.target > 0.025
 
 
 class Driver:
