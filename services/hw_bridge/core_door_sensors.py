@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 
-from services.hw_bridge.core_floor import CarStop
+from services.hw_bridge.core_sim_floor import CarStop
 from services.hw_bridge.core_people import Person
 from services.hw_bridge.core_robot import RobotState
 

@@ -6,7 +6,7 @@
   closed, so the car behind the door line is a wall there (the generated building's shafts are
   solid); without the cut every person inside an open car would be "in a wall" and the
   task planner's car summary would count nobody. Same geometry as the simulator's
-  ``hw_bridge.core_floor.carve_car``: ``car_width_m`` x ``car_depth_m`` beyond the door line
+  ``hw_bridge.core_sim_floor.carve_car``: ``car_width_m`` x ``car_depth_m`` beyond the door line
   plus the doorway through the wall, car walls 10 cm thick.
 - ``door_zone_test``: near a door line (panel edges, jambs).
 """
