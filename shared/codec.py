@@ -1,12 +1,15 @@
 """msgpack encoding and validating decoding of every bus message.
 
 ``encode(msg) -> bytes`` and ``decode(payload, LaserScan, key=...)``. Any payload that is not
-msgpack, carries another type or schema version, or lacks / mistypes a field raises one
-``DecodeError`` that names the key, the expected type and the reason. Nothing else escapes.
+msgpack, carries another type or schema version, lacks / mistypes a field, is larger than its
+type's ``MAX_BYTES`` or breaks one of its value rules (``shared.msgs.rules``: a NaN, a zero
+resolution, an array of the wrong shape) raises one ``DecodeError`` that names the key, the
+expected type, the field where one is to blame, and the reason. Nothing else escapes.
 """
 
 from __future__ import annotations
 
+from functools import partial
 from typing import Any, TypeVar
 
 import msgspec
@@ -14,6 +17,7 @@ import numpy as np
 
 from shared.msgs import ALL_MESSAGE_TYPES, Message
 from shared.msgs.base import decode_array, encode_array
+from shared.msgs.rules import first_problem
 
 M = TypeVar("M", bound=Message)
 
@@ -21,11 +25,13 @@ M = TypeVar("M", bound=Message)
 class DecodeError(ValueError):
     """A payload that cannot be decoded into the expected message type."""
 
-    def __init__(self, key: str, expected: str, reason: str) -> None:
-        super().__init__(f"cannot decode {expected} on {key or '<no key>'}: {reason}")
+    def __init__(self, key: str, expected: str, reason: str, field: str = "") -> None:
+        where = f"{field}: " if field else ""
+        super().__init__(f"cannot decode {expected} on {key or '<no key>'}: {where}{reason}")
         self.key = key
         self.expected = expected
-        self.reason = reason
+        self.reason = f"{where}{reason}"
+        self.field = field
 
 
 def _enc_hook(obj: Any) -> Any:
@@ -36,9 +42,9 @@ def _enc_hook(obj: Any) -> Any:
     raise NotImplementedError(f"cannot encode {type(obj).__name__}")
 
 
-def _dec_hook(typ: type, obj: Any) -> Any:
+def _dec_hook(max_bytes: int, typ: type, obj: Any) -> Any:
     if typ is np.ndarray:
-        return decode_array(obj)
+        return decode_array(obj, max_bytes)
     raise NotImplementedError(f"no decoder for {typ}")
 
 
@@ -46,13 +52,15 @@ _encoder = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
 _decoders: dict[Any, msgspec.msgpack.Decoder] = {}
 _ANY = ALL_MESSAGE_TYPES  # sentinel key for the union decoder
 TYPES_BY_NAME: dict[str, type[Message]] = {t.type_name(): t for t in ALL_MESSAGE_TYPES}
+MAX_ANY_BYTES = max(t.MAX_BYTES for t in ALL_MESSAGE_TYPES)
 
 
 def _decoder_for(typ: Any) -> msgspec.msgpack.Decoder:
     dec = _decoders.get(typ)
     if dec is None:
         target = typ if typ is not _ANY else _union()
-        dec = msgspec.msgpack.Decoder(target, dec_hook=_dec_hook)
+        limit = typ.MAX_BYTES if typ is not _ANY else MAX_ANY_BYTES
+        dec = msgspec.msgpack.Decoder(target, dec_hook=partial(_dec_hook, limit))
         _decoders[typ] = dec
     return dec
 
@@ -69,24 +77,40 @@ def encode(msg: Message) -> bytes:
     return _encoder.encode(msg)
 
 
-def decode(payload: bytes | bytearray | memoryview, typ: type[M], key: str = "") -> M:
-    """Decode ``payload`` as ``typ``; raise DecodeError (never anything else) when it is not one."""
+def decode(payload: bytes | bytearray | memoryview, typ: type[M], key: str = "", *, check_values: bool = True) -> M:
+    """Decode ``payload`` as ``typ``; raise DecodeError (never anything else) when it is not one.
+
+    ``check_values=False`` skips the value rules (wire round-trip tests); the size limit and
+    the bounded inflation of arrays always apply."""
+    msg = _decode(payload, typ, typ.__name__, typ.MAX_BYTES, key)
+    return _checked(msg, key, typ.__name__) if check_values else msg
+
+
+def decode_any(payload: bytes | bytearray | memoryview, key: str = "", *, check_values: bool = True) -> Message:
+    """Decode a payload of any known message type (used by the recorder and log tools)."""
+    msg = _decode(payload, _ANY, "any message", MAX_ANY_BYTES, key)
+    return _checked(msg, key, type(msg).__name__) if check_values else msg
+
+
+def _decode(payload: bytes | bytearray | memoryview, typ: Any, name: str, max_bytes: int, key: str) -> Any:
+    if len(payload) > max_bytes:
+        raise DecodeError(key, name, f"payload of {len(payload)} bytes is over the {max_bytes} byte limit")
     try:
         return _decoder_for(typ).decode(payload)
     except (msgspec.DecodeError, msgspec.ValidationError, ValueError, TypeError, NotImplementedError) as exc:
-        raise DecodeError(key, typ.__name__, _reason(exc)) from None
+        raise DecodeError(key, name, _reason(exc)) from None
     except Exception as exc:  # noqa: BLE001 - the contract is "only DecodeError escapes"
-        raise DecodeError(key, typ.__name__, f"{type(exc).__name__}: {exc}") from None
+        raise DecodeError(key, name, f"{type(exc).__name__}: {exc}") from None
 
 
-def decode_any(payload: bytes | bytearray | memoryview, key: str = "") -> Message:
-    """Decode a payload of any known message type (used by the recorder and log tools)."""
+def _checked(msg: M, key: str, name: str) -> M:
     try:
-        return _decoder_for(_ANY).decode(payload)
-    except (msgspec.DecodeError, msgspec.ValidationError, ValueError, TypeError, NotImplementedError) as exc:
-        raise DecodeError(key, "any message", _reason(exc)) from None
-    except Exception as exc:  # noqa: BLE001
-        raise DecodeError(key, "any message", f"{type(exc).__name__}: {exc}") from None
+        problem = first_problem(msg)
+    except (ValueError, TypeError, AttributeError, OverflowError) as exc:  # a rule that cannot even be evaluated
+        raise DecodeError(key, name, f"{type(exc).__name__}: {exc}") from None
+    if problem is not None:
+        raise DecodeError(key, name, problem[1], field=problem[0])
+    return msg
 
 
 def peek_type(payload: bytes | bytearray | memoryview) -> str:

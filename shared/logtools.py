@@ -93,12 +93,13 @@ def format_summary(info: dict) -> str:
 
 # ----------------------------------------------------------------------------------------------
 def decode_logged(m: LogMessage) -> Message | None:
-    """The message of a log record, or None when it was recorded as undecodable."""
+    """The message of a log record, or None when it was recorded as undecodable. Values are shown
+    as recorded, even those a service would reject (a NaN angle is what one looks for in a log)."""
     typ = TYPES_BY_NAME.get(m.tag.split("/")[0]) if m.tag else None
     if typ is None:
         return None
     try:
-        return decode(m.data, typ, m.key)
+        return decode(m.data, typ, m.key, check_values=False)
     except DecodeError:
         return None
 

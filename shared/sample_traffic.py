@@ -118,7 +118,7 @@ def sample_message(typ: type[Message], rng: np.random.Generator, i: int = 0, rob
     if typ is FloorTransform:
         return FloorTransform(header=h, building=BUILDING, floor_id="3", to_floor="2", x=u(), y=u(), yaw=u(-0.1, 0.1), rms_m=0.03, method="features")
     if typ is PoseEstimate:
-        return PoseEstimate(header=h, floor_id="3", pose=pose, covariance=[u(0, 0.1) for _ in range(9)], particles=500, converged=True)
+        return PoseEstimate(header=h, floor_id="3", pose=pose, covariance=list(np.diag([u(0, 0.1), u(0, 0.1), u(0, 0.05)]).ravel()), particles=500, converged=True)
     if typ is Path:
         return Path(header=h, floor_id="3", goal_id=f"g{i}", poses=rng.uniform(-10, 10, (25, 3)))
     if typ is NavGoal:
@@ -128,7 +128,7 @@ def sample_message(typ: type[Message], rng: np.random.Generator, i: int = 0, rob
     if typ is NavStatus:
         return NavStatus(header=h, goal_id=f"g{i}", state="active", progress=u(), distance_remaining_m=u(0, 30))
     if typ is PeopleTracks:
-        tracks = [Track(id=j, x=u(-5, 5), y=u(-5, 5), vx=u(-1, 1), vy=u(-1, 1), covariance=[u(0, 0.2) for _ in range(16)],
+        tracks = [Track(id=j, x=u(-5, 5), y=u(-5, 5), vx=u(-1, 1), vy=u(-1, 1), covariance=list(np.diag(rng.uniform(0, 0.2, 4)).ravel()),
                         confidence=u(), sensors=["legs"]) for j in range(int(rng.integers(0, 5)))]
         return PeopleTracks(header=h, floor_id="3", tracks=tracks, car=CarOccupancy(elevator_id="east", people_in_car=len(tracks), free_area_m2=u(0, 4), observed=True))
     if typ is TaskGoal:

@@ -10,6 +10,7 @@ import msgspec
 
 from shared.codec import TYPES_BY_NAME, DecodeError, decode
 from shared.msgs import Header
+from shared.msgs.rules import first_problem
 
 
 class _Peek(msgspec.Struct):
@@ -26,12 +27,14 @@ _peek = msgspec.msgpack.Decoder(_Peek)
 class Classified:
     tag: str  # "LaserScan/1"; "" when the payload is not a valid message
     stamp_ns: int  # header stamp; 0 when unknown
-    error: str = ""
+    error: str = ""  # why it does not decode, or (with a tag) which value rule it breaks
 
 
 def classify(payload: bytes, key: str = "", validate: bool = True) -> Classified:
     """Type tag and header stamp of a payload. With ``validate`` the whole message is decoded, so a
-    payload whose tag is right but whose fields are not is reported as undecodable."""
+    payload whose tag is right but whose fields are not is reported as undecodable (no tag); one
+    that decodes but breaks a value rule keeps its tag (it is recorded typed, as it was sent) and
+    says which rule in ``error``."""
     try:
         head = _peek.decode(payload)
     except (msgspec.DecodeError, msgspec.ValidationError) as exc:
@@ -41,9 +44,12 @@ def classify(payload: bytes, key: str = "", validate: bool = True) -> Classified
         return Classified("", head.header.stamp_ns, f"unknown message type {head.type!r}")
     if validate:
         try:
-            decode(payload, typ, key)
+            msg = decode(payload, typ, key, check_values=False)
         except DecodeError as exc:
             return Classified("", head.header.stamp_ns, exc.reason)
+        problem = first_problem(msg)
+        if problem is not None:
+            return Classified(head.type, head.header.stamp_ns, f"{problem[0]}: {problem[1]}")
     return Classified(head.type, head.header.stamp_ns)
 
 
@@ -55,3 +61,4 @@ class RotationPolicy:
     def due(self, size_bytes: int, opened_ns: int, now_ns: int) -> bool:
         """Whether the current file is full (size) or old (duration)."""
         return size_bytes >= self.max_bytes or now_ns - opened_ns >= self.max_duration_ns
+

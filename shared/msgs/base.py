@@ -10,12 +10,16 @@ zlib-compressed on the wire (``"codec": "zlib"``), transparently.
 from __future__ import annotations
 
 import math
+import zlib
+from typing import ClassVar
 
 import msgspec
 import numpy as np
 
 # Arrays at least this large (bytes) with a 1-byte dtype are compressed on the wire.
 COMPRESS_MIN_BYTES = 256 * 1024
+# Default bound of a message on the wire and of any array it carries once inflated (see MAX_BYTES).
+DEFAULT_MAX_BYTES = 1 << 20
 
 
 class Header(msgspec.Struct, frozen=True):
@@ -26,6 +30,10 @@ class Header(msgspec.Struct, frozen=True):
     robot: str = ""
 
 
+# A pose farther out than this is no place in a building (and its cell index overflows int32).
+MAX_POSITION_M = 1e5
+
+
 class Pose2D(msgspec.Struct, frozen=True):
     """A planar pose: x, y [m] and yaw [rad] in some frame."""
 
@@ -33,12 +41,26 @@ class Pose2D(msgspec.Struct, frozen=True):
     y: float = 0.0
     yaw: float = 0.0
 
+    RULES: ClassVar[tuple] = (
+        lambda p: None if abs(p.x) <= MAX_POSITION_M else ("x", f"must lie within +-{MAX_POSITION_M:g} m"),
+        lambda p: None if abs(p.y) <= MAX_POSITION_M else ("y", f"must lie within +-{MAX_POSITION_M:g} m"),
+        lambda p: None if abs(p.yaw) <= MAX_POSITION_M else ("yaw", f"must lie within +-{MAX_POSITION_M:g} rad"),
+    )
+
     def as_tuple(self) -> tuple[float, float, float]:
         return (self.x, self.y, self.yaw)
 
 
 class Message(msgspec.Struct, frozen=True, kw_only=True, tag_field="type"):
-    """Base of every bus message. Subclasses declare ``tag="Name/version"``."""
+    """Base of every bus message. Subclasses declare ``tag="Name/version"``.
+
+    ``MAX_BYTES`` bounds a payload of this type on the wire (checked before decoding) and each of
+    its arrays once inflated; ``RULES`` are its value rules (``shared.msgs.rules``), checked by
+    ``codec.decode`` after the wire types.
+    """
+
+    MAX_BYTES: ClassVar[int] = DEFAULT_MAX_BYTES
+    RULES: ClassVar[tuple] = ()
 
     header: Header = Header()
 
@@ -88,8 +110,6 @@ def encode_array(arr: np.ndarray) -> dict:
     data = a.tobytes()
     out = {"dtype": dt.str, "shape": list(a.shape), "data": data}
     if a.dtype.itemsize == 1 and len(data) >= COMPRESS_MIN_BYTES:
-        import zlib
-
         out["data"] = zlib.compress(data, 1)
         out["codec"] = "zlib"
     return out
@@ -110,8 +130,10 @@ def _dtype(spec: object) -> np.dtype:
     return dt
 
 
-def decode_array(obj: object) -> np.ndarray:
-    """Wire dict -> numpy array (read-only view of the payload); raises ValueError/TypeError on anything malformed."""
+def decode_array(obj: object, max_bytes: int = DEFAULT_MAX_BYTES) -> np.ndarray:
+    """Wire dict -> numpy array (read-only view of the payload); raises ValueError/TypeError on
+    anything malformed. The declared size must fit ``max_bytes``, and compressed data is inflated
+    at most to that declared size, so a small payload can never cost more memory than it says."""
     if not isinstance(obj, dict):
         raise TypeError(f"expected an array map, got {type(obj).__name__}")
     try:
@@ -129,17 +151,27 @@ def decode_array(obj: object) -> np.ndarray:
         n *= s
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise TypeError(f"array data must be bytes, got {type(data).__name__}")
+    need = n * dtype.itemsize
+    if need > max_bytes:
+        raise ValueError(f"array shape {tuple(shape)} of {dtype.str} needs {need} bytes, over the {max_bytes} byte limit")
     codec = obj.get("codec") if len(obj) > 3 else None
     if codec == "zlib":
-        import zlib
-
-        try:
-            data = zlib.decompress(data)
-        except zlib.error as exc:
-            raise ValueError(f"corrupt zlib array data: {exc}") from None
+        data = _inflate(data, need)
     elif codec:
         raise ValueError(f"unknown array codec {codec!r}")
-    if n * dtype.itemsize != len(data):
-        raise ValueError(f"array data has {len(data)} bytes, shape {tuple(shape)} of {dtype.str} needs {n * dtype.itemsize}")
+    if need != len(data):
+        raise ValueError(f"array data has {len(data)} bytes, shape {tuple(shape)} of {dtype.str} needs {need}")
     arr = np.frombuffer(data, dtype=dtype).reshape(shape)
     return arr if dtype.isnative else arr.astype(dtype.newbyteorder("="))
+
+
+def _inflate(data: bytes | bytearray | memoryview, need: int) -> bytes:
+    """zlib data inflated to at most ``need`` + 1 bytes (one more shows that it does not fit)."""
+    d = zlib.decompressobj()
+    try:
+        out = d.decompress(data, need + 1)
+    except zlib.error as exc:
+        raise ValueError(f"corrupt zlib array data: {exc}") from None
+    if len(out) > need or d.unconsumed_tail:
+        raise ValueError(f"zlib array data inflates past its declared {need} bytes")
+    return out

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 from shared.msgs.base import Message
+from shared.msgs.rules import key_ids
 
 
 class Health(Message, frozen=True, tag="Health/1"):
@@ -20,3 +21,5 @@ class Health(Message, frozen=True, tag="Health/1"):
     decode_errors: dict[str, int] = {}
     dropped: dict[str, int] = {}
     loop_overruns: int = 0
+
+    RULES: ClassVar[tuple] = (*key_ids("service", "instance"),)

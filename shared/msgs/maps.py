@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import msgspec
 import numpy as np
 
 from shared.msgs.base import Message, Pose2D
+from shared.msgs.rules import array, key_ids, positive, where
+
+# The largest grid any service takes: 4096 x 4096 cells (205 m square at 5 cm).
+MAX_MAP_CELLS = 4096 * 4096
 
 
 class OccupancyGrid(Message, frozen=True, tag="OccupancyGrid/1"):
@@ -22,6 +28,18 @@ class OccupancyGrid(Message, frozen=True, tag="OccupancyGrid/1"):
     data: np.ndarray = msgspec.field(default_factory=lambda: np.zeros((0, 0), np.int8))
     version: int = 0  # bumps whenever map_mux serves a changed map
 
+    MAX_BYTES: ClassVar[int] = MAX_MAP_CELLS + (1 << 20)
+    RULES: ClassVar[tuple] = (
+        *positive("resolution_m"),
+        *key_ids("floor_id"),
+        *key_ids("building", optional=True),
+        array("data", 2, "i"),
+        where("data", "dtype must be int8", lambda m: m.data.dtype.itemsize == 1),
+        where("data", f"more than {MAX_MAP_CELLS} cells", lambda m: m.data.size <= MAX_MAP_CELLS),
+        where("data", "cells must be -1 (unknown) or 0 .. 100",
+              lambda m: m.data.size == 0 or (int(m.data.min()) >= -1 and int(m.data.max()) <= 100)),
+    )
+
 
 class FloorTransform(Message, frozen=True, tag="FloorTransform/1"):
     """Rigid transform taking points in ``floor_id``'s frame into ``to_floor``'s frame.
@@ -37,3 +55,5 @@ class FloorTransform(Message, frozen=True, tag="FloorTransform/1"):
     yaw: float = 0.0
     rms_m: float = 0.0
     method: str = ""
+
+    RULES: ClassVar[tuple] = (*key_ids("floor_id", "to_floor"), *key_ids("building", optional=True))

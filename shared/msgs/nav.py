@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 import msgspec
 import numpy as np
 
 from shared.msgs.base import Message, Pose2D
+from shared.msgs.rules import array, at_least, cov_matrix, finite_array, key_ids, nonempty, within
 
 NavMode = Literal["normal", "enter_elevator", "exit_elevator", "precise"]
 
@@ -21,6 +22,12 @@ class PoseEstimate(Message, frozen=True, tag="PoseEstimate/1"):
     particles: int = 0
     converged: bool = False
 
+    RULES: ClassVar[tuple] = (
+        cov_matrix("covariance", 3),
+        *key_ids("floor_id", optional=True),
+        *at_least(0, "particles"),
+    )
+
 
 class Path(Message, frozen=True, tag="Path/1"):
     """A planned path: (N, 3) float64 poses [x, y, yaw] in ``<floor>/map``."""
@@ -28,6 +35,10 @@ class Path(Message, frozen=True, tag="Path/1"):
     floor_id: str = ""
     goal_id: str = ""
     poses: np.ndarray = msgspec.field(default_factory=lambda: np.zeros((0, 3), np.float64))
+
+    MAX_BYTES: ClassVar[int] = 8 << 20  # 300 000 poses: a 15 km path at 5 cm
+    RULES: ClassVar[tuple] = (array("poses", 2, "f", lambda m: (None, 3)), finite_array("poses"),
+                              *key_ids("floor_id", optional=True))
 
 
 class NavGoal(Message, frozen=True, tag="NavGoal/1"):
@@ -43,6 +54,13 @@ class NavGoal(Message, frozen=True, tag="NavGoal/1"):
     mode: NavMode = "normal"
     elevator_id: str = ""
     cancel: bool = False
+
+    RULES: ClassVar[tuple] = (
+        *nonempty("goal_id", unless=lambda m: m.cancel),
+        *key_ids("floor_id", optional=True),
+        *nonempty("floor_id", unless=lambda m: m.cancel),
+        *key_ids("elevator_id", optional=True),
+    )
 
 
 class NavGoalReply(Message, frozen=True, tag="NavGoalReply/1"):
@@ -60,3 +78,5 @@ class NavStatus(Message, frozen=True, tag="NavStatus/1"):
     progress: float = 0.0  # 0..1 of the path length
     distance_remaining_m: float = 0.0
     recovery: str = ""
+
+    RULES: ClassVar[tuple] = (*within(0.0, 1.0, "progress"), *at_least(0.0, "distance_remaining_m"))

@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import msgspec
+import numpy as np
 
 from shared.msgs.base import Message
+from shared.msgs.rules import Problem, covariances, key_ids, where
+
+
+def _track_covariances(m: PeopleTracks) -> Problem | None:
+    why = covariances(4, *(np.asarray(t.covariance, float) for t in m.tracks))
+    return ("tracks.covariance", why) if why else None
 
 
 class Track(msgspec.Struct, frozen=True):
@@ -30,8 +39,16 @@ class CarOccupancy(msgspec.Struct, frozen=True):
     someone_exiting: bool = False
     observed: bool = False  # False when the car is not in view (fields are then meaningless)
 
+    RULES: ClassVar[tuple] = (*key_ids("elevator_id", optional=True),)
+
 
 class PeopleTracks(Message, frozen=True, tag="PeopleTracks/1"):
     floor_id: str = ""
     tracks: list[Track] = []
     car: CarOccupancy | None = None
+
+    RULES: ClassVar[tuple] = (
+        _track_covariances,
+        where("car.people_in_car", "must be >= 0", lambda m: m.car is None or m.car.people_in_car >= 0),
+        *key_ids("floor_id", optional=True),
+    )

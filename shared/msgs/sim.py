@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import msgspec
 
 from shared.msgs.base import Message, Pose2D
+from shared.msgs.rules import at_least, key_ids, within
 
 
 class Clock(Message, frozen=True, tag="Clock/1"):
     """Simulation (or replay) time: ``header.stamp_ns`` is the current time."""
 
     real_time_factor: float = 1.0
+
+    RULES: ClassVar[tuple] = (*at_least(0.0, "real_time_factor"),)
 
 
 class Collision(msgspec.Struct, frozen=True):
@@ -54,3 +59,6 @@ class ElevatorTruth(Message, frozen=True, tag="ElevatorTruth/1"):
     door_opening: float = 0.0  # 0 closed .. 1 open
     pending_calls: list[str] = []
     passengers: list[int] = []
+
+    RULES: ClassVar[tuple] = (*key_ids("elevator_id"), *key_ids("floor_id", optional=True),
+                              *within(0.0, 1.0, "door_opening"))

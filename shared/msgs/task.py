@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 from shared.msgs.base import Message, Pose2D
+from shared.msgs.rules import at_least, key_ids
 
 
 class TaskGoal(Message, frozen=True, tag="TaskGoal/1"):
@@ -38,6 +39,8 @@ class TaskStatus(Message, frozen=True, tag="TaskStatus/1"):
     recalls: int = 0
     rides: int = 0
 
+    RULES: ClassVar[tuple] = (*at_least(0, "recalls", "rides"), *key_ids("floor_id", "elevator_id", optional=True))
+
 
 class HelpRequest(Message, frozen=True, tag="HelpRequest/1"):
     """Ask a person nearby to press a button: ``call`` a car at ``floor_id``, or ``press`` ``target_floor`` inside."""
@@ -49,3 +52,5 @@ class HelpRequest(Message, frozen=True, tag="HelpRequest/1"):
     direction: Literal["up", "down", ""] = ""
     target_floor: str = ""
     text: str = ""
+
+    RULES: ClassVar[tuple] = (*key_ids("elevator_id", "floor_id"), *key_ids("target_floor", optional=True))

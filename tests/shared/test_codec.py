@@ -31,8 +31,8 @@ SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[Healt
 def test_encode_decode_identity(typ, data):
     msg = data.draw(struct(typ))
     payload = encode(msg)
-    assert decode(payload, typ) == msg
-    assert decode_any(payload) == msg
+    assert decode(payload, typ, check_values=False) == msg  # the wire keeps any value, NaN included
+    assert decode_any(payload, check_values=False) == msg
     assert peek_type(payload) == typ.__struct_config__.tag
 
 
@@ -40,13 +40,13 @@ def test_arrays_keep_dtype_shape_and_values():
     for dt in (np.float32, np.float64, np.int8, np.uint16, np.int64, np.bool_):
         arr = (np.arange(24) % 7).astype(dt).reshape(2, 3, 4)
         msg = LaserScan(ranges=arr)
-        back = decode(encode(msg), LaserScan).ranges
+        back = decode(encode(msg), LaserScan, check_values=False).ranges
         assert back.dtype == arr.dtype and back.shape == (2, 3, 4) and np.array_equal(back, arr)
 
 
 def test_big_endian_and_non_contiguous_arrays_travel_as_little_endian():
     arr = np.arange(10, dtype=">f8")[::2]
-    back = decode(encode(LaserScan(ranges=arr)), LaserScan).ranges
+    back = decode(encode(LaserScan(ranges=arr)), LaserScan, check_values=False).ranges
     assert back.dtype == np.dtype("float64") and np.array_equal(back, [0, 2, 4, 6, 8])
 
 
