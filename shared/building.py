@@ -13,10 +13,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from shared.geometry import SE2, fit_rigid_2d
-from shared.rosmap import BuildingError, FloorMap, Problem, load_ros_map, save_ros_map
+from shared.rosmap import BuildingError, FloorMap, Problem, load_ros_map, read_yaml, save_ros_map
 
 __all__ = [
     "Building", "BuildingError", "Door", "Elevator", "Floor", "FloorMap", "Problem",
@@ -167,130 +166,171 @@ def _point(v: object, n: int) -> bool:
     return isinstance(v, (list, tuple)) and len(v) == n and all(_num(x) for x in v)
 
 
+def _mapping(v: object) -> bool:
+    return isinstance(v, dict)
+
+
+def _text_key(k: object) -> bool:
+    return isinstance(k, (str, int)) and not isinstance(k, bool)
+
+
+class _Problems(list):
+    """Problems of one building file; ``add(field, message, fix)``."""
+
+    def __init__(self, path: Path) -> None:
+        super().__init__()
+        self.path = str(path)
+
+    def add(self, fld: str, msg: str, fix: str) -> None:
+        self.append(Problem(self.path, fld, msg, fix))
+
+
 def _parse(path: Path) -> tuple[Building | None, list[Problem]]:
-    P = lambda fld, msg, fix: Problem(str(path), fld, msg, fix)  # noqa: E731
     try:
-        raw = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        return None, [P("-", "building file not found", "give the path to a building.yaml")]
-    except yaml.YAMLError as exc:
-        return None, [P("-", f"not valid YAML: {str(exc).splitlines()[0]}", "fix the YAML syntax")]
-    if not isinstance(raw, dict):
-        return None, [P("-", "top level is not a mapping", "see ARCHITECTURE section 4 for the format")]
-    problems: list[Problem] = []
+        raw = read_yaml(path, "building file", "-")
+    except BuildingError as exc:
+        return None, exc.problems
+    problems = _Problems(path)
+    if not _mapping(raw):
+        problems.add("-", "top level is not a mapping", "see ARCHITECTURE section 4 for the format")
+        return None, problems
     name = raw.get("name")
     if not isinstance(name, str) or not name or any(ch in name for ch in "/*$#?@ "):
-        problems.append(P("name", f"missing or invalid building id {name!r}", "give `name:` letters, digits, '_' or '-'"))
+        problems.add("name", f"missing or invalid building id {name!r}", "give `name:` letters, digits, '_' or '-'")
         name = str(name or "building")
     fh = raw.get("floor_height_m", 4.0)
     if not _num(fh) or fh <= 0:
-        problems.append(P("floor_height_m", f"must be a positive number, got {fh!r}", "e.g. floor_height_m: 4.0"))
+        problems.add("floor_height_m", f"must be a positive number, got {fh!r}", "e.g. floor_height_m: 4.0")
         fh = 4.0
     ppf = raw.get("pressure_per_floor_pa")
     if ppf is not None and (not _num(ppf) or ppf <= 0):
-        problems.append(P("pressure_per_floor_pa", f"must be a positive number, got {ppf!r}", "about 48 for a 4 m storey, or leave it out"))
+        problems.add("pressure_per_floor_pa", f"must be a positive number, got {ppf!r}", "about 48 for a 4 m storey, or leave it out")
         ppf = None
+    floors = _parse_floors(path, raw.get("floors"), float(fh), problems)
+    ref = raw.get("reference_floor")
+    if ref is not None and not _text_key(ref):
+        problems.add("reference_floor", f"must be a floor id, got {ref!r}", "give the id of one floor, e.g. '3'")
+        ref = None
+    ref = next(iter(floors), "") if ref is None else str(ref)
+    if floors and ref not in floors:
+        problems.add("reference_floor", f"unknown floor {ref!r}", f"use one of: {', '.join(floors)}")
+        ref = next(iter(floors))
+    elevators = _parse_elevators(raw.get("elevators"), floors, problems)
+    b = Building(name, path, float(fh), None if ppf is None else float(ppf), ref, floors, elevators)
+    return b, list(problems)
+
+
+def _parse_floors(path: Path, raw_floors: object, fh: float, problems: _Problems) -> dict[str, Floor]:
     floors: dict[str, Floor] = {}
-    raw_floors = raw.get("floors")
     if not isinstance(raw_floors, list) or not raw_floors:
-        problems.append(P("floors", "missing or empty", "list every floor with id, level and map"))
-        raw_floors = []
+        problems.add("floors", "missing or empty", "list every floor with id, level and map")
+        return floors
     levels: dict[int, str] = {}
     for i, rf in enumerate(raw_floors):
         where = f"floors[{i}]"
-        if not isinstance(rf, dict):
-            problems.append(P(where, "not a mapping", "give id, level and map"))
+        if not _mapping(rf):
+            problems.add(where, "not a mapping", "give id, level and map")
             continue
         fid = rf.get("id")
         if isinstance(fid, int) and not isinstance(fid, bool):
             fid = str(fid)
         if not isinstance(fid, str) or not fid or any(ch in fid for ch in "/*$#?@ "):
-            problems.append(P(f"{where}.id", f"missing or invalid floor id {fid!r}", "use a quoted string such as '3'"))
+            problems.add(f"{where}.id", f"missing or invalid floor id {fid!r}", "use a quoted string such as '3'")
             continue
         where = f"floors[{fid}]"
         if fid in floors:
-            problems.append(P(f"{where}.id", "duplicate floor id", "give every floor its own id"))
+            problems.add(f"{where}.id", "duplicate floor id", "give every floor its own id")
             continue
         level = rf.get("level")
         if not isinstance(level, int) or isinstance(level, bool):
-            problems.append(P(f"{where}.level", f"must be an integer storey index, got {level!r}", "e.g. level: 3"))
+            problems.add(f"{where}.level", f"must be an integer storey index, got {level!r}", "e.g. level: 3")
             level = 0
         elif level in levels:
-            problems.append(P(f"{where}.level", f"level {level} already used by floor {levels[level]!r}", "give each floor its own level"))
+            problems.add(f"{where}.level", f"level {level} already used by floor {levels[level]!r}", "give each floor its own level")
         levels[level] = fid
         m = rf.get("map")
         if not isinstance(m, str) or not m:
-            problems.append(P(f"{where}.map", "missing", "give the path of the floor's map_server yaml, relative to the building file"))
+            problems.add(f"{where}.map", "missing", "give the path of the floor's map_server yaml, relative to the building file")
             m = ""
-        feats: dict[str, tuple[float, float]] = {}
-        for k, v in (rf.get("features") or {}).items():
-            if not _point(v, 2):
-                problems.append(P(f"{where}.features.{k}", f"must be [x, y], got {v!r}", "give two numbers in metres"))
-            else:
-                feats[str(k)] = (float(v[0]), float(v[1]))
-        locs: dict[str, tuple[float, float, float]] = {}
-        for k, v in (rf.get("locations") or {}).items():
-            if not _point(v, 3):
-                problems.append(P(f"{where}.locations.{k}", f"must be [x, y, yaw], got {v!r}", "give x, y in metres and yaw in radians"))
-            else:
-                locs[str(k)] = (float(v[0]), float(v[1]), float(v[2]))
+        feats = _points(rf.get("features"), 2, f"{where}.features", "[x, y]", "give two numbers in metres", problems)
+        locs = _points(rf.get("locations"), 3, f"{where}.locations", "[x, y, yaw]", "give x, y in metres and yaw in radians", problems)
         tr = rf.get("to_reference")
         to_ref = None
         if tr is not None:
-            if not isinstance(tr, dict) or not all(_num(tr.get(k)) for k in ("x", "y", "yaw")):
-                problems.append(P(f"{where}.to_reference", f"must be {{x, y, yaw}}, got {tr!r}", "e.g. {x: 1.0, y: -2.0, yaw: 0.05} or leave it out"))
+            if not _mapping(tr) or not all(_num(tr.get(k)) for k in ("x", "y", "yaw")):
+                problems.add(f"{where}.to_reference", f"must be {{x, y, yaw}}, got {tr!r}", "e.g. {x: 1.0, y: -2.0, yaw: 0.05} or leave it out")
             else:
                 to_ref = SE2(float(tr["x"]), float(tr["y"]), float(tr["yaw"]))
         h = rf.get("height_m", fh)
         if not _num(h) or h <= 0:
-            problems.append(P(f"{where}.height_m", f"must be positive, got {h!r}", "leave it out to use floor_height_m"))
+            problems.add(f"{where}.height_m", f"must be positive, got {h!r}", "leave it out to use floor_height_m")
             h = fh
-        floors[fid] = Floor(fid, int(level), (path.parent / m) if m else Path(), float(h), feats, locs, to_ref)
-    ref = raw.get("reference_floor")
-    if ref is None:
-        ref = next(iter(floors), "")
-    ref = str(ref)
-    if floors and ref not in floors:
-        problems.append(P("reference_floor", f"unknown floor {ref!r}", f"use one of: {', '.join(floors)}"))
-        ref = next(iter(floors))
+        floors[fid] = Floor(fid, int(level), (path.parent / m) if m else Path(), float(h), feats, locs, to_ref)  # type: ignore[arg-type]
+    return floors
+
+
+def _points(raw: object, n: int, where: str, shape: str, fix: str, problems: _Problems) -> dict:
+    """A mapping of name -> n numbers (features, locations); anything else is a problem."""
+    if raw is None:
+        return {}
+    if not _mapping(raw):
+        problems.add(where, f"must be a mapping of name: {shape}, got {type(raw).__name__}", f"write `name: {shape}` lines")
+        return {}
+    out = {}
+    for k, v in raw.items():
+        if not _text_key(k):
+            problems.add(where, f"name {k!r} is not a name", "use names such as office_302")
+        elif not _point(v, n):
+            problems.add(f"{where}.{k}", f"must be {shape}, got {v!r}", fix)
+        else:
+            out[str(k)] = tuple(float(x) for x in v)
+    return out
+
+
+def _parse_elevators(raw: object, floors: dict[str, Floor], problems: _Problems) -> dict[str, Elevator]:
     elevators: dict[str, Elevator] = {}
-    for i, re_ in enumerate(raw.get("elevators") or []):
+    if raw is not None and not isinstance(raw, list):
+        problems.add("elevators", f"must be a list, got {type(raw).__name__}", "list each elevator with id, car size and stops")
+        return elevators
+    for i, re_ in enumerate(raw or []):
         where = f"elevators[{i}]"
-        if not isinstance(re_, dict) or not isinstance(re_.get("id"), str):
-            problems.append(P(f"{where}.id", "missing elevator id", "give `id:` e.g. east"))
+        if not _mapping(re_) or not isinstance(re_.get("id"), str) or not re_["id"]:
+            problems.add(f"{where}.id", "missing elevator id", "give `id:` e.g. east")
             continue
         eid = re_["id"]
         where = f"elevators[{eid}]"
         if eid in elevators:
-            problems.append(P(f"{where}.id", "duplicate elevator id", "give every elevator its own id"))
+            problems.add(f"{where}.id", "duplicate elevator id", "give every elevator its own id")
             continue
         w, d = re_.get("car_width_m", 2.0), re_.get("car_depth_m", 2.0)
         if not (_num(w) and _num(d) and w > 0 and d > 0):
-            problems.append(P(f"{where}.car_width_m/car_depth_m", f"must be positive numbers, got {w!r}, {d!r}", "measure the car inside, in metres"))
+            problems.add(f"{where}.car_width_m/car_depth_m", f"must be positive numbers, got {w!r}, {d!r}", "measure the car inside, in metres")
             w, d = 2.0, 2.0
-        stops: dict[str, Door] = {}
-        raw_stops = re_.get("stops")
-        if not isinstance(raw_stops, dict) or not raw_stops:
-            problems.append(P(f"{where}.stops", "missing or empty", "list each served floor with its door corners"))
-            raw_stops = {}
-        for sf, stop in raw_stops.items():
-            sf = str(sf)
-            sw = f"{where}.stops.{sf}"
-            if sf not in floors:
-                problems.append(P(sw, f"unknown floor {sf!r}", f"use one of: {', '.join(floors) or '(no floors)'}"))
-                continue
-            door = stop.get("door") if isinstance(stop, dict) else None
-            if not (isinstance(door, list) and len(door) == 2 and all(_point(c, 2) for c in door)):
-                problems.append(P(f"{sw}.door", f"must be [[x, y], [x, y]] (left, right), got {door!r}", "give the two door corners seen from the hallway"))
-                continue
-            dd = Door((float(door[0][0]), float(door[0][1])), (float(door[1][0]), float(door[1][1])))
-            if dd.width_m < 0.5 or dd.width_m > 5.0:
-                problems.append(P(f"{sw}.door", f"door width {dd.width_m:.2f} m is implausible", "check the corner coordinates (metres, floor frame)"))
-                continue
-            stops[sf] = dd
-        elevators[eid] = Elevator(eid, float(w), float(d), stops)
-    b = Building(name, path, float(fh), None if ppf is None else float(ppf), ref, floors, elevators)
-    return b, problems
+        elevators[eid] = Elevator(eid, float(w), float(d), _parse_stops(re_.get("stops"), where, floors, problems))
+    return elevators
+
+
+def _parse_stops(raw: object, where: str, floors: dict[str, Floor], problems: _Problems) -> dict[str, Door]:
+    stops: dict[str, Door] = {}
+    if not _mapping(raw) or not raw:
+        problems.add(f"{where}.stops", "missing or empty", "list each served floor with its door corners")
+        return stops
+    for sf, stop in raw.items():
+        sf = str(sf)
+        sw = f"{where}.stops.{sf}"
+        if sf not in floors:
+            problems.add(sw, f"unknown floor {sf!r}", f"use one of: {', '.join(floors) or '(no floors)'}")
+            continue
+        door = stop.get("door") if _mapping(stop) else None
+        if not (isinstance(door, list) and len(door) == 2 and all(_point(c, 2) for c in door)):
+            problems.add(f"{sw}.door", f"must be [[x, y], [x, y]] (left, right), got {door!r}", "give the two door corners seen from the hallway")
+            continue
+        dd = Door((float(door[0][0]), float(door[0][1])), (float(door[1][0]), float(door[1][1])))
+        if dd.width_m < 0.5 or dd.width_m > 5.0:
+            problems.add(f"{sw}.door", f"door width {dd.width_m:.2f} m is implausible", "check the corner coordinates (metres, floor frame)")
+            continue
+        stops[sf] = dd
+    return stops
 
 
 def load_building(path: str | Path) -> Building:

@@ -1,14 +1,22 @@
 """ROS map_server maps. ``load_ros_map(yaml)`` reads a map_server YAML + PGM/PNG into a ``FloorMap`` whose
 grid follows the ROS OccupancyGrid convention (row 0 at the bottom, -1 unknown, 0..100).
+
+Whatever the files hold, loading either succeeds or raises ``BuildingError`` naming the file,
+the field and a fix: every field is type-checked before use, and an image's size is checked
+from its header, before any pixel is decoded, against ``MAX_MAP_CELLS``.
 """
 
 from __future__ import annotations
 
+import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import yaml
+
+from shared.msgs.maps import MAX_MAP_CELLS
 
 
 class BuildingError(ValueError):
@@ -93,11 +101,26 @@ class FloorMap:
         return (ox, ox + self.width * self.resolution_m, oy, oy + self.height * self.resolution_m)
 
 
+class _ImageTooLarge(ValueError):
+    pass
+
+
 def _read_image(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
-    """Image as (gray uint8 array top row first, alpha or None)."""
+    """Image as (gray uint8 array top row first, alpha or None); raises _ImageTooLarge before
+    decoding an image of more than MAX_MAP_CELLS pixels."""
     from PIL import Image
 
-    with Image.open(path) as im:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Image.DecompressionBombWarning)  # our own limit is lower
+        try:
+            im = Image.open(path)
+        except Image.DecompressionBombError as exc:
+            claim = str(exc).split(" exceeds")[0]  # "Image size (400000000 pixels)"
+            raise _ImageTooLarge(f"{claim}: more than the {MAX_MAP_CELLS} cells a map may have") from None
+    with im:
+        w, h = im.size
+        if w * h > MAX_MAP_CELLS:
+            raise _ImageTooLarge(f"image is {w} x {h} pixels, more than the {MAX_MAP_CELLS} cells a map may have")
         alpha = None
         if im.mode in ("RGBA", "LA") or (im.mode == "P" and "transparency" in im.info):
             rgba = im.convert("RGBA")
@@ -141,54 +164,89 @@ def occupancy_from_image(
     return np.flipud(out).copy()
 
 
-def load_ros_map(yaml_path: str | Path) -> FloorMap:
-    """Load a ROS map_server YAML (+ its PGM/PNG image). Raises BuildingError naming the problem."""
-    path = Path(yaml_path)
-    problems: list[Problem] = []
+def _number(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(float(v))
 
-    def bad(fld: str, msg: str, fix: str) -> BuildingError:
+
+def read_yaml(path: Path, what: str, fld: str) -> object:
+    """The YAML document in ``path`` (a ``what``); BuildingError naming ``fld`` when the file
+    cannot be read or parsed."""
+
+    def bad(msg: str, fix: str) -> BuildingError:
         return BuildingError([Problem(str(path), fld, msg, fix)])
 
     try:
-        meta = yaml.safe_load(path.read_text())
+        text = path.read_text()
     except FileNotFoundError:
-        raise bad("map", "map yaml not found", "check the floor's `map:` path (relative to the building file)") from None
-    except yaml.YAMLError as exc:
-        raise bad("map", f"not valid YAML: {str(exc).splitlines()[0]}", "fix the YAML syntax") from None
+        raise bad(f"{what} not found", "check the path (a map's is relative to the building file)") from None
+    except IsADirectoryError:
+        raise bad(f"is a folder, not a {what}", f"give the {what} inside it") from None
+    except (OSError, ValueError) as exc:  # unreadable, not text, a NUL in the path
+        raise bad(f"cannot read the {what}: {exc}", f"give a readable {what}") from None
+    try:
+        return yaml.safe_load(text)
+    except (yaml.YAMLError, ValueError, TypeError, RecursionError) as exc:  # bad syntax or a bad tag value
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise bad(f"not valid YAML: {first}", "fix the YAML syntax") from None
+
+
+def _read_meta(path: Path) -> dict:
+    meta = read_yaml(path, "map yaml", "map")
     if not isinstance(meta, dict):
-        raise bad("map", "map yaml is not a mapping", "use map_server's format (image, resolution, origin, ...)")
+        raise BuildingError([Problem(str(path), "map", "map yaml is not a mapping", "use map_server's format (image, resolution, origin, ...)")])
+    return meta
+
+
+def _map_params(path: Path, meta: dict) -> tuple[float, tuple[float, float, float], bool, float, float, str]:
+    """resolution, origin, negate, occupied and free thresholds, mode; every problem at once."""
+    problems: list[Problem] = []
+
+    def need(ok: bool, fld: str, msg: str, fix: str) -> None:
+        if not ok:
+            problems.append(Problem(str(path), fld, msg, fix))
+
     for key in ("image", "resolution", "origin"):
-        if key not in meta:
-            problems.append(Problem(str(path), key, "missing", f"add `{key}:` as map_server defines it"))
+        need(key in meta, key, "missing", f"add `{key}:` as map_server defines it")
+    res, origin = meta.get("resolution", 0.05), meta.get("origin", [0.0, 0.0, 0.0])
+    need(_number(res) and res > 0, "resolution", f"must be a positive number, got {res!r}", "give the cell size in metres, e.g. 0.05")
+    need(isinstance(origin, list) and len(origin) == 3 and all(_number(v) for v in origin), "origin",
+         f"must be [x, y, yaw], got {origin!r}", "e.g. origin: [-10.0, -5.0, 0.0]")
+    image = meta.get("image", "map.pgm")
+    need(isinstance(image, str) and bool(image), "image", f"must be a file name, got {image!r}", "e.g. image: 3.pgm")
+    negate = meta.get("negate", 0)
+    need(negate in (0, 1) or isinstance(negate, bool), "negate", f"must be 0 or 1, got {negate!r}", "use negate: 0 (black = occupied)")
+    occ_t, free_t = meta.get("occupied_thresh", 0.65), meta.get("free_thresh", 0.196)
+    for fld, v in (("occupied_thresh", occ_t), ("free_thresh", free_t)):
+        need(_number(v), fld, f"must be a number in [0, 1], got {v!r}", "use 0.196 and 0.65")
+    if _number(occ_t) and _number(free_t):
+        need(0.0 <= free_t < occ_t <= 1.0, "occupied_thresh/free_thresh", f"need 0 <= free ({free_t}) < occupied ({occ_t}) <= 1", "use 0.196 and 0.65")
+    mode = meta.get("mode", "trinary")
+    need(mode in ("trinary", "scale", "raw"), "mode", f"unknown map mode {mode!r}", "use trinary, scale or raw")
     if problems:
         raise BuildingError(problems)
-    try:
-        res = float(meta["resolution"])
-        origin = tuple(float(v) for v in meta["origin"])
-        if len(origin) != 3:
-            raise ValueError
-    except (TypeError, ValueError):
-        raise bad("origin/resolution", "must be a number and [x, y, yaw]", "e.g. resolution: 0.05, origin: [-10.0, -5.0, 0.0]") from None
-    if not res > 0:
-        raise bad("resolution", f"must be > 0, got {res}", "give the cell size in metres, e.g. 0.05")
-    negate = bool(int(meta.get("negate", 0)))
-    occ_t = float(meta.get("occupied_thresh", 0.65))
-    free_t = float(meta.get("free_thresh", 0.196))
-    mode = str(meta.get("mode", "trinary"))
-    if not 0.0 <= free_t < occ_t <= 1.0:
-        raise bad("occupied_thresh/free_thresh", f"need 0 <= free ({free_t}) < occupied ({occ_t}) <= 1", "use 0.196 and 0.65")
-    image = path.parent / str(meta["image"])
+    return float(res), tuple(float(v) for v in origin), bool(negate), float(occ_t), float(free_t), mode  # type: ignore[return-value]
+
+
+def load_ros_map(yaml_path: str | Path) -> FloorMap:
+    """Load a ROS map_server YAML (+ its PGM/PNG image). Raises BuildingError naming the problem."""
+    path = Path(yaml_path)
+    meta = _read_meta(path)
+    res, origin, negate, occ_t, free_t, mode = _map_params(path, meta)
+    image = path.parent / meta["image"]
+
+    def bad(msg: str, fix: str) -> BuildingError:
+        return BuildingError([Problem(str(path), "image", msg, fix)])
+
     try:
         gray, alpha = _read_image(image)
     except FileNotFoundError:
-        raise bad("image", f"image {image} not found", "put the PGM/PNG beside the yaml or fix `image:`") from None
-    except OSError as exc:
-        raise bad("image", f"cannot read image {image}: {exc}", "re-export the map as PGM or PNG") from None
-    try:
-        grid = occupancy_from_image(gray, negate, occ_t, free_t, mode, alpha)
-    except ValueError as exc:
-        raise bad("mode", str(exc), "use trinary, scale or raw") from None
-    return FloorMap(grid=grid, resolution_m=res, origin=origin, source=str(path))  # type: ignore[arg-type]
+        raise bad(f"image {image} not found", "put the PGM/PNG beside the yaml or fix `image:`") from None
+    except _ImageTooLarge as exc:
+        raise bad(f"{image}: {exc}", "crop the map to the building, or save it at a coarser resolution") from None
+    except (OSError, ValueError, SyntaxError, EOFError, MemoryError) as exc:  # PIL's ways of saying "not an image"
+        raise bad(f"cannot read image {image}: {exc}", "re-export the map as PGM or PNG") from None
+    grid = occupancy_from_image(gray, negate, occ_t, free_t, mode, alpha)
+    return FloorMap(grid=grid, resolution_m=res, origin=origin, source=str(path))
 
 
 def save_ros_map(fmap: FloorMap, yaml_path: str | Path) -> None:
