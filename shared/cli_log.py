@@ -63,6 +63,9 @@ def _guard(func):
         except BrokenPipeError:  # `liftnav log cat ... | head`
             sys.stderr.close()
             return 0
+        except OSError as exc:  # an --out folder that cannot be made or written, a full disk
+            where = f"{exc.filename}: " if exc.filename else ""
+            raise CliError(f"{where}{exc.strerror or exc} (fix: give a writable place with room)") from None
 
     return run
 
@@ -79,11 +82,16 @@ def _info(args: argparse.Namespace) -> int:
 @_guard
 def _cat(args: argparse.Namespace) -> int:
     from shared.logtools import cat_lines
+    from shared.mcaplog import LogContents
 
-    for n, line in enumerate(cat_lines(args.log, args.keys, args.exclude), 1):
+    contents = LogContents()
+    for n, line in enumerate(cat_lines(args.log, args.keys, args.exclude, contents), 1):
         sys.stdout.write(json.dumps(line) + "\n")
         if args.limit and n >= args.limit:
             break
+    if contents.corrupt:
+        print(f"liftnav log cat: {contents.unreadable} message(s) could not be read: {'; '.join(contents.corrupt[:3])}",
+              file=sys.stderr)
     return 0
 
 

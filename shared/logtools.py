@@ -65,6 +65,8 @@ def summarize(paths, keys_: list[str] | None = None, exclude: list[str] | None =
     return {
         "files": contents.files,
         "truncated_files": contents.truncated,
+        "corrupt": contents.corrupt,
+        "unreadable_messages": contents.unreadable,
         "messages": n,
         "start_ns": first,
         "end_ns": last,
@@ -74,13 +76,25 @@ def summarize(paths, keys_: list[str] | None = None, exclude: list[str] | None =
              "rate_hz": round(s.rate_hz, 3), "bytes": s.bytes}
             for s in sorted(per.values(), key=lambda s: s.key)
         ],
-        "recorder": [md for name, md in contents.metadata if name == "liftnav.recorder"],
+        "recorder": _last_per_file(contents),
     }
+
+
+def _last_per_file(contents: LogContents) -> list[dict[str, str]]:
+    """The recorder's counters as each file last had them (it writes them as it goes)."""
+    last: dict[str, dict[str, str]] = {}
+    for file, name, md in contents.metadata_by_file:
+        if name == "liftnav.recorder":
+            last[file] = md
+    return list(last.values())
 
 
 def format_summary(info: dict) -> str:
     lines = [f"files:     {len(info['files'])}" + (f"  (truncated: {', '.join(info['truncated_files'])})" if info["truncated_files"] else ""),
              f"messages:  {info['messages']}", f"duration:  {info['duration_s']:.3f} s", ""]
+    if info["corrupt"]:
+        lines[2:2] = [f"unreadable: {info['unreadable_messages']} messages in {len(info['corrupt'])} skipped "
+                      f"part(s): {'; '.join(info['corrupt'][:3])}"]
     w = max([len(c["key"]) for c in info["channels"]] + [3])
     tw = max([len(c["type"]) for c in info["channels"]] + [4])
     lines.append(f"{'key':<{w}}  {'type':<{tw}} {'count':>8} {'rate_hz':>9} {'bad':>5} {'MB':>8}")
@@ -114,8 +128,9 @@ def cat_line(m: LogMessage) -> dict:
     return out
 
 
-def cat_lines(paths, keys_: list[str] | None = None, exclude: list[str] | None = None) -> Iterable[dict]:
-    for m in read_log(paths, keys=keys_, exclude=exclude):
+def cat_lines(paths, keys_: list[str] | None = None, exclude: list[str] | None = None,
+              contents: LogContents | None = None) -> Iterable[dict]:
+    for m in read_log(paths, keys=keys_, exclude=exclude, contents=contents):
         yield cat_line(m)
 
 

@@ -96,3 +96,48 @@ def test_folder_of_rotated_files_reads_in_order(tmp_path):
         w.write("liftnav/r1/sensor/scan", encode(LaserScan()), 10 + i, 0, "LaserScan/1")
         w.close()
     assert [r.log_time_ns for r in read_log(tmp_path)] == [10, 11, 12]
+
+
+def _chunked(path, n_chunks=10, per_chunk=20):
+    """A closed file of n_chunks chunks of per_chunk messages each; returns the chunks' offsets."""
+    w = McapLogWriter(path, chunk_size=1 << 30)
+    offsets = []
+    for c in range(n_chunks):
+        offsets.append(w.size_bytes)
+        for i in range(per_chunk):
+            key = f"liftnav/r1/k{(c * per_chunk + i) % 3}"
+            w.write(key, bytes([c, i]) * 50, 1_000 + c * per_chunk + i, 0, "")
+        w.flush()
+    w.close()
+    return offsets
+
+
+@pytest.mark.parametrize("where", ["chunk_data", "chunk_length"])
+def test_a_flipped_byte_skips_one_chunk_and_reading_goes_on(tmp_path, where):
+    path = tmp_path / "a.mcap"
+    offsets = _chunked(path)
+    data = bytearray(path.read_bytes())
+    at = offsets[4] + (200 if where == "chunk_data" else 3)  # inside chunk 4's records, or its length field
+    data[at] ^= 0x5A
+    path.write_bytes(bytes(data))
+    contents = LogContents()
+    got = list(read_log(path, contents=contents))
+    times = [m.log_time_ns - 1_000 for m in got]
+    assert times == [t for t in range(200) if not 80 <= t < 100]  # chunk 4 alone is lost
+    assert contents.unreadable == 20 and len(contents.corrupt) == 1 and not contents.truncated
+
+
+def test_log_info_and_cat_read_past_a_corrupt_chunk(tmp_path, capsys):
+    from shared.cli import main as liftnav
+
+    path = tmp_path / "a.mcap"
+    offsets = _chunked(path)
+    data = bytearray(path.read_bytes())
+    data[offsets[2] + 150] ^= 0xFF
+    path.write_bytes(bytes(data))
+    assert liftnav(["log", "info", str(path), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["messages"] == 180 and info["unreadable_messages"] == 20
+    assert liftnav(["log", "cat", str(path)]) == 0
+    out, err = capsys.readouterr()
+    assert len(out.splitlines()) == 180 and "20 message(s) could not be read" in err
