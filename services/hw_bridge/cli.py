@@ -57,6 +57,11 @@ def _snapshot(args: argparse.Namespace) -> int:
     sim = args.sim if args.sim and Path(args.sim).exists() else None
     if args.sim and sim is None and args.sim != "deploy/sim/default.yaml":
         raise CliError(f"sim file {args.sim} not found")
+    out = Path(args.out)
+    try:  # the place to write is checked before the (long) rendering
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"--out {out}: {exc.strerror or exc} (fix: give a writable place)") from None
     try:
         im = snapshot(args.building, str(args.floor), sim, args.seconds, args.seed)
     except BuildingError as exc:
@@ -65,8 +70,9 @@ def _snapshot(args: argparse.Namespace) -> int:
         raise CliError(str(exc.args[0])) from None
     except ValueError as exc:
         raise CliError(str(exc).splitlines()[0]) from None
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    im.save(out)
+    try:
+        im.save(out)
+    except (OSError, ValueError) as exc:  # unwritable, or a suffix PIL does not know
+        raise CliError(f"--out {out}: {getattr(exc, 'strerror', None) or exc} (fix: a writable .png path)") from None
     print(f"wrote {out} ({im.width}x{im.height})")
     return 0

@@ -23,8 +23,16 @@ def register(cli) -> None:
 
 
 def _mission(args: argparse.Namespace) -> int:
-    from services.task_planner.mission import MissionError, print_report, run_mission
+    from services.task_planner.mission import MissionError, parse_target, print_report, run_mission
+    from shared.keys import validate_id
 
+    try:  # bad input is said before waiting for a router
+        parse_target(args.to)
+        validate_id("robot", args.robot)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    if not args.timeout_s > 0:
+        raise CliError(f"--timeout-s must be a positive number of seconds, got {args.timeout_s}")
     try:
         bus = ZenohBus.connect(args.endpoint, wait_s=10.0, name="mission")
     except BusError as exc:

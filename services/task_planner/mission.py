@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 import threading
 import time
@@ -33,6 +34,8 @@ def parse_target(text: str) -> tuple[str, str, Pose2D | None]:
             vals = [float(p) for p in parts]
         except ValueError:
             return floor, rest, None
+        if not all(math.isfinite(v) for v in vals):
+            raise MissionError(f"target {text!r}: X, Y and YAW must be finite numbers")
         return floor, "", Pose2D(vals[0], vals[1], vals[2] if len(vals) == 3 else 0.0)
     return floor, rest, None
 
