@@ -32,6 +32,7 @@ COMMAND_MODULES = [
 BENCH_PARTS = {
     "bus": "shared.bench_bus",
     "recorder": "services.recorder.bench",
+    "recorder-faults": "services.recorder.bench_faults",
     "sim": "services.hw_bridge.bench",
     "elevator": "services.elevator_monitor.bench",
     "align": "services.map_mux.bench",

@@ -22,6 +22,7 @@ import tempfile
 import time
 from collections import Counter
 
+import msgspec
 import numpy as np
 
 from shared import keys
@@ -37,6 +38,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--burst-n", type=int, default=100_000, help="scan-sized messages in the burst")
     p.add_argument("--keep", action="store_true", help="keep the recorded files (default: deleted)")
     p.add_argument("--queue-max-msgs", type=int, help="override the recorder's queue bound (to provoke drops)")
+    p.add_argument("--log-dir", help="write the router's and the recorder's stderr (RUST_LOG=warn) here")
 
 
 def _log(msg: str) -> None:
@@ -77,6 +79,36 @@ def sustained(bus: ZenohBus, seconds: float, rate_hz: float) -> tuple[int, float
     return n, lag
 
 
+BURST_STAMP0 = 1 << 62  # burst message i carries header stamp BURST_STAMP0 + i
+
+
+def _stamped(msg) -> tuple[bytearray, int]:
+    """The encoded message and the offset of its 8-byte big-endian header stamp (msgpack uint64)."""
+    msg = msgspec.structs.replace(msg, header=msgspec.structs.replace(msg.header, stamp_ns=BURST_STAMP0))
+    data = bytearray(encode(msg))
+    at = data.find(b"\xcf" + BURST_STAMP0.to_bytes(8, "big")) + 1
+    assert at > 0, "the stamp is encoded as a msgpack uint64"
+    return data, at
+
+
+def _log_files(folder: str | None) -> tuple:
+    if not folder:
+        return None, None
+    os.makedirs(folder, exist_ok=True)
+    return (open(os.path.join(folder, "router.log"), "w"), open(os.path.join(folder, "recorder.log"), "w"))  # noqa: SIM115
+
+
+def _ranges(ids: list[int]) -> list[list[int]]:
+    """[3, 4, 5, 9] -> [[3, 5], [9, 9]]: where the missing messages are, compactly."""
+    out: list[list[int]] = []
+    for i in ids:
+        if out and out[-1][1] == i - 1:
+            out[-1][1] = i
+        else:
+            out.append([i, i])
+    return out
+
+
 def run(args: argparse.Namespace) -> dict:
     repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     endpoint = _free_endpoint()
@@ -86,8 +118,12 @@ def run(args: argparse.Namespace) -> dict:
         f.write(f"output_dir: {out_dir}\n")
         if args.queue_max_msgs:
             f.write(f"queue_max_msgs: {args.queue_max_msgs}\n")
-    router = subprocess.Popen([sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint], cwd=repo, stderr=subprocess.DEVNULL)
-    rec = subprocess.Popen([sys.executable, "-m", "services.recorder", "--config", cfg, "--robot", "bench", "--endpoint", endpoint], cwd=repo)
+    logs = _log_files(args.log_dir)
+    env = {**os.environ, "RUST_LOG": os.environ.get("RUST_LOG", "warn")}
+    router = subprocess.Popen([sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint], cwd=repo, env=env,
+                              stderr=logs[0] or subprocess.DEVNULL)
+    rec = subprocess.Popen([sys.executable, "-m", "services.recorder", "--config", cfg, "--robot", "bench", "--endpoint", endpoint],
+                           cwd=repo, env=env, stderr=logs[1])
     try:
         bus = ZenohBus.connect(endpoint, wait_s=20)
         try:
@@ -96,11 +132,13 @@ def run(args: argparse.Namespace) -> dict:
             n_sus, lag = sustained(bus, args.sustained_s, args.rate_hz)
             _log(f"burst of {args.burst_n} scans")
             rng = np.random.default_rng(3)
-            payloads = [encode(scan(rng, i, "burst")) for i in range(64)]
+            payloads = [_stamped(scan(rng, 0, "burst")) for _ in range(64)]
             burst_key = keys.scan("burst")
             t0 = time.perf_counter()
             for i in range(args.burst_n):
-                bus.publish(burst_key, payloads[i % 64])
+                payload, at = payloads[i % 64]
+                payload[at:at + 8] = (BURST_STAMP0 + i).to_bytes(8, "big")
+                bus.publish(burst_key, bytes(payload))
             burst_pub_s = time.perf_counter() - t0
         finally:
             bus.close()
@@ -116,9 +154,12 @@ def run(args: argparse.Namespace) -> dict:
                 p.wait()
     contents = LogContents()
     per_key: Counter[str] = Counter()
+    burst_seen: set[int] = set()
     for m in read_log(out_dir, contents=contents):
         per_key[m.key] += 1
-    meta = next((md for name, md in contents.metadata if name == RECORDER_METADATA), {})
+        if m.key == keys.scan("burst"):
+            burst_seen.add(m.publish_time_ns - BURST_STAMP0)
+    meta = next((md for name, md in reversed(contents.metadata) if name == RECORDER_METADATA), {})  # the latest
     dropped = json.loads(meta.get("dropped_by_key", "{}"))
     burst_key = keys.scan("burst")
     rec_burst = per_key[burst_key]
@@ -139,7 +180,8 @@ def run(args: argparse.Namespace) -> dict:
         "burst_dropped": drop_burst,
         "burst_accounted": rec_burst + drop_burst == args.burst_n,
         "burst_publish_msgs_per_s": round(args.burst_n / burst_pub_s),
-        "burst_bytes_per_msg": len(payloads[0]),
+        "burst_bytes_per_msg": len(payloads[0][0]),
+        "burst_missing_ranges": _ranges(sorted(set(range(args.burst_n)) - burst_seen))[:10],
         "recorder_drain_after_stop_s": round(drain_s, 2),
         "recorder_queue_high_water": int(meta.get("queue_high_water", 0)),
         "mcap_files": len(contents.files),

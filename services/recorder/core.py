@@ -1,10 +1,11 @@
-"""Pure parts of the recorder: classify a payload (type tag, header stamp, decodable?) and decide
-when to rotate. No clock, no zenoh, no files.
+"""Pure parts of the recorder: classify a payload (type tag, header stamp, decodable?), decide
+when to rotate, and which old files retention deletes. No clock, no zenoh, no files.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from datetime import UTC, datetime
 
 import msgspec
 
@@ -62,3 +63,43 @@ class RotationPolicy:
         """Whether the current file is full (size) or old (duration)."""
         return size_bytes >= self.max_bytes or now_ns - opened_ns >= self.max_duration_ns
 
+
+STAMP_FORMAT = "%Y%m%dT%H%M%SZ"  # the UTC start time in a recording's name
+
+
+def file_name(prefix: str, start_ns: int, seq: int) -> str:
+    return f"{prefix}_{datetime.fromtimestamp(start_ns / 1e9, UTC).strftime(STAMP_FORMAT)}_{seq:04d}.mcap"
+
+
+def start_of(name: str, prefix: str) -> int | None:
+    """The start time [ns] in a recording's name, or None for a name the recorder did not make."""
+    if not (name.startswith(prefix + "_") and name.endswith(".mcap")):
+        return None
+    stamp = name[len(prefix) + 1:].split("_")[0]
+    try:
+        return int(datetime.strptime(stamp, STAMP_FORMAT).replace(tzinfo=UTC).timestamp()) * 1_000_000_000
+    except ValueError:
+        return None
+
+
+@dataclass(frozen=True)
+class Recording:
+    name: str
+    size_bytes: int
+    start_ns: int
+
+
+def retention_victims(files: list[Recording], now_ns: int, keep_total_bytes: int, keep_age_ns: int,
+                      reserve_bytes: int) -> list[Recording]:
+    """The closed recordings to delete, oldest first: those started more than ``keep_age_ns``
+    ago, then the oldest until the rest plus ``reserve_bytes`` (room for the file being
+    written) fit in ``keep_total_bytes``. A limit of 0 is no limit."""
+    ordered = sorted(files, key=lambda f: (f.start_ns, f.name))
+    victims = [f for f in ordered if keep_age_ns and now_ns - f.start_ns > keep_age_ns]
+    rest = [f for f in ordered if f not in victims]
+    total = sum(f.size_bytes for f in rest) + reserve_bytes
+    while keep_total_bytes and rest and total > keep_total_bytes:
+        f = rest.pop(0)
+        victims.append(f)
+        total -= f.size_bytes
+    return victims

@@ -1,12 +1,15 @@
 """Recorder node: subscribes ``cfg.key_expr`` (default ``liftnav/**``) raw, hands every sample to
 the bounded queue (the zenoh callback only timestamps and enqueues), and lets a writer thread put
-it in MCAP. Health carries per-key received / written counts, drops and undecodable payloads.
+it in MCAP. Health carries per-key received / written counts, drops (queue full and disk, per
+key) and undecodable payloads; status "error" while nothing reaches the disk (and why),
+"degraded" once anything was dropped.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 
 from services.recorder.config import RecorderConfig
 from services.recorder.writer import RecorderWriter, SampleQueue
@@ -18,18 +21,27 @@ SERVICE = "recorder"
 
 
 class RecorderNode:
-    def __init__(self, bus: Bus, cfg: RecorderConfig, instance: str, clock: Clock | None = None) -> None:
+    def __init__(self, bus: Bus, cfg: RecorderConfig, instance: str, clock: Clock | None = None,
+                 wall_ns: Callable[[], int] = time.time_ns) -> None:
         self.cfg = cfg
         self.node = Node(bus, SERVICE, instance, clock)
         self.queue = SampleQueue(cfg.queue_max_msgs, int(cfg.queue_max_mb * 1e6))
-        self.writer = RecorderWriter(cfg, self.queue)
+        self.writer = RecorderWriter(cfg, self.queue, wall_ns=wall_ns)
         self.writer.on_undecodable = self._undecodable
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self.writer.run, args=(self._stop,), name="recorder-writer", daemon=True)
         self._sub = None
+        self._inflight = 0  # callbacks between their start and their offer (close waits for them)
+        self._inflight_lock = threading.Lock()
 
     def _on_sample(self, key: str, payload: bytes) -> None:
-        self.queue.offer(key, payload, time.time_ns())
+        with self._inflight_lock:
+            self._inflight += 1
+        try:
+            self.queue.offer(key, payload, time.time_ns())
+        finally:
+            with self._inflight_lock:
+                self._inflight -= 1
 
     def _undecodable(self, key: str, reason: str) -> None:
         # Counted as a decode error in Health (rate-limited log); the payload is still recorded.
@@ -43,16 +55,22 @@ class RecorderNode:
     def tick(self) -> None:
         """Copy the counters into Health and publish it when due."""
         st = self.node.stats
-        st.msgs_in.update(self.queue.received)
-        st.msgs_out.update(self.writer.written)
-        st.dropped.update(self.queue.dropped)
-        dropped = self.queue.total_dropped()
-        if self.writer.write_errors:
-            st.set_status("error", f"{self.writer.write_errors} write errors on {self.writer.current_file}")
-        elif dropped:
-            st.set_status("degraded", f"{dropped} samples dropped (queue full)")
+        snap = self.writer.snapshot
+        received, queue_dropped = self.queue.counts()
+        st.msgs_in.update(received)
+        st.msgs_out.update(snap["written"])
+        st.dropped.update(queue_dropped + snap["dropped"])
+        n_queue, n_disk = sum(queue_dropped.values()), sum(snap["dropped"].values())
+        counts = f"dropped {n_queue} (queue full) + {n_disk} (disk)"
+        if snap["failing"]:
+            status, why = "error", snap["failing"]
+        elif n_queue or n_disk:
+            status, why = "degraded", f"samples were dropped; writing to {snap['file'] or 'no file yet'}"
         else:
-            st.set_status("ok", f"{self.writer.current_file or 'no file yet'}")
+            status, why = "ok", snap["file"] or "no file yet"
+        if status != st.status:
+            st.set_status(status, why)  # logs the change once
+        st.detail = f"{why}; {counts}" if status != "ok" else why
         self.node.tick()
 
     def close(self) -> None:
@@ -60,6 +78,9 @@ class RecorderNode:
         if self._sub is not None:
             self._sub.close()
             self._sub = None
+        end = time.monotonic() + 2.0
+        while self._inflight and time.monotonic() < end:  # a sample being handed over is still counted
+            time.sleep(0.001)
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join()

@@ -59,8 +59,8 @@ def test_writer_rotates_by_size_and_duration(tmp_path):
     payload = encode(LaserScan(ranges=np.random.default_rng(0).random(1000, np.float32)))
     for i in range(30):
         w.write_batch([("liftnav/r1/sensor/scan", payload, i)])
-        w.maybe_flush_and_rotate(force=True)
-    w._close_file()
+        w.tick(force=True)
+    w.close()
     assert len(w.files) >= 5
     assert sum(1 for _ in read_log(tmp_path / "size")) == 30
     t = [0]
@@ -68,8 +68,8 @@ def test_writer_rotates_by_size_and_duration(tmp_path):
     for i in range(5):
         w2.write_batch([("liftnav/r1/sensor/odom", encode(Odometry()), i)])
         t[0] += 600_000_000
-        w2.maybe_flush_and_rotate(force=True)
-    w2._close_file()
+        w2.tick(force=True)
+    w2.close()
     assert len(w2.files) == 3  # 0.6 s per message, rotate at 1 s: files of 2, 2, 1 messages
 
 
