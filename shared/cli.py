@@ -53,6 +53,7 @@ BENCH_PARTS: dict[str, tuple[str, str]] = {
     "bus": ("shared.bench.bus", "zenoh bus: round trip and throughput between processes"),
     "cli": ("shared.bench.cli_startup", "start-up time of liftnav commands (wall and -X importtime), medians"),
     "recorder": ("services.recorder.bench.run", "recorder: sustained rate and a burst, every message accounted for"),
+    "recorder-faults": ("services.recorder.bench.faults", "recorder under faults: full disk, unwritable folder, retention, corrupt chunks"),
     "sim": ("services.hw_bridge.bench.run", "simulator: CPU and real-time factor of one robot's sensors"),
     "crowd": ("services.hw_bridge.bench.crowd", "simulated crowd alone with a parked robot: door holds, stalled people, livelocks"),
     "drivers": ("services.hw_bridge.bench.drivers", "device drivers: CPU against their emulators, Health latency of a fault"),

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 import msgspec
 
 from shared.msgs.base import Message
+from shared.msgs.rules import key_ids
 
 
 class DeviceHealth(msgspec.Struct, frozen=True):
@@ -43,3 +44,5 @@ class Health(Message, frozen=True, tag="Health/1"):
     link_since_s: float = 0.0  # how long the link has been in that state
     link_outages: int = 0
     devices: dict[str, DeviceHealth] = {}  # hw_bridge: per device role (lidar, base, ...)
+
+    RULES: ClassVar[tuple] = (*key_ids("service", "instance"),)

@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import msgspec
 
 from shared.msgs.base import Message, Pose2D
+from shared.msgs.rules import at_least, key_ids, within
 
 
 class Clock(Message, frozen=True, tag="Clock/1"):
     """Simulation (or replay) time: ``header.stamp_ns`` is the current time."""
 
     real_time_factor: float = 1.0
+
+    RULES: ClassVar[tuple] = (*at_least(0.0, "real_time_factor"),)
 
 
 class Collision(msgspec.Struct, frozen=True):
@@ -58,6 +63,9 @@ class ElevatorTruth(Message, frozen=True, tag="ElevatorTruth/1"):
     door_held_s: float = 0.0  # how long the door has been away from closed at this stop
     lantern: int = 0  # the hall lantern at lantern_floor_id: +1 up, -1 down, 0 unlit
     lantern_floor_id: str = ""  # the floor whose lantern is lit ("" when none is)
+
+    RULES: ClassVar[tuple] = (*key_ids("elevator_id"), *key_ids("floor_id", optional=True),
+                              *within(0.0, 1.0, "door_opening"))
 
 
 class DevicePlug(Message, frozen=True, tag="DevicePlug/1"):

@@ -111,22 +111,6 @@ def test_every_chunk_compression_reads_back_with_sequences(tmp_path, compression
     assert [(r.log_time_ns, r.publish_time_ns) for r in out] == [(10 + i, 5 + i) for i in range(60)]
 
 
-def test_a_corrupt_chunk_ends_the_readable_part(tmp_path):
-    w = McapLogWriter(tmp_path / "a.mcap", chunk_size=1024, compression="none")
-    for i in range(40):
-        w.write("liftnav/r1/sensor/scan", encode(LaserScan(ranges=np.full(40, i, np.float32))), i, i, "LaserScan/1")
-        if i == 19:
-            w.flush()
-    w.close()
-    data = bytearray((tmp_path / "a.mcap").read_bytes())
-    i = data.rfind(encode(LaserScan(ranges=np.full(40, 30, np.float32))))
-    data[i + 40] ^= 0xFF  # a flipped bit inside a later chunk: its CRC no longer matches
-    (tmp_path / "b.mcap").write_bytes(bytes(data))
-    contents = LogContents()
-    out = list(read_log(tmp_path / "b.mcap", contents=contents))
-    assert 20 <= len(out) < 40 and contents.truncated == [str(tmp_path / "b.mcap")]
-
-
 def test_a_file_the_writer_never_finished_is_reported_truncated(tmp_path):
     w = McapLogWriter(tmp_path / "a.mcap", chunk_size=1024)
     for i in range(30):
@@ -138,3 +122,48 @@ def test_a_file_the_writer_never_finished_is_reported_truncated(tmp_path):
         contents = LogContents()
         assert len(list(read_log(tmp_path / name, contents=contents))) == 30
         assert contents.truncated == ([str(tmp_path / name)] if torn else [])
+
+
+def _chunked(path, n_chunks=10, per_chunk=20):
+    """A closed file of n_chunks chunks of per_chunk messages each; returns the chunks' offsets."""
+    w = McapLogWriter(path, chunk_size=1 << 30)
+    offsets = []
+    for c in range(n_chunks):
+        offsets.append(w.size_bytes)
+        for i in range(per_chunk):
+            key = f"liftnav/r1/k{(c * per_chunk + i) % 3}"
+            w.write(key, bytes([c, i]) * 50, 1_000 + c * per_chunk + i, 0, "")
+        w.flush()
+    w.close()
+    return offsets
+
+
+@pytest.mark.parametrize("where", ["chunk_data", "chunk_length"])
+def test_a_flipped_byte_skips_one_chunk_and_reading_goes_on(tmp_path, where):
+    path = tmp_path / "a.mcap"
+    offsets = _chunked(path)
+    data = bytearray(path.read_bytes())
+    at = offsets[4] + (200 if where == "chunk_data" else 3)  # inside chunk 4's records, or its length field
+    data[at] ^= 0x5A
+    path.write_bytes(bytes(data))
+    contents = LogContents()
+    got = list(read_log(path, contents=contents))
+    times = [m.log_time_ns - 1_000 for m in got]
+    assert times == [t for t in range(200) if not 80 <= t < 100]  # chunk 4 alone is lost
+    assert contents.unreadable == 20 and len(contents.corrupt) == 1 and not contents.truncated
+
+
+def test_log_info_and_cat_read_past_a_corrupt_chunk(tmp_path, capsys):
+    from shared.cli import main as liftnav
+
+    path = tmp_path / "a.mcap"
+    offsets = _chunked(path)
+    data = bytearray(path.read_bytes())
+    data[offsets[2] + 150] ^= 0xFF
+    path.write_bytes(bytes(data))
+    assert liftnav(["log", "info", str(path), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["messages"] == 180 and info["unreadable_messages"] == 20
+    assert liftnav(["log", "cat", str(path)]) == 0
+    out, err = capsys.readouterr()
+    assert len(out.splitlines()) == 180 and "20 message(s) could not be read" in err

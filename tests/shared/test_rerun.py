@@ -200,7 +200,7 @@ def test_commands_the_service_sends_get_the_recorded_reply_of_their_goal(tmp_pat
     w.close()
     plan = make_plan("task_planner", [str(tmp_path / "log")], building=str(GDC_BUILDING))
     feed = LogFeed(plan, [str(tmp_path / "log")])
-    ask = lambda gid: feed.reply_for(goal_key, encode(NavGoal(goal_id=gid)))  # noqa: E731
+    ask = lambda gid: feed.reply_for(goal_key, encode(NavGoal(goal_id=gid, floor_id="3")))  # noqa: E731
     assert decode(ask("g2"), NavGoalReply).accepted  # g2's reply, though g1's came first
     assert decode(ask("g7"), NavGoalReply).goal_id == "g1"  # no reply for g7: the next unused
     assert ask("g1") is None and feed.unanswered == [goal_key]
