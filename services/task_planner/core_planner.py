@@ -394,6 +394,13 @@ class TaskPlanner:
 
     def while_exiting(self, in_state: float) -> bool:
         m = self.mission
+        if self._nav_goal is not None and self.car.door_closing(m) and self.car.inside_car(m):
+            # nav would only find no path through the shut door, recovery after recovery
+            self.last_error = "the door closed before the robot was out: riding on"
+            self._emit(CancelNav("the car door closed"))
+            self._nav_goal = None
+            self.chart.send("exit_failed")
+            return True
         if self._nav_goal is not None or self._exit_retry_ns is None or self._now_ns < self._exit_retry_ns:
             return False
         self._exit_retry_ns = None
@@ -408,11 +415,17 @@ class TaskPlanner:
         if self.car.door(self.mission) == "closed":
             self.last_error = "door closed before the doorway cleared: asking for the floor again"
             self.chart.send("door_closed")
-        elif not self.obs.doorway_blocked(elevator_id(self.mission)) or in_state > self.config.exit_wait_max_s:
+        elif in_state > self.config.exit_wait_max_s or (
+                not self.obs.doorway_blocked(elevator_id(self.mission)) and self._nav_on(self.mission.target_floor)):
             self.chart.send("clear")
         else:
             return False
         return True
+
+    def _nav_on(self, floor_id: str) -> bool:
+        """Nav localises on that floor (it switches maps a moment after the monitor sees the
+        floor change; a goal there before would be refused)."""
+        return self.obs.pose is not None and self.obs.pose.floor_id == floor_id
 
     def while_relocalize(self, in_state: float) -> bool:
         p = self.obs.pose

@@ -92,7 +92,8 @@ def test_scan_without_pose_is_unknown_and_bad_scan_is_dropped(gdc_building):
     probe.publish(keys.scan("r1"), bad)
     probe.publish(keys.scan("r1"), b"\x00garbage")
     assert len(got["door"]) == 1
-    assert node.node.stats.dropped[keys.scan("r1")] == 1 and node.node.stats.decode_errors[keys.scan("r1")] == 1
+    # the codec's value rules refuse a zero angle increment as they refuse garbage
+    assert node.node.stats.decode_errors[keys.scan("r1")] == 2
 
 
 def test_floor_state_waits_for_startup_then_publishes_initial_floor(gdc_building):

@@ -57,8 +57,14 @@ def test_tracks_over_zenoh_and_stops_on_sigterm(router, gdc_building, tmp_path):
             bus.publish(keys.scan("r1"), scan_msg("r1", t, pose, [ahead(2.0, -0.5 + 0.05 * k)]))
             bus.publish(keys.rgbd("r1"), rgbd_msg("r1", t, grey, np.zeros((240, 320), np.uint16), (277.0, 277.0, 159.5, 119.5)), drop_ok=True)
             time.sleep(0.1)
-        time.sleep(0.5)
-        assert len(got) >= 25
+        scan_key = keys.scan("r1")
+        end = time.monotonic() + 10
+        while not (health and health[-1].msgs_in.get(scan_key, 0) >= 30) and time.monotonic() < end:
+            time.sleep(0.2)
+        time.sleep(1.5)  # the last scans through the tracker, and a Health after them
+        # a tracker behind the lidar skips to the newest scan: every scan is tracked or counted dropped
+        h = health[-1]
+        assert len(got) >= 10 and len(got) + h.dropped.get(scan_key, 0) >= h.msgs_in.get(scan_key, 0) - 1, (len(got), h)
         last = got[-1]
         assert last.floor_id == "2" and last.header.frame == "2/map"
         assert any(math.dist((t.x, t.y), ahead(2.0, 0.95)) < 0.3 and t.sensors == ["legs"] for t in last.tracks), last.tracks

@@ -66,8 +66,12 @@ class Script:
         eid = elevator or (self.planner.mission.elevator.id if self.planner.mission and self.planner.mission.elevator else "A")
         self.planner.observe(DoorState(elevator_id=eid, state=state, gamma=gamma, sigma=0.5))
 
-    def floor(self, fid: str, confirmed: bool = True, moving: bool = False) -> None:
+    def floor(self, fid: str, confirmed: bool = True, moving: bool = False, nav_follows: bool = True) -> None:
+        """The monitor's floor; ``nav_follows``: nav has switched to that floor's map too."""
         self.planner.observe(FloorState(floor_id=fid, confirmed=confirmed, moving=moving, level=int(fid) if fid else None))
+        p = self.planner.obs.pose
+        if nav_follows and confirmed and fid and p is not None and p.floor_id != fid:
+            self.pose(p.pose.x, p.pose.y, fid, p.converged, p.pose.yaw)
 
     def car(self, people: int = 0, free_m2: float = 3.6, blocked: bool = False, exiting: bool = False, elevator: str | None = None,
             riders_xy: tuple = ()) -> None:

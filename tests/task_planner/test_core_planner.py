@@ -221,6 +221,34 @@ def test_door_closes_before_exit_asks_for_the_floor_again(script: Script) -> Non
     assert [h.action for h in script.helps()][-1] == "press"
 
 
+def test_door_shutting_on_a_robot_still_in_the_car_cancels_the_exit_and_rides_on(script: Script) -> None:
+    script.to_riding()
+    script.floor("3", confirmed=True)
+    script.door("open", 0.9)
+    script.tick(0.1, 2)
+    assert script.path() == ["go_to_destination", "exiting"] and script.last_goal().mode == "exit_elevator"
+    script.nav("active")
+    script.tick()
+    n_cancels = len(script.cancels())
+    script.door("closed")  # still well inside: nav would find no path through the shut door
+    script.tick()
+    assert script.path() == ["ride", "riding"] and len(script.cancels()) == n_cancels + 1
+    assert "door closed before the robot was out" in script.planner.last_error
+    assert [h.action for h in script.helps()][-1] == "press"
+
+
+def test_the_exit_waits_for_nav_to_be_on_the_new_floor(script: Script) -> None:
+    script.to_riding()
+    script.floor("3", confirmed=True, nav_follows=False)  # nav switches maps a moment after the monitor
+    script.door("open", 0.9)
+    script.tick(0.1, 3)
+    assert script.path() == ["go_to_destination", "wait_clear"]
+    p = script.planner.obs.pose
+    script.pose(p.pose.x, p.pose.y, "3")
+    script.tick(0.1, 2)
+    assert script.path() == ["go_to_destination", "exiting"] and script.last_goal().floor_id == "3"
+
+
 def test_no_way_out_in_front_of_the_door_tries_beside_it_before_riding_on(script: Script) -> None:
     script.to_riding()
     script.floor("3", confirmed=True)
