@@ -37,34 +37,92 @@ DEFAULT_START, DEFAULT_TO = "3:office_301", "9:office_905"
 
 def register(cli) -> None:
     p = cli.command("demo", _demo)
-    p.add_argument("--building", help="building.yaml (default: generate the 10-floor office building)")
-    p.add_argument("--start", help=f"robot start FLOOR:LOCATION (default {DEFAULT_START} on the generated building)")
-    p.add_argument("--to", help=f"mission target FLOOR:LOCATION (default {DEFAULT_TO} on the generated building)")
-    p.add_argument("--floors", type=int, default=10, help="floors of the generated building (default 10)")
-    p.add_argument("--seed", type=int, default=1, help="seed of the building generator and the simulator (default 1)")
+    p.add_argument(
+        "--building", help="building.yaml (default: generate the 10-floor office building)"
+    )
+    p.add_argument(
+        "--start",
+        help=f"robot start FLOOR:LOCATION (default {DEFAULT_START} on the generated building)",
+    )
+    p.add_argument(
+        "--to",
+        help=f"mission target FLOOR:LOCATION (default {DEFAULT_TO} on the generated building)",
+    )
+    p.add_argument(
+        "--floors", type=int, default=10, help="floors of the generated building (default 10)"
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=1,
+        help="seed of the building generator and the simulator (default 1)",
+    )
     p.add_argument("--people", type=int, default=4, help="people per floor (default 4)")
-    p.add_argument("--out", default="runs/demo", help="output folder: log, PNGs, report.json (default runs/demo)")
-    p.add_argument("--timeout-s", type=float, default=420.0, help="cancel the mission after this long (default 420)")
-    p.add_argument("--no-camera", action="store_true", help="people tracking from the lidar only (saves CPU)")
-    p.add_argument("--track-ids", action="store_true", help="label the people tracks with their ids in the floor pictures")
+    p.add_argument(
+        "--out",
+        default="runs/demo",
+        help="output folder: log, PNGs, report.json (default runs/demo)",
+    )
+    p.add_argument(
+        "--timeout-s",
+        type=float,
+        default=420.0,
+        help="cancel the mission after this long (default 420)",
+    )
+    p.add_argument(
+        "--no-camera", action="store_true", help="people tracking from the lidar only (saves CPU)"
+    )
+    p.add_argument(
+        "--track-ids",
+        action="store_true",
+        help="label the people tracks with their ids in the floor pictures",
+    )
     p.add_argument("--json", action="store_true", help="print the report as one JSON line")
-    p.add_argument("--devices", choices=tuple(DEPLOYMENTS), default="sim",
-                   help="sim: the simulator's devices; emulated: the real drivers talking to emulators of each device (default sim)")
-    p.add_argument("--unplug", action="append", default=[], metavar="DEVICE@AT_S+FOR_S",
-                   help="with --devices emulated: unplug a device AT_S s into the mission for FOR_S s (e.g. lidar@60+5; repeatable)")
-    p.add_argument("--robots", type=int, default=1,
-                   help="a fleet of N robots, each its own host (deploy/fleet.yaml; missions.fleet)")
-    p.add_argument("--missions", type=int, default=1, help="missions per robot, between random floors (fleet runs)")
-    p.add_argument("--rtf", default="auto", help="fleet runs: the simulator's real-time factor or auto (default)")
-    p.add_argument("--camera", action="store_true", help="fleet runs: YOLO on every robot's camera (off by default)")
-    p.add_argument("--kill-in-car", default="", metavar="ROBOT",
-                   help="fleet runs: SIGKILL this robot's host in its first ride; the others carry on")
+    p.add_argument(
+        "--devices",
+        choices=tuple(DEPLOYMENTS),
+        default="sim",
+        help="sim: the simulator's devices; emulated: the real drivers talking to emulators of each device (default sim)",
+    )
+    p.add_argument(
+        "--unplug",
+        action="append",
+        default=[],
+        metavar="DEVICE@AT_S+FOR_S",
+        help="with --devices emulated: unplug a device AT_S s into the mission for FOR_S s (e.g. lidar@60+5; repeatable)",
+    )
+    p.add_argument(
+        "--robots",
+        type=int,
+        default=1,
+        help="a fleet of N robots, each its own host (deploy/fleet.yaml; missions.fleet)",
+    )
+    p.add_argument(
+        "--missions",
+        type=int,
+        default=1,
+        help="missions per robot, between random floors (fleet runs)",
+    )
+    p.add_argument(
+        "--rtf",
+        default="auto",
+        help="fleet runs: the simulator's real-time factor or auto (default)",
+    )
+    p.add_argument(
+        "--camera",
+        action="store_true",
+        help="fleet runs: YOLO on every robot's camera (off by default)",
+    )
+    p.add_argument(
+        "--kill-in-car",
+        default="",
+        metavar="ROBOT",
+        help="fleet runs: SIGKILL this robot's host in its first ride; the others carry on",
+    )
 
 
 def _say(msg: str) -> None:
     print(f"[demo] {msg}", file=sys.stderr, flush=True)
-
-
 
 
 def prepare(args: argparse.Namespace, out: Path) -> tuple[Path, str, str]:
@@ -76,7 +134,9 @@ def prepare(args: argparse.Namespace, out: Path) -> tuple[Path, str, str]:
     else:
         from services.hw_bridge.generator import generate_building
 
-        _say(f"generating the {args.floors}-floor office building (seed {args.seed}) in {out / 'building'}")
+        _say(
+            f"generating the {args.floors}-floor office building (seed {args.seed}) in {out / 'building'}"
+        )
         path = generate_building(out / "building", floors=args.floors, seed=args.seed)
     try:
         b = load_building(path)
@@ -86,7 +146,9 @@ def prepare(args: argparse.Namespace, out: Path) -> tuple[Path, str, str]:
     for what, spec in (("--start", start), ("--to", to)):
         floor, _, loc = spec.partition(":")
         if floor not in b.floors:
-            raise CliError(f"{what} {spec}: unknown floor {floor!r}; floors: {', '.join(b.floor_ids_by_level())}")
+            raise CliError(
+                f"{what} {spec}: unknown floor {floor!r}; floors: {', '.join(b.floor_ids_by_level())}"
+            )
         if loc not in b.floors[floor].locations:
             raise CliError(f"{what} {spec}: unknown location {loc!r} on floor {floor}")
     return path, start, to
@@ -104,15 +166,26 @@ def write_sim_file(out: Path, start: str, seed: int, people: int, camera: bool) 
     return path
 
 
-def deployment(out: Path, building: Path, start: str, sim: Path, camera: bool,
-               file: Path = DEPLOYMENT) -> Deployment:
+def deployment(
+    out: Path, building: Path, start: str, sim: Path, camera: bool, file: Path = DEPLOYMENT
+) -> Deployment:
     """``deploy/sim.yaml`` (the process graph of every simulated run) for this run: its own
     router port, run folder, building, sim file, start and camera."""
-    variables = {"sim": str(sim), "start": start, "start_floor": start.split(":")[0],
-                 "camera": "true" if camera else "false", "recordings": str(out / "log")}
+    variables = {
+        "sim": str(sim),
+        "start": start,
+        "start_floor": start.split(":")[0],
+        "camera": "true" if camera else "false",
+        "recordings": str(out / "log"),
+    }
     try:
-        return load_deployment(file, endpoint=f"tcp/127.0.0.1:{free_port()}", run_dir=out / "run",
-                               variables=variables, building=building)
+        return load_deployment(
+            file,
+            endpoint=f"tcp/127.0.0.1:{free_port()}",
+            run_dir=out / "run",
+            variables=variables,
+            building=building,
+        )
     except DeployError as exc:
         raise CliError(str(exc)) from None
 
@@ -133,7 +206,11 @@ def wait_ready(bus: ZenohBus, robot: str, services: list[str], timeout_s: float)
         while time.monotonic() < end:
             alive = {k.split("/")[2] for k in bus.alive(keys.alive_all())}
             missing = [s for s in services if s not in alive]
-            msg = f"waiting for {', '.join(missing)}" if missing else ("waiting for a pose estimate" if not poses else "")
+            msg = (
+                f"waiting for {', '.join(missing)}"
+                if missing
+                else ("waiting for a pose estimate" if not poses else "")
+            )
             if not msg:
                 return
             if msg != said:
@@ -142,7 +219,9 @@ def wait_ready(bus: ZenohBus, robot: str, services: list[str], timeout_s: float)
             time.sleep(0.5)
     finally:
         sub.close()
-    raise CliError(f"services not ready after {timeout_s:.0f} s ({said}); see the logs under the run folder")
+    raise CliError(
+        f"services not ready after {timeout_s:.0f} s ({said}); see the logs under the run folder"
+    )
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -152,9 +231,13 @@ def _demo(args: argparse.Namespace) -> int:
         from missions.fleet import run_fleet_demo
 
         if args.start or args.to:
-            raise CliError("a fleet run draws its starts and missions from --seed: leave out --start and --to")
+            raise CliError(
+                "a fleet run draws its starts and missions from --seed: leave out --start and --to"
+            )
         if args.timeout_s == 420.0:
-            args.timeout_s = 600.0  # per mission, sim seconds: robots may wait for each other's cars
+            args.timeout_s = (
+                600.0  # per mission, sim seconds: robots may wait for each other's cars
+            )
         report = run_fleet_demo(args)
         print(json.dumps(report) if args.json else json.dumps(report, indent=2))
         return 0 if report.get("success_rate", 0) >= 0.95 else 1
@@ -193,16 +276,27 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
     if program_states(d) is not None:
         down(d)
     stress = Stress(getattr(args, "stress", 0))
-    _say(f"starting {len(d.programs)} programs under supervisord (router {d.endpoint}); logs in {d.run_dir / 'logs'}"
-         + (f"; {stress.n} busy-loop processes beside them" if stress.n else ""))
+    _say(
+        f"starting {len(d.programs)} programs under supervisord (router {d.endpoint}); logs in {d.run_dir / 'logs'}"
+        + (f"; {stress.n} busy-loop processes beside them" if stress.n else "")
+    )
     stress.start()
     states = up(d, wait_s=120)
     not_running = [n for n, (s, _) in states.items() if s != "RUNNING"]
-    report: dict = {"success": False, "building": str(building_path), "start": start, "to": to, "seed": args.seed,
-                    "stress": stress.n, "devices": devices}
+    report: dict = {
+        "success": False,
+        "building": str(building_path),
+        "start": start,
+        "to": to,
+        "seed": args.seed,
+        "stress": stress.n,
+        "devices": devices,
+    }
     try:
         if not_running:
-            raise CliError(f"programs not running: {', '.join(not_running)}; see {d.run_dir / 'logs'}")
+            raise CliError(
+                f"programs not running: {', '.join(not_running)}; see {d.run_dir / 'logs'}"
+            )
         try:
             bus = ZenohBus.connect(d.endpoint, wait_s=120, name="demo")
         except BusError as exc:
@@ -217,7 +311,9 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
             script.start()
             try:
                 hook = (lambda st: during(bus, d, st)) if during is not None else None
-                mission = run_mission(bus, "r1", to, args.timeout_s, goal_id=f"demo-{args.seed}", on_status=hook)
+                mission = run_mission(
+                    bus, "r1", to, args.timeout_s, goal_id=f"demo-{args.seed}", on_status=hook
+                )
             except MissionError as exc:
                 raise CliError(str(exc)) from None
             finally:
@@ -227,14 +323,20 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
             collector.measuring = False
             floor, _, loc = to.partition(":")
             report.update(mission)
-            report.update({
-                "min_person_distance_m": round(collector.min_dist_outside_car, 3) if collector.min_dist_outside_car < 1e9 else None,
-                "min_person_distance_any_m": round(collector.min_dist_any, 3) if collector.min_dist_any < 1e9 else None,
-                "collisions": collector.collisions,
-                "collision_with": collector.collision_what,
-                "final_error_m": collector.final_error_m(building, floor, loc),
-                "cpu_by_service": collector.cpu_by_service(),
-            })
+            report.update(
+                {
+                    "min_person_distance_m": round(collector.min_dist_outside_car, 3)
+                    if collector.min_dist_outside_car < 1e9
+                    else None,
+                    "min_person_distance_any_m": round(collector.min_dist_any, 3)
+                    if collector.min_dist_any < 1e9
+                    else None,
+                    "collisions": collector.collisions,
+                    "collision_with": collector.collision_what,
+                    "final_error_m": collector.final_error_m(building, floor, loc),
+                    "cpu_by_service": collector.cpu_by_service(),
+                }
+            )
             report["cpu_total"] = round(sum(report["cpu_by_service"].values()), 3)
             report["success"] = bool(mission["success"]) and report["collisions"] == 0
             outcome = mission["outcome"]
@@ -243,8 +345,15 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
             title = f"{building.name}: {start} -> {to}, {outcome} in {mission['duration_s']:.0f} s"
             if mission.get("elevator"):
                 title += f", elevator {mission['elevator']}"
-            report["pngs"] = draw_floors(building, collector, out / "floors", title, start=start, goal=to,
-                                         track_ids=getattr(args, "track_ids", False))
+            report["pngs"] = draw_floors(
+                building,
+                collector,
+                out / "floors",
+                title,
+                start=start,
+                goal=to,
+                track_ids=getattr(args, "track_ids", False),
+            )
         finally:
             collector.close()
             bus.close()

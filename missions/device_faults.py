@@ -41,10 +41,16 @@ class Fault:
         def d(a, b):
             return round(b - a, 3) if a is not None and b is not None else None
 
-        return {"device": self.device, "at_s": self.at_s, "for_s": self.for_s,
-                "health_latency_s": d(self.unplugged_at, self.seen_down_at), "reconnect_s": d(self.replugged_at, self.seen_up_at),
-                "max_speed_while_gone_mps": round(self.max_speed_mps, 3), "max_turn_while_gone_rps": round(self.max_turn_rps, 3),
-                "states_seen": self.states}
+        return {
+            "device": self.device,
+            "at_s": self.at_s,
+            "for_s": self.for_s,
+            "health_latency_s": d(self.unplugged_at, self.seen_down_at),
+            "reconnect_s": d(self.replugged_at, self.seen_up_at),
+            "max_speed_while_gone_mps": round(self.max_speed_mps, 3),
+            "max_turn_while_gone_rps": round(self.max_turn_rps, 3),
+            "states_seen": self.states,
+        }
 
 
 def parse_fault(spec: str) -> Fault:
@@ -70,19 +76,26 @@ class FaultScript:
         self._thread: threading.Thread | None = None
 
     def start(self) -> None:
-        self._subs = [self.bus.subscribe(keys.health("hw_bridge", self.robot), self._on_health),
-                      self.bus.subscribe(keys.truth_robot(self.robot), self._on_truth)]
+        self._subs = [
+            self.bus.subscribe(keys.health("hw_bridge", self.robot), self._on_health),
+            self.bus.subscribe(keys.truth_robot(self.robot), self._on_truth),
+        ]
         self._thread = threading.Thread(target=self._run, name="fault-script", daemon=True)
         self._thread.start()
 
     def _run(self) -> None:
         t0 = time.monotonic()
-        events = sorted([(f.at_s, f, False) for f in self.faults] + [(f.at_s + f.for_s, f, True) for f in self.faults],
-                        key=lambda e: e[0])
+        events = sorted(
+            [(f.at_s, f, False) for f in self.faults]
+            + [(f.at_s + f.for_s, f, True) for f in self.faults],
+            key=lambda e: e[0],
+        )
         for at, f, plugged in events:
             if self._stop.wait(max(0.0, t0 + at - time.monotonic())):
                 return
-            self.bus.publish(keys.sim_device_plug(self.robot), DevicePlug(device=f.device, plugged=plugged))
+            self.bus.publish(
+                keys.sim_device_plug(self.robot), DevicePlug(device=f.device, plugged=plugged)
+            )
             if plugged:
                 f.replugged_at = time.monotonic()
             else:

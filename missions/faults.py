@@ -23,18 +23,38 @@ import numpy as np
 from missions.bench import RUN_FIELDS, _random_mission
 from shared import keys
 
-VICTIMS = ("router", "recorder", "hw_bridge", "map_mux", "elevator_monitor", "people_tracker", "nav", "task_planner")
+VICTIMS = (
+    "router",
+    "recorder",
+    "hw_bridge",
+    "map_mux",
+    "elevator_monitor",
+    "people_tracker",
+    "nav",
+    "task_planner",
+)
 PHASES = ("go_to_elevator", "wait_car", "enter", "ride", "go_to_destination")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--runs", type=int, default=16, help="missions (default 16: every program twice)")
+    p.add_argument(
+        "--runs", type=int, default=16, help="missions (default 16: every program twice)"
+    )
     p.add_argument("--seed", type=int, default=300, help="first seed (default 300)")
     p.add_argument("--people", type=int, default=4, help="people per floor (default 4)")
     p.add_argument("--no-camera", action="store_true", help="lidar-only people tracking")
-    p.add_argument("--max-delay-s", type=float, default=6.0, help="kill at most this long into the phase (default 6)")
-    p.add_argument("--timeout-s", type=float, default=480.0, help="per-mission timeout (default 480)")
-    p.add_argument("--out-dir", default="runs/bench_faults", help="where each run's log, PNGs and report go")
+    p.add_argument(
+        "--max-delay-s",
+        type=float,
+        default=6.0,
+        help="kill at most this long into the phase (default 6)",
+    )
+    p.add_argument(
+        "--timeout-s", type=float, default=480.0, help="per-mission timeout (default 480)"
+    )
+    p.add_argument(
+        "--out-dir", default="runs/bench_faults", help="where each run's log, PNGs and report go"
+    )
 
 
 def schedule(runs: int, rng: np.random.Generator) -> list[tuple[str, str]]:
@@ -61,7 +81,11 @@ class Killer:
             self._maybe_kill(d, st)
         elif self.back_after_s is None and self._is_back(bus):
             self.back_after_s = round(time.monotonic() - self.killed_mono, 1)
-            print(f"[bench faults]   {self.victim} back after {self.back_after_s} s", file=sys.stderr, flush=True)
+            print(
+                f"[bench faults]   {self.victim} back after {self.back_after_s} s",
+                file=sys.stderr,
+                flush=True,
+            )
 
     def _maybe_kill(self, d, st) -> None:
         if st.phase != self.phase:
@@ -72,15 +96,20 @@ class Killer:
             return
         from shared.deploy import program_states
 
-        program = next((p.name for p in d.programs if p.name == self.victim or p.service == self.victim), None)
+        program = next(
+            (p.name for p in d.programs if p.name == self.victim or p.service == self.victim), None
+        )
         pid = (program_states(d) or {}).get(program, ("", 0))[1] if program else 0
         if not pid:
             return  # not running at this moment (starting): try again next time
         os.kill(pid, signal.SIGKILL)
         self.killed_at_s, self.killed_mono = round(st.elapsed_s, 1), time.monotonic()
         self.state_at_kill = "/".join(st.state_path)
-        print(f"[bench faults]   killed {program} (pid {pid}) at {self.killed_at_s} s in {self.state_at_kill}",
-              file=sys.stderr, flush=True)
+        print(
+            f"[bench faults]   killed {program} (pid {pid}) at {self.killed_at_s} s in {self.state_at_kill}",
+            file=sys.stderr,
+            flush=True,
+        )
 
     def _is_back(self, bus) -> bool:
         if self.victim == "router":
@@ -100,20 +129,47 @@ def run(args: argparse.Namespace) -> dict:
         building = str(generate_building(f"{out}/building", floors=10, seed=seed))
         start, to = _random_mission(building, np.random.default_rng(seed))
         killer = Killer(victim, phase, float(rng.uniform(0.0, args.max_delay_s)))
-        print(f"[bench faults] run {i + 1}/{args.runs}: seed {seed} {start} -> {to}; kill {victim} "
-              f"{killer.delay_s:.1f} s into {phase}", file=sys.stderr, flush=True)
-        demo_args = argparse.Namespace(building=building, start=start, to=to, seed=seed, floors=10, people=args.people,
-                                       out=out, timeout_s=args.timeout_s, no_camera=args.no_camera, stress=0)
+        print(
+            f"[bench faults] run {i + 1}/{args.runs}: seed {seed} {start} -> {to}; kill {victim} "
+            f"{killer.delay_s:.1f} s into {phase}",
+            file=sys.stderr,
+            flush=True,
+        )
+        demo_args = argparse.Namespace(
+            building=building,
+            start=start,
+            to=to,
+            seed=seed,
+            floors=10,
+            people=args.people,
+            out=out,
+            timeout_s=args.timeout_s,
+            no_camera=args.no_camera,
+            stress=0,
+        )
         try:
             rep = run_demo(demo_args, during=killer)
         except Exception as exc:  # noqa: BLE001 - one broken run is a failed mission, not a dead bench
             rep = {"success": False, "last_error": f"{type(exc).__name__}: {exc}"}
-        results.append({"seed": seed, "start": start, "to": to, "victim": victim, "phase": phase,
-                        "killed_at_s": killer.killed_at_s, "state_at_kill": killer.state_at_kill,
-                        "back_after_s": killer.back_after_s, "log_dir": out,
-                        **{k: rep.get(k) for k in RUN_FIELDS}})
-        print(f"[bench faults]   -> {'ok' if rep.get('success') else 'FAILED: ' + str(rep.get('last_error'))}",
-              file=sys.stderr, flush=True)
+        results.append(
+            {
+                "seed": seed,
+                "start": start,
+                "to": to,
+                "victim": victim,
+                "phase": phase,
+                "killed_at_s": killer.killed_at_s,
+                "state_at_kill": killer.state_at_kill,
+                "back_after_s": killer.back_after_s,
+                "log_dir": out,
+                **{k: rep.get(k) for k in RUN_FIELDS},
+            }
+        )
+        print(
+            f"[bench faults]   -> {'ok' if rep.get('success') else 'FAILED: ' + str(rep.get('last_error'))}",
+            file=sys.stderr,
+            flush=True,
+        )
     killed = [r for r in results if r["killed_at_s"] is not None]
     return {
         "missions": len(results),
@@ -123,7 +179,10 @@ def run(args: argparse.Namespace) -> dict:
         "killed": len(killed),
         "victims_hit": sorted({r["victim"] for r in killed}),
         "phases_hit": sorted({r["phase"] for r in killed}),
-        "not_killed": [{"seed": r["seed"], "victim": r["victim"], "phase": r["phase"]} for r in results
-                       if r["killed_at_s"] is None],  # the mission never reached the phase (or ended first)
+        "not_killed": [
+            {"seed": r["seed"], "victim": r["victim"], "phase": r["phase"]}
+            for r in results
+            if r["killed_at_s"] is None
+        ],  # the mission never reached the phase (or ended first)
         "runs": results,
     }

@@ -37,7 +37,9 @@ def _say(msg: str) -> None:
     print(f"[fleet] {msg}", file=sys.stderr, flush=True)
 
 
-def fleet_missions(building: Building, robot_index: int, n_missions: int, seed: int) -> tuple[str, list[str]]:
+def fleet_missions(
+    building: Building, robot_index: int, n_missions: int, seed: int
+) -> tuple[str, list[str]]:
     """Robot ``robot_index``'s start and its missions, from ``(seed, robot_index)`` alone: an
     office of its own (offices are dealt out in turn) and each mission to an office on
     another floor."""
@@ -45,10 +47,15 @@ def fleet_missions(building: Building, robot_index: int, n_missions: int, seed: 
     floors = building.floor_ids_by_level()
 
     def offices(fid: str) -> list[str]:
-        return sorted(n for n in building.floors[fid].locations if n.startswith("office_")) \
-            or sorted(building.floors[fid].locations)
+        return sorted(
+            n for n in building.floors[fid].locations if n.startswith("office_")
+        ) or sorted(building.floors[fid].locations)
 
-    start_floor = floors[robot_index % len(floors)] if len(floors) < 3 else floors[int(rng.integers(len(floors)))]
+    start_floor = (
+        floors[robot_index % len(floors)]
+        if len(floors) < 3
+        else floors[int(rng.integers(len(floors)))]
+    )
     names = offices(start_floor)
     start = f"{start_floor}:{names[(robot_index * 3) % len(names)]}"
     missions, here = [], start_floor
@@ -79,7 +86,9 @@ def _free_port(addresses: list[str]) -> int:
     raise CliError("no free port pair on the fleet's loopback addresses")
 
 
-def fleet_deployment(out: Path, building: Path, sim: Path, starts: list[str], rtf: str, camera: bool):
+def fleet_deployment(
+    out: Path, building: Path, sim: Path, starts: list[str], rtf: str, camera: bool
+):
     """deploy/fleet.yaml for this run: N robots, its own ports, run folder, building, sim file."""
     from shared.deploy import DeployError, load_deployment
 
@@ -93,11 +102,21 @@ def fleet_deployment(out: Path, building: Path, sim: Path, starts: list[str], rt
     first = int(raw["hosts"]["robot"]["address"].rsplit(".", 1)[1])
     addrs = [b_addr] + [f"127.0.0.{first + i}" for i in range(len(starts))]
     port = _free_port(addrs)
-    variables = {"sim": str(sim), "starts": ",".join(starts), "camera": "true" if camera else "false",
-                 "rtf": rtf, "recordings": str(out / "log")}
+    variables = {
+        "sim": str(sim),
+        "starts": ",".join(starts),
+        "camera": "true" if camera else "false",
+        "rtf": rtf,
+        "recordings": str(out / "log"),
+    }
     try:
-        return load_deployment(path, endpoint=f"tcp/{b_addr}:{port}", run_dir=out / "run", variables=variables,
-                               building=building)
+        return load_deployment(
+            path,
+            endpoint=f"tcp/{b_addr}:{port}",
+            run_dir=out / "run",
+            variables=variables,
+            building=building,
+        )
     except DeployError as exc:
         raise CliError(str(exc)) from None
 
@@ -130,10 +149,19 @@ def wait_fleet_ready(bus, robots: list[str], timeout_s: float) -> None:
     try:
         while time.monotonic() < end:
             alive = {tuple(k.split("/")[2:4]) for k in bus.alive(keys.alive_all(), timeout_s=2.0)}
-            missing = [f"{s}[{r}]" for r in robots for s in ROBOT_SERVICES + ("hw_bridge",) if (s, r) not in alive]
+            missing = [
+                f"{s}[{r}]"
+                for r in robots
+                for s in ROBOT_SERVICES + ("hw_bridge",)
+                if (s, r) not in alive
+            ]
             missing += [] if any(s == "map_mux" for s, _ in alive) else ["map_mux"]
             missing += [f"pose[{r}]" for r in robots if r not in posed and not missing]
-            msg = f"waiting for {', '.join(missing[:6])}{' ...' if len(missing) > 6 else ''}" if missing else ""
+            msg = (
+                f"waiting for {', '.join(missing[:6])}{' ...' if len(missing) > 6 else ''}"
+                if missing
+                else ""
+            )
             if not msg:
                 return
             if msg != said:
@@ -142,22 +170,35 @@ def wait_fleet_ready(bus, robots: list[str], timeout_s: float) -> None:
             time.sleep(1.0)
     finally:
         sub.close()
-    raise CliError(f"fleet not ready after {timeout_s:.0f} s ({said}); see the logs under the run folder")
+    raise CliError(
+        f"fleet not ready after {timeout_s:.0f} s ({said}); see the logs under the run folder"
+    )
 
 
-def _robot_missions(bus, robot: str, missions: list[str], timeout_s: float, wall_per_sim: float, out: list) -> None:
+def _robot_missions(
+    bus, robot: str, missions: list[str], timeout_s: float, wall_per_sim: float, out: list
+) -> None:
     from services.task_planner.mission import MissionError, run_mission
 
     for k, to in enumerate(missions):
         try:
-            rep = run_mission(bus, robot, to, timeout_s * wall_per_sim, progress=None, goal_id=f"{robot}-m{k + 1}")
+            rep = run_mission(
+                bus, robot, to, timeout_s * wall_per_sim, progress=None, goal_id=f"{robot}-m{k + 1}"
+            )
         except MissionError as exc:
-            rep = {"success": False, "last_error": str(exc), "duration_s": 0.0, "phase_durations_s": {}}
+            rep = {
+                "success": False,
+                "last_error": str(exc),
+                "duration_s": 0.0,
+                "phase_durations_s": {},
+            }
         rep.update({"robot": robot, "to": to, "mission": k + 1})
         rep.pop("transitions", None)
         out.append(rep)
-        _say(f"{robot} mission {k + 1}/{len(missions)} to {to}: {'ok' if rep['success'] else 'FAILED'} "
-             f"in {rep.get('duration_s', 0):.0f} s sim{'' if rep['success'] else ': ' + str(rep.get('last_error'))}")
+        _say(
+            f"{robot} mission {k + 1}/{len(missions)} to {to}: {'ok' if rep['success'] else 'FAILED'} "
+            f"in {rep.get('duration_s', 0):.0f} s sim{'' if rep['success'] else ': ' + str(rep.get('last_error'))}"
+        )
 
 
 class CarKiller:
@@ -190,8 +231,10 @@ class CarKiller:
                 self.last_claim = c
                 self.claims_after_kill += bool(self.killed_ns)
 
-        self._subs = [bus.subscribe(keys.task_status(robot), on_status),
-                      bus.subscribe(keys.elevator_claims(building), on_claim)]
+        self._subs = [
+            bus.subscribe(keys.task_status(robot), on_status),
+            bus.subscribe(keys.elevator_claims(building), on_claim),
+        ]
 
     def kill(self, sim_ns: int) -> None:
         from shared.deploy import ctl
@@ -203,9 +246,15 @@ class CarKiller:
 
     def report(self) -> dict:
         c = self.last_claim
-        out = {"robot": self.robot, "killed": bool(self.killed_ns), "claims_after_kill": self.claims_after_kill}
+        out = {
+            "robot": self.robot,
+            "killed": bool(self.killed_ns),
+            "claims_after_kill": self.claims_after_kill,
+        }
         if c is not None and self.killed_sim_ns:
-            out["claim_left_alive_s"] = round((c.expires_ns - self.killed_sim_ns) / 1e9, 1)  # <= claim_ttl_s
+            out["claim_left_alive_s"] = round(
+                (c.expires_ns - self.killed_sim_ns) / 1e9, 1
+            )  # <= claim_ttl_s
             out["elevator"] = c.elevator_id
         return out
 
@@ -229,8 +278,11 @@ def run_fleet_demo(args) -> dict:
     t0 = time.monotonic()
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
-    path = Path(args.building).resolve() if args.building else \
-        generate_building(out / "building", floors=args.floors, seed=args.seed)
+    path = (
+        Path(args.building).resolve()
+        if args.building
+        else generate_building(out / "building", floors=args.floors, seed=args.seed)
+    )
     building = load_building(path)
     robots = [f"r{i + 1}" for i in range(args.robots)]
     plans = [fleet_missions(building, i, args.missions, args.seed) for i in range(args.robots)]
@@ -239,15 +291,23 @@ def run_fleet_demo(args) -> dict:
     d = fleet_deployment(out, path, sim, [s for s, _ in plans], str(args.rtf), camera)
     if program_states(d) is not None:
         down(d)
-    _say(f"{len(robots)} robots, {args.missions} missions each; {len(d.programs)} programs on "
-         f"{len(robots) + 1} hosts (building router {d.endpoint}); logs in {d.run_dir / 'logs'}")
-    report: dict = {"robots": len(robots), "seed": args.seed, "building": str(path),
-                    "starts": {r: s for r, (s, _) in zip(robots, plans, strict=True)}}
+    _say(
+        f"{len(robots)} robots, {args.missions} missions each; {len(d.programs)} programs on "
+        f"{len(robots) + 1} hosts (building router {d.endpoint}); logs in {d.run_dir / 'logs'}"
+    )
+    report: dict = {
+        "robots": len(robots),
+        "seed": args.seed,
+        "building": str(path),
+        "starts": {r: s for r, (s, _) in zip(robots, plans, strict=True)},
+    }
     states = up(d, wait_s=180)
     try:
         bad = [n for n, (s, _) in states.items() if s != "RUNNING"]
         if bad or len(states) < len(d.programs):
-            raise CliError(f"programs not running: {', '.join(bad) or 'some'}; see {d.run_dir / 'logs'}")
+            raise CliError(
+                f"programs not running: {', '.join(bad) or 'some'}; see {d.run_dir / 'logs'}"
+            )
         try:
             bus = ZenohBus.connect(d.endpoint, wait_s=30, name="fleet-demo")
         except BusError as exc:
@@ -261,18 +321,37 @@ def run_fleet_demo(args) -> dict:
             time.sleep(3.0)
             rtf = statistics.median(collector.rtf) if collector.rtf else 0.3
             results: list[dict] = []
-            killer = CarKiller(bus, d, args.kill_in_car, building.name) if getattr(args, "kill_in_car", "") else None
-            threads = [threading.Thread(target=_robot_missions, args=(bus, r, ms, args.timeout_s, 1.5 / max(rtf, 0.02),
-                                                                      results), daemon=True)
-                       for r, (_, ms) in zip(robots, plans, strict=True)]
+            killer = (
+                CarKiller(bus, d, args.kill_in_car, building.name)
+                if getattr(args, "kill_in_car", "")
+                else None
+            )
+            threads = [
+                threading.Thread(
+                    target=_robot_missions,
+                    args=(bus, r, ms, args.timeout_s, 1.5 / max(rtf, 0.02), results),
+                    daemon=True,
+                )
+                for r, (_, ms) in zip(robots, plans, strict=True)
+            ]
             for th in threads:
                 th.start()
             for r, th in zip(robots, threads, strict=True):
-                while th.is_alive() and not (killer is not None and killer.killed_ns and r == killer.robot):
-                    th.join(1.0)  # a killed robot's mission follower is left behind (it would only time out)
+                while th.is_alive() and not (
+                    killer is not None and killer.killed_ns and r == killer.robot
+                ):
+                    th.join(
+                        1.0
+                    )  # a killed robot's mission follower is left behind (it would only time out)
             collector.measuring = False
-            report.update(summarise([r for r in results if killer is None or r["robot"] != killer.robot]
-                                    if killer is not None and killer.killed_ns else results, collector.results()))
+            report.update(
+                summarise(
+                    [r for r in results if killer is None or r["robot"] != killer.robot]
+                    if killer is not None and killer.killed_ns
+                    else results,
+                    collector.results(),
+                )
+            )
             if killer is not None:
                 killer.close()
                 report["killed_in_car"] = killer.report()
@@ -291,7 +370,9 @@ def run_fleet_demo(args) -> dict:
 
 def summarise(results: list[dict], measured: dict) -> dict:
     ok = [r for r in results if r.get("success")]
-    waits = [r["phase_durations_s"].get("wait_car", 0.0) for r in results if r.get("phase_durations_s")]
+    waits = [
+        r["phase_durations_s"].get("wait_car", 0.0) for r in results if r.get("phase_durations_s")
+    ]
     per_robot: dict[str, list[float]] = {}
     for r in ok:
         per_robot.setdefault(r["robot"], []).append(r["duration_s"])
@@ -301,11 +382,20 @@ def summarise(results: list[dict], measured: dict) -> dict:
         "success_rate": round(len(ok) / max(len(results), 1), 3),
         "success": bool(results) and len(ok) == len(results) and measured["robot_collisions"] == 0,
         **measured,
-        "elevator_wait_s": {"median": round(statistics.median(waits), 1) if waits else None,
-                            "max": round(max(waits), 1) if waits else None},
-        "mission_time_s_median": round(statistics.median(r["duration_s"] for r in ok), 1) if ok else None,
-        "mission_time_s_by_robot": {r: round(statistics.median(v), 1) for r, v in sorted(per_robot.items())},
-        "failures": [{k: r.get(k) for k in ("robot", "mission", "to", "last_error", "stuck_in")}
-                     for r in results if not r.get("success")],
+        "elevator_wait_s": {
+            "median": round(statistics.median(waits), 1) if waits else None,
+            "max": round(max(waits), 1) if waits else None,
+        },
+        "mission_time_s_median": round(statistics.median(r["duration_s"] for r in ok), 1)
+        if ok
+        else None,
+        "mission_time_s_by_robot": {
+            r: round(statistics.median(v), 1) for r, v in sorted(per_robot.items())
+        },
+        "failures": [
+            {k: r.get(k) for k in ("robot", "mission", "to", "last_error", "stuck_in")}
+            for r in results
+            if not r.get("success")
+        ],
         "runs": results,
     }

@@ -36,7 +36,8 @@ class FleetCollector:
     params: ArbitrationParams = field(default_factory=ArbitrationParams)
     measuring: bool = False
     trajectory: dict[str, dict[str, list[tuple[float, float]]]] = field(
-        default_factory=lambda: defaultdict(lambda: defaultdict(list)))  # robot -> floor -> xy
+        default_factory=lambda: defaultdict(lambda: defaultdict(list))
+    )  # robot -> floor -> xy
     truth: dict[str, RobotTruth] = field(default_factory=dict)
     elevators: dict[str, ElevatorTruth] = field(default_factory=dict)
     min_clearance_m: float = math.inf
@@ -52,8 +53,11 @@ class FleetCollector:
 
     def start(self) -> None:
         subs = [(keys.truth_robot(r), RobotTruth, self._on_robot) for r in self.robots]
-        subs += [("liftnav/sim/truth/elevator/*", ElevatorTruth, self._on_elevator),
-                 (keys.health_all(), Health, self._on_health), (keys.sim_clock(), Clock, self._on_clock)]
+        subs += [
+            ("liftnav/sim/truth/elevator/*", ElevatorTruth, self._on_elevator),
+            (keys.health_all(), Health, self._on_health),
+            (keys.sim_clock(), Clock, self._on_clock),
+        ]
         for key, typ, cb in subs:
             self._subs.append(self.bus.subscribe(key, self._decoding(typ, cb)))
 
@@ -65,10 +69,14 @@ class FleetCollector:
                 return
             with self._lock:
                 cb(msg)
+
         return on
 
     def _on_clock(self, c: Clock) -> None:
-        if self.measuring and c.header.robot in ("", self.robots[0]):  # one robot's copy of the clock
+        if self.measuring and c.header.robot in (
+            "",
+            self.robots[0],
+        ):  # one robot's copy of the clock
             self.rtf.append(c.real_time_factor)
 
     def _on_elevator(self, e: ElevatorTruth) -> None:
@@ -76,7 +84,9 @@ class FleetCollector:
 
     def _on_health(self, h: Health) -> None:
         if self.measuring and h.uptime_s > 2.0:
-            self.cpu[(h.instance if h.instance in self.robots else "building", h.service)].append(h.cpu_fraction)
+            self.cpu[(h.instance if h.instance in self.robots else "building", h.service)].append(
+                h.cpu_fraction
+            )
 
     def _on_robot(self, t: RobotTruth) -> None:
         robot = t.header.robot
@@ -123,7 +133,9 @@ class FleetCollector:
             if e is None or len(robots) < 2:
                 continue
             people = len(truth.passengers) if truth is not None else 0
-            if len(robots) > max(1, car_capacity(e.car_width_m * e.car_depth_m, people, self.params)):
+            if len(robots) > max(
+                1, car_capacity(e.car_width_m * e.car_depth_m, people, self.params)
+            ):
                 crowded.add((eid, frozenset(robots)))
         self.double_boardings += len(crowded - self._crowded)
         self._crowded = crowded
@@ -143,7 +155,9 @@ class FleetCollector:
                 "double_boardings": self.double_boardings,
                 "robot_collisions": self.robot_collisions,
                 "robot_collision_with": self.collision_what,
-                "min_robot_distance_m": round(self.min_clearance_m, 3) if self.min_clearance_m < 1e9 else None,
+                "min_robot_distance_m": round(self.min_clearance_m, 3)
+                if self.min_clearance_m < 1e9
+                else None,
                 "rtf": round(statistics.median(self.rtf), 3) if self.rtf else None,
                 "rtf_min": round(min(self.rtf), 3) if self.rtf else None,
                 "cpu_by_service": dict(by_host),
@@ -152,7 +166,9 @@ class FleetCollector:
             }
 
 
-def draw_fleet_floors(building: Building, collector: FleetCollector, out_dir: Path, title: str) -> list[str]:
+def draw_fleet_floors(
+    building: Building, collector: FleetCollector, out_dir: Path, title: str
+) -> list[str]:
     """One PNG per floor any robot drove on: the map, the doors, each robot's trajectory in its colour."""
     from PIL import ImageDraw
 
@@ -163,16 +179,37 @@ def draw_fleet_floors(building: Building, collector: FleetCollector, out_dir: Pa
     written = []
     for floor_id in floors:
         fmap = building.load_map(floor_id)
-        doors = [ElevatorView(e.id, e.stops[floor_id].left, e.stops[floor_id].right,
-                              e.stops[floor_id].car_polygon(e.car_width_m, e.car_depth_m), 0.0, False, e.id)
-                 for e in building.elevators.values() if floor_id in e.stops]
+        doors = [
+            ElevatorView(
+                e.id,
+                e.stops[floor_id].left,
+                e.stops[floor_id].right,
+                e.stops[floor_id].car_polygon(e.car_width_m, e.car_depth_m),
+                0.0,
+                False,
+                e.id,
+            )
+            for e in building.elevators.values()
+            if floor_id in e.stops
+        ]
         k = max(0.5, min(4.0, 1200.0 / max(1, fmap.grid.shape[1])))
-        img = draw_floor(fmap, (), (), None, doors, crop=False, scale=k,
-                         title=f"{title}: floor {floor_id} ({', '.join(collector.robots)})")
+        img = draw_floor(
+            fmap,
+            (),
+            (),
+            None,
+            doors,
+            crop=False,
+            scale=k,
+            title=f"{title}: floor {floor_id} ({', '.join(collector.robots)})",
+        )
         d = ImageDraw.Draw(img, "RGBA")
         h, res, (ox, oy) = fmap.grid.shape[0], fmap.resolution_m, fmap.origin[:2]
         for i, robot in enumerate(collector.robots):
-            pts = [((x - ox) / res * k, (h - (y - oy) / res) * k) for x, y in collector.trajectory[robot].get(floor_id, [])]
+            pts = [
+                ((x - ox) / res * k, (h - (y - oy) / res) * k)
+                for x, y in collector.trajectory[robot].get(floor_id, [])
+            ]
             color = COLORS[i % len(COLORS)]
             if len(pts) > 1:
                 d.line(pts, fill=(*color, 230), width=3)

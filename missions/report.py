@@ -27,11 +27,17 @@ class TruthCollector:
     bus: Bus
     robot: str
     # floor -> (x, y, yaw, t [s] since the first measured pose), the robot's true path
-    trajectory: dict[str, list[tuple[float, float, float, float]]] = field(default_factory=lambda: defaultdict(list))
+    trajectory: dict[str, list[tuple[float, float, float, float]]] = field(
+        default_factory=lambda: defaultdict(list)
+    )
     rode: set[str] = field(default_factory=set)  # elevators the robot was inside
     t0_ns: int | None = None
-    people_seen: dict[str, list[tuple[float, float]]] = field(default_factory=lambda: defaultdict(list))
-    tracks: dict[str, dict[int, list[tuple[float, float]]]] = field(default_factory=lambda: defaultdict(lambda: defaultdict(list)))
+    people_seen: dict[str, list[tuple[float, float]]] = field(
+        default_factory=lambda: defaultdict(list)
+    )
+    tracks: dict[str, dict[int, list[tuple[float, float]]]] = field(
+        default_factory=lambda: defaultdict(lambda: defaultdict(list))
+    )
     elevators: dict[str, ElevatorTruth] = field(default_factory=dict)
     cpu: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
     min_dist_outside_car: float = math.inf
@@ -76,7 +82,9 @@ class TruthCollector:
         if t.floor_id:
             traj = self.trajectory[t.floor_id]
             if not traj or math.dist(traj[-1][:2], (t.pose.x, t.pose.y)) > 0.05:
-                traj.append((t.pose.x, t.pose.y, t.pose.yaw, (t.header.stamp_ns - self.t0_ns) / 1e9))
+                traj.append(
+                    (t.pose.x, t.pose.y, t.pose.yaw, (t.header.stamp_ns - self.t0_ns) / 1e9)
+                )
         self.collisions = max(self.collisions, t.collision_count)
         for c in t.collisions:
             if c.what not in self.collision_what:
@@ -124,14 +132,25 @@ class TruthCollector:
 
     def final_error_m(self, building: Building, floor_id: str, location: str) -> float | None:
         t = self.last_truth
-        if t is None or t.floor_id != floor_id or location not in building.floor(floor_id).locations:
+        if (
+            t is None
+            or t.floor_id != floor_id
+            or location not in building.floor(floor_id).locations
+        ):
             return None
         x, y, _ = building.floor(floor_id).locations[location]
         return round(math.hypot(t.pose.x - x, t.pose.y - y), 3)
 
 
-def draw_floors(building: Building, collector: TruthCollector, out_dir: Path, title: str,
-                start: str = "", goal: str = "", track_ids: bool = False) -> list[str]:
+def draw_floors(
+    building: Building,
+    collector: TruthCollector,
+    out_dir: Path,
+    title: str,
+    start: str = "",
+    goal: str = "",
+    track_ids: bool = False,
+) -> list[str]:
     """One PNG per floor the robot drove on (``floor_pictures``): start and goal are FLOOR:LOCATION."""
     from missions.floor_pictures import CarView, FloorPicture, draw, time_mark_step_s
 
@@ -145,14 +164,33 @@ def draw_floors(building: Building, collector: TruthCollector, out_dir: Path, ti
     times = [q[3] for traj in collector.trajectory.values() for q in traj]
     step = time_mark_step_s(max(times) - min(times)) if times else 0.0
     for floor_id, traj in sorted(collector.trajectory.items()):
-        cars = [CarView(e.id, e.stops[floor_id].car_polygon(e.car_width_m, e.car_depth_m), e.stops[floor_id].left,
-                        e.stops[floor_id].right, e.id in collector.rode)
-                for e in building.elevators.values() if floor_id in e.stops]
-        tracks = {tid: np.asarray(pts) for tid, pts in collector.tracks.get(floor_id, {}).items() if len(pts) > 1}
-        pic = FloorPicture(floor_id, building.load_map(floor_id), list(traj), tracks, cars,
-                           start=marks["start"][1] if marks.get("start", ("",))[0] == floor_id else None,
-                           goal=marks["goal"][1] if marks.get("goal", ("",))[0] == floor_id else None,
-                           title=f"{title} - floor {floor_id}", mark_step_s=step)
+        cars = [
+            CarView(
+                e.id,
+                e.stops[floor_id].car_polygon(e.car_width_m, e.car_depth_m),
+                e.stops[floor_id].left,
+                e.stops[floor_id].right,
+                e.id in collector.rode,
+            )
+            for e in building.elevators.values()
+            if floor_id in e.stops
+        ]
+        tracks = {
+            tid: np.asarray(pts)
+            for tid, pts in collector.tracks.get(floor_id, {}).items()
+            if len(pts) > 1
+        }
+        pic = FloorPicture(
+            floor_id,
+            building.load_map(floor_id),
+            list(traj),
+            tracks,
+            cars,
+            start=marks["start"][1] if marks.get("start", ("",))[0] == floor_id else None,
+            goal=marks["goal"][1] if marks.get("goal", ("",))[0] == floor_id else None,
+            title=f"{title} - floor {floor_id}",
+            mark_step_s=step,
+        )
         path = out_dir / f"floor_{floor_id}.png"
         draw(pic, path, track_ids=track_ids)
         written.append(str(path))

@@ -15,8 +15,13 @@ class Stress:
 
     def start(self) -> None:
         for _ in range(self.n):
-            self._procs.append(subprocess.Popen([sys.executable, "-c", "while True: pass"],
-                                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+            self._procs.append(
+                subprocess.Popen(
+                    [sys.executable, "-c", "while True: pass"],
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                )
+            )
 
     def stop(self) -> None:
         for p in self._procs:

@@ -29,14 +29,25 @@ from shared.geometry import SE2, fit_rigid_2d
 from shared.rosmap import BuildingError, FloorMap, Problem, load_ros_map, read_yaml, save_ros_map
 
 __all__ = [
-    "Building", "BuildingError", "Door", "Elevator", "Floor", "FloorMap", "Problem",
-    "check_building", "load_building", "load_ros_map", "save_ros_map",
+    "Building",
+    "BuildingError",
+    "Door",
+    "Elevator",
+    "Floor",
+    "FloorMap",
+    "Problem",
+    "check_building",
+    "load_building",
+    "load_ros_map",
+    "save_ros_map",
 ]
 
 ALIGN_TOLERANCE_M = 0.5  # features that disagree by more than this after alignment are reported
 
 
-LANTERN_HEIGHT_M = 2.25  # default hall lantern: centred above the door (door 2.1 m high), on the wall
+LANTERN_HEIGHT_M = (
+    2.25  # default hall lantern: centred above the door (door 2.1 m high), on the wall
+)
 LANTERN_PROUD_M = 0.03  # ... standing this far proud of the wall, into the hallway
 LANTERN_MAX_OFFSET_M = 3.0  # a lantern farther than this from its door centre is a mistake
 
@@ -87,12 +98,14 @@ class Door:
         ax, ay = self.along
         nx, ny = self.inward_normal
         h = width_m / 2
-        return np.array([
-            [cx - ax * h, cy - ay * h],
-            [cx + ax * h, cy + ay * h],
-            [cx + ax * h + nx * depth_m, cy + ay * h + ny * depth_m],
-            [cx - ax * h + nx * depth_m, cy - ay * h + ny * depth_m],
-        ])
+        return np.array(
+            [
+                [cx - ax * h, cy - ay * h],
+                [cx + ax * h, cy + ay * h],
+                [cx + ax * h + nx * depth_m, cy + ay * h + ny * depth_m],
+                [cx - ax * h + nx * depth_m, cy - ay * h + ny * depth_m],
+            ]
+        )
 
 
 @dataclass(frozen=True)
@@ -132,7 +145,9 @@ class Building:
         try:
             return self.floors[floor_id]
         except KeyError:
-            raise KeyError(f"unknown floor {floor_id!r} in building {self.name!r}; floors: {', '.join(self.floors)}") from None
+            raise KeyError(
+                f"unknown floor {floor_id!r} in building {self.name!r}; floors: {', '.join(self.floors)}"
+            ) from None
 
     def floor_ids_by_level(self) -> list[str]:
         return sorted(self.floors, key=lambda f: self.floors[f].level)
@@ -160,7 +175,11 @@ class Building:
         lowest = min(g.level for g in self.floors.values())
         # Storeys between the lowest listed floor and this one, each of its own height where known.
         levels = {g.level: g.height_m for g in self.floors.values()}
-        return sum(levels.get(lv, self.floor_height_m) for lv in range(lowest, f.level)) if below else 0.0
+        return (
+            sum(levels.get(lv, self.floor_height_m) for lv in range(lowest, f.level))
+            if below
+            else 0.0
+        )
 
     def elevators_serving(self, *floor_ids: str) -> list[Elevator]:
         return [e for e in self.elevators.values() if all(e.serves(f) for f in floor_ids)]
@@ -168,7 +187,11 @@ class Building:
     def common_features(self, a: str, b: str) -> tuple[list[str], np.ndarray, np.ndarray]:
         fa, fb = self.features(a), self.features(b)
         names = sorted(set(fa) & set(fb))
-        return names, np.array([fa[n] for n in names]).reshape(-1, 2), np.array([fb[n] for n in names]).reshape(-1, 2)
+        return (
+            names,
+            np.array([fa[n] for n in names]).reshape(-1, 2),
+            np.array([fb[n] for n in names]).reshape(-1, 2),
+        )
 
     def transform_to_reference(self, floor_id: str) -> SE2:
         """Known transform floor -> reference frame: ``to_reference`` if given, else the closed-form
@@ -180,7 +203,16 @@ class Building:
             return f.to_reference
         names, src, dst = self.common_features(floor_id, self.reference_floor)
         if len(names) < 2:
-            raise BuildingError([Problem(str(self.path), f"floors.{floor_id}", f"fewer than 2 features shared with reference floor {self.reference_floor!r}", "add named features on both floors or give to_reference")])
+            raise BuildingError(
+                [
+                    Problem(
+                        str(self.path),
+                        f"floors.{floor_id}",
+                        f"fewer than 2 features shared with reference floor {self.reference_floor!r}",
+                        "add named features on both floors or give to_reference",
+                    )
+                ]
+            )
         return fit_rigid_2d(src, dst)
 
 
@@ -223,31 +255,49 @@ def _parse(path: Path) -> tuple[Building | None, list[Problem]]:
         return None, problems
     name = raw.get("name")
     if not isinstance(name, str) or not name or any(ch in name for ch in "/*$#?@ "):
-        problems.add("name", f"missing or invalid building id {name!r}", "give `name:` letters, digits, '_' or '-'")
+        problems.add(
+            "name",
+            f"missing or invalid building id {name!r}",
+            "give `name:` letters, digits, '_' or '-'",
+        )
         name = str(name or "building")
     fh = raw.get("floor_height_m", 4.0)
     if not _num(fh) or fh <= 0:
-        problems.add("floor_height_m", f"must be a positive number, got {fh!r}", "e.g. floor_height_m: 4.0")
+        problems.add(
+            "floor_height_m", f"must be a positive number, got {fh!r}", "e.g. floor_height_m: 4.0"
+        )
         fh = 4.0
     ppf = raw.get("pressure_per_floor_pa")
     if ppf is not None and (not _num(ppf) or ppf <= 0):
-        problems.add("pressure_per_floor_pa", f"must be a positive number, got {ppf!r}", "about 48 for a 4 m storey, or leave it out")
+        problems.add(
+            "pressure_per_floor_pa",
+            f"must be a positive number, got {ppf!r}",
+            "about 48 for a 4 m storey, or leave it out",
+        )
         ppf = None
     floors = _parse_floors(path, raw.get("floors"), float(fh), problems)
     ref = raw.get("reference_floor")
     if ref is not None and not _text_key(ref):
-        problems.add("reference_floor", f"must be a floor id, got {ref!r}", "give the id of one floor, e.g. '3'")
+        problems.add(
+            "reference_floor",
+            f"must be a floor id, got {ref!r}",
+            "give the id of one floor, e.g. '3'",
+        )
         ref = None
     ref = next(iter(floors), "") if ref is None else str(ref)
     if floors and ref not in floors:
-        problems.add("reference_floor", f"unknown floor {ref!r}", f"use one of: {', '.join(floors)}")
+        problems.add(
+            "reference_floor", f"unknown floor {ref!r}", f"use one of: {', '.join(floors)}"
+        )
         ref = next(iter(floors))
     elevators = _parse_elevators(raw.get("elevators"), floors, problems)
     b = Building(name, path, float(fh), None if ppf is None else float(ppf), ref, floors, elevators)
     return b, list(problems)
 
 
-def _parse_floors(path: Path, raw_floors: object, fh: float, problems: _Problems) -> dict[str, Floor]:
+def _parse_floors(
+    path: Path, raw_floors: object, fh: float, problems: _Problems
+) -> dict[str, Floor]:
     floors: dict[str, Floor] = {}
     if not isinstance(raw_floors, list) or not raw_floors:
         problems.add("floors", "missing or empty", "list every floor with id, level and map")
@@ -262,7 +312,11 @@ def _parse_floors(path: Path, raw_floors: object, fh: float, problems: _Problems
         if isinstance(fid, int) and not isinstance(fid, bool):
             fid = str(fid)
         if not isinstance(fid, str) or not fid or any(ch in fid for ch in "/*$#?@ "):
-            problems.add(f"{where}.id", f"missing or invalid floor id {fid!r}", "use a quoted string such as '3'")
+            problems.add(
+                f"{where}.id",
+                f"missing or invalid floor id {fid!r}",
+                "use a quoted string such as '3'",
+            )
             continue
         where = f"floors[{fid}]"
         if fid in floors:
@@ -270,29 +324,63 @@ def _parse_floors(path: Path, raw_floors: object, fh: float, problems: _Problems
             continue
         level = rf.get("level")
         if not isinstance(level, int) or isinstance(level, bool):
-            problems.add(f"{where}.level", f"must be an integer storey index, got {level!r}", "e.g. level: 3")
+            problems.add(
+                f"{where}.level", f"must be an integer storey index, got {level!r}", "e.g. level: 3"
+            )
             level = 0
         elif level in levels:
-            problems.add(f"{where}.level", f"level {level} already used by floor {levels[level]!r}", "give each floor its own level")
+            problems.add(
+                f"{where}.level",
+                f"level {level} already used by floor {levels[level]!r}",
+                "give each floor its own level",
+            )
         levels[level] = fid
         m = rf.get("map")
         if not isinstance(m, str) or not m:
-            problems.add(f"{where}.map", "missing", "give the path of the floor's map_server yaml, relative to the building file")
+            problems.add(
+                f"{where}.map",
+                "missing",
+                "give the path of the floor's map_server yaml, relative to the building file",
+            )
             m = ""
-        feats = _points(rf.get("features"), 2, f"{where}.features", "[x, y]", "give two numbers in metres", problems)
-        locs = _points(rf.get("locations"), 3, f"{where}.locations", "[x, y, yaw]", "give x, y in metres and yaw in radians", problems)
+        feats = _points(
+            rf.get("features"),
+            2,
+            f"{where}.features",
+            "[x, y]",
+            "give two numbers in metres",
+            problems,
+        )
+        locs = _points(
+            rf.get("locations"),
+            3,
+            f"{where}.locations",
+            "[x, y, yaw]",
+            "give x, y in metres and yaw in radians",
+            problems,
+        )
         tr = rf.get("to_reference")
         to_ref = None
         if tr is not None:
             if not _mapping(tr) or not all(_num(tr.get(k)) for k in ("x", "y", "yaw")):
-                problems.add(f"{where}.to_reference", f"must be {{x, y, yaw}}, got {tr!r}", "e.g. {x: 1.0, y: -2.0, yaw: 0.05} or leave it out")
+                problems.add(
+                    f"{where}.to_reference",
+                    f"must be {{x, y, yaw}}, got {tr!r}",
+                    "e.g. {x: 1.0, y: -2.0, yaw: 0.05} or leave it out",
+                )
             else:
                 to_ref = SE2(float(tr["x"]), float(tr["y"]), float(tr["yaw"]))
         h = rf.get("height_m", fh)
         if not _num(h) or h <= 0:
-            problems.add(f"{where}.height_m", f"must be positive, got {h!r}", "leave it out to use floor_height_m")
+            problems.add(
+                f"{where}.height_m",
+                f"must be positive, got {h!r}",
+                "leave it out to use floor_height_m",
+            )
             h = fh
-        floors[fid] = Floor(fid, int(level), (path.parent / m) if m else Path(), float(h), feats, locs, to_ref)  # type: ignore[arg-type]
+        floors[fid] = Floor(
+            fid, int(level), (path.parent / m) if m else Path(), float(h), feats, locs, to_ref
+        )  # type: ignore[arg-type]
     return floors
 
 
@@ -301,7 +389,11 @@ def _points(raw: object, n: int, where: str, shape: str, fix: str, problems: _Pr
     if raw is None:
         return {}
     if not _mapping(raw):
-        problems.add(where, f"must be a mapping of name: {shape}, got {type(raw).__name__}", f"write `name: {shape}` lines")
+        problems.add(
+            where,
+            f"must be a mapping of name: {shape}, got {type(raw).__name__}",
+            f"write `name: {shape}` lines",
+        )
         return {}
     out = {}
     for k, v in raw.items():
@@ -314,10 +406,16 @@ def _points(raw: object, n: int, where: str, shape: str, fix: str, problems: _Pr
     return out
 
 
-def _parse_elevators(raw: object, floors: dict[str, Floor], problems: _Problems) -> dict[str, Elevator]:
+def _parse_elevators(
+    raw: object, floors: dict[str, Floor], problems: _Problems
+) -> dict[str, Elevator]:
     elevators: dict[str, Elevator] = {}
     if raw is not None and not isinstance(raw, list):
-        problems.add("elevators", f"must be a list, got {type(raw).__name__}", "list each elevator with id, car size and stops")
+        problems.add(
+            "elevators",
+            f"must be a list, got {type(raw).__name__}",
+            "list each elevator with id, car size and stops",
+        )
         return elevators
     for i, re_ in enumerate(raw or []):
         where = f"elevators[{i}]"
@@ -331,34 +429,58 @@ def _parse_elevators(raw: object, floors: dict[str, Floor], problems: _Problems)
             continue
         w, d = re_.get("car_width_m", 2.0), re_.get("car_depth_m", 2.0)
         if not (_num(w) and _num(d) and w > 0 and d > 0):
-            problems.add(f"{where}.car_width_m/car_depth_m", f"must be positive numbers, got {w!r}, {d!r}", "measure the car inside, in metres")
+            problems.add(
+                f"{where}.car_width_m/car_depth_m",
+                f"must be positive numbers, got {w!r}, {d!r}",
+                "measure the car inside, in metres",
+            )
             w, d = 2.0, 2.0
-        elevators[eid] = Elevator(eid, float(w), float(d), _parse_stops(re_.get("stops"), where, floors, problems))
+        elevators[eid] = Elevator(
+            eid, float(w), float(d), _parse_stops(re_.get("stops"), where, floors, problems)
+        )
     return elevators
 
 
-def _parse_stops(raw: object, where: str, floors: dict[str, Floor], problems: _Problems) -> dict[str, Door]:
+def _parse_stops(
+    raw: object, where: str, floors: dict[str, Floor], problems: _Problems
+) -> dict[str, Door]:
     stops: dict[str, Door] = {}
     if not _mapping(raw) or not raw:
-        problems.add(f"{where}.stops", "missing or empty", "list each served floor with its door corners")
+        problems.add(
+            f"{where}.stops", "missing or empty", "list each served floor with its door corners"
+        )
         return stops
     for sf, stop in raw.items():
         sf = str(sf)
         sw = f"{where}.stops.{sf}"
         if sf not in floors:
-            problems.add(sw, f"unknown floor {sf!r}", f"use one of: {', '.join(floors) or '(no floors)'}")
+            problems.add(
+                sw, f"unknown floor {sf!r}", f"use one of: {', '.join(floors) or '(no floors)'}"
+            )
             continue
         door = stop.get("door") if _mapping(stop) else None
         if not (isinstance(door, list) and len(door) == 2 and all(_point(c, 2) for c in door)):
-            problems.add(f"{sw}.door", f"must be [[x, y], [x, y]] (left, right), got {door!r}", "give the two door corners seen from the hallway")
+            problems.add(
+                f"{sw}.door",
+                f"must be [[x, y], [x, y]] (left, right), got {door!r}",
+                "give the two door corners seen from the hallway",
+            )
             continue
         dd = Door((float(door[0][0]), float(door[0][1])), (float(door[1][0]), float(door[1][1])))
         if dd.width_m < 0.5 or dd.width_m > 5.0:
-            problems.add(f"{sw}.door", f"door width {dd.width_m:.2f} m is implausible", "check the corner coordinates (metres, floor frame)")
+            problems.add(
+                f"{sw}.door",
+                f"door width {dd.width_m:.2f} m is implausible",
+                "check the corner coordinates (metres, floor frame)",
+            )
             continue
         lantern, problem = _lantern(stop.get("lantern"), dd)
         if problem:
-            problems.add(f"{sw}.lantern", problem, "give [x, y, z]: floor-frame metres, z above the floor (or leave it out: above the door)")
+            problems.add(
+                f"{sw}.lantern",
+                problem,
+                "give [x, y, z]: floor-frame metres, z above the floor (or leave it out: above the door)",
+            )
         stops[sf] = Door(dd.left, dd.right, lantern)
     return stops
 
@@ -409,9 +531,23 @@ def check_building(path: str | Path, align_tolerance_m: float = ALIGN_TOLERANCE_
         for name, (x, y, _) in f.locations.items():
             v = m.value_at(x, y)
             if v >= 65:
-                problems.append(P(f"floors[{fid}].locations.{name}", f"({x:.2f}, {y:.2f}) is an occupied cell of the map", "move the location into free space"))
+                problems.append(
+                    P(
+                        f"floors[{fid}].locations.{name}",
+                        f"({x:.2f}, {y:.2f}) is an occupied cell of the map",
+                        "move the location into free space",
+                    )
+                )
             elif v != 0:
-                problems.append(Problem(str(path), f"floors[{fid}].locations.{name}", f"({x:.2f}, {y:.2f}) is in unknown space of the map (a room not mapped?)", "move it into mapped free space if robots must reach it", "warning"))
+                problems.append(
+                    Problem(
+                        str(path),
+                        f"floors[{fid}].locations.{name}",
+                        f"({x:.2f}, {y:.2f}) is in unknown space of the map (a room not mapped?)",
+                        "move it into mapped free space if robots must reach it",
+                        "warning",
+                    )
+                )
     for e in b.elevators.values():
         for fid, door in e.stops.items():
             m = maps.get(fid)
@@ -420,20 +556,42 @@ def check_building(path: str | Path, align_tolerance_m: float = ALIGN_TOLERANCE_
             nx, ny = door.inward_normal
             ax, ay = door.along
             cx, cy = door.center
-            samples = [(cx - nx * dist + ax * off, cy - ny * dist + ay * off) for dist in (0.5, 0.7) for off in (-0.3, 0.0, 0.3)]
+            samples = [
+                (cx - nx * dist + ax * off, cy - ny * dist + ay * off)
+                for dist in (0.5, 0.7)
+                for off in (-0.3, 0.0, 0.3)
+            ]
             free = sum(m.value_at(x, y) == 0 for x, y in samples)
             if free < len(samples) - 1:
-                problems.append(P(f"elevators[{e.id}].stops.{fid}.door", f"hallway side of the door (0.5-0.7 m from the line, facing the car) is not free ({free}/{len(samples)} free)", "check the corners' order (left, right seen from the hallway) and coordinates"))
+                problems.append(
+                    P(
+                        f"elevators[{e.id}].stops.{fid}.door",
+                        f"hallway side of the door (0.5-0.7 m from the line, facing the car) is not free ({free}/{len(samples)} free)",
+                        "check the corners' order (left, right seen from the hallway) and coordinates",
+                    )
+                )
     for fid in b.floors:
         if fid == b.reference_floor or b.floors[fid].to_reference is not None:
             continue
         names, src, dst = b.common_features(fid, b.reference_floor)
         if len(names) < 2:
-            problems.append(P(f"floors[{fid}]", f"shares {len(names)} features with reference floor {b.reference_floor!r}; need >= 2 to align", "add features on both floors, an elevator stop on both, or to_reference"))
+            problems.append(
+                P(
+                    f"floors[{fid}]",
+                    f"shares {len(names)} features with reference floor {b.reference_floor!r}; need >= 2 to align",
+                    "add features on both floors, an elevator stop on both, or to_reference",
+                )
+            )
             continue
         t = fit_rigid_2d(src, dst)
         resid = np.linalg.norm(t.apply(src) - dst, axis=1)
         for n, r in zip(names, resid, strict=True):
             if r > align_tolerance_m:
-                problems.append(P(f"floors[{fid}].features.{n}", f"disagrees by {r:.2f} m with floor {b.reference_floor!r} after alignment", "check the point on both floors (mislabelled or misplaced?)"))
+                problems.append(
+                    P(
+                        f"floors[{fid}].features.{n}",
+                        f"disagrees by {r:.2f} m with floor {b.reference_floor!r} after alignment",
+                        "check the point on both floors (mislabelled or misplaced?)",
+                    )
+                )
     return problems

@@ -40,15 +40,19 @@ class BusError(RuntimeError):
     """The bus could not do what was asked (no router, closed session, bad key)."""
 
 
-_ENDPOINT = re.compile(r"^(tcp|udp|tls|quic)/(\[[0-9a-fA-F:]+\]|[A-Za-z0-9_.\-]+):(\d{1,5})$|^unixsock-stream/.+$")
+_ENDPOINT = re.compile(
+    r"^(tcp|udp|tls|quic)/(\[[0-9a-fA-F:]+\]|[A-Za-z0-9_.\-]+):(\d{1,5})$|^unixsock-stream/.+$"
+)
 
 
 def check_endpoint(endpoint: str) -> str:
     """``endpoint`` if it is a zenoh locator this project uses, else ValueError naming the fix."""
     m = _ENDPOINT.match(endpoint or "")
     if not m or (m.group(3) and not 0 < int(m.group(3)) < 65536):
-        raise ValueError(f"invalid zenoh endpoint {endpoint!r} (fix: write PROTOCOL/HOST:PORT, "
-                         "e.g. tcp/127.0.0.1:7447)")
+        raise ValueError(
+            f"invalid zenoh endpoint {endpoint!r} (fix: write PROTOCOL/HOST:PORT, "
+            "e.g. tcp/127.0.0.1:7447)"
+        )
     return endpoint
 
 
@@ -65,7 +69,9 @@ class Bus(Protocol):
 
     def serve(self, key_expr: str, handler: QueryHandler) -> Closeable: ...
 
-    def query(self, selector: str, payload: Payload | None = None, timeout_s: float = 2.0) -> list[Reply]: ...
+    def query(
+        self, selector: str, payload: Payload | None = None, timeout_s: float = 2.0
+    ) -> list[Reply]: ...
 
     def declare_alive(self, key: str) -> Closeable: ...
 
@@ -95,7 +101,9 @@ def _handler_replies(key: str, result: object) -> list[tuple[str, bytes]]:
 # ----------------------------------------------------------------------------------------------
 # Key-expression matching (zenoh semantics for '*' and '**'), used by InMemoryBus.
 def _chunk_re(chunk: str) -> str:
-    return "[^/]*".join(re.escape(p) for p in chunk.split("$*")) if "$*" in chunk else re.escape(chunk)
+    return (
+        "[^/]*".join(re.escape(p) for p in chunk.split("$*")) if "$*" in chunk else re.escape(chunk)
+    )
 
 
 def _expr_regex(expr: str) -> re.Pattern[str]:
@@ -219,11 +227,17 @@ class InMemoryBus:
             self.net.queryables.append(item)
         return handle
 
-    def query(self, selector: str, payload: Payload | None = None, timeout_s: float = 2.0) -> list[Reply]:
+    def query(
+        self, selector: str, payload: Payload | None = None, timeout_s: float = 2.0
+    ) -> list[Reply]:
         self._check()
         data = None if payload is None else _to_bytes(payload)
         with self.net.lock:
-            targets = [(e, h) for e, h, hd in self.net.queryables if not hd.closed and intersects(selector, e)]
+            targets = [
+                (e, h)
+                for e, h, hd in self.net.queryables
+                if not hd.closed and intersects(selector, e)
+            ]
         replies: list[Reply] = []
         for expr, handler in targets:
             key = selector if "*" not in selector else expr
@@ -247,7 +261,9 @@ class InMemoryBus:
 
     def alive(self, key_expr: str, timeout_s: float = 1.0) -> list[str]:
         with self.net.lock:
-            return sorted({k for k, h in self.net.tokens if not h.closed and intersects(k, key_expr)})
+            return sorted(
+                {k for k, h in self.net.tokens if not h.closed and intersects(k, key_expr)}
+            )
 
     def close(self) -> None:
         self._closed = True
@@ -317,16 +333,26 @@ class ZenohBus:
         said = False
         while True:
             try:
-                conf = zenoh_config(mode=mode, connect=[endpoint] if endpoint else [], listen=listen)
+                conf = zenoh_config(
+                    mode=mode, connect=[endpoint] if endpoint else [], listen=listen
+                )
                 return cls(zenoh.open(conf))
             except zenoh.ZError as exc:
                 waited = time.monotonic() - start
-                if (wait_s is not None and waited >= wait_s) or (stop is not None and stop.is_set()):
-                    raise BusError(f"no zenoh router at {endpoint} after {waited:.1f} s ({exc}); "
-                                   "start one with `liftnav router`") from None
+                if (wait_s is not None and waited >= wait_s) or (
+                    stop is not None and stop.is_set()
+                ):
+                    raise BusError(
+                        f"no zenoh router at {endpoint} after {waited:.1f} s ({exc}); "
+                        "start one with `liftnav router`"
+                    ) from None
                 if not said:
-                    log.warning("%swaiting for zenoh router at %s (%s); retrying with backoff",
-                                f"{name}: " if name else "", endpoint, exc)
+                    log.warning(
+                        "%swaiting for zenoh router at %s (%s); retrying with backoff",
+                        f"{name}: " if name else "",
+                        endpoint,
+                        exc,
+                    )
                     said = True
                 if stop is not None:
                     stop.wait(delay)
@@ -355,7 +381,11 @@ class ZenohBus:
             with self._lock:
                 pub = self._publishers.get((key, drop_ok))
                 if pub is None:
-                    cc = self._zenoh.CongestionControl.DROP if drop_ok else self._zenoh.CongestionControl.BLOCK
+                    cc = (
+                        self._zenoh.CongestionControl.DROP
+                        if drop_ok
+                        else self._zenoh.CongestionControl.BLOCK
+                    )
                     pub = self.session.declare_publisher(key, congestion_control=cc)
                     self._publishers[(key, drop_ok)] = pub
         pub.put(data)
@@ -367,9 +397,15 @@ class ZenohBus:
 
     def publish_declare(self, key: str, drop_ok: bool = False) -> None:
         if (key, drop_ok) not in self._publishers:
-            cc = self._zenoh.CongestionControl.DROP if drop_ok else self._zenoh.CongestionControl.BLOCK
+            cc = (
+                self._zenoh.CongestionControl.DROP
+                if drop_ok
+                else self._zenoh.CongestionControl.BLOCK
+            )
             with self._lock:
-                self._publishers.setdefault((key, drop_ok), self.session.declare_publisher(key, congestion_control=cc))
+                self._publishers.setdefault(
+                    (key, drop_ok), self.session.declare_publisher(key, congestion_control=cc)
+                )
 
     def subscribe(self, key_expr: str, callback: SubCallback) -> Closeable:
         def on_sample(sample) -> None:
@@ -403,7 +439,9 @@ class ZenohBus:
         self._handles.append(q)
         return _Handle(q.undeclare)
 
-    def query(self, selector: str, payload: Payload | None = None, timeout_s: float = 2.0) -> list[Reply]:
+    def query(
+        self, selector: str, payload: Payload | None = None, timeout_s: float = 2.0
+    ) -> list[Reply]:
         kwargs = {"timeout": timeout_s}
         if payload is not None:
             kwargs["payload"] = _to_bytes(payload)
@@ -445,8 +483,12 @@ class ZenohBus:
         self.close()
 
 
-def run_router(endpoint: str = DEFAULT_ENDPOINT, stop: threading.Event | None = None, config_file: str | None = None,
-               connect: Iterable[str] = ()) -> None:
+def run_router(
+    endpoint: str = DEFAULT_ENDPOINT,
+    stop: threading.Event | None = None,
+    config_file: str | None = None,
+    connect: Iterable[str] = (),
+) -> None:
     """Run a zenoh router (router mode) listening on ``endpoint`` until ``stop`` is set;
     ``connect``: other routers to link to (a robot's router to its building's), retried for as
     long as the router runs, so a link that drops comes back by itself."""
@@ -461,10 +503,14 @@ def run_router(endpoint: str = DEFAULT_ENDPOINT, stop: threading.Event | None = 
         conf = zenoh_config(mode="router", connect=[], listen=[endpoint])
     if connect:
         conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
-        conf.insert_json5("connect/timeout_ms", "-1")  # keep trying: the other router may come later
+        conf.insert_json5(
+            "connect/timeout_ms", "-1"
+        )  # keep trying: the other router may come later
         conf.insert_json5("connect/exit_on_failure", "false")
-        conf.insert_json5("connect/retry", json.dumps({"period_init_ms": 250, "period_max_ms": 2000,
-                                                        "period_increase_factor": 2}))
+        conf.insert_json5(
+            "connect/retry",
+            json.dumps({"period_init_ms": 250, "period_max_ms": 2000, "period_increase_factor": 2}),
+        )
     session = zenoh.open(conf)
     log.info("zenoh router listening on %s", endpoint or f"the endpoints of {config_file}")
     stop = stop or threading.Event()

@@ -19,29 +19,86 @@ from collections.abc import Callable
 
 COMMANDS: dict[str, tuple[str, str]] = {
     "router": ("shared.cli_core", "run the zenoh router (router mode) until interrupted"),
-    "up": ("shared.cli_deploy", "start a deployment under supervisord (router, recorder, services)"),
+    "up": (
+        "shared.cli_deploy",
+        "start a deployment under supervisord (router, recorder, services)",
+    ),
     "down": ("shared.cli_deploy", "stop a deployment and its supervisord"),
-    "status": ("shared.cli_deploy", "programs of a deployment (supervisord) and every live service with its latest Health"),
-    "mission": ("services.task_planner.cli", "send a task goal to a robot, follow it with progress, print a JSON report"),
-    "view": ("shared.cli_view", "serve a running deployment live to Foxglove (WebSocket, loopback); goals from Foxglove go to task/goal"),
-    "demo": ("missions.demo", "run the whole system on a simulated building: one elevator mission (or a fleet: --robots N), a JSON report"),
-    "demo-traffic": ("services.recorder.cli", "router + recorder + sample traffic for ~10 s, then `log info` of the recording"),
-    "align": ("services.map_mux.cli", "align floor maps from their common features (PSO as the paper, closed form, RANSAC, ICP refine)"),
-    "building check": ("shared.cli_core", "validate a building file and its maps; print every problem"),
-    "building generate": ("services.hw_bridge.cli", "write a synthetic office building (maps, elevators, locations) and its sim truth"),
-    "building import-rmf": ("shared.rmf.cli", "convert an Open-RMF traffic-editor building.yaml into a liftnav building (maps, lifts, alignment)"),
-    "building export-rmf": ("shared.rmf.cli", "write a liftnav building as an Open-RMF traffic-editor building.yaml (one drawing per floor)"),
-    "sim snapshot": ("services.hw_bridge.cli", "run the simulator a few seconds and draw one floor top-down as a PNG"),
-    "sim unplug": ("services.hw_bridge.cli", "unplug an emulated device of a running simulated robot (its driver reports it and reconnects)"),
-    "sim plug": ("services.hw_bridge.cli", "plug an emulated device of a running simulated robot back in"),
-    "elevator calibrate": ("services.elevator_monitor.cli", "estimate the pressure per floor and its spread from recorded rides (MCAP logs)"),
+    "status": (
+        "shared.cli_deploy",
+        "programs of a deployment (supervisord) and every live service with its latest Health",
+    ),
+    "mission": (
+        "services.task_planner.cli",
+        "send a task goal to a robot, follow it with progress, print a JSON report",
+    ),
+    "view": (
+        "shared.cli_view",
+        "serve a running deployment live to Foxglove (WebSocket, loopback); goals from Foxglove go to task/goal",
+    ),
+    "demo": (
+        "missions.demo",
+        "run the whole system on a simulated building: one elevator mission (or a fleet: --robots N), a JSON report",
+    ),
+    "demo-traffic": (
+        "services.recorder.cli",
+        "router + recorder + sample traffic for ~10 s, then `log info` of the recording",
+    ),
+    "align": (
+        "services.map_mux.cli",
+        "align floor maps from their common features (PSO as the paper, closed form, RANSAC, ICP refine)",
+    ),
+    "building check": (
+        "shared.cli_core",
+        "validate a building file and its maps; print every problem",
+    ),
+    "building generate": (
+        "services.hw_bridge.cli",
+        "write a synthetic office building (maps, elevators, locations) and its sim truth",
+    ),
+    "building import-rmf": (
+        "shared.rmf.cli",
+        "convert an Open-RMF traffic-editor building.yaml into a liftnav building (maps, lifts, alignment)",
+    ),
+    "building export-rmf": (
+        "shared.rmf.cli",
+        "write a liftnav building as an Open-RMF traffic-editor building.yaml (one drawing per floor)",
+    ),
+    "sim snapshot": (
+        "services.hw_bridge.cli",
+        "run the simulator a few seconds and draw one floor top-down as a PNG",
+    ),
+    "sim unplug": (
+        "services.hw_bridge.cli",
+        "unplug an emulated device of a running simulated robot (its driver reports it and reconnects)",
+    ),
+    "sim plug": (
+        "services.hw_bridge.cli",
+        "plug an emulated device of a running simulated robot back in",
+    ),
+    "elevator calibrate": (
+        "services.elevator_monitor.cli",
+        "estimate the pressure per floor and its spread from recorded rides (MCAP logs)",
+    ),
     "log info": ("shared.cli_log", "channels, counts, rates and duration of a log"),
     "log cat": ("shared.cli_log", "print decoded messages as JSON lines"),
     "log replay": ("shared.cli_log", "republish a log with its original timing"),
-    "log diff": ("shared.cli_log", "compare two logs per key: counts and the first differing message"),
-    "log export": ("shared.cli_log", "one JSON-lines or CSV file per key into a folder, or a Foxglove-ready MCAP"),
-    "log plot": ("shared.cli_log", "the mission at a glance: phases, floor, doors, speed, nearest person, CPU by service (PNG)"),
-    "log rerun": ("shared.cli_rerun", "run one service again over a log; where its outputs part from it"),
+    "log diff": (
+        "shared.cli_log",
+        "compare two logs per key: counts and the first differing message",
+    ),
+    "log export": (
+        "shared.cli_log",
+        "one JSON-lines or CSV file per key into a folder, or a Foxglove-ready MCAP",
+    ),
+    "log plot": (
+        "shared.cli_log",
+        "the mission at a glance: phases, floor, doors, speed, nearest person, CPU by service (PNG)",
+    ),
+    "log rerun": (
+        "shared.cli_rerun",
+        "run one service again over a log; where its outputs part from it",
+    ),
 }
 GROUPS: dict[str, str] = {
     "building": "building files: check, generate, import-rmf, export-rmf",
@@ -51,22 +108,67 @@ GROUPS: dict[str, str] = {
 }
 BENCH_PARTS: dict[str, tuple[str, str]] = {
     "bus": ("shared.bench.bus", "zenoh bus: round trip and throughput between processes"),
-    "cli": ("shared.bench.cli_startup", "start-up time of liftnav commands (wall and -X importtime), medians"),
-    "recorder": ("services.recorder.bench.run", "recorder: sustained rate and a burst, every message accounted for"),
-    "recorder-faults": ("services.recorder.bench.faults", "recorder under faults: full disk, unwritable folder, retention, corrupt chunks"),
-    "sim": ("services.hw_bridge.bench.run", "simulator: CPU and real-time factor of one robot's sensors"),
-    "crowd": ("services.hw_bridge.bench.crowd", "simulated crowd alone with a parked robot: door holds, stalled people, livelocks"),
-    "drivers": ("services.hw_bridge.bench.drivers", "device drivers: CPU against their emulators, Health latency of a fault"),
-    "elevator": ("services.elevator_monitor.bench.run", "elevator monitor: door state accuracy and floor detection"),
+    "cli": (
+        "shared.bench.cli_startup",
+        "start-up time of liftnav commands (wall and -X importtime), medians",
+    ),
+    "recorder": (
+        "services.recorder.bench.run",
+        "recorder: sustained rate and a burst, every message accounted for",
+    ),
+    "recorder-faults": (
+        "services.recorder.bench.faults",
+        "recorder under faults: full disk, unwritable folder, retention, corrupt chunks",
+    ),
+    "sim": (
+        "services.hw_bridge.bench.run",
+        "simulator: CPU and real-time factor of one robot's sensors",
+    ),
+    "crowd": (
+        "services.hw_bridge.bench.crowd",
+        "simulated crowd alone with a parked robot: door holds, stalled people, livelocks",
+    ),
+    "drivers": (
+        "services.hw_bridge.bench.drivers",
+        "device drivers: CPU against their emulators, Health latency of a fault",
+    ),
+    "elevator": (
+        "services.elevator_monitor.bench.run",
+        "elevator monitor: door state accuracy and floor detection",
+    ),
     "align": ("services.map_mux.bench.run", "map alignment methods and map switch latency"),
-    "people": ("services.people_tracker.bench.run", "people tracker: detection and tracking (CLEAR MOT) in the simulator"),
-    "nav": ("services.nav.bench.run", "navigation: localisation, planning and driving in the simulator"),
-    "mission": ("missions.bench", "whole-system missions on a generated building: success, phases, CPU"),
-    "faults": ("missions.faults", "missions with one service or the router killed (SIGKILL) in a random phase"),
-    "view": ("shared.bench.view", "liftnav view: CPU while serving the full robot to a Foxglove client"),
-    "rmf": ("shared.bench.rmf", "Open-RMF import/export: lift doors, level alignment and the round trip"),
-    "map_fleet": ("services.map_mux.bench.fleet", "map_mux serving a fleet: switch latency, 50 robots changing floors over 20 floors"),
-    "fleet": ("missions.fleet_bench", "fleets of 1..N robots on the same missions: mission time and elevator wait against N"),
+    "people": (
+        "services.people_tracker.bench.run",
+        "people tracker: detection and tracking (CLEAR MOT) in the simulator",
+    ),
+    "nav": (
+        "services.nav.bench.run",
+        "navigation: localisation, planning and driving in the simulator",
+    ),
+    "mission": (
+        "missions.bench",
+        "whole-system missions on a generated building: success, phases, CPU",
+    ),
+    "faults": (
+        "missions.faults",
+        "missions with one service or the router killed (SIGKILL) in a random phase",
+    ),
+    "view": (
+        "shared.bench.view",
+        "liftnav view: CPU while serving the full robot to a Foxglove client",
+    ),
+    "rmf": (
+        "shared.bench.rmf",
+        "Open-RMF import/export: lift doors, level alignment and the round trip",
+    ),
+    "map_fleet": (
+        "services.map_mux.bench.fleet",
+        "map_mux serving a fleet: switch latency, 50 robots changing floors over 20 floors",
+    ),
+    "fleet": (
+        "missions.fleet_bench",
+        "fleets of 1..N robots on the same missions: mission time and elevator wait against N",
+    ),
 }
 
 
@@ -80,17 +182,24 @@ class Cli:
 
     def __init__(self, only: str = "") -> None:
         self.only = only
-        self.parser = argparse.ArgumentParser(prog="liftnav", description="liftnav: multi-floor elevator navigation for wheeled robots.")
+        self.parser = argparse.ArgumentParser(
+            prog="liftnav",
+            description="liftnav: multi-floor elevator navigation for wheeled robots.",
+        )
         self.parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
         self.sub = self.parser.add_subparsers(dest="command", metavar="COMMAND")
         self._groups: dict[str, argparse._SubParsersAction] = {}
         self.registered: list[str] = []
 
-    def command(self, name: str, func: Callable[[argparse.Namespace], int | None]) -> argparse.ArgumentParser:
+    def command(
+        self, name: str, func: Callable[[argparse.Namespace], int | None]
+    ) -> argparse.ArgumentParser:
         """A top-level command; returns its parser for arguments."""
         return self._add(name, func)
 
-    def group_command(self, group: str, name: str, func: Callable[[argparse.Namespace], int | None]) -> argparse.ArgumentParser:
+    def group_command(
+        self, group: str, name: str, func: Callable[[argparse.Namespace], int | None]
+    ) -> argparse.ArgumentParser:
         """A command under a group (``liftnav building check``)."""
         return self._add(f"{group} {name}", func)
 
@@ -118,7 +227,11 @@ class Cli:
     def stubs(self) -> None:
         """A help-only parser for every command not registered for real."""
         for path in COMMANDS:
-            if path not in self.registered and not path.startswith(self.only + " ") and path != self.only:
+            if (
+                path not in self.registered
+                and not path.startswith(self.only + " ")
+                and path != self.only
+            ):
                 group, _, name = path.rpartition(" ")
                 (self._group(group) if group else self.sub).add_parser(name, help=COMMANDS[path][1])
         if "bench" not in self.registered:
@@ -147,8 +260,11 @@ def build_cli(argv: list[str]) -> Cli:
 
 
 def _bench(cli: Cli, argv: list[str]) -> None:
-    bench = cli.sub.add_parser("bench", help="run a benchmark and print one JSON object",
-                               description="run a benchmark and print one JSON object")
+    bench = cli.sub.add_parser(
+        "bench",
+        help="run a benchmark and print one JSON object",
+        description="run a benchmark and print one JSON object",
+    )
     bench.set_defaults(func=_run_bench)
     cli.registered.append("bench")
     parts = bench.add_subparsers(dest="part", metavar="PART")
@@ -160,7 +276,11 @@ def _bench(cli: Cli, argv: list[str]) -> None:
             continue
         m = importlib.import_module(module)
         bp.description = (m.__doc__ or help_).strip()
-        bp.add_argument("--json", action="store_true", help="print only the JSON object (progress goes to stderr)")
+        bp.add_argument(
+            "--json",
+            action="store_true",
+            help="print only the JSON object (progress goes to stderr)",
+        )
         bp.add_argument("--out", help="also write the JSON object to this file")
         m.add_arguments(bp)
         bp.set_defaults(bench_run=m.run)
@@ -189,7 +309,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"liftnav: error: {exc}", file=sys.stderr)
         return 2
     args = cli.parser.parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s", stream=sys.stderr)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s %(name)s %(levelname)s %(message)s",
+        stream=sys.stderr,
+    )
     if not getattr(args, "func", None):
         cli.parser.print_help()
         return 2

@@ -12,10 +12,20 @@ from shared.bus import DEFAULT_ENDPOINT, run_router
 
 def register(cli) -> None:
     p = cli.command("router", _router)
-    p.add_argument("--endpoint", help=f"listen endpoint (default {DEFAULT_ENDPOINT}; with --config it replaces the file's listen endpoints)")
-    p.add_argument("--config", help="a zenoh JSON5 router config file (see deploy/zenoh/router.json5)")
-    p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
-                   help="link to another router (a robot's router to its building's: deploy/fleet.yaml), repeatable")
+    p.add_argument(
+        "--endpoint",
+        help=f"listen endpoint (default {DEFAULT_ENDPOINT}; with --config it replaces the file's listen endpoints)",
+    )
+    p.add_argument(
+        "--config", help="a zenoh JSON5 router config file (see deploy/zenoh/router.json5)"
+    )
+    p.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="link to another router (a robot's router to its building's: deploy/fleet.yaml), repeatable",
+    )
     p = cli.group_command("building", "check", _check)
     p.add_argument("file", help="path to building.yaml")
 
@@ -37,7 +47,9 @@ def _router(args: argparse.Namespace) -> int:
             from shared.cli import CliError
 
             raise CliError(f"--connect {ep}: {exc}") from None
-    run_router(args.endpoint or ("" if args.config else DEFAULT_ENDPOINT), stop, args.config, args.connect)
+    run_router(
+        args.endpoint or ("" if args.config else DEFAULT_ENDPOINT), stop, args.config, args.connect
+    )
     return 0
 
 

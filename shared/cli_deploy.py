@@ -21,15 +21,30 @@ from shared.deploy import (
 
 def register(cli) -> None:
     def common(p: argparse.ArgumentParser) -> None:
-        p.add_argument("deployment", nargs="?", default="sim", help="deployment name under deploy/ or a YAML path (default: sim)")
+        p.add_argument(
+            "deployment",
+            nargs="?",
+            default="sim",
+            help="deployment name under deploy/ or a YAML path (default: sim)",
+        )
         p.add_argument("--run-dir", help="run state folder (default: runs/<name>/ beside deploy/)")
 
     p = cli.command("up", _up)
     common(p)
     p.add_argument("--endpoint", help="override the deployment's router endpoint")
-    p.add_argument("--wait-s", type=float, default=30.0, help="how long to wait for every program to be RUNNING")
-    p.add_argument("--var", action="append", default=[], metavar="NAME=VALUE",
-                   help="set one of the deployment's vars (e.g. start=3:414a), repeatable")
+    p.add_argument(
+        "--wait-s",
+        type=float,
+        default=30.0,
+        help="how long to wait for every program to be RUNNING",
+    )
+    p.add_argument(
+        "--var",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set one of the deployment's vars (e.g. start=3:414a), repeatable",
+    )
     p = cli.command("down", _down)
     common(p)
     p = cli.command("status", _status)
@@ -49,11 +64,15 @@ def _load(args: argparse.Namespace, endpoint: str | None = None) -> Deployment:
             raise CliError(f"--var {item!r}: write NAME=VALUE, e.g. --var start=3:414a")
         variables[name] = value
     try:
-        if args.run_dir and endpoint is None and not variables:  # the one started there, with its vars
+        if (
+            args.run_dir and endpoint is None and not variables
+        ):  # the one started there, with its vars
             started = running_deployment(Path(args.run_dir).resolve())
             if started is not None:
                 return started
-        d = load_deployment(resolve(args.deployment), endpoint=endpoint, run_dir=args.run_dir, variables=variables)
+        d = load_deployment(
+            resolve(args.deployment), endpoint=endpoint, run_dir=args.run_dir, variables=variables
+        )
         if endpoint is None:  # a running deployment remembers the endpoint it was started with
             d = running_deployment(d.run_dir) or d
         return d
@@ -70,8 +89,14 @@ def _print_states(d: Deployment, states: dict[str, tuple[str, int]] | None) -> N
     for name, (state, pid) in states.items():
         if ":" in name and name.split(":", 1)[0] != host:  # a fleet: each host is a group
             host = name.split(":", 1)[0]
-            addr = next((p.command.split("--endpoint ", 1)[1].split()[0] for p in d.programs
-                         if p.host == host and "--endpoint " in p.command), "")
+            addr = next(
+                (
+                    p.command.split("--endpoint ", 1)[1].split()[0]
+                    for p in d.programs
+                    if p.host == host and "--endpoint " in p.command
+                ),
+                "",
+            )
             print(f"  host {host}{f' ({addr})' if addr else ''}")
         print(f"  {'  ' if host else ''}{name:<24} {state:<10} pid {pid}")
 
@@ -87,9 +112,13 @@ def _up(args: argparse.Namespace) -> int:
     _print_states(d, states)
     bad = [n for n, (s, _) in states.items() if s != "RUNNING"]
     if bad or len(states) < len(d.programs):
-        print(f"not running after {args.wait_s:.0f} s: {', '.join(bad) or 'some programs'}; logs in {d.run_dir / 'logs'}")
+        print(
+            f"not running after {args.wait_s:.0f} s: {', '.join(bad) or 'some programs'}; logs in {d.run_dir / 'logs'}"
+        )
         return 1
-    print(f"up; logs in {d.run_dir / 'logs'}; `liftnav status {args.deployment}` shows health, `liftnav down {args.deployment}` stops")
+    print(
+        f"up; logs in {d.run_dir / 'logs'}; `liftnav status {args.deployment}` shows health, `liftnav down {args.deployment}` stops"
+    )
     return 0
 
 

@@ -77,7 +77,13 @@ def encode(msg: Message) -> bytes:
     return _encoder.encode(msg)
 
 
-def decode(payload: bytes | bytearray | memoryview, typ: type[M], key: str = "", *, check_values: bool = True) -> M:
+def decode(
+    payload: bytes | bytearray | memoryview,
+    typ: type[M],
+    key: str = "",
+    *,
+    check_values: bool = True,
+) -> M:
     """Decode ``payload`` as ``typ``; raise DecodeError (never anything else) when it is not one.
 
     ``check_values=False`` skips the value rules (wire round-trip tests); the size limit and
@@ -86,18 +92,30 @@ def decode(payload: bytes | bytearray | memoryview, typ: type[M], key: str = "",
     return _checked(msg, key, typ.__name__) if check_values else msg
 
 
-def decode_any(payload: bytes | bytearray | memoryview, key: str = "", *, check_values: bool = True) -> Message:
+def decode_any(
+    payload: bytes | bytearray | memoryview, key: str = "", *, check_values: bool = True
+) -> Message:
     """Decode a payload of any known message type (used by the recorder and log tools)."""
     msg = _decode(payload, _ANY, "any message", MAX_ANY_BYTES, key)
     return _checked(msg, key, type(msg).__name__) if check_values else msg
 
 
-def _decode(payload: bytes | bytearray | memoryview, typ: Any, name: str, max_bytes: int, key: str) -> Any:
+def _decode(
+    payload: bytes | bytearray | memoryview, typ: Any, name: str, max_bytes: int, key: str
+) -> Any:
     if len(payload) > max_bytes:
-        raise DecodeError(key, name, f"payload of {len(payload)} bytes is over the {max_bytes} byte limit")
+        raise DecodeError(
+            key, name, f"payload of {len(payload)} bytes is over the {max_bytes} byte limit"
+        )
     try:
         return _decoder_for(typ).decode(payload)
-    except (msgspec.DecodeError, msgspec.ValidationError, ValueError, TypeError, NotImplementedError) as exc:
+    except (
+        msgspec.DecodeError,
+        msgspec.ValidationError,
+        ValueError,
+        TypeError,
+        NotImplementedError,
+    ) as exc:
         raise DecodeError(key, name, _reason(exc)) from None
     except Exception as exc:  # noqa: BLE001 - the contract is "only DecodeError escapes"
         raise DecodeError(key, name, f"{type(exc).__name__}: {exc}") from None
@@ -106,7 +124,12 @@ def _decode(payload: bytes | bytearray | memoryview, typ: Any, name: str, max_by
 def _checked(msg: M, key: str, name: str) -> M:
     try:
         problem = first_problem(msg)
-    except (ValueError, TypeError, AttributeError, OverflowError) as exc:  # a rule that cannot even be evaluated
+    except (
+        ValueError,
+        TypeError,
+        AttributeError,
+        OverflowError,
+    ) as exc:  # a rule that cannot even be evaluated
         raise DecodeError(key, name, f"{type(exc).__name__}: {exc}") from None
     if problem is not None:
         raise DecodeError(key, name, problem[1], field=problem[0])
@@ -133,9 +156,7 @@ def to_builtins(msg: Message) -> Any:
             return obj.item()
         raise NotImplementedError(type(obj).__name__)
 
-    return _json_view(
-        msgspec.to_builtins(msg, enc_hook=hook)
-    )
+    return _json_view(msgspec.to_builtins(msg, enc_hook=hook))
 
 
 def _json_view(obj: Any) -> Any:
@@ -156,7 +177,11 @@ def json_schema(typ: type[Message]) -> dict:
             return {
                 "type": "object",
                 "description": "numpy array: little-endian raw bytes with dtype and shape",
-                "properties": {"dtype": {"type": "string"}, "shape": {"type": "array"}, "data": {"type": "string", "contentEncoding": "base64"}},
+                "properties": {
+                    "dtype": {"type": "string"},
+                    "shape": {"type": "array"},
+                    "data": {"type": "string", "contentEncoding": "base64"},
+                },
             }
         raise NotImplementedError(t)
 

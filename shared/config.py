@@ -50,7 +50,13 @@ def check_units(obj: Any, service: str) -> None:
         v = getattr(obj, f.name)
         if f.name.endswith(UNIT_SUFFIXES) and v is not None:
             values = v if isinstance(v, tuple) else (v,)  # a [min, max] range: each end
-            ok = all(not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in values)
+            ok = all(
+                not isinstance(x, bool)
+                and isinstance(x, (int, float))
+                and math.isfinite(x)
+                and x >= 0
+                for x in values
+            )
             need(ok, service, f.name, v, "use a non-negative number")
 
 
@@ -58,16 +64,25 @@ def read_yaml_mapping(path: str | Path, service: str, hint: str = "") -> dict[st
     try:
         data = yaml.safe_load(Path(path).read_text()) or {}
     except FileNotFoundError:
-        raise bad(str(path), f"{service} config not found",
-                  hint or f"give --config deploy/params/{service}.yaml") from None
+        raise bad(
+            str(path),
+            f"{service} config not found",
+            hint or f"give --config deploy/params/{service}.yaml",
+        ) from None
     except IsADirectoryError:
         raise bad(str(path), "is a folder, not a params file", "name a YAML file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise bad(str(path), f"cannot read: {exc}", "check the path and its permissions") from None
     except yaml.YAMLError as exc:
-        raise bad(str(path), f"not valid YAML: {str(exc).splitlines()[0]}", "fix the YAML syntax") from None
+        raise bad(
+            str(path), f"not valid YAML: {str(exc).splitlines()[0]}", "fix the YAML syntax"
+        ) from None
     if not isinstance(data, dict):
-        raise bad(str(path), f"top level must be a mapping of {service} fields", "write `field: value` lines")
+        raise bad(
+            str(path),
+            f"top level must be a mapping of {service} fields",
+            "write `field: value` lines",
+        )
     return data
 
 
@@ -78,12 +93,21 @@ def set_dotted(raw: dict[str, Any], dotted: str, value: Any) -> None:
     for part in path:
         node = node.setdefault(part, {})
         if not isinstance(node, dict):
-            raise bad(dotted, f"{part} is not a section", "override a field of a section, e.g. controller.control_rate_hz")
+            raise bad(
+                dotted,
+                f"{part} is not a section",
+                "override a field of a section, e.g. controller.control_rate_hz",
+            )
     node[last] = value
 
 
-def load_config(cls: type[T], path: str | Path | None, overrides: dict[str, Any] | None = None,
-                service: str = "", hint: str = "") -> T:
+def load_config(
+    cls: type[T],
+    path: str | Path | None,
+    overrides: dict[str, Any] | None = None,
+    service: str = "",
+    hint: str = "",
+) -> T:
     """``cls`` from a params YAML (None: defaults) with dotted ``overrides`` applied on top;
     ``hint`` is the fix printed when the file does not exist."""
     service = service or cls.__name__
@@ -108,7 +132,11 @@ def build(cls: type[T], raw: Any, where: str = "", base: Any = None) -> T:
     if hook is not None:
         return hook(raw, where)
     if not isinstance(raw, dict):
-        raise bad(where or "top level", f"must be a mapping, got {raw!r}", f"give the fields of {cls.__name__}")
+        raise bad(
+            where or "top level",
+            f"must be a mapping, got {raw!r}",
+            f"give the fields of {cls.__name__}",
+        )
     hints = typing.get_type_hints(cls)
     known = {f.name for f in dataclasses.fields(cls) if f.init}  # type: ignore[arg-type]
     if base is None:
@@ -136,13 +164,21 @@ def coerce(typ: Any, v: Any, where: str, default: Any = None) -> Any:
         return build(typ, v, where, default if dataclasses.is_dataclass(default) else None)
     handler = _BY_ORIGIN.get(typing.get_origin(typ)) or _BY_TYPE.get(typ)
     if handler is None:
-        raise bad(where, f"unsupported field type {typ!r}", "use bool, int, float, str, tuple or a dataclass")
+        raise bad(
+            where,
+            f"unsupported field type {typ!r}",
+            "use bool, int, float, str, tuple or a dataclass",
+        )
     return handler(typ, v, where, default)
 
 
 def _literal(typ: Any, v: Any, where: str, default: Any) -> Any:
     if v not in typing.get_args(typ):
-        raise bad(where, f"{v!r} is not allowed", f"use one of {', '.join(map(str, typing.get_args(typ)))}")
+        raise bad(
+            where,
+            f"{v!r} is not allowed",
+            f"use one of {', '.join(map(str, typing.get_args(typ)))}",
+        )
     return v
 
 
@@ -163,8 +199,12 @@ def _tuple(typ: Any, v: Any, where: str, default: Any) -> tuple:
     if len(args) == 2 and args[1] is Ellipsis:
         return tuple(coerce(args[0], x, f"{where}[{i}]") for i, x in enumerate(v))
     if args and len(v) != len(args):
-        raise bad(where, f"must be a list of {len(args)} values, got {v!r}", f"give {len(args)} values")
-    return tuple(coerce(a, x, f"{where}[{i}]") for i, (a, x) in enumerate(zip(args, v, strict=False)))
+        raise bad(
+            where, f"must be a list of {len(args)} values, got {v!r}", f"give {len(args)} values"
+        )
+    return tuple(
+        coerce(a, x, f"{where}[{i}]") for i, (a, x) in enumerate(zip(args, v, strict=False))
+    )
 
 
 def _mapping(typ: Any, v: Any, where: str, default: Any) -> dict:
@@ -193,7 +233,18 @@ def _str(typ: Any, v: Any, where: str, default: Any) -> str:
     return str(v)
 
 
-_BY_ORIGIN = {typing.Literal: _literal, typing.Union: _union, types.UnionType: _union,
-              tuple: _tuple, dict: _mapping}
-_BY_TYPE = {bool: _bool, int: _number, float: _number, str: _str, dict: _mapping,
-            Any: lambda typ, v, where, default: v}
+_BY_ORIGIN = {
+    typing.Literal: _literal,
+    typing.Union: _union,
+    types.UnionType: _union,
+    tuple: _tuple,
+    dict: _mapping,
+}
+_BY_TYPE = {
+    bool: _bool,
+    int: _number,
+    float: _number,
+    str: _str,
+    dict: _mapping,
+    Any: lambda typ, v, where, default: v,
+}

@@ -90,7 +90,10 @@ class Deployment:
         if len(str(p)) < 90:
             return p
         # unix socket paths are limited to ~108 bytes: use a short stable name in the temp folder
-        return Path(tempfile.gettempdir()) / f"liftnav-{hashlib.sha1(str(p).encode()).hexdigest()[:12]}.sock"
+        return (
+            Path(tempfile.gettempdir())
+            / f"liftnav-{hashlib.sha1(str(p).encode()).hexdigest()[:12]}.sock"
+        )
 
 
 def resolve(spec: str, root: Path | None = None) -> Path:
@@ -102,8 +105,14 @@ def resolve(spec: str, root: Path | None = None) -> Path:
     return root / "deploy" / f"{spec}.yaml"
 
 
-def load_deployment(path: str | Path, *, endpoint: str | None = None, run_dir: str | Path | None = None,
-                    variables: dict[str, str] | None = None, building: str | Path | None = None) -> Deployment:
+def load_deployment(
+    path: str | Path,
+    *,
+    endpoint: str | None = None,
+    run_dir: str | Path | None = None,
+    variables: dict[str, str] | None = None,
+    building: str | Path | None = None,
+) -> Deployment:
     """A deployment file; ``variables`` override its ``vars:`` (the values of ``{placeholders}``),
     ``endpoint``, ``run_dir`` and ``building`` its own."""
     path = Path(path)
@@ -114,9 +123,13 @@ def load_deployment(path: str | Path, *, endpoint: str | None = None, run_dir: s
     try:
         raw = yaml.safe_load(path.read_text())
     except FileNotFoundError:
-        raise bad("-", "deployment file not found", "name one under deploy/ (e.g. sim) or give a path") from None
+        raise bad(
+            "-", "deployment file not found", "name one under deploy/ (e.g. sim) or give a path"
+        ) from None
     except yaml.YAMLError as exc:
-        raise bad("-", f"not valid YAML: {str(exc).splitlines()[0]}", "fix the YAML syntax") from None
+        raise bad(
+            "-", f"not valid YAML: {str(exc).splitlines()[0]}", "fix the YAML syntax"
+        ) from None
     if not isinstance(raw, dict):
         raise bad("-", "top level is not a mapping", "see shared/deploy.py for the format")
     name = raw.get("name", path.stem)
@@ -128,24 +141,50 @@ def load_deployment(path: str | Path, *, endpoint: str | None = None, run_dir: s
         raise bad("endpoint", f"invalid zenoh endpoint {ep!r}", "e.g. tcp/127.0.0.1:7447")
     building = str(building) if building else (raw.get("building", "") or "")
     if building and not (root / building).exists():
-        raise bad("building", f"{root / building} does not exist", "give the building.yaml path relative to root")
+        raise bad(
+            "building",
+            f"{root / building} does not exist",
+            "give the building.yaml path relative to root",
+        )
     robots = raw.get("robots", ["r1"])
-    if "hosts" not in raw and (not isinstance(robots, list) or not robots or not all(isinstance(r, str) and r for r in robots)):
-        raise bad("robots", f"must be a non-empty list of robot ids, got {robots!r}", "e.g. robots: [r1]")
+    if "hosts" not in raw and (
+        not isinstance(robots, list)
+        or not robots
+        or not all(isinstance(r, str) and r for r in robots)
+    ):
+        raise bad(
+            "robots", f"must be a non-empty list of robot ids, got {robots!r}", "e.g. robots: [r1]"
+        )
     sim_time = bool(raw.get("use_sim_time", False))
     rd = Path(run_dir) if run_dir else root / "runs" / name
     rd = rd.resolve()
-    subst = {"python": sys.executable, "liftnav": f"{sys.executable} -m shared.cli", "endpoint": ep,
-             "building": str(root / building) if building else "", "run_dir": str(rd), "root": str(root), "name": name}
+    subst = {
+        "python": sys.executable,
+        "liftnav": f"{sys.executable} -m shared.cli",
+        "endpoint": ep,
+        "building": str(root / building) if building else "",
+        "run_dir": str(rd),
+        "root": str(root),
+        "name": name,
+    }
     declared = raw.get("vars") or {}
     if not isinstance(declared, dict):
         raise bad("vars", "must be a mapping of names to values", "e.g. vars: {start: '2:200'}")
     unknown = sorted(set(variables or {}) - set(declared))
     if unknown:
-        raise bad("vars", f"no variable {', '.join(unknown)} in this deployment",
-                  f"use one of {', '.join(sorted(declared)) or '(none declared)'}")
+        raise bad(
+            "vars",
+            f"no variable {', '.join(unknown)} in this deployment",
+            f"use one of {', '.join(sorted(declared)) or '(none declared)'}",
+        )
     for k, v in {**declared, **(variables or {})}.items():
-        subst[str(k)] = str(v).format(**subst) if isinstance(v, str) else str(v).lower() if isinstance(v, bool) else str(v)
+        subst[str(k)] = (
+            str(v).format(**subst)
+            if isinstance(v, str)
+            else str(v).lower()
+            if isinstance(v, bool)
+            else str(v)
+        )
     if "hosts" in raw:  # a fleet: a building host and one host per robot
         from shared.fleet_deploy import load_fleet
 
@@ -154,52 +193,108 @@ def load_deployment(path: str | Path, *, endpoint: str | None = None, run_dir: s
     programs: list[Program] = []
     entries = raw.get("programs")
     if not isinstance(entries, list) or not entries:
-        raise bad("programs", "missing or empty", "list the programs to run (router, recorder, ...)")
+        raise bad(
+            "programs", "missing or empty", "list the programs to run (router, recorder, ...)"
+        )
     for i, e in enumerate(entries):
         where = f"programs[{i}]"
         if not isinstance(e, dict) or ("service" in e) == ("command" in e):
-            raise bad(where, "needs exactly one of `service:` or `command:`", "e.g. {service: recorder} or {name: router, command: ...}")
+            raise bad(
+                where,
+                "needs exactly one of `service:` or `command:`",
+                "e.g. {service: recorder} or {name: router, command: ...}",
+            )
         extra = sorted(set(e) - _ENTRY_KEYS)
         if extra:
-            raise bad(where, f"unknown field(s) {', '.join(extra)}", f"use {', '.join(sorted(_ENTRY_KEYS))}")
+            raise bad(
+                where,
+                f"unknown field(s) {', '.join(extra)}",
+                f"use {', '.join(sorted(_ENTRY_KEYS))}",
+            )
         args = e.get("args", [])
         if not isinstance(args, list):
-            raise bad(f"{where}.args", "must be a list", "e.g. args: [--output-dir, '{run_dir}/recordings']")
+            raise bad(
+                f"{where}.args",
+                "must be a list",
+                "e.g. args: [--output-dir, '{run_dir}/recordings']",
+            )
         env = {str(k): str(v) for k, v in (e.get("environment") or {}).items()}
-        common = {"autorestart": bool(e.get("autorestart", True)), "priority": int(e.get("priority", 100)),
-                  "startsecs": int(e.get("startsecs", 1)), "environment": env}
+        common = {
+            "autorestart": bool(e.get("autorestart", True)),
+            "priority": int(e.get("priority", 100)),
+            "startsecs": int(e.get("startsecs", 1)),
+            "environment": env,
+        }
         try:
             if "service" in e:
-                programs += _service_programs(e, where, root, ep, building, robots, sim_time, subst, common)
+                programs += _service_programs(
+                    e, where, root, ep, building, robots, sim_time, subst, common
+                )
             else:
                 programs.append(_command_program(e, where, robots, subst, common))
         except DeployError as exc:
             raise DeployError(f"{path}: {exc}") from None
         except (KeyError, IndexError) as exc:
-            raise bad(f"{where}.{'args' if 'service' in e else 'command'}", f"unknown placeholder {exc}",
-                      "use {python} {liftnav} {endpoint} {building} {robot} {run_dir} {root} {name} "
-                      "or a name under `vars:`") from None
+            raise bad(
+                f"{where}.{'args' if 'service' in e else 'command'}",
+                f"unknown placeholder {exc}",
+                "use {python} {liftnav} {endpoint} {building} {robot} {run_dir} {root} {name} "
+                "or a name under `vars:`",
+            ) from None
     names = [p.name for p in programs]
     dup = {n for n in names if names.count(n) > 1}
     if dup:
-        raise bad("programs", f"duplicate program names {sorted(dup)}", "give each entry its own name")
-    return Deployment(name, path, root, ep, building, tuple(robots), sim_time, tuple(programs), rd,
-                      dict(variables or {}))
+        raise bad(
+            "programs", f"duplicate program names {sorted(dup)}", "give each entry its own name"
+        )
+    return Deployment(
+        name,
+        path,
+        root,
+        ep,
+        building,
+        tuple(robots),
+        sim_time,
+        tuple(programs),
+        rd,
+        dict(variables or {}),
+    )
 
 
-_ENTRY_KEYS = {"service", "command", "name", "config", "per_robot", "args", "environment", "priority",
-               "startsecs", "autorestart"}
+_ENTRY_KEYS = {
+    "service",
+    "command",
+    "name",
+    "config",
+    "per_robot",
+    "args",
+    "environment",
+    "priority",
+    "startsecs",
+    "autorestart",
+}
 
 
-def _service_programs(e: dict, where: str, root: Path, ep: str, building: str, robots: list[str], sim_time: bool,
-                      subst: dict, common: dict) -> list[Program]:
+def _service_programs(
+    e: dict,
+    where: str,
+    root: Path,
+    ep: str,
+    building: str,
+    robots: list[str],
+    sim_time: bool,
+    subst: dict,
+    common: dict,
+) -> list[Program]:
     """The programs of a ``service:`` entry: what to pass comes from the service's spec."""
     from shared.service import load_object
 
     svc = str(e["service"])
     if not (root / "services" / svc / "spec.py").is_file():
-        raise DeployError(f"{where}.service: no service services/{svc} (with a spec.py) under {root} "
-                          "(fix: name a folder of services/)")
+        raise DeployError(
+            f"{where}.service: no service services/{svc} (with a spec.py) under {root} "
+            "(fix: name a folder of services/)"
+        )
     spec = load_object(f"services.{svc}.spec:SPEC")
     params = e.get("config", f"deploy/params/{svc}.yaml")
     per_robot = bool(e.get("per_robot", spec.per_robot))
@@ -225,7 +320,9 @@ def _command_program(e: dict, where: str, robots: list[str], subst: dict, common
     if not isinstance(name, str) or not name:
         raise DeployError(f"{where}.name: a `command:` entry needs a name (fix: e.g. name: router)")
     cmd = str(e["command"]).format(robot=robots[0], **subst)
-    cmd += "".join(" " + shlex.quote(str(a).format(robot=robots[0], **subst)) for a in e.get("args", []))
+    cmd += "".join(
+        " " + shlex.quote(str(a).format(robot=robots[0], **subst)) for a in e.get("args", [])
+    )
     return Program(name, cmd, **common)
 
 
@@ -236,23 +333,48 @@ def supervisord_conf(d: Deployment) -> str:
     logs = d.run_dir / "logs"
     lines = [
         "; generated by `liftnav up` from " + str(d.file) + " -- edit that file, not this one",
-        "[unix_http_server]", f"file={d.socket_path}", "chmod=0700", "",
-        "[supervisord]", f"logfile={logs / 'supervisord.log'}", f"pidfile={d.run_dir / 'supervisord.pid'}",
-        f"childlogdir={logs}", f"directory={d.root}", "nodaemon=false", "loglevel=info", "",
-        "[rpcinterface:supervisor]", "supervisor.rpcinterface_factory = supervisor.rpcinterface:make_main_rpcinterface", "",
-        "[supervisorctl]", f"serverurl=unix://{d.socket_path}", "",
+        "[unix_http_server]",
+        f"file={d.socket_path}",
+        "chmod=0700",
+        "",
+        "[supervisord]",
+        f"logfile={logs / 'supervisord.log'}",
+        f"pidfile={d.run_dir / 'supervisord.pid'}",
+        f"childlogdir={logs}",
+        f"directory={d.root}",
+        "nodaemon=false",
+        "loglevel=info",
+        "",
+        "[rpcinterface:supervisor]",
+        "supervisor.rpcinterface_factory = supervisor.rpcinterface:make_main_rpcinterface",
+        "",
+        "[supervisorctl]",
+        f"serverurl=unix://{d.socket_path}",
+        "",
     ]
     for p in d.programs:
         env = {"PYTHONUNBUFFERED": "1", **p.environment}
         lines += [
-            f"[program:{p.name}]", f"command={p.command}", f"directory={d.root}", "autostart=true",
-            f"autorestart={'unexpected' if p.autorestart else 'false'}", "exitcodes=0,2",
-            f"startsecs={p.startsecs}", "startretries=1000",
-            f"priority={p.priority}", "stopsignal=TERM", "stopwaitsecs=10", "stopasgroup=true", "killasgroup=true",
-            "redirect_stderr=true", f"stdout_logfile={logs / (p.name + '.log')}", "stdout_logfile_maxbytes=10MB",
+            f"[program:{p.name}]",
+            f"command={p.command}",
+            f"directory={d.root}",
+            "autostart=true",
+            f"autorestart={'unexpected' if p.autorestart else 'false'}",
+            "exitcodes=0,2",
+            f"startsecs={p.startsecs}",
+            "startretries=1000",
+            f"priority={p.priority}",
+            "stopsignal=TERM",
+            "stopwaitsecs=10",
+            "stopasgroup=true",
+            "killasgroup=true",
+            "redirect_stderr=true",
+            f"stdout_logfile={logs / (p.name + '.log')}",
+            "stdout_logfile_maxbytes=10MB",
             "stdout_logfile_backups=2",
             "environment=" + ",".join(f'{k}="{v}"' for k, v in env.items()),
-            *([f"process_name={p.process}"] if p.host else []), "",
+            *([f"process_name={p.process}"] if p.host else []),
+            "",
         ]
     from shared.fleet_deploy import group_lines
 
@@ -261,8 +383,12 @@ def supervisord_conf(d: Deployment) -> str:
 
 # ----------------------------------------------------------------------------------------------
 def ctl(d: Deployment, *args: str, timeout_s: float = 30.0) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "supervisor.supervisorctl", "-c", str(d.conf_path), *args],
-                          capture_output=True, text=True, timeout=timeout_s)
+    return subprocess.run(
+        [sys.executable, "-m", "supervisor.supervisorctl", "-c", str(d.conf_path), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+    )
 
 
 def program_states(d: Deployment) -> dict[str, tuple[str, int]] | None:
@@ -270,7 +396,10 @@ def program_states(d: Deployment) -> dict[str, tuple[str, int]] | None:
     if not d.conf_path.exists():
         return None
     r = ctl(d, "status")
-    if "refused connection" in r.stdout + r.stderr or "no such file" in (r.stdout + r.stderr).lower():
+    if (
+        "refused connection" in r.stdout + r.stderr
+        or "no such file" in (r.stdout + r.stderr).lower()
+    ):
         return None
     out = {}
     for line in r.stdout.splitlines():
@@ -289,20 +418,45 @@ def program_states(d: Deployment) -> dict[str, tuple[str, int]] | None:
 def up(d: Deployment, wait_s: float = 30.0) -> dict[str, tuple[str, int]]:
     """Write the config, start supervisord (daemonized), wait until every program is RUNNING."""
     if program_states(d) is not None:
-        raise DeployError(f"deployment {d.name!r} is already up (run dir {d.run_dir}); `liftnav down {d.name}` first")
+        raise DeployError(
+            f"deployment {d.name!r} is already up (run dir {d.run_dir}); `liftnav down {d.name}` first"
+        )
     (d.run_dir / "logs").mkdir(parents=True, exist_ok=True)
-    shutil.rmtree(d.run_dir / "state", ignore_errors=True)  # a new deployment resumes no old mission
+    shutil.rmtree(
+        d.run_dir / "state", ignore_errors=True
+    )  # a new deployment resumes no old mission
     d.conf_path.write_text(supervisord_conf(d))
-    (d.run_dir / "deployment.json").write_text(json.dumps({"file": str(d.file), "endpoint": d.endpoint, "run_dir": str(d.run_dir),
-                                                               "building": d.building, "variables": d.variables}))
-    r = subprocess.run([sys.executable, "-m", "supervisor.supervisord", "-c", str(d.conf_path)], capture_output=True, text=True, cwd=d.root, timeout=30)
+    (d.run_dir / "deployment.json").write_text(
+        json.dumps(
+            {
+                "file": str(d.file),
+                "endpoint": d.endpoint,
+                "run_dir": str(d.run_dir),
+                "building": d.building,
+                "variables": d.variables,
+            }
+        )
+    )
+    r = subprocess.run(
+        [sys.executable, "-m", "supervisor.supervisord", "-c", str(d.conf_path)],
+        capture_output=True,
+        text=True,
+        cwd=d.root,
+        timeout=30,
+    )
     if r.returncode != 0:
-        raise DeployError(f"supervisord did not start: {(r.stderr or r.stdout).strip().splitlines()[-1:]}")
+        raise DeployError(
+            f"supervisord did not start: {(r.stderr or r.stdout).strip().splitlines()[-1:]}"
+        )
     end = time.monotonic() + wait_s
     states: dict[str, tuple[str, int]] | None = None
     while time.monotonic() < end:
         states = program_states(d)
-        if states and len(states) == len(d.programs) and all(s == "RUNNING" for s, _ in states.values()):
+        if (
+            states
+            and len(states) == len(d.programs)
+            and all(s == "RUNNING" for s, _ in states.values())
+        ):
             return states
         time.sleep(0.3)
     return states or {}
@@ -331,5 +485,10 @@ def running_deployment(run_dir: Path) -> Deployment | None:
     if not meta.exists():
         return None
     info = json.loads(meta.read_text())
-    return load_deployment(info["file"], endpoint=info["endpoint"], run_dir=info["run_dir"],
-                           variables=info.get("variables"), building=info.get("building") or None)
+    return load_deployment(
+        info["file"],
+        endpoint=info["endpoint"],
+        run_dir=info["run_dir"],
+        variables=info.get("variables"),
+        building=info.get("building") or None,
+    )

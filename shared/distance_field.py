@@ -17,8 +17,14 @@ class DistanceField:
     the map), at most ``cap_m``. Outside the raster a lookup gives the nearest border cell's
     distance (``outside="nearest"``: a local window) or ``cap_m`` (``"cap"``: a whole map)."""
 
-    def __init__(self, dist_m: np.ndarray, resolution_m: float, origin_xy: tuple[float, float],
-                 cap_m: float, outside: Literal["nearest", "cap"] = "nearest") -> None:
+    def __init__(
+        self,
+        dist_m: np.ndarray,
+        resolution_m: float,
+        origin_xy: tuple[float, float],
+        cap_m: float,
+        outside: Literal["nearest", "cap"] = "nearest",
+    ) -> None:
         self.dist_m = dist_m
         self.resolution_m = resolution_m
         self.origin_xy = (float(origin_xy[0]), float(origin_xy[1]))
@@ -26,8 +32,14 @@ class DistanceField:
         self.outside = outside
 
     @classmethod
-    def from_mask(cls, obstacle: np.ndarray, resolution_m: float, origin_xy: tuple[float, float],
-                  cap_m: float = 5.0, outside: Literal["nearest", "cap"] = "nearest") -> DistanceField:
+    def from_mask(
+        cls,
+        obstacle: np.ndarray,
+        resolution_m: float,
+        origin_xy: tuple[float, float],
+        cap_m: float = 5.0,
+        outside: Literal["nearest", "cap"] = "nearest",
+    ) -> DistanceField:
         obstacle = np.asarray(obstacle, bool)
         if obstacle.any():
             d = ndimage.distance_transform_edt(~obstacle) * resolution_m

@@ -6,7 +6,9 @@ from __future__ import annotations
 
 from shared.msgs import DoorState
 
-DOOR_STALE_NS = 500_000_000  # a door not reported for this long before the newest report is out of view
+DOOR_STALE_NS = (
+    500_000_000  # a door not reported for this long before the newest report is out of view
+)
 
 
 def fresh_doors(doors: dict[str, DoorState]) -> dict[str, DoorState]:

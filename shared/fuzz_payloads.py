@@ -66,22 +66,44 @@ BOMB_INFLATED_BYTES = 64 << 20  # what a bomb inflates to without the codec's ca
 # service -> (key function, expected type, served as a queryable); ``inputs`` fills in the ids.
 # The key functions are those the services' node.py files subscribe and serve.
 INPUTS: dict[str, list[tuple[Callable[..., str], type[Message], bool]]] = {
-    "hw_bridge": [(keys.cmd_vel, Twist, False), (keys.hri_request, HelpRequest, False),
-                  (keys.elevator_call, ElevatorCall, False)],
-    "elevator_monitor": [(keys.scan, LaserScan, False), (keys.pressure, Pressure, False),
-                         (keys.nav_pose, PoseEstimate, False), (keys.task_status, TaskStatus, False)],
+    "hw_bridge": [
+        (keys.cmd_vel, Twist, False),
+        (keys.hri_request, HelpRequest, False),
+        (keys.elevator_call, ElevatorCall, False),
+    ],
+    "elevator_monitor": [
+        (keys.scan, LaserScan, False),
+        (keys.pressure, Pressure, False),
+        (keys.nav_pose, PoseEstimate, False),
+        (keys.task_status, TaskStatus, False),
+    ],
     "map_mux": [(keys.elevator_floor, FloorState, False)],
-    "people_tracker": [(keys.scan, LaserScan, False), (keys.rgbd, RGBDFrame, False),
-                       (keys.nav_pose, PoseEstimate, False), (keys.elevator_door, DoorState, False),
-                       (keys.robot_map, OccupancyGrid, False)],
-    "nav": [(keys.scan, LaserScan, False), (keys.robot_map, OccupancyGrid, False),
-            (keys.odom, Odometry, False), (keys.elevator_door, DoorState, False),
-            (keys.people, PeopleTracks, False), (keys.nav_initial_pose, PoseEstimate, False),
-            (keys.nav_goal, NavGoal, True)],
-    "task_planner": [(keys.nav_pose, PoseEstimate, False), (keys.nav_status, NavStatus, False),
-                     (keys.elevator_door, DoorState, False), (keys.elevator_floor, FloorState, False),
-                     (keys.people, PeopleTracks, False), (keys.elevator_claim, ElevatorClaim, False),
-                     (keys.task_goal, TaskGoal, True), (keys.task_cancel, TaskCancel, True)],
+    "people_tracker": [
+        (keys.scan, LaserScan, False),
+        (keys.rgbd, RGBDFrame, False),
+        (keys.nav_pose, PoseEstimate, False),
+        (keys.elevator_door, DoorState, False),
+        (keys.robot_map, OccupancyGrid, False),
+    ],
+    "nav": [
+        (keys.scan, LaserScan, False),
+        (keys.robot_map, OccupancyGrid, False),
+        (keys.odom, Odometry, False),
+        (keys.elevator_door, DoorState, False),
+        (keys.people, PeopleTracks, False),
+        (keys.nav_initial_pose, PoseEstimate, False),
+        (keys.nav_goal, NavGoal, True),
+    ],
+    "task_planner": [
+        (keys.nav_pose, PoseEstimate, False),
+        (keys.nav_status, NavStatus, False),
+        (keys.elevator_door, DoorState, False),
+        (keys.elevator_floor, FloorState, False),
+        (keys.people, PeopleTracks, False),
+        (keys.elevator_claim, ElevatorClaim, False),
+        (keys.task_goal, TaskGoal, True),
+        (keys.task_cancel, TaskCancel, True),
+    ],
     "any_sim_time": [(keys.sim_clock, Clock, False)],
 }
 
@@ -100,7 +122,9 @@ class Case:
     payload: bytes
 
 
-def inputs(robot: str, building: str, elevators: list[str], services: list[str] | None = None) -> list[Target]:
+def inputs(
+    robot: str, building: str, elevators: list[str], services: list[str] | None = None
+) -> list[Target]:
     """The concrete keys ``services`` (default: all) read, one Target per (key, type)."""
     out: dict[tuple[str, type, bool], Target] = {}
     for svc in services or list(INPUTS):
@@ -127,7 +151,9 @@ class BadPayloads:
         self._valid: dict[type, list[bytes]] = {}
         self._oversized: dict[type, bytes] = {}
 
-    def cases(self, targets: list[Target], n: int, kinds: tuple[str, ...] = KINDS) -> Iterator[Case]:
+    def cases(
+        self, targets: list[Target], n: int, kinds: tuple[str, ...] = KINDS
+    ) -> Iterator[Case]:
         """``n`` cases, round-robin over the targets, each of a kind drawn from ``kinds``."""
         for i in range(n):
             t = targets[i % len(targets)]
@@ -135,8 +161,13 @@ class BadPayloads:
             yield Case(t, kind, self.payload(t.typ, kind))
 
     def payload(self, typ: type[Message], kind: str) -> bytes:
-        draw = {"random_bytes": self.random_bytes, "mutated": self.mutated, "bad_values": self.bad_values,
-                "bomb": self.bomb, "wrong_type": self.wrong_type}[kind]
+        draw = {
+            "random_bytes": self.random_bytes,
+            "mutated": self.mutated,
+            "bad_values": self.bad_values,
+            "bomb": self.bomb,
+            "wrong_type": self.wrong_type,
+        }[kind]
         return draw(typ)
 
     # -- the kinds --------------------------------------------------------------------------------
@@ -152,7 +183,7 @@ class BadPayloads:
             for _ in range(int(self.rng.integers(1, 9))):
                 buf[int(self.rng.integers(len(buf)))] = int(self.rng.integers(256))
         elif op == 1:  # cut off
-            del buf[int(self.rng.integers(len(buf))):]
+            del buf[int(self.rng.integers(len(buf))) :]
         else:  # a slice repeated in place
             a = int(self.rng.integers(len(buf)))
             b = min(len(buf), a + int(self.rng.integers(1, 64)))
@@ -174,10 +205,20 @@ class BadPayloads:
         raw = msgspec.msgpack.decode(self.valid(typ))
         field = arrays[int(self.rng.integers(len(arrays)))]
         if self.rng.random() < 0.75:  # declares a few bytes, inflates to bomb_bytes
-            raw[field] = {"dtype": "|u1", "shape": [16], "data": zlib_zeros(self.bomb_bytes), "codec": "zlib"}
+            raw[field] = {
+                "dtype": "|u1",
+                "shape": [16],
+                "data": zlib_zeros(self.bomb_bytes),
+                "codec": "zlib",
+            }
         else:  # declares more than the type may carry
             side = int(math.isqrt(typ.MAX_BYTES)) + 1
-            raw[field] = {"dtype": "|u1", "shape": [side, side], "data": zlib_zeros(side * side), "codec": "zlib"}
+            raw[field] = {
+                "dtype": "|u1",
+                "shape": [side, side],
+                "data": zlib_zeros(side * side),
+                "codec": "zlib",
+            }
         return msgspec.msgpack.encode(raw)
 
     def wrong_type(self, typ: type[Message]) -> bytes:
@@ -189,7 +230,9 @@ class BadPayloads:
         """One of a few valid sample payloads of ``typ`` (built once)."""
         pool = self._valid.get(typ)
         if pool is None:
-            pool = self._valid[typ] = [encode(sample_message(typ, self.rng, i, stamp_ns=self._stamp())) for i in range(4)]
+            pool = self._valid[typ] = [
+                encode(sample_message(typ, self.rng, i, stamp_ns=self._stamp())) for i in range(4)
+            ]
         return pool[int(self.rng.integers(len(pool)))]
 
     def _stamp(self) -> int:
@@ -252,13 +295,17 @@ def _bad_value(kind: str, current: object, rng: np.random.Generator) -> object:
     if kind == "floats":
         return pick([[], [math.nan] * 9, [1.0] * 3, [math.inf] * 16])
     a = current if isinstance(current, np.ndarray) else np.zeros(0)
-    return pick([
-        a.reshape(1, -1) if a.size else np.zeros((2, 2), a.dtype),  # one more dimension
-        a.ravel()[:1],  # too short, and one dimension fewer
-        a.astype(np.float64) if a.dtype.kind != "f" else np.zeros(a.shape, np.int8),  # another dtype
-        np.full(a.shape, np.nan, np.float32) if a.ndim else np.array([np.nan], np.float32),
-        np.zeros((0,) * max(a.ndim, 1), a.dtype),  # empty
-    ])
+    return pick(
+        [
+            a.reshape(1, -1) if a.size else np.zeros((2, 2), a.dtype),  # one more dimension
+            a.ravel()[:1],  # too short, and one dimension fewer
+            a.astype(np.float64)
+            if a.dtype.kind != "f"
+            else np.zeros(a.shape, np.int8),  # another dtype
+            np.full(a.shape, np.nan, np.float32) if a.ndim else np.array([np.nan], np.float32),
+            np.zeros((0,) * max(a.ndim, 1), a.dtype),  # empty
+        ]
+    )
 
 
 def _get(msg: object, path: str) -> object:

@@ -10,7 +10,11 @@ import numpy as np
 
 def wrap_angle(a: float | np.ndarray) -> float | np.ndarray:
     """Wrap angle(s) to [-pi, pi)."""
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi if isinstance(a, np.ndarray) else (a + math.pi) % (2 * math.pi) - math.pi
+    return (
+        (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+        if isinstance(a, np.ndarray)
+        else (a + math.pi) % (2 * math.pi) - math.pi
+    )
 
 
 @dataclass(frozen=True)
@@ -42,7 +46,9 @@ class SE2:
 
     def inverse(self) -> SE2:
         c, s = math.cos(self.yaw), math.sin(self.yaw)
-        return SE2(-(c * self.x + s * self.y), -(-s * self.x + c * self.y), float(wrap_angle(-self.yaw)))
+        return SE2(
+            -(c * self.x + s * self.y), -(-s * self.x + c * self.y), float(wrap_angle(-self.yaw))
+        )
 
     def apply(self, pts: np.ndarray) -> np.ndarray:
         """Transform points of shape (..., 2)."""
@@ -69,7 +75,9 @@ def fit_rigid_2d(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = 
     src = np.asarray(src, float)
     dst = np.asarray(dst, float)
     if src.shape != dst.shape or src.ndim != 2 or src.shape[1] != 2 or len(src) < 2:
-        raise ValueError(f"fit_rigid_2d needs two (N>=2, 2) arrays of equal shape, got {src.shape} and {dst.shape}")
+        raise ValueError(
+            f"fit_rigid_2d needs two (N>=2, 2) arrays of equal shape, got {src.shape} and {dst.shape}"
+        )
     w = np.ones(len(src)) if weights is None else np.asarray(weights, float)
     w = w / w.sum()
     mu_s = w @ src

@@ -48,8 +48,15 @@ class LinkWatch:
             hook()
 
 
-def run_guarded(service: Any, bus: Any, period_s: float, stop: threading.Event, max_failed: int,
-                log: logging.Logger, clock: Any = None) -> int:
+def run_guarded(
+    service: Any,
+    bus: Any,
+    period_s: float,
+    stop: threading.Event,
+    max_failed: int,
+    log: logging.Logger,
+    clock: Any = None,
+) -> int:
     """Tick ``service`` every ``period_s`` of ``clock`` time (sim seconds on sim time; wall
     seconds without a clock) until ``stop``; 0 on a clean stop, 1 after ``max_failed`` bad ticks
     in a row."""
@@ -70,7 +77,9 @@ def run_guarded(service: Any, bus: Any, period_s: float, stop: threading.Event, 
             failed_in_row += 1
             errors.error("tick", stats.tick_errors, exc)
             if failed_in_row >= max_failed:
-                stats.set_status("error", f"{failed_in_row} ticks failed in a row: {type(exc).__name__}: {exc}")
+                stats.set_status(
+                    "error", f"{failed_in_row} ticks failed in a row: {type(exc).__name__}: {exc}"
+                )
                 service.node.tick(force=True)
                 log.error("%d ticks failed in a row: exiting for a restart", failed_in_row)
                 result = 1

@@ -20,7 +20,9 @@ class ErrorLog:
 
     def __init__(self, log: logging.Logger, summary_s: float = 10.0) -> None:
         self.log, self.summary_s = log, summary_s
-        self._seen: dict[str, tuple[int, float]] = {}  # place -> (count at last log, time of last log)
+        self._seen: dict[
+            str, tuple[int, float]
+        ] = {}  # place -> (count at last log, time of last log)
 
     def error(self, place: str, count: int, exc: BaseException) -> None:
         last = self._seen.get(place)
@@ -29,8 +31,14 @@ class ErrorLog:
             self.log.error("%s failed: %s: %s", place, type(exc).__name__, exc, exc_info=exc)
             self._seen[place] = (count, now)
         elif now - last[1] >= self.summary_s:
-            self.log.error("%s failed %d more times in %.0f s (last: %s: %s)", place, count - last[0],
-                           now - last[1], type(exc).__name__, exc)
+            self.log.error(
+                "%s failed %d more times in %.0f s (last: %s: %s)",
+                place,
+                count - last[0],
+                now - last[1],
+                type(exc).__name__,
+                exc,
+            )
             self._seen[place] = (count, now)
 
 
@@ -64,7 +72,9 @@ class HealthStats:
         now = time.monotonic()
         if now - self._last_error_log.get(key, -1e9) >= 1.0:
             self._last_error_log[key] = now
-            log.warning("%s/%s: %s (%d so far)", self.service, self.instance, error, self.decode_errors[key])
+            log.warning(
+                "%s/%s: %s (%d so far)", self.service, self.instance, error, self.decode_errors[key]
+            )
 
     def set_link(self, up: bool) -> None:
         if self.link_up and not up:

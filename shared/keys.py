@@ -19,7 +19,9 @@ class InvalidId(ValueError):
 
 def validate_id(kind: str, value: str) -> str:
     if not isinstance(value, str) or not _ID.match(value):
-        raise InvalidId(f"invalid {kind} id {value!r}: use letters, digits, '_', '-', '.', ':' only")
+        raise InvalidId(
+            f"invalid {kind} id {value!r}: use letters, digits, '_', '-', '.', ':' only"
+        )
     return value
 
 
@@ -200,7 +202,9 @@ def sim_device_plug(robot: str) -> str:
 
 # --- health -----------------------------------------------------------------------------------
 def health(service: str, instance: str) -> str:
-    return "/".join((ROOT, "health", validate_id("service", service), validate_id("instance", instance)))
+    return "/".join(
+        (ROOT, "health", validate_id("service", service), validate_id("instance", instance))
+    )
 
 
 def health_all() -> str:
@@ -208,7 +212,9 @@ def health_all() -> str:
 
 
 def alive(service: str, instance: str) -> str:
-    return "/".join((ROOT, "alive", validate_id("service", service), validate_id("instance", instance)))
+    return "/".join(
+        (ROOT, "alive", validate_id("service", service), validate_id("instance", instance))
+    )
 
 
 def alive_all() -> str:
@@ -238,5 +244,5 @@ def all_keys() -> str:
 def remap(key: str, prefix_from: str, prefix_to: str) -> str:
     """Replace a leading key prefix (used by log replay's remapping)."""
     if key == prefix_from or key.startswith(prefix_from.rstrip("/") + "/"):
-        return prefix_to.rstrip("/") + key[len(prefix_from.rstrip("/")):]
+        return prefix_to.rstrip("/") + key[len(prefix_from.rstrip("/")) :]
     return key

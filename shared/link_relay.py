@@ -147,11 +147,21 @@ class LinkRelay:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m shared.link_relay", description=__doc__.splitlines()[0])
-    p.add_argument("--listen", required=True, help="HOST:PORT (or tcp/HOST:PORT) the robot's router connects to")
-    p.add_argument("--to", required=True, help="HOST:PORT (or tcp/HOST:PORT) of the building's router")
+    p = argparse.ArgumentParser(
+        prog="python -m shared.link_relay", description=__doc__.splitlines()[0]
+    )
+    p.add_argument(
+        "--listen",
+        required=True,
+        help="HOST:PORT (or tcp/HOST:PORT) the robot's router connects to",
+    )
+    p.add_argument(
+        "--to", required=True, help="HOST:PORT (or tcp/HOST:PORT) of the building's router"
+    )
     args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(asctime)s link %(levelname)s %(message)s")
+    logging.basicConfig(
+        level=logging.INFO, stream=sys.stderr, format="%(asctime)s link %(levelname)s %(message)s"
+    )
     try:
         relay = LinkRelay(args.listen, args.to)
     except ValueError as exc:

@@ -72,8 +72,14 @@ def summarize(paths, keys_: list[str] | None = None, exclude: list[str] | None =
         "end_ns": last,
         "duration_s": duration_s,
         "channels": [
-            {"key": s.key, "type": ",".join(sorted(s.types)) or "?", "count": s.count, "undecodable": s.undecodable,
-             "rate_hz": round(s.rate_hz, 3), "bytes": s.bytes}
+            {
+                "key": s.key,
+                "type": ",".join(sorted(s.types)) or "?",
+                "count": s.count,
+                "undecodable": s.undecodable,
+                "rate_hz": round(s.rate_hz, 3),
+                "bytes": s.bytes,
+            }
             for s in sorted(per.values(), key=lambda s: s.key)
         ],
         "recorder": _last_per_file(contents),
@@ -90,16 +96,29 @@ def _last_per_file(contents: LogContents) -> list[dict[str, str]]:
 
 
 def format_summary(info: dict) -> str:
-    lines = [f"files:     {len(info['files'])}" + (f"  (truncated: {', '.join(info['truncated_files'])})" if info["truncated_files"] else ""),
-             f"messages:  {info['messages']}", f"duration:  {info['duration_s']:.3f} s", ""]
+    lines = [
+        f"files:     {len(info['files'])}"
+        + (
+            f"  (truncated: {', '.join(info['truncated_files'])})"
+            if info["truncated_files"]
+            else ""
+        ),
+        f"messages:  {info['messages']}",
+        f"duration:  {info['duration_s']:.3f} s",
+        "",
+    ]
     if info["corrupt"]:
-        lines[2:2] = [f"unreadable: {info['unreadable_messages']} messages in {len(info['corrupt'])} skipped "
-                      f"part(s): {'; '.join(info['corrupt'][:3])}"]
+        lines[2:2] = [
+            f"unreadable: {info['unreadable_messages']} messages in {len(info['corrupt'])} skipped "
+            f"part(s): {'; '.join(info['corrupt'][:3])}"
+        ]
     w = max([len(c["key"]) for c in info["channels"]] + [3])
     tw = max([len(c["type"]) for c in info["channels"]] + [4])
     lines.append(f"{'key':<{w}}  {'type':<{tw}} {'count':>8} {'rate_hz':>9} {'bad':>5} {'MB':>8}")
     for c in info["channels"]:
-        lines.append(f"{c['key']:<{w}}  {c['type']:<{tw}} {c['count']:>8} {c['rate_hz']:>9.2f} {c['undecodable']:>5} {c['bytes'] / 1e6:>8.3f}")
+        lines.append(
+            f"{c['key']:<{w}}  {c['type']:<{tw}} {c['count']:>8} {c['rate_hz']:>9.2f} {c['undecodable']:>5} {c['bytes'] / 1e6:>8.3f}"
+        )
     for md in info["recorder"]:
         lines.append("recorder: " + ", ".join(f"{k} {v}" for k, v in md.items()))
     return "\n".join(lines)
@@ -120,7 +139,12 @@ def decode_logged(m: LogMessage) -> Message | None:
 
 def cat_line(m: LogMessage) -> dict:
     msg = decode_logged(m)
-    out = {"key": m.key, "log_time_ns": m.log_time_ns, "publish_time_ns": m.publish_time_ns, "type": m.tag or None}
+    out = {
+        "key": m.key,
+        "log_time_ns": m.log_time_ns,
+        "publish_time_ns": m.publish_time_ns,
+        "type": m.tag or None,
+    }
     if msg is None:
         out["undecodable_bytes"] = len(m.data)
     else:
@@ -128,8 +152,12 @@ def cat_line(m: LogMessage) -> dict:
     return out
 
 
-def cat_lines(paths, keys_: list[str] | None = None, exclude: list[str] | None = None,
-              contents: LogContents | None = None) -> Iterable[dict]:
+def cat_lines(
+    paths,
+    keys_: list[str] | None = None,
+    exclude: list[str] | None = None,
+    contents: LogContents | None = None,
+) -> Iterable[dict]:
     for m in read_log(paths, keys=keys_, exclude=exclude, contents=contents):
         yield cat_line(m)
 
@@ -142,7 +170,13 @@ def _comparable(m: LogMessage, ignore_header: bool) -> object:
     return msgspec.structs.replace(msg, header=Header()) if ignore_header else msg
 
 
-def diff_logs(a, b, keys_: list[str] | None = None, exclude: list[str] | None = None, ignore_header: bool = False) -> dict:
+def diff_logs(
+    a,
+    b,
+    keys_: list[str] | None = None,
+    exclude: list[str] | None = None,
+    ignore_header: bool = False,
+) -> dict:
     """Per key: counts in a and b, and the index and content of the first differing message."""
     seqs: list[dict[str, list[LogMessage]]] = []
     for paths in (a, b):
@@ -162,7 +196,10 @@ def diff_logs(a, b, keys_: list[str] | None = None, exclude: list[str] | None = 
             if len(la) != len(lb):
                 i = min(len(la), len(lb))
                 extra = (la if len(la) > len(lb) else lb)[i]
-                entry["first_diff"] = {"index": i, "a" if len(la) > len(lb) else "b": cat_line(extra)}
+                entry["first_diff"] = {
+                    "index": i,
+                    "a" if len(la) > len(lb) else "b": cat_line(extra),
+                }
         out.append(entry)
     return {"same": all(e["first_diff"] is None for e in out), "keys": out}
 
@@ -183,7 +220,13 @@ def key_filename(key: str) -> str:
     return key.replace("/", "__")
 
 
-def export(paths, out_dir: str | Path, fmt: str = "jsonl", keys_: list[str] | None = None, exclude: list[str] | None = None) -> dict[str, int]:
+def export(
+    paths,
+    out_dir: str | Path,
+    fmt: str = "jsonl",
+    keys_: list[str] | None = None,
+    exclude: list[str] | None = None,
+) -> dict[str, int]:
     """Write one file per key (``liftnav__r1__sensor__scan.jsonl`` or ``.csv``); returns counts per key."""
     if fmt not in ("jsonl", "csv"):
         raise ValueError(f"unknown export format {fmt!r}: use jsonl or csv")
@@ -201,11 +244,19 @@ def export(paths, out_dir: str | Path, fmt: str = "jsonl", keys_: list[str] | No
             if fmt == "jsonl":
                 f.write(json.dumps(line) + "\n")  # type: ignore[attr-defined]
             else:
-                row = {"log_time_ns": m.log_time_ns, "publish_time_ns": m.publish_time_ns, "type": m.tag}
-                row.update(_flatten(line.get("msg", {"undecodable_bytes": line.get("undecodable_bytes")})))
+                row = {
+                    "log_time_ns": m.log_time_ns,
+                    "publish_time_ns": m.publish_time_ns,
+                    "type": m.tag,
+                }
+                row.update(
+                    _flatten(line.get("msg", {"undecodable_bytes": line.get("undecodable_bytes")}))
+                )
                 w = writers.get(m.key)
                 if w is None:
-                    w = writers[m.key] = csv.DictWriter(f, fieldnames=list(row), restval="", extrasaction="ignore")  # type: ignore[arg-type]
+                    w = writers[m.key] = csv.DictWriter(
+                        f, fieldnames=list(row), restval="", extrasaction="ignore"
+                    )  # type: ignore[arg-type]
                     w.writeheader()
                 w.writerow(row)
             counts[m.key] += 1

@@ -53,7 +53,11 @@ MESSAGE_ENCODING = "msgpack"
 SCHEMA_ENCODING = "jsonschema"
 UNDECODABLE = "liftnav.undecodable"
 RECORDER_METADATA = "liftnav.recorder"
-_COMPRESSION = {"lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD, "none": CompressionType.NONE}
+_COMPRESSION = {
+    "lz4": CompressionType.LZ4,
+    "zstd": CompressionType.ZSTD,
+    "none": CompressionType.NONE,
+}
 
 
 class LogError(ValueError):
@@ -87,10 +91,19 @@ class McapLogWriter:
     truncates the file to its last complete chunk and returns the lost messages per key.
     """
 
-    def __init__(self, path: str | Path, *, chunk_size: int = 256 * 1024, compression: str = "lz4",
-                 fsync: bool = False, exclusive: bool = False) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        chunk_size: int = 256 * 1024,
+        compression: str = "lz4",
+        fsync: bool = False,
+        exclusive: bool = False,
+    ) -> None:
         if compression not in _COMPRESSION:
-            raise ValueError(f"unknown compression {compression!r}: use one of {', '.join(_COMPRESSION)}")
+            raise ValueError(
+                f"unknown compression {compression!r}: use one of {', '.join(_COMPRESSION)}"
+            )
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.chunk_size = chunk_size
@@ -130,21 +143,31 @@ class McapLogWriter:
         cid = self._channels.get((key, tag))
         if cid is None:
             if tag:
-                cid = self._writer.register_channel(key, MESSAGE_ENCODING, self._schema_id(tag), {"liftnav.type": tag})
+                cid = self._writer.register_channel(
+                    key, MESSAGE_ENCODING, self._schema_id(tag), {"liftnav.type": tag}
+                )
             else:
                 cid = self._writer.register_channel(key, MESSAGE_ENCODING, 0, {UNDECODABLE: "true"})
             self._channels[(key, tag)] = cid
             self._seq[cid] = 0
         return cid
 
-    def write(self, key: str, payload: bytes, log_time_ns: int, publish_time_ns: int, tag: str = "") -> Counter[str]:
+    def write(
+        self, key: str, payload: bytes, log_time_ns: int, publish_time_ns: int, tag: str = ""
+    ) -> Counter[str]:
         """Append one sample. ``tag`` is its type tag (``LaserScan/1``), or "" if it did not decode.
         Once the chunk is ``chunk_size`` full it is flushed; returns what that flush wrote."""
         self.pending[key] += 1
         self._pending_bytes += len(payload)
         cid = self._channel_id(key, tag)
         seq = self._seq[cid] = self._seq[cid] + 1
-        self._writer.add_message(cid, log_time=log_time_ns, data=payload, publish_time=publish_time_ns or log_time_ns, sequence=seq)
+        self._writer.add_message(
+            cid,
+            log_time=log_time_ns,
+            data=payload,
+            publish_time=publish_time_ns or log_time_ns,
+            sequence=seq,
+        )
         self.messages += 1
         self.first_ns = self.first_ns or log_time_ns
         self.last_ns = log_time_ns
@@ -288,7 +311,9 @@ _OPCODES = {int(op) for op in Opcode}
 _SCAN_BLOCK = 1 << 20
 
 
-def _read_one(path: Path, keys: list[str] | None, exclude: list[str] | None, contents: LogContents) -> Iterator[LogMessage]:
+def _read_one(
+    path: Path, keys: list[str] | None, exclude: list[str] | None, contents: LogContents
+) -> Iterator[LogMessage]:
     with open(path, "rb") as f:
         if f.read(8)[:5] != b"\x89MCAP":
             raise LogError(f"{path}: not an MCAP file")
@@ -315,7 +340,15 @@ def _read_one(path: Path, keys: list[str] | None, exclude: list[str] | None, con
                 if not _select(ch.topic, keys, exclude):
                     continue
                 tag = schemas[ch.schema_id].name if ch.schema_id in schemas else ""
-                yield LogMessage(ch.topic, rec.log_time, rec.publish_time, tag, bytes(rec.data), rec.sequence, str(path))
+                yield LogMessage(
+                    ch.topic,
+                    rec.log_time,
+                    rec.publish_time,
+                    tag,
+                    bytes(rec.data),
+                    rec.sequence,
+                    str(path),
+                )
             elif isinstance(rec, Channel):
                 channels[rec.id] = rec
             elif isinstance(rec, Schema):
@@ -324,7 +357,9 @@ def _read_one(path: Path, keys: list[str] | None, exclude: list[str] | None, con
                 contents.metadata.append((rec.name, dict(rec.metadata)))
                 contents.metadata_by_file.append((str(path), rec.name, dict(rec.metadata)))
         # A closed file counts its messages: what was not read is unreadable, indexes or not.
-        contents.unreadable += max(tally.unreadable, total - tally.read) if total is not None else tally.unreadable
+        contents.unreadable += (
+            max(tally.unreadable, total - tally.read) if total is not None else tally.unreadable
+        )
 
 
 @dataclass
@@ -373,7 +408,9 @@ def _records(f, size: int, path: str, contents: LogContents, tally: _Tally) -> I
             try:
                 inner = list(_chunk_records(rec))
             except Exception as exc:  # noqa: BLE001 - a bad CRC, a bad lz4 frame, a torn inner record
-                contents.corrupt.append(f"{path}@{pos}: chunk skipped ({type(exc).__name__}: {exc})")
+                contents.corrupt.append(
+                    f"{path}@{pos}: chunk skipped ({type(exc).__name__}: {exc})"
+                )
                 pos, skipped_chunk = end, True
                 continue
             skipped_chunk = False
@@ -386,7 +423,9 @@ def _records(f, size: int, path: str, contents: LogContents, tally: _Tally) -> I
         else:
             yield rec
         pos = end
-    contents.truncated.append(path)  # the file ends without its footer: the writer never finished it
+    contents.truncated.append(
+        path
+    )  # the file ends without its footer: the writer never finished it
 
 
 def _parse(opcode: int, body: bytes) -> object:
@@ -398,7 +437,11 @@ def _parse(opcode: int, body: bytes) -> object:
         if opcode == Opcode.MESSAGE_INDEX:
             return MessageIndex.read(stream)
         if opcode in (Opcode.CHANNEL, Opcode.SCHEMA, Opcode.METADATA, Opcode.MESSAGE):
-            reader = {Opcode.CHANNEL: Channel, Opcode.SCHEMA: Schema, Opcode.METADATA: Metadata}.get(opcode)
+            reader = {
+                Opcode.CHANNEL: Channel,
+                Opcode.SCHEMA: Schema,
+                Opcode.METADATA: Metadata,
+            }.get(opcode)
             return reader.read(stream) if reader is not None else Message.read(stream, len(body))
     except Exception as exc:  # noqa: BLE001 - whatever a damaged body makes the parser raise
         log.debug("record %#x does not parse: %s", opcode, exc)
@@ -427,7 +470,11 @@ def _chunk_at(f, pos: int, size: int) -> bool:
     if pos + 9 + length > size or length < 36:
         return False
     rec = _parse(Opcode.CHUNK, f.read(length))
-    if not isinstance(rec, Chunk) or rec.compression not in ("", "lz4", "zstd") or not rec.uncompressed_crc:
+    if (
+        not isinstance(rec, Chunk)
+        or rec.compression not in ("", "lz4", "zstd")
+        or not rec.uncompressed_crc
+    ):
         return False
     try:
         breakup_chunk(rec, validate_crc=True)
@@ -436,7 +483,9 @@ def _chunk_at(f, pos: int, size: int) -> bool:
     return True
 
 
-_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish time
+_MESSAGE_HEAD = struct.Struct(
+    "<BQHIQQ"
+)  # opcode, record length, channel, sequence, log, publish time
 
 
 def _chunk_records(chunk: Chunk) -> Iterator:
@@ -446,15 +495,15 @@ def _chunk_records(chunk: Chunk) -> Iterator:
     view = memoryview(data)
     pos, end, head = 0, len(data), _MESSAGE_HEAD.size
     while pos < end:
-        opcode, length = data[pos], int.from_bytes(view[pos + 1:pos + 9], "little")
+        opcode, length = data[pos], int.from_bytes(view[pos + 1 : pos + 9], "little")
         body = pos + 9
         if body + length > end:
             raise ValueError(f"a record of {length} bytes overruns its chunk")
         if opcode == Opcode.MESSAGE:
             _, _, cid, seq, log_ns, pub_ns = _MESSAGE_HEAD.unpack_from(data, pos)
-            yield (cid, seq, log_ns, pub_ns, bytes(view[pos + head:body + length]))
+            yield (cid, seq, log_ns, pub_ns, bytes(view[pos + head : body + length]))
         elif opcode in (Opcode.CHANNEL, Opcode.SCHEMA):
-            stream = ReadDataStream(io.BytesIO(view[body:body + length]))
+            stream = ReadDataStream(io.BytesIO(view[body : body + length]))
             yield (Channel if opcode == Opcode.CHANNEL else Schema).read(stream)
         pos = body + length
 
@@ -473,5 +522,7 @@ def _chunk_data(chunk: Chunk) -> bytes:
     else:
         data = bytes(chunk.data)
     if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
-        raise CRCValidationError(expected=chunk.uncompressed_crc, actual=zlib.crc32(data), record=chunk)
+        raise CRCValidationError(
+            expected=chunk.uncompressed_crc, actual=zlib.crc32(data), record=chunk
+        )
     return data

@@ -37,8 +37,15 @@ M = TypeVar("M", bound=Message)
 
 
 class Node:
-    def __init__(self, bus: Bus, service: str, instance: str, clock: Clock | None = None, robot: str = "",
-                 ports: ResolvedPorts | None = None) -> None:
+    def __init__(
+        self,
+        bus: Bus,
+        service: str,
+        instance: str,
+        clock: Clock | None = None,
+        robot: str = "",
+        ports: ResolvedPorts | None = None,
+    ) -> None:
         self.bus = bus
         self.ports = ports
         self.service = service
@@ -63,14 +70,27 @@ class Node:
         self.stats.callback_errors[key] += 1
         if self._errors is None:
             self._errors = ErrorLog(log)
-        self._errors.error(f"{self.service}/{self.instance} callback for {key}", self.stats.callback_errors[key], exc)
+        self._errors.error(
+            f"{self.service}/{self.instance} callback for {key}",
+            self.stats.callback_errors[key],
+            exc,
+        )
 
     @classmethod
-    def for_spec(cls, spec: Any, bus: Bus, robot: str = "", clock: Clock | None = None, building: str = "") -> Node:
+    def for_spec(
+        cls, spec: Any, bus: Bus, robot: str = "", clock: Clock | None = None, building: str = ""
+    ) -> Node:
         """The Node of a service (``shared.service.ServiceSpec``) with its declared ports: instance
         id the robot, else the building, else the service's name."""
         instance = robot or building or spec.name
-        return cls(bus, spec.name, instance, clock, robot, ports=resolve(spec.ports, spec.name, instance, robot, building))
+        return cls(
+            bus,
+            spec.name,
+            instance,
+            clock,
+            robot,
+            ports=resolve(spec.ports, spec.name, instance, robot, building),
+        )
 
     # -- wiring -------------------------------------------------------------------------------------
     def subscribe(self, key_expr: str, typ: type[M], callback: Callable[[str, M], None]) -> None:
@@ -102,7 +122,9 @@ class Node:
         self.bus.publish(key, msg, drop_ok=drop_ok)
         self.stats.msgs_out[key] += 1
 
-    def serve(self, key_expr: str, request_type: type[M] | None, handler: Callable[[str, M | None], Any]) -> None:
+    def serve(
+        self, key_expr: str, request_type: type[M] | None, handler: Callable[[str, M | None], Any]
+    ) -> None:
         """Serve a queryable. A request payload that fails to decode is answered with nothing and
         counted. A command (a decoded request) and its reply are also published on
         ``keys.served_request(key)`` / ``served_reply(key)``, so that logs hold them."""
@@ -138,7 +160,9 @@ class Node:
             self.stats.dropped[keys.served_request(key)] += 1
             log.debug("could not publish the record of a command on %s: %s", key, exc)
 
-    def query_one(self, selector: str, typ: type[M], payload: Message | None = None, timeout_s: float = 2.0) -> M | None:
+    def query_one(
+        self, selector: str, typ: type[M], payload: Message | None = None, timeout_s: float = 2.0
+    ) -> M | None:
         """First reply of a query decoded as ``typ``, or None (no reply, or undecodable)."""
         self._declared("queries", selector)
         for key, data in self.bus.query(selector, payload, timeout_s):
@@ -175,8 +199,13 @@ class Node:
 MIN_RTF, MAX_RTF = 0.01, 100.0  # the range a clock's real-time factor is taken in for pacing
 
 
-def run_periodic(period_s: float, step: Callable[[], None], stop: threading.Event, stats: HealthStats | None = None,
-                 clock: Clock | None = None) -> None:
+def run_periodic(
+    period_s: float,
+    step: Callable[[], None],
+    stop: threading.Event,
+    stats: HealthStats | None = None,
+    clock: Clock | None = None,
+) -> None:
     """Call ``step`` every ``period_s`` of ``clock`` time (wall time without one: a clock's
     ``real_time_factor()`` stretches the wall period, so on sim time at RTF 0.5 a 0.1 s period is
     0.2 s of wall time) until ``stop``; count overruns instead of drifting."""

@@ -51,8 +51,10 @@ class ResolvedPorts:
     def check(self, kind: str, key_expr: str, service: str) -> None:
         if not self.allows(kind, key_expr):
             declared = ", ".join(getattr(self, kind)) or "nothing"
-            raise UndeclaredKey(f"{service} {kind} {key_expr!r}, which its spec does not declare "
-                                f"(declared: {declared}); add the key function to its Ports")
+            raise UndeclaredKey(
+                f"{service} {kind} {key_expr!r}, which its spec does not declare "
+                f"(declared: {declared}); add the key function to its Ports"
+            )
 
 
 def resolve_key(fn: KeyFn, robot: str = "", building: str = "") -> str:
@@ -65,18 +67,23 @@ def resolve_key(fn: KeyFn, robot: str = "", building: str = "") -> str:
         elif name == "building":
             args.append(building or _ANY)
         else:
-            raise ValueError(f"key function {fn.__name__}({name}) cannot be declared: "
-                             f"declare its wildcard form (e.g. building_maps for building_map)")
+            raise ValueError(
+                f"key function {fn.__name__}({name}) cannot be declared: "
+                f"declare its wildcard form (e.g. building_maps for building_map)"
+            )
     return fn(*args).replace(_ANY, "*")
 
 
 _ANY = "ANY-ROBOT"  # a valid id that stands for the wildcard while the key function runs
 
 
-def resolve(ports: Ports, service: str, instance: str, robot: str = "", building: str = "") -> ResolvedPorts:
+def resolve(
+    ports: Ports, service: str, instance: str, robot: str = "", building: str = ""
+) -> ResolvedPorts:
     def each(fns: tuple[KeyFn, ...]) -> tuple[str, ...]:
         return tuple(resolve_key(f, robot, building) for f in fns)
 
     own = (keys.health(service, instance), keys.alive(service, instance))
-    return ResolvedPorts(each(ports.subscribes), each(ports.publishes), each(ports.serves),
-                         each(ports.queries), own)
+    return ResolvedPorts(
+        each(ports.subscribes), each(ports.publishes), each(ports.serves), each(ports.queries), own
+    )

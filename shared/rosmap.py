@@ -86,7 +86,12 @@ class FloorMap:
 
     def in_bounds(self, rc: np.ndarray) -> np.ndarray:
         rc = np.asarray(rc)
-        return (rc[..., 0] >= 0) & (rc[..., 0] < self.height) & (rc[..., 1] >= 0) & (rc[..., 1] < self.width)
+        return (
+            (rc[..., 0] >= 0)
+            & (rc[..., 0] < self.height)
+            & (rc[..., 1] >= 0)
+            & (rc[..., 1] < self.width)
+        )
 
     def value_at(self, x: float, y: float) -> int:
         """Cell value at a world point; -1 outside the grid."""
@@ -116,11 +121,15 @@ def _read_image(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
             im = Image.open(path)
         except Image.DecompressionBombError as exc:
             claim = str(exc).split(" exceeds")[0]  # "Image size (400000000 pixels)"
-            raise _ImageTooLarge(f"{claim}: more than the {MAX_MAP_CELLS} cells a map may have") from None
+            raise _ImageTooLarge(
+                f"{claim}: more than the {MAX_MAP_CELLS} cells a map may have"
+            ) from None
     with im:
         w, h = im.size
         if w * h > MAX_MAP_CELLS:
-            raise _ImageTooLarge(f"image is {w} x {h} pixels, more than the {MAX_MAP_CELLS} cells a map may have")
+            raise _ImageTooLarge(
+                f"image is {w} x {h} pixels, more than the {MAX_MAP_CELLS} cells a map may have"
+            )
         alpha = None
         if im.mode in ("RGBA", "LA") or (im.mode == "P" and "transparency" in im.info):
             rgba = im.convert("RGBA")
@@ -134,7 +143,12 @@ def _read_image(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
 
 
 def occupancy_from_image(
-    gray: np.ndarray, negate: bool, occupied_thresh: float, free_thresh: float, mode: str = "trinary", alpha: np.ndarray | None = None
+    gray: np.ndarray,
+    negate: bool,
+    occupied_thresh: float,
+    free_thresh: float,
+    mode: str = "trinary",
+    alpha: np.ndarray | None = None,
 ) -> np.ndarray:
     """Pixel values (top row first) -> ROS OccupancyGrid values (bottom row first), as map_server.
 
@@ -178,14 +192,21 @@ def read_yaml(path: Path, what: str, fld: str) -> object:
     try:
         text = path.read_text()
     except FileNotFoundError:
-        raise bad(f"{what} not found", "check the path (a map's is relative to the building file)") from None
+        raise bad(
+            f"{what} not found", "check the path (a map's is relative to the building file)"
+        ) from None
     except IsADirectoryError:
         raise bad(f"is a folder, not a {what}", f"give the {what} inside it") from None
     except (OSError, ValueError) as exc:  # unreadable, not text, a NUL in the path
         raise bad(f"cannot read the {what}: {exc}", f"give a readable {what}") from None
     try:
         return yaml.safe_load(text)
-    except (yaml.YAMLError, ValueError, TypeError, RecursionError) as exc:  # bad syntax or a bad tag value
+    except (
+        yaml.YAMLError,
+        ValueError,
+        TypeError,
+        RecursionError,
+    ) as exc:  # bad syntax or a bad tag value
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise bad(f"not valid YAML: {first}", "fix the YAML syntax") from None
 
@@ -193,11 +214,22 @@ def read_yaml(path: Path, what: str, fld: str) -> object:
 def _read_meta(path: Path) -> dict:
     meta = read_yaml(path, "map yaml", "map")
     if not isinstance(meta, dict):
-        raise BuildingError([Problem(str(path), "map", "map yaml is not a mapping", "use map_server's format (image, resolution, origin, ...)")])
+        raise BuildingError(
+            [
+                Problem(
+                    str(path),
+                    "map",
+                    "map yaml is not a mapping",
+                    "use map_server's format (image, resolution, origin, ...)",
+                )
+            ]
+        )
     return meta
 
 
-def _map_params(path: Path, meta: dict) -> tuple[float, tuple[float, float, float], bool, float, float, str]:
+def _map_params(
+    path: Path, meta: dict
+) -> tuple[float, tuple[float, float, float], bool, float, float, str]:
     """resolution, origin, negate, occupied and free thresholds, mode; every problem at once."""
     problems: list[Problem] = []
 
@@ -208,23 +240,59 @@ def _map_params(path: Path, meta: dict) -> tuple[float, tuple[float, float, floa
     for key in ("image", "resolution", "origin"):
         need(key in meta, key, "missing", f"add `{key}:` as map_server defines it")
     res, origin = meta.get("resolution", 0.05), meta.get("origin", [0.0, 0.0, 0.0])
-    need(_number(res) and res > 0, "resolution", f"must be a positive number, got {res!r}", "give the cell size in metres, e.g. 0.05")
-    need(isinstance(origin, list) and len(origin) == 3 and all(_number(v) for v in origin), "origin",
-         f"must be [x, y, yaw], got {origin!r}", "e.g. origin: [-10.0, -5.0, 0.0]")
+    need(
+        _number(res) and res > 0,
+        "resolution",
+        f"must be a positive number, got {res!r}",
+        "give the cell size in metres, e.g. 0.05",
+    )
+    need(
+        isinstance(origin, list) and len(origin) == 3 and all(_number(v) for v in origin),
+        "origin",
+        f"must be [x, y, yaw], got {origin!r}",
+        "e.g. origin: [-10.0, -5.0, 0.0]",
+    )
     image = meta.get("image", "map.pgm")
-    need(isinstance(image, str) and bool(image), "image", f"must be a file name, got {image!r}", "e.g. image: 3.pgm")
+    need(
+        isinstance(image, str) and bool(image),
+        "image",
+        f"must be a file name, got {image!r}",
+        "e.g. image: 3.pgm",
+    )
     negate = meta.get("negate", 0)
-    need(negate in (0, 1) or isinstance(negate, bool), "negate", f"must be 0 or 1, got {negate!r}", "use negate: 0 (black = occupied)")
+    need(
+        negate in (0, 1) or isinstance(negate, bool),
+        "negate",
+        f"must be 0 or 1, got {negate!r}",
+        "use negate: 0 (black = occupied)",
+    )
     occ_t, free_t = meta.get("occupied_thresh", 0.65), meta.get("free_thresh", 0.196)
     for fld, v in (("occupied_thresh", occ_t), ("free_thresh", free_t)):
         need(_number(v), fld, f"must be a number in [0, 1], got {v!r}", "use 0.196 and 0.65")
     if _number(occ_t) and _number(free_t):
-        need(0.0 <= free_t < occ_t <= 1.0, "occupied_thresh/free_thresh", f"need 0 <= free ({free_t}) < occupied ({occ_t}) <= 1", "use 0.196 and 0.65")
+        need(
+            0.0 <= free_t < occ_t <= 1.0,
+            "occupied_thresh/free_thresh",
+            f"need 0 <= free ({free_t}) < occupied ({occ_t}) <= 1",
+            "use 0.196 and 0.65",
+        )
     mode = meta.get("mode", "trinary")
-    need(mode in ("trinary", "scale", "raw"), "mode", f"unknown map mode {mode!r}", "use trinary, scale or raw")
+    need(
+        mode in ("trinary", "scale", "raw"),
+        "mode",
+        f"unknown map mode {mode!r}",
+        "use trinary, scale or raw",
+    )
     if problems:
         raise BuildingError(problems)
-    return float(res), tuple(float(v) for v in origin), bool(negate), float(occ_t), float(free_t), mode  # type: ignore[return-value]
+    return (
+        float(res),
+        tuple(float(v) for v in origin),
+        bool(negate),
+        float(occ_t),
+        float(free_t),
+        mode,
+    )  # type: ignore[return-value]
 
 
 def load_ros_map(yaml_path: str | Path) -> FloorMap:
@@ -240,10 +308,20 @@ def load_ros_map(yaml_path: str | Path) -> FloorMap:
     try:
         gray, alpha = _read_image(image)
     except FileNotFoundError:
-        raise bad(f"image {image} not found", "put the PGM/PNG beside the yaml or fix `image:`") from None
+        raise bad(
+            f"image {image} not found", "put the PGM/PNG beside the yaml or fix `image:`"
+        ) from None
     except _ImageTooLarge as exc:
-        raise bad(f"{image}: {exc}", "crop the map to the building, or save it at a coarser resolution") from None
-    except (OSError, ValueError, SyntaxError, EOFError, MemoryError) as exc:  # PIL's ways of saying "not an image"
+        raise bad(
+            f"{image}: {exc}", "crop the map to the building, or save it at a coarser resolution"
+        ) from None
+    except (
+        OSError,
+        ValueError,
+        SyntaxError,
+        EOFError,
+        MemoryError,
+    ) as exc:  # PIL's ways of saying "not an image"
         raise bad(f"cannot read image {image}: {exc}", "re-export the map as PGM or PNG") from None
     grid = occupancy_from_image(gray, negate, occ_t, free_t, mode, alpha)
     return FloorMap(grid=grid, resolution_m=res, origin=origin, source=str(path))

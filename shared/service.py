@@ -63,7 +63,9 @@ class ServiceSpec:
     flags: tuple[Flag, ...] = ()
     period_s: float | Callable[[Any], float] = 0.1  # tick period, or a function of the config
     max_failed_ticks: int = 50  # ticks failing in a row before the service exits for a restart
-    tick_clock: Literal["service", "wall"] = "service"  # "wall": the simulator, which makes sim time
+    tick_clock: Literal["service", "wall"] = (
+        "service"  # "wall": the simulator, which makes sim time
+    )
 
     def tick_period_s(self, cfg: Any) -> float:
         return float(self.period_s(cfg) if callable(self.period_s) else self.period_s)
@@ -103,24 +105,46 @@ def load_object(path: str) -> Any:
 # -- flags ---------------------------------------------------------------------------------------
 def parser_for(spec: ServiceSpec) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=f"python -m services.{spec.name}", description=spec.summary)
-    p.add_argument("--config", help=f"params YAML, e.g. deploy/params/{spec.name}.yaml (default: built-in defaults)")
+    p.add_argument(
+        "--config",
+        help=f"params YAML, e.g. deploy/params/{spec.name}.yaml (default: built-in defaults)",
+    )
     if spec.per_robot:
         p.add_argument("--robot", default="r1", help="robot id in key expressions (default r1)")
-    p.add_argument("--endpoint", default=DEFAULT_ENDPOINT,
-                   help=f"zenoh router endpoint (default {DEFAULT_ENDPOINT})")
+    p.add_argument(
+        "--endpoint",
+        default=DEFAULT_ENDPOINT,
+        help=f"zenoh router endpoint (default {DEFAULT_ENDPOINT})",
+    )
     if spec.building != "none":
-        p.add_argument("--building", required=spec.building == "required",
-                       help="building.yaml" + (" (optional)" if spec.building == "optional" else ""))
-    p.add_argument("--use-sim-time", action="store_true", help="follow liftnav/sim/clock instead of the wall clock")
-    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                   help="override a config field (dotted for sections, value in YAML), repeatable")
+        p.add_argument(
+            "--building",
+            required=spec.building == "required",
+            help="building.yaml" + (" (optional)" if spec.building == "optional" else ""),
+        )
+    p.add_argument(
+        "--use-sim-time",
+        action="store_true",
+        help="follow liftnav/sim/clock instead of the wall clock",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override a config field (dotted for sections, value in YAML), repeatable",
+    )
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     for f in spec.flags:
         if f.kind == "switch":
             p.add_argument(f.name, action="store_true", help=f.help)
         else:
-            p.add_argument(f.name, type={"str": str, "int": int, "float": float}[f.kind], default=f.default,
-                           help=f.help)
+            p.add_argument(
+                f.name,
+                type={"str": str, "int": int, "float": float}[f.kind],
+                default=f.default,
+                help=f.help,
+            )
     return p
 
 
@@ -138,7 +162,9 @@ def config_overrides(spec: ServiceSpec, args: argparse.Namespace) -> dict[str, A
     for item in args.set:
         name, eq, text = item.partition("=")
         if not eq or not name:
-            raise ValueError(f"--set {item!r}: write FIELD=VALUE, e.g. --set controller.control_rate_hz=20")
+            raise ValueError(
+                f"--set {item!r}: write FIELD=VALUE, e.g. --set controller.control_rate_hz=20"
+            )
         try:
             out[name.strip()] = yaml.safe_load(text)
         except yaml.YAMLError:
@@ -147,15 +173,21 @@ def config_overrides(spec: ServiceSpec, args: argparse.Namespace) -> dict[str, A
 
 
 # -- the runner ----------------------------------------------------------------------------------
-def run_service(spec: ServiceSpec, argv: list[str] | None = None,
-                connect: Callable[[str, str, threading.Event], Any] | None = None,
-                stop: threading.Event | None = None) -> int:
+def run_service(
+    spec: ServiceSpec,
+    argv: list[str] | None = None,
+    connect: Callable[[str, str, threading.Event], Any] | None = None,
+    stop: threading.Event | None = None,
+) -> int:
     """Parse flags, configure, activate, tick until SIGINT/SIGTERM (or ``stop``), close; the exit
     status. ``connect(endpoint, name, stop) -> bus`` replaces the zenoh client (tests)."""
     args = parser_for(spec).parse_args(argv)
     robot = getattr(args, "robot", "")
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, stream=sys.stderr,
-                        format=f"%(asctime)s {spec.name}{f'[{robot}]' if robot else ''} %(levelname)s %(message)s")
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        stream=sys.stderr,
+        format=f"%(asctime)s {spec.name}{f'[{robot}]' if robot else ''} %(levelname)s %(message)s",
+    )
     log = logging.getLogger(f"liftnav.{spec.name}")
     try:
         cfg, building = _configure(spec, args)
@@ -183,12 +215,21 @@ def run_service(spec: ServiceSpec, argv: list[str] | None = None,
             return 2
         try:
             service.activate()
-            log.info("%s up (%s, router %s%s)", spec.name, ctx.instance, args.endpoint,
-                     ", sim time" if args.use_sim_time else "")
+            log.info(
+                "%s up (%s, router %s%s)",
+                spec.name,
+                ctx.instance,
+                args.endpoint,
+                ", sim time" if args.use_sim_time else "",
+            )
             from shared.guard import run_guarded
 
-            pace = clock if spec.tick_clock == "service" else None  # the period in the service's seconds
-            rc = run_guarded(service, bus, spec.tick_period_s(cfg), stop, spec.max_failed_ticks, log, pace)
+            pace = (
+                clock if spec.tick_clock == "service" else None
+            )  # the period in the service's seconds
+            rc = run_guarded(
+                service, bus, spec.tick_period_s(cfg), stop, spec.max_failed_ticks, log, pace
+            )
         finally:
             service.close()
     log.info("%s stopped", spec.name)
@@ -204,8 +245,15 @@ def configure(spec: ServiceSpec, argv: list[str]) -> tuple[argparse.Namespace, A
     return args, cfg, building
 
 
-def make_context(spec: ServiceSpec, args: argparse.Namespace, cfg: Any, building: Any, bus: Any,
-                 clock: Any, stop: threading.Event) -> ServiceContext:
+def make_context(
+    spec: ServiceSpec,
+    args: argparse.Namespace,
+    cfg: Any,
+    building: Any,
+    bus: Any,
+    clock: Any,
+    stop: threading.Event,
+) -> ServiceContext:
     robot = getattr(args, "robot", "") or ""
     bname = building.name if building is not None else ""
     instance = robot or bname or spec.name
@@ -229,6 +277,8 @@ def _configure(spec: ServiceSpec, args: argparse.Namespace) -> tuple[Any, Any]:
     if getattr(args, "robot", None) is not None:
         validate_id("robot", args.robot)
     check_endpoint(args.endpoint)
-    cfg = load_config(load_object(spec.config), args.config, config_overrides(spec, args), spec.name)
+    cfg = load_config(
+        load_object(spec.config), args.config, config_overrides(spec, args), spec.name
+    )
     path = getattr(args, "building", None)
     return cfg, (load_building(path) if path else None)

@@ -74,20 +74,53 @@ class StatusCollector:
 
 
 def format_table(rows: list[ServiceRow]) -> str:
-    head = ("service", "instance", "alive", "status", "uptime_s", "cpu_%", "rss_mb", "in", "out", "decode_err", "dropped", "overruns", "detail")
+    head = (
+        "service",
+        "instance",
+        "alive",
+        "status",
+        "uptime_s",
+        "cpu_%",
+        "rss_mb",
+        "in",
+        "out",
+        "decode_err",
+        "dropped",
+        "overruns",
+        "detail",
+    )
     table = [head]
     for r in rows:
         h = r.health
         if h is None:
-            table.append((r.service, r.instance, "yes" if r.alive else "no", r.status) + ("-",) * 8 + ("no Health yet",))
+            table.append(
+                (r.service, r.instance, "yes" if r.alive else "no", r.status)
+                + ("-",) * 8
+                + ("no Health yet",)
+            )
             continue
-        table.append((
-            r.service, r.instance, "yes" if r.alive else "no", h.status, f"{h.uptime_s:.0f}", f"{100 * h.cpu_fraction:.1f}",
-            f"{h.rss_mb:.0f}", str(sum(h.msgs_in.values())), str(sum(h.msgs_out.values())),
-            str(sum(h.decode_errors.values())), str(sum(h.dropped.values())), str(h.loop_overruns), h.detail[:60],
-        ))
+        table.append(
+            (
+                r.service,
+                r.instance,
+                "yes" if r.alive else "no",
+                h.status,
+                f"{h.uptime_s:.0f}",
+                f"{100 * h.cpu_fraction:.1f}",
+                f"{h.rss_mb:.0f}",
+                str(sum(h.msgs_in.values())),
+                str(sum(h.msgs_out.values())),
+                str(sum(h.decode_errors.values())),
+                str(sum(h.dropped.values())),
+                str(h.loop_overruns),
+                h.detail[:60],
+            )
+        )
     widths = [max(len(row[c]) for row in table) for c in range(len(head))]
-    lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip() for row in table]
+    lines = [
+        "  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip()
+        for row in table
+    ]
     if not rows:
         lines.append("(no live services)")
     return "\n".join(lines)

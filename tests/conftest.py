@@ -16,13 +16,9 @@ GDC = REPO / "data" / "gdc"
 GDC_BUILDING = GDC / "building.yaml"
 
 
-
-
 @pytest.fixture
 def gdc_building() -> Path:
     return GDC_BUILDING
-
-
 
 
 @pytest.fixture
@@ -30,7 +26,11 @@ def router():
     """A real zenoh router process on a free loopback port; yields its endpoint."""
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
-    proc = subprocess.Popen([sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint], cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint],
+        cwd=REPO,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
     try:
         wait_port(port, 15)
         yield endpoint

@@ -42,7 +42,13 @@ class Ride:
     source: str  # "log" (confirmed floors), "truth", "prior"
 
 
-def moving_segments(t_s: np.ndarray, p: np.ndarray, window_s: float = 2.5, moving_rate_pa_s: float = 5.0, merge_s: float = 2.0) -> list[tuple[int, int]]:
+def moving_segments(
+    t_s: np.ndarray,
+    p: np.ndarray,
+    window_s: float = 2.5,
+    moving_rate_pa_s: float = 5.0,
+    merge_s: float = 2.0,
+) -> list[tuple[int, int]]:
     """Index ranges [i, j) where the windowed pressure slope exceeds the moving rate."""
     n = len(t_s)
     if n < 5:
@@ -54,7 +60,7 @@ def moving_segments(t_s: np.ndarray, p: np.ndarray, window_s: float = 2.5, movin
     k = np.arange(w) - (w - 1) / 2
     slope = np.convolve(p, k[::-1] / (dt * float((k * k).sum())), mode="valid")  # LS slope
     moving = np.zeros(n, bool)
-    moving[w // 2: w // 2 + len(slope)] = np.abs(slope) > moving_rate_pa_s
+    moving[w // 2 : w // 2 + len(slope)] = np.abs(slope) > moving_rate_pa_s
     edges = np.flatnonzero(np.diff(np.concatenate(([0], moving.view(np.int8), [0]))))
     segs = list(zip(edges[0::2].tolist(), edges[1::2].tolist(), strict=True))
     merged: list[tuple[int, int]] = []
@@ -67,7 +73,13 @@ def moving_segments(t_s: np.ndarray, p: np.ndarray, window_s: float = 2.5, movin
 
 
 def rides_from_series(
-    t_ns: np.ndarray, p: np.ndarray, label_level_at=None, prior_pa: float | None = None, min_floor_fraction: float = 0.5, settle_s: float = 1.0, mean_s: float = 2.0,
+    t_ns: np.ndarray,
+    p: np.ndarray,
+    label_level_at=None,
+    prior_pa: float | None = None,
+    min_floor_fraction: float = 0.5,
+    settle_s: float = 1.0,
+    mean_s: float = 2.0,
 ) -> list[Ride]:
     """Rides in one pressure series. ``label_level_at(t_ns, after: bool) -> int | None`` gives
     the known level before/after a ride; else ``prior_pa`` rounds dp to floors."""
@@ -100,7 +112,9 @@ def rides_from_series(
 def fit(rides: list[Ride]) -> dict:
     """Pa per floor (least squares through the origin) and its spread over the rides."""
     if len(rides) < 2:
-        raise CalibrationError(f"found {len(rides)} ride(s); need at least 2 rides between known floors")
+        raise CalibrationError(
+            f"found {len(rides)} ride(s); need at least 2 rides between known floors"
+        )
     n = np.array([r.floors for r in rides], float)
     dp = np.array([r.delta_pa for r in rides], float)
     ppf = float((-dp * n).sum() / (n * n).sum())
@@ -116,11 +130,24 @@ def fit(rides: list[Ride]) -> dict:
         "floors_ridden": int(np.abs(n).sum()),
         "per_floor_min_pa": round(float(per_floor.min()), 3),
         "per_floor_max_pa": round(float(per_floor.max()), 3),
-        "rides_detail": [{"start_ns": r.start_ns, "floors": r.floors, "delta_pa": round(r.delta_pa, 2), "source": r.source} for r in rides],
+        "rides_detail": [
+            {
+                "start_ns": r.start_ns,
+                "floors": r.floors,
+                "delta_pa": round(r.delta_pa, 2),
+                "source": r.source,
+            }
+            for r in rides
+        ],
     }
 
 
-def calibrate_logs(paths: list[str], robot: str = "*", prior_pa: float | None = None, levels: dict[str, int] | None = None) -> dict:
+def calibrate_logs(
+    paths: list[str],
+    robot: str = "*",
+    prior_pa: float | None = None,
+    levels: dict[str, int] | None = None,
+) -> dict:
     """Read pressure and floor labels from MCAP logs and fit; one series per robot per file."""
     from shared import keys
 
@@ -134,17 +161,23 @@ def calibrate_logs(paths: list[str], robot: str = "*", prior_pa: float | None = 
         try:
             if m.key.endswith("/sensor/pressure"):
                 msg = decode(m.data, Pressure, m.key)
-                series.setdefault((m.file, rb), []).append((msg.header.stamp_ns or m.log_time_ns, msg.pressure_pa))
+                series.setdefault((m.file, rb), []).append(
+                    (msg.header.stamp_ns or m.log_time_ns, msg.pressure_pa)
+                )
                 temps.append(msg.temperature_c)
             elif m.key.endswith("/elevator/floor"):
                 fs = decode(m.data, FloorState, m.key)
                 if fs.confirmed and fs.level is not None:
-                    labels.setdefault((m.file, rb), []).append((fs.header.stamp_ns or m.log_time_ns, fs.level))
+                    labels.setdefault((m.file, rb), []).append(
+                        (fs.header.stamp_ns or m.log_time_ns, fs.level)
+                    )
             elif levels and m.tag.startswith("RobotTruth"):
                 tr = decode(m.data, RobotTruth, m.key)
                 rb = m.key.split("/")[-1]
                 if tr.floor_id in levels:
-                    labels.setdefault((m.file, rb), []).append((tr.header.stamp_ns or m.log_time_ns, levels[tr.floor_id]))
+                    labels.setdefault((m.file, rb), []).append(
+                        (tr.header.stamp_ns or m.log_time_ns, levels[tr.floor_id])
+                    )
         except DecodeError:
             continue
     if not series:
@@ -188,10 +221,14 @@ def write_calibration(result: dict, path: str | Path) -> None:
     """The YAML the monitor reads (``calibration_file``)."""
     doc = {k: v for k, v in result.items() if k != "rides_detail"}
     doc["rides_detail"] = result.get("rides_detail", [])
-    Path(path).write_text("# written by `liftnav elevator calibrate`\n" + yaml.safe_dump(doc, sort_keys=False))
+    Path(path).write_text(
+        "# written by `liftnav elevator calibrate`\n" + yaml.safe_dump(doc, sort_keys=False)
+    )
 
 
-def expected_pa_per_floor(storey_m: float, temperature_c: float = 20.0, pressure_pa: float = 101325.0) -> float:
+def expected_pa_per_floor(
+    storey_m: float, temperature_c: float = 20.0, pressure_pa: float = 101325.0
+) -> float:
     """Hydrostatic prior: rho g h with rho = p / (R T) (dry air)."""
     rho = pressure_pa / (287.05 * (temperature_c + 273.15))
     return rho * 9.80665 * storey_m if math.isfinite(rho) else float("nan")

@@ -9,10 +9,23 @@ import json
 def register(cli) -> None:
     p = cli.group_command("elevator", "calibrate", _calibrate)
     p.add_argument("logs", nargs="+", help="MCAP log files or folders (rides on different days)")
-    p.add_argument("--robot", default="*", help="robot id whose sensor/pressure to use (default: every robot)")
-    p.add_argument("--building", help="building.yaml: floor levels for simulator truth labels, and the prior Pa/floor")
-    p.add_argument("--prior-pa", type=float, help="Pa per floor used to count floors of rides the log does not label (default: building's, else 48)")
-    p.add_argument("--write", metavar="FILE", help="write the calibration YAML the monitor reads (its calibration_file)")
+    p.add_argument(
+        "--robot", default="*", help="robot id whose sensor/pressure to use (default: every robot)"
+    )
+    p.add_argument(
+        "--building",
+        help="building.yaml: floor levels for simulator truth labels, and the prior Pa/floor",
+    )
+    p.add_argument(
+        "--prior-pa",
+        type=float,
+        help="Pa per floor used to count floors of rides the log does not label (default: building's, else 48)",
+    )
+    p.add_argument(
+        "--write",
+        metavar="FILE",
+        help="write the calibration YAML the monitor reads (its calibration_file)",
+    )
 
 
 def _calibrate(args: argparse.Namespace) -> int:

@@ -49,7 +49,9 @@ class DoorParams:
     robot_width_m: float = 0.5  # w_r of eq. (5) [m]
     door_thickness_m: float = DOOR_THICKNESS_M  # eq. (4) [m]
     short_margin_m: float = 0.25  # a ray ending this much before the door line is an occluder [m]
-    panel_tolerance_m: float = 0.05  # returns farther than this off the panels' line: not a panel [m]
+    panel_tolerance_m: float = (
+        0.05  # returns farther than this off the panels' line: not a panel [m]
+    )
     edge_margin_m: float = 0.05  # rays this close to a corner (along the door) are not used [m]
     max_range_m: float = 6.0  # doors farther than this are "not in view" [m]
     max_incidence_deg: float = 70.0  # door seen more edge-on than this: not in view
@@ -60,10 +62,23 @@ class DoorParams:
 
     def __post_init__(self) -> None:
         check_units(self, "elevator_monitor door")
-        need(self.robot_width_m > 0, "elevator_monitor door", "robot_width_m", self.robot_width_m, "use a positive width")
-        need(self.min_rays >= 1, "elevator_monitor door", "min_rays", self.min_rays, "use 1 or more")
-        need(self.gamma_weighting in ("rays", "width"), "elevator_monitor door", "gamma_weighting",
-             self.gamma_weighting, "use rays or width")
+        need(
+            self.robot_width_m > 0,
+            "elevator_monitor door",
+            "robot_width_m",
+            self.robot_width_m,
+            "use a positive width",
+        )
+        need(
+            self.min_rays >= 1, "elevator_monitor door", "min_rays", self.min_rays, "use 1 or more"
+        )
+        need(
+            self.gamma_weighting in ("rays", "width"),
+            "elevator_monitor door",
+            "gamma_weighting",
+            self.gamma_weighting,
+            "use rays or width",
+        )
         for name in ("min_valid_fraction", "max_occluded_fraction"):
             v = getattr(self, name)
             need(0 <= v <= 1, "elevator_monitor door", name, v, "use a share in [0, 1]")
@@ -120,7 +135,9 @@ def door_geometry(p1: tuple[float, float], p2: tuple[float, float]) -> DoorGeome
     return DoorGeometry(a1, a2, theta3, v, d1, d2, width)
 
 
-def door_in_laser(door: Door, laser_pose: tuple[float, float, float], edge_margin_m: float = 0.0) -> tuple[tuple[float, float], tuple[float, float]]:
+def door_in_laser(
+    door: Door, laser_pose: tuple[float, float, float], edge_margin_m: float = 0.0
+) -> tuple[tuple[float, float], tuple[float, float]]:
     """The door corners (left, right), moved ``edge_margin_m`` inwards, in the laser frame."""
     lx, ly, lyaw = laser_pose
     c, s = math.cos(lyaw), math.sin(lyaw)
@@ -133,7 +150,9 @@ def door_in_laser(door: Door, laser_pose: tuple[float, float, float], edge_margi
     return out[0], out[1]
 
 
-def laser_pose_in_map(robot_pose: tuple[float, float, float], mount: tuple[float, float, float]) -> tuple[float, float, float]:
+def laser_pose_in_map(
+    robot_pose: tuple[float, float, float], mount: tuple[float, float, float]
+) -> tuple[float, float, float]:
     """Robot pose (map) composed with the laser mount (base): the laser pose in the map."""
     x, y, yaw = robot_pose
     mx, my, myaw = mount
@@ -207,7 +226,7 @@ def read_door(
         starts, ends = edges[0::2], edges[1::2]  # runs of beyond rays [start, end)
         long_runs = np.flatnonzero(ends - starts >= MIN_GAP_RUN)
         if len(long_runs) >= 2:
-            floating[ends[long_runs[0]]: starts[long_runs[-1]]] = True
+            floating[ends[long_runs[0]] : starts[long_runs[-1]]] = True
             floating &= at_door
     occluded = short | floating
     if params.gamma_weighting == "width":
@@ -220,7 +239,14 @@ def read_door(
         occ = float(occluded.sum()) / n_valid
     # gamma over the rays that can see the door (a person in front hides some of the gap).
     gamma_visible = gamma / (1.0 - occ) if occ < 1.0 else 0.0
-    counts = dict(rays=len(idx), valid=n_valid, beyond=len(nb), occluded=int(occluded.sum()), geometry=geo, gamma_visible=gamma_visible)
+    counts = dict(
+        rays=len(idx),
+        valid=n_valid,
+        beyond=len(nb),
+        occluded=int(occluded.sum()),
+        geometry=geo,
+        gamma_visible=gamma_visible,
+    )
     if gamma > sigma or (occ <= params.max_occluded_fraction and gamma_visible > sigma):
         return DoorReading("open", gamma, sigma, **counts)
     if occ > params.max_occluded_fraction:
@@ -280,7 +306,9 @@ class DoorMonitor:
     lobby sees which car came first). A door not reported in the previous scan starts afresh.
     """
 
-    def __init__(self, stops: dict[str, dict[str, Door]], params: DoorParams, debounce_scans: int) -> None:
+    def __init__(
+        self, stops: dict[str, dict[str, Door]], params: DoorParams, debounce_scans: int
+    ) -> None:
         self.stops = stops  # elevator id -> floor id -> Door
         self.params = params
         self.k = debounce_scans
@@ -318,13 +346,24 @@ class DoorMonitor:
         self._reported_before, self._reported = self._reported, set()
         if pose is None or pose_problem:
             eid = hint if hint in self.stops else ""
-            return self._report(eid, floor_id, DoorReading("unknown", 0.0, 0.0, pose_problem or "no robot pose"))
+            return self._report(
+                eid, floor_id, DoorReading("unknown", 0.0, 0.0, pose_problem or "no robot pose")
+            )
         laser = laser_pose_in_map(pose, mount)
         eid = self.choose(floor_id, (laser[0], laser[1]), hint)
         if not eid:
-            return DoorReport("", floor_id, "unknown", 0.0, 0.0, f"no elevator door within {self.params.max_range_m:g} m on floor {floor_id!r}")
+            return DoorReport(
+                "",
+                floor_id,
+                "unknown",
+                0.0,
+                0.0,
+                f"no elevator door within {self.params.max_range_m:g} m on floor {floor_id!r}",
+            )
         door = self.stops[eid][floor_id]
-        reading = read_door(ranges, angle_min, angle_increment, range_min, range_max, door, laser, self.params)
+        reading = read_door(
+            ranges, angle_min, angle_increment, range_min, range_max, door, laser, self.params
+        )
         return self._report(eid, floor_id, reading)
 
     def update_others(
@@ -347,9 +386,15 @@ class DoorMonitor:
         out = []
         for eid in sorted(self.stops):
             door = self.stops[eid].get(floor_id)
-            if eid == watched or door is None or math.dist(door.center, laser[:2]) > self.params.max_range_m:
+            if (
+                eid == watched
+                or door is None
+                or math.dist(door.center, laser[:2]) > self.params.max_range_m
+            ):
                 continue
-            reading = read_door(ranges, angle_min, angle_increment, range_min, range_max, door, laser, self.params)
+            reading = read_door(
+                ranges, angle_min, angle_increment, range_min, range_max, door, laser, self.params
+            )
             out.append(self._report(eid, floor_id, reading))
         return out
 

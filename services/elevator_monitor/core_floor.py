@@ -53,15 +53,25 @@ class RideStage(enum.Enum):
 
 
 MAX_EVIDENCE_S = 30.0  # a stop's evidence is its latest samples up to this long [s]
-_STAGE_TO_RIDE = {"unknown": RideStage.UNKNOWN, "at_floor": RideStage.AT_FLOOR, "riding": RideStage.RIDING,
-               "waiting_door": RideStage.STOPPED, "weighing": RideStage.STOPPED, "refused": RideStage.STOPPED}
+_STAGE_TO_RIDE = {
+    "unknown": RideStage.UNKNOWN,
+    "at_floor": RideStage.AT_FLOOR,
+    "riding": RideStage.RIDING,
+    "waiting_door": RideStage.STOPPED,
+    "weighing": RideStage.STOPPED,
+    "refused": RideStage.STOPPED,
+}
 
 
 @dataclass(frozen=True)
 class FloorParams:
     pressure_per_floor_pa: float = 48.0  # calibrated pressure drop per nominal storey [Pa]
-    calibration_pressure_pa: float = 101325.0  # absolute pressure it was calibrated at (rho ~ p) [Pa]
-    calibration_temperature_c: float = 21.0  # sensor temperature it was calibrated at (rho ~ 1/T) [C]
+    calibration_pressure_pa: float = (
+        101325.0  # absolute pressure it was calibrated at (rho ~ p) [Pa]
+    )
+    calibration_temperature_c: float = (
+        21.0  # sensor temperature it was calibrated at (rho ~ 1/T) [C]
+    )
     temperature_compensation: bool = True  # scale Pa/m by T_cal / T from Pressure.temperature_c
     storey_m: float = 4.0  # the nominal storey that Pa-per-floor refers to [m]
     spread_pa: float = 0.6  # 1-sigma uncertainty of pressure_per_floor_pa, per storey [Pa]
@@ -74,28 +84,52 @@ class FloorParams:
     stable_s: float = 0.5  # [s]
     transient_pa: float = 12.0  # largest single pressure transient (HVAC, doors) [Pa]
     min_posterior: float = 0.999  # confirm a floor only at this posterior
-    door_settle_s: float = 1.0  # samples this soon after the door opened are not evidence (door pulse) [s]
+    door_settle_s: float = (
+        1.0  # samples this soon after the door opened are not evidence (door pulse) [s]
+    )
     min_evidence_s: float = 0.5  # evidence this long (after the settle) before deciding [s]
-    door_free_s: float = 6.0  # stopped this long with the door unseen (people in front): decide anyway [s]
+    door_free_s: float = (
+        6.0  # stopped this long with the door unseen (people in front): decide anyway [s]
+    )
     reference_s: float = 3.0  # the reference is the median of this long before departure [s]
     baseline_window_s: float = 600.0  # the baseline fits this much time at known floors [s]
     drift_rate_pa_s: float = 0.03  # fastest weather + tide drift [Pa/s]
-    max_residual_floors: float = 0.5  # hard cap: never confirm dp this far from the floor's [floors]
+    max_residual_floors: float = (
+        0.5  # hard cap: never confirm dp this far from the floor's [floors]
+    )
     max_gap_s: float = 30.0  # a longer gap between samples: the reference may be stale [s]
     door_max_age_s: float = 1.5  # a door "open" older than this is not open [s]
     track_tau_s: float = 20.0  # time constant of the reported reference following drift [s]
-    startup_grace_s: float = 2.0  # a planner "riding" this soon after start revokes the initial floor [s]
+    startup_grace_s: float = (
+        2.0  # a planner "riding" this soon after start revokes the initial floor [s]
+    )
     planner_max_age_s: float = 5.0  # a task status older than this is no anchor [s]
     untrusted_phases: tuple[str, ...] = ("ride",)  # task phases whose floor_id is not an anchor
 
     def __post_init__(self) -> None:
         where = "elevator_monitor floor"
         check_units(self, where)
-        need(self.pressure_per_floor_pa > 0, where, "pressure_per_floor_pa", self.pressure_per_floor_pa, "use a positive number")
-        need(30_000.0 < self.calibration_pressure_pa < 120_000.0, where, "calibration_pressure_pa",
-             self.calibration_pressure_pa, "an absolute pressure in (30000, 120000) Pa")
-        need(-40 < self.calibration_temperature_c < 70, where, "calibration_temperature_c",
-             self.calibration_temperature_c, "use (-40, 70) C")
+        need(
+            self.pressure_per_floor_pa > 0,
+            where,
+            "pressure_per_floor_pa",
+            self.pressure_per_floor_pa,
+            "use a positive number",
+        )
+        need(
+            30_000.0 < self.calibration_pressure_pa < 120_000.0,
+            where,
+            "calibration_pressure_pa",
+            self.calibration_pressure_pa,
+            "an absolute pressure in (30000, 120000) Pa",
+        )
+        need(
+            -40 < self.calibration_temperature_c < 70,
+            where,
+            "calibration_temperature_c",
+            self.calibration_temperature_c,
+            "use (-40, 70) C",
+        )
         for name in ("max_residual_floors", "min_posterior"):
             need(0 <= getattr(self, name) <= 1, where, name, getattr(self, name), "use [0, 1]")
 
@@ -163,15 +197,25 @@ class _Window:
 class FloorMonitor:
     """State-correlated barometric floor monitor. Feed it pressure, door and task events."""
 
-    def __init__(self, levels: dict[str, int], served: dict[str, frozenset[str]], params: FloorParams,
-                 heights_m: dict[str, float] | None = None) -> None:
+    def __init__(
+        self,
+        levels: dict[str, int],
+        served: dict[str, frozenset[str]],
+        params: FloorParams,
+        heights_m: dict[str, float] | None = None,
+    ) -> None:
         if params.pressure_per_floor_pa <= 0 or params.storey_m <= 0:
-            raise ValueError(f"pressure_per_floor_pa and storey_m must be positive, got {params.pressure_per_floor_pa}, {params.storey_m}")
+            raise ValueError(
+                f"pressure_per_floor_pa and storey_m must be positive, got {params.pressure_per_floor_pa}, {params.storey_m}"
+            )
         self.params = params
         self.level_of = dict(levels)  # floor id -> level
         self.floor_at = {lv: f for f, lv in levels.items()}  # level -> floor id
         lowest = min(levels.values()) if levels else 0
-        self.height_of = {f: (heights_m[f] if heights_m and f in heights_m else (lv - lowest) * params.storey_m) for f, lv in levels.items()}
+        self.height_of = {
+            f: (heights_m[f] if heights_m and f in heights_m else (lv - lowest) * params.storey_m)
+            for f, lv in levels.items()
+        }
         self.served = served  # elevator id -> floor ids it stops at
         self.model = TransientModel(transient_pa=params.transient_pa)
         # Pa per metre, refined online from confirmed rides (scalar Kalman filter, the calibration as prior)
@@ -218,7 +262,9 @@ class FloorMonitor:
         ``startup_grace_s`` of the first pressure sample revokes it: restarted mid-ride)."""
         if initial_floor:
             if initial_floor not in self.level_of:
-                raise ValueError(f"initial_floor {initial_floor!r} is not a floor of the building ({', '.join(self.level_of)})")
+                raise ValueError(
+                    f"initial_floor {initial_floor!r} is not a floor of the building ({', '.join(self.level_of)})"
+                )
             self._fire("anchor", "initial floor from config")
             self._anchor(initial_floor, None)
             self.provisional = True
@@ -232,7 +278,9 @@ class FloorMonitor:
             self._planner_floor = ""
             just_started = self._first_t is None or t - self._first_t <= self.params.startup_grace_s
             if self.provisional and self.stage == "at_floor" and just_started:
-                self._fire("lose", "restarted while the task planner is riding: waiting for a known floor")
+                self._fire(
+                    "lose", "restarted while the task planner is riding: waiting for a known floor"
+                )
             return
         if floor_id not in self.level_of:
             return
@@ -255,15 +303,23 @@ class FloorMonitor:
             self._door_open_t = None
             self._door_closed_t = now_ns * 1e-9
 
-    def on_pressure(self, now_ns: int, pressure_pa: float, temperature_c: float | None = None) -> FloorEstimate:
+    def on_pressure(
+        self, now_ns: int, pressure_pa: float, temperature_c: float | None = None
+    ) -> FloorEstimate:
         """One barometer sample (and the sensor's temperature); returns the estimate to publish."""
         p = self.params
         t = now_ns * 1e-9
         if not math.isfinite(pressure_pa):
             return self.estimate()
-        if p.temperature_compensation and temperature_c is not None and -40.0 < temperature_c < 70.0:
+        if (
+            p.temperature_compensation
+            and temperature_c is not None
+            and -40.0 < temperature_c < 70.0
+        ):
             tk = temperature_c + 273.15  # slow: air temperature, smoothed over about a minute
-            self._temp_k = tk if self._temp_k is None else self._temp_k + (tk - self._temp_k) * 0.002
+            self._temp_k = (
+                tk if self._temp_k is None else self._temp_k + (tk - self._temp_k) * 0.002
+            )
         if self._last_t is not None and t - self._last_t > p.slope_window_s:
             self._win.clear()
             if t - self._last_t > p.max_gap_s:
@@ -290,20 +346,30 @@ class FloorMonitor:
         door = self._door_fresh(t)
         stage = self.stage
         if stage == "unknown":
-            if stable and self._planner_floor and self._planner_t is not None and t - self._planner_t < p.planner_max_age_s:
+            if (
+                stable
+                and self._planner_floor
+                and self._planner_t is not None
+                and t - self._planner_t < p.planner_max_age_s
+            ):
                 self._fire("anchor", "task planner's floor")
                 self._anchor(self._planner_floor, self._win.mean(p.mean_window_s))
         elif stage == "at_floor":
             if self.p0 is None:
                 if self._moving:
-                    self._fire("lose", "pressure changing before a reference was taken: restarted mid-ride?")
+                    self._fire(
+                        "lose",
+                        "pressure changing before a reference was taken: restarted mid-ride?",
+                    )
                 elif stable:
                     self.p0 = self._win.mean(p.mean_window_s)
             elif self._moving and not door:
                 self._depart(t)
             else:
                 if stable:
-                    self.p0 += (self._win.mean(p.mean_window_s) - self.p0) * min(1.0, (t - self._track_t) / p.track_tau_s)
+                    self.p0 += (self._win.mean(p.mean_window_s) - self.p0) * min(
+                        1.0, (t - self._track_t) / p.track_tau_s
+                    )
                 if not self._moving:
                     self._remember(t, p_now, self.height_of[self.f0])
             self._track_t = t
@@ -322,7 +388,10 @@ class FloorMonitor:
             if door and stage in ("waiting_door", "refused"):
                 self._open_door(t)
             elif not door and stage == "weighing":
-                self._fire("door_closed", f"refused: the door closed before the evidence was decisive ({self._summary()})")
+                self._fire(
+                    "door_closed",
+                    f"refused: the door closed before the evidence was decisive ({self._summary()})",
+                )
                 return
             if self.stage != "refused":  # refused waits for the door to open again (or a departure)
                 self._decide(t)
@@ -351,7 +420,9 @@ class FloorMonitor:
     def _collect(self, t: float, p_now: float) -> None:
         self._stop_t.append(t)
         self._stop_p.append(p_now)
-        while t - self._stop_t[0] > MAX_EVIDENCE_S:  # a car standing for minutes: the latest half minute
+        while (
+            t - self._stop_t[0] > MAX_EVIDENCE_S
+        ):  # a car standing for minutes: the latest half minute
             self._stop_t.popleft()
             self._stop_p.popleft()
 
@@ -370,7 +441,9 @@ class FloorMonitor:
             self._ref = robust_level(recent[:, 0], recent[:, 1], p.noise_pa)
             bins = np.array(self._bins) if self._bins else np.zeros((0, 4))
             bins = bins[bins[:, 0] < t - p.slope_window_s]
-            b = bins[:, 1] + self._k_at(bins[:, 1]) * bins[:, 3]  # referred to height 0 with today's Pa/m
+            b = (
+                bins[:, 1] + self._k_at(bins[:, 1]) * bins[:, 3]
+            )  # referred to height 0 with today's Pa/m
             self._base = fit_baseline(bins[:, 0], b, bins[:, 2], p.noise_pa, p.drift_rate_pa_s)
         else:
             self._ref = Level(float(self.p0), p.noise_pa, 1, t)
@@ -384,7 +457,10 @@ class FloorMonitor:
         ts, ps = np.asarray(self._stop_t), np.asarray(self._stop_p)
         if self.stage == "weighing" and self._door_since is not None:
             keep = ts >= self._door_since + p.door_settle_s  # after the door's own pressure pulse
-            if np.count_nonzero(keep) < p.min_samples or t - self._door_since < p.door_settle_s + p.min_evidence_s:
+            if (
+                np.count_nonzero(keep) < p.min_samples
+                or t - self._door_since < p.door_settle_s + p.min_evidence_s
+            ):
                 return
             ts, ps = ts[keep], ps[keep]
         stop = robust_level(ts, ps, p.noise_pa)
@@ -406,10 +482,24 @@ class FloorMonitor:
             hidden = self._door_closed_t is None or t - self._door_closed_t > p.door_free_s
             strict = 1.0 - 0.1 * (1.0 - p.min_posterior)
             free = still_s >= p.door_free_s and hidden and top.posterior >= strict
-            if (back or free) and top.posterior >= p.min_posterior and abs(top.residual_pa) <= cap_pa:
+            if (
+                (back or free)
+                and top.posterior >= p.min_posterior
+                and abs(top.residual_pa) <= cap_pa
+            ):
                 every = self._posterior(stop, t, list(self.level_of))
-                if every and every[0].floor_id == top.floor_id and every[0].posterior >= p.min_posterior:
-                    self._confirm(top.floor_id, stop, "back at the floor it left" if back else f"stopped {still_s:.0f} s at level {self.level_of[top.floor_id]}, door not seen")
+                if (
+                    every
+                    and every[0].floor_id == top.floor_id
+                    and every[0].posterior >= p.min_posterior
+                ):
+                    self._confirm(
+                        top.floor_id,
+                        stop,
+                        "back at the floor it left"
+                        if back
+                        else f"stopped {still_s:.0f} s at level {self.level_of[top.floor_id]}, door not seen",
+                    )
             return
         if self.stage != "weighing":
             return
@@ -426,7 +516,11 @@ class FloorMonitor:
         elif min(top.posterior, every[0].posterior) < p.min_posterior:
             self.reason = f"weighing: {self._summary()}"
         else:
-            self._confirm(top.floor_id, stop, f"door opened at level {self.level_of[top.floor_id]} ({self._summary()})")
+            self._confirm(
+                top.floor_id,
+                stop,
+                f"door opened at level {self.level_of[top.floor_id]} ({self._summary()})",
+            )
 
     def _posterior(self, stop: Level, t: float, floors: list[str]) -> list[Candidate]:
         p, ref = self.params, self._ref
@@ -441,15 +535,21 @@ class FloorMonitor:
             ref_tr = ref.value_pa + k * h0 - base.at(ref.t_mid_s)
             drift_b = 0.5 * p.drift_rate_pa_s * max(0.0, t - base.t0_s)
             sd_abs = np.sqrt(stop.sd_pa**2 + base.sd_pa**2 + calib**2 + drift_b**2)
-            if abs(ref_tr) > 2 * p.transient_pa:  # no transient is that large: the baseline is not credible
+            if (
+                abs(ref_tr) > 2 * p.transient_pa
+            ):  # no transient is that large: the baseline is not credible
                 ref_tr, sd_abs = None, sd_rel
         expected = {f: -k * float(d) for f, d in zip(floors, dh, strict=True)}
-        return floor_posterior(stop.value_pa - ref.value_pa, expected, sd_rel, ref_tr, sd_abs, self.model)
+        return floor_posterior(
+            stop.value_pa - ref.value_pa, expected, sd_rel, ref_tr, sd_abs, self.model
+        )
 
     def _summary(self) -> str:
         if not self.best:
             return "no candidate floor"
-        parts = [f"{c.floor_id} p={c.posterior:.3g} ({c.residual_pa:+.1f} Pa)" for c in self.best[:2]]
+        parts = [
+            f"{c.floor_id} p={c.posterior:.3g} ({c.residual_pa:+.1f} Pa)" for c in self.best[:2]
+        ]
         return ", ".join(parts)
 
     def _door_fresh(self, t: float) -> bool:
@@ -464,7 +564,10 @@ class FloorMonitor:
         self._fire("confirm", why)
         moved = floor_id != self.f0
         if moved and self._ref is not None:
-            self._refine_k(stop.value_pa - self._ref.value_pa, self.height_of[floor_id] - self.height_of[self.f0])
+            self._refine_k(
+                stop.value_pa - self._ref.value_pa,
+                self.height_of[floor_id] - self.height_of[self.f0],
+            )
         self.f0, self.p0, self.provisional = floor_id, stop.value_pa, False
         self._track_t = self._last_t or 0.0
         if moved:  # keep the baseline history: b = p + k H(f) does not depend on the floor
@@ -497,7 +600,11 @@ class FloorMonitor:
         self.k_sd = math.sqrt((1 - gain) * var)
 
     def _after_gap(self, pressure_pa: float) -> None:
-        if self.stage == "at_floor" and self.p0 is not None and abs(pressure_pa - self.p0) < 0.35 * self.params.pressure_per_floor_pa:
+        if (
+            self.stage == "at_floor"
+            and self.p0 is not None
+            and abs(pressure_pa - self.p0) < 0.35 * self.params.pressure_per_floor_pa
+        ):
             return
         if self.stage != "unknown":
             self._fire("lose", "long gap in the pressure stream: reference may be stale")
@@ -516,12 +623,31 @@ class FloorMonitor:
         ref = self.p0
         p_hat = self._win.mean(self.params.mean_window_s) if self._win.p else 0.0
         dp = (p_hat - ref) if (ref is not None and self._win.p) else 0.0
-        common = dict(moving=self._moving, reference_pa=ref, delta_pa=dp, elevator_id=self.elevator_id, state=self.stage, reason=self.reason)
+        common = dict(
+            moving=self._moving,
+            reference_pa=ref,
+            delta_pa=dp,
+            elevator_id=self.elevator_id,
+            state=self.stage,
+            reason=self.reason,
+        )
         if self.stage == "at_floor":
-            return FloorEstimate(self.f0, self.level_of[self.f0], confirmed=True, confidence=self.confidence, **common)
-        if self.state in (RideStage.RIDING, RideStage.STOPPED) and self._ref is not None and self._win.p:
+            return FloorEstimate(
+                self.f0,
+                self.level_of[self.f0],
+                confirmed=True,
+                confidence=self.confidence,
+                **common,
+            )
+        if (
+            self.state in (RideStage.RIDING, RideStage.STOPPED)
+            and self._ref is not None
+            and self._win.p
+        ):
             floor, conf = self._running(p_hat)
-            return FloorEstimate("", self.level_of[floor], confirmed=False, confidence=conf, **common)
+            return FloorEstimate(
+                "", self.level_of[floor], confirmed=False, confidence=conf, **common
+            )
         return FloorEstimate("", None, **common)
 
     def _running(self, p_hat: float) -> tuple[str, float]:

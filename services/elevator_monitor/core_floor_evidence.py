@@ -77,8 +77,14 @@ def robust_level(t_s: np.ndarray, p_pa: np.ndarray, noise_pa: float) -> Level | 
     return Level(med, MEDIAN_EFFICIENCY * sigma / math.sqrt(n), n, float(0.5 * (t_s[0] + t_s[-1])))
 
 
-def fit_baseline(t_s: np.ndarray, b_pa: np.ndarray, n: np.ndarray, noise_pa: float, max_slope_pa_s: float = 0.03,
-                 min_span_s: float = 60.0) -> Baseline | None:
+def fit_baseline(
+    t_s: np.ndarray,
+    b_pa: np.ndarray,
+    n: np.ndarray,
+    noise_pa: float,
+    max_slope_pa_s: float = 0.03,
+    min_span_s: float = 60.0,
+) -> Baseline | None:
     """Robust line through 1 s bin means of reference-floor pressure b (Tukey biweight, IRLS);
     ``n`` samples per bin. The weather cannot drift faster than ``max_slope_pa_s``: the slope is
     clamped to it (a pulse edge near the end of a short window would otherwise tilt the line)."""
@@ -168,9 +174,13 @@ def floor_posterior(
         r_abs = r_rel + ref_transient_pa  # p_stop - (B - k H(f)): the stop's own transient
         s_abs = np.broadcast_to(np.asarray(sd_abs_pa, float), r_rel.shape)
     t = model.transient_pa
-    like = (model.w_persist * _gauss(r_rel, s_rel) + model.w_ended * _gauss(r_abs, s_abs)
-            + model.w_new * _uniform(r_abs, t, s_abs) + model.w_added * _uniform(r_rel, t, s_rel)
-            + model.w_double * _triangular(r_abs, t, s_abs))
+    like = (
+        model.w_persist * _gauss(r_rel, s_rel)
+        + model.w_ended * _gauss(r_abs, s_abs)
+        + model.w_new * _uniform(r_abs, t, s_abs)
+        + model.w_added * _uniform(r_rel, t, s_rel)
+        + model.w_double * _triangular(r_abs, t, s_abs)
+    )
     total = float(like.sum())
     post = like / total if total > 0 else np.full(len(floors), 1.0 / len(floors))
     order = np.argsort(-post)

@@ -41,7 +41,9 @@ def build(ctx: ServiceContext) -> ElevatorMonitorNode:
 
 
 class ElevatorMonitorNode:
-    def __init__(self, bus: Bus, robot: str, building: Building, config: MonitorConfig, clock: Clock) -> None:
+    def __init__(
+        self, bus: Bus, robot: str, building: Building, config: MonitorConfig, clock: Clock
+    ) -> None:
         self.robot = robot
         self.config = config
         self.node = Node.for_spec(SPEC, bus, robot, clock, building.name)
@@ -49,10 +51,19 @@ class ElevatorMonitorNode:
         self.door = DoorMonitor(stops, config.door, config.debounce_scans)
         levels = {fid: f.level for fid, f in building.floors.items()}
         served = {eid: frozenset(e.stops) for eid, e in building.elevators.items()}
-        heights = {fid: building.height_of(fid) for fid in building.floors}  # storeys of their own heights
-        self.floor = FloorMonitor(levels, served, config.floor_params(building.pressure_per_floor_pa, building.floor_height_m), heights)
+        heights = {
+            fid: building.height_of(fid) for fid in building.floors
+        }  # storeys of their own heights
+        self.floor = FloorMonitor(
+            levels,
+            served,
+            config.floor_params(building.pressure_per_floor_pa, building.floor_height_m),
+            heights,
+        )
         if config.initial_floor and config.initial_floor not in levels:
-            raise ValueError(f"initial_floor {config.initial_floor!r} is not a floor of building {building.name!r} ({', '.join(levels)})")
+            raise ValueError(
+                f"initial_floor {config.initial_floor!r} is not a floor of building {building.name!r} ({', '.join(levels)})"
+            )
         self.floor.start(config.initial_floor)
         self._lock = threading.Lock()
         self._pose: PoseEstimate | None = None
@@ -89,25 +100,50 @@ class ElevatorMonitorNode:
             pose_problem = ""
             if pose is None:
                 pose_problem = "no robot pose on nav/pose yet"
-            elif pose.header.stamp_ns and msg.header.stamp_ns and abs(msg.header.stamp_ns - pose.header.stamp_ns) > self.config.max_pose_age_s * 1e9:
+            elif (
+                pose.header.stamp_ns
+                and msg.header.stamp_ns
+                and abs(msg.header.stamp_ns - pose.header.stamp_ns)
+                > self.config.max_pose_age_s * 1e9
+            ):
                 pose_problem = f"robot pose older than {self.config.max_pose_age_s:g} s"
             floor_id = pose.floor_id if pose is not None else ""
             rep = self.door.update(
-                msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max,
-                msg.mount.as_tuple(), pose.pose.as_tuple() if pose is not None else None, floor_id,
-                task.elevator_id if task is not None else "", pose_problem,
+                msg.ranges,
+                msg.angle_min,
+                msg.angle_increment,
+                msg.range_min,
+                msg.range_max,
+                msg.mount.as_tuple(),
+                pose.pose.as_tuple() if pose is not None else None,
+                floor_id,
+                task.elevator_id if task is not None else "",
+                pose_problem,
             )
             self.floor.on_door(msg.header.stamp_ns, rep.state, rep.elevator_id)
             others = []
             if self.config.watch_other_doors and not pose_problem and pose is not None:
-                others = self.door.update_others(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max,
-                                                 msg.mount.as_tuple(), pose.pose.as_tuple(), floor_id, rep.elevator_id)
+                others = self.door.update_others(
+                    msg.ranges,
+                    msg.angle_min,
+                    msg.angle_increment,
+                    msg.range_min,
+                    msg.range_max,
+                    msg.mount.as_tuple(),
+                    pose.pose.as_tuple(),
+                    floor_id,
+                    rep.elevator_id,
+                )
         frame = f"{floor_id}/map" if floor_id else ""
         for r in [rep, *others]:  # the watched door first: a reader that takes one per scan gets it
             out = DoorState(
                 header=Header(msg.header.stamp_ns, frame, self.robot),
-                elevator_id=r.elevator_id, floor_id=r.floor_id, state=r.state,  # type: ignore[arg-type]
-                gamma=float(r.gamma), sigma=float(r.sigma), reason=r.reason,
+                elevator_id=r.elevator_id,
+                floor_id=r.floor_id,
+                state=r.state,  # type: ignore[arg-type]
+                gamma=float(r.gamma),
+                sigma=float(r.sigma),
+                reason=r.reason,
             )
             self.node.publish(keys.elevator_door(self.robot), out, drop_ok=False)
 
@@ -126,9 +162,15 @@ class ElevatorMonitorNode:
     # -- outputs ---------------------------------------------------------------------------------
     def _publish_floor(self, est: FloorEstimate, stamp_ns: int) -> None:
         out = FloorState(
-            header=Header(stamp_ns, "base", self.robot), floor_id=est.floor_id, level=est.level,
-            moving=est.moving, confirmed=est.confirmed, confidence=float(est.confidence),
-            reference_pa=est.reference_pa, delta_pa=float(est.delta_pa), elevator_id=est.elevator_id,
+            header=Header(stamp_ns, "base", self.robot),
+            floor_id=est.floor_id,
+            level=est.level,
+            moving=est.moving,
+            confirmed=est.confirmed,
+            confidence=float(est.confidence),
+            reference_pa=est.reference_pa,
+            delta_pa=float(est.delta_pa),
+            elevator_id=est.elevator_id,
         )
         self.node.publish(keys.elevator_floor(self.robot), out)
 
@@ -136,7 +178,9 @@ class ElevatorMonitorNode:
         """Start FloorState after the startup wait (publishing the initial floor at once)."""
         now = self.node.clock.now_ns()
         with self._lock:
-            first = not self._floor_live and now - self._start_ns >= self.config.startup_wait_s * 1e9
+            first = (
+                not self._floor_live and now - self._start_ns >= self.config.startup_wait_s * 1e9
+            )
             if first:
                 self._floor_live = True
                 est = self._last_floor or self.floor.estimate()
@@ -146,8 +190,12 @@ class ElevatorMonitorNode:
 
     def activate(self) -> None:
         self.node.activate()
-        log.info("%d elevators, initial floor %r, %.1f Pa/floor", len(self.door.stops),
-                 self.config.initial_floor, self.floor.params.pressure_per_floor_pa)
+        log.info(
+            "%d elevators, initial floor %r, %.1f Pa/floor",
+            len(self.door.stops),
+            self.config.initial_floor,
+            self.floor.params.pressure_per_floor_pa,
+        )
 
     def close(self) -> None:
         self.node.close()
@@ -157,7 +205,11 @@ def _scan_problem(msg: LaserScan) -> str:
     r = msg.ranges
     if not isinstance(r, np.ndarray) or r.ndim != 1 or r.size == 0:
         return "ranges must be a non-empty 1-D array"
-    if not (math.isfinite(msg.angle_increment) and msg.angle_increment > 0 and math.isfinite(msg.angle_min)):
+    if not (
+        math.isfinite(msg.angle_increment)
+        and msg.angle_increment > 0
+        and math.isfinite(msg.angle_min)
+    ):
         return f"angle_increment {msg.angle_increment!r} must be a positive number"
     if not (math.isfinite(msg.range_max) and msg.range_max > 0):
         return f"range_max {msg.range_max!r} must be positive"

@@ -11,10 +11,17 @@ SPEC = ServiceSpec(
     summary="lidar door state and barometric floor state of one robot",
     config="services.elevator_monitor.config:MonitorConfig",
     build="services.elevator_monitor.node:build",
-    ports=Ports(subscribes=(keys.scan, keys.pressure, keys.nav_pose, keys.task_status),
-                publishes=(keys.elevator_door, keys.elevator_floor)),
+    ports=Ports(
+        subscribes=(keys.scan, keys.pressure, keys.nav_pose, keys.task_status),
+        publishes=(keys.elevator_door, keys.elevator_floor),
+    ),
     building="required",
-    flags=(Flag("--initial-floor", "the floor the robot starts on (overrides initial_floor)",
-                field="initial_floor"),),
+    flags=(
+        Flag(
+            "--initial-floor",
+            "the floor the robot starts on (overrides initial_floor)",
+            field="initial_floor",
+        ),
+    ),
     period_s=0.05,
 )

@@ -61,13 +61,19 @@ class CameraModel:
 
     def __post_init__(self) -> None:
         if self.width < 8 or self.height < 8:
-            raise ValueError(f"camera width/height must be >= 8 pixels, got {self.width}x{self.height}")
+            raise ValueError(
+                f"camera width/height must be >= 8 pixels, got {self.width}x{self.height}"
+            )
         if not 1.0 <= self.hfov_deg <= 170.0:
             raise ValueError(f"camera hfov_deg must be in [1, 170], got {self.hfov_deg}")
         if not 0.0 < self.min_depth_m < self.max_depth_m:
-            raise ValueError(f"camera needs 0 < min_depth_m < max_depth_m, got {self.min_depth_m}, {self.max_depth_m}")
+            raise ValueError(
+                f"camera needs 0 < min_depth_m < max_depth_m, got {self.min_depth_m}, {self.max_depth_m}"
+            )
         if not 0.05 < self.mount_height_m < CEILING_HEIGHT_M:
-            raise ValueError(f"camera mount_height_m must be in (0.05, {CEILING_HEIGHT_M}), got {self.mount_height_m}")
+            raise ValueError(
+                f"camera mount_height_m must be in (0.05, {CEILING_HEIGHT_M}), got {self.mount_height_m}"
+            )
 
     def intrinsics(self) -> tuple[float, float, float, float]:
         """(fx, fy, cx, cy) in pixels; square pixels, principal point at the image centre."""
@@ -102,13 +108,22 @@ def _tables(cam: CameraModel) -> _Tables:
     dv = v - cy
     with np.errstate(divide="ignore"):
         z_floor = np.where(dv > 0, cam.mount_height_m * fy / np.where(dv > 0, dv, 1), np.inf)
-        z_ceil = np.where(dv < 0, (CEILING_HEIGHT_M - cam.mount_height_m) * fy / np.where(dv < 0, -dv, 1), np.inf)
+        z_ceil = np.where(
+            dv < 0, (CEILING_HEIGHT_M - cam.mount_height_m) * fy / np.where(dv < 0, -dv, 1), np.inf
+        )
     z_plane = np.minimum(z_floor, z_ceil).astype(np.float32)
     first_floor = int(np.ceil(cy + 1e-9))
     uu, vv = np.meshgrid((u - cx) / cam.width, (v - cy) / cam.height)
     vignette = (1.0 - 0.35 * (uu * uu + vv * vv)).astype(np.float32)
-    t = _Tables(tan_u, 1.0 / np.sqrt(1.0 + tan_u * tan_u), v.astype(np.float32), z_plane,
-                slice(first_floor, cam.height), slice(0, first_floor), vignette)
+    t = _Tables(
+        tan_u,
+        1.0 / np.sqrt(1.0 + tan_u * tan_u),
+        v.astype(np.float32),
+        z_plane,
+        slice(first_floor, cam.height),
+        slice(0, first_floor),
+        vignette,
+    )
     _TABLES[cam] = t
     return t
 
@@ -120,27 +135,41 @@ class CameraScene:
     ``car_mask``: optional bool (H, W), True on the cells of elevator cars (walls and interior).
     """
 
-    def __init__(self, blocked: np.ndarray, resolution_m: float, origin_xy: tuple[float, float],
-                 car_mask: np.ndarray | None = None, texture_seed: int = 7) -> None:
+    def __init__(
+        self,
+        blocked: np.ndarray,
+        resolution_m: float,
+        origin_xy: tuple[float, float],
+        car_mask: np.ndarray | None = None,
+        texture_seed: int = 7,
+    ) -> None:
         blocked = np.asarray(blocked, dtype=bool)
         self.caster = GridCaster.build(blocked, resolution_m, origin_xy)
         if car_mask is not None:
             car_mask = np.asarray(car_mask, dtype=bool)
             if car_mask.shape != blocked.shape:
-                raise ValueError(f"car_mask shape {car_mask.shape} differs from the grid's {blocked.shape}")
+                raise ValueError(
+                    f"car_mask shape {car_mask.shape} differs from the grid's {blocked.shape}"
+                )
         self.car_mask = car_mask
         self.resolution_m = float(resolution_m)
         self.origin_xy = (float(origin_xy[0]), float(origin_xy[1]))
         tex_rng = np.random.default_rng(texture_seed)  # a fixed texture, not simulation randomness
         self.noise2d = (tex_rng.standard_normal((64, 64)) * 0.5).astype(np.float32)
-        self.noise1d = np.convolve(tex_rng.standard_normal(520), np.ones(8) / 8, "same")[4:516].astype(np.float32)
+        self.noise1d = np.convolve(tex_rng.standard_normal(520), np.ones(8) / 8, "same")[
+            4:516
+        ].astype(np.float32)
         self.floor_tex, self.ceil_tex = _bake_textures(tex_rng)
         self.car_box: tuple[float, float, float, float] | None = None
         if car_mask is not None and car_mask.any():
             rr, cc = np.nonzero(car_mask)
             ox, oy = self.origin_xy
-            self.car_box = (ox + cc.min() * resolution_m, ox + (cc.max() + 1) * resolution_m,
-                            oy + rr.min() * resolution_m, oy + (rr.max() + 1) * resolution_m)
+            self.car_box = (
+                ox + cc.min() * resolution_m,
+                ox + (cc.max() + 1) * resolution_m,
+                oy + rr.min() * resolution_m,
+                oy + (rr.max() + 1) * resolution_m,
+            )
         self._noise: np.ndarray | None = None
 
     def noise_field(self, camera: CameraModel, rng: np.random.Generator) -> np.ndarray:
@@ -150,7 +179,7 @@ class CameraScene:
         if self._noise is None or self._noise.shape[0] < h + 64 or self._noise.shape[1] < w + 64:
             self._noise = rng.standard_normal((h + 64, w + 64), dtype=np.float32)
         oy, ox = rng.integers(0, 64, 2)
-        return self._noise[oy:oy + h, ox:ox + w]
+        return self._noise[oy : oy + h, ox : ox + w]
 
     def car_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """True where world points fall on car cells (False outside the grid or without a mask)."""
@@ -175,14 +204,16 @@ def _bake_textures(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     floor = (_FLOOR_RGB[None, None] * (0.93 + checker + grain)[..., None]).astype(np.float32)
     m = 60
     b = np.arange(m) * 2.4 / m
-    grid = (np.mod(b, 0.6) < 0.04)
+    grid = np.mod(b, 0.6) < 0.04
     ceil = np.where((grid[:, None] | grid[None, :])[..., None], _CEIL_RGB * 0.86, _CEIL_RGB)
     panel = (b < 0.6)[:, None] & (b < 1.2)[None, :]
     ceil = np.where(panel[..., None], _LIGHT_RGB, ceil).astype(np.float32)
     return np.ascontiguousarray(floor), np.ascontiguousarray(ceil)
 
 
-def _column_normals(hx: np.ndarray, hy: np.ndarray, rng_m: np.ndarray, dx: np.ndarray, dy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _column_normals(
+    hx: np.ndarray, hy: np.ndarray, rng_m: np.ndarray, dx: np.ndarray, dy: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Unit wall normals per column from neighbouring hit points (central differences over
     +-2 columns, one-sided at depth discontinuities), oriented towards the camera."""
     n = hx.size
@@ -205,9 +236,16 @@ def _column_normals(hx: np.ndarray, hy: np.ndarray, rng_m: np.ndarray, dx: np.nd
     return np.where(flip, -nx, nx), np.where(flip, -ny, ny)
 
 
-def render_rgbd(scene: CameraScene, pose_xyyaw: Sequence[float], people: Sequence[HumanFigure],
-                segments: np.ndarray | None, camera: CameraModel, rng: np.random.Generator,
-                lanterns: Sequence[LanternBox] = (), door_lines: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def render_rgbd(
+    scene: CameraScene,
+    pose_xyyaw: Sequence[float],
+    people: Sequence[HumanFigure],
+    segments: np.ndarray | None,
+    camera: CameraModel,
+    rng: np.random.Generator,
+    lanterns: Sequence[LanternBox] = (),
+    door_lines: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Render one frame from the camera at ``pose_xyyaw`` (floor frame). ``segments``: door panels
     (walls where closed); ``door_lines``: (M, 2, 2) every car door's line, open or not (the wall
     above an open door, up to the ceiling, is the lintel); ``lanterns``: hall lanterns. Returns
@@ -222,7 +260,9 @@ def render_rgbd(scene: CameraScene, pose_xyyaw: Sequence[float], people: Sequenc
     angles = np.arctan2(dyu, dxu)
     r = scene.caster.cast(x, y, angles, RENDER_RANGE_M)
     seg = np.zeros((0, 2, 2)) if segments is None else np.asarray(segments, float).reshape(-1, 2, 2)
-    r_seg = cast_segments(seg, x, y, angles, RENDER_RANGE_M) if len(seg) else np.full_like(r, np.inf)
+    r_seg = (
+        cast_segments(seg, x, y, angles, RENDER_RANGE_M) if len(seg) else np.full_like(r, np.inf)
+    )
     door = r_seg < r
     r = np.minimum(r, r_seg)
     nohit = ~np.isfinite(r)
@@ -241,7 +281,11 @@ def render_rgbd(scene: CameraScene, pose_xyyaw: Sequence[float], people: Sequenc
     along = hx * -ny + hy * nx
     tex = scene.noise1d[(np.floor(along / 0.04).astype(np.int64)) % scene.noise1d.size] * 0.10
     seam = (np.mod(along, 1.2) < 0.035) & (z_col < 6.0)
-    brushed = np.where(car_col | door, scene.noise1d[(np.floor(along / 0.01).astype(np.int64)) % scene.noise1d.size] * 0.25, 0.0)
+    brushed = np.where(
+        car_col | door,
+        scene.noise1d[(np.floor(along / 0.01).astype(np.int64)) % scene.noise1d.size] * 0.25,
+        0.0,
+    )
     light = 0.62 + 0.22 * facing + 0.16 * np.abs(nx * _LIGHT_DIR[0] + ny * _LIGHT_DIR[1])
     shade = light * (1.0 + tex + brushed) * np.where(seam, 0.82, 1.0) / (1.0 + 0.035 * z_col)
     shade = np.where(nohit, 0.35, shade)
@@ -256,9 +300,15 @@ def render_rgbd(scene: CameraScene, pose_xyyaw: Sequence[float], people: Sequenc
     v = tb.v_rows[:, None]
     v_skirt = cy + (camera.mount_height_m - SKIRTING_HEIGHT_M) * fy / z_col
     v_skirt = np.where(car_col | door, np.inf, v_skirt)
-    np.copyto(img, (_SKIRT_RGB * (shade[:, None] * 0.9 + 0.1))[None], where=(wall & (v > v_skirt[None, :]))[..., None])
+    np.copyto(
+        img,
+        (_SKIRT_RGB * (shade[:, None] * 0.9 + 0.1))[None],
+        where=(wall & (v > v_skirt[None, :]))[..., None],
+    )
     if door.any():
-        v_lintel = np.where(door, cy - (DOOR_HEIGHT_M - camera.mount_height_m) * fy / z_col, -np.inf)
+        v_lintel = np.where(
+            door, cy - (DOOR_HEIGHT_M - camera.mount_height_m) * fy / z_col, -np.inf
+        )
         np.copyto(img, lintel_rgb[None], where=(wall & (v < v_lintel[None, :]))[..., None])
     above_open, z_line = _lintel_over_open_doors(door_lines, x, y, angles, r, door, tb, camera)
     if above_open is not None:
@@ -280,30 +330,55 @@ def render_rgbd(scene: CameraScene, pose_xyyaw: Sequence[float], people: Sequenc
     return rgb, _depth_mm(depth, z_col, facing, wall, camera, scene, rng)
 
 
-def _lintel_over_open_doors(door_lines: np.ndarray | None, x: float, y: float, angles: np.ndarray, r: np.ndarray, door: np.ndarray,
-                            tb: _Tables, camera: CameraModel) -> tuple[np.ndarray | None, np.ndarray]:
+def _lintel_over_open_doors(
+    door_lines: np.ndarray | None,
+    x: float,
+    y: float,
+    angles: np.ndarray,
+    r: np.ndarray,
+    door: np.ndarray,
+    tb: _Tables,
+    camera: CameraModel,
+) -> tuple[np.ndarray | None, np.ndarray]:
     """(H, W) pixels showing the wall above an open (or opening) car door, and each column's
     optical depth of that door line: a column looking through a doorway sees the lintel above
     the door's height up to the ceiling, not the car's back wall."""
     if door_lines is None or len(door_lines) == 0:
         return None, np.zeros(0)
-    r_line = cast_segments(np.asarray(door_lines, float).reshape(-1, 2, 2), x, y, angles, RENDER_RANGE_M)
+    r_line = cast_segments(
+        np.asarray(door_lines, float).reshape(-1, 2, 2), x, y, angles, RENDER_RANGE_M
+    )
     thru = (r_line < r - 0.02) & ~door
     if not thru.any():
         return None, np.zeros(0)
     fx, fy, cx, cy = camera.intrinsics()
     z_line = np.where(thru, r_line * tb.cos_u, np.inf).astype(np.float32)
     v_top = cy - (DOOR_HEIGHT_M - camera.mount_height_m) * fy / z_line
-    mask = thru[None, :] & (tb.v_rows[:, None] < v_top[None, :]) & (z_line[None, :] < tb.z_plane[:, None])
+    mask = (
+        thru[None, :]
+        & (tb.v_rows[:, None] < v_top[None, :])
+        & (z_line[None, :] < tb.z_plane[:, None])
+    )
     return (mask if mask.any() else None), z_line
 
 
-def _planes(img: np.ndarray, scene: CameraScene, tb: _Tables, x: float, y: float, dxu: np.ndarray, dyu: np.ndarray) -> None:
+def _planes(
+    img: np.ndarray,
+    scene: CameraScene,
+    tb: _Tables,
+    x: float,
+    y: float,
+    dxu: np.ndarray,
+    dyu: np.ndarray,
+) -> None:
     """Floor (carpet tiles, dark car floor) and ceiling (tiles with light panels) into ``img``,
     sampled from textures baked in world coordinates (one gather per pixel)."""
     dxf = dxu.astype(np.float32)[None, :]
     dyf = dyu.astype(np.float32)[None, :]
-    for rows, tex, period_m in ((tb.floor_rows, scene.floor_tex, 1.0), (tb.ceil_rows, scene.ceil_tex, 2.4)):
+    for rows, tex, period_m in (
+        (tb.floor_rows, scene.floor_tex, 1.0),
+        (tb.ceil_rows, scene.ceil_tex, 2.4),
+    ):
         z = tb.z_plane[rows][:, None]
         if z.size == 0:
             continue
@@ -322,12 +397,21 @@ def _planes(img: np.ndarray, scene: CameraScene, tb: _Tables, x: float, y: float
                 car = np.zeros_like(near)
                 car[near] = scene.car_at(gx[near], gy[near])
                 if car.any():
-                    out[car] = _CAR_FLOOR_RGB / (1.0 + 0.03 * np.broadcast_to(z, car.shape)[car])[:, None]
+                    out[car] = (
+                        _CAR_FLOOR_RGB / (1.0 + 0.03 * np.broadcast_to(z, car.shape)[car])[:, None]
+                    )
         img[rows] = out
 
 
-def _depth_mm(depth: np.ndarray, z_col: np.ndarray, facing: np.ndarray, wall: np.ndarray, camera: CameraModel,
-              scene: CameraScene, rng: np.random.Generator) -> np.ndarray:
+def _depth_mm(
+    depth: np.ndarray,
+    z_col: np.ndarray,
+    facing: np.ndarray,
+    wall: np.ndarray,
+    camera: CameraModel,
+    scene: CameraScene,
+    rng: np.random.Generator,
+) -> np.ndarray:
     """Noisy depth [mm]: axial noise sigma(z), dropouts at discontinuities, grazing angles and at random."""
     h, w = depth.shape
     sigma = 0.0012 + 0.0019 * np.square(np.minimum(depth, 20.0) - 0.4)

@@ -25,7 +25,11 @@ _ONE = 1 << _SHIFT
 _HAIR = ((28, 22, 18), (58, 38, 24), (105, 75, 45), (18, 18, 20), (150, 118, 76), (95, 92, 90))
 _SHOE = (38, 34, 32)
 _MAX_DRAW_M = 15.0
-_LIMB_SHADES = ((1.0, 0.66), (0.72, 0.86), (0.38, 1.0))  # (width fraction, brightness): cylinder shading  # figures farther than this are not drawn (a few pixels tall)
+_LIMB_SHADES = (
+    (1.0, 0.66),
+    (0.72, 0.86),
+    (0.38, 1.0),
+)  # (width fraction, brightness): cylinder shading  # figures farther than this are not drawn (a few pixels tall)
 
 
 @dataclass(frozen=True)
@@ -98,8 +102,14 @@ def _scale(rgb: tuple, k: float) -> tuple[int, int, int]:
     return tuple(int(min(255, max(0, c * k))) for c in rgb[:3])  # type: ignore[return-value]
 
 
-def draw_figures(rgb: np.ndarray, depth: np.ndarray, people: Sequence[HumanFigure], pose_xyyaw: Sequence[float],
-                 camera, v_rows: np.ndarray | None = None) -> None:
+def draw_figures(
+    rgb: np.ndarray,
+    depth: np.ndarray,
+    people: Sequence[HumanFigure],
+    pose_xyyaw: Sequence[float],
+    camera,
+    v_rows: np.ndarray | None = None,
+) -> None:
     """Draw ``people`` into ``rgb`` (uint8 (H, W, 3)) and ``depth`` (float32 metres (H, W), optical z)
     in place, seen from a camera at ``pose_xyyaw`` with ``camera`` (a CameraModel)."""
     if not people:
@@ -119,8 +129,20 @@ def draw_figures(rgb: np.ndarray, depth: np.ndarray, people: Sequence[HumanFigur
         _draw_one(rgb, depth, p, x, y, cyaw, syaw, fx, fy, cx, cy, camera.mount_height_m)
 
 
-def _draw_one(rgb: np.ndarray, depth: np.ndarray, p: HumanFigure, x: float, y: float, cyaw: float, syaw: float,
-              fx: float, fy: float, cx: float, cy: float, mount_m: float) -> None:
+def _draw_one(
+    rgb: np.ndarray,
+    depth: np.ndarray,
+    p: HumanFigure,
+    x: float,
+    y: float,
+    cyaw: float,
+    syaw: float,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    mount_m: float,
+) -> None:
     H, W = depth.shape
     s = p.height_m / 1.75
     cp, sp = math.cos(p.yaw), math.sin(p.yaw)
@@ -137,7 +159,10 @@ def _draw_one(rgb: np.ndarray, depth: np.ndarray, p: HumanFigure, x: float, y: f
     px_per_m = fx / z0
     pad = 0.25 * s * px_per_m + 3
     x0, x1 = int(max(0, math.floor(u.min() - pad))), int(min(W, math.ceil(u.max() + pad)))
-    y0, y1 = int(max(0, math.floor(v.min() - 0.2 * s * px_per_m - 3))), int(min(H, math.ceil(v.max() + pad)))
+    y0, y1 = (
+        int(max(0, math.floor(v.min() - 0.2 * s * px_per_m - 3))),
+        int(min(H, math.ceil(v.max() + pad))),
+    )
     if x1 - x0 < 2 or y1 - y0 < 2:
         return
     # View geometry: how much of the person's lateral axis lies in the image plane.
@@ -147,11 +172,19 @@ def _draw_one(rgb: np.ndarray, depth: np.ndarray, p: HumanFigure, x: float, y: f
     facing = math.cos(rel) > -0.2  # face visible
     canvas = rgb[y0:y1, x0:x1].copy()
     dcan = np.full((y1 - y0, x1 - x0), np.inf, np.float32)
-    pts = [tuple(q) for q in np.stack([(u - x0) * _ONE, (v - y0) * _ONE], axis=1).round().astype(np.int32).tolist()]
+    pts = [
+        tuple(q)
+        for q in np.stack([(u - x0) * _ONE, (v - y0) * _ONE], axis=1)
+        .round()
+        .astype(np.int32)
+        .tolist()
+    ]
     u, v = u.tolist(), v.tolist()
     zl = zc.tolist()
 
-    def half_width(a_m: float, b_m: float) -> float:  # silhouette half-width of an elliptical section
+    def half_width(
+        a_m: float, b_m: float
+    ) -> float:  # silhouette half-width of an elliptical section
         return math.hypot(a_m * side_cos, b_m * (1.0 - side_cos * side_cos) ** 0.5)
 
     parts = []  # (sort depth, kind, payload)
@@ -160,7 +193,13 @@ def _draw_one(rgb: np.ndarray, depth: np.ndarray, p: HumanFigure, x: float, y: f
     for side in (0, 1):
         zs = zl[2 + side]
         parts.append((zs - 0.04 * s, "limb", (2 + side, 4 + side, 0.06 * s, shirt)))
-        parts.append((zl[4 + side] - 0.04 * s, "limb", (4 + side, 6 + side, 0.05 * s, shirt if long_sleeves else skin)))
+        parts.append(
+            (
+                zl[4 + side] - 0.04 * s,
+                "limb",
+                (4 + side, 6 + side, 0.05 * s, shirt if long_sleeves else skin),
+            )
+        )
         parts.append((zl[6 + side] - 0.05 * s, "limb", (6 + side, 6 + side, 0.045 * s, skin)))
         parts.append((zl[10 + side] - 0.06 * s, "limb", (17 + side, 10 + side, 0.09 * s, pants)))
         parts.append((zl[12 + side] - 0.06 * s, "limb", (10 + side, 12 + side, 0.07 * s, pants)))
@@ -175,7 +214,9 @@ def _draw_one(rgb: np.ndarray, depth: np.ndarray, p: HumanFigure, x: float, y: f
             a, b, rad_m, colour = payload
             t = max(1, int(round(2 * rad_m * k)))
             pa, pb = pts[a], pts[b]
-            for (frac, _), c in zip(_LIMB_SHADES[::2] if t < 4 else _LIMB_SHADES, _shades(colour, t < 4), strict=True):
+            for (frac, _), c in zip(
+                _LIMB_SHADES[::2] if t < 4 else _LIMB_SHADES, _shades(colour, t < 4), strict=True
+            ):
                 tt = max(1, int(round(t * frac)))
                 off = int(-0.12 * (t - tt) * _ONE)
                 cv2.line(canvas, (pa[0] + off, pa[1]), (pb[0] + off, pb[1]), c, tt, lw, _SHIFT)
@@ -188,17 +229,37 @@ def _draw_one(rgb: np.ndarray, depth: np.ndarray, p: HumanFigure, x: float, y: f
             hip = (u[8] + u[9]) / 2 - x0, (v[8] + v[9]) / 2 - y0
             crotch = u[16] - x0, v[16] - y0
             waist = 0.45 * top[0] + 0.55 * hip[0], 0.45 * top[1] + 0.55 * hip[1]
-            shirt_poly = np.array([(neck[0] - 0.4 * ws, neck[1]), (top[0] - 0.8 * ws, top[1] - 0.07 * k), (top[0] - ws, top[1] - 0.01 * k),
-                                   (waist[0] - 0.85 * ws, waist[1]), (hip[0] - wh, hip[1]), (hip[0] + wh, hip[1]),
-                                   (waist[0] + 0.85 * ws, waist[1]), (top[0] + ws, top[1] - 0.01 * k), (top[0] + 0.8 * ws, top[1] - 0.07 * k),
-                                   (neck[0] + 0.4 * ws, neck[1])])
-            pants_poly = np.array([(hip[0] - wh, hip[1] - 0.02 * k), (hip[0] + wh, hip[1] - 0.02 * k),
-                                   (crotch[0] + 0.8 * wh, crotch[1]), (crotch[0] - 0.8 * wh, crotch[1])])
+            shirt_poly = np.array(
+                [
+                    (neck[0] - 0.4 * ws, neck[1]),
+                    (top[0] - 0.8 * ws, top[1] - 0.07 * k),
+                    (top[0] - ws, top[1] - 0.01 * k),
+                    (waist[0] - 0.85 * ws, waist[1]),
+                    (hip[0] - wh, hip[1]),
+                    (hip[0] + wh, hip[1]),
+                    (waist[0] + 0.85 * ws, waist[1]),
+                    (top[0] + ws, top[1] - 0.01 * k),
+                    (top[0] + 0.8 * ws, top[1] - 0.07 * k),
+                    (neck[0] + 0.4 * ws, neck[1]),
+                ]
+            )
+            pants_poly = np.array(
+                [
+                    (hip[0] - wh, hip[1] - 0.02 * k),
+                    (hip[0] + wh, hip[1] - 0.02 * k),
+                    (crotch[0] + 0.8 * wh, crotch[1]),
+                    (crotch[0] - 0.8 * wh, crotch[1]),
+                ]
+            )
             for poly, colour in ((pants_poly, pants), (shirt_poly, shirt)):
                 ip = (poly * _ONE).round().astype(np.int32)
                 centre = poly.mean(axis=0)
                 for (frac, _), c in zip(_LIMB_SHADES, _shades(colour, False), strict=True):
-                    q = centre + (poly - centre) * np.array([frac, 0.75 + 0.25 * frac]) + np.array([-0.1 * (1 - frac) * ws, 0])
+                    q = (
+                        centre
+                        + (poly - centre) * np.array([frac, 0.75 + 0.25 * frac])
+                        + np.array([-0.1 * (1 - frac) * ws, 0])
+                    )
                     cv2.fillPoly(canvas, [(q * _ONE).round().astype(np.int32)], c, lw, _SHIFT)
                 cv2.fillPoly(dcan, [ip], float(zpart), cv2.LINE_8, _SHIFT)
         else:
@@ -208,7 +269,9 @@ def _draw_one(rgb: np.ndarray, depth: np.ndarray, p: HumanFigure, x: float, y: f
     np.copyto(depth[y0:y1, x0:x1], dcan, where=vis)
 
 
-def _draw_head(canvas, dcan, p: HumanFigure, pts, u, v, x0, y0, k, s, side_cos, facing, zpart) -> None:
+def _draw_head(
+    canvas, dcan, p: HumanFigure, pts, u, v, x0, y0, k, s, side_cos, facing, zpart
+) -> None:
     """Neck, head (skin) with hair, and a hint of a face when it is turned to the camera."""
     lw = cv2.LINE_AA
     skin = p.skin_rgb
@@ -222,7 +285,18 @@ def _draw_head(canvas, dcan, p: HumanFigure, pts, u, v, x0, y0, k, s, side_cos, 
     axes = (int(round(ax * _ONE)), int(round(ay * _ONE)))
     cv2.ellipse(canvas, ci, axes, 0, 0, 360, _scale(skin, 0.75), -1, lw, _SHIFT)
     inner = (int(round(ax * 0.78 * _ONE)), int(round(ay * 0.85 * _ONE)))
-    cv2.ellipse(canvas, (ci[0] - int(0.1 * ax * _ONE), ci[1]), inner, 0, 0, 360, _scale(skin, 1.0), -1, lw, _SHIFT)
+    cv2.ellipse(
+        canvas,
+        (ci[0] - int(0.1 * ax * _ONE), ci[1]),
+        inner,
+        0,
+        0,
+        360,
+        _scale(skin, 1.0),
+        -1,
+        lw,
+        _SHIFT,
+    )
     hair_axes = (int(round(ax * 1.06 * _ONE)), int(round(ay * 1.04 * _ONE)))
     hair_c = (ci[0], ci[1] - int(0.05 * ay * _ONE))
     if facing:
@@ -233,23 +307,72 @@ def _draw_head(canvas, dcan, p: HumanFigure, pts, u, v, x0, y0, k, s, side_cos, 
             r = max(1, int(0.1 * ax * _ONE))
             for sx in (-1, 1):
                 cv2.circle(canvas, (ci[0] + sx * ex, ey), r, (35, 30, 30), -1, lw, _SHIFT)
-            cv2.line(canvas, (ci[0] - ex // 2, ci[1] + int(0.5 * ay * _ONE)), (ci[0] + ex // 2, ci[1] + int(0.5 * ay * _ONE)),
-                     _scale(skin, 0.55), 1, lw, _SHIFT)
+            cv2.line(
+                canvas,
+                (ci[0] - ex // 2, ci[1] + int(0.5 * ay * _ONE)),
+                (ci[0] + ex // 2, ci[1] + int(0.5 * ay * _ONE)),
+                _scale(skin, 0.55),
+                1,
+                lw,
+                _SHIFT,
+            )
     else:
         cv2.ellipse(canvas, hair_c, hair_axes, 0, 0, 360, hair, -1, lw, _SHIFT)
-    cv2.ellipse(dcan, ci, (int(round(ax * 1.1 * _ONE)), int(round(ay * 1.1 * _ONE))), 0, 0, 360, float(zpart), -1, cv2.LINE_8, _SHIFT)
+    cv2.ellipse(
+        dcan,
+        ci,
+        (int(round(ax * 1.1 * _ONE)), int(round(ay * 1.1 * _ONE))),
+        0,
+        0,
+        360,
+        float(zpart),
+        -1,
+        cv2.LINE_8,
+        _SHIFT,
+    )
     cv2.line(dcan, pts[1], pts[0], float(zpart), neck_t + 1, cv2.LINE_8, _SHIFT)
 
 
-_SHIRTS = ((235, 235, 230), (30, 32, 38), (40, 60, 110), (120, 125, 130), (150, 30, 35), (70, 110, 160), (200, 180, 140),
-           (60, 90, 60), (180, 90, 40), (110, 40, 90), (220, 200, 60), (90, 60, 45))
-_PANTS = ((35, 50, 85), (25, 25, 28), (60, 65, 70), (150, 130, 100), (45, 55, 110), (90, 80, 65), (110, 110, 115))
-_SKINS = ((241, 203, 175), (224, 172, 138), (198, 140, 100), (160, 105, 70), (115, 75, 50), (85, 55, 38))
+_SHIRTS = (
+    (235, 235, 230),
+    (30, 32, 38),
+    (40, 60, 110),
+    (120, 125, 130),
+    (150, 30, 35),
+    (70, 110, 160),
+    (200, 180, 140),
+    (60, 90, 60),
+    (180, 90, 40),
+    (110, 40, 90),
+    (220, 200, 60),
+    (90, 60, 45),
+)
+_PANTS = (
+    (35, 50, 85),
+    (25, 25, 28),
+    (60, 65, 70),
+    (150, 130, 100),
+    (45, 55, 110),
+    (90, 80, 65),
+    (110, 110, 115),
+)
+_SKINS = (
+    (241, 203, 175),
+    (224, 172, 138),
+    (198, 140, 100),
+    (160, 105, 70),
+    (115, 75, 50),
+    (85, 55, 38),
+)
 
 
-def random_appearance(rng: np.random.Generator) -> tuple[tuple[int, int, int], tuple[int, int, int], tuple[int, int, int]]:
+def random_appearance(
+    rng: np.random.Generator,
+) -> tuple[tuple[int, int, int], tuple[int, int, int], tuple[int, int, int]]:
     """(shirt, pants, skin) RGB drawn from everyday clothing and skin-tone palettes, jittered."""
+
     def pick(pal: tuple, jitter: int) -> tuple[int, int, int]:
         base = np.array(pal[int(rng.integers(len(pal)))], float)
         return tuple(int(c) for c in np.clip(base + rng.integers(-jitter, jitter + 1, 3), 0, 255))  # type: ignore[return-value]
+
     return pick(_SHIRTS, 18), pick(_PANTS, 12), pick(_SKINS, 8)

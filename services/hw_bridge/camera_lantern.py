@@ -26,7 +26,9 @@ FRAME_RGB = (150, 154, 160)
 UNLIT_RGB = (52, 52, 56)
 UP_RGB = (40, 230, 90)  # green
 DOWN_RGB = (240, 40, 40)  # red
-DEPTH_TOLERANCE_M = 0.06  # the lantern stands a few cm proud of its wall: drawn unless clearly hidden
+DEPTH_TOLERANCE_M = (
+    0.06  # the lantern stands a few cm proud of its wall: drawn unless clearly hidden
+)
 
 
 @dataclass(frozen=True)
@@ -54,8 +56,13 @@ def _glyphs(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return up, dn
 
 
-def draw_lanterns(rgb: np.ndarray, depth: np.ndarray, lanterns: Sequence[LanternBox], pose_xyyaw: Sequence[float],
-                  camera) -> None:
+def draw_lanterns(
+    rgb: np.ndarray,
+    depth: np.ndarray,
+    lanterns: Sequence[LanternBox],
+    pose_xyyaw: Sequence[float],
+    camera,
+) -> None:
     """Draw ``lanterns`` into ``rgb`` (uint8 (H, W, 3)) and ``depth`` (float32 optical metres) in
     place, seen from a camera at ``pose_xyyaw`` with ``camera`` (a CameraModel)."""
     if not lanterns:
@@ -71,7 +78,11 @@ def draw_lanterns(rgb: np.ndarray, depth: np.ndarray, lanterns: Sequence[Lantern
         if float(n @ p0) >= 0.0 or float(f @ p0) < 0.3:
             continue  # seen from behind its wall, or behind the camera
         al = np.array([lan.along[0], lan.along[1], 0.0])
-        corners = [p0 + al * sa * BOX_W_M / 2 + np.array([0, 0, sb * BOX_H_M / 2]) for sa in (-1, 1) for sb in (-1, 1)]
+        corners = [
+            p0 + al * sa * BOX_W_M / 2 + np.array([0, 0, sb * BOX_H_M / 2])
+            for sa in (-1, 1)
+            for sb in (-1, 1)
+        ]
         zs = [float(f @ c) for c in corners]
         if min(zs) < 0.1:
             continue
@@ -81,9 +92,17 @@ def draw_lanterns(rgb: np.ndarray, depth: np.ndarray, lanterns: Sequence[Lantern
         v0, v1 = max(int(math.floor(min(vs))), 0), min(int(math.ceil(max(vs))) + 1, h)
         if u0 >= u1 or v0 >= v1:
             continue
-        uu, vv = np.meshgrid(np.arange(u0, u1, dtype=np.float64), np.arange(v0, v1, dtype=np.float64))
-        ray = f[None, None] + left[None, None] * ((cx - uu) / fx)[..., None] + np.array([0, 0, 1.0]) * ((cy - vv) / fy)[..., None]
-        t = float(n @ p0) / (ray @ n)  # optical depth of the plane hit (the ray's forward part is 1)
+        uu, vv = np.meshgrid(
+            np.arange(u0, u1, dtype=np.float64), np.arange(v0, v1, dtype=np.float64)
+        )
+        ray = (
+            f[None, None]
+            + left[None, None] * ((cx - uu) / fx)[..., None]
+            + np.array([0, 0, 1.0]) * ((cy - vv) / fy)[..., None]
+        )
+        t = float(n @ p0) / (
+            ray @ n
+        )  # optical depth of the plane hit (the ray's forward part is 1)
         hit = ray * t[..., None] - p0
         a, b = hit @ al, hit[..., 2]
         face = (np.abs(a) <= BOX_W_M / 2) & (np.abs(b) <= BOX_H_M / 2) & (t > 0)

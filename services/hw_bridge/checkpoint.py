@@ -48,11 +48,21 @@ def load(world: World, path: Path) -> bool:
     try:
         state = pickle.loads(path.read_bytes())  # our own file, in our own run folder
         if state.get("version") != VERSION or state.get("building") != world.building.name:
-            raise ValueError(f"a version {state.get('version')} checkpoint of {state.get('building')!r}")
+            raise ValueError(
+                f"a version {state.get('version')} checkpoint of {state.get('building')!r}"
+            )
         world.__dict__.update(state["world"])
         world.crowd.__dict__.update(state["crowd"])
         world.crowd.cars = world.cars
-    except (OSError, ValueError, KeyError, TypeError, AttributeError, pickle.UnpicklingError, EOFError) as exc:
+    except (
+        OSError,
+        ValueError,
+        KeyError,
+        TypeError,
+        AttributeError,
+        pickle.UnpicklingError,
+        EOFError,
+    ) as exc:
         log.warning("world checkpoint %s not used: %s", path, exc)
         return False
     return True

@@ -11,17 +11,32 @@ from pathlib import Path
 
 def register(cli) -> None:
     p = cli.group_command("building", "generate", _generate)
-    p.add_argument("--floors", type=int, default=10, help="number of floors, ids '1'..'N' (default 10)")
-    p.add_argument("--out", required=True, help="output directory (building.yaml, maps/, sim_truth.yaml)")
+    p.add_argument(
+        "--floors", type=int, default=10, help="number of floors, ids '1'..'N' (default 10)"
+    )
+    p.add_argument(
+        "--out", required=True, help="output directory (building.yaml, maps/, sim_truth.yaml)"
+    )
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--name", default="office", help="building id (default office)")
-    p.add_argument("--max-yaw-deg", type=float, default=30.0, help="largest random rotation of a floor's map frame (default 30)")
+    p.add_argument(
+        "--max-yaw-deg",
+        type=float,
+        default=30.0,
+        help="largest random rotation of a floor's map frame (default 30)",
+    )
     p = cli.group_command("sim", "snapshot", _snapshot)
     p.add_argument("--building", required=True, help="building.yaml")
     p.add_argument("--floor", required=True, help="floor id to draw")
     p.add_argument("--out", required=True, help="output PNG")
-    p.add_argument("--sim", default="deploy/sim/default.yaml", help="sim file (default deploy/sim/default.yaml)")
-    p.add_argument("--seconds", type=float, default=5.0, help="simulated seconds before drawing (default 5)")
+    p.add_argument(
+        "--sim",
+        default="deploy/sim/default.yaml",
+        help="sim file (default deploy/sim/default.yaml)",
+    )
+    p.add_argument(
+        "--seconds", type=float, default=5.0, help="simulated seconds before drawing (default 5)"
+    )
     p.add_argument("--seed", type=int, default=None, help="override the sim file's seed")
     for name in ("unplug", "plug"):
         p = cli.group_command("sim", name, _plug)
@@ -29,7 +44,12 @@ def register(cli) -> None:
         p.add_argument("--robot", default="r1")
         p.add_argument("--endpoint", default="tcp/127.0.0.1:7447", help="the deployment's router")
         if name == "unplug":
-            p.add_argument("--for-s", type=float, default=0.0, help="plug it back after this long (default: leave it out)")
+            p.add_argument(
+                "--for-s",
+                type=float,
+                default=0.0,
+                help="plug it back after this long (default: leave it out)",
+            )
 
 
 def _plug(args: argparse.Namespace) -> int:
@@ -44,11 +64,15 @@ def _plug(args: argparse.Namespace) -> int:
     except BusError as exc:
         raise CliError(str(exc)) from None
     try:
-        bus.publish(keys.sim_device_plug(args.robot), DevicePlug(device=args.device, plugged=not unplug))
+        bus.publish(
+            keys.sim_device_plug(args.robot), DevicePlug(device=args.device, plugged=not unplug)
+        )
         print(f"{args.device} of {args.robot} {'unplugged' if unplug else 'plugged in'}")
         if unplug and args.for_s > 0:
             time.sleep(args.for_s)
-            bus.publish(keys.sim_device_plug(args.robot), DevicePlug(device=args.device, plugged=True))
+            bus.publish(
+                keys.sim_device_plug(args.robot), DevicePlug(device=args.device, plugged=True)
+            )
             print(f"{args.device} of {args.robot} plugged in after {args.for_s:.1f} s")
         time.sleep(0.2)  # let the last sample leave
     finally:
@@ -73,7 +97,9 @@ def _generate(args: argparse.Namespace) -> int:
     errors = [p for p in check_building(path) if p.severity == "error"]
     for p in errors:
         print(p, file=sys.stderr)
-    print(f"wrote {path} ({args.floors} floors, truth in {Path(args.out) / 'sim_truth.yaml'}) in {time.monotonic() - t0:.1f} s")
+    print(
+        f"wrote {path} ({args.floors} floors, truth in {Path(args.out) / 'sim_truth.yaml'}) in {time.monotonic() - t0:.1f} s"
+    )
     return 1 if errors else 0
 
 
@@ -103,6 +129,8 @@ def _snapshot(args: argparse.Namespace) -> int:
     try:
         im.save(out)
     except (OSError, ValueError) as exc:  # unwritable, or a suffix PIL does not know
-        raise CliError(f"--out {out}: {getattr(exc, 'strerror', None) or exc} (fix: a writable .png path)") from None
+        raise CliError(
+            f"--out {out}: {getattr(exc, 'strerror', None) or exc} (fix: a writable .png path)"
+        ) from None
     print(f"wrote {out} ({im.width}x{im.height})")
     return 0

@@ -17,14 +17,22 @@ class HwBridgeConfig:
     max_step_lag_s: float = 0.5  # sim falls behind wall time by at most this much, then runs slower
     publish_rgbd: bool = True
     publish_truth: bool = True
-    devices: DevicesConfig = field(default_factory=DevicesConfig)  # the driver of each device (drivers/driver_config.py)
-    auto_rtf: bool = False  # real_time_factor is where to start; then the largest the machine sustains
+    devices: DevicesConfig = field(
+        default_factory=DevicesConfig
+    )  # the driver of each device (drivers/driver_config.py)
+    auto_rtf: bool = (
+        False  # real_time_factor is where to start; then the largest the machine sustains
+    )
     auto_rtf_max: float = 1.0  # auto mode never runs faster than this
 
     def __post_init__(self) -> None:
         for ok, name, fix in [
             (0.05 <= self.cmd_timeout_s <= 10, "cmd_timeout_s", "use 0.05 .. 10 s"),
-            (0 <= self.real_time_factor <= 100, "real_time_factor", "use 0 (as fast as possible) .. 100"),
+            (
+                0 <= self.real_time_factor <= 100,
+                "real_time_factor",
+                "use 0 (as fast as possible) .. 100",
+            ),
             (0 < self.clock_rate_hz <= 1000, "clock_rate_hz", "use 1 .. 1000 Hz"),
             (0 < self.truth_rate_hz <= 100, "truth_rate_hz", "use 1 .. 100 Hz"),
             (self.max_step_lag_s > 0, "max_step_lag_s", "use a positive time"),

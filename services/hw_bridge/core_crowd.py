@@ -31,12 +31,24 @@ from services.hw_bridge.core_people import (
 from services.hw_bridge.core_sim_floor import FloorSim
 from services.hw_bridge.sim_config import PeopleSim
 
-_SHIRTS = [(180, 40, 40), (40, 70, 160), (40, 130, 60), (200, 170, 40), (90, 90, 90), (230, 230, 230), (120, 50, 140), (220, 110, 30)]
+_SHIRTS = [
+    (180, 40, 40),
+    (40, 70, 160),
+    (40, 130, 60),
+    (200, 170, 40),
+    (90, 90, 90),
+    (230, 230, 230),
+    (120, 50, 140),
+    (220, 110, 30),
+]
 _PANTS = [(30, 30, 40), (60, 60, 70), (40, 50, 90), (110, 90, 60), (20, 20, 20)]
 _SKIN = [(241, 194, 125), (224, 172, 105), (198, 134, 66), (141, 85, 36), (255, 219, 172)]
 PROGRESS_M = 0.1  # the distance to go must shrink by this much to count as progress
 ARRIVE_M = 0.35  # a walker this close to its route's end is there
-NEAR_CAR_M = (-3.0, -0.6)  # depth band in front of a door where a stalled walker to it waits instead
+NEAR_CAR_M = (
+    -3.0,
+    -0.6,
+)  # depth band in front of a door where a stalled walker to it waits instead
 MAX_REPLANS = 3  # re-plans of one walk before the person settles for where it is (or gives up)
 
 
@@ -45,15 +57,26 @@ class Crowd(CarRules):
         self.floors, self.cars, self.cfg = floors, cars, cfg
         self.planners = {fid: RoutePlanner(f, cfg.radius_m) for fid, f in floors.items()}
         self.grids = BuildingGrids(floors)
-        self._door_stops = [(fid, eid, st) for fid, f in floors.items() for eid, st in f.cars.items()]
-        self._closed_doors = np.array([cars[eid].door_segments(np.array(st.door.left), np.array(st.door.right), 0.0)
-                                       for _, eid, st in self._door_stops], float).reshape(-1, 2, 2)
-        self._closed_fi = np.repeat([self.grids.index[fid] for fid, _, _ in self._door_stops], 2).astype(int)
+        self._door_stops = [
+            (fid, eid, st) for fid, f in floors.items() for eid, st in f.cars.items()
+        ]
+        self._closed_doors = np.array(
+            [
+                cars[eid].door_segments(np.array(st.door.left), np.array(st.door.right), 0.0)
+                for _, eid, st in self._door_stops
+            ],
+            float,
+        ).reshape(-1, 2, 2)
+        self._closed_fi = np.repeat(
+            [self.grids.index[fid] for fid, _, _ in self._door_stops], 2
+        ).astype(int)
         self.people: list[Person] = []
         self._robots: dict[str, list[RobotBody]] = {}  # robots per floor, this step
         self._rooms: dict = {}  # CarRoom per (floor, car), this step
         self.counts: Counter[str] = Counter()  # what happened: errands done, re-plans, ...
-        self.finished: deque[tuple[int, str, float]] = deque(maxlen=10000)  # (person, how, errand s) for benches
+        self.finished: deque[tuple[int, str, float]] = deque(
+            maxlen=10000
+        )  # (person, how, errand s) for benches
 
     def spawn(self, counts: dict[str, int], rng: np.random.Generator) -> None:
         for fid, n in counts.items():
@@ -63,11 +86,22 @@ class Crowd(CarRules):
             for _ in range(n):
                 x, y = pl.xy_of(int(rng.integers(pl.nodes.size)))
                 c = self.cfg
-                self.people.append(Person(
-                    len(self.people) + 1, fid, x, y, float(rng.uniform(*c.speed_mps)), float(rng.uniform(*c.height_m)),
-                    _SHIRTS[int(rng.integers(len(_SHIRTS)))], _PANTS[int(rng.integers(len(_PANTS)))], _SKIN[int(rng.integers(len(_SKIN)))],
-                    yaw=float(rng.uniform(-math.pi, math.pi)), gait_phase=float(rng.uniform(0, 2 * math.pi)),
-                    timer_s=float(rng.uniform(0, self.cfg.pause_s[1]))))
+                self.people.append(
+                    Person(
+                        len(self.people) + 1,
+                        fid,
+                        x,
+                        y,
+                        float(rng.uniform(*c.speed_mps)),
+                        float(rng.uniform(*c.height_m)),
+                        _SHIRTS[int(rng.integers(len(_SHIRTS)))],
+                        _PANTS[int(rng.integers(len(_PANTS)))],
+                        _SKIN[int(rng.integers(len(_SKIN)))],
+                        yaw=float(rng.uniform(-math.pi, math.pi)),
+                        gait_phase=float(rng.uniform(0, 2 * math.pi)),
+                        timer_s=float(rng.uniform(0, self.cfg.pause_s[1])),
+                    )
+                )
 
     def on_floor(self, fid: str) -> list[Person]:
         return [p for p in self.people if p.floor_id == fid and p.state != "ride"]
@@ -168,7 +202,11 @@ class Crowd(CarRules):
                     return (p.x, p.y)  # "after you": one at a time through the door
                 aim = via_doorway(stop, (p.x, p.y), p.target)
                 room = self._room(p.floor_id, stop) if p.state != "wait_car" else None
-                wp = room.waypoint(stop.to_car(p.x, p.y), stop.to_car(*aim)) if room is not None else None
+                wp = (
+                    room.waypoint(stop.to_car(p.x, p.y), stop.to_car(*aim))
+                    if room is not None
+                    else None
+                )
                 if wp is not None:  # round a robot standing in the straight way
                     pt = stop.frame.apply(np.array(wp))
                     return float(pt[0]), float(pt[1])
@@ -181,7 +219,10 @@ class Crowd(CarRules):
     def _doorway_turn_of_another(self, p: Person, stop) -> bool:
         """Someone else of this car, nearer the door line on the same side and close by, goes
         through first (people leaving before people boarding)."""
-        def to_pass(q: Person) -> float:  # how far q still is from the door line, on its way through
+
+        def to_pass(
+            q: Person,
+        ) -> float:  # how far q still is from the door line, on its way through
             d = stop.to_car(q.x, q.y)[0]
             return d if q.state == "exit" else -d
 
@@ -189,7 +230,12 @@ class Crowd(CarRules):
         if mine < 0:  # already through
             return False
         for q in self.people:
-            if q is p or q.elevator != p.elevator or q.floor_id != p.floor_id or q.state not in ("board", "exit"):
+            if (
+                q is p
+                or q.elevator != p.elevator
+                or q.floor_id != p.floor_id
+                or q.state not in ("board", "exit")
+            ):
                 continue
             theirs = to_pass(q)
             if theirs < 0 or math.dist((p.x, p.y), (q.x, q.y)) > 1.2:
@@ -210,11 +256,15 @@ class Crowd(CarRules):
         for i, (fid, eid, st) in enumerate(self._door_stops):
             opening = self.cars[eid].door_opening_at(fid)
             if opening > 0.0:
-                panels = self.cars[eid].door_segments(np.array(st.door.left), np.array(st.door.right), opening)
-                segs[2 * i:2 * i + 2] = panels if len(panels) else np.nan
+                panels = self.cars[eid].door_segments(
+                    np.array(st.door.left), np.array(st.door.right), opening
+                )
+                segs[2 * i : 2 * i + 2] = panels if len(panels) else np.nan
         return segs, self._closed_fi
 
-    def step(self, dt_s: float, robots: dict[str, list[RobotBody]], rng: np.random.Generator) -> None:
+    def step(
+        self, dt_s: float, robots: dict[str, list[RobotBody]], rng: np.random.Generator
+    ) -> None:
         """Advance every person by ``dt_s``; ``robots``: robot bodies per floor."""
         self._robots, self._rooms = robots, {}
         for p in self.people:
@@ -224,11 +274,34 @@ class Crowd(CarRules):
         walkers = [p for p in self.people if p.state != "ride"]
         if not walkers:
             return
-        goals = np.array([self._steer(p) if p.state != "pause" and (p.state != "wait_car" or p.target) else (p.x, p.y) for p in walkers])
-        squeeze = np.array([p.state in ("board", "exit") and bool(p.elevator)
-                            and self.floors[p.floor_id].cars[p.elevator].contains(p.x, p.y, -0.5) for p in walkers])
+        goals = np.array(
+            [
+                self._steer(p)
+                if p.state != "pause" and (p.state != "wait_car" or p.target)
+                else (p.x, p.y)
+                for p in walkers
+            ]
+        )
+        squeeze = np.array(
+            [
+                p.state in ("board", "exit")
+                and bool(p.elevator)
+                and self.floors[p.floor_id].cars[p.elevator].contains(p.x, p.y, -0.5)
+                for p in walkers
+            ]
+        )
         keep_out = np.array([p.state not in ("board", "exit") for p in walkers])
-        social_step_building(self.grids, walkers, goals, robots, self.cfg.radius_m, dt_s, squeeze, self.door_walls(), keep_out)
+        social_step_building(
+            self.grids,
+            walkers,
+            goals,
+            robots,
+            self.cfg.radius_m,
+            dt_s,
+            squeeze,
+            self.door_walls(),
+            keep_out,
+        )
 
     def _transition(self, p: Person, dt_s: float, rng: np.random.Generator) -> None:
         s = p.state
@@ -315,7 +388,9 @@ class Crowd(CarRules):
                 continue  # (far from this door: nothing to keep clear of)
             car = self.cars[eid]
             opened = car.at_floor == p.floor_id and car.phase != "closed"
-            robot_out = opened and (self._robot_in_car(p.floor_id, stop) or self._robot_in_doorway(p.floor_id, stop))
+            robot_out = opened and (
+                self._robot_in_car(p.floor_id, stop) or self._robot_in_doorway(p.floor_id, stop)
+            )
             if robot_out:
                 self._clear_exit_lane(p, stop)
             elif in_door_zone(stop, p.x, p.y, 0.6):

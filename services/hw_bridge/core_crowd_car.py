@@ -28,7 +28,9 @@ BOARD_CROWDED_S = 8.0  # a boarder inside the car this long rides where it stand
 ROBOT_EXIT_GRACE_S = 8.0  # people waiting give a robot in the open car this long to come out first
 RIDER_AT_SPOT_M = 0.2  # a boarder this close to its spot stops there
 RIDER_GAP_M = 0.65  # a boarder's spot at least this far from a robot in the car (centre to centre)
-EXIT_CLEAR_M = 0.8  # a rider this far out in front of the door line has left the car (stops holding it)
+EXIT_CLEAR_M = (
+    0.8  # a rider this far out in front of the door line has left the car (stops holding it)
+)
 EXIT_LANE_M = 0.45  # waiting people keep this far beside the opening while someone comes out
 INSIDE_M = 0.25  # a person this far past the door line is in the car (the door closes behind it)
 
@@ -53,7 +55,11 @@ class CarRules:
                 return True
             if p.state == "ride" and (p.dest_floor == fid or p.exit_any):
                 return True
-            if p.state == "wait_car" and p.floor_id == fid and self._may_board(p, car, self.floors[fid].cars[eid]):
+            if (
+                p.state == "wait_car"
+                and p.floor_id == fid
+                and self._may_board(p, car, self.floors[fid].cars[eid])
+            ):
                 return True  # about to board
         return False
 
@@ -93,8 +99,10 @@ class CarRules:
         if len(self.riders(car.id)) >= CAR_CAPACITY:
             return False
         room = self._room(p.floor_id, stop)
-        return room is None or any(room.can_reach(*s) and not room.behind_a_robot(*s, self.cfg.radius_m)
-                                   for s in rider_spots(stop, BOARD_MIN_DEPTH_M))
+        return room is None or any(
+            room.can_reach(*s) and not room.behind_a_robot(*s, self.cfg.radius_m)
+            for s in rider_spots(stop, BOARD_MIN_DEPTH_M)
+        )
 
     # -- waiting ------------------------------------------------------------------------------------
     def _step_waiting(self, p: Person, dt_s: float, rng: np.random.Generator) -> None:
@@ -106,8 +114,12 @@ class CarRules:
         here_open = car.at_floor == p.floor_id and car.phase == "open" and not car.nudging
         robot_inside = here_open and self._robot_in_car(p.floor_id, stop)
         p.let_out_s = p.let_out_s + dt_s if robot_inside else 0.0
-        if here_open and (self._someone_leaving(p.floor_id, p.elevator) or robot_inside and p.let_out_s < ROBOT_EXIT_GRACE_S
-                          or self._robot_in_doorway(p.floor_id, stop)):
+        if here_open and (
+            self._someone_leaving(p.floor_id, p.elevator)
+            or robot_inside
+            and p.let_out_s < ROBOT_EXIT_GRACE_S
+            or self._robot_in_doorway(p.floor_id, stop)
+        ):
             self._clear_exit_lane(p, stop)
         elif here_open and self._may_board(p, car, stop):
             self._aim(p, self._rider_spot(p, stop, rng), "board")
@@ -117,7 +129,11 @@ class CarRules:
             p.gave_up_stop = (car.id, car.departures)  # going our way but no room: the next one
         elif car.at_floor != p.floor_id and abs(car.z - car.heights[p.floor_id]) > 1.0:
             self._press_hall(p)  # the car left without us (or never came): call again
-        elif car.phase == "closed" and not self._barred_here(p, car) and (car.at_floor != p.floor_id or self._has_room(p, car, stop)):
+        elif (
+            car.phase == "closed"
+            and not self._barred_here(p, car)
+            and (car.at_floor != p.floor_id or self._has_room(p, car, stop))
+        ):
             self._press_hall(p)  # closed here before we got in: open it again
         elif car.phase == "closed" and car.at_floor == p.floor_id:
             p.shut_s += dt_s  # the car we gave up stands here, shut: take another or go
@@ -131,7 +147,9 @@ class CarRules:
             if to_go < 0.3:
                 p.target = None  # at the spot: wait here
             elif self._progress(p, to_go, dt_s) > self.cfg.stall_s:
-                p.replans += 1  # cannot get there: another spot, or wait where it is once off the door line
+                p.replans += (
+                    1  # cannot get there: another spot, or wait where it is once off the door line
+                )
                 off = not in_door_zone(stop, p.x, p.y, 0.6)
                 self._aim(p, None if off and p.replans > 2 else self._waiting_spot(p, stop, rng))
         if p.timer_s > WAIT_GIVE_UP_S:
@@ -140,7 +158,11 @@ class CarRules:
 
     def _take_another_car(self, p: Person, rng: np.random.Generator) -> None:
         """Wait for another car of this floor that serves the destination, else call this one again."""
-        others = [e for e in self.floors[p.floor_id].cars if e != p.elevator and p.dest_floor in self.cars[e].heights]
+        others = [
+            e
+            for e in self.floors[p.floor_id].cars
+            if e != p.elevator and p.dest_floor in self.cars[e].heights
+        ]
         p.shut_s = 0.0
         if others:
             p.elevator = others[int(rng.integers(len(others)))]
@@ -153,19 +175,35 @@ class CarRules:
             self.counts["called_again"] += 1
         self._press_hall(p)
 
-    def _waiting_spot(self, p: Person, stop: CarStop, rng: np.random.Generator) -> tuple[float, float]:
+    def _waiting_spot(
+        self, p: Person, stop: CarStop, rng: np.random.Generator
+    ) -> tuple[float, float]:
         fl = self.floors[p.floor_id]
-        others = [(q.x, q.y) for q in self.people if q is not p and q.floor_id == p.floor_id and q.state == "wait_car"]
+        others = [
+            (q.x, q.y)
+            for q in self.people
+            if q is not p and q.floor_id == p.floor_id and q.state == "wait_car"
+        ]
         others += [(r.x, r.y) for r in self._robots.get(p.floor_id, [])]
-        return waiting_spot(stop, (p.x, p.y), others, lambda pts: floor_clearance(fl, pts), rng, self.cfg.radius_m)
+        return waiting_spot(
+            stop, (p.x, p.y), others, lambda pts: floor_clearance(fl, pts), rng, self.cfg.radius_m
+        )
 
     def _someone_leaving(self, fid: str, eid: str) -> bool:
         """A rider of this car gets off here, or is still on its way out through the doorway."""
         stop = self.floors[fid].cars[eid]
         car = self.cars[eid]
-        return any(q.state == "ride" and q.elevator == eid and (q.dest_floor == fid or q.exit_any) and not self._gave_up_here(q, car)
-                   or q.state == "exit" and q.elevator == eid and q.floor_id == fid and stop.contains(q.x, q.y, -0.2)
-                   for q in self.people)
+        return any(
+            q.state == "ride"
+            and q.elevator == eid
+            and (q.dest_floor == fid or q.exit_any)
+            and not self._gave_up_here(q, car)
+            or q.state == "exit"
+            and q.elevator == eid
+            and q.floor_id == fid
+            and stop.contains(q.x, q.y, -0.2)
+            for q in self.people
+        )
 
     def _clear_exit_lane(self, p: Person, stop: CarStop) -> None:
         """Step beside the opening (staying as near the door) if standing in the way out."""
@@ -187,7 +225,9 @@ class CarRules:
         inside = stop.contains(p.x, p.y, INSIDE_M)
         usable = car.at_floor == p.floor_id and car.phase in ("open", "opening") and not car.nudging
         if inside and (not usable or p.timer_s >= BOARD_CROWDED_S):
-            self._start_riding(p, stop)  # in the car as the door closes (or as far as a full car lets)
+            self._start_riding(
+                p, stop
+            )  # in the car as the door closes (or as far as a full car lets)
             return
         if not usable:  # missed it (or nudged out): wait for the next
             here = car.at_floor == p.floor_id
@@ -197,9 +237,13 @@ class CarRules:
             self._aim(p, self._waiting_spot(p, stop, rng), "wait_car")
             self.counts["missed_car"] += 1
             return
-        if self._robot_in_doorway(p.floor_id, stop) and depth < 0.1:  # let the robot through: step aside
+        if (
+            self._robot_in_doorway(p.floor_id, stop) and depth < 0.1
+        ):  # let the robot through: step aside
             if not p.yielding:
-                self._aim(p, stop.hall_point(1.0, YIELD_LATERAL_M if lat >= 0 else -YIELD_LATERAL_M))
+                self._aim(
+                    p, stop.hall_point(1.0, YIELD_LATERAL_M if lat >= 0 else -YIELD_LATERAL_M)
+                )
                 p.yielding = True
         elif p.yielding:
             self._aim(p, self._rider_spot(p, stop, rng))
@@ -233,7 +277,9 @@ class CarRules:
         spot = stop.to_car(*p.target) if p.target else stop.to_car(p.x, p.y)
         return any(math.dist(spot, q.car_xy) < RIDER_GAP_M for q in self.riders(p.elevator))
 
-    def _rider_spot(self, p: Person, stop: CarStop, rng: np.random.Generator | None) -> tuple[float, float]:
+    def _rider_spot(
+        self, p: Person, stop: CarStop, rng: np.random.Generator | None
+    ) -> tuple[float, float]:
         """Where a boarder stands: along the walls (back corners, back, sides), at the place
         farthest from everyone already in or getting in, as people spread out in a car; beside a
         robot in the car rather than squeezing past it to the back; never where a robot would
@@ -241,12 +287,26 @@ class CarRules:
         spots = rider_spots(stop, BOARD_MIN_DEPTH_M)
         bonus = {spots[0]: 0.4, spots[1]: 0.4, spots[2]: 0.2}  # the back first, the front last
         others = [q.car_xy for q in self.riders(p.elevator)]
-        others += [stop.to_car(*q.target) for q in self.people
-                   if q is not p and q.state == "board" and q.elevator == p.elevator and q.target is not None]
+        others += [
+            stop.to_car(*q.target)
+            for q in self.people
+            if q is not p
+            and q.state == "board"
+            and q.elevator == p.elevator
+            and q.target is not None
+        ]
         room = self._room(p.floor_id, stop)
-        robots = [stop.to_car(r.x, r.y) for r in self._robots.get(p.floor_id, []) if stop.contains(r.x, r.y)]
+        robots = [
+            stop.to_car(r.x, r.y)
+            for r in self._robots.get(p.floor_id, [])
+            if stop.contains(r.x, r.y)
+        ]
         if room is not None:  # (only where it can get to and out of, not behind a robot)
-            spots = [s for s in spots if room.can_reach(*s) and not room.behind_a_robot(*s, self.cfg.radius_m)] or spots
+            spots = [
+                s
+                for s in spots
+                if room.can_reach(*s) and not room.behind_a_robot(*s, self.cfg.radius_m)
+            ] or spots
 
         def space(s: tuple[float, float]) -> float:
             return min([math.dist(s, o) for o in others + robots] + [2.0])
@@ -276,10 +336,21 @@ class CarRules:
             self._aim(p, stop.hall_point(float(rng.uniform(1.2, 2.0)), lat), "exit")
         elif p.exit_any:
             return  # (no more calls for its floor: it could not get out there, it gets out where it can)
-        elif car.phase == "closed" and p.dest_floor not in car.car_calls and abs(car.z - car.heights[p.dest_floor]) > 0.5:
+        elif (
+            car.phase == "closed"
+            and p.dest_floor not in car.car_calls
+            and abs(car.z - car.heights[p.dest_floor]) > 0.5
+        ):
             car.press_car(p.dest_floor)
-        elif car.phase == "closed" and at == p.dest_floor and not self._gave_up_here(p, car) and not car.has_calls():
-            car.press_car(p.dest_floor)  # shut in at its floor by a car that idles: the door-open button
+        elif (
+            car.phase == "closed"
+            and at == p.dest_floor
+            and not self._gave_up_here(p, car)
+            and not car.has_calls()
+        ):
+            car.press_car(
+                p.dest_floor
+            )  # shut in at its floor by a car that idles: the door-open button
 
     def _step_exiting(self, p: Person, dt_s: float, rng: np.random.Generator) -> None:
         """Out once clear of the doorway (someone may stand on the spot it headed for); a rider
@@ -291,7 +362,11 @@ class CarRules:
             self._got_out(p, car, rng)
             return
         inside = d > INSIDE_M
-        if inside and (car.phase in ("closing", "closed") or car.nudging) or car.at_floor != p.floor_id:
+        if (
+            inside
+            and (car.phase in ("closing", "closed") or car.nudging)
+            or car.at_floor != p.floor_id
+        ):
             self._ride_on(p, car, stop)  # the door closes while it is still in the car
             return
         if self._progress(p, math.dist((p.x, p.y), p.target), dt_s) <= self.cfg.stall_s:
@@ -302,7 +377,10 @@ class CarRules:
             self._got_out(p, car, rng)  # out of the doorway, only its spot is taken
         else:  # out past the door line but hemmed in: another way into the hall, never back in
             side = -1.0 if stop.to_car(*p.target)[1] > 0 else 1.0
-            self._aim(p, stop.hall_point(float(rng.uniform(1.0, 1.8)), side * float(rng.uniform(0.6, 1.2))))
+            self._aim(
+                p,
+                stop.hall_point(float(rng.uniform(1.0, 1.8)), side * float(rng.uniform(0.6, 1.2))),
+            )
 
     def _ride_on(self, p: Person, car: Car, stop: CarStop) -> None:
         if p.floor_id == p.dest_floor:

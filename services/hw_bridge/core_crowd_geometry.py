@@ -24,7 +24,9 @@ CELL_M = 0.05
 JAMB_M = 0.10  # the car's front wall beside the opening, behind the door line
 
 
-def via_doorway(stop: CarStop, xy: tuple[float, float], target: tuple[float, float]) -> tuple[float, float]:
+def via_doorway(
+    stop: CarStop, xy: tuple[float, float], target: tuple[float, float]
+) -> tuple[float, float]:
     """Where to steer for ``target`` on the other side of the door line: straight there if that
     line passes through the doorway, else first to a point in front of the opening on this side
     (a straight line from beside the door runs into the wall and the walker stalls at the jamb)."""
@@ -50,7 +52,9 @@ def in_door_zone(stop: CarStop, x: float, y: float, depth_m: float = 0.5) -> boo
     return -depth_m < d < 0.3 and abs(lat) < stop.door.width_m / 2 + 0.15
 
 
-def _rect_distance(d: np.ndarray, lat: np.ndarray, body: tuple[float, float, float, float, float]) -> np.ndarray:
+def _rect_distance(
+    d: np.ndarray, lat: np.ndarray, body: tuple[float, float, float, float, float]
+) -> np.ndarray:
     """Distance from points (car frame) to a rotated rectangle (cd, clat, yaw, half_l, half_w)."""
     cd, cl, yaw, hl, hw = body
     c, s = math.cos(yaw), math.sin(yaw)
@@ -105,7 +109,9 @@ class CarRoom:
                 return True
         return False
 
-    def waypoint(self, here: tuple[float, float], there: tuple[float, float]) -> tuple[float, float] | None:
+    def waypoint(
+        self, here: tuple[float, float], there: tuple[float, float]
+    ) -> tuple[float, float] | None:
         """Where to steer (car frame) for ``there`` when a robot stands in the straight way: a
         point about 0.4 m along the shortest way through the free space (a wavefront from the
         goal, cached per goal). None when the straight way is clear or there is no way."""
@@ -121,7 +127,7 @@ class CarRoom:
         if dist is None:
             dist = self._to[goal] = _wavefront(self.free, goal)
         i, j = start
-        win = dist[max(i - 8, 0):i + 9, max(j - 8, 0):j + 9]
+        win = dist[max(i - 8, 0) : i + 9, max(j - 8, 0) : j + 9]
         if not np.isfinite(win).any() or not np.isfinite(dist[i, j]):
             return None
         a, b = np.unravel_index(int(np.argmin(win)), win.shape)
@@ -134,7 +140,11 @@ class CarRoom:
         if ii.size == 0:
             return None
         n = int(np.argmin((ii - cell[0]) ** 2 + (jj - cell[1]) ** 2))
-        return (int(ii[n]), int(jj[n])) if (ii[n] - cell[0]) ** 2 + (jj[n] - cell[1]) ** 2 <= 36 else None
+        return (
+            (int(ii[n]), int(jj[n]))
+            if (ii[n] - cell[0]) ** 2 + (jj[n] - cell[1]) ** 2 <= 36
+            else None
+        )
 
 
 def _wavefront(free: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
@@ -158,8 +168,14 @@ def rider_spots(stop: CarStop, min_depth_m: float) -> list[tuple[float, float]]:
     return [(back, half), (back, -half), (back, 0.0), (mid, half), (mid, -half)]
 
 
-def waiting_spot(stop: CarStop, xy: tuple[float, float], others: list[tuple[float, float]], clear_at, rng: np.random.Generator,
-                 radius_m: float) -> tuple[float, float]:
+def waiting_spot(
+    stop: CarStop,
+    xy: tuple[float, float],
+    others: list[tuple[float, float]],
+    clear_at,
+    rng: np.random.Generator,
+    radius_m: float,
+) -> tuple[float, float]:
     """A free place in the hall to wait at: 1.0-1.8 m out from the door line and beside the way
     out of the car (people let riders out), on the side the person is on, as far from the others
     waiting as it can find; ``clear_at(points) -> clearance`` gives the room to the walls."""
@@ -169,8 +185,14 @@ def waiting_spot(stop: CarStop, xy: tuple[float, float], others: list[tuple[floa
     cands = []
     for k in range(10):
         side = side0 if k % 3 != 2 else -side0
-        cands.append(stop.hall_point(float(rng.uniform(1.0, 1.8)), side * float(rng.uniform(lane, lane + 0.6))))
-    cands.append(stop.hall_point(1.6, 0.0))  # in front of the door, when the hall is too narrow beside it
+        cands.append(
+            stop.hall_point(
+                float(rng.uniform(1.0, 1.8)), side * float(rng.uniform(lane, lane + 0.6))
+            )
+        )
+    cands.append(
+        stop.hall_point(1.6, 0.0)
+    )  # in front of the door, when the hall is too narrow beside it
     pts = np.array(cands)
     clear = clear_at(pts)
     best, best_score = cands[-1], -math.inf

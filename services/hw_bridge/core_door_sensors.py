@@ -6,15 +6,19 @@ from __future__ import annotations
 
 import math
 
-from services.hw_bridge.core_sim_floor import CarStop
 from services.hw_bridge.core_people import Person
 from services.hw_bridge.core_robot import RobotState
+from services.hw_bridge.core_sim_floor import CarStop
 
-APPROACH_HOLD_M = 1.5  # door approach sensor: a moving robot this close in front holds the door open
+APPROACH_HOLD_M = (
+    1.5  # door approach sensor: a moving robot this close in front holds the door open
+)
 CURTAIN_M = 0.05  # the light curtain's beams: this far either side of the door line
 
 
-def doorway_bodies(stop: CarStop, people: list[Person], robots: list[RobotState], radius_m: float) -> tuple[bool, float]:
+def doorway_bodies(
+    stop: CarStop, people: list[Person], robots: list[RobotState], radius_m: float
+) -> tuple[bool, float]:
     """(light curtain broken, the opening (0..1) the bodies in the panels' way keep) at this door;
     people are discs of ``radius_m``, robots their footprint's box in the car frame."""
     half = stop.door.width_m / 2

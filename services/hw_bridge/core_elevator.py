@@ -60,20 +60,45 @@ class Car:
     held_s: float = 0.0  # how long the door has been away from closed at this stop
     nudging: bool = False  # closing slowly with the buzzer on
     departures: int = 0  # times the car left a floor (a stop ends when it does)
-    leaving: str | None = None  # the floor the car has just left (a call there waits for the next pass)
+    leaving: str | None = (
+        None  # the floor the car has just left (a call there waits for the next pass)
+    )
 
     @classmethod
-    def create(cls, eid: str, heights: dict[str, float], speed_mps: float, accel_mps2: float, door_time_s: float,
-               dwell_s: float, start_floor: str | None = None, nudge_after_s: float = 25.0, nudge_door_time_s: float = 7.0) -> Car:
+    def create(
+        cls,
+        eid: str,
+        heights: dict[str, float],
+        speed_mps: float,
+        accel_mps2: float,
+        door_time_s: float,
+        dwell_s: float,
+        start_floor: str | None = None,
+        nudge_after_s: float = 25.0,
+        nudge_door_time_s: float = 7.0,
+    ) -> Car:
         stops = sorted(heights, key=lambda f: heights[f])
         start = start_floor if start_floor in heights else stops[0]
-        return cls(eid, stops, dict(heights), speed_mps, accel_mps2, door_time_s, dwell_s, z=heights[start], at_floor=start,
-                   nudge_after_s=nudge_after_s, nudge_door_time_s=nudge_door_time_s)
+        return cls(
+            eid,
+            stops,
+            dict(heights),
+            speed_mps,
+            accel_mps2,
+            door_time_s,
+            dwell_s,
+            z=heights[start],
+            at_floor=start,
+            nudge_after_s=nudge_after_s,
+            nudge_door_time_s=nudge_door_time_s,
+        )
 
     # -- calls --------------------------------------------------------------------------------------
     def press_hall(self, floor_id: str, direction: int) -> None:
         if floor_id not in self.heights:
-            raise ValueError(f"elevator {self.id} does not stop at floor {floor_id!r}; stops: {', '.join(self.stops)}")
+            raise ValueError(
+                f"elevator {self.id} does not stop at floor {floor_id!r}; stops: {', '.join(self.stops)}"
+            )
         if direction not in (-1, 1):
             raise ValueError(f"hall call direction must be -1 or +1, got {direction}")
         i = self.stops.index(floor_id)
@@ -83,12 +108,17 @@ class Car:
 
     def press_car(self, floor_id: str) -> None:
         if floor_id not in self.heights:
-            raise ValueError(f"elevator {self.id} does not stop at floor {floor_id!r}; stops: {', '.join(self.stops)}")
+            raise ValueError(
+                f"elevator {self.id} does not stop at floor {floor_id!r}; stops: {', '.join(self.stops)}"
+            )
         self.car_calls.add(floor_id)
 
     def pending(self) -> list[str]:
         out = [f"{f}:car" for f in sorted(self.car_calls, key=self.heights.get)]
-        out += [f"{f}:{'up' if d > 0 else 'down'}" for f, d in sorted(self.hall_calls, key=lambda c: (self.heights[c[0]], c[1]))]
+        out += [
+            f"{f}:{'up' if d > 0 else 'down'}"
+            for f, d in sorted(self.hall_calls, key=lambda c: (self.heights[c[0]], c[1]))
+        ]
         return out
 
     def has_calls(self) -> bool:
@@ -136,8 +166,10 @@ class Car:
     def _next_stop(self, sign: int) -> str | None:
         """Nearest floor ahead we should stop at and can still brake for."""
         brake = self.v * self.v / (2 * self.accel_mps2)
-        ahead = sorted((f for f in self.stops if sign * (self.heights[f] - self.z) > -ARRIVE_TOL_M),
-                       key=lambda f: sign * (self.heights[f] - self.z))
+        ahead = sorted(
+            (f for f in self.stops if sign * (self.heights[f] - self.z) > -ARRIVE_TOL_M),
+            key=lambda f: sign * (self.heights[f] - self.z),
+        )
         further = self._requests(sign, self.z)
         if self.leaving is not None and abs(self.heights[self.leaving] - self.z) > 0.1:
             self.leaving = None
@@ -148,7 +180,9 @@ class Car:
             if dist + 1e-6 < brake and abs(self.v) > 0.05 and f != self.target:
                 continue  # too late to stop there (a committed target is kept)
             wants = f in self.car_calls or (f, sign) in self.hall_calls
-            beyond = [g for g in further if sign * (self.heights[g] - self.heights[f]) > ARRIVE_TOL_M]
+            beyond = [
+                g for g in further if sign * (self.heights[g] - self.heights[f]) > ARRIVE_TOL_M
+            ]
             if wants or ((f, -sign) in self.hall_calls and not beyond):
                 return f
         return None
@@ -183,7 +217,14 @@ class Car:
         self.phase = "opening"
         self.events.append(DoorEvent(t_s, self.at_floor or "", "opening"))
 
-    def step(self, dt_s: float, t_s: float, doorway_blocked: bool = False, hold: bool = False, obstruction: float = 0.0) -> None:
+    def step(
+        self,
+        dt_s: float,
+        t_s: float,
+        doorway_blocked: bool = False,
+        hold: bool = False,
+        obstruction: float = 0.0,
+    ) -> None:
         """Advance ``dt_s``. ``doorway_blocked``: someone stands in the door line (the light curtain
         keeps the door from closing on them); ``hold``: people are still boarding or leaving (dwell
         restarts); ``obstruction``: the opening (0..1) bodies standing in the panels' way keep."""
@@ -203,7 +244,9 @@ class Car:
             self.departures += 1
         self._travel(dt_s, t_s)
 
-    def _step_door(self, dt_s: float, t_s: float, doorway_blocked: bool, hold: bool, obstruction: float) -> None:
+    def _step_door(
+        self, dt_s: float, t_s: float, doorway_blocked: bool, hold: bool, obstruction: float
+    ) -> None:
         rate = dt_s / self.door_time_s
         self.held_s += dt_s
         if self.phase in ("opening", "open") and self.held_s >= self.nudge_after_s:
@@ -215,12 +258,19 @@ class Car:
                 self.phase, self.dwell_left_s = "open", self.dwell_s
         elif self.phase == "open":
             # a call for this floor while open just keeps the door open
-            if self.at_floor in self.car_calls or (self.at_floor, self.direction) in self.hall_calls:
+            if (
+                self.at_floor in self.car_calls
+                or (self.at_floor, self.direction) in self.hall_calls
+            ):
                 self._clear_calls_here(self.at_floor or "")
                 self.dwell_left_s = self.dwell_s
             if self.direction == 0 and self.has_calls():
-                self.direction = self._choose_direction()  # a call made while open: the lantern lights
-            self.dwell_left_s = self.dwell_s if (doorway_blocked or hold) else self.dwell_left_s - dt_s
+                self.direction = (
+                    self._choose_direction()
+                )  # a call made while open: the lantern lights
+            self.dwell_left_s = (
+                self.dwell_s if (doorway_blocked or hold) else self.dwell_left_s - dt_s
+            )
             if self.dwell_left_s <= 0:
                 self.phase = "closing"
                 self.events.append(DoorEvent(t_s, self.at_floor or "", "closing"))
@@ -230,7 +280,9 @@ class Car:
                 return
             if self.nudging:
                 rate = dt_s / self.nudge_door_time_s
-            self.door = max(0.0, min(self.door, max(obstruction, self.door - rate)))  # (a body in the way stops the panels)
+            self.door = max(
+                0.0, min(self.door, max(obstruction, self.door - rate))
+            )  # (a body in the way stops the panels)
             if self.door <= 0.0:
                 self.phase, self.nudging, self.held_s = "closed", False, 0.0
                 if self.direction != 0 and not self._requests(self.direction, self.z):
@@ -257,7 +309,9 @@ class Car:
         self.target = target
         dist = self.heights[target] - self.z
         lead = max(abs(dist) - 0.5 * abs(self.v) * dt_s, 0.0)  # discrete-time lag of the profile
-        v_des = float(np.sign(dist)) * min(self.speed_mps, float(np.sqrt(2 * self.accel_mps2 * lead)))
+        v_des = float(np.sign(dist)) * min(
+            self.speed_mps, float(np.sqrt(2 * self.accel_mps2 * lead))
+        )
         dv = float(np.clip(v_des - self.v, -self.accel_mps2 * dt_s, self.accel_mps2 * dt_s))
         self.v += dv
         step = self.v * dt_s

@@ -73,10 +73,20 @@ class Person:
     stall_s: float = 0.0  # how long the distance to its current target has not shrunk
     best_to_go_m: float = math.inf  # the closest it got to its current target so far
     replans: int = 0  # re-plans since it last reached something (escalates what it does next)
-    route_rest_m: list[float] = field(default_factory=list)  # route length left after each route point
-    gave_up_stop: tuple[str, int] = ("", -1)  # (car, its departure count): the stop it could not get in or out at
-    left_stop: tuple[str, int] = ("", -1)  # the stop it got out at (it never boards that car there again)
-    exit_any: bool = False  # riding: could not get out at its floor, gets out at the next stop it can
+    route_rest_m: list[float] = field(
+        default_factory=list
+    )  # route length left after each route point
+    gave_up_stop: tuple[str, int] = (
+        "",
+        -1,
+    )  # (car, its departure count): the stop it could not get in or out at
+    left_stop: tuple[str, int] = (
+        "",
+        -1,
+    )  # the stop it got out at (it never boards that car there again)
+    exit_any: bool = (
+        False  # riding: could not get out at its floor, gets out at the next stop it can
+    )
     errand_s: float = 0.0  # time spent on the current elevator errand
     let_out_s: float = 0.0  # waiting: how long the open car has held a robot that may come out
     shut_s: float = 0.0  # waiting: how long the car it gave up has stood shut at its floor
@@ -92,7 +102,7 @@ class RoutePlanner:
         hc, wc = h // k, w // k
         clear_cells = floor.caster.step_cells.reshape(floor.caster.padded_shape)
         b = (clear_cells.shape[0] - h) // 2
-        clear = clear_cells[b:b + h, b:b + w]
+        clear = clear_cells[b : b + h, b : b + w]
         # centre sample of each coarse block: walkable if clearance (EDT - 1.5 cells) exceeds the radius
         rows = np.arange(hc) * k + k // 2
         cols = np.arange(wc) * k + k // 2
@@ -108,7 +118,7 @@ class RoutePlanner:
         src, dst, wt = [], [], []
         for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):  # each undirected edge once
             c0, c1 = max(0, -dc), wc - max(0, dc)
-            a = self.walk[0:hc - dr, c0:c1] & self.walk[dr:hc, c0 + dc:c1 + dc]
+            a = self.walk[0 : hc - dr, c0:c1] & self.walk[dr:hc, c0 + dc : c1 + dc]
             ra, ca = np.nonzero(a)
             ca = ca + c0
             src.append(idx[ra, ca])
@@ -116,7 +126,10 @@ class RoutePlanner:
             wt.append(np.full(ra.size, math.hypot(dr, dc)))
         s, d, ww = np.concatenate(src), np.concatenate(dst), np.concatenate(wt)
         n = nodes.size
-        self.graph = coo_matrix((np.concatenate([ww, ww]), (np.concatenate([s, d]), np.concatenate([d, s]))), shape=(n, n)).tocsr()
+        self.graph = coo_matrix(
+            (np.concatenate([ww, ww]), (np.concatenate([s, d]), np.concatenate([d, s]))),
+            shape=(n, n),
+        ).tocsr()
 
     def cell_of(self, x: float, y: float) -> int:
         c = int((x - self.origin[0]) / (self.res * self.k))
@@ -141,7 +154,9 @@ class RoutePlanner:
         s = self.res * self.k
         return (self.origin[0] + (c + 0.5) * s, self.origin[1] + (r + 0.5) * s)
 
-    def route(self, start: tuple[float, float], goal: tuple[float, float]) -> list[tuple[float, float]] | None:
+    def route(
+        self, start: tuple[float, float], goal: tuple[float, float]
+    ) -> list[tuple[float, float]] | None:
         a, b = self.cell_of(*start), self.cell_of(*goal)
         if a < 0 or b < 0:
             return None
@@ -155,7 +170,9 @@ class RoutePlanner:
             n = int(pred[n])
         return out[::-1]
 
-    def reachable_sample(self, start: tuple[float, float], rng: np.random.Generator) -> tuple[float, float] | None:
+    def reachable_sample(
+        self, start: tuple[float, float], rng: np.random.Generator
+    ) -> tuple[float, float] | None:
         a = self.cell_of(*start)
         if a < 0:
             return None
@@ -173,8 +190,12 @@ def legs(p: Person, leg_sep_m: float = 0.2) -> np.ndarray:
     amp = 0.25 * min(speed / 1.2, 1.0)
     swing = amp * math.sin(p.gait_phase)
     half = leg_sep_m / 2
-    return np.array([[p.x - s * half + c * swing, p.y + c * half + s * swing],
-                     [p.x + s * half - c * swing, p.y - c * half - s * swing]])
+    return np.array(
+        [
+            [p.x - s * half + c * swing, p.y + c * half + s * swing],
+            [p.x + s * half - c * swing, p.y - c * half - s * swing],
+        ]
+    )
 
 
 class BuildingGrids:
@@ -201,12 +222,20 @@ class BuildingGrids:
     def clearance(self, fi: np.ndarray, xy: np.ndarray) -> np.ndarray:
         """Distance [m] to the nearest wall of points ``xy`` (N, 2) on floors ``fi`` (N,)."""
         res, b = self.res[fi], self.border[fi]
-        c = np.minimum(np.maximum(((xy[:, 0] - self.origin[fi, 0]) / res).astype(np.int64) + b, 0), self.clear_w[fi] - 1)
-        r = np.minimum(np.maximum(((xy[:, 1] - self.origin[fi, 1]) / res).astype(np.int64) + b, 0), self.clear_h[fi] - 1)
+        c = np.minimum(
+            np.maximum(((xy[:, 0] - self.origin[fi, 0]) / res).astype(np.int64) + b, 0),
+            self.clear_w[fi] - 1,
+        )
+        r = np.minimum(
+            np.maximum(((xy[:, 1] - self.origin[fi, 1]) / res).astype(np.int64) + b, 0),
+            self.clear_h[fi] - 1,
+        )
         s = self.clear_cells[self.clear_off[fi] + r * self.clear_w[fi] + c]
         return np.where(s > 0, (s + 1.5) * res, 0.0)
 
-    def is_blocked(self, fi: np.ndarray, xy: np.ndarray, cars: np.ndarray | None = None) -> np.ndarray:
+    def is_blocked(
+        self, fi: np.ndarray, xy: np.ndarray, cars: np.ndarray | None = None
+    ) -> np.ndarray:
         """Points in walls or outside the grid; where ``cars`` (N,) is True, car cells count as walls too."""
         res = self.res[fi]
         c = np.floor((xy[:, 0] - self.origin[fi, 0]) / res).astype(np.int64)
@@ -214,18 +243,26 @@ class BuildingGrids:
         ok = (c >= 0) & (c < self.w[fi]) & (r >= 0) & (r < self.h[fi])
         out = np.ones(len(fi), bool)
         cell = self.blocked_off[fi[ok]] + r[ok] * self.w[fi[ok]] + c[ok]
-        out[ok] = self.blocked[cell] | (self.car[cell] & cars[ok]) if cars is not None else self.blocked[cell]
+        out[ok] = (
+            self.blocked[cell] | (self.car[cell] & cars[ok])
+            if cars is not None
+            else self.blocked[cell]
+        )
         return out
 
 
-def _crosses(a: np.ndarray, b: np.ndarray, fa: np.ndarray, segs: np.ndarray, fs: np.ndarray) -> np.ndarray:
+def _crosses(
+    a: np.ndarray, b: np.ndarray, fa: np.ndarray, segs: np.ndarray, fs: np.ndarray
+) -> np.ndarray:
     """(N,) moves a -> b (on floors ``fa``) that cross any of ``segs`` (M, 2, 2) on floors ``fs``
     (rows of NaN never cross: a door standing open)."""
     out = np.zeros(len(a), bool)
     if len(segs) == 0 or len(a) == 0:
         return out
     mid = segs.mean(axis=1)
-    near = (fa[:, None] == fs[None, :]) & (np.hypot(a[:, None, 0] - mid[None, :, 0], a[:, None, 1] - mid[None, :, 1]) < 1.5)
+    near = (fa[:, None] == fs[None, :]) & (
+        np.hypot(a[:, None, 0] - mid[None, :, 0], a[:, None, 1] - mid[None, :, 1]) < 1.5
+    )
     rows = np.flatnonzero(near.any(axis=1))  # (only people close to a door: a step is a few cm)
     if rows.size == 0:
         return out
@@ -233,7 +270,9 @@ def _crosses(a: np.ndarray, b: np.ndarray, fa: np.ndarray, segs: np.ndarray, fs:
     return out
 
 
-def _crossing(a: np.ndarray, b: np.ndarray, fa: np.ndarray, segs: np.ndarray, fs: np.ndarray) -> np.ndarray:
+def _crossing(
+    a: np.ndarray, b: np.ndarray, fa: np.ndarray, segs: np.ndarray, fs: np.ndarray
+) -> np.ndarray:
     p, r = a[:, None, :], (b - a)[:, None, :]
     q, s = segs[None, :, 0, :], (segs[:, 1] - segs[:, 0])[None, :, :]
     den = r[..., 0] * s[..., 1] - r[..., 1] * s[..., 0]
@@ -241,13 +280,28 @@ def _crossing(a: np.ndarray, b: np.ndarray, fa: np.ndarray, segs: np.ndarray, fs
     with np.errstate(divide="ignore", invalid="ignore"):
         t = (qp[..., 0] * s[..., 1] - qp[..., 1] * s[..., 0]) / den
         u = (qp[..., 0] * r[..., 1] - qp[..., 1] * r[..., 0]) / den
-    hit = (np.abs(den) > 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1) & (fa[:, None] == fs[None, :])
+    hit = (
+        (np.abs(den) > 1e-12)
+        & (t >= 0)
+        & (t <= 1)
+        & (u >= 0)
+        & (u <= 1)
+        & (fa[:, None] == fs[None, :])
+    )
     return hit.any(axis=1)
 
 
-def social_step_building(grids: BuildingGrids, people: list[Person], goals: np.ndarray, robots: dict[str, list[RobotBody]],
-                         radius_m: float, dt_s: float, squeeze: np.ndarray | None = None,
-                         walls: tuple[np.ndarray, np.ndarray] | None = None, keep_out: np.ndarray | None = None) -> None:
+def social_step_building(
+    grids: BuildingGrids,
+    people: list[Person],
+    goals: np.ndarray,
+    robots: dict[str, list[RobotBody]],
+    radius_m: float,
+    dt_s: float,
+    squeeze: np.ndarray | None = None,
+    walls: tuple[np.ndarray, np.ndarray] | None = None,
+    keep_out: np.ndarray | None = None,
+) -> None:
     """One social-force step for the walking people of every floor (in place). ``goals``: (N, 2)
     steering points; ``robots``: robot bodies per floor to avoid; ``squeeze``: (N,) people in a
     tight place (getting into or out of a car) who pass a robot as close as its body allows;
@@ -265,7 +319,9 @@ def social_step_building(grids: BuildingGrids, people: list[Person], goals: np.n
     nr = len(rob)
     to_goal = goals - pos
     dist_goal = np.linalg.norm(to_goal, axis=1)
-    desired = np.where(dist_goal[:, None] > 1e-6, to_goal / np.maximum(dist_goal, 1e-6)[:, None], 0.0)
+    desired = np.where(
+        dist_goal[:, None] > 1e-6, to_goal / np.maximum(dist_goal, 1e-6)[:, None], 0.0
+    )
     speed_des = np.minimum(v0, dist_goal / 0.6)  # slow down on arrival
     force = (desired * speed_des[:, None] - vel) / _TAU_S
     others = np.vstack([pos, np.array([r[1:] for r in rob], float).reshape(-1, 2)])
@@ -313,7 +369,15 @@ def floor_clearance(floor: FloorSim, xy: np.ndarray) -> np.ndarray:
     xy = np.asarray(xy, float)
     cs = floor.caster
     b = (cs.padded_shape[0] - floor.blocked.shape[0]) // 2
-    c = np.clip(((xy[..., 0] - floor.origin_xy[0]) / floor.resolution_m).astype(np.int64) + b, 0, cs.padded_shape[1] - 1)
-    r = np.clip(((xy[..., 1] - floor.origin_xy[1]) / floor.resolution_m).astype(np.int64) + b, 0, cs.padded_shape[0] - 1)
+    c = np.clip(
+        ((xy[..., 0] - floor.origin_xy[0]) / floor.resolution_m).astype(np.int64) + b,
+        0,
+        cs.padded_shape[1] - 1,
+    )
+    r = np.clip(
+        ((xy[..., 1] - floor.origin_xy[1]) / floor.resolution_m).astype(np.int64) + b,
+        0,
+        cs.padded_shape[0] - 1,
+    )
     s = cs.step_cells[r * cs.padded_shape[1] + c]
     return np.where(s > 0, (s + 1.5) * floor.resolution_m, 0.0)

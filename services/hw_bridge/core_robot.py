@@ -18,13 +18,19 @@ from services.hw_bridge.sim_config import RobotSim
 from shared.msgs.sim import Collision
 
 
-def integrate_unicycle(x: float, y: float, yaw: float, v: float, w: float, dt_s: float) -> tuple[float, float, float]:
+def integrate_unicycle(
+    x: float, y: float, yaw: float, v: float, w: float, dt_s: float
+) -> tuple[float, float, float]:
     """Exact pose after moving at (v, w) for dt_s."""
     if abs(w) < 1e-9:
         return x + v * dt_s * math.cos(yaw), y + v * dt_s * math.sin(yaw), yaw
     r = v / w
     yaw2 = yaw + w * dt_s
-    return x + r * (math.sin(yaw2) - math.sin(yaw)), y - r * (math.cos(yaw2) - math.cos(yaw)), math.atan2(math.sin(yaw2), math.cos(yaw2))
+    return (
+        x + r * (math.sin(yaw2) - math.sin(yaw)),
+        y - r * (math.cos(yaw2) - math.cos(yaw)),
+        math.atan2(math.sin(yaw2), math.cos(yaw2)),
+    )
 
 
 def limit(cmd: float, current: float, max_abs: float, max_rate: float, dt_s: float) -> float:
@@ -58,8 +64,12 @@ class RobotState:
             hl, hw = self.params.length_m / 2, self.params.width_m / 2
             xs = np.linspace(-hl, hl, max(2, int(self.params.length_m / 0.05) + 1))
             ys = np.linspace(-hw, hw, max(2, int(self.params.width_m / 0.05) + 1))
-            pts = [np.stack([xs, np.full_like(xs, -hw)], 1), np.stack([xs, np.full_like(xs, hw)], 1),
-                   np.stack([np.full_like(ys, -hl), ys], 1), np.stack([np.full_like(ys, hl), ys], 1)]
+            pts = [
+                np.stack([xs, np.full_like(xs, -hw)], 1),
+                np.stack([xs, np.full_like(xs, hw)], 1),
+                np.stack([np.full_like(ys, -hl), ys], 1),
+                np.stack([np.full_like(ys, hl), ys], 1),
+            ]
             self._outline = np.vstack(pts)
         return self._outline
 
@@ -67,8 +77,15 @@ class RobotState:
         return math.hypot(self.params.length_m, self.params.width_m) / 2
 
 
-def footprint_hits(robot: RobotState, pose: tuple[float, float, float], floor: FloorSim, segments: np.ndarray,
-                   bodies: np.ndarray, body_radii: np.ndarray, body_names: list[str]) -> str:
+def footprint_hits(
+    robot: RobotState,
+    pose: tuple[float, float, float],
+    floor: FloorSim,
+    segments: np.ndarray,
+    bodies: np.ndarray,
+    body_radii: np.ndarray,
+    body_names: list[str],
+) -> str:
     """What the footprint at ``pose`` would touch: "wall", "door", "car_wall", a body name, or ""."""
     x, y, yaw = pose
     c, s = math.cos(yaw), math.sin(yaw)
@@ -102,8 +119,17 @@ def footprint_hits(robot: RobotState, pose: tuple[float, float, float], floor: F
     return ""
 
 
-def step_robot(robot: RobotState, floor: FloorSim, segments: np.ndarray, bodies: np.ndarray, body_radii: np.ndarray,
-               body_names: list[str], dt_s: float, stamp_ns: int, max_kept: int = 50) -> None:
+def step_robot(
+    robot: RobotState,
+    floor: FloorSim,
+    segments: np.ndarray,
+    bodies: np.ndarray,
+    body_radii: np.ndarray,
+    body_names: list[str],
+    dt_s: float,
+    stamp_ns: int,
+    max_kept: int = 50,
+) -> None:
     """Advance the base by ``dt_s`` under its command, refusing colliding steps (in place)."""
     p = robot.params
     robot.v = limit(robot.cmd_v, robot.v, p.max_linear_mps, p.max_linear_accel_mps2, dt_s)

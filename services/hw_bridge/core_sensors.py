@@ -38,8 +38,16 @@ class LidarModel:
         self.angle_increment = fov / (self.cfg.beams - 1)
         self.rel_angles = self.angle_min + self.angle_increment * np.arange(self.cfg.beams)
 
-    def ranges(self, caster, pose: tuple[float, float, float], segments: np.ndarray, circles: np.ndarray,
-               radii: np.ndarray, rng: np.random.Generator, rel_angles: np.ndarray | None = None) -> np.ndarray:
+    def ranges(
+        self,
+        caster,
+        pose: tuple[float, float, float],
+        segments: np.ndarray,
+        circles: np.ndarray,
+        radii: np.ndarray,
+        rng: np.random.Generator,
+        rel_angles: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Noisy ranges (float32) from the base pose (the mount is applied here), along the
         model's beams or ``rel_angles`` (laser frame [rad], for other lidar geometries)."""
         x, y, yaw = pose
@@ -88,7 +96,9 @@ class OdometryModel:
         self.v = v_true * (1 + self._bias_v + self._wander_v)
         moving = abs(v_true) > 1e-3 or abs(w_true) > 1e-3
         self.w = w_true * (1 + self._bias_w + self._wander_w) + (self._drift if moving else 0.0)
-        self.x, self.y, self.yaw = integrate_unicycle(self.x, self.y, self.yaw, self.v, self.w, dt_s)
+        self.x, self.y, self.yaw = integrate_unicycle(
+            self.x, self.y, self.yaw, self.v, self.w, dt_s
+        )
 
 
 @dataclass
@@ -108,11 +118,17 @@ class Weather:
     def step(self, dt_s: float) -> None:
         sigma = self.cfg.weather_rate_std_pa_per_h / 3600.0
         k = math.exp(-dt_s / (self.cfg.weather_rate_tau_h * 3600.0))
-        self.rate_pa_s = k * self.rate_pa_s + math.sqrt(1 - k * k) * float(self.rng.normal(0.0, sigma))
+        self.rate_pa_s = k * self.rate_pa_s + math.sqrt(1 - k * k) * float(
+            self.rng.normal(0.0, sigma)
+        )
         self.walk_pa += self.rate_pa_s * dt_s
 
     def p0(self, t_s: float) -> float:
-        return self.cfg.p0_pa + self.cfg.daily_amplitude_pa * math.sin(2 * math.pi * t_s / DAY_S + self.phase) + self.walk_pa
+        return (
+            self.cfg.p0_pa
+            + self.cfg.daily_amplitude_pa * math.sin(2 * math.pi * t_s / DAY_S + self.phase)
+            + self.walk_pa
+        )
 
 
 @dataclass
@@ -121,15 +137,27 @@ class BarometerModel:
     pulses: list[tuple[float, float]] = field(default_factory=list)  # (t0 [s], amplitude [Pa])
 
     def door_event(self, t_s: float, rng: np.random.Generator) -> None:
-        amp = self.cfg.door_transient_pa * float(rng.uniform(0.5, 1.0)) * float(rng.choice([-1.0, 1.0]))
+        amp = (
+            self.cfg.door_transient_pa
+            * float(rng.uniform(0.5, 1.0))
+            * float(rng.choice([-1.0, 1.0]))
+        )
         self.pulses.append((t_s, amp))
-        self.pulses[:] = [(t0, a) for t0, a in self.pulses if t_s - t0 < 8 * self.cfg.door_transient_s]
+        self.pulses[:] = [
+            (t0, a) for t0, a in self.pulses if t_s - t0 < 8 * self.cfg.door_transient_s
+        ]
 
     def true_pa(self, weather: Weather, t_s: float, height_m: float) -> float:
         p0 = weather.p0(t_s)
         rho = p0 / (R_DRY * (self.cfg.temperature_c + 273.15))
-        tr = sum(a * math.exp(-(t_s - t0) / self.cfg.door_transient_s) for t0, a in self.pulses if t_s >= t0)
+        tr = sum(
+            a * math.exp(-(t_s - t0) / self.cfg.door_transient_s)
+            for t0, a in self.pulses
+            if t_s >= t0
+        )
         return p0 - rho * G_MPS2 * (height_m + self.cfg.mount_height_m) + tr
 
-    def read(self, weather: Weather, t_s: float, height_m: float, rng: np.random.Generator) -> float:
+    def read(
+        self, weather: Weather, t_s: float, height_m: float, rng: np.random.Generator
+    ) -> float:
         return self.true_pa(weather, t_s, height_m) + float(rng.normal(0.0, self.cfg.noise_pa))

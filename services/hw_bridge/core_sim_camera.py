@@ -25,7 +25,9 @@ class _CameraState:
 
         c = world.cfg.camera
         self.mod = cam_mod
-        self.model = cam_mod.CameraModel(c.width, c.height, c.hfov_deg, c.min_depth_m, c.max_depth_m, c.mount_height_m)
+        self.model = cam_mod.CameraModel(
+            c.width, c.height, c.hfov_deg, c.min_depth_m, c.max_depth_m, c.mount_height_m
+        )
         self.scenes: dict[str, object] = {}
 
     def scene(self, world: World, fid: str):
@@ -48,8 +50,12 @@ def camera_available() -> bool:
 def figures(world: World, floor_id: str) -> list:
     from services.hw_bridge.camera import HumanFigure
 
-    return [HumanFigure(p.id, x, y, p.yaw, p.height_m, p.shirt_rgb, p.pants_rgb, p.skin_rgb, p.gait_phase)
-            for p, x, y in world.visible_people(floor_id)]
+    return [
+        HumanFigure(
+            p.id, x, y, p.yaw, p.height_m, p.shirt_rgb, p.pants_rgb, p.skin_rgb, p.gait_phase
+        )
+        for p, x, y in world.visible_people(floor_id)
+    ]
 
 
 def lanterns(world: World, floor_id: str) -> list:
@@ -62,7 +68,16 @@ def lanterns(world: World, floor_id: str) -> list:
         car = world.cars[eid]
         x, y, z = stop.door.lantern_xyz
         nx, ny = stop.door.inward_normal
-        out.append(LanternBox(x, y, z, stop.door.along, (-nx, -ny), car.lantern() if car.at_floor == floor_id else 0))
+        out.append(
+            LanternBox(
+                x,
+                y,
+                z,
+                stop.door.along,
+                (-nx, -ny),
+                car.lantern() if car.at_floor == floor_id else 0,
+            )
+        )
     return out
 
 
@@ -72,7 +87,9 @@ def door_lines(world: World, floor_id: str) -> np.ndarray:
     return np.array([[s.door.left, s.door.right] for s in stops], float).reshape(-1, 2, 2)
 
 
-def render_raw(world: World, robot: str) -> tuple[np.ndarray, np.ndarray, tuple[float, float, float, float]] | None:
+def render_raw(
+    world: World, robot: str
+) -> tuple[np.ndarray, np.ndarray, tuple[float, float, float, float]] | None:
     """(rgb uint8 HxWx3, depth [mm] uint16 HxW, (fx, fy, cx, cy)) of the robot's camera, or None."""
     if not world.cfg.camera.enabled or not camera_available():
         return None
@@ -83,9 +100,16 @@ def render_raw(world: World, robot: str) -> tuple[np.ndarray, np.ndarray, tuple[
     mx, my, myaw = world.cfg.camera.mount
     cy_, sy_ = math.cos(st.yaw), math.sin(st.yaw)
     pose = (st.x + cy_ * mx - sy_ * my, st.y + sy_ * mx + cy_ * my, st.yaw + myaw)
-    rgb, depth = cs.mod.render_rgbd(cs.scene(world, st.floor_id), pose, figures(world, st.floor_id),
-                                    world.door_segments(st.floor_id), cs.model, world.rng,
-                                    lanterns=lanterns(world, st.floor_id), door_lines=door_lines(world, st.floor_id))
+    rgb, depth = cs.mod.render_rgbd(
+        cs.scene(world, st.floor_id),
+        pose,
+        figures(world, st.floor_id),
+        world.door_segments(st.floor_id),
+        cs.model,
+        world.rng,
+        lanterns=lanterns(world, st.floor_id),
+        door_lines=door_lines(world, st.floor_id),
+    )
     return rgb, np.ascontiguousarray(depth, dtype=np.uint16), cs.model.intrinsics()
 
 
@@ -95,14 +119,27 @@ def render_frame(world: World, robot: str) -> RGBDFrame | None:
         return None
     rgb, depth, (fx, fy, cx, cy) = raw
     c = world.cfg.camera
-    return RGBDFrame(header=world._header(robot, "camera"), width=c.width, height=c.height, rgb_jpeg=encode_jpeg(rgb, c.jpeg_quality),
-                     depth_mm=depth, fx=fx, fy=fy, cx=cx, cy=cy, mount=Pose2D(*c.mount), mount_height_m=c.mount_height_m)
+    return RGBDFrame(
+        header=world._header(robot, "camera"),
+        width=c.width,
+        height=c.height,
+        rgb_jpeg=encode_jpeg(rgb, c.jpeg_quality),
+        depth_mm=depth,
+        fx=fx,
+        fy=fy,
+        cx=cx,
+        cy=cy,
+        mount=Pose2D(*c.mount),
+        mount_height_m=c.mount_height_m,
+    )
 
 
 def encode_jpeg(rgb: np.ndarray, quality: int) -> bytes:
     import cv2
 
-    ok, buf = cv2.imencode(".jpg", np.ascontiguousarray(rgb[..., ::-1]), [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    ok, buf = cv2.imencode(
+        ".jpg", np.ascontiguousarray(rgb[..., ::-1]), [cv2.IMWRITE_JPEG_QUALITY, int(quality)]
+    )
     if not ok:
         raise RuntimeError("JPEG encoding failed")
     return buf.tobytes()

@@ -44,7 +44,10 @@ class CarStop:
 
     def to_car(self, x: float, y: float) -> tuple[float, float]:
         """Floor point -> (depth beyond the door line, lateral offset) in the car frame."""
-        c, s = math.cos(self.frame.yaw), math.sin(self.frame.yaw)  # (plain floats: called for every person, every tick)
+        c, s = (
+            math.cos(self.frame.yaw),
+            math.sin(self.frame.yaw),
+        )  # (plain floats: called for every person, every tick)
         dx, dy = x - self.frame.x, y - self.frame.y
         return c * dx + s * dy, -s * dx + c * dy
 
@@ -113,7 +116,9 @@ def carve_car(blocked: np.ndarray, car_mask: np.ndarray, fmap: FloorMap, stop: C
     """Carve one car (interior free, walls blocked, doorway cleared) into ``blocked`` in place."""
     res = fmap.resolution_m
     ox, oy = fmap.origin[0], fmap.origin[1]
-    reach = math.hypot(stop.width_m / 2 + CAR_WALL_M, stop.depth_m + CAR_WALL_M) + DOORWAY_CLEAR_M + res
+    reach = (
+        math.hypot(stop.width_m / 2 + CAR_WALL_M, stop.depth_m + CAR_WALL_M) + DOORWAY_CLEAR_M + res
+    )
     cx, cy = stop.frame.x, stop.frame.y
     h, w = blocked.shape
     c0 = max(int((cx - reach - ox) / res), 0)
@@ -179,10 +184,22 @@ def build_floors(building: Building) -> dict[str, FloorSim]:
             door = e.stops.get(fid)
             if door is None:
                 continue
-            stop = CarStop(e.id, door, max(e.car_width_m, door.width_m + 0.1), e.car_depth_m, car_frame(door))
+            stop = CarStop(
+                e.id, door, max(e.car_width_m, door.width_m + 0.1), e.car_depth_m, car_frame(door)
+            )
             carve_car(blocked, car_mask, fmap, stop)
             cars[e.id] = stop
         caster = GridCaster.build(blocked, fmap.resolution_m, (fmap.origin[0], fmap.origin[1]))
-        floors[fid] = FloorSim(fid, f.level, building.height_of(fid), fmap, blocked, car_mask, caster,
-                               transforms[fid], cars, dict(f.locations))
+        floors[fid] = FloorSim(
+            fid,
+            f.level,
+            building.height_of(fid),
+            fmap,
+            blocked,
+            car_mask,
+            caster,
+            transforms[fid],
+            cars,
+            dict(f.locations),
+        )
     return floors

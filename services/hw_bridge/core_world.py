@@ -72,8 +72,17 @@ class World:
         self.cars = {}
         for e in self.building.elevators.values():
             heights = {f: self.floors[f].elevation_m for f in e.stops}
-            self.cars[e.id] = Car.create(e.id, heights, ec.speed_mps, ec.accel_mps2, float(self.rng.uniform(*ec.door_time_s)),
-                                         ec.dwell_s, ec.start_floor or None, ec.nudge_after_s, ec.nudge_door_time_s)
+            self.cars[e.id] = Car.create(
+                e.id,
+                heights,
+                ec.speed_mps,
+                ec.accel_mps2,
+                float(self.rng.uniform(*ec.door_time_s)),
+                ec.dwell_s,
+                ec.start_floor or None,
+                ec.nudge_after_s,
+                ec.nudge_door_time_s,
+            )
         self.crowd = Crowd(self.floors, self.cars, self.cfg.people)
         self.t_s = self.cfg.start_time_s
         self.weather = Weather(self.cfg.barometer, self.rng)
@@ -86,11 +95,20 @@ class World:
 
     # -- construction -------------------------------------------------------------------------------
     @classmethod
-    def from_files(cls, building_path: str | Path, sim_path: str | Path | None = None, seed: int | None = None,
-                   robot: str | None = "r1") -> World:
+    def from_files(
+        cls,
+        building_path: str | Path,
+        sim_path: str | Path | None = None,
+        seed: int | None = None,
+        robot: str | None = "r1",
+    ) -> World:
         """Load a building and a sim file; add ``robot`` at the sim file's start (None: no robot)."""
         cfg = load_sim_config(sim_path)
-        w = cls(load_building(building_path), cfg, np.random.default_rng(cfg.seed if seed is None else seed))
+        w = cls(
+            load_building(building_path),
+            cfg,
+            np.random.default_rng(cfg.seed if seed is None else seed),
+        )
         if robot:
             w.add_robot(robot, cfg.robot.start)
         w.spawn_people()
@@ -102,25 +120,35 @@ class World:
         if not start:
             f = b.floor(b.reference_floor)
             if not f.locations:
-                raise ConfigError(f"robot.start is empty and floor {f.id!r} has no locations: give robot.start as floor:x,y,yaw")
+                raise ConfigError(
+                    f"robot.start is empty and floor {f.id!r} has no locations: give robot.start as floor:x,y,yaw"
+                )
             return (f.id, *next(iter(f.locations.values())))
         fid, _, rest = start.partition(":")
         if fid not in b.floors:
-            raise ConfigError(f"robot.start {start!r}: unknown floor {fid!r} (floors: {', '.join(b.floors)})")
+            raise ConfigError(
+                f"robot.start {start!r}: unknown floor {fid!r} (floors: {', '.join(b.floors)})"
+            )
         if rest in b.floors[fid].locations:
             return (fid, *b.floors[fid].locations[rest])
         try:
             x, y, yaw = (float(v) for v in rest.split(","))
         except ValueError:
-            raise ConfigError(f"robot.start {start!r}: {rest!r} is neither a location of floor {fid} nor x,y,yaw") from None
+            raise ConfigError(
+                f"robot.start {start!r}: {rest!r} is neither a location of floor {fid} nor x,y,yaw"
+            ) from None
         return fid, x, y, yaw
 
-    def add_robot(self, robot_id: str, start: str = "", pose: tuple[str, float, float, float] | None = None) -> None:
+    def add_robot(
+        self, robot_id: str, start: str = "", pose: tuple[str, float, float, float] | None = None
+    ) -> None:
         fid, x, y, yaw = pose if pose is not None else self.parse_start(start)
         if fid not in self.floors:
             raise ConfigError(f"add_robot {robot_id!r}: unknown floor {fid!r}")
         st = RobotState(robot_id, self.cfg.robot, fid, x, y, yaw)
-        self.robots[robot_id] = _RobotSim(st, OdometryModel(self.cfg.odometry, self.rng), BarometerModel(self.cfg.barometer))
+        self.robots[robot_id] = _RobotSim(
+            st, OdometryModel(self.cfg.odometry, self.rng), BarometerModel(self.cfg.barometer)
+        )
 
     def spawn_people(self, counts: dict[str, int] | None = None) -> None:
         pc = self.cfg.people
@@ -148,7 +176,9 @@ class World:
             self.press_car(call.elevator_id, call.floor_id)
         else:
             self.press_hall(call.elevator_id, call.floor_id, 1 if call.kind == "hall_up" else -1)
-        self.log.append(f"lift API: {call.kind} {call.elevator_id} at {call.floor_id} from {call.source or '?'}")
+        self.log.append(
+            f"lift API: {call.kind} {call.elevator_id} at {call.floor_id} from {call.source or '?'}"
+        )
 
     def help_request(self, robot: str, req: HelpRequest) -> bool:
         """A person near the robot answers: presses the hall or car button after a random delay.
@@ -157,7 +187,11 @@ class World:
         st = self._robot(robot).state
         if not hc.enabled:
             return False
-        near = [p for p in self.crowd.people if p.floor_id == st.floor_id and math.hypot(p.x - st.x, p.y - st.y) < hc.near_m]
+        near = [
+            p
+            for p in self.crowd.people
+            if p.floor_id == st.floor_id and math.hypot(p.x - st.x, p.y - st.y) < hc.near_m
+        ]
         if not near and not hc.always_present:
             self.log.append(f"help request {req.request_id!r}: nobody near {robot}")
             return False
@@ -169,13 +203,17 @@ class World:
         if req.action == "press":
             target = req.target_floor or req.floor_id
             if target not in self.cars[eid].heights:
-                self.log.append(f"help request {req.request_id!r}: elevator {eid} has no floor {target!r}")
+                self.log.append(
+                    f"help request {req.request_id!r}: elevator {eid} has no floor {target!r}"
+                )
                 return False
             self.pending.append(_Pending(self.t_s + delay, "car", eid, target))
         else:
             fid = req.floor_id or st.floor_id
             if fid not in self.cars[eid].heights:
-                self.log.append(f"help request {req.request_id!r}: elevator {eid} does not stop at {fid!r}")
+                self.log.append(
+                    f"help request {req.request_id!r}: elevator {eid} does not stop at {fid!r}"
+                )
                 return False
             d = -1 if req.direction == "down" else 1
             self.pending.append(_Pending(self.t_s + delay, "hall", eid, fid, d))
@@ -198,7 +236,9 @@ class World:
             robots: dict[str, list[RobotBody]] = {}
             for r in self.robots.values():
                 st = r.state
-                robots.setdefault(st.floor_id, []).append(RobotBody(st.x, st.y, st.yaw, st.params.length_m / 2, st.params.width_m / 2))
+                robots.setdefault(st.floor_id, []).append(
+                    RobotBody(st.x, st.y, st.yaw, st.params.length_m / 2, st.params.width_m / 2)
+                )
             self.crowd.step(2 * dt_s, robots, self.rng)
         for r in self.robots.values():
             self._step_robot(r, dt_s)
@@ -211,14 +251,24 @@ class World:
             if fid is not None and car.phase != "closed":
                 stop = self.floors[fid].cars[eid]
                 states = [r.state for r in self.robots.values() if r.state.floor_id == fid]
-                blocked, obstruction = doorway_bodies(stop, self.crowd.on_floor(fid), states, self.cfg.people.radius_m)
+                blocked, obstruction = doorway_bodies(
+                    stop, self.crowd.on_floor(fid), states, self.cfg.people.radius_m
+                )
                 hold = self.crowd.holds_door(eid, fid) or robot_approaching(stop, states)
             car.step(dt_s, self.t_s, blocked, hold, obstruction)
             for ev in car.events:
                 for r in self.robots.values():
                     st = r.state
-                    dx = self.floors[ev.floor_id].cars[eid].frame if ev.floor_id in self.floors else None
-                    near = st.in_elevator == eid or (dx is not None and st.floor_id == ev.floor_id and math.hypot(st.x - dx.x, st.y - dx.y) < DOOR_EVENT_NEAR_M)
+                    dx = (
+                        self.floors[ev.floor_id].cars[eid].frame
+                        if ev.floor_id in self.floors
+                        else None
+                    )
+                    near = st.in_elevator == eid or (
+                        dx is not None
+                        and st.floor_id == ev.floor_id
+                        and math.hypot(st.x - dx.x, st.y - dx.y) < DOOR_EVENT_NEAR_M
+                    )
                     if near:
                         r.baro.door_event(ev.t_s, self.rng)
             car.events.clear()
@@ -266,7 +316,11 @@ class World:
         """(M, 2, 2) door panels of every car stop on the floor (closed where the car is away)."""
         segs = []
         for eid, stop in self.floors[floor_id].cars.items():
-            s = self.cars[eid].door_segments(np.array(stop.door.left), np.array(stop.door.right), self.cars[eid].door_opening_at(floor_id))
+            s = self.cars[eid].door_segments(
+                np.array(stop.door.left),
+                np.array(stop.door.right),
+                self.cars[eid].door_opening_at(floor_id),
+            )
             if len(s):
                 segs.append(s)
         return np.concatenate(segs) if segs else np.zeros((0, 2, 2))
@@ -275,9 +329,15 @@ class World:
         """People in floor ``floor_id``'s frame: walkers there and riders of cars stopped there or
         carrying a robot whose frame is this floor."""
         out = [(p, p.x, p.y) for p in self.crowd.on_floor(floor_id)]
-        robot_cars = {r.state.in_elevator for r in self.robots.values() if r.state.floor_id == floor_id and r.state.in_elevator}
+        robot_cars = {
+            r.state.in_elevator
+            for r in self.robots.values()
+            if r.state.floor_id == floor_id and r.state.in_elevator
+        }
         for eid, car in self.cars.items():
-            if eid in self.floors[floor_id].cars and (car.at_floor == floor_id or eid in robot_cars):
+            if eid in self.floors[floor_id].cars and (
+                car.at_floor == floor_id or eid in robot_cars
+            ):
                 for p in self.crowd.riders(eid):
                     x, y = self.crowd.rider_xy(p, floor_id)
                     out.append((p, x, y))
@@ -302,22 +362,48 @@ class World:
     def scan(self, robot: str) -> LaserScan:
         st = self._robot(robot).state
         circles, radii = self._leg_circles(st)
-        r = self.lidar.ranges(self.floors[st.floor_id].caster, (st.x, st.y, st.yaw), self.door_segments(st.floor_id), circles, radii, self.rng)
+        r = self.lidar.ranges(
+            self.floors[st.floor_id].caster,
+            (st.x, st.y, st.yaw),
+            self.door_segments(st.floor_id),
+            circles,
+            radii,
+            self.rng,
+        )
         lc = self.cfg.lidar
-        return LaserScan(header=self._header(robot, "laser"), angle_min=self.lidar.angle_min, angle_increment=self.lidar.angle_increment,
-                         range_min=lc.min_range_m, range_max=lc.max_range_m, ranges=r, mount=Pose2D(*lc.mount))
+        return LaserScan(
+            header=self._header(robot, "laser"),
+            angle_min=self.lidar.angle_min,
+            angle_increment=self.lidar.angle_increment,
+            range_min=lc.min_range_m,
+            range_max=lc.max_range_m,
+            ranges=r,
+            mount=Pose2D(*lc.mount),
+        )
 
     def ranges_at(self, robot: str, rel_angles: np.ndarray) -> np.ndarray:
         """The lidar's noisy ranges along other beam angles (laser frame [rad]): emulated lidars
         of another geometry (a 360 deg RPLIDAR) measure the world through this."""
         st = self._robot(robot).state
         circles, radii = self._leg_circles(st)
-        return self.lidar.ranges(self.floors[st.floor_id].caster, (st.x, st.y, st.yaw), self.door_segments(st.floor_id), circles,
-                                 radii, self.rng, rel_angles=np.asarray(rel_angles, float))
+        return self.lidar.ranges(
+            self.floors[st.floor_id].caster,
+            (st.x, st.y, st.yaw),
+            self.door_segments(st.floor_id),
+            circles,
+            radii,
+            self.rng,
+            rel_angles=np.asarray(rel_angles, float),
+        )
 
     def odometry(self, robot: str) -> Odometry:
         o = self._robot(robot).odom
-        return Odometry(header=self._header(robot, "odom"), pose=Pose2D(o.x, o.y, o.yaw), linear_mps=o.v, angular_rps=o.w)
+        return Odometry(
+            header=self._header(robot, "odom"),
+            pose=Pose2D(o.x, o.y, o.yaw),
+            linear_mps=o.v,
+            angular_rps=o.w,
+        )
 
     def height_m(self, robot: str) -> float:
         st = self._robot(robot).state
@@ -329,7 +415,12 @@ class World:
         r = self._robot(robot)
         bc = self.cfg.barometer
         p = r.baro.read(self.weather, self.t_s, self.height_m(robot), self.rng)
-        return Pressure(header=self._header(robot, "base"), pressure_pa=p, variance_pa2=bc.noise_pa ** 2, temperature_c=bc.temperature_c)
+        return Pressure(
+            header=self._header(robot, "base"),
+            pressure_pa=p,
+            variance_pa2=bc.noise_pa**2,
+            temperature_c=bc.temperature_c,
+        )
 
     def rgbd(self, robot: str) -> RGBDFrame | None:
         """A camera frame, or None when the camera renderer (services.hw_bridge.camera) is absent."""
@@ -340,9 +431,16 @@ class World:
     # -- truth --------------------------------------------------------------------------------------
     def truth_robot(self, robot: str) -> RobotTruth:
         st = self._robot(robot).state
-        return RobotTruth(header=self._header(robot, f"{st.floor_id}/map"), floor_id="" if st.riding else st.floor_id,
-                          pose=Pose2D(st.x, st.y, st.yaw), linear_mps=st.v, angular_rps=st.w, in_elevator=st.in_elevator,
-                          collisions=list(st.collisions[-10:]), collision_count=st.collision_count)
+        return RobotTruth(
+            header=self._header(robot, f"{st.floor_id}/map"),
+            floor_id="" if st.riding else st.floor_id,
+            pose=Pose2D(st.x, st.y, st.yaw),
+            linear_mps=st.v,
+            angular_rps=st.w,
+            in_elevator=st.in_elevator,
+            collisions=list(st.collisions[-10:]),
+            collision_count=st.collision_count,
+        )
 
     def truth_people(self) -> PeopleTruth:
         out = []
@@ -359,23 +457,38 @@ class World:
         car = self._car(elevator_id)
         passengers = [p.id for p in self.crowd.riders(elevator_id)]
         lantern = car.lantern()
-        return ElevatorTruth(header=self._header("", "building"), elevator_id=elevator_id, car_height_m=car.z,
-                             floor_id=car.nearest_floor(), moving=car.moving, direction=int(np.sign(car.v)) if car.moving else car.direction,
-                             door_opening=car.door, pending_calls=car.pending(), passengers=passengers, nudging=car.nudging,
-                             door_held_s=car.held_s, lantern=lantern, lantern_floor_id=(car.at_floor or "") if lantern else "")
+        return ElevatorTruth(
+            header=self._header("", "building"),
+            elevator_id=elevator_id,
+            car_height_m=car.z,
+            floor_id=car.nearest_floor(),
+            moving=car.moving,
+            direction=int(np.sign(car.v)) if car.moving else car.direction,
+            door_opening=car.door,
+            pending_calls=car.pending(),
+            passengers=passengers,
+            nudging=car.nudging,
+            door_held_s=car.held_s,
+            lantern=lantern,
+            lantern_floor_id=(car.at_floor or "") if lantern else "",
+        )
 
     # -- helpers ------------------------------------------------------------------------------------
     def _robot(self, robot: str) -> _RobotSim:
         try:
             return self.robots[robot]
         except KeyError:
-            raise KeyError(f"no robot {robot!r} in the world; robots: {', '.join(self.robots) or '(none)'}") from None
+            raise KeyError(
+                f"no robot {robot!r} in the world; robots: {', '.join(self.robots) or '(none)'}"
+            ) from None
 
     def _car(self, eid: str) -> Car:
         try:
             return self.cars[eid]
         except KeyError:
-            raise KeyError(f"no elevator {eid!r}; elevators: {', '.join(self.cars) or '(none)'}") from None
+            raise KeyError(
+                f"no elevator {eid!r}; elevators: {', '.join(self.cars) or '(none)'}"
+            ) from None
 
     def _nearest_car(self, st: RobotState) -> str:
         cars = self.floors[st.floor_id].cars

@@ -61,7 +61,14 @@ class DeviceSet:
                 changed = True
                 self._states[role] = h.state
             if h.state != "connected":
-                down.append(f"{role} {h.state}" + (f" ({h.last_error[:60]})" if h.last_error and h.state == "disconnected" else ""))
+                down.append(
+                    f"{role} {h.state}"
+                    + (
+                        f" ({h.last_error[:60]})"
+                        if h.last_error and h.state == "disconnected"
+                        else ""
+                    )
+                )
         if changed:
             stats.set_status("degraded" if down else "ok", "; ".join(down))
         return changed
@@ -75,7 +82,13 @@ class DeviceSet:
             shutil.rmtree(self.tmpdir, ignore_errors=True)
 
 
-def make_devices(cfg: dc.DevicesConfig, world: World | None, robot: str, clock: Clock, camera_enabled: bool = True) -> DeviceSet:
+def make_devices(
+    cfg: dc.DevicesConfig,
+    world: World | None,
+    robot: str,
+    clock: Clock,
+    camera_enabled: bool = True,
+) -> DeviceSet:
     """Every role's device; a sim device or an emulator without a world is a ConfigError."""
     out = DeviceSet()
     if cfg.any_emulated:
@@ -93,7 +106,9 @@ def make_devices(cfg: dc.DevicesConfig, world: World | None, robot: str, clock: 
             if world is None:
                 if role == "camera":
                     continue  # a robot without a camera
-                raise ConfigError(f"devices.{role}: driver sim needs the simulator (fix: give a real driver, or --building)")
+                raise ConfigError(
+                    f"devices.{role}: driver sim needs the simulator (fix: give a real driver, or --building)"
+                )
             setattr(out, role, _sim_device(role, world, robot))
             continue
         drv = _driver(role, c, out, robot, clock)
@@ -105,7 +120,9 @@ def make_devices(cfg: dc.DevicesConfig, world: World | None, robot: str, clock: 
 def _sim_device(role: str, world: World, robot: str):
     from services.hw_bridge.devices import SimBarometer, SimBase, SimCamera, SimLidar
 
-    return {"lidar": SimLidar, "camera": SimCamera, "barometer": SimBarometer, "base": SimBase}[role](world, robot)
+    return {"lidar": SimLidar, "camera": SimCamera, "barometer": SimBarometer, "base": SimBase}[
+        role
+    ](world, robot)
 
 
 def _driver(role: str, c: Any, out: DeviceSet, robot: str, clock: Clock):

@@ -61,7 +61,9 @@ class SimCamera:
         frame = self.world.rgbd(self.robot)
         if frame is None and not self._said:
             self._said = True
-            log.warning("no rgbd published: camera disabled in the sim file or services.hw_bridge.camera is missing")
+            log.warning(
+                "no rgbd published: camera disabled in the sim file or services.hw_bridge.camera is missing"
+            )
         return frame
 
 

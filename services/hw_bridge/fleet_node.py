@@ -42,11 +42,15 @@ def fleet_layout(args) -> tuple[list[str], list[str], list[str]]:
     robots = [r.strip() for r in args.robots.split(",") if r.strip()]
     if len(set(robots)) != len(robots):
         raise ConfigError(f"--robots {args.robots!r}: a robot is named twice")
-    eps = [e.strip() for e in (args.robot_endpoints or "").split(",") if e.strip()] or [args.endpoint] * len(robots)
+    eps = [e.strip() for e in (args.robot_endpoints or "").split(",") if e.strip()] or [
+        args.endpoint
+    ] * len(robots)
     starts = [s.strip() for s in (args.starts or "").split(",") if s.strip()] or [""] * len(robots)
     for flag, values in (("--robot-endpoints", eps), ("--starts", starts)):
         if len(values) != len(robots):
-            raise ConfigError(f"{flag}: {len(values)} given for {len(robots)} robots (fix: one per robot of --robots)")
+            raise ConfigError(
+                f"{flag}: {len(values)} given for {len(robots)} robots (fix: one per robot of --robots)"
+            )
     return robots, eps, starts
 
 
@@ -67,26 +71,43 @@ def build(ctx: ServiceContext) -> FleetSimNode:
         raise ConfigError(f"{ctx.args.sim}: {exc}") from None
     buses = {}
     for r, ep in zip(robots, eps, strict=True):
-        buses[r] = ctx.bus if ep == ctx.args.endpoint else ZenohBus.connect(ep, name=f"hw_bridge[{r}]", stop=ctx.stop)
+        buses[r] = (
+            ctx.bus
+            if ep == ctx.args.endpoint
+            else ZenohBus.connect(ep, name=f"hw_bridge[{r}]", stop=ctx.stop)
+        )
     state = Path(ctx.args.state_dir) / "world.pickle" if ctx.args.state_dir else None
     if state is not None and checkpoint.load(world, state):
         log.info("went on from the world checkpoint %s at sim time %.1f s", state, world.t_s)
-    log.info("simulating %s (%d floors, %d elevators, %d people) for robots %s at RTF %s",
-             world.building.name, len(world.floors), len(world.cars), len(world.crowd.people), ", ".join(robots),
-             "auto" if ctx.config.auto_rtf else f"{ctx.config.real_time_factor:.2f}")
+    log.info(
+        "simulating %s (%d floors, %d elevators, %d people) for robots %s at RTF %s",
+        world.building.name,
+        len(world.floors),
+        len(world.cars),
+        len(world.crowd.people),
+        ", ".join(robots),
+        "auto" if ctx.config.auto_rtf else f"{ctx.config.real_time_factor:.2f}",
+    )
     return FleetSimNode(ctx.bus, buses, world, ctx.config, state)
 
 
 class FleetSimNode(SimNode):
     """``SimNode``'s pacing and checkpoints over N robots, each on its own bus."""
 
-    def __init__(self, bus, robot_buses: dict, world: World, cfg, checkpoint_file: Path | None = None) -> None:
+    def __init__(
+        self, bus, robot_buses: dict, world: World, cfg, checkpoint_file: Path | None = None
+    ) -> None:
         self.world, self.cfg, self.bus, self.checkpoint_file = world, cfg, bus, checkpoint_file
         self.robot, self._next_checkpoint, self.rtf = "", 0.0, 0.0
         self._next_clock = self._next_truth = 0
         self.target_rtf = cfg.real_time_factor
-        self.auto = AutoRtf(target=min(max(cfg.real_time_factor, 0.05), cfg.auto_rtf_max), hi=cfg.auto_rtf_max) \
-            if cfg.auto_rtf else None
+        self.auto = (
+            AutoRtf(
+                target=min(max(cfg.real_time_factor, 0.05), cfg.auto_rtf_max), hi=cfg.auto_rtf_max
+            )
+            if cfg.auto_rtf
+            else None
+        )
         if self.auto is not None:
             self.target_rtf = self.auto.target
         import threading
@@ -94,12 +115,23 @@ class FleetSimNode(SimNode):
         self.lock = threading.Lock()
         self.clock = WorldClock(world)
         self.robot_buses = robot_buses
-        self.node = Node.for_spec(SPEC, bus, clock=self.clock, building=world.building.name)  # truth
+        self.node = Node.for_spec(
+            SPEC, bus, clock=self.clock, building=world.building.name
+        )  # truth
         self.bridges: dict[str, BridgeNode] = {}
         for r, rbus in robot_buses.items():
-            b = BridgeNode(rbus, r, self.clock, cfg, SimBase(world, r), SimLidar(world, r),
-                           SimCamera(world, r) if cfg.publish_rgbd else None, SimBarometer(world, r),
-                           lock=self.lock, building=world.building.name)
+            b = BridgeNode(
+                rbus,
+                r,
+                self.clock,
+                cfg,
+                SimBase(world, r),
+                SimLidar(world, r),
+                SimCamera(world, r) if cfg.publish_rgbd else None,
+                SimBarometer(world, r),
+                lock=self.lock,
+                building=world.building.name,
+            )
             b.node.subscribe(keys.hri_request(r), HelpRequest, self._helper_for(r))
             self.bridges[r] = b
         self._busy_s = 0.0
@@ -121,8 +153,15 @@ class FleetSimNode(SimNode):
         def on_help(key: str, req: HelpRequest) -> None:
             with self.lock:
                 ok = self.world.help_request(robot, req)
-            log.info("%s asks %r (%s %s): %s", robot, req.request_id, req.action, req.target_floor or req.floor_id,
-                     "a person will press the button" if ok else "nobody helps")
+            log.info(
+                "%s asks %r (%s %s): %s",
+                robot,
+                req.request_id,
+                req.action,
+                req.target_floor or req.floor_id,
+                "a person will press the button" if ok else "nobody helps",
+            )
+
         return on_help
 
     def activate(self) -> None:
@@ -145,7 +184,10 @@ class FleetSimNode(SimNode):
                 self._next_clock = now + int(1e9 / self.cfg.clock_rate_hz)
                 rtf = self.rtf or self.target_rtf or 1.0
                 for r, b in self.bridges.items():
-                    b.node.publish(keys.sim_clock(), ClockMsg(header=Header(now, "sim", r), real_time_factor=rtf))
+                    b.node.publish(
+                        keys.sim_clock(),
+                        ClockMsg(header=Header(now, "sim", r), real_time_factor=rtf),
+                    )
             if self.cfg.publish_truth and now >= self._next_truth:
                 self._next_truth = now + int(1e9 / self.cfg.truth_rate_hz)
                 for r in self.bridges:
@@ -162,16 +204,29 @@ class FleetSimNode(SimNode):
         win_wall = self._win_wall
         super().tick()
         warm = self._win_wall - self._started >= WARM_UP_S  # the first windows measure the start-up
-        if self.auto is not None and self._win_wall != win_wall and warm:  # a 1 s window closed: adjust
+        if (
+            self.auto is not None and self._win_wall != win_wall and warm
+        ):  # a 1 s window closed: adjust
             window_s = max(self._win_wall - win_wall, 1e-3)
             busy = self._busy_s / window_s
             lagging, self._lagging = len(self._lagging), set()
             before = self.target_rtf
-            self.target_rtf = self.auto.update(busy, self.rtf, lagging, self.world.cfg.physics_dt_s / window_s)
+            self.target_rtf = self.auto.update(
+                busy, self.rtf, lagging, self.world.cfg.physics_dt_s / window_s
+            )
             if abs(self.target_rtf - before) > 0.1 * before:
-                log.info("RTF %.3f -> %.3f (sim busy %.2f of a core, achieved %.3f, %d services lagging)",
-                         before, self.target_rtf, busy, self.rtf, lagging)
-            self._wall0, self._sim0 = time.monotonic(), self.world.t_s  # pace the new factor from here
+                log.info(
+                    "RTF %.3f -> %.3f (sim busy %.2f of a core, achieved %.3f, %d services lagging)",
+                    before,
+                    self.target_rtf,
+                    busy,
+                    self.rtf,
+                    lagging,
+                )
+            self._wall0, self._sim0 = (
+                time.monotonic(),
+                self.world.t_s,
+            )  # pace the new factor from here
         if self._win_wall != win_wall:
             self._busy_s = 0.0
         self.node.tick()

@@ -39,13 +39,18 @@ SHAFT_W_M = 2.2
 DOOR_W_M = 1.0
 CAR_W_M, CAR_D_M = 2.0, 1.6  # a 1275-1600 kg office car (ISO 4190: 2.0 x 1.4 .. 2.1 x 1.6)
 DOOR_Y_M = CORRIDOR_Y_M[1]  # door line = the corridor's north face
-REACH_CLEARANCE_M = 0.37  # an office is named only if its pose joins the lobby, in the floor's map, through
+REACH_CLEARANCE_M = (
+    0.37  # an office is named only if its pose joins the lobby, in the floor's map, through
+)
 # cells this far from anything not free (the robot's inscribed 0.32 m and the planner's coarser cells): a
 # desk placed across a room can cut an office off. Conservative: a few reachable offices go too
 FEATURES_B = {  # fixed structure seen on every floor [m], building frame
-    "core_sw": (CORE_X_M[0], DOOR_Y_M), "core_se": (CORE_X_M[1], DOOR_Y_M),
-    "lobby_sw": (LOBBY_X_M[0], 5.0), "lobby_se": (LOBBY_X_M[1], 5.0),
-    "corridor_w_end": (OUTER_WALL_M, 8.4), "corridor_e_end": (SIZE_M[0] - OUTER_WALL_M, 8.4),
+    "core_sw": (CORE_X_M[0], DOOR_Y_M),
+    "core_se": (CORE_X_M[1], DOOR_Y_M),
+    "lobby_sw": (LOBBY_X_M[0], 5.0),
+    "lobby_se": (LOBBY_X_M[1], 5.0),
+    "corridor_w_end": (OUTER_WALL_M, 8.4),
+    "corridor_e_end": (SIZE_M[0] - OUTER_WALL_M, 8.4),
 }
 
 
@@ -54,7 +59,9 @@ class _Plan:
     """One floor in the building frame: occupancy raster and the named places."""
 
     grid: np.ndarray  # int8 (rows bottom-first), origin (-1, -1), RES_M
-    rooms: list[tuple[float, float, float]] = field(default_factory=list)  # office poses (x, y, yaw)
+    rooms: list[tuple[float, float, float]] = field(
+        default_factory=list
+    )  # office poses (x, y, yaw)
 
 
 class _Raster:
@@ -70,13 +77,13 @@ class _Raster:
         c1 = int(math.floor((max(x0, x1) - self.ox) / RES_M - 0.5))
         r0 = int(math.ceil((min(y0, y1) - self.oy) / RES_M - 0.5))
         r1 = int(math.floor((max(y0, y1) - self.oy) / RES_M - 0.5))
-        self.g[max(r0, 0):r1 + 1, max(c0, 0):c1 + 1] = value
+        self.g[max(r0, 0) : r1 + 1, max(c0, 0) : c1 + 1] = value
 
     def free_disc(self, x: float, y: float, r: float) -> bool:
         c = int((x - self.ox) / RES_M)
         rr = int((y - self.oy) / RES_M)
         k = int(math.ceil(r / RES_M))
-        win = self.g[rr - k:rr + k + 1, c - k:c + k + 1]
+        win = self.g[rr - k : rr + k + 1, c - k : c + k + 1]
         return win.size > 0 and bool((win == 0).all())
 
 
@@ -94,8 +101,15 @@ def _split(x0: float, x1: float, rng: np.random.Generator) -> list[tuple[float, 
     return out
 
 
-def _office_row(r: _Raster, spans: list[tuple[float, float]], y_far: float, y_wall: float, side: int,
-                rng: np.random.Generator, rooms: list[tuple[float, float, float]]) -> None:
+def _office_row(
+    r: _Raster,
+    spans: list[tuple[float, float]],
+    y_far: float,
+    y_wall: float,
+    side: int,
+    rng: np.random.Generator,
+    rooms: list[tuple[float, float, float]],
+) -> None:
     """Offices between the far wall (y_far) and the corridor wall (y_wall); side +1 north, -1 south."""
     ylo, yhi = sorted((y_far, y_wall))
     for a, b in spans:
@@ -141,16 +155,27 @@ def _plan_floor(rng: np.random.Generator) -> _Plan:
     # behind (a solid block would be a sink for AMCL's likelihood field: scan points pushed into
     # it still score as hits, so nothing holds the pose off the elevator wall).
     r.rect(CORE_X_M[0], yc1, CORE_X_M[1], H - OUTER_WALL_M, 100)
-    r.rect(CORE_X_M[0] + CORRIDOR_WALL_M, yc1 + CORRIDOR_WALL_M, CORE_X_M[1] - CORRIDOR_WALL_M, H - OUTER_WALL_M - CORRIDOR_WALL_M, -1)
+    r.rect(
+        CORE_X_M[0] + CORRIDOR_WALL_M,
+        yc1 + CORRIDOR_WALL_M,
+        CORE_X_M[1] - CORRIDOR_WALL_M,
+        H - OUTER_WALL_M - CORRIDOR_WALL_M,
+        -1,
+    )
     rooms: list[tuple[float, float, float]] = []
-    south = [(OUTER_WALL_M, LOBBY_X_M[0] - ROOM_WALL_M), (LOBBY_X_M[1] + ROOM_WALL_M, W - OUTER_WALL_M)]
+    south = [
+        (OUTER_WALL_M, LOBBY_X_M[0] - ROOM_WALL_M),
+        (LOBBY_X_M[1] + ROOM_WALL_M, W - OUTER_WALL_M),
+    ]
     north = [(OUTER_WALL_M, CORE_X_M[0]), (CORE_X_M[1], W - OUTER_WALL_M)]
     _office_row(r, south, OUTER_WALL_M, yc0 - CORRIDOR_WALL_M, -1, rng, rooms)
     _office_row(r, north, H - OUTER_WALL_M, yc1 + CORRIDOR_WALL_M, +1, rng, rooms)
     r.rect(LOBBY_X_M[0] - ROOM_WALL_M, 5.0 - ROOM_WALL_M, LOBBY_X_M[1] + ROOM_WALL_M, 5.0, 100)
     kx = (LOBBY_X_M[0] + LOBBY_X_M[1]) / 2 - 0.5
     r.rect(kx, 5.0 - ROOM_WALL_M - 0.05, kx + 1.0, 5.05, 0)  # kitchen doorway off the lobby
-    r.rect(LOBBY_X_M[0] + 0.3, OUTER_WALL_M + 0.05, LOBBY_X_M[0] + 3.3, OUTER_WALL_M + 0.7, 100)  # kitchen counter
+    r.rect(
+        LOBBY_X_M[0] + 0.3, OUTER_WALL_M + 0.05, LOBBY_X_M[0] + 3.3, OUTER_WALL_M + 0.7, 100
+    )  # kitchen counter
     # Corridor clutter: bins and plant pots against the walls, away from doorways and the lobby.
     for _ in range(int(rng.integers(3, 7))):
         x = float(rng.uniform(1.0, W - 1.5))
@@ -176,7 +201,9 @@ def _resample(grid_b: np.ndarray, t_fb: SE2) -> FloorMap:
 
     A floor cell is occupied if any of four sub-samples is, so thin walls stay closed."""
     hb, wb = grid_b.shape
-    corners_b = np.array([[-1.0, -1.0], [SIZE_M[0] + 1, -1.0], [SIZE_M[0] + 1, SIZE_M[1] + 1], [-1.0, SIZE_M[1] + 1]])
+    corners_b = np.array(
+        [[-1.0, -1.0], [SIZE_M[0] + 1, -1.0], [SIZE_M[0] + 1, SIZE_M[1] + 1], [-1.0, SIZE_M[1] + 1]]
+    )
     cf = t_fb.inverse().apply(corners_b)
     ox = math.floor(cf[:, 0].min() / RES_M) * RES_M
     oy = math.floor(cf[:, 1].min() / RES_M) * RES_M
@@ -205,18 +232,29 @@ def _reach_labels(fmap: FloorMap):
     """(x, y) in the floor frame -> the label of its region of cells ``REACH_CLEARANCE_M`` clear of
     everything not free (0 for none): two places with one label are joined for the robot."""
     k = int(math.ceil(REACH_CLEARANCE_M / fmap.resolution_m))
-    yy, xx = np.mgrid[-k:k + 1, -k:k + 1]
-    labels, _ = ndimage.label(~ndimage.binary_dilation(fmap.grid != 0, structure=xx**2 + yy**2 <= k * k))
+    yy, xx = np.mgrid[-k : k + 1, -k : k + 1]
+    labels, _ = ndimage.label(
+        ~ndimage.binary_dilation(fmap.grid != 0, structure=xx**2 + yy**2 <= k * k)
+    )
 
     def at(x: float, y: float) -> int:
-        r, c = int((y - fmap.origin[1]) / fmap.resolution_m), int((x - fmap.origin[0]) / fmap.resolution_m)
+        r, c = (
+            int((y - fmap.origin[1]) / fmap.resolution_m),
+            int((x - fmap.origin[0]) / fmap.resolution_m),
+        )
         return int(labels[r, c]) if 0 <= r < labels.shape[0] and 0 <= c < labels.shape[1] else 0
 
     return at
 
 
-def generate_building(out_dir: str | Path, floors: int = 10, seed: int = 0, name: str = "office",
-                      max_yaw_deg: float = 30.0, max_shift_m: float = 12.0) -> Path:
+def generate_building(
+    out_dir: str | Path,
+    floors: int = 10,
+    seed: int = 0,
+    name: str = "office",
+    max_yaw_deg: float = 30.0,
+    max_shift_m: float = 12.0,
+) -> Path:
     """Write ``out_dir/building.yaml``, ``maps/<id>/<id>.{yaml,pgm}`` and ``sim_truth.yaml``; return the building path."""
     if not 1 <= floors <= 99:
         raise ValueError(f"floors must be in 1..99, got {floors}")
@@ -229,8 +267,11 @@ def generate_building(out_dir: str | Path, floors: int = 10, seed: int = 0, name
     stops: dict[str, dict] = {eid: {} for eid in SHAFTS}
     for fid in ids:
         plan = _plan_floor(rng)
-        t_fb = SE2(float(rng.uniform(-max_shift_m, max_shift_m)), float(rng.uniform(-max_shift_m, max_shift_m)),
-                   math.radians(float(rng.uniform(-max_yaw_deg, max_yaw_deg))))
+        t_fb = SE2(
+            float(rng.uniform(-max_shift_m, max_shift_m)),
+            float(rng.uniform(-max_shift_m, max_shift_m)),
+            math.radians(float(rng.uniform(-max_yaw_deg, max_yaw_deg))),
+        )
         to_b[fid] = t_fb
         inv = t_fb.inverse()
         fmap = _resample(plan.grid, t_fb)
@@ -246,7 +287,9 @@ def generate_building(out_dir: str | Path, floors: int = 10, seed: int = 0, name
 
         reach = _reach_labels(fmap)
         lobby = reach(*pose(((LOBBY_X_M[0] + LOBBY_X_M[1]) / 2, sum(CORRIDOR_Y_M) / 2, 0.0))[:2])
-        offices = {f"office_{fid}{k + 1:02d}": pose(p) for k, p in enumerate(plan.rooms)}  # numbered before the check
+        offices = {
+            f"office_{fid}{k + 1:02d}": pose(p) for k, p in enumerate(plan.rooms)
+        }  # numbered before the check
         locations = {n: p for n, p in offices.items() if lobby and reach(p[0], p[1]) == lobby}
         for eid, (left, right) in doors_b().items():
             stops[eid][fid] = {"door": [pt(left), pt(right)]}
@@ -254,21 +297,42 @@ def generate_building(out_dir: str | Path, floors: int = 10, seed: int = 0, name
             locations[f"elevator_{eid}_front"] = pose((c[0], c[1] - 1.0, math.pi / 2))
         locations["lobby"] = pose(((LOBBY_X_M[0] + LOBBY_X_M[1]) / 2, 6.0, math.pi / 2))
         locations["kitchen"] = pose(((LOBBY_X_M[0] + LOBBY_X_M[1]) / 2, 2.6, math.pi / 2))
-        floor_entries.append({"id": fid, "level": int(fid), "map": f"maps/{fid}/{fid}.yaml",
-                              "features": {k: pt(v) for k, v in FEATURES_B.items()}, "locations": locations})
+        floor_entries.append(
+            {
+                "id": fid,
+                "level": int(fid),
+                "map": f"maps/{fid}/{fid}.yaml",
+                "features": {k: pt(v) for k, v in FEATURES_B.items()},
+                "locations": locations,
+            }
+        )
     building = {
-        "name": name, "floor_height_m": 4.0, "pressure_per_floor_pa": 48.0, "reference_floor": ids[0],
+        "name": name,
+        "floor_height_m": 4.0,
+        "pressure_per_floor_pa": 48.0,
+        "reference_floor": ids[0],
         "floors": floor_entries,
-        "elevators": [{"id": eid, "car_width_m": CAR_W_M, "car_depth_m": CAR_D_M, "stops": stops[eid]} for eid in SHAFTS],
+        "elevators": [
+            {"id": eid, "car_width_m": CAR_W_M, "car_depth_m": CAR_D_M, "stops": stops[eid]}
+            for eid in SHAFTS
+        ],
     }
     path = out / "building.yaml"
-    path.write_text(f"# Synthetic office building: liftnav building generate --floors {floors} --seed {seed}\n"
-                    + yaml.safe_dump(building, sort_keys=False, default_flow_style=None))
+    path.write_text(
+        f"# Synthetic office building: liftnav building generate --floors {floors} --seed {seed}\n"
+        + yaml.safe_dump(building, sort_keys=False, default_flow_style=None)
+    )
     ref_inv = to_b[ids[0]].inverse()
-    truth = {"building": name, "reference_floor": ids[0], "seed": seed,
-             "floors": {fid: _se2_dict(ref_inv @ to_b[fid]) for fid in ids}}
-    (out / "sim_truth.yaml").write_text("# floor frame -> reference-floor frame, true transforms (not for the robot)\n"
-                                        + yaml.safe_dump(truth, sort_keys=False))
+    truth = {
+        "building": name,
+        "reference_floor": ids[0],
+        "seed": seed,
+        "floors": {fid: _se2_dict(ref_inv @ to_b[fid]) for fid in ids},
+    }
+    (out / "sim_truth.yaml").write_text(
+        "# floor frame -> reference-floor frame, true transforms (not for the robot)\n"
+        + yaml.safe_dump(truth, sort_keys=False)
+    )
     return path
 
 
@@ -280,6 +344,9 @@ def load_truth(path: str | Path) -> dict[str, SE2]:
     """The true floor -> reference transforms of a generated building's ``sim_truth.yaml``."""
     raw = yaml.safe_load(Path(path).read_text())
     try:
-        return {str(k): SE2(float(v["x"]), float(v["y"]), float(v["yaw"])) for k, v in raw["floors"].items()}
+        return {
+            str(k): SE2(float(v["x"]), float(v["y"]), float(v["yaw"]))
+            for k, v in raw["floors"].items()
+        }
     except (TypeError, KeyError, ValueError) as exc:
         raise ValueError(f"{path}: floors must map floor ids to {{x, y, yaw}} ({exc})") from None

@@ -33,21 +33,38 @@ class _Stream:
 
 
 class BridgeNode:
-    def __init__(self, bus: Bus, robot: str, clock: Clock, cfg: HwBridgeConfig, base: Base, lidar: Lidar | None = None,
-                 camera: Camera | None = None, barometer: Barometer | None = None, lock: threading.Lock | None = None,
-                 building: str = "", device_health=None) -> None:
+    def __init__(
+        self,
+        bus: Bus,
+        robot: str,
+        clock: Clock,
+        cfg: HwBridgeConfig,
+        base: Base,
+        lidar: Lidar | None = None,
+        camera: Camera | None = None,
+        barometer: Barometer | None = None,
+        lock: threading.Lock | None = None,
+        building: str = "",
+        device_health=None,
+    ) -> None:
         self.node = Node.for_spec(SPEC if building else ROBOT_SPEC, bus, robot, clock, building)
         self.robot, self.cfg, self.base, self.clock = robot, cfg, base, clock
         self.lock = lock or threading.Lock()
         self.streams: list[_Stream] = []
-        for key, dev, drop in ((keys.scan(robot), lidar, True), (keys.odom(robot), base, True),
-                               (keys.pressure(robot), barometer, True), (keys.rgbd(robot), camera, True)):
+        for key, dev, drop in (
+            (keys.scan(robot), lidar, True),
+            (keys.odom(robot), base, True),
+            (keys.pressure(robot), barometer, True),
+            (keys.rgbd(robot), camera, True),
+        ):
             if dev is not None and (key != keys.rgbd(robot) or cfg.publish_rgbd):
                 self.streams.append(_Stream(key, dev, int(1e9 / dev.rate_hz), drop))
         self.last_cmd_ns: int | None = None
         self.stopped_by_watchdog = False
         self.watchdog_stops = 0
-        self.device_health = device_health  # device_factory.DeviceSet: the drivers' link states into Health
+        self.device_health = (
+            device_health  # device_factory.DeviceSet: the drivers' link states into Health
+        )
         self._next_devices_ns = 0
         self.node.subscribe(keys.cmd_vel(robot), Twist, self._on_cmd)
 
@@ -64,7 +81,11 @@ class BridgeNode:
     def poll(self, now_ns: int) -> int:
         """Publish every stream that is due and run the watchdog; returns messages published.
         The caller holds ``self.lock`` (devices and world are not thread-safe)."""
-        if self.last_cmd_ns is not None and not self.stopped_by_watchdog and now_ns - self.last_cmd_ns > self.cfg.cmd_timeout_s * 1e9:
+        if (
+            self.last_cmd_ns is not None
+            and not self.stopped_by_watchdog
+            and now_ns - self.last_cmd_ns > self.cfg.cmd_timeout_s * 1e9
+        ):
             self.base.set_velocity(0.0, 0.0)
             self.stopped_by_watchdog = True
             self.watchdog_stops += 1
@@ -73,7 +94,11 @@ class BridgeNode:
         for s in self.streams:
             if now_ns < s.next_ns:
                 continue
-            s.next_ns = max(s.next_ns + s.period_ns, now_ns - s.period_ns) if s.next_ns else now_ns + s.period_ns
+            s.next_ns = (
+                max(s.next_ns + s.period_ns, now_ns - s.period_ns)
+                if s.next_ns
+                else now_ns + s.period_ns
+            )
             msg = s.device.read(now_ns)  # type: ignore[attr-defined]
             if msg is not None:
                 self.node.publish(s.key, msg, drop_ok=s.drop_ok)

@@ -47,10 +47,14 @@ class GridCaster:
     padded_shape: tuple[int, int]
 
     @classmethod
-    def build(cls, blocked: np.ndarray, resolution_m: float, origin_xy: tuple[float, float]) -> GridCaster:
+    def build(
+        cls, blocked: np.ndarray, resolution_m: float, origin_xy: tuple[float, float]
+    ) -> GridCaster:
         blocked = np.asarray(blocked, dtype=bool)
         if blocked.ndim != 2 or blocked.size == 0:
-            raise ValueError(f"blocked must be a non-empty 2-D bool grid, got shape {blocked.shape}")
+            raise ValueError(
+                f"blocked must be a non-empty 2-D bool grid, got shape {blocked.shape}"
+            )
         if not resolution_m > 0:
             raise ValueError(f"resolution_m must be > 0, got {resolution_m}")
         h, w = blocked.shape
@@ -63,7 +67,13 @@ class GridCaster:
         outside = np.ones(pad.shape, bool)
         outside[b:-b, b:-b] = False
         step[outside] = -1.0
-        return cls(blocked, float(resolution_m), (float(origin_xy[0]), float(origin_xy[1])), step.ravel(), pad.shape)
+        return cls(
+            blocked,
+            float(resolution_m),
+            (float(origin_xy[0]), float(origin_xy[1])),
+            step.ravel(),
+            pad.shape,
+        )
 
     def cast(self, x: float, y: float, angles: np.ndarray, max_range_m: float) -> np.ndarray:
         """Ranges [m] (float64, (N,)) of rays from (x, y) at ``angles`` [rad]; inf where no hit."""
@@ -94,7 +104,10 @@ class GridCaster:
             si = np.flatnonzero(small & ~done)
             if si.size:  # dense chunk: samples t, t + ds, ... ; the first one <= 0 ends the beam
                 tt = t[si, None] + ks
-                v = step[(py0 + dy[si, None] * tt).astype(np.int64) * w2 + (px0 + dx[si, None] * tt).astype(np.int64)]
+                v = step[
+                    (py0 + dy[si, None] * tt).astype(np.int64) * w2
+                    + (px0 + dx[si, None] * tt).astype(np.int64)
+                ]
                 stop = v <= 0.0
                 ended = stop.any(axis=1)
                 first = stop.argmax(axis=1)
@@ -102,7 +115,12 @@ class GridCaster:
                 if hit_rows.size:
                     gi = si[hit_rows]
                     th = tt[hit_rows, first[hit_rows]]
-                    out[idx[gi]] = self._refine(px0, py0, dx[gi], dy[gi], np.maximum(th - _DENSE_STEP_CELLS, 0.0), th) * res
+                    out[idx[gi]] = (
+                        self._refine(
+                            px0, py0, dx[gi], dy[gi], np.maximum(th - _DENSE_STEP_CELLS, 0.0), th
+                        )
+                        * res
+                    )
                 done[si[ended]] = True
                 t[si[~ended]] = tt[~ended, -1]
             if done.any():
@@ -111,12 +129,19 @@ class GridCaster:
         out[out > max_range_m] = np.inf
         return out
 
-    def _refine(self, px0: float, py0: float, dx: np.ndarray, dy: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    def _refine(
+        self, px0: float, py0: float, dx: np.ndarray, dy: np.ndarray, lo: np.ndarray, hi: np.ndarray
+    ) -> np.ndarray:
         """Bisect between a free point (lo) and a blocked point (hi) along each ray: first blocked t."""
         w2 = self.padded_shape[1]
         for _ in range(_BISECT):
             mid = 0.5 * (lo + hi)
-            b = self.step_cells[(py0 + dy * mid).astype(np.int64) * w2 + (px0 + dx * mid).astype(np.int64)] == 0.0
+            b = (
+                self.step_cells[
+                    (py0 + dy * mid).astype(np.int64) * w2 + (px0 + dx * mid).astype(np.int64)
+                ]
+                == 0.0
+            )
             hi = np.where(b, mid, hi)
             lo = np.where(b, lo, mid)
         return 0.5 * (lo + hi)
@@ -125,9 +150,17 @@ class GridCaster:
 _CACHE: dict[tuple, GridCaster] = {}
 
 
-def _caster_for(blocked: np.ndarray, resolution_m: float, origin_xy: tuple[float, float]) -> GridCaster:
+def _caster_for(
+    blocked: np.ndarray, resolution_m: float, origin_xy: tuple[float, float]
+) -> GridCaster:
     """Reuse the distance transform for the same grid object (callers keep their grid)."""
-    key = (id(blocked), blocked.shape, float(resolution_m), float(origin_xy[0]), float(origin_xy[1]))
+    key = (
+        id(blocked),
+        blocked.shape,
+        float(resolution_m),
+        float(origin_xy[0]),
+        float(origin_xy[1]),
+    )
     c = _CACHE.get(key)
     if c is None or c.blocked is not blocked:
         if len(_CACHE) > 32:
@@ -139,7 +172,13 @@ def _caster_for(blocked: np.ndarray, resolution_m: float, origin_xy: tuple[float
 
 
 def cast_grid(
-    blocked: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], x: float, y: float, angles: np.ndarray, max_range_m: float
+    blocked: np.ndarray,
+    resolution_m: float,
+    origin_xy: tuple[float, float],
+    x: float,
+    y: float,
+    angles: np.ndarray,
+    max_range_m: float,
 ) -> np.ndarray:
     """Ranges [m] of rays from (x, y) through a bool grid (rows bottom-first); inf = no hit.
 
@@ -149,7 +188,9 @@ def cast_grid(
     return _caster_for(blocked, resolution_m, origin_xy).cast(x, y, angles, max_range_m)
 
 
-def cast_segments(segments: np.ndarray, x: float, y: float, angles: np.ndarray, max_range_m: float) -> np.ndarray:
+def cast_segments(
+    segments: np.ndarray, x: float, y: float, angles: np.ndarray, max_range_m: float
+) -> np.ndarray:
     """Ranges [m] of rays from (x, y) to the nearest of ``segments`` (M, 2, 2); inf = no hit."""
     angles = np.asarray(angles, dtype=np.float64).ravel()
     out = np.full(angles.size, np.inf)
@@ -172,7 +213,14 @@ def cast_segments(segments: np.ndarray, x: float, y: float, angles: np.ndarray, 
     return t.min(axis=1)
 
 
-def cast_circles(centers: np.ndarray, radii: np.ndarray, x: float, y: float, angles: np.ndarray, max_range_m: float) -> tuple[np.ndarray, np.ndarray]:
+def cast_circles(
+    centers: np.ndarray,
+    radii: np.ndarray,
+    x: float,
+    y: float,
+    angles: np.ndarray,
+    max_range_m: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """Ranges [m] to the nearest circle and its index (-1 = none) for rays from (x, y)."""
     angles = np.asarray(angles, dtype=np.float64).ravel()
     n = angles.size

@@ -19,14 +19,29 @@ from shared.config import ConfigError
 
 
 class RobotBridge:
-    def __init__(self, bus: Bus, robot: str, cfg: HwBridgeConfig, clock: Clock | None = None) -> None:
-        sims = [r for r in ROLES if r != "camera" and (cfg.devices.get(r).driver == "sim" or getattr(cfg.devices.get(r), "emulate", False))]
+    def __init__(
+        self, bus: Bus, robot: str, cfg: HwBridgeConfig, clock: Clock | None = None
+    ) -> None:
+        sims = [
+            r
+            for r in ROLES
+            if r != "camera"
+            and (
+                cfg.devices.get(r).driver == "sim" or getattr(cfg.devices.get(r), "emulate", False)
+            )
+        ]
         if sims:
-            raise ConfigError(f"devices {', '.join(sims)} are simulated or emulated: give --building (and --sim), "
-                              "or real drivers in the params' devices section")
+            raise ConfigError(
+                f"devices {', '.join(sims)} are simulated or emulated: give --building (and --sim), "
+                "or real drivers in the params' devices section"
+            )
         self.clock = clock or WallClock()
-        self.devices = d = make_devices(cfg.devices, None, robot, self.clock, camera_enabled=cfg.publish_rgbd)
-        self.bridge = BridgeNode(bus, robot, self.clock, cfg, d.base, d.lidar, d.camera, d.barometer, device_health=d)
+        self.devices = d = make_devices(
+            cfg.devices, None, robot, self.clock, camera_enabled=cfg.publish_rgbd
+        )
+        self.bridge = BridgeNode(
+            bus, robot, self.clock, cfg, d.base, d.lidar, d.camera, d.barometer, device_health=d
+        )
         self.node = self.bridge.node
 
     def activate(self) -> None:

@@ -13,7 +13,9 @@ from shared.config import ConfigError, load_config
 
 @dataclass(frozen=True)
 class RobotSim:
-    start: str = ""  # "floor:location" or "floor:x,y,yaw"; empty = first location of the reference floor
+    start: str = (
+        ""  # "floor:location" or "floor:x,y,yaw"; empty = first location of the reference floor
+    )
     width_m: float = 0.6
     length_m: float = 0.6
     max_linear_mps: float = 1.0
@@ -52,7 +54,9 @@ class HelperSim:
     enabled: bool = True  # a person near the robot presses buttons on a HelpRequest
     delay_s: tuple[float, float] = (2.0, 8.0)
     near_m: float = 6.0  # a person this close to the robot can help
-    always_present: bool = True  # with nobody near, a passer-by still helps (as in the paper's trials)
+    always_present: bool = (
+        True  # with nobody near, a passer-by still helps (as in the paper's trials)
+    )
 
 
 @dataclass(frozen=True)
@@ -120,21 +124,68 @@ class SimConfig:
     def __post_init__(self) -> None:
         checks = [
             (0.001 <= self.physics_dt_s <= 0.1, "physics_dt_s", "use 0.001 .. 0.1 s"),
-            (self.robot.width_m > 0 and self.robot.length_m > 0, "robot.width_m", "give a positive footprint"),
-            (self.robot.max_linear_mps > 0 and self.robot.max_angular_rps > 0, "robot.max_linear_mps", "use positive limits"),
+            (
+                self.robot.width_m > 0 and self.robot.length_m > 0,
+                "robot.width_m",
+                "give a positive footprint",
+            ),
+            (
+                self.robot.max_linear_mps > 0 and self.robot.max_angular_rps > 0,
+                "robot.max_linear_mps",
+                "use positive limits",
+            ),
             (self.people.per_floor >= 0, "people.per_floor", "use 0 or more"),
             (0 <= self.people.elevator_fraction <= 1, "people.elevator_fraction", "use 0 .. 1"),
-            (0 < self.people.speed_mps[0] <= self.people.speed_mps[1], "people.speed_mps", "give [min, max] with 0 < min <= max"),
-            (self.elevators.speed_mps > 0 and self.elevators.accel_mps2 > 0, "elevators.speed_mps", "use positive speed and acceleration"),
-            (0 < self.elevators.door_time_s[0] <= self.elevators.door_time_s[1], "elevators.door_time_s", "give [min, max] seconds, e.g. [2, 3]"),
-            (self.elevators.nudge_after_s > self.elevators.dwell_s, "elevators.nudge_after_s", "use more than dwell_s, typically 20-30 s"),
-            (self.elevators.nudge_door_time_s >= self.elevators.door_time_s[1], "elevators.nudge_door_time_s",
-             "use at least door_time_s (nudging closes slowly), e.g. 7"),
+            (
+                0 < self.people.speed_mps[0] <= self.people.speed_mps[1],
+                "people.speed_mps",
+                "give [min, max] with 0 < min <= max",
+            ),
+            (
+                self.elevators.speed_mps > 0 and self.elevators.accel_mps2 > 0,
+                "elevators.speed_mps",
+                "use positive speed and acceleration",
+            ),
+            (
+                0 < self.elevators.door_time_s[0] <= self.elevators.door_time_s[1],
+                "elevators.door_time_s",
+                "give [min, max] seconds, e.g. [2, 3]",
+            ),
+            (
+                self.elevators.nudge_after_s > self.elevators.dwell_s,
+                "elevators.nudge_after_s",
+                "use more than dwell_s, typically 20-30 s",
+            ),
+            (
+                self.elevators.nudge_door_time_s >= self.elevators.door_time_s[1],
+                "elevators.nudge_door_time_s",
+                "use at least door_time_s (nudging closes slowly), e.g. 7",
+            ),
             (self.people.stall_s > 0, "people.stall_s", "use a positive number of seconds, e.g. 5"),
-            (self.lidar.beams >= 2 and 0 < self.lidar.fov_deg <= 360, "lidar.beams", "use >= 2 beams over 0 < fov <= 360 deg"),
-            (0 < self.lidar.min_range_m < self.lidar.max_range_m, "lidar.max_range_m", "need 0 < min_range_m < max_range_m"),
+            (
+                self.lidar.beams >= 2 and 0 < self.lidar.fov_deg <= 360,
+                "lidar.beams",
+                "use >= 2 beams over 0 < fov <= 360 deg",
+            ),
+            (
+                0 < self.lidar.min_range_m < self.lidar.max_range_m,
+                "lidar.max_range_m",
+                "need 0 < min_range_m < max_range_m",
+            ),
             (0 <= self.lidar.dropout < 1, "lidar.dropout", "use a share in [0, 1)"),
-            (all(r > 0 for r in (self.lidar.rate_hz, self.odometry.rate_hz, self.barometer.rate_hz, self.camera.rate_hz)), "rate_hz", "every sensor rate must be > 0"),
+            (
+                all(
+                    r > 0
+                    for r in (
+                        self.lidar.rate_hz,
+                        self.odometry.rate_hz,
+                        self.barometer.rate_hz,
+                        self.camera.rate_hz,
+                    )
+                ),
+                "rate_hz",
+                "every sensor rate must be > 0",
+            ),
             (self.barometer.noise_pa >= 0, "barometer.noise_pa", "use >= 0"),
             (1 <= self.camera.jpeg_quality <= 100, "camera.jpeg_quality", "use 1 .. 100"),
         ]

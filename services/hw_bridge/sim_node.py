@@ -56,44 +56,83 @@ def build(ctx: ServiceContext):
     state = Path(ctx.args.state_dir) / "world.pickle" if ctx.args.state_dir else None
     if state is not None and checkpoint.load(world, state):
         log.info("went on from the world checkpoint %s at sim time %.1f s", state, world.t_s)
-    log.info("simulating %s (%d floors, %d elevators, %d people) for robot %s at RTF %.2f",
-             world.building.name, len(world.floors), len(world.cars), len(world.crowd.people),
-             ctx.robot, ctx.config.real_time_factor)
+    log.info(
+        "simulating %s (%d floors, %d elevators, %d people) for robot %s at RTF %.2f",
+        world.building.name,
+        len(world.floors),
+        len(world.cars),
+        len(world.crowd.people),
+        ctx.robot,
+        ctx.config.real_time_factor,
+    )
     return SimNode(ctx.bus, world, ctx.robot, ctx.config, state)
 
 
 class SimNode:
-    def __init__(self, bus: Bus, world: World, robot: str, cfg: HwBridgeConfig, checkpoint_file: Path | None = None) -> None:
+    def __init__(
+        self,
+        bus: Bus,
+        world: World,
+        robot: str,
+        cfg: HwBridgeConfig,
+        checkpoint_file: Path | None = None,
+    ) -> None:
         self.world, self.robot, self.cfg, self.bus = world, robot, cfg, bus
         self.checkpoint_file = checkpoint_file
         self._next_checkpoint = 0.0
         self.lock = threading.Lock()
         self.clock = WorldClock(world)
-        self.devices = d = make_devices(cfg.devices, world, robot, self.clock, camera_enabled=cfg.publish_rgbd)
-        self.bridge = BridgeNode(bus, robot, self.clock, cfg, d.base, d.lidar, d.camera, d.barometer, lock=self.lock,
-                                 building=world.building.name, device_health=d)
+        self.devices = d = make_devices(
+            cfg.devices, world, robot, self.clock, camera_enabled=cfg.publish_rgbd
+        )
+        self.bridge = BridgeNode(
+            bus,
+            robot,
+            self.clock,
+            cfg,
+            d.base,
+            d.lidar,
+            d.camera,
+            d.barometer,
+            lock=self.lock,
+            building=world.building.name,
+            device_health=d,
+        )
         self.node = node = self.bridge.node
         node.subscribe(keys.hri_request(robot), HelpRequest, self._on_help)
         node.subscribe(keys.sim_device_plug(robot), DevicePlug, self._on_plug)
         if world.cfg.elevators.direct_api:
             for eid in world.cars:
-                node.subscribe(keys.elevator_call(world.building.name, eid), ElevatorCall, self._on_call)
+                node.subscribe(
+                    keys.elevator_call(world.building.name, eid), ElevatorCall, self._on_call
+                )
         self.rtf = 0.0
-        self.target_rtf = cfg.real_time_factor  # what tick paces to (fleet_node's auto mode moves it)
+        self.target_rtf = (
+            cfg.real_time_factor
+        )  # what tick paces to (fleet_node's auto mode moves it)
         self._next_clock = 0
         self._next_truth = 0
 
     def _on_help(self, key: str, req: HelpRequest) -> None:
         with self.lock:
             ok = self.world.help_request(self.robot, req)
-        log.info("help request %r (%s %s): %s", req.request_id, req.action, req.target_floor or req.floor_id,
-                 "a person will press the button" if ok else "nobody helps")
+        log.info(
+            "help request %r (%s %s): %s",
+            req.request_id,
+            req.action,
+            req.target_floor or req.floor_id,
+            "a person will press the button" if ok else "nobody helps",
+        )
 
     def _on_plug(self, key: str, msg: DevicePlug) -> None:
         with self.lock:
             ok = self.devices.set_plugged(msg.device, msg.plugged)
         if not ok:
-            log.warning("%s %s: not an emulated device of this robot", "plug" if msg.plugged else "unplug", msg.device)
+            log.warning(
+                "%s %s: not an emulated device of this robot",
+                "plug" if msg.plugged else "unplug",
+                msg.device,
+            )
 
     def _on_call(self, key: str, call: ElevatorCall) -> None:
         with self.lock:
@@ -112,7 +151,13 @@ class SimNode:
             self.bridge.poll(now)
             if now >= self._next_clock:
                 self._next_clock = now + int(1e9 / self.cfg.clock_rate_hz)
-                self.node.publish(keys.sim_clock(), ClockMsg(header=Header(now, "sim", ""), real_time_factor=self.rtf or self.cfg.real_time_factor or 1.0))
+                self.node.publish(
+                    keys.sim_clock(),
+                    ClockMsg(
+                        header=Header(now, "sim", ""),
+                        real_time_factor=self.rtf or self.cfg.real_time_factor or 1.0,
+                    ),
+                )
             if self.cfg.publish_truth and now >= self._next_truth:
                 self._next_truth = now + int(1e9 / self.cfg.truth_rate_hz)
                 self.node.publish(keys.truth_robot(self.robot), w.truth_robot(self.robot))
@@ -127,7 +172,9 @@ class SimNode:
         self.devices.start()
         self.bridge.activate()
         self._wall0, self._sim0 = time.monotonic(), self.world.t_s
-        self._win_wall: float | None = None  # the RTF window starts after the first tick (its lazy loads)
+        self._win_wall: float | None = (
+            None  # the RTF window starts after the first tick (its lazy loads)
+        )
         self._win_sim = self.world.t_s
 
     def tick(self) -> None:

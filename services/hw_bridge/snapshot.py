@@ -20,7 +20,14 @@ from PIL import Image, ImageDraw
 
 from shared.building import FloorMap
 
-_TRACK_COLOURS = ((230, 120, 0), (0, 150, 60), (160, 0, 200), (0, 120, 220), (200, 0, 90), (120, 90, 0))
+_TRACK_COLOURS = (
+    (230, 120, 0),
+    (0, 150, 60),
+    (160, 0, 200),
+    (0, 120, 220),
+    (200, 0, 90),
+    (120, 90, 0),
+)
 
 
 @dataclass(frozen=True)
@@ -47,10 +54,19 @@ def _base_image(fmap: FloorMap, car_mask: np.ndarray | None) -> np.ndarray:
     return np.flipud(img)  # row 0 at the top for the picture
 
 
-def draw_floor(fmap: FloorMap, robot_poses: Sequence[Sequence[float]] = (), people_xy: Sequence[Sequence[float]] = (),
-               rays: tuple[Sequence[float], np.ndarray] | None = None, elevators: Sequence[ElevatorView] = (),
-               tracks: Mapping[int, np.ndarray] | None = None, car_mask: np.ndarray | None = None,
-               robot_radius_m: float = 0.35, scale: float | None = None, title: str = "", crop: bool = True) -> Image.Image:
+def draw_floor(
+    fmap: FloorMap,
+    robot_poses: Sequence[Sequence[float]] = (),
+    people_xy: Sequence[Sequence[float]] = (),
+    rays: tuple[Sequence[float], np.ndarray] | None = None,
+    elevators: Sequence[ElevatorView] = (),
+    tracks: Mapping[int, np.ndarray] | None = None,
+    car_mask: np.ndarray | None = None,
+    robot_radius_m: float = 0.35,
+    scale: float | None = None,
+    title: str = "",
+    crop: bool = True,
+) -> Image.Image:
     """Draw a floor top-down. ``robot_poses``: (x, y, yaw) trajectory, the last is the robot now;
     ``people_xy``: (x, y[, yaw]) per person; ``rays``: (origin (x, y), endpoints (N, 2));
     ``tracks``: id -> (K, 2) positions. All in the map's frame. ``scale``: pixels per cell
@@ -67,7 +83,9 @@ def draw_floor(fmap: FloorMap, robot_poses: Sequence[Sequence[float]] = (), peop
             c0, c1 = max(0, cols[0] - m), min(w, cols[-1] + m + 1)
     img = img[r0:r1, c0:c1]
     k = scale if scale is not None else max(0.5, min(4.0, 1200.0 / max(1, img.shape[1])))
-    im = Image.fromarray(img).resize((max(1, int(img.shape[1] * k)), max(1, int(img.shape[0] * k))), Image.NEAREST)
+    im = Image.fromarray(img).resize(
+        (max(1, int(img.shape[1] * k)), max(1, int(img.shape[0] * k))), Image.NEAREST
+    )
     res = fmap.resolution_m
     ox, oy = fmap.origin[0], fmap.origin[1]
 
@@ -84,14 +102,20 @@ def draw_floor(fmap: FloorMap, robot_poses: Sequence[Sequence[float]] = (), peop
         half = 0.5 * (1.0 - float(np.clip(e.door_opening, 0.0, 1.0)))
         centre = (left + right) / 2
         width = max(2, int(k * 2))
-        for a, b in ((left, left + (centre - left) * 2 * half), (right, right + (centre - right) * 2 * half)):
+        for a, b in (
+            (left, left + (centre - left) * 2 * half),
+            (right, right + (centre - right) * 2 * half),
+        ):
             if half > 0.01:
                 d.line([px(*a), px(*b)], fill=(230, 150, 0, 255), width=width)
         d.line([px(*left), px(*right)], fill=(230, 150, 0, 120), width=1)
         if e.label:
             far = np.asarray(e.car_polygon, float)[2:].mean(axis=0)
             lx, ly = px(*far)
-            d.rectangle([lx - 3 * len(e.label) - 2, ly - 14, lx + 3 * len(e.label) + 2, ly - 2], fill=(255, 255, 255, 210))
+            d.rectangle(
+                [lx - 3 * len(e.label) - 2, ly - 14, lx + 3 * len(e.label) + 2, ly - 2],
+                fill=(255, 255, 255, 210),
+            )
             d.text((lx - 3 * len(e.label), ly - 13), e.label, fill=(0, 0, 120, 255))
     if rays is not None:
         o = px(float(rays[0][0]), float(rays[0][1]))
@@ -113,9 +137,15 @@ def draw_floor(fmap: FloorMap, robot_poses: Sequence[Sequence[float]] = (), peop
     pr = max(2.0, 0.22 / res * k)
     for p in people_xy:
         x, y = px(float(p[0]), float(p[1]))
-        d.ellipse([x - pr, y - pr, x + pr, y + pr], fill=(220, 30, 30, 220), outline=(120, 0, 0, 255))
+        d.ellipse(
+            [x - pr, y - pr, x + pr, y + pr], fill=(220, 30, 30, 220), outline=(120, 0, 0, 255)
+        )
         if len(p) > 2:
-            d.line([(x, y), (x + 1.8 * pr * math.cos(p[2]), y - 1.8 * pr * math.sin(p[2]))], fill=(120, 0, 0, 255), width=max(1, int(k)))
+            d.line(
+                [(x, y), (x + 1.8 * pr * math.cos(p[2]), y - 1.8 * pr * math.sin(p[2]))],
+                fill=(120, 0, 0, 255),
+                width=max(1, int(k)),
+            )
     poses = [tuple(float(v) for v in q) for q in robot_poses]
     if len(poses) > 1:
         d.line([px(q[0], q[1]) for q in poses], fill=(0, 90, 255, 255), width=max(1, int(1.5 * k)))
@@ -123,16 +153,30 @@ def draw_floor(fmap: FloorMap, robot_poses: Sequence[Sequence[float]] = (), peop
         x, y, yaw = poses[-1]
         c = px(x, y)
         rr = robot_radius_m / res * k
-        d.ellipse([c[0] - rr, c[1] - rr, c[0] + rr, c[1] + rr], fill=(0, 90, 255, 160), outline=(0, 40, 160, 255), width=2)
-        d.line([c, (c[0] + 1.6 * rr * math.cos(yaw), c[1] - 1.6 * rr * math.sin(yaw))], fill=(0, 20, 120, 255), width=max(2, int(k)))
+        d.ellipse(
+            [c[0] - rr, c[1] - rr, c[0] + rr, c[1] + rr],
+            fill=(0, 90, 255, 160),
+            outline=(0, 40, 160, 255),
+            width=2,
+        )
+        d.line(
+            [c, (c[0] + 1.6 * rr * math.cos(yaw), c[1] - 1.6 * rr * math.sin(yaw))],
+            fill=(0, 20, 120, 255),
+            width=max(2, int(k)),
+        )
     if title:
         d.rectangle([0, 0, 8 + 6 * len(title), 16], fill=(255, 255, 255, 200))
         d.text((4, 3), title, fill=(0, 0, 0, 255))
     return im
 
 
-def scan_endpoints(pose_xyyaw: Sequence[float], mount_xyyaw: Sequence[float], angles: np.ndarray, ranges: np.ndarray,
-                   max_range_m: float) -> tuple[tuple[float, float], np.ndarray]:
+def scan_endpoints(
+    pose_xyyaw: Sequence[float],
+    mount_xyyaw: Sequence[float],
+    angles: np.ndarray,
+    ranges: np.ndarray,
+    max_range_m: float,
+) -> tuple[tuple[float, float], np.ndarray]:
     """Lidar origin and the finite beams' end points in the floor frame (inf/NaN beams dropped)."""
     x, y, yaw = pose_xyyaw
     mx, my, myaw = mount_xyyaw
@@ -144,8 +188,14 @@ def scan_endpoints(pose_xyyaw: Sequence[float], mount_xyyaw: Sequence[float], an
     return (lx, ly), np.stack([lx + r[ok] * np.cos(a), ly + r[ok] * np.sin(a)], axis=1)
 
 
-def snapshot(building_path: str | Path, floor_id: str, sim_path: str | Path | None = None, seconds: float = 5.0,
-             seed: int | None = None, robot: str = "r1") -> Image.Image:
+def snapshot(
+    building_path: str | Path,
+    floor_id: str,
+    sim_path: str | Path | None = None,
+    seconds: float = 5.0,
+    seed: int | None = None,
+    robot: str = "r1",
+) -> Image.Image:
     """Run the simulator for ``seconds`` of sim time with the robot on ``floor_id`` (its sim-file
     start if that is on this floor, else the floor's first location) and draw that floor."""
     world = _make_world(building_path, floor_id, sim_path, seed, robot)
@@ -160,7 +210,13 @@ def snapshot(building_path: str | Path, floor_id: str, sim_path: str | Path | No
     return floor_view(world, floor_id, robot, trail)
 
 
-def _make_world(building_path: str | Path, floor_id: str, sim_path: str | Path | None, seed: int | None, robot: str):
+def _make_world(
+    building_path: str | Path,
+    floor_id: str,
+    sim_path: str | Path | None,
+    seed: int | None,
+    robot: str,
+):
     from services.hw_bridge.core_world import World
     from services.hw_bridge.sim_config import load_sim_config
     from shared.building import load_building
@@ -173,14 +229,22 @@ def _make_world(building_path: str | Path, floor_id: str, sim_path: str | Path |
     if start[0] != floor_id:
         locs = b.floor(floor_id).locations
         if not locs:
-            raise ValueError(f"floor {floor_id!r} has no locations to put the robot on; give the sim file a robot.start on it")
+            raise ValueError(
+                f"floor {floor_id!r} has no locations to put the robot on; give the sim file a robot.start on it"
+            )
         start = (floor_id, *next(iter(locs.values())))
     world.add_robot(robot, pose=start)
     world.spawn_people()
     return world
 
 
-def floor_view(world, floor_id: str, robot: str | None = "r1", trail: Sequence[Sequence[float]] = (), title: str = "") -> Image.Image:
+def floor_view(
+    world,
+    floor_id: str,
+    robot: str | None = "r1",
+    trail: Sequence[Sequence[float]] = (),
+    title: str = "",
+) -> Image.Image:
     """Draw ``floor_id`` of a running ``World``: its carved grid, cars and doors, people, and the
     robot with its current lidar scan when it is on this floor."""
     f = world.floors[floor_id]
@@ -193,9 +257,20 @@ def floor_view(world, floor_id: str, robot: str | None = "r1", trail: Sequence[S
         t = world.truth_elevator(eid)
         here = t.floor_id == floor_id and not t.moving
         motion = {1: "up", -1: "down"}.get(t.direction, "") if t.moving else "stopped"
-        label = f"{eid} f{t.floor_id} {t.car_height_m:.1f}m {motion} door {100 * t.door_opening:.0f}%"
-        elevators.append(ElevatorView(eid, stop.door.left, stop.door.right, stop.door.car_polygon(stop.width_m, stop.depth_m),
-                                      t.door_opening if here else 0.0, here, label))
+        label = (
+            f"{eid} f{t.floor_id} {t.car_height_m:.1f}m {motion} door {100 * t.door_opening:.0f}%"
+        )
+        elevators.append(
+            ElevatorView(
+                eid,
+                stop.door.left,
+                stop.door.right,
+                stop.door.car_polygon(stop.width_m, stop.depth_m),
+                t.door_opening if here else 0.0,
+                here,
+                label,
+            )
+        )
     people = [(x, y, p.yaw) for p, x, y in world.visible_people(floor_id)]
     poses, rays = list(trail), None
     if robot is not None and robot in world.robots:
@@ -203,6 +278,15 @@ def floor_view(world, floor_id: str, robot: str | None = "r1", trail: Sequence[S
         if st.floor_id == floor_id:
             poses.append((st.x, st.y, st.yaw))
             scan = world.scan(robot)
-            rays = scan_endpoints((st.x, st.y, st.yaw), (scan.mount.x, scan.mount.y, scan.mount.yaw), scan.angles(), scan.ranges, scan.range_max)
-    title = title or f"{world.building.name} floor {floor_id}  t={world.t_s:.1f} s  people {len(people)}"
+            rays = scan_endpoints(
+                (st.x, st.y, st.yaw),
+                (scan.mount.x, scan.mount.y, scan.mount.yaw),
+                scan.angles(),
+                scan.ranges,
+                scan.range_max,
+            )
+    title = (
+        title
+        or f"{world.building.name} floor {floor_id}  t={world.t_s:.1f} s  people {len(people)}"
+    )
     return draw_floor(fmap, poses, people, rays, elevators, car_mask=f.car_mask, title=title)

@@ -69,17 +69,28 @@ class BuildingFrames:
         try:
             return self.to_reference[floor_id].transform
         except KeyError:
-            raise AlignmentError(f"floor {floor_id!r} has no transform to the reference floor {self.reference!r}") from None
+            raise AlignmentError(
+                f"floor {floor_id!r} has no transform to the reference floor {self.reference!r}"
+            ) from None
 
     def between(self, floor_from: str, floor_to: str) -> SE2:
         """F -> G through the reference: T_G<-F = (T_ref<-G)^-1 @ T_ref<-F."""
         return self.get(floor_to).inverse() @ self.get(floor_from)
 
 
-def align_floors(b: Building, floor_from: str, floor_to: str, method: str, rng: np.random.Generator, settings: AlignSettings = AlignSettings()) -> AlignResult:
+def align_floors(
+    b: Building,
+    floor_from: str,
+    floor_to: str,
+    method: str,
+    rng: np.random.Generator,
+    settings: AlignSettings = AlignSettings(),
+) -> AlignResult:
     """Align ``floor_from`` into ``floor_to`` from their common features (and maps for refine)."""
     if method not in METHODS:
-        raise AlignmentError(f"unknown alignment method {method!r}; use one of {', '.join(METHODS)}")
+        raise AlignmentError(
+            f"unknown alignment method {method!r}; use one of {', '.join(METHODS)}"
+        )
     b.floor(floor_from), b.floor(floor_to)  # KeyError naming the floor if unknown
     names, src, dst = b.common_features(floor_from, floor_to)
     check_features(names, src, dst, floor_from, floor_to)
@@ -101,9 +112,14 @@ def align_floors(b: Building, floor_from: str, floor_to: str, method: str, rng: 
     out.cost_j = float(np.sum(out.residuals_m**2))
     out.iterations = ref.iterations
     out.detail = {
-        "seed": "ransac", "accepted": ref.accepted, "reason": ref.reason,
-        "wall_overlap": round(ref.inlier_fraction, 4), "wall_rms_m": round(ref.rms_m, 4),
-        "shift_from_seed_m": round(math.hypot(ref.transform.x - seed.transform.x, ref.transform.y - seed.transform.y), 4),
+        "seed": "ransac",
+        "accepted": ref.accepted,
+        "reason": ref.reason,
+        "wall_overlap": round(ref.inlier_fraction, 4),
+        "wall_rms_m": round(ref.rms_m, 4),
+        "shift_from_seed_m": round(
+            math.hypot(ref.transform.x - seed.transform.x, ref.transform.y - seed.transform.y), 4
+        ),
         "turn_from_seed_deg": round(math.degrees(ref.transform.yaw - seed.transform.yaw), 4),
         "outliers": seed.outliers(),
     }
@@ -118,7 +134,9 @@ def _map_size_m(b: Building, floor_id: str) -> tuple[float, ...]:
     return (m.width * m.resolution_m, m.height * m.resolution_m)
 
 
-def align_all(b: Building, method: str, rng: np.random.Generator, settings: AlignSettings = AlignSettings()) -> tuple[BuildingFrames, dict[str, str]]:
+def align_all(
+    b: Building, method: str, rng: np.random.Generator, settings: AlignSettings = AlignSettings()
+) -> tuple[BuildingFrames, dict[str, str]]:
     """Every floor into the reference floor: directly where they share >= 2 features, otherwise
     through a floor already aligned that it does share features with. Returns (frames, problems)."""
     frames = BuildingFrames(b.reference_floor)
@@ -135,7 +153,13 @@ def align_all(b: Building, method: str, rng: np.random.Generator, settings: Alig
                     errors[f] = str(exc)
                     continue
                 t = frames.get(via) @ r.transform
-                frames.to_reference[f] = FloorLink(f, b.reference_floor, t, r.rms_m, method if via == b.reference_floor else f"{method} via {via}")
+                frames.to_reference[f] = FloorLink(
+                    f,
+                    b.reference_floor,
+                    t,
+                    r.rms_m,
+                    method if via == b.reference_floor else f"{method} via {via}",
+                )
                 todo.remove(f)
                 errors.pop(f, None)
                 progress = True
@@ -155,7 +179,14 @@ def save_alignment(path: str | Path, building: str, frames: BuildingFrames) -> N
         "reference_floor": frames.reference,
         "convention": "p_to = R(yaw) p_from + (x, y); x, y in metres, yaw in radians",
         "transforms": {
-            f: {"to": ln.to_floor, "x": float(ln.transform.x), "y": float(ln.transform.y), "yaw": float(ln.transform.yaw), "rms_m": float(ln.rms_m), "method": ln.method}
+            f: {
+                "to": ln.to_floor,
+                "x": float(ln.transform.x),
+                "y": float(ln.transform.y),
+                "yaw": float(ln.transform.yaw),
+                "rms_m": float(ln.rms_m),
+                "method": ln.method,
+            }
             for f, ln in sorted(frames.to_reference.items())
         },
     }
@@ -168,23 +199,37 @@ def load_alignment(path: str | Path, b: Building) -> BuildingFrames:
     try:
         doc = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as exc:
-        raise AlignmentError(f"{path}: cannot read alignment file: {str(exc).splitlines()[0]}") from None
+        raise AlignmentError(
+            f"{path}: cannot read alignment file: {str(exc).splitlines()[0]}"
+        ) from None
     if not isinstance(doc, dict) or not isinstance(doc.get("transforms"), dict):
-        raise AlignmentError(f"{path}: expected a mapping with 'transforms:' (write one with `liftnav align BUILDING --all --write`)")
+        raise AlignmentError(
+            f"{path}: expected a mapping with 'transforms:' (write one with `liftnav align BUILDING --all --write`)"
+        )
     if doc.get("building") not in (None, b.name):
         raise AlignmentError(f"{path}: building {doc.get('building')!r} is not {b.name!r}")
     ref = str(doc.get("reference_floor", b.reference_floor))
     if ref != b.reference_floor:
-        raise AlignmentError(f"{path}: reference_floor {ref!r} differs from the building file's {b.reference_floor!r}; re-run `liftnav align --all --write`")
+        raise AlignmentError(
+            f"{path}: reference_floor {ref!r} differs from the building file's {b.reference_floor!r}; re-run `liftnav align --all --write`"
+        )
     frames = BuildingFrames(ref)
     for f, tr in doc["transforms"].items():
         f = str(f)
         where = f"{path}: transforms.{f}"
         if f not in b.floors:
             raise AlignmentError(f"{where}: unknown floor (floors: {', '.join(b.floors)})")
-        if not isinstance(tr, dict) or not all(isinstance(tr.get(k), (int, float)) and math.isfinite(tr[k]) for k in ("x", "y", "yaw")):
+        if not isinstance(tr, dict) or not all(
+            isinstance(tr.get(k), (int, float)) and math.isfinite(tr[k]) for k in ("x", "y", "yaw")
+        ):
             raise AlignmentError(f"{where}: needs numbers x, y, yaw, got {tr!r}")
         if str(tr.get("to", ref)) != ref:
             raise AlignmentError(f"{where}: 'to' must be the reference floor {ref!r}")
-        frames.to_reference[f] = FloorLink(f, ref, SE2(float(tr["x"]), float(tr["y"]), float(tr["yaw"])), float(tr.get("rms_m", 0.0)), str(tr.get("method", "sidecar")))
+        frames.to_reference[f] = FloorLink(
+            f,
+            ref,
+            SE2(float(tr["x"]), float(tr["y"]), float(tr["yaw"])),
+            float(tr.get("rms_m", 0.0)),
+            str(tr.get("method", "sidecar")),
+        )
     return frames

@@ -25,12 +25,32 @@ def register(cli) -> None:
     p = cli.command("align", _align)
     p.add_argument("building", help="building.yaml")
     p.add_argument("--floor", help="the floor to move (F)")
-    p.add_argument("--to", help="the floor whose frame to move into (G); default: the reference floor")
-    p.add_argument("--method", choices=METHODS, default=None, help="pso | closed | ransac | refine (default: refine with --all, closed otherwise)")
-    p.add_argument("--all", action="store_true", help="align every floor into the reference floor (the building frame)")
-    p.add_argument("--write", action="store_true", help="with --all: store the transforms in the sidecar file map_mux loads")
-    p.add_argument("--out", help="sidecar path for --write (default: alignment.yaml beside the building file)")
-    p.add_argument("--config", help="map_mux params YAML for the alignment settings (deploy/params/map_mux.yaml)")
+    p.add_argument(
+        "--to", help="the floor whose frame to move into (G); default: the reference floor"
+    )
+    p.add_argument(
+        "--method",
+        choices=METHODS,
+        default=None,
+        help="pso | closed | ransac | refine (default: refine with --all, closed otherwise)",
+    )
+    p.add_argument(
+        "--all",
+        action="store_true",
+        help="align every floor into the reference floor (the building frame)",
+    )
+    p.add_argument(
+        "--write",
+        action="store_true",
+        help="with --all: store the transforms in the sidecar file map_mux loads",
+    )
+    p.add_argument(
+        "--out", help="sidecar path for --write (default: alignment.yaml beside the building file)"
+    )
+    p.add_argument(
+        "--config",
+        help="map_mux params YAML for the alignment settings (deploy/params/map_mux.yaml)",
+    )
     p.add_argument("--seed", type=int, default=0, help="RNG seed of PSO / RANSAC")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", help="write a PNG of both maps overlaid after alignment")
@@ -38,11 +58,21 @@ def register(cli) -> None:
 
 def result_json(r: AlignResult, floor_from: str, floor_to: str, elapsed_ms: float) -> dict:
     out = {
-        "from": floor_from, "to": floor_to, "method": r.method,
-        "x_m": r.transform.x, "y_m": r.transform.y, "yaw_rad": r.transform.yaw, "yaw_deg": math.degrees(r.transform.yaw),
-        "rms_m": r.rms_m, "cost_j": r.cost_j, "n_features": len(r.names),
-        "residuals_m": r.residuals_by_name(), "outliers": r.outliers(), "iterations": r.iterations,
-        "elapsed_ms": elapsed_ms, "convention": CONVENTION,
+        "from": floor_from,
+        "to": floor_to,
+        "method": r.method,
+        "x_m": r.transform.x,
+        "y_m": r.transform.y,
+        "yaw_rad": r.transform.yaw,
+        "yaw_deg": math.degrees(r.transform.yaw),
+        "rms_m": r.rms_m,
+        "cost_j": r.cost_j,
+        "n_features": len(r.names),
+        "residuals_m": r.residuals_by_name(),
+        "outliers": r.outliers(),
+        "iterations": r.iterations,
+        "elapsed_ms": elapsed_ms,
+        "convention": CONVENTION,
     }
     if r.detail:
         out["detail"] = r.detail
@@ -56,7 +86,9 @@ def _load(args: argparse.Namespace) -> tuple[Building, MapMuxConfig]:
         b = load_building(args.building)
         cfg = load_config(MapMuxConfig, args.config)
     except BuildingError as exc:
-        raise CliError(f"{args.building}: {len(exc.problems)} problem(s), first: {exc.problems[0] if exc.problems else exc}") from None
+        raise CliError(
+            f"{args.building}: {len(exc.problems)} problem(s), first: {exc.problems[0] if exc.problems else exc}"
+        ) from None
     except ConfigError as exc:
         raise CliError(str(exc)) from None
     return b, cfg
@@ -82,7 +114,9 @@ def _align(args: argparse.Namespace) -> int:
     except KeyError as exc:
         raise CliError(str(exc.args[0])) from None
     except (BuildingError, OSError) as exc:
-        raise CliError(f"cannot load a map of floor {args.floor!r} or {to!r}: {str(exc).splitlines()[0]}") from None
+        raise CliError(
+            f"cannot load a map of floor {args.floor!r} or {to!r}: {str(exc).splitlines()[0]}"
+        ) from None
     out = result_json(r, args.floor, to, (time.perf_counter() - t0) * 1e3)
     if args.plot:
         _plot(b, args.floor, to, r, args.plot)
@@ -90,7 +124,9 @@ def _align(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(out))
     else:
-        print(f"{args.floor} -> {to} ({method}): x {r.transform.x:+.4f} m, y {r.transform.y:+.4f} m, yaw {math.degrees(r.transform.yaw):+.4f} deg; rms {r.rms_m:.3f} m over {len(r.names)} features")
+        print(
+            f"{args.floor} -> {to} ({method}): x {r.transform.x:+.4f} m, y {r.transform.y:+.4f} m, yaw {math.degrees(r.transform.yaw):+.4f} deg; rms {r.rms_m:.3f} m over {len(r.names)} features"
+        )
         for n, v in r.residuals_by_name().items():
             print(f"  {n:32s} {v:.3f} m{'  OUTLIER' if n in r.outliers() else ''}")
         if r.detail.get("reason"):
@@ -102,8 +138,20 @@ def _align_all(args, b: Building, rng, settings) -> int:
     method = args.method or "refine"
     frames, problems = align_all(b, method, rng, settings)
     out = {
-        "building": b.name, "reference_floor": b.reference_floor, "method": method, "convention": CONVENTION,
-        "transforms": {f: {"x_m": ln.transform.x, "y_m": ln.transform.y, "yaw_rad": ln.transform.yaw, "rms_m": ln.rms_m, "method": ln.method} for f, ln in frames.to_reference.items()},
+        "building": b.name,
+        "reference_floor": b.reference_floor,
+        "method": method,
+        "convention": CONVENTION,
+        "transforms": {
+            f: {
+                "x_m": ln.transform.x,
+                "y_m": ln.transform.y,
+                "yaw_rad": ln.transform.yaw,
+                "rms_m": ln.rms_m,
+                "method": ln.method,
+            }
+            for f, ln in frames.to_reference.items()
+        },
         "problems": problems,
     }
     if args.write:
@@ -117,7 +165,9 @@ def _align_all(args, b: Building, rng, settings) -> int:
         print(json.dumps(out))
     else:
         for f, t in out["transforms"].items():
-            print(f"{f} -> {b.reference_floor}: x {t['x_m']:+.4f} m, y {t['y_m']:+.4f} m, yaw {math.degrees(t['yaw_rad']):+.4f} deg ({t['method']}, rms {t['rms_m']:.3f} m)")
+            print(
+                f"{f} -> {b.reference_floor}: x {t['x_m']:+.4f} m, y {t['y_m']:+.4f} m, yaw {math.degrees(t['yaw_rad']):+.4f} deg ({t['method']}, rms {t['rms_m']:.3f} m)"
+            )
         if "written" in out:
             print(f"wrote {out['written']}")
     for f, why in problems.items():
@@ -130,6 +180,14 @@ def _plot(b: Building, f: str, g: str, r: AlignResult, path: str) -> None:
 
     _, src, dst = b.common_features(f, g)
     try:
-        plot_overlay(b.load_map(f), b.load_map(g), r.transform, path, f"floor {f} -> {g} ({r.method}, rms {r.rms_m:.3f} m)", src, dst)
+        plot_overlay(
+            b.load_map(f),
+            b.load_map(g),
+            r.transform,
+            path,
+            f"floor {f} -> {g} ({r.method}, rms {r.rms_m:.3f} m)",
+            src,
+            dst,
+        )
     except OSError as exc:
         raise CliError(f"cannot write plot {path}: {exc.strerror or exc}") from None

@@ -117,13 +117,23 @@ def paper_translation_bound_m(*extents_m: float) -> float:
     return 2.0 * max(extents_m)
 
 
-def _result(t: SE2, method: str, names: list[str], src: np.ndarray, dst: np.ndarray, inliers: np.ndarray | None = None, **kw) -> AlignResult:
+def _result(
+    t: SE2,
+    method: str,
+    names: list[str],
+    src: np.ndarray,
+    dst: np.ndarray,
+    inliers: np.ndarray | None = None,
+    **kw,
+) -> AlignResult:
     res = np.linalg.norm(t.apply(src) - dst, axis=1)
     mask = np.ones(len(src), bool) if inliers is None else inliers
     return AlignResult(t, method, cost_j(t, src, dst), res, list(names), mask, **kw)
 
 
-def check_features(names: list[str], src: np.ndarray, dst: np.ndarray, src_floor: str = "?", dst_floor: str = "?") -> None:
+def check_features(
+    names: list[str], src: np.ndarray, dst: np.ndarray, src_floor: str = "?", dst_floor: str = "?"
+) -> None:
     """Raise AlignmentError unless there are >= 2 common, distinct features."""
     if len(names) < 2:
         shown = ", ".join(names) if names else "none"
@@ -132,7 +142,9 @@ def check_features(names: list[str], src: np.ndarray, dst: np.ndarray, src_floor
             "add the same named features to both floors, an elevator that stops at both, or a known to_reference"
         )
     if np.max(np.linalg.norm(src - src[0], axis=1)) < 1e-6:
-        raise AlignmentError(f"floors {src_floor!r} and {dst_floor!r}: the common features of {src_floor!r} all lie at one point; cannot fix the rotation")
+        raise AlignmentError(
+            f"floors {src_floor!r} and {dst_floor!r}: the common features of {src_floor!r} all lie at one point; cannot fix the rotation"
+        )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -141,7 +153,13 @@ def align_closed(names: list[str], src: np.ndarray, dst: np.ndarray) -> AlignRes
     return _result(fit_rigid_2d(src, dst), "closed", names, src, dst)
 
 
-def align_pso(names: list[str], src: np.ndarray, dst: np.ndarray, rng: np.random.Generator, params: PsoParams = PsoParams()) -> AlignResult:
+def align_pso(
+    names: list[str],
+    src: np.ndarray,
+    dst: np.ndarray,
+    rng: np.random.Generator,
+    params: PsoParams = PsoParams(),
+) -> AlignResult:
     """Particle swarm optimisation of J (7) over (alpha, dx, dy) within bounds (9)-(11), as the paper.
 
     Global-best PSO: v <- w v + c1 r1 (p_best - x) + c2 r2 (g_best - x); x <- x + v, with alpha
@@ -192,10 +210,21 @@ def align_pso(names: list[str], src: np.ndarray, dst: np.ndarray, rng: np.random
         if it - last_improve >= p.stall_iterations:
             break
     t = paper_transform(*gbest)
-    return _result(t, "pso", names, src, dst, trace=np.array(trace), iterations=it, detail={"alpha_rad": float(gbest[0])})
+    return _result(
+        t,
+        "pso",
+        names,
+        src,
+        dst,
+        trace=np.array(trace),
+        iterations=it,
+        detail={"alpha_rad": float(gbest[0])},
+    )
 
 
-def _pair_hypotheses(src: np.ndarray, dst: np.ndarray, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _pair_hypotheses(
+    src: np.ndarray, dst: np.ndarray, pairs: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Vectorised exact 2-point fits: yaw and translation per pair (i, j)."""
     i, j = pairs[:, 0], pairs[:, 1]
     ds, dd = src[j] - src[i], dst[j] - dst[i]
@@ -207,7 +236,13 @@ def _pair_hypotheses(src: np.ndarray, dst: np.ndarray, pairs: np.ndarray) -> tup
     return yaw, tx, ty
 
 
-def align_ransac(names: list[str], src: np.ndarray, dst: np.ndarray, rng: np.random.Generator, params: RansacParams = RansacParams()) -> AlignResult:
+def align_ransac(
+    names: list[str],
+    src: np.ndarray,
+    dst: np.ndarray,
+    rng: np.random.Generator,
+    params: RansacParams = RansacParams(),
+) -> AlignResult:
     """RANSAC over 2-point hypotheses, MSAC score, closed-form re-fits of every consensus set.
 
     Every pair is tried when there are few (deterministic); otherwise ``max_hypotheses`` random
@@ -257,4 +292,13 @@ def align_ransac(names: list[str], src: np.ndarray, dst: np.ndarray, rng: np.ran
         key = (-int(cand.sum()), float(np.minimum(r2, thr2).sum()))
         if best_key is None or key < best_key:
             best_key, t, inl = key, th, cand
-    return _result(t, "ransac", names, src, dst, inliers=inl, iterations=len(pairs), detail={"hypotheses": int(len(pairs))})
+    return _result(
+        t,
+        "ransac",
+        names,
+        src,
+        dst,
+        inliers=inl,
+        iterations=len(pairs),
+        detail={"hypotheses": int(len(pairs))},
+    )

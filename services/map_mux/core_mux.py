@@ -40,10 +40,27 @@ def grid_message(building: str, floor_id: str, fm: FloorMap, stamp_ns: int) -> O
     )
 
 
-def transform_message(building: str, floor_id: str, to_floor: str, x: float, y: float, yaw: float, rms_m: float, method: str, stamp_ns: int) -> FloorTransform:
+def transform_message(
+    building: str,
+    floor_id: str,
+    to_floor: str,
+    x: float,
+    y: float,
+    yaw: float,
+    rms_m: float,
+    method: str,
+    stamp_ns: int,
+) -> FloorTransform:
     return FloorTransform(
         header=Header(stamp_ns=stamp_ns, frame=f"{to_floor}/map", robot=""),
-        building=building, floor_id=floor_id, to_floor=to_floor, x=x, y=y, yaw=yaw, rms_m=rms_m, method=method,
+        building=building,
+        floor_id=floor_id,
+        to_floor=to_floor,
+        x=x,
+        y=y,
+        yaw=yaw,
+        rms_m=rms_m,
+        method=method,
     )
 
 
@@ -64,7 +81,9 @@ class MapMux:
     transform_errors: dict[str, str] = field(default_factory=dict)
     require_confirmed: bool = False
     robots: dict[str, RobotFloor] = field(default_factory=dict)
-    unknown_floor: dict[str, str] = field(default_factory=dict)  # robot -> floor it reports that we cannot serve
+    unknown_floor: dict[str, str] = field(
+        default_factory=dict
+    )  # robot -> floor it reports that we cannot serve
 
     def add_map(self, building: str, floor_id: str, fm: FloorMap, stamp_ns: int) -> None:
         self.maps[floor_id] = encode(grid_message(building, floor_id, fm, stamp_ns))
@@ -103,7 +122,16 @@ class MapMux:
         return sorted(r for r, rf in self.robots.items() if rf.floor_id)
 
     def problems(self) -> list[str]:
-        out = [f"map of floor {f!r} failed to load: {why}" for f, why in sorted(self.load_errors.items())]
-        out += [f"no transform for floor {f!r}: {why}" for f, why in sorted(self.transform_errors.items())]
-        out += [f"robot {r!r} reports floor {f!r}, which has no map" for r, f in sorted(self.unknown_floor.items())]
+        out = [
+            f"map of floor {f!r} failed to load: {why}"
+            for f, why in sorted(self.load_errors.items())
+        ]
+        out += [
+            f"no transform for floor {f!r}: {why}"
+            for f, why in sorted(self.transform_errors.items())
+        ]
+        out += [
+            f"robot {r!r} reports floor {f!r}, which has no map"
+            for r, f in sorted(self.unknown_floor.items())
+        ]
         return out

@@ -69,7 +69,9 @@ class WallModel:
 
     def __init__(self, points: np.ndarray, neighbours: int = 8) -> None:
         if len(points) < neighbours + 1:
-            raise ValueError(f"a wall model needs at least {neighbours + 1} occupied cells, got {len(points)}")
+            raise ValueError(
+                f"a wall model needs at least {neighbours + 1} occupied cells, got {len(points)}"
+            )
         self.points = np.asarray(points, float)
         self.tree = cKDTree(self.points)
         _, idx = self.tree.query(self.points, k=neighbours + 1)
@@ -94,12 +96,16 @@ def _subsample(points: np.ndarray, n_max: int) -> np.ndarray:
     return points[::step]
 
 
-def refine_icp(src_points: np.ndarray, target: WallModel, seed: SE2, params: RefineParams = RefineParams()) -> RefineResult:
+def refine_icp(
+    src_points: np.ndarray, target: WallModel, seed: SE2, params: RefineParams = RefineParams()
+) -> RefineResult:
     """Point-to-line ICP of source wall points onto the target wall model, from ``seed``."""
     p = params
     src = _subsample(np.asarray(src_points, float), p.max_source_points)
     if len(src) < 10:
-        return RefineResult(seed, seed, 0, 0.0, 0.0, False, f"only {len(src)} occupied cells in the source map")
+        return RefineResult(
+            seed, seed, 0, 0.0, 0.0, False, f"only {len(src)} occupied cells in the source map"
+        )
     t = seed
     max_d = p.max_correspondence_m
     it = 0
@@ -111,11 +117,16 @@ def refine_icp(src_points: np.ndarray, target: WallModel, seed: SE2, params: Ref
         ok = np.isfinite(dist)
         frac = float(ok.mean())
         if ok.sum() < 10:
-            return RefineResult(seed, seed, it, frac, 0.0, False, "no wall points overlap after the seed transform")
+            return RefineResult(
+                seed, seed, it, frac, 0.0, False, "no wall points overlap after the seed transform"
+            )
         qi, n = q[ok], target.normals[idx[ok]]
         r = np.sum((qi - target.points[idx[ok]]) * n, axis=1)
         a = np.abs(r)
-        w = np.where(a <= p.huber_m, 1.0, p.huber_m / np.maximum(a, 1e-12)) * target.linearity[idx[ok]]
+        w = (
+            np.where(a <= p.huber_m, 1.0, p.huber_m / np.maximum(a, 1e-12))
+            * target.linearity[idx[ok]]
+        )
         jac = np.stack([n[:, 1] * qi[:, 0] - n[:, 0] * qi[:, 1], n[:, 0], n[:, 1]], axis=1)
         h = (jac * w[:, None]).T @ jac
         g = (jac * w[:, None]).T @ r
@@ -135,13 +146,31 @@ def refine_icp(src_points: np.ndarray, target: WallModel, seed: SE2, params: Ref
     shift = math.hypot(*(t.apply(src.mean(axis=0)) - seed.apply(src.mean(axis=0))))
     turn = abs(float(wrap_angle(t.yaw - seed.yaw)))
     if frac < p.min_inlier_fraction:
-        return RefineResult(seed, seed, it, frac, rms, False, f"only {frac:.0%} of wall points overlap (need {p.min_inlier_fraction:.0%})")
+        return RefineResult(
+            seed,
+            seed,
+            it,
+            frac,
+            rms,
+            False,
+            f"only {frac:.0%} of wall points overlap (need {p.min_inlier_fraction:.0%})",
+        )
     if shift > p.max_shift_m or turn > p.max_turn_rad:
-        return RefineResult(seed, seed, it, frac, rms, False, f"refinement moved {shift:.2f} m / {math.degrees(turn):.1f} deg from the feature fit; kept the feature fit")
+        return RefineResult(
+            seed,
+            seed,
+            it,
+            frac,
+            rms,
+            False,
+            f"refinement moved {shift:.2f} m / {math.degrees(turn):.1f} deg from the feature fit; kept the feature fit",
+        )
     return RefineResult(t, seed, it, frac, rms, True)
 
 
-def refine_maps(src_map: FloorMap, dst_map: FloorMap, seed: SE2, params: RefineParams = RefineParams()) -> RefineResult:
+def refine_maps(
+    src_map: FloorMap, dst_map: FloorMap, seed: SE2, params: RefineParams = RefineParams()
+) -> RefineResult:
     """Refine ``seed`` (src floor -> dst floor) on the two maps' occupied cells.
 
     The map with fewer wall cells is matched onto the other (and the result inverted when that
@@ -150,8 +179,18 @@ def refine_maps(src_map: FloorMap, dst_map: FloorMap, seed: SE2, params: RefineP
     src_pts = occupied_points(src_map, params.occupied_threshold)
     dst_pts = occupied_points(dst_map, params.occupied_threshold)
     if len(src_pts) > len(dst_pts) and len(dst_pts) >= 10:
-        r = refine_icp(dst_pts, WallModel(src_pts, params.normal_neighbours), seed.inverse(), params)
-        return RefineResult(r.transform.inverse(), seed, r.iterations, r.inlier_fraction, r.rms_m, r.accepted, r.reason)
+        r = refine_icp(
+            dst_pts, WallModel(src_pts, params.normal_neighbours), seed.inverse(), params
+        )
+        return RefineResult(
+            r.transform.inverse(),
+            seed,
+            r.iterations,
+            r.inlier_fraction,
+            r.rms_m,
+            r.accepted,
+            r.reason,
+        )
     return refine_icp(src_pts, WallModel(dst_pts, params.normal_neighbours), seed, params)
 
 
@@ -179,5 +218,17 @@ def move_map(fm: FloorMap, t: SE2, margin_m: float = 1.0) -> FloorMap:
     b = (a @ off_new + np.array([inv.x, inv.y]) - np.array(fm.origin[:2])) / res - 0.5
     m = np.hstack([a, b[:, None]]).astype(np.float64)
     src = np.ascontiguousarray(fm.grid).view(np.uint8)
-    out = cv2.warpAffine(src, m, (w, h), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT, borderValue=255)
-    return FloorMap(out.view(np.int8), res, (float(lo[0]), float(lo[1]), 0.0), source=f"{fm.source} moved by {t}")
+    out = cv2.warpAffine(
+        src,
+        m,
+        (w, h),
+        flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=255,
+    )
+    return FloorMap(
+        out.view(np.int8),
+        res,
+        (float(lo[0]), float(lo[1]), 0.0),
+        source=f"{fm.source} moved by {t}",
+    )

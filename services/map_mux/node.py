@@ -39,8 +39,13 @@ def build(ctx: ServiceContext) -> MapMuxNode:
 
 
 class MapMuxNode:
-    def __init__(self, bus: Bus, building_path: str | Path, config: MapMuxConfig | None = None,
-                 clock: Clock | None = None) -> None:
+    def __init__(
+        self,
+        bus: Bus,
+        building_path: str | Path,
+        config: MapMuxConfig | None = None,
+        clock: Clock | None = None,
+    ) -> None:
         self.building: Building = load_building(building_path)
         self.building_path = Path(building_path)
         self.config = config or MapMuxConfig()
@@ -70,16 +75,35 @@ class MapMuxNode:
                 t, rms, method = b.floors[fid].to_reference.as_tuple(), 0.0, "building_file"
             else:
                 try:
-                    r = align_floors(b, fid, b.reference_floor, self.config.startup_align_method, rng, self.config.align)
+                    r = align_floors(
+                        b,
+                        fid,
+                        b.reference_floor,
+                        self.config.startup_align_method,
+                        rng,
+                        self.config.align,
+                    )
                 except (AlignmentError, BuildingError, OSError, ValueError) as exc:
                     self.mux.transform_errors[fid] = str(exc).splitlines()[0]
                     continue
                 t, rms, method = r.transform.as_tuple(), r.rms_m, r.method
-            self.mux.transforms[fid] = encode(transform_message(b.name, fid, b.reference_floor, *t, rms, method, now))
-        log.info("building %s: %d/%d floor maps, %d transforms loaded", b.name, len(self.mux.maps), len(b.floors), len(self.mux.transforms))
+            self.mux.transforms[fid] = encode(
+                transform_message(b.name, fid, b.reference_floor, *t, rms, method, now)
+            )
+        log.info(
+            "building %s: %d/%d floor maps, %d transforms loaded",
+            b.name,
+            len(self.mux.maps),
+            len(b.floors),
+            len(self.mux.transforms),
+        )
 
     def _stored_frames(self) -> BuildingFrames:
-        path = Path(self.config.alignment_file) if self.config.alignment_file else sidecar_path(self.building_path)
+        path = (
+            Path(self.config.alignment_file)
+            if self.config.alignment_file
+            else sidecar_path(self.building_path)
+        )
         if not path.exists():
             if self.config.alignment_file:
                 self.mux.transform_errors["*"] = f"alignment file {path} not found"
@@ -95,8 +119,18 @@ class MapMuxNode:
         self.load()
         b = self.building.name
         self.node.serve(keys.robot_map_all(), None, self._serve_robot_map)
-        self.node.serve(keys.building_maps(b), None, lambda k, _: self._serve_table(k, self.mux.maps, lambda f: keys.building_map(b, f)))
-        self.node.serve(keys.building_transforms(b), None, lambda k, _: self._serve_table(k, self.mux.transforms, lambda f: keys.building_transform(b, f)))
+        self.node.serve(
+            keys.building_maps(b),
+            None,
+            lambda k, _: self._serve_table(k, self.mux.maps, lambda f: keys.building_map(b, f)),
+        )
+        self.node.serve(
+            keys.building_transforms(b),
+            None,
+            lambda k, _: self._serve_table(
+                k, self.mux.transforms, lambda f: keys.building_transform(b, f)
+            ),
+        )
         self.node.subscribe(keys.elevator_floor_all(), FloorState, self._on_floor)
         self.node.activate()
         self._update_health()
@@ -116,7 +150,9 @@ class MapMuxNode:
         """One robot's map, or every known robot's for a wildcard; nothing while the floor is unknown."""
         with self._lock:
             if "*" in key.split("?")[0]:
-                return [(keys.robot_map(r), self.mux.robot_payload(r)) for r in self.mux.known_robots()]
+                return [
+                    (keys.robot_map(r), self.mux.robot_payload(r)) for r in self.mux.known_robots()
+                ]
             return self.mux.robot_payload(keys.robot_from_key(key))
 
     @staticmethod

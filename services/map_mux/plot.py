@@ -12,8 +12,14 @@ from shared.rosmap import FloorMap
 
 
 def plot_overlay(
-    src_map: FloorMap, dst_map: FloorMap, t: SE2, path: str | Path, title: str = "",
-    src_features: np.ndarray | None = None, dst_features: np.ndarray | None = None, max_points: int = 60000,
+    src_map: FloorMap,
+    dst_map: FloorMap,
+    t: SE2,
+    path: str | Path,
+    title: str = "",
+    src_features: np.ndarray | None = None,
+    dst_features: np.ndarray | None = None,
+    max_points: int = 60000,
 ) -> None:
     """Write a PNG: target walls (black), source walls moved by ``t`` (red), features (circles / crosses)."""
     import matplotlib
@@ -27,12 +33,29 @@ def plot_overlay(
     src = src[:: max(1, len(src) // max_points)]
     fig, ax = plt.subplots(figsize=(10, 8), dpi=120)
     ax.scatter(dst[:, 0], dst[:, 1], s=0.2, c="black", label="target floor walls", rasterized=True)
-    ax.scatter(src[:, 0], src[:, 1], s=0.2, c="tab:red", alpha=0.6, label="aligned floor walls", rasterized=True)
+    ax.scatter(
+        src[:, 0],
+        src[:, 1],
+        s=0.2,
+        c="tab:red",
+        alpha=0.6,
+        label="aligned floor walls",
+        rasterized=True,
+    )
     if dst_features is not None and len(dst_features):
-        ax.scatter(dst_features[:, 0], dst_features[:, 1], s=60, facecolors="none", edgecolors="tab:blue", label="target features")
+        ax.scatter(
+            dst_features[:, 0],
+            dst_features[:, 1],
+            s=60,
+            facecolors="none",
+            edgecolors="tab:blue",
+            label="target features",
+        )
     if src_features is not None and len(src_features):
         moved = t.apply(src_features)
-        ax.scatter(moved[:, 0], moved[:, 1], s=40, marker="x", c="tab:green", label="aligned features")
+        ax.scatter(
+            moved[:, 0], moved[:, 1], s=40, marker="x", c="tab:green", label="aligned features"
+        )
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")

@@ -11,8 +11,11 @@ SPEC = ServiceSpec(
     summary="serve every floor's map and transform to every robot of a building",
     config="services.map_mux.config:MapMuxConfig",
     build="services.map_mux.node:build",
-    ports=Ports(subscribes=(keys.elevator_floor_all,), publishes=(keys.robot_map_all,),
-                serves=(keys.robot_map_all, keys.building_maps, keys.building_transforms)),
+    ports=Ports(
+        subscribes=(keys.elevator_floor_all,),
+        publishes=(keys.robot_map_all,),
+        serves=(keys.robot_map_all, keys.building_maps, keys.building_transforms),
+    ),
     building="required",
     per_robot=False,
     period_s=0.2,

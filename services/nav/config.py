@@ -32,19 +32,36 @@ class LayerSpec:
     def from_config(cls, item: Any, where: str) -> LayerSpec:
         """``{name, type, ...params}`` of a costmap's ``layers`` list."""
         if not isinstance(item, dict) or item.get("type") not in LAYER_TYPES:
-            raise ConfigError(f"{where}.type: must be one of {', '.join(LAYER_TYPES)}, got {item!r}")
+            raise ConfigError(
+                f"{where}.type: must be one of {', '.join(LAYER_TYPES)}, got {item!r}"
+            )
         params = {k: v for k, v in item.items() if k not in ("name", "type")}
         return cls(str(item.get("name", item["type"])), item["type"], params)
 
 
 def _default_global_layers() -> tuple[LayerSpec, ...]:
-    return (LayerSpec("static", "static", {"unknown_cost": 254}), LayerSpec("obstacle", "obstacle", {"obstacle_max_range_m": 4.0, "raytrace_max_range_m": 5.0, "wall_tolerance_m": 0.15}),
-            LayerSpec("inflation", "inflation", {"inflation_radius_m": 0.9, "cost_scaling_factor": 4.0}))
+    return (
+        LayerSpec("static", "static", {"unknown_cost": 254}),
+        LayerSpec(
+            "obstacle",
+            "obstacle",
+            {"obstacle_max_range_m": 4.0, "raytrace_max_range_m": 5.0, "wall_tolerance_m": 0.15},
+        ),
+        LayerSpec(
+            "inflation", "inflation", {"inflation_radius_m": 0.9, "cost_scaling_factor": 4.0}
+        ),
+    )
 
 
 def _default_local_layers() -> tuple[LayerSpec, ...]:
-    return (LayerSpec("static", "static", {"unknown_cost": 254}), LayerSpec("obstacle", "obstacle"), LayerSpec("people", "people"),
-            LayerSpec("inflation", "inflation", {"inflation_radius_m": 0.7, "cost_scaling_factor": 5.0}))
+    return (
+        LayerSpec("static", "static", {"unknown_cost": 254}),
+        LayerSpec("obstacle", "obstacle"),
+        LayerSpec("people", "people"),
+        LayerSpec(
+            "inflation", "inflation", {"inflation_radius_m": 0.7, "cost_scaling_factor": 5.0}
+        ),
+    )
 
 
 @dataclass(frozen=True)
@@ -65,7 +82,9 @@ class ControllerParams:
     plugin: str = "teb"  # the local controller (services/nav/plugins.py CONTROLLERS)
     control_rate_hz: float = 10.0
     replan_period_s: float = 1.0
-    replan_switch_ratio: float = 0.9  # a periodic replan is taken only if this much shorter than the rest of the route
+    replan_switch_ratio: float = (
+        0.9  # a periodic replan is taken only if this much shorter than the rest of the route
+    )
     local_goal_distance_m: float = 2.2  # the TEB's goal: this far along the global path
     rotate_in_place_rad: float = 1.1  # heading error to the path above which the robot turns first
     rotate_gain: float = 1.5
@@ -85,12 +104,18 @@ class ControllerParams:
 
 @dataclass(frozen=True)
 class NavConfig:
-    robot_radius_m: float = 0.42  # disc for the recoveries' clearance probes (the footprint's circumscribed radius)
+    robot_radius_m: float = (
+        0.42  # disc for the recoveries' clearance probes (the footprint's circumscribed radius)
+    )
     robot_length_m: float = 0.6  # rectangular footprint for collision checks
     robot_width_m: float = 0.6
-    footprint_margin_m: float = 0.05  # the local plan's first poses keep this from obstacle cell centres
+    footprint_margin_m: float = (
+        0.05  # the local plan's first poses keep this from obstacle cell centres
+    )
     safety_margin_m: float = 0.03  # the safety stop: the footprint 0.3 s ahead keeps this
-    person_clearance_m: float = 0.0  # ... and this from every tracked person's centre, riders included (0: off:
+    person_clearance_m: float = (
+        0.0  # ... and this from every tracked person's centre, riders included (0: off:
+    )
     # a phantom track, on a door jamb say, would hold the robot on the door line)
     amcl: AmclParams = AmclParams()
     global_costmap: CostmapParams = CostmapParams(layers=_default_global_layers())
@@ -99,12 +124,16 @@ class NavConfig:
     teb: TebParams = TebParams()
     recovery: RecoveryParams = RecoveryParams()
     controller: ControllerParams = ControllerParams()
-    freshness: FreshnessParams = FreshnessParams()  # speed limit by the age of scans, odometry, people
+    freshness: FreshnessParams = (
+        FreshnessParams()
+    )  # speed limit by the age of scans, odometry, people
     initial_floor: str = ""
     initial_location: str = ""  # a location name of the building file (its floor: initial_floor)
     initial_sigma_xy_m: float = 0.2
     initial_sigma_yaw_rad: float = 0.1
-    floor_switch_updates: int = 8  # AMCL updates without motion after a floor switch (the robot stands at the car)
+    floor_switch_updates: int = (
+        8  # AMCL updates without motion after a floor switch (the robot stands at the car)
+    )
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -123,14 +152,18 @@ def validate(cfg: NavConfig) -> None:
     if not cfg.local_costmap.width_m > 1 or not cfg.local_costmap.height_m > 1:
         problems.append("local_costmap.width_m/height_m: must exceed 1 m")
     if cfg.controller.plugin not in CONTROLLER_PLUGINS:
-        problems.append(f"controller.plugin: use one of {', '.join(CONTROLLER_PLUGINS)}, not {cfg.controller.plugin!r}")
+        problems.append(
+            f"controller.plugin: use one of {', '.join(CONTROLLER_PLUGINS)}, not {cfg.controller.plugin!r}"
+        )
     if cfg.planner.algorithm not in ("dijkstra", "astar"):
         problems.append(f"planner.algorithm: use dijkstra or astar, not {cfg.planner.algorithm!r}")
     if cfg.recovery.relocalize_updates < 1:
         problems.append("recovery.relocalize_updates: must be at least 1")
     for name in cfg.recovery.behaviors:
         if name not in ("relocalize", "clear_costmaps", "rotate", "back_up"):
-            problems.append(f"recovery.behaviors: unknown behavior {name!r} (use relocalize, clear_costmaps, rotate, back_up)")
+            problems.append(
+                f"recovery.behaviors: unknown behavior {name!r} (use relocalize, clear_costmaps, rotate, back_up)"
+            )
     if cfg.teb.min_poses < 3 or cfg.teb.max_poses < cfg.teb.min_poses:
         problems.append("teb.min_poses/max_poses: need 3 <= min_poses <= max_poses")
     for cm_name in ("global_costmap", "local_costmap"):

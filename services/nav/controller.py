@@ -45,11 +45,13 @@ def nearest_index(poses: np.ndarray, xy, start: int = 0, window_m: float = 3.0) 
         return 0
     s = along_path(poses)
     hi = int(np.searchsorted(s, s[min(start, len(s) - 1)] + window_m, side="right"))
-    seg = poses[start:max(hi, start + 1), :2]
+    seg = poses[start : max(hi, start + 1), :2]
     return start + int(np.argmin(np.hypot(*(seg - np.asarray(xy[:2])).T)))
 
 
-def footprint_body_distance(poses: np.ndarray, bodies: np.ndarray, half_length_m: float, half_width_m: float) -> float:
+def footprint_body_distance(
+    poses: np.ndarray, bodies: np.ndarray, half_length_m: float, half_width_m: float
+) -> float:
     """Smallest distance from the rectangular footprint at any of the (N, 3) poses to any of the
     (M, 2) points (0 for a point inside it)."""
     P, B = np.asarray(poses, float).reshape(-1, 3), np.asarray(bodies, float).reshape(-1, 2)
@@ -65,7 +67,9 @@ class TebController:
         self.teb = TimedElasticBand(cfg.teb)
         self.footprint = footprint_points(cfg.robot_length_m, cfg.robot_width_m)
         self.infeasible = 0
-        self._reached: tuple | None = None  # the goal whose position was reached (kept across band resets)
+        self._reached: tuple | None = (
+            None  # the goal whose position was reached (kept across band resets)
+        )
 
     def reset(self, new_goal: bool = False) -> None:
         self.teb.reset()
@@ -73,8 +77,21 @@ class TebController:
         if new_goal:  # the same spot sent again (the planner's "move deeper") is driven to again
             self._reached = None
 
-    def command(self, pose, vel, path: np.ndarray, idx: int, goal, tolerance_m: float, yaw_tolerance_rad: float, field: DistanceField,
-                people: np.ndarray, speed_factor: float, period_s: float, bodies: np.ndarray | None = None) -> DriveCommand:
+    def command(
+        self,
+        pose,
+        vel,
+        path: np.ndarray,
+        idx: int,
+        goal,
+        tolerance_m: float,
+        yaw_tolerance_rad: float,
+        field: DistanceField,
+        people: np.ndarray,
+        speed_factor: float,
+        period_s: float,
+        bodies: np.ndarray | None = None,
+    ) -> DriveCommand:
         c = self.cfg.controller
         t = self.cfg.teb
         vmax = t.v_max_mps * speed_factor
@@ -93,7 +110,11 @@ class TebController:
         elif d_goal <= c.final_approach_m:
             alpha = float(wrap_angle(math.atan2(goal[1] - y, goal[0] - x) - yaw))
             if abs(alpha) > 0.6:
-                v, w, phase = 0.0, math.copysign(min(max(c.rotate_gain * abs(alpha), 0.2), wmax), alpha), "rotate"
+                v, w, phase = (
+                    0.0,
+                    math.copysign(min(max(c.rotate_gain * abs(alpha), 0.2), wmax), alpha),
+                    "rotate",
+                )
             else:
                 v = min(vmax, 0.8 * d_goal + 0.05) * math.cos(alpha)
                 w = float(np.clip(c.rotate_gain * alpha, -wmax, wmax))
@@ -105,24 +126,47 @@ class TebController:
             ahead = min(ahead, len(path) - 1)
             alpha = float(wrap_angle(math.atan2(path[ahead, 1] - y, path[ahead, 0] - x) - yaw))
             if abs(alpha) > c.rotate_in_place_rad:
-                v, w, phase = 0.0, math.copysign(min(max(c.rotate_gain * abs(alpha), 0.3), wmax), alpha), "rotate"
+                v, w, phase = (
+                    0.0,
+                    math.copysign(min(max(c.rotate_gain * abs(alpha), 0.3), wmax), alpha),
+                    "rotate",
+                )
                 self.teb.reset()
             else:
                 gi = int(np.searchsorted(s, s[idx] + c.local_goal_distance_m))
                 if gi >= len(path) - 1:
                     gi = len(path) - 1
-                    gyaw = math.atan2(path[gi, 1] - path[max(gi - 1, 0), 1], path[gi, 0] - path[max(gi - 1, 0), 0]) if gi > 0 else goal[2]
+                    gyaw = (
+                        math.atan2(
+                            path[gi, 1] - path[max(gi - 1, 0), 1],
+                            path[gi, 0] - path[max(gi - 1, 0), 0],
+                        )
+                        if gi > 0
+                        else goal[2]
+                    )
                 else:
                     gyaw = float(path[gi, 2])
                 lg = (float(path[gi, 0]), float(path[gi, 1]), gyaw)
                 t0 = time.perf_counter()
-                res = self.teb.step(pose, vel, lg, path[idx:gi + 1, :2], field, people, v_max=vmax, check_horizon=4,
-                                     footprint=self.footprint, footprint_margin_m=self.cfg.footprint_margin_m)
+                res = self.teb.step(
+                    pose,
+                    vel,
+                    lg,
+                    path[idx : gi + 1, :2],
+                    field,
+                    people,
+                    v_max=vmax,
+                    check_horizon=4,
+                    footprint=self.footprint,
+                    footprint_margin_m=self.cfg.footprint_margin_m,
+                )
                 teb_ms = (time.perf_counter() - t0) * 1e3
                 feasible = res.feasible
                 self.infeasible = 0 if feasible else self.infeasible + 1
                 v, w, phase = res.v_mps, res.w_rps, "teb"
-                if not feasible:  # stop and keep optimising the band (warm start); re-seed it every third try
+                if (
+                    not feasible
+                ):  # stop and keep optimising the band (warm start); re-seed it every third try
                     v, w, phase = 0.0, 0.0, "blocked"
                     if self.infeasible % 3 == 0:
                         self.teb.reset()
@@ -145,20 +189,45 @@ class TebController:
                 if v == 0.0 and w == 0.0:
                     continue
                 h = 0.3
-                pred = np.array([[x + v * h * math.cos(yaw + w * h / 2), y + v * h * math.sin(yaw + w * h / 2), yaw + w * h]])
+                pred = np.array(
+                    [
+                        [
+                            x + v * h * math.cos(yaw + w * h / 2),
+                            y + v * h * math.sin(yaw + w * h / 2),
+                            yaw + w * h,
+                        ]
+                    ]
+                )
                 d = footprint_clearance(field, pred, self.footprint)
                 if d > best_d:
                     best, best_d = (v, w), d
         return best
 
-    def safe(self, pose, v: float, w: float, field: DistanceField, horizon_s: float = 0.3, bodies: np.ndarray | None = None) -> bool:
+    def safe(
+        self,
+        pose,
+        v: float,
+        w: float,
+        field: DistanceField,
+        horizon_s: float = 0.3,
+        bodies: np.ndarray | None = None,
+    ) -> bool:
         """The safety stop: the footprint ``horizon_s`` ahead (and half-way) keeps ``safety_margin_m``
         from lethal cells and ``person_clearance_m`` from every tracked person's centre (``bodies``,
         (N, 2): the lidar marks legs, a body is wider), or at least gets no closer than it is now."""
         if v == 0.0 and w == 0.0:
             return True
         x, y, yaw = pose
-        preds = np.array([[x + v * h * math.cos(yaw + w * h / 2), y + v * h * math.sin(yaw + w * h / 2), yaw + w * h] for h in (horizon_s / 2, horizon_s)])
+        preds = np.array(
+            [
+                [
+                    x + v * h * math.cos(yaw + w * h / 2),
+                    y + v * h * math.sin(yaw + w * h / 2),
+                    yaw + w * h,
+                ]
+                for h in (horizon_s / 2, horizon_s)
+            ]
+        )
         now_d = footprint_clearance(field, np.array([pose]), self.footprint)
         pred_d = footprint_clearance(field, preds, self.footprint)
         if not (pred_d >= self.cfg.safety_margin_m or pred_d > now_d):
@@ -166,5 +235,8 @@ class TebController:
         if bodies is None or len(bodies) == 0 or self.cfg.person_clearance_m <= 0:
             return True
         hl, hw = self.cfg.robot_length_m / 2, self.cfg.robot_width_m / 2
-        now_b, pred_b = footprint_body_distance(np.array([pose]), bodies, hl, hw), footprint_body_distance(preds, bodies, hl, hw)
+        now_b, pred_b = (
+            footprint_body_distance(np.array([pose]), bodies, hl, hw),
+            footprint_body_distance(preds, bodies, hl, hw),
+        )
         return pred_b >= self.cfg.person_clearance_m or pred_b > now_b

@@ -93,12 +93,23 @@ class AmclParams:
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
                 raise ValueError(f"AmclParams.{f.name} must be a finite number, got {v!r}")
         if not 1 <= self.min_particles <= self.max_particles:
-            raise ValueError(f"AmclParams needs 1 <= min_particles <= max_particles, got {self.min_particles}, {self.max_particles}")
+            raise ValueError(
+                f"AmclParams needs 1 <= min_particles <= max_particles, got {self.min_particles}, {self.max_particles}"
+            )
         if min(self.alpha1, self.alpha2, self.alpha3, self.alpha4) < 0:
             raise ValueError("AmclParams.alpha1..alpha4 must be >= 0")
         if self.z_hit < 0 or self.z_rand < 0 or self.z_hit + self.z_rand <= 0:
-            raise ValueError(f"AmclParams z_hit and z_rand must be >= 0 with a positive sum, got {self.z_hit}, {self.z_rand}")
-        for name in ("sigma_hit_m", "likelihood_max_dist_m", "kld_err", "bin_xy_m", "bin_yaw_rad", "converged_dist_m"):
+            raise ValueError(
+                f"AmclParams z_hit and z_rand must be >= 0 with a positive sum, got {self.z_hit}, {self.z_rand}"
+            )
+        for name in (
+            "sigma_hit_m",
+            "likelihood_max_dist_m",
+            "kld_err",
+            "bin_xy_m",
+            "bin_yaw_rad",
+            "converged_dist_m",
+        ):
             if getattr(self, name) <= 0:
                 raise ValueError(f"AmclParams.{name} must be positive, got {getattr(self, name)}")
         if self.laser_max_beams < 2 or self.resample_interval < 1:
@@ -113,14 +124,20 @@ def kld_limit(k: np.ndarray | int, cfg: AmclParams) -> np.ndarray:
     km1 = np.maximum(k - 1.0, 1.0)
     b = 2.0 / (9.0 * km1)
     x = 1.0 - b + np.sqrt(b) * cfg.kld_z
-    n = np.ceil(km1 / (2.0 * cfg.kld_err) * x ** 3)
+    n = np.ceil(km1 / (2.0 * cfg.kld_err) * x**3)
     n = np.clip(n, cfg.min_particles, cfg.max_particles)
     return np.where(k <= 1, cfg.max_particles, n)
 
 
-def _compose(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[float, float, float]:
+def _compose(
+    a: tuple[float, float, float], b: tuple[float, float, float]
+) -> tuple[float, float, float]:
     c, s = math.cos(a[2]), math.sin(a[2])
-    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], float(angle_diff(a[2] + b[2], 0.0)))
+    return (
+        a[0] + c * b[0] - s * b[1],
+        a[1] + s * b[0] + c * b[1],
+        float(angle_diff(a[2] + b[2], 0.0)),
+    )
 
 
 def _inverse(a: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -141,7 +158,9 @@ class Amcl:
         self.w_slow = 0.0
         self.w_fast = 0.0
         self.updates = 0
-        self._odom_ref: tuple[float, float, float] | None = None  # odometry at the last filter update
+        self._odom_ref: tuple[float, float, float] | None = (
+            None  # odometry at the last filter update
+        )
         self._odom_last: tuple[float, float, float] | None = None
         self._estimate_cache: tuple | None = None
         self._map_from_odom = (0.0, 0.0, 0.0)
@@ -161,7 +180,9 @@ class Amcl:
             raise AmclError("no map: call set_map first")
         return self._field
 
-    def set_map(self, grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], floor_id: str) -> None:
+    def set_map(
+        self, grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], floor_id: str
+    ) -> None:
         """Use a new map: build its likelihood field and drop every particle (re-initialise next)."""
         grid = np.asarray(grid)
         if grid.ndim != 2:
@@ -191,9 +212,13 @@ class Amcl:
         pose = np.asarray(pose_xyyaw, float).ravel()
         cov = np.asarray(cov3x3, float)
         if pose.shape != (3,) or not np.isfinite(pose).all():
-            raise AmclError(f"initial pose must be 3 finite numbers (x, y, yaw), got {pose_xyyaw!r}")
+            raise AmclError(
+                f"initial pose must be 3 finite numbers (x, y, yaw), got {pose_xyyaw!r}"
+            )
         if cov.shape != (3, 3) or not np.isfinite(cov).all():
-            raise AmclError(f"initial covariance must be a finite 3x3 matrix, got shape {cov.shape}")
+            raise AmclError(
+                f"initial covariance must be a finite 3x3 matrix, got shape {cov.shape}"
+            )
         cov = (cov + cov.T) / 2
         w, v = np.linalg.eigh(cov)
         if w.min() < -1e-9:
@@ -242,7 +267,9 @@ class Amcl:
     ) -> bool:
         """Feed one scan with the odometry pose at its time. Returns True when a filter update ran."""
         if not self.initialized:
-            raise AmclError("filter not initialised: call initialize or initialize_global after set_map")
+            raise AmclError(
+                "filter not initialised: call initialize or initialize_global after set_map"
+            )
         odom = tuple(float(v) for v in np.asarray(odom_xyyaw, float).ravel())
         if len(odom) != 3 or not all(math.isfinite(v) for v in odom):
             raise AmclError(f"odometry pose must be 3 finite numbers, got {odom_xyyaw!r}")
@@ -261,7 +288,13 @@ class Amcl:
                 if self.nomotion_updates <= 0:
                     return False
                 self.nomotion_updates -= 1
-            sample_motion_odometry(self.poses, self._odom_ref, odom, (cfg.alpha1, cfg.alpha2, cfg.alpha3, cfg.alpha4), self._rng)
+            sample_motion_odometry(
+                self.poses,
+                self._odom_ref,
+                odom,
+                (cfg.alpha1, cfg.alpha2, cfg.alpha3, cfg.alpha4),
+                self._rng,
+            )
         self._odom_ref = odom
         self._sensor_update(r, a, laser_mount_xyyaw, range_max_m)
         self.updates += 1
@@ -272,9 +305,17 @@ class Amcl:
         self._map_from_odom = _compose(est[0], _inverse(odom))
         return True
 
-    def _sensor_update(self, ranges: np.ndarray, angles: np.ndarray, mount: tuple[float, float, float], range_max_m: float) -> None:
+    def _sensor_update(
+        self,
+        ranges: np.ndarray,
+        angles: np.ndarray,
+        mount: tuple[float, float, float],
+        range_max_m: float,
+    ) -> None:
         cfg = self.config
-        p = self.field.weights(self.poses, ranges, angles, mount, cfg.z_hit, cfg.z_rand, cfg.sigma_hit_m, range_max_m)
+        p = self.field.weights(
+            self.poses, ranges, angles, mount, cfg.z_hit, cfg.z_rand, cfg.sigma_hit_m, range_max_m
+        )
         w = self.weights * p
         total = float(w.sum())
         if not (total > 0 and math.isfinite(total)):
@@ -282,8 +323,16 @@ class Amcl:
             return
         self.weights = w / total
         w_avg = total  # prior weights sum to 1: the expected likelihood of this scan
-        self.w_slow = w_avg if self.w_slow == 0.0 else self.w_slow + cfg.recovery_alpha_slow * (w_avg - self.w_slow)
-        self.w_fast = w_avg if self.w_fast == 0.0 else self.w_fast + cfg.recovery_alpha_fast * (w_avg - self.w_fast)
+        self.w_slow = (
+            w_avg
+            if self.w_slow == 0.0
+            else self.w_slow + cfg.recovery_alpha_slow * (w_avg - self.w_slow)
+        )
+        self.w_fast = (
+            w_avg
+            if self.w_fast == 0.0
+            else self.w_fast + cfg.recovery_alpha_fast * (w_avg - self.w_fast)
+        )
 
     def _bin_keys(self, poses: np.ndarray) -> np.ndarray:
         cfg = self.config

@@ -34,7 +34,9 @@ def angle_diff(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray | flo
     return (np.asarray(a) - b + np.pi) % (2 * np.pi) - np.pi
 
 
-def odometry_delta(old_xyyaw: tuple[float, float, float], new_xyyaw: tuple[float, float, float]) -> tuple[float, float, float]:
+def odometry_delta(
+    old_xyyaw: tuple[float, float, float], new_xyyaw: tuple[float, float, float]
+) -> tuple[float, float, float]:
     """(rot1, trans, rot2) of an odometry step, with AMCL's 1 cm dead band on rot1."""
     dx = new_xyyaw[0] - old_xyyaw[0]
     dy = new_xyyaw[1] - old_xyyaw[1]
@@ -49,7 +51,9 @@ def _fold(rot: float) -> float:
     return min(abs(float(angle_diff(rot, 0.0))), abs(float(angle_diff(rot, math.pi))))
 
 
-def motion_std(rot1: float, trans: float, rot2: float, alphas: tuple[float, float, float, float]) -> tuple[float, float, float]:
+def motion_std(
+    rot1: float, trans: float, rot2: float, alphas: tuple[float, float, float, float]
+) -> tuple[float, float, float]:
     """Standard deviations of (rot1, trans, rot2) noise, as Nav2's differential model."""
     a1, a2, a3, a4 = alphas
     r1n, r2n = _fold(rot1), _fold(rot2)
@@ -81,7 +85,9 @@ def sample_motion_odometry(
     return poses
 
 
-def select_beams(ranges: np.ndarray, angles: np.ndarray, max_beams: int, range_max_m: float) -> tuple[np.ndarray, np.ndarray]:
+def select_beams(
+    ranges: np.ndarray, angles: np.ndarray, max_beams: int, range_max_m: float
+) -> tuple[np.ndarray, np.ndarray]:
     """AMCL's beam subsampling: every ``(n-1)/(max_beams-1)``-th beam, then drop max-range and
     non-finite readings. Returns (ranges, angles) of the kept beams."""
     ranges = np.asarray(ranges, dtype=np.float64).ravel()
@@ -101,7 +107,13 @@ def select_beams(ranges: np.ndarray, angles: np.ndarray, max_beams: int, range_m
 class LikelihoodField:
     """The likelihood field of one occupancy grid (rows bottom-first, -1 / 0..100)."""
 
-    def __init__(self, grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], max_dist_m: float) -> None:
+    def __init__(
+        self,
+        grid: np.ndarray,
+        resolution_m: float,
+        origin_xy: tuple[float, float],
+        max_dist_m: float,
+    ) -> None:
         grid = np.asarray(grid)
         if grid.ndim != 2 or grid.size == 0:
             raise ValueError(f"map grid must be a non-empty 2-D array, got shape {grid.shape}")
@@ -119,7 +131,9 @@ class LikelihoodField:
             self.dist_m = np.minimum(dist, self.max_dist_m).astype(np.float32)
         else:
             self.dist_m = np.full(grid.shape, self.max_dist_m, np.float32)
-        self.free_cells = np.flatnonzero((grid >= 0) & (grid < 20))  # map_server's free_thresh 0.196
+        self.free_cells = np.flatnonzero(
+            (grid >= 0) & (grid < 20)
+        )  # map_server's free_thresh 0.196
         self._table: np.ndarray | None = None
         self._table_key: tuple[float, float, float] | None = None
 
@@ -137,14 +151,16 @@ class LikelihoodField:
         r = np.floor((y - self.origin_xy[1]) * inv).astype(np.int64)
         return r, c
 
-    def pz_table(self, z_hit: float, z_rand: float, sigma_hit_m: float, range_max_m: float) -> np.ndarray:
+    def pz_table(
+        self, z_hit: float, z_rand: float, sigma_hit_m: float, range_max_m: float
+    ) -> np.ndarray:
         """Per-cell ``pz`` with a one-cell border holding the off-map value (cached per parameters)."""
         key = (z_hit, z_rand, sigma_hit_m, range_max_m)
         if self._table is None or self._table_key != key:
             rand = z_rand / range_max_m
             denom = 2.0 * sigma_hit_m * sigma_hit_m
             t = np.empty((self.height + 2, self.width + 2), np.float32)
-            off = z_hit * math.exp(-self.max_dist_m ** 2 / denom) + rand
+            off = z_hit * math.exp(-(self.max_dist_m**2) / denom) + rand
             t[...] = off
             t[1:-1, 1:-1] = z_hit * np.exp(-(self.dist_m.astype(np.float64) ** 2) / denom) + rand
             self._table, self._table_key = t.ravel(), key

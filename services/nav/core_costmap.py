@@ -46,7 +46,12 @@ class Bounds:
             return other
         if other.is_empty():
             return self
-        return Bounds(min(self.r0, other.r0), min(self.c0, other.c0), max(self.r1, other.r1), max(self.c1, other.c1))
+        return Bounds(
+            min(self.r0, other.r0),
+            min(self.c0, other.c0),
+            max(self.r1, other.r1),
+            max(self.c1, other.c1),
+        )
 
     def expand(self, cells: int) -> Bounds:
         if self.is_empty():
@@ -64,9 +69,18 @@ class Bounds:
 class Costmap2D:
     """A uint8 cost grid with a resolution [m] and an origin (x, y) [m] of its bottom-left corner."""
 
-    def __init__(self, height: int, width: int, resolution_m: float, origin_xy: tuple[float, float], fill: int = FREE) -> None:
+    def __init__(
+        self,
+        height: int,
+        width: int,
+        resolution_m: float,
+        origin_xy: tuple[float, float],
+        fill: int = FREE,
+    ) -> None:
         if height <= 0 or width <= 0 or not resolution_m > 0:
-            raise ValueError(f"costmap needs positive size and resolution, got {height}x{width} at {resolution_m} m")
+            raise ValueError(
+                f"costmap needs positive size and resolution, got {height}x{width} at {resolution_m} m"
+            )
         self.resolution_m = float(resolution_m)
         self.origin_xy = (float(origin_xy[0]), float(origin_xy[1]))
         self.data = np.full((height, width), fill, dtype=np.uint8)
@@ -93,12 +107,22 @@ class Costmap2D:
     def cell_to_world(self, rc: np.ndarray) -> np.ndarray:
         """(..., 2) (row, col) -> (..., 2) cell centres."""
         rc = np.asarray(rc, float)
-        return np.stack([self.origin_xy[0] + (rc[..., 1] + 0.5) * self.resolution_m,
-                         self.origin_xy[1] + (rc[..., 0] + 0.5) * self.resolution_m], axis=-1)
+        return np.stack(
+            [
+                self.origin_xy[0] + (rc[..., 1] + 0.5) * self.resolution_m,
+                self.origin_xy[1] + (rc[..., 0] + 0.5) * self.resolution_m,
+            ],
+            axis=-1,
+        )
 
     def in_bounds(self, rc: np.ndarray) -> np.ndarray:
         rc = np.asarray(rc)
-        return (rc[..., 0] >= 0) & (rc[..., 0] < self.height) & (rc[..., 1] >= 0) & (rc[..., 1] < self.width)
+        return (
+            (rc[..., 0] >= 0)
+            & (rc[..., 0] < self.height)
+            & (rc[..., 1] >= 0)
+            & (rc[..., 1] < self.width)
+        )
 
     def cost_at(self, xy: np.ndarray, outside: int = NO_INFORMATION) -> np.ndarray:
         """Costs at (..., 2) world points; ``outside`` beyond the grid."""
@@ -122,7 +146,10 @@ class Costmap2D:
         if dr == 0 and dc == 0:
             return 0, 0
         self.data = shift_grid(self.data, dr, dc, self.default)
-        self.origin_xy = (self.origin_xy[0] + dc * self.resolution_m, self.origin_xy[1] + dr * self.resolution_m)
+        self.origin_xy = (
+            self.origin_xy[0] + dc * self.resolution_m,
+            self.origin_xy[1] + dr * self.resolution_m,
+        )
         return dr, dc
 
 
@@ -151,7 +178,9 @@ class Layer(Protocol):
     def on_shift(self, master: Costmap2D, dr: int, dc: int) -> None:
         """The rolling master moved by (dr, dc) cells."""
 
-    def update_bounds(self, robot_xyyaw: tuple[float, float, float], master: Costmap2D, bounds: Bounds) -> Bounds:
+    def update_bounds(
+        self, robot_xyyaw: tuple[float, float, float], master: Costmap2D, bounds: Bounds
+    ) -> Bounds:
         """Grow ``bounds`` (what the layers before it changed) by what this layer changed."""
 
     def update_costs(self, master: Costmap2D, bounds: Bounds) -> None:
@@ -178,7 +207,9 @@ class LayeredCostmap:
         for layer in self.layers:
             if layer.name == name:
                 return layer
-        raise KeyError(f"no costmap layer named {name!r}; layers: {', '.join(x.name for x in self.layers)}")
+        raise KeyError(
+            f"no costmap layer named {name!r}; layers: {', '.join(x.name for x in self.layers)}"
+        )
 
     def has_layer(self, name: str) -> bool:
         return any(x.name == name for x in self.layers)

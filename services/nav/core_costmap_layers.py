@@ -20,7 +20,9 @@ from scipy import ndimage
 from services.nav.core_costmap import FREE, LETHAL, NO_INFORMATION, Bounds, Costmap2D, shift_grid
 
 
-def polygon_mask(poly_xy: np.ndarray, cm: Costmap2D | tuple[int, int, float, tuple[float, float]]) -> tuple[Bounds, np.ndarray]:
+def polygon_mask(
+    poly_xy: np.ndarray, cm: Costmap2D | tuple[int, int, float, tuple[float, float]]
+) -> tuple[Bounds, np.ndarray]:
     """Cells of a grid whose centres lie inside a convex polygon (any winding): (bounds, mask of the bounds)."""
     if isinstance(cm, Costmap2D):
         h, w, res, (ox, oy) = cm.height, cm.width, cm.resolution_m, cm.origin_xy
@@ -55,14 +57,27 @@ class DoorZone:
     car_polygon: np.ndarray  # (4, 2): the car interior beyond the wall
 
 
-def door_zone(elevator_id: str, door, car_width_m: float, car_depth_m: float, wall_before_m: float = 0.15, wall_after_m: float = 0.45) -> DoorZone:
+def door_zone(
+    elevator_id: str,
+    door,
+    car_width_m: float,
+    car_depth_m: float,
+    wall_before_m: float = 0.15,
+    wall_after_m: float = 0.45,
+) -> DoorZone:
     """Door strip (door width, from ``wall_before_m`` in front of the line to ``wall_after_m``
     beyond it) and car interior (car width, from ``wall_after_m`` to the car depth)."""
     lx, ly = door.left
     rx, ry = door.right
     nx, ny = door.inward_normal
-    strip = np.array([[lx - nx * wall_before_m, ly - ny * wall_before_m], [rx - nx * wall_before_m, ry - ny * wall_before_m],
-                      [rx + nx * wall_after_m, ry + ny * wall_after_m], [lx + nx * wall_after_m, ly + ny * wall_after_m]])
+    strip = np.array(
+        [
+            [lx - nx * wall_before_m, ly - ny * wall_before_m],
+            [rx - nx * wall_before_m, ry - ny * wall_before_m],
+            [rx + nx * wall_after_m, ry + ny * wall_after_m],
+            [lx + nx * wall_after_m, ly + ny * wall_after_m],
+        ]
+    )
     car = np.asarray(door.car_polygon(car_width_m, car_depth_m), float).copy()
     car[0:2] += np.array([nx, ny]) * min(wall_after_m, car_depth_m * 0.5)
     return DoorZone(elevator_id, strip, car)
@@ -71,7 +86,13 @@ def door_zone(elevator_id: str, door, car_width_m: float, car_depth_m: float, wa
 class StaticLayer:
     """Costs of the floor map; door zones lethal while closed, free while open."""
 
-    def __init__(self, name: str = "static", lethal_threshold: int = 65, unknown_cost: int = NO_INFORMATION, car_free_when_open: bool = True) -> None:
+    def __init__(
+        self,
+        name: str = "static",
+        lethal_threshold: int = 65,
+        unknown_cost: int = NO_INFORMATION,
+        car_free_when_open: bool = True,
+    ) -> None:
         self.name = name
         self.lethal_threshold = lethal_threshold
         self.unknown_cost = unknown_cost
@@ -83,12 +104,16 @@ class StaticLayer:
         self.origin_xy = (0.0, 0.0)
         self.zones: dict[str, DoorZone] = {}
         self.door_open: dict[str, bool] = {}
-        self.robot_car = ""  # the car the robot stands in: free whatever its door does (it turns in there)
+        self.robot_car = (
+            ""  # the car the robot stands in: free whatever its door does (it turns in there)
+        )
         self._dirty_world: list[tuple[float, float, float, float]] = []
         self._full = False
 
     # -- inputs ----------------------------------------------------------------------------------
-    def set_map(self, grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float]) -> None:
+    def set_map(
+        self, grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float]
+    ) -> None:
         """A new map (int8, -1 unknown, 0..100, row 0 at the bottom)."""
         g = np.asarray(grid)
         base = np.zeros(g.shape, np.uint8)
@@ -115,7 +140,9 @@ class StaticLayer:
         self._apply_doors()
         z = self.zones[elevator_id]
         pts = np.vstack([z.door_polygon, z.car_polygon])
-        self._dirty_world.append((pts[:, 0].min(), pts[:, 1].min(), pts[:, 0].max(), pts[:, 1].max()))
+        self._dirty_world.append(
+            (pts[:, 0].min(), pts[:, 1].min(), pts[:, 0].max(), pts[:, 1].max())
+        )
         return True
 
     def set_robot_car(self, elevator_id: str) -> bool:
@@ -126,7 +153,14 @@ class StaticLayer:
         for eid in (self.robot_car, elevator_id):
             if eid in self.zones:
                 z = self.zones[eid]
-                self._dirty_world.append((z.car_polygon[:, 0].min(), z.car_polygon[:, 1].min(), z.car_polygon[:, 0].max(), z.car_polygon[:, 1].max()))
+                self._dirty_world.append(
+                    (
+                        z.car_polygon[:, 0].min(),
+                        z.car_polygon[:, 1].min(),
+                        z.car_polygon[:, 0].max(),
+                        z.car_polygon[:, 1].max(),
+                    )
+                )
         self.robot_car = elevator_id
         self._apply_doors()
         return True
@@ -145,8 +179,12 @@ class StaticLayer:
                 if not bd.is_empty():
                     costs[bd.slices()][md] = FREE
             else:
-                if not bc.is_empty():  # the car the robot is in stays free (a shaft mapped unknown is lethal)
-                    costs[bc.slices()][mc] = FREE if eid == self.robot_car and self.car_free_when_open else LETHAL
+                if (
+                    not bc.is_empty()
+                ):  # the car the robot is in stays free (a shaft mapped unknown is lethal)
+                    costs[bc.slices()][mc] = (
+                        FREE if eid == self.robot_car and self.car_free_when_open else LETHAL
+                    )
                 if not bd.is_empty():
                     costs[bd.slices()][md] = LETHAL
         self.costs = costs
@@ -174,7 +212,9 @@ class StaticLayer:
         if self.costs is None or bounds.is_empty():
             return
         if abs(master.resolution_m - self.resolution_m) > 1e-9:
-            raise ValueError(f"static layer: map resolution {self.resolution_m} m differs from the costmap's {master.resolution_m} m")
+            raise ValueError(
+                f"static layer: map resolution {self.resolution_m} m differs from the costmap's {master.resolution_m} m"
+            )
         off_c = int(round((master.origin_xy[0] - self.origin_xy[0]) / self.resolution_m))
         off_r = int(round((master.origin_xy[1] - self.origin_xy[1]) / self.resolution_m))
         win = master.data[bounds.slices()]
@@ -183,7 +223,7 @@ class StaticLayer:
         r0, r1 = max(bounds.r0 + off_r, 0), min(bounds.r1 + off_r, h)
         c0, c1 = max(bounds.c0 + off_c, 0), min(bounds.c1 + off_c, w)
         if r1 > r0 and c1 > c0:
-            master.data[r0 - off_r:r1 - off_r, c0 - off_c:c1 - off_c] = self.costs[r0:r1, c0:c1]
+            master.data[r0 - off_r : r1 - off_r, c0 - off_c : c1 - off_c] = self.costs[r0:r1, c0:c1]
 
     def reset(self) -> None:
         self._full = True
@@ -206,14 +246,23 @@ def speckles(ranges: np.ndarray, angles: np.ndarray, gap_m: float) -> np.ndarray
 class ObstacleLayer:
     """Lidar marking and ray-traced clearing into the layer's own grid."""
 
-    def __init__(self, name: str = "obstacle", obstacle_max_range_m: float = 5.0, raytrace_max_range_m: float = 6.0, step_fraction: float = 0.7,
-                 speckle_gap_m: float = 0.15, wall_tolerance_m: float = 0.0) -> None:
+    def __init__(
+        self,
+        name: str = "obstacle",
+        obstacle_max_range_m: float = 5.0,
+        raytrace_max_range_m: float = 6.0,
+        step_fraction: float = 0.7,
+        speckle_gap_m: float = 0.15,
+        wall_tolerance_m: float = 0.0,
+    ) -> None:
         self.name = name
         # A return within this distance of a lethal cell already in the master (a mapped wall) is
         # that wall seen through a few cm of localization error: it is not marked again, so walls
         # do not thicken and narrow doors do not close in the planner's grid (0: mark everything).
         self.wall_tolerance_m = wall_tolerance_m
-        self.speckle_gap_m = speckle_gap_m  # a return with no neighbour within this gap is a speckle (0: keep all)
+        self.speckle_gap_m = (
+            speckle_gap_m  # a return with no neighbour within this gap is a speckle (0: keep all)
+        )
         self.obstacle_max_range_m = obstacle_max_range_m
         self.raytrace_max_range_m = raytrace_max_range_m
         self.step_fraction = step_fraction
@@ -221,15 +270,23 @@ class ObstacleLayer:
         self._pending: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._full = False
 
-    def add_scan(self, sensor_xyyaw: tuple[float, float, float], ranges: np.ndarray, angles: np.ndarray) -> None:
+    def add_scan(
+        self, sensor_xyyaw: tuple[float, float, float], ranges: np.ndarray, angles: np.ndarray
+    ) -> None:
         """Queue one scan: sensor pose in the costmap's frame, ranges [m] (inf/NaN = no return), beam angles [rad]."""
         r = np.asarray(ranges, float)
         a = np.asarray(angles, float) + sensor_xyyaw[2]
         hit = np.isfinite(r) & (r > 0) & (r <= self.obstacle_max_range_m)
         if self.speckle_gap_m > 0 and len(r) > 2:
             hit &= ~speckles(r, a, self.speckle_gap_m)
-        reach = np.where(np.isfinite(r) & (r > 0), np.minimum(r, self.raytrace_max_range_m), self.raytrace_max_range_m)
-        ends = np.stack([sensor_xyyaw[0] + reach * np.cos(a), sensor_xyyaw[1] + reach * np.sin(a)], axis=-1)
+        reach = np.where(
+            np.isfinite(r) & (r > 0),
+            np.minimum(r, self.raytrace_max_range_m),
+            self.raytrace_max_range_m,
+        )
+        ends = np.stack(
+            [sensor_xyyaw[0] + reach * np.cos(a), sensor_xyyaw[1] + reach * np.sin(a)], axis=-1
+        )
         self._pending.append((np.array(sensor_xyyaw[:2], float), ends, hit))
 
     def match_size(self, master: Costmap2D) -> None:
@@ -265,7 +322,14 @@ class ObstacleLayer:
             allrc = np.vstack([rc[ok], hrc[hok], master.world_to_cell(origin[None, :])])
             allrc = allrc[master.in_bounds(allrc)]
             if len(allrc):
-                bounds = bounds.union(Bounds(int(allrc[:, 0].min()), int(allrc[:, 1].min()), int(allrc[:, 0].max()) + 1, int(allrc[:, 1].max()) + 1))
+                bounds = bounds.union(
+                    Bounds(
+                        int(allrc[:, 0].min()),
+                        int(allrc[:, 1].min()),
+                        int(allrc[:, 0].max()) + 1,
+                        int(allrc[:, 1].max()) + 1,
+                    )
+                )
         self._pending.clear()
         return bounds
 
@@ -278,7 +342,9 @@ class ObstacleLayer:
         take = (layer != NO_INFORMATION) & ((old == NO_INFORMATION) | (old < layer))
         k = int(round(self.wall_tolerance_m / master.resolution_m))
         if k > 0 and take.any():
-            walls = ndimage.binary_dilation(old == LETHAL, structure=np.ones((3, 3), bool), iterations=k)
+            walls = ndimage.binary_dilation(
+                old == LETHAL, structure=np.ones((3, 3), bool), iterations=k
+            )
             take &= ~(walls & (layer == LETHAL))
         old[take] = layer[take]
 

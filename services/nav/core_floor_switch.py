@@ -86,32 +86,45 @@ def _inflate(cov: np.ndarray, var_xy: float, var_yaw: float, cfg: FloorSwitchCon
     out[0, 0] += var_xy
     out[1, 1] += var_xy
     out[2, 2] += var_yaw
-    out[0, 0] = max(out[0, 0], cfg.min_sigma_xy_m ** 2)
-    out[1, 1] = max(out[1, 1], cfg.min_sigma_xy_m ** 2)
-    out[2, 2] = max(out[2, 2], cfg.min_sigma_yaw_rad ** 2)
+    out[0, 0] = max(out[0, 0], cfg.min_sigma_xy_m**2)
+    out[1, 1] = max(out[1, 1], cfg.min_sigma_xy_m**2)
+    out[2, 2] = max(out[2, 2], cfg.min_sigma_yaw_rad**2)
     return out
 
 
-def carry_by_door(pose_xyyaw, cov, door_from: Door, door_to: Door, cfg: FloorSwitchConfig = FloorSwitchConfig()):
+def carry_by_door(
+    pose_xyyaw, cov, door_from: Door, door_to: Door, cfg: FloorSwitchConfig = FloorSwitchConfig()
+):
     """Pose relative to the car door preserved: ``D_to . D_from^-1 . pose``. Returns (pose, cov)."""
     p, c = _check(pose_xyyaw, cov)
     d_from, d_to = door_frame(door_from), door_frame(door_to)
     t = d_to @ d_from.inverse()
     out = t @ p
     width_gap = abs(door_from.width_m - door_to.width_m) / 2
-    var_xy = 2 * cfg.door_annotation_sigma_m ** 2 + width_gap ** 2
-    var_yaw = 4 * cfg.door_annotation_sigma_m ** 2 / max(min(door_from.width_m, door_to.width_m), 0.1) ** 2
+    var_xy = 2 * cfg.door_annotation_sigma_m**2 + width_gap**2
+    var_yaw = (
+        4 * cfg.door_annotation_sigma_m**2 / max(min(door_from.width_m, door_to.width_m), 0.1) ** 2
+    )
     return out.as_tuple(), _inflate(_rotate_cov(c, t.yaw), var_xy, var_yaw, cfg)
 
 
-def carry_by_transform(pose_xyyaw, cov, from_to_ref: SE2, to_to_ref: SE2, rms_m: float, cfg: FloorSwitchConfig = FloorSwitchConfig()):
+def carry_by_transform(
+    pose_xyyaw,
+    cov,
+    from_to_ref: SE2,
+    to_to_ref: SE2,
+    rms_m: float,
+    cfg: FloorSwitchConfig = FloorSwitchConfig(),
+):
     """Through the common frame: ``T_to^-1 . T_from . pose``, inflated by the residual. Returns (pose, cov)."""
     p, c = _check(pose_xyyaw, cov)
     if not (rms_m >= 0 and math.isfinite(rms_m)):
         raise FloorSwitchError(f"alignment rms_m must be >= 0, got {rms_m}")
     t = to_to_ref.inverse() @ from_to_ref
     out = t @ p
-    return out.as_tuple(), _inflate(_rotate_cov(c, t.yaw), rms_m ** 2, (rms_m / cfg.lever_arm_m) ** 2, cfg)
+    return out.as_tuple(), _inflate(
+        _rotate_cov(c, t.yaw), rms_m**2, (rms_m / cfg.lever_arm_m) ** 2, cfg
+    )
 
 
 def _fit_rms(building: Building, floor_id: str) -> float:
@@ -123,7 +136,9 @@ def _fit_rms(building: Building, floor_id: str) -> float:
     return float(np.sqrt(np.mean(np.sum((t.apply(src) - dst) ** 2, axis=1))))
 
 
-def _transform_of(floor_id: str, building: Building, transforms: Mapping[str, FloorTransform | SE2] | None) -> tuple[SE2, float, str]:
+def _transform_of(
+    floor_id: str, building: Building, transforms: Mapping[str, FloorTransform | SE2] | None
+) -> tuple[SE2, float, str]:
     """(floor -> common frame, residual rms [m], name of the common frame)."""
     if transforms is not None and floor_id in transforms:
         t = transforms[floor_id]
@@ -131,7 +146,11 @@ def _transform_of(floor_id: str, building: Building, transforms: Mapping[str, Fl
             return SE2(t.x, t.y, t.yaw), float(t.rms_m), t.to_floor or building.reference_floor
         return t, 0.0, building.reference_floor
     try:
-        return building.transform_to_reference(floor_id), _fit_rms(building, floor_id), building.reference_floor
+        return (
+            building.transform_to_reference(floor_id),
+            _fit_rms(building, floor_id),
+            building.reference_floor,
+        )
     except KeyError as exc:
         raise FloorSwitchError(str(exc).strip("'\"")) from None
 
@@ -150,33 +169,58 @@ def carry_pose_detailed(
     elevator is named and serves both floors, else through the building transforms."""
     for f in (from_floor, to_floor):
         if f not in building.floors:
-            raise FloorSwitchError(f"unknown floor {f!r} in building {building.name!r}; floors: {', '.join(building.floors)}")
+            raise FloorSwitchError(
+                f"unknown floor {f!r} in building {building.name!r}; floors: {', '.join(building.floors)}"
+            )
     if from_floor == to_floor:
         p, c = _check(pose_xyyaw, cov)
         return CarriedPose(p.as_tuple(), c, "same_floor", from_floor, to_floor)
     if elevator_id is not None:
         e = building.elevators.get(elevator_id)
         if e is None:
-            raise FloorSwitchError(f"unknown elevator {elevator_id!r}; elevators: {', '.join(building.elevators)}")
+            raise FloorSwitchError(
+                f"unknown elevator {elevator_id!r}; elevators: {', '.join(building.elevators)}"
+            )
         if not (e.serves(from_floor) and e.serves(to_floor)):
-            raise FloorSwitchError(f"elevator {elevator_id!r} does not serve both floors {from_floor!r} and {to_floor!r}")
+            raise FloorSwitchError(
+                f"elevator {elevator_id!r} does not serve both floors {from_floor!r} and {to_floor!r}"
+            )
         pose, c = carry_by_door(pose_xyyaw, cov, e.stops[from_floor], e.stops[to_floor], cfg)
         return CarriedPose(pose, c, "door", from_floor, to_floor)
     t_from, rms_from, frame_from = _transform_of(from_floor, building, transforms)
     t_to, rms_to, frame_to = _transform_of(to_floor, building, transforms)
     if frame_from != frame_to:
-        raise FloorSwitchError(f"transforms of floors {from_floor!r} and {to_floor!r} lead to different frames ({frame_from!r}, {frame_to!r})")
+        raise FloorSwitchError(
+            f"transforms of floors {from_floor!r} and {to_floor!r} lead to different frames ({frame_from!r}, {frame_to!r})"
+        )
     pose, c = carry_by_transform(pose_xyyaw, cov, t_from, t_to, math.hypot(rms_from, rms_to), cfg)
     return CarriedPose(pose, c, "transform", from_floor, to_floor)
 
 
-def carry_pose(pose_xyyaw, cov, from_floor, to_floor, building, elevator_id=None, transforms=None, cfg: FloorSwitchConfig = FloorSwitchConfig()):
+def carry_pose(
+    pose_xyyaw,
+    cov,
+    from_floor,
+    to_floor,
+    building,
+    elevator_id=None,
+    transforms=None,
+    cfg: FloorSwitchConfig = FloorSwitchConfig(),
+):
     """``carry_pose_detailed`` returning just (pose, cov)."""
-    c = carry_pose_detailed(pose_xyyaw, cov, from_floor, to_floor, building, elevator_id, transforms, cfg)
+    c = carry_pose_detailed(
+        pose_xyyaw, cov, from_floor, to_floor, building, elevator_id, transforms, cfg
+    )
     return c.pose, c.cov
 
 
-def relocalize(amcl: Amcl, grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], carried: CarriedPose) -> None:
+def relocalize(
+    amcl: Amcl,
+    grid: np.ndarray,
+    resolution_m: float,
+    origin_xy: tuple[float, float],
+    carried: CarriedPose,
+) -> None:
     """Load the new floor's map into the filter and re-initialise it at the carried pose."""
     amcl.set_map(grid, resolution_m, origin_xy, carried.to_floor)
     amcl.initialize(carried.pose, carried.cov)
@@ -184,5 +228,7 @@ def relocalize(amcl: Amcl, grid: np.ndarray, resolution_m: float, origin_xy: tup
 
 def pose_error(est_xyyaw, truth_xyyaw) -> tuple[float, float]:
     """(position error [m], |yaw error| [rad]) between two poses in the same frame."""
-    return (math.hypot(est_xyyaw[0] - truth_xyyaw[0], est_xyyaw[1] - truth_xyyaw[1]),
-            abs(float(wrap_angle(est_xyyaw[2] - truth_xyyaw[2]))))
+    return (
+        math.hypot(est_xyyaw[0] - truth_xyyaw[0], est_xyyaw[1] - truth_xyyaw[1]),
+        abs(float(wrap_angle(est_xyyaw[2] - truth_xyyaw[2]))),
+    )

@@ -38,8 +38,12 @@ def _factor(age_s: float, fresh_s: float, stop_s: float, min_factor: float) -> f
     return 1.0 - (1.0 - min_factor) * (age_s - fresh_s) / max(stop_s - fresh_s, 1e-9)
 
 
-def speed_limit(scan_age_s: float | None, odom_age_s: float | None, people_age_s: float | None,
-                p: FreshnessParams) -> SpeedLimit:
+def speed_limit(
+    scan_age_s: float | None,
+    odom_age_s: float | None,
+    people_age_s: float | None,
+    p: FreshnessParams,
+) -> SpeedLimit:
     """The speed factor for inputs this old (None: never received)."""
     worst, reason = 1.0, ""
     for name, age, fresh, stop in (

@@ -37,7 +37,9 @@ class GlobalPlannerParams:
     cost_factor: float = 3.0
     allow_unknown: bool = False
     unknown_cost: int = 200
-    snap_radius_m: float = 0.5  # start/goal inside inscribed cost snap to the nearest traversable cell this close
+    snap_radius_m: float = (
+        0.5  # start/goal inside inscribed cost snap to the nearest traversable cell this close
+    )
     smooth_iterations: int = 60
     smooth_weight_data: float = 0.2
     smooth_weight_smooth: float = 0.3
@@ -86,12 +88,14 @@ def build_graph(cm: Costmap2D, cfg: GlobalPlannerParams) -> PlanningGraph:
     rows, cols, wts = [], [], []
     h, w = costs.shape
     for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        a = trav[0:h - dr, max(-dc, 0):w - max(dc, 0)]
-        b = trav[dr:h, max(dc, 0):w + min(dc, 0) if dc < 0 else w]
+        a = trav[0 : h - dr, max(-dc, 0) : w - max(dc, 0)]
+        b = trav[dr:h, max(dc, 0) : w + min(dc, 0) if dc < 0 else w]
         both = a & b
-        if dr and dc:  # diagonal: both orthogonal neighbours must be traversable (no corner cutting)
-            s1 = trav[dr:h, max(-dc, 0):w - max(dc, 0)]
-            s2 = trav[0:h - dr, max(dc, 0):w + min(dc, 0) if dc < 0 else w]
+        if (
+            dr and dc
+        ):  # diagonal: both orthogonal neighbours must be traversable (no corner cutting)
+            s1 = trav[dr:h, max(-dc, 0) : w - max(dc, 0)]
+            s2 = trav[0 : h - dr, max(dc, 0) : w + min(dc, 0) if dc < 0 else w]
             both &= s1 & s2
         r, c = np.nonzero(both)
         c = c + max(-dc, 0)
@@ -104,7 +108,9 @@ def build_graph(cm: Costmap2D, cfg: GlobalPlannerParams) -> PlanningGraph:
         cols.append(ib)
         wts.append(length * (1.0 + cfg.cost_factor * (ca + cb) / (2.0 * 252.0)))
     n = len(cells)
-    csr = sparse.coo_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+    csr = sparse.coo_matrix(
+        (np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    ).tocsr()
     return PlanningGraph(csr, cells, index, costs, res, cm.origin_xy)
 
 
@@ -121,7 +127,9 @@ def _node_at(g: PlanningGraph, xy: tuple[float, float], snap_radius_m: float, wh
     win = g.index[r0:r1, c0:c1]
     rr, cc = np.nonzero(win >= 0)
     if not len(rr):
-        raise PlanningError(f"{what} ({xy[0]:.2f}, {xy[1]:.2f}) is in an obstacle or too close to one (no free cell within {snap_radius_m} m)")
+        raise PlanningError(
+            f"{what} ({xy[0]:.2f}, {xy[1]:.2f}) is in an obstacle or too close to one (no free cell within {snap_radius_m} m)"
+        )
     d2 = (rr + r0 - r) ** 2 + (cc + c0 - c) ** 2
     i = int(np.argmin(d2))
     return int(win[rr[i], cc[i]])
@@ -197,7 +205,13 @@ def with_headings(xy: np.ndarray, goal_yaw: float) -> np.ndarray:
     return np.column_stack([xy, yaw])
 
 
-def plan(cm: Costmap2D, start_xy: tuple[float, float], goal_xyyaw: tuple[float, float, float], cfg: GlobalPlannerParams, graph: PlanningGraph | None = None) -> Plan:
+def plan(
+    cm: Costmap2D,
+    start_xy: tuple[float, float],
+    goal_xyyaw: tuple[float, float, float],
+    cfg: GlobalPlannerParams,
+    graph: PlanningGraph | None = None,
+) -> Plan:
     """Plan from ``start_xy`` to ``goal_xyyaw`` on ``cm`` (pass ``graph`` to reuse one built for it)."""
     g = graph or build_graph(cm, cfg)
     s = _node_at(g, start_xy, cfg.snap_radius_m, "start")
@@ -209,14 +223,27 @@ def plan(cm: Costmap2D, start_xy: tuple[float, float], goal_xyyaw: tuple[float, 
     else:
         raise ValueError(f"unknown planner algorithm {cfg.algorithm!r}: use dijkstra or astar")
     rc = g.cells[nodes].astype(float)
-    raw = np.column_stack([g.origin_xy[0] + (rc[:, 1] + 0.5) * g.resolution_m, g.origin_xy[1] + (rc[:, 0] + 0.5) * g.resolution_m])
-    xy = np.vstack([np.asarray(start_xy, float)[None, :], raw[1:-1] if len(raw) > 2 else np.zeros((0, 2)), np.asarray(goal_xyyaw[:2], float)[None, :]])
+    raw = np.column_stack(
+        [
+            g.origin_xy[0] + (rc[:, 1] + 0.5) * g.resolution_m,
+            g.origin_xy[1] + (rc[:, 0] + 0.5) * g.resolution_m,
+        ]
+    )
+    xy = np.vstack(
+        [
+            np.asarray(start_xy, float)[None, :],
+            raw[1:-1] if len(raw) > 2 else np.zeros((0, 2)),
+            np.asarray(goal_xyyaw[:2], float)[None, :],
+        ]
+    )
     xy = smooth_path(xy, cm, cfg)
     length = float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) if len(xy) > 1 else 0.0
     return Plan(with_headings(xy, goal_xyyaw[2]), cost, length, raw)
 
 
-def path_blocked(cm: Costmap2D, poses: np.ndarray, start_index: int = 0, lookahead_m: float = 4.0) -> bool:
+def path_blocked(
+    cm: Costmap2D, poses: np.ndarray, start_index: int = 0, lookahead_m: float = 4.0
+) -> bool:
     """True when a path point within ``lookahead_m`` after ``start_index`` lies in inscribed or lethal cost."""
     if len(poses) == 0:
         return False

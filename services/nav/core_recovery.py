@@ -28,7 +28,9 @@ class RecoveryParams:
     back_up_distance_m: float = 0.3
     back_up_speed_mps: float = 0.1
     behavior_timeout_s: float = 10.0
-    relocalize_sigma_m: float = 0.15  # relocalize: particles re-spread this much about the estimate ...
+    relocalize_sigma_m: float = (
+        0.15  # relocalize: particles re-spread this much about the estimate ...
+    )
     relocalize_sigma_yaw_rad: float = 0.05
     relocalize_updates: int = 30  # ... and this many AMCL updates standing still (3 s of scans)
 
@@ -118,8 +120,15 @@ class BackUp:
 
     name = "back_up"
 
-    def __init__(self, distance_m: float, speed_mps: float, timeout_s: float, min_clearance_m: float = 0.1) -> None:
-        self.distance_m, self.speed_mps, self.timeout_s, self.min_clearance_m = distance_m, speed_mps, timeout_s, min_clearance_m
+    def __init__(
+        self, distance_m: float, speed_mps: float, timeout_s: float, min_clearance_m: float = 0.1
+    ) -> None:
+        self.distance_m, self.speed_mps, self.timeout_s, self.min_clearance_m = (
+            distance_m,
+            speed_mps,
+            timeout_s,
+            min_clearance_m,
+        )
         self._start = (0.0, 0.0)
         self._t0 = 0
 
@@ -128,7 +137,11 @@ class BackUp:
 
     def step(self, now_ns: int, pose, clearance: Clearance) -> tuple[float, float, bool]:
         moved = math.dist(self._start, (pose[0], pose[1]))
-        if moved >= self.distance_m or clearance.back_m < self.min_clearance_m or (now_ns - self._t0) / 1e9 > self.timeout_s:
+        if (
+            moved >= self.distance_m
+            or clearance.back_m < self.min_clearance_m
+            or (now_ns - self._t0) / 1e9 > self.timeout_s
+        ):
             return 0.0, 0.0, True
         return -self.speed_mps, 0.0, False
 
@@ -142,7 +155,9 @@ def make_behavior(name: str, cfg: RecoveryParams):
         return Rotate(cfg.rotate_angle_rad, cfg.rotate_speed_rps, cfg.behavior_timeout_s)
     if name == "back_up":
         return BackUp(cfg.back_up_distance_m, cfg.back_up_speed_mps, cfg.behavior_timeout_s)
-    raise ValueError(f"unknown recovery behavior {name!r}: use relocalize, clear_costmaps, rotate or back_up")
+    raise ValueError(
+        f"unknown recovery behavior {name!r}: use relocalize, clear_costmaps, rotate or back_up"
+    )
 
 
 class RecoveryRunner:

@@ -75,7 +75,9 @@ class TebResult:
     poses: np.ndarray  # (n, 3)
     dts: np.ndarray  # (n - 1,)
     feasible: bool  # the first ``check_horizon`` poses are collision free
-    min_obstacle_m: float  # their clearance (footprint points, or centre when no footprint is given)
+    min_obstacle_m: (
+        float  # their clearance (footprint points, or centre when no footprint is given)
+    )
     cost: float
     nfev: int
 
@@ -85,8 +87,14 @@ def footprint_points(length_m: float, width_m: float, step_m: float = 0.1) -> np
     hl, hw = length_m / 2, width_m / 2
     xs = np.linspace(-hl, hl, max(int(round(length_m / step_m)) + 1, 2))
     ys = np.linspace(-hw, hw, max(int(round(width_m / step_m)) + 1, 2))
-    return np.vstack([np.column_stack([xs, np.full_like(xs, -hw)]), np.column_stack([xs, np.full_like(xs, hw)]),
-                      np.column_stack([np.full_like(ys, -hl), ys]), np.column_stack([np.full_like(ys, hl), ys])])
+    return np.vstack(
+        [
+            np.column_stack([xs, np.full_like(xs, -hw)]),
+            np.column_stack([xs, np.full_like(xs, hw)]),
+            np.column_stack([np.full_like(ys, -hl), ys]),
+            np.column_stack([np.full_like(ys, hl), ys]),
+        ]
+    )
 
 
 def footprint_clearance(field: DistanceField, poses: np.ndarray, footprint: np.ndarray) -> float:
@@ -126,9 +134,13 @@ class TimedElasticBand:
         self.dts = None
 
     # -- band initialisation and warm start ------------------------------------------------------
-    def _init_band(self, start: np.ndarray, goal: np.ndarray, path_xy: np.ndarray, v_max: float) -> None:
-        k = int(np.argmin(np.hypot(*(path_xy - start[:2]).T)))  # follow the path from its point nearest the robot
-        pts = np.vstack([start[:2], path_xy[k + 1:], goal[:2]])
+    def _init_band(
+        self, start: np.ndarray, goal: np.ndarray, path_xy: np.ndarray, v_max: float
+    ) -> None:
+        k = int(
+            np.argmin(np.hypot(*(path_xy - start[:2]).T))
+        )  # follow the path from its point nearest the robot
+        pts = np.vstack([start[:2], path_xy[k + 1 :], goal[:2]])
         seg = np.hypot(*np.diff(pts, axis=0).T)
         along = np.concatenate([[0.0], np.cumsum(seg)])
         total = along[-1]
@@ -144,9 +156,16 @@ class TimedElasticBand:
         self.poses = np.column_stack([x, y, yaw])
         self.dts = np.full(n - 1, max(total / max(n - 1, 1) / max(v_max, 1e-3), 0.05))
 
-    def _warm_start(self, start: np.ndarray, goal: np.ndarray, path_xy: np.ndarray, v_max: float) -> None:
+    def _warm_start(
+        self, start: np.ndarray, goal: np.ndarray, path_xy: np.ndarray, v_max: float
+    ) -> None:
         P, dts = self.poses, self.dts
-        if P is None or dts is None or np.hypot(*(P[-1, :2] - goal[:2])) > 1.0 or np.min(np.hypot(*(P[:, :2] - start[:2]).T)) > 0.5:
+        if (
+            P is None
+            or dts is None
+            or np.hypot(*(P[-1, :2] - goal[:2])) > 1.0
+            or np.min(np.hypot(*(P[:, :2] - start[:2]).T)) > 0.5
+        ):
             self._init_band(start, goal, path_xy, v_max)
             return
         k = int(np.argmin(np.hypot(*(P[:-1, :2] - start[:2]).T)))
@@ -171,11 +190,11 @@ class TimedElasticBand:
                 mid[:2] = (P[i][:2] + P[i + 1][:2]) / 2
                 mid[2] = P[i][2] + float(wrap_angle(P[i + 1][2] - P[i][2])) / 2
                 P.insert(i + 1, mid)
-                T[i: i + 1] = [T[i] / 2, T[i] / 2]
+                T[i : i + 1] = [T[i] / 2, T[i] / 2]
                 i += 2
             elif T[i] < c.dt_ref_s - c.dt_hysteresis_s and len(P) > c.min_poses and i < len(T) - 1:
                 del P[i + 1]
-                T[i: i + 2] = [T[i] + T[i + 1]]
+                T[i : i + 2] = [T[i] + T[i + 1]]
             else:
                 i += 1
         self.poses, self.dts = np.array(P), np.maximum(np.array(T), 0.02)
@@ -183,7 +202,9 @@ class TimedElasticBand:
     # -- the optimisation ------------------------------------------------------------------------
     def _sparsity(self, n: int, n_people: int) -> sparse.csr_matrix:
         m_int = n - 2
-        cols_pose = lambda i: [] if i <= 0 or i >= n - 1 else [3 * (i - 1), 3 * (i - 1) + 1, 3 * (i - 1) + 2]  # noqa: E731
+        cols_pose = lambda i: (
+            [] if i <= 0 or i >= n - 1 else [3 * (i - 1), 3 * (i - 1) + 1, 3 * (i - 1) + 2]
+        )  # noqa: E731
         col_dt = lambda j: 3 * m_int + j  # noqa: E731
         rows: list[list[int]] = []
         for j in range(n - 1):  # time
@@ -209,9 +230,20 @@ class TimedElasticBand:
         c = [x for cs in rows for x in cs]
         return sparse.csr_matrix((np.ones(len(r)), (r, c)), shape=(len(rows), 3 * m_int + n - 1))
 
-    def step(self, start_xyyaw, start_vel, goal_xyyaw, path_xy: np.ndarray, field: DistanceField, people: np.ndarray,
-             v_max: float | None = None, robot_radius_m: float = 0.25, check_horizon: int = 6,
-             footprint: np.ndarray | None = None, footprint_margin_m: float = 0.02) -> TebResult:
+    def step(
+        self,
+        start_xyyaw,
+        start_vel,
+        goal_xyyaw,
+        path_xy: np.ndarray,
+        field: DistanceField,
+        people: np.ndarray,
+        v_max: float | None = None,
+        robot_radius_m: float = 0.25,
+        check_horizon: int = 6,
+        footprint: np.ndarray | None = None,
+        footprint_margin_m: float = 0.02,
+    ) -> TebResult:
         """One planning cycle from the robot pose and velocity (v, w) to the local goal along ``path_xy``.
 
         Feasibility looks at the first ``check_horizon`` poses: with ``footprint`` ((K, 2) outline
@@ -231,9 +263,24 @@ class TimedElasticBand:
         if len(ppl) > c.max_people:
             order = np.argsort(np.hypot(*(ppl[:, :2] - start[:2]).T))
             ppl = ppl[order[: c.max_people]]
-        t_fixed = np.concatenate([[0.0], np.cumsum(dts)])[1:-1]  # pose times for the people prediction
+        t_fixed = np.concatenate([[0.0], np.cumsum(dts)])[
+            1:-1
+        ]  # pose times for the people prediction
         v0, w0 = float(start_vel[0]), float(start_vel[1])
-        sw = {k: math.sqrt(getattr(c, k)) for k in ("w_time", "w_velocity", "w_acceleration", "w_kinematics", "w_forward", "w_obstacle", "w_inflation", "w_people", "w_path")}
+        sw = {
+            k: math.sqrt(getattr(c, k))
+            for k in (
+                "w_time",
+                "w_velocity",
+                "w_acceleration",
+                "w_kinematics",
+                "w_forward",
+                "w_obstacle",
+                "w_inflation",
+                "w_people",
+                "w_path",
+            )
+        }
         m = n - 2
         offsets = tuple(c.circle_offsets_m) or (0.0,)
 
@@ -241,7 +288,7 @@ class TimedElasticBand:
             Q = np.empty((n, 3))
             Q[0], Q[-1] = start, goal
             Q[1:-1] = z[: 3 * m].reshape(m, 3)
-            return Q, z[3 * m:]
+            return Q, z[3 * m :]
 
         def residuals(z: np.ndarray) -> np.ndarray:
             Q, T = unpack(z)
@@ -260,14 +307,48 @@ class TimedElasticBand:
             kin = (cth[:-1] + cth[1:]) * d[:, 1] - (sth[:-1] + sth[1:]) * d[:, 0]
             inner = Q[1:-1, :2]
             ci, si = np.cos(Q[1:-1, 2]), np.sin(Q[1:-1, 2])
-            dobs = np.column_stack([field.at(np.column_stack([inner[:, 0] + o * ci, inner[:, 1] + o * si])) for o in offsets]) - c.circle_radius_m
+            dobs = (
+                np.column_stack(
+                    [
+                        field.at(np.column_stack([inner[:, 0] + o * ci, inner[:, 1] + o * si]))
+                        for o in offsets
+                    ]
+                )
+                - c.circle_radius_m
+            )
             parts = [
                 sw["w_time"] * T,
-                np.ravel(np.column_stack([sw["w_velocity"] * _penalty(v, -c.v_back_max_mps, vmax), sw["w_velocity"] * _penalty(w, -c.w_max_rps, c.w_max_rps)])),
-                np.ravel(np.column_stack([sw["w_acceleration"] * _penalty(acc, -c.acc_lim_mps2, c.acc_lim_mps2), sw["w_acceleration"] * _penalty(accw, -c.acc_lim_w_rps2, c.acc_lim_w_rps2)])),
-                np.ravel(np.column_stack([sw["w_kinematics"] * kin, sw["w_forward"] * np.maximum(-proj, 0.0)])),
-                np.ravel(np.column_stack([sw["w_obstacle"] * np.maximum(c.min_obstacle_dist_m - dobs, 0.0), sw["w_inflation"] * np.maximum(c.inflation_dist_m - dobs, 0.0),
-                                          sw["w_path"] * _segment_distance(inner, path_xy)[:, None]])),
+                np.ravel(
+                    np.column_stack(
+                        [
+                            sw["w_velocity"] * _penalty(v, -c.v_back_max_mps, vmax),
+                            sw["w_velocity"] * _penalty(w, -c.w_max_rps, c.w_max_rps),
+                        ]
+                    )
+                ),
+                np.ravel(
+                    np.column_stack(
+                        [
+                            sw["w_acceleration"] * _penalty(acc, -c.acc_lim_mps2, c.acc_lim_mps2),
+                            sw["w_acceleration"]
+                            * _penalty(accw, -c.acc_lim_w_rps2, c.acc_lim_w_rps2),
+                        ]
+                    )
+                ),
+                np.ravel(
+                    np.column_stack(
+                        [sw["w_kinematics"] * kin, sw["w_forward"] * np.maximum(-proj, 0.0)]
+                    )
+                ),
+                np.ravel(
+                    np.column_stack(
+                        [
+                            sw["w_obstacle"] * np.maximum(c.min_obstacle_dist_m - dobs, 0.0),
+                            sw["w_inflation"] * np.maximum(c.inflation_dist_m - dobs, 0.0),
+                            sw["w_path"] * _segment_distance(inner, path_xy)[:, None],
+                        ]
+                    )
+                ),
             ]
             for px, py, pvx, pvy in ppl:
                 qx, qy = px + pvx * t_fixed, py + pvy * t_fixed
@@ -280,16 +361,32 @@ class TimedElasticBand:
         hi = np.concatenate([np.full(3 * m, np.inf), np.full(n - 1, 2.0)])
         z0 = np.clip(z0, lo + 1e-9, hi - 1e-9)
         sparsity = self._sparsity(n, len(ppl))
-        self.last_problem = (residuals, z0, sparsity)  # for inspection (tests check the sparsity against the true Jacobian)
-        sol = least_squares(residuals, z0, jac_sparsity=sparsity, bounds=(lo, hi), method="trf",
-                            max_nfev=c.max_iterations, x_scale=1.0, xtol=1e-4, ftol=1e-4, tr_options={"maxiter": self.cfg.lsmr_maxiter})
+        self.last_problem = (
+            residuals,
+            z0,
+            sparsity,
+        )  # for inspection (tests check the sparsity against the true Jacobian)
+        sol = least_squares(
+            residuals,
+            z0,
+            jac_sparsity=sparsity,
+            bounds=(lo, hi),
+            method="trf",
+            max_nfev=c.max_iterations,
+            x_scale=1.0,
+            xtol=1e-4,
+            ftol=1e-4,
+            tr_options={"maxiter": self.cfg.lsmr_maxiter},
+        )
         Q, T = unpack(sol.x)
         Q[:, 2] = wrap_angle(Q[:, 2])
         self.poses, self.dts = Q, T.copy()
         k = 2 if n > 3 else 1  # the command averages the first two intervals (less jitter than one)
         d = np.diff(Q[: k + 1, :2], axis=0)
         proj = np.cos(Q[:k, 2]) * d[:, 0] + np.sin(Q[:k, 2]) * d[:, 1]
-        v = float(np.sum(np.where(proj >= 0, 1.0, -1.0) * np.hypot(d[:, 0], d[:, 1])) / np.sum(T[:k]))
+        v = float(
+            np.sum(np.where(proj >= 0, 1.0, -1.0) * np.hypot(d[:, 0], d[:, 1])) / np.sum(T[:k])
+        )
         w = float(np.sum(wrap_angle(np.diff(Q[: k + 1, 2]))) / np.sum(T[:k]))
         v = float(np.clip(v, -c.v_back_max_mps, vmax))
         w = float(np.clip(w, -c.w_max_rps, c.w_max_rps))
@@ -303,12 +400,22 @@ class TimedElasticBand:
             # footprint closer than it already is stays allowed, so the robot can drive out of it.
             now_obs = footprint_clearance(field, head[:1], footprint)
             feasible = min_obs >= min(footprint_margin_m, now_obs - 0.005)
-        result = TebResult(v, w, Q.copy(), T.copy(), feasible, min_obs, float(sol.cost), int(sol.nfev))
+        result = TebResult(
+            v, w, Q.copy(), T.copy(), feasible, min_obs, float(sol.cost), int(sol.nfev)
+        )
         self._resize()
         return result
 
 
-def limit_command(v: float, w: float, v_prev: float, w_prev: float, cfg: TebParams, period_s: float, v_max: float | None = None) -> tuple[float, float]:
+def limit_command(
+    v: float,
+    w: float,
+    v_prev: float,
+    w_prev: float,
+    cfg: TebParams,
+    period_s: float,
+    v_max: float | None = None,
+) -> tuple[float, float]:
     """Clip (v, w) to the velocity limits and to what the acceleration limits allow in one period."""
     vmax = cfg.v_max_mps if v_max is None else min(v_max, cfg.v_max_mps)
     v = float(np.clip(v, -cfg.v_back_max_mps, vmax))

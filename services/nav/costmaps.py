@@ -25,11 +25,21 @@ class CostmapConfigError(ValueError):
 def door_zones(building: Building | None, floor_id: str) -> list[DoorZone]:
     if building is None:
         return []
-    return [door_zone(e.id, e.stops[floor_id], e.car_width_m, e.car_depth_m) for e in building.elevators.values() if floor_id in e.stops]
+    return [
+        door_zone(e.id, e.stops[floor_id], e.car_width_m, e.car_depth_m)
+        for e in building.elevators.values()
+        if floor_id in e.stops
+    ]
 
 
-def map_with_cars(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], building: Building | None,
-                  floor_id: str, wall_m: float = 0.1) -> np.ndarray:
+def map_with_cars(
+    grid: np.ndarray,
+    resolution_m: float,
+    origin_xy: tuple[float, float],
+    building: Building | None,
+    floor_id: str,
+    wall_m: float = 0.1,
+) -> np.ndarray:
     """The floor map with each car stopping here drawn in, for AMCL's likelihood field: interior
     free, walls (``wall_m``) occupied; the door line keeps the map's value. A SLAM map made with
     the doors closed has no car (unknown or solid behind the door), so in the car every beam
@@ -45,8 +55,14 @@ def map_with_cars(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float,
             continue
         (cx, cy), (ax, ay), (nx, ny) = door.center, door.along, door.inward_normal
         reach = math.hypot(e.car_width_m / 2 + wall_m, e.car_depth_m + wall_m) + resolution_m
-        c0, c1 = max(int((cx - reach - origin_xy[0]) / resolution_m), 0), min(int((cx + reach - origin_xy[0]) / resolution_m) + 1, w)
-        r0, r1 = max(int((cy - reach - origin_xy[1]) / resolution_m), 0), min(int((cy + reach - origin_xy[1]) / resolution_m) + 1, h)
+        c0, c1 = (
+            max(int((cx - reach - origin_xy[0]) / resolution_m), 0),
+            min(int((cx + reach - origin_xy[0]) / resolution_m) + 1, w),
+        )
+        r0, r1 = (
+            max(int((cy - reach - origin_xy[1]) / resolution_m), 0),
+            min(int((cy + reach - origin_xy[1]) / resolution_m) + 1, h),
+        )
         if c0 >= c1 or r0 >= r1:
             continue
         px = origin_xy[0] + (cols[r0:r1, c0:c1] + 0.5) * resolution_m - cx
@@ -71,7 +87,9 @@ def make_layer(spec: LayerSpec, cfg: NavConfig):
             return ObstacleLayer(spec.name, **kw)
         if spec.type == "inflation":
             kw.setdefault("inscribed_radius_m", cfg.robot_radius_m)
-            kw.setdefault("circumscribed_radius_m", max(cfg.robot_radius_m, kw["inscribed_radius_m"]))
+            kw.setdefault(
+                "circumscribed_radius_m", max(cfg.robot_radius_m, kw["inscribed_radius_m"])
+            )
             return InflationLayer(spec.name, **kw)
         if spec.type == "people":
             return PeopleLayer(spec.name, **kw)
@@ -88,7 +106,9 @@ class FloorCostmaps:
     zones: list[DoorZone]
 
     def layers_of(self, kind: type) -> list:
-        return [x for cm in (self.global_cm, self.local_cm) for x in cm.layers if isinstance(x, kind)]
+        return [
+            x for cm in (self.global_cm, self.local_cm) for x in cm.layers if isinstance(x, kind)
+        ]
 
     def set_door_open(self, elevator_id: str, is_open: bool) -> bool:
         changed = False
@@ -129,7 +149,15 @@ class FloorCostmaps:
         return None
 
 
-def _costmap(spec: CostmapParams, cfg: NavConfig, grid: np.ndarray, res: float, origin_xy, zones, rolling: bool) -> LayeredCostmap:
+def _costmap(
+    spec: CostmapParams,
+    cfg: NavConfig,
+    grid: np.ndarray,
+    res: float,
+    origin_xy,
+    zones,
+    rolling: bool,
+) -> LayeredCostmap:
     if rolling:
         h = int(round(spec.height_m / res))
         w = int(round(spec.width_m / res))
@@ -144,7 +172,14 @@ def _costmap(spec: CostmapParams, cfg: NavConfig, grid: np.ndarray, res: float, 
     return LayeredCostmap(master, layers, rolling=rolling)
 
 
-def build_floor_costmaps(cfg: NavConfig, floor_id: str, grid: np.ndarray, resolution_m: float, origin_xy, building: Building | None) -> FloorCostmaps:
+def build_floor_costmaps(
+    cfg: NavConfig,
+    floor_id: str,
+    grid: np.ndarray,
+    resolution_m: float,
+    origin_xy,
+    building: Building | None,
+) -> FloorCostmaps:
     zones = door_zones(building, floor_id)
     g = _costmap(cfg.global_costmap, cfg, grid, resolution_m, origin_xy, zones, rolling=False)
     loc = _costmap(cfg.local_costmap, cfg, grid, resolution_m, origin_xy, zones, rolling=True)

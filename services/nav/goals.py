@@ -23,7 +23,9 @@ ELEVATOR_MODES = ("enter_elevator", "exit_elevator")
 
 def _static_cost(ctrl: Navigator, x: float, y: float) -> int | None:
     """Cost of the static layer (map + door zones) at a point; None off the map."""
-    st = next((layer for layer in ctrl.maps.global_cm.layers if isinstance(layer, StaticLayer)), None)
+    st = next(
+        (layer for layer in ctrl.maps.global_cm.layers if isinstance(layer, StaticLayer)), None
+    )
     if st is None or st.costs is None:
         return None
     c = int(math.floor((x - st.origin_xy[0]) / st.resolution_m))
@@ -44,7 +46,9 @@ def _raw_value(ctrl: Navigator, x: float, y: float) -> int:
 def elevator_for(ctrl: Navigator, g: NavGoal) -> str | None:
     """The elevator a mode refers to: the named one, else the car holding the goal (enter) or the robot (exit)."""
     if g.elevator_id:
-        return g.elevator_id if any(z.elevator_id == g.elevator_id for z in ctrl.maps.zones) else None
+        return (
+            g.elevator_id if any(z.elevator_id == g.elevator_id for z in ctrl.maps.zones) else None
+        )
     where = (g.x, g.y) if g.mode == "enter_elevator" else ctrl.pose()[:2]
     z = ctrl.maps.zone_of(where, margin_m=0.3)
     return z.elevator_id if z else None
@@ -58,7 +62,11 @@ def check_goal(ctrl: Navigator, g: NavGoal) -> str:
         return "not localized yet: send an initial pose (nav/initial_pose)"
     if g.floor_id and g.floor_id != ctrl.floor_id:
         return f"goal is on floor {g.floor_id!r} but the robot is on floor {ctrl.floor_id!r}"
-    if not all(math.isfinite(v) for v in (g.x, g.y, g.yaw, g.tolerance_m, g.yaw_tolerance_rad)) or g.tolerance_m <= 0 or g.yaw_tolerance_rad <= 0:
+    if (
+        not all(math.isfinite(v) for v in (g.x, g.y, g.yaw, g.tolerance_m, g.yaw_tolerance_rad))
+        or g.tolerance_m <= 0
+        or g.yaw_tolerance_rad <= 0
+    ):
         return "bad goal: x, y, yaw must be finite and tolerances positive"
     cost = _static_cost(ctrl, g.x, g.y)
     if cost is None:
@@ -67,7 +75,9 @@ def check_goal(ctrl: Navigator, g: NavGoal) -> str:
         eid = elevator_for(ctrl, g)
         if eid is None:
             where = "the goal" if g.mode == "enter_elevator" else "the robot"
-            return f"{g.mode}: {where} is not in an elevator car on floor {ctrl.floor_id!r}" + (f" (elevator {g.elevator_id!r} does not stop here)" if g.elevator_id else "")
+            return f"{g.mode}: {where} is not in an elevator car on floor {ctrl.floor_id!r}" + (
+                f" (elevator {g.elevator_id!r} does not stop here)" if g.elevator_id else ""
+            )
         if not ctrl.maps.door_open(eid):
             return f"{g.mode}: the door of elevator {eid!r} is not open"
         if g.mode == "enter_elevator":
@@ -103,8 +113,13 @@ def speed_factor(ctrl: Navigator, pose) -> float:
         d = float(np.min(np.hypot(ctrl.people[:, 0] - pose[0], ctrl.people[:, 1] - pose[1])))
         if d < c.people_slow_radius_m:
             near = max(c.people_slow_radius_m - 0.8, 0.1)
-            f = min(f, c.people_speed_factor + (1 - c.people_speed_factor) * max(d - 0.8, 0.0) / near)
-    if any(point_in_convex(grow(z.car_polygon, c.elevator_zone_margin_m), pose[:2]) for z in ctrl.maps.zones):
+            f = min(
+                f, c.people_speed_factor + (1 - c.people_speed_factor) * max(d - 0.8, 0.0) / near
+            )
+    if any(
+        point_in_convex(grow(z.car_polygon, c.elevator_zone_margin_m), pose[:2])
+        for z in ctrl.maps.zones
+    ):
         f = min(f, c.elevator_speed_factor)
     if ctrl.goal is not None and ctrl.goal.mode == "precise":
         f = min(f, c.precise_speed_factor)

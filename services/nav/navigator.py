@@ -61,9 +61,22 @@ class GoalChart(StateMachine):
     failed = State()
     canceled = State()
 
-    wait = idle.to(waiting) | succeeded.to(waiting) | failed.to(waiting) | canceled.to(waiting) | waiting.to.itself()
+    wait = (
+        idle.to(waiting)
+        | succeeded.to(waiting)
+        | failed.to(waiting)
+        | canceled.to(waiting)
+        | waiting.to.itself()
+    )
     ready = waiting.to(idle)
-    start = idle.to(active) | succeeded.to(active) | failed.to(active) | canceled.to(active) | active.to.itself() | recovering.to(active)
+    start = (
+        idle.to(active)
+        | succeeded.to(active)
+        | failed.to(active)
+        | canceled.to(active)
+        | active.to.itself()
+        | recovering.to(active)
+    )
     stuck = active.to(recovering)
     resume = recovering.to(active)
     succeed = active.to(succeeded) | recovering.to(succeeded)
@@ -111,7 +124,11 @@ class Navigator:
         self._last_step_ns = 0
         self._plan_failures = 0
         self.plan_ms: list[float] = []
-        self.stamps: dict[str, int | None] = {"scan": None, "odom": None, "people": None}  # latest input stamps
+        self.stamps: dict[str, int | None] = {
+            "scan": None,
+            "odom": None,
+            "people": None,
+        }  # latest input stamps
         self.limit = SpeedLimit(1.0, "")
         self.lease_renewed_ns = 0  # the last TaskStatus naming the goal (goals with a lease)
         self.chart.wait()
@@ -145,8 +162,15 @@ class Navigator:
             return "unchanged"
         origin = (msg.origin.x, msg.origin.y)
         prev_floor, est = self.floor_id, (self.amcl.estimate() if self.localized else None)
-        self.amcl.set_map(map_with_cars(grid, msg.resolution_m, origin, self.building, msg.floor_id), msg.resolution_m, origin, msg.floor_id)
-        self.maps = build_floor_costmaps(self.cfg, msg.floor_id, grid, msg.resolution_m, origin, self.building)
+        self.amcl.set_map(
+            map_with_cars(grid, msg.resolution_m, origin, self.building, msg.floor_id),
+            msg.resolution_m,
+            origin,
+            msg.floor_id,
+        )
+        self.maps = build_floor_costmaps(
+            self.cfg, msg.floor_id, grid, msg.resolution_m, origin, self.building
+        )
         for eid, is_open in self.door_open.items():
             self.maps.set_door_open(eid, is_open)
         self.floor_id, self.map_version = msg.floor_id, msg.version
@@ -160,7 +184,11 @@ class Navigator:
             what = self._switch_floor(prev_floor, est)
         else:
             self._initial_pose_for(msg.floor_id)
-        if self.goal is not None and self.goal.floor_id != msg.floor_id and self.state in ("active", "recovering"):
+        if (
+            self.goal is not None
+            and self.goal.floor_id != msg.floor_id
+            and self.state in ("active", "recovering")
+        ):
             self._finish("fail", f"floor changed to {msg.floor_id!r} during the goal")
         self.plan = None
         self.driver.reset()
@@ -173,19 +201,33 @@ class Navigator:
         if self.building is not None:
             for e in self.building.elevators.values():
                 door = e.stops.get(prev_floor)
-                if door is not None and _in_car(door, e.car_width_m, e.car_depth_m, pose, margin_m=0.5):
+                if door is not None and _in_car(
+                    door, e.car_width_m, e.car_depth_m, pose, margin_m=0.5
+                ):
                     elevator = e.id
         try:
             if self.building is None:
                 raise FloorSwitchError("no building file: cannot carry the pose to another floor")
-            new_pose, new_cov = carry_pose(pose, cov, prev_floor, self.floor_id, self.building, elevator, self.transforms or None)
+            new_pose, new_cov = carry_pose(
+                pose,
+                cov,
+                prev_floor,
+                self.floor_id,
+                self.building,
+                elevator,
+                self.transforms or None,
+            )
         except FloorSwitchError as exc:
-            log.warning("floor switch %s -> %s: %s; global localization", prev_floor, self.floor_id, exc)
+            log.warning(
+                "floor switch %s -> %s: %s; global localization", prev_floor, self.floor_id, exc
+            )
             self.amcl.initialize_global()
             return "switched floor (global localization)"
         self.amcl.initialize(new_pose, new_cov)
         self.amcl.request_nomotion_update(self.cfg.floor_switch_updates)
-        return f"switched floor {prev_floor} -> {self.floor_id}" + (f" by elevator {elevator}" if elevator else "")
+        return f"switched floor {prev_floor} -> {self.floor_id}" + (
+            f" by elevator {elevator}" if elevator else ""
+        )
 
     def _initial_pose_for(self, floor_id: str) -> None:
         p = self.pending_initial
@@ -197,14 +239,21 @@ class Navigator:
         if cfg.initial_location and cfg.initial_floor == floor_id and self.building is not None:
             locs = self.building.floor(floor_id).locations
             if cfg.initial_location not in locs:
-                raise ValueError(f"initial_location {cfg.initial_location!r} is not a location of floor {floor_id!r}")
+                raise ValueError(
+                    f"initial_location {cfg.initial_location!r} is not a location of floor {floor_id!r}"
+                )
             x, y, yaw = locs[cfg.initial_location]
-            self.amcl.initialize((x, y, yaw), np.diag([cfg.initial_sigma_xy_m ** 2] * 2 + [cfg.initial_sigma_yaw_rad ** 2]))
+            self.amcl.initialize(
+                (x, y, yaw),
+                np.diag([cfg.initial_sigma_xy_m**2] * 2 + [cfg.initial_sigma_yaw_rad**2]),
+            )
 
     def _init_amcl(self, p: PoseEstimate) -> None:
         cov = np.asarray(p.covariance, float).reshape(3, 3)
         if not np.any(cov):
-            cov = np.diag([self.cfg.initial_sigma_xy_m ** 2] * 2 + [self.cfg.initial_sigma_yaw_rad ** 2])
+            cov = np.diag(
+                [self.cfg.initial_sigma_xy_m**2] * 2 + [self.cfg.initial_sigma_yaw_rad**2]
+            )
         self.amcl.initialize(p.pose.as_tuple(), cov)
 
     def on_initial_pose(self, msg: PoseEstimate) -> str:
@@ -253,14 +302,18 @@ class Navigator:
         if msg.floor_id and msg.floor_id != self.floor_id:
             return
         people = np.array([[t.x, t.y, t.vx, t.vy] for t in msg.tracks], float).reshape(-1, 4)
-        self.bodies = people[:, :2].copy()  # everyone, riders included: the safety stop keeps off them
+        self.bodies = people[
+            :, :2
+        ].copy()  # everyone, riders included: the safety stop keeps off them
         g = self.goal if self.state in ("active", "recovering") else None
         if g is not None and g.mode == "enter_elevator" and self.maps is not None:
             # riders standing in the car being entered: the goal spot was chosen clear of them, and
             # their proxemic cost would keep the robot out of the car; the lidar still marks their legs
             z = next((z for z in self.maps.zones if z.elevator_id == g.elevator_id), None)
             if z is not None:
-                people = people[[not point_in_convex(grow(z.car_polygon, 0.1), p[:2]) for p in people]].reshape(-1, 4)
+                people = people[
+                    [not point_in_convex(grow(z.car_polygon, 0.1), p[:2]) for p in people]
+                ].reshape(-1, 4)
         self.people = people
         if self.maps is not None:
             self.maps.set_people(self.people)
@@ -271,10 +324,14 @@ class Navigator:
     # -- goals ------------------------------------------------------------------------------------
     def handle_goal(self, g: NavGoal, now_ns: int) -> NavGoalReply:
         if g.cancel:
-            if self.state in ("active", "recovering") and (not g.goal_id or self.goal is None or g.goal_id == self.goal.goal_id):
+            if self.state in ("active", "recovering") and (
+                not g.goal_id or self.goal is None or g.goal_id == self.goal.goal_id
+            ):
                 self._finish("cancel", "canceled on request")
                 return NavGoalReply(goal_id=g.goal_id, accepted=True, reason="canceled")
-            return NavGoalReply(goal_id=g.goal_id, accepted=False, reason="no such active goal to cancel")
+            return NavGoalReply(
+                goal_id=g.goal_id, accepted=False, reason="no such active goal to cancel"
+            )
         reason = goals.check_goal(self, g)
         if reason:
             return NavGoalReply(goal_id=g.goal_id, accepted=False, reason=reason)
@@ -309,7 +366,11 @@ class Navigator:
 
     def _refresh_waiting(self) -> None:
         if self.maps is None or not self.localized:
-            self.reason = "no map yet (waiting for the robot's map)" if self.maps is None else "map loaded, waiting for an initial pose"
+            self.reason = (
+                "no map yet (waiting for the robot's map)"
+                if self.maps is None
+                else "map loaded, waiting for an initial pose"
+            )
             if self.state in ("idle", "succeeded", "failed", "canceled", "waiting"):
                 self.chart.wait()
         elif self.state == "waiting":
@@ -318,7 +379,10 @@ class Navigator:
 
     # -- the control cycle ------------------------------------------------------------------------
     def _update_global(self, now_ns: int, force: bool = False) -> None:
-        if force or (now_ns - self._last_global_ns) / 1e9 >= self.cfg.global_costmap.update_period_s:
+        if (
+            force
+            or (now_ns - self._last_global_ns) / 1e9 >= self.cfg.global_costmap.update_period_s
+        ):
             self.maps.global_cm.update(self.pose())
             self._last_global_ns = now_ns
 
@@ -329,18 +393,27 @@ class Navigator:
 
     def _input_ages(self, now_ns: int) -> tuple[float | None, ...]:
         """Age [s] of the latest scan, odometry and people tracks (unstamped inputs count as fresh)."""
-        return tuple(None if t is None else (max(0.0, (now_ns - t) / 1e9) if t else 0.0)
-                     for t in (self.stamps["scan"], self.stamps["odom"], self.stamps["people"]))
+        return tuple(
+            None if t is None else (max(0.0, (now_ns - t) / 1e9) if t else 0.0)
+            for t in (self.stamps["scan"], self.stamps["odom"], self.stamps["people"])
+        )
 
     def step(self, now_ns: int) -> StepResult:
         period_s = 1.0 / self.cfg.controller.control_rate_hz
         self._last_step_ns = now_ns
         self.limit = speed_limit(*self._input_ages(now_ns), self.cfg.freshness)
         g = self.goal
-        if (g is not None and g.lease_s > 0 and self.state in ("active", "recovering")
-                and (now_ns - self.lease_renewed_ns) / 1e9 > g.lease_s):
-            self._finish("cancel", f"goal lease expired: no word of goal {g.goal_id} from the task planner "
-                                   f"for {g.lease_s:g} s")
+        if (
+            g is not None
+            and g.lease_s > 0
+            and self.state in ("active", "recovering")
+            and (now_ns - self.lease_renewed_ns) / 1e9 > g.lease_s
+        ):
+            self._finish(
+                "cancel",
+                f"goal lease expired: no word of goal {g.goal_id} from the task planner "
+                f"for {g.lease_s:g} s",
+            )
             return StepResult(phase="canceled")
         if self.maps is None or not self.localized:
             self._refresh_waiting()
@@ -353,14 +426,21 @@ class Navigator:
         if self.state not in ("active", "recovering") or self.goal is None or self.plan is None:
             return StepResult(phase=self.state)
         field = distance_field(self.maps.local_cm.master)
-        if self.limit.factor <= 0.0:  # driving blind: stand still, keep the goal, do not count it as stuck
+        if (
+            self.limit.factor <= 0.0
+        ):  # driving blind: stand still, keep the goal, do not count it as stuck
             self.progress.reset(now_ns, pose[:2])
             return StepResult(phase="stale")
         if self.state == "recovering":
-            v, w, done = self.recovery.step(now_ns, pose, clearance(field, pose, self.cfg.robot_radius_m))
+            v, w, done = self.recovery.step(
+                now_ns, pose, clearance(field, pose, self.cfg.robot_radius_m)
+            )
             v, w = v * self.limit.factor, w * self.limit.factor
             if not done and not self.driver.safe(pose, v, w, field, bodies=self.bodies):
-                self.recovery.current, done = None, True  # the footprint would hit something: end this behaviour
+                self.recovery.current, done = (
+                    None,
+                    True,
+                )  # the footprint would hit something: end this behaviour
             if not done:
                 return StepResult(v, w, f"recovery:{self.recovery_name}")
             if self.recovery_name == "relocalize":
@@ -375,9 +455,20 @@ class Navigator:
         poses = self.plan.poses
         self.path_index = nearest_index(poses, pose, self.path_index)
         g = self.goal
-        cmd = self.driver.command(pose, self.vel, poses, self.path_index, (g.x, g.y, g.yaw), g.tolerance_m, g.yaw_tolerance_rad, field,
-                                  self.people, goals.speed_factor(self, pose) * self.limit.factor, period_s,
-                                  bodies=self.bodies)
+        cmd = self.driver.command(
+            pose,
+            self.vel,
+            poses,
+            self.path_index,
+            (g.x, g.y, g.yaw),
+            g.tolerance_m,
+            g.yaw_tolerance_rad,
+            field,
+            self.people,
+            goals.speed_factor(self, pose) * self.limit.factor,
+            period_s,
+            bodies=self.bodies,
+        )
         if cmd.done:
             self._finish("succeed", "goal reached")
             return StepResult(phase="succeeded", path_changed=changed)
@@ -387,20 +478,31 @@ class Navigator:
             self.driver.reset()  # the band stays blocked: plan a new route now, and re-seed the band on it
             self._last_plan_ns = 0
         if self.progress.stuck(now_ns, pose[:2]):
-            return self._begin_recovery(now_ns, pose, f"no progress for {self.cfg.recovery.stuck_timeout_s:.0f} s ({cmd.phase})")
+            return self._begin_recovery(
+                now_ns,
+                pose,
+                f"no progress for {self.cfg.recovery.stuck_timeout_s:.0f} s ({cmd.phase})",
+            )
         return StepResult(cmd.v_mps, cmd.w_rps, cmd.phase, changed, cmd.teb_ms)
 
     def _relocalize(self) -> None:
         """Re-spread the particles about the estimate and let the scans settle them standing still."""
         r = self.cfg.recovery
         (x, y, yaw), _, _, _ = self.amcl.estimate()
-        self.amcl.initialize((x, y, yaw), np.diag([r.relocalize_sigma_m**2, r.relocalize_sigma_m**2, r.relocalize_sigma_yaw_rad**2]))
+        self.amcl.initialize(
+            (x, y, yaw),
+            np.diag(
+                [r.relocalize_sigma_m**2, r.relocalize_sigma_m**2, r.relocalize_sigma_yaw_rad**2]
+            ),
+        )
         self.amcl.request_nomotion_update(r.relocalize_updates)
 
     def _maybe_replan(self, now_ns: int, pose) -> bool:
         g = self.goal
         if math.hypot(g.x - pose[0], g.y - pose[1]) <= self.cfg.controller.final_approach_m:
-            return False  # the last stretch is driven straight at the goal, without the route (and a
+            return (
+                False  # the last stretch is driven straight at the goal, without the route (and a
+            )
             # robot turning among riders in a car has no free cell to plan from: that is no failure)
         due = (now_ns - self._last_plan_ns) / 1e9 >= self.cfg.controller.replan_period_s
         blocked = path_blocked(self.maps.global_cm.master, self.plan.poses, self.path_index)
@@ -426,7 +528,9 @@ class Navigator:
         current one by ``replan_switch_ratio`` (two near-equal routes around a block would otherwise
         alternate every second and the robot would turn back and forth)."""
         s = along_path(self.plan.poses)
-        left = float(s[-1] - s[min(self.path_index, len(s) - 1)]) + math.dist(self.pose()[:2], self.plan.poses[min(self.path_index, len(s) - 1), :2])
+        left = float(s[-1] - s[min(self.path_index, len(s) - 1)]) + math.dist(
+            self.pose()[:2], self.plan.poses[min(self.path_index, len(s) - 1), :2]
+        )
         return new.length_m < self.cfg.controller.replan_switch_ratio * left
 
     def _begin_recovery(self, now_ns: int, pose, why: str) -> StepResult:
@@ -457,8 +561,14 @@ class Navigator:
             progress = float(np.clip(1.0 - remaining / self.goal_length_m, 0.0, 1.0))
         if self.state == "succeeded":
             progress, remaining = 1.0, 0.0
-        return NavStatus(goal_id=g.goal_id if g else "", state=self.state if self.state != "recovering" else "active", reason=self.reason,
-                         progress=progress, distance_remaining_m=remaining, recovery=self.recovery_name)
+        return NavStatus(
+            goal_id=g.goal_id if g else "",
+            state=self.state if self.state != "recovering" else "active",
+            reason=self.reason,
+            progress=progress,
+            distance_remaining_m=remaining,
+            recovery=self.recovery_name,
+        )
 
     def pose_estimate(self) -> PoseEstimate | None:
         if not self.localized:
@@ -466,7 +576,13 @@ class Navigator:
         (x, y, yaw), cov, n, conv = self.amcl.estimate()
         from shared.msgs.base import Pose2D
 
-        return PoseEstimate(floor_id=self.floor_id, pose=Pose2D(x, y, yaw), covariance=[float(v) for v in np.ravel(cov)], particles=n, converged=conv)
+        return PoseEstimate(
+            floor_id=self.floor_id,
+            pose=Pose2D(x, y, yaw),
+            covariance=[float(v) for v in np.ravel(cov)],
+            particles=n,
+            converged=conv,
+        )
 
     def cost_at(self, xy) -> int:
         return int(self.maps.global_cm.master.cost_at(np.asarray(xy, float)))

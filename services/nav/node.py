@@ -49,15 +49,24 @@ def build(ctx: ServiceContext) -> NavNode:
     cfg, building = ctx.config, ctx.building
     if building is not None and cfg.initial_location:
         if cfg.initial_location not in building.floor(cfg.initial_floor).locations:
-            raise ConfigError(f"initial pose {cfg.initial_floor}:{cfg.initial_location}: "
-                              f"no such location in {ctx.args.building}")
+            raise ConfigError(
+                f"initial pose {cfg.initial_floor}:{cfg.initial_location}: "
+                f"no such location in {ctx.args.building}"
+            )
     state = PathLib(ctx.args.state_dir) / f"nav_{ctx.robot}.json" if ctx.args.state_dir else None
     return NavNode(ctx.bus, cfg, ctx.robot, building, ctx.clock, state)
 
 
 class NavNode:
-    def __init__(self, bus: Bus, cfg: NavConfig, robot: str, building: Building | None = None, clock: Clock | None = None,
-                 pose_file: PathLib | None = None) -> None:
+    def __init__(
+        self,
+        bus: Bus,
+        cfg: NavConfig,
+        robot: str,
+        building: Building | None = None,
+        clock: Clock | None = None,
+        pose_file: PathLib | None = None,
+    ) -> None:
         self.cfg, self.robot, self.building = cfg, robot, building
         self.pose_file = pose_file
         self._pose_saved = 0.0
@@ -74,17 +83,32 @@ class NavNode:
         n.subscribe(keys.scan(robot), LaserScan, lambda k, m: self._store("_scan", m))
         n.subscribe(keys.robot_map(robot), OccupancyGrid, lambda k, m: self._store("_map", m))
         n.subscribe(keys.odom(robot), Odometry, lambda k, m: self._locked(self.ctrl.on_odom, m))
-        n.subscribe(keys.elevator_door(robot), DoorState, lambda k, m: self._locked(self.ctrl.on_door, m))
-        n.subscribe(keys.people(robot), PeopleTracks, lambda k, m: self._locked(self.ctrl.on_people, m))
-        n.subscribe(keys.nav_initial_pose(robot), PoseEstimate, lambda k, m: self._locked(self.ctrl.on_initial_pose, m))
-        n.subscribe(keys.task_status(robot), TaskStatus,
-                    lambda k, m: self._locked(lambda s: self.ctrl.on_task_status(s, self.clock.now_ns()), m))
+        n.subscribe(
+            keys.elevator_door(robot), DoorState, lambda k, m: self._locked(self.ctrl.on_door, m)
+        )
+        n.subscribe(
+            keys.people(robot), PeopleTracks, lambda k, m: self._locked(self.ctrl.on_people, m)
+        )
+        n.subscribe(
+            keys.nav_initial_pose(robot),
+            PoseEstimate,
+            lambda k, m: self._locked(self.ctrl.on_initial_pose, m),
+        )
+        n.subscribe(
+            keys.task_status(robot),
+            TaskStatus,
+            lambda k, m: self._locked(
+                lambda s: self.ctrl.on_task_status(s, self.clock.now_ns()), m
+            ),
+        )
         n.serve(keys.nav_goal(robot), NavGoal, self._on_goal)
 
     def _store(self, attr: str, msg) -> None:
         with self._lock:
             if attr == "_scan" and self._scan is not None:
-                self.node.stats.dropped["scan_replaced"] += 1  # an unprocessed scan replaced by a newer one
+                self.node.stats.dropped["scan_replaced"] += (
+                    1  # an unprocessed scan replaced by a newer one
+                )
             setattr(self, attr, msg)
 
     def _locked(self, fn, msg) -> None:
@@ -96,8 +120,16 @@ class NavNode:
             return NavGoalReply(accepted=False, reason="empty or undecodable goal")
         with self._lock:
             reply = self.ctrl.handle_goal(goal, self.clock.now_ns())
-            log.info("goal %s (%s %.2f, %.2f on %s): %s %s", goal.goal_id, goal.mode, goal.x, goal.y, goal.floor_id,
-                     "accepted" if reply.accepted else "rejected", reply.reason)
+            log.info(
+                "goal %s (%s %.2f, %.2f on %s): %s %s",
+                goal.goal_id,
+                goal.mode,
+                goal.x,
+                goal.y,
+                goal.floor_id,
+                "accepted" if reply.accepted else "rejected",
+                reply.reason,
+            )
             if reply.accepted:
                 self._publish_path()
             self._publish_status()
@@ -106,10 +138,17 @@ class NavNode:
     # -- lifecycle --------------------------------------------------------------------------------
     def activate(self) -> None:
         self.node.activate()
-        saved = load_pose(self.pose_file, MAX_POSE_FILE_AGE_S) if self.pose_file is not None else None
+        saved = (
+            load_pose(self.pose_file, MAX_POSE_FILE_AGE_S) if self.pose_file is not None else None
+        )
         if saved is not None:  # a restart: go on from where nav last was, not from the start pose
-            log.info("starting from the pose saved in %s: floor %s (%.2f, %.2f)", self.pose_file, saved.floor_id,
-                     saved.pose.x, saved.pose.y)
+            log.info(
+                "starting from the pose saved in %s: floor %s (%.2f, %.2f)",
+                self.pose_file,
+                saved.floor_id,
+                saved.pose.x,
+                saved.pose.y,
+            )
             self._locked(self.ctrl.on_initial_pose, saved)
         m = self.node.query_one(keys.robot_map(self.robot), OccupancyGrid, timeout_s=2.0)
         if m is not None:
@@ -136,7 +175,9 @@ class NavNode:
         out = {}
         if name and self.ctrl.floor_id and grid.floor_id != self.ctrl.floor_id:
             for fid in (self.ctrl.floor_id, grid.floor_id):
-                t = self.node.query_one(keys.building_transform(name, fid), FloorTransform, timeout_s=1.0)
+                t = self.node.query_one(
+                    keys.building_transform(name, fid), FloorTransform, timeout_s=1.0
+                )
                 if t is not None:
                     out[fid] = t
         return out
@@ -155,7 +196,12 @@ class NavNode:
             with self._lock:
                 try:
                     self.ctrl.set_transforms(transforms)
-                    log.info("map of floor %s v%d: %s", grid.floor_id, grid.version, self.ctrl.on_map(grid))
+                    log.info(
+                        "map of floor %s v%d: %s",
+                        grid.floor_id,
+                        grid.version,
+                        self.ctrl.on_map(grid),
+                    )
                 except ValueError as exc:
                     log.warning("map not used: %s", exc)
                     self.node.stats.set_status("degraded", f"map not used: {exc}")
@@ -168,35 +214,73 @@ class NavNode:
             stopped = self._was_active and not active  # the goal just ended: stop at once
             self._was_active = active
             if active or stopped or (now - self._last["idle_cmd"]) / 1e9 >= 0.5:
-                self.node.publish(keys.cmd_vel(self.robot), Twist(header=self._header("base"), linear_mps=res.v_mps, angular_rps=res.w_rps))
+                self.node.publish(
+                    keys.cmd_vel(self.robot),
+                    Twist(header=self._header("base"), linear_mps=res.v_mps, angular_rps=res.w_rps),
+                )
                 self._last["idle_cmd"] = now
             if res.path_changed:
                 self._publish_path()
             c = self.cfg.controller
             if (now - self._last["pose"]) / 1e9 >= c.pose_publish_period_s:
                 est = self.ctrl.pose_estimate()
-                if est is not None and self.pose_file is not None and time.monotonic() - self._pose_saved >= 1.0:
+                if (
+                    est is not None
+                    and self.pose_file is not None
+                    and time.monotonic() - self._pose_saved >= 1.0
+                ):
                     self._pose_saved = time.monotonic()
                     save_pose(self.pose_file, est)
                 if est is not None:
-                    self.node.publish(keys.nav_pose(self.robot), PoseEstimate(header=self._header(f"{est.floor_id}/map"), floor_id=est.floor_id,
-                                                                              pose=est.pose, covariance=est.covariance, particles=est.particles, converged=est.converged))
+                    self.node.publish(
+                        keys.nav_pose(self.robot),
+                        PoseEstimate(
+                            header=self._header(f"{est.floor_id}/map"),
+                            floor_id=est.floor_id,
+                            pose=est.pose,
+                            covariance=est.covariance,
+                            particles=est.particles,
+                            converged=est.converged,
+                        ),
+                    )
                 self._last["pose"] = now
-            if self.ctrl.state != self._last_state or (now - self._last["status"]) / 1e9 >= c.status_publish_period_s:
+            if (
+                self.ctrl.state != self._last_state
+                or (now - self._last["status"]) / 1e9 >= c.status_publish_period_s
+            ):
                 self._publish_status()
 
     def _publish_status(self) -> None:
         st = self.ctrl.status()
-        self.node.publish(keys.nav_status(self.robot), st.__class__(header=self._header(""), goal_id=st.goal_id, state=st.state, reason=st.reason,
-                                                                     progress=st.progress, distance_remaining_m=st.distance_remaining_m, recovery=st.recovery))
+        self.node.publish(
+            keys.nav_status(self.robot),
+            st.__class__(
+                header=self._header(""),
+                goal_id=st.goal_id,
+                state=st.state,
+                reason=st.reason,
+                progress=st.progress,
+                distance_remaining_m=st.distance_remaining_m,
+                recovery=st.recovery,
+            ),
+        )
         self._last["status"] = self.clock.now_ns()
         self._last_state = self.ctrl.state
         limit = self.ctrl.limit
         degraded = self.ctrl.state == "waiting" or limit.factor < 1.0
-        self.node.stats.set_status("degraded" if degraded else "ok", "; ".join(r for r in (st.reason, limit.reason) if r))
+        self.node.stats.set_status(
+            "degraded" if degraded else "ok", "; ".join(r for r in (st.reason, limit.reason) if r)
+        )
 
     def _publish_path(self) -> None:
         p = self.ctrl.plan
         if p is not None:
-            self.node.publish(keys.nav_path(self.robot), Path(header=self._header(f"{self.ctrl.floor_id}/map"), floor_id=self.ctrl.floor_id,
-                                                              goal_id=self.ctrl.goal.goal_id if self.ctrl.goal else "", poses=p.poses))
+            self.node.publish(
+                keys.nav_path(self.robot),
+                Path(
+                    header=self._header(f"{self.ctrl.floor_id}/map"),
+                    floor_id=self.ctrl.floor_id,
+                    goal_id=self.ctrl.goal.goal_id if self.ctrl.goal else "",
+                    poses=p.poses,
+                ),
+            )

@@ -20,8 +20,13 @@ from shared.distance_field import DistanceField
 
 
 class GlobalPlanner(Protocol):
-    def plan(self, cm: Costmap2D, start_xy: tuple[float, float], goal_xyyaw: tuple[float, float, float],
-             graph: PlanningGraph | None = None) -> Plan: ...
+    def plan(
+        self,
+        cm: Costmap2D,
+        start_xy: tuple[float, float],
+        goal_xyyaw: tuple[float, float, float],
+        graph: PlanningGraph | None = None,
+    ) -> Plan: ...
 
 
 class LocalController(Protocol):
@@ -29,12 +34,31 @@ class LocalController(Protocol):
 
     def reset(self, new_goal: bool = False) -> None: ...
 
-    def command(self, pose, vel, path: np.ndarray, idx: int, goal, tolerance_m: float, yaw_tolerance_rad: float,
-                field: DistanceField, people: np.ndarray, speed_factor: float, period_s: float,
-                bodies: np.ndarray | None = None) -> DriveCommand: ...
+    def command(
+        self,
+        pose,
+        vel,
+        path: np.ndarray,
+        idx: int,
+        goal,
+        tolerance_m: float,
+        yaw_tolerance_rad: float,
+        field: DistanceField,
+        people: np.ndarray,
+        speed_factor: float,
+        period_s: float,
+        bodies: np.ndarray | None = None,
+    ) -> DriveCommand: ...
 
-    def safe(self, pose, v: float, w: float, field: DistanceField, horizon_s: float = 0.3,
-             bodies: np.ndarray | None = None) -> bool: ...
+    def safe(
+        self,
+        pose,
+        v: float,
+        w: float,
+        field: DistanceField,
+        horizon_s: float = 0.3,
+        bodies: np.ndarray | None = None,
+    ) -> bool: ...
 
     def escape(self, pose, field: DistanceField) -> tuple[float, float]: ...
 
@@ -45,8 +69,13 @@ class GridPlanner:
     def __init__(self, params: GlobalPlannerParams) -> None:
         self.params = params
 
-    def plan(self, cm: Costmap2D, start_xy: tuple[float, float], goal_xyyaw: tuple[float, float, float],
-             graph: PlanningGraph | None = None) -> Plan:
+    def plan(
+        self,
+        cm: Costmap2D,
+        start_xy: tuple[float, float],
+        goal_xyyaw: tuple[float, float, float],
+        graph: PlanningGraph | None = None,
+    ) -> Plan:
         return plan(cm, start_xy, goal_xyyaw, self.params, graph)
 
 

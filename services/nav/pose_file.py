@@ -18,8 +18,12 @@ MAX_POSE_FILE_AGE_S = 120.0
 
 
 def save_pose(path: Path, est) -> None:
-    data = {"floor_id": est.floor_id, "pose": list(est.pose.as_tuple()), "covariance": list(est.covariance),
-            "wall_time_s": time.time()}
+    data = {
+        "floor_id": est.floor_id,
+        "pose": list(est.pose.as_tuple()),
+        "covariance": list(est.covariance),
+        "wall_time_s": time.time(),
+    }
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".tmp")

@@ -15,7 +15,6 @@ from shared.config import need as _need
 REPO = Path(__file__).resolve().parents[2]
 
 
-
 @dataclass(frozen=True)
 class PeopleTrackerConfig:
     # camera detector
@@ -25,7 +24,9 @@ class PeopleTrackerConfig:
     yolo_score_threshold: float = 0.3
     yolo_nms_iou: float = 0.45
     torch_threads: int = 2
-    camera_max_rate_hz: float = 4.0  # run the detector at most this often (0: every frame); bounds its CPU share
+    camera_max_rate_hz: float = (
+        4.0  # run the detector at most this often (0: every frame); bounds its CPU share
+    )
     camera_core_fraction: float = 0.4  # share of the box (w and h) whose depths are used
     camera_body_offset_m: float = 0.12  # body centre behind the visible surface
     camera_max_range_m: float = 8.0
@@ -43,8 +44,12 @@ class PeopleTrackerConfig:
     wall_occupied_threshold: int = 65  # grid cells >= this are walls
     wall_margin_m: float = 0.15  # detections closer than this to a wall cell are dropped
     wall_unknown_is_wall: bool = True  # unknown map cells (-1) filter like walls
-    carve_cars: bool = True  # the elevator cars are free space for the wall filter (maps show closed doors)
-    structure_point_m: float = 0.07  # a scan return this close to a mapped wall cell / door line is structure (0 = off)
+    carve_cars: bool = (
+        True  # the elevator cars are free space for the wall filter (maps show closed doors)
+    )
+    structure_point_m: float = (
+        0.07  # a scan return this close to a mapped wall cell / door line is structure (0 = off)
+    )
     wall_align: bool = True  # align each scan to the static map before the wall filter (core_align)
     small_blob_cells: int = 20  # occupied blobs this small (chair legs, posts) ...
     small_blob_margin_m: float = 0.35  # ... drop detections within this of them
@@ -63,7 +68,11 @@ class PeopleTrackerConfig:
         check_units(self, "people_tracker")
         for section in (self.legs, self.tracker, self.align, self.car):
             check_units(section, "people_tracker")
-        need(self.yolo_input_size >= 64 and self.yolo_input_size % 32 == 0, "yolo_input_size", "a multiple of 32, e.g. 320 or 416")
+        need(
+            self.yolo_input_size >= 64 and self.yolo_input_size % 32 == 0,
+            "yolo_input_size",
+            "a multiple of 32, e.g. 320 or 416",
+        )
         need(0 < self.yolo_score_threshold < 1, "yolo_score_threshold", "use 0 .. 1, e.g. 0.3")
         need(0 < self.yolo_nms_iou < 1, "yolo_nms_iou", "use 0 .. 1, e.g. 0.45")
         need(1 <= self.torch_threads <= 64, "torch_threads", "use 1 .. 64 (2 on the robot)")
@@ -72,8 +81,11 @@ class PeopleTrackerConfig:
         need(self.legs.min_points >= 2, "legs.min_points", "use at least 2")
         need(0 < self.legs.min_leg_score <= 1, "legs.min_leg_score", "use 0 .. 1")
         need(self.tracker.confirm_hits >= 1, "tracker.confirm_hits", "use at least 1")
-        need(self.tracker.confirm_hits_near_structure >= 1, "tracker.confirm_hits_near_structure",
-             "use at least 1 (= confirm_hits: no extra)")
+        need(
+            self.tracker.confirm_hits_near_structure >= 1,
+            "tracker.confirm_hits_near_structure",
+            "use at least 1 (= confirm_hits: no extra)",
+        )
         need(self.structure_near_m < 2, "structure_near_m", "use 0 (off) .. 2 m, e.g. 0.4")
         need(0 <= self.wall_occupied_threshold <= 100, "wall_occupied_threshold", "use 0 .. 100")
         need(self.door_no_birth_m < 1, "door_no_birth_m", "use 0 .. 1 m (0 = off)")
@@ -82,14 +94,29 @@ class PeopleTrackerConfig:
         need(self.structure_point_m < 0.5, "structure_point_m", "use 0 (off) .. 0.5 m, e.g. 0.07")
         need(self.wall_margin_m < 1, "wall_margin_m", "use 0 .. 1 m, e.g. 0.15")
         need(self.fuse_window_s < 1, "fuse_window_s", "use 0 .. 1 s")
-        for name in ("camera_max_range_m", "camera_base_std_m", "legs_pair_std_m", "legs_lone_std_m",
-                     "tracker.gate_chi2", "tracker.fuse_gate_chi2", "tracker.max_coast_s", "pose_max_age_s",
-                     "car.person_radius_m", "car.max_view_m", "align.prior_xy_m", "align.prior_yaw_rad"):
+        for name in (
+            "camera_max_range_m",
+            "camera_base_std_m",
+            "legs_pair_std_m",
+            "legs_lone_std_m",
+            "tracker.gate_chi2",
+            "tracker.fuse_gate_chi2",
+            "tracker.max_coast_s",
+            "pose_max_age_s",
+            "car.person_radius_m",
+            "car.max_view_m",
+            "align.prior_xy_m",
+            "align.prior_yaw_rad",
+        ):
             need(_field(self, name) > 0, name, "use a positive number")
         need(self.camera_quad_coeff >= 0, "camera_quad_coeff", "use a non-negative number")
         for name in ("tracker.birth_min_confidence", "publish_min_confidence"):
             need(0 <= _field(self, name) <= 1, name, "use 0 .. 1")
-        need(0 < self.tracker.miss_decay_per_s <= 1, "tracker.miss_decay_per_s", "use 0 .. 1 (1 = never decay)")
+        need(
+            0 < self.tracker.miss_decay_per_s <= 1,
+            "tracker.miss_decay_per_s",
+            "use 0 .. 1 (1 = never decay)",
+        )
 
     def model_path(self) -> Path:
         p = Path(self.model_dir)

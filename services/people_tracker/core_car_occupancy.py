@@ -49,7 +49,9 @@ def points_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
     return np.count_nonzero(cond & (x < xi), axis=1) % 2 == 1
 
 
-def car_in_view(robot_xy_yaw: tuple[float, float, float], door_center: tuple[float, float], p: CarParams) -> bool:
+def car_in_view(
+    robot_xy_yaw: tuple[float, float, float], door_center: tuple[float, float], p: CarParams
+) -> bool:
     x, y, yaw = robot_xy_yaw
     dx, dy = door_center[0] - x, door_center[1] - y
     if math.hypot(dx, dy) > p.max_view_m:
@@ -58,8 +60,15 @@ def car_in_view(robot_xy_yaw: tuple[float, float, float], door_center: tuple[flo
     return abs((bearing + math.pi) % (2 * math.pi) - math.pi) <= p.view_half_angle_rad
 
 
-def car_occupancy(elevator_id: str, tracks: list[Track], polygon: np.ndarray, door_left: tuple[float, float],
-                  door_right: tuple[float, float], p: CarParams, obstacles_xy: np.ndarray | None = None) -> CarOccupancy:
+def car_occupancy(
+    elevator_id: str,
+    tracks: list[Track],
+    polygon: np.ndarray,
+    door_left: tuple[float, float],
+    door_right: tuple[float, float],
+    p: CarParams,
+    obstacles_xy: np.ndarray | None = None,
+) -> CarOccupancy:
     """The occupancy summary of an open car (``observed=True``); see the module docstring."""
     poly = np.asarray(polygon, float)
     lx, ly = door_left
@@ -79,11 +88,14 @@ def car_occupancy(elevator_id: str, tracks: list[Track], polygon: np.ndarray, do
     exiting = (inside | in_door) & (outward > p.exit_speed_mps)
     # Free area: sample the car floor on a grid.
     lo, hi = poly.min(0), poly.max(0)
-    gx, gy = np.meshgrid(np.arange(lo[0] + p.cell_m / 2, hi[0], p.cell_m), np.arange(lo[1] + p.cell_m / 2, hi[1], p.cell_m))
+    gx, gy = np.meshgrid(
+        np.arange(lo[0] + p.cell_m / 2, hi[0], p.cell_m),
+        np.arange(lo[1] + p.cell_m / 2, hi[1], p.cell_m),
+    )
     cells = np.stack([gx.ravel(), gy.ravel()], 1)
     cells = cells[points_in_polygon(cells, poly)]
     taken = np.zeros(len(cells), bool)
-    for (px, py) in txy[inside | in_door]:
+    for px, py in txy[inside | in_door]:
         taken |= np.hypot(cells[:, 0] - px, cells[:, 1] - py) <= p.person_radius_m
     if obstacles_xy is not None and len(obstacles_xy):
         obs = np.asarray(obstacles_xy, float).reshape(-1, 2)
@@ -94,8 +106,14 @@ def car_occupancy(elevator_id: str, tracks: list[Track], polygon: np.ndarray, do
         oa, od = o_rel @ [ax, ay], o_rel @ [nx, ny]
         m = p.obstacle_radius_m
         obs = obs[(np.abs(oa) < car_w / 2 - m) & (od > m) & (od < car_d - m)]
-        for (px, py) in obs:
+        for px, py in obs:
             taken |= np.hypot(cells[:, 0] - px, cells[:, 1] - py) <= p.obstacle_radius_m
-    free = float(np.count_nonzero(~taken)) * p.cell_m ** 2
-    return CarOccupancy(elevator_id=elevator_id, people_in_car=int(np.count_nonzero(inside)), free_area_m2=round(free, 3),
-                        doorway_blocked=bool(np.any(in_door)), someone_exiting=bool(np.any(exiting)), observed=True)
+    free = float(np.count_nonzero(~taken)) * p.cell_m**2
+    return CarOccupancy(
+        elevator_id=elevator_id,
+        people_in_car=int(np.count_nonzero(inside)),
+        free_area_m2=round(free, 3),
+        doorway_blocked=bool(np.any(in_door)),
+        someone_exiting=bool(np.any(exiting)),
+        observed=True,
+    )

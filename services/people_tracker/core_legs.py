@@ -42,7 +42,9 @@ class LegParams:
     max_pair_m: float = 0.55  # farthest apart two legs of one person are
     min_leg_score: float = 0.5
     lone_leg_confidence: float = 0.5  # person confidence from a single unpaired leg
-    structure_fraction: float = 0.6  # a segment with this share of its returns on mapped structure is structure
+    structure_fraction: float = (
+        0.6  # a segment with this share of its returns on mapped structure is structure
+    )
 
 
 @dataclass(frozen=True)
@@ -74,7 +76,9 @@ class LegPerson:
     n_legs: int
 
 
-def segment_scan(ranges: np.ndarray, angles: np.ndarray, p: LegParams, range_min_m: float = 0.0) -> list[Segment]:
+def segment_scan(
+    ranges: np.ndarray, angles: np.ndarray, p: LegParams, range_min_m: float = 0.0
+) -> list[Segment]:
     """Split a scan into clusters at range jumps and missing returns; compute Arras' features."""
     r = np.asarray(ranges, dtype=np.float64)
     a = np.asarray(angles, dtype=np.float64)
@@ -104,12 +108,12 @@ def segment_scan(ranges: np.ndarray, angles: np.ndarray, p: LegParams, range_min
             continue
         prev_r = r[s - 1] if s > 0 and valid[s - 1] else math.inf
         next_r = r[e + 1] if e + 1 < n and valid[e + 1] else math.inf
-        feats = segment_features(xy[s:e + 1])
-        near = float(np.min(r[s:e + 1]))
+        feats = segment_features(xy[s : e + 1])
+        near = float(np.min(r[s : e + 1]))
         feats["jump_prev_m"] = float(prev_r - r[s]) if math.isfinite(prev_r) else 10.0
         feats["jump_next_m"] = float(next_r - r[e]) if math.isfinite(next_r) else 10.0
         feats["range_m"] = near
-        out.append(Segment(xy[s:e + 1], s, e, feats))
+        out.append(Segment(xy[s : e + 1], s, e, feats))
     return out
 
 
@@ -122,7 +126,7 @@ def fit_circle(pts: np.ndarray) -> tuple[float, float, float, float]:
     cx, cy = sol[0] / 2, sol[1] / 2
     rad = math.sqrt(max(sol[2] + cx * cx + cy * cy, 0.0))
     resid = np.hypot(x - cx, y - cy) - rad
-    return float(cx), float(cy), rad, float(np.sqrt(np.mean(resid ** 2)))
+    return float(cx), float(cy), rad, float(np.sqrt(np.mean(resid**2)))
 
 
 def segment_features(pts: np.ndarray) -> dict[str, float]:
@@ -147,7 +151,7 @@ def segment_features(pts: np.ndarray) -> dict[str, float]:
         mean_angle, mean_curv = math.pi, 0.0
     return {
         "n_points": float(n),
-        "std_m": float(np.sqrt(np.mean(np.sum(d ** 2, 1)))),
+        "std_m": float(np.sqrt(np.mean(np.sum(d**2, 1)))),
         "mad_median_m": float(np.mean(np.hypot(*(pts - med).T))),
         "width_m": float(np.hypot(*(pts[-1] - pts[0]))),
         "linearity_m2": linearity,
@@ -203,9 +207,15 @@ def classify(seg: Segment, p: LegParams) -> Leg | None:
     return Leg(float(cx), float(cy), float(rad), float(score), bool(is_merged))
 
 
-def detect_legs(ranges: np.ndarray, angles: np.ndarray, mount: tuple[float, float, float], p: LegParams,
-                range_min_m: float = 0.0, on_structure: Callable[[np.ndarray], np.ndarray] | None = None,
-                rejected: list[Leg] | None = None) -> list[Leg]:
+def detect_legs(
+    ranges: np.ndarray,
+    angles: np.ndarray,
+    mount: tuple[float, float, float],
+    p: LegParams,
+    range_min_m: float = 0.0,
+    on_structure: Callable[[np.ndarray], np.ndarray] | None = None,
+    rejected: list[Leg] | None = None,
+) -> list[Leg]:
     """Legs in the robot base frame (the scan's ``mount`` is the laser pose in the base).
 
     ``on_structure(points (N, 2), base frame) -> bool (N,)``: which returns lie on mapped structure;
@@ -218,8 +228,18 @@ def detect_legs(ranges: np.ndarray, angles: np.ndarray, mount: tuple[float, floa
         leg = classify(seg, p)
         if leg is None:
             continue
-        base = Leg(mx + cs * leg.x - sn * leg.y, my + sn * leg.x + cs * leg.y, leg.radius_m, leg.score, leg.merged)
-        if on_structure is not None and float(np.mean(on_structure(seg.points @ rot + np.array([mx, my])))) >= p.structure_fraction:
+        base = Leg(
+            mx + cs * leg.x - sn * leg.y,
+            my + sn * leg.x + cs * leg.y,
+            leg.radius_m,
+            leg.score,
+            leg.merged,
+        )
+        if (
+            on_structure is not None
+            and float(np.mean(on_structure(seg.points @ rot + np.array([mx, my]))))
+            >= p.structure_fraction
+        ):
             if rejected is not None:
                 rejected.append(base)
             continue
@@ -245,15 +265,23 @@ def pair_legs(legs: list[Leg], p: LegParams) -> list[LegPerson]:
                 continue
             used |= {i, j}
             a, b = single[i], single[j]
-            people.append(LegPerson((a.x + b.x) / 2, (a.y + b.y) / 2, min(1.0, (a.score + b.score) / 2), 2))
+            people.append(
+                LegPerson((a.x + b.x) / 2, (a.y + b.y) / 2, min(1.0, (a.score + b.score) / 2), 2)
+            )
     for k, g in enumerate(single):
         if k not in used:
             people.append(LegPerson(g.x, g.y, g.score * p.lone_leg_confidence, 1))
     return people
 
 
-def detect_people(ranges: np.ndarray, angles: np.ndarray, mount: tuple[float, float, float], p: LegParams,
-                  range_min_m: float = 0.0, on_structure: Callable[[np.ndarray], np.ndarray] | None = None,
-                  rejected: list[Leg] | None = None) -> list[LegPerson]:
+def detect_people(
+    ranges: np.ndarray,
+    angles: np.ndarray,
+    mount: tuple[float, float, float],
+    p: LegParams,
+    range_min_m: float = 0.0,
+    on_structure: Callable[[np.ndarray], np.ndarray] | None = None,
+    rejected: list[Leg] | None = None,
+) -> list[LegPerson]:
     """Segment, classify (dropping segments on mapped structure) and pair: people in the base frame."""
     return pair_legs(detect_legs(ranges, angles, mount, p, range_min_m, on_structure, rejected), p)

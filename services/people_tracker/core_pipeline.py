@@ -98,16 +98,22 @@ class PeoplePipeline:
         self.poses = PoseBuffer()
         self.floor_id = ""
         self.map_source = ""  # "robot_map" | "building" | ""
-        self.doors: dict[str, DoorState] = {}  # latest DoorState per elevator (the monitor reports each in range)
+        self.doors: dict[
+            str, DoorState
+        ] = {}  # latest DoorState per elevator (the monitor reports each in range)
         self._grid: OccupancyGrid | None = None
         self.pending_camera: tuple[list[Detection], CameraView] | None = None
         self.last_camera_view: CameraView | None = None
         self.last_scan_points: np.ndarray = np.zeros((0, 2))
         self.no_pose_drops = 0
         self.last_leg_dets: list[Detection] = []
-        self.field: DistanceField | None = None  # distance to the static map's walls (alignment, structure test)
+        self.field: DistanceField | None = (
+            None  # distance to the static map's walls (alignment, structure test)
+        )
         self._door_lines: Callable[[np.ndarray], np.ndarray] | None = None
-        self.map_correction = SE2(0.0, 0.0, 0.0)  # scan-to-map correction of the localizer's pose (map -> map)
+        self.map_correction = SE2(
+            0.0, 0.0, 0.0
+        )  # scan-to-map correction of the localizer's pose (map -> map)
         self.align_inliers = 0
         self.structure_rejects = 0  # leg-shaped scan segments dropped for lying on mapped structure
 
@@ -141,31 +147,57 @@ class PeoplePipeline:
         self.map_source = "robot_map"
 
     def _building_map(self) -> None:
-        if not self.cfg.wall_filter or self.building is None or self.floor_id not in self.building.floors:
+        if (
+            not self.cfg.wall_filter
+            or self.building is None
+            or self.floor_id not in self.building.floors
+        ):
             return
         m = self.building.load_map(self.floor_id)
         self._set_map(m.grid, m.resolution_m, (m.origin[0], m.origin[1]))
         self.map_source = "building"
 
-    def _set_map(self, grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float]) -> None:
+    def _set_map(
+        self, grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float]
+    ) -> None:
         """The wall filter, the alignment's distance field and the leg detector's structure test from a floor map."""
         c = self.cfg
         g = np.asarray(grid)
         doors: list = []
         if self.building is not None and self.floor_id in self.building.floors:
             if c.carve_cars:
-                g = carve_cars(g, resolution_m, origin_xy, car_geometry(self.building, self.floor_id))
-            doors = [(e.stops[self.floor_id].left, e.stops[self.floor_id].right) for e in self.building.elevators.values()
-                     if self.floor_id in e.stops]
-        test = grid_wall_test(g, resolution_m, origin_xy, c.wall_occupied_threshold, c.wall_margin_m, c.wall_unknown_is_wall,
-                              c.small_blob_cells, c.small_blob_margin_m)
-        self.field = DistanceField.from_mask((g >= c.wall_occupied_threshold) | (g < 0), resolution_m, origin_xy,
-                                             cap_m=1.0, outside="cap")
+                g = carve_cars(
+                    g, resolution_m, origin_xy, car_geometry(self.building, self.floor_id)
+                )
+            doors = [
+                (e.stops[self.floor_id].left, e.stops[self.floor_id].right)
+                for e in self.building.elevators.values()
+                if self.floor_id in e.stops
+            ]
+        test = grid_wall_test(
+            g,
+            resolution_m,
+            origin_xy,
+            c.wall_occupied_threshold,
+            c.wall_margin_m,
+            c.wall_unknown_is_wall,
+            c.small_blob_cells,
+            c.small_blob_margin_m,
+        )
+        self.field = DistanceField.from_mask(
+            (g >= c.wall_occupied_threshold) | (g < 0),
+            resolution_m,
+            origin_xy,
+            cap_m=1.0,
+            outside="cap",
+        )
         self._door_lines = door_zone_test(doors, c.structure_point_m) if doors else None
         self.map_correction = SE2(0.0, 0.0, 0.0)
         self.tracker.set_static_map(lambda xy: test(self.map_correction.apply(xy)))
         if c.structure_near_m > 0:
-            self.tracker.set_near_structure(lambda xy: self.field.at(self.map_correction.apply(xy)) < c.structure_near_m)
+            self.tracker.set_near_structure(
+                lambda xy: self.field.at(self.map_correction.apply(xy)) < c.structure_near_m
+            )
 
     def _on_structure(self, base_pts: np.ndarray, pose: SE2) -> np.ndarray:
         """Which returns (base frame) lie on mapped structure: walls, furniture, car walls, door lines."""
@@ -180,8 +212,14 @@ class PeoplePipeline:
         if b is None or self.cfg.door_no_birth_m <= 0:
             self.tracker.set_no_birth(None)
             return
-        doors = [(e.stops[self.floor_id].left, e.stops[self.floor_id].right) for e in b.elevators.values() if self.floor_id in e.stops]
-        self.tracker.set_no_birth(door_zone_test(doors, self.cfg.door_no_birth_m) if doors else None)
+        doors = [
+            (e.stops[self.floor_id].left, e.stops[self.floor_id].right)
+            for e in b.elevators.values()
+            if self.floor_id in e.stops
+        ]
+        self.tracker.set_no_birth(
+            door_zone_test(doors, self.cfg.door_no_birth_m) if doors else None
+        )
 
     def on_door(self, msg: DoorState) -> None:
         if msg.elevator_id:
@@ -198,12 +236,18 @@ class PeoplePipeline:
             other_floor = d.floor_id and d.floor_id != self.floor_id
             if d.state != "open" or e is None or self.floor_id not in e.stops or other_floor:
                 continue
-            dist = math.dist(e.stops[self.floor_id].center, (pose.x, pose.y)) if pose is not None else 0.0
+            dist = (
+                math.dist(e.stops[self.floor_id].center, (pose.x, pose.y))
+                if pose is not None
+                else 0.0
+            )
             if dist < best_d:
                 best, best_d = d, dist
         return best
 
-    def on_camera(self, stamp_ns: int, points: list[PersonPoint], mount: SE2, half_fov_rad: float) -> bool:
+    def on_camera(
+        self, stamp_ns: int, points: list[PersonPoint], mount: SE2, half_fov_rad: float
+    ) -> bool:
         """Queue the camera's person points (base frame) of a frame; False if no pose for its stamp."""
         pose = self.poses.at(stamp_ns, self.cfg.pose_max_age_s)
         if pose is None:
@@ -217,7 +261,9 @@ class PeoplePipeline:
             mx, my = pose.apply(np.array([p.x, p.y]))
             rng_m = math.hypot(mx - cam.x, my - cam.y)
             bearing = math.atan2(my - cam.y, mx - cam.x)
-            cov = camera_noise(rng_m, bearing, self.cfg.camera_base_std_m, self.cfg.camera_quad_coeff)
+            cov = camera_noise(
+                rng_m, bearing, self.cfg.camera_base_std_m, self.cfg.camera_quad_coeff
+            )
             dets.append(Detection(float(mx), float(my), cov, ("camera",), p.score, stamp_ns))
         view = CameraView(stamp_ns, cam, half_fov_rad, self.cfg.camera_max_range_m)
         self.pending_camera = (dets, view)
@@ -237,15 +283,23 @@ class PeoplePipeline:
         if self.cfg.legs_enabled and len(scan.ranges):
             on_structure = None
             if self.field is not None and self.cfg.structure_point_m > 0:
+
                 def on_structure(pts: np.ndarray, pose: SE2 = pose) -> np.ndarray:
                     return self._on_structure(pts, pose)
+
             rejected: list = []
-            people = detect_people(scan.ranges, scan.angles(), mount, self.legs, scan.range_min, on_structure, rejected)
+            people = detect_people(
+                scan.ranges, scan.angles(), mount, self.legs, scan.range_min, on_structure, rejected
+            )
             self.structure_rejects += len(rejected)
             for p in people:
                 mx, my = pose.apply(np.array([p.x, p.y]))
-                cov = legs_noise(0.0, 0.0, p.n_legs, self.cfg.legs_pair_std_m, self.cfg.legs_lone_std_m)
-                leg_dets.append(Detection(float(mx), float(my), cov, ("legs",), p.confidence, stamp))
+                cov = legs_noise(
+                    0.0, 0.0, p.n_legs, self.cfg.legs_pair_std_m, self.cfg.legs_lone_std_m
+                )
+                leg_dets.append(
+                    Detection(float(mx), float(my), cov, ("legs",), p.confidence, stamp)
+                )
         self.last_leg_dets = leg_dets
         batches: list[tuple[list[Detection], int]] = []
         if self.pending_camera is not None:
@@ -257,10 +311,16 @@ class PeoplePipeline:
             else:
                 batches.append((cam_dets, view.stamp_ns))
         batches.append((leg_dets, stamp))
-        lidar_range = min(self.cfg.legs.max_range_m, float(scan.range_max) if scan.range_max > 0 else 1e9)
+        lidar_range = min(
+            self.cfg.legs.max_range_m, float(scan.range_max) if scan.range_max > 0 else 1e9
+        )
         for dets, t in sorted(batches, key=lambda b: b[1]):
             self.tracker.update(dets, t, self._coverage(pose, lidar_range))
-        return [to_track(t) for t in self.tracker.confirmed() if t.confidence >= self.cfg.publish_min_confidence]
+        return [
+            to_track(t)
+            for t in self.tracker.confirmed()
+            if t.confidence >= self.cfg.publish_min_confidence
+        ]
 
     # -- outputs ---------------------------------------------------------------------------------------
     def car(self, tracks: list[Track]) -> CarOccupancy | None:
@@ -274,7 +334,9 @@ class PeoplePipeline:
         if pose is None or not car_in_view(pose.as_tuple(), door.center, self.car_params):
             return CarOccupancy(elevator_id=e.id, observed=False)
         poly = door.car_polygon(e.car_width_m, e.car_depth_m)
-        return car_occupancy(e.id, tracks, poly, door.left, door.right, self.car_params, self.last_scan_points)
+        return car_occupancy(
+            e.id, tracks, poly, door.left, door.right, self.car_params, self.last_scan_points
+        )
 
     # -- internals -------------------------------------------------------------------------------------
     def _keep_scan_points(self, scan: LaserScan, pose: SE2) -> None:
@@ -282,13 +344,17 @@ class PeoplePipeline:
         ok = np.isfinite(r) & (r > 0)
         a = scan.angles()[ok]
         pts = np.stack([r[ok] * np.cos(a), r[ok] * np.sin(a)], 1)
-        self.last_scan_points = (pose @ SE2(*scan.mount.as_tuple())).apply(pts) if len(pts) else np.zeros((0, 2))
+        self.last_scan_points = (
+            (pose @ SE2(*scan.mount.as_tuple())).apply(pts) if len(pts) else np.zeros((0, 2))
+        )
 
     def _align(self, laser: SE2) -> None:
         """Re-estimate the scan-to-map correction (identity when the scan does not support one)."""
         if self.field is None or not self.cfg.wall_align:
             return
-        self.map_correction, self.align_inliers = align_scan(self.field, self.last_scan_points, (laser.x, laser.y), self.cfg.align)
+        self.map_correction, self.align_inliers = align_scan(
+            self.field, self.last_scan_points, (laser.x, laser.y), self.cfg.align
+        )
 
     def _coverage(self, pose: SE2, lidar_range_m: float) -> Callable[[np.ndarray], np.ndarray]:
         view = self.last_camera_view
@@ -307,6 +373,13 @@ class PeoplePipeline:
 
 
 def to_track(t) -> Track:
-    return Track(id=t.id, x=float(t.kf.x[0]), y=float(t.kf.x[1]), vx=float(t.kf.x[2]), vy=float(t.kf.x[3]),
-                 covariance=[float(v) for v in t.kf.P.ravel()], confidence=round(float(t.confidence), 4),
-                 sensors=sorted(t.sensors_seen))
+    return Track(
+        id=t.id,
+        x=float(t.kf.x[0]),
+        y=float(t.kf.x[1]),
+        vx=float(t.kf.x[2]),
+        vy=float(t.kf.x[3]),
+        covariance=[float(v) for v in t.kf.P.ravel()],
+        confidence=round(float(t.confidence), 4),
+        sensors=sorted(t.sensors_seen),
+    )

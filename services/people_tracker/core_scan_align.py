@@ -42,8 +42,13 @@ class AlignParams:
     min_inliers: int = 30
 
 
-def align_scan(field: DistanceField, points: np.ndarray, sensor_xy: tuple[float, float],
-               p: AlignParams | None = None, init: SE2 | None = None) -> tuple[SE2, int]:
+def align_scan(
+    field: DistanceField,
+    points: np.ndarray,
+    sensor_xy: tuple[float, float],
+    p: AlignParams | None = None,
+    init: SE2 | None = None,
+) -> tuple[SE2, int]:
     """Correction ``delta`` (map -> map) with ``delta.apply(points)`` on the walls; and its inlier count.
 
     ``points`` are the scan's returns (N, 2) in the map frame as placed with the localizer's pose;
@@ -62,9 +67,13 @@ def align_scan(field: DistanceField, points: np.ndarray, sensor_xy: tuple[float,
     x = np.zeros(3)  # tx, ty, yaw about the sensor: q = R(yaw) (p - o) + o + t
     if init is not None:  # delta(p) = R p + T  ->  t = R o + T - o
         ci, si = math.cos(init.yaw), math.sin(init.yaw)
-        x = np.array([ci * o[0] - si * o[1] + init.x - o[0], si * o[0] + ci * o[1] + init.y - o[1], init.yaw])
-    x_prior = np.zeros(3)  # the prior stays at no correction: directions the walls leave free must not drift
-    prior = np.diag([1 / p.prior_xy_m ** 2, 1 / p.prior_xy_m ** 2, 1 / p.prior_yaw_rad ** 2])
+        x = np.array(
+            [ci * o[0] - si * o[1] + init.x - o[0], si * o[0] + ci * o[1] + init.y - o[1], init.yaw]
+        )
+    x_prior = np.zeros(
+        3
+    )  # the prior stays at no correction: directions the walls leave free must not drift
+    prior = np.diag([1 / p.prior_xy_m**2, 1 / p.prior_xy_m**2, 1 / p.prior_yaw_rad**2])
     d0, _ = field.at_with_gradient(pts)
     base_in = d0 < p.inlier_m[-1]
     cost0 = float(np.sum(np.minimum(d0, p.inlier_m[-1]) ** 2))
@@ -96,6 +105,8 @@ def align_scan(field: DistanceField, points: np.ndarray, sensor_xy: tuple[float,
         return SE2(0.0, 0.0, 0.0), 0
     q = o + rel @ np.array([[c, s], [-s, c]]) + x[:2]
     d1, _ = field.at_with_gradient(q)
-    if float(np.sum(np.minimum(d1, p.inlier_m[-1]) ** 2)) > cost0 or np.count_nonzero(d1 < p.inlier_m[-1]) < np.count_nonzero(base_in):
+    if float(np.sum(np.minimum(d1, p.inlier_m[-1]) ** 2)) > cost0 or np.count_nonzero(
+        d1 < p.inlier_m[-1]
+    ) < np.count_nonzero(base_in):
         return SE2(0.0, 0.0, 0.0), 0
     return SE2(float(t[0]), float(t[1]), float(x[2])), n_in

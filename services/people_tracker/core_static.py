@@ -22,7 +22,9 @@ DOORWAY_CLEAR_M = 0.4  # the hallway strip in front of the door line (the door f
 CAR_WALL_M = 0.10
 
 
-def carve_cars(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], cars: list[tuple]) -> np.ndarray:
+def carve_cars(
+    grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], cars: list[tuple]
+) -> np.ndarray:
     """A copy of ``grid`` with each car cut in: interior and doorway free, 10 cm car walls occupied.
 
     ``cars``: (door centre, inward normal, along, door width, car width, car depth) per car [m]."""
@@ -32,8 +34,14 @@ def carve_cars(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, fl
     t = CAR_WALL_M
     for (cx, cy), (nx, ny), (ax, ay), door_m, width_m, depth_m in cars:
         reach = math.hypot(width_m / 2 + t, depth_m + t) + DOORWAY_CLEAR_M + resolution_m
-        c0, c1 = max(int((cx - reach - ox) / resolution_m), 0), min(int((cx + reach - ox) / resolution_m) + 1, w)
-        r0, r1 = max(int((cy - reach - oy) / resolution_m), 0), min(int((cy + reach - oy) / resolution_m) + 1, h)
+        c0, c1 = (
+            max(int((cx - reach - ox) / resolution_m), 0),
+            min(int((cx + reach - ox) / resolution_m) + 1, w),
+        )
+        r0, r1 = (
+            max(int((cy - reach - oy) / resolution_m), 0),
+            min(int((cy + reach - oy) / resolution_m) + 1, h),
+        )
         if c0 >= c1 or r0 >= r1:
             continue
         cols, rows = np.meshgrid(np.arange(c0, c1), np.arange(r0, r1))
@@ -54,13 +62,29 @@ def car_geometry(building, floor_id: str) -> list[tuple]:
     for e in building.elevators.values():
         d = e.stops.get(floor_id)
         if d is not None:
-            out.append((d.center, d.inward_normal, d.along, d.width_m, max(e.car_width_m, d.width_m + 0.1), e.car_depth_m))
+            out.append(
+                (
+                    d.center,
+                    d.inward_normal,
+                    d.along,
+                    d.width_m,
+                    max(e.car_width_m, d.width_m + 0.1),
+                    e.car_depth_m,
+                )
+            )
     return out
 
 
-def grid_wall_test(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], threshold: int,
-                   margin_m: float = 0.0, unknown_is_wall: bool = False, small_blob_cells: int = 0,
-                   small_blob_margin_m: float = 0.0) -> Callable[[np.ndarray], np.ndarray]:
+def grid_wall_test(
+    grid: np.ndarray,
+    resolution_m: float,
+    origin_xy: tuple[float, float],
+    threshold: int,
+    margin_m: float = 0.0,
+    unknown_is_wall: bool = False,
+    small_blob_cells: int = 0,
+    small_blob_margin_m: float = 0.0,
+) -> Callable[[np.ndarray], np.ndarray]:
     """``in_wall(xy) -> bool``: True on occupied cells and within ``margin_m`` of one (a person's
     centre cannot be that close to a wall: what the detector saw there is the wall itself, a
     pillar or a table leg of the static map). With ``unknown_is_wall``, unknown cells (-1) count
@@ -97,7 +121,9 @@ def grid_wall_test(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float
     return in_wall
 
 
-def door_zone_test(doors: list[tuple[tuple[float, float], tuple[float, float]]], margin_m: float) -> Callable[[np.ndarray], np.ndarray]:
+def door_zone_test(
+    doors: list[tuple[tuple[float, float], tuple[float, float]]], margin_m: float
+) -> Callable[[np.ndarray], np.ndarray]:
     """True within ``margin_m`` of any door line segment (left corner to right corner, jambs included)."""
     segs = np.array(doors, float).reshape(-1, 2, 2)
 
@@ -106,7 +132,9 @@ def door_zone_test(doors: list[tuple[tuple[float, float], tuple[float, float]]],
             return np.zeros(len(xy), bool)
         a, b = segs[:, 0][None], segs[:, 1][None]
         ab = b - a
-        t = np.clip(np.sum((xy[:, None] - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-12), 0, 1)
+        t = np.clip(
+            np.sum((xy[:, None] - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-12), 0, 1
+        )
         proj = a + t[..., None] * ab
         return np.min(np.hypot(*(xy[:, None] - proj).transpose(2, 0, 1)), axis=1) < margin_m
 

@@ -52,7 +52,9 @@ class TrackerParams:
     gate_chi2: float = 11.8  # 2 dof, 99.7 %
     init_velocity_std_mps: float = 1.0
     confirm_hits: int = 3
-    confirm_hits_near_structure: int = 6  # lidar-only tracks born near mapped structure need this many hits
+    confirm_hits_near_structure: int = (
+        6  # lidar-only tracks born near mapped structure need this many hits
+    )
     tentative_timeout_s: float = 0.6
     max_coast_s: float = 2.5  # confirmed track kept this long without a detection
     max_position_std_m: float = 1.2
@@ -60,7 +62,9 @@ class TrackerParams:
     fuse_gate_chi2: float = 9.2
     max_speed_mps: float = 2.5  # velocities are clipped to this (people walk)
     hit_gain: float = 0.5  # confidence += gain * det_conf * (1 - confidence) on a hit
-    birth_exclusion_m: float = 0.45  # no new track this close to an existing one (bodies do not overlap)
+    birth_exclusion_m: float = (
+        0.45  # no new track this close to an existing one (bodies do not overlap)
+    )
     merge_m: float = 0.4  # two tracks closer than this for merge_s are one person: the younger goes
     merge_s: float = 0.3
     coast_damp_after_s: float = 0.4  # unseen this long, the velocity decays ...
@@ -86,7 +90,7 @@ def cv_matrices(dt_s: float, accel_noise_mps2: float) -> tuple[np.ndarray, np.nd
     """F and Q of the constant-velocity model, state (x, y, vx, vy)."""
     Fm = np.eye(4)
     Fm[0, 2] = Fm[1, 3] = dt_s
-    q1 = Q_discrete_white_noise(2, dt=max(dt_s, 1e-6), var=accel_noise_mps2 ** 2)
+    q1 = Q_discrete_white_noise(2, dt=max(dt_s, 1e-6), var=accel_noise_mps2**2)
     Q = np.zeros((4, 4))
     Q[np.ix_([0, 2], [0, 2])] = q1
     Q[np.ix_([1, 3], [1, 3])] = q1
@@ -113,7 +117,9 @@ def fuse_detections(a: list[Detection], b: list[Detection], gate_chi2: float) ->
         z = P @ (ia @ za[i] + ib @ zb[j])
         conf = 1 - (1 - a[i].confidence) * (1 - b[j].confidence)
         sensors = tuple(sorted(set(a[i].sensors) | set(b[j].sensors)))
-        out.append(Detection(float(z[0]), float(z[1]), P, sensors, conf, max(a[i].stamp_ns, b[j].stamp_ns)))
+        out.append(
+            Detection(float(z[0]), float(z[1]), P, sensors, conf, max(a[i].stamp_ns, b[j].stamp_ns))
+        )
         used_a.add(i)
         used_b.add(j)
     out += [d for k, d in enumerate(a) if k not in used_a]
@@ -124,8 +130,11 @@ def fuse_detections(a: list[Detection], b: list[Detection], gate_chi2: float) ->
 class PeopleTracker:
     """GNN multi-target tracker of people. Time comes in as stamps; no clock is read."""
 
-    def __init__(self, params: TrackerParams | None = None,
-                 in_wall: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
+    def __init__(
+        self,
+        params: TrackerParams | None = None,
+        in_wall: Callable[[np.ndarray], np.ndarray] | None = None,
+    ) -> None:
         self.p = params or TrackerParams()
         self.in_wall = in_wall
         self.no_birth: Callable[[np.ndarray], np.ndarray] | None = None
@@ -180,8 +189,12 @@ class PeopleTracker:
         if self.t_ns is None or stamp_ns > self.t_ns:
             self.t_ns = stamp_ns
 
-    def update(self, dets: list[Detection], stamp_ns: int,
-               coverage: Callable[[np.ndarray], np.ndarray] | None = None) -> list[TrackState]:
+    def update(
+        self,
+        dets: list[Detection],
+        stamp_ns: int,
+        coverage: Callable[[np.ndarray], np.ndarray] | None = None,
+    ) -> list[TrackState]:
         """Predict to ``stamp_ns``, associate ``dets`` (all of that stamp), update, birth, delete.
 
         ``coverage(xy) -> bool`` says which tracks the sensors could have seen (their confidence
@@ -194,7 +207,9 @@ class PeopleTracker:
             self.late_updates += 1
         self.predict(stamp_ns)
         now = self.t_ns if self.t_ns is not None else stamp_ns
-        step_s = 0.0 if self._last_update_ns is None else max(0.0, (now - self._last_update_ns) * 1e-9)
+        step_s = (
+            0.0 if self._last_update_ns is None else max(0.0, (now - self._last_update_ns) * 1e-9)
+        )
         self._last_update_ns = now
         matched_t, matched_d = self._associate(dets, lag_s)
         for ti, di in zip(matched_t, matched_d, strict=True):
@@ -205,13 +220,21 @@ class PeopleTracker:
             vis = coverage(np.array([t.kf.x[:2] for t in unmatched]))
             for t, v in zip(unmatched, vis, strict=True):
                 if v:
-                    t.confidence *= self.p.miss_decay_per_s ** step_s
+                    t.confidence *= self.p.miss_decay_per_s**step_s
         used = set(matched_d)
-        cand = [d for k, d in enumerate(dets) if k not in used and d.confidence >= self.p.birth_min_confidence and lag_s == 0.0]
+        cand = [
+            d
+            for k, d in enumerate(dets)
+            if k not in used and d.confidence >= self.p.birth_min_confidence and lag_s == 0.0
+        ]
         if cand and self.no_birth is not None:
             banned = self.no_birth(np.array([[d.x, d.y] for d in cand]))
             cand = [d for d, b in zip(cand, banned, strict=True) if not b]
-        near = self.near_structure(np.array([[d.x, d.y] for d in cand])) if cand and self.near_structure is not None else None
+        near = (
+            self.near_structure(np.array([[d.x, d.y] for d in cand]))
+            if cand and self.near_structure is not None
+            else None
+        )
         for k, d in enumerate(cand):
             if not self._near_track(d):
                 self._birth(d, now, bool(near[k]) if near is not None else False)
@@ -228,7 +251,7 @@ class PeopleTracker:
         X = np.array([t.kf.x for t in self.tracks])
         P = np.array([t.kf.P for t in self.tracks])
         pos = X[:, :2] - X[:, 2:] * lag_s
-        Ppos = P[:, :2, :2] + (lag_s ** 2) * P[:, 2:, 2:]
+        Ppos = P[:, :2, :2] + (lag_s**2) * P[:, 2:, 2:]
         return pos, Ppos
 
     def _associate(self, dets: list[Detection], lag_s: float) -> tuple[list[int], list[int]]:
@@ -253,7 +276,7 @@ class PeopleTracker:
         R = d.cov
         if lag_s > 0:  # bring a late measurement forward along the track's velocity
             z = z + t.kf.x[2:] * lag_s
-            R = R + (lag_s ** 2) * t.kf.P[2:, 2:]
+            R = R + (lag_s**2) * t.kf.P[2:, 2:]
         t.kf.update(z, R=R)
         sp = math.hypot(t.kf.x[2], t.kf.x[3])
         if sp > self.p.max_speed_mps:
@@ -274,17 +297,33 @@ class PeopleTracker:
         kf.x = np.array([d.x, d.y, 0.0, 0.0])
         kf.P = np.zeros((4, 4))
         kf.P[:2, :2] = d.cov
-        kf.P[2, 2] = kf.P[3, 3] = self.p.init_velocity_std_mps ** 2
+        kf.P[2, 2] = kf.P[3, 3] = self.p.init_velocity_std_mps**2
         kf.H = np.eye(2, 4)
-        t = TrackState(self._next_id, kf, now_ns, d.stamp_ns, 1, False,
-                       self.p.hit_gain * d.confidence, {s: d.stamp_ns for s in d.sensors}, near_structure=near_structure)
+        t = TrackState(
+            self._next_id,
+            kf,
+            now_ns,
+            d.stamp_ns,
+            1,
+            False,
+            self.p.hit_gain * d.confidence,
+            {s: d.stamp_ns for s in d.sensors},
+            near_structure=near_structure,
+        )
         lidar_only = "camera" not in t.sensors_seen
-        t.confirmed = 1 >= (max(self.p.confirm_hits, self.p.confirm_hits_near_structure) if near_structure and lidar_only else self.p.confirm_hits)
+        t.confirmed = 1 >= (
+            max(self.p.confirm_hits, self.p.confirm_hits_near_structure)
+            if near_structure and lidar_only
+            else self.p.confirm_hits
+        )
         self._next_id += 1
         self.tracks.append(t)
 
     def _near_track(self, d: Detection) -> bool:
-        return any(math.hypot(t.kf.x[0] - d.x, t.kf.x[1] - d.y) < self.p.birth_exclusion_m for t in self.tracks)
+        return any(
+            math.hypot(t.kf.x[0] - d.x, t.kf.x[1] - d.y) < self.p.birth_exclusion_m
+            for t in self.tracks
+        )
 
     def _merge(self, now_ns: int) -> None:
         """Delete the younger of two tracks that have stayed within ``merge_m`` for ``merge_s``."""
@@ -301,8 +340,14 @@ class PeopleTracker:
                 if j != i and d[i, j] < self.p.merge_m:
                     close = True
                     tj = self.tracks[j]
-                    if j not in drop and (tj.born_ns, -tj.hits) < (ti.born_ns, -ti.hits):  # tj older: ti is the duplicate
-                        if ti.close_since_ns is not None and (now_ns - ti.close_since_ns) * 1e-9 >= self.p.merge_s:
+                    if j not in drop and (tj.born_ns, -tj.hits) < (
+                        ti.born_ns,
+                        -ti.hits,
+                    ):  # tj older: ti is the duplicate
+                        if (
+                            ti.close_since_ns is not None
+                            and (now_ns - ti.close_since_ns) * 1e-9 >= self.p.merge_s
+                        ):
                             drop.add(i)
             if close:
                 if ti.close_since_ns is None:
@@ -323,23 +368,36 @@ class PeopleTracker:
         self.tracks = keep
 
 
-def sensor_covariance(range_m: float, bearing_rad: float, along_std_m: float, across_std_m: float) -> np.ndarray:
+def sensor_covariance(
+    range_m: float, bearing_rad: float, along_std_m: float, across_std_m: float
+) -> np.ndarray:
     """2x2 covariance with ``along_std_m`` along the sensor's line of sight and ``across_std_m`` across."""
     c, s = math.cos(bearing_rad), math.sin(bearing_rad)
     Rm = np.array([[c, -s], [s, c]])
-    return Rm @ np.diag([along_std_m ** 2, across_std_m ** 2]) @ Rm.T
+    return Rm @ np.diag([along_std_m**2, across_std_m**2]) @ Rm.T
 
 
-def camera_noise(range_m: float, bearing_rad: float, base_std_m: float = 0.08, quad_coeff: float = 0.01,
-                 across_per_m: float = 0.015) -> np.ndarray:
+def camera_noise(
+    range_m: float,
+    bearing_rad: float,
+    base_std_m: float = 0.08,
+    quad_coeff: float = 0.01,
+    across_per_m: float = 0.015,
+) -> np.ndarray:
     """RGBD person noise: depth error grows with range squared (structured light / stereo),
     lateral error with range (box centre jitter)."""
-    along = base_std_m + quad_coeff * range_m ** 2
+    along = base_std_m + quad_coeff * range_m**2
     across = base_std_m + across_per_m * range_m
     return sensor_covariance(range_m, bearing_rad, along, across)
 
 
-def legs_noise(range_m: float, bearing_rad: float, n_legs: int, std_pair_m: float = 0.08, std_lone_m: float = 0.15) -> np.ndarray:
+def legs_noise(
+    range_m: float,
+    bearing_rad: float,
+    n_legs: int,
+    std_pair_m: float = 0.08,
+    std_lone_m: float = 0.15,
+) -> np.ndarray:
     """Leg detections: isotropic; a lone leg is further from the body centre."""
     s = std_pair_m if n_legs >= 2 else std_lone_m
     return np.diag([s * s, s * s])

@@ -61,7 +61,7 @@ def letterbox(rgb: np.ndarray, size: int) -> tuple[np.ndarray, float, int, int]:
     resized = cv2.resize(rgb, (nw, nh), interpolation=cv2.INTER_LINEAR)
     out = np.full((size, size, 3), 0.5, np.float32)
     px, py = (size - nw) // 2, (size - nh) // 2
-    out[py:py + nh, px:px + nw] = resized.astype(np.float32) / 255.0
+    out[py : py + nh, px : px + nw] = resized.astype(np.float32) / 255.0
     return out, scale, px, py
 
 
@@ -89,7 +89,9 @@ def decode_heads(net: Darknet, heads: list[tuple[int, torch.Tensor]]) -> np.ndar
     return torch.cat(rows).numpy()
 
 
-def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, containment: float = 0.8) -> list[int]:
+def nms(
+    boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, containment: float = 0.8
+) -> list[int]:
     """Greedy non-maximum suppression; ``boxes`` (N, 4) as x0, y0, x1, y1. Returns kept indices.
 
     Besides IoU, a box lying mostly (``containment`` of its area) inside a better one is
@@ -116,12 +118,20 @@ def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, containment
 class YoloDetector:
     """YOLOv3-tiny on RGB images at a fixed square input size (320 or 416)."""
 
-    def __init__(self, model_dir: str | Path, input_size: int = 416, score_threshold: float = 0.3,
-                 nms_iou: float = 0.45, threads: int = 2) -> None:
+    def __init__(
+        self,
+        model_dir: str | Path,
+        input_size: int = 416,
+        score_threshold: float = 0.3,
+        nms_iou: float = 0.45,
+        threads: int = 2,
+    ) -> None:
         model_dir = Path(model_dir)
         missing = [n for n in FILES if not (model_dir / n).is_file()]
         if missing:
-            raise WeightsError(f"YOLOv3-tiny files missing in {model_dir} ({', '.join(missing)}); run `make setup`")
+            raise WeightsError(
+                f"YOLOv3-tiny files missing in {model_dir} ({', '.join(missing)}); run `make setup`"
+            )
         if input_size % 32:
             raise ValueError(f"input_size must be a multiple of 32, got {input_size}")
         torch.set_num_threads(threads)
@@ -153,8 +163,15 @@ class YoloDetector:
             if not len(sel):
                 continue
             r = rows[sel]
-            xyxy = np.stack([(r[:, 0] - r[:, 2] / 2) * s, (r[:, 1] - r[:, 3] / 2) * s,
-                             (r[:, 0] + r[:, 2] / 2) * s, (r[:, 1] + r[:, 3] / 2) * s], 1)
+            xyxy = np.stack(
+                [
+                    (r[:, 0] - r[:, 2] / 2) * s,
+                    (r[:, 1] - r[:, 3] / 2) * s,
+                    (r[:, 0] + r[:, 2] / 2) * s,
+                    (r[:, 1] + r[:, 3] / 2) * s,
+                ],
+                1,
+            )
             xyxy[:, [0, 2]] = (xyxy[:, [0, 2]] - px) / scale
             xyxy[:, [1, 3]] = (xyxy[:, [1, 3]] - py) / scale
             xyxy[:, [0, 2]] = np.clip(xyxy[:, [0, 2]], 0, rgb.shape[1])
@@ -164,14 +181,22 @@ class YoloDetector:
         return out
 
 
-def box_depth_m(depth_mm: np.ndarray, box: Box, core_fraction: float = 0.4, band_m: float = 0.4) -> float | None:
+def box_depth_m(
+    depth_mm: np.ndarray, box: Box, core_fraction: float = 0.4, band_m: float = 0.4
+) -> float | None:
     """Robust depth of a box [m]: median of the core's valid pixels, refined within ``band_m`` of it
     around the nearest well-populated mode (so background between the legs does not pull it)."""
     h, w = depth_mm.shape
     bw, bh = box.x1 - box.x0, box.y1 - box.y0
     cx, cy = (box.x0 + box.x1) / 2, box.y0 + 0.4 * bh  # torso centre: a bit above mid-height
-    u0, u1 = int(max(0, cx - core_fraction * bw / 2)), int(min(w, math.ceil(cx + core_fraction * bw / 2)))
-    v0, v1 = int(max(0, cy - core_fraction * bh / 2)), int(min(h, math.ceil(cy + core_fraction * bh / 2)))
+    u0, u1 = (
+        int(max(0, cx - core_fraction * bw / 2)),
+        int(min(w, math.ceil(cx + core_fraction * bw / 2))),
+    )
+    v0, v1 = (
+        int(max(0, cy - core_fraction * bh / 2)),
+        int(min(h, math.ceil(cy + core_fraction * bh / 2))),
+    )
     core = depth_mm[v0:v1, u0:u1]
     d = core[core > 0].astype(np.float64) / 1000.0
     if d.size < 4:
@@ -186,9 +211,18 @@ def box_depth_m(depth_mm: np.ndarray, box: Box, core_fraction: float = 0.4, band
     return m
 
 
-def box_to_point(box: Box, depth_mm: np.ndarray, fx: float, fy: float, cx: float, cy: float,
-                 mount: tuple[float, float, float], mount_height_m: float, core_fraction: float = 0.4,
-                 body_offset_m: float = 0.12) -> PersonPoint | None:
+def box_to_point(
+    box: Box,
+    depth_mm: np.ndarray,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    mount: tuple[float, float, float],
+    mount_height_m: float,
+    core_fraction: float = 0.4,
+    body_offset_m: float = 0.12,
+) -> PersonPoint | None:
     """Back-project a person box to the base frame. Depth is along the optical axis (z-depth).
 
     The depth is of the body's visible surface; the person's centre lies ``body_offset_m``
@@ -212,7 +246,9 @@ def box_to_point(box: Box, depth_mm: np.ndarray, fx: float, fy: float, cx: float
     return PersonPoint(mx + c * fwd - s * left, my + s * fwd + c * left, z, height, box.score, box)
 
 
-def frame_points(detector: YoloDetector, frame, core_fraction: float = 0.4, body_offset_m: float = 0.12) -> tuple[list[PersonPoint], float]:
+def frame_points(
+    detector: YoloDetector, frame, core_fraction: float = 0.4, body_offset_m: float = 0.12
+) -> tuple[list[PersonPoint], float]:
     """People (base frame) in an ``RGBDFrame`` and the camera's half horizontal field of view [rad].
 
     Raises ValueError naming the problem for a frame that cannot be used (bad JPEG, size mismatch,
@@ -220,19 +256,36 @@ def frame_points(detector: YoloDetector, frame, core_fraction: float = 0.4, body
     """
     import cv2
 
-    bgr = cv2.imdecode(np.frombuffer(frame.rgb_jpeg, np.uint8), cv2.IMREAD_COLOR) if frame.rgb_jpeg else None
+    bgr = (
+        cv2.imdecode(np.frombuffer(frame.rgb_jpeg, np.uint8), cv2.IMREAD_COLOR)
+        if frame.rgb_jpeg
+        else None
+    )
     if bgr is None:
         raise ValueError("RGBDFrame: rgb_jpeg is not a decodable JPEG")
     depth = np.asarray(frame.depth_mm)
     if depth.shape != bgr.shape[:2]:
-        raise ValueError(f"RGBDFrame: depth {depth.shape} and colour {bgr.shape[:2]} differ in size")
+        raise ValueError(
+            f"RGBDFrame: depth {depth.shape} and colour {bgr.shape[:2]} differ in size"
+        )
     if not (frame.fx > 0 and frame.fy > 0):
         raise ValueError("RGBDFrame: intrinsics fx, fy must be positive")
     boxes = detector.detect(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
     mount = frame.mount.as_tuple()
     pts = []
     for b in boxes:
-        p = box_to_point(b, depth, frame.fx, frame.fy, frame.cx, frame.cy, mount, frame.mount_height_m, core_fraction, body_offset_m)
+        p = box_to_point(
+            b,
+            depth,
+            frame.fx,
+            frame.fy,
+            frame.cx,
+            frame.cy,
+            mount,
+            frame.mount_height_m,
+            core_fraction,
+            body_offset_m,
+        )
         if p is not None:
             pts.append(p)
     half_fov = math.atan2(max(frame.cx, frame.width - frame.cx), frame.fx)

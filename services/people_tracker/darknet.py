@@ -101,9 +101,13 @@ class Darknet(nn.Module):
                 filters, size = s.int("filters"), s.int("size")
                 stride, pad = s.int("stride", 1), s.int("pad", 0)
                 if s.options.get("activation", "linear") not in ("leaky", "linear"):
-                    raise DarknetError(f"[convolutional] at line {s.line}: activation {s.options['activation']!r} not supported")
+                    raise DarknetError(
+                        f"[convolutional] at line {s.line}: activation {s.options['activation']!r} not supported"
+                    )
                 self.bn[i] = bool(s.int("batch_normalize", 0))
-                self.convs[str(i)] = nn.Conv2d(ch, filters, size, stride, size // 2 if pad else 0, bias=True)
+                self.convs[str(i)] = nn.Conv2d(
+                    ch, filters, size, stride, size // 2 if pad else 0, bias=True
+                )
                 ch = filters
             elif s.kind == "maxpool":
                 pass
@@ -112,7 +116,9 @@ class Darknet(nn.Module):
             elif s.kind == "route":
                 layers = [v if v >= 0 else i + v for v in s.ints("layers")]
                 if any(v < 0 or v >= i for v in layers):
-                    raise DarknetError(f"[route] at line {s.line}: layers {s.options['layers']} out of range")
+                    raise DarknetError(
+                        f"[route] at line {s.line}: layers {s.options['layers']} out of range"
+                    )
                 s.options["_abs"] = ",".join(map(str, layers))
                 ch = sum(out_ch[v] for v in layers)
             elif s.kind == "shortcut":
@@ -123,7 +129,9 @@ class Darknet(nn.Module):
                 pairs = [(float(a[2 * k]), float(a[2 * k + 1])) for k in range(len(a) // 2)]
                 self.heads[i] = YoloHead([pairs[m] for m in mask], s.int("classes", 80))
                 if ch != len(mask) * (5 + self.heads[i].classes):
-                    raise DarknetError(f"[yolo] at line {s.line}: input has {ch} channels, needs {len(mask)}*(5+classes)")
+                    raise DarknetError(
+                        f"[yolo] at line {s.line}: input has {ch} channels, needs {len(mask)}*(5+classes)"
+                    )
             else:
                 raise DarknetError(f"[{s.kind}] at line {s.line}: layer type not supported")
             out_ch.append(ch)
@@ -176,8 +184,10 @@ class Darknet(nn.Module):
         def take(n: int, what: str, i: int) -> np.ndarray:
             nonlocal pos
             if pos + n > len(body):
-                raise DarknetError(f"{path}: ends inside {what} of layer {i} (file too short for this cfg)")
-            out = body[pos:pos + n]
+                raise DarknetError(
+                    f"{path}: ends inside {what} of layer {i} (file too short for this cfg)"
+                )
+            out = body[pos : pos + n]
             pos += n
             return out
 
@@ -186,7 +196,10 @@ class Darknet(nn.Module):
                 conv = self.convs[str(i)]
                 n_out, n_w = conv.out_channels, conv.weight.numel()
                 if self.bn[i]:
-                    beta, gamma, mean, var = (take(n_out, w, i) for w in ("bn biases", "bn scales", "bn means", "bn variances"))
+                    beta, gamma, mean, var = (
+                        take(n_out, w, i)
+                        for w in ("bn biases", "bn scales", "bn means", "bn variances")
+                    )
                     w = take(n_w, "conv weights", i).reshape(conv.weight.shape)
                     scale = gamma / np.sqrt(var + BN_EPS)
                     conv.weight.copy_(torch.from_numpy(w * scale[:, None, None, None]))
@@ -197,7 +210,9 @@ class Darknet(nn.Module):
                     conv.bias.copy_(torch.from_numpy(b.copy()))
                     conv.weight.copy_(torch.from_numpy(w.copy()))
         if pos != len(body):
-            raise DarknetError(f"{path}: {len(body) - pos} float32 values left over (weights do not match this cfg)")
+            raise DarknetError(
+                f"{path}: {len(body) - pos} float32 values left over (weights do not match this cfg)"
+            )
         return int(major), int(minor), int(revision), seen
 
     def expected_weight_count(self) -> int:
@@ -222,7 +237,12 @@ def _darknet_maxpool(x: torch.Tensor, size: int, stride: int, padding: int) -> t
     return F.max_pool2d(x, size, stride)
 
 
-def write_weights(path: str | Path, net: Darknet, rng: np.random.Generator, header: tuple[int, int, int, int] = (0, 2, 0, 32013312)) -> dict[int, dict[str, np.ndarray]]:
+def write_weights(
+    path: str | Path,
+    net: Darknet,
+    rng: np.random.Generator,
+    header: tuple[int, int, int, int] = (0, 2, 0, 32013312),
+) -> dict[int, dict[str, np.ndarray]]:
     """Write a random darknet weights file for ``net``'s cfg; returns the raw arrays per layer.
 
     Used to test the parser: what is written must come back (batch norm folded) exactly.
@@ -245,7 +265,9 @@ def write_weights(path: str | Path, net: Darknet, rng: np.random.Generator, head
             layer["bias"] = rng.normal(0, 0.1, n_out).astype(np.float32)
             order = ("bias",)
         fan_in = conv.weight[0].numel()
-        layer["weight"] = rng.normal(0, 1 / np.sqrt(fan_in), tuple(conv.weight.shape)).astype(np.float32)
+        layer["weight"] = rng.normal(0, 1 / np.sqrt(fan_in), tuple(conv.weight.shape)).astype(
+            np.float32
+        )
         chunks.extend(layer[k].tobytes() for k in (*order, "weight"))
         raw[i] = layer
     Path(path).write_bytes(b"".join(chunks))

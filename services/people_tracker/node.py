@@ -40,18 +40,30 @@ log = logging.getLogger("liftnav.people_tracker")
 
 def build(ctx: ServiceContext) -> PeopleTrackerNode:
     try:
-        return PeopleTrackerNode(ctx.bus, ctx.robot, ctx.config, ctx.building, ctx.clock, scan_thread=True)
+        return PeopleTrackerNode(
+            ctx.bus, ctx.robot, ctx.config, ctx.building, ctx.clock, scan_thread=True
+        )
     except WeightsError as exc:
         raise ConfigError(str(exc)) from None
 
 
 class PeopleTrackerNode:
-    def __init__(self, bus: Bus, robot: str, config: PeopleTrackerConfig, building: Building | None = None,
-                 clock: Clock | None = None, detector: YoloDetector | None = None, camera_thread: bool = True,
-                 scan_thread: bool = False) -> None:
+    def __init__(
+        self,
+        bus: Bus,
+        robot: str,
+        config: PeopleTrackerConfig,
+        building: Building | None = None,
+        clock: Clock | None = None,
+        detector: YoloDetector | None = None,
+        camera_thread: bool = True,
+        scan_thread: bool = False,
+    ) -> None:
         self.robot = robot
         self.cfg = config
-        self.node = Node.for_spec(SPEC, bus, robot, clock or WallClock(), building.name if building else "")
+        self.node = Node.for_spec(
+            SPEC, bus, robot, clock or WallClock(), building.name if building else ""
+        )
         self.pipe = PeoplePipeline(config, building)
         self._lock = threading.Lock()
         self._frame: RGBDFrame | None = None
@@ -61,12 +73,19 @@ class PeopleTrackerNode:
         self.detector = detector
         if config.camera_enabled and detector is None:
             try:
-                self.detector = YoloDetector(config.model_path(), config.yolo_input_size, config.yolo_score_threshold,
-                                             config.yolo_nms_iou, config.torch_threads)
+                self.detector = YoloDetector(
+                    config.model_path(),
+                    config.yolo_input_size,
+                    config.yolo_score_threshold,
+                    config.yolo_nms_iou,
+                    config.torch_threads,
+                )
             except WeightsError as exc:
                 raise WeightsError(f"people_tracker: {exc}") from None
         self._camera_thread = camera_thread and self.detector is not None
-        self._scan_thread = scan_thread  # scans processed by a worker, the newest first (else in the callback)
+        self._scan_thread = (
+            scan_thread  # scans processed by a worker, the newest first (else in the callback)
+        )
         self._scan: LaserScan | None = None
         self._scan_ready = threading.Event()
         self._scan_worker: threading.Thread | None = None
@@ -84,13 +103,19 @@ class PeopleTrackerNode:
         if self.detector is not None:
             n.subscribe(keys.rgbd(r), RGBDFrame, self._on_rgbd)
         if self._camera_thread:
-            self._worker = threading.Thread(target=self._camera_loop, name="people-camera", daemon=True)
+            self._worker = threading.Thread(
+                target=self._camera_loop, name="people-camera", daemon=True
+            )
             self._worker.start()
         if self._scan_thread:
-            self._scan_worker = threading.Thread(target=self._scan_loop, name="people-scans", daemon=True)
+            self._scan_worker = threading.Thread(
+                target=self._scan_loop, name="people-scans", daemon=True
+            )
             self._scan_worker.start()
         n.activate()
-        grid = n.query_one(keys.robot_map(r), OccupancyGrid, timeout_s=1.0)  # latched map for a late joiner
+        grid = n.query_one(
+            keys.robot_map(r), OccupancyGrid, timeout_s=1.0
+        )  # latched map for a late joiner
         if grid is not None:
             self._on_map(keys.robot_map(r), grid)
 
@@ -128,7 +153,9 @@ class PeopleTrackerNode:
     def _on_rgbd(self, key: str, msg: RGBDFrame) -> None:
         with self._lock:
             if self._frame is not None:
-                self.node.stats.dropped[key] += 1  # replaced before the detector took it (or rate-limited)
+                self.node.stats.dropped[key] += (
+                    1  # replaced before the detector took it (or rate-limited)
+                )
             self._frame = msg
         self._frame_ready.set()
 
@@ -162,17 +189,34 @@ class PeopleTrackerNode:
         with self._lock:
             tracks = self.pipe.on_scan(msg)
             if tracks is None:
-                self.node.stats.set_status("degraded", "no robot pose (liftnav/<robot>/nav/pose) for the scan's stamp")
+                self.node.stats.set_status(
+                    "degraded", "no robot pose (liftnav/<robot>/nav/pose) for the scan's stamp"
+                )
                 return
             car = self.pipe.car(tracks)
             floor = self.pipe.floor_id
-            self.scan_ms = 0.9 * self.scan_ms + 0.1 * (time.perf_counter() - t0) * 1e3 if self.scan_ms else (time.perf_counter() - t0) * 1e3
+            self.scan_ms = (
+                0.9 * self.scan_ms + 0.1 * (time.perf_counter() - t0) * 1e3
+                if self.scan_ms
+                else (time.perf_counter() - t0) * 1e3
+            )
             if self.pipe.map_source or not self.cfg.wall_filter:
-                cam = f"camera {self.camera_ms:.0f} ms/frame at {self.cfg.yolo_input_size}, " if self.detector is not None else ""
-                self.node.stats.set_status("ok", f"{cam}{self.scan_ms:.1f} ms/scan, {len(tracks)} tracks")
+                cam = (
+                    f"camera {self.camera_ms:.0f} ms/frame at {self.cfg.yolo_input_size}, "
+                    if self.detector is not None
+                    else ""
+                )
+                self.node.stats.set_status(
+                    "ok", f"{cam}{self.scan_ms:.1f} ms/scan, {len(tracks)} tracks"
+                )
             else:
                 self.node.stats.set_status("degraded", "no static map yet: wall filter off")
-        out = PeopleTracks(header=Header(msg.header.stamp_ns, f"{floor}/map", self.robot), floor_id=floor, tracks=tracks, car=car)
+        out = PeopleTracks(
+            header=Header(msg.header.stamp_ns, f"{floor}/map", self.robot),
+            floor_id=floor,
+            tracks=tracks,
+            car=car,
+        )
         self.node.publish(keys.people(self.robot), out)
         self.node.tick()
 
@@ -186,12 +230,16 @@ class PeopleTrackerNode:
             return False
         t0 = time.perf_counter()
         try:
-            points, half_fov = frame_points(self.detector, frame, self.cfg.camera_core_fraction, self.cfg.camera_body_offset_m)
+            points, half_fov = frame_points(
+                self.detector, frame, self.cfg.camera_core_fraction, self.cfg.camera_body_offset_m
+            )
         except ValueError as exc:
             self.node.stats.decode_error(keys.rgbd(self.robot), exc)
             return False
         with self._lock:
-            self.pipe.on_camera(frame.header.stamp_ns, points, SE2(*frame.mount.as_tuple()), half_fov)
+            self.pipe.on_camera(
+                frame.header.stamp_ns, points, SE2(*frame.mount.as_tuple()), half_fov
+            )
         ms = (time.perf_counter() - t0) * 1e3
         self.camera_ms = 0.8 * self.camera_ms + 0.2 * ms if self.camera_ms else ms
         self.frames_done += 1
@@ -205,9 +253,13 @@ class PeopleTrackerNode:
             t0 = time.monotonic()
             try:
                 self.process_latest_frame()
-            except Exception:  # the worker must survive a bad frame; the error is logged with its trace
+            except (
+                Exception
+            ):  # the worker must survive a bad frame; the error is logged with its trace
                 log.exception("camera frame failed")
             if self.cfg.camera_max_rate_hz:  # frames arriving meanwhile replace each other
-                rtf = getattr(self.node.clock, "real_time_factor", lambda: 1.0)()  # the rate in the clock's time
+                rtf = getattr(
+                    self.node.clock, "real_time_factor", lambda: 1.0
+                )()  # the rate in the clock's time
                 period_s = 1.0 / (self.cfg.camera_max_rate_hz * min(max(rtf, 0.01), 100.0))
                 self._stop.wait(max(0.0, period_s - (time.monotonic() - t0)))

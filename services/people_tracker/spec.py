@@ -11,10 +11,19 @@ SPEC = ServiceSpec(
     summary="detect and track people (camera YOLOv3-tiny + lidar legs)",
     config="services.people_tracker.config:PeopleTrackerConfig",
     build="services.people_tracker.node:build",
-    ports=Ports(subscribes=(keys.scan, keys.rgbd, keys.nav_pose, keys.elevator_door, keys.robot_map),
-                publishes=(keys.people,), queries=(keys.robot_map,)),
+    ports=Ports(
+        subscribes=(keys.scan, keys.rgbd, keys.nav_pose, keys.elevator_door, keys.robot_map),
+        publishes=(keys.people,),
+        queries=(keys.robot_map,),
+    ),
     building="optional",
-    flags=(Flag("--no-camera", "lidar legs only (camera_enabled: false)", kind="switch",
-                to_fields=lambda _: {"camera_enabled": False}),),
+    flags=(
+        Flag(
+            "--no-camera",
+            "lidar legs only (camera_enabled: false)",
+            kind="switch",
+            to_fields=lambda _: {"camera_enabled": False},
+        ),
+    ),
     period_s=0.2,
 )

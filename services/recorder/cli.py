@@ -16,13 +16,16 @@ from shared.net import free_endpoint
 
 def register(cli) -> None:
     p = cli.command("demo-traffic", _demo)
-    p.add_argument("deployment", nargs="?", default="traffic", help="deployment to bring up (default: traffic, router + recorder)")
+    p.add_argument(
+        "deployment",
+        nargs="?",
+        default="traffic",
+        help="deployment to bring up (default: traffic, router + recorder)",
+    )
     p.add_argument("--duration-s", type=float, default=10.0)
     p.add_argument("--rate-hz", type=float, default=200.0, help="sample messages per second")
     p.add_argument("--endpoint", help="router endpoint (default: a free loopback port)")
     p.add_argument("--run-dir", help="run folder (default: runs/demo-traffic/)")
-
-
 
 
 def publish_traffic(bus, duration_s: float, rate_hz: float, robot: str = "r1") -> int:
@@ -53,12 +56,17 @@ def _demo(args: argparse.Namespace) -> int:
 
     run_dir = Path(args.run_dir) if args.run_dir else Path.cwd() / "runs" / "demo-traffic"
     try:
-        d = load_deployment(resolve(args.deployment), endpoint=args.endpoint or free_endpoint(), run_dir=run_dir)
+        d = load_deployment(
+            resolve(args.deployment), endpoint=args.endpoint or free_endpoint(), run_dir=run_dir
+        )
     except DeployError as exc:
         raise CliError(str(exc)) from None
     rec_dir = d.run_dir / "recordings"
     before = set(rec_dir.glob("*.mcap")) if rec_dir.exists() else set()
-    print(f"bringing up {d.name} ({', '.join(p.name for p in d.programs)}) on {d.endpoint}", file=sys.stderr)
+    print(
+        f"bringing up {d.name} ({', '.join(p.name for p in d.programs)}) on {d.endpoint}",
+        file=sys.stderr,
+    )
     try:
         states = up(d, 30.0)
         if not states or any(s != "RUNNING" for s, _ in states.values()):
@@ -66,7 +74,10 @@ def _demo(args: argparse.Namespace) -> int:
         bus = ZenohBus.connect(d.endpoint, wait_s=10)
         try:
             time.sleep(1.0)  # let the recorder's subscription reach the router
-            print(f"publishing sample traffic at {args.rate_hz:.0f} Hz for {args.duration_s:.0f} s", file=sys.stderr)
+            print(
+                f"publishing sample traffic at {args.rate_hz:.0f} Hz for {args.duration_s:.0f} s",
+                file=sys.stderr,
+            )
             n = publish_traffic(bus, args.duration_s, args.rate_hz)
             print(f"published {n} messages", file=sys.stderr)
             time.sleep(0.5)

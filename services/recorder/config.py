@@ -18,13 +18,21 @@ class RecorderConfig:
     flush_interval_s: float = 0.25  # ... or this old: a SIGKILL loses at most this much
     rotate_size_mb: float = 512.0  # start a new file past this size
     rotate_duration_s: float = 600.0  # ... or this age
-    queue_max_msgs: int = 200_000  # bound of the callback -> writer queue; beyond it samples are dropped and counted
+    queue_max_msgs: int = (
+        200_000  # bound of the callback -> writer queue; beyond it samples are dropped and counted
+    )
     queue_max_mb: float = 512.0  # the same bound in payload bytes
-    min_free_mb: float = 256.0  # below this much free space on the output device, stop writing (drops counted)
-    keep_total_mb: float = 20_480.0  # delete the oldest files to keep the folder under this (0: no cap)
+    min_free_mb: float = (
+        256.0  # below this much free space on the output device, stop writing (drops counted)
+    )
+    keep_total_mb: float = (
+        20_480.0  # delete the oldest files to keep the folder under this (0: no cap)
+    )
     keep_days: float = 30.0  # delete files started longer ago than this (0: keep them)
     fsync: bool = False  # fsync every chunk (survives a power cut, costs a disk sync per chunk)
-    stats_period_s: float = 5.0  # the recorder's counters go into the file this often (and on close)
+    stats_period_s: float = (
+        5.0  # the recorder's counters go into the file this often (and on close)
+    )
 
     def __post_init__(self) -> None:
         def need(ok: bool, name: str, fix: str) -> None:
@@ -40,7 +48,10 @@ class RecorderConfig:
         need(self.queue_max_mb > 0, "queue_max_mb", "use a positive size in MB")
         need(self.key_expr.startswith(keys.ROOT), "key_expr", f"record under {keys.ROOT}/")
         need(self.min_free_mb >= 0, "min_free_mb", "use 0 or more MB")
-        need(self.keep_total_mb == 0 or self.keep_total_mb >= 2 * self.rotate_size_mb, "keep_total_mb",
-             f"use 0 (no cap) or at least twice rotate_size_mb ({2 * self.rotate_size_mb:g})")
+        need(
+            self.keep_total_mb == 0 or self.keep_total_mb >= 2 * self.rotate_size_mb,
+            "keep_total_mb",
+            f"use 0 (no cap) or at least twice rotate_size_mb ({2 * self.rotate_size_mb:g})",
+        )
         need(self.keep_days >= 0, "keep_days", "use 0 (keep) or a positive number of days")
         need(0.1 <= self.stats_period_s <= 3600, "stats_period_s", "use 0.1 .. 3600 s")

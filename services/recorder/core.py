@@ -75,9 +75,12 @@ def start_of(name: str, prefix: str) -> int | None:
     """The start time [ns] in a recording's name, or None for a name the recorder did not make."""
     if not (name.startswith(prefix + "_") and name.endswith(".mcap")):
         return None
-    stamp = name[len(prefix) + 1:].split("_")[0]
+    stamp = name[len(prefix) + 1 :].split("_")[0]
     try:
-        return int(datetime.strptime(stamp, STAMP_FORMAT).replace(tzinfo=UTC).timestamp()) * 1_000_000_000
+        return (
+            int(datetime.strptime(stamp, STAMP_FORMAT).replace(tzinfo=UTC).timestamp())
+            * 1_000_000_000
+        )
     except ValueError:
         return None
 
@@ -89,8 +92,9 @@ class Recording:
     start_ns: int
 
 
-def retention_victims(files: list[Recording], now_ns: int, keep_total_bytes: int, keep_age_ns: int,
-                      reserve_bytes: int) -> list[Recording]:
+def retention_victims(
+    files: list[Recording], now_ns: int, keep_total_bytes: int, keep_age_ns: int, reserve_bytes: int
+) -> list[Recording]:
     """The closed recordings to delete, oldest first: those started more than ``keep_age_ns``
     ago, then the oldest until the rest plus ``reserve_bytes`` (room for the file being
     written) fit in ``keep_total_bytes``. A limit of 0 is no limit."""

@@ -28,15 +28,23 @@ def build(ctx: ServiceContext) -> RecorderNode:
 
 
 class RecorderNode:
-    def __init__(self, bus: Bus, cfg: RecorderConfig, instance: str, clock: Clock | None = None,
-                 wall_ns: Callable[[], int] = time.time_ns) -> None:
+    def __init__(
+        self,
+        bus: Bus,
+        cfg: RecorderConfig,
+        instance: str,
+        clock: Clock | None = None,
+        wall_ns: Callable[[], int] = time.time_ns,
+    ) -> None:
         self.cfg = cfg
         self.node = Node.for_spec(SPEC, bus, instance, clock)
         self.queue = SampleQueue(cfg.queue_max_msgs, int(cfg.queue_max_mb * 1e6))
         self.writer = RecorderWriter(cfg, self.queue, wall_ns=wall_ns)
         self.writer.on_undecodable = self._undecodable
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self.writer.run, args=(self._stop,), name="recorder-writer", daemon=True)
+        self._thread = threading.Thread(
+            target=self.writer.run, args=(self._stop,), name="recorder-writer", daemon=True
+        )
         self._inflight = 0  # callbacks between their start and their offer (close waits for them)
         self._inflight_lock = threading.Lock()
 
@@ -71,7 +79,10 @@ class RecorderNode:
         if snap["failing"]:
             status, why = "error", snap["failing"]
         elif n_queue or n_disk:
-            status, why = "degraded", f"samples were dropped; writing to {snap['file'] or 'no file yet'}"
+            status, why = (
+                "degraded",
+                f"samples were dropped; writing to {snap['file'] or 'no file yet'}",
+            )
         else:
             status, why = "ok", snap["file"] or "no file yet"
         if status != st.status:
@@ -83,7 +94,9 @@ class RecorderNode:
         """Stop subscribing, drain the queue into the file, close it (with the counters)."""
         self.node.close()
         end = time.monotonic() + 2.0
-        while self._inflight and time.monotonic() < end:  # a sample being handed over is still counted
+        while (
+            self._inflight and time.monotonic() < end
+        ):  # a sample being handed over is still counted
             time.sleep(0.001)
         self._stop.set()
         if self._thread.is_alive():

@@ -12,7 +12,9 @@ SPEC = ServiceSpec(
     config="services.recorder.config:RecorderConfig",
     build="services.recorder.node:build",
     ports=Ports(subscribes=(keys.all_keys,)),
-    flags=(Flag("--output-dir", "override output_dir of the config", field="output_dir"),
-           Flag("--key-expr", "override key_expr of the config", field="key_expr")),
+    flags=(
+        Flag("--output-dir", "override output_dir of the config", field="output_dir"),
+        Flag("--key-expr", "override key_expr of the config", field="key_expr"),
+    ),
     period_s=0.2,
 )

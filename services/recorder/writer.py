@@ -103,12 +103,20 @@ class RecorderWriter:
     empty. ``wall_ns`` names and ages files, ``mono`` paces flushes, ``free`` measures the device:
     tests pass fakes for all three."""
 
-    def __init__(self, cfg: RecorderConfig, queue: SampleQueue, wall_ns: Callable[[], int] = time.time_ns,
-                 mono: Callable[[], float] = time.monotonic, free: Callable[[Path], int] = free_bytes) -> None:
+    def __init__(
+        self,
+        cfg: RecorderConfig,
+        queue: SampleQueue,
+        wall_ns: Callable[[], int] = time.time_ns,
+        mono: Callable[[], float] = time.monotonic,
+        free: Callable[[Path], int] = free_bytes,
+    ) -> None:
         self.cfg = cfg
         self.queue = queue
         self.wall_ns, self.mono, self.free = wall_ns, mono, free
-        self.policy = RotationPolicy(int(cfg.rotate_size_mb * 1e6), int(cfg.rotate_duration_s * 1e9))
+        self.policy = RotationPolicy(
+            int(cfg.rotate_size_mb * 1e6), int(cfg.rotate_duration_s * 1e9)
+        )
         self.out_dir = Path(cfg.output_dir)
         self.files: list[Path] = []
         self.deleted: list[str] = []
@@ -210,8 +218,13 @@ class RecorderWriter:
             self._seq += 1
             path = self.out_dir / file_name(self.cfg.prefix, start_ns, self._seq)
             try:
-                self._writer = McapLogWriter(path, chunk_size=self.cfg.chunk_size_bytes, compression=self.cfg.compression,
-                                             fsync=self.cfg.fsync, exclusive=True)
+                self._writer = McapLogWriter(
+                    path,
+                    chunk_size=self.cfg.chunk_size_bytes,
+                    compression=self.cfg.compression,
+                    fsync=self.cfg.fsync,
+                    exclusive=True,
+                )
                 break
             except FileExistsError:
                 continue
@@ -224,7 +237,9 @@ class RecorderWriter:
         self._opened_ns = start_ns
         self._next_stats = now  # the counters go in right away: a file always holds some
         self.files.append(path)
-        log.info("recording to %s%s", path, f" (resumed after: {self.failing})" if self.failing else "")
+        log.info(
+            "recording to %s%s", path, f" (resumed after: {self.failing})" if self.failing else ""
+        )
         self.failing = ""
         return self._writer
 
@@ -259,8 +274,10 @@ class RecorderWriter:
         free = self.free(self.out_dir)
         if free >= need:
             return False
-        self.failing = (f"only {free / 1e6:.1f} MB free on the device of {self.out_dir}, below min_free_mb "
-                        f"{self.cfg.min_free_mb:g}: not writing until there is room")
+        self.failing = (
+            f"only {free / 1e6:.1f} MB free on the device of {self.out_dir}, below min_free_mb "
+            f"{self.cfg.min_free_mb:g}: not writing until there is room"
+        )
         self._log_failure()
         return True
 
@@ -268,7 +285,11 @@ class RecorderWriter:
         now = self.mono()
         if now - self._last_log >= _LOG_EVERY_S:
             self._last_log = now
-            log.error("recorder: %s (%d samples dropped by the writer so far)", self.failing, sum(self.dropped.values()))
+            log.error(
+                "recorder: %s (%d samples dropped by the writer so far)",
+                self.failing,
+                sum(self.dropped.values()),
+            )
 
     def _retain(self) -> None:
         """Delete the oldest closed recordings beyond keep_total_mb / keep_days."""
@@ -288,9 +309,16 @@ class RecorderWriter:
                 found.append(Recording(e.name, e.stat().st_size, start))
             except OSError:
                 continue
-        reserve = self.policy.max_bytes + 2 * self.cfg.chunk_size_bytes + (1 << 20)  # the file being written
-        for f in retention_victims(found, self.wall_ns(), int(self.cfg.keep_total_mb * 1e6),
-                                   int(self.cfg.keep_days * 86400e9), reserve):
+        reserve = (
+            self.policy.max_bytes + 2 * self.cfg.chunk_size_bytes + (1 << 20)
+        )  # the file being written
+        for f in retention_victims(
+            found,
+            self.wall_ns(),
+            int(self.cfg.keep_total_mb * 1e6),
+            int(self.cfg.keep_days * 86400e9),
+            reserve,
+        ):
             try:
                 os.unlink(self.out_dir / f.name)
                 self.deleted.append(f.name)
@@ -318,8 +346,13 @@ class RecorderWriter:
 
     def _snapshot(self) -> dict:
         """What the node reads from another thread: copies, replaced whole (never mutated)."""
-        return {"written": Counter(self.written), "dropped": Counter(self.dropped), "failing": self.failing,
-                "write_errors": self.write_errors, "file": str(self._writer.path) if self._writer else ""}
+        return {
+            "written": Counter(self.written),
+            "dropped": Counter(self.dropped),
+            "failing": self.failing,
+            "write_errors": self.write_errors,
+            "file": str(self._writer.path) if self._writer else "",
+        }
 
     @property
     def current_file(self) -> Path | None:

@@ -10,10 +10,22 @@ from shared.cli import CliError
 
 def register(cli) -> None:
     p = cli.command("mission", _mission)
-    p.add_argument("--to", required=True, metavar="FLOOR:LOC", help="target: FLOOR:LOCATION (9:office_905) or FLOOR:X,Y[,YAW]")
+    p.add_argument(
+        "--to",
+        required=True,
+        metavar="FLOOR:LOC",
+        help="target: FLOOR:LOCATION (9:office_905) or FLOOR:X,Y[,YAW]",
+    )
     p.add_argument("--robot", default="r1", help="robot id (default r1)")
-    p.add_argument("--endpoint", default=DEFAULT_ENDPOINT, help=f"zenoh router (default {DEFAULT_ENDPOINT})")
-    p.add_argument("--timeout-s", type=float, default=900.0, help="cancel the mission after this long (default 900)")
+    p.add_argument(
+        "--endpoint", default=DEFAULT_ENDPOINT, help=f"zenoh router (default {DEFAULT_ENDPOINT})"
+    )
+    p.add_argument(
+        "--timeout-s",
+        type=float,
+        default=900.0,
+        help="cancel the mission after this long (default 900)",
+    )
     p.add_argument("--json", action="store_true", help="print the report as one JSON line")
 
 

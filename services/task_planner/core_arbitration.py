@@ -95,8 +95,12 @@ class ClaimBook:
         if claim.claimant == self.me or not claim.claimant:
             return
         held = self.leases.get(claim.claimant)
-        if held is not None and claim.header.stamp_ns and claim.expires_ns < held.expires_ns \
-                and claim.elevator_id == held.elevator_id:
+        if (
+            held is not None
+            and claim.header.stamp_ns
+            and claim.expires_ns < held.expires_ns
+            and claim.elevator_id == held.elevator_id
+        ):
             return  # an older renewal arriving late
         if claim.action == "release":
             if held is not None and held.elevator_id == claim.elevator_id:
@@ -104,10 +108,21 @@ class ClaimBook:
             return
         if claim.expires_ns <= now_ns:
             return
-        since = claim.since_ns or (held.since_ns if held is not None and held.elevator_id == claim.elevator_id
-                                   else claim.header.stamp_ns or now_ns)
-        self.leases[claim.claimant] = Lease(claim.claimant, claim.elevator_id, claim.from_floor, claim.to_floor,
-                                            claim.stage, since, claim.expires_ns, max(1, claim.footprints))
+        since = claim.since_ns or (
+            held.since_ns
+            if held is not None and held.elevator_id == claim.elevator_id
+            else claim.header.stamp_ns or now_ns
+        )
+        self.leases[claim.claimant] = Lease(
+            claim.claimant,
+            claim.elevator_id,
+            claim.from_floor,
+            claim.to_floor,
+            claim.stage,
+            since,
+            claim.expires_ns,
+            max(1, claim.footprints),
+        )
 
     def expire(self, now_ns: int) -> list[str]:
         """Drop the leases that ran out; their claimants."""
@@ -118,7 +133,11 @@ class ClaimBook:
         return gone
 
     def on_car(self, elevator_id: str, now_ns: int) -> list[Lease]:
-        return [lease for lease in self.leases.values() if lease.elevator_id == elevator_id and lease.alive(now_ns)]
+        return [
+            lease
+            for lease in self.leases.values()
+            if lease.elevator_id == elevator_id and lease.alive(now_ns)
+        ]
 
     def claimed_cars(self, now_ns: int) -> set[str]:
         """Cars another robot holds a live claim on (a fleet spreads over the cars)."""
@@ -135,26 +154,52 @@ def car_capacity(car_area_m2: float, people_in_car: int, params: ArbitrationPara
     return max(0, min(params.max_robots_per_car, math.floor(free / params.footprint_m2 + 1e-9)))
 
 
-def boarding_turn(me: Lease, others: list[Lease], floor: str, capacity: int, now_ns: int,
-                  params: ArbitrationParams, seen: list[OtherRobot] = ()) -> Turn:
+def boarding_turn(
+    me: Lease,
+    others: list[Lease],
+    floor: str,
+    capacity: int,
+    now_ns: int,
+    params: ArbitrationParams,
+    seen: list[OtherRobot] = (),
+) -> Turn:
     """May ``me`` (waiting for its car at ``floor``) board now? The rules of the module docstring,
     applied to the live claims on the same car and the robots seen at this floor."""
-    live = [o for o in others if o.alive(now_ns) and o.elevator_id == me.elevator_id and o.claimant != me.claimant]
-    coming_out = [o.claimant for o in live if o.to_floor == floor and o.stage in ("riding", "exiting")]
+    live = [
+        o
+        for o in others
+        if o.alive(now_ns) and o.elevator_id == me.elevator_id and o.claimant != me.claimant
+    ]
+    coming_out = [
+        o.claimant for o in live if o.to_floor == floor and o.stage in ("riding", "exiting")
+    ]
     coming_out += [s.robot for s in seen if s.in_doorway and s.robot not in coming_out]
     if coming_out:
         return Turn(False, f"{', '.join(sorted(coming_out))} coming out first")
     in_car = {s.robot for s in seen if s.in_car}
-    going_in = [o.claimant for o in live if o.stage == "boarding" and o.from_floor == floor and o.claimant not in in_car]
+    going_in = [
+        o.claimant
+        for o in live
+        if o.stage == "boarding" and o.from_floor == floor and o.claimant not in in_car
+    ]
     if going_in:
         return Turn(False, f"{', '.join(sorted(going_in))} going in first")
     claimed_inside = {o.claimant for o in live if o.stage in RIDING_STAGES}
     inside = sum(o.footprints for o in live if o.stage in RIDING_STAGES)
-    inside += sum(1 for s in seen if s.in_car and s.robot not in claimed_inside)  # seen there, no claim heard
+    inside += sum(
+        1 for s in seen if s.in_car and s.robot not in claimed_inside
+    )  # seen there, no claim heard
     room = capacity - inside
     if room < me.footprints:
-        return Turn(False, f"no room for a robot (capacity {capacity}, {inside} robot(s) in the car)", room=room)
-    queue = sorted([o for o in live if o.stage == "waiting" and o.from_floor == floor] + [me], key=Lease.queue_key)
+        return Turn(
+            False,
+            f"no room for a robot (capacity {capacity}, {inside} robot(s) in the car)",
+            room=room,
+        )
+    queue = sorted(
+        [o for o in live if o.stage == "waiting" and o.from_floor == floor] + [me],
+        key=Lease.queue_key,
+    )
     pos = queue.index(me)
     ahead = sum(o.footprints for o in queue[:pos])
     if pos > 0 or ahead + me.footprints > room:  # the ones ahead go first, one at a time

@@ -23,7 +23,9 @@ from services.task_planner.core_geometry import (
 from services.task_planner.core_mission import Mission, Observations
 from shared.building import Building
 
-FACE_DOOR_TOLERANCE_RAD = 0.5  # riding facing farther from the door than this: turn (the lidar must see it)
+FACE_DOOR_TOLERANCE_RAD = (
+    0.5  # riding facing farther from the door than this: turn (the lidar must see it)
+)
 
 
 class CarView:
@@ -34,13 +36,24 @@ class CarView:
         assert m.elevator is not None
         if not self.config.call_all_cars:
             return [m.elevator]
-        return lobby_cars(self.building, m.elevator, m.start_floor, m.target_floor, self.config.lobby_radius_m)
+        return lobby_cars(
+            self.building, m.elevator, m.start_floor, m.target_floor, self.config.lobby_radius_m
+        )
 
     def other_open_car(self, m: Mission, now_ns: int):
         """Another car of the lobby (all were called) whose door the monitor sees open, if any."""
         assert m.elevator is not None
-        claimed = {c.elevator_id for c in self.obs.other_claims.values() if c.expires_ns > now_ns}  # another robot's
-        return next((e for e in self.lobby_cars(m) if e.id not in (m.elevator.id, *claimed) and self.obs.door_state(e.id) == "open"), None)
+        claimed = {
+            c.elevator_id for c in self.obs.other_claims.values() if c.expires_ns > now_ns
+        }  # another robot's
+        return next(
+            (
+                e
+                for e in self.lobby_cars(m)
+                if e.id not in (m.elevator.id, *claimed) and self.obs.door_state(e.id) == "open"
+            ),
+            None,
+        )
 
     def door(self, m: Mission | None) -> str:
         """The monitor's state of the mission's car door ("open", "closed", "unknown")."""
@@ -70,14 +83,27 @@ class CarView:
     def free_spot(self, m: Mission) -> tuple[float, float, float] | None:
         """Where to ride: the car pose, else the nearest turning spot clear of everyone in the car."""
         cfg = self.config
-        spots = car_spots(m.elevator, m.start_floor, cfg.car_target_depth, cfg.robot_width_m, cfg.robot_length_m, min_depth_m=cfg.min_car_depth_m)
+        spots = car_spots(
+            m.elevator,
+            m.start_floor,
+            cfg.car_target_depth,
+            cfg.robot_width_m,
+            cfg.robot_length_m,
+            min_depth_m=cfg.min_car_depth_m,
+        )
         tracks = self.obs.people.tracks if self.obs.people is not None else []
         riders = [(t.x, t.y) for t in tracks if in_car(m.elevator, m.start_floor, t.x, t.y)]
-        riders += [(p.pose.x, p.pose.y) for p in self.obs.robots.values()  # other robots riding (shared poses)
-                   if p.floor_id == m.start_floor and in_car(m.elevator, m.start_floor, p.pose.x, p.pose.y)]
+        riders += [
+            (p.pose.x, p.pose.y)
+            for p in self.obs.robots.values()  # other robots riding (shared poses)
+            if p.floor_id == m.start_floor and in_car(m.elevator, m.start_floor, p.pose.x, p.pose.y)
+        ]
         door = m.elevator.stops[m.start_floor]
         for x, y in riders:  # someone just inside the door blocks the way in, whatever spot is free
-            if signed_door_distance(door, x, y) < cfg.min_car_depth_m + 0.2 and abs(along_door(door, x, y)) < door.width_m / 2 + cfg.robot_width_m / 2:
+            if (
+                signed_door_distance(door, x, y) < cfg.min_car_depth_m + 0.2
+                and abs(along_door(door, x, y)) < door.width_m / 2 + cfg.robot_width_m / 2
+            ):
                 return None
         return choose_spot(spots, riders, cfg.spot_clearance_m, exclude=m.bad_spots)
 
@@ -86,8 +112,14 @@ class CarView:
         ahead of this one): slot 1 the other side of the door, 2 and 3 a robot's length farther back."""
         assert m.elevator is not None
         toward = len(self.lobby_cars(m)) > 1  # between the called cars: the lidar sees their doors
-        x, y, yaw = waiting_pose(self.building, m.elevator, m.start_floor, self.config.front_distance_m,
-                                 self.config.wait_side_m, toward_others=toward != bool(slot % 2))
+        x, y, yaw = waiting_pose(
+            self.building,
+            m.elevator,
+            m.start_floor,
+            self.config.front_distance_m,
+            self.config.wait_side_m,
+            toward_others=toward != bool(slot % 2),
+        )
         back = (slot // 2) * (self.config.robot_length_m + 0.4)
         nx, ny = m.elevator.stops[m.start_floor].inward_normal
         return (x - nx * back, y - ny * back, yaw)
@@ -104,7 +136,9 @@ class CarView:
             return None
         door = m.elevator.stops[p.floor_id]
         nx, ny = door.inward_normal
-        yaw = math.atan2(-ny, -nx)  # facing the door as nav's enter goal does: out along the car's axis
+        yaw = math.atan2(
+            -ny, -nx
+        )  # facing the door as nav's enter goal does: out along the car's axis
         if abs(math.remainder(yaw - p.pose.yaw, 2 * math.pi)) <= FACE_DOOR_TOLERANCE_RAD:
             return None
         return p.floor_id, (p.pose.x, p.pose.y, yaw)
@@ -112,8 +146,13 @@ class CarView:
     def exit_poses(self, m: Mission, floor: str = "") -> list[tuple[float, float, float]]:
         """Ways out of the car at ``floor`` (default: the target floor)."""
         assert m.elevator is not None
-        return exit_poses(self.building, m.elevator, floor or m.target_floor, self.config.front_distance_m,
-                          self.config.wait_side_m)
+        return exit_poses(
+            self.building,
+            m.elevator,
+            floor or m.target_floor,
+            self.config.front_distance_m,
+            self.config.wait_side_m,
+        )
 
     def spot_making_room(self, m: Mission, floor: str) -> tuple[float, float, float] | None:
         """A riding spot out of the way of the riders behind the robot (deeper in the car than
@@ -122,12 +161,21 @@ class CarView:
         if p is None or door is None or p.floor_id != floor:
             return None
         cfg = self.config
-        riders = [(t.x, t.y) for t in (self.obs.people.tracks if self.obs.people is not None else [])
-                  if in_car(m.elevator, floor, t.x, t.y)]
+        riders = [
+            (t.x, t.y)
+            for t in (self.obs.people.tracks if self.obs.people is not None else [])
+            if in_car(m.elevator, floor, t.x, t.y)
+        ]
         depth = signed_door_distance(door, p.pose.x, p.pose.y)
         behind = [r for r in riders if signed_door_distance(door, *r) > depth + 0.1]
-        spots = car_spots(m.elevator, floor, cfg.car_target_depth, cfg.robot_width_m, cfg.robot_length_m,
-                          min_depth_m=cfg.min_car_depth_m)
+        spots = car_spots(
+            m.elevator,
+            floor,
+            cfg.car_target_depth,
+            cfg.robot_width_m,
+            cfg.robot_length_m,
+            min_depth_m=cfg.min_car_depth_m,
+        )
         return room_spot(spots, (p.pose.x, p.pose.y), door, behind, riders, cfg.spot_clearance_m)
 
     def door_depth(self, m: Mission | None) -> float | None:

@@ -95,12 +95,20 @@ class MissionChart(StateChart):
     )
     room = wait_car.check_room.to(enter)
     give_up = (
-        go_to_elevator.to(failed) | wait_car.to(failed) | enter.to(failed) | ride.to(failed) | go_to_destination.to(failed)
+        go_to_elevator.to(failed)
+        | wait_car.to(failed)
+        | enter.to(failed)
+        | ride.to(failed)
+        | go_to_destination.to(failed)
     )
-    switch_car = wait_car.to(go_to_elevator.navigate_front)  # ours is late or full: wait at another lobby car
+    switch_car = wait_car.to(
+        go_to_elevator.navigate_front
+    )  # ours is late or full: wait at another lobby car
     at_target = ride.riding.to(go_to_destination)
     backout_failed = enter.backing_out.to(wait_car)  # nav could not back out: we are in the hallway
-    boarded = enter.backing_out.to(ride) | enter.entering.to(ride)  # the door closed with the robot inside: it is riding
+    boarded = enter.backing_out.to(ride) | enter.entering.to(
+        ride
+    )  # the door closed with the robot inside: it is riding
     exit_failed = go_to_destination.exiting.to(ride.request_floor)
     door_closed = go_to_destination.wait_clear.to(ride.request_floor)
     nav_lost = safe_stop.to(canceled)

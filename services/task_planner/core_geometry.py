@@ -9,7 +9,9 @@ import numpy as np
 from shared.building import Building, Door, Elevator
 
 
-def front_pose(building: Building, elevator: Elevator, floor_id: str, distance_m: float) -> tuple[float, float, float]:
+def front_pose(
+    building: Building, elevator: Elevator, floor_id: str, distance_m: float
+) -> tuple[float, float, float]:
     """Waiting pose in the hallway facing the door: the position of the floor's
     ``elevator_<id>_front`` location if the building names one, else ``distance_m`` in front of
     the door centre. The heading always faces the door, whatever the location's yaw says: the
@@ -25,8 +27,15 @@ def front_pose(building: Building, elevator: Elevator, floor_id: str, distance_m
     return (cx - nx * distance_m, cy - ny * distance_m, math.atan2(ny, nx))
 
 
-def waiting_pose(building: Building, elevator: Elevator, floor_id: str, distance_m: float, side_m: float,
-                 clearance_m: float = 0.5, toward_others: bool = False) -> tuple[float, float, float]:
+def waiting_pose(
+    building: Building,
+    elevator: Elevator,
+    floor_id: str,
+    distance_m: float,
+    side_m: float,
+    clearance_m: float = 0.5,
+    toward_others: bool = False,
+) -> tuple[float, float, float]:
     """Where to wait for the car: the front pose moved ``side_m`` along the door, off the path of
     people walking out of the car, on a side where the map leaves the robot room (the side
     farther from the floor's other elevator doors first; nearer them with ``toward_others``, where
@@ -37,9 +46,19 @@ def waiting_pose(building: Building, elevator: Elevator, floor_id: str, distance
         return (x, y, yaw)
     door = elevator.stops[floor_id]
     (ax, ay), (cx, cy) = door.along, door.center
-    others = [e.stops[floor_id].center for e in building.elevators.values() if e.id != elevator.id and floor_id in e.stops]
+    others = [
+        e.stops[floor_id].center
+        for e in building.elevators.values()
+        if e.id != elevator.id and floor_id in e.stops
+    ]
     sign = 1.0 if toward_others else -1.0
-    sides = sorted((side_m, -side_m), key=lambda s: sign * min((math.hypot(x + ax * s - ox, y + ay * s - oy) for ox, oy in others), default=0.0))
+    sides = sorted(
+        (side_m, -side_m),
+        key=lambda s: (
+            sign
+            * min((math.hypot(x + ax * s - ox, y + ay * s - oy) for ox, oy in others), default=0.0)
+        ),
+    )
     fmap = building.load_map(floor_id)
     for s in sides:
         px, py = x + ax * s, y + ay * s
@@ -48,8 +67,14 @@ def waiting_pose(building: Building, elevator: Elevator, floor_id: str, distance
     return (x, y, yaw)
 
 
-def exit_poses(building: Building, elevator: Elevator, floor_id: str, distance_m: float, side_m: float,
-               clearance_m: float = 0.5) -> list[tuple[float, float, float]]:
+def exit_poses(
+    building: Building,
+    elevator: Elevator,
+    floor_id: str,
+    distance_m: float,
+    side_m: float,
+    clearance_m: float = 0.5,
+) -> list[tuple[float, float, float]]:
     """Where to drive out of the car to, in order of preference: the front pose (at least
     ``distance_m`` out, where the robot can turn round even with the door shut behind it: a named
     front location may lie closer), then ``side_m`` along the door on each side where the map
@@ -72,8 +97,11 @@ def exit_poses(building: Building, elevator: Elevator, floor_id: str, distance_m
 
 def _room_at(fmap, x: float, y: float, clearance_m: float) -> bool:
     """The map is known and free within ``clearance_m`` of (x, y)."""
-    return all(0 <= fmap.value_at(x + r * math.cos(a), y + r * math.sin(a)) < 50
-               for r in (0.0, clearance_m / 2, clearance_m) for a in np.linspace(0, 2 * math.pi, 12, endpoint=False))
+    return all(
+        0 <= fmap.value_at(x + r * math.cos(a), y + r * math.sin(a)) < 50
+        for r in (0.0, clearance_m / 2, clearance_m)
+        for a in np.linspace(0, 2 * math.pi, 12, endpoint=False)
+    )
 
 
 def car_pose(elevator: Elevator, floor_id: str, depth_share: float) -> tuple[float, float, float]:
@@ -85,8 +113,16 @@ def car_pose(elevator: Elevator, floor_id: str, depth_share: float) -> tuple[flo
     return (cx + nx * d, cy + ny * d, math.atan2(-ny, -nx))
 
 
-def car_spots(elevator: Elevator, floor_id: str, depth_share: float, robot_width_m: float, robot_length_m: float | None = None,
-              margin_m: float = 0.05, min_depth_m: float = 0.5, front_wall_m: float = 0.15) -> list[tuple[float, float, float]]:
+def car_spots(
+    elevator: Elevator,
+    floor_id: str,
+    depth_share: float,
+    robot_width_m: float,
+    robot_length_m: float | None = None,
+    margin_m: float = 0.05,
+    min_depth_m: float = 0.5,
+    front_wall_m: float = 0.15,
+) -> list[tuple[float, float, float]]:
     """Riding poses to choose from, all facing the door: the car pose (``depth_share`` of the
     depth, on the centre line) first, then the centre line and both sides at the front, middle
     and back of the car, as far over as the robot can still turn in place there (its
@@ -95,19 +131,31 @@ def car_spots(elevator: Elevator, floor_id: str, depth_share: float, robot_width
     door = elevator.stops[floor_id]
     x0, y0, yaw = car_pose(elevator, floor_id, depth_share)
     (ax, ay), (nx, ny), (cx, cy) = door.along, door.inward_normal, door.center
-    turn_r = math.hypot(robot_width_m, robot_length_m if robot_length_m is not None else robot_width_m) / 2 + margin_m
+    turn_r = (
+        math.hypot(robot_width_m, robot_length_m if robot_length_m is not None else robot_width_m)
+        / 2
+        + margin_m
+    )
     side = max(elevator.car_width_m / 2 - turn_r, 0.0)
     lo, hi = max(min_depth_m, turn_r + front_wall_m), elevator.car_depth_m - turn_r
-    depths = sorted({round(v, 3) for v in (lo, (lo + hi) / 2, hi)}) if hi > lo else [elevator.car_depth_m * depth_share]
+    depths = (
+        sorted({round(v, 3) for v in (lo, (lo + hi) / 2, hi)})
+        if hi > lo
+        else [elevator.car_depth_m * depth_share]
+    )
     spots = [(x0, y0, yaw)]
     for d in depths:
-        for lat in ((0.0, side, -side) if side > 0.05 else (0.0,)):
+        for lat in (0.0, side, -side) if side > 0.05 else (0.0,):
             spots.append((cx + nx * d + ax * lat, cy + ny * d + ay * lat, yaw))
     return spots
 
 
-def choose_spot(spots: list[tuple[float, float, float]], people_xy: list[tuple[float, float]], clearance_m: float,
-                exclude: list[tuple[float, float, float]] = ()) -> tuple[float, float, float] | None:
+def choose_spot(
+    spots: list[tuple[float, float, float]],
+    people_xy: list[tuple[float, float]],
+    clearance_m: float,
+    exclude: list[tuple[float, float, float]] = (),
+) -> tuple[float, float, float] | None:
     """The spot nearest the first one (the usual car pose) that is at least ``clearance_m`` from
     every person and not excluded (nav found no way to it); None if there is none."""
     home = spots[0]
@@ -119,16 +167,24 @@ def choose_spot(spots: list[tuple[float, float, float]], people_xy: list[tuple[f
     return None
 
 
-def _segment_distance(p: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
+def _segment_distance(
+    p: tuple[float, float], a: tuple[float, float], b: tuple[float, float]
+) -> float:
     (px, py), (ax, ay), (bx, by) = p, a, b
     dx, dy = bx - ax, by - ay
     t = max(0.0, min(1.0, ((px - ax) * dx + (py - ay) * dy) / max(dx * dx + dy * dy, 1e-12)))
     return math.hypot(px - (ax + t * dx), py - (ay + t * dy))
 
 
-def room_spot(spots: list[tuple[float, float, float]], robot_xy: tuple[float, float], door: Door,
-              behind_xy: list[tuple[float, float]], riders_xy: list[tuple[float, float]], clearance_m: float,
-              gain_m: float = 0.2) -> tuple[float, float, float] | None:
+def room_spot(
+    spots: list[tuple[float, float, float]],
+    robot_xy: tuple[float, float],
+    door: Door,
+    behind_xy: list[tuple[float, float]],
+    riders_xy: list[tuple[float, float]],
+    clearance_m: float,
+    gain_m: float = 0.2,
+) -> tuple[float, float, float] | None:
     """Where to stand so that the riders behind the robot can walk out: the spot farthest from
     their straight ways to the door centre, ``clearance_m`` from every rider, and ``gain_m``
     farther from those ways than the robot is now; None when no spot does better."""
@@ -164,23 +220,44 @@ def along_door(door: Door, x: float, y: float) -> float:
 def in_car(elevator: Elevator, floor_id: str, x: float, y: float) -> bool:
     """Whether a point lies inside the car (past the door line, within its width and depth)."""
     door = elevator.stops[floor_id]
-    return 0.0 < signed_door_distance(door, x, y) < elevator.car_depth_m and abs(along_door(door, x, y)) < elevator.car_width_m / 2
+    return (
+        0.0 < signed_door_distance(door, x, y) < elevator.car_depth_m
+        and abs(along_door(door, x, y)) < elevator.car_width_m / 2
+    )
 
 
 def on_door_line(door: Door, x: float, y: float, half_length_m: float) -> bool:
     """Whether a robot of half length ``half_length_m`` centred at (x, y) straddles the door line."""
-    return abs(signed_door_distance(door, x, y)) < half_length_m and abs(along_door(door, x, y)) < door.width_m / 2 + half_length_m
+    return (
+        abs(signed_door_distance(door, x, y)) < half_length_m
+        and abs(along_door(door, x, y)) < door.width_m / 2 + half_length_m
+    )
 
 
-def lobby_cars(building: Building, elevator: Elevator, from_floor: str, to_floor: str, radius_m: float) -> list[Elevator]:
+def lobby_cars(
+    building: Building, elevator: Elevator, from_floor: str, to_floor: str, radius_m: float
+) -> list[Elevator]:
     """The cars serving both floors whose door on ``from_floor`` is within ``radius_m`` of
     ``elevator``'s (itself included), in id order: the cars a person in that lobby could take."""
     cx, cy = elevator.stops[from_floor].center
-    return sorted((e for e in building.elevators_serving(from_floor, to_floor)
-                   if math.dist(e.stops[from_floor].center, (cx, cy)) <= radius_m), key=lambda e: e.id)
+    return sorted(
+        (
+            e
+            for e in building.elevators_serving(from_floor, to_floor)
+            if math.dist(e.stops[from_floor].center, (cx, cy)) <= radius_m
+        ),
+        key=lambda e: e.id,
+    )
 
 
-def choose_elevator(building: Building, from_floor: str, to_floor: str, x: float, y: float, claimed: set[str] = frozenset()) -> Elevator | None:
+def choose_elevator(
+    building: Building,
+    from_floor: str,
+    to_floor: str,
+    x: float,
+    y: float,
+    claimed: set[str] = frozenset(),
+) -> Elevator | None:
     """Nearest elevator (straight line to its door on this floor) serving both floors;
     cars claimed by other robots count as 15 m farther, so a fleet spreads over the cars."""
     best, best_d = None, math.inf

@@ -49,7 +49,9 @@ Action = SendNavGoal | CancelNav | AskHelp | PublishClaim
 class Observations:
     pose: PoseEstimate | None = None
     nav: NavStatus | None = None
-    doors: dict[str, DoorState] = field(default_factory=dict)  # latest per elevator (the monitor reports each in range)
+    doors: dict[str, DoorState] = field(
+        default_factory=dict
+    )  # latest per elevator (the monitor reports each in range)
     floor: FloorState | None = None
     people: PeopleTracks | None = None
     other_claims: dict[str, ElevatorClaim] = field(default_factory=dict)  # claimant -> claim
@@ -77,7 +79,13 @@ class Observations:
     def car_view(self, elevator_id: str):
         """people_tracker's occupancy of this elevator's car, if it sees into it."""
         p = self.people
-        if p is None or p.car is None or not elevator_id or not p.car.observed or p.car.elevator_id != elevator_id:
+        if (
+            p is None
+            or p.car is None
+            or not elevator_id
+            or not p.car.observed
+            or p.car.elevator_id != elevator_id
+        ):
             return None
         return p.car
 
@@ -103,8 +111,12 @@ class Mission:
     arrived_at: str = ""  # the floor of the last counted arrival, until the car moves again
     wrong_floor_stops: int = 0
     nav_failures: int = 0  # all nav failures and rejections of the mission
-    leg_failures: int = 0  # failures of the current ordinary leg (to the elevator front, to the destination)
-    car_spot: tuple[float, float, float] | None = None  # where in the car to ride (chosen at boarding; None: the car pose)
+    leg_failures: int = (
+        0  # failures of the current ordinary leg (to the elevator front, to the destination)
+    )
+    car_spot: tuple[float, float, float] | None = (
+        None  # where in the car to ride (chosen at boarding; None: the car pose)
+    )
     bad_spots: list = field(default_factory=list)  # spots nav found no way to, this boarding
     car_blocked: bool = False  # no way into the car at this stop: let it go and take the next
     entries: int = 0  # enter_elevator goals sent (each boarding try, each nudge deeper)
@@ -112,7 +124,9 @@ class Mission:
     exit_tries: int = 0  # ways out tried at this stop (nav found no path past people in front)
     wrong_way_cars: int = 0  # cars let go because their lantern showed the other direction
     phase_ns: dict[str, int] = field(default_factory=dict)  # time spent per phase
-    stop_open_since_ns: int | None = None  # riding: when the door opened at this stop (None: moving, closed)
+    stop_open_since_ns: int | None = (
+        None  # riding: when the door opened at this stop (None: moving, closed)
+    )
     made_room: bool = False  # riding: the robot moved aside at this stop already
     room_spot: tuple[float, float, float] | None = None  # where making room goes
     boarded_at: str = ""  # the floor the robot boarded this car at

@@ -48,7 +48,9 @@ from shared.msgs import (
 
 RESUME_WAIT_S = 15.0  # a restarted planner waits this long for the robot's pose and floor
 MAX_SPOT_TRIES = 3  # riding spots tried per boarding when nav finds no way to one
-EXIT_RETRY_S = 1.5  # pause before trying another way out of the car (people waiting there move aside)
+EXIT_RETRY_S = (
+    1.5  # pause before trying another way out of the car (people waiting there move aside)
+)
 NAV_RETRY_S = 2.0  # pause before resending a failed leg, times the leg's failures (people in a corridor walk on)
 
 
@@ -76,7 +78,9 @@ class TaskPlanner:
         self._nav_retry_ns: int | None = None
         self._help_seq = 0
         self._cancel_pending = False
-        self._resume_path: list[str] | None = None  # a restored mission waiting to re-enter its state
+        self._resume_path: list[str] | None = (
+            None  # a restored mission waiting to re-enter its state
+        )
         self._resume_since_ns = 0
         self.chart = MissionChart(self)
 
@@ -120,16 +124,22 @@ class TaskPlanner:
         self._now_ns = now_ns
 
         def reject(reason: str) -> TaskGoalReply:
-            return TaskGoalReply(header=self._header(), goal_id=goal.goal_id, accepted=False, reason=reason)
+            return TaskGoalReply(
+                header=self._header(), goal_id=goal.goal_id, accepted=False, reason=reason
+            )
 
         if self.mission is not None and self.outcome == "running":
             return reject(f"mission {self.mission.goal.goal_id!r} is running; cancel it first")
         if goal.floor_id not in self.building.floors:
-            return reject(f"unknown floor {goal.floor_id!r}; floors: {', '.join(self.building.floor_ids_by_level())}")
+            return reject(
+                f"unknown floor {goal.floor_id!r}; floors: {', '.join(self.building.floor_ids_by_level())}"
+            )
         floor = self.building.floors[goal.floor_id]
         if goal.location:
             if goal.location not in floor.locations:
-                return reject(f"unknown location {goal.location!r} on floor {goal.floor_id!r}; known: {', '.join(sorted(floor.locations)) or '(none)'}")
+                return reject(
+                    f"unknown location {goal.location!r} on floor {goal.floor_id!r}; known: {', '.join(sorted(floor.locations)) or '(none)'}"
+                )
             target = floor.locations[goal.location]
         elif goal.pose is not None:
             target = goal.pose.as_tuple()
@@ -137,7 +147,9 @@ class TaskPlanner:
             return reject("goal needs a location name or a pose")
         start = self.current_floor()
         if not start:
-            return reject("the robot's floor is not known yet (no floor state and no pose); wait for localisation")
+            return reject(
+                "the robot's floor is not known yet (no floor state and no pose); wait for localisation"
+            )
         if start != goal.floor_id and not self.building.elevators_serving(start, goal.floor_id):
             return reject(f"no elevator serves both floor {start!r} and floor {goal.floor_id!r}")
         self.mission = Mission(goal, goal.floor_id, target, start, now_ns)
@@ -154,12 +166,23 @@ class TaskPlanner:
         self._now_ns = now_ns
         gid = self.mission.goal.goal_id if self.mission else ""
         if self.mission is None or self.outcome != "running":
-            return TaskGoalReply(header=self._header(), goal_id=gid, accepted=False, reason="no mission is running")
+            return TaskGoalReply(
+                header=self._header(), goal_id=gid, accepted=False, reason="no mission is running"
+            )
         if goal_id and goal_id != gid:
-            return TaskGoalReply(header=self._header(), goal_id=goal_id, accepted=False,
-                                 reason=f"mission {goal_id!r} is not running (running: {gid!r})")
+            return TaskGoalReply(
+                header=self._header(),
+                goal_id=goal_id,
+                accepted=False,
+                reason=f"mission {goal_id!r} is not running (running: {gid!r})",
+            )
         self.chart.send("cancel")
-        return TaskGoalReply(header=self._header(), goal_id=gid, accepted=True, reason="canceling" if self.chart.safe_stop.is_active else "canceled")
+        return TaskGoalReply(
+            header=self._header(),
+            goal_id=gid,
+            accepted=True,
+            reason="canceling" if self.chart.safe_stop.is_active else "canceled",
+        )
 
     def resume(self, data: dict, now_ns: int) -> None:
         """Take up a running mission from a snapshot (``core_resume``): it re-enters its state in
@@ -225,13 +248,19 @@ class TaskPlanner:
             self._nav_mismatch_since = None
             if nav.state == "succeeded":
                 self._nav_goal = None
-                if self.chart.enter.entering.is_active and not self.car.past_door_line(self.mission, self.config.min_car_depth_m) and self.mission.entries < 3 * self.config.max_entry_attempts:
+                if (
+                    self.chart.enter.entering.is_active
+                    and not self.car.past_door_line(self.mission, self.config.min_car_depth_m)
+                    and self.mission.entries < 3 * self.config.max_entry_attempts
+                ):
                     # stopped within tolerance but still in the light curtain: the door would never close
                     self.last_error = f"stopped {self.car.door_depth(self.mission) or 0.0:.2f} m past the door line: moving deeper"
                     self._navigate_into_car()
                     return
                 self.mission.leg_failures = 0
-                if not self.chart.ride.riding.is_active:  # riding: the turn to face the door is done
+                if (
+                    not self.chart.ride.riding.is_active
+                ):  # riding: the turn to face the door is done
                     self.chart.send("nav_ok")
             elif nav.state in ("failed", "canceled"):
                 self._nav_event_failed(f"navigation {nav.state}: {nav.reason}")
@@ -249,7 +278,9 @@ class TaskPlanner:
         self.mission.nav_failures += 1
         self.last_error = reason
         if self.chart.ride.making_room.is_active:
-            self.chart.send("room_made")  # no way there: ride where it is, stepping out later if need be
+            self.chart.send(
+                "room_made"
+            )  # no way there: ride where it is, stepping out later if need be
             return
         if self.chart.ride.stepping_out.is_active:
             self.chart.send("step_out_failed")  # people in front of the door: ride on
@@ -263,17 +294,26 @@ class TaskPlanner:
             self.chart.send("boarded" if self.car.inside_car(self.mission) else "backout_failed")
         elif self.chart.enter.entering.is_active:
             if "no path" in reason and len(self.mission.bad_spots) < MAX_SPOT_TRIES - 1:
-                self.mission.bad_spots.append(self.mission.car_spot or self.car.car_pose(self.mission))  # cut off (by a rider): try another
+                self.mission.bad_spots.append(
+                    self.mission.car_spot or self.car.car_pose(self.mission)
+                )  # cut off (by a rider): try another
                 self.mission.car_spot = self.car.free_spot(self.mission)
                 if self.mission.car_spot is not None:
                     self._navigate_into_car()
                     return
             if "no path" in reason:
-                self.mission.car_blocked = True  # no way to any spot (a rider in the way): wait for the next car
+                self.mission.car_blocked = (
+                    True  # no way to any spot (a rider in the way): wait for the next car
+                )
             self.chart.send("nav_failed")  # back out
         elif self.chart.go_to_destination.exiting.is_active:
-            if self.mission.exit_tries < len(self.car.exit_poses(self.mission)) - 1 and self.car.door(self.mission) == "open":
-                self.mission.exit_tries += 1  # people in front of the door: try beside it in a moment
+            if (
+                self.mission.exit_tries < len(self.car.exit_poses(self.mission)) - 1
+                and self.car.door(self.mission) == "open"
+            ):
+                self.mission.exit_tries += (
+                    1  # people in front of the door: try beside it in a moment
+                )
                 self._exit_retry_ns = self._now_ns + int(EXIT_RETRY_S * 1e9)
                 return
             self.chart.send("exit_failed")  # still in the car: ride on and try again
@@ -316,7 +356,9 @@ class TaskPlanner:
     def while_let_out(self, in_state: float) -> bool:
         if self.car.door(self.mission) == "closed":
             self.chart.send("door_closed")
-        elif in_state >= self.config.let_out_s and not self.obs.someone_exiting(elevator_id(self.mission)):
+        elif in_state >= self.config.let_out_s and not self.obs.someone_exiting(
+            elevator_id(self.mission)
+        ):
             self.chart.send("exit_clear")
         elif in_state > self.config.let_out_max_s:
             self.chart.send("exit_clear")
@@ -331,15 +373,21 @@ class TaskPlanner:
             self.chart.send("door_closed")
         elif shown in ("up", "down") and shown != self._way():
             m.wrong_way_cars += 1
-            self.last_error = f"elevator {m.elevator.id} is going {shown}, not {self._way()}: letting it go"
+            self.last_error = (
+                f"elevator {m.elevator.id} is going {shown}, not {self._way()}: letting it go"
+            )
             self.chart.send("no_room")
         elif not m.car_blocked and self.car.has_room(m):
             turn = self.fleet.turn(m, self._now_ns)
-            if not turn.board:  # another robot's turn (core_arbitration): wait here, out of the doorway
+            if (
+                not turn.board
+            ):  # another robot's turn (core_arbitration): wait here, out of the doorway
                 self.last_error = f"elevator {m.elevator.id}: {turn.reason}"
                 return False
             if m.boardings >= cfg.max_entry_attempts:
-                self._give_up(f"could not board elevator {m.elevator.id} in {m.boardings} tries: {self.last_error}")
+                self._give_up(
+                    f"could not board elevator {m.elevator.id} in {m.boardings} tries: {self.last_error}"
+                )
             else:
                 self.chart.send("room")
         else:
@@ -351,7 +399,9 @@ class TaskPlanner:
         other = self.car.other_open_car(m, self._now_ns)
         if other is not None:
             m.car_blocked = False
-            self._switch_car(f"elevator {m.elevator.id} had no room and {other.id} is open", to=other)
+            self._switch_car(
+                f"elevator {m.elevator.id} had no room and {other.id} is open", to=other
+            )
         elif self.car.door(m) == "closed" or in_state > self.config.call_timeout_s:
             m.car_blocked = False  # a new visit of the car: look again
             if not self._switch_car(f"elevator {m.elevator.id} had no room"):
@@ -363,7 +413,11 @@ class TaskPlanner:
     def while_enter(self, in_state: float) -> bool:
         """Entering or backing out, the car leaves with the robot past the door line: it rides
         (never back out at another floor)."""
-        if self.obs.floor is None or not self.obs.floor.moving or not self.car.past_door_line(self.mission):
+        if (
+            self.obs.floor is None
+            or not self.obs.floor.moving
+            or not self.car.past_door_line(self.mission)
+        ):
             return False
         self.last_error = "the car left with the robot in it: riding"
         self._emit(CancelNav("the car is moving"))
@@ -379,7 +433,9 @@ class TaskPlanner:
             self._emit(CancelNav("door closing"))
             self._nav_goal = None
             self.chart.send("door_closing")
-        elif in_state > cfg.enter_timeout_s:  # blocked in the doorway: do not stand on the door line
+        elif (
+            in_state > cfg.enter_timeout_s
+        ):  # blocked in the doorway: do not stand on the door line
             self.last_error = f"not in the car after {cfg.enter_timeout_s:g} s: backing out"
             self._emit(CancelNav("entering took too long"))
             self._nav_goal = None
@@ -401,7 +457,11 @@ class TaskPlanner:
             self._nav_goal = None
             self.chart.send("exit_failed")
             return True
-        if self._nav_goal is not None or self._exit_retry_ns is None or self._now_ns < self._exit_retry_ns:
+        if (
+            self._nav_goal is not None
+            or self._exit_retry_ns is None
+            or self._now_ns < self._exit_retry_ns
+        ):
             return False
         self._exit_retry_ns = None
         if self.car.door(m) == "open":
@@ -416,7 +476,9 @@ class TaskPlanner:
             self.last_error = "door closed before the doorway cleared: asking for the floor again"
             self.chart.send("door_closed")
         elif in_state > self.config.exit_wait_max_s or (
-                not self.obs.doorway_blocked(elevator_id(self.mission)) and self._nav_on(self.mission.target_floor)):
+            not self.obs.doorway_blocked(elevator_id(self.mission))
+            and self._nav_on(self.mission.target_floor)
+        ):
             self.chart.send("clear")
         else:
             return False
@@ -444,7 +506,13 @@ class TaskPlanner:
             m.arrived_at = ""  # the car moves: the next arrival is a ride
         if self._held_at_stop(fs):
             return
-        if fs is not None and fs.confirmed and fs.floor_id and self.car.door(self.mission) == "open" and not fs.moving:
+        if (
+            fs is not None
+            and fs.confirmed
+            and fs.floor_id
+            and self.car.door(self.mission) == "open"
+            and not fs.moving
+        ):
             if fs.floor_id == m.target_floor:
                 if m.arrived_at != fs.floor_id:  # not a second try to get out at the same stop
                     m.rides, m.arrived_at = m.rides + 1, fs.floor_id
@@ -453,7 +521,9 @@ class TaskPlanner:
             if fs.floor_id != self._last_stop_floor:
                 m.wrong_floor_stops += 1
                 self._last_stop_floor = fs.floor_id
-                self.last_error = f"car stopped at floor {fs.floor_id}, not {m.target_floor}: staying in"
+                self.last_error = (
+                    f"car stopped at floor {fs.floor_id}, not {m.target_floor}: staying in"
+                )
         if in_state > self.config.ride_timeout_s:
             self._recall_or_give_up(f"floor {m.target_floor} not reached")
 
@@ -462,7 +532,13 @@ class TaskPlanner:
         ``make_room_after_s`` with riders behind the robot it moves out of their way; after
         ``stuck_in_car_s`` (not where it boarded) it gets out and calls a car again."""
         m, cfg = self.mission, self.config
-        stopped = fs is not None and not fs.moving and fs.confirmed and bool(fs.floor_id) and fs.floor_id != m.target_floor
+        stopped = (
+            fs is not None
+            and not fs.moving
+            and fs.confirmed
+            and bool(fs.floor_id)
+            and fs.floor_id != m.target_floor
+        )
         if not stopped or self.car.door(m) != "open":
             if fs is None or fs.moving:
                 m.stop_open_since_ns, m.made_room = None, False
@@ -489,9 +565,13 @@ class TaskPlanner:
             self._give_up(f"{reason} after {self.mission.recalls} re-calls (no help coming?)")
             return
         self.mission.recalls += 1
-        if switch and self._switch_car(f"{reason} ({self.mission.recalls}/{self.config.max_recalls})"):
+        if switch and self._switch_car(
+            f"{reason} ({self.mission.recalls}/{self.config.max_recalls})"
+        ):
             return
-        self.last_error = f"{reason}: asking again ({self.mission.recalls}/{self.config.max_recalls})"
+        self.last_error = (
+            f"{reason}: asking again ({self.mission.recalls}/{self.config.max_recalls})"
+        )
         self.chart.send("timeout")
 
     def _switch_car(self, reason: str, to=None) -> bool:
@@ -506,7 +586,9 @@ class TaskPlanner:
         self.fleet.new_car(self._now_ns)
         self.last_error = f"{reason}: waiting at elevator {m.elevator.id} instead"
         self.chart.send("switch_car")
-        self._emit(PublishClaim(self._claim("claim")))  # with its new stage (on its way to that car)
+        self._emit(
+            PublishClaim(self._claim("claim"))
+        )  # with its new stage (on its way to that car)
         return True
 
     def _give_up(self, reason: str) -> None:
@@ -523,8 +605,14 @@ class TaskPlanner:
         assert m is not None
         pose = self.obs.pose.pose if self.obs.pose is not None else None
         x, y = (pose.x, pose.y) if pose is not None else (0.0, 0.0)
-        m.elevator = choose_elevator(self.building, m.start_floor, m.target_floor, x, y,
-                                     self.fleet.book.claimed_cars(self._now_ns))
+        m.elevator = choose_elevator(
+            self.building,
+            m.start_floor,
+            m.target_floor,
+            x,
+            y,
+            self.fleet.book.claimed_cars(self._now_ns),
+        )
         self.fleet.new_car(self._now_ns)
         if m.elevator is None:
             self.last_error = f"no elevator serves floors {m.start_floor} and {m.target_floor}"
@@ -536,21 +624,45 @@ class TaskPlanner:
     def enter_navigate_front(self) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
-        self._navigate(m.start_floor, self.car.waiting_pose(m, self.fleet.queue_slot(m, self._now_ns)), "normal")
+        self._navigate(
+            m.start_floor,
+            self.car.waiting_pose(m, self.fleet.queue_slot(m, self._now_ns)),
+            "normal",
+        )
 
     def _way(self) -> str:
         """The direction the mission rides: "up" or "down"."""
         m = self.mission
-        return "up" if self.building.floors[m.target_floor].level > self.building.floors[m.start_floor].level else "down"
+        return (
+            "up"
+            if self.building.floors[m.target_floor].level
+            > self.building.floors[m.start_floor].level
+            else "down"
+        )
 
     def enter_call(self) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
         way = self._way()
-        self._ask("call", m.start_floor, way, "", f"Could you please call the elevator? I am going {way} to floor {m.target_floor}.")
-        for e in self.car.lobby_cars(self.mission):  # the others too: the robot moves to one of them if ours is late or full
+        self._ask(
+            "call",
+            m.start_floor,
+            way,
+            "",
+            f"Could you please call the elevator? I am going {way} to floor {m.target_floor}.",
+        )
+        for e in self.car.lobby_cars(
+            self.mission
+        ):  # the others too: the robot moves to one of them if ours is late or full
             if e.id != m.elevator.id:
-                self._ask("call", m.start_floor, way, "", f"Could you please call elevator {e.id} too?", elevator_id=e.id)
+                self._ask(
+                    "call",
+                    m.start_floor,
+                    way,
+                    "",
+                    f"Could you please call elevator {e.id} too?",
+                    elevator_id=e.id,
+                )
         self.chart.send("called")
 
     def enter_entering(self) -> None:
@@ -563,20 +675,34 @@ class TaskPlanner:
         m = self.mission
         assert m is not None and m.elevator is not None
         m.entries += 1
-        self._navigate(m.start_floor, m.car_spot or self.car.car_pose(self.mission), "enter_elevator")
+        self._navigate(
+            m.start_floor, m.car_spot or self.car.car_pose(self.mission), "enter_elevator"
+        )
 
     def enter_backing_out(self) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
         # still in the hallway: an ordinary move back; on the door line: an exit through the door
-        mode = "exit_elevator" if self.car.past_door_line(self.mission, margin_m=-self.config.robot_length_m / 2) else "normal"
-        self._navigate(m.start_floor, self.car.waiting_pose(m, self.fleet.queue_slot(m, self._now_ns)), mode)
+        mode = (
+            "exit_elevator"
+            if self.car.past_door_line(self.mission, margin_m=-self.config.robot_length_m / 2)
+            else "normal"
+        )
+        self._navigate(
+            m.start_floor, self.car.waiting_pose(m, self.fleet.queue_slot(m, self._now_ns)), mode
+        )
 
     def enter_request_floor(self) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
         self._last_stop_floor = m.start_floor
-        self._ask("press", m.start_floor, "", m.target_floor, f"Could you please press {m.target_floor} for me?")
+        self._ask(
+            "press",
+            m.start_floor,
+            "",
+            m.target_floor,
+            f"Could you please press {m.target_floor} for me?",
+        )
         self._face_door()
         self.chart.send("requested")
 
@@ -589,12 +715,18 @@ class TaskPlanner:
     def enter_making_room(self) -> None:
         m = self.mission
         floor = self.obs.floor.floor_id if self.obs.floor is not None else m.start_floor
-        self._navigate(floor, m.room_spot, "enter_elevator")  # within the car: riders get no proxemic cost
+        self._navigate(
+            floor, m.room_spot, "enter_elevator"
+        )  # within the car: riders get no proxemic cost
 
     def enter_stepping_out(self) -> None:
         m = self.mission
         floor = self.obs.floor.floor_id
-        m.start_floor, m.car_spot, m.stop_open_since_ns = floor, None, None  # from here: a new boarding
+        m.start_floor, m.car_spot, m.stop_open_since_ns = (
+            floor,
+            None,
+            None,
+        )  # from here: a new boarding
         self._navigate(floor, self.car.exit_poses(m, floor)[0], "exit_elevator")
 
     def enter_exiting(self) -> None:
@@ -619,7 +751,11 @@ class TaskPlanner:
         # leaving the car (exiting, backing out): finish leaving; entering: back out to the hallway
         floor = g.floor_id if g is not None and g.mode == "exit_elevator" else m.start_floor
         self.last_error = "cancel requested on the door line: moving off it first"
-        self._navigate(floor, front_pose(self.building, m.elevator, floor, self.config.front_distance_m), "exit_elevator")
+        self._navigate(
+            floor,
+            front_pose(self.building, m.elevator, floor, self.config.front_distance_m),
+            "exit_elevator",
+        )
 
     def enter_done(self) -> None:
         self._finish("succeeded")
@@ -641,7 +777,9 @@ class TaskPlanner:
             header=self._header(now_ns),
             goal_id=m.goal.goal_id if m else "",
             state_path=self.chart.path(),
-            phase=self._phase if self.outcome == "running" else ("done" if self.outcome != "idle" else "idle"),
+            phase=self._phase
+            if self.outcome == "running"
+            else ("done" if self.outcome != "idle" else "idle"),
             elapsed_s=(end - m.accepted_ns) / 1e9 if m else 0.0,
             last_error=self.last_error,
             outcome=self.outcome,  # type: ignore[arg-type]
@@ -663,7 +801,9 @@ class TaskPlanner:
         if phase == "safe_stop":
             phase = self._phase
         if self.mission is not None and self._phase in PHASES:
-            self.mission.phase_ns[self._phase] = self.mission.phase_ns.get(self._phase, 0) + (self._now_ns - self._phase_entered_ns)
+            self.mission.phase_ns[self._phase] = self.mission.phase_ns.get(self._phase, 0) + (
+                self._now_ns - self._phase_entered_ns
+            )
         self._phase, self._phase_entered_ns = phase, self._now_ns
 
     def _finish(self, outcome: str) -> None:
@@ -680,9 +820,15 @@ class TaskPlanner:
         assert m is not None
         self._nav_seq += 1
         goal = NavGoal(
-            header=self._header(), goal_id=f"{m.goal.goal_id}/{self._nav_seq}", floor_id=floor,
-            x=float(pose[0]), y=float(pose[1]), yaw=float(pose[2]),
-            tolerance_m=self.config.enter_tolerance_m if mode == "enter_elevator" else self.config.goal_tolerance_m,
+            header=self._header(),
+            goal_id=f"{m.goal.goal_id}/{self._nav_seq}",
+            floor_id=floor,
+            x=float(pose[0]),
+            y=float(pose[1]),
+            yaw=float(pose[2]),
+            tolerance_m=self.config.enter_tolerance_m
+            if mode == "enter_elevator"
+            else self.config.goal_tolerance_m,
             mode=mode,  # type: ignore[arg-type]
             elevator_id=m.elevator.id if m.elevator else "",
             lease_s=self.config.goal_lease_s,
@@ -692,14 +838,26 @@ class TaskPlanner:
         self._nav_mismatch_since = None
         self._emit(SendNavGoal(goal))
 
-    def _ask(self, action: str, floor: str, direction: str, target: str, text: str, elevator_id: str = "") -> None:
+    def _ask(
+        self, action: str, floor: str, direction: str, target: str, text: str, elevator_id: str = ""
+    ) -> None:
         m = self.mission
         assert m is not None and m.elevator is not None
         self._help_seq += 1
-        self._emit(AskHelp(HelpRequest(
-            header=self._header(), request_id=f"{m.goal.goal_id}/help{self._help_seq}", elevator_id=elevator_id or m.elevator.id,
-            floor_id=floor, action=action, direction=direction, target_floor=target, text=text,  # type: ignore[arg-type]
-        )))
+        self._emit(
+            AskHelp(
+                HelpRequest(
+                    header=self._header(),
+                    request_id=f"{m.goal.goal_id}/help{self._help_seq}",
+                    elevator_id=elevator_id or m.elevator.id,
+                    floor_id=floor,
+                    action=action,
+                    direction=direction,
+                    target_floor=target,
+                    text=text,  # type: ignore[arg-type]
+                )
+            )
+        )
 
     def _claim(self, action: str) -> ElevatorClaim:
         m = self.mission
@@ -710,7 +868,12 @@ class TaskPlanner:
         """The car's claim is a lease: renewed while the robot waits for, boards, rides or leaves it."""
         m = self.mission
         stage = claim_stage(self.chart.path())
-        if m is not None and m.elevator is not None and stage and self.fleet.renew_due(self._now_ns, stage):
+        if (
+            m is not None
+            and m.elevator is not None
+            and stage
+            and self.fleet.renew_due(self._now_ns, stage)
+        ):
             self._emit(PublishClaim(self._claim("claim")))
 
     def _emit(self, action: Action) -> None:
@@ -720,6 +883,8 @@ class TaskPlanner:
         return (self._now_ns - since_ns) / 1e9
 
     def _header(self, now_ns: int | None = None) -> Header:
-        return Header(stamp_ns=self._now_ns if now_ns is None else now_ns, frame="", robot=self.robot)
+        return Header(
+            stamp_ns=self._now_ns if now_ns is None else now_ns, frame="", robot=self.robot
+        )
 
     _last_stop_floor = ""

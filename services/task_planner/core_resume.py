@@ -34,8 +34,22 @@ from shared.building import Building
 from shared.msgs import TaskGoal
 
 VERSION = 1
-_COUNTERS = ("recalls", "rides", "arrived_at", "wrong_floor_stops", "nav_failures", "leg_failures", "car_blocked",
-             "entries", "boardings", "exit_tries", "phase_ns", "ended_ns", "wrong_way_cars", "boarded_at")
+_COUNTERS = (
+    "recalls",
+    "rides",
+    "arrived_at",
+    "wrong_floor_stops",
+    "nav_failures",
+    "leg_failures",
+    "car_blocked",
+    "entries",
+    "boardings",
+    "exit_tries",
+    "phase_ns",
+    "ended_ns",
+    "wrong_way_cars",
+    "boarded_at",
+)
 
 
 def snapshot(planner: Any) -> dict:
@@ -53,8 +67,11 @@ def snapshot(planner: Any) -> dict:
         "help_seq": planner._help_seq,
         "goal": msgspec.to_builtins(m.goal),
         "mission": {
-            "target_floor": m.target_floor, "target_pose": list(m.target_pose), "start_floor": m.start_floor,
-            "accepted_ns": m.accepted_ns, "elevator_id": m.elevator.id if m.elevator else "",
+            "target_floor": m.target_floor,
+            "target_pose": list(m.target_pose),
+            "start_floor": m.start_floor,
+            "accepted_ns": m.accepted_ns,
+            "elevator_id": m.elevator.id if m.elevator else "",
             "car_spot": list(m.car_spot) if m.car_spot else None,
             **{k: getattr(m, k) for k in _COUNTERS},
         },
@@ -70,19 +87,29 @@ def restore_mission(data: dict, building: Building, robot: str) -> Mission:
     if not isinstance(data, dict) or data.get("version") != VERSION:
         raise ResumeError(f"not a version-{VERSION} mission snapshot")
     if data.get("robot") != robot or data.get("building") != building.name:
-        raise ResumeError(f"the snapshot is robot {data.get('robot')!r} in {data.get('building')!r}, "
-                          f"not {robot!r} in {building.name!r}")
+        raise ResumeError(
+            f"the snapshot is robot {data.get('robot')!r} in {data.get('building')!r}, "
+            f"not {robot!r} in {building.name!r}"
+        )
     try:
         goal = msgspec.convert(data["goal"], TaskGoal)
         md = data["mission"]
         if md["target_floor"] not in building.floors or md["start_floor"] not in building.floors:
-            raise ResumeError(f"floors {md['start_floor']!r} -> {md['target_floor']!r} are not in the building")
+            raise ResumeError(
+                f"floors {md['start_floor']!r} -> {md['target_floor']!r} are not in the building"
+            )
         eid = md["elevator_id"]
         if eid and eid not in building.elevators:
             raise ResumeError(f"elevator {eid!r} is not in the building")
-        m = Mission(goal, md["target_floor"], tuple(md["target_pose"]), md["start_floor"], int(md["accepted_ns"]),
-                    elevator=building.elevators[eid] if eid else None,
-                    car_spot=tuple(md["car_spot"]) if md.get("car_spot") else None)
+        m = Mission(
+            goal,
+            md["target_floor"],
+            tuple(md["target_pose"]),
+            md["start_floor"],
+            int(md["accepted_ns"]),
+            elevator=building.elevators[eid] if eid else None,
+            car_spot=tuple(md["car_spot"]) if md.get("car_spot") else None,
+        )
         for k in _COUNTERS:
             setattr(m, k, md[k])
     except (KeyError, TypeError, ValueError, msgspec.ValidationError) as exc:
@@ -92,7 +119,9 @@ def restore_mission(data: dict, building: Building, robot: str) -> Mission:
     return m
 
 
-def resume_event(state_path: list[str], m: Mission, obs: Observations, car: CarView) -> tuple[str, str]:
+def resume_event(
+    state_path: list[str], m: Mission, obs: Observations, car: CarView
+) -> tuple[str, str]:
     """(chart event, "") to re-enter the mission, or ("", why it cannot go on)."""
     root = state_path[0] if state_path else "idle"
     floor = _robot_floor(obs)
@@ -112,12 +141,17 @@ def resume_event(state_path: list[str], m: Mission, obs: Observations, car: CarV
             return "resume_riding", ""
         return ("resume_entering", "") if car.past_door_line(m) else ("resume_call", "")
     if root == "go_to_destination":
-        in_or_at_car = m.elevator is not None and (moving or car.past_door_line(m, -car.config.robot_length_m))
+        in_or_at_car = m.elevator is not None and (
+            moving or car.past_door_line(m, -car.config.robot_length_m)
+        )
         if in_or_at_car:
             return ("resume_exiting", "") if floor == m.target_floor else ("resume_riding", "")
         if floor == m.target_floor:
             return "resume_navigate", ""
-        return "", f"cannot resume the mission: the robot is on floor {floor}, not {m.target_floor}, and in no car"
+        return (
+            "",
+            f"cannot resume the mission: the robot is on floor {floor}, not {m.target_floor}, and in no car",
+        )
     return "", f"cannot resume the mission from state {'/'.join(state_path)!r}"
 
 

@@ -25,7 +25,9 @@ class MissionError(ValueError):
 def parse_target(text: str) -> tuple[str, str, Pose2D | None]:
     """'9:office_905' -> ('9', 'office_905', None); '3:1.5,2.0,0.0' -> ('3', '', Pose2D)."""
     if ":" not in text:
-        raise MissionError(f"target {text!r} must be FLOOR:LOCATION or FLOOR:X,Y[,YAW], e.g. 9:office_905")
+        raise MissionError(
+            f"target {text!r} must be FLOOR:LOCATION or FLOOR:X,Y[,YAW], e.g. 9:office_905"
+        )
     floor, rest = text.split(":", 1)
     if not floor or not rest:
         raise MissionError(f"target {text!r} must be FLOOR:LOCATION or FLOOR:X,Y[,YAW]")
@@ -68,7 +70,14 @@ class MissionTrace:
             if path != prev:
                 transitions.append({"t_s": round(st.elapsed_s, 2), "state": path})
                 prev = path
-        stuck = {"state": transitions[-1]["state"], "for_s": round(last.elapsed_s - transitions[-1]["t_s"], 1)} if transitions else None
+        stuck = (
+            {
+                "state": transitions[-1]["state"],
+                "for_s": round(last.elapsed_s - transitions[-1]["t_s"], 1),
+            }
+            if transitions
+            else None
+        )
         return {
             "goal_id": self.goal_id,
             "stuck_in": stuck,  # the last state and how long the mission was in it
@@ -85,7 +94,15 @@ class MissionTrace:
         }
 
 
-def send_goal(bus: Bus, robot: str, floor: str, location: str, pose: Pose2D | None, goal_id: str, timeout_s: float = 5.0) -> TaskGoalReply:
+def send_goal(
+    bus: Bus,
+    robot: str,
+    floor: str,
+    location: str,
+    pose: Pose2D | None,
+    goal_id: str,
+    timeout_s: float = 5.0,
+) -> TaskGoalReply:
     goal = TaskGoal(goal_id=goal_id, floor_id=floor, location=location, pose=pose)
     deadline = time.monotonic() + timeout_s
     while True:
@@ -93,9 +110,13 @@ def send_goal(bus: Bus, robot: str, floor: str, location: str, pose: Pose2D | No
             try:
                 return decode(data, TaskGoalReply, key)
             except DecodeError as exc:
-                raise MissionError(f"task planner answered with an undecodable reply: {exc}") from None
+                raise MissionError(
+                    f"task planner answered with an undecodable reply: {exc}"
+                ) from None
         if time.monotonic() > deadline:
-            raise MissionError(f"no task planner answered on {keys.task_goal(robot)} within {timeout_s:.0f} s (is `liftnav up` running?)")
+            raise MissionError(
+                f"no task planner answered on {keys.task_goal(robot)} within {timeout_s:.0f} s (is `liftnav up` running?)"
+            )
         time.sleep(0.5)
 
 
@@ -104,7 +125,12 @@ class PlannerWatch:
     comes back is a restarted planner, which resumes the mission (its status goes on)."""
 
     def __init__(self, bus: Bus, robot: str, progress, period_s: float = 2.0) -> None:
-        self.bus, self.key, self.progress, self.period_s = bus, keys.alive("task_planner", robot), progress, period_s
+        self.bus, self.key, self.progress, self.period_s = (
+            bus,
+            keys.alive("task_planner", robot),
+            progress,
+            period_s,
+        )
         self.restarts, self._up, self._next = 0, True, 0.0
 
     def check(self) -> None:
@@ -118,14 +144,28 @@ class PlannerWatch:
         self._up = up
         if not up:
             self.restarts += 1
-            print("task_planner went away: waiting for it to come back and resume the mission",
-                  file=self.progress or sys.stderr, flush=True)
+            print(
+                "task_planner went away: waiting for it to come back and resume the mission",
+                file=self.progress or sys.stderr,
+                flush=True,
+            )
         else:
-            print("task_planner is back: following the resumed mission", file=self.progress or sys.stderr, flush=True)
+            print(
+                "task_planner is back: following the resumed mission",
+                file=self.progress or sys.stderr,
+                flush=True,
+            )
 
 
-def run_mission(bus: Bus, robot: str, target: str, timeout_s: float, progress=sys.stderr, goal_id: str = "",
-                on_status: Callable[[TaskStatus], None] | None = None) -> dict:
+def run_mission(
+    bus: Bus,
+    robot: str,
+    target: str,
+    timeout_s: float,
+    progress=sys.stderr,
+    goal_id: str = "",
+    on_status: Callable[[TaskStatus], None] | None = None,
+) -> dict:
     """Send the goal, follow it to its end (or the timeout: then cancel), return the report;
     ``on_status`` sees the latest status twice a second (the faults bench kills from there)."""
     floor, location, pose = parse_target(target)
@@ -154,15 +194,21 @@ def run_mission(bus: Bus, robot: str, target: str, timeout_s: float, progress=sy
                 st = trace.statuses[-1]
                 line = f"{st.phase:<18} {'/'.join(st.state_path):<36} floor {st.floor_id or '?'}"
                 if line != last_line and progress is not None:  # a line per change of state
-                    print(f"[{st.elapsed_s:6.1f} s] {line}" + (f"  ({st.last_error})" if st.last_error else ""),
-                          file=progress, flush=True)
+                    print(
+                        f"[{st.elapsed_s:6.1f} s] {line}"
+                        + (f"  ({st.last_error})" if st.last_error else ""),
+                        file=progress,
+                        flush=True,
+                    )
                     last_line = line
             if time.monotonic() - start > timeout_s:
                 bus.query(keys.task_cancel(robot), TaskCancel(goal_id=goal_id), timeout_s=2.0)
                 trace.done.wait(10.0)
                 rep = trace.report()
                 rep["success"] = False
-                rep["last_error"] = f"mission timed out after {timeout_s:.0f} s (canceled); {rep['last_error']}"
+                rep["last_error"] = (
+                    f"mission timed out after {timeout_s:.0f} s (canceled); {rep['last_error']}"
+                )
                 rep["planner_restarts"] = watch.restarts
                 return rep
         rep = trace.report()

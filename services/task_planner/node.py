@@ -50,13 +50,22 @@ log = logging.getLogger("liftnav.task_planner")
 
 
 def build(ctx: ServiceContext) -> TaskPlannerNode:
-    state = Path(ctx.args.state_dir) / f"task_planner_{ctx.robot}.json" if ctx.args.state_dir else None
+    state = (
+        Path(ctx.args.state_dir) / f"task_planner_{ctx.robot}.json" if ctx.args.state_dir else None
+    )
     return TaskPlannerNode(ctx.bus, ctx.building, ctx.config, ctx.robot, ctx.clock, state)
 
 
 class TaskPlannerNode:
-    def __init__(self, bus: Bus, building: Building, config: TaskPlannerConfig, robot: str, clock: Clock,
-                 state_file: Path | None = None) -> None:
+    def __init__(
+        self,
+        bus: Bus,
+        building: Building,
+        config: TaskPlannerConfig,
+        robot: str,
+        clock: Clock,
+        state_file: Path | None = None,
+    ) -> None:
         self.node = Node.for_spec(SPEC, bus, robot, clock, building.name)
         self.state_file = state_file
         self.robot = robot
@@ -67,14 +76,19 @@ class TaskPlannerNode:
         self._nav_queue: queue.Queue[NavGoal | None] = queue.Queue()
         self._last_status = None
         self._next_status_ns = 0
-        self._worker = threading.Thread(target=self._nav_worker, name="task_planner-nav", daemon=True)
+        self._worker = threading.Thread(
+            target=self._nav_worker, name="task_planner-nav", daemon=True
+        )
 
     def activate(self) -> None:
         n, r = self.node, self.robot
         for key, typ in (
-            (keys.nav_status(r), NavStatus), (keys.elevator_door(r), DoorState),
-            (keys.elevator_floor(r), FloorState), (keys.people(r), PeopleTracks),
-            (keys.elevator_claims(self.building.name), ElevatorClaim), (keys.elevator_lantern(r), HallLantern),
+            (keys.nav_status(r), NavStatus),
+            (keys.elevator_door(r), DoorState),
+            (keys.elevator_floor(r), FloorState),
+            (keys.people(r), PeopleTracks),
+            (keys.elevator_claims(self.building.name), ElevatorClaim),
+            (keys.elevator_lantern(r), HallLantern),
         ):
             n.subscribe(key, typ, self._observe)
         n.subscribe(keys.nav_pose_all(), PoseEstimate, self._on_pose)  # its own and the fleet's
@@ -92,9 +106,17 @@ class TaskPlannerNode:
             data = json.loads(self.state_file.read_text())
             with self._lock:
                 self.planner.resume(data, self.node.clock.now_ns())
-            log.info("resuming mission %s from %s (was in %s)", self.planner.mission.goal.goal_id, self.state_file,
-                     "/".join(data.get("state_path", [])))
-        except (OSError, ValueError, AttributeError) as exc:  # ResumeError, bad JSON: start without it
+            log.info(
+                "resuming mission %s from %s (was in %s)",
+                self.planner.mission.goal.goal_id,
+                self.state_file,
+                "/".join(data.get("state_path", [])),
+            )
+        except (
+            OSError,
+            ValueError,
+            AttributeError,
+        ) as exc:  # ResumeError, bad JSON: start without it
             log.warning("mission snapshot %s not resumed: %s", self.state_file, exc)
             self.node.stats.set_status("degraded", f"mission snapshot not resumed: {exc}")
             self.state_file.unlink(missing_ok=True)
@@ -115,7 +137,9 @@ class TaskPlannerNode:
             os.replace(tmp, self.state_file)
         except OSError as exc:
             self.node.stats.dropped["state_file"] += 1
-            self.node.stats.set_status("degraded", f"cannot write the mission snapshot {self.state_file}: {exc}")
+            self.node.stats.set_status(
+                "degraded", f"cannot write the mission snapshot {self.state_file}: {exc}"
+            )
 
     def _observe(self, key: str, msg) -> None:
         with self._lock:
@@ -136,13 +160,22 @@ class TaskPlannerNode:
             reply = self.planner.submit(goal, self.node.clock.now_ns())
             actions = self.planner.tick(self.node.clock.now_ns())
         self._execute(actions)
-        log.info("goal %s to %s:%s %s%s", goal.goal_id, goal.floor_id, goal.location or goal.pose, "accepted" if reply.accepted else "rejected: ", reply.reason)
+        log.info(
+            "goal %s to %s:%s %s%s",
+            goal.goal_id,
+            goal.floor_id,
+            goal.location or goal.pose,
+            "accepted" if reply.accepted else "rejected: ",
+            reply.reason,
+        )
         self._publish_status(force=True)
         return reply
 
     def _on_cancel(self, key: str, req: TaskCancel | None):
         with self._lock:
-            reply = self.planner.cancel(self.node.clock.now_ns(), req.goal_id if req is not None else "")
+            reply = self.planner.cancel(
+                self.node.clock.now_ns(), req.goal_id if req is not None else ""
+            )
             actions = self.planner.tick(self.node.clock.now_ns())
         self._execute(actions)
         self._publish_status(force=True)
@@ -162,22 +195,34 @@ class TaskPlannerNode:
             if isinstance(a, SendNavGoal):
                 self._nav_queue.put(a.goal)
             elif isinstance(a, CancelNav):
-                self._nav_queue.put(NavGoal(header=Header(stamp_ns=self.node.clock.now_ns(), robot=self.robot), cancel=True))
+                self._nav_queue.put(
+                    NavGoal(
+                        header=Header(stamp_ns=self.node.clock.now_ns(), robot=self.robot),
+                        cancel=True,
+                    )
+                )
             elif isinstance(a, AskHelp):
                 log.info("asking for help: %s", a.request.text)
                 self.node.publish(keys.hri_request(self.robot), a.request)
             elif isinstance(a, PublishClaim):
-                self.node.publish(keys.elevator_claim(self.building.name, a.claim.elevator_id), a.claim)
+                self.node.publish(
+                    keys.elevator_claim(self.building.name, a.claim.elevator_id), a.claim
+                )
 
     def _nav_worker(self) -> None:
         while True:
             goal = self._nav_queue.get()
             if goal is None:
                 return
-            reply = self.node.query_one(keys.nav_goal(self.robot), NavGoalReply, goal, timeout_s=2.0)
+            reply = self.node.query_one(
+                keys.nav_goal(self.robot), NavGoalReply, goal, timeout_s=2.0
+            )
             if reply is None:
                 if not goal.cancel:
-                    log.warning("nav did not answer goal %s; will resend when nav reports back", goal.goal_id)
+                    log.warning(
+                        "nav did not answer goal %s; will resend when nav reports back",
+                        goal.goal_id,
+                    )
                 continue
             with self._lock:
                 self.planner.observe(reply)
@@ -187,10 +232,18 @@ class TaskPlannerNode:
         with self._lock:
             st = self.planner.status(now)
         changed = self._last_status is None or (st.state_path, st.outcome, st.last_error) != (
-            self._last_status.state_path, self._last_status.outcome, self._last_status.last_error)
+            self._last_status.state_path,
+            self._last_status.outcome,
+            self._last_status.last_error,
+        )
         if force or changed or now >= self._next_status_ns:
             if changed and st.state_path:
-                log.info("state %s (%s)%s", "/".join(st.state_path), st.outcome, f": {st.last_error}" if st.last_error else "")
+                log.info(
+                    "state %s (%s)%s",
+                    "/".join(st.state_path),
+                    st.outcome,
+                    f": {st.last_error}" if st.last_error else "",
+                )
             self.node.publish(keys.task_status(self.robot), st)
             if changed:
                 self._save()
@@ -200,4 +253,3 @@ class TaskPlannerNode:
     def close(self) -> None:
         self._nav_queue.put(None)
         self.node.close()
-

@@ -29,7 +29,9 @@ from shared.msgs import LaserScan
 from shared.net import free_endpoint
 from shared.sample_traffic import scan
 
-PING, PONG, CTL, READY, SINK, DONE = (keys.bench(n) for n in ("ping", "pong", "ctl", "ready", "sink", "done"))
+PING, PONG, CTL, READY, SINK, DONE = (
+    keys.bench(n) for n in ("ping", "pong", "ctl", "ready", "sink", "done")
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -110,7 +112,9 @@ def _rtts(bus: ZenohBus, pong: _Waiter, size: int, n: int) -> list[float]:
     return out
 
 
-def _throughput(bus: ZenohBus, ready: _Waiter, done: _Waiter, payloads, n: int, decode_: bool) -> float:
+def _throughput(
+    bus: ZenohBus, ready: _Waiter, done: _Waiter, payloads, n: int, decode_: bool
+) -> float:
     ready.ev.clear()
     bus.publish(CTL, json.dumps({"expect": n, "decode": decode_}).encode())
     while ready.wait(5.0) != b"1":
@@ -147,8 +151,18 @@ def run(args: argparse.Namespace) -> dict:
     try:
         if not endpoint:
             endpoint = free_endpoint()
-            procs.append(subprocess.Popen([sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint], cwd=repo, stderr=subprocess.DEVNULL))
-        procs.append(subprocess.Popen([sys.executable, "-m", "shared.bench.bus", "--serve", endpoint], cwd=repo))
+            procs.append(
+                subprocess.Popen(
+                    [sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint],
+                    cwd=repo,
+                    stderr=subprocess.DEVNULL,
+                )
+            )
+        procs.append(
+            subprocess.Popen(
+                [sys.executable, "-m", "shared.bench.bus", "--serve", endpoint], cwd=repo
+            )
+        )
         _log(f"router and echo process on {endpoint}")
         bus = ZenohBus.connect(endpoint, wait_s=20)
         try:
@@ -170,7 +184,9 @@ def run(args: argparse.Namespace) -> dict:
             _log("throughput scans (encoded here, decoded there)")
             rng = np.random.default_rng(1)
             scans = [scan(rng, i) for i in range(64)]
-            stput = _throughput(bus, ready, done, lambda i: encode(scans[i % 64]), args.scan_n, True)
+            stput = _throughput(
+                bus, ready, done, lambda i: encode(scans[i % 64]), args.scan_n, True
+            )
             bus.publish(CTL, b'{"quit": true}')
         finally:
             bus.close()
@@ -186,8 +202,16 @@ def run(args: argparse.Namespace) -> dict:
             "scan_msgs_per_s": round(stput),
             "scan_bytes": len(encode(scans[0])),
             "scan_codec_us": round(codec, 2),
-            "targets": {"scan_codec_us<=10": codec <= 10, "rtt_64b_p50_us<=400": _pct(r64, 50) <= 400},
-            "n": {"rtt_64b": len(r64), "rtt_64k": len(r64k), "msgs_64b": args.tput_n, "scans": args.scan_n},
+            "targets": {
+                "scan_codec_us<=10": codec <= 10,
+                "rtt_64b_p50_us<=400": _pct(r64, 50) <= 400,
+            },
+            "n": {
+                "rtt_64b": len(r64),
+                "rtt_64k": len(r64k),
+                "msgs_64b": args.tput_n,
+                "scans": args.scan_n,
+            },
         }
     finally:
         for p in reversed(procs):
@@ -202,4 +226,6 @@ if __name__ == "__main__":
     if len(sys.argv) == 3 and sys.argv[1] == "--serve":
         serve(sys.argv[2])
     else:
-        sys.exit("usage: python -m shared.bench.bus --serve ENDPOINT   (the benchmark itself: liftnav bench bus --json)")
+        sys.exit(
+            "usage: python -m shared.bench.bus --serve ENDPOINT   (the benchmark itself: liftnav bench bus --json)"
+        )

@@ -38,8 +38,13 @@ def _wall(argv: list[str]) -> float:
 def _top_imports(argv: list[str], n: int = 3) -> dict[str, float]:
     """The ``n`` slowest top-level imports [s] of one run (``-X importtime`` lines are
     ``import time: self_us | cumulative_us | <indent>module``, nested imports indented more)."""
-    r = subprocess.run([sys.executable, "-X", "importtime", *argv[1:]], cwd=REPO, capture_output=True,
-                       text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-X", "importtime", *argv[1:]],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     top: dict[str, float] = {}
     for line in r.stderr.splitlines():
         if not line.startswith("import time:") or "cumulative" in line:
@@ -53,10 +58,14 @@ def _top_imports(argv: list[str], n: int = 3) -> dict[str, float]:
 def run(args: argparse.Namespace) -> dict:
     base = [sys.executable, "-m", "shared.cli"]
     out: dict = {"repeats": args.repeats}
-    out["python_pass_s"] = round(statistics.median(_wall([sys.executable, "-c", "pass"]) for _ in range(args.repeats)), 3)
+    out["python_pass_s"] = round(
+        statistics.median(_wall([sys.executable, "-c", "pass"]) for _ in range(args.repeats)), 3
+    )
     for name, argv in COMMANDS.items():
         print(f"[bench cli] {name}", file=sys.stderr, flush=True)
         walls = [_wall(base + argv) for _ in range(args.repeats)]
         out[f"{name}_wall_s"] = round(statistics.median(walls), 3)
-        out[f"{name}_top_imports_s"] = {k: round(v, 3) for k, v in _top_imports(base + argv).items()}
+        out[f"{name}_top_imports_s"] = {
+            k: round(v, 3) for k, v in _top_imports(base + argv).items()
+        }
     return out

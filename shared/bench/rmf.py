@@ -155,8 +155,10 @@ def _one(src: Path, tmp: Path, truth=None) -> dict:
             "drawn_door_offset_cm": round(100 * drawn, 2),
         }
     )
-    _log(f"{src.name}: imported in {out['import_s']} s, doors {out['door_vs_lift_model_cm']} cm "
-         "from the lift model; aligning")
+    _log(
+        f"{src.name}: imported in {out['import_s']} s, doors {out['door_vs_lift_model_cm']} cm "
+        "from the lift model; aligning"
+    )
     align: dict = {}
     aligned = {
         m: align_all(b, m, np.random.default_rng(0))[0].to_reference for m in ("closed", "refine")

@@ -42,9 +42,17 @@ class Pose2D(msgspec.Struct, frozen=True):
     yaw: float = 0.0
 
     RULES: ClassVar[tuple] = (
-        lambda p: None if abs(p.x) <= MAX_POSITION_M else ("x", f"must lie within +-{MAX_POSITION_M:g} m"),
-        lambda p: None if abs(p.y) <= MAX_POSITION_M else ("y", f"must lie within +-{MAX_POSITION_M:g} m"),
-        lambda p: None if abs(p.yaw) <= MAX_POSITION_M else ("yaw", f"must lie within +-{MAX_POSITION_M:g} rad"),
+        lambda p: (
+            None if abs(p.x) <= MAX_POSITION_M else ("x", f"must lie within +-{MAX_POSITION_M:g} m")
+        ),
+        lambda p: (
+            None if abs(p.y) <= MAX_POSITION_M else ("y", f"must lie within +-{MAX_POSITION_M:g} m")
+        ),
+        lambda p: (
+            None
+            if abs(p.yaw) <= MAX_POSITION_M
+            else ("yaw", f"must lie within +-{MAX_POSITION_M:g} rad")
+        ),
     )
 
     def as_tuple(self) -> tuple[float, float, float]:
@@ -75,7 +83,9 @@ class Message(msgspec.Struct, frozen=True, kw_only=True, tag_field="type"):
     def __eq__(self, other: object) -> bool:  # numpy-aware equality
         if type(self) is not type(other):
             return NotImplemented
-        return all(values_equal(getattr(self, f), getattr(other, f)) for f in self.__struct_fields__)
+        return all(
+            values_equal(getattr(self, f), getattr(other, f)) for f in self.__struct_fields__
+        )
 
     def __hash__(self) -> int:
         return id(self)
@@ -86,7 +96,11 @@ def values_equal(a: object, b: object) -> bool:
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
         if not (isinstance(a, np.ndarray) and isinstance(b, np.ndarray)):
             return False
-        return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b, equal_nan=a.dtype.kind in "fc")
+        return (
+            a.dtype == b.dtype
+            and a.shape == b.shape
+            and np.array_equal(a, b, equal_nan=a.dtype.kind in "fc")
+        )
     if isinstance(a, float) and isinstance(b, float):
         return a == b or (math.isnan(a) and math.isnan(b))
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
@@ -153,14 +167,18 @@ def decode_array(obj: object, max_bytes: int = DEFAULT_MAX_BYTES) -> np.ndarray:
         raise TypeError(f"array data must be bytes, got {type(data).__name__}")
     need = n * dtype.itemsize
     if need > max_bytes:
-        raise ValueError(f"array shape {tuple(shape)} of {dtype.str} needs {need} bytes, over the {max_bytes} byte limit")
+        raise ValueError(
+            f"array shape {tuple(shape)} of {dtype.str} needs {need} bytes, over the {max_bytes} byte limit"
+        )
     codec = obj.get("codec") if len(obj) > 3 else None
     if codec == "zlib":
         data = _inflate(data, need)
     elif codec:
         raise ValueError(f"unknown array codec {codec!r}")
     if need != len(data):
-        raise ValueError(f"array data has {len(data)} bytes, shape {tuple(shape)} of {dtype.str} needs {need}")
+        raise ValueError(
+            f"array data has {len(data)} bytes, shape {tuple(shape)} of {dtype.str} needs {need}"
+        )
     arr = np.frombuffer(data, dtype=dtype).reshape(shape)
     return arr if dtype.isnative else arr.astype(dtype.newbyteorder("="))
 

@@ -20,7 +20,10 @@ class DoorState(Message, frozen=True, tag="DoorState/1"):
     sigma: float = 0.0  # threshold 1.2 * w_robot / w_door
     reason: str = ""  # why "unknown" (not in view, occluded, no pose)
 
-    RULES: ClassVar[tuple] = (*within(0.0, 1.0, "gamma"), *key_ids("elevator_id", "floor_id", optional=True))
+    RULES: ClassVar[tuple] = (
+        *within(0.0, 1.0, "gamma"),
+        *key_ids("elevator_id", "floor_id", optional=True),
+    )
 
 
 class HallLantern(Message, frozen=True, tag="HallLantern/1"):
@@ -46,7 +49,10 @@ class FloorState(Message, frozen=True, tag="FloorState/1"):
     delta_pa: float = 0.0
     elevator_id: str = ""
 
-    RULES: ClassVar[tuple] = (*within(0.0, 1.0, "confidence"), *key_ids("floor_id", "elevator_id", optional=True))
+    RULES: ClassVar[tuple] = (
+        *within(0.0, 1.0, "confidence"),
+        *key_ids("floor_id", "elevator_id", optional=True),
+    )
 
 
 ClaimStage = Literal["approaching", "waiting", "boarding", "riding", "exiting"]
@@ -66,7 +72,10 @@ class ElevatorClaim(Message, frozen=True, tag="ElevatorClaim/1"):
     since_ns: int = 0  # when it began waiting for this car: the queue order (fairness)
     footprints: int = 1  # room it takes in the car, in robot footprints
 
-    RULES: ClassVar[tuple] = (*key_ids("elevator_id", "claimant"), *key_ids("from_floor", "to_floor", optional=True))
+    RULES: ClassVar[tuple] = (
+        *key_ids("elevator_id", "claimant"),
+        *key_ids("from_floor", "to_floor", optional=True),
+    )
 
 
 class ElevatorCall(Message, frozen=True, tag="ElevatorCall/1"):

@@ -38,7 +38,9 @@ class Health(Message, frozen=True, tag="Health/1"):
     decode_errors: dict[str, int] = {}
     dropped: dict[str, int] = {}
     loop_overruns: int = 0
-    callback_errors: dict[str, int] = {}  # exceptions raised by a key's callback (counted, not fatal)
+    callback_errors: dict[
+        str, int
+    ] = {}  # exceptions raised by a key's callback (counted, not fatal)
     tick_errors: int = 0  # exceptions raised by the service's tick
     link: Literal["up", "down", "unknown"] = "unknown"  # the session's link to its router
     link_since_s: float = 0.0  # how long the link has been in that state

@@ -36,8 +36,11 @@ class OccupancyGrid(Message, frozen=True, tag="OccupancyGrid/1"):
         array("data", 2, "i"),
         where("data", "dtype must be int8", lambda m: m.data.dtype.itemsize == 1),
         where("data", f"more than {MAX_MAP_CELLS} cells", lambda m: m.data.size <= MAX_MAP_CELLS),
-        where("data", "cells must be -1 (unknown) or 0 .. 100",
-              lambda m: m.data.size == 0 or (int(m.data.min()) >= -1 and int(m.data.max()) <= 100)),
+        where(
+            "data",
+            "cells must be -1 (unknown) or 0 .. 100",
+            lambda m: m.data.size == 0 or (int(m.data.min()) >= -1 and int(m.data.max()) <= 100),
+        ),
     )
 
 

@@ -37,8 +37,11 @@ class Path(Message, frozen=True, tag="Path/1"):
     poses: np.ndarray = msgspec.field(default_factory=lambda: np.zeros((0, 3), np.float64))
 
     MAX_BYTES: ClassVar[int] = 8 << 20  # 300 000 poses: a 15 km path at 5 cm
-    RULES: ClassVar[tuple] = (array("poses", 2, "f", lambda m: (None, 3)), finite_array("poses"),
-                              *key_ids("floor_id", optional=True))
+    RULES: ClassVar[tuple] = (
+        array("poses", 2, "f", lambda m: (None, 3)),
+        finite_array("poses"),
+        *key_ids("floor_id", optional=True),
+    )
 
 
 class NavGoal(Message, frozen=True, tag="NavGoal/1"):
@@ -54,7 +57,9 @@ class NavGoal(Message, frozen=True, tag="NavGoal/1"):
     mode: NavMode = "normal"
     elevator_id: str = ""
     cancel: bool = False
-    lease_s: float = 0.0  # > 0: nav stops the goal when no TaskStatus names it for this long (0: no lease)
+    lease_s: float = (
+        0.0  # > 0: nav stops the goal when no TaskStatus names it for this long (0: no lease)
+    )
 
     RULES: ClassVar[tuple] = (
         *nonempty("goal_id", unless=lambda m: m.cancel),

@@ -49,6 +49,8 @@ class PeopleTracks(Message, frozen=True, tag="PeopleTracks/1"):
 
     RULES: ClassVar[tuple] = (
         _track_covariances,
-        where("car.people_in_car", "must be >= 0", lambda m: m.car is None or m.car.people_in_car >= 0),
+        where(
+            "car.people_in_car", "must be >= 0", lambda m: m.car is None or m.car.people_in_car >= 0
+        ),
         *key_ids("floor_id", optional=True),
     )

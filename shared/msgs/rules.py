@@ -55,14 +55,26 @@ def at_least(lo: float, *names: str) -> list[Rule]:
 
 def within(lo: float, hi: float, *names: str) -> list[Rule]:
     """Each named number lies in [lo, hi]; None (an optional field left out) passes."""
-    return [where(n, f"must lie in [{lo:g}, {hi:g}]", lambda m, n=n: _get(m, n) is None or lo <= _get(m, n) <= hi)
-            for n in names]
+    return [
+        where(
+            n,
+            f"must lie in [{lo:g}, {hi:g}]",
+            lambda m, n=n: _get(m, n) is None or lo <= _get(m, n) <= hi,
+        )
+        for n in names
+    ]
 
 
 def nonempty(*names: str, unless: Callable[[Any], bool] | None = None) -> list[Rule]:
     """Each named id must not be empty (unless ``unless(msg)`` says it may be)."""
-    return [where(n, "must not be empty", lambda m, n=n: bool(_get(m, n)) or (unless is not None and unless(m)))
-            for n in names]
+    return [
+        where(
+            n,
+            "must not be empty",
+            lambda m, n=n: bool(_get(m, n)) or (unless is not None and unless(m)),
+        )
+        for n in names
+    ]
 
 
 def key_ids(*names: str, optional: bool = False) -> list[Rule]:
@@ -86,7 +98,12 @@ def key_ids(*names: str, optional: bool = False) -> list[Rule]:
     return [where(n, reason, lambda m, n=n: ok(m, n)) for n in names]
 
 
-def array(name: str, ndim: int, kinds: str, shape: Callable[[Any], tuple[int | None, ...] | None] | None = None) -> Rule:
+def array(
+    name: str,
+    ndim: int,
+    kinds: str,
+    shape: Callable[[Any], tuple[int | None, ...] | None] | None = None,
+) -> Rule:
     """Array ``name`` has ``ndim`` dimensions, a dtype kind in ``kinds`` ("f" float, "i" int, "u"
     unsigned, "b" bool) and, when ``shape(msg)`` gives one, that shape (None = any length)."""
 
@@ -97,7 +114,9 @@ def array(name: str, ndim: int, kinds: str, shape: Callable[[Any], tuple[int | N
         if a.dtype.kind not in kinds:
             return name, f"dtype {a.dtype.str} is not of kind {kinds!r}"
         want = shape(msg) if shape is not None else None
-        if want is not None and any(w is not None and w != s for w, s in zip(want, a.shape, strict=True)):
+        if want is not None and any(
+            w is not None and w != s for w, s in zip(want, a.shape, strict=True)
+        ):
             return name, f"shape {a.shape} does not match the other fields ({_shape_text(want)})"
         return None
 
@@ -203,4 +222,6 @@ def cov_matrix(name: str, n: int) -> Rule:
 
 def finite_array(name: str) -> Rule:
     """Every element of array ``name`` is finite (poses, not ranges: a scan's inf means 'no return')."""
-    return where(name, "must hold finite numbers only", lambda m: bool(np.isfinite(_get(m, name)).all()))
+    return where(
+        name, "must hold finite numbers only", lambda m: bool(np.isfinite(_get(m, name)).all())
+    )

@@ -30,8 +30,11 @@ class LaserScan(Message, frozen=True, tag="LaserScan/1"):
         *at_least(0.0, "range_min"),
         where("range_max", "must be > range_min", lambda m: m.range_max > m.range_min),
         array("ranges", 1, "f"),
-        where("ranges", "span more than one turn (len(ranges) x |angle_increment| > 2 pi)",
-              lambda m: abs(m.angle_increment) * max(len(m.ranges) - 1, 0) <= _TURN),
+        where(
+            "ranges",
+            "span more than one turn (len(ranges) x |angle_increment| > 2 pi)",
+            lambda m: abs(m.angle_increment) * max(len(m.ranges) - 1, 0) <= _TURN,
+        ),
     )
 
     def angles(self) -> np.ndarray:
@@ -78,5 +81,9 @@ class RGBDFrame(Message, frozen=True, tag="RGBDFrame/1"):
         *positive("width", "height", "fx", "fy"),
         *nonempty("rgb_jpeg"),
         array("depth_mm", 2, "u", lambda m: (m.height, m.width) if m.depth_mm.size else None),
-        where("depth_mm", "dtype must be uint16 (millimetres)", lambda m: m.depth_mm.dtype.itemsize == 2),
+        where(
+            "depth_mm",
+            "dtype must be uint16 (millimetres)",
+            lambda m: m.depth_mm.dtype.itemsize == 2,
+        ),
     )

@@ -64,8 +64,11 @@ class ElevatorTruth(Message, frozen=True, tag="ElevatorTruth/1"):
     lantern: int = 0  # the hall lantern at lantern_floor_id: +1 up, -1 down, 0 unlit
     lantern_floor_id: str = ""  # the floor whose lantern is lit ("" when none is)
 
-    RULES: ClassVar[tuple] = (*key_ids("elevator_id"), *key_ids("floor_id", optional=True),
-                              *within(0.0, 1.0, "door_opening"))
+    RULES: ClassVar[tuple] = (
+        *key_ids("elevator_id"),
+        *key_ids("floor_id", optional=True),
+        *within(0.0, 1.0, "door_opening"),
+    )
 
 
 class DevicePlug(Message, frozen=True, tag="DevicePlug/1"):

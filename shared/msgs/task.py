@@ -40,7 +40,10 @@ class TaskStatus(Message, frozen=True, tag="TaskStatus/1"):
     rides: int = 0
     nav_goal_id: str = ""  # the nav goal the planner has out: renews its lease in nav
 
-    RULES: ClassVar[tuple] = (*at_least(0, "recalls", "rides"), *key_ids("floor_id", "elevator_id", optional=True))
+    RULES: ClassVar[tuple] = (
+        *at_least(0, "recalls", "rides"),
+        *key_ids("floor_id", "elevator_id", optional=True),
+    )
 
 
 class HelpRequest(Message, frozen=True, tag="HelpRequest/1"):
@@ -54,4 +57,7 @@ class HelpRequest(Message, frozen=True, tag="HelpRequest/1"):
     target_floor: str = ""
     text: str = ""
 
-    RULES: ClassVar[tuple] = (*key_ids("elevator_id", "floor_id"), *key_ids("target_floor", optional=True))
+    RULES: ClassVar[tuple] = (
+        *key_ids("elevator_id", "floor_id"),
+        *key_ids("target_floor", optional=True),
+    )

@@ -12,16 +12,26 @@ import time
 def register(cli) -> None:
     p = cli.group_command("building", "import-rmf", _import)
     p.add_argument("file", metavar="FILE.building.yaml", help="the traffic-editor building file")
-    p.add_argument("--out", required=True,
-                   help="output folder: building.yaml and maps/<floor>/<floor>.{yaml,pgm}")
-    p.add_argument("--resolution", type=float, default=0.05,
-                   help="map cell size in metres (default 0.05)")
-    p.add_argument("--json", action="store_true",
-                   help="print a JSON summary (warnings included) instead of lines")
+    p.add_argument(
+        "--out",
+        required=True,
+        help="output folder: building.yaml and maps/<floor>/<floor>.{yaml,pgm}",
+    )
+    p.add_argument(
+        "--resolution", type=float, default=0.05, help="map cell size in metres (default 0.05)"
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print a JSON summary (warnings included) instead of lines",
+    )
     p = cli.group_command("building", "export-rmf", _export)
     p.add_argument("file", metavar="BUILDING", help="the liftnav building.yaml")
-    p.add_argument("--out", required=True,
-                   help="output folder: <name>.building.yaml and one <floor>.png per floor")
+    p.add_argument(
+        "--out",
+        required=True,
+        help="output folder: <name>.building.yaml and one <floor>.png per floor",
+    )
     p.add_argument("--json", action="store_true", help="print a JSON summary instead of lines")
 
 

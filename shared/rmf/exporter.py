@@ -74,8 +74,9 @@ def door_in_cabin(door: Door, e: Elevator, cabin: SE2) -> tuple[str, float, floa
     return side, u, v, abs(edges[side])
 
 
-def _lift_door(doors: dict[str, dict], eid: str, side: str, u: float, v: float,
-               width_m: float) -> str:
+def _lift_door(
+    doors: dict[str, dict], eid: str, side: str, u: float, v: float, width_m: float
+) -> str:
     """The name of the RMF door at this place of the cabin (made on first use)."""
     along = u if side in ("front", "back") else v
     for name, d in doors.items():
@@ -84,13 +85,21 @@ def _lift_door(doors: dict[str, dict], eid: str, side: str, u: float, v: float,
             return name
     name = f"{eid}_door" if not doors else f"{eid}_door_{len(doors) + 1}"
     axis = 0.0 if side in ("front", "back") else round(math.pi / 2, 6)
-    doors[name] = {"door_type": 2, "motion_axis_orientation": axis, "width": round(width_m, 4),
-                   "x": round(u, 4), "y": round(v, 4), "_side": side, "_along": along}
+    doors[name] = {
+        "door_type": 2,
+        "motion_axis_orientation": axis,
+        "width": round(width_m, 4),
+        "x": round(u, 4),
+        "y": round(v, 4),
+        "_side": side,
+        "_along": along,
+    }
     return name
 
 
-def _lift(b: Building, e: Elevator, frames: dict[str, _Frame], to_ref: dict[str, SE2],
-          warns: Warnings) -> dict:
+def _lift(
+    b: Building, e: Elevator, frames: dict[str, _Frame], to_ref: dict[str, SE2], warns: Warnings
+) -> dict:
     order = [f for f in b.floor_ids_by_level() if f in e.stops]
     home = b.reference_floor if b.reference_floor in e.stops else order[0]
     cabin = cabin_of(e.stops[home], e)
@@ -102,18 +111,29 @@ def _lift(b: Building, e: Elevator, frames: dict[str, _Frame], to_ref: dict[str,
         door = Door((float(dl[0]), float(dl[1])), (float(dr[0]), float(dr[1])))
         side, u, v, off = door_in_cabin(door, e, cabin)
         if off > 0.1:
-            warns.add(f"elevators[{e.id}].stops.{f}", f"door lies {off:.2f} m off the cabin's "
-                      f"{side} side once aligned with floor {home}",
-                      "check the floor alignment (to_reference, features) or the door corners")
+            warns.add(
+                f"elevators[{e.id}].stops.{f}",
+                f"door lies {off:.2f} m off the cabin's {side} side once aligned with floor {home}",
+                "check the floor alignment (to_reference, features) or the door corners",
+            )
         level_doors[f] = [_lift_door(doors, e.id, side, u, v, door.width_m)]
     x, y = frames[home].px(cabin.x, cabin.y)
-    return {"depth": round(e.car_depth_m, 4), "width": round(e.car_width_m, 4), "x": x, "y": y,
-            "yaw": round(cabin.yaw, 6), "reference_floor_name": home,
-            "initial_floor_name": order[0],
-            "lowest_floor": order[0], "highest_floor": order[-1], "plugins": True,
-            "doors": {n: {k: v for k, v in d.items() if not k.startswith("_")}
-                      for n, d in doors.items()},
-            "level_doors": level_doors}
+    return {
+        "depth": round(e.car_depth_m, 4),
+        "width": round(e.car_width_m, 4),
+        "x": x,
+        "y": y,
+        "yaw": round(cabin.yaw, 6),
+        "reference_floor_name": home,
+        "initial_floor_name": order[0],
+        "lowest_floor": order[0],
+        "highest_floor": order[-1],
+        "plugins": True,
+        "doors": {
+            n: {k: v for k, v in d.items() if not k.startswith("_")} for n, d in doors.items()
+        },
+        "level_doors": level_doors,
+    }
 
 
 def _front(e: Elevator, f: str) -> tuple[float, float]:
@@ -140,23 +160,34 @@ def _level(b: Building, f: str, fr: _Frame, fmap: FloorMap, warns: Warnings) -> 
     groups = components(len(graph_pts), pairs)
     if len(groups) > 1:
         lonely = sorted(names[i] for g in groups[1:] for i in g if i < len(names))
-        warns.add(f"floors[{f}].locations", f"the lanes split into {len(groups)} groups "
-                  f"({', '.join(lonely[:4])}{', ...' if len(lonely) > 4 else ''} apart from the "
-                  "rest)",
-                  "add locations between them, or draw lanes in the traffic editor")
-    verts += [[*fr.px(float(x), float(y)), 0.0, "", {}] for x, y in graph_pts[len(pts):]]
+        warns.add(
+            f"floors[{f}].locations",
+            f"the lanes split into {len(groups)} groups "
+            f"({', '.join(lonely[:4])}{', ...' if len(lonely) > 4 else ''} apart from the "
+            "rest)",
+            "add locations between them, or draw lanes in the traffic editor",
+        )
+    verts += [[*fr.px(float(x), float(y)), 0.0, "", {}] for x, y in graph_pts[len(pts) :]]
     base = 2  # the measurement's two vertices come first
     for e in b.elevators_serving(f):  # the cabin, joined to its waiting point through the door
         c = cabin_of(e.stops[f], e)
         params = {"lift_cabin": [1, e.id], "is_passthrough_point": [4, True]}
         verts.append([*fr.px(c.x, c.y), 0.0, "", params])
         pairs.append((names.index(f"elevator_{e.id}_front"), len(verts) - 1 - base))
-    return {"drawing": {"filename": f"{f}.png"}, "elevation": round(b.height_of(f), 4),
-            "flattened_x_offset": 0, "flattened_y_offset": 0, "vertices": verts,
-            "measurements": [[0, 1, {"distance": [3, round(fmap.width * fmap.resolution_m, 6)]}]],
-            "fiducials": [[*fr.px(x, y), n] for n, (x, y) in b.features(f).items()],
-            "lanes": [[a + base, c + base, dict(_LANE)] for a, c in pairs],
-            "walls": [], "floors": [], "doors": [], "models": []}
+    return {
+        "drawing": {"filename": f"{f}.png"},
+        "elevation": round(b.height_of(f), 4),
+        "flattened_x_offset": 0,
+        "flattened_y_offset": 0,
+        "vertices": verts,
+        "measurements": [[0, 1, {"distance": [3, round(fmap.width * fmap.resolution_m, 6)]}]],
+        "fiducials": [[*fr.px(x, y), n] for n, (x, y) in b.features(f).items()],
+        "lanes": [[a + base, c + base, dict(_LANE)] for a, c in pairs],
+        "walls": [],
+        "floors": [],
+        "doors": [],
+        "models": [],
+    }
 
 
 def export_building(b: Building, out_dir: str | Path) -> tuple[Path, Warnings]:
@@ -172,8 +203,11 @@ def export_building(b: Building, out_dir: str | Path) -> tuple[Path, Warnings]:
             to_ref[f] = b.transform_to_reference(f)
         except BuildingError as exc:
             to_ref[f] = SE2()
-            warns.add(f"floors[{f}]", f"{exc.problems[0].message}: exported as drawn in the "
-                      "reference floor's frame", "give to_reference or shared features")
+            warns.add(
+                f"floors[{f}]",
+                f"{exc.problems[0].message}: exported as drawn in the reference floor's frame",
+                "give to_reference or shared features",
+            )
     frames, levels = {}, {}
     for f in b.floor_ids_by_level():
         fmap = b.load_map(f)
@@ -181,9 +215,14 @@ def export_building(b: Building, out_dir: str | Path) -> tuple[Path, Warnings]:
         Image.fromarray(map_image(fmap)).save(out / f"{f}.png")
         levels[f] = _level(b, f, frames[f], fmap, warns)
     lifts = {e.id: _lift(b, e, frames, to_ref, warns) for e in b.elevators.values() if e.stops}
-    doc = {"name": b.name, "coordinate_system": "reference_image",
-           "reference_level_name": b.reference_floor, "levels": levels, "lifts": lifts,
-           "graphs": {}}
+    doc = {
+        "name": b.name,
+        "coordinate_system": "reference_image",
+        "reference_level_name": b.reference_floor,
+        "levels": levels,
+        "lifts": lifts,
+        "graphs": {},
+    }
     path = out / f"{b.name}.building.yaml"
     head = f"# Exported from the liftnav building {b.path} by `liftnav building export-rmf`.\n"
     path.write_text(head + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=100))

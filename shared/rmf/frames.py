@@ -76,8 +76,11 @@ def _scale_from_fiducials(level: Level, ref: Level, ref_scale: float) -> tuple[f
     over the mean ratio of fiducial distances (level / reference); (None, n) below 2 shared."""
     fl, fr = _fiducial_px(level), _fiducial_px(ref)
     common = sorted(set(fl) & set(fr))
-    ratios = [math.dist(fl[a], fl[b]) / math.dist(fr[a], fr[b])
-              for a, b in itertools.combinations(common, 2) if math.dist(fr[a], fr[b]) > 0]
+    ratios = [
+        math.dist(fl[a], fl[b]) / math.dist(fr[a], fr[b])
+        for a, b in itertools.combinations(common, 2)
+        if math.dist(fr[a], fr[b]) > 0
+    ]
     return (ref_scale / (sum(ratios) / len(ratios)) if ratios else None), len(common)
 
 
@@ -89,9 +92,11 @@ def level_scales(rmf: RmfBuilding, warns: Warnings) -> dict[str, float]:
     ref_scale = measured_scale(ref)
     if ref_scale is None:
         ref_scale = DEFAULT_SCALE_M_PER_PX
-        warns.add(f"levels.{ref.name}.measurements",
-                  f"reference level has no measurements: assumed {ref_scale} m per pixel",
-                  "add a measurement (a line of known length) in the traffic editor")
+        warns.add(
+            f"levels.{ref.name}.measurements",
+            f"reference level has no measurements: assumed {ref_scale} m per pixel",
+            "add a measurement (a line of known length) in the traffic editor",
+        )
     scales: dict[str, float] = {}
     for name, lv in rmf.levels.items():
         s = ref_scale if name == ref.name else measured_scale(lv)
@@ -99,12 +104,19 @@ def level_scales(rmf: RmfBuilding, warns: Warnings) -> dict[str, float]:
             s, n = _scale_from_fiducials(lv, ref, ref_scale)
             where, fix = f"levels.{name}.measurements", "add a measurement in the traffic editor"
             if s is not None:
-                warns.add(where, f"no measurements: {s:.5f} m/px from {n} fiducials shared with "
-                          f"{ref.name}", fix)
+                warns.add(
+                    where,
+                    f"no measurements: {s:.5f} m/px from {n} fiducials shared with {ref.name}",
+                    fix,
+                )
             else:
                 s = ref_scale
-                warns.add(where, f"no measurements and {n} fiducials shared with {ref.name}: "
-                          f"assumed its scale, {s:.5f} m/px", fix)
+                warns.add(
+                    where,
+                    f"no measurements and {n} fiducials shared with {ref.name}: "
+                    f"assumed its scale, {s:.5f} m/px",
+                    fix,
+                )
         scales[name] = s
     return scales
 
@@ -133,19 +145,22 @@ class LevelFit:
     n_fiducials: int = 0
 
 
-def fiducial_fit(rmf: RmfBuilding, scales: dict[str, float], name: str,
-                 warns: Warnings) -> LevelFit:
+def fiducial_fit(
+    rmf: RmfBuilding, scales: dict[str, float], name: str, warns: Warnings
+) -> LevelFit:
     """The closed-form rigid fit of a level's named fiducials onto the reference level's."""
     ref = rmf.levels[rmf.reference_level]
     ref_f = fiducials_m(rmf, scales[ref.name], ref)
     own = fiducials_m(rmf, scales[name], rmf.levels[name])
     common = sorted(set(own) & set(ref_f))
     if len(common) < 2:
-        warns.add(f"levels.{name}.fiducials",
-                  f"shares {len(common)} named fiducials with reference level {ref.name} "
-                  "(2 needed): no to_reference (map_mux aligns the floor from its features and "
-                  "door corners)",
-                  "add the same named fiducials on both levels")
+        warns.add(
+            f"levels.{name}.fiducials",
+            f"shares {len(common)} named fiducials with reference level {ref.name} "
+            "(2 needed): no to_reference (map_mux aligns the floor from its features and "
+            "door corners)",
+            "add the same named fiducials on both levels",
+        )
         return LevelFit(None, "none", n_fiducials=len(common))
     src = np.array([own[n] for n in common])
     dst = np.array([ref_f[n] for n in common])
@@ -153,9 +168,11 @@ def fiducial_fit(rmf: RmfBuilding, scales: dict[str, float], name: str,
     resid = np.linalg.norm(t.apply(src) - dst, axis=1)
     for n, r in zip(common, resid, strict=True):
         if r > FIT_WARN_M:
-            warns.add(f"levels.{name}.fiducials.{n}",
-                      f"disagrees by {r:.2f} m with level {ref.name} after the rigid fit",
-                      "check that it marks the same point on both levels")
+            warns.add(
+                f"levels.{name}.fiducials.{n}",
+                f"disagrees by {r:.2f} m with level {ref.name} after the rigid fit",
+                "check that it marks the same point on both levels",
+            )
     return LevelFit(t, "fiducials", float(np.sqrt(np.mean(resid**2))), len(common))
 
 
@@ -166,8 +183,10 @@ def level_fits(rmf: RmfBuilding, scales: dict[str, float], warns: Warnings) -> d
         if name == rmf.reference_level:
             out[name] = LevelFit(SE2(), "reference")
         elif lv.transform is not None:
-            t = {k: float(lv.transform.get(k, 0.0)) for k in
-                 ("translation_x", "translation_y", "yaw")}
+            t = {
+                k: float(lv.transform.get(k, 0.0))
+                for k in ("translation_x", "translation_y", "yaw")
+            }
             out[name] = LevelFit(SE2(t["translation_x"], t["translation_y"], t["yaw"]), "transform")
         elif rmf.coordinate_system == "cartesian_meters":
             out[name] = LevelFit(SE2(), "shared_frame")

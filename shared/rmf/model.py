@@ -270,8 +270,11 @@ class _Reader:
         doors = {}
         for key in ("doors", "level_doors"):
             if not isinstance(node.get(key) or {}, dict):
-                raise self.fail(f"{where}.{key}", "must be a mapping", "re-save the file with the "
-                                "traffic editor")
+                raise self.fail(
+                    f"{where}.{key}",
+                    "must be a mapping",
+                    "re-save the file with the traffic editor",
+                )
         for dname, d in (node.get("doors") or {}).items():
             w = f"{where}.doors.{dname}"
             if not isinstance(d, dict):

@@ -105,7 +105,7 @@ def fill_polygon(fmap: FloorMap, poly: np.ndarray, value: int) -> None:
             c0 = max(int(math.ceil((xa - ox) / res - 0.5)), 0)
             c1 = min(int(math.floor((xb - ox) / res - 0.5)), fmap.width - 1)
             if c0 <= c1:
-                fmap.grid[r0 + i, c0:c1 + 1] = value
+                fmap.grid[r0 + i, c0 : c1 + 1] = value
 
 
 def draw_segment(

@@ -38,9 +38,23 @@ def day_series(rng, base, rides, dt=0.1):
 def write_log(path, t_ns, p, labels):
     w = McapLogWriter(path)
     for ti, pi in zip(t_ns, p, strict=True):
-        w.write(keys.pressure("r1"), encode(Pressure(header=Header(int(ti), "", "r1"), pressure_pa=float(pi))), int(ti), int(ti), "Pressure/1")
+        w.write(
+            keys.pressure("r1"),
+            encode(Pressure(header=Header(int(ti), "", "r1"), pressure_pa=float(pi))),
+            int(ti),
+            int(ti),
+            "Pressure/1",
+        )
     for ti, lv in labels:
-        w.write(keys.elevator_floor("r1"), encode(FloorState(header=Header(ti, "", "r1"), floor_id=str(lv), level=lv, confirmed=True)), ti, ti, "FloorState/1")
+        w.write(
+            keys.elevator_floor("r1"),
+            encode(
+                FloorState(header=Header(ti, "", "r1"), floor_id=str(lv), level=lv, confirmed=True)
+            ),
+            ti,
+            ti,
+            "FloorState/1",
+        )
     w.close()
 
 
@@ -68,7 +82,22 @@ def test_cli_calibrates_rides_of_different_days_and_the_monitor_reads_it(tmp_pat
         write_log(path, t + shift, p, [(ti + shift, lv) for ti, lv in labels])
         logs.append(str(path))
     out = tmp_path / "cal.yaml"
-    assert liftnav(["elevator", "calibrate", *logs, "--robot", "r1", "--prior-pa", "40", "--write", str(out)]) == 0
+    assert (
+        liftnav(
+            [
+                "elevator",
+                "calibrate",
+                *logs,
+                "--robot",
+                "r1",
+                "--prior-pa",
+                "40",
+                "--write",
+                str(out),
+            ]
+        )
+        == 0
+    )
     doc = yaml.safe_load(out.read_text())
     assert doc["pressure_per_floor_pa"] == pytest.approx(PPF, abs=0.5)  # labels, not the bad prior
     assert 0 < doc["spread_pa"] < 2.0 and doc["rides"] >= 6
@@ -80,7 +109,10 @@ def test_cli_calibrates_rides_of_different_days_and_the_monitor_reads_it(tmp_pat
     # the monitor takes the fit's uncertainty (not the per-ride scatter) and the log's pressure and temperature
     assert 0.01 * PPF <= doc["pressure_per_floor_sd_pa"] < doc["spread_pa"] + 0.01 * PPF
     assert fp.spread_pa == pytest.approx(doc["pressure_per_floor_sd_pa"])
-    assert fp.calibration_pressure_pa == pytest.approx(doc["calibration_pressure_pa"]) and 99_000 < fp.calibration_pressure_pa < 102_000
+    assert (
+        fp.calibration_pressure_pa == pytest.approx(doc["calibration_pressure_pa"])
+        and 99_000 < fp.calibration_pressure_pa < 102_000
+    )
     assert fp.calibration_temperature_c == pytest.approx(20.0)  # Pressure's default temperature
 
 

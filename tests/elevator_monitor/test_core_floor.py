@@ -17,10 +17,23 @@ SERVED = {"A": frozenset(LEVELS) - {"5"}}  # car A skips level 5
 class Rig:
     """Feeds a monitor a scripted ride: pressure = base + drift - PPF * height + noise."""
 
-    def __init__(self, start="3", seed=0, drift_pa_s=0.0, noise_pa=2.0, base=101000.0, heights=None, params=None, ppf_true=PPF, temp_c=None):
+    def __init__(
+        self,
+        start="3",
+        seed=0,
+        drift_pa_s=0.0,
+        noise_pa=2.0,
+        base=101000.0,
+        heights=None,
+        params=None,
+        ppf_true=PPF,
+        temp_c=None,
+    ):
         self.ppf_true, self.temp_c = ppf_true, temp_c
         self.heights = heights  # floor id -> height [m] (None: 4 m storeys)
-        self.mon = FloorMonitor(LEVELS, SERVED, params or FloorParams(pressure_per_floor_pa=PPF), heights)
+        self.mon = FloorMonitor(
+            LEVELS, SERVED, params or FloorParams(pressure_per_floor_pa=PPF), heights
+        )
         self.mon.start(start)
         self.t = 0.0
         self.z = float(LEVELS[start])  # car height in floors
@@ -37,7 +50,13 @@ class Rig:
             if task is not None and round(self.t / DT) % 5 == 0:
                 self.mon.on_task(ns, *task)
             self.mon.on_door(ns, self.door, "A")
-            p = self.base + self.drift * self.t + self.extra(self.t) - self.ppf_true / 4.0 * self.height_m() + self.rng.normal(0, self.noise)
+            p = (
+                self.base
+                + self.drift * self.t
+                + self.extra(self.t)
+                - self.ppf_true / 4.0 * self.height_m()
+                + self.rng.normal(0, self.noise)
+            )
             self.out.append(self.mon.on_pressure(ns, p, self.temp_c))
         return self.out[-1]
 
@@ -65,8 +84,16 @@ def test_transitions_are_declared_and_others_refused():
     assert c.leaf() == "unknown"
     with pytest.raises(TransitionNotAllowed):
         c.send("depart")  # no reference: cannot travel
-    for event, leaf in [("anchor", "at_floor"), ("depart", "riding"), ("halt", "waiting_door"), ("door_open", "weighing"),
-                        ("door_closed", "refused"), ("door_open", "weighing"), ("confirm", "at_floor"), ("lose", "unknown")]:
+    for event, leaf in [
+        ("anchor", "at_floor"),
+        ("depart", "riding"),
+        ("halt", "waiting_door"),
+        ("door_open", "weighing"),
+        ("door_closed", "refused"),
+        ("door_open", "weighing"),
+        ("confirm", "at_floor"),
+        ("lose", "unknown"),
+    ]:
         c.send(event)
         assert c.leaf() == leaf, event
     m = FloorMonitor(LEVELS, SERVED, FloorParams())
@@ -118,7 +145,9 @@ def test_between_floors_is_not_confirmed():
     r.step(30)
     r.ride(4.5)  # the car (or a wrong calibration) puts dp half-way
     est = r.stop_and_open()
-    assert not est.confirmed and est.floor_id == "" and "weighing" in r.mon.reason  # 4 or unserved 5: not decisive
+    assert (
+        not est.confirmed and est.floor_id == "" and "weighing" in r.mon.reason
+    )  # 4 or unserved 5: not decisive
     est = r.step(20)  # the door closed undecided: refused, never guessed
     assert not est.confirmed and r.mon.stage == "refused" and "refused" in r.mon.reason
 
@@ -193,14 +222,18 @@ def test_bad_inputs():
 def test_hvac_pulse_at_the_stop_is_confirmed_as_the_right_floor():
     r = Rig("2", seed=3)
     r.step(int(60 / DT), ("wait_car", "2", "A"))
-    t_pulse = r.t + 8.0  # an 11 Pa HVAC pulse begins near the end of the ride and lasts the whole stop
+    t_pulse = (
+        r.t + 8.0
+    )  # an 11 Pa HVAC pulse begins near the end of the ride and lasts the whole stop
     r.extra = lambda t: 11.0 * (t > t_pulse)
     r.ride(6)
     est = r.stop_and_open(open_s=4.0)
     assert est.confirmed and est.floor_id == "6"
     # a pulse edge *inside* the door-open interval (the car cannot move with its door open)
     t_off = r.t + 20.0
-    r.extra = lambda t: 11.0 * (t_pulse < t < t_off)  # the pulse ends while the robot waits at floor 6
+    r.extra = lambda t: (
+        11.0 * (t_pulse < t < t_off)
+    )  # the pulse ends while the robot waits at floor 6
     r.step(int(90 / DT), ("wait_car", "6", "A"))
     r.extra = lambda t: 0.0
     r.ride(8)
@@ -208,14 +241,18 @@ def test_hvac_pulse_at_the_stop_is_confirmed_as_the_right_floor():
     r.extra = lambda t: -12.0 * (t > t_edge)
     est = r.stop_and_open(open_s=5.0)
     assert est.confirmed and est.floor_id == "8"
-    assert all(e.state != "riding" for e in r.out[-45:])  # the edge with the door open is no departure
+    assert all(
+        e.state != "riding" for e in r.out[-45:]
+    )  # the edge with the door open is no departure
 
 
 def test_pulse_on_at_departure_that_ends_in_the_ride_is_explained_by_the_baseline():
     r = Rig("3", seed=4)
     r.step(int(120 / DT), ("wait_car", "3", "A"))  # two minutes of baseline
     t_on = r.t
-    r.extra = lambda t: 12.0 * (t_on < t < t_on + 15.0)  # on for the last seconds at floor 3, ends mid-ride
+    r.extra = lambda t: (
+        12.0 * (t_on < t < t_on + 15.0)
+    )  # on for the last seconds at floor 3, ends mid-ride
     r.step(int(8 / DT), ("wait_car", "3", "A"))
     r.ride(4)
     est = r.stop_and_open(open_s=4.0)
@@ -239,7 +276,18 @@ def test_ambiguous_stop_is_refused_and_the_next_one_still_confirms():
 
 
 def test_storeys_of_their_own_heights_from_the_building_file():
-    heights = {"1": 0.0, "2": 6.0, "3": 9.5, "4": 13.0, "5": 16.5, "6": 20.0, "7": 23.5, "8": 27.0, "9": 30.5, "10": 34.0}
+    heights = {
+        "1": 0.0,
+        "2": 6.0,
+        "3": 9.5,
+        "4": 13.0,
+        "5": 16.5,
+        "6": 20.0,
+        "7": 23.5,
+        "8": 27.0,
+        "9": 30.5,
+        "10": 34.0,
+    }
     r = Rig("1", seed=6, heights=heights)
     r.step(int(30 / DT), ("wait_car", "1", "A"))
     r.ride(2)  # a 6 m lobby storey: 72 Pa, 1.5 "uniform" floors
@@ -277,7 +325,9 @@ def test_a_long_still_stop_with_the_door_hidden_is_confirmed():
     r.step(int(3 / DT), ("ride", "", "A"))
     assert not r.out[-1].confirmed
     est = r.step(int(6 / DT), ("ride", "", "A"))
-    assert est.confirmed and est.floor_id == "6" and "door not seen" in r.mon.reason  # ... but still for long
+    assert (
+        est.confirmed and est.floor_id == "6" and "door not seen" in r.mon.reason
+    )  # ... but still for long
     # a door seen *closed* is no stop: a car (or a robot that walked out) standing still is not confirmed
     c = Rig("3", seed=8)
     c.step(int(30 / DT), ("wait_car", "3", "A"))
@@ -294,7 +344,13 @@ def test_pa_per_metre_follows_the_air_density_of_pressure_and_temperature():
     est = r.stop_and_open()
     assert est.confirmed and est.floor_id == "9"
     # the sea-level Pa taken as if it held at 85 kPa (no scaling): off by more than a storey, never confirmed as 9
-    fixed = Rig("1", seed=9, base=85000.0, ppf_true=thin, params=FloorParams(pressure_per_floor_pa=PPF, calibration_pressure_pa=85000.0))
+    fixed = Rig(
+        "1",
+        seed=9,
+        base=85000.0,
+        ppf_true=thin,
+        params=FloorParams(pressure_per_floor_pa=PPF, calibration_pressure_pa=85000.0),
+    )
     fixed.step(int(30 / DT), ("wait_car", "1", "A"))
     fixed.ride(9)
     assert fixed.stop_and_open().floor_id != "9"

@@ -45,7 +45,9 @@ def test_transient_densities_integrate_to_one_and_have_bounded_support():
     assert np.trapezoid(_uniform(r, 12.0, s), r) == pytest.approx(1.0, abs=1e-4)
     assert np.trapezoid(_triangular(r, 12.0, s), r) == pytest.approx(1.0, abs=1e-4)
     tiny = np.full(3, 0.01)
-    assert _triangular(np.array([0.0, 12.0, 30.0]), 12.0, tiny) == pytest.approx([1 / 24, 1 / 48, 0.0], abs=1e-4)
+    assert _triangular(np.array([0.0, 12.0, 30.0]), 12.0, tiny) == pytest.approx(
+        [1 / 24, 1 / 48, 0.0], abs=1e-4
+    )
 
 
 def test_posterior_confirms_the_floor_a_transient_explains_and_refuses_halfway():

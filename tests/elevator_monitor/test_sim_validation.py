@@ -22,7 +22,9 @@ def test_a_simulated_day_confirms_every_stop_and_never_a_wrong_floor():
     assert out["rides"] >= 8
     assert out["wrong"] == 0 and out["restart_guesses"] == 0
     assert out["right"] == out["rides"]
-    assert out["confirm_s"] and max(out["confirm_s"]) < 3.0  # decided within 3 s of the door opening
+    assert (
+        out["confirm_s"] and max(out["confirm_s"]) < 3.0
+    )  # decided within 3 s of the door opening
 
 
 def test_world_rides_on_the_gdc_building(gdc_building):

@@ -22,17 +22,47 @@ def tiny_building(tmp_path):
     for fid, ox in (("1", 0.0), ("2", -1.0)):
         save_ros_map(_room_map(ox), tmp_path / f"maps/{fid}.yaml")
     b = {
-        "name": "tiny", "floor_height_m": 4.0, "reference_floor": "1",
+        "name": "tiny",
+        "floor_height_m": 4.0,
+        "reference_floor": "1",
         "floors": [
-            {"id": "1", "level": 1, "map": "maps/1.yaml", "locations": {"hall": [9.1, 8.0, 1.5708], "far": [3.0, 3.0, 0.0]}},
-            {"id": "2", "level": 2, "map": "maps/2.yaml", "locations": {"hall": [8.1, 8.0, 1.5708]}},
+            {
+                "id": "1",
+                "level": 1,
+                "map": "maps/1.yaml",
+                "locations": {"hall": [9.1, 8.0, 1.5708], "far": [3.0, 3.0, 0.0]},
+            },
+            {
+                "id": "2",
+                "level": 2,
+                "map": "maps/2.yaml",
+                "locations": {"hall": [8.1, 8.0, 1.5708]},
+            },
         ],
-        "elevators": [{"id": "lift", "car_width_m": 2.0, "car_depth_m": 1.8,
-                       "stops": {"1": {"door": [[8.5, 9.9], [9.7, 9.9]]}, "2": {"door": [[7.5, 9.9], [8.7, 9.9]]}}}],
+        "elevators": [
+            {
+                "id": "lift",
+                "car_width_m": 2.0,
+                "car_depth_m": 1.8,
+                "stops": {
+                    "1": {"door": [[8.5, 9.9], [9.7, 9.9]]},
+                    "2": {"door": [[7.5, 9.9], [8.7, 9.9]]},
+                },
+            }
+        ],
     }
     path = tmp_path / "building.yaml"
     path.write_text(yaml.safe_dump(b))
     sim = tmp_path / "sim.yaml"
-    sim.write_text(yaml.safe_dump({"seed": 5, "people": {"per_floor": 0}, "robot": {"start": "1:hall"},
-                                   "lidar": {"noise_m": 0.0, "dropout": 0.0}, "camera": {"enabled": False}}))
+    sim.write_text(
+        yaml.safe_dump(
+            {
+                "seed": 5,
+                "people": {"per_floor": 0},
+                "robot": {"start": "1:hall"},
+                "lidar": {"noise_m": 0.0, "dropout": 0.0},
+                "camera": {"enabled": False},
+            }
+        )
+    )
     return path, sim

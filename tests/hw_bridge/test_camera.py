@@ -51,7 +51,9 @@ def test_wall_depth_is_the_optical_distance_with_small_noise() -> None:
 
 def test_depth_is_zero_beyond_max_range_but_colour_is_rendered() -> None:
     scene = CameraScene(_room(length_m=30.0), RES, (0.0, 0.0))
-    rgb, depth = render_rgbd(scene, (1.0, 3.0, 0.0), [], None, CameraModel(), np.random.default_rng(1))
+    rgb, depth = render_rgbd(
+        scene, (1.0, 3.0, 0.0), [], None, CameraModel(), np.random.default_rng(1)
+    )
     assert (depth[115:125, 150:170] == 0).all()  # far wall at 28.8 m
     assert rgb[115:125, 150:170].mean() > 20  # but it is drawn
 
@@ -65,19 +67,37 @@ def test_people_are_drawn_at_their_depth_and_hidden_behind_walls() -> None:
     rgb, depth = render_rgbd(scene, (1.0, 3.0, 0.0), [_person(1, 4.0, 3.0)], None, cam, rng)
     centre = depth[110:150, 150:170].astype(float)
     assert np.median(centre[centre > 0]) == pytest.approx(3000, abs=150)  # the torso, 3 m ahead
-    assert (empty[110:150, 150:170] == 0).all()  # without the person: the far wall at 8.8 m, beyond max_depth_m
+    assert (
+        empty[110:150, 150:170] == 0
+    ).all()  # without the person: the far wall at 8.8 m, beyond max_depth_m
     # A wall between camera and person hides the person entirely.
     blocked2 = blocked.copy()
-    blocked2[:, int(2.5 / RES):int(2.7 / RES)] = True
-    rgb_a, d_a = render_rgbd(CameraScene(blocked2, RES, (0.0, 0.0)), (1.0, 3.0, 0.0), [], None, cam, np.random.default_rng(3))
-    rgb_b, d_b = render_rgbd(CameraScene(blocked2, RES, (0.0, 0.0)), (1.0, 3.0, 0.0), [_person(1, 4.0, 3.0)], None, cam, np.random.default_rng(3))
+    blocked2[:, int(2.5 / RES) : int(2.7 / RES)] = True
+    rgb_a, d_a = render_rgbd(
+        CameraScene(blocked2, RES, (0.0, 0.0)),
+        (1.0, 3.0, 0.0),
+        [],
+        None,
+        cam,
+        np.random.default_rng(3),
+    )
+    rgb_b, d_b = render_rgbd(
+        CameraScene(blocked2, RES, (0.0, 0.0)),
+        (1.0, 3.0, 0.0),
+        [_person(1, 4.0, 3.0)],
+        None,
+        cam,
+        np.random.default_rng(3),
+    )
     assert np.array_equal(d_a, d_b) and np.array_equal(rgb_a, rgb_b)
 
 
 def test_nearer_person_occludes_a_farther_one() -> None:
     scene = CameraScene(_room(), RES, (0.0, 0.0))
     near, far = _person(1, 3.0, 3.0), _person(2, 6.0, 3.0)
-    _, depth = render_rgbd(scene, (1.0, 3.0, 0.0), [far, near], None, CameraModel(), np.random.default_rng(4))
+    _, depth = render_rgbd(
+        scene, (1.0, 3.0, 0.0), [far, near], None, CameraModel(), np.random.default_rng(4)
+    )
     centre = depth[110:150, 155:165].astype(float)
     assert np.median(centre[centre > 0]) == pytest.approx(2000, abs=150)
 
@@ -85,14 +105,19 @@ def test_nearer_person_occludes_a_farther_one() -> None:
 def test_car_interior_and_doors_have_their_own_look() -> None:
     blocked = _room()
     car = np.zeros_like(blocked)
-    car[:, int(8.0 / RES):] = True  # the east end of the room is "the car"
+    car[:, int(8.0 / RES) :] = True  # the east end of the room is "the car"
     cam = CameraModel()
     plain = CameraScene(blocked, RES, (0.0, 0.0))
     with_car = CameraScene(blocked, RES, (0.0, 0.0), car_mask=car)
     a, _ = render_rgbd(plain, (5.8, 3.0, 0.0), [], None, cam, np.random.default_rng(5))
     b, _ = render_rgbd(with_car, (5.8, 3.0, 0.0), [], None, cam, np.random.default_rng(5))
-    wall_a, wall_b = a[100:140, 120:200].reshape(-1, 3).mean(0), b[100:140, 120:200].reshape(-1, 3).mean(0)
-    assert wall_b[2] - wall_b[0] > wall_a[2] - wall_a[0] + 15  # steel is bluish-grey, plaster is warm
+    wall_a, wall_b = (
+        a[100:140, 120:200].reshape(-1, 3).mean(0),
+        b[100:140, 120:200].reshape(-1, 3).mean(0),
+    )
+    assert (
+        wall_b[2] - wall_b[0] > wall_a[2] - wall_a[0] + 15
+    )  # steel is bluish-grey, plaster is warm
     door = np.array([[[7.0, 2.0], [7.0, 4.0]]])
     c, dd = render_rgbd(plain, (5.8, 3.0, 0.0), [], door, cam, np.random.default_rng(5))
     assert np.median(dd[110:130, 150:170]) == pytest.approx(1200, abs=20)
@@ -104,5 +129,12 @@ def test_render_is_deterministic_for_a_seed() -> None:
     scene = CameraScene(_room(), RES, (0.0, 0.0))
     p = [_person(1, 4.0, 2.5, 0.3), _person(2, 6.0, 3.5, 2.0)]
     a = render_rgbd(scene, (1.0, 3.0, 0.1), p, None, CameraModel(), np.random.default_rng(9))
-    b = render_rgbd(CameraScene(_room(), RES, (0.0, 0.0)), (1.0, 3.0, 0.1), p, None, CameraModel(), np.random.default_rng(9))
+    b = render_rgbd(
+        CameraScene(_room(), RES, (0.0, 0.0)),
+        (1.0, 3.0, 0.1),
+        p,
+        None,
+        CameraModel(),
+        np.random.default_rng(9),
+    )
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])

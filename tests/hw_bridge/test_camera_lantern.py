@@ -11,8 +11,8 @@ import pytest
 from services.hw_bridge.camera import (
     CameraModel,
     CameraScene,
-    LanternBox,
     HumanFigure,
+    LanternBox,
     render_rgbd,
 )
 from services.hw_bridge.camera_lantern import DOWN_RGB, UP_RGB
@@ -26,8 +26,8 @@ def _scene() -> CameraScene:
     h, w = int(6.0 / RES), int(10.0 / RES)
     b = np.zeros((h, w), bool)
     b[:4], b[-4:], b[:, :4], b[:, -4:] = True, True, True, True
-    b[:, int(7.0 / RES):int(7.2 / RES)] = True
-    b[int(2.5 / RES):int(3.5 / RES), int(7.0 / RES):int(7.2 / RES)] = False
+    b[:, int(7.0 / RES) : int(7.2 / RES)] = True
+    b[int(2.5 / RES) : int(3.5 / RES), int(7.0 / RES) : int(7.2 / RES)] = False
     return CameraScene(b, RES, (0.0, 0.0))
 
 
@@ -41,8 +41,16 @@ def _glow(rgb: np.ndarray, colour) -> np.ndarray:
 
 
 def _render(x: float, lit: int, people=(), door=DOOR, seed: int = 1):
-    return render_rgbd(_scene(), (x, 3.0, 0.0), list(people), door, CameraModel(), np.random.default_rng(seed),
-                       lanterns=[_lantern(lit)], door_lines=DOOR)
+    return render_rgbd(
+        _scene(),
+        (x, 3.0, 0.0),
+        list(people),
+        door,
+        CameraModel(),
+        np.random.default_rng(seed),
+        lanterns=[_lantern(lit)],
+        door_lines=DOOR,
+    )
 
 
 @pytest.mark.parametrize("distance_m", [3.5, 6.0])
@@ -59,9 +67,13 @@ def test_the_lit_arrow_shows_the_direction_in_its_colour_on_its_side(distance_m)
     assert not _glow(off, UP_RGB).any() and not _glow(off, DOWN_RGB).any()  # unlit: neither colour
     vu, uu = np.nonzero(g_up)
     vd, ud = np.nonzero(r_down)
-    assert uu.mean() < cx < ud.mean()  # up on the left half, down on the right, as seen from the hall
+    assert (
+        uu.mean() < cx < ud.mean()
+    )  # up on the left half, down on the right, as seen from the hall
     assert abs(vu.mean() - v_centre) < 3 and abs(vd.mean() - v_centre) < 3
-    assert ud.mean() - uu.mean() == pytest.approx(0.20 * fx / distance_m, rel=0.25)  # the glyphs 0.2 m apart
+    assert ud.mean() - uu.mean() == pytest.approx(
+        0.20 * fx / distance_m, rel=0.25
+    )  # the glyphs 0.2 m apart
 
 
 def test_an_up_arrow_is_wide_at_its_base_and_a_down_arrow_at_its_top():
@@ -76,17 +88,31 @@ def test_an_up_arrow_is_wide_at_its_base_and_a_down_arrow_at_its_top():
 
 def test_a_person_in_front_hides_the_lantern_and_a_wall_seen_from_behind_shows_none():
     visible, _ = _render(3.0, +1)
-    person = HumanFigure(1, 4.5, 3.0, math.pi, 1.8, (40, 60, 150), (30, 30, 40), (220, 180, 150), 0.5)
+    person = HumanFigure(
+        1, 4.5, 3.0, math.pi, 1.8, (40, 60, 150), (30, 30, 40), (220, 180, 150), 0.5
+    )
     hidden, _ = _render(3.0, +1, people=[person])
     assert _glow(visible, UP_RGB).sum() > 20 and _glow(hidden, UP_RGB).sum() == 0
-    inside = render_rgbd(_scene(), (9.0, 3.0, math.pi), [], None, CameraModel(), np.random.default_rng(1),
-                         lanterns=[_lantern(+1)], door_lines=DOOR)[0]
+    inside = render_rgbd(
+        _scene(),
+        (9.0, 3.0, math.pi),
+        [],
+        None,
+        CameraModel(),
+        np.random.default_rng(1),
+        lanterns=[_lantern(+1)],
+        door_lines=DOOR,
+    )[0]
     assert _glow(inside, UP_RGB).sum() == 0  # from inside the car: the back of the wall
 
 
 def test_the_wall_above_an_open_door_is_the_lintel_at_the_door_line():
     fx, fy, cx, cy = CameraModel().intrinsics()
     _, depth_open = _render(3.0, 0, door=None)  # door open: no panels, the camera sees into the car
-    v = int(cy - fy * (2.4 - 1.0) / 4.0)  # 2.4 m up, above the 2.1 m door, on the door line 4 m away
+    v = int(
+        cy - fy * (2.4 - 1.0) / 4.0
+    )  # 2.4 m up, above the 2.1 m door, on the door line 4 m away
     assert np.median(depth_open[v, 150:170]) == pytest.approx(4000, abs=60)
-    assert np.median(depth_open[int(cy), 155:165]) == pytest.approx(6800, abs=80)  # through the door: the far wall
+    assert np.median(depth_open[int(cy), 155:165]) == pytest.approx(
+        6800, abs=80
+    )  # through the door: the far wall

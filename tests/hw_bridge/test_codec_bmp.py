@@ -19,7 +19,9 @@ def test_double_precision_compensation_of_the_datasheet_example():
 def test_fixed_point_compensation_of_the_datasheet_example():
     tf = bmp.bmp280_t_fine_int(519888, EX)
     assert tf == 128422 and (tf * 5 + 128) >> 8 == 2508  # 25.08 degC in 0.01 degC
-    assert bmp.bmp280_pressure_int64(415148, tf, EX) / 256 == pytest.approx(100653.27, abs=0.02)  # Q24.8
+    assert bmp.bmp280_pressure_int64(415148, tf, EX) / 256 == pytest.approx(
+        100653.27, abs=0.02
+    )  # Q24.8
 
 
 def test_registers_by_hand():
@@ -40,7 +42,9 @@ def test_bmp388_scaling_and_odr():
     c = bmp.Bmp388Calib(27030, 19109, -7, 1155, -3195, 35, 1, 25046, 30606, 3, -4, 17215, 16, -60)
     assert bmp.Bmp388Calib.from_bytes(c.to_bytes()) == c and len(c.to_bytes()) == 21
     s = c.scaled()
-    assert s[0] == 27030 * 256 and s[3] == pytest.approx((1155 - 16384) / 2 ** 20) and s[7] == 25046 * 8
-    _, t = bmp.bmp388_compensate(0, int(27030 * 256 + 1.0 / (19109 / 2 ** 30)), c)
+    assert (
+        s[0] == 27030 * 256 and s[3] == pytest.approx((1155 - 16384) / 2**20) and s[7] == 25046 * 8
+    )
+    _, t = bmp.bmp388_compensate(0, int(27030 * 256 + 1.0 / (19109 / 2**30)), c)
     assert t == pytest.approx(1.0, abs=0.01)  # one degree above par_t1
     assert bmp.bmp388_odr_sel(16, 2) == 3  # 38.3 ms of measurement: 25 Hz (200 / 2^3)

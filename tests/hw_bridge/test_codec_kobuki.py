@@ -40,11 +40,20 @@ def test_feedback_round_trip_and_odometry_across_the_16_bit_wrap():
     d0 = kb.BasicSensorData.decode(kb.BasicSensorData(1000, start, start).encode()[2:])
     assert odo.update(d0) is False
     n = int(round(per_m))
-    d1 = kb.BasicSensorData.decode(kb.BasicSensorData(2000, (start + n) & 0xFFFF, (start + n) & 0xFFFF).encode()[2:])
+    d1 = kb.BasicSensorData.decode(
+        kb.BasicSensorData(2000, (start + n) & 0xFFFF, (start + n) & 0xFFFF).encode()[2:]
+    )
     assert odo.update(d1)
-    assert odo.x == pytest.approx(1.0, abs=1e-3) and odo.y == pytest.approx(0.0) and odo.v_mps == pytest.approx(1.0, abs=1e-3)
+    assert (
+        odo.x == pytest.approx(1.0, abs=1e-3)
+        and odo.y == pytest.approx(0.0)
+        and odo.v_mps == pytest.approx(1.0, abs=1e-3)
+    )
     turn = int(round(math.pi / 2 * kb.WHEELBASE_M / 2 * per_m))  # a quarter turn in place
     d2 = kb.BasicSensorData(3000, (start + n - turn) & 0xFFFF, (start + n + turn) & 0xFFFF)
     odo.update(d2)
     assert odo.yaw == pytest.approx(math.pi / 2, abs=1e-3) and odo.x == pytest.approx(1.0, abs=1e-3)
-    assert kb.decode_inertial(kb.inertial(9000, -100)[2:]) == (pytest.approx(math.pi / 2), pytest.approx(-math.radians(1)))
+    assert kb.decode_inertial(kb.inertial(9000, -100)[2:]) == (
+        pytest.approx(math.pi / 2),
+        pytest.approx(-math.radians(1)),
+    )

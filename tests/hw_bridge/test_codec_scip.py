@@ -36,7 +36,15 @@ def test_md_command_and_its_echo():
     assert scip.md_command(0, 1080, 1, 0, 0) == b"MD0000108001000\n"
     assert scip.gd_command(44, 725, 1) == b"GD0044072501\n"
     c = scip.parse_scan_command(b"MD0044072502103;tag")
-    assert (c.start, c.end, c.cluster, c.interval, c.scans, c.tag, c.beams) == (44, 725, 2, 1, 3, b"tag", 341)
+    assert (c.start, c.end, c.cluster, c.interval, c.scans, c.tag, c.beams) == (
+        44,
+        725,
+        2,
+        1,
+        3,
+        b"tag",
+        341,
+    )
     assert c.echo(scans_left=2) == b"MD0044072502102;tag"
 
 
@@ -58,27 +66,47 @@ def test_damaged_replies_raise_scip_errors():
     data[40] = 0x30 + (data[40] - 0x30 + 1) % 64  # one character off: its line's sum fails
     with pytest.raises(scip.ScipError):
         scip.parse_scan_reply(scip.split_reply(data)[0])
-    short = scip.encode_scan_reply(scip.ScanCommand(b"GD", 0, 100, 1), 5, np.arange(100))  # 100 values for 101 steps
+    short = scip.encode_scan_reply(
+        scip.ScanCommand(b"GD", 0, 100, 1), 5, np.arange(100)
+    )  # 100 values for 101 steps
     with pytest.raises(scip.ScipError):
         scip.parse_scan_reply(scip.split_reply(short)[0])
 
 
 def test_sensor_params_give_the_scan_geometry():
-    p = scip.SensorParams.from_info({"MODL": "UTM-30LX", "DMIN": "23", "DMAX": "60000", "ARES": "1440", "AMIN": "0",
-                                     "AMAX": "1080", "AFRT": "540", "SCAN": "2400"})
+    p = scip.SensorParams.from_info(
+        {
+            "MODL": "UTM-30LX",
+            "DMIN": "23",
+            "DMAX": "60000",
+            "ARES": "1440",
+            "AMIN": "0",
+            "AMAX": "1080",
+            "AFRT": "540",
+            "SCAN": "2400",
+        }
+    )
     assert p.angle_rad(0) == pytest.approx(-3 * math.pi / 4) and p.angle_rad(540) == 0.0
     assert p.angle_rad(1080) == pytest.approx(3 * math.pi / 4)
 
 
-@pytest.mark.parametrize("beams", [1, 64, 101, 1081])  # 64 beams: 192 bytes, three full lines and no short one
+@pytest.mark.parametrize(
+    "beams", [1, 64, 101, 1081]
+)  # 64 beams: 192 bytes, three full lines and no short one
 def test_the_array_parser_agrees_with_the_line_parser(beams):
     cmd = scip.ScanCommand(b"MD", 0, beams - 1, 1)
     mm = np.random.default_rng(beams).integers(0, 1 << 18, beams)
     data = scip.encode_scan_reply(cmd, 77, mm)
     raw = data[:-1]  # the reply up to its last line's LF
     a, b = scip.parse_scan_raw(raw), scip.parse_scan_reply(scip.split_reply(data)[0])
-    assert np.array_equal(a.values, mm) and np.array_equal(b.values, mm) and a.timestamp_ms == b.timestamp_ms == 77
-    assert scip.parse_scan_raw(b"MD0000108001000\n00P\n").status == b"00"  # MD accepted: no data yet
+    assert (
+        np.array_equal(a.values, mm)
+        and np.array_equal(b.values, mm)
+        and a.timestamp_ms == b.timestamp_ms == 77
+    )
+    assert (
+        scip.parse_scan_raw(b"MD0000108001000\n00P\n").status == b"00"
+    )  # MD accepted: no data yet
     bad = bytearray(raw)
     bad[-5] = 0x30 + (bad[-5] - 0x30 + 1) % 64
     with pytest.raises(scip.ScipError):

@@ -12,7 +12,15 @@ DT = 0.02
 
 def make_car(n_floors: int = 10, storey_m: float = 4.0) -> Car:
     heights = {str(i): i * storey_m for i in range(n_floors)}
-    return Car.create("east", heights, speed_mps=1.5, accel_mps2=1.0, door_time_s=2.5, dwell_s=3.0, start_floor="0")
+    return Car.create(
+        "east",
+        heights,
+        speed_mps=1.5,
+        accel_mps2=1.0,
+        door_time_s=2.5,
+        dwell_s=3.0,
+        start_floor="0",
+    )
 
 
 def run(car: Car, seconds: float, t0: float = 0.0, check=None) -> float:
@@ -119,9 +127,13 @@ def test_a_door_held_for_ever_is_nudged_shut_slowly_and_a_body_in_its_way_stops_
     car.press_hall("0", +1)
     t = _until(car, lambda c: c.phase == "open", doorway_blocked=True, hold=True)
     t_nudge = _until(car, lambda c: c.nudging, t, doorway_blocked=True, hold=True)
-    assert car.held_s == pytest.approx(car.nudge_after_s, abs=DT)  # curtain and hold ignored from now on
+    assert car.held_s == pytest.approx(
+        car.nudge_after_s, abs=DT
+    )  # curtain and hold ignored from now on
     t_shut = _until(car, lambda c: c.phase == "closed", t_nudge, doorway_blocked=True, hold=True)
-    assert t_shut - t_nudge == pytest.approx(car.nudge_door_time_s, abs=0.05)  # slowly: not the 2.5 s door time
+    assert t_shut - t_nudge == pytest.approx(
+        car.nudge_door_time_s, abs=0.05
+    )  # slowly: not the 2.5 s door time
     assert not car.nudging and car.held_s == 0.0
     car.press_hall("0", -1)  # again, now with someone standing in the panels' way
     t = _until(car, lambda c: c.nudging, t_shut, hold=True)
@@ -157,7 +169,9 @@ def test_a_call_for_the_floor_the_car_has_just_left_waits_for_the_next_pass():
     car.press_car("4")
     t = _until(car, lambda c: c.at_floor == "2" and c.phase == "open")
     t = _until(car, lambda c: c.moving, t)
-    car.press_car("2")  # pressed as the car starts away from 2 (it used to stop there again at once)
+    car.press_car(
+        "2"
+    )  # pressed as the car starts away from 2 (it used to stop there again at once)
     opened = []
     for _ in range(int(60 / DT)):
         car.step(DT, t)

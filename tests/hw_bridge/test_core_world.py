@@ -47,7 +47,9 @@ def test_robot_accelerates_moves_and_stops_at_a_wall(tiny_building):
     assert st.v == 0.0
     assert 0.5 + 0.3 - 0.03 < st.x < 0.5 + 0.3 + 0.03  # footprint half-length 0.3 m from the wall
     odom = w.odometry("r1")
-    assert odom.pose.x == pytest.approx(3.0 - st.x, rel=0.1)  # odom frame: start pose, forward = +x, a few % slip
+    assert odom.pose.x == pytest.approx(
+        3.0 - st.x, rel=0.1
+    )  # odom frame: start pose, forward = +x, a few % slip
     w.set_cmd_vel("r1", -0.3, 0.0)  # backing away is allowed
     for _ in range(50):
         w.step(DT)
@@ -67,8 +69,12 @@ def test_lidar_sees_closed_door_as_wall_and_open_door_as_gap(tiny_building):
         w.step(DT)
     assert w.truth_elevator("lift").door_opening == 1.0
     r_open = w.scan("r1").ranges[centre]
-    assert r_open == pytest.approx(9.9 + 1.8 - lidar_y, abs=0.03)  # through the door to the car's back wall
-    assert len(w.door_segments("1")) == 0 and len(w.door_segments("2")) == 2  # floor 2's door stays shut
+    assert r_open == pytest.approx(
+        9.9 + 1.8 - lidar_y, abs=0.03
+    )  # through the door to the car's back wall
+    assert (
+        len(w.door_segments("1")) == 0 and len(w.door_segments("2")) == 2
+    )  # floor 2's door stays shut
 
 
 def test_robot_rides_the_car_to_another_floor(tiny_building):
@@ -94,9 +100,14 @@ def test_robot_rides_the_car_to_another_floor(tiny_building):
         w.step(DT)
         saw_riding |= w.truth_robot("r1").floor_id == ""
     t = w.truth_robot("r1")
-    assert saw_riding and t.floor_id == "2" and t.in_elevator == "lift", (t, w.truth_elevator("lift"))
+    assert saw_riding and t.floor_id == "2" and t.in_elevator == "lift", (
+        t,
+        w.truth_elevator("lift"),
+    )
     # same pose relative to the car: floor 2's door is 1 m further -x in its own frame
-    assert st.x == pytest.approx(9.1 - 1.0, abs=0.05) and st.y - 9.9 == pytest.approx(depth_before, abs=1e-6)
+    assert st.x == pytest.approx(9.1 - 1.0, abs=0.05) and st.y - 9.9 == pytest.approx(
+        depth_before, abs=1e-6
+    )
     for _ in range(int(8 / DT)):  # let the door's pressure pulse decay
         w.step(DT)
     p_after = np.mean([w.pressure("r1").pressure_pa for _ in range(40)])
@@ -146,8 +157,10 @@ def test_car_front_wall_lies_behind_the_door_line_not_in_the_hallway(tiny_buildi
 def _crowd_world(building, tmp_path, seed: int, per_floor: int = 3) -> World:
     """The tiny building with 3 people a floor who all ride the elevator, often; the robot far away."""
     sim = tmp_path / "crowd.yaml"
-    sim.write_text(f"seed: {seed}\npeople: {{per_floor: {per_floor}, elevator_fraction: 1.0, pause_s: [0.5, 1.0]}}\n"
-                   "robot: {start: '1:far'}\ncamera: {enabled: false}\n")
+    sim.write_text(
+        f"seed: {seed}\npeople: {{per_floor: {per_floor}, elevator_fraction: 1.0, pause_s: [0.5, 1.0]}}\n"
+        "robot: {start: '1:far'}\ncamera: {enabled: false}\n"
+    )
     return World.from_files(building, sim)
 
 
@@ -171,10 +184,18 @@ def _empty_world(building, tmp_path, narrow_door: bool = False) -> World:
         import yaml
 
         doc = yaml.safe_load(building.read_text())
-        doc["elevators"][0].update(car_depth_m=1.6, stops={"1": {"door": [[8.6, 9.9], [9.6, 9.9]]}, "2": {"door": [[7.6, 9.9], [8.6, 9.9]]}})
+        doc["elevators"][0].update(
+            car_depth_m=1.6,
+            stops={
+                "1": {"door": [[8.6, 9.9], [9.6, 9.9]]},
+                "2": {"door": [[7.6, 9.9], [8.6, 9.9]]},
+            },
+        )
         building.write_text(yaml.safe_dump(doc))
     sim = tmp_path / "alone.yaml"
-    sim.write_text("people: {per_floor: 0, elevator_fraction: 0.0}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n")
+    sim.write_text(
+        "people: {per_floor: 0, elevator_fraction: 0.0}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n"
+    )
     return World.from_files(building, sim)
 
 
@@ -186,7 +207,9 @@ def test_riders_spread_to_the_back_leaving_room_at_the_front(tiny_building, tmp_
     for i in range(int(200 / DT)):
         w.step(DT)
         riders = [p.car_xy for p in w.crowd.riders("lift")]
-        boarding = any(p.state == "board" for p in w.crowd.people)  # (a third on its way to the spot left for it)
+        boarding = any(
+            p.state == "board" for p in w.crowd.people
+        )  # (a third on its way to the spot left for it)
         if len(riders) == 2 and not boarding and i % 10 == 0:
             pairs.append(math.dist(*riders))
             middle_free += all(math.dist(middle, r) >= 0.7 for r in riders)
@@ -200,7 +223,9 @@ def test_people_wait_for_a_robot_in_the_doorway(tiny_building, tmp_path):
     w = _crowd_world(b, tmp_path, seed=3)
     stop = w.floors["1"].cars["lift"]
     st = w.robot_state("r1")
-    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.0, 0.0])))  # parked on floor 1's door line
+    st.x, st.y = (
+        float(v) for v in stop.frame.apply(np.array([0.0, 0.0]))
+    )  # parked on floor 1's door line
     state = {p.id: p.state for p in w.crowd.people}
     waiting = boarded = in_the_way = 0
     for _ in range(int(120 / DT)):
@@ -224,7 +249,9 @@ def test_people_leaving_the_car_walk_past_a_robot_waiting_beside_the_door(tiny_b
     w = _crowd_world(b, tmp_path, seed=4)
     stop = w.floors["1"].cars["lift"]
     st = w.robot_state("r1")
-    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([-1.1, 0.8])))  # where task_planner waits
+    st.x, st.y = (
+        float(v) for v in stop.frame.apply(np.array([-1.1, 0.8]))
+    )  # where task_planner waits
     exits, on_line_s, worst_s = 0, {}, 0.0
     for _ in range(int(150 / DT)):
         w.step(DT)
@@ -253,14 +280,21 @@ def test_nobody_blocks_the_door_of_a_car_with_a_robot_in_it(tiny_building, tmp_p
     w = _crowd_world(b, tmp_path, seed=5)
     stop = w.floors["1"].cars["lift"]
     st = w.robot_state("r1")
-    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.75, 0.0])))  # riding in the car's middle
+    st.x, st.y = (
+        float(v) for v in stop.frame.apply(np.array([0.75, 0.0]))
+    )  # riding in the car's middle
     in_curtain, worst, closed_s = {}, 0.0, 0.0
     for _ in range(int(120 / DT)):
         w.step(DT)
         closed_s += DT * (w.truth_elevator("lift").door_opening == 0.0)
         for p in w.crowd.people:
             d, lat = stop.to_car(p.x, p.y)
-            if p.floor_id == "1" and p.state != "ride" and abs(d) < 0.3 and abs(lat) < stop.door.width_m / 2 + 0.1:
+            if (
+                p.floor_id == "1"
+                and p.state != "ride"
+                and abs(d) < 0.3
+                and abs(lat) < stop.door.width_m / 2 + 0.1
+            ):
                 in_curtain[p.id] = in_curtain.get(p.id, 0.0) + DT
                 worst = max(worst, in_curtain[p.id])
             else:
@@ -274,7 +308,9 @@ def test_people_waiting_clear_the_way_out_for_a_robot_in_the_car(tiny_building, 
     w = _crowd_world(b, tmp_path, seed=6)
     stop = w.floors["1"].cars["lift"]
     st = w.robot_state("r1")
-    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.9, 0.0])))  # in the car, about to come out
+    st.x, st.y = (
+        float(v) for v in stop.frame.apply(np.array([0.9, 0.0]))
+    )  # in the car, about to come out
     open_s, watched, in_lane = 0.0, 0, 0
     for _ in range(int(150 / DT)):
         w.step(DT)
@@ -283,10 +319,14 @@ def test_people_waiting_clear_the_way_out_for_a_robot_in_the_car(tiny_building, 
         if not 3.0 < open_s < 7.0:  # people had 3 s to step aside; the robot's grace is 8 s
             continue
         for p in w.crowd.people:
-            if p.floor_id == "1" and (p.state == "board" or p.state == "wait_car" and p.timer_s > 2.0):  # (newcomers: 2 s to step aside)
+            if p.floor_id == "1" and (
+                p.state == "board" or p.state == "wait_car" and p.timer_s > 2.0
+            ):  # (newcomers: 2 s to step aside)
                 watched += 1
                 d, lat = stop.to_car(p.x, p.y)
-                in_lane += p.state == "board" or -1.5 < d < 0.1 and abs(lat) < stop.door.width_m / 2 + 0.2
+                in_lane += (
+                    p.state == "board" or -1.5 < d < 0.1 and abs(lat) < stop.door.width_m / 2 + 0.2
+                )
     assert watched > 2 / DT  # people waited at floor 1 while the car stood open there ...
     assert in_lane == 0  # ... beside the opening, none boarding before the robot had its chance
 
@@ -297,10 +337,27 @@ def test_a_rider_at_the_back_gets_out_past_a_robot_riding_near_the_door(tiny_bui
     w = _empty_world(tiny_building[0], tmp_path, narrow_door=True)
     stop = w.floors["1"].cars["lift"]
     st = w.robot_state("r1")
-    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.77, 0.17])))  # riding off-centre near the front
+    st.x, st.y = (
+        float(v) for v in stop.frame.apply(np.array([0.77, 0.17]))
+    )  # riding off-centre near the front
     x, y = stop.frame.apply(np.array([1.35, -0.5]))
-    w.crowd.people.append(Person(1, "1", float(x), float(y), 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), state="ride",
-                                 elevator="lift", dest_floor="2", car_xy=(1.35, -0.5)))  # in the back corner
+    w.crowd.people.append(
+        Person(
+            1,
+            "1",
+            float(x),
+            float(y),
+            1.0,
+            1.7,
+            (0, 0, 0),
+            (0, 0, 0),
+            (0, 0, 0),
+            state="ride",
+            elevator="lift",
+            dest_floor="2",
+            car_xy=(1.35, -0.5),
+        )
+    )  # in the back corner
     out_s = None
     for i in range(int(60 / DT)):
         w.step(DT)
@@ -311,36 +368,85 @@ def test_a_rider_at_the_back_gets_out_past_a_robot_riding_near_the_door(tiny_bui
     assert w.truth_elevator("lift").door_opening < 1.0  # and nobody holds the door after
 
 
-def test_someone_standing_where_a_rider_walks_out_to_does_not_hold_the_door(tiny_building, tmp_path):
+def test_someone_standing_where_a_rider_walks_out_to_does_not_hold_the_door(
+    tiny_building, tmp_path
+):
     from services.hw_bridge.core_people import Person
 
     w = _empty_world(tiny_building[0], tmp_path)
-    rider = Person(1, "1", 0.0, 0.0, 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), state="ride", elevator="lift", dest_floor="2", car_xy=(1.2, 0.0))
+    rider = Person(
+        1,
+        "1",
+        0.0,
+        0.0,
+        1.0,
+        1.7,
+        (0, 0, 0),
+        (0, 0, 0),
+        (0, 0, 0),
+        state="ride",
+        elevator="lift",
+        dest_floor="2",
+        car_xy=(1.2, 0.0),
+    )
     w.crowd.people.append(rider)
     stander = None
     for _ in range(int(60 / DT)):
         w.step(DT)
-        if rider.state == "exit" and stander is None:  # people stop around the spot the rider heads for
+        if (
+            rider.state == "exit" and stander is None
+        ):  # people stop around the spot the rider heads for
             tx, ty = rider.target
             for i, dx in enumerate((-0.45, 0.0, 0.45)):
                 for j, dy in enumerate((-0.45, 0.0, 0.45)):
-                    stander = Person(2 + 3 * i + j, "2", tx + dx, ty + dy, 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), state="pause", timer_s=1e9)
+                    stander = Person(
+                        2 + 3 * i + j,
+                        "2",
+                        tx + dx,
+                        ty + dy,
+                        1.0,
+                        1.7,
+                        (0, 0, 0),
+                        (0, 0, 0),
+                        (0, 0, 0),
+                        state="pause",
+                        timer_s=1e9,
+                    )
                     w.crowd.people.append(stander)
     assert stander is not None and rider.state != "exit"  # the rider got out ...
     assert w.truth_elevator("lift").door_opening < 1.0  # ... and the door closed behind it
 
 
-@pytest.mark.parametrize("corners", [((1.35, -0.5), (1.35, 0.5)), ((0.9, -0.55), (0.9, 0.55), (1.35, 0.0))])
+@pytest.mark.parametrize(
+    "corners", [((1.35, -0.5), (1.35, 0.5)), ((0.9, -0.55), (0.9, 0.55), (1.35, 0.0))]
+)
 def test_riders_in_the_corners_all_get_out_through_a_narrow_door(tiny_building, tmp_path, corners):
     from services.hw_bridge.core_people import Person
 
     w = _empty_world(tiny_building[0], tmp_path, narrow_door=True)
     for i, xy in enumerate(corners):
-        w.crowd.people.append(Person(i + 1, "1", 0.0, 0.0, 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), state="ride",
-                                     elevator="lift", dest_floor="2", car_xy=xy))
+        w.crowd.people.append(
+            Person(
+                i + 1,
+                "1",
+                0.0,
+                0.0,
+                1.0,
+                1.7,
+                (0, 0, 0),
+                (0, 0, 0),
+                (0, 0, 0),
+                state="ride",
+                elevator="lift",
+                dest_floor="2",
+                car_xy=xy,
+            )
+        )
     for _ in range(int(60 / DT)):
         w.step(DT)
-    assert [p.state for p in w.crowd.people if p.state in ("ride", "exit")] == []  # everyone got out ...
+    assert [
+        p.state for p in w.crowd.people if p.state in ("ride", "exit")
+    ] == []  # everyone got out ...
     assert w.truth_elevator("lift").door_opening < 1.0  # ... and the door closed behind them
 
 
@@ -350,9 +456,25 @@ def test_a_rider_a_robot_shuts_in_rides_on_instead_of_holding_the_door(tiny_buil
     w = _empty_world(tiny_building[0], tmp_path, narrow_door=True)
     stop = w.floors["1"].cars["lift"]
     st = w.robot_state("r1")
-    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.70, 0.04])))  # in front of the door: no way past
+    st.x, st.y = (
+        float(v) for v in stop.frame.apply(np.array([0.70, 0.04]))
+    )  # in front of the door: no way past
     st.yaw = stop.frame.yaw + math.pi
-    rider = Person(1, "1", 0.0, 0.0, 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), state="ride", elevator="lift", dest_floor="2", car_xy=(1.3, 0.6))
+    rider = Person(
+        1,
+        "1",
+        0.0,
+        0.0,
+        1.0,
+        1.7,
+        (0, 0, 0),
+        (0, 0, 0),
+        (0, 0, 0),
+        state="ride",
+        elevator="lift",
+        dest_floor="2",
+        car_xy=(1.3, 0.6),
+    )
     w.crowd.people.append(rider)
     opened_at = closed_after = None
     for i in range(int(60 / DT)):
@@ -362,19 +484,29 @@ def test_a_rider_a_robot_shuts_in_rides_on_instead_of_holding_the_door(tiny_buil
             opened_at = i * DT
         if opened_at is not None and closed_after is None and car.phase == "closed":
             closed_after = i * DT - opened_at
-    assert opened_at is not None and closed_after is not None and closed_after < 25.0  # the door did close ...
-    assert rider.state == "ride" and w.robot_state("r1").in_elevator == "lift"  # ... with the rider still in
+    assert (
+        opened_at is not None and closed_after is not None and closed_after < 25.0
+    )  # the door did close ...
+    assert (
+        rider.state == "ride" and w.robot_state("r1").in_elevator == "lift"
+    )  # ... with the rider still in
 
 
-def test_someone_standing_in_front_of_the_door_steps_aside_for_a_robot_coming_out(tiny_building, tmp_path):
+def test_someone_standing_in_front_of_the_door_steps_aside_for_a_robot_coming_out(
+    tiny_building, tmp_path
+):
     from services.hw_bridge.core_people import Person
 
     w = _empty_world(tiny_building[0], tmp_path)
     stop = w.floors["1"].cars["lift"]
     st = w.robot_state("r1")
-    st.x, st.y = (float(v) for v in stop.frame.apply(np.array([0.3, 0.0])))  # on its way out of the car
+    st.x, st.y = (
+        float(v) for v in stop.frame.apply(np.array([0.3, 0.0]))
+    )  # on its way out of the car
     x, y = stop.hall_point(0.75, -0.3)
-    w.crowd.people.append(Person(1, "1", x, y, 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), state="pause", timer_s=1e9))
+    w.crowd.people.append(
+        Person(1, "1", x, y, 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), state="pause", timer_s=1e9)
+    )
     w.press_hall("lift", "1", 1)
     for _ in range(int(8 / DT)):  # the door opens after ~3 s
         w.step(DT)
@@ -393,7 +525,9 @@ def test_door_stays_open_while_a_robot_drives_up_to_it(tiny_building):
     for _ in range(int(4.0 / DT)):
         w.step(DT)
     assert w.truth_elevator("lift").door_opening == 1.0
-    w.set_cmd_vel("r1", 0.03, 0.0)  # creeping towards the door (0.6 m in 20 s: still in front of it)
+    w.set_cmd_vel(
+        "r1", 0.03, 0.0
+    )  # creeping towards the door (0.6 m in 20 s: still in front of it)
     for _ in range(int(20 / DT)):  # far longer than the dwell
         w.step(DT)
     assert w.truth_elevator("lift").door_opening == 1.0

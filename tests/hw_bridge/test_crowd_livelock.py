@@ -21,15 +21,22 @@ DT = 0.02
 
 def _world(building, tmp_path, car_at: str = "1") -> World:
     doc = yaml.safe_load(building.read_text())
-    doc["elevators"][0].update(car_depth_m=1.6, stops={"1": {"door": [[8.6, 9.9], [9.6, 9.9]]}, "2": {"door": [[7.6, 9.9], [8.6, 9.9]]}})
+    doc["elevators"][0].update(
+        car_depth_m=1.6,
+        stops={"1": {"door": [[8.6, 9.9], [9.6, 9.9]]}, "2": {"door": [[7.6, 9.9], [8.6, 9.9]]}},
+    )
     building.write_text(yaml.safe_dump(doc))
     sim = tmp_path / "alone.yaml"
-    sim.write_text(f"people: {{per_floor: 0, elevator_fraction: 0.0}}\nrobot: {{start: '1:far'}}\ncamera: {{enabled: false}}\n"
-                   f"elevators: {{start_floor: '{car_at}'}}\n")
+    sim.write_text(
+        f"people: {{per_floor: 0, elevator_fraction: 0.0}}\nrobot: {{start: '1:far'}}\ncamera: {{enabled: false}}\n"
+        f"elevators: {{start_floor: '{car_at}'}}\n"
+    )
     return World.from_files(building, sim)
 
 
-def _park(w: World, floor_id: str, depth_m: float, lateral_m: float, facing_hall: bool = True) -> None:
+def _park(
+    w: World, floor_id: str, depth_m: float, lateral_m: float, facing_hall: bool = True
+) -> None:
     """The robot body standing still at (depth, lateral) of the car frame of ``floor_id``."""
     stop = w.floors[floor_id].cars["lift"]
     st = w.robot_state("r1")
@@ -39,7 +46,9 @@ def _park(w: World, floor_id: str, depth_m: float, lateral_m: float, facing_hall
 
 
 def _person(pid: int, floor_id: str, xy=(0.0, 0.0), **kw) -> Person:
-    return Person(pid, floor_id, float(xy[0]), float(xy[1]), 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), **kw)
+    return Person(
+        pid, floor_id, float(xy[0]), float(xy[1]), 1.0, 1.7, (0, 0, 0), (0, 0, 0), (0, 0, 0), **kw
+    )
 
 
 def _door_open_spans(w: World, seconds: float, each=None) -> list[float]:
@@ -80,42 +89,67 @@ def test_a_rider_shut_in_at_its_floor_does_not_walk_out_and_back_in(tiny_buildin
 
     spans = _door_open_spans(w, 150.0, watch)
     tries = sum(1 for a, b in zip(states, states[1:], strict=False) if (a, b) == ("ride", "exit"))
-    assert floors_seen[:2] == ["2", "1"], (floors_seen, states)  # the car did leave floor 2 again ...
+    assert floors_seen[:2] == ["2", "1"], (
+        floors_seen,
+        states,
+    )  # the car did leave floor 2 again ...
     assert tries <= 2, states  # ... after one try to get out there (not one every 15 s) ...
     assert max(spans) <= 35.0, spans  # ... and no door stood open for long
 
 
-def test_two_riders_in_the_front_corners_behind_a_robot_mid_car_do_not_hold_the_door(tiny_building, tmp_path):
+def test_two_riders_in_the_front_corners_behind_a_robot_mid_car_do_not_hold_the_door(
+    tiny_building, tmp_path
+):
     """Mission bench seeds 107/108: the robot 0.75 m deep in the middle of the car, two riders in
     the front corners with this floor as destination; the door stood open for minutes."""
     w = _world(tiny_building[0], tmp_path, car_at="1")
     _park(w, "1", 0.75, 0.0)
-    riders = [_person(i + 1, "1", state="ride", elevator="lift", dest_floor="2", car_xy=(0.45, lat)) for i, lat in enumerate((0.7, -0.7))]
+    riders = [
+        _person(i + 1, "1", state="ride", elevator="lift", dest_floor="2", car_xy=(0.45, lat))
+        for i, lat in enumerate((0.7, -0.7))
+    ]
     w.crowd.people.extend(riders)
     w.press_car("lift", "2")
     spans = _door_open_spans(w, 90.0)
     assert spans and max(spans) <= 35.0, spans  # the door closed again soon ...
-    assert all(p.state in ("ride", "walk", "pause") for p in riders)  # ... and nobody is left half way out
+    assert all(
+        p.state in ("ride", "walk", "pause") for p in riders
+    )  # ... and nobody is left half way out
 
 
 @pytest.mark.parametrize("state", ["wait_car", "board"])
-def test_nobody_is_left_standing_in_the_doorway_while_the_car_is_away(tiny_building, tmp_path, state):
+def test_nobody_is_left_standing_in_the_doorway_while_the_car_is_away(
+    tiny_building, tmp_path, state
+):
     """A waiting person on the door line, or a boarder who missed the car, stood there (holding the
     door when it came back and blocking the robot's way in) instead of stepping back to wait."""
     w = _world(tiny_building[0], tmp_path, car_at="2")
     stop = w.floors["1"].cars["lift"]
     into_car = stop.hall_point(-0.6, 0.0) if state == "board" else None
-    p = _person(1, "1", stop.hall_point(0.05, 0.1), state=state, elevator="lift", dest_floor="2", target=into_car)
+    p = _person(
+        1,
+        "1",
+        stop.hall_point(0.05, 0.1),
+        state=state,
+        elevator="lift",
+        dest_floor="2",
+        target=into_car,
+    )
     w.crowd.people.append(p)
     for _ in range(int(3 / DT)):  # (the car it calls is back and open after about 6 s)
         w.step(DT)
     assert w.cars["lift"].door_opening_at("1") == 0.0
     d, lat = stop.to_car(p.x, p.y)
     assert p.state == "wait_car"
-    assert d < -0.6 or abs(lat) > stop.door.width_m / 2 + 0.3, (d, lat)  # off the door line, in the hall
+    assert d < -0.6 or abs(lat) > stop.door.width_m / 2 + 0.3, (
+        d,
+        lat,
+    )  # off the door line, in the hall
 
 
-def test_a_boarder_in_a_front_corner_when_the_door_closes_rides_with_the_car(tiny_building, tmp_path):
+def test_a_boarder_in_a_front_corner_when_the_door_closes_rides_with_the_car(
+    tiny_building, tmp_path
+):
     """A boarder inside the car but short of its spot when the door closed was left behind in the
     empty shaft when the car left, and could not get back out through the closed door."""
     w = _world(tiny_building[0], tmp_path, car_at="1")
@@ -124,8 +158,16 @@ def test_a_boarder_in_a_front_corner_when_the_door_closes_rides_with_the_car(tin
     w.press_hall("lift", "1", 1)
     for _ in range(int(4 / DT)):
         w.step(DT)
-    p = _person(1, "1", stop.frame.apply(np.array([0.4, 0.7])), state="board", elevator="lift", dest_floor="2",
-                target=tuple(stop.frame.apply(np.array([1.3, 0.7]))), best_to_go_m=math.inf)
+    p = _person(
+        1,
+        "1",
+        stop.frame.apply(np.array([0.4, 0.7])),
+        state="board",
+        elevator="lift",
+        dest_floor="2",
+        target=tuple(stop.frame.apply(np.array([1.3, 0.7]))),
+        best_to_go_m=math.inf,
+    )
     w.crowd.people.append(p)
     w.press_car("lift", "2")
     away = []
@@ -158,7 +200,9 @@ def test_nudging_closes_a_door_held_open_for_ever(tiny_building, tmp_path):
     truth = []
     spans = _door_open_spans(w, 35.0, lambda t: truth.append(w.truth_elevator("lift")))
     nudge_after_s = w.cfg.elevators.nudge_after_s
-    assert spans and nudge_after_s <= spans[0] <= nudge_after_s + 8.0, spans  # held until nudged, then closed
+    assert spans and nudge_after_s <= spans[0] <= nudge_after_s + 8.0, (
+        spans
+    )  # held until nudged, then closed
     nudging = [t for t in truth if t.nudging]
     assert nudging and nudging[0].door_held_s == pytest.approx(nudge_after_s, abs=0.1)
     closing_s = len(nudging) * DT  # closes slowly: the nudging door's time, not the normal 2-3 s
@@ -169,8 +213,11 @@ def test_nudging_closes_a_door_held_open_for_ever(tiny_building, tmp_path):
 def test_nudging_and_stall_settings_are_checked(tmp_path):
     from services.hw_bridge.sim_config import SimConfig, SimConfigError
 
-    for text, field in (("elevators: {nudge_after_s: 3.0}", "nudge_after_s"), ("elevators: {nudge_door_time_s: 1.0}", "nudge_door_time_s"),
-                        ("people: {stall_s: 0}", "stall_s")):
+    for text, field in (
+        ("elevators: {nudge_after_s: 3.0}", "nudge_after_s"),
+        ("elevators: {nudge_door_time_s: 1.0}", "nudge_door_time_s"),
+        ("people: {stall_s: 0}", "stall_s"),
+    ):
         path = tmp_path / "sim.yaml"
         path.write_text(text + "\n")
         with pytest.raises(SimConfigError, match=field):

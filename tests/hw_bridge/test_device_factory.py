@@ -27,23 +27,42 @@ from tests.conftest import REPO
 
 
 def test_devices_section_parses_and_names_every_problem(tmp_path):
-    d = parse_devices({"lidar": {"driver": "hokuyo_scip", "host": "192.168.0.10", "port": 10940},
-                       "barometer": {"driver": "bmp280", "address": 0x77}}, "x.yaml")
-    assert d.lidar == HokuyoConfig(host="192.168.0.10", port=10940) and d.barometer == BmpConfig(address=0x77)
+    d = parse_devices(
+        {
+            "lidar": {"driver": "hokuyo_scip", "host": "192.168.0.10", "port": 10940},
+            "barometer": {"driver": "bmp280", "address": 0x77},
+        },
+        "x.yaml",
+    )
+    assert d.lidar == HokuyoConfig(host="192.168.0.10", port=10940) and d.barometer == BmpConfig(
+        address=0x77
+    )
     assert d.base == SimDeviceConfig() and not d.any_emulated
-    for bad, words in [({"lidar": {"driver": "sick"}}, "devices.lidar.driver: 'sick' is unknown"),
-                       ({"sonar": {"driver": "sim"}}, "devices.sonar: is not a device"),
-                       ({"lidar": {"driver": "hokuyo_scip", "prot": 1}}, "devices.lidar.prot: unknown field"),
-                       ({"barometer": {"driver": "bmp280", "iir": 3}}, "devices.barometer.iir: 3 is invalid"),
-                       ({"lidar": {"driver": "rplidar", "mode": "turbo"}}, "devices.lidar.mode: 'turbo' is invalid")]:
+    for bad, words in [
+        ({"lidar": {"driver": "sick"}}, "devices.lidar.driver: 'sick' is unknown"),
+        ({"sonar": {"driver": "sim"}}, "devices.sonar: is not a device"),
+        ({"lidar": {"driver": "hokuyo_scip", "prot": 1}}, "devices.lidar.prot: unknown field"),
+        ({"barometer": {"driver": "bmp280", "iir": 3}}, "devices.barometer.iir: 3 is invalid"),
+        (
+            {"lidar": {"driver": "rplidar", "mode": "turbo"}},
+            "devices.lidar.mode: 'turbo' is invalid",
+        ),
+    ]:
         with pytest.raises(ConfigError, match=words.replace("(", r"\(").replace(")", r"\)")):
             parse_devices(bad)
     p = tmp_path / "hw.yaml"
     p.write_text("cmd_timeout_s: 0.5\ndevices:\n  base: {driver: kobuki, port: /dev/kobuki}\n")
     assert load_config(HwBridgeConfig, p, service="hw_bridge").devices.base.port == "/dev/kobuki"
-    cfg = load_config(HwBridgeConfig, REPO / "deploy" / "params" / "hw_bridge_emulated.yaml", service="hw_bridge")
+    cfg = load_config(
+        HwBridgeConfig, REPO / "deploy" / "params" / "hw_bridge_emulated.yaml", service="hw_bridge"
+    )
     assert cfg.devices.any_emulated and not cfg.devices.all_sim
-    assert load_config(HwBridgeConfig, REPO / "deploy" / "params" / "hw_bridge_robot.yaml", service="hw_bridge").devices.lidar.port == 10940
+    assert (
+        load_config(
+            HwBridgeConfig, REPO / "deploy" / "params" / "hw_bridge_robot.yaml", service="hw_bridge"
+        ).devices.lidar.port
+        == 10940
+    )
 
 
 def _latest(got, key, typ):
@@ -54,7 +73,9 @@ def _latest(got, key, typ):
 def emulated(gdc_building):
     net = InMemoryBus.Network()
     bus, other = InMemoryBus(net), InMemoryBus(net)
-    cfg = load_config(HwBridgeConfig, REPO / "deploy" / "params" / "hw_bridge_emulated.yaml", service="hw_bridge")
+    cfg = load_config(
+        HwBridgeConfig, REPO / "deploy" / "params" / "hw_bridge_emulated.yaml", service="hw_bridge"
+    )
     world = World.from_files(gdc_building, REPO / "deploy" / "sim" / "gdc.yaml", 1, robot="r1")
     node = SimNode(bus, world, "r1", cfg)
     got: dict = {}
@@ -63,7 +84,14 @@ def emulated(gdc_building):
     def on(key, payload):
         with lock:
             got.setdefault(key, []).append((time.monotonic(), payload))
-    for k in (keys.scan("r1"), keys.odom("r1"), keys.pressure("r1"), keys.rgbd("r1"), keys.health("hw_bridge", "r1")):
+
+    for k in (
+        keys.scan("r1"),
+        keys.odom("r1"),
+        keys.pressure("r1"),
+        keys.rgbd("r1"),
+        keys.health("hw_bridge", "r1"),
+    ):
         other.subscribe(k, on)
     stop = threading.Event()
 
@@ -72,6 +100,7 @@ def emulated(gdc_building):
         while not stop.is_set():
             node.tick()
             stop.wait(0.01)
+
     th = threading.Thread(target=run, daemon=True)
     th.start()
     yield node, other, got
@@ -90,23 +119,48 @@ def _wait(cond, timeout_s):
 
 
 def _device_states(got, role, since):
-    return [decode(p, Health).devices[role].state for t, p in got.get(keys.health("hw_bridge", "r1"), []) if t >= since
-            and role in decode(p, Health).devices]
+    return [
+        decode(p, Health).devices[role].state
+        for t, p in got.get(keys.health("hw_bridge", "r1"), [])
+        if t >= since and role in decode(p, Health).devices
+    ]
 
 
 def test_the_simulated_robot_through_real_drivers_and_emulators(emulated):
     node, other, got = emulated
-    assert _wait(lambda: all(len(got.get(k, [])) >= 5 for k in (keys.scan("r1"), keys.odom("r1"), keys.pressure("r1"), keys.rgbd("r1"))), 60)
+    assert _wait(
+        lambda: all(
+            len(got.get(k, [])) >= 5
+            for k in (keys.scan("r1"), keys.odom("r1"), keys.pressure("r1"), keys.rgbd("r1"))
+        ),
+        60,
+    )
     s = _latest(got, keys.scan("r1"), LaserScan)
-    assert len(s.ranges) == 1081 and abs(s.angle_min + 2.35619) < 1e-4 and s.range_max == 30.0  # from the emulated PP
-    assert abs(_latest(got, keys.pressure("r1"), Pressure).pressure_pa - node.world.pressure("r1").pressure_pa) < 30.0
+    assert (
+        len(s.ranges) == 1081 and abs(s.angle_min + 2.35619) < 1e-4 and s.range_max == 30.0
+    )  # from the emulated PP
+    assert (
+        abs(
+            _latest(got, keys.pressure("r1"), Pressure).pressure_pa
+            - node.world.pressure("r1").pressure_pa
+        )
+        < 30.0
+    )
     assert _latest(got, keys.rgbd("r1"), RGBDFrame).width == 320
     assert _latest(got, keys.odom("r1"), Odometry).header.frame == "odom"
-    assert _wait(lambda: set(decode(got[keys.health("hw_bridge", "r1")][-1][1], Health).devices) == {"lidar", "camera", "barometer", "base"}, 10)
+    assert _wait(
+        lambda: (
+            set(decode(got[keys.health("hw_bridge", "r1")][-1][1], Health).devices)
+            == {"lidar", "camera", "barometer", "base"}
+        ),
+        10,
+    )
     for role in ("lidar", "barometer", "base", "camera"):
         t0 = time.monotonic()
         other.publish(keys.sim_device_plug("r1"), DevicePlug(device=role, plugged=False))
-        assert _wait(lambda r=role, t=t0: any(st != "connected" for st in _device_states(got, r, t)), 5), role
+        assert _wait(
+            lambda r=role, t=t0: any(st != "connected" for st in _device_states(got, r, t)), 5
+        ), role
         h = decode(got[keys.health("hw_bridge", "r1")][-1][1], Health)
         assert h.status == "degraded" and role in h.detail
         t1 = time.monotonic()

@@ -33,24 +33,37 @@ def _run(reg, d, pressure_of_t, seconds=4.0, dt=0.02):
     return out
 
 
-@pytest.mark.parametrize("driver,chip", [("bmp280", bmp.CHIP_BMP280), ("bme280", bmp.CHIP_BME280), ("bmp388", bmp.CHIP_BMP388)])
+@pytest.mark.parametrize(
+    "driver,chip",
+    [("bmp280", bmp.CHIP_BMP280), ("bme280", bmp.CHIP_BME280), ("bmp388", bmp.CHIP_BMP388)],
+)
 def test_pressure_and_temperature_through_the_registers(driver, chip):
     reg = BmpRegisterMap(chip, 0x77)
-    d = BmpBarometer(BmpConfig(driver=driver, address=0x77, iir=1), "r1", smbus_factory=lambda bus: reg)
+    d = BmpBarometer(
+        BmpConfig(driver=driver, address=0x77, iir=1), "r1", smbus_factory=lambda bus: reg
+    )
     out = _run(reg, d, lambda t: 101325.0 if t < 2.0 else 101277.0)  # one floor up at t = 2 s
     assert len(out) >= 150
     before = [m.pressure_pa for t, m in out if 1.0 < t < 1.95]
     after = [m.pressure_pa for t, m in out if t > 2.1]
     assert np.allclose(before, 101325.0, atol=0.3) and np.allclose(after, 101277.0, atol=0.3)
-    assert out[-1][1].temperature_c == pytest.approx(21.3, abs=0.02) and out[-1][1].variance_pa2 == 16.0
+    assert (
+        out[-1][1].temperature_c == pytest.approx(21.3, abs=0.02)
+        and out[-1][1].variance_pa2 == 16.0
+    )
     assert d.health().state == "connected" and bmp.CHIP_NAMES[chip] in d.health().info
 
 
 def test_the_settings_reach_the_chip_and_the_iir_filter_smooths_a_step():
     reg = BmpRegisterMap(bmp.CHIP_BMP280, 0x76)
-    d = BmpBarometer(BmpConfig(osrs_p=16, osrs_t=2, iir=16, standby_ms=0.5), "r1", smbus_factory=lambda bus: reg)
+    d = BmpBarometer(
+        BmpConfig(osrs_p=16, osrs_t=2, iir=16, standby_ms=0.5), "r1", smbus_factory=lambda bus: reg
+    )
     out = _run(reg, d, lambda t: 101325.0 if t < 2.0 else 101277.0)
-    assert reg.regs[bmp.REG_CTRL_MEAS] == bmp.ctrl_meas(2, 16, bmp.MODE_NORMAL) and reg.regs[bmp.REG_CONFIG] == 0x10
+    assert (
+        reg.regs[bmp.REG_CTRL_MEAS] == bmp.ctrl_meas(2, 16, bmp.MODE_NORMAL)
+        and reg.regs[bmp.REG_CONFIG] == 0x10
+    )
     assert 100 <= reg.measurements <= 110  # 26.3 Hz for 4 s
     # the datasheet's step response of coefficient 16: 22 samples to 75 % (at 26.3 Hz: 0.84 s)
     t75 = next(t for t, m in out if t > 2.0 and m.pressure_pa <= 101325.0 - 0.75 * 48.0)
@@ -64,7 +77,11 @@ def test_wrong_chip_unplug_and_reconnect():
     d = BmpBarometer(BmpConfig(backoff_s=0.05), "r1", smbus_factory=lambda bus: reg)
     assert len(_run(reg, d, lambda t: 101000.0, 0.5)) > 0
     reg.unplug()
-    assert d.read(0) is None and d.health().state == "disconnected" and "Remote I/O" in d.health().last_error
+    assert (
+        d.read(0) is None
+        and d.health().state == "disconnected"
+        and "Remote I/O" in d.health().last_error
+    )
     reg.plug()  # powered up again: sleep mode, the driver configures it anew
     assert until(lambda: d.read(0) is not None, lambda t: reg.step(t), 2.0)
     assert d.health().connects == 2 and reg.regs[bmp.REG_CTRL_MEAS] & 0x3 == bmp.MODE_NORMAL
@@ -80,13 +97,23 @@ def _image():
 
 def test_realsense_frames_through_the_stand_in_and_reconnect():
     cam = RealSenseStandIn(clock_offset_ms=5e6)
-    d = RealSenseCamera(RealSenseConfig(width=32, height=24, fps=10, timeout_s=0.5), WallClock(), "r1", rs=cam.module)
+    d = RealSenseCamera(
+        RealSenseConfig(width=32, height=24, fps=10, timeout_s=0.5),
+        WallClock(),
+        "r1",
+        rs=cam.module,
+    )
     d.start()
     rgb, depth, intr = _image()
     feed = lambda t: cam.feed(rgb, depth, intr, t)  # noqa: E731
     got = []
     try:
-        assert until(lambda: len(got) >= 3, lambda t: (feed(t), got.append(m) if (m := d.read(0)) is not None else None), 5.0, 0.05)
+        assert until(
+            lambda: len(got) >= 3,
+            lambda t: (feed(t), got.append(m) if (m := d.read(0)) is not None else None),
+            5.0,
+            0.05,
+        )
         f = got[-1]
         assert (f.width, f.height, f.fx, f.fy, f.cx, f.cy) == (32, 24, 30.0, 31.0, 16.0, 12.0)
         assert f.depth_mm[0, 0] == 0 and f.depth_mm[5, 5] == 1500 and f.rgb_jpeg[:2] == b"\xff\xd8"
@@ -94,7 +121,9 @@ def test_realsense_frames_through_the_stand_in_and_reconnect():
         cam.unplug()
         assert until(lambda: d.health().state == "disconnected", timeout_s=2.0)
         cam.plug()
-        assert until(lambda: d.health().state == "connected" and d.health().connects == 2, feed, 5.0, 0.05)
+        assert until(
+            lambda: d.health().state == "connected" and d.health().connects == 2, feed, 5.0, 0.05
+        )
     finally:
         d.close()
     assert "pyrealsense2" not in sys.modules

@@ -38,17 +38,23 @@ def test_rplidar_scans_the_room(rplidar, mode, beams):
     d.start()
     got = []
     try:
-        assert until(lambda: len(got) >= 5, lambda t: got.append(m) if (m := d.read(0)) is not None else None)
+        assert until(
+            lambda: len(got) >= 5, lambda t: got.append(m) if (m := d.read(0)) is not None else None
+        )
     finally:
         d.close()
     s = got[-1]
-    assert len(s.ranges) == beams and s.angle_min == -math.pi and s.range_max == 16.0  # an A2, from GET_INFO
+    assert (
+        len(s.ranges) == beams and s.angle_min == -math.pi and s.range_max == 16.0
+    )  # an A2, from GET_INFO
     a = s.angles()
     ahead = np.abs(a) < 0.1
     assert np.allclose(s.ranges[ahead], 1.5 / np.cos(a[ahead]), atol=0.01)  # the wall segment ahead
     far = np.abs(a) > 0.5
     side = far & np.isfinite(s.ranges)
-    assert np.allclose(s.ranges[side], 3.0, atol=0.01) and side.sum() >= 0.98 * far.sum()  # every bin filled
+    assert (
+        np.allclose(s.ranges[side], 3.0, atol=0.01) and side.sum() >= 0.98 * far.sum()
+    )  # every bin filled
     assert "A2" in d.health().info
 
 
@@ -64,7 +70,9 @@ def test_rplidar_damaged_packets_and_unplug(rplidar):
         rplidar.unplug()
         assert until(lambda: d.health().state == "disconnected", timeout_s=2.0)
         rplidar.plug()
-        assert until(lambda: d.health().state == "connected" and d.health().connects == 2, timeout_s=5.0)
+        assert until(
+            lambda: d.health().state == "connected" and d.health().connects == 2, timeout_s=5.0
+        )
     finally:
         d.close()
 
@@ -86,6 +94,7 @@ class _Robot:
                 self.yaw += self.w * (t - self.t)
             self.t = t
             emu.step(t, self.v, self.w, self.yaw)
+
         return step
 
 
@@ -102,8 +111,11 @@ def test_kobuki_odometry_commands_watchdog_and_reconnect(tmp_path):
         def drive(t):
             d.set_velocity(0.4, 0.0)
             feed(t)
+
         assert until(lambda: robot.x > 0.5, drive)
-        assert until(lambda: robot.v == 0.0, feed, 2.0)  # no set_velocity for 0.3 s: the driver sent zero
+        assert until(
+            lambda: robot.v == 0.0, feed, 2.0
+        )  # no set_velocity for 0.3 s: the driver sent zero
         assert d.watchdog_stops == 1
         until(lambda: False, feed, 0.2)
         odo = d.read(0)
@@ -115,9 +127,13 @@ def test_kobuki_odometry_commands_watchdog_and_reconnect(tmp_path):
         emu.unplug()
         assert until(lambda: d.health().state == "disconnected", feed, 2.0)
         emu.plug()
-        assert until(lambda: d.health().state == "connected" and d.health().connects == 2, feed, 5.0)
+        assert until(
+            lambda: d.health().state == "connected" and d.health().connects == 2, feed, 5.0
+        )
         until(lambda: False, feed, 0.1)
-        assert d.read(0).pose.x == pytest.approx(robot.x, abs=0.01)  # the pose goes on across the reconnect
+        assert d.read(0).pose.x == pytest.approx(
+            robot.x, abs=0.01
+        )  # the pose goes on across the reconnect
     finally:
         d.close()
         emu.close()

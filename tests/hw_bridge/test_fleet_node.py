@@ -52,23 +52,37 @@ def test_each_robot_has_its_own_devices_on_its_own_bus_and_sees_the_other(tiny_b
     on_r1 = collect(nets["r1"], "liftnav/**")
     on_building = collect(nets["building"], "liftnav/**")
     scans: list[LaserScan] = []
-    InMemoryBus(nets["r1"]).subscribe(keys.scan("r1"), lambda k, p: scans.append(decode(p, LaserScan, k)))
+    InMemoryBus(nets["r1"]).subscribe(
+        keys.scan("r1"), lambda k, p: scans.append(decode(p, LaserScan, k))
+    )
     InMemoryBus(nets["r1"]).publish(keys.cmd_vel("r1"), Twist(linear_mps=0.3))
     for _ in range(100):  # 1 s (the watchdog stops r1 after 0.5 s without a new command)
         node.step_once()
-    assert {k for k in on_r1 if "/sensor/" in k} == {keys.scan("r1"), keys.odom("r1"), keys.pressure("r1")}
+    assert {k for k in on_r1 if "/sensor/" in k} == {
+        keys.scan("r1"),
+        keys.odom("r1"),
+        keys.pressure("r1"),
+    }
     assert keys.sim_clock() in on_r1 and not any(k.startswith("liftnav/sim/truth") for k in on_r1)
     assert not any("/sensor/" in k for k in on_building) and keys.truth_robot("r2") in on_building
     # r2's body stands 2 m ahead of r1 (less what r1 drove): its lidar sees it there
     r = scans[-1]
-    ahead = np.asarray(r.ranges)[np.abs(r.angle_min + np.arange(len(r.ranges)) * r.angle_increment) < 0.05]
+    ahead = np.asarray(r.ranges)[
+        np.abs(r.angle_min + np.arange(len(r.ranges)) * r.angle_increment) < 0.05
+    ]
     gap = 2.0 - (node.world.robot_state("r1").x - 5.0)
-    assert np.nanmin(ahead) == pytest.approx(gap - 0.42 * 0.8 - 0.2, abs=0.25)  # less its body and the mount
-    assert node.world.robot_state("r1").x > 5.1 and node.world.robot_state("r2").x == pytest.approx(7.0)
+    assert np.nanmin(ahead) == pytest.approx(
+        gap - 0.42 * 0.8 - 0.2, abs=0.25
+    )  # less its body and the mount
+    assert node.world.robot_state("r1").x > 5.1 and node.world.robot_state("r2").x == pytest.approx(
+        7.0
+    )
 
 
 def test_the_fleet_flags_name_what_is_wrong() -> None:
-    ns = argparse.Namespace(robots="r1,r2", robot_endpoints="tcp/127.0.0.3:7450", starts="", endpoint="tcp/x:1")
+    ns = argparse.Namespace(
+        robots="r1,r2", robot_endpoints="tcp/127.0.0.3:7450", starts="", endpoint="tcp/x:1"
+    )
     with pytest.raises(ConfigError, match="--robot-endpoints: 1 given for 2 robots"):
         fleet_layout(ns)
     ns.robot_endpoints = ""
@@ -91,7 +105,9 @@ def test_auto_rtf_settles_where_the_sim_takes_its_share_and_drops_when_starved()
     a.update(busy=0.01, achieved=2.0, lagging=2)  # two services overran their ticks: slower
     assert a.target == pytest.approx(1.6)
     low = AutoRtf(target=0.025, busy_share=0.35)
-    low.update(busy=0.01, achieved=0.02, quantum=0.02)  # one physics step short in a 1 s window: no shortfall
+    low.update(
+        busy=0.01, achieved=0.02, quantum=0.02
+    )  # one physics step short in a 1 s window: no shortfall
     assert low.target > 0.025
 
 
@@ -111,22 +127,31 @@ class Driver:
 def drive_at(tiny_building, rtf: float) -> tuple[float, float]:
     node, nets = fleet(tiny_building, rtf)
     truth: list[RobotTruth] = []
-    InMemoryBus(nets["building"]).subscribe(keys.truth_robot("r1"), lambda k, p: truth.append(decode(p, RobotTruth, k)))
+    InMemoryBus(nets["building"]).subscribe(
+        keys.truth_robot("r1"), lambda k, p: truth.append(decode(p, RobotTruth, k))
+    )
     odom: list[Odometry] = []
     bus = InMemoryBus(nets["r1"])
     bus.subscribe(keys.odom("r1"), lambda k, p: odom.append(decode(p, Odometry, k)))
     clock = SimClock(bus)
     stop = threading.Event()
     node.activate()
-    sim = threading.Thread(target=lambda: [node.tick() or time.sleep(0.005) for _ in iter(lambda: stop.is_set(), True)],
-                           daemon=True)
+    sim = threading.Thread(
+        target=lambda: [
+            node.tick() or time.sleep(0.005) for _ in iter(lambda: stop.is_set(), True)
+        ],
+        daemon=True,
+    )
     sim.start()
     assert clock.wait(5.0)
     time.sleep(1.5)  # the simulator has measured the factor it achieves (each Clock carries it)
     driver = Driver(bus, clock)
     t0 = clock.now_ns()
-    th = threading.Thread(target=run_guarded, args=(driver, bus, 0.1, stop, 50, __import__("logging").getLogger("t"), clock),
-                          daemon=True)
+    th = threading.Thread(
+        target=run_guarded,
+        args=(driver, bus, 0.1, stop, 50, __import__("logging").getLogger("t"), clock),
+        daemon=True,
+    )
     th.start()
     while (clock.now_ns() - t0) / 1e9 < 3.0:
         time.sleep(0.05)

@@ -22,8 +22,15 @@ def building(tmp_path_factory):
 def test_generated_building_passes_check(building) -> None:
     assert [p for p in check_building(building) if p.severity == "error"] == []
     b = load_building(building)
-    assert list(b.floors) == ["1", "2", "3", "4"] and [f.level for f in b.floors.values()] == [1, 2, 3, 4]
-    assert set(b.elevators) == {"A", "B"} and all(set(e.stops) == set(b.floors) for e in b.elevators.values())
+    assert list(b.floors) == ["1", "2", "3", "4"] and [f.level for f in b.floors.values()] == [
+        1,
+        2,
+        3,
+        4,
+    ]
+    assert set(b.elevators) == {"A", "B"} and all(
+        set(e.stops) == set(b.floors) for e in b.elevators.values()
+    )
     assert b.floor_height_m == 4.0
     raw = yaml.safe_load(building.read_text())
     assert all("to_reference" not in f for f in raw["floors"])  # the robot is not told the truth
@@ -57,8 +64,12 @@ def test_locations_are_free_and_the_shaft_is_walled_and_unknown_behind_the_door(
             d = e.stops[fid]
             nx, ny = d.inward_normal
             cx, cy = d.center
-            assert m.value_at(cx + 0.05 * nx, cy + 0.05 * ny) == 100  # the door line is a wall (mapped closed)
-            assert m.value_at(cx + 0.5 * nx, cy + 0.5 * ny) == -1  # the shaft behind it was never seen
+            assert (
+                m.value_at(cx + 0.05 * nx, cy + 0.05 * ny) == 100
+            )  # the door line is a wall (mapped closed)
+            assert (
+                m.value_at(cx + 0.5 * nx, cy + 0.5 * ny) == -1
+            )  # the shaft behind it was never seen
             assert m.value_at(cx - 0.6 * nx, cy - 0.6 * ny) == 0  # hallway side
 
 
@@ -84,10 +95,27 @@ def test_offices_the_robot_cannot_reach_are_not_named(tmp_path) -> None:
     f = b.floors["5"]
     assert "office_505" not in f.locations and {"office_504", "office_506"} <= set(f.locations)
     m = b.load_map("5")
-    ctrl = Navigator(load_config(NavConfig, REPO / "deploy" / "params" / "nav.yaml"), b, np.random.default_rng(0))
+    ctrl = Navigator(
+        load_config(NavConfig, REPO / "deploy" / "params" / "nav.yaml"), b, np.random.default_rng(0)
+    )
     ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
-    ctrl.on_initial_pose(PoseEstimate(floor_id="5", pose=Pose2D(*f.locations["lobby"]), covariance=list(np.diag([1e-4, 1e-4, 1e-5]).ravel())))
-    ctrl.on_map(OccupancyGrid(building=b.name, floor_id="5", resolution_m=m.resolution_m, origin=Pose2D(*m.origin), data=m.grid, version=1))
+    ctrl.on_initial_pose(
+        PoseEstimate(
+            floor_id="5",
+            pose=Pose2D(*f.locations["lobby"]),
+            covariance=list(np.diag([1e-4, 1e-4, 1e-5]).ravel()),
+        )
+    )
+    ctrl.on_map(
+        OccupancyGrid(
+            building=b.name,
+            floor_id="5",
+            resolution_m=m.resolution_m,
+            origin=Pose2D(*m.origin),
+            data=m.grid,
+            version=1,
+        )
+    )
     for name, (x, y, yaw) in f.locations.items():
         reply = ctrl.handle_goal(NavGoal(goal_id=name, floor_id="5", x=x, y=y, yaw=yaw), 0)
         assert reply.accepted, f"{name}: {reply.reason}"

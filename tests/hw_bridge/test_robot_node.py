@@ -36,13 +36,21 @@ def test_robot_bridge_on_emulated_devices(tmp_path, monkeypatch):
     base.plug()
     reg = BmpRegisterMap(address=0x76)
     monkeypatch.setattr(bmp_driver, "_smbus2", lambda bus: reg)  # the I2C bus seam
-    devices = DevicesConfig(lidar=HokuyoConfig(host="127.0.0.1", port=lidar.port), barometer=BmpConfig(),
-                            base=KobukiConfig(port=str(base.path)))
+    devices = DevicesConfig(
+        lidar=HokuyoConfig(host="127.0.0.1", port=lidar.port),
+        barometer=BmpConfig(),
+        base=KobukiConfig(port=str(base.path)),
+    )
     cfg = dataclasses.replace(HwBridgeConfig(), devices=devices, publish_rgbd=False)
     net = InMemoryBus.Network()
     bus, other = InMemoryBus(net), InMemoryBus(net)
     got: dict = {}
-    for k in (keys.scan("r1"), keys.odom("r1"), keys.pressure("r1"), keys.health("hw_bridge", "r1")):
+    for k in (
+        keys.scan("r1"),
+        keys.odom("r1"),
+        keys.pressure("r1"),
+        keys.health("hw_bridge", "r1"),
+    ):
         other.subscribe(k, lambda key, p: got.setdefault(key, []).append(p))
     node = RobotBridge(bus, "r1", cfg)
     node.activate()
@@ -52,13 +60,29 @@ def test_robot_bridge_on_emulated_devices(tmp_path, monkeypatch):
         base.step(t, 0.0, 0.0, 0.0)
         reg.step(t)
         node.step()
+
     try:
-        assert until(lambda: all(len(got.get(k, [])) >= 5 for k in (keys.scan("r1"), keys.odom("r1"), keys.pressure("r1"))), feed, 10.0, 0.02)
+        assert until(
+            lambda: all(
+                len(got.get(k, [])) >= 5
+                for k in (keys.scan("r1"), keys.odom("r1"), keys.pressure("r1"))
+            ),
+            feed,
+            10.0,
+            0.02,
+        )
         other.publish(keys.cmd_vel("r1"), Twist(linear_mps=0.25, angular_rps=0.0))
         assert until(lambda: cmds and cmds[-1][0] == pytest.approx(0.25), feed, 2.0, 0.02)
         assert decode(got[keys.scan("r1")][-1], LaserScan).ranges[0] == pytest.approx(4.0)
-        assert until(lambda: set(decode(got[keys.health("hw_bridge", "r1")][-1], Health).devices) == {"lidar", "barometer", "base"},
-                     feed, 3.0, 0.02)
+        assert until(
+            lambda: (
+                set(decode(got[keys.health("hw_bridge", "r1")][-1], Health).devices)
+                == {"lidar", "barometer", "base"}
+            ),
+            feed,
+            3.0,
+            0.02,
+        )
     finally:
         node.close()
         lidar.close()

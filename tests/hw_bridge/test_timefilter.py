@@ -30,7 +30,9 @@ def test_a_device_reboot_restarts_the_filter_but_one_late_packet_does_not():
     clk = DeviceClock(wrap_bits=16, tick_s=1e-3)
     for i in range(50):
         clk.map(1000 + 20 * i, 1_000_000_000 + i * 20_000_000)
-    late = clk.map(1000 + 20 * 50, 1_000_000_000 + 50 * 20_000_000 + 300_000_000)  # 300 ms late once
+    late = clk.map(
+        1000 + 20 * 50, 1_000_000_000 + 50 * 20_000_000 + 300_000_000
+    )  # 300 ms late once
     assert abs(late - (1_000_000_000 + 50 * 20_000_000)) < 5_000_000 and clk.resets == 0
     host = 1_000_000_000 + 51 * 20_000_000
     for i in range(4):  # rebooted: its counter starts again at 0

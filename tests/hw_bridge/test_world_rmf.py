@@ -22,8 +22,17 @@ def imported(tmp_path):
     building = write(convert(load_rmf(src)), tmp_path / "out")
     sim = tmp_path / "sim.yaml"
     start = f"L1:11.0,{synth.DOOR_LEFT_L1[1] - 1.5},{math.pi / 2}"  # 1.5 m in front of the door
-    sim.write_text(yaml.safe_dump({"seed": 3, "people": {"per_floor": 0}, "robot": {"start": start},
-                                   "lidar": {"noise_m": 0.0, "dropout": 0.0}, "camera": {"enabled": False}}))
+    sim.write_text(
+        yaml.safe_dump(
+            {
+                "seed": 3,
+                "people": {"per_floor": 0},
+                "robot": {"start": start},
+                "lidar": {"noise_m": 0.0, "dropout": 0.0},
+                "camera": {"enabled": False},
+            }
+        )
+    )
     return building, sim
 
 
@@ -51,5 +60,7 @@ def test_robot_rides_the_imported_lift_into_the_other_levels_frame(imported):
         w.step(DT)
     t = w.truth_robot("r1")
     assert t.floor_id == "L2" and t.in_elevator == "lift1", t
-    x, y, yaw = synth.L2_TO_L1.apply_pose(st.x, st.y, st.yaw)  # back into L1's frame: the same place
+    x, y, yaw = synth.L2_TO_L1.apply_pose(
+        st.x, st.y, st.yaw
+    )  # back into L1's frame: the same place
     assert (x, y) == pytest.approx(before[:2], abs=0.02) and math.cos(yaw - before[2]) > 0.9999

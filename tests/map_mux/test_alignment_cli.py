@@ -27,7 +27,13 @@ from tests.map_mux.helpers import gdc_copy
 
 
 def test_transforms_compose_through_the_reference():
-    fr = BuildingFrames("2", {"3": FloorLink("3", "2", SE2(1.0, 2.0, 0.3)), "4": FloorLink("4", "2", SE2(-5.0, 0.5, -1.2))})
+    fr = BuildingFrames(
+        "2",
+        {
+            "3": FloorLink("3", "2", SE2(1.0, 2.0, 0.3)),
+            "4": FloorLink("4", "2", SE2(-5.0, 0.5, -1.2)),
+        },
+    )
     p = np.array([3.0, -4.0])
     direct = fr.get("3").inverse().apply(fr.get("4").apply(p))
     assert fr.between("4", "3").apply(p) == pytest.approx(direct)
@@ -43,7 +49,9 @@ def test_sidecar_round_trip_and_errors(tmp_path, gdc_building):
     save_alignment(tmp_path / "a.yaml", "gdc", fr)
     back = load_alignment(tmp_path / "a.yaml", b)
     assert back.get("3") == fr.get("3") and back.to_reference["3"].method == "refine"
-    (tmp_path / "bad.yaml").write_text(yaml.safe_dump({"transforms": {"7": {"x": 0, "y": 0, "yaw": 0}}}))
+    (tmp_path / "bad.yaml").write_text(
+        yaml.safe_dump({"transforms": {"7": {"x": 0, "y": 0, "yaw": 0}}})
+    )
     with pytest.raises(AlignmentError, match=r"bad.yaml: transforms.7: unknown floor"):
         load_alignment(tmp_path / "bad.yaml", b)
     (tmp_path / "ref.yaml").write_text(yaml.safe_dump({"reference_floor": "3", "transforms": {}}))
@@ -60,8 +68,22 @@ def test_fewer_than_two_common_features_names_both_floors(tmp_path):
 
 
 def test_align_all_chains_through_an_aligned_floor(tmp_path):
-    b = load_building(gdc_copy(tmp_path, [{"id": "4", "level": 4, "map": str(tmp_path / "x.yaml"), "features": {"p": [0, 0], "q": [10, 0]}}]))
-    b.floors["3"].features.update({"p": (1.0, 1.0), "q": (1.0, 11.0)})  # floor 4 = floor 3 turned 90 deg and moved
+    b = load_building(
+        gdc_copy(
+            tmp_path,
+            [
+                {
+                    "id": "4",
+                    "level": 4,
+                    "map": str(tmp_path / "x.yaml"),
+                    "features": {"p": [0, 0], "q": [10, 0]},
+                }
+            ],
+        )
+    )
+    b.floors["3"].features.update(
+        {"p": (1.0, 1.0), "q": (1.0, 11.0)}
+    )  # floor 4 = floor 3 turned 90 deg and moved
     frames, problems = align_all(b, "closed", np.random.default_rng(0))
     assert problems == {} and frames.to_reference["4"].method == "closed via 3"
     t43 = frames.between("4", "3")
@@ -71,7 +93,13 @@ def test_align_all_chains_through_an_aligned_floor(tmp_path):
 
 def test_config_validation(tmp_path):
     assert load_config(MapMuxConfig, "deploy/params/map_mux.yaml") == MapMuxConfig()
-    for text, match in [("startup_align_method: magic\n", "startup_align_method"), ("align: {ransac: {inlier_m: -1}}\n", "inlier_m"), ("align: {pso: {n_particles: many}}\n", "align.pso.n_particles: must be a finite number"), ("colour: red\n", "colour: unknown field"), ("require_confirmed: 1\n", "true or false")]:
+    for text, match in [
+        ("startup_align_method: magic\n", "startup_align_method"),
+        ("align: {ransac: {inlier_m: -1}}\n", "inlier_m"),
+        ("align: {pso: {n_particles: many}}\n", "align.pso.n_particles: must be a finite number"),
+        ("colour: red\n", "colour: unknown field"),
+        ("require_confirmed: 1\n", "true or false"),
+    ]:
         (tmp_path / "c.yaml").write_text(text)
         with pytest.raises(ConfigError, match=match):
             load_config(MapMuxConfig, tmp_path / "c.yaml")
@@ -79,14 +107,23 @@ def test_config_validation(tmp_path):
 
 @pytest.mark.parametrize("method", ["closed", "pso", "ransac", "refine"])
 def test_liftnav_align_prints_one_json_object(gdc_building, capsys, method):
-    assert main(["align", str(gdc_building), "--floor", "3", "--to", "2", "--method", method, "--json"]) == 0
+    assert (
+        main(
+            ["align", str(gdc_building), "--floor", "3", "--to", "2", "--method", method, "--json"]
+        )
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     assert (out["from"], out["to"], out["method"]) == ("3", "2", method)
-    assert set(out["residuals_m"]) == {f"elevator:{e}:{s}" for e in ("east", "south", "west") for s in ("left", "right")}
+    assert set(out["residuals_m"]) == {
+        f"elevator:{e}:{s}" for e in ("east", "south", "west") for s in ("left", "right")
+    }
     assert abs(out["x_m"]) < 0.2 and abs(out["y_m"]) < 0.2 and abs(out["yaw_rad"]) < 0.02
     assert 0.2 < out["rms_m"] < 0.35
     if method == "pso":
-        assert out["trace_j"][-1] == pytest.approx(out["cost_j"]) and out["cost_j"] <= 0.37911 * 1.01
+        assert (
+            out["trace_j"][-1] == pytest.approx(out["cost_j"]) and out["cost_j"] <= 0.37911 * 1.01
+        )
     if method == "refine":
         assert out["detail"]["accepted"] is True
 

@@ -44,7 +44,11 @@ def test_move_map_puts_every_wall_where_the_transform_says(floor2):
 def test_refine_reaches_a_fraction_of_a_cell_from_rough_features(floor2, seed):
     b, fm = floor2
     rng = np.random.default_rng(seed)
-    t_true = SE2(float(rng.uniform(-20, 20)), float(rng.uniform(-20, 20)), float(rng.uniform(-math.pi, math.pi)))
+    t_true = SE2(
+        float(rng.uniform(-20, 20)),
+        float(rng.uniform(-20, 20)),
+        float(rng.uniform(-math.pi, math.pi)),
+    )
     feats = b.features("2")
     names = sorted(feats)
     fa = np.array([feats[n] for n in names])

@@ -21,8 +21,15 @@ class Fleet:
         self.robot_bus = InMemoryBus(self.net)
         self.got: dict[str, list[OccupancyGrid]] = {}
         self.health: list[Health] = []
-        self.robot_bus.subscribe(keys.robot_map_all(), lambda k, p: self.got.setdefault(keys.robot_from_key(k), []).append(decode(p, OccupancyGrid, k)))
-        self.robot_bus.subscribe(keys.health_all(), lambda k, p: self.health.append(decode(p, Health, k)))
+        self.robot_bus.subscribe(
+            keys.robot_map_all(),
+            lambda k, p: self.got.setdefault(keys.robot_from_key(k), []).append(
+                decode(p, OccupancyGrid, k)
+            ),
+        )
+        self.robot_bus.subscribe(
+            keys.health_all(), lambda k, p: self.health.append(decode(p, Health, k))
+        )
         self.mux = MapMuxNode(InMemoryBus(self.net), building, config)
         self.mux.activate()
 
@@ -57,22 +64,27 @@ def test_a_late_nav_gets_the_current_map_by_query(gdc_building):
     assert f.robot_bus.query(keys.robot_map("r1")) == []  # floor unknown: no reply (not an error)
     f.floor("r1", "3")
     f.floor("r2", "2")
-    (k, p), = f.robot_bus.query(keys.robot_map("r1"))
+    ((k, p),) = f.robot_bus.query(keys.robot_map("r1"))
     assert k == keys.robot_map("r1") and decode(p, OccupancyGrid).floor_id == "3"
-    every = {keys.robot_from_key(k): decode(p, OccupancyGrid).floor_id for k, p in f.robot_bus.query(keys.robot_map_all())}
+    every = {
+        keys.robot_from_key(k): decode(p, OccupancyGrid).floor_id
+        for k, p in f.robot_bus.query(keys.robot_map_all())
+    }
     assert every == {"r1": "3", "r2": "2"}
 
 
 def test_building_maps_and_transforms_are_served(gdc_building):
     f = Fleet(gdc_building)
-    (_, p), = f.robot_bus.query(keys.building_map("gdc", "2"))
+    ((_, p),) = f.robot_bus.query(keys.building_map("gdc", "2"))
     assert decode(p, OccupancyGrid).data.shape == (1400, 1800)
-    assert {decode(p, OccupancyGrid).floor_id for _, p in f.robot_bus.query(keys.building_maps("gdc"))} == {"2", "3"}
-    (_, p), = f.robot_bus.query(keys.building_transform("gdc", "3"))
+    assert {
+        decode(p, OccupancyGrid).floor_id for _, p in f.robot_bus.query(keys.building_maps("gdc"))
+    } == {"2", "3"}
+    ((_, p),) = f.robot_bus.query(keys.building_transform("gdc", "3"))
     t = decode(p, FloorTransform)
     assert (t.floor_id, t.to_floor, t.method) == ("3", "2", "ransac")
     assert abs(t.x) < 0.1 and abs(t.y) < 0.1 and abs(t.yaw - 0.0108) < 1e-3 and 0.2 < t.rms_m < 0.3
-    (_, p), = f.robot_bus.query(keys.building_transform("gdc", "2"))
+    ((_, p),) = f.robot_bus.query(keys.building_transform("gdc", "2"))
     assert decode(p, FloorTransform).method == "reference"
     assert f.robot_bus.query(keys.building_map("gdc", "99")) == []
     assert len(f.robot_bus.query(keys.building_transforms("gdc"))) == 2
@@ -84,7 +96,9 @@ def test_a_broken_map_degrades_health_and_the_other_floors_are_served(tmp_path):
     f = Fleet(b)
     h = f.health[-1]
     assert h.status == "degraded" and "floor '4' failed to load" in h.detail
-    assert "no transform for floor '4'" in h.detail  # it shares no features with the reference either
+    assert (
+        "no transform for floor '4'" in h.detail
+    )  # it shares no features with the reference either
     f.floor("r1", "4")  # a robot on the broken floor: nothing to send, reported
     f.floor("r2", "3")
     assert f.floors_of("r1") == [] and f.floors_of("r2") == ["3"]
@@ -113,9 +127,26 @@ def test_require_confirmed_waits_for_a_confirmed_floor(gdc_building):
 
 def test_a_stored_alignment_is_served(tmp_path):
     b = gdc_copy(tmp_path)
-    (tmp_path / "alignment.yaml").write_text(yaml.safe_dump({"building": "gdc", "reference_floor": "2", "transforms": {"3": {"to": "2", "x": 0.5, "y": -0.25, "yaw": 0.01, "rms_m": 0.3, "method": "refine"}}}))
+    (tmp_path / "alignment.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "building": "gdc",
+                "reference_floor": "2",
+                "transforms": {
+                    "3": {
+                        "to": "2",
+                        "x": 0.5,
+                        "y": -0.25,
+                        "yaw": 0.01,
+                        "rms_m": 0.3,
+                        "method": "refine",
+                    }
+                },
+            }
+        )
+    )
     f = Fleet(b)
-    (_, p), = f.robot_bus.query(keys.building_transform("gdc", "3"))
+    ((_, p),) = f.robot_bus.query(keys.building_transform("gdc", "3"))
     t = decode(p, FloorTransform)
     assert (t.x, t.y, t.yaw, t.method) == (0.5, -0.25, 0.01, "sidecar:refine")
     assert f.health[-1].status == "ok"
@@ -126,7 +157,7 @@ def test_a_malformed_alignment_file_is_reported_and_features_used(tmp_path):
     (tmp_path / "alignment.yaml").write_text("transforms: {'3': {x: oops}}\n")
     f = Fleet(b)
     assert f.health[-1].status == "degraded" and "alignment.yaml" in f.health[-1].detail
-    (_, p), = f.robot_bus.query(keys.building_transform("gdc", "3"))
+    ((_, p),) = f.robot_bus.query(keys.building_transform("gdc", "3"))
     assert decode(p, FloorTransform).method == "ransac"
 
 

@@ -15,5 +15,12 @@ def gdc():
 
     b = load_building(GDC_BUILDING)
     m = b.load_map("3")
-    grid = OccupancyGrid(building=b.name, floor_id="3", resolution_m=m.resolution_m, origin=Pose2D(*m.origin), data=m.grid, version=1)
+    grid = OccupancyGrid(
+        building=b.name,
+        floor_id="3",
+        resolution_m=m.resolution_m,
+        origin=Pose2D(*m.origin),
+        data=m.grid,
+        version=1,
+    )
     return b, grid

@@ -22,14 +22,24 @@ from shared.building import load_building
 RES = 0.05
 
 
-def drive(amcl: Amcl, sim: ScanSimulator, truth: np.ndarray, rng: np.random.Generator, odom: DriftingOdometry | None = None):
+def drive(
+    amcl: Amcl,
+    sim: ScanSimulator,
+    truth: np.ndarray,
+    rng: np.random.Generator,
+    odom: DriftingOdometry | None = None,
+):
     """Feed the filter a true trajectory; returns (odometry, errors per step [(m, rad)])."""
     odom = odom or DriftingOdometry()
     errs = []
     prev = truth[0]
     for k, p in enumerate(truth):
         if k:
-            odom.step(math.hypot(p[0] - prev[0], p[1] - prev[1]), float((p[2] - prev[2] + math.pi) % (2 * math.pi) - math.pi), rng)
+            odom.step(
+                math.hypot(p[0] - prev[0], p[1] - prev[1]),
+                float((p[2] - prev[2] + math.pi) % (2 * math.pi) - math.pi),
+                rng,
+            )
         prev = p
         r, a = sim.scan(tuple(p), rng)
         amcl.update(odom.pose, r, a, sim.lidar.mount_xyyaw, sim.lidar.range_max_m)
@@ -39,7 +49,15 @@ def drive(amcl: Amcl, sim: ScanSimulator, truth: np.ndarray, rng: np.random.Gene
 
 def room_loop(start: tuple[float, float], laps: int = 1) -> np.ndarray:
     g = room_grid()
-    wps = [start, (5.5, 2.0), (10.5, 4.0), (8.5, 6.5), (5.5, 4.0), (1.5, 6.5), (1.0, 1.0)] * laps + [start]
+    wps = [
+        start,
+        (5.5, 2.0),
+        (10.5, 4.0),
+        (8.5, 6.5),
+        (5.5, 4.0),
+        (1.5, 6.5),
+        (1.0, 1.0),
+    ] * laps + [start]
     return drive_route(plan_route(g, RES, (0.0, 0.0), wps, clearance_m=0.35, cell_m=0.2), 0.0)
 
 
@@ -86,7 +104,7 @@ def test_updates_run_on_motion_thresholds_and_estimate_follows_odometry() -> Non
     sim = ScanSimulator(g, RES, (0.0, 0.0))
     a = Amcl(AmclParams(), rng)
     a.set_map(g, RES, (0.0, 0.0), "1")
-    a.initialize((6.0, 4.0, 0.0), np.diag([0.05 ** 2, 0.05 ** 2, 0.02 ** 2]))
+    a.initialize((6.0, 4.0, 0.0), np.diag([0.05**2, 0.05**2, 0.02**2]))
     r, ang = sim.scan((6.0, 4.0, 0.0), rng)
     mount, rmax = sim.lidar.mount_xyyaw, sim.lidar.range_max_m
     assert a.update((0.0, 0.0, 0.0), r, ang, mount, rmax)  # first scan after initialisation
@@ -108,7 +126,7 @@ def test_nomotion_updates_settle_a_wide_cloud_without_moving() -> None:
     sim = ScanSimulator(g, RES, (0.0, 0.0))
     a = Amcl(AmclParams(), rng)
     a.set_map(g, RES, (0.0, 0.0), "1")
-    a.initialize((6.1, 3.9, 0.05), np.diag([0.3 ** 2, 0.3 ** 2, 0.1 ** 2]))  # as after a floor switch
+    a.initialize((6.1, 3.9, 0.05), np.diag([0.3**2, 0.3**2, 0.1**2]))  # as after a floor switch
     mount, rmax = sim.lidar.mount_xyyaw, sim.lidar.range_max_m
     spread = []
     for k in range(9):  # standing still at (6, 4, 0): one forced first update, then none ...
@@ -147,12 +165,14 @@ def test_converges_from_a_wrong_initial_pose_on_gdc(gdc_building) -> None:
     m = b.load_map("3")
     locs = b.floor("3").locations
     rng = np.random.default_rng(5)
-    route = plan_route(m.grid, m.resolution_m, m.origin[:2], [locs["200"][:2], locs["500"][:2]], clearance_m=0.3)
+    route = plan_route(
+        m.grid, m.resolution_m, m.origin[:2], [locs["200"][:2], locs["500"][:2]], clearance_m=0.3
+    )
     truth = drive_route(route, locs["200"][2])[:250]  # about 12 m
     a = Amcl(AmclParams(), rng)
     a.set_map(m.grid, m.resolution_m, m.origin[:2], "3")
     x, y, yaw = truth[0]
-    a.initialize((x + 0.5, y - 0.4, yaw + 0.15), np.diag([0.5 ** 2, 0.5 ** 2, 0.25 ** 2]))
+    a.initialize((x + 0.5, y - 0.4, yaw + 0.15), np.diag([0.5**2, 0.5**2, 0.25**2]))
     assert pose_error(a.estimate()[0], truth[0])[0] > 0.3
     _, errs = drive(a, ScanSimulator(m.grid, m.resolution_m, m.origin[:2]), truth, rng)
     late = np.array(errs[-100:])
@@ -181,7 +201,7 @@ def _kidnap(config: AmclParams) -> np.ndarray:
 def test_recovers_from_a_kidnap_with_augmented_mcl() -> None:
     e = _kidnap(AmclParams())
     ok = np.flatnonzero((e[:, 0] < 0.15) & (e[:, 1] < 0.1))
-    assert len(ok) and e[ok[0]:, 0].max() < 0.3, "did not relocalise after the kidnap"
+    assert len(ok) and e[ok[0] :, 0].max() < 0.3, "did not relocalise after the kidnap"
     assert e[-50:, 0].max() < 0.15
 
 

@@ -49,18 +49,24 @@ def test_driving_backwards_is_not_charged_as_a_half_turn() -> None:
 
 def test_noise_free_motion_moves_particles_in_their_own_frame() -> None:
     poses = np.array([[1.0, 2.0, math.pi / 2], [0.0, 0.0, 0.0]])
-    sample_motion_odometry(poses, (5.0, 5.0, 0.0), (6.0, 5.0, 0.0), (0, 0, 0, 0), np.random.default_rng(0))
+    sample_motion_odometry(
+        poses, (5.0, 5.0, 0.0), (6.0, 5.0, 0.0), (0, 0, 0, 0), np.random.default_rng(0)
+    )
     np.testing.assert_allclose(poses, [[1.0, 3.0, math.pi / 2], [1.0, 0.0, 0.0]], atol=1e-12)
     # A turn on the spot followed by a step: odom (0,0,0) -> (0, 1, pi/2) is rot1 = pi/2, trans 1, rot2 0.
     p = np.array([[0.0, 0.0, math.pi]])
-    sample_motion_odometry(p, (0.0, 0.0, 0.0), (0.0, 1.0, math.pi / 2), (0, 0, 0, 0), np.random.default_rng(0))
+    sample_motion_odometry(
+        p, (0.0, 0.0, 0.0), (0.0, 1.0, math.pi / 2), (0, 0, 0, 0), np.random.default_rng(0)
+    )
     np.testing.assert_allclose(p, [[0.0, -1.0, -math.pi / 2]], atol=1e-12)
 
 
 def test_sampled_translation_spread_matches_alpha3() -> None:
     n = 40000
     poses = np.zeros((n, 3))
-    sample_motion_odometry(poses, (0.0, 0.0, 0.0), (2.0, 0.0, 0.0), (0, 0, 0.01, 0), np.random.default_rng(1))
+    sample_motion_odometry(
+        poses, (0.0, 0.0, 0.0), (2.0, 0.0, 0.0), (0, 0, 0.01, 0), np.random.default_rng(1)
+    )
     assert poses[:, 0].mean() == pytest.approx(2.0, abs=0.005)
     assert poses[:, 0].std() == pytest.approx(0.2, rel=0.03)  # sqrt(0.01 * 2^2)
     assert np.abs(poses[:, 1]).max() < 1e-12  # no rotation noise with alpha1 = alpha2 = 0
@@ -91,11 +97,17 @@ def _wall_field(unknown: bool = False) -> LikelihoodField:
 
 def test_distance_transform_of_a_wall() -> None:
     f = _wall_field()
-    np.testing.assert_allclose(f.distance_at(np.array([[0.55, 0.55], [1.05, 0.3], [0.85, 1.0], [-3.0, 0.0]])), [0.5, 0.0, 0.2, 2.0], atol=1e-6)
+    np.testing.assert_allclose(
+        f.distance_at(np.array([[0.55, 0.55], [1.05, 0.3], [0.85, 1.0], [-3.0, 0.0]])),
+        [0.5, 0.0, 0.2, 2.0],
+        atol=1e-6,
+    )
 
 
 def test_unknown_cells_are_not_obstacles() -> None:
-    assert _wall_field(unknown=True).distance_at(np.array([[1.65, 0.5]]))[0] == pytest.approx(0.6, abs=1e-6)
+    assert _wall_field(unknown=True).distance_at(np.array([[1.65, 0.5]]))[0] == pytest.approx(
+        0.6, abs=1e-6
+    )
 
 
 def test_likelihood_field_weights_hand_computed() -> None:
@@ -104,21 +116,21 @@ def test_likelihood_field_weights_hand_computed() -> None:
     poses = np.array([[0.55, 0.55, 0.0], [0.35, 0.55, 0.0], [0.55, 0.35, math.pi / 2]])
     # Beam of 0.5 m straight ahead: pose 0 ends in the wall (d = 0): pz = 0.8 + 0.2 / 4 = 0.85.
     w = f.weights(poses[:1], np.array([0.5]), np.array([0.0]), (0.0, 0.0, 0.0), **kw)
-    assert w[0] == pytest.approx(1 + 0.85 ** 3)
+    assert w[0] == pytest.approx(1 + 0.85**3)
     # A 0.3 m beam ends at x = 0.85 (d = 0.2 m): pz = 0.8 exp(-0.04 / 0.08) + 0.05.
     w = f.weights(poses[:1], np.array([0.3]), np.array([0.0]), (0.0, 0.0, 0.0), **kw)
     assert w[0] == pytest.approx(1 + (0.8 * math.exp(-0.5) + 0.05) ** 3, rel=1e-6)
     # The laser mount 0.2 m ahead of base: pose 1 sees what pose 0 sees; pose 2 with a beam at -90 deg too.
     w = f.weights(poses, np.array([0.5]), np.array([0.0]), (0.2, 0.0, 0.0), **kw)
-    assert w[1] == pytest.approx(1 + 0.85 ** 3)
+    assert w[1] == pytest.approx(1 + 0.85**3)
     w2 = f.weights(poses[2:], np.array([0.5]), np.array([-math.pi / 2]), (0.2, 0.0, 0.0), **kw)
-    assert w2[0] == pytest.approx(1 + 0.85 ** 3)
+    assert w2[0] == pytest.approx(1 + 0.85**3)
     # An end point off the map scores the max distance (2 m): 0.8 exp(-4 / 0.08) + 0.05 ~ 0.05.
     w = f.weights(poses[:1], np.array([3.0]), np.array([math.pi]), (0.0, 0.0, 0.0), **kw)
-    assert w[0] == pytest.approx(1 + 0.05 ** 3, rel=1e-6)
+    assert w[0] == pytest.approx(1 + 0.05**3, rel=1e-6)
     # Two beams add up.
     w = f.weights(poses[:1], np.array([0.5, 0.3]), np.array([0.0, 0.0]), (0.0, 0.0, 0.0), **kw)
-    assert w[0] == pytest.approx(1 + 0.85 ** 3 + (0.8 * math.exp(-0.5) + 0.05) ** 3, rel=1e-6)
+    assert w[0] == pytest.approx(1 + 0.85**3 + (0.8 * math.exp(-0.5) + 0.05) ** 3, rel=1e-6)
 
 
 def test_bad_maps_are_rejected_with_a_reason() -> None:

@@ -85,7 +85,9 @@ def test_door_zone_lethal_while_closed_free_while_open():
     assert d[door_cell] == LETHAL and d[car_cell] == LETHAL
     assert st.set_door_open("east", True)
     b = cm.update((1.0, 1.0, 0.0))
-    assert not b.is_empty() and b.r0 >= 25 and b.r1 <= g.shape[0]  # only the door region was rewritten
+    assert (
+        not b.is_empty() and b.r0 >= 25 and b.r1 <= g.shape[0]
+    )  # only the door region was rewritten
     assert d[door_cell] == FREE and d[car_cell] == FREE
     assert d[30, 10] == LETHAL  # the wall beside the door stays
     assert not st.set_door_open("east", True)  # no change, nothing to redo
@@ -96,7 +98,9 @@ def test_door_zone_lethal_while_closed_free_while_open():
 
 def test_the_car_the_robot_stands_in_stays_free_when_its_door_closes():
     g, st, cm = door_room()
-    g[31:, :] = -1  # the shaft behind the wall never seen: unknown in the map (a generated building)
+    g[
+        31:, :
+    ] = -1  # the shaft behind the wall never seen: unknown in the map (a generated building)
     st.set_map(g, RES, (0.0, 0.0))
     cm.update((1.0, 1.0, 0.0))
     d = cm.master.data
@@ -120,7 +124,9 @@ def test_obstacle_layer_marks_and_clears_along_rays():
     assert d[20, 30] == LETHAL
     assert (d[20, 11:29] == FREE).all()  # cleared on the way
     assert ob.grid[25, 30] == NO_INFORMATION
-    ob.add_scan((1.0, 2.05, 0.0), np.array([np.inf]), ang)  # the obstacle left: the ray passes through
+    ob.add_scan(
+        (1.0, 2.05, 0.0), np.array([np.inf]), ang
+    )  # the obstacle left: the ray passes through
     cm.update((1.0, 2.05, 0.0))
     assert d[20, 30] == FREE and ob.grid[20, 30] == FREE
     ob.reset()
@@ -159,7 +165,12 @@ def test_inflation_layer_around_a_pillar():
     g[20, 30] = 100
     st = StaticLayer()
     st.set_map(g, RES, (0.0, 0.0))
-    inf = InflationLayer(inscribed_radius_m=0.3, circumscribed_radius_m=0.4, inflation_radius_m=1.0, cost_scaling_factor=5.0)
+    inf = InflationLayer(
+        inscribed_radius_m=0.3,
+        circumscribed_radius_m=0.4,
+        inflation_radius_m=1.0,
+        cost_scaling_factor=5.0,
+    )
     cm = LayeredCostmap(master_for(g), [st, inf])
     cm.update((0.5, 0.5, 0.0))
     d = cm.master.data
@@ -177,26 +188,38 @@ def test_inflation_does_not_overwrite_unknown_below_inscribed():
     g[10, 16:] = -1
     st = StaticLayer()
     st.set_map(g, RES, (0.0, 0.0))
-    cm = LayeredCostmap(master_for(g), [st, InflationLayer(inscribed_radius_m=0.2, circumscribed_radius_m=0.2, inflation_radius_m=1.0)])
+    cm = LayeredCostmap(
+        master_for(g),
+        [
+            st,
+            InflationLayer(
+                inscribed_radius_m=0.2, circumscribed_radius_m=0.2, inflation_radius_m=1.0
+            ),
+        ],
+    )
     cm.update((0.5, 0.5, 0.0))
     assert cm.master.data[10, 16] == NO_INFORMATION
     g[10, 12] = -1
     st.set_map(g, RES, (0.0, 0.0))
     cm.update((0.5, 0.5, 0.0))
-    assert cm.master.data[10, 12] == INSCRIBED  # inside the inscribed radius the robot cannot be, known or not
+    assert (
+        cm.master.data[10, 12] == INSCRIBED
+    )  # inside the inscribed radius the robot cannot be, known or not
 
 
 def test_people_layer_gaussian_stretched_ahead_of_a_walker():
     g = np.zeros((60, 60), np.int8)
-    pl = PeopleLayer(amplitude=200.0, sigma_m=0.4, sigma_side_m=0.4, velocity_factor=1.0, person_radius_m=0.2)
+    pl = PeopleLayer(
+        amplitude=200.0, sigma_m=0.4, sigma_side_m=0.4, velocity_factor=1.0, person_radius_m=0.2
+    )
     cm = LayeredCostmap(master_for(g), [pl])
     pl.set_people(np.array([[3.05, 3.05, 1.0, 0.0]]))  # walking +x at 1 m/s
     cm.update((0.5, 0.5, 0.0))
     d = cm.master.data
     assert d[30, 30] == LETHAL  # the body
     ahead, behind, side = d[30, 36], d[30, 24], d[36, 30]  # 0.6 m ahead, behind, beside
-    assert ahead == int(200 * math.exp(-0.36 / (2 * 0.8 ** 2)))
-    assert behind == int(200 * math.exp(-0.36 / (2 * 0.4 ** 2)))
+    assert ahead == int(200 * math.exp(-0.36 / (2 * 0.8**2)))
+    assert behind == int(200 * math.exp(-0.36 / (2 * 0.4**2)))
     assert ahead > behind and ahead > side
     pl.set_people(np.array([[1.05, 1.05, 0.0, 0.0]]))  # moved away: the old costs go
     cm.update((0.5, 0.5, 0.0))
@@ -221,12 +244,24 @@ def test_layer_order_from_list():
     g[10, 10] = 100
     st = StaticLayer()
     st.set_map(g, RES, (0.0, 0.0))
-    infl = InflationLayer(inscribed_radius_m=0.2, circumscribed_radius_m=0.2, inflation_radius_m=0.6)
-    before = LayeredCostmap(master_for(g), [infl, st])  # inflation first: the static layer overwrites it
+    infl = InflationLayer(
+        inscribed_radius_m=0.2, circumscribed_radius_m=0.2, inflation_radius_m=0.6
+    )
+    before = LayeredCostmap(
+        master_for(g), [infl, st]
+    )  # inflation first: the static layer overwrites it
     before.update((0.5, 0.5, 0.0))
     assert before.master.data[10, 12] == FREE
     st2 = StaticLayer()
     st2.set_map(g, RES, (0.0, 0.0))
-    after = LayeredCostmap(master_for(g), [st2, InflationLayer(inscribed_radius_m=0.2, circumscribed_radius_m=0.2, inflation_radius_m=0.6)])
+    after = LayeredCostmap(
+        master_for(g),
+        [
+            st2,
+            InflationLayer(
+                inscribed_radius_m=0.2, circumscribed_radius_m=0.2, inflation_radius_m=0.6
+            ),
+        ],
+    )
     after.update((0.5, 0.5, 0.0))
     assert after.master.data[10, 12] == INSCRIBED

@@ -29,20 +29,31 @@ P = FreshnessParams()
 
 
 def test_speed_limit_falls_with_the_stalest_input_and_stops_beyond_its_stop_age():
-    assert speed_limit(0.05, 0.02, 0.1, P).factor == 1.0 and speed_limit(0.05, 0.02, 0.1, P).reason == ""
+    assert (
+        speed_limit(0.05, 0.02, 0.1, P).factor == 1.0
+        and speed_limit(0.05, 0.02, 0.1, P).reason == ""
+    )
     mid = (P.scan_fresh_s + P.scan_stop_s) / 2
     lim = speed_limit(mid, 0.02, 0.1, P)
     assert lim.factor == pytest.approx(1 - (1 - P.min_factor) / 2) and "scan" in lim.reason
     assert speed_limit(P.scan_stop_s + 0.1, 0.02, 0.1, P).factor == 0.0
     assert speed_limit(0.05, P.odom_stop_s + 0.1, 0.1, P).reason.startswith("odometry")
     assert speed_limit(None, 0.02, None, P).factor == 1.0  # inputs never heard are not watched
-    assert speed_limit(0.05, 0.02, P.people_stop_s + 1, P).factor == 0.0  # a tracker that went quiet: stop
+    assert (
+        speed_limit(0.05, 0.02, P.people_stop_s + 1, P).factor == 0.0
+    )  # a tracker that went quiet: stop
 
 
 def _scan(stamp_ns: int) -> LaserScan:
     n = 1081
-    return LaserScan(header=Header(stamp_ns, "laser", R), angle_min=-2.35, angle_increment=4.7 / (n - 1), range_min=0.05,
-                     range_max=30.0, ranges=np.full(n, 30.0, np.float32))
+    return LaserScan(
+        header=Header(stamp_ns, "laser", R),
+        angle_min=-2.35,
+        angle_increment=4.7 / (n - 1),
+        range_min=0.05,
+        range_max=30.0,
+        ranges=np.full(n, 30.0, np.float32),
+    )
 
 
 def _driving(gdc_, lease_s=0.0):
@@ -53,9 +64,17 @@ def _driving(gdc_, lease_s=0.0):
     node = NavNode(bus, NavConfig(), R, b, clock)
     node.activate()
     x, y, yaw = b.floor("3").locations["200"]
-    peer.publish(keys.odom(R), Odometry(header=Header(clock.t, "odom", R), pose=Pose2D(0.0, 0.0, 0.0)))
-    peer.publish(keys.nav_initial_pose(R), PoseEstimate(floor_id="3", pose=Pose2D(x, y, yaw),
-                                                         covariance=list(np.diag([0.01, 0.01, 0.003]).ravel())))
+    peer.publish(
+        keys.odom(R), Odometry(header=Header(clock.t, "odom", R), pose=Pose2D(0.0, 0.0, 0.0))
+    )
+    peer.publish(
+        keys.nav_initial_pose(R),
+        PoseEstimate(
+            floor_id="3",
+            pose=Pose2D(x, y, yaw),
+            covariance=list(np.diag([0.01, 0.01, 0.003]).ravel()),
+        ),
+    )
     peer.publish(keys.robot_map(R), grid)
     peer.publish(keys.people(R), PeopleTracks(header=Header(clock.t, "3/map", R), floor_id="3"))
     peer.publish(keys.scan(R), _scan(clock.t))
@@ -66,7 +85,9 @@ def _driving(gdc_, lease_s=0.0):
 
 
 def _feed(peer, clock, people=True):
-    peer.publish(keys.odom(R), Odometry(header=Header(clock.t, "odom", R), pose=Pose2D(0.0, 0.0, 0.0)))
+    peer.publish(
+        keys.odom(R), Odometry(header=Header(clock.t, "odom", R), pose=Pose2D(0.0, 0.0, 0.0))
+    )
     peer.publish(keys.scan(R), _scan(clock.t))
     if people:
         peer.publish(keys.people(R), PeopleTracks(header=Header(clock.t, "3/map", R), floor_id="3"))
@@ -110,16 +131,32 @@ def test_a_goal_whose_lease_is_not_renewed_is_canceled_with_the_reason(gdc):
 def test_a_restarted_nav_starts_from_its_saved_pose(gdc, tmp_path):
     b, grid = gdc
     f = tmp_path / "nav_r1.json"
-    save_pose(f, PoseEstimate(floor_id="3", pose=Pose2D(-1.0, -12.0, 0.5), covariance=list(np.diag([0.01] * 3).ravel())))
+    save_pose(
+        f,
+        PoseEstimate(
+            floor_id="3",
+            pose=Pose2D(-1.0, -12.0, 0.5),
+            covariance=list(np.diag([0.01] * 3).ravel()),
+        ),
+    )
     got = load_pose(f, 60.0)
     assert got.floor_id == "3" and got.pose.as_tuple() == (-1.0, -12.0, 0.5)
     assert load_pose(f, -1.0) is None  # too old
     net = InMemoryBus.Network()
-    node = NavNode(InMemoryBus(net), NavConfig(initial_floor="3", initial_location="200"), R, b, ManualClock(1), pose_file=f)
+    node = NavNode(
+        InMemoryBus(net),
+        NavConfig(initial_floor="3", initial_location="200"),
+        R,
+        b,
+        ManualClock(1),
+        pose_file=f,
+    )
     node.activate()
     InMemoryBus(net).publish(keys.robot_map(R), grid)
     node.step()
     (x, y, _), *_ = node.ctrl.amcl.estimate()
-    assert abs(x + 1.0) < 0.3 and abs(y + 12.0) < 0.3  # not location 200, where the deployment started it
+    assert (
+        abs(x + 1.0) < 0.3 and abs(y + 12.0) < 0.3
+    )  # not location 200, where the deployment started it
     f.write_text("{not json")
     assert load_pose(f, 60.0) is None

@@ -38,7 +38,14 @@ def make(gdc, with_map=True, located=True):
     peer.publish(keys.odom(R), Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
     if located:
         x, y, yaw = b.floor("3").locations["200"]
-        peer.publish(keys.nav_initial_pose(R), PoseEstimate(floor_id="3", pose=Pose2D(x, y, yaw), covariance=list(np.diag([0.01, 0.01, 0.003]).ravel())))
+        peer.publish(
+            keys.nav_initial_pose(R),
+            PoseEstimate(
+                floor_id="3",
+                pose=Pose2D(x, y, yaw),
+                covariance=list(np.diag([0.01, 0.01, 0.003]).ravel()),
+            ),
+        )
     if with_map:
         peer.publish(keys.robot_map(R), grid)
     node.step()
@@ -79,14 +86,29 @@ def test_map_found_by_query_at_start(gdc):
     assert est.floor_id == "3" and abs(est.pose.x + 5.45) < 0.5
 
 
-@pytest.mark.parametrize("goal, reason", [
-    (NavGoal(goal_id="f", floor_id="2", x=4.05, y=-5.15), "on floor '2' but the robot is on floor '3'"),
-    (NavGoal(goal_id="o", floor_id="3", x=500.0, y=0.0), "off the map"),
-    (NavGoal(goal_id="w", floor_id="3", x=-5.45, y=-5.63), "inside an obstacle"),  # the corridor wall
-    (NavGoal(goal_id="u", floor_id="3", x=-59.0, y=-22.0), "unmapped"),
-    (NavGoal(goal_id="e", floor_id="3", x=-4.775, y=-2.15, mode="enter_elevator"), "door of elevator 'east' is not open"),
-    (NavGoal(goal_id="t", floor_id="3", x=-5.45, y=-4.75, tolerance_m=0.0), "tolerances positive"),
-])
+@pytest.mark.parametrize(
+    "goal, reason",
+    [
+        (
+            NavGoal(goal_id="f", floor_id="2", x=4.05, y=-5.15),
+            "on floor '2' but the robot is on floor '3'",
+        ),
+        (NavGoal(goal_id="o", floor_id="3", x=500.0, y=0.0), "off the map"),
+        (
+            NavGoal(goal_id="w", floor_id="3", x=-5.45, y=-5.63),
+            "inside an obstacle",
+        ),  # the corridor wall
+        (NavGoal(goal_id="u", floor_id="3", x=-59.0, y=-22.0), "unmapped"),
+        (
+            NavGoal(goal_id="e", floor_id="3", x=-4.775, y=-2.15, mode="enter_elevator"),
+            "door of elevator 'east' is not open",
+        ),
+        (
+            NavGoal(goal_id="t", floor_id="3", x=-5.45, y=-4.75, tolerance_m=0.0),
+            "tolerances positive",
+        ),
+    ],
+)
 def test_bad_goals_are_rejected_with_their_reason(gdc, goal, reason):
     node, peer, _ = make(gdc)
     rep = ask(peer, goal)
@@ -112,7 +134,9 @@ def test_good_goal_accepted_path_status_and_commands_then_cancel(gdc):
     for _ in range(5):
         clock.advance(0.1)
         node.step()
-    assert sum(1 for k, _ in node.node.bus.published if k == keys.cmd_vel(R)) == n_before + 5  # every cycle while active
+    assert (
+        sum(1 for k, _ in node.node.bus.published if k == keys.cmd_vel(R)) == n_before + 5
+    )  # every cycle while active
     st = last(node.node.bus, keys.nav_status(R), NavStatus)
     assert st.state == "active" and st.goal_id == "g" and st.distance_remaining_m > 10
     rep = ask(peer, NavGoal(goal_id="g", cancel=True))
@@ -129,7 +153,9 @@ def test_enter_elevator_needs_the_open_door_and_ends_facing_it(gdc):
     rep = ask(peer, NavGoal(goal_id="in", floor_id="3", x=-4.775, y=-2.15, mode="enter_elevator"))
     assert rep.accepted, rep.reason
     g = node.ctrl.goal
-    assert g.elevator_id == "east" and g.yaw == pytest.approx(-np.pi / 2)  # the car lies +y of its door: face -y
+    assert g.elevator_id == "east" and g.yaw == pytest.approx(
+        -np.pi / 2
+    )  # the car lies +y of its door: face -y
     assert node.ctrl.plan.poses[-1, 1] > -3.15  # the path crosses the door line
     peer.publish(keys.elevator_door(R), DoorState(elevator_id="east", floor_id="3", state="closed"))
     rep = ask(peer, NavGoal(goal_id="in2", floor_id="3", x=-4.775, y=-2.15, mode="enter_elevator"))

@@ -25,7 +25,14 @@ from tests.nav.test_node import R, ask, make
 def gdc():
     b = load_building(GDC_BUILDING)
     m = b.load_map("3")
-    return b, OccupancyGrid(building=b.name, floor_id="3", resolution_m=m.resolution_m, origin=Pose2D(*m.origin), data=m.grid, version=1)
+    return b, OccupancyGrid(
+        building=b.name,
+        floor_id="3",
+        resolution_m=m.resolution_m,
+        origin=Pose2D(*m.origin),
+        data=m.grid,
+        version=1,
+    )
 
 
 GOOD_GOAL = NavGoal(goal_id="g", floor_id="3", x=-1.05, y=-12.3)
@@ -39,7 +46,12 @@ def _bomb(grid) -> bytes:
     """The map's payload with its cells replaced by 389 kB of zlib that inflates to 400 MB."""
     raw = msgspec.msgpack.decode(encode(grid))
     h, w = grid.data.shape
-    raw["data"] = {"dtype": "|i1", "shape": [h, w], "data": zlib_zeros(400_000_000), "codec": "zlib"}
+    raw["data"] = {
+        "dtype": "|i1",
+        "shape": [h, w],
+        "data": zlib_zeros(400_000_000),
+        "codec": "zlib",
+    }
     return msgspec.msgpack.encode(raw)
 
 
@@ -47,13 +59,18 @@ def _bad(gdc, name):
     _, grid = gdc
     return {
         "nan_angle_increment": (keys.scan(R), _scan(angle_increment=float("nan"))),
-        "zero_resolution_map": (keys.robot_map(R), msgspec.structs.replace(grid, resolution_m=0.0, version=7)),
+        "zero_resolution_map": (
+            keys.robot_map(R),
+            msgspec.structs.replace(grid, resolution_m=0.0, version=7),
+        ),
         "two_d_ranges": (keys.scan(R), _scan(ranges=np.full((27, 20), 3.0, np.float32))),
         "zlib_bomb_map": (keys.robot_map(R), _bomb(grid)),
     }[name]
 
 
-@pytest.mark.parametrize("name", ["nan_angle_increment", "zero_resolution_map", "two_d_ranges", "zlib_bomb_map"])
+@pytest.mark.parametrize(
+    "name", ["nan_angle_increment", "zero_resolution_map", "two_d_ranges", "zlib_bomb_map"]
+)
 def test_bad_message_is_counted_and_nav_keeps_working(gdc, name):
     node, peer, clock = make(gdc)
     key, bad = _bad(gdc, name)

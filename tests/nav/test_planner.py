@@ -51,7 +51,9 @@ def reference_cost(cm: Costmap2D, cfg: GlobalPlannerParams, start_rc, goal_rc) -
                 if dr and dq and not (trav[r + dr, q] and trav[r, q + dq]):
                     continue
                 length = RES * math.hypot(dr, dq)
-                g[idx(r, q), idx(r2, q2)] = length * (1 + cfg.cost_factor * (c[r, q] + c[r2, q2]) / (2 * 252))
+                g[idx(r, q), idx(r2, q2)] = length * (
+                    1 + cfg.cost_factor * (c[r, q] + c[r2, q2]) / (2 * 252)
+                )
     d = shortest_path(g.tocsr(), method="D", directed=True, indices=idx(*start_rc))
     return float(d[idx(*goal_rc)])
 
@@ -73,7 +75,9 @@ def test_dijkstra_cost_equals_scipy_shortest_path(seed):
 def test_astar_matches_dijkstra_cost():
     cm = random_costmap(4)
     d = plan(cm, (0.15, 0.15), (3.85, 2.85, 0.0), GlobalPlannerParams(downsample=1))
-    a = plan(cm, (0.15, 0.15), (3.85, 2.85, 0.0), GlobalPlannerParams(downsample=1, algorithm="astar"))
+    a = plan(
+        cm, (0.15, 0.15), (3.85, 2.85, 0.0), GlobalPlannerParams(downsample=1, algorithm="astar")
+    )
     assert a.cost == pytest.approx(d.cost, rel=1e-9)
 
 
@@ -97,7 +101,9 @@ def test_goal_in_obstacle_and_unreachable_goal_are_explained():
         plan(cm, (0.5, 0.5), (1.5, 0.5, 0.0), GlobalPlannerParams(downsample=1))
     cm.data[5:15, 2:8] = LETHAL
     with pytest.raises(PlanningError, match="in an obstacle"):
-        plan(cm, (0.05, 0.05), (0.5, 1.0, 0.0), GlobalPlannerParams(downsample=1, snap_radius_m=0.1))
+        plan(
+            cm, (0.05, 0.05), (0.5, 1.0, 0.0), GlobalPlannerParams(downsample=1, snap_radius_m=0.1)
+        )
     with pytest.raises(PlanningError, match="outside the costmap"):
         plan(cm, (0.5, 0.5), (5.0, 0.5, 0.0), GlobalPlannerParams(downsample=1))
 

@@ -31,7 +31,9 @@ def test_progress_monitor_declares_stuck_after_timeout_without_motion():
 
 
 def test_runner_tries_behaviours_in_order_then_is_exhausted():
-    r = RecoveryRunner(RecoveryParams(behaviors=("clear_costmaps", "rotate", "back_up"), max_rounds=1))
+    r = RecoveryRunner(
+        RecoveryParams(behaviors=("clear_costmaps", "rotate", "back_up"), max_rounds=1)
+    )
     names = [r.begin(0, (0.0, 0.0, 0.0)) for _ in range(3)]
     assert names == ["clear_costmaps", "rotate", "back_up"] and r.exhausted
     r.reset()
@@ -63,17 +65,25 @@ def test_back_up_stops_at_distance_or_when_blocked_behind():
 
 def test_deploy_params_load():
     cfg = load_config(NavConfig, REPO / "deploy" / "params" / "nav.yaml")
-    assert [s.type for s in cfg.local_costmap.layers] == ["static", "obstacle", "people", "inflation"]
+    assert [s.type for s in cfg.local_costmap.layers] == [
+        "static",
+        "obstacle",
+        "people",
+        "inflation",
+    ]
     assert cfg.controller.control_rate_hz >= 10 and cfg.planner.algorithm == "dijkstra"
 
 
-@pytest.mark.parametrize("text, field", [
-    ("teb: {v_max_mps: fast}", "teb.v_max_mps"),
-    ("planner: {nope: 1}", "planner.nope"),
-    ("local_costmap: {layers: [{type: lava}]}", "local_costmap.layers[0].type"),
-    ("controller: {control_rate_hz: 5.0}", "control_rate_hz"),
-    ("local_costmap: {layers: [{type: obstacle}]}", "needs a static layer"),
-])
+@pytest.mark.parametrize(
+    "text, field",
+    [
+        ("teb: {v_max_mps: fast}", "teb.v_max_mps"),
+        ("planner: {nope: 1}", "planner.nope"),
+        ("local_costmap: {layers: [{type: lava}]}", "local_costmap.layers[0].type"),
+        ("controller: {control_rate_hz: 5.0}", "control_rate_hz"),
+        ("local_costmap: {layers: [{type: obstacle}]}", "needs a static layer"),
+    ],
+)
 def test_bad_config_names_the_field(tmp_path, text, field):
     p = tmp_path / "nav.yaml"
     p.write_text(text)

@@ -19,7 +19,9 @@ CONFIG = REPO / "deploy" / "params" / "nav.yaml"
 
 def make(gdc_building, tmp_path, start: str) -> NavSim:
     sim = tmp_path / "sim.yaml"
-    sim.write_text(f"seed: 2\npeople: {{per_floor: 0}}\nelevators: {{dwell_s: 120.0, start_floor: '3'}}\nrobot: {{start: '{start}'}}\n")
+    sim.write_text(
+        f"seed: 2\npeople: {{per_floor: 0}}\nelevators: {{dwell_s: 120.0, start_floor: '3'}}\nrobot: {{start: '{start}'}}\n"
+    )
     world = World.from_files(gdc_building, sim, robot="r1")
     ns = NavSim(world, load_config(NavConfig, CONFIG))
     ns.start()
@@ -48,7 +50,9 @@ def test_enter_elevator_through_the_open_door_and_face_it(gdc_building, tmp_path
             break
     assert w.truth_elevator("east").door_opening > 0.95
     ns.run_for(0.2, until_done=False)  # the door state reaches the static layer
-    reply, state, reason = ns.goto(-4.775, -2.15, 0.0, timeout_s=90.0, mode="enter_elevator", tolerance_m=0.3)
+    reply, state, reason = ns.goto(
+        -4.775, -2.15, 0.0, timeout_s=90.0, mode="enter_elevator", tolerance_m=0.3
+    )
     assert reply.accepted, reply.reason
     assert state == "succeeded", reason
     t = w.truth_robot("r1")
@@ -63,13 +67,23 @@ def test_relocalize_recovery_pulls_a_pose_off_along_the_corridor_back(gdc_buildi
     recovery re-spreads the particles and settles them on the scans without moving."""
     import numpy as np
 
-    ns = make(gdc_building, tmp_path, "3:-6.51,-4.78,-2.93")  # where it froze (a door frame in view)
+    ns = make(
+        gdc_building, tmp_path, "3:-6.51,-4.78,-2.93"
+    )  # where it froze (a door frame in view)
     ns.run_for(1.0, until_done=False, measure=False)
     _, (x, y, yaw) = ns.truth()
-    ns.ctrl.amcl.initialize((x - 0.2, y + 0.09, yaw - 0.08), np.diag([0.02**2, 0.02**2, 0.01**2]))  # confidently wrong
-    reply = ns.ctrl.handle_goal(NavGoal(goal_id="g", floor_id="3", x=x - 6.0, y=y, yaw=math.pi, mode="normal"), ns.world.stamp_ns)
+    ns.ctrl.amcl.initialize(
+        (x - 0.2, y + 0.09, yaw - 0.08), np.diag([0.02**2, 0.02**2, 0.01**2])
+    )  # confidently wrong
+    reply = ns.ctrl.handle_goal(
+        NavGoal(goal_id="g", floor_id="3", x=x - 6.0, y=y, yaw=math.pi, mode="normal"),
+        ns.world.stamp_ns,
+    )
     assert reply.accepted, reply.reason
-    assert ns.ctrl._begin_recovery(ns.world.stamp_ns, ns.ctrl.pose(), "test").phase == "recovery:relocalize"
+    assert (
+        ns.ctrl._begin_recovery(ns.world.stamp_ns, ns.ctrl.pose(), "test").phase
+        == "recovery:relocalize"
+    )
     ns.run_for(3.0, until_done=False, measure=False)
     _, (tx, ty, _) = ns.truth()
     assert math.hypot(tx - x, ty - y) < 0.02  # it stood still meanwhile

@@ -23,7 +23,14 @@ def field_with(points_xy=()) -> DistanceField:
     return DistanceField.from_mask(obs, RES, ORIGIN)
 
 
-def drive(cfg: TebParams, field: DistanceField, people=(), steps: int = 70, dt: float = 0.1, goal=(4.0, 0.0, 0.0)):
+def drive(
+    cfg: TebParams,
+    field: DistanceField,
+    people=(),
+    steps: int = 70,
+    dt: float = 0.1,
+    goal=(4.0, 0.0, 0.0),
+):
     teb = TimedElasticBand(cfg)
     path = np.column_stack([np.linspace(0, goal[0], 41), np.zeros(41)])
     pose = np.array([0.0, 0.0, 0.0])
@@ -37,20 +44,38 @@ def drive(cfg: TebParams, field: DistanceField, people=(), steps: int = 70, dt: 
         v_new, w_new = limit_command(r.v_mps, r.w_rps, v, w, cfg, dt)
         log.append((pose.copy(), v_new, w_new, r))
         v, w = v_new, w_new
-        pose = pose + np.array([v * math.cos(pose[2] + w * dt / 2) * dt, v * math.sin(pose[2] + w * dt / 2) * dt, w * dt])
+        pose = pose + np.array(
+            [
+                v * math.cos(pose[2] + w * dt / 2) * dt,
+                v * math.sin(pose[2] + w * dt / 2) * dt,
+                w * dt,
+            ]
+        )
         if math.hypot(pose[0] - goal[0], pose[1] - goal[1]) < 0.3:
             break
     return log, pose
 
 
-@pytest.mark.parametrize("cfg", [TebParams(), TebParams(circle_offsets_m=(0.15, -0.15), circle_radius_m=0.34, min_obstacle_dist_m=0.1)])
+@pytest.mark.parametrize(
+    "cfg",
+    [
+        TebParams(),
+        TebParams(circle_offsets_m=(0.15, -0.15), circle_radius_m=0.34, min_obstacle_dist_m=0.1),
+    ],
+)
 def test_sparsity_covers_the_true_jacobian(cfg):
     teb = TimedElasticBand(cfg)
-    teb.step((0.0, 0.0, 0.1), (0.2, 0.0), (2.5, 0.3, 0.0), np.array([[0.0, 0.0], [1.2, 0.1], [2.5, 0.3]]),
-             field_with([(1.2, 0.4), (1.3, 0.4)]), np.array([[1.5, -0.6, 0.0, 0.3], [2.0, 1.0, -0.2, 0.0]]))
+    teb.step(
+        (0.0, 0.0, 0.1),
+        (0.2, 0.0),
+        (2.5, 0.3, 0.0),
+        np.array([[0.0, 0.0], [1.2, 0.1], [2.5, 0.3]]),
+        field_with([(1.2, 0.4), (1.3, 0.4)]),
+        np.array([[1.5, -0.6, 0.0, 0.3], [2.0, 1.0, -0.2, 0.0]]),
+    )
     fun, z0, sparsity = teb.last_problem
     z = z0 + np.random.default_rng(0).normal(0, 0.05, z0.size)
-    z[-(len(teb.dts)):] = np.abs(z[-(len(teb.dts)):]) + 0.1
+    z[-(len(teb.dts)) :] = np.abs(z[-(len(teb.dts)) :]) + 0.1
     f0 = fun(z)
     pattern = sparsity.toarray() > 0
     assert pattern.shape == (f0.size, z.size)
@@ -58,7 +83,9 @@ def test_sparsity_covers_the_true_jacobian(cfg):
         dz = np.zeros_like(z)
         dz[j] = 1e-6
         col = np.abs(fun(z + dz) - f0) > 1e-12
-        assert not (col & ~pattern[:, j]).any(), f"variable {j} changes residuals outside the declared sparsity"
+        assert not (col & ~pattern[:, j]).any(), (
+            f"variable {j} changes residuals outside the declared sparsity"
+        )
     assert pattern.mean() < 0.2  # and it is sparse
 
 
@@ -68,7 +95,11 @@ def test_free_space_commands_within_limits_and_goal_reached():
     vs = np.array([e[1] for e in log])
     ws = np.array([e[2] for e in log])
     assert math.hypot(pose[0] - 4.0, pose[1]) < 0.35
-    assert vs.max() <= 0.5 + 1e-9 and vs.min() >= -cfg.v_back_max_mps - 1e-9 and np.abs(ws).max() <= 0.8 + 1e-9
+    assert (
+        vs.max() <= 0.5 + 1e-9
+        and vs.min() >= -cfg.v_back_max_mps - 1e-9
+        and np.abs(ws).max() <= 0.8 + 1e-9
+    )
     assert np.abs(np.diff(np.concatenate([[0.0], vs]))).max() <= 0.5 * 0.1 + 1e-9
     assert np.abs(np.diff(np.concatenate([[0.0], ws]))).max() <= 1.5 * 0.1 + 1e-9
     assert vs.max() > 0.4  # and it does drive at speed
@@ -98,7 +129,15 @@ def test_keeps_more_distance_from_a_person_than_from_an_obstacle():
 def test_infeasible_when_the_band_runs_into_a_wall():
     wall = [(0.45, y) for y in np.arange(-2.9, 2.9, 0.05)]  # within the checked first poses
     teb = TimedElasticBand(TebParams())
-    r = teb.step((0.0, 0.0, 0.0), (0.0, 0.0), (2.0, 0.0, 0.0), np.array([[0.0, 0.0], [2.0, 0.0]]), field_with(wall), np.zeros((0, 4)), robot_radius_m=0.25)
+    r = teb.step(
+        (0.0, 0.0, 0.0),
+        (0.0, 0.0),
+        (2.0, 0.0, 0.0),
+        np.array([[0.0, 0.0], [2.0, 0.0]]),
+        field_with(wall),
+        np.zeros((0, 4)),
+        robot_radius_m=0.25,
+    )
     assert not r.feasible and r.min_obstacle_m < 0.25
 
 
@@ -116,21 +155,47 @@ def test_turning_to_the_goal_yaw_goes_on_when_the_estimate_jitters_past_the_tole
     from services.nav.controller import TebController
 
     drv, field = TebController(NavConfig()), field_with()
-    goal, path = (0.0, 0.0, -math.pi / 2), np.array([[0.0, -1.0, math.pi / 2], [0.0, 0.0, -math.pi / 2]])
+    goal, path = (
+        (0.0, 0.0, -math.pi / 2),
+        np.array([[0.0, -1.0, math.pi / 2], [0.0, 0.0, -math.pi / 2]]),
+    )
 
     def cmd(x: float, y: float, yaw: float):
-        return drv.command((x, y, yaw), (0.0, 0.0), path, 1, goal, 0.12, 0.1, field, np.zeros((0, 4)), 1.0, 0.1)
+        return drv.command(
+            (x, y, yaw), (0.0, 0.0), path, 1, goal, 0.12, 0.1, field, np.zeros((0, 4)), 1.0, 0.1
+        )
 
     assert cmd(0.0, -0.10, math.pi / 2 - 0.3).phase == "align"
     turning = cmd(-0.08, -0.10, 0.0)  # 0.13 m off now, half-way round
-    assert turning.phase == "align" and turning.w_rps < 0 and turning.v_mps == 0.0  # still turning to -pi/2
+    assert (
+        turning.phase == "align" and turning.w_rps < 0 and turning.v_mps == 0.0
+    )  # still turning to -pi/2
     drv.reset()
     assert cmd(-0.08, -0.10, 0.0).phase == "align"  # a fresh band keeps the latch ...
     drv.reset(new_goal=True)
-    assert cmd(-0.08, -0.10, 0.0).phase == "rotate"  # ... a new goal (the same spot sent again) does not
+    assert (
+        cmd(-0.08, -0.10, 0.0).phase == "rotate"
+    )  # ... a new goal (the same spot sent again) does not
     cmd(0.0, -0.10, 0.0)
     assert cmd(0.0, -0.30, 0.0).phase != "align"  # really pushed away: drive back to the spot
-    assert TebController(NavConfig()).command((-0.08, -0.10, 0.0), (0.0, 0.0), path, 1, goal, 0.12, 0.1, field, np.zeros((0, 4)), 1.0, 0.1).phase == "rotate"
+    assert (
+        TebController(NavConfig())
+        .command(
+            (-0.08, -0.10, 0.0),
+            (0.0, 0.0),
+            path,
+            1,
+            goal,
+            0.12,
+            0.1,
+            field,
+            np.zeros((0, 4)),
+            1.0,
+            0.1,
+        )
+        .phase
+        == "rotate"
+    )
 
 
 def test_the_safety_stop_keeps_off_tracked_people_riders_included():
@@ -139,12 +204,23 @@ def test_the_safety_stop_keeps_off_tracked_people_riders_included():
     from services.nav.config import NavConfig
     from services.nav.controller import TebController, footprint_body_distance
 
-    assert footprint_body_distance(np.array([[0.0, 0.0, 0.0]]), np.array([[0.8, 0.0], [0.0, 0.5]]), 0.3, 0.3) == pytest.approx(0.2)
-    assert footprint_body_distance(np.array([[0.0, 0.0, math.pi / 4]]), np.array([[0.0, 0.0]]), 0.3, 0.3) == 0.0
+    assert footprint_body_distance(
+        np.array([[0.0, 0.0, 0.0]]), np.array([[0.8, 0.0], [0.0, 0.5]]), 0.3, 0.3
+    ) == pytest.approx(0.2)
+    assert (
+        footprint_body_distance(
+            np.array([[0.0, 0.0, math.pi / 4]]), np.array([[0.0, 0.0]]), 0.3, 0.3
+        )
+        == 0.0
+    )
     drv, field = TebController(NavConfig(person_clearance_m=0.3)), field_with()
     rider = np.array([[0.62, 0.0]])  # 0.32 m ahead of the front edge
     assert drv.safe((0.0, 0.0, 0.0), 0.05, 0.0, field)  # no bodies: the costmap alone lets it go
-    assert not drv.safe((0.0, 0.0, 0.0), 0.2, 0.0, field, bodies=rider)  # 0.26 m in 0.3 s: too close
+    assert not drv.safe(
+        (0.0, 0.0, 0.0), 0.2, 0.0, field, bodies=rider
+    )  # 0.26 m in 0.3 s: too close
     assert drv.safe((0.0, 0.0, 0.0), -0.1, 0.0, field, bodies=rider)  # backing away is fine
     assert drv.safe((0.0, 0.0, 0.0), 0.2, 0.0, field, bodies=np.array([[0.0, 1.5]]))
-    assert TebController(NavConfig()).safe((0.0, 0.0, 0.0), 0.2, 0.0, field, bodies=rider)  # off by default
+    assert TebController(NavConfig()).safe(
+        (0.0, 0.0, 0.0), 0.2, 0.0, field, bodies=rider
+    )  # off by default

@@ -23,7 +23,9 @@ def leg_circles(people_xy, heading: float = 0.0):
     return np.array(c).reshape(-1, 2), np.full(len(c), 0.06)
 
 
-def scan_msg(robot: str, stamp_ns: int, pose: tuple[float, float, float], people_xy, rng=None) -> LaserScan:
+def scan_msg(
+    robot: str, stamp_ns: int, pose: tuple[float, float, float], people_xy, rng=None
+) -> LaserScan:
     """A scan taken from ``pose`` (map frame) of people's legs (map frame); laser at the base origin."""
     x, y, yaw = pose
     ang = ANGLE_MIN + INC * np.arange(N_BEAMS)
@@ -31,17 +33,49 @@ def scan_msg(robot: str, stamp_ns: int, pose: tuple[float, float, float], people
     rng_m, _ = cast_circles(c, r, x, y, ang + yaw, 12.0)
     if rng is not None:
         rng_m = rng_m + rng.normal(0, 0.01, rng_m.shape)
-    return LaserScan(header=Header(stamp_ns, "laser", robot), angle_min=ANGLE_MIN, angle_increment=INC, range_min=0.05,
-                     range_max=12.0, ranges=rng_m.astype(np.float32))
+    return LaserScan(
+        header=Header(stamp_ns, "laser", robot),
+        angle_min=ANGLE_MIN,
+        angle_increment=INC,
+        range_min=0.05,
+        range_max=12.0,
+        ranges=rng_m.astype(np.float32),
+    )
 
 
-def pose_msg(robot: str, stamp_ns: int, floor: str, pose: tuple[float, float, float]) -> PoseEstimate:
-    return PoseEstimate(header=Header(stamp_ns, f"{floor}/map", robot), floor_id=floor, pose=Pose2D(*pose), converged=True)
+def pose_msg(
+    robot: str, stamp_ns: int, floor: str, pose: tuple[float, float, float]
+) -> PoseEstimate:
+    return PoseEstimate(
+        header=Header(stamp_ns, f"{floor}/map", robot),
+        floor_id=floor,
+        pose=Pose2D(*pose),
+        converged=True,
+    )
 
 
-def rgbd_msg(robot: str, stamp_ns: int, rgb: np.ndarray, depth_mm: np.ndarray, intr, mount_height_m: float = 1.0) -> RGBDFrame:
-    ok, jpg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90])
+def rgbd_msg(
+    robot: str,
+    stamp_ns: int,
+    rgb: np.ndarray,
+    depth_mm: np.ndarray,
+    intr,
+    mount_height_m: float = 1.0,
+) -> RGBDFrame:
+    ok, jpg = cv2.imencode(
+        ".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90]
+    )
     assert ok
     fx, fy, cx, cy = intr
-    return RGBDFrame(header=Header(stamp_ns, "camera", robot), width=rgb.shape[1], height=rgb.shape[0], rgb_jpeg=jpg.tobytes(),
-                     depth_mm=depth_mm, fx=fx, fy=fy, cx=cx, cy=cy, mount_height_m=mount_height_m)
+    return RGBDFrame(
+        header=Header(stamp_ns, "camera", robot),
+        width=rgb.shape[1],
+        height=rgb.shape[0],
+        rgb_jpeg=jpg.tobytes(),
+        depth_mm=depth_mm,
+        fx=fx,
+        fy=fy,
+        cx=cx,
+        cy=cy,
+        mount_height_m=mount_height_m,
+    )

@@ -40,8 +40,17 @@ def test_detects_simulated_people_and_places_them(detector, distance_m):
     n = 6
     for _ in range(n):
         lateral = rng.uniform(-0.25, 0.25) * distance_m
-        person = camera.HumanFigure(1, distance_m, lateral, rng.uniform(-3, 3), rng.uniform(1.55, 1.9),
-                                    tuple(int(v) for v in rng.integers(0, 255, 3)), (40, 40, 90), (220, 180, 150), rng.uniform(0, 6.3))
+        person = camera.HumanFigure(
+            1,
+            distance_m,
+            lateral,
+            rng.uniform(-3, 3),
+            rng.uniform(1.55, 1.9),
+            tuple(int(v) for v in rng.integers(0, 255, 3)),
+            (40, 40, 90),
+            (220, 180, 150),
+            rng.uniform(0, 6.3),
+        )
         rgb, depth = camera.render_rgbd(scene, (0.0, 0.0, 0.0), [person], None, cam, rng)
         boxes = detector.detect(rgb)
         if not boxes:
@@ -57,7 +66,9 @@ def test_detects_simulated_people_and_places_them(detector, distance_m):
 
 
 def test_empty_corridor_has_no_person(detector):
-    rgb, _ = camera.render_rgbd(corridor(), (0.0, 0.0, 0.3), [], None, camera.CameraModel(), np.random.default_rng(0))
+    rgb, _ = camera.render_rgbd(
+        corridor(), (0.0, 0.0, 0.3), [], None, camera.CameraModel(), np.random.default_rng(0)
+    )
     assert detector.detect(rgb) == []
 
 

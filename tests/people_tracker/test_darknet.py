@@ -92,8 +92,17 @@ def test_round_trip_random_weights(tmp_path):
         conv = net.convs[str(i)]
         if "gamma" in layer:
             scale = layer["gamma"] / np.sqrt(layer["var"] + BN_EPS)
-            np.testing.assert_allclose(conv.weight.detach().numpy(), layer["weight"] * scale[:, None, None, None], rtol=1e-6)
-            np.testing.assert_allclose(conv.bias.detach().numpy(), layer["beta"] - layer["mean"] * scale, rtol=1e-5, atol=1e-7)
+            np.testing.assert_allclose(
+                conv.weight.detach().numpy(),
+                layer["weight"] * scale[:, None, None, None],
+                rtol=1e-6,
+            )
+            np.testing.assert_allclose(
+                conv.bias.detach().numpy(),
+                layer["beta"] - layer["mean"] * scale,
+                rtol=1e-5,
+                atol=1e-7,
+            )
         else:
             np.testing.assert_array_equal(conv.weight.detach().numpy(), layer["weight"])
             np.testing.assert_array_equal(conv.bias.detach().numpy(), layer["bias"])
@@ -156,9 +165,17 @@ def sim_image() -> np.ndarray:
     g = np.zeros((300, 300), bool)
     g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = True
     scene = camera.CameraScene(g, 0.05, (-5.0, -7.5))
-    people = [camera.HumanFigure(1, 3.0, 0.5, 1.0, 1.75, (200, 40, 40), (40, 40, 90), (220, 180, 150), 0.3),
-              camera.HumanFigure(2, 5.0, -1.0, 2.0, 1.65, (40, 160, 40), (30, 30, 30), (150, 110, 80), 1.3)]
-    rgb, _ = camera.render_rgbd(scene, (0.0, 0.0, 0.0), people, None, camera.CameraModel(), np.random.default_rng(0))
+    people = [
+        camera.HumanFigure(
+            1, 3.0, 0.5, 1.0, 1.75, (200, 40, 40), (40, 40, 90), (220, 180, 150), 0.3
+        ),
+        camera.HumanFigure(
+            2, 5.0, -1.0, 2.0, 1.65, (40, 160, 40), (30, 30, 30), (150, 110, 80), 1.3
+        ),
+    ]
+    rgb, _ = camera.render_rgbd(
+        scene, (0.0, 0.0, 0.0), people, None, camera.CameraModel(), np.random.default_rng(0)
+    )
     return rgb
 
 
@@ -168,7 +185,14 @@ def test_yolov3_tiny_matches_opencv_dnn(size):
     det = YoloDetector(DEFAULT_DIR, size)
     blob, _, _, _ = letterbox(sim_image(), size)
     ours = det.raw(blob)
-    cv = np.concatenate([o.reshape(-1, 85) for o in _cv_rows(DEFAULT_DIR / "yolov3-tiny.cfg", DEFAULT_DIR / "yolov3-tiny.weights", blob)])
+    cv = np.concatenate(
+        [
+            o.reshape(-1, 85)
+            for o in _cv_rows(
+                DEFAULT_DIR / "yolov3-tiny.cfg", DEFAULT_DIR / "yolov3-tiny.weights", blob
+            )
+        ]
+    )
     n_cells = 3 * ((size // 32) ** 2 + (size // 16) ** 2)
     assert ours.shape == cv.shape == (n_cells, 85)
     np.testing.assert_allclose(ours[:, :5], cv[:, :5], atol=TOL)

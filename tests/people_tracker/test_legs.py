@@ -25,7 +25,9 @@ def scan(people, walls=(), rng=None, noise_m=0.01, pose=(0.0, 0.0)):
         for s in (-1, 1):  # legs 0.22 m apart across the heading
             centers.append((x - s * 0.11 * math.sin(heading), y + s * 0.11 * math.cos(heading)))
             radii.append(LEG_R)
-    r, _ = cast_circles(np.array(centers).reshape(-1, 2), np.array(radii), pose[0], pose[1], ANGLES, 10.0)
+    r, _ = cast_circles(
+        np.array(centers).reshape(-1, 2), np.array(radii), pose[0], pose[1], ANGLES, 10.0
+    )
     if len(walls):
         r = np.minimum(r, cast_segments(np.array(walls, float), pose[0], pose[1], ANGLES, 10.0))
     if rng is not None:
@@ -75,7 +77,11 @@ def test_recall_over_random_scenes():
 
 def test_straight_wall_and_wide_box_are_not_legs():
     rng = np.random.default_rng(2)
-    walls = ROOM + [[[3, -0.5], [3, 0.5]], [[3, -0.5], [3.6, -0.5]], [[3, 0.5], [3.6, 0.5]]]  # a 1 m box
+    walls = ROOM + [
+        [[3, -0.5], [3, 0.5]],
+        [[3, -0.5], [3.6, -0.5]],
+        [[3, 0.5], [3.6, 0.5]],
+    ]  # a 1 m box
     assert detect_legs(scan([], walls, rng), ANGLES, (0.0, 0.0, 0.0), LegParams()) == []
 
 

@@ -27,7 +27,13 @@ def make(building=None, **cfg):
     bus, probe = InMemoryBus(net), InMemoryBus(net)
     out: list[PeopleTracks] = []
     probe.subscribe(keys.people(R), lambda k, b: out.append(decode(b, PeopleTracks, k)))
-    node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(**{"camera_enabled": False, **cfg}), building, camera_thread=False)
+    node = PeopleTrackerNode(
+        bus,
+        R,
+        PeopleTrackerConfig(**{"camera_enabled": False, **cfg}),
+        building,
+        camera_thread=False,
+    )
     node.activate()
     return node, probe, out
 
@@ -76,8 +82,16 @@ def test_static_map_drops_people_inside_walls():
     node, probe, out = make()
     grid = np.zeros((100, 100), np.int8)
     grid[:, 40:44] = 100  # a wall at x in [2.0, 2.2) with origin 0
-    probe.publish(keys.robot_map(R), OccupancyGrid(header=Header(0, "2/map", R), floor_id="2", resolution_m=0.05,
-                                                   origin=Pose2D(0.0, 0.0, 0.0), data=grid))
+    probe.publish(
+        keys.robot_map(R),
+        OccupancyGrid(
+            header=Header(0, "2/map", R),
+            floor_id="2",
+            resolution_m=0.05,
+            origin=Pose2D(0.0, 0.0, 0.0),
+            data=grid,
+        ),
+    )
     drive(probe, 10, lambda t: [(2.1, 2.5), (1.0, 3.5)], pose=(1.0, 1.0, math.pi / 2))
     xs = [round(t.x, 1) for t in out[-1].tracks]
     # The legs in the wall go before pairing (their returns are on the map) or as a person centre in the wall.
@@ -89,14 +103,27 @@ def test_car_summary_when_looking_into_open_car(gdc_building):
     b = load_building(gdc_building)
     node, probe, out = make(building=b, wall_filter=False)
     door = b.elevators["east"].stops["2"]  # car at y > -3.45 between x -5.45 .. -4.15
-    probe.publish(keys.elevator_door(R), DoorState(header=Header(0, "", R), elevator_id="east", floor_id="2", state="open"))
-    drive(probe, 10, lambda t: [(-4.4, -2.3), (-5.3, -1.9)], pose=(door.center[0], door.center[1] - 2.0, math.pi / 2))
+    probe.publish(
+        keys.elevator_door(R),
+        DoorState(header=Header(0, "", R), elevator_id="east", floor_id="2", state="open"),
+    )
+    drive(
+        probe,
+        10,
+        lambda t: [(-4.4, -2.3), (-5.3, -1.9)],
+        pose=(door.center[0], door.center[1] - 2.0, math.pi / 2),
+    )
     car = out[-1].car
     assert car is not None and car.observed and car.elevator_id == "east"
     assert car.people_in_car == 2 and not car.doorway_blocked and not car.someone_exiting
     assert 2.9 < car.free_area_m2 < 3.7
-    probe.publish(keys.elevator_door(R), DoorState(header=Header(0, "", R), elevator_id="east", floor_id="2", state="closed"))
-    drive(probe, 1, lambda t: [], pose=(door.center[0], door.center[1] - 2.0, math.pi / 2), t0=10 * DT)
+    probe.publish(
+        keys.elevator_door(R),
+        DoorState(header=Header(0, "", R), elevator_id="east", floor_id="2", state="closed"),
+    )
+    drive(
+        probe, 1, lambda t: [], pose=(door.center[0], door.center[1] - 2.0, math.pi / 2), t0=10 * DT
+    )
     assert out[-1].car is None
     node.close()
 
@@ -109,10 +136,20 @@ def test_car_summary_of_the_open_door_in_view_among_several(gdc_building):
     door = b.elevators["east"].stops["2"]
     pose = (door.center[0], door.center[1] - 2.0, math.pi / 2)
     for eid, state in (("east", "open"), ("west", "closed")):
-        probe.publish(keys.elevator_door(R), DoorState(header=Header(0, "", R), elevator_id=eid, floor_id="2", state=state))
+        probe.publish(
+            keys.elevator_door(R),
+            DoorState(header=Header(0, "", R), elevator_id=eid, floor_id="2", state=state),
+        )
     drive(probe, 5, lambda t: [(-4.4, -2.3)], pose=pose)
-    assert out[-1].car is not None and out[-1].car.elevator_id == "east" and out[-1].car.people_in_car == 1
-    probe.publish(keys.elevator_door(R), DoorState(header=Header(10**9, "", R), elevator_id="west", floor_id="2", state="closed"))
+    assert (
+        out[-1].car is not None
+        and out[-1].car.elevator_id == "east"
+        and out[-1].car.people_in_car == 1
+    )
+    probe.publish(
+        keys.elevator_door(R),
+        DoorState(header=Header(10**9, "", R), elevator_id="west", floor_id="2", state="closed"),
+    )
     drive(probe, 1, lambda t: [(-4.4, -2.3)], pose=pose, t0=5 * DT)
     assert out[-1].car is None  # east's "open" is a second old
     node.close()
@@ -128,16 +165,22 @@ def test_camera_worker_feeds_tracker():
     bus, probe = InMemoryBus(net), InMemoryBus(net)
     out: list[PeopleTracks] = []
     probe.subscribe(keys.people(R), lambda k, b: out.append(decode(b, PeopleTracks, k)))
-    node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(legs_enabled=False, yolo_input_size=320), camera_thread=False)
+    node = PeopleTrackerNode(
+        bus, R, PeopleTrackerConfig(legs_enabled=False, yolo_input_size=320), camera_thread=False
+    )
     node.activate()
     rng = np.random.default_rng(0)
-    person = camera.HumanFigure(1, 4.0, 0.5, 2.0, 1.75, (200, 40, 40), (40, 40, 90), (220, 180, 150), 0.3)
+    person = camera.HumanFigure(
+        1, 4.0, 0.5, 2.0, 1.75, (200, 40, 40), (40, 40, 90), (220, 180, 150), 0.3
+    )
     for k in range(4):
         t = k * DT
         probe.publish(keys.nav_pose(R), pose_msg(R, t, "2", (0.0, 0.0, 0.0)))
         rgb, depth = camera.render_rgbd(scene, (0.0, 0.0, 0.0), [person], None, cam, rng)
         probe.publish(keys.rgbd(R), rgbd_msg(R, t, rgb, depth, cam.intrinsics()))
-        probe.publish(keys.rgbd(R), rgbd_msg(R, t, rgb, depth, cam.intrinsics()))  # a second one replaces it
+        probe.publish(
+            keys.rgbd(R), rgbd_msg(R, t, rgb, depth, cam.intrinsics())
+        )  # a second one replaces it
         assert node.process_latest_frame()
         probe.publish(keys.scan(R), scan_msg(R, t, (0.0, 0.0, 0.0), []))
     assert node.node.stats.dropped[keys.rgbd(R)] == 4 and node.frames_done == 4
@@ -152,7 +195,14 @@ def _empty_room_frame():
     g = np.zeros((100, 100), bool)
     g[0, :] = g[-1, :] = g[:, 0] = g[:, -1] = True
     cam = camera.CameraModel()
-    rgb, depth = camera.render_rgbd(camera.CameraScene(g, 0.05, (-2.5, -2.5)), (0.0, 0.0, 0.0), [], None, cam, np.random.default_rng(0))
+    rgb, depth = camera.render_rgbd(
+        camera.CameraScene(g, 0.05, (-2.5, -2.5)),
+        (0.0, 0.0, 0.0),
+        [],
+        None,
+        cam,
+        np.random.default_rng(0),
+    )
     return rgb, depth, cam.intrinsics()
 
 
@@ -183,7 +233,12 @@ def test_camera_rate_cap_bounds_detector_runs():
     rgb, depth, intr = _empty_room_frame()
     net = InMemoryBus.Network()
     bus, probe = InMemoryBus(net), InMemoryBus(net)
-    node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(legs_enabled=False, yolo_input_size=320, camera_max_rate_hz=2.0), camera_thread=True)
+    node = PeopleTrackerNode(
+        bus,
+        R,
+        PeopleTrackerConfig(legs_enabled=False, yolo_input_size=320, camera_max_rate_hz=2.0),
+        camera_thread=True,
+    )
     node.activate()
     try:
         probe.publish(keys.nav_pose(R), pose_msg(R, 0, "2", (0.0, 0.0, 0.0)))
@@ -208,19 +263,34 @@ class _NoDetector:
 def test_bad_camera_frames_and_odd_scans_are_counted_not_fatal():
     net = InMemoryBus.Network()
     bus, probe = InMemoryBus(net), InMemoryBus(net)
-    node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(), detector=_NoDetector(), camera_thread=False)
+    node = PeopleTrackerNode(
+        bus, R, PeopleTrackerConfig(), detector=_NoDetector(), camera_thread=False
+    )
     node.activate()
     out: list[PeopleTracks] = []
     probe.subscribe(keys.people(R), lambda k, b: out.append(decode(b, PeopleTracks, k)))
     probe.publish(keys.nav_pose(R), pose_msg(R, 0, "2", (0.0, 0.0, 0.0)))
-    good = rgbd_msg(R, 0, np.zeros((24, 32, 3), np.uint8), np.zeros((24, 32), np.uint16), (30.0, 30.0, 16.0, 12.0))
-    for frame in (msgspec_replace(good, rgb_jpeg=b"not a jpeg"), msgspec_replace(good, depth_mm=np.zeros((5, 5), np.uint16)),
-                  msgspec_replace(good, fx=0.0)):
+    good = rgbd_msg(
+        R,
+        0,
+        np.zeros((24, 32, 3), np.uint8),
+        np.zeros((24, 32), np.uint16),
+        (30.0, 30.0, 16.0, 12.0),
+    )
+    for frame in (
+        msgspec_replace(good, rgb_jpeg=b"not a jpeg"),
+        msgspec_replace(good, depth_mm=np.zeros((5, 5), np.uint16)),
+        msgspec_replace(good, fx=0.0),
+    ):
         probe.publish(keys.rgbd(R), frame)
         assert node.process_latest_frame() is False
     assert node.node.stats.decode_errors[keys.rgbd(R)] == 3
     scan = scan_msg(R, 0, (0.0, 0.0, 0.0), [(2.0, 0.0)])
-    for ranges in (np.zeros(0, np.float32), np.full(1081, np.nan, np.float32), np.array([1.0], np.float32)):
+    for ranges in (
+        np.zeros(0, np.float32),
+        np.full(1081, np.nan, np.float32),
+        np.array([1.0], np.float32),
+    ):
         probe.publish(keys.scan(R), msgspec_replace(scan, ranges=ranges))
     assert len(out) == 3 and all(o.tracks == [] for o in out)
     node.close()
@@ -237,8 +307,14 @@ def test_scan_worker_takes_the_newest_scan_and_counts_the_ones_it_skips(gdc_buil
     bus, probe = InMemoryBus(net), InMemoryBus(net)
     out: list[PeopleTracks] = []
     probe.subscribe(keys.people(R), lambda k, p: out.append(decode(p, PeopleTracks)))
-    node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(camera_enabled=False), load_building(gdc_building),
-                             camera_thread=False, scan_thread=True)
+    node = PeopleTrackerNode(
+        bus,
+        R,
+        PeopleTrackerConfig(camera_enabled=False),
+        load_building(gdc_building),
+        camera_thread=False,
+        scan_thread=True,
+    )
     node.activate()
     try:
         pose = (4.05, -5.15, 3.017)

@@ -25,8 +25,16 @@ def office(tmp_path_factory):
 
 
 def _args(**kw) -> argparse.Namespace:
-    a = dict(floor="2", seed=3, spawn_radius_m=6.0, camera_hz=5.0, pose_noise_m=0.05, pose_noise_rad=0.015, stop_s=4.0,
-             office_duration_s=24.0)
+    a = dict(
+        floor="2",
+        seed=3,
+        spawn_radius_m=6.0,
+        camera_hz=5.0,
+        pose_noise_m=0.05,
+        pose_noise_rad=0.015,
+        stop_s=4.0,
+        office_duration_s=24.0,
+    )
     a.update(kw)
     return argparse.Namespace(**a)
 
@@ -37,10 +45,14 @@ def _cfg() -> PeopleTrackerConfig:
 
 def test_corridor_with_furniture_and_no_people_makes_no_track(office):
     cfg = _cfg()
-    rec = bench_office.record(_args(seed=1, office_duration_s=30.0), office, 0, 0, None, cfg, lambda m: None)
+    rec = bench_office.record(
+        _args(seed=1, office_duration_s=30.0), office, 0, 0, None, cfg, lambda m: None
+    )
     assert rec.duration_s >= 29.0 and not rec.frames[0].truth
     out = bench_office.evaluate([rec], cfg)
-    assert out["max_track_id"] == 0 and out["false_tracks_per_min"] == 0.0  # not one confirmed track in 30 s
+    assert (
+        out["max_track_id"] == 0 and out["false_tracks_per_min"] == 0.0
+    )  # not one confirmed track in 30 s
     # The same drive without the alignment and the structure test: walls, corners and jambs become people.
     naive = bench_office.evaluate([rec], replace(cfg, wall_align=False, structure_point_m=0.0))
     assert naive["false_tracks_per_min"] >= 4.0

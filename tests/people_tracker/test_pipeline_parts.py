@@ -17,9 +17,27 @@ def test_wall_filter_margin_and_unknown():
     g[:, 10] = 100  # wall column at x in [0.5, 0.55)
     g[:, 18:] = -1  # unknown at x >= 0.9
     pts = np.array([[0.52, 0.5], [0.62, 0.5], [0.75, 0.5], [0.95, 0.5], [2.0, 0.5]])
-    assert grid_wall_test(g, 0.05, (0.0, 0.0), 65).__call__(pts).tolist() == [True, False, False, False, False]
-    assert grid_wall_test(g, 0.05, (0.0, 0.0), 65, margin_m=0.15)(pts).tolist() == [True, True, False, False, False]
-    assert grid_wall_test(g, 0.05, (0.0, 0.0), 65, 0.0, unknown_is_wall=True)(pts).tolist() == [True, False, False, True, False]
+    assert grid_wall_test(g, 0.05, (0.0, 0.0), 65).__call__(pts).tolist() == [
+        True,
+        False,
+        False,
+        False,
+        False,
+    ]
+    assert grid_wall_test(g, 0.05, (0.0, 0.0), 65, margin_m=0.15)(pts).tolist() == [
+        True,
+        True,
+        False,
+        False,
+        False,
+    ]
+    assert grid_wall_test(g, 0.05, (0.0, 0.0), 65, 0.0, unknown_is_wall=True)(pts).tolist() == [
+        True,
+        False,
+        False,
+        True,
+        False,
+    ]
 
 
 def test_door_zone():
@@ -42,7 +60,11 @@ def test_pose_buffer_interpolates_and_limits_age():
 def test_clear_mot_counts_switch_miss_fp_and_dont_care():
     m = ClearMot(0.5)
     m.frame({1: (0.0, 0.0), 2: (3.0, 0.0)}, {10: (0.1, 0.0), 20: (3.0, 0.1)})
-    m.frame({1: (0.0, 0.0), 2: (3.0, 0.0)}, {11: (0.1, 0.0), 20: (3.0, 0.1), 30: (6.0, 0.0), 40: (9.0, 0.0)}, dont_care=[(9.0, 0.2)])
+    m.frame(
+        {1: (0.0, 0.0), 2: (3.0, 0.0)},
+        {11: (0.1, 0.0), 20: (3.0, 0.1), 30: (6.0, 0.0), 40: (9.0, 0.0)},
+        dont_care=[(9.0, 0.2)],
+    )
     m.frame({1: (0.0, 0.0)}, {})
     s = m.summary()
     assert (s["gt"], s["id_switches"], s["false_positives"], s["misses"]) == (5, 1, 1, 1)
@@ -68,7 +90,10 @@ def test_config_errors_name_the_field(tmp_path):
         load_config(PeopleTrackerConfig, p)
     with pytest.raises(ConfigError, match="not found"):
         load_config(PeopleTrackerConfig, tmp_path / "missing.yaml")
-    assert load_config(PeopleTrackerConfig, "deploy/params/people_tracker.yaml") == PeopleTrackerConfig()
+    assert (
+        load_config(PeopleTrackerConfig, "deploy/params/people_tracker.yaml")
+        == PeopleTrackerConfig()
+    )
 
 
 def test_pipeline_fuses_camera_and_legs_into_one_track():
@@ -82,7 +107,9 @@ def test_pipeline_fuses_camera_and_legs_into_one_track():
         t = k * 100_000_000
         pipe.on_pose(pose_msg("r1", t, "2", (1.0, 2.0, np.pi / 2)))  # facing +y
         # The camera saw the person 3 m ahead (base frame x = 3), 5 cm off the legs.
-        assert pipe.on_camera(t, [PersonPoint(3.05, 0.0, 2.9, 1.7, 0.9, box)], SE2(0.1, 0.0, 0.0), 0.5)
+        assert pipe.on_camera(
+            t, [PersonPoint(3.05, 0.0, 2.9, 1.7, 0.9, box)], SE2(0.1, 0.0, 0.0), 0.5
+        )
         tracks = pipe.on_scan(scan_msg("r1", t, (1.0, 2.0, np.pi / 2), [(1.0, 5.0)]))
     (tr,) = tracks
     assert tr.sensors == ["camera", "legs"]

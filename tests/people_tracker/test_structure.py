@@ -25,7 +25,7 @@ def office_grid() -> np.ndarray:
     g[:4], g[-4:], g[:, :4], g[:, -4:] = 100, 100, 100, 100
 
     def box(x0, y0, x1, y1):
-        g[int(y0 / RES):int(y1 / RES), int(x0 / RES):int(x1 / RES)] = 100
+        g[int(y0 / RES) : int(y1 / RES), int(x0 / RES) : int(x1 / RES)] = 100
 
     box(2.0, 5.0, 3.2, 5.6)  # desk
     box(8.0, 1.0, 8.5, 1.45)  # cabinet
@@ -75,7 +75,9 @@ def test_alignment_refuses_without_walls_and_starts_from_the_last_correction():
     r = room_scan(g, true)
     est = (5.0, 3.0, math.radians(4.0))
     pts = to_map(r, est)
-    p = AlignParams(iterations=1)  # one Gauss-Newton step: how far the search gets depends on where it starts
+    p = AlignParams(
+        iterations=1
+    )  # one Gauss-Newton step: how far the search gets depends on where it starts
     cold, _ = align_scan(field, pts, est[:2], p)
     warm, _ = align_scan(field, pts, est[:2], p, init=SE2(*_rot_about(est[:2], -math.radians(3.8))))
     assert abs(warm.yaw + math.radians(4.0)) < math.radians(0.3)
@@ -101,7 +103,9 @@ def test_carve_cars_frees_the_car_and_keeps_its_walls():
     assert v(2.5, 2.49) == 0  # the doorway
     assert v(1.66, 3.2) == 100 and v(2.5, 4.04) == 100  # side and back car walls
     assert v(1.9, 2.46) == 100  # the front wall beside the opening
-    assert v(1.9, 2.3) == 0 and v(1.5, 2.6) == 100  # hallway untouched, shaft beside the car still solid
+    assert (
+        v(1.9, 2.3) == 0 and v(1.5, 2.6) == 100
+    )  # hallway untouched, shaft beside the car still solid
     assert g[60, 50] == 100  # the input is not modified
 
 
@@ -126,11 +130,13 @@ def test_leg_candidate_on_mapped_furniture_is_dropped_a_leg_beside_it_is_not():
     assert near(kept_map, 5.4, 4.45, 0.1) and near(kept_map, 5.62, 4.47, 0.1)  # the legs
     assert near(plain_map, 6.1, 4.1, 0.1)  # the pillar's corner is as round and small as a leg ...
     assert not near(kept_map, 6.1, 4.1, 0.3)  # ... but its returns are on the map
-    assert not any(field.at(np.array([q]))[0] < 0.12 for q in kept_map)  # nothing kept on the furniture
+    assert not any(
+        field.at(np.array([q]))[0] < 0.12 for q in kept_map
+    )  # nothing kept on the furniture
 
 
 def _det(x, y, sensors=("legs",), t=0):
-    return Detection(x, y, np.eye(2) * 0.08 ** 2, sensors, 0.9, t)
+    return Detection(x, y, np.eye(2) * 0.08**2, sensors, 0.9, t)
 
 
 def test_lidar_only_track_near_structure_needs_more_hits_camera_confirms_at_once():

@@ -15,7 +15,9 @@ from services.people_tracker.core_tracker import (
 DT_NS = 100_000_000  # 10 Hz
 
 
-def det(x: float, y: float, std: float = 0.08, sensors=("legs",), conf: float = 0.9, t: int = 0) -> Detection:
+def det(
+    x: float, y: float, std: float = 0.08, sensors=("legs",), conf: float = 0.9, t: int = 0
+) -> Detection:
     return Detection(x, y, np.eye(2) * std * std, sensors, conf, t)
 
 
@@ -33,8 +35,10 @@ def test_two_people_crossing_keep_their_ids():
         s = k * 0.1
         a = (s * 1.0, -3.0 + s * 1.0)  # walking up-right
         b = (s * 1.0, 3.0 - s * 1.0)  # walking down-right
-        dets = [det(a[0] + rng.normal(0, 0.05), a[1] + rng.normal(0, 0.05), t=t),
-                det(b[0] + rng.normal(0, 0.05), b[1] + rng.normal(0, 0.05), t=t)]
+        dets = [
+            det(a[0] + rng.normal(0, 0.05), a[1] + rng.normal(0, 0.05), t=t),
+            det(b[0] + rng.normal(0, 0.05), b[1] + rng.normal(0, 0.05), t=t),
+        ]
         tracks = tr.update(dets, t)
         if k >= 5:
             assert len(tracks) == 2
@@ -111,7 +115,7 @@ def test_fusion_merges_same_person_and_keeps_sensors():
     f = min(fused, key=lambda d: d.x)
     assert f.sensors == ("camera", "legs")
     # Information-weighted: closer to the precise leg detection, smaller covariance than both.
-    assert 1.07 < f.x < 1.1 and f.cov[0, 0] < 0.08 ** 2
+    assert 1.07 < f.x < 1.1 and f.cov[0, 0] < 0.08**2
     assert f.confidence > 0.9
 
 
@@ -133,7 +137,7 @@ def test_cv_model_matches_constant_velocity():
     Fm, Q = cv_matrices(0.5, 1.0)
     np.testing.assert_allclose(Fm @ [1, 2, 3, 4], [2.5, 4.0, 3, 4])
     assert Q.shape == (4, 4) and np.all(np.linalg.eigvalsh(Q) >= -1e-12)
-    assert np.isclose(Q[0, 0], 0.5 ** 4 / 4)
+    assert np.isclose(Q[0, 0], 0.5**4 / 4)
 
 
 def test_second_detection_of_same_person_does_not_make_a_second_track():

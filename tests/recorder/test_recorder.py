@@ -110,10 +110,18 @@ def test_node_records_everything_and_reports_health(tmp_path):
     assert h.decode_errors == {"liftnav/r1/sensor/scan": 1}
     assert sum(h.msgs_in.values()) == 301 and sum(h.msgs_out.values()) == 301 and h.dropped == {}
     contents = LogContents()
-    got = [r for r in read_log(tmp_path, contents=contents) if not r.key.startswith("liftnav/health/recorder")]
+    got = [
+        r
+        for r in read_log(tmp_path, contents=contents)
+        if not r.key.startswith("liftnav/health/recorder")
+    ]
     assert [r.key for r in got] == [k for k, _ in sent] + ["liftnav/r1/sensor/scan"]
     for (_, m), r in zip(sent, got, strict=False):
-        assert decode(r.data, type(m)) == m and r.publish_time_ns == m.header.stamp_ns and r.log_time_ns > 0
+        assert (
+            decode(r.data, type(m)) == m
+            and r.publish_time_ns == m.header.stamp_ns
+            and r.log_time_ns > 0
+        )
     assert got[-1].tag == ""
     md = dict(contents.metadata)[RECORDER_METADATA]
     assert md["dropped"] == "0" and md["undecodable"] == "1"

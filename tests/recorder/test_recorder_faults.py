@@ -59,7 +59,9 @@ def test_full_device_gives_error_counts_every_drop_and_recording_resumes(tmp_pat
     full = {"on": True}
     real_open = os.open
 
-    def open_on_dev_full(path, flags, mode=0o777):  # while "full", every recording lands on /dev/full
+    def open_on_dev_full(
+        path, flags, mode=0o777
+    ):  # while "full", every recording lands on /dev/full
         if full["on"] and Path(path).parent == out:
             return real_open("/dev/full", os.O_WRONLY)
         return real_open(path, flags, mode)
@@ -82,7 +84,10 @@ def test_full_device_gives_error_counts_every_drop_and_recording_resumes(tmp_pat
     contents = LogContents()
     list(read_log(out, contents=contents))
     md = dict(contents.metadata)[RECORDER_METADATA]
-    assert int(md["received"]) == int(md["written"]) + int(md["dropped"]) and int(md["dropped_disk"]) == dropped
+    assert (
+        int(md["received"]) == int(md["written"]) + int(md["dropped"])
+        and int(md["dropped_disk"]) == dropped
+    )
 
 
 def test_unwritable_folder_counts_every_sample_as_dropped(tmp_path):
@@ -99,7 +104,16 @@ def test_unwritable_folder_counts_every_sample_as_dropped(tmp_path):
     assert rec.writer.written[ODOM] == 0
 
 
-def _drive(w: RecorderWriter, q: SampleQueue, clock: dict, seconds: int, per_s: int, payload: bytes, key=ODOM, check=None):
+def _drive(
+    w: RecorderWriter,
+    q: SampleQueue,
+    clock: dict,
+    seconds: int,
+    per_s: int,
+    payload: bytes,
+    key=ODOM,
+    check=None,
+):
     """Offer ``per_s`` samples per simulated second and step the writer as its thread would."""
     for _ in range(seconds):
         for _ in range(per_s):
@@ -116,7 +130,9 @@ def _writer(tmp_path, free=lambda p: 10**12, **cfg):
     clock = {"wall": T0, "mono": 0.0}
     q = SampleQueue(100_000, 10**9)
     conf = RecorderConfig(output_dir=str(tmp_path), compression="none", **cfg)
-    w = RecorderWriter(conf, q, wall_ns=lambda: clock["wall"], mono=lambda: clock["mono"], free=free)
+    w = RecorderWriter(
+        conf, q, wall_ns=lambda: clock["wall"], mono=lambda: clock["mono"], free=free
+    )
     return w, q, clock
 
 
@@ -131,14 +147,22 @@ def test_low_free_space_stops_writing_counts_and_resumes(tmp_path):
     _drive(w, q, clock, 5, 10, _odom(2))
     w.close()
     assert not w.failing and 35 <= w.dropped[ODOM] + 0 <= 50 + 10  # the seconds with no room
-    assert _recorded(tmp_path)[ODOM] + w.dropped[ODOM] == 150 and w.written[ODOM] + w.dropped[ODOM] == 150
+    assert (
+        _recorded(tmp_path)[ODOM] + w.dropped[ODOM] == 150
+        and w.written[ODOM] + w.dropped[ODOM] == 150
+    )
     assert len(w.files) == 2  # closed when space ran low, a new file when it came back
 
 
 def test_retention_keeps_the_folder_under_its_cap_over_a_simulated_hour(tmp_path):
     cap = 4.0
-    w, q, clock = _writer(tmp_path, rotate_size_mb=1.0, keep_total_mb=cap, rotate_duration_s=120.0,
-                          chunk_size_bytes=64 * 1024)
+    w, q, clock = _writer(
+        tmp_path,
+        rotate_size_mb=1.0,
+        keep_total_mb=cap,
+        rotate_duration_s=120.0,
+        chunk_size_bytes=64 * 1024,
+    )
     payload = encode(scan(np.random.default_rng(1), 1, "r1", beams=600))  # 2.6 kB
     sizes = []
 
@@ -152,7 +176,9 @@ def test_retention_keeps_the_folder_under_its_cap_over_a_simulated_hour(tmp_path
     assert written_mb > 8 * cap and len(w.deleted) >= 6
     assert max(sizes) <= cap, f"folder reached {max(sizes):.2f} MB, cap {cap} MB"
     got = [m.log_time_ns for m in read_log(tmp_path)]
-    assert got == sorted(got) and got[-1] == T0 + 3599 * 1_000_000_000  # the newest data is all there
+    assert (
+        got == sorted(got) and got[-1] == T0 + 3599 * 1_000_000_000
+    )  # the newest data is all there
 
 
 def test_retention_by_age(tmp_path):
@@ -193,9 +219,13 @@ def test_fsync_once_per_chunk(tmp_path, monkeypatch):
 def small_tmpfs(tmp_path):
     mnt = tmp_path / "mnt"
     mnt.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=6m", "tmpfs", str(mnt)], capture_output=True)
+    r = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=6m", "tmpfs", str(mnt)], capture_output=True
+    )
     if r.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here ({r.stderr.decode().strip()}); the /dev/full test covers the full device")
+        pytest.skip(
+            f"cannot mount a tmpfs here ({r.stderr.decode().strip()}); the /dev/full test covers the full device"
+        )
     try:
         yield mnt
     finally:

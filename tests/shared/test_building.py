@@ -21,7 +21,9 @@ def test_gdc_loads_with_floors_elevators_and_doors(gdc_building):
     assert set(b.elevators) == {"east", "south", "west"}
     east = b.elevators["east"].stops["2"]
     assert east.width_m == pytest.approx(1.30)
-    assert east.inward_normal == pytest.approx((0.0, 1.0))  # (right-left) turned CCW: car lies at +y
+    assert east.inward_normal == pytest.approx(
+        (0.0, 1.0)
+    )  # (right-left) turned CCW: car lies at +y
     assert b.features("3")["elevator:east:left"] == (-5.35, -3.15)
     m = b.load_map("2")
     assert m.grid.shape == (1400, 1800) and m.resolution_m == pytest.approx(0.05)
@@ -82,13 +84,16 @@ def test_malformed_door(copy, door):
 def test_bad_yaml(copy):
     copy.write_text("name: gdc\nfloors: [\n  - id: '2'\n")
     problems = check_building(copy)
-    assert len(problems) == 1 and "not valid YAML" in problems[0].message and problems[0].field == "-"
+    assert (
+        len(problems) == 1 and "not valid YAML" in problems[0].message and problems[0].field == "-"
+    )
 
 
 def test_hallway_side_of_a_door_not_free(copy, gdc_building):
     # Door moved into the unmapped corner of floor 2: its hallway side is not free space.
     def move(r):
         r["elevators"][0]["stops"]["2"]["door"] = [[-50.0, -27.0], [-48.7, -27.0]]
+
     _edit(copy, move)
     m = load_building(gdc_building).load_map("2")
     assert m.value_at(-49.35, -27.6) != 0  # the premise: that spot is not free
@@ -99,7 +104,11 @@ def test_hallway_side_of_a_door_not_free(copy, gdc_building):
 def test_mislabelled_feature_is_named(copy):
     def feats(r):
         r["floors"][0]["features"] = {"pillar_a": [0.0, 0.0], "pillar_b": [10.0, 0.0]}
-        r["floors"][1]["features"] = {"pillar_a": [10.0, 0.0], "pillar_b": [0.0, 0.0]}  # labels swapped on floor 3
+        r["floors"][1]["features"] = {
+            "pillar_a": [10.0, 0.0],
+            "pillar_b": [0.0, 0.0],
+        }  # labels swapped on floor 3
+
     _edit(copy, feats)
     problems = check_building(copy)
     hit = [p for p in problems if "features.pillar_" in p.field]
@@ -118,9 +127,6 @@ def test_cli_building_check_ok(gdc_building, capsys):
     assert "ok:" in capsys.readouterr().out
 
 
-
-
-
 def test_a_stop_without_a_lantern_has_one_centred_above_its_door(gdc_building):
     door = load_building(gdc_building).elevators["east"].stops["2"]
     assert door.lantern is None
@@ -133,7 +139,11 @@ def test_a_stop_without_a_lantern_has_one_centred_above_its_door(gdc_building):
 def test_a_given_lantern_is_kept_and_a_bad_one_named(copy):
     _edit(copy, lambda r: r["elevators"][0]["stops"]["2"].update({"lantern": [-4.0, -3.2, 1.9]}))
     assert load_building(copy).elevators["east"].stops["2"].lantern_xyz == (-4.0, -3.2, 1.9)
-    for bad, words in (([1.0, 2.0], "[x, y, z]"), ([-4.0, -3.2, 7.0], "height"), ([20.0, 20.0, 2.2], "from its door")):
+    for bad, words in (
+        ([1.0, 2.0], "[x, y, z]"),
+        ([-4.0, -3.2, 7.0], "height"),
+        ([20.0, 20.0, 2.2], "from its door"),
+    ):
         _edit(copy, lambda r, v=bad: r["elevators"][0]["stops"]["2"].update({"lantern": v}))
         p = _one(check_building(copy), "elevators[east].stops.2.lantern")
         assert words in p.message and "[x, y, z]" in p.fix

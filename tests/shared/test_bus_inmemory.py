@@ -9,19 +9,22 @@ from shared.codec import decode
 from shared.msgs import Odometry, Pose2D
 
 
-@pytest.mark.parametrize(("key", "expr", "match"), [
-    ("liftnav/r1/sensor/scan", "liftnav/r1/sensor/scan", True),
-    ("liftnav/r1/sensor/scan", "liftnav/*/sensor/scan", True),
-    ("liftnav/r1/sensor/scan", "liftnav/*/scan", False),
-    ("liftnav/r1/sensor/scan", "liftnav/**", True),
-    ("liftnav/r1/sensor/scan", "liftnav/**/scan", True),
-    ("liftnav/r1/sensor/scan", "**/scan", True),
-    ("liftnav", "liftnav/**", True),  # '**' matches zero chunks
-    ("liftnav/r1", "liftnav/*/x", False),
-    ("liftnav/r1/sensor/scan", "liftnav/r1/sensor", False),
-    ("liftnav/r1/sensor/scan", "liftnav/r$*/sensor/scan", True),
-    ("liftnav/x1/sensor/scan", "liftnav/r$*/sensor/scan", False),
-])
+@pytest.mark.parametrize(
+    ("key", "expr", "match"),
+    [
+        ("liftnav/r1/sensor/scan", "liftnav/r1/sensor/scan", True),
+        ("liftnav/r1/sensor/scan", "liftnav/*/sensor/scan", True),
+        ("liftnav/r1/sensor/scan", "liftnav/*/scan", False),
+        ("liftnav/r1/sensor/scan", "liftnav/**", True),
+        ("liftnav/r1/sensor/scan", "liftnav/**/scan", True),
+        ("liftnav/r1/sensor/scan", "**/scan", True),
+        ("liftnav", "liftnav/**", True),  # '**' matches zero chunks
+        ("liftnav/r1", "liftnav/*/x", False),
+        ("liftnav/r1/sensor/scan", "liftnav/r1/sensor", False),
+        ("liftnav/r1/sensor/scan", "liftnav/r$*/sensor/scan", True),
+        ("liftnav/x1/sensor/scan", "liftnav/r$*/sensor/scan", False),
+    ],
+)
 def test_key_expression_matching(key, expr, match):
     assert intersects(key, expr) is match
     assert intersects(expr, key) is match
@@ -59,10 +62,16 @@ def test_unsubscribe_stops_delivery():
 def test_queryables_answer_payload_list_or_nothing():
     net = InMemoryBus.Network()
     server, client = InMemoryBus(net), InMemoryBus(net)
-    server.serve("liftnav/building/gdc/map/*", lambda k, p: [(f"liftnav/building/gdc/map/{f}", f.encode()) for f in ("2", "3")])
+    server.serve(
+        "liftnav/building/gdc/map/*",
+        lambda k, p: [(f"liftnav/building/gdc/map/{f}", f.encode()) for f in ("2", "3")],
+    )
     server.serve("liftnav/r1/nav/goal", lambda k, p: b"ok:" + (p or b""))
     server.serve("liftnav/r1/silent", lambda k, p: None)
-    assert client.query("liftnav/building/gdc/map/*") == [("liftnav/building/gdc/map/2", b"2"), ("liftnav/building/gdc/map/3", b"3")]
+    assert client.query("liftnav/building/gdc/map/*") == [
+        ("liftnav/building/gdc/map/2", b"2"),
+        ("liftnav/building/gdc/map/3", b"3"),
+    ]
     assert client.query("liftnav/r1/nav/goal", b"g1") == [("liftnav/r1/nav/goal", b"ok:g1")]
     assert client.query("liftnav/r1/silent") == []
     assert client.query("liftnav/nothing/here") == []

@@ -39,13 +39,24 @@ def test_pub_sub_query_liveliness_between_two_sessions(router):
             a.publish("liftnav/r1/sensor/odom", Odometry(pose=Pose2D(float(i), 0, 0)))
         a.publish("liftnav/r1/cmd/vel", b"not matched")
         assert _wait(lambda: len(got) == 100)
-        assert [decode(p, Odometry).pose.x for _, p in got] == [float(i) for i in range(100)]  # in order, none lost
+        assert [decode(p, Odometry).pose.x for _, p in got] == [
+            float(i) for i in range(100)
+        ]  # in order, none lost
         assert {k for k, _ in got} == {"liftnav/r1/sensor/odom"}
 
-        b.serve("liftnav/building/gdc/map/*", lambda k, p: [("liftnav/building/gdc/map/2", b"m2"), ("liftnav/building/gdc/map/3", b"m3")])
+        b.serve(
+            "liftnav/building/gdc/map/*",
+            lambda k, p: [
+                ("liftnav/building/gdc/map/2", b"m2"),
+                ("liftnav/building/gdc/map/3", b"m3"),
+            ],
+        )
         b.serve("liftnav/r1/nav/goal", lambda k, p: b"echo:" + (p or b""))
         time.sleep(0.2)
-        assert sorted(a.query("liftnav/building/gdc/map/*")) == [("liftnav/building/gdc/map/2", b"m2"), ("liftnav/building/gdc/map/3", b"m3")]
+        assert sorted(a.query("liftnav/building/gdc/map/*")) == [
+            ("liftnav/building/gdc/map/2", b"m2"),
+            ("liftnav/building/gdc/map/3", b"m3"),
+        ]
         assert a.query("liftnav/r1/nav/goal", b"g") == [("liftnav/r1/nav/goal", b"echo:g")]
 
         tok = b.declare_alive("liftnav/alive/test/r1")

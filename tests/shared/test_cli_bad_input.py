@@ -22,15 +22,41 @@ def junk(tmp_path):
 CASES = {
     "log info on a text file": (["log", "info", "{d}/notes.txt"], "not an MCAP file"),
     "log cat on an empty folder": (["log", "cat", "{d}/empty"], "holds no .mcap files"),
-    "log diff with a missing file": (["log", "diff", "{d}/nope.mcap", "{d}/torn.mcap"], "no such log file"),
-    "log export --out under a file": (["log", "export", "{d}/torn.mcap", "--out", "{d}/a_file/out"], "a_file"),
-    "log replay of a text file": (["log", "replay", "{d}/notes.txt", "--endpoint", "tcp/127.0.0.1:9"], "not an MCAP file"),
+    "log diff with a missing file": (
+        ["log", "diff", "{d}/nope.mcap", "{d}/torn.mcap"],
+        "no such log file",
+    ),
+    "log export --out under a file": (
+        ["log", "export", "{d}/torn.mcap", "--out", "{d}/a_file/out"],
+        "a_file",
+    ),
+    "log replay of a text file": (
+        ["log", "replay", "{d}/notes.txt", "--endpoint", "tcp/127.0.0.1:9"],
+        "not an MCAP file",
+    ),
     "mission without a floor": (["mission", "--to", "office_905"], "must be FLOOR:LOCATION"),
     "mission to a NaN pose": (["mission", "--to", "3:nan,2"], "finite"),
-    "mission for a bad robot id": (["mission", "--to", "3:200", "--robot", "r/1"], "invalid robot id"),
-    "mission with a negative timeout": (["mission", "--to", "3:200", "--timeout-s", "-5"], "--timeout-s"),
-    "snapshot to an unwritable place": (["sim", "snapshot", "--building", str(GDC_BUILDING), "--floor", "2",
-                                         "--out", "{d}/a_file/x.png"], "--out"),
+    "mission for a bad robot id": (
+        ["mission", "--to", "3:200", "--robot", "r/1"],
+        "invalid robot id",
+    ),
+    "mission with a negative timeout": (
+        ["mission", "--to", "3:200", "--timeout-s", "-5"],
+        "--timeout-s",
+    ),
+    "snapshot to an unwritable place": (
+        [
+            "sim",
+            "snapshot",
+            "--building",
+            str(GDC_BUILDING),
+            "--floor",
+            "2",
+            "--out",
+            "{d}/a_file/x.png",
+        ],
+        "--out",
+    ),
 }
 
 

@@ -64,17 +64,20 @@ def test_old_schema_version_is_rejected():
         decode(msgspec.msgpack.encode(raw), Odometry)
 
 
-@pytest.mark.parametrize("bad", [
-    {"dtype": "<f4", "shape": [3], "data": b"\0" * 8},  # size mismatch
-    {"dtype": "|O", "shape": [1], "data": b"\0" * 8},  # object dtype
-    {"dtype": "<f4", "shape": [-1], "data": b""},
-    {"dtype": "<f4", "shape": "x", "data": b""},
-    {"dtype": "<f4", "data": b""},
-    {"dtype": "<f4", "shape": [1], "data": "text"},
-    {"dtype": "|u1", "shape": [4], "data": b"abcd", "codec": "zlib"},
-    {"dtype": "|u1", "shape": [4], "data": b"abcd", "codec": "lzma"},
-    [1, 2, 3],
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"dtype": "<f4", "shape": [3], "data": b"\0" * 8},  # size mismatch
+        {"dtype": "|O", "shape": [1], "data": b"\0" * 8},  # object dtype
+        {"dtype": "<f4", "shape": [-1], "data": b""},
+        {"dtype": "<f4", "shape": "x", "data": b""},
+        {"dtype": "<f4", "data": b""},
+        {"dtype": "<f4", "shape": [1], "data": "text"},
+        {"dtype": "|u1", "shape": [4], "data": b"abcd", "codec": "zlib"},
+        {"dtype": "|u1", "shape": [4], "data": b"abcd", "codec": "lzma"},
+        [1, 2, 3],
+    ],
+)
 def test_malformed_arrays_raise_decode_error(bad):
     raw = msgspec.msgpack.decode(encode(LaserScan()))
     raw["ranges"] = bad
@@ -97,7 +100,9 @@ def test_random_bytes_only_raise_decode_error(payload):
     assert isinstance(peek_type(payload), str)
 
 
-_VALID = [encode(sample_message(t, np.random.default_rng(i), i)) for i, t in enumerate(ALL_MESSAGE_TYPES)]
+_VALID = [
+    encode(sample_message(t, np.random.default_rng(i), i)) for i, t in enumerate(ALL_MESSAGE_TYPES)
+]
 
 
 @settings(max_examples=300, deadline=None)

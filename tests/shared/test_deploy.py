@@ -20,7 +20,9 @@ def test_sim_deployment_runs_router_then_recorder():
     assert d.name == "sim" and d.root == REPO and d.endpoint == "tcp/127.0.0.1:7447"
     assert [p.name for p in d.programs][:2] == ["router", "recorder"]
     router, recorder = d.programs[0], d.programs[1]
-    assert "router --config deploy/zenoh/router.json5 --endpoint tcp/127.0.0.1:7447" in router.command
+    assert (
+        "router --config deploy/zenoh/router.json5 --endpoint tcp/127.0.0.1:7447" in router.command
+    )
     argv = shlex.split(recorder.command)
     assert argv[:3] == [sys.executable, "-m", "services.recorder"]
     assert argv[argv.index("--config") + 1] == "deploy/params/recorder.yaml"
@@ -29,13 +31,21 @@ def test_sim_deployment_runs_router_then_recorder():
 
 
 def _write(tmp_path, **over):
-    raw = {"name": "t", "root": str(REPO), "endpoint": "tcp/127.0.0.1:7999", "building": "data/gdc/building.yaml",
-           "robots": ["r1", "r2"], "use_sim_time": True,
-           "programs": [{"name": "router", "command": "{liftnav} router --endpoint {endpoint}"},
-                        {"service": "recorder", "args": ["--output-dir", "{run_dir}/rec-{robot}"]},
-                        {"service": "nav", "args": ["--initial-pose", "{start}"]},
-                        {"service": "map_mux"}],
-           "vars": {"start": "2:200"}}
+    raw = {
+        "name": "t",
+        "root": str(REPO),
+        "endpoint": "tcp/127.0.0.1:7999",
+        "building": "data/gdc/building.yaml",
+        "robots": ["r1", "r2"],
+        "use_sim_time": True,
+        "programs": [
+            {"name": "router", "command": "{liftnav} router --endpoint {endpoint}"},
+            {"service": "recorder", "args": ["--output-dir", "{run_dir}/rec-{robot}"]},
+            {"service": "nav", "args": ["--initial-pose", "{start}"]},
+            {"service": "map_mux"},
+        ],
+        "vars": {"start": "2:200"},
+    }
     raw.update(over)
     p = tmp_path / "t.yaml"
     p.write_text(yaml.safe_dump(raw))
@@ -78,19 +88,22 @@ def test_endpoint_override_reaches_every_program(tmp_path):
     assert all("tcp/127.0.0.1:1234" in p.command for p in d.programs)
 
 
-@pytest.mark.parametrize(("over", "field"), [
-    ({"programs": []}, "programs"),
-    ({"programs": [{"service": "no_such_service"}]}, "programs[0].service"),
-    ({"programs": [{"service": "nav", "needs_building": True}]}, "programs[0]"),
-    ({"programs": [{"service": "nav", "args": ["{nope}"]}]}, "programs[0].args"),
-    ({"programs": [{"command": "x"}]}, "programs[0].name"),
-    ({"programs": [{"name": "a", "command": "{nope}"}]}, "programs[0].command"),
-    ({"programs": [{"name": "a", "command": "x"}, {"name": "a", "command": "y"}]}, "programs"),
-    ({"endpoint": "127.0.0.1:7447"}, "endpoint"),
-    ({"robots": []}, "robots"),
-    ({"building": "nowhere.yaml"}, "building"),
-    ({"name": "a b"}, "name"),
-])
+@pytest.mark.parametrize(
+    ("over", "field"),
+    [
+        ({"programs": []}, "programs"),
+        ({"programs": [{"service": "no_such_service"}]}, "programs[0].service"),
+        ({"programs": [{"service": "nav", "needs_building": True}]}, "programs[0]"),
+        ({"programs": [{"service": "nav", "args": ["{nope}"]}]}, "programs[0].args"),
+        ({"programs": [{"command": "x"}]}, "programs[0].name"),
+        ({"programs": [{"name": "a", "command": "{nope}"}]}, "programs[0].command"),
+        ({"programs": [{"name": "a", "command": "x"}, {"name": "a", "command": "y"}]}, "programs"),
+        ({"endpoint": "127.0.0.1:7447"}, "endpoint"),
+        ({"robots": []}, "robots"),
+        ({"building": "nowhere.yaml"}, "building"),
+        ({"name": "a b"}, "name"),
+    ],
+)
 def test_bad_deployment_names_the_field_and_a_fix(tmp_path, over, field):
     with pytest.raises(DeployError) as e:
         load_deployment(_write(tmp_path, **over))

@@ -20,21 +20,42 @@ def test_the_fleet_file_lays_out_a_building_host_and_one_host_per_robot(tmp_path
     hosts = {p.host for p in d.programs}
     assert hosts == {"building", "r1", "r2", "r3"}
     by = {(p.host, p.process): p for p in d.programs}
-    assert {proc for h, proc in by if h == "building"} == {"router", "recorder", "hw_bridge", "map_mux"}
-    assert {proc for h, proc in by if h == "r2"} == {"link", "router", "recorder", "elevator_monitor",
-                                                     "people_tracker", "nav", "task_planner"}
+    assert {proc for h, proc in by if h == "building"} == {
+        "router",
+        "recorder",
+        "hw_bridge",
+        "map_mux",
+    }
+    assert {proc for h, proc in by if h == "r2"} == {
+        "link",
+        "router",
+        "recorder",
+        "elevator_monitor",
+        "people_tracker",
+        "nav",
+        "task_planner",
+    }
     # each robot host on its own address; its services on its own router; its router linked (through
     # its link relay) to the building's
     assert "--endpoint tcp/127.0.0.4:7450" in by[("r2", "nav")].command
-    assert "--robot r2" in by[("r2", "nav")].command and "--initial-pose 2:200" in by[("r2", "nav")].command
+    assert (
+        "--robot r2" in by[("r2", "nav")].command
+        and "--initial-pose 2:200" in by[("r2", "nav")].command
+    )
     assert "--initial-floor 2" in by[("r2", "elevator_monitor")].command
     assert "--connect tcp/127.0.0.4:7451" in by[("r2", "router")].command
     assert "--listen tcp/127.0.0.4:7451 --to tcp/127.0.0.2:7450" in by[("r2", "link")].command
     sim = by[("building", "hw_bridge")].command
-    assert "--robots r1,r2,r3" in sim and "--robot-endpoints tcp/127.0.0.3:7450,tcp/127.0.0.4:7450,tcp/127.0.0.5:7450" in sim
+    assert (
+        "--robots r1,r2,r3" in sim
+        and "--robot-endpoints tcp/127.0.0.3:7450,tcp/127.0.0.4:7450,tcp/127.0.0.5:7450" in sim
+    )
     assert "--endpoint tcp/127.0.0.2:7450" in sim and "--use-sim-time" in sim
     assert "--robot building" in by[("building", "recorder")].command  # not r1's: its own Health
-    assert "liftnav/r3/**" in by[("r3", "recorder")].command and "liftnav/building/**" in by[("building", "recorder")].command
+    assert (
+        "liftnav/r3/**" in by[("r3", "recorder")].command
+        and "liftnav/building/**" in by[("building", "recorder")].command
+    )
     conf = supervisord_conf(d)
     assert "[group:r2]" in conf and "programs=r2_link,r2_router,r2_recorder" in conf
     assert "process_name=nav" in conf
@@ -51,14 +72,26 @@ def test_the_fleet_size_and_port_come_from_the_file_or_the_caller(tmp_path) -> N
     assert any("--endpoint tcp/127.0.0.7:9100" in p.command for p in d.programs if p.host == "r5")
 
 
-@pytest.mark.parametrize("change, message", [
-    (lambda r: r.update(robots={"count": 0}), "robots.count: must be a whole number"),
-    (lambda r: r["hosts"].pop("robot"), "hosts: must have exactly `building` and `robot`"),
-    (lambda r: r["hosts"]["robot"].update(address="10.0.0.300"), "hosts.robot.address: not an IPv4 address"),
-    (lambda r: r["hosts"]["robot"].update(address="127.0.0.2"), "overlap the building's address"),
-    (lambda r: r["vars"].update(starts="2:200"), "vars.starts: 1 starts for 3 robots"),
-    (lambda r: r["hosts"]["robot"]["programs"].append({"service": "nav", "colour": "red"}), "unknown field"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda r: r.update(robots={"count": 0}), "robots.count: must be a whole number"),
+        (lambda r: r["hosts"].pop("robot"), "hosts: must have exactly `building` and `robot`"),
+        (
+            lambda r: r["hosts"]["robot"].update(address="10.0.0.300"),
+            "hosts.robot.address: not an IPv4 address",
+        ),
+        (
+            lambda r: r["hosts"]["robot"].update(address="127.0.0.2"),
+            "overlap the building's address",
+        ),
+        (lambda r: r["vars"].update(starts="2:200"), "vars.starts: 1 starts for 3 robots"),
+        (
+            lambda r: r["hosts"]["robot"]["programs"].append({"service": "nav", "colour": "red"}),
+            "unknown field",
+        ),
+    ],
+)
 def test_a_bad_fleet_file_is_named_with_its_field(tmp_path, change, message) -> None:
     raw = yaml.safe_load(FLEET.read_text())
     raw["root"] = str(REPO)

@@ -36,8 +36,14 @@ class _OneBox:
 def _gdc_grid():
     b = load_building(GDC_BUILDING)
     m = b.load_map("3")
-    return OccupancyGrid(building=b.name, floor_id="3", resolution_m=m.resolution_m, origin=Pose2D(*m.origin),
-                         data=m.grid, version=1)
+    return OccupancyGrid(
+        building=b.name,
+        floor_id="3",
+        resolution_m=m.resolution_m,
+        origin=Pose2D(*m.origin),
+        data=m.grid,
+        version=1,
+    )
 
 
 def _nav(bus, peer, clock, tmp_path):
@@ -49,8 +55,14 @@ def _nav(bus, peer, clock, tmp_path):
     node.activate()
     x, y, yaw = b.floor("3").locations["200"]
     peer.publish(keys.odom(R), Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
-    peer.publish(keys.nav_initial_pose(R), PoseEstimate(floor_id="3", pose=Pose2D(x, y, yaw),
-                                                        covariance=list(np.diag([0.01, 0.01, 0.003]).ravel())))
+    peer.publish(
+        keys.nav_initial_pose(R),
+        PoseEstimate(
+            floor_id="3",
+            pose=Pose2D(x, y, yaw),
+            covariance=list(np.diag([0.01, 0.01, 0.003]).ravel()),
+        ),
+    )
     peer.publish(keys.robot_map(R), _gdc_grid())
     node.step()
     return node, node.node.stats, node.tick, lambda: node.ctrl.localized
@@ -60,7 +72,9 @@ def _elevator_monitor(bus, peer, clock, tmp_path):
     from services.elevator_monitor.config import MonitorConfig
     from services.elevator_monitor.node import ElevatorMonitorNode
 
-    node = ElevatorMonitorNode(bus, R, load_building(GDC_BUILDING), MonitorConfig(initial_floor="2"), clock)
+    node = ElevatorMonitorNode(
+        bus, R, load_building(GDC_BUILDING), MonitorConfig(initial_floor="2"), clock
+    )
     node.activate()
     return node, node.node.stats, node.tick, lambda: True
 
@@ -77,7 +91,15 @@ def _people_tracker(bus, peer, clock, tmp_path):
     from services.people_tracker.config import PeopleTrackerConfig
     from services.people_tracker.node import PeopleTrackerNode
 
-    node = PeopleTrackerNode(bus, R, PeopleTrackerConfig(), load_building(GDC_BUILDING), clock, _OneBox(), camera_thread=False)
+    node = PeopleTrackerNode(
+        bus,
+        R,
+        PeopleTrackerConfig(),
+        load_building(GDC_BUILDING),
+        clock,
+        _OneBox(),
+        camera_thread=False,
+    )
     node.activate()
 
     def step():
@@ -93,7 +115,12 @@ def _task_planner(bus, peer, clock, tmp_path):
 
     node = TaskPlannerNode(bus, load_building(GDC_BUILDING), TaskPlannerConfig(), R, clock)
     node.activate()
-    return node, node.node.stats, node.tick, lambda: node.planner.outcome in ("idle", "failed", "canceled", "running")
+    return (
+        node,
+        node.node.stats,
+        node.tick,
+        lambda: node.planner.outcome in ("idle", "failed", "canceled", "running"),
+    )
 
 
 def _hw_bridge(bus, peer, clock, tmp_path):
@@ -102,16 +129,24 @@ def _hw_bridge(bus, peer, clock, tmp_path):
     from services.hw_bridge.sim_node import SimNode
 
     sim = tmp_path / "sim.yaml"
-    sim.write_text("seed: 3\npeople: {per_floor: 1}\nrobot: {start: '3:200'}\ncamera: {enabled: false}\n"
-                   "elevators: {direct_api: true}\n")
+    sim.write_text(
+        "seed: 3\npeople: {per_floor: 1}\nrobot: {start: '3:200'}\ncamera: {enabled: false}\n"
+        "elevators: {direct_api: true}\n"
+    )
     world = World.from_files(GDC_BUILDING, sim, robot=R)
     node = SimNode(bus, world, R, HwBridgeConfig(publish_rgbd=False))
     node.bridge.activate()
     return node, node.bridge.node.stats, node.step_once, lambda: world.t_s > 0
 
 
-SERVICES = {"nav": _nav, "elevator_monitor": _elevator_monitor, "map_mux": _map_mux,
-            "people_tracker": _people_tracker, "task_planner": _task_planner, "hw_bridge": _hw_bridge}
+SERVICES = {
+    "nav": _nav,
+    "elevator_monitor": _elevator_monitor,
+    "map_mux": _map_mux,
+    "people_tracker": _people_tracker,
+    "task_planner": _task_planner,
+    "hw_bridge": _hw_bridge,
+}
 
 
 def _fuzz(service: str, n: int, tmp_path, seed: int = 16) -> None:
@@ -132,7 +167,9 @@ def _fuzz(service: str, n: int, tmp_path, seed: int = 16) -> None:
                 peer.publish(case.target.key, case.payload)
             sent[case.target.key] += 1
             # an empty query is a plain request without a body (Node.serve answers it)
-            sound[case.target.key] += (case.target.query and not case.payload) or _decodes(case.payload, case.target.typ)
+            sound[case.target.key] += (case.target.query and not case.payload) or _decodes(
+                case.payload, case.target.typ
+            )
             kinds[case.kind] += 1
             if i % 10 == 9:
                 clock.advance(0.1)
@@ -146,8 +183,16 @@ def _fuzz(service: str, n: int, tmp_path, seed: int = 16) -> None:
     for key, count in sent.items():
         taken = stats.msgs_in[key] - in0[key]
         refused = stats.decode_errors[key] - err0[key]  # the node may refuse more than the codec
-        assert taken == sound[key] and refused >= count - taken > 0, (service, key, count, taken, refused)
-    assert stats.report(clock.now_ns()).decode_errors == dict(stats.decode_errors)  # what Health says
+        assert taken == sound[key] and refused >= count - taken > 0, (
+            service,
+            key,
+            count,
+            taken,
+            refused,
+        )
+    assert stats.report(clock.now_ns()).decode_errors == dict(
+        stats.decode_errors
+    )  # what Health says
 
 
 def _decodes(payload: bytes, typ) -> bool:

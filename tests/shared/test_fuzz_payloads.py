@@ -38,13 +38,32 @@ def test_every_kind_for_every_type(typ):
 def test_inputs_cover_every_service_and_fill_the_ids():
     targets = inputs("r7", "b", ["e1", "e2"])
     got = {t.key for t in targets}
-    assert keys.scan("r7") in got and keys.elevator_call("b", "e2") in got and keys.sim_clock() in got
-    assert {t.key for t in targets if t.query} == {keys.nav_goal("r7"), keys.task_goal("r7"), keys.task_cancel("r7")}
-    assert set(INPUTS) >= {"hw_bridge", "elevator_monitor", "map_mux", "people_tracker", "nav", "task_planner"}
+    assert (
+        keys.scan("r7") in got and keys.elevator_call("b", "e2") in got and keys.sim_clock() in got
+    )
+    assert {t.key for t in targets if t.query} == {
+        keys.nav_goal("r7"),
+        keys.task_goal("r7"),
+        keys.task_cancel("r7"),
+    }
+    assert set(INPUTS) >= {
+        "hw_bridge",
+        "elevator_monitor",
+        "map_mux",
+        "people_tracker",
+        "nav",
+        "task_planner",
+    }
 
 
 def test_cases_are_reproducible_from_the_seed():
     t = inputs("r1", "gdc", ["east"])
-    a = [(c.target.key, c.kind, c.payload) for c in BadPayloads(np.random.default_rng(5)).cases(t, 50)]
-    b = [(c.target.key, c.kind, c.payload) for c in BadPayloads(np.random.default_rng(5)).cases(t, 50)]
+    a = [
+        (c.target.key, c.kind, c.payload)
+        for c in BadPayloads(np.random.default_rng(5)).cases(t, 50)
+    ]
+    b = [
+        (c.target.key, c.kind, c.payload)
+        for c in BadPayloads(np.random.default_rng(5)).cases(t, 50)
+    ]
     assert a == b and {k for _, k, _ in a} == set(KINDS)

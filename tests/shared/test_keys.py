@@ -36,6 +36,11 @@ def test_ids_with_key_syntax_are_rejected_naming_the_id(bad):
 
 
 def test_remap_replaces_a_leading_prefix_only():
-    assert keys.remap("liftnav/r1/sensor/scan", "liftnav/r1", "liftnav/r2") == "liftnav/r2/sensor/scan"
-    assert keys.remap("liftnav/r10/sensor/scan", "liftnav/r1", "liftnav/r2") == "liftnav/r10/sensor/scan"
+    assert (
+        keys.remap("liftnav/r1/sensor/scan", "liftnav/r1", "liftnav/r2") == "liftnav/r2/sensor/scan"
+    )
+    assert (
+        keys.remap("liftnav/r10/sensor/scan", "liftnav/r1", "liftnav/r2")
+        == "liftnav/r10/sensor/scan"
+    )
     assert keys.remap("liftnav/r1", "liftnav/r1", "replay/r1") == "replay/r1"

@@ -22,7 +22,13 @@ def _write(path, n=200, flush_every=20, chunk=4096):
         typ = ALL_MESSAGE_TYPES[i % len(ALL_MESSAGE_TYPES)]
         m = sample_message(typ, rng, i, stamp_ns=1_000_000 * i + 5)
         key = key_for(typ)
-        w.write(key, encode(m), log_time_ns=1_000_000_000 + 1_000_000 * i, publish_time_ns=m.header.stamp_ns, tag=typ.__struct_config__.tag)
+        w.write(
+            key,
+            encode(m),
+            log_time_ns=1_000_000_000 + 1_000_000 * i,
+            publish_time_ns=m.header.stamp_ns,
+            tag=typ.__struct_config__.tag,
+        )
         msgs.append((key, m))
         if flush_every and i % flush_every == flush_every - 1:
             w.flush()
@@ -39,7 +45,11 @@ def test_round_trip_with_schemas_channels_and_times(tmp_path):
         assert rec.key == key and rec.tag == m.__struct_config__.tag
         assert decode(rec.data, type(m)) == m
         assert rec.publish_time_ns == m.header.stamp_ns
-    assert out[-1].tag == "" and out[-1].data == b"\xc1garbage" and out[-1].publish_time_ns == 2_000_000_000
+    assert (
+        out[-1].tag == ""
+        and out[-1].data == b"\xc1garbage"
+        and out[-1].publish_time_ns == 2_000_000_000
+    )
     # The standard reader sees one schema per type (jsonschema) and msgpack channels.
     with open(tmp_path / "a.mcap", "rb") as f:
         summary = make_reader(f).get_summary()
@@ -49,7 +59,11 @@ def test_round_trip_with_schemas_channels_and_times(tmp_path):
     assert "ranges" in json.dumps(json.loads(schemas["LaserScan/1"].data))
     assert {c.message_encoding for c in summary.channels.values()} == {"msgpack"}
     bad = [c for c in summary.channels.values() if c.schema_id == 0]
-    assert len(bad) == 1 and bad[0].topic == "liftnav/r1/sensor/scan" and bad[0].metadata["liftnav.undecodable"] == "true"
+    assert (
+        len(bad) == 1
+        and bad[0].topic == "liftnav/r1/sensor/scan"
+        and bad[0].metadata["liftnav.undecodable"] == "true"
+    )
 
 
 def test_key_filters(tmp_path):
@@ -114,7 +128,13 @@ def test_every_chunk_compression_reads_back_with_sequences(tmp_path, compression
 def test_a_file_the_writer_never_finished_is_reported_truncated(tmp_path):
     w = McapLogWriter(tmp_path / "a.mcap", chunk_size=1024)
     for i in range(30):
-        w.write("liftnav/r1/sensor/scan", encode(LaserScan(ranges=np.full(40, i, np.float32))), i, i, "LaserScan/1")
+        w.write(
+            "liftnav/r1/sensor/scan",
+            encode(LaserScan(ranges=np.full(40, i, np.float32))),
+            i,
+            i,
+            "LaserScan/1",
+        )
     w.flush()  # every chunk complete on disk, but no summary and no footer yet (as after a SIGKILL)
     (tmp_path / "killed.mcap").write_bytes((tmp_path / "a.mcap").read_bytes())
     w.close()
@@ -143,7 +163,9 @@ def test_a_flipped_byte_skips_one_chunk_and_reading_goes_on(tmp_path, where):
     path = tmp_path / "a.mcap"
     offsets = _chunked(path)
     data = bytearray(path.read_bytes())
-    at = offsets[4] + (200 if where == "chunk_data" else 3)  # inside chunk 4's records, or its length field
+    at = offsets[4] + (
+        200 if where == "chunk_data" else 3
+    )  # inside chunk 4's records, or its length field
     data[at] ^= 0x5A
     path.write_bytes(bytes(data))
     contents = LogContents()

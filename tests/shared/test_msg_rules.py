@@ -50,7 +50,10 @@ BAD = [
     (rep(S[LaserScan], range_min=-1.0), "range_min"),
     (rep(S[LaserScan], ranges=np.ones((27, 40), np.float32)), "ranges"),
     (rep(S[LaserScan], ranges=np.ones(1081, np.int16)), "ranges"),
-    (rep(S[LaserScan], angle_increment=0.01, ranges=np.ones(1000, np.float32)), "ranges"),  # 10 rad of beams
+    (
+        rep(S[LaserScan], angle_increment=0.01, ranges=np.ones(1000, np.float32)),
+        "ranges",
+    ),  # 10 rad of beams
     (rep(S[LaserScan], mount=Pose2D(math.inf, 0, 0)), "mount.x"),
     (rep(S[OccupancyGrid], resolution_m=0.0), "resolution_m"),
     (rep(S[OccupancyGrid], resolution_m=-0.05), "resolution_m"),
@@ -63,7 +66,10 @@ BAD = [
     (rep(S[Path], poses=np.zeros((5, 2))), "poses"),
     (rep(S[Path], poses=np.full((5, 3), np.nan)), "poses"),
     (rep(S[PoseEstimate], covariance=[0.1] * 8), "covariance"),
-    (rep(S[PoseEstimate], covariance=[0.1, 1.0, 0, 0, 0.1, 0, 0, 0, 0.1]), "covariance"),  # not symmetric
+    (
+        rep(S[PoseEstimate], covariance=[0.1, 1.0, 0, 0, 0.1, 0, 0, 0, 0.1]),
+        "covariance",
+    ),  # not symmetric
     (rep(S[PoseEstimate], covariance=[-1.0, 0, 0, 0, 0.1, 0, 0, 0, 0.1]), "covariance"),  # not PSD
     (rep(S[PoseEstimate], pose=Pose2D(0.0, math.nan, 0.0)), "pose.y"),
     (PeopleTracks(tracks=[Track(covariance=[0.0] * 15)]), "tracks.covariance"),
@@ -119,7 +125,12 @@ def test_zlib_bomb_inflates_no_further_than_its_declared_shape():
 
 
 def test_declared_shape_over_the_limit_is_refused_before_inflating():
-    big = {"dtype": "|i1", "shape": [20_000, 20_000], "data": zlib.compress(bytes(1), 9), "codec": "zlib"}
+    big = {
+        "dtype": "|i1",
+        "shape": [20_000, 20_000],
+        "data": zlib.compress(bytes(1), 9),
+        "codec": "zlib",
+    }
     with pytest.raises(ValueError, match="over the"):
         decode_array(big, max_bytes=OccupancyGrid.MAX_BYTES)
     raw = msgspec.msgpack.decode(encode(S[OccupancyGrid]))

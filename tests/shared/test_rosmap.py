@@ -19,7 +19,15 @@ def _map(tmp_path, pix=PIX, ext="pgm", mode_img="L", alpha=None, **meta):
         Image.fromarray(np.dstack([pix, pix, pix, alpha]).astype(np.uint8), "RGBA").save(img)
     else:
         Image.fromarray(pix, mode_img).save(img)
-    y = {"image": img.name, "resolution": 0.1, "origin": [-1.0, 2.0, 0.0], "negate": 0, "occupied_thresh": 0.65, "free_thresh": 0.196, **meta}
+    y = {
+        "image": img.name,
+        "resolution": 0.1,
+        "origin": [-1.0, 2.0, 0.0],
+        "negate": 0,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+        **meta,
+    }
     (tmp_path / "m.yaml").write_text(yaml.safe_dump(y))
     return load_ros_map(tmp_path / "m.yaml")
 
@@ -47,7 +55,10 @@ def test_scale_mode_maps_between_thresholds_linearly(tmp_path):
     mid = int(np.rint(99 * (p - 0.196) / (0.65 - 0.196)))
     p2 = (255 - 180) / 255
     mid2 = int(np.rint(99 * (p2 - 0.196) / (0.65 - 0.196)))
-    assert m.grid.tolist() == [[mid, mid2, 0], [100, 0, 1]]  # 205 -> p == free_thresh -> clipped to 1
+    assert m.grid.tolist() == [
+        [mid, mid2, 0],
+        [100, 0, 1],
+    ]  # 205 -> p == free_thresh -> clipped to 1
 
 
 def test_raw_mode_is_the_pixel_value(tmp_path):
@@ -73,12 +84,15 @@ def test_save_then_load_round_trips_trinary(tmp_path):
     assert back.grid.tolist() == grid.tolist() and back.origin == (1.0, 2.0, 0.0)
 
 
-@pytest.mark.parametrize(("meta", "field"), [
-    ({"resolution": -1}, "resolution"),
-    ({"mode": "fancy"}, "mode"),
-    ({"image": "nothere.pgm"}, "image"),
-    ({"occupied_thresh": 0.1}, "occupied_thresh/free_thresh"),
-])
+@pytest.mark.parametrize(
+    ("meta", "field"),
+    [
+        ({"resolution": -1}, "resolution"),
+        ({"mode": "fancy"}, "mode"),
+        ({"image": "nothere.pgm"}, "image"),
+        ({"occupied_thresh": 0.1}, "occupied_thresh/free_thresh"),
+    ],
+)
 def test_bad_map_yaml_names_the_field(tmp_path, meta, field):
     with pytest.raises(BuildingError) as e:
         _map(tmp_path, **meta)

@@ -74,11 +74,14 @@ def build(ctx) -> Toy:
 
 
 SPEC = ServiceSpec(
-    name="toy", summary="a service for the runner's tests",
-    config="tests.shared.test_service:ToyConfig", build="tests.shared.test_service:build",
+    name="toy",
+    summary="a service for the runner's tests",
+    config="tests.shared.test_service:ToyConfig",
+    build="tests.shared.test_service:build",
     ports=Ports(subscribes=(keys.cmd_vel,), publishes=(keys.nav_status,)),
     flags=(Flag("--label", "the toy's label", field="label"),),
-    period_s=0.0, max_failed_ticks=5,
+    period_s=0.0,
+    max_failed_ticks=5,
 )
 
 
@@ -92,22 +95,29 @@ def _run(argv, net=None):
 def test_flags_config_and_the_phases_in_order(tmp_path):
     cfg = tmp_path / "toy.yaml"
     cfg.write_text("gains: {k_p: 2.0}\nstop_after: 2\n")
-    assert _run(["--config", str(cfg), "--robot", "r7", "--set", "gains.k_d=0.5", "--label", "L"]) == 0
+    assert (
+        _run(["--config", str(cfg), "--robot", "r7", "--set", "gains.k_d=0.5", "--label", "L"]) == 0
+    )
     assert EVENTS == ["configure", "activate", "tick", "tick", "close"]
     ctx = CONTEXTS[0]
     assert ctx.config == ToyConfig(gains=Gains(2.0, 0.5), label="L", stop_after=2)
     assert ctx.robot == ctx.instance == "r7"
-    assert ctx.ports.subscribes == ("liftnav/r7/cmd/vel",) and ctx.ports.publishes == ("liftnav/r7/nav/status",)
+    assert ctx.ports.subscribes == ("liftnav/r7/cmd/vel",) and ctx.ports.publishes == (
+        "liftnav/r7/nav/status",
+    )
 
 
-@pytest.mark.parametrize("argv, says", [
-    (["--set", "gains.k_i=1"], "gains.k_i: unknown field (fix: use one of k_d, k_p)"),
-    (["--set", "stop_after=0"], "toy config: stop_after: 0 is invalid (fix: use 1 or more)"),
-    (["--set", "label"], "write FIELD=VALUE"),
-    (["--endpoint", "127.0.0.1:7447"], "invalid zenoh endpoint"),
-    (["--robot", "r/1"], "invalid robot id"),
-    (["--config", "/nonexistent/toy.yaml"], "toy config not found"),
-])
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["--set", "gains.k_i=1"], "gains.k_i: unknown field (fix: use one of k_d, k_p)"),
+        (["--set", "stop_after=0"], "toy config: stop_after: 0 is invalid (fix: use 1 or more)"),
+        (["--set", "label"], "write FIELD=VALUE"),
+        (["--endpoint", "127.0.0.1:7447"], "invalid zenoh endpoint"),
+        (["--robot", "r/1"], "invalid robot id"),
+        (["--config", "/nonexistent/toy.yaml"], "toy config not found"),
+    ],
+)
 def test_bad_config_or_flags_exit_2_with_one_line(capsys, argv, says):
     assert _run(argv) == 2
     err = capsys.readouterr().err.strip()
@@ -117,7 +127,9 @@ def test_bad_config_or_flags_exit_2_with_one_line(capsys, argv, says):
 def test_a_failing_tick_is_counted_and_the_service_goes_on():
     net = InMemoryBus.Network()
     health: list[Health] = []
-    InMemoryBus(net).subscribe(keys.health("toy", "r1"), lambda k, p: health.append(decode(p, Health, k)))
+    InMemoryBus(net).subscribe(
+        keys.health("toy", "r1"), lambda k, p: health.append(decode(p, Health, k))
+    )
     assert _run(["--set", "fail_ticks=3"], net) == 0
     assert EVENTS.count("tick") == 6 and EVENTS[-1] == "close"
     assert health[-1].tick_errors == 3 and health[-1].status == "ok"
@@ -126,7 +138,9 @@ def test_a_failing_tick_is_counted_and_the_service_goes_on():
 def test_ticks_failing_in_a_row_end_the_service_for_a_restart():
     net = InMemoryBus.Network()
     health: list[Health] = []
-    InMemoryBus(net).subscribe(keys.health("toy", "r1"), lambda k, p: health.append(decode(p, Health, k)))
+    InMemoryBus(net).subscribe(
+        keys.health("toy", "r1"), lambda k, p: health.append(decode(p, Health, k))
+    )
     assert _run(["--set", "fail_ticks=100"], net) == 1
     assert EVENTS.count("tick") == 5 and EVENTS[-1] == "close"
     assert health[-1].status == "error" and "5 ticks failed in a row" in health[-1].detail

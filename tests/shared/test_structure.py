@@ -38,7 +38,15 @@ def test_help_lists_every_command_without_importing_them(capsys):
 
 
 def test_the_services_are_the_seven():
-    assert SERVICES == ["elevator_monitor", "hw_bridge", "map_mux", "nav", "people_tracker", "recorder", "task_planner"]
+    assert SERVICES == [
+        "elevator_monitor",
+        "hw_bridge",
+        "map_mux",
+        "nav",
+        "people_tracker",
+        "recorder",
+        "task_planner",
+    ]
 
 
 @pytest.mark.parametrize("service", SERVICES)

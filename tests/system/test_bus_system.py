@@ -24,14 +24,18 @@ from tests.system.echo_peer import ECHO
 pytestmark = pytest.mark.system
 
 
-
-
 @pytest.fixture
 def peer(router):
-    proc = subprocess.Popen([sys.executable, "-m", "tests.system.echo_peer", router, "p1"], cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tests.system.echo_peer", router, "p1"],
+        cwd=REPO,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
     bus = ZenohBus.connect(router, wait_s=10)
     try:
-        assert wait_until(lambda: bus.alive(keys.alive("echo_peer", "p1"), 0.5), 30), "echo peer did not come up"
+        assert wait_until(lambda: bus.alive(keys.alive("echo_peer", "p1"), 0.5), 30), (
+            "echo peer did not come up"
+        )
         time.sleep(0.3)
         yield bus, proc
     finally:
@@ -57,7 +61,9 @@ def test_every_message_type_crosses_real_zenoh_and_comes_back_equal(peer):
         key = f"{key_for(typ, 'r1')}/t{i}"  # one key per type (some types share a key)
         sent[keys.remap(key, keys.ROOT, ECHO)] = msg = sample_message(typ, rng, i)
         bus.publish(key, msg)
-    assert wait_until(lambda: len(got) == len(sent), 20), f"missing echoes: {sorted(set(sent) - set(got))}"
+    assert wait_until(lambda: len(got) == len(sent), 20), (
+        f"missing echoes: {sorted(set(sent) - set(got))}"
+    )
     for key, msg in sent.items():
         assert decode(got[key], type(msg), key) == msg
     assert proc.poll() is None
@@ -75,7 +81,14 @@ def test_malformed_payloads_do_not_crash_a_subscriber(peer):
     from shared.codec import encode
 
     valid = encode(good)
-    bad = [os.urandom(50), valid[: len(valid) // 2], valid[:-1], b"", b"\x80", bytes(reversed(valid))]
+    bad = [
+        os.urandom(50),
+        valid[: len(valid) // 2],
+        valid[:-1],
+        b"",
+        b"\x80",
+        bytes(reversed(valid)),
+    ]
     for payload in bad:
         bus.publish(keys.scan("r1"), payload)
     bus.publish(keys.scan("r1"), good)

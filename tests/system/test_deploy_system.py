@@ -21,7 +21,9 @@ def test_up_restart_status_down(tmp_path, capsys):
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     spec = yaml.safe_load((REPO / "deploy" / "sim.yaml").read_text())
     spec.update(name="systest", root=str(REPO), endpoint=endpoint)
-    spec["programs"] = [p for p in spec["programs"] if p.get("name") == "router" or p.get("service") == "recorder"]
+    spec["programs"] = [
+        p for p in spec["programs"] if p.get("name") == "router" or p.get("service") == "recorder"
+    ]
     path = tmp_path / "systest.yaml"
     path.write_text(yaml.safe_dump(spec))
     run_dir = tmp_path / "run"
@@ -29,7 +31,9 @@ def test_up_restart_status_down(tmp_path, capsys):
     try:
         assert liftnav(["up", str(path), "--run-dir", str(run_dir)]) == 0
         states = program_states(d)
-        assert set(states) == {"router", "recorder"} and all(s == "RUNNING" for s, _ in states.values())
+        assert set(states) == {"router", "recorder"} and all(
+            s == "RUNNING" for s, _ in states.values()
+        )
         old_pid = states["recorder"][1]
         os.kill(old_pid, signal.SIGKILL)  # a crash
         end = time.monotonic() + 30
@@ -47,7 +51,9 @@ def test_up_restart_status_down(tmp_path, capsys):
         assert "router" in out and "RUNNING" in out
         row = next(line for line in out.splitlines() if line.startswith("recorder"))
         assert row.split()[:3] == ["recorder", "r1", "yes"]
-        assert liftnav(["up", str(path), "--run-dir", str(run_dir)]) == 2  # already up: one-line error
+        assert (
+            liftnav(["up", str(path), "--run-dir", str(run_dir)]) == 2
+        )  # already up: one-line error
     finally:
         liftnav(["down", str(path), "--run-dir", str(run_dir)])
     assert program_states(d) is None

@@ -19,7 +19,9 @@ from tests.conftest import REPO, free_port
 pytestmark = [pytest.mark.system, pytest.mark.slow]  # about 45 s: 8 programs on 3 hosts
 
 
-def test_a_fleet_comes_up_host_by_host_and_its_services_meet_through_the_router_mesh(tmp_path, capsys) -> None:
+def test_a_fleet_comes_up_host_by_host_and_its_services_meet_through_the_router_mesh(
+    tmp_path, capsys
+) -> None:
     raw = yaml.safe_load((REPO / "deploy" / "fleet.yaml").read_text())
     raw.update(name="fleettest", root=str(REPO), robots={"count": 2}, port=free_port())
     raw["vars"]["starts"] = "2:200,2:302"
@@ -33,15 +35,28 @@ def test_a_fleet_comes_up_host_by_host_and_its_services_meet_through_the_router_
     try:
         assert liftnav(["up", str(path), "--run-dir", str(run_dir), "--wait-s", "60"]) == 0
         states = program_states(d)
-        assert set(states) == {"building:router", "building:recorder", "r1:link", "r1:router", "r1:recorder",
-                               "r2:link", "r2:router", "r2:recorder"}
+        assert set(states) == {
+            "building:router",
+            "building:recorder",
+            "r1:link",
+            "r1:router",
+            "r1:recorder",
+            "r2:link",
+            "r2:router",
+            "r2:recorder",
+        }
         bus = ZenohBus.connect(d.endpoint, wait_s=10)  # the building's router
         try:
             end, alive = time.monotonic() + 60, set()
             while time.monotonic() < end and not {("recorder", "r1"), ("recorder", "r2")} <= alive:
-                alive = {tuple(k.split("/")[2:4]) for k in bus.alive(keys.alive_all(), timeout_s=2.0)}
+                alive = {
+                    tuple(k.split("/")[2:4]) for k in bus.alive(keys.alive_all(), timeout_s=2.0)
+                }
                 time.sleep(0.5)
-            assert {("recorder", "r1"), ("recorder", "r2")} <= alive  # through r1's and r2's routers
+            assert {
+                ("recorder", "r1"),
+                ("recorder", "r2"),
+            } <= alive  # through r1's and r2's routers
         finally:
             bus.close()
         capsys.readouterr()

@@ -25,7 +25,9 @@ def start_router(endpoint: str, *connect: str) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint]
     for c in connect:
         cmd += ["--connect", c]
-    return subprocess.Popen(cmd, cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"}, stderr=subprocess.DEVNULL)
+    return subprocess.Popen(
+        cmd, cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"}, stderr=subprocess.DEVNULL
+    )
 
 
 class Counter:
@@ -53,7 +55,9 @@ def flows(pub: ZenohBus, key: str, counter: Counter, within_s: float) -> bool:
     return False
 
 
-def test_a_robot_keeps_its_own_traffic_while_its_link_is_cut_and_catches_up_when_it_returns() -> None:
+def test_a_robot_keeps_its_own_traffic_while_its_link_is_cut_and_catches_up_when_it_returns() -> (
+    None
+):
     port = free_port()
     building_ep, robot_ep = f"tcp/127.0.0.2:{port}", f"tcp/127.0.0.3:{port}"
     relay = LinkRelay(f"127.0.0.3:{port + 1}", f"127.0.0.2:{port}").start()
@@ -62,22 +66,32 @@ def test_a_robot_keeps_its_own_traffic_while_its_link_is_cut_and_catches_up_when
     buses: list[ZenohBus] = []
     try:
         b_bus = ZenohBus.connect(building_ep, wait_s=15)
-        sensors = ZenohBus.connect(robot_ep, wait_s=15)  # the robot's devices (the simulator's session)
+        sensors = ZenohBus.connect(
+            robot_ep, wait_s=15
+        )  # the robot's devices (the simulator's session)
         nav = ZenohBus.connect(robot_ep, wait_s=15)  # a service on the robot's host
         buses += [b_bus, sensors, nav]
         scans = Counter(nav, "liftnav/r1/sensor/scan")
         claims = Counter(nav, "liftnav/building/b/elevator/A/claim")
         poses = Counter(b_bus, "liftnav/r1/nav/pose")
-        assert flows(b_bus, "liftnav/building/b/elevator/A/claim", claims, 20.0), "the link never came up"
+        assert flows(b_bus, "liftnav/building/b/elevator/A/claim", claims, 20.0), (
+            "the link never came up"
+        )
         assert flows(nav, "liftnav/r1/nav/pose", poses, 5.0)
         relay.cut()
         time.sleep(1.0)
-        assert not flows(b_bus, "liftnav/building/b/elevator/A/claim", claims, 3.0), "the cut link still carried"
-        assert flows(sensors, "liftnav/r1/sensor/scan", scans, 3.0), "the robot's own traffic stopped with the link"
+        assert not flows(b_bus, "liftnav/building/b/elevator/A/claim", claims, 3.0), (
+            "the cut link still carried"
+        )
+        assert flows(sensors, "liftnav/r1/sensor/scan", scans, 3.0), (
+            "the robot's own traffic stopped with the link"
+        )
         assert nav.router_connected()  # its own router stays its router
         relay.restore()
         t0 = time.monotonic()
-        assert flows(b_bus, "liftnav/building/b/elevator/A/claim", claims, 30.0), "the link did not come back"
+        assert flows(b_bus, "liftnav/building/b/elevator/A/claim", claims, 30.0), (
+            "the link did not come back"
+        )
         back_s = time.monotonic() - t0
         assert flows(nav, "liftnav/r1/nav/pose", poses, 5.0)
         assert back_s < 30.0 and relay.connections >= 2

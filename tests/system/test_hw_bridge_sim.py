@@ -24,14 +24,38 @@ pytestmark = pytest.mark.system
 def test_sensor_rates_and_stamps_over_zenoh(router, gdc_building, tmp_path):
     sim = tmp_path / "sim.yaml"
     sim.write_text("seed: 3\npeople: {per_floor: 2}\nrobot: {start: '2:elevator_east_front'}\n")
-    proc = subprocess.Popen([sys.executable, "-m", "services.hw_bridge", "--config", "deploy/params/hw_bridge.yaml", "--building",
-                             str(gdc_building), "--sim", str(sim), "--robot", "r1", "--endpoint", router],
-                            cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"}, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "services.hw_bridge",
+            "--config",
+            "deploy/params/hw_bridge.yaml",
+            "--building",
+            str(gdc_building),
+            "--sim",
+            str(sim),
+            "--robot",
+            "r1",
+            "--endpoint",
+            router,
+        ],
+        cwd=REPO,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
     bus = ZenohBus.connect(router)
     got: dict[str, list[tuple[float, int]]] = defaultdict(list)
     lock = threading.Lock()
-    types = {keys.scan("r1"): LaserScan, keys.odom("r1"): Odometry, keys.pressure("r1"): Pressure,
-             keys.rgbd("r1"): RGBDFrame, keys.sim_clock(): Clock, keys.truth_robot("r1"): RobotTruth}
+    types = {
+        keys.scan("r1"): LaserScan,
+        keys.odom("r1"): Odometry,
+        keys.pressure("r1"): Pressure,
+        keys.rgbd("r1"): RGBDFrame,
+        keys.sim_clock(): Clock,
+        keys.truth_robot("r1"): RobotTruth,
+    }
 
     def on(key: str, payload: bytes) -> None:
         msg = decode(payload, types[key], key)
@@ -64,13 +88,22 @@ def test_sensor_rates_and_stamps_over_zenoh(router, gdc_building, tmp_path):
     assert proc.returncode == 0, out[-2000:]
     clock = snap[keys.sim_clock()]
     rtf = [m.real_time_factor for _, _, m in clock]
-    for key, lo_hz, hi_hz in [(keys.scan("r1"), 20, 20), (keys.odom("r1"), 50, 50), (keys.pressure("r1"), 20, 20), (keys.rgbd("r1"), 10, 10)]:
+    for key, lo_hz, hi_hz in [
+        (keys.scan("r1"), 20, 20),
+        (keys.odom("r1"), 50, 50),
+        (keys.pressure("r1"), 20, 20),
+        (keys.rgbd("r1"), 10, 10),
+    ]:
         samples = snap[key]
         assert len(samples) > 5, f"{key}: only {len(samples)} samples"
         stamps = [s for _, s, _ in samples]
-        assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False)), f"{key}: stamps not increasing"
+        assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False)), (
+            f"{key}: stamps not increasing"
+        )
         span_s = (stamps[-1] - stamps[0]) / 1e9
-        rate_sim = (len(stamps) - 1) / span_s  # rate in sim time: exact by construction of the schedule
+        rate_sim = (
+            len(stamps) - 1
+        ) / span_s  # rate in sim time: exact by construction of the schedule
         assert lo_hz * 0.9 <= rate_sim <= hi_hz * 1.1, f"{key}: {rate_sim:.1f} Hz in sim time"
         # stamps are sim time: they lie within the clock's range
         assert clock[0][1] - 1e9 <= stamps[0] and stamps[-1] <= clock[-1][1] + 1e9

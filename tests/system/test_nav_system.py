@@ -27,15 +27,30 @@ GOAL = (-2.6, -4.6, 0.0)  # about 3 m east of location 200 along the corridor
 
 
 def _spawn(args: list[str], log) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", *args], cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"}, stdout=log, stderr=subprocess.STDOUT)
+    return subprocess.Popen(
+        [sys.executable, "-m", *args],
+        cwd=REPO,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
 
 
 def test_nav_drives_the_simulated_robot_to_a_goal(router, gdc_building, tmp_path):
     b = load_building(gdc_building)
     m = b.load_map("3")
-    grid = OccupancyGrid(building=b.name, floor_id="3", resolution_m=m.resolution_m, origin=Pose2D(*m.origin), data=m.grid, version=1)
+    grid = OccupancyGrid(
+        building=b.name,
+        floor_id="3",
+        resolution_m=m.resolution_m,
+        origin=Pose2D(*m.origin),
+        data=m.grid,
+        version=1,
+    )
     sim = tmp_path / "sim.yaml"
-    sim.write_text("seed: 5\npeople: {per_floor: 0}\nrobot: {start: '3:200'}\ncamera: {enabled: false}\n")
+    sim.write_text(
+        "seed: 5\npeople: {per_floor: 0}\nrobot: {start: '3:200'}\ncamera: {enabled: false}\n"
+    )
     logs = {n: open(tmp_path / f"{n}.log", "w") for n in ("sim", "nav")}
     server = ZenohBus.connect(router, wait_s=10)
     server.serve(keys.robot_map("r1"), lambda k, p: grid)  # map_mux's latched map
@@ -48,15 +63,47 @@ def test_nav_drives_the_simulated_robot_to_a_goal(router, gdc_building, tmp_path
         def cb(key, payload):
             with lock:
                 lst.append(decode(payload, typ, key))
+
         return cb
 
     server.subscribe(keys.nav_status("r1"), keep(status, NavStatus))
     server.subscribe(keys.truth_robot("r1"), keep(truth, RobotTruth))
     server.subscribe(keys.nav_pose("r1"), keep(poses, PoseEstimate))
-    procs = [_spawn(["services.hw_bridge", "--config", "deploy/params/hw_bridge.yaml", "--building", str(gdc_building), "--sim", str(sim),
-                     "--robot", "r1", "--endpoint", router], logs["sim"]),
-             _spawn(["services.nav", "--config", "deploy/params/nav.yaml", "--building", str(gdc_building), "--robot", "r1",
-                     "--endpoint", router, "--use-sim-time", "--initial-pose", "3:200"], logs["nav"])]
+    procs = [
+        _spawn(
+            [
+                "services.hw_bridge",
+                "--config",
+                "deploy/params/hw_bridge.yaml",
+                "--building",
+                str(gdc_building),
+                "--sim",
+                str(sim),
+                "--robot",
+                "r1",
+                "--endpoint",
+                router,
+            ],
+            logs["sim"],
+        ),
+        _spawn(
+            [
+                "services.nav",
+                "--config",
+                "deploy/params/nav.yaml",
+                "--building",
+                str(gdc_building),
+                "--robot",
+                "r1",
+                "--endpoint",
+                router,
+                "--use-sim-time",
+                "--initial-pose",
+                "3:200",
+            ],
+            logs["nav"],
+        ),
+    ]
     try:
         end = time.monotonic() + 60
         while time.monotonic() < end:
@@ -66,18 +113,40 @@ def test_nav_drives_the_simulated_robot_to_a_goal(router, gdc_building, tmp_path
             assert all(p.poll() is None for p in procs), "a process exited early"
             time.sleep(0.2)
         with lock:
-            assert status and status[-1].state == "idle", f"nav not ready: {status[-1] if status else 'no status'}"
-            assert poses[-1].floor_id == "3" and math.hypot(poses[-1].pose.x + 5.45, poses[-1].pose.y + 4.75) < 0.5
-        replies = server.query(keys.nav_goal("r1"), NavGoal(goal_id="sys1", floor_id="3", x=GOAL[0], y=GOAL[1], yaw=GOAL[2], tolerance_m=0.3), timeout_s=10)
+            assert status and status[-1].state == "idle", (
+                f"nav not ready: {status[-1] if status else 'no status'}"
+            )
+            assert (
+                poses[-1].floor_id == "3"
+                and math.hypot(poses[-1].pose.x + 5.45, poses[-1].pose.y + 4.75) < 0.5
+            )
+        replies = server.query(
+            keys.nav_goal("r1"),
+            NavGoal(
+                goal_id="sys1", floor_id="3", x=GOAL[0], y=GOAL[1], yaw=GOAL[2], tolerance_m=0.3
+            ),
+            timeout_s=10,
+        )
         reply = decode(replies[0][1], NavGoalReply)
         assert reply.accepted, reply.reason
-        rejected = decode(server.query(keys.nav_goal("r1"), NavGoal(goal_id="sys2", floor_id="2", x=0.0, y=0.0), timeout_s=10)[0][1], NavGoalReply)
+        rejected = decode(
+            server.query(
+                keys.nav_goal("r1"),
+                NavGoal(goal_id="sys2", floor_id="2", x=0.0, y=0.0),
+                timeout_s=10,
+            )[0][1],
+            NavGoalReply,
+        )
         assert not rejected.accepted and "floor" in rejected.reason
         end = time.monotonic() + 120
         final = None
         while time.monotonic() < end:
             with lock:
-                done = [s for s in status if s.goal_id == "sys1" and s.state in ("succeeded", "failed", "canceled")]
+                done = [
+                    s
+                    for s in status
+                    if s.goal_id == "sys1" and s.state in ("succeeded", "failed", "canceled")
+                ]
             if done:
                 final = done[-1]
                 break

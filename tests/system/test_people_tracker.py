@@ -26,8 +26,25 @@ PARAMS = REPO / "deploy" / "params" / "people_tracker.yaml"
 
 
 def _start(router: str, *extra: str, log: Path) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "services.people_tracker", "--config", str(PARAMS), "--robot", "r1", "--endpoint", router, *extra]
-    return subprocess.Popen(cmd, cwd=REPO, stdout=open(log, "w"), stderr=subprocess.STDOUT, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    cmd = [
+        sys.executable,
+        "-m",
+        "services.people_tracker",
+        "--config",
+        str(PARAMS),
+        "--robot",
+        "r1",
+        "--endpoint",
+        router,
+        *extra,
+    ]
+    return subprocess.Popen(
+        cmd,
+        cwd=REPO,
+        stdout=open(log, "w"),
+        stderr=subprocess.STDOUT,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
 
 
 def test_tracks_over_zenoh_and_stops_on_sigterm(router, gdc_building, tmp_path):
@@ -36,7 +53,9 @@ def test_tracks_over_zenoh_and_stops_on_sigterm(router, gdc_building, tmp_path):
     got: list[PeopleTracks] = []
     health: list[Health] = []
     bus.subscribe(keys.people("r1"), lambda k, p: got.append(decode(p, PeopleTracks, k)))
-    bus.subscribe(keys.health("people_tracker", "r1"), lambda k, p: health.append(decode(p, Health, k)))
+    bus.subscribe(
+        keys.health("people_tracker", "r1"), lambda k, p: health.append(decode(p, Health, k))
+    )
     try:
         end = time.monotonic() + 30
         while not bus.alive(keys.alive("people_tracker", "r1")):
@@ -55,7 +74,13 @@ def test_tracks_over_zenoh_and_stops_on_sigterm(router, gdc_building, tmp_path):
             t = t0 + k * 100_000_000
             bus.publish(keys.nav_pose("r1"), pose_msg("r1", t, "2", pose))
             bus.publish(keys.scan("r1"), scan_msg("r1", t, pose, [ahead(2.0, -0.5 + 0.05 * k)]))
-            bus.publish(keys.rgbd("r1"), rgbd_msg("r1", t, grey, np.zeros((240, 320), np.uint16), (277.0, 277.0, 159.5, 119.5)), drop_ok=True)
+            bus.publish(
+                keys.rgbd("r1"),
+                rgbd_msg(
+                    "r1", t, grey, np.zeros((240, 320), np.uint16), (277.0, 277.0, 159.5, 119.5)
+                ),
+                drop_ok=True,
+            )
             time.sleep(0.1)
         scan_key = keys.scan("r1")
         end = time.monotonic() + 10
@@ -64,12 +89,20 @@ def test_tracks_over_zenoh_and_stops_on_sigterm(router, gdc_building, tmp_path):
         time.sleep(1.5)  # the last scans through the tracker, and a Health after them
         # a tracker behind the lidar skips to the newest scan: every scan is tracked or counted dropped
         h = health[-1]
-        assert len(got) >= 10 and len(got) + h.dropped.get(scan_key, 0) >= h.msgs_in.get(scan_key, 0) - 1, (len(got), h)
+        assert (
+            len(got) >= 10
+            and len(got) + h.dropped.get(scan_key, 0) >= h.msgs_in.get(scan_key, 0) - 1
+        ), (len(got), h)
         last = got[-1]
         assert last.floor_id == "2" and last.header.frame == "2/map"
-        assert any(math.dist((t.x, t.y), ahead(2.0, 0.95)) < 0.3 and t.sensors == ["legs"] for t in last.tracks), last.tracks
+        assert any(
+            math.dist((t.x, t.y), ahead(2.0, 0.95)) < 0.3 and t.sensors == ["legs"]
+            for t in last.tracks
+        ), last.tracks
         assert health and health[-1].service == "people_tracker"
-        assert "ms/frame" in health[-1].detail and health[-1].msgs_in.get(keys.rgbd("r1"), 0) >= 10, health[-1]
+        assert (
+            "ms/frame" in health[-1].detail and health[-1].msgs_in.get(keys.rgbd("r1"), 0) >= 10
+        ), health[-1]
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(10) == 0
     finally:
@@ -81,11 +114,41 @@ def test_tracks_over_zenoh_and_stops_on_sigterm(router, gdc_building, tmp_path):
 def test_bad_config_and_missing_model_exit_with_one_line(router, tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("gate_chi2: -1\n")
-    r = subprocess.run([sys.executable, "-m", "services.people_tracker", "--config", str(bad), "--robot", "r1", "--endpoint", router],
-                       cwd=REPO, capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "services.people_tracker",
+            "--config",
+            str(bad),
+            "--robot",
+            "r1",
+            "--endpoint",
+            router,
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2 and "gate_chi2" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     cfg = tmp_path / "nomodel.yaml"
     cfg.write_text(f"model_dir: {tmp_path / 'nothing'}\n")
-    r = subprocess.run([sys.executable, "-m", "services.people_tracker", "--config", str(cfg), "--robot", "r1", "--endpoint", router],
-                       cwd=REPO, capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "services.people_tracker",
+            "--config",
+            str(cfg),
+            "--robot",
+            "r1",
+            "--endpoint",
+            router,
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2 and "make setup" in r.stderr, r.stderr

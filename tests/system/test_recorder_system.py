@@ -28,15 +28,33 @@ pytestmark = pytest.mark.system
 OWN = keys.health("recorder", "r1")
 
 
-
-
 def _start_recorder(router, out_dir, **cfg):
     conf = out_dir / "recorder.yaml"
-    conf.write_text("".join(f"{k}: {v}\n" for k, v in {"output_dir": str(out_dir), "flush_interval_s": 0.1, **cfg}.items()))
-    proc = subprocess.Popen([sys.executable, "-m", "services.recorder", "--config", str(conf), "--robot", "r1", "--endpoint", router],
-                            cwd=REPO, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    conf.write_text(
+        "".join(
+            f"{k}: {v}\n"
+            for k, v in {"output_dir": str(out_dir), "flush_interval_s": 0.1, **cfg}.items()
+        )
+    )
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "services.recorder",
+            "--config",
+            str(conf),
+            "--robot",
+            "r1",
+            "--endpoint",
+            router,
+        ],
+        cwd=REPO,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
     bus = ZenohBus.connect(router, wait_s=10)
-    assert wait_until(lambda: bus.alive(keys.alive("recorder", "r1"), 0.5), 30), "recorder did not come up"
+    assert wait_until(lambda: bus.alive(keys.alive("recorder", "r1"), 0.5), 30), (
+        "recorder did not come up"
+    )
     time.sleep(0.3)
     return proc, bus
 
@@ -65,7 +83,9 @@ def test_round_trip_of_1000_mixed_messages(router, tmp_path):
         assert decode(rec.data, type(msg), key) == msg
         assert rec.publish_time_ns == msg.header.stamp_ns
     times = [r.log_time_ns for r in got]
-    assert times == sorted(times) and times[0] >= sent[0][1].header.stamp_ns  # receive time, after the stamp
+    assert (
+        times == sorted(times) and times[0] >= sent[0][1].header.stamp_ns
+    )  # receive time, after the stamp
     md = dict(contents.metadata)[RECORDER_METADATA]
     assert md["dropped"] == "0" and int(md["written"]) == int(md["received"])
 
@@ -96,7 +116,9 @@ def test_sigkill_mid_recording_loses_at_most_the_last_chunk(router, tmp_path):
     contents = LogContents()
     got = [r for r in read_log(tmp_path, contents=contents) if r.key == keys.odom("r1")]
     assert len(contents.files) == 1 and contents.truncated == contents.files  # no footer: torn file
-    assert [decode(r.data, Odometry).pose.x for r in got] == [float(i) for i in range(len(got))]  # an exact prefix
+    assert [decode(r.data, Odometry).pose.x for r in got] == [
+        float(i) for i in range(len(got))
+    ]  # an exact prefix
     before = sum(1 for t, _ in sent if t < killed_at - 1.0)
     assert len(got) >= before, f"lost more than the last second: {len(got)} of {before}"
 
@@ -107,11 +129,18 @@ def test_malformed_payloads_are_recorded_raw_and_counted(router, tmp_path):
     bus.subscribe(OWN, lambda k, p: healths.append(decode(p, Health, k)))
     try:
         valid = encode(scan(np.random.default_rng(0)))
-        bad = [os.urandom(64), valid[:100], b"\x93\x01\x02", encode(Odometry()).replace(b"Odometry/1", b"Odometry/7")]
+        bad = [
+            os.urandom(64),
+            valid[:100],
+            b"\x93\x01\x02",
+            encode(Odometry()).replace(b"Odometry/1", b"Odometry/7"),
+        ]
         for p in bad:
             bus.publish(keys.scan("r1"), p)
         bus.publish(keys.scan("r1"), valid)
-        assert wait_until(lambda: healths and sum(healths[-1].decode_errors.values()) == len(bad), 10)
+        assert wait_until(
+            lambda: healths and sum(healths[-1].decode_errors.values()) == len(bad), 10
+        )
         assert proc.poll() is None
     finally:
         bus.close()
@@ -153,11 +182,31 @@ def _replay_timing_errors_ms(router, tmp_path) -> tuple[np.ndarray, str]:
     bus = ZenohBus.connect(router, wait_s=10)
     arrivals: list[tuple[float, float]] = []
     clocks = []
-    bus.subscribe(keys.odom("r2"), lambda k, p: arrivals.append((time.perf_counter(), decode(p, Odometry).pose.x)))
+    bus.subscribe(
+        keys.odom("r2"),
+        lambda k, p: arrivals.append((time.perf_counter(), decode(p, Odometry).pose.x)),
+    )
     bus.subscribe(keys.sim_clock(), lambda k, p: clocks.append(p))
     try:
-        r = subprocess.run([sys.executable, "-m", "shared.cli", "log", "replay", str(tmp_path / "in.mcap"), "--endpoint", router,
-                            "--remap", "liftnav/r1=liftnav/r2", "--realtime"], cwd=REPO, capture_output=True, text=True, timeout=60)
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "shared.cli",
+                "log",
+                "replay",
+                str(tmp_path / "in.mcap"),
+                "--endpoint",
+                router,
+                "--remap",
+                "liftnav/r1=liftnav/r2",
+                "--realtime",
+            ],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert r.returncode == 0, r.stderr
         assert wait_until(lambda: len(arrivals) == len(log_ns), 5)
     finally:

@@ -25,7 +25,9 @@ pytestmark = pytest.mark.system
 def _deployment(tmp_path, services: tuple[str, ...]):
     spec = yaml.safe_load((REPO / "deploy" / "sim.yaml").read_text())
     spec.update(name="restarts", root=str(REPO), endpoint=f"tcp/127.0.0.1:{free_port()}")
-    spec["programs"] = [p for p in spec["programs"] if p.get("name") == "router" or p.get("service") in services]
+    spec["programs"] = [
+        p for p in spec["programs"] if p.get("name") == "router" or p.get("service") in services
+    ]
     path = tmp_path / "restarts.yaml"
     path.write_text(yaml.safe_dump(spec))
     return load_deployment(path, run_dir=tmp_path / "run")
@@ -55,14 +57,20 @@ def test_after_a_router_restart_every_service_reports_the_outage_and_goes_on(tmp
         bus = ZenohBus.connect(d.endpoint, wait_s=30, name="test")
         bus.subscribe(keys.health_all(), on_health)
         end = time.monotonic() + 60
-        while time.monotonic() < end and not all(health.get(s) and health[s].link == "up" for s in ("recorder", "map_mux")):
+        while time.monotonic() < end and not all(
+            health.get(s) and health[s].link == "up" for s in ("recorder", "map_mux")
+        ):
             time.sleep(0.3)
         assert {health[s].link for s in ("recorder", "map_mux")} == {"up"}, health
         _kill(d, "router")
         health.clear()
-        end = time.monotonic() + 90  # supervisord restarts the router; clients and this bus reconnect
-        while time.monotonic() < end and not all(health.get(s) and health[s].link_outages >= 1 and health[s].link == "up"
-                                                 for s in ("recorder", "map_mux")):
+        end = (
+            time.monotonic() + 90
+        )  # supervisord restarts the router; clients and this bus reconnect
+        while time.monotonic() < end and not all(
+            health.get(s) and health[s].link_outages >= 1 and health[s].link == "up"
+            for s in ("recorder", "map_mux")
+        ):
             time.sleep(0.5)
         for s in ("recorder", "map_mux"):
             h = health.get(s)
@@ -80,11 +88,25 @@ def test_a_mission_survives_its_planner_killed_mid_ride(tmp_path):
     from missions.faults import Killer
 
     killer = Killer("task_planner", "ride", 3.0)
-    args = argparse.Namespace(building=None, start="1:lobby", to="2:lobby", seed=3, floors=2, people=1,
-                              out=str(tmp_path / "demo"), timeout_s=360.0, no_camera=True, stress=0)
+    args = argparse.Namespace(
+        building=None,
+        start="1:lobby",
+        to="2:lobby",
+        seed=3,
+        floors=2,
+        people=1,
+        out=str(tmp_path / "demo"),
+        timeout_s=360.0,
+        no_camera=True,
+        stress=0,
+    )
     report = run_demo(args, during=killer)
     assert killer.killed_at_s is not None, "the mission never rode: nothing was killed"
     assert report["success"], (report.get("last_error"), report.get("transitions"))
     assert report["planner_restarts"] == 1 and report["collisions"] == 0
-    assert any("resuming mission" in line for line in
-               (tmp_path / "demo" / "run" / "logs" / "task_planner_r1.log").read_text().splitlines())
+    assert any(
+        "resuming mission" in line
+        for line in (tmp_path / "demo" / "run" / "logs" / "task_planner_r1.log")
+        .read_text()
+        .splitlines()
+    )

@@ -31,15 +31,32 @@ def write_building(root: Path) -> Path:
     floors = []
     for fid, level in (("1", 1), ("2", 2), ("3", 3)):
         save_ros_map(FloorMap(grid, 0.05, (0.0, 0.0, 0.0)), root / "maps" / f"{fid}.yaml")
-        floors.append({"id": fid, "level": level, "map": f"maps/{fid}.yaml",
-                       "locations": {"lobby": [2.0, 2.0, 0.0], f"office_{fid}01": [8.0, 2.0, 1.57]}})
+        floors.append(
+            {
+                "id": fid,
+                "level": level,
+                "map": f"maps/{fid}.yaml",
+                "locations": {"lobby": [2.0, 2.0, 0.0], f"office_{fid}01": [8.0, 2.0, 1.57]},
+            }
+        )
     doc = {
-        "name": "tiny", "floor_height_m": 4.0, "reference_floor": "1", "floors": floors,
+        "name": "tiny",
+        "floor_height_m": 4.0,
+        "reference_floor": "1",
+        "floors": floors,
         "elevators": [
-            {"id": "A", "car_width_m": 2.0, "car_depth_m": 1.8,
-             "stops": {f: {"door": [[4.0, 8.0], [5.2, 8.0]]} for f in ("1", "2", "3")}},
-            {"id": "B", "car_width_m": 2.0, "car_depth_m": 1.8,
-             "stops": {f: {"door": [[8.0, 8.0], [9.2, 8.0]]} for f in ("1", "3")}},
+            {
+                "id": "A",
+                "car_width_m": 2.0,
+                "car_depth_m": 1.8,
+                "stops": {f: {"door": [[4.0, 8.0], [5.2, 8.0]]} for f in ("1", "2", "3")},
+            },
+            {
+                "id": "B",
+                "car_width_m": 2.0,
+                "car_depth_m": 1.8,
+                "stops": {f: {"door": [[8.0, 8.0], [9.2, 8.0]]} for f in ("1", "3")},
+            },
         ],
     }
     path = root / "building.yaml"
@@ -59,25 +76,58 @@ class Script:
         self.planner.observe(FloorState(floor_id="1", level=1, confirmed=True))
 
     # inputs
-    def pose(self, x: float, y: float, floor: str, converged: bool = True, yaw: float = 0.0) -> None:
-        self.planner.observe(PoseEstimate(floor_id=floor, pose=Pose2D(x, y, yaw), converged=converged))
+    def pose(
+        self, x: float, y: float, floor: str, converged: bool = True, yaw: float = 0.0
+    ) -> None:
+        self.planner.observe(
+            PoseEstimate(floor_id=floor, pose=Pose2D(x, y, yaw), converged=converged)
+        )
 
     def door(self, state: str, gamma: float = 0.0, elevator: str | None = None) -> None:
-        eid = elevator or (self.planner.mission.elevator.id if self.planner.mission and self.planner.mission.elevator else "A")
+        eid = elevator or (
+            self.planner.mission.elevator.id
+            if self.planner.mission and self.planner.mission.elevator
+            else "A"
+        )
         self.planner.observe(DoorState(elevator_id=eid, state=state, gamma=gamma, sigma=0.5))
 
-    def floor(self, fid: str, confirmed: bool = True, moving: bool = False, nav_follows: bool = True) -> None:
+    def floor(
+        self, fid: str, confirmed: bool = True, moving: bool = False, nav_follows: bool = True
+    ) -> None:
         """The monitor's floor; ``nav_follows``: nav has switched to that floor's map too."""
-        self.planner.observe(FloorState(floor_id=fid, confirmed=confirmed, moving=moving, level=int(fid) if fid else None))
+        self.planner.observe(
+            FloorState(
+                floor_id=fid, confirmed=confirmed, moving=moving, level=int(fid) if fid else None
+            )
+        )
         p = self.planner.obs.pose
         if nav_follows and confirmed and fid and p is not None and p.floor_id != fid:
             self.pose(p.pose.x, p.pose.y, fid, p.converged, p.pose.yaw)
 
-    def car(self, people: int = 0, free_m2: float = 3.6, blocked: bool = False, exiting: bool = False, elevator: str | None = None,
-            riders_xy: tuple = ()) -> None:
+    def car(
+        self,
+        people: int = 0,
+        free_m2: float = 3.6,
+        blocked: bool = False,
+        exiting: bool = False,
+        elevator: str | None = None,
+        riders_xy: tuple = (),
+    ) -> None:
         eid = elevator or self.planner.mission.elevator.id
         tracks = [Track(id=i, x=x, y=y, confidence=1.0) for i, (x, y) in enumerate(riders_xy)]
-        self.planner.observe(PeopleTracks(tracks=tracks, car=CarOccupancy(elevator_id=eid, people_in_car=people, free_area_m2=free_m2, doorway_blocked=blocked, someone_exiting=exiting, observed=True)))
+        self.planner.observe(
+            PeopleTracks(
+                tracks=tracks,
+                car=CarOccupancy(
+                    elevator_id=eid,
+                    people_in_car=people,
+                    free_area_m2=free_m2,
+                    doorway_blocked=blocked,
+                    someone_exiting=exiting,
+                    observed=True,
+                ),
+            )
+        )
 
     def nav(self, state: str, reason: str = "") -> None:
         goal = self.last_goal()
@@ -85,7 +135,9 @@ class Script:
 
     # driving
     def submit(self, floor: str, location: str):
-        return self.planner.submit(TaskGoal(goal_id="g1", floor_id=floor, location=location), self.now_ns)
+        return self.planner.submit(
+            TaskGoal(goal_id="g1", floor_id=floor, location=location), self.now_ns
+        )
 
     def tick(self, dt_s: float = 0.1, n: int = 1) -> list:
         out = []
@@ -139,7 +191,9 @@ class Script:
         self.car(people=0)
         self.tick(0.5, 6)
         assert self.path() == ["enter", "entering"], self.path()
-        self.pose(4.6, 9.0, "1", yaw=-math.pi / 2)  # at the car pose, 1 m past the door line, facing the door
+        self.pose(
+            4.6, 9.0, "1", yaw=-math.pi / 2
+        )  # at the car pose, 1 m past the door line, facing the door
         self.nav("succeeded")
         self.tick()
         assert self.path() == ["ride", "riding"]

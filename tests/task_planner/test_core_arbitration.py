@@ -17,17 +17,37 @@ from services.task_planner.core_arbitration import (
 from shared.msgs import ElevatorClaim, Header
 
 S = 1_000_000_000
-P = ArbitrationParams(claim_ttl_s=20.0, renew_s=2.0, settle_s=3.0, footprint_m2=1.2, max_robots_per_car=2)
+P = ArbitrationParams(
+    claim_ttl_s=20.0, renew_s=2.0, settle_s=3.0, footprint_m2=1.2, max_robots_per_car=2
+)
 
 
-def claim(robot: str, now_ns: int, car: str = "A", stage: str = "waiting", since_ns: int = 0, frm: str = "1",
-          to: str = "3", action: str = "claim") -> ElevatorClaim:
-    return ElevatorClaim(header=Header(stamp_ns=now_ns, robot=robot), elevator_id=car, claimant=robot, from_floor=frm,
-                         to_floor=to, action=action, expires_ns=now_ns + int(P.claim_ttl_s * S), stage=stage,
-                         since_ns=since_ns or now_ns)
+def claim(
+    robot: str,
+    now_ns: int,
+    car: str = "A",
+    stage: str = "waiting",
+    since_ns: int = 0,
+    frm: str = "1",
+    to: str = "3",
+    action: str = "claim",
+) -> ElevatorClaim:
+    return ElevatorClaim(
+        header=Header(stamp_ns=now_ns, robot=robot),
+        elevator_id=car,
+        claimant=robot,
+        from_floor=frm,
+        to_floor=to,
+        action=action,
+        expires_ns=now_ns + int(P.claim_ttl_s * S),
+        stage=stage,
+        since_ns=since_ns or now_ns,
+    )
 
 
-def lease(robot: str, since_s: float, now_s: float, stage: str = "waiting", frm: str = "1", to: str = "3") -> Lease:
+def lease(
+    robot: str, since_s: float, now_s: float, stage: str = "waiting", frm: str = "1", to: str = "3"
+) -> Lease:
     return Lease(robot, "A", frm, to, stage, int(since_s * S), int((now_s + P.claim_ttl_s) * S))
 
 
@@ -86,12 +106,16 @@ def test_two_robots_calling_the_same_one_robot_car_agree_on_who_boards() -> None
     assert boarding_turn(r2, [approaching], "1", 1, int(now * S), P).board  # holds no place
 
 
-def test_a_robot_boarding_or_riding_on_takes_its_room_and_one_never_boards_a_car_with_room_for_one() -> None:
+def test_a_robot_boarding_or_riding_on_takes_its_room_and_one_never_boards_a_car_with_room_for_one() -> (
+    None
+):
     now = 20.0
     waiting = lease("r2", 1.0, now)
     boarding = lease("r1", 2.0, now, stage="boarding")
     assert not boarding_turn(waiting, [boarding], "1", 1, int(now * S), P).board
-    riding_on = lease("r1", 2.0, now, stage="riding", frm="0", to="5")  # passes this floor to floor 5
+    riding_on = lease(
+        "r1", 2.0, now, stage="riding", frm="0", to="5"
+    )  # passes this floor to floor 5
     t = boarding_turn(waiting, [riding_on], "1", 1, int(now * S), P)
     assert not t.board and "no room" in t.reason
     assert boarding_turn(waiting, [riding_on], "1", 2, int(now * S), P).board
@@ -138,7 +162,9 @@ def test_a_new_claim_waits_to_hear_the_others_and_the_queue_is_first_come_first_
     for _visit in range(3):
         leases = {r: lease(r, t, now) for r, t in queue.items()}
         for r, me in leases.items():
-            if boarding_turn(me, [o for o in leases.values() if o is not me], "1", 1, int(now * S), P).board:
+            if boarding_turn(
+                me, [o for o in leases.values() if o is not me], "1", 1, int(now * S), P
+            ).board:
                 boarded.append(r)
         del queue[boarded[-1]]
     assert boarded == ["r9", "r1", "r5"]

@@ -64,8 +64,15 @@ def test_unknown_floor_and_location_are_rejected(script: Script) -> None:
 
 
 def test_floor_not_served_is_rejected(script: Script) -> None:
-    script.planner.observe(__import__("shared.msgs", fromlist=["FloorState"]).FloorState(floor_id="2", confirmed=True))
-    r = script.planner.submit(__import__("shared.msgs", fromlist=["TaskGoal"]).TaskGoal(goal_id="x", floor_id="3", location="lobby"), script.now_ns)
+    script.planner.observe(
+        __import__("shared.msgs", fromlist=["FloorState"]).FloorState(floor_id="2", confirmed=True)
+    )
+    r = script.planner.submit(
+        __import__("shared.msgs", fromlist=["TaskGoal"]).TaskGoal(
+            goal_id="x", floor_id="3", location="lobby"
+        ),
+        script.now_ns,
+    )
     assert r.accepted  # elevator A serves 2 and 3
     assert script.planner.mission.start_floor == "2"
 
@@ -92,7 +99,9 @@ def test_nearest_elevator_serving_both_floors_is_chosen(script: Script) -> None:
     assert script.planner.mission.elevator.id == "B"
     s2 = Script(script.building.path)
     s2.pose(9.0, 6.0, "1")
-    s2.planner.observe(ElevatorClaim(elevator_id="B", claimant="r2", action="claim", expires_ns=10**12))
+    s2.planner.observe(
+        ElevatorClaim(elevator_id="B", claimant="r2", action="claim", expires_ns=10**12)
+    )
     assert s2.submit("3", "lobby").accepted
     assert s2.planner.mission.elevator.id == "A"  # B is claimed by another robot
 
@@ -142,7 +151,11 @@ def test_refused_entries_give_up_after_the_boarding_budget(tiny_building) -> Non
     s.to_entering()
     for attempt in range(1, 4):
         assert s.path() == ["enter", "entering"] and s.planner.mission.boardings == attempt
-        s.planner.observe(NavGoalReply(goal_id=s.last_goal().goal_id, accepted=False, reason="goal inside an obstacle"))
+        s.planner.observe(
+            NavGoalReply(
+                goal_id=s.last_goal().goal_id, accepted=False, reason="goal inside an obstacle"
+            )
+        )
         s.tick()
         assert s.path() == ["enter", "backing_out"]
         s.nav("succeeded")  # back at the front; the door is still open onto an empty car
@@ -221,12 +234,17 @@ def test_door_closes_before_exit_asks_for_the_floor_again(script: Script) -> Non
     assert [h.action for h in script.helps()][-1] == "press"
 
 
-def test_door_shutting_on_a_robot_still_in_the_car_cancels_the_exit_and_rides_on(script: Script) -> None:
+def test_door_shutting_on_a_robot_still_in_the_car_cancels_the_exit_and_rides_on(
+    script: Script,
+) -> None:
     script.to_riding()
     script.floor("3", confirmed=True)
     script.door("open", 0.9)
     script.tick(0.1, 2)
-    assert script.path() == ["go_to_destination", "exiting"] and script.last_goal().mode == "exit_elevator"
+    assert (
+        script.path() == ["go_to_destination", "exiting"]
+        and script.last_goal().mode == "exit_elevator"
+    )
     script.nav("active")
     script.tick()
     n_cancels = len(script.cancels())
@@ -239,7 +257,9 @@ def test_door_shutting_on_a_robot_still_in_the_car_cancels_the_exit_and_rides_on
 
 def test_the_exit_waits_for_nav_to_be_on_the_new_floor(script: Script) -> None:
     script.to_riding()
-    script.floor("3", confirmed=True, nav_follows=False)  # nav switches maps a moment after the monitor
+    script.floor(
+        "3", confirmed=True, nav_follows=False
+    )  # nav switches maps a moment after the monitor
     script.door("open", 0.9)
     script.tick(0.1, 3)
     assert script.path() == ["go_to_destination", "wait_clear"]
@@ -259,7 +279,9 @@ def test_no_way_out_in_front_of_the_door_tries_beside_it_before_riding_on(script
     for _ in range(2):  # people waiting stand in front of the door: nav finds no path there
         script.nav("failed", "no path: the goal is not connected to the start through free space")
         script.tick(0.1, 3)
-        assert script.path() == ["go_to_destination", "exiting"] and script.last_goal().goal_id != "", "retry waits a moment"
+        assert (
+            script.path() == ["go_to_destination", "exiting"] and script.last_goal().goal_id != ""
+        ), "retry waits a moment"
         script.tick(0.5, 3)
         g = script.last_goal()
         assert g.mode == "exit_elevator" and g.floor_id == "3"
@@ -269,23 +291,33 @@ def test_no_way_out_in_front_of_the_door_tries_beside_it_before_riding_on(script
     presses = [h.action for h in script.helps()].count("press")
     script.nav("failed", "no path")
     script.tick()
-    assert [h.action for h in script.helps()].count("press") == presses + 1  # no way out: back to riding
+    assert [h.action for h in script.helps()].count(
+        "press"
+    ) == presses + 1  # no way out: back to riding
 
 
-def test_a_named_front_location_too_close_to_turn_at_is_moved_out_for_the_exit(tiny_building) -> None:
+def test_a_named_front_location_too_close_to_turn_at_is_moved_out_for_the_exit(
+    tiny_building,
+) -> None:
     import yaml
 
     from services.task_planner.core_geometry import exit_poses, signed_door_distance
     from shared.building import load_building
 
     doc = yaml.safe_load(tiny_building.read_text())
-    doc["floors"][2]["locations"]["elevator_A_front"] = [4.6, 7.5, 0.0]  # 0.5 m in front of A's door
+    doc["floors"][2]["locations"]["elevator_A_front"] = [
+        4.6,
+        7.5,
+        0.0,
+    ]  # 0.5 m in front of A's door
     tiny_building.write_text(yaml.safe_dump(doc, sort_keys=False))
     b = load_building(tiny_building)
     e = b.elevators["A"]
     first = exit_poses(b, e, "3", 1.1, 0.8)[0]
     assert signed_door_distance(e.stops["3"], first[0], first[1]) == pytest.approx(-1.1)
-    assert first[0] == pytest.approx(4.6) and first[2] == pytest.approx(math.pi / 2)  # facing the door
+    assert first[0] == pytest.approx(4.6) and first[2] == pytest.approx(
+        math.pi / 2
+    )  # facing the door
 
 
 def test_door_closing_while_looking_for_a_way_out_rides_on(script: Script) -> None:
@@ -299,16 +331,23 @@ def test_door_closing_while_looking_for_a_way_out_rides_on(script: Script) -> No
     script.tick(0.5, 4)
     assert script.path() == ["ride", "riding"]
     assert "door closed" in script.planner.status(script.now_ns).last_error
-    script.door("open", 0.9)  # the door opens again at the same stop: a second way out, not a second ride
+    script.door(
+        "open", 0.9
+    )  # the door opens again at the same stop: a second way out, not a second ride
     script.tick(0.5, 2)
-    assert script.path()[0] == "go_to_destination" and script.planner.status(script.now_ns).rides == 1
+    assert (
+        script.path()[0] == "go_to_destination" and script.planner.status(script.now_ns).rides == 1
+    )
 
 
 def test_nav_failure_retries_later_then_fails(tiny_building) -> None:
     s = Script(tiny_building, nav_retries=2)
     assert s.submit("3", "lobby").accepted
     s.tick()
-    for k in (1, 2):  # the leg again 2 s x failures later, not at once (nav rejects again within a second)
+    for k in (
+        1,
+        2,
+    ):  # the leg again 2 s x failures later, not at once (nav rejects again within a second)
         first = s.last_goal()
         s.nav("failed", "blocked")
         s.tick(0.1, int(20 * k) - 2)
@@ -327,7 +366,9 @@ def test_nav_retries_count_per_leg(tiny_building) -> None:
     s.tick()
     s.nav("failed", "blocked")
     s.tick(0.1, 25)
-    s.nav("succeeded")  # the front reached on the second try: the next leg starts with a fresh budget
+    s.nav(
+        "succeeded"
+    )  # the front reached on the second try: the next leg starts with a fresh budget
     s.tick()
     assert s.path()[0] == "wait_car" and s.planner.mission.leg_failures == 0
 
@@ -335,7 +376,11 @@ def test_nav_retries_count_per_leg(tiny_building) -> None:
 def test_nav_rejection_counts_as_failure(script: Script) -> None:
     assert script.submit("3", "lobby").accepted
     script.tick()
-    script.planner.observe(NavGoalReply(goal_id=script.last_goal().goal_id, accepted=False, reason="goal inside an obstacle"))
+    script.planner.observe(
+        NavGoalReply(
+            goal_id=script.last_goal().goal_id, accepted=False, reason="goal inside an obstacle"
+        )
+    )
     script.tick()
     assert "inside an obstacle" in script.planner.last_error
     assert script.planner.mission.nav_failures == 1
@@ -347,7 +392,9 @@ def test_restarted_nav_gets_the_goal_again(script: Script) -> None:
     sent = sum(isinstance(a, SendNavGoal) for a in script.actions)
     from shared.msgs import NavStatus
 
-    script.planner.observe(NavStatus(goal_id="", state="waiting", reason="no map yet"))  # nav came back empty
+    script.planner.observe(
+        NavStatus(goal_id="", state="waiting", reason="no map yet")
+    )  # nav came back empty
     script.tick(1.0, 4)
     resent = [a for a in script.actions if isinstance(a, SendNavGoal)]
     assert len(resent) == sent + 1 and resent[-1].goal == resent[0].goal
@@ -424,13 +471,21 @@ def test_backing_out_blocked_by_a_closed_door_inside_the_car_rides(script: Scrip
     script.door("closed")
     script.tick()
     assert script.path() == ["enter", "backing_out"]
-    script.pose(4.6, 9.0, "1", yaw=1.2)  # well inside the car, facing its back, when nav gives up on backing out
+    script.pose(
+        4.6, 9.0, "1", yaw=1.2
+    )  # well inside the car, facing its back, when nav gives up on backing out
     script.nav("failed", "exit_elevator: the door is not open")
     script.tick()
     assert script.path() == ["ride", "riding"]
     assert script.helps()[-1].action == "press"
-    turn = script.last_goal()  # GDC bench: riding facing the back wall, the lidar never saw the door open
-    assert turn.mode == "normal" and (turn.x, turn.y) == (4.6, 9.0) and math.isclose(turn.yaw, -math.pi / 2, abs_tol=0.05)
+    turn = (
+        script.last_goal()
+    )  # GDC bench: riding facing the back wall, the lidar never saw the door open
+    assert (
+        turn.mode == "normal"
+        and (turn.x, turn.y) == (4.6, 9.0)
+        and math.isclose(turn.yaw, -math.pi / 2, abs_tol=0.05)
+    )
     script.nav("succeeded")
     script.tick()
     assert script.path() == ["ride", "riding"]  # turned: still riding
@@ -448,9 +503,17 @@ def test_the_car_leaving_mid_entry_means_riding(script: Script) -> None:
     script.pose(4.6, 8.5, "1", yaw=math.pi / 2)  # 0.5 m past the door line
     script.floor("", confirmed=False, moving=True)
     script.tick()
-    assert script.path() == ["ride", "riding"] and script.cancels()[-1].reason == "the car is moving"
-    turn = script.last_goal()  # no back-out goal at another floor: it turns where it is to face the door
-    assert turn.mode == "normal" and (turn.x, turn.y) == (4.6, 8.5) and math.isclose(turn.yaw, -math.pi / 2, abs_tol=0.05)
+    assert (
+        script.path() == ["ride", "riding"] and script.cancels()[-1].reason == "the car is moving"
+    )
+    turn = (
+        script.last_goal()
+    )  # no back-out goal at another floor: it turns where it is to face the door
+    assert (
+        turn.mode == "normal"
+        and (turn.x, turn.y) == (4.6, 8.5)
+        and math.isclose(turn.yaw, -math.pi / 2, abs_tol=0.05)
+    )
 
 
 def test_backing_out_blocked_in_the_hallway_calls_again(script: Script) -> None:
@@ -466,5 +529,9 @@ def test_backing_out_blocked_in_the_hallway_calls_again(script: Script) -> None:
 def test_cancel_names_the_mission_it_cancels(script) -> None:
     script.to_waiting_for_door()
     r = script.planner.cancel(script.now_ns, "someone-elses")
-    assert not r.accepted and "'someone-elses' is not running" in r.reason and script.planner.outcome == "running"
+    assert (
+        not r.accepted
+        and "'someone-elses' is not running" in r.reason
+        and script.planner.outcome == "running"
+    )
     assert script.planner.cancel(script.now_ns, "g1").accepted

@@ -31,8 +31,18 @@ def test_snapshot_round_trip_keeps_goal_car_counters_and_sequence(script: Script
     new, snap = _restart(script)
     m, old = new.planner.mission, script.planner.mission
     assert snap["state_path"] == ["ride", "riding"]
-    assert (m.goal, m.target_floor, m.start_floor, m.elevator.id) == (old.goal, "3", "1", old.elevator.id)
-    assert (m.recalls, m.boardings, m.accepted_ns, m.target_pose) == (2, old.boardings, old.accepted_ns, old.target_pose)
+    assert (m.goal, m.target_floor, m.start_floor, m.elevator.id) == (
+        old.goal,
+        "3",
+        "1",
+        old.elevator.id,
+    )
+    assert (m.recalls, m.boardings, m.accepted_ns, m.target_pose) == (
+        2,
+        old.boardings,
+        old.accepted_ns,
+        old.target_pose,
+    )
     assert new.planner._nav_seq == script.planner._nav_seq and new.planner.outcome == "running"
 
 
@@ -46,17 +56,25 @@ def test_resumes_riding_and_renews_the_claim_once_the_robot_is_observed(script: 
     out = new.tick()
     assert new.path() == ["ride", "riding"]
     assert [a.claim.action for a in out if isinstance(a, PublishClaim)] == ["claim"]
-    assert "resumed after a planner restart in ride/riding" in new.planner.status(new.now_ns).last_error
+    assert (
+        "resumed after a planner restart in ride/riding"
+        in new.planner.status(new.now_ns).last_error
+    )
     st = new.planner.status(new.now_ns)
     assert st.goal_id == "g1" and st.elapsed_s > 3.0  # the mission's clock goes on
 
 
-@pytest.mark.parametrize("where, pose, moving, expect", [
-    ("hallway", (4.6, 7.0), False, ["wait_car", "wait_door"]),  # backed out: call again
-    ("door line", (4.6, 8.2), False, ["enter", "entering"]),  # on the line: go on in
-    ("in the car, moving", (4.6, 8.2), True, ["ride", "riding"]),
-])
-def test_a_planner_killed_while_entering_re_enters_by_where_the_robot_is(script, where, pose, moving, expect) -> None:
+@pytest.mark.parametrize(
+    "where, pose, moving, expect",
+    [
+        ("hallway", (4.6, 7.0), False, ["wait_car", "wait_door"]),  # backed out: call again
+        ("door line", (4.6, 8.2), False, ["enter", "entering"]),  # on the line: go on in
+        ("in the car, moving", (4.6, 8.2), True, ["ride", "riding"]),
+    ],
+)
+def test_a_planner_killed_while_entering_re_enters_by_where_the_robot_is(
+    script, where, pose, moving, expect
+) -> None:
     script.to_entering()
     assert script.path() == ["enter", "entering"]
     new, _ = _restart(script)
@@ -66,11 +84,15 @@ def test_a_planner_killed_while_entering_re_enters_by_where_the_robot_is(script,
     new.tick()
     assert new.path() == expect, where
     if expect == ["enter", "entering"]:
-        assert isinstance(new.actions[-1], SendNavGoal) or any(isinstance(a, SendNavGoal) for a in new.actions)
+        assert isinstance(new.actions[-1], SendNavGoal) or any(
+            isinstance(a, SendNavGoal) for a in new.actions
+        )
         assert new.last_goal().mode == "enter_elevator"
 
 
-def test_on_the_wrong_floor_out_of_any_car_the_mission_fails_with_the_reason(script: Script) -> None:
+def test_on_the_wrong_floor_out_of_any_car_the_mission_fails_with_the_reason(
+    script: Script,
+) -> None:
     script.to_riding()
     script.floor("3")
     script.door("open", 0.9)
@@ -110,7 +132,9 @@ def test_a_foreign_or_broken_snapshot_is_refused(script: Script) -> None:
 def test_finished_missions_leave_no_snapshot_and_goals_carry_the_lease(script: Script) -> None:
     script.to_waiting_for_door()
     assert script.last_goal().lease_s == TaskPlannerConfig().goal_lease_s > 0
-    assert script.planner.status(script.now_ns).nav_goal_id == ""  # the front was reached: no goal out
+    assert (
+        script.planner.status(script.now_ns).nav_goal_id == ""
+    )  # the front was reached: no goal out
     script.planner.cancel(script.now_ns)
     script.tick()
     assert script.planner.snapshot() is None

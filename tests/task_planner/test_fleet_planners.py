@@ -47,7 +47,9 @@ def both_at_the_open_door(a: Script, b: Script, ch: Channel, people: int) -> Non
         assert s.submit("3", "office_301").accepted
     tick_both(a, b, ch)
     for s in (a, b):
-        assert s.planner.mission.elevator.id == "A"  # the nearer car: neither had heard the other yet
+        assert (
+            s.planner.mission.elevator.id == "A"
+        )  # the nearer car: neither had heard the other yet
         s.nav("succeeded")
     tick_both(a, b, ch, 0.5, 8)  # waiting at the door, claims heard
     for s in (a, b):
@@ -66,9 +68,18 @@ def test_two_robots_calling_a_car_with_room_for_one_never_board_it_together(tiny
     assert "r1 first" in b.planner.last_error or "r1 going in first" in b.planner.last_error
     tick_both(a, b, ch, 0.5, 10)  # r1 boarding: r2 still waits, out of the doorway
     assert b.path() == ["wait_car", "check_room"]
-    b.planner.fleet.on_pose("r1", PoseEstimate(header=Header(stamp_ns=b.now_ns, robot="r1"), floor_id="1",
-                                               pose=Pose2D(4.6, 9.0, -math.pi / 2), converged=True))
-    tick_both(a, b, ch, 0.5, 2)  # r1 in the car (its shared pose): no room and no spot left, r2 lets it go
+    b.planner.fleet.on_pose(
+        "r1",
+        PoseEstimate(
+            header=Header(stamp_ns=b.now_ns, robot="r1"),
+            floor_id="1",
+            pose=Pose2D(4.6, 9.0, -math.pi / 2),
+            converged=True,
+        ),
+    )
+    tick_both(
+        a, b, ch, 0.5, 2
+    )  # r1 in the car (its shared pose): no room and no spot left, r2 lets it go
     assert b.path() == ["wait_car", "wait_next"]
     b.door("closed", elevator="A")
     tick_both(a, b, ch)
@@ -81,8 +92,15 @@ def test_room_for_two_lets_both_board_one_through_the_door_at_a_time(tiny_buildi
     both_at_the_open_door(a, b, ch, people=0)
     assert a.path() == ["enter", "entering"] and b.path() == ["wait_car", "check_room"]
     assert "r1 going in first" in b.planner.last_error
-    b.planner.fleet.on_pose("r1", PoseEstimate(header=Header(stamp_ns=b.now_ns, robot="r1"), floor_id="1",
-                                               pose=Pose2D(3.95, 9.3, -math.pi / 2), converged=True))
+    b.planner.fleet.on_pose(
+        "r1",
+        PoseEstimate(
+            header=Header(stamp_ns=b.now_ns, robot="r1"),
+            floor_id="1",
+            pose=Pose2D(3.95, 9.3, -math.pi / 2),
+            converged=True,
+        ),
+    )
     b.car(people=0, elevator="A", riders_xy=())  # r1 rides at the car's left: room at its right
     tick_both(a, b, ch, 0.5, 2)
     assert b.path() == ["enter", "entering"]
@@ -127,13 +145,30 @@ def test_a_robot_coming_out_has_the_doorway_before_one_goes_in(tiny_building) ->
     b.tick(0.5, 8)
 
     def r1_claim(stage: str, action: str = "claim") -> None:
-        b.planner.observe(ElevatorClaim(header=Header(stamp_ns=b.now_ns, robot="r1"), elevator_id="A", claimant="r1",
-                                        from_floor="3", to_floor="1", action=action, stage=stage,
-                                        expires_ns=b.now_ns + int(20e9), since_ns=int(1e9)))
+        b.planner.observe(
+            ElevatorClaim(
+                header=Header(stamp_ns=b.now_ns, robot="r1"),
+                elevator_id="A",
+                claimant="r1",
+                from_floor="3",
+                to_floor="1",
+                action=action,
+                stage=stage,
+                expires_ns=b.now_ns + int(20e9),
+                since_ns=int(1e9),
+            )
+        )
 
     def r1_pose(x: float, y: float) -> None:
-        b.planner.fleet.on_pose("r1", PoseEstimate(header=Header(stamp_ns=b.now_ns, robot="r1"), floor_id="1",
-                                                   pose=Pose2D(x, y, -math.pi / 2), converged=True))
+        b.planner.fleet.on_pose(
+            "r1",
+            PoseEstimate(
+                header=Header(stamp_ns=b.now_ns, robot="r1"),
+                floor_id="1",
+                pose=Pose2D(x, y, -math.pi / 2),
+                converged=True,
+            ),
+        )
 
     r1_claim("riding")
     b.door("open", 0.9, elevator="A")
@@ -164,5 +199,7 @@ def test_a_robot_queued_behind_another_waits_on_the_other_side_of_the_door(tiny_
     assert b.submit("2", "office_201").accepted
     b.tick()
     ga, gb = a.last_goal(), b.last_goal()
-    assert (ga.x, ga.y) != (gb.x, gb.y) and math.hypot(ga.x - gb.x, ga.y - gb.y) > 1.2  # not on one spot
+    assert (ga.x, ga.y) != (gb.x, gb.y) and math.hypot(
+        ga.x - gb.x, ga.y - gb.y
+    ) > 1.2  # not on one spot
     assert gb.y < 8.0 and ga.y < 8.0  # both in the hallway, in front of the door line (y = 8)

@@ -40,22 +40,36 @@ def test_node_runs_a_goal_through_a_scripted_nav(tiny_building) -> None:
     clock = ManualClock(10**9)
     node = TaskPlannerNode(bus, load_building(tiny_building), TaskPlannerConfig(), "r1", clock)
     goals: list[NavGoal] = []
-    peer.serve(keys.nav_goal("r1"), lambda k, p: (goals.append(codec.decode(p, NavGoal)), NavGoalReply(goal_id=goals[-1].goal_id, accepted=True))[1])
+    peer.serve(
+        keys.nav_goal("r1"),
+        lambda k, p: (
+            goals.append(codec.decode(p, NavGoal)),
+            NavGoalReply(goal_id=goals[-1].goal_id, accepted=True),
+        )[1],
+    )
     statuses: list[TaskStatus] = []
     helps: list[HelpRequest] = []
-    peer.subscribe(keys.task_status("r1"), lambda k, p: statuses.append(codec.decode(p, TaskStatus)))
+    peer.subscribe(
+        keys.task_status("r1"), lambda k, p: statuses.append(codec.decode(p, TaskStatus))
+    )
     peer.subscribe(keys.hri_request("r1"), lambda k, p: helps.append(codec.decode(p, HelpRequest)))
     node.activate()
     try:
-        peer.publish(keys.nav_pose("r1"), PoseEstimate(floor_id="1", pose=Pose2D(2, 2, 0), converged=True))
+        peer.publish(
+            keys.nav_pose("r1"), PoseEstimate(floor_id="1", pose=Pose2D(2, 2, 0), converged=True)
+        )
         peer.publish(keys.elevator_floor("r1"), FloorState(floor_id="1", confirmed=True))
         # bad goals: unknown floor is rejected with its reason; garbage is counted, not fatal
-        (k, data), = peer.query(keys.task_goal("r1"), TaskGoal(goal_id="bad", floor_id="99", location="lobby"))
+        ((k, data),) = peer.query(
+            keys.task_goal("r1"), TaskGoal(goal_id="bad", floor_id="99", location="lobby")
+        )
         r = codec.decode(data, TaskGoalReply)
         assert not r.accepted and "unknown floor" in r.reason
         assert peer.query(keys.task_goal("r1"), b"\x00garbage") == []
         assert node.node.stats.decode_errors[keys.task_goal("r1")] == 1
-        (k, data), = peer.query(keys.task_goal("r1"), TaskGoal(goal_id="g1", floor_id="3", location="lobby"))
+        ((k, data),) = peer.query(
+            keys.task_goal("r1"), TaskGoal(goal_id="g1", floor_id="3", location="lobby")
+        )
         assert codec.decode(data, TaskGoalReply).accepted
         assert _wait(lambda: len(goals) == 1)
         assert goals[0].floor_id == "1" and goals[0].mode == "normal"
@@ -63,8 +77,11 @@ def test_node_runs_a_goal_through_a_scripted_nav(tiny_building) -> None:
         clock.advance(0.1)
         node.tick()
         assert helps and helps[0].action == "call"
-        assert statuses[-1].state_path == ["wait_car", "wait_door"] and statuses[-1].outcome == "running"
-        (k, data), = peer.query(keys.task_cancel("r1"), TaskCancel(goal_id="g1"))
+        assert (
+            statuses[-1].state_path == ["wait_car", "wait_door"]
+            and statuses[-1].outcome == "running"
+        )
+        ((k, data),) = peer.query(keys.task_cancel("r1"), TaskCancel(goal_id="g1"))
         assert codec.decode(data, TaskGoalReply).accepted
         assert statuses[-1].outcome == "canceled"
         assert not any(g.cancel for g in goals)  # nav had no goal of ours to cancel
@@ -78,30 +95,53 @@ def test_a_restarted_node_resumes_the_mission_from_its_state_file(tiny_building,
     net = InMemoryBus.Network()
     peer = InMemoryBus(net)
     goals: list[NavGoal] = []
-    peer.serve(keys.nav_goal("r1"), lambda k, p: (goals.append(codec.decode(p, NavGoal)), NavGoalReply(goal_id=goals[-1].goal_id, accepted=True))[1])
+    peer.serve(
+        keys.nav_goal("r1"),
+        lambda k, p: (
+            goals.append(codec.decode(p, NavGoal)),
+            NavGoalReply(goal_id=goals[-1].goal_id, accepted=True),
+        )[1],
+    )
     clock = ManualClock(10**9)
     first = TaskPlannerNode(InMemoryBus(net), b, TaskPlannerConfig(), "r1", clock, state_file=state)
     first.activate()
-    peer.publish(keys.nav_pose("r1"), PoseEstimate(floor_id="1", pose=Pose2D(2, 2, 0), converged=True))
+    peer.publish(
+        keys.nav_pose("r1"), PoseEstimate(floor_id="1", pose=Pose2D(2, 2, 0), converged=True)
+    )
     peer.publish(keys.elevator_floor("r1"), FloorState(floor_id="1", confirmed=True))
-    (k, data), = peer.query(keys.task_goal("r1"), TaskGoal(goal_id="g1", floor_id="3", location="lobby"))
+    ((k, data),) = peer.query(
+        keys.task_goal("r1"), TaskGoal(goal_id="g1", floor_id="3", location="lobby")
+    )
     assert codec.decode(data, TaskGoalReply).accepted
     assert _wait(lambda: len(goals) == 1) and state.exists()
     first.close()  # as if killed: the file stays
     clock.advance(2.0)
-    second = TaskPlannerNode(InMemoryBus(net), b, TaskPlannerConfig(), "r1", clock, state_file=state)
+    second = TaskPlannerNode(
+        InMemoryBus(net), b, TaskPlannerConfig(), "r1", clock, state_file=state
+    )
     statuses: list[TaskStatus] = []
-    peer.subscribe(keys.task_status("r1"), lambda k, p: statuses.append(codec.decode(p, TaskStatus)))
+    peer.subscribe(
+        keys.task_status("r1"), lambda k, p: statuses.append(codec.decode(p, TaskStatus))
+    )
     second.activate()
     try:
-        peer.publish(keys.nav_pose("r1"), PoseEstimate(floor_id="1", pose=Pose2D(2, 2, 0), converged=True))
+        peer.publish(
+            keys.nav_pose("r1"), PoseEstimate(floor_id="1", pose=Pose2D(2, 2, 0), converged=True)
+        )
         peer.publish(keys.elevator_floor("r1"), FloorState(floor_id="1", confirmed=True))
         clock.advance(0.1)
         second.tick()
-        assert statuses[-1].goal_id == "g1" and statuses[-1].state_path == ["go_to_elevator", "navigate_front"]
-        assert _wait(lambda: len(goals) == 2) and goals[1].goal_id != goals[0].goal_id  # sent again, a new id
-        (k, data), = peer.query(keys.task_cancel("r1"), TaskCancel(goal_id="g1"))
-        assert codec.decode(data, TaskGoalReply).accepted and not state.exists()  # ended: nothing to resume
+        assert statuses[-1].goal_id == "g1" and statuses[-1].state_path == [
+            "go_to_elevator",
+            "navigate_front",
+        ]
+        assert (
+            _wait(lambda: len(goals) == 2) and goals[1].goal_id != goals[0].goal_id
+        )  # sent again, a new id
+        ((k, data),) = peer.query(keys.task_cancel("r1"), TaskCancel(goal_id="g1"))
+        assert (
+            codec.decode(data, TaskGoalReply).accepted and not state.exists()
+        )  # ended: nothing to resume
     finally:
         second.close()
 
@@ -109,7 +149,14 @@ def test_a_restarted_node_resumes_the_mission_from_its_state_file(tiny_building,
 def test_a_broken_state_file_is_reported_and_put_aside(tiny_building, tmp_path) -> None:
     state = tmp_path / "task_planner_r1.json"
     state.write_text("{half a file")
-    node = TaskPlannerNode(InMemoryBus(), load_building(tiny_building), TaskPlannerConfig(), "r1", ManualClock(1), state_file=state)
+    node = TaskPlannerNode(
+        InMemoryBus(),
+        load_building(tiny_building),
+        TaskPlannerConfig(),
+        "r1",
+        ManualClock(1),
+        state_file=state,
+    )
     node.activate()
     try:
         assert node.node.stats.status == "degraded" and "not resumed" in node.node.stats.detail

@@ -62,11 +62,16 @@ def _opening_profile(rng: np.random.Generator, dt_s: float) -> np.ndarray:
     return 0.5 - 0.5 * np.cos(math.pi * o)  # eased motion, as real door operators
 
 
-def _legs(rng: np.random.Generator, x: float, y: float) -> tuple[list[tuple[float, float]], list[float]]:
+def _legs(
+    rng: np.random.Generator, x: float, y: float
+) -> tuple[list[tuple[float, float]], list[float]]:
     if rng.random() < 0.5:  # a leg pair, as a 2D lidar at 20-30 cm sees a person
         a = rng.uniform(0, math.pi)
         s = rng.uniform(0.12, 0.18)
-        return [(x + s * math.cos(a), y + s * math.sin(a)), (x - s * math.cos(a), y - s * math.sin(a))], [0.06, 0.06]
+        return [
+            (x + s * math.cos(a), y + s * math.sin(a)),
+            (x - s * math.cos(a), y - s * math.sin(a)),
+        ], [0.06, 0.06]
     return [(x, y)], [float(rng.uniform(0.18, 0.25))]  # a body (or a bag, a trolley)
 
 
@@ -80,10 +85,14 @@ def make_episode(rng: np.random.Generator, scenario: str, dt_s: float = 0.1) -> 
     centre_opening = bool(rng.random() < 0.6)
     side = 1.0 if rng.random() < 0.5 else -1.0
     static = [
-        ((-8.0, 0.0), (-w / 2, 0.0)), ((w / 2, 0.0), (8.0, 0.0)),  # hallway wall with the doorway
-        ((-w / 2, 0.0), (-w / 2, jamb)), ((w / 2, 0.0), (w / 2, jamb)),  # jambs
-        ((-cw / 2, jamb), (-w / 2, jamb)), ((w / 2, jamb), (cw / 2, jamb)),  # car front wall
-        ((-cw / 2, jamb), (-cw / 2, jamb + cd)), ((cw / 2, jamb), (cw / 2, jamb + cd)),  # car sides
+        ((-8.0, 0.0), (-w / 2, 0.0)),
+        ((w / 2, 0.0), (8.0, 0.0)),  # hallway wall with the doorway
+        ((-w / 2, 0.0), (-w / 2, jamb)),
+        ((w / 2, 0.0), (w / 2, jamb)),  # jambs
+        ((-cw / 2, jamb), (-w / 2, jamb)),
+        ((w / 2, jamb), (cw / 2, jamb)),  # car front wall
+        ((-cw / 2, jamb), (-cw / 2, jamb + cd)),
+        ((cw / 2, jamb), (cw / 2, jamb + cd)),  # car sides
         ((-cw / 2, jamb + cd), (cw / 2, jamb + cd)),  # car back wall
         ((-8.0, -hall), (8.0, -hall)),  # opposite hallway wall
     ]
@@ -95,7 +104,9 @@ def make_episode(rng: np.random.Generator, scenario: str, dt_s: float = 0.1) -> 
         rx, ry = float(rng.uniform(-1.6, 1.6)), float(-rng.uniform(0.8, min(2.6, hall - 0.4)))
         face = math.atan2(-ry, -rx) + float(rng.uniform(-0.7, 0.7))  # roughly at the door
     if scenario == "not_in_view":
-        face = math.atan2(-ry, -rx) + math.pi + float(rng.uniform(-0.5, 0.5))  # door behind the laser
+        face = (
+            math.atan2(-ry, -rx) + math.pi + float(rng.uniform(-0.5, 0.5))
+        )  # door behind the laser
     people: list[tuple[float, float]] = []
     radii: list[float] = []
     doorway: list[int] = []  # indices of people only there while the door is fully open
@@ -115,17 +126,27 @@ def make_episode(rng: np.random.Generator, scenario: str, dt_s: float = 0.1) -> 
         people += c
         radii += r
     if not inside and rng.random() < 0.5:  # somebody in the car
-        c, r = _legs(rng, float(rng.uniform(-cw / 3, cw / 3)), float(jamb + rng.uniform(0.4, cd - 0.3)))
+        c, r = _legs(
+            rng, float(rng.uniform(-cw / 3, cw / 3)), float(jamb + rng.uniform(0.4, cd - 0.3))
+        )
         people += c
         radii += r
     # Place everything in the map with a random rigid transform.
-    T = SE2(float(rng.uniform(-20, 20)), float(rng.uniform(-20, 20)), float(rng.uniform(-math.pi, math.pi)))
+    T = SE2(
+        float(rng.uniform(-20, 20)),
+        float(rng.uniform(-20, 20)),
+        float(rng.uniform(-math.pi, math.pi)),
+    )
     to_map = lambda p: tuple(T.apply(np.array(p, float)))  # noqa: E731
     door = Door(to_map((-w / 2, 0.0)), to_map((w / 2, 0.0)))
     rxm, rym, ryaw = T.apply_pose(rx, ry, face)
     robot_true = SE2(rxm, rym, ryaw)
     laser = robot_true @ SE2(*MOUNT)
-    pose_est = (rxm + float(rng.normal(0, 0.03)), rym + float(rng.normal(0, 0.03)), ryaw + float(rng.normal(0, 0.01)))
+    pose_est = (
+        rxm + float(rng.normal(0, 0.03)),
+        rym + float(rng.normal(0, 0.03)),
+        ryaw + float(rng.normal(0, 0.01)),
+    )
     seg_static = T.apply(np.array(static, float))
     people_m = T.apply(np.array(people, float).reshape(-1, 2))
     radii_a = np.array(radii, float)
@@ -134,7 +155,10 @@ def make_episode(rng: np.random.Generator, scenario: str, dt_s: float = 0.1) -> 
     angles = laser.yaw + ANGLE_MIN + ANGLE_INC * np.arange(N_RAYS)
     # Rays that look at the door (true pose, real corners): for the occlusion truth.
     lx, ly = laser.x, laser.y
-    to_l = lambda p: (math.cos(laser.yaw) * (p[0] - lx) + math.sin(laser.yaw) * (p[1] - ly), -math.sin(laser.yaw) * (p[0] - lx) + math.cos(laser.yaw) * (p[1] - ly))  # noqa: E731
+    to_l = lambda p: (
+        math.cos(laser.yaw) * (p[0] - lx) + math.sin(laser.yaw) * (p[1] - ly),
+        -math.sin(laser.yaw) * (p[0] - lx) + math.cos(laser.yaw) * (p[1] - ly),
+    )  # noqa: E731
     a1, a2 = (math.atan2(*reversed(to_l(c))) for c in (door.left, door.right))
     lo, hi = (a2, a1) if ((a1 - a2 + math.pi) % (2 * math.pi) - math.pi) > 0 else (a1, a2)
     rel = (ANGLE_MIN + ANGLE_INC * np.arange(N_RAYS) - lo) % (2 * math.pi)
@@ -151,27 +175,53 @@ def make_episode(rng: np.random.Generator, scenario: str, dt_s: float = 0.1) -> 
         if centre_opening:
             half = (w - gap) / 2
             if half > 1e-3:
-                panels += [((-w / 2, 0.05), (-w / 2 + half, 0.05)), ((w / 2 - half, 0.05), (w / 2, 0.05))]
+                panels += [
+                    ((-w / 2, 0.05), (-w / 2 + half, 0.05)),
+                    ((w / 2 - half, 0.05), (w / 2, 0.05)),
+                ]
         elif w - gap > 1e-3:
-            panels += [((-w / 2, 0.05), (w / 2 - gap, 0.05))] if side > 0 else [((-w / 2 + gap, 0.05), (w / 2, 0.05))]
-        segs = np.concatenate([seg_static, T.apply(np.array(panels, float).reshape(-1, 2, 2))]) if panels else seg_static
+            panels += (
+                [((-w / 2, 0.05), (w / 2 - gap, 0.05))]
+                if side > 0
+                else [((-w / 2 + gap, 0.05), (w / 2, 0.05))]
+            )
+        segs = (
+            np.concatenate([seg_static, T.apply(np.array(panels, float).reshape(-1, 2, 2))])
+            if panels
+            else seg_static
+        )
         r_seg = cast_segments(segs, lx, ly, angles, RANGE_MAX)
         keep = np.ones(len(radii_a), bool)
         if doorway and o < 1.0:
             keep[doorway] = False
-        r_ppl, _ = cast_circles(people_m[keep], radii_a[keep], lx, ly, angles, RANGE_MAX) if keep.any() else (np.full(N_RAYS, np.inf), None)
+        r_ppl, _ = (
+            cast_circles(people_m[keep], radii_a[keep], lx, ly, angles, RANGE_MAX)
+            if keep.any()
+            else (np.full(N_RAYS, np.inf), None)
+        )
         r = np.minimum(r_seg, r_ppl)
         hit_person = (r_ppl < r_seg) & (r_ppl < r_doorway)
         occ = float(hit_person[on_door].mean()) if on_door.any() else 0.0
         r = r + rng.normal(0.0, noise_m, N_RAYS)
         r[rng.random(N_RAYS) < dropout] = np.inf
         r[r > RANGE_MAX] = np.inf
-        label = "unknown" if scenario == "not_in_view" else ("closed" if o <= 0.0 else "open" if o >= 1.0 else "transition")
+        label = (
+            "unknown"
+            if scenario == "not_in_view"
+            else ("closed" if o <= 0.0 else "open" if o >= 1.0 else "transition")
+        )
         ep.scans.append(ScanSample(r.astype(np.float32), float(o), label, occ))
     return ep
 
 
-SCENARIOS = ("outside", "outside_person_front", "outside_person_doorway", "inside", "inside_person_front", "not_in_view")
+SCENARIOS = (
+    "outside",
+    "outside_person_front",
+    "outside_person_doorway",
+    "inside",
+    "inside_person_front",
+    "not_in_view",
+)
 WEIGHTS = (0.30, 0.20, 0.12, 0.18, 0.12, 0.08)
 
 

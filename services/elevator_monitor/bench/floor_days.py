@@ -134,7 +134,13 @@ def _door_pulses(rng: np.random.Generator, t: np.ndarray, door: np.ndarray) -> n
     return out
 
 
-def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, restart_p: float = 0.06, wrong_stop_p: float = 0.25) -> dict:
+def simulate_day(
+    rng: np.random.Generator,
+    cfg: MonitorConfig,
+    rides: int = 20,
+    restart_p: float = 0.06,
+    wrong_stop_p: float = 0.25,
+) -> dict:
     """One day; returns counts for the scores in the module docstring."""
     H = storey_heights(rng)
     storey_nominal = float(H[-1] / (N_FLOORS - 1))  # the building file's floor_height_m
@@ -163,21 +169,35 @@ def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, 
     t = np.arange(n) * DT_S
     door = np.array(day.door)
     base = 101325.0 + rng.uniform(-1500, 1500)
-    drift = rng.uniform(-500, 500) / 86400.0 * t + rng.uniform(0, 150) * np.sin(2 * np.pi * t / 43200.0 + rng.uniform(0, 6.3))
+    drift = rng.uniform(-500, 500) / 86400.0 * t + rng.uniform(0, 150) * np.sin(
+        2 * np.pi * t / 43200.0 + rng.uniform(0, 6.3)
+    )
     noise = rng.uniform(1.5, 4.0)
     transient = _hvac(rng, t) + _door_pulses(rng, t, door)
     temperature_c = rng.uniform(19.0, 25.0)  # the building's air today
-    rho_g = (base + drift) / (R_DRY * (temperature_c + 273.15)) * G_MPS2  # ideal gas, as hw_bridge [Pa/m]
+    rho_g = (
+        (base + drift) / (R_DRY * (temperature_c + 273.15)) * G_MPS2
+    )  # ideal gas, as hw_bridge [Pa/m]
     p = base + drift + transient - rho_g * np.array(day.z) + rng.normal(0, noise, n)
     k_cal = CAL_PRESSURE_PA / (R_DRY * (CAL_TEMPERATURE_C + 273.15)) * G_MPS2
-    ppf_cal = k_cal * storey_nominal * (1.0 + rng.normal(0, 0.005))  # calibrated to 0.5 % on another day
+    ppf_cal = (
+        k_cal * storey_nominal * (1.0 + rng.normal(0, 0.005))
+    )  # calibrated to 0.5 % on another day
     # the barometer's own temperature: the air's plus a self-heating bias (the same at calibration) and a day's wander
     sensor_temp_c = temperature_c + SENSOR_BIAS_C + rng.normal(0, 0.5) + rng.normal(0, 0.05, n)
-    floor = replace(cfg.floor, calibration_pressure_pa=CAL_PRESSURE_PA,
-                    calibration_temperature_c=CAL_TEMPERATURE_C + SENSOR_BIAS_C)
-    params = replace(cfg, floor=floor, pressure_per_floor_pa=ppf_cal, calibration_file="").floor_params(storey_m=storey_nominal)
+    floor = replace(
+        cfg.floor,
+        calibration_pressure_pa=CAL_PRESSURE_PA,
+        calibration_temperature_c=CAL_TEMPERATURE_C + SENSOR_BIAS_C,
+    )
+    params = replace(
+        cfg, floor=floor, pressure_per_floor_pa=ppf_cal, calibration_file=""
+    ).floor_params(storey_m=storey_nominal)
     levels = {str(lv): lv for lv in range(1, N_FLOORS + 1)}
-    heights_file = {str(lv): float(H[lv - 1] + (rng.normal(0, 0.03) if lv > 1 else 0.0)) for lv in levels.values()}
+    heights_file = {
+        str(lv): float(H[lv - 1] + (rng.normal(0, 0.03) if lv > 1 else 0.0))
+        for lv in levels.values()
+    }
     served = {"A": frozenset(levels)}
 
     def fresh() -> FloorMonitor:
@@ -186,8 +206,18 @@ def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, 
         return m
 
     mon = fresh()
-    out: dict = dict(rides=0, right=0, wrong=0, fixed_right=0, restart_rides=0, restart_guesses=0, unconfirmed=0, refused=0,
-                     confirm_s=[], us=[])
+    out: dict = dict(
+        rides=0,
+        right=0,
+        wrong=0,
+        fixed_right=0,
+        restart_rides=0,
+        restart_guesses=0,
+        unconfirmed=0,
+        refused=0,
+        confirm_s=[],
+        us=[],
+    )
     planner_floor = str(start_level)
     p_fixed = float(np.mean(p[:10]))
     door_prev = door_seen = False
@@ -211,7 +241,10 @@ def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, 
         phase = day.phase[i]
         if i % 5 == 0:
             if phase == "go_to_destination" and restarted and mon.state.value == "unknown":
-                planner_floor, restarted = str(day.level_at(i)), False  # an operator tells the floor
+                planner_floor, restarted = (
+                    str(day.level_at(i)),
+                    False,
+                )  # an operator tells the floor
             mon.on_task(int(ti * 1e9), phase, planner_floor, "A")
         t0 = time.perf_counter()
         est = mon.on_pressure(int(ti * 1e9), float(p[i]), float(sensor_temp_c[i]))
@@ -222,7 +255,10 @@ def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, 
             if not restarted and est.floor_id != str(day.level_at(i)):
                 out["wrong"] += 1
                 if DEBUG:
-                    print(f"WRONG confirmation {est.floor_id} at level {day.level_at(i)}: {mon.reason}", file=sys.stderr)
+                    print(
+                        f"WRONG confirmation {est.floor_id} at level {day.level_at(i)}: {mon.reason}",
+                        file=sys.stderr,
+                    )
         was_confirmed = est.confirmed
         if restarted and ti >= muted_until and (est.confirmed or est.floor_id):
             out["restart_guesses"] += 1
@@ -244,11 +280,14 @@ def simulate_day(rng: np.random.Generator, cfg: MonitorConfig, rides: int = 20, 
                 ref, bl = mon._ref, mon._base
                 j = int(ref.t_mid_s / DT_S)
                 k0 = int(opened_at / DT_S)
-                print(f"miss {lv} {mon.reason} | c_ref {transient[j]:+.1f} c_stop {np.median(transient[k0:i]):+.1f} "
-                      f"ref_tr_est {ref.value_pa + mon.params.pa_per_m * mon.height_of[mon.f0] - bl.at(ref.t_mid_s) if bl else None} "
-                      f"B_err {bl.at(ref.t_mid_s) - base - drift[j] if bl else None} ref_sd {ref.sd_pa:.2f} n {ref.n} "
-                      f"k_err {mon._k_at(ref.value_pa) / rho_g[j] - 1:+.4f}", file=sys.stderr)
-            fixed = start_level + round(-(float(np.mean(p[i - 10:i])) - p_fixed) / ppf_cal)
+                print(
+                    f"miss {lv} {mon.reason} | c_ref {transient[j]:+.1f} c_stop {np.median(transient[k0:i]):+.1f} "
+                    f"ref_tr_est {ref.value_pa + mon.params.pa_per_m * mon.height_of[mon.f0] - bl.at(ref.t_mid_s) if bl else None} "
+                    f"B_err {bl.at(ref.t_mid_s) - base - drift[j] if bl else None} ref_sd {ref.sd_pa:.2f} n {ref.n} "
+                    f"k_err {mon._k_at(ref.value_pa) / rho_g[j] - 1:+.4f}",
+                    file=sys.stderr,
+                )
+            fixed = start_level + round(-(float(np.mean(p[i - 10 : i])) - p_fixed) / ppf_cal)
             out["fixed_right"] += fixed == lv
     return out
 

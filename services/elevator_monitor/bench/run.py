@@ -45,17 +45,40 @@ from services.elevator_monitor.core_door import DoorMonitor
 from shared.config import load_config
 
 OCCLUDED_TRUTH = 0.25
-GDC_BUILDING = Path(__file__).resolve().parents[3] / "data" / "gdc" / "building.yaml"  # a person hiding at least this share of the door rays: unknown is right
+GDC_BUILDING = (
+    Path(__file__).resolve().parents[3] / "data" / "gdc" / "building.yaml"
+)  # a person hiding at least this share of the door rays: unknown is right
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--door-episodes", type=int, default=300, help="door episodes (default 300, about 100 scans each)")
-    p.add_argument("--floor-days", type=int, default=12, help="simulated days of rides (default 12, about 20 rides each)")
+    p.add_argument(
+        "--door-episodes",
+        type=int,
+        default=300,
+        help="door episodes (default 300, about 100 scans each)",
+    )
+    p.add_argument(
+        "--floor-days",
+        type=int,
+        default=12,
+        help="simulated days of rides (default 12, about 20 rides each)",
+    )
     p.add_argument("--seed", type=int, default=7)
     p.add_argument("--config", help="elevator_monitor config YAML (default: built-in defaults)")
-    p.add_argument("--gamma-weighting", choices=("rays", "width"), help="override the config's gamma weighting")
-    p.add_argument("--world-s", type=float, default=240.0, help="simulated seconds per building of the hw_bridge World set (default 240; 0: skip)")
-    p.add_argument("--world-building", default=str(GDC_BUILDING), help="real building for the World set (default: the GDC building)")
+    p.add_argument(
+        "--gamma-weighting", choices=("rays", "width"), help="override the config's gamma weighting"
+    )
+    p.add_argument(
+        "--world-s",
+        type=float,
+        default=240.0,
+        help="simulated seconds per building of the hw_bridge World set (default 240; 0: skip)",
+    )
+    p.add_argument(
+        "--world-building",
+        default=str(GDC_BUILDING),
+        help="real building for the World set (default: the GDC building)",
+    )
 
 
 def run_door(cfg: MonitorConfig, n_episodes: int, seed: int) -> dict:
@@ -73,7 +96,9 @@ def run_door(cfg: MonitorConfig, n_episodes: int, seed: int) -> dict:
         sc = per_scenario.setdefault(ep.name, [0, 0])
         for i, s in enumerate(ep.scans):
             t0 = time.perf_counter()
-            rep = mon.update(s.ranges, ANGLE_MIN, ANGLE_INC, RANGE_MIN, RANGE_MAX, MOUNT, ep.pose_est, "F", "E")
+            rep = mon.update(
+                s.ranges, ANGLE_MIN, ANGLE_INC, RANGE_MIN, RANGE_MAX, MOUNT, ep.pose_est, "F", "E"
+            )
             times.append(time.perf_counter() - t0)
             if s.label == "closed" and rep.state == "open":
                 false_open += 1
@@ -95,7 +120,9 @@ def run_door(cfg: MonitorConfig, n_episodes: int, seed: int) -> dict:
             sc[0] += ok
             sc[1] += 1
         if half_at is not None and not hidden_opening:
-            latencies.append(max(0, (opened_at if opened_at is not None else len(ep.scans)) - half_at))
+            latencies.append(
+                max(0, (opened_at if opened_at is not None else len(ep.scans)) - half_at)
+            )
     lat = np.array(latencies) if latencies else np.zeros(1)
     return {
         "door_accuracy": round(right / max(1, scored), 5),
@@ -110,7 +137,9 @@ def run_door(cfg: MonitorConfig, n_episodes: int, seed: int) -> dict:
         "door_episodes": len(eps),
         "door_scans_scored": scored,
         "door_openings_timed": len(latencies),
-        "door_accuracy_by_scenario": {k: round(v[0] / max(1, v[1]), 4) for k, v in sorted(per_scenario.items())},
+        "door_accuracy_by_scenario": {
+            k: round(v[0] / max(1, v[1]), 4) for k, v in sorted(per_scenario.items())
+        },
     }
 
 

@@ -32,7 +32,9 @@ from services.elevator_monitor.core_floor import FloorMonitor
 
 OCCLUDED_TRUTH = 0.25
 WARMUP_S = 15.0  # the robot presses no button before its floor monitor has a reference
-SCAN_PERIOD_S = 0.1  # 10 Hz scans and pressure (the sensors run at 20 Hz; this halves the bench's time)
+SCAN_PERIOD_S = (
+    0.1  # 10 Hz scans and pressure (the sensors run at 20 Hz; this halves the bench's time)
+)
 
 
 def _occluded_share(world, floor_id: str, laser: tuple[float, float], door) -> float:
@@ -68,10 +70,14 @@ def _wrap(a: float) -> float:
 class _Watch:
     """One robot's door monitor (and, for the rider, floor monitor) with its scores."""
 
-    def __init__(self, world, robot: str, eid: str, cfg: MonitorConfig, floor: FloorMonitor | None) -> None:
+    def __init__(
+        self, world, robot: str, eid: str, cfg: MonitorConfig, floor: FloorMonitor | None
+    ) -> None:
         b = world.building
         self.world, self.robot, self.eid, self.cfg = world, robot, eid, cfg
-        self.door = DoorMonitor({e.id: dict(e.stops) for e in b.elevators.values()}, cfg.door, cfg.debounce_scans)
+        self.door = DoorMonitor(
+            {e.id: dict(e.stops) for e in b.elevators.values()}, cfg.door, cfg.debounce_scans
+        )
         self.floor = floor
         self.scored = self.right = self.false_open = self.unknown = 0
         self.latencies: list[int] = []
@@ -85,8 +91,17 @@ class _Watch:
         s = w.scan(self.robot)
         car = w.cars[self.eid]
         opening = car.door_opening_at(st.floor_id)
-        rep = self.door.update(s.ranges, s.angle_min, s.angle_increment, s.range_min, s.range_max, s.mount.as_tuple(),
-                               (st.x, st.y, st.yaw), st.floor_id, self.eid)
+        rep = self.door.update(
+            s.ranges,
+            s.angle_min,
+            s.angle_increment,
+            s.range_min,
+            s.range_max,
+            s.mount.as_tuple(),
+            (st.x, st.y, st.yaw),
+            st.floor_id,
+            self.eid,
+        )
         t_ns = w.stamp_ns
         if self.floor is not None:
             self.floor.on_door(t_ns, rep.state, rep.elevator_id)
@@ -121,7 +136,9 @@ class _Watch:
         self.right += ok
 
 
-def run_world(building_path: str | Path, cfg: MonitorConfig, seed: int, sim_s: float, label: str) -> dict:
+def run_world(
+    building_path: str | Path, cfg: MonitorConfig, seed: int, sim_s: float, label: str
+) -> dict:
     """One building: the rider and the watcher for ``sim_s`` simulated seconds."""
     from services.hw_bridge.core_world import World
 
@@ -142,9 +159,13 @@ def run_world(building_path: str | Path, cfg: MonitorConfig, seed: int, sim_s: f
     levels = {f.id: f.level for f in b.floors.values()}
     served = {e.id: frozenset(e.stops) for e in b.elevators.values()}
     heights = {f: b.height_of(f) for f in b.floors}
-    fm = FloorMonitor(levels, served, cfg.floor_params(b.pressure_per_floor_pa, b.floor_height_m), heights)
+    fm = FloorMonitor(
+        levels, served, cfg.floor_params(b.pressure_per_floor_pa, b.floor_height_m), heights
+    )
     fm.start(start)
-    fm.on_task(world.stamp_ns, "enter", "", eid)  # which car (a planner "ride" this early would revoke the start floor)
+    fm.on_task(
+        world.stamp_ns, "enter", "", eid
+    )  # which car (a planner "ride" this early would revoke the start floor)
     rider = _Watch(world, "rider", eid, cfg, fm)
     watcher = _Watch(world, "watcher", watch_eid, cfg, None)
     rng = np.random.default_rng(seed + 17)
@@ -156,7 +177,13 @@ def run_world(building_path: str | Path, cfg: MonitorConfig, seed: int, sim_s: f
     was_confirmed = True
     n_steps = int(sim_s / dt)
     for k in range(n_steps):
-        if k * dt > WARMUP_S and car.phase == "closed" and car.at_floor is not None and not car.has_calls() and rng.random() < 0.05:
+        if (
+            k * dt > WARMUP_S
+            and car.phase == "closed"
+            and car.at_floor is not None
+            and not car.has_calls()
+            and rng.random() < 0.05
+        ):
             world.press_car(eid, str(rng.choice([f for f in car.stops if f != car.at_floor])))
         world.step(dt)
         if k % steps_per_scan:
@@ -165,9 +192,14 @@ def run_world(building_path: str | Path, cfg: MonitorConfig, seed: int, sim_s: f
         watcher.scan()
         pr = world.pressure("rider")
         est = fm.on_pressure(world.stamp_ns, pr.pressure_pa, pr.temperature_c)
-        if est.confirmed and not was_confirmed and est.floor_id != car.at_floor:  # any confirmation, not only at dwell ends
+        if (
+            est.confirmed and not was_confirmed and est.floor_id != car.at_floor
+        ):  # any confirmation, not only at dwell ends
             wrong += 1
-            print(f"world {label}: WRONG confirmation {est.floor_id} (car at {car.at_floor}): {fm.reason}", file=sys.stderr)
+            print(
+                f"world {label}: WRONG confirmation {est.floor_id} (car at {car.at_floor}): {fm.reason}",
+                file=sys.stderr,
+            )
         was_confirmed = est.confirmed
         if phase_prev == "open" and car.phase == "closing" and car.at_floor is not None:
             if last_scored_z is None or abs(car.z - last_scored_z) > 0.5:
@@ -175,20 +207,37 @@ def run_world(building_path: str | Path, cfg: MonitorConfig, seed: int, sim_s: f
                 right += est.confirmed and est.floor_id == car.at_floor
                 refused += not est.confirmed
                 if not (est.confirmed and est.floor_id == car.at_floor):
-                    print(f"world {label}: stop at {car.at_floor}: {est.floor_id or '-'} {fm.stage} {fm.reason}", file=sys.stderr)
+                    print(
+                        f"world {label}: stop at {car.at_floor}: {est.floor_id or '-'} {fm.stage} {fm.reason}",
+                        file=sys.stderr,
+                    )
                 last_scored_z = car.z
         phase_prev = car.phase
     lat = rider.latencies + watcher.latencies
     return {
-        "door_scans": rider.scored + watcher.scored, "door_right": rider.right + watcher.right,
-        "door_inside_scans": rider.scored, "door_inside_right": rider.right,
-        "door_unknown": rider.unknown + watcher.unknown, "false_open": rider.false_open + watcher.false_open,
-        "latencies": lat, "rides": rides, "right": right, "wrong": wrong, "refused": refused,
-        "pa_per_m": round(fm.k_pa_m, 3), "sim_s": sim_s,
+        "door_scans": rider.scored + watcher.scored,
+        "door_right": rider.right + watcher.right,
+        "door_inside_scans": rider.scored,
+        "door_inside_right": rider.right,
+        "door_unknown": rider.unknown + watcher.unknown,
+        "false_open": rider.false_open + watcher.false_open,
+        "latencies": lat,
+        "rides": rides,
+        "right": right,
+        "wrong": wrong,
+        "refused": refused,
+        "pa_per_m": round(fm.k_pa_m, 3),
+        "sim_s": sim_s,
     }
 
 
-def run_world_set(cfg: MonitorConfig, seed: int, gdc_building: str | Path | None, sim_s: float, gen_floors: int = 10) -> dict:
+def run_world_set(
+    cfg: MonitorConfig,
+    seed: int,
+    gdc_building: str | Path | None,
+    sim_s: float,
+    gen_floors: int = 10,
+) -> dict:
     """The World validation set: the real GDC building (if given and present) and a generated one."""
     import tempfile
 
@@ -199,15 +248,33 @@ def run_world_set(cfg: MonitorConfig, seed: int, gdc_building: str | Path | None
         sets = []
         if gdc_building and Path(gdc_building).exists():
             sets.append(("gdc", Path(gdc_building)))
-        sets.append((f"generated_{gen_floors}", generate_building(tmp, floors=gen_floors, seed=seed)))
+        sets.append(
+            (f"generated_{gen_floors}", generate_building(tmp, floors=gen_floors, seed=seed))
+        )
         for label, path in sets:
             print(f"world: {label} ({sim_s:g} s) ...", file=sys.stderr)
             per[label] = run_world(path, cfg, seed, sim_s, label)
-    tot = {k: sum(r[k] for r in per.values()) for k in ("door_scans", "door_right", "door_inside_scans", "door_inside_right", "door_unknown", "false_open", "rides", "right", "wrong", "refused")}
+    tot = {
+        k: sum(r[k] for r in per.values())
+        for k in (
+            "door_scans",
+            "door_right",
+            "door_inside_scans",
+            "door_inside_right",
+            "door_unknown",
+            "false_open",
+            "rides",
+            "right",
+            "wrong",
+            "refused",
+        )
+    }
     lat = np.array([x for r in per.values() for x in r["latencies"]] or [0])
     return {
         "world_door_accuracy": round(tot["door_right"] / max(1, tot["door_scans"]), 5),
-        "world_door_accuracy_inside": round(tot["door_inside_right"] / max(1, tot["door_inside_scans"]), 5),
+        "world_door_accuracy_inside": round(
+            tot["door_inside_right"] / max(1, tot["door_inside_scans"]), 5
+        ),
         "world_door_unknown_rate": round(tot["door_unknown"] / max(1, tot["door_scans"]), 5),
         "world_door_scans_scored": tot["door_scans"],
         "world_false_open": tot["false_open"],
@@ -217,7 +284,13 @@ def run_world_set(cfg: MonitorConfig, seed: int, gdc_building: str | Path | None
         "world_rides": tot["rides"],
         "world_floor_wrong": tot["wrong"],
         "world_floor_refused_stops": tot["refused"],
-        "world_by_building": {k: {"door_accuracy": round(r["door_right"] / max(1, r["door_scans"]), 5), "rides": r["rides"],
-                                  "floor_accuracy": round(r["right"] / max(1, r["rides"]), 5), "pa_per_m_learned": r["pa_per_m"]}
-                              for k, r in per.items()},
+        "world_by_building": {
+            k: {
+                "door_accuracy": round(r["door_right"] / max(1, r["door_scans"]), 5),
+                "rides": r["rides"],
+                "floor_accuracy": round(r["right"] / max(1, r["rides"]), 5),
+                "pa_per_m_learned": r["pa_per_m"],
+            }
+            for k, r in per.items()
+        },
     }

@@ -44,15 +44,38 @@ MOVING = ("walk", "to_elevator", "board", "exit")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--floors", type=int, default=10, help="floors of the generated building (default 10)")
-    p.add_argument("--seeds", type=int, default=10, help="seeds, one building and crowd each (default 10)")
+    p.add_argument(
+        "--floors", type=int, default=10, help="floors of the generated building (default 10)"
+    )
+    p.add_argument(
+        "--seeds", type=int, default=10, help="seeds, one building and crowd each (default 10)"
+    )
     p.add_argument("--first-seed", type=int, default=100, help="first seed (default 100)")
-    p.add_argument("--hours", type=float, default=2.0, help="simulated hours per seed, shared by the places (default 2)")
-    p.add_argument("--places", default=",".join(PLACES), help=f"comma-separated, in turn (default {','.join(PLACES)})")
-    p.add_argument("--sim", default=str(REPO / "deploy" / "sim" / "default.yaml"), help="sim file (default deploy/sim/default.yaml)")
+    p.add_argument(
+        "--hours",
+        type=float,
+        default=2.0,
+        help="simulated hours per seed, shared by the places (default 2)",
+    )
+    p.add_argument(
+        "--places",
+        default=",".join(PLACES),
+        help=f"comma-separated, in turn (default {','.join(PLACES)})",
+    )
+    p.add_argument(
+        "--sim",
+        default=str(REPO / "deploy" / "sim" / "default.yaml"),
+        help="sim file (default deploy/sim/default.yaml)",
+    )
     p.add_argument("--people", type=int, help="people per floor (default: the sim file's)")
-    p.add_argument("--elevator-fraction", type=float, help="share of errands by elevator (default: the sim file's)")
-    p.add_argument("--jobs", type=int, default=1, help="seeds run in parallel processes (default 1)")
+    p.add_argument(
+        "--elevator-fraction",
+        type=float,
+        help="share of errands by elevator (default: the sim file's)",
+    )
+    p.add_argument(
+        "--jobs", type=int, default=1, help="seeds run in parallel processes (default 1)"
+    )
     p.add_argument("--out-dir", default="runs/bench_crowd", help="where the generated buildings go")
 
 
@@ -70,14 +93,21 @@ def _park_pose(world, place: str, hall_floor: str) -> tuple[str, float, float, f
             return None  # (into an empty car standing shut at a floor)
         fid = car.at_floor
         stop = world.floors[fid].cars[eid]
-        d, lat = {"car_front_corner": (0.1 + hl + 0.05, stop.width_m / 2 - hw - 0.05), "car_middle": (stop.depth_m / 2, 0.0),
-                  "car_back": (stop.depth_m - hl - 0.05, 0.0), "doorway": (hl + 0.07, 0.0)}[place]
+        d, lat = {
+            "car_front_corner": (0.1 + hl + 0.05, stop.width_m / 2 - hw - 0.05),
+            "car_middle": (stop.depth_m / 2, 0.0),
+            "car_back": (stop.depth_m - hl - 0.05, 0.0),
+            "doorway": (hl + 0.07, 0.0),
+        }[place]
         facing_hall = True
     stop = world.floors[fid].cars[eid]
     x, y = stop.from_car(d, lat)
     if place == "hall_front" and car.door_opening_at(fid) > 0.0:
         return None  # (not into the way of people getting in or out)
-    if any(p.floor_id == fid and p.state != "ride" and math.hypot(p.x - x, p.y - y) < 1.2 for p in world.crowd.people):
+    if any(
+        p.floor_id == fid and p.state != "ride" and math.hypot(p.x - x, p.y - y) < 1.2
+        for p in world.crowd.people
+    ):
         return None
     return fid, x, y, stop.frame.yaw + (math.pi if facing_hall else 0.0)
 
@@ -138,25 +168,46 @@ class _Meter:
         if a is None or a[0] != p.floor_id or math.hypot(p.x - a[1], p.y - a[2]) > STALL_MOVE_M:
             self.anchor[p.id], self.stall[p.id] = (p.floor_id, p.x, p.y), 0.0
             return
-        stops = [s for s in self.w.floors[p.floor_id].cars.values() if abs(p.x - s.frame.x) < 2.0 and abs(p.y - s.frame.y) < 2.0]
+        stops = [
+            s
+            for s in self.w.floors[p.floor_id].cars.values()
+            if abs(p.x - s.frame.x) < 2.0 and abs(p.y - s.frame.y) < 2.0
+        ]
         if p.state in MOVING or any(in_door_zone(s, p.x, p.y, 0.4) for s in stops):
             s = self.stall[p.id] = self.stall[p.id] + dt_s
             if s > LIVELOCK_S and s - dt_s <= LIVELOCK_S:
                 self.livelocks += 1
             if s > self.stall_max_s:
                 self.stall_max_s = s
-                self.worst["stall"] = {"person": p.id, "state": p.state, "floor": p.floor_id, "t_s": round(self.w.t_s, 1)}
+                self.worst["stall"] = {
+                    "person": p.id,
+                    "state": p.state,
+                    "floor": p.floor_id,
+                    "t_s": round(self.w.t_s, 1),
+                }
 
     def result(self) -> dict:
         replans = Counter(self.w.crowd.counts)
         replans.subtract(self.counts0)
-        return {"errands_completed": len(self.errand_s), "errands_abandoned": self.abandoned,
-                "errand_s_median": round(statistics.median(self.errand_s), 1) if self.errand_s else None,
-                "errand_s_max": round(max(self.errand_s), 1) if self.errand_s else None,
-                "door_hold_max_s": round(self.door_max_s, 1), "stalled_person_max_s": round(self.stall_max_s, 1),
-                "livelocks": self.livelocks, "nudged_doors": self.nudges, "rider_shut_in_max_s": round(self.shut_in_max_s, 1),
-                "crowd_events": {k: v for k, v in sorted(replans.items()) if v and k not in ("errand_done", "errand_abandoned")},
-                "worst": self.worst}
+        return {
+            "errands_completed": len(self.errand_s),
+            "errands_abandoned": self.abandoned,
+            "errand_s_median": round(statistics.median(self.errand_s), 1)
+            if self.errand_s
+            else None,
+            "errand_s_max": round(max(self.errand_s), 1) if self.errand_s else None,
+            "door_hold_max_s": round(self.door_max_s, 1),
+            "stalled_person_max_s": round(self.stall_max_s, 1),
+            "livelocks": self.livelocks,
+            "nudged_doors": self.nudges,
+            "rider_shut_in_max_s": round(self.shut_in_max_s, 1),
+            "crowd_events": {
+                k: v
+                for k, v in sorted(replans.items())
+                if v and k not in ("errand_done", "errand_abandoned")
+            },
+            "worst": self.worst,
+        }
 
 
 def run_seed(seed: int, args: argparse.Namespace) -> dict:
@@ -205,9 +256,13 @@ def run_seed(seed: int, args: argparse.Namespace) -> dict:
         res = meter.result()
         res["parked"] = parked
         results[place] = res
-        print(f"[bench crowd] seed {seed} {place}: {share_s / 60:.0f} sim min in {time.monotonic() - wall0:.0f} s: "
-              f"{res['errands_completed']} errands, door max {res['door_hold_max_s']} s, stall max {res['stalled_person_max_s']} s, "
-              f"livelocks {res['livelocks']}", file=sys.stderr, flush=True)
+        print(
+            f"[bench crowd] seed {seed} {place}: {share_s / 60:.0f} sim min in {time.monotonic() - wall0:.0f} s: "
+            f"{res['errands_completed']} errands, door max {res['door_hold_max_s']} s, stall max {res['stalled_person_max_s']} s, "
+            f"livelocks {res['livelocks']}",
+            file=sys.stderr,
+            flush=True,
+        )
     return {"seed": seed, "places": results}
 
 
@@ -218,12 +273,18 @@ def _combine(parts: list[dict]) -> dict:
     events: Counter[str] = Counter()
     for p in parts:
         events.update(p["crowd_events"])
-    return {"errands_completed": errands, "errands_abandoned": sum(p["errands_abandoned"] for p in parts),
-            "errand_s_median": round(statistics.median(meds), 1) if meds else None, "errand_s_max": max(maxes) if maxes else None,
-            "door_hold_max_s": max(p["door_hold_max_s"] for p in parts),
-            "stalled_person_max_s": max(p["stalled_person_max_s"] for p in parts),
-            "livelocks": sum(p["livelocks"] for p in parts), "nudged_doors": sum(p["nudged_doors"] for p in parts),
-            "rider_shut_in_max_s": max(p["rider_shut_in_max_s"] for p in parts), "crowd_events": dict(sorted(events.items()))}
+    return {
+        "errands_completed": errands,
+        "errands_abandoned": sum(p["errands_abandoned"] for p in parts),
+        "errand_s_median": round(statistics.median(meds), 1) if meds else None,
+        "errand_s_max": max(maxes) if maxes else None,
+        "door_hold_max_s": max(p["door_hold_max_s"] for p in parts),
+        "stalled_person_max_s": max(p["stalled_person_max_s"] for p in parts),
+        "livelocks": sum(p["livelocks"] for p in parts),
+        "nudged_doors": sum(p["nudged_doors"] for p in parts),
+        "rider_shut_in_max_s": max(p["rider_shut_in_max_s"] for p in parts),
+        "crowd_events": dict(sorted(events.items())),
+    }
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -232,7 +293,9 @@ def run(args: argparse.Namespace) -> dict:
     places = [p for p in args.places.split(",") if p]
     bad = [p for p in places if p not in PLACES]
     if bad or not places:
-        raise CliError(f"--places: unknown {', '.join(bad) or '(none)'}; use some of {', '.join(PLACES)}")
+        raise CliError(
+            f"--places: unknown {', '.join(bad) or '(none)'}; use some of {', '.join(PLACES)}"
+        )
     if args.seeds < 1 or args.hours <= 0 or not 2 <= args.floors <= 99 or args.jobs < 1:
         raise CliError("use --seeds >= 1, --hours > 0, --floors 2..99 and --jobs >= 1")
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
@@ -244,7 +307,20 @@ def run(args: argparse.Namespace) -> dict:
         runs = [run_seed(s, args) for s in seeds]
     per_place = {pl: _combine([r["places"][pl] for r in runs]) for pl in places}
     overall = _combine([r["places"][pl] for r in runs for pl in places])
-    targets_met = overall["livelocks"] == 0 and overall["door_hold_max_s"] <= 35.0 and overall["stalled_person_max_s"] <= 60.0
-    return {"floors": args.floors, "seeds": seeds, "sim_hours_per_seed": args.hours, "places": places, **overall,
-            "targets_met": targets_met, "per_place": per_place, "runs": runs,
-            "wall_s": round(time.monotonic() - wall0, 1), "cpu_s_this_process": round(time.process_time() - cpu0, 1)}
+    targets_met = (
+        overall["livelocks"] == 0
+        and overall["door_hold_max_s"] <= 35.0
+        and overall["stalled_person_max_s"] <= 60.0
+    )
+    return {
+        "floors": args.floors,
+        "seeds": seeds,
+        "sim_hours_per_seed": args.hours,
+        "places": places,
+        **overall,
+        "targets_met": targets_met,
+        "per_place": per_place,
+        "runs": runs,
+        "wall_s": round(time.monotonic() - wall0, 1),
+        "cpu_s_this_process": round(time.process_time() - cpu0, 1),
+    }

@@ -27,7 +27,9 @@ import numpy as np
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--seconds", type=float, default=10.0, help="wall seconds per CPU measurement (default 10)")
+    parser.add_argument(
+        "--seconds", type=float, default=10.0, help="wall seconds per CPU measurement (default 10)"
+    )
     parser.add_argument("--beams", type=int, default=1081)
     parser.add_argument("--rate-hz", type=float, default=40.0, help="Hokuyo scan rate (default 40)")
 
@@ -74,6 +76,7 @@ def _child_serial(conn, kind: str, path: str, seconds: float) -> None:
 
         def step(t: float) -> None:
             emu.step(t, 0.3, 0.1, 0.1 * t)
+
     conn.send(str(emu.path))
     t0 = time.monotonic()
     while time.monotonic() - t0 < seconds and not stop.is_set():
@@ -110,7 +113,9 @@ def _cpu_hokuyo(args, out: dict) -> None:
     from shared.clock import WallClock
 
     a, b = mp.Pipe()
-    p = mp.Process(target=_child_hokuyo, args=(b, args.beams, args.rate_hz, args.seconds + 3.0), daemon=True)
+    p = mp.Process(
+        target=_child_hokuyo, args=(b, args.beams, args.rate_hz, args.seconds + 3.0), daemon=True
+    )
     p.start()
     port = a.recv()
     d = HokuyoScip(HokuyoConfig(host="127.0.0.1", port=port, rate_hz=args.rate_hz), WallClock())
@@ -200,22 +205,55 @@ def _faults(out: dict) -> None:
     tmp = Path(tempfile.mkdtemp(prefix="liftnav-bench-"))
     clock = WallClock()
     scan = np.full(1081, 5.0)
-    img = (np.zeros((48, 64, 3), np.uint8), np.full((48, 64), 1500, np.uint16), (60.0, 60.0, 32.0, 24.0))
+    img = (
+        np.zeros((48, 64, 3), np.uint8),
+        np.full((48, 64), 1500, np.uint16),
+        (60.0, 60.0, 32.0, 24.0),
+    )
     cases = []
     hok = ScipEmulator(1081, 270.0, 40.0, 0.023, 30.0)
     hok.plug()
-    cases.append(("lidar_hokuyo", hok, HokuyoScip(HokuyoConfig(host="127.0.0.1", port=hok.port), clock), lambda t: hok.feed(scan, t)))
+    cases.append(
+        (
+            "lidar_hokuyo",
+            hok,
+            HokuyoScip(HokuyoConfig(host="127.0.0.1", port=hok.port), clock),
+            lambda t: hok.feed(scan, t),
+        )
+    )
     rpl = RplidarEmulator(tmp / "rplidar", ring_room())
     rpl.plug()
-    cases.append(("lidar_rplidar", rpl, Rplidar(RplidarConfig(port=str(rpl.path)), clock), rpl.step))
+    cases.append(
+        ("lidar_rplidar", rpl, Rplidar(RplidarConfig(port=str(rpl.path)), clock), rpl.step)
+    )
     kob = KobukiEmulator(tmp / "kobuki", lambda v, w: None)
     kob.plug()
-    cases.append(("base_kobuki", kob, KobukiBase(KobukiConfig(port=str(kob.path)), clock), lambda t: kob.step(t, 0.0, 0.0, 0.0)))
+    cases.append(
+        (
+            "base_kobuki",
+            kob,
+            KobukiBase(KobukiConfig(port=str(kob.path)), clock),
+            lambda t: kob.step(t, 0.0, 0.0, 0.0),
+        )
+    )
     cam = RealSenseStandIn()
-    cases.append(("camera_realsense", cam, RealSenseCamera(RealSenseConfig(fps=10), clock, rs=cam.module),
-                  lambda t: cam.feed(img[0], img[1], img[2], t)))
+    cases.append(
+        (
+            "camera_realsense",
+            cam,
+            RealSenseCamera(RealSenseConfig(fps=10), clock, rs=cam.module),
+            lambda t: cam.feed(img[0], img[1], img[2], t),
+        )
+    )
     reg = BmpRegisterMap(bmp.CHIP_BMP280, 0x76)
-    cases.append(("barometer_bmp280", reg, BmpBarometer(BmpConfig(), smbus_factory=lambda bus: reg), reg.step))
+    cases.append(
+        (
+            "barometer_bmp280",
+            reg,
+            BmpBarometer(BmpConfig(), smbus_factory=lambda bus: reg),
+            reg.step,
+        )
+    )
     for name, emu, drv, feed in cases:
         drv.start()
         down, up = _unplug_cycle(emu, drv, feed)
@@ -242,15 +280,25 @@ def _unplug_cycle(emu, drv, feed) -> tuple[float | None, float | None]:
     down = run_until(lambda: drv.health().state != "connected", 5.0)
     emu.plug()
     up = run_until(lambda: drv.health().state == "connected", 10.0)
-    return (round(down, 3) if down is not None else None), (round(up, 3) if up is not None else None)
+    return (round(down, 3) if down is not None else None), (
+        round(up, 3) if up is not None else None
+    )
 
 
 def run(args) -> dict:
     out: dict = {}
-    for what, fn in (("hokuyo", lambda: _cpu_hokuyo(args, out)), ("rplidar", lambda: _cpu_serial("rplidar", args, out)),
-                     ("kobuki", lambda: _cpu_serial("kobuki", args, out)), ("barometer", lambda: _cpu_barometer(args, out)),
-                     ("faults", lambda: _faults(out))):
+    for what, fn in (
+        ("hokuyo", lambda: _cpu_hokuyo(args, out)),
+        ("rplidar", lambda: _cpu_serial("rplidar", args, out)),
+        ("kobuki", lambda: _cpu_serial("kobuki", args, out)),
+        ("barometer", lambda: _cpu_barometer(args, out)),
+        ("faults", lambda: _faults(out)),
+    ):
         print(f"[bench drivers] {what}", file=sys.stderr, flush=True)
         fn()
-    out["targets"] = {"lidar_hokuyo_cpu_fraction": 0.02, "barometer_cpu_fraction_at_20hz": 0.01, "health_within_s": 1.0}
+    out["targets"] = {
+        "lidar_hokuyo_cpu_fraction": 0.02,
+        "barometer_cpu_fraction_at_20hz": 0.01,
+        "health_within_s": 1.0,
+    }
     return out

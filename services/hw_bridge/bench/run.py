@@ -19,11 +19,15 @@ GDC = Path(__file__).resolve().parents[3] / "data" / "gdc" / "building.yaml"
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--building", default=str(GDC), help="building file (default: the GDC floors)")
+    parser.add_argument(
+        "--building", default=str(GDC), help="building file (default: the GDC floors)"
+    )
     parser.add_argument("--floor", default="3")
     parser.add_argument("--scans", type=int, default=200)
     parser.add_argument("--frames", type=int, default=30)
-    parser.add_argument("--cpu-seconds", type=float, default=10.0, help="wall seconds of the RTF 1.0 run")
+    parser.add_argument(
+        "--cpu-seconds", type=float, default=10.0, help="wall seconds of the RTF 1.0 run"
+    )
 
 
 def run(args) -> dict:
@@ -42,7 +46,9 @@ def run(args) -> dict:
     for _ in range(args.scans):
         x, y = fl.map.cell_to_world(free[rng.integers(len(free))])
         t0 = time.perf_counter()
-        fl.caster.cast(float(x), float(y), ang + rng.uniform(-math.pi, math.pi), world.cfg.lidar.max_range_m)
+        fl.caster.cast(
+            float(x), float(y), ang + rng.uniform(-math.pi, math.pi), world.cfg.lidar.max_range_m
+        )
         ts.append(time.perf_counter() - t0)
     out["scan_raycast_ms"] = round(float(np.median(ts)) * 1e3, 3)
     out["scan_raycast_p90_ms"] = round(float(np.percentile(ts, 90)) * 1e3, 3)
@@ -95,8 +101,14 @@ def _cpu_fraction(args, SimConfig) -> dict:
     from shared.node import run_periodic
 
     cfg = SimConfig()
-    cfg = replace(cfg, people=replace(cfg.people, per_floor=2, on_robot_floor=10),
-                  robot=replace(cfg.robot, start=f"{args.floor}:" + next(iter(_building(args).floor(args.floor).locations))))
+    cfg = replace(
+        cfg,
+        people=replace(cfg.people, per_floor=2, on_robot_floor=10),
+        robot=replace(
+            cfg.robot,
+            start=f"{args.floor}:" + next(iter(_building(args).floor(args.floor).locations)),
+        ),
+    )
     world = World(_building(args), cfg, np.random.default_rng(1))
     world.add_robot("r1", cfg.robot.start)
     world.spawn_people()
@@ -117,8 +129,16 @@ def _cpu_fraction(args, SimConfig) -> dict:
     c1, w1, s1 = time.process_time(), time.monotonic(), world.t_s
     node.close()
     on_floor = sum(1 for p in world.crowd.people if p.floor_id == world.robot_state("r1").floor_id)
-    return {"sim_cpu_fraction": round((c1 - c0) / (w1 - w0), 3), "sim_rtf_achieved": round((s1 - s0) / (w1 - w0), 3),
-            "people_on_robot_floor": on_floor, "messages_per_s": {k.rsplit("/", 2)[-2] + "/" + k.rsplit("/", 1)[-1]: round(v / (w1 - w0), 1) for k, v in counts.items() if "sensor" in k}}
+    return {
+        "sim_cpu_fraction": round((c1 - c0) / (w1 - w0), 3),
+        "sim_rtf_achieved": round((s1 - s0) / (w1 - w0), 3),
+        "people_on_robot_floor": on_floor,
+        "messages_per_s": {
+            k.rsplit("/", 2)[-2] + "/" + k.rsplit("/", 1)[-1]: round(v / (w1 - w0), 1)
+            for k, v in counts.items()
+            if "sensor" in k
+        },
+    }
 
 
 _B: dict = {}

@@ -38,13 +38,22 @@ def _smbus2(bus: int):
 class BmpBarometer:
     role = "barometer"
 
-    def __init__(self, cfg: BmpConfig, robot: str = "", smbus_factory: Callable[[int], Any] | None = None,
-                 clock: Clock | None = None) -> None:
+    def __init__(
+        self,
+        cfg: BmpConfig,
+        robot: str = "",
+        smbus_factory: Callable[[int], Any] | None = None,
+        clock: Clock | None = None,
+    ) -> None:
         self.cfg, self.robot = cfg, robot
         self.clock = clock
-        self.factory = smbus_factory or (lambda bus: _smbus2(bus))  # looked up when opening: the seam tests replace
+        self.factory = smbus_factory or (
+            lambda bus: _smbus2(bus)
+        )  # looked up when opening: the seam tests replace
         self.rate_hz = cfg.rate_hz
-        self.stats = LinkStats(self.role, cfg.driver, f"i2c-{cfg.bus}@{cfg.address:#04x}", self._now_s)
+        self.stats = LinkStats(
+            self.role, cfg.driver, f"i2c-{cfg.bus}@{cfg.address:#04x}", self._now_s
+        )
         self._bus: Any = None
         self._calib: bmp.Bmp280Calib | bmp.Bmp388Calib | None = None
         self._retry_at = 0.0
@@ -63,16 +72,26 @@ class BmpBarometer:
         try:
             p_pa, t_c = self._measure()
         except bmp.BmpError:
-            return None  # no conversion yet after (re)configuring: Health shows it stale if it lasts
+            return (
+                None  # no conversion yet after (re)configuring: Health shows it stale if it lasts
+            )
         except OSError as exc:
             self._lost(exc)
             return None
-        if not 30000.0 <= p_pa <= 125000.0 or not -40.0 <= t_c <= 85.0:  # the datasheets' operating range
-            self.stats.malformed_packet(f"reading {p_pa:.0f} Pa, {t_c:.1f} degC outside the sensor's range")
+        if (
+            not 30000.0 <= p_pa <= 125000.0 or not -40.0 <= t_c <= 85.0
+        ):  # the datasheets' operating range
+            self.stats.malformed_packet(
+                f"reading {p_pa:.0f} Pa, {t_c:.1f} degC outside the sensor's range"
+            )
             return None
         self.stats.reading()
-        return Pressure(header=Header(now_ns, "base", self.robot), pressure_pa=p_pa, variance_pa2=self.cfg.noise_pa ** 2,
-                        temperature_c=t_c)
+        return Pressure(
+            header=Header(now_ns, "base", self.robot),
+            pressure_pa=p_pa,
+            variance_pa2=self.cfg.noise_pa**2,
+            temperature_c=t_c,
+        )
 
     def health(self):
         return self.stats.health(max(0.5, 3.0 / self.rate_hz))
@@ -103,13 +122,17 @@ class BmpBarometer:
             is388 = c.driver == "bmp388"
             chip = self._bus.read_byte_data(c.address, bmp.REG388_ID if is388 else bmp.REG_ID)
             if chip != EXPECTED[c.driver]:
-                raise DeviceError(f"chip id {chip:#04x} at {c.address:#04x} is not a {c.driver.upper()} "
-                                  f"({bmp.CHIP_NAMES.get(chip, 'unknown')}; fix: set driver to match)")
+                raise DeviceError(
+                    f"chip id {chip:#04x} at {c.address:#04x} is not a {c.driver.upper()} "
+                    f"({bmp.CHIP_NAMES.get(chip, 'unknown')}; fix: set driver to match)"
+                )
             self._configure388() if is388 else self._configure280(chip)
         except (OSError, DeviceError, bmp.BmpError) as exc:
             self._lost(exc)
             return False
-        self.stats.connected(f"{bmp.CHIP_NAMES[chip]} osrs_p x{c.osrs_p} osrs_t x{c.osrs_t} iir {c.iir}")
+        self.stats.connected(
+            f"{bmp.CHIP_NAMES[chip]} osrs_p x{c.osrs_p} osrs_t x{c.osrs_t} iir {c.iir}"
+        )
         return True
 
     def _configure280(self, chip: int) -> None:
@@ -118,7 +141,9 @@ class BmpBarometer:
         self._wait_nvm(lambda: b.read_byte_data(a, bmp.REG_STATUS) & 0x01)
         calib = bmp.Bmp280Calib.from_bytes(bytes(b.read_i2c_block_data(a, bmp.REG_CALIB, 24)))
         if chip == bmp.CHIP_BME280:
-            b.write_byte_data(a, bmp.REG_CTRL_HUM, 0x01)  # humidity x1 (not read): ctrl_meas below applies it
+            b.write_byte_data(
+                a, bmp.REG_CTRL_HUM, 0x01
+            )  # humidity x1 (not read): ctrl_meas below applies it
         b.write_byte_data(a, bmp.REG_CONFIG, bmp.config_reg(c.standby_ms, c.iir))
         b.write_byte_data(a, bmp.REG_CTRL_MEAS, bmp.ctrl_meas(c.osrs_t, c.osrs_p, bmp.MODE_NORMAL))
         self._calib = calib
@@ -130,7 +155,9 @@ class BmpBarometer:
         calib = bmp.Bmp388Calib.from_bytes(bytes(b.read_i2c_block_data(a, bmp.REG388_CALIB, 21)))
         b.write_byte_data(a, bmp.REG388_OSR, (bmp.OSR388[c.osrs_t] << 3) | bmp.OSR388[c.osrs_p])
         b.write_byte_data(a, bmp.REG388_CONFIG, bmp.IIR388[c.iir] << 1)
-        b.write_byte_data(a, bmp.REG388_ODR, bmp.bmp388_odr_sel(c.osrs_p, c.osrs_t))  # an ODR the oversampling fits
+        b.write_byte_data(
+            a, bmp.REG388_ODR, bmp.bmp388_odr_sel(c.osrs_p, c.osrs_t)
+        )  # an ODR the oversampling fits
         b.write_byte_data(a, bmp.REG388_PWR, 0x33)  # pressure and temperature on, normal mode
         self._calib = calib
 
@@ -151,4 +178,6 @@ class BmpBarometer:
                 raise bmp.BmpError("measurement not ready (raw 0x800000)")
             return bmp.bmp388_compensate(adc_p, adc_t, self._calib)
         d = b.read_i2c_block_data(a, bmp.REG_DATA, 6)
-        return bmp.bmp280_compensate(bmp.raw20(d[0], d[1], d[2]), bmp.raw20(d[3], d[4], d[5]), self._calib)
+        return bmp.bmp280_compensate(
+            bmp.raw20(d[0], d[1], d[2]), bmp.raw20(d[3], d[4], d[5]), self._calib
+        )

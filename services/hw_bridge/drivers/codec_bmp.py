@@ -37,7 +37,15 @@ class BmpError(ValueError):
 
 # -- BMP280 / BME280 -------------------------------------------------------------------------------
 REG_CALIB, REG_ID, REG_RESET, REG_CTRL_HUM, REG_STATUS, REG_CTRL_MEAS, REG_CONFIG, REG_DATA = (
-    0x88, 0xD0, 0xE0, 0xF2, 0xF3, 0xF4, 0xF5, 0xF7)
+    0x88,
+    0xD0,
+    0xE0,
+    0xF2,
+    0xF3,
+    0xF4,
+    0xF5,
+    0xF7,
+)
 RESET_WORD = 0xB6
 MODE_SLEEP, MODE_FORCED, MODE_NORMAL = 0, 1, 3
 
@@ -67,11 +75,26 @@ class Bmp280Calib:
         return c
 
     def to_bytes(self) -> bytes:
-        return struct.pack("<HhhHhhhhhhhh", self.T1, self.T2, self.T3, self.P1, self.P2, self.P3, self.P4, self.P5,
-                           self.P6, self.P7, self.P8, self.P9)
+        return struct.pack(
+            "<HhhHhhhhhhhh",
+            self.T1,
+            self.T2,
+            self.T3,
+            self.P1,
+            self.P2,
+            self.P3,
+            self.P4,
+            self.P5,
+            self.P6,
+            self.P7,
+            self.P8,
+            self.P9,
+        )
 
 
-DATASHEET_EXAMPLE = Bmp280Calib(27504, 26435, -1000, 36477, -10685, 3024, 2855, 140, -7, 15500, -14600, 6000)
+DATASHEET_EXAMPLE = Bmp280Calib(
+    27504, 26435, -1000, 36477, -10685, 3024, 2855, 140, -7, 15500, -14600, 6000
+)
 
 
 def bmp280_t_fine(adc_t: int, c: Bmp280Calib) -> float:
@@ -169,7 +192,14 @@ def output_rate_hz(osrs_t: int, osrs_p: int, standby_ms: float) -> float:
 
 # -- BMP388 ----------------------------------------------------------------------------------------
 REG388_ID, REG388_STATUS, REG388_DATA, REG388_PWR, REG388_OSR, REG388_ODR, REG388_CONFIG = (
-    0x00, 0x03, 0x04, 0x1B, 0x1C, 0x1D, 0x1F)
+    0x00,
+    0x03,
+    0x04,
+    0x1B,
+    0x1C,
+    0x1D,
+    0x1F,
+)
 REG388_CALIB, REG388_CMD = 0x31, 0x7E
 OSR388 = {1: 0, 2: 1, 4: 2, 8: 3, 16: 4, 32: 5}
 IIR388 = {1: 0, 2: 1, 4: 2, 8: 3, 16: 4, 32: 5, 64: 6, 128: 7}  # coefficient + 1 -> field (1 = off)
@@ -209,10 +239,22 @@ class Bmp388Calib:
 
     def scaled(self) -> tuple[float, ...]:
         """(t1, t2, t3, p1, ..., p11) as sec. 9.1 scales them."""
-        return (self.T1 * 2.0 ** 8, self.T2 / 2.0 ** 30, self.T3 / 2.0 ** 48,
-                (self.P1 - 2 ** 14) / 2.0 ** 20, (self.P2 - 2 ** 14) / 2.0 ** 29, self.P3 / 2.0 ** 32,
-                self.P4 / 2.0 ** 37, self.P5 * 2.0 ** 3, self.P6 / 2.0 ** 6, self.P7 / 2.0 ** 8,
-                self.P8 / 2.0 ** 15, self.P9 / 2.0 ** 48, self.P10 / 2.0 ** 48, self.P11 / 2.0 ** 65)
+        return (
+            self.T1 * 2.0**8,
+            self.T2 / 2.0**30,
+            self.T3 / 2.0**48,
+            (self.P1 - 2**14) / 2.0**20,
+            (self.P2 - 2**14) / 2.0**29,
+            self.P3 / 2.0**32,
+            self.P4 / 2.0**37,
+            self.P5 * 2.0**3,
+            self.P6 / 2.0**6,
+            self.P7 / 2.0**8,
+            self.P8 / 2.0**15,
+            self.P9 / 2.0**48,
+            self.P10 / 2.0**48,
+            self.P11 / 2.0**65,
+        )
 
 
 def bmp388_compensate(adc_p: int, adc_t: int, c: Bmp388Calib) -> tuple[float, float]:
@@ -220,9 +262,9 @@ def bmp388_compensate(adc_p: int, adc_t: int, c: Bmp388Calib) -> tuple[float, fl
     t1, t2, t3, p1, p2, p3, p4, p5, p6, p7, p8, p9, p10, p11 = c.scaled()
     d1 = adc_t - t1
     t_lin = d1 * t2 + d1 * d1 * t3
-    out1 = p5 + p6 * t_lin + p7 * t_lin ** 2 + p8 * t_lin ** 3
-    out2 = adc_p * (p1 + p2 * t_lin + p3 * t_lin ** 2 + p4 * t_lin ** 3)
-    out3 = adc_p * adc_p * (p9 + p10 * t_lin) + adc_p ** 3 * p11
+    out1 = p5 + p6 * t_lin + p7 * t_lin**2 + p8 * t_lin**3
+    out2 = adc_p * (p1 + p2 * t_lin + p3 * t_lin**2 + p4 * t_lin**3)
+    out3 = adc_p * adc_p * (p9 + p10 * t_lin) + adc_p**3 * p11
     return out1 + out2 + out3, t_lin
 
 
@@ -239,6 +281,6 @@ def bmp388_odr_sel(osr_p: int, osr_t: int) -> int:
     """The fastest ODR register value (200 Hz / 2^sel) whose period the measurement fits."""
     t_us = bmp388_measurement_us(osr_p, osr_t)
     sel = 0
-    while 1e6 / (200.0 / 2 ** sel) < t_us and sel < 17:
+    while 1e6 / (200.0 / 2**sel) < t_us and sel < 17:
         sel += 1
     return sel

@@ -73,7 +73,7 @@ def find_packet(buf: bytes | bytearray) -> tuple[bytes | None, int, bool]:
     n = buf[2]
     if len(buf) < 4 + n:
         return None, 0, False
-    body = bytes(buf[2:3 + n])
+    body = bytes(buf[2 : 3 + n])
     if checksum(body) != buf[3 + n]:
         return None, 2, True
     return body[1:], 4 + n, False
@@ -85,7 +85,7 @@ def sub_payloads(payload: bytes) -> list[tuple[int, bytes]]:
         if i + 2 > len(payload) or i + 2 + payload[i + 1] > len(payload):
             raise KobukiError(f"sub-payload at {i} overruns the payload of {len(payload)} bytes")
         n = payload[i + 1]
-        out.append((payload[i], payload[i + 2:i + 2 + n]))
+        out.append((payload[i], payload[i + 2 : i + 2 + n]))
         i += 2 + n
     return out
 
@@ -105,7 +105,9 @@ def speed_radius(v_mps: float, w_rps: float, wheelbase_m: float = WHEELBASE_M) -
     return _i16(outer_mm * w_rps), int(round(radius_mm))
 
 
-def body_velocity(speed_mm_s: int, radius_mm: int, wheelbase_m: float = WHEELBASE_M) -> tuple[float, float]:
+def body_velocity(
+    speed_mm_s: int, radius_mm: int, wheelbase_m: float = WHEELBASE_M
+) -> tuple[float, float]:
     """The inverse of ``speed_radius``: (v [m/s], w [rad/s]) the base will drive."""
     b_mm = wheelbase_m * 1000.0
     if radius_mm == 0:
@@ -147,9 +149,24 @@ class BasicSensorData:
     FMT = "<HBBBHHbbBBBB"
 
     def encode(self) -> bytes:
-        return sub_payload(ID_BASIC, struct.pack(self.FMT, self.timestamp_ms & 0xFFFF, self.bumper, self.wheel_drop, self.cliff,
-                                                 self.left_ticks & 0xFFFF, self.right_ticks & 0xFFFF, self.left_pwm,
-                                                 self.right_pwm, self.buttons, self.charger, self.battery_dv, self.over_current))
+        return sub_payload(
+            ID_BASIC,
+            struct.pack(
+                self.FMT,
+                self.timestamp_ms & 0xFFFF,
+                self.bumper,
+                self.wheel_drop,
+                self.cliff,
+                self.left_ticks & 0xFFFF,
+                self.right_ticks & 0xFFFF,
+                self.left_pwm,
+                self.right_pwm,
+                self.buttons,
+                self.charger,
+                self.battery_dv,
+                self.over_current,
+            ),
+        )
 
     @classmethod
     def decode(cls, data: bytes) -> BasicSensorData:
@@ -160,7 +177,9 @@ class BasicSensorData:
 
 
 def inertial(heading_cdeg: int, rate_cdeg_s: int) -> bytes:
-    return sub_payload(ID_INERTIAL, struct.pack("<hhBBB", _i16(heading_cdeg), _i16(rate_cdeg_s), 0, 0, 0))
+    return sub_payload(
+        ID_INERTIAL, struct.pack("<hhBBB", _i16(heading_cdeg), _i16(rate_cdeg_s), 0, 0, 0)
+    )
 
 
 def decode_inertial(data: bytes) -> tuple[float, float]:

@@ -60,7 +60,7 @@ def parse_request(buf: bytes | bytearray) -> tuple[int, bytes, int] | None:
     if len(buf) < i + 3 or len(buf) < i + 4 + buf[i + 2]:
         return None
     n = buf[i + 2]
-    body = bytes(buf[i:i + 3 + n])
+    body = bytes(buf[i : i + 3 + n])
     c = 0
     for b in body:
         c ^= b
@@ -70,7 +70,11 @@ def parse_request(buf: bytes | bytearray) -> tuple[int, bytes, int] | None:
 
 
 def descriptor(length: int, mode: int, data_type: int) -> bytes:
-    return bytes([SYNC, SYNC2]) + struct.pack("<I", (length & 0x3FFFFFFF) | (mode << 30)) + bytes([data_type])
+    return (
+        bytes([SYNC, SYNC2])
+        + struct.pack("<I", (length & 0x3FFFFFFF) | (mode << 30))
+        + bytes([data_type])
+    )
 
 
 def parse_descriptor(b: bytes) -> tuple[int, int, int]:
@@ -82,7 +86,9 @@ def parse_descriptor(b: bytes) -> tuple[int, int, int]:
 
 
 # -- SCAN nodes ------------------------------------------------------------------------------------
-def encode_nodes(angle_deg: np.ndarray, dist_mm: np.ndarray, quality: np.ndarray, start: np.ndarray) -> bytes:
+def encode_nodes(
+    angle_deg: np.ndarray, dist_mm: np.ndarray, quality: np.ndarray, start: np.ndarray
+) -> bytes:
     a = np.round(np.asarray(angle_deg) * 64).astype(np.int64) % (360 * 64)
     d = np.clip(np.round(np.asarray(dist_mm) * 4), 0, 0xFFFF).astype(np.int64)
     s = np.asarray(start, bool).astype(np.int64)
@@ -116,7 +122,9 @@ def capsule_checksum(body: bytes) -> int:
     return c
 
 
-def encode_capsule(start_angle_deg: float, dist_mm: np.ndarray, dtheta_q3: np.ndarray, new_scan: bool = False) -> bytes:
+def encode_capsule(
+    start_angle_deg: float, dist_mm: np.ndarray, dtheta_q3: np.ndarray, new_scan: bool = False
+) -> bytes:
     """One capsule of 32 samples (distances [mm], 14 bits; Δθ in 1/8 deg, 0..63)."""
     d = np.clip(np.round(np.asarray(dist_mm)), 0, 0x3FFF).astype(np.int64)
     t = np.asarray(dtheta_q3, np.int64) & 0x3F
@@ -178,7 +186,9 @@ class DeviceInfo:
     serial: bytes
 
     def encode(self) -> bytes:
-        return bytes([self.model, self.firmware[1], self.firmware[0], self.hardware]) + self.serial[:16].ljust(16, b"\0")
+        return bytes([self.model, self.firmware[1], self.firmware[0], self.hardware]) + self.serial[
+            :16
+        ].ljust(16, b"\0")
 
     @classmethod
     def decode(cls, b: bytes) -> DeviceInfo:
@@ -189,11 +199,15 @@ class DeviceInfo:
     @property
     def series(self) -> str:
         """Slamtec's model byte: the high nibble is the series (1 A1, 2 A2, 3 A3, 6 S1, ...)."""
-        return {1: "A1", 2: "A2", 3: "A3", 6: "S1", 7: "S2", 8: "S3"}.get(self.model >> 4, f"model {self.model:#x}")
+        return {1: "A1", 2: "A2", 3: "A3", 6: "S1", 7: "S2", 8: "S3"}.get(
+            self.model >> 4, f"model {self.model:#x}"
+        )
 
     @property
     def range_max_m(self) -> float:
-        return {"A1": 12.0, "A2": 16.0, "A3": 25.0, "S1": 40.0, "S2": 30.0, "S3": 40.0}.get(self.series, 12.0)
+        return {"A1": 12.0, "A2": 16.0, "A3": 25.0, "S1": 40.0, "S2": 30.0, "S3": 40.0}.get(
+            self.series, 12.0
+        )
 
 
 def encode_health(status: int, error_code: int = 0) -> bytes:

@@ -109,14 +109,23 @@ def join_block(lines: list[bytes]) -> bytes:
 
 def data_block(payload: bytes) -> bytes:
     """Split encoded data into 64-byte lines, each with its sum and LF."""
-    return b"".join(line(payload[i:i + BLOCK]) for i in range(0, len(payload), BLOCK))
+    return b"".join(line(payload[i : i + BLOCK]) for i in range(0, len(payload), BLOCK))
 
 
 # -- commands --------------------------------------------------------------------------------------
-def md_command(start: int, end: int, cluster: int = 1, interval: int = 0, scans: int = 0, tag: bytes = b"",
-               code: bytes = b"MD") -> bytes:
+def md_command(
+    start: int,
+    end: int,
+    cluster: int = 1,
+    interval: int = 0,
+    scans: int = 0,
+    tag: bytes = b"",
+    code: bytes = b"MD",
+) -> bytes:
     """``MD``/``MS`` continuous scans (scans 0 = until QT); start/end are device steps."""
-    if not (0 <= start <= end <= 9999 and 1 <= cluster <= 99 and 0 <= interval <= 9 and 0 <= scans <= 99):
+    if not (
+        0 <= start <= end <= 9999 and 1 <= cluster <= 99 and 0 <= interval <= 9 and 0 <= scans <= 99
+    ):
         raise ScipError(f"bad {code.decode()} arguments {start} {end} {cluster} {interval} {scans}")
     body = code + b"%04d%04d%02d%d%02d" % (start, end, cluster, interval, scans)
     return body + (b";" + tag if tag else b"") + LF
@@ -157,10 +166,19 @@ def parse_scan_command(echo: bytes) -> ScanCommand:
     digits = body[2:]
     try:
         if code in (b"MD", b"MS") and len(digits) == 13:
-            return ScanCommand(code, int(digits[0:4]), int(digits[4:8]), max(1, int(digits[8:10])), int(digits[10:11]),
-                               int(digits[11:13]), tag)
+            return ScanCommand(
+                code,
+                int(digits[0:4]),
+                int(digits[4:8]),
+                max(1, int(digits[8:10])),
+                int(digits[10:11]),
+                int(digits[11:13]),
+                tag,
+            )
         if code in (b"GD", b"GS") and len(digits) == 10:
-            return ScanCommand(code, int(digits[0:4]), int(digits[4:8]), max(1, int(digits[8:10])), tag=tag)
+            return ScanCommand(
+                code, int(digits[0:4]), int(digits[4:8]), max(1, int(digits[8:10])), tag=tag
+            )
     except ValueError:
         pass
     raise ScipError(f"not a scan command: {echo[:30]!r}")
@@ -226,26 +244,33 @@ def parse_scan_raw(raw: bytes) -> ScanReply:
     if i2 < 0:
         raise ScipError("reply without a status line")
     cmd = parse_scan_command(raw[:i1])
-    st = raw[i1 + 1:i2]
+    st = raw[i1 + 1 : i2]
     status = checked(st) if len(st) == 3 else st
     if status not in (b"99", b"00") or (status == b"00" and cmd.code in (b"MD", b"MS")):
         return ScanReply(cmd, status)
     i3 = raw.find(LF, i2 + 1)
     if i3 < 0:
         raise ScipError("scan reply without a time stamp")
-    ts = checked(raw[i2 + 1:i3])
+    ts = checked(raw[i2 + 1 : i3])
     if len(ts) != 4:
         raise ScipError(f"time stamp of {len(ts)} characters")
-    block = raw[i3 + 1:]
+    block = raw[i3 + 1 :]
     n_full = len(block) // (BLOCK + 2)
     if len(block) % (BLOCK + 2) == 0 and n_full:
         n_full -= 1  # the last line is a full one: checked apart like a short one
     a = np.frombuffer(block, np.uint8, count=n_full * (BLOCK + 2)).reshape(n_full, BLOCK + 2)
-    last = block[n_full * (BLOCK + 2):-1]
+    last = block[n_full * (BLOCK + 2) : -1]
     sums = (a[:, :BLOCK].sum(axis=1, dtype=np.uint32) & 0x3F) + 0x30
-    if (sums != a[:, BLOCK]).any() or (a[:, BLOCK + 1] != 0x0A).any() or len(last) < 2 or checksum(last[:-1]) != last[-1]:
+    if (
+        (sums != a[:, BLOCK]).any()
+        or (a[:, BLOCK + 1] != 0x0A).any()
+        or len(last) < 2
+        or checksum(last[:-1]) != last[-1]
+    ):
         raise ScipError("checksum mismatch in the data block")
-    d = np.concatenate((a[:, :BLOCK].reshape(-1), np.frombuffer(last[:-1], np.uint8))) - np.uint8(0x30)
+    d = np.concatenate((a[:, :BLOCK].reshape(-1), np.frombuffer(last[:-1], np.uint8))) - np.uint8(
+        0x30
+    )
     if len(d) % 3 or (d.size and d.max() > 0x3F):
         raise ScipError("data block holds bytes that are not SCIP characters, or a partial value")
     values = d.reshape(-1, 3).astype(np.int32) @ _WEIGHTS3
@@ -254,11 +279,22 @@ def parse_scan_raw(raw: bytes) -> ScanReply:
     return ScanReply(cmd, status, decode(ts), values)
 
 
-def encode_scan_reply(cmd: ScanCommand, timestamp_ms: int, values_mm: np.ndarray, scans_left: int | None = None,
-                      n_chars: int = 3) -> bytes:
+def encode_scan_reply(
+    cmd: ScanCommand,
+    timestamp_ms: int,
+    values_mm: np.ndarray,
+    scans_left: int | None = None,
+    n_chars: int = 3,
+) -> bytes:
     status = b"99" if cmd.code in (b"MD", b"MS") else b"00"
-    return (cmd.echo(scans_left) + LF + line(status) + line(encode(timestamp_ms & 0xFFFFFF, 4))
-            + data_block(encode_values(values_mm, n_chars)) + LF)
+    return (
+        cmd.echo(scans_left)
+        + LF
+        + line(status)
+        + line(encode(timestamp_ms & 0xFFFFFF, 4))
+        + data_block(encode_values(values_mm, n_chars))
+        + LF
+    )
 
 
 def encode_simple_reply(echo: bytes, status: bytes) -> bytes:
@@ -278,8 +314,12 @@ def parse_info(lines: list[bytes]) -> dict[str, str]:
 
 
 def encode_info(echo: bytes, items: dict[str, str]) -> bytes:
-    body = b"".join(b"%s:%s;" % (k.encode(), v.encode()) + bytes([checksum(b"%s:%s" % (k.encode(), v.encode()))]) + LF
-                    for k, v in items.items())
+    body = b"".join(
+        b"%s:%s;" % (k.encode(), v.encode())
+        + bytes([checksum(b"%s:%s" % (k.encode(), v.encode()))])
+        + LF
+        for k, v in items.items()
+    )
     return echo + LF + line(b"00") + body + LF
 
 
@@ -300,8 +340,16 @@ class SensorParams:
     @classmethod
     def from_info(cls, info: dict[str, str]) -> SensorParams:
         try:
-            return cls(info.get("MODL", "?"), int(info["DMIN"]), int(info["DMAX"]), int(info["ARES"]), int(info["AMIN"]),
-                       int(info["AMAX"]), int(info["AFRT"]), int(info["SCAN"]))
+            return cls(
+                info.get("MODL", "?"),
+                int(info["DMIN"]),
+                int(info["DMAX"]),
+                int(info["ARES"]),
+                int(info["AMIN"]),
+                int(info["AMAX"]),
+                int(info["AFRT"]),
+                int(info["SCAN"]),
+            )
         except (KeyError, ValueError) as exc:
             raise ScipError(f"PP reply lacks or garbles {exc}") from None
 
@@ -310,5 +358,13 @@ class SensorParams:
         return (step - self.afrt) * 2.0 * math.pi / self.ares
 
     def to_info(self) -> dict[str, str]:
-        return {"MODL": self.model, "DMIN": str(self.dmin_mm), "DMAX": str(self.dmax_mm), "ARES": str(self.ares),
-                "AMIN": str(self.amin), "AMAX": str(self.amax), "AFRT": str(self.afrt), "SCAN": str(self.scan_rpm)}
+        return {
+            "MODL": self.model,
+            "DMIN": str(self.dmin_mm),
+            "DMAX": str(self.dmax_mm),
+            "ARES": str(self.ares),
+            "AMIN": str(self.amin),
+            "AMAX": str(self.amax),
+            "AFRT": str(self.afrt),
+            "SCAN": str(self.scan_rpm),
+        }

@@ -110,7 +110,12 @@ class RealSenseConfig:
 DRIVERS: dict[str, dict[str, type]] = {
     "lidar": {"sim": SimDeviceConfig, "hokuyo_scip": HokuyoConfig, "rplidar": RplidarConfig},
     "camera": {"sim": SimDeviceConfig, "realsense": RealSenseConfig},
-    "barometer": {"sim": SimDeviceConfig, "bmp280": BmpConfig, "bme280": BmpConfig, "bmp388": BmpConfig},
+    "barometer": {
+        "sim": SimDeviceConfig,
+        "bmp280": BmpConfig,
+        "bme280": BmpConfig,
+        "bmp388": BmpConfig,
+    },
     "base": {"sim": SimDeviceConfig, "kobuki": KobukiConfig},
 }
 
@@ -155,7 +160,9 @@ def parse_devices(raw: object, where: str = "devices") -> DevicesConfig:
         name = spec.get("driver", "sim")
         cls = DRIVERS[role].get(name)
         if cls is None:
-            raise bad(f"{at}.driver", f"{name!r} is unknown", f"use one of {', '.join(DRIVERS[role])}")
+            raise bad(
+                f"{at}.driver", f"{name!r} is unknown", f"use one of {', '.join(DRIVERS[role])}"
+            )
         cfg = build(cls, {**spec, "driver": name}, at)
         _check(cfg, at)
         out[role] = cfg
@@ -171,22 +178,59 @@ def _check(cfg: object, where: str) -> None:
     if hasattr(cfg, "timeout_s"):
         checks.append((0.05 <= cfg.timeout_s <= 30, "timeout_s", "use 0.05 .. 30 s"))
     if isinstance(cfg, HokuyoConfig):
-        checks += [(cfg.emulate or 0 < cfg.port < 65536, "port", "use a TCP port 1 .. 65535 (0 only with emulate)"),
-                   (cfg.mode in ("continuous", "polled"), "mode", "use continuous (MD) or polled (GD)"),
-                   (1 <= cfg.cluster <= 99, "cluster", "use 1 .. 99")]
+        checks += [
+            (
+                cfg.emulate or 0 < cfg.port < 65536,
+                "port",
+                "use a TCP port 1 .. 65535 (0 only with emulate)",
+            ),
+            (cfg.mode in ("continuous", "polled"), "mode", "use continuous (MD) or polled (GD)"),
+            (1 <= cfg.cluster <= 99, "cluster", "use 1 .. 99"),
+        ]
     if isinstance(cfg, RplidarConfig):
-        checks += [(cfg.mode in ("standard", "express"), "mode", "use standard or express"), (cfg.beams >= 0, "beams", "use 0 (auto) or more")]
+        checks += [
+            (cfg.mode in ("standard", "express"), "mode", "use standard or express"),
+            (cfg.beams >= 0, "beams", "use 0 (auto) or more"),
+        ]
     if isinstance(cfg, BmpConfig):
         is388 = cfg.driver == "bmp388"
-        checks += [(cfg.address in (0x76, 0x77), "address", "use 0x76 or 0x77"),
-                   (cfg.osrs_p in (OSR388 if is388 else OVERSAMPLING) and cfg.osrs_p > 0, "osrs_p", "use 1, 2, 4, 8, 16 (BMP388: up to 32)"),
-                   (cfg.osrs_t in (OSR388 if is388 else OVERSAMPLING) and cfg.osrs_t > 0, "osrs_t", "use 1, 2, 4, 8, 16"),
-                   (cfg.iir in (IIR388 if is388 else IIR), "iir", "use 1 (off), 2, 4, 8, 16 (BMP388: up to 128)"),
-                   (is388 or cfg.standby_ms in STANDBY_MS, "standby_ms", f"use one of {', '.join(str(k) for k in STANDBY_MS)}")]
+        checks += [
+            (cfg.address in (0x76, 0x77), "address", "use 0x76 or 0x77"),
+            (
+                cfg.osrs_p in (OSR388 if is388 else OVERSAMPLING) and cfg.osrs_p > 0,
+                "osrs_p",
+                "use 1, 2, 4, 8, 16 (BMP388: up to 32)",
+            ),
+            (
+                cfg.osrs_t in (OSR388 if is388 else OVERSAMPLING) and cfg.osrs_t > 0,
+                "osrs_t",
+                "use 1, 2, 4, 8, 16",
+            ),
+            (
+                cfg.iir in (IIR388 if is388 else IIR),
+                "iir",
+                "use 1 (off), 2, 4, 8, 16 (BMP388: up to 128)",
+            ),
+            (
+                is388 or cfg.standby_ms in STANDBY_MS,
+                "standby_ms",
+                f"use one of {', '.join(str(k) for k in STANDBY_MS)}",
+            ),
+        ]
     if isinstance(cfg, KobukiConfig):
-        checks += [(0.05 <= cfg.cmd_timeout_s <= 10, "cmd_timeout_s", "use 0.05 .. 10 s"), (cfg.command_rate_hz > 0, "command_rate_hz", "use > 0")]
+        checks += [
+            (0.05 <= cfg.cmd_timeout_s <= 10, "cmd_timeout_s", "use 0.05 .. 10 s"),
+            (cfg.command_rate_hz > 0, "command_rate_hz", "use > 0"),
+        ]
     if isinstance(cfg, RealSenseConfig):
-        checks += [(1 <= cfg.jpeg_quality <= 100, "jpeg_quality", "use 1 .. 100"), (cfg.width > 0 and cfg.height > 0 and cfg.fps > 0, "fps", "use positive sizes and rate")]
+        checks += [
+            (1 <= cfg.jpeg_quality <= 100, "jpeg_quality", "use 1 .. 100"),
+            (
+                cfg.width > 0 and cfg.height > 0 and cfg.fps > 0,
+                "fps",
+                "use positive sizes and rate",
+            ),
+        ]
     for ok, name, fix in checks:
         if not ok:
             raise bad(f"{where}.{name}", f"{getattr(cfg, name)!r} is invalid", fix)

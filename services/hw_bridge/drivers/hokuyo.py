@@ -41,7 +41,9 @@ class HokuyoScip(StreamDriver):
         self._buf = bytearray()
 
     def _open(self) -> socket.socket:
-        s = socket.create_connection((self.cfg.host, self.cfg.port), timeout=self.cfg.connect_timeout_s)
+        s = socket.create_connection(
+            (self.cfg.host, self.cfg.port), timeout=self.cfg.connect_timeout_s
+        )
         s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         s.settimeout(0.1)
         return s
@@ -80,7 +82,9 @@ class HokuyoScip(StreamDriver):
         lines = self._reply(sock, cmd[:2], timeout_s)
         _, status = scip.parse_reply_status(lines)
         if status not in (b"00", b"99"):
-            raise DeviceError(f"{cmd[:2].decode()} refused with status {status.decode(errors='replace')}")
+            raise DeviceError(
+                f"{cmd[:2].decode()} refused with status {status.decode(errors='replace')}"
+            )
         return lines
 
     # -- the session ------------------------------------------------------------------------------
@@ -110,8 +114,8 @@ class HokuyoScip(StreamDriver):
                     raise DeviceTimeout(f"no scan for {self.timeout_s:.2f} s")
                 self._recv(sock)
                 continue
-            raw = bytes(self._buf[:end + 1])
-            del self._buf[:end + 2]
+            raw = bytes(self._buf[: end + 1])
+            del self._buf[: end + 2]
             if self._handle_raw(raw, p):
                 last = self.now_s()
 
@@ -143,9 +147,20 @@ class HokuyoScip(StreamDriver):
 
     def _scan(self, rep: scip.ScanReply, p: scip.SensorParams, stamp_ns: int) -> LaserScan:
         mm = rep.values
-        r = np.where((mm < p.dmin_mm) | (mm > p.dmax_mm), np.float32(np.inf), mm * np.float32(1e-3)).astype(np.float32, copy=False)
+        r = np.where(
+            (mm < p.dmin_mm) | (mm > p.dmax_mm), np.float32(np.inf), mm * np.float32(1e-3)
+        ).astype(np.float32, copy=False)
         c = rep.command
         inc = c.cluster * 2.0 * math.pi / p.ares
-        angle_min = p.angle_rad(c.start + (c.cluster - 1) / 2.0)  # a cluster's direction is its middle step
-        return LaserScan(header=Header(stamp_ns, self.cfg.frame, self.robot), angle_min=angle_min, angle_increment=inc,
-                         range_min=p.dmin_mm * 1e-3, range_max=p.dmax_mm * 1e-3, ranges=r, mount=Pose2D(*self.cfg.mount))
+        angle_min = p.angle_rad(
+            c.start + (c.cluster - 1) / 2.0
+        )  # a cluster's direction is its middle step
+        return LaserScan(
+            header=Header(stamp_ns, self.cfg.frame, self.robot),
+            angle_min=angle_min,
+            angle_increment=inc,
+            range_min=p.dmin_mm * 1e-3,
+            range_max=p.dmax_mm * 1e-3,
+            ranges=r,
+            mount=Pose2D(*self.cfg.mount),
+        )

@@ -124,5 +124,11 @@ class KobukiBase(StreamDriver):
         if not self.odom.update(d):
             return
         o = self.odom
-        self._deliver(Odometry(header=Header(stamp, "odom", self.robot), pose=Pose2D(o.x, o.y, o.yaw),
-                               linear_mps=o.v_mps, angular_rps=o.w_rps))
+        self._deliver(
+            Odometry(
+                header=Header(stamp, "odom", self.robot),
+                pose=Pose2D(o.x, o.y, o.yaw),
+                linear_mps=o.v_mps,
+                angular_rps=o.w_rps,
+            )
+        )

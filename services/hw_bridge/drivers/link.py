@@ -35,7 +35,9 @@ class LinkStats:
 
     def __init__(self, role: str, driver: str, endpoint: str, now_s=time.monotonic) -> None:
         self.role, self.driver, self.endpoint = role, driver, endpoint
-        self.now_s = now_s  # the deployment's clock: a device fed by a slowed simulator is not silent
+        self.now_s = (
+            now_s  # the deployment's clock: a device fed by a slowed simulator is not silent
+        )
         self.state = "connecting"
         self.connects = self.readings = self.malformed = self.timeouts = 0
         self.last_error = ""
@@ -50,8 +52,14 @@ class LinkStats:
         self.connected_s = self.now_s()
         if info:
             self.info = info
-        log.info("%s: %s connected at %s%s%s", self.role, self.driver, self.endpoint, " (reconnect)" if self.connects > 1 else "",
-                 f" [{info}]" if info else "")
+        log.info(
+            "%s: %s connected at %s%s%s",
+            self.role,
+            self.driver,
+            self.endpoint,
+            " (reconnect)" if self.connects > 1 else "",
+            f" [{info}]" if info else "",
+        )
         self._said = ""
 
     def failed(self, exc: BaseException) -> None:
@@ -78,12 +86,23 @@ class LinkStats:
         now = self.now_s()
         age = -1.0 if self.last_reading_s is None else now - self.last_reading_s
         state = self.state
-        since = max(self.last_reading_s or -1e18, self.connected_s or -1e18)  # a fresh connection has time for its first
+        since = max(
+            self.last_reading_s or -1e18, self.connected_s or -1e18
+        )  # a fresh connection has time for its first
         if state == "connected" and now - since > stale_s:
             state = "stale"
-        return DeviceHealth(driver=self.driver, endpoint=self.endpoint, state=state, connects=self.connects,  # type: ignore[arg-type]
-                            readings=self.readings, malformed=self.malformed, timeouts=self.timeouts,
-                            last_error=self.last_error, age_s=round(age, 3), info=self.info)
+        return DeviceHealth(
+            driver=self.driver,
+            endpoint=self.endpoint,
+            state=state,
+            connects=self.connects,  # type: ignore[arg-type]
+            readings=self.readings,
+            malformed=self.malformed,
+            timeouts=self.timeouts,
+            last_error=self.last_error,
+            age_s=round(age, 3),
+            info=self.info,
+        )
 
 
 class StreamDriver:
@@ -92,8 +111,14 @@ class StreamDriver:
     role = "device"
     driver = "?"
 
-    def __init__(self, endpoint: str, rate_hz: float, timeout_s: float = 0.5, backoff_s: tuple[float, float] = (0.1, 1.0),
-                 clock=None) -> None:
+    def __init__(
+        self,
+        endpoint: str,
+        rate_hz: float,
+        timeout_s: float = 0.5,
+        backoff_s: tuple[float, float] = (0.1, 1.0),
+        clock=None,
+    ) -> None:
         self.rate_hz = rate_hz
         self.timeout_s = timeout_s
         self.backoff_s = backoff_s
@@ -109,7 +134,9 @@ class StreamDriver:
     # -- the bridge's side ------------------------------------------------------------------------
     def start(self) -> None:
         if self._thread is None:
-            self._thread = threading.Thread(target=self._run, name=f"{self.role}-{self.driver}", daemon=True)
+            self._thread = threading.Thread(
+                target=self._run, name=f"{self.role}-{self.driver}", daemon=True
+            )
             self._thread.start()
 
     def read(self, now_ns: int) -> Any:
@@ -150,7 +177,11 @@ class StreamDriver:
                 self._close_transport()
             if self._stop.is_set():
                 break
-            delay = self.backoff_s[0] if self.stats.readings > before else min(delay * 2.0, self.backoff_s[1])
+            delay = (
+                self.backoff_s[0]
+                if self.stats.readings > before
+                else min(delay * 2.0, self.backoff_s[1])
+            )
             self._stop.wait(delay)
 
     def _close_transport(self) -> None:

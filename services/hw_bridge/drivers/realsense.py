@@ -30,7 +30,9 @@ def import_pyrealsense2() -> Any:
     try:
         return importlib.import_module("pyrealsense2")
     except ImportError:
-        raise DeviceError("camera driver realsense needs pyrealsense2 (fix: pip install -e '.[realsense]')") from None
+        raise DeviceError(
+            "camera driver realsense needs pyrealsense2 (fix: pip install -e '.[realsense]')"
+        ) from None
 
 
 class _Pipeline:
@@ -52,7 +54,13 @@ class RealSenseCamera(StreamDriver):
 
     def __init__(self, cfg: RealSenseConfig, clock: Clock, robot: str = "", rs: Any = None) -> None:
         self.cfg, self.clock, self.robot = cfg, clock, robot
-        super().__init__(cfg.serial or "first D4xx", float(cfg.fps), cfg.timeout_s, backoff_s=(0.2, 1.0), clock=clock)
+        super().__init__(
+            cfg.serial or "first D4xx",
+            float(cfg.fps),
+            cfg.timeout_s,
+            backoff_s=(0.2, 1.0),
+            clock=clock,
+        )
         self.rs = rs if rs is not None else import_pyrealsense2()
         self.time = DeviceClock(wrap_bits=0, tick_s=1e-3)
 
@@ -77,7 +85,9 @@ class RealSenseCamera(StreamDriver):
         rs = self.rs
         dev = p.profile.get_device()
         scale_mm = dev.first_depth_sensor().get_depth_scale() * 1000.0
-        self.stats.connected(f"{dev.get_info(rs.camera_info.name)} fw {dev.get_info(rs.camera_info.firmware_version)}")
+        self.stats.connected(
+            f"{dev.get_info(rs.camera_info.name)} fw {dev.get_info(rs.camera_info.firmware_version)}"
+        )
         align = rs.align(rs.stream.color) if self.cfg.align_to_color else None
         while not self.stopping:
             try:
@@ -103,7 +113,16 @@ class RealSenseCamera(StreamDriver):
             raise DeviceError("JPEG encoding of a colour frame failed")
         intr = color.profile.as_video_stream_profile().get_intrinsics()
         stamp = self.time.map(color.get_timestamp(), self.clock.now_ns())
-        return RGBDFrame(header=Header(stamp, self.cfg.frame, self.robot), width=int(intr.width), height=int(intr.height),
-                         rgb_jpeg=jpg.tobytes(), depth_mm=np.ascontiguousarray(depth_mm, np.uint16), fx=float(intr.fx),
-                         fy=float(intr.fy), cx=float(intr.ppx), cy=float(intr.ppy), mount=Pose2D(*self.cfg.mount),
-                         mount_height_m=self.cfg.mount_height_m)
+        return RGBDFrame(
+            header=Header(stamp, self.cfg.frame, self.robot),
+            width=int(intr.width),
+            height=int(intr.height),
+            rgb_jpeg=jpg.tobytes(),
+            depth_mm=np.ascontiguousarray(depth_mm, np.uint16),
+            fx=float(intr.fx),
+            fy=float(intr.fy),
+            cx=float(intr.ppx),
+            cy=float(intr.ppy),
+            mount=Pose2D(*self.cfg.mount),
+            mount_height_m=self.cfg.mount_height_m,
+        )

@@ -64,7 +64,9 @@ class Rplidar(StreamDriver):
         end = time.monotonic() + timeout_s
         while len(self._buf) < n:
             if time.monotonic() > end:
-                raise DeviceTimeout(f"{n} bytes expected, {len(self._buf)} came in {timeout_s:.1f} s")
+                raise DeviceTimeout(
+                    f"{n} bytes expected, {len(self._buf)} came in {timeout_s:.1f} s"
+                )
             self._buf += ser.read(max(1, ser.in_waiting or 1))
         out = bytes(self._buf[:n])
         del self._buf[:n]
@@ -103,7 +105,9 @@ class Rplidar(StreamDriver):
             ser.write(rp.request(rp.CMD_RESET))
             raise DeviceError(f"device reports error {code:#06x}: reset sent")
         self.info = rp.DeviceInfo.decode(self._answer(ser, rp.CMD_GET_INFO, rp.TYPE_INFO))
-        std_us, exp_us = rp.decode_samplerate(self._answer(ser, rp.CMD_GET_SAMPLERATE, rp.TYPE_SAMPLERATE))
+        std_us, exp_us = rp.decode_samplerate(
+            self._answer(ser, rp.CMD_GET_SAMPLERATE, rp.TYPE_SAMPLERATE)
+        )
         express = self.cfg.mode == "express"
         if express:
             ser.write(rp.request(rp.CMD_EXPRESS_SCAN, bytes(5)))
@@ -111,11 +115,15 @@ class Rplidar(StreamDriver):
             ser.write(rp.request(rp.CMD_SCAN))
         self._sync_descriptor(ser, 1.0)
         length, mode, typ = rp.parse_descriptor(self._read_exact(ser, rp.DESCRIPTOR_LEN, 1.0))
-        if (typ, length) != ((rp.TYPE_EXPRESS, rp.CAPSULE_LEN) if express else (rp.TYPE_SCAN, rp.NODE_LEN)):
+        if (typ, length) != (
+            (rp.TYPE_EXPRESS, rp.CAPSULE_LEN) if express else (rp.TYPE_SCAN, rp.NODE_LEN)
+        ):
             raise DeviceError(f"scan answered with type {typ:#x} length {length}")
         fw = self.info.firmware
-        self.stats.connected(f"RPLIDAR {self.info.series} fw {fw[0]}.{fw[1]:02d} hw {self.info.hardware}, "
-                             f"{self.cfg.mode} {1e6 / (exp_us if express else std_us):.0f} samples/s")
+        self.stats.connected(
+            f"RPLIDAR {self.info.series} fw {fw[0]}.{fw[1]:02d} hw {self.info.hardware}, "
+            f"{self.cfg.mode} {1e6 / (exp_us if express else std_us):.0f} samples/s"
+        )
         last = self.now_s()
         while not self.stopping:
             chunk = ser.read(max(rp.CAPSULE_LEN, ser.in_waiting))
@@ -133,9 +141,9 @@ class Rplidar(StreamDriver):
             ok = rp.node_ok(b)
             good = int(np.argmin(ok)) if not ok.all() else len(ok)
             if good:
-                a, d, _q, s = rp.decode_nodes(bytes(self._buf[:good * rp.NODE_LEN]))
+                a, d, _q, s = rp.decode_nodes(bytes(self._buf[: good * rp.NODE_LEN]))
                 self._samples(a, d, s, now_ns)
-                del self._buf[:good * rp.NODE_LEN]
+                del self._buf[: good * rp.NODE_LEN]
                 self._resync = False
             if good < len(ok):
                 self._bad("scan node (check bits)")
@@ -145,21 +153,32 @@ class Rplidar(StreamDriver):
     def _capsules(self, now_ns: int) -> None:
         while len(self._buf) >= rp.CAPSULE_LEN:
             if self._buf[0] >> 4 != 0xA or self._buf[1] >> 4 != 0x5:
-                i = next((j for j in range(1, len(self._buf) - 1) if self._buf[j] >> 4 == 0xA and self._buf[j + 1] >> 4 == 0x5), None)
+                i = next(
+                    (
+                        j
+                        for j in range(1, len(self._buf) - 1)
+                        if self._buf[j] >> 4 == 0xA and self._buf[j + 1] >> 4 == 0x5
+                    ),
+                    None,
+                )
                 self._bad("capsule (lost sync)")
-                del self._buf[:i if i is not None else len(self._buf) - 1]
+                del self._buf[: i if i is not None else len(self._buf) - 1]
                 self._prev_capsule = None
                 continue
             try:
-                cap = rp.parse_capsule(bytes(self._buf[:rp.CAPSULE_LEN]))
+                cap = rp.parse_capsule(bytes(self._buf[: rp.CAPSULE_LEN]))
             except rp.RplidarError as exc:
                 self.stats.malformed_packet(f"capsule ({exc})")
-                framed = len(self._buf) >= rp.CAPSULE_LEN + 2 and self._buf[rp.CAPSULE_LEN] >> 4 == 0xA
-                del self._buf[:rp.CAPSULE_LEN if framed else 1]  # a damaged capsule in an intact stream: skip it whole
+                framed = (
+                    len(self._buf) >= rp.CAPSULE_LEN + 2 and self._buf[rp.CAPSULE_LEN] >> 4 == 0xA
+                )
+                del self._buf[
+                    : rp.CAPSULE_LEN if framed else 1
+                ]  # a damaged capsule in an intact stream: skip it whole
                 self._resync = not framed
                 self._prev_capsule = None
                 continue
-            del self._buf[:rp.CAPSULE_LEN]
+            del self._buf[: rp.CAPSULE_LEN]
             self._resync = False
             prev, self._prev_capsule = self._prev_capsule, cap
             if cap.new_scan or prev is None:
@@ -175,7 +194,9 @@ class Rplidar(StreamDriver):
             self.stats.malformed_packet(what)
         self._resync = True
 
-    def _samples(self, angle_deg: np.ndarray, dist_mm: np.ndarray, start: np.ndarray, now_ns: int) -> None:
+    def _samples(
+        self, angle_deg: np.ndarray, dist_mm: np.ndarray, start: np.ndarray, now_ns: int
+    ) -> None:
         """Add samples; each S flag closes the revolution before it."""
         cuts = np.flatnonzero(start)
         prev = 0
@@ -211,5 +232,12 @@ class Rplidar(StreamDriver):
         np.minimum.at(r, idx[ok], (dist_mm[ok] * 1e-3).astype(np.float32))
         rmax = self.cfg.range_max_m or (self.info.range_max_m if self.info else 12.0)
         r[(r < self.cfg.range_min_m) | (r > rmax)] = np.inf
-        return LaserScan(header=Header(stamp_ns, self.cfg.frame, self.robot), angle_min=-math.pi, angle_increment=inc,
-                         range_min=self.cfg.range_min_m, range_max=rmax, ranges=r, mount=Pose2D(*self.cfg.mount))
+        return LaserScan(
+            header=Header(stamp_ns, self.cfg.frame, self.robot),
+            angle_min=-math.pi,
+            angle_increment=inc,
+            range_min=self.cfg.range_min_m,
+            range_max=rmax,
+            ranges=r,
+            mount=Pose2D(*self.cfg.mount),
+        )

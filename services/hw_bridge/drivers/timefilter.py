@@ -16,7 +16,9 @@ from dataclasses import dataclass
 
 @dataclass
 class DeviceClock:
-    wrap_bits: int = 24  # the counter's width (Hokuyo: 24-bit ms; Kobuki: 16-bit ms); 0 = never wraps
+    wrap_bits: int = (
+        24  # the counter's width (Hokuyo: 24-bit ms; Kobuki: 16-bit ms); 0 = never wraps
+    )
     tick_s: float = 1e-3  # seconds per tick
     alpha: float = 0.01  # EMA weight of the newest offset (urg_node's default)
     reset_s: float = 0.1
@@ -29,7 +31,13 @@ class DeviceClock:
     resets: int = 0
 
     def reset(self) -> None:
-        self._last_ticks, self._device_s, self._offset_s, self._count, self._far = None, 0.0, 0.0, 0, 0
+        self._last_ticks, self._device_s, self._offset_s, self._count, self._far = (
+            None,
+            0.0,
+            0.0,
+            0,
+            0,
+        )
 
     def map(self, ticks: int | float, host_ns: int) -> int:
         """Host-clock stamp [ns] of a reading the device stamped ``ticks``, received at ``host_ns``."""

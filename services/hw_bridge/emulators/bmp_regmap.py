@@ -21,16 +21,24 @@ from collections.abc import Callable
 
 from services.hw_bridge.drivers import codec_bmp as bmp
 
-BMP388_EXAMPLE = bmp.Bmp388Calib(27030, 19109, -7, 1155, -3195, 35, 1, 25046, 30606, 3, -4, 17215, 16, -60)
+BMP388_EXAMPLE = bmp.Bmp388Calib(
+    27030, 19109, -7, 1155, -3195, 35, 1, 25046, 30606, 3, -4, 17215, 16, -60
+)
 IIR_COEF = {0: 1, 1: 2, 2: 4, 3: 8, 4: 16}
 OS_FACTOR = {0: 0, 1: 1, 2: 2, 3: 4, 4: 8, 5: 16, 6: 16, 7: 16}
 
 
 class BmpRegisterMap:
-    def __init__(self, chip: int = bmp.CHIP_BMP280, address: int = 0x76,
-                 sample: Callable[[], tuple[float, float]] | None = None) -> None:
+    def __init__(
+        self,
+        chip: int = bmp.CHIP_BMP280,
+        address: int = 0x76,
+        sample: Callable[[], tuple[float, float]] | None = None,
+    ) -> None:
         self.chip, self.address = chip, address
-        self.sample = sample or (lambda: (101325.0, 21.0))  # (pressure [Pa], temperature [degC]) now
+        self.sample = sample or (
+            lambda: (101325.0, 21.0)
+        )  # (pressure [Pa], temperature [degC]) now
         self.plugged = True
         self.measurements = 0
         self._t_s = 0.0
@@ -42,13 +50,15 @@ class BmpRegisterMap:
         self._filt: tuple[float, float] | None = None
         if self.chip == bmp.CHIP_BMP388:
             self.regs[bmp.REG388_ID] = self.chip
-            self.regs[bmp.REG388_CALIB:bmp.REG388_CALIB + 21] = BMP388_EXAMPLE.to_bytes()
+            self.regs[bmp.REG388_CALIB : bmp.REG388_CALIB + 21] = BMP388_EXAMPLE.to_bytes()
             self.regs[bmp.REG388_STATUS] = 0x10  # cmd_rdy
-            self.regs[bmp.REG388_DATA:bmp.REG388_DATA + 6] = b"\x00\x00\x80\x00\x00\x80"
+            self.regs[bmp.REG388_DATA : bmp.REG388_DATA + 6] = b"\x00\x00\x80\x00\x00\x80"
         else:
             self.regs[bmp.REG_ID] = self.chip
-            self.regs[bmp.REG_CALIB:bmp.REG_CALIB + 24] = bmp.DATASHEET_EXAMPLE.to_bytes()
-            self.regs[bmp.REG_DATA:bmp.REG_DATA + 6] = bmp.split20(bmp.SKIPPED) + bmp.split20(bmp.SKIPPED)
+            self.regs[bmp.REG_CALIB : bmp.REG_CALIB + 24] = bmp.DATASHEET_EXAMPLE.to_bytes()
+            self.regs[bmp.REG_DATA : bmp.REG_DATA + 6] = bmp.split20(bmp.SKIPPED) + bmp.split20(
+                bmp.SKIPPED
+            )
 
     def plug(self) -> None:
         self.plugged = True
@@ -68,7 +78,7 @@ class BmpRegisterMap:
 
     def read_i2c_block_data(self, addr: int, reg: int, length: int) -> list[int]:
         self._check(addr)
-        return list(self.regs[reg:reg + length])
+        return list(self.regs[reg : reg + length])
 
     def write_byte_data(self, addr: int, reg: int, value: int) -> None:
         self._check(addr)
@@ -113,9 +123,14 @@ class BmpRegisterMap:
             period = 1.0 / (200.0 / 2 ** min(r[bmp.REG388_ODR] & 0x1F, 17))
             return ("sleep", "forced", "forced", "normal")[m], period
         m = r[bmp.REG_CTRL_MEAS] & 0x3
-        osrs_t, osrs_p = OS_FACTOR[r[bmp.REG_CTRL_MEAS] >> 5], OS_FACTOR[(r[bmp.REG_CTRL_MEAS] >> 2) & 0x7]
+        osrs_t, osrs_p = (
+            OS_FACTOR[r[bmp.REG_CTRL_MEAS] >> 5],
+            OS_FACTOR[(r[bmp.REG_CTRL_MEAS] >> 2) & 0x7],
+        )
         sb_ms = [k for k, v in bmp.STANDBY_MS.items() if v == r[bmp.REG_CONFIG] >> 5][0]
-        return ("sleep", "forced", "forced", "normal")[m], 1.0 / bmp.output_rate_hz(osrs_t, osrs_p, sb_ms)
+        return ("sleep", "forced", "forced", "normal")[m], 1.0 / bmp.output_rate_hz(
+            osrs_t, osrs_p, sb_ms
+        )
 
     def _clear_forced(self) -> None:
         if self.chip == bmp.CHIP_BMP388:
@@ -127,11 +142,15 @@ class BmpRegisterMap:
         p_pa, t_c = self.sample()
         self.measurements += 1
         if self.chip == bmp.CHIP_BMP388:
-            adc_t = _solve(lambda x: bmp.bmp388_compensate(0, x, BMP388_EXAMPLE)[1], t_c, 0, (1 << 24) - 1)
-            adc_p = _solve(lambda x: bmp.bmp388_compensate(x, adc_t, BMP388_EXAMPLE)[0], p_pa, 0, (1 << 24) - 1)
+            adc_t = _solve(
+                lambda x: bmp.bmp388_compensate(0, x, BMP388_EXAMPLE)[1], t_c, 0, (1 << 24) - 1
+            )
+            adc_p = _solve(
+                lambda x: bmp.bmp388_compensate(x, adc_t, BMP388_EXAMPLE)[0], p_pa, 0, (1 << 24) - 1
+            )
             coef = 1 << ((self.regs[bmp.REG388_CONFIG] >> 1) & 0x7)
             adc_p, adc_t = self._filter(adc_p, adc_t, coef)
-            self.regs[bmp.REG388_DATA:bmp.REG388_DATA + 6] = _le24(adc_p) + _le24(adc_t)
+            self.regs[bmp.REG388_DATA : bmp.REG388_DATA + 6] = _le24(adc_p) + _le24(adc_t)
             return
         c = bmp.DATASHEET_EXAMPLE
         adc_t = _solve(lambda x: bmp.bmp280_t_fine(x, c) / 5120.0, t_c, 0, (1 << 20) - 1)
@@ -144,8 +163,9 @@ class BmpRegisterMap:
         if coef == 1:  # without the filter, oversampling sets the resolution
             adc_p = _bits(adc_p, 15 + min(osrs_p, 5))
             adc_t = _bits(adc_t, 15 + min(osrs_t, 5))
-        self.regs[bmp.REG_DATA:bmp.REG_DATA + 6] = (bmp.split20(adc_p if osrs_p else bmp.SKIPPED)
-                                                    + bmp.split20(adc_t if osrs_t else bmp.SKIPPED))
+        self.regs[bmp.REG_DATA : bmp.REG_DATA + 6] = bmp.split20(
+            adc_p if osrs_p else bmp.SKIPPED
+        ) + bmp.split20(adc_t if osrs_t else bmp.SKIPPED)
 
     def _filter(self, adc_p: int, adc_t: int, coef: int) -> tuple[int, int]:
         if coef <= 1 or self._filt is None:

@@ -21,8 +21,15 @@ from services.hw_bridge.emulators.pty_port import PtyPort
 
 
 class KobukiEmulator:
-    def __init__(self, path: str | Path, set_velocity: Callable[[float, float], None], period_s: float = 0.02,
-                 link_timeout_s: float = 1.0, clock_offset_ms: int = 0, firmware: tuple[int, int, int] = (1, 2, 0)) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        set_velocity: Callable[[float, float], None],
+        period_s: float = 0.02,
+        link_timeout_s: float = 1.0,
+        clock_offset_ms: int = 0,
+        firmware: tuple[int, int, int] = (1, 2, 0),
+    ) -> None:
         self.port = PtyPort(path, self._on_bytes)
         self.set_velocity = set_velocity
         self.period_s, self.link_timeout_s = period_s, link_timeout_s
@@ -84,13 +91,18 @@ class KobukiEmulator:
 
     def _command(self, pid: int, data: bytes) -> None:
         if pid == kb.ID_BASE_CONTROL and len(data) == 4:
-            speed, radius = int.from_bytes(data[:2], "little", signed=True), int.from_bytes(data[2:], "little", signed=True)
+            speed, radius = (
+                int.from_bytes(data[:2], "little", signed=True),
+                int.from_bytes(data[2:], "little", signed=True),
+            )
             v, w = kb.body_velocity(speed, radius)
             self.set_velocity(v, w)
             self._driving = abs(v) > 0 or abs(w) > 0
             self._last_cmd_s = self._t_s
             self.commands += 1
-        elif pid == kb.ID_REQUEST_EXTRA and len(data) == 2 and int.from_bytes(data, "little") & 0x02:
+        elif (
+            pid == kb.ID_REQUEST_EXTRA and len(data) == 2 and int.from_bytes(data, "little") & 0x02
+        ):
             self.port.write(kb.packet(kb.firmware(*self.firmware)))
 
     # -- base -> host ------------------------------------------------------------------------------
@@ -110,8 +122,20 @@ class KobukiEmulator:
             return
         self._next_s = max(self._next_s + self.period_s, t_s)
         ms = int(t_s * 1000.0) + self.clock_offset_ms
-        basic = kb.BasicSensorData(ms & 0xFFFF, int(round(self._ticks[0])) & 0xFFFF, int(round(self._ticks[1])) & 0xFFFF)
-        pkt = kb.packet(basic.encode() + kb.inertial(int(round(math.degrees(math.atan2(math.sin(heading_rad), math.cos(heading_rad))) * 100)), int(round(math.degrees(w_rps) * 100))))
+        basic = kb.BasicSensorData(
+            ms & 0xFFFF, int(round(self._ticks[0])) & 0xFFFF, int(round(self._ticks[1])) & 0xFFFF
+        )
+        pkt = kb.packet(
+            basic.encode()
+            + kb.inertial(
+                int(
+                    round(
+                        math.degrees(math.atan2(math.sin(heading_rad), math.cos(heading_rad))) * 100
+                    )
+                ),
+                int(round(math.degrees(w_rps) * 100)),
+            )
+        )
         if self._corrupt > 0:
             self._corrupt -= 1
             pkt = pkt[:-1] + bytes([pkt[-1] ^ 0xFF])

@@ -45,7 +45,9 @@ class PtyPort:
         with self._lock:
             # the emulator keeps the slave open too: a master with no open slave reads EIO
             self._master, self._slave, self.plugged = master, slave, True
-        threading.Thread(target=self._read, args=(master,), name=f"pty-{self.path.name}", daemon=True).start()
+        threading.Thread(
+            target=self._read, args=(master,), name=f"pty-{self.path.name}", daemon=True
+        ).start()
 
     def unplug(self) -> None:
         with self._lock:

@@ -29,8 +29,17 @@ timestamp_domain = _Enum(hardware_clock=0, system_time=1, global_time=2)
 
 
 class _Intrinsics:
-    def __init__(self, width: int, height: int, fx: float, fy: float, ppx: float, ppy: float) -> None:
-        self.width, self.height, self.fx, self.fy, self.ppx, self.ppy = width, height, fx, fy, ppx, ppy
+    def __init__(
+        self, width: int, height: int, fx: float, fy: float, ppx: float, ppy: float
+    ) -> None:
+        self.width, self.height, self.fx, self.fy, self.ppx, self.ppy = (
+            width,
+            height,
+            fx,
+            fy,
+            ppx,
+            ppy,
+        )
 
 
 class _Profile:
@@ -80,8 +89,12 @@ class _Device:
         self._cam = cam
 
     def get_info(self, what: int) -> str:
-        return {camera_info.name: "Intel RealSense D435 (liftnav stand-in)", camera_info.serial_number: self._cam.serial,
-                camera_info.firmware_version: "5.16.0.1", camera_info.product_line: "D400"}[what]
+        return {
+            camera_info.name: "Intel RealSense D435 (liftnav stand-in)",
+            camera_info.serial_number: self._cam.serial,
+            camera_info.firmware_version: "5.16.0.1",
+            camera_info.product_line: "D400",
+        }[what]
 
     def first_depth_sensor(self) -> _Device:
         return self
@@ -123,13 +136,22 @@ class RealSenseStandIn:
     def close(self) -> None:
         self.unplug()
 
-    def feed(self, rgb: np.ndarray, depth_mm: np.ndarray, intrinsics: tuple[float, float, float, float], t_s: float) -> None:
+    def feed(
+        self,
+        rgb: np.ndarray,
+        depth_mm: np.ndarray,
+        intrinsics: tuple[float, float, float, float],
+        t_s: float,
+    ) -> None:
         """A new frame pair rendered at sim time ``t_s`` (rgb HxWx3, depth [mm])."""
         fx, fy, cx, cy = intrinsics
         h, w = depth_mm.shape
         intr = _Intrinsics(w, h, fx, fy, cx, cy)
         ts = t_s * 1000.0 + self.clock_offset_ms
-        fs = _Frameset(_Frame(np.ascontiguousarray(depth_mm, np.uint16), ts, intr), _Frame(np.ascontiguousarray(rgb[..., ::-1]), ts, intr))
+        fs = _Frameset(
+            _Frame(np.ascontiguousarray(depth_mm, np.uint16), ts, intr),
+            _Frame(np.ascontiguousarray(rgb[..., ::-1]), ts, intr),
+        )
         with self._cv:
             self._frame, self._seq = fs, self._seq + 1
             self.frames_fed += 1
@@ -163,9 +185,13 @@ class RealSenseStandIn:
 
             def wait_for_frames(self, timeout_ms: int = 5000) -> _Frameset:
                 with cam._cv:
-                    ok = cam._cv.wait_for(lambda: not cam.plugged or cam._seq > self._seen, timeout_ms / 1000.0)
+                    ok = cam._cv.wait_for(
+                        lambda: not cam.plugged or cam._seq > self._seen, timeout_ms / 1000.0
+                    )
                     if not cam.plugged:
-                        raise RuntimeError(f"Frame didn't arrive within {timeout_ms} (device disconnected)")
+                        raise RuntimeError(
+                            f"Frame didn't arrive within {timeout_ms} (device disconnected)"
+                        )
                     if not ok:
                         raise RuntimeError(f"Frame didn't arrive within {timeout_ms}")
                     self._seen = cam._seq
@@ -183,5 +209,12 @@ class RealSenseStandIn:
             def process(self, frames: _Frameset) -> _Frameset:
                 return frames  # depth is rendered in the colour camera's geometry already
 
-        return types.SimpleNamespace(pipeline=pipeline, config=config, align=align, stream=stream, format=format,
-                                     camera_info=camera_info, timestamp_domain=timestamp_domain)
+        return types.SimpleNamespace(
+            pipeline=pipeline,
+            config=config,
+            align=align,
+            stream=stream,
+            format=format,
+            camera_info=camera_info,
+            timestamp_domain=timestamp_domain,
+        )

@@ -26,8 +26,16 @@ BANNER = b"RP LIDAR System.\r\nFirmware Ver 1.29 - rc9, HW Ver 7\r\nModel: 28\r\
 
 
 class RplidarEmulator:
-    def __init__(self, path: str | Path, measure: Callable[[np.ndarray], np.ndarray], rotation_hz: float = 10.0,
-                 standard_us: int = 250, express_us: int = 125, info: rp.DeviceInfo | None = None, seed: int = 0) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        measure: Callable[[np.ndarray], np.ndarray],
+        rotation_hz: float = 10.0,
+        standard_us: int = 250,
+        express_us: int = 125,
+        info: rp.DeviceInfo | None = None,
+        seed: int = 0,
+    ) -> None:
         self.port = PtyPort(path, self._on_bytes)
         self.measure = measure
         self.rotation_hz = rotation_hz
@@ -42,7 +50,9 @@ class RplidarEmulator:
         self._t_s = 0.0
         self._next_k = 0  # index of the next sample of the running scan
         self._t0_s = 0.0
-        self._pending: list[tuple[float, float, float]] = []  # express: (mirror deg, dist mm, dtheta q3)
+        self._pending: list[
+            tuple[float, float, float]
+        ] = []  # express: (mirror deg, dist mm, dtheta q3)
         self._corrupt = 0
         self._new_rev = True
 
@@ -74,8 +84,10 @@ class RplidarEmulator:
         while True:
             try:
                 req = rp.parse_request(self._buf)
-            except rp.RplidarError as exc:  # a request with a bad checksum is ignored, as the device does
-                del self._buf[:exc.args[1]]
+            except (
+                rp.RplidarError
+            ) as exc:  # a request with a bad checksum is ignored, as the device does
+                del self._buf[: exc.args[1]]
                 continue
             if req is None:
                 return
@@ -91,11 +103,17 @@ class RplidarEmulator:
             self.mode = None
             w(BANNER)
         elif cmd == rp.CMD_GET_HEALTH:
-            w(rp.descriptor(3, rp.MODE_SINGLE, rp.TYPE_HEALTH) + rp.encode_health(self.health_status))
+            w(
+                rp.descriptor(3, rp.MODE_SINGLE, rp.TYPE_HEALTH)
+                + rp.encode_health(self.health_status)
+            )
         elif cmd == rp.CMD_GET_INFO:
             w(rp.descriptor(20, rp.MODE_SINGLE, rp.TYPE_INFO) + self.info.encode())
         elif cmd == rp.CMD_GET_SAMPLERATE:
-            w(rp.descriptor(4, rp.MODE_SINGLE, rp.TYPE_SAMPLERATE) + rp.encode_samplerate(self.standard_us, self.express_us))
+            w(
+                rp.descriptor(4, rp.MODE_SINGLE, rp.TYPE_SAMPLERATE)
+                + rp.encode_samplerate(self.standard_us, self.express_us)
+            )
         elif cmd in (rp.CMD_SCAN, rp.CMD_FORCE_SCAN):
             w(rp.descriptor(rp.NODE_LEN, rp.MODE_MULTIPLE, rp.TYPE_SCAN))
             self._start("standard")
@@ -104,7 +122,13 @@ class RplidarEmulator:
             self._start("express")
 
     def _start(self, mode: str) -> None:
-        self.mode, self._next_k, self._t0_s, self._pending, self._new_rev = mode, 0, self._t_s, [], True
+        self.mode, self._next_k, self._t0_s, self._pending, self._new_rev = (
+            mode,
+            0,
+            self._t_s,
+            [],
+            True,
+        )
 
     # -- the simulator's side ---------------------------------------------------------------------
     def step(self, t_s: float) -> None:
@@ -135,7 +159,10 @@ class RplidarEmulator:
             while len(self._pending) >= 32:
                 cap, self._pending = self._pending[:32], self._pending[32:]
                 a = np.array(cap)
-                self._send(rp.encode_capsule(a[0, 0], a[:, 1], a[:, 2], new_scan=self._new_rev), rp.CAPSULE_LEN)
+                self._send(
+                    rp.encode_capsule(a[0, 0], a[:, 1], a[:, 2], new_scan=self._new_rev),
+                    rp.CAPSULE_LEN,
+                )
                 self._new_rev = False
 
     def _distance_mm(self, device_deg: np.ndarray) -> np.ndarray:
@@ -163,12 +190,16 @@ def wall_clock_driver(emu: RplidarEmulator, stop, period_s: float = 0.01) -> Non
         stop.wait(period_s)
 
 
-def ring_room(radius_m: float = 3.0, box_m: float = 1.5, half_width_m: float = 0.25) -> Callable[[np.ndarray], np.ndarray]:
+def ring_room(
+    radius_m: float = 3.0, box_m: float = 1.5, half_width_m: float = 0.25
+) -> Callable[[np.ndarray], np.ndarray]:
     """A measure function for tests: a round room, and a wall segment ahead (+x) at ``box_m``."""
+
     def measure(angles: np.ndarray) -> np.ndarray:
         a = (np.asarray(angles) + math.pi) % (2 * math.pi) - math.pi
         r = np.full(a.shape, radius_m)
         ahead = np.abs(a) < math.atan2(half_width_m, box_m)
         r[ahead] = box_m / np.cos(a[ahead])
         return r
+
     return measure

@@ -26,11 +26,29 @@ log = logging.getLogger("liftnav.hw_bridge.emulators")
 
 
 class ScipEmulator:
-    def __init__(self, beams: int, fov_deg: float, rate_hz: float, min_range_m: float, max_range_m: float,
-                 host: str = "127.0.0.1", port: int = 0, clock_offset_ms: int = 0, model: str = "UTM-30LX-EW") -> None:
+    def __init__(
+        self,
+        beams: int,
+        fov_deg: float,
+        rate_hz: float,
+        min_range_m: float,
+        max_range_m: float,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        clock_offset_ms: int = 0,
+        model: str = "UTM-30LX-EW",
+    ) -> None:
         ares = int(round(360.0 * (beams - 1) / fov_deg))
-        self.params = scip.SensorParams(f"{model}(liftnav emulator)", int(round(min_range_m * 1000)), int(round(max_range_m * 1000)),
-                                        ares, 0, beams - 1, (beams - 1) // 2, int(round(rate_hz * 60)))
+        self.params = scip.SensorParams(
+            f"{model}(liftnav emulator)",
+            int(round(min_range_m * 1000)),
+            int(round(max_range_m * 1000)),
+            ares,
+            0,
+            beams - 1,
+            (beams - 1) // 2,
+            int(round(rate_hz * 60)),
+        )
         self.host, self.port = host, port
         self.clock_offset_ms = clock_offset_ms
         self.plugged = False
@@ -62,7 +80,9 @@ class ScipEmulator:
             cl, self._client = self._client, None
         if ls is not None:
             try:
-                ls.shutdown(socket.SHUT_RDWR)  # wakes the accepting thread: a bare close leaves the port listening
+                ls.shutdown(
+                    socket.SHUT_RDWR
+                )  # wakes the accepting thread: a bare close leaves the port listening
             except OSError:
                 pass
             ls.close()
@@ -102,11 +122,13 @@ class ScipEmulator:
             left = cl.left
             if cl.left <= 0:
                 cl.stream = None
-        data = scip.encode_scan_reply(cmd, ts, _cluster(mm[cmd.start:cmd.end + 1], cmd.cluster), left)
+        data = scip.encode_scan_reply(
+            cmd, ts, _cluster(mm[cmd.start : cmd.end + 1], cmd.cluster), left
+        )
         if self._corrupt > 0:
             self._corrupt -= 1
             i = len(data) // 2
-            data = data[:i] + bytes([0x30 + ((data[i] - 0x30 + 1) % 0x40)]) + data[i + 1:]
+            data = data[:i] + bytes([0x30 + ((data[i] - 0x30 + 1) % 0x40)]) + data[i + 1 :]
         if cl.send(data):
             self.scans_sent += 1
         else:
@@ -144,18 +166,41 @@ class ScipEmulator:
             was, self._laser_on = self._laser_on, True
             return scip.encode_simple_reply(ln, b"02" if was else b"00")
         if code == b"VV":
-            return scip.encode_info(ln, {"VEND": "Hokuyo Automatic Co.,Ltd.", "PROD": p.model, "FIRM": "1.20.02(emulated)",
-                                         "PROT": "SCIP 2.0", "SERI": "H0000000"})
+            return scip.encode_info(
+                ln,
+                {
+                    "VEND": "Hokuyo Automatic Co.,Ltd.",
+                    "PROD": p.model,
+                    "FIRM": "1.20.02(emulated)",
+                    "PROT": "SCIP 2.0",
+                    "SERI": "H0000000",
+                },
+            )
         if code == b"PP":
             return scip.encode_info(ln, p.to_info())
         if code == b"II":
             ms = self.device_ms(self._now_s())
-            return scip.encode_info(ln, {"MODL": p.model, "LASR": "ON" if self._laser_on else "OFF", "SCSP": f"Initial({p.scan_rpm}[rpm])",
-                                         "MESM": "Measuring by Normal Mode", "SBPS": "Ethernet 100 [Mbps]",
-                                         "TIME": scip.encode(ms, 4).decode(), "STAT": "Stable 000 no error."})
+            return scip.encode_info(
+                ln,
+                {
+                    "MODL": p.model,
+                    "LASR": "ON" if self._laser_on else "OFF",
+                    "SCSP": f"Initial({p.scan_rpm}[rpm])",
+                    "MESM": "Measuring by Normal Mode",
+                    "SBPS": "Ethernet 100 [Mbps]",
+                    "TIME": scip.encode(ms, 4).decode(),
+                    "STAT": "Stable 000 no error.",
+                },
+            )
         if code == b"TM":
             if ln[2:3] == b"1":
-                return ln + b"\n" + scip.line(b"00") + scip.line(scip.encode(self.device_ms(self._now_s()), 4)) + b"\n"
+                return (
+                    ln
+                    + b"\n"
+                    + scip.line(b"00")
+                    + scip.line(scip.encode(self.device_ms(self._now_s()), 4))
+                    + b"\n"
+                )
             return scip.encode_simple_reply(ln, b"00")
         if code in (b"MD", b"GD"):
             return self._scan_command(cl, ln)
@@ -172,9 +217,13 @@ class ScipEmulator:
         self._laser_on = True
         if cmd.code == b"GD":
             if self._latest is None:
-                return scip.encode_simple_reply(ln, b"10")  # no scan yet (the laser still warming up)
+                return scip.encode_simple_reply(
+                    ln, b"10"
+                )  # no scan yet (the laser still warming up)
             mm, ts = self._latest
-            return scip.encode_scan_reply(cmd, ts, _cluster(mm[cmd.start:cmd.end + 1], cmd.cluster))
+            return scip.encode_scan_reply(
+                cmd, ts, _cluster(mm[cmd.start : cmd.end + 1], cmd.cluster)
+            )
         cl.stream, cl.left, cl.skip = cmd, cmd.scans, 0
         return scip.encode_simple_reply(ln, b"00")
 

@@ -32,8 +32,15 @@ class EmulatedRobot:
         from services.hw_bridge.emulators.scip_server import ScipEmulator
 
         lc = self.world.cfg.lidar
-        emu = ScipEmulator(lc.beams, lc.fov_deg, lc.rate_hz, lc.min_range_m, lc.max_range_m, port=port,
-                           clock_offset_ms=int(self.world.rng.integers(0, 1 << 24)))
+        emu = ScipEmulator(
+            lc.beams,
+            lc.fov_deg,
+            lc.rate_hz,
+            lc.min_range_m,
+            lc.max_range_m,
+            port=port,
+            clock_offset_ms=int(self.world.rng.integers(0, 1 << 24)),
+        )
         emu.plug()
         self.devices["lidar"] = emu
         return emu
@@ -41,7 +48,11 @@ class EmulatedRobot:
     def rplidar(self, path: str):
         from services.hw_bridge.emulators.rplidar_emu import RplidarEmulator
 
-        emu = RplidarEmulator(path, lambda a: self.world.ranges_at(self.robot, a), seed=int(self.world.rng.integers(1 << 30)))
+        emu = RplidarEmulator(
+            path,
+            lambda a: self.world.ranges_at(self.robot, a),
+            seed=int(self.world.rng.integers(1 << 30)),
+        )
         emu.plug()
         self.devices["lidar"] = emu
         return emu
@@ -50,14 +61,18 @@ class EmulatedRobot:
         from services.hw_bridge.emulators.bmp_regmap import BmpRegisterMap
 
         temp_c = self.world.cfg.barometer.temperature_c
-        emu = BmpRegisterMap(chip, address, sample=lambda: (self.world.pressure(self.robot).pressure_pa, temp_c))
+        emu = BmpRegisterMap(
+            chip, address, sample=lambda: (self.world.pressure(self.robot).pressure_pa, temp_c)
+        )
         self.devices["barometer"] = emu
         return emu
 
     def kobuki(self, path: str):
         from services.hw_bridge.emulators.kobuki_emu import KobukiEmulator
 
-        emu = KobukiEmulator(path, self._on_cmd, clock_offset_ms=int(self.world.rng.integers(0, 1 << 16)))
+        emu = KobukiEmulator(
+            path, self._on_cmd, clock_offset_ms=int(self.world.rng.integers(0, 1 << 16))
+        )
         emu.plug()
         self.devices["base"] = emu
         return emu

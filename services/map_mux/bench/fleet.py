@@ -20,12 +20,22 @@ def add_arguments(p) -> None:
     p.add_argument("--robots", type=int, default=50)
     p.add_argument("--floors", type=int, default=20)
     p.add_argument("--switches", type=int, default=300, help="switches timed one at a time")
-    p.add_argument("--building", default=str(REPO / "data" / "gdc" / "building.yaml"), help="the floors' source")
+    p.add_argument(
+        "--building",
+        default=str(REPO / "data" / "gdc" / "building.yaml"),
+        help="the floors' source",
+    )
     p.add_argument("--seed", type=int, default=0)
 
 
 def run(args) -> dict:
-    out = run_switch_bench(Path(args.building), args.robots, args.floors, args.switches, seed=args.seed,
-                           progress=lambda m: print(f"[bench map_fleet] {m}", file=sys.stderr, flush=True))
+    out = run_switch_bench(
+        Path(args.building),
+        args.robots,
+        args.floors,
+        args.switches,
+        seed=args.seed,
+        progress=lambda m: print(f"[bench map_fleet] {m}", file=sys.stderr, flush=True),
+    )
     out["targets"] = {"switch_p99_ms<=50": out["switch_p99_ms"] <= 50}
     return out

@@ -54,16 +54,27 @@ def _say(msg: str) -> None:
 
 
 def _random_se2(rng: np.random.Generator, trans_m: float = 20.0) -> SE2:
-    return SE2(float(rng.uniform(-trans_m, trans_m)), float(rng.uniform(-trans_m, trans_m)), float(rng.uniform(-math.pi, math.pi)))
+    return SE2(
+        float(rng.uniform(-trans_m, trans_m)),
+        float(rng.uniform(-trans_m, trans_m)),
+        float(rng.uniform(-math.pi, math.pi)),
+    )
 
 
-def _optimum_by_search(src: np.ndarray, dst: np.ndarray, rng: np.random.Generator, starts: int = 20) -> float:
+def _optimum_by_search(
+    src: np.ndarray, dst: np.ndarray, rng: np.random.Generator, starts: int = 20
+) -> float:
     """Best J of Nelder-Mead from many random starts: an independent check of the closed form."""
     f = lambda p: cost_j(SE2(p[0], p[1], p[2]), src, dst)  # noqa: E731
     best = math.inf
     for _ in range(starts):
         x0 = [rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(-math.pi, math.pi)]
-        r = minimize(f, x0, method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-14, "maxiter": 20000, "maxfev": 40000})
+        r = minimize(
+            f,
+            x0,
+            method="Nelder-Mead",
+            options={"xatol": 1e-10, "fatol": 1e-14, "maxiter": 20000, "maxfev": 40000},
+        )
         best = min(best, float(r.fun))
     return best
 
@@ -71,7 +82,9 @@ def _optimum_by_search(src: np.ndarray, dst: np.ndarray, rng: np.random.Generato
 def bench_features(b, rng: np.random.Generator, pso_runs: int, ransac_trials: int) -> dict:
     names, src, dst = b.common_features("3", "2")
     maps = [b.load_map(f) for f in ("2", "3")]
-    bound = paper_translation_bound_m(*[v for m in maps for v in (m.width * m.resolution_m, m.height * m.resolution_m)])
+    bound = paper_translation_bound_m(
+        *[v for m in maps for v in (m.width * m.resolution_m, m.height * m.resolution_m)]
+    )
     # closed form: time and optimality
     reps = 2000
     t0 = time.perf_counter()
@@ -94,7 +107,9 @@ def bench_features(b, rng: np.random.Generator, pso_runs: int, ransac_trials: in
             iters.append(r.iterations)
             best_other = min(best_other, r.cost_j)
         closed_gaps.append(jc / best_other - 1)
-    _say(f"closed {closed_ms:.3f} ms; PSO median {np.median(pso_ms):.1f} ms, worst gap {max(pso_gaps):.2e}")
+    _say(
+        f"closed {closed_ms:.3f} ms; PSO median {np.median(pso_ms):.1f} ms, worst gap {max(pso_gaps):.2e}"
+    )
     # RANSAC: one corrupted feature. (a) the real GDC 3 -> 2 pairs (6, four of them within 5 m of
     # each other: a far corner moved along the arc round that cluster is unidentifiable);
     # (b) floor 2's elevator corners plus 6 spread wall cells, moved by a random transform.
@@ -107,10 +122,17 @@ def bench_features(b, rng: np.random.Generator, pso_runs: int, ransac_trials: in
     fpts = np.vstack([np.array([feats[nm] for nm in sorted(feats)]), extra])
     ok = _ransac_trials(fnames, fpts, fpts, rng, ransac_trials, 0.1)
     return {
-        "closed_ms": closed_ms, "closed_gap": max(closed_gaps), "closed_j_m2": closed.cost_j,
-        "pso_ms": float(np.median(pso_ms)), "pso_ms_max": float(max(pso_ms)), "pso_gap": float(max(pso_gaps)),
-        "pso_iterations_median": float(np.median(iters)), "pso_translation_bound_m": bound,
-        "ransac_ok": ok, "ransac_ok_gdc6": ok_gdc, "ransac_trials": ransac_trials,
+        "closed_ms": closed_ms,
+        "closed_gap": max(closed_gaps),
+        "closed_j_m2": closed.cost_j,
+        "pso_ms": float(np.median(pso_ms)),
+        "pso_ms_max": float(max(pso_ms)),
+        "pso_gap": float(max(pso_gaps)),
+        "pso_iterations_median": float(np.median(iters)),
+        "pso_translation_bound_m": bound,
+        "ransac_ok": ok,
+        "ransac_ok_gdc6": ok_gdc,
+        "ransac_trials": ransac_trials,
     }
 
 
@@ -124,7 +146,14 @@ def _spread(points: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
     return np.array(out)
 
 
-def _ransac_trials(names: list[str], src: np.ndarray, dst: np.ndarray, rng: np.random.Generator, trials: int, noise_m: float) -> float:
+def _ransac_trials(
+    names: list[str],
+    src: np.ndarray,
+    dst: np.ndarray,
+    rng: np.random.Generator,
+    trials: int,
+    noise_m: float,
+) -> float:
     """Share of trials where RANSAC flags exactly the corrupted feature and matches the fit without it."""
     ok = 0
     c = src.mean(axis=0)
@@ -133,16 +162,22 @@ def _ransac_trials(names: list[str], src: np.ndarray, dst: np.ndarray, rng: np.r
         d = t.apply(dst) + rng.normal(0.0, noise_m, dst.shape)
         k = int(rng.integers(len(names)))
         good = np.arange(len(names)) != k
-        ref = align_closed([nm for i, nm in enumerate(names) if good[i]], src[good], d[good]).transform
+        ref = align_closed(
+            [nm for i, nm in enumerate(names) if good[i]], src[good], d[good]
+        ).transform
         ang, mag = rng.uniform(0, 2 * math.pi), rng.uniform(1.5, 10.0)
         d[k] += mag * np.array([math.cos(ang), math.sin(ang)])
         r = align_ransac(names, src, d, rng)
-        same = np.linalg.norm(r.transform.apply(c) - ref.apply(c)) < 0.05 and abs(wrap_angle(r.transform.yaw - ref.yaw)) < math.radians(0.1)
+        same = np.linalg.norm(r.transform.apply(c) - ref.apply(c)) < 0.05 and abs(
+            wrap_angle(r.transform.yaw - ref.yaw)
+        ) < math.radians(0.1)
         ok += int(r.outliers() == [names[k]] and same)
     return ok / trials
 
 
-def bench_refine(b, rng: np.random.Generator, trials: int, floor_id: str = "2", sigma_m: float = 0.2) -> dict:
+def bench_refine(
+    b, rng: np.random.Generator, trials: int, floor_id: str = "2", sigma_m: float = 0.2
+) -> dict:
     fm = b.load_map(floor_id)
     feats = b.features(floor_id)
     names = sorted(feats)
@@ -161,12 +196,18 @@ def bench_refine(b, rng: np.random.Generator, trials: int, floor_id: str = "2", 
         for t, e, d in ((r.transform, errs, degs), (seed, seed_errs, seed_degs)):
             e.append(float(np.linalg.norm(t.apply(cen) - t_true.apply(cen)) / fm.resolution_m))
             d.append(abs(math.degrees(wrap_angle(t.yaw - t_true.yaw))))
-    _say(f"refine: worst {max(errs):.3f} cells / {max(degs):.4f} deg over {trials} trials (seed worst {max(seed_errs):.2f} cells / {max(seed_degs):.3f} deg)")
+    _say(
+        f"refine: worst {max(errs):.3f} cells / {max(degs):.4f} deg over {trials} trials (seed worst {max(seed_errs):.2f} cells / {max(seed_degs):.3f} deg)"
+    )
     return {
-        "refine_err_cells": max(errs), "refine_err_deg": max(degs),
-        "refine_err_cells_median": float(np.median(errs)), "refine_err_deg_median": float(np.median(degs)),
-        "refine_seed_err_cells_median": float(np.median(seed_errs)), "refine_seed_err_deg_median": float(np.median(seed_degs)),
-        "refine_ms": float(np.median(ms)), "refine_trials": trials,
+        "refine_err_cells": max(errs),
+        "refine_err_deg": max(degs),
+        "refine_err_cells_median": float(np.median(errs)),
+        "refine_err_deg_median": float(np.median(degs)),
+        "refine_seed_err_cells_median": float(np.median(seed_errs)),
+        "refine_seed_err_deg_median": float(np.median(seed_degs)),
+        "refine_ms": float(np.median(ms)),
+        "refine_trials": trials,
     }
 
 
@@ -179,12 +220,24 @@ def run(args) -> dict:
     if not args.no_switch:
         from services.map_mux.bench.switch import run_switch_bench
 
-        out.update(run_switch_bench(Path(args.building), args.robots, args.floors, args.switches, seed=args.seed, progress=_say))
+        out.update(
+            run_switch_bench(
+                Path(args.building),
+                args.robots,
+                args.floors,
+                args.switches,
+                seed=args.seed,
+                progress=_say,
+            )
+        )
     out["targets"] = {
-        "closed_ms<=1": out["closed_ms"] <= 1.0, "closed_optimal": out["closed_gap"] <= 1e-9,
-        "pso_gap<=0.01": out["pso_gap"] <= 0.01, "pso_ms<=500": out["pso_ms_max"] <= 500,
+        "closed_ms<=1": out["closed_ms"] <= 1.0,
+        "closed_optimal": out["closed_gap"] <= 1e-9,
+        "pso_gap<=0.01": out["pso_gap"] <= 0.01,
+        "pso_ms<=500": out["pso_ms_max"] <= 500,
         "ransac_ok=1": out["ransac_ok"] == 1.0,
-        "refine_err_cells<=0.5": out["refine_err_cells"] <= 0.5, "refine_err_deg<=0.2": out["refine_err_deg"] <= 0.2,
+        "refine_err_cells<=0.5": out["refine_err_cells"] <= 0.5,
+        "refine_err_deg<=0.2": out["refine_err_deg"] <= 0.2,
     }
     if "switch_p99_ms" in out:
         out["targets"]["switch_p99_ms<=50"] = out["switch_p99_ms"] <= 50

@@ -30,12 +30,12 @@ from shared.net import free_port, wait_port
 REPO = Path(__file__).resolve().parents[3]
 
 
-
-
-
-
 def start_router(port: int) -> subprocess.Popen:
-    p = subprocess.Popen([sys.executable, "-m", "shared.cli", "router", "--endpoint", f"tcp/127.0.0.1:{port}"], cwd=REPO, stderr=subprocess.DEVNULL)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "shared.cli", "router", "--endpoint", f"tcp/127.0.0.1:{port}"],
+        cwd=REPO,
+        stderr=subprocess.DEVNULL,
+    )
     wait_port(port, 15)
     return p
 
@@ -43,8 +43,20 @@ def start_router(port: int) -> subprocess.Popen:
 def start_map_mux(building: Path, endpoint: str, log_path: Path | None = None) -> subprocess.Popen:
     err = open(log_path, "ab") if log_path else subprocess.DEVNULL  # noqa: SIM115 - handed to the child
     return subprocess.Popen(
-        [sys.executable, "-m", "services.map_mux", "--config", str(REPO / "deploy/params/map_mux.yaml"), "--building", str(building), "--endpoint", endpoint],
-        cwd=REPO, stderr=err, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        [
+            sys.executable,
+            "-m",
+            "services.map_mux",
+            "--config",
+            str(REPO / "deploy/params/map_mux.yaml"),
+            "--building",
+            str(building),
+            "--endpoint",
+            endpoint,
+        ],
+        cwd=REPO,
+        stderr=err,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
 
 
@@ -63,7 +75,9 @@ class Robot:
     def __init__(self, name: str, endpoint: str, floor: str) -> None:
         self.name, self.floor = name, floor
         self.bus = ZenohBus.connect(endpoint, wait_s=10)
-        self.maps: list[tuple[float, str, int]] = []  # (monotonic arrival after decode, floor, version)
+        self.maps: list[
+            tuple[float, str, int]
+        ] = []  # (monotonic arrival after decode, floor, version)
         self.recv: dict[float, float] = {}  # arrival after decode -> arrival of the bytes
         self.cv = threading.Condition()
         self.bus.subscribe(keys.robot_map(name), self._on_map)
@@ -81,7 +95,10 @@ class Robot:
             self.cv.notify_all()
 
     def publish_floor(self) -> None:
-        self.bus.publish(keys.elevator_floor(self.name), FloorState(header=Header(robot=self.name), floor_id=self.floor, confirmed=True))
+        self.bus.publish(
+            keys.elevator_floor(self.name),
+            FloorState(header=Header(robot=self.name), floor_id=self.floor, confirmed=True),
+        )
 
     def wait_map(self, floor: str, after: float, timeout_s: float) -> float | None:
         end = time.monotonic() + timeout_s
@@ -96,10 +113,20 @@ class Robot:
                 self.cv.wait(left)
 
 
-def run_switch_bench(gdc_building: Path, n_robots: int = 10, n_floors: int = 10, switches: int = 200, floor_rate_hz: float = 10.0, seed: int = 0, progress=print) -> dict:
+def run_switch_bench(
+    gdc_building: Path,
+    n_robots: int = 10,
+    n_floors: int = 10,
+    switches: int = 200,
+    floor_rate_hz: float = 10.0,
+    seed: int = 0,
+    progress=print,
+) -> dict:
     rng = np.random.default_rng(seed)
     with tempfile.TemporaryDirectory(prefix="map_mux_bench_") as tmp:
-        building = make_tall_building(gdc_building, Path(tmp) / "tall", n_floors, (1400, 1800), seed)
+        building = make_tall_building(
+            gdc_building, Path(tmp) / "tall", n_floors, (1400, 1800), seed
+        )
         port = free_port()
         endpoint = f"tcp/127.0.0.1:{port}"
         router = start_router(port)
@@ -111,7 +138,9 @@ def run_switch_bench(gdc_building: Path, n_robots: int = 10, n_floors: int = 10,
             t0 = time.monotonic()
             while not probe.query(keys.building_map("tall", "1"), timeout_s=1.0):
                 if time.monotonic() - t0 > 60 or mux.poll() is not None:
-                    raise RuntimeError(f"map_mux did not serve within 60 s (exit {mux.poll()}); see its log")
+                    raise RuntimeError(
+                        f"map_mux did not serve within 60 s (exit {mux.poll()}); see its log"
+                    )
                 time.sleep(0.2)
             ready_s = time.monotonic() - t0
             probe.close()
@@ -164,7 +193,9 @@ def run_switch_bench(gdc_building: Path, n_robots: int = 10, n_floors: int = 10,
         "switch_p50_ms": float(np.percentile(lat, 50)),
         "switch_p99_ms": float(np.percentile(lat, 99)),
         "switch_max_ms": float(lat.max()),
-        "switch_bytes_p99_ms": float(np.percentile(recv_ms, 99)) if recv_ms else float("inf"),  # bytes in, before decode
+        "switch_bytes_p99_ms": float(np.percentile(recv_ms, 99))
+        if recv_ms
+        else float("inf"),  # bytes in, before decode
         "switch_lost": lost,
         "switch_count": len(lat_ms),
         "switch_burst_max_ms": float(max(burst_ms)),

@@ -23,7 +23,14 @@ def _fit(grid: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return out
 
 
-def make_tall_building(src: Building | str | Path, out_dir: str | Path, n_floors: int = 10, shape: tuple[int, int] = (1400, 1800), seed: int = 0, name: str = "tall") -> Path:
+def make_tall_building(
+    src: Building | str | Path,
+    out_dir: str | Path,
+    n_floors: int = 10,
+    shape: tuple[int, int] = (1400, 1800),
+    seed: int = 0,
+    name: str = "tall",
+) -> Path:
     """Write the building; returns the path of its building.yaml."""
     b = src if isinstance(src, Building) else load_building(src)
     out = Path(out_dir)
@@ -34,7 +41,9 @@ def make_tall_building(src: Building | str | Path, out_dir: str | Path, n_floors
         fid = str(i + 1)
         sf = srcs[i % len(srcs)]
         fm = b.load_map(sf)
-        shift = (0, 0) if i == 0 else (int(rng.integers(-40, 41)), int(rng.integers(-40, 41)))  # (rows, cols)
+        shift = (
+            (0, 0) if i == 0 else (int(rng.integers(-40, 41)), int(rng.integers(-40, 41)))
+        )  # (rows, cols)
         grid = np.roll(_fit(fm.grid, shape), shift, axis=(0, 1))
         save_ros_map(FloorMap(grid, fm.resolution_m, fm.origin), out / "maps" / fid / f"{fid}.yaml")
         dx, dy = shift[1] * fm.resolution_m, shift[0] * fm.resolution_m
@@ -42,10 +51,21 @@ def make_tall_building(src: Building | str | Path, out_dir: str | Path, n_floors
         for e in b.elevators.values():
             door = e.stops.get(sf)
             if door is not None:
-                stops.setdefault(e.id, {})[fid] = {"door": [[door.left[0] + dx, door.left[1] + dy], [door.right[0] + dx, door.right[1] + dy]]}
+                stops.setdefault(e.id, {})[fid] = {
+                    "door": [
+                        [door.left[0] + dx, door.left[1] + dy],
+                        [door.right[0] + dx, door.right[1] + dy],
+                    ]
+                }
     doc = {
-        "name": name, "floor_height_m": b.floor_height_m, "reference_floor": "1", "floors": floors,
-        "elevators": [{"id": eid, "car_width_m": 2.0, "car_depth_m": 2.0, "stops": s} for eid, s in stops.items()],
+        "name": name,
+        "floor_height_m": b.floor_height_m,
+        "reference_floor": "1",
+        "floors": floors,
+        "elevators": [
+            {"id": eid, "car_width_m": 2.0, "car_depth_m": 2.0, "stops": s}
+            for eid, s in stops.items()
+        ],
     }
     path = out / "building.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))

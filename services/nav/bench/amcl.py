@@ -56,7 +56,13 @@ def _log(msg: str) -> None:
     print(f"[bench_amcl] {msg}", file=sys.stderr, flush=True)
 
 
-def _sim_drive(amcl: Amcl, sim: ScanSimulator, truth: np.ndarray, rng: np.random.Generator, start_odom=(0.0, 0.0, 0.0)):
+def _sim_drive(
+    amcl: Amcl,
+    sim: ScanSimulator,
+    truth: np.ndarray,
+    rng: np.random.Generator,
+    start_odom=(0.0, 0.0, 0.0),
+):
     """Drive the filter along true poses; yields per step (driven_m, est, truth, updated, update_s)."""
     odom = DriftingOdometry(start_xyyaw=start_odom)
     driven = 0.0
@@ -79,14 +85,26 @@ def _sim_drive(amcl: Amcl, sim: ScanSimulator, truth: np.ndarray, rng: np.random
         yield driven, amcl.estimate()[0], p, updated, dt
 
 
-def bench_tracking(building: Building, floor_id: str = "3", seed: int = 0, config: AmclParams | None = None,
-                   warmup_m: float = 2.0, max_route_m: float | None = None) -> dict:
+def bench_tracking(
+    building: Building,
+    floor_id: str = "3",
+    seed: int = 0,
+    config: AmclParams | None = None,
+    warmup_m: float = 2.0,
+    max_route_m: float | None = None,
+) -> dict:
     """Tracking accuracy and update time along ``TRACK_ROUTE`` on one floor."""
     config = config or AmclParams()
     fmap = building.load_map(floor_id)
     locs = building.floor(floor_id).locations
     rng = np.random.default_rng(seed)
-    route = plan_route(fmap.grid, fmap.resolution_m, fmap.origin[:2], [locs[n][:2] for n in TRACK_ROUTE], clearance_m=0.3)
+    route = plan_route(
+        fmap.grid,
+        fmap.resolution_m,
+        fmap.origin[:2],
+        [locs[n][:2] for n in TRACK_ROUTE],
+        clearance_m=0.3,
+    )
     truth = drive_route(route, locs[TRACK_ROUTE[0]][2])
     if max_route_m is not None:
         seg = np.hypot(*np.diff(truth[:, :2], axis=0).T)
@@ -95,7 +113,7 @@ def bench_tracking(building: Building, floor_id: str = "3", seed: int = 0, confi
     amcl = Amcl(config, rng)
     amcl.set_map(fmap.grid, fmap.resolution_m, fmap.origin[:2], floor_id)
     x, y, yaw = truth[0]
-    amcl.initialize((x + 0.3, y - 0.1, yaw + 0.1), np.diag([0.3 ** 2, 0.3 ** 2, 0.15 ** 2]))
+    amcl.initialize((x + 0.3, y - 0.1, yaw + 0.1), np.diag([0.3**2, 0.3**2, 0.15**2]))
     errs, yerrs, times, counts, driven = [], [], [], [], 0.0
     for driven, est, p, updated, dt in _sim_drive(amcl, sim, truth, rng):
         if updated:
@@ -107,8 +125,8 @@ def bench_tracking(building: Building, floor_id: str = "3", seed: int = 0, confi
             yerrs.append(ye)
     errs_a, yerrs_a = np.array(errs), np.array(yerrs)
     return {
-        "rms_m": float(np.sqrt(np.mean(errs_a ** 2))),
-        "yaw_rms_deg": math.degrees(float(np.sqrt(np.mean(yerrs_a ** 2)))),
+        "rms_m": float(np.sqrt(np.mean(errs_a**2))),
+        "yaw_rms_deg": math.degrees(float(np.sqrt(np.mean(yerrs_a**2)))),
         "max_err_m": float(errs_a.max()),
         "route_m": round(driven, 1),
         "scans": len(truth),
@@ -126,8 +144,14 @@ def _car_pose(door, depth_in_m: float, yaw_offset: float) -> tuple[float, float,
     return (cx + nx * depth_in_m, cy + ny * depth_in_m, float(math.atan2(-ny, -nx) + yaw_offset))
 
 
-def _reloc_distance(building: Building, carried: CarriedPose, truth_start, door_to, rng: np.random.Generator,
-                    config: AmclParams) -> tuple[float, float]:
+def _reloc_distance(
+    building: Building,
+    carried: CarriedPose,
+    truth_start,
+    door_to,
+    rng: np.random.Generator,
+    config: AmclParams,
+) -> tuple[float, float]:
     """Drive out of the car on the new floor; (distance until relocalised for good, initial error)."""
     fmap = building.load_map(carried.to_floor)
     nx, ny = door_to.inward_normal
@@ -135,7 +159,14 @@ def _reloc_distance(building: Building, carried: CarriedPose, truth_start, door_
     cx, cy = door_to.center
     out1 = (cx - nx * 2.0, cy - ny * 2.0)
     out2 = (cx - nx * 2.5 + ax * 1.5, cy - ny * 2.5 + ay * 1.5)
-    route = plan_route(fmap.grid, fmap.resolution_m, fmap.origin[:2], [truth_start[:2], out1, out2], clearance_m=0.25, cell_m=0.15)
+    route = plan_route(
+        fmap.grid,
+        fmap.resolution_m,
+        fmap.origin[:2],
+        [truth_start[:2], out1, out2],
+        clearance_m=0.25,
+        cell_m=0.15,
+    )
     truth = drive_route(route, truth_start[2], speed_mps=0.4)
     truth[0] = truth_start
     amcl = Amcl(config, rng)
@@ -152,8 +183,13 @@ def _reloc_distance(building: Building, carried: CarriedPose, truth_start, door_
     return (math.inf if first_ok is None else first_ok), initial
 
 
-def bench_floor_switch(building: Building, floors: tuple[str, str] = ("2", "3"), seed: int = 0, trials: int = 2,
-                       config: AmclParams | None = None) -> dict:
+def bench_floor_switch(
+    building: Building,
+    floors: tuple[str, str] = ("2", "3"),
+    seed: int = 0,
+    trials: int = 2,
+    config: AmclParams | None = None,
+) -> dict:
     """Relocalisation after rides between two floors in every elevator serving both."""
     config = config or AmclParams()
     rng = np.random.default_rng(seed)
@@ -163,18 +199,27 @@ def bench_floor_switch(building: Building, floors: tuple[str, str] = ("2", "3"),
         for a, b in (floors, floors[::-1]):
             for _ in range(trials):
                 truth_a = _car_pose(e.stops[a], 1.0, rng.uniform(-0.3, 0.3))
-                est_cov = np.diag([0.05 ** 2, 0.05 ** 2, 0.02 ** 2])
+                est_cov = np.diag([0.05**2, 0.05**2, 0.02**2])
                 est_a = tuple(np.asarray(truth_a) + rng.multivariate_normal(np.zeros(3), est_cov))
                 t_b, _ = carry_by_door(truth_a, est_cov, e.stops[a], e.stops[b])
-                truth_b = (t_b[0] + rng.normal(0, 0.05), t_b[1] + rng.normal(0, 0.05), t_b[2] + rng.normal(0, 0.02))
+                truth_b = (
+                    t_b[0] + rng.normal(0, 0.05),
+                    t_b[1] + rng.normal(0, 0.05),
+                    t_b[2] + rng.normal(0, 0.02),
+                )
                 for method, eid in (("door", e.id), ("transform", None)):
                     carried = carry_pose_detailed(est_a, est_cov, a, b, building, eid)
                     d, e0 = _reloc_distance(building, carried, truth_b, e.stops[b], rng, config)
                     res[method].append(d)
                     init[method].append(e0)
-                    _log(f"floor switch {a}->{b} via {e.id} ({method}): initial error {e0:.2f} m, relocalised after {d:.2f} m")
+                    _log(
+                        f"floor switch {a}->{b} via {e.id} ({method}): initial error {e0:.2f} m, relocalised after {d:.2f} m"
+                    )
     out: dict[str, float | int] = {"floor_switch_trials": len(res["door"])}
-    for method, key in (("door", "floor_switch_reloc_m"), ("transform", "floor_switch_reloc_m_transform")):
+    for method, key in (
+        ("door", "floor_switch_reloc_m"),
+        ("transform", "floor_switch_reloc_m_transform"),
+    ):
         v = np.array(res[method])
         out[key] = float(v.max())
         out[key + "_median"] = float(np.median(v))
@@ -182,7 +227,9 @@ def bench_floor_switch(building: Building, floors: tuple[str, str] = ("2", "3"),
     return out
 
 
-def run_all(building_path: str | Path = DEFAULT_BUILDING, seed: int = 0, quick: bool = False) -> dict:
+def run_all(
+    building_path: str | Path = DEFAULT_BUILDING, seed: int = 0, quick: bool = False
+) -> dict:
     """Every localization number, as merged into ``liftnav bench nav --json``."""
     building = load_building(building_path)
     _log("timing: 1000 particles, 60 beams, GDC floor 3")
@@ -190,8 +237,12 @@ def run_all(building_path: str | Path = DEFAULT_BUILDING, seed: int = 0, quick: 
     timing = bench_tracking(building, "3", seed, fixed, max_route_m=30.0 if quick else 60.0)
     _log(f"  median {timing['update_ms_median']:.2f} ms over {timing['updates']} updates")
     _log("tracking: default config along the floor 3 route")
-    track = bench_tracking(building, "3", seed + 1, AmclParams(), max_route_m=40.0 if quick else None)
-    _log(f"  rms {track['rms_m']:.3f} m, yaw {track['yaw_rms_deg']:.2f} deg over {track['route_m']} m")
+    track = bench_tracking(
+        building, "3", seed + 1, AmclParams(), max_route_m=40.0 if quick else None
+    )
+    _log(
+        f"  rms {track['rms_m']:.3f} m, yaw {track['yaw_rms_deg']:.2f} deg over {track['route_m']} m"
+    )
     _log("floor switch between floors 2 and 3")
     fs = bench_floor_switch(building, ("2", "3"), seed + 2, trials=1 if quick else 2)
     return {
@@ -210,9 +261,13 @@ def run_all(building_path: str | Path = DEFAULT_BUILDING, seed: int = 0, quick: 
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--building", default=str(DEFAULT_BUILDING), help="building.yaml (default: GDC)")
+    parser.add_argument(
+        "--building", default=str(DEFAULT_BUILDING), help="building.yaml (default: GDC)"
+    )
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--quick", action="store_true", help="shorter drives and fewer floor-switch trials")
+    parser.add_argument(
+        "--quick", action="store_true", help="shorter drives and fewer floor-switch trials"
+    )
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -220,12 +275,21 @@ def run(args: argparse.Namespace) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m services.nav.bench.amcl", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m services.nav.bench.amcl", description=__doc__.splitlines()[0]
+    )
     add_arguments(parser)
-    parser.add_argument("--json", action="store_true", help="(always JSON; accepted for symmetry with liftnav bench)")
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        help="(always JSON; accepted for symmetry with liftnav bench)",
+    )
     args = parser.parse_args(argv)
     if not Path(args.building).exists():
-        print(f"bench_amcl: building file {args.building} not found (give --building)", file=sys.stderr)
+        print(
+            f"bench_amcl: building file {args.building} not found (give --building)",
+            file=sys.stderr,
+        )
         return 2
     print(json.dumps(run(args)))
     return 0

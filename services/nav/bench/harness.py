@@ -35,13 +35,27 @@ class DriveStats:
 
 def grid_message(world: World, floor_id: str, version: int = 1) -> OccupancyGrid:
     m = world.building.load_map(floor_id)
-    return OccupancyGrid(building=world.building.name, floor_id=floor_id, resolution_m=m.resolution_m, origin=Pose2D(*m.origin), data=m.grid, version=version)
+    return OccupancyGrid(
+        building=world.building.name,
+        floor_id=floor_id,
+        resolution_m=m.resolution_m,
+        origin=Pose2D(*m.origin),
+        data=m.grid,
+        version=version,
+    )
 
 
 class NavSim:
     """One robot's nav controller driving the simulated robot ``robot``."""
 
-    def __init__(self, world: World, cfg: NavConfig, robot: str = "r1", seed: int = 0, people_range_m: float = 8.0) -> None:
+    def __init__(
+        self,
+        world: World,
+        cfg: NavConfig,
+        robot: str = "r1",
+        seed: int = 0,
+        people_range_m: float = 8.0,
+    ) -> None:
         self.world, self.cfg, self.robot = world, cfg, robot
         self.ctrl = Navigator(cfg, world.building, np.random.default_rng(seed))
         self.people_range_m = people_range_m
@@ -56,7 +70,13 @@ class NavSim:
         """Load the robot's floor's map and start AMCL at its true pose (as the sim start location)."""
         floor, pose = self.truth()
         self.ctrl.on_odom(self.world.odometry(self.robot))
-        self.ctrl.on_initial_pose(PoseEstimate(floor_id=floor, pose=Pose2D(*pose), covariance=list(np.diag([sigma_xy_m ** 2] * 2 + [sigma_yaw_rad ** 2]).ravel())))
+        self.ctrl.on_initial_pose(
+            PoseEstimate(
+                floor_id=floor,
+                pose=Pose2D(*pose),
+                covariance=list(np.diag([sigma_xy_m**2] * 2 + [sigma_yaw_rad**2]).ravel()),
+            )
+        )
         self.ctrl.on_map(grid_message(self.world, floor))
         self._floor = floor
 
@@ -67,9 +87,18 @@ class NavSim:
             if floor in e.stops:
                 et = w.truth_elevator(eid)
                 at = et.floor_id == floor and not et.moving
-                self.ctrl.on_door(DoorState(elevator_id=eid, floor_id=floor, state="open" if at and et.door_opening > 0.9 else "closed"))
-        tracks = [Track(id=p.id, x=p.x, y=p.y, vx=p.vx, vy=p.vy, confidence=1.0) for p in w.truth_people().people
-                  if p.floor_id == floor and math.hypot(p.x - x, p.y - y) <= self.people_range_m]
+                self.ctrl.on_door(
+                    DoorState(
+                        elevator_id=eid,
+                        floor_id=floor,
+                        state="open" if at and et.door_opening > 0.9 else "closed",
+                    )
+                )
+        tracks = [
+            Track(id=p.id, x=p.x, y=p.y, vx=p.vx, vy=p.vy, confidence=1.0)
+            for p in w.truth_people().people
+            if p.floor_id == floor and math.hypot(p.x - x, p.y - y) <= self.people_range_m
+        ]
         self.ctrl.on_people(PeopleTracks(floor_id=floor, tracks=tracks))
 
     def run_for(self, duration_s: float, until_done: bool = True, measure: bool = True) -> str:
@@ -104,9 +133,29 @@ class NavSim:
                 break
         return self.ctrl.state
 
-    def goto(self, x: float, y: float, yaw: float, timeout_s: float, goal_id: str = "g", mode: str = "normal", tolerance_m: float = 0.25):
+    def goto(
+        self,
+        x: float,
+        y: float,
+        yaw: float,
+        timeout_s: float,
+        goal_id: str = "g",
+        mode: str = "normal",
+        tolerance_m: float = 0.25,
+    ):
         """Send a goal and drive until it ends or ``timeout_s``; returns (reply, final state, reason)."""
-        reply = self.ctrl.handle_goal(NavGoal(goal_id=goal_id, floor_id=self.ctrl.floor_id, x=x, y=y, yaw=yaw, tolerance_m=tolerance_m, mode=mode), self.world.stamp_ns)
+        reply = self.ctrl.handle_goal(
+            NavGoal(
+                goal_id=goal_id,
+                floor_id=self.ctrl.floor_id,
+                x=x,
+                y=y,
+                yaw=yaw,
+                tolerance_m=tolerance_m,
+                mode=mode,
+            ),
+            self.world.stamp_ns,
+        )
         if not reply.accepted:
             return reply, "rejected", reply.reason
         state = self.run_for(timeout_s)

@@ -53,21 +53,37 @@ class OdomModel:
 class ScanSimulator:
     """Scans of a floor map from a true robot pose."""
 
-    def __init__(self, grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], lidar: LidarModel = LidarModel()) -> None:
+    def __init__(
+        self,
+        grid: np.ndarray,
+        resolution_m: float,
+        origin_xy: tuple[float, float],
+        lidar: LidarModel = LidarModel(),
+    ) -> None:
         self.blocked = np.asarray(grid) >= 65
         self.resolution_m = float(resolution_m)
         self.origin_xy = (float(origin_xy[0]), float(origin_xy[1]))
         self.lidar = lidar
         self._angles = lidar.angles()
 
-    def scan(self, pose_xyyaw: tuple[float, float, float], rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    def scan(
+        self, pose_xyyaw: tuple[float, float, float], rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(ranges, angles) in the laser frame; range_max where nothing returned."""
         li = self.lidar
         x, y, yaw = pose_xyyaw
         mx, my, myaw = li.mount_xyyaw
         lx = x + math.cos(yaw) * mx - math.sin(yaw) * my
         ly = y + math.sin(yaw) * mx + math.cos(yaw) * my
-        r = cast_grid(self.blocked, self.resolution_m, self.origin_xy, lx, ly, self._angles + yaw + myaw, li.range_max_m)
+        r = cast_grid(
+            self.blocked,
+            self.resolution_m,
+            self.origin_xy,
+            lx,
+            ly,
+            self._angles + yaw + myaw,
+            li.range_max_m,
+        )
         n = len(r)
         hit = np.isfinite(r)
         r = np.where(hit, r + rng.normal(0.0, li.sigma_m, n), li.range_max_m)
@@ -82,13 +98,21 @@ class ScanSimulator:
 class DriftingOdometry:
     """Wheel odometry in its own frame, integrating noisy, biased increments of the true motion."""
 
-    def __init__(self, model: OdomModel = OdomModel(), start_xyyaw: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+    def __init__(
+        self,
+        model: OdomModel = OdomModel(),
+        start_xyyaw: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    ) -> None:
         self.model = model
         self.pose = tuple(float(v) for v in start_xyyaw)
 
-    def step(self, d_trans_m: float, d_rot_rad: float, rng: np.random.Generator) -> tuple[float, float, float]:
+    def step(
+        self, d_trans_m: float, d_rot_rad: float, rng: np.random.Generator
+    ) -> tuple[float, float, float]:
         m = self.model
-        t = d_trans_m * (1.0 + m.scale_bias) + rng.normal(0.0, m.trans_noise * abs(d_trans_m) + 1e-9)
+        t = d_trans_m * (1.0 + m.scale_bias) + rng.normal(
+            0.0, m.trans_noise * abs(d_trans_m) + 1e-9
+        )
         r = d_rot_rad + m.yaw_bias_rad_per_m * abs(d_trans_m)
         r += rng.normal(0.0, m.rot_noise * abs(d_rot_rad) + m.rot_per_m_rad * abs(d_trans_m) + 1e-9)
         x, y, yaw = self.pose
@@ -97,8 +121,14 @@ class DriftingOdometry:
         return self.pose
 
 
-def plan_route(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], waypoints: list[tuple[float, float]],
-               clearance_m: float = 0.45, cell_m: float = 0.25) -> np.ndarray:
+def plan_route(
+    grid: np.ndarray,
+    resolution_m: float,
+    origin_xy: tuple[float, float],
+    waypoints: list[tuple[float, float]],
+    clearance_m: float = 0.45,
+    cell_m: float = 0.25,
+) -> np.ndarray:
     """(N, 2) polyline through ``waypoints`` keeping ``clearance_m`` from anything not free.
 
     Dijkstra on an 8-connected coarse grid (``cell_m``); raises ValueError if a leg is unreachable.
@@ -112,14 +142,16 @@ def plan_route(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, fl
     ids[coarse] = np.arange(int(coarse.sum()))
     rows, cols, wts = [], [], []
     for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        a = ids[0: h - dr, max(0, -dc): w - max(0, dc)]  # cell (r, c) ...
-        b = ids[dr:h, max(0, dc): w - max(0, -dc)]  # ... and its neighbour (r + dr, c + dc)
+        a = ids[0 : h - dr, max(0, -dc) : w - max(0, dc)]  # cell (r, c) ...
+        b = ids[dr:h, max(0, dc) : w - max(0, -dc)]  # ... and its neighbour (r + dr, c + dc)
         ok = (a >= 0) & (b >= 0)
         rows.append(a[ok])
         cols.append(b[ok])
         wts.append(np.full(int(ok.sum()), math.hypot(dr, dc)))
     n = int(coarse.sum())
-    graph = coo_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+    graph = coo_matrix(
+        (np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    ).tocsr()
     cell = k * resolution_m
 
     def node_of(xy: tuple[float, float]) -> int:
@@ -130,7 +162,9 @@ def plan_route(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, fl
         return int(ids[rr[j], cc[j]])
 
     rr_all, cc_all = np.nonzero(coarse)
-    centres = np.stack([origin_xy[0] + (cc_all + 0.5) * cell, origin_xy[1] + (rr_all + 0.5) * cell], axis=1)
+    centres = np.stack(
+        [origin_xy[0] + (cc_all + 0.5) * cell, origin_xy[1] + (rr_all + 0.5) * cell], axis=1
+    )
     pts = [np.asarray(waypoints[0], float)]
     for a, b in zip(waypoints[:-1], waypoints[1:], strict=True):
         s, g = node_of(a), node_of(b)
@@ -145,8 +179,14 @@ def plan_route(grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, fl
     return np.array(pts)
 
 
-def drive_route(route: np.ndarray, start_yaw: float, speed_mps: float = 0.5, dt_s: float = 0.1,
-                lookahead_m: float = 0.6, max_turn_rps: float = 1.0) -> np.ndarray:
+def drive_route(
+    route: np.ndarray,
+    start_yaw: float,
+    speed_mps: float = 0.5,
+    dt_s: float = 0.1,
+    lookahead_m: float = 0.6,
+    max_turn_rps: float = 1.0,
+) -> np.ndarray:
     """(T, 3) true poses of a pure-pursuit differential drive along ``route``, one per ``dt_s``."""
     x, y = float(route[0][0]), float(route[0][1])
     yaw = start_yaw
@@ -186,7 +226,7 @@ def room_grid() -> np.ndarray:
     g[:, :2] = g[:, -2:] = 100
 
     def box(x0: float, y0: float, x1: float, y1: float) -> None:
-        g[int(y0 / 0.05): int(y1 / 0.05), int(x0 / 0.05): int(x1 / 0.05)] = 100
+        g[int(y0 / 0.05) : int(y1 / 0.05), int(x0 / 0.05) : int(x1 / 0.05)] = 100
 
     box(2.0, 2.0, 3.0, 3.0)
     box(7.0, 5.0, 7.3, 8.0)  # a partition from the top wall

@@ -53,9 +53,18 @@ def longest_plan_ms(ns: NavSim, repeats: int = 3) -> tuple[float, float, tuple[s
     """(median ms, path length m, (from, to)) for the farthest-apart pair of locations that plans."""
     locs = ns.world.building.floor(ns.ctrl.floor_id).locations
     names = list(locs)
-    pairs = sorted(((math.dist(locs[a][:2], locs[b][:2]), a, b) for i, a in enumerate(names) for b in names[i + 1:]), reverse=True)
-    ns.ctrl.maps.global_cm.update(ns.ctrl.pose())  # the costmap nav plans on (before its first update the
-    cm = ns.ctrl.maps.global_cm.master             # master is all free, and a plan crossed unknown space)
+    pairs = sorted(
+        (
+            (math.dist(locs[a][:2], locs[b][:2]), a, b)
+            for i, a in enumerate(names)
+            for b in names[i + 1 :]
+        ),
+        reverse=True,
+    )
+    ns.ctrl.maps.global_cm.update(
+        ns.ctrl.pose()
+    )  # the costmap nav plans on (before its first update the
+    cm = ns.ctrl.maps.global_cm.master  # master is all free, and a plan crossed unknown space)
     for _, a, b in pairs:
         try:
             times = []
@@ -69,7 +78,9 @@ def longest_plan_ms(ns: NavSim, repeats: int = 3) -> tuple[float, float, tuple[s
     return math.nan, 0.0, ("", "")
 
 
-def random_goals(ns: NavSim, n: int, rng: np.random.Generator, clearance_m: float = 0.7) -> np.ndarray:
+def random_goals(
+    ns: NavSim, n: int, rng: np.random.Generator, clearance_m: float = 0.7
+) -> np.ndarray:
     """Candidate goal cells: free with ``clearance_m`` from walls and unknown space."""
     m = ns.world.building.load_map(ns.ctrl.floor_id)
     free = m.grid == 0
@@ -80,7 +91,16 @@ def random_goals(ns: NavSim, n: int, rng: np.random.Generator, clearance_m: floa
     return np.column_stack([xy, rng.uniform(-math.pi, math.pi, len(xy))])
 
 
-def run_bench(building: Path, sim: Path, config: Path, goals: int, seed: int, people: int, min_m: float = 4.0, max_m: float = 15.0) -> dict:
+def run_bench(
+    building: Path,
+    sim: Path,
+    config: Path,
+    goals: int,
+    seed: int,
+    people: int,
+    min_m: float = 4.0,
+    max_m: float = 15.0,
+) -> dict:
     cfg = load_config(NavConfig, config)
     world = World.from_files(building, sim, seed=seed, robot=None)
     world.add_robot("r1", "3:200")
@@ -112,21 +132,29 @@ def run_bench(building: Path, sim: Path, config: Path, goals: int, seed: int, pe
         results.append(ok)
         for c in world.truth_robot("r1").collisions:
             if c.stamp_ns >= int(t0 * 1e9):
-                _log(f"    collision with {c.what} at ({c.x:.2f}, {c.y:.2f}), t = {c.stamp_ns / 1e9 - t0:.1f} s into the goal")
-        _log(f"  goal {len(results)}/{goals}: ({x:.1f}, {y:.1f}) {p.length_m:.1f} m: {state} in {world.t_s - t0:.0f} s sim"
-             f" {'' if ok else '(' + reason + ')'}; collisions so far {ns.collisions()}")
+                _log(
+                    f"    collision with {c.what} at ({c.x:.2f}, {c.y:.2f}), t = {c.stamp_ns / 1e9 - t0:.1f} s into the goal"
+                )
+        _log(
+            f"  goal {len(results)}/{goals}: ({x:.1f}, {y:.1f}) {p.length_m:.1f} m: {state} in {world.t_s - t0:.0f} s sim"
+            f" {'' if ok else '(' + reason + ')'}; collisions so far {ns.collisions()}"
+        )
         if not ok:
             ns.run_for(3.0, until_done=False, measure=False)  # let a failed goal settle
     s = ns.stats
     err = np.array(s.pose_err_m)
     yerr = np.array(s.yaw_err_rad)
     out = {
-        "amcl_rms_m": round(float(np.sqrt(np.mean(err ** 2))), 4) if len(err) else None,
-        "amcl_yaw_rms_deg": round(math.degrees(float(np.sqrt(np.mean(yerr ** 2)))), 3) if len(yerr) else None,
+        "amcl_rms_m": round(float(np.sqrt(np.mean(err**2))), 4) if len(err) else None,
+        "amcl_yaw_rms_deg": round(math.degrees(float(np.sqrt(np.mean(yerr**2)))), 3)
+        if len(yerr)
+        else None,
         "amcl_max_err_m": round(float(err.max()), 3) if len(err) else None,
         "plan_ms": round(plan_ms, 1),
         "plan_length_m": round(plan_len, 1),
-        "plan_ms_drive_median": round(float(np.median(ns.ctrl.plan_ms)), 1) if ns.ctrl.plan_ms else None,
+        "plan_ms_drive_median": round(float(np.median(ns.ctrl.plan_ms)), 1)
+        if ns.ctrl.plan_ms
+        else None,
         "teb_cycle_ms": round(float(np.median(s.teb_ms)), 2) if s.teb_ms else None,
         "teb_cycle_ms_p90": round(float(np.percentile(s.teb_ms, 90)), 2) if s.teb_ms else None,
         "nav_step_ms": round(float(np.median(s.step_ms)), 2) if s.step_ms else None,
@@ -144,13 +172,25 @@ def run_bench(building: Path, sim: Path, config: Path, goals: int, seed: int, pe
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--building", default=str(DEFAULT_BUILDING), help="building.yaml (default: GDC)")
-    parser.add_argument("--sim", default=str(DEFAULT_SIM), help="simulation file (default: deploy/sim/default.yaml)")
-    parser.add_argument("--config", default=str(DEFAULT_CONFIG), help="nav params (default: deploy/params/nav.yaml)")
-    parser.add_argument("--goals", type=int, default=20, help="random reachable goals to drive (default 20)")
-    parser.add_argument("--people", type=int, default=6, help="people walking on floor 3 (default 6)")
+    parser.add_argument(
+        "--building", default=str(DEFAULT_BUILDING), help="building.yaml (default: GDC)"
+    )
+    parser.add_argument(
+        "--sim", default=str(DEFAULT_SIM), help="simulation file (default: deploy/sim/default.yaml)"
+    )
+    parser.add_argument(
+        "--config", default=str(DEFAULT_CONFIG), help="nav params (default: deploy/params/nav.yaml)"
+    )
+    parser.add_argument(
+        "--goals", type=int, default=20, help="random reachable goals to drive (default 20)"
+    )
+    parser.add_argument(
+        "--people", type=int, default=6, help="people walking on floor 3 (default 6)"
+    )
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--quick", action="store_true", help="5 goals and the quick localization bench")
+    parser.add_argument(
+        "--quick", action="store_true", help="5 goals and the quick localization bench"
+    )
     parser.add_argument("--skip-amcl", action="store_true", help="leave out bench_amcl's numbers")
 
 
@@ -161,7 +201,9 @@ def run(args: argparse.Namespace) -> dict:
 
             raise CliError(f"{p} not found")
     goals = 5 if args.quick else args.goals
-    out = run_bench(Path(args.building), Path(args.sim), Path(args.config), goals, args.seed, args.people)
+    out = run_bench(
+        Path(args.building), Path(args.sim), Path(args.config), goals, args.seed, args.people
+    )
     if not args.skip_amcl:
         _log("localization bench (services.nav.bench.amcl)")
         amcl = bench_amcl.run_all(args.building, args.seed, quick=args.quick)
@@ -169,5 +211,12 @@ def run(args: argparse.Namespace) -> dict:
         amcl["amcl_route_yaw_rms_deg"] = amcl.pop("amcl_yaw_rms_deg")
         amcl.pop("amcl_max_err_m", None)
         out = {**out, **amcl}
-    out["targets"] = {"amcl_rms_m": 0.10, "amcl_update_ms": 15, "plan_ms": 300, "teb_cycle_ms": 50, "goal_success": 0.95, "collisions": 0}
+    out["targets"] = {
+        "amcl_rms_m": 0.10,
+        "amcl_update_ms": 15,
+        "plan_ms": 300,
+        "teb_cycle_ms": 50,
+        "goal_success": 0.95,
+        "collisions": 0,
+    }
     return out

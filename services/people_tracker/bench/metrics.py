@@ -29,8 +29,12 @@ class ClearMot:
     dist_sum_m: float = 0.0
     last_match: dict[int, int] = field(default_factory=dict)  # truth id -> hypothesis id
 
-    def frame(self, truth: dict[int, tuple[float, float]], hyps: dict[int, tuple[float, float]],
-              dont_care: list[tuple[float, float]] | None = None) -> None:
+    def frame(
+        self,
+        truth: dict[int, tuple[float, float]],
+        hyps: dict[int, tuple[float, float]],
+        dont_care: list[tuple[float, float]] | None = None,
+    ) -> None:
         """One evaluated frame: required truth positions, hypothesis positions, don't-care points."""
         self.gt += len(truth)
         pairs: dict[int, int] = {}
@@ -84,7 +88,9 @@ class Recall:
     hits: dict[str, int] = field(default_factory=dict)
     total: dict[str, int] = field(default_factory=dict)
 
-    def frame(self, truth: list[tuple[float, float, float]], dets: list[tuple[float, float]]) -> None:
+    def frame(
+        self, truth: list[tuple[float, float, float]], dets: list[tuple[float, float]]
+    ) -> None:
         """``truth``: (x, y, distance from the sensor); ``dets``: (x, y)."""
         if not truth:
             return
@@ -106,12 +112,17 @@ class Recall:
 
     def recall(self, max_m: float) -> float | None:
         """Recall over the bins up to ``max_m``; None with no truth there (JSON null, not NaN)."""
-        keys = [k for k in self.total if not k.startswith(">") and float(k.split("-")[1][:-1]) <= max_m]
+        keys = [
+            k for k in self.total if not k.startswith(">") and float(k.split("-")[1][:-1]) <= max_m
+        ]
         n = sum(self.total[k] for k in keys)
         return round(sum(self.hits[k] for k in keys) / n, 4) if n else None
 
     def by_distance(self) -> dict[str, float]:
-        return {k: round(self.hits[k] / self.total[k], 3) for k in sorted(self.total, key=lambda s: (s.startswith(">"), s))}
+        return {
+            k: round(self.hits[k] / self.total[k], 3)
+            for k in sorted(self.total, key=lambda s: (s.startswith(">"), s))
+        }
 
 
 def _d(a: tuple[float, float], b: tuple[float, float]) -> float:

@@ -86,7 +86,7 @@ def route(building, floor_id: str) -> list[tuple[float, float, float, float]]:
 def _poses(wps: list[tuple[float, float, float, float]], stop_s: float, dt_s: float):
     """Robot poses every ``dt_s`` along the waypoints (drive, turn to face, stand, turn back)."""
     x, y, yaw = wps[0][:3]
-    for (tx, ty, tyaw, stop) in wps[1:]:
+    for tx, ty, tyaw, stop in wps[1:]:
         d = math.hypot(tx - x, ty - y)
         h = math.atan2(ty - y, tx - x) if d > 1e-6 else yaw
         for k in range(1, int(d / (SPEED_MPS * dt_s)) + 1):
@@ -121,8 +121,12 @@ def record(args, building_path: str | Path, people: int, run: int, detector, cfg
     b = load_building(building_path)
     fid = args.floor if args.floor in b.floors else b.reference_floor
     base = SimConfig()
-    sim = replace(base, seed=args.seed + run, people=replace(base.people, elevator_fraction=0.0, pause_s=(1.0, 6.0)),
-                  camera=replace(base.camera, enabled=detector is not None))
+    sim = replace(
+        base,
+        seed=args.seed + run,
+        people=replace(base.people, elevator_fraction=0.0, pause_s=(1.0, 6.0)),
+        camera=replace(base.camera, enabled=detector is not None),
+    )
     rng = np.random.default_rng(args.seed + run)
     world = World(b, sim, rng)
     wps = route(b, fid)
@@ -145,7 +149,10 @@ def record(args, building_path: str | Path, people: int, run: int, detector, cfg
         if world.t_s - t0 >= max_s:
             break
         if k % int(10 / scan_dt) == 0:
-            for eid, car in world.cars.items():  # keep the cars coming: doors open and close near the robot
+            for (
+                eid,
+                car,
+            ) in world.cars.items():  # keep the cars coming: doors open and close near the robot
                 if fid in car.heights:
                     world.press_hall(eid, fid, 1 if k % 2 == 0 else -1)
         st = world.robot_state(ROBOT)
@@ -160,16 +167,35 @@ def record(args, building_path: str | Path, people: int, run: int, detector, cfg
             next_cam_t += cam_dt
             frame = world.rgbd(ROBOT)
             if frame is not None:
-                pts, half_fov = frame_points(detector, frame, cfg.camera_core_fraction, cfg.camera_body_offset_m)
+                pts, half_fov = frame_points(
+                    detector, frame, cfg.camera_core_fraction, cfg.camera_body_offset_m
+                )
                 cam = (frame.header.stamp_ns, pts, SE2(*frame.mount.as_tuple()), half_fov)
         scan = world.scan(ROBOT)
         c, s = math.cos(yaw), math.sin(yaw)
-        lidar = (x + c * lc.mount[0] - s * lc.mount[1], y + s * lc.mount[0] + c * lc.mount[1], yaw + lc.mount[2])
+        lidar = (
+            x + c * lc.mount[0] - s * lc.mount[1],
+            y + s * lc.mount[0] + c * lc.mount[1],
+            yaw + lc.mount[2],
+        )
         vis = _in_view_lidar(world, fid, lidar, scan, walkers)
-        rec.frames.append(Frame(world.t_s, (x, y, yaw), (x + err[0], y + err[1], yaw + err[2]), scan, cam,
-                                [(p.id, p.x, p.y) for p in walkers], vis, world.door_segments(fid).copy(), lidar))
+        rec.frames.append(
+            Frame(
+                world.t_s,
+                (x, y, yaw),
+                (x + err[0], y + err[1], yaw + err[2]),
+                scan,
+                cam,
+                [(p.id, p.x, p.y) for p in walkers],
+                vis,
+                world.door_segments(fid).copy(),
+                lidar,
+            )
+        )
     rec.duration_s = world.t_s - t0
-    log(f"recorded {people} people run {run + 1}: {rec.duration_s:.0f} s simulated, {len(rec.frames)} scans")
+    log(
+        f"recorded {people} people run {run + 1}: {rec.duration_s:.0f} s simulated, {len(rec.frames)} scans"
+    )
     return rec
 
 
@@ -210,7 +236,14 @@ def evaluate(recs: list[Recording], cfg) -> dict:
         seen_false: dict[int, int] = {}
         for fr in rec.frames:
             stamp = fr.scan.header.stamp_ns
-            pipe.on_pose(PoseEstimate(header=Header(stamp, f"{fid}/map", ROBOT), floor_id=fid, pose=Pose2D(*fr.est_pose), converged=True))
+            pipe.on_pose(
+                PoseEstimate(
+                    header=Header(stamp, f"{fid}/map", ROBOT),
+                    floor_id=fid,
+                    pose=Pose2D(*fr.est_pose),
+                    converged=True,
+                )
+            )
             if fr.camera is not None:
                 pipe.on_camera(*fr.camera)
             tracks = pipe.on_scan(fr.scan)
@@ -226,7 +259,11 @@ def evaluate(recs: list[Recording], cfg) -> dict:
                     seen_false[t.id] = seen_false.get(t.id, 0) + 1
             x, y, _ = fr.truth_pose
             d = np.hypot(txy[:, 0] - x, txy[:, 1] - y) if len(txy) else np.zeros(0)
-            need = {pid: (px, py) for (pid, px, py), v, dd in zip(fr.truth, fr.vis, d, strict=True) if v and dd <= 5.0}
+            need = {
+                pid: (px, py)
+                for (pid, px, py), v, dd in zip(fr.truth, fr.vis, d, strict=True)
+                if v and dd <= 5.0
+            }
             care = [(px, py) for (pid, px, py) in fr.truth if pid not in need]
             near = [t for t in tracks if math.hypot(t.x - x, t.y - y) <= 5.5]
             seen = _in_fov(rec, fr, np.array([[t.x, t.y] for t in near]).reshape(-1, 2))
@@ -237,11 +274,18 @@ def evaluate(recs: list[Recording], cfg) -> dict:
         minutes += rec.duration_s / 60.0
     m = mot.summary()
     return {
-        "mota": m["mota"], "motp_m": m["motp_m"], "id_switches": m["id_switches"], "recall_5m": m["recall"],
-        "precision": m["precision"], "gt_5m": m["gt"], "misses_5m": m["misses"], "false_positives_5m": m["false_positives"],
+        "mota": m["mota"],
+        "motp_m": m["motp_m"],
+        "id_switches": m["id_switches"],
+        "recall_5m": m["recall"],
+        "precision": m["precision"],
+        "gt_5m": m["gt"],
+        "misses_5m": m["misses"],
+        "false_positives_5m": m["false_positives"],
         "false_tracks_per_min": round(false_ids / max(minutes, 1e-9), 2),
         "false_track_s_per_min": round(false_scans * dt_s / max(minutes, 1e-9), 2),
-        "max_track_id": max_id, "minutes": round(minutes, 2),
+        "max_track_id": max_id,
+        "minutes": round(minutes, 2),
     }
 
 
@@ -254,8 +298,12 @@ def run_office(args, cfg, detector, log) -> dict:
 
 
 def _run_office(args, cfg, detector, log, path: Path) -> dict:
-    out: dict = {"building": "generated", "building_seed": args.office_seed, "floor": args.floor,
-                 "pose_noise": {"xy_m": args.pose_noise_m, "yaw_rad": args.pose_noise_rad}}
+    out: dict = {
+        "building": "generated",
+        "building_seed": args.office_seed,
+        "floor": args.floor,
+        "pose_noise": {"xy_m": args.pose_noise_m, "yaw_rad": args.pose_noise_rad},
+    }
     for n in args.office_people:
         recs = [record(args, path, n, run, detector, cfg, log) for run in range(args.runs)]
         res = evaluate(recs, cfg)

@@ -52,26 +52,75 @@ SPOTS = ("elevator_east_front", "200", "302", "elevator_south_front", "100", "30
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--building", default=str(DEFAULT_BUILDING),
-                   help="building.yaml (default: the GDC data), or 'generated': the corridor run on a generated office building (bench_office.py)")
+    p.add_argument(
+        "--building",
+        default=str(DEFAULT_BUILDING),
+        help="building.yaml (default: the GDC data), or 'generated': the corridor run on a generated office building (bench_office.py)",
+    )
     p.add_argument("--floor", default="2", help="floor to run on")
     p.add_argument("--people", type=int, default=10, help="people on the floor")
-    p.add_argument("--spawn-radius-m", type=float, default=8.0, help="people start within this of the robot")
-    p.add_argument("--runs", type=int, help="simulated runs (robot at a different place each; default 3, generated: 1 per crowd size)")
+    p.add_argument(
+        "--spawn-radius-m", type=float, default=8.0, help="people start within this of the robot"
+    )
+    p.add_argument(
+        "--runs",
+        type=int,
+        help="simulated runs (robot at a different place each; default 3, generated: 1 per crowd size)",
+    )
     p.add_argument("--duration-s", type=float, default=20.0, help="simulated seconds per run")
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--camera-hz", type=float, default=5.0, help="frames run through YOLO per second (the node skips the rest)")
+    p.add_argument(
+        "--camera-hz",
+        type=float,
+        default=5.0,
+        help="frames run through YOLO per second (the node skips the rest)",
+    )
     p.add_argument("--turn-rps", type=float, default=0.25, help="robot turn rate while standing")
-    p.add_argument("--config", help="people_tracker params YAML (default: deploy/params/people_tracker.yaml)")
+    p.add_argument(
+        "--config", help="people_tracker params YAML (default: deploy/params/people_tracker.yaml)"
+    )
     p.add_argument("--no-camera", action="store_true", help="legs only")
-    p.add_argument("--yolo-input-size", type=int, choices=(320, 416), help="detector input for the runs (default: the config's)")
-    p.add_argument("--office-people", type=lambda v: [int(x) for x in v.split(",")], default=[2, 10],
-                   help="generated building: people on the floor, one run set per count (default 2,10)")
-    p.add_argument("--office-seed", type=int, default=1, help="generated building: generator seed (liftnav demo's default 1)")
-    p.add_argument("--pose-noise-m", type=float, default=0.05, help="generated building: localizer position error std [m]")
-    p.add_argument("--pose-noise-rad", type=float, default=0.015, help="generated building: localizer heading error std [rad]")
-    p.add_argument("--office-duration-s", type=float, help="generated building: cut each run after this many simulated seconds (default: the whole corridor, ~74 s)")
-    p.add_argument("--stop-s", type=float, default=6.0, help="generated building: seconds standing in front of each elevator")
+    p.add_argument(
+        "--yolo-input-size",
+        type=int,
+        choices=(320, 416),
+        help="detector input for the runs (default: the config's)",
+    )
+    p.add_argument(
+        "--office-people",
+        type=lambda v: [int(x) for x in v.split(",")],
+        default=[2, 10],
+        help="generated building: people on the floor, one run set per count (default 2,10)",
+    )
+    p.add_argument(
+        "--office-seed",
+        type=int,
+        default=1,
+        help="generated building: generator seed (liftnav demo's default 1)",
+    )
+    p.add_argument(
+        "--pose-noise-m",
+        type=float,
+        default=0.05,
+        help="generated building: localizer position error std [m]",
+    )
+    p.add_argument(
+        "--pose-noise-rad",
+        type=float,
+        default=0.015,
+        help="generated building: localizer heading error std [rad]",
+    )
+    p.add_argument(
+        "--office-duration-s",
+        type=float,
+        help="generated building: cut each run after this many simulated seconds (default: the whole corridor, ~74 s)",
+    )
+    p.add_argument(
+        "--stop-s",
+        type=float,
+        default=6.0,
+        help="generated building: seconds standing in front of each elevator",
+    )
     p.add_argument("--timing-reps", type=int, default=20, help="repetitions of each timing")
 
 
@@ -87,8 +136,17 @@ def _cfg(args) -> PeopleTrackerConfig:
     return replace(cfg, camera_enabled=False) if args.no_camera else cfg
 
 
-def _first_hits(world, floor_id: str, origin: tuple[float, float], angles: np.ndarray, centers: np.ndarray,
-                radii: np.ndarray, owner: np.ndarray, n_people: int, max_m: float) -> np.ndarray:
+def _first_hits(
+    world,
+    floor_id: str,
+    origin: tuple[float, float],
+    angles: np.ndarray,
+    centers: np.ndarray,
+    radii: np.ndarray,
+    owner: np.ndarray,
+    n_people: int,
+    max_m: float,
+) -> np.ndarray:
     """Beams (from ``origin`` at ``angles``) whose first hit is each person's circles: counts (n_people,)."""
     from services.hw_bridge.raycast import cast_circles, cast_segments
 
@@ -104,7 +162,9 @@ def _first_hits(world, floor_id: str, origin: tuple[float, float], angles: np.nd
     return np.bincount(owner[idx[hit]], minlength=n_people)
 
 
-def _in_view_lidar(world, floor_id: str, origin: tuple[float, float, float], scan, people: list) -> np.ndarray:
+def _in_view_lidar(
+    world, floor_id: str, origin: tuple[float, float, float], scan, people: list
+) -> np.ndarray:
     """A person is in the lidar's view when at least 3 beams reach one of their legs first."""
     from services.hw_bridge.core_people import legs
 
@@ -117,7 +177,9 @@ def _in_view_lidar(world, floor_id: str, origin: tuple[float, float, float], sca
     return _first_hits(world, floor_id, origin[:2], angles, c, rad, owner, len(people), 12.0) >= 3
 
 
-def _in_lidar_fov(world, floor_id: str, origin: tuple[float, float, float], scan, xy: np.ndarray) -> np.ndarray:
+def _in_lidar_fov(
+    world, floor_id: str, origin: tuple[float, float, float], scan, xy: np.ndarray
+) -> np.ndarray:
     """Points inside the scan's angular field of view with a clear line of sight (walls, doors)."""
     from services.hw_bridge.raycast import cast_segments
 
@@ -134,17 +196,31 @@ def _in_lidar_fov(world, floor_id: str, origin: tuple[float, float, float], scan
     return (rel >= lo) & (rel <= hi) & (r >= d - 0.3)
 
 
-def _in_view_camera(world, floor_id: str, origin: tuple[float, float, float], half_fov: float, people: list) -> np.ndarray:
+def _in_view_camera(
+    world, floor_id: str, origin: tuple[float, float, float], half_fov: float, people: list
+) -> np.ndarray:
     """A person is in the camera's view when 3+ of 200 column rays reach their body (0.25 m) first."""
     if not people:
         return np.zeros(0, bool)
     c = np.array([[p.x, p.y] for p in people])
     angles = origin[2] + np.linspace(-half_fov, half_fov, 200)
-    n = _first_hits(world, floor_id, origin[:2], angles, c, np.full(len(c), 0.25), np.arange(len(c)), len(c), 12.0)
+    n = _first_hits(
+        world,
+        floor_id,
+        origin[:2],
+        angles,
+        c,
+        np.full(len(c), 0.25),
+        np.arange(len(c)),
+        len(c),
+        12.0,
+    )
     return n >= 3
 
 
-def _place_people(world, floor_id: str, center: tuple[float, float], radius_m: float, rng: np.random.Generator) -> None:
+def _place_people(
+    world, floor_id: str, center: tuple[float, float], radius_m: float, rng: np.random.Generator
+) -> None:
     pl = world.crowd.planners[floor_id]
     xy = np.array([pl.xy_of(i) for i in range(pl.nodes.size)])
     d = np.hypot(xy[:, 0] - center[0], xy[:, 1] - center[1])
@@ -164,8 +240,12 @@ def _world(args, run: int):
 
     b = load_building(args.building)
     base = SimConfig()
-    cfg = replace(base, seed=args.seed + run, people=replace(base.people, elevator_fraction=0.0, pause_s=(1.0, 6.0)),
-                  camera=replace(base.camera, enabled=not args.no_camera))
+    cfg = replace(
+        base,
+        seed=args.seed + run,
+        people=replace(base.people, elevator_fraction=0.0, pause_s=(1.0, 6.0)),
+        camera=replace(base.camera, enabled=not args.no_camera),
+    )
     rng = np.random.default_rng(args.seed + run)
     world = World(b, cfg, rng)
     locs = b.floor(args.floor).locations
@@ -196,7 +276,12 @@ def simulate(args, cfg: PeopleTrackerConfig, detector) -> dict:
             world.step(scan_dt / 2)
             st = world.robot_state(ROBOT)
             fid = st.floor_id
-            pose = PoseEstimate(header=Header(world.stamp_ns, f"{fid}/map", ROBOT), floor_id=fid, pose=Pose2D(st.x, st.y, st.yaw), converged=True)
+            pose = PoseEstimate(
+                header=Header(world.stamp_ns, f"{fid}/map", ROBOT),
+                floor_id=fid,
+                pose=Pose2D(st.x, st.y, st.yaw),
+                converged=True,
+            )
             pipe.on_pose(pose)
             walkers = world.crowd.on_floor(fid)
             truth = [(p.id, p.x, p.y) for p in walkers]
@@ -206,26 +291,51 @@ def simulate(args, cfg: PeopleTrackerConfig, detector) -> dict:
                 next_cam_t += cam_dt
                 frame = world.rgbd(ROBOT)
                 if frame is not None:
-                    pts, half_fov = frame_points(detector, frame, cfg.camera_core_fraction, cfg.camera_body_offset_m)
-                    pipe.on_camera(frame.header.stamp_ns, pts, SE2(*frame.mount.as_tuple()), half_fov)
-                    cam_batch = (pipe.pending_camera[0] if pipe.pending_camera else [], half_fov, frame)
+                    pts, half_fov = frame_points(
+                        detector, frame, cfg.camera_core_fraction, cfg.camera_body_offset_m
+                    )
+                    pipe.on_camera(
+                        frame.header.stamp_ns, pts, SE2(*frame.mount.as_tuple()), half_fov
+                    )
+                    cam_batch = (
+                        pipe.pending_camera[0] if pipe.pending_camera else [],
+                        half_fov,
+                        frame,
+                    )
             scan = world.scan(ROBOT)
             tracks = pipe.on_scan(scan)
             if tracks is None:
                 continue
             # -- evaluation ------------------------------------------------------------------------
             c, s = math.cos(st.yaw), math.sin(st.yaw)
-            lx, ly = st.x + c * lc.mount[0] - s * lc.mount[1], st.y + s * lc.mount[0] + c * lc.mount[1]
+            lx, ly = (
+                st.x + c * lc.mount[0] - s * lc.mount[1],
+                st.y + s * lc.mount[0] + c * lc.mount[1],
+            )
             vis = _in_view_lidar(world, fid, (lx, ly, st.yaw + lc.mount[2]), scan, walkers)
             d_robot = np.hypot(txy[:, 0] - st.x, txy[:, 1] - st.y) if len(txy) else np.zeros(0)
-            need = {pid: (x, y) for (pid, x, y), v, d in zip(truth, vis, d_robot, strict=True) if v and d <= 5.0}
+            need = {
+                pid: (x, y)
+                for (pid, x, y), v, d in zip(truth, vis, d_robot, strict=True)
+                if v and d <= 5.0
+            }
             care = [(x, y) for (pid, x, y) in truth if pid not in need]
             near = [t for t in tracks if math.hypot(t.x - st.x, t.y - st.y) <= 5.5]
-            seen = _in_lidar_fov(world, fid, (lx, ly, st.yaw + lc.mount[2]), scan, np.array([[t.x, t.y] for t in near]).reshape(-1, 2))
+            seen = _in_lidar_fov(
+                world,
+                fid,
+                (lx, ly, st.yaw + lc.mount[2]),
+                scan,
+                np.array([[t.x, t.y] for t in near]).reshape(-1, 2),
+            )
             hyps = {t.id: (t.x, t.y) for t, v in zip(near, seen, strict=True) if v}
             mot.frame(need, hyps, care)
             d_laser = np.hypot(txy[:, 0] - lx, txy[:, 1] - ly) if len(txy) else np.zeros(0)
-            leg_truth = [(x, y, d) for (_, x, y), v, d in zip(truth, vis, d_laser, strict=True) if v and d <= 8.0]
+            leg_truth = [
+                (x, y, d)
+                for (_, x, y), v, d in zip(truth, vis, d_laser, strict=True)
+                if v and d <= 8.0
+            ]
             leg_rec.frame(leg_truth, [(dd.x, dd.y) for dd in pipe.last_leg_dets])
             if cam_batch is not None:
                 dets, half_fov, frame = cam_batch
@@ -242,14 +352,24 @@ def simulate(args, cfg: PeopleTrackerConfig, detector) -> dict:
                     if v and 0.3 < z and math.hypot(dx, dy) <= 8.0 and abs(b) <= half_fov - 0.03:
                         ct.append((x, y, math.hypot(dx, dy)))
                 cam_rec.frame(ct, [(dd.x, dd.y) for dd in dets])
-        _log(f"run {run + 1}/{args.runs}: {args.duration_s:.0f} s simulated in {time.perf_counter() - wall0:.1f} s; "
-             f"so far mota {mot.summary()['mota']:.3f}, gt {mot.gt}")
+        _log(
+            f"run {run + 1}/{args.runs}: {args.duration_s:.0f} s simulated in {time.perf_counter() - wall0:.1f} s; "
+            f"so far mota {mot.summary()['mota']:.3f}, gt {mot.gt}"
+        )
     m = mot.summary()
     return {
-        "mota": m["mota"], "motp_m": m["motp_m"], "id_switches": m["id_switches"], "recall_5m": m["recall"],
-        "precision": m["precision"], "camera_recall_6m": cam_rec.recall(6.0), "legs_recall_8m": leg_rec.recall(8.0),
-        "gt_5m": m["gt"], "misses_5m": m["misses"], "false_positives_5m": m["false_positives"],
-        "camera_recall_by_distance": cam_rec.by_distance(), "legs_recall_by_distance": leg_rec.by_distance(),
+        "mota": m["mota"],
+        "motp_m": m["motp_m"],
+        "id_switches": m["id_switches"],
+        "recall_5m": m["recall"],
+        "precision": m["precision"],
+        "camera_recall_6m": cam_rec.recall(6.0),
+        "legs_recall_8m": leg_rec.recall(8.0),
+        "gt_5m": m["gt"],
+        "misses_5m": m["misses"],
+        "false_positives_5m": m["false_positives"],
+        "camera_recall_by_distance": cam_rec.by_distance(),
+        "legs_recall_by_distance": leg_rec.by_distance(),
     }
 
 
@@ -258,11 +378,21 @@ def tracker_ms(reps: int) -> float:
     rng = np.random.default_rng(0)
     tr = PeopleTracker(TrackerParams())
     xy = np.stack(np.meshgrid(np.arange(5) * 1.5, np.arange(4) * 1.5), -1).reshape(-1, 2)
-    cov = np.eye(2) * 0.08 ** 2
+    cov = np.eye(2) * 0.08**2
     times = []
     for k in range(30 + reps * 10):
         t = k * 50_000_000
-        dets = [Detection(float(x + rng.normal(0, 0.03)), float(y + rng.normal(0, 0.03)), cov, ("legs",), 0.9, t) for x, y in xy]
+        dets = [
+            Detection(
+                float(x + rng.normal(0, 0.03)),
+                float(y + rng.normal(0, 0.03)),
+                cov,
+                ("legs",),
+                0.9,
+                t,
+            )
+            for x, y in xy
+        ]
         t0 = time.perf_counter()
         tr.update(dets, t)
         if k >= 30:
@@ -295,7 +425,13 @@ def run(args: argparse.Namespace) -> dict:
     detector = None
     if cfg.camera_enabled:
         try:
-            detector = YoloDetector(cfg.model_path(), cfg.yolo_input_size, cfg.yolo_score_threshold, cfg.yolo_nms_iou, cfg.torch_threads)
+            detector = YoloDetector(
+                cfg.model_path(),
+                cfg.yolo_input_size,
+                cfg.yolo_score_threshold,
+                cfg.yolo_nms_iou,
+                cfg.torch_threads,
+            )
         except WeightsError as exc:
             from shared.cli import CliError
 
@@ -303,7 +439,12 @@ def run(args: argparse.Namespace) -> dict:
     if args.building == "generated":
         return _run_generated(args, cfg, detector)
     args.runs = args.runs or 3
-    out: dict = {"people": args.people, "runs": args.runs, "duration_s": args.duration_s, "yolo_input_size": cfg.yolo_input_size}
+    out: dict = {
+        "people": args.people,
+        "runs": args.runs,
+        "duration_s": args.duration_s,
+        "yolo_input_size": cfg.yolo_input_size,
+    }
     _log("timing the tracker")
     out["tracker_ms"] = tracker_ms(max(args.timing_reps, 5))
     _log(f"simulating {args.runs} runs of {args.duration_s:.0f} s with {args.people} people")
@@ -311,7 +452,10 @@ def run(args: argparse.Namespace) -> dict:
     if detector is not None:
         world, _ = _world(args, 0)
         frame = world.rgbd(ROBOT)
-        img = cv2.cvtColor(cv2.imdecode(np.frombuffer(frame.rgb_jpeg, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+        img = cv2.cvtColor(
+            cv2.imdecode(np.frombuffer(frame.rgb_jpeg, np.uint8), cv2.IMREAD_COLOR),
+            cv2.COLOR_BGR2RGB,
+        )
         _log("timing YOLOv3-tiny at 320 and 416 (2 threads)")
         import os
 
@@ -323,9 +467,13 @@ def run(args: argparse.Namespace) -> dict:
         torch.set_num_threads(1)  # for comparison: one thread never waits for a descheduled partner
         out["yolo_ms_416_1thread"], _ = yolo_ms(detector, img, 416, args.timing_reps)
         torch.set_num_threads(cfg.torch_threads)
-        out["load_avg_1m"] = round((load0 + os.getloadavg()[0]) / 2, 2)  # the machine is shared: context for the timings
+        out["load_avg_1m"] = round(
+            (load0 + os.getloadavg()[0]) / 2, 2
+        )  # the machine is shared: context for the timings
     out["targets"] = {
-        "mota>=0.8": out["mota"] >= 0.8, "recall_5m>=0.9": out["recall_5m"] >= 0.9, "tracker_ms<=3": out["tracker_ms"] <= 3.0,
+        "mota>=0.8": out["mota"] >= 0.8,
+        "recall_5m>=0.9": out["recall_5m"] >= 0.9,
+        "tracker_ms<=3": out["tracker_ms"] <= 3.0,
         "yolo_ms_416<=120": out.get("yolo_ms_416", float("inf")) <= 120.0,
     }
     return out
@@ -336,7 +484,11 @@ def _run_generated(args: argparse.Namespace, cfg: PeopleTrackerConfig, detector)
     from services.people_tracker.bench.office import run_office
 
     args.runs = args.runs or 1
-    out: dict = {"runs": args.runs, "camera": detector is not None, "yolo_input_size": cfg.yolo_input_size}
+    out: dict = {
+        "runs": args.runs,
+        "camera": detector is not None,
+        "yolo_input_size": cfg.yolo_input_size,
+    }
     _log("timing the tracker")
     out["tracker_ms"] = tracker_ms(max(args.timing_reps, 5))
     out.update(run_office(args, cfg, detector, _log))

@@ -44,10 +44,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--before-s", type=float, default=10.0, help="recording before the disk fills")
     p.add_argument("--after-s", type=float, default=10.0, help="recording after it has room again")
     p.add_argument("--rate-hz", type=float, default=200.0, help="scans per second")
-    p.add_argument("--tmpfs-mb", type=int, default=64, help="size of the tmpfs the recorder writes to")
-    p.add_argument("--retention-hours", type=float, default=1.0, help="simulated recording for retention")
-    p.add_argument("--retention-rate-hz", type=float, default=10.0, help="scans per simulated second")
-    p.add_argument("--keep-total-mb", type=float, default=32.0, help="retention cap of the simulated recording")
+    p.add_argument(
+        "--tmpfs-mb", type=int, default=64, help="size of the tmpfs the recorder writes to"
+    )
+    p.add_argument(
+        "--retention-hours", type=float, default=1.0, help="simulated recording for retention"
+    )
+    p.add_argument(
+        "--retention-rate-hz", type=float, default=10.0, help="scans per simulated second"
+    )
+    p.add_argument(
+        "--keep-total-mb", type=float, default=32.0, help="retention cap of the simulated recording"
+    )
     p.add_argument("--skip-disk-full", action="store_true", help="only the retention part")
 
 
@@ -67,7 +75,11 @@ def disk_full(args: argparse.Namespace, min_free_mb: float) -> dict:
     root = Path(tempfile.mkdtemp(prefix="liftnav-bench-full-"))
     mnt = root / "mnt"
     mnt.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={args.tmpfs_mb}m", "tmpfs", str(mnt)], capture_output=True, text=True)
+    r = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={args.tmpfs_mb}m", "tmpfs", str(mnt)],
+        capture_output=True,
+        text=True,
+    )
     if r.returncode != 0:
         shutil.rmtree(root, ignore_errors=True)
         return {"min_free_mb": min_free_mb, "skipped": f"cannot mount a tmpfs: {r.stderr.strip()}"}
@@ -86,16 +98,38 @@ def _disk_full_on(args: argparse.Namespace, mnt: Path, root: Path, min_free_mb: 
     endpoint = free_endpoint()
     rec_dir = mnt / "rec"
     cfg = root / "recorder.yaml"
-    cfg.write_text(f"output_dir: {rec_dir}\nkey_expr: liftnav/**\nmin_free_mb: {min_free_mb}\nchunk_size_bytes: 65536\n"
-                   f"keep_total_mb: 0\nstats_period_s: 1.0\n")
-    router = subprocess.Popen([sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint], cwd=repo, stderr=subprocess.DEVNULL)
-    rec = subprocess.Popen([sys.executable, "-m", "services.recorder", "--config", str(cfg), "--robot", "bench", "--endpoint", endpoint],
-                           cwd=repo, stderr=subprocess.DEVNULL)
+    cfg.write_text(
+        f"output_dir: {rec_dir}\nkey_expr: liftnav/**\nmin_free_mb: {min_free_mb}\nchunk_size_bytes: 65536\n"
+        f"keep_total_mb: 0\nstats_period_s: 1.0\n"
+    )
+    router = subprocess.Popen(
+        [sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint],
+        cwd=repo,
+        stderr=subprocess.DEVNULL,
+    )
+    rec = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "services.recorder",
+            "--config",
+            str(cfg),
+            "--robot",
+            "bench",
+            "--endpoint",
+            endpoint,
+        ],
+        cwd=repo,
+        stderr=subprocess.DEVNULL,
+    )
     health: list[tuple[float, Health]] = []
     try:
         bus = ZenohBus.connect(endpoint, wait_s=20)
         try:
-            bus.subscribe(keys.health("recorder", "bench"), lambda k, p: health.append((time.monotonic(), decode(p, Health, k))))
+            bus.subscribe(
+                keys.health("recorder", "bench"),
+                lambda k, p: health.append((time.monotonic(), decode(p, Health, k))),
+            )
             _wait_recorder(bus)
             pub = _Publisher(bus, args.rate_hz)
             pub.start()
@@ -130,7 +164,14 @@ class _Publisher:
         t0 = time.perf_counter()
         while not self._stop.is_set():
             m = self._payloads[self.sent % 16]
-            self.bus.publish(KEY, encode(msgspec.structs.replace(m, header=msgspec.structs.replace(m.header, stamp_ns=STAMP0 + self.sent))))
+            self.bus.publish(
+                KEY,
+                encode(
+                    msgspec.structs.replace(
+                        m, header=msgspec.structs.replace(m.header, stamp_ns=STAMP0 + self.sent)
+                    )
+                ),
+            )
             self.sent += 1
             delay = t0 + self.sent * self.period - time.perf_counter()
             if delay > 0:
@@ -160,7 +201,12 @@ def _fill_and_free(args: argparse.Namespace, mnt: Path, pub: _Publisher) -> dict
     t_free, sent_at_free = time.monotonic(), pub.sent
     _log("the disk has room again")
     time.sleep(args.after_s)
-    return {"full": t_full, "free": t_free, "sent_at_full": sent_at_full, "sent_at_free": sent_at_free}
+    return {
+        "full": t_full,
+        "free": t_free,
+        "sent_at_full": sent_at_full,
+        "sent_at_free": sent_at_free,
+    }
 
 
 def _wait_received(health: list, sent: int, timeout_s: float = 30.0) -> None:
@@ -172,11 +218,15 @@ def _wait_received(health: list, sent: int, timeout_s: float = 30.0) -> None:
         time.sleep(0.2)
 
 
-def _disk_full_report(min_free_mb: float, rec_dir: Path, sent: int, health: list, marks: dict) -> dict:
+def _disk_full_report(
+    min_free_mb: float, rec_dir: Path, sent: int, health: list, marks: dict
+) -> dict:
     from services.recorder.bench.run import _ranges
 
     contents = LogContents()
-    stamps = [m.publish_time_ns - STAMP0 for m in read_log(rec_dir, contents=contents) if m.key == KEY]
+    stamps = [
+        m.publish_time_ns - STAMP0 for m in read_log(rec_dir, contents=contents) if m.key == KEY
+    ]
     meta = next((md for name, md in reversed(contents.metadata) if name == RECORDER_METADATA), {})
     dropped = json.loads(meta.get("dropped_by_key", "{}")).get(KEY, 0)
     error_at = next((t for t, h in health if t >= marks["full"] - 1 and h.status == "error"), None)
@@ -207,10 +257,17 @@ def retention(args: argparse.Namespace) -> dict:
 
     folder = Path(tempfile.mkdtemp(prefix="liftnav-bench-retention-"))
     clock = {"wall": 1_800_000_000_000_000_000, "mono": 0.0}
-    cfg = RecorderConfig(output_dir=str(folder), keep_total_mb=args.keep_total_mb, rotate_size_mb=args.keep_total_mb / 8,
-                         rotate_duration_s=600.0, compression="none")
+    cfg = RecorderConfig(
+        output_dir=str(folder),
+        keep_total_mb=args.keep_total_mb,
+        rotate_size_mb=args.keep_total_mb / 8,
+        rotate_duration_s=600.0,
+        compression="none",
+    )
     q = SampleQueue(10**6, 10**10)
-    w = RecorderWriter(cfg, q, wall_ns=lambda: clock["wall"], mono=lambda: clock["mono"], free=lambda p: 10**12)
+    w = RecorderWriter(
+        cfg, q, wall_ns=lambda: clock["wall"], mono=lambda: clock["mono"], free=lambda p: 10**12
+    )
     payload = encode(scan(np.random.default_rng(0), 1, "r1"))
     per_s = int(args.retention_rate_hz)
     seconds = int(args.retention_hours * 3600)

@@ -38,14 +38,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate-hz", type=float, default=1000.0)
     p.add_argument("--burst-n", type=int, default=100_000, help="scan-sized messages in the burst")
     p.add_argument("--keep", action="store_true", help="keep the recorded files (default: deleted)")
-    p.add_argument("--queue-max-msgs", type=int, help="override the recorder's queue bound (to provoke drops)")
-    p.add_argument("--log-dir", help="write the router's and the recorder's stderr (RUST_LOG=warn) here")
+    p.add_argument(
+        "--queue-max-msgs", type=int, help="override the recorder's queue bound (to provoke drops)"
+    )
+    p.add_argument(
+        "--log-dir", help="write the router's and the recorder's stderr (RUST_LOG=warn) here"
+    )
 
 
 def _log(msg: str) -> None:
     print(f"bench recorder: {msg}", file=sys.stderr, flush=True)
-
-
 
 
 def _wait_recorder(bus: ZenohBus, timeout_s: float = 30.0) -> None:
@@ -81,7 +83,9 @@ BURST_STAMP0 = 1 << 62  # burst message i carries header stamp BURST_STAMP0 + i
 
 def _stamped(msg) -> tuple[bytearray, int]:
     """The encoded message and the offset of its 8-byte big-endian header stamp (msgpack uint64)."""
-    msg = msgspec.structs.replace(msg, header=msgspec.structs.replace(msg.header, stamp_ns=BURST_STAMP0))
+    msg = msgspec.structs.replace(
+        msg, header=msgspec.structs.replace(msg.header, stamp_ns=BURST_STAMP0)
+    )
     data = bytearray(encode(msg))
     at = data.find(b"\xcf" + BURST_STAMP0.to_bytes(8, "big")) + 1
     assert at > 0, "the stamp is encoded as a msgpack uint64"
@@ -92,7 +96,10 @@ def _log_files(folder: str | None) -> tuple:
     if not folder:
         return None, None
     os.makedirs(folder, exist_ok=True)
-    return (open(os.path.join(folder, "router.log"), "w"), open(os.path.join(folder, "recorder.log"), "w"))  # noqa: SIM115
+    return (
+        open(os.path.join(folder, "router.log"), "w"),
+        open(os.path.join(folder, "recorder.log"), "w"),
+    )  # noqa: SIM115
 
 
 def _ranges(ids: list[int]) -> list[list[int]]:
@@ -117,10 +124,28 @@ def run(args: argparse.Namespace) -> dict:
             f.write(f"queue_max_msgs: {args.queue_max_msgs}\n")
     logs = _log_files(args.log_dir)
     env = {**os.environ, "RUST_LOG": os.environ.get("RUST_LOG", "warn")}
-    router = subprocess.Popen([sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint], cwd=repo, env=env,
-                              stderr=logs[0] or subprocess.DEVNULL)
-    rec = subprocess.Popen([sys.executable, "-m", "services.recorder", "--config", cfg, "--robot", "bench", "--endpoint", endpoint],
-                           cwd=repo, env=env, stderr=logs[1])
+    router = subprocess.Popen(
+        [sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint],
+        cwd=repo,
+        env=env,
+        stderr=logs[0] or subprocess.DEVNULL,
+    )
+    rec = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "services.recorder",
+            "--config",
+            cfg,
+            "--robot",
+            "bench",
+            "--endpoint",
+            endpoint,
+        ],
+        cwd=repo,
+        env=env,
+        stderr=logs[1],
+    )
     try:
         bus = ZenohBus.connect(endpoint, wait_s=20)
         try:
@@ -134,7 +159,7 @@ def run(args: argparse.Namespace) -> dict:
             t0 = time.perf_counter()
             for i in range(args.burst_n):
                 payload, at = payloads[i % 64]
-                payload[at:at + 8] = (BURST_STAMP0 + i).to_bytes(8, "big")
+                payload[at : at + 8] = (BURST_STAMP0 + i).to_bytes(8, "big")
                 bus.publish(burst_key, bytes(payload))
             burst_pub_s = time.perf_counter() - t0
         finally:
@@ -156,7 +181,9 @@ def run(args: argparse.Namespace) -> dict:
         per_key[m.key] += 1
         if m.key == keys.scan("burst"):
             burst_seen.add(m.publish_time_ns - BURST_STAMP0)
-    meta = next((md for name, md in reversed(contents.metadata) if name == RECORDER_METADATA), {})  # the latest
+    meta = next(
+        (md for name, md in reversed(contents.metadata) if name == RECORDER_METADATA), {}
+    )  # the latest
     dropped = json.loads(meta.get("dropped_by_key", "{}"))
     burst_key = keys.scan("burst")
     rec_burst = per_key[burst_key]
@@ -184,6 +211,8 @@ def run(args: argparse.Namespace) -> dict:
         "mcap_files": len(contents.files),
         "mcap_mb": mcap_mb,
         "mcap_dir": out_dir if args.keep else "",
-        "targets": {"sustained_zero_drops": drop_sus == 0 and rec_sus == n_sus,
-                    "burst_all_kept_or_counted": rec_burst + drop_burst == args.burst_n},
+        "targets": {
+            "sustained_zero_drops": drop_sus == 0 and rec_sus == n_sus,
+            "burst_all_kept_or_counted": rec_burst + drop_burst == args.burst_n,
+        },
     }
