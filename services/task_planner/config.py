@@ -85,22 +85,27 @@ class TaskPlannerConfig:
                 )
         if self.boarding_policy not in ("empty_only", "room_for_robot"):
             raise ConfigError(
-                f"task_planner config: boarding_policy must be empty_only or room_for_robot, got {self.boarding_policy!r}"
+                f"task_planner config: boarding_policy must be empty_only or room_for_robot, "
+                f"got {self.boarding_policy!r}"
             )
         if self.claim_renew_s * 2 > self.claim_ttl_s:
             raise ConfigError(
-                f"task_planner config: claim_renew_s ({self.claim_renew_s}) must be at most half of "
+                f"task_planner config: claim_renew_s ({self.claim_renew_s}) "
+                f"must be at most half of "
                 f"claim_ttl_s ({self.claim_ttl_s}), or one lost renewal ends a live claim"
             )
         if self.max_robots_per_car < 1:
             raise ConfigError(
-                f"task_planner config: max_robots_per_car must be at least 1, got {self.max_robots_per_car}"
+                f"task_planner config: max_robots_per_car must be at least 1, "
+                f"got {self.max_robots_per_car}"
             )
         if self.max_entry_attempts < 1:
             raise ConfigError(
-                f"task_planner config: max_entry_attempts must be at least 1, got {self.max_entry_attempts}"
+                f"task_planner config: max_entry_attempts must be at least 1, "
+                f"got {self.max_entry_attempts}"
             )
         if not 0.1 <= self.car_target_depth <= 0.9:
             raise ConfigError(
-                f"task_planner config: car_target_depth must be in [0.1, 0.9], got {self.car_target_depth}"
+                f"task_planner config: car_target_depth must be in [0.1, 0.9], "
+                f"got {self.car_target_depth}"
             )

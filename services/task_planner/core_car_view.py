@@ -81,7 +81,7 @@ class CarView:
         return car.free_area_m2 >= need and m.car_spot is not None
 
     def free_spot(self, m: Mission) -> tuple[float, float, float] | None:
-        """Where to ride: the car pose, else the nearest turning spot clear of everyone in the car."""
+        """Where to ride: the car pose, else the nearest turning spot clear of everyone in it."""
         cfg = self.config
         spots = car_spots(
             m.elevator,
@@ -109,7 +109,8 @@ class CarView:
 
     def waiting_pose(self, m: Mission, slot: int = 0) -> tuple[float, float, float]:
         """Where to wait; ``slot`` > 0 when other robots wait for the same car (their queue places
-        ahead of this one): slot 1 the other side of the door, 2 and 3 a robot's length farther back."""
+        ahead of this one): slot 1 the other side of the door, 2 and 3 a robot's length farther
+        back."""
         assert m.elevator is not None
         toward = len(self.lobby_cars(m)) > 1  # between the called cars: the lidar sees their doors
         x, y, yaw = waiting_pose(

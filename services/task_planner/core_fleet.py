@@ -136,7 +136,7 @@ class FleetView:
         ]
 
     def queue_slot(self, m: Mission, now_ns: int) -> int:
-        """How many other robots wait for this car at this floor ahead of this one (where it waits)."""
+        """How many other robots wait for this car at this floor ahead of this one."""
         assert m.elevator is not None
         mine = (self.since_ns or now_ns, self.robot)
         return sum(

@@ -227,7 +227,7 @@ def in_car(elevator: Elevator, floor_id: str, x: float, y: float) -> bool:
 
 
 def on_door_line(door: Door, x: float, y: float, half_length_m: float) -> bool:
-    """Whether a robot of half length ``half_length_m`` centred at (x, y) straddles the door line."""
+    """Whether a robot of half length ``half_length_m`` at (x, y) straddles the door line."""
     return (
         abs(signed_door_distance(door, x, y)) < half_length_m
         and abs(along_door(door, x, y)) < door.width_m / 2 + half_length_m

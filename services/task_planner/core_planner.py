@@ -51,7 +51,8 @@ MAX_SPOT_TRIES = 3  # riding spots tried per boarding when nav finds no way to o
 EXIT_RETRY_S = (
     1.5  # pause before trying another way out of the car (people waiting there move aside)
 )
-NAV_RETRY_S = 2.0  # pause before resending a failed leg, times the leg's failures (people in a corridor walk on)
+# pause before resending a failed leg, times the leg's failures (people in a corridor walk on)
+NAV_RETRY_S = 2.0
 
 
 class TaskPlanner:
@@ -84,7 +85,7 @@ class TaskPlanner:
         self._resume_since_ns = 0
         self.chart = MissionChart(self)
 
-    # -- inputs ---------------------------------------------------------------------------------------
+    # -- inputs ------------------------------------------------------------------------------------
     def observe(self, msg: object) -> None:
         """Take the latest message of any input type."""
         if isinstance(msg, PoseEstimate):
@@ -111,14 +112,14 @@ class TaskPlanner:
             self.on_nav_reply(msg)
 
     def current_floor(self) -> str:
-        """Best belief of the robot's floor: the floor monitor's confirmed floor, else the pose's."""
+        """Best belief of the robot's floor: the monitor's confirmed floor, else the pose's."""
         if self.obs.floor is not None and self.obs.floor.floor_id:
             return self.obs.floor.floor_id
         if self.obs.pose is not None and self.obs.pose.floor_id:
             return self.obs.pose.floor_id
         return ""
 
-    # -- the API ---------------------------------------------------------------------------------------
+    # -- the API -----------------------------------------------------------------------------------
     def submit(self, goal: TaskGoal, now_ns: int) -> TaskGoalReply:
         """Accept or reject a mission. Rejections name the problem and change nothing."""
         self._now_ns = now_ns
@@ -132,13 +133,15 @@ class TaskPlanner:
             return reject(f"mission {self.mission.goal.goal_id!r} is running; cancel it first")
         if goal.floor_id not in self.building.floors:
             return reject(
-                f"unknown floor {goal.floor_id!r}; floors: {', '.join(self.building.floor_ids_by_level())}"
+                f"unknown floor {goal.floor_id!r}; "
+                f"floors: {', '.join(self.building.floor_ids_by_level())}"
             )
         floor = self.building.floors[goal.floor_id]
         if goal.location:
             if goal.location not in floor.locations:
                 return reject(
-                    f"unknown location {goal.location!r} on floor {goal.floor_id!r}; known: {', '.join(sorted(floor.locations)) or '(none)'}"
+                    f"unknown location {goal.location!r} on floor {goal.floor_id!r}; "
+                    f"known: {', '.join(sorted(floor.locations)) or '(none)'}"
                 )
             target = floor.locations[goal.location]
         elif goal.pose is not None:
@@ -148,7 +151,8 @@ class TaskPlanner:
         start = self.current_floor()
         if not start:
             return reject(
-                "the robot's floor is not known yet (no floor state and no pose); wait for localisation"
+                "the robot's floor is not known yet (no floor state and no pose); "
+                "wait for localisation"
             )
         if start != goal.floor_id and not self.building.elevators_serving(start, goal.floor_id):
             return reject(f"no elevator serves both floor {start!r} and floor {goal.floor_id!r}")
@@ -253,8 +257,9 @@ class TaskPlanner:
                     and not self.car.past_door_line(self.mission, self.config.min_car_depth_m)
                     and self.mission.entries < 3 * self.config.max_entry_attempts
                 ):
-                    # stopped within tolerance but still in the light curtain: the door would never close
-                    self.last_error = f"stopped {self.car.door_depth(self.mission) or 0.0:.2f} m past the door line: moving deeper"
+                    # stopped within tolerance but in the light curtain: the door would never close
+                    depth = self.car.door_depth(self.mission) or 0.0
+                    self.last_error = f"stopped {depth:.2f} m past the door line: moving deeper"
                     self._navigate_into_car()
                     return
                 self.mission.leg_failures = 0
@@ -286,11 +291,12 @@ class TaskPlanner:
             self.chart.send("step_out_failed")  # people in front of the door: ride on
             return
         if self.chart.ride.is_active:
-            return  # the turn to face the door (the car moved off, the floor changed): the monitor decides
+            # turning to face the door (the car moved off, the floor changed): the monitor decides
+            return
         if self.chart.safe_stop.is_active:
             self.chart.send("nav_lost")
         elif self.chart.enter.backing_out.is_active:
-            # nav cannot back out (the door closed): if we are in the car we ride, else we call again
+            # nav cannot back out (the door closed): in the car we ride, else we call again
             self.chart.send("boarded" if self.car.inside_car(self.mission) else "backout_failed")
         elif self.chart.enter.entering.is_active:
             if "no path" in reason and len(self.mission.bad_spots) < MAX_SPOT_TRIES - 1:
@@ -317,7 +323,7 @@ class TaskPlanner:
                 self._exit_retry_ns = self._now_ns + int(EXIT_RETRY_S * 1e9)
                 return
             self.chart.send("exit_failed")  # still in the car: ride on and try again
-        else:  # an ordinary leg: try again in a moment (a rejection within a second of the last one is likely)
+        else:  # an ordinary leg: try again in a moment (a rejection right after the last is likely)
             self.mission.leg_failures += 1
             if self.mission.leg_failures > self.config.nav_retries:
                 self._give_up(f"{reason} (after {self.mission.leg_failures} tries)")
@@ -339,7 +345,7 @@ class TaskPlanner:
             if guard is not None and guard(in_state):
                 return
 
-    # -- guards (called by _check_state for the active states) -------------------------------------------
+    # -- guards (called by _check_state for the active states) -------------------------------------
     def while_wait_door(self, in_state: float) -> bool:
         m = self.mission
         other = self.car.other_open_car(m, self._now_ns)
@@ -386,7 +392,8 @@ class TaskPlanner:
                 return False
             if m.boardings >= cfg.max_entry_attempts:
                 self._give_up(
-                    f"could not board elevator {m.elevator.id} in {m.boardings} tries: {self.last_error}"
+                    f"could not board elevator {m.elevator.id} in {m.boardings} tries: "
+                    f"{self.last_error}"
                 )
             else:
                 self.chart.send("room")
@@ -547,7 +554,10 @@ class TaskPlanner:
             m.stop_open_since_ns = self._now_ns
         held_s = self._elapsed(m.stop_open_since_ns)
         if held_s > cfg.stuck_in_car_s and fs.floor_id != m.boarded_at and self._nav_goal is None:
-            self.last_error = f"held {held_s:.0f} s at floor {fs.floor_id} with the door open: stepping out to call again"
+            self.last_error = (
+                f"held {held_s:.0f} s at floor {fs.floor_id} with the door open: "
+                "stepping out to call again"
+            )
             self.chart.send("step_out")
             return True
         if held_s > cfg.make_room_after_s and not m.made_room and self._nav_goal is None:
@@ -595,7 +605,7 @@ class TaskPlanner:
         self.last_error = reason
         self.chart.send("give_up")
 
-    # -- state entry actions (called by the chart) -------------------------------------------------------
+    # -- state entry actions (called by the chart) -------------------------------------------------
     def enter_state_common(self) -> None:
         """Every state's entry: restart the state timer."""
         self._state_entered_ns = self._now_ns
@@ -769,7 +779,7 @@ class TaskPlanner:
             self._emit(CancelNav("mission canceled"))
         self._finish("canceled")
 
-    # -- status ---------------------------------------------------------------------------------------
+    # -- status ------------------------------------------------------------------------------------
     def status(self, now_ns: int) -> TaskStatus:
         m = self.mission
         end = m.ended_ns if m is not None and m.ended_ns else now_ns
@@ -794,7 +804,7 @@ class TaskPlanner:
         m = self.mission
         return {p: (m.phase_ns.get(p, 0) / 1e9 if m else 0.0) for p in PHASES}
 
-    # -- internals ------------------------------------------------------------------------------------
+    # -- internals ---------------------------------------------------------------------------------
     def _account_phase(self) -> None:
         path = self.chart.path()
         phase = path[0] if path else "idle"
@@ -865,7 +875,7 @@ class TaskPlanner:
         return self.fleet.claim(m, action, claim_stage(self.chart.path()), self._now_ns)
 
     def _renew_claim(self) -> None:
-        """The car's claim is a lease: renewed while the robot waits for, boards, rides or leaves it."""
+        """The car's claim is a lease: renewed while the robot waits, boards, rides, leaves."""
         m = self.mission
         stage = claim_stage(self.chart.path())
         if (

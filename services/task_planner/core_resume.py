@@ -8,7 +8,8 @@ the car's door line, a moving car), ``resume_event`` names the chart event that 
 right state, or the reason the mission cannot go on:
 
     was in                 the robot now                              re-enters
-    go_to_elevator         anywhere on the start floor                navigate_front (choose if no car yet)
+    go_to_elevator         anywhere on the start floor                navigate_front (choose a car
+                                                                      if none yet)
     wait_car               -                                          call (asks again)
     enter                  inside the car, or the car moving          riding
                            on the door line                           entering (goes on in)
@@ -16,7 +17,8 @@ right state, or the reason the mission cannot go on:
     ride                   -                                          riding
     go_to_destination      in or at the car                           exiting
                            on the target floor, out of the car        navigate
-                           elsewhere, out of any car                  (fails: it cannot tell how it got there)
+                           elsewhere, out of any car                  (fails: it cannot tell how
+                                                                      it got there)
     safe_stop              -                                          canceled
 
 Entry actions run as on a first entry (a nav goal is sent again, a person asked again).
@@ -79,7 +81,7 @@ def snapshot(planner: Any) -> dict:
 
 
 class ResumeError(ValueError):
-    """A snapshot that cannot be resumed (another robot's or building's, an unknown car or floor)."""
+    """A snapshot that cannot be resumed (another robot's or building's, unknown car or floor)."""
 
 
 def restore_mission(data: dict, building: Building, robot: str) -> Mission:
@@ -150,7 +152,8 @@ def resume_event(
             return "resume_navigate", ""
         return (
             "",
-            f"cannot resume the mission: the robot is on floor {floor}, not {m.target_floor}, and in no car",
+            f"cannot resume the mission: the robot is on floor {floor}, not {m.target_floor}, "
+            "and in no car",
         )
     return "", f"cannot resume the mission from state {'/'.join(state_path)!r}"
 

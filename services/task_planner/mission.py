@@ -115,7 +115,8 @@ def send_goal(
                 ) from None
         if time.monotonic() > deadline:
             raise MissionError(
-                f"no task planner answered on {keys.task_goal(robot)} within {timeout_s:.0f} s (is `liftnav up` running?)"
+                f"no task planner answered on {keys.task_goal(robot)} within {timeout_s:.0f} s "
+                "(is `liftnav up` running?)"
             )
         time.sleep(0.5)
 

@@ -1,6 +1,7 @@
 """task_planner node: feeds the planner core from the bus, executes its actions.
 
-Reads  nav/pose (its own and every other robot's), nav/status, elevator/door, elevator/floor, people, building elevator claims.
+Reads  nav/pose (its own and every other robot's), nav/status, elevator/door, elevator/floor,
+       people, building elevator claims.
 Serves task/goal (TaskGoal -> TaskGoalReply), task/cancel (TaskCancel -> TaskGoalReply).
 Writes task/status (TaskStatus, on change and every status_period_s), hri/request
 (HelpRequest), building/<b>/elevator/<id>/claim (ElevatorClaim); sends nav goals by querying
@@ -122,7 +123,7 @@ class TaskPlannerNode:
             self.state_file.unlink(missing_ok=True)
 
     def _save(self) -> None:
-        """The running mission to the state file (written aside, then renamed: never half-written)."""
+        """The running mission to the state file (written aside, renamed: never half-written)."""
         if self.state_file is None:
             return
         with self._lock:

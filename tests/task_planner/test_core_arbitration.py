@@ -106,9 +106,7 @@ def test_two_robots_calling_the_same_one_robot_car_agree_on_who_boards() -> None
     assert boarding_turn(r2, [approaching], "1", 1, int(now * S), P).board  # holds no place
 
 
-def test_a_robot_boarding_or_riding_on_takes_its_room_and_one_never_boards_a_car_with_room_for_one() -> (
-    None
-):
+def test_a_robot_boarding_or_riding_takes_its_room_none_boards_a_car_with_room_for_one() -> None:
     now = 20.0
     waiting = lease("r2", 1.0, now)
     boarding = lease("r1", 2.0, now, stage="boarding")

@@ -112,7 +112,8 @@ def test_room_for_robot_policy_boards_a_car_with_space(tiny_building) -> None:
 
 
 def test_room_for_robot_rides_beside_a_rider_not_onto_them(tiny_building) -> None:
-    # car A on floor 1: door (4.0, 8.0)-(5.2, 8.0), 2.0 m wide, 1.8 m deep at +y; car pose (4.6, 8.99)
+    # car A on floor 1: door (4.0, 8.0)-(5.2, 8.0), 2.0 m wide, 1.8 m deep at +y;
+    # car pose (4.6, 8.99)
     s = Script(tiny_building, boarding_policy="room_for_robot")
     s.to_waiting_for_door()
     s.door("open", 0.9)
