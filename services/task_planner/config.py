@@ -25,7 +25,7 @@ class TaskPlannerConfig:
     spot_clearance_m: float = (
         0.75  # room_for_robot: the chosen riding spot this far from everyone in the car
     )
-    enter_timeout_s: float = 25.0  # not in the car this long after starting to enter: back out
+    enter_timeout_s: float = 25.0  # no progress into the car for this long: back out
     enter_tolerance_m: float = 0.12  # position tolerance of the enter_elevator goal
     min_car_depth_m: float = (
         0.5  # the robot's centre this far past the door line before riding (off the light curtain)

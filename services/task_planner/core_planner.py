@@ -53,6 +53,7 @@ EXIT_RETRY_S = (
 )
 # pause before resending a failed leg, times the leg's failures (people in a corridor walk on)
 NAV_RETRY_S = 2.0
+ENTER_PROGRESS_M = 0.1  # deeper into the car than the best so far by this much: entering goes on
 
 
 class TaskPlanner:
@@ -77,6 +78,8 @@ class TaskPlanner:
         self._nav_mismatch_since: int | None = None
         self._exit_retry_ns: int | None = None
         self._nav_retry_ns: int | None = None
+        self._enter_best_m: float | None = None  # deepest past the door line while entering
+        self._enter_progress_ns = 0  # when entering last got ENTER_PROGRESS_M deeper
         self._help_seq = 0
         self._cancel_pending = False
         self._resume_path: list[str] | None = (
@@ -440,16 +443,24 @@ class TaskPlanner:
             self._emit(CancelNav("door closing"))
             self._nav_goal = None
             self.chart.send("door_closing")
-        elif (
-            in_state > cfg.enter_timeout_s
-        ):  # blocked in the doorway: do not stand on the door line
-            self.last_error = f"not in the car after {cfg.enter_timeout_s:g} s: backing out"
+        elif self._entering_stalled():  # blocked in the doorway: do not stand on the door line
+            self.last_error = f"no way into the car for {cfg.enter_timeout_s:g} s: backing out"
             self._emit(CancelNav("entering took too long"))
             self._nav_goal = None
             self.chart.send("nav_failed")
         else:
             return False
         return True
+
+    def _entering_stalled(self) -> bool:
+        """No progress of ENTER_PROGRESS_M into the car for ``enter_timeout_s``: a robot slowed
+        down by late inputs still gets deeper; one blocked in the doorway does not."""
+        depth = self.car.door_depth(self.mission)
+        if depth is not None and (
+            self._enter_best_m is None or depth > self._enter_best_m + ENTER_PROGRESS_M
+        ):
+            self._enter_best_m, self._enter_progress_ns = depth, self._now_ns
+        return self._elapsed(self._enter_progress_ns) > self.config.enter_timeout_s
 
     def while_riding(self, in_state: float) -> bool:
         self._check_ride(in_state)
@@ -679,6 +690,7 @@ class TaskPlanner:
         assert self.mission is not None
         self.mission.boardings += 1
         self.mission.boarded_at = self.mission.start_floor
+        self._enter_best_m, self._enter_progress_ns = None, self._now_ns
         self._navigate_into_car()
 
     def _navigate_into_car(self) -> None:

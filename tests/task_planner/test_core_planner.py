@@ -190,10 +190,22 @@ def test_entering_that_takes_too_long_backs_out(tiny_building) -> None:
     s.nav("active")
     s.tick(1.0, 19)
     assert s.path() == ["enter", "entering"]
-    s.tick(1.0, 2)
+    s.tick(1.0, 3)  # 20 s after its last progress (reaching the door line)
     assert s.path() == ["enter", "backing_out"] and s.cancels()
-    assert "not in the car after 20 s" in s.planner.last_error
+    assert "no way into the car for 20 s" in s.planner.last_error
     assert s.last_goal().mode == "exit_elevator"  # on the door line: leaves through the door
+
+
+def test_entering_slowly_but_getting_deeper_goes_on(tiny_building) -> None:
+    s = Script(tiny_building, enter_timeout_s=20.0)
+    s.to_entering()
+    s.nav("active")
+    for k in range(8):  # 0.15 m deeper every 10 s (a robot slowed down on a busy machine)
+        s.pose(4.6, 7.6 + 0.15 * k, "1")
+        s.tick(1.0, 10)
+        assert s.path() == ["enter", "entering"], k
+    s.tick(1.0, 21)  # then stuck: backs out
+    assert s.path() == ["enter", "backing_out"]
 
 
 def test_wrong_floor_stop_stays_in_the_car(script: Script) -> None:
