@@ -176,7 +176,7 @@ def test_floor_state_waits_for_startup_then_publishes_initial_floor(gdc_building
         keys.pressure("r1"),
         Pressure(header=Header(clock.now_ns(), "", "r1"), pressure_pa=float("nan")),
     )
-    assert node.node.stats.dropped[keys.pressure("r1")] == 1
+    assert node.node.stats.decode_errors[keys.pressure("r1")] == 1  # the codec refuses NaN
 
 
 def test_restart_mid_ride_publishes_unknown(gdc_building):

@@ -211,7 +211,8 @@ def test_nudging_closes_a_door_held_open_for_ever(tiny_building, tmp_path):
 
 
 def test_nudging_and_stall_settings_are_checked(tmp_path):
-    from services.hw_bridge.sim_config import SimConfig, SimConfigError
+    from services.hw_bridge.sim_config import load_sim_config
+    from shared.config import ConfigError
 
     for text, field in (
         ("elevators: {nudge_after_s: 3.0}", "nudge_after_s"),
@@ -220,5 +221,5 @@ def test_nudging_and_stall_settings_are_checked(tmp_path):
     ):
         path = tmp_path / "sim.yaml"
         path.write_text(text + "\n")
-        with pytest.raises(SimConfigError, match=field):
-            SimConfig.load(path)
+        with pytest.raises(ConfigError, match=field):
+            load_sim_config(path)
