@@ -62,8 +62,8 @@ class TebParams:
     w_people: float = 30.0
     w_path: float = 3.0
     max_people: int = 6
-    # Footprint for the obstacle edges as TEB's circles model: circles of ``circle_radius_m`` at these
-    # offsets along the heading; the distances above are then clearances of the circles' rims.
+    # Footprint for the obstacle edges as TEB's circles model: circles of ``circle_radius_m`` at
+    # these offsets along the heading; the distances above are then clearances of the circles' rims.
     circle_offsets_m: tuple[float, ...] = (0.0,)
     circle_radius_m: float = 0.0
 
@@ -75,9 +75,7 @@ class TebResult:
     poses: np.ndarray  # (n, 3)
     dts: np.ndarray  # (n - 1,)
     feasible: bool  # the first ``check_horizon`` poses are collision free
-    min_obstacle_m: (
-        float  # their clearance (footprint points, or centre when no footprint is given)
-    )
+    min_obstacle_m: float  # their clearance (footprint points, or centre without a footprint)
     cost: float
     nfev: int
 
@@ -137,9 +135,8 @@ class TimedElasticBand:
     def _init_band(
         self, start: np.ndarray, goal: np.ndarray, path_xy: np.ndarray, v_max: float
     ) -> None:
-        k = int(
-            np.argmin(np.hypot(*(path_xy - start[:2]).T))
-        )  # follow the path from its point nearest the robot
+        # follow the path from its point nearest the robot
+        k = int(np.argmin(np.hypot(*(path_xy - start[:2]).T)))
         pts = np.vstack([start[:2], path_xy[k + 1 :], goal[:2]])
         seg = np.hypot(*np.diff(pts, axis=0).T)
         along = np.concatenate([[0.0], np.cumsum(seg)])
@@ -179,7 +176,8 @@ class TimedElasticBand:
         self.poses, self.dts = P, dts
 
     def _resize(self) -> None:
-        """TEB's autoResize: split intervals above dt_ref + hysteresis, merge those below dt_ref - hysteresis."""
+        """TEB's autoResize: split intervals above dt_ref + hysteresis, merge those below
+        dt_ref - hysteresis."""
         c = self.cfg
         P = [p.copy() for p in self.poses]
         T = list(self.dts)
@@ -202,10 +200,13 @@ class TimedElasticBand:
     # -- the optimisation ------------------------------------------------------------------------
     def _sparsity(self, n: int, n_people: int) -> sparse.csr_matrix:
         m_int = n - 2
-        cols_pose = lambda i: (
-            [] if i <= 0 or i >= n - 1 else [3 * (i - 1), 3 * (i - 1) + 1, 3 * (i - 1) + 2]
-        )  # noqa: E731
-        col_dt = lambda j: 3 * m_int + j  # noqa: E731
+
+        def cols_pose(i: int) -> list[int]:
+            return [] if i <= 0 or i >= n - 1 else [3 * (i - 1), 3 * (i - 1) + 1, 3 * (i - 1) + 2]
+
+        def col_dt(j: int) -> int:
+            return 3 * m_int + j
+
         rows: list[list[int]] = []
         for j in range(n - 1):  # time
             rows.append([col_dt(j)])
@@ -244,7 +245,8 @@ class TimedElasticBand:
         footprint: np.ndarray | None = None,
         footprint_margin_m: float = 0.02,
     ) -> TebResult:
-        """One planning cycle from the robot pose and velocity (v, w) to the local goal along ``path_xy``.
+        """One planning cycle from the robot pose and velocity (v, w) to the local goal along
+        ``path_xy``.
 
         Feasibility looks at the first ``check_horizon`` poses: with ``footprint`` ((K, 2) outline
         points in the base frame) every point must keep ``footprint_margin_m`` from obstacle cells,
@@ -259,115 +261,31 @@ class TimedElasticBand:
         self._warm_start(start, goal, path_xy, vmax)
         P, dts = self.poses, self.dts
         n = len(P)
-        ppl = np.asarray(people, float).reshape(-1, 4)
-        if len(ppl) > c.max_people:
-            order = np.argsort(np.hypot(*(ppl[:, :2] - start[:2]).T))
-            ppl = ppl[order[: c.max_people]]
-        t_fixed = np.concatenate([[0.0], np.cumsum(dts)])[
-            1:-1
-        ]  # pose times for the people prediction
-        v0, w0 = float(start_vel[0]), float(start_vel[1])
-        sw = {
-            k: math.sqrt(getattr(c, k))
-            for k in (
-                "w_time",
-                "w_velocity",
-                "w_acceleration",
-                "w_kinematics",
-                "w_forward",
-                "w_obstacle",
-                "w_inflation",
-                "w_people",
-                "w_path",
-            )
-        }
+        ppl = nearest_people(people, start, c.max_people)
+        problem = _BandProblem(
+            cfg=c,
+            sw={k: math.sqrt(getattr(c, k)) for k in _WEIGHTS},
+            n=n,
+            start=start,
+            goal=goal,
+            path_xy=path_xy,
+            field=field,
+            people=ppl,
+            t_fixed=np.concatenate([[0.0], np.cumsum(dts)])[1:-1],
+            v0=float(start_vel[0]),
+            w0=float(start_vel[1]),
+            vmax=vmax,
+        )
         m = n - 2
-        offsets = tuple(c.circle_offsets_m) or (0.0,)
-
-        def unpack(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            Q = np.empty((n, 3))
-            Q[0], Q[-1] = start, goal
-            Q[1:-1] = z[: 3 * m].reshape(m, 3)
-            return Q, z[3 * m :]
-
-        def residuals(z: np.ndarray) -> np.ndarray:
-            Q, T = unpack(z)
-            d = np.diff(Q[:, :2], axis=0)
-            dist = np.hypot(d[:, 0], d[:, 1])
-            cth, sth = np.cos(Q[:, 2]), np.sin(Q[:, 2])
-            proj = cth[:-1] * d[:, 0] + sth[:-1] * d[:, 1]
-            v = np.where(proj >= 0, dist, -dist) / T
-            w = wrap_angle(np.diff(Q[:, 2])) / T
-            vv = np.concatenate([[v0], v])
-            ww = np.concatenate([[w0], w])
-            tt = np.concatenate([[T[0]], T])
-            half = 0.5 * (tt[:-1] + tt[1:])
-            acc = np.diff(vv) / half
-            accw = np.diff(ww) / half
-            kin = (cth[:-1] + cth[1:]) * d[:, 1] - (sth[:-1] + sth[1:]) * d[:, 0]
-            inner = Q[1:-1, :2]
-            ci, si = np.cos(Q[1:-1, 2]), np.sin(Q[1:-1, 2])
-            dobs = (
-                np.column_stack(
-                    [
-                        field.at(np.column_stack([inner[:, 0] + o * ci, inner[:, 1] + o * si]))
-                        for o in offsets
-                    ]
-                )
-                - c.circle_radius_m
-            )
-            parts = [
-                sw["w_time"] * T,
-                np.ravel(
-                    np.column_stack(
-                        [
-                            sw["w_velocity"] * _penalty(v, -c.v_back_max_mps, vmax),
-                            sw["w_velocity"] * _penalty(w, -c.w_max_rps, c.w_max_rps),
-                        ]
-                    )
-                ),
-                np.ravel(
-                    np.column_stack(
-                        [
-                            sw["w_acceleration"] * _penalty(acc, -c.acc_lim_mps2, c.acc_lim_mps2),
-                            sw["w_acceleration"]
-                            * _penalty(accw, -c.acc_lim_w_rps2, c.acc_lim_w_rps2),
-                        ]
-                    )
-                ),
-                np.ravel(
-                    np.column_stack(
-                        [sw["w_kinematics"] * kin, sw["w_forward"] * np.maximum(-proj, 0.0)]
-                    )
-                ),
-                np.ravel(
-                    np.column_stack(
-                        [
-                            sw["w_obstacle"] * np.maximum(c.min_obstacle_dist_m - dobs, 0.0),
-                            sw["w_inflation"] * np.maximum(c.inflation_dist_m - dobs, 0.0),
-                            sw["w_path"] * _segment_distance(inner, path_xy)[:, None],
-                        ]
-                    )
-                ),
-            ]
-            for px, py, pvx, pvy in ppl:
-                qx, qy = px + pvx * t_fixed, py + pvy * t_fixed
-                dp = np.hypot(inner[:, 0] - qx, inner[:, 1] - qy)
-                parts.append(sw["w_people"] * np.maximum(c.min_people_dist_m - dp, 0.0))
-            return np.concatenate(parts)
-
         z0 = np.concatenate([P[1:-1].ravel(), dts])
         lo = np.concatenate([np.full(3 * m, -np.inf), np.full(n - 1, 0.02)])
         hi = np.concatenate([np.full(3 * m, np.inf), np.full(n - 1, 2.0)])
         z0 = np.clip(z0, lo + 1e-9, hi - 1e-9)
         sparsity = self._sparsity(n, len(ppl))
-        self.last_problem = (
-            residuals,
-            z0,
-            sparsity,
-        )  # for inspection (tests check the sparsity against the true Jacobian)
+        # kept for inspection (tests check the sparsity against the true Jacobian)
+        self.last_problem = (problem.residuals, z0, sparsity)
         sol = least_squares(
-            residuals,
+            problem.residuals,
             z0,
             jac_sparsity=sparsity,
             bounds=(lo, hi),
@@ -378,33 +296,174 @@ class TimedElasticBand:
             ftol=1e-4,
             tr_options={"maxiter": self.cfg.lsmr_maxiter},
         )
-        Q, T = unpack(sol.x)
+        Q, T = problem.unpack(sol.x)
         Q[:, 2] = wrap_angle(Q[:, 2])
         self.poses, self.dts = Q, T.copy()
-        k = 2 if n > 3 else 1  # the command averages the first two intervals (less jitter than one)
-        d = np.diff(Q[: k + 1, :2], axis=0)
-        proj = np.cos(Q[:k, 2]) * d[:, 0] + np.sin(Q[:k, 2]) * d[:, 1]
-        v = float(
-            np.sum(np.where(proj >= 0, 1.0, -1.0) * np.hypot(d[:, 0], d[:, 1])) / np.sum(T[:k])
+        v, w = band_command(Q, T, c, vmax)
+        feasible, min_obs = band_feasibility(
+            field, Q[: min(check_horizon, n)], robot_radius_m, footprint, footprint_margin_m
         )
-        w = float(np.sum(wrap_angle(np.diff(Q[: k + 1, 2]))) / np.sum(T[:k]))
-        v = float(np.clip(v, -c.v_back_max_mps, vmax))
-        w = float(np.clip(w, -c.w_max_rps, c.w_max_rps))
-        head = Q[: min(check_horizon, n)]
-        if footprint is None:
-            min_obs = float(field.at(head[:, :2]).min())
-            feasible = min_obs >= robot_radius_m
-        else:  # TEB's isTrajectoryFeasible with the polygon footprint: every outline point clear
-            min_obs = footprint_clearance(field, head, footprint)
-            # In a tight spot (a door barely wider than the robot) a plan that does not bring the
-            # footprint closer than it already is stays allowed, so the robot can drive out of it.
-            now_obs = footprint_clearance(field, head[:1], footprint)
-            feasible = min_obs >= min(footprint_margin_m, now_obs - 0.005)
         result = TebResult(
             v, w, Q.copy(), T.copy(), feasible, min_obs, float(sol.cost), int(sol.nfev)
         )
         self._resize()
         return result
+
+
+_WEIGHTS = (
+    "w_time",
+    "w_velocity",
+    "w_acceleration",
+    "w_kinematics",
+    "w_forward",
+    "w_obstacle",
+    "w_inflation",
+    "w_people",
+    "w_path",
+)
+
+
+def nearest_people(people: np.ndarray, start: np.ndarray, max_people: int) -> np.ndarray:
+    """The (K, 4) people rows (x, y, vx, vy), only the ``max_people`` nearest ``start`` kept."""
+    ppl = np.asarray(people, float).reshape(-1, 4)
+    if len(ppl) > max_people:
+        order = np.argsort(np.hypot(*(ppl[:, :2] - start[:2]).T))
+        ppl = ppl[order[:max_people]]
+    return ppl
+
+
+@dataclass(frozen=True)
+class _BandProblem:
+    """The least-squares problem of one cycle: the band's inner poses and every dT as ``z``."""
+
+    cfg: TebParams
+    sw: dict[str, float]  # square roots of the edge weights
+    n: int  # poses in the band
+    start: np.ndarray
+    goal: np.ndarray
+    path_xy: np.ndarray
+    field: DistanceField
+    people: np.ndarray  # (K, 4) x, y, vx, vy
+    t_fixed: np.ndarray  # the inner poses' times for the people prediction
+    v0: float
+    w0: float
+    vmax: float
+
+    def unpack(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        m = self.n - 2
+        Q = np.empty((self.n, 3))
+        Q[0], Q[-1] = self.start, self.goal
+        Q[1:-1] = z[: 3 * m].reshape(m, 3)
+        return Q, z[3 * m :]
+
+    def residuals(self, z: np.ndarray) -> np.ndarray:
+        c, sw = self.cfg, self.sw
+        Q, T = self.unpack(z)
+        d = np.diff(Q[:, :2], axis=0)
+        cth, sth = np.cos(Q[:, 2]), np.sin(Q[:, 2])
+        proj = cth[:-1] * d[:, 0] + sth[:-1] * d[:, 1]
+        inner = Q[1:-1, :2]
+        parts = [sw["w_time"] * T, *self._motion_edges(Q, T, d, proj)]
+        kin = (cth[:-1] + cth[1:]) * d[:, 1] - (sth[:-1] + sth[1:]) * d[:, 0]
+        parts.append(
+            np.ravel(
+                np.column_stack(
+                    [sw["w_kinematics"] * kin, sw["w_forward"] * np.maximum(-proj, 0.0)]
+                )
+            )
+        )
+        dobs = self._circle_clearance(Q)
+        parts.append(
+            np.ravel(
+                np.column_stack(
+                    [
+                        sw["w_obstacle"] * np.maximum(c.min_obstacle_dist_m - dobs, 0.0),
+                        sw["w_inflation"] * np.maximum(c.inflation_dist_m - dobs, 0.0),
+                        sw["w_path"] * _segment_distance(inner, self.path_xy)[:, None],
+                    ]
+                )
+            )
+        )
+        for px, py, pvx, pvy in self.people:
+            qx, qy = px + pvx * self.t_fixed, py + pvy * self.t_fixed
+            dp = np.hypot(inner[:, 0] - qx, inner[:, 1] - qy)
+            parts.append(sw["w_people"] * np.maximum(c.min_people_dist_m - dp, 0.0))
+        return np.concatenate(parts)
+
+    def _motion_edges(
+        self, Q: np.ndarray, T: np.ndarray, d: np.ndarray, proj: np.ndarray
+    ) -> list[np.ndarray]:
+        """The velocity and acceleration edges, each (v, w) pair interleaved."""
+        c, sw = self.cfg, self.sw
+        dist = np.hypot(d[:, 0], d[:, 1])
+        v = np.where(proj >= 0, dist, -dist) / T
+        w = wrap_angle(np.diff(Q[:, 2])) / T
+        vv = np.concatenate([[self.v0], v])
+        ww = np.concatenate([[self.w0], w])
+        tt = np.concatenate([[T[0]], T])
+        half = 0.5 * (tt[:-1] + tt[1:])
+        acc = np.diff(vv) / half
+        accw = np.diff(ww) / half
+        return [
+            np.ravel(
+                np.column_stack(
+                    [
+                        sw["w_velocity"] * _penalty(v, -c.v_back_max_mps, self.vmax),
+                        sw["w_velocity"] * _penalty(w, -c.w_max_rps, c.w_max_rps),
+                    ]
+                )
+            ),
+            np.ravel(
+                np.column_stack(
+                    [
+                        sw["w_acceleration"] * _penalty(acc, -c.acc_lim_mps2, c.acc_lim_mps2),
+                        sw["w_acceleration"] * _penalty(accw, -c.acc_lim_w_rps2, c.acc_lim_w_rps2),
+                    ]
+                )
+            ),
+        ]
+
+    def _circle_clearance(self, Q: np.ndarray) -> np.ndarray:
+        """(n - 2, circles) clearance of each footprint circle's rim at the inner poses."""
+        inner = Q[1:-1, :2]
+        ci, si = np.cos(Q[1:-1, 2]), np.sin(Q[1:-1, 2])
+        offsets = tuple(self.cfg.circle_offsets_m) or (0.0,)
+        centres = [
+            self.field.at(np.column_stack([inner[:, 0] + o * ci, inner[:, 1] + o * si]))
+            for o in offsets
+        ]
+        return np.column_stack(centres) - self.cfg.circle_radius_m
+
+
+def band_command(Q: np.ndarray, T: np.ndarray, cfg: TebParams, vmax: float) -> tuple[float, float]:
+    """The (v, w) command of an optimised band, within the velocity limits."""
+    k = 2 if len(Q) > 3 else 1  # the command averages the first two intervals (less jitter)
+    d = np.diff(Q[: k + 1, :2], axis=0)
+    proj = np.cos(Q[:k, 2]) * d[:, 0] + np.sin(Q[:k, 2]) * d[:, 1]
+    v = float(np.sum(np.where(proj >= 0, 1.0, -1.0) * np.hypot(d[:, 0], d[:, 1])) / np.sum(T[:k]))
+    w = float(np.sum(wrap_angle(np.diff(Q[: k + 1, 2]))) / np.sum(T[:k]))
+    v = float(np.clip(v, -cfg.v_back_max_mps, vmax))
+    w = float(np.clip(w, -cfg.w_max_rps, cfg.w_max_rps))
+    return v, w
+
+
+def band_feasibility(
+    field: DistanceField,
+    head: np.ndarray,
+    robot_radius_m: float,
+    footprint: np.ndarray | None,
+    footprint_margin_m: float,
+) -> tuple[bool, float]:
+    """(feasible, clearance) of the band's first poses ``head``."""
+    if footprint is None:
+        min_obs = float(field.at(head[:, :2]).min())
+        return min_obs >= robot_radius_m, min_obs
+    # TEB's isTrajectoryFeasible with the polygon footprint: every outline point clear
+    min_obs = footprint_clearance(field, head, footprint)
+    # In a tight spot (a door barely wider than the robot) a plan that does not bring the
+    # footprint closer than it already is stays allowed, so the robot can drive out of it.
+    now_obs = footprint_clearance(field, head[:1], footprint)
+    return min_obs >= min(footprint_margin_m, now_obs - 0.005), min_obs
 
 
 def limit_command(
@@ -416,7 +475,8 @@ def limit_command(
     period_s: float,
     v_max: float | None = None,
 ) -> tuple[float, float]:
-    """Clip (v, w) to the velocity limits and to what the acceleration limits allow in one period."""
+    """Clip (v, w) to the velocity limits and to what the acceleration limits allow in one
+    period."""
     vmax = cfg.v_max_mps if v_max is None else min(v_max, cfg.v_max_mps)
     v = float(np.clip(v, -cfg.v_back_max_mps, vmax))
     w = float(np.clip(w, -cfg.w_max_rps, cfg.w_max_rps))
