@@ -40,7 +40,8 @@ def along_path(poses: np.ndarray) -> np.ndarray:
 
 
 def nearest_index(poses: np.ndarray, xy, start: int = 0, window_m: float = 3.0) -> int:
-    """Index of the path point nearest ``xy``, searching forward from ``start`` within ``window_m`` of path."""
+    """Index of the path point nearest ``xy``, searching forward from ``start`` within
+    ``window_m`` of path."""
     if len(poses) == 0:
         return 0
     s = along_path(poses)
@@ -61,15 +62,38 @@ def footprint_body_distance(
     return float(np.hypot(np.maximum(bx, 0.0), np.maximum(by, 0.0)).min())
 
 
+def turn_rate(gain: float, err_rad: float, floor_rps: float, wmax_rps: float) -> float:
+    """A proportional turn towards ``err_rad``, at least ``floor_rps``, at most ``wmax_rps``."""
+    return math.copysign(min(max(gain * abs(err_rad), floor_rps), wmax_rps), err_rad)
+
+
+def local_goal(
+    path: np.ndarray, s: np.ndarray, idx: int, distance_m: float, goal_yaw: float
+) -> tuple[int, tuple[float, float, float]]:
+    """(index, pose) of the band's local goal ``distance_m`` along ``path`` (arc lengths ``s``)
+    from ``idx``; at the path's end it faces along the last segment."""
+    gi = int(np.searchsorted(s, s[idx] + distance_m))
+    if gi >= len(path) - 1:
+        gi = len(path) - 1
+        prev = max(gi - 1, 0)
+        gyaw = (
+            math.atan2(path[gi, 1] - path[prev, 1], path[gi, 0] - path[prev, 0])
+            if gi > 0
+            else goal_yaw
+        )
+    else:
+        gyaw = float(path[gi, 2])
+    return gi, (float(path[gi, 0]), float(path[gi, 1]), gyaw)
+
+
 class TebController:
     def __init__(self, cfg: NavConfig) -> None:
         self.cfg = cfg
         self.teb = TimedElasticBand(cfg.teb)
         self.footprint = footprint_points(cfg.robot_length_m, cfg.robot_width_m)
         self.infeasible = 0
-        self._reached: tuple | None = (
-            None  # the goal whose position was reached (kept across band resets)
-        )
+        # the goal whose position was reached (kept across band resets)
+        self._reached: tuple | None = None
 
     def reset(self, new_goal: bool = False) -> None:
         self.teb.reset()
@@ -105,71 +129,13 @@ class TebController:
             err = float(wrap_angle(goal[2] - yaw))
             if abs(err) <= yaw_tolerance_rad:
                 return DriveCommand(0.0, 0.0, "done", done=True)
-            w = math.copysign(min(max(c.rotate_gain * abs(err), 0.15), wmax), err)
-            v, phase = 0.0, "align"
+            v, w, phase = 0.0, turn_rate(c.rotate_gain, err, 0.15, wmax), "align"
         elif d_goal <= c.final_approach_m:
-            alpha = float(wrap_angle(math.atan2(goal[1] - y, goal[0] - x) - yaw))
-            if abs(alpha) > 0.6:
-                v, w, phase = (
-                    0.0,
-                    math.copysign(min(max(c.rotate_gain * abs(alpha), 0.2), wmax), alpha),
-                    "rotate",
-                )
-            else:
-                v = min(vmax, 0.8 * d_goal + 0.05) * math.cos(alpha)
-                w = float(np.clip(c.rotate_gain * alpha, -wmax, wmax))
-                phase = "approach"
-            self.teb.reset()
+            v, w, phase = self._approach(pose, goal, d_goal, vmax, wmax)
         else:
-            s = along_path(path)
-            ahead = int(np.searchsorted(s, s[idx] + 0.5)) if len(s) else 0
-            ahead = min(ahead, len(path) - 1)
-            alpha = float(wrap_angle(math.atan2(path[ahead, 1] - y, path[ahead, 0] - x) - yaw))
-            if abs(alpha) > c.rotate_in_place_rad:
-                v, w, phase = (
-                    0.0,
-                    math.copysign(min(max(c.rotate_gain * abs(alpha), 0.3), wmax), alpha),
-                    "rotate",
-                )
-                self.teb.reset()
-            else:
-                gi = int(np.searchsorted(s, s[idx] + c.local_goal_distance_m))
-                if gi >= len(path) - 1:
-                    gi = len(path) - 1
-                    gyaw = (
-                        math.atan2(
-                            path[gi, 1] - path[max(gi - 1, 0), 1],
-                            path[gi, 0] - path[max(gi - 1, 0), 0],
-                        )
-                        if gi > 0
-                        else goal[2]
-                    )
-                else:
-                    gyaw = float(path[gi, 2])
-                lg = (float(path[gi, 0]), float(path[gi, 1]), gyaw)
-                t0 = time.perf_counter()
-                res = self.teb.step(
-                    pose,
-                    vel,
-                    lg,
-                    path[idx : gi + 1, :2],
-                    field,
-                    people,
-                    v_max=vmax,
-                    check_horizon=4,
-                    footprint=self.footprint,
-                    footprint_margin_m=self.cfg.footprint_margin_m,
-                )
-                teb_ms = (time.perf_counter() - t0) * 1e3
-                feasible = res.feasible
-                self.infeasible = 0 if feasible else self.infeasible + 1
-                v, w, phase = res.v_mps, res.w_rps, "teb"
-                if (
-                    not feasible
-                ):  # stop and keep optimising the band (warm start); re-seed it every third try
-                    v, w, phase = 0.0, 0.0, "blocked"
-                    if self.infeasible % 3 == 0:
-                        self.teb.reset()
+            v, w, phase, teb_ms, feasible = self._follow(
+                pose, vel, path, idx, goal, field, people, vmax, wmax
+            )
         v, w = limit_command(v, w, vel[0], vel[1], t, period_s, v_max=vmax)
         w = float(np.clip(w, -wmax, wmax))
         if not self.safe(pose, v, w, field, bodies=bodies):
@@ -177,6 +143,66 @@ class TebController:
             if not self.safe(pose, v, w, field, bodies=bodies):
                 v, w = 0.0, 0.0
         return DriveCommand(v, w, phase, teb_ms=teb_ms, teb_feasible=feasible)
+
+    def _approach(
+        self, pose, goal, d_goal: float, vmax: float, wmax: float
+    ) -> tuple[float, float, str]:
+        """The last ``final_approach_m``: turn towards the goal, then a proportional drive to it."""
+        c = self.cfg.controller
+        x, y, yaw = pose
+        alpha = float(wrap_angle(math.atan2(goal[1] - y, goal[0] - x) - yaw))
+        self.teb.reset()
+        if abs(alpha) > 0.6:
+            return 0.0, turn_rate(c.rotate_gain, alpha, 0.2, wmax), "rotate"
+        v = min(vmax, 0.8 * d_goal + 0.05) * math.cos(alpha)
+        w = float(np.clip(c.rotate_gain * alpha, -wmax, wmax))
+        return v, w, "approach"
+
+    def _follow(
+        self,
+        pose,
+        vel,
+        path: np.ndarray,
+        idx: int,
+        goal,
+        field: DistanceField,
+        people: np.ndarray,
+        vmax: float,
+        wmax: float,
+    ) -> tuple[float, float, str, float, bool]:
+        """On the way: rotation in place when the path lies behind, else the timed elastic band to
+        the local goal; (v, w, phase, teb_ms, feasible)."""
+        c = self.cfg.controller
+        x, y, yaw = pose
+        s = along_path(path)
+        ahead = int(np.searchsorted(s, s[idx] + 0.5)) if len(s) else 0
+        ahead = min(ahead, len(path) - 1)
+        alpha = float(wrap_angle(math.atan2(path[ahead, 1] - y, path[ahead, 0] - x) - yaw))
+        if abs(alpha) > c.rotate_in_place_rad:
+            self.teb.reset()
+            return 0.0, turn_rate(c.rotate_gain, alpha, 0.3, wmax), "rotate", 0.0, True
+        gi, lg = local_goal(path, s, idx, c.local_goal_distance_m, goal[2])
+        t0 = time.perf_counter()
+        res = self.teb.step(
+            pose,
+            vel,
+            lg,
+            path[idx : gi + 1, :2],
+            field,
+            people,
+            v_max=vmax,
+            check_horizon=4,
+            footprint=self.footprint,
+            footprint_margin_m=self.cfg.footprint_margin_m,
+        )
+        teb_ms = (time.perf_counter() - t0) * 1e3
+        self.infeasible = 0 if res.feasible else self.infeasible + 1
+        if res.feasible:
+            return res.v_mps, res.w_rps, "teb", teb_ms, True
+        # stop and keep optimising the band (warm start); re-seed it every third try
+        if self.infeasible % 3 == 0:
+            self.teb.reset()
+        return 0.0, 0.0, "blocked", teb_ms, False
 
     def escape(self, pose, field: DistanceField) -> tuple[float, float]:
         """Wedged (every wanted motion closes in on an obstacle): the small creep among a few
@@ -212,9 +238,10 @@ class TebController:
         horizon_s: float = 0.3,
         bodies: np.ndarray | None = None,
     ) -> bool:
-        """The safety stop: the footprint ``horizon_s`` ahead (and half-way) keeps ``safety_margin_m``
-        from lethal cells and ``person_clearance_m`` from every tracked person's centre (``bodies``,
-        (N, 2): the lidar marks legs, a body is wider), or at least gets no closer than it is now."""
+        """The safety stop: the footprint ``horizon_s`` ahead (and half-way) keeps
+        ``safety_margin_m`` from lethal cells and ``person_clearance_m`` from every tracked
+        person's centre (``bodies``, (N, 2): the lidar marks legs, a body is wider), or at least
+        gets no closer than it is now."""
         if v == 0.0 and w == 0.0:
             return True
         x, y, yaw = pose
