@@ -14,7 +14,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from statemachine import State, StateMachine
 
 from services.nav import goals
 from services.nav.config import NavConfig
@@ -34,6 +33,7 @@ from services.nav.costmaps import (
     map_with_cars,
     point_in_convex,
 )
+from services.nav.goal_chart import GoalChart
 from services.nav.plugins import make_controller, make_planner
 from shared.building import Building
 from shared.msgs import (
@@ -50,38 +50,6 @@ from shared.msgs import (
 )
 
 log = logging.getLogger("liftnav.nav")
-
-
-class GoalChart(StateMachine):
-    idle = State(initial=True)
-    waiting = State()
-    active = State()
-    recovering = State()
-    succeeded = State()
-    failed = State()
-    canceled = State()
-
-    wait = (
-        idle.to(waiting)
-        | succeeded.to(waiting)
-        | failed.to(waiting)
-        | canceled.to(waiting)
-        | waiting.to.itself()
-    )
-    ready = waiting.to(idle)
-    start = (
-        idle.to(active)
-        | succeeded.to(active)
-        | failed.to(active)
-        | canceled.to(active)
-        | active.to.itself()
-        | recovering.to(active)
-    )
-    stuck = active.to(recovering)
-    resume = recovering.to(active)
-    succeed = active.to(succeeded) | recovering.to(succeeded)
-    fail = active.to(failed) | recovering.to(failed) | waiting.to(failed)
-    cancel = active.to(canceled) | recovering.to(canceled)
 
 
 @dataclass
@@ -154,7 +122,8 @@ class Navigator:
         self.vel = (msg.linear_mps, msg.angular_rps)
 
     def on_map(self, msg: OccupancyGrid) -> str:
-        """A map from map_mux: first map, a new version of this floor's, or a new floor after a ride."""
+        """A map from map_mux: first map, a new version of this floor's, or a new floor after a
+        ride."""
         grid = np.asarray(msg.data)
         if grid.ndim != 2 or grid.size == 0 or not msg.floor_id:
             raise ValueError(f"unusable map: floor {msg.floor_id!r}, shape {grid.shape}")
@@ -240,7 +209,8 @@ class Navigator:
             locs = self.building.floor(floor_id).locations
             if cfg.initial_location not in locs:
                 raise ValueError(
-                    f"initial_location {cfg.initial_location!r} is not a location of floor {floor_id!r}"
+                    f"initial_location {cfg.initial_location!r} is not a location of floor "
+                    f"{floor_id!r}"
                 )
             x, y, yaw = locs[cfg.initial_location]
             self.amcl.initialize(
@@ -302,13 +272,13 @@ class Navigator:
         if msg.floor_id and msg.floor_id != self.floor_id:
             return
         people = np.array([[t.x, t.y, t.vx, t.vy] for t in msg.tracks], float).reshape(-1, 4)
-        self.bodies = people[
-            :, :2
-        ].copy()  # everyone, riders included: the safety stop keeps off them
+        # everyone, riders included: the safety stop keeps off them
+        self.bodies = people[:, :2].copy()
         g = self.goal if self.state in ("active", "recovering") else None
         if g is not None and g.mode == "enter_elevator" and self.maps is not None:
-            # riders standing in the car being entered: the goal spot was chosen clear of them, and
-            # their proxemic cost would keep the robot out of the car; the lidar still marks their legs
+            # riders standing in the car being entered: the goal spot was chosen clear of them,
+            # and their proxemic cost would keep the robot out of the car; the lidar still marks
+            # their legs
             z = next((z for z in self.maps.zones if z.elevator_id == g.elevator_id), None)
             if z is not None:
                 people = people[
@@ -392,28 +362,17 @@ class Navigator:
             self.lease_renewed_ns = now_ns
 
     def _input_ages(self, now_ns: int) -> tuple[float | None, ...]:
-        """Age [s] of the latest scan, odometry and people tracks (unstamped inputs count as fresh)."""
+        """Age [s] of the latest scan, odometry and people tracks (unstamped inputs count as
+        fresh)."""
         return tuple(
             None if t is None else (max(0.0, (now_ns - t) / 1e9) if t else 0.0)
             for t in (self.stamps["scan"], self.stamps["odom"], self.stamps["people"])
         )
 
     def step(self, now_ns: int) -> StepResult:
-        period_s = 1.0 / self.cfg.controller.control_rate_hz
         self._last_step_ns = now_ns
         self.limit = speed_limit(*self._input_ages(now_ns), self.cfg.freshness)
-        g = self.goal
-        if (
-            g is not None
-            and g.lease_s > 0
-            and self.state in ("active", "recovering")
-            and (now_ns - self.lease_renewed_ns) / 1e9 > g.lease_s
-        ):
-            self._finish(
-                "cancel",
-                f"goal lease expired: no word of goal {g.goal_id} from the task planner "
-                f"for {g.lease_s:g} s",
-            )
+        if self._lease_expired(now_ns):
             return StepResult(phase="canceled")
         if self.maps is None or not self.localized:
             self._refresh_waiting()
@@ -426,32 +385,58 @@ class Navigator:
         if self.state not in ("active", "recovering") or self.goal is None or self.plan is None:
             return StepResult(phase=self.state)
         field = distance_field(self.maps.local_cm.master)
-        if (
-            self.limit.factor <= 0.0
-        ):  # driving blind: stand still, keep the goal, do not count it as stuck
+        if self.limit.factor <= 0.0:  # driving blind: stand still, keep the goal, not stuck
             self.progress.reset(now_ns, pose[:2])
             return StepResult(phase="stale")
         if self.state == "recovering":
-            v, w, done = self.recovery.step(
-                now_ns, pose, clearance(field, pose, self.cfg.robot_radius_m)
-            )
-            v, w = v * self.limit.factor, w * self.limit.factor
-            if not done and not self.driver.safe(pose, v, w, field, bodies=self.bodies):
-                self.recovery.current, done = (
-                    None,
-                    True,
-                )  # the footprint would hit something: end this behaviour
-            if not done:
-                return StepResult(v, w, f"recovery:{self.recovery_name}")
-            if self.recovery_name == "relocalize":
-                self.maps.clear()  # what the lidar marked from the wrong pose is in the wrong place
-            self.chart.resume()
-            self.recovery_name = ""
-            self.progress.reset(now_ns, pose[:2])
-            self._last_plan_ns = 0
+            running = self._recovery_step(now_ns, pose, field)
+            if running is not None:
+                return running
         changed = self._maybe_replan(now_ns, pose)
         if self.state != "active":
             return StepResult(phase=self.state)
+        return self._drive(now_ns, pose, field, changed)
+
+    def _lease_expired(self, now_ns: int) -> bool:
+        """Cancels the goal when the task planner has not renewed its lease in time."""
+        g = self.goal
+        if (
+            g is not None
+            and g.lease_s > 0
+            and self.state in ("active", "recovering")
+            and (now_ns - self.lease_renewed_ns) / 1e9 > g.lease_s
+        ):
+            self._finish(
+                "cancel",
+                f"goal lease expired: no word of goal {g.goal_id} from the task planner "
+                f"for {g.lease_s:g} s",
+            )
+            return True
+        return False
+
+    def _recovery_step(self, now_ns: int, pose, field) -> StepResult | None:
+        """One cycle of the running recovery behaviour; None once it has ended and the goal is
+        active again."""
+        v, w, done = self.recovery.step(
+            now_ns, pose, clearance(field, pose, self.cfg.robot_radius_m)
+        )
+        v, w = v * self.limit.factor, w * self.limit.factor
+        if not done and not self.driver.safe(pose, v, w, field, bodies=self.bodies):
+            # the footprint would hit something: end this behaviour
+            self.recovery.current, done = None, True
+        if not done:
+            return StepResult(v, w, f"recovery:{self.recovery_name}")
+        if self.recovery_name == "relocalize":
+            self.maps.clear()  # what the lidar marked from the wrong pose is in the wrong place
+        self.chart.resume()
+        self.recovery_name = ""
+        self.progress.reset(now_ns, pose[:2])
+        self._last_plan_ns = 0
+        return None
+
+    def _drive(self, now_ns: int, pose, field, changed: bool) -> StepResult:
+        """The controller's command along the plan, and what follows from it: success, the
+        progress monitor, a new route for a band that stays blocked, recovery."""
         poses = self.plan.poses
         self.path_index = nearest_index(poses, pose, self.path_index)
         g = self.goal
@@ -466,7 +451,7 @@ class Navigator:
             field,
             self.people,
             goals.speed_factor(self, pose) * self.limit.factor,
-            period_s,
+            1.0 / self.cfg.controller.control_rate_hz,
             bodies=self.bodies,
         )
         if cmd.done:
@@ -475,7 +460,8 @@ class Navigator:
         if cmd.phase in ("align", "rotate"):
             self.progress.reset(now_ns, pose[:2])
         if self.driver.infeasible >= self.cfg.controller.teb_fail_limit:
-            self.driver.reset()  # the band stays blocked: plan a new route now, and re-seed the band on it
+            # the band stays blocked: plan a new route now, and re-seed the band on it
+            self.driver.reset()
             self._last_plan_ns = 0
         if self.progress.stuck(now_ns, pose[:2]):
             return self._begin_recovery(
@@ -486,7 +472,8 @@ class Navigator:
         return StepResult(cmd.v_mps, cmd.w_rps, cmd.phase, changed, cmd.teb_ms)
 
     def _relocalize(self) -> None:
-        """Re-spread the particles about the estimate and let the scans settle them standing still."""
+        """Re-spread the particles about the estimate and let the scans settle them standing
+        still."""
         r = self.cfg.recovery
         (x, y, yaw), _, _, _ = self.amcl.estimate()
         self.amcl.initialize(
@@ -499,11 +486,10 @@ class Navigator:
 
     def _maybe_replan(self, now_ns: int, pose) -> bool:
         g = self.goal
+        # The last stretch is driven straight at the goal, without the route (and a robot turning
+        # among riders in a car has no free cell to plan from: that is no failure).
         if math.hypot(g.x - pose[0], g.y - pose[1]) <= self.cfg.controller.final_approach_m:
-            return (
-                False  # the last stretch is driven straight at the goal, without the route (and a
-            )
-            # robot turning among riders in a car has no free cell to plan from: that is no failure)
+            return False
         due = (now_ns - self._last_plan_ns) / 1e9 >= self.cfg.controller.replan_period_s
         blocked = path_blocked(self.maps.global_cm.master, self.plan.poses, self.path_index)
         if not (due or blocked):
@@ -512,7 +498,7 @@ class Navigator:
             new = self._plan_to(self.goal, now_ns)
             self._plan_failures = 0
             if not blocked and not self._better(new):
-                return False  # hysteresis: keep the current route unless the new one is clearly shorter
+                return False  # hysteresis: keep the route unless the new one is clearly shorter
             self.plan = new
             self.path_index = 0
             return True
@@ -525,8 +511,8 @@ class Navigator:
 
     def _better(self, new: Plan) -> bool:
         """A periodic replan replaces the route only when it is shorter than what is left of the
-        current one by ``replan_switch_ratio`` (two near-equal routes around a block would otherwise
-        alternate every second and the robot would turn back and forth)."""
+        current one by ``replan_switch_ratio`` (two near-equal routes around a block would
+        otherwise alternate every second and the robot would turn back and forth)."""
         s = along_path(self.plan.poses)
         left = float(s[-1] - s[min(self.path_index, len(s) - 1)]) + math.dist(
             self.pose()[:2], self.plan.poses[min(self.path_index, len(s) - 1), :2]
