@@ -113,16 +113,8 @@ def _ranges(ids: list[int]) -> list[list[int]]:
     return out
 
 
-def run(args: argparse.Namespace) -> dict:
-    repo = str(Path(__file__).resolve().parents[3])
-    endpoint = free_endpoint()
-    out_dir = tempfile.mkdtemp(prefix="liftnav-bench-rec-")
-    cfg = os.path.join(out_dir, "recorder.yaml")
-    with open(cfg, "w") as f:
-        f.write(f"output_dir: {out_dir}\n")
-        if args.queue_max_msgs:
-            f.write(f"queue_max_msgs: {args.queue_max_msgs}\n")
-    logs = _log_files(args.log_dir)
+def _start(repo: str, endpoint: str, cfg: str, logs: tuple) -> tuple:
+    """The router and the recorder processes (router, recorder)."""
     env = {**os.environ, "RUST_LOG": os.environ.get("RUST_LOG", "warn")}
     router = subprocess.Popen(
         [sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint],
@@ -146,22 +138,62 @@ def run(args: argparse.Namespace) -> dict:
         env=env,
         stderr=logs[1],
     )
+    return router, rec
+
+
+def _publish(bus: ZenohBus, args: argparse.Namespace) -> dict:
+    """The sustained phase, then the burst, once the recorder is up."""
+    _wait_recorder(bus)
+    _log(f"sustained {args.rate_hz:.0f} Hz mixed traffic for {args.sustained_s:.0f} s")
+    n_sus, lag = sustained(bus, args.sustained_s, args.rate_hz)
+    _log(f"burst of {args.burst_n} scans")
+    rng = np.random.default_rng(3)
+    payloads = [_stamped(scan(rng, 0, "burst")) for _ in range(64)]
+    burst_key = keys.scan("burst")
+    t0 = time.perf_counter()
+    for i in range(args.burst_n):
+        payload, at = payloads[i % 64]
+        payload[at : at + 8] = (BURST_STAMP0 + i).to_bytes(8, "big")
+        bus.publish(burst_key, bytes(payload))
+    burst_pub_s = time.perf_counter() - t0
+    return {
+        "n_sus": n_sus,
+        "lag_s": lag,
+        "burst_pub_s": burst_pub_s,
+        "burst_bytes": len(payloads[0][0]),
+    }
+
+
+def _read_back(out_dir: str) -> tuple[LogContents, Counter[str], set[int], dict]:
+    """The recorded files: (contents, messages per key, burst indices seen, latest recorder
+    metadata)."""
+    contents = LogContents()
+    per_key: Counter[str] = Counter()
+    burst_seen: set[int] = set()
+    for m in read_log(out_dir, contents=contents):
+        per_key[m.key] += 1
+        if m.key == keys.scan("burst"):
+            burst_seen.add(m.publish_time_ns - BURST_STAMP0)
+    meta = next((md for name, md in reversed(contents.metadata) if name == RECORDER_METADATA), {})
+    return contents, per_key, burst_seen, meta
+
+
+def run(args: argparse.Namespace) -> dict:
+    repo = str(Path(__file__).resolve().parents[3])
+    endpoint = free_endpoint()
+    out_dir = tempfile.mkdtemp(prefix="liftnav-bench-rec-")
+    cfg = os.path.join(out_dir, "recorder.yaml")
+    with open(cfg, "w") as f:
+        f.write(f"output_dir: {out_dir}\n")
+        if args.queue_max_msgs:
+            f.write(f"queue_max_msgs: {args.queue_max_msgs}\n")
+    router, rec = _start(repo, endpoint, cfg, _log_files(args.log_dir))
     try:
+        # ``bus`` stays referenced until the recorder has stopped: once the closed session's
+        # object is freed, what it still had queued for the router is lost (most of the burst).
         bus = ZenohBus.connect(endpoint, wait_s=20)
         try:
-            _wait_recorder(bus)
-            _log(f"sustained {args.rate_hz:.0f} Hz mixed traffic for {args.sustained_s:.0f} s")
-            n_sus, lag = sustained(bus, args.sustained_s, args.rate_hz)
-            _log(f"burst of {args.burst_n} scans")
-            rng = np.random.default_rng(3)
-            payloads = [_stamped(scan(rng, 0, "burst")) for _ in range(64)]
-            burst_key = keys.scan("burst")
-            t0 = time.perf_counter()
-            for i in range(args.burst_n):
-                payload, at = payloads[i % 64]
-                payload[at : at + 8] = (BURST_STAMP0 + i).to_bytes(8, "big")
-                bus.publish(burst_key, bytes(payload))
-            burst_pub_s = time.perf_counter() - t0
+            pub = _publish(bus, args)
         finally:
             bus.close()
         time.sleep(0.5)
@@ -174,16 +206,7 @@ def run(args: argparse.Namespace) -> dict:
             if p.poll() is None:
                 p.kill()
                 p.wait()
-    contents = LogContents()
-    per_key: Counter[str] = Counter()
-    burst_seen: set[int] = set()
-    for m in read_log(out_dir, contents=contents):
-        per_key[m.key] += 1
-        if m.key == keys.scan("burst"):
-            burst_seen.add(m.publish_time_ns - BURST_STAMP0)
-    meta = next(
-        (md for name, md in reversed(contents.metadata) if name == RECORDER_METADATA), {}
-    )  # the latest
+    contents, per_key, burst_seen, meta = _read_back(out_dir)
     dropped = json.loads(meta.get("dropped_by_key", "{}"))
     burst_key = keys.scan("burst")
     rec_burst = per_key[burst_key]
@@ -195,16 +218,16 @@ def run(args: argparse.Namespace) -> dict:
         shutil.rmtree(out_dir, ignore_errors=True)
     return {
         "sustained_rate_hz": args.rate_hz,
-        "sustained_published": n_sus,
+        "sustained_published": pub["n_sus"],
         "sustained_recorded": rec_sus,
         "sustained_dropped": drop_sus,
-        "sustained_publisher_max_lag_ms": round(lag * 1e3, 2),
+        "sustained_publisher_max_lag_ms": round(pub["lag_s"] * 1e3, 2),
         "burst_published": args.burst_n,
         "burst_recorded": rec_burst,
         "burst_dropped": drop_burst,
         "burst_accounted": rec_burst + drop_burst == args.burst_n,
-        "burst_publish_msgs_per_s": round(args.burst_n / burst_pub_s),
-        "burst_bytes_per_msg": len(payloads[0][0]),
+        "burst_publish_msgs_per_s": round(args.burst_n / pub["burst_pub_s"]),
+        "burst_bytes_per_msg": pub["burst_bytes"],
         "burst_missing_ranges": _ranges(sorted(set(range(args.burst_n)) - burst_seen))[:10],
         "recorder_drain_after_stop_s": round(drain_s, 2),
         "recorder_queue_high_water": int(meta.get("queue_high_water", 0)),
@@ -212,7 +235,7 @@ def run(args: argparse.Namespace) -> dict:
         "mcap_mb": mcap_mb,
         "mcap_dir": out_dir if args.keep else "",
         "targets": {
-            "sustained_zero_drops": drop_sus == 0 and rec_sus == n_sus,
+            "sustained_zero_drops": drop_sus == 0 and rec_sus == pub["n_sus"],
             "burst_all_kept_or_counted": rec_burst + drop_burst == args.burst_n,
         },
     }
