@@ -153,7 +153,8 @@ def validate(cfg: NavConfig) -> None:
         problems.append("local_costmap.width_m/height_m: must exceed 1 m")
     if cfg.controller.plugin not in CONTROLLER_PLUGINS:
         problems.append(
-            f"controller.plugin: use one of {', '.join(CONTROLLER_PLUGINS)}, not {cfg.controller.plugin!r}"
+            f"controller.plugin: use one of {', '.join(CONTROLLER_PLUGINS)}, not "
+            f"{cfg.controller.plugin!r}"
         )
     if cfg.planner.algorithm not in ("dijkstra", "astar"):
         problems.append(f"planner.algorithm: use dijkstra or astar, not {cfg.planner.algorithm!r}")
@@ -162,7 +163,8 @@ def validate(cfg: NavConfig) -> None:
     for name in cfg.recovery.behaviors:
         if name not in ("relocalize", "clear_costmaps", "rotate", "back_up"):
             problems.append(
-                f"recovery.behaviors: unknown behavior {name!r} (use relocalize, clear_costmaps, rotate, back_up)"
+                f"recovery.behaviors: unknown behavior {name!r} (use relocalize, clear_costmaps, "
+                "rotate, back_up)"
             )
     if cfg.teb.min_poses < 3 or cfg.teb.max_poses < cfg.teb.min_poses:
         problems.append("teb.min_poses/max_poses: need 3 <= min_poses <= max_poses")

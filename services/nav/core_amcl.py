@@ -94,13 +94,15 @@ class AmclParams:
                 raise ValueError(f"AmclParams.{f.name} must be a finite number, got {v!r}")
         if not 1 <= self.min_particles <= self.max_particles:
             raise ValueError(
-                f"AmclParams needs 1 <= min_particles <= max_particles, got {self.min_particles}, {self.max_particles}"
+                f"AmclParams needs 1 <= min_particles <= max_particles, got {self.min_particles}, "
+                f"{self.max_particles}"
             )
         if min(self.alpha1, self.alpha2, self.alpha3, self.alpha4) < 0:
             raise ValueError("AmclParams.alpha1..alpha4 must be >= 0")
         if self.z_hit < 0 or self.z_rand < 0 or self.z_hit + self.z_rand <= 0:
             raise ValueError(
-                f"AmclParams z_hit and z_rand must be >= 0 with a positive sum, got {self.z_hit}, {self.z_rand}"
+                f"AmclParams z_hit and z_rand must be >= 0 with a positive sum, got {self.z_hit}, "
+                f"{self.z_rand}"
             )
         for name in (
             "sigma_hit_m",
@@ -183,7 +185,8 @@ class Amcl:
     def set_map(
         self, grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float], floor_id: str
     ) -> None:
-        """Use a new map: build its likelihood field and drop every particle (re-initialise next)."""
+        """Use a new map: build its likelihood field and drop every particle (re-initialise
+        next)."""
         grid = np.asarray(grid)
         if grid.ndim != 2:
             raise AmclError(f"map grid must be 2-D, got shape {grid.shape}")
@@ -238,7 +241,8 @@ class Amcl:
         self.nomotion_updates = max(int(count), 0)
 
     def initialize_global(self) -> None:
-        """max_particles poses uniform over the map's free cells, yaw uniform (AMCL's global localization)."""
+        """max_particles poses uniform over the map's free cells, yaw uniform (AMCL's global
+        localization)."""
         self.field  # noqa: B018 (raises without a map)
         self._clear()
         n = self.config.max_particles
@@ -265,7 +269,8 @@ class Amcl:
         laser_mount_xyyaw: tuple[float, float, float],
         range_max_m: float,
     ) -> bool:
-        """Feed one scan with the odometry pose at its time. Returns True when a filter update ran."""
+        """Feed one scan with the odometry pose at its time. Returns True when a filter update
+        ran."""
         if not self.initialized:
             raise AmclError(
                 "filter not initialised: call initialize or initialize_global after set_map"
@@ -419,7 +424,8 @@ class Amcl:
         return self._estimate_cache
 
     def estimate(self) -> tuple[tuple[float, float, float], np.ndarray, int, bool]:
-        """(pose (x, y, yaw), cov 3x3, particle count, converged), carried forward to the latest odometry."""
+        """(pose (x, y, yaw), cov 3x3, particle count, converged), carried forward to the latest
+        odometry."""
         if not self.initialized:
             raise AmclError("filter not initialised: no estimate")
         pose, cov, converged = self._cluster_estimate()

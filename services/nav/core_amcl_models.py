@@ -2,7 +2,8 @@
 
 * ``sample_motion_odometry``: the odometry motion model for a differential drive,
   ``sample_motion_model_odometry`` of Thrun, Burgard & Fox, *Probabilistic Robotics* (2005),
-  table 5.6, exactly as Nav2 implements it (``nav2_amcl/src/motion_model/differential_motion_model.cpp``):
+  table 5.6, exactly as Nav2 implements it
+  (``nav2_amcl/src/motion_model/differential_motion_model.cpp``):
   the odometry step is split into rot1, trans, rot2; each is perturbed by a zero-mean Gaussian
   whose standard deviation is ``sqrt(alpha_i * ...)``; rotation noise uses the rotation folded
   into [0, pi/2] so that driving backwards is not charged as a half turn.
@@ -70,7 +71,8 @@ def sample_motion_odometry(
     alphas: tuple[float, float, float, float],
     rng: np.random.Generator,
 ) -> np.ndarray:
-    """Move (N, 3) particle poses [x, y, yaw] by the odometry step old -> new, with noise (in place)."""
+    """Move (N, 3) particle poses [x, y, yaw] by the odometry step old -> new, with noise (in
+    place)."""
     rot1, trans, rot2 = odometry_delta(old_odom, new_odom)
     s1, st, s2 = motion_std(rot1, trans, rot2, alphas)
     n = len(poses)
@@ -138,7 +140,8 @@ class LikelihoodField:
         self._table_key: tuple[float, float, float] | None = None
 
     def distance_at(self, xy: np.ndarray) -> np.ndarray:
-        """Distance [m] to the nearest obstacle at (..., 2) world points; ``max_dist_m`` off the map."""
+        """Distance [m] to the nearest obstacle at (..., 2) world points; ``max_dist_m`` off the
+        map."""
         r, c = self._cells(np.asarray(xy, float)[..., 0], np.asarray(xy, float)[..., 1])
         inside = (r >= 0) & (r < self.height) & (c >= 0) & (c < self.width)
         out = np.full(r.shape, self.max_dist_m, np.float64)
@@ -154,7 +157,8 @@ class LikelihoodField:
     def pz_table(
         self, z_hit: float, z_rand: float, sigma_hit_m: float, range_max_m: float
     ) -> np.ndarray:
-        """Per-cell ``pz`` with a one-cell border holding the off-map value (cached per parameters)."""
+        """Per-cell ``pz`` with a one-cell border holding the off-map value (cached per
+        parameters)."""
         key = (z_hit, z_rand, sigma_hit_m, range_max_m)
         if self._table is None or self._table_key != key:
             rand = z_rand / range_max_m

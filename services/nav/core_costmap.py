@@ -67,7 +67,8 @@ class Bounds:
 
 
 class Costmap2D:
-    """A uint8 cost grid with a resolution [m] and an origin (x, y) [m] of its bottom-left corner."""
+    """A uint8 cost grid with a resolution [m] and an origin (x, y) [m] of its bottom-left
+    corner."""
 
     def __init__(
         self,
@@ -79,7 +80,8 @@ class Costmap2D:
     ) -> None:
         if height <= 0 or width <= 0 or not resolution_m > 0:
             raise ValueError(
-                f"costmap needs positive size and resolution, got {height}x{width} at {resolution_m} m"
+                f"costmap needs positive size and resolution, got {height}x{width} at "
+                f"{resolution_m} m"
             )
         self.resolution_m = float(resolution_m)
         self.origin_xy = (float(origin_xy[0]), float(origin_xy[1]))
@@ -154,7 +156,8 @@ class Costmap2D:
 
 
 def shift_grid(data: np.ndarray, dr: int, dc: int, fill: int) -> np.ndarray:
-    """A copy of ``data`` whose cell (r, c) holds old (r + dr, c + dc); uncovered cells get ``fill``."""
+    """A copy of ``data`` whose cell (r, c) holds old (r + dr, c + dc); uncovered cells get
+    ``fill``."""
     h, w = data.shape
     out = np.full_like(data, fill)
     if abs(dr) >= h or abs(dc) >= w:

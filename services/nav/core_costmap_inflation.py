@@ -52,7 +52,8 @@ class InflationLayer:
     ) -> None:
         if not 0 < inscribed_radius_m <= circumscribed_radius_m <= inflation_radius_m:
             raise ValueError(
-                f"need 0 < inscribed ({inscribed_radius_m}) <= circumscribed ({circumscribed_radius_m}) <= inflation radius ({inflation_radius_m})"
+                f"need 0 < inscribed ({inscribed_radius_m}) <= circumscribed "
+                f"({circumscribed_radius_m}) <= inflation radius ({inflation_radius_m})"
             )
         self.name = name
         self.inscribed_radius_m = inscribed_radius_m
@@ -63,7 +64,8 @@ class InflationLayer:
 
     @property
     def circumscribed_cost(self) -> int:
-        """Cost at the circumscribed radius: a centre cost at or above it may put the footprint in collision."""
+        """Cost at the circumscribed radius: a centre cost at or above it may put the footprint in
+        collision."""
         return int(
             inflation_cost(
                 np.array([self.circumscribed_radius_m]),
@@ -113,7 +115,8 @@ class InflationLayer:
 class PeopleLayer:
     """Proxemic costs: ``amplitude exp(-(a^2 / 2 s_a^2 + l^2 / 2 s_l^2))`` with a (along the
     person's velocity) and l (across); s_a = sigma (1 + velocity_factor * speed) ahead of the
-    person and sigma behind; l uses ``sigma_side_m``. Cells within ``person_radius_m`` are lethal."""
+    person and sigma behind; l uses ``sigma_side_m``. Cells within ``person_radius_m`` are
+    lethal."""
 
     def __init__(
         self,

@@ -23,7 +23,8 @@ from services.nav.core_costmap import FREE, LETHAL, NO_INFORMATION, Bounds, Cost
 def polygon_mask(
     poly_xy: np.ndarray, cm: Costmap2D | tuple[int, int, float, tuple[float, float]]
 ) -> tuple[Bounds, np.ndarray]:
-    """Cells of a grid whose centres lie inside a convex polygon (any winding): (bounds, mask of the bounds)."""
+    """Cells of a grid whose centres lie inside a convex polygon (any winding): (bounds, mask of the
+    bounds)."""
     if isinstance(cm, Costmap2D):
         h, w, res, (ox, oy) = cm.height, cm.width, cm.resolution_m, cm.origin_xy
     else:
@@ -213,7 +214,8 @@ class StaticLayer:
             return
         if abs(master.resolution_m - self.resolution_m) > 1e-9:
             raise ValueError(
-                f"static layer: map resolution {self.resolution_m} m differs from the costmap's {master.resolution_m} m"
+                f"static layer: map resolution {self.resolution_m} m differs from the costmap's "
+                f"{master.resolution_m} m"
             )
         off_c = int(round((master.origin_xy[0] - self.origin_xy[0]) / self.resolution_m))
         off_r = int(round((master.origin_xy[1] - self.origin_xy[1]) / self.resolution_m))
@@ -273,7 +275,8 @@ class ObstacleLayer:
     def add_scan(
         self, sensor_xyyaw: tuple[float, float, float], ranges: np.ndarray, angles: np.ndarray
     ) -> None:
-        """Queue one scan: sensor pose in the costmap's frame, ranges [m] (inf/NaN = no return), beam angles [rad]."""
+        """Queue one scan: sensor pose in the costmap's frame, ranges [m] (inf/NaN = no return),
+        beam angles [rad]."""
         r = np.asarray(ranges, float)
         a = np.asarray(angles, float) + sensor_xyyaw[2]
         hit = np.isfinite(r) & (r > 0) & (r <= self.obstacle_max_range_m)

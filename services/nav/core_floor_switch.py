@@ -16,7 +16,8 @@ one until it is carried across. Two ways:
   T_f takes floor f's frame into the reference frame (``Building.transform_to_reference``, or
   map_mux's ``FloorTransform`` messages). The covariance is inflated by the alignment residuals
   (``rms_m`` of each transform) in x and y and by ``rms / lever_arm_m`` in yaw: a feature fit
-  with residual r over features about ``lever_arm_m`` apart is uncertain by about r / lever in angle.
+  with residual r over features about ``lever_arm_m`` apart is uncertain by about r / lever in
+  angle.
 
 Both add ``min_sigma_xy_m`` / ``min_sigma_yaw_rad`` so that AMCL's particle cloud is never too
 tight to absorb unmodelled error. The filter is then re-initialised with N(pose, cov) on the new
@@ -116,7 +117,8 @@ def carry_by_transform(
     rms_m: float,
     cfg: FloorSwitchConfig = FloorSwitchConfig(),
 ):
-    """Through the common frame: ``T_to^-1 . T_from . pose``, inflated by the residual. Returns (pose, cov)."""
+    """Through the common frame: ``T_to^-1 . T_from . pose``, inflated by the residual. Returns
+    (pose, cov)."""
     p, c = _check(pose_xyyaw, cov)
     if not (rms_m >= 0 and math.isfinite(rms_m)):
         raise FloorSwitchError(f"alignment rms_m must be >= 0, got {rms_m}")
@@ -170,7 +172,8 @@ def carry_pose_detailed(
     for f in (from_floor, to_floor):
         if f not in building.floors:
             raise FloorSwitchError(
-                f"unknown floor {f!r} in building {building.name!r}; floors: {', '.join(building.floors)}"
+                f"unknown floor {f!r} in building {building.name!r}; floors: "
+                f"{', '.join(building.floors)}"
             )
     if from_floor == to_floor:
         p, c = _check(pose_xyyaw, cov)
@@ -183,7 +186,8 @@ def carry_pose_detailed(
             )
         if not (e.serves(from_floor) and e.serves(to_floor)):
             raise FloorSwitchError(
-                f"elevator {elevator_id!r} does not serve both floors {from_floor!r} and {to_floor!r}"
+                f"elevator {elevator_id!r} does not serve both floors {from_floor!r} and "
+                f"{to_floor!r}"
             )
         pose, c = carry_by_door(pose_xyyaw, cov, e.stops[from_floor], e.stops[to_floor], cfg)
         return CarriedPose(pose, c, "door", from_floor, to_floor)
@@ -191,7 +195,8 @@ def carry_pose_detailed(
     t_to, rms_to, frame_to = _transform_of(to_floor, building, transforms)
     if frame_from != frame_to:
         raise FloorSwitchError(
-            f"transforms of floors {from_floor!r} and {to_floor!r} lead to different frames ({frame_from!r}, {frame_to!r})"
+            f"transforms of floors {from_floor!r} and {to_floor!r} lead to different frames "
+            f"({frame_from!r}, {frame_to!r})"
         )
     pose, c = carry_by_transform(pose_xyyaw, cov, t_from, t_to, math.hypot(rms_from, rms_to), cfg)
     return CarriedPose(pose, c, "transform", from_floor, to_floor)

@@ -128,7 +128,8 @@ def _node_at(g: PlanningGraph, xy: tuple[float, float], snap_radius_m: float, wh
     rr, cc = np.nonzero(win >= 0)
     if not len(rr):
         raise PlanningError(
-            f"{what} ({xy[0]:.2f}, {xy[1]:.2f}) is in an obstacle or too close to one (no free cell within {snap_radius_m} m)"
+            f"{what} ({xy[0]:.2f}, {xy[1]:.2f}) is in an obstacle or too close to one (no free "
+            f"cell within {snap_radius_m} m)"
         )
     d2 = (rr + r0 - r) ** 2 + (cc + c0 - c) ** 2
     i = int(np.argmin(d2))
@@ -182,7 +183,8 @@ def astar_path(g: PlanningGraph, s: int, t: int) -> tuple[list[int], float]:
 
 
 def smooth_path(xy: np.ndarray, cm: Costmap2D, cfg: GlobalPlannerParams) -> np.ndarray:
-    """Gradient smoothing with fixed end points; a point that would enter inscribed cost keeps its old place."""
+    """Gradient smoothing with fixed end points; a point that would enter inscribed cost keeps its
+    old place."""
     if len(xy) < 3:
         return xy.copy()
     orig = xy.copy()
@@ -212,7 +214,8 @@ def plan(
     cfg: GlobalPlannerParams,
     graph: PlanningGraph | None = None,
 ) -> Plan:
-    """Plan from ``start_xy`` to ``goal_xyyaw`` on ``cm`` (pass ``graph`` to reuse one built for it)."""
+    """Plan from ``start_xy`` to ``goal_xyyaw`` on ``cm`` (pass ``graph`` to reuse one built for
+    it)."""
     g = graph or build_graph(cm, cfg)
     s = _node_at(g, start_xy, cfg.snap_radius_m, "start")
     t = _node_at(g, goal_xyyaw[:2], cfg.snap_radius_m, "goal")
@@ -244,7 +247,8 @@ def plan(
 def path_blocked(
     cm: Costmap2D, poses: np.ndarray, start_index: int = 0, lookahead_m: float = 4.0
 ) -> bool:
-    """True when a path point within ``lookahead_m`` after ``start_index`` lies in inscribed or lethal cost."""
+    """True when a path point within ``lookahead_m`` after ``start_index`` lies in inscribed or
+    lethal cost."""
     if len(poses) == 0:
         return False
     xy = poses[start_index:, :2]

@@ -191,7 +191,8 @@ def distance_field(cm: Costmap2D) -> DistanceField:
 
 
 def clearance(field: DistanceField, pose, radius_m: float, probe_m: float = 0.6) -> Clearance:
-    """Free travel ahead and behind (a few probes along the heading) before the disc hits an obstacle."""
+    """Free travel ahead and behind (a few probes along the heading) before the disc hits an
+    obstacle."""
     c, s = math.cos(pose[2]), math.sin(pose[2])
     steps = np.arange(0.0, probe_m + 1e-9, 0.05)
 

@@ -44,7 +44,8 @@ def _raw_value(ctrl: Navigator, x: float, y: float) -> int:
 
 
 def elevator_for(ctrl: Navigator, g: NavGoal) -> str | None:
-    """The elevator a mode refers to: the named one, else the car holding the goal (enter) or the robot (exit)."""
+    """The elevator a mode refers to: the named one, else the car holding the goal (enter) or the
+    robot (exit)."""
     if g.elevator_id:
         return (
             g.elevator_id if any(z.elevator_id == g.elevator_id for z in ctrl.maps.zones) else None
@@ -83,12 +84,18 @@ def check_goal(ctrl: Navigator, g: NavGoal) -> str:
         if g.mode == "enter_elevator":
             z = next(z for z in ctrl.maps.zones if z.elevator_id == eid)
             if not point_in_convex(z.car_polygon, (g.x, g.y)):
-                return f"enter_elevator: goal ({g.x:.2f}, {g.y:.2f}) is not inside the car of elevator {eid!r}"
+                return (
+                    f"enter_elevator: goal ({g.x:.2f}, {g.y:.2f}) is not inside the car of "
+                    f"elevator {eid!r}"
+                )
         cost = _static_cost(ctrl, g.x, g.y)
     if cost >= LETHAL:
         if _raw_value(ctrl, g.x, g.y) < 0:
             return f"goal ({g.x:.2f}, {g.y:.2f}) is in unmapped space of floor {ctrl.floor_id!r}"
-        return f"goal ({g.x:.2f}, {g.y:.2f}) is inside an obstacle of the map of floor {ctrl.floor_id!r}"
+        return (
+            f"goal ({g.x:.2f}, {g.y:.2f}) is inside an obstacle of the map of floor "
+            f"{ctrl.floor_id!r}"
+        )
     return ""
 
 

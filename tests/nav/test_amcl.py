@@ -1,5 +1,5 @@
-"""The AMCL filter: KLD bound, motion thresholds, errors, convergence from a wrong pose (GDC floor 3),
-recovery after a kidnap and global localisation (a small asymmetric room)."""
+"""The AMCL filter: KLD bound, motion thresholds, errors, convergence from a wrong pose (GDC floor
+3), recovery after a kidnap and global localisation (a small asymmetric room)."""
 
 from __future__ import annotations
 
@@ -63,7 +63,8 @@ def room_loop(start: tuple[float, float], laps: int = 1) -> np.ndarray:
 
 def test_kld_limit_hand_computed() -> None:
     cfg = AmclParams(min_particles=1, max_particles=100000)  # kld_err 0.05, kld_z 0.99
-    # k = 11: b = 2/90, x = 1 - b + sqrt(b) * 0.99 = 1.125358, n = ceil(10 / 0.1 * x^3) = ceil(142.52) = 143
+    # k = 11: b = 2/90, x = 1 - b + sqrt(b) * 0.99 = 1.125358,
+    # n = ceil(10 / 0.1 * x^3) = ceil(142.52) = 143
     np.testing.assert_array_equal(kld_limit([1, 2, 11, 101], cfg), [100000, 20, 143, 1140])
     clamped = AmclParams(min_particles=500, max_particles=1000)
     np.testing.assert_array_equal(kld_limit([2, 11, 101, 1000], clamped), [500, 500, 1000, 1000])

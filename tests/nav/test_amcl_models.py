@@ -32,7 +32,8 @@ def test_odometry_delta_ignores_heading_of_a_tiny_step() -> None:
 
 def test_motion_std_hand_computed() -> None:
     # rot1 = pi/4, trans = sqrt 2 with alphas (0.1, 0.2, 0.3, 0.4):
-    # s_rot1 = sqrt(0.1 (pi/4)^2 + 0.2 * 2) = 0.679474, s_trans = sqrt(0.3 * 2 + 0.4 (pi/4)^2 * 2) = 1.045696
+    # s_rot1 = sqrt(0.1 (pi/4)^2 + 0.2 * 2) = 0.679474,
+    # s_trans = sqrt(0.3 * 2 + 0.4 (pi/4)^2 * 2) = 1.045696
     s1, st, s2 = motion_std(math.pi / 4, math.sqrt(2), math.pi / 4, (0.1, 0.2, 0.3, 0.4))
     assert s1 == pytest.approx(0.6794741, abs=1e-6)
     assert st == pytest.approx(1.0456960, abs=1e-6)
@@ -53,7 +54,8 @@ def test_noise_free_motion_moves_particles_in_their_own_frame() -> None:
         poses, (5.0, 5.0, 0.0), (6.0, 5.0, 0.0), (0, 0, 0, 0), np.random.default_rng(0)
     )
     np.testing.assert_allclose(poses, [[1.0, 3.0, math.pi / 2], [1.0, 0.0, 0.0]], atol=1e-12)
-    # A turn on the spot followed by a step: odom (0,0,0) -> (0, 1, pi/2) is rot1 = pi/2, trans 1, rot2 0.
+    # A turn on the spot followed by a step:
+    # odom (0,0,0) -> (0, 1, pi/2) is rot1 = pi/2, trans 1, rot2 0.
     p = np.array([[0.0, 0.0, math.pi]])
     sample_motion_odometry(
         p, (0.0, 0.0, 0.0), (0.0, 1.0, math.pi / 2), (0, 0, 0, 0), np.random.default_rng(0)
@@ -120,7 +122,8 @@ def test_likelihood_field_weights_hand_computed() -> None:
     # A 0.3 m beam ends at x = 0.85 (d = 0.2 m): pz = 0.8 exp(-0.04 / 0.08) + 0.05.
     w = f.weights(poses[:1], np.array([0.3]), np.array([0.0]), (0.0, 0.0, 0.0), **kw)
     assert w[0] == pytest.approx(1 + (0.8 * math.exp(-0.5) + 0.05) ** 3, rel=1e-6)
-    # The laser mount 0.2 m ahead of base: pose 1 sees what pose 0 sees; pose 2 with a beam at -90 deg too.
+    # The laser mount 0.2 m ahead of base: pose 1 sees what pose 0 sees; pose 2 with a beam at
+    # -90 deg too.
     w = f.weights(poses, np.array([0.5]), np.array([0.0]), (0.2, 0.0, 0.0), **kw)
     assert w[1] == pytest.approx(1 + 0.85**3)
     w2 = f.weights(poses[2:], np.array([0.5]), np.array([-math.pi / 2]), (0.2, 0.0, 0.0), **kw)

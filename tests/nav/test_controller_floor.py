@@ -1,5 +1,6 @@
 """Floor switch in the controller: a new floor's map after a ride re-initialises AMCL at the pose
-carried through the car door, rebuilds the costmaps for that floor, and fails the old floor's goal."""
+carried through the car door, rebuilds the costmaps for that floor, and fails the old floor's
+goal."""
 
 from __future__ import annotations
 
@@ -78,7 +79,8 @@ def test_same_floor_new_version_keeps_the_pose(gdc_building):
 
 
 def test_amcl_map_has_the_car_box_behind_the_door():
-    """map_with_cars: walls occupied, interior free, the door line as mapped, elsewhere untouched."""
+    """map_with_cars: walls occupied, interior free, the door line as mapped, elsewhere
+    untouched."""
     from services.nav.costmaps import map_with_cars
     from shared.building import Building, Door, Elevator, Floor
 

@@ -39,14 +39,17 @@ def test_door_frame_points_into_the_car() -> None:
 
 
 def test_carry_by_door_hand_computed() -> None:
-    # Old floor: door along +x at y = 0, car towards +y. New floor: door along +y at x = 10, car towards -x.
+    # Old floor: door along +x at y = 0, car towards +y.
+    # New floor: door along +y at x = 10, car towards -x.
     old, new = Door((0.0, 0.0), (2.0, 0.0)), Door((10.0, 5.0), (10.0, 7.0))
-    # 1 m inside the car, facing the hallway: relative to the door (x into the car) that is (1, 0, pi).
+    # 1 m inside the car, facing the hallway: relative to the door (x into the car) that is
+    # (1, 0, pi).
     pose, cov = carry_by_door((1.0, 1.0, -math.pi / 2), np.diag([0.04, 0.01, 0.001]), old, new)
     assert pose[0] == pytest.approx(9.0)
     assert pose[1] == pytest.approx(6.0)
     assert math.cos(pose[2]) == pytest.approx(1.0)  # facing +x, out of the car
-    # Rotated by +90 deg (x and y variances swap) plus 2 * 0.05^2 for the two doors; yaw + 4 * 0.05^2 / 2^2.
+    # Rotated by +90 deg (x and y variances swap) plus 2 * 0.05^2 for the two doors;
+    # yaw + 4 * 0.05^2 / 2^2.
     np.testing.assert_allclose(
         np.diag(cov), [0.01 + 0.005, 0.04 + 0.005, 0.001 + 0.0025], atol=1e-12
     )
@@ -68,7 +71,8 @@ def test_door_width_mismatch_and_floor_of_uncertainty_inflate_the_covariance() -
 
 
 def test_carry_by_transform_hand_computed() -> None:
-    # from -> ref: shift by (1, 0); to -> ref: rotate by +90 deg. (1, 1, 0) -> ref (2, 1, 0) -> to (1, -2, -pi/2).
+    # from -> ref: shift by (1, 0); to -> ref: rotate by +90 deg.
+    # (1, 1, 0) -> ref (2, 1, 0) -> to (1, -2, -pi/2).
     pose, cov = carry_by_transform(
         (1.0, 1.0, 0.0),
         np.diag([0.01, 0.0, 0.0]),
@@ -97,7 +101,7 @@ def test_carry_pose_on_gdc_picks_the_method(gdc_building) -> None:
     # The two ways agree to within the alignment's residual, and the transform is the less certain.
     assert math.dist(door.pose[:2], tr.pose[:2]) < 0.5
     assert tr.cov[0, 0] > door.cov[0, 0]
-    # map_mux's FloorTransform messages (floor -> reference) may stand in for the building's own fit.
+    # map_mux's FloorTransform messages (floor -> reference) may stand in for the building's fit.
     msgs = {
         f: FloorTransform(
             building="gdc", floor_id=f, to_floor="2", x=t.x, y=t.y, yaw=t.yaw, rms_m=0.3
@@ -179,7 +183,8 @@ def test_relocalises_within_2_m_after_a_ride_on_gdc(gdc_building, method: str) -
 def _drive_errors(
     amcl: Amcl, grid: np.ndarray, truth: np.ndarray, rng: np.random.Generator
 ) -> list[tuple[float, float, float]]:
-    """(driven [m], position error, yaw error) per scan while driving ``truth`` on ``grid`` (5 cm, origin 0)."""
+    """(driven [m], position error, yaw error) per scan while driving ``truth`` on ``grid`` (5 cm,
+    origin 0)."""
     sim = ScanSimulator(grid, 0.05, (0.0, 0.0))
     odom = DriftingOdometry()
     out, driven, prev = [], 0.0, truth[0]
@@ -198,7 +203,8 @@ def _drive_errors(
 @pytest.mark.parametrize("carried", [True, False])
 def test_carrying_is_what_relocalises_in_a_rotated_frame(carried: bool) -> None:
     """Floor B's map is floor A's room turned by -90 deg (its own SLAM frame): B = T_BA . A with
-    T_BA = (0, 12 m, -90 deg). The door-carried pose relocalises within 2 m; the raw one does not."""
+    T_BA = (0, 12 m, -90 deg). The door-carried pose relocalises within 2 m; the raw one does
+    not."""
     grid_a = room_grid()
     grid_b = np.rot90(grid_a, 1).copy()  # out[i, j] = a[j, W - 1 - i]: (x, y) -> (y, 12 - x)
     t_ba = SE2(0.0, 12.0, -math.pi / 2)

@@ -20,7 +20,9 @@ CONFIG = REPO / "deploy" / "params" / "nav.yaml"
 def make(gdc_building, tmp_path, start: str) -> NavSim:
     sim = tmp_path / "sim.yaml"
     sim.write_text(
-        f"seed: 2\npeople: {{per_floor: 0}}\nelevators: {{dwell_s: 120.0, nudge_after_s: 200.0, start_floor: '3'}}\nrobot: {{start: '{start}'}}\n"
+        "seed: 2\npeople: {per_floor: 0}\n"
+        "elevators: {dwell_s: 120.0, nudge_after_s: 200.0, start_floor: '3'}\n"
+        f"robot: {{start: '{start}'}}\n"
     )
     world = World.from_files(gdc_building, sim, robot="r1")
     ns = NavSim(world, load_config(NavConfig, CONFIG))

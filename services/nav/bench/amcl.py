@@ -63,7 +63,8 @@ def _sim_drive(
     rng: np.random.Generator,
     start_odom=(0.0, 0.0, 0.0),
 ):
-    """Drive the filter along true poses; yields per step (driven_m, est, truth, updated, update_s)."""
+    """Drive the filter along true poses; yields per step (driven_m, est, truth, updated,
+    update_s)."""
     odom = DriftingOdometry(start_xyyaw=start_odom)
     driven = 0.0
     prev = truth[0]
@@ -152,7 +153,8 @@ def _reloc_distance(
     rng: np.random.Generator,
     config: AmclParams,
 ) -> tuple[float, float]:
-    """Drive out of the car on the new floor; (distance until relocalised for good, initial error)."""
+    """Drive out of the car on the new floor; (distance until relocalised for good, initial
+    error)."""
     fmap = building.load_map(carried.to_floor)
     nx, ny = door_to.inward_normal
     ax, ay = door_to.along
@@ -213,7 +215,8 @@ def bench_floor_switch(
                     res[method].append(d)
                     init[method].append(e0)
                     _log(
-                        f"floor switch {a}->{b} via {e.id} ({method}): initial error {e0:.2f} m, relocalised after {d:.2f} m"
+                        f"floor switch {a}->{b} via {e.id} ({method}): initial error {e0:.2f} m, "
+                        f"relocalised after {d:.2f} m"
                     )
     out: dict[str, float | int] = {"floor_switch_trials": len(res["door"])}
     for method, key in (
@@ -241,7 +244,8 @@ def run_all(
         building, "3", seed + 1, AmclParams(), max_route_m=40.0 if quick else None
     )
     _log(
-        f"  rms {track['rms_m']:.3f} m, yaw {track['yaw_rms_deg']:.2f} deg over {track['route_m']} m"
+        f"  rms {track['rms_m']:.3f} m, yaw {track['yaw_rms_deg']:.2f} deg over "
+        f"{track['route_m']} m"
     )
     _log("floor switch between floors 2 and 3")
     fs = bench_floor_switch(building, ("2", "3"), seed + 2, trials=1 if quick else 2)

@@ -67,7 +67,8 @@ class NavSim:
         return t.floor_id, t.pose.as_tuple()
 
     def start(self, sigma_xy_m: float = 0.1, sigma_yaw_rad: float = 0.05) -> None:
-        """Load the robot's floor's map and start AMCL at its true pose (as the sim start location)."""
+        """Load the robot's floor's map and start AMCL at its true pose (as the sim start
+        location)."""
         floor, pose = self.truth()
         self.ctrl.on_odom(self.world.odometry(self.robot))
         self.ctrl.on_initial_pose(
@@ -102,7 +103,8 @@ class NavSim:
         self.ctrl.on_people(PeopleTracks(floor_id=floor, tracks=tracks))
 
     def run_for(self, duration_s: float, until_done: bool = True, measure: bool = True) -> str:
-        """Run world and nav for ``duration_s`` of sim time (control at the config's rate); returns the final state."""
+        """Run world and nav for ``duration_s`` of sim time (control at the config's rate); returns
+        the final state."""
         w = self.world
         period = 1.0 / self.cfg.controller.control_rate_hz
         phys = w.cfg.physics_dt_s
@@ -143,7 +145,8 @@ class NavSim:
         mode: str = "normal",
         tolerance_m: float = 0.25,
     ):
-        """Send a goal and drive until it ends or ``timeout_s``; returns (reply, final state, reason)."""
+        """Send a goal and drive until it ends or ``timeout_s``; returns (reply, final state,
+        reason)."""
         reply = self.ctrl.handle_goal(
             NavGoal(
                 goal_id=goal_id,

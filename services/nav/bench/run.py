@@ -50,7 +50,8 @@ def _log(msg: str) -> None:
 
 
 def longest_plan_ms(ns: NavSim, repeats: int = 3) -> tuple[float, float, tuple[str, str]]:
-    """(median ms, path length m, (from, to)) for the farthest-apart pair of locations that plans."""
+    """(median ms, path length m, (from, to)) for the farthest-apart pair of locations that
+    plans."""
     locs = ns.world.building.floor(ns.ctrl.floor_id).locations
     names = list(locs)
     pairs = sorted(
@@ -133,10 +134,12 @@ def run_bench(
         for c in world.truth_robot("r1").collisions:
             if c.stamp_ns >= int(t0 * 1e9):
                 _log(
-                    f"    collision with {c.what} at ({c.x:.2f}, {c.y:.2f}), t = {c.stamp_ns / 1e9 - t0:.1f} s into the goal"
+                    f"    collision with {c.what} at ({c.x:.2f}, {c.y:.2f}), t = "
+                    f"{c.stamp_ns / 1e9 - t0:.1f} s into the goal"
                 )
         _log(
-            f"  goal {len(results)}/{goals}: ({x:.1f}, {y:.1f}) {p.length_m:.1f} m: {state} in {world.t_s - t0:.0f} s sim"
+            f"  goal {len(results)}/{goals}: ({x:.1f}, {y:.1f}) {p.length_m:.1f} m: {state} in "
+            f"{world.t_s - t0:.0f} s sim"
             f" {'' if ok else '(' + reason + ')'}; collisions so far {ns.collisions()}"
         )
         if not ok:
