@@ -204,14 +204,16 @@ def load_alignment(path: str | Path, b: Building) -> BuildingFrames:
         ) from None
     if not isinstance(doc, dict) or not isinstance(doc.get("transforms"), dict):
         raise AlignmentError(
-            f"{path}: expected a mapping with 'transforms:' (write one with `liftnav align BUILDING --all --write`)"
+            f"{path}: expected a mapping with 'transforms:' (write one with `liftnav align "
+            "BUILDING --all --write`)"
         )
     if doc.get("building") not in (None, b.name):
         raise AlignmentError(f"{path}: building {doc.get('building')!r} is not {b.name!r}")
     ref = str(doc.get("reference_floor", b.reference_floor))
     if ref != b.reference_floor:
         raise AlignmentError(
-            f"{path}: reference_floor {ref!r} differs from the building file's {b.reference_floor!r}; re-run `liftnav align --all --write`"
+            f"{path}: reference_floor {ref!r} differs from the building file's "
+            f"{b.reference_floor!r}; re-run `liftnav align --all --write`"
         )
     frames = BuildingFrames(ref)
     for f, tr in doc["transforms"].items():

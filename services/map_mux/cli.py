@@ -1,4 +1,5 @@
-"""``liftnav align``: align one floor's map frame into another's, or every floor into the building frame."""
+"""``liftnav align``: align one floor's map frame into another's, or every floor into the building
+frame."""
 
 from __future__ import annotations
 
@@ -87,7 +88,8 @@ def _load(args: argparse.Namespace) -> tuple[Building, MapMuxConfig]:
         cfg = load_config(MapMuxConfig, args.config)
     except BuildingError as exc:
         raise CliError(
-            f"{args.building}: {len(exc.problems)} problem(s), first: {exc.problems[0] if exc.problems else exc}"
+            f"{args.building}: {len(exc.problems)} problem(s), first: "
+            f"{exc.problems[0] if exc.problems else exc}"
         ) from None
     except ConfigError as exc:
         raise CliError(str(exc)) from None
@@ -125,7 +127,9 @@ def _align(args: argparse.Namespace) -> int:
         print(json.dumps(out))
     else:
         print(
-            f"{args.floor} -> {to} ({method}): x {r.transform.x:+.4f} m, y {r.transform.y:+.4f} m, yaw {math.degrees(r.transform.yaw):+.4f} deg; rms {r.rms_m:.3f} m over {len(r.names)} features"
+            f"{args.floor} -> {to} ({method}): x {r.transform.x:+.4f} m, "
+            f"y {r.transform.y:+.4f} m, yaw {math.degrees(r.transform.yaw):+.4f} deg; "
+            f"rms {r.rms_m:.3f} m over {len(r.names)} features"
         )
         for n, v in r.residuals_by_name().items():
             print(f"  {n:32s} {v:.3f} m{'  OUTLIER' if n in r.outliers() else ''}")
@@ -166,7 +170,8 @@ def _align_all(args, b: Building, rng, settings) -> int:
     else:
         for f, t in out["transforms"].items():
             print(
-                f"{f} -> {b.reference_floor}: x {t['x_m']:+.4f} m, y {t['y_m']:+.4f} m, yaw {math.degrees(t['yaw_rad']):+.4f} deg ({t['method']}, rms {t['rms_m']:.3f} m)"
+                f"{f} -> {b.reference_floor}: x {t['x_m']:+.4f} m, y {t['y_m']:+.4f} m, yaw "
+                f"{math.degrees(t['yaw_rad']):+.4f} deg ({t['method']}, rms {t['rms_m']:.3f} m)"
             )
         if "written" in out:
             print(f"wrote {out['written']}")

@@ -41,7 +41,8 @@ class AlignmentError(ValueError):
 
 @dataclass(frozen=True)
 class PsoParams:
-    """PSO settings. Bounds (9)-(11): alpha in [yaw_min, yaw_max), dx, dy within +-translation_bound_m.
+    """PSO settings. Bounds (9)-(11): alpha in [yaw_min, yaw_max), dx, dy within
+    +-translation_bound_m.
 
     The paper bounds the translation by twice the map's size (``paper_translation_bound_m``).
     """
@@ -138,12 +139,14 @@ def check_features(
     if len(names) < 2:
         shown = ", ".join(names) if names else "none"
         raise AlignmentError(
-            f"floors {src_floor!r} and {dst_floor!r} share {len(names)} feature(s) ({shown}); need >= 2 to align: "
-            "add the same named features to both floors, an elevator that stops at both, or a known to_reference"
+            f"floors {src_floor!r} and {dst_floor!r} share {len(names)} feature(s) ({shown}); "
+            "need >= 2 to align: add the same named features to both floors, an elevator that "
+            "stops at both, or a known to_reference"
         )
     if np.max(np.linalg.norm(src - src[0], axis=1)) < 1e-6:
         raise AlignmentError(
-            f"floors {src_floor!r} and {dst_floor!r}: the common features of {src_floor!r} all lie at one point; cannot fix the rotation"
+            f"floors {src_floor!r} and {dst_floor!r}: the common features of {src_floor!r} all "
+            "lie at one point; cannot fix the rotation"
         )
 
 
@@ -160,12 +163,14 @@ def align_pso(
     rng: np.random.Generator,
     params: PsoParams = PsoParams(),
 ) -> AlignResult:
-    """Particle swarm optimisation of J (7) over (alpha, dx, dy) within bounds (9)-(11), as the paper.
+    """Particle swarm optimisation of J (7) over (alpha, dx, dy) within bounds (9)-(11), as the
+    paper.
 
     Global-best PSO: v <- w v + c1 r1 (p_best - x) + c2 r2 (g_best - x); x <- x + v, with alpha
     wrapped into [alpha_min, alpha_max) when the full circle is allowed (constraint (9) is a
-    circle; attractions then take the shorter way round) and clipped otherwise; translations are clipped to the box (10)-(11). Velocities are
-    limited to half the box. Stops after ``max_iterations`` or when the best J stalls.
+    circle; attractions then take the shorter way round) and clipped otherwise; translations are
+    clipped to the box (10)-(11). Velocities are limited to half the box. Stops after
+    ``max_iterations`` or when the best J stalls.
     """
     p = params
     lo = np.array([p.alpha_min_rad, -p.translation_bound_m, -p.translation_bound_m])

@@ -163,7 +163,8 @@ def refine_icp(
             frac,
             rms,
             False,
-            f"refinement moved {shift:.2f} m / {math.degrees(turn):.1f} deg from the feature fit; kept the feature fit",
+            f"refinement moved {shift:.2f} m / {math.degrees(turn):.1f} deg from the feature "
+            "fit; kept the feature fit",
         )
     return RefineResult(t, seed, it, frac, rms, True)
 

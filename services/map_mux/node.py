@@ -1,6 +1,7 @@
 """map_mux node: one per building, serving every robot's map (ARCHITECTURE section 2).
 
-Reads   ``liftnav/*/elevator/floor``            FloorState (a non-empty floor_id sets the robot's floor)
+Reads   ``liftnav/*/elevator/floor``            FloorState (a non-empty floor_id sets the
+                                                robot's floor)
 Writes  ``liftnav/<robot>/map``                 OccupancyGrid, the moment that robot's floor changes
 Serves  ``liftnav/<robot>/map`` (``liftnav/*/map``)  the robot's current map; no reply while unknown
         ``liftnav/building/<b>/map/<floor>``     OccupancyGrid (``.../map/*``: every floor)
@@ -147,7 +148,8 @@ class MapMuxNode:
                 log.info("robot %s on floor %s: map published", robot, msg.floor_id)
 
     def _serve_robot_map(self, key: str, _req: object) -> object:
-        """One robot's map, or every known robot's for a wildcard; nothing while the floor is unknown."""
+        """One robot's map, or every known robot's for a wildcard; nothing while the floor is
+        unknown."""
         with self._lock:
             if "*" in key.split("?")[0]:
                 return [

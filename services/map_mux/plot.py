@@ -1,4 +1,5 @@
-"""``liftnav align --plot``: both floors' walls overlaid in the target floor's frame after alignment."""
+"""``liftnav align --plot``: both floors' walls overlaid in the target floor's frame after
+alignment."""
 
 from __future__ import annotations
 
@@ -21,7 +22,8 @@ def plot_overlay(
     dst_features: np.ndarray | None = None,
     max_points: int = 60000,
 ) -> None:
-    """Write a PNG: target walls (black), source walls moved by ``t`` (red), features (circles / crosses)."""
+    """Write a PNG: target walls (black), source walls moved by ``t`` (red), features (circles /
+    crosses)."""
     import matplotlib
 
     matplotlib.use("Agg")

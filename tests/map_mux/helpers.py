@@ -12,7 +12,8 @@ from tests.conftest import GDC_BUILDING
 def gdc_copy(
     tmp: Path, extra_floors: list[dict] | None = None, drop_elevators_on: tuple[str, ...] = ()
 ) -> Path:
-    """Write ``tmp/building.yaml``: the GDC building, maps by absolute path, optional extra floors."""
+    """Write ``tmp/building.yaml``: the GDC building, maps by absolute path, optional extra
+    floors."""
     doc = yaml.safe_load(GDC_BUILDING.read_text())
     for f in doc["floors"]:
         f["map"] = str((GDC_BUILDING.parent / f["map"]).resolve())

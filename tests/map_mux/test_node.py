@@ -1,4 +1,5 @@
-"""map_mux node over InMemoryBus: per-robot switching, latched queries, building queryables, health."""
+"""map_mux node over InMemoryBus: per-robot switching, latched queries, building queryables,
+health."""
 
 from __future__ import annotations
 

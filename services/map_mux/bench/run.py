@@ -1,4 +1,5 @@
-"""Floor alignment and map switching: closed form, PSO (as the paper), RANSAC, ICP refine, switch latency.
+"""Floor alignment and map switching: closed form, PSO (as the paper), RANSAC, ICP refine,
+switch latency.
 
 Prints closed_ms (median time of the closed form on GDC 3 -> 2) and closed_gap (its J over the
 best J found by PSO and Nelder-Mead restarts, minus 1: <= 0 means it is the optimum); pso_ms and
@@ -108,7 +109,8 @@ def bench_features(b, rng: np.random.Generator, pso_runs: int, ransac_trials: in
             best_other = min(best_other, r.cost_j)
         closed_gaps.append(jc / best_other - 1)
     _say(
-        f"closed {closed_ms:.3f} ms; PSO median {np.median(pso_ms):.1f} ms, worst gap {max(pso_gaps):.2e}"
+        f"closed {closed_ms:.3f} ms; PSO median {np.median(pso_ms):.1f} ms, worst gap "
+        f"{max(pso_gaps):.2e}"
     )
     # RANSAC: one corrupted feature. (a) the real GDC 3 -> 2 pairs (6, four of them within 5 m of
     # each other: a far corner moved along the arc round that cluster is unidentifiable);
@@ -154,7 +156,8 @@ def _ransac_trials(
     trials: int,
     noise_m: float,
 ) -> float:
-    """Share of trials where RANSAC flags exactly the corrupted feature and matches the fit without it."""
+    """Share of trials where RANSAC flags exactly the corrupted feature and matches the fit without
+    it."""
     ok = 0
     c = src.mean(axis=0)
     for _ in range(trials):
@@ -197,7 +200,8 @@ def bench_refine(
             e.append(float(np.linalg.norm(t.apply(cen) - t_true.apply(cen)) / fm.resolution_m))
             d.append(abs(math.degrees(wrap_angle(t.yaw - t_true.yaw))))
     _say(
-        f"refine: worst {max(errs):.3f} cells / {max(degs):.4f} deg over {trials} trials (seed worst {max(seed_errs):.2f} cells / {max(seed_degs):.3f} deg)"
+        f"refine: worst {max(errs):.3f} cells / {max(degs):.4f} deg over {trials} trials (seed "
+        f"worst {max(seed_errs):.2f} cells / {max(seed_degs):.3f} deg)"
     )
     return {
         "refine_err_cells": max(errs),
