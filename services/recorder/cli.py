@@ -29,7 +29,8 @@ def register(cli) -> None:
 
 
 def publish_traffic(bus, duration_s: float, rate_hz: float, robot: str = "r1") -> int:
-    """Publish mixed sample traffic (every type first) at ``rate_hz`` for ``duration_s``; returns the count."""
+    """Publish mixed sample traffic (every type first) at ``rate_hz`` for ``duration_s``; returns
+    the count."""
     import numpy as np
 
     from shared.sample_traffic import mixed_traffic

@@ -68,7 +68,8 @@ STAMP_FORMAT = "%Y%m%dT%H%M%SZ"  # the UTC start time in a recording's name
 
 
 def file_name(prefix: str, start_ns: int, seq: int) -> str:
-    return f"{prefix}_{datetime.fromtimestamp(start_ns / 1e9, UTC).strftime(STAMP_FORMAT)}_{seq:04d}.mcap"
+    stamp = datetime.fromtimestamp(start_ns / 1e9, UTC).strftime(STAMP_FORMAT)
+    return f"{prefix}_{stamp}_{seq:04d}.mcap"
 
 
 def start_of(name: str, prefix: str) -> int | None:

@@ -174,7 +174,8 @@ class RecorderWriter:
         self.snapshot = self._snapshot()
 
     def tick(self, force: bool = False) -> None:
-        """Flush when due (then rotate, or stop on low space), write the counters, apply retention."""
+        """Flush when due (then rotate, or stop on low space), write the counters, apply
+        retention."""
         now = self.mono()
         w = self._writer
         if w is not None and (force or now >= self._next_flush):

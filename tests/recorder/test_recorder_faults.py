@@ -224,7 +224,8 @@ def small_tmpfs(tmp_path):
     )
     if r.returncode != 0:
         pytest.skip(
-            f"cannot mount a tmpfs here ({r.stderr.decode().strip()}); the /dev/full test covers the full device"
+            f"cannot mount a tmpfs here ({r.stderr.decode().strip()}); the /dev/full test covers "
+            "the full device"
         )
     try:
         yield mnt

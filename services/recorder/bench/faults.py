@@ -99,7 +99,8 @@ def _disk_full_on(args: argparse.Namespace, mnt: Path, root: Path, min_free_mb: 
     rec_dir = mnt / "rec"
     cfg = root / "recorder.yaml"
     cfg.write_text(
-        f"output_dir: {rec_dir}\nkey_expr: liftnav/**\nmin_free_mb: {min_free_mb}\nchunk_size_bytes: 65536\n"
+        f"output_dir: {rec_dir}\nkey_expr: liftnav/**\n"
+        f"min_free_mb: {min_free_mb}\nchunk_size_bytes: 65536\n"
         f"keep_total_mb: 0\nstats_period_s: 1.0\n"
     )
     router = subprocess.Popen(
@@ -210,7 +211,8 @@ def _fill_and_free(args: argparse.Namespace, mnt: Path, pub: _Publisher) -> dict
 
 
 def _wait_received(health: list, sent: int, timeout_s: float = 30.0) -> None:
-    """Until the recorder's Health says it received all ``sent`` (nothing in flight when it stops)."""
+    """Until the recorder's Health says it received all ``sent`` (nothing in flight when it
+    stops)."""
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         if health and health[-1][1].msgs_in.get(KEY, 0) >= sent:
