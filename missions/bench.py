@@ -1,4 +1,4 @@
-"""Missions end to end: N full demos (every service a process) with random seeds, floors, places and people.
+"""Missions end to end: N full demos (each service a process), random seeds, floors, places, people.
 
 Prints success share, durations, distances to people, collisions and CPU by service. Default:
 the generated 10-floor building, random start and goal floors and offices per run; with
@@ -98,10 +98,12 @@ def run(args: argparse.Namespace) -> dict:
         cause = (
             ""
             if rep.get("success")
-            else f": {rep.get('last_error', '')} (in {stuck.get('state')} for {stuck.get('for_s')} s)"
+            else f": {rep.get('last_error', '')} "
+            f"(in {stuck.get('state')} for {stuck.get('for_s')} s)"
         )
         print(
-            f"[bench mission]   -> {'ok' if rep.get('success') else 'FAILED'} in {rep.get('duration_s', 0)} s{cause}",
+            f"[bench mission]   -> {'ok' if rep.get('success') else 'FAILED'} "
+            f"in {rep.get('duration_s', 0)} s{cause}",
             file=sys.stderr,
             flush=True,
         )

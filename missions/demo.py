@@ -82,14 +82,16 @@ def register(cli) -> None:
         "--devices",
         choices=tuple(DEPLOYMENTS),
         default="sim",
-        help="sim: the simulator's devices; emulated: the real drivers talking to emulators of each device (default sim)",
+        help="sim: the simulator's devices; emulated: the real drivers talking to emulators "
+        "of each device (default sim)",
     )
     p.add_argument(
         "--unplug",
         action="append",
         default=[],
         metavar="DEVICE@AT_S+FOR_S",
-        help="with --devices emulated: unplug a device AT_S s into the mission for FOR_S s (e.g. lidar@60+5; repeatable)",
+        help="with --devices emulated: unplug a device AT_S s into the mission for FOR_S s "
+        "(e.g. lidar@60+5; repeatable)",
     )
     p.add_argument(
         "--robots",
@@ -135,7 +137,8 @@ def prepare(args: argparse.Namespace, out: Path) -> tuple[Path, str, str]:
         from services.hw_bridge.generator import generate_building
 
         _say(
-            f"generating the {args.floors}-floor office building (seed {args.seed}) in {out / 'building'}"
+            f"generating the {args.floors}-floor office building (seed {args.seed}) "
+            f"in {out / 'building'}"
         )
         path = generate_building(out / "building", floors=args.floors, seed=args.seed)
     try:
@@ -147,7 +150,8 @@ def prepare(args: argparse.Namespace, out: Path) -> tuple[Path, str, str]:
         floor, _, loc = spec.partition(":")
         if floor not in b.floors:
             raise CliError(
-                f"{what} {spec}: unknown floor {floor!r}; floors: {', '.join(b.floor_ids_by_level())}"
+                f"{what} {spec}: unknown floor {floor!r}; "
+                f"floors: {', '.join(b.floor_ids_by_level())}"
             )
         if loc not in b.floors[floor].locations:
             raise CliError(f"{what} {spec}: unknown location {loc!r} on floor {floor}")
@@ -277,7 +281,8 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
         down(d)
     stress = Stress(getattr(args, "stress", 0))
     _say(
-        f"starting {len(d.programs)} programs under supervisord (router {d.endpoint}); logs in {d.run_dir / 'logs'}"
+        f"starting {len(d.programs)} programs under supervisord (router {d.endpoint}); "
+        f"logs in {d.run_dir / 'logs'}"
         + (f"; {stress.n} busy-loop processes beside them" if stress.n else "")
     )
     stress.start()

@@ -106,7 +106,8 @@ class Killer:
         self.killed_at_s, self.killed_mono = round(st.elapsed_s, 1), time.monotonic()
         self.state_at_kill = "/".join(st.state_path)
         print(
-            f"[bench faults]   killed {program} (pid {pid}) at {self.killed_at_s} s in {self.state_at_kill}",
+            f"[bench faults]   killed {program} (pid {pid}) at {self.killed_at_s} s "
+            f"in {self.state_at_kill}",
             file=sys.stderr,
             flush=True,
         )
@@ -166,7 +167,8 @@ def run(args: argparse.Namespace) -> dict:
             }
         )
         print(
-            f"[bench faults]   -> {'ok' if rep.get('success') else 'FAILED: ' + str(rep.get('last_error'))}",
+            "[bench faults]   -> "
+            + ("ok" if rep.get("success") else "FAILED: " + str(rep.get("last_error"))),
             file=sys.stderr,
             flush=True,
         )

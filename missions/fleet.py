@@ -131,7 +131,8 @@ def write_fleet_sim(out: Path, seed: int, people: int, camera: bool, start: str)
 
 
 def wait_fleet_ready(bus, robots: list[str], timeout_s: float) -> None:
-    """Every robot's services hold their tokens, map_mux and the simulator theirs, every robot has a pose."""
+    """Every robot's services hold their tokens, map_mux and the simulator theirs; each robot has a
+    pose."""
     from shared.codec import DecodeError, decode
     from shared.msgs import PoseEstimate
 
@@ -196,8 +197,9 @@ def _robot_missions(
         rep.pop("transitions", None)
         out.append(rep)
         _say(
-            f"{robot} mission {k + 1}/{len(missions)} to {to}: {'ok' if rep['success'] else 'FAILED'} "
-            f"in {rep.get('duration_s', 0):.0f} s sim{'' if rep['success'] else ': ' + str(rep.get('last_error'))}"
+            f"{robot} mission {k + 1}/{len(missions)} to {to}: "
+            f"{'ok' if rep['success'] else 'FAILED'} in {rep.get('duration_s', 0):.0f} s sim"
+            + ("" if rep["success"] else ": " + str(rep.get("last_error")))
         )
 
 
@@ -264,7 +266,8 @@ class CarKiller:
 
 
 def run_fleet_demo(args) -> dict:
-    """The fleet run of ``liftnav demo --robots N``; its report (also written to out/report.json)."""
+    """The fleet run of ``liftnav demo --robots N``; its report (also written to
+    out/report.json)."""
     import signal
 
     from missions.fleet_report import FleetCollector, draw_fleet_floors

@@ -144,7 +144,7 @@ class FleetCollector:
         for s in self._subs:
             s.close()
 
-    # -- results -------------------------------------------------------------------------------------
+    # -- results -----------------------------------------------------------------------------------
     def results(self) -> dict:
         with self._lock:
             by_host: dict[str, dict[str, float]] = defaultdict(dict)
@@ -169,7 +169,8 @@ class FleetCollector:
 def draw_fleet_floors(
     building: Building, collector: FleetCollector, out_dir: Path, title: str
 ) -> list[str]:
-    """One PNG per floor any robot drove on: the map, the doors, each robot's trajectory in its colour."""
+    """One PNG per floor any robot drove on: the map, the doors, each robot's trajectory in its
+    colour."""
     from PIL import ImageDraw
 
     from services.hw_bridge.snapshot import ElevatorView, draw_floor

@@ -124,7 +124,7 @@ class TruthCollector:
         for s in self._subs:
             s.close()
 
-    # -- results -------------------------------------------------------------------------------------
+    # -- results -----------------------------------------------------------------------------------
     def cpu_by_service(self) -> dict[str, float]:
         """Median share of one core per service over the mission (instances of a service summed)."""
         with self._lock:
@@ -151,7 +151,8 @@ def draw_floors(
     goal: str = "",
     track_ids: bool = False,
 ) -> list[str]:
-    """One PNG per floor the robot drove on (``floor_pictures``): start and goal are FLOOR:LOCATION."""
+    """One PNG per floor the robot drove on (``floor_pictures``): start and goal are
+    FLOOR:LOCATION."""
     from missions.floor_pictures import CarView, FloorPicture, draw, time_mark_step_s
 
     out_dir.mkdir(parents=True, exist_ok=True)
