@@ -146,7 +146,8 @@ class Building:
             return self.floors[floor_id]
         except KeyError:
             raise KeyError(
-                f"unknown floor {floor_id!r} in building {self.name!r}; floors: {', '.join(self.floors)}"
+                f"unknown floor {floor_id!r} in building {self.name!r}; "
+                f"floors: {', '.join(self.floors)}"
             ) from None
 
     def floor_ids_by_level(self) -> list[str]:
@@ -208,7 +209,8 @@ class Building:
                     Problem(
                         str(self.path),
                         f"floors.{floor_id}",
-                        f"fewer than 2 features shared with reference floor {self.reference_floor!r}",
+                        "fewer than 2 features shared with reference floor "
+                        f"{self.reference_floor!r}",
                         "add named features on both floors or give to_reference",
                     )
                 ]
@@ -308,80 +310,101 @@ def _parse_floors(
         if not _mapping(rf):
             problems.add(where, "not a mapping", "give id, level and map")
             continue
-        fid = rf.get("id")
-        if isinstance(fid, int) and not isinstance(fid, bool):
-            fid = str(fid)
-        if not isinstance(fid, str) or not fid or any(ch in fid for ch in "/*$#?@ "):
-            problems.add(
-                f"{where}.id",
-                f"missing or invalid floor id {fid!r}",
-                "use a quoted string such as '3'",
-            )
+        fid = _floor_id(rf.get("id"), where, problems)
+        if fid is None:
             continue
         where = f"floors[{fid}]"
         if fid in floors:
             problems.add(f"{where}.id", "duplicate floor id", "give every floor its own id")
             continue
-        level = rf.get("level")
-        if not isinstance(level, int) or isinstance(level, bool):
-            problems.add(
-                f"{where}.level", f"must be an integer storey index, got {level!r}", "e.g. level: 3"
-            )
-            level = 0
-        elif level in levels:
-            problems.add(
-                f"{where}.level",
-                f"level {level} already used by floor {levels[level]!r}",
-                "give each floor its own level",
-            )
+        level = _floor_level(rf.get("level"), where, levels, problems)
         levels[level] = fid
-        m = rf.get("map")
-        if not isinstance(m, str) or not m:
-            problems.add(
-                f"{where}.map",
-                "missing",
-                "give the path of the floor's map_server yaml, relative to the building file",
-            )
-            m = ""
-        feats = _points(
-            rf.get("features"),
-            2,
-            f"{where}.features",
-            "[x, y]",
-            "give two numbers in metres",
-            problems,
-        )
-        locs = _points(
-            rf.get("locations"),
-            3,
-            f"{where}.locations",
-            "[x, y, yaw]",
-            "give x, y in metres and yaw in radians",
-            problems,
-        )
-        tr = rf.get("to_reference")
-        to_ref = None
-        if tr is not None:
-            if not _mapping(tr) or not all(_num(tr.get(k)) for k in ("x", "y", "yaw")):
-                problems.add(
-                    f"{where}.to_reference",
-                    f"must be {{x, y, yaw}}, got {tr!r}",
-                    "e.g. {x: 1.0, y: -2.0, yaw: 0.05} or leave it out",
-                )
-            else:
-                to_ref = SE2(float(tr["x"]), float(tr["y"]), float(tr["yaw"]))
-        h = rf.get("height_m", fh)
-        if not _num(h) or h <= 0:
-            problems.add(
-                f"{where}.height_m",
-                f"must be positive, got {h!r}",
-                "leave it out to use floor_height_m",
-            )
-            h = fh
-        floors[fid] = Floor(
-            fid, int(level), (path.parent / m) if m else Path(), float(h), feats, locs, to_ref
-        )  # type: ignore[arg-type]
+        floors[fid] = _parse_floor(path, rf, fid, level, where, fh, problems)
     return floors
+
+
+def _floor_id(fid: object, where: str, problems: _Problems) -> str | None:
+    """A floor's id as a string (an integer id is taken as its digits); None if unusable."""
+    if isinstance(fid, int) and not isinstance(fid, bool):
+        fid = str(fid)
+    if not isinstance(fid, str) or not fid or any(ch in fid for ch in "/*$#?@ "):
+        problems.add(
+            f"{where}.id",
+            f"missing or invalid floor id {fid!r}",
+            "use a quoted string such as '3'",
+        )
+        return None
+    return fid
+
+
+def _floor_level(level: object, where: str, levels: dict[int, str], problems: _Problems) -> int:
+    """A floor's storey index (0 if unusable); a level already taken is a problem too."""
+    if not isinstance(level, int) or isinstance(level, bool):
+        problems.add(
+            f"{where}.level", f"must be an integer storey index, got {level!r}", "e.g. level: 3"
+        )
+        return 0
+    if level in levels:
+        problems.add(
+            f"{where}.level",
+            f"level {level} already used by floor {levels[level]!r}",
+            "give each floor its own level",
+        )
+    return level
+
+
+def _parse_floor(
+    path: Path, rf: dict, fid: str, level: int, where: str, fh: float, problems: _Problems
+) -> Floor:
+    """One floor entry past its id and level: map, features, locations, to_reference, height."""
+    m = rf.get("map")
+    if not isinstance(m, str) or not m:
+        problems.add(
+            f"{where}.map",
+            "missing",
+            "give the path of the floor's map_server yaml, relative to the building file",
+        )
+        m = ""
+    feats = _points(
+        rf.get("features"),
+        2,
+        f"{where}.features",
+        "[x, y]",
+        "give two numbers in metres",
+        problems,
+    )
+    locs = _points(
+        rf.get("locations"),
+        3,
+        f"{where}.locations",
+        "[x, y, yaw]",
+        "give x, y in metres and yaw in radians",
+        problems,
+    )
+    to_ref = _to_reference(rf.get("to_reference"), where, problems)
+    h = rf.get("height_m", fh)
+    if not _num(h) or h <= 0:
+        problems.add(
+            f"{where}.height_m",
+            f"must be positive, got {h!r}",
+            "leave it out to use floor_height_m",
+        )
+        h = fh
+    return Floor(fid, int(level), (path.parent / m) if m else Path(), float(h), feats, locs, to_ref)  # type: ignore[arg-type]
+
+
+def _to_reference(tr: object, where: str, problems: _Problems) -> SE2 | None:
+    """A floor's given transform into the reference floor's frame, if any."""
+    if tr is None:
+        return None
+    if not _mapping(tr) or not all(_num(tr.get(k)) for k in ("x", "y", "yaw")):
+        problems.add(
+            f"{where}.to_reference",
+            f"must be {{x, y, yaw}}, got {tr!r}",
+            "e.g. {x: 1.0, y: -2.0, yaw: 0.05} or leave it out",
+        )
+        return None
+    return SE2(float(tr["x"]), float(tr["y"]), float(tr["yaw"]))
 
 
 def _points(raw: object, n: int, where: str, shape: str, fix: str, problems: _Problems) -> dict:
@@ -479,7 +502,8 @@ def _parse_stops(
             problems.add(
                 f"{sw}.lantern",
                 problem,
-                "give [x, y, z]: floor-frame metres, z above the floor (or leave it out: above the door)",
+                "give [x, y, z]: floor-frame metres, z above the floor "
+                "(or leave it out: above the door)",
             )
         stops[sf] = Door(dd.left, dd.right, lantern)
     return stops
@@ -501,7 +525,7 @@ def _lantern(v: object, door: Door) -> tuple[tuple[float, float, float] | None, 
 
 
 def load_building(path: str | Path) -> Building:
-    """Parse and validate a building file (not its maps, which load lazily). Raises BuildingError."""
+    """Parse and validate a building file (its maps load lazily); raises BuildingError."""
     b, problems = _parse(Path(path))
     if problems or b is None:
         raise BuildingError(problems)
@@ -514,7 +538,15 @@ def check_building(path: str | Path, align_tolerance_m: float = ALIGN_TOLERANCE_
     b, problems = _parse(path)
     if b is None:
         return problems
-    P = lambda fld, msg, fix: Problem(str(path), fld, msg, fix)  # noqa: E731
+    maps = _load_maps(b, path, problems)
+    problems += _location_problems(b, path, maps)
+    problems += _door_side_problems(b, path, maps)
+    problems += _alignment_problems(b, path, align_tolerance_m)
+    return problems
+
+
+def _load_maps(b: Building, path: Path, problems: list[Problem]) -> dict[str, FloorMap]:
+    """The maps of the floors that have one; a map that does not load adds its problems."""
     maps: dict[str, FloorMap] = {}
     for fid, f in b.floors.items():
         if not str(f.map_path) or str(f.map_path) == ".":
@@ -523,7 +555,17 @@ def check_building(path: str | Path, align_tolerance_m: float = ALIGN_TOLERANCE_
             maps[fid] = b.load_map(fid)
         except BuildingError as exc:
             for p in exc.problems:
-                problems.append(P(f"floors[{fid}].map", f"{p.file}: {p.field}: {p.message}", p.fix))
+                problems.append(
+                    Problem(
+                        str(path), f"floors[{fid}].map", f"{p.file}: {p.field}: {p.message}", p.fix
+                    )
+                )
+    return maps
+
+
+def _location_problems(b: Building, path: Path, maps: dict[str, FloorMap]) -> list[Problem]:
+    """Locations on occupied cells (errors) or in unknown space (warnings)."""
+    problems = []
     for fid, f in b.floors.items():
         m = maps.get(fid)
         if m is None:
@@ -532,7 +574,8 @@ def check_building(path: str | Path, align_tolerance_m: float = ALIGN_TOLERANCE_
             v = m.value_at(x, y)
             if v >= 65:
                 problems.append(
-                    P(
+                    Problem(
+                        str(path),
                         f"floors[{fid}].locations.{name}",
                         f"({x:.2f}, {y:.2f}) is an occupied cell of the map",
                         "move the location into free space",
@@ -548,6 +591,12 @@ def check_building(path: str | Path, align_tolerance_m: float = ALIGN_TOLERANCE_
                         "warning",
                     )
                 )
+    return problems
+
+
+def _door_side_problems(b: Building, path: Path, maps: dict[str, FloorMap]) -> list[Problem]:
+    """Doors whose hallway side is not free on the map: corners swapped or misplaced."""
+    problems = []
     for e in b.elevators.values():
         for fid, door in e.stops.items():
             m = maps.get(fid)
@@ -564,21 +613,32 @@ def check_building(path: str | Path, align_tolerance_m: float = ALIGN_TOLERANCE_
             free = sum(m.value_at(x, y) == 0 for x, y in samples)
             if free < len(samples) - 1:
                 problems.append(
-                    P(
+                    Problem(
+                        str(path),
                         f"elevators[{e.id}].stops.{fid}.door",
-                        f"hallway side of the door (0.5-0.7 m from the line, facing the car) is not free ({free}/{len(samples)} free)",
-                        "check the corners' order (left, right seen from the hallway) and coordinates",
+                        "hallway side of the door (0.5-0.7 m from the line, facing the car) "
+                        f"is not free ({free}/{len(samples)} free)",
+                        "check the corners' order (left, right seen from the hallway) "
+                        "and coordinates",
                     )
                 )
+    return problems
+
+
+def _alignment_problems(b: Building, path: Path, align_tolerance_m: float) -> list[Problem]:
+    """Floors without two features shared with the reference floor, features that disagree."""
+    problems = []
     for fid in b.floors:
         if fid == b.reference_floor or b.floors[fid].to_reference is not None:
             continue
         names, src, dst = b.common_features(fid, b.reference_floor)
         if len(names) < 2:
             problems.append(
-                P(
+                Problem(
+                    str(path),
                     f"floors[{fid}]",
-                    f"shares {len(names)} features with reference floor {b.reference_floor!r}; need >= 2 to align",
+                    f"shares {len(names)} features with reference floor {b.reference_floor!r}; "
+                    "need >= 2 to align",
                     "add features on both floors, an elevator stop on both, or to_reference",
                 )
             )
@@ -588,7 +648,8 @@ def check_building(path: str | Path, align_tolerance_m: float = ALIGN_TOLERANCE_
         for n, r in zip(names, resid, strict=True):
             if r > align_tolerance_m:
                 problems.append(
-                    P(
+                    Problem(
+                        str(path),
                         f"floors[{fid}].features.{n}",
                         f"disagrees by {r:.2f} m with floor {b.reference_floor!r} after alignment",
                         "check the point on both floors (mislabelled or misplaced?)",

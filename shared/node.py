@@ -92,7 +92,7 @@ class Node:
             ports=resolve(spec.ports, spec.name, instance, robot, building),
         )
 
-    # -- wiring -------------------------------------------------------------------------------------
+    # -- wiring ------------------------------------------------------------------------------------
     def subscribe(self, key_expr: str, typ: type[M], callback: Callable[[str, M], None]) -> None:
         """Deliver decoded ``typ`` messages to ``callback(key, msg)``; count and drop bad payloads,
         count the callback's exceptions."""
@@ -172,7 +172,7 @@ class Node:
                 self.stats.decode_error(key, exc)
         return None
 
-    # -- lifecycle ----------------------------------------------------------------------------------
+    # -- lifecycle ---------------------------------------------------------------------------------
     def activate(self) -> None:
         self._token = self.bus.declare_alive(keys.alive(self.service, self.instance))
 

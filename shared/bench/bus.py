@@ -46,7 +46,7 @@ def _log(msg: str) -> None:
     print(f"bench bus: {msg}", file=sys.stderr, flush=True)
 
 
-# -- the echo process -------------------------------------------------------------------------------
+# -- the echo process ------------------------------------------------------------------------------
 def serve(endpoint: str) -> None:
     bus = ZenohBus.connect(endpoint, wait_s=20)
     state = {"expect": 0, "n": 0, "decode": False, "bad": 0}
@@ -83,7 +83,7 @@ def serve(endpoint: str) -> None:
     bus.close()
 
 
-# -- the measuring side -----------------------------------------------------------------------------
+# -- the measuring side ----------------------------------------------------------------------------
 class _Waiter:
     def __init__(self) -> None:
         self.ev = threading.Event()
