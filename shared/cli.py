@@ -34,11 +34,13 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "view": (
         "shared.cli_view",
-        "serve a running deployment live to Foxglove (WebSocket, loopback); goals from Foxglove go to task/goal",
+        "serve a running deployment live to Foxglove (WebSocket, loopback); "
+        "goals from Foxglove go to task/goal",
     ),
     "demo": (
         "missions.demo",
-        "run the whole system on a simulated building: one elevator mission (or a fleet: --robots N), a JSON report",
+        "run the whole system on a simulated building: one elevator mission "
+        "(or a fleet: --robots N), a JSON report",
     ),
     "demo-traffic": (
         "services.recorder.cli",
@@ -46,7 +48,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "align": (
         "services.map_mux.cli",
-        "align floor maps from their common features (PSO as the paper, closed form, RANSAC, ICP refine)",
+        "align floor maps from their common features "
+        "(PSO as the paper, closed form, RANSAC, ICP refine)",
     ),
     "building check": (
         "shared.cli_core",
@@ -58,11 +61,13 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "building import-rmf": (
         "shared.rmf.cli",
-        "convert an Open-RMF traffic-editor building.yaml into a liftnav building (maps, lifts, alignment)",
+        "convert an Open-RMF traffic-editor building.yaml into a liftnav building "
+        "(maps, lifts, alignment)",
     ),
     "building export-rmf": (
         "shared.rmf.cli",
-        "write a liftnav building as an Open-RMF traffic-editor building.yaml (one drawing per floor)",
+        "write a liftnav building as an Open-RMF traffic-editor building.yaml "
+        "(one drawing per floor)",
     ),
     "sim snapshot": (
         "services.hw_bridge.cli",
@@ -70,7 +75,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "sim unplug": (
         "services.hw_bridge.cli",
-        "unplug an emulated device of a running simulated robot (its driver reports it and reconnects)",
+        "unplug an emulated device of a running simulated robot "
+        "(its driver reports it and reconnects)",
     ),
     "sim plug": (
         "services.hw_bridge.cli",
@@ -93,7 +99,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "log plot": (
         "shared.cli_log",
-        "the mission at a glance: phases, floor, doors, speed, nearest person, CPU by service (PNG)",
+        "the mission at a glance: "
+        "phases, floor, doors, speed, nearest person, CPU by service (PNG)",
     ),
     "log rerun": (
         "shared.cli_rerun",

@@ -14,7 +14,8 @@ def register(cli) -> None:
     p = cli.command("router", _router)
     p.add_argument(
         "--endpoint",
-        help=f"listen endpoint (default {DEFAULT_ENDPOINT}; with --config it replaces the file's listen endpoints)",
+        help=f"listen endpoint (default {DEFAULT_ENDPOINT}; "
+        "with --config it replaces the file's listen endpoints)",
     )
     p.add_argument(
         "--config", help="a zenoh JSON5 router config file (see deploy/zenoh/router.json5)"
@@ -24,7 +25,8 @@ def register(cli) -> None:
         action="append",
         default=[],
         metavar="ENDPOINT",
-        help="link to another router (a robot's router to its building's: deploy/fleet.yaml), repeatable",
+        help="link to another router (a robot's router to its building's: deploy/fleet.yaml), "
+        "repeatable",
     )
     p = cli.group_command("building", "check", _check)
     p.add_argument("file", help="path to building.yaml")

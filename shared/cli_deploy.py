@@ -113,11 +113,13 @@ def _up(args: argparse.Namespace) -> int:
     bad = [n for n, (s, _) in states.items() if s != "RUNNING"]
     if bad or len(states) < len(d.programs):
         print(
-            f"not running after {args.wait_s:.0f} s: {', '.join(bad) or 'some programs'}; logs in {d.run_dir / 'logs'}"
+            f"not running after {args.wait_s:.0f} s: {', '.join(bad) or 'some programs'}; "
+            f"logs in {d.run_dir / 'logs'}"
         )
         return 1
     print(
-        f"up; logs in {d.run_dir / 'logs'}; `liftnav status {args.deployment}` shows health, `liftnav down {args.deployment}` stops"
+        f"up; logs in {d.run_dir / 'logs'}; `liftnav status {args.deployment}` shows health, "
+        f"`liftnav down {args.deployment}` stops"
     )
     return 0
 

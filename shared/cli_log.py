@@ -15,30 +15,48 @@ from shared.mcaplog import LogError, read_log
 
 def register(cli) -> None:
     g = "log"
-
-    def filters(p: argparse.ArgumentParser) -> None:
-        p.add_argument(
-            "--keys",
-            nargs="+",
-            metavar="EXPR",
-            help="only keys matching these key expressions (liftnav/r1/sensor/*)",
-        )
-        p.add_argument(
-            "--exclude",
-            nargs="+",
-            metavar="EXPR",
-            help="leave out keys matching these key expressions",
-        )
-
     p = cli.group_command(g, "info", _info)
     p.add_argument("log", nargs="+", help="MCAP file(s) or folder(s) of rotated files")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    filters(p)
+    _filters(p)
     p = cli.group_command(g, "cat", _cat)
     p.add_argument("log", nargs="+")
     p.add_argument("--limit", type=int, default=0, help="stop after N messages")
-    filters(p)
-    p = cli.group_command(g, "replay", _replay)
+    _filters(p)
+    _replay_args(cli.group_command(g, "replay", _replay))
+    p = cli.group_command(g, "diff", _diff)
+    p.add_argument("a")
+    p.add_argument("b")
+    p.add_argument(
+        "--ignore-header",
+        action="store_true",
+        help="compare messages without their header (stamps)",
+    )
+    p.add_argument("--json", action="store_true")
+    _filters(p)
+    p = cli.group_command(g, "plot", _plot)
+    p.add_argument("log", nargs="+")
+    p.add_argument("--out", required=True, help="the PNG to write, e.g. timeline.png")
+    p.add_argument("--robot", default="r1", help="robot id (default r1)")
+    _export_args(cli.group_command(g, "export", _export))
+
+
+def _filters(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--keys",
+        nargs="+",
+        metavar="EXPR",
+        help="only keys matching these key expressions (liftnav/r1/sensor/*)",
+    )
+    p.add_argument(
+        "--exclude",
+        nargs="+",
+        metavar="EXPR",
+        help="leave out keys matching these key expressions",
+    )
+
+
+def _replay_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", nargs="+")
     p.add_argument(
         "--endpoint", default=DEFAULT_ENDPOINT, help=f"router endpoint (default {DEFAULT_ENDPOINT})"
@@ -66,7 +84,8 @@ def register(cli) -> None:
     p.add_argument(
         "--realtime",
         action="store_true",
-        help="ask for real-time scheduling (SCHED_FIFO, else nice -10) for steadier timing on a busy machine; needs the privilege",
+        help="ask for real-time scheduling (SCHED_FIFO, else nice -10) for steadier timing "
+        "on a busy machine; needs the privilege",
     )
     p.add_argument(
         "--wait-subscribers-s",
@@ -74,22 +93,10 @@ def register(cli) -> None:
         default=1.0,
         help="pause after connecting so subscribers are matched",
     )
-    filters(p)
-    p = cli.group_command(g, "diff", _diff)
-    p.add_argument("a")
-    p.add_argument("b")
-    p.add_argument(
-        "--ignore-header",
-        action="store_true",
-        help="compare messages without their header (stamps)",
-    )
-    p.add_argument("--json", action="store_true")
-    filters(p)
-    p = cli.group_command(g, "plot", _plot)
-    p.add_argument("log", nargs="+")
-    p.add_argument("--out", required=True, help="the PNG to write, e.g. timeline.png")
-    p.add_argument("--robot", default="r1", help="robot id (default r1)")
-    p = cli.group_command(g, "export", _export)
+    _filters(p)
+
+
+def _export_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", nargs="+")
     p.add_argument(
         "--out", required=True, help="output folder (jsonl, csv) or .mcap file (foxglove)"
@@ -98,11 +105,13 @@ def register(cli) -> None:
         "--format",
         choices=["jsonl", "csv", "foxglove"],
         default="jsonl",
-        help="foxglove: every key as json plus Foxglove's scan, map, transform, pose, scene, image and log channels",
+        help="foxglove: every key as json plus Foxglove's scan, map, transform, pose, scene, "
+        "image and log channels",
     )
     p.add_argument(
         "--building",
-        help="building.yaml for the elevator cars and doors (foxglove; default: the run folder's deployment.yaml)",
+        help="building.yaml for the elevator cars and doors "
+        "(foxglove; default: the run folder's deployment.yaml)",
     )
     p.add_argument(
         "--no-json",
@@ -114,7 +123,7 @@ def register(cli) -> None:
         action="store_true",
         help="foxglove: also the camera's depth as /<robot>/camera/depth (foxglove.RawImage)",
     )
-    filters(p)
+    _filters(p)
 
 
 def _guard(func):
@@ -158,7 +167,8 @@ def _cat(args: argparse.Namespace) -> int:
             break
     if contents.corrupt:
         print(
-            f"liftnav log cat: {contents.unreadable} message(s) could not be read: {'; '.join(contents.corrupt[:3])}",
+            f"liftnav log cat: {contents.unreadable} message(s) could not be read: "
+            f"{'; '.join(contents.corrupt[:3])}",
             file=sys.stderr,
         )
     return 0
@@ -206,7 +216,8 @@ def _plot(args: argparse.Namespace) -> int:
     tl = collect(args.log, args.robot)
     if not (tl.phases or tl.speed[0] or tl.floor_est[0]):
         raise CliError(
-            f"no data of robot {args.robot} in {' '.join(args.log)} (task status, odometry, floor); try --robot"
+            f"no data of robot {args.robot} in {' '.join(args.log)} "
+            "(task status, odometry, floor); try --robot"
         )
     draw(tl, args.out, title=" ".join(args.log)[-80:])
     print(f"wrote {args.out}: {len(tl.phases)} phase changes, {tl.end_s:.0f} s")
@@ -237,7 +248,8 @@ def _export_foxglove(args: argparse.Namespace) -> int:
     for topic, n in res["topics"].items():
         print(f"{topic}: {n}")
     print(
-        f"{res['messages']} messages in, {sum(res['topics'].values())} out on {len(res['topics'])} channels, "
+        f"{res['messages']} messages in, {sum(res['topics'].values())} out "
+        f"on {len(res['topics'])} channels, "
         f"{res['bytes'] / 1e6:.1f} MB in {res['seconds']:.1f} s -> {res['out']}"
         + ("" if res["building"] else " (no building file: no elevator scene; pass --building)")
     )
@@ -314,6 +326,7 @@ def _realtime() -> None:
         os.nice(-10)
     except (PermissionError, OSError):
         print(
-            "liftnav log replay: no privilege for real-time scheduling; timing may jitter on a busy machine",
+            "liftnav log replay: no privilege for real-time scheduling; "
+            "timing may jitter on a busy machine",
             file=sys.stderr,
         )

@@ -78,8 +78,9 @@ def _view(args: argparse.Namespace) -> int:
             raise CliError(f"cannot serve on {args.host}:{args.port}: {exc}") from None
         with view:
             print(
-                f"liftnav view: ws://{args.host}:{view.port} (Foxglove: Open connection -> Foxglove WebSocket); "
-                f"layout: deploy/foxglove/liftnav.json",
+                f"liftnav view: ws://{args.host}:{view.port} "
+                "(Foxglove: Open connection -> Foxglove WebSocket); "
+                "layout: deploy/foxglove/liftnav.json",
                 file=sys.stderr,
                 flush=True,
             )
@@ -89,8 +90,8 @@ def _view(args: argparse.Namespace) -> int:
                 pass
             s = view.stats
             print(
-                f"liftnav view: {s.received} samples, {s.dropped} dropped, {s.undecodable} undecodable, "
-                f"{len(s.goals)} goals",
+                f"liftnav view: {s.received} samples, {s.dropped} dropped, "
+                f"{s.undecodable} undecodable, {len(s.goals)} goals",
                 file=sys.stderr,
             )
     finally:
