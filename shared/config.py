@@ -27,11 +27,13 @@ T = TypeVar("T")
 
 
 class ConfigError(ValueError):
-    """A parameter file or field that cannot be used; the message names the file, the field and a fix."""
+    """A parameter file or field that cannot be used; the message names the file, field and fix."""
 
 
 def bad(where: str, problem: str, fix: str) -> ConfigError:
-    """``ConfigError("<where>: <problem> (fix: <fix>)")``: where is ``file: field`` or ``service config: field``."""
+    """``ConfigError("<where>: <problem> (fix: <fix>)")``.
+
+    ``where`` is ``file: field`` or ``service config: field``."""
     return ConfigError(f"{where}: {problem} (fix: {fix})")
 
 
@@ -45,7 +47,7 @@ UNIT_SUFFIXES = ("_m", "_s", "_pa", "_pa_s", "_hz", "_mps", "_m2")  # angles may
 
 
 def check_units(obj: Any, service: str) -> None:
-    """Every field with a unit suffix (``_m``, ``_s``, ``_pa``...) is a finite number >= 0 (or None)."""
+    """Every field with a unit suffix (``_m``, ``_s``, ``_pa``...) is finite and >= 0 (or None)."""
     for f in dataclasses.fields(obj):
         v = getattr(obj, f.name)
         if f.name.endswith(UNIT_SUFFIXES) and v is not None:
@@ -126,8 +128,8 @@ def load_config(
 
 
 def build(cls: type[T], raw: Any, where: str = "", base: Any = None) -> T:
-    """A ``cls`` whose fields come from mapping ``raw``, the rest from ``base`` (default: ``cls()``);
-    ``where`` is the dotted path of the section (errors name ``section.field``)."""
+    """A ``cls`` whose fields come from mapping ``raw``, the rest from ``base`` (default:
+    ``cls()``); ``where`` is the dotted path of the section (errors name ``section.field``)."""
     hook = getattr(cls, "from_config", None)
     if hook is not None:
         return hook(raw, where)

@@ -12,8 +12,10 @@ A deployment file::
     programs:
       - name: router
         command: "{liftnav} router --config deploy/zenoh/router.json5 --endpoint {endpoint}"
-      - service: recorder                      # python -m services.recorder --config deploy/params/recorder.yaml
-        per_robot: false                       #   --robot r1 --endpoint ... [--building ...] [--use-sim-time]
+      # python -m services.recorder --config deploy/params/recorder.yaml
+      #   --robot r1 --endpoint ... [--building ...] [--use-sim-time]
+      - service: recorder
+        per_robot: false
         args: [--output-dir, "{run_dir}/recordings"]
 
 A ``service:`` entry becomes ``{python} -m services.<service> --config deploy/params/<service>.yaml
@@ -419,7 +421,8 @@ def up(d: Deployment, wait_s: float = 30.0) -> dict[str, tuple[str, int]]:
     """Write the config, start supervisord (daemonized), wait until every program is RUNNING."""
     if program_states(d) is not None:
         raise DeployError(
-            f"deployment {d.name!r} is already up (run dir {d.run_dir}); `liftnav down {d.name}` first"
+            f"deployment {d.name!r} is already up (run dir {d.run_dir}); "
+            f"`liftnav down {d.name}` first"
         )
     (d.run_dir / "logs").mkdir(parents=True, exist_ok=True)
     shutil.rmtree(

@@ -12,7 +12,8 @@ DOOR_STALE_NS = (
 
 
 def fresh_doors(doors: dict[str, DoorState]) -> dict[str, DoorState]:
-    """The doors (elevator id -> latest DoorState) reported within ``DOOR_STALE_NS`` of the newest."""
+    """The doors (elevator id -> latest DoorState) reported within ``DOOR_STALE_NS`` of the
+    newest."""
     if not doors:
         return {}
     newest = max(d.header.stamp_ns for d in doors.values())

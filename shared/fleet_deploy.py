@@ -139,7 +139,8 @@ def load_fleet(
             f"{len(starts)} starts for {len(robots)} robots",
             "give one FLOOR:LOCATION per robot",
         )
-    # a per-robot service on the building host (its recorder) is that host's own: instance "building"
+    # a per-robot service on the building host (its recorder) is that host's own:
+    # instance "building"
     layout = [("building", b_addr, b_ep, ["building"], "")] + [
         (r, a, e, [r], r) for r, a, e in zip(robots, r_addrs, r_eps, strict=True)
     ]

@@ -266,7 +266,8 @@ def zlib_zeros(n: int) -> bytes:
 # -- bad values ----------------------------------------------------------------------------------
 @cache
 def _value_spots(cls: type) -> list[tuple[str, str]]:
-    """(dotted field, kind) of every field a bad value can go into: float, int, str, array, floats."""
+    """(dotted field, kind) of every field a bad value can go into; kinds: float, int, str,
+    array, floats."""
     hints = typing.get_type_hints(cls)
     out: list[tuple[str, str]] = []
     for name in cls.__struct_fields__:

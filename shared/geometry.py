@@ -76,7 +76,8 @@ def fit_rigid_2d(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = 
     dst = np.asarray(dst, float)
     if src.shape != dst.shape or src.ndim != 2 or src.shape[1] != 2 or len(src) < 2:
         raise ValueError(
-            f"fit_rigid_2d needs two (N>=2, 2) arrays of equal shape, got {src.shape} and {dst.shape}"
+            "fit_rigid_2d needs two (N>=2, 2) arrays of equal shape, "
+            f"got {src.shape} and {dst.shape}"
         )
     w = np.ones(len(src)) if weights is None else np.asarray(weights, float)
     w = w / w.sum()

@@ -44,7 +44,8 @@ class KeyStats:
 
 
 def summarize(paths, keys_: list[str] | None = None, exclude: list[str] | None = None) -> dict:
-    """``liftnav log info`` as a dict: files, duration, per-key counts and rates, recorder counters."""
+    """``liftnav log info`` as a dict: files, duration, per-key counts and rates, recorder
+    counters."""
     contents = LogContents()
     per: dict[str, KeyStats] = {}
     first = last = 0
@@ -117,7 +118,8 @@ def format_summary(info: dict) -> str:
     lines.append(f"{'key':<{w}}  {'type':<{tw}} {'count':>8} {'rate_hz':>9} {'bad':>5} {'MB':>8}")
     for c in info["channels"]:
         lines.append(
-            f"{c['key']:<{w}}  {c['type']:<{tw}} {c['count']:>8} {c['rate_hz']:>9.2f} {c['undecodable']:>5} {c['bytes'] / 1e6:>8.3f}"
+            f"{c['key']:<{w}}  {c['type']:<{tw}} {c['count']:>8} {c['rate_hz']:>9.2f} "
+            f"{c['undecodable']:>5} {c['bytes'] / 1e6:>8.3f}"
         )
     for md in info["recorder"]:
         lines.append("recorder: " + ", ".join(f"{k} {v}" for k, v in md.items()))
@@ -227,7 +229,8 @@ def export(
     keys_: list[str] | None = None,
     exclude: list[str] | None = None,
 ) -> dict[str, int]:
-    """Write one file per key (``liftnav__r1__sensor__scan.jsonl`` or ``.csv``); returns counts per key."""
+    """Write one file per key (``liftnav__r1__sensor__scan.jsonl`` or ``.csv``); returns counts
+    per key."""
     if fmt not in ("jsonl", "csv"):
         raise ValueError(f"unknown export format {fmt!r}: use jsonl or csv")
     out = Path(out_dir)

@@ -66,7 +66,7 @@ class LogError(ValueError):
 
 # ----------------------------------------------------------------------------------------------
 class _Sink:
-    """What the mcap Writer writes into: a memory buffer that ``McapLogWriter`` hands to the file."""
+    """What the mcap Writer writes into: a memory buffer ``McapLogWriter`` hands to the file."""
 
     def __init__(self) -> None:
         self.buf = bytearray()

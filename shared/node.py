@@ -113,7 +113,8 @@ class Node:
         self._handles.append(self.bus.subscribe(key_expr, on_payload))
 
     def subscribe_raw(self, key_expr: str, callback: Callable[[str, bytes], None]) -> None:
-        """Undecoded payloads to ``callback(key, payload)`` (the recorder keeps them as they came)."""
+        """Undecoded payloads to ``callback(key, payload)`` (the recorder keeps them as they
+        came)."""
         self._declared("subscribes", key_expr)
         self._handles.append(self.bus.subscribe(key_expr, callback))
 

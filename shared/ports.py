@@ -58,7 +58,8 @@ class ResolvedPorts:
 
 
 def resolve_key(fn: KeyFn, robot: str = "", building: str = "") -> str:
-    """``fn`` called with the ids its parameters name; without a robot or a building that part is ``*``."""
+    """``fn`` called with the ids its parameters name; without a robot or a building that part
+    is ``*``."""
     params = inspect.signature(fn).parameters
     args = []
     for name in params:

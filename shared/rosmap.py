@@ -1,5 +1,6 @@
-"""ROS map_server maps. ``load_ros_map(yaml)`` reads a map_server YAML + PGM/PNG into a ``FloorMap`` whose
-grid follows the ROS OccupancyGrid convention (row 0 at the bottom, -1 unknown, 0..100).
+"""ROS map_server maps. ``load_ros_map(yaml)`` reads a map_server YAML + PGM/PNG into a
+``FloorMap`` whose grid follows the ROS OccupancyGrid convention (row 0 at the bottom, -1
+unknown, 0..100).
 
 Whatever the files hold, loading either succeeds or raises ``BuildingError`` naming the file,
 the field and a fix: every field is type-checked before use, and an image's size is checked
@@ -44,9 +45,10 @@ class Problem:
 # ROS maps
 @dataclass
 class FloorMap:
-    """An occupancy grid in one floor's own map frame. ``grid[r, c]``: -1 unknown, 0 free .. 100 occupied.
+    """An occupancy grid in one floor's own map frame.
 
-    Row 0 is the bottom edge (y = origin y); cell (r, c) spans
+    ``grid[r, c]``: -1 unknown, 0 free .. 100 occupied. Row 0 is the bottom edge (y = origin y);
+    cell (r, c) spans
     x in [ox + c*res, ox + (c+1)*res), y in [oy + r*res, oy + (r+1)*res) (origin yaw 0 assumed by
     the helpers; a non-zero origin yaw is kept in ``origin`` for completeness).
     """

@@ -347,7 +347,8 @@ _WEIGHTS = {
 def mixed_traffic(
     robot: str = "r1", rng: np.random.Generator | None = None
 ) -> Iterator[tuple[str, Message]]:
-    """Endless (key, message) stream; the first len(ALL_MESSAGE_TYPES) items cover every type once."""
+    """Endless (key, message) stream; the first len(ALL_MESSAGE_TYPES) items cover every type
+    once."""
     rng = rng or np.random.default_rng(0)
     types = list(ALL_MESSAGE_TYPES)
     weights = np.array([_WEIGHTS.get(t, 1) for t in types], float)

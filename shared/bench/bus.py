@@ -227,5 +227,6 @@ if __name__ == "__main__":
         serve(sys.argv[2])
     else:
         sys.exit(
-            "usage: python -m shared.bench.bus --serve ENDPOINT   (the benchmark itself: liftnav bench bus --json)"
+            "usage: python -m shared.bench.bus --serve ENDPOINT   "
+            "(the benchmark itself: liftnav bench bus --json)"
         )

@@ -8,12 +8,14 @@ derived channels, in Foxglove's well-known schemas, start with ``/``:
 | ``/tf`` | foxglove.FrameTransforms | odom, nav pose, scan and camera mounts |
 | ``/maps/<floor>`` | foxglove.Grid | OccupancyGrid (and the building file's maps) |
 | ``/<robot>/scan`` | foxglove.LaserScan | sensor/scan, in ``<robot>/laser`` |
-| ``/<robot>/pose`` · ``/<robot>/path`` | foxglove.PoseInFrame · PosesInFrame | nav/pose · nav/path |
+| ``/<robot>/pose`` | foxglove.PoseInFrame | nav/pose |
+| ``/<robot>/path`` | foxglove.PosesInFrame | nav/path |
 | ``/<robot>/people`` | foxglove.SceneUpdate | people tracks with their ids |
-| ``/<robot>/elevators`` | foxglove.SceneUpdate | cars and doors, doors coloured by the monitor's state |
+| ``/<robot>/elevators`` | foxglove.SceneUpdate | cars; doors coloured by the monitor's state |
 | ``/robots`` | foxglove.SceneUpdate | every robot's body and name |
 | ``/sim/people`` | foxglove.SceneUpdate | the simulator's people (truth), faint |
-| ``/<robot>/camera/image`` · ``/calibration`` | foxglove.CompressedImage · CameraCalibration | sensor/rgbd |
+| ``/<robot>/camera/image`` | foxglove.CompressedImage | sensor/rgbd |
+| ``/<robot>/camera/calibration`` | foxglove.CameraCalibration | sensor/rgbd |
 | ``/<robot>/camera/depth`` | foxglove.RawImage (16UC1, mm) | sensor/rgbd (export: ``--depth``) |
 | ``/<robot>/log`` | foxglove.Log | mission transitions, errors, help requests, nav failures |
 

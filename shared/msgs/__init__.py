@@ -1,4 +1,6 @@
-"""Every bus message type (ARCHITECTURE section 3). Import from here: ``from shared.msgs import LaserScan``."""
+"""Every bus message type (ARCHITECTURE section 3).
+
+Import from here: ``from shared.msgs import LaserScan``."""
 
 from shared.msgs.base import Header, Message, Pose2D, values_equal
 from shared.msgs.control import Twist

@@ -168,7 +168,8 @@ def decode_array(obj: object, max_bytes: int = DEFAULT_MAX_BYTES) -> np.ndarray:
     need = n * dtype.itemsize
     if need > max_bytes:
         raise ValueError(
-            f"array shape {tuple(shape)} of {dtype.str} needs {need} bytes, over the {max_bytes} byte limit"
+            f"array shape {tuple(shape)} of {dtype.str} needs {need} bytes, "
+            f"over the {max_bytes} byte limit"
         )
     codec = obj.get("codec") if len(obj) > 3 else None
     if codec == "zlib":

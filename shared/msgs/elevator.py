@@ -60,7 +60,8 @@ ClaimStage = Literal["approaching", "waiting", "boarding", "riding", "exiting"]
 
 class ElevatorClaim(Message, frozen=True, tag="ElevatorClaim/1"):
     """A robot claims (or releases) a car for a ride, so a fleet does not crowd one car: a lease
-    renewed while the robot needs the car, dead at ``expires_ns`` (task_planner core_arbitration)."""
+    renewed while the robot needs the car, dead at ``expires_ns`` (task_planner
+    core_arbitration)."""
 
     elevator_id: str = ""
     claimant: str = ""

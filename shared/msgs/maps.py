@@ -15,7 +15,8 @@ MAX_MAP_CELLS = 4096 * 4096
 
 
 class OccupancyGrid(Message, frozen=True, tag="OccupancyGrid/1"):
-    """ROS-style grid: int8 cells, -1 unknown, 0 free .. 100 occupied; row 0 is the bottom (y = origin.y).
+    """ROS-style grid: int8 cells, -1 unknown, 0 free .. 100 occupied; row 0 is the bottom
+    (y = origin.y).
 
     ``data`` has shape (height, width); cell (r, c) covers x in origin.x + c*res .. + res.
     Large grids are compressed on the wire by the codec.

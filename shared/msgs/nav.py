@@ -76,7 +76,8 @@ class NavGoalReply(Message, frozen=True, tag="NavGoalReply/1"):
 
 
 class NavStatus(Message, frozen=True, tag="NavStatus/1"):
-    """State of the current goal: idle, waiting (no map yet), active, succeeded, failed, canceled."""
+    """State of the current goal: idle, waiting (no map yet), active, succeeded, failed,
+    canceled."""
 
     goal_id: str = ""
     state: Literal["idle", "waiting", "active", "succeeded", "failed", "canceled"] = "idle"

@@ -17,7 +17,8 @@ def _track_covariances(m: PeopleTracks) -> Problem | None:
 
 
 class Track(msgspec.Struct, frozen=True):
-    """One tracked person in ``<floor>/map``: position [m], velocity [m/s], 4x4 covariance (x, y, vx, vy)."""
+    """One tracked person in ``<floor>/map``: position [m], velocity [m/s], 4x4 covariance
+    (x, y, vx, vy)."""
 
     id: int = 0
     x: float = 0.0

@@ -221,7 +221,8 @@ def cov_matrix(name: str, n: int) -> Rule:
 
 
 def finite_array(name: str) -> Rule:
-    """Every element of array ``name`` is finite (poses, not ranges: a scan's inf means 'no return')."""
+    """Every element of array ``name`` is finite (poses, not ranges: a scan's inf means
+    'no return')."""
     return where(
         name, "must hold finite numbers only", lambda m: bool(np.isfinite(_get(m, name)).all())
     )

@@ -47,7 +47,8 @@ class TaskStatus(Message, frozen=True, tag="TaskStatus/1"):
 
 
 class HelpRequest(Message, frozen=True, tag="HelpRequest/1"):
-    """Ask a person nearby to press a button: ``call`` a car at ``floor_id``, or ``press`` ``target_floor`` inside."""
+    """Ask a person nearby to press a button: ``call`` a car at ``floor_id``, or ``press``
+    ``target_floor`` inside."""
 
     request_id: str = ""
     elevator_id: str = ""
