@@ -1,4 +1,5 @@
-"""Shared test fixtures: the repository's real data (data/gdc), free loopback ports, a real router."""
+"""Shared test fixtures: the repository's real data (data/gdc), free loopback ports, a real
+router."""
 
 from __future__ import annotations
 

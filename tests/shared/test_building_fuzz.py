@@ -29,7 +29,8 @@ def _building(
     map_changes: dict | None = None,
     image: bytes | None = None,
 ) -> Path:
-    """The GDC floor 2 as a one-floor building under root, with the floor entry or its map yaml changed."""
+    """The GDC floor 2 as a one-floor building under root, with the floor entry or its map yaml
+    changed."""
     (root / "maps/2").mkdir(parents=True)
     meta = yaml.safe_load((GDC / "maps/2/2.yaml").read_text())
     (root / "maps/2/2.png").write_bytes((GDC / "maps/2/2.png").read_bytes())

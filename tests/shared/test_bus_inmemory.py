@@ -1,4 +1,5 @@
-"""InMemoryBus: zenoh's key-expression semantics, queryables, liveliness, several buses on one Network."""
+"""InMemoryBus: zenoh's key-expression semantics, queryables, liveliness, several buses on one
+Network."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Deployment files -> supervisord configs (no processes; tests/system/test_deploy_system.py runs them)."""
+"""Deployment files -> supervisord configs (no processes; tests/system/test_deploy_system.py
+runs them)."""
 
 from __future__ import annotations
 

@@ -106,7 +106,8 @@ def test_no_service_imports_another_service():
 
 @pytest.mark.parametrize("part", sorted(BENCH_PARTS))
 def test_every_path_a_bench_module_names_exists(part):
-    """Benches find their data from their own location: a move must not leave them pointing nowhere."""
+    """Benches find their data from their own location: a move must not leave them pointing
+    nowhere."""
     m = importlib.import_module(BENCH_PARTS[part][0])
     paths = {name: v for name, v in vars(m).items() if isinstance(v, Path)}
     assert all(p.exists() for p in paths.values()), paths

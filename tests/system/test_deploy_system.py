@@ -1,5 +1,6 @@
 """A real supervisord: `liftnav up` brings router + recorder up, a SIGKILLed program comes back,
-`liftnav status` shows both supervisord's view and the live services' Health, `liftnav down` stops."""
+`liftnav status` shows both supervisord's view and the live services' Health, `liftnav down`
+stops."""
 
 from __future__ import annotations
 

@@ -138,9 +138,8 @@ def test_monitor_process_door_floor_ride_and_sigterm(router, gdc_building, tmp_p
             feed(1, ride)
         feed(20, ride)  # stopped, door still closed: not confirmed yet
         assert floors[-1].floor_id == "" and floors[-1].level == 3 and not floors[-1].confirmed
-        state["door_m"] = (
-            3.0  # the door opens: the first second is the door's own pressure pulse, then 0.5 s of evidence
-        )
+        # the door opens: the first second is the door's own pressure pulse, then 0.5 s of evidence
+        state["door_m"] = 3.0
         feed(25, ride)
         _wait(lambda: floors[-1].confirmed, 5, "the confirmed stop")
         assert (

@@ -1,5 +1,6 @@
 """The simulator node over a real zenoh router: every sensor stream arrives at its rate with
-sim-time stamps that follow the sim clock; cmd/vel moves the robot (truth) and the watchdog stops it."""
+sim-time stamps that follow the sim clock; cmd/vel moves the robot (truth) and the watchdog
+stops it."""
 
 from __future__ import annotations
 

@@ -87,7 +87,8 @@ def test_tracks_over_zenoh_and_stops_on_sigterm(router, gdc_building, tmp_path):
         while not (health and health[-1].msgs_in.get(scan_key, 0) >= 30) and time.monotonic() < end:
             time.sleep(0.2)
         time.sleep(1.5)  # the last scans through the tracker, and a Health after them
-        # a tracker behind the lidar skips to the newest scan: every scan is tracked or counted dropped
+        # a tracker behind the lidar skips to the newest scan: every scan is tracked or counted
+        # dropped
         h = health[-1]
         assert (
             len(got) >= 10

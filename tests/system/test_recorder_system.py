@@ -219,12 +219,16 @@ def _replay_timing_errors_ms(router, tmp_path) -> tuple[np.ndarray, str]:
     err_ms = np.abs(sched - np.median(sched))
     gap_err_ms = np.abs(np.diff(t_arr) * 1e3 - gaps_ms)
     assert len(clocks) >= 50  # the log's clock at 50 Hz over ~2.4 s
-    note = f"p50 {np.median(err_ms):.2f} ms, p95 {np.percentile(err_ms, 95):.2f} ms (gap error p95 {np.percentile(gap_err_ms, 95):.2f} ms); {r.stdout.strip()}"
+    note = (
+        f"p50 {np.median(err_ms):.2f} ms, p95 {np.percentile(err_ms, 95):.2f} ms "
+        f"(gap error p95 {np.percentile(gap_err_ms, 95):.2f} ms); {r.stdout.strip()}"
+    )
     return err_ms, note
 
 
 def test_replay_reproduces_inter_message_timing(router, tmp_path):
-    """Order, remap and clock exactly; timing at the median (robust to a saturated shared machine)."""
+    """Order, remap and clock exactly; timing at the median (robust to a saturated shared
+    machine)."""
     err_ms, note = _replay_timing_errors_ms(router, tmp_path)
     assert np.median(err_ms) <= 2.0, note
 
