@@ -118,32 +118,18 @@ def load_deployment(
     """A deployment file; ``variables`` override its ``vars:`` (the values of ``{placeholders}``),
     ``endpoint``, ``run_dir`` and ``building`` its own."""
     path = Path(path)
-
-    def bad(fld: str, msg: str, fix: str) -> DeployError:
-        return DeployError(f"{path}: {fld}: {msg} (fix: {fix})")
-
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise bad(
-            "-", "deployment file not found", "name one under deploy/ (e.g. sim) or give a path"
-        ) from None
-    except yaml.YAMLError as exc:
-        raise bad(
-            "-", f"not valid YAML: {str(exc).splitlines()[0]}", "fix the YAML syntax"
-        ) from None
-    if not isinstance(raw, dict):
-        raise bad("-", "top level is not a mapping", "see shared/deploy.py for the format")
+    raw = _read_yaml(path)
     name = raw.get("name", path.stem)
     if not isinstance(name, str) or not name.replace("-", "").replace("_", "").isalnum():
-        raise bad("name", f"invalid deployment name {name!r}", "letters, digits, '-' or '_'")
+        raise _bad(path, "name", f"invalid deployment name {name!r}", "letters, digits, '-' or '_'")
     root = (path.parent / str(raw.get("root", ".."))).resolve()
     ep = endpoint or raw.get("endpoint", DEFAULT_ENDPOINT)
     if not isinstance(ep, str) or not ep.startswith(("tcp/", "udp/", "unixsock-stream/")):
-        raise bad("endpoint", f"invalid zenoh endpoint {ep!r}", "e.g. tcp/127.0.0.1:7447")
+        raise _bad(path, "endpoint", f"invalid zenoh endpoint {ep!r}", "e.g. tcp/127.0.0.1:7447")
     building = str(building) if building else (raw.get("building", "") or "")
     if building and not (root / building).exists():
-        raise bad(
+        raise _bad(
+            path,
             "building",
             f"{root / building} does not exist",
             "give the building.yaml path relative to root",
@@ -154,8 +140,11 @@ def load_deployment(
         or not robots
         or not all(isinstance(r, str) and r for r in robots)
     ):
-        raise bad(
-            "robots", f"must be a non-empty list of robot ids, got {robots!r}", "e.g. robots: [r1]"
+        raise _bad(
+            path,
+            "robots",
+            f"must be a non-empty list of robot ids, got {robots!r}",
+            "e.g. robots: [r1]",
         )
     sim_time = bool(raw.get("use_sim_time", False))
     rd = Path(run_dir) if run_dir else root / "runs" / name
@@ -169,86 +158,13 @@ def load_deployment(
         "root": str(root),
         "name": name,
     }
-    declared = raw.get("vars") or {}
-    if not isinstance(declared, dict):
-        raise bad("vars", "must be a mapping of names to values", "e.g. vars: {start: '2:200'}")
-    unknown = sorted(set(variables or {}) - set(declared))
-    if unknown:
-        raise bad(
-            "vars",
-            f"no variable {', '.join(unknown)} in this deployment",
-            f"use one of {', '.join(sorted(declared)) or '(none declared)'}",
-        )
-    for k, v in {**declared, **(variables or {})}.items():
-        subst[str(k)] = (
-            str(v).format(**subst)
-            if isinstance(v, str)
-            else str(v).lower()
-            if isinstance(v, bool)
-            else str(v)
-        )
+    _add_variables(path, raw.get("vars") or {}, variables or {}, subst)
     if "hosts" in raw:  # a fleet: a building host and one host per robot
         from shared.fleet_deploy import load_fleet
 
         port = int(endpoint.rsplit(":", 1)[1]) if endpoint else None
         return load_fleet(path, raw, root, building, sim_time, subst, variables or {}, rd, port)
-    programs: list[Program] = []
-    entries = raw.get("programs")
-    if not isinstance(entries, list) or not entries:
-        raise bad(
-            "programs", "missing or empty", "list the programs to run (router, recorder, ...)"
-        )
-    for i, e in enumerate(entries):
-        where = f"programs[{i}]"
-        if not isinstance(e, dict) or ("service" in e) == ("command" in e):
-            raise bad(
-                where,
-                "needs exactly one of `service:` or `command:`",
-                "e.g. {service: recorder} or {name: router, command: ...}",
-            )
-        extra = sorted(set(e) - _ENTRY_KEYS)
-        if extra:
-            raise bad(
-                where,
-                f"unknown field(s) {', '.join(extra)}",
-                f"use {', '.join(sorted(_ENTRY_KEYS))}",
-            )
-        args = e.get("args", [])
-        if not isinstance(args, list):
-            raise bad(
-                f"{where}.args",
-                "must be a list",
-                "e.g. args: [--output-dir, '{run_dir}/recordings']",
-            )
-        env = {str(k): str(v) for k, v in (e.get("environment") or {}).items()}
-        common = {
-            "autorestart": bool(e.get("autorestart", True)),
-            "priority": int(e.get("priority", 100)),
-            "startsecs": int(e.get("startsecs", 1)),
-            "environment": env,
-        }
-        try:
-            if "service" in e:
-                programs += _service_programs(
-                    e, where, root, ep, building, robots, sim_time, subst, common
-                )
-            else:
-                programs.append(_command_program(e, where, robots, subst, common))
-        except DeployError as exc:
-            raise DeployError(f"{path}: {exc}") from None
-        except (KeyError, IndexError) as exc:
-            raise bad(
-                f"{where}.{'args' if 'service' in e else 'command'}",
-                f"unknown placeholder {exc}",
-                "use {python} {liftnav} {endpoint} {building} {robot} {run_dir} {root} {name} "
-                "or a name under `vars:`",
-            ) from None
-    names = [p.name for p in programs]
-    dup = {n for n in names if names.count(n) > 1}
-    if dup:
-        raise bad(
-            "programs", f"duplicate program names {sorted(dup)}", "give each entry its own name"
-        )
+    programs = _programs(path, raw.get("programs"), root, ep, building, robots, sim_time, subst)
     return Deployment(
         name,
         path,
@@ -261,6 +177,135 @@ def load_deployment(
         rd,
         dict(variables or {}),
     )
+
+
+def _bad(path: Path, fld: str, msg: str, fix: str) -> DeployError:
+    return DeployError(f"{path}: {fld}: {msg} (fix: {fix})")
+
+
+def _read_yaml(path: Path) -> dict:
+    """The top-level mapping of a deployment file."""
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise _bad(
+            path,
+            "-",
+            "deployment file not found",
+            "name one under deploy/ (e.g. sim) or give a path",
+        ) from None
+    except yaml.YAMLError as exc:
+        raise _bad(
+            path, "-", f"not valid YAML: {str(exc).splitlines()[0]}", "fix the YAML syntax"
+        ) from None
+    if not isinstance(raw, dict):
+        raise _bad(path, "-", "top level is not a mapping", "see shared/deploy.py for the format")
+    return raw
+
+
+def _add_variables(path: Path, declared: object, variables: dict[str, str], subst: dict) -> None:
+    """The ``vars:`` of the file, overridden by ``variables``, into the placeholders ``subst``."""
+    if not isinstance(declared, dict):
+        raise _bad(
+            path, "vars", "must be a mapping of names to values", "e.g. vars: {start: '2:200'}"
+        )
+    unknown = sorted(set(variables) - set(declared))
+    if unknown:
+        raise _bad(
+            path,
+            "vars",
+            f"no variable {', '.join(unknown)} in this deployment",
+            f"use one of {', '.join(sorted(declared)) or '(none declared)'}",
+        )
+    for k, v in {**declared, **variables}.items():
+        subst[str(k)] = (
+            str(v).format(**subst)
+            if isinstance(v, str)
+            else str(v).lower()
+            if isinstance(v, bool)
+            else str(v)
+        )
+
+
+def _programs(
+    path: Path,
+    entries: object,
+    root: Path,
+    ep: str,
+    building: str,
+    robots: list[str],
+    sim_time: bool,
+    subst: dict,
+) -> list[Program]:
+    """The programs of a single-host deployment's ``programs:`` list, names unique."""
+    if not isinstance(entries, list) or not entries:
+        raise _bad(
+            path, "programs", "missing or empty", "list the programs to run (router, recorder, ...)"
+        )
+    programs: list[Program] = []
+    for i, e in enumerate(entries):
+        where = f"programs[{i}]"
+        common = _entry_common(path, e, where)
+        try:
+            if "service" in e:
+                programs += _service_programs(
+                    e, where, root, ep, building, robots, sim_time, subst, common
+                )
+            else:
+                programs.append(_command_program(e, where, robots, subst, common))
+        except DeployError as exc:
+            raise DeployError(f"{path}: {exc}") from None
+        except (KeyError, IndexError) as exc:
+            raise _bad(
+                path,
+                f"{where}.{'args' if 'service' in e else 'command'}",
+                f"unknown placeholder {exc}",
+                "use {python} {liftnav} {endpoint} {building} {robot} {run_dir} {root} {name} "
+                "or a name under `vars:`",
+            ) from None
+    names = [p.name for p in programs]
+    dup = {n for n in names if names.count(n) > 1}
+    if dup:
+        raise _bad(
+            path,
+            "programs",
+            f"duplicate program names {sorted(dup)}",
+            "give each entry its own name",
+        )
+    return programs
+
+
+def _entry_common(path: Path, e: object, where: str) -> dict:
+    """The fields every ``programs:`` entry may take, after checking its shape."""
+    if not isinstance(e, dict) or ("service" in e) == ("command" in e):
+        raise _bad(
+            path,
+            where,
+            "needs exactly one of `service:` or `command:`",
+            "e.g. {service: recorder} or {name: router, command: ...}",
+        )
+    extra = sorted(set(e) - _ENTRY_KEYS)
+    if extra:
+        raise _bad(
+            path,
+            where,
+            f"unknown field(s) {', '.join(extra)}",
+            f"use {', '.join(sorted(_ENTRY_KEYS))}",
+        )
+    if not isinstance(e.get("args", []), list):
+        raise _bad(
+            path,
+            f"{where}.args",
+            "must be a list",
+            "e.g. args: [--output-dir, '{run_dir}/recordings']",
+        )
+    env = {str(k): str(v) for k, v in (e.get("environment") or {}).items()}
+    return {
+        "autorestart": bool(e.get("autorestart", True)),
+        "priority": int(e.get("priority", 100)),
+        "startsecs": int(e.get("startsecs", 1)),
+        "environment": env,
+    }
 
 
 _ENTRY_KEYS = {
