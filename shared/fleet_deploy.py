@@ -132,13 +132,7 @@ def load_fleet(
         "robot_endpoints": ",".join(r_eps),
     }
     programs: list[Program] = []
-    starts = [x.strip() for x in subst.get("starts", "").split(",") if x.strip()]
-    if starts and len(starts) != len(robots):
-        raise bad(
-            "vars.starts",
-            f"{len(starts)} starts for {len(robots)} robots",
-            "give one FLOOR:LOCATION per robot",
-        )
+    starts = _starts(subst, robots, bad)
     # a per-robot service on the building host (its recorder) is that host's own:
     # instance "building"
     layout = [("building", b_addr, b_ep, ["building"], "")] + [
@@ -187,6 +181,18 @@ def load_fleet(
         run_dir,
         dict(variables or {}),
     )
+
+
+def _starts(subst: dict, robots: list[str], bad) -> list[str]:
+    """The ``starts`` variable (``FLOOR:LOCATION,...``) as one start per robot, or none."""
+    starts = [x.strip() for x in subst.get("starts", "").split(",") if x.strip()]
+    if starts and len(starts) != len(robots):
+        raise bad(
+            "vars.starts",
+            f"{len(starts)} starts for {len(robots)} robots",
+            "give one FLOOR:LOCATION per robot",
+        )
+    return starts
 
 
 def _host_programs(
