@@ -205,11 +205,7 @@ def _run_step(plan: RerunPlan, feed: LogFeed, progress: Progress | None) -> Reru
             if m.key == keys.sim_clock():  # the service's clock; also delivered (the recorder's)
                 sim.on_clock(m)
             clock.set(sim.at(t))
-            served = plan.served_key(m.key)
-            if served:  # a recorded command: the service's reply is an output
-                harness.query(served, m.data)
-            else:
-                harness.publish(m.key, m.data)
+            _deliver(harness, plan, m.key, m.data)
             report(t)
         if service is not None:
             tick_until(feed.last_ns + int(DRAIN_S * 1e9))
@@ -222,6 +218,16 @@ def _run_step(plan: RerunPlan, feed: LogFeed, progress: Progress | None) -> Reru
         out.callback_errors = sum(service.node.stats.callback_errors.values())
     out.wall_s = time.perf_counter() - t_wall
     return out
+
+
+def _deliver(harness: InMemoryBus, plan: RerunPlan, key: str, data: bytes) -> None:
+    """A logged message into the service's bus: published, or a recorded command sent as the
+    query it was (the service's reply is an output)."""
+    served = plan.served_key(key)
+    if served:
+        harness.query(served, data)
+    else:
+        harness.publish(key, data)
 
 
 def _serve_from_log(bus, plan: RerunPlan, feed: LogFeed):
