@@ -112,17 +112,7 @@ def load_fleet(
     port = port_override or raw.get("port", 7450)
     if not isinstance(port, int) or not 1024 <= port <= 65000:
         raise bad("port", f"must be a port number 1024 .. 65000, got {port!r}", "e.g. port: 7450")
-    hosts = raw.get("hosts")
-    if not isinstance(hosts, dict) or set(hosts) != {"building", "robot"}:
-        raise bad("hosts", "must have exactly `building` and `robot`", "see deploy/fleet.yaml")
-    b_addr = host_address(hosts, "building", 0, bad)
-    r_addrs = [host_address(hosts, "robot", i, bad) for i in range(len(robots))]
-    if b_addr in r_addrs:
-        raise bad(
-            "hosts.robot.address",
-            f"robot hosts overlap the building's address {b_addr}",
-            "give the robots addresses after the building's",
-        )
+    hosts, b_addr, r_addrs = _hosts(raw.get("hosts"), robots, bad)
     b_ep = f"tcp/{b_addr}:{port}"
     r_eps = [f"tcp/{a}:{port}" for a in r_addrs]
     common_subst = {
@@ -181,6 +171,21 @@ def load_fleet(
         run_dir,
         dict(variables or {}),
     )
+
+
+def _hosts(hosts: object, robots: list[str], bad) -> tuple[dict, str, list[str]]:
+    """The ``hosts:`` mapping, the building host's address and one address per robot."""
+    if not isinstance(hosts, dict) or set(hosts) != {"building", "robot"}:
+        raise bad("hosts", "must have exactly `building` and `robot`", "see deploy/fleet.yaml")
+    b_addr = host_address(hosts, "building", 0, bad)
+    r_addrs = [host_address(hosts, "robot", i, bad) for i in range(len(robots))]
+    if b_addr in r_addrs:
+        raise bad(
+            "hosts.robot.address",
+            f"robot hosts overlap the building's address {b_addr}",
+            "give the robots addresses after the building's",
+        )
+    return hosts, b_addr, r_addrs
 
 
 def _starts(subst: dict, robots: list[str], bad) -> list[str]:
