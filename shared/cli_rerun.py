@@ -129,6 +129,28 @@ def run_rerun(args: argparse.Namespace, say=lambda msg: None) -> dict:
     cmp = compare(
         dict(feed.recorded), dict(outputs.samples), tol, t0_ns=feed.log_start_ns, window_ns=window
     )
+    report = _report(args, plan, feed, outputs, cmp, after_end, out_dir)
+    if args.diff:
+        from shared.rerun_plot import draw_timeline
+
+        sets = f" with {' '.join(args.set)}" if args.set else ""
+        png = draw_timeline(
+            dict(feed.recorded),
+            dict(outputs.samples),
+            cmp,
+            feed.log_start_ns,
+            out_dir / "timeline.png",
+            f"{plan.service} rerun ({outputs.mode}){sets} vs recorded: {_pct(cmp['agreement'])}",
+        )
+        report["timeline_png"] = str(png)
+    (out_dir / "report.json").write_text(json.dumps(report, indent=2))
+    return report
+
+
+def _report(
+    args: argparse.Namespace, plan, feed, outputs, cmp: dict, after_end: int, out_dir: Path
+) -> dict:
+    """What the rerun ran on and what it made, against the recording (``liftnav log rerun``)."""
     report = {
         "service": plan.service,
         "robot": plan.robot,
@@ -164,20 +186,6 @@ def run_rerun(args: argparse.Namespace, say=lambda msg: None) -> dict:
         "rerun_log": str(out_dir / ("recordings" if plan.records else "rerun.mcap")),
     }
     report["service_log"] = outputs.service_log
-    if args.diff:
-        from shared.rerun_plot import draw_timeline
-
-        sets = f" with {' '.join(args.set)}" if args.set else ""
-        png = draw_timeline(
-            dict(feed.recorded),
-            dict(outputs.samples),
-            cmp,
-            feed.log_start_ns,
-            out_dir / "timeline.png",
-            f"{plan.service} rerun ({outputs.mode}){sets} vs recorded: {_pct(cmp['agreement'])}",
-        )
-        report["timeline_png"] = str(png)
-    (out_dir / "report.json").write_text(json.dumps(report, indent=2))
     return report
 
 
