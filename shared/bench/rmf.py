@@ -97,9 +97,7 @@ def _diff(a, b) -> dict:
 
 
 def _one(src: Path, tmp: Path, truth=None) -> dict:
-    from services.map_mux.alignment import align_all
     from shared.building import check_building, load_building
-    from shared.rmf.exporter import export_building
     from shared.rmf.importer import convert, write
     from shared.rmf.model import load_rmf, read_yaml
 
@@ -110,6 +108,18 @@ def _one(src: Path, tmp: Path, truth=None) -> dict:
     out: dict = {"import_s": round(time.perf_counter() - t0, 2), "warnings": len(res.warnings)}
     out["check_errors"] = sum(p.severity == "error" for p in check_building(path))
     b = load_building(path)
+    out.update(_door_errors(raw, b))
+    _log(
+        f"{src.name}: imported in {out['import_s']} s, doors {out['door_vs_lift_model_cm']} cm "
+        "from the lift model; aligning"
+    )
+    out["align"] = _alignment(raw, b, truth)
+    out["round_trip_door_cm"] = _round_trip_door_cm(b, tmp)
+    return out
+
+
+def _door_errors(raw: dict, b) -> dict:
+    """The imported doors against the file's lift model, its wall ends and its drawn doors."""
     want = _raw_lift_doors(raw)
     door_err, wall_err, drawn = 0.0, None, 0.0
     for eid, stops in want.items():
@@ -135,9 +145,8 @@ def _one(src: Path, tmp: Path, truth=None) -> dict:
             )
             for c in (got.left, got.right) if len(ends) else ():
                 near = float(np.hypot(*(ends - np.array(c)).T).min())
-                if (
-                    near < 0.5
-                ):  # a wall ends at the opening (the synthetic building draws none there)
+                # a wall ends at the opening (the synthetic building draws none there)
+                if near < 0.5:
                     wall_err = max(wall_err or 0.0, near)
             lift = raw["lifts"][eid]
             d = lift["doors"][lift["level_doors"][level][0]]
@@ -148,17 +157,17 @@ def _one(src: Path, tmp: Path, truth=None) -> dict:
                     cy + math.sin(yaw) * d["x"] + math.cos(yaw) * d["y"],
                 )
                 drawn = max(drawn, math.dist(got.center, (dx, dy)))
-    out.update(
-        {
-            "door_vs_lift_model_cm": round(100 * door_err, 2),
-            "door_vs_wall_ends_cm": None if wall_err is None else round(100 * wall_err, 2),
-            "drawn_door_offset_cm": round(100 * drawn, 2),
-        }
-    )
-    _log(
-        f"{src.name}: imported in {out['import_s']} s, doors {out['door_vs_lift_model_cm']} cm "
-        "from the lift model; aligning"
-    )
+    return {
+        "door_vs_lift_model_cm": round(100 * door_err, 2),
+        "door_vs_wall_ends_cm": None if wall_err is None else round(100 * wall_err, 2),
+        "drawn_door_offset_cm": round(100 * drawn, 2),
+    }
+
+
+def _alignment(raw: dict, b, truth) -> dict:
+    """Per floor: the fiducials' closed form, and the imported and aligned frames against it."""
+    from services.map_mux.alignment import align_all
+
     align: dict = {}
     aligned = {
         m: align_all(b, m, np.random.default_rng(0))[0].to_reference for m in ("closed", "refine")
@@ -180,7 +189,16 @@ def _one(src: Path, tmp: Path, truth=None) -> dict:
             if truth is not None:
                 entry[f"align_{m}_vs_truth"] = _diff(frames[fid].transform, truth)
         align[fid] = entry
-    out["align"] = align
+    return align
+
+
+def _round_trip_door_cm(b, tmp: Path) -> float:
+    """How far the doors move through an export to RMF and an import back."""
+    from shared.building import load_building
+    from shared.rmf.exporter import export_building
+    from shared.rmf.importer import convert, write
+    from shared.rmf.model import load_rmf
+
     exported, _ = export_building(b, tmp / "rmf")
     again = load_building(write(convert(load_rmf(exported)), tmp / "b"))
     rt = max(
@@ -191,8 +209,7 @@ def _one(src: Path, tmp: Path, truth=None) -> dict:
         for e in b.elevators.values()
         for f, d in e.stops.items()
     )
-    out["round_trip_door_cm"] = round(100 * rt, 3)
-    return out
+    return round(100 * rt, 3)
 
 
 def run(args) -> dict:
