@@ -28,6 +28,32 @@ def _path(key: str, field: str) -> str:
 def build(robot: str = "r1"):
     import foxglove.layouts as fl
 
+    mission_log = fl.LogPanel(
+        title="mission log", config=fl.LogConfig(topic_to_render=robot_topic(robot, "log"))
+    )
+    right = fl.SplitContainer(
+        direction="column",
+        items=[
+            fl.SplitItem(proportion=1.2, content=_camera_panel(robot)),
+            fl.SplitItem(proportion=1, content=_state_panel(robot)),
+            fl.SplitItem(proportion=1, content=mission_log),
+        ],
+    )
+    return fl.Layout(
+        content=fl.SplitContainer(
+            direction="row",
+            items=[
+                fl.SplitItem(proportion=2, content=_three_d_panel(robot)),
+                fl.SplitItem(proportion=1, content=right),
+            ],
+        )
+    )
+
+
+def _three_d_panel(robot: str):
+    """The maps, the scan, people, cars and doors, the robots, the pose and path; goals out."""
+    import foxglove.layouts as fl
+
     three_d_topics = {
         map_topic(f): fl.BaseRendererGridTopicSettings(
             visible=True, color_mode="rgba-fields", frame_locked=True
@@ -49,7 +75,7 @@ def build(robot: str = "r1"):
             robot_topic(robot, "path"): fl.BaseRendererPosesTopicSettings(visible=True),
         }
     )
-    three_d = fl.ThreeDeePanel(
+    return fl.ThreeDeePanel(
         title="map, scan, people, doors",
         config=fl.ThreeDeeConfig(
             follow_tf=robot_frame(robot, "base_link"),
@@ -58,7 +84,12 @@ def build(robot: str = "r1"):
             publish=fl.ThreeDeePublishSettings(type="pose", pose_topic=robot_topic(robot, "goal")),
         ),
     )
-    camera = fl.ImagePanel(
+
+
+def _camera_panel(robot: str):
+    import foxglove.layouts as fl
+
+    return fl.ImagePanel(
         title="camera",
         config=fl.ImageConfig(
             image_mode=fl.ImageModeConfig(
@@ -67,7 +98,13 @@ def build(robot: str = "r1"):
             )
         ),
     )
-    state = fl.StateTransitionsPanel(
+
+
+def _state_panel(robot: str):
+    """Mission phase and outcome, the monitor's door and the barometer's floor over time."""
+    import foxglove.layouts as fl
+
+    return fl.StateTransitionsPanel(
         title="mission state",
         config=fl.StateTransitionsConfig(
             paths=[
@@ -85,26 +122,6 @@ def build(robot: str = "r1"):
                 ),
             ]
         ),
-    )
-    mission_log = fl.LogPanel(
-        title="mission log", config=fl.LogConfig(topic_to_render=robot_topic(robot, "log"))
-    )
-    right = fl.SplitContainer(
-        direction="column",
-        items=[
-            fl.SplitItem(proportion=1.2, content=camera),
-            fl.SplitItem(proportion=1, content=state),
-            fl.SplitItem(proportion=1, content=mission_log),
-        ],
-    )
-    return fl.Layout(
-        content=fl.SplitContainer(
-            direction="row",
-            items=[
-                fl.SplitItem(proportion=2, content=three_d),
-                fl.SplitItem(proportion=1, content=right),
-            ],
-        )
     )
 
 
