@@ -93,6 +93,10 @@ def register(cli) -> None:
         help="with --devices emulated: unplug a device AT_S s into the mission for FOR_S s "
         "(e.g. lidar@60+5; repeatable)",
     )
+    _fleet_args(p)
+
+
+def _fleet_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--robots",
         type=int,
@@ -255,22 +259,15 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
     a second while it goes (the faults bench's killer). ``args.stress`` busy processes compete
     for the CPU from start to end. ``args.devices`` picks the deployment (``emulated``: the real
     drivers on emulated devices), ``args.unplug`` the devices pulled mid-mission."""
-    from missions.device_faults import FaultScript, parse_fault
-    from missions.report import TruthCollector, draw_floors
+    from missions.report import TruthCollector
     from missions.stress import Stress
-    from services.task_planner.mission import MissionError, run_mission
     from shared.deploy import down, program_states, up
 
     t0 = time.monotonic()
     # SIGTERM (a supervisor, a CI timeout) must still bring the deployment down: make it unwind
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
-    try:
-        faults = [parse_fault(spec) for spec in getattr(args, "unplug", [])]
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
     devices = getattr(args, "devices", "sim")  # the faults bench passes its own arguments
-    if faults and devices != "emulated":
-        raise CliError("--unplug needs --devices emulated (simulated devices cannot be unplugged)")
+    faults = _device_faults(args, devices)
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     building_path, start, to = prepare(args, out)
@@ -312,53 +309,15 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
             wait_ready(bus, "r1", d.services, timeout_s=300)  # a busy machine starts them slowly
             _say(f"all services up after {time.monotonic() - t0:.0f} s; mission {start} -> {to}")
             collector.measuring = True
-            script = FaultScript(bus, "r1", faults)
-            script.start()
-            try:
-                hook = (lambda st: during(bus, d, st)) if during is not None else None
-                mission = run_mission(
-                    bus, "r1", to, args.timeout_s, goal_id=f"demo-{args.seed}", on_status=hook
-                )
-            except MissionError as exc:
-                raise CliError(str(exc)) from None
-            finally:
-                if faults:
-                    report["device_faults"] = script.close()
+            hook = (lambda st: during(bus, d, st)) if during is not None else None
+            mission = _mission_with_faults(bus, args, to, faults, hook, report)
             time.sleep(1.0)  # last truth and health samples
             collector.measuring = False
-            floor, _, loc = to.partition(":")
             report.update(mission)
-            report.update(
-                {
-                    "min_person_distance_m": round(collector.min_dist_outside_car, 3)
-                    if collector.min_dist_outside_car < 1e9
-                    else None,
-                    "min_person_distance_any_m": round(collector.min_dist_any, 3)
-                    if collector.min_dist_any < 1e9
-                    else None,
-                    "collisions": collector.collisions,
-                    "collision_with": collector.collision_what,
-                    "final_error_m": collector.final_error_m(building, floor, loc),
-                    "cpu_by_service": collector.cpu_by_service(),
-                }
-            )
+            report.update(_truth_figures(collector, building, to))
             report["cpu_total"] = round(sum(report["cpu_by_service"].values()), 3)
             report["success"] = bool(mission["success"]) and report["collisions"] == 0
-            outcome = mission["outcome"]
-            if mission["outcome"] == "succeeded" and report["collisions"]:
-                outcome = f"reached the goal with {report['collisions']} collision(s)"
-            title = f"{building.name}: {start} -> {to}, {outcome} in {mission['duration_s']:.0f} s"
-            if mission.get("elevator"):
-                title += f", elevator {mission['elevator']}"
-            report["pngs"] = draw_floors(
-                building,
-                collector,
-                out / "floors",
-                title,
-                start=start,
-                goal=to,
-                track_ids=getattr(args, "track_ids", False),
-            )
+            report["pngs"] = _draw_floors(args, building, collector, out, start, to, mission)
         finally:
             collector.close()
             bus.close()
@@ -370,3 +329,78 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
     report["wall_s"] = round(time.monotonic() - t0, 1)
     (out / "report.json").write_text(json.dumps(report, indent=2))
     return report
+
+
+def _device_faults(args: argparse.Namespace, devices: str) -> list:
+    """The ``--unplug`` faults of the run (only emulated devices can be unplugged)."""
+    from missions.device_faults import parse_fault
+
+    try:
+        faults = [parse_fault(spec) for spec in getattr(args, "unplug", [])]
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    if faults and devices != "emulated":
+        raise CliError("--unplug needs --devices emulated (simulated devices cannot be unplugged)")
+    return faults
+
+
+def _mission_with_faults(
+    bus: ZenohBus, args: argparse.Namespace, to: str, faults: list, hook, report: dict
+) -> dict:
+    """The mission of robot r1, its device faults scripted beside it (their record into
+    ``report["device_faults"]``)."""
+    from missions.device_faults import FaultScript
+    from services.task_planner.mission import MissionError, run_mission
+
+    script = FaultScript(bus, "r1", faults)
+    script.start()
+    try:
+        return run_mission(
+            bus, "r1", to, args.timeout_s, goal_id=f"demo-{args.seed}", on_status=hook
+        )
+    except MissionError as exc:
+        raise CliError(str(exc)) from None
+    finally:
+        if faults:
+            report["device_faults"] = script.close()
+
+
+def _truth_figures(collector, building, to: str) -> dict:
+    """What the simulator's truth says of the mission: people distances, collisions, final
+    error, CPU by service."""
+    floor, _, loc = to.partition(":")
+    return {
+        "min_person_distance_m": round(collector.min_dist_outside_car, 3)
+        if collector.min_dist_outside_car < 1e9
+        else None,
+        "min_person_distance_any_m": round(collector.min_dist_any, 3)
+        if collector.min_dist_any < 1e9
+        else None,
+        "collisions": collector.collisions,
+        "collision_with": collector.collision_what,
+        "final_error_m": collector.final_error_m(building, floor, loc),
+        "cpu_by_service": collector.cpu_by_service(),
+    }
+
+
+def _draw_floors(
+    args: argparse.Namespace, building, collector, out: Path, start: str, to: str, mission: dict
+) -> list[str]:
+    """The floor pictures, titled with the mission's outcome (and the collisions the truth saw)."""
+    from missions.report import draw_floors
+
+    outcome = mission["outcome"]
+    if mission["outcome"] == "succeeded" and collector.collisions:
+        outcome = f"reached the goal with {collector.collisions} collision(s)"
+    title = f"{building.name}: {start} -> {to}, {outcome} in {mission['duration_s']:.0f} s"
+    if mission.get("elevator"):
+        title += f", elevator {mission['elevator']}"
+    return draw_floors(
+        building,
+        collector,
+        out / "floors",
+        title,
+        start=start,
+        goal=to,
+        track_ids=getattr(args, "track_ids", False),
+    )
