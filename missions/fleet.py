@@ -323,42 +323,14 @@ def run_fleet_demo(args) -> dict:
             collector.measuring = True
             time.sleep(3.0)
             rtf = statistics.median(collector.rtf) if collector.rtf else 0.3
-            results: list[dict] = []
             killer = (
                 CarKiller(bus, d, args.kill_in_car, building.name)
                 if getattr(args, "kill_in_car", "")
                 else None
             )
-            threads = [
-                threading.Thread(
-                    target=_robot_missions,
-                    args=(bus, r, ms, args.timeout_s, 1.5 / max(rtf, 0.02), results),
-                    daemon=True,
-                )
-                for r, (_, ms) in zip(robots, plans, strict=True)
-            ]
-            for th in threads:
-                th.start()
-            for r, th in zip(robots, threads, strict=True):
-                while th.is_alive() and not (
-                    killer is not None and killer.killed_ns and r == killer.robot
-                ):
-                    th.join(
-                        1.0
-                    )  # a killed robot's mission follower is left behind (it would only time out)
+            results = _drive_fleet(bus, robots, plans, args.timeout_s, rtf, killer)
             collector.measuring = False
-            report.update(
-                summarise(
-                    [r for r in results if killer is None or r["robot"] != killer.robot]
-                    if killer is not None and killer.killed_ns
-                    else results,
-                    collector.results(),
-                )
-            )
-            if killer is not None:
-                killer.close()
-                report["killed_in_car"] = killer.report()
-                report["killed_missions"] = [r for r in results if r["robot"] == killer.robot]
+            report.update(_fleet_results(results, collector, killer))
             report["pngs"] = draw_fleet_floors(building, collector, out / "floors", building.name)
         finally:
             collector.close()
@@ -369,6 +341,43 @@ def run_fleet_demo(args) -> dict:
     report["wall_s"] = round(time.monotonic() - t0, 1)
     (out / "report.json").write_text(json.dumps(report, indent=2))
     return report
+
+
+def _drive_fleet(
+    bus, robots: list[str], plans: list, timeout_s: float, rtf: float, killer
+) -> list[dict]:
+    """Every robot's missions, each robot in its own thread; their reports as they come."""
+    results: list[dict] = []
+    threads = [
+        threading.Thread(
+            target=_robot_missions,
+            args=(bus, r, ms, timeout_s, 1.5 / max(rtf, 0.02), results),
+            daemon=True,
+        )
+        for r, (_, ms) in zip(robots, plans, strict=True)
+    ]
+    for th in threads:
+        th.start()
+    for r, th in zip(robots, threads, strict=True):
+        # a killed robot's mission follower is left behind (it would only time out)
+        while th.is_alive() and not (killer is not None and killer.killed_ns and r == killer.robot):
+            th.join(1.0)
+    return results
+
+
+def _fleet_results(results: list[dict], collector, killer) -> dict:
+    """The fleet's summary (without a robot killed in its car) and what the kill did."""
+    out = summarise(
+        [r for r in results if killer is None or r["robot"] != killer.robot]
+        if killer is not None and killer.killed_ns
+        else results,
+        collector.results(),
+    )
+    if killer is not None:
+        killer.close()
+        out["killed_in_car"] = killer.report()
+        out["killed_missions"] = [r for r in results if r["robot"] == killer.robot]
+    return out
 
 
 def summarise(results: list[dict], measured: dict) -> dict:
