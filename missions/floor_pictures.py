@@ -132,7 +132,6 @@ def draw(pic: FloorPicture, out: str | Path, track_ids: bool = False) -> list[st
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
 
     f = pic.fmap
     ox, oy = f.origin[0], f.origin[1]
@@ -150,6 +149,39 @@ def draw(pic: FloorPicture, out: str | Path, track_ids: bool = False) -> list[st
         ax.plot(pts[:, 0], pts[:, 1], color=TRACK_COLOUR, lw=0.8, alpha=0.25, zorder=2)
         if track_ids and len(pts):
             ax.annotate(str(tid), pts[-1], fontsize=6, color=TRACK_COLOUR, alpha=0.7, zorder=2)
+    _cars(ax, pic)
+    _path(ax, pic)
+    if pic.start:
+        ax.plot(
+            pic.start[0],
+            pic.start[1],
+            marker="o",
+            ms=13,
+            mfc="#2a9d3a",
+            mec="black",
+            zorder=8,
+            ls="",
+        )
+    if pic.goal:
+        ax.plot(
+            pic.goal[0], pic.goal[1], marker="*", ms=20, mfc="#e63946", mec="black", zorder=8, ls=""
+        )
+    handles = _legend_handles(pic)
+    ax.legend(handles=handles, loc="upper left", fontsize=8, framealpha=0.85).set_zorder(10)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"x [m] (floor {pic.floor_id} map frame)")
+    ax.set_ylabel("y [m]")
+    ax.set_title(pic.title, fontsize=11)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return [h.get_label() for h in handles]
+
+
+def _cars(ax, pic: FloorPicture) -> None:
+    """The elevator cars (the ridden one stronger), their doors and names."""
     for car in pic.cars:
         poly = np.asarray(car.car_polygon, float)
         ax.fill(
@@ -182,22 +214,12 @@ def draw(pic: FloorPicture, out: str | Path, track_ids: bool = False) -> list[st
             zorder=6,
             bbox={"boxstyle": "round,pad=0.2", "fc": "white", "alpha": 0.7, "lw": 0},
         )
-    _path(ax, pic)
-    if pic.start:
-        ax.plot(
-            pic.start[0],
-            pic.start[1],
-            marker="o",
-            ms=13,
-            mfc="#2a9d3a",
-            mec="black",
-            zorder=8,
-            ls="",
-        )
-    if pic.goal:
-        ax.plot(
-            pic.goal[0], pic.goal[1], marker="*", ms=20, mfc="#e63946", mec="black", zorder=8, ls=""
-        )
+
+
+def _legend_handles(pic: FloorPicture) -> list:
+    """The legend: path, time marks and tracks, and start, goal and cars where drawn."""
+    from matplotlib.lines import Line2D
+
     handles = [
         Line2D([], [], color=PATH_COLOUR, lw=3.5, label="robot path (arrows: direction)"),
         Line2D(
@@ -215,17 +237,7 @@ def draw(pic: FloorPicture, out: str | Path, track_ids: bool = False) -> list[st
         )
     if pic.cars:
         handles.append(Line2D([], [], color=CAR_COLOUR, lw=2.5, label="elevator car (door orange)"))
-    ax.legend(handles=handles, loc="upper left", fontsize=8, framealpha=0.85).set_zorder(10)
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_aspect("equal")
-    ax.set_xlabel(f"x [m] (floor {pic.floor_id} map frame)")
-    ax.set_ylabel("y [m]")
-    ax.set_title(pic.title, fontsize=11)
-    fig.tight_layout()
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return [h.get_label() for h in handles]
+    return handles
 
 
 def _path(ax, pic: FloorPicture) -> None:
