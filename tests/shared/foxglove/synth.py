@@ -119,154 +119,11 @@ def _messages(t: float, i: int, jpeg: bytes) -> list[tuple[str, object]]:
     )
     fl = floor_at(t)
     if i % 5 == 0:  # 10 Hz
-        ranges = np.full(SCAN_BEAMS, 4.0, np.float32)
-        ranges[::10] = np.inf
-        out.append(
-            (
-                keys.scan(R),
-                LaserScan(
-                    header=Header(ns, "laser", R),
-                    angle_min=-math.pi / 2,
-                    angle_increment=math.pi / (SCAN_BEAMS - 1),
-                    range_min=0.05,
-                    range_max=10.0,
-                    ranges=ranges,
-                    mount=Pose2D(0.2, 0.0, 0.0),
-                ),
-            )
-        )
-        mx, my, myaw = map_pose(t)
-        out.append(
-            (
-                keys.nav_pose(R),
-                PoseEstimate(
-                    header=Header(ns, f"{fl}/map", R),
-                    floor_id=fl,
-                    pose=Pose2D(mx, my, myaw),
-                    converged=True,
-                ),
-            )
-        )
-        tracks = [
-            Track(id=7, x=mx + 2.0, y=my + 1.0, vx=0.3, confidence=0.9, sensors=["legs"]),
-            Track(id=12, x=mx - 1.0, y=my - 2.0, confidence=0.8, sensors=["camera"]),
-        ]
-        out.append(
-            (
-                keys.people(R),
-                PeopleTracks(
-                    header=Header(ns, f"{fl}/map", R),
-                    floor_id=fl,
-                    tracks=tracks,
-                    car=CarOccupancy(elevator_id="east", observed=False),
-                ),
-            )
-        )
-        dfloor, dstate = door_state(t)
-        out.append(
-            (
-                keys.elevator_door(R),
-                DoorState(
-                    header=Header(ns, f"{dfloor}/map", R),
-                    elevator_id="east",
-                    floor_id=dfloor,
-                    state=dstate,
-                    gamma=0.7 if dstate == "open" else 0.1,
-                    sigma=0.4,
-                ),
-            )
-        )
-        riding = RIDE_START_S <= t < RIDE_END_S
-        out.append(
-            (
-                keys.truth_elevator("east"),
-                ElevatorTruth(
-                    header=Header(ns, "sim", ""),
-                    elevator_id="east",
-                    floor_id="2" if t < 15.0 else "3",
-                    moving=riding,
-                    direction=1 if riding else 0,
-                    door_opening=1.0 if dstate == "open" else 0.0,
-                ),
-            )
-        )
-        out.append(
-            (
-                keys.truth_people(),
-                PeopleTruth(
-                    header=Header(ns, "sim", ""),
-                    people=[PersonTruth(id=1, floor_id=fl, x=mx + 2.1, y=my + 1.0)],
-                ),
-            )
-        )
-        out.append(
-            (
-                keys.elevator_floor(R),
-                FloorState(
-                    header=Header(ns, "base", R),
-                    floor_id="" if riding else fl,
-                    level=None if riding else int(fl),
-                    moving=riding,
-                    confirmed=not riding,
-                    reference_pa=None,
-                ),
-            )
-        )
+        out += _at_10hz(t, ns, fl)
     if i % 10 == 0:  # 5 Hz
-        out.append(
-            (
-                keys.rgbd(R),
-                RGBDFrame(
-                    header=Header(ns, "camera", R),
-                    width=32,
-                    height=24,
-                    rgb_jpeg=jpeg,
-                    depth_mm=np.full((24, 32), 1500, np.uint16),
-                    fx=30.0,
-                    fy=30.0,
-                    cx=16.0,
-                    cy=12.0,
-                    mount=Pose2D(0.1, 0.0, 0.0),
-                    mount_height_m=1.2,
-                ),
-            )
-        )
+        out.append(_camera(ns, jpeg))
     if i % 25 == 0:  # 2 Hz
-        phase, path = _phase(t)
-        out.append(
-            (
-                keys.task_status(R),
-                TaskStatus(
-                    header=Header(ns, "", R),
-                    goal_id="g1",
-                    state_path=path,
-                    phase=phase,
-                    elapsed_s=t,
-                    outcome="succeeded" if t >= 28.0 else "running",
-                    floor_id=fl,
-                    elevator_id="east",
-                    rides=int(t >= RIDE_END_S),
-                ),
-            )
-        )
-        out.append(
-            (
-                keys.nav_status(R),
-                NavStatus(
-                    header=Header(ns, "", R),
-                    goal_id="n1",
-                    state="failed" if 20.0 <= t < 21.0 else "active",
-                ),
-            )
-        )
-        px, py, _ = map_pose(t)
-        poses = np.array([[px + k * 0.5, py, 0.0] for k in range(5)])
-        out.append(
-            (
-                keys.nav_path(R),
-                NavPath(header=Header(ns, f"{fl}/map", R), floor_id=fl, goal_id="n1", poses=poses),
-            )
-        )
+        out += _at_2hz(t, ns, fl)
     if i % 50 == 0:  # 1 Hz
         out.append(
             (
@@ -283,21 +140,186 @@ def _messages(t: float, i: int, jpeg: bytes) -> list[tuple[str, object]]:
     if i == 5 or i == int(RIDE_END_S * 50) + 5:
         out.append((keys.robot_map(R), _grid(fl, ns)))
     if i == 450:
-        out.append(
-            (
-                keys.hri_request(R),
-                HelpRequest(
-                    header=Header(ns, "", R),
-                    request_id="h1",
-                    elevator_id="east",
-                    floor_id="2",
-                    action="press",
-                    target_floor="3",
-                    text="please press 3",
-                ),
-            )
-        )
+        out.append(_help_request(ns))
     return out
+
+
+def _at_10hz(t: float, ns: int, fl: str) -> list[tuple[str, object]]:
+    """Scan, pose, people, door, elevator and people truth, floor."""
+    out: list[tuple[str, object]] = [_scan(ns)]
+    mx, my, myaw = map_pose(t)
+    out.append(
+        (
+            keys.nav_pose(R),
+            PoseEstimate(
+                header=Header(ns, f"{fl}/map", R),
+                floor_id=fl,
+                pose=Pose2D(mx, my, myaw),
+                converged=True,
+            ),
+        )
+    )
+    tracks = [
+        Track(id=7, x=mx + 2.0, y=my + 1.0, vx=0.3, confidence=0.9, sensors=["legs"]),
+        Track(id=12, x=mx - 1.0, y=my - 2.0, confidence=0.8, sensors=["camera"]),
+    ]
+    out.append(
+        (
+            keys.people(R),
+            PeopleTracks(
+                header=Header(ns, f"{fl}/map", R),
+                floor_id=fl,
+                tracks=tracks,
+                car=CarOccupancy(elevator_id="east", observed=False),
+            ),
+        )
+    )
+    dfloor, dstate = door_state(t)
+    out.append(
+        (
+            keys.elevator_door(R),
+            DoorState(
+                header=Header(ns, f"{dfloor}/map", R),
+                elevator_id="east",
+                floor_id=dfloor,
+                state=dstate,
+                gamma=0.7 if dstate == "open" else 0.1,
+                sigma=0.4,
+            ),
+        )
+    )
+    riding = RIDE_START_S <= t < RIDE_END_S
+    out.append(
+        (
+            keys.truth_elevator("east"),
+            ElevatorTruth(
+                header=Header(ns, "sim", ""),
+                elevator_id="east",
+                floor_id="2" if t < 15.0 else "3",
+                moving=riding,
+                direction=1 if riding else 0,
+                door_opening=1.0 if dstate == "open" else 0.0,
+            ),
+        )
+    )
+    out.append(
+        (
+            keys.truth_people(),
+            PeopleTruth(
+                header=Header(ns, "sim", ""),
+                people=[PersonTruth(id=1, floor_id=fl, x=mx + 2.1, y=my + 1.0)],
+            ),
+        )
+    )
+    out.append(_floor_state(ns, fl, riding))
+    return out
+
+
+def _floor_state(ns: int, fl: str, riding: bool) -> tuple[str, object]:
+    """The barometer's floor: none while the car rides."""
+    return (
+        keys.elevator_floor(R),
+        FloorState(
+            header=Header(ns, "base", R),
+            floor_id="" if riding else fl,
+            level=None if riding else int(fl),
+            moving=riding,
+            confirmed=not riding,
+            reference_pa=None,
+        ),
+    )
+
+
+def _scan(ns: int) -> tuple[str, object]:
+    ranges = np.full(SCAN_BEAMS, 4.0, np.float32)
+    ranges[::10] = np.inf
+    return (
+        keys.scan(R),
+        LaserScan(
+            header=Header(ns, "laser", R),
+            angle_min=-math.pi / 2,
+            angle_increment=math.pi / (SCAN_BEAMS - 1),
+            range_min=0.05,
+            range_max=10.0,
+            ranges=ranges,
+            mount=Pose2D(0.2, 0.0, 0.0),
+        ),
+    )
+
+
+def _camera(ns: int, jpeg: bytes) -> tuple[str, object]:
+    return (
+        keys.rgbd(R),
+        RGBDFrame(
+            header=Header(ns, "camera", R),
+            width=32,
+            height=24,
+            rgb_jpeg=jpeg,
+            depth_mm=np.full((24, 32), 1500, np.uint16),
+            fx=30.0,
+            fy=30.0,
+            cx=16.0,
+            cy=12.0,
+            mount=Pose2D(0.1, 0.0, 0.0),
+            mount_height_m=1.2,
+        ),
+    )
+
+
+def _at_2hz(t: float, ns: int, fl: str) -> list[tuple[str, object]]:
+    """Task status, nav status and nav path."""
+    out: list[tuple[str, object]] = []
+    phase, path = _phase(t)
+    out.append(
+        (
+            keys.task_status(R),
+            TaskStatus(
+                header=Header(ns, "", R),
+                goal_id="g1",
+                state_path=path,
+                phase=phase,
+                elapsed_s=t,
+                outcome="succeeded" if t >= 28.0 else "running",
+                floor_id=fl,
+                elevator_id="east",
+                rides=int(t >= RIDE_END_S),
+            ),
+        )
+    )
+    out.append(
+        (
+            keys.nav_status(R),
+            NavStatus(
+                header=Header(ns, "", R),
+                goal_id="n1",
+                state="failed" if 20.0 <= t < 21.0 else "active",
+            ),
+        )
+    )
+    px, py, _ = map_pose(t)
+    poses = np.array([[px + k * 0.5, py, 0.0] for k in range(5)])
+    out.append(
+        (
+            keys.nav_path(R),
+            NavPath(header=Header(ns, f"{fl}/map", R), floor_id=fl, goal_id="n1", poses=poses),
+        )
+    )
+    return out
+
+
+def _help_request(ns: int) -> tuple[str, object]:
+    return (
+        keys.hri_request(R),
+        HelpRequest(
+            header=Header(ns, "", R),
+            request_id="h1",
+            elevator_id="east",
+            floor_id="2",
+            action="press",
+            target_floor="3",
+            text="please press 3",
+        ),
+    )
 
 
 def _phase(t: float) -> tuple[str, list[str]]:
