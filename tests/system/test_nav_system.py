@@ -36,17 +36,76 @@ def _spawn(args: list[str], log) -> subprocess.Popen:
     )
 
 
-def test_nav_drives_the_simulated_robot_to_a_goal(router, gdc_building, tmp_path):
-    b = load_building(gdc_building)
-    m = b.load_map("3")
-    grid = OccupancyGrid(
+def _map_of(b, floor_id: str) -> OccupancyGrid:
+    """The floor's map as map_mux serves it."""
+    m = b.load_map(floor_id)
+    return OccupancyGrid(
         building=b.name,
-        floor_id="3",
+        floor_id=floor_id,
         resolution_m=m.resolution_m,
         origin=Pose2D(*m.origin),
         data=m.grid,
         version=1,
     )
+
+
+def _start_sim_and_nav(router: str, building, sim, logs: dict) -> list[subprocess.Popen]:
+    """The simulator and nav on the building's floor 3, on sim time."""
+    return [
+        _spawn(
+            [
+                "services.hw_bridge",
+                "--config",
+                "deploy/params/hw_bridge.yaml",
+                "--building",
+                str(building),
+                "--sim",
+                str(sim),
+                "--robot",
+                "r1",
+                "--endpoint",
+                router,
+            ],
+            logs["sim"],
+        ),
+        _spawn(
+            [
+                "services.nav",
+                "--config",
+                "deploy/params/nav.yaml",
+                "--building",
+                str(building),
+                "--robot",
+                "r1",
+                "--endpoint",
+                router,
+                "--use-sim-time",
+                "--initial-pose",
+                "3:200",
+            ],
+            logs["nav"],
+        ),
+    ]
+
+
+def _finished(status: list, lock, goal_id: str, timeout_s: float):
+    """The goal's final status, or None if it does not finish in time."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        with lock:
+            done = [
+                s
+                for s in status
+                if s.goal_id == goal_id and s.state in ("succeeded", "failed", "canceled")
+            ]
+        if done:
+            return done[-1]
+        time.sleep(0.3)
+    return None
+
+
+def test_nav_drives_the_simulated_robot_to_a_goal(router, gdc_building, tmp_path):
+    grid = _map_of(load_building(gdc_building), "3")
     sim = tmp_path / "sim.yaml"
     sim.write_text(
         "seed: 5\npeople: {per_floor: 0}\nrobot: {start: '3:200'}\ncamera: {enabled: false}\n"
@@ -69,41 +128,7 @@ def test_nav_drives_the_simulated_robot_to_a_goal(router, gdc_building, tmp_path
     server.subscribe(keys.nav_status("r1"), keep(status, NavStatus))
     server.subscribe(keys.truth_robot("r1"), keep(truth, RobotTruth))
     server.subscribe(keys.nav_pose("r1"), keep(poses, PoseEstimate))
-    procs = [
-        _spawn(
-            [
-                "services.hw_bridge",
-                "--config",
-                "deploy/params/hw_bridge.yaml",
-                "--building",
-                str(gdc_building),
-                "--sim",
-                str(sim),
-                "--robot",
-                "r1",
-                "--endpoint",
-                router,
-            ],
-            logs["sim"],
-        ),
-        _spawn(
-            [
-                "services.nav",
-                "--config",
-                "deploy/params/nav.yaml",
-                "--building",
-                str(gdc_building),
-                "--robot",
-                "r1",
-                "--endpoint",
-                router,
-                "--use-sim-time",
-                "--initial-pose",
-                "3:200",
-            ],
-            logs["nav"],
-        ),
-    ]
+    procs = _start_sim_and_nav(router, gdc_building, sim, logs)
     try:
         end = time.monotonic() + 60
         while time.monotonic() < end:
@@ -138,19 +163,7 @@ def test_nav_drives_the_simulated_robot_to_a_goal(router, gdc_building, tmp_path
             NavGoalReply,
         )
         assert not rejected.accepted and "floor" in rejected.reason
-        end = time.monotonic() + 120
-        final = None
-        while time.monotonic() < end:
-            with lock:
-                done = [
-                    s
-                    for s in status
-                    if s.goal_id == "sys1" and s.state in ("succeeded", "failed", "canceled")
-                ]
-            if done:
-                final = done[-1]
-                break
-            time.sleep(0.3)
+        final = _finished(status, lock, "sys1", timeout_s=120)
         assert final is not None, "goal not finished within 120 s"
         assert final.state == "succeeded", final.reason
         with lock:
