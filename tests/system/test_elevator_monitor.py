@@ -54,11 +54,9 @@ def _wait(pred, timeout_s: float, what: str) -> None:
         time.sleep(0.05)
 
 
-def test_monitor_process_door_floor_ride_and_sigterm(router, gdc_building, tmp_path):
-    b = load_building(gdc_building)
-    door = b.elevators["east"].stops["2"]
-    log = open(tmp_path / "em.log", "w")
-    proc = subprocess.Popen(
+def _start_monitor(router: str, building, log) -> subprocess.Popen:
+    """The elevator monitor of r1 as a process, starting on floor 2."""
+    return subprocess.Popen(
         [
             sys.executable,
             "-m",
@@ -68,7 +66,7 @@ def test_monitor_process_door_floor_ride_and_sigterm(router, gdc_building, tmp_p
             "--robot",
             "r1",
             "--building",
-            str(gdc_building),
+            str(building),
             "--endpoint",
             router,
             "--initial-floor",
@@ -79,6 +77,13 @@ def test_monitor_process_door_floor_ride_and_sigterm(router, gdc_building, tmp_p
         stderr=subprocess.STDOUT,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
+
+
+def test_monitor_process_door_floor_ride_and_sigterm(router, gdc_building, tmp_path):
+    b = load_building(gdc_building)
+    door = b.elevators["east"].stops["2"]
+    log = open(tmp_path / "em.log", "w")
+    proc = _start_monitor(router, gdc_building, log)
     bus = ZenohBus.connect(router, wait_s=10)
     doors: list[DoorState] = []
     floors: list[FloorState] = []
@@ -128,9 +133,8 @@ def test_monitor_process_door_floor_ride_and_sigterm(router, gdc_building, tmp_p
 
         feed(40, TaskStatus(phase="wait_car", floor_id="2"))
         _wait(lambda: bool(floors) and floors[-1].confirmed, 10, "the initial FloorState")
-        east = [
-            d for d in doors if d.elevator_id == "east"
-        ]  # the west door is in range too: reported after it
+        # the west door is in range too: reported after it
+        east = [d for d in doors if d.elevator_id == "east"]
         assert floors[-1].floor_id == "2" and east[-1].state == "closed"
         ride = TaskStatus(phase="ride", floor_id="2")
         for _ in range(40):  # up one floor (48 Pa) in 4 s
