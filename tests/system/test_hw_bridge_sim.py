@@ -22,10 +22,9 @@ from tests.conftest import REPO
 pytestmark = pytest.mark.system
 
 
-def test_sensor_rates_and_stamps_over_zenoh(router, gdc_building, tmp_path):
-    sim = tmp_path / "sim.yaml"
-    sim.write_text("seed: 3\npeople: {per_floor: 2}\nrobot: {start: '2:elevator_east_front'}\n")
-    proc = subprocess.Popen(
+def _start_sim(router: str, building, sim) -> subprocess.Popen:
+    """The simulator of r1 as a process, its output piped."""
+    return subprocess.Popen(
         [
             sys.executable,
             "-m",
@@ -33,7 +32,7 @@ def test_sensor_rates_and_stamps_over_zenoh(router, gdc_building, tmp_path):
             "--config",
             "deploy/params/hw_bridge.yaml",
             "--building",
-            str(gdc_building),
+            str(building),
             "--sim",
             str(sim),
             "--robot",
@@ -46,6 +45,12 @@ def test_sensor_rates_and_stamps_over_zenoh(router, gdc_building, tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
     )
+
+
+def test_sensor_rates_and_stamps_over_zenoh(router, gdc_building, tmp_path):
+    sim = tmp_path / "sim.yaml"
+    sim.write_text("seed: 3\npeople: {per_floor: 2}\nrobot: {start: '2:elevator_east_front'}\n")
+    proc = _start_sim(router, gdc_building, sim)
     bus = ZenohBus.connect(router)
     got: dict[str, list[tuple[float, int]]] = defaultdict(list)
     lock = threading.Lock()
@@ -102,9 +107,8 @@ def test_sensor_rates_and_stamps_over_zenoh(router, gdc_building, tmp_path):
             f"{key}: stamps not increasing"
         )
         span_s = (stamps[-1] - stamps[0]) / 1e9
-        rate_sim = (
-            len(stamps) - 1
-        ) / span_s  # rate in sim time: exact by construction of the schedule
+        # rate in sim time: exact by construction of the schedule
+        rate_sim = (len(stamps) - 1) / span_s
         assert lo_hz * 0.9 <= rate_sim <= hi_hz * 1.1, f"{key}: {rate_sim:.1f} Hz in sim time"
         # stamps are sim time: they lie within the clock's range
         assert clock[0][1] - 1e9 <= stamps[0] and stamps[-1] <= clock[-1][1] + 1e9
