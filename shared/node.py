@@ -92,7 +92,7 @@ class Node:
             ports=resolve(spec.ports, spec.name, instance, robot, building),
         )
 
-    # -- wiring -------------------------------------------------------------------------------------
+    # -- wiring ------------------------------------------------------------------------------------
     def subscribe(self, key_expr: str, typ: type[M], callback: Callable[[str, M], None]) -> None:
         """Deliver decoded ``typ`` messages to ``callback(key, msg)``; count and drop bad payloads,
         count the callback's exceptions."""
@@ -113,7 +113,8 @@ class Node:
         self._handles.append(self.bus.subscribe(key_expr, on_payload))
 
     def subscribe_raw(self, key_expr: str, callback: Callable[[str, bytes], None]) -> None:
-        """Undecoded payloads to ``callback(key, payload)`` (the recorder keeps them as they came)."""
+        """Undecoded payloads to ``callback(key, payload)`` (the recorder keeps them as they
+        came)."""
         self._declared("subscribes", key_expr)
         self._handles.append(self.bus.subscribe(key_expr, callback))
 
@@ -172,7 +173,7 @@ class Node:
                 self.stats.decode_error(key, exc)
         return None
 
-    # -- lifecycle ----------------------------------------------------------------------------------
+    # -- lifecycle ---------------------------------------------------------------------------------
     def activate(self) -> None:
         self._token = self.bus.declare_alive(keys.alive(self.service, self.instance))
 
