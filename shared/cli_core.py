@@ -7,7 +7,7 @@ import signal
 import threading
 from pathlib import Path
 
-from shared.bus import DEFAULT_ENDPOINT, run_router
+from shared.net import DEFAULT_ENDPOINT
 
 
 def register(cli) -> None:
@@ -49,6 +49,8 @@ def _router(args: argparse.Namespace) -> int:
             from shared.cli import CliError
 
             raise CliError(f"--connect {ep}: {exc}") from None
+    from shared.bus import run_router  # zenoh only for the command that needs it
+
     run_router(
         args.endpoint or ("" if args.config else DEFAULT_ENDPOINT), stop, args.config, args.connect
     )

@@ -134,13 +134,13 @@ def _down(args: argparse.Namespace) -> int:
 
 
 def _status(args: argparse.Namespace) -> int:
-    from shared.bus import BusError, ZenohBus
-    from shared.status import StatusCollector, format_table
-
     d = _load(args, args.endpoint)
     _print_states(d, program_states(d))
     if args.no_bus:
         return 0
+    from shared.bus import BusError, ZenohBus  # zenoh and numpy only for the live table
+    from shared.status import StatusCollector, format_table
+
     try:
         bus = ZenohBus.connect(d.endpoint, wait_s=5.0)
     except BusError as exc:

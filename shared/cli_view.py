@@ -8,7 +8,7 @@ import signal
 import sys
 import threading
 
-from shared.bus import DEFAULT_ENDPOINT
+from shared.net import DEFAULT_ENDPOINT
 
 DEFAULT_PORT = 8765
 

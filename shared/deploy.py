@@ -44,7 +44,7 @@ from pathlib import Path
 
 import yaml
 
-from shared.bus import DEFAULT_ENDPOINT
+from shared.net import DEFAULT_ENDPOINT
 
 
 class DeployError(ValueError):

@@ -7,6 +7,8 @@ import socket
 import time
 from collections.abc import Callable
 
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"  # the router's endpoint when a command is given none
+
 
 def free_port() -> int:
     """A TCP port on 127.0.0.1 that nothing listens on now."""

@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from shared import keys
-from shared.bus import key_matches
+from shared.keyexpr import key_matches
 
 KeyFn = Callable[..., str]
 KINDS = ("subscribes", "publishes", "serves", "queries")
