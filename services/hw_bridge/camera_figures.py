@@ -24,12 +24,9 @@ _SHIFT = 4  # OpenCV sub-pixel bits
 _ONE = 1 << _SHIFT
 _HAIR = ((28, 22, 18), (58, 38, 24), (105, 75, 45), (18, 18, 20), (150, 118, 76), (95, 92, 90))
 _SHOE = (38, 34, 32)
-_MAX_DRAW_M = 15.0
-_LIMB_SHADES = (
-    (1.0, 0.66),
-    (0.72, 0.86),
-    (0.38, 1.0),
-)  # (width fraction, brightness): cylinder shading  # figures farther than this are not drawn (a few pixels tall)
+_MAX_DRAW_M = 15.0  # figures farther than this are not drawn (a few pixels tall)
+# (width fraction, brightness): cylinder shading
+_LIMB_SHADES = ((1.0, 0.66), (0.72, 0.86), (0.38, 1.0))
 
 
 @dataclass(frozen=True)
@@ -110,8 +107,8 @@ def draw_figures(
     camera,
     v_rows: np.ndarray | None = None,
 ) -> None:
-    """Draw ``people`` into ``rgb`` (uint8 (H, W, 3)) and ``depth`` (float32 metres (H, W), optical z)
-    in place, seen from a camera at ``pose_xyyaw`` with ``camera`` (a CameraModel)."""
+    """Draw ``people`` into ``rgb`` (uint8 (H, W, 3)) and ``depth`` (float32 metres (H, W),
+    optical z) in place, seen from a camera at ``pose_xyyaw`` with ``camera`` (a CameraModel)."""
     if not people:
         return
     fx, fy, cx, cy = camera.intrinsics()
@@ -180,14 +177,23 @@ def _draw_one(
         .tolist()
     ]
     u, v = u.tolist(), v.tolist()
-    zl = zc.tolist()
+    for zpart, kind, payload in _figure_parts(p, zc.tolist(), z0, s):
+        k = px_per_m * z0 / max(zpart, 0.2)
+        if kind == "limb":
+            _draw_limb(canvas, dcan, pts, payload, k, zpart)
+        elif kind == "torso":
+            _draw_torso(canvas, dcan, p, u, v, x0, y0, k, s, side_cos, zpart)
+        else:
+            _draw_head(canvas, dcan, p, pts, u, v, x0, y0, k, s, side_cos, facing, float(zpart))
+    vis = dcan < depth[y0:y1, x0:x1]
+    np.copyto(rgb[y0:y1, x0:x1], canvas, where=vis[..., None])
+    np.copyto(depth[y0:y1, x0:x1], dcan, where=vis)
 
-    def half_width(
-        a_m: float, b_m: float
-    ) -> float:  # silhouette half-width of an elliptical section
-        return math.hypot(a_m * side_cos, b_m * (1.0 - side_cos * side_cos) ** 0.5)
 
-    parts = []  # (sort depth, kind, payload)
+def _figure_parts(p: HumanFigure, zl: list, z0: float, s: float) -> list:
+    """The figure's segments as (sort depth, kind, payload), far to near; a limb's payload is
+    (joint a, joint b, radius [m], colour)."""
+    parts = []
     shirt, pants, skin = p.shirt_rgb, p.pants_rgb, p.skin_rgb
     long_sleeves = p.id % 3 != 0
     for side in (0, 1):
@@ -207,66 +213,71 @@ def _draw_one(
     parts.append((z0 - 0.11 * s, "torso", None))
     parts.append((z0 - 0.16 * s, "head", None))
     parts.sort(key=lambda t: -t[0])
-    lw = cv2.LINE_AA
-    for zpart, kind, payload in parts:
-        k = px_per_m * z0 / max(zpart, 0.2)
-        if kind == "limb":
-            a, b, rad_m, colour = payload
-            t = max(1, int(round(2 * rad_m * k)))
-            pa, pb = pts[a], pts[b]
-            for (frac, _), c in zip(
-                _LIMB_SHADES[::2] if t < 4 else _LIMB_SHADES, _shades(colour, t < 4), strict=True
-            ):
-                tt = max(1, int(round(t * frac)))
-                off = int(-0.12 * (t - tt) * _ONE)
-                cv2.line(canvas, (pa[0] + off, pa[1]), (pb[0] + off, pb[1]), c, tt, lw, _SHIFT)
-            cv2.line(dcan, pa, pb, float(zpart), t + 2, cv2.LINE_8, _SHIFT)
-        elif kind == "torso":
-            ws = half_width(0.20 * s, 0.12 * s) * k
-            wh = half_width(0.17 * s, 0.11 * s) * k
-            top = (u[2] + u[3]) / 2 - x0, (v[2] + v[3]) / 2 - y0
-            neck = u[1] - x0, v[1] - y0
-            hip = (u[8] + u[9]) / 2 - x0, (v[8] + v[9]) / 2 - y0
-            crotch = u[16] - x0, v[16] - y0
-            waist = 0.45 * top[0] + 0.55 * hip[0], 0.45 * top[1] + 0.55 * hip[1]
-            shirt_poly = np.array(
-                [
-                    (neck[0] - 0.4 * ws, neck[1]),
-                    (top[0] - 0.8 * ws, top[1] - 0.07 * k),
-                    (top[0] - ws, top[1] - 0.01 * k),
-                    (waist[0] - 0.85 * ws, waist[1]),
-                    (hip[0] - wh, hip[1]),
-                    (hip[0] + wh, hip[1]),
-                    (waist[0] + 0.85 * ws, waist[1]),
-                    (top[0] + ws, top[1] - 0.01 * k),
-                    (top[0] + 0.8 * ws, top[1] - 0.07 * k),
-                    (neck[0] + 0.4 * ws, neck[1]),
-                ]
+    return parts
+
+
+def _draw_limb(canvas, dcan, pts, payload: tuple, k: float, zpart: float) -> None:
+    """A limb segment as shaded strokes (a cylinder), and its depth."""
+    a, b, rad_m, colour = payload
+    t = max(1, int(round(2 * rad_m * k)))
+    pa, pb = pts[a], pts[b]
+    for (frac, _), c in zip(
+        _LIMB_SHADES[::2] if t < 4 else _LIMB_SHADES, _shades(colour, t < 4), strict=True
+    ):
+        tt = max(1, int(round(t * frac)))
+        off = int(-0.12 * (t - tt) * _ONE)
+        cv2.line(canvas, (pa[0] + off, pa[1]), (pb[0] + off, pb[1]), c, tt, cv2.LINE_AA, _SHIFT)
+    cv2.line(dcan, pa, pb, float(zpart), t + 2, cv2.LINE_8, _SHIFT)
+
+
+def _half_width(a_m: float, b_m: float, side_cos: float) -> float:
+    """Silhouette half-width [m] of an elliptical section with semi-axes ``a_m`` (lateral) and
+    ``b_m`` (front-back), seen with ``side_cos`` of its lateral axis in the image plane."""
+    return math.hypot(a_m * side_cos, b_m * (1.0 - side_cos * side_cos) ** 0.5)
+
+
+def _draw_torso(canvas, dcan, p: HumanFigure, u, v, x0, y0, k, s, side_cos, zpart) -> None:
+    """Shirt and trouser top as shaded polygons between neck, shoulders, hips and crotch."""
+    ws = _half_width(0.20 * s, 0.12 * s, side_cos) * k
+    wh = _half_width(0.17 * s, 0.11 * s, side_cos) * k
+    top = (u[2] + u[3]) / 2 - x0, (v[2] + v[3]) / 2 - y0
+    neck = u[1] - x0, v[1] - y0
+    hip = (u[8] + u[9]) / 2 - x0, (v[8] + v[9]) / 2 - y0
+    crotch = u[16] - x0, v[16] - y0
+    waist = 0.45 * top[0] + 0.55 * hip[0], 0.45 * top[1] + 0.55 * hip[1]
+    shirt_poly = np.array(
+        [
+            (neck[0] - 0.4 * ws, neck[1]),
+            (top[0] - 0.8 * ws, top[1] - 0.07 * k),
+            (top[0] - ws, top[1] - 0.01 * k),
+            (waist[0] - 0.85 * ws, waist[1]),
+            (hip[0] - wh, hip[1]),
+            (hip[0] + wh, hip[1]),
+            (waist[0] + 0.85 * ws, waist[1]),
+            (top[0] + ws, top[1] - 0.01 * k),
+            (top[0] + 0.8 * ws, top[1] - 0.07 * k),
+            (neck[0] + 0.4 * ws, neck[1]),
+        ]
+    )
+    pants_poly = np.array(
+        [
+            (hip[0] - wh, hip[1] - 0.02 * k),
+            (hip[0] + wh, hip[1] - 0.02 * k),
+            (crotch[0] + 0.8 * wh, crotch[1]),
+            (crotch[0] - 0.8 * wh, crotch[1]),
+        ]
+    )
+    for poly, colour in ((pants_poly, p.pants_rgb), (shirt_poly, p.shirt_rgb)):
+        ip = (poly * _ONE).round().astype(np.int32)
+        centre = poly.mean(axis=0)
+        for (frac, _), c in zip(_LIMB_SHADES, _shades(colour, False), strict=True):
+            q = (
+                centre
+                + (poly - centre) * np.array([frac, 0.75 + 0.25 * frac])
+                + np.array([-0.1 * (1 - frac) * ws, 0])
             )
-            pants_poly = np.array(
-                [
-                    (hip[0] - wh, hip[1] - 0.02 * k),
-                    (hip[0] + wh, hip[1] - 0.02 * k),
-                    (crotch[0] + 0.8 * wh, crotch[1]),
-                    (crotch[0] - 0.8 * wh, crotch[1]),
-                ]
-            )
-            for poly, colour in ((pants_poly, pants), (shirt_poly, shirt)):
-                ip = (poly * _ONE).round().astype(np.int32)
-                centre = poly.mean(axis=0)
-                for (frac, _), c in zip(_LIMB_SHADES, _shades(colour, False), strict=True):
-                    q = (
-                        centre
-                        + (poly - centre) * np.array([frac, 0.75 + 0.25 * frac])
-                        + np.array([-0.1 * (1 - frac) * ws, 0])
-                    )
-                    cv2.fillPoly(canvas, [(q * _ONE).round().astype(np.int32)], c, lw, _SHIFT)
-                cv2.fillPoly(dcan, [ip], float(zpart), cv2.LINE_8, _SHIFT)
-        else:
-            _draw_head(canvas, dcan, p, pts, u, v, x0, y0, k, s, side_cos, facing, float(zpart))
-    vis = dcan < depth[y0:y1, x0:x1]
-    np.copyto(rgb[y0:y1, x0:x1], canvas, where=vis[..., None])
-    np.copyto(depth[y0:y1, x0:x1], dcan, where=vis)
+            cv2.fillPoly(canvas, [(q * _ONE).round().astype(np.int32)], c, cv2.LINE_AA, _SHIFT)
+        cv2.fillPoly(dcan, [ip], float(zpart), cv2.LINE_8, _SHIFT)
 
 
 def _draw_head(
@@ -373,6 +384,7 @@ def random_appearance(
 
     def pick(pal: tuple, jitter: int) -> tuple[int, int, int]:
         base = np.array(pal[int(rng.integers(len(pal)))], float)
-        return tuple(int(c) for c in np.clip(base + rng.integers(-jitter, jitter + 1, 3), 0, 255))  # type: ignore[return-value]
+        jittered = np.clip(base + rng.integers(-jitter, jitter + 1, 3), 0, 255)
+        return tuple(int(c) for c in jittered)  # type: ignore[return-value]
 
     return pick(_SHIRTS, 18), pick(_PANTS, 12), pick(_SKINS, 8)
