@@ -68,11 +68,13 @@ class CameraModel:
             raise ValueError(f"camera hfov_deg must be in [1, 170], got {self.hfov_deg}")
         if not 0.0 < self.min_depth_m < self.max_depth_m:
             raise ValueError(
-                f"camera needs 0 < min_depth_m < max_depth_m, got {self.min_depth_m}, {self.max_depth_m}"
+                "camera needs 0 < min_depth_m < max_depth_m, "
+                f"got {self.min_depth_m}, {self.max_depth_m}"
             )
         if not 0.05 < self.mount_height_m < CEILING_HEIGHT_M:
             raise ValueError(
-                f"camera mount_height_m must be in (0.05, {CEILING_HEIGHT_M}), got {self.mount_height_m}"
+                f"camera mount_height_m must be in (0.05, {CEILING_HEIGHT_M}), "
+                f"got {self.mount_height_m}"
             )
 
     def intrinsics(self) -> tuple[float, float, float, float]:
@@ -258,15 +260,7 @@ def render_rgbd(
     dxu = cyaw + tb.tan_u * syaw
     dyu = syaw - tb.tan_u * cyaw
     angles = np.arctan2(dyu, dxu)
-    r = scene.caster.cast(x, y, angles, RENDER_RANGE_M)
-    seg = np.zeros((0, 2, 2)) if segments is None else np.asarray(segments, float).reshape(-1, 2, 2)
-    r_seg = (
-        cast_segments(seg, x, y, angles, RENDER_RANGE_M) if len(seg) else np.full_like(r, np.inf)
-    )
-    door = r_seg < r
-    r = np.minimum(r, r_seg)
-    nohit = ~np.isfinite(r)
-    r = np.where(nohit, RENDER_RANGE_M, r)
+    r, door, nohit = _cast_columns(scene, segments, x, y, angles)
     ux, uy = np.cos(angles), np.sin(angles)
     hx, hy = x + r * ux, y + r * uy
     z_col = (r * tb.cos_u).astype(np.float32)
@@ -274,21 +268,9 @@ def render_rgbd(
     facing = np.abs(nx * ux + ny * uy)
     res = scene.resolution_m
     car_col = scene.car_at(hx + 0.5 * res * ux, hy + 0.5 * res * uy) & ~door
-
-    # Wall colour per column: material, orientation/distance shading, paint texture, seams.
+    shade = _wall_shade(scene, hx, hy, nx, ny, facing, z_col, car_col | door, nohit)
     base = np.where(car_col[:, None], _CAR_RGB, _WALL_RGB)
     base = np.where(door[:, None], _DOOR_RGB, base)
-    along = hx * -ny + hy * nx
-    tex = scene.noise1d[(np.floor(along / 0.04).astype(np.int64)) % scene.noise1d.size] * 0.10
-    seam = (np.mod(along, 1.2) < 0.035) & (z_col < 6.0)
-    brushed = np.where(
-        car_col | door,
-        scene.noise1d[(np.floor(along / 0.01).astype(np.int64)) % scene.noise1d.size] * 0.25,
-        0.0,
-    )
-    light = 0.62 + 0.22 * facing + 0.16 * np.abs(nx * _LIGHT_DIR[0] + ny * _LIGHT_DIR[1])
-    shade = light * (1.0 + tex + brushed) * np.where(seam, 0.82, 1.0) / (1.0 + 0.035 * z_col)
-    shade = np.where(nohit, 0.35, shade)
     col_rgb = (base * shade[:, None]).astype(np.float32)  # (W, 3)
     lintel_rgb = (_WALL_RGB * shade[:, None]).astype(np.float32)
 
@@ -328,6 +310,48 @@ def render_rgbd(
     draw_figures(rgb, depth, people, (x, y, yaw), camera)
     rgb = cv2.GaussianBlur(rgb, (3, 3), 0.8)  # lens blur: no pixel-sharp edges
     return rgb, _depth_mm(depth, z_col, facing, wall, camera, scene, rng)
+
+
+def _cast_columns(
+    scene: CameraScene, segments: np.ndarray | None, x: float, y: float, angles: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(range [m], door, nohit) per column ray: the nearer of the grid's walls and the door
+    panels ``segments``; a ray that hits nothing gets RENDER_RANGE_M."""
+    r = scene.caster.cast(x, y, angles, RENDER_RANGE_M)
+    seg = np.zeros((0, 2, 2)) if segments is None else np.asarray(segments, float).reshape(-1, 2, 2)
+    r_seg = (
+        cast_segments(seg, x, y, angles, RENDER_RANGE_M) if len(seg) else np.full_like(r, np.inf)
+    )
+    door = r_seg < r
+    r = np.minimum(r, r_seg)
+    nohit = ~np.isfinite(r)
+    return np.where(nohit, RENDER_RANGE_M, r), door, nohit
+
+
+def _wall_shade(
+    scene: CameraScene,
+    hx: np.ndarray,
+    hy: np.ndarray,
+    nx: np.ndarray,
+    ny: np.ndarray,
+    facing: np.ndarray,
+    z_col: np.ndarray,
+    steel: np.ndarray,
+    nohit: np.ndarray,
+) -> np.ndarray:
+    """Per-column wall brightness: orientation/distance shading, paint texture, panel seams and
+    (on ``steel`` columns: car walls and doors) a brushed finish."""
+    along = hx * -ny + hy * nx
+    tex = scene.noise1d[(np.floor(along / 0.04).astype(np.int64)) % scene.noise1d.size] * 0.10
+    seam = (np.mod(along, 1.2) < 0.035) & (z_col < 6.0)
+    brushed = np.where(
+        steel,
+        scene.noise1d[(np.floor(along / 0.01).astype(np.int64)) % scene.noise1d.size] * 0.25,
+        0.0,
+    )
+    light = 0.62 + 0.22 * facing + 0.16 * np.abs(nx * _LIGHT_DIR[0] + ny * _LIGHT_DIR[1])
+    shade = light * (1.0 + tex + brushed) * np.where(seam, 0.82, 1.0) / (1.0 + 0.035 * z_col)
+    return np.where(nohit, 0.35, shade)
 
 
 def _lintel_over_open_doors(
@@ -412,7 +436,8 @@ def _depth_mm(
     scene: CameraScene,
     rng: np.random.Generator,
 ) -> np.ndarray:
-    """Noisy depth [mm]: axial noise sigma(z), dropouts at discontinuities, grazing angles and at random."""
+    """Noisy depth [mm]: axial noise sigma(z), dropouts at discontinuities, grazing angles and
+    at random."""
     h, w = depth.shape
     sigma = 0.0012 + 0.0019 * np.square(np.minimum(depth, 20.0) - 0.4)
     gauss = scene.noise_field(camera, rng)
