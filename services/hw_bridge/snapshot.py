@@ -73,14 +73,7 @@ def draw_floor(
     (default: fit about 1200 pixels wide). Returns an RGB image."""
     img = _base_image(fmap, car_mask)
     h, w = fmap.grid.shape
-    r0, r1, c0, c1 = 0, h, 0, w
-    if crop:
-        known = np.flipud(fmap.grid >= 0)
-        if known.any():
-            rows, cols = np.nonzero(known.any(axis=1))[0], np.nonzero(known.any(axis=0))[0]
-            m = 20
-            r0, r1 = max(0, rows[0] - m), min(h, rows[-1] + m + 1)
-            c0, c1 = max(0, cols[0] - m), min(w, cols[-1] + m + 1)
+    r0, r1, c0, c1 = _crop_window(fmap) if crop else (0, h, 0, w)
     img = img[r0:r1, c0:c1]
     k = scale if scale is not None else max(0.5, min(4.0, 1200.0 / max(1, img.shape[1])))
     im = Image.fromarray(img).resize(
@@ -96,37 +89,72 @@ def draw_floor(
 
     d = ImageDraw.Draw(im, "RGBA")
     for e in elevators:
-        poly = [px(*p) for p in np.asarray(e.car_polygon, float)]
-        d.polygon(poly, fill=(60, 120, 230, 90 if e.car_here else 30), outline=(30, 70, 180, 255))
-        left, right = np.array(e.door_left, float), np.array(e.door_right, float)
-        half = 0.5 * (1.0 - float(np.clip(e.door_opening, 0.0, 1.0)))
-        centre = (left + right) / 2
-        width = max(2, int(k * 2))
-        for a, b in (
-            (left, left + (centre - left) * 2 * half),
-            (right, right + (centre - right) * 2 * half),
-        ):
-            if half > 0.01:
-                d.line([px(*a), px(*b)], fill=(230, 150, 0, 255), width=width)
-        d.line([px(*left), px(*right)], fill=(230, 150, 0, 120), width=1)
-        if e.label:
-            far = np.asarray(e.car_polygon, float)[2:].mean(axis=0)
-            lx, ly = px(*far)
-            d.rectangle(
-                [lx - 3 * len(e.label) - 2, ly - 14, lx + 3 * len(e.label) + 2, ly - 2],
-                fill=(255, 255, 255, 210),
-            )
-            d.text((lx - 3 * len(e.label), ly - 13), e.label, fill=(0, 0, 120, 255))
+        _draw_elevator(d, px, k, e)
     if rays is not None:
-        o = px(float(rays[0][0]), float(rays[0][1]))
-        ends = np.asarray(rays[1], float).reshape(-1, 2)
-        step = max(1, len(ends) // 270)
-        for x, y in ends[::step]:
-            d.line([o, px(x, y)], fill=(0, 170, 0, 60), width=1)
-        for x, y in ends:
-            q = px(x, y)
-            d.point(q, fill=(0, 140, 0, 255))
-    for i, (tid, pts) in enumerate(sorted((tracks or {}).items())):
+        _draw_rays(d, px, rays)
+    _draw_tracks(d, px, k, tracks or {})
+    _draw_people(d, px, k, max(2.0, 0.22 / res * k), people_xy)
+    _draw_robot(d, px, k, robot_radius_m / res * k, robot_poses)
+    if title:
+        d.rectangle([0, 0, 8 + 6 * len(title), 16], fill=(255, 255, 255, 200))
+        d.text((4, 3), title, fill=(0, 0, 0, 255))
+    return im
+
+
+def _crop_window(fmap: FloorMap) -> tuple[int, int, int, int]:
+    """(row0, row1, col0, col1) of the picture around the known cells, with a 20-cell margin
+    (the whole grid when nothing is known)."""
+    h, w = fmap.grid.shape
+    known = np.flipud(fmap.grid >= 0)
+    if not known.any():
+        return 0, h, 0, w
+    rows, cols = np.nonzero(known.any(axis=1))[0], np.nonzero(known.any(axis=0))[0]
+    m = 20
+    r0, r1 = max(0, rows[0] - m), min(h, rows[-1] + m + 1)
+    c0, c1 = max(0, cols[0] - m), min(w, cols[-1] + m + 1)
+    return r0, r1, c0, c1
+
+
+def _draw_elevator(d: ImageDraw.ImageDraw, px, k: float, e: ElevatorView) -> None:
+    """The car (faint when it is not here), its door leaves by the open fraction, its label."""
+    poly = [px(*p) for p in np.asarray(e.car_polygon, float)]
+    d.polygon(poly, fill=(60, 120, 230, 90 if e.car_here else 30), outline=(30, 70, 180, 255))
+    left, right = np.array(e.door_left, float), np.array(e.door_right, float)
+    half = 0.5 * (1.0 - float(np.clip(e.door_opening, 0.0, 1.0)))
+    centre = (left + right) / 2
+    width = max(2, int(k * 2))
+    for a, b in (
+        (left, left + (centre - left) * 2 * half),
+        (right, right + (centre - right) * 2 * half),
+    ):
+        if half > 0.01:
+            d.line([px(*a), px(*b)], fill=(230, 150, 0, 255), width=width)
+    d.line([px(*left), px(*right)], fill=(230, 150, 0, 120), width=1)
+    if e.label:
+        far = np.asarray(e.car_polygon, float)[2:].mean(axis=0)
+        lx, ly = px(*far)
+        d.rectangle(
+            [lx - 3 * len(e.label) - 2, ly - 14, lx + 3 * len(e.label) + 2, ly - 2],
+            fill=(255, 255, 255, 210),
+        )
+        d.text((lx - 3 * len(e.label), ly - 13), e.label, fill=(0, 0, 120, 255))
+
+
+def _draw_rays(d: ImageDraw.ImageDraw, px, rays: tuple[Sequence[float], np.ndarray]) -> None:
+    """Lidar rays (at most about 270 lines) from the origin, and every end point."""
+    o = px(float(rays[0][0]), float(rays[0][1]))
+    ends = np.asarray(rays[1], float).reshape(-1, 2)
+    step = max(1, len(ends) // 270)
+    for x, y in ends[::step]:
+        d.line([o, px(x, y)], fill=(0, 170, 0, 60), width=1)
+    for x, y in ends:
+        q = px(x, y)
+        d.point(q, fill=(0, 140, 0, 255))
+
+
+def _draw_tracks(d: ImageDraw.ImageDraw, px, k: float, tracks: Mapping[int, np.ndarray]) -> None:
+    """People tracks as coloured polylines labelled with their id at the last point."""
+    for i, (tid, pts) in enumerate(sorted(tracks.items())):
         pts = np.asarray(pts, float).reshape(-1, 2)
         colour = _TRACK_COLOURS[i % len(_TRACK_COLOURS)] + (255,)
         if len(pts) > 1:
@@ -134,7 +162,12 @@ def draw_floor(
         if len(pts):
             tx, ty = px(*pts[-1])
             d.text((tx + 4, ty - 4), str(tid), fill=colour)
-    pr = max(2.0, 0.22 / res * k)
+
+
+def _draw_people(
+    d: ImageDraw.ImageDraw, px, k: float, pr: float, people_xy: Sequence[Sequence[float]]
+) -> None:
+    """People as red discs of ``pr`` pixels, with a heading tick when a yaw is given."""
     for p in people_xy:
         x, y = px(float(p[0]), float(p[1]))
         d.ellipse(
@@ -146,13 +179,18 @@ def draw_floor(
                 fill=(120, 0, 0, 255),
                 width=max(1, int(k)),
             )
+
+
+def _draw_robot(
+    d: ImageDraw.ImageDraw, px, k: float, rr: float, robot_poses: Sequence[Sequence[float]]
+) -> None:
+    """The robot's trajectory, and its footprint (``rr`` pixels) with a heading at the last pose."""
     poses = [tuple(float(v) for v in q) for q in robot_poses]
     if len(poses) > 1:
         d.line([px(q[0], q[1]) for q in poses], fill=(0, 90, 255, 255), width=max(1, int(1.5 * k)))
     if poses:
         x, y, yaw = poses[-1]
         c = px(x, y)
-        rr = robot_radius_m / res * k
         d.ellipse(
             [c[0] - rr, c[1] - rr, c[0] + rr, c[1] + rr],
             fill=(0, 90, 255, 160),
@@ -164,10 +202,6 @@ def draw_floor(
             fill=(0, 20, 120, 255),
             width=max(2, int(k)),
         )
-    if title:
-        d.rectangle([0, 0, 8 + 6 * len(title), 16], fill=(255, 255, 255, 200))
-        d.text((4, 3), title, fill=(0, 0, 0, 255))
-    return im
 
 
 def scan_endpoints(
@@ -230,7 +264,8 @@ def _make_world(
         locs = b.floor(floor_id).locations
         if not locs:
             raise ValueError(
-                f"floor {floor_id!r} has no locations to put the robot on; give the sim file a robot.start on it"
+                f"floor {floor_id!r} has no locations to put the robot on; "
+                "give the sim file a robot.start on it"
             )
         start = (floor_id, *next(iter(locs.values())))
     world.add_robot(robot, pose=start)
