@@ -7,9 +7,9 @@ doorways and furniture) around the same core, as real office floors differ above
 
 Each floor's occupancy grid is then resampled into its own map frame, offset by a random rigid
 transform, as separate SLAM runs leave them; maps look like a SLAM map made with the elevator
-doors closed: the door line is a wall and the shaft behind it unknown, never seen (the simulator carves
-the car itself). ``building.yaml`` carries door corners, features and locations in each floor's
-own frame but no ``to_reference``; the true floor -> reference-floor transforms go to
+doors closed: the door line is a wall and the shaft behind it unknown, never seen (the simulator
+carves the car itself). ``building.yaml`` carries door corners, features and locations in each
+floor's own frame but no ``to_reference``; the true floor -> reference-floor transforms go to
 ``sim_truth.yaml`` (``floors: {<id>: {x, y, yaw}}``) for the simulator and for tests.
 """
 
@@ -39,11 +39,10 @@ SHAFT_W_M = 2.2
 DOOR_W_M = 1.0
 CAR_W_M, CAR_D_M = 2.0, 1.6  # a 1275-1600 kg office car (ISO 4190: 2.0 x 1.4 .. 2.1 x 1.6)
 DOOR_Y_M = CORRIDOR_Y_M[1]  # door line = the corridor's north face
-REACH_CLEARANCE_M = (
-    0.37  # an office is named only if its pose joins the lobby, in the floor's map, through
-)
-# cells this far from anything not free (the robot's inscribed 0.32 m and the planner's coarser cells): a
-# desk placed across a room can cut an office off. Conservative: a few reachable offices go too
+# An office is named only if its pose joins the lobby, in the floor's map, through cells this far
+# from anything not free (the robot's inscribed 0.32 m and the planner's coarser cells): a desk
+# placed across a room can cut an office off. Conservative: a few reachable offices go too.
+REACH_CLEARANCE_M = 0.37
 FEATURES_B = {  # fixed structure seen on every floor [m], building frame
     "core_sw": (CORE_X_M[0], DOOR_Y_M),
     "core_se": (CORE_X_M[1], DOOR_Y_M),
@@ -59,9 +58,7 @@ class _Plan:
     """One floor in the building frame: occupancy raster and the named places."""
 
     grid: np.ndarray  # int8 (rows bottom-first), origin (-1, -1), RES_M
-    rooms: list[tuple[float, float, float]] = field(
-        default_factory=list
-    )  # office poses (x, y, yaw)
+    rooms: list[tuple[float, float, float]] = field(default_factory=list)  # office (x, y, yaw)
 
 
 class _Raster:
@@ -110,7 +107,8 @@ def _office_row(
     rng: np.random.Generator,
     rooms: list[tuple[float, float, float]],
 ) -> None:
-    """Offices between the far wall (y_far) and the corridor wall (y_wall); side +1 north, -1 south."""
+    """Offices between the far wall (y_far) and the corridor wall (y_wall); side +1 north,
+    -1 south."""
     ylo, yhi = sorted((y_far, y_wall))
     for a, b in spans:
         for x0, x1 in _split(a, b, rng):
@@ -118,7 +116,7 @@ def _office_row(
             dx = float(rng.uniform(x0 + 0.35, x1 - 1.25))
             door_y0, door_y1 = sorted((y_wall, y_wall - side * CORRIDOR_WALL_M))
             r.rect(dx, door_y0 - 0.05, dx + 0.9, door_y1 + 0.05, 0)  # doorway
-            # Furniture along the far wall and the side walls (desks, cabinets), clear of the doorway.
+            # Furniture along the far and side walls (desks, cabinets), clear of the doorway.
             for _ in range(int(rng.integers(2, 5))):
                 w, d = (1.2, 0.6) if rng.random() < 0.6 else (0.5, 0.45)
                 fx = float(rng.uniform(x0 + 0.2, max(x0 + 0.25, x1 - w - 0.2)))
@@ -255,7 +253,8 @@ def generate_building(
     max_yaw_deg: float = 30.0,
     max_shift_m: float = 12.0,
 ) -> Path:
-    """Write ``out_dir/building.yaml``, ``maps/<id>/<id>.{yaml,pgm}`` and ``sim_truth.yaml``; return the building path."""
+    """Write ``out_dir/building.yaml``, ``maps/<id>/<id>.{yaml,pgm}`` and ``sim_truth.yaml``;
+    return the building path."""
     if not 1 <= floors <= 99:
         raise ValueError(f"floors must be in 1..99, got {floors}")
     out = Path(out_dir)
@@ -273,39 +272,9 @@ def generate_building(
             math.radians(float(rng.uniform(-max_yaw_deg, max_yaw_deg))),
         )
         to_b[fid] = t_fb
-        inv = t_fb.inverse()
         fmap = _resample(plan.grid, t_fb)
         save_ros_map(fmap, out / "maps" / fid / f"{fid}.yaml")
-
-        def pt(p: tuple[float, float], inv: SE2 = inv) -> list[float]:
-            q = inv.apply(np.array(p, float))
-            return [round(float(q[0]), 4), round(float(q[1]), 4)]
-
-        def pose(p: tuple[float, float, float], inv: SE2 = inv) -> list[float]:
-            x, y, yaw = inv.apply_pose(*p)
-            return [round(x, 4), round(y, 4), round(yaw, 4)]
-
-        reach = _reach_labels(fmap)
-        lobby = reach(*pose(((LOBBY_X_M[0] + LOBBY_X_M[1]) / 2, sum(CORRIDOR_Y_M) / 2, 0.0))[:2])
-        offices = {
-            f"office_{fid}{k + 1:02d}": pose(p) for k, p in enumerate(plan.rooms)
-        }  # numbered before the check
-        locations = {n: p for n, p in offices.items() if lobby and reach(p[0], p[1]) == lobby}
-        for eid, (left, right) in doors_b().items():
-            stops[eid][fid] = {"door": [pt(left), pt(right)]}
-            c = ((left[0] + right[0]) / 2, (left[1] + right[1]) / 2)
-            locations[f"elevator_{eid}_front"] = pose((c[0], c[1] - 1.0, math.pi / 2))
-        locations["lobby"] = pose(((LOBBY_X_M[0] + LOBBY_X_M[1]) / 2, 6.0, math.pi / 2))
-        locations["kitchen"] = pose(((LOBBY_X_M[0] + LOBBY_X_M[1]) / 2, 2.6, math.pi / 2))
-        floor_entries.append(
-            {
-                "id": fid,
-                "level": int(fid),
-                "map": f"maps/{fid}/{fid}.yaml",
-                "features": {k: pt(v) for k, v in FEATURES_B.items()},
-                "locations": locations,
-            }
-        )
+        floor_entries.append(_floor_entry(fid, plan, fmap, t_fb.inverse(), stops))
     building = {
         "name": name,
         "floor_height_m": 4.0,
@@ -319,7 +288,8 @@ def generate_building(
     }
     path = out / "building.yaml"
     path.write_text(
-        f"# Synthetic office building: liftnav building generate --floors {floors} --seed {seed}\n"
+        "# Synthetic office building: liftnav building generate "
+        f"--floors {floors} --seed {seed}\n"
         + yaml.safe_dump(building, sort_keys=False, default_flow_style=None)
     )
     ref_inv = to_b[ids[0]].inverse()
@@ -334,6 +304,38 @@ def generate_building(
         + yaml.safe_dump(truth, sort_keys=False)
     )
     return path
+
+
+def _floor_entry(fid: str, plan: _Plan, fmap: FloorMap, inv: SE2, stops: dict) -> dict:
+    """building.yaml's entry for floor ``fid`` (features and locations in its own frame, ``inv``
+    taking building-frame points there); adds its elevator doors to ``stops``."""
+
+    def pt(p: tuple[float, float]) -> list[float]:
+        q = inv.apply(np.array(p, float))
+        return [round(float(q[0]), 4), round(float(q[1]), 4)]
+
+    def pose(p: tuple[float, float, float]) -> list[float]:
+        x, y, yaw = inv.apply_pose(*p)
+        return [round(x, 4), round(y, 4), round(yaw, 4)]
+
+    reach = _reach_labels(fmap)
+    lobby = reach(*pose(((LOBBY_X_M[0] + LOBBY_X_M[1]) / 2, sum(CORRIDOR_Y_M) / 2, 0.0))[:2])
+    # Numbered before the reachability check, so an office keeps its number.
+    offices = {f"office_{fid}{k + 1:02d}": pose(p) for k, p in enumerate(plan.rooms)}
+    locations = {n: p for n, p in offices.items() if lobby and reach(p[0], p[1]) == lobby}
+    for eid, (left, right) in doors_b().items():
+        stops[eid][fid] = {"door": [pt(left), pt(right)]}
+        c = ((left[0] + right[0]) / 2, (left[1] + right[1]) / 2)
+        locations[f"elevator_{eid}_front"] = pose((c[0], c[1] - 1.0, math.pi / 2))
+    locations["lobby"] = pose(((LOBBY_X_M[0] + LOBBY_X_M[1]) / 2, 6.0, math.pi / 2))
+    locations["kitchen"] = pose(((LOBBY_X_M[0] + LOBBY_X_M[1]) / 2, 2.6, math.pi / 2))
+    return {
+        "id": fid,
+        "level": int(fid),
+        "map": f"maps/{fid}/{fid}.yaml",
+        "features": {k: pt(v) for k, v in FEATURES_B.items()},
+        "locations": locations,
+    }
 
 
 def _se2_dict(t: SE2) -> dict[str, float]:
