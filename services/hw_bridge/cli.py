@@ -98,7 +98,8 @@ def _generate(args: argparse.Namespace) -> int:
     for p in errors:
         print(p, file=sys.stderr)
     print(
-        f"wrote {path} ({args.floors} floors, truth in {Path(args.out) / 'sim_truth.yaml'}) in {time.monotonic() - t0:.1f} s"
+        f"wrote {path} ({args.floors} floors, truth in {Path(args.out) / 'sim_truth.yaml'}) "
+        f"in {time.monotonic() - t0:.1f} s"
     )
     return 1 if errors else 0
 

@@ -106,7 +106,7 @@ class Crowd(CarRules):
     def on_floor(self, fid: str) -> list[Person]:
         return [p for p in self.people if p.floor_id == fid and p.state != "ride"]
 
-    # -- progress -----------------------------------------------------------------------------------
+    # -- progress ----------------------------------------------------------------------------------
     @staticmethod
     def _aim(p: Person, target: tuple[float, float] | None, state: str | None = None) -> None:
         """A new target (and state): the progress clock starts again."""
@@ -133,7 +133,7 @@ class Crowd(CarRules):
         self.finished.append((p.id, how, p.errand_s))
         p.errand_s = 0.0
 
-    # -- errands ------------------------------------------------------------------------------------
+    # -- errands -----------------------------------------------------------------------------------
     def _set_route(self, p: Person, route: list[tuple[float, float]], state: str) -> None:
         rest = [0.0] * len(route)
         for i in range(len(route) - 2, -1, -1):
@@ -248,7 +248,7 @@ class Crowd(CarRules):
                 return True
         return False
 
-    # -- the tick -----------------------------------------------------------------------------------
+    # -- the tick ----------------------------------------------------------------------------------
     def door_walls(self) -> tuple[np.ndarray, np.ndarray]:
         """The panels of every car door in the building that is not open (NaN rows for an open
         one) and their floors' indices: walls to walkers."""

@@ -41,7 +41,7 @@ class CarRules:
 
     cars: dict[str, Car]
 
-    # -- queries ------------------------------------------------------------------------------------
+    # -- queries -----------------------------------------------------------------------------------
     def riders(self, eid: str) -> list[Person]:
         return [p for p in self.people if p.state == "ride" and p.elevator == eid]
 
@@ -104,7 +104,7 @@ class CarRules:
             for s in rider_spots(stop, BOARD_MIN_DEPTH_M)
         )
 
-    # -- waiting ------------------------------------------------------------------------------------
+    # -- waiting -----------------------------------------------------------------------------------
     def _step_waiting(self, p: Person, dt_s: float, rng: np.random.Generator) -> None:
         """At the hall: let everyone out (stepping out of their way), then board when the car is
         here, open, going our way, with room and no robot in the way."""
@@ -157,7 +157,8 @@ class CarRules:
             self._walk_somewhere(p, rng)
 
     def _take_another_car(self, p: Person, rng: np.random.Generator) -> None:
-        """Wait for another car of this floor that serves the destination, else call this one again."""
+        """Wait for another car of this floor that serves the destination, else call this one
+        again."""
         others = [
             e
             for e in self.floors[p.floor_id].cars
@@ -215,7 +216,7 @@ class CarRules:
             if p.target is None or math.dist(target, p.target) > 0.3:
                 self._aim(p, target)
 
-    # -- boarding -----------------------------------------------------------------------------------
+    # -- boarding ----------------------------------------------------------------------------------
     def _step_boarding(self, p: Person, dt_s: float, rng: np.random.Generator) -> None:
         """Walking into the car: step aside for a robot in the doorway, give up when stuck outside,
         ride from where it stands once in and the door closes."""
@@ -320,7 +321,7 @@ class CarRules:
         pt = stop.frame.apply(np.array([d, lat]))
         return float(pt[0]), float(pt[1])
 
-    # -- riding and getting out ---------------------------------------------------------------------
+    # -- riding and getting out --------------------------------------------------------------------
     def _step_riding(self, p: Person, rng: np.random.Generator) -> None:
         car = self.cars[p.elevator]
         at = car.at_floor
@@ -335,7 +336,7 @@ class CarRules:
                 lat = -math.copysign(float(rng.uniform(0.9, 1.3)), robot_lat if robot_lat else lat)
             self._aim(p, stop.hall_point(float(rng.uniform(1.2, 2.0)), lat), "exit")
         elif p.exit_any:
-            return  # (no more calls for its floor: it could not get out there, it gets out where it can)
+            return  # no more calls for its floor: it could not get out there, it gets out anywhere
         elif (
             car.phase == "closed"
             and p.dest_floor not in car.car_calls
@@ -398,7 +399,7 @@ class CarRules:
             self.counts["got_out_elsewhere"] += 1
             self._rides_to(p, p.dest_floor, rng)
 
-    # -- robots -------------------------------------------------------------------------------------
+    # -- robots ------------------------------------------------------------------------------------
     def _robot_in_doorway(self, fid: str, stop: CarStop) -> bool:
         """A robot in the doorway of this car stop (its centre in front of the opening, near the
         door line: entering or leaving): people wait for it."""

@@ -102,7 +102,8 @@ class CarRoom:
         return bool(self.reachable[i, j])
 
     def behind_a_robot(self, d: float, lat: float, radius_m: float) -> bool:
-        """(d, lat) lies deeper than a robot and within its width: reached only by squeezing past it."""
+        """(d, lat) lies deeper than a robot and within its width: reached only by squeezing
+        past it."""
         for cd, cl, yaw, hl, hw in self.bodies:
             ext_l = hl * abs(math.sin(yaw)) + hw * abs(math.cos(yaw))
             if d > cd and abs(lat - cl) < ext_l + radius_m:

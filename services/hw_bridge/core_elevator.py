@@ -93,11 +93,12 @@ class Car:
             nudge_door_time_s=nudge_door_time_s,
         )
 
-    # -- calls --------------------------------------------------------------------------------------
+    # -- calls -------------------------------------------------------------------------------------
     def press_hall(self, floor_id: str, direction: int) -> None:
         if floor_id not in self.heights:
             raise ValueError(
-                f"elevator {self.id} does not stop at floor {floor_id!r}; stops: {', '.join(self.stops)}"
+                f"elevator {self.id} does not stop at floor {floor_id!r}; "
+                f"stops: {', '.join(self.stops)}"
             )
         if direction not in (-1, 1):
             raise ValueError(f"hall call direction must be -1 or +1, got {direction}")
@@ -109,7 +110,8 @@ class Car:
     def press_car(self, floor_id: str) -> None:
         if floor_id not in self.heights:
             raise ValueError(
-                f"elevator {self.id} does not stop at floor {floor_id!r}; stops: {', '.join(self.stops)}"
+                f"elevator {self.id} does not stop at floor {floor_id!r}; "
+                f"stops: {', '.join(self.stops)}"
             )
         self.car_calls.add(floor_id)
 
@@ -124,7 +126,7 @@ class Car:
     def has_calls(self) -> bool:
         return bool(self.car_calls or self.hall_calls)
 
-    # -- state --------------------------------------------------------------------------------------
+    # -- state -------------------------------------------------------------------------------------
     @property
     def moving(self) -> bool:
         return self.at_floor is None
@@ -145,7 +147,7 @@ class Car:
         door is closed or the car travels)."""
         return self.direction if self.at_floor is not None and self.phase != "closed" else 0
 
-    # -- control ------------------------------------------------------------------------------------
+    # -- control -----------------------------------------------------------------------------------
     def _requests(self, sign: int, from_z: float, strict: bool = True) -> list[str]:
         """Floors with any request strictly beyond ``from_z`` in direction ``sign``."""
         calls = self.car_calls | {f for f, _ in self.hall_calls}

@@ -103,7 +103,7 @@ class RoutePlanner:
         clear_cells = floor.caster.step_cells.reshape(floor.caster.padded_shape)
         b = (clear_cells.shape[0] - h) // 2
         clear = clear_cells[b : b + h, b : b + w]
-        # centre sample of each coarse block: walkable if clearance (EDT - 1.5 cells) exceeds the radius
+        # centre sample of each coarse block: walkable if clearance (EDT - 1.5 cells) >= radius
         rows = np.arange(hc) * k + k // 2
         cols = np.arange(wc) * k + k // 2
         sub = clear[np.ix_(rows, cols)]
@@ -236,7 +236,8 @@ class BuildingGrids:
     def is_blocked(
         self, fi: np.ndarray, xy: np.ndarray, cars: np.ndarray | None = None
     ) -> np.ndarray:
-        """Points in walls or outside the grid; where ``cars`` (N,) is True, car cells count as walls too."""
+        """Points in walls or outside the grid; where ``cars`` (N,) is True, car cells count as
+        walls too."""
         res = self.res[fi]
         c = np.floor((xy[:, 0] - self.origin[fi, 0]) / res).astype(np.int64)
         r = np.floor((xy[:, 1] - self.origin[fi, 1]) / res).astype(np.int64)

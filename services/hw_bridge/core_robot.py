@@ -86,7 +86,8 @@ def footprint_hits(
     body_radii: np.ndarray,
     body_names: list[str],
 ) -> str:
-    """What the footprint at ``pose`` would touch: "wall", "door", "car_wall", a body name, or ""."""
+    """What the footprint at ``pose`` would touch: "wall", "door", "car_wall", a body name,
+    or ""."""
     x, y, yaw = pose
     c, s = math.cos(yaw), math.sin(yaw)
     o = robot.outline()

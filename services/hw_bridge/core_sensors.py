@@ -103,7 +103,8 @@ class OdometryModel:
 
 @dataclass
 class Weather:
-    """Outdoor (reference) pressure P0(t): daily cycle plus the integral of a Gauss-Markov tendency."""
+    """Outdoor (reference) pressure P0(t): daily cycle plus the integral of a Gauss-Markov
+    tendency."""
 
     cfg: BarometerSim
     rng: np.random.Generator

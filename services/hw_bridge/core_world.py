@@ -93,7 +93,7 @@ class World:
         self._step_i = 0
         self._camera = None  # (module, model, scenes) once the camera is used
 
-    # -- construction -------------------------------------------------------------------------------
+    # -- construction ------------------------------------------------------------------------------
     @classmethod
     def from_files(
         cls,
@@ -102,7 +102,8 @@ class World:
         seed: int | None = None,
         robot: str | None = "r1",
     ) -> World:
-        """Load a building and a sim file; add ``robot`` at the sim file's start (None: no robot)."""
+        """Load a building and a sim file; add ``robot`` at the sim file's start (None: no
+        robot)."""
         cfg = load_sim_config(sim_path)
         w = cls(
             load_building(building_path),
@@ -115,13 +116,15 @@ class World:
         return w
 
     def parse_start(self, start: str) -> tuple[str, float, float, float]:
-        """``floor:location`` or ``floor:x,y,yaw`` (empty: first location of the reference floor)."""
+        """``floor:location`` or ``floor:x,y,yaw`` (empty: first location of the reference
+        floor)."""
         b = self.building
         if not start:
             f = b.floor(b.reference_floor)
             if not f.locations:
                 raise ConfigError(
-                    f"robot.start is empty and floor {f.id!r} has no locations: give robot.start as floor:x,y,yaw"
+                    f"robot.start is empty and floor {f.id!r} has no locations: "
+                    "give robot.start as floor:x,y,yaw"
                 )
             return (f.id, *next(iter(f.locations.values())))
         fid, _, rest = start.partition(":")
@@ -159,7 +162,7 @@ class World:
                     counts[r.state.floor_id] = pc.on_robot_floor
         self.crowd.spawn(counts, self.rng)
 
-    # -- inputs -------------------------------------------------------------------------------------
+    # -- inputs ------------------------------------------------------------------------------------
     def set_cmd_vel(self, robot: str, v: float, w: float) -> None:
         st = self._robot(robot).state
         st.cmd_v, st.cmd_w = float(v), float(w)
@@ -219,7 +222,7 @@ class World:
             self.pending.append(_Pending(self.t_s + delay, "hall", eid, fid, d))
         return True
 
-    # -- simulation ---------------------------------------------------------------------------------
+    # -- simulation --------------------------------------------------------------------------------
     def step(self, dt_s: float) -> None:
         self.t_s += dt_s
         self._step_i += 1
@@ -311,7 +314,7 @@ class World:
                 rad.append(o.state.footprint_radius())
         return np.array(pts, float).reshape(-1, 2), np.array(rad, float), names
 
-    # -- geometry shared by the sensors -------------------------------------------------------------
+    # -- geometry shared by the sensors ------------------------------------------------------------
     def door_segments(self, floor_id: str) -> np.ndarray:
         """(M, 2, 2) door panels of every car stop on the floor (closed where the car is away)."""
         segs = []
@@ -355,7 +358,7 @@ class World:
                 rad.append(o.state.footprint_radius() * 0.8)
         return (np.vstack(pts) if pts else np.zeros((0, 2))), np.array(rad, float)
 
-    # -- sensors ------------------------------------------------------------------------------------
+    # -- sensors -----------------------------------------------------------------------------------
     def _header(self, robot: str, frame: str) -> Header:
         return Header(int(round(self.t_s * 1e9)), frame, robot)
 
@@ -423,12 +426,13 @@ class World:
         )
 
     def rgbd(self, robot: str) -> RGBDFrame | None:
-        """A camera frame, or None when the camera renderer (services.hw_bridge.camera) is absent."""
+        """A camera frame, or None when the camera renderer (services.hw_bridge.camera) is
+        absent."""
         from services.hw_bridge.core_sim_camera import render_frame
 
         return render_frame(self, robot)
 
-    # -- truth --------------------------------------------------------------------------------------
+    # -- truth -------------------------------------------------------------------------------------
     def truth_robot(self, robot: str) -> RobotTruth:
         st = self._robot(robot).state
         return RobotTruth(
@@ -473,7 +477,7 @@ class World:
             lantern_floor_id=(car.at_floor or "") if lantern else "",
         )
 
-    # -- helpers ------------------------------------------------------------------------------------
+    # -- helpers -----------------------------------------------------------------------------------
     def _robot(self, robot: str) -> _RobotSim:
         try:
             return self.robots[robot]

@@ -107,7 +107,8 @@ def make_devices(
                 if role == "camera":
                     continue  # a robot without a camera
                 raise ConfigError(
-                    f"devices.{role}: driver sim needs the simulator (fix: give a real driver, or --building)"
+                    f"devices.{role}: driver sim needs the simulator "
+                    "(fix: give a real driver, or --building)"
                 )
             setattr(out, role, _sim_device(role, world, robot))
             continue

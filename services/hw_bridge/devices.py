@@ -62,7 +62,8 @@ class SimCamera:
         if frame is None and not self._said:
             self._said = True
             log.warning(
-                "no rgbd published: camera disabled in the sim file or services.hw_bridge.camera is missing"
+                "no rgbd published: camera disabled in the sim file "
+                "or services.hw_bridge.camera is missing"
             )
         return frame
 

@@ -38,7 +38,8 @@ LAG_OVERRUNS = 3  # a service overrunning this many ticks between two of its Hea
 
 
 def fleet_layout(args) -> tuple[list[str], list[str], list[str]]:
-    """Robots, their router endpoints and their starts from the flags (ValueError naming the flag)."""
+    """Robots, their router endpoints and their starts from the flags (ConfigError naming the
+    flag)."""
     robots = [r.strip() for r in args.robots.split(",") if r.strip()]
     if len(set(robots)) != len(robots):
         raise ConfigError(f"--robots {args.robots!r}: a robot is named twice")
@@ -49,7 +50,8 @@ def fleet_layout(args) -> tuple[list[str], list[str], list[str]]:
     for flag, values in (("--robot-endpoints", eps), ("--starts", starts)):
         if len(values) != len(robots):
             raise ConfigError(
-                f"{flag}: {len(values)} given for {len(robots)} robots (fix: one per robot of --robots)"
+                f"{flag}: {len(values)} given for {len(robots)} robots "
+                "(fix: one per robot of --robots)"
             )
     return robots, eps, starts
 
@@ -216,7 +218,8 @@ class FleetSimNode(SimNode):
             )
             if abs(self.target_rtf - before) > 0.1 * before:
                 log.info(
-                    "RTF %.3f -> %.3f (sim busy %.2f of a core, achieved %.3f, %d services lagging)",
+                    "RTF %.3f -> %.3f (sim busy %.2f of a core, achieved %.3f, "
+                    "%d services lagging)",
                     before,
                     self.target_rtf,
                     busy,

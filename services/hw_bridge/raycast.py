@@ -132,7 +132,8 @@ class GridCaster:
     def _refine(
         self, px0: float, py0: float, dx: np.ndarray, dy: np.ndarray, lo: np.ndarray, hi: np.ndarray
     ) -> np.ndarray:
-        """Bisect between a free point (lo) and a blocked point (hi) along each ray: first blocked t."""
+        """Bisect between a free point (lo) and a blocked point (hi) along each ray: first
+        blocked t."""
         w2 = self.padded_shape[1]
         for _ in range(_BISECT):
             mid = 0.5 * (lo + hi)

@@ -32,8 +32,8 @@ class RobotBridge:
         ]
         if sims:
             raise ConfigError(
-                f"devices {', '.join(sims)} are simulated or emulated: give --building (and --sim), "
-                "or real drivers in the params' devices section"
+                f"devices {', '.join(sims)} are simulated or emulated: "
+                "give --building (and --sim), or real drivers in the params' devices section"
             )
         self.clock = clock or WallClock()
         self.devices = d = make_devices(

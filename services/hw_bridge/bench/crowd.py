@@ -39,7 +39,8 @@ PLACES = ("car_front_corner", "car_middle", "car_back", "doorway", "hall_front")
 LIVELOCK_S = 90.0
 SAMPLE_S = 0.1
 STALL_MOVE_M = 0.5
-DOOR_SHUT_S = 1.0  # a door span ends when the door has stayed shut this long (a reopen at once is the same stop)
+# A door span ends when the door has stayed shut this long (a reopen at once is the same stop).
+DOOR_SHUT_S = 1.0
 MOVING = ("walk", "to_elevator", "board", "exit")
 
 
@@ -80,7 +81,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _park_pose(world, place: str, hall_floor: str) -> tuple[str, float, float, float] | None:
-    """Where the robot body goes for ``place`` (None: not now, the car is busy or someone stands there)."""
+    """Where the robot body goes for ``place`` (None: not now, the car is busy or someone
+    stands there)."""
     eid = sorted(world.cars)[0]
     car = world.cars[eid]
     st = world.robot_state("r1")
@@ -257,8 +259,10 @@ def run_seed(seed: int, args: argparse.Namespace) -> dict:
         res["parked"] = parked
         results[place] = res
         print(
-            f"[bench crowd] seed {seed} {place}: {share_s / 60:.0f} sim min in {time.monotonic() - wall0:.0f} s: "
-            f"{res['errands_completed']} errands, door max {res['door_hold_max_s']} s, stall max {res['stalled_person_max_s']} s, "
+            f"[bench crowd] seed {seed} {place}: {share_s / 60:.0f} sim min "
+            f"in {time.monotonic() - wall0:.0f} s: "
+            f"{res['errands_completed']} errands, door max {res['door_hold_max_s']} s, "
+            f"stall max {res['stalled_person_max_s']} s, "
             f"livelocks {res['livelocks']}",
             file=sys.stderr,
             flush=True,

@@ -59,7 +59,8 @@ class BmpBarometer:
         self._retry_at = 0.0
 
     def _now_s(self) -> float:
-        """The deployment's clock (sim time under the simulator), as the streaming drivers judge silence."""
+        """The deployment's clock (sim time under the simulator), as the streaming drivers judge
+        silence."""
         return self.clock.now_ns() * 1e-9 if self.clock is not None else time.monotonic()
 
     # -- the bridge's side ------------------------------------------------------------------------

@@ -98,7 +98,8 @@ DATASHEET_EXAMPLE = Bmp280Calib(
 
 
 def bmp280_t_fine(adc_t: int, c: Bmp280Calib) -> float:
-    """Appendix 8.1: t_fine (the temperature carried into the pressure formula); T = t_fine / 5120."""
+    """Appendix 8.1: t_fine (the temperature carried into the pressure formula);
+    T = t_fine / 5120."""
     var1 = (adc_t / 16384.0 - c.T1 / 1024.0) * c.T2
     var2 = (adc_t / 131072.0 - c.T1 / 8192.0) ** 2 * c.T3
     return var1 + var2
@@ -186,7 +187,8 @@ def measurement_time_ms(osrs_t: int, osrs_p: int) -> float:
 
 
 def output_rate_hz(osrs_t: int, osrs_p: int, standby_ms: float) -> float:
-    """Normal mode: one measurement per t_measure + t_standby (Table 7: x16/x2, 0.5 ms -> 26.3 Hz)."""
+    """Normal mode: one measurement per t_measure + t_standby (Table 7: x16/x2, 0.5 ms ->
+    26.3 Hz)."""
     return 1000.0 / (measurement_time_ms(osrs_t, osrs_p) + standby_ms)
 
 

@@ -107,7 +107,8 @@ def node_ok(b: np.ndarray) -> np.ndarray:
 
 
 def decode_nodes(data: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(angle [deg], distance [mm], quality, start flag) of whole 5-byte nodes (call node_ok first)."""
+    """(angle [deg], distance [mm], quality, start flag) of whole 5-byte nodes (call node_ok
+    first)."""
     b = np.frombuffer(data, np.uint8).reshape(-1, NODE_LEN).astype(np.int64)
     angle = ((b[:, 1] >> 1) | (b[:, 2] << 7)) / 64.0
     dist = (b[:, 3] | (b[:, 4] << 8)) / 4.0

@@ -96,7 +96,10 @@ class HokuyoScip(StreamDriver):
         start = max(p.amin, self.cfg.first_step if self.cfg.first_step >= 0 else p.amin)
         end = min(p.amax, self.cfg.last_step if self.cfg.last_step >= 0 else p.amax)
         self.time.reset()
-        info = f"{vv.get('PROD', p.model)} fw {vv.get('FIRM', '?')}, {p.scan_rpm / 60:.0f} Hz, {end - start + 1} steps"
+        info = (
+            f"{vv.get('PROD', p.model)} fw {vv.get('FIRM', '?')}, "
+            f"{p.scan_rpm / 60:.0f} Hz, {end - start + 1} steps"
+        )
         if self.cfg.mode == "continuous":
             sock.sendall(scip.md_command(start, end, self.cfg.cluster))
             self.stats.connected(info)

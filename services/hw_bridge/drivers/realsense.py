@@ -85,9 +85,8 @@ class RealSenseCamera(StreamDriver):
         rs = self.rs
         dev = p.profile.get_device()
         scale_mm = dev.first_depth_sensor().get_depth_scale() * 1000.0
-        self.stats.connected(
-            f"{dev.get_info(rs.camera_info.name)} fw {dev.get_info(rs.camera_info.firmware_version)}"
-        )
+        info = rs.camera_info
+        self.stats.connected(f"{dev.get_info(info.name)} fw {dev.get_info(info.firmware_version)}")
         align = rs.align(rs.stream.color) if self.cfg.align_to_color else None
         while not self.stopping:
             try:

@@ -40,7 +40,8 @@ class DeviceClock:
         )
 
     def map(self, ticks: int | float, host_ns: int) -> int:
-        """Host-clock stamp [ns] of a reading the device stamped ``ticks``, received at ``host_ns``."""
+        """Host-clock stamp [ns] of a reading the device stamped ``ticks``, received at
+        ``host_ns``."""
         host_s = host_ns * 1e-9
         if self._last_ticks is not None:
             d = ticks - self._last_ticks

@@ -107,7 +107,8 @@ class KobukiEmulator:
 
     # -- base -> host ------------------------------------------------------------------------------
     def step(self, t_s: float, v_mps: float, w_rps: float, heading_rad: float) -> None:
-        """Turn the wheels by the measured body velocity since the last step; send feedback when due."""
+        """Turn the wheels by the measured body velocity since the last step; send feedback when
+        due."""
         self._t_s = t_s
         if self._last_t_s is not None:
             dt = t_s - self._last_t_s

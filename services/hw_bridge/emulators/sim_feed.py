@@ -27,7 +27,7 @@ class EmulatedRobot:
         self._camera_next_s = 0.0
         self._cmd: tuple[float, float] | None = None
 
-    # -- building -----------------------------------------------------------------------------------
+    # -- building ----------------------------------------------------------------------------------
     def hokuyo(self, port: int):
         from services.hw_bridge.emulators.scip_server import ScipEmulator
 
