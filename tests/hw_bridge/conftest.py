@@ -10,7 +10,8 @@ from shared.building import FloorMap, save_ros_map
 
 
 def _room_map(origin_x: float) -> FloorMap:
-    """20 x 13 m grid; a free room x in [0.5, 19.5], y in [0.5, 9.9] (in the frame where origin_x = 0)."""
+    """20 x 13 m grid; a free room x in [0.5, 19.5], y in [0.5, 9.9] (in the frame where
+    origin_x = 0)."""
     res = 0.05
     g = np.full((260, 400), 100, np.int8)
     g[10:198, 10:390] = 0  # rows 10..197: y 0.5 .. 9.9

@@ -1,4 +1,5 @@
-"""The simulated RGBD camera: geometry of walls and depth, occlusion, the car interior, bad input."""
+"""The simulated RGBD camera: geometry of walls and depth, occlusion, the car interior, bad
+input."""
 
 from __future__ import annotations
 

@@ -25,7 +25,8 @@ def _net():
 def _people_boxes(
     net, rgb: np.ndarray, conf: float = 0.3
 ) -> list[tuple[float, float, float, float]]:
-    """Person boxes (x, y, w, h) in pixels; the frame is letterboxed to a square, as YOLO expects."""
+    """Person boxes (x, y, w, h) in pixels; the frame is letterboxed to a square, as YOLO
+    expects."""
     h, w = rgb.shape[:2]
     side = max(h, w)
     pad = np.full((side, side, 3), 127, np.uint8)

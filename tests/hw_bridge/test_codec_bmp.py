@@ -1,5 +1,6 @@
 """Bosch barometer compensation against the BMP280 datasheet's worked example (BST-BMP280-DS001
-sec. 3.11.3, 3.12: dig_T1 = 27504 ... adc_T = 519888, adc_P = 415148 -> 25.08 degC, 100653.27 Pa)."""
+sec. 3.11.3, 3.12: dig_T1 = 27504 ... adc_T = 519888, adc_P = 415148 -> 25.08 degC,
+100653.27 Pa)."""
 
 from __future__ import annotations
 

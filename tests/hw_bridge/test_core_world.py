@@ -1,4 +1,5 @@
-"""World: kinematics, collisions, doors seen by the lidar, riding the car to another floor, truth."""
+"""World: kinematics, collisions, doors seen by the lidar, riding the car to another floor,
+truth."""
 
 from __future__ import annotations
 
@@ -155,10 +156,12 @@ def test_car_front_wall_lies_behind_the_door_line_not_in_the_hallway(tiny_buildi
 
 
 def _crowd_world(building, tmp_path, seed: int, per_floor: int = 3) -> World:
-    """The tiny building with 3 people a floor who all ride the elevator, often; the robot far away."""
+    """The tiny building with 3 people a floor who all ride the elevator, often; the robot far
+    away."""
     sim = tmp_path / "crowd.yaml"
     sim.write_text(
-        f"seed: {seed}\npeople: {{per_floor: {per_floor}, elevator_fraction: 1.0, pause_s: [0.5, 1.0]}}\n"
+        f"seed: {seed}\n"
+        f"people: {{per_floor: {per_floor}, elevator_fraction: 1.0, pause_s: [0.5, 1.0]}}\n"
         "robot: {start: '1:far'}\ncamera: {enabled: false}\n"
     )
     return World.from_files(building, sim)
@@ -194,7 +197,8 @@ def _empty_world(building, tmp_path, narrow_door: bool = False) -> World:
         building.write_text(yaml.safe_dump(doc))
     sim = tmp_path / "alone.yaml"
     sim.write_text(
-        "people: {per_floor: 0, elevator_fraction: 0.0}\nrobot: {start: '1:far'}\ncamera: {enabled: false}\n"
+        "people: {per_floor: 0, elevator_fraction: 0.0}\n"
+        "robot: {start: '1:far'}\ncamera: {enabled: false}\n"
     )
     return World.from_files(building, sim)
 

@@ -28,7 +28,8 @@ def _world(building, tmp_path, car_at: str = "1") -> World:
     building.write_text(yaml.safe_dump(doc))
     sim = tmp_path / "alone.yaml"
     sim.write_text(
-        f"people: {{per_floor: 0, elevator_fraction: 0.0}}\nrobot: {{start: '1:far'}}\ncamera: {{enabled: false}}\n"
+        "people: {per_floor: 0, elevator_fraction: 0.0}\n"
+        "robot: {start: '1:far'}\ncamera: {enabled: false}\n"
         f"elevators: {{start_floor: '{car_at}'}}\n"
     )
     return World.from_files(building, sim)

@@ -84,7 +84,8 @@ def test_same_seed_same_building(tmp_path) -> None:
 
 def test_offices_the_robot_cannot_reach_are_not_named(tmp_path) -> None:
     """A desk across the room of seed 106's floor 5 cuts office_505 off from the lobby: it is not
-    named, the other offices keep their numbers, and nav finds a path to every office still named."""
+    named, the other offices keep their numbers, and nav finds a path to every office still
+    named."""
     from services.nav.config import NavConfig
     from services.nav.navigator import Navigator
     from shared.config import load_config

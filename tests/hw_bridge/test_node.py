@@ -1,4 +1,5 @@
-"""BridgeNode over InMemoryBus: stream rates, cmd/vel to the base, the 0.5 s watchdog, bad payloads."""
+"""BridgeNode over InMemoryBus: stream rates, cmd/vel to the base, the 0.5 s watchdog, bad
+payloads."""
 
 from __future__ import annotations
 
