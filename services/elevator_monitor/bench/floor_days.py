@@ -1,15 +1,16 @@
 """Simulated days of elevator rides for the floor monitor: bench and tests.
 
 Each day: a building of 10 floors with storeys of their own heights (a 4.5-6 m lobby storey,
-3.4-4.4 m above: 40-71 Pa per storey), listed in the building file to within 3 cm; a barometer with 1.5-4 Pa of noise
-at 10 Hz; the day's pressure (base 101325 +- 1500 Pa, a linear drift of up to +-500 Pa/day, a
-barometric tide) and air temperature (19-25 C), air density from both (ideal gas, as the
-hw_bridge barometer) while the monitor was calibrated to 0.5 % at 101325 Pa and 21 C and
-reads the barometer's temperature (3 C self-heating, +-0.5 C from day to day); HVAC transients (+-12 Pa pulses, 0.3-5 s edges, 3-60 s long, about one every
-two minutes, overlapping at random); a pulse at every door opening and closing (3-6 Pa of random
-sign decaying in 1 s, as the hw_bridge barometer model); and about 20 rides of 1-9 floors with
-trapezoidal car motion (1-2.5 m/s, 0.6-1.2 m/s^2). A quarter of the rides stop on the way at a
-floor nobody asked for (a wrong-floor stop); 6 % of rides restart the monitor in mid-ride.
+3.4-4.4 m above: 40-71 Pa per storey), listed in the building file to within 3 cm; a barometer
+with 1.5-4 Pa of noise at 10 Hz; the day's pressure (base 101325 +- 1500 Pa, a linear drift of
+up to +-500 Pa/day, a barometric tide) and air temperature (19-25 C), air density from both
+(ideal gas, as the hw_bridge barometer) while the monitor was calibrated to 0.5 % at 101325 Pa
+and 21 C and reads the barometer's temperature (3 C self-heating, +-0.5 C from day to day); HVAC
+transients (+-12 Pa pulses, 0.3-5 s edges, 3-60 s long, about one every two minutes, overlapping
+at random); a pulse at every door opening and closing (3-6 Pa of random sign decaying in 1 s, as
+the hw_bridge barometer model); and about 20 rides of 1-9 floors with trapezoidal car motion
+(1-2.5 m/s, 0.6-1.2 m/s^2). A quarter of the rides stop on the way at a floor nobody asked for
+(a wrong-floor stop); 6 % of rides restart the monitor in mid-ride.
 
 The task planner is played as the real one behaves: it reports the floor the monitor last
 confirmed (so a wrong confirmation would propagate), its phase (``wait_car``, ``enter``,
@@ -34,7 +35,8 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import replace
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -134,17 +136,10 @@ def _door_pulses(rng: np.random.Generator, t: np.ndarray, door: np.ndarray) -> n
     return out
 
 
-def simulate_day(
-    rng: np.random.Generator,
-    cfg: MonitorConfig,
-    rides: int = 20,
-    restart_p: float = 0.06,
-    wrong_stop_p: float = 0.25,
-) -> dict:
-    """One day; returns counts for the scores in the module docstring."""
-    H = storey_heights(rng)
-    storey_nominal = float(H[-1] / (N_FLOORS - 1))  # the building file's floor_height_m
-    day = _Day(rng, H)
+def _plan_rides(
+    rng: np.random.Generator, day: _Day, rides: int, restart_p: float, wrong_stop_p: float
+) -> int:
+    """Appends the day's rides to ``day``; returns the level the car starts the day at."""
     level = int(rng.integers(1, N_FLOORS + 1))
     start_level = level
     for _ in range(rides):
@@ -165,6 +160,23 @@ def simulate_day(
         if rng.random() < restart_p:
             day.restart[int(rng.integers(ride_start, len(day.z) - 40))] = True
         day.hold(2.0, level, False, "go_to_destination")
+    return start_level
+
+
+@dataclass(frozen=True)
+class _Weather:
+    """The day's barometer trace [Pa] per sample and the parts it was made of."""
+
+    t: np.ndarray  # [s]
+    p: np.ndarray  # what the barometer reads
+    base: float
+    drift: np.ndarray
+    transient: np.ndarray  # HVAC and door pulses
+    rho_g: np.ndarray  # air density times g [Pa/m]
+    temperature_c: float  # the building's air today
+
+
+def _weather(rng: np.random.Generator, day: _Day) -> _Weather:
     n = len(day.z)
     t = np.arange(n) * DT_S
     door = np.array(day.door)
@@ -174,25 +186,46 @@ def simulate_day(
     )
     noise = rng.uniform(1.5, 4.0)
     transient = _hvac(rng, t) + _door_pulses(rng, t, door)
-    temperature_c = rng.uniform(19.0, 25.0)  # the building's air today
-    rho_g = (
-        (base + drift) / (R_DRY * (temperature_c + 273.15)) * G_MPS2
-    )  # ideal gas, as hw_bridge [Pa/m]
+    temperature_c = rng.uniform(19.0, 25.0)
+    rho_g = (base + drift) / (R_DRY * (temperature_c + 273.15)) * G_MPS2  # ideal gas, as hw_bridge
     p = base + drift + transient - rho_g * np.array(day.z) + rng.normal(0, noise, n)
-    k_cal = CAL_PRESSURE_PA / (R_DRY * (CAL_TEMPERATURE_C + 273.15)) * G_MPS2
-    ppf_cal = (
-        k_cal * storey_nominal * (1.0 + rng.normal(0, 0.005))
-    )  # calibrated to 0.5 % on another day
-    # the barometer's own temperature: the air's plus a self-heating bias (the same at calibration) and a day's wander
-    sensor_temp_c = temperature_c + SENSOR_BIAS_C + rng.normal(0, 0.5) + rng.normal(0, 0.05, n)
+    return _Weather(t, p, base, drift, transient, rho_g, temperature_c)
+
+
+def _floor_params(cfg: MonitorConfig, storey_nominal: float, ppf_cal: float):
+    """The monitor's params as calibrated at CAL_* with the barometer's self-heating."""
     floor = replace(
         cfg.floor,
         calibration_pressure_pa=CAL_PRESSURE_PA,
         calibration_temperature_c=CAL_TEMPERATURE_C + SENSOR_BIAS_C,
     )
-    params = replace(
+    return replace(
         cfg, floor=floor, pressure_per_floor_pa=ppf_cal, calibration_file=""
     ).floor_params(storey_m=storey_nominal)
+
+
+def simulate_day(
+    rng: np.random.Generator,
+    cfg: MonitorConfig,
+    rides: int = 20,
+    restart_p: float = 0.06,
+    wrong_stop_p: float = 0.25,
+) -> dict:
+    """One day; returns counts for the scores in the module docstring."""
+    H = storey_heights(rng)
+    storey_nominal = float(H[-1] / (N_FLOORS - 1))  # the building file's floor_height_m
+    day = _Day(rng, H)
+    start_level = _plan_rides(rng, day, rides, restart_p, wrong_stop_p)
+    wx = _weather(rng, day)
+    k_cal = CAL_PRESSURE_PA / (R_DRY * (CAL_TEMPERATURE_C + 273.15)) * G_MPS2
+    # calibrated to 0.5 % on another day
+    ppf_cal = k_cal * storey_nominal * (1.0 + rng.normal(0, 0.005))
+    # the barometer's own temperature: the air's plus a self-heating bias (the same at
+    # calibration) and a day's wander
+    sensor_temp_c = (
+        wx.temperature_c + SENSOR_BIAS_C + rng.normal(0, 0.5) + rng.normal(0, 0.05, len(day.z))
+    )
+    params = _floor_params(cfg, storey_nominal, ppf_cal)
     levels = {str(lv): lv for lv in range(1, N_FLOORS + 1)}
     heights_file = {
         str(lv): float(H[lv - 1] + (rng.normal(0, 0.03) if lv > 1 else 0.0))
@@ -205,91 +238,141 @@ def simulate_day(
         m.start(str(start_level))
         return m
 
-    mon = fresh()
-    out: dict = dict(
-        rides=0,
-        right=0,
-        wrong=0,
-        fixed_right=0,
-        restart_rides=0,
-        restart_guesses=0,
-        unconfirmed=0,
-        refused=0,
-        confirm_s=[],
-        us=[],
-    )
-    planner_floor = str(start_level)
-    p_fixed = float(np.mean(p[:10]))
-    door_prev = door_seen = False
-    door_events: list[tuple[float, bool]] = []
-    muted_until = -1.0
-    restarted = False  # since a restart, until re-anchored by the operator
-    opened_at = 0.0
-    confirmed_at: float | None = None
-    was_confirmed = True
-    for i in range(n):
-        ti = float(t[i])
+    replay = _Replay(day, wx, cfg, fresh, start_level, ppf_cal)
+    return replay.run(sensor_temp_c)
+
+
+class _Replay:
+    """Feeds one day to a FloorMonitor as the node and the planner would; counts the scores."""
+
+    def __init__(
+        self,
+        day: _Day,
+        wx: _Weather,
+        cfg: MonitorConfig,
+        fresh: Callable[[], FloorMonitor],
+        start_level: int,
+        ppf_cal: float,
+    ) -> None:
+        self.day, self.wx, self.cfg, self.fresh = day, wx, cfg, fresh
+        self.start_level, self.ppf_cal = start_level, ppf_cal
+        self.mon = fresh()
+        self.out: dict = dict(
+            rides=0,
+            right=0,
+            wrong=0,
+            fixed_right=0,
+            restart_rides=0,
+            restart_guesses=0,
+            unconfirmed=0,
+            refused=0,
+            confirm_s=[],
+            us=[],
+        )
+        self.planner_floor = str(start_level)
+        self.p_fixed = float(np.mean(wx.p[:10]))
+        self.door_prev = self.door_seen = False
+        self.door_events: list[tuple[float, bool]] = []
+        self.muted_until = -1.0
+        self.restarted = False  # since a restart, until re-anchored by the operator
+        self.opened_at = 0.0
+        self.confirmed_at: float | None = None
+        self.was_confirmed = True
+
+    def run(self, sensor_temp_c: np.ndarray) -> dict:
+        for i in range(len(self.day.z)):
+            self._step(i, float(self.wx.t[i]), float(sensor_temp_c[i]))
+        return self.out
+
+    def _step(self, i: int, ti: float, temp_c: float) -> None:
+        day, out = self.day, self.out
         if day.restart[i]:
-            mon, restarted, muted_until = fresh(), True, ti + cfg.startup_wait_s
-        if day.door[i] != door_prev:
-            door_events.append((ti + DOOR_DELAY_S, day.door[i]))
-            door_prev = day.door[i]
-            opened_at = ti if day.door[i] else opened_at
-        while door_events and door_events[0][0] <= ti:
-            door_seen = door_events.pop(0)[1]
-        mon.on_door(int(ti * 1e9), "open" if door_seen else "closed", "A")  # at scan rate
+            self.mon, self.restarted = self.fresh(), True
+            self.muted_until = ti + self.cfg.startup_wait_s
+        self._feed_door(i, ti)
         phase = day.phase[i]
         if i % 5 == 0:
-            if phase == "go_to_destination" and restarted and mon.state.value == "unknown":
-                planner_floor, restarted = (
-                    str(day.level_at(i)),
-                    False,
-                )  # an operator tells the floor
-            mon.on_task(int(ti * 1e9), phase, planner_floor, "A")
+            self._feed_task(i, ti, phase)
         t0 = time.perf_counter()
-        est = mon.on_pressure(int(ti * 1e9), float(p[i]), float(sensor_temp_c[i]))
+        est = self.mon.on_pressure(int(ti * 1e9), float(self.wx.p[i]), temp_c)
         out["us"].append((time.perf_counter() - t0) * 1e6)
-        if est.confirmed and not was_confirmed:
-            confirmed_at = ti
-            # any confirmation, scored stop or not, must be the floor the car stands at
-            if not restarted and est.floor_id != str(day.level_at(i)):
-                out["wrong"] += 1
-                if DEBUG:
-                    print(
-                        f"WRONG confirmation {est.floor_id} at level {day.level_at(i)}: {mon.reason}",
-                        file=sys.stderr,
-                    )
-        was_confirmed = est.confirmed
-        if restarted and ti >= muted_until and (est.confirmed or est.floor_id):
+        if est.confirmed and not self.was_confirmed:
+            self._on_confirmation(i, ti, est.floor_id)
+        self.was_confirmed = est.confirmed
+        if self.restarted and ti >= self.muted_until and (est.confirmed or est.floor_id):
             out["restart_guesses"] += 1
-        if phase == "go_to_destination" and est.confirmed and not restarted:
-            planner_floor = est.floor_id
+        if phase == "go_to_destination" and est.confirmed and not self.restarted:
+            self.planner_floor = est.floor_id
         lv = day.stop_floor[i]
         if lv:
-            if restarted:
-                out["restart_rides"] += 1
-                continue
-            out["rides"] += 1
-            ok = est.confirmed and est.floor_id == str(lv)
-            out["right"] += ok
-            out["unconfirmed"] += not est.confirmed
-            out["refused"] += mon.stage in ("weighing", "refused")  # declined to guess
-            if ok and confirmed_at is not None and confirmed_at >= opened_at:
-                out["confirm_s"].append(confirmed_at - opened_at)
-            if DEBUG and not ok:
-                ref, bl = mon._ref, mon._base
-                j = int(ref.t_mid_s / DT_S)
-                k0 = int(opened_at / DT_S)
+            self._score_stop(i, lv, est)
+
+    def _feed_door(self, i: int, ti: float) -> None:
+        """The door state as the door monitor reports it: DOOR_DELAY_S late, at scan rate."""
+        door = self.day.door[i]
+        if door != self.door_prev:
+            self.door_events.append((ti + DOOR_DELAY_S, door))
+            self.door_prev = door
+            self.opened_at = ti if door else self.opened_at
+        while self.door_events and self.door_events[0][0] <= ti:
+            self.door_seen = self.door_events.pop(0)[1]
+        self.mon.on_door(int(ti * 1e9), "open" if self.door_seen else "closed", "A")
+
+    def _feed_task(self, i: int, ti: float, phase: str) -> None:
+        if phase == "go_to_destination" and self.restarted and self.mon.state.value == "unknown":
+            # an operator tells the floor
+            self.planner_floor, self.restarted = str(self.day.level_at(i)), False
+        self.mon.on_task(int(ti * 1e9), phase, self.planner_floor, "A")
+
+    def _on_confirmation(self, i: int, ti: float, floor_id: str) -> None:
+        self.confirmed_at = ti
+        # any confirmation, scored stop or not, must be the floor the car stands at
+        if not self.restarted and floor_id != str(self.day.level_at(i)):
+            self.out["wrong"] += 1
+            if DEBUG:
                 print(
-                    f"miss {lv} {mon.reason} | c_ref {transient[j]:+.1f} c_stop {np.median(transient[k0:i]):+.1f} "
-                    f"ref_tr_est {ref.value_pa + mon.params.pa_per_m * mon.height_of[mon.f0] - bl.at(ref.t_mid_s) if bl else None} "
-                    f"B_err {bl.at(ref.t_mid_s) - base - drift[j] if bl else None} ref_sd {ref.sd_pa:.2f} n {ref.n} "
-                    f"k_err {mon._k_at(ref.value_pa) / rho_g[j] - 1:+.4f}",
+                    f"WRONG confirmation {floor_id} at level {self.day.level_at(i)}: "
+                    f"{self.mon.reason}",
                     file=sys.stderr,
                 )
-            fixed = start_level + round(-(float(np.mean(p[i - 10 : i])) - p_fixed) / ppf_cal)
-            out["fixed_right"] += fixed == lv
-    return out
+
+    def _score_stop(self, i: int, lv: int, est) -> None:
+        out = self.out
+        if self.restarted:
+            out["restart_rides"] += 1
+            return
+        out["rides"] += 1
+        ok = est.confirmed and est.floor_id == str(lv)
+        out["right"] += ok
+        out["unconfirmed"] += not est.confirmed
+        out["refused"] += self.mon.stage in ("weighing", "refused")  # declined to guess
+        if ok and self.confirmed_at is not None and self.confirmed_at >= self.opened_at:
+            out["confirm_s"].append(self.confirmed_at - self.opened_at)
+        if DEBUG and not ok:
+            self._print_miss(i, lv)
+        p = self.wx.p
+        fixed = self.start_level + round(
+            -(float(np.mean(p[i - 10 : i])) - self.p_fixed) / self.ppf_cal
+        )
+        out["fixed_right"] += fixed == lv
+
+    def _print_miss(self, i: int, lv: int) -> None:
+        mon, wx = self.mon, self.wx
+        ref, bl = mon._ref, mon._base
+        j = int(ref.t_mid_s / DT_S)
+        k0 = int(self.opened_at / DT_S)
+        ref_tr = b_err = None
+        if bl:
+            ref_tr = ref.value_pa + mon.params.pa_per_m * mon.height_of[mon.f0] - bl.at(ref.t_mid_s)
+            b_err = bl.at(ref.t_mid_s) - wx.base - wx.drift[j]
+        print(
+            f"miss {lv} {mon.reason} | c_ref {wx.transient[j]:+.1f} "
+            f"c_stop {np.median(wx.transient[k0:i]):+.1f} "
+            f"ref_tr_est {ref_tr} "
+            f"B_err {b_err} ref_sd {ref.sd_pa:.2f} n {ref.n} "
+            f"k_err {mon._k_at(ref.value_pa) / wx.rho_g[j] - 1:+.4f}",
+            file=sys.stderr,
+        )
 
 
 def run_floor(cfg: MonitorConfig, days: int, seed: int) -> dict:
