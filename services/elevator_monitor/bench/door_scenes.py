@@ -75,41 +75,85 @@ def _legs(
     return [(x, y)], [float(rng.uniform(0.18, 0.25))]  # a body (or a bag, a trolley)
 
 
-def make_episode(rng: np.random.Generator, scenario: str, dt_s: float = 0.1) -> DoorEpisode:
-    """One episode. ``scenario``: outside, outside_person_front, outside_person_doorway,
-    inside, inside_person_front, not_in_view."""
-    w = float(rng.uniform(0.9, 1.6))  # door width [m]
-    cw, cd = w + float(rng.uniform(0.4, 1.0)), float(rng.uniform(1.4, 2.4))  # car width, depth
+@dataclass(frozen=True)
+class _Car:
+    """A car and its doorway in the scene's local frame [m]."""
+
+    w: float  # door width
+    cw: float  # car width
+    cd: float  # car depth
+    hall: float  # hallway depth
+    jamb: float
+    centre_opening: bool
+    side: float  # which way a side-opening door slides (+1 / -1)
+
+    def walls(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        w, cw, cd, hall, jamb = self.w, self.cw, self.cd, self.hall, self.jamb
+        return [
+            ((-8.0, 0.0), (-w / 2, 0.0)),
+            ((w / 2, 0.0), (8.0, 0.0)),  # hallway wall with the doorway
+            ((-w / 2, 0.0), (-w / 2, jamb)),
+            ((w / 2, 0.0), (w / 2, jamb)),  # jambs
+            ((-cw / 2, jamb), (-w / 2, jamb)),
+            ((w / 2, jamb), (cw / 2, jamb)),  # car front wall
+            ((-cw / 2, jamb), (-cw / 2, jamb + cd)),
+            ((cw / 2, jamb), (cw / 2, jamb + cd)),  # car sides
+            ((-cw / 2, jamb + cd), (cw / 2, jamb + cd)),  # car back wall
+            ((-8.0, -hall), (8.0, -hall)),  # opposite hallway wall
+        ]
+
+    def panels(self, opening: float) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        """The door panels at ``opening`` (0 closed .. 1 open), 5 cm behind the door line."""
+        w = self.w
+        gap = w * float(opening)
+        if self.centre_opening:
+            half = (w - gap) / 2
+            if half > 1e-3:
+                return [
+                    ((-w / 2, 0.05), (-w / 2 + half, 0.05)),
+                    ((w / 2 - half, 0.05), (w / 2, 0.05)),
+                ]
+            return []
+        if w - gap > 1e-3:
+            if self.side > 0:
+                return [((-w / 2, 0.05), (w / 2 - gap, 0.05))]
+            return [((-w / 2 + gap, 0.05), (w / 2, 0.05))]
+        return []
+
+
+def _car(rng: np.random.Generator) -> _Car:
+    w = float(rng.uniform(0.9, 1.6))
+    cw, cd = w + float(rng.uniform(0.4, 1.0)), float(rng.uniform(1.4, 2.4))
     hall = float(rng.uniform(2.2, 4.0))
-    jamb = 0.15
     centre_opening = bool(rng.random() < 0.6)
     side = 1.0 if rng.random() < 0.5 else -1.0
-    static = [
-        ((-8.0, 0.0), (-w / 2, 0.0)),
-        ((w / 2, 0.0), (8.0, 0.0)),  # hallway wall with the doorway
-        ((-w / 2, 0.0), (-w / 2, jamb)),
-        ((w / 2, 0.0), (w / 2, jamb)),  # jambs
-        ((-cw / 2, jamb), (-w / 2, jamb)),
-        ((w / 2, jamb), (cw / 2, jamb)),  # car front wall
-        ((-cw / 2, jamb), (-cw / 2, jamb + cd)),
-        ((cw / 2, jamb), (cw / 2, jamb + cd)),  # car sides
-        ((-cw / 2, jamb + cd), (cw / 2, jamb + cd)),  # car back wall
-        ((-8.0, -hall), (8.0, -hall)),  # opposite hallway wall
-    ]
-    inside = scenario.startswith("inside")
-    if inside:
-        rx, ry = float(rng.uniform(-0.3, 0.3) * cw), float(jamb + rng.uniform(0.6, 0.85) * cd)
+    return _Car(w, cw, cd, hall, 0.15, centre_opening, side)
+
+
+def _robot_pose(rng: np.random.Generator, scenario: str, car: _Car) -> tuple[float, float, float]:
+    """The robot's true pose in the local frame: in the car facing out, or in the hallway."""
+    if scenario.startswith("inside"):
+        rx = float(rng.uniform(-0.3, 0.3) * car.cw)
+        ry = float(car.jamb + rng.uniform(0.6, 0.85) * car.cd)
         face = -math.pi / 2 + float(rng.uniform(-0.6, 0.6))
     else:
-        rx, ry = float(rng.uniform(-1.6, 1.6)), float(-rng.uniform(0.8, min(2.6, hall - 0.4)))
+        rx = float(rng.uniform(-1.6, 1.6))
+        ry = float(-rng.uniform(0.8, min(2.6, car.hall - 0.4)))
         face = math.atan2(-ry, -rx) + float(rng.uniform(-0.7, 0.7))  # roughly at the door
     if scenario == "not_in_view":
-        face = (
-            math.atan2(-ry, -rx) + math.pi + float(rng.uniform(-0.5, 0.5))
-        )  # door behind the laser
+        face = math.atan2(-ry, -rx) + math.pi + float(rng.uniform(-0.5, 0.5))  # door behind
+    return rx, ry, face
+
+
+def _people(
+    rng: np.random.Generator, scenario: str, car: _Car, rx: float, ry: float
+) -> tuple[list[tuple[float, float]], list[float], list[int]]:
+    """People (circle centres, radii) and the indices of those only there while fully open."""
+    inside = scenario.startswith("inside")
+    w, cw, cd, jamb = car.w, car.cw, car.cd, car.jamb
     people: list[tuple[float, float]] = []
     radii: list[float] = []
-    doorway: list[int] = []  # indices of people only there while the door is fully open
+    doorway: list[int] = []
     if scenario in ("outside_person_front", "inside_person_front"):
         for _ in range(int(rng.integers(1, 3))):
             t = float(rng.uniform(0.35, 0.75))
@@ -131,71 +175,76 @@ def make_episode(rng: np.random.Generator, scenario: str, dt_s: float = 0.1) -> 
         )
         people += c
         radii += r
-    # Place everything in the map with a random rigid transform.
-    T = SE2(
-        float(rng.uniform(-20, 20)),
-        float(rng.uniform(-20, 20)),
-        float(rng.uniform(-math.pi, math.pi)),
-    )
-    to_map = lambda p: tuple(T.apply(np.array(p, float)))  # noqa: E731
-    door = Door(to_map((-w / 2, 0.0)), to_map((w / 2, 0.0)))
-    rxm, rym, ryaw = T.apply_pose(rx, ry, face)
-    robot_true = SE2(rxm, rym, ryaw)
-    laser = robot_true @ SE2(*MOUNT)
-    pose_est = (
-        rxm + float(rng.normal(0, 0.03)),
-        rym + float(rng.normal(0, 0.03)),
-        ryaw + float(rng.normal(0, 0.01)),
-    )
-    seg_static = T.apply(np.array(static, float))
-    people_m = T.apply(np.array(people, float).reshape(-1, 2))
-    radii_a = np.array(radii, float)
-    noise_m = float(rng.uniform(0.005, 0.03))
-    dropout = float(rng.uniform(0.0, 0.05))
-    angles = laser.yaw + ANGLE_MIN + ANGLE_INC * np.arange(N_RAYS)
-    # Rays that look at the door (true pose, real corners): for the occlusion truth.
-    lx, ly = laser.x, laser.y
-    to_l = lambda p: (
-        math.cos(laser.yaw) * (p[0] - lx) + math.sin(laser.yaw) * (p[1] - ly),
-        -math.sin(laser.yaw) * (p[0] - lx) + math.cos(laser.yaw) * (p[1] - ly),
-    )  # noqa: E731
-    a1, a2 = (math.atan2(*reversed(to_l(c))) for c in (door.left, door.right))
+    return people, radii, doorway
+
+
+def _door_rays(laser: SE2, door: Door, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which rays look at the door (true pose, real corners), and each ray's range to
+    ``DOORWAY_DEPTH_M`` beyond the door line: for the occlusion truth."""
+    lx, ly, yaw = laser.x, laser.y, laser.yaw
+
+    def bearing(p: tuple[float, float]) -> float:  # of a map point, in the laser frame
+        x_l = math.cos(yaw) * (p[0] - lx) + math.sin(yaw) * (p[1] - ly)
+        y_l = -math.sin(yaw) * (p[0] - lx) + math.cos(yaw) * (p[1] - ly)
+        return math.atan2(y_l, x_l)
+
+    a1, a2 = bearing(door.left), bearing(door.right)
     lo, hi = (a2, a1) if ((a1 - a2 + math.pi) % (2 * math.pi) - math.pi) > 0 else (a1, a2)
     rel = (ANGLE_MIN + ANGLE_INC * np.arange(N_RAYS) - lo) % (2 * math.pi)
     on_door = rel <= ((hi - lo) % (2 * math.pi))
     nx, ny = door.inward_normal
     dist_line = abs((lx - door.left[0]) * nx + (ly - door.left[1]) * ny)
     cos_n = np.abs(np.cos(angles - math.atan2(ny, nx)))
-    r_doorway = (dist_line + DOORWAY_DEPTH_M) / np.maximum(cos_n, 1e-6)
-    profile = _opening_profile(rng, dt_s)
+    return on_door, (dist_line + DOORWAY_DEPTH_M) / np.maximum(cos_n, 1e-6)
+
+
+def _label(scenario: str, opening: float) -> str:
+    if scenario == "not_in_view":
+        return "unknown"
+    return "closed" if opening <= 0.0 else "open" if opening >= 1.0 else "transition"
+
+
+def make_episode(rng: np.random.Generator, scenario: str, dt_s: float = 0.1) -> DoorEpisode:
+    """One episode. ``scenario``: outside, outside_person_front, outside_person_doorway,
+    inside, inside_person_front, not_in_view."""
+    car = _car(rng)
+    rx, ry, face = _robot_pose(rng, scenario, car)
+    people, radii, doorway = _people(rng, scenario, car, rx, ry)
+    # Place everything in the map with a random rigid transform.
+    T = SE2(
+        float(rng.uniform(-20, 20)),
+        float(rng.uniform(-20, 20)),
+        float(rng.uniform(-math.pi, math.pi)),
+    )
+    door = Door(*(tuple(T.apply(np.array((x, 0.0), float))) for x in (-car.w / 2, car.w / 2)))
+    rxm, rym, ryaw = T.apply_pose(rx, ry, face)
+    laser = SE2(rxm, rym, ryaw) @ SE2(*MOUNT)
+    pose_est = (
+        rxm + float(rng.normal(0, 0.03)),
+        rym + float(rng.normal(0, 0.03)),
+        ryaw + float(rng.normal(0, 0.01)),
+    )
+    seg_static = T.apply(np.array(car.walls(), float))
+    people_m = T.apply(np.array(people, float).reshape(-1, 2))
+    radii_a = np.array(radii, float)
+    noise_m = float(rng.uniform(0.005, 0.03))
+    dropout = float(rng.uniform(0.0, 0.05))
+    angles = laser.yaw + ANGLE_MIN + ANGLE_INC * np.arange(N_RAYS)
+    on_door, r_doorway = _door_rays(laser, door, angles)
     ep = DoorEpisode(scenario, door, pose_est)
-    for o in profile:
-        panels = []
-        gap = w * float(o)
-        if centre_opening:
-            half = (w - gap) / 2
-            if half > 1e-3:
-                panels += [
-                    ((-w / 2, 0.05), (-w / 2 + half, 0.05)),
-                    ((w / 2 - half, 0.05), (w / 2, 0.05)),
-                ]
-        elif w - gap > 1e-3:
-            panels += (
-                [((-w / 2, 0.05), (w / 2 - gap, 0.05))]
-                if side > 0
-                else [((-w / 2 + gap, 0.05), (w / 2, 0.05))]
-            )
+    for o in _opening_profile(rng, dt_s):
+        panels = car.panels(o)
         segs = (
             np.concatenate([seg_static, T.apply(np.array(panels, float).reshape(-1, 2, 2))])
             if panels
             else seg_static
         )
-        r_seg = cast_segments(segs, lx, ly, angles, RANGE_MAX)
+        r_seg = cast_segments(segs, laser.x, laser.y, angles, RANGE_MAX)
         keep = np.ones(len(radii_a), bool)
         if doorway and o < 1.0:
             keep[doorway] = False
         r_ppl, _ = (
-            cast_circles(people_m[keep], radii_a[keep], lx, ly, angles, RANGE_MAX)
+            cast_circles(people_m[keep], radii_a[keep], laser.x, laser.y, angles, RANGE_MAX)
             if keep.any()
             else (np.full(N_RAYS, np.inf), None)
         )
@@ -205,12 +254,7 @@ def make_episode(rng: np.random.Generator, scenario: str, dt_s: float = 0.1) -> 
         r = r + rng.normal(0.0, noise_m, N_RAYS)
         r[rng.random(N_RAYS) < dropout] = np.inf
         r[r > RANGE_MAX] = np.inf
-        label = (
-            "unknown"
-            if scenario == "not_in_view"
-            else ("closed" if o <= 0.0 else "open" if o >= 1.0 else "transition")
-        )
-        ep.scans.append(ScanSample(r.astype(np.float32), float(o), label, occ))
+        ep.scans.append(ScanSample(r.astype(np.float32), float(o), _label(scenario, o), occ))
     return ep
 
 
