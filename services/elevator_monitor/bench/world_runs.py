@@ -3,8 +3,8 @@
 Two robots in one simulated building with its people, elevators and sensors (lidar ray-cast
 against the map, door panels and legs; barometer with weather, door pulses and noise):
 
-- ``rider`` stands in a back corner of a car facing its door and rides it: whenever the car is idle it
-  presses a random other floor (people call the car too). Its door monitor looks out of the
+- ``rider`` stands in a back corner of a car facing its door and rides it: whenever the car is
+  idle it presses a random other floor (people call the car too). Its door monitor looks out of the
   car; its floor monitor starts from the car's floor and gets the door monitor's state, as in the
   node. Pa per floor is the building file's prior (no calibration), per-floor heights from the
   building file (``Building.height_of``).
@@ -32,9 +32,8 @@ from services.elevator_monitor.core_floor import FloorMonitor
 
 OCCLUDED_TRUTH = 0.25
 WARMUP_S = 15.0  # the robot presses no button before its floor monitor has a reference
-SCAN_PERIOD_S = (
-    0.1  # 10 Hz scans and pressure (the sensors run at 20 Hz; this halves the bench's time)
-)
+# 10 Hz scans and pressure (the sensors run at 20 Hz; this halves the bench's time)
+SCAN_PERIOD_S = 0.1
 
 
 def _occluded_share(world, floor_id: str, laser: tuple[float, float], door) -> float:
@@ -136,26 +135,69 @@ class _Watch:
         self.right += ok
 
 
-def run_world(
-    building_path: str | Path, cfg: MonitorConfig, seed: int, sim_s: float, label: str
-) -> dict:
-    """One building: the rider and the watcher for ``sim_s`` simulated seconds."""
-    from services.hw_bridge.core_world import World
+class _FloorScore:
+    """The rider's floor monitor scored at the end of every door dwell after the car moved."""
 
-    world = World.from_files(building_path, None, seed=seed, robot=None)
-    b = world.building
+    def __init__(self, fm: FloorMonitor, car, label: str) -> None:
+        self.fm, self.car, self.label = fm, car, label
+        self.rides = self.right = self.wrong = self.refused = 0
+        self._last_scored_z: float | None = car.z
+        self._phase_prev = car.phase
+        self._was_confirmed = True
+
+    def observe(self, est) -> None:
+        car, fm = self.car, self.fm
+        # any confirmation, not only at dwell ends
+        if est.confirmed and not self._was_confirmed and est.floor_id != car.at_floor:
+            self.wrong += 1
+            print(
+                f"world {self.label}: WRONG confirmation {est.floor_id} "
+                f"(car at {car.at_floor}): {fm.reason}",
+                file=sys.stderr,
+            )
+        self._was_confirmed = est.confirmed
+        if self._phase_prev == "open" and car.phase == "closing" and car.at_floor is not None:
+            if self._last_scored_z is None or abs(car.z - self._last_scored_z) > 0.5:
+                self._score_stop(est)
+                self._last_scored_z = car.z
+        self._phase_prev = car.phase
+
+    def _score_stop(self, est) -> None:
+        car, fm = self.car, self.fm
+        ok = est.confirmed and est.floor_id == car.at_floor
+        self.rides += 1
+        self.right += ok
+        self.refused += not est.confirmed
+        if not ok:
+            print(
+                f"world {self.label}: stop at {car.at_floor}: "
+                f"{est.floor_id or '-'} {fm.stage} {fm.reason}",
+                file=sys.stderr,
+            )
+
+
+def _add_robots(world) -> tuple[str, str, str]:
+    """The rider in a back corner of the car with the most stops (people can still board),
+    facing its door; the watcher 1.5 m in front of another car's door on another floor.
+    Returns the rider's car, the watcher's car and the rider's start floor."""
     eids = sorted(world.cars, key=lambda e: -len(world.cars[e].stops))
     eid = eids[0]
     car = world.cars[eid]
     start = car.at_floor or car.stops[0]
     stop = world.floors[start].cars[eid]
-    x, y = stop.interior_point(1.0, 0.0)  # a back corner: people can still board
+    x, y = stop.interior_point(1.0, 0.0)
     world.add_robot("rider", pose=(start, x, y, stop.frame.yaw + math.pi))
     watch_eid = eids[1] if len(eids) > 1 else eid
     watch_floor = [f for f in world.cars[watch_eid].stops if f != start][:1] or [start]
     ws = world.floors[watch_floor[0]].cars[watch_eid]
     hx, hy = ws.hall_point(1.5)
     world.add_robot("watcher", pose=(watch_floor[0], hx, hy, ws.frame.yaw))
+    return eid, watch_eid, start
+
+
+def _floor_monitor(world, cfg: MonitorConfig, start: str, eid: str) -> FloorMonitor:
+    """The building file's prior Pa per floor and heights; started at the car's floor."""
+    b = world.building
     levels = {f.id: f.level for f in b.floors.values()}
     served = {e.id: frozenset(e.stops) for e in b.elevators.values()}
     heights = {f: b.height_of(f) for f in b.floors}
@@ -163,18 +205,27 @@ def run_world(
         levels, served, cfg.floor_params(b.pressure_per_floor_pa, b.floor_height_m), heights
     )
     fm.start(start)
-    fm.on_task(
-        world.stamp_ns, "enter", "", eid
-    )  # which car (a planner "ride" this early would revoke the start floor)
+    # which car (a planner "ride" this early would revoke the start floor)
+    fm.on_task(world.stamp_ns, "enter", "", eid)
+    return fm
+
+
+def run_world(
+    building_path: str | Path, cfg: MonitorConfig, seed: int, sim_s: float, label: str
+) -> dict:
+    """One building: the rider and the watcher for ``sim_s`` simulated seconds."""
+    from services.hw_bridge.core_world import World
+
+    world = World.from_files(building_path, None, seed=seed, robot=None)
+    eid, watch_eid, start = _add_robots(world)
+    car = world.cars[eid]
+    fm = _floor_monitor(world, cfg, start, eid)
     rider = _Watch(world, "rider", eid, cfg, fm)
     watcher = _Watch(world, "watcher", watch_eid, cfg, None)
     rng = np.random.default_rng(seed + 17)
     dt = world.cfg.physics_dt_s
     steps_per_scan = max(1, round(SCAN_PERIOD_S / dt))
-    rides = right = wrong = refused = 0
-    last_scored_z: float | None = car.z
-    phase_prev = car.phase
-    was_confirmed = True
+    score = _FloorScore(fm, car, label)
     n_steps = int(sim_s / dt)
     for k in range(n_steps):
         if (
@@ -191,28 +242,7 @@ def run_world(
         rider.scan()
         watcher.scan()
         pr = world.pressure("rider")
-        est = fm.on_pressure(world.stamp_ns, pr.pressure_pa, pr.temperature_c)
-        if (
-            est.confirmed and not was_confirmed and est.floor_id != car.at_floor
-        ):  # any confirmation, not only at dwell ends
-            wrong += 1
-            print(
-                f"world {label}: WRONG confirmation {est.floor_id} (car at {car.at_floor}): {fm.reason}",
-                file=sys.stderr,
-            )
-        was_confirmed = est.confirmed
-        if phase_prev == "open" and car.phase == "closing" and car.at_floor is not None:
-            if last_scored_z is None or abs(car.z - last_scored_z) > 0.5:
-                rides += 1
-                right += est.confirmed and est.floor_id == car.at_floor
-                refused += not est.confirmed
-                if not (est.confirmed and est.floor_id == car.at_floor):
-                    print(
-                        f"world {label}: stop at {car.at_floor}: {est.floor_id or '-'} {fm.stage} {fm.reason}",
-                        file=sys.stderr,
-                    )
-                last_scored_z = car.z
-        phase_prev = car.phase
+        score.observe(fm.on_pressure(world.stamp_ns, pr.pressure_pa, pr.temperature_c))
     lat = rider.latencies + watcher.latencies
     return {
         "door_scans": rider.scored + watcher.scored,
@@ -222,10 +252,10 @@ def run_world(
         "door_unknown": rider.unknown + watcher.unknown,
         "false_open": rider.false_open + watcher.false_open,
         "latencies": lat,
-        "rides": rides,
-        "right": right,
-        "wrong": wrong,
-        "refused": refused,
+        "rides": score.rides,
+        "right": score.right,
+        "wrong": score.wrong,
+        "refused": score.refused,
         "pa_per_m": round(fm.k_pa_m, 3),
         "sim_s": sim_s,
     }
@@ -238,7 +268,8 @@ def run_world_set(
     sim_s: float,
     gen_floors: int = 10,
 ) -> dict:
-    """The World validation set: the real GDC building (if given and present) and a generated one."""
+    """The World validation set: the real GDC building (if given and present) and a generated
+    one."""
     import tempfile
 
     from services.hw_bridge.generator import generate_building
