@@ -160,6 +160,77 @@ def laser_pose_in_map(
     return (x + c * mx - s * my, y + s * mx + c * my, _wrap(yaw + myaw))
 
 
+def _out_of_sight(
+    geo: DoorGeometry,
+    p_left: tuple[float, float],
+    p_right: tuple[float, float],
+    params: DoorParams,
+) -> str:
+    """Why the door cannot be read from where the laser stands ('' when it can)."""
+    if geo.v_m < 0.05:
+        return "laser on the door line"
+    centre = (0.5 * (p_left[0] + p_right[0]), 0.5 * (p_left[1] + p_right[1]))
+    dist = math.hypot(*centre)
+    if dist > params.max_range_m:
+        return f"door {dist:.1f} m away (> {params.max_range_m:g} m)"
+    incidence = abs(_wrap(math.atan2(centre[1], centre[0]) - geo.theta3))
+    if incidence > math.radians(params.max_incidence_deg):
+        return f"door seen edge-on ({math.degrees(incidence):.0f} deg)"
+    return ""
+
+
+def _door_ray_indices(
+    n: int,
+    angle_min: float,
+    angle_increment: float,
+    door: Door,
+    laser_pose: tuple[float, float, float],
+    edge_margin_m: float,
+) -> tuple[np.ndarray, str]:
+    """The rays between the corners moved in by ``edge_margin_m`` (door jambs excluded), or
+    no rays and the reason why none can be used."""
+    q_left, q_right = door_in_laser(door, laser_pose, edge_margin_m)
+    b1, b2 = math.atan2(q_left[1], q_left[0]), math.atan2(q_right[1], q_right[0])
+    if _wrap(b1 - b2) < 0.0:
+        b1, b2 = b2, b1
+    span = _wrap(b1 - b2) % TWO_PI
+    start = (b2 - angle_min) % TWO_PI
+    lo = math.ceil(start / angle_increment - 1e-9)
+    hi = math.floor((start + span) / angle_increment + 1e-9)
+    full_circle = n * angle_increment >= TWO_PI - 1.5 * angle_increment
+    if hi < lo:
+        return np.arange(0), "door narrower than one ray"
+    if full_circle:
+        return np.arange(lo, hi + 1) % n, ""
+    if hi >= n:
+        return np.arange(0), "door outside the laser's field of view"
+    return np.arange(lo, hi + 1), ""
+
+
+def _beyond_and_occluded(
+    proj: np.ndarray, valid: np.ndarray, geo: DoorGeometry, params: DoorParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (4)'s rays beyond the door line, and the rays hidden by something in front of the
+    door or standing in its gap."""
+    beyond = valid & (proj - geo.v_m - params.door_thickness_m > 0.0)  # eq. (4)
+    short = valid & (proj < geo.v_m - params.short_margin_m)
+    at_door = valid & ~beyond & ~short
+    if at_door.any():  # a panel is flat: returns off the panels' line are something else
+        line = float(np.median(proj[at_door]))
+        at_door &= np.abs(proj - line) <= params.panel_tolerance_m
+        short |= valid & ~beyond & ~at_door
+    floating = np.zeros_like(at_door)
+    if np.count_nonzero(beyond) >= 2 * MIN_GAP_RUN:
+        # returns on the line between the gap's runs: not a panel
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], beyond.view(np.int8), [0]))))
+        starts, ends = edges[0::2], edges[1::2]  # runs of beyond rays [start, end)
+        long_runs = np.flatnonzero(ends - starts >= MIN_GAP_RUN)
+        if len(long_runs) >= 2:
+            floating[ends[long_runs[0]] : starts[long_runs[-1]]] = True
+            floating &= at_door
+    return beyond, short | floating
+
+
 def read_door(
     ranges: np.ndarray,
     angle_min: float,
@@ -174,35 +245,18 @@ def read_door(
     sigma = sigma_threshold(params.robot_width_m, door.width_m)
     p_left, p_right = door_in_laser(door, laser_pose)
     geo = door_geometry(p_left, p_right)
-    unknown = lambda why, **kw: DoorReading("unknown", 0.0, sigma, why, geometry=geo, **kw)  # noqa: E731
-    if geo.v_m < 0.05:
-        return unknown("laser on the door line")
-    centre = (0.5 * (p_left[0] + p_right[0]), 0.5 * (p_left[1] + p_right[1]))
-    dist = math.hypot(*centre)
-    if dist > params.max_range_m:
-        return unknown(f"door {dist:.1f} m away (> {params.max_range_m:g} m)")
-    incidence = abs(_wrap(math.atan2(centre[1], centre[0]) - geo.theta3))
-    if incidence > math.radians(params.max_incidence_deg):
-        return unknown(f"door seen edge-on ({math.degrees(incidence):.0f} deg)")
-    # The rays used: between the corners moved in by edge_margin_m (door jambs excluded).
-    q_left, q_right = door_in_laser(door, laser_pose, params.edge_margin_m)
-    b1, b2 = math.atan2(q_left[1], q_left[0]), math.atan2(q_right[1], q_right[0])
-    if _wrap(b1 - b2) < 0.0:
-        b1, b2 = b2, b1
-    span = _wrap(b1 - b2) % TWO_PI
-    n = len(ranges)
-    start = (b2 - angle_min) % TWO_PI
-    lo = math.ceil(start / angle_increment - 1e-9)
-    hi = math.floor((start + span) / angle_increment + 1e-9)
-    full_circle = n * angle_increment >= TWO_PI - 1.5 * angle_increment
-    if hi < lo:
-        return unknown("door narrower than one ray")
-    if full_circle:
-        idx = np.arange(lo, hi + 1) % n
-    else:
-        if hi >= n:
-            return unknown("door outside the laser's field of view")
-        idx = np.arange(lo, hi + 1)
+
+    def unknown(why: str, **kw) -> DoorReading:
+        return DoorReading("unknown", 0.0, sigma, why, geometry=geo, **kw)
+
+    why = _out_of_sight(geo, p_left, p_right, params)
+    if why:
+        return unknown(why)
+    idx, why = _door_ray_indices(
+        len(ranges), angle_min, angle_increment, door, laser_pose, params.edge_margin_m
+    )
+    if why:
+        return unknown(why)
     if len(idx) < params.min_rays:
         return unknown(f"only {len(idx)} rays on the door", rays=len(idx))
     r = np.asarray(ranges, dtype=np.float64)[idx]
@@ -212,37 +266,22 @@ def read_door(
     if n_valid < params.min_rays or n_valid < params.min_valid_fraction * len(idx):
         return unknown(f"{n_valid} of {len(idx)} door rays returned", rays=len(idx), valid=n_valid)
     proj = np.where(valid, r * cos_n, 0.0)  # each ray projected on the door normal
-    beyond = valid & (proj - geo.v_m - params.door_thickness_m > 0.0)  # eq. (4)
-    short = valid & (proj < geo.v_m - params.short_margin_m)
-    at_door = valid & ~beyond & ~short
-    if at_door.any():  # a panel is flat: returns off the panels' line are something else
-        line = float(np.median(proj[at_door]))
-        at_door &= np.abs(proj - line) <= params.panel_tolerance_m
-        short |= valid & ~beyond & ~at_door
-    nb = np.flatnonzero(beyond)
-    floating = np.zeros_like(at_door)
-    if len(nb) >= 2 * MIN_GAP_RUN:  # returns on the line between the gap's runs: not a panel
-        edges = np.flatnonzero(np.diff(np.concatenate(([0], beyond.view(np.int8), [0]))))
-        starts, ends = edges[0::2], edges[1::2]  # runs of beyond rays [start, end)
-        long_runs = np.flatnonzero(ends - starts >= MIN_GAP_RUN)
-        if len(long_runs) >= 2:
-            floating[ends[long_runs[0]] : starts[long_runs[-1]]] = True
-            floating &= at_door
-    occluded = short | floating
+    beyond, occluded = _beyond_and_occluded(proj, valid, geo, params)
+    n_beyond = int(np.count_nonzero(beyond))
     if params.gamma_weighting == "width":
         w = 1.0 / np.maximum(cos_n * cos_n, 1e-6)
         wv = float(w[valid].sum())
         gamma = float(w[beyond].sum()) / wv
         occ = float(w[occluded].sum()) / wv
     else:
-        gamma = len(nb) / n_valid
+        gamma = n_beyond / n_valid
         occ = float(occluded.sum()) / n_valid
     # gamma over the rays that can see the door (a person in front hides some of the gap).
     gamma_visible = gamma / (1.0 - occ) if occ < 1.0 else 0.0
     counts = dict(
         rays=len(idx),
         valid=n_valid,
-        beyond=len(nb),
+        beyond=n_beyond,
         occluded=int(occluded.sum()),
         geometry=geo,
         gamma_visible=gamma_visible,

@@ -206,7 +206,8 @@ class FloorMonitor:
     ) -> None:
         if params.pressure_per_floor_pa <= 0 or params.storey_m <= 0:
             raise ValueError(
-                f"pressure_per_floor_pa and storey_m must be positive, got {params.pressure_per_floor_pa}, {params.storey_m}"
+                "pressure_per_floor_pa and storey_m must be positive, got "
+                f"{params.pressure_per_floor_pa}, {params.storey_m}"
             )
         self.params = params
         self.level_of = dict(levels)  # floor id -> level
@@ -218,8 +219,9 @@ class FloorMonitor:
         }
         self.served = served  # elevator id -> floor ids it stops at
         self.model = TransientModel(transient_pa=params.transient_pa)
-        # Pa per metre, refined online from confirmed rides (scalar Kalman filter, the calibration as prior)
-        # air density is proportional to pressure (ideal gas): k = k_cal p / p_cal, k_cal refined
+        # Pa per metre, refined online from confirmed rides (scalar Kalman filter, the calibration
+        # as prior); air density is proportional to pressure (ideal gas): k = k_cal p / p_cal,
+        # k_cal refined
         self.k_pa_m, self.k_sd = params.pa_per_m, params.pa_per_m_sd
         self.chart = FloorChart()
         self.stage = self.chart.leaf()
@@ -263,7 +265,8 @@ class FloorMonitor:
         if initial_floor:
             if initial_floor not in self.level_of:
                 raise ValueError(
-                    f"initial_floor {initial_floor!r} is not a floor of the building ({', '.join(self.level_of)})"
+                    f"initial_floor {initial_floor!r} is not a floor of the building "
+                    f"({', '.join(self.level_of)})"
                 )
             self._fire("anchor", "initial floor from config")
             self._anchor(initial_floor, None)
@@ -342,59 +345,73 @@ class FloorMonitor:
 
     # -- the chart's actions ----------------------------------------------------------------------
     def _step(self, t: float, p_now: float, stable: bool) -> None:
-        p = self.params
         door = self._door_fresh(t)
         stage = self.stage
         if stage == "unknown":
-            if (
-                stable
-                and self._planner_floor
-                and self._planner_t is not None
-                and t - self._planner_t < p.planner_max_age_s
-            ):
-                self._fire("anchor", "task planner's floor")
-                self._anchor(self._planner_floor, self._win.mean(p.mean_window_s))
+            self._step_unknown(t, stable)
         elif stage == "at_floor":
-            if self.p0 is None:
-                if self._moving:
-                    self._fire(
-                        "lose",
-                        "pressure changing before a reference was taken: restarted mid-ride?",
-                    )
-                elif stable:
-                    self.p0 = self._win.mean(p.mean_window_s)
-            elif self._moving and not door:
-                self._depart(t)
-            else:
-                if stable:
-                    self.p0 += (self._win.mean(p.mean_window_s) - self.p0) * min(
-                        1.0, (t - self._track_t) / p.track_tau_s
-                    )
-                if not self._moving:
-                    self._remember(t, p_now, self.height_of[self.f0])
-            self._track_t = t
+            self._step_at_floor(t, p_now, stable, door)
         elif stage == "riding":
-            if door or stable:  # a car with its door open has stopped (state correlation)
-                self._fire("halt", "stopped: waiting for the door to open")
-                self._stop_t, self._stop_p = deque(), deque()
-                self._collect(t, p_now)
-                if door:
-                    self._open_door(t)
+            self._step_riding(t, p_now, stable, door)
         else:  # stopped: waiting_door | weighing | refused
-            if self._moving and not door:
-                self._fire("depart", "")
-                return
-            self._collect(t, p_now)
-            if door and stage in ("waiting_door", "refused"):
-                self._open_door(t)
-            elif not door and stage == "weighing":
+            self._step_stopped(t, p_now, door)
+
+    def _step_unknown(self, t: float, stable: bool) -> None:
+        p = self.params
+        if (
+            stable
+            and self._planner_floor
+            and self._planner_t is not None
+            and t - self._planner_t < p.planner_max_age_s
+        ):
+            self._fire("anchor", "task planner's floor")
+            self._anchor(self._planner_floor, self._win.mean(p.mean_window_s))
+
+    def _step_at_floor(self, t: float, p_now: float, stable: bool, door: bool) -> None:
+        p = self.params
+        if self.p0 is None:
+            if self._moving:
                 self._fire(
-                    "door_closed",
-                    f"refused: the door closed before the evidence was decisive ({self._summary()})",
+                    "lose",
+                    "pressure changing before a reference was taken: restarted mid-ride?",
                 )
-                return
-            if self.stage != "refused":  # refused waits for the door to open again (or a departure)
-                self._decide(t)
+            elif stable:
+                self.p0 = self._win.mean(p.mean_window_s)
+        elif self._moving and not door:
+            self._depart(t)
+        else:
+            if stable:
+                self.p0 += (self._win.mean(p.mean_window_s) - self.p0) * min(
+                    1.0, (t - self._track_t) / p.track_tau_s
+                )
+            if not self._moving:
+                self._remember(t, p_now, self.height_of[self.f0])
+        self._track_t = t
+
+    def _step_riding(self, t: float, p_now: float, stable: bool, door: bool) -> None:
+        if door or stable:  # a car with its door open has stopped (state correlation)
+            self._fire("halt", "stopped: waiting for the door to open")
+            self._stop_t, self._stop_p = deque(), deque()
+            self._collect(t, p_now)
+            if door:
+                self._open_door(t)
+
+    def _step_stopped(self, t: float, p_now: float, door: bool) -> None:
+        stage = self.stage
+        if self._moving and not door:
+            self._fire("depart", "")
+            return
+        self._collect(t, p_now)
+        if door and stage in ("waiting_door", "refused"):
+            self._open_door(t)
+        elif not door and stage == "weighing":
+            self._fire(
+                "door_closed",
+                f"refused: the door closed before the evidence was decisive ({self._summary()})",
+            )
+            return
+        if self.stage != "refused":  # refused waits for the door to open again (or a departure)
+            self._decide(t)
 
     def _remember(self, t: float, p_now: float, h_m: float) -> None:
         """Keep the raw recent samples (reference) and 1 s bins (baseline) at height h_m."""
@@ -474,32 +491,7 @@ class FloorMonitor:
         self.confidence = top.posterior
         cap_pa = p.max_residual_floors * p.pressure_per_floor_pa
         if self.stage == "waiting_door":
-            # coming back to the floor it left needs no door (an HVAC edge looked like a departure);
-            # a car standing still for door_free_s with its door *hidden* (people in front of the
-            # lidar; never when the door is seen closed) is at a floor: decided at a stricter posterior
-            still_s = t - self._stop_t[0]
-            back = top.floor_id == self.f0 and still_s >= p.min_evidence_s
-            hidden = self._door_closed_t is None or t - self._door_closed_t > p.door_free_s
-            strict = 1.0 - 0.1 * (1.0 - p.min_posterior)
-            free = still_s >= p.door_free_s and hidden and top.posterior >= strict
-            if (
-                (back or free)
-                and top.posterior >= p.min_posterior
-                and abs(top.residual_pa) <= cap_pa
-            ):
-                every = self._posterior(stop, t, list(self.level_of))
-                if (
-                    every
-                    and every[0].floor_id == top.floor_id
-                    and every[0].posterior >= p.min_posterior
-                ):
-                    self._confirm(
-                        top.floor_id,
-                        stop,
-                        "back at the floor it left"
-                        if back
-                        else f"stopped {still_s:.0f} s at level {self.level_of[top.floor_id]}, door not seen",
-                    )
+            self._decide_without_door(t, stop, top, cap_pa)
             return
         if self.stage != "weighing":
             return
@@ -508,11 +500,20 @@ class FloorMonitor:
         every = self._posterior(stop, t, list(self.level_of))
         if every and every[0].floor_id not in served and every[0].posterior > 0.5:
             lv = self.level_of[every[0].floor_id]
-            self.reason = f"elevator {eid!r} does not serve floor {every[0].floor_id!r} (level {lv}): not confirming"
+            self.reason = (
+                f"elevator {eid!r} does not serve floor {every[0].floor_id!r} (level {lv}): "
+                "not confirming"
+            )
         elif every and every[0].floor_id != top.floor_id:
-            self.reason = f"weighing: floor {every[0].floor_id!r}, not served, explains it as well ({self._summary()})"
+            self.reason = (
+                f"weighing: floor {every[0].floor_id!r}, not served, explains it as well "
+                f"({self._summary()})"
+            )
         elif abs(top.residual_pa) > cap_pa:
-            self.reason = f"dp is {top.residual_pa / p.pressure_per_floor_pa:+.2f} floors from floor {top.floor_id!r}: not confirming"
+            self.reason = (
+                f"dp is {top.residual_pa / p.pressure_per_floor_pa:+.2f} floors from floor "
+                f"{top.floor_id!r}: not confirming"
+            )
         elif min(top.posterior, every[0].posterior) < p.min_posterior:
             self.reason = f"weighing: {self._summary()}"
         else:
@@ -521,6 +522,27 @@ class FloorMonitor:
                 stop,
                 f"door opened at level {self.level_of[top.floor_id]} ({self._summary()})",
             )
+
+    def _decide_without_door(self, t: float, stop: Level, top: Candidate, cap_pa: float) -> None:
+        """Coming back to the floor it left needs no door (an HVAC edge looked like a departure);
+        a car standing still for door_free_s with its door *hidden* (people in front of the
+        lidar; never when the door is seen closed) is at a floor: decided at a stricter
+        posterior."""
+        p = self.params
+        still_s = t - self._stop_t[0]
+        back = top.floor_id == self.f0 and still_s >= p.min_evidence_s
+        hidden = self._door_closed_t is None or t - self._door_closed_t > p.door_free_s
+        strict = 1.0 - 0.1 * (1.0 - p.min_posterior)
+        free = still_s >= p.door_free_s and hidden and top.posterior >= strict
+        if not (
+            (back or free) and top.posterior >= p.min_posterior and abs(top.residual_pa) <= cap_pa
+        ):
+            return
+        every = self._posterior(stop, t, list(self.level_of))
+        if every and every[0].floor_id == top.floor_id and every[0].posterior >= p.min_posterior:
+            level = self.level_of[top.floor_id]
+            why = f"stopped {still_s:.0f} s at level {level}, door not seen"
+            self._confirm(top.floor_id, stop, "back at the floor it left" if back else why)
 
     def _posterior(self, stop: Level, t: float, floors: list[str]) -> list[Candidate]:
         p, ref = self.params, self._ref
