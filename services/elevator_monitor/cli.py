@@ -19,7 +19,8 @@ def register(cli) -> None:
     p.add_argument(
         "--prior-pa",
         type=float,
-        help="Pa per floor used to count floors of rides the log does not label (default: building's, else 48)",
+        help="Pa per floor used to count floors of rides the log does not label "
+        "(default: building's, else 48)",
     )
     p.add_argument(
         "--write",

@@ -84,12 +84,14 @@ class MonitorConfig:
 
 
 def load_calibration(path: str | Path) -> dict:
-    """The YAML written by ``liftnav elevator calibrate`` (needs a positive pressure_per_floor_pa)."""
+    """The YAML written by ``liftnav elevator calibrate`` (needs a positive
+    pressure_per_floor_pa)."""
     try:
         raw = yaml.safe_load(Path(path).read_text())
     except (OSError, yaml.YAMLError) as exc:
         raise ConfigError(
-            f"cannot read calibration file {path}: {str(exc).splitlines()[0]} (run `liftnav elevator calibrate LOG.mcap --write {path}`)"
+            f"cannot read calibration file {path}: {str(exc).splitlines()[0]} "
+            f"(run `liftnav elevator calibrate LOG.mcap --write {path}`)"
         ) from None
     ppf = raw.get("pressure_per_floor_pa") if isinstance(raw, dict) else None
     if isinstance(ppf, bool) or not isinstance(ppf, (int, float)) or not ppf > 0:

@@ -18,8 +18,9 @@ file (storeys of their own heights), c a transient (HVAC pulses, shaft doors: a 
 - Transients as hypotheses about the stop (a mixture likelihood): the transient that was on
   at departure (p_ref - B) *persists*, or it has *ended* (c = 0 at the stop), or a *new* one of
   at most ``transient_pa`` began (uniform, convolved with the Gaussian errors), or a new one
-  adds to the persisting one, or two new ones overlap (their sum: triangular over twice that). Each candidate floor's likelihood sums the hypotheses; the
-  posterior over served floors (uniform prior) decides. A floor is confirmed only when its
+  adds to the persisting one, or two new ones overlap (their sum: triangular over twice that).
+  Each candidate floor's likelihood sums the hypotheses; the posterior over served floors
+  (uniform prior) decides. A floor is confirmed only when its
   posterior is decisive, so two floors that explain the data about equally well are refused,
   never guessed.
 """

@@ -4,7 +4,8 @@ Reads   ``liftnav/<robot>/sensor/scan``      LaserScan      (door monitor, one D
         ``liftnav/<robot>/sensor/pressure``  Pressure       (floor monitor, one FloorState each)
         ``liftnav/<robot>/nav/pose``         PoseEstimate   (robot pose in its floor's map)
         ``liftnav/<robot>/task/status``      TaskStatus     (elevator to watch, known floor, phase)
-Writes  ``liftnav/<robot>/elevator/door``    DoorState      (the watched door's, then each other door in range)
+Writes  ``liftnav/<robot>/elevator/door``    DoorState      (the watched door's, then each other
+                                                             door in range)
         ``liftnav/<robot>/elevator/floor``   FloorState     (floor_id set only when confirmed)
 
 The node decodes, calls the two cores (``core_door``, ``core_floor``) and publishes; the door
@@ -62,7 +63,8 @@ class ElevatorMonitorNode:
         )
         if config.initial_floor and config.initial_floor not in levels:
             raise ValueError(
-                f"initial_floor {config.initial_floor!r} is not a floor of building {building.name!r} ({', '.join(levels)})"
+                f"initial_floor {config.initial_floor!r} is not a floor of building "
+                f"{building.name!r} ({', '.join(levels)})"
             )
         self.floor.start(config.initial_floor)
         self._lock = threading.Lock()

@@ -106,7 +106,8 @@ def test_cli_calibrates_rides_of_different_days_and_the_monitor_reads_it(tmp_pat
     cfg.write_text(f"calibration_file: {out.name}\n")
     fp = load_config(MonitorConfig, cfg).floor_params()
     assert fp.pressure_per_floor_pa == pytest.approx(doc["pressure_per_floor_pa"])
-    # the monitor takes the fit's uncertainty (not the per-ride scatter) and the log's pressure and temperature
+    # the monitor takes the fit's uncertainty (not the per-ride scatter) and the log's pressure
+    # and temperature
     assert 0.01 * PPF <= doc["pressure_per_floor_sd_pa"] < doc["spread_pa"] + 0.01 * PPF
     assert fp.spread_pa == pytest.approx(doc["pressure_per_floor_sd_pa"])
     assert (

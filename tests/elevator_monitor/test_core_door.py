@@ -1,4 +1,4 @@
-"""Door core: eqs. (1)-(5) against hand-computed geometry, sides, inside the car, occlusion, noise."""
+"""Door core: eqs. (1)-(5) on hand-computed geometry, sides, inside the car, occlusion, noise."""
 
 from __future__ import annotations
 
@@ -216,9 +216,10 @@ def test_a_door_watched_again_starts_from_unknown_not_its_stale_state():
     other = Door((4.5, 2.0), (5.5, 2.0))
     mon = DoorMonitor({"A": {"F": DOOR}, "B": {"F": other}}, P, 2)
     laser = (0.0, 0.0, math.pi / 2)
-    upd = lambda ranges, hint: (
-        mon.update(ranges, AMIN, INC, 0.05, 30.0, (0.0, 0.0, 0.0), laser, "F", hint).state
-    )  # noqa: E731
+
+    def upd(ranges, hint):
+        return mon.update(ranges, AMIN, INC, 0.05, 30.0, (0.0, 0.0, 0.0), laser, "F", hint).state
+
     open_a = scene(laser, opening=1.0)
     assert [upd(open_a, "A") for _ in range(3)][-1] == "open"
     upd(open_a, "B")  # the planner watches B for a while; A's door closes meanwhile

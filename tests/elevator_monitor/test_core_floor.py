@@ -328,7 +328,8 @@ def test_a_long_still_stop_with_the_door_hidden_is_confirmed():
     assert (
         est.confirmed and est.floor_id == "6" and "door not seen" in r.mon.reason
     )  # ... but still for long
-    # a door seen *closed* is no stop: a car (or a robot that walked out) standing still is not confirmed
+    # a door seen *closed* is no stop: a car (or a robot that walked out) standing still is not
+    # confirmed
     c = Rig("3", seed=8)
     c.step(int(30 / DT), ("wait_car", "3", "A"))
     c.ride(6)
@@ -336,14 +337,16 @@ def test_a_long_still_stop_with_the_door_hidden_is_confirmed():
 
 
 def test_pa_per_metre_follows_the_air_density_of_pressure_and_temperature():
-    # a building at 85 kPa (1500 m up): the air is 16 % thinner than where the monitor was calibrated
+    # a building at 85 kPa (1500 m up): the air is 16 % thinner than where the monitor was
+    # calibrated
     thin = PPF * 85000.0 / 101325.0
     r = Rig("1", seed=9, base=85000.0, ppf_true=thin)
     r.step(int(30 / DT), ("wait_car", "1", "A"))
     r.ride(9)  # 8 storeys: 54 Pa (more than a floor) less than at sea level
     est = r.stop_and_open()
     assert est.confirmed and est.floor_id == "9"
-    # the sea-level Pa taken as if it held at 85 kPa (no scaling): off by more than a storey, never confirmed as 9
+    # the sea-level Pa taken as if it held at 85 kPa (no scaling): off by more than a storey,
+    # never confirmed as 9
     fixed = Rig(
         "1",
         seed=9,
@@ -354,7 +357,8 @@ def test_pa_per_metre_follows_the_air_density_of_pressure_and_temperature():
     fixed.step(int(30 / DT), ("wait_car", "1", "A"))
     fixed.ride(9)
     assert fixed.stop_and_open().floor_id != "9"
-    # warm air (the sensor reads 36 C, calibrated at 21 C): 5 % thinner; compensated from Pressure.temperature_c
+    # warm air (the sensor reads 36 C, calibrated at 21 C): 5 % thinner; compensated from
+    # Pressure.temperature_c
     warm = PPF * 101000.0 / 101325.0 * (21 + 273.15) / (36 + 273.15)
     w = Rig("1", seed=10, ppf_true=warm, temp_c=36.0)
     w.step(int(30 / DT), ("wait_car", "1", "A"))

@@ -1,4 +1,4 @@
-"""Node over InMemoryBus: door state per scan, floor state per pressure sample, bad input, startup."""
+"""Node on InMemoryBus: door state per scan, floor state per pressure sample, bad input, startup."""
 
 from __future__ import annotations
 

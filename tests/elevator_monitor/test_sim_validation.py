@@ -1,4 +1,4 @@
-"""The bench's two floor validation sets on a small scale: simulated days and the hw_bridge World."""
+"""The bench's two floor validation sets, small: simulated days and the hw_bridge World."""
 
 from __future__ import annotations
 

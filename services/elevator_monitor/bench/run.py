@@ -1,12 +1,14 @@
-"""Elevator monitor accuracy and speed: door (lidar, eqs. 1-5) and floor (barometer) over simulated episodes.
+"""Elevator monitor accuracy and speed: door (lidar, eqs. 1-5) and floor (barometer) over
+simulated episodes.
 
 Door: scripted scans (``sim_door``) of doors sliding open and shut, seen from outside (left of,
 right of, facing) and inside the car, with people in front of the door, in the doorway and in
 the car, lidar noise and dropouts. Scored per scan outside door transitions:
 
 - ``door_accuracy``: share of scans classified right (each episode's first k-1 scans, the
-  debounce warm-up of a monitor that has just seen the door, are not scored); ``unknown`` counts as right only where a
-  person truly hides >= 25 % of the door's rays, or the door is out of view
+  debounce warm-up of a monitor that has just seen the door, are not scored); ``unknown``
+  counts as right only where a person truly hides >= 25 % of the door's rays, or the door is
+  out of view
   (``door_accuracy_strict`` counts every ``unknown`` on a visible door as wrong);
 - ``door_latency_scans``: scans from the first one with the door at least half open until the
   monitor says ``open`` (95th percentile over openings; ``_max`` too), openings hidden by a
