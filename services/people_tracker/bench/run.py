@@ -257,120 +257,144 @@ def _world(args, run: int):
     return world, b
 
 
-def simulate(args, cfg: PeopleTrackerConfig, detector) -> dict:
+class _Scores:
+    """CLEAR MOT of the tracks within 5 m of the robot, recall of the leg and camera detections."""
+
+    def __init__(self) -> None:
+        self.mot = ClearMot(0.5)
+        self.cam_rec, self.leg_rec = Recall(0.5), Recall(0.5)
+
+    def frame(self, world, st, walkers, truth, scan, tracks, leg_dets, cam_batch) -> None:
+        """One scan's tracks and detections against the people in view of the sensors."""
+        fid = st.floor_id
+        lc = world.cfg.lidar
+        txy = np.array([[x, y] for _, x, y in truth]).reshape(-1, 2)
+        c, s = math.cos(st.yaw), math.sin(st.yaw)
+        lx, ly = (
+            st.x + c * lc.mount[0] - s * lc.mount[1],
+            st.y + s * lc.mount[0] + c * lc.mount[1],
+        )
+        laser = (lx, ly, st.yaw + lc.mount[2])
+        vis = _in_view_lidar(world, fid, laser, scan, walkers)
+        d_robot = np.hypot(txy[:, 0] - st.x, txy[:, 1] - st.y) if len(txy) else np.zeros(0)
+        need = {
+            pid: (x, y)
+            for (pid, x, y), v, d in zip(truth, vis, d_robot, strict=True)
+            if v and d <= 5.0
+        }
+        care = [(x, y) for (pid, x, y) in truth if pid not in need]
+        near = [t for t in tracks if math.hypot(t.x - st.x, t.y - st.y) <= 5.5]
+        seen = _in_lidar_fov(
+            world, fid, laser, scan, np.array([[t.x, t.y] for t in near]).reshape(-1, 2)
+        )
+        hyps = {t.id: (t.x, t.y) for t, v in zip(near, seen, strict=True) if v}
+        self.mot.frame(need, hyps, care)
+        d_laser = np.hypot(txy[:, 0] - lx, txy[:, 1] - ly) if len(txy) else np.zeros(0)
+        leg_truth = [
+            (x, y, d) for (_, x, y), v, d in zip(truth, vis, d_laser, strict=True) if v and d <= 8.0
+        ]
+        self.leg_rec.frame(leg_truth, [(dd.x, dd.y) for dd in leg_dets])
+        if cam_batch is not None:
+            dets, half_fov, frame = cam_batch
+            ct = _camera_truth(world, st, frame, half_fov, walkers, truth)
+            self.cam_rec.frame(ct, [(dd.x, dd.y) for dd in dets])
+
+    def summary(self) -> dict:
+        m = self.mot.summary()
+        return {
+            "mota": m["mota"],
+            "motp_m": m["motp_m"],
+            "id_switches": m["id_switches"],
+            "recall_5m": m["recall"],
+            "precision": m["precision"],
+            "camera_recall_6m": self.cam_rec.recall(6.0),
+            "legs_recall_8m": self.leg_rec.recall(8.0),
+            "gt_5m": m["gt"],
+            "misses_5m": m["misses"],
+            "false_positives_5m": m["false_positives"],
+            "camera_recall_by_distance": self.cam_rec.by_distance(),
+            "legs_recall_by_distance": self.leg_rec.by_distance(),
+        }
+
+
+def _camera_truth(world, st, frame, half_fov: float, walkers, truth) -> list:
+    """(x, y, distance) of the people the camera sees within 8 m, inside its field of view."""
+    c, s = math.cos(st.yaw), math.sin(st.yaw)
+    cm = frame.mount
+    cx_, cy_ = st.x + c * cm.x - s * cm.y, st.y + s * cm.x + c * cm.y
+    cyaw = st.yaw + cm.yaw
+    cvis = _in_view_camera(world, st.floor_id, (cx_, cy_, cyaw), half_fov, walkers)
+    ct = []
+    for (_, x, y), v in zip(truth, cvis, strict=True):
+        dx, dy = x - cx_, y - cy_
+        z = dx * math.cos(cyaw) + dy * math.sin(cyaw)  # optical depth
+        b = math.atan2(dy, dx) - cyaw
+        b = (b + math.pi) % (2 * math.pi) - math.pi
+        if v and 0.3 < z and math.hypot(dx, dy) <= 8.0 and abs(b) <= half_fov - 0.03:
+            ct.append((x, y, math.hypot(dx, dy)))
+    return ct
+
+
+def _camera_frame(world, pipe: PeoplePipeline, detector, cfg: PeopleTrackerConfig):
+    """Detects people in the robot's camera frame and feeds them to the pipeline; returns
+    (the pipeline's pending camera detections, half field of view, the frame), or None."""
     from services.people_tracker.core_yolo import frame_points
 
-    mot = ClearMot(0.5)
-    cam_rec, leg_rec = Recall(0.5), Recall(0.5)
-    for run in range(args.runs):
-        world, building = _world(args, run)
-        pipe = PeoplePipeline(cfg, building)
-        lc, cc = world.cfg.lidar, world.cfg.camera
-        scan_dt, cam_dt = 1.0 / lc.rate_hz, 1.0 / min(cc.rate_hz, args.camera_hz)
-        world.set_cmd_vel(ROBOT, 0.0, args.turn_rps)
-        t_end = world.t_s + args.duration_s
-        next_cam_t = world.t_s
-        wall0 = time.perf_counter()
-        while world.t_s < t_end:
-            world.step(scan_dt / 2)
-            world.step(scan_dt / 2)
-            st = world.robot_state(ROBOT)
-            fid = st.floor_id
-            pose = PoseEstimate(
-                header=Header(world.stamp_ns, f"{fid}/map", ROBOT),
-                floor_id=fid,
-                pose=Pose2D(st.x, st.y, st.yaw),
-                converged=True,
-            )
-            pipe.on_pose(pose)
-            walkers = world.crowd.on_floor(fid)
-            truth = [(p.id, p.x, p.y) for p in walkers]
-            txy = np.array([[x, y] for _, x, y in truth]).reshape(-1, 2)
-            cam_batch = None
-            if detector is not None and world.t_s >= next_cam_t - 1e-9:
-                next_cam_t += cam_dt
-                frame = world.rgbd(ROBOT)
-                if frame is not None:
-                    pts, half_fov = frame_points(
-                        detector, frame, cfg.camera_core_fraction, cfg.camera_body_offset_m
-                    )
-                    pipe.on_camera(
-                        frame.header.stamp_ns, pts, SE2(*frame.mount.as_tuple()), half_fov
-                    )
-                    cam_batch = (
-                        pipe.pending_camera[0] if pipe.pending_camera else [],
-                        half_fov,
-                        frame,
-                    )
-            scan = world.scan(ROBOT)
-            tracks = pipe.on_scan(scan)
-            if tracks is None:
-                continue
-            # -- evaluation ------------------------------------------------------------------------
-            c, s = math.cos(st.yaw), math.sin(st.yaw)
-            lx, ly = (
-                st.x + c * lc.mount[0] - s * lc.mount[1],
-                st.y + s * lc.mount[0] + c * lc.mount[1],
-            )
-            vis = _in_view_lidar(world, fid, (lx, ly, st.yaw + lc.mount[2]), scan, walkers)
-            d_robot = np.hypot(txy[:, 0] - st.x, txy[:, 1] - st.y) if len(txy) else np.zeros(0)
-            need = {
-                pid: (x, y)
-                for (pid, x, y), v, d in zip(truth, vis, d_robot, strict=True)
-                if v and d <= 5.0
-            }
-            care = [(x, y) for (pid, x, y) in truth if pid not in need]
-            near = [t for t in tracks if math.hypot(t.x - st.x, t.y - st.y) <= 5.5]
-            seen = _in_lidar_fov(
-                world,
-                fid,
-                (lx, ly, st.yaw + lc.mount[2]),
-                scan,
-                np.array([[t.x, t.y] for t in near]).reshape(-1, 2),
-            )
-            hyps = {t.id: (t.x, t.y) for t, v in zip(near, seen, strict=True) if v}
-            mot.frame(need, hyps, care)
-            d_laser = np.hypot(txy[:, 0] - lx, txy[:, 1] - ly) if len(txy) else np.zeros(0)
-            leg_truth = [
-                (x, y, d)
-                for (_, x, y), v, d in zip(truth, vis, d_laser, strict=True)
-                if v and d <= 8.0
-            ]
-            leg_rec.frame(leg_truth, [(dd.x, dd.y) for dd in pipe.last_leg_dets])
-            if cam_batch is not None:
-                dets, half_fov, frame = cam_batch
-                cm = frame.mount
-                cx_, cy_ = st.x + c * cm.x - s * cm.y, st.y + s * cm.x + c * cm.y
-                cyaw = st.yaw + cm.yaw
-                cvis = _in_view_camera(world, fid, (cx_, cy_, cyaw), half_fov, walkers)
-                ct = []
-                for (_, x, y), v in zip(truth, cvis, strict=True):
-                    dx, dy = x - cx_, y - cy_
-                    z = dx * math.cos(cyaw) + dy * math.sin(cyaw)  # optical depth
-                    b = math.atan2(dy, dx) - cyaw
-                    b = (b + math.pi) % (2 * math.pi) - math.pi
-                    if v and 0.3 < z and math.hypot(dx, dy) <= 8.0 and abs(b) <= half_fov - 0.03:
-                        ct.append((x, y, math.hypot(dx, dy)))
-                cam_rec.frame(ct, [(dd.x, dd.y) for dd in dets])
-        _log(
-            f"run {run + 1}/{args.runs}: {args.duration_s:.0f} s simulated in {time.perf_counter() - wall0:.1f} s; "
-            f"so far mota {mot.summary()['mota']:.3f}, gt {mot.gt}"
+    frame = world.rgbd(ROBOT)
+    if frame is None:
+        return None
+    pts, half_fov = frame_points(
+        detector, frame, cfg.camera_core_fraction, cfg.camera_body_offset_m
+    )
+    pipe.on_camera(frame.header.stamp_ns, pts, SE2(*frame.mount.as_tuple()), half_fov)
+    return (pipe.pending_camera[0] if pipe.pending_camera else [], half_fov, frame)
+
+
+def _simulate_run(args, cfg: PeopleTrackerConfig, detector, run: int, scores: _Scores) -> float:
+    """One run: the robot turning in place among the floor's people, scored scan by scan;
+    returns the wall time it took [s]."""
+    world, building = _world(args, run)
+    pipe = PeoplePipeline(cfg, building)
+    lc, cc = world.cfg.lidar, world.cfg.camera
+    scan_dt, cam_dt = 1.0 / lc.rate_hz, 1.0 / min(cc.rate_hz, args.camera_hz)
+    world.set_cmd_vel(ROBOT, 0.0, args.turn_rps)
+    t_end = world.t_s + args.duration_s
+    next_cam_t = world.t_s
+    wall0 = time.perf_counter()
+    while world.t_s < t_end:
+        world.step(scan_dt / 2)
+        world.step(scan_dt / 2)
+        st = world.robot_state(ROBOT)
+        fid = st.floor_id
+        pose = PoseEstimate(
+            header=Header(world.stamp_ns, f"{fid}/map", ROBOT),
+            floor_id=fid,
+            pose=Pose2D(st.x, st.y, st.yaw),
+            converged=True,
         )
-    m = mot.summary()
-    return {
-        "mota": m["mota"],
-        "motp_m": m["motp_m"],
-        "id_switches": m["id_switches"],
-        "recall_5m": m["recall"],
-        "precision": m["precision"],
-        "camera_recall_6m": cam_rec.recall(6.0),
-        "legs_recall_8m": leg_rec.recall(8.0),
-        "gt_5m": m["gt"],
-        "misses_5m": m["misses"],
-        "false_positives_5m": m["false_positives"],
-        "camera_recall_by_distance": cam_rec.by_distance(),
-        "legs_recall_by_distance": leg_rec.by_distance(),
-    }
+        pipe.on_pose(pose)
+        walkers = world.crowd.on_floor(fid)
+        truth = [(p.id, p.x, p.y) for p in walkers]
+        cam_batch = None
+        if detector is not None and world.t_s >= next_cam_t - 1e-9:
+            next_cam_t += cam_dt
+            cam_batch = _camera_frame(world, pipe, detector, cfg)
+        scan = world.scan(ROBOT)
+        tracks = pipe.on_scan(scan)
+        if tracks is not None:
+            scores.frame(world, st, walkers, truth, scan, tracks, pipe.last_leg_dets, cam_batch)
+    return time.perf_counter() - wall0
+
+
+def simulate(args, cfg: PeopleTrackerConfig, detector) -> dict:
+    scores = _Scores()
+    for run in range(args.runs):
+        wall_s = _simulate_run(args, cfg, detector, run, scores)
+        _log(
+            f"run {run + 1}/{args.runs}: {args.duration_s:.0f} s simulated in {wall_s:.1f} s; "
+            f"so far mota {scores.mot.summary()['mota']:.3f}, gt {scores.mot.gt}"
+        )
+    return scores.summary()
 
 
 def tracker_ms(reps: int) -> float:
