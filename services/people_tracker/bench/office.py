@@ -110,22 +110,18 @@ def generated_building(out_dir: str | Path, seed: int) -> Path:
     return generate_building(Path(out_dir) / "building", floors=2, seed=seed)
 
 
-def record(args, building_path: str | Path, people: int, run: int, detector, cfg, log) -> Recording:
-    """Simulate one corridor run and keep everything the pipeline and the evaluation need."""
+def _office_world(args, b, fid: str, people: int, run: int, camera: bool):
+    """The simulated world of one run: the robot at the route's start, ``people`` around it."""
     from services.hw_bridge.core_world import World
     from services.hw_bridge.sim_config import SimConfig
-    from services.people_tracker.bench.run import _in_view_lidar, _place_people
-    from services.people_tracker.core_yolo import frame_points
-    from shared.building import load_building
+    from services.people_tracker.bench.run import _place_people
 
-    b = load_building(building_path)
-    fid = args.floor if args.floor in b.floors else b.reference_floor
     base = SimConfig()
     sim = replace(
         base,
         seed=args.seed + run,
         people=replace(base.people, elevator_fraction=0.0, pause_s=(1.0, 6.0)),
-        camera=replace(base.camera, enabled=detector is not None),
+        camera=replace(base.camera, enabled=camera),
     )
     rng = np.random.default_rng(args.seed + run)
     world = World(b, sim, rng)
@@ -134,6 +130,38 @@ def record(args, building_path: str | Path, people: int, run: int, detector, cfg
     world.add_robot(ROBOT, pose=(fid, x0, y0, yaw0))
     world.spawn_people({fid: people})
     _place_people(world, fid, (x0, y0), args.spawn_radius_m, rng)
+    return world, wps
+
+
+def _call_cars(world, fid: str, k: int) -> None:
+    """Keep the cars coming: doors open and close near the robot."""
+    for eid, car in world.cars.items():
+        if fid in car.heights:
+            world.press_hall(eid, fid, 1 if k % 2 == 0 else -1)
+
+
+def _camera_points(world, detector, cfg):
+    """The people YOLO finds in the robot's camera frame, as ``PeoplePipeline.on_camera``
+    takes them; None without a frame."""
+    from services.people_tracker.core_yolo import frame_points
+
+    frame = world.rgbd(ROBOT)
+    if frame is None:
+        return None
+    pts, half_fov = frame_points(
+        detector, frame, cfg.camera_core_fraction, cfg.camera_body_offset_m
+    )
+    return (frame.header.stamp_ns, pts, SE2(*frame.mount.as_tuple()), half_fov)
+
+
+def record(args, building_path: str | Path, people: int, run: int, detector, cfg, log) -> Recording:
+    """Simulate one corridor run and keep everything the pipeline and the evaluation need."""
+    from services.people_tracker.bench.run import _in_view_lidar
+    from shared.building import load_building
+
+    b = load_building(building_path)
+    fid = args.floor if args.floor in b.floors else b.reference_floor
+    world, wps = _office_world(args, b, fid, people, run, detector is not None)
     lc, cc = world.cfg.lidar, world.cfg.camera
     scan_dt = 1.0 / lc.rate_hz
     cam_dt = 1.0 / min(cc.rate_hz, args.camera_hz)
@@ -149,12 +177,7 @@ def record(args, building_path: str | Path, people: int, run: int, detector, cfg
         if world.t_s - t0 >= max_s:
             break
         if k % int(10 / scan_dt) == 0:
-            for (
-                eid,
-                car,
-            ) in world.cars.items():  # keep the cars coming: doors open and close near the robot
-                if fid in car.heights:
-                    world.press_hall(eid, fid, 1 if k % 2 == 0 else -1)
+            _call_cars(world, fid, k)
         st = world.robot_state(ROBOT)
         st.x, st.y, st.yaw = x, y, yaw
         world.step(scan_dt / 2)
@@ -165,12 +188,7 @@ def record(args, building_path: str | Path, people: int, run: int, detector, cfg
         cam = None
         if detector is not None and world.t_s >= next_cam_t - 1e-9:
             next_cam_t += cam_dt
-            frame = world.rgbd(ROBOT)
-            if frame is not None:
-                pts, half_fov = frame_points(
-                    detector, frame, cfg.camera_core_fraction, cfg.camera_body_offset_m
-                )
-                cam = (frame.header.stamp_ns, pts, SE2(*frame.mount.as_tuple()), half_fov)
+            cam = _camera_points(world, detector, cfg)
         scan = world.scan(ROBOT)
         c, s = math.cos(yaw), math.sin(yaw)
         lidar = (
@@ -194,7 +212,8 @@ def record(args, building_path: str | Path, people: int, run: int, detector, cfg
         )
     rec.duration_s = world.t_s - t0
     log(
-        f"recorded {people} people run {run + 1}: {rec.duration_s:.0f} s simulated, {len(rec.frames)} scans"
+        f"recorded {people} people run {run + 1}: {rec.duration_s:.0f} s simulated, "
+        f"{len(rec.frames)} scans"
     )
     return rec
 
@@ -290,7 +309,8 @@ def evaluate(recs: list[Recording], cfg) -> dict:
 
 
 def run_office(args, cfg, detector, log) -> dict:
-    """Both crowd sizes on a freshly generated building (in a temporary directory): one result block per size."""
+    """Both crowd sizes on a freshly generated building (in a temporary directory): one result
+    block per size."""
     with tempfile.TemporaryDirectory(prefix="liftnav-bench-people-") as tmp:
         path = generated_building(tmp, args.office_seed)
         log(f"generated the 2-floor office building (seed {args.office_seed}) in {path.parent}")
