@@ -248,7 +248,8 @@ def detect_legs(
 
 
 def pair_legs(legs: list[Leg], p: LegParams) -> list[LegPerson]:
-    """People from legs: closest-pair-first pairing of single legs closer than ``max_pair_m``; merged and lone legs alone."""
+    """People from legs: closest-pair-first pairing of single legs closer than ``max_pair_m``;
+    merged and lone legs alone."""
     people = [LegPerson(g.x, g.y, g.score, 2) for g in legs if g.merged]
     single = [g for g in legs if not g.merged]
     used: set[int] = set()
@@ -283,5 +284,6 @@ def detect_people(
     on_structure: Callable[[np.ndarray], np.ndarray] | None = None,
     rejected: list[Leg] | None = None,
 ) -> list[LegPerson]:
-    """Segment, classify (dropping segments on mapped structure) and pair: people in the base frame."""
+    """Segment, classify (dropping segments on mapped structure) and pair: people in the base
+    frame."""
     return pair_legs(detect_legs(ranges, angles, mount, p, range_min_m, on_structure, rejected), p)

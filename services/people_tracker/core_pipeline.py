@@ -117,7 +117,7 @@ class PeoplePipeline:
         self.align_inliers = 0
         self.structure_rejects = 0  # leg-shaped scan segments dropped for lying on mapped structure
 
-    # -- inputs ----------------------------------------------------------------------------------------
+    # -- inputs ------------------------------------------------------------------------------------
     def on_pose(self, msg: PoseEstimate) -> None:
         if msg.floor_id and msg.floor_id != self.floor_id:
             self.floor_id = msg.floor_id
@@ -137,7 +137,8 @@ class PeoplePipeline:
         self.poses.add(msg.header.stamp_ns, SE2(*msg.pose.as_tuple()))
 
     def on_map(self, msg: OccupancyGrid) -> None:
-        """The robot's current map (map_mux): its occupied cells are walls for the detection filter."""
+        """The robot's current map (map_mux): its occupied cells are walls for the detection
+        filter."""
         if not self.cfg.wall_filter or msg.data.size == 0:
             return
         self._grid = msg
@@ -160,7 +161,8 @@ class PeoplePipeline:
     def _set_map(
         self, grid: np.ndarray, resolution_m: float, origin_xy: tuple[float, float]
     ) -> None:
-        """The wall filter, the alignment's distance field and the leg detector's structure test from a floor map."""
+        """The wall filter, the alignment's distance field and the leg detector's structure test
+        from a floor map."""
         c = self.cfg
         g = np.asarray(grid)
         doors: list = []
@@ -200,7 +202,8 @@ class PeoplePipeline:
             )
 
     def _on_structure(self, base_pts: np.ndarray, pose: SE2) -> np.ndarray:
-        """Which returns (base frame) lie on mapped structure: walls, furniture, car walls, door lines."""
+        """Which returns (base frame) lie on mapped structure: walls, furniture, car walls, door
+        lines."""
         xy = self.map_correction.apply(pose.apply(base_pts))
         on = self.field.at(xy) < self.cfg.structure_point_m
         if self._door_lines is not None:
@@ -226,7 +229,8 @@ class PeoplePipeline:
             self.doors[msg.elevator_id] = msg
 
     def open_door(self) -> DoorState | None:
-        """The open door of this floor nearest the robot, among those reported with the latest scan."""
+        """The open door of this floor nearest the robot, among those reported with the latest
+        scan."""
         if not self.doors or self.building is None:
             return None
         pose = self.poses.poses[-1] if self.poses.poses else None
@@ -248,7 +252,8 @@ class PeoplePipeline:
     def on_camera(
         self, stamp_ns: int, points: list[PersonPoint], mount: SE2, half_fov_rad: float
     ) -> bool:
-        """Queue the camera's person points (base frame) of a frame; False if no pose for its stamp."""
+        """Queue the camera's person points (base frame) of a frame; False if no pose for its
+        stamp."""
         pose = self.poses.at(stamp_ns, self.cfg.pose_max_age_s)
         if pose is None:
             self.no_pose_drops += 1
@@ -322,7 +327,7 @@ class PeoplePipeline:
             if t.confidence >= self.cfg.publish_min_confidence
         ]
 
-    # -- outputs ---------------------------------------------------------------------------------------
+    # -- outputs -----------------------------------------------------------------------------------
     def car(self, tracks: list[Track]) -> CarOccupancy | None:
         """The car summary when the robot looks into an open car of this floor; else None."""
         d = self.open_door()
@@ -338,7 +343,7 @@ class PeoplePipeline:
             e.id, tracks, poly, door.left, door.right, self.car_params, self.last_scan_points
         )
 
-    # -- internals -------------------------------------------------------------------------------------
+    # -- internals ---------------------------------------------------------------------------------
     def _keep_scan_points(self, scan: LaserScan, pose: SE2) -> None:
         r = np.asarray(scan.ranges, np.float64)
         ok = np.isfinite(r) & (r > 0)

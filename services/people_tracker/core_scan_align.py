@@ -49,7 +49,8 @@ def align_scan(
     p: AlignParams | None = None,
     init: SE2 | None = None,
 ) -> tuple[SE2, int]:
-    """Correction ``delta`` (map -> map) with ``delta.apply(points)`` on the walls; and its inlier count.
+    """Correction ``delta`` (map -> map) with ``delta.apply(points)`` on the walls; and its inlier
+    count.
 
     ``points`` are the scan's returns (N, 2) in the map frame as placed with the localizer's pose;
     the rotation is about ``sensor_xy``. ``init``: the previous scan's correction (a localizer's

@@ -57,7 +57,8 @@ def carve_cars(
 
 
 def car_geometry(building, floor_id: str) -> list[tuple]:
-    """``carve_cars``' list for the elevators stopping at ``floor_id`` (car at least door width + 0.1 m, as the simulator)."""
+    """``carve_cars``' list for the elevators stopping at ``floor_id`` (car at least door width
+    + 0.1 m, as the simulator)."""
     out = []
     for e in building.elevators.values():
         d = e.stops.get(floor_id)
@@ -124,7 +125,8 @@ def grid_wall_test(
 def door_zone_test(
     doors: list[tuple[tuple[float, float], tuple[float, float]]], margin_m: float
 ) -> Callable[[np.ndarray], np.ndarray]:
-    """True within ``margin_m`` of any door line segment (left corner to right corner, jambs included)."""
+    """True within ``margin_m`` of any door line segment (left corner to right corner, jambs
+    included)."""
     segs = np.array(doors, float).reshape(-1, 2, 2)
 
     def near(xy: np.ndarray) -> np.ndarray:

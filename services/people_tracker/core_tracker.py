@@ -12,7 +12,8 @@ environments": detection, fusion, tracking, filtering).
   Mahalanobis distance against a chi-square bound, GNN assignment
   (``scipy.optimize.linear_sum_assignment``) on the negative log-likelihood, tentative tracks
   confirmed after ``confirm_hits`` hits (``confirm_hits_near_structure`` for a lidar-only track
-  born near mapped structure, until a camera hit), deleted when unseen for too long or too uncertain.
+  born near mapped structure, until a camera hit), deleted when unseen for too long or too
+  uncertain.
   No track is born within ``birth_exclusion_m`` of another, and of two tracks that stay closer
   than ``merge_m`` (two detections of one person: a lone leg and a leg pair) the younger goes.
   While a track coasts unseen its velocity decays (people stop; a track must not run away).
@@ -98,7 +99,8 @@ def cv_matrices(dt_s: float, accel_noise_mps2: float) -> tuple[np.ndarray, np.nd
 
 
 def fuse_detections(a: list[Detection], b: list[Detection], gate_chi2: float) -> list[Detection]:
-    """Merge two sensors' detections of one instant: GNN on Mahalanobis distance, information sum."""
+    """Merge two sensors' detections of one instant: GNN on Mahalanobis distance, information
+    sum."""
     if not a or not b:
         return list(a) + list(b)
     za = np.array([[d.x, d.y] for d in a])
@@ -151,15 +153,16 @@ class PeopleTracker:
         self.in_wall = in_wall
 
     def set_no_birth(self, no_birth: Callable[[np.ndarray], np.ndarray] | None) -> None:
-        """``no_birth(xy (N, 2)) -> bool (N,)``: where detections may feed tracks but never start one
-        (elevator door lines: panel edges and jambs look like legs; people crossing there are
+        """``no_birth(xy (N, 2)) -> bool (N,)``: where detections may feed tracks but never start
+        one (elevator door lines: panel edges and jambs look like legs; people crossing there are
         already tracked from either side)."""
         self.no_birth = no_birth
 
     def set_near_structure(self, near: Callable[[np.ndarray], np.ndarray] | None) -> None:
-        """``near(xy (N, 2)) -> bool (N,)``: close to mapped structure (walls, furniture, doors). A track
-        born there from the lidar alone needs ``confirm_hits_near_structure`` hits (corners, jambs and
-        panel edges are the leg detector's false positives; a camera hit is independent evidence)."""
+        """``near(xy (N, 2)) -> bool (N,)``: close to mapped structure (walls, furniture, doors).
+        A track born there from the lidar alone needs ``confirm_hits_near_structure`` hits
+        (corners, jambs and panel edges are the leg detector's false positives; a camera hit is
+        independent evidence)."""
         self.near_structure = near
 
     def reset(self) -> None:
@@ -168,7 +171,7 @@ class PeopleTracker:
         self.t_ns = None
         self._last_update_ns = None
 
-    # -- one cycle ------------------------------------------------------------------------------------
+    # -- one cycle ---------------------------------------------------------------------------------
     def filter_static(self, dets: list[Detection]) -> list[Detection]:
         if not dets or self.in_wall is None:
             return dets
@@ -245,7 +248,7 @@ class PeopleTracker:
     def confirmed(self) -> list[TrackState]:
         return [t for t in self.tracks if t.confirmed]
 
-    # -- internals ------------------------------------------------------------------------------------
+    # -- internals ---------------------------------------------------------------------------------
     def _lagged(self, lag_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Track positions and position covariances as they were ``lag_s`` ago (approximation)."""
         X = np.array([t.kf.x for t in self.tracks])
@@ -371,7 +374,8 @@ class PeopleTracker:
 def sensor_covariance(
     range_m: float, bearing_rad: float, along_std_m: float, across_std_m: float
 ) -> np.ndarray:
-    """2x2 covariance with ``along_std_m`` along the sensor's line of sight and ``across_std_m`` across."""
+    """2x2 covariance with ``along_std_m`` along the sensor's line of sight and ``across_std_m``
+    across."""
     c, s = math.cos(bearing_rad), math.sin(bearing_rad)
     Rm = np.array([[c, -s], [s, c]])
     return Rm @ np.diag([along_std_m**2, across_std_m**2]) @ Rm.T

@@ -41,7 +41,7 @@ class Box:
 
 @dataclass(frozen=True)
 class PersonPoint:
-    """A person seen by the camera, in the robot base frame [m], with its depth [m] and height [m]."""
+    """A person seen by the camera, in the robot base frame [m], with its depth and height [m]."""
 
     x: float
     y: float
@@ -66,7 +66,8 @@ def letterbox(rgb: np.ndarray, size: int) -> tuple[np.ndarray, float, int, int]:
 
 
 def decode_heads(net: Darknet, heads: list[tuple[int, torch.Tensor]]) -> np.ndarray:
-    """Rows [x, y, w, h (fractions of the input), objectness, class scores...] as OpenCV's region layer.
+    """Rows [x, y, w, h (fractions of the input), objectness, class scores...] as OpenCV's region
+    layer.
 
     Row order is (head, grid row, grid column, anchor), so it lines up with ``cv2.dnn`` output.
     Class scores are objectness * sigmoid(class logit).

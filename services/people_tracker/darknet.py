@@ -102,7 +102,8 @@ class Darknet(nn.Module):
                 stride, pad = s.int("stride", 1), s.int("pad", 0)
                 if s.options.get("activation", "linear") not in ("leaky", "linear"):
                     raise DarknetError(
-                        f"[convolutional] at line {s.line}: activation {s.options['activation']!r} not supported"
+                        f"[convolutional] at line {s.line}: activation "
+                        f"{s.options['activation']!r} not supported"
                     )
                 self.bn[i] = bool(s.int("batch_normalize", 0))
                 self.convs[str(i)] = nn.Conv2d(
@@ -130,7 +131,8 @@ class Darknet(nn.Module):
                 self.heads[i] = YoloHead([pairs[m] for m in mask], s.int("classes", 80))
                 if ch != len(mask) * (5 + self.heads[i].classes):
                     raise DarknetError(
-                        f"[yolo] at line {s.line}: input has {ch} channels, needs {len(mask)}*(5+classes)"
+                        f"[yolo] at line {s.line}: input has {ch} channels, "
+                        f"needs {len(mask)}*(5+classes)"
                     )
             else:
                 raise DarknetError(f"[{s.kind}] at line {s.line}: layer type not supported")
@@ -167,9 +169,10 @@ class Darknet(nn.Module):
             outs.append(x)
         return heads
 
-    # -- weights ------------------------------------------------------------------------------------
+    # -- weights -----------------------------------------------------------------------------------
     def load_weights(self, path: str | Path) -> tuple[int, int, int, int]:
-        """Load a darknet ``.weights`` file (batch norm folded in); returns (major, minor, revision, seen)."""
+        """Load a darknet ``.weights`` file (batch norm folded in); returns (major, minor, revision,
+        seen)."""
         path = Path(path)
         data = path.read_bytes()
         if len(data) < 16:
@@ -211,7 +214,8 @@ class Darknet(nn.Module):
                     conv.weight.copy_(torch.from_numpy(w.copy()))
         if pos != len(body):
             raise DarknetError(
-                f"{path}: {len(body) - pos} float32 values left over (weights do not match this cfg)"
+                f"{path}: {len(body) - pos} float32 values left over "
+                "(weights do not match this cfg)"
             )
         return int(major), int(minor), int(revision), seen
 

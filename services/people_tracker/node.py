@@ -93,7 +93,7 @@ class PeopleTrackerNode:
         self.camera_ms = 0.0  # moving average of one detection (decode, YOLO, depth)
         self.scan_ms = 0.0  # moving average of one scan (legs, fusion, tracking, car)
 
-    # -- wiring ---------------------------------------------------------------------------------------
+    # -- wiring ------------------------------------------------------------------------------------
     def activate(self) -> None:
         n, r = self.node, self.robot
         n.subscribe(keys.nav_pose(r), PoseEstimate, self._on_pose)
@@ -137,7 +137,7 @@ class PeopleTrackerNode:
                 worker.join(5.0)
         self.node.close()
 
-    # -- callbacks ------------------------------------------------------------------------------------
+    # -- callbacks ---------------------------------------------------------------------------------
     def _on_pose(self, key: str, msg: PoseEstimate) -> None:
         with self._lock:
             self.pipe.on_pose(msg)
@@ -220,9 +220,10 @@ class PeopleTrackerNode:
         self.node.publish(keys.people(self.robot), out)
         self.node.tick()
 
-    # -- camera ---------------------------------------------------------------------------------------
+    # -- camera ------------------------------------------------------------------------------------
     def process_latest_frame(self) -> bool:
-        """Run the detector on the latest frame, if any (the worker's step; tests call it directly)."""
+        """Run the detector on the latest frame, if any (the worker's step; tests call it
+        directly)."""
         with self._lock:
             frame, self._frame = self._frame, None
             self._frame_ready.clear()

@@ -43,12 +43,14 @@ def check(model_dir: Path = DEFAULT_DIR) -> None:
     missing = [n for n in FILES if not (model_dir / n).is_file()]
     if missing:
         raise WeightsError(
-            f"YOLOv3-tiny model files missing in {model_dir}: {', '.join(missing)}; run `make setup`"
+            f"YOLOv3-tiny model files missing in {model_dir}: {', '.join(missing)}; "
+            "run `make setup`"
         )
     w = model_dir / FILES[0]
     if w.stat().st_size != WEIGHTS_BYTES or md5_of(w) != WEIGHTS_MD5:
         raise WeightsError(
-            f"{w} is corrupt (size or md5 differs from the official file); delete it and run `make setup`"
+            f"{w} is corrupt (size or md5 differs from the official file); "
+            "delete it and run `make setup`"
         )
 
 

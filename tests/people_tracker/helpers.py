@@ -26,7 +26,7 @@ def leg_circles(people_xy, heading: float = 0.0):
 def scan_msg(
     robot: str, stamp_ns: int, pose: tuple[float, float, float], people_xy, rng=None
 ) -> LaserScan:
-    """A scan taken from ``pose`` (map frame) of people's legs (map frame); laser at the base origin."""
+    """A scan from ``pose`` (map frame) of people's legs (map frame); laser at the base origin."""
     x, y, yaw = pose
     ang = ANGLE_MIN + INC * np.arange(N_BEAMS)
     c, r = leg_circles(people_xy)

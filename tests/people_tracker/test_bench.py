@@ -1,4 +1,4 @@
-"""The bench runs end to end on the simulator (legs only, a few seconds) and reports every metric."""
+"""The bench runs end to end on the simulator (legs only, a few seconds), reports every metric."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""YOLOv3-tiny on the simulator's humanoid figures: detection by distance, 3D position from depth."""
+"""YOLOv3-tiny on the simulator's humanoid figures: detection by distance, 3D position by depth."""
 
 from __future__ import annotations
 

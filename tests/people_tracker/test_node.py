@@ -1,4 +1,5 @@
-"""people_tracker node over InMemoryBus: scans in, PeopleTracks out; camera worker; car summary; bad input."""
+"""people_tracker node over InMemoryBus: scans in, PeopleTracks out; camera worker; car summary;
+bad input."""
 
 from __future__ import annotations
 
@@ -94,7 +95,8 @@ def test_static_map_drops_people_inside_walls():
     )
     drive(probe, 10, lambda t: [(2.1, 2.5), (1.0, 3.5)], pose=(1.0, 1.0, math.pi / 2))
     xs = [round(t.x, 1) for t in out[-1].tracks]
-    # The legs in the wall go before pairing (their returns are on the map) or as a person centre in the wall.
+    # The legs in the wall go before pairing (their returns are on the map) or as a person centre
+    # in the wall.
     assert xs == [1.0] and node.pipe.tracker.dropped_in_wall + node.pipe.structure_rejects >= 10
     node.close()
 

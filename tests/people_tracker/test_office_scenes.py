@@ -53,7 +53,8 @@ def test_corridor_with_furniture_and_no_people_makes_no_track(office):
     assert (
         out["max_track_id"] == 0 and out["false_tracks_per_min"] == 0.0
     )  # not one confirmed track in 30 s
-    # The same drive without the alignment and the structure test: walls, corners and jambs become people.
+    # The same drive without the alignment and the structure test: walls, corners and jambs
+    # become people.
     naive = bench_office.evaluate([rec], replace(cfg, wall_align=False, structure_point_m=0.0))
     assert naive["false_tracks_per_min"] >= 4.0
 

@@ -1,4 +1,4 @@
-"""Static-map and door-zone filters, the pose buffer, CLEAR-MOT bookkeeping and config validation."""
+"""Static-map and door-zone filters, the pose buffer, CLEAR-MOT bookkeeping, config validation."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Tracker core: crossing people keep their ids, an occluded person is kept, wall detections dropped."""
+"""Tracker core: crossing people keep their ids, an occluded person is kept, wall hits dropped."""
 
 from __future__ import annotations
 

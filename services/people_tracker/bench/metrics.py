@@ -35,7 +35,8 @@ class ClearMot:
         hyps: dict[int, tuple[float, float]],
         dont_care: list[tuple[float, float]] | None = None,
     ) -> None:
-        """One evaluated frame: required truth positions, hypothesis positions, don't-care points."""
+        """One evaluated frame: required truth positions, hypothesis positions, don't-care
+        points."""
         self.gt += len(truth)
         pairs: dict[int, int] = {}
         used_h: set[int] = set()
@@ -81,7 +82,8 @@ class ClearMot:
 
 @dataclass
 class Recall:
-    """Share of truth points with a detection within ``match_m`` (one detection per truth), by distance bin."""
+    """Share of truth points with a detection within ``match_m`` (one detection per truth), by
+    distance bin."""
 
     match_m: float = 0.5
     bins_m: tuple[float, ...] = (0.0, 2.0, 4.0, 6.0, 8.0)

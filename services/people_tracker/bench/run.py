@@ -55,7 +55,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--building",
         default=str(DEFAULT_BUILDING),
-        help="building.yaml (default: the GDC data), or 'generated': the corridor run on a generated office building (bench_office.py)",
+        help="building.yaml (default: the GDC data), or 'generated': the corridor run on a "
+        "generated office building (bench_office.py)",
     )
     p.add_argument("--floor", default="2", help="floor to run on")
     p.add_argument("--people", type=int, default=10, help="people on the floor")
@@ -65,7 +66,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--runs",
         type=int,
-        help="simulated runs (robot at a different place each; default 3, generated: 1 per crowd size)",
+        help="simulated runs (robot at a different place each; default 3, generated: 1 per "
+        "crowd size)",
     )
     p.add_argument("--duration-s", type=float, default=20.0, help="simulated seconds per run")
     p.add_argument("--seed", type=int, default=1)
@@ -113,7 +115,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--office-duration-s",
         type=float,
-        help="generated building: cut each run after this many simulated seconds (default: the whole corridor, ~74 s)",
+        help="generated building: cut each run after this many simulated seconds (default: the "
+        "whole corridor, ~74 s)",
     )
     p.add_argument(
         "--stop-s",
@@ -147,7 +150,8 @@ def _first_hits(
     n_people: int,
     max_m: float,
 ) -> np.ndarray:
-    """Beams (from ``origin`` at ``angles``) whose first hit is each person's circles: counts (n_people,)."""
+    """Beams (from ``origin`` at ``angles``) whose first hit is each person's circles: counts
+    (n_people,)."""
     from services.hw_bridge.raycast import cast_circles, cast_segments
 
     if n_people == 0:
@@ -199,7 +203,8 @@ def _in_lidar_fov(
 def _in_view_camera(
     world, floor_id: str, origin: tuple[float, float, float], half_fov: float, people: list
 ) -> np.ndarray:
-    """A person is in the camera's view when 3+ of 200 column rays reach their body (0.25 m) first."""
+    """A person is in the camera's view when 3+ of 200 column rays reach their body (0.25 m)
+    first."""
     if not people:
         return np.zeros(0, bool)
     c = np.array([[p.x, p.y] for p in people])
@@ -504,7 +509,8 @@ def run(args: argparse.Namespace) -> dict:
 
 
 def _run_generated(args: argparse.Namespace, cfg: PeopleTrackerConfig, detector) -> dict:
-    """The corridor runs on a generated office building (``bench_office``); YOLO is timed by the GDC bench."""
+    """The corridor runs on a generated office building (``bench_office``); YOLO is timed by the
+    GDC bench."""
     from services.people_tracker.bench.office import run_office
 
     args.runs = args.runs or 1
