@@ -28,7 +28,8 @@ demo: $(STAMP)
 	$(BIN)/liftnav demo
 
 lint: $(STAMP)
-	$(BIN)/ruff check shared services tests
+	$(BIN)/ruff check shared services tests missions
+	$(BIN)/ruff format --check shared services tests missions
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -93,7 +93,7 @@ def test_tracks_over_zenoh_and_stops_on_sigterm(router, gdc_building, tmp_path):
         while not (health and health[-1].msgs_in.get(scan_key, 0) >= k) and time.monotonic() < end:
             time.sleep(0.2)
         time.sleep(1.5)  # the last scans through the tracker, and a Health after them
-        # a tracker behind the lidar skips to the newest scan: every scan is tracked or counted dropped
+        # a tracker behind the lidar skips to the newest scan: each scan tracked or counted dropped
         h = health[-1]
         tracked = len(got) + h.dropped.get(scan_key, 0)
         assert tracked >= h.msgs_in.get(scan_key, 0) - 1, (len(got), h)

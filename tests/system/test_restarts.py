@@ -82,7 +82,7 @@ def test_after_a_router_restart_every_service_reports_the_outage_and_goes_on(tmp
         down(d)
 
 
-@pytest.mark.slow  # a whole mission (3-6 min on 2 cores): `make test-all`, and `liftnav bench faults`
+@pytest.mark.slow  # a whole mission (3-6 min on 2 cores): make test-all, liftnav bench faults
 @pytest.mark.timeout(700)
 def test_a_mission_survives_its_planner_killed_mid_ride(tmp_path):
     from missions.demo import run_demo
