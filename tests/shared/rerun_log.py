@@ -134,7 +134,8 @@ def record_monitor_log(out: Path) -> Path:
             keys.nav_pose("r1"),
             PoseEstimate(header=Header(stamp, "2/map", "r1"), floor_id="2", pose=pose),
         )
-        source.publish(keys.scan("r1"), scan(stamp, t_s, half))
+        if k > 0:  # the first scan a step after the first pose: over zenoh it could overtake it
+            source.publish(keys.scan("r1"), scan(stamp, t_s, half))
         source.publish(
             keys.pressure("r1"),
             Pressure(
