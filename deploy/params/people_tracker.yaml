@@ -56,3 +56,14 @@ car:                                 # core_car_occupancy.CarParams
   exit_speed_mps: 0.25
   max_view_m: 6.0
   view_half_angle_rad: 1.0
+lantern:                             # core_lantern.LanternParams: the hall lanterns in the camera frames
+  enabled: true
+  max_range_m: 7.0                     # farther, a lit glyph is under ~6 px and JPEG smears it
+  min_arrow_px: 4.0                    # a glyph projected smaller than this is not read
+  max_view_angle_rad: 1.2              # off the lantern's normal
+  lit_threshold: 20.0                  # green (UP) / red (DOWN) excess of the glyph, 0..255 (unlit ~0, lit 45-200)
+  occlusion_margin_m: 0.25             # depth this much nearer than the lantern hides it
+  max_occluded_fraction: 0.25
+  pose_tolerance_m: 0.05               # glyph searched this far around its projection ...
+  pose_tolerance_rad: 0.02             # ... plus this heading error times the range
+  max_rate_hz: 5.0                     # frames read per second at most (0: every frame)

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from services.people_tracker.core_car_occupancy import CarParams
+from services.people_tracker.core_lantern import LanternParams
 from services.people_tracker.core_legs import LegParams
 from services.people_tracker.core_scan_align import AlignParams
 from services.people_tracker.core_tracker import TrackerParams
@@ -60,13 +61,14 @@ class PeopleTrackerConfig:
     tracker: TrackerParams = TrackerParams()
     align: AlignParams = AlignParams()
     car: CarParams = CarParams()
+    lantern: LanternParams = LanternParams()
 
     def __post_init__(self) -> None:
         def need(ok: bool, name: str, fix: str) -> None:
             _need(ok, "people_tracker", name, _field(self, name), fix)
 
         check_units(self, "people_tracker")
-        for section in (self.legs, self.tracker, self.align, self.car):
+        for section in (self.legs, self.tracker, self.align, self.car, self.lantern):
             check_units(section, "people_tracker")
         need(
             self.yolo_input_size >= 64 and self.yolo_input_size % 32 == 0,
@@ -107,8 +109,16 @@ class PeopleTrackerConfig:
             "car.max_view_m",
             "align.prior_xy_m",
             "align.prior_yaw_rad",
+            "lantern.max_range_m",
+            "lantern.min_arrow_px",
+            "lantern.lit_threshold",
         ):
             need(_field(self, name) > 0, name, "use a positive number")
+        need(
+            0 <= self.lantern.max_occluded_fraction < 1,
+            "lantern.max_occluded_fraction",
+            "use 0 .. 1, e.g. 0.25",
+        )
         need(self.camera_quad_coeff >= 0, "camera_quad_coeff", "use a non-negative number")
         for name in ("tracker.birth_min_confidence", "publish_min_confidence"):
             need(0 <= _field(self, name) <= 1, name, "use 0 .. 1")

@@ -13,6 +13,7 @@ import threading
 import time
 
 from services.people_tracker.config import PeopleTrackerConfig
+from services.people_tracker.core_lantern import floor_doors, read_frame
 from services.people_tracker.core_pipeline import PeoplePipeline
 from services.people_tracker.core_yolo import YoloDetector, frame_points
 from services.people_tracker.spec import SPEC
@@ -25,6 +26,7 @@ from shared.config import ConfigError
 from shared.geometry import SE2
 from shared.msgs import (
     DoorState,
+    HallLantern,
     Header,
     LaserScan,
     OccupancyGrid,
@@ -65,6 +67,8 @@ class PeopleTrackerNode:
             SPEC, bus, robot, clock or WallClock(), building.name if building else ""
         )
         self.pipe = PeoplePipeline(config, building)
+        self.building = building
+        self._lantern_ns: int | None = None  # stamp of the last frame read for hall lanterns
         self._lock = threading.Lock()
         self._frame: RGBDFrame | None = None
         self._frame_ready = threading.Event()
@@ -100,7 +104,7 @@ class PeopleTrackerNode:
         n.subscribe(keys.scan(r), LaserScan, self._on_scan)
         n.subscribe(keys.elevator_door(r), DoorState, self._on_door)
         n.subscribe(keys.robot_map(r), OccupancyGrid, self._on_map)
-        if self.detector is not None:
+        if self.detector is not None or self.cfg.lantern.enabled:
             n.subscribe(keys.rgbd(r), RGBDFrame, self._on_rgbd)
         if self._camera_thread:
             self._worker = threading.Thread(
@@ -151,6 +155,10 @@ class PeopleTrackerNode:
             self.pipe.on_door(msg)
 
     def _on_rgbd(self, key: str, msg: RGBDFrame) -> None:
+        if self.cfg.lantern.enabled:
+            self.read_lanterns(msg)
+        if self.detector is None:
+            return
         with self._lock:
             if self._frame is not None:
                 self.node.stats.dropped[key] += (
@@ -219,6 +227,37 @@ class PeopleTrackerNode:
         )
         self.node.publish(keys.people(self.robot), out)
         self.node.tick()
+
+    def read_lanterns(self, msg: RGBDFrame) -> None:
+        """Publish the hall lanterns in view of this frame (those out of view: nothing)."""
+        stamp, rate_hz = msg.header.stamp_ns, self.cfg.lantern.max_rate_hz
+        if (
+            rate_hz
+            and self._lantern_ns is not None
+            and 0 <= stamp - self._lantern_ns < 1e9 / rate_hz
+        ):
+            return
+        with self._lock:
+            pose = self.pipe.poses.at(stamp, self.cfg.pose_max_age_s)
+            floor = self.pipe.floor_id
+        if pose is None or not floor:
+            return
+        self._lantern_ns = stamp
+        try:
+            readings = read_frame(msg, pose, floor_doors(self.building, floor), self.cfg.lantern)
+        except ValueError as exc:
+            if self.detector is None:  # else the detector's worker counts the bad frame
+                self.node.stats.decode_error(keys.rgbd(self.robot), exc)
+            return
+        for r in readings:
+            out = HallLantern(
+                header=Header(stamp, f"{floor}/map", self.robot),
+                elevator_id=r.elevator_id,
+                floor_id=floor,
+                direction=r.direction,
+                confidence=round(r.confidence, 3),
+            )
+            self.node.publish(keys.elevator_lantern(self.robot), out)
 
     # -- camera ------------------------------------------------------------------------------------
     def process_latest_frame(self) -> bool:

@@ -13,7 +13,7 @@ SPEC = ServiceSpec(
     build="services.people_tracker.node:build",
     ports=Ports(
         subscribes=(keys.scan, keys.rgbd, keys.nav_pose, keys.elevator_door, keys.robot_map),
-        publishes=(keys.people,),
+        publishes=(keys.people, keys.elevator_lantern),
         queries=(keys.robot_map,),
     ),
     building="optional",
