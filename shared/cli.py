@@ -148,6 +148,10 @@ BENCH_PARTS: dict[str, tuple[str, str]] = {
         "services.people_tracker.bench.run",
         "people tracker: detection and tracking (CLEAR MOT) in the simulator",
     ),
+    "lantern": (
+        "services.people_tracker.bench.lantern",
+        "hall-lantern reader: car arrivals read right in the simulator's camera frames",
+    ),
     "nav": (
         "services.nav.bench.run",
         "navigation: localisation, planning and driving in the simulator",
