@@ -7,10 +7,10 @@ line, in front of either door or between them, facing the doors, no wall between
 lantern; ``distances_m``), with people walking about; every
 ``--call-every-s`` each car is sent to this floor by a hall call up or down or a car call (the
 lantern then shows up, down or, with nowhere to go next, nothing), and the crowd calls cars too.
-Camera frames (``--camera-hz``, the reader's rate in the node) go through ``core_lantern.read_frame``
-with the robot pose a localizer would give (the truth plus a fixed error per run, ``--pose-noise-m``
-/ ``--pose-noise-rad`` standard deviations), and each reading is compared with the truth of the same
-instant (``ElevatorTruth.lantern`` / ``lantern_floor_id``):
+Camera frames (``--camera-hz``, the reader's rate in the node) go through
+``core_lantern.read_frame`` with the robot pose a localizer would give (the truth plus a fixed
+error per run, ``--pose-noise-m`` / ``--pose-noise-rad`` standard deviations), and each reading
+is compared with the truth of the same instant (``ElevatorTruth.lantern`` / ``lantern_floor_id``):
 
 - ``arrivals`` (a car standing at the floor with its door not closed), ``arrivals_in_view`` (the
   reader reported that elevator in at least one frame of the arrival) and
