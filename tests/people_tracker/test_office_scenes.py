@@ -43,6 +43,7 @@ def _cfg() -> PeopleTrackerConfig:
     return replace(PeopleTrackerConfig(), camera_enabled=False)
 
 
+@pytest.mark.slow  # 20-50 s of simulated office with the camera detector
 def test_corridor_with_furniture_and_no_people_makes_no_track(office):
     cfg = _cfg()
     rec = bench_office.record(
@@ -59,6 +60,7 @@ def test_corridor_with_furniture_and_no_people_makes_no_track(office):
     assert naive["false_tracks_per_min"] >= 4.0
 
 
+@pytest.mark.slow  # 20-50 s of simulated office with the camera detector
 def test_walkers_among_furniture_are_still_tracked(office):
     cfg = _cfg()
     rec = bench_office.record(_args(seed=5), office, 3, 0, None, cfg, lambda m: None)
