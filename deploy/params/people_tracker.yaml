@@ -6,6 +6,7 @@ yolo_score_threshold: 0.3
 yolo_nms_iou: 0.45
 torch_threads: 2
 camera_max_rate_hz: 4.0              # detector at most 4 Hz (0: every frame); 10 Hz took a whole core under load
+scan_max_rate_hz: 10.0               # tracking at most 10 Hz (0: every 20 Hz scan): 40 ms a scan
 camera_core_fraction: 0.4
 camera_body_offset_m: 0.12
 camera_max_range_m: 8.0

@@ -35,6 +35,7 @@ class PeopleTrackerConfig:
     camera_quad_coeff: float = 0.01  # depth std grows by this * range^2 [m/m^2]
     # lidar leg detector
     legs_enabled: bool = True
+    scan_max_rate_hz: float = 10.0  # track at most this often (0: every scan); bounds its CPU share
     legs_pair_std_m: float = 0.08
     legs_lone_std_m: float = 0.15
     # fusion and tracking
@@ -79,6 +80,9 @@ class PeopleTrackerConfig:
         need(0 < self.yolo_nms_iou < 1, "yolo_nms_iou", "use 0 .. 1, e.g. 0.45")
         need(1 <= self.torch_threads <= 64, "torch_threads", "use 1 .. 64 (2 on the robot)")
         need(0 < self.camera_core_fraction <= 1, "camera_core_fraction", "use 0 .. 1, e.g. 0.4")
+        need(
+            self.scan_max_rate_hz >= 0, "scan_max_rate_hz", "use 0 (every scan) or a rate, e.g. 10"
+        )
         need(self.camera_body_offset_m < 0.5, "camera_body_offset_m", "use 0 .. 0.5 m")
         need(self.legs.min_points >= 2, "legs.min_points", "use at least 2")
         need(0 < self.legs.min_leg_score <= 1, "legs.min_leg_score", "use 0 .. 1")

@@ -187,10 +187,13 @@ class PeopleTrackerNode:
                 self._scan_ready.clear()
             if msg is None:
                 continue
+            t0 = time.monotonic()
             try:
                 self._process_scan(msg)
             except Exception as exc:  # noqa: BLE001 - counted like a callback's; the worker goes on
                 self.node.callback_error(keys.scan(self.robot), exc)
+            if self.cfg.scan_max_rate_hz > 0:  # scans in the meantime are replaced (counted)
+                self._stop.wait(max(0.0, t0 + 1.0 / self.cfg.scan_max_rate_hz - time.monotonic()))
 
     def _process_scan(self, msg: LaserScan) -> None:
         t0 = time.perf_counter()

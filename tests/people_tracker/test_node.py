@@ -4,6 +4,7 @@ bad input."""
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -328,5 +329,36 @@ def test_scan_worker_takes_the_newest_scan_and_counts_the_ones_it_skips(gdc_buil
         assert wait_until(lambda: out and out[-1].header.stamp_ns == n * 50_000_000, 30)
         skipped = node.node.stats.dropped[keys.scan(R)]
         assert skipped > 0 and len(out) + skipped == n
+    finally:
+        node.close()
+
+
+def test_scan_worker_tracks_at_most_scan_max_rate_hz(gdc_building):
+    net = InMemoryBus.Network()
+    bus, probe = InMemoryBus(net), InMemoryBus(net)
+    out: list[PeopleTracks] = []
+    probe.subscribe(keys.people(R), lambda k, p: out.append(decode(p, PeopleTracks)))
+    cfg = PeopleTrackerConfig(camera_enabled=False, scan_max_rate_hz=5.0)
+    node = PeopleTrackerNode(
+        bus, R, cfg, load_building(gdc_building), camera_thread=False, scan_thread=True
+    )
+    node.activate()
+    try:
+        pose = (4.05, -5.15, 3.017)
+        probe.publish(keys.nav_pose(R), pose_msg(R, 0, "2", pose))
+        probe.publish(keys.scan(R), scan_msg(R, 0, pose, []))  # the first scan's lazy loads
+        assert wait_until(lambda: out, 30)
+        out.clear()
+        dropped0 = node.node.stats.dropped[keys.scan(R)]
+        t0 = time.monotonic()
+        k = 0
+        while time.monotonic() - t0 < 2.0:  # 20 Hz scans for 2 s
+            k += 1
+            probe.publish(keys.nav_pose(R), pose_msg(R, k * 50_000_000, "2", pose))
+            probe.publish(keys.scan(R), scan_msg(R, k * 50_000_000, pose, []))
+            time.sleep(0.05)
+        time.sleep(0.3)
+        assert 6 <= len(out) <= 12, (len(out), node.node.stats.report(0))  # about 5 Hz, not 20
+        assert len(out) + node.node.stats.dropped[keys.scan(R)] - dropped0 >= k - 1
     finally:
         node.close()
