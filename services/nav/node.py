@@ -82,24 +82,23 @@ class NavNode:
         n = self.node
         n.subscribe(keys.scan(robot), LaserScan, lambda k, m: self._store("_scan", m))
         n.subscribe(keys.robot_map(robot), OccupancyGrid, lambda k, m: self._store("_map", m))
-        n.subscribe(keys.odom(robot), Odometry, lambda k, m: self._locked(self.ctrl.on_odom, m))
-        n.subscribe(
-            keys.elevator_door(robot), DoorState, lambda k, m: self._locked(self.ctrl.on_door, m)
-        )
-        n.subscribe(
-            keys.people(robot), PeopleTracks, lambda k, m: self._locked(self.ctrl.on_people, m)
-        )
+        # The inputs wait in an inbox (the newest per slot) for the next step: a callback that
+        # waited for the step's lock held up every later message of its key, and nav drove on
+        # odometry and people a second old while its step ran.
+        self._inbox_lock = threading.Lock()
+        self._inbox: dict[str, tuple] = {}
+        n.subscribe(keys.odom(robot), Odometry, self._to_inbox("odom", self.ctrl.on_odom))
+        n.subscribe(keys.elevator_door(robot), DoorState, self._to_inbox("door", self.ctrl.on_door))
+        n.subscribe(keys.people(robot), PeopleTracks, self._to_inbox("people", self.ctrl.on_people))
         n.subscribe(
             keys.nav_initial_pose(robot),
             PoseEstimate,
-            lambda k, m: self._locked(self.ctrl.on_initial_pose, m),
+            self._to_inbox("initial_pose", self.ctrl.on_initial_pose),
         )
         n.subscribe(
             keys.task_status(robot),
             TaskStatus,
-            lambda k, m: self._locked(
-                lambda s: self.ctrl.on_task_status(s, self.clock.now_ns()), m
-            ),
+            self._to_inbox("status", lambda s: self.ctrl.on_task_status(s, self.clock.now_ns())),
         )
         n.serve(keys.nav_goal(robot), NavGoal, self._on_goal)
 
@@ -115,10 +114,28 @@ class NavNode:
         with self._lock:
             fn(msg)
 
+    def _to_inbox(self, slot: str, apply):
+        """A callback keeping the newest message of ``slot`` (per elevator for doors)."""
+
+        def on(key: str, msg) -> None:
+            name = f"{slot}:{msg.elevator_id}" if slot == "door" else slot
+            with self._inbox_lock:
+                self._inbox[name] = (apply, msg)
+
+        return on
+
+    def _apply_inbox(self) -> None:
+        """Hand the waiting inputs to the navigator (holding the step's lock)."""
+        with self._inbox_lock:
+            inbox, self._inbox = self._inbox, {}
+        for apply, msg in inbox.values():
+            apply(msg)
+
     def _on_goal(self, key: str, goal: NavGoal | None) -> NavGoalReply:
         if goal is None:
             return NavGoalReply(accepted=False, reason="empty or undecodable goal")
         with self._lock:
+            self._apply_inbox()  # the goal is planned from the newest pose and doors
             reply = self.ctrl.handle_goal(goal, self.clock.now_ns())
             log.info(
                 "goal %s (%s %.2f, %.2f on %s): %s %s",
@@ -206,6 +223,7 @@ class NavNode:
                     log.warning("map not used: %s", exc)
                     self.node.stats.set_status("degraded", f"map not used: {exc}")
         with self._lock:
+            self._apply_inbox()
             if scan is not None:
                 self.ctrl.on_scan(scan)
             now = self.clock.now_ns()
