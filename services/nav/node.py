@@ -74,6 +74,8 @@ class NavNode:
         self.node = Node.for_spec(SPEC, bus, robot, self.clock, building.name if building else "")
         self.ctrl = Navigator(cfg, building, np.random.default_rng(cfg.seed))
         self._lock = threading.Lock()
+        self._inbox_lock = threading.Lock()
+        self._inbox: dict[str, tuple] = {}
         self._scan: LaserScan | None = None
         self._map: OccupancyGrid | None = None
         self._last = {"pose": -1e18, "status": -1e18, "idle_cmd": -1e18}
@@ -85,8 +87,6 @@ class NavNode:
         # The inputs wait in an inbox (the newest per slot) for the next step: a callback that
         # waited for the step's lock held up every later message of its key, and nav drove on
         # odometry and people a second old while its step ran.
-        self._inbox_lock = threading.Lock()
-        self._inbox: dict[str, tuple] = {}
         n.subscribe(keys.odom(robot), Odometry, self._to_inbox("odom", self.ctrl.on_odom))
         n.subscribe(keys.elevator_door(robot), DoorState, self._to_inbox("door", self.ctrl.on_door))
         n.subscribe(keys.people(robot), PeopleTracks, self._to_inbox("people", self.ctrl.on_people))
@@ -103,7 +103,7 @@ class NavNode:
         n.serve(keys.nav_goal(robot), NavGoal, self._on_goal)
 
     def _store(self, attr: str, msg) -> None:
-        with self._lock:
+        with self._inbox_lock:  # never the step's lock (see the inbox)
             if attr == "_scan" and self._scan is not None:
                 self.node.stats.dropped["scan_replaced"] += (
                     1  # an unprocessed scan replaced by a newer one
@@ -205,7 +205,7 @@ class NavNode:
         self.node.tick()
 
     def step(self) -> None:
-        with self._lock:
+        with self._inbox_lock:
             grid, self._map = self._map, None
             scan, self._scan = self._scan, None
         if grid is not None:
