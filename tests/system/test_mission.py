@@ -22,6 +22,9 @@ def _down(out) -> None:
         down(load_deployment(out / "deployment.yaml", run_dir=out / "run"))
 
 
+# slow: a whole mission, and on 2 cores it fails in about half the runs (nav reports no progress
+# in the car's doorway and the planner backs out; issue 15): make test-all, liftnav bench mission
+@pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_short_mission_rides_the_elevator(tmp_path) -> None:
     out = tmp_path / "demo"
