@@ -58,7 +58,7 @@ def _router(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from shared.building import check_building
+    from shared.building_check import check_building
 
     problems = check_building(args.file)
     errors = [p for p in problems if p.severity == "error"]

@@ -82,7 +82,7 @@ def _plug(args: argparse.Namespace) -> int:
 
 def _generate(args: argparse.Namespace) -> int:
     from services.hw_bridge.generator import generate_building
-    from shared.building import check_building
+    from shared.building_check import check_building
     from shared.cli import CliError
 
     if not 1 <= args.floors <= 99:

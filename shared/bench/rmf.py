@@ -97,7 +97,8 @@ def _diff(a, b) -> dict:
 
 
 def _one(src: Path, tmp: Path, truth=None) -> dict:
-    from shared.building import check_building, load_building
+    from shared.building import load_building
+    from shared.building_check import check_building
     from shared.rmf.importer import convert, write
     from shared.rmf.model import load_rmf, read_yaml
 

@@ -45,7 +45,7 @@ def _report(args: argparse.Namespace, summary: dict, warnings: list) -> None:
 
 
 def _import(args: argparse.Namespace) -> int:
-    from shared.building import check_building
+    from shared.building_check import check_building
     from shared.cli import CliError
     from shared.rmf.importer import convert, write
     from shared.rmf.model import RmfError, load_rmf

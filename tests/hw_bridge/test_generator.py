@@ -9,7 +9,8 @@ import pytest
 import yaml
 
 from services.hw_bridge.generator import generate_building, load_truth
-from shared.building import check_building, load_building
+from shared.building import load_building
+from shared.building_check import check_building
 from tests.conftest import REPO
 
 

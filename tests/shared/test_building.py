@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 import yaml
 
-from shared.building import BuildingError, check_building, load_building
+from shared.building import BuildingError, load_building
+from shared.building_check import check_building
 from shared.cli import main as liftnav
 
 

@@ -16,7 +16,8 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from shared.building import BuildingError, check_building, load_building
+from shared.building import BuildingError, load_building
+from shared.building_check import check_building
 from shared.cli import main as liftnav
 from tests.conftest import GDC
 

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 import yaml
 
-from shared.building import check_building, load_building
+from shared.building import load_building
+from shared.building_check import check_building
 from shared.cli import main as liftnav
 from shared.geometry import SE2
 from shared.rmf import frames, synth
