@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
+from missions.report import decoding
 from services.task_planner.core_arbitration import ArbitrationParams, car_capacity
 from shared import keys
 from shared.building import Building
 from shared.bus import Bus
-from shared.codec import DecodeError, decode
 from shared.msgs import Clock, ElevatorTruth, Health, RobotTruth
 
 ROBOT_RADIUS_M = math.hypot(0.6, 0.6) / 2  # the simulated robot's footprint circle (core_robot)
@@ -59,18 +59,7 @@ class FleetCollector:
             (keys.sim_clock(), Clock, self._on_clock),
         ]
         for key, typ, cb in subs:
-            self._subs.append(self.bus.subscribe(key, self._decoding(typ, cb)))
-
-    def _decoding(self, typ, cb):
-        def on(key: str, payload: bytes) -> None:
-            try:
-                msg = decode(payload, typ, key)
-            except DecodeError:
-                return
-            with self._lock:
-                cb(msg)
-
-        return on
+            self._subs.append(self.bus.subscribe(key, decoding(typ, cb, self._lock)))
 
     def _on_clock(self, c: Clock) -> None:
         if self.measuring and c.header.robot in (

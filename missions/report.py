@@ -20,6 +20,21 @@ from shared.codec import DecodeError, decode
 from shared.msgs import ElevatorTruth, Health, PeopleTracks, PeopleTruth, RobotTruth
 
 
+def decoding(typ, cb, lock: threading.Lock):
+    """A bus callback decoding ``typ`` and calling ``cb(msg)`` under ``lock``; undecodable
+    payloads are skipped (a truth recorder, not a service: nothing to count)."""
+
+    def on(key: str, payload: bytes) -> None:
+        try:
+            msg = decode(payload, typ, key)
+        except DecodeError:
+            return
+        with lock:
+            cb(msg)
+
+    return on
+
+
 @dataclass
 class TruthCollector:
     """Subscribes to the simulator's truth, the robot's people tracks and every Health."""
@@ -58,18 +73,7 @@ class TruthCollector:
             (keys.people(self.robot), PeopleTracks, self._on_tracks),
             (keys.health_all(), Health, self._on_health),
         ):
-            self._subs.append(self.bus.subscribe(key, self._decoding(typ, cb)))
-
-    def _decoding(self, typ, cb):
-        def on(key: str, payload: bytes) -> None:
-            try:
-                msg = decode(payload, typ, key)
-            except DecodeError:
-                return
-            with self._lock:
-                cb(msg)
-
-        return on
+            self._subs.append(self.bus.subscribe(key, decoding(typ, cb, self._lock)))
 
     def _on_robot(self, t: RobotTruth) -> None:
         self.last_truth = t
