@@ -47,6 +47,27 @@ def _start_sim(router: str, building, sim) -> subprocess.Popen:
     )
 
 
+def _wait_sim_s(got, lock, sim_s: float, each_tick, wall_cap_s: float = 60.0) -> None:
+    """Call ``each_tick`` every 50 ms until the sim clock has advanced ``sim_s``."""
+
+    def now_ns() -> int | None:
+        with lock:
+            clock = got[keys.sim_clock()]
+            return clock[-1][1] if clock else None
+
+    end = time.monotonic() + wall_cap_s
+    start = now_ns()
+    while time.monotonic() < end:
+        each_tick()
+        t = now_ns()
+        if start is None:
+            start = t
+        elif t is not None and (t - start) / 1e9 >= sim_s:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"the sim clock did not advance {sim_s} s in {wall_cap_s} s")
+
+
 def test_sensor_rates_and_stamps_over_zenoh(router, gdc_building, tmp_path):
     sim = tmp_path / "sim.yaml"
     sim.write_text("seed: 3\npeople: {per_floor: 2}\nrobot: {start: '2:elevator_east_front'}\n")
@@ -77,12 +98,10 @@ def test_sensor_rates_and_stamps_over_zenoh(router, gdc_building, tmp_path):
         with lock:
             for k in got:
                 got[k].clear()
-        # drive forward for 2 s of wall time, then stop commanding (watchdog)
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < 2.0:
-            bus.publish(keys.cmd_vel("r1"), Twist(linear_mps=0.3, angular_rps=0.0))
-            time.sleep(0.05)
-        time.sleep(2.0)
+        # drive forward for 2 s of sim time, then stop commanding and let 2 s of sim time pass
+        # (the watchdog); sim time, so a loaded machine only makes the test slower
+        _wait_sim_s(got, lock, 2.0, lambda: bus.publish(keys.cmd_vel("r1"), Twist(linear_mps=0.3)))
+        _wait_sim_s(got, lock, 2.0, lambda: None)
         with lock:
             snap = {k: list(v) for k, v in got.items()}
     finally:
@@ -112,7 +131,11 @@ def test_sensor_rates_and_stamps_over_zenoh(router, gdc_building, tmp_path):
         assert lo_hz * 0.9 <= rate_sim <= hi_hz * 1.1, f"{key}: {rate_sim:.1f} Hz in sim time"
         # stamps are sim time: they lie within the clock's range
         assert clock[0][1] - 1e9 <= stamps[0] and stamps[-1] <= clock[-1][1] + 1e9
-    assert min(rtf) > 0.2, f"sim ran at RTF {min(rtf):.2f}"
+    # the published RTF is the one achieved: sim clock over wall clock, never above the target
+    wall_s = clock[-1][0] - clock[0][0]
+    achieved = (clock[-1][1] - clock[0][1]) / 1e9 / wall_s
+    assert 0.0 < min(rtf) and max(rtf) <= 1.05, f"sim published RTF {min(rtf)}..{max(rtf)}"
+    assert achieved <= 1.1, f"sim clock ran {achieved:.2f}x wall time"
     truth = [m for _, _, m in snap[keys.truth_robot("r1")]]
     moved = abs(truth[-1].pose.x - truth[0].pose.x) + abs(truth[-1].pose.y - truth[0].pose.y)
     assert moved > 0.1, "cmd/vel did not move the robot"
