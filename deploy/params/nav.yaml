@@ -85,5 +85,6 @@ controller:
   goal_latch_m: 0.1             # within tolerance once: keep turning to the goal yaw unless 0.1 m farther
   people_slow_radius_m: 1.8
   people_speed_factor: 0.5
-  elevator_speed_factor: 0.4
+  elevator_speed_factor: 0.5
   precise_speed_factor: 0.5
+  turn_in_place_factor: 0.8     # turns in place: at least this share of w_max (people and elevator factors slow driving only)

@@ -88,13 +88,16 @@ class ControllerParams:
     local_goal_distance_m: float = 2.2  # the TEB's goal: this far along the global path
     rotate_in_place_rad: float = 1.1  # heading error to the path above which the robot turns first
     rotate_gain: float = 1.5
+    turn_in_place_factor: float = 0.8  # turns in place go at least this share of w_max: a turn
+    # sweeps only the footprint's circle, and at the elevator factor's 0.5 rad/s the turn to face
+    # the door inside a car took 6.3 s of the 13 s entry (stale data still slows it, none stops it)
     final_approach_m: float = 0.45  # inside it a proportional pose controller replaces the band
     goal_latch_m: float = 0.1  # once within tolerance, turning to the goal's yaw goes on unless the
     # pose estimate moves this much farther (Nav2's stateful goal checker): AMCL's jitter while
     # turning in a car flipped the robot between facing the door and facing the spot, 17 s round
     people_slow_radius_m: float = 1.8
     people_speed_factor: float = 0.5
-    elevator_speed_factor: float = 0.4
+    elevator_speed_factor: float = 0.5
     precise_speed_factor: float = 0.5
     elevator_zone_margin_m: float = 1.0  # the elevator zone: car polygon grown by this much
     teb_fail_limit: int = 5  # infeasible bands in a row before a forced replan and a fresh band

@@ -115,11 +115,14 @@ class TebController:
         speed_factor: float,
         period_s: float,
         bodies: np.ndarray | None = None,
+        turn_factor: float | None = None,
     ) -> DriveCommand:
+        """``turn_factor`` scales ``w_max`` for turns in place (default: as driving)."""
         c = self.cfg.controller
         t = self.cfg.teb
         vmax = t.v_max_mps * speed_factor
         wmax = t.w_max_rps * max(speed_factor, 0.5)
+        turn_wmax = wmax if turn_factor is None else t.w_max_rps * turn_factor
         x, y, yaw = pose
         d_goal = math.hypot(goal[0] - x, goal[1] - y)
         teb_ms, feasible = 0.0, True
@@ -129,15 +132,15 @@ class TebController:
             err = float(wrap_angle(goal[2] - yaw))
             if abs(err) <= yaw_tolerance_rad:
                 return DriveCommand(0.0, 0.0, "done", done=True)
-            v, w, phase = 0.0, turn_rate(c.rotate_gain, err, 0.15, wmax), "align"
+            v, w, phase = 0.0, turn_rate(c.rotate_gain, err, 0.15, turn_wmax), "align"
         elif d_goal <= c.final_approach_m:
-            v, w, phase = self._approach(pose, goal, d_goal, vmax, wmax)
+            v, w, phase = self._approach(pose, goal, d_goal, vmax, wmax, turn_wmax)
         else:
             v, w, phase, teb_ms, feasible = self._follow(
-                pose, vel, path, idx, goal, field, people, vmax, wmax
+                pose, vel, path, idx, goal, field, people, vmax, wmax, turn_wmax
             )
         v, w = limit_command(v, w, vel[0], vel[1], t, period_s, v_max=vmax)
-        w = float(np.clip(w, -wmax, wmax))
+        w = float(np.clip(w, -wmax, wmax)) if v != 0.0 else float(np.clip(w, -turn_wmax, turn_wmax))
         if not self.safe(pose, v, w, field, bodies=bodies):
             v, w, phase = *self.escape(pose, field), "blocked"
             if not self.safe(pose, v, w, field, bodies=bodies):
@@ -145,7 +148,7 @@ class TebController:
         return DriveCommand(v, w, phase, teb_ms=teb_ms, teb_feasible=feasible)
 
     def _approach(
-        self, pose, goal, d_goal: float, vmax: float, wmax: float
+        self, pose, goal, d_goal: float, vmax: float, wmax: float, turn_wmax: float
     ) -> tuple[float, float, str]:
         """The last ``final_approach_m``: turn towards the goal, then a proportional drive to it."""
         c = self.cfg.controller
@@ -153,7 +156,7 @@ class TebController:
         alpha = float(wrap_angle(math.atan2(goal[1] - y, goal[0] - x) - yaw))
         self.teb.reset()
         if abs(alpha) > 0.6:
-            return 0.0, turn_rate(c.rotate_gain, alpha, 0.2, wmax), "rotate"
+            return 0.0, turn_rate(c.rotate_gain, alpha, 0.2, turn_wmax), "rotate"
         v = min(vmax, 0.8 * d_goal + 0.05) * math.cos(alpha)
         w = float(np.clip(c.rotate_gain * alpha, -wmax, wmax))
         return v, w, "approach"
@@ -169,6 +172,7 @@ class TebController:
         people: np.ndarray,
         vmax: float,
         wmax: float,
+        turn_wmax: float,
     ) -> tuple[float, float, str, float, bool]:
         """On the way: rotation in place when the path lies behind, else the timed elastic band to
         the local goal; (v, w, phase, teb_ms, feasible)."""
@@ -180,7 +184,7 @@ class TebController:
         alpha = float(wrap_angle(math.atan2(path[ahead, 1] - y, path[ahead, 0] - x) - yaw))
         if abs(alpha) > c.rotate_in_place_rad:
             self.teb.reset()
-            return 0.0, turn_rate(c.rotate_gain, alpha, 0.3, wmax), "rotate", 0.0, True
+            return 0.0, turn_rate(c.rotate_gain, alpha, 0.3, turn_wmax), "rotate", 0.0, True
         gi, lg = local_goal(path, s, idx, c.local_goal_distance_m, goal[2])
         t0 = time.perf_counter()
         res = self.teb.step(

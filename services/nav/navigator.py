@@ -440,6 +440,8 @@ class Navigator:
         poses = self.plan.poses
         self.path_index = nearest_index(poses, pose, self.path_index)
         g = self.goal
+        c = self.cfg.controller
+        geometry_factor = goals.speed_factor(self, pose)
         cmd = self.driver.command(
             pose,
             self.vel,
@@ -450,9 +452,10 @@ class Navigator:
             g.yaw_tolerance_rad,
             field,
             self.people,
-            goals.speed_factor(self, pose) * self.limit.factor,
+            geometry_factor * self.limit.factor,
             1.0 / self.cfg.controller.control_rate_hz,
             bodies=self.bodies,
+            turn_factor=max(geometry_factor, c.turn_in_place_factor) * self.limit.factor,
         )
         if cmd.done:
             self._finish("succeed", "goal reached")

@@ -48,6 +48,7 @@ class LocalController(Protocol):
         speed_factor: float,
         period_s: float,
         bodies: np.ndarray | None = None,
+        turn_factor: float | None = None,
     ) -> DriveCommand: ...
 
     def safe(
