@@ -4,7 +4,7 @@ model_dir: models/yolov3-tiny        # fetched by `make setup`; relative to the 
 yolo_input_size: 416                 # 320 is faster, 416 sees farther
 yolo_score_threshold: 0.3
 yolo_nms_iou: 0.45
-torch_threads: 2
+torch_threads: 1                     # 2 only where the detector has a core to itself
 camera_max_rate_hz: 4.0              # detector at most 4 Hz (0: every frame); 10 Hz took a whole core under load
 scan_max_rate_hz: 10.0               # tracking at most 10 Hz (0: every 20 Hz scan): 40 ms a scan
 camera_core_fraction: 0.4

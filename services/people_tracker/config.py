@@ -24,7 +24,7 @@ class PeopleTrackerConfig:
     yolo_input_size: int = 416  # 320 or 416 (any multiple of 32)
     yolo_score_threshold: float = 0.3
     yolo_nms_iou: float = 0.45
-    torch_threads: int = 2
+    torch_threads: int = 1  # a second thread spins while it waits on a shared CPU
     camera_max_rate_hz: float = (
         4.0  # run the detector at most this often (0: every frame); bounds its CPU share
     )
@@ -78,7 +78,7 @@ class PeopleTrackerConfig:
         )
         need(0 < self.yolo_score_threshold < 1, "yolo_score_threshold", "use 0 .. 1, e.g. 0.3")
         need(0 < self.yolo_nms_iou < 1, "yolo_nms_iou", "use 0 .. 1, e.g. 0.45")
-        need(1 <= self.torch_threads <= 64, "torch_threads", "use 1 .. 64 (2 on the robot)")
+        need(1 <= self.torch_threads <= 64, "torch_threads", "use 1 .. 64 (1 beside the other services)")
         need(0 < self.camera_core_fraction <= 1, "camera_core_fraction", "use 0 .. 1, e.g. 0.4")
         need(
             self.scan_max_rate_hz >= 0, "scan_max_rate_hz", "use 0 (every scan) or a rate, e.g. 10"
