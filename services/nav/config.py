@@ -120,6 +120,9 @@ class NavConfig:
         0.0  # ... and this from every tracked person's centre, riders included (0: off:
     )
     # a phantom track, on a door jamb say, would hold the robot on the door line)
+    rider_clearance_m: float = 0.3  # ... and this from every track standing in an elevator car
+    # off its door strip (riders: the lidar sees only their legs, and riders in the car being
+    # entered have no proxemic cost; 0: off)
     amcl: AmclParams = AmclParams()
     global_costmap: CostmapParams = CostmapParams(layers=_default_global_layers())
     local_costmap: CostmapParams = CostmapParams(layers=_default_local_layers())

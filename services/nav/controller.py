@@ -116,6 +116,7 @@ class TebController:
         period_s: float,
         bodies: np.ndarray | None = None,
         turn_factor: float | None = None,
+        riders: np.ndarray | None = None,
     ) -> DriveCommand:
         """``turn_factor`` scales ``w_max`` for turns in place (default: as driving)."""
         c = self.cfg.controller
@@ -141,9 +142,11 @@ class TebController:
             )
         v, w = limit_command(v, w, vel[0], vel[1], t, period_s, v_max=vmax)
         w = float(np.clip(w, -wmax, wmax)) if v != 0.0 else float(np.clip(w, -turn_wmax, turn_wmax))
-        if not self.safe(pose, v, w, field, bodies=bodies):
+        if not self.safe(pose, v, w, field, bodies=bodies, riders=riders):
+            if phase == "align" and self.safe(pose, 0.0, -w, field, bodies=bodies, riders=riders):
+                return DriveCommand(0.0, -w, "align")  # turn the long way round, clear of them
             v, w, phase = *self.escape(pose, field), "blocked"
-            if not self.safe(pose, v, w, field, bodies=bodies):
+            if not self.safe(pose, v, w, field, bodies=bodies, riders=riders):
                 v, w = 0.0, 0.0
         return DriveCommand(v, w, phase, teb_ms=teb_ms, teb_feasible=feasible)
 
@@ -241,11 +244,13 @@ class TebController:
         field: DistanceField,
         horizon_s: float = 0.3,
         bodies: np.ndarray | None = None,
+        riders: np.ndarray | None = None,
     ) -> bool:
         """The safety stop: the footprint ``horizon_s`` ahead (and half-way) keeps
-        ``safety_margin_m`` from lethal cells and ``person_clearance_m`` from every tracked
-        person's centre (``bodies``, (N, 2): the lidar marks legs, a body is wider), or at least
-        gets no closer than it is now."""
+        ``safety_margin_m`` from lethal cells, ``person_clearance_m`` from every tracked
+        person's centre (``bodies``, (N, 2): the lidar marks legs, a body is wider) and
+        ``rider_clearance_m`` from every rider's (``riders``), or at least gets no closer than it
+        is now."""
         if v == 0.0 and w == 0.0:
             return True
         x, y, yaw = pose
@@ -263,11 +268,15 @@ class TebController:
         pred_d = footprint_clearance(field, preds, self.footprint)
         if not (pred_d >= self.cfg.safety_margin_m or pred_d > now_d):
             return False
-        if bodies is None or len(bodies) == 0 or self.cfg.person_clearance_m <= 0:
-            return True
         hl, hw = self.cfg.robot_length_m / 2, self.cfg.robot_width_m / 2
-        now_b, pred_b = (
-            footprint_body_distance(np.array([pose]), bodies, hl, hw),
-            footprint_body_distance(preds, bodies, hl, hw),
-        )
-        return pred_b >= self.cfg.person_clearance_m or pred_b > now_b
+        for points, keep in (
+            (bodies, self.cfg.person_clearance_m),
+            (riders, self.cfg.rider_clearance_m),
+        ):
+            if points is None or len(points) == 0 or keep <= 0:
+                continue
+            now_b = footprint_body_distance(np.array([pose]), points, hl, hw)
+            pred_b = footprint_body_distance(preds, points, hl, hw)
+            if not (pred_b >= keep or pred_b > now_b):
+                return False
+        return True

@@ -5,8 +5,9 @@ modification considering dynamic constraints of autonomous robots", ROBOTIK 2012
 The band is a sequence of n poses s_i = (x, y, theta) and n - 1 time intervals dT_i. The first
 pose is the robot, the last the local goal (a point of the global path); the poses between and
 every dT are optimised together as a sparse nonlinear least-squares problem (scipy
-``least_squares``, ``jac_sparsity`` = the hyper-graph of TEB's edges, bounds keep dT > 0),
-warm-started from the previous cycle's band. The edges (residuals, each weighted):
+``least_squares`` with the edges' analytic Jacobian, ``core_teb_jacobian``, or finite differences
+over the hyper-graph of TEB's edges; bounds keep dT > 0), warm-started from the previous cycle's
+band. The edges (residuals, each weighted):
 
 - time optimality:       dT_i
 - velocity limits:        v_i = +-|s_{i+1} - s_i| / dT_i in [-v_back, v_max], |w_i| <= w_max
@@ -32,6 +33,7 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import least_squares
 
+from services.nav.core_teb_jacobian import band_jacobian
 from shared.distance_field import DistanceField
 from shared.geometry import wrap_angle
 
@@ -66,6 +68,7 @@ class TebParams:
     # these offsets along the heading; the distances above are then clearances of the circles' rims.
     circle_offsets_m: tuple[float, ...] = (0.0,)
     circle_radius_m: float = 0.0
+    jacobian: str = "analytic"  # or "numeric": finite differences over the edges' sparsity
 
 
 @dataclass(frozen=True)
@@ -282,12 +285,14 @@ class TimedElasticBand:
         hi = np.concatenate([np.full(3 * m, np.inf), np.full(n - 1, 2.0)])
         z0 = np.clip(z0, lo + 1e-9, hi - 1e-9)
         sparsity = self._sparsity(n, len(ppl))
-        # kept for inspection (tests check the sparsity against the true Jacobian)
-        self.last_problem = (problem.residuals, z0, sparsity)
+        # kept for inspection (tests check both Jacobians against finite differences)
+        self.last_problem = (problem.residuals, z0, sparsity, problem.jacobian)
+        numeric = c.jacobian == "numeric"
         sol = least_squares(
             problem.residuals,
             z0,
-            jac_sparsity=sparsity,
+            jac="2-point" if numeric else problem.jacobian,
+            jac_sparsity=sparsity if numeric else None,
             bounds=(lo, hi),
             method="trf",
             max_nfev=c.max_iterations,
@@ -355,6 +360,9 @@ class _BandProblem:
         Q[0], Q[-1] = self.start, self.goal
         Q[1:-1] = z[: 3 * m].reshape(m, 3)
         return Q, z[3 * m :]
+
+    def jacobian(self, z: np.ndarray) -> sparse.csr_matrix:
+        return band_jacobian(self, z)
 
     def residuals(self, z: np.ndarray) -> np.ndarray:
         c, sw = self.cfg, self.sw
@@ -454,7 +462,10 @@ def band_feasibility(
     footprint: np.ndarray | None,
     footprint_margin_m: float,
 ) -> tuple[bool, float]:
-    """(feasible, clearance) of the band's first poses ``head``."""
+    """(feasible, clearance) of the band's first poses ``head``, and of poses between them where
+    they lie apart (TEB's interpolation: a band may put one pose before a wall and the next one
+    behind it)."""
+    head = _densify(np.asarray(head, float).reshape(-1, 3))
     if footprint is None:
         min_obs = float(field.at(head[:, :2]).min())
         return min_obs >= robot_radius_m, min_obs
@@ -464,6 +475,20 @@ def band_feasibility(
     # footprint closer than it already is stays allowed, so the robot can drive out of it.
     now_obs = footprint_clearance(field, head[:1], footprint)
     return min_obs >= min(footprint_margin_m, now_obs - 0.005), min_obs
+
+
+def _densify(poses: np.ndarray, step_m: float = 0.05) -> np.ndarray:
+    """``poses`` with poses added every ``step_m`` (at most) along each segment."""
+    if len(poses) < 2:
+        return poses
+    d = np.hypot(*np.diff(poses[:, :2], axis=0).T)
+    dyaw = wrap_angle(np.diff(poses[:, 2]))
+    out = [poses[:1]]
+    for i, k in enumerate(np.maximum(np.ceil(d / step_m).astype(int), 1)):
+        t = (np.arange(1, k + 1) / k)[:, None]
+        seg = poses[i] + t * np.array([*(poses[i + 1, :2] - poses[i, :2]), dyaw[i]])
+        out.append(seg)
+    return np.vstack(out)
 
 
 def limit_command(

@@ -74,6 +74,7 @@ class Navigator:
         self.vel = (0.0, 0.0)
         self.people = np.zeros((0, 4))
         self.bodies = np.zeros((0, 2))
+        self.riders = np.zeros((0, 2))
         self.door_open: dict[str, bool] = {}
         self.pending_initial: PoseEstimate | None = None
         self.transforms: dict = {}
@@ -145,6 +146,7 @@ class Navigator:
         self.floor_id, self.map_version = msg.floor_id, msg.version
         self.people = np.zeros((0, 4))
         self.bodies = np.zeros((0, 2))
+        self.riders = np.zeros((0, 2))
         what = "loaded"
         if est is not None and prev_floor == msg.floor_id:
             self.amcl.initialize(est[0], est[1] + np.diag([1e-4, 1e-4, 1e-5]))
@@ -274,6 +276,7 @@ class Navigator:
         people = np.array([[t.x, t.y, t.vx, t.vy] for t in msg.tracks], float).reshape(-1, 4)
         # everyone, riders included: the safety stop keeps off them
         self.bodies = people[:, :2].copy()
+        self.riders = self._riders(self.bodies)
         g = self.goal if self.state in ("active", "recovering") else None
         if g is not None and g.mode == "enter_elevator" and self.maps is not None:
             # riders standing in the car being entered: the goal spot was chosen clear of them,
@@ -287,6 +290,20 @@ class Navigator:
         self.people = people
         if self.maps is not None:
             self.maps.set_people(self.people)
+
+    def _riders(self, points: np.ndarray) -> np.ndarray:
+        """The points standing in a car of this floor, off its door strip."""
+        if self.maps is None or not len(points):
+            return np.zeros((0, 2))
+        keep = [
+            any(
+                point_in_convex(z.car_polygon, p)
+                and not point_in_convex(grow(z.door_polygon, 0.1), p)
+                for z in self.maps.zones
+            )
+            for p in points
+        ]
+        return points[keep].reshape(-1, 2)
 
     def set_transforms(self, transforms: dict) -> None:
         self.transforms = dict(transforms)
@@ -421,7 +438,9 @@ class Navigator:
             now_ns, pose, clearance(field, pose, self.cfg.robot_radius_m)
         )
         v, w = v * self.limit.factor, w * self.limit.factor
-        if not done and not self.driver.safe(pose, v, w, field, bodies=self.bodies):
+        if not done and not self.driver.safe(
+            pose, v, w, field, bodies=self.bodies, riders=self.riders
+        ):
             # the footprint would hit something: end this behaviour
             self.recovery.current, done = None, True
         if not done:
@@ -455,6 +474,7 @@ class Navigator:
             geometry_factor * self.limit.factor,
             1.0 / self.cfg.controller.control_rate_hz,
             bodies=self.bodies,
+            riders=self.riders,
             turn_factor=max(geometry_factor, c.turn_in_place_factor) * self.limit.factor,
         )
         if cmd.done:

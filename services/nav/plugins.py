@@ -49,6 +49,7 @@ class LocalController(Protocol):
         period_s: float,
         bodies: np.ndarray | None = None,
         turn_factor: float | None = None,
+        riders: np.ndarray | None = None,
     ) -> DriveCommand: ...
 
     def safe(

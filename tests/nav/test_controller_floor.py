@@ -146,6 +146,9 @@ def test_riders_in_the_car_being_entered_do_not_keep_the_robot_out(gdc_building)
     assert ctrl.people[:, :2].tolist() == [
         [-3.0, -4.5]
     ]  # the rider in the east car is left to the lidar
+    assert ctrl.riders.tolist() == [[-4.3, -1.5]]  # ... and to the safety stop's rider test
+    ctrl.on_people(PeopleTracks(floor_id="3", tracks=[Track(id=3, x=-4.775, y=-2.65)]))
+    assert ctrl.riders.shape == (0, 2)  # in the car on its door strip: not a rider
 
 
 def test_no_replanning_on_the_final_approach(gdc_building, monkeypatch):

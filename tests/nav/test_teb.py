@@ -73,7 +73,7 @@ def test_sparsity_covers_the_true_jacobian(cfg):
         field_with([(1.2, 0.4), (1.3, 0.4)]),
         np.array([[1.5, -0.6, 0.0, 0.3], [2.0, 1.0, -0.2, 0.0]]),
     )
-    fun, z0, sparsity = teb.last_problem
+    fun, z0, sparsity, _ = teb.last_problem
     z = z0 + np.random.default_rng(0).normal(0, 0.05, z0.size)
     z[-(len(teb.dts)) :] = np.abs(z[-(len(teb.dts)) :]) + 0.1
     f0 = fun(z)
@@ -87,6 +87,41 @@ def test_sparsity_covers_the_true_jacobian(cfg):
             f"variable {j} changes residuals outside the declared sparsity"
         )
     assert pattern.mean() < 0.2  # and it is sparse
+
+
+@pytest.mark.parametrize(
+    "cfg",
+    [
+        TebParams(),
+        TebParams(circle_offsets_m=(0.15, -0.15), circle_radius_m=0.34, min_obstacle_dist_m=0.1),
+    ],
+)
+def test_analytic_jacobian_matches_finite_differences(cfg):
+    teb = TimedElasticBand(cfg)
+    people = np.array([[1.5, -0.6, 0.0, 0.3], [1.0, 0.5, -0.2, 0.0]])
+    teb.step(
+        (0.0, 0.0, 0.1),
+        (0.2, 0.0),
+        (2.5, 0.3, 0.0),
+        np.array([[0.0, 0.0], [1.2, 0.1], [2.5, 0.3]]),
+        field_with([(1.2, 0.4), (1.3, 0.4), (0.6, -0.35)]),
+        people,
+    )
+    fun, z0, _, jac = teb.last_problem
+    rng = np.random.default_rng(1)
+    m = len(teb.dts)
+    for _ in range(3):
+        z = z0 + rng.normal(0, 0.05, z0.size)
+        z[-m:] = np.abs(z[-m:]) * 0.5 + 0.05  # short intervals: the limit edges are active
+        analytic = jac(z).toarray()
+        numeric = np.empty_like(analytic)
+        for j in range(z.size):
+            dz = np.zeros_like(z)
+            dz[j] = 1e-7
+            numeric[:, j] = (fun(z + dz) - fun(z - dz)) / 2e-7
+        assert analytic.shape == numeric.shape
+        np.testing.assert_allclose(analytic, numeric, atol=2e-4, rtol=1e-3)
+        assert np.count_nonzero(analytic) > 0.3 * np.count_nonzero(np.abs(numeric) > 1e-9)
 
 
 def test_free_space_commands_within_limits_and_goal_reached():
@@ -224,3 +259,31 @@ def test_the_safety_stop_keeps_off_tracked_people_riders_included():
     assert TebController(NavConfig()).safe(
         (0.0, 0.0, 0.0), 0.2, 0.0, field, bodies=rider
     )  # off by default
+
+
+def test_the_safety_stop_keeps_off_riders_by_default_and_turns_the_long_way_round():
+    """A rider beside the robot's front corner in a car: driving on or turning into them is
+    refused with the default config; the turn to face the door goes the other way."""
+    from services.nav.config import NavConfig
+    from services.nav.controller import TebController
+
+    drv, field = TebController(NavConfig()), field_with()
+    rider = np.array([[0.35, 0.55]])  # 0.25 m from the front-left corner
+    assert not drv.safe((0.0, 0.0, 0.0), 0.0, 0.8, field, riders=rider)  # the corner swings in
+    assert drv.safe((0.0, 0.0, 0.0), 0.0, -0.8, field, riders=rider)  # it swings away
+    assert drv.safe((0.0, 0.0, 0.0), 0.0, 0.8, field, bodies=rider)  # person test off by default
+    cmd = drv.command(
+        (0.0, 0.0, 0.0),
+        (0.0, 0.0),
+        np.array([[0.0, 0.0, 0.0]]),
+        0,
+        (0.0, 0.0, 1.2),  # reached, to turn left by 1.2 rad
+        0.1,
+        0.1,
+        field,
+        np.zeros((0, 4)),
+        1.0,
+        0.1,
+        riders=rider,
+    )
+    assert cmd.phase == "align" and cmd.v_mps == 0.0 and cmd.w_rps < 0.0
