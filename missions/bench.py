@@ -29,7 +29,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--people", type=int, default=4, help="people per floor (default 4)")
     p.add_argument("--no-camera", action="store_true", help="lidar-only people tracking")
     p.add_argument(
-        "--timeout-s", type=float, default=420.0, help="per-mission timeout (default 420)"
+        "--timeout-s",
+        type=float,
+        default=420.0,
+        help="per-mission timeout, mission (sim) seconds (default 420)",
     )
     p.add_argument(
         "--out-dir", default="runs/bench_mission", help="where each run's log, PNGs and report go"

@@ -67,7 +67,7 @@ def register(cli) -> None:
         "--timeout-s",
         type=float,
         default=420.0,
-        help="cancel the mission after this long (default 420)",
+        help="cancel the mission after this much mission (sim) time (default 420)",
     )
     p.add_argument(
         "--no-camera", action="store_true", help="people tracking from the lidar only (saves CPU)"

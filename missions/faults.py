@@ -50,7 +50,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="kill at most this long into the phase (default 6)",
     )
     p.add_argument(
-        "--timeout-s", type=float, default=480.0, help="per-mission timeout (default 480)"
+        "--timeout-s",
+        type=float,
+        default=480.0,
+        help="per-mission timeout, mission (sim) seconds (default 480)",
     )
     p.add_argument(
         "--out-dir", default="runs/bench_faults", help="where each run's log, PNGs and report go"

@@ -24,7 +24,7 @@ def register(cli) -> None:
         "--timeout-s",
         type=float,
         default=900.0,
-        help="cancel the mission after this long (default 900)",
+        help="cancel the mission after this much mission (sim) time (default 900)",
     )
     p.add_argument("--json", action="store_true", help="print the report as one JSON line")
 

@@ -158,6 +158,9 @@ class PlannerWatch:
             )
 
 
+WALL_TIMEOUT_FACTOR = 3.0
+
+
 def run_mission(
     bus: Bus,
     robot: str,
@@ -168,7 +171,11 @@ def run_mission(
     on_status: Callable[[TaskStatus], None] | None = None,
 ) -> dict:
     """Send the goal, follow it to its end (or the timeout: then cancel), return the report;
-    ``on_status`` sees the latest status twice a second (the faults bench kills from there)."""
+    ``on_status`` sees the latest status twice a second (the faults bench kills from there).
+
+    ``timeout_s`` is mission time (the planner's clock: sim time in a simulation), so a mission
+    on a loaded machine, whose simulator runs slower than real time, gets the same time to
+    finish; the wall clock gives up at ``WALL_TIMEOUT_FACTOR`` times it (a stalled clock)."""
     floor, location, pose = parse_target(target)
     goal_id = goal_id or f"mission-{uuid.uuid4().hex[:8]}"
     trace = MissionTrace(goal_id)
@@ -202,7 +209,9 @@ def run_mission(
                         flush=True,
                     )
                     last_line = line
-            if time.monotonic() - start > timeout_s:
+            elapsed = trace.statuses[-1].elapsed_s if trace.statuses else 0.0
+            wall = time.monotonic() - start
+            if elapsed > timeout_s or wall > WALL_TIMEOUT_FACTOR * timeout_s:
                 bus.query(keys.task_cancel(robot), TaskCancel(goal_id=goal_id), timeout_s=2.0)
                 trace.done.wait(10.0)
                 rep = trace.report()
