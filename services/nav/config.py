@@ -89,8 +89,8 @@ class ControllerParams:
     rotate_in_place_rad: float = 1.1  # heading error to the path above which the robot turns first
     rotate_gain: float = 1.5
     turn_in_place_factor: float = 0.8  # turns in place go at least this share of w_max: a turn
-    # sweeps only the footprint's circle, and at the elevator factor's 0.5 rad/s the turn to face
-    # the door inside a car took 6.3 s of the 13 s entry (stale data still slows it, none stops it)
+    # sweeps only the footprint's circle, so the people and elevator factors (which would make the
+    # turn to face the door half of a car entry) slow driving only; stale data slows turns too
     final_approach_m: float = 0.45  # inside it a proportional pose controller replaces the band
     goal_latch_m: float = 0.1  # once within tolerance, turning to the goal's yaw goes on unless the
     # pose estimate moves this much farther (Nav2's stateful goal checker): AMCL's jitter while
