@@ -526,8 +526,12 @@ class Navigator:
             self.path_index = 0
             return True
         except PlanningError as exc:
-            self._plan_failures += 1
             self._last_plan_ns = now_ns
+            if not blocked:
+                # the periodic replan found no route (a person beside the robot or at the goal,
+                # whose legs the global costmap marks), but the route held is still clear
+                return False
+            self._plan_failures += 1
             if self._plan_failures >= 3:
                 self._begin_recovery(now_ns, pose, f"no path: {exc}")
             return False

@@ -225,3 +225,35 @@ def test_the_door_closing_while_the_robot_turns_in_the_car_does_not_stop_it(gdc_
     assert all(r.phase == "align" and abs(r.w_rps) > 0.1 for r in res), [
         (r.phase, r.w_rps) for r in res
     ]
+
+
+def test_a_failed_periodic_replan_keeps_a_route_that_is_still_clear(gdc_building, monkeypatch):
+    """No route found (a person's legs at the goal, say) while the route held is clear: keep
+    driving it; the same failures with the route blocked start a recovery."""
+    from services.nav import navigator as nav_module
+    from services.nav.core_global_planner import PlanningError
+
+    b = load_building(gdc_building)
+    ctrl = Navigator(NavConfig(), b, np.random.default_rng(0))
+    ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
+    ctrl.on_initial_pose(
+        PoseEstimate(
+            floor_id="3",
+            pose=Pose2D(-5.45, -4.75, 0.025),
+            covariance=[1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-5],
+        )
+    )
+    ctrl.on_map(grid_of(b, "3"))
+    rep = ctrl.handle_goal(NavGoal(goal_id="g", floor_id="3", x=-2.6, y=-4.6, yaw=0.0), 0)
+    assert rep.accepted, rep.reason
+
+    def no_path(*_a, **_k):
+        raise PlanningError("no path: the goal is not connected to the start through free space")
+
+    monkeypatch.setattr(ctrl, "_plan_to", no_path)
+    for i in range(1, 50):  # 5 s: four periodic replans, all failing
+        ctrl.step(i * 100_000_000)
+    assert ctrl.state == "active" and not ctrl.recovery_name
+    monkeypatch.setattr(nav_module, "path_blocked", lambda *_a: True)
+    phases = [ctrl.step(i * 100_000_000).phase for i in range(50, 60)]
+    assert "recovery:relocalize" in phases, phases
