@@ -94,10 +94,14 @@ class TebController:
         self.infeasible = 0
         # the goal whose position was reached (kept across band resets)
         self._reached: tuple | None = None
+        # +1 / -1 once a blocked turn to the goal's yaw goes the long way round, kept until
+        # aligned (tried afresh each cycle, the two ways would alternate); NaN: both blocked
+        self._align_dir = 0.0
 
     def reset(self, new_goal: bool = False) -> None:
         self.teb.reset()
         self.infeasible = 0
+        self._align_dir = 0.0
         if new_goal:  # the same spot sent again (the planner's "move deeper") is driven to again
             self._reached = None
 
@@ -132,8 +136,11 @@ class TebController:
             self._reached = tuple(goal)
             err = float(wrap_angle(goal[2] - yaw))
             if abs(err) <= yaw_tolerance_rad:
+                self._align_dir = 0.0
                 return DriveCommand(0.0, 0.0, "done", done=True)
             v, w, phase = 0.0, turn_rate(c.rotate_gain, err, 0.15, turn_wmax), "align"
+            if abs(self._align_dir) == 1.0:
+                w = self._align_dir * max(abs(w), 0.3 * turn_wmax)
         elif d_goal <= c.final_approach_m:
             v, w, phase = self._approach(pose, goal, d_goal, vmax, wmax, turn_wmax)
         else:
@@ -143,8 +150,16 @@ class TebController:
         v, w = limit_command(v, w, vel[0], vel[1], t, period_s, v_max=vmax)
         w = float(np.clip(w, -wmax, wmax)) if v != 0.0 else float(np.clip(w, -turn_wmax, turn_wmax))
         if not self.safe(pose, v, w, field, bodies=bodies, riders=riders):
-            if phase == "align" and self.safe(pose, 0.0, -w, field, bodies=bodies, riders=riders):
-                return DriveCommand(0.0, -w, "align")  # turn the long way round, clear of them
+            if (
+                phase == "align"
+                and self._align_dir == 0.0
+                and self.safe(pose, 0.0, -w, field, bodies=bodies, riders=riders)
+            ):
+                # the long way round is clear: stop this cycle, turn that way from the next on
+                self._align_dir = -math.copysign(1.0, w)
+                return DriveCommand(0.0, 0.0, "align")
+            if phase == "align":
+                self._align_dir = math.nan  # both ways blocked: no more reversals for this goal
             v, w, phase = *self.escape(pose, field), "blocked"
             if not self.safe(pose, v, w, field, bodies=bodies, riders=riders):
                 v, w = 0.0, 0.0

@@ -286,4 +286,22 @@ def test_the_safety_stop_keeps_off_riders_by_default_and_turns_the_long_way_roun
         0.1,
         riders=rider,
     )
-    assert cmd.phase == "align" and cmd.v_mps == 0.0 and cmd.w_rps < 0.0
+    assert (cmd.phase, cmd.v_mps, cmd.w_rps) == ("align", 0.0, 0.0)  # stops, then turns right
+    turns = []
+    for _ in range(3):
+        cmd = drv.command(
+            (0.0, 0.0, 0.0),
+            (0.0, turns[-1] if turns else 0.0),
+            np.array([[0.0, 0.0, 0.0]]),
+            0,
+            (0.0, 0.0, 1.2),
+            0.1,
+            0.1,
+            field,
+            np.zeros((0, 4)),
+            1.0,
+            0.1,
+            riders=rider,
+        )
+        turns.append(cmd.w_rps)
+    assert all(w < 0.0 for w in turns), turns  # and keeps that way: no alternating
