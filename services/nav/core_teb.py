@@ -83,8 +83,9 @@ class TebResult:
     nfev: int
 
 
-def footprint_points(length_m: float, width_m: float, step_m: float = 0.1) -> np.ndarray:
-    """(K, 2) points along the edges of a rectangular footprint centred on the base."""
+def footprint_points(length_m: float, width_m: float, step_m: float = 0.05) -> np.ndarray:
+    """(K, 2) points along the edges of a rectangular footprint centred on the base, one per map
+    cell (5 cm): at 10 cm a wall's corner could reach between two points before either saw it."""
     hl, hw = length_m / 2, width_m / 2
     xs = np.linspace(-hl, hl, max(int(round(length_m / step_m)) + 1, 2))
     ys = np.linspace(-hw, hw, max(int(round(width_m / step_m)) + 1, 2))
