@@ -78,7 +78,7 @@ class PeopleTrackerConfig:
         )
         need(0 < self.yolo_score_threshold < 1, "yolo_score_threshold", "use 0 .. 1, e.g. 0.3")
         need(0 < self.yolo_nms_iou < 1, "yolo_nms_iou", "use 0 .. 1, e.g. 0.45")
-        need(1 <= self.torch_threads <= 64, "torch_threads", "use 1 .. 64 (1 beside the other services)")
+        need(1 <= self.torch_threads <= 64, "torch_threads", "use 1 .. 64, e.g. 1")
         need(0 < self.camera_core_fraction <= 1, "camera_core_fraction", "use 0 .. 1, e.g. 0.4")
         need(
             self.scan_max_rate_hz >= 0, "scan_max_rate_hz", "use 0 (every scan) or a rate, e.g. 10"
