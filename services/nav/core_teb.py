@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Literal
 
 import numpy as np
 from scipy import sparse
@@ -68,7 +69,7 @@ class TebParams:
     # these offsets along the heading; the distances above are then clearances of the circles' rims.
     circle_offsets_m: tuple[float, ...] = (0.0,)
     circle_radius_m: float = 0.0
-    jacobian: str = "analytic"  # or "numeric": finite differences over the edges' sparsity
+    jacobian: Literal["analytic", "numeric"] = "analytic"  # numeric: finite differences
 
 
 @dataclass(frozen=True)
