@@ -5,6 +5,7 @@ robot_length_m: 0.6             # footprint for the local planner's and the safe
 robot_width_m: 0.6
 footprint_margin_m: 0.05        # the local plan's first poses keep this from obstacle cell centres (5 cm cells)
 safety_margin_m: 0.03           # the safety stop: the footprint 0.3 s ahead keeps this
+reverse_margin_m: 0.08          # ... and this backing (behind the lidar's view only the map places walls)
 person_clearance_m: 0.0         # ... and this from every tracked person, riders too (0: off; see services/nav/README.md)
 seed: 0
 initial_floor: ""               # with initial_location: where AMCL starts (else nav/initial_pose)

@@ -116,6 +116,8 @@ class NavConfig:
         0.05  # the local plan's first poses keep this from obstacle cell centres
     )
     safety_margin_m: float = 0.03  # the safety stop: the footprint 0.3 s ahead keeps this
+    reverse_margin_m: float = 0.08  # ... this when backing: the lidar does not see behind, so
+    # there only the map places the walls, a few cm off with the pose estimate's error
     person_clearance_m: float = (
         0.0  # ... and this from every tracked person's centre, riders included (0: off:
     )

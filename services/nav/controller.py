@@ -262,10 +262,10 @@ class TebController:
         riders: np.ndarray | None = None,
     ) -> bool:
         """The safety stop: the footprint ``horizon_s`` ahead (and half-way) keeps
-        ``safety_margin_m`` from lethal cells, ``person_clearance_m`` from every tracked
-        person's centre (``bodies``, (N, 2): the lidar marks legs, a body is wider) and
-        ``rider_clearance_m`` from every rider's (``riders``), or at least gets no closer than it
-        is now."""
+        ``safety_margin_m`` (``reverse_margin_m`` backing) from lethal cells,
+        ``person_clearance_m`` from every tracked person's centre (``bodies``, (N, 2): the lidar
+        marks legs, a body is wider) and ``rider_clearance_m`` from every rider's (``riders``),
+        or at least gets no closer than it is now."""
         if v == 0.0 and w == 0.0:
             return True
         x, y, yaw = pose
@@ -281,7 +281,8 @@ class TebController:
         )
         now_d = footprint_clearance(field, np.array([pose]), self.footprint)
         pred_d = footprint_clearance(field, preds, self.footprint)
-        if not (pred_d >= self.cfg.safety_margin_m or pred_d > now_d):
+        margin = self.cfg.reverse_margin_m if v < 0.0 else self.cfg.safety_margin_m
+        if not (pred_d >= margin or pred_d > now_d):
             return False
         hl, hw = self.cfg.robot_length_m / 2, self.cfg.robot_width_m / 2
         for points, keep in (

@@ -305,3 +305,18 @@ def test_the_safety_stop_keeps_off_riders_by_default_and_turns_the_long_way_roun
         )
         turns.append(cmd.w_rps)
     assert all(w < 0.0 for w in turns), turns  # and keeps that way: no alternating
+
+
+def test_backing_keeps_the_wider_reverse_margin():
+    """Behind the robot only the map places the walls: backing keeps ``reverse_margin_m``."""
+    from services.nav.config import NavConfig
+    from services.nav.controller import TebController
+
+    wall = [(-0.45, y) for y in np.arange(-1.0, 1.0, 0.05)]  # cell centres at x = -0.425
+    drv, field = TebController(NavConfig()), field_with(wall)
+    # at x = -0.02 the back edge is 0.105 m from them; 0.3 s at 0.15 m/s backing leaves 0.06
+    assert drv.safe((-0.02, 0.0, 0.0), 0.1, 0.0, field)  # away from the wall
+    assert not drv.safe((-0.02, 0.0, 0.0), -0.15, 0.0, field)  # 0.06 < 0.08
+    assert drv.safe((0.1, 0.0, 0.0), -0.15, 0.0, field)  # 0.225 -> 0.18: fine
+    forward_margin = TebController(NavConfig(reverse_margin_m=0.03))
+    assert forward_margin.safe((-0.02, 0.0, 0.0), -0.15, 0.0, field)  # 0.06 >= 0.03
