@@ -93,3 +93,16 @@ def fit_rigid_2d(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = 
     tx = mu_d[0] - (c * mu_s[0] - s * mu_s[1])
     ty = mu_d[1] - (s * mu_s[0] + c * mu_s[1])
     return SE2(float(tx), float(ty), yaw)
+
+
+def segment_offsets(p: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """(N, 2) vectors from each point of ``p``'s nearest point on the polyline (M, 2) ``path``
+    to the point."""
+    if len(path) == 1:
+        return p - path[0]
+    a = path[:-1][None, :, :]
+    ab = (path[1:] - path[:-1])[None, :, :]
+    ap = p[:, None, :] - a
+    t = np.clip(np.sum(ap * ab, axis=2) / np.maximum(np.sum(ab * ab, axis=2), 1e-12), 0.0, 1.0)
+    d = ap - t[..., None] * ab
+    return d[np.arange(len(p)), np.argmin(np.sum(d * d, axis=2), axis=1)]

@@ -36,7 +36,7 @@ from scipy.optimize import least_squares
 
 from services.nav.core_teb_jacobian import band_jacobian
 from shared.distance_field import DistanceField
-from shared.geometry import wrap_angle
+from shared.geometry import segment_offsets, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -115,14 +115,8 @@ def _penalty(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
 
 def _segment_distance(p: np.ndarray, path: np.ndarray) -> np.ndarray:
     """Distance from each point of (N, 2) ``p`` to the polyline (M, 2) ``path``."""
-    if len(path) == 1:
-        return np.hypot(*(p - path[0]).T)
-    a = path[:-1][None, :, :]
-    ab = (path[1:] - path[:-1])[None, :, :]
-    ap = p[:, None, :] - a
-    t = np.clip(np.sum(ap * ab, axis=2) / np.maximum(np.sum(ab * ab, axis=2), 1e-12), 0.0, 1.0)
-    d = ap - t[..., None] * ab
-    return np.sqrt(np.min(np.sum(d * d, axis=2), axis=1))
+    d = segment_offsets(p, path)
+    return np.hypot(d[:, 0], d[:, 1])
 
 
 class TimedElasticBand:

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy import sparse
 
-from shared.geometry import wrap_angle
+from shared.geometry import segment_offsets, wrap_angle
 
 if TYPE_CHECKING:
     from services.nav.core_teb import _BandProblem
@@ -134,18 +134,9 @@ def _kinematics(p: _BandProblem, Q, d, proj) -> sparse.csr_matrix:
 
 
 def _segment_direction(pts: np.ndarray, path: np.ndarray) -> np.ndarray:
-    """Unit vectors from each point's nearest point on the polyline to the point (the gradient of
-    ``core_teb._segment_distance``); zero on the path."""
-    if len(path) == 1:
-        diff = pts - path[0]
-    else:
-        a = path[:-1][None, :, :]
-        ab = (path[1:] - path[:-1])[None, :, :]
-        ap = pts[:, None, :] - a
-        t = np.clip(np.sum(ap * ab, axis=2) / np.maximum(np.sum(ab * ab, axis=2), 1e-12), 0, 1)
-        dd = ap - t[..., None] * ab
-        best = np.argmin(np.sum(dd * dd, axis=2), axis=1)
-        diff = dd[np.arange(len(pts)), best]
+    """Unit vectors of ``segment_offsets`` (the gradient of the path distance); zero on
+    the path."""
+    diff = segment_offsets(pts, path)
     norm = np.hypot(diff[:, 0], diff[:, 1])
     return np.where(norm[:, None] > 1e-12, diff / np.maximum(norm, 1e-12)[:, None], 0.0)
 
@@ -164,8 +155,9 @@ def _clearance(p: _BandProblem, Q: np.ndarray) -> sparse.csr_matrix:
     out = _Triplets(n)
     for k, o in enumerate(offsets):
         pts = np.column_stack([inner[:, 0] + o * ci, inner[:, 1] + o * si])
-        _, g = p.field.at_with_gradient(pts)
-        dobs = p.field.at(pts) - c.circle_radius_m
+        # off the raster the two lookups differ, but the gradient there is zero anyway
+        dist, g = p.field.at_with_gradient(pts)
+        dobs = dist - c.circle_radius_m
         dth = g[:, 0] * (-o * si) + g[:, 1] * (o * ci)
         for row0, weight, limit in (
             (k, sw["w_obstacle"], c.min_obstacle_dist_m),

@@ -220,3 +220,15 @@ def point_in_convex(poly: np.ndarray, xy) -> bool:
     r = np.asarray(xy, float)[None, :2] - p
     cross = e[:, 0] * r[:, 1] - e[:, 1] * r[:, 0]
     return bool(np.all(cross >= 0) or np.all(cross <= 0))
+
+
+def riders_in_cars(zones, points: np.ndarray) -> np.ndarray:
+    """The (N, 2) ``points`` standing in a car of ``zones``, off its door strip."""
+    keep = [
+        any(
+            point_in_convex(z.car_polygon, p) and not point_in_convex(grow(z.door_polygon, 0.1), p)
+            for z in zones
+        )
+        for p in points
+    ]
+    return points[keep].reshape(-1, 2)

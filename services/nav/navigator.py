@@ -32,6 +32,7 @@ from services.nav.costmaps import (
     grow,
     map_with_cars,
     point_in_convex,
+    riders_in_cars,
 )
 from services.nav.goal_chart import GoalChart
 from services.nav.plugins import make_controller, make_planner
@@ -276,7 +277,9 @@ class Navigator:
         people = np.array([[t.x, t.y, t.vx, t.vy] for t in msg.tracks], float).reshape(-1, 4)
         # everyone, riders included: the safety stop keeps off them
         self.bodies = people[:, :2].copy()
-        self.riders = self._riders(self.bodies)
+        self.riders = (
+            riders_in_cars(self.maps.zones, self.bodies) if self.maps else np.zeros((0, 2))
+        )
         g = self.goal if self.state in ("active", "recovering") else None
         if g is not None and g.mode == "enter_elevator" and self.maps is not None:
             # riders standing in the car being entered: the goal spot was chosen clear of them,
@@ -290,20 +293,6 @@ class Navigator:
         self.people = people
         if self.maps is not None:
             self.maps.set_people(self.people)
-
-    def _riders(self, points: np.ndarray) -> np.ndarray:
-        """The points standing in a car of this floor, off its door strip."""
-        if self.maps is None or not len(points):
-            return np.zeros((0, 2))
-        keep = [
-            any(
-                point_in_convex(z.car_polygon, p)
-                and not point_in_convex(grow(z.door_polygon, 0.1), p)
-                for z in self.maps.zones
-            )
-            for p in points
-        ]
-        return points[keep].reshape(-1, 2)
 
     def set_transforms(self, transforms: dict) -> None:
         self.transforms = dict(transforms)

@@ -151,20 +151,23 @@ def test_riders_in_the_car_being_entered_do_not_keep_the_robot_out(gdc_building)
     assert ctrl.riders.shape == (0, 2)  # in the car on its door strip: not a rider
 
 
-def test_no_replanning_on_the_final_approach(gdc_building, monkeypatch):
-    from services.nav.core_global_planner import PlanningError
-
-    b = load_building(gdc_building)
+def localised(b, pose: tuple[float, float, float]) -> Navigator:
+    """A navigator with floor 3's map, localised at ``pose``."""
     ctrl = Navigator(NavConfig(), b, np.random.default_rng(0))
     ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
     ctrl.on_initial_pose(
         PoseEstimate(
-            floor_id="3",
-            pose=Pose2D(-4.775, -2.15, 0.0),
-            covariance=list(np.diag([1e-4, 1e-4, 1e-5]).ravel()),
+            floor_id="3", pose=Pose2D(*pose), covariance=list(np.diag([1e-4, 1e-4, 1e-5]).ravel())
         )
     )
     ctrl.on_map(grid_of(b, "3"))
+    return ctrl
+
+
+def test_no_replanning_on_the_final_approach(gdc_building, monkeypatch):
+    from services.nav.core_global_planner import PlanningError
+
+    ctrl = localised(load_building(gdc_building), (-4.775, -2.15, 0.0))
     ctrl.on_door(DoorState(elevator_id="east", floor_id="3", state="open"))
     rep = ctrl.handle_goal(
         NavGoal(
@@ -233,17 +236,7 @@ def test_a_failed_periodic_replan_keeps_a_route_that_is_still_clear(gdc_building
     from services.nav import navigator as nav_module
     from services.nav.core_global_planner import PlanningError
 
-    b = load_building(gdc_building)
-    ctrl = Navigator(NavConfig(), b, np.random.default_rng(0))
-    ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
-    ctrl.on_initial_pose(
-        PoseEstimate(
-            floor_id="3",
-            pose=Pose2D(-5.45, -4.75, 0.025),
-            covariance=[1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-5],
-        )
-    )
-    ctrl.on_map(grid_of(b, "3"))
+    ctrl = localised(load_building(gdc_building), (-5.45, -4.75, 0.025))
     rep = ctrl.handle_goal(NavGoal(goal_id="g", floor_id="3", x=-2.6, y=-4.6, yaw=0.0), 0)
     assert rep.accepted, rep.reason
 

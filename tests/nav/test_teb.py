@@ -56,6 +56,20 @@ def drive(
     return log, pose
 
 
+def solved_band(cfg, obstacles, people) -> TimedElasticBand:
+    """A band after one cycle past ``obstacles`` and ``people`` (its problem kept for checks)."""
+    teb = TimedElasticBand(cfg)
+    teb.step(
+        (0.0, 0.0, 0.1),
+        (0.2, 0.0),
+        (2.5, 0.3, 0.0),
+        np.array([[0.0, 0.0], [1.2, 0.1], [2.5, 0.3]]),
+        field_with(obstacles),
+        np.array(people, float),
+    )
+    return teb
+
+
 @pytest.mark.parametrize(
     "cfg",
     [
@@ -64,15 +78,7 @@ def drive(
     ],
 )
 def test_sparsity_covers_the_true_jacobian(cfg):
-    teb = TimedElasticBand(cfg)
-    teb.step(
-        (0.0, 0.0, 0.1),
-        (0.2, 0.0),
-        (2.5, 0.3, 0.0),
-        np.array([[0.0, 0.0], [1.2, 0.1], [2.5, 0.3]]),
-        field_with([(1.2, 0.4), (1.3, 0.4)]),
-        np.array([[1.5, -0.6, 0.0, 0.3], [2.0, 1.0, -0.2, 0.0]]),
-    )
+    teb = solved_band(cfg, [(1.2, 0.4), (1.3, 0.4)], [[1.5, -0.6, 0.0, 0.3], [2.0, 1.0, -0.2, 0.0]])
     fun, z0, sparsity, _ = teb.last_problem
     z = z0 + np.random.default_rng(0).normal(0, 0.05, z0.size)
     z[-(len(teb.dts)) :] = np.abs(z[-(len(teb.dts)) :]) + 0.1
@@ -97,15 +103,10 @@ def test_sparsity_covers_the_true_jacobian(cfg):
     ],
 )
 def test_analytic_jacobian_matches_finite_differences(cfg):
-    teb = TimedElasticBand(cfg)
-    people = np.array([[1.5, -0.6, 0.0, 0.3], [1.0, 0.5, -0.2, 0.0]])
-    teb.step(
-        (0.0, 0.0, 0.1),
-        (0.2, 0.0),
-        (2.5, 0.3, 0.0),
-        np.array([[0.0, 0.0], [1.2, 0.1], [2.5, 0.3]]),
-        field_with([(1.2, 0.4), (1.3, 0.4), (0.6, -0.35)]),
-        people,
+    teb = solved_band(
+        cfg,
+        [(1.2, 0.4), (1.3, 0.4), (0.6, -0.35)],
+        [[1.5, -0.6, 0.0, 0.3], [1.0, 0.5, -0.2, 0.0]],
     )
     fun, z0, _, jac = teb.last_problem
     rng = np.random.default_rng(1)
