@@ -14,7 +14,7 @@ from typing import ClassVar
 import yaml
 
 from services.elevator_monitor.core_door import DoorParams
-from services.elevator_monitor.core_floor import FloorParams
+from services.elevator_monitor.core_floor_params import FloorParams
 from shared.config import ConfigError, check_units, need
 
 DEFAULT_PRESSURE_PER_FLOOR_PA = 48.0  # the paper's value (Sec. IV)

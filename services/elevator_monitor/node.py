@@ -24,7 +24,8 @@ import numpy as np
 
 from services.elevator_monitor.config import MonitorConfig
 from services.elevator_monitor.core_door import DoorMonitor
-from services.elevator_monitor.core_floor import FloorEstimate, FloorMonitor
+from services.elevator_monitor.core_floor import FloorMonitor
+from services.elevator_monitor.core_floor_params import FloorEstimate
 from services.elevator_monitor.spec import SPEC
 from shared import keys
 from shared.building import Building

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.elevator_monitor.core_floor import FloorMonitor, FloorParams, RideStage
+from services.elevator_monitor.core_floor import FloorMonitor
 from services.elevator_monitor.core_floor_chart import FloorChart, TransitionNotAllowed
+from services.elevator_monitor.core_floor_params import FloorParams, RideStage
 
 DT = 0.1
 PPF = 48.0
