@@ -311,10 +311,15 @@ class ZenohBus:
 
     def router_connected(self) -> bool:
         """Whether this client session has a router (the link state in every service's Health)."""
+        return bool(self.router_ids())
+
+    def router_ids(self) -> frozenset[str]:
+        """The zenoh ids of the routers this session holds; a restarted router comes back with
+        a new id, so a change shows an outage shorter than the link watch's sampling."""
         try:
-            return bool(list(self.session.info.routers_zid()))
+            return frozenset(str(z) for z in self.session.info.routers_zid())
         except Exception:  # noqa: BLE001 - a closed session has no link
-            return False
+            return frozenset()
 
     @classmethod
     def peer(cls, listen: Iterable[str] = (), connect: Iterable[str] = ()) -> ZenohBus:

@@ -20,22 +20,36 @@ from shared.node import run_periodic
 
 
 class LinkWatch:
-    """Router link state of a client bus, sampled at most once a second."""
+    """Router link state of a client bus, sampled at most once a second. A router that restarts
+    between two samples is seen by its new id and counts as an outage too."""
 
     def __init__(self, bus: Any, stats: Any, log: logging.Logger) -> None:
         self.bus, self.stats, self.log = bus, stats, log
         self._next = 0.0
+        self._ids: frozenset[str] = frozenset()
+        ids = getattr(bus, "router_ids", None)
         probe = getattr(bus, "router_connected", None)
-        self._probe = probe if callable(probe) else None
+        if callable(ids):
+            self._probe = ids
+        elif callable(probe):
+            self._probe = lambda: frozenset({"router"}) if probe() else frozenset()
+        else:
+            self._probe = None
 
     def check(self, service: Any) -> None:
         now = time.monotonic()
         if self._probe is None or now < self._next:
             return
         self._next = now + 1.0
-        up, before = self._probe(), self.stats.link_up
-        if up == before:
+        ids, before_ids = self._probe(), self._ids
+        self._ids = ids
+        up, before = bool(ids), self.stats.link_up
+        missed = bool(up and before and before_ids and not ids & before_ids)
+        if up == before and not missed:
             return
+        if missed:
+            self.stats.set_link(False)
+            self.log.warning("the router restarted (outage %d)", self.stats.link_outages)
         self.stats.set_link(up)
         if before is None:
             return

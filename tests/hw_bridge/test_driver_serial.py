@@ -120,7 +120,7 @@ def test_kobuki_odometry_commands_watchdog_and_reconnect(tmp_path):
         until(lambda: False, feed, 0.2)
         odo = d.read(0)
         assert odo.pose.x == pytest.approx(robot.x, abs=0.01) and abs(odo.pose.y) < 0.01
-        assert d.health().info == "Kobuki fw 1.2.0"
+        assert until(lambda: d.health().info == "Kobuki fw 1.2.0", feed)  # its reply may come late
         emu.corrupt(2)
         until(lambda: False, feed, 0.2)
         assert d.health().malformed == 2
