@@ -4,9 +4,9 @@
   passable only while that door is open (the robot must not plan through a closed door, and
   the car is a room that exists only while its door is open). Door and car geometry come from
   the building file (``Door.car_polygon``).
-- ``ObstacleLayer``: lidar marking and ray-traced clearing (Bresenham-equivalent sampling at
-  sub-cell steps, vectorised over all beams), kept in the layer's own grid and merged with
-  ``max`` as Nav2's ``updateWithMax``.
+- ``ObstacleLayer``: lidar marking and clearing (polar: a cell seen nearer than its beam's
+  return is free), kept in the layer's own grid and merged with ``max`` as Nav2's
+  ``updateWithMax``.
 Pure: no clock, no bus.
 """
 
@@ -245,15 +245,54 @@ def speckles(ranges: np.ndarray, angles: np.ndarray, gap_m: float) -> np.ndarray
     return np.isfinite(r) & ~near_prev & ~near_next
 
 
+@dataclass(frozen=True)
+class _PendingScan:
+    sensor: np.ndarray  # (x, y, yaw) in the costmap's frame
+    angles: np.ndarray  # beam angles in the sensor's frame, increasing
+    reach: np.ndarray  # how far each beam saw free space [m]
+    hits: np.ndarray  # (K, 2) returns to mark
+
+    def seen_free(self, master: Costmap2D) -> np.ndarray:
+        """(N, 2) (row, col) of the cells in the field of view whose centre lies at least one
+        cell nearer the sensor than its beam's reach (a ray stops short of its return's cell)."""
+        a, reach = self.angles, self.reach
+        if not len(a):
+            return np.zeros((0, 2), np.int64)
+        res = master.resolution_m
+        x, y, yaw = self.sensor
+        span = float(reach.max())
+        lo = master.world_to_cell(np.array([x - span, y - span]))
+        hi = master.world_to_cell(np.array([x + span, y + span]))
+        r0, c0 = max(int(lo[0]), 0), max(int(lo[1]), 0)
+        r1, c1 = min(int(hi[0]) + 1, master.height), min(int(hi[1]) + 1, master.width)
+        if r0 >= r1 or c0 >= c1:
+            return np.zeros((0, 2), np.int64)
+        rows, cols = np.mgrid[r0:r1, c0:c1]
+        dx = master.origin_xy[0] + (cols + 0.5) * res - x
+        dy = master.origin_xy[1] + (rows + 0.5) * res - y
+        bearing = (np.arctan2(dy, dx) - yaw + np.pi) % (2 * np.pi) - np.pi
+        if len(a) > 1:
+            half = (a[-1] - a[0]) / (len(a) - 1) / 2
+            k = np.clip(np.searchsorted(a, bearing), 1, len(a) - 1)
+            k -= (bearing - a[k - 1]) < (a[k] - bearing)  # the nearer beam of the two
+        else:
+            half, k = res / span, np.zeros(bearing.shape, np.int64)  # one cell wide at its reach
+        in_view = (bearing >= a[0] - half) & (bearing <= a[-1] + half)
+        free = in_view & (np.hypot(dx, dy) < reach[k] - res)
+        return np.column_stack([rows[free], cols[free]])
+
+
 class ObstacleLayer:
-    """Lidar marking and ray-traced clearing into the layer's own grid."""
+    """Lidar marking and clearing into the layer's own grid. Clearing is polar: a cell whose
+    centre is at least a cell nearer the sensor than its bearing's beam reached is seen free.
+    That is Nav2's ray casting done per cell instead of per ray step, so its cost is the cells
+    within the raytrace range, not beams x steps (1081 beams x 140 steps: 15 ms a scan)."""
 
     def __init__(
         self,
         name: str = "obstacle",
         obstacle_max_range_m: float = 5.0,
         raytrace_max_range_m: float = 6.0,
-        step_fraction: float = 0.7,
         speckle_gap_m: float = 0.15,
         wall_tolerance_m: float = 0.0,
     ) -> None:
@@ -267,18 +306,18 @@ class ObstacleLayer:
         )
         self.obstacle_max_range_m = obstacle_max_range_m
         self.raytrace_max_range_m = raytrace_max_range_m
-        self.step_fraction = step_fraction
         self.grid: np.ndarray | None = None
-        self._pending: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self._pending: list[_PendingScan] = []
         self._full = False
 
     def add_scan(
         self, sensor_xyyaw: tuple[float, float, float], ranges: np.ndarray, angles: np.ndarray
     ) -> None:
         """Queue one scan: sensor pose in the costmap's frame, ranges [m] (inf/NaN = no return),
-        beam angles [rad]."""
+        beam angles [rad] in the sensor's frame."""
         r = np.asarray(ranges, float)
-        a = np.asarray(angles, float) + sensor_xyyaw[2]
+        rel = np.asarray(angles, float)
+        a = rel + sensor_xyyaw[2]
         hit = np.isfinite(r) & (r > 0) & (r <= self.obstacle_max_range_m)
         if self.speckle_gap_m > 0 and len(r) > 2:
             hit &= ~speckles(r, a, self.speckle_gap_m)
@@ -287,10 +326,14 @@ class ObstacleLayer:
             np.minimum(r, self.raytrace_max_range_m),
             self.raytrace_max_range_m,
         )
-        ends = np.stack(
-            [sensor_xyyaw[0] + reach * np.cos(a), sensor_xyyaw[1] + reach * np.sin(a)], axis=-1
+        hits = np.stack(
+            [sensor_xyyaw[0] + r[hit] * np.cos(a[hit]), sensor_xyyaw[1] + r[hit] * np.sin(a[hit])],
+            axis=-1,
         )
-        self._pending.append((np.array(sensor_xyyaw[:2], float), ends, hit))
+        order = np.argsort(rel, kind="stable")
+        self._pending.append(
+            _PendingScan(np.array(sensor_xyyaw, float), rel[order], reach[order], hits)
+        )
 
     def match_size(self, master: Costmap2D) -> None:
         self.grid = np.full(master.data.shape, NO_INFORMATION, np.uint8)
@@ -306,23 +349,13 @@ class ObstacleLayer:
         if self._full:
             self._full = False
             bounds = master.full_bounds()
-        res = master.resolution_m
-        for origin, ends, hit in self._pending:
-            seg = ends - origin
-            length = np.hypot(seg[:, 0], seg[:, 1])
-            step = res * self.step_fraction
-            n = max(int(np.ceil(length.max() / step)) if len(length) else 0, 1)
-            t = np.arange(n) * step  # distances along each ray
-            keep = t[None, :] < (length[:, None] - res)  # stop short of the end cell
-            unit = seg / np.maximum(length, 1e-9)[:, None]
-            pts = origin + unit[:, None, :] * t[None, :, None]
-            rc = master.world_to_cell(pts[keep])
-            ok = master.in_bounds(rc)
-            self.grid[rc[ok, 0], rc[ok, 1]] = FREE
-            hrc = master.world_to_cell(ends[hit])
-            hok = master.in_bounds(hrc)
-            self.grid[hrc[hok, 0], hrc[hok, 1]] = LETHAL
-            allrc = np.vstack([rc[ok], hrc[hok], master.world_to_cell(origin[None, :])])
+        for scan in self._pending:
+            free = scan.seen_free(master)
+            self.grid[free[:, 0], free[:, 1]] = FREE
+            hrc = master.world_to_cell(scan.hits)
+            hrc = hrc[master.in_bounds(hrc)]
+            self.grid[hrc[:, 0], hrc[:, 1]] = LETHAL
+            allrc = np.vstack([free, hrc, master.world_to_cell(scan.sensor[None, :2])])
             allrc = allrc[master.in_bounds(allrc)]
             if len(allrc):
                 bounds = bounds.union(

@@ -133,6 +133,28 @@ def test_obstacle_layer_marks_and_clears_along_rays():
     assert (ob.grid == NO_INFORMATION).all()
 
 
+def test_obstacle_layer_clears_what_the_beams_saw_and_not_the_shadow_or_behind():
+    # a 270 degree scan in an 8 m x 8 m grid, a round pillar 1.5 m ahead of the sensor
+    g = np.zeros((80, 80), np.int8)
+    ob = ObstacleLayer(obstacle_max_range_m=3.0, raytrace_max_range_m=3.0, speckle_gap_m=0.0)
+    cm = LayeredCostmap(master_for(g), [ob])
+    sensor = (4.05, 4.05, 0.0)
+    ang = np.linspace(-0.75 * math.pi, 0.75 * math.pi, 1081)
+    cx, cy, radius = 1.5, 0.0, 0.2  # pillar centre in the sensor frame
+    b = cx * np.cos(ang) + cy * np.sin(ang)
+    disc = b**2 - (cx**2 + cy**2 - radius**2)
+    r = np.where(disc >= 0, b - np.sqrt(np.maximum(disc, 0)), np.inf)
+    r = np.where((disc >= 0) & (b > 0), r, np.inf)
+    ob.add_scan(sensor, r, ang)
+    cm.update(sensor[:2] + (0.0,))
+    grid = ob.grid
+    assert grid[40, 40 + 13] == LETHAL  # the pillar's face, 1.3 m ahead
+    assert (grid[40, 41:52] == FREE).all()  # the way to it
+    assert (grid[40, 56:70] == NO_INFORMATION).all()  # its shadow
+    assert (grid[60, 40] == FREE) and (grid[40, 20] == NO_INFORMATION)  # left in view; behind not
+    assert grid[40 + 28, 40] == FREE and grid[40 + 30, 40] == NO_INFORMATION  # 3 m: out of range
+
+
 def test_obstacle_layer_never_clears_static_walls():
     g = room()
     st, ob = StaticLayer(), ObstacleLayer(speckle_gap_m=0.0)
