@@ -46,6 +46,11 @@ import yaml
 
 from shared.net import DEFAULT_ENDPOINT
 
+# Every service's numpy/scipy math on one thread: OpenBLAS otherwise starts a thread per core
+# that spins waiting for work, and on a 2-core robot computer the services then take the cores
+# from each other (a program's own ``environment`` may set other values).
+ONE_THREAD_MATH = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
 
 class DeployError(ValueError):
     """A deployment file that cannot be used; names the file, the field and a fix."""
@@ -400,7 +405,7 @@ def supervisord_conf(d: Deployment) -> str:
         "",
     ]
     for p in d.programs:
-        env = {"PYTHONUNBUFFERED": "1", **p.environment}
+        env = {"PYTHONUNBUFFERED": "1", **ONE_THREAD_MATH, **p.environment}
         lines += [
             f"[program:{p.name}]",
             f"command={p.command}",
