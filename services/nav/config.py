@@ -101,6 +101,8 @@ class ControllerParams:
     precise_speed_factor: float = 0.5
     elevator_zone_margin_m: float = 1.0  # the elevator zone: car polygon grown by this much
     teb_fail_limit: int = 5  # infeasible bands in a row before a forced replan and a fresh band
+    brake_decel_mps2: float = 1.0  # the base's braking (the sim's robot: 1.0): the safety stop
+    # looks ahead until the robot could have stopped after the next command
     pose_publish_period_s: float = 0.1
     status_publish_period_s: float = 0.5
 

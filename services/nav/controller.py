@@ -1,13 +1,16 @@
 """Turns the global path into (v, w) each control cycle: the timed elastic band on the way,
 rotation in place when the path lies behind, a proportional pose controller for the last
 ``final_approach_m``, rotation to the goal's yaw at the end, and a safety stop when the
-command's 0.3 s prediction would put the robot's disc in a lethal cell. Pure.
+command's prediction would bring the footprint too near a lethal cell. The prediction runs
+until the robot could have stopped after the next command: the longest recent interval between
+control cycles (a replan, a busy machine) plus the braking time, at least 0.3 s. Pure.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,12 +89,33 @@ def local_goal(
     return gi, (float(path[gi, 0]), float(path[gi, 1]), gyaw)
 
 
+class CycleGaps:
+    """The longest interval between control cycles over the last ``window_s`` of the clock:
+    for how long a command may stand before the next one replaces it."""
+
+    def __init__(self, window_s: float = 5.0, cap_s: float = 1.0) -> None:
+        self.window_s, self.cap_s = window_s, cap_s
+        self._gaps: deque[tuple[int, float]] = deque()
+        self._last_ns: int | None = None
+
+    def note(self, now_ns: int) -> None:
+        if self._last_ns is not None and now_ns > self._last_ns:
+            self._gaps.append((now_ns, min((now_ns - self._last_ns) / 1e9, self.cap_s)))
+        self._last_ns = now_ns
+        while self._gaps and (now_ns - self._gaps[0][0]) / 1e9 > self.window_s:
+            self._gaps.popleft()
+
+    def longest(self) -> float:
+        return max((g for _, g in self._gaps), default=0.0)
+
+
 class TebController:
     def __init__(self, cfg: NavConfig) -> None:
         self.cfg = cfg
         self.teb = TimedElasticBand(cfg.teb)
         self.footprint = footprint_points(cfg.robot_length_m, cfg.robot_width_m)
         self.infeasible = 0
+        self.gaps = CycleGaps()
         # the goal whose position was reached (kept across band resets)
         self._reached: tuple | None = None
         # +1 / -1 once a blocked turn to the goal's yaw goes the long way round, kept until
@@ -149,7 +173,11 @@ class TebController:
             )
         v, w = limit_command(v, w, vel[0], vel[1], t, period_s, v_max=vmax)
         w = float(np.clip(w, -wmax, wmax)) if v != 0.0 else float(np.clip(w, -turn_wmax, turn_wmax))
-        if not self.safe(pose, v, w, field, bodies=bodies, riders=riders):
+        for scale in (1.0, 0.6, 0.3):  # slower where the full speed could not stop in time
+            if self.safe(pose, v * scale, w * scale, field, bodies=bodies, riders=riders):
+                v, w = v * scale, w * scale
+                break
+        else:
             if (
                 phase == "align"
                 and self._align_dir == 0.0
@@ -251,32 +279,41 @@ class TebController:
                     best, best_d = (v, w), d
         return best
 
+    def note_cycle(self, now_ns: int) -> None:
+        """Called every control cycle: the intervals set how far ahead the safety stop looks."""
+        self.gaps.note(now_ns)
+
+    def stop_horizon_s(self, v: float) -> float:
+        """How long a command at ``v`` acts: until the next command (the longest recent cycle
+        interval) and then the braking to a stop; at least 0.3 s."""
+        brake = abs(v) / (2.0 * self.cfg.controller.brake_decel_mps2)
+        return max(0.3, self.gaps.longest() + brake)
+
     def safe(
         self,
         pose,
         v: float,
         w: float,
         field: DistanceField,
-        horizon_s: float = 0.3,
+        horizon_s: float | None = None,
         bodies: np.ndarray | None = None,
         riders: np.ndarray | None = None,
     ) -> bool:
-        """The safety stop: the footprint ``horizon_s`` ahead (and half-way) keeps
-        ``safety_margin_m`` (``reverse_margin_m`` backing) from lethal cells,
+        """The safety stop: the footprint over ``horizon_s`` (default: ``stop_horizon_s(v)``)
+        keeps ``safety_margin_m`` (``reverse_margin_m`` backing) from lethal cells,
         ``person_clearance_m`` from every tracked person's centre (``bodies``, (N, 2): the lidar
         marks legs, a body is wider) and ``rider_clearance_m`` from every rider's (``riders``),
         or at least gets no closer than it is now."""
         if v == 0.0 and w == 0.0:
             return True
+        horizon = self.stop_horizon_s(v) if horizon_s is None else horizon_s
         x, y, yaw = pose
-        preds = np.array(
+        hs = np.linspace(0.0, horizon, max(2, math.ceil(horizon / 0.15)) + 1)[1:]
+        preds = np.column_stack(
             [
-                [
-                    x + v * h * math.cos(yaw + w * h / 2),
-                    y + v * h * math.sin(yaw + w * h / 2),
-                    yaw + w * h,
-                ]
-                for h in (horizon_s / 2, horizon_s)
+                x + v * hs * np.cos(yaw + w * hs / 2),
+                y + v * hs * np.sin(yaw + w * hs / 2),
+                yaw + w * hs,
             ]
         )
         now_d = footprint_clearance(field, np.array([pose]), self.footprint)

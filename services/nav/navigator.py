@@ -377,6 +377,7 @@ class Navigator:
 
     def step(self, now_ns: int) -> StepResult:
         self._last_step_ns = now_ns
+        self.driver.note_cycle(now_ns)
         self.limit = speed_limit(*self._input_ages(now_ns), self.cfg.freshness)
         if self._lease_expired(now_ns):
             return StepResult(phase="canceled")

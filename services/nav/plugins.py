@@ -52,14 +52,17 @@ class LocalController(Protocol):
         riders: np.ndarray | None = None,
     ) -> DriveCommand: ...
 
+    def note_cycle(self, now_ns: int) -> None: ...
+
     def safe(
         self,
         pose,
         v: float,
         w: float,
         field: DistanceField,
-        horizon_s: float = 0.3,
+        horizon_s: float | None = None,
         bodies: np.ndarray | None = None,
+        riders: np.ndarray | None = None,
     ) -> bool: ...
 
     def escape(self, pose, field: DistanceField) -> tuple[float, float]: ...

@@ -321,3 +321,25 @@ def test_backing_keeps_the_wider_reverse_margin():
     assert drv.safe((0.1, 0.0, 0.0), -0.15, 0.0, field)  # 0.225 -> 0.18: fine
     forward_margin = TebController(NavConfig(reverse_margin_m=0.03))
     assert forward_margin.safe((-0.02, 0.0, 0.0), -0.15, 0.0, field)  # 0.06 >= 0.03
+
+
+def test_the_safety_stop_looks_ahead_over_the_longest_recent_cycle_and_the_braking():
+    """A command stands until the next one: after a 0.3 s control gap (a replan on a busy
+    machine) the stop looks 0.3 s + braking ahead, and a slower command still passes."""
+    from services.nav.config import NavConfig
+    from services.nav.controller import TebController
+
+    wall = [(0.48, y) for y in np.arange(-1.0, 1.0, 0.05)]  # cell centres 0.175 m ahead
+    drv, field = TebController(NavConfig()), field_with(wall)
+    pose = (0.0, 0.0, 0.0)
+    for k in range(20):  # regular 10 Hz cycles
+        drv.note_cycle(int(k * 0.1e9))
+    assert drv.stop_horizon_s(0.34) == pytest.approx(0.3)
+    assert drv.safe(pose, 0.34, 0.0, field)  # 0.102 m in 0.3 s: 0.073 left
+    drv.note_cycle(int(2.2e9))  # 0.3 s since the last cycle
+    assert drv.stop_horizon_s(0.34) == pytest.approx(0.3 + 0.17)
+    assert not drv.safe(pose, 0.34, 0.0, field)  # 0.16 m: 0.015 left, inside the 0.03 margin
+    assert drv.safe(pose, 0.1, 0.0, field)  # 0.035 m in 0.35 s
+    for k in range(1, 60):  # the gap leaves the 5 s window
+        drv.note_cycle(int(2.2e9 + k * 0.1e9))
+    assert drv.safe(pose, 0.34, 0.0, field)
