@@ -10,6 +10,13 @@ of corridors as navfn's does. Dijkstra runs in scipy's compiled ``csgraph.dijkst
 sparse graph; A* (octile heuristic, admissible because weights >= length) runs on the same
 graph in Python. The raw cell path is smoothed by the gradient smoother of PythonRobotics
 (data term + smoothness term) keeping every point out of inscribed cost.
+
+A replan with a cost bound (``within_cost``) builds the graph only on the square of that
+half-size around the start: a path costs at least its length, so every path cheaper than the
+bound lies inside, and a path found there under the bound is the whole map's best. The
+navigator's periodic replans are bounded by what is left of the route, so they cost in
+proportion to that rather than to the floor (building the graph was most of a 90 ms plan on
+GDC floor 3).
 Pure: no clock, no bus.
 """
 
@@ -114,6 +121,25 @@ def build_graph(cm: Costmap2D, cfg: GlobalPlannerParams) -> PlanningGraph:
     return PlanningGraph(csr, cells, index, costs, res, cm.origin_xy)
 
 
+def cost_window(cm: Costmap2D, center_xy, half_m: float, k: int) -> Costmap2D:
+    """The square of half-size ``half_m`` around ``center_xy`` (clipped to the map), a view of
+    ``cm``'s costs, its corners on the planning grid's k x k blocks."""
+    res = cm.resolution_m
+    c = (center_xy[0] - cm.origin_xy[0]) / res
+    r = (center_xy[1] - cm.origin_xy[1]) / res
+    n = half_m / res
+    r0, c0 = max(int(math.floor((r - n) / k)) * k, 0), max(int(math.floor((c - n) / k)) * k, 0)
+    r1 = min(int(math.ceil((r + n) / k)) * k, cm.height)
+    c1 = min(int(math.ceil((c + n) / k)) * k, cm.width)
+    if r0 >= r1 or c0 >= c1:
+        raise PlanningError(
+            f"start ({center_xy[0]:.2f}, {center_xy[1]:.2f}) is outside the costmap"
+        )
+    win = Costmap2D(1, 1, res, (cm.origin_xy[0] + c0 * res, cm.origin_xy[1] + r0 * res))
+    win.data = cm.data[r0:r1, c0:c1]
+    return win
+
+
 def _node_at(g: PlanningGraph, xy: tuple[float, float], snap_radius_m: float, what: str) -> int:
     c = int(math.floor((xy[0] - g.origin_xy[0]) / g.resolution_m))
     r = int(math.floor((xy[1] - g.origin_xy[1]) / g.resolution_m))
@@ -136,9 +162,16 @@ def _node_at(g: PlanningGraph, xy: tuple[float, float], snap_radius_m: float, wh
     return int(win[rr[i], cc[i]])
 
 
-def dijkstra_path(g: PlanningGraph, s: int, t: int) -> tuple[list[int], float]:
-    dist, pred = csgraph.dijkstra(g.csr, directed=False, indices=s, return_predecessors=True)
+def dijkstra_path(
+    g: PlanningGraph, s: int, t: int, limit: float = np.inf
+) -> tuple[list[int], float]:
+    """Dijkstra from ``s``; nodes farther than ``limit`` are not expanded."""
+    dist, pred = csgraph.dijkstra(
+        g.csr, directed=False, indices=s, return_predecessors=True, limit=limit
+    )
     if not np.isfinite(dist[t]):
+        if np.isfinite(limit):
+            raise PlanningError(f"no path within cost {limit:.1f}")
         raise PlanningError("no path: the goal is not connected to the start through free space")
     path = [t]
     while path[-1] != s:
@@ -213,18 +246,28 @@ def plan(
     goal_xyyaw: tuple[float, float, float],
     cfg: GlobalPlannerParams,
     graph: PlanningGraph | None = None,
+    within_cost: float | None = None,
 ) -> Plan:
     """Plan from ``start_xy`` to ``goal_xyyaw`` on ``cm`` (pass ``graph`` to reuse one built for
-    it)."""
-    g = graph or build_graph(cm, cfg)
+    it). With ``within_cost``: the best path if it costs at most that (searched near the start
+    only), else PlanningError."""
+    if graph is not None:
+        g = graph
+    elif within_cost is not None:
+        k = max(int(cfg.downsample), 1)
+        g = build_graph(cost_window(cm, start_xy, within_cost + cfg.snap_radius_m, k), cfg)
+    else:
+        g = build_graph(cm, cfg)
     s = _node_at(g, start_xy, cfg.snap_radius_m, "start")
     t = _node_at(g, goal_xyyaw[:2], cfg.snap_radius_m, "goal")
     if cfg.algorithm == "astar":
         nodes, cost = astar_path(g, s, t)
     elif cfg.algorithm == "dijkstra":
-        nodes, cost = dijkstra_path(g, s, t)
+        nodes, cost = dijkstra_path(g, s, t, np.inf if within_cost is None else within_cost)
     else:
         raise ValueError(f"unknown planner algorithm {cfg.algorithm!r}: use dijkstra or astar")
+    if within_cost is not None and cost > within_cost:
+        raise PlanningError(f"no path within cost {within_cost:.1f} (the best costs {cost:.1f})")
     rc = g.cells[nodes].astype(float)
     raw = np.column_stack(
         [

@@ -326,10 +326,12 @@ class Navigator:
         self.chart.start()
         return NavGoalReply(goal_id=g.goal_id, accepted=True, reason=f"path {p.length_m:.1f} m")
 
-    def _plan_to(self, g: NavGoal, now_ns: int) -> Plan:
+    def _plan_to(self, g: NavGoal, now_ns: int, within_cost: float | None = None) -> Plan:
         self._update_global(now_ns, force=True)
         t0 = time.perf_counter()
-        p = self.planner.plan(self.maps.global_cm.master, self.pose()[:2], (g.x, g.y, g.yaw))
+        p = self.planner.plan(
+            self.maps.global_cm.master, self.pose()[:2], (g.x, g.y, g.yaw), within_cost=within_cost
+        )
         self.plan_ms.append((time.perf_counter() - t0) * 1e3)
         self._last_plan_ns = now_ns
         return p
@@ -508,7 +510,15 @@ class Navigator:
         if not (due or blocked):
             return False
         try:
-            new = self._plan_to(self.goal, now_ns)
+            new = None
+            if not blocked:  # a periodic replan searches near the robot first (core_global_planner)
+                left = self._route_left_m()
+                bound = 1.25 * self.plan.cost * left / max(self.plan.length_m, 1e-6) + 2.0
+                try:
+                    new = self._plan_to(self.goal, now_ns, within_cost=bound)
+                except PlanningError:
+                    new = None
+            new = new or self._plan_to(self.goal, now_ns)
             self._plan_failures = 0
             if not blocked and not self._better(new):
                 return False  # hysteresis: keep the route unless the new one is clearly shorter
@@ -530,11 +540,12 @@ class Navigator:
         """A periodic replan replaces the route only when it is shorter than what is left of the
         current one by ``replan_switch_ratio`` (two near-equal routes around a block would
         otherwise alternate every second and the robot would turn back and forth)."""
+        return new.length_m < self.cfg.controller.replan_switch_ratio * self._route_left_m()
+
+    def _route_left_m(self) -> float:
         s = along_path(self.plan.poses)
-        left = float(s[-1] - s[min(self.path_index, len(s) - 1)]) + math.dist(
-            self.pose()[:2], self.plan.poses[min(self.path_index, len(s) - 1), :2]
-        )
-        return new.length_m < self.cfg.controller.replan_switch_ratio * left
+        i = min(self.path_index, len(s) - 1)
+        return float(s[-1] - s[i]) + math.dist(self.pose()[:2], self.plan.poses[i, :2])
 
     def _begin_recovery(self, now_ns: int, pose, why: str) -> StepResult:
         self.driver.reset()

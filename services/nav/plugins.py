@@ -26,6 +26,7 @@ class GlobalPlanner(Protocol):
         start_xy: tuple[float, float],
         goal_xyyaw: tuple[float, float, float],
         graph: PlanningGraph | None = None,
+        within_cost: float | None = None,
     ) -> Plan: ...
 
 
@@ -80,8 +81,9 @@ class GridPlanner:
         start_xy: tuple[float, float],
         goal_xyyaw: tuple[float, float, float],
         graph: PlanningGraph | None = None,
+        within_cost: float | None = None,
     ) -> Plan:
-        return plan(cm, start_xy, goal_xyyaw, self.params, graph)
+        return plan(cm, start_xy, goal_xyyaw, self.params, graph, within_cost)
 
 
 CONTROLLERS: dict[str, Callable[[NavConfig], LocalController]] = {"teb": TebController}

@@ -127,3 +127,22 @@ def test_path_blocked_sees_a_new_obstacle_ahead():
     cm.data[4:7, 20:23] = LETHAL
     assert path_blocked(cm, p.poses)
     assert not path_blocked(cm, p.poses, lookahead_m=1.0)  # beyond the look-ahead
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("k", [1, 2])
+def test_a_bounded_replan_near_the_start_finds_the_whole_maps_best_path(seed, k):
+    cfg = GlobalPlannerParams(downsample=k)
+    cm = random_costmap(seed, h=80, w=120)
+    cm.data[38:42, 20:100] = 0  # a corridor: the goal a few metres along it
+    start, goal = (2.55, 4.05, 0.0), (5.55, 4.05, 0.0)
+    full = plan(cm, start[:2], goal, cfg)
+    near = plan(cm, start[:2], goal, cfg, within_cost=full.cost + 1e-6)
+    assert near.cost == pytest.approx(full.cost)
+    assert near.poses[-1, :2] == pytest.approx(full.poses[-1, :2])
+    assert np.allclose(near.raw_xy[0], full.raw_xy[0])  # the same planning cells
+    with pytest.raises(PlanningError, match="no path within cost"):
+        plan(cm, start[:2], goal, cfg, within_cost=0.9 * full.cost)
+    far = (11.5, 7.5, 0.0)  # outside the square around the start: the caller plans in full
+    with pytest.raises(PlanningError):
+        plan(cm, start[:2], far, cfg, within_cost=2.0)
