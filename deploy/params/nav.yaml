@@ -88,7 +88,4 @@ controller:
   people_speed_factor: 0.5
   elevator_speed_factor: 0.5
   precise_speed_factor: 0.5
-  narrow_clearance_m: 0.2       # the route's next 1.5 m leaves the footprint less than this (a door):
-  narrow_lookahead_m: 1.5       # ... drive at narrow_speed_factor, so the band squares the robot up first
-  narrow_speed_factor: 0.5
   turn_in_place_factor: 0.8     # turns in place: at least this share of w_max (people and elevator factors slow driving only)

@@ -99,9 +99,6 @@ class ControllerParams:
     people_speed_factor: float = 0.5
     elevator_speed_factor: float = 0.5
     precise_speed_factor: float = 0.5
-    narrow_clearance_m: float = 0.2  # the route's next narrow_lookahead_m leaves the footprint
-    narrow_lookahead_m: float = 1.5  # less than this beside it (a door): narrow_speed_factor
-    narrow_speed_factor: float = 0.5  # (narrow_clearance_m 0: off)
     elevator_zone_margin_m: float = 1.0  # the elevator zone: car polygon grown by this much
     teb_fail_limit: int = 5  # infeasible bands in a row before a forced replan and a fresh band
     brake_decel_mps2: float = 1.0  # the base's braking (the sim's robot: 1.0): the safety stop

@@ -12,7 +12,6 @@ import numpy as np
 
 from services.nav.core_costmap import LETHAL
 from services.nav.core_costmap_layers import StaticLayer
-from services.nav.core_teb import footprint_clearance, footprint_points
 from services.nav.costmaps import grow, point_in_convex
 
 if TYPE_CHECKING:
@@ -112,24 +111,6 @@ def normalise_goal(ctrl: Navigator, g: NavGoal) -> NavGoal:
         n = (strip[3] - strip[0]) / max(np.linalg.norm(strip[3] - strip[0]), 1e-9)  # inward normal
         yaw = math.atan2(-n[1], -n[0])  # ends facing the door, ready to drive out
     return msgspec.structs.replace(g, floor_id=ctrl.floor_id, elevator_id=eid, yaw=yaw)
-
-
-def narrow_factor(ctrl: Navigator, field, poses: np.ndarray, index: int) -> float:
-    """``narrow_speed_factor`` while the footprint, set along the route over its next
-    ``narrow_lookahead_m``, keeps less than ``narrow_clearance_m`` from lethal cells (a door):
-    slower, the band can turn the robot square to the door before it enters (at 0.46 m/s one
-    came at a 0.9 m door 30 degrees askew and struck the jamb), else 1."""
-    c = ctrl.cfg.controller
-    if c.narrow_clearance_m <= 0 or len(poses) == 0:
-        return 1.0
-    ahead = poses[index:]
-    if len(ahead) > 1:
-        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(ahead[:, :2], axis=0).T))])
-        ahead = ahead[along <= c.narrow_lookahead_m]
-    d = footprint_clearance(
-        field, ahead, footprint_points(ctrl.cfg.robot_length_m, ctrl.cfg.robot_width_m)
-    )
-    return c.narrow_speed_factor if d < c.narrow_clearance_m else 1.0
 
 
 def speed_factor(ctrl: Navigator, pose) -> float:

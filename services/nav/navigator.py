@@ -452,9 +452,7 @@ class Navigator:
         self.path_index = nearest_index(poses, pose, self.path_index)
         g = self.goal
         c = self.cfg.controller
-        geometry_factor = min(
-            goals.speed_factor(self, pose), goals.narrow_factor(self, field, poses, self.path_index)
-        )
+        geometry_factor = goals.speed_factor(self, pose)
         cmd = self.driver.command(
             pose,
             self.vel,

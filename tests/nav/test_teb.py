@@ -343,20 +343,3 @@ def test_the_safety_stop_looks_ahead_over_the_longest_recent_cycle_and_the_braki
     for k in range(1, 60):  # the gap leaves the 5 s window
         drv.note_cycle(int(2.2e9 + k * 0.1e9))
     assert drv.safe(pose, 0.34, 0.0, field)
-
-
-def test_a_route_through_a_door_is_driven_at_the_narrow_speed_factor():
-    from types import SimpleNamespace
-
-    from services.nav.config import ControllerParams, NavConfig
-    from services.nav.goals import narrow_factor
-
-    # a wall at x = 1.0 with a 0.9 m door centred on y = 0 (cell centres 0.425 m from the middle)
-    wall = [(1.0, y) for y in np.arange(-2.0, 2.0, 0.05) if abs(y) > 0.44]
-    field = field_with(wall)
-    route = np.array([[x, 0.0, 0.0] for x in np.arange(-0.5, 3.0, 0.1)])
-    ctrl = SimpleNamespace(cfg=NavConfig())
-    assert narrow_factor(ctrl, field, route, 0) == 0.5  # the door lies 1.5 m ahead
-    assert narrow_factor(ctrl, field, route, 26) == 1.0  # through it: open space ahead
-    off = SimpleNamespace(cfg=NavConfig(controller=ControllerParams(narrow_clearance_m=0.0)))
-    assert narrow_factor(off, field, route, 0) == 1.0
