@@ -75,7 +75,7 @@ def test_per_robot_services_building_sim_time_and_conf(tmp_path):
     assert conf["program:router"]["directory"] == str(REPO)
     assert conf["supervisorctl"]["serverurl"] == f"unix://{d.socket_path}"
     assert 'PYTHONUNBUFFERED="1"' in conf["program:router"]["environment"]
-    assert 'OPENBLAS_NUM_THREADS="1"' in conf["program:recorder_r1"]["environment"]  # one math thread
+    assert 'OPENBLAS_NUM_THREADS="1"' in conf["program:recorder_r1"]["environment"]
 
 
 def test_vars_override_and_unknown_vars_are_refused(tmp_path):
