@@ -15,14 +15,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.nav import goals
+from services.nav import goals, replanning
 from services.nav.config import NavConfig
 from services.nav.controller import along_path, nearest_index
 from services.nav.core_amcl import Amcl, AmclError
 from services.nav.core_costmap import LETHAL
 from services.nav.core_floor_switch import FloorSwitchError, carry_pose
 from services.nav.core_freshness import SpeedLimit, speed_limit
-from services.nav.core_global_planner import Plan, PlanningError, path_blocked
+from services.nav.core_global_planner import Plan, PlanningError
 from services.nav.core_recovery import ProgressMonitor, RecoveryRunner
 from services.nav.costmaps import (
     FloorCostmaps,
@@ -401,7 +401,7 @@ class Navigator:
             running = self._recovery_step(now_ns, pose, field)
             if running is not None:
                 return running
-        changed = self._maybe_replan(now_ns, pose)
+        changed = replanning.maybe_replan(self, now_ns, pose)
         if self.state != "active":
             return StepResult(phase=self.state)
         return self._drive(now_ns, pose, field, changed)
@@ -498,54 +498,6 @@ class Navigator:
             ),
         )
         self.amcl.request_nomotion_update(r.relocalize_updates)
-
-    def _maybe_replan(self, now_ns: int, pose) -> bool:
-        g = self.goal
-        # The last stretch is driven straight at the goal, without the route (and a robot turning
-        # among riders in a car has no free cell to plan from: that is no failure).
-        if math.hypot(g.x - pose[0], g.y - pose[1]) <= self.cfg.controller.final_approach_m:
-            return False
-        due = (now_ns - self._last_plan_ns) / 1e9 >= self.cfg.controller.replan_period_s
-        blocked = path_blocked(self.maps.global_cm.master, self.plan.poses, self.path_index)
-        if not (due or blocked):
-            return False
-        try:
-            new = None
-            if not blocked:  # a periodic replan searches near the robot first (core_global_planner)
-                left = self._route_left_m()
-                bound = 1.25 * self.plan.cost * left / max(self.plan.length_m, 1e-6) + 2.0
-                try:
-                    new = self._plan_to(self.goal, now_ns, within_cost=bound)
-                except PlanningError:
-                    new = None
-            new = new or self._plan_to(self.goal, now_ns)
-            self._plan_failures = 0
-            if not blocked and not self._better(new):
-                return False  # hysteresis: keep the route unless the new one is clearly shorter
-            self.plan = new
-            self.path_index = 0
-            return True
-        except PlanningError as exc:
-            self._last_plan_ns = now_ns
-            if not blocked:
-                # the periodic replan found no route (a person beside the robot or at the goal,
-                # whose legs the global costmap marks), but the route held is still clear
-                return False
-            self._plan_failures += 1
-            if self._plan_failures >= 3:
-                self._begin_recovery(now_ns, pose, f"no path: {exc}")
-            return False
-
-    def _better(self, new: Plan) -> bool:
-        """A periodic replan replaces the route only when it is shorter than what is left of the
-        current one by ``replan_switch_ratio`` (two near-equal routes around a block would
-        otherwise alternate every second and the robot would turn back and forth)."""
-        return new.length_m < self.cfg.controller.replan_switch_ratio * self._route_left_m()
-
-    def _route_left_m(self) -> float:
-        s = along_path(self.plan.poses)
-        i = min(self.path_index, len(s) - 1)
-        return float(s[-1] - s[i]) + math.dist(self.pose()[:2], self.plan.poses[i, :2])
 
     def _begin_recovery(self, now_ns: int, pose, why: str) -> StepResult:
         self.driver.reset()

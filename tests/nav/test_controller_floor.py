@@ -233,7 +233,7 @@ def test_the_door_closing_while_the_robot_turns_in_the_car_does_not_stop_it(gdc_
 def test_a_failed_periodic_replan_keeps_a_route_that_is_still_clear(gdc_building, monkeypatch):
     """No route found (a person's legs at the goal, say) while the route held is clear: keep
     driving it; the same failures with the route blocked start a recovery."""
-    from services.nav import navigator as nav_module
+    from services.nav import replanning
     from services.nav.core_global_planner import PlanningError
 
     ctrl = localised(load_building(gdc_building), (-5.45, -4.75, 0.025))
@@ -247,6 +247,6 @@ def test_a_failed_periodic_replan_keeps_a_route_that_is_still_clear(gdc_building
     for i in range(1, 50):  # 5 s: four periodic replans, all failing
         ctrl.step(i * 100_000_000)
     assert ctrl.state == "active" and not ctrl.recovery_name
-    monkeypatch.setattr(nav_module, "path_blocked", lambda *_a: True)
+    monkeypatch.setattr(replanning, "path_blocked", lambda *_a: True)
     phases = [ctrl.step(i * 100_000_000).phase for i in range(50, 60)]
     assert "recovery:relocalize" in phases, phases

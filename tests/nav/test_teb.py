@@ -273,37 +273,18 @@ def test_the_safety_stop_keeps_off_riders_by_default_and_turns_the_long_way_roun
     assert not drv.safe((0.0, 0.0, 0.0), 0.0, 0.8, field, riders=rider)  # the corner swings in
     assert drv.safe((0.0, 0.0, 0.0), 0.0, -0.8, field, riders=rider)  # it swings away
     assert drv.safe((0.0, 0.0, 0.0), 0.0, 0.8, field, bodies=rider)  # person test off by default
-    cmd = drv.command(
-        (0.0, 0.0, 0.0),
-        (0.0, 0.0),
-        np.array([[0.0, 0.0, 0.0]]),
-        0,
-        (0.0, 0.0, 1.2),  # reached, to turn left by 1.2 rad
-        0.1,
-        0.1,
-        field,
-        np.zeros((0, 4)),
-        1.0,
-        0.1,
-        riders=rider,
-    )
+
+    def turn_to_yaw(w_now: float):  # reached, to turn left by 1.2 rad
+        return drv.command(
+            (0.0, 0.0, 0.0), (0.0, w_now), np.array([[0.0, 0.0, 0.0]]), 0, (0.0, 0.0, 1.2),
+            0.1, 0.1, field, np.zeros((0, 4)), 1.0, 0.1, riders=rider,
+        )  # fmt: skip
+
+    cmd = turn_to_yaw(0.0)
     assert (cmd.phase, cmd.v_mps, cmd.w_rps) == ("align", 0.0, 0.0)  # stops, then turns right
     turns = []
     for _ in range(3):
-        cmd = drv.command(
-            (0.0, 0.0, 0.0),
-            (0.0, turns[-1] if turns else 0.0),
-            np.array([[0.0, 0.0, 0.0]]),
-            0,
-            (0.0, 0.0, 1.2),
-            0.1,
-            0.1,
-            field,
-            np.zeros((0, 4)),
-            1.0,
-            0.1,
-            riders=rider,
-        )
+        cmd = turn_to_yaw(turns[-1] if turns else 0.0)
         turns.append(cmd.w_rps)
     assert all(w < 0.0 for w in turns), turns  # and keeps that way: no alternating
 
