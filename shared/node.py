@@ -198,6 +198,9 @@ class Node:
 
 
 MIN_RTF, MAX_RTF = 0.01, 100.0  # the range a clock's real-time factor is taken in for pacing
+KEEPALIVE_S = (
+    1.0  # wall seconds: a clock standing still (a stalled sim) still gets a tick this often
+)
 
 
 def run_periodic(
@@ -207,15 +210,50 @@ def run_periodic(
     stats: HealthStats | None = None,
     clock: Clock | None = None,
 ) -> None:
-    """Call ``step`` every ``period_s`` of ``clock`` time (wall time without one: a clock's
-    ``real_time_factor()`` stretches the wall period, so on sim time at RTF 0.5 a 0.1 s period is
-    0.2 s of wall time) until ``stop``; count overruns instead of drifting."""
+    """Call ``step`` every ``period_s`` of ``clock`` time until ``stop``; count overruns
+    instead of drifting. A clock with a ``real_time_factor()`` (sim or wall time) is read while
+    waiting, so a tick is due when the clock says so whatever its speed did meanwhile (a sleep
+    worked out once at RTF 0.01 would be 100 periods long, and the sim is back at RTF 1 within a
+    second); a clock that stands still still gets a tick every ``KEEPALIVE_S`` of wall time.
+    Without such a clock, wall time paces."""
     rtf = getattr(clock, "real_time_factor", None)
+    if clock is None or not callable(rtf):
+        _run_wall_paced(period_s, step, stop, stats)
+        return
+    period_ns = int(period_s * 1e9)
+    due = clock.now_ns()
+    while not stop.is_set():
+        before = clock.now_ns()
+        step()
+        ticked = time.monotonic()
+        now = clock.now_ns()
+        if now >= due:  # a due tick (not a keepalive): the next is one period on
+            due += period_ns
+            if now >= due:  # the step, or a stall, took a whole period: no catching up
+                if stats is not None and before > 0:  # (not the first clock message's jump)
+                    stats.loop_overruns += 1
+                due = now
+        while not stop.is_set():
+            now = clock.now_ns()
+            if now >= due:
+                break
+            if due - now > period_ns:  # the clock went back (a replay restarted): tick now
+                due = now
+                break
+            waited = time.monotonic() - ticked
+            if waited >= max(period_s, KEEPALIVE_S):
+                break
+            factor = min(max(float(rtf()), MIN_RTF), MAX_RTF)
+            stop.wait(max(0.0, min((due - now) / 1e9 / factor, period_s, KEEPALIVE_S - waited)))
+
+
+def _run_wall_paced(
+    period_s: float, step: Callable[[], None], stop: threading.Event, stats: HealthStats | None
+) -> None:
     nxt = time.monotonic()
     while not stop.is_set():
         step()
-        factor = min(max(float(rtf()), MIN_RTF), MAX_RTF) if callable(rtf) else 1.0
-        nxt += period_s / factor
+        nxt += period_s
         delay = nxt - time.monotonic()
         if delay < 0:
             if stats is not None:

@@ -49,8 +49,10 @@ from shared.msgs import (
     PoseEstimate,
     TaskStatus,
 )
+from shared.msgs.nav import LEASE_EXPIRED
 
 log = logging.getLogger("liftnav.nav")
+DEAF_GAP_NS = 1_000_000_000  # a step this long after the last: nav heard nothing meanwhile
 
 
 @dataclass
@@ -378,6 +380,10 @@ class Navigator:
         )
 
     def step(self, now_ns: int) -> StepResult:
+        if self._last_step_ns and now_ns - self._last_step_ns > DEAF_GAP_NS:
+            # nav did not step (starved, or its clock stood still): it heard nothing either, so
+            # the planner's silence over that time says nothing about the planner
+            self.lease_renewed_ns += now_ns - self._last_step_ns
         self._last_step_ns = now_ns
         self.driver.note_cycle(now_ns)
         self.limit = speed_limit(*self._input_ages(now_ns), self.cfg.freshness)
@@ -417,7 +423,7 @@ class Navigator:
         ):
             self._finish(
                 "cancel",
-                f"goal lease expired: no word of goal {g.goal_id} from the task planner "
+                f"{LEASE_EXPIRED}: no word of goal {g.goal_id} from the task planner "
                 f"for {g.lease_s:g} s",
             )
             return True

@@ -10,6 +10,8 @@ nav failure, a restarted nav, cancel) is handled here and tested with scripted i
 
 from __future__ import annotations
 
+from msgspec import structs
+
 from services.task_planner.config import TaskPlannerConfig
 from services.task_planner.core_car_view import CarView, elevator_id
 from services.task_planner.core_chart import PHASES, MissionChart
@@ -45,6 +47,7 @@ from shared.msgs import (
     TaskGoalReply,
     TaskStatus,
 )
+from shared.msgs.nav import LEASE_EXPIRED
 
 RESUME_WAIT_S = 15.0  # a restarted planner waits this long for the robot's pose and floor
 MAX_SPOT_TRIES = 3  # riding spots tried per boarding when nav finds no way to one
@@ -270,6 +273,8 @@ class TaskPlanner:
                     not self.chart.ride.riding.is_active
                 ):  # riding: the turn to face the door is done
                     self.chart.send("nav_ok")
+            elif nav.state == "canceled" and nav.reason.startswith(LEASE_EXPIRED):
+                self._resend_lapsed(goal, nav.reason)
             elif nav.state in ("failed", "canceled"):
                 self._nav_event_failed(f"navigation {nav.state}: {nav.reason}")
             return
@@ -279,6 +284,21 @@ class TaskPlanner:
         elif self._elapsed(self._nav_mismatch_since) > self.config.nav_lost_s:
             self._nav_mismatch_since = None
             self._emit(SendNavGoal(goal))
+
+    def _resend_lapsed(self, goal: NavGoal, reason: str) -> None:
+        """nav dropped our goal because our status did not reach it in time (both stalled on a
+        busy machine): this planner is alive and the leg is not at fault, so the same goal goes
+        again at once, under a new id, counting no try."""
+        assert self.mission is not None
+        self.mission.nav_failures += 1
+        self.last_error = f"navigation canceled: {reason}: sent again"
+        self._nav_seq += 1
+        self._nav_goal = structs.replace(
+            goal, goal_id=f"{self.mission.goal.goal_id}/{self._nav_seq}"
+        )
+        self._nav_sent_ns = self._now_ns
+        self._nav_mismatch_since = None
+        self._emit(SendNavGoal(self._nav_goal))
 
     def _nav_event_failed(self, reason: str) -> None:
         assert self.mission is not None

@@ -44,6 +44,9 @@ class Path(Message, frozen=True, tag="Path/1"):
     )
 
 
+LEASE_EXPIRED = "goal lease expired"  # how a NavStatus reason starts when nav dropped a lapsed goal
+
+
 class NavGoal(Message, frozen=True, tag="NavGoal/1"):
     """A navigation goal on one floor. ``cancel=True`` cancels goal ``goal_id`` (or any active)."""
 

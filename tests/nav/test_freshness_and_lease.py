@@ -128,6 +128,26 @@ def test_a_goal_whose_lease_is_not_renewed_is_canceled_with_the_reason(gdc):
     assert node.ctrl.state == "canceled" and "goal lease expired" in node.ctrl.reason
 
 
+def test_time_nav_did_not_step_through_does_not_count_against_the_lease(gdc):
+    """nav stood still 5 s (starved, or its clock stopped): the planner's status that comes
+    right after is in time; without it the lease runs out after its own 1 s of stepping."""
+    node, peer, clock = _driving(gdc, lease_s=1.0)
+    peer.publish(keys.task_status(R), TaskStatus(nav_goal_id="g"))
+    node.step()
+    clock.advance(5.0)
+    _feed(peer, clock)
+    node.step()
+    assert node.ctrl.state == "active"
+    peer.publish(keys.task_status(R), TaskStatus(nav_goal_id="g"))
+    clock.advance(0.2)
+    node.step()
+    for _ in range(6):
+        clock.advance(0.25)
+        _feed(peer, clock)
+        node.step()
+    assert node.ctrl.state == "canceled" and "goal lease expired" in node.ctrl.reason
+
+
 def test_a_restarted_nav_starts_from_its_saved_pose(gdc, tmp_path):
     b, grid = gdc
     f = tmp_path / "nav_r1.json"

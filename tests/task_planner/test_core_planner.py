@@ -372,6 +372,31 @@ def test_nav_failure_retries_later_then_fails(tiny_building) -> None:
     assert st.outcome == "failed" and "blocked" in st.last_error and "3 tries" in st.last_error
 
 
+def test_a_lapsed_goal_lease_resends_the_leg_at_once_counting_no_try(tiny_building) -> None:
+    """nav dropped the goal because this planner's status was late (a stall): not the leg's
+    fault, so the same goal goes again at once, under a new id, as often as it happens."""
+    s = Script(tiny_building, nav_retries=1)
+    assert s.submit("3", "lobby").accepted
+    s.tick()
+    for _ in range(4):
+        first = s.last_goal()
+        s.nav("canceled", "goal lease expired: no word of goal x from the task planner for 3 s")
+        s.tick()
+        again = s.last_goal()
+        assert again.goal_id != first.goal_id
+        assert (again.floor_id, again.x, again.y, again.mode) == (
+            first.floor_id,
+            first.x,
+            first.y,
+            first.mode,
+        )
+    assert s.path() == ["go_to_elevator", "navigate_front"]
+    assert s.planner.mission.leg_failures == 0
+    s.nav("canceled", "canceled by the operator")  # any other cancel is a failed try
+    s.tick()
+    assert s.planner.mission.leg_failures == 1
+
+
 def test_nav_retries_count_per_leg(tiny_building) -> None:
     s = Script(tiny_building, nav_retries=1)
     assert s.submit("3", "lobby").accepted
