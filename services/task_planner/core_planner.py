@@ -10,8 +10,6 @@ nav failure, a restarted nav, cancel) is handled here and tested with scripted i
 
 from __future__ import annotations
 
-from msgspec import structs
-
 from services.task_planner.config import TaskPlannerConfig
 from services.task_planner.core_car_view import CarView, elevator_id
 from services.task_planner.core_chart import PHASES, MissionChart
@@ -29,7 +27,9 @@ from services.task_planner.core_mission import (
     PublishClaim,
     SendNavGoal,
 )
+from services.task_planner.core_nav_legs import check_nav, nav_failed
 from services.task_planner.core_resume import ResumeError, restore_mission, resume_event, snapshot
+from services.task_planner.core_ride_watch import check_ride
 from shared.building import Building
 from shared.msgs import (
     DoorState,
@@ -47,15 +47,8 @@ from shared.msgs import (
     TaskGoalReply,
     TaskStatus,
 )
-from shared.msgs.nav import LEASE_EXPIRED
 
 RESUME_WAIT_S = 15.0  # a restarted planner waits this long for the robot's pose and floor
-MAX_SPOT_TRIES = 3  # riding spots tried per boarding when nav finds no way to one
-EXIT_RETRY_S = (
-    1.5  # pause before trying another way out of the car (people waiting there move aside)
-)
-# pause before resending a failed leg, times the leg's failures (people in a corridor walk on)
-NAV_RETRY_S = 2.0
 ENTER_PROGRESS_M = 0.1  # deeper into the car than the best so far by this much: entering goes on
 
 
@@ -233,7 +226,7 @@ class TaskPlanner:
     def on_nav_reply(self, reply: NavGoalReply) -> None:
         if self._nav_goal is None or reply.goal_id != self._nav_goal.goal_id or reply.accepted:
             return
-        self._nav_event_failed(f"nav rejected goal: {reply.reason}")
+        nav_failed(self, f"nav rejected goal: {reply.reason}")
 
     # -- the tick ----------------------------------------------------------------------------------
     def tick(self, now_ns: int) -> list[Action]:
@@ -242,116 +235,13 @@ class TaskPlanner:
         if self._resume_path is not None:
             self._try_resume()
         elif self.mission is not None and self.outcome == "running":
-            self._check_nav()
+            check_nav(self)
             self._check_state()
             if self.outcome == "running":
                 self._account_phase()
                 self._renew_claim()
         actions, self._actions = self._actions, []
         return actions
-
-    def _check_nav(self) -> None:
-        goal, nav = self._nav_goal, self.obs.nav
-        if goal is None:
-            return
-        if nav is not None and nav.goal_id == goal.goal_id:
-            self._nav_mismatch_since = None
-            if nav.state == "succeeded":
-                self._nav_goal = None
-                if (
-                    self.chart.enter.entering.is_active
-                    and not self.car.past_door_line(self.mission, self.config.min_car_depth_m)
-                    and self.mission.entries < 3 * self.config.max_entry_attempts
-                ):
-                    # stopped within tolerance but in the light curtain: the door would never close
-                    depth = self.car.door_depth(self.mission) or 0.0
-                    self.last_error = f"stopped {depth:.2f} m past the door line: moving deeper"
-                    self._navigate_into_car()
-                    return
-                self.mission.leg_failures = 0
-                if (
-                    not self.chart.ride.riding.is_active
-                ):  # riding: the turn to face the door is done
-                    self.chart.send("nav_ok")
-            elif nav.state == "canceled" and nav.reason.startswith(LEASE_EXPIRED):
-                self._resend_lapsed(goal, nav.reason)
-            elif nav.state in ("failed", "canceled"):
-                self._nav_event_failed(f"navigation {nav.state}: {nav.reason}")
-            return
-        # nav reports nothing about our goal (restarted, or a lost reply): resend it after a while
-        if self._nav_mismatch_since is None:
-            self._nav_mismatch_since = self._now_ns
-        elif self._elapsed(self._nav_mismatch_since) > self.config.nav_lost_s:
-            self._nav_mismatch_since = None
-            self._emit(SendNavGoal(goal))
-
-    def _resend_lapsed(self, goal: NavGoal, reason: str) -> None:
-        """nav dropped our goal because our status did not reach it in time (both stalled on a
-        busy machine): this planner is alive and the leg is not at fault, so the same goal goes
-        again at once, under a new id, counting no try."""
-        assert self.mission is not None
-        self.mission.nav_failures += 1
-        self.last_error = f"navigation canceled: {reason}: sent again"
-        self._nav_seq += 1
-        self._nav_goal = structs.replace(
-            goal, goal_id=f"{self.mission.goal.goal_id}/{self._nav_seq}"
-        )
-        self._nav_sent_ns = self._now_ns
-        self._nav_mismatch_since = None
-        self._emit(SendNavGoal(self._nav_goal))
-
-    def _nav_event_failed(self, reason: str) -> None:
-        assert self.mission is not None
-        self._nav_goal = None
-        self.mission.nav_failures += 1
-        self.last_error = reason
-        if self.chart.ride.making_room.is_active:
-            self.chart.send(
-                "room_made"
-            )  # no way there: ride where it is, stepping out later if need be
-            return
-        if self.chart.ride.stepping_out.is_active:
-            self.chart.send("step_out_failed")  # people in front of the door: ride on
-            return
-        if self.chart.ride.is_active:
-            # turning to face the door (the car moved off, the floor changed): the monitor decides
-            return
-        if self.chart.safe_stop.is_active:
-            self.chart.send("nav_lost")
-        elif self.chart.enter.backing_out.is_active:
-            # nav cannot back out (the door closed): in the car we ride, else we call again
-            self.chart.send("boarded" if self.car.inside_car(self.mission) else "backout_failed")
-        elif self.chart.enter.entering.is_active:
-            if "no path" in reason and len(self.mission.bad_spots) < MAX_SPOT_TRIES - 1:
-                self.mission.bad_spots.append(
-                    self.mission.car_spot or self.car.car_pose(self.mission)
-                )  # cut off (by a rider): try another
-                self.mission.car_spot = self.car.free_spot(self.mission)
-                if self.mission.car_spot is not None:
-                    self._navigate_into_car()
-                    return
-            if "no path" in reason:
-                self.mission.car_blocked = (
-                    True  # no way to any spot (a rider in the way): wait for the next car
-                )
-            self.chart.send("nav_failed")  # back out
-        elif self.chart.go_to_destination.exiting.is_active:
-            if (
-                self.mission.exit_tries < len(self.car.exit_poses(self.mission)) - 1
-                and self.car.door(self.mission) == "open"
-            ):
-                self.mission.exit_tries += (
-                    1  # people in front of the door: try beside it in a moment
-                )
-                self._exit_retry_ns = self._now_ns + int(EXIT_RETRY_S * 1e9)
-                return
-            self.chart.send("exit_failed")  # still in the car: ride on and try again
-        else:  # an ordinary leg: try again in a moment (a rejection right after the last is likely)
-            self.mission.leg_failures += 1
-            if self.mission.leg_failures > self.config.nav_retries:
-                self._give_up(f"{reason} (after {self.mission.leg_failures} tries)")
-                return
-            self._nav_retry_ns = self._now_ns + int(NAV_RETRY_S * self.mission.leg_failures * 1e9)
 
     def _check_state(self) -> None:
         """The guards of the active states, outermost first: ``while_<state>(in_state)`` (as
@@ -483,7 +373,7 @@ class TaskPlanner:
         return self._elapsed(self._enter_progress_ns) > self.config.enter_timeout_s
 
     def while_riding(self, in_state: float) -> bool:
-        self._check_ride(in_state)
+        check_ride(self, in_state)
         return True
 
     def while_exiting(self, in_state: float) -> bool:
@@ -536,69 +426,6 @@ class TaskPlanner:
         else:
             return False
         return True
-
-    def _check_ride(self, in_state: float) -> None:
-        m, fs = self.mission, self.obs.floor
-        assert m is not None
-        if fs is not None and fs.moving:
-            m.arrived_at = ""  # the car moves: the next arrival is a ride
-        if self._held_at_stop(fs):
-            return
-        if (
-            fs is not None
-            and fs.confirmed
-            and fs.floor_id
-            and self.car.door(self.mission) == "open"
-            and not fs.moving
-        ):
-            if fs.floor_id == m.target_floor:
-                if m.arrived_at != fs.floor_id:  # not a second try to get out at the same stop
-                    m.rides, m.arrived_at = m.rides + 1, fs.floor_id
-                self.chart.send("at_target")
-                return
-            if fs.floor_id != self._last_stop_floor:
-                m.wrong_floor_stops += 1
-                self._last_stop_floor = fs.floor_id
-                self.last_error = (
-                    f"car stopped at floor {fs.floor_id}, not {m.target_floor}: staying in"
-                )
-        if in_state > self.config.ride_timeout_s:
-            self._recall_or_give_up(f"floor {m.target_floor} not reached")
-
-    def _held_at_stop(self, fs: FloorState | None) -> bool:
-        """Riding, the car stands at a floor that is not ours with its door open: after
-        ``make_room_after_s`` with riders behind the robot it moves out of their way; after
-        ``stuck_in_car_s`` (not where it boarded) it gets out and calls a car again."""
-        m, cfg = self.mission, self.config
-        stopped = (
-            fs is not None
-            and not fs.moving
-            and fs.confirmed
-            and bool(fs.floor_id)
-            and fs.floor_id != m.target_floor
-        )
-        if not stopped or self.car.door(m) != "open":
-            if fs is None or fs.moving:
-                m.stop_open_since_ns, m.made_room = None, False
-            return False
-        if m.stop_open_since_ns is None:
-            m.stop_open_since_ns = self._now_ns
-        held_s = self._elapsed(m.stop_open_since_ns)
-        if held_s > cfg.stuck_in_car_s and fs.floor_id != m.boarded_at and self._nav_goal is None:
-            self.last_error = (
-                f"held {held_s:.0f} s at floor {fs.floor_id} with the door open: "
-                "stepping out to call again"
-            )
-            self.chart.send("step_out")
-            return True
-        if held_s > cfg.make_room_after_s and not m.made_room and self._nav_goal is None:
-            m.made_room = True
-            m.room_spot = self.car.spot_making_room(m, fs.floor_id)
-            if m.room_spot is not None:
-                self.last_error = f"a rider behind the robot at floor {fs.floor_id}: making room"
-                self.chart.send("make_room")
-                return True
-        return False
 
     def _recall_or_give_up(self, reason: str, switch: bool = False) -> None:
         assert self.mission is not None
