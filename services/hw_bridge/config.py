@@ -11,6 +11,8 @@ from shared.config import need
 @dataclass(frozen=True)
 class HwBridgeConfig:
     cmd_timeout_s: float = 0.5  # watchdog: no velocity command for this long stops the base
+    max_linear_mps: float = 1.0  # cmd/vel is clamped to the base's limits before it reaches it
+    max_angular_rps: float = 1.5
     real_time_factor: float = 1.0  # sim speed; 0 = as fast as the machine can
     clock_rate_hz: float = 50.0  # liftnav/sim/clock
     truth_rate_hz: float = 10.0  # liftnav/sim/truth/**
@@ -28,6 +30,8 @@ class HwBridgeConfig:
     def __post_init__(self) -> None:
         for ok, name, fix in [
             (0.05 <= self.cmd_timeout_s <= 10, "cmd_timeout_s", "use 0.05 .. 10 s"),
+            (0 < self.max_linear_mps <= 5, "max_linear_mps", "use 0 .. 5 m/s (the base's limit)"),
+            (0 < self.max_angular_rps <= 10, "max_angular_rps", "use 0 .. 10 rad/s"),
             (
                 0 <= self.real_time_factor <= 100,
                 "real_time_factor",

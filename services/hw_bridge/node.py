@@ -73,8 +73,14 @@ class BridgeNode:
         self.node.stats.set_status("ok")
 
     def _on_cmd(self, key: str, msg: Twist) -> None:
+        """A command past the base's limits is clamped to them (and counted): whoever may put
+        cmd/vel cannot drive the base faster than it is configured for."""
+        v = min(max(msg.linear_mps, -self.cfg.max_linear_mps), self.cfg.max_linear_mps)
+        w = min(max(msg.angular_rps, -self.cfg.max_angular_rps), self.cfg.max_angular_rps)
+        if (v, w) != (msg.linear_mps, msg.angular_rps):
+            self.node.stats.dropped["cmd_clamped"] += 1
         with self.lock:
-            self.base.set_velocity(msg.linear_mps, msg.angular_rps)
+            self.base.set_velocity(v, w)
             self.last_cmd_ns = self.clock.now_ns()
             self.stopped_by_watchdog = False
 

@@ -59,3 +59,17 @@ def test_rates_commands_and_watchdog():
     other.publish(keys.cmd_vel("r1"), b"not msgpack")  # dropped and counted, never reaches the base
     assert base.cmds[-1] == (0.0, 0.0)
     assert node.node.stats.decode_errors[keys.cmd_vel("r1")] == 1
+
+
+def test_a_command_past_the_base_limits_is_clamped_and_counted():
+    net = InMemoryBus.Network()
+    bus, other = InMemoryBus(net), InMemoryBus(net)
+    clock = ManualClock(1_000_000_000)
+    base = FakeBase(clock)
+    cfg = HwBridgeConfig(max_linear_mps=0.8, max_angular_rps=1.0)
+    node = BridgeNode(bus, "r1", clock, cfg, base)
+    other.publish(keys.cmd_vel("r1"), Twist(linear_mps=5.0, angular_rps=-3.0))
+    assert base.cmds[-1] == (0.8, -1.0)
+    other.publish(keys.cmd_vel("r1"), Twist(linear_mps=-0.3, angular_rps=0.5))
+    assert base.cmds[-1] == (-0.3, 0.5)
+    assert node.node.stats.dropped["cmd_clamped"] == 1
