@@ -44,6 +44,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="N busy-loop processes beside the system for every run (1 = one core taken)",
     )
+    p.add_argument(
+        "--secure",
+        action="store_true",
+        help="credentials per service and access rules on the bus (shared.security)",
+    )
 
 
 def _random_mission(building_path, rng: np.random.Generator) -> tuple[str, str]:
@@ -87,6 +92,7 @@ def run(args: argparse.Namespace) -> dict:
             timeout_s=args.timeout_s,
             no_camera=args.no_camera,
             stress=args.stress,
+            secure=args.secure,
         )
         print(
             f"[bench mission] run {i + 1}/{args.runs}: seed {seed} {start} -> {to}",

@@ -28,6 +28,7 @@ from shared.codec import DecodeError, decode
 from shared.deploy import DeployError, Deployment, load_deployment
 from shared.msgs import PoseEstimate
 from shared.net import free_port
+from shared.security import operator_auth
 
 REPO = Path(__file__).resolve().parents[1]
 DEPLOYMENT = REPO / "deploy" / "sim.yaml"
@@ -120,6 +121,11 @@ def _fleet_args(p: argparse.ArgumentParser) -> None:
         help="fleet runs: YOLO on every robot's camera (off by default)",
     )
     p.add_argument(
+        "--secure",
+        action="store_true",
+        help="credentials per service and access rules on the bus (shared.security)",
+    )
+    p.add_argument(
         "--kill-in-car",
         default="",
         metavar="ROBOT",
@@ -175,10 +181,17 @@ def write_sim_file(out: Path, start: str, seed: int, people: int, camera: bool) 
 
 
 def deployment(
-    out: Path, building: Path, start: str, sim: Path, camera: bool, file: Path = DEPLOYMENT
+    out: Path,
+    building: Path,
+    start: str,
+    sim: Path,
+    camera: bool,
+    file: Path = DEPLOYMENT,
+    secure: bool = False,
 ) -> Deployment:
     """``deploy/sim.yaml`` (the process graph of every simulated run) for this run: its own
-    router port, run folder, building, sim file, start and camera."""
+    router port, run folder, building, sim file, start and camera; ``secure``: credentials and
+    access rules on the bus (``shared.security``)."""
     variables = {
         "sim": str(sim),
         "start": start,
@@ -193,6 +206,7 @@ def deployment(
             run_dir=out / "run",
             variables=variables,
             building=building,
+            secure=secure or None,
         )
     except DeployError as exc:
         raise CliError(str(exc)) from None
@@ -273,7 +287,15 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
     building_path, start, to = prepare(args, out)
     building = load_building(building_path)
     sim = write_sim_file(out, start, args.seed, args.people, not args.no_camera)
-    d = deployment(out, building_path, start, sim, not args.no_camera, DEPLOYMENTS[devices])
+    d = deployment(
+        out,
+        building_path,
+        start,
+        sim,
+        not args.no_camera,
+        DEPLOYMENTS[devices],
+        secure=getattr(args, "secure", False),
+    )
     if program_states(d) is not None:
         down(d)
     stress = Stress(getattr(args, "stress", 0))
@@ -300,7 +322,7 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
                 f"programs not running: {', '.join(not_running)}; see {d.run_dir / 'logs'}"
             )
         try:
-            bus = ZenohBus.connect(d.endpoint, wait_s=120, name="demo")
+            bus = ZenohBus.connect(d.endpoint, wait_s=120, name="demo", auth_file=operator_auth(d))
         except BusError as exc:
             raise CliError(str(exc)) from None
         collector = TruthCollector(bus, "r1")

@@ -230,8 +230,10 @@ def zenoh_config(
     connect: Iterable[str] = (DEFAULT_ENDPOINT,),
     listen: Iterable[str] = (),
     connect_timeout_ms: int = 2000,
+    auth_file: str | None = None,
 ):
-    """A loopback-safe zenoh Config: explicit endpoints, multicast and gossip scouting off."""
+    """A loopback-safe zenoh Config: explicit endpoints, multicast and gossip scouting off;
+    a client's credentials from ``auth_file``, else the file ``LIFTNAV_ZENOH_AUTH`` names."""
     import zenoh
 
     conf = zenoh.Config()
@@ -242,6 +244,11 @@ def zenoh_config(
     conf.insert_json5("scouting/gossip/enabled", "false")
     if mode == "client":
         conf.insert_json5("connect/timeout_ms", str(connect_timeout_ms))
+    from shared.security import client_auth
+
+    auth = client_auth(auth_file)  # the deployment's credentials of this client (security.py)
+    if auth is not None and mode != "router":
+        conf.insert_json5("transport/auth/usrpwd", json.dumps(auth))
     return conf
 
 
@@ -268,8 +275,10 @@ class ZenohBus:
         mode: str = "client",
         listen: Iterable[str] = (),
         stop: threading.Event | None = None,
+        auth_file: str | None = None,
     ) -> ZenohBus:
-        """Open a client session to the router at ``endpoint``.
+        """Open a client session to the router at ``endpoint`` (with the credentials of
+        ``auth_file`` or ``LIFTNAV_ZENOH_AUTH``, ``shared.security``).
 
         While the router is not up, retry with exponential backoff (0.1 s .. 2 s), logging
         once; give up with BusError after ``wait_s`` seconds (``None``: wait until ``stop``).
@@ -283,7 +292,10 @@ class ZenohBus:
         while True:
             try:
                 conf = zenoh_config(
-                    mode=mode, connect=[endpoint] if endpoint else [], listen=listen
+                    mode=mode,
+                    connect=[endpoint] if endpoint else [],
+                    listen=listen,
+                    auth_file=auth_file,
                 )
                 return cls(zenoh.open(conf))
             except zenoh.ZError as exc:
@@ -442,10 +454,12 @@ def run_router(
     stop: threading.Event | None = None,
     config_file: str | None = None,
     connect: Iterable[str] = (),
+    security_file: str | None = None,
 ) -> None:
     """Run a zenoh router (router mode) listening on ``endpoint`` until ``stop`` is set;
     ``connect``: other routers to link to (a robot's router to its building's), retried for as
-    long as the router runs, so a link that drops comes back by itself."""
+    long as the router runs, so a link that drops comes back by itself; ``security_file`` (else
+    the file ``LIFTNAV_ZENOH_ROUTER`` names): authentication and access rules."""
     import zenoh
 
     if config_file:
@@ -465,8 +479,20 @@ def run_router(
             "connect/retry",
             json.dumps({"period_init_ms": 250, "period_max_ms": 2000, "period_increase_factor": 2}),
         )
+    from shared.security import router_security
+
+    secure = router_security(
+        security_file
+    )  # user-password authentication and access rules (security.py)
+    if secure is not None:
+        conf.insert_json5("transport/auth/usrpwd", json.dumps(secure["usrpwd"]))
+        conf.insert_json5("access_control", json.dumps(secure["access_control"]))
     session = zenoh.open(conf)
-    log.info("zenoh router listening on %s", endpoint or f"the endpoints of {config_file}")
+    log.info(
+        "zenoh router listening on %s%s",
+        endpoint or f"the endpoints of {config_file}",
+        " (authenticated clients, access rules)" if secure is not None else "",
+    )
     stop = stop or threading.Event()
     try:
         while not stop.wait(0.5):

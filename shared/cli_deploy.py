@@ -45,6 +45,11 @@ def register(cli) -> None:
         metavar="NAME=VALUE",
         help="set one of the deployment's vars (e.g. start=3:414a), repeatable",
     )
+    p.add_argument(
+        "--secure",
+        action="store_true",
+        help="credentials per service and access rules on the router (the file's `security:`)",
+    )
     p = cli.command("down", _down)
     common(p)
     p = cli.command("status", _status)
@@ -71,7 +76,11 @@ def _load(args: argparse.Namespace, endpoint: str | None = None) -> Deployment:
             if started is not None:
                 return started
         d = load_deployment(
-            resolve(args.deployment), endpoint=endpoint, run_dir=args.run_dir, variables=variables
+            resolve(args.deployment),
+            endpoint=endpoint,
+            run_dir=args.run_dir,
+            variables=variables,
+            secure=True if getattr(args, "secure", False) else None,
         )
         if endpoint is None:  # a running deployment remembers the endpoint it was started with
             d = running_deployment(d.run_dir) or d
@@ -142,7 +151,9 @@ def _status(args: argparse.Namespace) -> int:
     from shared.status import StatusCollector, format_table
 
     try:
-        bus = ZenohBus.connect(d.endpoint, wait_s=5.0)
+        from shared.security import operator_auth
+
+        bus = ZenohBus.connect(d.endpoint, wait_s=5.0, auth_file=operator_auth(d))
     except BusError as exc:
         print(f"live services: none ({exc})")
         return 1

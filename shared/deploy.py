@@ -67,6 +67,7 @@ class Program:
     service: str = ""  # the service it runs ("" for a command)
     host: str = ""  # a fleet's host (shared.fleet_deploy): a supervisord group
     process: str = ""  # its name within the host
+    robot: str = ""  # a per-robot service's robot
 
 
 @dataclass(frozen=True)
@@ -81,6 +82,7 @@ class Deployment:
     programs: tuple[Program, ...]
     run_dir: Path
     variables: dict[str, str] = field(default_factory=dict)  # the vars given, beyond the file's
+    security: bool = False  # credentials and access rules on the bus (shared.security)
 
     @property
     def services(self) -> list[str]:
@@ -119,9 +121,10 @@ def load_deployment(
     run_dir: str | Path | None = None,
     variables: dict[str, str] | None = None,
     building: str | Path | None = None,
+    secure: bool | None = None,
 ) -> Deployment:
     """A deployment file; ``variables`` override its ``vars:`` (the values of ``{placeholders}``),
-    ``endpoint``, ``run_dir`` and ``building`` its own."""
+    ``endpoint``, ``run_dir``, ``building`` and ``secure`` (its ``security:``) its own."""
     path = Path(path)
     raw = _read_yaml(path)
     name = raw.get("name", path.stem)
@@ -170,6 +173,11 @@ def load_deployment(
         port = int(endpoint.rsplit(":", 1)[1]) if endpoint else None
         return load_fleet(path, raw, root, building, sim_time, subst, variables or {}, rd, port)
     programs = _programs(path, raw.get("programs"), root, ep, building, robots, sim_time, subst)
+    secure = bool(raw.get("security", False)) if secure is None else secure
+    if secure:
+        from shared.security import secure_programs
+
+        programs = secure_programs(programs, rd)
     return Deployment(
         name,
         path,
@@ -181,6 +189,7 @@ def load_deployment(
         tuple(programs),
         rd,
         dict(variables or {}),
+        secure,
     )
 
 
@@ -363,7 +372,15 @@ def _service_programs(
             cmd.append("--use-sim-time")
         cmd += [str(a).format(robot=robot, **subst) for a in e.get("args", [])]
         name = str(e.get("name", svc)) + (f"_{robot}" if per_robot else "")
-        out.append(Program(name, shlex.join(cmd), service=svc, **common))
+        out.append(
+            Program(
+                name,
+                shlex.join(cmd),
+                service=svc,
+                robot=robot if spec.per_robot else "",
+                **common,
+            )
+        )
     return out
 
 
@@ -478,6 +495,10 @@ def up(d: Deployment, wait_s: float = 30.0) -> dict[str, tuple[str, int]]:
     shutil.rmtree(
         d.run_dir / "state", ignore_errors=True
     )  # a new deployment resumes no old mission
+    if d.security:
+        from shared.security import deployment_subjects, write_security
+
+        write_security(d.run_dir / "security", deployment_subjects(d))
     d.conf_path.write_text(supervisord_conf(d))
     (d.run_dir / "deployment.json").write_text(
         json.dumps(
@@ -487,6 +508,7 @@ def up(d: Deployment, wait_s: float = 30.0) -> dict[str, tuple[str, int]]:
                 "run_dir": str(d.run_dir),
                 "building": d.building,
                 "variables": d.variables,
+                "security": d.security,
             }
         )
     )
@@ -544,4 +566,5 @@ def running_deployment(run_dir: Path) -> Deployment | None:
         run_dir=info["run_dir"],
         variables=info.get("variables"),
         building=info.get("building") or None,
+        secure=info.get("security"),
     )

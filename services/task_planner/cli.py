@@ -26,6 +26,12 @@ def register(cli) -> None:
         default=900.0,
         help="cancel the mission after this much mission (sim) time (default 900)",
     )
+    p.add_argument(
+        "--auth",
+        metavar="FILE",
+        help="credentials of a secured deployment (its run folder's security/operator.json; "
+        "default: the file LIFTNAV_ZENOH_AUTH names)",
+    )
     p.add_argument("--json", action="store_true", help="print the report as one JSON line")
 
 
@@ -41,7 +47,7 @@ def _mission(args: argparse.Namespace) -> int:
     if not args.timeout_s > 0:
         raise CliError(f"--timeout-s must be a positive number of seconds, got {args.timeout_s}")
     try:
-        bus = ZenohBus.connect(args.endpoint, wait_s=10.0, name="mission")
+        bus = ZenohBus.connect(args.endpoint, wait_s=10.0, name="mission", auth_file=args.auth)
     except BusError as exc:
         raise CliError(str(exc)) from None
     try:

@@ -1,0 +1,265 @@
+"""Bus security made from the services' declared ports: credentials per service and the
+router's access-control list (zenoh's user-password authentication and ACL).
+
+A deployment with ``security: true`` gets, from ``liftnav up`` (``write_security``), in
+``<run_dir>/security/`` (every file mode 0600):
+
+- ``users.txt``: the router's dictionary, one ``user:password`` per line;
+- ``<subject>.json``: a client's credentials ``{"user": ..., "password": ...}``; a client opens
+  its session with the file ``LIFTNAV_ZENOH_AUTH`` names (``shared.bus.zenoh_config``);
+- ``router.json``: the router's ``transport/auth/usrpwd`` and ``access_control``, which
+  ``liftnav router`` loads from the file ``LIFTNAV_ZENOH_ROUTER`` names.
+
+Every service program is a subject (its username is the program's name) with the rights of its
+``Ports`` (``shared.ports``): it may put only on the keys it publishes, declare subscribers
+(and be sent puts) only on the keys it subscribes to, declare queryables (and be sent queries)
+only on the keys it serves, query only the keys it queries; its own Health and liveliness keys
+come with it. The operator (``liftnav mission``, ``liftnav status``) is a subject of its own.
+Anything else is denied (``default_permission: deny``), and a client without credentials is
+refused at the handshake.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+from dataclasses import dataclass
+from pathlib import Path
+
+from shared import keys
+
+AUTH_ENV = "LIFTNAV_ZENOH_AUTH"  # a client's credentials file
+ROUTER_ENV = "LIFTNAV_ZENOH_ROUTER"  # a router's authentication and access rules
+OPERATOR = "operator"
+
+
+class SecurityError(ValueError):
+    """A credentials or router security file that cannot be used; names the file and a fix."""
+
+
+@dataclass(frozen=True)
+class Subject:
+    """One client identity and the key expressions of each thing it may do."""
+
+    name: str
+    publishes: tuple[str, ...] = ()  # put, delete
+    subscribes: tuple[str, ...] = ()  # declare subscribers; be sent puts
+    serves: tuple[str, ...] = ()  # declare queryables; be sent queries; reply
+    queries: tuple[str, ...] = ()  # query; be sent replies
+    tokens: tuple[str, ...] = ()  # declare liveliness tokens
+    watches: tuple[str, ...] = ()  # liveliness subscribers and queries
+
+
+def service_subject(
+    name: str, service: str, robot: str = "", building: str = "", sim_time: bool = False
+) -> Subject:
+    """The subject of one service program, from its spec's ports (robot and building as the
+    deployment passes them: a building-wide service has no robot)."""
+    from shared.ports import resolve
+    from shared.service import load_object
+
+    spec = load_object(f"services.{service}.spec:SPEC")
+    robot = robot if spec.per_robot else ""
+    instance = robot or building or spec.name
+    ports = resolve(spec.ports, spec.name, instance, robot, building)
+    echoes = tuple(
+        k
+        for s in ports.serves
+        if "*" not in s
+        for k in (keys.served_request(s), keys.served_reply(s))
+    )
+    return Subject(
+        name=name,
+        publishes=(*ports.publishes, keys.health(spec.name, instance), *echoes),
+        subscribes=(*ports.subscribes, *((keys.sim_clock(),) if sim_time else ())),
+        serves=ports.serves,
+        queries=ports.queries,
+        tokens=(keys.alive(spec.name, instance),),
+    )
+
+
+def operator_subject(sim: bool = False) -> Subject:
+    """What the operator's commands need: send and cancel missions and follow them
+    (``liftnav mission``, ``liftnav demo``), see every service's Health and liveliness
+    (``liftnav status``); in a simulation also unplug emulated devices (the demo's faults)."""
+    return Subject(
+        name=OPERATOR,
+        publishes=("liftnav/sim/device/*",) if sim else (),
+        subscribes=(keys.health_all(), "liftnav/*/task/status", "liftnav/*/nav/pose"),
+        queries=("liftnav/*/task/goal", "liftnav/*/task/cancel"),
+        watches=(keys.alive_all(),),
+    )
+
+
+# (flow, messages) per right: what the router lets in from the subject, and what it sends it
+_RIGHTS = {
+    "publishes": (("ingress", ("put", "delete")), ("egress", ("declare_subscriber",))),
+    "subscribes": (("ingress", ("declare_subscriber",)), ("egress", ("put", "delete"))),
+    "serves": (
+        ("ingress", ("declare_queryable", "reply")),
+        ("egress", ("query",)),
+    ),
+    "queries": (("ingress", ("query",)), ("egress", ("declare_queryable", "reply"))),
+    "tokens": (("ingress", ("liveliness_token",)),),
+    "watches": (
+        ("ingress", ("declare_liveliness_subscriber", "liveliness_query")),
+        ("egress", ("liveliness_token", "reply")),
+    ),
+}
+
+
+def access_control(subjects: list[Subject], router_links: tuple[str, ...] = ()) -> dict:
+    """zenoh's ``access_control`` config: default deny, each subject's rights as rules.
+    ``router_links``: usernames of other routers linked to this one (a fleet's), allowed
+    everything under ``liftnav/**`` (each router guards its own clients)."""
+    rules, policies, subj = [], [], []
+    for s in subjects:
+        ids = []
+        for right, flows in _RIGHTS.items():
+            exprs = sorted(set(getattr(s, right)))
+            if not exprs:
+                continue
+            for flow, messages in flows:
+                rid = f"{s.name}:{right}:{flow}"
+                rules.append(
+                    {
+                        "id": rid,
+                        "permission": "allow",
+                        "flows": [flow],
+                        "messages": list(messages),
+                        "key_exprs": exprs,
+                    }
+                )
+                ids.append(rid)
+        subj.append({"id": s.name, "usernames": [s.name]})
+        policies.append({"id": s.name, "rules": ids, "subjects": [s.name]})
+    if router_links:
+        rules.append(
+            {
+                "id": "router-links",
+                "permission": "allow",
+                "flows": ["ingress", "egress"],
+                "messages": sorted({m for fl in _RIGHTS.values() for _, ms in fl for m in ms}),
+                "key_exprs": [keys.all_keys()],
+            }
+        )
+        subj.append({"id": "router-links", "usernames": list(router_links)})
+        policies.append(
+            {"id": "router-links", "rules": ["router-links"], "subjects": ["router-links"]}
+        )
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": subj,
+        "policies": policies,
+    }
+
+
+def _write_private(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` readable by its owner only (created 0600, never wider)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.chmod(path, 0o600)
+
+
+def write_security(folder: Path, subjects: list[Subject]) -> dict[str, Path]:
+    """Credentials for every subject and the router's file, in ``folder`` (0700); a fresh random
+    password per subject each time. Returns the credentials file of each subject and, under
+    ``"router"``, the router's file."""
+    folder.mkdir(parents=True, exist_ok=True)
+    os.chmod(folder, 0o700)
+    passwords = {s.name: secrets.token_urlsafe(24) for s in subjects}
+    _write_private(folder / "users.txt", "".join(f"{u}:{p}\n" for u, p in passwords.items()))
+    out = {}
+    for s in subjects:
+        out[s.name] = folder / f"{s.name}.json"
+        _write_private(out[s.name], json.dumps({"user": s.name, "password": passwords[s.name]}))
+    router_user = "router"
+    router = {
+        "usrpwd": {
+            "user": router_user,
+            "password": secrets.token_urlsafe(24),
+            "dictionary_file": str(folder / "users.txt"),
+        },
+        "access_control": access_control(subjects),
+    }
+    out["router"] = folder / "router.json"
+    _write_private(out["router"], json.dumps(router, indent=1))
+    return out
+
+
+def _read(path: str, what: str) -> dict:
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise SecurityError(
+            f"{what} {path}: cannot be read ({exc}); run `liftnav up` again to write it"
+        ) from None
+    if not isinstance(data, dict):
+        raise SecurityError(f"{what} {path}: not a JSON object; run `liftnav up` again")
+    return data
+
+
+def client_auth(path: str | None = None) -> dict | None:
+    """The ``transport/auth/usrpwd`` of a client: from ``path``, else the file ``AUTH_ENV``
+    names; None when neither (an open bus)."""
+    path = path or os.environ.get(AUTH_ENV)
+    if not path:
+        return None
+    data = _read(path, "credentials file")
+    if not isinstance(data.get("user"), str) or not isinstance(data.get("password"), str):
+        raise SecurityError(f"credentials file {path}: needs string fields user and password")
+    return {"user": data["user"], "password": data["password"]}
+
+
+def router_security(path: str | None = None) -> dict | None:
+    """A router's authentication and access rules (``router.json``): from ``path``, else the
+    file ``ROUTER_ENV`` names; None when neither."""
+    path = path or os.environ.get(ROUTER_ENV)
+    if not path:
+        return None
+    data = _read(path, "router security file")
+    for k in ("usrpwd", "access_control"):
+        if not isinstance(data.get(k), dict):
+            raise SecurityError(f"router security file {path}: no {k!r} object")
+    return data
+
+
+# -- deployments ----------------------------------------------------------------------------------
+def secure_programs(programs: list, run_dir: Path) -> list:
+    """The programs with their credentials: each service its own file (``AUTH_ENV``), the
+    router its authentication and rules (``ROUTER_ENV``). Other commands get none (they do
+    not use the bus, or are refused)."""
+    from dataclasses import replace
+
+    folder = run_dir / "security"
+    out = []
+    for p in programs:
+        env = {}
+        if p.service:
+            env[AUTH_ENV] = str(folder / f"{p.name}.json")
+        elif (p.process or p.name) == "router":
+            env[ROUTER_ENV] = str(folder / "router.json")
+        out.append(replace(p, environment={**p.environment, **env}))
+    return out
+
+
+def deployment_subjects(d) -> list[Subject]:
+    """Every service program of deployment ``d`` as a subject, and the operator."""
+    from shared.building import load_building
+
+    building = load_building(d.root / d.building).name if d.building else ""
+    subjects = [
+        service_subject(p.name, p.service, p.robot, building, d.use_sim_time)
+        for p in d.programs
+        if p.service
+    ]
+    return [*subjects, operator_subject(sim=d.use_sim_time)]
+
+
+def operator_auth(d) -> str | None:
+    """The operator's credentials file of a secured deployment (None when it is open)."""
+    return str(d.run_dir / "security" / f"{OPERATOR}.json") if d.security else None
