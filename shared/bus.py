@@ -244,11 +244,13 @@ def zenoh_config(
     conf.insert_json5("scouting/gossip/enabled", "false")
     if mode == "client":
         conf.insert_json5("connect/timeout_ms", str(connect_timeout_ms))
-    from shared.security import client_auth
+    from shared.security import client_security
 
-    auth = client_auth(auth_file)  # the deployment's credentials of this client (security.py)
-    if auth is not None and mode != "router":
-        conf.insert_json5("transport/auth/usrpwd", json.dumps(auth))
+    secure = client_security(auth_file)  # this client's credentials (shared.security)
+    if secure is not None and mode != "router":
+        conf.insert_json5("transport/auth/usrpwd", json.dumps(secure["usrpwd"]))
+        if "tls" in secure:
+            conf.insert_json5("transport/link/tls", json.dumps(secure["tls"]))
     return conf
 
 
@@ -487,6 +489,8 @@ def run_router(
     if secure is not None:
         conf.insert_json5("transport/auth/usrpwd", json.dumps(secure["usrpwd"]))
         conf.insert_json5("access_control", json.dumps(secure["access_control"]))
+        if "tls" in secure:
+            conf.insert_json5("transport/link/tls", json.dumps(secure["tls"]))
     session = zenoh.open(conf)
     log.info(
         "zenoh router listening on %s%s",

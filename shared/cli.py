@@ -69,6 +69,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "write a liftnav building as an Open-RMF traffic-editor building.yaml "
         "(one drawing per floor)",
     ),
+    "security check": (
+        "shared.security_check",
+        "every host, listener, link, subject and access rule of a deployment; what is left open",
+    ),
     "sim snapshot": (
         "services.hw_bridge.cli",
         "run the simulator a few seconds and draw one floor top-down as a PNG",
@@ -109,6 +113,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 GROUPS: dict[str, str] = {
     "building": "building files: check, generate, import-rmf, export-rmf",
+    "security": "bus security of a deployment: check",
     "sim": "simulator tools: snapshot, unplug, plug",
     "elevator": "elevator monitor tools: calibrate",
     "log": "recorded logs (MCAP): info, cat, replay, diff, export, plot, rerun",

@@ -94,13 +94,13 @@ def operator_subject(sim: bool = False) -> Subject:
 
 # (flow, messages) per right: what the router lets in from the subject, and what it sends it
 _RIGHTS = {
-    "publishes": (("ingress", ("put", "delete")), ("egress", ("declare_subscriber",))),
+    "publishes": (("ingress", ("put", "delete")),),
     "subscribes": (("ingress", ("declare_subscriber",)), ("egress", ("put", "delete"))),
     "serves": (
         ("ingress", ("declare_queryable", "reply")),
         ("egress", ("query",)),
     ),
-    "queries": (("ingress", ("query",)), ("egress", ("declare_queryable", "reply"))),
+    "queries": (("ingress", ("query",)), ("egress", ("reply",))),
     "tokens": (("ingress", ("liveliness_token",)),),
     "watches": (
         ("ingress", ("declare_liveliness_subscriber", "liveliness_query")),
@@ -132,6 +132,20 @@ def access_control(subjects: list[Subject], router_links: tuple[str, ...] = ()) 
                     }
                 )
                 ids.append(rid)
+        # every client hears of the others' subscribers and queryables, however wide their key
+        # expressions (the recorder's liftnav/**): a publisher that does not sends nothing after
+        # its first message; a declaration carries no data
+        rid = f"{s.name}:declarations:egress"
+        rules.append(
+            {
+                "id": rid,
+                "permission": "allow",
+                "flows": ["egress"],
+                "messages": ["declare_subscriber", "declare_queryable"],
+                "key_exprs": [keys.all_keys()],
+            }
+        )
+        ids.append(rid)
         subj.append({"id": s.name, "usernames": [s.name]})
         policies.append({"id": s.name, "rules": ids, "subjects": [s.name]})
     if router_links:
@@ -157,7 +171,7 @@ def access_control(subjects: list[Subject], router_links: tuple[str, ...] = ()) 
     }
 
 
-def _write_private(path: Path, text: str) -> None:
+def write_private(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` readable by its owner only (created 0600, never wider)."""
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
     with os.fdopen(fd, "w") as f:
@@ -165,29 +179,40 @@ def _write_private(path: Path, text: str) -> None:
     os.chmod(path, 0o600)
 
 
-def write_security(folder: Path, subjects: list[Subject]) -> dict[str, Path]:
+def write_security(
+    folder: Path, subjects: list[Subject], tls_names: tuple[str, ...] | None = None
+) -> dict[str, Path]:
     """Credentials for every subject and the router's file, in ``folder`` (0700); a fresh random
-    password per subject each time. Returns the credentials file of each subject and, under
-    ``"router"``, the router's file."""
+    password per subject each time. ``tls_names`` (the router's host names and addresses):
+    also a CA and certificates for mutual TLS links (``shared.security_tls``). Returns the
+    credentials file of each subject and, under ``"router"``, the router's file."""
     folder.mkdir(parents=True, exist_ok=True)
     os.chmod(folder, 0o700)
+    tls: dict[str, dict] = {}
+    if tls_names is not None:
+        from shared.security_tls import write_tls
+
+        tls = write_tls(folder, [s.name for s in subjects], {"router": tls_names})
     passwords = {s.name: secrets.token_urlsafe(24) for s in subjects}
-    _write_private(folder / "users.txt", "".join(f"{u}:{p}\n" for u, p in passwords.items()))
+    write_private(folder / "users.txt", "".join(f"{u}:{p}\n" for u, p in passwords.items()))
     out = {}
     for s in subjects:
         out[s.name] = folder / f"{s.name}.json"
-        _write_private(out[s.name], json.dumps({"user": s.name, "password": passwords[s.name]}))
-    router_user = "router"
+        cred = {"user": s.name, "password": passwords[s.name]}
+        if s.name in tls:
+            cred["tls"] = tls[s.name]
+        write_private(out[s.name], json.dumps(cred))
     router = {
         "usrpwd": {
-            "user": router_user,
+            "user": "router",
             "password": secrets.token_urlsafe(24),
             "dictionary_file": str(folder / "users.txt"),
         },
         "access_control": access_control(subjects),
+        **({"tls": tls["router"]} if tls else {}),
     }
     out["router"] = folder / "router.json"
-    _write_private(out["router"], json.dumps(router, indent=1))
+    write_private(out["router"], json.dumps(router, indent=1))
     return out
 
 
@@ -203,16 +228,19 @@ def _read(path: str, what: str) -> dict:
     return data
 
 
-def client_auth(path: str | None = None) -> dict | None:
-    """The ``transport/auth/usrpwd`` of a client: from ``path``, else the file ``AUTH_ENV``
-    names; None when neither (an open bus)."""
+def client_security(path: str | None = None) -> dict | None:
+    """A client's ``usrpwd`` (and ``tls``, for TLS links) from ``path``, else the file
+    ``AUTH_ENV`` names; None when neither (an open bus)."""
     path = path or os.environ.get(AUTH_ENV)
     if not path:
         return None
     data = _read(path, "credentials file")
     if not isinstance(data.get("user"), str) or not isinstance(data.get("password"), str):
         raise SecurityError(f"credentials file {path}: needs string fields user and password")
-    return {"user": data["user"], "password": data["password"]}
+    out = {"usrpwd": {"user": data["user"], "password": data["password"]}}
+    if isinstance(data.get("tls"), dict):
+        out["tls"] = data["tls"]
+    return out
 
 
 def router_security(path: str | None = None) -> dict | None:

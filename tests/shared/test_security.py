@@ -14,7 +14,7 @@ from shared.security import (
     ROUTER_ENV,
     SecurityError,
     access_control,
-    client_auth,
+    client_security,
     deployment_subjects,
     operator_subject,
     router_security,
@@ -55,25 +55,25 @@ def test_rules_deny_by_default_and_give_each_subject_its_own_policy():
 
 def test_written_credentials_are_read_back_and_bad_files_are_named(tmp_path):
     files = write_security(tmp_path / "sec", [operator_subject()])
-    auth = client_auth(str(files["operator"]))
+    auth = client_security(str(files["operator"]))["usrpwd"]
     assert auth["user"] == "operator"
     users = (tmp_path / "sec" / "users.txt").read_text().split()
     assert users == [f"operator:{auth['password']}"]
     router = router_security(str(files["router"]))
     assert router["usrpwd"]["dictionary_file"] == str(tmp_path / "sec" / "users.txt")
     assert write_security(tmp_path / "sec", [operator_subject()])  # fresh passwords each time
-    assert client_auth(str(files["operator"]))["password"] != auth["password"]
+    assert client_security(str(files["operator"]))["usrpwd"]["password"] != auth["password"]
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"user": "x"}))
     with pytest.raises(SecurityError, match="bad.json: needs string fields user and password"):
-        client_auth(str(bad))
+        client_security(str(bad))
     with pytest.raises(SecurityError, match="cannot be read"):
         router_security(str(tmp_path / "missing.json"))
 
 
 def test_no_credentials_means_an_open_bus(monkeypatch):
     monkeypatch.delenv(AUTH_ENV, raising=False)
-    assert client_auth() is None
+    assert client_security() is None
 
 
 def test_a_secured_sim_deployment_gives_every_service_its_credentials(tmp_path):

@@ -134,5 +134,93 @@ def test_only_the_declared_caller_can_send_a_mission(secured):
 def test_the_operator_sees_the_services_alive(secured):
     _, _, _, connect = secured
     nav, operator = connect("nav_r1"), connect("operator")
-    nav.declare_alive(keys.alive("nav", R))
+    token = nav.declare_alive(keys.alive("nav", R))  # (kept: a dropped token is undeclared)
     assert _wait(lambda: keys.alive("nav", R) in operator.alive(keys.alive_all(), timeout_s=0.5))
+    people = connect("people_tracker_r1")  # watches nothing: sees nothing
+    assert people.alive(keys.alive_all(), timeout_s=0.5) == []
+    token.close()
+
+
+@pytest.fixture(scope="module")
+def tls_router(tmp_path_factory):
+    """A router on a mutual-TLS listener with the deployment's CA, and its credentials files."""
+    folder = tmp_path_factory.mktemp("tls")
+    subjects = [
+        service_subject("nav_r1", "nav", R, B),
+        service_subject("hw_bridge_r1", "hw_bridge", R, B),
+    ]
+    files = write_security(folder, subjects, tls_names=("127.0.0.1",))
+    port = free_port()
+    endpoint = f"tls/127.0.0.1:{port}"
+    stop = threading.Event()
+    t = threading.Thread(
+        target=run_router,
+        kwargs={"endpoint": endpoint, "stop": stop, "security_file": str(files["router"])},
+        daemon=True,
+    )
+    t.start()
+    wait_port(port, 15)
+    yield endpoint, files, folder
+    stop.set()
+    t.join(5)
+
+
+def _with_cert(folder, tmp_path, pair, name="nav_r1"):
+    """nav's credentials with another certificate in place of its own."""
+    from shared.security_tls import write_pair
+
+    cred = json.loads((folder / f"{name}.json").read_text())
+    cert, key = write_pair(tmp_path, "other", pair)
+    cred["tls"].update(connect_certificate=str(cert), connect_private_key=str(key))
+    path = tmp_path / "cred.json"
+    path.write_text(json.dumps(cred))
+    return str(path)
+
+
+def test_mutual_tls_carries_the_traffic_and_refuses_foreign_and_expired_certificates(
+    tls_router, tmp_path
+):
+    from shared.security_tls import make_ca, make_leaf
+
+    endpoint, files, folder = tls_router
+    nav = ZenohBus.connect(endpoint, wait_s=5, auth_file=str(files["nav_r1"]))
+    bridge = ZenohBus.connect(endpoint, wait_s=5, auth_file=str(files["hw_bridge_r1"]))
+    try:
+        at_nav = _collect(nav, keys.scan(R))
+        time.sleep(0.5)
+        bridge.publish(keys.scan(R), b"over TLS")
+        assert _wait(lambda: at_nav == [keys.scan(R)])
+    finally:
+        nav.close()
+        bridge.close()
+    foreign = _with_cert(folder, tmp_path, make_leaf(make_ca(cn="someone else"), "nav_r1"))
+    with pytest.raises(BusError):
+        ZenohBus.connect(endpoint, wait_s=1.0, auth_file=foreign)
+    from cryptography import x509
+
+    ca_cert = x509.load_pem_x509_certificate((folder / "ca.pem").read_bytes())
+    from cryptography.hazmat.primitives.serialization import load_pem_private_key
+
+    ca_key = load_pem_private_key((folder / "ca-key.pem").read_bytes(), None)
+    expired = _with_cert(folder, tmp_path, make_leaf((ca_cert, ca_key), "nav_r1", days=-1))
+    with pytest.raises(BusError):
+        ZenohBus.connect(endpoint, wait_s=1.0, auth_file=expired)
+    plain = json.loads(files["nav_r1"].read_text())
+    del plain["tls"]  # the password alone, no certificate
+    (tmp_path / "plain.json").write_text(json.dumps(plain))
+    with pytest.raises(BusError):
+        ZenohBus.connect(endpoint, wait_s=1.0, auth_file=str(tmp_path / "plain.json"))
+
+
+def test_a_wildcard_subscriber_gets_every_message_of_a_declared_publisher(secured):
+    """The recorder subscribes to liftnav/**: each publisher must hear of that subscription
+    (a publisher that does not drops everything after its first message, unseen)."""
+    _, _, _, connect = secured
+    nav, recorder = connect("nav_r1"), connect("recorder")
+    got = _collect(recorder, "liftnav/health/**")
+    time.sleep(0.5)
+    for _ in range(20):
+        nav.publish(keys.health("nav", R), b"health")
+        time.sleep(0.02)
+    assert _wait(lambda: len(got) >= 20)
+    assert len(got) == 20

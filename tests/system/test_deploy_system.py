@@ -60,3 +60,37 @@ def test_up_restart_status_down(tmp_path, capsys):
     assert program_states(d) is None
     assert list((run_dir / "recordings").glob("*.mcap"))  # both recorder runs wrote files
     assert (run_dir / "logs" / "recorder.log").exists()
+
+
+def test_a_secured_deployment_lets_its_services_and_the_operator_in_and_no_one_else(
+    tmp_path, capsys
+):
+    """`liftnav up --secure`: the recorder connects with its credentials and records, `liftnav
+    status` (the operator) sees its Health, a client without credentials is refused."""
+    from shared.bus import BusError, ZenohBus
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    spec = yaml.safe_load((REPO / "deploy" / "sim.yaml").read_text())
+    spec.update(name="secured", root=str(REPO), endpoint=endpoint)
+    spec["programs"] = [
+        p for p in spec["programs"] if p.get("name") == "router" or p.get("service") == "recorder"
+    ]
+    path = tmp_path / "secured.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    run_dir = tmp_path / "run"
+    try:
+        assert liftnav(["up", str(path), "--run-dir", str(run_dir), "--secure"]) == 0
+        assert (run_dir / "security" / "recorder.json").exists()
+        capsys.readouterr()
+        end, row = time.monotonic() + 20, ""
+        while time.monotonic() < end and not row.startswith("recorder"):
+            liftnav(["status", str(path), "--run-dir", str(run_dir), "--wait-s", "1.5"])
+            out = capsys.readouterr().out
+            row = next((ln for ln in out.splitlines() if ln.startswith("recorder")), "")
+        assert row.split()[:3] == ["recorder", "r1", "yes"], out
+        os.environ.pop("LIFTNAV_ZENOH_AUTH", None)
+        with pytest.raises(BusError):
+            ZenohBus.connect(endpoint, wait_s=1.0)
+    finally:
+        liftnav(["down", str(path), "--run-dir", str(run_dir)])
+    assert "authenticated clients" in (run_dir / "logs" / "router.log").read_text()
