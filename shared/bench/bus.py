@@ -6,6 +6,10 @@ zenoh clients of the router like every service, then measures from this process:
 it back on pong), ``msgs_per_s_64b`` and ``scan_msgs_per_s`` (BLOCK publishers, counted by the
 receiver, which decodes every scan), and ``scan_codec_us`` (encode + decode of one 1081-beam
 LaserScan, in process). Targets: scan_codec_us <= 10, rtt_64b_p50_us <= 400.
+
+``--secure``: the same over a mutual-TLS listener with user-password credentials and access
+rules (``shared.security``), the open and the secured setup measured in turn twice; the
+medians and ``secure_over_plain`` (target: within 1.3x).
 """
 
 from __future__ import annotations
@@ -40,6 +44,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tput-n", type=int, default=50000, help="64 B messages for the throughput run")
     p.add_argument("--scan-n", type=int, default=10000, help="scans for the scan throughput run")
     p.add_argument("--endpoint", help="use this running router instead of starting one")
+    p.add_argument(
+        "--secure",
+        action="store_true",
+        help="also over mutual TLS with credentials and access rules, compared side by side",
+    )
 
 
 def _log(msg: str) -> None:
@@ -142,29 +151,34 @@ def _pct(v: list[float], q: float) -> float:
     return float(np.percentile(np.array(v), q))
 
 
-def run(args: argparse.Namespace) -> dict:
+def _measure(args: argparse.Namespace, endpoint: str, start_router: bool, secure: dict) -> dict:
+    """One setup: a router (unless given), the echo process and the measurements from here;
+    ``secure``: the router's and each side's security files ({} for an open bus)."""
     from shared.cli import CliError
+    from shared.security import AUTH_ENV, ROUTER_ENV
 
     procs: list[subprocess.Popen] = []
-    endpoint = args.endpoint
     repo = str(Path(__file__).resolve().parents[2])
+    env = {k: v for k, v in os.environ.items() if k not in (AUTH_ENV, ROUTER_ENV)}
     try:
-        if not endpoint:
-            endpoint = free_endpoint()
+        if start_router:
             procs.append(
                 subprocess.Popen(
                     [sys.executable, "-m", "shared.cli", "router", "--endpoint", endpoint],
                     cwd=repo,
                     stderr=subprocess.DEVNULL,
+                    env={**env, **({ROUTER_ENV: secure["router"]} if secure else {})},
                 )
             )
         procs.append(
             subprocess.Popen(
-                [sys.executable, "-m", "shared.bench.bus", "--serve", endpoint], cwd=repo
+                [sys.executable, "-m", "shared.bench.bus", "--serve", endpoint],
+                cwd=repo,
+                env={**env, **({AUTH_ENV: secure["echo"]} if secure else {})},
             )
         )
         _log(f"router and echo process on {endpoint}")
-        bus = ZenohBus.connect(endpoint, wait_s=20)
+        bus = ZenohBus.connect(endpoint, wait_s=20, auth_file=secure.get("driver"))
         try:
             pong, ready, done = _Waiter(), _Waiter(), _Waiter()
             bus.subscribe(PONG, pong)
@@ -190,8 +204,6 @@ def run(args: argparse.Namespace) -> dict:
             bus.publish(CTL, b'{"quit": true}')
         finally:
             bus.close()
-        _log("scan codec")
-        codec = scan_codec_us()
         return {
             "endpoint": endpoint,
             "rtt_64b_p50_us": round(_pct(r64, 50), 1),
@@ -201,17 +213,6 @@ def run(args: argparse.Namespace) -> dict:
             "msgs_per_s_64b": round(tput),
             "scan_msgs_per_s": round(stput),
             "scan_bytes": len(encode(scans[0])),
-            "scan_codec_us": round(codec, 2),
-            "targets": {
-                "scan_codec_us<=10": codec <= 10,
-                "rtt_64b_p50_us<=400": _pct(r64, 50) <= 400,
-            },
-            "n": {
-                "rtt_64b": len(r64),
-                "rtt_64k": len(r64k),
-                "msgs_64b": args.tput_n,
-                "scans": args.scan_n,
-            },
         }
     finally:
         for p in reversed(procs):
@@ -220,6 +221,78 @@ def run(args: argparse.Namespace) -> dict:
                 p.wait(5)
             except subprocess.TimeoutExpired:
                 p.kill()
+
+
+def _secure_files(folder: Path) -> dict:
+    """Credentials, access rules and mutual-TLS certificates for the bench's two sides."""
+    from shared.security import Subject, write_security
+
+    bench = f"{keys.ROOT}/bench/*"
+    subjects = [Subject(n, publishes=(bench,), subscribes=(bench,)) for n in ("echo", "driver")]
+    files = write_security(folder, subjects, tls_names=("127.0.0.1",))
+    return {k: str(v) for k, v in files.items()}
+
+
+def run(args: argparse.Namespace) -> dict:
+    """The open bus; with ``--secure`` also TLS + access rules + credentials, the two setups
+    measured in turn twice (plain, secure, plain, secure) and compared by their medians."""
+    if not args.secure:
+        out = _measure(args, args.endpoint or free_endpoint(), not args.endpoint, {})
+    else:
+        import tempfile
+
+        rounds: dict[str, list[dict]] = {"plain": [], "secure": []}
+        with tempfile.TemporaryDirectory() as tmp:
+            files = _secure_files(Path(tmp) / "security")
+            for i in range(2):
+                for setup in ("plain", "secure"):
+                    _log(f"round {i + 1}/2: {setup}")
+                    ep = free_endpoint()
+                    if setup == "secure":
+                        ep = "tls/" + ep.split("/", 1)[1]
+                    rounds[setup].append(
+                        _measure(args, ep, True, files if setup == "secure" else {})
+                    )
+        med = {
+            setup: {
+                k: statistics.median(r[k] for r in runs)
+                for k in runs[0]
+                if isinstance(runs[0][k], (int, float))
+            }
+            for setup, runs in rounds.items()
+        }
+        out = {
+            **med["plain"],
+            "secure": med["secure"],
+            "secure_runs": rounds["secure"],
+            "plain_runs": rounds["plain"],
+            "secure_over_plain": {
+                "rtt_64b_p50": round(
+                    med["secure"]["rtt_64b_p50_us"] / med["plain"]["rtt_64b_p50_us"], 2
+                ),
+                "scan_throughput": round(
+                    med["plain"]["scan_msgs_per_s"] / med["secure"]["scan_msgs_per_s"], 2
+                ),
+            },
+        }
+    _log("scan codec")
+    codec = scan_codec_us()
+    out["scan_codec_us"] = round(codec, 2)
+    out["targets"] = {
+        "scan_codec_us<=10": codec <= 10,
+        "rtt_64b_p50_us<=400": out["rtt_64b_p50_us"] <= 400,
+    }
+    if args.secure:
+        ratio = out["secure_over_plain"]
+        out["targets"]["secure_rtt_within_1.3x"] = ratio["rtt_64b_p50"] <= 1.3
+        out["targets"]["secure_scan_throughput_within_1.3x"] = ratio["scan_throughput"] <= 1.3
+    out["n"] = {
+        "rtt_64b": args.rtt_n,
+        "rtt_64k": args.rtt_64k_n,
+        "msgs_64b": args.tput_n,
+        "scans": args.scan_n,
+    }
+    return out
 
 
 if __name__ == "__main__":
