@@ -15,6 +15,7 @@ building: data/gdc/building.yaml
 robots: {count: 3}                          # r1, r2, r3 on 127.0.0.3, 127.0.0.4, 127.0.0.5
 port: 7450                                  # every host's router: <address>:7450 (link: 7451)
 use_sim_time: true                          # every service follows the simulator's clock
+security: true                              # mutual TLS links, credentials, access rules
 vars:
   sim: deploy/sim/gdc.yaml
   starts: "2:elevator_east_front,2:200,2:302"   # one per robot (the demo writes its own)

@@ -312,7 +312,11 @@ def run_fleet_demo(args) -> dict:
                 f"programs not running: {', '.join(bad) or 'some'}; see {d.run_dir / 'logs'}"
             )
         try:
-            bus = ZenohBus.connect(d.endpoint, wait_s=30, name="fleet-demo")
+            from shared.security import operator_auth
+
+            bus = ZenohBus.connect(
+                d.endpoint, wait_s=30, name="fleet-demo", auth_file=operator_auth(d)
+            )
         except BusError as exc:
             raise CliError(str(exc)) from None
         collector = FleetCollector(bus, robots, building, arbitration_params(TaskPlannerConfig()))

@@ -132,7 +132,7 @@ def load_deployment(
         raise _bad(path, "name", f"invalid deployment name {name!r}", "letters, digits, '-' or '_'")
     root = (path.parent / str(raw.get("root", ".."))).resolve()
     ep = endpoint or raw.get("endpoint", DEFAULT_ENDPOINT)
-    if not isinstance(ep, str) or not ep.startswith(("tcp/", "udp/", "unixsock-stream/")):
+    if not isinstance(ep, str) or not ep.startswith(("tcp/", "udp/", "tls/", "unixsock-stream/")):
         raise _bad(path, "endpoint", f"invalid zenoh endpoint {ep!r}", "e.g. tcp/127.0.0.1:7447")
     building = str(building) if building else (raw.get("building", "") or "")
     if building and not (root / building).exists():
@@ -167,13 +167,15 @@ def load_deployment(
         "name": name,
     }
     _add_variables(path, raw.get("vars") or {}, variables or {}, subst)
+    secure = bool(raw.get("security", False)) if secure is None else secure
     if "hosts" in raw:  # a fleet: a building host and one host per robot
         from shared.fleet_deploy import load_fleet
 
         port = int(endpoint.rsplit(":", 1)[1]) if endpoint else None
-        return load_fleet(path, raw, root, building, sim_time, subst, variables or {}, rd, port)
+        return load_fleet(
+            path, raw, root, building, sim_time, subst, variables or {}, rd, port, secure
+        )
     programs = _programs(path, raw.get("programs"), root, ep, building, robots, sim_time, subst)
-    secure = bool(raw.get("security", False)) if secure is None else secure
     if secure:
         from shared.security import secure_programs
 
@@ -496,9 +498,11 @@ def up(d: Deployment, wait_s: float = 30.0) -> dict[str, tuple[str, int]]:
         d.run_dir / "state", ignore_errors=True
     )  # a new deployment resumes no old mission
     if d.security:
-        from shared.security import deployment_subjects, write_security
+        from shared.security import deployment_routers, deployment_subjects, write_security
 
-        write_security(d.run_dir / "security", deployment_subjects(d))
+        routers = deployment_routers(d)  # one: user-password; a fleet's: also mutual TLS
+        tls = routers.get("router") if d.endpoint.startswith("tls/") else None
+        write_security(d.run_dir / "security", deployment_subjects(d), tls, routers)
     d.conf_path.write_text(supervisord_conf(d))
     (d.run_dir / "deployment.json").write_text(
         json.dumps(

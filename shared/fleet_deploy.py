@@ -102,8 +102,11 @@ def load_fleet(
     variables: dict,
     run_dir: Path,
     port_override: int | None = None,
+    secure: bool = False,
 ) -> Deployment:
-    """The ``hosts:`` form of a deployment file (called by ``shared.deploy.load_deployment``)."""
+    """The ``hosts:`` form of a deployment file (called by ``shared.deploy.load_deployment``);
+    ``secure``: every listener and link on mutual TLS, every client with credentials, every
+    router with the access rules (``shared.security``)."""
 
     def bad(fld: str, msg: str, fix: str) -> DeployError:
         return DeployError(f"{path}: {fld}: {msg} (fix: {fix})")
@@ -113,8 +116,9 @@ def load_fleet(
     if not isinstance(port, int) or not 1024 <= port <= 65000:
         raise bad("port", f"must be a port number 1024 .. 65000, got {port!r}", "e.g. port: 7450")
     hosts, b_addr, r_addrs = _hosts(raw.get("hosts"), robots, bad)
-    b_ep = f"tcp/{b_addr}:{port}"
-    r_eps = [f"tcp/{a}:{port}" for a in r_addrs]
+    scheme = "tls" if secure else "tcp"
+    b_ep = f"{scheme}/{b_addr}:{port}"
+    r_eps = [f"{scheme}/{a}:{port}" for a in r_addrs]
     common_subst = {
         **subst,
         "building_endpoint": b_ep,
@@ -134,7 +138,7 @@ def load_fleet(
             "endpoint": ep,
             "host": host,
             "address": addr,
-            "link_endpoint": f"tcp/{addr}:{port + 1}",
+            "link_endpoint": f"{scheme}/{addr}:{port + 1}",
         }
         if robot and starts:
             hs["start"] = starts[robots.index(robot)]
@@ -159,6 +163,10 @@ def load_fleet(
         raise bad(
             "hosts", f"duplicate program names {dup}", "give each entry of a host its own name"
         )
+    if secure:
+        from shared.security import secure_programs
+
+        programs = secure_programs(programs, run_dir)
     return Deployment(
         str(raw.get("name", path.stem)),
         path,
@@ -170,6 +178,7 @@ def load_fleet(
         tuple(programs),
         run_dir,
         dict(variables or {}),
+        secure,
     )
 
 

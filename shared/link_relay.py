@@ -23,7 +23,7 @@ BUF = 256 * 1024
 
 
 def _hostport(text: str) -> tuple[str, int]:
-    host, _, port = text.removeprefix("tcp/").rpartition(":")
+    host, _, port = text.removeprefix("tcp/").removeprefix("tls/").rpartition(":")
     if not host or not port.isdigit():
         raise ValueError(f"{text!r}: write HOST:PORT, e.g. 127.0.0.3:7451")
     return host, int(port)

@@ -52,17 +52,23 @@ class Subject:
 
 
 def service_subject(
-    name: str, service: str, robot: str = "", building: str = "", sim_time: bool = False
+    name: str,
+    service: str,
+    robot: str = "",
+    building: str = "",
+    sim_time: bool = False,
+    every_robot: bool = False,
 ) -> Subject:
     """The subject of one service program, from its spec's ports (robot and building as the
-    deployment passes them: a building-wide service has no robot)."""
+    deployment passes them: a building-wide service has no robot); ``every_robot``: its
+    ports for any robot (``*``), its own keys under its instance."""
     from shared.ports import resolve
     from shared.service import load_object
 
     spec = load_object(f"services.{service}.spec:SPEC")
     robot = robot if spec.per_robot else ""
     instance = robot or building or spec.name
-    ports = resolve(spec.ports, spec.name, instance, robot, building)
+    ports = resolve(spec.ports, spec.name, instance, "" if every_robot else robot, building)
     echoes = tuple(
         k
         for s in ports.serves
@@ -82,11 +88,16 @@ def service_subject(
 def operator_subject(sim: bool = False) -> Subject:
     """What the operator's commands need: send and cancel missions and follow them
     (``liftnav mission``, ``liftnav demo``), see every service's Health and liveliness
-    (``liftnav status``); in a simulation also unplug emulated devices (the demo's faults)."""
+    (``liftnav status``) and the cars' claims; in a simulation also read the simulator's truth
+    and clock and unplug emulated devices (the demos' reports and faults)."""
+    watch = (keys.health_all(), "liftnav/*/task/status", "liftnav/*/nav/pose")
+    watch += ("liftnav/building/*/elevator/*/claim",)  # which robot holds which car
+    if sim:  # the demos' reports: the simulator's truth and clock
+        watch += ("liftnav/sim/truth/**", keys.sim_clock())
     return Subject(
         name=OPERATOR,
         publishes=("liftnav/sim/device/*",) if sim else (),
-        subscribes=(keys.health_all(), "liftnav/*/task/status", "liftnav/*/nav/pose"),
+        subscribes=watch,
         queries=("liftnav/*/task/goal", "liftnav/*/task/cancel"),
         watches=(keys.alive_all(),),
     )
@@ -158,9 +169,16 @@ def access_control(subjects: list[Subject], router_links: tuple[str, ...] = ()) 
                 "key_exprs": [keys.all_keys()],
             }
         )
+        # the router that opens a link shows its username; the one that accepts it only its
+        # certificate (user-password authentication goes one way)
         subj.append({"id": "router-links", "usernames": list(router_links)})
+        subj.append({"id": "router-links-tls", "cert_common_names": list(router_links)})
         policies.append(
-            {"id": "router-links", "rules": ["router-links"], "subjects": ["router-links"]}
+            {
+                "id": "router-links",
+                "rules": ["router-links"],
+                "subjects": ["router-links", "router-links-tls"],
+            }
         )
     return {
         "enabled": True,
@@ -180,20 +198,28 @@ def write_private(path: Path, text: str) -> None:
 
 
 def write_security(
-    folder: Path, subjects: list[Subject], tls_names: tuple[str, ...] | None = None
+    folder: Path,
+    subjects: list[Subject],
+    tls_names: tuple[str, ...] | None = None,
+    routers: dict[str, tuple[str, ...]] | None = None,
 ) -> dict[str, Path]:
-    """Credentials for every subject and the router's file, in ``folder`` (0700); a fresh random
-    password per subject each time. ``tls_names`` (the router's host names and addresses):
-    also a CA and certificates for mutual TLS links (``shared.security_tls``). Returns the
-    credentials file of each subject and, under ``"router"``, the router's file."""
+    """Credentials for every subject and each router's file, in ``folder`` (0700); a fresh
+    random password each time. ``routers``: router name -> the host names and addresses it is
+    reached at (default one, ``router``); several routers (a fleet's) link to each other as
+    users of the same dictionary, under the same rules. ``tls_names`` given (the single
+    router's names), or several routers: also a CA and certificates for mutual TLS links
+    (``shared.security_tls``). Returns the file of each subject and router by its name."""
     folder.mkdir(parents=True, exist_ok=True)
     os.chmod(folder, 0o700)
+    routers = routers or {"router": tls_names or ()}
+    linked = tuple(routers) if len(routers) > 1 else ()
     tls: dict[str, dict] = {}
-    if tls_names is not None:
+    if tls_names is not None or linked:
         from shared.security_tls import write_tls
 
-        tls = write_tls(folder, [s.name for s in subjects], {"router": tls_names})
-    passwords = {s.name: secrets.token_urlsafe(24) for s in subjects}
+        tls = write_tls(folder, [s.name for s in subjects], routers)
+    users = [s.name for s in subjects] + list(linked)
+    passwords = {u: secrets.token_urlsafe(24) for u in users}
     write_private(folder / "users.txt", "".join(f"{u}:{p}\n" for u, p in passwords.items()))
     out = {}
     for s in subjects:
@@ -202,17 +228,19 @@ def write_security(
         if s.name in tls:
             cred["tls"] = tls[s.name]
         write_private(out[s.name], json.dumps(cred))
-    router = {
-        "usrpwd": {
-            "user": "router",
-            "password": secrets.token_urlsafe(24),
-            "dictionary_file": str(folder / "users.txt"),
-        },
-        "access_control": access_control(subjects),
-        **({"tls": tls["router"]} if tls else {}),
-    }
-    out["router"] = folder / "router.json"
-    write_private(out["router"], json.dumps(router, indent=1))
+    rules = access_control(subjects, router_links=linked)
+    for name in routers:
+        router = {
+            "usrpwd": {
+                "user": name,
+                "password": passwords.get(name, secrets.token_urlsafe(24)),
+                "dictionary_file": str(folder / "users.txt"),
+            },
+            "access_control": rules,
+            **({"tls": tls[name]} if name in tls else {}),
+        }
+        out[name] = folder / f"{name}.json"
+        write_private(out[name], json.dumps(router, indent=1))
     return out
 
 
@@ -270,22 +298,60 @@ def secure_programs(programs: list, run_dir: Path) -> list:
         if p.service:
             env[AUTH_ENV] = str(folder / f"{p.name}.json")
         elif (p.process or p.name) == "router":
-            env[ROUTER_ENV] = str(folder / "router.json")
+            env[ROUTER_ENV] = str(folder / f"{router_name(p.host)}.json")
         out.append(replace(p, environment={**p.environment, **env}))
     return out
 
 
+def router_name(host: str = "") -> str:
+    """The router's name (its file, certificate and link username): one per fleet host."""
+    return f"router_{host}" if host else "router"
+
+
 def deployment_subjects(d) -> list[Subject]:
-    """Every service program of deployment ``d`` as a subject, and the operator."""
+    """Every service program of deployment ``d`` as a subject, and the operator. A fleet's
+    building host serves every robot (the simulator of all of them): its rights cover any
+    robot's keys."""
     from shared.building import load_building
 
     building = load_building(d.root / d.building).name if d.building else ""
     subjects = [
-        service_subject(p.name, p.service, p.robot, building, d.use_sim_time)
+        service_subject(
+            p.name, p.service, p.robot, building, d.use_sim_time, every_robot=p.host == "building"
+        )
         for p in d.programs
         if p.service
     ]
     return [*subjects, operator_subject(sim=d.use_sim_time)]
+
+
+def deployment_routers(d) -> dict[str, tuple[str, ...]]:
+    """Each router of ``d`` and the addresses it is reached at: its own, and for a fleet's
+    building router also every robot host's end of its link (the relay standing for the
+    network on one machine)."""
+    out: dict[str, tuple[str, ...]] = {}
+    links = [a for p in d.programs for a in _connects(p.command)]
+    for p in d.programs:
+        if (p.process or p.name) == "router":
+            own = tuple(endpoint_host(e) for e in _flag(p.command, "--endpoint"))
+            out[router_name(p.host)] = own + (tuple(links) if p.host == "building" else ())
+    return out
+
+
+def _flag(command: str, flag: str) -> list[str]:
+    import shlex
+
+    words = shlex.split(command)
+    return [words[i + 1] for i, w in enumerate(words[:-1]) if w == flag]
+
+
+def endpoint_host(endpoint: str) -> str:
+    """``tcp/127.0.0.2:7450`` -> ``127.0.0.2``."""
+    return endpoint.split("/", 1)[-1].rsplit(":", 1)[0].strip("[]")
+
+
+def _connects(command: str) -> list[str]:
+    return [endpoint_host(e) for e in _flag(command, "--connect")]
 
 
 def operator_auth(d) -> str | None:

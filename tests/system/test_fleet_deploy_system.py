@@ -11,9 +11,10 @@ import pytest
 import yaml
 
 from shared import keys
-from shared.bus import ZenohBus
+from shared.bus import BusError, ZenohBus
 from shared.cli import main as liftnav
 from shared.deploy import down, load_deployment, program_states
+from shared.security import operator_auth
 from tests.conftest import REPO, free_port
 
 pytestmark = [pytest.mark.system, pytest.mark.slow]  # about 45 s: 8 programs on 3 hosts
@@ -45,7 +46,10 @@ def test_a_fleet_comes_up_host_by_host_and_its_services_meet_through_the_router_
             "r2:router",
             "r2:recorder",
         }
-        bus = ZenohBus.connect(d.endpoint, wait_s=10)  # the building's router
+        assert d.security and d.endpoint.startswith("tls/")  # on by default in a fleet
+        with pytest.raises(BusError):  # no credentials, no certificate: refused
+            ZenohBus.connect(d.endpoint, wait_s=1.0)
+        bus = ZenohBus.connect(d.endpoint, wait_s=10, auth_file=operator_auth(d))  # building's
         try:
             end, alive = time.monotonic() + 60, set()
             while time.monotonic() < end and not {("recorder", "r1"), ("recorder", "r2")} <= alive:
@@ -62,7 +66,7 @@ def test_a_fleet_comes_up_host_by_host_and_its_services_meet_through_the_router_
         capsys.readouterr()
         assert liftnav(["status", str(path), "--run-dir", str(run_dir), "--wait-s", "2"]) == 0
         out = capsys.readouterr().out
-        assert "host building (tcp/127.0.0.2:" in out and "host r2 (tcp/127.0.0.4:" in out
+        assert "host building (tls/127.0.0.2:" in out and "host r2 (tls/127.0.0.4:" in out
         assert "r2:recorder" in out and "RUNNING" in out
         assert liftnav(["down", str(path), "--run-dir", str(run_dir)]) == 0
         assert program_states(d) is None
