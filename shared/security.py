@@ -75,13 +75,17 @@ def service_subject(
         if "*" not in s
         for k in (keys.served_request(s), keys.served_reply(s))
     )
+    health, alive = [keys.health(spec.name, instance)], [keys.alive(spec.name, instance)]
+    if every_robot:  # the fleet simulator reports each robot's devices under that robot
+        health.append(keys.health(spec.name, instance).rsplit("/", 1)[0] + "/*")
+        alive.append(keys.alive(spec.name, instance).rsplit("/", 1)[0] + "/*")
     return Subject(
         name=name,
-        publishes=(*ports.publishes, keys.health(spec.name, instance), *echoes),
+        publishes=(*ports.publishes, *health, *echoes),
         subscribes=(*ports.subscribes, *((keys.sim_clock(),) if sim_time else ())),
         serves=ports.serves,
         queries=ports.queries,
-        tokens=(keys.alive(spec.name, instance),),
+        tokens=tuple(alive),
     )
 
 

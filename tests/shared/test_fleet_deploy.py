@@ -79,7 +79,9 @@ def test_the_fleet_routers_are_reached_at_their_own_and_their_links_addresses(tm
     assert routers["router_r2"] == ("127.0.0.4",)
     assert routers["router_building"] == ("127.0.0.2", "127.0.0.3", "127.0.0.4", "127.0.0.5")
     subjects = {s.name: s for s in deployment_subjects(d)}
-    assert "liftnav/*/sensor/scan" in subjects["building_hw_bridge"].publishes  # every robot's
+    sim = subjects["building_hw_bridge"]
+    assert "liftnav/*/sensor/scan" in sim.publishes  # every robot's devices
+    assert "liftnav/alive/hw_bridge/*" in sim.tokens  # and their liveliness, robot by robot
     assert "liftnav/r2/cmd/vel" in subjects["r2_nav"].publishes
 
 
