@@ -40,6 +40,7 @@ programs:
     args: [--sim, "{sim}"]
     priority: 30
   - service: map_mux                        # one per building, serves every robot
+    args: [--robots, "{robots}"]             # (only the deployment's: others are ignored)
     priority: 40
   - service: elevator_monitor
     args: [--initial-floor, "{start_floor}"]
@@ -51,4 +52,5 @@ programs:
     args: [--initial-pose, "{start}"]
     priority: 60
   - service: task_planner                   # then: liftnav mission --to 3:414a
+    args: [--robots, "{robots}"]             # claims of other robots are ignored
     priority: 70

@@ -38,6 +38,7 @@ hosts:
                --set, clock_rate_hz=20, --state-dir, "{run_dir}/state"]
         priority: 40
       - service: map_mux                    # one for the building, every robot's map
+        args: [--robots, "{robots}"]
         priority: 40
   robot:
     address: 127.0.0.3                      # the first robot's host; the n-th robot's is +n
@@ -62,5 +63,5 @@ hosts:
         args: [--initial-pose, "{start}", --state-dir, "{run_dir}/state"]
         priority: 60
       - service: task_planner
-        args: [--state-dir, "{run_dir}/state"]
+        args: [--state-dir, "{run_dir}/state", --robots, "{robots}"]
         priority: 70

@@ -36,6 +36,7 @@ programs:
     args: [--sim, "{sim}", --state-dir, "{run_dir}/state"]  # a restart keeps the world
     priority: 30
   - service: map_mux                        # one per building, serves every robot
+    args: [--robots, "{robots}"]             # (only the deployment's: others are ignored)
     priority: 40
   - service: elevator_monitor
     args: [--initial-floor, "{start_floor}"]
@@ -47,5 +48,5 @@ programs:
     args: [--initial-pose, "{start}", --state-dir, "{run_dir}/state"]
     priority: 60
   - service: task_planner                   # then: liftnav mission --to 3:414a
-    args: [--state-dir, "{run_dir}/state"]  # a restarted planner resumes its mission
+    args: [--state-dir, "{run_dir}/state", --robots, "{robots}"]  # resumes its mission
     priority: 70

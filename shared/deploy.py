@@ -165,6 +165,7 @@ def load_deployment(
         "run_dir": str(rd),
         "root": str(root),
         "name": name,
+        "robots": ",".join(robots) if isinstance(robots, list) else "",
     }
     _add_variables(path, raw.get("vars") or {}, variables or {}, subst)
     secure = bool(raw.get("security", False)) if secure is None else secure

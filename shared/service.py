@@ -51,6 +51,20 @@ class Flag:
     default: Any = None
 
 
+def robots_field(value: str) -> dict[str, Any]:
+    """``--robots r1,r2``: the deployment's robots as the config's ``robots`` (a service that
+    serves or hears from robots ignores the others, and counts them)."""
+    from shared.keys import validate_id
+
+    robots = [r.strip() for r in str(value).split(",") if r.strip()]
+    for r in robots:
+        validate_id("robot", r)
+    return {"robots": robots}
+
+
+ROBOTS_FLAG_HELP = "the deployment's robots, comma-separated: others are ignored and counted"
+
+
 @dataclass(frozen=True)
 class ServiceSpec:
     name: str

@@ -18,6 +18,7 @@ class MapMuxConfig:
     )
     require_confirmed: bool = False  # switch a robot's map only on a confirmed FloorState
     seed: int = 0  # RNG seed of RANSAC / PSO at start (replayable)
+    robots: tuple[str, ...] = ()  # the deployment's robots (--robots); () = any robot
     align: AlignSettings = AlignSettings()  # the alignment methods' params (pso, ransac, refine)
 
     def __post_init__(self) -> None:

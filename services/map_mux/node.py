@@ -141,11 +141,21 @@ class MapMuxNode:
         robot = keys.robot_from_key(key) or msg.header.robot
         if not robot:
             return
+        if self.config.robots and robot not in self.config.robots:
+            self._unknown_robot(robot)
+            return
         with self._lock:
             payload = self.mux.on_floor(robot, msg.floor_id, msg.confirmed)
             if payload is not None:
                 self.node.publish(keys.robot_map(robot), payload)  # type: ignore[arg-type]  # pre-encoded bytes
                 log.info("robot %s on floor %s: map published", robot, msg.floor_id)
+
+    def _unknown_robot(self, robot: str) -> None:
+        """A FloorState of a robot the deployment does not list: no map for it (counted; the
+        first one is said)."""
+        if not self.node.stats.dropped["unknown_robot"]:  # (one counter: ids cost nothing)
+            log.warning("robot %s is not one of the deployment's robots: no map for it", robot)
+        self.node.stats.dropped["unknown_robot"] += 1
 
     def _serve_robot_map(self, key: str, _req: object) -> object:
         """One robot's map, or every known robot's for a wildcard; nothing while the floor is

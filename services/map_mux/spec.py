@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from shared import keys
 from shared.ports import Ports
-from shared.service import ServiceSpec
+from shared.service import ROBOTS_FLAG_HELP, Flag, ServiceSpec, robots_field
 
 SPEC = ServiceSpec(
     name="map_mux",
@@ -18,5 +18,6 @@ SPEC = ServiceSpec(
     ),
     building="required",
     per_robot=False,
+    flags=(Flag("--robots", ROBOTS_FLAG_HELP, to_fields=robots_field),),
     period_s=0.2,
 )

@@ -70,6 +70,7 @@ class TaskPlannerConfig:
         1.2  # one robot's room in a car (its size and clearance): capacity unit
     )
     max_robots_per_car: int = 2
+    robots: tuple[str, ...] = ()  # the deployment's robots (--robots); () = any robot
     goal_lease_s: float = (
         3.0  # nav stops a goal of ours it hears nothing about for this long (a planner restart)
     )

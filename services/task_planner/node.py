@@ -143,11 +143,25 @@ class TaskPlannerNode:
             )
 
     def _observe(self, key: str, msg) -> None:
+        if isinstance(msg, ElevatorClaim) and not self._known(msg.claimant):
+            return  # an invented robot's claim would hold a car for nobody
         with self._lock:
             self.planner.observe(msg)
 
+    def _known(self, robot: str) -> bool:
+        """Whether ``robot`` is one of the deployment's (any, when it lists none); the others'
+        claims and poses are ignored and counted."""
+        if not self.config.robots or robot in self.config.robots:
+            return True
+        if not self.node.stats.dropped["unknown_robot"]:
+            log.warning("robot %s is not one of the deployment's robots: ignored", robot)
+        self.node.stats.dropped["unknown_robot"] += 1
+        return False
+
     def _on_pose(self, key: str, msg: PoseEstimate) -> None:
         robot = keys.robot_from_key(key)
+        if not self._known(robot):
+            return
         with self._lock:
             if robot == self.robot:
                 self.planner.observe(msg)

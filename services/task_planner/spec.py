@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from shared import keys
 from shared.ports import Ports
-from shared.service import Flag, ServiceSpec
+from shared.service import ROBOTS_FLAG_HELP, Flag, ServiceSpec, robots_field
 
 SPEC = ServiceSpec(
     name="task_planner",
@@ -30,6 +30,7 @@ SPEC = ServiceSpec(
         Flag(
             "--state-dir", "folder of the mission snapshot: a restarted planner resumes its mission"
         ),
+        Flag("--robots", ROBOTS_FLAG_HELP, to_fields=robots_field),
     ),
     period_s=0.1,
 )

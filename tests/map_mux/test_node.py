@@ -126,6 +126,15 @@ def test_require_confirmed_waits_for_a_confirmed_floor(gdc_building):
     assert f.floors_of("r1") == ["3"]
 
 
+def test_only_the_deployments_robots_get_maps_the_others_are_counted(gdc_building):
+    f = Fleet(gdc_building, MapMuxConfig(robots=("r1", "r2")))
+    f.floor("r1", "3")
+    for _ in range(3):  # a robot nobody deployed (a spoofed FloorState) gets no map
+        f.floor("intruder", "3")
+    assert f.floors_of("r1") == ["3"] and f.floors_of("intruder") == []
+    assert f.mux.node.stats.dropped["unknown_robot"] == 3
+
+
 def test_a_stored_alignment_is_served(tmp_path):
     b = gdc_copy(tmp_path)
     (tmp_path / "alignment.yaml").write_text(

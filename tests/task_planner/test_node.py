@@ -163,3 +163,28 @@ def test_a_broken_state_file_is_reported_and_put_aside(tiny_building, tmp_path) 
         assert not state.exists() and node.planner.mission is None
     finally:
         node.close()
+
+
+def test_claims_and_poses_of_robots_outside_the_deployment_are_ignored_and_counted(
+    tiny_building,
+) -> None:
+    from shared.msgs import ElevatorClaim
+
+    net = InMemoryBus.Network()
+    bus, peer = InMemoryBus(net), InMemoryBus(net)
+    b = load_building(tiny_building)
+    cfg = TaskPlannerConfig(robots=("r1", "r2"))
+    node = TaskPlannerNode(bus, b, cfg, "r1", ManualClock(10**9))
+    node.activate()
+    try:
+        eid = next(iter(b.elevators))
+        for who in ("r2", "ghost"):
+            peer.publish(
+                keys.elevator_claim(b.name, eid),
+                ElevatorClaim(claimant=who, elevator_id=eid, expires_ns=10**12),
+            )
+        peer.publish(keys.nav_pose("ghost"), PoseEstimate(floor_id="1", pose=Pose2D(1, 1, 0)))
+        assert set(node.planner.obs.other_claims) == {"r2"}  # a car held for nobody: not heard
+        assert node.node.stats.dropped["unknown_robot"] == 2
+    finally:
+        node.close()
