@@ -33,6 +33,11 @@ def register(cli) -> None:
         "--building", help="building.yaml: every floor's map and the elevator cars and doors"
     )
     p.add_argument(
+        "--auth",
+        metavar="FILE",
+        help="credentials of a secured deployment (its run folder's security/viewer.json)",
+    )
+    p.add_argument(
         "--no-goals",
         action="store_true",
         help="do not accept goals from Foxglove (no client publish)",
@@ -60,7 +65,7 @@ def _view(args: argparse.Namespace) -> int:
         except (BuildingError, OSError) as exc:
             raise CliError(f"building file {args.building}: {str(exc).splitlines()[0]}") from None
     try:
-        bus = ZenohBus.connect(args.endpoint, wait_s=10.0, name="view")
+        bus = ZenohBus.connect(args.endpoint, wait_s=10.0, name="view", auth_file=args.auth)
     except BusError as exc:
         raise CliError(str(exc)) from None
     stop = threading.Event()

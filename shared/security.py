@@ -32,6 +32,7 @@ from shared import keys
 AUTH_ENV = "LIFTNAV_ZENOH_AUTH"  # a client's credentials file
 ROUTER_ENV = "LIFTNAV_ZENOH_ROUTER"  # a router's authentication and access rules
 OPERATOR = "operator"
+VIEWER = "viewer"
 
 
 class SecurityError(ValueError):
@@ -104,6 +105,16 @@ def operator_subject(sim: bool = False) -> Subject:
         subscribes=watch,
         queries=("liftnav/*/task/goal", "liftnav/*/task/cancel"),
         watches=(keys.alive_all(),),
+    )
+
+
+def viewer_subject() -> Subject:
+    """``liftnav view`` (Foxglove): reads everything, asks for the robots' latched maps, and
+    sends the goals a Foxglove user gives (a mission, as the operator may); puts nothing."""
+    return Subject(
+        name=VIEWER,
+        subscribes=(keys.all_keys(),),
+        queries=("liftnav/*/map", "liftnav/*/task/goal"),
     )
 
 
@@ -326,7 +337,7 @@ def deployment_subjects(d) -> list[Subject]:
         for p in d.programs
         if p.service
     ]
-    return [*subjects, operator_subject(sim=d.use_sim_time)]
+    return [*subjects, operator_subject(sim=d.use_sim_time), viewer_subject()]
 
 
 def deployment_routers(d) -> dict[str, tuple[str, ...]]:

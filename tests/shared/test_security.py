@@ -87,5 +87,5 @@ def test_a_secured_sim_deployment_gives_every_service_its_credentials(tmp_path):
             assert p.environment[ROUTER_ENV] == str(sec / "router.json")
     assert f'{AUTH_ENV}="{sec / "nav_r1.json"}"' in supervisord_conf(d)
     names = {s.name for s in deployment_subjects(d)}
-    assert names == {p.name for p in d.programs if p.service} | {"operator"}
+    assert names == {p.name for p in d.programs if p.service} | {"operator", "viewer"}
     assert not load_deployment(resolve("sim", REPO), run_dir=tmp_path / "run2").security

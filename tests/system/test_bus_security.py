@@ -13,7 +13,7 @@ import pytest
 
 from shared import keys
 from shared.bus import BusError, ZenohBus, run_router
-from shared.security import operator_subject, service_subject, write_security
+from shared.security import operator_subject, service_subject, viewer_subject, write_security
 from tests.conftest import free_port, wait_port
 
 R, B = "r1", "gdc"
@@ -39,6 +39,7 @@ def secured(tmp_path_factory):
         service_subject("task_planner_r1", "task_planner", R, B, sim_time=True),
         service_subject("recorder", "recorder", R, B),
         operator_subject(),
+        viewer_subject(),
     ]
     files = write_security(folder, subjects)
     port = free_port()
@@ -224,3 +225,17 @@ def test_a_wildcard_subscriber_gets_every_message_of_a_declared_publisher(secure
         time.sleep(0.02)
     assert _wait(lambda: len(got) >= 20)
     assert len(got) == 20
+
+
+def test_the_viewer_reads_everything_and_drives_nothing(secured):
+    _, _, _, connect = secured
+    viewer, bridge, nav = connect("viewer"), connect("hw_bridge_r1"), connect("nav_r1")
+    seen = _collect(viewer, keys.all_keys())
+    at_bridge = _collect(bridge, keys.cmd_vel(R))
+    time.sleep(0.5)
+    bridge.publish(keys.scan(R), b"scan")
+    viewer.publish(keys.cmd_vel(R), b"the viewer may not drive")
+    nav.publish(keys.cmd_vel(R), b"nav drives")
+    assert _wait(lambda: keys.scan(R) in seen and at_bridge)
+    time.sleep(0.3)
+    assert at_bridge == [keys.cmd_vel(R)]  # nav's only (the viewer's own reaches only itself)
