@@ -1,22 +1,25 @@
 """Bus security made from the services' declared ports: credentials per service and the
-router's access-control list (zenoh's user-password authentication and ACL).
+routers' access-control list (zenoh's user-password authentication and ACL), and in a fleet
+mutual TLS on every link (``shared.security_tls``).
 
 A deployment with ``security: true`` gets, from ``liftnav up`` (``write_security``), in
-``<run_dir>/security/`` (every file mode 0600):
+``<run_dir>/security/`` (the folder 0700, every secret 0600):
 
-- ``users.txt``: the router's dictionary, one ``user:password`` per line;
-- ``<subject>.json``: a client's credentials ``{"user": ..., "password": ...}``; a client opens
+- ``users.txt``: the routers' dictionary, one ``user:password`` per line;
+- ``<subject>.json``: a client's credentials ``{"user", "password"[, "tls"]}``; a client opens
   its session with the file ``LIFTNAV_ZENOH_AUTH`` names (``shared.bus.zenoh_config``);
-- ``router.json``: the router's ``transport/auth/usrpwd`` and ``access_control``, which
-  ``liftnav router`` loads from the file ``LIFTNAV_ZENOH_ROUTER`` names.
+- ``router.json`` (a fleet: ``router_<host>.json`` each): a router's ``usrpwd``,
+  ``access_control`` (and ``tls``), which ``liftnav router`` loads from the file
+  ``LIFTNAV_ZENOH_ROUTER`` names;
+- with TLS: ``ca.pem`` and a certificate and key per router and subject.
 
 Every service program is a subject (its username is the program's name) with the rights of its
 ``Ports`` (``shared.ports``): it may put only on the keys it publishes, declare subscribers
 (and be sent puts) only on the keys it subscribes to, declare queryables (and be sent queries)
 only on the keys it serves, query only the keys it queries; its own Health and liveliness keys
-come with it. The operator (``liftnav mission``, ``liftnav status``) is a subject of its own.
-Anything else is denied (``default_permission: deny``), and a client without credentials is
-refused at the handshake.
+come with it. The operator (``liftnav mission``, ``liftnav status``, the demos) and the viewer
+(``liftnav view``) are subjects of their own. Anything else is denied
+(``default_permission: deny``), and a client without credentials is refused at the handshake.
 """
 
 from __future__ import annotations
