@@ -111,3 +111,25 @@ def test_every_path_a_bench_module_names_exists(part):
     m = importlib.import_module(BENCH_PARTS[part][0])
     paths = {name: v for name, v in vars(m).items() if isinstance(v, Path)}
     assert all(p.exists() for p in paths.values()), paths
+
+
+@pytest.mark.parametrize("service", SERVICES)
+def test_a_services_readme_names_every_key_its_spec_declares(service):
+    """The spec's ports are the one declaration (they make the access rules too): each key
+    appears in the service's README, as its key expression or its ``keys.`` function."""
+    import re
+
+    from shared.ports import KINDS, resolve_key
+    from shared.service import load_object
+
+    spec = load_object(f"services.{service}.spec:SPEC")
+    text = (REPO / "services" / service / "README.md").read_text()
+    written = {re.sub(r"<[^>]+>", "*", m) for m in re.findall(r"`(liftnav/[^` ]*)", text)}
+    missing = [
+        f"{kind} {fn.__name__}"
+        for kind in KINDS
+        for fn in getattr(spec.ports, kind)
+        if f"keys.{fn.__name__}(" not in text
+        and resolve_key(fn, "ROBOT", "BLD").replace("ROBOT", "*").replace("BLD", "*") not in written
+    ]
+    assert not missing, f"services/{service}/README.md does not name: {', '.join(missing)}"
