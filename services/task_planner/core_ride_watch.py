@@ -11,6 +11,8 @@ from shared.msgs import FloorState
 if TYPE_CHECKING:
     from services.task_planner.core_planner import TaskPlanner
 
+FACE_RETRY_S = 2.0  # since the last nav goal, before turning to face the door again
+
 
 def check_ride(p: TaskPlanner, in_state: float) -> None:
     m, fs = p.mission, p.obs.floor
@@ -19,6 +21,17 @@ def check_ride(p: TaskPlanner, in_state: float) -> None:
         m.arrived_at = ""  # the car moves: the next arrival is a ride
     if held_at_stop(p, fs):
         return
+    if (
+        fs is not None
+        and not fs.moving
+        and fs.floor_id
+        and p._nav_goal is None
+        and p._nav_on(fs.floor_id)
+        and p._elapsed(p._nav_sent_ns) > FACE_RETRY_S
+    ):
+        # a turn to face the door that the car's moving off cut short (nav drops a goal whose
+        # floor changes): again while it stands, or the lidar never sees the door open
+        p._face_door()
     if (
         fs is not None
         and fs.confirmed

@@ -533,6 +533,30 @@ def test_backing_out_blocked_by_a_closed_door_inside_the_car_rides(script: Scrip
     assert script.path()[0] == "go_to_destination"
 
 
+def test_a_turn_to_face_the_door_cut_short_by_the_ride_is_tried_again_at_a_stop(
+    script: Script,
+) -> None:
+    """Fleet run: the turn failed each time the floor changed under it, and the robot rode
+    2 min facing the back wall (press again, turn, fail) with its target floor passing by."""
+    script.to_entering()
+    script.door("closed")
+    script.tick()
+    script.pose(4.6, 9.0, "1", yaw=1.2)  # inside, facing the car's back
+    script.nav("failed", "exit_elevator: the door is not open")
+    script.tick()
+    assert script.path() == ["ride", "riding"]
+    first = script.last_goal()
+    script.floor("2", moving=True)
+    script.nav("failed", "floor changed to '2' during the goal")
+    script.tick(0.5, 6)
+    assert script.last_goal() == first  # the car moves: no turn that would be cut short again
+    script.floor("2", moving=False)  # a stop on the way
+    script.tick(0.5, 2)
+    turn = script.last_goal()
+    assert turn != first and turn.floor_id == "2" and turn.mode == "normal"
+    assert math.isclose(turn.yaw, -math.pi / 2, abs_tol=0.05)
+
+
 def test_the_car_leaving_mid_entry_means_riding(script: Script) -> None:
     """Default bench: the door shut and the car left while the robot was still entering 0.7 m
     deep; it backed out at floor 5 (with floor 3's goal)."""
