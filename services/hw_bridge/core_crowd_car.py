@@ -359,6 +359,9 @@ class CarRules:
         car = self.cars[p.elevator]
         stop = self.floors[p.floor_id].cars[p.elevator]
         d, _ = stop.to_car(p.x, p.y)
+        if p.making_way:
+            self._step_making_way(p, car, stop, rng)
+            return
         if p.target is None or math.dist((p.x, p.y), p.target) < 0.4 or d < -EXIT_CLEAR_M:
             self._got_out(p, car, rng)
             return
@@ -372,7 +375,10 @@ class CarRules:
             return
         if self._progress(p, math.dist((p.x, p.y), p.target), dt_s) <= self.cfg.stall_s:
             return
-        if d > 0.0:  # still in the car and no way out (a robot between it and the door)
+        room = self._room(p.floor_id, stop)
+        if d > 0.0 and room is not None and not p.making_way:
+            self._make_way(p, stop, room)  # a robot in the car and no way past it: after you
+        elif d > 0.0:  # still in the car and no way out
             self._ride_on(p, car, stop)
         elif not in_door_zone(stop, p.x, p.y, EXIT_CLEAR_M):
             self._got_out(p, car, rng)  # out of the doorway, only its spot is taken
@@ -382,6 +388,33 @@ class CarRules:
                 p,
                 stop.hall_point(float(rng.uniform(1.0, 1.8)), side * float(rng.uniform(0.6, 1.2))),
             )
+
+    def _make_way(self, p: Person, stop: CarStop, room: CarRoom) -> None:
+        """A rider beside a robot in a car, both getting out, each in the other's way (a 1 m
+        door): the rider steps back deeper on its own side and lets the robot out first."""
+        d, lat = stop.to_car(p.x, p.y)
+        back = min(stop.depth_m - self.cfg.radius_m - 0.05, d + 0.5)
+        side = math.copysign(stop.width_m / 2 - self.cfg.radius_m - 0.05, lat or 1.0)
+        spot = stop.from_car(back, side)
+        if room.can_reach(back, side):
+            self._aim(p, spot)
+            p.making_way = True
+            self.counts["made_way"] += 1
+        else:
+            self._ride_on(p, self.cars[p.elevator], stop)
+
+    def _step_making_way(self, p: Person, car: Car, stop: CarStop, rng) -> None:
+        """Standing back for a robot: out again once the robot has left the car, on with the
+        ride when the door closes first."""
+        if car.at_floor != p.floor_id or car.phase in ("closing", "closed") or car.nudging:
+            p.making_way = False
+            self._ride_on(p, car, stop)
+        elif not self._robot_in_car(p.floor_id, stop):
+            p.making_way = False
+            lat = float(rng.uniform(-0.3, 0.3))
+            self._aim(p, stop.hall_point(float(rng.uniform(1.2, 2.0)), lat), "exit")
+        elif p.target is not None and math.dist((p.x, p.y), p.target) < 0.1:
+            p.target = None  # there: stand
 
     def _ride_on(self, p: Person, car: Car, stop: CarStop) -> None:
         if p.floor_id == p.dest_floor:

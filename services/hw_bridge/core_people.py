@@ -87,6 +87,7 @@ class Person:
     exit_any: bool = (
         False  # riding: could not get out at its floor, gets out at the next stop it can
     )
+    making_way: bool = False  # exiting: stepped back into the car to let a robot out first
     errand_s: float = 0.0  # time spent on the current elevator errand
     let_out_s: float = 0.0  # waiting: how long the open car has held a robot that may come out
     shut_s: float = 0.0  # waiting: how long the car it gave up has stood shut at its floor

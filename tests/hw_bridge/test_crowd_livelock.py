@@ -224,3 +224,28 @@ def test_nudging_and_stall_settings_are_checked(tmp_path):
         path.write_text(text + "\n")
         with pytest.raises(ConfigError, match=field):
             load_sim_config(path)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_rider_beside_a_robot_lets_it_out_first(tiny_building, tmp_path, seed):
+    """Mission bench (seed 1, floor 6): a rider beside the robot 0.6 m deep, both getting out
+    there, in each other's way through the 1 m door; the rider stalled against the robot and
+    rode on, and the robot, hemmed in, did not get out either, three stops running. The rider
+    steps back: the robot's way to the door is free, and the rider leaves once it has."""
+    w = _world(tiny_building[0], tmp_path, car_at="1")
+    w.rng = np.random.default_rng(seed)
+    _park(w, "1", 0.6, 0.3)
+    rider = _person(1, "1", state="ride", elevator="lift", dest_floor="1", car_xy=(0.6, -0.35))
+    w.crowd.people.append(rider)
+    w.press_car("lift", "1")  # the door opens at the rider's floor
+    stop = w.floors["1"].cars["lift"]
+    for _ in range(int(12 / DT)):
+        w.step(DT)
+    assert not w.crowd.counts["ride_given_up"]  # out past the robot, or standing back for it
+    if rider.making_way:
+        d, lat = stop.to_car(rider.x, rider.y)
+        assert d > 0.9 and lat < -0.4  # back and aside, off the robot's way to the door
+    _park(w, "1", -1.5, 0.8)  # the robot is out in the hall
+    for _ in range(int(8 / DT)):
+        w.step(DT)
+    assert rider.state != "exit" and rider.floor_id == "1" and not rider.elevator, rider.state
