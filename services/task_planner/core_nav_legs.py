@@ -24,6 +24,7 @@ NAV_RETRY_S = 2.0
 
 
 def check_nav(p: TaskPlanner) -> None:
+    """The planner's nav goal against nav's latest status (each tick)."""
     goal, nav = p._nav_goal, p.obs.nav
     if goal is None:
         return
@@ -83,7 +84,8 @@ def nav_failed(p: TaskPlanner, reason: str) -> None:
         p.chart.send("step_out_failed")  # people in front of the door: ride on
         return
     if p.chart.ride.is_active:
-        # turning to face the door (the car moved off, the floor changed): the monitor decides
+        # turning to face the door (the floor changed under it): the ride watch turns again
+        # when the car next stands, the monitor decides the rest
         return
     if p.chart.safe_stop.is_active:
         p.chart.send("nav_lost")
