@@ -483,9 +483,8 @@ def run_router(
         )
     from shared.security import router_security
 
-    secure = router_security(
-        security_file
-    )  # user-password authentication and access rules (security.py)
+    # user-password authentication and access rules (shared.security)
+    secure = router_security(security_file)
     if secure is not None:
         conf.insert_json5("transport/auth/usrpwd", json.dumps(secure["usrpwd"]))
         conf.insert_json5("access_control", json.dumps(secure["access_control"]))
