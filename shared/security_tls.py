@@ -1,11 +1,11 @@
 """A deployment's certificate authority and certificates for zenoh's TLS links (mutual TLS:
 both ends show a certificate the deployment's CA signed), made with ``cryptography``.
 
-``write_tls(folder, subjects, router_names)``: ``ca.pem`` (and its key, which never leaves the
-run folder), one certificate per router (``router-<host>.pem``, with the names and addresses it
-is reached at) and per client subject (``<subject>.pem``, its common name the subject: the
-router's access rules can match it). Keys are written 0600. ``tls_link`` is the
-``transport/link/tls`` config of one end.
+``write_tls(folder, subjects, routers)``: ``ca.pem`` (and its key, which never leaves the run
+folder), one certificate per router (``<router>.pem``, valid for the names and addresses it is
+reached at) and per client subject (``<subject>.pem``); each certificate's common name is its
+owner's name, so the routers' access rules can match it. Keys are written 0600. ``tls_link``
+is the ``transport/link/tls`` config of one end.
 """
 
 from __future__ import annotations
