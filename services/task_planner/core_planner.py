@@ -10,8 +10,9 @@ nav failure, a restarted nav, cancel) is handled here and tested with scripted i
 
 from __future__ import annotations
 
+from services.task_planner import core_guards
 from services.task_planner.config import TaskPlannerConfig
-from services.task_planner.core_car_view import CarView, elevator_id
+from services.task_planner.core_car_view import CarView
 from services.task_planner.core_chart import PHASES, MissionChart
 from services.task_planner.core_fleet import FleetView, claim_stage
 from services.task_planner.core_geometry import (
@@ -29,7 +30,6 @@ from services.task_planner.core_mission import (
 )
 from services.task_planner.core_nav_legs import check_nav, nav_failed
 from services.task_planner.core_resume import ResumeError, restore_mission, resume_event, snapshot
-from services.task_planner.core_ride_watch import check_ride
 from shared.building import Building
 from shared.msgs import (
     DoorState,
@@ -49,7 +49,6 @@ from shared.msgs import (
 )
 
 RESUME_WAIT_S = 15.0  # a restarted planner waits this long for the robot's pose and floor
-ENTER_PROGRESS_M = 0.1  # deeper into the car than the best so far by this much: entering goes on
 
 
 class TaskPlanner:
@@ -254,178 +253,14 @@ class TaskPlanner:
             return
         in_state = self._elapsed(self._state_entered_ns)
         for state in self.chart.path():
-            guard = getattr(self, f"while_{state}", None)
-            if guard is not None and guard(in_state):
+            guard = getattr(core_guards, f"while_{state}", None)
+            if guard is not None and guard(self, in_state):
                 return
-
-    # -- guards (called by _check_state for the active states) -------------------------------------
-    def while_wait_door(self, in_state: float) -> bool:
-        m = self.mission
-        other = self.car.other_open_car(m, self._now_ns)
-        if self.car.door(m) == "open" and not self.car.door_closing(m):
-            self.chart.send("door_opened")
-        elif other is not None:
-            self._switch_car(f"elevator {other.id} opened first", to=other)
-        elif in_state > self.config.call_timeout_s:
-            self._recall_or_give_up("no car came", switch=True)
-        else:
-            return False
-        return True
-
-    def while_let_out(self, in_state: float) -> bool:
-        if self.car.door(self.mission) == "closed":
-            self.chart.send("door_closed")
-        elif in_state >= self.config.let_out_s and not self.obs.someone_exiting(
-            elevator_id(self.mission)
-        ):
-            self.chart.send("exit_clear")
-        elif in_state > self.config.let_out_max_s:
-            self.chart.send("exit_clear")
-        else:
-            return False
-        return True
-
-    def while_check_room(self, in_state: float) -> bool:
-        m, cfg = self.mission, self.config
-        shown = self.obs.lantern(m.elevator.id, self._now_ns, cfg.lantern_max_age_s)
-        if self.car.door(m) == "closed":
-            self.chart.send("door_closed")
-        elif shown in ("up", "down") and shown != self._way():
-            m.wrong_way_cars += 1
-            self.last_error = (
-                f"elevator {m.elevator.id} is going {shown}, not {self._way()}: letting it go"
-            )
-            self.chart.send("no_room")
-        elif not m.car_blocked and self.car.has_room(m):
-            turn = self.fleet.turn(m, self._now_ns)
-            if (
-                not turn.board
-            ):  # another robot's turn (core_arbitration): wait here, out of the doorway
-                self.last_error = f"elevator {m.elevator.id}: {turn.reason}"
-                return False
-            if m.boardings >= cfg.max_entry_attempts:
-                self._give_up(
-                    f"could not board elevator {m.elevator.id} in {m.boardings} tries: "
-                    f"{self.last_error}"
-                )
-            else:
-                self.chart.send("room")
-        else:
-            self.chart.send("no_room")
-        return True
-
-    def while_wait_next(self, in_state: float) -> bool:
-        m = self.mission
-        other = self.car.other_open_car(m, self._now_ns)
-        if other is not None:
-            m.car_blocked = False
-            self._switch_car(
-                f"elevator {m.elevator.id} had no room and {other.id} is open", to=other
-            )
-        elif self.car.door(m) == "closed" or in_state > self.config.call_timeout_s:
-            m.car_blocked = False  # a new visit of the car: look again
-            if not self._switch_car(f"elevator {m.elevator.id} had no room"):
-                self.chart.send("door_closed")
-        else:
-            return False
-        return True
-
-    def while_enter(self, in_state: float) -> bool:
-        """Entering or backing out, the car leaves with the robot past the door line: it rides
-        (never back out at another floor)."""
-        if (
-            self.obs.floor is None
-            or not self.obs.floor.moving
-            or not self.car.past_door_line(self.mission)
-        ):
-            return False
-        self.last_error = "the car left with the robot in it: riding"
-        self._emit(CancelNav("the car is moving"))
-        self._nav_goal = None
-        self.chart.send("boarded")
-        return True
-
-    def while_entering(self, in_state: float) -> bool:
-        # once past the door line the light curtain holds the door: keep going in
-        m, cfg = self.mission, self.config
-        if self.car.door_closing(m) and not self.car.past_door_line(m):
-            self.last_error = "door started closing while entering: backing out"
-            self._emit(CancelNav("door closing"))
-            self._nav_goal = None
-            self.chart.send("door_closing")
-        elif self._entering_stalled():  # blocked in the doorway: do not stand on the door line
-            self.last_error = f"no way into the car for {cfg.enter_timeout_s:g} s: backing out"
-            self._emit(CancelNav("entering took too long"))
-            self._nav_goal = None
-            self.chart.send("nav_failed")
-        else:
-            return False
-        return True
-
-    def _entering_stalled(self) -> bool:
-        """No progress of ENTER_PROGRESS_M into the car for ``enter_timeout_s``: a robot slowed
-        down by late inputs still gets deeper; one blocked in the doorway does not."""
-        depth = self.car.door_depth(self.mission)
-        if depth is not None and (
-            self._enter_best_m is None or depth > self._enter_best_m + ENTER_PROGRESS_M
-        ):
-            self._enter_best_m, self._enter_progress_ns = depth, self._now_ns
-        return self._elapsed(self._enter_progress_ns) > self.config.enter_timeout_s
-
-    def while_riding(self, in_state: float) -> bool:
-        check_ride(self, in_state)
-        return True
-
-    def while_exiting(self, in_state: float) -> bool:
-        m = self.mission
-        if self._nav_goal is not None and self.car.door_closing(m) and self.car.inside_car(m):
-            # nav would only find no path through the shut door, recovery after recovery
-            self.last_error = "the door closed before the robot was out: riding on"
-            self._emit(CancelNav("the car door closed"))
-            self._nav_goal = None
-            self.chart.send("exit_failed")
-            return True
-        if (
-            self._nav_goal is not None
-            or self._exit_retry_ns is None
-            or self._now_ns < self._exit_retry_ns
-        ):
-            return False
-        self._exit_retry_ns = None
-        if self.car.door(m) == "open":
-            self._navigate(m.target_floor, self.car.exit_poses(m)[m.exit_tries], "exit_elevator")
-        else:
-            self.last_error = "door closed before a way out was found: riding on"
-            self.chart.send("exit_failed")
-        return True
-
-    def while_wait_clear(self, in_state: float) -> bool:
-        if self.car.door(self.mission) == "closed":
-            self.last_error = "door closed before the doorway cleared: asking for the floor again"
-            self.chart.send("door_closed")
-        elif in_state > self.config.exit_wait_max_s or (
-            not self.obs.doorway_blocked(elevator_id(self.mission))
-            and self._nav_on(self.mission.target_floor)
-        ):
-            self.chart.send("clear")
-        else:
-            return False
-        return True
 
     def _nav_on(self, floor_id: str) -> bool:
         """Nav localises on that floor (it switches maps a moment after the monitor sees the
         floor change; a goal there before would be refused)."""
         return self.obs.pose is not None and self.obs.pose.floor_id == floor_id
-
-    def while_relocalize(self, in_state: float) -> bool:
-        p = self.obs.pose
-        if p is not None and p.floor_id == self.mission.target_floor and p.converged:
-            self.chart.send("localized")
-        elif in_state > self.config.relocalize_timeout_s:
-            self.chart.send("timeout")
-        else:
-            return False
-        return True
 
     def _recall_or_give_up(self, reason: str, switch: bool = False) -> None:
         assert self.mission is not None
