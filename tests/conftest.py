@@ -17,6 +17,18 @@ GDC = REPO / "data" / "gdc"
 GDC_BUILDING = GDC / "building.yaml"
 
 
+def wait_until(pred, timeout_s: float = 3.0, poll_s: float = 0.05) -> bool:
+    """Whether ``pred()`` came true within ``timeout_s`` (polled every ``poll_s``)."""
+    import time
+
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(poll_s)
+    return False
+
+
 @pytest.fixture
 def gdc_building() -> Path:
     return GDC_BUILDING

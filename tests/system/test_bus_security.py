@@ -14,18 +14,9 @@ import pytest
 from shared import keys
 from shared.bus import BusError, ZenohBus, run_router
 from shared.security import operator_subject, service_subject, viewer_subject, write_security
-from tests.conftest import free_port, wait_port
+from tests.conftest import free_port, wait_port, wait_until
 
 R, B = "r1", "gdc"
-
-
-def _wait(pred, timeout_s=3.0):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.05)
-    return False
 
 
 @pytest.fixture(scope="module")
@@ -42,16 +33,7 @@ def secured(tmp_path_factory):
         viewer_subject(),
     ]
     files = write_security(folder, subjects)
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
-    stop = threading.Event()
-    t = threading.Thread(
-        target=run_router,
-        kwargs={"endpoint": endpoint, "stop": stop, "security_file": str(files["router"])},
-        daemon=True,
-    )
-    t.start()
-    wait_port(port, 15)
+    endpoint, stop_router = _secured_router("tcp", files["router"])
     buses: list[ZenohBus] = []
 
     def connect(subject: str) -> ZenohBus:
@@ -62,8 +44,27 @@ def secured(tmp_path_factory):
     yield endpoint, files, folder, connect
     for b in buses:
         b.close()
-    stop.set()
-    t.join(5)
+    stop_router()
+
+
+def _secured_router(scheme: str, security_file):
+    """A router with ``security_file``'s rules in a thread: its endpoint and its stop."""
+    port = free_port()
+    endpoint = f"{scheme}/127.0.0.1:{port}"
+    stop = threading.Event()
+    t = threading.Thread(
+        target=run_router,
+        kwargs={"endpoint": endpoint, "stop": stop, "security_file": str(security_file)},
+        daemon=True,
+    )
+    t.start()
+    wait_port(port, 15)
+
+    def stop_router() -> None:
+        stop.set()
+        t.join(5)
+
+    return endpoint, stop_router
 
 
 def _collect(bus: ZenohBus, key: str) -> list[str]:
@@ -105,7 +106,7 @@ def test_declared_traffic_flows_and_the_rest_is_denied(secured):
     nav.publish(keys.cmd_vel(R), b"nav drives")
     people.publish(keys.cmd_vel(R), b"people_tracker may not drive")
     operator.publish(keys.scan(R), b"the operator may not fake a scan")
-    assert _wait(lambda: at_nav and at_bridge and len(everything) >= 2)
+    assert wait_until(lambda: at_nav and at_bridge and len(everything) >= 2)
     time.sleep(0.5)
     assert at_nav == [keys.scan(R)]  # not the operator's
     assert at_bridge == [keys.cmd_vel(R)]  # nav's only, not people_tracker's
@@ -136,7 +137,9 @@ def test_the_operator_sees_the_services_alive(secured):
     _, _, _, connect = secured
     nav, operator = connect("nav_r1"), connect("operator")
     token = nav.declare_alive(keys.alive("nav", R))  # (kept: a dropped token is undeclared)
-    assert _wait(lambda: keys.alive("nav", R) in operator.alive(keys.alive_all(), timeout_s=0.5))
+    assert wait_until(
+        lambda: keys.alive("nav", R) in operator.alive(keys.alive_all(), timeout_s=0.5)
+    )
     people = connect("people_tracker_r1")  # watches nothing: sees nothing
     assert people.alive(keys.alive_all(), timeout_s=0.5) == []
     token.close()
@@ -151,19 +154,9 @@ def tls_router(tmp_path_factory):
         service_subject("hw_bridge_r1", "hw_bridge", R, B),
     ]
     files = write_security(folder, subjects, tls_names=("127.0.0.1",))
-    port = free_port()
-    endpoint = f"tls/127.0.0.1:{port}"
-    stop = threading.Event()
-    t = threading.Thread(
-        target=run_router,
-        kwargs={"endpoint": endpoint, "stop": stop, "security_file": str(files["router"])},
-        daemon=True,
-    )
-    t.start()
-    wait_port(port, 15)
+    endpoint, stop_router = _secured_router("tls", files["router"])
     yield endpoint, files, folder
-    stop.set()
-    t.join(5)
+    stop_router()
 
 
 def _with_cert(folder, tmp_path, pair, name="nav_r1"):
@@ -190,7 +183,7 @@ def test_mutual_tls_carries_the_traffic_and_refuses_foreign_and_expired_certific
         at_nav = _collect(nav, keys.scan(R))
         time.sleep(0.5)
         bridge.publish(keys.scan(R), b"over TLS")
-        assert _wait(lambda: at_nav == [keys.scan(R)])
+        assert wait_until(lambda: at_nav == [keys.scan(R)])
     finally:
         nav.close()
         bridge.close()
@@ -223,7 +216,7 @@ def test_a_wildcard_subscriber_gets_every_message_of_a_declared_publisher(secure
     for _ in range(20):
         nav.publish(keys.health("nav", R), b"health")
         time.sleep(0.02)
-    assert _wait(lambda: len(got) >= 20)
+    assert wait_until(lambda: len(got) >= 20)
     assert len(got) == 20
 
 
@@ -236,6 +229,6 @@ def test_the_viewer_reads_everything_and_drives_nothing(secured):
     bridge.publish(keys.scan(R), b"scan")
     viewer.publish(keys.cmd_vel(R), b"the viewer may not drive")
     nav.publish(keys.cmd_vel(R), b"nav drives")
-    assert _wait(lambda: keys.scan(R) in seen and at_bridge)
+    assert wait_until(lambda: keys.scan(R) in seen and at_bridge)
     time.sleep(0.3)
     assert at_bridge == [keys.cmd_vel(R)]  # nav's only (the viewer's own reaches only itself)

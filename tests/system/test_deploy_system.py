@@ -18,15 +18,21 @@ from tests.conftest import REPO, free_port
 pytestmark = pytest.mark.system
 
 
-def test_up_restart_status_down(tmp_path, capsys):
+def _router_and_recorder(tmp_path, name: str):
+    """deploy/sim.yaml cut down to its router and recorder on a free port: (file, endpoint)."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     spec = yaml.safe_load((REPO / "deploy" / "sim.yaml").read_text())
-    spec.update(name="systest", root=str(REPO), endpoint=endpoint)
+    spec.update(name=name, root=str(REPO), endpoint=endpoint)
     spec["programs"] = [
         p for p in spec["programs"] if p.get("name") == "router" or p.get("service") == "recorder"
     ]
-    path = tmp_path / "systest.yaml"
+    path = tmp_path / f"{name}.yaml"
     path.write_text(yaml.safe_dump(spec))
+    return path, endpoint
+
+
+def test_up_restart_status_down(tmp_path, capsys):
+    path, _ = _router_and_recorder(tmp_path, "systest")
     run_dir = tmp_path / "run"
     d = load_deployment(path, run_dir=run_dir)
     try:
@@ -69,14 +75,7 @@ def test_a_secured_deployment_lets_its_services_and_the_operator_in_and_no_one_e
     status` (the operator) sees its Health, a client without credentials is refused."""
     from shared.bus import BusError, ZenohBus
 
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    spec = yaml.safe_load((REPO / "deploy" / "sim.yaml").read_text())
-    spec.update(name="secured", root=str(REPO), endpoint=endpoint)
-    spec["programs"] = [
-        p for p in spec["programs"] if p.get("name") == "router" or p.get("service") == "recorder"
-    ]
-    path = tmp_path / "secured.yaml"
-    path.write_text(yaml.safe_dump(spec))
+    path, endpoint = _router_and_recorder(tmp_path, "secured")
     run_dir = tmp_path / "run"
     try:
         assert liftnav(["up", str(path), "--run-dir", str(run_dir), "--secure"]) == 0
