@@ -351,12 +351,13 @@ def deployment_routers(d) -> dict[str, tuple[str, ...]]:
     links = [a for p in d.programs for a in _connects(p.command)]
     for p in d.programs:
         if (p.process or p.name) == "router":
-            own = tuple(endpoint_host(e) for e in _flag(p.command, "--endpoint"))
+            own = tuple(endpoint_host(e) for e in flag_values(p.command, "--endpoint"))
             out[router_name(p.host)] = own + (tuple(links) if p.host == "building" else ())
     return out
 
 
-def _flag(command: str, flag: str) -> list[str]:
+def flag_values(command: str, flag: str) -> list[str]:
+    """The values a program's command line gives ``flag`` (``--endpoint X``)."""
     import shlex
 
     words = shlex.split(command)
@@ -369,7 +370,7 @@ def endpoint_host(endpoint: str) -> str:
 
 
 def _connects(command: str) -> list[str]:
-    return [endpoint_host(e) for e in _flag(command, "--connect")]
+    return [endpoint_host(e) for e in flag_values(command, "--connect")]
 
 
 def operator_auth(d) -> str | None:

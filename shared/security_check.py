@@ -7,10 +7,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 from dataclasses import dataclass, field
 
-from shared.security import AUTH_ENV, ROUTER_ENV, deployment_subjects
+from shared.security import AUTH_ENV, ROUTER_ENV, deployment_subjects, endpoint_host, flag_values
 
 
 @dataclass
@@ -22,13 +21,8 @@ class HostReport:
     secured_router: bool = False
 
 
-def _flag_values(command: str, flag: str) -> list[str]:
-    words = shlex.split(command)
-    return [words[i + 1] for i, w in enumerate(words[:-1]) if w == flag]
-
-
 def _loopback(endpoint: str) -> bool:
-    host = endpoint.split("/", 1)[-1].rsplit(":", 1)[0].strip("[]")
+    host = endpoint_host(endpoint)
     return host.startswith("127.") or host in ("localhost", "::1")
 
 
@@ -38,8 +32,8 @@ def hosts_of(d) -> list[HostReport]:
     for p in d.programs:
         h = hosts.setdefault(p.host or "local", HostReport(p.host or "local"))
         if (p.process or p.name) == "router":
-            h.listeners += _flag_values(p.command, "--endpoint") or [d.endpoint]
-            h.links += _flag_values(p.command, "--connect")
+            h.listeners += flag_values(p.command, "--endpoint") or [d.endpoint]
+            h.links += flag_values(p.command, "--connect")
             h.secured_router = ROUTER_ENV in p.environment
         elif p.service:
             h.services[p.name] = AUTH_ENV in p.environment
