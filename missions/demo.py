@@ -273,7 +273,6 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
     a second while it goes (the faults bench's killer). ``args.stress`` busy processes compete
     for the CPU from start to end. ``args.devices`` picks the deployment (``emulated``: the real
     drivers on emulated devices), ``args.unplug`` the devices pulled mid-mission."""
-    from missions.report import TruthCollector
     from missions.stress import Stress
     from shared.deploy import down, program_states, up
 
@@ -321,28 +320,7 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
             raise CliError(
                 f"programs not running: {', '.join(not_running)}; see {d.run_dir / 'logs'}"
             )
-        try:
-            bus = ZenohBus.connect(d.endpoint, wait_s=120, name="demo", auth_file=operator_auth(d))
-        except BusError as exc:
-            raise CliError(str(exc)) from None
-        collector = TruthCollector(bus, "r1")
-        collector.start()
-        try:
-            wait_ready(bus, "r1", d.services, timeout_s=300)  # a busy machine starts them slowly
-            _say(f"all services up after {time.monotonic() - t0:.0f} s; mission {start} -> {to}")
-            collector.measuring = True
-            hook = (lambda st: during(bus, d, st)) if during is not None else None
-            mission = _mission_with_faults(bus, args, to, faults, hook, report)
-            time.sleep(1.0)  # last truth and health samples
-            collector.measuring = False
-            report.update(mission)
-            report.update(_truth_figures(collector, building, to))
-            report["cpu_total"] = round(sum(report["cpu_by_service"].values()), 3)
-            report["success"] = bool(mission["success"]) and report["collisions"] == 0
-            report["pngs"] = _draw_floors(args, building, collector, out, start, to, mission)
-        finally:
-            collector.close()
-            bus.close()
+        _measure_mission(args, d, building, (start, to), faults, during, report, t0)
     finally:
         _say("shutting down")
         stress.stop()
@@ -351,6 +329,37 @@ def run_demo(args: argparse.Namespace, during: Callable | None = None) -> dict:
     report["wall_s"] = round(time.monotonic() - t0, 1)
     (out / "report.json").write_text(json.dumps(report, indent=2))
     return report
+
+
+def _measure_mission(args, d, building, start_to, faults, during, report: dict, t0) -> None:
+    """Connects as the operator, waits for every service, runs the mission and fills ``report``
+    with its outcome and the simulator's truth (collisions, nearest person, CPU)."""
+    from missions.report import TruthCollector
+
+    start, to = start_to
+    try:
+        bus = ZenohBus.connect(d.endpoint, wait_s=120, name="demo", auth_file=operator_auth(d))
+    except BusError as exc:
+        raise CliError(str(exc)) from None
+    collector = TruthCollector(bus, "r1")
+    collector.start()
+    try:
+        wait_ready(bus, "r1", d.services, timeout_s=300)  # a busy machine starts them slowly
+        _say(f"all services up after {time.monotonic() - t0:.0f} s; mission {start} -> {to}")
+        collector.measuring = True
+        hook = (lambda st: during(bus, d, st)) if during is not None else None
+        mission = _mission_with_faults(bus, args, to, faults, hook, report)
+        time.sleep(1.0)  # last truth and health samples
+        collector.measuring = False
+        report.update(mission)
+        report.update(_truth_figures(collector, building, to))
+        report["cpu_total"] = round(sum(report["cpu_by_service"].values()), 3)
+        report["success"] = bool(mission["success"]) and report["collisions"] == 0
+        out = Path(args.out).resolve()
+        report["pngs"] = _draw_floors(args, building, collector, out, start, to, mission)
+    finally:
+        collector.close()
+        bus.close()
 
 
 def _device_faults(args: argparse.Namespace, devices: str) -> list:

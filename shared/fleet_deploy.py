@@ -133,13 +133,8 @@ def load_fleet(
         (r, a, e, [r], r) for r, a, e in zip(robots, r_addrs, r_eps, strict=True)
     ]
     for host, addr, ep, host_robots, robot in layout:
-        hs = {
-            **common_subst,
-            "endpoint": ep,
-            "host": host,
-            "address": addr,
-            "link_endpoint": f"{scheme}/{addr}:{port + 1}",
-        }
+        hs = {**common_subst, "endpoint": ep, "host": host, "address": addr}
+        hs["link_endpoint"] = f"{scheme}/{addr}:{port + 1}"
         if robot and starts:
             hs["start"] = starts[robots.index(robot)]
             hs["start_floor"] = hs["start"].split(":")[0]
@@ -157,12 +152,7 @@ def load_fleet(
             bad,
             path,
         )
-    names = [p.name for p in programs]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise bad(
-            "hosts", f"duplicate program names {dup}", "give each entry of a host its own name"
-        )
+    _check_unique_names(programs, bad)
     if secure:
         from shared.security import secure_programs
 
@@ -180,6 +170,15 @@ def load_fleet(
         dict(variables or {}),
         secure,
     )
+
+
+def _check_unique_names(programs: list[Program], bad) -> None:
+    names = [p.name for p in programs]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise bad(
+            "hosts", f"duplicate program names {dup}", "give each entry of a host its own name"
+        )
 
 
 def _hosts(hosts: object, robots: list[str], bad) -> tuple[dict, str, list[str]]:

@@ -133,3 +133,18 @@ def test_a_services_readme_names_every_key_its_spec_declares(service):
         and resolve_key(fn, "ROBOT", "BLD").replace("ROBOT", "*").replace("BLD", "*") not in written
     ]
     assert not missing, f"services/{service}/README.md does not name: {', '.join(missing)}"
+
+
+def test_no_function_is_longer_than_80_lines():
+    """Long functions hide their steps (tests are left out: a scenario reads top down)."""
+    offenders = []
+    for top in ("shared", "services", "missions"):
+        for path in sorted((REPO / top).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                    length = node.end_lineno - node.lineno + 1
+                    if length > 80:
+                        offenders.append(
+                            f"{path.relative_to(REPO)}:{node.lineno} {node.name} {length}"
+                        )
+    assert offenders == []
