@@ -94,6 +94,17 @@ def register(cli) -> None:
         help="with --devices emulated: unplug a device AT_S s into the mission for FOR_S s "
         "(e.g. lidar@60+5; repeatable)",
     )
+    p.add_argument(
+        "--fuzz",
+        type=int,
+        default=0,
+        metavar="N",
+        help="send N bad payloads to every key the services read while the mission runs, and "
+        "count the services that exit (missions.fuzz_live)",
+    )
+    p.add_argument(
+        "--fuzz-rate", type=float, default=100.0, help="bad payloads per second (default 100)"
+    )
     _fleet_args(p)
 
 
@@ -348,7 +359,12 @@ def _measure_mission(args, d, building, start_to, faults, during, report: dict, 
         _say(f"all services up after {time.monotonic() - t0:.0f} s; mission {start} -> {to}")
         collector.measuring = True
         hook = (lambda st: during(bus, d, st)) if during is not None else None
-        mission = _mission_with_faults(bus, args, to, faults, hook, report)
+        fuzz = _start_fuzz(args, bus, d, building)
+        try:
+            mission = _mission_with_faults(bus, args, to, faults, hook, report)
+        finally:
+            if fuzz is not None:
+                report["fuzz"] = fuzz.close()
         time.sleep(1.0)  # last truth and health samples
         collector.measuring = False
         report.update(mission)
@@ -360,6 +376,21 @@ def _measure_mission(args, d, building, start_to, faults, during, report: dict, 
     finally:
         collector.close()
         bus.close()
+
+
+def _start_fuzz(args: argparse.Namespace, bus: ZenohBus, d, building):
+    """The ``--fuzz`` sender, started (None without ``--fuzz``)."""
+    n = getattr(args, "fuzz", 0)  # the faults bench passes its own arguments
+    if n <= 0:
+        return None
+    from missions.fuzz_live import LiveFuzz
+
+    if args.fuzz_rate <= 0:
+        raise CliError(f"--fuzz-rate must be above 0, got {args.fuzz_rate}")
+    _say(f"sending {n} bad payloads at {args.fuzz_rate:g}/s beside the mission")
+    fuzz = LiveFuzz(bus, d, building, n, args.fuzz_rate, seed=args.seed)
+    fuzz.start()
+    return fuzz
 
 
 def _device_faults(args: argparse.Namespace, devices: str) -> list:
