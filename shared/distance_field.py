@@ -24,12 +24,15 @@ class DistanceField:
         origin_xy: tuple[float, float],
         cap_m: float,
         outside: Literal["nearest", "cap"] = "nearest",
+        obstacle: np.ndarray | None = None,
     ) -> None:
         self.dist_m = dist_m
         self.resolution_m = resolution_m
         self.origin_xy = (float(origin_xy[0]), float(origin_xy[1]))
         self.cap_m = cap_m
         self.outside = outside
+        self.obstacle = obstacle  # the mask it was made from (for depth_at)
+        self._depth_m: np.ndarray | None = None
 
     @classmethod
     def from_mask(
@@ -45,7 +48,8 @@ class DistanceField:
             d = ndimage.distance_transform_edt(~obstacle) * resolution_m
         else:
             d = np.full(obstacle.shape, cap_m)
-        return cls(np.minimum(d, cap_m).astype(np.float64), resolution_m, origin_xy, cap_m, outside)
+        d = np.minimum(d, cap_m).astype(np.float64)
+        return cls(d, resolution_m, origin_xy, cap_m, outside, obstacle=obstacle)
 
     def _cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Column and row coordinates of map points, in cell-centre units."""
@@ -59,6 +63,18 @@ class DistanceField:
             return self.at_with_gradient(xy)[0]
         c, r = self._cells(xy)
         return ndimage.map_coordinates(self.dist_m, [r, c], order=1, mode="nearest")
+
+    def depth_at(self, xy: np.ndarray) -> np.ndarray:
+        """How deep (N, 2) map points lie inside obstacles [m]: bilinear over each obstacle
+        cell's distance to the nearest free cell, 0 in free space. ``at`` is 0 anywhere inside,
+        so it cannot tell a footprint coming out of a wall from one standing in it; this can.
+        Made on the first call (only a footprint in contact needs it); 0 without a mask."""
+        if self.obstacle is None:
+            return np.zeros(len(xy))
+        if self._depth_m is None:
+            self._depth_m = ndimage.distance_transform_edt(self.obstacle) * self.resolution_m
+        c, r = self._cells(xy)
+        return ndimage.map_coordinates(self._depth_m, [r, c], order=1, mode="constant", cval=0.0)
 
     def at_with_gradient(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distances (N,) and their gradients (N, 2) [m/m]; ``cap_m`` and zero where a point's

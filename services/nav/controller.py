@@ -19,6 +19,7 @@ from services.nav.config import NavConfig
 from services.nav.core_teb import (
     TimedElasticBand,
     footprint_clearance,
+    footprint_depths,
     footprint_points,
     limit_command,
 )
@@ -174,14 +175,16 @@ class TebController:
         v, w = limit_command(v, w, vel[0], vel[1], t, period_s, v_max=vmax)
         w = float(np.clip(w, -wmax, wmax)) if v != 0.0 else float(np.clip(w, -turn_wmax, turn_wmax))
         for scale in (1.0, 0.6, 0.3):  # slower where the full speed could not stop in time
-            if self.safe(pose, v * scale, w * scale, field, bodies=bodies, riders=riders):
+            if self.safe(
+                pose, v * scale, w * scale, field, bodies=bodies, riders=riders, v_now=vel[0]
+            ):
                 v, w = v * scale, w * scale
                 break
         else:
             if (
                 phase == "align"
                 and self._align_dir == 0.0
-                and self.safe(pose, 0.0, -w, field, bodies=bodies, riders=riders)
+                and self.safe(pose, 0.0, -w, field, bodies=bodies, riders=riders, v_now=vel[0])
             ):
                 # the long way round is clear: stop this cycle, turn that way from the next on
                 self._align_dir = -math.copysign(1.0, w)
@@ -189,7 +192,7 @@ class TebController:
             if phase == "align":
                 self._align_dir = math.nan  # both ways blocked: no more reversals for this goal
             v, w, phase = *self.escape(pose, field), "blocked"
-            if not self.safe(pose, v, w, field, bodies=bodies, riders=riders):
+            if not self.safe(pose, v, w, field, bodies=bodies, riders=riders, v_now=vel[0]):
                 v, w = 0.0, 0.0
         return DriveCommand(v, w, phase, teb_ms=teb_ms, teb_feasible=feasible)
 
@@ -256,28 +259,35 @@ class TebController:
 
     def escape(self, pose, field: DistanceField) -> tuple[float, float]:
         """Wedged (every wanted motion closes in on an obstacle): the small creep among a few
-        (v, w) that opens the footprint's clearance most, or standing still if none does."""
+        (v, w) that opens the footprint's clearance most; in contact (the footprint inside a
+        lethal cell, where clearance reads 0 whichever way it moves), the creep that takes it
+        out furthest; standing still if none does."""
         now_d = footprint_clearance(field, np.array([pose]), self.footprint)
         best, best_d = (0.0, 0.0), now_d + 0.005
-        x, y, yaw = pose
-        for v in (-0.08, 0.0, 0.08):
-            for w in (-0.3, 0.0, 0.3):
-                if v == 0.0 and w == 0.0:
-                    continue
-                h = 0.3
-                pred = np.array(
-                    [
-                        [
-                            x + v * h * math.cos(yaw + w * h / 2),
-                            y + v * h * math.sin(yaw + w * h / 2),
-                            yaw + w * h,
-                        ]
-                    ]
-                )
-                d = footprint_clearance(field, pred, self.footprint)
-                if d > best_d:
-                    best, best_d = (v, w), d
+        creeps = [(v, w) for v in (-0.08, 0.0, 0.08) for w in (-0.3, 0.0, 0.3) if v or w]
+        for v, w in creeps:
+            d = footprint_clearance(field, _arc(pose, v, w, np.array([0.3])), self.footprint)
+            if d > best_d:
+                best, best_d = (v, w), d
+        if best != (0.0, 0.0) or now_d > 0.0:
+            return best
+        best_depth = footprint_depths(field, np.array([pose]), self.footprint).max() - 0.005
+        for v, w in creeps:
+            preds = _arc(pose, v, w, np.linspace(0.1, 0.6, 6))
+            depth = footprint_depths(field, preds[-1:], self.footprint).max()
+            if depth < best_depth and self._leaves_contact(pose, preds, field):
+                best, best_depth = (v, w), depth
         return best
+
+    def _leaves_contact(self, pose, preds: np.ndarray, field: DistanceField) -> bool:
+        """Whether a footprint in contact comes out along ``preds``: no footprint point ever
+        gets deeper into an obstacle (none that is free goes in), and the deepest ends at least
+        5 mm less deep."""
+        depths = footprint_depths(field, np.vstack([np.asarray(pose)[None], preds]), self.footprint)
+        now = depths[0].max()
+        if now <= 0.0:
+            return False
+        return bool(np.all(np.diff(depths, axis=0) <= 1e-4) and depths[-1].max() < now - 0.005)
 
     def note_cycle(self, now_ns: int) -> None:
         """Called every control cycle: the intervals set how far ahead the safety stop looks."""
@@ -298,29 +308,24 @@ class TebController:
         horizon_s: float | None = None,
         bodies: np.ndarray | None = None,
         riders: np.ndarray | None = None,
+        v_now: float | None = None,
     ) -> bool:
         """The safety stop: the footprint over ``horizon_s`` (default: ``stop_horizon_s(v)``)
         keeps ``safety_margin_m`` (``reverse_margin_m`` backing) from lethal cells,
         ``person_clearance_m`` from every tracked person's centre (``bodies``, (N, 2): the lidar
         marks legs, a body is wider) and ``rider_clearance_m`` from every rider's (``riders``),
-        or at least gets no closer than it is now."""
+        or at least gets no closer than it is now; a footprint in contact may only come out
+        (``_leaves_contact``). ``v_now``: the measured speed; a robot still slowing down to ``v``
+        covers more ground than ``v`` would, and the prediction covers that ground."""
         if v == 0.0 and w == 0.0:
             return True
-        horizon = self.stop_horizon_s(v) if horizon_s is None else horizon_s
-        x, y, yaw = pose
-        hs = np.linspace(0.0, horizon, max(2, math.ceil(horizon / 0.15)) + 1)[1:]
-        preds = np.column_stack(
-            [
-                x + v * hs * np.cos(yaw + w * hs / 2),
-                y + v * hs * np.sin(yaw + w * hs / 2),
-                yaw + w * hs,
-            ]
-        )
+        preds = self._predict(pose, v, w, horizon_s, v_now)
         now_d = footprint_clearance(field, np.array([pose]), self.footprint)
         pred_d = footprint_clearance(field, preds, self.footprint)
         margin = self.cfg.reverse_margin_m if v < 0.0 else self.cfg.safety_margin_m
         if not (pred_d >= margin or pred_d > now_d):
-            return False
+            if now_d > 0.0 or not self._leaves_contact(pose, preds, field):
+                return False
         hl, hw = self.cfg.robot_length_m / 2, self.cfg.robot_width_m / 2
         for points, keep in (
             (bodies, self.cfg.person_clearance_m),
@@ -333,3 +338,45 @@ class TebController:
             if not (pred_b >= keep or pred_b > now_b):
                 return False
         return True
+
+    def _predict(self, pose, v: float, w: float, horizon_s, v_now) -> np.ndarray:
+        """The poses the command at (v, w) leads through, every 0.15 s of its horizon."""
+        if horizon_s is None:
+            horizon, v_pred = self._stop_travel(v, v_now)
+        else:
+            horizon, v_pred = horizon_s, v
+        w_pred = w * v_pred / v if v != 0.0 else w  # the same arc, covered faster
+        hs = np.linspace(0.0, horizon, max(2, math.ceil(horizon / 0.15)) + 1)[1:]
+        return _arc(pose, v_pred, w_pred, hs)
+
+    def _stop_travel(self, v: float, v_now: float | None) -> tuple[float, float]:
+        """(horizon [s], mean speed over it) of a command at ``v`` until the robot could have
+        stopped after the next one: from ``v_now`` the base slows to ``v`` at the braking rate
+        until the next command (the longest recent cycle interval), then brakes to a stop."""
+        horizon = self.stop_horizon_s(v)
+        if v_now is None or v * v_now <= 0.0 or abs(v_now) <= abs(v):
+            return horizon, v  # not slowing down: the plain prediction holds
+        a, gap = self.cfg.controller.brake_decel_mps2, self.gaps.longest()
+        v0, v1 = abs(v_now), abs(v)
+        t_slow = (v0 - v1) / a
+        if t_slow >= gap:  # still slowing when the next command comes
+            v_gap = v0 - a * gap
+            dist = v0 * gap - a * gap * gap / 2
+        else:
+            v_gap = v1
+            dist = (v0 + v1) / 2 * t_slow + v1 * (gap - t_slow)
+        dist += v_gap * v_gap / (2 * a)
+        horizon = max(0.3, gap + v_gap / a)
+        return horizon, math.copysign(dist / horizon, v)
+
+
+def _arc(pose, v: float, w: float, hs: np.ndarray) -> np.ndarray:
+    """(len(hs), 3) poses after ``hs`` seconds at constant (v, w) from ``pose``."""
+    x, y, yaw = pose
+    return np.column_stack(
+        [
+            x + v * hs * np.cos(yaw + w * hs / 2),
+            y + v * hs * np.sin(yaw + w * hs / 2),
+            yaw + w * hs,
+        ]
+    )

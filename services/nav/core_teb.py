@@ -102,11 +102,22 @@ def footprint_points(length_m: float, width_m: float, step_m: float = 0.05) -> n
 
 def footprint_clearance(field: DistanceField, poses: np.ndarray, footprint: np.ndarray) -> float:
     """Smallest obstacle distance of any footprint point over the (N, 3) poses."""
+    return float(field.at(_placed(poses, footprint)).min())
+
+
+def footprint_depths(field: DistanceField, poses: np.ndarray, footprint: np.ndarray) -> np.ndarray:
+    """(N, K): how deep each footprint point lies inside an obstacle [m] at each (N, 3) pose."""
+    P = np.asarray(poses, float).reshape(-1, 3)
+    return field.depth_at(_placed(P, footprint)).reshape(len(P), len(footprint))
+
+
+def _placed(poses: np.ndarray, footprint: np.ndarray) -> np.ndarray:
+    """(N * K, 2) map points of the (K, 2) footprint at each of the (N, 3) poses."""
     P = np.asarray(poses, float).reshape(-1, 3)
     c, s = np.cos(P[:, 2]), np.sin(P[:, 2])
     x = P[:, None, 0] + c[:, None] * footprint[None, :, 0] - s[:, None] * footprint[None, :, 1]
     y = P[:, None, 1] + s[:, None] * footprint[None, :, 0] + c[:, None] * footprint[None, :, 1]
-    return float(field.at(np.column_stack([x.ravel(), y.ravel()])).min())
+    return np.column_stack([x.ravel(), y.ravel()])
 
 
 def _penalty(x: np.ndarray, lo: float, hi: float) -> np.ndarray:

@@ -437,7 +437,7 @@ class Navigator:
         )
         v, w = v * self.limit.factor, w * self.limit.factor
         if not done and not self.driver.safe(
-            pose, v, w, field, bodies=self.bodies, riders=self.riders
+            pose, v, w, field, bodies=self.bodies, riders=self.riders, v_now=self.vel[0]
         ):
             # the footprint would hit something: end this behaviour
             self.recovery.current, done = None, True

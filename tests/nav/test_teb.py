@@ -324,3 +324,49 @@ def test_the_safety_stop_looks_ahead_over_the_longest_recent_cycle_and_the_braki
     for k in range(1, 60):  # the gap leaves the 5 s window
         drv.note_cycle(int(2.2e9 + k * 0.1e9))
     assert drv.safe(pose, 0.34, 0.0, field)
+
+
+def test_the_safety_stop_counts_the_ground_covered_while_still_slowing_down():
+    """At 0.56 m/s a command of 0.34 does not take effect at once: the base brakes to it at
+    ``brake_decel_mps2``, so the robot covers 0.157 m before it could stop, not 0.102."""
+    from services.nav.config import NavConfig
+    from services.nav.controller import TebController
+
+    wall = [(0.48, y) for y in np.arange(-1.0, 1.0, 0.05)]  # cell centres 0.175 m ahead
+    drv, field = TebController(NavConfig()), field_with(wall)
+    for k in range(20):  # regular 10 Hz cycles
+        drv.note_cycle(int(k * 0.1e9))
+    pose = (0.0, 0.0, 0.0)
+    assert drv.safe(pose, 0.34, 0.0, field)  # as if already at 0.34: 0.073 m left
+    assert drv.safe(pose, 0.34, 0.0, field, v_now=0.3)  # speeding up: the same prediction
+    assert not drv.safe(pose, 0.34, 0.0, field, v_now=0.56)  # 0.018 m left: inside 0.03
+    # the base slows at the same rate towards any speed it cannot reach before the next
+    # command: 0.1 covers the same ground, and only a stop is safe
+    assert not drv.safe(pose, 0.1, 0.0, field, v_now=0.56)
+    assert drv.safe((-0.05, 0.0, 0.0), 0.34, 0.0, field, v_now=0.56)  # 5 cm further back
+
+
+def _in_the_wall():
+    """A wall filling x >= 0.25 and the robot at the origin: its front edge (x = 0.3) 5 cm in,
+    as a localisation error of a few cm puts a robot that touched the wall in reality."""
+    from services.nav.config import NavConfig
+    from services.nav.controller import TebController
+
+    wall = [(x, y) for x in np.arange(0.275, 0.6, 0.05) for y in np.arange(-1.0, 1.0, 0.05)]
+    return TebController(NavConfig()), field_with(wall), (0.0, 0.0, 0.0)
+
+
+def test_a_footprint_inside_a_wall_may_back_out_but_not_go_deeper():
+    drv, field, pose = _in_the_wall()
+    assert field.depth_at(np.array([[0.3, 0.0], [0.2, 0.0]])) == pytest.approx([0.075, 0.0])
+    assert drv.safe(pose, -0.08, 0.0, field)  # out, though clearance stays 0 for a while
+    assert drv.safe(pose, -0.1, 0.0, field, v_now=0.0)  # so does the back-up recovery
+    assert not drv.safe(pose, 0.08, 0.0, field)  # deeper
+    assert not drv.safe(pose, 0.0, 0.5, field)  # turning swings a front corner deeper in
+
+
+def test_wedged_in_a_wall_the_escape_backs_out():
+    drv, field, pose = _in_the_wall()
+    v, w = drv.escape(pose, field)
+    assert v < 0.0
+    assert drv.safe(pose, v, w, field)
