@@ -122,6 +122,9 @@ class TebController:
         # +1 / -1 once a blocked turn to the goal's yaw goes the long way round, kept until
         # aligned (tried afresh each cycle, the two ways would alternate); NaN: both blocked
         self._align_dir = 0.0
+        # set by the navigator each cycle: not in a car, where riders stand behind the robot
+        # (out of the lidar's view) and wiggling out of a believed contact pushes into them
+        self.may_leave_contact = True
 
     def reset(self, new_goal: bool = False) -> None:
         self.teb.reset()
@@ -283,6 +286,8 @@ class TebController:
         """Whether a footprint in contact comes out along ``preds``: no footprint point ever
         gets deeper into an obstacle (none that is free goes in), and the deepest ends at least
         5 mm less deep."""
+        if not self.may_leave_contact:
+            return False
         depths = footprint_depths(field, np.vstack([np.asarray(pose)[None], preds]), self.footprint)
         now = depths[0].max()
         if now <= 0.0:

@@ -395,6 +395,7 @@ class Navigator:
         pose = self.pose()
         z = self.maps.zone_of(pose[:2])
         self.maps.set_robot_car(z.elevator_id if z is not None else "")
+        self.driver.may_leave_contact = z is None
         self.maps.local_cm.update(pose)
         self._update_global(now_ns)
         if self.state not in ("active", "recovering") or self.goal is None or self.plan is None:

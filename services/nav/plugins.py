@@ -32,6 +32,7 @@ class GlobalPlanner(Protocol):
 
 class LocalController(Protocol):
     infeasible: int  # infeasible commands in a row (the navigator replans after teb_fail_limit)
+    may_leave_contact: bool  # whether a footprint in contact may move out (not in a car)
 
     def reset(self, new_goal: bool = False) -> None: ...
 
@@ -64,6 +65,7 @@ class LocalController(Protocol):
         horizon_s: float | None = None,
         bodies: np.ndarray | None = None,
         riders: np.ndarray | None = None,
+        v_now: float | None = None,
     ) -> bool: ...
 
     def escape(self, pose, field: DistanceField) -> tuple[float, float]: ...

@@ -365,6 +365,14 @@ def test_a_footprint_inside_a_wall_may_back_out_but_not_go_deeper():
     assert not drv.safe(pose, 0.0, 0.5, field)  # turning swings a front corner deeper in
 
 
+def test_in_a_car_a_footprint_in_contact_stands_still():
+    """In a car the riders stand behind the robot, out of the lidar's view: no wiggling there."""
+    drv, field, pose = _in_the_wall()
+    drv.may_leave_contact = False
+    assert not drv.safe(pose, -0.08, 0.0, field)
+    assert drv.escape(pose, field) == (0.0, 0.0)
+
+
 def test_wedged_in_a_wall_the_escape_backs_out():
     drv, field, pose = _in_the_wall()
     v, w = drv.escape(pose, field)
