@@ -5,9 +5,10 @@ For each fault ``DEVICE@AT_S+FOR_S``: AT_S seconds after ``start()`` the device 
 (DevicePlug on ``liftnav/sim/device/<robot>``) and FOR_S seconds later plugged back. Measured on
 the bus, in wall time: how long until the bridge's Health shows the device not connected
 (``health_latency_s``), how long after the replug until it shows it connected again
-(``reconnect_s``), and the robot's largest true speed from 1 s after the unplug until the replug
-(``max_speed_while_gone_mps``, ``max_turn_while_gone_rps``: nav holds it still while the lidar is
-gone).
+(``reconnect_s``), how long after the unplug the robot first stood still (``stopped_after_s``,
+true speed under 0.02 m/s and 0.05 rad/s), and its largest true speed from ``SETTLE_S`` after the
+unplug until the replug (``max_speed_while_gone_mps``, ``max_turn_while_gone_rps``: nav holds it
+still while the lidar is gone).
 """
 
 from __future__ import annotations
@@ -22,6 +23,9 @@ from shared.codec import DecodeError, decode
 from shared.msgs import DevicePlug, Health, RobotTruth
 
 ROLES = ("lidar", "camera", "barometer", "base")
+# nav stops when its newest scan is 1.5 s old (core_freshness.scan_stop_s), and braking from
+# 0.6 m/s at 1 m/s^2 takes 0.6 s more: from then on the robot must stand
+SETTLE_S = 2.1
 
 
 @dataclass
@@ -35,6 +39,7 @@ class Fault:
     seen_up_at: float | None = None
     max_speed_mps: float = 0.0
     max_turn_rps: float = 0.0
+    stopped_at: float | None = None
     states: list[str] = field(default_factory=list)
 
     def report(self) -> dict:
@@ -47,6 +52,7 @@ class Fault:
             "for_s": self.for_s,
             "health_latency_s": d(self.unplugged_at, self.seen_down_at),
             "reconnect_s": d(self.replugged_at, self.seen_up_at),
+            "stopped_after_s": d(self.unplugged_at, self.stopped_at),
             "max_speed_while_gone_mps": round(self.max_speed_mps, 3),
             "max_turn_while_gone_rps": round(self.max_turn_rps, 3),
             "states_seen": self.states,
@@ -125,7 +131,12 @@ class FaultScript:
             return
         now = time.monotonic()
         for f in self.faults:
-            if f.unplugged_at is not None and f.replugged_at is None and now - f.unplugged_at > 1.0:
+            if f.unplugged_at is None or f.replugged_at is not None:
+                continue
+            still = abs(t.linear_mps) < 0.02 and abs(t.angular_rps) < 0.05
+            if still and f.stopped_at is None:
+                f.stopped_at = now
+            if now - f.unplugged_at > SETTLE_S:
                 f.max_speed_mps = max(f.max_speed_mps, abs(t.linear_mps))
                 f.max_turn_rps = max(f.max_turn_rps, abs(t.angular_rps))
 
