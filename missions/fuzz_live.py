@@ -101,7 +101,11 @@ class LiveFuzz:
 
 
 def _decodes(case) -> bool:
-    """Whether the receiving service would accept the payload as a legal message."""
+    """Whether the receiving service would accept the payload as a legal message (a query with
+    no payload is one: ``Node.serve`` hands it on as a request without arguments, and on
+    ``task/cancel`` that is the operator's stop)."""
+    if case.target.query and not case.payload:
+        return True
     try:
         decode(case.payload, case.target.typ, case.target.key)
     except DecodeError:

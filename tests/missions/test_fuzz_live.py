@@ -68,7 +68,9 @@ def test_every_payload_sent_is_one_its_receiver_refuses(supervisor) -> None:
     }
     types = {t.key: t.typ for t in inputs("r1", "b1", ["A", "B"])}
     assert {k for k, _ in got} == set(types)  # every key a service reads
+    queried = {t.key for t in inputs("r1", "b1", ["A", "B"]) if t.query}
     for key, payload in got:
+        assert payload or key not in queried  # an empty query is a request without arguments
         with pytest.raises(DecodeError):
             decode(payload, types[key], key)
 
@@ -85,3 +87,17 @@ def test_it_keeps_its_rate_and_counts_a_program_that_exits(supervisor) -> None:
     assert 100 <= report["sent"] <= 200  # 50 a second for 3 s
     assert report["exits_by_program"] == {"nav": 1}
     assert time.monotonic() - t0 < 5
+
+
+def test_an_empty_query_counts_as_a_legal_request_and_is_not_sent() -> None:
+    """``Node.serve`` hands an empty query on as a request without arguments (on task/cancel:
+    the operator's stop), so the fuzz must not send one; an empty publication is refused."""
+    from shared import keys
+    from shared.fuzz_payloads import Case, Target
+    from shared.msgs import LaserScan, TaskCancel
+
+    cancel = Target(keys.task_cancel("r1"), TaskCancel, query=True)
+    scan = Target(keys.scan("r1"), LaserScan)
+    assert fuzz_live._decodes(Case(cancel, "mutated", b""))
+    assert not fuzz_live._decodes(Case(scan, "mutated", b""))
+    assert not fuzz_live._decodes(Case(cancel, "random_bytes", b"\x81\xa1x"))
