@@ -144,6 +144,13 @@ class NavConfig:
     floor_switch_updates: int = (
         8  # AMCL updates without motion after a floor switch (the robot stands at the car)
     )
+    # after a restart nav starts from its saved pose, which is up to 1 s old, and the base coasts
+    # until its command watchdog (0.5 s) stops it: up to 0.9 m and 80 degrees the robot may have
+    # moved since, so the cloud is spread this much about that pose and settles on this many
+    # updates standing still
+    restart_sigma_xy_m: float = 0.4
+    restart_sigma_yaw_rad: float = 0.7
+    restart_settle_updates: int = 30
     seed: int = 0
 
     def __post_init__(self) -> None:

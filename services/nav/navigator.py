@@ -13,6 +13,7 @@ import math
 import time
 from dataclasses import dataclass
 
+import msgspec
 import numpy as np
 
 from services.nav import goals, replanning
@@ -80,6 +81,7 @@ class Navigator:
         self.riders = np.zeros((0, 2))
         self.door_open: dict[str, bool] = {}
         self.pending_initial: PoseEstimate | None = None
+        self._settle_updates = 0  # standing-still AMCL updates due at the next initialisation
         self.transforms: dict = {}
         self.goal: NavGoal | None = None
         self.plan: Plan | None = None
@@ -230,6 +232,20 @@ class Navigator:
                 [self.cfg.initial_sigma_xy_m**2] * 2 + [self.cfg.initial_sigma_yaw_rad**2]
             )
         self.amcl.initialize(p.pose.as_tuple(), cov)
+        if self._settle_updates:
+            self.amcl.request_nomotion_update(self._settle_updates)
+            self._settle_updates = 0
+
+    def on_restart_pose(self, msg: PoseEstimate) -> str:
+        """The pose saved before a restart: the robot may have moved since, so the cloud is
+        spread by ``restart_sigma_*`` about it and settles on updates standing still."""
+        c = self.cfg
+        cov = np.asarray(msg.covariance, float).reshape(3, 3) + np.diag(
+            [c.restart_sigma_xy_m**2] * 2 + [c.restart_sigma_yaw_rad**2]
+        )
+        self._settle_updates = c.restart_settle_updates
+        spread = msgspec.structs.replace(msg, covariance=[float(v) for v in cov.ravel()])
+        return self.on_initial_pose(spread)
 
     def on_initial_pose(self, msg: PoseEstimate) -> str:
         if self.amcl.has_map and msg.floor_id in ("", self.floor_id):

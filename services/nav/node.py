@@ -166,7 +166,7 @@ class NavNode:
                 saved.pose.x,
                 saved.pose.y,
             )
-            self._locked(self.ctrl.on_initial_pose, saved)
+            self._locked(self.ctrl.on_restart_pose, saved)
         m = self.node.query_one(keys.robot_map(self.robot), OccupancyGrid, timeout_s=2.0)
         if m is not None:
             self._store("_map", m)

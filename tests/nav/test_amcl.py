@@ -226,3 +226,31 @@ def test_global_localisation_in_a_room() -> None:
     e = np.array(errs)
     assert e[-50:, 0].max() < 0.15
     assert e[-50:, 1].max() < 0.1
+
+
+def test_after_a_restart_the_spread_cloud_settles_on_the_true_pose_standing_still(
+    gdc_building,
+) -> None:
+    """nav restarts from a pose saved up to 1 s before it died, and the base coasted on: here
+    0.5 m and 50 degrees off. Spread by the restart sigmas, the cloud settles on the truth in
+    ``restart_settle_updates`` updates without the robot moving."""
+    from services.nav.config import NavConfig
+
+    cfg = NavConfig()
+    b = load_building(gdc_building)
+    m = b.load_map("3")
+    truth = b.floor("3").locations["200"]
+    rng = np.random.default_rng(7)
+    sim = ScanSimulator(m.grid, m.resolution_m, m.origin[:2])
+    a = Amcl(AmclParams(), rng)
+    a.set_map(m.grid, m.resolution_m, m.origin[:2], "3")
+    saved = (truth[0] + 0.05, truth[1] + 0.5, truth[2] + math.radians(50))
+    s2, y2 = cfg.restart_sigma_xy_m**2, cfg.restart_sigma_yaw_rad**2
+    a.initialize(saved, np.diag([0.01 + s2, 0.01 + s2, 0.003 + y2]))
+    a.request_nomotion_update(cfg.restart_settle_updates)
+    mount, rmax = sim.lidar.mount_xyyaw, sim.lidar.range_max_m
+    for _ in range(cfg.restart_settle_updates):
+        r, ang = sim.scan(truth, rng)
+        a.update((0.0, 0.0, 0.0), r, ang, mount, rmax)
+    dist, dyaw = pose_error(a.estimate()[0], truth)
+    assert dist < 0.15 and dyaw < math.radians(5)

@@ -176,7 +176,11 @@ def test_a_restarted_nav_starts_from_its_saved_pose(gdc, tmp_path):
     node.step()
     (x, y, _), *_ = node.ctrl.amcl.estimate()
     assert (
-        abs(x + 1.0) < 0.3 and abs(y + 12.0) < 0.3
+        abs(x + 1.0) < 0.5 and abs(y + 12.0) < 0.5
     )  # not location 200, where the deployment started it
+    # the robot may have moved since the pose was saved: the cloud is spread and will settle
+    # on scans standing still
+    assert node.ctrl.amcl.nomotion_updates == NavConfig().restart_settle_updates
+    assert np.std(node.ctrl.amcl.poses[:, 0]) > 0.3
     f.write_text("{not json")
     assert load_pose(f, 60.0) is None
