@@ -2,8 +2,10 @@
 robot's bridge process restarts, so neither does the simulated one. ``save`` pickles what
 changes as the world runs (time, cars, people, robots, weather, the RNG) and leaves out what
 the building file and sim file rebuild (floors, ray casters, route planners); ``load`` puts it
-back into a world built from the same files. Written atomically about once a second: a restart
-loses at most that much sim time.
+back into a world built from the same files. Written atomically every ``PERIOD_S`` of wall
+time (about 20 kB, half a millisecond): a restart loses at most that much. At a second, the
+world went back past the robot leaving a car: the car then left with it while nav believed it
+was out.
 """
 
 from __future__ import annotations
@@ -17,8 +19,10 @@ from services.hw_bridge.core_world import World
 
 log = logging.getLogger("liftnav.hw_bridge")
 VERSION = 1
+PERIOD_S = 0.1
 _WORLD_STATIC = {"building", "cfg", "floors", "lidar", "crowd", "log", "_camera"}
-_CROWD_STATIC = {"floors", "cars", "cfg", "planners"}
+# static, rebuilt from the files; ``grids`` alone pickles to 36 MB (65 ms a save)
+_CROWD_STATIC = {"floors", "cars", "cfg", "planners", "grids"}
 
 
 def dynamic_state(world: World) -> dict:

@@ -200,7 +200,7 @@ class SimNode:
             self.rtf = (self.world.t_s - self._win_sim) / (now - self._win_wall)
             self._win_wall, self._win_sim = now, self.world.t_s
         if self.checkpoint_file is not None and now >= self._next_checkpoint:
-            self._next_checkpoint = now + 1.0
+            self._next_checkpoint = now + checkpoint.PERIOD_S
             with self.lock:
                 checkpoint.save(self.world, self.checkpoint_file)
 
