@@ -2,7 +2,9 @@
 scan-sized messages (target: all kept, or exactly what was dropped counted).
 
 Real processes: a router, the recorder (``python -m services.recorder``) and this publisher
-(BLOCK congestion control, as for every state stream). After the runs the recorder is stopped
+(BLOCK congestion control, as for every state stream). After the runs, once the recorder's
+Health counts every message received (or its count has stood still for 5 s:
+``recorder_received_before_stop``), the publisher's session is closed, the recorder is stopped
 with SIGTERM and its MCAP files are read back; per phase: published, recorded, dropped (from the
 recorder's own counters in the file) and whether published == recorded + dropped.
 """
@@ -27,8 +29,9 @@ import numpy as np
 
 from shared import keys
 from shared.bus import ZenohBus
-from shared.codec import encode
+from shared.codec import decode, encode
 from shared.mcaplog import RECORDER_METADATA, LogContents, read_log
+from shared.msgs import Health
 from shared.net import free_endpoint
 from shared.sample_traffic import mixed_traffic, scan
 
@@ -58,6 +61,27 @@ def _wait_recorder(bus: ZenohBus, timeout_s: float = 30.0) -> None:
             return
         time.sleep(0.2)
     raise RuntimeError("the recorder did not come up")
+
+
+def _wait_received(bus: ZenohBus, expected: int, stall_s: float = 5.0) -> dict:
+    """Waits until the recorder's Health counts ``expected`` messages received from the bench
+    (its own Health left out), or until the count has not moved for ``stall_s``."""
+    own = keys.health("recorder", "bench")
+    latest = {"n": 0, "changed": time.monotonic()}
+
+    def on_health(key: str, payload: bytes) -> None:
+        n = sum(v for k, v in decode(payload, Health, key).msgs_in.items() if k != own)
+        if n != latest["n"]:
+            latest.update(n=n, changed=time.monotonic())
+
+    t0 = time.monotonic()
+    sub = bus.subscribe(own, on_health)
+    try:
+        while latest["n"] < expected and time.monotonic() - latest["changed"] < stall_s:
+            time.sleep(0.1)
+    finally:
+        sub.close()
+    return {"received": latest["n"], "after_s": round(time.monotonic() - t0, 2)}
 
 
 def sustained(bus: ZenohBus, seconds: float, rate_hz: float) -> tuple[int, float]:
@@ -194,9 +218,12 @@ def run(args: argparse.Namespace) -> dict:
         bus = ZenohBus.connect(endpoint, wait_s=20)
         try:
             pub = _publish(bus, args)
+            # the publisher's session and the recorder stop only once the recorder has heard
+            # everything (or heard nothing more for a while): closing either earlier loses what
+            # is still in flight, which is the shutdown's loss, not the recorder's
+            caught_up = _wait_received(bus, pub["n_sus"] + args.burst_n)
         finally:
             bus.close()
-        time.sleep(0.5)
         t_stop = time.perf_counter()
         rec.send_signal(signal.SIGTERM)
         rec.wait(120)
@@ -229,6 +256,8 @@ def run(args: argparse.Namespace) -> dict:
         "burst_publish_msgs_per_s": round(args.burst_n / pub["burst_pub_s"]),
         "burst_bytes_per_msg": pub["burst_bytes"],
         "burst_missing_ranges": _ranges(sorted(set(range(args.burst_n)) - burst_seen))[:10],
+        "recorder_received_before_stop": caught_up["received"],
+        "recorder_caught_up_after_s": caught_up["after_s"],
         "recorder_drain_after_stop_s": round(drain_s, 2),
         "recorder_queue_high_water": int(meta.get("queue_high_water", 0)),
         "mcap_files": len(contents.files),
