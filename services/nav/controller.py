@@ -3,7 +3,9 @@ rotation in place when the path lies behind, a proportional pose controller for 
 ``final_approach_m``, rotation to the goal's yaw at the end, and a safety stop when the
 command's prediction would bring the footprint too near a lethal cell. The prediction runs
 until the robot could have stopped after the next command: the longest recent interval between
-control cycles (a replan, a busy machine) plus the braking time, at least 0.3 s. Pure.
+control cycles (a replan, a busy machine) plus the braking time, at least 0.3 s, from the
+measured speed while the robot is still slowing down. A footprint already in contact (pose
+error can put it inside a wall) may only move out. Pure.
 """
 
 from __future__ import annotations
