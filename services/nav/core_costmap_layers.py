@@ -65,9 +65,14 @@ def door_zone(
     car_depth_m: float,
     wall_before_m: float = 0.15,
     wall_after_m: float = 0.45,
+    car_wall_m: float = 0.1,
 ) -> DoorZone:
     """Door strip (door width, from ``wall_before_m`` in front of the line to ``wall_after_m``
-    beyond it) and car interior (car width, from ``wall_after_m`` to the car depth)."""
+    beyond it: whatever the map drew across the doorway) and car interior (car width, from the
+    car's front wall, ``car_wall_m`` thick, to the car depth). The interior reaches the front
+    wall beside the doorway: a car that began at ``wall_after_m`` left a phantom wall there, and a
+    robot standing a little off the door's axis could not turn its corners out (the first
+    ``make demo`` of c275dac stood in car A at floor 9 until the door closed, twice)."""
     lx, ly = door.left
     rx, ry = door.right
     nx, ny = door.inward_normal
@@ -80,7 +85,7 @@ def door_zone(
         ]
     )
     car = np.asarray(door.car_polygon(car_width_m, car_depth_m), float).copy()
-    car[0:2] += np.array([nx, ny]) * min(wall_after_m, car_depth_m * 0.5)
+    car[0:2] += np.array([nx, ny]) * min(car_wall_m, car_depth_m * 0.5)
     return DoorZone(elevator_id, strip, car)
 
 

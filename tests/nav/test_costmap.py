@@ -113,6 +113,23 @@ def test_the_car_the_robot_stands_in_stays_free_when_its_door_closes():
     assert d[car_cell] == LETHAL
 
 
+def test_the_open_car_reaches_its_front_wall_beside_the_doorway():
+    """The car is free from behind its 0.1 m front wall across its whole width, as the simulator
+    carves it: a robot standing off the door's axis can swing its corners there."""
+    g, st, cm = door_room()
+    g[31:, :] = -1  # the shaft unknown in the map
+    st.set_map(g, RES, (0.0, 0.0))
+    st.set_door_open("east", True)
+    cm.update((1.0, 1.0, 0.0))
+    d = cm.master.data
+    beside_door = (32, 33)  # (3.35, 3.25): 0.15 m past the door's right end, 0.25 m into the car
+    assert d[beside_door] == FREE
+    assert d[30, 33] == LETHAL  # the wall line beside the doorway stays a wall
+    st.set_door_open("east", False)
+    cm.update((1.0, 1.0, 0.0))
+    assert d[beside_door] == LETHAL
+
+
 def test_obstacle_layer_marks_and_clears_along_rays():
     g = np.zeros((40, 60), np.int8)
     ob = ObstacleLayer(obstacle_max_range_m=5.0, raytrace_max_range_m=5.0, speckle_gap_m=0.0)
