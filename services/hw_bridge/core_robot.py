@@ -1,6 +1,8 @@
 """The simulated robot base: differential drive with velocity and acceleration limits and a
 rectangular footprint; a step that would overlap a wall, a door, a car wall, a person or another
-robot is refused, the robot stops, and the contact is recorded (once per contact).
+robot is refused, the robot stops, and the contact is recorded (once per contact). A person
+who stepped into a standing robot does not hold it: a step that takes the footprint no closer to
+any body it overlaps is free (moving off them), only one that presses in is a contact.
 
 Kinematics: the unicycle model integrated exactly over a step (arc of radius v/w; Siegwart,
 Nourbakhsh, Scaramuzza, "Introduction to Autonomous Mobile Robots", sec. 3.2).
@@ -110,14 +112,32 @@ def footprint_hits(
         if np.any((np.abs(lx) < hl) & (np.abs(ly) < hw)):
             return "door"
     if len(bodies):
-        lx = c * (bodies[:, 0] - x) + s * (bodies[:, 1] - y)
-        ly = -s * (bodies[:, 0] - x) + c * (bodies[:, 1] - y)
-        dx = np.maximum(np.abs(lx) - hl, 0.0)
-        dy = np.maximum(np.abs(ly) - hw, 0.0)
-        inside = np.hypot(dx, dy) < body_radii
+        inside = body_gaps(robot, pose, bodies) < body_radii
         if inside.any():
             return body_names[int(np.flatnonzero(inside)[0])]
     return ""
+
+
+def body_gaps(
+    robot: RobotState, pose: tuple[float, float, float], bodies: np.ndarray
+) -> np.ndarray:
+    """Distance from each body's centre ((N, 2)) to the footprint rectangle at ``pose``."""
+    x, y, yaw = pose
+    c, s = math.cos(yaw), math.sin(yaw)
+    hl, hw = robot.params.length_m / 2, robot.params.width_m / 2
+    lx = c * (bodies[:, 0] - x) + s * (bodies[:, 1] - y)
+    ly = -s * (bodies[:, 0] - x) + c * (bodies[:, 1] - y)
+    return np.hypot(np.maximum(np.abs(lx) - hl, 0.0), np.maximum(np.abs(ly) - hw, 0.0))
+
+
+def _eases_off(
+    robot: RobotState, new: tuple[float, float, float], bodies: np.ndarray, body_radii: np.ndarray
+) -> bool:
+    """Every body the footprint at ``new`` overlaps, it overlaps now at least as deeply."""
+    after = body_gaps(robot, new, bodies)
+    over = after < body_radii
+    before = body_gaps(robot, (robot.x, robot.y, robot.yaw), bodies[over])
+    return bool(np.all(after[over] >= before - 1e-9))
 
 
 def step_robot(
@@ -140,6 +160,8 @@ def step_robot(
         return
     new = integrate_unicycle(robot.x, robot.y, robot.yaw, robot.v, robot.w, dt_s)
     what = footprint_hits(robot, new, floor, segments, bodies, body_radii, body_names)
+    if what in body_names and _eases_off(robot, new, bodies, body_radii):
+        what = ""  # walls and doors are tested first: only bodies overlap, and none deeper
     if what:
         if what != robot.contact:  # a new contact
             robot.collisions.append(Collision(stamp_ns, floor.id, new[0], new[1], what))

@@ -539,3 +539,26 @@ def test_door_stays_open_while_a_robot_drives_up_to_it(tiny_building):
     for _ in range(int(15 / DT)):
         w.step(DT)
     assert w.truth_elevator("lift").door_opening < 1.0
+
+
+def test_a_person_who_stepped_into_the_robot_does_not_hold_it(tiny_building):
+    """A rider stopped with their centre 0.22 m from the footprint (radius 0.25): the robot may
+    drive off them (no contact), but backing further into them is refused and counted once.
+    Before, every start was refused and counted: 17 "collisions" of a robot standing still."""
+    from services.hw_bridge.core_robot import step_robot
+
+    b, s = tiny_building
+    w = World.from_files(b, s)
+    st = w.robot_state("r1")
+    st.x, st.y, st.yaw = 3.0, 3.0, 0.0
+    floor = w.floors[st.floor_id]
+    rider = np.array([[3.0 - 0.4, 3.0 - 0.5]])  # behind and to the right
+    args = (floor, np.zeros((0, 2, 2)), rider, np.array([0.25]), ["person:15"], DT)
+    st.cmd_v, st.cmd_w = -0.2, 0.0
+    for k in range(5):
+        step_robot(st, *args, stamp_ns=k)
+    assert st.collision_count == 1 and st.x == 3.0 and st.contact == "person:15"
+    st.cmd_v = 0.3
+    for k in range(50):
+        step_robot(st, *args, stamp_ns=10 + k)
+    assert st.x > 3.1 and st.collision_count == 1 and st.contact == ""
