@@ -124,9 +124,10 @@ class TebController:
         # +1 / -1 once a blocked turn to the goal's yaw goes the long way round, kept until
         # aligned (tried afresh each cycle, the two ways would alternate); NaN: both blocked
         self._align_dir = 0.0
-        # set by the navigator each cycle: not in a car, where riders stand behind the robot
-        # (out of the lidar's view) and wiggling out of a believed contact pushes into them
-        self.may_leave_contact = True
+        # set by the navigator each cycle: the robot stands in a car, where riders stand behind
+        # it (out of the lidar's view): no wiggling out of a believed contact and no creeping
+        # backwards there, either pushes into them
+        self.in_car = False
 
     def reset(self, new_goal: bool = False) -> None:
         self.teb.reset()
@@ -266,10 +267,11 @@ class TebController:
         """Wedged (every wanted motion closes in on an obstacle): the small creep among a few
         (v, w) that opens the footprint's clearance most; in contact (the footprint inside a
         lethal cell, where clearance reads 0 whichever way it moves), the creep that takes it
-        out furthest; standing still if none does."""
+        out furthest; standing still if none does. In a car only forwards or turning."""
         now_d = footprint_clearance(field, np.array([pose]), self.footprint)
         best, best_d = (0.0, 0.0), now_d + 0.005
-        creeps = [(v, w) for v in (-0.08, 0.0, 0.08) for w in (-0.3, 0.0, 0.3) if v or w]
+        speeds = (0.0, 0.08) if self.in_car else (-0.08, 0.0, 0.08)
+        creeps = [(v, w) for v in speeds for w in (-0.3, 0.0, 0.3) if v or w]
         for v, w in creeps:
             d = footprint_clearance(field, _arc(pose, v, w, np.array([0.3])), self.footprint)
             if d > best_d:
@@ -288,7 +290,7 @@ class TebController:
         """Whether a footprint in contact comes out along ``preds``: no footprint point ever
         gets deeper into an obstacle (none that is free goes in), and the deepest ends at least
         5 mm less deep."""
-        if not self.may_leave_contact:
+        if self.in_car:
             return False
         depths = footprint_depths(field, np.vstack([np.asarray(pose)[None], preds]), self.footprint)
         now = depths[0].max()

@@ -411,7 +411,7 @@ class Navigator:
         pose = self.pose()
         z = self.maps.zone_of(pose[:2])
         self.maps.set_robot_car(z.elevator_id if z is not None else "")
-        self.driver.may_leave_contact = z is None
+        self.driver.in_car = z is not None
         self.maps.local_cm.update(pose)
         self._update_global(now_ns)
         if self.state not in ("active", "recovering") or self.goal is None or self.plan is None:
@@ -453,6 +453,9 @@ class Navigator:
             now_ns, pose, clearance(field, pose, self.cfg.robot_radius_m)
         )
         v, w = v * self.limit.factor, w * self.limit.factor
+        if not done and v < 0.0 and self.driver.in_car:
+            # riders stand behind a robot in a car, out of the lidar's view: no backing up there
+            self.recovery.current, done = None, True
         if not done and not self.driver.safe(
             pose, v, w, field, bodies=self.bodies, riders=self.riders, v_now=self.vel[0]
         ):

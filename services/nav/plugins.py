@@ -32,7 +32,7 @@ class GlobalPlanner(Protocol):
 
 class LocalController(Protocol):
     infeasible: int  # infeasible commands in a row (the navigator replans after teb_fail_limit)
-    may_leave_contact: bool  # whether a footprint in contact may move out (not in a car)
+    in_car: bool  # the robot stands in a car: no moving out of a contact, no creeping back
 
     def reset(self, new_goal: bool = False) -> None: ...
 

@@ -250,3 +250,31 @@ def test_a_failed_periodic_replan_keeps_a_route_that_is_still_clear(gdc_building
     monkeypatch.setattr(replanning, "path_blocked", lambda *_a: True)
     phases = [ctrl.step(i * 100_000_000).phase for i in range(50, 60)]
     assert "recovery:relocalize" in phases, phases
+
+
+@pytest.mark.parametrize("y, in_car", [(-2.15, True), (-3.6, False)])
+def test_no_backing_up_in_a_car(gdc_building, y, in_car):
+    """Riders stand behind a robot in a car, out of the lidar's view (a bench faults run backed
+    into one 17 times): the back-up recovery ends at once there; in the hall it backs."""
+    from dataclasses import replace
+
+    from services.nav.core_recovery import RecoveryParams
+
+    b = load_building(gdc_building)
+    ctrl = localised(b, (-4.775, y, math.pi / 2))
+    ctrl.cfg = replace(ctrl.cfg, recovery=RecoveryParams(behaviors=("back_up",)))
+    ctrl.recovery.__init__(ctrl.cfg.recovery)
+    ctrl.on_door(DoorState(elevator_id="east", floor_id="3", state="open"))
+    assert (ctrl.maps.zone_of(ctrl.pose()[:2]) is not None) == in_car
+    rep = ctrl.handle_goal(
+        NavGoal(goal_id="g", floor_id="3", x=-4.775, y=y + 0.6, yaw=math.pi / 2, tolerance_m=0.2),
+        0,
+    )
+    assert rep.accepted, rep.reason
+    ctrl.step(100_000_000)
+    assert ctrl._begin_recovery(200_000_000, ctrl.pose(), "test").phase == "recovery:back_up"
+    res = ctrl.step(300_000_000)
+    if in_car:
+        assert res.v_mps >= 0.0 and ctrl.recovery.current is None
+    else:
+        assert res.v_mps < 0.0 and res.phase == "recovery:back_up"

@@ -368,9 +368,23 @@ def test_a_footprint_inside_a_wall_may_back_out_but_not_go_deeper():
 def test_in_a_car_a_footprint_in_contact_stands_still():
     """In a car the riders stand behind the robot, out of the lidar's view: no wiggling there."""
     drv, field, pose = _in_the_wall()
-    drv.may_leave_contact = False
+    drv.in_car = True
     assert not drv.safe(pose, -0.08, 0.0, field)
     assert drv.escape(pose, field) == (0.0, 0.0)
+
+
+def test_wedged_in_a_car_the_escape_never_creeps_backwards():
+    """A wall 3 cm ahead of the footprint (not in contact): in the hall the creep that opens the
+    clearance most is backwards; in a car, where riders stand unseen behind the robot, only
+    forwards or turning (or standing still)."""
+    from services.nav.config import NavConfig
+    from services.nav.controller import TebController
+
+    wall = [(x, y) for x in np.arange(0.375, 0.7, 0.05) for y in np.arange(-1.0, 1.0, 0.05)]
+    drv, field, pose = TebController(NavConfig()), field_with(wall), (0.0, 0.0, 0.0)
+    assert drv.escape(pose, field)[0] < 0.0
+    drv.in_car = True
+    assert drv.escape(pose, field)[0] >= 0.0
 
 
 def test_wedged_in_a_wall_the_escape_backs_out():
