@@ -16,6 +16,7 @@ import numpy as np
 from scipy import ndimage
 
 from services.hw_bridge.core_people import RobotBody
+from services.hw_bridge.core_robot import rect_distance
 from services.hw_bridge.core_sim_floor import CarStop
 
 DOORWAY_MARGIN_M = 0.25  # walkers pass the door line at least this far from a jamb
@@ -57,10 +58,7 @@ def _rect_distance(
 ) -> np.ndarray:
     """Distance from points (car frame) to a rotated rectangle (cd, clat, yaw, half_l, half_w)."""
     cd, cl, yaw, hl, hw = body
-    c, s = math.cos(yaw), math.sin(yaw)
-    lx = c * (d - cd) + s * (lat - cl)
-    ly = -s * (d - cd) + c * (lat - cl)
-    return np.hypot(np.maximum(np.abs(lx) - hl, 0.0), np.maximum(np.abs(ly) - hw, 0.0))
+    return rect_distance(d, lat, (cd, cl, yaw), hl, hw)
 
 
 class CarRoom:

@@ -118,16 +118,24 @@ def footprint_hits(
     return ""
 
 
+def rect_distance(
+    px: np.ndarray, py: np.ndarray, pose: tuple[float, float, float], hl: float, hw: float
+) -> np.ndarray:
+    """Distance from points (``px``, ``py``) to a rectangle of half sizes ``hl`` x ``hw`` at
+    ``pose`` (x, y, yaw); 0 inside."""
+    x, y, yaw = pose
+    c, s = math.cos(yaw), math.sin(yaw)
+    lx = c * (px - x) + s * (py - y)
+    ly = -s * (px - x) + c * (py - y)
+    return np.hypot(np.maximum(np.abs(lx) - hl, 0.0), np.maximum(np.abs(ly) - hw, 0.0))
+
+
 def body_gaps(
     robot: RobotState, pose: tuple[float, float, float], bodies: np.ndarray
 ) -> np.ndarray:
     """Distance from each body's centre ((N, 2)) to the footprint rectangle at ``pose``."""
-    x, y, yaw = pose
-    c, s = math.cos(yaw), math.sin(yaw)
-    hl, hw = robot.params.length_m / 2, robot.params.width_m / 2
-    lx = c * (bodies[:, 0] - x) + s * (bodies[:, 1] - y)
-    ly = -s * (bodies[:, 0] - x) + c * (bodies[:, 1] - y)
-    return np.hypot(np.maximum(np.abs(lx) - hl, 0.0), np.maximum(np.abs(ly) - hw, 0.0))
+    p = robot.params
+    return rect_distance(bodies[:, 0], bodies[:, 1], pose, p.length_m / 2, p.width_m / 2)
 
 
 def _eases_off(

@@ -151,9 +151,9 @@ def test_riders_in_the_car_being_entered_do_not_keep_the_robot_out(gdc_building)
     assert ctrl.riders.shape == (0, 2)  # in the car on its door strip: not a rider
 
 
-def localised(b, pose: tuple[float, float, float]) -> Navigator:
+def localised(b, pose: tuple[float, float, float], cfg: NavConfig | None = None) -> Navigator:
     """A navigator with floor 3's map, localised at ``pose``."""
-    ctrl = Navigator(NavConfig(), b, np.random.default_rng(0))
+    ctrl = Navigator(cfg or NavConfig(), b, np.random.default_rng(0))
     ctrl.on_odom(Odometry(pose=Pose2D(0.0, 0.0, 0.0)))
     ctrl.on_initial_pose(
         PoseEstimate(
@@ -256,14 +256,10 @@ def test_a_failed_periodic_replan_keeps_a_route_that_is_still_clear(gdc_building
 def test_no_backing_up_in_a_car(gdc_building, y, in_car):
     """Riders stand behind a robot in a car, out of the lidar's view (a bench faults run backed
     into one 17 times): the back-up recovery ends at once there; in the hall it backs."""
-    from dataclasses import replace
-
     from services.nav.core_recovery import RecoveryParams
 
-    b = load_building(gdc_building)
-    ctrl = localised(b, (-4.775, y, math.pi / 2))
-    ctrl.cfg = replace(ctrl.cfg, recovery=RecoveryParams(behaviors=("back_up",)))
-    ctrl.recovery.__init__(ctrl.cfg.recovery)
+    cfg = NavConfig(recovery=RecoveryParams(behaviors=("back_up",)))
+    ctrl = localised(load_building(gdc_building), (-4.775, y, math.pi / 2), cfg)
     ctrl.on_door(DoorState(elevator_id="east", floor_id="3", state="open"))
     assert (ctrl.maps.zone_of(ctrl.pose()[:2]) is not None) == in_car
     rep = ctrl.handle_goal(
