@@ -43,7 +43,7 @@ programs:
     args: [--robots, "{robots}"]             # (only the deployment's: others are ignored)
     priority: 40
   - service: elevator_monitor
-    args: [--initial-floor, "{start_floor}"]
+    args: [--initial-floor, "{start_floor}", --state-dir, "{run_dir}/state"]
     priority: 50
   - service: people_tracker
     args: [--set, "camera_enabled={camera}"]

@@ -54,7 +54,7 @@ hosts:
         args: [--output-dir, "{recordings}/{robot}", --key-expr, "liftnav/{robot}/**"]
         priority: 20
       - service: elevator_monitor
-        args: [--initial-floor, "{start_floor}"]
+        args: [--initial-floor, "{start_floor}", --state-dir, "{run_dir}/state"]
         priority: 50
       - service: people_tracker
         args: [--set, "camera_enabled={camera}"]

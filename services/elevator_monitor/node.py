@@ -19,9 +19,12 @@ from __future__ import annotations
 import logging
 import math
 import threading
+import time
+from pathlib import Path
 
 import numpy as np
 
+from services.elevator_monitor.anchor_file import load_anchor, save_anchor
 from services.elevator_monitor.config import MonitorConfig
 from services.elevator_monitor.core_door import DoorMonitor
 from services.elevator_monitor.core_floor import FloorMonitor
@@ -39,14 +42,23 @@ log = logging.getLogger("liftnav.elevator_monitor")
 
 
 def build(ctx: ServiceContext) -> ElevatorMonitorNode:
-    return ElevatorMonitorNode(ctx.bus, ctx.robot, ctx.building, ctx.config, ctx.clock)
+    state_dir = ctx.args.state_dir
+    anchor = Path(state_dir) / f"elevator_monitor_{ctx.robot}.json" if state_dir else None
+    return ElevatorMonitorNode(ctx.bus, ctx.robot, ctx.building, ctx.config, ctx.clock, anchor)
 
 
 class ElevatorMonitorNode:
     def __init__(
-        self, bus: Bus, robot: str, building: Building, config: MonitorConfig, clock: Clock
+        self,
+        bus: Bus,
+        robot: str,
+        building: Building,
+        config: MonitorConfig,
+        clock: Clock,
+        anchor_file: Path | None = None,
     ) -> None:
         self.robot = robot
+        self.anchor_file = anchor_file
         self.config = config
         self.node = Node.for_spec(SPEC, bus, robot, clock, building.name)
         stops = {eid: dict(e.stops) for eid, e in building.elevators.items()}
@@ -67,7 +79,10 @@ class ElevatorMonitorNode:
                 f"initial_floor {config.initial_floor!r} is not a floor of building "
                 f"{building.name!r} ({', '.join(levels)})"
             )
-        self.floor.start(config.initial_floor)
+        self._saved: dict | None = None  # the snapshot last written to anchor_file
+        self._saved_wall_s = 0.0
+        if not self._resume():
+            self.floor.start(config.initial_floor)
         self._lock = threading.Lock()
         self._pose: PoseEstimate | None = None
         self._task: TaskStatus | None = None
@@ -177,8 +192,39 @@ class ElevatorMonitorNode:
         )
         self.node.publish(keys.elevator_floor(self.robot), out)
 
+    def _resume(self) -> bool:
+        snap = load_anchor(self.anchor_file) if self.anchor_file is not None else None
+        if snap is None:
+            return False
+        try:
+            resumed = self.floor.resume(snap)
+        except (KeyError, TypeError, ValueError) as exc:
+            log.warning("saved floor anchor %s not used: %s", self.anchor_file, exc)
+            return False
+        if resumed:
+            log.info("resumed from %s: %s", self.anchor_file, self.floor.reason)
+        return resumed
+
+    def _save_anchor(self) -> None:
+        """At once when the anchor floor or stage changes, else at most once a second."""
+        with self._lock:
+            snap = self.floor.snapshot()
+        last, now = self._saved, time.monotonic()
+        if snap == last:
+            return
+        changed = last is None or (snap["stage"], snap["f0"]) != (last["stage"], last["f0"])
+        if not changed and now - self._saved_wall_s < 1.0:
+            return
+        if save_anchor(self.anchor_file, snap):
+            self._saved, self._saved_wall_s = snap, now
+        else:
+            self.node.stats.dropped["state_file"] += 1
+            self.node.stats.set_status("degraded", f"cannot write {self.anchor_file}")
+
     def tick(self) -> None:
         """Start FloorState after the startup wait (publishing the initial floor at once)."""
+        if self.anchor_file is not None:
+            self._save_anchor()
         now = self.node.clock.now_ns()
         with self._lock:
             first = (

@@ -22,6 +22,10 @@ SPEC = ServiceSpec(
             "the floor the robot starts on (overrides initial_floor)",
             field="initial_floor",
         ),
+        Flag(
+            "--state-dir",
+            "folder of the floor anchor: a restarted monitor goes on from its floor and pressure",
+        ),
     ),
     period_s=0.05,
 )
