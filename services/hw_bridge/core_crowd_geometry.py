@@ -15,12 +15,12 @@ import math
 import numpy as np
 from scipy import ndimage
 
-from services.hw_bridge.core_people import RobotBody
+from services.hw_bridge.core_people import SQUEEZE_CLEAR_M, RobotBody
 from services.hw_bridge.core_robot import rect_distance
 from services.hw_bridge.core_sim_floor import CarStop
 
 DOORWAY_MARGIN_M = 0.25  # walkers pass the door line at least this far from a jamb
-CLEAR_M = 0.20  # a person's centre keeps this far from walls and robots when squeezing by
+CLEAR_M = SQUEEZE_CLEAR_M
 CELL_M = 0.05
 JAMB_M = 0.10  # the car's front wall beside the opening, behind the door line
 

@@ -23,6 +23,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from services.hw_bridge.core_robot import rect_distance
 from services.hw_bridge.core_sim_floor import FloorSim
 
 ROUTE_CELL_M = 0.25
@@ -31,18 +32,54 @@ CAR_CAPACITY = 6
 _A_PEOPLE, _B_PEOPLE = 2.0, 0.3  # social force strength [m/s^2] and range [m]
 _A_WALL, _B_WALL = 3.0, 0.15
 _TAU_S = 0.5
-ROBOT_SOCIAL_RADIUS_M = 0.45  # people keep clear of a robot's circumscribed circle ...
-ROBOT_HALF_WIDTH_M = 0.3  # ... but squeeze past its side in a car doorway
+ROBOT_SOCIAL_RADIUS_M = 0.45  # people keep clear of a robot's circumscribed circle, but
+SQUEEZE_CLEAR_M = 0.20  # squeezing by (into or out of a car) a centre comes this close to it
+TURNING_RAD_S = 0.05  # and to walls, unless the robot is turning faster than this
 
 
 class RobotBody(NamedTuple):
-    """A robot as the crowd sees it: pose in its floor's frame and the footprint's half sizes."""
+    """A robot as the crowd sees it: pose in its floor's frame, the footprint's half sizes and
+    its yaw rate (a robot turning in place sweeps the circle through its corners)."""
 
     x: float
     y: float
     yaw: float
     half_length_m: float = 0.3
     half_width_m: float = 0.3
+    w: float = 0.0
+
+    @property
+    def turning(self) -> bool:
+        return abs(self.w) > TURNING_RAD_S
+
+    def squeeze_radius_m(self) -> float:
+        """How close a squeezing person's centre comes, less their own radius."""
+        if self.turning:
+            return math.hypot(self.half_length_m, self.half_width_m)
+        return min(self.half_length_m, self.half_width_m)
+
+    def gap(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+        """Distance from points to the body: its footprint, or the swept circle while turning."""
+        if self.turning:
+            r = math.hypot(self.half_length_m, self.half_width_m)
+            return np.maximum(np.hypot(px - self.x, py - self.y) - r, 0.0)
+        return rect_distance(
+            px, py, (self.x, self.y, self.yaw), self.half_length_m, self.half_width_m
+        )
+
+    def outward(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+        """(N, 2) unit vectors away from the body at the points (along ``gap``'s gradient)."""
+        dx, dy = px - self.x, py - self.y
+        if not self.turning:
+            c, s = math.cos(self.yaw), math.sin(self.yaw)
+            lx, ly = c * dx + s * dy, -s * dx + c * dy
+            ex = lx - np.clip(lx, -self.half_length_m, self.half_length_m)
+            ey = ly - np.clip(ly, -self.half_width_m, self.half_width_m)
+            inside = (ex == 0) & (ey == 0)
+            ex, ey = np.where(inside, lx, ex), np.where(inside, ly, ey)
+            dx, dy = c * ex - s * ey, s * ex + c * ey
+        norm = np.maximum(np.hypot(dx, dy), 1e-9)
+        return np.stack([dx / norm, dy / norm], axis=1)
 
 
 @dataclass
@@ -317,7 +354,8 @@ def social_step_building(
     pos = np.array([[p.x, p.y] for p in people])
     vel = np.array([[p.vx, p.vy] for p in people])
     v0 = np.array([p.speed_mps for p in people])
-    rob = [(grids.index[f], r.x, r.y) for f, rs in robots.items() for r in rs if f in grids.index]
+    bodies = [(grids.index[f], r) for f, rs in robots.items() for r in rs if f in grids.index]
+    rob = [(i, r.x, r.y) for i, r in bodies]
     nr = len(rob)
     to_goal = goals - pos
     dist_goal = np.linalg.norm(to_goal, axis=1)
@@ -337,7 +375,8 @@ def social_step_building(
     strength = np.empty_like(radii)
     strength[:, :n], strength[:, n:] = _A_PEOPLE, 2.5 * _A_PEOPLE
     if squeeze is not None and nr:
-        radii[squeeze, n:], strength[squeeze, n:] = ROBOT_HALF_WIDTH_M, _A_PEOPLE
+        radii[squeeze, n:] = [r.squeeze_radius_m() for _, r in bodies]
+        strength[squeeze, n:] = _A_PEOPLE
     mag = strength * np.exp((radius_m + radii - dn) / _B_PEOPLE)
     force += np.einsum("ij,ijk->ik", mag / np.maximum(dn, 1e-6), d)
     # walls: clearance and its gradient from the casters' step fields
@@ -352,6 +391,8 @@ def social_step_building(
     vmax = 1.3 * v0
     vel = np.where((sp > vmax)[:, None], vel * (vmax / np.maximum(sp, 1e-9))[:, None], vel)
     new = pos + vel * dt_s
+    _slide_past_robots(pos, new, fi, bodies, squeeze, radius_m)
+    vel = (new - pos) / dt_s
     bad = grids.is_blocked(fi, new, keep_out) | (grids.clearance(fi, new) < 0.5 * radius_m)
     if walls is not None:
         bad |= _crosses(pos, new, fi, walls[0], walls[1])
@@ -364,6 +405,38 @@ def social_step_building(
         if s > 0.05:
             p.yaw = math.atan2(p.vy, p.vx)
         p.gait_phase = (p.gait_phase + 2 * math.pi * s * dt_s / STRIDE_M) % (2 * math.pi)
+
+
+def _slide_past_robots(
+    pos: np.ndarray,
+    new: np.ndarray,
+    fi: np.ndarray,
+    bodies: list[tuple[int, RobotBody]],
+    squeeze: np.ndarray | None,
+    radius_m: float,
+) -> None:
+    """Nobody walks into a robot: a step that would take a person's centre closer than their
+    radius (a squeezer: SQUEEZE_CLEAR_M; anyone: radius_m from a turning robot's swept circle)
+    keeps only its part along the body (``new`` in place); one that still presses in stays."""
+    n = len(pos)
+    near = np.full(n, radius_m) if squeeze is None else np.where(squeeze, SQUEEZE_CLEAR_M, radius_m)
+    for f, r in bodies:
+        on = np.flatnonzero(fi == f)
+        keep = np.full(len(on), radius_m) if r.turning else near[on]
+        g_old = r.gap(pos[on, 0], pos[on, 1])
+        g_new = r.gap(new[on, 0], new[on, 1])
+        hit = (g_new < keep) & (g_new < g_old)
+        if not hit.any():
+            continue
+        i = on[hit]
+        out = r.outward(pos[i, 0], pos[i, 1])
+        step = new[i] - pos[i]
+        step -= np.minimum(np.einsum("ij,ij->i", step, out), 0.0)[:, None] * out
+        slid = pos[i] + step
+        g = r.gap(slid[:, 0], slid[:, 1])
+        still = (g < keep[hit]) & (g < g_old[hit] - 1e-6)
+        slid[still] = pos[i[still]]
+        new[i] = slid
 
 
 def floor_clearance(floor: FloorSim, xy: np.ndarray) -> np.ndarray:

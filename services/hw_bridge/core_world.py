@@ -240,7 +240,9 @@ class World:
             for r in self.robots.values():
                 st = r.state
                 robots.setdefault(st.floor_id, []).append(
-                    RobotBody(st.x, st.y, st.yaw, st.params.length_m / 2, st.params.width_m / 2)
+                    RobotBody(
+                        st.x, st.y, st.yaw, st.params.length_m / 2, st.params.width_m / 2, st.w
+                    )
                 )
             self.crowd.step(2 * dt_s, robots, self.rng)
         for r in self.robots.values():
