@@ -26,9 +26,9 @@ from services.hw_bridge.core_people import (
     Person,
     RobotBody,
     RoutePlanner,
-    social_step_building,
 )
 from services.hw_bridge.core_sim_floor import FloorSim
+from services.hw_bridge.core_social import social_step_building
 from services.hw_bridge.sim_config import PeopleSim
 
 _SHIRTS = [
@@ -165,12 +165,28 @@ class Crowd(CarRules):
             self._walk_somewhere(p, rng)
             return False
         goal = fl.cars[eid].hall_point(float(rng.uniform(1.0, 2.0)), float(rng.uniform(-1.0, 1.0)))
-        route = self.planners[p.floor_id].route((p.x, p.y), goal)
+        route = self.planners[p.floor_id].route((p.x, p.y), goal, self._robot_discs(p.floor_id))
         if not route:
             return False
         p.elevator, p.dest_floor = eid, dest
         self._set_route(p, route, "to_elevator")
         return True
+
+    def _robot_discs(self, floor_id: str) -> list[tuple[float, float, float]]:
+        """The robots of a floor as discs a route keeps out of: its corners' circle, a body and
+        a hand's breadth."""
+        return [
+            (r.x, r.y, math.hypot(r.half_length_m, r.half_width_m) + self.cfg.radius_m + 0.1)
+            for r in self._robots.get(floor_id, [])
+        ]
+
+    def walk_to(self, p: Person, goal: tuple[float, float]) -> bool:
+        """Send ``p`` walking to ``goal`` on its floor, round the robots there where it can;
+        False (nothing changed) if the goal is out of reach."""
+        route = self.planners[p.floor_id].route((p.x, p.y), goal, self._robot_discs(p.floor_id))
+        if route:
+            self._set_route(p, route, "walk")
+        return bool(route)
 
     def _walk_somewhere(self, p: Person, rng: np.random.Generator) -> None:
         pl = self.planners[p.floor_id]
@@ -179,10 +195,11 @@ class Crowd(CarRules):
         if locs and rng.random() < 0.5:
             lx, ly, _ = locs[int(rng.integers(len(locs)))]
             goal = (lx + float(rng.uniform(-0.5, 0.5)), ly + float(rng.uniform(-0.5, 0.5)))
-        route = pl.route((p.x, p.y), goal) if goal else None
+        avoid = self._robot_discs(p.floor_id)
+        route = pl.route((p.x, p.y), goal, avoid) if goal else None
         if not route:
             goal = pl.reachable_sample((p.x, p.y), rng)
-            route = pl.route((p.x, p.y), goal) if goal else None
+            route = pl.route((p.x, p.y), goal, avoid) if goal else None
         p.elevator = p.dest_floor = ""
         p.exit_any = False
         if route:

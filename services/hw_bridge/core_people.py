@@ -2,10 +2,8 @@
 
 - Routes: Dijkstra on an 8-connected 0.25 m grid of the cells at least a body radius from any
   wall (scipy.sparse.csgraph), cars excluded; a walker steers at the route point ~1 m ahead.
-- Walking: the social force model (Helbing & Molnar 1995, "Social force model for pedestrian
-  dynamics"): relaxation to the desired velocity plus exponential repulsion from other people,
-  the robot and walls (wall distance from the floor's ray-casting clearance field); a step into
-  a wall, or through a closed door's panels, is refused. One vectorised step for all floors.
+- Walking: the social force model, one vectorised step for all floors (``core_social``), on
+  the floors' wall clearance and occupancy grids (``BuildingGrids``).
 - Rides: walk to the hall in front of a door, press the hall button, wait; board when the door
   is open, the car goes the right way, has room and its leaving passengers are out; press the
   car button; ride (held in the car's frame); exit at the destination and walk on.
@@ -20,7 +18,7 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, diags
 from scipy.sparse.csgraph import dijkstra
 
 from services.hw_bridge.core_robot import rect_distance
@@ -29,9 +27,6 @@ from services.hw_bridge.core_sim_floor import FloorSim
 ROUTE_CELL_M = 0.25
 STRIDE_M = 1.3
 CAR_CAPACITY = 6
-_A_PEOPLE, _B_PEOPLE = 2.0, 0.3  # social force strength [m/s^2] and range [m]
-_A_WALL, _B_WALL = 3.0, 0.15
-_TAU_S = 0.5
 ROBOT_SOCIAL_RADIUS_M = 0.45  # people keep clear of a robot's circumscribed circle, but
 SQUEEZE_CLEAR_M = 0.20  # squeezing by (into or out of a car) a centre comes this close to it
 TURNING_RAD_S = 0.05  # and to walls, unless the robot is turning faster than this
@@ -193,14 +188,31 @@ class RoutePlanner:
         return (self.origin[0] + (c + 0.5) * s, self.origin[1] + (r + 0.5) * s)
 
     def route(
-        self, start: tuple[float, float], goal: tuple[float, float]
+        self,
+        start: tuple[float, float],
+        goal: tuple[float, float],
+        avoid: list[tuple[float, float, float]] = (),
     ) -> list[tuple[float, float]] | None:
+        """Cell centres from start to goal; ``avoid``: discs (x, y, radius) the route keeps out
+        of where it can (robots: a walker goes round one instead of squeezing past it), else
+        the route through them."""
         a, b = self.cell_of(*start), self.cell_of(*goal)
         if a < 0 or b < 0:
             return None
-        dist, pred = dijkstra(self.graph, indices=a, return_predecessors=True)
+        graph = self.graph
+        if avoid:
+            xy = self.origin + (
+                np.stack(np.divmod(self.nodes, self.shape[1]), 1)[:, ::-1] + 0.5
+            ) * (self.res * self.k)
+            keep = np.ones(self.nodes.size)
+            for x, y, r in avoid:
+                keep[np.hypot(xy[:, 0] - x, xy[:, 1] - y) < r] = 0.0
+            keep[[a, b]] = 1.0
+            mask = diags(keep)
+            graph = mask @ self.graph @ mask
+        dist, pred = dijkstra(graph, indices=a, return_predecessors=True)
         if not np.isfinite(dist[b]):
-            return None
+            return self.route(start, goal) if avoid else None
         out = [goal]
         n = b
         while n != a and n >= 0:
@@ -288,155 +300,6 @@ class BuildingGrids:
             else self.blocked[cell]
         )
         return out
-
-
-def _crosses(
-    a: np.ndarray, b: np.ndarray, fa: np.ndarray, segs: np.ndarray, fs: np.ndarray
-) -> np.ndarray:
-    """(N,) moves a -> b (on floors ``fa``) that cross any of ``segs`` (M, 2, 2) on floors ``fs``
-    (rows of NaN never cross: a door standing open)."""
-    out = np.zeros(len(a), bool)
-    if len(segs) == 0 or len(a) == 0:
-        return out
-    mid = segs.mean(axis=1)
-    near = (fa[:, None] == fs[None, :]) & (
-        np.hypot(a[:, None, 0] - mid[None, :, 0], a[:, None, 1] - mid[None, :, 1]) < 1.5
-    )
-    rows = np.flatnonzero(near.any(axis=1))  # (only people close to a door: a step is a few cm)
-    if rows.size == 0:
-        return out
-    out[rows] = _crossing(a[rows], b[rows], fa[rows], segs, fs)
-    return out
-
-
-def _crossing(
-    a: np.ndarray, b: np.ndarray, fa: np.ndarray, segs: np.ndarray, fs: np.ndarray
-) -> np.ndarray:
-    p, r = a[:, None, :], (b - a)[:, None, :]
-    q, s = segs[None, :, 0, :], (segs[:, 1] - segs[:, 0])[None, :, :]
-    den = r[..., 0] * s[..., 1] - r[..., 1] * s[..., 0]
-    qp = q - p
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (qp[..., 0] * s[..., 1] - qp[..., 1] * s[..., 0]) / den
-        u = (qp[..., 0] * r[..., 1] - qp[..., 1] * r[..., 0]) / den
-    hit = (
-        (np.abs(den) > 1e-12)
-        & (t >= 0)
-        & (t <= 1)
-        & (u >= 0)
-        & (u <= 1)
-        & (fa[:, None] == fs[None, :])
-    )
-    return hit.any(axis=1)
-
-
-def social_step_building(
-    grids: BuildingGrids,
-    people: list[Person],
-    goals: np.ndarray,
-    robots: dict[str, list[RobotBody]],
-    radius_m: float,
-    dt_s: float,
-    squeeze: np.ndarray | None = None,
-    walls: tuple[np.ndarray, np.ndarray] | None = None,
-    keep_out: np.ndarray | None = None,
-) -> None:
-    """One social-force step for the walking people of every floor (in place). ``goals``: (N, 2)
-    steering points; ``robots``: robot bodies per floor to avoid; ``squeeze``: (N,) people in a
-    tight place (getting into or out of a car) who pass a robot as close as its body allows;
-    ``walls``: (segments (M, 2, 2), their floors' indices (M,)) a step may not cross (closed
-    door panels); ``keep_out``: (N,) people a step may not take into a car (all but those
-    boarding or getting out). People interact only with people and robots of their own floor."""
-    n = len(people)
-    if n == 0:
-        return
-    fi = np.array([grids.index[p.floor_id] for p in people])
-    pos = np.array([[p.x, p.y] for p in people])
-    vel = np.array([[p.vx, p.vy] for p in people])
-    v0 = np.array([p.speed_mps for p in people])
-    bodies = [(grids.index[f], r) for f, rs in robots.items() for r in rs if f in grids.index]
-    rob = [(i, r.x, r.y) for i, r in bodies]
-    nr = len(rob)
-    to_goal = goals - pos
-    dist_goal = np.linalg.norm(to_goal, axis=1)
-    desired = np.where(
-        dist_goal[:, None] > 1e-6, to_goal / np.maximum(dist_goal, 1e-6)[:, None], 0.0
-    )
-    speed_des = np.minimum(v0, dist_goal / 0.6)  # slow down on arrival
-    force = (desired * speed_des[:, None] - vel) / _TAU_S
-    others = np.vstack([pos, np.array([r[1:] for r in rob], float).reshape(-1, 2)])
-    f_others = np.concatenate([fi, np.array([r[0] for r in rob], int)])
-    d = pos[:, None, :] - others[None, :, :]
-    dn = np.sqrt(np.einsum("ijk,ijk->ij", d, d))
-    dn[fi[:, None] != f_others[None, :]] = np.inf
-    np.fill_diagonal(dn[:, :n], np.inf)
-    radii = np.empty((n, n + nr))
-    radii[:, :n], radii[:, n:] = radius_m, ROBOT_SOCIAL_RADIUS_M
-    strength = np.empty_like(radii)
-    strength[:, :n], strength[:, n:] = _A_PEOPLE, 2.5 * _A_PEOPLE
-    if squeeze is not None and nr:
-        radii[squeeze, n:] = [r.squeeze_radius_m() for _, r in bodies]
-        strength[squeeze, n:] = _A_PEOPLE
-    mag = strength * np.exp((radius_m + radii - dn) / _B_PEOPLE)
-    force += np.einsum("ij,ijk->ik", mag / np.maximum(dn, 1e-6), d)
-    # walls: clearance and its gradient from the casters' step fields
-    h = 0.1
-    probe = np.concatenate([pos, pos + [h, 0], pos - [h, 0], pos + [0, h], pos - [0, h]])
-    c = grids.clearance(np.tile(fi, 5), probe).reshape(5, n)
-    g = np.stack([(c[1] - c[2]) / (2 * h), (c[3] - c[4]) / (2 * h)], axis=1)
-    gnorm = np.maximum(np.linalg.norm(g, axis=1), 1e-6)
-    force += (_A_WALL * np.exp((radius_m - c[0]) / _B_WALL))[:, None] * g / gnorm[:, None]
-    vel = vel + force * dt_s
-    sp = np.linalg.norm(vel, axis=1)
-    vmax = 1.3 * v0
-    vel = np.where((sp > vmax)[:, None], vel * (vmax / np.maximum(sp, 1e-9))[:, None], vel)
-    new = pos + vel * dt_s
-    _slide_past_robots(pos, new, fi, bodies, squeeze, radius_m)
-    vel = (new - pos) / dt_s
-    bad = grids.is_blocked(fi, new, keep_out) | (grids.clearance(fi, new) < 0.5 * radius_m)
-    if walls is not None:
-        bad |= _crosses(pos, new, fi, walls[0], walls[1])
-    new[bad] = pos[bad]
-    vel[bad] = 0.0
-    for i, p in enumerate(people):
-        p.x, p.y = float(new[i, 0]), float(new[i, 1])
-        p.vx, p.vy = float(vel[i, 0]), float(vel[i, 1])
-        s = math.hypot(p.vx, p.vy)
-        if s > 0.05:
-            p.yaw = math.atan2(p.vy, p.vx)
-        p.gait_phase = (p.gait_phase + 2 * math.pi * s * dt_s / STRIDE_M) % (2 * math.pi)
-
-
-def _slide_past_robots(
-    pos: np.ndarray,
-    new: np.ndarray,
-    fi: np.ndarray,
-    bodies: list[tuple[int, RobotBody]],
-    squeeze: np.ndarray | None,
-    radius_m: float,
-) -> None:
-    """Nobody walks into a robot: a step that would take a person's centre closer than their
-    radius (a squeezer: SQUEEZE_CLEAR_M; anyone: radius_m from a turning robot's swept circle)
-    keeps only its part along the body (``new`` in place); one that still presses in stays."""
-    n = len(pos)
-    near = np.full(n, radius_m) if squeeze is None else np.where(squeeze, SQUEEZE_CLEAR_M, radius_m)
-    for f, r in bodies:
-        on = np.flatnonzero(fi == f)
-        keep = np.full(len(on), radius_m) if r.turning else near[on]
-        g_old = r.gap(pos[on, 0], pos[on, 1])
-        g_new = r.gap(new[on, 0], new[on, 1])
-        hit = (g_new < keep) & (g_new < g_old)
-        if not hit.any():
-            continue
-        i = on[hit]
-        out = r.outward(pos[i, 0], pos[i, 1])
-        step = new[i] - pos[i]
-        step -= np.minimum(np.einsum("ij,ij->i", step, out), 0.0)[:, None] * out
-        slid = pos[i] + step
-        g = r.gap(slid[:, 0], slid[:, 1])
-        still = (g < keep[hit]) & (g < g_old[hit] - 1e-6)
-        slid[still] = pos[i[still]]
-        new[i] = slid
 
 
 def floor_clearance(floor: FloorSim, xy: np.ndarray) -> np.ndarray:

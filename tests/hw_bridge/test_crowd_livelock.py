@@ -249,3 +249,32 @@ def test_a_rider_beside_a_robot_lets_it_out_first(tiny_building, tmp_path, seed)
     for _ in range(int(8 / DT)):
         w.step(DT)
     assert rider.state != "exit" and rider.floor_id == "1" and not rider.elevator, rider.state
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_walker_goes_round_a_robot_parked_in_front_of_the_door(tiny_building, tmp_path, seed):
+    """bench crowd, robot parked 1 m in front of car A's door: walkers along the door's wall
+    passed between the robot and the wall, were pressed into the door's recess by the robot's
+    repulsion and stood there (the full step was refused) for minutes, holding the door open
+    whenever the car came. Now a route keeps out of a robot's disc where it can, and a step into
+    a wall or a closed door keeps its part along it."""
+    w = _world(tiny_building[0], tmp_path, car_at="2")
+    _park(w, "1", -1.0, 0.0, facing_hall=False)
+    stop = w.floors["1"].cars["lift"]
+    rng = np.random.default_rng(seed)
+    lat0 = float(rng.uniform(2.0, 4.0))
+    start = stop.hall_point(0.4 + float(rng.uniform(0, 0.3)), lat0)
+    goal = stop.hall_point(0.4 + float(rng.uniform(0, 0.3)), -lat0)
+    p = _person(1, "1", start)
+    w.crowd.people.append(p)
+    w.step(DT)
+    w.step(DT)  # (the crowd, stepped every other physics step, has seen the robot)
+    assert w.crowd.walk_to(p, goal)
+    at_door_s = 0.0
+    for _ in range(int(30 / DT)):
+        w.step(DT)
+        at_door_s += DT * (abs(stop.to_car(p.x, p.y)[0]) < 0.15)
+        if p.state != "walk":
+            break
+    assert p.state == "pause" and math.dist((p.x, p.y), goal) < 1.0, (p.state, p.x, p.y)
+    assert at_door_s < 2.0
