@@ -344,4 +344,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # ``python -m shared.cli`` runs this file as __main__, a second copy of the module whose
+    # CliError the commands (importing shared.cli) do not raise: run the imported one's main
+    from shared.cli import main as imported_main
+
+    sys.exit(imported_main())

@@ -79,3 +79,27 @@ def test_building_check_of_a_folder(capsys):
     assert liftnav(["building", "check", str(GDC)]) == 1
     out, err = capsys.readouterr()
     assert "is a folder" in out and err == ""
+
+
+@pytest.mark.parametrize("how", ["-m", "-c"])
+def test_as_a_module_too_a_command_error_is_one_line(tmp_path, how):
+    """``python -m shared.cli`` (as the deploy files and the benches start it) printed the
+    traceback of a CliError: __main__ is a second copy of the module, whose except did not
+    match the error the commands raise."""
+    import subprocess
+    import sys
+
+    start = {
+        "-m": ["-m", "shared.cli"],
+        "-c": ["-c", "import sys; from shared.cli import main; sys.exit(main())"],
+    }[how]
+    r = subprocess.run(
+        [sys.executable, *start, "log", "cat", str(tmp_path / "nope.mcap")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.strip().splitlines() == [
+        f"liftnav: error: {tmp_path / 'nope.mcap'}: no such log file or folder"
+    ]
