@@ -178,6 +178,8 @@ class TebController:
             v, w, phase, teb_ms, feasible = self._follow(
                 pose, vel, path, idx, goal, field, people, vmax, wmax, turn_wmax
             )
+            if self.in_car and v < 0.0:
+                v = 0.0  # a band that backs up in a car turns in place instead (riders behind)
         v, w = limit_command(v, w, vel[0], vel[1], t, period_s, v_max=vmax)
         w = float(np.clip(w, -wmax, wmax)) if v != 0.0 else float(np.clip(w, -turn_wmax, turn_wmax))
         for scale in (1.0, 0.6, 0.3):  # slower where the full speed could not stop in time

@@ -392,3 +392,35 @@ def test_wedged_in_a_wall_the_escape_backs_out():
     v, w = drv.escape(pose, field)
     assert v < 0.0
     assert drv.safe(pose, v, w, field)
+
+
+def test_in_a_car_a_band_that_backs_up_turns_in_place_instead():
+    """bench faults seed 300: getting out of car A at floor 7, the band backed the robot up
+    0.3 m at up to 0.15 m/s into the car's back wall (3 contacts). In a car the controller keeps
+    the band's turn and drops its reverse speed; in the hall the band drives as it says."""
+    from services.nav.config import NavConfig
+    from services.nav.controller import TebController
+    from services.nav.core_teb import TebResult
+
+    path = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
+    for in_car, backs in ((False, True), (True, False)):
+        drv, field = TebController(NavConfig()), field_with()
+        drv.in_car = in_car
+        drv.teb.step = lambda *a, **k: TebResult(
+            -0.12, 0.3, np.zeros((2, 3)), np.ones(1), True, 1.0, 0.0, 1
+        )
+        vel = (0.0, 0.3)  # (standing, turning: the robot at floor 7 as the band began)
+        c = drv.command(
+            (0.0, 0.0, 0.0),
+            vel,
+            path,
+            0,
+            (2.0, 0.0, 0.0),
+            0.1,
+            0.1,
+            field,
+            np.zeros((0, 4)),
+            1.0,
+            0.1,
+        )
+        assert (c.v_mps < 0.0) == backs and c.w_rps > 0.0, (in_car, c)
