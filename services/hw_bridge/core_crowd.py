@@ -299,11 +299,14 @@ class Crowd(CarRules):
                 for p in walkers
             ]
         )
-        squeeze = np.array(
+        squeeze = np.array(  # getting into or out of a car, or walking on after a stall
             [
-                p.state in ("board", "exit")
-                and bool(p.elevator)
-                and self.floors[p.floor_id].cars[p.elevator].contains(p.x, p.y, -0.5)
+                (
+                    p.state in ("board", "exit")
+                    and bool(p.elevator)
+                    and self.floors[p.floor_id].cars[p.elevator].contains(p.x, p.y, -0.5)
+                )
+                or (p.state in ("walk", "to_elevator") and p.replans > 0)
                 for p in walkers
             ]
         )

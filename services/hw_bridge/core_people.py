@@ -27,7 +27,7 @@ from services.hw_bridge.core_sim_floor import FloorSim
 ROUTE_CELL_M = 0.25
 STRIDE_M = 1.3
 CAR_CAPACITY = 6
-ROBOT_SOCIAL_RADIUS_M = 0.45  # people keep clear of a robot's circumscribed circle, but
+ROBOT_SOCIAL_MARGIN_M = 0.05  # people keep this beyond a body's radius from a robot, but
 SQUEEZE_CLEAR_M = 0.20  # squeezing by (into or out of a car) a centre comes this close to it
 TURNING_RAD_S = 0.05  # and to walls, unless the robot is turning faster than this
 
@@ -46,12 +46,6 @@ class RobotBody(NamedTuple):
     @property
     def turning(self) -> bool:
         return abs(self.w) > TURNING_RAD_S
-
-    def squeeze_radius_m(self) -> float:
-        """How close a squeezing person's centre comes, less their own radius."""
-        if self.turning:
-            return math.hypot(self.half_length_m, self.half_width_m)
-        return min(self.half_length_m, self.half_width_m)
 
     def gap(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
         """Distance from points to the body: its footprint, or the swept circle while turning."""

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from services.hw_bridge.core_people import (
-    ROBOT_SOCIAL_RADIUS_M,
+    ROBOT_SOCIAL_MARGIN_M,
     SQUEEZE_CLEAR_M,
     STRIDE_M,
     BuildingGrids,
@@ -90,8 +90,6 @@ def social_step_building(
     vel = np.array([[p.vx, p.vy] for p in people])
     v0 = np.array([p.speed_mps for p in people])
     bodies = [(grids.index[f], r) for f, rs in robots.items() for r in rs if f in grids.index]
-    rob = [(i, r.x, r.y) for i, r in bodies]
-    nr = len(rob)
     to_goal = goals - pos
     dist_goal = np.linalg.norm(to_goal, axis=1)
     desired = np.where(
@@ -99,21 +97,23 @@ def social_step_building(
     )
     speed_des = np.minimum(v0, dist_goal / 0.6)  # slow down on arrival
     force = (desired * speed_des[:, None] - vel) / _TAU_S
-    others = np.vstack([pos, np.array([r[1:] for r in rob], float).reshape(-1, 2)])
-    f_others = np.concatenate([fi, np.array([r[0] for r in rob], int)])
-    d = pos[:, None, :] - others[None, :, :]
+    d = pos[:, None, :] - pos[None, :, :]
     dn = np.sqrt(np.einsum("ijk,ijk->ij", d, d))
-    dn[fi[:, None] != f_others[None, :]] = np.inf
-    np.fill_diagonal(dn[:, :n], np.inf)
-    radii = np.empty((n, n + nr))
-    radii[:, :n], radii[:, n:] = radius_m, ROBOT_SOCIAL_RADIUS_M
-    strength = np.empty_like(radii)
-    strength[:, :n], strength[:, n:] = _A_PEOPLE, 2.5 * _A_PEOPLE
-    if squeeze is not None and nr:
-        radii[squeeze, n:] = [r.squeeze_radius_m() for _, r in bodies]
-        strength[squeeze, n:] = _A_PEOPLE
-    mag = strength * np.exp((radius_m + radii - dn) / _B_PEOPLE)
+    dn[fi[:, None] != fi[None, :]] = np.inf
+    np.fill_diagonal(dn, np.inf)
+    mag = _A_PEOPLE * np.exp((2 * radius_m - dn) / _B_PEOPLE)
     force += np.einsum("ij,ijk->ik", mag / np.maximum(dn, 1e-6), d)
+    # robots: by the distance to the footprint (the circle a turning one sweeps), along its
+    # normal; a squeezer as close as the body allows (a centre distance pushed a walker between
+    # a robot and a wall into the door's recess there)
+    for f, r in bodies:
+        on = np.flatnonzero(fi == f)
+        gap = r.gap(pos[on, 0], pos[on, 1])
+        tight = np.zeros(len(on), bool) if squeeze is None else squeeze[on]
+        a = np.where(tight, _A_PEOPLE, 2.5 * _A_PEOPLE)
+        margin = np.where(tight, 0.0, ROBOT_SOCIAL_MARGIN_M)
+        mag = a * np.exp((radius_m + margin - gap) / _B_PEOPLE)
+        force[on] += mag[:, None] * r.outward(pos[on, 0], pos[on, 1])
     # walls: clearance and its gradient from the casters' step fields
     h = 0.1
     probe = np.concatenate([pos, pos + [h, 0], pos - [h, 0], pos + [0, h], pos - [0, h]])

@@ -303,8 +303,10 @@ def test_nobody_blocks_the_door_of_a_car_with_a_robot_in_it(tiny_building, tmp_p
                 worst = max(worst, in_curtain[p.id])
             else:
                 in_curtain.pop(p.id, None)
-    assert worst < 6.0  # nobody stands in the light curtain for long ...
-    assert closed_s > 5.0  # ... nor holds the door open: the car leaves again
+    # nobody stands in the light curtain for long: at most a boarder who finds no way in, for
+    # its patience (people.stall_s, 5 s) and the step back
+    assert worst < 7.0
+    assert closed_s > 5.0  # nor holds the door open: the car leaves again
 
 
 def test_people_waiting_clear_the_way_out_for_a_robot_in_the_car(tiny_building, tmp_path):
