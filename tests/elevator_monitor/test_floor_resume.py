@@ -19,8 +19,9 @@ from shared.building import load_building
 from shared.bus import InMemoryBus
 from shared.clock import ManualClock
 from shared.codec import decode
-from shared.msgs import FloorState, Header, Pressure, TaskStatus
+from shared.msgs import FloorState, Header, Pressure
 from tests.elevator_monitor.test_core_floor import LEVELS, PPF, SERVED, Rig
+from tests.elevator_monitor.test_node import hear_the_planner_riding
 
 
 def restarted(r: Rig, snap: dict | None) -> FloorMonitor:
@@ -135,15 +136,7 @@ def test_the_node_saves_its_anchor_and_a_restarted_node_resumes_from_it(gdc_buil
     floors: list[FloorState] = []
     probe.subscribe(keys.elevator_floor("r1"), lambda k, m: floors.append(decode(m, FloorState, k)))
     again = ElevatorMonitorNode(InMemoryBus(net), "r1", b, cfg, clock, anchor)
-    probe.publish(
-        keys.task_status("r1"),
-        TaskStatus(
-            header=Header(clock.now_ns(), "", "r1"), phase="ride", floor_id="", elevator_id="east"
-        ),
-    )
-    for _ in range(5):
-        clock.advance(0.1)
-        _pressure(probe, clock, 100500.0)
+    hear_the_planner_riding(probe, clock)
     assert floors and all(f.floor_id == "2" and f.confirmed for f in floors)
     assert floors[-1].reference_pa == pytest.approx(saved["p0"])
     again.close()

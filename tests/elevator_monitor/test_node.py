@@ -179,8 +179,8 @@ def test_floor_state_waits_for_startup_then_publishes_initial_floor(gdc_building
     assert node.node.stats.decode_errors[keys.pressure("r1")] == 1  # the codec refuses NaN
 
 
-def test_restart_mid_ride_publishes_unknown(gdc_building):
-    node, probe, got, clock, _ = rig(gdc_building)
+def hear_the_planner_riding(probe, clock, pressure_pa: float = 100500.0) -> None:
+    """What a monitor restarted mid-ride hears first: the planner riding, then the barometer."""
     probe.publish(
         keys.task_status("r1"),
         TaskStatus(
@@ -191,6 +191,11 @@ def test_restart_mid_ride_publishes_unknown(gdc_building):
         clock.advance(0.1)
         probe.publish(
             keys.pressure("r1"),
-            Pressure(header=Header(clock.now_ns(), "", "r1"), pressure_pa=100500.0),
+            Pressure(header=Header(clock.now_ns(), "", "r1"), pressure_pa=pressure_pa),
         )
+
+
+def test_restart_mid_ride_publishes_unknown(gdc_building):
+    node, probe, got, clock, _ = rig(gdc_building)
+    hear_the_planner_riding(probe, clock)
     assert got["floor"] and all(f.floor_id == "" and not f.confirmed for f in got["floor"])
