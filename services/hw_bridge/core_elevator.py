@@ -7,8 +7,10 @@ occupied) -> closing -> closed; a closing door reopens when the doorway is block
 curtain). A door held away from closed for ``nudge_after_s`` is nudged, as real controllers do
 (ASME A17.1 2.13.5; "nudging" in Strakosch & Caporale ch. 9): it closes at reduced speed
 (``nudge_door_time_s``) with the buzzer on, the light curtain and the hold ignored; only a body
-in the panels' way stops it (reduced force, no reopening). The car never moves unless its door
-is fully closed.
+in the panels' way stops it (reduced force, no reopening). A reopening within ``SAME_STOP_S`` of
+closing (a call at the floor) is the same stop, its time held counted on; a stop held to nudging
+does not reopen for a call at its floor while the car is wanted elsewhere (the call waits for the
+next pass). The car never moves unless its door is fully closed.
 Hall lantern: from the moment the car stops at a floor until its door has closed, the lantern of
 that floor shows the direction the car will leave in (``lantern()``: +1 up, -1 down, 0 unlit when
 the car has nowhere to go next), as the arrival lanterns above real hall doors do.
@@ -25,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 ARRIVE_TOL_M = 0.003
+SAME_STOP_S = 1.0  # a door reopened within this of closing is still the same stop (nudge timer)
 
 
 @dataclass
@@ -58,6 +61,7 @@ class Car:
     nudge_after_s: float = 25.0  # a door held away from closed this long is nudged shut
     nudge_door_time_s: float = 7.0  # how long a nudging door takes to close (slowly)
     held_s: float = 0.0  # how long the door has been away from closed at this stop
+    shut_s: float = 0.0  # how long it has stood closed since (a reopening within 1 s: same stop)
     nudging: bool = False  # closing slowly with the buzzer on
     departures: int = 0  # times the car left a floor (a stop ends when it does)
     leaving: str | None = (
@@ -216,7 +220,7 @@ class Car:
         return answered
 
     def _open(self, t_s: float) -> None:
-        self.phase = "opening"
+        self.phase, self.shut_s = "opening", 0.0
         self.events.append(DoorEvent(t_s, self.at_floor or "", "opening"))
 
     def step(
@@ -233,9 +237,18 @@ class Car:
         if self.phase != "closed":
             self._step_door(dt_s, t_s, doorway_blocked, hold, obstruction)
             return
+        self.shut_s += dt_s
+        if self.shut_s >= SAME_STOP_S:
+            self.held_s = 0.0  # a reopening now is a new stop
         if self.at_floor is not None:
-            if self.has_calls() and self._clear_calls_here(self.at_floor):
+            # a stop held open to nudging does not reopen for a call at its floor while the car
+            # is wanted elsewhere (the call stays, for the next pass)
+            elsewhere = self._wanted_elsewhere()
+            held_out = self.held_s >= self.nudge_after_s and elsewhere
+            if self.has_calls() and not held_out and self._clear_calls_here(self.at_floor):
                 self.served += 1
+                if not elsewhere:
+                    self.held_s = 0.0  # nobody else waits for this car: a stop of its own
                 self._open(t_s)
                 return
             d = self._choose_direction()
@@ -244,7 +257,12 @@ class Car:
                 return
             self.leaving, self.at_floor = self.at_floor, None  # departs
             self.departures += 1
+            self.held_s = 0.0
         self._travel(dt_s, t_s)
+
+    def _wanted_elsewhere(self) -> bool:
+        here = self.at_floor
+        return any(f != here for f in self.car_calls) or any(f != here for f, _ in self.hall_calls)
 
     def _step_door(
         self, dt_s: float, t_s: float, doorway_blocked: bool, hold: bool, obstruction: float
@@ -286,7 +304,7 @@ class Car:
                 0.0, min(self.door, max(obstruction, self.door - rate))
             )  # (a body in the way stops the panels)
             if self.door <= 0.0:
-                self.phase, self.nudging, self.held_s = "closed", False, 0.0
+                self.phase, self.nudging = "closed", False  # (held_s: see step)
                 if self.direction != 0 and not self._requests(self.direction, self.z):
                     self.direction = 0 if not self.has_calls() else self.direction
 

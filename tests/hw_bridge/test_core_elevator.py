@@ -134,13 +134,35 @@ def test_a_door_held_for_ever_is_nudged_shut_slowly_and_a_body_in_its_way_stops_
     assert t_shut - t_nudge == pytest.approx(
         car.nudge_door_time_s, abs=0.05
     )  # slowly: not the 2.5 s door time
-    assert not car.nudging and car.held_s == 0.0
-    car.press_hall("0", -1)  # again, now with someone standing in the panels' way
+    assert not car.nudging
+    car.press_hall("0", -1)  # again (nobody else wants the car), someone in the panels' way
     t = _until(car, lambda c: c.nudging, t_shut, hold=True)
     for _ in range(int(20 / DT)):
         car.step(DT, t, hold=True, obstruction=0.4)
         t += DT
     assert car.door == pytest.approx(0.4) and car.phase == "closing" and not car.moving
+
+
+def test_a_reopening_at_once_is_the_same_stop_and_a_stop_held_to_nudging_leaves():
+    """bench crowd seed 106: with riders for other floors inside, a late arrival's call reopened
+    car A's door the moment it had shut, and the nudge timer began again (the door stood open
+    52 s). A reopening within SAME_STOP_S counts on; once the stop has been held to nudging, a
+    call at the floor waits for the next pass while the car is wanted elsewhere."""
+    car = make_car()
+    car.press_hall("0", +1)
+    t = _until(car, lambda c: c.phase == "open")
+    car.press_car("5")  # a rider for floor 5
+    t = _until(car, lambda c: c.phase == "closed", t)
+    held = car.held_s
+    car.press_hall("0", +1)  # someone arrives as the door shuts
+    car.step(DT, t)
+    assert car.phase == "opening" and car.held_s >= held > 0.0  # the same stop
+    t = _until(car, lambda c: c.nudging, t + DT, hold=True)
+    assert car.held_s + held < 40.0 and t < 30.0  # 25 s after the first opening
+    t = _until(car, lambda c: c.phase == "closed", t, hold=True)
+    car.press_hall("0", +1)
+    t = _until(car, lambda c: c.moving, t)
+    assert ("0", 1) in car.hall_calls and car.held_s == 0.0  # left; the call waits
 
 
 def test_the_hall_lantern_shows_the_direction_the_car_leaves_in():
