@@ -78,7 +78,8 @@ def social_step_building(
 ) -> None:
     """One social-force step for the walking people of every floor (in place). ``goals``: (N, 2)
     steering points; ``robots``: robot bodies per floor to avoid; ``squeeze``: (N,) people in a
-    tight place (getting into or out of a car) who pass a robot as close as its body allows;
+    tight place (getting into or out of a car, or walking on after a stall) who pass a robot as
+    close as its body allows;
     ``walls``: (segments (M, 2, 2), their floors' indices (M,)) a step may not cross (closed
     door panels); ``keep_out``: (N,) people a step may not take into a car (all but those
     boarding or getting out). People interact only with people and robots of their own floor."""
