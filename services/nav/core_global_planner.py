@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import sparse
@@ -250,7 +250,26 @@ def plan(
 ) -> Plan:
     """Plan from ``start_xy`` to ``goal_xyyaw`` on ``cm`` (pass ``graph`` to reuse one built for
     it). With ``within_cost``: the best path if it costs at most that (searched near the start
-    only), else PlanningError."""
+    only), else PlanningError. A goal the coarse grid finds not connected is tried once more on
+    the costmap's own cells: max-pooling closes a doorway a few cells wider than the robot
+    (bench faults seed 306: a 0.85 m office door, narrowed by lidar marks from a pose 0.1 m
+    off)."""
+    try:
+        return _plan(cm, start_xy, goal_xyyaw, cfg, graph, within_cost)
+    except PlanningError as exc:
+        if within_cost is not None or cfg.downsample <= 1 or "not connected" not in str(exc):
+            raise
+    return _plan(cm, start_xy, goal_xyyaw, replace(cfg, downsample=1), None, None)
+
+
+def _plan(
+    cm: Costmap2D,
+    start_xy: tuple[float, float],
+    goal_xyyaw: tuple[float, float, float],
+    cfg: GlobalPlannerParams,
+    graph: PlanningGraph | None,
+    within_cost: float | None,
+) -> Plan:
     if graph is not None:
         g = graph
     elif within_cost is not None:

@@ -120,6 +120,21 @@ def test_downsampling_is_conservative():
     assert g.index[2, 2] == -1 and g.resolution_m == pytest.approx(0.2)
 
 
+def test_a_doorway_the_coarse_grid_closes_is_planned_on_the_costmaps_own_cells():
+    cm = Costmap2D(40, 40, 0.05, (0.0, 0.0))
+    cm.data[:, 21] = LETHAL
+    cm.data[21, 21] = 0  # a gap of one cell: every 2 x 2 block over it holds a wall cell
+    cfg = GlobalPlannerParams(downsample=2)
+    assert build_graph(cm, cfg).index[10, 10] == -1
+    p = plan(cm, (0.3, 1.0), (1.7, 1.0, 0.0), cfg)
+    assert p.length_m > 1.4 and np.all(cm.cost_at(p.poses[:, :2]) < INSCRIBED)
+    with pytest.raises(PlanningError, match="no path within cost"):  # bounded: no second try
+        plan(cm, (0.3, 1.0), (1.7, 1.0, 0.0), cfg, within_cost=5.0)
+    cm.data[21, 21] = LETHAL
+    with pytest.raises(PlanningError, match="not connected"):
+        plan(cm, (0.3, 1.0), (1.7, 1.0, 0.0), cfg)
+
+
 def test_path_blocked_sees_a_new_obstacle_ahead():
     cm = Costmap2D(40, 40, RES, (0.0, 0.0))
     p = plan(cm, (0.5, 0.5), (3.5, 0.5, 0.0), GlobalPlannerParams(downsample=1))
