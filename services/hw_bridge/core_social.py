@@ -129,24 +129,7 @@ def social_step_building(
     new = pos + vel * dt_s
     _slide_past_robots(pos, new, fi, bodies, squeeze, radius_m)
 
-    def refused(rows: np.ndarray, to: np.ndarray) -> np.ndarray:
-        f = fi[rows]
-        out = grids.is_blocked(f, to, None if keep_out is None else keep_out[rows])
-        out |= grids.clearance(f, to) < 0.5 * radius_m
-        if walls is not None:
-            out |= _crosses(pos[rows], to, f, walls[0], walls[1])
-        return out
-
-    everyone = np.arange(n)
-    bad = refused(everyone, new)
-    if bad.any():  # along the wall or the closed door instead (a walker pressed into a door
-        # recess by a robot in front of it stood there for ever, holding the car's door open)
-        rows = np.flatnonzero(bad)
-        along = _along_obstacles(pos[rows], new[rows] - pos[rows], fi[rows], g[rows], walls)
-        ok = ~refused(rows, pos[rows] + along)
-        new[rows[ok]] = pos[rows[ok]] + along[ok]
-        bad[rows[ok]] = False
-    new[bad] = pos[bad]
+    _keep_out_of_walls(grids, fi, pos, new, g, radius_m, walls, keep_out)
     vel = (new - pos) / dt_s
     for i, p in enumerate(people):
         p.x, p.y = float(new[i, 0]), float(new[i, 1])
@@ -155,6 +138,38 @@ def social_step_building(
         if s > 0.05:
             p.yaw = math.atan2(p.vy, p.vx)
         p.gait_phase = (p.gait_phase + 2 * math.pi * s * dt_s / STRIDE_M) % (2 * math.pi)
+
+
+def _keep_out_of_walls(
+    grids: BuildingGrids,
+    fi: np.ndarray,
+    pos: np.ndarray,
+    new: np.ndarray,
+    wall_grad: np.ndarray,
+    radius_m: float,
+    walls: tuple[np.ndarray, np.ndarray] | None,
+    keep_out: np.ndarray | None,
+) -> None:
+    """Steps into a wall, a car (``keep_out``) or through a closed door keep their part along
+    it, else stay (``new`` in place): a walker pressed into a door's recess by a robot in front
+    of it, its whole step refused, stood there for ever, holding the car's door open."""
+
+    def refused(rows: np.ndarray, to: np.ndarray) -> np.ndarray:
+        f = fi[rows]
+        out = grids.is_blocked(f, to, None if keep_out is None else keep_out[rows])
+        out |= grids.clearance(f, to) < 0.5 * radius_m
+        if walls is not None:
+            out |= _crosses(pos[rows], to, f, walls[0], walls[1])
+        return out
+
+    bad = refused(np.arange(len(pos)), new)
+    if bad.any():
+        rows = np.flatnonzero(bad)
+        along = _along_obstacles(pos[rows], new[rows] - pos[rows], fi[rows], wall_grad[rows], walls)
+        ok = ~refused(rows, pos[rows] + along)
+        new[rows[ok]] = pos[rows[ok]] + along[ok]
+        bad[rows[ok]] = False
+    new[bad] = pos[bad]
 
 
 def _along_obstacles(
