@@ -142,6 +142,8 @@ class RoutePlanner:
         nodes = np.flatnonzero(self.walk.ravel())
         idx.ravel()[nodes] = np.arange(nodes.size)
         self.idx, self.nodes = idx, nodes
+        rc = np.stack(np.divmod(nodes, wc), 1)  # each node's cell centre (routes round robots)
+        self.node_xy = np.asarray(self.origin, float) + (rc[:, ::-1] + 0.5) * (res * k)
         src, dst, wt = [], [], []
         for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):  # each undirected edge once
             c0, c1 = max(0, -dc), wc - max(0, dc)
@@ -195,9 +197,7 @@ class RoutePlanner:
             return None
         graph = self.graph
         if avoid:
-            xy = self.origin + (
-                np.stack(np.divmod(self.nodes, self.shape[1]), 1)[:, ::-1] + 0.5
-            ) * (self.res * self.k)
+            xy = self.node_xy
             keep = np.ones(self.nodes.size)
             for x, y, r in avoid:
                 keep[np.hypot(xy[:, 0] - x, xy[:, 1] - y) < r] = 0.0
