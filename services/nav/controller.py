@@ -56,16 +56,24 @@ def nearest_index(poses: np.ndarray, xy, start: int = 0, window_m: float = 3.0) 
     return start + int(np.argmin(np.hypot(*(seg - np.asarray(xy[:2])).T)))
 
 
+def footprint_point_gaps(
+    poses: np.ndarray, points: np.ndarray, half_length_m: float, half_width_m: float
+) -> np.ndarray:
+    """(N, M) distances from the rectangular footprint at each of the (N, 3) poses to each of
+    the (M, 2) points (0 for a point inside it)."""
+    P, B = np.asarray(poses, float).reshape(-1, 3), np.asarray(points, float).reshape(-1, 2)
+    dx, dy = B[None, :, 0] - P[:, None, 0], B[None, :, 1] - P[:, None, 1]
+    c, s = np.cos(P[:, 2])[:, None], np.sin(P[:, 2])[:, None]
+    bx, by = np.abs(c * dx + s * dy) - half_length_m, np.abs(-s * dx + c * dy) - half_width_m
+    return np.hypot(np.maximum(bx, 0.0), np.maximum(by, 0.0))
+
+
 def footprint_body_distance(
     poses: np.ndarray, bodies: np.ndarray, half_length_m: float, half_width_m: float
 ) -> float:
     """Smallest distance from the rectangular footprint at any of the (N, 3) poses to any of the
     (M, 2) points (0 for a point inside it)."""
-    P, B = np.asarray(poses, float).reshape(-1, 3), np.asarray(bodies, float).reshape(-1, 2)
-    dx, dy = B[None, :, 0] - P[:, None, 0], B[None, :, 1] - P[:, None, 1]
-    c, s = np.cos(P[:, 2])[:, None], np.sin(P[:, 2])[:, None]
-    bx, by = np.abs(c * dx + s * dy) - half_length_m, np.abs(-s * dx + c * dy) - half_width_m
-    return float(np.hypot(np.maximum(bx, 0.0), np.maximum(by, 0.0)).min())
+    return float(footprint_point_gaps(poses, bodies, half_length_m, half_width_m).min())
 
 
 def turn_rate(gain: float, err_rad: float, floor_rps: float, wmax_rps: float) -> float:
@@ -128,6 +136,10 @@ class TebController:
         # it (out of the lidar's view): no wiggling out of a believed contact and no creeping
         # backwards there, either pushes into them
         self.in_car = False
+        # set by the navigator each cycle: the lidar's points round the robot (M, 2), placed
+        # relative to the pose estimate by odometry (``core_scan_guard``): the safety stop keeps
+        # its margins from them too, whatever the estimate's error against the map
+        self.scan_points = np.zeros((0, 2))
 
     def reset(self, new_goal: bool = False) -> None:
         self.teb.reset()
@@ -276,7 +288,7 @@ class TebController:
         creeps = [(v, w) for v in speeds for w in (-0.3, 0.0, 0.3) if v or w]
         for v, w in creeps:
             d = footprint_clearance(field, _arc(pose, v, w, np.array([0.3])), self.footprint)
-            if d > best_d:
+            if d > best_d and self._clear_of_points(pose, _arc(pose, v, w, np.array([0.3])), v):
                 best, best_d = (v, w), d
         if best != (0.0, 0.0) or now_d > 0.0:
             return best
@@ -284,7 +296,11 @@ class TebController:
         for v, w in creeps:
             preds = _arc(pose, v, w, np.linspace(0.1, 0.6, 6))
             depth = footprint_depths(field, preds[-1:], self.footprint).max()
-            if depth < best_depth and self._leaves_contact(pose, preds, field):
+            if (
+                depth < best_depth
+                and self._leaves_contact(pose, preds, field)
+                and self._clear_of_points(pose, preds, v)
+            ):
                 best, best_depth = (v, w), depth
         return best
 
@@ -337,6 +353,8 @@ class TebController:
         if not (pred_d >= margin or pred_d > now_d):
             if now_d > 0.0 or not self._leaves_contact(pose, preds, field):
                 return False
+        if not self._clear_of_points(pose, preds, v):
+            return False
         hl, hw = self.cfg.robot_length_m / 2, self.cfg.robot_width_m / 2
         for points, keep in (
             (bodies, self.cfg.person_clearance_m),
@@ -349,6 +367,23 @@ class TebController:
             if not (pred_b >= keep or pred_b > now_b):
                 return False
         return True
+
+    def _clear_of_points(self, pose, preds: np.ndarray, v: float) -> bool:
+        """The footprint along ``preds`` keeps the safety stop's margin from the lidar's points
+        (``scan_points``), or gets no closer to them than it is now. Points within 1 cm of the
+        footprint now (noise on something it touches) are left to the costmap's contact rule."""
+        pts = self.scan_points
+        if len(pts) == 0:
+            return True
+        hl, hw = self.cfg.robot_length_m / 2, self.cfg.robot_width_m / 2
+        gaps = footprint_point_gaps(np.asarray(pose, float)[None], pts, hl, hw)[0]
+        pts = pts[gaps > 0.01]
+        if len(pts) == 0:
+            return True
+        now_d = float(gaps[gaps > 0.01].min())
+        pred_d = footprint_body_distance(preds, pts, hl, hw)
+        margin = self.cfg.reverse_margin_m if v < 0.0 else self.cfg.safety_margin_m
+        return pred_d >= margin or pred_d > now_d
 
     def _predict(self, pose, v: float, w: float, horizon_s, v_now) -> np.ndarray:
         """The poses the command at (v, w) leads through, every 0.15 s of its horizon."""

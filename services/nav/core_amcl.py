@@ -423,6 +423,12 @@ class Amcl:
         self._estimate_cache = ((mx, my, yaw), cov, converged)
         return self._estimate_cache
 
+    @property
+    def estimate_odom(self) -> tuple[float, float, float] | None:
+        """The odometry pose ``estimate`` is carried forward to (None before the first scan
+        since the filter was initialised)."""
+        return self._odom_last if self._odom_ref is not None else None
+
     def estimate(self) -> tuple[tuple[float, float, float], np.ndarray, int, bool]:
         """(pose (x, y, yaw), cov 3x3, particle count, converged), carried forward to the latest
         odometry."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import msgspec
@@ -25,6 +26,7 @@ from services.nav.core_floor_switch import FloorSwitchError, carry_pose
 from services.nav.core_freshness import SpeedLimit, speed_limit
 from services.nav.core_global_planner import Plan, PlanningError
 from services.nav.core_recovery import ProgressMonitor, RecoveryRunner
+from services.nav.core_scan_guard import ScanGuard
 from services.nav.costmaps import (
     FloorCostmaps,
     build_floor_costmaps,
@@ -75,6 +77,8 @@ class Navigator:
         self.floor_id = ""
         self.map_version = -1
         self.odom: tuple[float, float, float] | None = None
+        self._odoms: deque[tuple[int, tuple[float, float, float]]] = deque(maxlen=50)
+        self.guard = ScanGuard()
         self.vel = (0.0, 0.0)
         self.people = np.zeros((0, 4))
         self.bodies = np.zeros((0, 2))
@@ -125,7 +129,14 @@ class Navigator:
     def on_odom(self, msg: Odometry) -> None:
         self.stamps["odom"] = msg.header.stamp_ns
         self.odom = msg.pose.as_tuple()
+        self._odoms.append((msg.header.stamp_ns, self.odom))
         self.vel = (msg.linear_mps, msg.angular_rps)
+
+    def _odom_at(self, stamp_ns: int) -> tuple[float, float, float] | None:
+        """The odometry pose nearest in time to ``stamp_ns`` (the latest for an unstamped one)."""
+        if not stamp_ns or not self._odoms:
+            return self.odom
+        return min(self._odoms, key=lambda so: abs(so[0] - stamp_ns))[1]
 
     def on_map(self, msg: OccupancyGrid) -> str:
         """A map from map_mux: first map, a new version of this floor's, or a new floor after a
@@ -269,6 +280,8 @@ class Navigator:
         except AmclError as exc:
             log.warning("scan not used: %s", exc)
             return False
+        at = self._odom_at(msg.header.stamp_ns)
+        self.guard.add_scan(at, ranges, angles, mount, msg.range_min, msg.header.stamp_ns)
         x, y, yaw = self.amcl.estimate()[0]
         c, s = math.cos(yaw), math.sin(yaw)
         sensor = (x + c * mount[0] - s * mount[1], y + s * mount[0] + c * mount[1], yaw + mount[2])
@@ -412,6 +425,7 @@ class Navigator:
         z = self.maps.zone_of(pose[:2])
         self.maps.set_robot_car(z.elevator_id if z is not None else "")
         self.driver.in_car = z is not None
+        self.driver.scan_points = self.guard.points(pose, self.amcl.estimate_odom)
         self.maps.local_cm.update(pose)
         self._update_global(now_ns)
         if self.state not in ("active", "recovering") or self.goal is None or self.plan is None:

@@ -33,6 +33,7 @@ class GlobalPlanner(Protocol):
 class LocalController(Protocol):
     infeasible: int  # infeasible commands in a row (the navigator replans after teb_fail_limit)
     in_car: bool  # the robot stands in a car: no moving out of a contact, no creeping back
+    scan_points: np.ndarray  # (M, 2) lidar points round the robot, kept clear by the safety stop
 
     def reset(self, new_goal: bool = False) -> None: ...
 
