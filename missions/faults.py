@@ -36,6 +36,13 @@ VICTIMS = (
 PHASES = ("go_to_elevator", "wait_car", "enter", "ride", "go_to_destination")
 
 
+def _seeds(text: str) -> set[int]:
+    try:
+        return {int(t) for t in text.split(",") if t.strip()}
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seeds like 302,305, not {text!r}") from None
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--runs", type=int, default=16, help="missions (default 16: every program twice)"
@@ -57,6 +64,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--out-dir", default="runs/bench_faults", help="where each run's log, PNGs and report go"
+    )
+    p.add_argument(
+        "--only",
+        type=_seeds,
+        default=set(),
+        help="comma-separated seeds of the schedule to run, the rest skipped (to re-run a run "
+        "of a bench: the same --seed and --runs, and its seed here)",
     )
 
 
@@ -121,18 +135,28 @@ class Killer:
         return bool(bus.alive(f"{keys.ROOT}/alive/{self.victim}/*", timeout_s=0.5))
 
 
+def planned_runs(args: argparse.Namespace) -> list[tuple[int, int, str, str, float]]:
+    """(index, seed, victim, phase, delay) of each run to make: the whole schedule of ``--runs``
+    from ``--seed``, or of it the runs ``--only`` names (each as in the whole bench)."""
+    rng = np.random.default_rng(args.seed)
+    runs = []
+    for i, (victim, phase) in enumerate(schedule(args.runs, rng)):
+        delay_s = float(rng.uniform(0.0, args.max_delay_s))  # drawn for every run, made or not
+        if not args.only or args.seed + i in args.only:
+            runs.append((i, args.seed + i, victim, phase, delay_s))
+    return runs
+
+
 def run(args: argparse.Namespace) -> dict:
     from missions.demo import run_demo
     from services.hw_bridge.generator import generate_building
 
-    rng = np.random.default_rng(args.seed)
     results = []
-    for i, (victim, phase) in enumerate(schedule(args.runs, rng)):
-        seed = args.seed + i
+    for i, seed, victim, phase, delay_s in planned_runs(args):
         out = f"{args.out_dir}/run_{seed}"
         building = str(generate_building(f"{out}/building", floors=10, seed=seed))
         start, to = _random_mission(building, np.random.default_rng(seed))
-        killer = Killer(victim, phase, float(rng.uniform(0.0, args.max_delay_s)))
+        killer = Killer(victim, phase, delay_s)
         print(
             f"[bench faults] run {i + 1}/{args.runs}: seed {seed} {start} -> {to}; kill {victim} "
             f"{killer.delay_s:.1f} s into {phase}",

@@ -28,7 +28,9 @@ def _compose(pose, local: np.ndarray) -> np.ndarray:
     """(N, 2) points given in the frame of ``pose`` (x, y, yaw), in the frame ``pose`` is in."""
     x, y, yaw = pose
     c, s = math.cos(yaw), math.sin(yaw)
-    return np.column_stack([x + c * local[:, 0] - s * local[:, 1], y + s * local[:, 0] + c * local[:, 1]])
+    return np.column_stack(
+        [x + c * local[:, 0] - s * local[:, 1], y + s * local[:, 0] + c * local[:, 1]]
+    )
 
 
 def _relative(pose, points: np.ndarray) -> np.ndarray:
