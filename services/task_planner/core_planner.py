@@ -452,8 +452,11 @@ class TaskPlanner:
         m = self.mission
         assert m is not None and m.elevator is not None
         g = self._nav_goal
-        # leaving the car (exiting, backing out): finish leaving; entering: back out to the hallway
-        floor = g.floor_id if g is not None and g.mode == "exit_elevator" else m.start_floor
+        # off the door line onto the floor the robot is on (the car stands with its door open);
+        # without a floor: leaving the car, the floor of its goal, entering, the start floor
+        floor = self.current_floor() or (
+            g.floor_id if g is not None and g.mode == "exit_elevator" else m.start_floor
+        )
         self.last_error = "cancel requested on the door line: moving off it first"
         self._navigate(
             floor,

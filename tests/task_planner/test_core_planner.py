@@ -482,6 +482,27 @@ def test_cancel_while_exiting_finishes_leaving(script: Script) -> None:
     assert script.path() == ["canceled"]
 
 
+def test_cancel_while_exiting_after_a_refused_goal_leaves_onto_the_floor_it_is_on(
+    script: Script,
+) -> None:
+    """bench faults seed 305: at floor 8 nav refused every exit goal (no path), and the
+    demo's cancel then sent the robot to car A's front at the start floor, 3 (nav: "goal is on
+    floor '3' but the robot is on floor '8'")."""
+    script.to_riding()
+    script.floor("3", confirmed=True)
+    script.door("open", 0.9)
+    script.tick(0.1, 2)
+    assert script.path() == ["go_to_destination", "exiting"]
+    script.planner.observe(
+        NavGoalReply(goal_id=script.last_goal().goal_id, accepted=False, reason="no path")
+    )
+    script.tick()
+    script.planner.cancel(script.now_ns)
+    script.tick()
+    g = script.last_goal()
+    assert g.floor_id == "3" and g.mode == "exit_elevator"
+
+
 def test_cancel_without_mission_is_refused(script: Script) -> None:
     r = script.planner.cancel(script.now_ns)
     assert not r.accepted and "no mission" in r.reason
