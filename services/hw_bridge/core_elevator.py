@@ -9,8 +9,9 @@ curtain). A door held away from closed for ``nudge_after_s`` is nudged, as real 
 (``nudge_door_time_s``) with the buzzer on, the light curtain and the hold ignored; only a body
 in the panels' way stops it (reduced force, no reopening). A reopening within ``SAME_STOP_S`` of
 closing (a call at the floor) is the same stop, its time held counted on; a stop held to nudging
-does not reopen for a call at its floor while the car is wanted elsewhere (the call waits for the
-next pass). The car never moves unless its door is fully closed.
+does not reopen for a call at its floor: while the car is wanted elsewhere the call waits for the
+next pass, else the door stays shut ``SAME_STOP_S`` and opens for it as a new stop. The car never
+moves unless its door is fully closed.
 Hall lantern: from the moment the car stops at a floor until its door has closed, the lantern of
 that floor shows the direction the car will leave in (``lantern()``: +1 up, -1 down, 0 unlit when
 the car has nowhere to go next), as the arrival lanterns above real hall doors do.
@@ -241,14 +242,12 @@ class Car:
         if self.shut_s >= SAME_STOP_S:
             self.held_s = 0.0  # a reopening now is a new stop
         if self.at_floor is not None:
-            # a stop held open to nudging does not reopen for a call at its floor while the car
-            # is wanted elsewhere (the call stays, for the next pass)
-            elsewhere = self._wanted_elsewhere()
-            held_out = self.held_s >= self.nudge_after_s and elsewhere
+            # a stop held open to nudging does not reopen for a call at its floor: the call
+            # stays for the next pass, or (nobody else wants the car) for the door to have stood
+            # shut SAME_STOP_S, when held_s restarts and it opens as a stop of its own
+            held_out = self.held_s >= self.nudge_after_s
             if self.has_calls() and not held_out and self._clear_calls_here(self.at_floor):
                 self.served += 1
-                if not elsewhere:
-                    self.held_s = 0.0  # nobody else waits for this car: a stop of its own
                 self._open(t_s)
                 return
             d = self._choose_direction()
@@ -259,10 +258,6 @@ class Car:
             self.departures += 1
             self.held_s = 0.0
         self._travel(dt_s, t_s)
-
-    def _wanted_elsewhere(self) -> bool:
-        here = self.at_floor
-        return any(f != here for f in self.car_calls) or any(f != here for f, _ in self.hall_calls)
 
     def _step_door(
         self, dt_s: float, t_s: float, doorway_blocked: bool, hold: bool, obstruction: float

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.hw_bridge.core_elevator import Car
+from services.hw_bridge.core_elevator import SAME_STOP_S, Car
 
 DT = 0.02
 
@@ -163,6 +163,21 @@ def test_a_reopening_at_once_is_the_same_stop_and_a_stop_held_to_nudging_leaves(
     car.press_hall("0", +1)
     t = _until(car, lambda c: c.moving, t)
     assert ("0", 1) in car.hall_calls and car.held_s == 0.0  # left; the call waits
+
+
+def test_a_stop_held_to_nudging_shuts_before_it_opens_again_for_a_call_here():
+    """bench crowd seed 100 (a robot parked at the back of car A): nobody else wanted the car,
+    so the call of each late arrival reopened the nudged door the moment it shut, a fresh stop
+    each time, and the door stood open 57 s with pauses under 1 s. A call at the floor of a
+    stop held to nudging is answered once the door has stood shut SAME_STOP_S: a new stop."""
+    car = make_car()
+    car.press_hall("0", +1)
+    t = _until(car, lambda c: c.nudging, hold=True)
+    t_shut = _until(car, lambda c: c.phase == "closed", t, hold=True)
+    car.press_hall("0", +1)  # someone arrives as the nudged door shuts
+    t_open = _until(car, lambda c: c.phase == "opening", t_shut)
+    assert t_open - t_shut >= SAME_STOP_S - DT  # shut a second first: the stop ended
+    assert car.held_s < 2 * DT and not car.moving and car.at_floor == "0"  # a new stop, here
 
 
 def test_the_hall_lantern_shows_the_direction_the_car_leaves_in():
