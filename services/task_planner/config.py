@@ -51,8 +51,10 @@ class TaskPlannerConfig:
         4.0  # a stop's door open this long with riders behind the robot: move aside
     )
     stuck_in_car_s: float = (
-        20.0  # a stop's door (not our floor, not where we boarded) open this long: step out
+        45.0  # a stop's door (not our floor, not where we boarded) open this long: step out
     )
+    # (longer than a controller takes to nudge a held door shut, typ. 20-30 s and a slow close:
+    # stepping out before, the nudged door shuts on the robot in the doorway)
     exit_wait_max_s: float = 20.0  # waiting for a clear doorway before trying anyway
     relocalize_timeout_s: float = 8.0
     nav_retries: int = (

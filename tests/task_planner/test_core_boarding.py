@@ -286,7 +286,7 @@ def test_held_at_a_stop_for_long_the_robot_steps_out_and_calls_again(tiny_buildi
     s.car(
         people=2, riders_xy=((4.0, 9.5), (5.2, 9.5))
     )  # riders on both sides: nowhere better to stand
-    s.tick(1.0, 19)
+    s.tick(1.0, 44)  # longer than the car's nudging takes: it may still leave
     assert s.path() == ["ride", "riding"]
     s.tick(1.0, 3)
     assert s.path() == ["ride", "stepping_out"], s.planner.last_error
@@ -307,7 +307,7 @@ def test_the_robot_does_not_step_out_where_it_boarded(tiny_building) -> None:
     s = Script(tiny_building)
     s.to_riding()  # boarded at floor 1; the door stays open there (people boarding after it)
     s.door("open", 0.9)
-    s.tick(1.0, 30)
+    s.tick(1.0, 50)
     assert s.path()[0] == "ride" and s.path()[1] != "stepping_out"
 
 
