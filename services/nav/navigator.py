@@ -56,6 +56,7 @@ from shared.msgs.nav import LEASE_EXPIRED
 
 log = logging.getLogger("liftnav.nav")
 DEAF_GAP_NS = 1_000_000_000  # a step this long after the last: nav heard nothing meanwhile
+REJECTION_RELOCALIZE_S = 10.0  # a goal refused for a walled-in start relocalises at most this often
 
 
 @dataclass
@@ -101,6 +102,7 @@ class Navigator:
         self._last_global_ns = 0
         self._last_step_ns = 0
         self._plan_failures = 0
+        self._rejection_relocalized_ns = 0
         self.plan_ms: list[float] = []
         self.stamps: dict[str, int | None] = {
             "scan": None,
@@ -346,7 +348,10 @@ class Navigator:
         try:
             p = self._plan_to(g, now_ns)
         except PlanningError as exc:
-            return NavGoalReply(goal_id=g.goal_id, accepted=False, reason=str(exc))
+            reason = str(exc)
+            if self._relocalize_after_rejection(reason, now_ns):
+                reason += "; relocalising (the pose estimate may be off)"
+            return NavGoalReply(goal_id=g.goal_id, accepted=False, reason=reason)
         self.goal, self.plan, self.path_index = g, p, 0
         self.goal_length_m = max(p.length_m, 1e-6)
         self.reason, self.recovery_name = "", ""
@@ -356,6 +361,26 @@ class Navigator:
         self.lease_renewed_ns = now_ns
         self.chart.start()
         return NavGoalReply(goal_id=g.goal_id, accepted=True, reason=f"path {p.length_m:.1f} m")
+
+    def _relocalize_after_rejection(self, reason: str, now_ns: int) -> bool:
+        """A goal refused because the robot's start is walled in ("not connected", the start in
+        an obstacle) is, standing in a hall or an office, most often a pose estimate a few cm off
+        by a door (a nav restarted from its saved pose settled 15 cm off in bench faults seed
+        304): re-spread the cloud about the estimate and clear what the lidar marked from it,
+        so the planner's next try plans from a settled pose. At most once every
+        ``REJECTION_RELOCALIZE_S``; not in a car, where the riders make the scan a poor fit."""
+        walled_in = "not connected" in reason or reason.startswith("start (")
+        if not walled_in or self.driver.in_car or self.maps is None or not self.localized:
+            return False
+        if self._rejection_relocalized_ns and (
+            now_ns - self._rejection_relocalized_ns < REJECTION_RELOCALIZE_S * 1e9
+        ):
+            return False
+        self._rejection_relocalized_ns = now_ns
+        self._relocalize()
+        self.maps.clear()
+        log.info("goal refused (%s): relocalising", reason)
+        return True
 
     def _plan_to(self, g: NavGoal, now_ns: int, within_cost: float | None = None) -> Plan:
         self._update_global(now_ns, force=True)
