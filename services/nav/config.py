@@ -146,10 +146,14 @@ class NavConfig:
     )
     # after a restart nav starts from its saved pose, which is up to 1 s old, and the base coasts
     # until its command watchdog (0.5 s) stops it: up to 0.9 m and 80 degrees the robot may have
-    # moved since, so the cloud is spread this much about that pose and settles on this many
-    # updates standing still
+    # moved since. The pose carried forward by the odometry since it was saved is spread by
+    # restart_odom_sigma_* (odometry's slip over that stretch); one without odometry (an older
+    # file, a base restarted too) by restart_sigma_*; either settles on this many updates
+    # standing still
     restart_sigma_xy_m: float = 0.4
     restart_sigma_yaw_rad: float = 0.7
+    restart_odom_sigma_xy_m: float = 0.05
+    restart_odom_sigma_yaw_rad: float = 0.05
     restart_settle_updates: int = 30
     seed: int = 0
 

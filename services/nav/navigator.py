@@ -40,6 +40,7 @@ from services.nav.costmaps import (
 from services.nav.goal_chart import GoalChart
 from services.nav.plugins import make_controller, make_planner
 from shared.building import Building
+from shared.geometry import SE2
 from shared.msgs import (
     DoorState,
     LaserScan,
@@ -52,10 +53,12 @@ from shared.msgs import (
     PoseEstimate,
     TaskStatus,
 )
+from shared.msgs.base import Pose2D
 from shared.msgs.nav import LEASE_EXPIRED
 
 log = logging.getLogger("liftnav.nav")
 DEAF_GAP_NS = 1_000_000_000  # a step this long after the last: nav heard nothing meanwhile
+RESTART_MAX_SPEED_MPS = 1.5  # odometry moving faster than this while nav was down: not ours
 REJECTION_RELOCALIZE_S = 10.0  # a goal refused for a walled-in start relocalises at most this often
 
 
@@ -80,6 +83,7 @@ class Navigator:
         self.odom: tuple[float, float, float] | None = None
         self._odoms: deque[tuple[int, tuple[float, float, float]]] = deque(maxlen=50)
         self.guard = ScanGuard()
+        self._restart: tuple | None = None  # a saved pose waiting for odometry to carry it
         self.vel = (0.0, 0.0)
         self.people = np.zeros((0, 4))
         self.bodies = np.zeros((0, 2))
@@ -133,6 +137,8 @@ class Navigator:
         self.odom = msg.pose.as_tuple()
         self._odoms.append((msg.header.stamp_ns, self.odom))
         self.vel = (msg.linear_mps, msg.angular_rps)
+        if self._restart is not None:
+            self._apply_restart()
 
     def _odom_at(self, stamp_ns: int) -> tuple[float, float, float] | None:
         """The odometry pose nearest in time to ``stamp_ns`` (the latest for an unstamped one)."""
@@ -249,14 +255,45 @@ class Navigator:
             self.amcl.request_nomotion_update(self._settle_updates)
             self._settle_updates = 0
 
-    def on_restart_pose(self, msg: PoseEstimate) -> str:
-        """The pose saved before a restart: the robot may have moved since, so the cloud is
-        spread by ``restart_sigma_*`` about it and settles on updates standing still."""
+    def on_restart_pose(
+        self,
+        msg: PoseEstimate,
+        odom: tuple[float, float, float] | None = None,
+        age_s: float = 0.0,
+    ) -> str:
+        """The pose saved before a restart, at odometry pose ``odom`` ``age_s`` ago. The base's
+        odometry ran on meanwhile: once the first odometry comes the pose is carried forward by
+        it (the cloud spread by ``restart_odom_sigma_*``, odometry's slip); without ``odom``, or
+        odometry that moved further than the robot could have (a base restarted too), the robot
+        may be anywhere near: the cloud is spread by ``restart_sigma_*``. Either settles on
+        updates standing still."""
+        if odom is None:
+            return self._restart_spread(
+                msg, self.cfg.restart_sigma_xy_m, self.cfg.restart_sigma_yaw_rad
+            )
+        self._restart = (msg, odom, age_s)
+        if self.odom is not None:
+            return self._apply_restart()
+        return "pending (waiting for odometry)"
+
+    def _apply_restart(self) -> str:
+        msg, odom_then, age_s = self._restart
+        self._restart = None
         c = self.cfg
-        cov = np.asarray(msg.covariance, float).reshape(3, 3) + np.diag(
-            [c.restart_sigma_xy_m**2] * 2 + [c.restart_sigma_yaw_rad**2]
+        moved = SE2(*odom_then).inverse() @ SE2(*self.odom)
+        if math.hypot(moved.x, moved.y) > RESTART_MAX_SPEED_MPS * (age_s + 2.0) + 0.2:
+            return self._restart_spread(msg, c.restart_sigma_xy_m, c.restart_sigma_yaw_rad)
+        now = SE2(*msg.pose.as_tuple()) @ moved
+        carried = msgspec.structs.replace(msg, pose=Pose2D(now.x, now.y, now.yaw))
+        return self._restart_spread(
+            carried, c.restart_odom_sigma_xy_m, c.restart_odom_sigma_yaw_rad
         )
-        self._settle_updates = c.restart_settle_updates
+
+    def _restart_spread(self, msg: PoseEstimate, sigma_xy: float, sigma_yaw: float) -> str:
+        cov = np.asarray(msg.covariance, float).reshape(3, 3) + np.diag(
+            [sigma_xy**2] * 2 + [sigma_yaw**2]
+        )
+        self._settle_updates = self.cfg.restart_settle_updates
         spread = msgspec.structs.replace(msg, covariance=[float(v) for v in cov.ravel()])
         return self.on_initial_pose(spread)
 
@@ -605,8 +642,6 @@ class Navigator:
         if not self.localized:
             return None
         (x, y, yaw), cov, n, conv = self.amcl.estimate()
-        from shared.msgs.base import Pose2D
-
         return PoseEstimate(
             floor_id=self.floor_id,
             pose=Pose2D(x, y, yaw),

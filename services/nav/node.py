@@ -162,11 +162,14 @@ class NavNode:
             log.info(
                 "starting from the pose saved in %s: floor %s (%.2f, %.2f)",
                 self.pose_file,
-                saved.floor_id,
-                saved.pose.x,
-                saved.pose.y,
+                saved.estimate.floor_id,
+                saved.estimate.pose.x,
+                saved.estimate.pose.y,
             )
-            self._locked(self.ctrl.on_restart_pose, saved)
+            self._locked(
+                lambda est: self.ctrl.on_restart_pose(est, saved.odom, saved.age_s),
+                saved.estimate,
+            )
         m = self.node.query_one(keys.robot_map(self.robot), OccupancyGrid, timeout_s=2.0)
         if m is not None:
             self._store("_map", m)
@@ -248,7 +251,7 @@ class NavNode:
                     and time.monotonic() - self._pose_saved >= 1.0
                 ):
                     self._pose_saved = time.monotonic()
-                    save_pose(self.pose_file, est)
+                    save_pose(self.pose_file, est, self.ctrl.amcl.estimate_odom)
                 if est is not None:
                     self.node.publish(
                         keys.nav_pose(self.robot),

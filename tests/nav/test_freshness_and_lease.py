@@ -160,7 +160,8 @@ def test_a_restarted_nav_starts_from_its_saved_pose(gdc, tmp_path):
         ),
     )
     got = load_pose(f, 60.0)
-    assert got.floor_id == "3" and got.pose.as_tuple() == (-1.0, -12.0, 0.5)
+    assert got.estimate.floor_id == "3" and got.estimate.pose.as_tuple() == (-1.0, -12.0, 0.5)
+    assert got.odom is None and 0.0 <= got.age_s < 5.0
     assert load_pose(f, -1.0) is None  # too old
     net = InMemoryBus.Network()
     node = NavNode(
@@ -178,9 +179,51 @@ def test_a_restarted_nav_starts_from_its_saved_pose(gdc, tmp_path):
     assert (
         abs(x + 1.0) < 0.5 and abs(y + 12.0) < 0.5
     )  # not location 200, where the deployment started it
-    # the robot may have moved since the pose was saved: the cloud is spread and will settle
-    # on scans standing still
+    # the robot may have moved since the pose was saved (no odometry in the file to tell how
+    # far): the cloud is spread and will settle on scans standing still
     assert node.ctrl.amcl.nomotion_updates == NavConfig().restart_settle_updates
     assert np.std(node.ctrl.amcl.poses[:, 0]) > 0.3
     f.write_text("{not json")
     assert load_pose(f, 60.0) is None
+
+
+def _restarted(gdc, tmp_path, odom_then, odom_now) -> NavNode:
+    """A nav restarted from a pose saved at odometry pose ``odom_then``; the base's first
+    odometry after the restart says ``odom_now``."""
+    b, grid = gdc
+    f = tmp_path / "nav_r1.json"
+    est = PoseEstimate(
+        floor_id="3", pose=Pose2D(-1.0, -12.0, 0.5), covariance=list(np.diag([1e-4] * 3).ravel())
+    )
+    save_pose(f, est, odom_then)
+    assert load_pose(f, 60.0).odom == odom_then
+    net = InMemoryBus.Network()
+    node = NavNode(
+        InMemoryBus(net), NavConfig(initial_floor="3"), R, b, ManualClock(1), pose_file=f
+    )
+    node.activate()
+    peer = InMemoryBus(net)
+    peer.publish(keys.robot_map(R), grid)
+    peer.publish(keys.odom(R), Odometry(header=Header(1, "odom", R), pose=Pose2D(*odom_now)))
+    node.step()
+    return node
+
+
+def test_a_restarted_nav_carries_its_saved_pose_forward_by_the_odometry_since(gdc, tmp_path):
+    """bench faults seed 304: nav killed at 0.6 m/s, the base coasted 0.15 m on; restarted
+    from the pose saved before, the widely spread cloud settled 15 cm off in an office and no
+    goal was connected. The odometry ran on while nav was down: it says how far."""
+    node = _restarted(gdc, tmp_path, (10.0, 2.0, 0.0), (10.5, 2.0, 0.0))  # 0.5 m straight on
+    (x, y, yaw), *_ = node.ctrl.amcl.estimate()
+    assert x == pytest.approx(-1.0 + 0.5 * np.cos(0.5), abs=0.05)
+    assert y == pytest.approx(-12.0 + 0.5 * np.sin(0.5), abs=0.05)
+    assert np.std(node.ctrl.amcl.poses[:, 0]) < 0.1  # odometry's slip, not "anywhere near"
+    assert node.ctrl.amcl.nomotion_updates == NavConfig().restart_settle_updates
+
+
+def test_odometry_that_jumped_while_nav_was_down_is_not_believed(gdc, tmp_path):
+    """20 m in a few seconds: the base restarted too (its odometry began again elsewhere)."""
+    node = _restarted(gdc, tmp_path, (10.0, 2.0, 0.0), (-10.0, 2.0, 0.0))
+    (x, y, _), *_ = node.ctrl.amcl.estimate()
+    assert abs(x + 1.0) < 0.5 and abs(y + 12.0) < 0.5  # about the saved pose, widely spread
+    assert np.std(node.ctrl.amcl.poses[:, 0]) > 0.3
