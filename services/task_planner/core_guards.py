@@ -129,13 +129,28 @@ def while_riding(p: TaskPlanner, in_state: float) -> bool:
     return True
 
 
+def _shut_in(p: TaskPlanner) -> bool:
+    """On its way out of the car, the door closes with the robot still inside: nav would only
+    find no path through the shut door, recovery after recovery. Its goal is canceled."""
+    m = p.mission
+    if p._nav_goal is None or not p.car.door_closing(m) or not p.car.inside_car(m):
+        return False
+    p.last_error = "the door closed before the robot was out: riding on"
+    p._emit(CancelNav("the car door closed"))
+    p._nav_goal = None
+    return True
+
+
+def while_stepping_out(p: TaskPlanner, in_state: float) -> bool:
+    if _shut_in(p):
+        p.chart.send("step_out_failed")  # the car leaves with the robot: it rides
+        return True
+    return False
+
+
 def while_exiting(p: TaskPlanner, in_state: float) -> bool:
     m = p.mission
-    if p._nav_goal is not None and p.car.door_closing(m) and p.car.inside_car(m):
-        # nav would only find no path through the shut door, recovery after recovery
-        p.last_error = "the door closed before the robot was out: riding on"
-        p._emit(CancelNav("the car door closed"))
-        p._nav_goal = None
+    if _shut_in(p):
         p.chart.send("exit_failed")
         return True
     if p._nav_goal is not None or p._exit_retry_ns is None or p._now_ns < p._exit_retry_ns:

@@ -303,6 +303,23 @@ def test_held_at_a_stop_for_long_the_robot_steps_out_and_calls_again(tiny_buildi
     assert call.action == "call" and call.floor_id == "2" and call.direction == "up"
 
 
+def test_the_door_closing_on_a_robot_stepping_out_has_it_ride_on(tiny_building) -> None:
+    """bench faults seed 300: the robot began stepping out as the door closed; the car took it
+    on to its target floor with the step-out goal (floor 2) still running, and there the exit
+    came too late. A door that closes on a robot still inside ends the step out: it rides."""
+    s = Script(tiny_building)
+    s.to_riding()
+    _stop_at(s, "2")
+    s.car(people=2, riders_xy=((4.0, 9.5), (5.2, 9.5)))
+    s.tick(1.0, 47)
+    assert s.path() == ["ride", "stepping_out"], s.planner.last_error
+    before = len(s.cancels())
+    s.door("closed")  # the robot still stands inside, at (4.6, 9.0)
+    s.tick()
+    assert s.path() == ["ride", "riding"] and len(s.cancels()) == before + 1
+    assert "the door closed before the robot was out" in s.planner.last_error
+
+
 def test_the_robot_does_not_step_out_where_it_boarded(tiny_building) -> None:
     s = Script(tiny_building)
     s.to_riding()  # boarded at floor 1; the door stays open there (people boarding after it)
