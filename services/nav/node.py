@@ -13,6 +13,7 @@ import threading
 import time
 from pathlib import Path as PathLib
 
+import msgspec
 import numpy as np
 
 from services.nav.config import NavConfig
@@ -150,7 +151,7 @@ class NavNode:
             if reply.accepted:
                 self._publish_path()
             self._publish_status()
-        return reply
+        return msgspec.structs.replace(reply, header=self._header("map"))  # stamped: sim time
 
     # -- lifecycle --------------------------------------------------------------------------------
     def activate(self) -> None:

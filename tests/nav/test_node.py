@@ -127,6 +127,7 @@ def test_good_goal_accepted_path_status_and_commands_then_cancel(gdc):
     node, peer, clock = make(gdc)
     rep = ask(peer, NavGoal(goal_id="g", floor_id="3", x=-1.05, y=-12.3, yaw=0.1))
     assert rep.accepted, rep.reason
+    assert rep.header.stamp_ns == clock.now_ns() and rep.header.robot == R  # nav's (sim) clock
     path = last(node.node.bus, keys.nav_path(R), Path)
     assert path.goal_id == "g" and path.floor_id == "3" and len(path.poses) > 50
     assert np.allclose(path.poses[-1, :2], (-1.05, -12.3))
