@@ -113,6 +113,20 @@ def while_entering(p: TaskPlanner, in_state: float) -> bool:
     return True
 
 
+def while_backing_out(p: TaskPlanner, in_state: float) -> bool:
+    """The door shuts while the robot backs out still inside the car (a nudged door): nav would
+    find no way through it, recovery after recovery, while the car stands with nobody's call:
+    it rides, and asks for its floor."""
+    m = p.mission
+    if not p.car.door_closing(m) or not p.car.inside_car(m):
+        return False
+    p.last_error = "the door closed with the robot in the car: riding"
+    p._emit(CancelNav("the car door closed"))
+    p._nav_goal = None
+    p.chart.send("boarded")
+    return True
+
+
 def entering_stalled(p: TaskPlanner) -> bool:
     """No progress of ENTER_PROGRESS_M into the car for ``enter_timeout_s``: a robot slowed
     down by late inputs still gets deeper; one blocked in the doorway does not."""

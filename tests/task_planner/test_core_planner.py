@@ -598,6 +598,27 @@ def test_the_car_leaving_mid_entry_means_riding(script: Script) -> None:
     )
 
 
+def test_the_door_shutting_on_a_robot_backing_out_inside_the_car_rides_at_once(
+    tiny_building,
+) -> None:
+    """bench faults seed 314: entering stalled, the robot backed out from inside the car, the
+    nudged door shut, and nav kept trying (recovery after recovery) while the car stood 100 s
+    at the floor with nobody's call. The door shut with the robot inside: it rides."""
+    s = Script(tiny_building, enter_timeout_s=20.0)
+    s.to_entering()
+    s.pose(4.6, 9.0, "1", yaw=-math.pi / 2)  # inside the car facing the door, stuck there
+    s.nav("active")
+    s.tick(1.0, 22)
+    assert s.path() == ["enter", "backing_out"]
+    before = len(s.cancels())
+    s.nav("active")  # nav still backing out
+    s.door("closed")
+    s.tick()
+    assert s.path() == ["ride", "riding"] and len(s.cancels()) == before + 1
+    assert "the door closed with the robot in the car" in s.planner.last_error
+    assert s.helps()[-1].action == "press"
+
+
 def test_backing_out_blocked_in_the_hallway_calls_again(script: Script) -> None:
     script.to_entering()
     script.door("closed")
