@@ -50,6 +50,9 @@ class TaskPlannerConfig:
     make_room_after_s: float = (
         4.0  # a stop's door open this long with riders behind the robot: move aside
     )
+    ask_again_held_s: float = (
+        20.0  # a stop's door (not our floor) open this long: ask for the floor again
+    )
     stuck_in_car_s: float = (
         45.0  # a stop's door (not our floor, not where we boarded) open this long: step out
     )

@@ -128,6 +128,7 @@ class Mission:
         None  # riding: when the door opened at this stop (None: moving, closed)
     )
     made_room: bool = False  # riding: the robot moved aside at this stop already
+    asked_at_stop: bool = False  # riding: asked for its floor again at this stop already
     room_spot: tuple[float, float, float] | None = None  # where making room goes
     boarded_at: str = ""  # the floor the robot boarded this car at
     ended_ns: int = 0

@@ -55,6 +55,7 @@ def check_ride(p: TaskPlanner, in_state: float) -> None:
 def held_at_stop(p: TaskPlanner, fs: FloorState | None) -> bool:
     """Riding, the car stands at a floor that is not ours with its door open: after
     ``make_room_after_s`` with riders behind the robot it moves out of their way; after
+    ``ask_again_held_s`` it asks for its floor again (nobody may have pressed it); after
     ``stuck_in_car_s`` (not where it boarded) it gets out and calls a car again."""
     m, cfg = p.mission, p.config
     stopped = (
@@ -66,7 +67,7 @@ def held_at_stop(p: TaskPlanner, fs: FloorState | None) -> bool:
     )
     if not stopped or p.car.door(m) != "open":
         if fs is None or fs.moving:
-            m.stop_open_since_ns, m.made_room = None, False
+            m.stop_open_since_ns, m.made_room, m.asked_at_stop = None, False, False
         return False
     if m.stop_open_since_ns is None:
         m.stop_open_since_ns = p._now_ns
@@ -77,6 +78,19 @@ def held_at_stop(p: TaskPlanner, fs: FloorState | None) -> bool:
             "stepping out to call again"
         )
         p.chart.send("step_out")
+        return True
+    if held_s > cfg.ask_again_held_s and not m.asked_at_stop:
+        m.asked_at_stop = True
+        p.last_error = (
+            f"held {held_s:.0f} s at floor {fs.floor_id}: asking for floor {m.target_floor} again"
+        )
+        p._ask(
+            "press",
+            fs.floor_id,
+            "",
+            m.target_floor,
+            f"Could you please press {m.target_floor} for me?",
+        )
         return True
     if held_s > cfg.make_room_after_s and not m.made_room and p._nav_goal is None:
         m.made_room = True

@@ -286,8 +286,13 @@ def test_held_at_a_stop_for_long_the_robot_steps_out_and_calls_again(tiny_buildi
     s.car(
         people=2, riders_xy=((4.0, 9.5), (5.2, 9.5))
     )  # riders on both sides: nowhere better to stand
-    s.tick(1.0, 44)  # longer than the car's nudging takes: it may still leave
+    presses = len([h for h in s.helps() if h.action == "press"])
+    s.tick(1.0, 22)  # nobody may have pressed its floor: it asks again, once at this stop
+    asked = [h for h in s.helps() if h.action == "press"][presses:]
+    assert len(asked) == 1 and asked[0].floor_id == "2" and asked[0].target_floor == "3"
+    s.tick(1.0, 22)  # longer than the car's nudging takes: it may still leave
     assert s.path() == ["ride", "riding"]
+    assert len([h for h in s.helps() if h.action == "press"]) == presses + 1
     s.tick(1.0, 3)
     assert s.path() == ["ride", "stepping_out"], s.planner.last_error
     g = s.last_goal()
