@@ -57,6 +57,7 @@ class SimClock:
         self._last_wall = 0.0
         self._rtf = 1.0
         self._max_ns = int(max_extrapolation_s * 1e9)
+        self._read_ns = 0  # the latest now_ns() returned: the clock never reads earlier
         self.received = threading.Event()
         self._sub = bus.subscribe(keys.sim_clock(), self._on_clock)
 
@@ -67,7 +68,8 @@ class SimClock:
             return
         with self._lock:
             if msg.header.stamp_ns < self._last_ns - 1_000_000_000:
-                self._last_ns = msg.header.stamp_ns  # a replay restarted: follow it back
+                # a replay restarted: follow it back
+                self._last_ns = self._read_ns = msg.header.stamp_ns
             self._last_ns = max(self._last_ns, msg.header.stamp_ns)
             self._last_wall = time.monotonic()
             self._rtf = msg.real_time_factor
@@ -78,7 +80,10 @@ class SimClock:
             if not self._last_ns:
                 return 0
             ahead = int((time.monotonic() - self._last_wall) * 1e9 * self._rtf)
-            return self._last_ns + min(ahead, self._max_ns)
+            # a sim slower than the factor it last said: the next message's stamp is behind
+            # what was extrapolated, and a clock read going back would tick periodic loops early
+            self._read_ns = max(self._read_ns, self._last_ns + min(ahead, self._max_ns))
+            return self._read_ns
 
     def real_time_factor(self) -> float:
         """Sim seconds per wall second, as the last Clock message said (1.0 before any)."""
