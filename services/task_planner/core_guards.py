@@ -83,15 +83,20 @@ def while_wait_next(p: TaskPlanner, in_state: float) -> bool:
     return True
 
 
+def _drop_leg(p: TaskPlanner, why: str, cancel: str, event: str) -> None:
+    """Cancel the nav goal of the running leg (``cancel`` tells nav why) and send ``event``."""
+    p.last_error = why
+    p._emit(CancelNav(cancel))
+    p._nav_goal = None
+    p.chart.send(event)
+
+
 def while_enter(p: TaskPlanner, in_state: float) -> bool:
     """Entering or backing out, the car leaves with the robot past the door line: it rides
     (never back out at another floor)."""
     if p.obs.floor is None or not p.obs.floor.moving or not p.car.past_door_line(p.mission):
         return False
-    p.last_error = "the car left with the robot in it: riding"
-    p._emit(CancelNav("the car is moving"))
-    p._nav_goal = None
-    p.chart.send("boarded")
+    _drop_leg(p, "the car left with the robot in it: riding", "the car is moving", "boarded")
     return True
 
 
@@ -99,15 +104,12 @@ def while_entering(p: TaskPlanner, in_state: float) -> bool:
     # once past the door line the light curtain holds the door: keep going in
     m, cfg = p.mission, p.config
     if p.car.door_closing(m) and not p.car.past_door_line(m):
-        p.last_error = "door started closing while entering: backing out"
-        p._emit(CancelNav("door closing"))
-        p._nav_goal = None
-        p.chart.send("door_closing")
+        _drop_leg(
+            p, "door started closing while entering: backing out", "door closing", "door_closing"
+        )
     elif entering_stalled(p):  # blocked in the doorway: do not stand on the door line
-        p.last_error = f"no way into the car for {cfg.enter_timeout_s:g} s: backing out"
-        p._emit(CancelNav("entering took too long"))
-        p._nav_goal = None
-        p.chart.send("nav_failed")
+        why = f"no way into the car for {cfg.enter_timeout_s:g} s: backing out"
+        _drop_leg(p, why, "entering took too long", "nav_failed")
     else:
         return False
     return True
@@ -120,10 +122,8 @@ def while_backing_out(p: TaskPlanner, in_state: float) -> bool:
     m = p.mission
     if not p.car.door_closing(m) or not p.car.inside_car(m):
         return False
-    p.last_error = "the door closed with the robot in the car: riding"
-    p._emit(CancelNav("the car door closed"))
-    p._nav_goal = None
-    p.chart.send("boarded")
+    why = "the door closed with the robot in the car: riding"
+    _drop_leg(p, why, "the car door closed", "boarded")
     return True
 
 
@@ -143,29 +143,25 @@ def while_riding(p: TaskPlanner, in_state: float) -> bool:
     return True
 
 
-def _shut_in(p: TaskPlanner) -> bool:
+def _shut_in(p: TaskPlanner, event: str) -> bool:
     """On its way out of the car, the door closes with the robot still inside: nav would only
     find no path through the shut door, recovery after recovery. Its goal is canceled."""
     m = p.mission
     if p._nav_goal is None or not p.car.door_closing(m) or not p.car.inside_car(m):
         return False
-    p.last_error = "the door closed before the robot was out: riding on"
-    p._emit(CancelNav("the car door closed"))
-    p._nav_goal = None
+    _drop_leg(
+        p, "the door closed before the robot was out: riding on", "the car door closed", event
+    )
     return True
 
 
 def while_stepping_out(p: TaskPlanner, in_state: float) -> bool:
-    if _shut_in(p):
-        p.chart.send("step_out_failed")  # the car leaves with the robot: it rides
-        return True
-    return False
+    return _shut_in(p, "step_out_failed")  # the car leaves with the robot: it rides
 
 
 def while_exiting(p: TaskPlanner, in_state: float) -> bool:
     m = p.mission
-    if _shut_in(p):
-        p.chart.send("exit_failed")
+    if _shut_in(p, "exit_failed"):
         return True
     if p._nav_goal is not None or p._exit_retry_ns is None or p._now_ns < p._exit_retry_ns:
         return False
