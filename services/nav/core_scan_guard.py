@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shared.geometry import SE2
+
 
 @dataclass(frozen=True)
 class ScanGuardParams:
@@ -26,19 +28,12 @@ class ScanGuardParams:
 
 def _compose(pose, local: np.ndarray) -> np.ndarray:
     """(N, 2) points given in the frame of ``pose`` (x, y, yaw), in the frame ``pose`` is in."""
-    x, y, yaw = pose
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.column_stack(
-        [x + c * local[:, 0] - s * local[:, 1], y + s * local[:, 0] + c * local[:, 1]]
-    )
+    return SE2(*pose).apply(local)
 
 
 def _relative(pose, points: np.ndarray) -> np.ndarray:
     """(N, 2) points of the frame ``pose`` is in, given in the frame of ``pose``."""
-    x, y, yaw = pose
-    c, s = math.cos(yaw), math.sin(yaw)
-    dx, dy = points[:, 0] - x, points[:, 1] - y
-    return np.column_stack([c * dx + s * dy, -s * dx + c * dy])
+    return SE2(*pose).inverse().apply(points)
 
 
 class ScanGuard:
