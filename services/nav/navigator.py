@@ -14,7 +14,6 @@ import time
 from collections import deque
 from dataclasses import dataclass
 
-import msgspec
 import numpy as np
 
 from services.nav import goals, replanning
@@ -39,8 +38,8 @@ from services.nav.costmaps import (
 )
 from services.nav.goal_chart import GoalChart
 from services.nav.plugins import make_controller, make_planner
+from services.nav.pose_resets import PoseResets
 from shared.building import Building
-from shared.geometry import SE2
 from shared.msgs import (
     DoorState,
     LaserScan,
@@ -58,8 +57,6 @@ from shared.msgs.nav import LEASE_EXPIRED
 
 log = logging.getLogger("liftnav.nav")
 DEAF_GAP_NS = 1_000_000_000  # a step this long after the last: nav heard nothing meanwhile
-RESTART_MAX_SPEED_MPS = 1.5  # odometry moving faster than this while nav was down: not ours
-REJECTION_RELOCALIZE_S = 10.0  # a goal refused for a walled-in start relocalises at most this often
 
 
 @dataclass
@@ -71,7 +68,7 @@ class StepResult:
     teb_ms: float = 0.0
 
 
-class Navigator:
+class Navigator(PoseResets):
     def __init__(self, cfg: NavConfig, building: Building | None, rng: np.random.Generator) -> None:
         self.cfg = cfg
         self.building = building
@@ -255,48 +252,6 @@ class Navigator:
             self.amcl.request_nomotion_update(self._settle_updates)
             self._settle_updates = 0
 
-    def on_restart_pose(
-        self,
-        msg: PoseEstimate,
-        odom: tuple[float, float, float] | None = None,
-        age_s: float = 0.0,
-    ) -> str:
-        """The pose saved before a restart, at odometry pose ``odom`` ``age_s`` ago. The base's
-        odometry ran on meanwhile: once the first odometry comes the pose is carried forward by
-        it (the cloud spread by ``restart_odom_sigma_*``, odometry's slip); without ``odom``, or
-        odometry that moved further than the robot could have (a base restarted too), the robot
-        may be anywhere near: the cloud is spread by ``restart_sigma_*``. Either settles on
-        updates standing still."""
-        if odom is None:
-            return self._restart_spread(
-                msg, self.cfg.restart_sigma_xy_m, self.cfg.restart_sigma_yaw_rad
-            )
-        self._restart = (msg, odom, age_s)
-        if self.odom is not None:
-            return self._apply_restart()
-        return "pending (waiting for odometry)"
-
-    def _apply_restart(self) -> str:
-        msg, odom_then, age_s = self._restart
-        self._restart = None
-        c = self.cfg
-        moved = SE2(*odom_then).inverse() @ SE2(*self.odom)
-        if math.hypot(moved.x, moved.y) > RESTART_MAX_SPEED_MPS * (age_s + 2.0) + 0.2:
-            return self._restart_spread(msg, c.restart_sigma_xy_m, c.restart_sigma_yaw_rad)
-        now = SE2(*msg.pose.as_tuple()) @ moved
-        carried = msgspec.structs.replace(msg, pose=Pose2D(now.x, now.y, now.yaw))
-        return self._restart_spread(
-            carried, c.restart_odom_sigma_xy_m, c.restart_odom_sigma_yaw_rad
-        )
-
-    def _restart_spread(self, msg: PoseEstimate, sigma_xy: float, sigma_yaw: float) -> str:
-        cov = np.asarray(msg.covariance, float).reshape(3, 3) + np.diag(
-            [sigma_xy**2] * 2 + [sigma_yaw**2]
-        )
-        self._settle_updates = self.cfg.restart_settle_updates
-        spread = msgspec.structs.replace(msg, covariance=[float(v) for v in cov.ravel()])
-        return self.on_initial_pose(spread)
-
     def on_initial_pose(self, msg: PoseEstimate) -> str:
         if self.amcl.has_map and msg.floor_id in ("", self.floor_id):
             self._init_amcl(msg)
@@ -398,26 +353,6 @@ class Navigator:
         self.lease_renewed_ns = now_ns
         self.chart.start()
         return NavGoalReply(goal_id=g.goal_id, accepted=True, reason=f"path {p.length_m:.1f} m")
-
-    def _relocalize_after_rejection(self, reason: str, now_ns: int) -> bool:
-        """A goal refused because the robot's start is walled in ("not connected", the start in
-        an obstacle) is, standing in a hall or an office, most often a pose estimate a few cm off
-        by a door (a nav restarted from its saved pose settled 15 cm off in bench faults seed
-        304): re-spread the cloud about the estimate and clear what the lidar marked from it,
-        so the planner's next try plans from a settled pose. At most once every
-        ``REJECTION_RELOCALIZE_S``; not in a car, where the riders make the scan a poor fit."""
-        walled_in = "not connected" in reason or reason.startswith("start (")
-        if not walled_in or self.driver.in_car or self.maps is None or not self.localized:
-            return False
-        if self._rejection_relocalized_ns and (
-            now_ns - self._rejection_relocalized_ns < REJECTION_RELOCALIZE_S * 1e9
-        ):
-            return False
-        self._rejection_relocalized_ns = now_ns
-        self._relocalize()
-        self.maps.clear()
-        log.info("goal refused (%s): relocalising", reason)
-        return True
 
     def _plan_to(self, g: NavGoal, now_ns: int, within_cost: float | None = None) -> Plan:
         self._update_global(now_ns, force=True)
@@ -587,19 +522,6 @@ class Navigator:
                 f"no progress for {self.cfg.recovery.stuck_timeout_s:.0f} s ({cmd.phase})",
             )
         return StepResult(cmd.v_mps, cmd.w_rps, cmd.phase, changed, cmd.teb_ms)
-
-    def _relocalize(self) -> None:
-        """Re-spread the particles about the estimate and let the scans settle them standing
-        still."""
-        r = self.cfg.recovery
-        (x, y, yaw), _, _, _ = self.amcl.estimate()
-        self.amcl.initialize(
-            (x, y, yaw),
-            np.diag(
-                [r.relocalize_sigma_m**2, r.relocalize_sigma_m**2, r.relocalize_sigma_yaw_rad**2]
-            ),
-        )
-        self.amcl.request_nomotion_update(r.relocalize_updates)
 
     def _begin_recovery(self, now_ns: int, pose, why: str) -> StepResult:
         self.driver.reset()

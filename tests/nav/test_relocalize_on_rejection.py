@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from services.nav.core_global_planner import PlanningError
-from services.nav.navigator import REJECTION_RELOCALIZE_S
+from services.nav.pose_resets import REJECTION_RELOCALIZE_S
 from shared.building import load_building
 from shared.msgs import NavGoal
 from tests.nav.test_controller_floor import localised
