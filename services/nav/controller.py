@@ -377,10 +377,10 @@ class TebController:
             return True
         hl, hw = self.cfg.robot_length_m / 2, self.cfg.robot_width_m / 2
         gaps = footprint_point_gaps(np.asarray(pose, float)[None], pts, hl, hw)[0]
-        pts = pts[gaps > 0.01]
-        if len(pts) == 0:
+        clear = gaps > 0.01
+        if not clear.any():
             return True
-        now_d = float(gaps[gaps > 0.01].min())
+        pts, now_d = pts[clear], float(gaps[clear].min())
         pred_d = footprint_body_distance(preds, pts, hl, hw)
         margin = self.cfg.reverse_margin_m if v < 0.0 else self.cfg.safety_margin_m
         return pred_d >= margin or pred_d > now_d
